@@ -1,0 +1,1 @@
+//! The batch engine: checkpoints (and later campaigns, the job graph and workers).

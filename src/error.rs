@@ -1,0 +1,14 @@
+//! Typed errors of the library (`anyhow` is used only at the CLI edge).
+
+use thiserror::Error;
+
+/// Failures of the physics kernel.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum KernelError {
+    /// The minimiser hit its iteration cap.
+    #[error("FIRE did not converge in {iterations} iterations (mean |F| = {mean_force:.3e}, shear stress = {shear_stress:.3e})")]
+    NotConverged { iterations: u64, mean_force: f64, shear_stress: f64 },
+    /// Forces or energy became NaN or infinite.
+    #[error("forces became non-finite after {iterations} iterations")]
+    NonFinite { iterations: u64 },
+}

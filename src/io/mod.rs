@@ -1,0 +1,1 @@
+//! File formats: HDF5 packing files (docs/packing-format.md).
