@@ -1,1 +1,110 @@
-fn main() {}
+//! The `jamrheo` command line: parses arguments and dispatches to `cli::*` (ripgrep style:
+//! `main` only maps `run`'s `anyhow::Result` to an exit code and a one-line error).
+
+mod cli;
+
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Rheology of jammed soft-disc packings: prepare, minimise and inspect packings.
+#[derive(Parser)]
+#[command(name = "jamrheo", version, about)]
+struct Args {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Recompute and print the observables of a packing file.
+    Inspect {
+        /// Packing file (HDF5, docs/packing-format.md).
+        file: PathBuf,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Minimise a packing with FIRE and write the minimum.
+    Minimize {
+        /// Input packing file.
+        file: PathBuf,
+        /// Output packing file (written atomically).
+        #[arg(long)]
+        out: PathBuf,
+        /// Treat the shear strain as a degree of freedom (Appendix A): residual stress → 0.
+        #[arg(long)]
+        shear_stabilize: bool,
+        /// Convergence threshold on the mean |F| (units ε/D_S), in (0, 1].
+        #[arg(long, default_value_t = 1e-14)]
+        tolerance: f64,
+        /// Iteration cap, ≥ 1.
+        #[arg(long, default_value_t = 20_000_000)]
+        max_iterations: u64,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Train jammed packings (section II): find φJ for one seed, write packings at φJ + δφ.
+    Prepare {
+        /// Number of particles N (16 … 4194304).
+        #[arg(long)]
+        n: usize,
+        /// Sample seed (PCG-64).
+        #[arg(long)]
+        seed: u64,
+        /// Offsets δφ = φ − φJ, comma-separated, each in [−0.2, 0.2] (e.g. 1e-3,1e-2,-1e-3).
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true, required = true)]
+        dphi: Vec<f64>,
+        /// Output directory (created if missing).
+        #[arg(long)]
+        out: PathBuf,
+        /// Pair-potential exponent α (> 1; 2 = harmonic).
+        #[arg(long, default_value_t = 2.0)]
+        alpha: f64,
+        /// Seconds of wall time between checkpoints (> 0).
+        #[arg(long, default_value_t = 30.0)]
+        checkpoint_interval: f64,
+        /// Print JSON {"phi_j", "seed", "n", "packings": [{"dphi", "path"}]}.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+fn run(args: Args) -> anyhow::Result<()> {
+    match args.command {
+        Command::Inspect { file, json } => cli::inspect::run(&file, json),
+        Command::Minimize { file, out, shear_stabilize, tolerance, max_iterations, json } => {
+            cli::minimize::run(&cli::minimize::Options {
+                file,
+                out,
+                shear_stabilize,
+                tolerance,
+                max_iterations,
+                json,
+            })
+        }
+        Command::Prepare { n, seed, dphi, out, alpha, checkpoint_interval, json } => {
+            cli::prepare::run(&cli::prepare::Options {
+                n,
+                seed,
+                dphi,
+                out,
+                alpha,
+                checkpoint_interval,
+                json,
+            })
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    match run(args) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -19,7 +19,7 @@
 //! The minimiser only calls a [`ForceField`]; it never sees the potential.
 
 use super::configuration::Configuration;
-use super::interaction::{force_norms, Evaluation, ForceField};
+use super::interaction::{Evaluation, ForceField};
 use crate::error::KernelError;
 use serde::{Deserialize, Serialize};
 
@@ -147,7 +147,17 @@ impl Fire {
         let mut ev = field.evaluate(cfg, f);
         let mut iterations = 0u64;
         loop {
-            let (mean_force, max_force) = force_norms(f);
+            // one pass: mean and max |F| and the power P = Σ v·F
+            let mut force_sum = 0.0;
+            let mut max_force: f64 = 0.0;
+            let mut power = 0.0;
+            for (vj, fj) in v.iter().zip(f.iter()) {
+                let m = (fj[0] * fj[0] + fj[1] * fj[1]).sqrt();
+                force_sum += m;
+                max_force = max_force.max(m);
+                power += vj[0] * fj[0] + vj[1] * fj[1];
+            }
+            let mean_force = force_sum / n.max(1) as f64;
             let stress_ok = !params.shear_stabilization
                 || ev.shear_stress.abs() < params.shear_stress_tolerance;
             if mean_force < params.mean_force_tolerance && stress_ok {
@@ -165,20 +175,9 @@ impl Fire {
             }
             iterations += 1;
 
-            let power: f64 = v.iter().zip(f.iter()).map(|(v, f)| v[0] * f[0] + v[1] * f[1]).sum();
-            if power > 0.0 {
-                for (vj, fj) in v.iter_mut().zip(f.iter()) {
-                    let fnorm = fj[0].hypot(fj[1]);
-                    let vnorm = vj[0].hypot(vj[1]);
-                    if fnorm != 0.0 {
-                        let c = alpha * vnorm / fnorm;
-                        vj[0] = (1.0 - alpha) * vj[0] + c * fj[0];
-                        vj[1] = (1.0 - alpha) * vj[1] + c * fj[1];
-                    } else {
-                        vj[0] *= 1.0 - alpha;
-                        vj[1] *= 1.0 - alpha;
-                    }
-                }
+            // P > 0: mix (with this step's α); P ≤ 0: restart from rest
+            let mixing = power > 0.0;
+            if mixing {
                 if params.shear_stabilization {
                     let downhill = if ev.shear_stress > 0.0 {
                         -1.0
@@ -189,6 +188,12 @@ impl Fire {
                     };
                     strain_rate = (1.0 - alpha) * strain_rate + alpha * downhill * strain_rate.abs();
                 }
+            } else {
+                strain_rate = 0.0;
+            }
+            // the step uses the α and Δt in force before this step's adaptation
+            let step_alpha = alpha;
+            if mixing {
                 positive_steps += 1;
                 let grow = match params.dt_growth {
                     DtGrowth::ResetCounter => positive_steps >= params.n_min,
@@ -202,28 +207,43 @@ impl Fire {
                     }
                 }
             } else {
-                for vj in v.iter_mut() {
-                    *vj = [0.0; 2];
-                }
-                strain_rate = 0.0;
                 dt = (dt * params.f_dec).max(params.dt_min);
                 alpha = params.alpha_start;
                 positive_steps = 0;
             }
 
-            // semi-implicit Euler, m = 1
+            // strain degree of freedom: γ̈ = −σ/W, semi-implicit, then affine advection
+            let dgamma = if params.shear_stabilization {
+                let inverse_mass = params.strain_inverse_mass_per_length * cfg.cell.length();
+                strain_rate -= ev.shear_stress * inverse_mass * dt;
+                strain_rate * dt
+            } else {
+                0.0
+            };
+            cfg.cell.add_strain(dgamma);
+            let cell = cfg.cell;
+            // fused per-particle pass: mixing (eqn A3), semi-implicit Euler (m = 1), advection
             for ((vj, fj), rj) in v.iter_mut().zip(f.iter()).zip(cfg.positions.iter_mut()) {
+                if mixing {
+                    let fnorm = (fj[0] * fj[0] + fj[1] * fj[1]).sqrt();
+                    let vnorm = (vj[0] * vj[0] + vj[1] * vj[1]).sqrt();
+                    if fnorm != 0.0 {
+                        let c = step_alpha * vnorm / fnorm;
+                        vj[0] = (1.0 - step_alpha) * vj[0] + c * fj[0];
+                        vj[1] = (1.0 - step_alpha) * vj[1] + c * fj[1];
+                    } else {
+                        vj[0] *= 1.0 - step_alpha;
+                        vj[1] *= 1.0 - step_alpha;
+                    }
+                } else {
+                    *vj = [0.0; 2];
+                }
                 vj[0] += fj[0] * dt;
                 vj[1] += fj[1] * dt;
                 rj[0] += vj[0] * dt;
                 rj[1] += vj[1] * dt;
-            }
-            if params.shear_stabilization {
-                let inverse_mass = params.strain_inverse_mass_per_length * cfg.cell.length();
-                strain_rate -= ev.shear_stress * inverse_mass * dt;
-                cfg.shear_affinely(strain_rate * dt);
-            } else {
-                cfg.wrap_positions();
+                rj[0] += dgamma * rj[1];
+                *rj = cell.wrap(*rj);
             }
             ev = field.evaluate(cfg, f);
         }

@@ -77,18 +77,21 @@ impl LeesEdwardsBox {
     pub fn wrap(&self, p: [f64; 2]) -> [f64; 2] {
         let l = self.length;
         let [mut x, mut y] = p;
-        let ny = (y / l).floor();
-        if ny != 0.0 {
+        // fast path: a point that moved by less than a box length needs at most one shift
+        if !(0.0..l).contains(&y) {
+            let ny = (y / l).floor();
             y -= ny * l;
             x -= ny * self.image_offset();
+            if y >= l {
+                // floor-based wrapping can land exactly on L for tiny negative inputs
+                y -= l;
+            }
         }
-        x -= (x / l).floor() * l;
-        // floor-based wrapping can land exactly on L for tiny negative inputs
-        if x >= l {
-            x -= l;
-        }
-        if y >= l {
-            y -= l;
+        if !(0.0..l).contains(&x) {
+            x -= (x / l).floor() * l;
+            if x >= l {
+                x -= l;
+            }
         }
         [x, y]
     }

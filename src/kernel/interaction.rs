@@ -183,7 +183,7 @@ pub fn force_norms(forces: &[[f64; 2]]) -> (f64, f64) {
     let mut sum = 0.0;
     let mut max: f64 = 0.0;
     for f in forces {
-        let m = f[0].hypot(f[1]);
+        let m = (f[0] * f[0] + f[1] * f[1]).sqrt();
         sum += m;
         max = max.max(m);
     }

@@ -1,0 +1,59 @@
+//! `jamrheo minimize FILE --out OUT [--shear-stabilize]`: FIRE to mean |F| < tolerance.
+
+use anyhow::{bail, Context, Result};
+use jamrheo::io::{read_packing, write_packing, ParameterValue};
+use jamrheo::kernel::{Fire, FireParameters, Interaction};
+use std::path::PathBuf;
+
+/// Resolved flags of `minimize`.
+pub struct Options {
+    pub file: PathBuf,
+    pub out: PathBuf,
+    pub shear_stabilize: bool,
+    pub tolerance: f64,
+    pub max_iterations: u64,
+    pub json: bool,
+}
+
+/// Minimises the packing and writes it (atomically) with recomputed observables.
+pub fn run(o: &Options) -> Result<()> {
+    if !(o.tolerance > 0.0 && o.tolerance <= 1.0) {
+        bail!("--tolerance = {} is out of range (allowed: 0 < tolerance ≤ 1)", o.tolerance);
+    }
+    if o.max_iterations == 0 {
+        bail!("--max-iterations = 0 is out of range (allowed: ≥ 1)");
+    }
+    let mut packing = read_packing(&o.file)?;
+    let params = FireParameters {
+        shear_stabilization: o.shear_stabilize,
+        mean_force_tolerance: o.tolerance,
+        shear_stress_tolerance: o.tolerance,
+        max_iterations: o.max_iterations,
+        ..FireParameters::default()
+    };
+    let mut interaction = Interaction::new(packing.potential);
+    let minimum = Fire::new()
+        .minimize(&mut interaction, &mut packing.configuration, &params)
+        .with_context(|| format!("minimizing {}", o.file.display()))?;
+    let observables = interaction.observables(&packing.configuration);
+    packing.observables = Some(observables);
+    packing.parameters.insert("protocol".into(), ParameterValue::Text("minimize".into()));
+    packing
+        .parameters
+        .insert("fire_iterations".into(), ParameterValue::Number(minimum.iterations as f64));
+    packing.parameters.insert(
+        "shear_stabilization".into(),
+        ParameterValue::Number(if o.shear_stabilize { 1.0 } else { 0.0 }),
+    );
+    write_packing(&o.out, &packing)?;
+    if o.json {
+        let mut v = serde_json::to_value(observables)?;
+        v["iterations"] = minimum.iterations.into();
+        v["path"] = o.out.display().to_string().into();
+        println!("{v}");
+    } else {
+        println!("converged in {} FIRE iterations -> {}", minimum.iterations, o.out.display());
+        super::print_observables(&observables);
+    }
+    Ok(())
+}
