@@ -30,7 +30,7 @@ use jamrheo::io::packing::read_packing;
 use jamrheo::kernel::interaction::{force_norms, DEFAULT_SKIN};
 use jamrheo::kernel::overdamped::{LinearShear, Overdamped};
 use jamrheo::kernel::{
-    Configuration, Fire, FireParameters, ForceField, Interaction, NeighbourList,
+    Configuration, DtGrowth, Fire, FireParameters, ForceField, Interaction, NeighbourList,
     SoftSpherePotential,
 };
 
@@ -111,6 +111,11 @@ fn skip(name: &str) {
     println!("{name}: skipped (no peers' config at {})", config_path().display());
 }
 
+/// Under `--profile-time` (e.g. for `perf record`) the one-shot figures are left out.
+fn profiling() -> bool {
+    std::env::args().any(|a| a == "--profile-time")
+}
+
 fn median(mut xs: Vec<f64>) -> f64 {
     xs.sort_by(|a, b| a.partial_cmp(b).unwrap());
     xs[xs.len() / 2]
@@ -142,12 +147,19 @@ fn force_evaluation(c: &mut Criterion) {
     group.finish();
 }
 
-fn fire(c: &mut Criterion) {
-    let Some(w) = workload() else { return skip("fire") };
-    let params = FireParameters::default();
-    let mut fire = Fire::new();
+/// "1.42× faster" / "5.30× slower": jamrheo against a peer, from the two times.
+fn versus(peer: f64, ours: f64) -> String {
+    if ours <= peer {
+        format!("{:.2}× faster", peer / ours)
+    } else {
+        format!("{:.2}× slower", ours / peer)
+    }
+}
 
-    // one-shot figures outside criterion: median of 3 whole minimisations
+/// One-shot FIRE figures outside criterion's timing: median of 3 whole minimisations with the
+/// paper's parameters, then one with the peers' time step.
+fn fire_one_shot(w: &Workload, fire: &mut Fire) {
+    let params = FireParameters::default();
     let mut walls = Vec::new();
     let mut iterations = 0;
     let mut builds = 0;
@@ -162,33 +174,75 @@ fn fire(c: &mut Criterion) {
     }
     assert_eq!(iterations, w.fire_iterations, "FIRE is deterministic");
     let wall = median(walls.clone());
-    let us_per_iteration = wall / iterations as f64 * 1e6;
+    let us = wall / iterations as f64 * 1e6;
     println!(
-        "fire/n1156_from_shared_start: {iterations} iterations, {builds} neighbour builds, \
-         wall {wall:.4} s (median of 3: {:.4} / {:.4} / {:.4} s), {us_per_iteration:.2} µs/iteration",
+        "fire/n1156_from_shared_start (FireParameters::default()): {iterations} iterations, \
+         {builds} neighbour builds, wall {wall:.4} s (median of {:.4} / {:.4} / {:.4} s), \
+         {us:.2} µs/iteration",
         walls[0], walls[1], walls[2]
     );
     println!(
-        "  vs LAMMPS (max|F_i| < 1e-14, 6674 iterations, {LAMMPS_FIRE_US_PER_ITERATION} µs/iteration, \
-         {LAMMPS_FIRE_TOTAL_S} s): per iteration ×{:.2} faster, total ×{:.2} faster",
-        LAMMPS_FIRE_US_PER_ITERATION / us_per_iteration,
-        LAMMPS_FIRE_TOTAL_S / wall
+        "  vs LAMMPS (max|F_i| < 1e-14: 6674 iterations, {LAMMPS_FIRE_US_PER_ITERATION} µs/iteration, \
+         {LAMMPS_FIRE_TOTAL_S} s): per iteration {}, total {}",
+        versus(LAMMPS_FIRE_US_PER_ITERATION, us),
+        versus(LAMMPS_FIRE_TOTAL_S, wall)
     );
     let jax_us = JAXMD_FIRE_MEAN_TOTAL_S / JAXMD_FIRE_MEAN_ITERATIONS * 1e6;
     println!(
-        "  vs jax-md (mean|F| < 1e-14, {JAXMD_FIRE_MEAN_ITERATIONS} iterations, {jax_us:.0} µs/iteration, \
-         {JAXMD_FIRE_MEAN_TOTAL_S} s): per iteration ×{:.2} faster, total ×{:.2} faster",
-        jax_us / us_per_iteration,
-        JAXMD_FIRE_MEAN_TOTAL_S / wall
+        "  vs jax-md (mean|F| < 1e-14: {JAXMD_FIRE_MEAN_ITERATIONS} iterations, {jax_us:.0} µs/iteration, \
+         {JAXMD_FIRE_MEAN_TOTAL_S} s): per iteration {}, total {}",
+        versus(jax_us, us),
+        versus(JAXMD_FIRE_MEAN_TOTAL_S, wall)
     );
 
+    // The peers run FIRE with a time step 8× the paper's (jax-md's fire_descent, and LAMMPS'
+    // timestep 0.1 / tmax 4: dt_start 0.1, dt_max 0.4; jax-md grows Δt at every positive step
+    // after n_min). The same minimiser with that step, once, so that totals compare like for like.
+    let peer_params = FireParameters {
+        dt_start: 0.1,
+        dt_max: 0.4,
+        dt_growth: DtGrowth::EveryStep,
+        max_iterations: 1_000_000,
+        ..FireParameters::default()
+    };
+    let mut cfg = w.random.clone();
+    let mut field = Interaction::new(w.potential);
+    let t0 = Instant::now();
+    match fire.minimize(&mut field, &mut cfg, &peer_params) {
+        Ok(m) => {
+            let wall = t0.elapsed().as_secs_f64();
+            println!(
+                "  with the peers' step (dt_start 0.1, dt_max 0.4, EveryStep; not the paper's), once: \
+                 {} iterations, {wall:.4} s, {:.2} µs/iteration, mean |F| {:.2e}, max |F| {:.2e}; \
+                 total vs LAMMPS {}, vs jax-md {}",
+                m.iterations,
+                wall / m.iterations as f64 * 1e6,
+                m.mean_force,
+                m.max_force,
+                versus(LAMMPS_FIRE_TOTAL_S, wall),
+                versus(JAXMD_FIRE_MEAN_TOTAL_S, wall)
+            );
+        }
+        Err(e) => println!("  with the peers' step (dt_start 0.1, dt_max 0.4): {e}"),
+    }
+}
+
+fn fire(c: &mut Criterion) {
+    let Some(w) = workload() else { return skip("fire") };
+    let params = FireParameters::default();
+    let mut fire = Fire::new();
+    let mut one_shot_done = false;
     let mut group = c.benchmark_group("fire");
     group
         .sample_size(10)
         .sampling_mode(SamplingMode::Flat)
         .warm_up_time(Duration::from_millis(500))
-        .measurement_time(Duration::from_secs(4));
+        .measurement_time(Duration::from_secs(16));
     group.bench_function("n1156_from_shared_start", |b| {
+        // only when this benchmark is selected: criterion calls the closure only then
+        if !std::mem::replace(&mut one_shot_done, true) && !profiling() {
+            fire_one_shot(w, &mut fire);
+        }
         b.iter_batched(
             || (w.random.clone(), Interaction::new(w.potential)),
             |(mut cfg, mut field)| {
@@ -222,10 +276,9 @@ fn prepared_overdamped(w: &Workload) -> (Overdamped, Interaction, Configuration)
     (od, field, cfg)
 }
 
-fn overdamped(c: &mut Criterion) {
-    let Some(w) = workload() else { return skip("overdamped") };
-
-    // one-shot figures outside criterion: median of 3 runs of 1000 steps, and one of 1e5
+/// One-shot overdamped figures outside criterion's timing: median of 3 runs of 1000 steps,
+/// and one run as long as the peers' benchmark B (1e5 steps, strain 0.1).
+fn overdamped_one_shot(w: &Workload) {
     let mut walls = Vec::new();
     let mut builds = 0;
     for _ in 0..3 {
@@ -236,34 +289,36 @@ fn overdamped(c: &mut Criterion) {
         walls.push(t0.elapsed().as_secs_f64());
         builds = field.neighbours.builds() - b0;
     }
-    let us_per_step = median(walls) / OVERDAMPED_STEPS as f64 * 1e6;
+    let us = median(walls) / OVERDAMPED_STEPS as f64 * 1e6;
     println!(
         "overdamped/n1156_shear_1e-4: {OVERDAMPED_STEPS} steps (strain {:.0e}), {builds} neighbour \
-         rebuilds, {us_per_step:.2} µs/step (median of 3); vs LAMMPS {LAMMPS_OVERDAMPED_US_PER_STEP} \
-         µs/step ×{:.2} faster, vs jax-md {JAXMD_OVERDAMPED_US_PER_STEP} µs/step ×{:.2} faster",
+         rebuilds, {us:.2} µs/step (median of 3); vs LAMMPS {LAMMPS_OVERDAMPED_US_PER_STEP} µs/step \
+         {}, vs jax-md {JAXMD_OVERDAMPED_US_PER_STEP} µs/step {}",
         SHEAR_RATE * DT * OVERDAMPED_STEPS as f64,
-        LAMMPS_OVERDAMPED_US_PER_STEP / us_per_step,
-        JAXMD_OVERDAMPED_US_PER_STEP / us_per_step
+        versus(LAMMPS_OVERDAMPED_US_PER_STEP, us),
+        versus(JAXMD_OVERDAMPED_US_PER_STEP, us)
     );
-    {
-        let (mut od, mut field, mut cfg) = prepared_overdamped(w);
-        let b0 = field.neighbours.builds();
-        let t0 = Instant::now();
-        run_overdamped(&mut od, &mut field, &mut cfg, OVERDAMPED_PEER_STEPS);
-        let wall = t0.elapsed().as_secs_f64();
-        let us = wall / OVERDAMPED_PEER_STEPS as f64 * 1e6;
-        let (mean_force, _) = force_norms(od.forces());
-        println!(
-            "  as the peers' benchmark B, {OVERDAMPED_PEER_STEPS} steps (strain {:.0e}) once: \
-             {wall:.3} s, {us:.2} µs/step, {} neighbour rebuilds, final mean |F| {mean_force:.3e}; \
-             vs LAMMPS ×{:.2} faster, vs jax-md ×{:.2} faster",
-            SHEAR_RATE * DT * OVERDAMPED_PEER_STEPS as f64,
-            field.neighbours.builds() - b0,
-            LAMMPS_OVERDAMPED_US_PER_STEP / us,
-            JAXMD_OVERDAMPED_US_PER_STEP / us
-        );
-    }
+    let (mut od, mut field, mut cfg) = prepared_overdamped(w);
+    let b0 = field.neighbours.builds();
+    let t0 = Instant::now();
+    run_overdamped(&mut od, &mut field, &mut cfg, OVERDAMPED_PEER_STEPS);
+    let wall = t0.elapsed().as_secs_f64();
+    let us = wall / OVERDAMPED_PEER_STEPS as f64 * 1e6;
+    let (mean_force, _) = force_norms(od.forces());
+    println!(
+        "  as the peers' benchmark B, {OVERDAMPED_PEER_STEPS} steps (strain {:.0e}) once: {wall:.3} s, \
+         {us:.2} µs/step, {} neighbour rebuilds, final mean |F| {mean_force:.3e}; vs LAMMPS {}, \
+         vs jax-md {}",
+        SHEAR_RATE * DT * OVERDAMPED_PEER_STEPS as f64,
+        field.neighbours.builds() - b0,
+        versus(LAMMPS_OVERDAMPED_US_PER_STEP, us),
+        versus(JAXMD_OVERDAMPED_US_PER_STEP, us)
+    );
+}
 
+fn overdamped(c: &mut Criterion) {
+    let Some(w) = workload() else { return skip("overdamped") };
+    let mut one_shot_done = false;
     let mut group = c.benchmark_group("overdamped");
     group
         .sample_size(20)
@@ -272,6 +327,9 @@ fn overdamped(c: &mut Criterion) {
         .measurement_time(Duration::from_secs(3))
         .throughput(Throughput::Elements(OVERDAMPED_STEPS as u64));
     group.bench_function("n1156_shear_1e-4", |b| {
+        if !std::mem::replace(&mut one_shot_done, true) && !profiling() {
+            overdamped_one_shot(w);
+        }
         b.iter_batched(
             || prepared_overdamped(w),
             |(mut od, mut field, mut cfg)| {

@@ -9,7 +9,7 @@ use std::process::ExitCode;
 
 /// Rheology of jammed soft-disc packings: prepare, minimise and inspect packings.
 #[derive(Parser)]
-#[command(name = "jamrheo", version, about)]
+#[command(name = "jamrheo", version, about, allow_negative_numbers = true)]
 struct Args {
     #[command(subcommand)]
     command: Command,
@@ -99,7 +99,20 @@ fn run(args: Args) -> anyhow::Result<()> {
 }
 
 fn main() -> ExitCode {
-    let args = Args::parse();
+    let args = match Args::try_parse() {
+        Ok(args) => args,
+        Err(e) if !e.use_stderr() => {
+            // --help and --version
+            let _ = e.print();
+            return ExitCode::SUCCESS;
+        }
+        Err(e) => {
+            // clap's message is several lines (usage, tips): keep its first, one-line form
+            let text = e.render().to_string();
+            eprintln!("{}", text.lines().next().unwrap_or("error: invalid arguments"));
+            return ExitCode::from(2);
+        }
+    };
     match run(args) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

@@ -265,6 +265,16 @@ impl PrepareState {
         }
     }
 
+    /// A state that starts at a known jamming point (skipping the training): used to redo the
+    /// offset leg with another schedule from the same `φJ` configuration.
+    pub fn from_jamming_point(parameters: PrepareParameters, phi_j: f64, jammed: Configuration) -> Self {
+        let mut state = Self::new(parameters);
+        state.phi_j = Some(phi_j);
+        state.jamming_configuration = Some(jammed);
+        state.start_side(Side::Above);
+        state
+    }
+
     /// Targets on one side, in the order they are visited (by increasing `|δφ|`).
     fn targets(&self, side: Side) -> Vec<usize> {
         let mut idx: Vec<usize> = (0..self.parameters.dphi.len())

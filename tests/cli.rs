@@ -1,0 +1,210 @@
+//! The command line as a user runs it: real processes, real HDF5 files, kill -9 and resume.
+
+use jamrheo::io::read_packing;
+use std::path::Path;
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+const BIN: &str = env!("CARGO_BIN_EXE_jamrheo");
+const PEERS_CONFIG: &str = "../shared/peers/config.h5";
+
+fn jamrheo(args: &[&str]) -> Output {
+    Command::new(BIN).args(args).output().expect("jamrheo runs")
+}
+
+fn stderr_line(o: &Output) -> String {
+    let e = String::from_utf8_lossy(&o.stderr).trim().to_string();
+    assert_eq!(e.lines().count(), 1, "one-line error expected, got: {e}");
+    e
+}
+
+fn make_random_packing(dir: &Path) -> std::path::PathBuf {
+    let cfg = jamrheo::random::random_configuration(
+        96,
+        &jamrheo::kernel::Mixture::default(),
+        0.86,
+        5,
+    );
+    let path = dir.join("random.h5");
+    jamrheo::io::write_packing(
+        &path,
+        &jamrheo::io::PackingFile {
+            configuration: cfg,
+            potential: Default::default(),
+            phi_j: None,
+            dphi: None,
+            seed: Some(5),
+            observables: None,
+            parameters: Default::default(),
+        },
+    )
+    .unwrap();
+    path
+}
+
+#[test]
+fn inspect_prints_exactly_the_documented_json_keys() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = make_random_packing(dir.path());
+    let o = jamrheo(&["inspect", input.to_str().unwrap(), "--json"]);
+    assert!(o.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let mut keys: Vec<&str> = v.as_object().unwrap().keys().map(|s| s.as_str()).collect();
+    keys.sort_unstable();
+    let mut expected = vec![
+        "n", "phi", "box_length", "shear_strain", "energy_per_particle", "shear_stress",
+        "pressure", "mean_force", "max_force", "z", "n_rattlers",
+    ];
+    expected.sort_unstable();
+    assert_eq!(keys, expected);
+    assert_eq!(v["n"], 96);
+    assert!((v["phi"].as_f64().unwrap() - 0.86).abs() < 1e-12);
+    assert!(v["energy_per_particle"].as_f64().unwrap() > 1e-3, "random start overlaps");
+}
+
+#[test]
+fn minimize_writes_a_force_balanced_shear_stabilised_packing() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = make_random_packing(dir.path());
+    let out = dir.path().join("min.h5");
+    let o = jamrheo(&[
+        "minimize",
+        input.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--shear-stabilize",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(v["mean_force"].as_f64().unwrap() < 1e-14);
+    assert!(v["shear_stress"].as_f64().unwrap().abs() < 1e-13);
+    // inspect recomputes the same numbers from the written file
+    let i = jamrheo(&["inspect", out.to_str().unwrap(), "--json"]);
+    let w: serde_json::Value = serde_json::from_slice(&i.stdout).unwrap();
+    assert_eq!(v["energy_per_particle"], w["energy_per_particle"]);
+    assert_eq!(v["shear_strain"], w["shear_strain"]);
+    assert!(w["mean_force"].as_f64().unwrap() < 1e-14);
+}
+
+#[test]
+fn minimize_of_the_shared_peer_start_converges() {
+    if !Path::new(PEERS_CONFIG).exists() {
+        eprintln!("skipping: {PEERS_CONFIG} not present");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("peer-min.h5");
+    let o = jamrheo(&["minimize", PEERS_CONFIG, "--out", out.to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["n"], 1156);
+    assert!(v["mean_force"].as_f64().unwrap() < 1e-14);
+    assert!(v["pressure"].as_f64().unwrap() > 0.0, "jammed at phi = 0.86");
+}
+
+#[test]
+fn bad_input_gets_a_one_line_error_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let missing = d.join("missing.h5");
+    let o = jamrheo(&["inspect", missing.to_str().unwrap()]);
+    assert!(!o.status.success());
+    assert!(stderr_line(&o).contains("missing.h5"));
+
+    let not_hdf5 = d.join("text.h5");
+    std::fs::write(&not_hdf5, "hello").unwrap();
+    let out = d.join("out.h5");
+    let o = jamrheo(&["minimize", not_hdf5.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(!o.status.success());
+    stderr_line(&o);
+    assert!(!out.exists());
+
+    let input = make_random_packing(d);
+    let o = jamrheo(&["minimize", input.to_str().unwrap(), "--out", out.to_str().unwrap(), "--max-iterations", "5"]);
+    assert!(!o.status.success());
+    assert!(stderr_line(&o).contains("did not converge"));
+    assert!(!out.exists(), "nothing half-written");
+
+    let o = jamrheo(&["minimize", input.to_str().unwrap(), "--out", out.to_str().unwrap(), "--tolerance=-1"]);
+    assert!(stderr_line(&o).contains("--tolerance"));
+
+    let pdir = d.join("p");
+    for (args, field) in [
+        (vec!["--n", "8", "--seed", "1", "--dphi", "1e-3"], "--n"),
+        (vec!["--n", "64", "--seed", "1", "--dphi", "0.7"], "--dphi"),
+        (vec!["--n", "64", "--seed", "1", "--dphi", "1e-3", "--alpha", "0.5"], "alpha"),
+    ] {
+        let mut full = vec!["prepare", "--out", pdir.to_str().unwrap()];
+        full.extend(args);
+        let o = jamrheo(&full);
+        assert!(!o.status.success());
+        assert!(stderr_line(&o).contains(field), "{field}");
+    }
+    assert!(!pdir.exists() || std::fs::read_dir(&pdir).unwrap().count() == 0);
+    // clap's own errors (not a number) also exit non-zero
+    let o = jamrheo(&["prepare", "--n", "64", "--seed", "1", "--dphi", "abc", "--out", "x"]);
+    assert!(!o.status.success());
+    assert_eq!(o.status.code(), Some(2));
+}
+
+#[test]
+fn prepare_killed_with_sigkill_resumes_to_a_bitwise_identical_result() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a");
+    let b = dir.path().join("b");
+    let args = |out: &Path| {
+        vec![
+            "prepare".to_string(),
+            "--n".into(),
+            "64".into(),
+            "--seed".into(),
+            "3".into(),
+            "--dphi".into(),
+            "1e-3,-1e-3".into(),
+            "--out".into(),
+            out.display().to_string(),
+            "--checkpoint-interval".into(),
+            "0.05".into(),
+            "--json".into(),
+        ]
+    };
+    // interrupted run: kill -9 twice once checkpoints exist, then let it finish
+    let checkpoint = b.join(".prepare-seed3.checkpoint.h5");
+    for round in 0..2 {
+        let mut child = Command::new(BIN).args(args(&b)).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
+        let start = Instant::now();
+        while !checkpoint.exists() && start.elapsed() < Duration::from_secs(60) {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        std::thread::sleep(Duration::from_millis(1200 + 700 * round));
+        child.kill().unwrap(); // SIGKILL
+        child.wait().unwrap();
+        assert!(checkpoint.exists(), "round {round}: checkpoint survives kill -9");
+        let outputs = std::fs::read_dir(&b).unwrap().filter(|e| {
+            !e.as_ref().unwrap().file_name().to_string_lossy().starts_with('.')
+        });
+        assert_eq!(outputs.count(), 0, "no packing is written before training ends");
+    }
+    let resumed = Command::new(BIN).args(args(&b)).output().unwrap();
+    assert!(resumed.status.success(), "{}", String::from_utf8_lossy(&resumed.stderr));
+    assert!(!checkpoint.exists(), "checkpoint removed when done");
+    let straight = Command::new(BIN).args(args(&a)).output().unwrap();
+    assert!(straight.status.success());
+
+    let ja: serde_json::Value = serde_json::from_slice(&straight.stdout).unwrap();
+    let jb: serde_json::Value = serde_json::from_slice(&resumed.stdout).unwrap();
+    assert_eq!(ja["phi_j"], jb["phi_j"]);
+    assert_eq!(ja["packings"].as_array().unwrap().len(), 2);
+    for name in ["seed3_dphi1e-3.h5", "seed3_dphi-1e-3.h5"] {
+        let pa = read_packing(&a.join(name)).unwrap();
+        let pb = read_packing(&b.join(name)).unwrap();
+        assert_eq!(pa.configuration, pb.configuration, "{name}");
+        assert_eq!(pa, pb, "{name}: every attribute identical");
+        assert_eq!(pa.phi_j.unwrap().to_bits(), ja["phi_j"].as_f64().unwrap().to_bits());
+    }
+    assert_eq!(
+        std::fs::read(a.join("seed3_training.csv")).unwrap(),
+        std::fs::read(b.join("seed3_training.csv")).unwrap()
+    );
+}
