@@ -9,7 +9,7 @@ use std::process::ExitCode;
 
 /// Rheology of jammed soft-disc packings: prepare, minimise and inspect packings.
 #[derive(Parser)]
-#[command(name = "jamrheo", version, about, allow_negative_numbers = true)]
+#[command(name = "jamrheo", version, about)]
 struct Args {
     #[command(subcommand)]
     command: Command,
@@ -26,6 +26,7 @@ enum Command {
         json: bool,
     },
     /// Minimise a packing with FIRE and write the minimum.
+    #[command(allow_negative_numbers = true)]
     Minimize {
         /// Input packing file.
         file: PathBuf,
@@ -46,6 +47,7 @@ enum Command {
         json: bool,
     },
     /// Train jammed packings (section II): find φJ for one seed, write packings at φJ + δφ.
+    #[command(allow_negative_numbers = true)]
     Prepare {
         /// Number of particles N (16 … 4194304).
         #[arg(long)]
