@@ -111,9 +111,11 @@ fn skip(name: &str) {
     println!("{name}: skipped (no peers' config at {})", config_path().display());
 }
 
-/// Under `--profile-time` (e.g. for `perf record`) the one-shot figures are left out.
-fn profiling() -> bool {
-    std::env::args().any(|a| a == "--profile-time")
+/// Whether to print the one-shot figures: only when benchmarking (`cargo bench`), not under
+/// `cargo test --benches` (criterion's test mode) nor `--profile-time` (e.g. for `perf record`).
+fn one_shots_wanted() -> bool {
+    let has = |flag: &str| std::env::args().any(|a| a == flag);
+    has("--bench") && !has("--test") && !has("--profile-time")
 }
 
 fn median(mut xs: Vec<f64>) -> f64 {
@@ -240,7 +242,7 @@ fn fire(c: &mut Criterion) {
         .measurement_time(Duration::from_secs(16));
     group.bench_function("n1156_from_shared_start", |b| {
         // only when this benchmark is selected: criterion calls the closure only then
-        if !std::mem::replace(&mut one_shot_done, true) && !profiling() {
+        if !std::mem::replace(&mut one_shot_done, true) && one_shots_wanted() {
             fire_one_shot(w, &mut fire);
         }
         b.iter_batched(
@@ -327,7 +329,7 @@ fn overdamped(c: &mut Criterion) {
         .measurement_time(Duration::from_secs(3))
         .throughput(Throughput::Elements(OVERDAMPED_STEPS as u64));
     group.bench_function("n1156_shear_1e-4", |b| {
-        if !std::mem::replace(&mut one_shot_done, true) && !profiling() {
+        if !std::mem::replace(&mut one_shot_done, true) && one_shots_wanted() {
             overdamped_one_shot(w);
         }
         b.iter_batched(

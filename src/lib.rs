@@ -5,6 +5,7 @@
 //! [`io`] reads and writes packing files; [`protocol`] holds one module per measurement protocol
 //! driven through a checkpointable state machine; [`engine`] runs them (checkpoints, jobs).
 
+pub mod analysis;
 pub mod engine;
 pub mod error;
 pub mod io;

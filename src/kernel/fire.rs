@@ -116,6 +116,7 @@ pub struct Minimum {
 pub struct Fire {
     velocities: Vec<[f64; 2]>,
     forces: Vec<[f64; 2]>,
+    force_norms: Vec<f64>,
 }
 
 impl Fire {
@@ -137,8 +138,11 @@ impl Fire {
         self.velocities.resize(n, [0.0; 2]);
         self.forces.clear();
         self.forces.resize(n, [0.0; 2]);
+        self.force_norms.clear();
+        self.force_norms.resize(n, 0.0);
         let v = &mut self.velocities;
         let f = &mut self.forces;
+        let norms = &mut self.force_norms;
 
         let mut dt = params.dt_start;
         let mut alpha = params.alpha_start;
@@ -151,8 +155,9 @@ impl Fire {
             let mut force_sum = 0.0;
             let mut max_force: f64 = 0.0;
             let mut power = 0.0;
-            for (vj, fj) in v.iter().zip(f.iter()) {
+            for ((vj, fj), mj) in v.iter().zip(f.iter()).zip(norms.iter_mut()) {
                 let m = (fj[0] * fj[0] + fj[1] * fj[1]).sqrt();
+                *mj = m;
                 force_sum += m;
                 max_force = max_force.max(m);
                 power += vj[0] * fj[0] + vj[1] * fj[1];
@@ -223,9 +228,10 @@ impl Fire {
             cfg.cell.add_strain(dgamma);
             let cell = cfg.cell;
             // fused per-particle pass: mixing (eqn A3), semi-implicit Euler (m = 1), advection
-            for ((vj, fj), rj) in v.iter_mut().zip(f.iter()).zip(cfg.positions.iter_mut()) {
+            for (((vj, fj), rj), &fnorm) in
+                v.iter_mut().zip(f.iter()).zip(cfg.positions.iter_mut()).zip(norms.iter())
+            {
                 if mixing {
-                    let fnorm = (fj[0] * fj[0] + fj[1] * fj[1]).sqrt();
                     let vnorm = (vj[0] * vj[0] + vj[1] * vj[1]).sqrt();
                     if fnorm != 0.0 {
                         let c = step_alpha * vnorm / fnorm;

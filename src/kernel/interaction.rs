@@ -94,6 +94,7 @@ impl Interaction {
                     continue;
                 }
                 let r = r2.sqrt();
+                // 1/d does not wait for the sqrt, so the two overlap
                 let (u, t) = if HARMONIC {
                     let inv_d = 1.0 / d;
                     let h = 1.0 - r * inv_d;
@@ -102,6 +103,7 @@ impl Interaction {
                     self.potential.energy_and_tension(r, d)
                 };
                 energy += u;
+                // F_j = −t r̂_jk
                 let s = -t / r;
                 let fx = s * dx;
                 let fy = s * dy;
@@ -109,7 +111,8 @@ impl Interaction {
                 fj[1] += fy;
                 forces[k][0] -= fx;
                 forces[k][1] -= fy;
-                stress += t * dx * dy / r;
+                // t x y / r = −F_x y
+                stress -= fx * dy;
                 virial += t * r;
             }
             forces[j][0] += fj[0];

@@ -86,15 +86,15 @@ impl Overdamped {
         t: f64,
         dt: f64,
     ) -> Evaluation {
+        let dgamma = history.strain(t + dt) - history.strain(t);
+        cfg.cell.add_strain(dgamma);
+        let cell = cfg.cell;
+        // one pass: Euler move, affine advection x += Δγ y, Lees-Edwards wrap
         for (r, f) in cfg.positions.iter_mut().zip(&self.forces) {
             r[0] += f[0] * dt;
             r[1] += f[1] * dt;
-        }
-        let dgamma = history.strain(t + dt) - history.strain(t);
-        if dgamma != 0.0 {
-            cfg.shear_affinely(dgamma);
-        } else {
-            cfg.wrap_positions();
+            r[0] += dgamma * r[1];
+            *r = cell.wrap(*r);
         }
         field.evaluate(cfg, &mut self.forces)
     }

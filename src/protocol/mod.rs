@@ -6,7 +6,9 @@
 //! Determinism rule: every unit of work starts from the state alone — a fresh neighbour list
 //! and a FIRE started from rest — so it cannot depend on whether the run was interrupted.
 
+pub mod aqs;
 pub mod prepare;
+pub mod step;
 
 use crate::engine::checkpoint::{self, CheckpointError};
 use crate::error::KernelError;

@@ -1,0 +1,241 @@
+//! Quasi-static shear `G_qs(γ)` (the limit ω → 0; paper, section II and eqns 3–4).
+//!
+//! The protocol of Kawasaki et al. as the paper states it: strain points log-spaced from
+//! `1e-9` to `1e-3` (so the increments `Δγ` grow logarithmically), then fixed increments
+//! `Δγ = 1e-3` up to `γ_max`. Each increment is an affine step of positions and box
+//! (`x → x + Δγ y`) followed by FIRE at fixed strain to mean `|F| < 1e-14`. Recorded per
+//! point: `σ(γ)`, `E(γ)`, `z(γ)` and `G_qs(γ) = (σ(γ) − σ(0))/γ` (`σ(0)` is the residual stress
+//! of the packing, numerically zero for a shear-stabilised one); stress drops (plastic events)
+//! are every decrease of `σ` by more than `drop_threshold` between consecutive points.
+//! `γ` here is the strain applied by the protocol, on top of the packing's own strain.
+
+use super::{Advance, ProtocolError, StateMachine};
+use crate::kernel::{Configuration, Fire, FireParameters, Interaction, SoftSpherePotential};
+use serde::{Deserialize, Serialize};
+
+/// Parameters of quasi-static shear; defaults are the paper's (section II).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AqsParameters {
+    /// Largest strain, 0.1 (any value up to ≥ 1 works).
+    pub gamma_max: f64,
+    /// First strain point, 1e-9.
+    pub gamma_first: f64,
+    /// End of the logarithmic part, 1e-3.
+    pub gamma_log_end: f64,
+    /// Strain points per decade in the logarithmic part (not stated in the paper: 10).
+    pub points_per_decade: u32,
+    /// Fixed increment beyond `gamma_log_end`, 1e-3.
+    pub linear_increment: f64,
+    /// A stress decrease larger than this (units `ε/D_S²`) is a plastic event.
+    pub drop_threshold: f64,
+    /// FIRE at fixed strain (no shear stabilisation), mean `|F| < 1e-14`.
+    pub fire: FireParameters,
+    /// Pair potential.
+    pub potential: SoftSpherePotential,
+}
+
+impl Default for AqsParameters {
+    fn default() -> Self {
+        Self {
+            gamma_max: 0.1,
+            gamma_first: 1e-9,
+            gamma_log_end: 1e-3,
+            points_per_decade: 10,
+            linear_increment: 1e-3,
+            drop_threshold: 1e-12,
+            fire: FireParameters::default(),
+            potential: SoftSpherePotential::default(),
+        }
+    }
+}
+
+impl AqsParameters {
+    /// Checks the fields (message names the field and the allowed range).
+    pub fn validate(&self) -> Result<(), ProtocolError> {
+        let err = |f: &str, v: f64, r: &str| {
+            Err(ProtocolError::InvalidParameter(format!("{f} = {v} is out of range (allowed: {r})")))
+        };
+        if !(self.gamma_max.is_finite() && self.gamma_max > 0.0 && self.gamma_max <= 10.0) {
+            return err("gamma_max", self.gamma_max, "0 < gamma_max ≤ 10");
+        }
+        if !(self.gamma_first > 0.0 && self.gamma_first < self.gamma_log_end) {
+            return err("gamma_first", self.gamma_first, "0 < gamma_first < gamma_log_end");
+        }
+        if !(self.linear_increment > 0.0 && self.linear_increment <= 0.1) {
+            return err("linear_increment", self.linear_increment, "0 < increment ≤ 0.1");
+        }
+        if self.points_per_decade == 0 || self.points_per_decade > 1000 {
+            return err("points_per_decade", self.points_per_decade as f64, "1 … 1000");
+        }
+        Ok(())
+    }
+
+    /// The strain points `γ_k` (exclusive of 0), increasing, ending at `gamma_max`.
+    pub fn strains(&self) -> Vec<f64> {
+        let mut out = Vec::new();
+        let decades = (self.gamma_log_end / self.gamma_first).log10();
+        let n_log = (decades * self.points_per_decade as f64).round() as u32;
+        for k in 0..=n_log {
+            let g = self.gamma_first * 10f64.powf(k as f64 / self.points_per_decade as f64);
+            let g = if k == n_log { self.gamma_log_end } else { g };
+            if g >= self.gamma_max {
+                break;
+            }
+            out.push(g);
+        }
+        let mut m = 1u64;
+        loop {
+            let g = self.gamma_log_end + m as f64 * self.linear_increment;
+            if g >= self.gamma_max * (1.0 - 1e-12) {
+                break;
+            }
+            out.push(g);
+            m += 1;
+        }
+        out.push(self.gamma_max);
+        out
+    }
+}
+
+/// One quasi-static point.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AqsPoint {
+    /// Applied strain `γ`.
+    pub strain: f64,
+    /// `σ(γ)`.
+    pub shear_stress: f64,
+    /// `E(γ)` per particle.
+    pub energy_per_particle: f64,
+    /// Mean contact number without rattlers.
+    pub z: f64,
+    /// `G_qs(γ) = (σ(γ) − σ(0))/γ`.
+    pub modulus: f64,
+    /// FIRE iterations of this step.
+    pub iterations: u64,
+}
+
+/// A plastic event: a stress drop between two consecutive strain points.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StressDrop {
+    /// Strain after the drop.
+    pub strain: f64,
+    /// `σ` before − `σ` after (> 0).
+    pub size: f64,
+    /// Energy per particle released (before − after; may be negative at large strain steps).
+    pub energy_drop: f64,
+}
+
+/// The result of quasi-static shear.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AqsResult {
+    /// The parameters used.
+    pub parameters: AqsParameters,
+    /// `σ(0)`, `E(0)` of the input.
+    pub initial: AqsPoint,
+    /// One point per strain, in order.
+    pub points: Vec<AqsPoint>,
+    /// Plastic events.
+    pub drops: Vec<StressDrop>,
+    /// The configuration at `gamma_max`.
+    pub final_configuration: Configuration,
+}
+
+/// Checkpointable state of quasi-static shear.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct AqsState {
+    parameters: AqsParameters,
+    strains: Vec<f64>,
+    configuration: Configuration,
+    initial: Option<AqsPoint>,
+    points: Vec<AqsPoint>,
+    drops: Vec<StressDrop>,
+    #[serde(skip)]
+    workspace: Option<Box<(Interaction, Fire)>>,
+}
+
+impl AqsState {
+    /// The state before the first strain step.
+    pub fn new(parameters: AqsParameters, packing: Configuration) -> Self {
+        Self {
+            strains: parameters.strains(),
+            parameters,
+            configuration: packing,
+            initial: None,
+            points: Vec::new(),
+            drops: Vec::new(),
+            workspace: None,
+        }
+    }
+}
+
+impl StateMachine for AqsState {
+    type Output = AqsResult;
+    const NAME: &'static str = "aqs";
+
+    fn advance(&mut self) -> Result<Advance<AqsResult>, ProtocolError> {
+        let potential = self.parameters.potential;
+        let ws = self
+            .workspace
+            .get_or_insert_with(|| Box::new((Interaction::new(potential), Fire::new())));
+        let (interaction, fire) = &mut **ws;
+        interaction.reset();
+        let measure = |interaction: &mut Interaction, c: &Configuration, strain, sigma0, it| {
+            let o = interaction.observables(c);
+            AqsPoint {
+                strain,
+                shear_stress: o.shear_stress,
+                energy_per_particle: o.energy_per_particle,
+                z: o.z,
+                modulus: if strain > 0.0 { (o.shear_stress - sigma0) / strain } else { 0.0 },
+                iterations: it,
+            }
+        };
+        let Some(initial) = self.initial else {
+            self.initial = Some(measure(interaction, &self.configuration, 0.0, 0.0, 0));
+            return Ok(Advance::Continue);
+        };
+        let k = self.points.len();
+        let previous = self.points.last().copied().unwrap_or(initial);
+        let target = self.strains[k];
+        self.configuration.shear_affinely(target - previous.strain);
+        let m = fire
+            .minimize(interaction, &mut self.configuration, &self.parameters.fire)
+            .map_err(|source| ProtocolError::Kernel { stage: format!("aqs at gamma = {target:e}"), source })?;
+        let point = measure(interaction, &self.configuration, target, initial.shear_stress, m.iterations);
+        if previous.shear_stress - point.shear_stress > self.parameters.drop_threshold {
+            self.drops.push(StressDrop {
+                strain: target,
+                size: previous.shear_stress - point.shear_stress,
+                energy_drop: previous.energy_per_particle - point.energy_per_particle,
+            });
+        }
+        self.points.push(point);
+        if self.points.len() == self.strains.len() {
+            return Ok(Advance::Done(AqsResult {
+                parameters: self.parameters.clone(),
+                initial,
+                points: self.points.clone(),
+                drops: self.drops.clone(),
+                final_configuration: self.configuration.clone(),
+            }));
+        }
+        Ok(Advance::Continue)
+    }
+
+    fn progress(&self) -> (u64, u64) {
+        (self.points.len() as u64, self.strains.len() as u64)
+    }
+
+    fn describe(&self) -> String {
+        self.points.last().map(|p| format!("γ={:.3e} G={:.4e}", p.strain, p.modulus)).unwrap_or_default()
+    }
+}
+
+/// Quasi-static shear of a packing: the protocol's entry function.
+pub fn quasi_static_shear(
+    parameters: AqsParameters,
+    packing: Configuration,
+) -> Result<AqsResult, ProtocolError> {
+    parameters.validate()?;
+    super::drive(|| AqsState::new(parameters, packing), None, &mut super::NoProgress)
+}

@@ -1,0 +1,350 @@
+//! Step-strain relaxation `G(t)`, `E(t)`, `F(t)`, `δr(t)` (paper, section IV, eqns 7–9).
+//!
+//! At `t = 0` particles and box are sheared affinely, `x → x + γ y`; then `ζ ṙ = F` is
+//! integrated by explicit Euler at fixed `Δt` and fixed strain until mean `|F| < 1e-14` or
+//! `t_max`. Observables on a log-spaced grid of step numbers (≥ 20 per decade from the first
+//! step), plus `t = 0⁺` and the final state:
+//! - `G(t) = σ(t)/γ`;
+//! - `E(t) = E/N − E_{γ=0}` (energy per particle relative to the packing before the step);
+//! - `F(t) = (1/N) Σ|F_j|`;
+//! - `δr(t) = (1/N) Σ |r_j(t) − r_j(0⁺)|`, unwrapped displacements accumulated as `Σ F Δt`.
+//!
+//! `ΔO(t) = O(t) − O(∞)` with `O(∞)` the final state, and `f_O(t) = ΔO(t)/ΔO(0)` (eqn 8).
+//! The post-step and relaxed configurations are kept (the mode analysis needs both).
+//!
+//! Default `Δt = 0.1 t0`: explicit Euler is stable for `Δt < 2/λ_max` (λ_max ≈ 5–7 for these
+//! packings) and `G(t)` at `Δt` and `Δt/2` agree within 0.5 % (tested).
+
+use super::{Advance, ProtocolError, StateMachine};
+use crate::analysis::fits::{fit_power_law, PowerLawFit};
+use crate::kernel::interaction::force_norms;
+use crate::kernel::overdamped::{FixedStrain, Overdamped};
+use crate::kernel::{Configuration, Interaction, SoftSpherePotential};
+use serde::{Deserialize, Serialize};
+
+/// Parameters of step-strain relaxation.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StepParameters {
+    /// Step strain `γ` (any sign, `|γ| ≤ 10`).
+    pub strain: f64,
+    /// Euler time step `Δt` (units `t0`).
+    pub dt: f64,
+    /// Longest time simulated (units `t0`).
+    pub t_max: f64,
+    /// Stop when the mean `|F|` is below this, 1e-14.
+    pub mean_force_tolerance: f64,
+    /// Recorded points per decade of time, ≥ 20.
+    pub points_per_decade: u32,
+    /// Euler steps per unit of work (checkpoint granularity).
+    pub steps_per_advance: u64,
+    /// Pair potential.
+    pub potential: SoftSpherePotential,
+}
+
+impl StepParameters {
+    /// The defaults for a step of size `strain`.
+    pub fn new(strain: f64) -> Self {
+        Self {
+            strain,
+            dt: 0.1,
+            t_max: 1e7,
+            mean_force_tolerance: 1e-14,
+            points_per_decade: 20,
+            steps_per_advance: 50_000,
+            potential: SoftSpherePotential::default(),
+        }
+    }
+
+    /// Checks the fields (message names the field and the allowed range).
+    pub fn validate(&self) -> Result<(), ProtocolError> {
+        let err = |f: &str, v: f64, r: &str| {
+            Err(ProtocolError::InvalidParameter(format!("{f} = {v} is out of range (allowed: {r})")))
+        };
+        if !(self.strain.is_finite() && self.strain != 0.0 && self.strain.abs() <= 10.0) {
+            return err("strain", self.strain, "0 < |strain| ≤ 10");
+        }
+        if !(self.dt > 0.0 && self.dt <= 0.5) {
+            return err("dt", self.dt, "0 < dt ≤ 0.5 (Euler stability)");
+        }
+        if !(self.t_max >= self.dt && self.t_max <= 1e12) {
+            return err("t_max", self.t_max, "dt ≤ t_max ≤ 1e12");
+        }
+        if self.points_per_decade < 20 || self.points_per_decade > 1000 {
+            return err("points_per_decade", self.points_per_decade as f64, "20 … 1000");
+        }
+        if self.steps_per_advance == 0 {
+            return err("steps_per_advance", 0.0, "≥ 1");
+        }
+        Ok(())
+    }
+}
+
+/// Observables at one time.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RelaxationSample {
+    /// Time since the step (units `t0`).
+    pub time: f64,
+    /// `σ(t)`.
+    pub shear_stress: f64,
+    /// `G(t) = σ(t)/γ`.
+    pub modulus: f64,
+    /// `E(t) = E/N − E_{γ=0}`.
+    pub energy: f64,
+    /// `F(t)`, mean `|F_j|`.
+    pub mean_force: f64,
+    /// `δr(t)`.
+    pub displacement: f64,
+}
+
+/// Which recorded observable.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Observable {
+    /// `G(t)`.
+    Modulus,
+    /// `E(t)`.
+    Energy,
+    /// `F(t)`.
+    MeanForce,
+    /// `δr(t)`.
+    Displacement,
+}
+
+impl RelaxationSample {
+    /// The value of one observable.
+    pub fn get(&self, o: Observable) -> f64 {
+        match o {
+            Observable::Modulus => self.modulus,
+            Observable::Energy => self.energy,
+            Observable::MeanForce => self.mean_force,
+            Observable::Displacement => self.displacement,
+        }
+    }
+}
+
+/// Power-law exponents of the relaxation (slopes of `|ΔO|` against `t`; the paper's
+/// `β_O = −slope` for `G`, `E`, `F`, and `δr` grows with slope `≈ +1/4`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RelaxationExponents {
+    /// Fit of `ΔG(t)`.
+    pub modulus: Option<PowerLawFit>,
+    /// Fit of `ΔE(t)`.
+    pub energy: Option<PowerLawFit>,
+    /// Fit of `F(t)`.
+    pub mean_force: Option<PowerLawFit>,
+    /// Fit of `δr(t)`.
+    pub displacement: Option<PowerLawFit>,
+}
+
+/// The result of a step-strain run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StepResult {
+    /// The parameters used.
+    pub parameters: StepParameters,
+    /// `E_{γ=0}` per particle, before the step.
+    pub energy_before: f64,
+    /// `σ` before the step.
+    pub stress_before: f64,
+    /// `t = 0⁺`, the log grid, and the final state (last).
+    pub samples: Vec<RelaxationSample>,
+    /// Whether mean `|F|` reached the tolerance before `t_max`.
+    pub converged: bool,
+    /// Euler steps taken.
+    pub steps: u64,
+    /// Configuration right after the affine step, `r(0⁺)`.
+    pub post_step: Configuration,
+    /// Relaxed configuration, `r(∞)`.
+    pub relaxed: Configuration,
+}
+
+impl StepResult {
+    /// `O(∞)`: the final sample.
+    pub fn terminal(&self) -> RelaxationSample {
+        *self.samples.last().expect("at least t = 0 and the end")
+    }
+
+    /// `(t, ΔO(t) = O(t) − O(∞))` for every sample but the last.
+    pub fn delta(&self, o: Observable) -> Vec<(f64, f64)> {
+        let end = self.terminal().get(o);
+        let n = self.samples.len() - 1;
+        self.samples[..n].iter().map(|s| (s.time, s.get(o) - end)).collect()
+    }
+
+    /// `f_O(t) = ΔO(t)/ΔO(0)` (eqn 8).
+    pub fn normalized(&self, o: Observable) -> Vec<(f64, f64)> {
+        let d = self.delta(o);
+        let d0 = d.first().map(|p| p.1).unwrap_or(f64::NAN);
+        d.into_iter().map(|(t, v)| (t, v / d0)).collect()
+    }
+
+    /// Power-law fit of `|ΔO|` (of `δr` itself for the displacement, of `F` itself for the
+    /// force, both of which have `O(∞)` ≈ 0 or grow) over `[t_min, t_max]`.
+    pub fn fit(&self, o: Observable, t_min: f64, t_max: f64) -> Option<PowerLawFit> {
+        let (t, y): (Vec<f64>, Vec<f64>) = match o {
+            Observable::Modulus | Observable::Energy => {
+                self.delta(o).into_iter().map(|(t, v)| (t, v.abs())).unzip()
+            }
+            _ => self.samples.iter().map(|s| (s.time, s.get(o))).unzip(),
+        };
+        fit_power_law(&t, &y, t_min, t_max)
+    }
+
+    /// Exponents over the default window: from `t = 1` to the last time at which
+    /// `f_G(t) ≥ 0.02` (before `G` saturates at `G(∞)`); the window is stored in each fit.
+    pub fn exponents(&self) -> RelaxationExponents {
+        let t_max = self
+            .normalized(Observable::Modulus)
+            .iter()
+            .filter(|(_, f)| *f >= 0.02)
+            .map(|(t, _)| *t)
+            .fold(0.0, f64::max);
+        let fit = |o| self.fit(o, 1.0, t_max);
+        RelaxationExponents {
+            modulus: fit(Observable::Modulus),
+            energy: fit(Observable::Energy),
+            mean_force: fit(Observable::MeanForce),
+            displacement: fit(Observable::Displacement),
+        }
+    }
+}
+
+/// Checkpointable state of a step-strain run.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct StepState {
+    parameters: StepParameters,
+    configuration: Configuration,
+    post_step: Configuration,
+    energy_before: f64,
+    stress_before: f64,
+    /// Unwrapped displacement since `t = 0⁺`.
+    displacement: Vec<[f64; 2]>,
+    steps: u64,
+    next_record: u32,
+    samples: Vec<RelaxationSample>,
+    #[serde(skip)]
+    workspace: Option<Box<(Interaction, Overdamped)>>,
+}
+
+impl StepState {
+    /// Applies the step to `packing` and records `t = 0⁺`.
+    pub fn new(parameters: StepParameters, packing: Configuration) -> Self {
+        let mut interaction = Interaction::new(parameters.potential);
+        let before = interaction.observables(&packing);
+        let mut post_step = packing;
+        post_step.shear_affinely(parameters.strain);
+        let mut s = Self {
+            displacement: vec![[0.0; 2]; post_step.len()],
+            configuration: post_step.clone(),
+            post_step,
+            energy_before: before.energy_per_particle,
+            stress_before: before.shear_stress,
+            steps: 0,
+            next_record: 1,
+            samples: Vec::new(),
+            parameters,
+            workspace: None,
+        };
+        let mut integrator = Overdamped::new();
+        let ev = integrator.evaluate(&mut interaction, &s.configuration);
+        s.samples.push(s.sample(ev.shear_stress, ev.energy, integrator.forces()));
+        s
+    }
+
+    fn sample(&self, stress: f64, energy: f64, forces: &[[f64; 2]]) -> RelaxationSample {
+        let n = self.configuration.len() as f64;
+        let (mean_force, _) = force_norms(forces);
+        let displacement =
+            self.displacement.iter().map(|d| (d[0] * d[0] + d[1] * d[1]).sqrt()).sum::<f64>() / n;
+        RelaxationSample {
+            time: self.steps as f64 * self.parameters.dt,
+            shear_stress: stress,
+            modulus: stress / self.parameters.strain,
+            energy: energy / n - self.energy_before,
+            mean_force,
+            displacement,
+        }
+    }
+
+    /// The step number of the `i`-th log-grid point, `ceil(10^{i/ppd})`.
+    fn record_step(&self, i: u32) -> u64 {
+        10f64.powf(i as f64 / self.parameters.points_per_decade as f64).ceil() as u64
+    }
+
+    fn finish(&self, converged: bool) -> StepResult {
+        StepResult {
+            parameters: self.parameters.clone(),
+            energy_before: self.energy_before,
+            stress_before: self.stress_before,
+            samples: self.samples.clone(),
+            converged,
+            steps: self.steps,
+            post_step: self.post_step.clone(),
+            relaxed: self.configuration.clone(),
+        }
+    }
+}
+
+impl StateMachine for StepState {
+    type Output = StepResult;
+    const NAME: &'static str = "step";
+
+    fn advance(&mut self) -> Result<Advance<StepResult>, ProtocolError> {
+        let p = self.parameters.clone();
+        let mut ws = self
+            .workspace
+            .take()
+            .unwrap_or_else(|| Box::new((Interaction::new(p.potential), Overdamped::new())));
+        let (interaction, integrator) = &mut *ws;
+        // fresh list and forces at every unit of work: resumed runs stay bitwise identical
+        interaction.reset();
+        let mut ev = integrator.evaluate(interaction, &self.configuration);
+        let max_steps = (p.t_max / p.dt).floor() as u64;
+        let end = (self.steps + p.steps_per_advance).min(max_steps);
+        let mut converged = false;
+        while self.steps < end {
+            for (d, f) in self.displacement.iter_mut().zip(integrator.forces()) {
+                d[0] += f[0] * p.dt;
+                d[1] += f[1] * p.dt;
+            }
+            let t = self.steps as f64 * p.dt;
+            ev = integrator.step(interaction, &mut self.configuration, &FixedStrain, t, p.dt);
+            self.steps += 1;
+            let (mean_force, _) = force_norms(integrator.forces());
+            converged = mean_force < p.mean_force_tolerance;
+            if self.steps == self.record_step(self.next_record) || converged {
+                let s = self.sample(ev.shear_stress, ev.energy, integrator.forces());
+                self.samples.push(s);
+                while self.record_step(self.next_record) <= self.steps {
+                    self.next_record += 1;
+                }
+            }
+            if converged {
+                break;
+            }
+        }
+        let done = converged || self.steps >= max_steps;
+        if done && self.samples.last().map(|s| s.time) != Some(self.steps as f64 * p.dt) {
+            let s = self.sample(ev.shear_stress, ev.energy, integrator.forces());
+            self.samples.push(s);
+        }
+        self.workspace = Some(ws);
+        Ok(if done { Advance::Done(self.finish(converged)) } else { Advance::Continue })
+    }
+
+    fn progress(&self) -> (u64, u64) {
+        // progress in decades of time reached, out of the decades up to t_max
+        let decades = |t: f64| (t.max(self.parameters.dt) / self.parameters.dt).log10();
+        let now = decades(self.steps as f64 * self.parameters.dt);
+        ((now * 10.0) as u64, (decades(self.parameters.t_max) * 10.0) as u64)
+    }
+
+    fn describe(&self) -> String {
+        self.samples.last().map(|s| format!("t={:.3e} G={:.4e} F={:.2e}", s.time, s.modulus, s.mean_force)).unwrap_or_default()
+    }
+}
+
+/// Step-strain relaxation of a packing: the protocol's entry function.
+pub fn step_strain(parameters: StepParameters, packing: Configuration) -> Result<StepResult, ProtocolError> {
+    parameters.validate()?;
+    super::drive(|| StepState::new(parameters, packing), None, &mut super::NoProgress)
+}
