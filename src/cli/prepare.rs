@@ -8,12 +8,12 @@
 
 use super::progress::Bar;
 use anyhow::{bail, Context, Result};
+use jamrheo::io::atomic::replace_atomically;
 use jamrheo::io::{write_packing, PackingFile, ParameterValue};
 use jamrheo::kernel::Interaction;
 use jamrheo::protocol::prepare::{PrepareParameters, PrepareState, PreparedSample};
 use jamrheo::protocol::{drive, identity, CheckpointPolicy, StateMachine};
 use std::collections::BTreeMap;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -106,7 +106,6 @@ pub fn write_sample(sample: &PreparedSample, dir: &Path) -> Result<Vec<PathBuf>>
         paths.push(path);
     }
     let csv = dir.join(format!("seed{}_training.csv", p.seed));
-    let tmp = jamrheo::engine::checkpoint::temporary_path(&csv);
     let mut text = String::from("stage,phi,energy_per_particle,pressure,shear_stress,shear_strain,iterations\n");
     for q in &sample.path {
         text.push_str(&format!(
@@ -120,9 +119,7 @@ pub fn write_sample(sample: &PreparedSample, dir: &Path) -> Result<Vec<PathBuf>>
             q.iterations
         ));
     }
-    std::fs::File::create(&tmp)
-        .and_then(|mut f| f.write_all(text.as_bytes()).and_then(|_| f.sync_all()))
-        .and_then(|_| std::fs::rename(&tmp, &csv))
-        .with_context(|| format!("writing {}", csv.display()))?;
+    replace_atomically(&csv, |tmp| std::fs::write(tmp, text.as_bytes()))
+        .map_err(|e| anyhow::anyhow!("writing {}: {e}", csv.display()))?;
     Ok(paths)
 }

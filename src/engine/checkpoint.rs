@@ -6,6 +6,7 @@
 //! belongs to — protocol name, parameters and kernel version — compared on load, so a
 //! checkpoint is never resumed into a different job), attribute `format_version` = 1.
 
+use crate::io::atomic::replace_atomically;
 use serde::de::DeserializeOwned;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -36,23 +37,15 @@ fn io_err(path: &Path, e: impl std::fmt::Display) -> CheckpointError {
 pub fn save<S: Serialize>(path: &Path, identity: &str, state: &S) -> Result<(), CheckpointError> {
     let json = serde_json::to_vec(state)
         .map_err(|e| CheckpointError::State { path: path.to_path_buf(), message: e.to_string() })?;
-    let tmp = temporary_path(path);
-    let result = (|| -> hdf5::Result<()> {
-        let file = hdf5::File::create(&tmp)?;
+    replace_atomically(path, |tmp| -> hdf5::Result<()> {
+        let file = hdf5::File::create(tmp)?;
         file.new_attr::<i64>().create("format_version")?.write_scalar(&CHECKPOINT_FORMAT_VERSION)?;
         file.new_dataset_builder().with_data(&json[..]).create("state")?;
         file.new_dataset_builder().with_data(identity.as_bytes()).create("identity")?;
         file.flush()?;
-        Ok(())
-    })();
-    if let Err(e) = result {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(io_err(path, e));
-    }
-    std::fs::rename(&tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        io_err(path, e)
+        file.close()
     })
+    .map_err(|message| CheckpointError::Io { path: path.to_path_buf(), message })
 }
 
 /// Reads the state saved for `identity`; `Ok(None)` when there is no checkpoint at `path`.
@@ -80,12 +73,6 @@ pub fn remove(path: &Path) -> Result<(), CheckpointError> {
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
         Err(e) => Err(io_err(path, e)),
     }
-}
-
-/// The sibling temporary file used for atomic writes of `path`.
-pub fn temporary_path(path: &Path) -> PathBuf {
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    path.with_file_name(format!(".{name}.tmp-{}", std::process::id()))
 }
 
 #[cfg(test)]

@@ -1,9 +1,13 @@
 //! File formats. This module owns everything the crate reads from or writes to disk as data:
-//! at present the HDF5 packing file ([`packing`], specified in `docs/packing-format.md`), which
-//! stores one configuration, its potential, its observables and the protocol's metadata.
+//! the HDF5 packing file ([`packing`], specified in `docs/packing-format.md`), which stores one
+//! configuration, its potential, its observables and the protocol's metadata; result files
+//! of protocol runs ([`results`]); and atomic replacement of files ([`atomic`]).
 
+pub mod atomic;
 pub mod packing;
+pub mod results;
 
 pub use packing::{
     read_packing, write_packing, PackingError, PackingFile, ParameterValue, FORMAT_VERSION,
 };
+pub use results::{read_results, write_results, ResultFile, ResultFileError};
