@@ -46,6 +46,42 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Quasi-static shear G_qs(γ) of a packing (strain steps + FIRE at fixed strain).
+    #[command(allow_negative_numbers = true)]
+    Aqs {
+        /// Input packing file.
+        packing: PathBuf,
+        /// Largest strain, in (0, 10].
+        #[arg(long, default_value_t = 0.1)]
+        gamma_max: f64,
+        /// Result file (HDF5).
+        #[arg(long)]
+        out: PathBuf,
+        /// Print a JSON summary.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Step-strain relaxation G(t), E(t), F(t), δr(t) of a packing (overdamped Euler).
+    #[command(allow_negative_numbers = true)]
+    Step {
+        /// Input packing file.
+        packing: PathBuf,
+        /// Step strain γ, 0 < |γ| ≤ 10.
+        #[arg(long)]
+        gamma: f64,
+        /// Longest time simulated (units t0), ≥ dt.
+        #[arg(long)]
+        t_max: Option<f64>,
+        /// Euler time step (units t0), in (0, 0.5].
+        #[arg(long)]
+        dt: Option<f64>,
+        /// Result file (HDF5).
+        #[arg(long)]
+        out: PathBuf,
+        /// Print a JSON summary.
+        #[arg(long)]
+        json: bool,
+    },
     /// Train jammed packings (section II): find φJ for one seed, write packings at φJ + δφ.
     #[command(allow_negative_numbers = true)]
     Prepare {
@@ -85,6 +121,10 @@ fn run(args: Args) -> anyhow::Result<()> {
                 max_iterations,
                 json,
             })
+        }
+        Command::Aqs { packing, gamma_max, out, json } => cli::aqs::run(&packing, gamma_max, &out, json),
+        Command::Step { packing, gamma, t_max, dt, out, json } => {
+            cli::step::run(&packing, gamma, t_max, dt, &out, json)
         }
         Command::Prepare { n, seed, dphi, out, alpha, checkpoint_interval, json } => {
             cli::prepare::run(&cli::prepare::Options {

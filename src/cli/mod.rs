@@ -1,12 +1,28 @@
 //! Implementations of the subcommands: each resolves its raw flags into library parameters,
 //! calls the library, and prints. Errors are `anyhow` with context (the CLI edge).
 
+pub mod aqs;
 pub mod inspect;
 pub mod minimize;
 pub mod prepare;
 pub mod progress;
+pub mod step;
 
 use jamrheo::kernel::Observables;
+use jamrheo::protocol::CheckpointPolicy;
+use std::path::Path;
+use std::time::Duration;
+
+/// Checkpoint policy of a standalone run writing `out`: `.{out name}.checkpoint.h5` beside
+/// it, every 30 s. Rerunning the same command after an interruption resumes from it.
+pub fn checkpoint_beside(out: &Path, identity: String) -> CheckpointPolicy {
+    let name = out.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    CheckpointPolicy {
+        path: out.with_file_name(format!(".{name}.checkpoint.h5")),
+        identity,
+        interval: Duration::from_secs(30),
+    }
+}
 
 /// Prints observables as an aligned table.
 pub fn print_observables(o: &Observables) {

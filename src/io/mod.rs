@@ -5,6 +5,7 @@
 
 pub mod atomic;
 pub mod packing;
+pub mod records;
 pub mod results;
 
 pub use packing::{

@@ -10,16 +10,25 @@
 //! - `δr(t) = (1/N) Σ |r_j(t) − r_j(0⁺)|`, unwrapped displacements accumulated as `Σ F Δt`.
 //!
 //! `ΔO(t) = O(t) − O(∞)` with `O(∞)` the final state, and `f_O(t) = ΔO(t)/ΔO(0)` (eqn 8).
+//!
+//! Floating-point floor: an Euler move `F Δt` smaller than half an ulp of a position (≈ 1e-15
+//! for `L ≈ 10`, so `F ≈ 1e-14` at `Δt = 0.1`) no longer changes it, and mean `|F| < 1e-14`
+//! can become unreachable by the dynamics alone (it stalls at `N = 1156`). When `F` has fallen
+//! below `stall_force` and decayed by less than half over the last decade of time, the run
+//! is declared stalled and the terminal state `O(∞)` is completed by FIRE at fixed strain
+//! (inertia carries it below the floor); `terminal_by_minimization` records this.
 //! The post-step and relaxed configurations are kept (the mode analysis needs both).
 //!
-//! Default `Δt = 0.1 t0`: explicit Euler is stable for `Δt < 2/λ_max` (λ_max ≈ 5–7 for these
-//! packings) and `G(t)` at `Δt` and `Δt/2` agree within 0.5 % (tested).
+//! Default `Δt = 0.05 t0`. Euler's error is first order: measured at N = 128 (δφ = 1e-3 and
+//! 1e-2, γ = 1e-6), the largest relative difference of `G(t)` for `t ≥ 0.2` is 1.0–1.2 %
+//! between `Δt = 0.2` and `0.1`, 0.45–0.56 % between `0.1` and `0.05`; so `0.05` against
+//! `0.025` agrees within ≈ 0.3 % (tested: within 0.5 %).
 
 use super::{Advance, ProtocolError, StateMachine};
 use crate::analysis::fits::{fit_power_law, PowerLawFit};
 use crate::kernel::interaction::force_norms;
 use crate::kernel::overdamped::{FixedStrain, Overdamped};
-use crate::kernel::{Configuration, Interaction, SoftSpherePotential};
+use crate::kernel::{Configuration, Fire, FireParameters, Interaction, SoftSpherePotential};
 use serde::{Deserialize, Serialize};
 
 /// Parameters of step-strain relaxation.
@@ -37,6 +46,8 @@ pub struct StepParameters {
     pub points_per_decade: u32,
     /// Euler steps per unit of work (checkpoint granularity).
     pub steps_per_advance: u64,
+    /// Below this mean `|F|` a run whose force no longer decays is stalled (module docs).
+    pub stall_force: f64,
     /// Pair potential.
     pub potential: SoftSpherePotential,
 }
@@ -46,11 +57,12 @@ impl StepParameters {
     pub fn new(strain: f64) -> Self {
         Self {
             strain,
-            dt: 0.1,
+            dt: 0.05,
             t_max: 1e7,
             mean_force_tolerance: 1e-14,
             points_per_decade: 20,
             steps_per_advance: 50_000,
+            stall_force: 1e-11,
             potential: SoftSpherePotential::default(),
         }
     }
@@ -149,6 +161,9 @@ pub struct StepResult {
     pub samples: Vec<RelaxationSample>,
     /// Whether mean `|F|` reached the tolerance before `t_max`.
     pub converged: bool,
+    /// Whether the dynamics stalled at the floating-point floor and `O(∞)` was completed by
+    /// FIRE at fixed strain.
+    pub terminal_by_minimization: bool,
     /// Euler steps taken.
     pub steps: u64,
     /// Configuration right after the affine step, `r(0⁺)`.
@@ -270,13 +285,27 @@ impl StepState {
         10f64.powf(i as f64 / self.parameters.points_per_decade as f64).ceil() as u64
     }
 
-    fn finish(&self, converged: bool) -> StepResult {
+    /// True when the force has stalled: below `stall_force` and less than halved over the
+    /// last decade of recorded time.
+    fn stalled(&self) -> bool {
+        let ppd = self.parameters.points_per_decade as usize;
+        let n = self.samples.len();
+        if n <= ppd + 1 {
+            return false;
+        }
+        let now = self.samples[n - 1].mean_force;
+        let decade_ago = self.samples[n - 1 - ppd].mean_force;
+        now < self.parameters.stall_force && now > 0.5 * decade_ago
+    }
+
+    fn finish(&self, converged: bool, terminal_by_minimization: bool) -> StepResult {
         StepResult {
             parameters: self.parameters.clone(),
             energy_before: self.energy_before,
             stress_before: self.stress_before,
             samples: self.samples.clone(),
             converged,
+            terminal_by_minimization,
             steps: self.steps,
             post_step: self.post_step.clone(),
             relaxed: self.configuration.clone(),
@@ -301,6 +330,7 @@ impl StateMachine for StepState {
         let max_steps = (p.t_max / p.dt).floor() as u64;
         let end = (self.steps + p.steps_per_advance).min(max_steps);
         let mut converged = false;
+        let mut stalled = false;
         while self.steps < end {
             for (d, f) in self.displacement.iter_mut().zip(integrator.forces()) {
                 d[0] += f[0] * p.dt;
@@ -317,18 +347,37 @@ impl StateMachine for StepState {
                 while self.record_step(self.next_record) <= self.steps {
                     self.next_record += 1;
                 }
+                stalled = !converged && self.stalled();
             }
-            if converged {
+            if converged || stalled {
                 break;
             }
         }
-        let done = converged || self.steps >= max_steps;
-        if done && self.samples.last().map(|s| s.time) != Some(self.steps as f64 * p.dt) {
+        let mut by_minimization = false;
+        if stalled {
+            // complete O(∞) by FIRE at fixed strain (module docs); displacements follow
+            let before = self.configuration.clone();
+            let fire = FireParameters { mean_force_tolerance: p.mean_force_tolerance, ..FireParameters::default() };
+            interaction.reset();
+            let m = Fire::new()
+                .minimize(interaction, &mut self.configuration, &fire)
+                .map_err(|source| ProtocolError::Kernel { stage: "step: terminal minimisation".into(), source })?;
+            for ((d, a), b) in self.displacement.iter_mut().zip(&before.positions).zip(&self.configuration.positions) {
+                let [dx, dy] = self.configuration.cell.separation(*b, *a);
+                d[0] += dx;
+                d[1] += dy;
+            }
+            ev = m.evaluation;
+            integrator.evaluate(interaction, &self.configuration);
+            by_minimization = true;
+        }
+        let done = converged || stalled || self.steps >= max_steps;
+        if done && (by_minimization || self.samples.last().map(|s| s.time) != Some(self.steps as f64 * p.dt)) {
             let s = self.sample(ev.shear_stress, ev.energy, integrator.forces());
             self.samples.push(s);
         }
         self.workspace = Some(ws);
-        Ok(if done { Advance::Done(self.finish(converged)) } else { Advance::Continue })
+        Ok(if done { Advance::Done(self.finish(converged || by_minimization, by_minimization)) } else { Advance::Continue })
     }
 
     fn progress(&self) -> (u64, u64) {

@@ -1,0 +1,67 @@
+//! `jamrheo step PACKING --gamma G [--t-max T] [--dt DT] --out FILE [--json]`: step-strain
+//! relaxation, standalone.
+
+use super::progress::Bar;
+use anyhow::Result;
+use jamrheo::io::records::step_record;
+use jamrheo::io::{read_packing, write_results, ParameterValue};
+use jamrheo::protocol::step::{StepParameters, StepState};
+use jamrheo::protocol::{drive, identity, StateMachine};
+use std::path::Path;
+
+/// Runs a step strain `gamma` on `packing` and writes the result file.
+pub fn run(packing: &Path, gamma: f64, t_max: Option<f64>, dt: Option<f64>, out: &Path, json: bool) -> Result<()> {
+    let input = read_packing(packing)?;
+    let mut parameters = StepParameters::new(gamma);
+    parameters.potential = input.potential;
+    if let Some(t) = t_max {
+        parameters.t_max = t;
+    }
+    if let Some(d) = dt {
+        parameters.dt = d;
+    }
+    parameters.validate().map_err(|e| {
+        let m = e.to_string();
+        anyhow::anyhow!("--{}", if m.starts_with("strain") { m.replacen("strain", "gamma", 1) } else { m.replace('_', "-") })
+    })?;
+    let policy = super::checkpoint_beside(out, identity(StepState::NAME, &(&parameters, &input.configuration)));
+    let mut bar = Bar::new("step");
+    let result = drive(|| StepState::new(parameters, input.configuration), Some(&policy), &mut bar)?;
+    bar.finish();
+    let record = step_record(&result);
+    write_results(out, &record)?;
+    let num = |k: &str| match record.attributes.get(k) {
+        Some(ParameterValue::Number(x)) if x.is_finite() => serde_json::json!(x),
+        _ => serde_json::Value::Null,
+    };
+    if json {
+        println!(
+            "{}",
+            serde_json::json!({
+                "gamma": gamma,
+                "g0": num("g0"),
+                "g_inf": num("g_inf"),
+                "time": record.series["time"],
+                "g_t": record.series["g_t"],
+                "energy_t": record.series["energy_t"],
+                "force_t": record.series["force_t"],
+                "dr_t": record.series["dr_t"],
+                "beta_g": num("beta_g"),
+                "beta_e": num("beta_e"),
+                "beta_f": num("beta_f"),
+                "beta_dr": num("beta_dr"),
+                "converged": result.converged,
+            })
+        );
+    } else {
+        println!(
+            "G(0) = {:.6e}, G(∞) = {:.6e} after t = {:.3e} ({} steps) -> {}",
+            result.samples[0].modulus,
+            result.terminal().modulus,
+            result.terminal().time,
+            result.steps,
+            out.display()
+        );
+    }
+    Ok(())
+}
