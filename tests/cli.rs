@@ -208,3 +208,61 @@ fn prepare_killed_with_sigkill_resumes_to_a_bitwise_identical_result() {
         std::fs::read(b.join("seed3_training.csv")).unwrap()
     );
 }
+
+/// A jammed packing made quickly: random start at φ = 0.9, shear-stabilised FIRE via the CLI.
+fn make_jammed_packing(dir: &Path) -> std::path::PathBuf {
+    let input = make_random_packing(dir);
+    let out = dir.join("jammed.h5");
+    let o = jamrheo(&["minimize", input.to_str().unwrap(), "--out", out.to_str().unwrap(), "--shear-stabilize"]);
+    assert!(o.status.success());
+    out
+}
+
+#[test]
+fn aqs_and_step_write_result_files_and_json_summaries() {
+    let dir = tempfile::tempdir().unwrap();
+    let packing = make_jammed_packing(dir.path());
+    let p = packing.to_str().unwrap();
+    let aqs_out = dir.path().join("aqs.h5");
+    let o = jamrheo(&["aqs", p, "--gamma-max", "2e-3", "--out", aqs_out.to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let strain = v["strain"].as_array().unwrap();
+    assert_eq!(strain.len(), v["g_qs"].as_array().unwrap().len());
+    assert_eq!(strain[0].as_f64().unwrap(), 1e-9);
+    assert_eq!(strain.last().unwrap().as_f64().unwrap(), 2e-3);
+    let g_lin = v["g_qs_linear"].as_f64().unwrap();
+    assert!(g_lin > 0.0);
+    let record = jamrheo::io::read_results(&aqs_out).unwrap();
+    assert_eq!(record.kind, "aqs");
+    assert_eq!(record.series["g_qs"][0], g_lin);
+    assert!(record.configurations.contains_key("final"));
+
+    let step_out = dir.path().join("step.h5");
+    let o = jamrheo(&["step", p, "--gamma", "1e-6", "--out", step_out.to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for key in ["gamma", "g0", "g_inf", "time", "g_t", "energy_t", "force_t", "dr_t", "beta_g", "beta_e", "beta_f", "beta_dr"] {
+        assert!(!v[key].is_null(), "missing {key}");
+    }
+    let n = v["time"].as_array().unwrap().len();
+    assert!(n > 40, "≥ 20 points per decade: {n}");
+    assert_eq!(v["g_t"].as_array().unwrap().len(), n);
+    let g_inf = v["g_inf"].as_f64().unwrap();
+    assert!((g_inf - g_lin).abs() < 0.02 * g_lin, "G(∞) {g_inf} vs G_qs {g_lin}");
+    assert!(v["g0"].as_f64().unwrap() > g_inf);
+    let record = jamrheo::io::read_results(&step_out).unwrap();
+    assert!(record.configurations.contains_key("post_step") && record.configurations.contains_key("relaxed"));
+
+    let bad = dir.path().join("bad.h5");
+    for args in [
+        vec!["step", p, "--gamma", "0", "--out", bad.to_str().unwrap()],
+        vec!["step", p, "--gamma", "1e-6", "--dt", "2", "--out", bad.to_str().unwrap()],
+        vec!["aqs", p, "--gamma-max", "-1", "--out", bad.to_str().unwrap()],
+    ] {
+        let o = jamrheo(&args);
+        assert_eq!(o.status.code(), Some(1));
+        assert!(stderr_line(&o).contains("--"));
+        assert!(!bad.exists());
+    }
+}

@@ -78,6 +78,13 @@ fn step_strain_relaxes_to_the_quasi_static_modulus_without_drift() {
         }
         let drift = cm[0].hypot(cm[1]);
         assert!(drift < 1e-6 * step.terminal().displacement, "CM drift {drift:e}");
+        // the Fourier transform of G(t) (eqn 7) has the right limits: G'(ω → 0) = G_qs,
+        // G'(ω → ∞) = G(0), G'' → 0 at both ends
+        let (g1_low, g2_low) = step.fourier_modulus(1e-9);
+        assert!((g1_low - g_inf).abs() < 1e-6 * g_inf && g2_low.abs() < 1e-3 * g_inf);
+        let (g1_high, g2_high) = step.fourier_modulus(1e4);
+        assert!((g1_high - g0).abs() < 0.01 * g0, "G'(∞) {g1_high} vs G(0) {g0}");
+        assert!(g2_high.abs() < 0.05 * g0, "G''(∞) {g2_high}");
         let ex = step.exponents();
         let bg = -ex.modulus.unwrap().slope;
         assert!(bg > 0.2 && bg < 1.5, "β_G = {bg}");

@@ -22,7 +22,7 @@ pub fn run(packing: &Path, gamma: f64, t_max: Option<f64>, dt: Option<f64>, out:
     }
     parameters.validate().map_err(|e| {
         let m = e.to_string();
-        anyhow::anyhow!("--{}", if m.starts_with("strain") { m.replacen("strain", "gamma", 1) } else { m.replace('_', "-") })
+        anyhow::anyhow!("--{}", if m.starts_with("strain") { m.replace("strain", "gamma") } else { m.replace('_', "-") })
     })?;
     let policy = super::checkpoint_beside(out, identity(StepState::NAME, &(&parameters, &input.configuration)));
     let mut bar = Bar::new("step");

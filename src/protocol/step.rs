@@ -26,6 +26,7 @@
 
 use super::{Advance, ProtocolError, StateMachine};
 use crate::analysis::fits::{fit_power_law, PowerLawFit};
+use crate::analysis::fourier::complex_modulus;
 use crate::kernel::interaction::force_norms;
 use crate::kernel::overdamped::{FixedStrain, Overdamped};
 use crate::kernel::{Configuration, Fire, FireParameters, Interaction, SoftSpherePotential};
@@ -190,6 +191,13 @@ impl StepResult {
         let d = self.delta(o);
         let d0 = d.first().map(|p| p.1).unwrap_or(f64::NAN);
         d.into_iter().map(|(t, v)| (t, v / d0)).collect()
+    }
+
+    /// `G*_FT(ω) = G_qs + iω ∫ e^{−iωt} ΔG(t) dt` (eqn 7) from this relaxation, with
+    /// `G_qs = G(∞)`; returns `(G', G'')` (see [`crate::analysis::fourier`]).
+    pub fn fourier_modulus(&self, omega: f64) -> (f64, f64) {
+        let (t, dg): (Vec<f64>, Vec<f64>) = self.delta(Observable::Modulus).into_iter().unzip();
+        complex_modulus(self.terminal().modulus, &t, &dg, omega)
     }
 
     /// Power-law fit of `|ΔO|` (of `δr` itself for the displacement, of `F` itself for the
