@@ -3,7 +3,7 @@
 
 use jamrheo::kernel::neighbour::brute_force_pairs;
 use jamrheo::kernel::{
-    Configuration, Evaluation, Fire, FireParameters, ForceField, Interaction, LeesEdwardsBox,
+    Configuration, DtGrowth, Evaluation, Fire, FireParameters, ForceField, Interaction, LeesEdwardsBox,
     Mixture, NeighbourList, SoftSpherePotential,
 };
 use jamrheo::random::random_configuration;
@@ -271,12 +271,24 @@ fn fire_on_a_quadratic_bowl_finds_the_centre_and_decreases_the_energy() {
     for (j, p) in c.positions.iter().enumerate() {
         assert!((p[0] - centre[j][0]).abs() < 1e-10 && (p[1] - centre[j][1]).abs() < 1e-10);
     }
-    // FIRE restarts on P <= 0, so the energy may rise for one step before a restart; between
-    // restarts it must not rise by more than the last step's decrease.
+    // the energy never rises (beyond rounding) on the way down
     let e = &bowl.energies;
     let rises = e.windows(2).filter(|w| w[1] > w[0] * (1.0 + 1e-12)).count();
-    assert!(rises * 20 < e.len(), "energy rose {rises} times in {} steps", e.len());
+    assert_eq!(rises, 0, "energy rose {rises} times in {} steps", e.len());
     assert!(e.last().unwrap() < &(e[0] * 1e-20));
+}
+
+#[test]
+fn both_readings_of_the_dt_growth_rule_converge() {
+    let mut iterations = Vec::new();
+    for growth in [DtGrowth::ResetCounter, DtGrowth::EveryStep] {
+        let mut c = random_configuration(128, &Mixture::default(), 0.86, 2);
+        let m = minimize(&mut c, &FireParameters { dt_growth: growth, ..FireParameters::default() });
+        assert!(m.mean_force < 1e-14);
+        iterations.push(m.iterations);
+    }
+    // the rule is live: the two readings take different paths (12592 vs 15516 iterations here)
+    assert_ne!(iterations[0], iterations[1]);
 }
 
 #[test]
