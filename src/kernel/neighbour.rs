@@ -7,7 +7,8 @@
 //! `r_j = r_j⁰ + Δγ y_j⁰ e_x + d_j`, the change of any pair separation is
 //! `d_j − d_k + Δγ Δy⁰_jk e_x`, bounded by `2 max|d| + |Δγ| r_list`. The list is rebuilt when that
 //! bound exceeds the skin (the affine part is therefore included, but only as the pair
-//! separation actually feels it), and whenever the box side changed.
+//! separation actually feels it), whenever the box side changed, and whenever a particle
+//! wrapped across the box (its raw displacement is then of order L).
 //!
 //! Cells are square, at least `max D + skin` wide. A row of cells seen across the top (bottom)
 //! boundary is shifted by `+offset` (`−offset`), so the cells searched in such a row are found
@@ -91,12 +92,20 @@ impl NeighbourList {
         }
         let limit = 0.5 * (self.skin - affine_bound);
         let limit2 = limit * limit;
-        let l = cfg.cell.length();
-        let offset = cfg.cell.image_offset();
-        cfg.positions.iter().zip(&self.reference_positions).any(|(p, p0)| {
-            let [dx, dy] = minimum_image(p[0] - (p0[0] + dgamma * p0[1]), p[1] - p0[1], l, offset);
-            dx * dx + dy * dy > limit2
-        })
+        // Raw differences, no minimum image: a particle that wrapped across the box since the
+        // build shows a displacement of order L and triggers a (conservative) rebuild. The
+        // branch-free max-reduction vectorises.
+        let max2 = cfg
+            .positions
+            .iter()
+            .zip(&self.reference_positions)
+            .map(|(p, p0)| {
+                let dx = p[0] - (p0[0] + dgamma * p0[1]);
+                let dy = p[1] - p0[1];
+                dx * dx + dy * dy
+            })
+            .fold(0.0, f64::max);
+        max2 > limit2
     }
 
     /// Builds the list from scratch through the cell list.
