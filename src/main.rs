@@ -71,6 +71,36 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Oscillatory shear γ0 sin(ωt) to the stationary state (section III): G', G'', harmonics.
+    #[command(allow_negative_numbers = true)]
+    Oscillate {
+        /// Input packing file.
+        file: PathBuf,
+        /// Angular frequency ω (units 1/t0), in [1e-7, 100].
+        #[arg(long)]
+        omega: f64,
+        /// Strain amplitude γ0, in (0, 10].
+        #[arg(long)]
+        gamma: f64,
+        /// Largest Euler step, in (0, 0.2]; the cycle gets ⌈2π/(ω dt)⌉ ≥ 512 steps (default 0.1).
+        #[arg(long)]
+        dt: Option<f64>,
+        /// Cycle cap, in [3, 1e7].
+        #[arg(long, default_value_t = 100)]
+        max_cycles: u64,
+        /// Skip the quasi-static reference G_qs(γ0) (then delta_storage_modulus is null).
+        #[arg(long)]
+        no_quasi_static: bool,
+        /// Seconds of wall time between checkpoints (> 0).
+        #[arg(long, default_value_t = 30.0)]
+        checkpoint_interval: f64,
+        /// Result file (HDF5, docs/oscillatory.md; written atomically).
+        #[arg(long)]
+        out: PathBuf,
+        /// Print the JSON summary.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
@@ -97,6 +127,27 @@ fn run(args: Args) -> anyhow::Result<()> {
                 json,
             })
         }
+        Command::Oscillate {
+            file,
+            omega,
+            gamma,
+            dt,
+            max_cycles,
+            no_quasi_static,
+            checkpoint_interval,
+            out,
+            json,
+        } => cli::oscillate::run(&cli::oscillate::Options {
+            file,
+            omega,
+            gamma,
+            dt,
+            max_cycles,
+            no_quasi_static,
+            checkpoint_interval,
+            out,
+            json,
+        }),
     }
 }
 

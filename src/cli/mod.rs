@@ -3,6 +3,7 @@
 
 pub mod inspect;
 pub mod minimize;
+pub mod oscillate;
 pub mod prepare;
 pub mod progress;
 

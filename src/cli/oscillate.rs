@@ -1,0 +1,204 @@
+//! `jamrheo oscillate PACKING --omega W --gamma G [--dt DT] [--max-cycles K] --out FILE [--json]`:
+//! oscillatory shear to the stationary state (section III), `G'`, `G''`, harmonics, class.
+//!
+//! Resumable: the state machine is checkpointed to `.<FILE name>.checkpoint.h5` next to `FILE`
+//! at most every `--checkpoint-interval` seconds; rerunning the same command resumes from it
+//! bitwise identically. The result (HDF5, docs/oscillatory.md) is written atomically at the end.
+
+use super::progress::Bar;
+use anyhow::{bail, Result};
+use jamrheo::io::{read_packing, write_results, ResultFile};
+use jamrheo::protocol::oscillatory::{
+    steps_per_cycle_for, OscillatoryParameters, OscillatoryResult, OscillatoryState, DEFAULT_DT,
+    MAX_DT,
+};
+use jamrheo::protocol::{drive, identity, CheckpointPolicy, StateMachine};
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// Resolved flags of `oscillate`.
+pub struct Options {
+    pub file: PathBuf,
+    pub omega: f64,
+    pub gamma: f64,
+    pub dt: Option<f64>,
+    pub max_cycles: u64,
+    pub no_quasi_static: bool,
+    pub checkpoint_interval: f64,
+    pub out: PathBuf,
+    pub json: bool,
+}
+
+/// Checks the flags (each message names the flag and its range) and builds the parameters.
+fn parameters(o: &Options) -> Result<OscillatoryParameters> {
+    if !(o.omega >= 1e-7 && o.omega <= 100.0) {
+        bail!("--omega = {} is out of range (allowed: 1e-7 ≤ omega ≤ 100)", o.omega);
+    }
+    if !(o.gamma.is_finite() && o.gamma > 0.0 && o.gamma <= 10.0) {
+        bail!("--gamma = {} is out of range (allowed: 0 < gamma ≤ 10)", o.gamma);
+    }
+    if let Some(dt) = o.dt {
+        if !(dt > 0.0 && dt <= MAX_DT) {
+            bail!("--dt = {dt} is out of range (allowed: 0 < dt ≤ {MAX_DT}, Euler stability)");
+        }
+        if steps_per_cycle_for(o.omega, dt) > 1_000_000_000 {
+            bail!("--dt = {dt} is out of range (allowed: at most 1e9 steps per cycle, dt ≥ 2π/(1e9·omega))");
+        }
+    }
+    if !(3..=10_000_000).contains(&o.max_cycles) {
+        bail!("--max-cycles = {} is out of range (allowed: 3 … 1e7)", o.max_cycles);
+    }
+    if !(o.checkpoint_interval.is_finite() && o.checkpoint_interval > 0.0) {
+        bail!("--checkpoint-interval = {} is out of range (allowed: > 0 seconds)", o.checkpoint_interval);
+    }
+    let mut p = OscillatoryParameters::new(o.gamma, o.omega);
+    p.steps_per_cycle = steps_per_cycle_for(o.omega, o.dt.unwrap_or(DEFAULT_DT));
+    p.max_cycles = o.max_cycles;
+    p.quasi_static_reference = !o.no_quasi_static;
+    p.validate()?;
+    Ok(p)
+}
+
+/// Runs (or resumes) oscillatory shear and writes the result file.
+pub fn run(o: &Options) -> Result<()> {
+    let mut p = parameters(o)?;
+    let packing = read_packing(&o.file)?;
+    p.potential = packing.potential;
+    p.validate()?;
+    let name = o.out.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let checkpoint = o.out.with_file_name(format!(".{name}.checkpoint.h5"));
+    // the job is the parameters and the exact input configuration
+    let policy = CheckpointPolicy {
+        path: checkpoint,
+        identity: identity(OscillatoryState::NAME, &(&p, &packing.configuration)),
+        interval: Duration::from_secs_f64(o.checkpoint_interval),
+    };
+    let mut bar = Bar::new("oscillate");
+    let configuration = packing.configuration.clone();
+    let result = drive(|| OscillatoryState::new(p, configuration), Some(&policy), &mut bar)?;
+    bar.finish();
+    write_results(&o.out, &result_file(&result, &o.file))?;
+    let summary = summary(&result);
+    if o.json {
+        println!("{summary}");
+    } else {
+        println!(
+            "G' = {:.6e} ± {:.1e}, G'' = {:.6e} ± {:.1e}, delta G' = {}, I3/I1 = {:.3e}",
+            result.storage_modulus,
+            result.storage_modulus_spread,
+            result.loss_modulus,
+            result.loss_modulus_spread,
+            result.delta_storage_modulus.map(|d| format!("{d:.6e}")).unwrap_or("-".into()),
+            result.third_harmonic_ratio
+        );
+        println!(
+            "{} cycles of {} steps (dt = {:.5}), stationary: {}, reversibility: {} -> {}",
+            result.cycles,
+            result.parameters.steps_per_cycle,
+            result.dt,
+            result.stationary,
+            result.reversibility.class.as_str(),
+            o.out.display()
+        );
+    }
+    Ok(())
+}
+
+/// The JSON summary (keys documented in docs/oscillatory.md).
+pub fn summary(r: &OscillatoryResult) -> serde_json::Value {
+    let h = |i: usize| {
+        serde_json::json!({
+            "order": r.harmonics[i].order,
+            "amplitude": r.harmonics[i].amplitude(),
+            "phase": r.harmonics[i].phase(),
+        })
+    };
+    serde_json::json!({
+        "storage_modulus": r.storage_modulus,
+        "loss_modulus": r.loss_modulus,
+        "storage_modulus_spread": r.storage_modulus_spread,
+        "loss_modulus_spread": r.loss_modulus_spread,
+        "delta_storage_modulus": r.delta_storage_modulus,
+        "quasi_static_modulus": r.quasi_static_modulus,
+        "harmonics": {
+            "first": h(0),
+            "third": h(1),
+            "fifth": h(2),
+            "i3_over_i1": r.third_harmonic_ratio,
+            "i5_over_i1": r.fifth_harmonic_ratio,
+        },
+        "cycles": r.cycles,
+        "stationary": r.stationary,
+        "transient_cycles": r.transient_cycles,
+        "reversibility": r.reversibility.class.as_str(),
+        "stroboscopic_displacement": r.reversibility.stroboscopic_displacement,
+        "nonaffine_excursion": r.reversibility.nonaffine_excursion,
+        "contact_changes": r.reversibility.contact_changes,
+        "msd_growth_per_cycle": r.reversibility.msd_growth_per_cycle,
+        "omega": r.parameters.angular_frequency,
+        "gamma": r.parameters.amplitude,
+        "dt": r.dt,
+        "steps_per_cycle": r.parameters.steps_per_cycle,
+    })
+}
+
+/// The HDF5 result: parameters and summary as attributes, the last cycle and the per-cycle
+/// record as series, the final configuration.
+pub fn result_file(r: &OscillatoryResult, input: &std::path::Path) -> ResultFile {
+    let p = &r.parameters;
+    let mut f = ResultFile::new("oscillatory");
+    f.text("packing", &input.display().to_string());
+    f.number("omega", p.angular_frequency)
+        .number("gamma", p.amplitude)
+        .number("dt", r.dt)
+        .number("steps_per_cycle", p.steps_per_cycle as f64)
+        .number("max_cycles", p.max_cycles as f64)
+        .number("averaging_cycles", p.averaging_cycles as f64)
+        .number("displacement_tolerance", p.displacement_tolerance)
+        .number("modulus_tolerance", p.modulus_tolerance)
+        .number("point_tolerance", p.point_tolerance)
+        .number("samples_per_cycle", p.samples_per_cycle as f64)
+        .number("storage_modulus", r.storage_modulus)
+        .number("loss_modulus", r.loss_modulus)
+        .number("storage_modulus_spread", r.storage_modulus_spread)
+        .number("loss_modulus_spread", r.loss_modulus_spread)
+        .number("averaged_cycles", r.averaged_cycles as f64)
+        .number("cycles", r.cycles as f64)
+        .number("stationary", if r.stationary { 1.0 } else { 0.0 })
+        .number("transient_cycles", r.transient_cycles.map(|c| c as f64).unwrap_or(f64::NAN))
+        .number("i3_over_i1", r.third_harmonic_ratio)
+        .number("i5_over_i1", r.fifth_harmonic_ratio)
+        .text("reversibility", r.reversibility.class.as_str())
+        .number("stroboscopic_displacement", r.reversibility.stroboscopic_displacement)
+        .number("nonaffine_excursion", r.reversibility.nonaffine_excursion)
+        .number("contact_changes", r.reversibility.contact_changes as f64)
+        .number("msd_growth_per_cycle", r.reversibility.msd_growth_per_cycle);
+    if let (Some(g), Some(d)) = (r.quasi_static_modulus, r.delta_storage_modulus) {
+        f.number("quasi_static_modulus", g).number("delta_storage_modulus", d);
+    }
+    for (h, name) in r.harmonics.iter().zip(["first", "third", "fifth"]) {
+        f.number(&format!("harmonic_{name}_amplitude"), h.amplitude())
+            .number(&format!("harmonic_{name}_phase"), h.phase());
+    }
+    f.curve("last_cycle_time", r.last_cycle.time.clone())
+        .curve("last_cycle_strain", r.last_cycle.strain.clone())
+        .curve("last_cycle_stress", r.last_cycle.stress.clone());
+    let col = |g: fn(&jamrheo::protocol::oscillatory::CycleRecord) -> f64| -> Vec<f64> {
+        r.records.iter().map(g).collect()
+    };
+    f.curve("cycle", col(|c| c.cycle as f64))
+        .curve("cycle_storage_modulus", col(|c| c.storage_modulus))
+        .curve("cycle_loss_modulus", col(|c| c.loss_modulus))
+        .curve("cycle_third_harmonic", col(|c| c.harmonics[1].amplitude()))
+        .curve("cycle_fifth_harmonic", col(|c| c.harmonics[2].amplitude()))
+        .curve("cycle_mean_stress", col(|c| c.mean_stress))
+        .curve("cycle_stroboscopic_displacement", col(|c| c.stroboscopic_displacement))
+        .curve("cycle_stroboscopic_msd", col(|c| c.stroboscopic_msd))
+        .curve("cycle_stroboscopic_contact_changes", col(|c| c.stroboscopic_contact_changes as f64))
+        .curve("cycle_modulus_change", col(|c| c.modulus_change))
+        .curve("cycle_nonaffine_excursion", col(|c| c.nonaffine_excursion))
+        .curve("cycle_contact_changes", col(|c| c.contact_changes as f64))
+        .curve("cycle_stationary", col(|c| if c.stationary { 1.0 } else { 0.0 }));
+    f.configuration("final", &r.final_configuration);
+    f
+}

@@ -1,0 +1,686 @@
+//! Oscillatory shear to the stationary state: `G'(ω, γ0)`, `G''(ω, γ0)`, higher harmonics and
+//! the reversibility class (paper, section III and eqn 6; dynamics of section II, eqn 2).
+//!
+//! The strain is `γ(t) = γ0 sin(ωt)` on top of the packing's own strain. The overdamped
+//! equation `ζ(ṙ_j − γ̇(t) y_j e_x) = F_j` is integrated by
+//! [`Overdamped::step`](crate::kernel::overdamped::Overdamped::step) with the
+//! [`OscillatoryShear`] history: an Euler move `r += F Δt`, then the affine advection of
+//! particles and Lees-Edwards box by `Δγ = γ(t + Δt) − γ(t)`. A cycle is an integer number `M`
+//! of steps, `Δt = 2π/(ωM)`, so the step times `t_k = kΔt` sample every cycle at the same
+//! phases.
+//!
+//! Per cycle `c` (steps `cM + 1 … (c+1)M`):
+//! - `G'_c`, `G''_c` from eqn 6 by the trapezoid rule on the recorded `σ(t_k)`, with
+//!   `sin(ωt_k)`, `cos(ωt_k)` at the same times ([`crate::analysis::harmonics`]); the 3rd and 5th
+//!   harmonics the same way;
+//! - the stroboscopic displacement `d_c = ⟨|r_j((c+1)T) − r_j(cT)|⟩/γ0` (units `D_S`), from the
+//!   minimum-image difference of the configurations at the two cycle ends (both at `γ = 0`), and
+//!   the stroboscopic mean-square displacement `⟨|R_j(c)|²⟩` with `R_j` the sum of those
+//!   differences since the start;
+//! - the non-affine excursion within the cycle, `max_t ⟨|u_j(t)|⟩/γ0` with `u_j = Σ F_j Δt` since
+//!   the cycle started (the Euler part of the motion is exactly the non-affine part), and the
+//!   number of contact changes against the contacts at the cycle start, both sampled at
+//!   `samples_per_cycle` equally spaced steps of the cycle (the last at its end);
+//! - the relative modulus change `max(|ΔG'|, |ΔG''|)/|G*_c|` against the previous cycle.
+//!
+//! A cycle is *stationary* when `d_c ≤ displacement_tolerance` and the modulus change is
+//! `≤ modulus_tolerance`; the run stops when `averaging_cycles` consecutive cycles are
+//! stationary, and the moduli are the mean over them with their standard deviation. At the
+//! `max_cycles` cap it stops unreached and averages the last `averaging_cycles` cycles anyway.
+//! The reversibility class is read from the last cycle ([`ReversibilityClass`]).
+//! `ΔG' = G' − G_qs(γ0)` uses [`super::aqs`] on the same packing up to `γ0` (optional).
+//!
+//! Determinism: every unit of work is at most `steps_per_advance` steps and never crosses a cycle
+//! end; it starts with a fresh neighbour list and fresh forces, so an interrupted and resumed
+//! run is bitwise identical to an uninterrupted one.
+
+use super::aqs::{AqsParameters, AqsState};
+use super::{Advance, ProtocolError, StateMachine};
+use crate::analysis::harmonics::{harmonic, mean_and_spread, Harmonic};
+use crate::kernel::overdamped::{OscillatoryShear, Overdamped};
+use crate::kernel::{Configuration, Interaction, SoftSpherePotential};
+use serde::{Deserialize, Serialize};
+use std::f64::consts::PI;
+
+/// Default largest Euler step (units `t0`): the step-strain default. Explicit Euler is stable for
+/// `Δt < 2/λ_max` (`λ_max ≈ 5–7`, so `≈ 0.3`), and at `Δt ≤ 0.1` `G'`, `G''` at `M` and `2M`
+/// steps per cycle agree within 0.5 % (docs/oscillatory.md).
+pub const DEFAULT_DT: f64 = 0.1;
+
+/// Fewest steps per cycle of the default (at large `ω`, where `2π/(ω Δt)` would be small): the
+/// `G''` error of the scheme grows with `ωΔt`, and `ωΔt ≤ 2π/512` keeps `G'`, `G''` at `M` and
+/// `2M` within 0.5 % for `ω` up to 3 (256 reaches 0.5 % at `ω = 0.3`; docs/oscillatory.md);
+/// 5th harmonics are far from the Nyquist order `M/2`.
+pub const MIN_STEPS_PER_CYCLE: u64 = 512;
+
+/// Largest `Δt` accepted (units `t0`): below the Euler stability limit `2/λ_max ≈ 0.3`.
+pub const MAX_DT: f64 = 0.2;
+
+/// Parameters of oscillatory shear.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct OscillatoryParameters {
+    /// Strain amplitude `γ0`, `0 < γ0 ≤ 10`.
+    pub amplitude: f64,
+    /// Angular frequency `ω` (units `1/t0`), `1e-7 ≤ ω ≤ 100`.
+    pub angular_frequency: f64,
+    /// Euler steps per cycle `M` (`Δt = 2π/(ωM)`), 32 … 1e9; default
+    /// [`steps_per_cycle_for`]`(ω, DEFAULT_DT)`.
+    pub steps_per_cycle: u64,
+    /// Cycle cap, 100.
+    pub max_cycles: u64,
+    /// Consecutive stationary cycles required and averaged over, 3.
+    pub averaging_cycles: u64,
+    /// Stationarity: largest stroboscopic mean displacement per cycle relative to `γ0`
+    /// (units `D_S`), 1e-4.
+    pub displacement_tolerance: f64,
+    /// Stationarity: largest relative change of `G'`, `G''` between cycles (relative to
+    /// `|G*|`), 1e-4.
+    pub modulus_tolerance: f64,
+    /// Point-reversible when the non-affine excursion within a cycle (relative to `γ0`, units
+    /// `D_S`) is at most this and no contact changes, 1e-9.
+    pub point_tolerance: f64,
+    /// Samples per cycle of the non-affine excursion and of the contacts, 32.
+    pub samples_per_cycle: u64,
+    /// Largest number of Euler steps per unit of work (checkpoint granularity), 50 000.
+    pub steps_per_advance: u64,
+    /// Also compute `G_qs(γ0)` by [`super::aqs`] on the same packing, for `ΔG'` (default true).
+    pub quasi_static_reference: bool,
+    /// Pair potential.
+    pub potential: SoftSpherePotential,
+}
+
+/// `M = max(MIN_STEPS_PER_CYCLE, ⌈2π/(ω Δt)⌉)`: the fewest steps per cycle with `Δt` at most `dt`.
+pub fn steps_per_cycle_for(angular_frequency: f64, dt: f64) -> u64 {
+    let m = (2.0 * PI / (angular_frequency * dt)).ceil();
+    if m.is_finite() && m < 1e18 {
+        (m as u64).max(MIN_STEPS_PER_CYCLE)
+    } else {
+        u64::MAX
+    }
+}
+
+impl OscillatoryParameters {
+    /// The defaults at amplitude `γ0` and frequency `ω`.
+    pub fn new(amplitude: f64, angular_frequency: f64) -> Self {
+        Self {
+            amplitude,
+            angular_frequency,
+            steps_per_cycle: steps_per_cycle_for(angular_frequency, DEFAULT_DT),
+            max_cycles: 100,
+            averaging_cycles: 3,
+            displacement_tolerance: 1e-4,
+            modulus_tolerance: 1e-4,
+            point_tolerance: 1e-9,
+            samples_per_cycle: 32,
+            steps_per_advance: 50_000,
+            quasi_static_reference: true,
+            potential: SoftSpherePotential::default(),
+        }
+    }
+
+    /// The Euler step `Δt = 2π/(ωM)`.
+    pub fn dt(&self) -> f64 {
+        2.0 * PI / (self.angular_frequency * self.steps_per_cycle as f64)
+    }
+
+    /// The period `T = 2π/ω`.
+    pub fn period(&self) -> f64 {
+        2.0 * PI / self.angular_frequency
+    }
+
+    /// Checks the fields (message names the field and the allowed range).
+    pub fn validate(&self) -> Result<(), ProtocolError> {
+        let err = |f: &str, v: f64, r: &str| {
+            Err(ProtocolError::InvalidParameter(format!("{f} = {v} is out of range (allowed: {r})")))
+        };
+        if !(self.amplitude.is_finite() && self.amplitude > 0.0 && self.amplitude <= 10.0) {
+            return err("amplitude", self.amplitude, "0 < amplitude ≤ 10");
+        }
+        if !(self.angular_frequency >= 1e-7 && self.angular_frequency <= 100.0) {
+            return err("angular_frequency", self.angular_frequency, "1e-7 ≤ angular_frequency ≤ 100");
+        }
+        if !(32..=1_000_000_000).contains(&self.steps_per_cycle) {
+            return err("steps_per_cycle", self.steps_per_cycle as f64, "32 … 1e9");
+        }
+        if self.dt() > MAX_DT {
+            return err("dt", self.dt(), "2π/(angular_frequency·steps_per_cycle) ≤ 0.2 (Euler stability)");
+        }
+        if self.averaging_cycles == 0 || self.averaging_cycles > 1000 {
+            return err("averaging_cycles", self.averaging_cycles as f64, "1 … 1000");
+        }
+        if self.max_cycles < self.averaging_cycles || self.max_cycles > 10_000_000 {
+            return err("max_cycles", self.max_cycles as f64, "averaging_cycles … 1e7");
+        }
+        for (f, v) in [
+            ("displacement_tolerance", self.displacement_tolerance),
+            ("modulus_tolerance", self.modulus_tolerance),
+            ("point_tolerance", self.point_tolerance),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return err(f, v, "≥ 0");
+            }
+        }
+        if self.samples_per_cycle == 0 || self.samples_per_cycle > self.steps_per_cycle {
+            return err("samples_per_cycle", self.samples_per_cycle as f64, "1 … steps_per_cycle");
+        }
+        if self.steps_per_advance == 0 {
+            return err("steps_per_advance", 0.0, "≥ 1");
+        }
+        Ok(())
+    }
+
+    fn history(&self) -> OscillatoryShear {
+        OscillatoryShear { amplitude: self.amplitude, angular_frequency: self.angular_frequency }
+    }
+}
+
+/// What was measured over one cycle.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CycleRecord {
+    /// Cycle index, from 0.
+    pub cycle: u64,
+    /// `G'_c` (eqn 6), units `ε/D_S²`.
+    pub storage_modulus: f64,
+    /// `G''_c`.
+    pub loss_modulus: f64,
+    /// Fundamental, 3rd and 5th harmonics of `σ` (units `ε/D_S²`).
+    pub harmonics: [Harmonic; 3],
+    /// Mean stress over the cycle, `σ_0`.
+    pub mean_stress: f64,
+    /// `d_c`, stroboscopic mean displacement over the cycle relative to `γ0` (units `D_S`).
+    pub stroboscopic_displacement: f64,
+    /// `⟨|R_j(c)|²⟩`, stroboscopic mean-square displacement since the start (units `D_S²`).
+    pub stroboscopic_msd: f64,
+    /// Contacts made or broken between the two ends of the cycle.
+    pub stroboscopic_contact_changes: u64,
+    /// `max(|ΔG'|, |ΔG''|)/|G*_c|` against the previous cycle (infinite for the first; 0 when
+    /// both cycles give exactly 0).
+    pub modulus_change: f64,
+    /// `max_t ⟨|u_j(t)|⟩/γ0` within the cycle (units `D_S`).
+    pub nonaffine_excursion: f64,
+    /// Most contacts changed (made or broken) relative to the cycle start at any sample.
+    pub contact_changes: u64,
+    /// Whether the cycle met both stationarity tolerances.
+    pub stationary: bool,
+}
+
+/// The reversibility classes of oscillatory shear (section III, after Schreck et al. 2013,
+/// Nagasawa et al. 2019).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ReversibilityClass {
+    /// Returns every cycle with no non-affine motion and no contact change within it.
+    Point,
+    /// Returns every cycle, but moves non-affinely (or changes contacts) within it.
+    Loop,
+    /// Does not return within the cycle cap: the stroboscopic displacement stays above tolerance.
+    Irreversible,
+}
+
+impl ReversibilityClass {
+    /// `"point"`, `"loop"` or `"irreversible"`.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Self::Point => "point",
+            Self::Loop => "loop",
+            Self::Irreversible => "irreversible",
+        }
+    }
+}
+
+/// The reversibility class with the quantities it was read from (all of the last cycle).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Reversibility {
+    /// The class.
+    pub class: ReversibilityClass,
+    /// Stroboscopic mean displacement of the last cycle relative to `γ0` (units `D_S`).
+    pub stroboscopic_displacement: f64,
+    /// Non-affine excursion within the last cycle relative to `γ0` (units `D_S`).
+    pub nonaffine_excursion: f64,
+    /// Contact changes within the last cycle (most at any sample).
+    pub contact_changes: u64,
+    /// Growth of the stroboscopic MSD per cycle over the averaged cycles (units `D_S²`).
+    pub msd_growth_per_cycle: f64,
+}
+
+/// The stress–strain (Lissajous) loop of the last cycle.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LissajousLoop {
+    /// Time within the cycle, `t_k − cT`, `k = 1 … M` (units `t0`).
+    pub time: Vec<f64>,
+    /// `γ(t_k) = γ0 sin(ωt_k)`.
+    pub strain: Vec<f64>,
+    /// `σ(t_k)`.
+    pub stress: Vec<f64>,
+}
+
+/// The result of oscillatory shear.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct OscillatoryResult {
+    /// The parameters used.
+    pub parameters: OscillatoryParameters,
+    /// `Δt`.
+    pub dt: f64,
+    /// `G'` averaged over the last `averaged_cycles` cycles.
+    pub storage_modulus: f64,
+    /// `G''` averaged likewise.
+    pub loss_modulus: f64,
+    /// Standard deviation of `G'` over those cycles.
+    pub storage_modulus_spread: f64,
+    /// Standard deviation of `G''` over those cycles.
+    pub loss_modulus_spread: f64,
+    /// How many cycles were averaged.
+    pub averaged_cycles: u64,
+    /// `G_qs(γ0)` of the quasi-static protocol on the same packing, when asked for.
+    pub quasi_static_modulus: Option<f64>,
+    /// `ΔG' = G' − G_qs(γ0)`, when `G_qs` was computed.
+    pub delta_storage_modulus: Option<f64>,
+    /// Fundamental, 3rd and 5th harmonics of `σ`, coefficient-wise means over the averaged cycles.
+    pub harmonics: [Harmonic; 3],
+    /// `I3/I1` (0 when `I1 = 0`).
+    pub third_harmonic_ratio: f64,
+    /// `I5/I1` (0 when `I1 = 0`).
+    pub fifth_harmonic_ratio: f64,
+    /// Cycles run.
+    pub cycles: u64,
+    /// Whether `averaging_cycles` consecutive stationary cycles were reached within the cap.
+    pub stationary: bool,
+    /// Cycles before the averaged stationary window (`None` when not reached).
+    pub transient_cycles: Option<u64>,
+    /// The reversibility class and what it was read from.
+    pub reversibility: Reversibility,
+    /// Every cycle's record (the convergence record).
+    pub records: Vec<CycleRecord>,
+    /// The last cycle's `σ(t)`, `γ(t)`.
+    pub last_cycle: LissajousLoop,
+    /// The configuration after the last cycle.
+    pub final_configuration: Configuration,
+}
+
+/// The quasi-static reference `G_qs(γ0)`: not asked for, running, or known.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+enum Reference {
+    Skipped,
+    Running(Box<AqsState>),
+    Known(f64),
+}
+
+/// Checkpointable state of oscillatory shear (destructured in full by [`Self::finish`]).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct OscillatoryState {
+    parameters: OscillatoryParameters,
+    reference: Reference,
+    configuration: Configuration,
+    /// Euler steps done since the start.
+    steps: u64,
+    /// `σ(t_k)` of the current cycle so far.
+    cycle_stress: Vec<f64>,
+    /// `σ(t_k)` of the last complete cycle.
+    last_cycle_stress: Vec<f64>,
+    /// Non-affine displacement `u_j = Σ F_j Δt` since the current cycle started.
+    nonaffine: Vec<[f64; 2]>,
+    /// Largest `⟨|u_j|⟩` sampled in the current cycle.
+    cycle_excursion: f64,
+    /// Most contact changes sampled in the current cycle.
+    cycle_contact_changes: u64,
+    /// Sorted contacts `(j, k)`, `j < k`, at the current cycle's start.
+    start_contacts: Vec<(u32, u32)>,
+    /// Positions at the current cycle's start (stroboscopic point).
+    start_positions: Vec<[f64; 2]>,
+    /// `R_j`: sum of stroboscopic displacements since the start.
+    stroboscopic: Vec<[f64; 2]>,
+    records: Vec<CycleRecord>,
+    /// Consecutive stationary cycles at the end of `records`.
+    stationary_run: u64,
+    #[serde(skip)]
+    workspace: Option<Box<(Interaction, Overdamped)>>,
+}
+
+fn sorted_contacts(interaction: &mut Interaction, cfg: &Configuration) -> Vec<(u32, u32)> {
+    let mut c: Vec<(u32, u32)> = interaction
+        .contacts(cfg)
+        .into_iter()
+        .map(|(j, k)| (j.min(k) as u32, j.max(k) as u32))
+        .collect();
+    c.sort_unstable();
+    c
+}
+
+/// Size of the symmetric difference of two sorted contact lists.
+fn contact_changes(a: &[(u32, u32)], b: &[(u32, u32)]) -> u64 {
+    let (mut i, mut j, mut n) = (0, 0, 0u64);
+    while i < a.len() && j < b.len() {
+        match a[i].cmp(&b[j]) {
+            std::cmp::Ordering::Equal => {
+                i += 1;
+                j += 1;
+            }
+            std::cmp::Ordering::Less => {
+                n += 1;
+                i += 1;
+            }
+            std::cmp::Ordering::Greater => {
+                n += 1;
+                j += 1;
+            }
+        }
+    }
+    n + (a.len() - i) as u64 + (b.len() - j) as u64
+}
+
+fn mean_norm(v: &[[f64; 2]]) -> f64 {
+    v.iter().map(|d| d[0].hypot(d[1])).sum::<f64>() / v.len().max(1) as f64
+}
+
+impl OscillatoryState {
+    /// The state before the first cycle (and before the quasi-static reference, if asked for).
+    pub fn new(parameters: OscillatoryParameters, packing: Configuration) -> Self {
+        let reference = if parameters.quasi_static_reference {
+            let aqs = AqsParameters {
+                gamma_max: parameters.amplitude,
+                gamma_first: AqsParameters::default().gamma_first.min(0.1 * parameters.amplitude),
+                potential: parameters.potential,
+                ..AqsParameters::default()
+            };
+            Reference::Running(Box::new(AqsState::new(aqs, packing.clone())))
+        } else {
+            Reference::Skipped
+        };
+        let mut interaction = Interaction::new(parameters.potential);
+        let start_contacts = sorted_contacts(&mut interaction, &packing);
+        let n = packing.len();
+        Self {
+            reference,
+            steps: 0,
+            cycle_stress: Vec::new(),
+            last_cycle_stress: Vec::new(),
+            nonaffine: vec![[0.0; 2]; n],
+            cycle_excursion: 0.0,
+            cycle_contact_changes: 0,
+            start_contacts,
+            start_positions: packing.positions.clone(),
+            stroboscopic: vec![[0.0; 2]; n],
+            records: Vec::new(),
+            stationary_run: 0,
+            configuration: packing,
+            parameters,
+            workspace: None,
+        }
+    }
+
+    /// Phases `ω t_k` of the steps of cycle `c` (`t_k = kΔt`, the integrator's times).
+    fn phases(&self, cycle: u64) -> Vec<f64> {
+        let p = &self.parameters;
+        let (m, dt, w) = (p.steps_per_cycle, p.dt(), p.angular_frequency);
+        (cycle * m + 1..=(cycle + 1) * m).map(|k| w * (k as f64 * dt)).collect()
+    }
+
+    /// Analyses the cycle that just ended (the configuration is at its end).
+    fn close_cycle(&mut self, interaction: &mut Interaction) -> CycleRecord {
+        let p = self.parameters.clone();
+        let cycle = self.records.len() as u64;
+        let stress = std::mem::take(&mut self.cycle_stress);
+        let phases = self.phases(cycle);
+        let harmonics = [1, 3, 5].map(|n| harmonic(&stress, &phases, n));
+        let storage = harmonics[0].in_phase / p.amplitude;
+        let loss = harmonics[0].out_of_phase / p.amplitude;
+        let mean_stress = stress.iter().sum::<f64>() / stress.len() as f64;
+        // stroboscopic displacement: minimum image between the two cycle ends
+        let cell = self.configuration.cell;
+        let mut sum = 0.0;
+        for ((r, r0), big_r) in
+            self.configuration.positions.iter().zip(&self.start_positions).zip(&mut self.stroboscopic)
+        {
+            let d = cell.separation(*r, *r0);
+            sum += d[0].hypot(d[1]);
+            big_r[0] += d[0];
+            big_r[1] += d[1];
+        }
+        let n = self.configuration.len().max(1) as f64;
+        let displacement = sum / n / p.amplitude;
+        let msd = self.stroboscopic.iter().map(|r| r[0] * r[0] + r[1] * r[1]).sum::<f64>() / n;
+        let contacts = sorted_contacts(interaction, &self.configuration);
+        let strobe_changes = contact_changes(&contacts, &self.start_contacts);
+        let modulus_change = match self.records.last() {
+            None => f64::INFINITY,
+            Some(prev) => {
+                let diff = (storage - prev.storage_modulus).abs().max((loss - prev.loss_modulus).abs());
+                let scale = storage.hypot(loss);
+                if diff == 0.0 {
+                    0.0
+                } else {
+                    diff / scale
+                }
+            }
+        };
+        let stationary =
+            displacement <= p.displacement_tolerance && modulus_change <= p.modulus_tolerance;
+        let record = CycleRecord {
+            cycle,
+            storage_modulus: storage,
+            loss_modulus: loss,
+            harmonics,
+            mean_stress,
+            stroboscopic_displacement: displacement,
+            stroboscopic_msd: msd,
+            stroboscopic_contact_changes: strobe_changes,
+            modulus_change,
+            nonaffine_excursion: self.cycle_excursion / p.amplitude,
+            contact_changes: self.cycle_contact_changes,
+            stationary,
+        };
+        self.records.push(record);
+        self.stationary_run = if stationary { self.stationary_run + 1 } else { 0 };
+        self.last_cycle_stress = stress;
+        self.cycle_stress = Vec::with_capacity(p.steps_per_cycle as usize);
+        self.start_contacts = contacts;
+        self.start_positions = self.configuration.positions.clone();
+        for u in self.nonaffine.iter_mut() {
+            *u = [0.0; 2];
+        }
+        self.cycle_excursion = 0.0;
+        self.cycle_contact_changes = 0;
+        record
+    }
+
+    fn finish(&self) -> OscillatoryResult {
+        // exhaustive destructuring: a new state field cannot be forgotten here
+        let Self {
+            parameters: p,
+            reference,
+            configuration,
+            steps: _,
+            cycle_stress: _,
+            last_cycle_stress,
+            nonaffine: _,
+            cycle_excursion: _,
+            cycle_contact_changes: _,
+            start_contacts: _,
+            start_positions: _,
+            stroboscopic: _,
+            records,
+            stationary_run,
+            workspace: _,
+        } = self;
+        let cycles = records.len() as u64;
+        let stationary = *stationary_run >= p.averaging_cycles;
+        let k = p.averaging_cycles.min(cycles) as usize;
+        let window = &records[records.len() - k..];
+        let (storage, storage_spread) =
+            mean_and_spread(&window.iter().map(|r| r.storage_modulus).collect::<Vec<_>>());
+        let (loss, loss_spread) =
+            mean_and_spread(&window.iter().map(|r| r.loss_modulus).collect::<Vec<_>>());
+        let harmonics = [0, 1, 2].map(|i| {
+            Harmonic::mean(&window.iter().map(|r| r.harmonics[i]).collect::<Vec<_>>())
+                .expect("at least one cycle")
+        });
+        let i1 = harmonics[0].amplitude();
+        let ratio = |h: &Harmonic| if i1 > 0.0 { h.amplitude() / i1 } else { 0.0 };
+        let g_qs = match reference {
+            Reference::Known(g) => Some(*g),
+            _ => None,
+        };
+        let last = *records.last().expect("at least one cycle");
+        let first_in_window = window.first().expect("non-empty window");
+        let msd_growth = if k > 1 {
+            (last.stroboscopic_msd - first_in_window.stroboscopic_msd) / (k - 1) as f64
+        } else {
+            last.stroboscopic_msd
+        };
+        let class = if last.stroboscopic_displacement > p.displacement_tolerance {
+            ReversibilityClass::Irreversible
+        } else if last.nonaffine_excursion <= p.point_tolerance && last.contact_changes == 0 {
+            ReversibilityClass::Point
+        } else {
+            ReversibilityClass::Loop
+        };
+        let m = p.steps_per_cycle;
+        let dt = p.dt();
+        let c = cycles - 1;
+        let time: Vec<f64> = (c * m + 1..=(c + 1) * m).map(|k| k as f64 * dt - c as f64 * p.period()).collect();
+        let strain = self
+            .phases(c)
+            .into_iter()
+            .map(|th| p.amplitude * th.sin())
+            .collect();
+        OscillatoryResult {
+            parameters: p.clone(),
+            dt,
+            storage_modulus: storage,
+            loss_modulus: loss,
+            storage_modulus_spread: storage_spread,
+            loss_modulus_spread: loss_spread,
+            averaged_cycles: k as u64,
+            quasi_static_modulus: g_qs,
+            delta_storage_modulus: g_qs.map(|g| storage - g),
+            third_harmonic_ratio: ratio(&harmonics[1]),
+            fifth_harmonic_ratio: ratio(&harmonics[2]),
+            harmonics,
+            cycles,
+            stationary,
+            transient_cycles: stationary.then(|| cycles - p.averaging_cycles),
+            reversibility: Reversibility {
+                class,
+                stroboscopic_displacement: last.stroboscopic_displacement,
+                nonaffine_excursion: last.nonaffine_excursion,
+                contact_changes: last.contact_changes,
+                msd_growth_per_cycle: msd_growth,
+            },
+            records: records.clone(),
+            last_cycle: LissajousLoop { time, strain, stress: last_cycle_stress.clone() },
+            final_configuration: configuration.clone(),
+        }
+    }
+
+    /// Cycles completed so far.
+    pub fn cycles(&self) -> u64 {
+        self.records.len() as u64
+    }
+}
+
+impl StateMachine for OscillatoryState {
+    type Output = OscillatoryResult;
+    const NAME: &'static str = "oscillatory";
+
+    fn advance(&mut self) -> Result<Advance<OscillatoryResult>, ProtocolError> {
+        // the quasi-static reference first, one minimisation per unit of work
+        if let Reference::Running(aqs) = &mut self.reference {
+            if let Advance::Done(r) = aqs.advance()? {
+                let g = r.points.last().map(|q| q.modulus).unwrap_or(f64::NAN);
+                self.reference = Reference::Known(g);
+            }
+            return Ok(Advance::Continue);
+        }
+        let p = self.parameters.clone();
+        let (m, dt, q) = (p.steps_per_cycle, p.dt(), p.samples_per_cycle);
+        let history = p.history();
+        let mut ws = self
+            .workspace
+            .take()
+            .unwrap_or_else(|| Box::new((Interaction::new(p.potential), Overdamped::new())));
+        let (interaction, integrator) = &mut *ws;
+        // fresh list and forces at every unit of work: resumed runs stay bitwise identical
+        interaction.reset();
+        integrator.evaluate(interaction, &self.configuration);
+        let cycle = self.records.len() as u64;
+        let cycle_end = (cycle + 1) * m;
+        let end = (self.steps + p.steps_per_advance).min(cycle_end);
+        while self.steps < end {
+            for (u, f) in self.nonaffine.iter_mut().zip(integrator.forces()) {
+                u[0] += f[0] * dt;
+                u[1] += f[1] * dt;
+            }
+            let t = self.steps as f64 * dt;
+            let ev = integrator.step(interaction, &mut self.configuration, &history, t, dt);
+            self.steps += 1;
+            self.cycle_stress.push(ev.shear_stress);
+            // samples at the first step at or past each i·M/Q, i = 1 … Q (the last at M)
+            let local = self.steps - cycle * m;
+            if (local * q) / m > ((local - 1) * q) / m {
+                self.cycle_excursion = self.cycle_excursion.max(mean_norm(&self.nonaffine));
+                let contacts = sorted_contacts(interaction, &self.configuration);
+                self.cycle_contact_changes =
+                    self.cycle_contact_changes.max(contact_changes(&contacts, &self.start_contacts));
+            }
+        }
+        let mut done = false;
+        if self.steps == cycle_end {
+            self.close_cycle(interaction);
+            done = self.stationary_run >= p.averaging_cycles || self.cycles() >= p.max_cycles;
+        }
+        self.workspace = Some(ws);
+        Ok(if done { Advance::Done(self.finish()) } else { Advance::Continue })
+    }
+
+    fn progress(&self) -> (u64, u64) {
+        (self.records.len() as u64, self.parameters.max_cycles)
+    }
+
+    fn describe(&self) -> String {
+        match (&self.reference, self.records.last()) {
+            (Reference::Running(_), _) => "quasi-static reference".to_string(),
+            (_, Some(r)) => format!(
+                "cycle {} G'={:.4e} G''={:.4e} d={:.1e} dG={:.1e}",
+                r.cycle, r.storage_modulus, r.loss_modulus, r.stroboscopic_displacement, r.modulus_change
+            ),
+            _ => "first cycle".to_string(),
+        }
+    }
+}
+
+/// Oscillatory shear of a packing to the stationary state: the protocol's entry function.
+pub fn oscillatory_shear(
+    parameters: OscillatoryParameters,
+    packing: Configuration,
+) -> Result<OscillatoryResult, ProtocolError> {
+    parameters.validate()?;
+    super::drive(|| OscillatoryState::new(parameters, packing), None, &mut super::NoProgress)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn contact_changes_count_the_symmetric_difference() {
+        let a = [(0, 1), (0, 2), (3, 4)];
+        let b = [(0, 2), (1, 5), (3, 4), (6, 7)];
+        assert_eq!(contact_changes(&a, &b), 3);
+        assert_eq!(contact_changes(&a, &a), 0);
+        assert_eq!(contact_changes(&[], &b), 4);
+    }
+
+    #[test]
+    fn default_steps_per_cycle_keep_dt_at_most_the_default_and_at_least_512_steps() {
+        for &w in &[1e-4, 1e-2, 0.1, 1.0, 10.0] {
+            let p = OscillatoryParameters::new(1e-3, w);
+            assert!(p.dt() <= DEFAULT_DT * (1.0 + 1e-12), "omega {w}: dt {}", p.dt());
+            assert!(p.steps_per_cycle >= MIN_STEPS_PER_CYCLE);
+            p.validate().unwrap();
+        }
+        let mut p = OscillatoryParameters::new(1e-3, 0.1);
+        p.steps_per_cycle = 100; // dt = 0.63 (validate is also called on hand-set parameters)
+        let e = p.validate().unwrap_err().to_string();
+        assert!(e.starts_with("dt = ") && e.contains("0.2"), "{e}");
+    }
+}
