@@ -195,7 +195,7 @@ pub fn result_file(r: &OscillatoryResult, input: &std::path::Path) -> ResultFile
         .curve("cycle_stroboscopic_displacement", col(|c| c.stroboscopic_displacement))
         .curve("cycle_stroboscopic_msd", col(|c| c.stroboscopic_msd))
         .curve("cycle_stroboscopic_contact_changes", col(|c| c.stroboscopic_contact_changes as f64))
-        .curve("cycle_modulus_change", col(|c| c.modulus_change))
+        .curve("cycle_modulus_change", col(|c| c.modulus_change.unwrap_or(f64::NAN)))
         .curve("cycle_nonaffine_excursion", col(|c| c.nonaffine_excursion))
         .curve("cycle_contact_changes", col(|c| c.contact_changes as f64))
         .curve("cycle_stationary", col(|c| if c.stationary { 1.0 } else { 0.0 }));

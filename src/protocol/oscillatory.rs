@@ -193,9 +193,9 @@ pub struct CycleRecord {
     pub stroboscopic_msd: f64,
     /// Contacts made or broken between the two ends of the cycle.
     pub stroboscopic_contact_changes: u64,
-    /// `max(|ΔG'|, |ΔG''|)/|G*_c|` against the previous cycle (infinite for the first; 0 when
+    /// `max(|ΔG'|, |ΔG''|)/|G*_c|` against the previous cycle (`None` for the first; 0 when
     /// both cycles give exactly 0).
-    pub modulus_change: f64,
+    pub modulus_change: Option<f64>,
     /// `max_t ⟨|u_j(t)|⟩/γ0` within the cycle (units `D_S`).
     pub nonaffine_excursion: f64,
     /// Most contacts changed (made or broken) relative to the cycle start at any sample.
@@ -441,20 +441,16 @@ impl OscillatoryState {
         let msd = self.stroboscopic.iter().map(|r| r[0] * r[0] + r[1] * r[1]).sum::<f64>() / n;
         let contacts = sorted_contacts(interaction, &self.configuration);
         let strobe_changes = contact_changes(&contacts, &self.start_contacts);
-        let modulus_change = match self.records.last() {
-            None => f64::INFINITY,
-            Some(prev) => {
-                let diff = (storage - prev.storage_modulus).abs().max((loss - prev.loss_modulus).abs());
-                let scale = storage.hypot(loss);
-                if diff == 0.0 {
-                    0.0
-                } else {
-                    diff / scale
-                }
+        let modulus_change = self.records.last().map(|prev| {
+            let diff = (storage - prev.storage_modulus).abs().max((loss - prev.loss_modulus).abs());
+            if diff == 0.0 {
+                0.0
+            } else {
+                diff / storage.hypot(loss)
             }
-        };
-        let stationary =
-            displacement <= p.displacement_tolerance && modulus_change <= p.modulus_tolerance;
+        });
+        let stationary = displacement <= p.displacement_tolerance
+            && modulus_change.is_some_and(|c| c <= p.modulus_tolerance);
         let record = CycleRecord {
             cycle,
             storage_modulus: storage,
@@ -641,7 +637,11 @@ impl StateMachine for OscillatoryState {
             (Reference::Running(_), _) => "quasi-static reference".to_string(),
             (_, Some(r)) => format!(
                 "cycle {} G'={:.4e} G''={:.4e} d={:.1e} dG={:.1e}",
-                r.cycle, r.storage_modulus, r.loss_modulus, r.stroboscopic_displacement, r.modulus_change
+                r.cycle,
+                r.storage_modulus,
+                r.loss_modulus,
+                r.stroboscopic_displacement,
+                r.modulus_change.unwrap_or(f64::NAN)
             ),
             _ => "first cycle".to_string(),
         }
