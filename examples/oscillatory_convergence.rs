@@ -1,7 +1,7 @@
 //! The checks behind docs/oscillatory.md: steps-per-cycle convergence of `G'`, `G''`, the
 //! comparison with `G*_FT` of the step-strain protocol and with `G_qs`, on one N = 64 packing.
 //!
-//! `cargo run --profile test --example oscillatory_convergence -- [fast|prepare] [omega …]`
+//! `[GAMMA0=γ0] [STEP_HALF=1] cargo run --profile test --example oscillatory_convergence -- [fast|prepare] [omega …]`
 //! (`fast`: random start at φ = 0.88 + shear-stabilised FIRE; `prepare`: the training protocol).
 
 use jamrheo::analysis::fourier::complex_modulus;
@@ -29,7 +29,8 @@ fn main() {
     let o = Interaction::new(Default::default()).observables(&packing);
     println!("packing ({mode}) in {:.1?}: phi {:.5} z {:.3} p {:.3e} sigma {:.1e}", t.elapsed(), o.phi, o.z, o.pressure, o.shear_stress);
 
-    let gamma = 1e-7;
+    let gamma = 1e-7; // the step strain (linear response)
+    let gamma0: f64 = std::env::var("GAMMA0").ok().map(|g| g.parse().unwrap()).unwrap_or(gamma);
     let t = Instant::now();
     let step = step_strain(StepParameters::new(gamma), packing.clone()).unwrap();
     let g_inf = step.terminal().modulus;
@@ -39,19 +40,25 @@ fn main() {
         "step: G(0) {:.5e} G(inf) {:.6e} steps {} converged {} in {:.1?}",
         step.samples[0].modulus, g_inf, step.steps, step.converged, t.elapsed()
     );
-    let mut half = StepParameters::new(gamma);
-    half.dt *= 0.5;
-    let step_half = step_strain(half, packing.clone()).unwrap();
-    let g_inf_half = step_half.terminal().modulus;
-    let (th, dgh): (Vec<f64>, Vec<f64>) =
-        step_half.delta(jamrheo::protocol::step::Observable::Modulus).into_iter().unzip();
+    // STEP_HALF=1: also the FT of the step response at Δt/2 (its O(Δt) error on G'')
+    let step_half = std::env::var("STEP_HALF").is_ok().then(|| {
+        let mut half = StepParameters::new(gamma);
+        half.dt *= 0.5;
+        half.t_max = 2.0 * step.steps as f64 * step.parameters.dt;
+        let s = step_strain(half, packing.clone()).unwrap();
+        println!("step dt/2: converged {} final mean |F| {:.2e}", s.converged, s.terminal().mean_force);
+        s
+    });
     for &w in &omegas {
         let (g1, g2) = complex_modulus(g_inf, &tt, &dg, w);
-        let (h1, h2) = complex_modulus(g_inf_half, &th, &dgh, w);
-        println!("  omega {w:e}: FT at step dt/2 vs dt: {:+.2e} {:+.2e}", h1 / g1 - 1.0, h2 / g2 - 1.0);
+        if let Some(sh) = &step_half {
+            let (th, dgh): (Vec<f64>, Vec<f64>) = sh.delta(jamrheo::protocol::step::Observable::Modulus).into_iter().unzip();
+            let (h1, h2) = complex_modulus(sh.terminal().modulus, &th, &dgh, w);
+            println!("  omega {w:e}: FT at step dt/2 vs dt: {:+.2e} {:+.2e}", h1 / g1 - 1.0, h2 / g2 - 1.0);
+        }
         let mut results = Vec::new();
         for factor in [1u64, 2] {
-            let mut p = OscillatoryParameters::new(gamma, w);
+            let mut p = OscillatoryParameters::new(gamma0, w);
             p.quasi_static_reference = factor == 1;
             p.steps_per_cycle *= factor;
             let t = Instant::now();
