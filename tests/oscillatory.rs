@@ -78,6 +78,15 @@ fn storage_modulus_tends_to_the_quasi_static_modulus_as_omega_goes_to_zero() {
         let d = r.storage_modulus / g - 1.0;
         eprintln!("omega {omega:e}: G' {:.6e} G_qs {g:.6e} deviation {d:+.3e}, {} cycles", r.storage_modulus, r.cycles);
         assert!(r.stationary);
+        // the saved Lissajous loop (every ⌈M/8192⌉-th step) carries the same G' (up to the
+        // coverage of the period when the stride does not divide M: 3 ∤ 20944 at ω = 3e-3)
+        let stride = r.parameters.loop_stride();
+        assert_eq!(r.last_cycle.stress.len() as u64, r.parameters.steps_per_cycle / stride);
+        let phases: Vec<f64> = r.last_cycle.time.iter().map(|t| omega * t).collect();
+        let loop_g = jamrheo::analysis::harmonics::harmonic(&r.last_cycle.stress, &phases, 1).in_phase / gamma0;
+        let last = r.records.last().unwrap().storage_modulus;
+        let tol = if r.parameters.steps_per_cycle % stride == 0 { 1e-9 } else { 1e-3 };
+        assert!((loop_g / last - 1.0).abs() < tol, "loop {loop_g} vs {last}");
         if let Some(delta) = r.delta_storage_modulus {
             assert_eq!(delta, r.storage_modulus - g);
         }

@@ -61,6 +61,56 @@ pub fn harmonic(samples: &[f64], phases: &[f64], order: u32) -> Harmonic {
     Harmonic { order, in_phase: 2.0 * a / m, out_of_phase: 2.0 * b / m }
 }
 
+/// Running sums of [`harmonic`] for several orders, one sample at a time (a protocol adds the
+/// stress after every step and never stores the period); serialisable, so a checkpointed sum
+/// continues bitwise identically.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FourierSums {
+    orders: Vec<u32>,
+    samples: u64,
+    sum: f64,
+    sin: Vec<f64>,
+    cos: Vec<f64>,
+}
+
+impl FourierSums {
+    /// Empty sums for `orders`.
+    pub fn new(orders: &[u32]) -> Self {
+        Self { orders: orders.to_vec(), samples: 0, sum: 0.0, sin: vec![0.0; orders.len()], cos: vec![0.0; orders.len()] }
+    }
+
+    /// Adds the sample `y` at phase `theta`.
+    pub fn add(&mut self, y: f64, theta: f64) {
+        self.samples += 1;
+        self.sum += y;
+        for ((&n, s), c) in self.orders.iter().zip(&mut self.sin).zip(&mut self.cos) {
+            let (sn, cn) = (n as f64 * theta).sin_cos();
+            *s += y * sn;
+            *c += y * cn;
+        }
+    }
+
+    /// Number of samples added.
+    pub fn samples(&self) -> u64 {
+        self.samples
+    }
+
+    /// Mean of the samples, `y_0` (NaN when empty).
+    pub fn mean(&self) -> f64 {
+        self.sum / self.samples as f64
+    }
+
+    /// The harmonics, in the order of `orders`, as [`harmonic`] gives them for the same samples.
+    pub fn harmonics(&self) -> Vec<Harmonic> {
+        let m = self.samples.max(1) as f64;
+        self.orders
+            .iter()
+            .zip(self.sin.iter().zip(&self.cos))
+            .map(|(&order, (&a, &b))| Harmonic { order, in_phase: 2.0 * a / m, out_of_phase: 2.0 * b / m })
+            .collect()
+    }
+}
+
 /// Mean and sample standard deviation (0 for fewer than two values; NaN for none).
 pub fn mean_and_spread(values: &[f64]) -> (f64, f64) {
     let n = values.len();
@@ -107,6 +157,20 @@ mod tests {
             assert!((h5.amplitude() - 0.02).abs() < 1e-13);
             assert!((h5.phase() - PI / 2.0).abs() < 1e-12);
         }
+    }
+
+    #[test]
+    fn running_sums_equal_the_direct_sums_bitwise() {
+        let th = phases(77);
+        let y: Vec<f64> = th.iter().map(|&t| (1.3 * t).sin().powi(3) + 0.2 * t.cos()).collect();
+        let mut sums = FourierSums::new(&[1, 3, 5]);
+        for (&v, &t) in y.iter().zip(&th) {
+            sums.add(v, t);
+        }
+        let direct: Vec<Harmonic> = [1, 3, 5].iter().map(|&n| harmonic(&y, &th, n)).collect();
+        assert_eq!(sums.harmonics(), direct);
+        assert_eq!(sums.samples(), 77);
+        assert!((sums.mean() - y.iter().sum::<f64>() / 77.0).abs() < 1e-16);
     }
 
     #[test]

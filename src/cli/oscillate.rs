@@ -8,6 +8,7 @@
 use super::progress::Bar;
 use anyhow::{bail, Result};
 use jamrheo::io::{read_packing, write_results, ResultFile};
+use jamrheo::kernel::Configuration;
 use jamrheo::protocol::oscillatory::{
     steps_per_cycle_for, OscillatoryParameters, OscillatoryResult, OscillatoryState, DEFAULT_DT,
     MAX_DT,
@@ -67,10 +68,10 @@ pub fn run(o: &Options) -> Result<()> {
     p.validate()?;
     let name = o.out.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let checkpoint = o.out.with_file_name(format!(".{name}.checkpoint.h5"));
-    // the job is the parameters and the exact input configuration
+    // the job is the parameters and the exact input configuration (by a hash of its bits)
     let policy = CheckpointPolicy {
         path: checkpoint,
-        identity: identity(OscillatoryState::NAME, &(&p, &packing.configuration)),
+        identity: identity(OscillatoryState::NAME, &(&p, fingerprint(&packing.configuration))),
         interval: Duration::from_secs_f64(o.checkpoint_interval),
     };
     let mut bar = Bar::new("oscillate");
@@ -102,6 +103,18 @@ pub fn run(o: &Options) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// FNV-1a (64 bit) of every bit of a configuration: positions, diameters, box side and strain.
+fn fingerprint(c: &Configuration) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let cell = [c.cell.length(), c.cell.strain()];
+    for v in c.positions.iter().flatten().chain(&c.diameters).chain(&cell) {
+        for b in v.to_bits().to_le_bytes() {
+            h = (h ^ b as u64).wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+    format!("n={} fnv1a={h:016x}", c.len())
 }
 
 /// The JSON summary (keys documented in docs/oscillatory.md).

@@ -36,7 +36,7 @@
 
 use super::aqs::{AqsParameters, AqsState};
 use super::{Advance, ProtocolError, StateMachine};
-use crate::analysis::harmonics::{harmonic, mean_and_spread, Harmonic};
+use crate::analysis::harmonics::{mean_and_spread, FourierSums, Harmonic};
 use crate::kernel::overdamped::{OscillatoryShear, Overdamped};
 use crate::kernel::{Configuration, Interaction, SoftSpherePotential};
 use serde::{Deserialize, Serialize};
@@ -52,6 +52,9 @@ pub const DEFAULT_DT: f64 = 0.1;
 /// `2M` within 0.5 % for `ω` up to 3 (256 reaches 0.5 % at `ω = 0.3`; docs/oscillatory.md);
 /// 5th harmonics are far from the Nyquist order `M/2`.
 pub const MIN_STEPS_PER_CYCLE: u64 = 512;
+
+/// Harmonic orders analysed: the fundamental (eqn 6), 3rd and 5th.
+const ORDERS: [u32; 3] = [1, 3, 5];
 
 /// Largest `Δt` accepted (units `t0`): below the Euler stability limit `2/λ_max ≈ 0.3`.
 pub const MAX_DT: f64 = 0.2;
@@ -83,6 +86,9 @@ pub struct OscillatoryParameters {
     pub samples_per_cycle: u64,
     /// Largest number of Euler steps per unit of work (checkpoint granularity), 50 000.
     pub steps_per_advance: u64,
+    /// Most points kept of the last cycle's Lissajous loop, 8192: every `⌈M/8192⌉`-th step
+    /// (all steps when `M ≤ 8192`). The moduli always use every step.
+    pub max_loop_points: u64,
     /// Also compute `G_qs(γ0)` by [`super::aqs`] on the same packing, for `ΔG'` (default true).
     pub quasi_static_reference: bool,
     /// Pair potential.
@@ -113,6 +119,7 @@ impl OscillatoryParameters {
             point_tolerance: 1e-9,
             samples_per_cycle: 32,
             steps_per_advance: 50_000,
+            max_loop_points: 8192,
             quasi_static_reference: true,
             potential: SoftSpherePotential::default(),
         }
@@ -166,7 +173,15 @@ impl OscillatoryParameters {
         if self.steps_per_advance == 0 {
             return err("steps_per_advance", 0.0, "≥ 1");
         }
+        if self.max_loop_points == 0 {
+            return err("max_loop_points", 0.0, "≥ 1");
+        }
         Ok(())
+    }
+
+    /// Every how many steps the Lissajous loop is recorded, `⌈M/max_loop_points⌉`.
+    pub fn loop_stride(&self) -> u64 {
+        self.steps_per_cycle.div_ceil(self.max_loop_points.max(1))
     }
 
     fn history(&self) -> OscillatoryShear {
@@ -243,10 +258,10 @@ pub struct Reversibility {
     pub msd_growth_per_cycle: f64,
 }
 
-/// The stress–strain (Lissajous) loop of the last cycle.
+/// The stress–strain (Lissajous) loop of the last cycle, at every `loop_stride`-th step.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct LissajousLoop {
-    /// Time within the cycle, `t_k − cT`, `k = 1 … M` (units `t0`).
+    /// Time within the cycle, `t_k − cT` (units `t0`).
     pub time: Vec<f64>,
     /// `γ(t_k) = γ0 sin(ωt_k)`.
     pub strain: Vec<f64>,
@@ -313,10 +328,12 @@ pub struct OscillatoryState {
     configuration: Configuration,
     /// Euler steps done since the start.
     steps: u64,
-    /// `σ(t_k)` of the current cycle so far.
-    cycle_stress: Vec<f64>,
-    /// `σ(t_k)` of the last complete cycle.
-    last_cycle_stress: Vec<f64>,
+    /// Fourier sums (orders 1, 3, 5) of `σ(t_k)` over the current cycle so far.
+    sums: FourierSums,
+    /// `σ(t_k)` of the current cycle at every `loop_stride`-th step.
+    loop_stress: Vec<f64>,
+    /// The same for the last complete cycle.
+    last_loop_stress: Vec<f64>,
     /// Non-affine displacement `u_j = Σ F_j Δt` since the current cycle started.
     nonaffine: Vec<[f64; 2]>,
     /// Largest `⟨|u_j|⟩` sampled in the current cycle.
@@ -392,8 +409,9 @@ impl OscillatoryState {
         Self {
             reference,
             steps: 0,
-            cycle_stress: Vec::new(),
-            last_cycle_stress: Vec::new(),
+            sums: FourierSums::new(&ORDERS),
+            loop_stress: Vec::new(),
+            last_loop_stress: Vec::new(),
             nonaffine: vec![[0.0; 2]; n],
             cycle_excursion: 0.0,
             cycle_contact_changes: 0,
@@ -408,23 +426,22 @@ impl OscillatoryState {
         }
     }
 
-    /// Phases `ω t_k` of the steps of cycle `c` (`t_k = kΔt`, the integrator's times).
-    fn phases(&self, cycle: u64) -> Vec<f64> {
-        let p = &self.parameters;
-        let (m, dt, w) = (p.steps_per_cycle, p.dt(), p.angular_frequency);
-        (cycle * m + 1..=(cycle + 1) * m).map(|k| w * (k as f64 * dt)).collect()
+    /// Phase `ω t_k` at the end of step `k` (`t_k = kΔt`, the integrator's time).
+    fn phase(&self, k: u64) -> f64 {
+        self.parameters.angular_frequency * (k as f64 * self.parameters.dt())
     }
 
     /// Analyses the cycle that just ended (the configuration is at its end).
     fn close_cycle(&mut self, interaction: &mut Interaction) -> CycleRecord {
         let p = self.parameters.clone();
         let cycle = self.records.len() as u64;
-        let stress = std::mem::take(&mut self.cycle_stress);
-        let phases = self.phases(cycle);
-        let harmonics = [1, 3, 5].map(|n| harmonic(&stress, &phases, n));
+        let sums = std::mem::replace(&mut self.sums, FourierSums::new(&ORDERS));
+        debug_assert_eq!(sums.samples(), p.steps_per_cycle);
+        let h = sums.harmonics();
+        let harmonics = [h[0], h[1], h[2]];
         let storage = harmonics[0].in_phase / p.amplitude;
         let loss = harmonics[0].out_of_phase / p.amplitude;
-        let mean_stress = stress.iter().sum::<f64>() / stress.len() as f64;
+        let mean_stress = sums.mean();
         // stroboscopic displacement: minimum image between the two cycle ends
         let cell = self.configuration.cell;
         let mut sum = 0.0;
@@ -467,8 +484,7 @@ impl OscillatoryState {
         };
         self.records.push(record);
         self.stationary_run = if stationary { self.stationary_run + 1 } else { 0 };
-        self.last_cycle_stress = stress;
-        self.cycle_stress = Vec::with_capacity(p.steps_per_cycle as usize);
+        self.last_loop_stress = std::mem::take(&mut self.loop_stress);
         self.start_contacts = contacts;
         self.start_positions = self.configuration.positions.clone();
         for u in self.nonaffine.iter_mut() {
@@ -486,8 +502,9 @@ impl OscillatoryState {
             reference,
             configuration,
             steps: _,
-            cycle_stress: _,
-            last_cycle_stress,
+            sums: _,
+            loop_stress: _,
+            last_loop_stress,
             nonaffine: _,
             cycle_excursion: _,
             cycle_contact_changes: _,
@@ -530,15 +547,11 @@ impl OscillatoryState {
         } else {
             ReversibilityClass::Loop
         };
-        let m = p.steps_per_cycle;
-        let dt = p.dt();
+        let (m, dt, stride) = (p.steps_per_cycle, p.dt(), p.loop_stride());
         let c = cycles - 1;
-        let time: Vec<f64> = (c * m + 1..=(c + 1) * m).map(|k| k as f64 * dt - c as f64 * p.period()).collect();
-        let strain = self
-            .phases(c)
-            .into_iter()
-            .map(|th| p.amplitude * th.sin())
-            .collect();
+        let steps: Vec<u64> = (1..=m / stride).map(|i| c * m + i * stride).collect();
+        let time = steps.iter().map(|&k| k as f64 * dt - c as f64 * p.period()).collect();
+        let strain = steps.iter().map(|&k| p.amplitude * self.phase(k).sin()).collect();
         OscillatoryResult {
             parameters: p.clone(),
             dt,
@@ -563,7 +576,7 @@ impl OscillatoryState {
                 msd_growth_per_cycle: msd_growth,
             },
             records: records.clone(),
-            last_cycle: LissajousLoop { time, strain, stress: last_cycle_stress.clone() },
+            last_cycle: LissajousLoop { time, strain, stress: last_loop_stress.clone() },
             final_configuration: configuration.clone(),
         }
     }
@@ -588,7 +601,7 @@ impl StateMachine for OscillatoryState {
             return Ok(Advance::Continue);
         }
         let p = self.parameters.clone();
-        let (m, dt, q) = (p.steps_per_cycle, p.dt(), p.samples_per_cycle);
+        let (m, dt, q, stride) = (p.steps_per_cycle, p.dt(), p.samples_per_cycle, p.loop_stride());
         let history = p.history();
         let mut ws = self
             .workspace
@@ -609,9 +622,13 @@ impl StateMachine for OscillatoryState {
             let t = self.steps as f64 * dt;
             let ev = integrator.step(interaction, &mut self.configuration, &history, t, dt);
             self.steps += 1;
-            self.cycle_stress.push(ev.shear_stress);
-            // samples at the first step at or past each i·M/Q, i = 1 … Q (the last at M)
+            let theta = self.phase(self.steps);
+            self.sums.add(ev.shear_stress, theta);
             let local = self.steps - cycle * m;
+            if local % stride == 0 {
+                self.loop_stress.push(ev.shear_stress);
+            }
+            // samples at the first step at or past each i·M/Q, i = 1 … Q (the last at M)
             if (local * q) / m > ((local - 1) * q) / m {
                 self.cycle_excursion = self.cycle_excursion.max(mean_norm(&self.nonaffine));
                 let contacts = sorted_contacts(interaction, &self.configuration);
