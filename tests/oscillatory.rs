@@ -260,3 +260,59 @@ fn run_library_default(cfg: Configuration) -> OscillatoryResult {
     p.max_cycles = 40;
     oscillatory_shear(p, cfg).unwrap()
 }
+
+#[test]
+fn the_cli_killed_with_sigkill_resumes_to_a_bitwise_identical_result() {
+    use std::process::Stdio;
+    use std::time::{Duration, Instant};
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("p.h5");
+    write_packing(
+        &input,
+        &PackingFile {
+            configuration: packing(1e-2),
+            potential: Default::default(),
+            phi_j: None,
+            dphi: Some(1e-2),
+            seed: Some(1),
+            observables: None,
+            parameters: Default::default(),
+        },
+    )
+    .unwrap();
+    // ω = 3e-4: 209 440 steps a cycle, a few seconds in all, checkpoints every unit of work
+    let args = |out: &std::path::Path| {
+        let mut a: Vec<String> = ["oscillate", input.to_str().unwrap(), "--omega", "3e-4", "--gamma", "1e-7"]
+            .map(String::from)
+            .to_vec();
+        a.extend(["--checkpoint-interval", "0.01", "--json", "--out"].map(String::from));
+        a.push(out.display().to_string());
+        a
+    };
+    let (a, b) = (dir.path().join("a.h5"), dir.path().join("b.h5"));
+    let checkpoint = dir.path().join(".b.h5.checkpoint.h5");
+    let mut child = Command::new(BIN).args(args(&b)).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
+    let start = Instant::now();
+    while !checkpoint.exists() && start.elapsed() < Duration::from_secs(60) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(800));
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    assert!(checkpoint.exists(), "checkpoint survives kill -9");
+    assert!(!b.exists(), "no result before the run ends");
+    let resumed = Command::new(BIN).args(args(&b)).output().unwrap();
+    assert!(resumed.status.success(), "{}", String::from_utf8_lossy(&resumed.stderr));
+    assert!(!checkpoint.exists());
+    let straight = Command::new(BIN).args(args(&a)).output().unwrap();
+    assert!(straight.status.success());
+    assert_eq!(straight.stdout, resumed.stdout, "the same JSON, digit for digit");
+    let (ra, rb) = (read_results(&a).unwrap(), read_results(&b).unwrap());
+    // bitwise (cycle_modulus_change starts with NaN, which == would reject)
+    let bits = |f: &jamrheo::io::ResultFile| -> Vec<(String, Vec<u64>)> {
+        f.series.iter().map(|(k, v)| (k.clone(), v.iter().map(|x| x.to_bits()).collect())).collect()
+    };
+    assert!(bits(&ra) == bits(&rb), "series differ");
+    assert_eq!(ra.configurations, rb.configurations);
+    assert_eq!(ra.attributes.len(), rb.attributes.len());
+}
