@@ -4,6 +4,7 @@
 pub mod aqs;
 pub mod inspect;
 pub mod minimize;
+pub mod oscillate;
 pub mod prepare;
 pub mod progress;
 pub mod step;
