@@ -7,6 +7,7 @@
 
 pub mod configuration;
 pub mod fire;
+pub mod hessian;
 pub mod geometry;
 pub mod interaction;
 pub mod model;
@@ -16,6 +17,7 @@ pub mod overdamped;
 pub use configuration::Configuration;
 pub use fire::{DtGrowth, Fire, FireParameters, Minimum};
 pub use geometry::LeesEdwardsBox;
+pub use hessian::{HarmonicExpansion, Rattlers};
 pub use interaction::{ContactNetwork, Evaluation, ForceField, Interaction, Observables};
 pub use model::{Mixture, SoftSpherePotential};
 pub use neighbour::NeighbourList;

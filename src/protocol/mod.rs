@@ -7,6 +7,7 @@
 //! and a FIRE started from rest — so it cannot depend on whether the run was interrupted.
 
 pub mod aqs;
+pub mod modes;
 pub mod prepare;
 pub mod step;
 

@@ -1,0 +1,585 @@
+//! Vibrational analysis (paper, Appendix B and Fig 7): the modes of the dynamical matrix of one
+//! configuration, the spectra `ρ(λ)` and `D(Ω)`, the mode weights `A(λ)`, `B(λ)` of a step
+//! strain, the harmonic predictions `ΔG(t)`, `ΔE(t)` (eqns B6, B7), and linear response from the
+//! modes alone (`G_aff`, `G_qs`, `G*(ω)`, `G(t)`).
+//!
+//! Data flow: configuration → [`HarmonicExpansion`] (kernel: `H`, `Ξ`, `∂²W/∂γ²`, rattlers
+//! removed) → [`eigendecompose`] (faer 0.24 self-adjoint EVD, eigenvalues ascending) →
+//! [`VibrationalAnalysis`] (translation modes identified, projections `ξ_k = e_k·Ξ`) → spectra,
+//! moduli, and with a [`StepData`] the step's mode amplitudes `c_k(0) = u(0)·e_k`.
+//!
+//! Conventions: overdamped dynamics with `ζ = 1` (time in `t0`); `Ξ = ∂²W/∂s∂γ = L² ∂σ/∂r` (see
+//! `kernel::hessian`); `σ = L⁻² ∂U/∂γ`, `G(t) = σ(t)/γ` as in the step protocol; energies per
+//! particle `E = U/N` with `N` every particle (rattlers included), as the step protocol records.
+//! Modes: the two with the largest weight on the uniform translations are the translation modes;
+//! "active" modes are all others with `λ > zero_tolerance` (the pseudo-inverse `H⁺` and every
+//! sum run over them). In linear response, with `ξ_k = e_k·Ξ`:
+//! - `G_aff = L⁻² ∂²U/∂γ²`, `G_qs = L⁻² (∂²W/∂γ² − Σ ξ_k²/λ_k)`,
+//! - `G*(ω) = L⁻² [∂²W/∂γ² − Σ ξ_k²/(λ_k + iω)]`, `G(t) = G_qs + L⁻² Σ (ξ_k²/λ_k) e^{−λ_k t}`;
+//! - after a step `γ`: `u(0) = r(0⁺) − r_eq` (minimum image), `c_k = u(0)·e_k`,
+//!   `A_k = L⁻² ξ_k c_k` (the paper's `A = (Ξ_xy·e)(u(0)·e)`, `Ξ_xy = L⁻² Ξ`), `B_k = c_k²`,
+//!   `ΔG(t) = γ⁻¹ Σ A_k e^{−λ_k t}` (B6 divided by γ) and `ΔE(t) = (2N)⁻¹ Σ λ_k B_k e^{−2λ_k t}`
+//!   (B7 per particle). The step protocol integrates by explicit Euler at `Δt`, whose exact
+//!   linear solution has `(1 − λΔt)^{t/Δt}` in place of `e^{−λt}`; [`Propagator::Euler`] gives
+//!   that version, the one to compare with a simulation point by point.
+//!
+//! Rattlers: `H` and `Ξ` cover the backbone (rattlers and their contacts removed), and so does
+//! `∂²W/∂γ²` in `G_qs`, `G*` and `G(t)`; `G_aff` is reported both over the backbone
+//! ([`VibrationalAnalysis::affine_modulus`], the modes' `G(0)`) and over every contact. A
+//! rattler's contact carries no load (its force is below the minimiser's tolerance), so it adds
+//! nothing to `G_qs`; its `κ` term in `∂²U/∂γ²` is one-sided under a finite step (it counts only
+//! if the step closes the contact), which is why the backbone value is the modes' `G(0)`.
+
+use crate::io::ResultFile;
+use crate::kernel::hessian::{HarmonicExpansion, Rattlers};
+use crate::kernel::{Configuration, SoftSpherePotential};
+use crate::protocol::step::StepResult;
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::evd::{
+    self_adjoint_evd, self_adjoint_evd_scratch, ComputeEigenvectors, SelfAdjointEvdParams,
+};
+use faer::{Mat, MatRef, Par, Spec};
+use thiserror::Error;
+
+/// Failures of the vibrational analysis.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum ModesError {
+    /// The eigensolver did not converge.
+    #[error("self-adjoint eigendecomposition of the {dim}×{dim} Hessian did not converge")]
+    NoConvergence { dim: usize },
+    /// Fewer than two particles left after removing rattlers.
+    #[error("the packing has {n_backbone} non-rattlers: no modes to analyse")]
+    NoBackbone { n_backbone: usize },
+    /// The step data are inconsistent with the analysed configuration.
+    #[error("step data: {0}")]
+    Step(String),
+}
+
+/// Parameters of the analysis.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ModeParameters {
+    /// Pair potential.
+    pub potential: SoftSpherePotential,
+    /// `|λ| <` this is a zero mode, 1e-10 (`ε/D_S²`; the test threshold).
+    pub zero_tolerance: f64,
+    /// Rattlers removed (default) or kept.
+    pub rattlers: Rattlers,
+    /// Log bins per decade of `λ` (and of `Ω`) for the binned spectra, 10.
+    pub bins_per_decade: u32,
+    /// Threads of the eigensolver: 1 = sequential (default; bitwise reproducible), 0 = all.
+    pub threads: usize,
+}
+
+impl Default for ModeParameters {
+    fn default() -> Self {
+        Self {
+            potential: SoftSpherePotential::default(),
+            zero_tolerance: 1e-10,
+            rattlers: Rattlers::Remove,
+            bins_per_decade: 10,
+            threads: 1,
+        }
+    }
+}
+
+fn parallelism(threads: usize) -> Par {
+    if threads == 1 {
+        Par::Seq
+    } else {
+        Par::rayon(threads)
+    }
+}
+
+/// Eigenvalues (ascending) and eigenvectors (column-major, column `k` is `e_k`, unit norm) of
+/// the symmetric `dim × dim` column-major matrix `a` (only its lower triangle is read).
+pub fn eigendecompose(a: &[f64], dim: usize, threads: usize) -> Result<(Vec<f64>, Vec<f64>), ModesError> {
+    assert_eq!(a.len(), dim * dim, "matrix size");
+    let par = parallelism(threads);
+    let a = MatRef::from_column_major_slice(a, dim, dim);
+    let mut s = faer::diag::Diag::<f64>::zeros(dim);
+    let mut u = Mat::<f64>::zeros(dim, dim);
+    let params: Spec<SelfAdjointEvdParams, f64> = Default::default();
+    let mut buf =
+        MemBuffer::new(self_adjoint_evd_scratch::<f64>(dim, ComputeEigenvectors::Yes, par, params));
+    self_adjoint_evd(a, s.as_mut(), Some(u.as_mut()), par, MemStack::new(&mut buf), params)
+        .map_err(|_| ModesError::NoConvergence { dim })?;
+    let values: Vec<f64> = (0..dim).map(|i| s.column_vector()[i]).collect();
+    let mut vectors = Vec::with_capacity(dim * dim);
+    for k in 0..dim {
+        vectors.extend_from_slice(u.col_as_slice(k));
+    }
+    Ok((values, vectors))
+}
+
+/// A binned function on log-spaced bins.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Binned {
+    /// Bin edges (`len + 1`), `10^{i/per_decade}`.
+    pub edges: Vec<f64>,
+    /// Geometric bin centres.
+    pub centers: Vec<f64>,
+    /// Values per bin (`NaN` for a mean over an empty bin).
+    pub values: Vec<f64>,
+    /// Number of modes per bin.
+    pub counts: Vec<usize>,
+}
+
+/// Log bins aligned on `10^{i/per_decade}` that cover `[lo, hi]` (`0 < lo ≤ hi`).
+fn log_edges(lo: f64, hi: f64, per_decade: u32) -> Vec<f64> {
+    let p = per_decade as f64;
+    let first = (lo.log10() * p).floor() as i64;
+    let mut last = (hi.log10() * p).ceil() as i64;
+    if last <= first {
+        last = first + 1;
+    }
+    (first..=last).map(|i| 10f64.powf(i as f64 / p)).collect()
+}
+
+fn bin_of(edges: &[f64], x: f64) -> Option<usize> {
+    if !(x >= edges[0] && x <= edges[edges.len() - 1]) {
+        return None;
+    }
+    // first edge > x, minus one; x on the last edge goes to the last bin
+    let i = edges.partition_point(|&e| e <= x);
+    Some(i.saturating_sub(1).min(edges.len() - 2))
+}
+
+/// Histogram of `xs` on `edges`: counts and `count / (width · norm)`.
+fn density(xs: &[f64], edges: Vec<f64>, norm: f64) -> Binned {
+    let nb = edges.len() - 1;
+    let mut counts = vec![0usize; nb];
+    for &x in xs {
+        if let Some(b) = bin_of(&edges, x) {
+            counts[b] += 1;
+        }
+    }
+    let values = (0..nb).map(|b| counts[b] as f64 / ((edges[b + 1] - edges[b]) * norm)).collect();
+    let centers = (0..nb).map(|b| (edges[b] * edges[b + 1]).sqrt()).collect();
+    Binned { edges, centers, values, counts }
+}
+
+/// Mean of `ys` over the `xs` in each bin.
+fn bin_means(xs: &[f64], ys: &[f64], edges: Vec<f64>) -> Binned {
+    let nb = edges.len() - 1;
+    let mut counts = vec![0usize; nb];
+    let mut sums = vec![0.0; nb];
+    for (&x, &y) in xs.iter().zip(ys) {
+        if let Some(b) = bin_of(&edges, x) {
+            counts[b] += 1;
+            sums[b] += y;
+        }
+    }
+    let values = (0..nb)
+        .map(|b| if counts[b] == 0 { f64::NAN } else { sums[b] / counts[b] as f64 })
+        .collect();
+    let centers = (0..nb).map(|b| (edges[b] * edges[b + 1]).sqrt()).collect();
+    Binned { edges, centers, values, counts }
+}
+
+/// Time evolution of one overdamped mode (`ζ = 1`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Propagator {
+    /// `e^{−λ t}`: the continuous dynamics, the paper's eqns B6, B7.
+    Continuous,
+    /// `(1 − λΔt)^{round(t/Δt)}`: the exact linear solution of explicit Euler at `Δt`, the
+    /// integrator of the step protocol.
+    Euler { dt: f64 },
+}
+
+impl Propagator {
+    /// The factor multiplying a mode amplitude after time `t`.
+    #[inline]
+    pub fn factor(&self, lambda: f64, t: f64) -> f64 {
+        match *self {
+            Propagator::Continuous => (-lambda * t).exp(),
+            Propagator::Euler { dt } => (1.0 - lambda * dt).powi((t / dt).round() as i32),
+        }
+    }
+}
+
+/// What a step strain contributes: its strain, `r(0⁺)`, `r_eq` and the simulated curves.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StepData {
+    /// Step strain `γ`.
+    pub gamma: f64,
+    /// `r(0⁺)`, right after the affine step.
+    pub post_step: Configuration,
+    /// `r(∞) = r_eq`, the relaxed configuration (its Hessian is the one analysed).
+    pub relaxed: Configuration,
+    /// Time grid of the simulation (units `t0`; first `0`, last the final state).
+    pub time: Vec<f64>,
+    /// Simulated `G(t)` on the grid.
+    pub modulus: Vec<f64>,
+    /// Simulated `E(t)` per particle on the grid.
+    pub energy: Vec<f64>,
+    /// Euler step of the simulation, when known.
+    pub dt: Option<f64>,
+}
+
+impl From<&StepResult> for StepData {
+    fn from(r: &StepResult) -> Self {
+        Self {
+            gamma: r.parameters.strain,
+            post_step: r.post_step.clone(),
+            relaxed: r.relaxed.clone(),
+            time: r.samples.iter().map(|s| s.time).collect(),
+            modulus: r.samples.iter().map(|s| s.modulus).collect(),
+            energy: r.samples.iter().map(|s| s.energy).collect(),
+            dt: Some(r.parameters.dt),
+        }
+    }
+}
+
+impl StepData {
+    /// From a step result file (kind `"step"`: configurations `post_step`, `relaxed`; series
+    /// `time`, `g_t`, `energy_t`; attribute `gamma`, optional `dt`).
+    pub fn from_result_file(r: &ResultFile) -> Result<Self, ModesError> {
+        let err = |m: String| ModesError::Step(m);
+        if r.kind != "step" {
+            return Err(err(format!("kind is \"{}\", expected \"step\"", r.kind)));
+        }
+        let number = |k: &str| match r.attributes.get(k) {
+            Some(crate::io::ParameterValue::Number(x)) => Some(*x),
+            _ => None,
+        };
+        let gamma = number("gamma").ok_or_else(|| err("missing attribute gamma".into()))?;
+        let config = |k: &str| {
+            r.configurations.get(k).cloned().ok_or_else(|| err(format!("missing configuration {k}")))
+        };
+        let series = |k: &str| {
+            r.series.get(k).cloned().ok_or_else(|| err(format!("missing series {k}")))
+        };
+        let d = Self {
+            gamma,
+            post_step: config("post_step")?,
+            relaxed: config("relaxed")?,
+            time: series("time")?,
+            modulus: series("g_t")?,
+            energy: series("energy_t")?,
+            dt: number("dt"),
+        };
+        if d.modulus.len() != d.time.len() || d.energy.len() != d.time.len() || d.time.is_empty() {
+            return Err(err("series time, g_t, energy_t differ in length or are empty".into()));
+        }
+        if d.post_step.len() != d.relaxed.len() {
+            return Err(err("post_step and relaxed have different particle numbers".into()));
+        }
+        if !(gamma.is_finite() && gamma != 0.0) {
+            return Err(err(format!("gamma = {gamma} must be finite and non-zero")));
+        }
+        Ok(d)
+    }
+}
+
+/// Per-mode weights of a step strain and the harmonic predictions on the step's time grid.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StepAnalysis {
+    /// `c_k = u(0)·e_k` for every mode (ascending `λ`, translations included).
+    pub amplitudes: Vec<f64>,
+    /// `A_k = L⁻² ξ_k c_k` per active mode.
+    pub a: Vec<f64>,
+    /// `B_k = c_k²` per active mode.
+    pub b: Vec<f64>,
+    /// `A(λ)` binned (mean over modes per bin).
+    pub a_binned: Binned,
+    /// `B(λ)` binned.
+    pub b_binned: Binned,
+    /// Time grid (the simulation's).
+    pub time: Vec<f64>,
+    /// Simulated `ΔG(t) = G(t) − G(t_last)`.
+    pub dg_simulated: Vec<f64>,
+    /// Simulated `ΔE(t) = E(t) − E(t_last)`.
+    pub de_simulated: Vec<f64>,
+    /// Harmonic `ΔG(t)`, continuous dynamics (eqn B6 / γ).
+    pub dg_harmonic: Vec<f64>,
+    /// Harmonic `ΔE(t)` per particle, continuous dynamics (eqn B7 / N).
+    pub de_harmonic: Vec<f64>,
+    /// Harmonic `ΔG(t)` with the Euler propagator of the simulation (when `dt` is known).
+    pub dg_harmonic_euler: Option<Vec<f64>>,
+    /// Harmonic `ΔE(t)` with the Euler propagator.
+    pub de_harmonic_euler: Option<Vec<f64>>,
+    /// Norm of `u(0)` and of its part on the active modes (the rest is translation and the
+    /// numerical noise of `r_eq`).
+    pub displacement_norm: (f64, f64),
+}
+
+/// Binned spectra of one configuration.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Spectra {
+    /// `ρ(λ) = (dN' − d)⁻¹ Σ_k δ(λ − λ_k)` on log bins of `λ`.
+    pub eigenvalue_density: Binned,
+    /// `D(Ω)` on log bins of `Ω = √λ`, same normalisation (`ρ(λ) = D(Ω) dΩ/dλ`).
+    pub density_of_states: Binned,
+}
+
+/// The modes of one configuration.
+#[derive(Clone, Debug)]
+pub struct VibrationalAnalysis {
+    /// `H`, `Ξ` and the Born terms (backbone by default).
+    pub expansion: HarmonicExpansion,
+    /// Parameters used.
+    pub parameters: ModeParameters,
+    /// Eigenvalues, ascending (units `ε/D_S²`).
+    pub eigenvalues: Vec<f64>,
+    /// Eigenvectors, column-major, `dim × dim`.
+    pub eigenvectors: Vec<f64>,
+    /// Indices of the two translation modes.
+    pub translation_modes: [usize; 2],
+    /// Weight of each translation mode on the translation subspace (≈ 1).
+    pub translation_weight: [f64; 2],
+    /// `ξ_k = e_k·Ξ` for every mode.
+    pub projections: Vec<f64>,
+    /// `active[k]`: not a translation and `λ_k > zero_tolerance`.
+    pub active: Vec<bool>,
+}
+
+impl VibrationalAnalysis {
+    /// Assembles and diagonalises the dynamical matrix of `cfg`.
+    pub fn new(cfg: &Configuration, parameters: ModeParameters) -> Result<Self, ModesError> {
+        let expansion = HarmonicExpansion::new(cfg, parameters.potential, parameters.rattlers);
+        Self::from_expansion(expansion, parameters)
+    }
+
+    /// Diagonalises an assembled expansion.
+    pub fn from_expansion(
+        expansion: HarmonicExpansion,
+        parameters: ModeParameters,
+    ) -> Result<Self, ModesError> {
+        let dim = expansion.dim;
+        if expansion.n_included() < 2 {
+            return Err(ModesError::NoBackbone { n_backbone: expansion.n_included() });
+        }
+        let (eigenvalues, eigenvectors) = eigendecompose(&expansion.hessian, dim, parameters.threads)?;
+        let np = expansion.n_included() as f64;
+        // weight of e_k on span{T_x, T_y}, T_a = (uniform unit displacement along a)/√N'
+        let mut weight: Vec<(f64, usize)> = (0..dim)
+            .map(|k| {
+                let e = &eigenvectors[k * dim..(k + 1) * dim];
+                let (mut sx, mut sy) = (0.0, 0.0);
+                for i in 0..dim / 2 {
+                    sx += e[2 * i];
+                    sy += e[2 * i + 1];
+                }
+                ((sx * sx + sy * sy) / np, k)
+            })
+            .collect();
+        weight.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let translation_modes = [weight[0].1.min(weight[1].1), weight[0].1.max(weight[1].1)];
+        let translation_weight = if weight[0].1 < weight[1].1 {
+            [weight[0].0, weight[1].0]
+        } else {
+            [weight[1].0, weight[0].0]
+        };
+        let projections = (0..dim)
+            .map(|k| dot(&eigenvectors[k * dim..(k + 1) * dim], &expansion.affine_force))
+            .collect();
+        let active = (0..dim)
+            .map(|k| !translation_modes.contains(&k) && eigenvalues[k] > parameters.zero_tolerance)
+            .collect();
+        Ok(Self {
+            expansion,
+            parameters,
+            eigenvalues,
+            eigenvectors,
+            translation_modes,
+            translation_weight,
+            projections,
+            active,
+        })
+    }
+
+    /// Number of modes `2N'`.
+    pub fn n_modes(&self) -> usize {
+        self.eigenvalues.len()
+    }
+
+    /// Eigenvector `e_k`.
+    pub fn mode(&self, k: usize) -> &[f64] {
+        let d = self.expansion.dim;
+        &self.eigenvectors[k * d..(k + 1) * d]
+    }
+
+    /// Number of eigenvalues with `|λ| < zero_tolerance` (translations included).
+    pub fn n_zero_modes(&self) -> usize {
+        self.eigenvalues.iter().filter(|l| l.abs() < self.parameters.zero_tolerance).count()
+    }
+
+    /// Number of eigenvalues below `−zero_tolerance` (an unstable configuration).
+    pub fn n_negative_modes(&self) -> usize {
+        self.eigenvalues.iter().filter(|&&l| l < -self.parameters.zero_tolerance).count()
+    }
+
+    /// Smallest active eigenvalue (`NaN` when there is none).
+    pub fn lowest_nonzero(&self) -> f64 {
+        self.active_modes().map(|k| self.eigenvalues[k]).next().unwrap_or(f64::NAN)
+    }
+
+    /// Indices of the active modes, ascending `λ`.
+    pub fn active_modes(&self) -> impl Iterator<Item = usize> + '_ {
+        (0..self.n_modes()).filter(|&k| self.active[k])
+    }
+
+    fn inverse_area(&self) -> f64 {
+        1.0 / (self.expansion.box_length * self.expansion.box_length)
+    }
+
+    /// `L⁻² ∂²W/∂γ²` over the backbone: the modes' `G(t = 0)` (units `ε/D_S²`).
+    pub fn affine_modulus(&self) -> f64 {
+        self.expansion.born * self.inverse_area()
+    }
+
+    /// `G_aff = L⁻² ∂²U/∂γ²` over every contact, rattlers' included.
+    pub fn affine_modulus_all_contacts(&self) -> f64 {
+        self.expansion.affine_modulus()
+    }
+
+    /// `G_qs = L⁻² (∂²W/∂γ² − Ξᵀ H⁺ Ξ)`.
+    pub fn quasi_static_modulus(&self) -> f64 {
+        let relax: f64 =
+            self.active_modes().map(|k| self.projections[k].powi(2) / self.eigenvalues[k]).sum();
+        (self.expansion.born - relax) * self.inverse_area()
+    }
+
+    /// `(G'(ω), G''(ω)) = L⁻² [∂²W/∂γ² − Σ ξ_k²/(λ_k + iω)]` (ζ = 1).
+    pub fn complex_modulus(&self, omega: f64) -> (f64, f64) {
+        let (mut re, mut im) = (self.expansion.born, 0.0);
+        for k in self.active_modes() {
+            let (l, x2) = (self.eigenvalues[k], self.projections[k].powi(2));
+            let den = l * l + omega * omega;
+            re -= x2 * l / den;
+            im += x2 * omega / den;
+        }
+        (re * self.inverse_area(), im * self.inverse_area())
+    }
+
+    /// `G(t) = G_qs + L⁻² Σ (ξ_k²/λ_k) P_k(t)` with the mode propagator `P_k`.
+    pub fn relaxation_modulus(&self, t: f64, propagator: Propagator) -> f64 {
+        let mut g = self.quasi_static_modulus();
+        for k in self.active_modes() {
+            let l = self.eigenvalues[k];
+            g += self.projections[k].powi(2) / l * propagator.factor(l, t) * self.inverse_area();
+        }
+        g
+    }
+
+    /// `ρ(λ)` and `D(Ω)` over the active modes, normalised by `dN' − d` (`= 2N' − 2`).
+    pub fn spectra(&self) -> Spectra {
+        let lambdas: Vec<f64> = self.active_modes().map(|k| self.eigenvalues[k]).collect();
+        let norm = (self.n_modes() - 2) as f64;
+        let per = self.parameters.bins_per_decade;
+        let (lo, hi) = match (lambdas.first(), lambdas.last()) {
+            (Some(&lo), Some(&hi)) => (lo, hi),
+            _ => (1.0, 10.0),
+        };
+        let omegas: Vec<f64> = lambdas.iter().map(|l| l.sqrt()).collect();
+        Spectra {
+            eigenvalue_density: density(&lambdas, log_edges(lo, hi, per), norm),
+            density_of_states: density(&omegas, log_edges(lo.sqrt(), hi.sqrt(), per), norm),
+        }
+    }
+
+    /// Projects a step strain onto the modes. The analysed configuration must be the step's
+    /// `relaxed` one (same particles; its Hessian is `H(r_eq)`).
+    pub fn step_analysis(&self, step: &StepData) -> Result<StepAnalysis, ModesError> {
+        let n = self.expansion.n_particles;
+        if step.post_step.len() != n || step.relaxed.len() != n {
+            return Err(ModesError::Step(format!(
+                "the step has {} particles, the analysed configuration {n}",
+                step.post_step.len()
+            )));
+        }
+        let u0 = self.expansion.displacement(&step.post_step, &step.relaxed);
+        let amplitudes: Vec<f64> = (0..self.n_modes()).map(|k| dot(self.mode(k), &u0)).collect();
+        let active: Vec<usize> = self.active_modes().collect();
+        let lambdas: Vec<f64> = active.iter().map(|&k| self.eigenvalues[k]).collect();
+        let ia = self.inverse_area();
+        let a: Vec<f64> = active.iter().map(|&k| ia * self.projections[k] * amplitudes[k]).collect();
+        let b: Vec<f64> = active.iter().map(|&k| amplitudes[k].powi(2)).collect();
+        let (lo, hi) = (lambdas.first().copied().unwrap_or(1.0), lambdas.last().copied().unwrap_or(10.0));
+        let per = self.parameters.bins_per_decade;
+        let a_binned = bin_means(&lambdas, &a, log_edges(lo, hi, per));
+        let b_binned = bin_means(&lambdas, &b, log_edges(lo, hi, per));
+        let inv_n = 1.0 / n as f64;
+        let predict = |p: Propagator| -> (Vec<f64>, Vec<f64>) {
+            step.time
+                .iter()
+                .map(|&t| {
+                    let (mut dg, mut de) = (0.0, 0.0);
+                    for (i, &l) in lambdas.iter().enumerate() {
+                        let f = p.factor(l, t);
+                        dg += a[i] * f;
+                        de += l * b[i] * f * f;
+                    }
+                    (dg / step.gamma, 0.5 * de * inv_n)
+                })
+                .unzip()
+        };
+        let (dg_harmonic, de_harmonic) = predict(Propagator::Continuous);
+        let (dg_harmonic_euler, de_harmonic_euler) = match step.dt {
+            Some(dt) => {
+                let (g, e) = predict(Propagator::Euler { dt });
+                (Some(g), Some(e))
+            }
+            None => (None, None),
+        };
+        let last = |v: &[f64]| *v.last().expect("non-empty time grid");
+        let g_end = last(&step.modulus);
+        let e_end = last(&step.energy);
+        let norm_all = dot(&u0, &u0).sqrt();
+        let norm_active = active.iter().map(|&k| amplitudes[k].powi(2)).sum::<f64>().sqrt();
+        Ok(StepAnalysis {
+            amplitudes,
+            a,
+            b,
+            a_binned,
+            b_binned,
+            time: step.time.clone(),
+            dg_simulated: step.modulus.iter().map(|g| g - g_end).collect(),
+            de_simulated: step.energy.iter().map(|e| e - e_end).collect(),
+            dg_harmonic,
+            de_harmonic,
+            dg_harmonic_euler,
+            de_harmonic_euler,
+            displacement_norm: (norm_all, norm_active),
+        })
+    }
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn log_bins_cover_the_range_and_assign_edges() {
+        let e = log_edges(0.011, 9.9, 10);
+        assert!(e[0] <= 0.011 && *e.last().unwrap() >= 9.9);
+        assert_eq!(bin_of(&e, 0.011), Some(0));
+        assert_eq!(bin_of(&e, *e.last().unwrap()), Some(e.len() - 2));
+        assert_eq!(bin_of(&e, 100.0), None);
+        // a density integrates to the number of points / norm
+        let xs = [0.02, 0.05, 0.5, 1.0, 2.0, 9.0];
+        let d = density(&xs, e, 3.0);
+        let integral: f64 =
+            d.values.iter().enumerate().map(|(b, v)| v * (d.edges[b + 1] - d.edges[b])).sum();
+        assert!((integral - 2.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn eigendecomposition_of_a_small_matrix_is_exact() {
+        // [[2, 1], [1, 2]]: eigenvalues 1 and 3
+        let (v, u) = eigendecompose(&[2.0, 1.0, 1.0, 2.0], 2, 1).unwrap();
+        assert!((v[0] - 1.0).abs() < 1e-15 && (v[1] - 3.0).abs() < 1e-15);
+        assert!((u[0].abs() - 0.5f64.sqrt()).abs() < 1e-15);
+    }
+
+    #[test]
+    fn euler_propagator_is_the_discrete_solution() {
+        let p = Propagator::Euler { dt: 0.1 };
+        assert!((p.factor(5.0, 0.3) - 0.125).abs() < 1e-15);
+        assert!((Propagator::Continuous.factor(2.0, 0.5) - (-1f64).exp()).abs() < 1e-15);
+    }
+}
