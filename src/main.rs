@@ -71,6 +71,39 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Vibrational analysis (Appendix B): Hessian modes, ρ(λ), D(Ω), G_aff, G_qs, G*(ω); with
+    /// --step, A(λ), B(λ) and the harmonic ΔG(t), ΔE(t) of a step strain.
+    Modes {
+        /// Packing file (its potential is used; analysed itself unless --step is given).
+        packing: PathBuf,
+        /// Step-strain result file (kind "step"): its relaxed configuration is analysed.
+        #[arg(long)]
+        step: Option<PathBuf>,
+        /// Angular frequencies ω for G*(ω), comma-separated, each ≥ 0 (units 1/t0).
+        #[arg(long, value_delimiter = ',')]
+        omega: Vec<f64>,
+        /// Output result file (HDF5, written atomically).
+        #[arg(long)]
+        out: PathBuf,
+        /// Also store the eigenvectors (2N'×2N' floats).
+        #[arg(long)]
+        eigenvectors: bool,
+        /// Keep rattlers in the dynamical matrix (default: removed with their contacts).
+        #[arg(long)]
+        keep_rattlers: bool,
+        /// Log bins per decade for ρ(λ), D(Ω), A(λ), B(λ) (1 … 100).
+        #[arg(long, default_value_t = 10)]
+        bins_per_decade: u32,
+        /// |λ| below this is a zero mode (units ε/D_S²).
+        #[arg(long, default_value_t = 1e-10)]
+        zero_tolerance: f64,
+        /// Eigensolver threads (1 = sequential, 0 = all cores).
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
+        /// Print JSON {"n_modes", "n_zero_modes", "lowest_nonzero", "g_aff", "g_qs", "g_star"}.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
@@ -97,6 +130,29 @@ fn run(args: Args) -> anyhow::Result<()> {
                 json,
             })
         }
+        Command::Modes {
+            packing,
+            step,
+            omega,
+            out,
+            eigenvectors,
+            keep_rattlers,
+            bins_per_decade,
+            zero_tolerance,
+            threads,
+            json,
+        } => cli::modes::run(&cli::modes::Options {
+            packing,
+            step,
+            omega,
+            out,
+            eigenvectors,
+            keep_rattlers,
+            bins_per_decade,
+            zero_tolerance,
+            threads,
+            json,
+        }),
     }
 }
 

@@ -3,6 +3,7 @@
 
 pub mod inspect;
 pub mod minimize;
+pub mod modes;
 pub mod prepare;
 pub mod progress;
 
