@@ -265,11 +265,17 @@ fn step_strain_agrees_with_the_harmonic_modes() {
     assert!(checked > 20);
     assert!(worst_e < 0.02, "harmonic (Euler propagator) ΔG off by {worst_e}");
     assert!(worst_c < 0.02, "harmonic (continuous, eqn B6) ΔG off by {worst_c}");
-    // ΔE(t) likewise (B7), and G(t) from the modes alone equals G_qs + ΔG(t)
+    // ΔE(t) likewise (B7) while ΔE(t) > 0.1 ΔE(0): at γ = 1e-7, ΔE ~ 1e-16 per particle is a
+    // difference of energies ~1e-3 per particle, so the simulated curve carries a rounding noise
+    // of ~1e-18 (visible below 0.1 ΔE(0)); and G(t) from the modes alone equals G_qs + ΔG(t)
     let de0 = s.de_simulated[0];
     let de_e = s.de_harmonic_euler.as_ref().unwrap();
     for i in 0..s.time.len() {
-        if s.de_simulated[i] > 1e-3 * de0 {
+        if std::env::var_os("MODES_DEBUG").is_some() {
+            eprintln!("t {:.3e} dG sim {:.6e} harm {:.6e} euler {:.6e} | dE sim {:.6e} harm {:.6e} euler {:.6e}",
+                s.time[i], s.dg_simulated[i], s.dg_harmonic[i], euler[i], s.de_simulated[i], s.de_harmonic[i], de_e[i]);
+        }
+        if s.de_simulated[i] > 0.1 * de0 {
             let sim = s.de_simulated[i];
             assert!((de_e[i] - sim).abs() < 0.02 * sim, "ΔE at t = {}: {} vs {sim}", s.time[i], de_e[i]);
         }
