@@ -11,8 +11,8 @@
 //!
 //! In the same run (when benchmarking, not in criterion's test mode), the matrix is written to a
 //! temporary `.npy` and `benches/eigh_numpy.py` times `numpy.linalg.eigh` (LAPACK dsyevd) on it
-//! with `OPENBLAS_NUM_THREADS=1` and `=2`; one-shot faer timings (median of 3) are printed beside
-//! them with the ratio, and the script checks that both give the same eigenvalues. Without
+//! with `OPENBLAS_NUM_THREADS=1` and `=2`, alternating with one-shot faer runs (3 rounds; min and
+//! median printed with the ratios), and the script checks that both give the same eigenvalues. Without
 //! python3 + numpy the comparison is skipped with a message.
 //!
 //! Run: `cargo bench --bench modes` (about 2 minutes).
@@ -103,71 +103,95 @@ fn write_npy(path: &Path, data: &[f64], shape: &[usize]) -> std::io::Result<()> 
     f.flush()
 }
 
-fn time_faer(w: &Workload, threads: usize, repeats: usize) -> (f64, Vec<f64>) {
-    let mut times = Vec::new();
-    let mut values = Vec::new();
-    for _ in 0..repeats {
-        let t0 = Instant::now();
-        let (v, u) = eigendecompose(&w.expansion.hessian, w.expansion.dim, threads).unwrap();
-        times.push(t0.elapsed().as_secs_f64());
-        black_box(u);
-        values = v;
-    }
-    times.sort_by(|a, b| a.total_cmp(b));
-    (times[times.len() / 2], values)
+fn time_faer(w: &Workload, threads: usize) -> (f64, Vec<f64>) {
+    let t0 = Instant::now();
+    let (v, u) = eigendecompose(&w.expansion.hessian, w.expansion.dim, threads).unwrap();
+    let t = t0.elapsed().as_secs_f64();
+    black_box(u);
+    (t, v)
 }
 
-/// faer vs numpy.linalg.eigh on the same matrix, printed side by side.
+/// One `numpy.linalg.eigh` timing (seconds) on `matrix` with `threads` BLAS threads, and the
+/// script's eigenvalue check line.
+fn time_numpy(matrix: &Path, evals: &Path, threads: usize) -> Result<(f64, String), String> {
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("benches/eigh_numpy.py");
+    let out = Command::new("python3")
+        .arg(&script)
+        .arg(matrix)
+        .args(["--repeats", "1", "--eigenvalues"])
+        .arg(evals)
+        .env("OPENBLAS_NUM_THREADS", threads.to_string())
+        .env("OMP_NUM_THREADS", threads.to_string())
+        .env("MKL_NUM_THREADS", threads.to_string())
+        .output()
+        .map_err(|e| format!("python3 not available ({e})"))?;
+    if !out.status.success() {
+        let e = String::from_utf8_lossy(&out.stderr);
+        return Err(e.lines().last().unwrap_or("python3 failed").to_string());
+    }
+    let out = String::from_utf8_lossy(&out.stdout).into_owned();
+    let t = out
+        .lines()
+        .find_map(|l| l.strip_prefix("numpy_eigh_seconds "))
+        .and_then(|l| l.split_whitespace().next())
+        .and_then(|s| s.parse().ok())
+        .ok_or_else(|| format!("unexpected output of eigh_numpy.py: {out}"))?;
+    let diff = out.lines().find_map(|l| l.strip_prefix("max_eigenvalue_difference ")).unwrap_or("?");
+    Ok((t, diff.to_string()))
+}
+
+fn load_average() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
+        .unwrap_or_else(|_| "?".into())
+}
+
+/// faer vs numpy.linalg.eigh on the same matrix, printed side by side. The runs alternate
+/// (faer, numpy, faer, numpy, …) so that both see the same load on a shared machine; the
+/// minimum and the median of `ROUNDS` runs are printed.
 fn compare_with_numpy(w: &Workload) {
+    const ROUNDS: usize = 3;
     let dir = match tempfile::tempdir() {
         Ok(d) => d,
         Err(e) => return println!("modes bench: no temp dir ({e}): numpy comparison skipped"),
     };
     let dim = w.expansion.dim;
     let matrix = dir.path().join("hessian.npy");
-    let (faer_seq, values) = time_faer(w, 1, 3);
-    let (faer_par, _) = time_faer(w, 2, 3);
     let evals = dir.path().join("faer_eigenvalues.npy");
+    let (_, values) = time_faer(w, 1);
     if write_npy(&matrix, &w.expansion.hessian, &[dim, dim]).is_err()
         || write_npy(&evals, &values, &[dim]).is_err()
     {
         return println!("modes bench: cannot write the .npy files: numpy comparison skipped");
     }
-    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("benches/eigh_numpy.py");
-    for (threads, faer) in [(1, faer_seq), (2, faer_par)] {
-        let out = Command::new("python3")
-            .arg(&script)
-            .arg(&matrix)
-            .args(["--repeats", "3", "--eigenvalues"])
-            .arg(&evals)
-            .env("OPENBLAS_NUM_THREADS", threads.to_string())
-            .env("OMP_NUM_THREADS", threads.to_string())
-            .env("MKL_NUM_THREADS", threads.to_string())
-            .output();
-        let out = match out {
-            Ok(o) if o.status.success() => String::from_utf8_lossy(&o.stdout).into_owned(),
-            Ok(o) => {
-                return println!(
-                    "modes bench: numpy comparison skipped ({})",
-                    String::from_utf8_lossy(&o.stderr).lines().last().unwrap_or("python3 failed")
-                )
+    let stats = |mut v: Vec<f64>| {
+        v.sort_by(|a, b| a.total_cmp(b));
+        (v[0], v[v.len() / 2])
+    };
+    for threads in [1, 2] {
+        let (mut tf, mut tn) = (Vec::new(), Vec::new());
+        let mut diff = String::new();
+        let load_before = load_average();
+        for _ in 0..ROUNDS {
+            tf.push(time_faer(w, threads).0);
+            match time_numpy(&matrix, &evals, threads) {
+                Ok((t, d)) => {
+                    tn.push(t);
+                    diff = d;
+                }
+                Err(e) => return println!("modes bench: numpy comparison skipped ({e})"),
             }
-            Err(e) => return println!("modes bench: python3 not available ({e}): skipped"),
-        };
-        let numpy: Option<f64> = out
-            .lines()
-            .find_map(|l| l.strip_prefix("numpy_eigh_seconds "))
-            .and_then(|l| l.split_whitespace().next())
-            .and_then(|s| s.parse().ok());
-        let diff = out.lines().find_map(|l| l.strip_prefix("max_eigenvalue_difference ")).unwrap_or("?");
-        match numpy {
-            Some(np) => println!(
-                "modes bench: {dim}×{dim} EVD with eigenvectors, {threads} thread(s): faer 0.24 {faer:.3} s, \
-                 numpy.linalg.eigh (dsyevd) {np:.3} s, faer/numpy = {:.2}; max |Δλ| = {diff}",
-                faer / np
-            ),
-            None => println!("modes bench: unexpected output of eigh_numpy.py: {out}"),
         }
+        let ((f_min, f_med), (n_min, n_med)) = (stats(tf), stats(tn));
+        println!(
+            "modes bench: {dim}×{dim} EVD with eigenvectors, {threads} thread(s), {ROUNDS} alternating runs \
+             (load average {load_before} → {}): faer 0.24 min {f_min:.3} s median {f_med:.3} s; \
+             numpy.linalg.eigh (dsyevd) min {n_min:.3} s median {n_med:.3} s; \
+             faer/numpy = {:.2} (min), {:.2} (median); max |Δλ| = {diff}",
+            load_average(),
+            f_min / n_min,
+            f_med / n_med
+        );
     }
 }
 
