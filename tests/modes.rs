@@ -4,6 +4,8 @@
 //! two zero modes at a minimum, and linear response from the modes equals the quasi-static and
 //! step-strain protocols.
 
+#![allow(clippy::needless_range_loop)] // index loops over parallel curves read clearer here
+
 use jamrheo::analysis::fourier;
 use jamrheo::kernel::hessian::{shear_curvature, HarmonicExpansion, Rattlers};
 use jamrheo::kernel::{

@@ -132,7 +132,12 @@ fn log_edges(lo: f64, hi: f64, per_decade: u32) -> Vec<f64> {
     if last <= first {
         last = first + 1;
     }
-    (first..=last).map(|i| 10f64.powf(i as f64 / p)).collect()
+    let mut edges: Vec<f64> = (first..=last).map(|i| 10f64.powf(i as f64 / p)).collect();
+    // powf may round an edge past an end point that lies exactly on it
+    edges[0] = edges[0].min(lo);
+    let n = edges.len();
+    edges[n - 1] = edges[n - 1].max(hi);
+    edges
 }
 
 fn bin_of(edges: &[f64], x: f64) -> Option<usize> {
@@ -560,6 +565,10 @@ mod tests {
         assert_eq!(bin_of(&e, 0.011), Some(0));
         assert_eq!(bin_of(&e, *e.last().unwrap()), Some(e.len() - 2));
         assert_eq!(bin_of(&e, 100.0), None);
+        // end points exactly on a decade edge stay inside
+        let e = log_edges(0.01, 1e3, 10);
+        assert_eq!(bin_of(&e, 0.01), Some(0));
+        assert_eq!(bin_of(&e, 1e3), Some(e.len() - 2));
         // a density integrates to the number of points / norm
         let xs = [0.02, 0.05, 0.5, 1.0, 2.0, 9.0];
         let d = density(&xs, e, 3.0);
