@@ -8,6 +8,7 @@
 
 pub mod aqs;
 pub mod oscillatory;
+pub mod modes;
 pub mod prepare;
 pub mod step;
 
