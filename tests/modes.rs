@@ -281,7 +281,7 @@ fn step_strain_agrees_with_the_harmonic_modes() {
             let sim = s.de_simulated[i];
             assert!((de_e[i] - sim).abs() < 0.02 * sim, "ΔE at t = {}: {} vs {sim}", s.time[i], de_e[i]);
         }
-        let gm = a.relaxation_modulus(s.time[i], Propagator::Euler { dt: 0.1 });
+        let gm = a.relaxation_modulus(s.time[i], Propagator::Euler { dt: step.parameters.dt });
         assert!((gm - (g_qs + euler[i])).abs() < 2e-2 * (g_aff - g_qs), "G(t) from modes");
     }
     // G*(ω) of the modes = the Fourier transform of the simulated G(t) (eqn 7)
