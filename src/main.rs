@@ -71,6 +71,66 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Validate a campaign file and add its new jobs to the database.
+    Submit {
+        /// Campaign file (TOML, version = 1; see campaigns/).
+        file: PathBuf,
+        #[command(flatten)]
+        db: cli::db::DbArgs,
+        /// Print JSON {"campaign", "jobs", "new_jobs"}.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Run jobs from the database until none remain (SIGINT/SIGTERM: checkpoint and exit 0).
+    Work(cli::work::WorkArgs),
+    /// Counts per state and protocol, throughput, ETA, failures.
+    Status {
+        #[command(flatten)]
+        db: cli::db::DbArgs,
+        /// Only the jobs of this campaign.
+        #[arg(long)]
+        campaign: Option<String>,
+        /// Print JSON {"states": {...}, "kinds": {...}, ...}.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Requeue expired leases and retryable failures.
+    Resume {
+        #[command(flatten)]
+        db: cli::db::DbArgs,
+        /// Times a job may lose its worker before it is dead.
+        #[arg(long, env = "JAMRHEO_MAX_CRASHES", default_value_t = 5)]
+        max_crashes: i64,
+    },
+    /// Cancel the unfinished jobs of a campaign.
+    Cancel {
+        #[command(flatten)]
+        db: cli::db::DbArgs,
+        /// The campaign.
+        #[arg(long)]
+        campaign: Option<String>,
+        /// Every campaign.
+        #[arg(long, conflicts_with = "campaign")]
+        all: bool,
+    },
+    /// Requeue failed and dead jobs and unblock their dependants.
+    Retry {
+        #[command(flatten)]
+        db: cli::db::DbArgs,
+        /// Requeue failed (and dead) jobs.
+        #[arg(long)]
+        failed: bool,
+        /// Only the jobs of this campaign.
+        #[arg(long)]
+        campaign: Option<String>,
+    },
+    /// Submit a campaign, work until it is done and print the aggregated moduli table.
+    Run {
+        /// Campaign file (TOML).
+        file: PathBuf,
+        #[command(flatten)]
+        work: cli::work::WorkArgs,
+    },
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
@@ -97,6 +157,13 @@ fn run(args: Args) -> anyhow::Result<()> {
                 json,
             })
         }
+        Command::Submit { file, db, json } => cli::submit::run(&file, &db, json),
+        Command::Work(a) => cli::work::run(&a),
+        Command::Status { db, campaign, json } => cli::status::run(&db, campaign.as_deref(), json),
+        Command::Resume { db, max_crashes } => cli::resume::run(&db, max_crashes),
+        Command::Cancel { db, campaign, all } => cli::cancel::run(&db, campaign.as_deref(), all),
+        Command::Retry { db, failed, campaign } => cli::retry::run(&db, failed, campaign.as_deref()),
+        Command::Run { file, work } => cli::run::run(&file, &work),
     }
 }
 

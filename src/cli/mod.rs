@@ -1,10 +1,18 @@
 //! Implementations of the subcommands: each resolves its raw flags into library parameters,
 //! calls the library, and prints. Errors are `anyhow` with context (the CLI edge).
 
+pub mod cancel;
+pub mod db;
 pub mod inspect;
 pub mod minimize;
 pub mod prepare;
 pub mod progress;
+pub mod resume;
+pub mod retry;
+pub mod run;
+pub mod status;
+pub mod submit;
+pub mod work;
 
 use jamrheo::kernel::Observables;
 

@@ -4,7 +4,11 @@
 //! Layout (HDF5): dataset `state` (u8, the state serialised as JSON with round-trip-exact
 //! floats, so every f64 comes back bitwise), dataset `identity` (u8, UTF-8: what the state
 //! belongs to — protocol name, parameters and kernel version — compared on load, so a
-//! checkpoint is never resumed into a different job), attribute `format_version` = 1.
+//! checkpoint is never resumed into a different job), attribute `format_version` = 2.
+//! Since version 2 also: dataset `checksum` (u8, hex SHA-256 of the `state` bytes) and, for
+//! engine jobs, dataset `job_key` (u8, the job's key). A checkpoint whose checksum or key does
+//! not match is [`CheckpointError::Corrupt`] / [`CheckpointError::Mismatch`]; the engine logs
+//! it, deletes it and restarts the job from its start. Version-1 files (no checksum) still load.
 
 use crate::io::atomic::replace_atomically;
 use serde::de::DeserializeOwned;
@@ -13,7 +17,7 @@ use std::path::{Path, PathBuf};
 use thiserror::Error;
 
 /// Version of the checkpoint layout.
-pub const CHECKPOINT_FORMAT_VERSION: i64 = 1;
+pub const CHECKPOINT_FORMAT_VERSION: i64 = 2;
 
 /// Failures reading or writing a checkpoint.
 #[derive(Debug, Error)]
@@ -24,6 +28,9 @@ pub enum CheckpointError {
     /// The checkpoint belongs to another job.
     #[error("checkpoint {path} belongs to another job ({found}); remove it or choose another output")]
     Mismatch { path: PathBuf, found: String },
+    /// The state bytes do not match their checksum (a torn or tampered file).
+    #[error("checkpoint {path} is corrupt: {message}")]
+    Corrupt { path: PathBuf, message: String },
     /// The state could not be (de)serialised.
     #[error("checkpoint {path}: state is unreadable: {message}")]
     State { path: PathBuf, message: String },
@@ -33,8 +40,25 @@ fn io_err(path: &Path, e: impl std::fmt::Display) -> CheckpointError {
     CheckpointError::Io { path: path.to_path_buf(), message: e.to_string() }
 }
 
+/// Hex SHA-256 of `bytes`.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    use sha2::Digest;
+    crate::engine::graph::hex(&sha2::Sha256::digest(bytes))
+}
+
 /// Writes `state` for `identity` to `path` atomically.
 pub fn save<S: Serialize>(path: &Path, identity: &str, state: &S) -> Result<(), CheckpointError> {
+    save_for_job(path, identity, None, state)
+}
+
+/// Writes `state` for `identity` (and the engine job `key`, if any) atomically, with a
+/// SHA-256 checksum of the state bytes.
+pub fn save_for_job<S: Serialize>(
+    path: &Path,
+    identity: &str,
+    key: Option<&str>,
+    state: &S,
+) -> Result<(), CheckpointError> {
     let json = serde_json::to_vec(state)
         .map_err(|e| CheckpointError::State { path: path.to_path_buf(), message: e.to_string() })?;
     replace_atomically(path, |tmp| -> hdf5::Result<()> {
@@ -42,6 +66,10 @@ pub fn save<S: Serialize>(path: &Path, identity: &str, state: &S) -> Result<(), 
         file.new_attr::<i64>().create("format_version")?.write_scalar(&CHECKPOINT_FORMAT_VERSION)?;
         file.new_dataset_builder().with_data(&json[..]).create("state")?;
         file.new_dataset_builder().with_data(identity.as_bytes()).create("identity")?;
+        file.new_dataset_builder().with_data(sha256_hex(&json).as_bytes()).create("checksum")?;
+        if let Some(k) = key {
+            file.new_dataset_builder().with_data(k.as_bytes()).create("job_key")?;
+        }
         file.flush()?;
         file.close()
     })
@@ -50,6 +78,16 @@ pub fn save<S: Serialize>(path: &Path, identity: &str, state: &S) -> Result<(), 
 
 /// Reads the state saved for `identity`; `Ok(None)` when there is no checkpoint at `path`.
 pub fn load<S: DeserializeOwned>(path: &Path, identity: &str) -> Result<Option<S>, CheckpointError> {
+    load_for_job(path, identity, None)
+}
+
+/// Reads the state saved for `identity` and, when given, the engine job `key`; verifies the
+/// checksum. `Ok(None)` when there is no checkpoint at `path`.
+pub fn load_for_job<S: DeserializeOwned>(
+    path: &Path,
+    identity: &str,
+    key: Option<&str>,
+) -> Result<Option<S>, CheckpointError> {
     if !path.exists() {
         return Ok(None);
     }
@@ -61,7 +99,27 @@ pub fn load<S: DeserializeOwned>(path: &Path, identity: &str) -> Result<Option<S
     if found != identity {
         return Err(CheckpointError::Mismatch { path: path.to_path_buf(), found });
     }
-    let state = serde_json::from_slice(&read("state")?)
+    if let Some(k) = key {
+        let found = file.dataset("job_key").and_then(|d| d.read_raw::<u8>()).map(|b| String::from_utf8_lossy(&b).into_owned());
+        match found {
+            Ok(f) if f == k => {}
+            Ok(f) => return Err(CheckpointError::Mismatch { path: path.to_path_buf(), found: format!("job {f}") }),
+            Err(_) => return Err(CheckpointError::Mismatch { path: path.to_path_buf(), found: "no job key".into() }),
+        }
+    }
+    let bytes = read("state")?;
+    if let Ok(sum) = file.dataset("checksum").and_then(|d| d.read_raw::<u8>()) {
+        let actual = sha256_hex(&bytes);
+        if sum != actual.as_bytes() {
+            return Err(CheckpointError::Corrupt {
+                path: path.to_path_buf(),
+                message: format!("SHA-256 of the state is {actual}, the file records {}", String::from_utf8_lossy(&sum)),
+            });
+        }
+    } else if key.is_some() {
+        return Err(CheckpointError::Corrupt { path: path.to_path_buf(), message: "no checksum".into() });
+    }
+    let state = serde_json::from_slice(&bytes)
         .map_err(|e| CheckpointError::State { path: path.to_path_buf(), message: e.to_string() })?;
     Ok(Some(state))
 }
@@ -97,6 +155,9 @@ mod tests {
             assert_eq!(a.to_bits(), b.to_bits());
         }
         assert!(matches!(load::<S>(&p, "job-2"), Err(CheckpointError::Mismatch { .. })));
+        save_for_job(&p, "job-1", Some("k1"), &s).unwrap();
+        assert_eq!(load_for_job::<S>(&p, "job-1", Some("k1")).unwrap().unwrap(), s);
+        assert!(matches!(load_for_job::<S>(&p, "job-1", Some("k2")), Err(CheckpointError::Mismatch { .. })));
         assert!(load::<S>(&dir.path().join("none.h5"), "job-1").unwrap().is_none());
         remove(&p).unwrap();
         assert!(!p.exists());

@@ -1,0 +1,18 @@
+//! `jamrheo resume`: requeue expired leases, jobs of dead workers on this host, and
+//! retryable failures (then `jamrheo work` continues them from their checkpoints).
+
+use super::db::{self, DbArgs};
+use anyhow::Result;
+use jamrheo::engine::store::JobStore;
+use jamrheo::engine::worker;
+
+/// `jamrheo resume`.
+pub fn run(db_args: &DbArgs, max_crashes: i64) -> Result<()> {
+    let rt = db::runtime()?;
+    let store = db::open(&rt, &db_args.db)?;
+    let leases = rt.block_on(worker::reclaim(&store, &worker::hostname(), max_crashes, None))?;
+    let retried = rt.block_on(store.requeue_retryable())?;
+    rt.block_on(store.close());
+    println!("requeued {leases} jobs with expired or dead leases and {retried} retryable failures");
+    Ok(())
+}

@@ -1,0 +1,19 @@
+//! `jamrheo retry --failed [--campaign C]`: requeue failed and dead jobs (counters reset) and
+//! unblock their dependants.
+
+use super::db::{self, DbArgs};
+use anyhow::{bail, Result};
+use jamrheo::engine::store::JobStore;
+
+/// `jamrheo retry`.
+pub fn run(db_args: &DbArgs, failed: bool, campaign: Option<&str>) -> Result<()> {
+    if !failed {
+        bail!("retry needs --failed (requeue failed and dead jobs)");
+    }
+    let rt = db::runtime()?;
+    let store = db::open(&rt, &db_args.db)?;
+    let n = rt.block_on(store.retry_failed(campaign))?;
+    rt.block_on(store.close());
+    println!("requeued {n} failed or dead jobs");
+    Ok(())
+}

@@ -1,0 +1,110 @@
+//! `jamrheo run FILE`: submit + work until done + the aggregated moduli table (mean ± standard
+//! error over seeds): `φJ`; per δφ `G_qs` at the smallest strain; per (δφ, γ) `G(0)` and
+//! `G(∞)` of the step strain; counts of jobs.
+
+use super::db;
+use super::work::WorkArgs;
+use anyhow::Result;
+use jamrheo::engine::graph::JobKind;
+use jamrheo::engine::store::{JobStore, ResultRow};
+use jamrheo::engine::worker;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// Mean and standard error of the mean (`s/√n`, 0 for one value).
+pub fn mean_and_error(v: &[f64]) -> (f64, f64) {
+    let n = v.len() as f64;
+    let mean = v.iter().sum::<f64>() / n;
+    if v.len() < 2 {
+        return (mean, 0.0);
+    }
+    let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    (mean, (var / n).sqrt())
+}
+
+/// Groups `name` of `kind` by a coordinate key (as f64 bits, to keep grid values exact).
+fn group(rows: &[ResultRow], kind: JobKind, name: &str, coords: impl Fn(&ResultRow) -> Vec<f64>) -> BTreeMap<Vec<OrdF64>, Vec<f64>> {
+    let mut m: BTreeMap<Vec<OrdF64>, Vec<f64>> = BTreeMap::new();
+    for r in rows.iter().filter(|r| r.kind == kind && r.name == name) {
+        m.entry(coords(r).into_iter().map(OrdF64).collect()).or_default().push(r.value);
+    }
+    m
+}
+
+#[derive(Clone, Copy, PartialEq, PartialOrd)]
+struct OrdF64(f64);
+impl Eq for OrdF64 {}
+impl Ord for OrdF64 {
+    fn cmp(&self, o: &Self) -> std::cmp::Ordering {
+        self.0.total_cmp(&o.0)
+    }
+}
+
+fn pm(v: &[f64]) -> String {
+    let (m, e) = mean_and_error(v);
+    format!("{m:>13.6e} ± {e:<11.3e}")
+}
+
+/// Prints the aggregated table of a campaign.
+pub fn print_table(campaign: &str, rows: &[ResultRow], status: &jamrheo::engine::store::StatusReport) {
+    let s = &status.states;
+    let total: i64 = s.values().sum();
+    println!(
+        "campaign {campaign}: {total} jobs — {} succeeded, {} failed, {} dead, {} blocked, {} cancelled, {} pending",
+        s["succeeded"], s["failed"], s["dead"], s["blocked"], s["cancelled"], s["pending"]
+    );
+    let unsupported: Vec<String> = JobKind::ALL
+        .into_iter()
+        .filter(|k| worker::protocol_for(*k).is_none())
+        .filter_map(|k| {
+            let n = status.kinds.get(k.as_str()).map(|c| c["pending"]).unwrap_or(0);
+            (n > 0).then(|| format!("{n} {k}"))
+        })
+        .collect();
+    if !unsupported.is_empty() {
+        println!("waiting for protocols this build lacks: {}", unsupported.join(", "));
+    }
+    let phi = group(rows, JobKind::Prepare, "phi_j", |_| vec![]);
+    if let Some(v) = phi.values().next() {
+        println!("\nφJ = {} (n = {})", pm(v).trim(), v.len());
+    }
+    let gqs = group(rows, JobKind::Aqs, "g_qs_first", |r| vec![r.dphi.unwrap_or(f64::NAN)]);
+    if !gqs.is_empty() {
+        let g1 = rows.iter().find(|r| r.kind == JobKind::Aqs && r.name == "gamma_first").map(|r| r.value);
+        println!(
+            "\nquasi-static shear: G_qs at the smallest strain (γ = {})",
+            g1.map(|g| format!("{g:e}")).unwrap_or_else(|| "?".into())
+        );
+        println!("{:>12}  {:>27}  {:>4}", "δφ", "G_qs (mean ± s.e.)", "n");
+        for (k, v) in &gqs {
+            println!("{:>12.4e}  {}  {:>4}", k[0].0, pm(v), v.len());
+        }
+    }
+    let g0 = group(rows, JobKind::Step, "g_0", |r| vec![r.dphi.unwrap_or(f64::NAN), r.gamma.unwrap_or(f64::NAN)]);
+    let ginf = group(rows, JobKind::Step, "g_inf", |r| vec![r.dphi.unwrap_or(f64::NAN), r.gamma.unwrap_or(f64::NAN)]);
+    if !g0.is_empty() {
+        println!("\nstep strain: G(0) = σ(0⁺)/γ and G(∞) = σ(∞)/γ");
+        println!("{:>12} {:>12}  {:>27}  {:>27}  {:>4}", "δφ", "γ", "G(0) (mean ± s.e.)", "G(∞) (mean ± s.e.)", "n");
+        for (k, v) in &g0 {
+            let inf = ginf.get(k).cloned().unwrap_or_default();
+            println!("{:>12.4e} {:>12.4e}  {}  {}  {:>4}", k[0].0, k[1].0, pm(v), if inf.is_empty() { format!("{:>27}", "-") } else { pm(&inf) }, v.len());
+        }
+    }
+}
+
+/// `jamrheo run FILE`.
+pub fn run(file: &Path, a: &WorkArgs) -> Result<()> {
+    let rt = db::runtime()?;
+    let (c, report) = super::submit::submit(&rt, file, &a.db)?;
+    eprintln!("campaign {}: {} jobs, {} new", report.campaign, report.jobs, report.new_jobs);
+    let summary = super::work::work(&rt, a)?;
+    let store = db::open(&rt, &a.db.db)?;
+    let rows = rt.block_on(store.campaign_results(&c.name))?;
+    let status = rt.block_on(store.status(Some(&c.name)))?;
+    rt.block_on(store.close());
+    if summary.interrupted > 0 {
+        eprintln!("interrupted: {} jobs checkpointed; `jamrheo run` again (or `jamrheo work`) continues", summary.interrupted);
+    }
+    print_table(&c.name, &rows, &status);
+    Ok(())
+}

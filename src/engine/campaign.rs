@@ -1,0 +1,760 @@
+//! Campaign files: the TOML a user writes to declare a sweep (`version = 1`), parsed and
+//! validated into a [`Campaign`] before anything touches the database.
+//!
+//! Parsing is two-staged. Serde (with `deny_unknown_fields` on every table) maps the text onto
+//! raw structs, so a misspelt or unknown key is an error naming its dotted path and the keys
+//! that are allowed; then [`Campaign::from_raw`] checks every value against its allowed range.
+//! Every error is one line naming the file, the field, the value and the allowed range.
+//! Defaults are the paper's (section II; `PrepareParameters::paper`, `AqsParameters::default`,
+//! `StepParameters::new`). Grids are explicit lists or log ranges
+//! `{ from = 1e-6, to = 1e-1, per_decade = 4 }` (points `from·10^(k/per_decade)`, rounded to 12
+//! significant digits, up to `to`); a list may mix numbers and ranges.
+//!
+//! Schema (all tables but the top level optional):
+//! ```toml
+//! version = 1
+//! name = "quickstart"             # [A-Za-z0-9_.-], 1–100 characters
+//! n = 128                         # 16 … 4194304
+//! alpha = 2.0                     # pair-potential exponent, 1 < α ≤ 10
+//! seeds = { count = 4, base = 1 } # or seeds = [1, 2, 7]
+//! [prepare]     # training overrides: phi_start, compression_step, phi_max, …
+//! [packing]     # offset schedule: relative_step, min_step, max_step
+//! [aqs]         # dphi grid + AqsParameters overrides
+//! [step]        # dphi, gamma grids + StepParameters overrides
+//! [oscillatory] # dphi, omega, gamma grids + dt, max_cycles, periodicity_tolerance
+//! [modes]       # dphi, gamma grids (each needs the step job at (δφ, γ), added implicitly)
+//! ```
+
+use crate::protocol::aqs::AqsParameters;
+use crate::protocol::prepare::{OffsetSchedule, PrepareParameters};
+use crate::protocol::step::StepParameters;
+use serde::de::{self, MapAccess, SeqAccess, Visitor};
+use serde::{Deserialize, Deserializer, Serialize};
+use std::fmt;
+use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+/// The only campaign-file version this build reads.
+pub const CAMPAIGN_VERSION: i64 = 1;
+/// Largest number of jobs one campaign may expand to.
+pub const MAX_JOBS: u64 = 10_000_000;
+/// Largest number of points in one grid.
+pub const MAX_GRID_POINTS: usize = 10_000;
+
+/// Why a campaign file was refused. Every message is one line naming the file.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum CampaignError {
+    /// The file could not be read.
+    #[error("{file}: cannot read: {message}")]
+    Read { file: String, message: String },
+    /// TOML syntax, an unknown key, a missing key or a value of the wrong type.
+    #[error("{file}: field `{field}`: {message}")]
+    Structure { file: String, field: String, message: String },
+    /// A value outside its allowed range.
+    #[error("{file}: field `{field}` = {value} is out of range (allowed: {allowed})")]
+    Range { file: String, field: String, value: String, allowed: String },
+}
+
+/// A log-spaced range `{ from, to, per_decade }`.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LogRange {
+    /// First point (non-zero).
+    pub from: f64,
+    /// Last point (same sign, `|to| ≥ |from|`).
+    pub to: f64,
+    /// Points per decade, 1 … 100.
+    pub per_decade: i64,
+}
+
+/// One element of a grid list.
+#[derive(Clone, Debug, PartialEq)]
+pub enum GridItem {
+    /// An explicit value.
+    Value(f64),
+    /// A log range.
+    Range(LogRange),
+}
+
+/// A grid as written: a list of values and ranges (a lone range or value is a one-item list).
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct Grid(pub Vec<GridItem>);
+
+struct GridVisitor;
+
+impl<'de> Visitor<'de> for GridVisitor {
+    type Value = Grid;
+    fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        f.write_str("a number, a list of numbers, or a log range { from, to, per_decade }")
+    }
+    fn visit_f64<E: de::Error>(self, v: f64) -> Result<Grid, E> {
+        Ok(Grid(vec![GridItem::Value(v)]))
+    }
+    fn visit_i64<E: de::Error>(self, v: i64) -> Result<Grid, E> {
+        Ok(Grid(vec![GridItem::Value(v as f64)]))
+    }
+    fn visit_u64<E: de::Error>(self, v: u64) -> Result<Grid, E> {
+        Ok(Grid(vec![GridItem::Value(v as f64)]))
+    }
+    fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Grid, A::Error> {
+        let mut items = Vec::new();
+        while let Some(item) = seq.next_element::<ItemWrapper>()? {
+            items.push(item.0);
+        }
+        Ok(Grid(items))
+    }
+    fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<Grid, A::Error> {
+        let r = LogRange::deserialize(de::value::MapAccessDeserializer::new(map))?;
+        Ok(Grid(vec![GridItem::Range(r)]))
+    }
+}
+
+impl<'de> Deserialize<'de> for Grid {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        d.deserialize_any(GridVisitor)
+    }
+}
+
+struct ItemWrapper(GridItem);
+
+impl<'de> Deserialize<'de> for ItemWrapper {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = ItemWrapper;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a number or a log range { from, to, per_decade }")
+            }
+            fn visit_f64<E: de::Error>(self, v: f64) -> Result<ItemWrapper, E> {
+                Ok(ItemWrapper(GridItem::Value(v)))
+            }
+            fn visit_i64<E: de::Error>(self, v: i64) -> Result<ItemWrapper, E> {
+                Ok(ItemWrapper(GridItem::Value(v as f64)))
+            }
+            fn visit_u64<E: de::Error>(self, v: u64) -> Result<ItemWrapper, E> {
+                Ok(ItemWrapper(GridItem::Value(v as f64)))
+            }
+            fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<ItemWrapper, A::Error> {
+                let r = LogRange::deserialize(de::value::MapAccessDeserializer::new(map))?;
+                Ok(ItemWrapper(GridItem::Range(r)))
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// Seeds as written: `{ count, base }` or an explicit list.
+#[derive(Clone, Debug, PartialEq)]
+pub enum RawSeeds {
+    /// `count` consecutive seeds from `base`.
+    Range { count: i64, base: i64 },
+    /// Explicit seeds.
+    List(Vec<i64>),
+}
+
+impl<'de> Deserialize<'de> for RawSeeds {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct R {
+            count: i64,
+            #[serde(default)]
+            base: i64,
+        }
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = RawSeeds;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("{ count = K, base = B } or a list of seeds")
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<RawSeeds, A::Error> {
+                let mut v = Vec::new();
+                while let Some(s) = seq.next_element::<i64>()? {
+                    v.push(s);
+                }
+                Ok(RawSeeds::List(v))
+            }
+            fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<RawSeeds, A::Error> {
+                let r = R::deserialize(de::value::MapAccessDeserializer::new(map))?;
+                Ok(RawSeeds::Range { count: r.count, base: r.base })
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// The campaign file as written (serde layer).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawCampaign {
+    pub version: i64,
+    pub name: String,
+    pub n: i64,
+    pub alpha: Option<f64>,
+    pub seeds: RawSeeds,
+    pub prepare: Option<RawPrepare>,
+    pub packing: Option<RawPacking>,
+    pub aqs: Option<RawAqs>,
+    pub step: Option<RawStep>,
+    pub oscillatory: Option<RawOscillatory>,
+    pub modes: Option<RawModes>,
+}
+
+/// `[prepare]`: training overrides (paper, section II).
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawPrepare {
+    pub phi_start: Option<f64>,
+    pub compression_step: Option<f64>,
+    pub phi_max: Option<f64>,
+    pub coarse_decompression_step: Option<f64>,
+    pub fine_decompression_step: Option<f64>,
+    pub fine_energy_threshold: Option<f64>,
+    pub jamming_energy_threshold: Option<f64>,
+    pub mean_force_tolerance: Option<f64>,
+    pub max_iterations: Option<i64>,
+}
+
+/// `[packing]`: the offset schedule from `φJ` to `φJ + δφ`.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawPacking {
+    pub relative_step: Option<f64>,
+    pub min_step: Option<f64>,
+    pub max_step: Option<f64>,
+}
+
+/// `[aqs]`: quasi-static shear.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawAqs {
+    pub dphi: Grid,
+    pub gamma_max: Option<f64>,
+    pub gamma_first: Option<f64>,
+    pub gamma_log_end: Option<f64>,
+    pub points_per_decade: Option<i64>,
+    pub linear_increment: Option<f64>,
+    pub drop_threshold: Option<f64>,
+    pub mean_force_tolerance: Option<f64>,
+}
+
+/// `[step]`: step-strain relaxation.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawStep {
+    pub dphi: Grid,
+    pub gamma: Grid,
+    pub dt: Option<f64>,
+    pub t_max: Option<f64>,
+    pub mean_force_tolerance: Option<f64>,
+    pub points_per_decade: Option<i64>,
+    pub steps_per_advance: Option<i64>,
+}
+
+/// `[oscillatory]`: oscillatory shear `γ(t) = γ sin(ωt)` (section III).
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawOscillatory {
+    pub dphi: Grid,
+    pub omega: Grid,
+    pub gamma: Grid,
+    pub dt: Option<f64>,
+    pub max_cycles: Option<i64>,
+    pub periodicity_tolerance: Option<f64>,
+}
+
+/// `[modes]`: vibrational modes of the step-strain configurations (Appendix B).
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawModes {
+    pub dphi: Grid,
+    pub gamma: Grid,
+}
+
+/// Parameters of an oscillatory-shear job. The protocol (`protocol::oscillatory`) is written
+/// in another branch; these are the campaign-level knobs its job will be built from.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct OscillatoryJobParameters {
+    /// Frequency `ω` (units `1/t0`).
+    pub omega: f64,
+    /// Strain amplitude `γ`.
+    pub gamma: f64,
+    /// Euler time step (units `t0`), default 0.01.
+    pub dt: f64,
+    /// Cycles at most before the stationary state must be reached, default 100.
+    pub max_cycles: u32,
+    /// Stationarity: largest change of the stroboscopic configuration, default 1e-10.
+    pub periodicity_tolerance: f64,
+    /// Pair potential exponent (the packing's).
+    pub alpha: f64,
+}
+
+/// Parameters of a vibrational-mode job (the step job at the same `(δφ, γ)` is its input).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ModesJobParameters {
+    /// The step strain of the input (for display; the input key pins it).
+    pub gamma: f64,
+}
+
+/// Quasi-static shear over a `δφ` grid.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AqsPlan {
+    pub parameters: AqsParameters,
+    pub dphi: Vec<f64>,
+}
+
+/// Step strain over `δφ × γ`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StepPlan {
+    /// Parameters with `strain` to be set per job.
+    pub template: StepParameters,
+    pub dphi: Vec<f64>,
+    pub gamma: Vec<f64>,
+}
+
+/// Oscillatory shear over `δφ × ω × γ`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct OscillatoryPlan {
+    /// Parameters with `omega`, `gamma` to be set per job.
+    pub template: OscillatoryJobParameters,
+    pub dphi: Vec<f64>,
+    pub omega: Vec<f64>,
+    pub gamma: Vec<f64>,
+}
+
+/// Modes over `δφ × γ`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ModesPlan {
+    pub dphi: Vec<f64>,
+    pub gamma: Vec<f64>,
+}
+
+/// A validated campaign.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Campaign {
+    /// Campaign name (its identity in the database).
+    pub name: String,
+    /// Where it was read from.
+    pub file: PathBuf,
+    /// The file's text (stored with the campaign).
+    pub text: String,
+    /// Seeds, in the order given.
+    pub seeds: Vec<u64>,
+    /// Training parameters for seed 0 without offsets (seed and `dphi` are set per job).
+    pub prepare: PrepareParameters,
+    /// Steps from `φJ` to each `φJ + δφ`.
+    pub schedule: OffsetSchedule,
+    /// Quasi-static shear, if requested.
+    pub aqs: Option<AqsPlan>,
+    /// Step strain, if requested (also the parameters of the inputs of `modes`).
+    pub step: Option<StepPlan>,
+    /// Oscillatory shear, if requested.
+    pub oscillatory: Option<OscillatoryPlan>,
+    /// Mode analysis, if requested.
+    pub modes: Option<ModesPlan>,
+}
+
+/// Reads and validates a campaign file.
+pub fn load(path: &Path) -> Result<Campaign, CampaignError> {
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| CampaignError::Read { file: file.clone(), message: e.to_string() })?;
+    parse(&text, path)
+}
+
+fn line_of(text: &str, offset: usize) -> usize {
+    text[..offset.min(text.len())].matches('\n').count() + 1
+}
+
+/// Parses and validates campaign `text` (as if read from `path`).
+pub fn parse(text: &str, path: &Path) -> Result<Campaign, CampaignError> {
+    let file = path.display().to_string();
+    let structure = |field: String, message: String| CampaignError::Structure {
+        file: file.clone(),
+        field,
+        message,
+    };
+    let deserializer = toml::Deserializer::parse(text).map_err(|e| {
+        let line = e.span().map(|s| line_of(text, s.start)).unwrap_or(0);
+        structure("(syntax)".into(), format!("line {line}: {}", e.message().trim()))
+    })?;
+    let raw: RawCampaign = serde_path_to_error::deserialize(deserializer).map_err(|e| {
+        let mut field = e.path().to_string();
+        let inner = e.inner();
+        let message = inner.message().trim().to_string();
+        let line = inner.span().map(|s| format!(" (line {})", line_of(text, s.start))).unwrap_or_default();
+        // serde reports an unknown key at its table's path; name the key itself
+        if let Some(rest) = message.strip_prefix("unknown field `") {
+            if let Some(key) = rest.split('`').next() {
+                field = if field == "." || field.is_empty() { key.to_string() } else { format!("{field}.{key}") };
+            }
+        } else if let Some(rest) = message.strip_prefix("missing field `") {
+            if let Some(key) = rest.split('`').next() {
+                field = if field == "." || field.is_empty() { key.to_string() } else { format!("{field}.{key}") };
+            }
+        }
+        structure(field, format!("{message}{line}"))
+    })?;
+    Campaign::from_raw(raw, path, text)
+}
+
+/// Range checks with uniform messages.
+struct Check<'a> {
+    file: &'a str,
+}
+
+impl Check<'_> {
+    fn fail<T>(&self, field: &str, value: impl fmt::Display, allowed: &str) -> Result<T, CampaignError> {
+        Err(CampaignError::Range {
+            file: self.file.to_string(),
+            field: field.to_string(),
+            value: value.to_string(),
+            allowed: allowed.to_string(),
+        })
+    }
+
+    /// `lo < v ≤ hi` (open below) or `lo ≤ v ≤ hi`.
+    fn real(&self, field: &str, v: Option<f64>, default: f64, lo: f64, hi: f64, open_low: bool) -> Result<f64, CampaignError> {
+        let x = v.unwrap_or(default);
+        let ok = x.is_finite() && (if open_low { x > lo } else { x >= lo }) && x <= hi;
+        if !ok {
+            let allowed = if open_low { format!("{lo:e} < {field} ≤ {hi:e}") } else { format!("{lo:e} ≤ {field} ≤ {hi:e}") };
+            return self.fail(field, x, &allowed);
+        }
+        Ok(x)
+    }
+
+    fn int(&self, field: &str, v: Option<i64>, default: i64, lo: i64, hi: i64) -> Result<i64, CampaignError> {
+        let x = v.unwrap_or(default);
+        if x < lo || x > hi {
+            return self.fail(field, x, &format!("{lo} ≤ {field} ≤ {hi}"));
+        }
+        Ok(x)
+    }
+
+    /// Expands a grid; `value_ok` decides each point, `allowed` describes the range.
+    fn grid(&self, field: &str, grid: &Grid, value_ok: impl Fn(f64) -> bool, allowed: &str) -> Result<Vec<f64>, CampaignError> {
+        let mut out: Vec<f64> = Vec::new();
+        if grid.0.is_empty() {
+            return self.fail(field, "[]", &format!("a non-empty grid, each point {allowed}"));
+        }
+        for item in &grid.0 {
+            match item {
+                GridItem::Value(v) => out.push(*v),
+                GridItem::Range(r) => {
+                    if !(1..=100).contains(&r.per_decade) {
+                        return self.fail(&format!("{field}.per_decade"), r.per_decade, "1 ≤ per_decade ≤ 100");
+                    }
+                    let same_sign = r.from != 0.0 && r.to != 0.0 && (r.from > 0.0) == (r.to > 0.0);
+                    if !(r.from.is_finite() && r.to.is_finite() && same_sign && r.to.abs() >= r.from.abs()) {
+                        return self.fail(
+                            &format!("{field}.from/to"),
+                            format!("{:e}/{:e}", r.from, r.to),
+                            "from and to non-zero, of the same sign, |to| ≥ |from|",
+                        );
+                    }
+                    out.extend(log_points(r));
+                }
+            }
+            if out.len() > MAX_GRID_POINTS {
+                return self.fail(field, format!("{} points", out.len()), &format!("at most {MAX_GRID_POINTS} points"));
+            }
+        }
+        for &v in &out {
+            if !value_ok(v) {
+                return self.fail(field, format!("{v:e}"), allowed);
+            }
+        }
+        let mut seen = out.clone();
+        seen.sort_by(f64::total_cmp);
+        if let Some(w) = seen.windows(2).find(|w| w[0] == w[1]) {
+            return self.fail(field, format!("{:e} (twice)", w[0]), "each point once");
+        }
+        Ok(out)
+    }
+}
+
+/// The points of a log range: `from·10^(k/per_decade)` rounded to 12 significant digits, for
+/// `k = 0, 1, …` while `|x| ≤ |to|·(1 + 1e-9)`. Extending `to` keeps every earlier point.
+pub fn log_points(r: &LogRange) -> Vec<f64> {
+    let decades = (r.to / r.from).log10();
+    let kmax = (decades * r.per_decade as f64 + 1e-9).floor().max(0.0) as i64;
+    (0..=kmax)
+        .map(|k| {
+            let x = r.from * 10f64.powf(k as f64 / r.per_decade as f64);
+            format!("{x:.11e}").parse::<f64>().expect("formatted float parses")
+        })
+        .collect()
+}
+
+const LARGEST_SEED: i64 = 1 << 53;
+
+impl Campaign {
+    /// Validates the raw campaign; every error names the file, field, value and range.
+    pub fn from_raw(raw: RawCampaign, path: &Path, text: &str) -> Result<Self, CampaignError> {
+        let file = path.display().to_string();
+        let c = Check { file: &file };
+        if raw.version != CAMPAIGN_VERSION {
+            return c.fail("version", raw.version, "1");
+        }
+        let name_ok = !raw.name.is_empty()
+            && raw.name.len() <= 100
+            && raw.name.chars().all(|ch| ch.is_ascii_alphanumeric() || "_.-".contains(ch));
+        if !name_ok {
+            return c.fail("name", format!("{:?}", raw.name), "1–100 characters from A-Z a-z 0-9 _ . -");
+        }
+        let n = c.int("n", Some(raw.n), 0, 16, 1 << 22)? as usize;
+        let alpha = c.real("alpha", raw.alpha, 2.0, 1.0, 10.0, true)?;
+        let seeds: Vec<u64> = match raw.seeds {
+            RawSeeds::Range { count, base } => {
+                let count = c.int("seeds.count", Some(count), 0, 1, 100_000)?;
+                let base = c.int("seeds.base", Some(base), 0, 0, LARGEST_SEED - count)?;
+                (base..base + count).map(|s| s as u64).collect()
+            }
+            RawSeeds::List(list) => {
+                if list.is_empty() || list.len() > 100_000 {
+                    return c.fail("seeds", format!("{} seeds", list.len()), "1 … 100000 seeds");
+                }
+                let mut sorted = list.clone();
+                sorted.sort_unstable();
+                if let Some(w) = sorted.windows(2).find(|w| w[0] == w[1]) {
+                    return c.fail("seeds", format!("{} (twice)", w[0]), "each seed once");
+                }
+                for &s in &list {
+                    c.int("seeds", Some(s), 0, 0, LARGEST_SEED)?;
+                }
+                list.into_iter().map(|s| s as u64).collect()
+            }
+        };
+
+        let rp = raw.prepare.unwrap_or_default();
+        let mut prepare = PrepareParameters::paper(n, 0, Vec::new());
+        prepare.potential.alpha = alpha;
+        prepare.phi_start = c.real("prepare.phi_start", rp.phi_start, prepare.phi_start, 0.0, 0.99, true)?;
+        prepare.phi_max = c.real("prepare.phi_max", rp.phi_max, prepare.phi_max, prepare.phi_start, 0.99, true)?;
+        prepare.compression_step =
+            c.real("prepare.compression_step", rp.compression_step, prepare.compression_step, 0.0, 0.1, true)?;
+        prepare.coarse_decompression_step = c.real(
+            "prepare.coarse_decompression_step",
+            rp.coarse_decompression_step,
+            prepare.coarse_decompression_step,
+            0.0,
+            0.1,
+            true,
+        )?;
+        prepare.fine_decompression_step = c.real(
+            "prepare.fine_decompression_step",
+            rp.fine_decompression_step,
+            prepare.fine_decompression_step,
+            0.0,
+            0.1,
+            true,
+        )?;
+        prepare.fine_energy_threshold =
+            c.real("prepare.fine_energy_threshold", rp.fine_energy_threshold, prepare.fine_energy_threshold, 0.0, 1.0, true)?;
+        prepare.jamming_energy_threshold = c.real(
+            "prepare.jamming_energy_threshold",
+            rp.jamming_energy_threshold,
+            prepare.jamming_energy_threshold,
+            0.0,
+            prepare.fine_energy_threshold,
+            true,
+        )?;
+        prepare.fire.mean_force_tolerance = c.real(
+            "prepare.mean_force_tolerance",
+            rp.mean_force_tolerance,
+            prepare.fire.mean_force_tolerance,
+            0.0,
+            1e-3,
+            true,
+        )?;
+        prepare.fire.max_iterations =
+            c.int("prepare.max_iterations", rp.max_iterations, prepare.fire.max_iterations as i64, 1, i64::MAX)? as u64;
+
+        let rk = raw.packing.unwrap_or_default();
+        let d = OffsetSchedule::default();
+        let schedule = OffsetSchedule {
+            relative_step: c.real("packing.relative_step", rk.relative_step, d.relative_step, 0.0, 1.0, true)?,
+            min_step: c.real("packing.min_step", rk.min_step, d.min_step, 0.0, 0.1, true)?,
+            max_step: c.real("packing.max_step", rk.max_step, d.max_step, 0.0, 0.1, true)?,
+        };
+        if schedule.min_step > schedule.max_step {
+            return c.fail("packing.min_step", schedule.min_step, "min_step ≤ packing.max_step");
+        }
+
+        let dphi_ok = |x: f64| x.is_finite() && x.abs() <= 0.2;
+        let dphi_range = "-0.2 ≤ dphi ≤ 0.2";
+        let gamma_ok = |x: f64| x.is_finite() && x != 0.0 && x.abs() <= 10.0;
+        let gamma_range = "0 < |gamma| ≤ 10";
+
+        let aqs = match raw.aqs {
+            None => None,
+            Some(r) => {
+                let d = AqsParameters::default();
+                let mut p = d.clone();
+                p.potential.alpha = alpha;
+                p.gamma_max = c.real("aqs.gamma_max", r.gamma_max, d.gamma_max, 0.0, 10.0, true)?;
+                p.gamma_log_end = c.real("aqs.gamma_log_end", r.gamma_log_end, d.gamma_log_end, 0.0, 1.0, true)?;
+                p.gamma_first = c.real("aqs.gamma_first", r.gamma_first, d.gamma_first, 0.0, p.gamma_log_end, true)?;
+                if p.gamma_first >= p.gamma_log_end {
+                    return c.fail("aqs.gamma_first", p.gamma_first, "0 < gamma_first < aqs.gamma_log_end");
+                }
+                p.points_per_decade =
+                    c.int("aqs.points_per_decade", r.points_per_decade, d.points_per_decade as i64, 1, 1000)? as u32;
+                p.linear_increment =
+                    c.real("aqs.linear_increment", r.linear_increment, d.linear_increment, 0.0, 0.1, true)?;
+                p.drop_threshold = c.real("aqs.drop_threshold", r.drop_threshold, d.drop_threshold, 0.0, 1.0, true)?;
+                p.fire.mean_force_tolerance = c.real(
+                    "aqs.mean_force_tolerance",
+                    r.mean_force_tolerance,
+                    d.fire.mean_force_tolerance,
+                    0.0,
+                    1e-3,
+                    true,
+                )?;
+                let dphi = c.grid("aqs.dphi", &r.dphi, dphi_ok, dphi_range)?;
+                Some(AqsPlan { parameters: p, dphi })
+            }
+        };
+
+        let step_template = |r: &RawStep| -> Result<StepParameters, CampaignError> {
+            let d = StepParameters::new(1.0);
+            let mut p = d.clone();
+            p.potential.alpha = alpha;
+            p.dt = c.real("step.dt", r.dt, d.dt, 0.0, 0.5, true)?;
+            p.t_max = c.real("step.t_max", r.t_max, d.t_max, p.dt, 1e12, false)?;
+            p.mean_force_tolerance =
+                c.real("step.mean_force_tolerance", r.mean_force_tolerance, d.mean_force_tolerance, 0.0, 1e-3, true)?;
+            p.points_per_decade =
+                c.int("step.points_per_decade", r.points_per_decade, d.points_per_decade as i64, 20, 1000)? as u32;
+            p.steps_per_advance =
+                c.int("step.steps_per_advance", r.steps_per_advance, d.steps_per_advance as i64, 1, 1 << 40)? as u64;
+            Ok(p)
+        };
+        let step = match &raw.step {
+            None => None,
+            Some(r) => Some(StepPlan {
+                template: step_template(r)?,
+                dphi: c.grid("step.dphi", &r.dphi, dphi_ok, dphi_range)?,
+                gamma: c.grid("step.gamma", &r.gamma, gamma_ok, gamma_range)?,
+            }),
+        };
+        let oscillatory = match raw.oscillatory {
+            None => None,
+            Some(r) => {
+                let template = OscillatoryJobParameters {
+                    omega: 0.0,
+                    gamma: 0.0,
+                    dt: c.real("oscillatory.dt", r.dt, 0.01, 0.0, 0.5, true)?,
+                    max_cycles: c.int("oscillatory.max_cycles", r.max_cycles, 100, 1, 1_000_000)? as u32,
+                    periodicity_tolerance: c.real(
+                        "oscillatory.periodicity_tolerance",
+                        r.periodicity_tolerance,
+                        1e-10,
+                        0.0,
+                        1.0,
+                        true,
+                    )?,
+                    alpha,
+                };
+                Some(OscillatoryPlan {
+                    template,
+                    dphi: c.grid("oscillatory.dphi", &r.dphi, dphi_ok, dphi_range)?,
+                    omega: c.grid("oscillatory.omega", &r.omega, |x| x.is_finite() && x > 0.0 && x <= 1e3, "0 < omega ≤ 1e3")?,
+                    gamma: c.grid("oscillatory.gamma", &r.gamma, |x| x.is_finite() && x > 0.0 && x <= 10.0, "0 < gamma ≤ 10")?,
+                })
+            }
+        };
+        let modes = match raw.modes {
+            None => None,
+            Some(r) => Some(ModesPlan {
+                dphi: c.grid("modes.dphi", &r.dphi, dphi_ok, dphi_range)?,
+                gamma: c.grid("modes.gamma", &r.gamma, gamma_ok, gamma_range)?,
+            }),
+        };
+        // modes need step jobs: the [step] table's parameters (or the defaults) build them
+        let step = match (step, &modes) {
+            (None, Some(_)) => Some(StepPlan {
+                template: step_template(&RawStep::default())?,
+                dphi: Vec::new(),
+                gamma: Vec::new(),
+            }),
+            (s, _) => s,
+        };
+        if aqs.is_none() && oscillatory.is_none() && modes.is_none() && step.as_ref().is_none_or(|s| s.dphi.is_empty()) {
+            return c.fail("(protocols)", "none", "at least one of [aqs], [step], [oscillatory], [modes]");
+        }
+        let campaign = Campaign {
+            name: raw.name,
+            file: path.to_path_buf(),
+            text: text.to_string(),
+            seeds,
+            prepare,
+            schedule,
+            aqs,
+            step,
+            oscillatory,
+            modes,
+        };
+        let jobs = campaign.job_count_estimate();
+        if jobs > MAX_JOBS {
+            return c.fail("(grid size)", format!("{jobs} jobs"), &format!("at most {MAX_JOBS} jobs"));
+        }
+        Ok(campaign)
+    }
+
+    /// An upper bound on the number of jobs (before sharing of inputs between protocols).
+    pub fn job_count_estimate(&self) -> u64 {
+        let s = self.seeds.len() as u64;
+        let mut per_seed = 1u64;
+        let mut dphi: Vec<f64> = Vec::new();
+        if let Some(a) = &self.aqs {
+            per_seed += a.dphi.len() as u64;
+            dphi.extend(&a.dphi);
+        }
+        if let Some(p) = &self.step {
+            per_seed += (p.dphi.len() * p.gamma.len()) as u64;
+            dphi.extend(&p.dphi);
+        }
+        if let Some(o) = &self.oscillatory {
+            per_seed += (o.dphi.len() * o.omega.len() * o.gamma.len()) as u64;
+            dphi.extend(&o.dphi);
+        }
+        if let Some(m) = &self.modes {
+            per_seed += 2 * (m.dphi.len() * m.gamma.len()) as u64;
+            dphi.extend(&m.dphi);
+        }
+        per_seed += dphi.len() as u64;
+        s.saturating_mul(per_seed)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn log_points_are_round_and_extensible() {
+        let r = LogRange { from: 1e-6, to: 1e-1, per_decade: 4 };
+        let p = log_points(&r);
+        assert_eq!(p.len(), 21);
+        assert_eq!(p[0], 1e-6);
+        assert_eq!(p[4], 1e-5);
+        assert_eq!(*p.last().unwrap(), 1e-1);
+        let q = log_points(&LogRange { to: 1.0, ..r });
+        assert_eq!(&q[..21], &p[..]);
+        let neg = log_points(&LogRange { from: -1e-5, to: -1e-3, per_decade: 1 });
+        assert_eq!(neg, vec![-1e-5, -1e-4, -1e-3]);
+    }
+
+    #[test]
+    fn minimal_campaign_parses_with_paper_defaults() {
+        let text = "version = 1\nname = \"t\"\nn = 64\nseeds = { count = 2, base = 5 }\n[aqs]\ndphi = [1e-3, { from = 1e-2, to = 1e-1, per_decade = 1 }]\n";
+        let c = parse(text, Path::new("t.toml")).unwrap();
+        assert_eq!(c.seeds, vec![5, 6]);
+        assert_eq!(c.aqs.as_ref().unwrap().dphi, vec![1e-3, 1e-2, 1e-1]);
+        assert_eq!(c.prepare.phi_start, 0.8395);
+        let e = parse(&text.replace("n = 64", "n = 64\nbogus = 1"), Path::new("t.toml")).unwrap_err();
+        assert!(e.to_string().contains("bogus"), "{e}");
+    }
+}

@@ -1,0 +1,775 @@
+//! [`JobStore`] on one SQLite file through sqlx.
+//!
+//! Connections: one writer (a pool of exactly one connection, so this process never contends
+//! with itself) and a read pool (`read_only`). Every connection gets its pragmas from the
+//! connect options (`busy_timeout` 10 s, `synchronous = NORMAL`, `foreign_keys`); WAL is set
+//! once, when the file is created. Every write is a `BEGIN IMMEDIATE` transaction, so a
+//! read-then-write never fails to upgrade its lock; other processes wait on `busy_timeout`.
+//! A claim is one `UPDATE … WHERE id IN (SELECT … LIMIT n) RETURNING …`; acknowledgements
+//! only apply while the lease owner still matches. The schema is `migrations/` (run by
+//! `sqlx::migrate!` on open). Files on NFS/CIFS/SMB/Lustre/GPFS/… are refused.
+
+use super::*;
+use crate::engine::graph::JobKind;
+use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
+use sqlx::{AssertSqlSafe, QueryBuilder, Row, Sqlite, SqlitePool, Transaction};
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+
+/// The schema, embedded at build time.
+pub static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!();
+
+/// Busy timeout of every connection (the issue asks for ≥ 10 s).
+pub const BUSY_TIMEOUT: Duration = Duration::from_secs(10);
+
+/// Rows per multi-row INSERT (SQLite allows 32766 bound variables).
+const BATCH: usize = 1000;
+
+/// The SQLite job store.
+#[derive(Clone)]
+pub struct SqliteStore {
+    writer: SqlitePool,
+    reader: SqlitePool,
+    path: PathBuf,
+}
+
+/// Magic numbers (`statfs.f_type`) of network and cluster file systems on Linux.
+pub const NETWORK_FILE_SYSTEMS: [(i64, &str); 14] = [
+    (0x6969, "NFS"),
+    (0x517B, "SMB"),
+    (0xFF53_4D42, "CIFS"),
+    (0xFE53_4D42, "SMB2"),
+    (0x0BD0_0BD0, "Lustre"),
+    (0x4750_4653, "GPFS"),
+    (0x00C3_6400, "CephFS"),
+    (0x5346_414F, "AFS"),
+    (0x0102_1997, "9P"),
+    (0x7375_7245, "Coda"),
+    (0x564C, "NCP"),
+    (0x0116_1970, "GFS2"),
+    (0x1983_0326, "BeeGFS"),
+    (0xAAD7_AAEA, "PanFS"),
+];
+
+/// The network file system `f_type` names, if it is one.
+pub fn network_file_system(f_type: i64) -> Option<&'static str> {
+    NETWORK_FILE_SYSTEMS.iter().find(|(m, _)| *m == f_type).map(|(_, n)| *n)
+}
+
+/// Refuses a database directory on a network file system (Linux `statfs`; elsewhere a no-op).
+pub fn check_local_file_system(dir: &Path) -> Result<(), StoreError> {
+    #[cfg(target_os = "linux")]
+    {
+        use std::os::unix::ffi::OsStrExt;
+        let c = std::ffi::CString::new(dir.as_os_str().as_bytes())
+            .map_err(|_| StoreError::Invalid(format!("{}: path contains a NUL byte", dir.display())))?;
+        let mut s: libc::statfs = unsafe { std::mem::zeroed() };
+        // SAFETY: `c` is a valid NUL-terminated path and `s` a writable statfs.
+        let rc = unsafe { libc::statfs(c.as_ptr(), &mut s) };
+        if rc == 0 {
+            #[allow(clippy::unnecessary_cast)]
+            let f_type = (s.f_type as i64) & 0xFFFF_FFFF;
+            if let Some(fs) = network_file_system(f_type) {
+                return Err(StoreError::NetworkFileSystem { path: dir.display().to_string(), fs: fs.to_string() });
+            }
+        }
+    }
+    let _ = dir;
+    Ok(())
+}
+
+fn kind_of(s: &str) -> Result<JobKind, StoreError> {
+    JobKind::from_str(s).map_err(StoreError::Invalid)
+}
+
+fn kind_list(kinds: &[JobKind]) -> String {
+    if kinds.is_empty() {
+        return "''".into();
+    }
+    kinds.iter().map(|k| format!("'{}'", k.as_str())).collect::<Vec<_>>().join(",")
+}
+
+const CLAIM_INPUTS: &str = "SELECT d.dep_key, j.kind, j.result_path FROM job_deps d \
+     JOIN jobs j ON j.key = d.dep_key WHERE d.job_key = ?1 ORDER BY d.dep_key";
+
+const EVENT: &str = "INSERT INTO job_events (job_id, event, worker, at, detail) VALUES (?1, ?2, ?3, ?4, ?5)";
+
+/// Marks every transitive dependant of `key` that is pending as blocked, with `cause`.
+const BLOCK_DEPENDANTS: &str = "WITH RECURSIVE down(key) AS ( \
+        SELECT job_key FROM job_deps WHERE dep_key = ?1 \
+        UNION SELECT d.job_key FROM job_deps d JOIN down ON d.dep_key = down.key) \
+     UPDATE jobs SET state = 'blocked', error_kind = 'blocked', error_message = ?2 \
+     WHERE key IN (SELECT key FROM down) AND state = 'pending'";
+
+/// Blocks pending jobs (with id > ?1) one of whose inputs failed, died, was blocked or cancelled.
+const BLOCK_PENDING: &str = "UPDATE jobs SET state = 'blocked', error_kind = 'blocked', \
+       error_message = (SELECT 'input ' || p.kind || ' ' || substr(p.key, 1, 12) || ' is ' || p.state \
+                          || coalesce(': ' || p.error_message, '') \
+                        FROM job_deps d JOIN jobs p ON p.key = d.dep_key \
+                        WHERE d.job_key = jobs.key AND p.state IN ('failed', 'dead', 'blocked', 'cancelled') LIMIT 1) \
+     WHERE id > ?1 AND state = 'pending' AND EXISTS (SELECT 1 FROM job_deps d JOIN jobs p ON p.key = d.dep_key \
+        WHERE d.job_key = jobs.key AND p.state IN ('failed', 'dead', 'blocked', 'cancelled'))";
+
+impl SqliteStore {
+    /// Opens (creating and migrating if needed) the database at `path`.
+    pub async fn open(path: &Path) -> Result<Self, StoreError> {
+        let dir = match path.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        if !dir.is_dir() {
+            return Err(StoreError::Invalid(format!("{}: directory {} does not exist", path.display(), dir.display())));
+        }
+        check_local_file_system(&dir)?;
+        let base = SqliteConnectOptions::new()
+            .filename(path)
+            .busy_timeout(BUSY_TIMEOUT)
+            .synchronous(SqliteSynchronous::Normal)
+            .foreign_keys(true)
+            .pragma("temp_store", "memory");
+        if !path.exists() {
+            // WAL is a property of the file: set once, at creation
+            let create = base.clone().create_if_missing(true).journal_mode(SqliteJournalMode::Wal);
+            let pool = SqlitePoolOptions::new().max_connections(1).connect_with(create).await?;
+            pool.close().await;
+        }
+        let writer = SqlitePoolOptions::new()
+            .max_connections(1)
+            .acquire_timeout(Duration::from_secs(120))
+            .connect_with(base.clone())
+            .await?;
+        MIGRATOR.run(&writer).await?;
+        let reader = SqlitePoolOptions::new()
+            .max_connections(4)
+            .acquire_timeout(Duration::from_secs(120))
+            .connect_with(base.read_only(true))
+            .await?;
+        Ok(Self { writer, reader, path: path.to_path_buf() })
+    }
+
+    /// The database file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Closes both pools.
+    pub async fn close(&self) {
+        self.writer.close().await;
+        self.reader.close().await;
+    }
+
+    async fn write(&self) -> Result<Transaction<'static, Sqlite>, StoreError> {
+        Ok(self.writer.begin_with("BEGIN IMMEDIATE").await?)
+    }
+
+    /// Every job as (key, kind, state, attempts, result_path) — diagnostics and tests.
+    pub async fn jobs(&self) -> Result<Vec<(String, String, String, i64, Option<String>)>, StoreError> {
+        let rows = sqlx::query("SELECT key, kind, state, attempts, result_path FROM jobs ORDER BY id")
+            .fetch_all(&self.reader)
+            .await?;
+        Ok(rows.iter().map(|r| (r.get(0), r.get(1), r.get(2), r.get(3), r.get(4))).collect())
+    }
+
+    /// Every scalar result as (job key, name, value) — diagnostics and tests.
+    pub async fn all_results(&self) -> Result<Vec<(String, String, f64)>, StoreError> {
+        let rows = sqlx::query("SELECT j.key, r.name, r.value FROM results r JOIN jobs j ON j.id = r.job_id ORDER BY j.key, r.name")
+            .fetch_all(&self.reader)
+            .await?;
+        Ok(rows.iter().map(|r| (r.get(0), r.get(1), r.get(2))).collect())
+    }
+
+    /// The event log as (job key, event, worker, time ms) — diagnostics and tests.
+    pub async fn events(&self) -> Result<Vec<(String, String, Option<String>, i64)>, StoreError> {
+        let rows = sqlx::query("SELECT j.key, e.event, e.worker, e.at FROM job_events e JOIN jobs j ON j.id = e.job_id ORDER BY e.id")
+            .fetch_all(&self.reader)
+            .await?;
+        Ok(rows.iter().map(|r| (r.get(0), r.get(1), r.get(2), r.get(3))).collect())
+    }
+
+    /// The provenance JSON of a job.
+    pub async fn provenance(&self, key: &str) -> Result<Option<String>, StoreError> {
+        let row = sqlx::query("SELECT provenance FROM jobs WHERE key = ?1").bind(key).fetch_optional(&self.reader).await?;
+        Ok(row.and_then(|r| r.get(0)))
+    }
+
+    async fn requeue_where(
+        &self,
+        tx: &mut Transaction<'static, Sqlite>,
+        condition: &str,
+        bind: Option<i64>,
+        strings: &[String],
+        max_crashes: i64,
+        event: &str,
+    ) -> Result<usize, StoreError> {
+        let sql = format!(
+            "UPDATE jobs SET crashes = crashes + 1, lease_owner = NULL, lease_expires_at = NULL, \
+               state = CASE WHEN crashes + 1 >= ?1 THEN 'dead' ELSE 'pending' END, \
+               error_kind = CASE WHEN crashes + 1 >= ?1 THEN 'crash' ELSE error_kind END, \
+               error_message = CASE WHEN crashes + 1 >= ?1 THEN 'worker died ' || (crashes + 1) || ' times running this job' ELSE error_message END, \
+               finished_at = CASE WHEN crashes + 1 >= ?1 THEN ?2 ELSE finished_at END \
+             WHERE state = 'running' AND {condition} RETURNING id, key, state, lease_owner"
+        );
+        let now = now_ms();
+        let mut q = sqlx::query(AssertSqlSafe(sql)).bind(max_crashes).bind(now);
+        if let Some(b) = bind {
+            q = q.bind(b);
+        }
+        for s in strings {
+            q = q.bind(s.clone());
+        }
+        let rows = q.fetch_all(&mut **tx).await?;
+        for r in &rows {
+            let id: i64 = r.get(0);
+            let key: String = r.get(1);
+            let state: String = r.get(2);
+            sqlx::query(EVENT).bind(id).bind(event).bind(Option::<String>::None).bind(now).bind(&state).execute(&mut **tx).await?;
+            if state == "dead" {
+                let cause = format!("input {} is dead: worker died running it", &key[..12]);
+                sqlx::query(BLOCK_DEPENDANTS).bind(&key).bind(cause).execute(&mut **tx).await?;
+            }
+        }
+        Ok(rows.len())
+    }
+
+    async fn unblock_all(tx: &mut Transaction<'static, Sqlite>) -> Result<(), StoreError> {
+        sqlx::query(
+            "UPDATE jobs SET state = 'pending', error_kind = NULL, error_message = NULL WHERE state = 'blocked'",
+        )
+        .execute(&mut **tx)
+        .await?;
+        loop {
+            let n = sqlx::query(BLOCK_PENDING).bind(0i64).execute(&mut **tx).await?.rows_affected();
+            if n == 0 {
+                return Ok(());
+            }
+        }
+    }
+
+    fn campaign_filter(campaign: Option<&str>) -> &'static str {
+        match campaign {
+            Some(_) => "key IN (SELECT job_key FROM campaign_jobs WHERE campaign_id = (SELECT id FROM campaigns WHERE name = ?1))",
+            None => "1",
+        }
+    }
+
+    async fn campaign_exists(&self, name: &str) -> Result<(), StoreError> {
+        let r = sqlx::query("SELECT 1 FROM campaigns WHERE name = ?1").bind(name).fetch_optional(&self.reader).await?;
+        match r {
+            Some(_) => Ok(()),
+            None => Err(StoreError::Invalid(format!("no campaign named {name:?} in {}", self.path.display()))),
+        }
+    }
+}
+
+impl JobStore for SqliteStore {
+    async fn submit(&self, campaign: &Campaign, jobs: &[JobSpec]) -> Result<SubmitReport, StoreError> {
+        let now = now_ms();
+        let mut tx = self.write().await?;
+        let campaign_id: i64 = sqlx::query(
+            "INSERT INTO campaigns (name, file, definition, cancelled, submitted_at) VALUES (?1, ?2, ?3, 0, ?4) \
+             ON CONFLICT (name) DO UPDATE SET file = excluded.file, definition = excluded.definition, \
+               cancelled = 0, submitted_at = excluded.submitted_at RETURNING id",
+        )
+        .bind(&campaign.name)
+        .bind(campaign.file.display().to_string())
+        .bind(&campaign.text)
+        .bind(now)
+        .fetch_one(&mut *tx)
+        .await?
+        .get(0);
+        let max_before: i64 = sqlx::query("SELECT coalesce(max(id), 0) FROM jobs").fetch_one(&mut *tx).await?.get(0);
+        let mut new_jobs = 0usize;
+        for chunk in jobs.chunks(BATCH) {
+            let mut qb: QueryBuilder<Sqlite> = QueryBuilder::new(
+                "INSERT INTO jobs (key, kind, seed, dphi, gamma, omega, parameters, created_at) ",
+            );
+            qb.push_values(chunk, |mut b, j| {
+                b.push_bind(j.key.clone())
+                    .push_bind(j.kind.as_str())
+                    .push_bind(j.seed as i64)
+                    .push_bind(j.dphi)
+                    .push_bind(j.gamma)
+                    .push_bind(j.omega)
+                    .push_bind(j.parameters.clone())
+                    .push_bind(now);
+            });
+            qb.push(" ON CONFLICT (key) DO NOTHING");
+            new_jobs += qb.build().execute(&mut *tx).await?.rows_affected() as usize;
+        }
+        let deps: Vec<(&str, &str)> =
+            jobs.iter().flat_map(|j| j.inputs.iter().map(move |i| (j.key.as_str(), i.as_str()))).collect();
+        for chunk in deps.chunks(BATCH) {
+            let mut qb: QueryBuilder<Sqlite> = QueryBuilder::new("INSERT OR IGNORE INTO job_deps (job_key, dep_key) ");
+            qb.push_values(chunk, |mut b, (j, d)| {
+                b.push_bind(j.to_string()).push_bind(d.to_string());
+            });
+            qb.build().execute(&mut *tx).await?;
+        }
+        for chunk in jobs.chunks(BATCH) {
+            let mut qb: QueryBuilder<Sqlite> = QueryBuilder::new("INSERT OR IGNORE INTO campaign_jobs (campaign_id, job_key) ");
+            qb.push_values(chunk, |mut b, j| {
+                b.push_bind(campaign_id).push_bind(j.key.clone());
+            });
+            qb.build().execute(&mut *tx).await?;
+        }
+        sqlx::query(
+            "UPDATE jobs SET deps_left = (SELECT count(*) FROM job_deps d JOIN jobs p ON p.key = d.dep_key \
+               WHERE d.job_key = jobs.key AND p.state != 'succeeded') WHERE id > ?1",
+        )
+        .bind(max_before)
+        .execute(&mut *tx)
+        .await?;
+        // resubmitting a cancelled campaign revives its cancelled jobs
+        let revived = sqlx::query(
+            "UPDATE jobs SET state = 'pending', error_kind = NULL, error_message = NULL WHERE state = 'cancelled' \
+             AND key IN (SELECT job_key FROM campaign_jobs WHERE campaign_id = ?1)",
+        )
+        .bind(campaign_id)
+        .execute(&mut *tx)
+        .await?
+        .rows_affected();
+        if revived > 0 {
+            Self::unblock_all(&mut tx).await?;
+        } else {
+            while sqlx::query(BLOCK_PENDING).bind(max_before).execute(&mut *tx).await?.rows_affected() > 0 {}
+        }
+        tx.commit().await?;
+        Ok(SubmitReport { campaign: campaign.name.clone(), jobs: jobs.len(), new_jobs })
+    }
+
+    async fn register_worker(&self, w: &WorkerInfo) -> Result<(), StoreError> {
+        let now = now_ms();
+        let mut tx = self.write().await?;
+        sqlx::query(
+            "INSERT OR REPLACE INTO workers (id, host, pid, process_start, threads, started_at, heartbeat_at) \
+             VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?6)",
+        )
+        .bind(&w.id)
+        .bind(&w.host)
+        .bind(w.pid)
+        .bind(w.process_start)
+        .bind(w.threads)
+        .bind(now)
+        .execute(&mut *tx)
+        .await?;
+        tx.commit().await?;
+        Ok(())
+    }
+
+    async fn unregister_worker(&self, worker: &str) -> Result<(), StoreError> {
+        let mut tx = self.write().await?;
+        sqlx::query("DELETE FROM workers WHERE id = ?1").bind(worker).execute(&mut *tx).await?;
+        tx.commit().await?;
+        Ok(())
+    }
+
+    async fn claim(&self, worker: &str, kinds: &[JobKind], n: usize, ttl: Duration) -> Result<Vec<ClaimedJob>, StoreError> {
+        let now = now_ms();
+        let sql = format!(
+            "UPDATE jobs SET state = 'running', lease_owner = ?1, lease_expires_at = ?2, attempts = attempts + 1, \
+               started_at = ?3 \
+             WHERE id IN (SELECT id FROM jobs WHERE state = 'pending' AND deps_left = 0 AND kind IN ({}) \
+                          ORDER BY id LIMIT ?4) \
+             RETURNING id, key, kind, seed, dphi, gamma, omega, parameters, attempts",
+            kind_list(kinds)
+        );
+        let mut tx = self.write().await?;
+        let rows = sqlx::query(AssertSqlSafe(sql))
+            .bind(worker)
+            .bind(now + ttl.as_millis() as i64)
+            .bind(now)
+            .bind(n as i64)
+            .fetch_all(&mut *tx)
+            .await?;
+        let mut out = Vec::with_capacity(rows.len());
+        for r in rows {
+            let key: String = r.get(1);
+            let inputs = sqlx::query(CLAIM_INPUTS)
+                .bind(&key)
+                .fetch_all(&mut *tx)
+                .await?
+                .iter()
+                .map(|i| Ok(InputRef { key: i.get(0), kind: kind_of(i.get::<&str, _>(1))?, result_path: i.get(2) }))
+                .collect::<Result<Vec<_>, StoreError>>()?;
+            let id: i64 = r.get(0);
+            sqlx::query(EVENT).bind(id).bind("claimed").bind(worker).bind(now).bind(Option::<String>::None).execute(&mut *tx).await?;
+            out.push(ClaimedJob {
+                id,
+                key,
+                kind: kind_of(r.get::<&str, _>(2))?,
+                seed: r.get::<i64, _>(3) as u64,
+                dphi: r.get(4),
+                gamma: r.get(5),
+                omega: r.get(6),
+                parameters: r.get(7),
+                attempts: r.get(8),
+                inputs,
+            });
+        }
+        tx.commit().await?;
+        out.sort_by_key(|j| j.id);
+        Ok(out)
+    }
+
+    async fn heartbeat(&self, worker: &str, jobs: &[i64], ttl: Duration) -> Result<Vec<i64>, StoreError> {
+        let now = now_ms();
+        let mut tx = self.write().await?;
+        sqlx::query("UPDATE workers SET heartbeat_at = ?2 WHERE id = ?1").bind(worker).bind(now).execute(&mut *tx).await?;
+        let mut lost = Vec::new();
+        for &id in jobs {
+            let n = sqlx::query(
+                "UPDATE jobs SET lease_expires_at = ?3 WHERE id = ?1 AND lease_owner = ?2 AND state = 'running'",
+            )
+            .bind(id)
+            .bind(worker)
+            .bind(now + ttl.as_millis() as i64)
+            .execute(&mut *tx)
+            .await?
+            .rows_affected();
+            if n == 0 {
+                lost.push(id);
+            }
+        }
+        tx.commit().await?;
+        Ok(lost)
+    }
+
+    async fn complete(&self, worker: &str, job: i64, c: &Completion) -> Result<Ack, StoreError> {
+        let now = now_ms();
+        let mut tx = self.write().await?;
+        let row = sqlx::query(
+            "UPDATE jobs SET state = 'succeeded', lease_owner = NULL, lease_expires_at = NULL, finished_at = ?3, \
+               wall_seconds = wall_seconds + ?4, result_path = ?5, provenance = ?6, error_kind = NULL, \
+               error_message = NULL, retryable = 0 \
+             WHERE id = ?1 AND lease_owner = ?2 AND state = 'running' RETURNING key",
+        )
+        .bind(job)
+        .bind(worker)
+        .bind(now)
+        .bind(c.wall_seconds)
+        .bind(&c.result_path)
+        .bind(&c.provenance)
+        .fetch_optional(&mut *tx)
+        .await?;
+        let Some(row) = row else {
+            tx.rollback().await?;
+            return Ok(Ack::LeaseLost);
+        };
+        let key: String = row.get(0);
+        if !c.scalars.is_empty() {
+            let mut qb: QueryBuilder<Sqlite> = QueryBuilder::new("INSERT INTO results (job_id, name, value) ");
+            qb.push_values(&c.scalars, |mut b, (name, value)| {
+                b.push_bind(job).push_bind(name.clone()).push_bind(*value);
+            });
+            qb.build().execute(&mut *tx).await?;
+        }
+        sqlx::query("UPDATE jobs SET deps_left = deps_left - 1 WHERE key IN (SELECT job_key FROM job_deps WHERE dep_key = ?1)")
+            .bind(&key)
+            .execute(&mut *tx)
+            .await?;
+        sqlx::query(EVENT).bind(job).bind("succeeded").bind(worker).bind(now).bind(Option::<String>::None).execute(&mut *tx).await?;
+        tx.commit().await?;
+        Ok(Ack::Applied)
+    }
+
+    async fn fail(&self, worker: &str, job: i64, f: &Failure, max_failures: i64) -> Result<Ack, StoreError> {
+        let now = now_ms();
+        let mut tx = self.write().await?;
+        let row = sqlx::query(
+            "UPDATE jobs SET failures = failures + 1, wall_seconds = wall_seconds + ?3, error_kind = ?4, \
+               error_message = ?5, retryable = ?6, lease_owner = NULL, lease_expires_at = NULL, \
+               state = CASE WHEN ?6 AND failures + 1 < ?7 THEN 'pending' ELSE 'failed' END, \
+               finished_at = CASE WHEN ?6 AND failures + 1 < ?7 THEN finished_at ELSE ?8 END \
+             WHERE id = ?1 AND lease_owner = ?2 AND state = 'running' RETURNING key, state, kind",
+        )
+        .bind(job)
+        .bind(worker)
+        .bind(f.wall_seconds)
+        .bind(&f.kind)
+        .bind(&f.message)
+        .bind(f.retryable)
+        .bind(max_failures)
+        .bind(now)
+        .fetch_optional(&mut *tx)
+        .await?;
+        let Some(row) = row else {
+            tx.rollback().await?;
+            return Ok(Ack::LeaseLost);
+        };
+        let key: String = row.get(0);
+        let state: String = row.get(1);
+        let kind: String = row.get(2);
+        if state == "failed" {
+            let cause = format!("input {kind} {} failed: {}", &key[..12], f.message);
+            sqlx::query(BLOCK_DEPENDANTS).bind(&key).bind(cause).execute(&mut *tx).await?;
+        }
+        sqlx::query(EVENT).bind(job).bind("failed").bind(worker).bind(now).bind(&f.message).execute(&mut *tx).await?;
+        tx.commit().await?;
+        Ok(Ack::Applied)
+    }
+
+    async fn release(&self, worker: &str, job: i64, wall_seconds: f64) -> Result<Ack, StoreError> {
+        let now = now_ms();
+        let mut tx = self.write().await?;
+        let n = sqlx::query(
+            "UPDATE jobs SET state = 'pending', lease_owner = NULL, lease_expires_at = NULL, \
+               wall_seconds = wall_seconds + ?3 WHERE id = ?1 AND lease_owner = ?2 AND state = 'running'",
+        )
+        .bind(job)
+        .bind(worker)
+        .bind(wall_seconds)
+        .execute(&mut *tx)
+        .await?
+        .rows_affected();
+        if n == 0 {
+            tx.rollback().await?;
+            return Ok(Ack::LeaseLost);
+        }
+        sqlx::query(EVENT).bind(job).bind("released").bind(worker).bind(now).bind(Option::<String>::None).execute(&mut *tx).await?;
+        tx.commit().await?;
+        Ok(Ack::Applied)
+    }
+
+    async fn expire_leases(&self, max_crashes: i64) -> Result<usize, StoreError> {
+        let now = now_ms();
+        let expired: Option<i64> = sqlx::query("SELECT 1 FROM jobs WHERE state = 'running' AND lease_expires_at < ?1 LIMIT 1")
+            .bind(now)
+            .fetch_optional(&self.reader)
+            .await?
+            .map(|r| r.get(0));
+        if expired.is_none() {
+            return Ok(0);
+        }
+        let mut tx = self.write().await?;
+        let n = self.requeue_where(&mut tx, "lease_expires_at < ?3", Some(now), &[], max_crashes, "expired").await?;
+        tx.commit().await?;
+        Ok(n)
+    }
+
+    async fn local_workers(&self, host: &str) -> Result<Vec<(String, i64, i64)>, StoreError> {
+        let rows = sqlx::query("SELECT id, pid, process_start FROM workers WHERE host = ?1")
+            .bind(host)
+            .fetch_all(&self.reader)
+            .await?;
+        Ok(rows.iter().map(|r| (r.get(0), r.get(1), r.get(2))).collect())
+    }
+
+    async fn reclaim_workers(&self, workers: &[String], max_crashes: i64) -> Result<usize, StoreError> {
+        if workers.is_empty() {
+            return Ok(0);
+        }
+        let mut tx = self.write().await?;
+        let placeholders = (0..workers.len()).map(|i| format!("?{}", i + 3)).collect::<Vec<_>>().join(",");
+        let n = self
+            .requeue_where(&mut tx, &format!("lease_owner IN ({placeholders})"), None, workers, max_crashes, "reclaimed")
+            .await?;
+        for w in workers {
+            sqlx::query("DELETE FROM workers WHERE id = ?1").bind(w).execute(&mut *tx).await?;
+        }
+        tx.commit().await?;
+        Ok(n)
+    }
+
+    async fn remaining(&self, kinds: &[JobKind]) -> Result<i64, StoreError> {
+        let sql = format!(
+            "SELECT count(*) FROM jobs WHERE state IN ('pending', 'running') AND kind IN ({})",
+            kind_list(kinds)
+        );
+        Ok(sqlx::query(AssertSqlSafe(sql)).fetch_one(&self.reader).await?.get(0))
+    }
+
+    async fn status(&self, campaign: Option<&str>) -> Result<StatusReport, StoreError> {
+        if let Some(c) = campaign {
+            self.campaign_exists(c).await?;
+        }
+        let filter = Self::campaign_filter(campaign);
+        let bind = campaign.unwrap_or("");
+        let now = now_ms();
+        let rows = sqlx::query(AssertSqlSafe(format!(
+            "SELECT kind, state, count(*), total(wall_seconds) FROM jobs WHERE {filter} GROUP BY kind, state"
+        )))
+        .bind(bind)
+        .fetch_all(&self.reader)
+        .await?;
+        let mut states: BTreeMap<String, i64> = STATES.iter().map(|s| (s.to_string(), 0)).collect();
+        let mut kinds: BTreeMap<String, BTreeMap<String, i64>> = BTreeMap::new();
+        let mut time: BTreeMap<String, (i64, f64)> = BTreeMap::new();
+        let mut remaining: BTreeMap<String, i64> = BTreeMap::new();
+        for r in &rows {
+            let kind: String = r.get(0);
+            let state: String = r.get(1);
+            let count: i64 = r.get(2);
+            let seconds: f64 = r.get(3);
+            *states.entry(state.clone()).or_default() += count;
+            let per = kinds.entry(kind.clone()).or_insert_with(|| STATES.iter().map(|s| (s.to_string(), 0)).collect());
+            *per.entry(state.clone()).or_default() += count;
+            if state == "succeeded" {
+                time.insert(kind.clone(), (count, seconds));
+            }
+            if state == "pending" || state == "running" {
+                *remaining.entry(kind).or_default() += count;
+            }
+        }
+        let mean_job_seconds: BTreeMap<String, f64> = time
+            .iter()
+            .filter(|(_, (n, _))| *n > 0)
+            .map(|(k, (n, s))| (k.clone(), s / *n as f64))
+            .collect();
+        let recent = |since: i64| {
+            sqlx::query(AssertSqlSafe(format!(
+                "SELECT count(*) FROM jobs WHERE state = 'succeeded' AND finished_at > ?2 AND {filter}"
+            )))
+            .bind(bind)
+            .bind(since)
+        };
+        let succeeded_last_hour: i64 = recent(now - 3_600_000).fetch_one(&self.reader).await?.get(0);
+        let last_10min: i64 = recent(now - 600_000).fetch_one(&self.reader).await?.get(0);
+        let active_threads: i64 = sqlx::query("SELECT coalesce(sum(threads), 0) FROM workers WHERE heartbeat_at > ?1")
+            .bind(now - 120_000)
+            .fetch_one(&self.reader)
+            .await?
+            .get(0);
+        let overall_mean = {
+            let (n, s) = time.values().fold((0i64, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
+            (n > 0).then(|| s / n as f64)
+        };
+        let eta_seconds = if remaining.values().sum::<i64>() == 0 {
+            Some(0.0)
+        } else {
+            let mut total = 0.0;
+            let mut known = true;
+            for (k, n) in &remaining {
+                match mean_job_seconds.get(k).copied().or(overall_mean) {
+                    Some(t) => total += t * *n as f64,
+                    None => known = false,
+                }
+            }
+            known.then(|| total / active_threads.max(1) as f64)
+        };
+        let failures = sqlx::query(AssertSqlSafe(format!(
+            "SELECT kind, state, coalesce(error_kind, ''), coalesce(error_message, ''), count(*) FROM jobs \
+             WHERE state IN ('failed', 'dead', 'blocked') AND {filter} GROUP BY 1, 2, 3, 4 ORDER BY 5 DESC LIMIT 20"
+        )))
+        .bind(bind)
+        .fetch_all(&self.reader)
+        .await?
+        .iter()
+        .map(|r| FailureGroup { kind: r.get(0), state: r.get(1), error_kind: r.get(2), message: r.get(3), count: r.get(4) })
+        .collect();
+        Ok(StatusReport {
+            campaign: campaign.map(str::to_string),
+            states,
+            kinds,
+            mean_job_seconds,
+            succeeded_last_hour,
+            throughput_per_hour: last_10min as f64 * 6.0,
+            active_threads,
+            eta_seconds,
+            failures,
+        })
+    }
+
+    async fn requeue_retryable(&self) -> Result<usize, StoreError> {
+        let mut tx = self.write().await?;
+        let n = sqlx::query(
+            "UPDATE jobs SET state = 'pending', finished_at = NULL WHERE state = 'failed' AND retryable = 1",
+        )
+        .execute(&mut *tx)
+        .await?
+        .rows_affected() as usize;
+        if n > 0 {
+            Self::unblock_all(&mut tx).await?;
+        }
+        tx.commit().await?;
+        Ok(n)
+    }
+
+    async fn retry_failed(&self, campaign: Option<&str>) -> Result<usize, StoreError> {
+        if let Some(c) = campaign {
+            self.campaign_exists(c).await?;
+        }
+        let mut tx = self.write().await?;
+        let n = sqlx::query(AssertSqlSafe(format!(
+            "UPDATE jobs SET state = 'pending', failures = 0, crashes = 0, error_kind = NULL, error_message = NULL, \
+               retryable = 0, finished_at = NULL WHERE state IN ('failed', 'dead') AND {}",
+            Self::campaign_filter(campaign)
+        )))
+        .bind(campaign.unwrap_or(""))
+        .execute(&mut *tx)
+        .await?
+        .rows_affected() as usize;
+        Self::unblock_all(&mut tx).await?;
+        tx.commit().await?;
+        Ok(n)
+    }
+
+    async fn cancel(&self, campaign: Option<&str>) -> Result<usize, StoreError> {
+        if let Some(c) = campaign {
+            self.campaign_exists(c).await?;
+        }
+        let mut tx = self.write().await?;
+        match campaign {
+            Some(c) => sqlx::query("UPDATE campaigns SET cancelled = 1 WHERE name = ?1").bind(c).execute(&mut *tx).await?,
+            None => sqlx::query("UPDATE campaigns SET cancelled = 1").execute(&mut *tx).await?,
+        };
+        // a job is cancelled when no live (uncancelled) campaign still wants it
+        let n = sqlx::query(
+            "UPDATE jobs SET state = 'cancelled', error_kind = 'cancelled', error_message = 'campaign cancelled', \
+               lease_owner = NULL, lease_expires_at = NULL \
+             WHERE state IN ('pending', 'running', 'blocked') \
+               AND NOT EXISTS (SELECT 1 FROM campaign_jobs cj JOIN campaigns c ON c.id = cj.campaign_id \
+                               WHERE cj.job_key = jobs.key AND c.cancelled = 0)",
+        )
+        .execute(&mut *tx)
+        .await?
+        .rows_affected() as usize;
+        // dependants that a live campaign shares lose an input
+        while sqlx::query(BLOCK_PENDING).bind(0i64).execute(&mut *tx).await?.rows_affected() > 0 {}
+        tx.commit().await?;
+        Ok(n)
+    }
+
+    async fn campaign_results(&self, campaign: &str) -> Result<Vec<ResultRow>, StoreError> {
+        self.campaign_exists(campaign).await?;
+        let rows = sqlx::query(
+            "SELECT j.kind, j.seed, j.dphi, j.gamma, j.omega, r.name, r.value FROM campaign_jobs cj \
+             JOIN campaigns c ON c.id = cj.campaign_id JOIN jobs j ON j.key = cj.job_key \
+             JOIN results r ON r.job_id = j.id WHERE c.name = ?1 AND j.state = 'succeeded' ORDER BY j.id, r.name",
+        )
+        .bind(campaign)
+        .fetch_all(&self.reader)
+        .await?;
+        rows.iter()
+            .map(|r| {
+                Ok(ResultRow {
+                    kind: kind_of(r.get::<&str, _>(0))?,
+                    seed: r.get::<i64, _>(1) as u64,
+                    dphi: r.get(2),
+                    gamma: r.get(3),
+                    omega: r.get(4),
+                    name: r.get(5),
+                    value: r.get(6),
+                })
+            })
+            .collect()
+    }
+
+    async fn checkpoint_wal(&self) -> Result<(), StoreError> {
+        sqlx::query("PRAGMA wal_checkpoint(PASSIVE)").execute(&self.writer).await?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn network_file_systems_are_recognised() {
+        assert_eq!(network_file_system(0x6969), Some("NFS"));
+        assert_eq!(network_file_system(0xFF53_4D42), Some("CIFS"));
+        assert_eq!(network_file_system(0xEF53), None, "ext4 is local");
+        assert_eq!(network_file_system(0x0102_1994), None, "tmpfs is local");
+        check_local_file_system(Path::new(".")).unwrap();
+    }
+}
