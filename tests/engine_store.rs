@@ -75,9 +75,11 @@ async fn failed_inputs_block_dependants_with_the_cause_and_retry_unblocks_them()
     assert_eq!(store.fail("w1", claimed[1].id, &f, 3).await.unwrap(), Ack::Applied);
     let s = store.status(None).await.unwrap();
     assert_eq!((s.states["failed"], s.states["blocked"]), (1, 3), "packing, aqs, step of that seed");
-    let blocked = s.failures.iter().find(|g| g.state == "blocked").unwrap();
-    assert!(blocked.message.contains("failed: FIRE did not converge"), "{}", blocked.message);
-    assert_eq!(blocked.count, 3);
+    let blocked: Vec<_> = s.failures.iter().filter(|g| g.state == "blocked").collect();
+    assert_eq!(blocked.iter().map(|g| g.count).sum::<i64>(), 3, "grouped per kind and message");
+    for g in &blocked {
+        assert!(g.message.contains("failed: FIRE did not converge"), "cause named: {}", g.message);
+    }
     // the same campaign submitted again adds nothing and keeps the blocks
     assert_eq!(store.submit(&c, &jobs).await.unwrap().new_jobs, 0);
     assert_eq!(store.status(None).await.unwrap().states["blocked"], 3);

@@ -384,18 +384,26 @@ pub fn parse(text: &str, path: &Path) -> Result<Campaign, CampaignError> {
         let message = inner.message().trim().to_string();
         let line = inner.span().map(|s| format!(" (line {})", line_of(text, s.start))).unwrap_or_default();
         // serde reports an unknown key at its table's path; name the key itself
-        if let Some(rest) = message.strip_prefix("unknown field `") {
+        let last = field.rsplit('.').next().unwrap_or("").to_string();
+        if let Some(rest) = message.strip_prefix("unknown field `").or_else(|| message.strip_prefix("missing field `")) {
             if let Some(key) = rest.split('`').next() {
-                field = if field == "." || field.is_empty() { key.to_string() } else { format!("{field}.{key}") };
-            }
-        } else if let Some(rest) = message.strip_prefix("missing field `") {
-            if let Some(key) = rest.split('`').next() {
-                field = if field == "." || field.is_empty() { key.to_string() } else { format!("{field}.{key}") };
+                if last != key {
+                    field = if field == "." || field.is_empty() { key.to_string() } else { format!("{field}.{key}") };
+                }
             }
         }
         structure(field, format!("{message}{line}"))
     })?;
     Campaign::from_raw(raw, path, text)
+}
+
+/// A number as people write it: plain for 1e-3 ≤ |x| < 1e5 (and 0), else scientific.
+fn num(x: f64) -> String {
+    if x == 0.0 || (1e-3..1e5).contains(&x.abs()) {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
 }
 
 /// Range checks with uniform messages.
@@ -418,7 +426,8 @@ impl Check<'_> {
         let x = v.unwrap_or(default);
         let ok = x.is_finite() && (if open_low { x > lo } else { x >= lo }) && x <= hi;
         if !ok {
-            let allowed = if open_low { format!("{lo:e} < {field} ≤ {hi:e}") } else { format!("{lo:e} ≤ {field} ≤ {hi:e}") };
+            let (l, h) = (num(lo), num(hi));
+            let allowed = if open_low { format!("{l} < {field} ≤ {h}") } else { format!("{l} ≤ {field} ≤ {h}") };
             return self.fail(field, x, &allowed);
         }
         Ok(x)

@@ -424,6 +424,19 @@ pub fn checkpoint_file(key: &str) -> String {
     format!("{}/{key}.checkpoint.h5", &key[..2])
 }
 
+/// Removes temporary files a killed writer left for job `key` in `dir` (`.{key}….tmp-…`).
+pub fn remove_stale_temporaries(dir: &Path, key: &str) {
+    let prefix = format!(".{key}.");
+    if let Ok(rd) = std::fs::read_dir(dir) {
+        for e in rd.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if name.starts_with(&prefix) && name.contains(".tmp-") {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
+    }
+}
+
 /// This host's name.
 pub fn hostname() -> String {
     let mut buf = [0u8; 256];
@@ -634,6 +647,9 @@ pub fn run_worker<S: JobStore>(
                             let ack = handle.block_on(store.complete(&id, job.id, &c))?;
                             if ack == Ack::Applied {
                                 let _ = checkpoint::remove(&ctx.checkpoint_path);
+                                if let Some(dir) = ctx.checkpoint_path.parent() {
+                                    remove_stale_temporaries(dir, &job.key);
+                                }
                                 summary.lock().expect("summary").succeeded += 1;
                             }
                             events.finished(slot, &job, ack == Ack::Applied);
