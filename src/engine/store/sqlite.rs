@@ -13,6 +13,7 @@ use super::*;
 use crate::engine::graph::JobKind;
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
 use sqlx::{AssertSqlSafe, QueryBuilder, Row, Sqlite, SqlitePool, Transaction};
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
@@ -126,7 +127,9 @@ impl SqliteStore {
             .busy_timeout(BUSY_TIMEOUT)
             .synchronous(SqliteSynchronous::Normal)
             .foreign_keys(true)
-            .pragma("temp_store", "memory");
+            .pragma("temp_store", "memory")
+            // 64 MiB page cache: a 10⁵-job submission touches several key indexes at random
+            .pragma("cache_size", "-65536");
         if !path.exists() {
             // WAL is a property of the file: set once, at creation
             let create = base.clone().create_if_missing(true).journal_mode(SqliteJournalMode::Wal);
@@ -277,13 +280,63 @@ impl JobStore for SqliteStore {
         .fetch_one(&mut *tx)
         .await?
         .get(0);
-        let max_before: i64 = sqlx::query("SELECT coalesce(max(id), 0) FROM jobs").fetch_one(&mut *tx).await?.get(0);
-        let mut new_jobs = 0usize;
+        // states of the jobs that already exist (the write lock makes this a stable view)
+        let mut existing: HashMap<String, (String, Option<String>)> = HashMap::new();
         for chunk in jobs.chunks(BATCH) {
+            let mut qb: QueryBuilder<Sqlite> = QueryBuilder::new("SELECT key, state, kind FROM jobs WHERE key IN (");
+            let mut sep = qb.separated(", ");
+            for j in chunk {
+                sep.push_bind(j.key.clone());
+            }
+            qb.push(")");
+            for r in qb.build().fetch_all(&mut *tx).await? {
+                existing.insert(r.get(0), (r.get(1), Some(r.get(2))));
+            }
+        }
+        // new jobs: inputs not yet succeeded, and the cause if an input failed (inputs first)
+        struct New<'a> {
+            job: &'a JobSpec,
+            deps_left: i64,
+            blocked: Option<String>,
+        }
+        let mut fresh: Vec<New> = Vec::new();
+        let mut fresh_state: HashMap<&str, bool> = HashMap::new(); // key → blocked
+        for j in jobs {
+            if existing.contains_key(&j.key) || fresh_state.contains_key(j.key.as_str()) {
+                continue;
+            }
+            let mut deps_left = 0;
+            let mut blocked = None;
+            for i in &j.inputs {
+                match (existing.get(i), fresh_state.get(i.as_str())) {
+                    (Some((state, kind)), _) => {
+                        if state != "succeeded" {
+                            deps_left += 1;
+                        }
+                        if ["failed", "dead", "blocked", "cancelled"].contains(&state.as_str()) && blocked.is_none() {
+                            blocked = Some(format!("input {} {} is {state}", kind.as_deref().unwrap_or("?"), &i[..12]));
+                        }
+                    }
+                    (None, Some(b)) => {
+                        deps_left += 1;
+                        if *b && blocked.is_none() {
+                            blocked = Some(format!("input {} is blocked", &i[..12]));
+                        }
+                    }
+                    (None, None) => return Err(StoreError::Invalid(format!("job {} lists input {i} before it", j.key))),
+                }
+            }
+            fresh_state.insert(j.key.as_str(), blocked.is_some());
+            fresh.push(New { job: j, deps_left, blocked });
+        }
+        let new_jobs = fresh.len();
+        for chunk in fresh.chunks(BATCH) {
             let mut qb: QueryBuilder<Sqlite> = QueryBuilder::new(
-                "INSERT INTO jobs (key, kind, seed, dphi, gamma, omega, parameters, created_at) ",
+                "INSERT INTO jobs (key, kind, seed, dphi, gamma, omega, parameters, created_at, deps_left, state, \
+                 error_kind, error_message) ",
             );
-            qb.push_values(chunk, |mut b, j| {
+            qb.push_values(chunk, |mut b, n| {
+                let j = n.job;
                 b.push_bind(j.key.clone())
                     .push_bind(j.kind.as_str())
                     .push_bind(j.seed as i64)
@@ -291,13 +344,16 @@ impl JobStore for SqliteStore {
                     .push_bind(j.gamma)
                     .push_bind(j.omega)
                     .push_bind(j.parameters.clone())
-                    .push_bind(now);
+                    .push_bind(now)
+                    .push_bind(n.deps_left)
+                    .push_bind(if n.blocked.is_some() { "blocked" } else { "pending" })
+                    .push_bind(n.blocked.as_ref().map(|_| "blocked"))
+                    .push_bind(n.blocked.clone());
             });
-            qb.push(" ON CONFLICT (key) DO NOTHING");
-            new_jobs += qb.build().execute(&mut *tx).await?.rows_affected() as usize;
+            qb.build().execute(&mut *tx).await?;
         }
         let deps: Vec<(&str, &str)> =
-            jobs.iter().flat_map(|j| j.inputs.iter().map(move |i| (j.key.as_str(), i.as_str()))).collect();
+            fresh.iter().flat_map(|n| n.job.inputs.iter().map(move |i| (n.job.key.as_str(), i.as_str()))).collect();
         for chunk in deps.chunks(BATCH) {
             let mut qb: QueryBuilder<Sqlite> = QueryBuilder::new("INSERT OR IGNORE INTO job_deps (job_key, dep_key) ");
             qb.push_values(chunk, |mut b, (j, d)| {
@@ -312,13 +368,6 @@ impl JobStore for SqliteStore {
             });
             qb.build().execute(&mut *tx).await?;
         }
-        sqlx::query(
-            "UPDATE jobs SET deps_left = (SELECT count(*) FROM job_deps d JOIN jobs p ON p.key = d.dep_key \
-               WHERE d.job_key = jobs.key AND p.state != 'succeeded') WHERE id > ?1",
-        )
-        .bind(max_before)
-        .execute(&mut *tx)
-        .await?;
         // resubmitting a cancelled campaign revives its cancelled jobs
         let revived = sqlx::query(
             "UPDATE jobs SET state = 'pending', error_kind = NULL, error_message = NULL WHERE state = 'cancelled' \
@@ -330,8 +379,6 @@ impl JobStore for SqliteStore {
         .rows_affected();
         if revived > 0 {
             Self::unblock_all(&mut tx).await?;
-        } else {
-            while sqlx::query(BLOCK_PENDING).bind(max_before).execute(&mut *tx).await?.rows_affected() > 0 {}
         }
         tx.commit().await?;
         Ok(SubmitReport { campaign: campaign.name.clone(), jobs: jobs.len(), new_jobs })
@@ -368,7 +415,8 @@ impl JobStore for SqliteStore {
         let sql = format!(
             "UPDATE jobs SET state = 'running', lease_owner = ?1, lease_expires_at = ?2, attempts = attempts + 1, \
                started_at = ?3 \
-             WHERE id IN (SELECT id FROM jobs WHERE state = 'pending' AND deps_left = 0 AND kind IN ({}) \
+             WHERE id IN (SELECT id FROM jobs INDEXED BY jobs_ready \
+                          WHERE state = 'pending' AND deps_left = 0 AND kind IN ({}) \
                           ORDER BY id LIMIT ?4) \
              RETURNING id, key, kind, seed, dphi, gamma, omega, parameters, attempts",
             kind_list(kinds)
