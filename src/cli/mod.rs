@@ -2,6 +2,8 @@
 //! calls the library, and prints. Errors are `anyhow` with context (the CLI edge).
 
 pub mod aqs;
+pub mod cancel;
+pub mod db;
 pub mod inspect;
 pub mod minimize;
 pub mod modes;
@@ -9,6 +11,12 @@ pub mod oscillate;
 pub mod prepare;
 pub mod progress;
 pub mod step;
+pub mod resume;
+pub mod retry;
+pub mod run;
+pub mod status;
+pub mod submit;
+pub mod work;
 
 use jamrheo::kernel::Observables;
 use jamrheo::protocol::CheckpointPolicy;
