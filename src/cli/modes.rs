@@ -11,9 +11,10 @@
 //! "g_star": [{"omega", "g_prime", "g_double_prime"}]}`.
 
 use anyhow::{bail, Context, Result};
-use jamrheo::io::{read_packing, read_results, write_results, ResultFile};
+use jamrheo::io::records::modes_record;
+use jamrheo::io::{read_packing, read_results, write_results};
 use jamrheo::kernel::Rattlers;
-use jamrheo::protocol::modes::{ModeParameters, Propagator, StepData, VibrationalAnalysis};
+use jamrheo::protocol::modes::{ModeParameters, StepData, VibrationalAnalysis};
 use std::path::PathBuf;
 
 /// Resolved flags of `modes`.
@@ -73,41 +74,6 @@ pub fn run(o: &Options) -> Result<()> {
     let analysis = VibrationalAnalysis::new(cfg, parameters)
         .with_context(|| format!("analysing {}", o.packing.display()))?;
 
-    let mut r = ResultFile::new("modes");
-    let e = &analysis.expansion;
-    r.text("source", if step.is_some() { "step relaxed" } else { "packing" })
-        .text("packing", &o.packing.display().to_string())
-        .number("n_particles", e.n_particles as f64)
-        .number("n_backbone", e.n_included() as f64)
-        .number("n_contacts", e.n_contacts as f64)
-        .number("rattlers_removed", if o.keep_rattlers { 0.0 } else { 1.0 })
-        .number("zero_tolerance", o.zero_tolerance)
-        .number("bins_per_decade", o.bins_per_decade as f64)
-        .number("n_modes", analysis.n_modes() as f64)
-        .number("n_zero_modes", analysis.n_zero_modes() as f64)
-        .number("n_negative_modes", analysis.n_negative_modes() as f64)
-        .number("translation_mode_0", analysis.translation_modes[0] as f64)
-        .number("translation_mode_1", analysis.translation_modes[1] as f64)
-        .number("lowest_nonzero", analysis.lowest_nonzero())
-        .number("g_aff", analysis.affine_modulus())
-        .number("g_aff_all_contacts", analysis.affine_modulus_all_contacts())
-        .number("g_qs", analysis.quasi_static_modulus())
-        .number("d2u_dgamma2", e.born);
-    r.curve("eigenvalues", analysis.eigenvalues.clone())
-        .curve("xi_projections", analysis.projections.clone())
-        .curve("affine_force", e.affine_force.clone());
-    if o.eigenvectors {
-        r.curve("eigenvectors", analysis.eigenvectors.clone());
-    }
-    let spectra = analysis.spectra();
-    let rho = &spectra.eigenvalue_density;
-    let dos = &spectra.density_of_states;
-    r.curve("lambda_edges", rho.edges.clone())
-        .curve("lambda_centers", rho.centers.clone())
-        .curve("rho_lambda", rho.values.clone())
-        .curve("omega_edges", dos.edges.clone())
-        .curve("omega_centers", dos.centers.clone())
-        .curve("dos_omega", dos.values.clone());
     let g_star: Vec<(f64, f64, f64)> = o
         .omega
         .iter()
@@ -116,38 +82,8 @@ pub fn run(o: &Options) -> Result<()> {
             (w, gp, gpp)
         })
         .collect();
-    if !g_star.is_empty() {
-        r.curve("omega", g_star.iter().map(|g| g.0).collect())
-            .curve("g_prime", g_star.iter().map(|g| g.1).collect())
-            .curve("g_double_prime", g_star.iter().map(|g| g.2).collect());
-    }
-    r.configuration("analysed", cfg);
-    if let Some(step) = &step {
-        let s = analysis.step_analysis(step)?;
-        r.number("gamma", step.gamma)
-            .number("u0_norm", s.displacement_norm.0)
-            .number("u0_norm_active", s.displacement_norm.1);
-        let lambdas: Vec<f64> = analysis.active_modes().map(|k| analysis.eigenvalues[k]).collect();
-        r.curve("mode_amplitudes", s.amplitudes.clone())
-            .curve("lambda_k", lambdas)
-            .curve("a_k", s.a.clone())
-            .curve("b_k", s.b.clone())
-            .curve("a_lambda", s.a_binned.values.clone())
-            .curve("b_lambda", s.b_binned.values.clone())
-            .curve("time", s.time.clone())
-            .curve("dg_simulated", s.dg_simulated.clone())
-            .curve("de_simulated", s.de_simulated.clone())
-            .curve("dg_harmonic", s.dg_harmonic.clone())
-            .curve("de_harmonic", s.de_harmonic.clone())
-            .curve(
-                "g_t_modes",
-                s.time.iter().map(|&t| analysis.relaxation_modulus(t, Propagator::Continuous)).collect(),
-            );
-        if let (Some(g), Some(e), Some(dt)) = (&s.dg_harmonic_euler, &s.de_harmonic_euler, step.dt) {
-            r.number("dt", dt).curve("dg_harmonic_euler", g.clone()).curve("de_harmonic_euler", e.clone());
-        }
-        r.configuration("post_step", &step.post_step);
-    }
+    let mut r = modes_record(&analysis, cfg, step.as_ref(), &o.omega, o.eigenvectors)?;
+    r.text("packing", &o.packing.display().to_string());
     write_results(&o.out, &r)?;
 
     if o.json {

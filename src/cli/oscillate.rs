@@ -7,7 +7,8 @@
 
 use super::progress::Bar;
 use anyhow::{bail, Result};
-use jamrheo::io::{read_packing, write_results, ResultFile};
+use jamrheo::io::records::oscillatory_record;
+use jamrheo::io::{read_packing, write_results};
 use jamrheo::kernel::Configuration;
 use jamrheo::protocol::oscillatory::{
     steps_per_cycle_for, OscillatoryParameters, OscillatoryResult, OscillatoryState, DEFAULT_DT,
@@ -78,7 +79,9 @@ pub fn run(o: &Options) -> Result<()> {
     let configuration = packing.configuration.clone();
     let result = drive(|| OscillatoryState::new(p, configuration), Some(&policy), &mut bar)?;
     bar.finish();
-    write_results(&o.out, &result_file(&result, &o.file))?;
+    let mut record = oscillatory_record(&result);
+    record.text("packing", &o.file.display().to_string());
+    write_results(&o.out, &record)?;
     let summary = summary(&result);
     if o.json {
         println!("{summary}");
@@ -153,65 +156,4 @@ pub fn summary(r: &OscillatoryResult) -> serde_json::Value {
         "dt": r.dt,
         "steps_per_cycle": r.parameters.steps_per_cycle,
     })
-}
-
-/// The HDF5 result: parameters and summary as attributes, the last cycle and the per-cycle
-/// record as series, the final configuration.
-pub fn result_file(r: &OscillatoryResult, input: &std::path::Path) -> ResultFile {
-    let p = &r.parameters;
-    let mut f = ResultFile::new("oscillatory");
-    f.text("packing", &input.display().to_string());
-    f.number("omega", p.angular_frequency)
-        .number("gamma", p.amplitude)
-        .number("dt", r.dt)
-        .number("steps_per_cycle", p.steps_per_cycle as f64)
-        .number("max_cycles", p.max_cycles as f64)
-        .number("averaging_cycles", p.averaging_cycles as f64)
-        .number("displacement_tolerance", p.displacement_tolerance)
-        .number("modulus_tolerance", p.modulus_tolerance)
-        .number("point_tolerance", p.point_tolerance)
-        .number("samples_per_cycle", p.samples_per_cycle as f64)
-        .number("storage_modulus", r.storage_modulus)
-        .number("loss_modulus", r.loss_modulus)
-        .number("storage_modulus_spread", r.storage_modulus_spread)
-        .number("loss_modulus_spread", r.loss_modulus_spread)
-        .number("averaged_cycles", r.averaged_cycles as f64)
-        .number("cycles", r.cycles as f64)
-        .number("stationary", if r.stationary { 1.0 } else { 0.0 })
-        .number("transient_cycles", r.transient_cycles.map(|c| c as f64).unwrap_or(f64::NAN))
-        .number("i3_over_i1", r.third_harmonic_ratio)
-        .number("i5_over_i1", r.fifth_harmonic_ratio)
-        .text("reversibility", r.reversibility.class.as_str())
-        .number("stroboscopic_displacement", r.reversibility.stroboscopic_displacement)
-        .number("nonaffine_excursion", r.reversibility.nonaffine_excursion)
-        .number("contact_changes", r.reversibility.contact_changes as f64)
-        .number("msd_growth_per_cycle", r.reversibility.msd_growth_per_cycle);
-    if let (Some(g), Some(d)) = (r.quasi_static_modulus, r.delta_storage_modulus) {
-        f.number("quasi_static_modulus", g).number("delta_storage_modulus", d);
-    }
-    for (h, name) in r.harmonics.iter().zip(["first", "third", "fifth"]) {
-        f.number(&format!("harmonic_{name}_amplitude"), h.amplitude())
-            .number(&format!("harmonic_{name}_phase"), h.phase());
-    }
-    f.curve("last_cycle_time", r.last_cycle.time.clone())
-        .curve("last_cycle_strain", r.last_cycle.strain.clone())
-        .curve("last_cycle_stress", r.last_cycle.stress.clone());
-    let col = |g: fn(&jamrheo::protocol::oscillatory::CycleRecord) -> f64| -> Vec<f64> {
-        r.records.iter().map(g).collect()
-    };
-    f.curve("cycle", col(|c| c.cycle as f64))
-        .curve("cycle_storage_modulus", col(|c| c.storage_modulus))
-        .curve("cycle_loss_modulus", col(|c| c.loss_modulus))
-        .curve("cycle_third_harmonic", col(|c| c.harmonics[1].amplitude()))
-        .curve("cycle_fifth_harmonic", col(|c| c.harmonics[2].amplitude()))
-        .curve("cycle_mean_stress", col(|c| c.mean_stress))
-        .curve("cycle_stroboscopic_displacement", col(|c| c.stroboscopic_displacement))
-        .curve("cycle_stroboscopic_msd", col(|c| c.stroboscopic_msd))
-        .curve("cycle_stroboscopic_contact_changes", col(|c| c.stroboscopic_contact_changes as f64))
-        .curve("cycle_modulus_change", col(|c| c.modulus_change.unwrap_or(f64::NAN)))
-        .curve("cycle_nonaffine_excursion", col(|c| c.nonaffine_excursion))
-        .curve("cycle_contact_changes", col(|c| c.contact_changes as f64))
-        .curve("cycle_stationary", col(|c| if c.stationary { 1.0 } else { 0.0 }));
-    f.configuration("final", &r.final_configuration);
-    f
 }

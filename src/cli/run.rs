@@ -90,6 +90,28 @@ pub fn print_table(campaign: &str, rows: &[ResultRow], status: &jamrheo::engine:
             println!("{:>12.4e} {:>12.4e}  {}  {}  {:>4}", k[0].0, k[1].0, pm(v), if inf.is_empty() { format!("{:>27}", "-") } else { pm(&inf) }, v.len());
         }
     }
+    let coords = |r: &ResultRow| vec![r.dphi.unwrap_or(f64::NAN), r.omega.unwrap_or(f64::NAN), r.gamma.unwrap_or(f64::NAN)];
+    let storage = group(rows, JobKind::Oscillatory, "storage_modulus", coords);
+    let loss = group(rows, JobKind::Oscillatory, "loss_modulus", coords);
+    if !storage.is_empty() {
+        println!("\noscillatory shear: G'(ω, γ) and G''(ω, γ) in the stationary state (eqn 6)");
+        println!("{:>12} {:>12} {:>12}  {:>27}  {:>27}  {:>4}", "δφ", "ω", "γ", "G' (mean ± s.e.)", "G'' (mean ± s.e.)", "n");
+        for (k, v) in &storage {
+            let l = loss.get(k).cloned().unwrap_or_default();
+            println!("{:>12.4e} {:>12.4e} {:>12.4e}  {}  {}  {:>4}", k[0].0, k[1].0, k[2].0, pm(v), pm(&l), v.len());
+        }
+    }
+    let at = |r: &ResultRow| vec![r.dphi.unwrap_or(f64::NAN), r.gamma.unwrap_or(f64::NAN)];
+    let g_aff = group(rows, JobKind::Modes, "g_aff", at);
+    let g_qs = group(rows, JobKind::Modes, "g_qs_modes", at);
+    if !g_aff.is_empty() {
+        println!("\nmodes (relaxed step configuration): G_aff and G_qs = L⁻²(∂²U/∂γ² − Ξᵀ H⁺ Ξ)");
+        println!("{:>12} {:>12}  {:>27}  {:>27}  {:>4}", "δφ", "γ", "G_aff (mean ± s.e.)", "G_qs (mean ± s.e.)", "n");
+        for (k, v) in &g_aff {
+            let q = g_qs.get(k).cloned().unwrap_or_default();
+            println!("{:>12.4e} {:>12.4e}  {}  {}  {:>4}", k[0].0, k[1].0, pm(v), pm(&q), v.len());
+        }
+    }
 }
 
 /// `jamrheo run FILE`.

@@ -21,11 +21,13 @@
 //! [packing]     # offset schedule: relative_step, min_step, max_step
 //! [aqs]         # dphi grid + AqsParameters overrides
 //! [step]        # dphi, gamma grids + StepParameters overrides
-//! [oscillatory] # dphi, omega, gamma grids + dt, max_cycles, periodicity_tolerance
+//! [oscillatory] # dphi, omega, gamma grids + dt, max_cycles, displacement_tolerance, modulus_tolerance
 //! [modes]       # dphi, gamma grids (each needs the step job at (δφ, γ), added implicitly)
 //! ```
 
+use crate::kernel::SoftSpherePotential;
 use crate::protocol::aqs::AqsParameters;
+use crate::protocol::oscillatory::{OscillatoryParameters, DEFAULT_DT, MAX_DT};
 use crate::protocol::prepare::{OffsetSchedule, PrepareParameters};
 use crate::protocol::step::StepParameters;
 use serde::de::{self, MapAccess, SeqAccess, Visitor};
@@ -260,7 +262,8 @@ pub struct RawOscillatory {
     pub gamma: Grid,
     pub dt: Option<f64>,
     pub max_cycles: Option<i64>,
-    pub periodicity_tolerance: Option<f64>,
+    pub displacement_tolerance: Option<f64>,
+    pub modulus_tolerance: Option<f64>,
 }
 
 /// `[modes]`: vibrational modes of the step-strain configurations (Appendix B).
@@ -271,29 +274,13 @@ pub struct RawModes {
     pub gamma: Grid,
 }
 
-/// Parameters of an oscillatory-shear job. The protocol (`protocol::oscillatory`) is written
-/// in another branch; these are the campaign-level knobs its job will be built from.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct OscillatoryJobParameters {
-    /// Frequency `ω` (units `1/t0`).
-    pub omega: f64,
-    /// Strain amplitude `γ`.
-    pub gamma: f64,
-    /// Euler time step (units `t0`), default 0.01.
-    pub dt: f64,
-    /// Cycles at most before the stationary state must be reached, default 100.
-    pub max_cycles: u32,
-    /// Stationarity: largest change of the stroboscopic configuration, default 1e-10.
-    pub periodicity_tolerance: f64,
-    /// Pair potential exponent (the packing's).
-    pub alpha: f64,
-}
-
 /// Parameters of a vibrational-mode job (the step job at the same `(δφ, γ)` is its input).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ModesJobParameters {
     /// The step strain of the input (for display; the input key pins it).
     pub gamma: f64,
+    /// Pair potential (the campaign's).
+    pub potential: SoftSpherePotential,
 }
 
 /// Quasi-static shear over a `δφ` grid.
@@ -315,8 +302,10 @@ pub struct StepPlan {
 /// Oscillatory shear over `δφ × ω × γ`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct OscillatoryPlan {
-    /// Parameters with `omega`, `gamma` to be set per job.
-    pub template: OscillatoryJobParameters,
+    /// Parameters with amplitude, frequency and steps per cycle set per job.
+    pub template: OscillatoryParameters,
+    /// Largest Euler step; each job gets `steps_per_cycle_for(ω, dt)` steps per cycle.
+    pub dt: f64,
     pub dphi: Vec<f64>,
     pub omega: Vec<f64>,
     pub gamma: Vec<f64>,
@@ -651,23 +640,31 @@ impl Campaign {
         let oscillatory = match raw.oscillatory {
             None => None,
             Some(r) => {
-                let template = OscillatoryJobParameters {
-                    omega: 0.0,
-                    gamma: 0.0,
-                    dt: c.real("oscillatory.dt", r.dt, 0.01, 0.0, 0.5, true)?,
-                    max_cycles: c.int("oscillatory.max_cycles", r.max_cycles, 100, 1, 1_000_000)? as u32,
-                    periodicity_tolerance: c.real(
-                        "oscillatory.periodicity_tolerance",
-                        r.periodicity_tolerance,
-                        1e-10,
+                let defaults = OscillatoryParameters::new(1.0, 1.0);
+                let template = OscillatoryParameters {
+                    max_cycles: c.int("oscillatory.max_cycles", r.max_cycles, defaults.max_cycles as i64, 3, 10_000_000)? as u64,
+                    displacement_tolerance: c.real(
+                        "oscillatory.displacement_tolerance",
+                        r.displacement_tolerance,
+                        defaults.displacement_tolerance,
                         0.0,
                         1.0,
                         true,
                     )?,
-                    alpha,
+                    modulus_tolerance: c.real(
+                        "oscillatory.modulus_tolerance",
+                        r.modulus_tolerance,
+                        defaults.modulus_tolerance,
+                        0.0,
+                        1.0,
+                        true,
+                    )?,
+                    potential: SoftSpherePotential { alpha, ..SoftSpherePotential::default() },
+                    ..defaults
                 };
                 Some(OscillatoryPlan {
                     template,
+                    dt: c.real("oscillatory.dt", r.dt, DEFAULT_DT, 0.0, MAX_DT, true)?,
                     dphi: c.grid("oscillatory.dphi", &r.dphi, dphi_ok, dphi_range)?,
                     omega: c.grid("oscillatory.omega", &r.omega, |x| x.is_finite() && x > 0.0 && x <= 1e3, "0 < omega ≤ 1e3")?,
                     gamma: c.grid("oscillatory.gamma", &r.gamma, |x| x.is_finite() && x > 0.0 && x <= 10.0, "0 < gamma ≤ 10")?,

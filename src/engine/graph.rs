@@ -8,7 +8,8 @@
 //! grid adds exactly the new slice, and overlapping campaigns share jobs. Jobs come out in
 //! dependency order (every input before its dependants), each key once.
 
-use super::campaign::{Campaign, ModesJobParameters, OscillatoryJobParameters};
+use super::campaign::{Campaign, ModesJobParameters};
+use crate::protocol::oscillatory::{steps_per_cycle_for, OscillatoryParameters};
 use crate::protocol::aqs::AqsParameters;
 use crate::protocol::prepare::PrepareParameters;
 use crate::protocol::step::StepParameters;
@@ -78,7 +79,7 @@ pub enum JobParameters {
     /// Quasi-static shear.
     Aqs(AqsParameters),
     /// Oscillatory shear.
-    Oscillatory(OscillatoryJobParameters),
+    Oscillatory(OscillatoryParameters),
     /// Step strain.
     Step(StepParameters),
     /// Mode analysis.
@@ -238,7 +239,12 @@ pub fn expand(c: &Campaign) -> Vec<JobSpec> {
             for &d in &o.dphi {
                 for &w in &o.omega {
                     for &g in &o.gamma {
-                        let p = OscillatoryJobParameters { omega: w, gamma: g, ..o.template.clone() };
+                        let p = OscillatoryParameters {
+                            amplitude: g,
+                            angular_frequency: w,
+                            steps_per_cycle: steps_per_cycle_for(w, o.dt),
+                            ..o.template.clone()
+                        };
                         push(&mut out, spec(JobParameters::Oscillatory(p), seed, Some(d), Some(g), Some(w), vec![pk(d)]));
                     }
                 }
@@ -260,7 +266,7 @@ pub fn expand(c: &Campaign) -> Vec<JobSpec> {
             for &d in &m.dphi {
                 for &g in &m.gamma {
                     let sk = push(&mut out, step_job(d, g));
-                    let p = ModesJobParameters { gamma: g };
+                    let p = ModesJobParameters { gamma: g, potential: c.prepare.potential };
                     push(&mut out, spec(JobParameters::Modes(p), seed, Some(d), Some(g), None, vec![sk]));
                 }
             }

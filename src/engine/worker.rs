@@ -22,6 +22,9 @@ use crate::io::results::{read_results, write_results, ResultFile};
 use crate::kernel::{Configuration, Interaction};
 use crate::protocol::aqs::AqsState;
 use crate::protocol::prepare::PrepareState;
+use crate::io::records::{aqs_record, modes_record, oscillatory_record, step_record};
+use crate::protocol::modes::{ModeParameters, StepData, VibrationalAnalysis};
+use crate::protocol::oscillatory::OscillatoryState;
 use crate::protocol::step::StepState;
 use crate::protocol::{Advance, ProtocolError, StateMachine};
 use std::collections::{BTreeMap, HashMap};
@@ -173,17 +176,9 @@ pub fn protocol_for(kind: JobKind) -> Option<&'static dyn JobProtocol> {
         JobKind::Packing => Some(&PackingJob),
         JobKind::Aqs => Some(&AqsJob),
         JobKind::Step => Some(&StepJob),
-        JobKind::Oscillatory | JobKind::Modes => pending_protocol(kind),
+        JobKind::Oscillatory => Some(&OscillatoryJob),
+        JobKind::Modes => Some(&ModesJob),
     }
-}
-
-/// Protocols being written in other branches (`protocol::oscillatory`, `protocol::modes`):
-/// after the merge, implement [`JobProtocol`] for them (the parameter structs are
-/// `campaign::OscillatoryJobParameters` and `campaign::ModesJobParameters`; the input is the
-/// packing file resp. the step result file with configurations `post_step` and `relaxed`)
-/// and return `Some(&OscillatoryJob)` / `Some(&ModesJob)` here.
-pub fn pending_protocol(_kind: JobKind) -> Option<&'static dyn JobProtocol> {
-    None
 }
 
 /// The kinds this build can run.
@@ -342,21 +337,8 @@ impl JobProtocol for AqsJob {
             Ok(s) => s,
             Err(run) => return Ok(run),
         };
-        let mut r = ResultFile::new("aqs");
+        let mut r = aqs_record(&res);
         tag(&mut r, ctx.job);
-        let col = |f: fn(&crate::protocol::aqs::AqsPoint) -> f64| res.points.iter().map(f).collect::<Vec<f64>>();
-        r.curve("strain", col(|q| q.strain))
-            .curve("shear_stress", col(|q| q.shear_stress))
-            .curve("energy_per_particle", col(|q| q.energy_per_particle))
-            .curve("z", col(|q| q.z))
-            .curve("modulus", col(|q| q.modulus))
-            .curve("iterations", col(|q| q.iterations as f64))
-            .curve("drop_strain", res.drops.iter().map(|d| d.strain).collect())
-            .curve("drop_size", res.drops.iter().map(|d| d.size).collect())
-            .curve("drop_energy", res.drops.iter().map(|d| d.energy_drop).collect());
-        r.number("initial_shear_stress", res.initial.shear_stress)
-            .number("initial_energy_per_particle", res.initial.energy_per_particle);
-        r.configuration("final", &res.final_configuration);
         write_results(&ctx.result_path, &r).map_err(JobError::io)?;
         let first = res.points.first().map(|q| q.modulus).unwrap_or(f64::NAN);
         Ok(JobRun::Done(vec![
@@ -380,20 +362,8 @@ impl JobProtocol for StepJob {
             Ok(s) => s,
             Err(run) => return Ok(run),
         };
-        let mut r = ResultFile::new("step");
+        let mut r = step_record(&res);
         tag(&mut r, ctx.job);
-        let col = |f: fn(&crate::protocol::step::RelaxationSample) -> f64| res.samples.iter().map(f).collect::<Vec<f64>>();
-        r.curve("time", col(|s| s.time))
-            .curve("shear_stress", col(|s| s.shear_stress))
-            .curve("modulus", col(|s| s.modulus))
-            .curve("energy", col(|s| s.energy))
-            .curve("mean_force", col(|s| s.mean_force))
-            .curve("displacement", col(|s| s.displacement));
-        r.number("strain", res.parameters.strain)
-            .number("energy_before", res.energy_before)
-            .number("stress_before", res.stress_before)
-            .number("converged", if res.converged { 1.0 } else { 0.0 })
-            .number("steps", res.steps as f64);
         let ex = res.exponents();
         let mut scalars = vec![
             ("g_0".to_string(), res.samples[0].modulus),
@@ -401,16 +371,67 @@ impl JobProtocol for StepJob {
             ("converged".to_string(), if res.converged { 1.0 } else { 0.0 }),
             ("steps".to_string(), res.steps as f64),
         ];
-        for (name, fit) in [("beta_g", ex.modulus), ("beta_e", ex.energy), ("beta_f", ex.mean_force), ("slope_dr", ex.displacement)] {
+        for (name, fit) in [("beta_g", ex.modulus), ("beta_e", ex.energy), ("beta_f", ex.mean_force), ("beta_dr", ex.displacement)] {
             if let Some(f) = fit {
-                let v = if name == "slope_dr" { f.slope } else { -f.slope };
-                r.number(name, v);
-                scalars.push((name.to_string(), v));
+                scalars.push((name.to_string(), if name == "beta_dr" { f.slope } else { -f.slope }));
             }
         }
-        r.configuration("post_step", &res.post_step).configuration("relaxed", &res.relaxed);
         write_results(&ctx.result_path, &r).map_err(JobError::io)?;
         Ok(JobRun::Done(scalars))
+    }
+}
+
+/// oscillatory(seed, δφ, ω, γ): oscillatory shear of the packing to the stationary state.
+pub struct OscillatoryJob;
+
+impl JobProtocol for OscillatoryJob {
+    fn run(&self, ctx: &JobContext) -> Result<JobRun, JobError> {
+        let JobParameters::Oscillatory(p) = parameters(ctx.job)? else { unreachable!("kind checked") };
+        p.validate()?;
+        let packing = read_packing_input(ctx)?;
+        let res = match drive_job(ctx, || Ok(OscillatoryState::new(p, packing)))? {
+            Ok(s) => s,
+            Err(run) => return Ok(run),
+        };
+        let mut r = oscillatory_record(&res);
+        tag(&mut r, ctx.job);
+        write_results(&ctx.result_path, &r).map_err(JobError::io)?;
+        let mut scalars = vec![
+            ("storage_modulus".to_string(), res.storage_modulus),
+            ("loss_modulus".to_string(), res.loss_modulus),
+            ("stationary".to_string(), if res.stationary { 1.0 } else { 0.0 }),
+            ("cycles".to_string(), res.cycles as f64),
+            ("i3_over_i1".to_string(), res.third_harmonic_ratio),
+        ];
+        if let Some(d) = res.delta_storage_modulus {
+            scalars.push(("delta_storage_modulus".to_string(), d));
+        }
+        Ok(JobRun::Done(scalars))
+    }
+}
+
+/// modes(seed, δφ, γ): vibrational analysis of the step job's relaxed configuration, with its
+/// mode weights and harmonic predictions (Appendix B). One computation, no checkpoint.
+pub struct ModesJob;
+
+impl JobProtocol for ModesJob {
+    fn run(&self, ctx: &JobContext) -> Result<JobRun, JobError> {
+        let JobParameters::Modes(p) = parameters(ctx.job)? else { unreachable!("kind checked") };
+        let step_file = read_results(&ctx.input_path(0)?).map_err(JobError::input)?;
+        let step = StepData::from_result_file(&step_file).map_err(JobError::input)?;
+        let parameters = ModeParameters { potential: p.potential, ..ModeParameters::default() };
+        let analysis = VibrationalAnalysis::new(&step.relaxed, parameters)
+            .map_err(|e| JobError { kind: "kernel", message: e.to_string(), retryable: false })?;
+        let mut r = modes_record(&analysis, &step.relaxed, Some(&step), &[], false)
+            .map_err(|e| JobError { kind: "kernel", message: e.to_string(), retryable: false })?;
+        tag(&mut r, ctx.job);
+        write_results(&ctx.result_path, &r).map_err(JobError::io)?;
+        Ok(JobRun::Done(vec![
+            ("g_aff".to_string(), analysis.affine_modulus()),
+            ("g_qs_modes".to_string(), analysis.quasi_static_modulus()),
+            ("lowest_nonzero".to_string(), analysis.lowest_nonzero()),
+            ("n_zero_modes".to_string(), analysis.n_zero_modes() as f64),
+        ]))
     }
 }
 
