@@ -214,7 +214,7 @@ fn make_jammed_packing(dir: &Path) -> std::path::PathBuf {
     let input = make_random_packing(dir);
     let out = dir.join("jammed.h5");
     let o = jamrheo(&["minimize", input.to_str().unwrap(), "--out", out.to_str().unwrap(), "--shear-stabilize"]);
-    assert!(o.status.success());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     out
 }
 

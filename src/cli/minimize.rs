@@ -6,12 +6,24 @@ use jamrheo::kernel::{Fire, FireParameters, Interaction};
 use std::path::PathBuf;
 
 /// Resolved flags of `minimize`.
+#[derive(clap::Args)]
 pub struct Options {
+    /// Input packing file.
     pub file: PathBuf,
+    /// Output packing file (written atomically).
+    #[arg(long)]
     pub out: PathBuf,
+    /// Treat the shear strain as a degree of freedom (Appendix A): residual stress → 0.
+    #[arg(long)]
     pub shear_stabilize: bool,
+    /// Convergence threshold on the mean |F| (units ε/D_S), in (0, 1].
+    #[arg(long, default_value_t = 1e-14)]
     pub tolerance: f64,
+    /// Iteration cap, ≥ 1.
+    #[arg(long, default_value_t = 20_000_000)]
     pub max_iterations: u64,
+    /// Print JSON.
+    #[arg(long)]
     pub json: bool,
 }
 

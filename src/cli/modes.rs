@@ -18,16 +18,36 @@ use jamrheo::protocol::modes::{ModeParameters, StepData, VibrationalAnalysis};
 use std::path::PathBuf;
 
 /// Resolved flags of `modes`.
+#[derive(clap::Args)]
 pub struct Options {
+    /// Packing file (its potential is used; analysed itself unless --step is given).
     pub packing: PathBuf,
+    /// Step-strain result file (kind "step"): its relaxed configuration is analysed.
+    #[arg(long)]
     pub step: Option<PathBuf>,
+    /// Angular frequencies ω for G*(ω), comma-separated, each ≥ 0 (units 1/t0).
+    #[arg(long, value_delimiter = ',')]
     pub omega: Vec<f64>,
+    /// Output result file (HDF5, written atomically).
+    #[arg(long)]
     pub out: PathBuf,
+    /// Also store the eigenvectors (2N'×2N' floats).
+    #[arg(long)]
     pub eigenvectors: bool,
+    /// Keep rattlers in the dynamical matrix (default: removed with their contacts).
+    #[arg(long)]
     pub keep_rattlers: bool,
+    /// Log bins per decade for ρ(λ), D(Ω), A(λ), B(λ) (1 … 100).
+    #[arg(long, default_value_t = 10)]
     pub bins_per_decade: u32,
+    /// |λ| below this is a zero mode (units ε/D_S²).
+    #[arg(long, default_value_t = 1e-10)]
     pub zero_tolerance: f64,
+    /// Eigensolver threads (1 = sequential, 0 = all cores).
+    #[arg(long, default_value_t = 1)]
     pub threads: usize,
+    /// Print JSON {"n_modes", "n_zero_modes", "lowest_nonzero", "g_aff", "g_qs", "g_star"}.
+    #[arg(long)]
     pub json: bool,
 }
 

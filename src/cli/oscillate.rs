@@ -19,15 +19,33 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 /// Resolved flags of `oscillate`.
+#[derive(clap::Args)]
 pub struct Options {
+    /// Input packing file.
     pub file: PathBuf,
+    /// Angular frequency ω (units 1/t0), in [1e-7, 100].
+    #[arg(long)]
     pub omega: f64,
+    /// Strain amplitude γ0, in (0, 10].
+    #[arg(long)]
     pub gamma: f64,
+    /// Largest Euler step, in (0, 0.2]; the cycle gets ⌈2π/(ω dt)⌉ ≥ 512 steps (default 0.1).
+    #[arg(long)]
     pub dt: Option<f64>,
+    /// Cycle cap, in [3, 1e7].
+    #[arg(long, default_value_t = 100)]
     pub max_cycles: u64,
+    /// Skip the quasi-static reference G_qs(γ0) (then delta_storage_modulus is null).
+    #[arg(long)]
     pub no_quasi_static: bool,
+    /// Seconds of wall time between checkpoints (> 0).
+    #[arg(long, default_value_t = 30.0)]
     pub checkpoint_interval: f64,
+    /// Result file (HDF5, docs/oscillatory.md; written atomically).
+    #[arg(long)]
     pub out: PathBuf,
+    /// Print the JSON summary.
+    #[arg(long)]
     pub json: bool,
 }
 

@@ -18,13 +18,28 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 /// Resolved flags of `prepare`.
+#[derive(clap::Args)]
 pub struct Options {
+    /// Number of particles N (16 … 4194304).
+    #[arg(long)]
     pub n: usize,
+    /// Sample seed (PCG-64).
+    #[arg(long)]
     pub seed: u64,
+    /// Offsets δφ = φ − φJ, comma-separated, each in [−0.2, 0.2] (e.g. 1e-3,1e-2,-1e-3).
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true, required = true)]
     pub dphi: Vec<f64>,
+    /// Output directory (created if missing).
+    #[arg(long)]
     pub out: PathBuf,
+    /// Pair-potential exponent α (> 1; 2 = harmonic).
+    #[arg(long, default_value_t = 2.0)]
     pub alpha: f64,
+    /// Seconds of wall time between checkpoints (> 0).
+    #[arg(long, default_value_t = 30.0)]
     pub checkpoint_interval: f64,
+    /// Print JSON {"phi_j", "seed", "n", "packings": [{"dphi", "path"}]}.
+    #[arg(long)]
     pub json: bool,
 }
 
