@@ -223,6 +223,12 @@ enum Command {
         #[arg(long)]
         campaign: Option<String>,
     },
+    /// Aggregated results of a campaign: moduli, averaged curves or fits (table, CSV, JSON).
+    Query(cli::query::QueryArgs),
+    /// Draw one of the paper's figures from a campaign (SVG).
+    Plot(cli::plot::PlotArgs),
+    /// Write a self-contained HTML report of a campaign (figures, tables, fits, status).
+    Report(cli::report::ReportArgs),
     /// Submit a campaign, work until it is done and print the aggregated moduli table.
     Run {
         /// Campaign file (TOML).
@@ -311,6 +317,9 @@ fn run(args: Args) -> anyhow::Result<()> {
         Command::Cancel { db, campaign, all } => cli::cancel::run(&db, campaign.as_deref(), all),
         Command::Retry { db, failed, campaign } => cli::retry::run(&db, failed, campaign.as_deref()),
         Command::Run { file, work } => cli::run::run(&file, &work),
+        Command::Query(a) => cli::query::run(&a),
+        Command::Plot(a) => cli::plot::run(&a),
+        Command::Report(a) => cli::report::run(&a),
     }
 }
 

@@ -1,5 +1,5 @@
 //! `jamrheo run FILE`: submit + work until done + the aggregated moduli table (mean ± standard
-//! error over seeds): `φJ`; per δφ `G_qs` at the smallest strain; per (δφ, γ) `G(0)` and
+//! error over seeds, `analysis::aggregate::Stats`): `φJ`; per δφ `G_qs` at the smallest strain; per (δφ, γ) `G(0)` and
 //! `G(∞)` of the step strain; counts of jobs.
 
 use super::db;
@@ -10,17 +10,6 @@ use jamrheo::engine::store::{JobStore, ResultRow};
 use jamrheo::engine::worker;
 use std::collections::BTreeMap;
 use std::path::Path;
-
-/// Mean and standard error of the mean (`s/√n`, 0 for one value).
-pub fn mean_and_error(v: &[f64]) -> (f64, f64) {
-    let n = v.len() as f64;
-    let mean = v.iter().sum::<f64>() / n;
-    if v.len() < 2 {
-        return (mean, 0.0);
-    }
-    let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
-    (mean, (var / n).sqrt())
-}
 
 /// Groups `name` of `kind` by a coordinate key (as f64 bits, to keep grid values exact).
 fn group(rows: &[ResultRow], kind: JobKind, name: &str, coords: impl Fn(&ResultRow) -> Vec<f64>) -> BTreeMap<Vec<OrdF64>, Vec<f64>> {
@@ -41,7 +30,8 @@ impl Ord for OrdF64 {
 }
 
 fn pm(v: &[f64]) -> String {
-    let (m, e) = mean_and_error(v);
+    let s = jamrheo::analysis::aggregate::Stats::of(v);
+    let (m, e) = (s.mean, s.se);
     format!("{m:>13.6e} ± {e:<11.3e}")
 }
 

@@ -217,3 +217,67 @@ pub fn now_ms() -> i64 {
         .map(|d| d.as_millis() as i64)
         .unwrap_or(0)
 }
+
+/// One job of a campaign with its state and scalar results (the aggregation query, issue 8).
+#[derive(Clone, Debug)]
+pub struct JobRecord {
+    pub kind: JobKind,
+    pub seed: u64,
+    pub dphi: Option<f64>,
+    pub gamma: Option<f64>,
+    pub omega: Option<f64>,
+    /// One of [`STATES`].
+    pub state: String,
+    /// Result file, relative to the data directory (succeeded jobs).
+    pub result_path: Option<String>,
+    /// Scalar results (succeeded jobs).
+    pub scalars: BTreeMap<String, f64>,
+}
+
+/// Fields a query may filter on (`--where dphi=1e-4,omega=1e-2`).
+pub const FILTER_FIELDS: [&str; 4] = ["dphi", "gamma", "omega", "seed"];
+
+/// Filters of a campaign query: every value is bound as a parameter, never spliced into SQL.
+/// Grid values match within a relative 1e-9 (a campaign's `1e-4` and the user's `0.0001`).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct JobFilter {
+    pub kind: Option<JobKind>,
+    pub dphi: Option<f64>,
+    pub gamma: Option<f64>,
+    pub omega: Option<f64>,
+    pub seed: Option<u64>,
+}
+
+impl JobFilter {
+    /// Parses `field=value,field=value`; an unknown field is an error listing the valid ones.
+    pub fn parse_where(text: &str) -> Result<Self, StoreError> {
+        let mut f = Self::default();
+        for part in text.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+            let (k, v) = part
+                .split_once('=')
+                .ok_or_else(|| StoreError::Invalid(format!("--where: {part:?} is not field=value")))?;
+            let (k, v) = (k.trim(), v.trim());
+            let num = || {
+                v.parse::<f64>()
+                    .ok()
+                    .filter(|x| x.is_finite())
+                    .ok_or_else(|| StoreError::Invalid(format!("--where: {k} = {v:?} is not a finite number")))
+            };
+            match k {
+                "dphi" => f.dphi = Some(num()?),
+                "gamma" => f.gamma = Some(num()?),
+                "omega" => f.omega = Some(num()?),
+                "seed" => {
+                    f.seed = Some(v.parse().map_err(|_| StoreError::Invalid(format!("--where: seed = {v:?} is not an integer")))?)
+                }
+                _ => {
+                    return Err(StoreError::Invalid(format!(
+                        "--where: unknown field {k:?}; valid fields: {}",
+                        FILTER_FIELDS.join(", ")
+                    )))
+                }
+            }
+        }
+        Ok(f)
+    }
+}

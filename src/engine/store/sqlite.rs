@@ -255,6 +255,63 @@ impl SqliteStore {
         }
     }
 
+    /// Every job of `campaign` matching `filter`, with its state and scalars (issue 8). The SQL
+    /// is constant; the campaign and every filter value are bound parameters.
+    pub async fn campaign_jobs(&self, campaign: &str, filter: &JobFilter) -> Result<Vec<JobRecord>, StoreError> {
+        self.campaign_exists(campaign).await?;
+        macro_rules! matching {
+            () => {
+                "FROM campaign_jobs cj JOIN campaigns c ON c.id = cj.campaign_id JOIN jobs j ON j.key = cj.job_key \
+                 WHERE c.name = ?1 AND (?2 IS NULL OR j.kind = ?2) \
+                   AND (?3 IS NULL OR abs(j.dphi - ?3) <= 1e-9 * abs(?3)) \
+                   AND (?4 IS NULL OR abs(j.gamma - ?4) <= 1e-9 * abs(?4)) \
+                   AND (?5 IS NULL OR abs(j.omega - ?5) <= 1e-9 * abs(?5)) \
+                   AND (?6 IS NULL OR j.seed = ?6)"
+            };
+        }
+        let bind = |sql: &'static str| {
+            sqlx::query(sql)
+                .bind(campaign)
+                .bind(filter.kind.map(|k| k.as_str()))
+                .bind(filter.dphi)
+                .bind(filter.gamma)
+                .bind(filter.omega)
+                .bind(filter.seed.map(|s| s as i64))
+        };
+        let jobs = bind(concat!("SELECT j.id, j.kind, j.seed, j.dphi, j.gamma, j.omega, j.state, j.result_path ", matching!(), " ORDER BY j.id"))
+            .fetch_all(&self.reader)
+            .await?;
+        let results = bind(concat!("SELECT r.job_id, r.name, r.value FROM results r WHERE r.job_id IN (SELECT j.id ", matching!(), ")"))
+            .fetch_all(&self.reader)
+            .await?;
+        let mut scalars: HashMap<i64, BTreeMap<String, f64>> = HashMap::new();
+        for r in &results {
+            scalars.entry(r.get(0)).or_default().insert(r.get(1), r.get(2));
+        }
+        jobs.iter()
+            .map(|r| {
+                let id: i64 = r.get(0);
+                Ok(JobRecord {
+                    kind: kind_of(r.get::<&str, _>(1))?,
+                    seed: r.get::<i64, _>(2) as u64,
+                    dphi: r.get(3),
+                    gamma: r.get(4),
+                    omega: r.get(5),
+                    state: r.get(6),
+                    result_path: r.get(7),
+                    scalars: scalars.remove(&id).unwrap_or_default(),
+                })
+            })
+            .collect()
+    }
+
+    /// The campaign's TOML definition and the file it was submitted from (provenance).
+    pub async fn campaign_definition(&self, campaign: &str) -> Result<(String, String), StoreError> {
+        self.campaign_exists(campaign).await?;
+        let r = sqlx::query("SELECT file, definition FROM campaigns WHERE name = ?1").bind(campaign).fetch_one(&self.reader).await?;
+        Ok((r.get(0), r.get(1)))
+    }
+
     async fn campaign_exists(&self, name: &str) -> Result<(), StoreError> {
         let r = sqlx::query("SELECT 1 FROM campaigns WHERE name = ?1").bind(name).fetch_optional(&self.reader).await?;
         match r {
