@@ -324,4 +324,33 @@ mod tests {
         let b = Stats { n: 4, mean: 2.0, sd: 0.0, se: 4.0 };
         assert_eq!(difference(a, b), (3.0, 5.0));
     }
+
+    #[test]
+    fn job_records_feed_the_aggregator() {
+        // a synthetic campaign: 4 oscillatory seeds at one point, one not stationary, one failed
+        let job = |seed: u64, state: &str, g: Option<f64>, stationary: f64| JobRecord {
+            kind: JobKind::Oscillatory,
+            seed,
+            dphi: Some(1e-2),
+            gamma: Some(1e-4),
+            omega: Some(1e-2),
+            state: state.into(),
+            result_path: None,
+            scalars: g
+                .map(|g| [("storage_modulus".to_string(), g), ("stationary".to_string(), stationary)].into_iter().collect())
+                .unwrap_or_default(),
+        };
+        let jobs = vec![
+            job(1, "succeeded", Some(0.10), 1.0),
+            job(2, "succeeded", Some(0.14), 1.0),
+            job(3, "succeeded", Some(9.0), 0.0),
+            job(4, "failed", None, 0.0),
+        ];
+        let all = aggregate_scalars(&jobs);
+        let (_, g) = all.iter().find(|(n, _)| n == "storage_modulus").unwrap();
+        assert_eq!((g.stats.n, g.n_expected, g.n_failed, g.n_not_stationary), (2, 4, 1, 1));
+        assert!((g.stats.mean - 0.12).abs() < 1e-15);
+        // two values: SE = |a − b|/2 = 0.02
+        assert!((g.stats.se - 0.02).abs() < 1e-15);
+    }
 }
