@@ -97,7 +97,7 @@ impl Table {
         let w: Vec<usize> = (0..self.columns.len())
             .map(|i| cells.iter().map(|r| r[i].chars().count()).chain([self.columns[i].len()]).max().unwrap_or(0))
             .collect();
-        let line = |v: Vec<String>| v.iter().zip(&w).map(|(s, w)| format!("{s:>w$}")).collect::<Vec<_>>().join("  ");
+        let line = |v: Vec<String>| v.iter().zip(&w).map(|(s, &w)| format!("{s:>w$}")).collect::<Vec<_>>().join("  ");
         let mut out = line(self.columns.iter().map(|s| s.to_string()).collect());
         out.push('\n');
         for r in cells {
@@ -238,7 +238,7 @@ pub fn curves(data_dir: &Path, jobs: &[JobRecord]) -> Result<Vec<CurveAggregate>
                 _ => {}
             }
         }
-        let attributes: Vec<_> = files
+        let attributes: Vec<std::collections::BTreeMap<String, f64>> = files
             .iter()
             .map(|f| {
                 f.attributes
@@ -268,8 +268,8 @@ pub fn curves(data_dir: &Path, jobs: &[JobRecord]) -> Result<Vec<CurveAggregate>
                 let grid = aggregate::common_grid(&cs);
                 out.push(CurveAggregate {
                     point: point.clone(),
-                    x_name,
-                    y_name,
+                    x_name: *x_name,
+                    y_name: *y_name,
                     curve: aggregate::average_curves(&cs, &grid),
                     n_expected: group.len(),
                     n_failed: failed,
@@ -374,7 +374,7 @@ pub fn fits(curves: &[CurveAggregate]) -> Vec<CurveFit> {
         out.push(CurveFit {
             point: c.point.clone(),
             quantity: c.y_name,
-            exponent_name: beta,
+            exponent_name: *beta,
             exponent: sign * f.slope,
             exponent_se: f.slope_standard_error,
             prefactor: f.prefactor,
