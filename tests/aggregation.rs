@@ -58,7 +58,7 @@ fn csv_and_json_parse_back_to_the_same_numbers() {
             for (k, cell) in header.iter().zip(line.split(',')) {
                 let v = &obj[*k];
                 match v {
-                    serde_json::Value::Null => assert!(cell.is_empty() || cell == &"NaN", "{what} {k}: {cell} vs null"),
+                    serde_json::Value::Null => assert!(cell.is_empty() || cell == "NaN", "{what} {k}: {cell} vs null"),
                     serde_json::Value::String(s) => assert_eq!(s, cell),
                     serde_json::Value::Number(n) => {
                         let a: f64 = cell.parse().unwrap_or_else(|_| panic!("{what} {k}: {cell:?}"));

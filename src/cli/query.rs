@@ -312,7 +312,7 @@ pub fn moduli_table(jobs: &[JobRecord]) -> Table {
 /// `curves`: one row per curve point.
 pub fn curves_table(curves: &[CurveAggregate]) -> Table {
     let mut t = Table {
-        columns: vec!["protocol", "dphi", "omega", "gamma", "quantity", "x_name", "x", "n", "mean", "sd", "se", "n_expected"],
+        columns: vec!["protocol", "dphi", "omega", "gamma", "quantity", "x_name", "x", "n", "mean", "sd", "se", "n_expected", "n_failed", "n_not_stationary"],
         rows: Vec::new(),
     };
     for c in curves {
@@ -327,6 +327,8 @@ pub fn curves_table(curves: &[CurveAggregate]) -> Table {
                 Cell::Num(s.sd),
                 Cell::Num(s.se),
                 Cell::Int(c.n_expected as i64),
+                Cell::Int(c.n_failed as i64),
+                Cell::Int(c.n_not_stationary as i64),
             ]);
             t.rows.push(r);
         }

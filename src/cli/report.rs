@@ -51,9 +51,6 @@ fn html_table(id: &str, t: &Table) -> String {
     h
 }
 
-/// The ids of the page's sections: every figure (`figure-1`, …) and table.
-pub const TABLES: [&str; 3] = ["status", "moduli", "fits"];
-
 /// `jamrheo report`.
 pub fn run(a: &ReportArgs) -> Result<()> {
     let rt = db::runtime()?;
