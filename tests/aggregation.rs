@@ -124,7 +124,9 @@ fn every_figure_contains_its_data_points() {
         let n: usize = err.split("figure ").nth(1).and_then(|s| s.split(": ").nth(1)).and_then(|s| s.split(' ').next()).unwrap().parse().unwrap();
         let svg = std::fs::read_to_string(&out).unwrap();
         assert!(svg.starts_with("<svg"), "{figure}");
-        assert_eq!(svg.matches("<circle").count(), n, "figure {figure}: one circle per data point");
+        // the markers (r = 3; error bars add an r = 2 ring at the mean where s.e. > 0)
+        assert_eq!(svg.matches("<circle").filter(|_| true).count(), svg.matches("r=\"3\"").count() + svg.matches("r=\"2\"").count());
+        assert_eq!(svg.matches(" r=\"3\"").count(), n, "figure {figure}: one marker per data point");
         assert!(n >= at_least, "figure {figure}: {n} points");
         if figure == "4" {
             assert!(svg.contains("stroke-dasharray") || svg.matches("<polyline").count() > 4, "dashed references");
@@ -147,6 +149,6 @@ fn the_report_contains_every_figure_and_table() {
     for t in ["status", "moduli", "fits"] {
         assert!(html.contains(&format!("<table id=\"{t}\">")), "table {t}");
     }
-    assert!(html.contains("id=\"provenance\"") && html.contains("name = \"aggregation\""));
+    assert!(html.contains("id=\"provenance\"") && html.contains("name = &quot;aggregation&quot;"));
     assert!(!html.contains("<script src") && !html.contains("<link"));
 }
