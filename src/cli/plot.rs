@@ -3,7 +3,7 @@
 //! Log axes, error bars (± one standard error), a legend, and the reference power laws as
 //! dashed lines (the fit of the averaged curve over its window).
 //!
-//! Figures: `1` = G'(ω) (oscillatory), `4` = G(t), E(t), F(t), δr(t) (step), `a1b` = G_qs(γ)
+//! Figures: `1` = G'(ω) (oscillatory), `4` = ΔG(t), ΔE(t), F(t), δr(t) (step, with G(∞), E(∞) subtracted as in the fits), `a1b` = G_qs(γ)
 //! (quasi-static). Every data point is one `<circle>` in the SVG.
 
 use super::db::{self, DbArgs};
@@ -20,7 +20,7 @@ pub const FIGURES: [&str; 3] = ["1", "4", "a1b"];
 /// `jamrheo plot` flags.
 #[derive(clap::Args, Clone, Debug)]
 pub struct PlotArgs {
-    /// Figure: 1 (G'(ω)), 4 (G(t), E(t), F(t), δr(t)), a1b (G_qs(γ)).
+    /// Figure: 1 (G'(ω)), 4 (ΔG(t), ΔE(t), F(t), δr(t)), a1b (G_qs(γ)).
     pub figure: String,
     #[command(flatten)]
     pub db: DbArgs,
@@ -158,8 +158,8 @@ pub fn render(figure: &str, data_dir: &Path, jobs: &[JobRecord]) -> Result<(Stri
                 root.fill(&WHITE).map_err(e)?;
                 let panels = root.split_evenly((2, 2));
                 for (area, (y, title)) in panels.iter().zip([
-                    ("g_t", "G(t)"),
-                    ("energy_t", "E(t) per particle"),
+                    ("delta_g_t", "ΔG(t) = G(t) − G(∞)"),
+                    ("delta_energy_t", "ΔE(t) per particle"),
                     ("force_t", "F(t) mean |force|"),
                     ("dr_t", "δr(t)"),
                 ]) {

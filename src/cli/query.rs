@@ -336,9 +336,10 @@ pub fn curves_table(curves: &[CurveAggregate]) -> Table {
     t
 }
 
-/// The step observables fitted as power laws: (curve, exponent name, sign: β = sign · slope).
+/// The step observables fitted as power laws, as in `StepResult::fit` (ΔG = G − G(∞) and ΔE,
+/// F, δr): (curve, exponent name, sign: β = sign · slope).
 pub const FITTED: [(&str, &str, f64); 4] =
-    [("g_t", "beta_g", -1.0), ("energy_t", "beta_e", -1.0), ("force_t", "beta_f", -1.0), ("dr_t", "beta_dr", 1.0)];
+    [("delta_g_t", "beta_g", -1.0), ("delta_energy_t", "beta_e", -1.0), ("force_t", "beta_f", -1.0), ("dr_t", "beta_dr", 1.0)];
 
 /// A power-law fit of an averaged curve.
 #[derive(Clone, Debug)]
