@@ -1,0 +1,99 @@
+//! O(N) check (issue 10, target 2): the cost per particle-step of the force evaluation and of
+//! an overdamped step from N = 256 to N = 65 536, on random 50:50 bidisperse packings at
+//! φ = 0.86 (`jamrheo::random::random_configuration`, seed 1), each relaxed by a capped FIRE
+//! run (`FireParameters::default()`, 20 iterations per particle at most, at least 2000 and at
+//! most 20 000: a moderately relaxed, jammed state; not converged for the large N).
+//!
+//! Prints one table row per N: listed pairs per particle, ns per particle for one force
+//! evaluation (neighbour list built, median of 7 batches), ns per particle-step for
+//! overdamped steps (dt = 0.01, shear rate 1e-4, rebuilds included, median of 3 batches),
+//! and the ratio of each to its smallest value over all N (flat = within 1.5×).
+//!
+//! Run: `cargo bench --bench scaling` (about a minute on one core; `-- quick` stops at 16 384).
+use jamrheo::kernel::overdamped::{LinearShear, Overdamped};
+use jamrheo::kernel::{Fire, FireParameters, ForceField, Interaction, Mixture, SoftSpherePotential};
+use jamrheo::random::random_configuration;
+use std::hint::black_box;
+use std::time::Instant;
+
+fn median(mut xs: Vec<f64>) -> f64 {
+    xs.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    xs[xs.len() / 2]
+}
+
+fn main() {
+    // `cargo test --benches` runs bench binaries with `--test`-like flags: do nothing there
+    if !std::env::args().any(|a| a == "--bench") {
+        return;
+    }
+    let quick = std::env::args().any(|a| a == "quick");
+    let sizes: &[usize] = if quick {
+        &[256, 1024, 4096, 16384]
+    } else {
+        &[256, 1024, 4096, 16384, 65536]
+    };
+    let potential = SoftSpherePotential::default();
+    let mut rows = Vec::new();
+    println!("scaling: N, pairs/N, FIRE iterations, force ns/particle, overdamped ns/particle-step, rebuilds");
+    for &n in sizes {
+        let mut cfg = random_configuration(n, &Mixture::default(), 0.86, 1);
+        let mut field = Interaction::new(potential);
+        let cap = (20 * n as u64).clamp(2000, 20_000);
+        let params = FireParameters { max_iterations: cap, ..FireParameters::default() };
+        let fire_iterations = match Fire::new().minimize(&mut field, &mut cfg, &params) {
+            Ok(m) => m.iterations,
+            Err(_) => cap,
+        };
+        // force evaluation: batches sized to about 50 ms
+        let mut forces = vec![[0.0; 2]; n];
+        field.evaluate(&cfg, &mut forces);
+        let reps = (2_000_000 / n).max(3);
+        let mut per = Vec::new();
+        for _ in 0..7 {
+            let t0 = Instant::now();
+            for _ in 0..reps {
+                black_box(field.evaluate(black_box(&cfg), &mut forces));
+            }
+            per.push(t0.elapsed().as_secs_f64() / (reps * n) as f64 * 1e9);
+        }
+        let force_ns = median(per);
+        // overdamped steps under shear (rebuilds included)
+        let steps = (4_000_000 / n).max(20);
+        let history = LinearShear { rate: 1e-4 };
+        let mut od = Overdamped::new();
+        od.evaluate(&mut field, &cfg);
+        let b0 = field.neighbours.builds();
+        let mut per = Vec::new();
+        let mut t = 0.0;
+        for _ in 0..3 {
+            let t0 = Instant::now();
+            for _ in 0..steps {
+                od.step(&mut field, &mut cfg, &history, t, 0.01);
+                t += 0.01;
+            }
+            per.push(t0.elapsed().as_secs_f64() / (steps * n) as f64 * 1e9);
+        }
+        let step_ns = median(per);
+        let pairs = field.neighbours.len() as f64 / n as f64;
+        let rebuilds = field.neighbours.builds() - b0;
+        println!(
+            "scaling: N = {n:6}, {pairs:.2} pairs/particle, FIRE {fire_iterations} it, force {force_ns:.2} ns/particle, \
+             overdamped {step_ns:.2} ns/particle-step, {rebuilds} rebuilds in {} steps",
+            3 * steps
+        );
+        rows.push((n, force_ns, step_ns));
+    }
+    let fmin = rows.iter().map(|r| r.1).fold(f64::INFINITY, f64::min);
+    let smin = rows.iter().map(|r| r.2).fold(f64::INFINITY, f64::min);
+    println!("\n| N | force ns/particle | ratio to min | overdamped ns/particle-step | ratio to min |");
+    println!("|---|---|---|---|---|");
+    for (n, f, s) in &rows {
+        println!("| {n} | {f:.2} | {:.2} | {s:.2} | {:.2} |", f / fmin, s / smin);
+    }
+    let fmax = rows.iter().map(|r| r.1 / fmin).fold(0.0, f64::max);
+    let smax = rows.iter().map(|r| r.2 / smin).fold(0.0, f64::max);
+    println!(
+        "scaling: max/min force {fmax:.2}×, overdamped {smax:.2}× — {}",
+        if fmax <= 1.5 && smax <= 1.5 { "flat within 1.5× (O(N))" } else { "NOT flat within 1.5×" }
+    );
+}
