@@ -228,28 +228,32 @@ impl Fire {
             cfg.cell.add_strain(dgamma);
             let cell = cfg.cell;
             // fused per-particle pass: mixing (eqn A3), semi-implicit Euler (m = 1), advection
-            for (((vj, fj), rj), &fnorm) in
-                v.iter_mut().zip(f.iter()).zip(cfg.positions.iter_mut()).zip(norms.iter())
-            {
-                if mixing {
+            // fused per-particle pass: mixing (eqn A3), semi-implicit Euler (m = 1), advection.
+            // `mixing` is hoisted out of the loop; the F = 0 case is a select (F = 0 makes the
+            // mixing term an exact zero), so the body has no data-dependent branch but the wrap.
+            let keep = 1.0 - step_alpha;
+            let particles = v.iter_mut().zip(f.iter()).zip(cfg.positions.iter_mut()).zip(norms.iter());
+            if mixing {
+                for (((vj, fj), rj), &fnorm) in particles {
                     let vnorm = (vj[0] * vj[0] + vj[1] * vj[1]).sqrt();
-                    if fnorm != 0.0 {
-                        let c = step_alpha * vnorm / fnorm;
-                        vj[0] = (1.0 - step_alpha) * vj[0] + c * fj[0];
-                        vj[1] = (1.0 - step_alpha) * vj[1] + c * fj[1];
-                    } else {
-                        vj[0] *= 1.0 - step_alpha;
-                        vj[1] *= 1.0 - step_alpha;
-                    }
-                } else {
-                    *vj = [0.0; 2];
+                    let ratio = step_alpha * vnorm / fnorm;
+                    let c = if fnorm != 0.0 { ratio } else { 0.0 };
+                    vj[0] = keep * vj[0] + c * fj[0] + fj[0] * dt;
+                    vj[1] = keep * vj[1] + c * fj[1] + fj[1] * dt;
+                    rj[0] += vj[0] * dt;
+                    rj[1] += vj[1] * dt;
+                    rj[0] += dgamma * rj[1];
+                    *rj = cell.wrap(*rj);
                 }
-                vj[0] += fj[0] * dt;
-                vj[1] += fj[1] * dt;
-                rj[0] += vj[0] * dt;
-                rj[1] += vj[1] * dt;
-                rj[0] += dgamma * rj[1];
-                *rj = cell.wrap(*rj);
+            } else {
+                for ((vj, fj), rj) in v.iter_mut().zip(f.iter()).zip(cfg.positions.iter_mut()) {
+                    vj[0] = fj[0] * dt;
+                    vj[1] = fj[1] * dt;
+                    rj[0] += vj[0] * dt;
+                    rj[1] += vj[1] * dt;
+                    rj[0] += dgamma * rj[1];
+                    *rj = cell.wrap(*rj);
+                }
             }
             ev = field.evaluate(cfg, f);
         }

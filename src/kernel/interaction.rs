@@ -81,39 +81,68 @@ impl Interaction {
         for f in forces.iter_mut() {
             *f = [0.0; 2];
         }
+        // per-pair image shifts resolved at build time: no minimum-image branches per pair
+        let table = NeighbourList::shift_table(l, offset);
+        // The list was built for this configuration (`update` rebuilds on a change of N), so
+        // every listed k is < N: checked once here, not per pair.
+        let n = pos.len();
+        assert!(diam.len() == n && forces.len() == n && self.neighbours.particles() == n);
+        assert!(self.neighbours.max_index() < n as u32 || n == 0);
         for j in 0..pos.len() {
             let [xj, yj] = pos[j];
             let dj = diam[j];
             let mut fj = [0.0, 0.0];
-            for &k in self.neighbours.neighbours_of(j) {
+            let (ks, codes) = self.neighbours.neighbours_and_shifts_of(j);
+            for (&k, &code) in ks.iter().zip(codes) {
                 let k = k as usize;
-                let [dx, dy] = minimum_image(xj - pos[k][0], yj - pos[k][1], l, offset);
+                let shift = table[code as usize & 15];
+                // SAFETY: k < n (asserted above through the list's maximum index)
+                let (pk, dk) = unsafe { (*pos.get_unchecked(k), *diam.get_unchecked(k)) };
+                let dx = xj - pk[0] + shift[0];
+                let dy = yj - pk[1] + shift[1];
                 let r2 = dx * dx + dy * dy;
-                let d = 0.5 * (dj + diam[k]);
-                if r2 >= d * d {
-                    continue;
-                }
-                let r = r2.sqrt();
-                // 1/d does not wait for the sqrt, so the two overlap
-                let (u, t) = if HARMONIC {
-                    let inv_d = 1.0 / d;
-                    let h = 1.0 - r * inv_d;
-                    (0.5 * eps * h * h, -eps * h * inv_d)
+                let d = 0.5 * (dj + dk);
+                if HARMONIC {
+                    // branch-free: pairs out of contact contribute exact zeros. One sqrt and
+                    // one division per pair: inv = 1/(d r), r/d = r² inv.
+                    let contact = r2 < d * d;
+                    let r = r2.sqrt();
+                    let inv = 1.0 / (d * r);
+                    let h = if contact { 1.0 - r2 * inv } else { 0.0 };
+                    let eh = eps * h;
+                    energy += 0.5 * eh * h;
+                    // F_j = −U'(r) r̂_jk = (ε h / (d r)) r_jk
+                    let s = eh * inv;
+                    let fx = s * dx;
+                    let fy = s * dy;
+                    fj[0] += fx;
+                    fj[1] += fy;
+                    // SAFETY: k < n = forces.len() (asserted above)
+                    let fk = unsafe { forces.get_unchecked_mut(k) };
+                    fk[0] -= fx;
+                    fk[1] -= fy;
+                    stress -= fx * dy;
+                    // t r = −s r²
+                    virial -= s * r2;
                 } else {
-                    self.potential.energy_and_tension(r, d)
-                };
-                energy += u;
-                // F_j = −t r̂_jk
-                let s = -t / r;
-                let fx = s * dx;
-                let fy = s * dy;
-                fj[0] += fx;
-                fj[1] += fy;
-                forces[k][0] -= fx;
-                forces[k][1] -= fy;
-                // t x y / r = −F_x y
-                stress -= fx * dy;
-                virial += t * r;
+                    if r2 >= d * d {
+                        continue;
+                    }
+                    let r = r2.sqrt();
+                    let (u, t) = self.potential.energy_and_tension(r, d);
+                    energy += u;
+                    // F_j = −t r̂_jk
+                    let s = -t / r;
+                    let fx = s * dx;
+                    let fy = s * dy;
+                    fj[0] += fx;
+                    fj[1] += fy;
+                    forces[k][0] -= fx;
+                    forces[k][1] -= fy;
+                    // t x y / r = −F_x y
+                    stress -= fx * dy;
+                    virial += t * r;
+                }
             }
             forces[j][0] += fj[0];
             forces[j][1] += fj[1];

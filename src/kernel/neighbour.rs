@@ -24,6 +24,12 @@ pub struct NeighbourList {
     /// `starts[j]..starts[j+1]` indexes the neighbours `k > j` of particle `j`.
     starts: Vec<u32>,
     neighbours: Vec<u32>,
+    /// Per listed pair, the periodic image of `k` seen from `j`, resolved at build time as a
+    /// code `(iy + 1)·5 + (ix + 2)`, `ix ∈ −2..=2`, `iy ∈ −1..=1`: the separation is
+    /// `r_j − r_k + (ix L + iy·offset, iy L)` with the *current* Lees-Edwards offset (see
+    /// [`Self::shift_table`]). Valid while the list is: no particle wraps across the box
+    /// between builds (a wrap forces a rebuild) and `round γ` is unchanged.
+    shift_codes: Vec<u8>,
     reference_positions: Vec<[f64; 2]>,
     reference_cell: Option<LeesEdwardsBox>,
     list_range: f64,
@@ -32,6 +38,8 @@ pub struct NeighbourList {
     cell_of: Vec<u32>,
     cell_starts: Vec<u32>,
     cell_members: Vec<u32>,
+    /// Largest listed index (0 when empty), for the pair loop's single bounds check.
+    max_index: u32,
 }
 
 impl NeighbourList {
@@ -41,6 +49,7 @@ impl NeighbourList {
             skin,
             starts: Vec::new(),
             neighbours: Vec::new(),
+            shift_codes: Vec::new(),
             reference_positions: Vec::new(),
             reference_cell: None,
             list_range: 0.0,
@@ -48,6 +57,7 @@ impl NeighbourList {
             cell_of: Vec::new(),
             cell_starts: Vec::new(),
             cell_members: Vec::new(),
+            max_index: 0,
         }
     }
 
@@ -82,7 +92,11 @@ impl NeighbourList {
     /// Whether the list may miss a pair within contact distance.
     pub fn needs_rebuild(&self, cfg: &Configuration) -> bool {
         let Some(reference) = self.reference_cell else { return true };
-        if reference.length() != cfg.cell.length() || self.reference_positions.len() != cfg.len() {
+        if reference.length() != cfg.cell.length()
+            || self.reference_positions.len() != cfg.len()
+            // the stored image shifts use the remapped offset γ − round γ
+            || reference.strain().round() != cfg.cell.strain().round()
+        {
             return true;
         }
         let dgamma = cfg.cell.strain() - reference.strain();
@@ -144,6 +158,7 @@ impl NeighbourList {
 
         self.starts.clear();
         self.neighbours.clear();
+        self.shift_codes.clear();
         self.starts.push(0);
         let mut candidates: Vec<usize> = Vec::with_capacity(16);
         let skin = self.skin;
@@ -180,20 +195,22 @@ impl NeighbourList {
                     if k <= j {
                         continue;
                     }
-                    let [dx, dy] = minimum_image(
-                        xj - cfg.positions[k][0],
-                        yj - cfg.positions[k][1],
-                        l,
-                        offset,
-                    );
+                    let rx = xj - cfg.positions[k][0];
+                    let ry = yj - cfg.positions[k][1];
+                    let [dx, dy] = minimum_image(rx, ry, l, offset);
                     let cut = 0.5 * (dj + cfg.diameters[k]) + skin;
                     if dx * dx + dy * dy < cut * cut {
                         self.neighbours.push(k as u32);
+                        let iy = ((dy - ry) / l).round();
+                        let ix = ((dx - rx - iy * offset) / l).round();
+                        debug_assert!(iy.abs() <= 1.0 && ix.abs() <= 2.0);
+                        self.shift_codes.push(((iy + 1.0) * 5.0 + (ix + 2.0)) as u8);
                     }
                 }
             }
             self.starts.push(self.neighbours.len() as u32);
         }
+        self.max_index = self.neighbours.iter().copied().max().unwrap_or(0);
         self.reference_positions.clear();
         self.reference_positions.extend_from_slice(&cfg.positions);
         self.reference_cell = Some(cfg.cell);
@@ -204,6 +221,34 @@ impl NeighbourList {
     #[inline(always)]
     pub fn neighbours_of(&self, j: usize) -> &[u32] {
         &self.neighbours[self.starts[j] as usize..self.starts[j + 1] as usize]
+    }
+
+    /// The listed neighbours `k > j` of `j` (`k` and image code), for the pair loops.
+    #[inline(always)]
+    pub fn neighbours_and_shifts_of(&self, j: usize) -> (&[u32], &[u8]) {
+        let range = self.starts[j] as usize..self.starts[j + 1] as usize;
+        (&self.neighbours[range.clone()], &self.shift_codes[range])
+    }
+
+    /// The 15 image shifts indexed by the codes of [`Self::neighbours_and_shifts_of`], for a box
+    /// of side `l` whose upper image is shifted by `offset` (the current
+    /// [`LeesEdwardsBox::image_offset`]): code `(iy + 1)·5 + (ix + 2)` ↦ `(ix l + iy offset, iy l)`.
+    /// The unshifted code 7 is exactly `(0, 0)`.
+    #[inline]
+    pub fn shift_table(l: f64, offset: f64) -> [[f64; 2]; 16] {
+        let mut t = [[0.0; 2]; 16];
+        for iy in -1i32..=1 {
+            for ix in -2i32..=2 {
+                let code = ((iy + 1) * 5 + (ix + 2)) as usize;
+                t[code] = [ix as f64 * l + iy as f64 * offset, iy as f64 * l];
+            }
+        }
+        t
+    }
+
+    /// The largest listed neighbour index (0 for an empty list).
+    pub fn max_index(&self) -> u32 {
+        self.max_index
     }
 
     /// Number of listed pairs.
