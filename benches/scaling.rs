@@ -1,8 +1,8 @@
 //! O(N) check (issue 10, target 2): the cost per particle-step of the force evaluation and of
 //! an overdamped step from N = 256 to N = 65 536, on random 50:50 bidisperse packings at
-//! φ = 0.86 (`jamrheo::random::random_configuration`, seed 1), each relaxed by a capped FIRE
-//! run (`FireParameters::default()`, 20 iterations per particle at most, at least 2000 and at
-//! most 20 000: a moderately relaxed, jammed state; not converged for the large N).
+//! φ = 0.86 (`jamrheo::random::random_configuration`, seed 1), each relaxed by 2000 FIRE
+//! iterations (`FireParameters::default()`, capped: a moderately relaxed, jammed state, not
+//! converged).
 //!
 //! Prints one table row per N: listed pairs per particle, ns per particle for one force
 //! evaluation (neighbour list built, median of 7 batches), ns per particle-step for
@@ -38,7 +38,7 @@ fn main() {
     for &n in sizes {
         let mut cfg = random_configuration(n, &Mixture::default(), 0.86, 1);
         let mut field = Interaction::new(potential);
-        let cap = (20 * n as u64).clamp(2000, 20_000);
+        let cap = 2000;
         let params = FireParameters { max_iterations: cap, ..FireParameters::default() };
         let fire_iterations = match Fire::new().minimize(&mut field, &mut cfg, &params) {
             Ok(m) => m.iterations,
