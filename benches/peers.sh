@@ -19,8 +19,8 @@ export PEERS_OUT=${PEERS_OUT:-${TMPDIR:-/tmp}/jamrheo-peers}
 export PEERS_MAX_WAIT=${PEERS_MAX_WAIT:-0}
 LOG=$(mktemp)
 echo "== $(date -u +%FT%TZ)  $(uptime)"
-echo "== jamrheo: cargo bench --bench kernel -- fire/ overdamped/"
-cargo bench --bench kernel -- fire/ overdamped/ 2>&1 | tee "$LOG" | grep -E "^(fire|overdamped)/|^  (vs|with|as)" || true
+echo "== jamrheo: cargo bench --bench kernel -- 'fire/|overdamped/'"
+cargo bench --bench kernel -- 'fire/|overdamped/' 2>&1 | tee "$LOG" | grep -E "^(fire|overdamped)/|^  (vs|with|as)" || true
 echo "== load after ours: $(uptime)"
 
 lammps=recorded; jaxmd=recorded

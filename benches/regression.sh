@@ -17,7 +17,7 @@ cd "$(dirname "$0")/.."
 mode=${1:-}
 if [ "$mode" != "--no-run" ]; then
   echo "== $(date -u +%FT%TZ) load: $(uptime)"
-  cargo bench --bench kernel -- force_evaluation/ overdamped/ neighbour_rebuild/ fire/ 2>&1 \
+  cargo bench --bench kernel 2>&1 \
     | grep -E "^[a-z_]+/[a-z0-9_.-]+ +time:|time:" || true
 fi
 echo "== load: $(uptime)"
