@@ -6,6 +6,7 @@
 #   benches/regression.sh            # run the benches, compare, exit 1 on a > 10 % slowdown
 #   benches/regression.sh --no-run   # compare the last run's target/criterion results only
 #   benches/regression.sh --record   # run, then record the figures as the new reference
+#   benches/regression.sh --record-last  # record the last run's results without running
 #   THRESHOLD=0.15 benches/regression.sh
 #
 # The machine is shared and noisy (±10 % between runs): the load (`uptime`) is printed with
@@ -15,7 +16,7 @@
 set -u
 cd "$(dirname "$0")/.."
 mode=${1:-}
-if [ "$mode" != "--no-run" ]; then
+if [ "$mode" != "--no-run" ] && [ "$mode" != "--record-last" ]; then
   echo "== $(date -u +%FT%TZ) load: $(uptime)"
   cargo bench --bench kernel 2>&1 \
     | grep -E "^[a-z_]+/[a-z0-9_.-]+ +time:|time:" || true
@@ -31,7 +32,7 @@ for est in glob.glob(f"{root}/*/*/new/estimates.json"):
     name = f"{parts[-4]}/{parts[-3]}"
     now[name] = json.load(open(est))["median"]["point_estimate"]  # ns per iteration
 rec_path = "benches/recorded.json"
-if mode == "--record":
+if mode in ("--record", "--record-last"):
     json.dump({"load": load, "median_ns": dict(sorted(now.items()))}, open(rec_path, "w"), indent=1)
     print(f"recorded {len(now)} figures in {rec_path}")
     sys.exit(0)
