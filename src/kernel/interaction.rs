@@ -328,3 +328,34 @@ pub fn isostatic_z(n_backbone: usize) -> f64 {
     }
     4.0 - 2.0 / n_backbone as f64
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kernel::{Mixture, SoftSpherePotential};
+
+    /// The per-pair image shifts stored at build time stay exact while the strain advances
+    /// without a rebuild, and across `round γ` changing (γ through ±0.5): forces equal those
+    /// of a freshly built list at every step.
+    #[test]
+    fn stored_image_shifts_follow_the_strain_exactly() {
+        let mut cfg = crate::random::random_configuration(200, &Mixture::default(), 0.9, 7);
+        let mut kept = Interaction::new(SoftSpherePotential::default());
+        let mut fa = vec![[0.0; 2]; cfg.len()];
+        let mut fb = vec![[0.0; 2]; cfg.len()];
+        for &start in &[0.42, -0.58] {
+            cfg.shear_affinely(start - cfg.cell.strain());
+            for _ in 0..400 {
+                cfg.shear_affinely(4e-4);
+                let a = kept.evaluate(&cfg, &mut fa);
+                let b = Interaction::new(SoftSpherePotential::default()).evaluate(&cfg, &mut fb);
+                assert!((a.energy - b.energy).abs() <= 1e-12 * b.energy.abs().max(1e-300));
+                assert!((a.shear_stress - b.shear_stress).abs() <= 1e-12 * b.shear_stress.abs().max(1e-12));
+                for (x, y) in fa.iter().zip(&fb) {
+                    assert!((x[0] - y[0]).abs() < 1e-12 && (x[1] - y[1]).abs() < 1e-12);
+                }
+            }
+        }
+        assert!(kept.neighbours.builds() < 800, "the kept list was reused");
+    }
+}
