@@ -30,7 +30,7 @@ fn campaign() -> &'static Campaign {
 }
 
 fn jamrheo(args: &[&str], db: &Path) -> Output {
-    Command::new(BIN).args(args).env("JAMRHEO_DB", db).output().expect("jamrheo runs")
+    Command::new(BIN).env("HDF5_USE_FILE_LOCKING", "FALSE").args(args).env("JAMRHEO_DB", db).output().expect("jamrheo runs")
 }
 
 fn query(what: &str, format: &str, extra: &[&str]) -> String {

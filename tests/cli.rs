@@ -8,8 +8,12 @@ use std::time::{Duration, Instant};
 const BIN: &str = env!("CARGO_BIN_EXE_jamrheo");
 const PEERS_CONFIG: &str = "../shared/peers/config.h5";
 
+/// Runs the binary. HDF5 opens files without close-on-exec and locks them with flock, so a
+/// child spawned by one test thread can inherit (and hold the lock of) a file another thread
+/// is writing in-process; the children therefore run with HDF5's file locking off. (A test
+/// harness artefact: the jamrheo process itself never forks.)
 fn jamrheo(args: &[&str]) -> Output {
-    Command::new(BIN).args(args).output().expect("jamrheo runs")
+    Command::new(BIN).env("HDF5_USE_FILE_LOCKING", "FALSE").args(args).output().expect("jamrheo runs")
 }
 
 fn stderr_line(o: &Output) -> String {
@@ -172,7 +176,7 @@ fn prepare_killed_with_sigkill_resumes_to_a_bitwise_identical_result() {
     // interrupted run: kill -9 twice once checkpoints exist, then let it finish
     let checkpoint = b.join(".prepare-seed3.checkpoint.h5");
     for round in 0..2 {
-        let mut child = Command::new(BIN).args(args(&b)).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
+        let mut child = Command::new(BIN).env("HDF5_USE_FILE_LOCKING", "FALSE").args(args(&b)).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
         let start = Instant::now();
         while !checkpoint.exists() && start.elapsed() < Duration::from_secs(60) {
             std::thread::sleep(Duration::from_millis(20));
@@ -186,10 +190,10 @@ fn prepare_killed_with_sigkill_resumes_to_a_bitwise_identical_result() {
         });
         assert_eq!(outputs.count(), 0, "no packing is written before training ends");
     }
-    let resumed = Command::new(BIN).args(args(&b)).output().unwrap();
+    let resumed = Command::new(BIN).env("HDF5_USE_FILE_LOCKING", "FALSE").args(args(&b)).output().unwrap();
     assert!(resumed.status.success(), "{}", String::from_utf8_lossy(&resumed.stderr));
     assert!(!checkpoint.exists(), "checkpoint removed when done");
-    let straight = Command::new(BIN).args(args(&a)).output().unwrap();
+    let straight = Command::new(BIN).env("HDF5_USE_FILE_LOCKING", "FALSE").args(args(&a)).output().unwrap();
     assert!(straight.status.success());
 
     let ja: serde_json::Value = serde_json::from_slice(&straight.stdout).unwrap();

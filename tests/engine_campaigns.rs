@@ -9,7 +9,7 @@ use std::process::{Command, Output};
 const BIN: &str = env!("CARGO_BIN_EXE_jamrheo");
 
 fn jamrheo(args: &[&str], db: &Path) -> Output {
-    Command::new(BIN).args(args).env("JAMRHEO_DB", db).output().expect("jamrheo runs")
+    Command::new(BIN).env("HDF5_USE_FILE_LOCKING", "FALSE").args(args).env("JAMRHEO_DB", db).output().expect("jamrheo runs")
 }
 
 fn submit_json(file: &Path, db: &Path) -> serde_json::Value {

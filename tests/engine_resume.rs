@@ -20,6 +20,7 @@ fn campaign(name: &str) -> PathBuf {
 fn cmd(db: &Path, args: &[&str]) -> Command {
     let mut c = Command::new(BIN);
     c.args(args)
+        .env("HDF5_USE_FILE_LOCKING", "FALSE")
         .env("JAMRHEO_DB", db)
         .env("JAMRHEO_CHECKPOINT_INTERVAL", "0.05")
         .env("JAMRHEO_LEASE_TTL", "6")

@@ -12,7 +12,7 @@ use std::process::{Command, Output};
 const BIN: &str = env!("CARGO_BIN_EXE_jamrheo");
 
 fn jamrheo(args: &[&str]) -> Output {
-    Command::new(BIN).args(args).output().expect("jamrheo runs")
+    Command::new(BIN).env("HDF5_USE_FILE_LOCKING", "FALSE").args(args).output().expect("jamrheo runs")
 }
 
 fn jammed(n: usize, seed: u64) -> Configuration {

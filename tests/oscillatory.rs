@@ -213,6 +213,7 @@ fn the_cli_writes_the_result_and_prints_the_documented_json() {
     let out = dir.path().join("osc.h5");
     let (i, o) = (input.to_str().unwrap(), out.to_str().unwrap());
     let run = Command::new(BIN)
+        .env("HDF5_USE_FILE_LOCKING", "FALSE")
         .args(["oscillate", i, "--omega", "0.1", "--gamma", "1e-6", "--max-cycles", "40", "--out", o, "--json"])
         .output()
         .unwrap();
@@ -246,7 +247,7 @@ fn the_cli_writes_the_result_and_prints_the_documented_json() {
         }
         let mut args = vec!["oscillate", i];
         args.extend(flags.iter().flat_map(|&(f, v)| [f, v]));
-        let o = Command::new(BIN).args(&args).output().unwrap();
+        let o = Command::new(BIN).env("HDF5_USE_FILE_LOCKING", "FALSE").args(&args).output().unwrap();
         assert!(!o.status.success(), "{flag} {value}");
         let e = String::from_utf8_lossy(&o.stderr).trim().to_string();
         assert_eq!(e.lines().count(), 1, "one line: {e}");
@@ -291,7 +292,7 @@ fn the_cli_killed_with_sigkill_resumes_to_a_bitwise_identical_result() {
     };
     let (a, b) = (dir.path().join("a.h5"), dir.path().join("b.h5"));
     let checkpoint = dir.path().join(".b.h5.checkpoint.h5");
-    let mut child = Command::new(BIN).args(args(&b)).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
+    let mut child = Command::new(BIN).env("HDF5_USE_FILE_LOCKING", "FALSE").args(args(&b)).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
     let start = Instant::now();
     while !checkpoint.exists() && start.elapsed() < Duration::from_secs(60) {
         std::thread::sleep(Duration::from_millis(20));
@@ -301,10 +302,10 @@ fn the_cli_killed_with_sigkill_resumes_to_a_bitwise_identical_result() {
     child.wait().unwrap();
     assert!(checkpoint.exists(), "checkpoint survives kill -9");
     assert!(!b.exists(), "no result before the run ends");
-    let resumed = Command::new(BIN).args(args(&b)).output().unwrap();
+    let resumed = Command::new(BIN).env("HDF5_USE_FILE_LOCKING", "FALSE").args(args(&b)).output().unwrap();
     assert!(resumed.status.success(), "{}", String::from_utf8_lossy(&resumed.stderr));
     assert!(!checkpoint.exists());
-    let straight = Command::new(BIN).args(args(&a)).output().unwrap();
+    let straight = Command::new(BIN).env("HDF5_USE_FILE_LOCKING", "FALSE").args(args(&a)).output().unwrap();
     assert!(straight.status.success());
     assert_eq!(straight.stdout, resumed.stdout, "the same JSON, digit for digit");
     let (ra, rb) = (read_results(&a).unwrap(), read_results(&b).unwrap());
