@@ -1,8 +1,9 @@
 //! Issue 8 through the real binary on a real SQLite file: tests/campaigns/aggregation.toml is
 //! run once per test binary (N = 32, 2 seeds); then `query` CSV and JSON parse back to the
 //! same numbers, the moduli equal the hand-computed mean and standard error of the stored
-//! scalars, an unknown `--where` field lists the valid ones, every figure's SVG holds one
-//! circle per data point, and the report page holds every figure and table.
+//! scalars, an unknown `--where` field lists the valid ones, every fit carries its window and
+//! error, every figure's SVG holds one circle per data point of the campaign (and PNG
+//! renders), and the report page holds every figure and table.
 
 use jamrheo::engine::store::sqlite::SqliteStore;
 use jamrheo::engine::store::JobStore;
@@ -83,10 +84,11 @@ fn moduli_equal_the_hand_computed_mean_and_standard_error() {
         s.close().await;
         r
     });
-    let v: Vec<f64> = rows.iter().filter(|r| r.kind.as_str() == "step" && r.name == "g_0").map(|r| r.value).collect();
+    let at = |r: &jamrheo::engine::store::ResultRow| r.dphi == Some(1e-2) && r.gamma == Some(1e-4);
+    let v: Vec<f64> = rows.iter().filter(|r| r.kind.as_str() == "step" && r.name == "g_0" && at(r)).map(|r| r.value).collect();
     assert_eq!(v.len(), 2, "two seeds");
     let (mean, se) = ((v[0] + v[1]) / 2.0, (v[0] - v[1]).abs() / 2.0);
-    let json: serde_json::Value = serde_json::from_str(&query("moduli", "json", &["--protocol", "step"])).unwrap();
+    let json: serde_json::Value = serde_json::from_str(&query("moduli", "json", &["--protocol", "step", "--where", "dphi=1e-2,gamma=1e-4"])).unwrap();
     let row = json.as_array().unwrap().iter().find(|r| r["quantity"] == "g_0").expect("g_0 row");
     assert_eq!(row["n"], 2);
     assert_eq!(row["n_expected"], 2);
@@ -112,28 +114,95 @@ fn unknown_fields_are_errors_listing_the_valid_ones() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("no campaign named"));
 }
 
+const FIGURES: [&str; 13] = ["1", "2", "3", "4", "5", "6", "7", "a1a", "a1b", "a2", "a3", "b1", "b2"];
+
+/// Renders `figure` to `out`; returns the number of data points `plot` reports.
+fn plot(figure: &str, out: &Path) -> usize {
+    let o = jamrheo(&["plot", figure, "--campaign", "aggregation", "--out", out.to_str().unwrap()], &campaign().db);
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert!(o.status.success(), "plot {figure}: {err}");
+    err.split("figure ").nth(1).and_then(|s| s.split(": ").nth(1)).and_then(|s| s.split(' ').next()).unwrap().parse().unwrap()
+}
+
+/// Positive means of the averaged curve `quantity` of `protocol` (optionally at one γ).
+fn positive_curve_points(protocol: &str, quantity: &str, gamma: Option<f64>) -> usize {
+    let json: serde_json::Value = serde_json::from_str(&query("curves", "json", &["--protocol", protocol])).unwrap();
+    json.as_array()
+        .unwrap()
+        .iter()
+        .filter(|r| r["quantity"] == quantity && gamma.is_none_or(|g| r["gamma"].as_f64() == Some(g)))
+        .filter(|r| r["x"].as_f64().is_some_and(|x| x > 0.0) && r["mean"].as_f64().is_some_and(|m| m > 0.0))
+        .count()
+}
+
 #[test]
 fn every_figure_contains_its_data_points() {
-    let c = campaign();
     let dir = tempfile::tempdir().unwrap();
-    for (figure, at_least) in [("1", 2), ("4", 4 * 10), ("a1b", 5)] {
+    let mut counts = std::collections::BTreeMap::new();
+    for figure in FIGURES {
         let out = dir.path().join(format!("fig{figure}.svg"));
-        let o = jamrheo(&["plot", figure, "--campaign", "aggregation", "--out", out.to_str().unwrap()], &c.db);
-        let err = String::from_utf8_lossy(&o.stderr).to_string();
-        assert!(o.status.success(), "plot {figure}: {err}");
-        let n: usize = err.split("figure ").nth(1).and_then(|s| s.split(": ").nth(1)).and_then(|s| s.split(' ').next()).unwrap().parse().unwrap();
+        let n = plot(figure, &out);
         let svg = std::fs::read_to_string(&out).unwrap();
         assert!(svg.starts_with("<svg"), "{figure}");
         // the markers (r = 3; error bars add an r = 2 ring at the mean where s.e. > 0)
-        assert_eq!(svg.matches("<circle").filter(|_| true).count(), svg.matches("r=\"3\"").count() + svg.matches("r=\"2\"").count());
+        assert_eq!(svg.matches("<circle").count(), svg.matches("r=\"3\"").count() + svg.matches("r=\"2\"").count() + svg.matches("r=\"0\"").count());
         assert_eq!(svg.matches(" r=\"3\"").count(), n, "figure {figure}: one marker per data point");
-        assert!(n >= at_least, "figure {figure}: {n} points");
-        if figure == "4" {
-            assert!(svg.contains("stroke-dasharray") || svg.matches("<polyline").count() > 4, "dashed references");
+        assert!(n > 0, "figure {figure}: no data");
+        counts.insert(figure, n);
+    }
+    // the markers are the campaign's data: Fig A1b draws G_qs(γ) twice (collapse and raw),
+    // Fig 4 the six curves at the smallest γ, B1 ρ(λ) and D(Ω)
+    assert_eq!(counts["a1b"], 2 * positive_curve_points("aqs", "g_qs", None));
+    let fig4: usize = ["g_t", "energy_t", "force_t", "dr_t", "f_g_t", "f_energy_t"].iter().map(|q| positive_curve_points("step", q, Some(1e-4))).sum();
+    assert_eq!(counts["4"], fig4);
+    assert_eq!(counts["b1"], positive_curve_points("modes", "rho_lambda", None) + positive_curve_points("modes", "dos_omega", None));
+    // Fig 6: β_E and β_F at every γ of the step grid
+    assert_eq!(counts["6"], 4);
+    // the paper's guides are there: dashed power laws, the dotted quench values of Fig 6
+    for (figure, guide) in [("4", "t^-½"), ("a1b", "(γ/δφ)^-½"), ("6", "0.92"), ("b2", "λ^-1"), ("a1a", "ω^½")] {
+        let svg = std::fs::read_to_string(dir.path().join(format!("fig{figure}.svg"))).unwrap();
+        assert!(svg.contains(guide), "figure {figure}: guide {guide}");
+        assert!(svg.contains("stroke-dasharray") || svg.matches("<polyline").count() > 4, "figure {figure}: dashed references");
+    }
+    // PNG: the same figure rasterised
+    let png = dir.path().join("fig1.png");
+    assert_eq!(plot("1", &png), counts["1"]);
+    let bytes = std::fs::read(&png).unwrap();
+    assert!(bytes.starts_with(b"\x89PNG\r\n\x1a\n") && bytes.len() > 10_000, "{} bytes", bytes.len());
+    // bad figure names and output types are one-line errors
+    let o = jamrheo(&["plot", "99", "--campaign", "aggregation", "--out", "x.svg"], &campaign().db);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("the figures are: 1, 2, 3"));
+    let o = jamrheo(&["plot", "1", "--campaign", "aggregation", "--out", dir.path().join("x.pdf").to_str().unwrap()], &campaign().db);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains(".svg or .png"));
+    assert!(!dir.path().join("x.pdf").exists());
+}
+
+#[test]
+fn fits_carry_their_window_and_uncertainty() {
+    let json: serde_json::Value = serde_json::from_str(&query("fits", "json", &[])).unwrap();
+    let rows = json.as_array().unwrap();
+    for parameter in ["beta_e", "beta_f", "gamma_s", "phi0", "beta", "exponent"] {
+        let r: Vec<&serde_json::Value> = rows.iter().filter(|r| r["parameter"] == parameter).collect();
+        assert!(!r.is_empty(), "no {parameter} fit");
+        for x in r {
+            let (lo, hi) = (x["window_min"].as_f64().unwrap(), x["window_max"].as_f64().unwrap());
+            assert!(lo < hi && x["points"].as_i64().unwrap() >= 3, "{parameter}: window {x}");
+            assert!(x["value"].as_f64().is_some() && x["se"].as_f64().is_some_and(|s| s >= 0.0), "{parameter}: {x}");
         }
     }
-    let o = jamrheo(&["plot", "99", "--campaign", "aggregation", "--out", "x.svg"], &c.db);
-    assert_eq!(o.status.code(), Some(1));
+    // the pressure grows linearly with δφ (N = 32, 2 seeds: within 0.2 of 1)
+    let p = rows.iter().find(|r| r["quantity"] == "pressure").unwrap();
+    assert!((p["value"].as_f64().unwrap() - 1.0).abs() < 0.2, "{p}");
+    // the onset strain of G_qs grows with δφ
+    let onsets: Vec<f64> = rows.iter().filter(|r| r["quantity"] == "g_qs" && r["parameter"] == "gamma_s").map(|r| r["value"].as_f64().unwrap()).collect();
+    assert_eq!(onsets.len(), 2, "two δφ");
+    assert!(onsets[0] < onsets[1], "{onsets:?}");
+    // a filter keeps the fits at the matching points and those across the grid
+    let json: serde_json::Value = serde_json::from_str(&query("fits", "json", &["--protocol", "step", "--where", "gamma=1e-2"])).unwrap();
+    let rows = json.as_array().unwrap();
+    assert!(!rows.is_empty() && rows.iter().all(|r| r["protocol"] == "step" && r["gamma"].as_f64() == Some(1e-2)));
 }
 
 #[test]
@@ -143,7 +212,7 @@ fn the_report_contains_every_figure_and_table() {
     let o = jamrheo(&["report", "--campaign", "aggregation", "--out", dir.path().to_str().unwrap()], &c.db);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let html = std::fs::read_to_string(dir.path().join("report.html")).unwrap();
-    for f in ["1", "4", "a1b"] {
+    for f in FIGURES {
         assert!(html.contains(&format!("<figure id=\"figure-{f}\"><svg")), "figure {f}");
     }
     for t in ["status", "moduli", "fits"] {

@@ -1,16 +1,15 @@
 //! `jamrheo query moduli|curves|fits --campaign C [--protocol P] [--where dphi=1e-4,…]
-//! --format table|csv|json` (issue 8): aggregated scalars, averaged curves and power-law fits
-//! of the averaged curves, from the store query `SqliteStore::campaign_jobs` (constant SQL,
-//! bound parameters) and the result files, through `analysis::aggregate`.
+//! --format table|csv|json` (issue 8): aggregated scalars, averaged curves and every fit, from
+//! the store query `campaign_jobs` (constant SQL, bound parameters) and the result files,
+//! through `analysis::aggregate` and `analysis::derived`.
 
 use super::db::{self, DbArgs};
-use anyhow::{bail, Context, Result};
-use jamrheo::analysis::aggregate::{self, AveragedCurve, Curve, GridPoint};
-use jamrheo::analysis::fits::fit_power_law;
+use anyhow::{bail, Result};
+use jamrheo::analysis::aggregate::{self, GridPoint};
+use jamrheo::analysis::dataset::Dataset;
+use jamrheo::analysis::derived::{self, CurveAggregate, Fit};
 use jamrheo::engine::graph::JobKind;
 use jamrheo::engine::store::{JobFilter, JobRecord};
-use jamrheo::io::packing::ParameterValue;
-use jamrheo::io::results::read_results;
 use std::path::Path;
 use std::str::FromStr;
 
@@ -21,7 +20,8 @@ pub enum What {
     Moduli,
     /// Curves averaged pointwise over seeds, with the s.e. per point.
     Curves,
-    /// Power-law fits of the averaged step curves (window and uncertainty) and the per-sample exponents.
+    /// Every fit with its window and uncertainty: step exponents β_G, β_E, β_F, β_δr; onset
+    /// strains γ_s; φ0 and β of (φ − φ0)^β; scaling laws across δφ and ω.
     Fits,
 }
 
@@ -164,34 +164,6 @@ impl Table {
     }
 }
 
-/// Curves of each protocol: (protocol, x series, y series).
-pub const CURVES: &[(JobKind, &str, &[&str])] = &[
-    (JobKind::Aqs, "strain", &["g_qs", "shear_stress", "energy_per_particle", "z"]),
-    (
-        JobKind::Step,
-        "time",
-        &["g_t", "energy_t", "force_t", "dr_t", "shear_stress_t", "delta_g_t", "delta_energy_t", "f_g_t", "f_energy_t"],
-    ),
-    (JobKind::Oscillatory, "cycle", &["cycle_storage_modulus", "cycle_loss_modulus"]),
-    (JobKind::Modes, "lambda_centers", &["rho_lambda", "a_lambda", "b_lambda"]),
-    (JobKind::Modes, "omega_centers", &["dos_omega"]),
-    (JobKind::Modes, "time", &["dg_harmonic", "de_harmonic", "dg_simulated", "de_simulated"]),
-];
-
-/// One averaged curve of one grid point.
-#[derive(Clone, Debug)]
-pub struct CurveAggregate {
-    pub point: GridPoint,
-    pub x_name: &'static str,
-    pub y_name: &'static str,
-    pub curve: AveragedCurve,
-    pub n_expected: usize,
-    pub n_failed: usize,
-    pub n_not_stationary: usize,
-    /// Per-sample numeric attributes of the result files (fit windows, …), keyed by name.
-    pub attributes: Vec<std::collections::BTreeMap<String, f64>>,
-}
-
 /// The parsed filter: `--protocol` and `--where`.
 pub fn filter(protocol: Option<&str>, filter: Option<&str>) -> Result<JobFilter> {
     let mut f = JobFilter::parse_where(filter.unwrap_or(""))?;
@@ -210,76 +182,33 @@ pub fn jobs(db_path: &Path, campaign: &str, f: &JobFilter) -> Result<Vec<JobReco
     Ok(jobs)
 }
 
-/// Averages every curve of [`CURVES`] over the seeds of each grid point.
-pub fn curves(data_dir: &Path, jobs: &[JobRecord]) -> Result<Vec<CurveAggregate>> {
-    let mut groups: Vec<(GridPoint, Vec<&JobRecord>)> = Vec::new();
-    for j in jobs {
-        let p = aggregate::grid_point(j);
-        match groups.iter_mut().find(|g| g.0 == p) {
-            Some(g) => g.1.push(j),
-            None => groups.push((p, vec![j])),
-        }
-    }
-    let mut out = Vec::new();
-    for (point, group) in groups {
-        let kind = group[0].kind;
-        let mut files = Vec::new();
-        let (mut failed, mut not_stationary) = (0, 0);
-        for j in &group {
-            match aggregate::outcome(j, "") {
-                Some(aggregate::Outcome::Failed) => failed += 1,
-                Some(aggregate::Outcome::NotStationary) => not_stationary += 1,
-                _ if j.state == "succeeded" => {
-                    if let (Some(rel), true) = (&j.result_path, CURVES.iter().any(|c| c.0 == kind)) {
-                        let r = read_results(&data_dir.join(rel))?;
-                        files.push(r);
-                    }
-                }
-                _ => {}
-            }
-        }
-        let attributes: Vec<std::collections::BTreeMap<String, f64>> = files
-            .iter()
-            .map(|f| {
-                f.attributes
-                    .iter()
-                    .filter_map(|(k, v)| match v {
-                        ParameterValue::Number(x) => Some((k.clone(), *x)),
-                        _ => None,
-                    })
-                    .collect()
-            })
-            .collect();
-        for (k, x_name, ys) in CURVES.iter().filter(|c| c.0 == kind) {
-            let _ = k;
-            for y_name in ys.iter() {
-                let cs: Vec<Curve> = files
-                    .iter()
-                    .filter_map(|f| {
-                        let x = f.series.get(*x_name)?;
-                        let y = f.series.get(*y_name)?;
-                        let n = x.len().min(y.len());
-                        (n > 0).then(|| Curve { x: x[..n].to_vec(), y: y[..n].to_vec() })
-                    })
-                    .collect();
-                if cs.is_empty() {
-                    continue;
-                }
-                let grid = aggregate::common_grid(&cs);
-                out.push(CurveAggregate {
-                    point: point.clone(),
-                    x_name: *x_name,
-                    y_name: *y_name,
-                    curve: aggregate::average_curves(&cs, &grid),
-                    n_expected: group.len(),
-                    n_failed: failed,
-                    n_not_stationary: not_stationary,
-                    attributes: attributes.clone(),
-                });
-            }
-        }
-    }
-    Ok(out)
+/// The dataset of `jobs` (their result files read).
+pub fn dataset(db_path: &Path, jobs: Vec<JobRecord>) -> Result<Dataset> {
+    Dataset::load(&db::data_dir(db_path), jobs).map_err(|e| anyhow::anyhow!("reading result files: {}: {}", e.path.display(), e.message))
+}
+
+/// Every fit of the campaign: the step exponents, the onset strains, φ0 and β, the scaling laws.
+pub fn all_fits(ds: &Dataset) -> Vec<Fit> {
+    let curves = derived::curves(ds);
+    let mut fits = derived::step_exponents(ds, &curves);
+    let onsets = derived::onset_strains(ds, &curves);
+    fits.extend(derived::scaling_laws(ds, &onsets));
+    fits.extend(onsets);
+    fits.extend(derived::jamming_offsets(ds));
+    fits
+}
+
+/// Whether a fit's grid point passes `f` (coordinates the fit runs over always pass).
+fn fit_matches(fit: &Fit, f: &JobFilter) -> bool {
+    let same = |a: Option<f64>, b: Option<f64>| match (a, b) {
+        (Some(x), Some(y)) => (x - y).abs() <= 1e-9 * x.abs().max(y.abs()),
+        _ => true,
+    };
+    f.kind.is_none_or(|k| k.as_str() == fit.point.protocol)
+        && same(fit.point.dphi, f.dphi)
+        && same(fit.point.gamma, f.gamma)
+        && same(fit.point.omega, f.omega)
+        && f.seed.is_none_or(|s| fit.seed.is_none_or(|x| x == s))
 }
 
 fn point_cells(p: &GridPoint) -> Vec<Cell> {
@@ -336,80 +265,28 @@ pub fn curves_table(curves: &[CurveAggregate]) -> Table {
     t
 }
 
-/// The step observables fitted as power laws, as in `StepResult::fit` (ΔG = G − G(∞) and ΔE,
-/// F, δr): (curve, exponent name, sign: β = sign · slope).
-pub const FITTED: [(&str, &str, f64); 4] =
-    [("delta_g_t", "beta_g", -1.0), ("delta_energy_t", "beta_e", -1.0), ("force_t", "beta_f", -1.0), ("dr_t", "beta_dr", 1.0)];
-
-/// A power-law fit of an averaged curve.
-#[derive(Clone, Debug)]
-pub struct CurveFit {
-    pub point: GridPoint,
-    pub quantity: &'static str,
-    pub exponent_name: &'static str,
-    /// β from the fit of the mean curve, its standard error, prefactor, window, points.
-    pub exponent: f64,
-    pub exponent_se: f64,
-    pub prefactor: f64,
-    pub slope: f64,
-    pub t_min: f64,
-    pub t_max: f64,
-    pub points: usize,
-    /// The per-sample exponents: mean and standard error, n.
-    pub per_sample: aggregate::Stats,
-}
-
-/// Fits each averaged step curve over the geometric mean of the per-sample fit windows.
-pub fn fits(curves: &[CurveAggregate]) -> Vec<CurveFit> {
-    let mut out = Vec::new();
-    for c in curves.iter().filter(|c| c.point.protocol == "step") {
-        let Some((_, beta, sign)) = FITTED.iter().find(|f| f.0 == c.y_name) else { continue };
-        let gm = |key: String| {
-            let v: Vec<f64> = c.attributes.iter().filter_map(|a| a.get(&key).copied()).filter(|x| *x > 0.0).collect();
-            (!v.is_empty()).then(|| (v.iter().map(|x| x.ln()).sum::<f64>() / v.len() as f64).exp())
-        };
-        let (lo, hi) = match (gm(format!("{beta}_t_min")), gm(format!("{beta}_t_max"))) {
-            (Some(a), Some(b)) => (a * (1.0 - 1e-12), b * (1.0 + 1e-12)),
-            _ => (0.0, f64::INFINITY),
-        };
-        let per: Vec<f64> = c.attributes.iter().filter_map(|a| a.get(*beta).copied()).filter(|x| x.is_finite()).collect();
-        let Some(f) = fit_power_law(&c.curve.x, &c.curve.mean(), lo, hi) else { continue };
-        out.push(CurveFit {
-            point: c.point.clone(),
-            quantity: c.y_name,
-            exponent_name: *beta,
-            exponent: sign * f.slope,
-            exponent_se: f.slope_standard_error,
-            prefactor: f.prefactor,
-            slope: f.slope,
-            t_min: f.t_min,
-            t_max: f.t_max,
-            points: f.points,
-            per_sample: aggregate::Stats::of(&per),
-        });
-    }
-    out
-}
-
 /// `fits`: one row per fit.
-pub fn fits_table(fits: &[CurveFit]) -> Table {
+pub fn fits_table(fits: &[Fit]) -> Table {
     let mut t = Table {
         columns: vec![
-            "protocol", "dphi", "omega", "gamma", "quantity", "exponent_name", "exponent", "exponent_se", "prefactor", "t_min",
-            "t_max", "points", "per_sample_n", "per_sample_mean", "per_sample_se",
+            "protocol", "dphi", "omega", "gamma", "seed", "quantity", "model", "parameter", "value", "se", "prefactor", "variable",
+            "window_min", "window_max", "points", "per_sample_n", "per_sample_mean", "per_sample_se",
         ],
         rows: Vec::new(),
     };
     for f in fits {
         let mut r = point_cells(&f.point);
         r.extend([
-            Cell::Text(f.quantity.into()),
-            Cell::Text(f.exponent_name.into()),
-            Cell::Num(f.exponent),
-            Cell::Num(f.exponent_se),
+            f.seed.map(|s| Cell::Int(s as i64)).unwrap_or(Cell::Null),
+            Cell::Text(f.quantity.clone()),
+            Cell::Text(f.model.into()),
+            Cell::Text(f.parameter.into()),
+            Cell::Num(f.value),
+            Cell::Num(f.se),
             Cell::Num(f.prefactor),
-            Cell::Num(f.t_min),
-            Cell::Num(f.t_max),
+            Cell::Text(f.variable.into()),
+            Cell::Num(f.window_min),
+            Cell::Num(f.window_max),
             Cell::Int(f.points as i64),
             Cell::Int(f.per_sample.n as i64),
             Cell::Num(f.per_sample.mean),
@@ -423,14 +300,19 @@ pub fn fits_table(fits: &[CurveFit]) -> Table {
 /// `jamrheo query`.
 pub fn run(a: &QueryArgs) -> Result<()> {
     let f = filter(a.protocol.as_deref(), a.filter.as_deref())?;
-    let jobs = jobs(&a.db.db, &a.campaign, &f)?;
-    if jobs.is_empty() {
+    let matching = jobs(&a.db.db, &a.campaign, &f)?;
+    if matching.is_empty() {
         bail!("campaign {}: no job matches the filter", a.campaign);
     }
     let table = match a.what {
-        What::Moduli => moduli_table(&jobs),
-        What::Curves => curves_table(&curves(&db::data_dir(&a.db.db), &jobs).context("reading result files")?),
-        What::Fits => fits_table(&fits(&curves(&db::data_dir(&a.db.db), &jobs).context("reading result files")?)),
+        What::Moduli => moduli_table(&matching),
+        What::Curves => curves_table(&derived::curves(&dataset(&a.db.db, matching)?)),
+        What::Fits => {
+            // fits run across the grid (φ0 needs the packings, γ_s the whole γ range): fit the
+            // whole campaign, then keep the fits at the filtered points
+            let all = dataset(&a.db.db, jobs(&a.db.db, &a.campaign, &JobFilter::default())?)?;
+            fits_table(&all_fits(&all).into_iter().filter(|x| fit_matches(x, &f)).collect::<Vec<_>>())
+        }
     };
     print!("{}", table.render(a.format));
     Ok(())

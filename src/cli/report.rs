@@ -7,6 +7,7 @@ use super::db::{self, DbArgs};
 use super::plot;
 use super::query::{self, Table};
 use anyhow::{anyhow, Context, Result};
+use jamrheo::analysis::figures::{self, Selection, FIGURES};
 use jamrheo::engine::store::{JobFilter, JobStore};
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -59,7 +60,6 @@ pub fn run(a: &ReportArgs) -> Result<()> {
     let status = rt.block_on(store.status(Some(&a.campaign)))?;
     let (file, definition) = rt.block_on(store.campaign_definition(&a.campaign))?;
     rt.block_on(store.close());
-    let data_dir = db::data_dir(&a.db.db);
 
     let mut st = Table { columns: vec!["protocol", "state", "jobs"], rows: Vec::new() };
     for (kind, states) in &status.kinds {
@@ -68,8 +68,8 @@ pub fn run(a: &ReportArgs) -> Result<()> {
         }
     }
     let moduli = query::moduli_table(&jobs);
-    let curves = query::curves(&data_dir, &jobs).context("reading result files")?;
-    let fits = query::fits_table(&query::fits(&curves));
+    let ds = query::dataset(&a.db.db, jobs.clone())?;
+    let fits = query::fits_table(&query::all_fits(&ds));
     let warnings: Vec<String> = jamrheo::analysis::aggregate::aggregate_scalars(&jobs)
         .into_iter()
         .filter(|(_, g)| g.n_failed + g.n_not_stationary > 0 || g.stats.n < g.n_expected)
@@ -108,14 +108,19 @@ pub fn run(a: &ReportArgs) -> Result<()> {
         h.push_str("</ul>\n");
     }
     h.push_str("<h2>Figures</h2>\n");
-    for f in plot::FIGURES {
-        let (svg, n) = plot::render(f, &data_dir, &jobs)?;
+    for f in FIGURES {
+        let figure = figures::figure(f, &ds, Selection::default())?;
+        let (svg, n) = plot::svg(&figure)?;
         let svg = svg.find("<svg").map(|i| &svg[i..]).unwrap_or(&svg);
-        let _ = writeln!(h, "<figure id=\"figure-{f}\">{svg}<figcaption>Figure {f} ({n} data points, ± one standard error)</figcaption></figure>");
+        let _ = writeln!(
+            h,
+            "<figure id=\"figure-{f}\">{svg}<figcaption>{} ({n} data points, ± one standard error)</figcaption></figure>",
+            esc(&figure.title)
+        );
     }
     h.push_str("<h2>Moduli (mean, s.d., s.e. over seeds)</h2>\n");
     h.push_str(&html_table("moduli", &moduli));
-    h.push_str("<h2>Power-law fits of the averaged step curves</h2>\n");
+    h.push_str("<h2>Fits (window, standard error, per-sample statistics)</h2>\n");
     h.push_str(&html_table("fits", &fits));
     let _ = write!(
         h,

@@ -321,6 +321,8 @@ impl JobProtocol for PackingJob {
             ("pressure".into(), observables.pressure),
             ("energy_per_particle".into(), observables.energy_per_particle),
             ("z".into(), observables.z),
+            ("z_iso".into(), crate::kernel::interaction::isostatic_z(observables.n - observables.n_rattlers)),
+            ("n_rattlers".into(), observables.n_rattlers as f64),
         ]))
     }
 }

@@ -1,0 +1,155 @@
+//! A campaign's results as the analysis reads them: every job's record from the store (state,
+//! grid point, scalars) and, for the succeeded, usable jobs of the protocols that record
+//! curves (aqs, step, oscillatory, modes), the numeric attributes and series of their result
+//! files. [`Dataset::load`] is the analysis tree's only I/O; everything downstream
+//! ([`super::derived`], [`super::figures`]) is a pure function of a [`Dataset`].
+
+use super::aggregate::{self, Outcome};
+use crate::engine::graph::JobKind;
+use crate::engine::store::JobRecord;
+use crate::io::packing::ParameterValue;
+use crate::io::results::{read_results, ResultFileError};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// The protocols whose result files hold curves the analysis reads.
+pub const CURVE_KINDS: [JobKind; 4] = [JobKind::Aqs, JobKind::Step, JobKind::Oscillatory, JobKind::Modes];
+
+/// One job and, when usable, its result file's numbers and curves.
+#[derive(Clone, Debug, Default)]
+pub struct Sample {
+    pub job: Option<JobRecord>,
+    /// Numeric attributes of the result file (fit windows, `g_inf`, …).
+    pub numbers: BTreeMap<String, f64>,
+    /// Series of the result file (`time`, `g_t`, `strain`, `g_qs`, …).
+    pub series: BTreeMap<String, Vec<f64>>,
+    /// Whether the sample may be averaged: succeeded and not flagged not stationary.
+    pub usable: bool,
+}
+
+impl Sample {
+    /// The job record (every sample has one; `Option` only for `Default`).
+    pub fn job(&self) -> &JobRecord {
+        self.job.as_ref().expect("a sample has its job")
+    }
+    /// The series `name`, empty when absent.
+    pub fn series(&self, name: &str) -> &[f64] {
+        self.series.get(name).map(|v| v.as_slice()).unwrap_or(&[])
+    }
+    /// A number of the result file, else a scalar of the store.
+    pub fn number(&self, name: &str) -> Option<f64> {
+        self.numbers.get(name).or_else(|| self.job().scalars.get(name)).copied()
+    }
+}
+
+/// A campaign's samples.
+#[derive(Clone, Debug, Default)]
+pub struct Dataset {
+    pub samples: Vec<Sample>,
+}
+
+fn same(a: Option<f64>, b: Option<f64>) -> bool {
+    match (a, b) {
+        (Some(x), Some(y)) => (x - y).abs() <= 1e-9 * x.abs().max(y.abs()),
+        (None, None) => true,
+        _ => false,
+    }
+}
+
+impl Dataset {
+    /// Reads the result files of the usable jobs of [`CURVE_KINDS`] under `data_dir`.
+    pub fn load(data_dir: &Path, jobs: Vec<JobRecord>) -> Result<Self, ResultFileError> {
+        let mut samples = Vec::with_capacity(jobs.len());
+        for job in jobs {
+            let usable = matches!(aggregate::outcome(&job, ""), None | Some(Outcome::Value(_))) && job.state == "succeeded";
+            let mut s = Sample { job: None, usable, ..Sample::default() };
+            if let (true, Some(rel)) = (usable && CURVE_KINDS.contains(&job.kind), &job.result_path) {
+                let f = read_results(&data_dir.join(rel))?;
+                s.series = f.series;
+                s.numbers = f
+                    .attributes
+                    .into_iter()
+                    .filter_map(|(k, v)| match v {
+                        ParameterValue::Number(x) => Some((k, x)),
+                        _ => None,
+                    })
+                    .collect();
+            }
+            s.job = Some(job);
+            samples.push(s);
+        }
+        Ok(Self { samples })
+    }
+
+    /// Every job record.
+    pub fn jobs(&self) -> Vec<JobRecord> {
+        self.samples.iter().map(|s| s.job().clone()).collect()
+    }
+
+    /// The samples of `kind`.
+    pub fn of(&self, kind: JobKind) -> impl Iterator<Item = &Sample> {
+        self.samples.iter().filter(move |s| s.job().kind == kind)
+    }
+
+    /// The usable samples of `kind`.
+    pub fn usable(&self, kind: JobKind) -> impl Iterator<Item = &Sample> {
+        self.of(kind).filter(|s| s.usable)
+    }
+
+    /// The usable sample of `kind` for (seed, δφ, γ, ω) (`None` fields must be `None`).
+    pub fn find(&self, kind: JobKind, seed: u64, dphi: Option<f64>, gamma: Option<f64>, omega: Option<f64>) -> Option<&Sample> {
+        self.usable(kind).find(|s| {
+            let j = s.job();
+            j.seed == seed && same(j.dphi, dphi) && same(j.gamma, gamma) && same(j.omega, omega)
+        })
+    }
+
+    /// `φJ` of `seed` (its prepare job's scalar).
+    pub fn phi_j(&self, seed: u64) -> Option<f64> {
+        self.usable(JobKind::Prepare).find(|s| s.job().seed == seed).and_then(|s| s.number("phi_j"))
+    }
+
+    /// The packing fraction `φ = φJ + δφ` of `seed`'s packing at `dphi`: the packing job's
+    /// measured `phi`, else `φJ + δφ`.
+    pub fn phi(&self, seed: u64, dphi: f64) -> Option<f64> {
+        self.find(JobKind::Packing, seed, Some(dphi), None, None)
+            .and_then(|s| s.number("phi"))
+            .or_else(|| self.phi_j(seed).map(|p| p + dphi))
+    }
+
+    /// The sorted distinct values of a grid coordinate over the usable jobs of `kind` (a
+    /// value none of whose jobs succeeded has nothing to show).
+    pub fn grid(&self, kind: JobKind, coordinate: fn(&JobRecord) -> Option<f64>) -> Vec<f64> {
+        let mut v: Vec<f64> = self.usable(kind).filter_map(|s| coordinate(s.job())).collect();
+        v.sort_by(f64::total_cmp);
+        v.dedup_by(|a, b| same(Some(*a), Some(*b)));
+        v
+    }
+}
+
+/// The value of `grid` closest to `target` in `ln |x|` (same sign preferred), for figures that
+/// show one slice of a campaign (the paper's δφ = 1e-4, ω = 1e-2).
+pub fn closest(grid: &[f64], target: f64) -> Option<f64> {
+    let d = |x: f64| {
+        if x.signum() != target.signum() {
+            f64::INFINITY
+        } else {
+            (x.abs().ln() - target.abs().ln()).abs()
+        }
+    };
+    grid.iter().copied().filter(|x| *x != 0.0).min_by(|a, b| d(*a).total_cmp(&d(*b))).or_else(|| grid.first().copied())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn closest_is_nearest_in_log_and_sign() {
+        let g = [-1e-3, 1e-5, 1e-4, 1e-2];
+        assert_eq!(closest(&g, 1e-4), Some(1e-4));
+        assert_eq!(closest(&g, 3e-3), Some(1e-2));
+        assert_eq!(closest(&g, -1e-1), Some(-1e-3));
+        assert_eq!(closest(&[], 1.0), None);
+    }
+}

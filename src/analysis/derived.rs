@@ -1,0 +1,636 @@
+//! Derived results of a campaign (issue 8), pure functions of a [`Dataset`]:
+//!
+//! - [`curves`]: every recorded curve averaged pointwise over the seeds of its grid point;
+//! - [`step_exponents`]: `β_G, β_E, β_F, β_δr` of the averaged step curves (paper eqn 9, Fig 6);
+//! - [`delta_storage_samples`]: `ΔG'(ω, γ) = G'(ω, γ) − G_qs(γ)` per sample (Fig 1), `G_qs`
+//!   read off the same sample's quasi-static curve at the same `γ`;
+//! - [`onset_strains`]: the onset strain `γ_s` of softening from a crossover fit of
+//!   `𝒢(x) = (1 + x)^{−1/2}` (eqn 3: `𝒢 = 1` for `x ≪ 1`, `∝ x^{−1/2}` for `x ≫ 1`) to
+//!   `G_qs(γ)` and to `ΔG'(γ)`, per sample and for the mean;
+//! - [`jamming_offsets`]: `φ0` and `β` of `G', G'' ∝ (φ − φ0)^β` per sample (Appendix A, Fig A3);
+//! - [`scaling_laws`]: power laws across the grid (`G_qs(γ → 0) ∝ δφ^{1/2}`, `γ_s ∝ δφ`,
+//!   `p ∝ δφ`, `z − z_iso ∝ δφ^{1/2}`, `ΔG' ∝ ω^{1/2}`).
+//!
+//! Every fit is a [`Fit`]: the model, the parameter, its value and standard error, the window
+//! over which it was fitted (in the named variable) and the number of points; fits of a mean
+//! also carry the statistics of the same fit over the individual samples.
+
+use super::aggregate::{self, GridPoint, Outcome, Stats};
+use super::dataset::{Dataset, Sample};
+use super::fits::fit_power_law;
+use super::fourier::complex_modulus;
+use crate::engine::graph::JobKind;
+use serde::Serialize;
+
+/// Curves of each protocol: (protocol, x series, y series).
+pub const CURVES: &[(JobKind, &str, &[&str])] = &[
+    (JobKind::Aqs, "strain", &["g_qs", "shear_stress", "energy_per_particle", "z"]),
+    (
+        JobKind::Step,
+        "time",
+        &["g_t", "energy_t", "force_t", "dr_t", "shear_stress_t", "delta_g_t", "delta_energy_t", "f_g_t", "f_energy_t"],
+    ),
+    (JobKind::Oscillatory, "cycle", &["cycle_storage_modulus", "cycle_loss_modulus"]),
+    (JobKind::Modes, "lambda_centers", &["rho_lambda", "a_lambda", "b_lambda"]),
+    (JobKind::Modes, "omega_centers", &["dos_omega"]),
+    (JobKind::Modes, "time", &["dg_harmonic", "de_harmonic", "dg_simulated", "de_simulated"]),
+];
+
+/// One averaged curve of one grid point.
+#[derive(Clone, Debug)]
+pub struct CurveAggregate {
+    pub point: GridPoint,
+    pub x_name: &'static str,
+    pub y_name: &'static str,
+    pub curve: aggregate::AveragedCurve,
+    pub n_expected: usize,
+    pub n_failed: usize,
+    pub n_not_stationary: usize,
+}
+
+/// The samples of `ds` grouped by grid point, in order of first appearance.
+fn groups(ds: &Dataset) -> Vec<(GridPoint, Vec<&Sample>)> {
+    let mut out: Vec<(GridPoint, Vec<&Sample>)> = Vec::new();
+    for s in &ds.samples {
+        let p = aggregate::grid_point(s.job());
+        match out.iter_mut().find(|g| g.0 == p) {
+            Some(g) => g.1.push(s),
+            None => out.push((p, vec![s])),
+        }
+    }
+    out
+}
+
+/// The curve `(x, y)` of one sample (`None` when either series is missing).
+pub fn sample_curve(s: &Sample, x: &str, y: &str) -> Option<aggregate::Curve> {
+    let (x, y) = (s.series(x), s.series(y));
+    let n = x.len().min(y.len());
+    (n > 0).then(|| aggregate::Curve { x: x[..n].to_vec(), y: y[..n].to_vec() })
+}
+
+/// Averages every curve of [`CURVES`] over the seeds of each grid point.
+pub fn curves(ds: &Dataset) -> Vec<CurveAggregate> {
+    let mut out = Vec::new();
+    for (point, group) in groups(ds) {
+        let kind = group[0].job().kind;
+        let count = |o: Outcome| group.iter().filter(|s| aggregate::outcome(s.job(), "") == Some(o.clone())).count();
+        let (failed, not_stationary) = (count(Outcome::Failed), count(Outcome::NotStationary));
+        for (_, x_name, ys) in CURVES.iter().filter(|c| c.0 == kind) {
+            for y_name in ys.iter() {
+                let cs: Vec<aggregate::Curve> = group.iter().filter(|s| s.usable).filter_map(|s| sample_curve(s, x_name, y_name)).collect();
+                if cs.is_empty() {
+                    continue;
+                }
+                let grid = aggregate::common_grid(&cs);
+                out.push(CurveAggregate {
+                    point: point.clone(),
+                    x_name,
+                    y_name,
+                    curve: aggregate::average_curves(&cs, &grid),
+                    n_expected: group.len(),
+                    n_failed: failed,
+                    n_not_stationary: not_stationary,
+                });
+            }
+        }
+    }
+    out
+}
+
+/// A fitted parameter with its window and uncertainty.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Fit {
+    /// The grid point (coordinates the fit runs over are `None`).
+    pub point: GridPoint,
+    /// The sample, for per-sample fits.
+    pub seed: Option<u64>,
+    /// The fitted quantity (`delta_energy_t`, `g_qs`, `storage_modulus`, …).
+    pub quantity: String,
+    /// The model, e.g. `y = A t^s`.
+    pub model: &'static str,
+    /// The parameter (`beta_e`, `gamma_s`, `phi0`, `beta`, `exponent`).
+    pub parameter: &'static str,
+    /// Its value and standard error (from the fit's residuals).
+    pub value: f64,
+    pub se: f64,
+    /// The prefactor of the model (`A`, `G0`).
+    pub prefactor: f64,
+    /// The variable of the window (`t`, `gamma`, `phi`, `dphi`, `omega`).
+    pub variable: &'static str,
+    /// The window actually used and the points in it.
+    pub window_min: f64,
+    pub window_max: f64,
+    pub points: usize,
+    /// The same fit over the individual samples (n = 0 when not done).
+    pub per_sample: Stats,
+}
+
+const NO_SAMPLES: Stats = Stats { n: 0, mean: f64::NAN, sd: f64::NAN, se: f64::NAN };
+
+/// The step observables fitted as power laws, as in `StepResult::fit` (ΔG = G − G(∞) and ΔE,
+/// F, δr): (curve, exponent name, sign: β = sign · slope).
+pub const FITTED: [(&str, &str, f64); 4] =
+    [("delta_g_t", "beta_g", -1.0), ("delta_energy_t", "beta_e", -1.0), ("force_t", "beta_f", -1.0), ("dr_t", "beta_dr", 1.0)];
+
+/// Power-law fits `O ∝ t^{∓β}` of each averaged step curve over the geometric mean of the
+/// per-sample fit windows (recorded in the result files), with the per-sample exponents.
+pub fn step_exponents(ds: &Dataset, curves: &[CurveAggregate]) -> Vec<Fit> {
+    let mut out = Vec::new();
+    for c in curves.iter().filter(|c| c.point.protocol == "step") {
+        let Some((_, beta, sign)) = FITTED.iter().find(|f| f.0 == c.y_name) else { continue };
+        let members: Vec<&Sample> = ds.usable(JobKind::Step).filter(|s| aggregate::grid_point(s.job()) == c.point).collect();
+        let gm = |key: String| {
+            let v: Vec<f64> = members.iter().filter_map(|s| s.numbers.get(&key).copied()).filter(|x| *x > 0.0).collect();
+            (!v.is_empty()).then(|| (v.iter().map(|x| x.ln()).sum::<f64>() / v.len() as f64).exp())
+        };
+        let (lo, hi) = match (gm(format!("{beta}_t_min")), gm(format!("{beta}_t_max"))) {
+            (Some(a), Some(b)) => (a * (1.0 - 1e-12), b * (1.0 + 1e-12)),
+            _ => (0.0, f64::INFINITY),
+        };
+        let per: Vec<f64> = members.iter().filter_map(|s| s.numbers.get(*beta).copied()).filter(|x| x.is_finite()).collect();
+        let Some(f) = fit_power_law(&c.curve.x, &c.curve.mean(), lo, hi) else { continue };
+        out.push(Fit {
+            point: c.point.clone(),
+            seed: None,
+            quantity: c.y_name.to_string(),
+            model: "O = A t^(∓β)",
+            parameter: beta,
+            value: sign * f.slope,
+            se: f.slope_standard_error,
+            prefactor: f.prefactor,
+            variable: "t",
+            window_min: f.t_min,
+            window_max: f.t_max,
+            points: f.points,
+            per_sample: Stats::of(&per),
+        });
+    }
+    out
+}
+
+/// `G_qs` of one quasi-static sample at strain `gamma`: interpolated in `ln γ` on its curve,
+/// its first (linear-response) value below the curve's first strain; `None` beyond its end.
+pub fn quasi_static_modulus_at(aqs: &Sample, gamma: f64) -> Option<f64> {
+    let c = sample_curve(aqs, "strain", "g_qs")?;
+    if gamma <= c.x[0] {
+        return c.y.first().copied();
+    }
+    aggregate::interpolate(&c, gamma)
+}
+
+/// `ΔG'(ω, γ) = G'(ω, γ) − G_qs(γ)` per oscillatory sample (Fig 1), with `G_qs(γ)` from the
+/// quasi-static sample of the same seed and δφ (zero below jamming, δφ < 0, where the packing
+/// has no rigidity). Samples without a quasi-static partner above jamming use the value the
+/// oscillatory job computed itself (`delta_storage_modulus`), else they are skipped.
+pub fn delta_storage_samples(ds: &Dataset) -> Vec<aggregate::Sample> {
+    ds.of(JobKind::Oscillatory)
+        .filter_map(|s| {
+            let j = s.job();
+            let point = aggregate::grid_point(j);
+            let outcome = match aggregate::outcome(j, "storage_modulus")? {
+                Outcome::Value(g) => {
+                    let dphi = j.dphi.unwrap_or(0.0);
+                    let g_qs = if dphi < 0.0 {
+                        Some(0.0)
+                    } else {
+                        ds.find(JobKind::Aqs, j.seed, j.dphi, None, None).and_then(|a| quasi_static_modulus_at(a, j.gamma?))
+                    };
+                    match (g_qs, j.scalars.get("delta_storage_modulus")) {
+                        (Some(q), _) => Outcome::Value(g - q),
+                        (None, Some(d)) => Outcome::Value(*d),
+                        (None, None) => return None,
+                    }
+                }
+                o => o,
+            };
+            Some(aggregate::Sample { point, seed: j.seed, outcome })
+        })
+        .collect()
+}
+
+/// Minimises a unimodal-enough `f` over `[a, b]`: a scan of 241 points, then golden-section
+/// refinement around the best; returns `(argmin, min)` and whether it lies at an end.
+fn minimise(f: impl Fn(f64) -> f64, a: f64, b: f64) -> (f64, f64, bool) {
+    const SCAN: usize = 240;
+    let h = (b - a) / SCAN as f64;
+    let (mut best, mut fbest) = (0, f64::INFINITY);
+    for i in 0..=SCAN {
+        let v = f(a + h * i as f64);
+        if v < fbest {
+            (best, fbest) = (i, v);
+        }
+    }
+    let at_end = best == 0 || best == SCAN;
+    let (mut lo, mut hi) = (a + h * best.saturating_sub(1) as f64, a + h * (best + 1).min(SCAN) as f64);
+    let r = (5f64.sqrt() - 1.0) / 2.0;
+    for _ in 0..80 {
+        let (m1, m2) = (hi - r * (hi - lo), lo + r * (hi - lo));
+        if f(m1) < f(m2) {
+            hi = m2;
+        } else {
+            lo = m1;
+        }
+    }
+    let x = 0.5 * (lo + hi);
+    (x, f(x), at_end)
+}
+
+/// Standard error of the parameter `u` at a least-squares minimum `R(u)` with `n` points and
+/// `k` parameters: `σ_u² = 2 s² / R''(u)`, `s² = R/(n − k)`.
+fn curvature_se(f: impl Fn(f64) -> f64, u: f64, n: usize, k: usize) -> f64 {
+    let h = 1e-3;
+    let d2 = (f(u + h) - 2.0 * f(u) + f(u - h)) / (h * h);
+    let s2 = f(u) / (n.saturating_sub(k).max(1)) as f64;
+    if d2 > 0.0 {
+        (2.0 * s2 / d2).sqrt()
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// A fitted crossover `y = G0 𝒢(γ/γ_s)`, `𝒢(x) = (1 + x)^{−1/2}` (eqn 3).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CrossoverFit {
+    pub g0: f64,
+    pub onset: f64,
+    /// Standard error of `γ_s` (from the curvature of the residual in `ln γ_s`).
+    pub onset_se: f64,
+    pub window_min: f64,
+    pub window_max: f64,
+    pub points: usize,
+}
+
+/// Fits `ln y = ln G0 − ½ ln(1 + x/x_s)` by least squares over the points with `x, y > 0` up
+/// to the minimum of `y` (beyond it the packing hardens, Fig A1b); `G0` in closed form, `x_s`
+/// by a scan and golden-section search in `ln x_s` over three decades either side of the
+/// data. `None` with fewer than 4 points or when the best `x_s` lies at the edge of the search
+/// (no crossover inside the data).
+pub fn crossover_fit(x: &[f64], y: &[f64]) -> Option<CrossoverFit> {
+    let mut pts: Vec<(f64, f64)> = x.iter().zip(y).map(|(a, b)| (*a, *b)).filter(|(a, b)| *a > 0.0 && *b > 0.0 && b.is_finite()).collect();
+    pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let last = pts.iter().enumerate().min_by(|a, b| a.1 .1.total_cmp(&b.1 .1))?.0;
+    pts.truncate(last + 1);
+    if pts.len() < 4 {
+        return None;
+    }
+    let n = pts.len() as f64;
+    let ln_g0 = |u: f64| pts.iter().map(|(a, b)| b.ln() + 0.5 * (a / u.exp()).ln_1p()).sum::<f64>() / n;
+    let residual = |u: f64| {
+        let c = ln_g0(u);
+        pts.iter().map(|(a, b)| (b.ln() - c + 0.5 * (a / u.exp()).ln_1p()).powi(2)).sum::<f64>()
+    };
+    let (x0, x1) = (pts[0].0.ln(), pts[pts.len() - 1].0.ln());
+    let span = 3.0 * std::f64::consts::LN_10;
+    let (u, _, at_end) = minimise(residual, x0 - span, x1 + span);
+    if at_end {
+        return None;
+    }
+    let onset = u.exp();
+    Some(CrossoverFit {
+        g0: ln_g0(u).exp(),
+        onset,
+        onset_se: onset * curvature_se(residual, u, pts.len(), 2),
+        window_min: pts[0].0,
+        window_max: pts[pts.len() - 1].0,
+        points: pts.len(),
+    })
+}
+
+fn crossover_row(point: GridPoint, seed: Option<u64>, quantity: &str, f: &CrossoverFit, per_sample: Stats) -> Fit {
+    Fit {
+        point,
+        seed,
+        quantity: quantity.to_string(),
+        model: "y = G0 (1 + γ/γ_s)^(-1/2)",
+        parameter: "gamma_s",
+        value: f.onset,
+        se: f.onset_se,
+        prefactor: f.g0,
+        variable: "gamma",
+        window_min: f.window_min,
+        window_max: f.window_max,
+        points: f.points,
+        per_sample,
+    }
+}
+
+/// The onset strains `γ_s`: of `G_qs(γ)` per δφ (quasi-static curves) and of `ΔG'(ω, γ)` per
+/// (δφ, ω) over the oscillatory γ grid, each fitted to the mean and to every sample.
+pub fn onset_strains(ds: &Dataset, curves: &[CurveAggregate]) -> Vec<Fit> {
+    let mut out = Vec::new();
+    for c in curves.iter().filter(|c| c.point.protocol == "aqs" && c.y_name == "g_qs") {
+        let per: Vec<f64> = ds
+            .usable(JobKind::Aqs)
+            .filter(|s| aggregate::grid_point(s.job()) == c.point)
+            .filter_map(|s| sample_curve(s, "strain", "g_qs"))
+            .filter_map(|k| crossover_fit(&k.x, &k.y))
+            .map(|f| f.onset)
+            .collect();
+        if let Some(f) = crossover_fit(&c.curve.x, &c.curve.mean()) {
+            out.push(crossover_row(c.point.clone(), None, "g_qs", &f, Stats::of(&per)));
+        }
+    }
+    let samples = delta_storage_samples(ds);
+    let means = aggregate::aggregate(&samples);
+    let mut slices: Vec<GridPoint> = means.iter().map(|a| GridPoint { gamma: None, ..a.point.clone() }).collect();
+    slices.dedup();
+    for slice in slices.into_iter().filter(|p| p.dphi.is_some_and(|d| d > 0.0)) {
+        let of = |p: &GridPoint| GridPoint { gamma: None, ..p.clone() } == slice;
+        let (x, y): (Vec<f64>, Vec<f64>) = means.iter().filter(|a| of(&a.point)).filter_map(|a| Some((a.point.gamma?, a.stats.mean))).unzip();
+        let mut seeds: Vec<u64> = samples.iter().filter(|s| of(&s.point)).map(|s| s.seed).collect();
+        seeds.sort_unstable();
+        seeds.dedup();
+        let per: Vec<f64> = seeds
+            .iter()
+            .filter_map(|seed| {
+                let (x, y): (Vec<f64>, Vec<f64>) = samples
+                    .iter()
+                    .filter(|s| s.seed == *seed && of(&s.point))
+                    .filter_map(|s| match s.outcome {
+                        Outcome::Value(v) => Some((s.point.gamma?, v)),
+                        _ => None,
+                    })
+                    .unzip();
+                crossover_fit(&x, &y).map(|f| f.onset)
+            })
+            .collect();
+        if let Some(f) = crossover_fit(&x, &y) {
+            out.push(crossover_row(slice, None, "delta_storage_modulus", &f, Stats::of(&per)));
+        }
+    }
+    out
+}
+
+/// A fitted `y = A (φ − φ0)^β`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OffsetFit {
+    pub phi0: f64,
+    pub phi0_se: f64,
+    pub beta: f64,
+    pub beta_se: f64,
+    pub prefactor: f64,
+    pub window_min: f64,
+    pub window_max: f64,
+    pub points: usize,
+}
+
+/// Fits `ln y = ln A + β ln(φ − φ0)` over the points with `y > 0`: for each trial `φ0` below
+/// the smallest such `φ` (`φ_min − φ0` from 10⁻³ to 10 times the span of `φ`, in log) `A`
+/// and `β` by linear least squares, `φ0` minimising the residual. `None` with fewer than 4
+/// points or when the best `φ0` lies at the edge of the search.
+pub fn offset_fit(phi: &[f64], y: &[f64]) -> Option<OffsetFit> {
+    let mut pts: Vec<(f64, f64)> = phi.iter().zip(y).map(|(a, b)| (*a, *b)).filter(|(a, b)| a.is_finite() && *b > 0.0 && b.is_finite()).collect();
+    pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+    if pts.len() < 4 {
+        return None;
+    }
+    let (lo, hi) = (pts[0].0, pts[pts.len() - 1].0);
+    let span = hi - lo;
+    if span <= 0.0 {
+        return None;
+    }
+    let line = |v: f64| {
+        let phi0 = lo - v.exp();
+        let xs: Vec<f64> = pts.iter().map(|p| (p.0 - phi0).ln()).collect();
+        let ys: Vec<f64> = pts.iter().map(|p| p.1.ln()).collect();
+        let n = xs.len() as f64;
+        let (mx, my) = (xs.iter().sum::<f64>() / n, ys.iter().sum::<f64>() / n);
+        let sxx: f64 = xs.iter().map(|x| (x - mx).powi(2)).sum();
+        let sxy: f64 = xs.iter().zip(&ys).map(|(x, y)| (x - mx) * (y - my)).sum();
+        let beta = sxy / sxx;
+        let r: f64 = xs.iter().zip(&ys).map(|(x, y)| (y - my - beta * (x - mx)).powi(2)).sum();
+        (beta, my - beta * mx, r, sxx)
+    };
+    let residual = |v: f64| line(v).2;
+    let (v, _, at_end) = minimise(residual, (1e-3 * span).ln(), (10.0 * span).ln());
+    if at_end {
+        return None;
+    }
+    let (beta, ln_a, r, sxx) = line(v);
+    let n = pts.len();
+    Some(OffsetFit {
+        phi0: lo - v.exp(),
+        phi0_se: v.exp() * curvature_se(residual, v, n, 3),
+        beta,
+        beta_se: (r / (n - 3) as f64 / sxx).sqrt(),
+        prefactor: ln_a.exp(),
+        window_min: lo,
+        window_max: hi,
+        points: n,
+    })
+}
+
+/// `φ0` and `β` of `G'(ω, γ)` and `G''(ω, γ) ∝ (φ − φ0)^β` (Appendix A, Fig A3): per sample
+/// over its δφ grid at each (ω, γ) (φ = the sample's φJ + δφ), and their mean ± SE over samples.
+pub fn jamming_offsets(ds: &Dataset) -> Vec<Fit> {
+    let mut out = Vec::new();
+    let omegas = ds.grid(JobKind::Oscillatory, |j| j.omega);
+    let gammas = ds.grid(JobKind::Oscillatory, |j| j.gamma);
+    let mut seeds: Vec<u64> = ds.of(JobKind::Oscillatory).map(|s| s.job().seed).collect();
+    seeds.sort_unstable();
+    seeds.dedup();
+    for &omega in &omegas {
+        for &gamma in &gammas {
+            for quantity in ["storage_modulus", "loss_modulus"] {
+                let point = GridPoint { protocol: "oscillatory".into(), dphi: None, omega: Some(omega), gamma: Some(gamma) };
+                let mut rows = Vec::new();
+                for &seed in &seeds {
+                    let (phi, y): (Vec<f64>, Vec<f64>) = ds
+                        .usable(JobKind::Oscillatory)
+                        .filter(|s| {
+                            let j = s.job();
+                            j.seed == seed && j.omega == Some(omega) && j.gamma == Some(gamma)
+                        })
+                        .filter_map(|s| Some((ds.phi(seed, s.job().dphi?)?, s.number(quantity)?)))
+                        .unzip();
+                    if let Some(f) = offset_fit(&phi, &y) {
+                        rows.push((seed, f));
+                    }
+                }
+                let stats = |g: fn(&OffsetFit) -> f64| Stats::of(&rows.iter().map(|r| g(&r.1)).collect::<Vec<_>>());
+                for (seed, f) in &rows {
+                    for (parameter, value, se) in [("phi0", f.phi0, f.phi0_se), ("beta", f.beta, f.beta_se)] {
+                        out.push(offset_row(point.clone(), Some(*seed), quantity, parameter, value, se, f, NO_SAMPLES));
+                    }
+                }
+                if let Some((_, first)) = rows.first() {
+                    let (p0, b) = (stats(|f| f.phi0), stats(|f| f.beta));
+                    out.push(offset_row(point.clone(), None, quantity, "phi0", p0.mean, p0.se, first, p0));
+                    out.push(offset_row(point.clone(), None, quantity, "beta", b.mean, b.se, first, b));
+                }
+            }
+        }
+    }
+    out
+}
+
+#[allow(clippy::too_many_arguments)]
+fn offset_row(point: GridPoint, seed: Option<u64>, quantity: &str, parameter: &'static str, value: f64, se: f64, f: &OffsetFit, per_sample: Stats) -> Fit {
+    Fit {
+        point,
+        seed,
+        quantity: quantity.to_string(),
+        model: "y = A (φ − φ0)^β",
+        parameter,
+        value,
+        se,
+        prefactor: if seed.is_some() { f.prefactor } else { f64::NAN },
+        variable: "phi",
+        window_min: f.window_min,
+        window_max: f.window_max,
+        points: f.points,
+        per_sample,
+    }
+}
+
+/// A power law `y ∝ x^s` fitted to aggregated points `(x, mean)` in log-log, as a [`Fit`].
+pub fn power_law_row(point: GridPoint, quantity: &str, variable: &'static str, pts: &[(f64, f64)]) -> Option<Fit> {
+    let (x, y): (Vec<f64>, Vec<f64>) = pts.iter().copied().filter(|p| p.0 > 0.0 && p.1 > 0.0).unzip();
+    let f = fit_power_law(&x, &y, 0.0, f64::INFINITY)?;
+    Some(Fit {
+        point,
+        seed: None,
+        quantity: quantity.to_string(),
+        model: "y = A x^s",
+        parameter: "exponent",
+        value: f.slope,
+        se: f.slope_standard_error,
+        prefactor: f.prefactor,
+        variable,
+        window_min: f.t_min,
+        window_max: f.t_max,
+        points: f.points,
+        per_sample: NO_SAMPLES,
+    })
+}
+
+/// Means of a per-sample quantity over the seeds at each δφ > 0 of the jobs of `kind`.
+fn by_dphi(ds: &Dataset, kind: JobKind, value: impl Fn(&Sample) -> Option<f64>) -> Vec<(f64, f64)> {
+    ds.grid(kind, |j| j.dphi)
+        .into_iter()
+        .filter(|d| *d > 0.0)
+        .filter_map(|d| {
+            let v: Vec<f64> = ds.usable(kind).filter(|s| s.job().dphi == Some(d)).filter_map(&value).collect();
+            let st = Stats::of(&v);
+            (st.n > 0).then_some((d, st.mean))
+        })
+        .collect()
+}
+
+/// Power laws across the grid (section II and Appendix A): pressure `p ∝ δφ`, excess contact
+/// number `z − z_iso ∝ δφ^{1/2}`, `G_qs(γ → 0) ∝ δφ^{1/2}`, the onset strain `γ_s ∝ δφ`, and
+/// `ΔG'(ω) ∝ ω^{1/2}` at the smallest γ of each δφ, fitted over the frequencies where
+/// `ΔG' > G_qs` (above the onset `ω_s`, where `A ω^{1/2}` overtakes the plateau `A ω_s^{1/2}`).
+pub fn scaling_laws(ds: &Dataset, onsets: &[Fit]) -> Vec<Fit> {
+    let point = |protocol: &str| GridPoint { protocol: protocol.into(), dphi: None, omega: None, gamma: None };
+    let mut out = Vec::new();
+    let p = by_dphi(ds, JobKind::Packing, |s| s.number("pressure"));
+    out.extend(power_law_row(point("packing"), "pressure", "dphi", &p));
+    let z = by_dphi(ds, JobKind::Packing, |s| Some(s.number("z")? - s.number("z_iso")?));
+    out.extend(power_law_row(point("packing"), "z_minus_z_iso", "dphi", &z));
+    let g = by_dphi(ds, JobKind::Aqs, |s| sample_curve(s, "strain", "g_qs").and_then(|c| c.y.first().copied()));
+    out.extend(power_law_row(point("aqs"), "g_qs_linear", "dphi", &g));
+    for q in ["g_qs", "delta_storage_modulus"] {
+        let mut pts: Vec<(f64, f64)> = onsets.iter().filter(|f| f.quantity == q && f.seed.is_none()).filter_map(|f| Some((f.point.dphi?, f.value))).collect();
+        if q == "delta_storage_modulus" {
+            // one ω: the one with the most δφ values
+            let omegas: Vec<f64> = onsets.iter().filter(|f| f.quantity == q).filter_map(|f| f.point.omega).collect();
+            let best = omegas.iter().copied().max_by_key(|w| omegas.iter().filter(|x| *x == w).count());
+            pts = onsets.iter().filter(|f| f.quantity == q && f.point.omega == best).filter_map(|f| Some((f.point.dphi?, f.value))).collect();
+            let Some(w) = best else { continue };
+            out.extend(power_law_row(GridPoint { omega: Some(w), ..point("oscillatory") }, "gamma_s_delta_storage_modulus", "dphi", &pts));
+        } else {
+            out.extend(power_law_row(point("aqs"), "gamma_s_g_qs", "dphi", &pts));
+        }
+    }
+    let delta = aggregate::aggregate(&delta_storage_samples(ds));
+    let gamma0 = ds.grid(JobKind::Oscillatory, |j| j.gamma).first().copied();
+    for dphi in ds.grid(JobKind::Oscillatory, |j| j.dphi).into_iter().filter(|d| *d > 0.0) {
+        let pts: Vec<(f64, f64)> =
+            delta.iter().filter(|a| a.point.dphi == Some(dphi) && a.point.gamma == gamma0).filter_map(|a| Some((a.point.omega?, a.stats.mean))).collect();
+        let g_qs: Vec<f64> = ds
+            .usable(JobKind::Aqs)
+            .filter(|a| a.job().dphi == Some(dphi))
+            .filter_map(|a| quasi_static_modulus_at(a, gamma0?))
+            .collect();
+        let g_qs = Stats::of(&g_qs).mean;
+        let above: Vec<(f64, f64)> = pts.iter().copied().filter(|p| !(g_qs > 0.0) || p.1 > g_qs).collect();
+        out.extend(power_law_row(GridPoint { dphi: Some(dphi), gamma: gamma0, ..point("oscillatory") }, "delta_storage_modulus", "omega", &above));
+    }
+    out
+}
+
+/// `G*_FT(ω) − G(∞)` of one step sample (paper eqn 7 and Fig 2): the Fourier transform of its
+/// `ΔG(t) = G(t) − G(∞)`; `(ΔG'_FT, G''_FT)`.
+pub fn fourier_delta_modulus(step: &Sample, omega: f64) -> Option<(f64, f64)> {
+    let (t, g) = (step.series("time"), step.series("g_t"));
+    let g_inf = step.number("g_inf")?;
+    if t.is_empty() || t.len() != g.len() {
+        return None;
+    }
+    let dg: Vec<f64> = g.iter().map(|x| x - g_inf).collect();
+    let (gp, gpp) = complex_modulus(g_inf, t, &dg, omega);
+    Some((gp - g_inf, gpp))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn crossover_fit_recovers_the_onset_strain() {
+        // G0 = 0.3, γ_s = 2e-5 on a log grid 1e-9 … 1e-2, then hardening beyond the minimum
+        let x: Vec<f64> = (0..=70).map(|i| 1e-9 * 10f64.powf(i as f64 / 10.0)).collect();
+        let mut y: Vec<f64> = x.iter().map(|g| 0.3 / (1.0 + g / 2e-5).sqrt()).collect();
+        let n = y.len();
+        y[n - 1] = 1.0; // hardening: excluded (beyond the minimum)
+        let f = crossover_fit(&x, &y).unwrap();
+        assert!((f.onset / 2e-5 - 1.0).abs() < 1e-6, "{f:?}");
+        assert!((f.g0 / 0.3 - 1.0).abs() < 1e-8);
+        assert_eq!(f.points, n - 1);
+        assert!(f.window_max < 1e-2);
+        // ±5 % multiplicative noise: γ_s within 20 %, a finite error bar
+        let noisy: Vec<f64> = y.iter().enumerate().map(|(i, v)| v * (1.0 + 0.05 * ((i * 7919 % 13) as f64 / 6.0 - 1.0))).collect();
+        let f = crossover_fit(&x, &noisy).unwrap();
+        assert!((f.onset / 2e-5 - 1.0).abs() < 0.2 && f.onset_se.is_finite() && f.onset_se > 0.0, "{f:?}");
+        // a pure plateau has no crossover inside the data
+        assert!(crossover_fit(&x[..30], &vec![0.3; 30]).is_none());
+    }
+
+    #[test]
+    fn offset_fit_recovers_phi0_and_beta() {
+        let phi = [0.838, 0.840, 0.842, 0.845, 0.850, 0.86];
+        let y: Vec<f64> = phi.iter().map(|p: &f64| 2.0 * (p - 0.835f64).powf(1.2)).collect();
+        let f = offset_fit(&phi, &y).unwrap();
+        assert!((f.phi0 - 0.835).abs() < 1e-7, "{f:?}");
+        assert!((f.beta - 1.2).abs() < 1e-5 && (f.prefactor - 2.0).abs() < 1e-4);
+        assert_eq!((f.points, f.window_min, f.window_max), (6, 0.838, 0.86));
+        // zeros below φ0 are left out, too few points is no fit
+        let mut y0 = y.clone();
+        y0[0] = 0.0;
+        assert_eq!(offset_fit(&phi, &y0).unwrap().points, 5);
+        assert!(offset_fit(&phi[..3], &y[..3]).is_none());
+    }
+
+    #[test]
+    fn fourier_of_a_debye_relaxation() {
+        // ΔG = e^{−t}: ΔG' = ω²/(1 + ω²), G'' = ω/(1 + ω²)
+        let t: Vec<f64> = (0..=400).map(|i| if i == 0 { 0.0 } else { 1e-3 * 10f64.powf(i as f64 / 80.0) }).collect();
+        let mut s = Sample::default();
+        s.series.insert("time".into(), t.clone());
+        s.series.insert("g_t".into(), t.iter().map(|x| 0.5 + (-x).exp()).collect());
+        s.numbers.insert("g_inf".into(), 0.5);
+        s.job = Some(crate::engine::store::JobRecord {
+            kind: JobKind::Step,
+            seed: 1,
+            dphi: None,
+            gamma: None,
+            omega: None,
+            state: "succeeded".into(),
+            result_path: None,
+            scalars: Default::default(),
+        });
+        let (dg, gpp) = fourier_delta_modulus(&s, 1.0).unwrap();
+        assert!((dg - 0.5).abs() < 1e-3 && (gpp - 0.5).abs() < 1e-3, "{dg} {gpp}");
+    }
+}
