@@ -128,10 +128,12 @@ enum Command {
     },
     /// Aggregated results of a campaign: moduli, averaged curves or fits (table, CSV, JSON).
     Query(cli::query::QueryArgs),
-    /// Draw one of the paper's figures from a campaign (SVG).
+    /// Draw one of the paper's figures from a campaign (SVG or PNG).
     Plot(cli::plot::PlotArgs),
     /// Write a self-contained HTML report of a campaign (figures, tables, fits, status).
     Report(cli::report::ReportArgs),
+    /// Run (or resume) the validation campaign and regenerate docs/VALIDATION.md with its figures.
+    Validate(cli::validate::ValidateArgs),
     /// Submit a campaign, work until it is done and print the aggregated moduli table.
     Run {
         /// Campaign file (TOML).
@@ -162,6 +164,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         Command::Query(a) => cli::query::run(&a),
         Command::Plot(a) => cli::plot::run(&a),
         Command::Report(a) => cli::report::run(&a),
+        Command::Validate(a) => cli::validate::run(&a),
     }
 }
 

@@ -221,3 +221,26 @@ fn the_report_contains_every_figure_and_table() {
     assert!(html.contains("id=\"provenance\"") && html.contains("name = &quot;aggregation&quot;"));
     assert!(!html.contains("<script src") && !html.contains("<link"));
 }
+
+#[test]
+fn validate_regenerates_the_validation_page() {
+    let c = campaign();
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("validation-notes.md"), "## Discussion\n\nhand-written notes\n").unwrap();
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/campaigns/aggregation.toml");
+    let o = jamrheo(&["validate", file.to_str().unwrap(), "--out", dir.path().to_str().unwrap(), "--threads", "1"], &c.db);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    let md = std::fs::read_to_string(dir.path().join("VALIDATION.md")).unwrap();
+    assert!(md.contains("| § | quantity | paper or literature (source) | ours ± SE | criterion | agrees? |"));
+    // p ∝ δφ holds even at N = 32 (a = 1.04 ± 0.01 when this test was written)
+    let row = md.lines().find(|l| l.contains("p ∝ δφ^a")).expect("pressure row");
+    assert!(row.ends_with("| yes |"), "{row}");
+    // rows without data say so instead of passing
+    assert!(md.lines().any(|l| l.contains("G_qs(γ → 0)") && l.ends_with("| not measured |")));
+    for f in FIGURES {
+        assert!(md.contains(&format!("(validation/fig-{f}.svg)")), "figure {f}");
+        assert!(std::fs::read_to_string(dir.path().join(format!("validation/fig-{f}.svg"))).unwrap().starts_with("<svg"));
+    }
+    assert!(md.trim_end().ends_with("hand-written notes"), "the notes are appended");
+}

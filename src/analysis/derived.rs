@@ -554,7 +554,7 @@ pub fn scaling_laws(ds: &Dataset, onsets: &[Fit]) -> Vec<Fit> {
             .filter_map(|a| quasi_static_modulus_at(a, gamma0?))
             .collect();
         let g_qs = Stats::of(&g_qs).mean;
-        let above: Vec<(f64, f64)> = pts.iter().copied().filter(|p| !(g_qs > 0.0) || p.1 > g_qs).collect();
+        let above: Vec<(f64, f64)> = pts.iter().copied().filter(|p| g_qs.is_nan() || g_qs <= 0.0 || p.1 > g_qs).collect();
         out.extend(power_law_row(GridPoint { dphi: Some(dphi), gamma: gamma0, ..point("oscillatory") }, "delta_storage_modulus", "omega", &above));
     }
     out

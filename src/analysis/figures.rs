@@ -258,6 +258,10 @@ fn grouped(
     }).collect()
 }
 
+/// A grid-point predicate and a per-point factor (Figs 4, 5).
+type Keep = Box<dyn Fn(&GridPoint) -> bool>;
+type Scale = fn(&GridPoint) -> f64;
+
 fn without_gamma(p: &GridPoint) -> GridPoint {
     GridPoint { gamma: None, ..p.clone() }
 }
@@ -378,7 +382,7 @@ pub fn figure(id: &str, ds: &Dataset, sel: Selection) -> Result<Figure, FigureEr
             ("Fig 3: the φ–γ map of ΔG'".into(), 1, 1, vec![p])
         }
         "4" | "5" => {
-            let (keep, scale_e, scale_f, title): (Box<dyn Fn(&GridPoint) -> bool>, fn(&GridPoint) -> f64, fn(&GridPoint) -> f64, String) = if *id == "4" {
+            let (keep, scale_e, scale_f, title): (Keep, Scale, Scale, String) = if *id == "4" {
                 let gamma = ds.grid(JobKind::Step, |j| j.gamma).first().copied();
                 (
                     Box::new(move |p: &GridPoint| p.protocol == "step" && p.gamma == gamma),

@@ -11,3 +11,4 @@ pub mod harmonics;
 pub mod dataset;
 pub mod derived;
 pub mod figures;
+pub mod validation;

@@ -19,6 +19,7 @@ pub mod retry;
 pub mod run;
 pub mod status;
 pub mod submit;
+pub mod validate;
 pub mod work;
 
 use jamrheo::kernel::Observables;

@@ -312,7 +312,7 @@ impl JobProtocol for PackingJob {
             phi_j: Some(phi_j),
             dphi: Some(packing.dphi),
             seed: Some(seed),
-            observables: Some(observables.clone()),
+            observables: Some(observables),
             parameters,
         };
         write_packing(&ctx.result_path, &file).map_err(JobError::io)?;
