@@ -81,11 +81,6 @@ impl Dataset {
         Ok(Self { samples })
     }
 
-    /// Every job record.
-    pub fn jobs(&self) -> Vec<JobRecord> {
-        self.samples.iter().map(|s| s.job().clone()).collect()
-    }
-
     /// The samples of `kind`.
     pub fn of(&self, kind: JobKind) -> impl Iterator<Item = &Sample> {
         self.samples.iter().filter(move |s| s.job().kind == kind)
