@@ -47,6 +47,21 @@ fn quasi_static_modulus_is_constant_in_linear_response() {
 }
 
 #[test]
+fn a_run_cut_at_t_max_completes_its_terminal_state_by_minimisation() {
+    let cfg = packing(1e-3);
+    let full = step_strain(StepParameters::new(1e-6), cfg.clone()).unwrap();
+    let cut = step_strain(StepParameters { t_max: 20.0, ..StepParameters::new(1e-6) }, cfg).unwrap();
+    assert!(cut.converged && cut.terminal_by_minimization);
+    assert!(cut.terminal().mean_force < 1e-14);
+    // the curve ends at t_max (the terminal sample is the minimised state)
+    let last_dynamic = cut.samples[cut.samples.len() - 2].time;
+    assert!(last_dynamic <= 20.0 + 1e-9, "{last_dynamic}");
+    // linear response: one basin, so the same G(∞) as the run to convergence
+    let (a, b) = (cut.terminal().modulus, full.terminal().modulus);
+    assert!((a - b).abs() < 1e-6 * b, "G(∞) {a} vs {b}");
+}
+
+#[test]
 fn step_strain_relaxes_to_the_quasi_static_modulus_without_drift() {
     for dphi in [1e-2, 1e-3] {
         let cfg = packing(dphi);

@@ -2,7 +2,8 @@
 //!
 //! prepare(seed) → packing(seed, δφ) → aqs(seed, δφ), oscillatory(seed, δφ, ω, γ),
 //! step(seed, δφ, γ) → modes(seed, δφ, γ). A job's key is the SHA-256 of its kind, the kernel
-//! version ([`crate::KERNEL_VERSION`]), its canonical parameters (serde JSON of the typed
+//! version ([`crate::KERNEL_VERSION`]), the protocol's revision
+//! ([`JobKind::protocol_revision`], when above 1), its canonical parameters (serde JSON of the typed
 //! parameter struct: fixed field order, round-trip-exact floats) and its inputs' keys, so equal
 //! work has equal keys whichever campaign asks for it: resubmitting adds nothing, extending a
 //! grid adds exactly the new slice, and overlapping campaigns share jobs. Jobs come out in
@@ -51,6 +52,17 @@ impl JobKind {
             JobKind::Oscillatory => "oscillatory",
             JobKind::Step => "step",
             JobKind::Modes => "modes",
+        }
+    }
+
+    /// Revision of the protocol's semantics beyond the kernel's: raised when a protocol's
+    /// results change for the same parameters, so cached results of the old semantics are not
+    /// reused. Part of the key only when above 1 (keys of unrevised protocols stay as they were).
+    /// Step 2: a run that reaches `t_max` unconverged completes `O(∞)` by FIRE.
+    pub fn protocol_revision(self) -> u32 {
+        match self {
+            JobKind::Step => 2,
+            _ => 1,
         }
     }
 }
@@ -145,13 +157,17 @@ pub struct JobSpec {
     pub inputs: Vec<String>,
 }
 
-/// The job key: SHA-256 over kind, kernel version, canonical parameters and input keys.
+/// The job key: SHA-256 over kind, kernel version, protocol revision (when above 1),
+/// canonical parameters and input keys.
 pub fn job_key(kind: JobKind, parameters: &str, inputs: &[String]) -> String {
     let mut h = Sha256::new();
     h.update(b"jamrheo-job-v1\0");
     h.update(kind.as_str().as_bytes());
     h.update(b"\0kernel=");
     h.update(crate::KERNEL_VERSION.as_bytes());
+    if kind.protocol_revision() > 1 {
+        h.update(format!("\0revision={}", kind.protocol_revision()).as_bytes());
+    }
     h.update(b"\0");
     h.update(parameters.as_bytes());
     for i in inputs {

@@ -17,6 +17,9 @@
 //! below `stall_force` and decayed by less than half over the last decade of time, the run
 //! is declared stalled and the terminal state `O(∞)` is completed by FIRE at fixed strain
 //! (inertia carries it below the floor); `terminal_by_minimization` records this.
+//! A run that reaches `t_max` first is completed the same way: the recorded curve ends at
+//! `t_max` and `O(∞)` is the minimum FIRE reaches from there (the slowest mode, `λ_min ≈ 1e-5`
+//! at N = 256 and δφ = 1e-4, needs `t ≈ 10⁶–10⁷` of Euler dynamics to reach mean |F| < 1e-14).
 //! The post-step and relaxed configurations are kept (the mode analysis needs both).
 //!
 //! Default `Δt = 0.05 t0`. Euler's error is first order: measured at N = 128 (δφ = 1e-3 and
@@ -362,7 +365,8 @@ impl StateMachine for StepState {
             }
         }
         let mut by_minimization = false;
-        if stalled {
+        let out_of_time = !converged && !stalled && self.steps >= max_steps;
+        if stalled || out_of_time {
             // complete O(∞) by FIRE at fixed strain (module docs); displacements follow
             let before = self.configuration.clone();
             let fire = FireParameters { mean_force_tolerance: p.mean_force_tolerance, ..FireParameters::default() };
