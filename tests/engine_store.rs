@@ -26,7 +26,7 @@ async fn a_database_created_by_the_first_migration_opens_and_migrates() {
     // a database as the first release created it: only migrations/0001_*.sql applied
     let first = dir.path().join("migrations");
     std::fs::create_dir(&first).unwrap();
-    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("migrations");
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("migrations/sqlite");
     let mut names: Vec<_> = std::fs::read_dir(&src).unwrap().map(|e| e.unwrap().file_name()).collect();
     names.sort();
     assert!(names.len() >= 2, "the test needs a later migration to apply");

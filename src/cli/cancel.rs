@@ -11,7 +11,7 @@ pub fn run(db_args: &DbArgs, campaign: Option<&str>, all: bool) -> Result<()> {
         bail!("cancel needs --campaign NAME or --all");
     }
     let rt = db::runtime()?;
-    let store = db::open(&rt, &db_args.db)?;
+    let store = db::open(&rt, db_args)?;
     let n = rt.block_on(store.cancel(campaign))?;
     rt.block_on(store.close());
     println!("cancelled {n} jobs");

@@ -1,22 +1,49 @@
-//! Shared pieces of the engine subcommands: the `--db` flag (env `JAMRHEO_DB`), the data
-//! directory beside the database, the tokio runtime (database and heartbeats only), and
-//! opening the store.
+//! Shared pieces of the engine subcommands: the `--db` flag (env `JAMRHEO_DB`: an SQLite file
+//! or a `postgres://` URL), the data directory (`--data`, env `JAMRHEO_DATA`; beside an
+//! SQLite file by default), the tokio runtime (database and heartbeats only), and opening
+//! the store through the library's factory.
 
-use anyhow::{Context, Result};
-use jamrheo::engine::store::sqlite::SqliteStore;
-use std::path::{Path, PathBuf};
+use anyhow::{bail, Context, Result};
+use jamrheo::engine::store::{open_store, Location, Store};
+use std::path::PathBuf;
 
 /// The job database.
 #[derive(clap::Args, Clone, Debug)]
 pub struct DbArgs {
-    /// Job database (SQLite, on a local disk); result files go to `<db stem>.data/` beside it.
+    /// Job database: an SQLite file on a local disk, or postgres://user@host[:port]/db for
+    /// workers on many nodes.
     #[arg(long, env = "JAMRHEO_DB", default_value = "jamrheo.db")]
-    pub db: PathBuf,
+    pub db: String,
+    /// Directory of result and checkpoint files (default: `<db stem>.data/` beside an SQLite
+    /// file; required with PostgreSQL, on a file system every worker sees).
+    #[arg(long, env = "JAMRHEO_DATA")]
+    pub data: Option<PathBuf>,
 }
 
-/// `./jamrheo.db` → `./jamrheo.data`.
-pub fn data_dir(db: &Path) -> PathBuf {
-    db.with_extension("data")
+impl DbArgs {
+    /// Where the store lives.
+    pub fn location(&self) -> Location {
+        Location::parse(&self.db)
+    }
+
+    /// The data directory: `--data`, else beside the SQLite file (`./jamrheo.db` → `./jamrheo.data`).
+    pub fn data_dir(&self) -> Result<PathBuf> {
+        match (&self.data, self.location().default_data_dir()) {
+            (Some(d), _) => Ok(d.clone()),
+            (None, Some(d)) => Ok(d),
+            (None, None) => bail!("--data is required with a PostgreSQL database (a directory every worker sees; env JAMRHEO_DATA)"),
+        }
+    }
+
+    /// Whether the database exists (a server is assumed to).
+    pub fn exists(&self) -> bool {
+        self.location().exists()
+    }
+
+    /// For messages (no password).
+    pub fn display(&self) -> String {
+        self.location().display()
+    }
 }
 
 /// A small runtime: the kernels run on their own OS threads.
@@ -29,6 +56,6 @@ pub fn runtime() -> Result<tokio::runtime::Runtime> {
 }
 
 /// Opens (creating and migrating) the store.
-pub fn open(rt: &tokio::runtime::Runtime, db: &Path) -> Result<SqliteStore> {
-    rt.block_on(SqliteStore::open(db)).with_context(|| format!("opening {}", db.display()))
+pub fn open(rt: &tokio::runtime::Runtime, db: &DbArgs) -> Result<Store> {
+    rt.block_on(open_store(&db.db)).with_context(|| format!("opening {}", db.display()))
 }

@@ -6,7 +6,7 @@
 //! Figures: `1` = G'(ω) (oscillatory), `4` = ΔG(t), ΔE(t), F(t), δr(t) (step, with G(∞), E(∞) subtracted as in the fits), `a1b` = G_qs(γ)
 //! (quasi-static). Every data point is one `<circle>` in the SVG.
 
-use super::db::{self, DbArgs};
+use super::db::DbArgs;
 use super::query::{self, CurveAggregate};
 use anyhow::{anyhow, bail, Result};
 use jamrheo::analysis::aggregate;
@@ -210,8 +210,8 @@ pub fn run(a: &PlotArgs) -> Result<()> {
     if !FIGURES.contains(&figure.as_str()) {
         bail!("unknown figure {:?}; this build draws: {}", a.figure, FIGURES.join(", "));
     }
-    let jobs = query::jobs(&a.db.db, &a.campaign, &JobFilter::default())?;
-    let (svg, n) = render(&figure, &db::data_dir(&a.db.db), &jobs)?;
+    let jobs = query::jobs(&a.db, &a.campaign, &JobFilter::default())?;
+    let (svg, n) = render(&figure, &a.db.data_dir()?, &jobs)?;
     jamrheo::io::atomic::replace_atomically(&a.out, |tmp| std::fs::write(tmp, &svg)).map_err(|m| anyhow!("{}: {m}", a.out.display()))?;
     eprintln!("figure {figure}: {n} data points → {}", a.out.display());
     Ok(())

@@ -202,9 +202,9 @@ pub fn filter(protocol: Option<&str>, filter: Option<&str>) -> Result<JobFilter>
 }
 
 /// The jobs of a campaign matching `f`.
-pub fn jobs(db_path: &Path, campaign: &str, f: &JobFilter) -> Result<Vec<JobRecord>> {
+pub fn jobs(db_args: &DbArgs, campaign: &str, f: &JobFilter) -> Result<Vec<JobRecord>> {
     let rt = db::runtime()?;
-    let store = db::open(&rt, db_path)?;
+    let store = db::open(&rt, db_args)?;
     let jobs = rt.block_on(store.campaign_jobs(campaign, f))?;
     rt.block_on(store.close());
     Ok(jobs)
@@ -423,14 +423,14 @@ pub fn fits_table(fits: &[CurveFit]) -> Table {
 /// `jamrheo query`.
 pub fn run(a: &QueryArgs) -> Result<()> {
     let f = filter(a.protocol.as_deref(), a.filter.as_deref())?;
-    let jobs = jobs(&a.db.db, &a.campaign, &f)?;
+    let jobs = jobs(&a.db, &a.campaign, &f)?;
     if jobs.is_empty() {
         bail!("campaign {}: no job matches the filter", a.campaign);
     }
     let table = match a.what {
         What::Moduli => moduli_table(&jobs),
-        What::Curves => curves_table(&curves(&db::data_dir(&a.db.db), &jobs).context("reading result files")?),
-        What::Fits => fits_table(&fits(&curves(&db::data_dir(&a.db.db), &jobs).context("reading result files")?)),
+        What::Curves => curves_table(&curves(&a.db.data_dir()?, &jobs).context("reading result files")?),
+        What::Fits => fits_table(&fits(&curves(&a.db.data_dir()?, &jobs).context("reading result files")?)),
     };
     print!("{}", table.render(a.format));
     Ok(())

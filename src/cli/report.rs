@@ -54,12 +54,12 @@ fn html_table(id: &str, t: &Table) -> String {
 /// `jamrheo report`.
 pub fn run(a: &ReportArgs) -> Result<()> {
     let rt = db::runtime()?;
-    let store = db::open(&rt, &a.db.db)?;
+    let store = db::open(&rt, &a.db)?;
     let jobs = rt.block_on(store.campaign_jobs(&a.campaign, &JobFilter::default()))?;
     let status = rt.block_on(store.status(Some(&a.campaign)))?;
     let (file, definition) = rt.block_on(store.campaign_definition(&a.campaign))?;
     rt.block_on(store.close());
-    let data_dir = db::data_dir(&a.db.db);
+    let data_dir = a.db.data_dir()?;
 
     let mut st = Table { columns: vec!["protocol", "state", "jobs"], rows: Vec::new() };
     for (kind, states) in &status.kinds {
@@ -122,7 +122,7 @@ pub fn run(a: &ReportArgs) -> Result<()> {
         "<h2>Provenance</h2><p id=\"provenance\">jamrheo {} (kernel {}), database {}, campaign file {}</p><pre>{}</pre>\n</body></html>\n",
         env!("CARGO_PKG_VERSION"),
         jamrheo::KERNEL_VERSION,
-        esc(&a.db.db.display().to_string()),
+        esc(&a.db.display()),
         esc(&file),
         esc(&definition)
     );

@@ -9,7 +9,7 @@ use jamrheo::engine::worker;
 /// `jamrheo resume`.
 pub fn run(db_args: &DbArgs, max_crashes: i64) -> Result<()> {
     let rt = db::runtime()?;
-    let store = db::open(&rt, &db_args.db)?;
+    let store = db::open(&rt, db_args)?;
     let leases = rt.block_on(worker::reclaim(&store, &worker::hostname(), max_crashes, None))?;
     let retried = rt.block_on(store.requeue_retryable())?;
     rt.block_on(store.close());

@@ -11,7 +11,7 @@ pub fn run(db_args: &DbArgs, failed: bool, campaign: Option<&str>) -> Result<()>
         bail!("retry needs --failed (requeue failed and dead jobs)");
     }
     let rt = db::runtime()?;
-    let store = db::open(&rt, &db_args.db)?;
+    let store = db::open(&rt, db_args)?;
     let n = rt.block_on(store.retry_failed(campaign))?;
     rt.block_on(store.close());
     println!("requeued {n} failed or dead jobs");

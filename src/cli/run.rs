@@ -110,7 +110,7 @@ pub fn run(file: &Path, a: &WorkArgs) -> Result<()> {
     let (c, report) = super::submit::submit(&rt, file, &a.db)?;
     eprintln!("campaign {}: {} jobs, {} new", report.campaign, report.jobs, report.new_jobs);
     let summary = super::work::work(&rt, a)?;
-    let store = db::open(&rt, &a.db.db)?;
+    let store = db::open(&rt, &a.db)?;
     let rows = rt.block_on(store.campaign_results(&c.name))?;
     let status = rt.block_on(store.status(Some(&c.name)))?;
     rt.block_on(store.close());

@@ -110,7 +110,7 @@ pub fn options(a: &WorkArgs) -> Result<WorkerOptions> {
     if !(1..=1024).contains(&threads) {
         bail!("--threads = {threads} is out of range (allowed: 1 … 1024)");
     }
-    let mut o = WorkerOptions::new(db::data_dir(&a.db.db));
+    let mut o = WorkerOptions::new(a.db.data_dir()?);
     o.threads = threads;
     o.checkpoint_interval = Duration::from_secs_f64(a.checkpoint_interval);
     o.lease_ttl = Duration::from_secs_f64(a.lease_ttl);
@@ -122,7 +122,7 @@ pub fn options(a: &WorkArgs) -> Result<WorkerOptions> {
 pub fn work(rt: &tokio::runtime::Runtime, a: &WorkArgs) -> Result<WorkSummary> {
     let o = options(a)?;
     std::fs::create_dir_all(&o.data_dir)?;
-    let store = Arc::new(db::open(rt, &a.db.db)?);
+    let store = Arc::new(db::open(rt, &a.db)?);
     let remaining = rt.block_on(store.remaining(&worker::supported_kinds()))?;
     let bars = Arc::new(Bars::new(o.threads, remaining.max(0) as u64));
     let stop = Arc::new(AtomicBool::new(false));

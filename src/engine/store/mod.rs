@@ -2,18 +2,22 @@
 //! narrow interface the worker and the CLI use (submit a graph, claim, heartbeat, complete,
 //! fail, release, reclaim, status); [`sqlite::SqliteStore`] implements it on one SQLite file
 //! (WAL, one writer connection + a read pool, `BEGIN IMMEDIATE` writes, claims in one
-//! `UPDATE … RETURNING`). A PostgreSQL store for multi-node runs would implement the same
-//! trait (`FOR UPDATE SKIP LOCKED` claims); nothing outside this module names SQLite.
+//! `UPDATE … RETURNING`), [`postgres::PgStore`] on a PostgreSQL server for multi-node runs
+//! (claims with `FOR UPDATE SKIP LOCKED`). [`open_store`] picks the backend from the database
+//! location (`postgres://…` or a file path) and returns a [`Store`]; nothing outside this
+//! module names sqlx.
 //!
 //! States: pending → running → succeeded | failed (retryable → pending) | dead (crash limit)
 //! | blocked (an input failed) | cancelled. See docs/engine.md.
 
+mod common;
+pub mod postgres;
 pub mod sqlite;
 
 use super::campaign::Campaign;
 use super::graph::{JobKind, JobSpec};
 use serde::Serialize;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
 use std::future::Future;
 use std::time::Duration;
 use thiserror::Error;
@@ -27,6 +31,9 @@ pub enum StoreError {
     /// A migration failed.
     #[error("database migration: {0}")]
     Migrate(#[from] sqlx::migrate::MigrateError),
+    /// PostgreSQL refused the connection or the URL is malformed.
+    #[error("{url}: cannot connect to PostgreSQL: {message}")]
+    Connect { url: String, message: String },
     /// The database lies on a network file system (SQLite locking is unreliable there).
     #[error("{path}: the database is on a network file system ({fs}); SQLite locking is not reliable there — put it on a local disk (--db or JAMRHEO_DB)")]
     NetworkFileSystem { path: String, fs: String },
@@ -279,5 +286,329 @@ impl JobFilter {
             }
         }
         Ok(f)
+    }
+}
+
+/// Rows of the count query of a status report: (kind, state, jobs, total wall seconds).
+pub(crate) type StateCount = (String, String, i64, f64);
+
+/// Assembles a status report from the backend's counts (shared by both backends).
+pub(crate) fn status_report(
+    campaign: Option<&str>,
+    rows: &[StateCount],
+    succeeded_last_hour: i64,
+    last_10min: i64,
+    active_threads: i64,
+    failures: Vec<FailureGroup>,
+) -> StatusReport {
+    let mut states: BTreeMap<String, i64> = STATES.iter().map(|s| (s.to_string(), 0)).collect();
+    let mut kinds: BTreeMap<String, BTreeMap<String, i64>> = BTreeMap::new();
+    let mut time: BTreeMap<String, (i64, f64)> = BTreeMap::new();
+    let mut remaining: BTreeMap<String, i64> = BTreeMap::new();
+    for (kind, state, count, seconds) in rows {
+        *states.entry(state.clone()).or_default() += count;
+        let per = kinds.entry(kind.clone()).or_insert_with(|| STATES.iter().map(|s| (s.to_string(), 0)).collect());
+        *per.entry(state.clone()).or_default() += count;
+        if state == "succeeded" {
+            time.insert(kind.clone(), (*count, *seconds));
+        }
+        if state == "pending" || state == "running" {
+            *remaining.entry(kind.clone()).or_default() += count;
+        }
+    }
+    let mean_job_seconds: BTreeMap<String, f64> =
+        time.iter().filter(|(_, (n, _))| *n > 0).map(|(k, (n, s))| (k.clone(), s / *n as f64)).collect();
+    let overall_mean = {
+        let (n, s) = time.values().fold((0i64, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
+        (n > 0).then(|| s / n as f64)
+    };
+    let eta_seconds = if remaining.values().sum::<i64>() == 0 {
+        Some(0.0)
+    } else {
+        let mut total = 0.0;
+        let mut known = true;
+        for (k, n) in &remaining {
+            match mean_job_seconds.get(k).copied().or(overall_mean) {
+                Some(t) => total += t * *n as f64,
+                None => known = false,
+            }
+        }
+        known.then(|| total / active_threads.max(1) as f64)
+    };
+    StatusReport {
+        campaign: campaign.map(str::to_string),
+        states,
+        kinds,
+        mean_job_seconds,
+        succeeded_last_hour,
+        throughput_per_hour: last_10min as f64 * 6.0,
+        active_threads,
+        eta_seconds,
+        failures,
+    }
+}
+
+/// A job of a submission that is new to the database.
+pub(crate) struct NewJob<'a> {
+    pub job: &'a JobSpec,
+    /// Inputs not yet succeeded.
+    pub deps_left: i64,
+    /// Why it starts blocked (an input failed, died, was blocked or cancelled).
+    pub blocked: Option<String>,
+}
+
+/// The jobs of `jobs` not in `existing` (key → (state, kind)), with their counters (inputs
+/// must come before their dependants).
+pub(crate) fn plan_submission<'a>(
+    jobs: &'a [JobSpec],
+    existing: &HashMap<String, (String, String)>,
+) -> Result<Vec<NewJob<'a>>, StoreError> {
+    let mut fresh: Vec<NewJob> = Vec::new();
+    let mut fresh_state: HashMap<&str, bool> = HashMap::new(); // key → blocked
+    for j in jobs {
+        if existing.contains_key(&j.key) || fresh_state.contains_key(j.key.as_str()) {
+            continue;
+        }
+        let mut deps_left = 0;
+        let mut blocked = None;
+        for i in &j.inputs {
+            match (existing.get(i), fresh_state.get(i.as_str())) {
+                (Some((state, kind)), _) => {
+                    if state != "succeeded" {
+                        deps_left += 1;
+                    }
+                    if ["failed", "dead", "blocked", "cancelled"].contains(&state.as_str()) && blocked.is_none() {
+                        blocked = Some(format!("input {kind} {} is {state}", &i[..12]));
+                    }
+                }
+                (None, Some(b)) => {
+                    deps_left += 1;
+                    if *b && blocked.is_none() {
+                        blocked = Some(format!("input {} is blocked", &i[..12]));
+                    }
+                }
+                (None, None) => return Err(StoreError::Invalid(format!("job {} lists input {i} before it", j.key))),
+            }
+        }
+        fresh_state.insert(j.key.as_str(), blocked.is_some());
+        fresh.push(NewJob { job: j, deps_left, blocked });
+    }
+    Ok(fresh)
+}
+
+/// A campaign as exported to a shard.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CampaignRow {
+    pub name: String,
+    pub file: String,
+    pub definition: String,
+}
+
+/// A job with everything a self-contained shard (or a merge back) needs.
+#[derive(Clone, Debug, PartialEq)]
+pub struct JobRow {
+    pub key: String,
+    pub kind: String,
+    pub seed: i64,
+    pub dphi: Option<f64>,
+    pub gamma: Option<f64>,
+    pub omega: Option<f64>,
+    pub parameters: String,
+    /// `pending` (to run) or `succeeded` (an input, with its result).
+    pub state: String,
+    pub attempts: i64,
+    pub wall_seconds: f64,
+    pub result_path: Option<String>,
+    pub provenance: Option<String>,
+    /// Input keys.
+    pub inputs: Vec<String>,
+    /// Names of the campaigns that list it.
+    pub campaigns: Vec<String>,
+    /// Scalar results (succeeded jobs).
+    pub scalars: Vec<(String, f64)>,
+}
+
+/// Where a job store lives: a PostgreSQL URL or an SQLite file.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Location {
+    /// `postgres://…` or `postgresql://…`.
+    Postgres(String),
+    /// A file path (or `sqlite://PATH`).
+    Sqlite(std::path::PathBuf),
+}
+
+impl Location {
+    /// Parses a `--db` value.
+    pub fn parse(db: &str) -> Self {
+        if db.starts_with("postgres://") || db.starts_with("postgresql://") {
+            Location::Postgres(db.to_string())
+        } else {
+            Location::Sqlite(std::path::PathBuf::from(db.strip_prefix("sqlite://").unwrap_or(db)))
+        }
+    }
+
+    /// The data directory beside an SQLite file (`X.db` → `X.data`); none for a server.
+    pub fn default_data_dir(&self) -> Option<std::path::PathBuf> {
+        match self {
+            Location::Sqlite(p) => Some(p.with_extension("data")),
+            Location::Postgres(_) => None,
+        }
+    }
+
+    /// Whether the database already exists (a server is assumed to).
+    pub fn exists(&self) -> bool {
+        match self {
+            Location::Sqlite(p) => p.exists(),
+            Location::Postgres(_) => true,
+        }
+    }
+
+    /// For messages: the path, or the URL without its password.
+    pub fn display(&self) -> String {
+        match self {
+            Location::Sqlite(p) => p.display().to_string(),
+            Location::Postgres(u) => postgres::redact(u),
+        }
+    }
+}
+
+/// An open job store of either backend.
+#[derive(Clone)]
+pub enum Store {
+    Sqlite(sqlite::SqliteStore),
+    Postgres(postgres::PgStore),
+}
+
+/// Opens (creating and migrating) the store at `db`: `postgres://…` is PostgreSQL, anything
+/// else an SQLite file.
+pub async fn open_store(db: &str) -> Result<Store, StoreError> {
+    match Location::parse(db) {
+        Location::Postgres(url) => Ok(Store::Postgres(postgres::PgStore::open(&url).await?)),
+        Location::Sqlite(path) => Ok(Store::Sqlite(sqlite::SqliteStore::open(&path).await?)),
+    }
+}
+
+macro_rules! both {
+    ($self:ident, $s:ident => $e:expr) => {
+        match $self {
+            Store::Sqlite($s) => $e,
+            Store::Postgres($s) => $e,
+        }
+    };
+}
+
+impl Store {
+    /// Closes the connections.
+    pub async fn close(&self) {
+        both!(self, s => s.close().await)
+    }
+    /// Every job as (key, kind, state, attempts, result_path).
+    pub async fn jobs(&self) -> Result<Vec<(String, String, String, i64, Option<String>)>, StoreError> {
+        both!(self, s => s.jobs().await)
+    }
+    /// Every scalar result as (job key, name, value).
+    pub async fn all_results(&self) -> Result<Vec<(String, String, f64)>, StoreError> {
+        both!(self, s => s.all_results().await)
+    }
+    /// The event log as (job key, event, worker, time ms).
+    pub async fn events(&self) -> Result<Vec<(String, String, Option<String>, i64)>, StoreError> {
+        both!(self, s => s.events().await)
+    }
+    /// The provenance JSON of a job.
+    pub async fn provenance(&self, key: &str) -> Result<Option<String>, StoreError> {
+        both!(self, s => s.provenance(key).await)
+    }
+    /// Every job of `campaign` matching `filter`, with its state and scalars.
+    pub async fn campaign_jobs(&self, campaign: &str, filter: &JobFilter) -> Result<Vec<JobRecord>, StoreError> {
+        both!(self, s => s.campaign_jobs(campaign, filter).await)
+    }
+    /// The campaign's TOML definition and the file it was submitted from.
+    pub async fn campaign_definition(&self, campaign: &str) -> Result<(String, String), StoreError> {
+        both!(self, s => s.campaign_definition(campaign).await)
+    }
+    /// Unfinished (pending or running) jobs as `pending`, their succeeded inputs, and the
+    /// campaigns listing them — the content of shards.
+    pub async fn export_unfinished(&self) -> Result<(Vec<CampaignRow>, Vec<JobRow>), StoreError> {
+        both!(self, s => s.export_unfinished().await)
+    }
+    /// Succeeded jobs of the database, with their scalars (what a shard merges back).
+    pub async fn export_succeeded(&self) -> Result<Vec<JobRow>, StoreError> {
+        both!(self, s => s.export_succeeded().await)
+    }
+    /// Marks the given succeeded jobs succeeded here where they are not (nor running), with
+    /// their scalars; returns how many changed. Merging the same rows twice changes nothing.
+    pub async fn merge_succeeded(&self, jobs: &[JobRow]) -> Result<usize, StoreError> {
+        both!(self, s => s.merge_succeeded(jobs).await)
+    }
+    /// Records a submitted Slurm job (PostgreSQL only: Slurm arrays need a shared server).
+    pub async fn record_slurm_job(&self, campaign: &str, slurm_job_id: &str, array_spec: &str, script: &str) -> Result<(), StoreError> {
+        match self {
+            Store::Postgres(s) => s.record_slurm_job(campaign, slurm_job_id, array_spec, script).await,
+            Store::Sqlite(_) => Err(StoreError::Invalid("Slurm jobs are recorded in a PostgreSQL store only".into())),
+        }
+    }
+    /// Recorded Slurm jobs of a campaign as (slurm job id, array spec).
+    pub async fn slurm_jobs(&self, campaign: &str) -> Result<Vec<(String, String)>, StoreError> {
+        match self {
+            Store::Postgres(s) => s.slurm_jobs(campaign).await,
+            Store::Sqlite(_) => Ok(Vec::new()),
+        }
+    }
+}
+
+impl JobStore for Store {
+    async fn submit(&self, campaign: &Campaign, jobs: &[JobSpec]) -> Result<SubmitReport, StoreError> {
+        both!(self, s => s.submit(campaign, jobs).await)
+    }
+    async fn register_worker(&self, worker: &WorkerInfo) -> Result<(), StoreError> {
+        both!(self, s => s.register_worker(worker).await)
+    }
+    async fn unregister_worker(&self, worker: &str) -> Result<(), StoreError> {
+        both!(self, s => s.unregister_worker(worker).await)
+    }
+    async fn claim(&self, worker: &str, kinds: &[JobKind], n: usize, ttl: Duration) -> Result<Vec<ClaimedJob>, StoreError> {
+        both!(self, s => s.claim(worker, kinds, n, ttl).await)
+    }
+    async fn heartbeat(&self, worker: &str, jobs: &[i64], ttl: Duration) -> Result<Vec<i64>, StoreError> {
+        both!(self, s => s.heartbeat(worker, jobs, ttl).await)
+    }
+    async fn complete(&self, worker: &str, job: i64, completion: &Completion) -> Result<Ack, StoreError> {
+        both!(self, s => s.complete(worker, job, completion).await)
+    }
+    async fn fail(&self, worker: &str, job: i64, failure: &Failure, max_failures: i64) -> Result<Ack, StoreError> {
+        both!(self, s => s.fail(worker, job, failure, max_failures).await)
+    }
+    async fn release(&self, worker: &str, job: i64, wall_seconds: f64) -> Result<Ack, StoreError> {
+        both!(self, s => s.release(worker, job, wall_seconds).await)
+    }
+    async fn expire_leases(&self, max_crashes: i64) -> Result<usize, StoreError> {
+        both!(self, s => s.expire_leases(max_crashes).await)
+    }
+    async fn local_workers(&self, host: &str) -> Result<Vec<(String, i64, i64)>, StoreError> {
+        both!(self, s => s.local_workers(host).await)
+    }
+    async fn reclaim_workers(&self, workers: &[String], max_crashes: i64) -> Result<usize, StoreError> {
+        both!(self, s => s.reclaim_workers(workers, max_crashes).await)
+    }
+    async fn remaining(&self, kinds: &[JobKind]) -> Result<i64, StoreError> {
+        both!(self, s => s.remaining(kinds).await)
+    }
+    async fn status(&self, campaign: Option<&str>) -> Result<StatusReport, StoreError> {
+        both!(self, s => s.status(campaign).await)
+    }
+    async fn requeue_retryable(&self) -> Result<usize, StoreError> {
+        both!(self, s => s.requeue_retryable().await)
+    }
+    async fn retry_failed(&self, campaign: Option<&str>) -> Result<usize, StoreError> {
+        both!(self, s => s.retry_failed(campaign).await)
+    }
+    async fn cancel(&self, campaign: Option<&str>) -> Result<usize, StoreError> {
+        both!(self, s => s.cancel(campaign).await)
+    }
+    async fn campaign_results(&self, campaign: &str) -> Result<Vec<ResultRow>, StoreError> {
+        both!(self, s => s.campaign_results(campaign).await)
+    }
+    async fn checkpoint_wal(&self) -> Result<(), StoreError> {
+        both!(self, s => s.checkpoint_wal().await)
     }
 }

@@ -1,0 +1,878 @@
+//! What both backends share: the SQL of every store operation but the claim (written once,
+//! with `$N` parameters, which SQLite and PostgreSQL both accept) and the Rust around it,
+//! expanded for each backend by [`shared_store!`]. A backend provides `write()` (a write
+//! transaction), `lock_graph()` (serialises whole-graph updates), `claim_sql()`, `fold_wal()`,
+//! `describe()` and a `reader` pool.
+
+use super::StoreError;
+use crate::engine::graph::JobKind;
+use std::str::FromStr;
+
+/// Rows per multi-row INSERT (SQLite allows 32766 bound variables, PostgreSQL 65535).
+pub(crate) const BATCH: usize = 1000;
+
+pub(crate) fn kind_of(s: &str) -> Result<JobKind, StoreError> {
+    JobKind::from_str(s).map_err(StoreError::Invalid)
+}
+
+pub(crate) fn kind_list(kinds: &[JobKind]) -> String {
+    if kinds.is_empty() {
+        return "''".into();
+    }
+    kinds.iter().map(|k| format!("'{}'", k.as_str())).collect::<Vec<_>>().join(",")
+}
+
+pub(crate) const CLAIM_INPUTS: &str = "SELECT d.dep_key, j.kind, j.result_path FROM job_deps d \
+     JOIN jobs j ON j.key = d.dep_key WHERE d.job_key = $1 ORDER BY d.dep_key";
+
+pub(crate) const EVENT: &str = "INSERT INTO job_events (job_id, event, worker, at, detail) VALUES ($1, $2, $3, $4, $5)";
+
+/// Marks every transitive dependant of `key` that is pending as blocked, with `cause`.
+pub(crate) const BLOCK_DEPENDANTS: &str = "WITH RECURSIVE down(key) AS ( \
+        SELECT job_key FROM job_deps WHERE dep_key = $1 \
+        UNION SELECT d.job_key FROM job_deps d JOIN down ON d.dep_key = down.key) \
+     UPDATE jobs SET state = 'blocked', error_kind = 'blocked', error_message = $2 \
+     WHERE key IN (SELECT key FROM down) AND state = 'pending'";
+
+/// Blocks pending jobs (with id > $1) one of whose inputs failed, died, was blocked or cancelled.
+pub(crate) const BLOCK_PENDING: &str = "UPDATE jobs SET state = 'blocked', error_kind = 'blocked', \
+       error_message = (SELECT 'input ' || p.kind || ' ' || substr(p.key, 1, 12) || ' is ' || p.state \
+                          || coalesce(': ' || p.error_message, '') \
+                        FROM job_deps d JOIN jobs p ON p.key = d.dep_key \
+                        WHERE d.job_key = jobs.key AND p.state IN ('failed', 'dead', 'blocked', 'cancelled') LIMIT 1) \
+     WHERE id > $1 AND state = 'pending' AND EXISTS (SELECT 1 FROM job_deps d JOIN jobs p ON p.key = d.dep_key \
+        WHERE d.job_key = jobs.key AND p.state IN ('failed', 'dead', 'blocked', 'cancelled'))";
+
+/// `impl JobStore` and the shared inherent queries for a backend `$store` on database `$db`.
+macro_rules! shared_store {
+    ($store:ident, $db:ty) => {
+        impl $store {
+    /// Every job as (key, kind, state, attempts, result_path) — diagnostics and tests.
+    pub async fn jobs(&self) -> Result<Vec<(String, String, String, i64, Option<String>)>, StoreError> {
+        let rows = sqlx::query("SELECT key, kind, state, attempts, result_path FROM jobs ORDER BY id")
+            .fetch_all(&self.reader)
+            .await?;
+        Ok(rows.iter().map(|r| (r.get(0), r.get(1), r.get(2), r.get(3), r.get(4))).collect())
+    }
+
+    /// Every scalar result as (job key, name, value) — diagnostics and tests.
+    pub async fn all_results(&self) -> Result<Vec<(String, String, f64)>, StoreError> {
+        let rows = sqlx::query("SELECT j.key, r.name, r.value FROM results r JOIN jobs j ON j.id = r.job_id ORDER BY j.key, r.name")
+            .fetch_all(&self.reader)
+            .await?;
+        Ok(rows.iter().map(|r| (r.get(0), r.get(1), r.get(2))).collect())
+    }
+
+    /// The event log as (job key, event, worker, time ms) — diagnostics and tests.
+    pub async fn events(&self) -> Result<Vec<(String, String, Option<String>, i64)>, StoreError> {
+        let rows = sqlx::query("SELECT j.key, e.event, e.worker, e.at FROM job_events e JOIN jobs j ON j.id = e.job_id ORDER BY e.id")
+            .fetch_all(&self.reader)
+            .await?;
+        Ok(rows.iter().map(|r| (r.get(0), r.get(1), r.get(2), r.get(3))).collect())
+    }
+
+    /// The provenance JSON of a job.
+    pub async fn provenance(&self, key: &str) -> Result<Option<String>, StoreError> {
+        let row = sqlx::query("SELECT provenance FROM jobs WHERE key = $1").bind(key).fetch_optional(&self.reader).await?;
+        Ok(row.and_then(|r| r.get(0)))
+    }
+
+    async fn requeue_where(
+        &self,
+        tx: &mut Transaction<'static, $db>,
+        condition: &str,
+        bind: Option<i64>,
+        strings: &[String],
+        max_crashes: i64,
+        event: &str,
+    ) -> Result<usize, StoreError> {
+        let sql = format!(
+            "UPDATE jobs SET crashes = crashes + 1, lease_owner = NULL, lease_expires_at = NULL, \
+               state = CASE WHEN crashes + 1 >= $1 THEN 'dead' ELSE 'pending' END, \
+               error_kind = CASE WHEN crashes + 1 >= $1 THEN 'crash' ELSE error_kind END, \
+               error_message = CASE WHEN crashes + 1 >= $1 THEN 'worker died ' || (crashes + 1) || ' times running this job' ELSE error_message END, \
+               finished_at = CASE WHEN crashes + 1 >= $1 THEN $2 ELSE finished_at END \
+             WHERE state = 'running' AND {condition} RETURNING id, key, state, lease_owner"
+        );
+        let now = now_ms();
+        let mut q = sqlx::query(AssertSqlSafe(sql)).bind(max_crashes).bind(now);
+        if let Some(b) = bind {
+            q = q.bind(b);
+        }
+        for s in strings {
+            q = q.bind(s.clone());
+        }
+        let rows = q.fetch_all(&mut **tx).await?;
+        for r in &rows {
+            let id: i64 = r.get(0);
+            let key: String = r.get(1);
+            let state: String = r.get(2);
+            sqlx::query(EVENT).bind(id).bind(event).bind(Option::<String>::None).bind(now).bind(&state).execute(&mut **tx).await?;
+            if state == "dead" {
+                let cause = format!("input {} is dead: worker died running it", &key[..12]);
+                sqlx::query(BLOCK_DEPENDANTS).bind(&key).bind(cause).execute(&mut **tx).await?;
+            }
+        }
+        Ok(rows.len())
+    }
+
+    async fn unblock_all(tx: &mut Transaction<'static, $db>) -> Result<(), StoreError> {
+        sqlx::query(
+            "UPDATE jobs SET state = 'pending', error_kind = NULL, error_message = NULL WHERE state = 'blocked'",
+        )
+        .execute(&mut **tx)
+        .await?;
+        loop {
+            let n = sqlx::query(BLOCK_PENDING).bind(0i64).execute(&mut **tx).await?.rows_affected();
+            if n == 0 {
+                return Ok(());
+            }
+        }
+    }
+
+    fn campaign_filter(campaign: Option<&str>) -> &'static str {
+        match campaign {
+            Some(_) => "key IN (SELECT job_key FROM campaign_jobs WHERE campaign_id = (SELECT id FROM campaigns WHERE name = $1))",
+            None => "$1 = ''",
+        }
+    }
+
+    /// Every job of `campaign` matching `filter`, with its state and scalars (issue 8). The SQL
+    /// is constant; the campaign and every filter value are bound parameters.
+    pub async fn campaign_jobs(&self, campaign: &str, filter: &JobFilter) -> Result<Vec<JobRecord>, StoreError> {
+        self.campaign_exists(campaign).await?;
+        macro_rules! matching {
+            () => {
+                "FROM campaign_jobs cj JOIN campaigns c ON c.id = cj.campaign_id JOIN jobs j ON j.key = cj.job_key \
+                 WHERE c.name = $1 AND ($2 IS NULL OR j.kind = $2) \
+                   AND ($3 IS NULL OR abs(j.dphi - $3) <= 1e-9 * abs($3)) \
+                   AND ($4 IS NULL OR abs(j.gamma - $4) <= 1e-9 * abs($4)) \
+                   AND ($5 IS NULL OR abs(j.omega - $5) <= 1e-9 * abs($5)) \
+                   AND ($6 IS NULL OR j.seed = $6)"
+            };
+        }
+        let bind = |sql: &'static str| {
+            sqlx::query(sql)
+                .bind(campaign)
+                .bind(filter.kind.map(|k| k.as_str()))
+                .bind(filter.dphi)
+                .bind(filter.gamma)
+                .bind(filter.omega)
+                .bind(filter.seed.map(|s| s as i64))
+        };
+        let jobs = bind(concat!("SELECT j.id, j.kind, j.seed, j.dphi, j.gamma, j.omega, j.state, j.result_path ", matching!(), " ORDER BY j.id"))
+            .fetch_all(&self.reader)
+            .await?;
+        let results = bind(concat!("SELECT r.job_id, r.name, r.value FROM results r WHERE r.job_id IN (SELECT j.id ", matching!(), ")"))
+            .fetch_all(&self.reader)
+            .await?;
+        let mut scalars: HashMap<i64, BTreeMap<String, f64>> = HashMap::new();
+        for r in &results {
+            scalars.entry(r.get(0)).or_default().insert(r.get(1), r.get(2));
+        }
+        jobs.iter()
+            .map(|r| {
+                let id: i64 = r.get(0);
+                Ok(JobRecord {
+                    kind: kind_of(r.get::<&str, _>(1))?,
+                    seed: r.get::<i64, _>(2) as u64,
+                    dphi: r.get(3),
+                    gamma: r.get(4),
+                    omega: r.get(5),
+                    state: r.get(6),
+                    result_path: r.get(7),
+                    scalars: scalars.remove(&id).unwrap_or_default(),
+                })
+            })
+            .collect()
+    }
+
+    /// The campaign's TOML definition and the file it was submitted from (provenance).
+    pub async fn campaign_definition(&self, campaign: &str) -> Result<(String, String), StoreError> {
+        self.campaign_exists(campaign).await?;
+        let r = sqlx::query("SELECT file, definition FROM campaigns WHERE name = $1").bind(campaign).fetch_one(&self.reader).await?;
+        Ok((r.get(0), r.get(1)))
+    }
+
+    async fn campaign_exists(&self, name: &str) -> Result<(), StoreError> {
+        let r = sqlx::query("SELECT 1 FROM campaigns WHERE name = $1").bind(name).fetch_optional(&self.reader).await?;
+        match r {
+            Some(_) => Ok(()),
+            None => Err(StoreError::Invalid(format!("no campaign named {name:?} in {}", self.describe()))),
+        }
+    }
+
+            /// Unfinished jobs (pending or running, exported as pending), their succeeded
+            /// inputs with results, and the campaigns listing them: a shard's content.
+            pub async fn export_unfinished(&self) -> Result<(Vec<CampaignRow>, Vec<JobRow>), StoreError> {
+                self.export_rows(
+                    "SELECT key FROM jobs WHERE state IN ('pending', 'running') \
+                     UNION SELECT d.dep_key FROM job_deps d JOIN jobs u ON u.key = d.job_key \
+                       JOIN jobs i ON i.key = d.dep_key \
+                     WHERE u.state IN ('pending', 'running') AND i.state = 'succeeded'",
+                )
+                .await
+            }
+
+            /// Every succeeded job with its scalars (what a shard merges back).
+            pub async fn export_succeeded(&self) -> Result<Vec<JobRow>, StoreError> {
+                Ok(self.export_rows("SELECT key FROM jobs WHERE state = 'succeeded'").await?.1)
+            }
+
+            async fn export_rows(&self, wanted: &str) -> Result<(Vec<CampaignRow>, Vec<JobRow>), StoreError> {
+                let q = |sql: String| sqlx::query(AssertSqlSafe(sql));
+                let jobs = q(format!(
+                    "SELECT key, kind, seed, dphi, gamma, omega, parameters, state, attempts, wall_seconds, result_path, \
+                       provenance FROM jobs WHERE key IN ({wanted}) ORDER BY id"
+                ))
+                .fetch_all(&self.reader)
+                .await?;
+                let mut rows: Vec<JobRow> = jobs
+                    .iter()
+                    .map(|r| {
+                        let state: String = r.get(7);
+                        JobRow {
+                            key: r.get(0),
+                            kind: r.get(1),
+                            seed: r.get(2),
+                            dphi: r.get(3),
+                            gamma: r.get(4),
+                            omega: r.get(5),
+                            parameters: r.get(6),
+                            state: if state == "running" { "pending".into() } else { state },
+                            attempts: r.get(8),
+                            wall_seconds: r.get(9),
+                            result_path: r.get(10),
+                            provenance: r.get(11),
+                            inputs: Vec::new(),
+                            campaigns: Vec::new(),
+                            scalars: Vec::new(),
+                        }
+                    })
+                    .collect();
+                let index: HashMap<String, usize> = rows.iter().enumerate().map(|(i, r)| (r.key.clone(), i)).collect();
+                let pairs = |sql: String| async move {
+                    let rows = q(sql).fetch_all(&self.reader).await?;
+                    Ok::<Vec<(String, String)>, StoreError>(rows.iter().map(|r| (r.get(0), r.get(1))).collect())
+                };
+                for (job, dep) in pairs(format!(
+                    "SELECT d.job_key, d.dep_key FROM job_deps d JOIN jobs u ON u.key = d.job_key \
+                     WHERE d.job_key IN ({wanted}) AND u.state <> 'succeeded' ORDER BY d.job_key, d.dep_key"
+                ))
+                .await?
+                {
+                    rows[index[&job]].inputs.push(dep);
+                }
+                for (job, campaign) in pairs(format!(
+                    "SELECT cj.job_key, c.name FROM campaign_jobs cj JOIN campaigns c ON c.id = cj.campaign_id \
+                     WHERE cj.job_key IN ({wanted}) ORDER BY c.name"
+                ))
+                .await?
+                {
+                    rows[index[&job]].campaigns.push(campaign);
+                }
+                for r in q(format!(
+                    "SELECT j.key, r.name, r.value FROM results r JOIN jobs j ON j.id = r.job_id \
+                     WHERE j.key IN ({wanted}) ORDER BY j.key, r.name"
+                ))
+                .fetch_all(&self.reader)
+                .await?
+                {
+                    rows[index[r.get::<&str, _>(0)]].scalars.push((r.get(1), r.get(2)));
+                }
+                let campaigns = q(format!(
+                    "SELECT name, file, definition FROM campaigns WHERE id IN \
+                       (SELECT campaign_id FROM campaign_jobs WHERE job_key IN ({wanted})) ORDER BY name"
+                ))
+                .fetch_all(&self.reader)
+                .await?
+                .iter()
+                .map(|r| CampaignRow { name: r.get(0), file: r.get(1), definition: r.get(2) })
+                .collect();
+                Ok((campaigns, rows))
+            }
+
+            /// Inserts exported campaigns and jobs (inputs first) into this (shard) database;
+            /// jobs already present are left alone. Returns the jobs added.
+            pub async fn import_rows(&self, campaigns: &[CampaignRow], jobs: &[JobRow]) -> Result<usize, StoreError> {
+                let now = now_ms();
+                let mut tx = self.write().await?;
+                Self::lock_graph(&mut tx).await?;
+                for c in campaigns {
+                    sqlx::query(
+                        "INSERT INTO campaigns (name, file, definition, cancelled, submitted_at) VALUES ($1, $2, $3, 0, $4) \
+                         ON CONFLICT (name) DO NOTHING",
+                    )
+                    .bind(&c.name)
+                    .bind(&c.file)
+                    .bind(&c.definition)
+                    .bind(now)
+                    .execute(&mut *tx)
+                    .await?;
+                }
+                let succeeded: std::collections::HashSet<&str> =
+                    jobs.iter().filter(|j| j.state == "succeeded").map(|j| j.key.as_str()).collect();
+                let mut added = 0;
+                for j in jobs {
+                    let deps_left = j.inputs.iter().filter(|i| !succeeded.contains(i.as_str())).count() as i64;
+                    let id: Option<i64> = sqlx::query(
+                        "INSERT INTO jobs (key, kind, seed, dphi, gamma, omega, parameters, state, attempts, wall_seconds, \
+                           result_path, provenance, created_at, finished_at, deps_left) \
+                         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15) \
+                         ON CONFLICT (key) DO NOTHING RETURNING id",
+                    )
+                    .bind(&j.key)
+                    .bind(&j.kind)
+                    .bind(j.seed)
+                    .bind(j.dphi)
+                    .bind(j.gamma)
+                    .bind(j.omega)
+                    .bind(&j.parameters)
+                    .bind(&j.state)
+                    .bind(j.attempts)
+                    .bind(j.wall_seconds)
+                    .bind(&j.result_path)
+                    .bind(&j.provenance)
+                    .bind(now)
+                    .bind((j.state == "succeeded").then_some(now))
+                    .bind(deps_left)
+                    .fetch_optional(&mut *tx)
+                    .await?
+                    .map(|r| r.get(0));
+                    let Some(id) = id else { continue };
+                    added += 1;
+                    Self::insert_scalars(&mut tx, id, &j.scalars).await?;
+                    for d in &j.inputs {
+                        sqlx::query("INSERT INTO job_deps (job_key, dep_key) VALUES ($1, $2) ON CONFLICT DO NOTHING")
+                            .bind(&j.key)
+                            .bind(d)
+                            .execute(&mut *tx)
+                            .await?;
+                    }
+                    for c in &j.campaigns {
+                        sqlx::query(
+                            "INSERT INTO campaign_jobs (campaign_id, job_key) SELECT id, $2 FROM campaigns WHERE name = $1 \
+                             ON CONFLICT DO NOTHING",
+                        )
+                        .bind(c)
+                        .bind(&j.key)
+                        .execute(&mut *tx)
+                        .await?;
+                    }
+                }
+                tx.commit().await?;
+                Ok(added)
+            }
+
+            /// Marks the given succeeded jobs succeeded here, with their scalars and result
+            /// paths, where they exist and are neither succeeded nor running; recomputes the
+            /// input counters and blocks. Returns the jobs changed (0 on a second merge).
+            pub async fn merge_succeeded(&self, jobs: &[JobRow]) -> Result<usize, StoreError> {
+                let now = now_ms();
+                let mut tx = self.write().await?;
+                Self::lock_graph(&mut tx).await?;
+                let mut merged = 0;
+                for j in jobs.iter().filter(|j| j.state == "succeeded") {
+                    let id: Option<i64> = sqlx::query(
+                        "UPDATE jobs SET state = 'succeeded', lease_owner = NULL, lease_expires_at = NULL, error_kind = NULL, \
+                           error_message = NULL, retryable = FALSE, result_path = $2, provenance = $3, \
+                           wall_seconds = wall_seconds + $4, attempts = attempts + $5, finished_at = $6 \
+                         WHERE key = $1 AND state NOT IN ('succeeded', 'running') RETURNING id",
+                    )
+                    .bind(&j.key)
+                    .bind(&j.result_path)
+                    .bind(&j.provenance)
+                    .bind(j.wall_seconds)
+                    .bind(j.attempts)
+                    .bind(now)
+                    .fetch_optional(&mut *tx)
+                    .await?
+                    .map(|r| r.get(0));
+                    let Some(id) = id else { continue };
+                    merged += 1;
+                    Self::insert_scalars(&mut tx, id, &j.scalars).await?;
+                    sqlx::query(EVENT).bind(id).bind("merged").bind(Option::<String>::None).bind(now).bind(Option::<String>::None).execute(&mut *tx).await?;
+                }
+                if merged > 0 {
+                    sqlx::query(
+                        "UPDATE jobs SET deps_left = (SELECT count(*) FROM job_deps d JOIN jobs p ON p.key = d.dep_key \
+                                                      WHERE d.job_key = jobs.key AND p.state <> 'succeeded') \
+                         WHERE state <> 'succeeded'",
+                    )
+                    .execute(&mut *tx)
+                    .await?;
+                    Self::unblock_all(&mut tx).await?;
+                }
+                tx.commit().await?;
+                Ok(merged)
+            }
+
+            async fn insert_scalars(tx: &mut Transaction<'static, $db>, job: i64, scalars: &[(String, f64)]) -> Result<(), StoreError> {
+                if scalars.is_empty() {
+                    return Ok(());
+                }
+                let mut qb: QueryBuilder<$db> = QueryBuilder::new("INSERT INTO results (job_id, name, value) ");
+                qb.push_values(scalars, |mut b, (name, value)| {
+                    b.push_bind(job).push_bind(name.clone()).push_bind(*value);
+                });
+                qb.push(" ON CONFLICT DO NOTHING");
+                qb.build().execute(&mut **tx).await?;
+                Ok(())
+            }
+        }
+
+        impl JobStore for $store {
+    async fn submit(&self, campaign: &Campaign, jobs: &[JobSpec]) -> Result<SubmitReport, StoreError> {
+        let now = now_ms();
+        let mut tx = self.write().await?;
+        Self::lock_graph(&mut tx).await?;
+        let campaign_id: i64 = sqlx::query(
+            "INSERT INTO campaigns (name, file, definition, cancelled, submitted_at) VALUES ($1, $2, $3, 0, $4) \
+             ON CONFLICT (name) DO UPDATE SET file = excluded.file, definition = excluded.definition, \
+               cancelled = 0, submitted_at = excluded.submitted_at RETURNING id",
+        )
+        .bind(&campaign.name)
+        .bind(campaign.file.display().to_string())
+        .bind(&campaign.text)
+        .bind(now)
+        .fetch_one(&mut *tx)
+        .await?
+        .get(0);
+        // states of the jobs that already exist (the write lock makes this a stable view)
+        let mut existing: HashMap<String, (String, String)> = HashMap::new();
+        for chunk in jobs.chunks(BATCH) {
+            let mut qb: QueryBuilder<$db> = QueryBuilder::new("SELECT key, state, kind FROM jobs WHERE key IN (");
+            let mut sep = qb.separated(", ");
+            for j in chunk {
+                sep.push_bind(j.key.clone());
+            }
+            qb.push(")");
+            for r in qb.build().fetch_all(&mut *tx).await? {
+                existing.insert(r.get(0), (r.get(1), r.get(2)));
+            }
+        }
+        // new jobs: inputs not yet succeeded, and the cause if an input failed (inputs first)
+        let fresh = plan_submission(jobs, &existing)?;
+        let new_jobs = fresh.len();
+        for chunk in fresh.chunks(BATCH) {
+            let mut qb: QueryBuilder<$db> = QueryBuilder::new(
+                "INSERT INTO jobs (key, kind, seed, dphi, gamma, omega, parameters, created_at, deps_left, state, \
+                 error_kind, error_message) ",
+            );
+            qb.push_values(chunk, |mut b, n| {
+                let j = n.job;
+                b.push_bind(j.key.clone())
+                    .push_bind(j.kind.as_str())
+                    .push_bind(j.seed as i64)
+                    .push_bind(j.dphi)
+                    .push_bind(j.gamma)
+                    .push_bind(j.omega)
+                    .push_bind(j.parameters.clone())
+                    .push_bind(now)
+                    .push_bind(n.deps_left)
+                    .push_bind(if n.blocked.is_some() { "blocked" } else { "pending" })
+                    .push_bind(n.blocked.as_ref().map(|_| "blocked"))
+                    .push_bind(n.blocked.clone());
+            });
+            qb.build().execute(&mut *tx).await?;
+        }
+        let deps: Vec<(&str, &str)> =
+            fresh.iter().flat_map(|n| n.job.inputs.iter().map(move |i| (n.job.key.as_str(), i.as_str()))).collect();
+        for chunk in deps.chunks(BATCH) {
+            let mut qb: QueryBuilder<$db> = QueryBuilder::new("INSERT INTO job_deps (job_key, dep_key) ");
+            qb.push_values(chunk, |mut b, (j, d)| {
+                b.push_bind(j.to_string()).push_bind(d.to_string());
+            });
+            qb.push(" ON CONFLICT DO NOTHING");
+            qb.build().execute(&mut *tx).await?;
+        }
+        for chunk in jobs.chunks(BATCH) {
+            let mut qb: QueryBuilder<$db> = QueryBuilder::new("INSERT INTO campaign_jobs (campaign_id, job_key) ");
+            qb.push_values(chunk, |mut b, j| {
+                b.push_bind(campaign_id).push_bind(j.key.clone());
+            });
+            qb.push(" ON CONFLICT DO NOTHING");
+            qb.build().execute(&mut *tx).await?;
+        }
+        // resubmitting a cancelled campaign revives its cancelled jobs
+        let revived = sqlx::query(
+            "UPDATE jobs SET state = 'pending', error_kind = NULL, error_message = NULL WHERE state = 'cancelled' \
+             AND key IN (SELECT job_key FROM campaign_jobs WHERE campaign_id = $1)",
+        )
+        .bind(campaign_id)
+        .execute(&mut *tx)
+        .await?
+        .rows_affected();
+        if revived > 0 {
+            Self::unblock_all(&mut tx).await?;
+        }
+        tx.commit().await?;
+        Ok(SubmitReport { campaign: campaign.name.clone(), jobs: jobs.len(), new_jobs })
+    }
+
+    async fn register_worker(&self, w: &WorkerInfo) -> Result<(), StoreError> {
+        let now = now_ms();
+        let mut tx = self.write().await?;
+        sqlx::query(
+            "INSERT INTO workers (id, host, pid, process_start, threads, started_at, heartbeat_at) \
+             VALUES ($1, $2, $3, $4, $5, $6, $6) ON CONFLICT (id) DO UPDATE SET host = excluded.host, pid = excluded.pid, \
+               process_start = excluded.process_start, threads = excluded.threads, started_at = excluded.started_at, \
+               heartbeat_at = excluded.heartbeat_at",
+        )
+        .bind(&w.id)
+        .bind(&w.host)
+        .bind(w.pid)
+        .bind(w.process_start)
+        .bind(w.threads)
+        .bind(now)
+        .execute(&mut *tx)
+        .await?;
+        tx.commit().await?;
+        Ok(())
+    }
+
+    async fn unregister_worker(&self, worker: &str) -> Result<(), StoreError> {
+        let mut tx = self.write().await?;
+        sqlx::query("DELETE FROM workers WHERE id = $1").bind(worker).execute(&mut *tx).await?;
+        tx.commit().await?;
+        Ok(())
+    }
+
+    async fn claim(&self, worker: &str, kinds: &[JobKind], n: usize, ttl: Duration) -> Result<Vec<ClaimedJob>, StoreError> {
+        let now = now_ms();
+        let sql = Self::claim_sql(&kind_list(kinds));
+        let mut tx = self.write().await?;
+        let rows = sqlx::query(AssertSqlSafe(sql))
+            .bind(worker)
+            .bind(now + ttl.as_millis() as i64)
+            .bind(now)
+            .bind(n as i64)
+            .fetch_all(&mut *tx)
+            .await?;
+        let mut out = Vec::with_capacity(rows.len());
+        for r in rows {
+            let key: String = r.get(1);
+            let inputs = sqlx::query(CLAIM_INPUTS)
+                .bind(&key)
+                .fetch_all(&mut *tx)
+                .await?
+                .iter()
+                .map(|i| Ok(InputRef { key: i.get(0), kind: kind_of(i.get::<&str, _>(1))?, result_path: i.get(2) }))
+                .collect::<Result<Vec<_>, StoreError>>()?;
+            let id: i64 = r.get(0);
+            sqlx::query(EVENT).bind(id).bind("claimed").bind(worker).bind(now).bind(Option::<String>::None).execute(&mut *tx).await?;
+            out.push(ClaimedJob {
+                id,
+                key,
+                kind: kind_of(r.get::<&str, _>(2))?,
+                seed: r.get::<i64, _>(3) as u64,
+                dphi: r.get(4),
+                gamma: r.get(5),
+                omega: r.get(6),
+                parameters: r.get(7),
+                attempts: r.get(8),
+                inputs,
+            });
+        }
+        tx.commit().await?;
+        out.sort_by_key(|j| j.id);
+        Ok(out)
+    }
+
+    async fn heartbeat(&self, worker: &str, jobs: &[i64], ttl: Duration) -> Result<Vec<i64>, StoreError> {
+        let now = now_ms();
+        let mut tx = self.write().await?;
+        sqlx::query("UPDATE workers SET heartbeat_at = $2 WHERE id = $1").bind(worker).bind(now).execute(&mut *tx).await?;
+        let mut lost = Vec::new();
+        for &id in jobs {
+            let n = sqlx::query(
+                "UPDATE jobs SET lease_expires_at = $3 WHERE id = $1 AND lease_owner = $2 AND state = 'running'",
+            )
+            .bind(id)
+            .bind(worker)
+            .bind(now + ttl.as_millis() as i64)
+            .execute(&mut *tx)
+            .await?
+            .rows_affected();
+            if n == 0 {
+                lost.push(id);
+            }
+        }
+        tx.commit().await?;
+        Ok(lost)
+    }
+
+    async fn complete(&self, worker: &str, job: i64, c: &Completion) -> Result<Ack, StoreError> {
+        let now = now_ms();
+        let mut tx = self.write().await?;
+        let row = sqlx::query(
+            "UPDATE jobs SET state = 'succeeded', lease_owner = NULL, lease_expires_at = NULL, finished_at = $3, \
+               wall_seconds = wall_seconds + $4, result_path = $5, provenance = $6, error_kind = NULL, \
+               error_message = NULL, retryable = FALSE \
+             WHERE id = $1 AND lease_owner = $2 AND state = 'running' RETURNING key",
+        )
+        .bind(job)
+        .bind(worker)
+        .bind(now)
+        .bind(c.wall_seconds)
+        .bind(&c.result_path)
+        .bind(&c.provenance)
+        .fetch_optional(&mut *tx)
+        .await?;
+        let Some(row) = row else {
+            tx.rollback().await?;
+            return Ok(Ack::LeaseLost);
+        };
+        let key: String = row.get(0);
+        Self::insert_scalars(&mut tx, job, &c.scalars).await?;
+        sqlx::query("UPDATE jobs SET deps_left = deps_left - 1 WHERE key IN (SELECT job_key FROM job_deps WHERE dep_key = $1)")
+            .bind(&key)
+            .execute(&mut *tx)
+            .await?;
+        sqlx::query(EVENT).bind(job).bind("succeeded").bind(worker).bind(now).bind(Option::<String>::None).execute(&mut *tx).await?;
+        tx.commit().await?;
+        Ok(Ack::Applied)
+    }
+
+    async fn fail(&self, worker: &str, job: i64, f: &Failure, max_failures: i64) -> Result<Ack, StoreError> {
+        let now = now_ms();
+        let mut tx = self.write().await?;
+        let row = sqlx::query(
+            "UPDATE jobs SET failures = failures + 1, wall_seconds = wall_seconds + $3, error_kind = $4, \
+               error_message = $5, retryable = $6, lease_owner = NULL, lease_expires_at = NULL, \
+               state = CASE WHEN $6 AND failures + 1 < $7 THEN 'pending' ELSE 'failed' END, \
+               finished_at = CASE WHEN $6 AND failures + 1 < $7 THEN finished_at ELSE $8 END \
+             WHERE id = $1 AND lease_owner = $2 AND state = 'running' RETURNING key, state, kind",
+        )
+        .bind(job)
+        .bind(worker)
+        .bind(f.wall_seconds)
+        .bind(&f.kind)
+        .bind(&f.message)
+        .bind(f.retryable)
+        .bind(max_failures)
+        .bind(now)
+        .fetch_optional(&mut *tx)
+        .await?;
+        let Some(row) = row else {
+            tx.rollback().await?;
+            return Ok(Ack::LeaseLost);
+        };
+        let key: String = row.get(0);
+        let state: String = row.get(1);
+        let kind: String = row.get(2);
+        if state == "failed" {
+            let cause = format!("input {kind} {} failed: {}", &key[..12], f.message);
+            sqlx::query(BLOCK_DEPENDANTS).bind(&key).bind(cause).execute(&mut *tx).await?;
+        }
+        sqlx::query(EVENT).bind(job).bind("failed").bind(worker).bind(now).bind(&f.message).execute(&mut *tx).await?;
+        tx.commit().await?;
+        Ok(Ack::Applied)
+    }
+
+    async fn release(&self, worker: &str, job: i64, wall_seconds: f64) -> Result<Ack, StoreError> {
+        let now = now_ms();
+        let mut tx = self.write().await?;
+        let n = sqlx::query(
+            "UPDATE jobs SET state = 'pending', lease_owner = NULL, lease_expires_at = NULL, \
+               wall_seconds = wall_seconds + $3 WHERE id = $1 AND lease_owner = $2 AND state = 'running'",
+        )
+        .bind(job)
+        .bind(worker)
+        .bind(wall_seconds)
+        .execute(&mut *tx)
+        .await?
+        .rows_affected();
+        if n == 0 {
+            tx.rollback().await?;
+            return Ok(Ack::LeaseLost);
+        }
+        sqlx::query(EVENT).bind(job).bind("released").bind(worker).bind(now).bind(Option::<String>::None).execute(&mut *tx).await?;
+        tx.commit().await?;
+        Ok(Ack::Applied)
+    }
+
+    async fn expire_leases(&self, max_crashes: i64) -> Result<usize, StoreError> {
+        let now = now_ms();
+        let expired: Option<i64> = sqlx::query("SELECT id FROM jobs WHERE state = 'running' AND lease_expires_at < $1 LIMIT 1")
+            .bind(now)
+            .fetch_optional(&self.reader)
+            .await?
+            .map(|r| r.get(0));
+        if expired.is_none() {
+            return Ok(0);
+        }
+        let mut tx = self.write().await?;
+        let n = self.requeue_where(&mut tx, "lease_expires_at < $3", Some(now), &[], max_crashes, "expired").await?;
+        tx.commit().await?;
+        Ok(n)
+    }
+
+    async fn local_workers(&self, host: &str) -> Result<Vec<(String, i64, i64)>, StoreError> {
+        let rows = sqlx::query("SELECT id, pid, process_start FROM workers WHERE host = $1")
+            .bind(host)
+            .fetch_all(&self.reader)
+            .await?;
+        Ok(rows.iter().map(|r| (r.get(0), r.get(1), r.get(2))).collect())
+    }
+
+    async fn reclaim_workers(&self, workers: &[String], max_crashes: i64) -> Result<usize, StoreError> {
+        if workers.is_empty() {
+            return Ok(0);
+        }
+        let mut tx = self.write().await?;
+        let placeholders = (0..workers.len()).map(|i| format!("${}", i + 3)).collect::<Vec<_>>().join(",");
+        let n = self
+            .requeue_where(&mut tx, &format!("lease_owner IN ({placeholders})"), None, workers, max_crashes, "reclaimed")
+            .await?;
+        for w in workers {
+            sqlx::query("DELETE FROM workers WHERE id = $1").bind(w).execute(&mut *tx).await?;
+        }
+        tx.commit().await?;
+        Ok(n)
+    }
+
+    async fn remaining(&self, kinds: &[JobKind]) -> Result<i64, StoreError> {
+        let sql = format!(
+            "SELECT count(*) FROM jobs WHERE state IN ('pending', 'running') AND kind IN ({})",
+            kind_list(kinds)
+        );
+        Ok(sqlx::query(AssertSqlSafe(sql)).fetch_one(&self.reader).await?.get(0))
+    }
+
+    async fn status(&self, campaign: Option<&str>) -> Result<StatusReport, StoreError> {
+        if let Some(c) = campaign {
+            self.campaign_exists(c).await?;
+        }
+        let filter = Self::campaign_filter(campaign);
+        let bind = campaign.unwrap_or("");
+        let now = now_ms();
+        let rows = sqlx::query(AssertSqlSafe(format!(
+            "SELECT kind, state, count(*), coalesce(sum(wall_seconds), 0.0) FROM jobs WHERE {filter} GROUP BY kind, state"
+        )))
+        .bind(bind)
+        .fetch_all(&self.reader)
+        .await?;
+        let rows: Vec<StateCount> = rows.iter().map(|r| (r.get(0), r.get(1), r.get(2), r.get(3))).collect();
+        let recent = |since: i64| {
+            sqlx::query(AssertSqlSafe(format!(
+                "SELECT count(*) FROM jobs WHERE state = 'succeeded' AND finished_at > $2 AND {filter}"
+            )))
+            .bind(bind)
+            .bind(since)
+        };
+        let succeeded_last_hour: i64 = recent(now - 3_600_000).fetch_one(&self.reader).await?.get(0);
+        let last_10min: i64 = recent(now - 600_000).fetch_one(&self.reader).await?.get(0);
+        let active_threads: i64 = sqlx::query("SELECT CAST(coalesce(sum(threads), 0) AS BIGINT) FROM workers WHERE heartbeat_at > $1")
+            .bind(now - 120_000)
+            .fetch_one(&self.reader)
+            .await?
+            .get(0);
+        let failures = sqlx::query(AssertSqlSafe(format!(
+            "SELECT kind, state, coalesce(error_kind, ''), coalesce(error_message, ''), count(*) FROM jobs \
+             WHERE state IN ('failed', 'dead', 'blocked') AND {filter} GROUP BY 1, 2, 3, 4 ORDER BY 5 DESC LIMIT 20"
+        )))
+        .bind(bind)
+        .fetch_all(&self.reader)
+        .await?
+        .iter()
+        .map(|r| FailureGroup { kind: r.get(0), state: r.get(1), error_kind: r.get(2), message: r.get(3), count: r.get(4) })
+        .collect();
+        Ok(status_report(campaign, &rows, succeeded_last_hour, last_10min, active_threads, failures))
+    }
+
+    async fn requeue_retryable(&self) -> Result<usize, StoreError> {
+        let mut tx = self.write().await?;
+        Self::lock_graph(&mut tx).await?;
+        let n = sqlx::query(
+            "UPDATE jobs SET state = 'pending', finished_at = NULL WHERE state = 'failed' AND retryable = TRUE",
+        )
+        .execute(&mut *tx)
+        .await?
+        .rows_affected() as usize;
+        if n > 0 {
+            Self::unblock_all(&mut tx).await?;
+        }
+        tx.commit().await?;
+        Ok(n)
+    }
+
+    async fn retry_failed(&self, campaign: Option<&str>) -> Result<usize, StoreError> {
+        if let Some(c) = campaign {
+            self.campaign_exists(c).await?;
+        }
+        let mut tx = self.write().await?;
+        Self::lock_graph(&mut tx).await?;
+        let n = sqlx::query(AssertSqlSafe(format!(
+            "UPDATE jobs SET state = 'pending', failures = 0, crashes = 0, error_kind = NULL, error_message = NULL, \
+               retryable = FALSE, finished_at = NULL WHERE state IN ('failed', 'dead') AND {}",
+            Self::campaign_filter(campaign)
+        )))
+        .bind(campaign.unwrap_or(""))
+        .execute(&mut *tx)
+        .await?
+        .rows_affected() as usize;
+        Self::unblock_all(&mut tx).await?;
+        tx.commit().await?;
+        Ok(n)
+    }
+
+    async fn cancel(&self, campaign: Option<&str>) -> Result<usize, StoreError> {
+        if let Some(c) = campaign {
+            self.campaign_exists(c).await?;
+        }
+        let mut tx = self.write().await?;
+        Self::lock_graph(&mut tx).await?;
+        match campaign {
+            Some(c) => sqlx::query("UPDATE campaigns SET cancelled = 1 WHERE name = $1").bind(c).execute(&mut *tx).await?,
+            None => sqlx::query("UPDATE campaigns SET cancelled = 1").execute(&mut *tx).await?,
+        };
+        // a job is cancelled when no live (uncancelled) campaign still wants it
+        let n = sqlx::query(
+            "UPDATE jobs SET state = 'cancelled', error_kind = 'cancelled', error_message = 'campaign cancelled', \
+               lease_owner = NULL, lease_expires_at = NULL \
+             WHERE state IN ('pending', 'running', 'blocked') \
+               AND NOT EXISTS (SELECT 1 FROM campaign_jobs cj JOIN campaigns c ON c.id = cj.campaign_id \
+                               WHERE cj.job_key = jobs.key AND c.cancelled = 0)",
+        )
+        .execute(&mut *tx)
+        .await?
+        .rows_affected() as usize;
+        // dependants that a live campaign shares lose an input
+        while sqlx::query(BLOCK_PENDING).bind(0i64).execute(&mut *tx).await?.rows_affected() > 0 {}
+        tx.commit().await?;
+        Ok(n)
+    }
+
+    async fn campaign_results(&self, campaign: &str) -> Result<Vec<ResultRow>, StoreError> {
+        self.campaign_exists(campaign).await?;
+        let rows = sqlx::query(
+            "SELECT j.kind, j.seed, j.dphi, j.gamma, j.omega, r.name, r.value FROM campaign_jobs cj \
+             JOIN campaigns c ON c.id = cj.campaign_id JOIN jobs j ON j.key = cj.job_key \
+             JOIN results r ON r.job_id = j.id WHERE c.name = $1 AND j.state = 'succeeded' ORDER BY j.id, r.name",
+        )
+        .bind(campaign)
+        .fetch_all(&self.reader)
+        .await?;
+        rows.iter()
+            .map(|r| {
+                Ok(ResultRow {
+                    kind: kind_of(r.get::<&str, _>(0))?,
+                    seed: r.get::<i64, _>(1) as u64,
+                    dphi: r.get(2),
+                    gamma: r.get(3),
+                    omega: r.get(4),
+                    name: r.get(5),
+                    value: r.get(6),
+                })
+            })
+            .collect()
+    }
+
+    async fn checkpoint_wal(&self) -> Result<(), StoreError> {
+        self.fold_wal().await
+    }
+}
+    };
+}
+pub(crate) use shared_store;

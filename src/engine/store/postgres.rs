@@ -1,0 +1,143 @@
+//! [`JobStore`] on a PostgreSQL server through sqlx: one database shared by the workers of
+//! every node of a cluster (SQLite must never be shared over NFS/Lustre).
+//!
+//! The SQL is the SQLite store's (`common.rs`), with PostgreSQL's concurrency: transactions
+//! are READ COMMITTED, a claim is `UPDATE … WHERE id IN (SELECT … ORDER BY id LIMIT n FOR
+//! UPDATE SKIP LOCKED) RETURNING …`, so concurrent workers never wait for each other's
+//! claims and never get the same job; heartbeats, completions and releases touch only the
+//! caller's rows and check `lease_owner`. Whole-graph updates (submit, retry, cancel, resume,
+//! shard merge) take a transaction-scoped advisory lock, so they serialise as SQLite's write
+//! lock would. The schema is `migrations/postgres/` (sqlx takes an advisory lock while
+//! migrating, so many array tasks may open a fresh database at once). Each process keeps at
+//! most `JAMRHEO_PG_CONNECTIONS` (default 4) connections.
+
+use super::common::*;
+use super::*;
+use crate::engine::graph::JobKind;
+use sqlx::postgres::{PgConnectOptions, PgPoolOptions};
+use sqlx::{AssertSqlSafe, PgPool, Postgres, QueryBuilder, Row, Transaction};
+use std::str::FromStr;
+
+/// The schema, embedded at build time.
+pub static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("migrations/postgres");
+
+/// Key of the advisory lock that serialises whole-graph updates ("jamrheo" in ASCII).
+const GRAPH_LOCK: i64 = 0x006a_616d_7268_656f;
+
+/// Connections per process unless `JAMRHEO_PG_CONNECTIONS` says otherwise (1 … 64).
+pub const DEFAULT_CONNECTIONS: u32 = 4;
+
+/// The PostgreSQL job store.
+#[derive(Clone)]
+pub struct PgStore {
+    writer: PgPool,
+    reader: PgPool,
+    url: String,
+}
+
+/// `postgres://user:secret@host/db` → `postgres://user:***@host/db` (for messages).
+pub fn redact(url: &str) -> String {
+    let Some((scheme, rest)) = url.split_once("://") else { return url.to_string() };
+    match rest.split_once('@') {
+        Some((auth, host)) if auth.contains(':') => {
+            let user = auth.split_once(':').map(|(u, _)| u).unwrap_or(auth);
+            format!("{scheme}://{user}:***@{host}")
+        }
+        _ => url.to_string(),
+    }
+}
+
+impl PgStore {
+    /// Connects to `url` (`postgres://user[:password]@host[:port]/database[?host=/socket/dir]`)
+    /// and migrates the schema.
+    pub async fn open(url: &str) -> Result<Self, StoreError> {
+        let connect = |e: sqlx::Error| StoreError::Connect { url: redact(url), message: e.to_string() };
+        let options = PgConnectOptions::from_str(url).map_err(connect)?;
+        let connections = std::env::var("JAMRHEO_PG_CONNECTIONS")
+            .ok()
+            .and_then(|v| v.parse::<u32>().ok())
+            .filter(|n| (1..=64).contains(n))
+            .unwrap_or(DEFAULT_CONNECTIONS);
+        let pool = PgPoolOptions::new()
+            .max_connections(connections)
+            .min_connections(0)
+            .idle_timeout(Some(Duration::from_secs(60)))
+            .acquire_timeout(Duration::from_secs(120))
+            .connect_with(options)
+            .await
+            .map_err(connect)?;
+        MIGRATOR.run(&pool).await?;
+        Ok(Self { writer: pool.clone(), reader: pool, url: url.to_string() })
+    }
+
+    /// Closes the pool.
+    pub async fn close(&self) {
+        self.writer.close().await;
+    }
+
+    async fn write(&self) -> Result<Transaction<'static, Postgres>, StoreError> {
+        Ok(self.writer.begin().await?)
+    }
+
+    /// Serialises whole-graph updates (held until the transaction ends).
+    async fn lock_graph(tx: &mut Transaction<'static, Postgres>) -> Result<(), StoreError> {
+        sqlx::query("SELECT pg_advisory_xact_lock($1)").bind(GRAPH_LOCK).execute(&mut **tx).await?;
+        Ok(())
+    }
+
+    /// The claim: ready rows locked with `SKIP LOCKED`, so concurrent claimers take disjoint jobs.
+    fn claim_sql(kinds: &str) -> String {
+        format!(
+            "UPDATE jobs SET state = 'running', lease_owner = $1, lease_expires_at = $2, attempts = attempts + 1, \
+               started_at = $3 \
+             WHERE id IN (SELECT id FROM jobs WHERE state = 'pending' AND deps_left = 0 AND kind IN ({kinds}) \
+                          ORDER BY id LIMIT $4 FOR UPDATE SKIP LOCKED) \
+             RETURNING id, key, kind, seed, dphi, gamma, omega, parameters, attempts"
+        )
+    }
+
+    /// No WAL to fold on a server.
+    async fn fold_wal(&self) -> Result<(), StoreError> {
+        Ok(())
+    }
+
+    fn describe(&self) -> String {
+        redact(&self.url)
+    }
+
+    /// Records a submitted Slurm job (one per array chunk).
+    pub async fn record_slurm_job(&self, campaign: &str, slurm_job_id: &str, array_spec: &str, script: &str) -> Result<(), StoreError> {
+        sqlx::query("INSERT INTO slurm_jobs (campaign, slurm_job_id, array_spec, script, submitted_at) VALUES ($1, $2, $3, $4, $5)")
+            .bind(campaign)
+            .bind(slurm_job_id)
+            .bind(array_spec)
+            .bind(script)
+            .bind(now_ms())
+            .execute(&self.writer)
+            .await?;
+        Ok(())
+    }
+
+    /// Recorded Slurm jobs of a campaign as (slurm job id, array spec), oldest first.
+    pub async fn slurm_jobs(&self, campaign: &str) -> Result<Vec<(String, String)>, StoreError> {
+        let rows = sqlx::query("SELECT slurm_job_id, array_spec FROM slurm_jobs WHERE campaign = $1 ORDER BY id")
+            .bind(campaign)
+            .fetch_all(&self.reader)
+            .await?;
+        Ok(rows.iter().map(|r| (r.get(0), r.get(1))).collect())
+    }
+}
+
+shared_store!(PgStore, Postgres);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn passwords_are_redacted() {
+        assert_eq!(redact("postgres://u:pw@h:5432/db"), "postgres://u:***@h:5432/db");
+        assert_eq!(redact("postgres://u@h/db"), "postgres://u@h/db");
+        assert_eq!(redact("postgresql:///db?host=/tmp"), "postgresql:///db?host=/tmp");
+    }
+}
