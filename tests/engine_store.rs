@@ -1,10 +1,14 @@
-//! The SQLite job store through its interface, on real database files: migrations from the
-//! first schema, claims under concurrency, leases, blocking of dependants, retry and cancel.
+//! The job store through its interface, on both backends (a real SQLite file and a real
+//! PostgreSQL server, tests/common/postgres.rs): claims under concurrency, leases, blocking of
+//! dependants, retry and cancel; migrations from the first SQLite schema.
+
+mod common;
 
 use jamrheo::engine::campaign;
 use jamrheo::engine::graph::{self, JobKind};
 use jamrheo::engine::store::sqlite::{SqliteStore, MIGRATOR};
-use jamrheo::engine::store::{Ack, Completion, Failure, JobStore};
+use common::postgres::Backend;
+use jamrheo::engine::store::{open_store, Ack, Completion, Failure, JobStore, Store};
 use std::collections::HashSet;
 use std::path::Path;
 use std::time::Duration;
@@ -14,6 +18,22 @@ const TTL: Duration = Duration::from_secs(30);
 fn tiny() -> campaign::Campaign {
     campaign::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/campaigns/tiny.toml")).unwrap()
 }
+
+fn block<T>(f: impl std::future::Future<Output = T>) -> T {
+    tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap().block_on(f)
+}
+
+async fn fresh(b: Backend, dir: &Path) -> (String, Store) {
+    let db = b.new_db(dir, "j");
+    let store = open_store(&db).await.unwrap();
+    (db, store)
+}
+
+both_backends!(
+    failed_inputs_block_dependants_with_the_cause_and_retry_unblocks_them,
+    leases_expire_and_a_stale_owner_cannot_acknowledge,
+    concurrent_claimers_on_separate_connections_never_share_a_job,
+);
 
 fn done(path: &str) -> Completion {
     Completion { scalars: vec![("x".into(), 1.5)], result_path: path.into(), provenance: "{}".into(), wall_seconds: 0.1 }
@@ -55,10 +75,10 @@ async fn a_database_created_by_the_first_migration_opens_and_migrates() {
     assert_eq!(store.events().await.unwrap().len(), 1);
 }
 
-#[tokio::test]
-async fn failed_inputs_block_dependants_with_the_cause_and_retry_unblocks_them() {
+fn failed_inputs_block_dependants_with_the_cause_and_retry_unblocks_them(b: Backend) {
     let dir = tempfile::tempdir().unwrap();
-    let store = SqliteStore::open(&dir.path().join("j.db")).await.unwrap();
+    block(async {
+    let (_, store) = fresh(b, dir.path()).await;
     let c = tiny();
     let jobs = graph::expand(&c);
     assert_eq!(jobs.len(), 8);
@@ -91,12 +111,14 @@ async fn failed_inputs_block_dependants_with_the_cause_and_retry_unblocks_them()
     assert!(store.claim("w1", &all, 10, TTL).await.unwrap().is_empty());
     store.submit(&c, &jobs).await.unwrap();
     assert_eq!(store.status(None).await.unwrap().states["pending"], 8);
+    store.close().await;
+    });
 }
 
-#[tokio::test]
-async fn leases_expire_and_a_stale_owner_cannot_acknowledge() {
+fn leases_expire_and_a_stale_owner_cannot_acknowledge(b: Backend) {
     let dir = tempfile::tempdir().unwrap();
-    let store = SqliteStore::open(&dir.path().join("j.db")).await.unwrap();
+    block(async {
+    let (_, store) = fresh(b, dir.path()).await;
     let c = tiny();
     store.submit(&c, &graph::expand(&c)).await.unwrap();
     let j = store.claim("old", &[JobKind::Prepare], 1, Duration::from_millis(1)).await.unwrap().remove(0);
@@ -115,13 +137,14 @@ async fn leases_expire_and_a_stale_owner_cannot_acknowledge() {
     let s = store.status(None).await.unwrap();
     assert_eq!((s.states["dead"], s.states["blocked"]), (1, 3));
     let _ = k;
+    store.close().await;
+    });
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn concurrent_claimers_on_separate_connections_never_share_a_job() {
+fn concurrent_claimers_on_separate_connections_never_share_a_job(b: Backend) {
     let dir = tempfile::tempdir().unwrap();
-    let db = dir.path().join("j.db");
-    let store = SqliteStore::open(&db).await.unwrap();
+    block(async {
+    let (db, store) = fresh(b, dir.path()).await;
     let text = "version = 1\nname = \"wide\"\nn = 32\nseeds = { count = 40, base = 0 }\n[aqs]\ndphi = [1e-3, 1e-2, 1e-1]\n";
     let c = campaign::parse(text, Path::new("wide.toml")).unwrap();
     let jobs = graph::expand(&c);
@@ -131,7 +154,7 @@ async fn concurrent_claimers_on_separate_connections_never_share_a_job() {
     for w in 0..4 {
         let db = db.clone();
         tasks.push(tokio::spawn(async move {
-            let s = SqliteStore::open(&db).await.unwrap();
+            let s = open_store(&db).await.unwrap();
             let me = format!("w{w}");
             let mut mine = Vec::new();
             loop {
@@ -161,4 +184,8 @@ async fn concurrent_claimers_on_separate_connections_never_share_a_job() {
     }
     assert_eq!(total, jobs.len());
     assert_eq!(store.status(None).await.unwrap().states["succeeded"], jobs.len() as i64);
+    // every claim is in the event log once, by the worker that completed it
+    assert_eq!(store.events().await.unwrap().iter().filter(|e| e.1 == "claimed").count(), jobs.len());
+    store.close().await;
+    });
 }
