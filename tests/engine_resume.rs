@@ -2,9 +2,13 @@
 //! SIGKILL at random moments, again and again, loses and double-counts nothing, and the
 //! results are bitwise identical to an uninterrupted run; two `work` processes on one
 //! database never claim the same job; a corrupted checkpoint is detected and the job still
-//! completes correctly; SIGTERM checkpoints, releases and exits 0.
+//! completes correctly; SIGTERM checkpoints, releases and exits 0. The store tests run on
+//! both backends (an SQLite file, and a real PostgreSQL server with `--data`).
 
-use jamrheo::engine::store::sqlite::SqliteStore;
+mod common;
+
+use common::postgres::Backend;
+use jamrheo::engine::store::open_store;
 use jamrheo::io::{read_packing, read_results, ParameterValue};
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
@@ -17,28 +21,42 @@ fn campaign(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/campaigns").join(name)
 }
 
-fn cmd(db: &Path, args: &[&str]) -> Command {
+/// A job database of either backend and its data directory.
+struct Db {
+    url: String,
+    data: PathBuf,
+}
+
+impl Db {
+    fn new(b: Backend, dir: &Path, name: &str) -> Db {
+        let url = b.new_db(dir, name);
+        Db { url, data: dir.join(format!("{name}.data")) }
+    }
+}
+
+fn cmd(db: &Db, args: &[&str]) -> Command {
     let mut c = Command::new(BIN);
     c.args(args)
         .env("HDF5_USE_FILE_LOCKING", "FALSE")
-        .env("JAMRHEO_DB", db)
+        .env("JAMRHEO_DB", &db.url)
+        .env("JAMRHEO_DATA", &db.data)
         .env("JAMRHEO_CHECKPOINT_INTERVAL", "0.05")
         .env("JAMRHEO_LEASE_TTL", "6")
         .env("JAMRHEO_MAX_CRASHES", "1000");
     c
 }
 
-fn submit(db: &Path, file: &str) {
+fn submit(db: &Db, file: &str) {
     let o = cmd(db, &["submit", campaign(file).to_str().unwrap()]).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }
 
-fn spawn_work(db: &Path, threads: &str, log: &Path) -> Child {
+fn spawn_work(db: &Db, threads: &str, log: &Path) -> Child {
     let f = std::fs::File::create(log).unwrap();
     cmd(db, &["work", "--threads", threads]).stdout(Stdio::null()).stderr(f).spawn().unwrap()
 }
 
-fn work_to_end(db: &Path, threads: &str) -> String {
+fn work_to_end(db: &Db, threads: &str) -> String {
     let o = cmd(db, &["work", "--threads", threads]).output().unwrap();
     let err = String::from_utf8_lossy(&o.stderr).into_owned();
     assert!(o.status.success(), "{err}");
@@ -61,10 +79,10 @@ fn bits(v: &[f64]) -> Vec<u64> {
     v.iter().map(|x| x.to_bits()).collect()
 }
 
-fn outcome(db: &Path) -> Outcome {
-    let data = db.with_extension("data");
+fn outcome(db: &Db) -> Outcome {
+    let data = db.data.clone();
     block(async {
-        let s = SqliteStore::open(db).await.unwrap();
+        let s = open_store(&db.url).await.unwrap();
         let mut states = BTreeMap::new();
         let mut files = BTreeMap::new();
         for (key, kind, state, _, path) in s.jobs().await.unwrap() {
@@ -105,9 +123,9 @@ fn outcome(db: &Path) -> Outcome {
 }
 
 /// (job key → events) of a database.
-fn events(db: &Path) -> HashMap<String, Vec<(String, Option<String>)>> {
+fn events(db: &Db) -> HashMap<String, Vec<(String, Option<String>)>> {
     block(async {
-        let s = SqliteStore::open(db).await.unwrap();
+        let s = open_store(&db.url).await.unwrap();
         let mut m: HashMap<String, Vec<(String, Option<String>)>> = HashMap::new();
         for (key, event, worker, _) in s.events().await.unwrap() {
             m.entry(key).or_default().push((event, worker));
@@ -118,7 +136,7 @@ fn events(db: &Path) -> HashMap<String, Vec<(String, Option<String>)>> {
 }
 
 fn reference(dir: &Path, file: &str) -> Outcome {
-    let db = dir.join("reference.db");
+    let db = Db::new(Backend::Sqlite, dir, "reference");
     submit(&db, file);
     work_to_end(&db, "2");
     let o = outcome(&db);
@@ -145,11 +163,16 @@ impl Rng {
     }
 }
 
-#[test]
-fn kill_9_at_random_moments_loses_and_double_counts_nothing_and_is_bitwise_identical() {
+both_backends!(
+    kill_9_at_random_moments_loses_and_double_counts_nothing_and_is_bitwise_identical,
+    two_work_processes_never_claim_the_same_job,
+    sigterm_checkpoints_releases_and_exits_0,
+);
+
+fn kill_9_at_random_moments_loses_and_double_counts_nothing_and_is_bitwise_identical(b: Backend) {
     let dir = tempfile::tempdir().unwrap();
     let want = reference(dir.path(), "tiny.toml");
-    let db = dir.path().join("killed.db");
+    let db = Db::new(b, dir.path(), "killed");
     submit(&db, "tiny.toml");
     let mut rng = Rng::new();
     let mut kills = 0;
@@ -175,7 +198,7 @@ fn kill_9_at_random_moments_loses_and_double_counts_nothing_and_is_bitwise_ident
         let succeeded = ev.iter().filter(|(e, _)| e == "succeeded").count();
         assert_eq!(succeeded, 1, "job {key} succeeded exactly once: {ev:?}");
     }
-    let leftovers: Vec<_> = walk(&db.with_extension("data")).into_iter().filter(|p| p.to_string_lossy().contains("checkpoint")).collect();
+    let leftovers: Vec<_> = walk(&db.data).into_iter().filter(|p| p.to_string_lossy().contains("checkpoint")).collect();
     assert!(leftovers.is_empty(), "checkpoints removed after success: {leftovers:?}");
 }
 
@@ -194,10 +217,9 @@ fn walk(dir: &Path) -> Vec<PathBuf> {
     out
 }
 
-#[test]
-fn two_work_processes_never_claim_the_same_job() {
+fn two_work_processes_never_claim_the_same_job(b: Backend) {
     let dir = tempfile::tempdir().unwrap();
-    let db = dir.path().join("shared.db");
+    let db = Db::new(b, dir.path(), "shared");
     submit(&db, "tiny.toml");
     let mut a = spawn_work(&db, "1", &dir.path().join("a.log"));
     let mut b = spawn_work(&db, "1", &dir.path().join("b.log"));
@@ -219,9 +241,9 @@ fn two_work_processes_never_claim_the_same_job() {
 fn a_corrupted_checkpoint_is_detected_and_the_job_completes_correctly() {
     let dir = tempfile::tempdir().unwrap();
     let want = reference(dir.path(), "single.toml");
-    let db = dir.path().join("corrupt.db");
+    let db = Db::new(Backend::Sqlite, dir.path(), "corrupt");
     submit(&db, "single.toml");
-    let data = db.with_extension("data");
+    let data = db.data.clone();
     let mut child = cmd(&db, &["work", "--threads", "1", "--checkpoint-interval", "0"]).stderr(Stdio::null()).spawn().unwrap();
     let t0 = Instant::now();
     let checkpoint = loop {
@@ -255,10 +277,9 @@ fn a_corrupted_checkpoint_is_detected_and_the_job_completes_correctly() {
     assert_eq!(got, want, "the job restarted from scratch and its results are exact");
 }
 
-#[test]
-fn sigterm_checkpoints_releases_and_exits_0() {
+fn sigterm_checkpoints_releases_and_exits_0(b: Backend) {
     let dir = tempfile::tempdir().unwrap();
-    let db = dir.path().join("term.db");
+    let db = Db::new(b, dir.path(), "term");
     submit(&db, "tiny.toml");
     let mut child = cmd(&db, &["work", "--threads", "1"]).stderr(Stdio::piped()).spawn().unwrap();
     std::thread::sleep(Duration::from_millis(1500));
