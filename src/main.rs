@@ -132,6 +132,12 @@ enum Command {
     Plot(cli::plot::PlotArgs),
     /// Write a self-contained HTML report of a campaign (figures, tables, fits, status).
     Report(cli::report::ReportArgs),
+    /// Slurm job arrays of workers on many nodes (PostgreSQL store; docs/CLUSTER.md).
+    #[command(subcommand)]
+    Slurm(cli::slurm::SlurmCommand),
+    /// Node-local SQLite shards of the pending jobs, and merging their results back.
+    #[command(subcommand)]
+    Shard(cli::shard::ShardCommand),
     /// Submit a campaign, work until it is done and print the aggregated moduli table.
     Run {
         /// Campaign file (TOML).
@@ -162,6 +168,8 @@ fn run(args: Args) -> anyhow::Result<()> {
         Command::Query(a) => cli::query::run(&a),
         Command::Plot(a) => cli::plot::run(&a),
         Command::Report(a) => cli::report::run(&a),
+        Command::Slurm(c) => cli::slurm::run(&c),
+        Command::Shard(c) => cli::shard::run(&c),
     }
 }
 

@@ -17,6 +17,8 @@ pub mod step;
 pub mod resume;
 pub mod retry;
 pub mod run;
+pub mod shard;
+pub mod slurm;
 pub mod status;
 pub mod submit;
 pub mod work;

@@ -27,6 +27,10 @@ pub struct WorkArgs {
     /// Times a job may lose its worker (crash, kill -9) before it is dead.
     #[arg(long, env = "JAMRHEO_MAX_CRASHES", default_value_t = 5)]
     pub max_crashes: i64,
+    /// Claim no new job after this many seconds (≥ 0; e.g. a Slurm task's walltime minus a
+    /// margin); running jobs go on until done or SIGTERM/SIGINT.
+    #[arg(long, env = "JAMRHEO_STOP_CLAIMING_AFTER")]
+    pub stop_claiming_after: Option<f64>,
 }
 
 /// Progress bars: one per kernel thread plus the log above them.
@@ -110,7 +114,13 @@ pub fn options(a: &WorkArgs) -> Result<WorkerOptions> {
     if !(1..=1024).contains(&threads) {
         bail!("--threads = {threads} is out of range (allowed: 1 … 1024)");
     }
+    if let Some(t) = a.stop_claiming_after {
+        if !(t.is_finite() && t >= 0.0) {
+            bail!("--stop-claiming-after = {t} is out of range (allowed: ≥ 0 seconds)");
+        }
+    }
     let mut o = WorkerOptions::new(a.db.data_dir()?);
+    o.claim_deadline = a.stop_claiming_after.map(|t| std::time::Instant::now() + Duration::from_secs_f64(t));
     o.threads = threads;
     o.checkpoint_interval = Duration::from_secs_f64(a.checkpoint_interval);
     o.lease_ttl = Duration::from_secs_f64(a.lease_ttl);

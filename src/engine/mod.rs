@@ -2,10 +2,14 @@
 //! double-count a sample. Data flows campaign file → [`campaign`] (parse, validate) →
 //! [`graph`] (jobs with content keys) → [`store`] (SQLite job graph, leases, results) →
 //! [`worker`] (claims, kernel threads, heartbeats) → per-job HDF5 results and [`checkpoint`]s
-//! (atomic, checksummed) beside the database. See docs/engine.md.
+//! (atomic, checksummed) beside the database. [`slurm`] renders job arrays of workers for
+//! many nodes (PostgreSQL store); [`shard`] splits pending work into self-contained SQLite
+//! shards and merges their results back. See docs/engine.md and docs/CLUSTER.md.
 
 pub mod campaign;
 pub mod checkpoint;
 pub mod graph;
+pub mod shard;
+pub mod slurm;
 pub mod store;
 pub mod worker;

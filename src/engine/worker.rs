@@ -50,6 +50,9 @@ pub struct WorkerOptions {
     pub data_dir: PathBuf,
     /// Sleep between claims when nothing is ready.
     pub poll: Duration,
+    /// No new claims after this instant (a Slurm task's walltime minus a margin); running
+    /// jobs go on until they finish or a signal stops them.
+    pub claim_deadline: Option<Instant>,
 }
 
 impl WorkerOptions {
@@ -63,6 +66,7 @@ impl WorkerOptions {
             max_crashes: 5,
             data_dir,
             poll: Duration::from_millis(250),
+            claim_deadline: None,
         }
     }
 }
@@ -629,7 +633,7 @@ pub fn run_worker<S: JobStore>(
             let handle = rt.handle().clone();
             handles.push(scope.spawn(move || -> Result<(), super::store::StoreError> {
                 loop {
-                    if stop.load(Ordering::SeqCst) {
+                    if stop.load(Ordering::SeqCst) || options.claim_deadline.is_some_and(|d| Instant::now() >= d) {
                         return Ok(());
                     }
                     let claimed = handle.block_on(store.claim(&id, &kinds, 1, options.lease_ttl))?;

@@ -55,28 +55,35 @@ pub fn network_file_system(f_type: i64) -> Option<&'static str> {
     NETWORK_FILE_SYSTEMS.iter().find(|(m, _)| *m == f_type).map(|(_, n)| *n)
 }
 
-/// Refuses a database directory on a network file system (Linux `statfs`; elsewhere a no-op).
-pub fn check_local_file_system(dir: &Path) -> Result<(), StoreError> {
+/// The network file system `dir` lies on, if any (Linux `statfs`; elsewhere none).
+pub fn network_file_system_of(dir: &Path) -> Option<&'static str> {
     #[cfg(target_os = "linux")]
     {
         use std::os::unix::ffi::OsStrExt;
-        let c = std::ffi::CString::new(dir.as_os_str().as_bytes())
-            .map_err(|_| StoreError::Invalid(format!("{}: path contains a NUL byte", dir.display())))?;
+        let c = std::ffi::CString::new(dir.as_os_str().as_bytes()).ok()?;
         let mut s: libc::statfs = unsafe { std::mem::zeroed() };
         // SAFETY: `c` is a valid NUL-terminated path and `s` a writable statfs.
         let rc = unsafe { libc::statfs(c.as_ptr(), &mut s) };
         if rc == 0 {
             #[allow(clippy::unnecessary_cast)]
             let f_type = (s.f_type as i64) & 0xFFFF_FFFF;
-            if let Some(fs) = network_file_system(f_type) {
-                return Err(StoreError::NetworkFileSystem { path: dir.display().to_string(), fs: fs.to_string() });
-            }
+            return network_file_system(f_type);
         }
     }
     let _ = dir;
-    Ok(())
+    None
 }
 
+/// Refuses a database directory on a network file system.
+pub fn check_local_file_system(dir: &Path) -> Result<(), StoreError> {
+    if dir.as_os_str().as_encoded_bytes().contains(&0) {
+        return Err(StoreError::Invalid(format!("{}: path contains a NUL byte", dir.display())));
+    }
+    match network_file_system_of(dir) {
+        Some(fs) => Err(StoreError::NetworkFileSystem { path: dir.display().to_string(), fs: fs.to_string() }),
+        None => Ok(()),
+    }
+}
 
 impl SqliteStore {
     /// Opens (creating and migrating if needed) the database at `path`.

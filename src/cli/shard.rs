@@ -1,0 +1,81 @@
+//! `jamrheo shard split --parts K [--out DIR]` and `jamrheo shard merge SHARD…`: node-local
+//! SQLite shards for sites without a database server (src/engine/shard.rs; docs/CLUSTER.md).
+
+use super::db::{self, DbArgs};
+use anyhow::Result;
+use jamrheo::engine::shard;
+use std::path::PathBuf;
+
+/// `jamrheo shard …`.
+#[derive(clap::Subcommand, Debug)]
+pub enum ShardCommand {
+    /// Export the pending jobs and their inputs into K self-contained SQLite shards.
+    Split {
+        #[command(flatten)]
+        db: DbArgs,
+        /// Shards, 1 … 10000 (fewer are written when there are fewer independent pieces).
+        #[arg(long)]
+        parts: usize,
+        /// Directory of the shards (`shard-000.db`, `shard-000.data/`, …).
+        #[arg(long, default_value = "shards")]
+        out: PathBuf,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Merge the succeeded jobs of shards back (idempotent: merging twice changes nothing).
+    Merge {
+        #[command(flatten)]
+        db: DbArgs,
+        /// Shard databases.
+        #[arg(required = true)]
+        shards: Vec<PathBuf>,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+/// Dispatch.
+pub fn run(cmd: &ShardCommand) -> Result<()> {
+    let rt = db::runtime()?;
+    match cmd {
+        ShardCommand::Split { db: d, parts, out, json } => {
+            if *parts == 0 || *parts > 10_000 {
+                anyhow::bail!("--parts = {parts} is out of range (allowed: 1 … 10000)");
+            }
+            if !d.exists() {
+                anyhow::bail!("{}: no such database (submit a campaign first)", d.display());
+            }
+            let data = d.data_dir()?;
+            let store = db::open(&rt, d)?;
+            let r = rt.block_on(shard::split(&store, &data, out, *parts));
+            rt.block_on(store.close());
+            let shards = r?;
+            if *json {
+                println!("{}", serde_json::to_string(&shards)?);
+            } else {
+                for s in &shards {
+                    println!("{}: {} jobs to run, {} inputs, {} files", s.path.display(), s.jobs, s.inputs, s.files);
+                }
+                println!("{} shards", shards.len());
+            }
+        }
+        ShardCommand::Merge { db: d, shards, json } => {
+            let data = d.data_dir()?;
+            let store = db::open(&rt, d)?;
+            let r = rt.block_on(shard::merge(&store, &data, shards));
+            rt.block_on(store.close());
+            let merged = r?;
+            if *json {
+                println!("{}", serde_json::to_string(&merged)?);
+            } else {
+                for m in &merged {
+                    let states: Vec<String> = m.states.iter().map(|(s, n)| format!("{n} {s}")).collect();
+                    println!("{}: {} jobs merged, {} files ({})", m.path.display(), m.merged, m.files, states.join(", "));
+                }
+            }
+        }
+    }
+    Ok(())
+}

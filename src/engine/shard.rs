@@ -1,0 +1,241 @@
+//! Shards for sites without a database server (`jamrheo shard split | merge`).
+//!
+//! `split` exports the unfinished jobs of a store into K self-contained SQLite shards: each
+//! shard holds whole connected pieces of the pending graph (a job and its pending inputs are
+//! never in different shards), the succeeded inputs those jobs read (rows, scalars and result
+//! files, copied into the shard's data directory), the checkpoints of interrupted jobs, and
+//! the campaigns that list them. Pieces go to the least-loaded shard, largest first. A shard
+//! is an ordinary database: copy `shard-NNN.db` and `shard-NNN.data/` to a node-local disk
+//! and run `jamrheo work --db shard-NNN.db` there.
+//!
+//! `merge` brings the succeeded jobs of shards back: their result files are copied into the
+//! main data directory (temporary file + rename) and the jobs are marked succeeded with their
+//! scalars, provenance and attempts; jobs already succeeded in the main store are left alone,
+//! so merging twice changes nothing. Jobs a shard did not finish stay pending in the main store.
+
+use super::store::sqlite::SqliteStore;
+use super::store::{JobRow, Store, StoreError};
+use super::worker::checkpoint_file;
+use std::collections::{BTreeMap, HashMap};
+use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+/// Failures of split and merge.
+#[derive(Debug, Error)]
+pub enum ShardError {
+    #[error(transparent)]
+    Store(#[from] StoreError),
+    #[error("{path}: {source}")]
+    Io { path: String, source: std::io::Error },
+    #[error("{0}")]
+    Invalid(String),
+}
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> ShardError + '_ {
+    move |source| ShardError::Io { path: path.display().to_string(), source }
+}
+
+/// One shard written by [`split`].
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct ShardInfo {
+    /// The shard database.
+    pub path: PathBuf,
+    /// Jobs to run in it.
+    pub jobs: usize,
+    /// Succeeded inputs copied with it.
+    pub inputs: usize,
+    /// Files copied into its data directory (result files of inputs, checkpoints).
+    pub files: usize,
+}
+
+/// What [`merge`] did for one shard.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct MergeInfo {
+    pub path: PathBuf,
+    /// Jobs marked succeeded in the main store.
+    pub merged: usize,
+    /// Result files copied.
+    pub files: usize,
+    /// Jobs of the shard per state (what it did not finish stays pending in the main store).
+    pub states: BTreeMap<String, usize>,
+}
+
+/// Path of shard `i` in `dir`.
+pub fn shard_path(dir: &Path, i: usize) -> PathBuf {
+    dir.join(format!("shard-{i:03}.db"))
+}
+
+/// Copies `from` to `to` through a temporary file and a rename (parents created).
+fn copy_file(from: &Path, to: &Path) -> Result<(), ShardError> {
+    if let Some(p) = to.parent() {
+        std::fs::create_dir_all(p).map_err(io(p))?;
+    }
+    let tmp = to.with_extension("h5.merge-tmp");
+    std::fs::copy(from, &tmp).map_err(io(from))?;
+    std::fs::rename(&tmp, to).map_err(io(to))
+}
+
+/// Groups the pending jobs of `rows` into connected pieces (through pending inputs); returns
+/// the pieces as lists of row indices, largest first, then in id order.
+fn pieces(rows: &[JobRow]) -> Vec<Vec<usize>> {
+    let index: HashMap<&str, usize> = rows.iter().enumerate().map(|(i, r)| (r.key.as_str(), i)).collect();
+    let mut parent: Vec<usize> = (0..rows.len()).collect();
+    fn find(p: &mut [usize], mut i: usize) -> usize {
+        while p[i] != i {
+            p[i] = p[p[i]];
+            i = p[i];
+        }
+        i
+    }
+    for (i, r) in rows.iter().enumerate().filter(|(_, r)| r.state == "pending") {
+        for input in &r.inputs {
+            if let Some(&j) = index.get(input.as_str()) {
+                if rows[j].state == "pending" {
+                    let (a, b) = (find(&mut parent, i), find(&mut parent, j));
+                    parent[a.max(b)] = a.min(b);
+                }
+            }
+        }
+    }
+    let mut groups: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
+    for i in (0..rows.len()).filter(|&i| rows[i].state == "pending") {
+        let root = find(&mut parent, i);
+        groups.entry(root).or_default().push(i);
+    }
+    let mut out: Vec<Vec<usize>> = groups.into_values().collect();
+    out.sort_by_key(|g| (std::cmp::Reverse(g.len()), g[0]));
+    out
+}
+
+/// Splits the unfinished jobs of `main` (data in `main_data`) into at most `parts` shards in
+/// `out` (`shard-000.db` …; none may exist yet). Shards without work are not written.
+pub async fn split(main: &Store, main_data: &Path, out: &Path, parts: usize) -> Result<Vec<ShardInfo>, ShardError> {
+    if !(1..=10_000).contains(&parts) {
+        return Err(ShardError::Invalid(format!("--parts = {parts} is out of range (allowed: 1 … 10000)")));
+    }
+    for i in 0..parts {
+        let p = shard_path(out, i);
+        if p.exists() || p.with_extension("data").exists() {
+            return Err(ShardError::Invalid(format!("{}: exists already (merge and remove old shards first)", p.display())));
+        }
+    }
+    let (campaigns, rows) = main.export_unfinished().await?;
+    let index: HashMap<&str, usize> = rows.iter().enumerate().map(|(i, r)| (r.key.as_str(), i)).collect();
+    // pieces to the least-loaded shard, largest first
+    let mut load = vec![0usize; parts];
+    let mut members: Vec<Vec<usize>> = vec![Vec::new(); parts];
+    for piece in pieces(&rows) {
+        let target = (0..parts).min_by_key(|&i| (load[i], i)).unwrap_or(0);
+        load[target] += piece.len();
+        members[target].extend(piece);
+    }
+    std::fs::create_dir_all(out).map_err(io(out))?;
+    let mut written = Vec::new();
+    for (i, pending) in members.into_iter().enumerate().filter(|(_, m)| !m.is_empty()) {
+        let path = shard_path(out, i);
+        let result = write_shard(&path, main_data, &campaigns, &rows, &index, pending).await;
+        match result {
+            Ok(info) => written.push(info),
+            Err(e) => {
+                // nothing half-written: remove this shard (the earlier ones are complete)
+                for suffix in ["db", "db-wal", "db-shm"] {
+                    let _ = std::fs::remove_file(path.with_extension(suffix));
+                }
+                let _ = std::fs::remove_dir_all(path.with_extension("data"));
+                return Err(e);
+            }
+        }
+    }
+    Ok(written)
+}
+
+async fn write_shard(
+    path: &Path,
+    main_data: &Path,
+    campaigns: &[super::store::CampaignRow],
+    rows: &[JobRow],
+    index: &HashMap<&str, usize>,
+    mut pending: Vec<usize>,
+) -> Result<ShardInfo, ShardError> {
+    pending.sort_unstable();
+    // the succeeded inputs these jobs read
+    let mut inputs: Vec<usize> = pending
+        .iter()
+        .flat_map(|&i| rows[i].inputs.iter())
+        .filter_map(|k| index.get(k.as_str()).copied())
+        .filter(|&j| rows[j].state == "succeeded")
+        .collect();
+    inputs.sort_unstable();
+    inputs.dedup();
+    let mut all: Vec<usize> = inputs.iter().chain(pending.iter()).copied().collect();
+    all.sort_unstable(); // export order = id order: inputs first
+    let selected: Vec<JobRow> = all.iter().map(|&i| rows[i].clone()).collect();
+    let names: std::collections::HashSet<&str> = selected.iter().flat_map(|r| r.campaigns.iter().map(String::as_str)).collect();
+    let camps: Vec<_> = campaigns.iter().filter(|c| names.contains(c.name.as_str())).cloned().collect();
+    let data = path.with_extension("data");
+    let mut files = 0;
+    for &j in &inputs {
+        if let Some(rel) = &rows[j].result_path {
+            let from = main_data.join(rel);
+            if !from.exists() {
+                return Err(ShardError::Invalid(format!(
+                    "{}: result file of input {} is missing",
+                    from.display(),
+                    &rows[j].key[..12]
+                )));
+            }
+            copy_file(&from, &data.join(rel))?;
+            files += 1;
+        }
+    }
+    for &i in &pending {
+        let rel = checkpoint_file(&rows[i].key);
+        let from = main_data.join(&rel);
+        if from.exists() {
+            copy_file(&from, &data.join(&rel))?;
+            files += 1;
+        }
+    }
+    let store = SqliteStore::open(path).await?;
+    let imported = store.import_rows(&camps, &selected).await;
+    store.close().await;
+    imported?;
+    Ok(ShardInfo { path: path.to_path_buf(), jobs: pending.len(), inputs: inputs.len(), files })
+}
+
+/// Merges the succeeded jobs of each shard into `main` (data in `main_data`).
+pub async fn merge(main: &Store, main_data: &Path, shards: &[PathBuf]) -> Result<Vec<MergeInfo>, ShardError> {
+    let mut out = Vec::new();
+    for path in shards {
+        if !path.is_file() {
+            return Err(ShardError::Invalid(format!("{}: no such shard database", path.display())));
+        }
+        let shard = SqliteStore::open(path).await?;
+        let done = shard.export_succeeded().await;
+        let jobs = shard.jobs().await;
+        shard.close().await;
+        let (done, jobs) = (done?, jobs?);
+        let mut states: BTreeMap<String, usize> = BTreeMap::new();
+        for (_, _, state, _, _) in &jobs {
+            *states.entry(state.clone()).or_default() += 1;
+        }
+        let main_states: HashMap<String, String> = main.jobs().await?.into_iter().map(|(k, _, s, _, _)| (k, s)).collect();
+        let data = path.with_extension("data");
+        let mut files = 0;
+        let mut wanted = Vec::new();
+        for r in done {
+            match main_states.get(&r.key).map(String::as_str) {
+                None | Some("succeeded") | Some("running") => continue,
+                Some(_) => {}
+            }
+            if let Some(rel) = &r.result_path {
+                copy_file(&data.join(rel), &main_data.join(rel))?;
+                files += 1;
+            }
+            wanted.push(r);
+        }
+        let merged = main.merge_succeeded(&wanted).await?;
+        out.push(MergeInfo { path: path.clone(), merged, files, states });
+    }
+    Ok(out)
+}
