@@ -1,0 +1,287 @@
+//! Scale-out (docs/CLUSTER.md): the Slurm job-array script and `slurm submit` with a stub
+//! `sbatch`, the signal trap of the script running a real worker against a real PostgreSQL
+//! store, `work --stop-claiming-after`, and shard split/merge on both backends with results
+//! bitwise identical to a local run. The end-to-end run on a real Slurm is opt-in:
+//! tests/slurm/e2e.sh (see docs/CLUSTER.md).
+
+mod common;
+
+use common::engine::*;
+use common::postgres::Backend;
+use jamrheo::engine::store::{open_store, JobStore};
+use std::os::unix::fs::PermissionsExt;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// A campaign of 400 seeds × (prepare + 126 packings + 126 aqs) = 101 200 jobs.
+fn big_campaign(dir: &Path) -> PathBuf {
+    let p = dir.join("big.toml");
+    std::fs::write(
+        &p,
+        "version = 1\nname = \"big\"\nn = 32\nseeds = { count = 400, base = 0 }\n\
+         [aqs]\ndphi = { from = 1e-6, to = 1e-1, per_decade = 25 }\n",
+    )
+    .unwrap();
+    p
+}
+
+/// A stub `sbatch`: checks the script with `bash -n` and the array against MaxArraySize (as
+/// Slurm does), logs its arguments, prints a job id (`--parsable`).
+fn stub_sbatch(dir: &Path, max_array_size: usize) -> PathBuf {
+    let bin = dir.join("stub-bin");
+    std::fs::create_dir_all(&bin).unwrap();
+    let script = format!(
+        r#"#!/bin/bash
+log={log}
+array=""; file=""
+for a in "$@"; do case "$a" in --array=*) array="${{a#--array=}}";; --parsable) ;; *) file="$a";; esac; done
+bash -n "$file" || {{ echo "sbatch: error: script is not valid bash" >&2; exit 1; }}
+range="${{array%%%*}}"; last="${{range##*-}}"
+if [ "$last" -ge {max_array_size} ]; then echo "sbatch: error: Invalid job array specification" >&2; exit 1; fi
+n=$(( $(wc -l < "$log" 2>/dev/null || echo 0) + 1000 ))
+echo "$array $file" >> "$log"
+echo "$n;cluster"
+"#,
+        log = dir.join("sbatch.log").display()
+    );
+    let p = bin.join("sbatch");
+    std::fs::write(&p, script).unwrap();
+    std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o755)).unwrap();
+    bin
+}
+
+fn with_path(c: &mut Command, bin: &Path) {
+    c.env("PATH", format!("{}:{}", bin.display(), std::env::var("PATH").unwrap_or_default()));
+}
+
+fn sbatch_lines(script: &str, key: &str) -> Vec<String> {
+    script.lines().filter_map(|l| l.strip_prefix(&format!("#SBATCH --{key}="))).map(str::to_string).collect()
+}
+
+#[test]
+fn the_script_of_a_100k_job_campaign_is_valid_bash_respects_max_array_size_and_submits() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = big_campaign(dir.path());
+    let db = Db::new(Backend::Postgres, dir.path(), "big");
+    let script = dir.path().join("big.sbatch");
+    let args = |verb: &str| -> Vec<String> {
+        [
+            "slurm", verb, file.to_str().unwrap(), "--tasks", "2500", "--cpus-per-task", "8", "--time", "1-12:00:00",
+            "--partition", "compute", "--account", "phys-42", "--max-array-size", "1001", "--throttle", "100",
+            "--out", script.to_str().unwrap(),
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect()
+    };
+    let render: Vec<String> = args("render");
+    let o = cmd(&db, &render.iter().map(String::as_str).collect::<Vec<_>>()).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("101200 jobs"), "{}", String::from_utf8_lossy(&o.stdout));
+    let text = std::fs::read_to_string(&script).unwrap();
+    let check = Command::new("bash").arg("-n").arg(&script).output().unwrap();
+    assert!(check.status.success(), "bash -n: {}", String::from_utf8_lossy(&check.stderr));
+    assert_eq!(sbatch_lines(&text, "array"), ["0-1000%100"]);
+    assert_eq!(sbatch_lines(&text, "signal"), ["B:USR1@300"]);
+    assert_eq!(sbatch_lines(&text, "cpus-per-task"), ["8"]);
+    assert_eq!(sbatch_lines(&text, "time"), ["1-12:00:00"]);
+    assert_eq!(sbatch_lines(&text, "partition"), ["compute"]);
+    assert_eq!(sbatch_lines(&text, "account"), ["phys-42"]);
+    assert!(text.contains("trap 'stop_worker USR1' USR1") && text.contains("trap 'stop_worker TERM' TERM"));
+    assert!(text.contains("THREADS=\"${SLURM_CPUS_PER_TASK:-1}\""));
+    assert!(text.contains("CLAIM_SECONDS=$(( WALLTIME - MARGIN ))") && text.contains("WALLTIME=129600\nMARGIN=600\n"));
+    // submit: 101 200 jobs into PostgreSQL, three arrays through the stub, ids recorded
+    let bin = stub_sbatch(dir.path(), 1001);
+    let t0 = Instant::now();
+    let mut c = cmd(&db, &args("submit").iter().map(String::as_str).collect::<Vec<_>>());
+    with_path(&mut c, &bin);
+    let o = c.output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    eprintln!("slurm submit of 101 200 jobs to PostgreSQL: {:.1} s", t0.elapsed().as_secs_f64());
+    let log = std::fs::read_to_string(dir.path().join("sbatch.log")).unwrap();
+    let arrays: Vec<&str> = log.lines().map(|l| l.split(' ').next().unwrap()).collect();
+    assert_eq!(arrays, ["0-1000%100", "0-1000%100", "0-497%100"], "2500 tasks under MaxArraySize 1001");
+    block(async {
+        let s = open_store(&db.url).await.unwrap();
+        let ids = s.slurm_jobs("big").await.unwrap();
+        assert_eq!(ids, [("1000".into(), "0-1000%100".into()), ("1001".into(), "0-1000%100".into()), ("1002".into(), "0-497%100".into())]);
+        assert_eq!(s.status(Some("big")).await.unwrap().states["pending"], 101_200);
+        s.close().await;
+    });
+    // an array over MaxArraySize is refused by the stub (as by Slurm), so the split matters
+    let mut c = cmd(&db, &["slurm", "submit", file.to_str().unwrap(), "--tasks", "2000", "--max-array-size", "5000", "--out", script.to_str().unwrap()]);
+    with_path(&mut c, &stub_sbatch(&dir.path().join("strict"), 1001));
+    let o = c.output().unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("Invalid job array specification"), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+#[test]
+fn bad_slurm_flags_get_one_line_errors_and_write_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = Db { url: "postgres://nobody@127.0.0.1:1/none".into(), data: dir.path().join("data") };
+    let script = dir.path().join("x.sbatch");
+    let tiny = campaign("tiny.toml");
+    for (flags, want) in [
+        (vec!["--tasks", "0"], "--tasks = 0 is out of range (allowed: 1 … 1000000)"),
+        (vec!["--cpus-per-task", "2000"], "--cpus-per-task = 2000 is out of range (allowed: 1 … 1024)"),
+        (vec!["--time", "1:99:00"], "--time = \"1:99:00\" is malformed"),
+        (vec!["--time", "00:05:00"], "--time = 00:05:00 is out of range (allowed: ≥ --margin + 60 s = 00:11:00)"),
+        (vec!["--margin", "10"], "--margin = 10 is out of range (allowed: 300 … 86400)"),
+        (vec!["--partition", "a;rm -rf /"], "--partition = \"a;rm -rf /\" is malformed"),
+    ] {
+        let mut args = vec!["slurm", "render", tiny.to_str().unwrap(), "--out", script.to_str().unwrap()];
+        args.extend(flags);
+        let o = cmd(&db, &args).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{err}");
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(err.contains(want), "{err} does not contain {want}");
+        assert!(!script.exists(), "nothing written");
+    }
+    let sqlite = Db { url: dir.path().join("j.db").display().to_string(), data: dir.path().join("j.data") };
+    let o = cmd(&sqlite, &["slurm", "render", tiny.to_str().unwrap(), "--out", script.to_str().unwrap()]).output().unwrap();
+    assert!(String::from_utf8_lossy(&o.stderr).contains("needs a postgres:// database"));
+    assert!(!script.exists());
+    // no sbatch on PATH: submit refuses before touching the store
+    let mut c = cmd(&db, &["slurm", "submit", tiny.to_str().unwrap(), "--out", script.to_str().unwrap()]);
+    c.env("PATH", "/nonexistent");
+    let o = c.output().unwrap();
+    assert!(String::from_utf8_lossy(&o.stderr).contains("sbatch not found on PATH"), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+#[test]
+fn usr1_to_the_script_checkpoints_releases_leases_and_the_task_exits_0() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = Db::new(Backend::Postgres, dir.path(), "trap");
+    submit(&db, "tiny.toml");
+    let script = dir.path().join("tiny.sbatch");
+    let o = cmd(&db, &["slurm", "render", campaign("tiny.toml").to_str().unwrap(), "--tasks", "1", "--cpus-per-task", "2", "--out", script.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let task = |log: &str| {
+        // JAMRHEO_DB and JAMRHEO_DATA come from the script only
+        let mut c = Command::new("bash");
+        c.arg(&script)
+            .env("SLURM_CPUS_PER_TASK", "2")
+            .env("SLURM_ARRAY_JOB_ID", "77")
+            .env("SLURM_ARRAY_TASK_ID", "0")
+            .env("JAMRHEO_CHECKPOINT_INTERVAL", "0.05")
+            .stdout(std::fs::File::create(dir.path().join(log)).unwrap())
+            .stderr(Stdio::null());
+        c
+    };
+    let mut child = task("task1.log").spawn().unwrap();
+    // wait until both kernel threads hold a job, then signal like `--signal=B:USR1@300`
+    let t0 = Instant::now();
+    loop {
+        let running = block(async {
+            let s = open_store(&db.url).await.unwrap();
+            let n = s.status(None).await.unwrap().states["running"];
+            s.close().await;
+            n
+        });
+        if running >= 1 || t0.elapsed() > Duration::from_secs(30) {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    // SAFETY: signalling our own child process
+    unsafe { libc::kill(child.id() as i32, libc::SIGUSR1) };
+    let status = child.wait().unwrap();
+    let log = std::fs::read_to_string(dir.path().join("task1.log")).unwrap();
+    assert!(status.success(), "the task exits 0 after USR1: {status:?}\n{log}");
+    assert!(log.contains("77_0: USR1: checkpointing and releasing leases"), "{log}");
+    assert!(log.contains("worker exited with 0"), "{log}");
+    block(async {
+        let s = open_store(&db.url).await.unwrap();
+        let st = s.status(None).await.unwrap();
+        assert_eq!((st.states["running"], st.states["failed"]), (0, 0), "leases released, no failure");
+        assert!(st.states["pending"] > 0, "work left for the next task");
+        assert!(s.events().await.unwrap().iter().any(|e| e.1 == "released"));
+        s.close().await;
+    });
+    // the next task finishes the campaign from the checkpoints, bitwise as a local run
+    let status = task("task2.log").status().unwrap();
+    assert!(status.success());
+    let want = reference(dir.path(), "tiny.toml");
+    assert_eq!(outcome(&db), want);
+}
+
+#[test]
+fn stop_claiming_after_claims_nothing_new_once_past() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = Db::new(Backend::Sqlite, dir.path(), "late");
+    submit(&db, "tiny.toml");
+    let o = cmd(&db, &["work", "--threads", "1", "--stop-claiming-after", "0"]).output().unwrap();
+    assert!(o.status.success());
+    let o = cmd(&db, &["status", "--json"]).output().unwrap();
+    let s: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!((s["states"]["pending"].as_i64(), s["states"]["succeeded"].as_i64()), (Some(8), Some(0)));
+    let o = cmd(&db, &["work", "--stop-claiming-after=-1"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--stop-claiming-after = -1 is out of range (allowed: ≥ 0 seconds)"));
+}
+
+both_backends!(split_into_shards_run_them_and_merge_back_twice_bitwise_as_a_local_run);
+
+fn split_into_shards_run_them_and_merge_back_twice_bitwise_as_a_local_run(b: Backend) {
+    let dir = tempfile::tempdir().unwrap();
+    let want = reference(dir.path(), "tiny.toml");
+    let db = Db::new(b, dir.path(), "main");
+    submit(&db, "tiny.toml");
+    // one job (the first prepare) done in the main store: an input the shards must carry
+    let o = cmd(&db, &["work", "--threads", "1", "--stop-claiming-after", "0.5"]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let shards = dir.path().join("shards");
+    let o = cmd(&db, &["shard", "split", "--parts", "3", "--out", shards.to_str().unwrap(), "--json"]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let split: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let split = split.as_array().unwrap();
+    let done_before = 8 - split.iter().map(|s| s["jobs"].as_u64().unwrap()).sum::<u64>();
+    assert!(done_before >= 1, "{split:?}");
+    assert_eq!(split.len(), 2, "two seeds: two independent pieces, so two shards of three: {split:?}");
+    assert!(split.iter().map(|s| s["inputs"].as_u64().unwrap()).sum::<u64>() >= 1, "succeeded inputs travel: {split:?}");
+    // a second split over existing shards is refused
+    let o = cmd(&db, &["shard", "split", "--parts", "3", "--out", shards.to_str().unwrap()]).output().unwrap();
+    assert!(String::from_utf8_lossy(&o.stderr).contains("exists already"));
+    // each shard is an ordinary SQLite database with its data beside it ("node-local")
+    let mut paths = Vec::new();
+    for s in split {
+        let path = PathBuf::from(s["path"].as_str().unwrap());
+        let shard = Db { url: path.display().to_string(), data: path.with_extension("data") };
+        work_to_end(&shard, "2");
+        paths.push(path.display().to_string());
+    }
+    let mut merge: Vec<&str> = vec!["shard", "merge", "--json"];
+    merge.extend(paths.iter().map(String::as_str));
+    let o = cmd(&db, &merge).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let m: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let merged: u64 = m.as_array().unwrap().iter().map(|x| x["merged"].as_u64().unwrap()).sum();
+    assert_eq!(merged, 8 - done_before);
+    let first = outcome(&db);
+    assert_eq!(first, want, "every job succeeded, scalars and files bitwise as a local run");
+    let results_before = block(async {
+        let s = open_store(&db.url).await.unwrap();
+        let r = (s.jobs().await.unwrap(), s.all_results().await.unwrap(), s.events().await.unwrap().len());
+        s.close().await;
+        r
+    });
+    // merging again changes nothing
+    let o = cmd(&db, &merge).output().unwrap();
+    assert!(o.status.success());
+    let m: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(m.as_array().unwrap().iter().all(|x| x["merged"] == 0 && x["files"] == 0), "{m}");
+    let results_after = block(async {
+        let s = open_store(&db.url).await.unwrap();
+        let r = (s.jobs().await.unwrap(), s.all_results().await.unwrap(), s.events().await.unwrap().len());
+        s.close().await;
+        r
+    });
+    assert_eq!(results_after, results_before);
+    assert_eq!(outcome(&db), want);
+}
