@@ -285,3 +285,98 @@ fn split_into_shards_run_them_and_merge_back_twice_bitwise_as_a_local_run(b: Bac
     assert_eq!(results_after, results_before);
     assert_eq!(outcome(&db), want);
 }
+
+fn squeue(job: &str) -> Vec<(String, String)> {
+    let o = Command::new("squeue").args(["-h", "-r", "-j", job, "-o", "%i %t"]).output().unwrap();
+    String::from_utf8_lossy(&o.stdout)
+        .lines()
+        .filter_map(|l| l.split_once(' ').map(|(a, b)| (a.to_string(), b.trim().to_string())))
+        .collect()
+}
+
+/// Opt-in (root, installs and starts Slurm): `JAMRHEO_SLURM_E2E=1 cargo test --test cluster --
+/// --ignored real_slurm` (docs/CLUSTER.md). A 16-job campaign runs as a 3-task job array on a
+/// real single-node Slurm (tests/slurm/setup.sh) against the PostgreSQL store; one running
+/// task is killed with SIGKILL mid-run; every job ends succeeded, bitwise as a local run.
+#[test]
+#[ignore = "opt-in: needs root and a real Slurm (JAMRHEO_SLURM_E2E=1; docs/CLUSTER.md)"]
+fn real_slurm_runs_a_campaign_as_a_job_array_with_a_killed_task() {
+    assert_eq!(
+        std::env::var("JAMRHEO_SLURM_E2E").as_deref(),
+        Ok("1"),
+        "set JAMRHEO_SLURM_E2E=1 to run the real-Slurm end-to-end test (it installs and starts slurm-wlm + munge as root)"
+    );
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let setup = Command::new("bash").arg(root.join("tests/slurm/setup.sh")).status().unwrap();
+    assert!(setup.success(), "tests/slurm/setup.sh failed");
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(campaign("tiny.toml")).unwrap().replace("seeds = { count = 2, base = 11 }", "seeds = { count = 4, base = 11 }");
+    let file = dir.path().join("e2e.toml");
+    std::fs::write(&file, text.replace("name = \"tiny\"", "name = \"e2e\"")).unwrap();
+    let db = Db::new(Backend::Postgres, dir.path(), "e2e");
+    let script = dir.path().join("e2e.sbatch");
+    let logs = dir.path().join("logs");
+    // sbatch exports this environment to the tasks (short leases: the killed task's job is
+    // requeued within seconds)
+    let o = cmd(&db, &[
+        "slurm", "submit", file.to_str().unwrap(), "--tasks", "3", "--cpus-per-task", "1", "--time", "00:20:00",
+        "--out", script.to_str().unwrap(), "--log-dir", logs.to_str().unwrap(),
+    ])
+    .env("JAMRHEO_LEASE_TTL", "3")
+    .output()
+    .unwrap();
+    let out = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(o.status.success(), "{out}{}", String::from_utf8_lossy(&o.stderr));
+    let job = block(async {
+        let s = open_store(&db.url).await.unwrap();
+        let ids = s.slurm_jobs("e2e").await.unwrap();
+        s.close().await;
+        assert_eq!(ids.len(), 1, "{ids:?}");
+        ids[0].0.clone()
+    });
+    let status = |db: &Db| {
+        let o = cmd(db, &["status", "--json"]).output().unwrap();
+        serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap()
+    };
+    // kill one array task's worker mid-run: SIGKILL to the process holding a running job (no
+    // checkpoint, no release; its task exits 137)
+    let t0 = Instant::now();
+    let killed = loop {
+        let s = status(&db);
+        if s["states"]["running"].as_i64().unwrap_or(0) >= 2 && s["states"]["succeeded"].as_i64().unwrap_or(0) >= 1 {
+            // a job whose last event is its claim is held by that worker (id host-pid-start-n-ms)
+            let holder = events(&db).into_values().find_map(|ev| match ev.last() {
+                Some((e, Some(w))) if e == "claimed" => Some(w.clone()),
+                _ => None,
+            });
+            if let Some(w) = holder {
+                let pid: i32 = w.rsplit('-').nth(3).unwrap().parse().unwrap();
+                // SAFETY: a worker process started by this test's Slurm job
+                assert_eq!(unsafe { libc::kill(pid, libc::SIGKILL) }, 0);
+                break w;
+            }
+        }
+        assert!(t0.elapsed() < Duration::from_secs(300), "the array never ran two jobs at once: {s}");
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    eprintln!("killed worker {killed}");
+    // the other tasks finish the campaign
+    let t0 = Instant::now();
+    while !squeue(&job).is_empty() {
+        assert!(t0.elapsed() < Duration::from_secs(600), "the array did not finish");
+        std::thread::sleep(Duration::from_millis(500));
+    }
+    let s = status(&db);
+    assert_eq!(s["states"]["succeeded"], 16, "every job succeeded: {s}");
+    let events = events(&db);
+    assert!(events.values().flatten().any(|(e, _)| e == "reclaimed" || e == "expired"), "the killed task's job was requeued: {events:?}");
+    let failed_tasks = Command::new("bash").arg("-c").arg(format!("cat {}/*.out", logs.display())).output().unwrap();
+    let logs_text = String::from_utf8_lossy(&failed_tasks.stdout);
+    assert!(logs_text.contains("worker exited with 137"), "one task lost its worker to SIGKILL:\n{logs_text}");
+    for (key, ev) in &events {
+        assert_eq!(ev.iter().filter(|(e, _)| e == "succeeded").count(), 1, "{key}: {ev:?}");
+    }
+    let want = reference(dir.path(), file.to_str().unwrap());
+    assert_eq!(outcome(&db), want, "bitwise identical to a local run");
+    let _ = Command::new("bash").arg(root.join("tests/slurm/setup.sh")).arg("stop").status();
+}
