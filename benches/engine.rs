@@ -1,7 +1,9 @@
 //! Engine benchmarks (issue 7, deliverable 9), a plain bench binary:
 //! - submitting a ≈100 000-job grid (expansion + one transaction) — target < 5 s;
 //! - claim + complete overhead per job (store round trips, no kernel) — target < 2 ms;
-//! - `status` on 10⁶ jobs — target < 1 s.
+//! - `status` on 10⁶ jobs — target < 1 s;
+//! - with `JAMRHEO_BENCH_PG=postgres://…` (an empty database): submit and claim + complete on
+//!   PostgreSQL, and both backends with 4 concurrent claimers (separate connections).
 //!
 //! `cargo bench --bench engine` runs the full sizes and prints the figures; without `--bench`
 //! (as under `cargo test --all-targets`) it runs small sizes once as a smoke test.
@@ -9,13 +11,13 @@
 use jamrheo::engine::campaign;
 use jamrheo::engine::graph::{self, JobKind};
 use jamrheo::engine::store::sqlite::SqliteStore;
-use jamrheo::engine::store::{Ack, Completion, JobStore};
+use jamrheo::engine::store::{open_store, Ack, Completion, JobStore, Store};
 use std::path::Path;
 use std::time::{Duration, Instant};
 
 fn main() {
     let full = std::env::args().any(|a| a == "--bench");
-    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap();
     let dir = tempfile::tempdir().unwrap();
     rt.block_on(async {
         // 1. submit: seeds × (prepare + 126 packings + 126 aqs)
@@ -26,7 +28,7 @@ fn main() {
         );
         let c = campaign::parse(&text, Path::new("bench.toml")).unwrap();
         let db = dir.path().join("submit.db");
-        let store = SqliteStore::open(&db).await.unwrap();
+        let store = Store::Sqlite(SqliteStore::open(&db).await.unwrap());
         let t0 = Instant::now();
         let jobs = graph::expand(&c);
         let t_expand = t0.elapsed();
@@ -45,19 +47,13 @@ fn main() {
 
         // 2. claim + complete, one job at a time, as a worker does
         let n = if full { 5000 } else { 50 };
-        let kinds = [JobKind::Prepare, JobKind::Packing, JobKind::Aqs];
         let done = Completion {
             scalars: vec![("phi_j".into(), 0.84), ("minimisations".into(), 1000.0)],
             result_path: "ab/abc.h5".into(),
             provenance: "{\"bench\": true}".into(),
             wall_seconds: 1.0,
         };
-        let t2 = Instant::now();
-        for _ in 0..n {
-            let j = store.claim("bench", &kinds, 1, Duration::from_secs(30)).await.unwrap().remove(0);
-            assert_eq!(store.complete("bench", j.id, &done).await.unwrap(), Ack::Applied);
-        }
-        let per = t2.elapsed().as_secs_f64() / n as f64;
+        let per = claim_complete(&store, "bench", n, &done).await / n as f64;
         println!("claim + complete: {:.3} ms per job over {n} jobs (database of {} jobs) — target < 2 ms", per * 1e3, r.jobs);
         store.close().await;
 
@@ -98,5 +94,44 @@ fn main() {
         }
         println!("status: {:.3} s on {rows} jobs (best of 3) — target < 1 s", best);
         store.close().await;
+
+        // 4. PostgreSQL beside SQLite, one client and 4 concurrent claimers
+        let Ok(pg) = std::env::var("JAMRHEO_BENCH_PG") else { return };
+        let sqlite_db = dir.path().join("concurrent.db").display().to_string();
+        for (name, url) in [("SQLite", sqlite_db.as_str()), ("PostgreSQL", pg.as_str())] {
+            let store = open_store(url).await.unwrap();
+            let t0 = Instant::now();
+            let r = store.submit(&c, &jobs).await.unwrap();
+            println!("{name}: submit {} jobs in {:.3} s", r.new_jobs, t0.elapsed().as_secs_f64());
+            let per = claim_complete(&store, "one", n, &done).await / n as f64;
+            println!("{name}: claim + complete, 1 client: {:.3} ms per job over {n} jobs", per * 1e3);
+            let t1 = Instant::now();
+            let mut tasks = Vec::new();
+            for w in 0..4 {
+                let (url, done) = (url.to_string(), done.clone());
+                tasks.push(tokio::spawn(async move {
+                    let s = open_store(&url).await.unwrap();
+                    claim_complete(&s, &format!("w{w}"), n / 4, &done).await;
+                    s.close().await;
+                }));
+            }
+            for t in tasks {
+                t.await.unwrap();
+            }
+            let rate = n as f64 / t1.elapsed().as_secs_f64();
+            println!("{name}: claim + complete, 4 concurrent clients: {rate:.0} jobs/s in all");
+            store.close().await;
+        }
     });
+}
+
+/// Claims and completes `n` jobs one at a time, as a worker does; returns the seconds.
+async fn claim_complete(store: &Store, worker: &str, n: usize, done: &Completion) -> f64 {
+    let kinds = [JobKind::Prepare, JobKind::Packing, JobKind::Aqs];
+    let t = Instant::now();
+    for _ in 0..n {
+        let j = store.claim(worker, &kinds, 1, Duration::from_secs(30)).await.unwrap().remove(0);
+        assert_eq!(store.complete(worker, j.id, done).await.unwrap(), Ack::Applied);
+    }
+    t.elapsed().as_secs_f64()
 }
