@@ -43,10 +43,11 @@ pub(crate) const BLOCK_PENDING: &str = "UPDATE jobs SET state = 'blocked', error
      WHERE id > $1 AND state = 'pending' AND EXISTS (SELECT 1 FROM job_deps d JOIN jobs p ON p.key = d.dep_key \
         WHERE d.job_key = jobs.key AND p.state IN ('failed', 'dead', 'blocked', 'cancelled'))";
 
-/// `impl JobStore` and the shared inherent queries for a backend `$store` on database `$db`.
+/// `impl JobStore` and the shared inherent queries for a backend `$store` on database `$db`
+/// (the two impl blocks are written at column 0 to keep the SQL readable).
 macro_rules! shared_store {
     ($store:ident, $db:ty) => {
-        impl $store {
+impl $store {
     /// Every job as (key, kind, state, attempts, result_path) — diagnostics and tests.
     pub async fn jobs(&self) -> Result<Vec<(String, String, String, i64, Option<String>)>, StoreError> {
         let rows = sqlx::query("SELECT key, kind, state, attempts, result_path FROM jobs ORDER BY id")
@@ -202,226 +203,226 @@ macro_rules! shared_store {
         }
     }
 
-            /// Unfinished jobs (pending or running, exported as pending), their succeeded
-            /// inputs with results, and the campaigns listing them: a shard's content.
-            pub async fn export_unfinished(&self) -> Result<(Vec<CampaignRow>, Vec<JobRow>), StoreError> {
-                self.export_rows(
-                    "SELECT key FROM jobs WHERE state IN ('pending', 'running') \
-                     UNION SELECT d.dep_key FROM job_deps d JOIN jobs u ON u.key = d.job_key \
-                       JOIN jobs i ON i.key = d.dep_key \
-                     WHERE u.state IN ('pending', 'running') AND i.state = 'succeeded'",
+    /// Unfinished jobs (pending or running, exported as pending), their succeeded
+    /// inputs with results, and the campaigns listing them: a shard's content.
+    pub async fn export_unfinished(&self) -> Result<(Vec<CampaignRow>, Vec<JobRow>), StoreError> {
+        self.export_rows(
+            "SELECT key FROM jobs WHERE state IN ('pending', 'running') \
+             UNION SELECT d.dep_key FROM job_deps d JOIN jobs u ON u.key = d.job_key \
+               JOIN jobs i ON i.key = d.dep_key \
+             WHERE u.state IN ('pending', 'running') AND i.state = 'succeeded'",
+        )
+        .await
+    }
+
+    /// Every succeeded job with its scalars (what a shard merges back).
+    pub async fn export_succeeded(&self) -> Result<Vec<JobRow>, StoreError> {
+        Ok(self.export_rows("SELECT key FROM jobs WHERE state = 'succeeded'").await?.1)
+    }
+
+    async fn export_rows(&self, wanted: &str) -> Result<(Vec<CampaignRow>, Vec<JobRow>), StoreError> {
+        let q = |sql: String| sqlx::query(AssertSqlSafe(sql));
+        let jobs = q(format!(
+            "SELECT key, kind, seed, dphi, gamma, omega, parameters, state, attempts, wall_seconds, result_path, \
+               provenance FROM jobs WHERE key IN ({wanted}) ORDER BY id"
+        ))
+        .fetch_all(&self.reader)
+        .await?;
+        let mut rows: Vec<JobRow> = jobs
+            .iter()
+            .map(|r| {
+                let state: String = r.get(7);
+                JobRow {
+                    key: r.get(0),
+                    kind: r.get(1),
+                    seed: r.get(2),
+                    dphi: r.get(3),
+                    gamma: r.get(4),
+                    omega: r.get(5),
+                    parameters: r.get(6),
+                    state: if state == "running" { "pending".into() } else { state },
+                    attempts: r.get(8),
+                    wall_seconds: r.get(9),
+                    result_path: r.get(10),
+                    provenance: r.get(11),
+                    inputs: Vec::new(),
+                    campaigns: Vec::new(),
+                    scalars: Vec::new(),
+                }
+            })
+            .collect();
+        let index: HashMap<String, usize> = rows.iter().enumerate().map(|(i, r)| (r.key.clone(), i)).collect();
+        let pairs = |sql: String| async move {
+            let rows = q(sql).fetch_all(&self.reader).await?;
+            Ok::<Vec<(String, String)>, StoreError>(rows.iter().map(|r| (r.get(0), r.get(1))).collect())
+        };
+        for (job, dep) in pairs(format!(
+            "SELECT d.job_key, d.dep_key FROM job_deps d JOIN jobs u ON u.key = d.job_key \
+             WHERE d.job_key IN ({wanted}) AND u.state <> 'succeeded' ORDER BY d.job_key, d.dep_key"
+        ))
+        .await?
+        {
+            rows[index[&job]].inputs.push(dep);
+        }
+        for (job, campaign) in pairs(format!(
+            "SELECT cj.job_key, c.name FROM campaign_jobs cj JOIN campaigns c ON c.id = cj.campaign_id \
+             WHERE cj.job_key IN ({wanted}) ORDER BY c.name"
+        ))
+        .await?
+        {
+            rows[index[&job]].campaigns.push(campaign);
+        }
+        for r in q(format!(
+            "SELECT j.key, r.name, r.value FROM results r JOIN jobs j ON j.id = r.job_id \
+             WHERE j.key IN ({wanted}) ORDER BY j.key, r.name"
+        ))
+        .fetch_all(&self.reader)
+        .await?
+        {
+            rows[index[r.get::<&str, _>(0)]].scalars.push((r.get(1), r.get(2)));
+        }
+        let campaigns = q(format!(
+            "SELECT name, file, definition FROM campaigns WHERE id IN \
+               (SELECT campaign_id FROM campaign_jobs WHERE job_key IN ({wanted})) ORDER BY name"
+        ))
+        .fetch_all(&self.reader)
+        .await?
+        .iter()
+        .map(|r| CampaignRow { name: r.get(0), file: r.get(1), definition: r.get(2) })
+        .collect();
+        Ok((campaigns, rows))
+    }
+
+    /// Inserts exported campaigns and jobs (inputs first) into this (shard) database;
+    /// jobs already present are left alone. Returns the jobs added.
+    pub async fn import_rows(&self, campaigns: &[CampaignRow], jobs: &[JobRow]) -> Result<usize, StoreError> {
+        let now = now_ms();
+        let mut tx = self.write().await?;
+        Self::lock_graph(&mut tx).await?;
+        for c in campaigns {
+            sqlx::query(
+                "INSERT INTO campaigns (name, file, definition, cancelled, submitted_at) VALUES ($1, $2, $3, 0, $4) \
+                 ON CONFLICT (name) DO NOTHING",
+            )
+            .bind(&c.name)
+            .bind(&c.file)
+            .bind(&c.definition)
+            .bind(now)
+            .execute(&mut *tx)
+            .await?;
+        }
+        let succeeded: std::collections::HashSet<&str> =
+            jobs.iter().filter(|j| j.state == "succeeded").map(|j| j.key.as_str()).collect();
+        let mut added = 0;
+        for j in jobs {
+            let deps_left = j.inputs.iter().filter(|i| !succeeded.contains(i.as_str())).count() as i64;
+            let id: Option<i64> = sqlx::query(
+                "INSERT INTO jobs (key, kind, seed, dphi, gamma, omega, parameters, state, attempts, wall_seconds, \
+                   result_path, provenance, created_at, finished_at, deps_left) \
+                 VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15) \
+                 ON CONFLICT (key) DO NOTHING RETURNING id",
+            )
+            .bind(&j.key)
+            .bind(&j.kind)
+            .bind(j.seed)
+            .bind(j.dphi)
+            .bind(j.gamma)
+            .bind(j.omega)
+            .bind(&j.parameters)
+            .bind(&j.state)
+            .bind(j.attempts)
+            .bind(j.wall_seconds)
+            .bind(&j.result_path)
+            .bind(&j.provenance)
+            .bind(now)
+            .bind((j.state == "succeeded").then_some(now))
+            .bind(deps_left)
+            .fetch_optional(&mut *tx)
+            .await?
+            .map(|r| r.get(0));
+            let Some(id) = id else { continue };
+            added += 1;
+            Self::insert_scalars(&mut tx, id, &j.scalars).await?;
+            for d in &j.inputs {
+                sqlx::query("INSERT INTO job_deps (job_key, dep_key) VALUES ($1, $2) ON CONFLICT DO NOTHING")
+                    .bind(&j.key)
+                    .bind(d)
+                    .execute(&mut *tx)
+                    .await?;
+            }
+            for c in &j.campaigns {
+                sqlx::query(
+                    "INSERT INTO campaign_jobs (campaign_id, job_key) SELECT id, $2 FROM campaigns WHERE name = $1 \
+                     ON CONFLICT DO NOTHING",
                 )
-                .await
-            }
-
-            /// Every succeeded job with its scalars (what a shard merges back).
-            pub async fn export_succeeded(&self) -> Result<Vec<JobRow>, StoreError> {
-                Ok(self.export_rows("SELECT key FROM jobs WHERE state = 'succeeded'").await?.1)
-            }
-
-            async fn export_rows(&self, wanted: &str) -> Result<(Vec<CampaignRow>, Vec<JobRow>), StoreError> {
-                let q = |sql: String| sqlx::query(AssertSqlSafe(sql));
-                let jobs = q(format!(
-                    "SELECT key, kind, seed, dphi, gamma, omega, parameters, state, attempts, wall_seconds, result_path, \
-                       provenance FROM jobs WHERE key IN ({wanted}) ORDER BY id"
-                ))
-                .fetch_all(&self.reader)
+                .bind(c)
+                .bind(&j.key)
+                .execute(&mut *tx)
                 .await?;
-                let mut rows: Vec<JobRow> = jobs
-                    .iter()
-                    .map(|r| {
-                        let state: String = r.get(7);
-                        JobRow {
-                            key: r.get(0),
-                            kind: r.get(1),
-                            seed: r.get(2),
-                            dphi: r.get(3),
-                            gamma: r.get(4),
-                            omega: r.get(5),
-                            parameters: r.get(6),
-                            state: if state == "running" { "pending".into() } else { state },
-                            attempts: r.get(8),
-                            wall_seconds: r.get(9),
-                            result_path: r.get(10),
-                            provenance: r.get(11),
-                            inputs: Vec::new(),
-                            campaigns: Vec::new(),
-                            scalars: Vec::new(),
-                        }
-                    })
-                    .collect();
-                let index: HashMap<String, usize> = rows.iter().enumerate().map(|(i, r)| (r.key.clone(), i)).collect();
-                let pairs = |sql: String| async move {
-                    let rows = q(sql).fetch_all(&self.reader).await?;
-                    Ok::<Vec<(String, String)>, StoreError>(rows.iter().map(|r| (r.get(0), r.get(1))).collect())
-                };
-                for (job, dep) in pairs(format!(
-                    "SELECT d.job_key, d.dep_key FROM job_deps d JOIN jobs u ON u.key = d.job_key \
-                     WHERE d.job_key IN ({wanted}) AND u.state <> 'succeeded' ORDER BY d.job_key, d.dep_key"
-                ))
-                .await?
-                {
-                    rows[index[&job]].inputs.push(dep);
-                }
-                for (job, campaign) in pairs(format!(
-                    "SELECT cj.job_key, c.name FROM campaign_jobs cj JOIN campaigns c ON c.id = cj.campaign_id \
-                     WHERE cj.job_key IN ({wanted}) ORDER BY c.name"
-                ))
-                .await?
-                {
-                    rows[index[&job]].campaigns.push(campaign);
-                }
-                for r in q(format!(
-                    "SELECT j.key, r.name, r.value FROM results r JOIN jobs j ON j.id = r.job_id \
-                     WHERE j.key IN ({wanted}) ORDER BY j.key, r.name"
-                ))
-                .fetch_all(&self.reader)
-                .await?
-                {
-                    rows[index[r.get::<&str, _>(0)]].scalars.push((r.get(1), r.get(2)));
-                }
-                let campaigns = q(format!(
-                    "SELECT name, file, definition FROM campaigns WHERE id IN \
-                       (SELECT campaign_id FROM campaign_jobs WHERE job_key IN ({wanted})) ORDER BY name"
-                ))
-                .fetch_all(&self.reader)
-                .await?
-                .iter()
-                .map(|r| CampaignRow { name: r.get(0), file: r.get(1), definition: r.get(2) })
-                .collect();
-                Ok((campaigns, rows))
-            }
-
-            /// Inserts exported campaigns and jobs (inputs first) into this (shard) database;
-            /// jobs already present are left alone. Returns the jobs added.
-            pub async fn import_rows(&self, campaigns: &[CampaignRow], jobs: &[JobRow]) -> Result<usize, StoreError> {
-                let now = now_ms();
-                let mut tx = self.write().await?;
-                Self::lock_graph(&mut tx).await?;
-                for c in campaigns {
-                    sqlx::query(
-                        "INSERT INTO campaigns (name, file, definition, cancelled, submitted_at) VALUES ($1, $2, $3, 0, $4) \
-                         ON CONFLICT (name) DO NOTHING",
-                    )
-                    .bind(&c.name)
-                    .bind(&c.file)
-                    .bind(&c.definition)
-                    .bind(now)
-                    .execute(&mut *tx)
-                    .await?;
-                }
-                let succeeded: std::collections::HashSet<&str> =
-                    jobs.iter().filter(|j| j.state == "succeeded").map(|j| j.key.as_str()).collect();
-                let mut added = 0;
-                for j in jobs {
-                    let deps_left = j.inputs.iter().filter(|i| !succeeded.contains(i.as_str())).count() as i64;
-                    let id: Option<i64> = sqlx::query(
-                        "INSERT INTO jobs (key, kind, seed, dphi, gamma, omega, parameters, state, attempts, wall_seconds, \
-                           result_path, provenance, created_at, finished_at, deps_left) \
-                         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15) \
-                         ON CONFLICT (key) DO NOTHING RETURNING id",
-                    )
-                    .bind(&j.key)
-                    .bind(&j.kind)
-                    .bind(j.seed)
-                    .bind(j.dphi)
-                    .bind(j.gamma)
-                    .bind(j.omega)
-                    .bind(&j.parameters)
-                    .bind(&j.state)
-                    .bind(j.attempts)
-                    .bind(j.wall_seconds)
-                    .bind(&j.result_path)
-                    .bind(&j.provenance)
-                    .bind(now)
-                    .bind((j.state == "succeeded").then_some(now))
-                    .bind(deps_left)
-                    .fetch_optional(&mut *tx)
-                    .await?
-                    .map(|r| r.get(0));
-                    let Some(id) = id else { continue };
-                    added += 1;
-                    Self::insert_scalars(&mut tx, id, &j.scalars).await?;
-                    for d in &j.inputs {
-                        sqlx::query("INSERT INTO job_deps (job_key, dep_key) VALUES ($1, $2) ON CONFLICT DO NOTHING")
-                            .bind(&j.key)
-                            .bind(d)
-                            .execute(&mut *tx)
-                            .await?;
-                    }
-                    for c in &j.campaigns {
-                        sqlx::query(
-                            "INSERT INTO campaign_jobs (campaign_id, job_key) SELECT id, $2 FROM campaigns WHERE name = $1 \
-                             ON CONFLICT DO NOTHING",
-                        )
-                        .bind(c)
-                        .bind(&j.key)
-                        .execute(&mut *tx)
-                        .await?;
-                    }
-                }
-                tx.commit().await?;
-                Ok(added)
-            }
-
-            /// Marks the given succeeded jobs succeeded here, with their scalars and result
-            /// paths, where they exist and are neither succeeded nor running; recomputes the
-            /// input counters and blocks. Returns the jobs changed (0 on a second merge).
-            pub async fn merge_succeeded(&self, jobs: &[JobRow]) -> Result<usize, StoreError> {
-                let now = now_ms();
-                let mut tx = self.write().await?;
-                Self::lock_graph(&mut tx).await?;
-                let mut merged = 0;
-                for j in jobs.iter().filter(|j| j.state == "succeeded") {
-                    let id: Option<i64> = sqlx::query(
-                        "UPDATE jobs SET state = 'succeeded', lease_owner = NULL, lease_expires_at = NULL, error_kind = NULL, \
-                           error_message = NULL, retryable = FALSE, result_path = $2, provenance = $3, \
-                           wall_seconds = wall_seconds + $4, attempts = attempts + $5, finished_at = $6 \
-                         WHERE key = $1 AND state NOT IN ('succeeded', 'running') RETURNING id",
-                    )
-                    .bind(&j.key)
-                    .bind(&j.result_path)
-                    .bind(&j.provenance)
-                    .bind(j.wall_seconds)
-                    .bind(j.attempts)
-                    .bind(now)
-                    .fetch_optional(&mut *tx)
-                    .await?
-                    .map(|r| r.get(0));
-                    let Some(id) = id else { continue };
-                    merged += 1;
-                    Self::insert_scalars(&mut tx, id, &j.scalars).await?;
-                    sqlx::query(EVENT).bind(id).bind("merged").bind(Option::<String>::None).bind(now).bind(Option::<String>::None).execute(&mut *tx).await?;
-                }
-                if merged > 0 {
-                    sqlx::query(
-                        "UPDATE jobs SET deps_left = (SELECT count(*) FROM job_deps d JOIN jobs p ON p.key = d.dep_key \
-                                                      WHERE d.job_key = jobs.key AND p.state <> 'succeeded') \
-                         WHERE state <> 'succeeded'",
-                    )
-                    .execute(&mut *tx)
-                    .await?;
-                    Self::unblock_all(&mut tx).await?;
-                }
-                tx.commit().await?;
-                Ok(merged)
-            }
-
-            async fn insert_scalars(tx: &mut Transaction<'static, $db>, job: i64, scalars: &[(String, f64)]) -> Result<(), StoreError> {
-                if scalars.is_empty() {
-                    return Ok(());
-                }
-                let mut qb: QueryBuilder<$db> = QueryBuilder::new("INSERT INTO results (job_id, name, value) ");
-                qb.push_values(scalars, |mut b, (name, value)| {
-                    b.push_bind(job).push_bind(name.clone()).push_bind(*value);
-                });
-                qb.push(" ON CONFLICT DO NOTHING");
-                qb.build().execute(&mut **tx).await?;
-                Ok(())
             }
         }
+        tx.commit().await?;
+        Ok(added)
+    }
 
-        impl JobStore for $store {
+    /// Marks the given succeeded jobs succeeded here, with their scalars and result
+    /// paths, where they exist and are neither succeeded nor running; recomputes the
+    /// input counters and blocks. Returns the jobs changed (0 on a second merge).
+    pub async fn merge_succeeded(&self, jobs: &[JobRow]) -> Result<usize, StoreError> {
+        let now = now_ms();
+        let mut tx = self.write().await?;
+        Self::lock_graph(&mut tx).await?;
+        let mut merged = 0;
+        for j in jobs.iter().filter(|j| j.state == "succeeded") {
+            let id: Option<i64> = sqlx::query(
+                "UPDATE jobs SET state = 'succeeded', lease_owner = NULL, lease_expires_at = NULL, error_kind = NULL, \
+                   error_message = NULL, retryable = FALSE, result_path = $2, provenance = $3, \
+                   wall_seconds = wall_seconds + $4, attempts = attempts + $5, finished_at = $6 \
+                 WHERE key = $1 AND state NOT IN ('succeeded', 'running') RETURNING id",
+            )
+            .bind(&j.key)
+            .bind(&j.result_path)
+            .bind(&j.provenance)
+            .bind(j.wall_seconds)
+            .bind(j.attempts)
+            .bind(now)
+            .fetch_optional(&mut *tx)
+            .await?
+            .map(|r| r.get(0));
+            let Some(id) = id else { continue };
+            merged += 1;
+            Self::insert_scalars(&mut tx, id, &j.scalars).await?;
+            sqlx::query(EVENT).bind(id).bind("merged").bind(Option::<String>::None).bind(now).bind(Option::<String>::None).execute(&mut *tx).await?;
+        }
+        if merged > 0 {
+            sqlx::query(
+                "UPDATE jobs SET deps_left = (SELECT count(*) FROM job_deps d JOIN jobs p ON p.key = d.dep_key \
+                                              WHERE d.job_key = jobs.key AND p.state <> 'succeeded') \
+                 WHERE state <> 'succeeded'",
+            )
+            .execute(&mut *tx)
+            .await?;
+            Self::unblock_all(&mut tx).await?;
+        }
+        tx.commit().await?;
+        Ok(merged)
+    }
+
+    async fn insert_scalars(tx: &mut Transaction<'static, $db>, job: i64, scalars: &[(String, f64)]) -> Result<(), StoreError> {
+        if scalars.is_empty() {
+            return Ok(());
+        }
+        let mut qb: QueryBuilder<$db> = QueryBuilder::new("INSERT INTO results (job_id, name, value) ");
+        qb.push_values(scalars, |mut b, (name, value)| {
+            b.push_bind(job).push_bind(name.clone()).push_bind(*value);
+        });
+        qb.push(" ON CONFLICT DO NOTHING");
+        qb.build().execute(&mut **tx).await?;
+        Ok(())
+    }
+        }
+
+impl JobStore for $store {
     async fn submit(&self, campaign: &Campaign, jobs: &[JobSpec]) -> Result<SubmitReport, StoreError> {
         let now = now_ms();
         let mut tx = self.write().await?;
