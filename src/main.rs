@@ -128,10 +128,12 @@ enum Command {
     },
     /// Aggregated results of a campaign: moduli, averaged curves or fits (table, CSV, JSON).
     Query(cli::query::QueryArgs),
-    /// Draw one of the paper's figures from a campaign (SVG).
+    /// Draw one of the paper's figures from a campaign (SVG or PNG).
     Plot(cli::plot::PlotArgs),
     /// Write a self-contained HTML report of a campaign (figures, tables, fits, status).
     Report(cli::report::ReportArgs),
+    /// Run (or resume) the validation campaign and regenerate docs/VALIDATION.md with its figures.
+    Validate(cli::validate::ValidateArgs),
     /// Slurm job arrays of workers on many nodes (PostgreSQL store; docs/CLUSTER.md).
     #[command(subcommand)]
     Slurm(cli::slurm::SlurmCommand),
@@ -168,6 +170,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         Command::Query(a) => cli::query::run(&a),
         Command::Plot(a) => cli::plot::run(&a),
         Command::Report(a) => cli::report::run(&a),
+        Command::Validate(a) => cli::validate::run(&a),
         Command::Slurm(c) => cli::slurm::run(&c),
         Command::Shard(c) => cli::shard::run(&c),
     }

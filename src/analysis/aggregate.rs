@@ -9,7 +9,7 @@
 //! interpolated onto the grid (linearly in `ln x` where both neighbours are positive, linearly
 //! in `x` otherwise); a grid point outside a curve's range gets no contribution from it, so
 //! `n` is per point. Pure functions; no I/O (the store query feeding them is
-//! `SqliteStore::campaign_jobs`).
+//! `Store::campaign_jobs`).
 
 use crate::engine::graph::JobKind;
 use crate::engine::store::JobRecord;

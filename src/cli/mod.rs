@@ -21,6 +21,7 @@ pub mod shard;
 pub mod slurm;
 pub mod status;
 pub mod submit;
+pub mod validate;
 pub mod work;
 
 use jamrheo::kernel::Observables;

@@ -316,7 +316,7 @@ impl JobProtocol for PackingJob {
             phi_j: Some(phi_j),
             dphi: Some(packing.dphi),
             seed: Some(seed),
-            observables: Some(observables.clone()),
+            observables: Some(observables),
             parameters,
         };
         write_packing(&ctx.result_path, &file).map_err(JobError::io)?;
@@ -325,6 +325,8 @@ impl JobProtocol for PackingJob {
             ("pressure".into(), observables.pressure),
             ("energy_per_particle".into(), observables.energy_per_particle),
             ("z".into(), observables.z),
+            ("z_iso".into(), crate::kernel::interaction::isostatic_z(observables.n - observables.n_rattlers)),
+            ("n_rattlers".into(), observables.n_rattlers as f64),
         ]))
     }
 }
