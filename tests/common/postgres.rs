@@ -16,7 +16,6 @@ pub struct PgServer {
     pub port: u16,
     bin: PathBuf,
     root: PathBuf,
-    user: Option<String>,
 }
 
 static SERVER: OnceLock<PgServer> = OnceLock::new();
@@ -106,7 +105,7 @@ impl PgServer {
         *STOP.lock().unwrap() = Some((bin.clone(), root.clone(), user.clone()));
         // SAFETY: registering a plain extern "C" function.
         unsafe { libc::atexit(stop_at_exit) };
-        PgServer { port, bin, root, user }
+        PgServer { port, bin, root }
     }
 
     /// A fresh, empty database on the server; returns its URL.
@@ -123,9 +122,8 @@ impl PgServer {
         format!("postgres://postgres@127.0.0.1:{}/{name}", self.port)
     }
 
-    /// The server's directory (data, log, socket).
+    /// The server's directory (data, log `server.log`, socket).
     pub fn root(&self) -> &Path {
-        let _ = &self.user;
         &self.root
     }
 }
