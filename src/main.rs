@@ -134,6 +134,12 @@ enum Command {
     Report(cli::report::ReportArgs),
     /// Run (or resume) the validation campaign and regenerate docs/VALIDATION.md with its figures.
     Validate(cli::validate::ValidateArgs),
+    /// Slurm job arrays of workers on many nodes (PostgreSQL store; docs/CLUSTER.md).
+    #[command(subcommand)]
+    Slurm(cli::slurm::SlurmCommand),
+    /// Node-local SQLite shards of the pending jobs, and merging their results back.
+    #[command(subcommand)]
+    Shard(cli::shard::ShardCommand),
     /// Submit a campaign, work until it is done and print the aggregated moduli table.
     Run {
         /// Campaign file (TOML).
@@ -165,6 +171,8 @@ fn run(args: Args) -> anyhow::Result<()> {
         Command::Plot(a) => cli::plot::run(&a),
         Command::Report(a) => cli::report::run(&a),
         Command::Validate(a) => cli::validate::run(&a),
+        Command::Slurm(c) => cli::slurm::run(&c),
+        Command::Shard(c) => cli::shard::run(&c),
     }
 }
 

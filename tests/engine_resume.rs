@@ -2,129 +2,16 @@
 //! SIGKILL at random moments, again and again, loses and double-counts nothing, and the
 //! results are bitwise identical to an uninterrupted run; two `work` processes on one
 //! database never claim the same job; a corrupted checkpoint is detected and the job still
-//! completes correctly; SIGTERM checkpoints, releases and exits 0.
+//! completes correctly; SIGTERM checkpoints, releases and exits 0. The store tests run on
+//! both backends (an SQLite file, and a real PostgreSQL server with `--data`).
 
-use jamrheo::engine::store::sqlite::SqliteStore;
-use jamrheo::io::{read_packing, read_results, ParameterValue};
-use std::collections::{BTreeMap, HashMap};
+mod common;
+
+use common::engine::*;
+use common::postgres::Backend;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::Stdio;
 use std::time::{Duration, Instant};
-
-const BIN: &str = env!("CARGO_BIN_EXE_jamrheo");
-
-fn campaign(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/campaigns").join(name)
-}
-
-fn cmd(db: &Path, args: &[&str]) -> Command {
-    let mut c = Command::new(BIN);
-    c.args(args)
-        .env("HDF5_USE_FILE_LOCKING", "FALSE")
-        .env("JAMRHEO_DB", db)
-        .env("JAMRHEO_CHECKPOINT_INTERVAL", "0.05")
-        .env("JAMRHEO_LEASE_TTL", "6")
-        .env("JAMRHEO_MAX_CRASHES", "1000");
-    c
-}
-
-fn submit(db: &Path, file: &str) {
-    let o = cmd(db, &["submit", campaign(file).to_str().unwrap()]).output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-}
-
-fn spawn_work(db: &Path, threads: &str, log: &Path) -> Child {
-    let f = std::fs::File::create(log).unwrap();
-    cmd(db, &["work", "--threads", threads]).stdout(Stdio::null()).stderr(f).spawn().unwrap()
-}
-
-fn work_to_end(db: &Path, threads: &str) -> String {
-    let o = cmd(db, &["work", "--threads", threads]).output().unwrap();
-    let err = String::from_utf8_lossy(&o.stderr).into_owned();
-    assert!(o.status.success(), "{err}");
-    err
-}
-
-fn block<T>(f: impl std::future::Future<Output = T>) -> T {
-    tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap().block_on(f)
-}
-
-/// Everything a run produced, as exact bits: per job key its state, scalars, and file content.
-#[derive(Debug, PartialEq)]
-struct Outcome {
-    states: BTreeMap<String, String>,
-    scalars: BTreeMap<String, Vec<(String, u64)>>,
-    files: BTreeMap<String, Vec<(String, Vec<u64>)>>,
-}
-
-fn bits(v: &[f64]) -> Vec<u64> {
-    v.iter().map(|x| x.to_bits()).collect()
-}
-
-fn outcome(db: &Path) -> Outcome {
-    let data = db.with_extension("data");
-    block(async {
-        let s = SqliteStore::open(db).await.unwrap();
-        let mut states = BTreeMap::new();
-        let mut files = BTreeMap::new();
-        for (key, kind, state, _, path) in s.jobs().await.unwrap() {
-            states.insert(key.clone(), state);
-            let Some(path) = path else { continue };
-            let path = data.join(path);
-            let mut content = Vec::new();
-            if kind == "packing" {
-                let p = read_packing(&path).unwrap();
-                let flat: Vec<f64> = p.configuration.positions.iter().flat_map(|q| [q[0], q[1]]).collect();
-                content.push(("positions".into(), bits(&flat)));
-                content.push(("diameters".into(), bits(&p.configuration.diameters)));
-                content.push(("box".into(), bits(&[p.configuration.cell.length(), p.configuration.cell.strain(), p.phi_j.unwrap()])));
-            } else {
-                let r = read_results(&path).unwrap();
-                for (k, v) in &r.attributes {
-                    if let ParameterValue::Number(x) = v {
-                        content.push((format!("attr {k}"), bits(&[*x])));
-                    }
-                }
-                for (k, v) in &r.series {
-                    content.push((format!("series {k}"), bits(v)));
-                }
-                for (k, c) in &r.configurations {
-                    let flat: Vec<f64> = c.positions.iter().flat_map(|q| [q[0], q[1]]).collect();
-                    content.push((format!("configuration {k}"), bits(&flat)));
-                }
-            }
-            files.insert(key, content);
-        }
-        let mut scalars: BTreeMap<String, Vec<(String, u64)>> = BTreeMap::new();
-        for (key, name, value) in s.all_results().await.unwrap() {
-            scalars.entry(key).or_default().push((name, value.to_bits()));
-        }
-        s.close().await;
-        Outcome { states, scalars, files }
-    })
-}
-
-/// (job key → events) of a database.
-fn events(db: &Path) -> HashMap<String, Vec<(String, Option<String>)>> {
-    block(async {
-        let s = SqliteStore::open(db).await.unwrap();
-        let mut m: HashMap<String, Vec<(String, Option<String>)>> = HashMap::new();
-        for (key, event, worker, _) in s.events().await.unwrap() {
-            m.entry(key).or_default().push((event, worker));
-        }
-        s.close().await;
-        m
-    })
-}
-
-fn reference(dir: &Path, file: &str) -> Outcome {
-    let db = dir.join("reference.db");
-    submit(&db, file);
-    work_to_end(&db, "2");
-    let o = outcome(&db);
-    assert!(o.states.values().all(|s| s == "succeeded"), "{:?}", o.states);
-    o
-}
 
 /// A small PRNG (xorshift64*) seeded from the clock; the seed is printed for reruns.
 struct Rng(u64);
@@ -145,11 +32,16 @@ impl Rng {
     }
 }
 
-#[test]
-fn kill_9_at_random_moments_loses_and_double_counts_nothing_and_is_bitwise_identical() {
+both_backends!(
+    kill_9_at_random_moments_loses_and_double_counts_nothing_and_is_bitwise_identical,
+    two_work_processes_never_claim_the_same_job,
+    sigterm_checkpoints_releases_and_exits_0,
+);
+
+fn kill_9_at_random_moments_loses_and_double_counts_nothing_and_is_bitwise_identical(b: Backend) {
     let dir = tempfile::tempdir().unwrap();
     let want = reference(dir.path(), "tiny.toml");
-    let db = dir.path().join("killed.db");
+    let db = Db::new(b, dir.path(), "killed");
     submit(&db, "tiny.toml");
     let mut rng = Rng::new();
     let mut kills = 0;
@@ -175,7 +67,7 @@ fn kill_9_at_random_moments_loses_and_double_counts_nothing_and_is_bitwise_ident
         let succeeded = ev.iter().filter(|(e, _)| e == "succeeded").count();
         assert_eq!(succeeded, 1, "job {key} succeeded exactly once: {ev:?}");
     }
-    let leftovers: Vec<_> = walk(&db.with_extension("data")).into_iter().filter(|p| p.to_string_lossy().contains("checkpoint")).collect();
+    let leftovers: Vec<_> = walk(&db.data).into_iter().filter(|p| p.to_string_lossy().contains("checkpoint")).collect();
     assert!(leftovers.is_empty(), "checkpoints removed after success: {leftovers:?}");
 }
 
@@ -194,10 +86,9 @@ fn walk(dir: &Path) -> Vec<PathBuf> {
     out
 }
 
-#[test]
-fn two_work_processes_never_claim_the_same_job() {
+fn two_work_processes_never_claim_the_same_job(b: Backend) {
     let dir = tempfile::tempdir().unwrap();
-    let db = dir.path().join("shared.db");
+    let db = Db::new(b, dir.path(), "shared");
     submit(&db, "tiny.toml");
     let mut a = spawn_work(&db, "1", &dir.path().join("a.log"));
     let mut b = spawn_work(&db, "1", &dir.path().join("b.log"));
@@ -219,9 +110,9 @@ fn two_work_processes_never_claim_the_same_job() {
 fn a_corrupted_checkpoint_is_detected_and_the_job_completes_correctly() {
     let dir = tempfile::tempdir().unwrap();
     let want = reference(dir.path(), "single.toml");
-    let db = dir.path().join("corrupt.db");
+    let db = Db::new(Backend::Sqlite, dir.path(), "corrupt");
     submit(&db, "single.toml");
-    let data = db.with_extension("data");
+    let data = db.data.clone();
     let mut child = cmd(&db, &["work", "--threads", "1", "--checkpoint-interval", "0"]).stderr(Stdio::null()).spawn().unwrap();
     let t0 = Instant::now();
     let checkpoint = loop {
@@ -255,10 +146,9 @@ fn a_corrupted_checkpoint_is_detected_and_the_job_completes_correctly() {
     assert_eq!(got, want, "the job restarted from scratch and its results are exact");
 }
 
-#[test]
-fn sigterm_checkpoints_releases_and_exits_0() {
+fn sigterm_checkpoints_releases_and_exits_0(b: Backend) {
     let dir = tempfile::tempdir().unwrap();
-    let db = dir.path().join("term.db");
+    let db = Db::new(b, dir.path(), "term");
     submit(&db, "tiny.toml");
     let mut child = cmd(&db, &["work", "--threads", "1"]).stderr(Stdio::piped()).spawn().unwrap();
     std::thread::sleep(Duration::from_millis(1500));

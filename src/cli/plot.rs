@@ -5,7 +5,7 @@
 //! legends, the reference power laws as dashed lines. Every data point is one `<circle>` of
 //! radius 3 in the SVG (filled or open), so a figure's points can be counted.
 
-use super::db::{self, DbArgs};
+use super::db::DbArgs;
 use super::query;
 use anyhow::{anyhow, bail, Context, Result};
 use jamrheo::analysis::dataset::Dataset;
@@ -282,8 +282,8 @@ pub fn run(a: &PlotArgs) -> Result<()> {
     if !matches!(ext.as_deref(), Some("svg") | Some("png")) {
         bail!("--out {}: the file name must end in .svg or .png", a.out.display());
     }
-    let jobs = query::jobs(&a.db.db, &a.campaign, &JobFilter::default())?;
-    let ds = Dataset::load(&db::data_dir(&a.db.db), jobs).map_err(|x| anyhow!("{}: {}", x.path.display(), x.message))?;
+    let jobs = query::jobs(&a.db, &a.campaign, &JobFilter::default())?;
+    let ds = Dataset::load(&a.db.data_dir()?, jobs).map_err(|x| anyhow!("{}: {}", x.path.display(), x.message))?;
     let figure = figures::figure(id, &ds, Selection { dphi: a.dphi, omega: a.omega, gamma: a.gamma })?;
     let (svg, n) = svg(&figure)?;
     let bytes = if ext.as_deref() == Some("png") { png(&svg)? } else { svg.into_bytes() };

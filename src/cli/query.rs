@@ -10,7 +10,6 @@ use jamrheo::analysis::dataset::Dataset;
 use jamrheo::analysis::derived::{self, CurveAggregate, Fit};
 use jamrheo::engine::graph::JobKind;
 use jamrheo::engine::store::{JobFilter, JobRecord};
-use std::path::Path;
 use std::str::FromStr;
 
 /// What to query.
@@ -174,17 +173,17 @@ pub fn filter(protocol: Option<&str>, filter: Option<&str>) -> Result<JobFilter>
 }
 
 /// The jobs of a campaign matching `f`.
-pub fn jobs(db_path: &Path, campaign: &str, f: &JobFilter) -> Result<Vec<JobRecord>> {
+pub fn jobs(db_args: &DbArgs, campaign: &str, f: &JobFilter) -> Result<Vec<JobRecord>> {
     let rt = db::runtime()?;
-    let store = db::open(&rt, db_path)?;
+    let store = db::open(&rt, db_args)?;
     let jobs = rt.block_on(store.campaign_jobs(campaign, f))?;
     rt.block_on(store.close());
     Ok(jobs)
 }
 
 /// The dataset of `jobs` (their result files read).
-pub fn dataset(db_path: &Path, jobs: Vec<JobRecord>) -> Result<Dataset> {
-    Dataset::load(&db::data_dir(db_path), jobs).map_err(|e| anyhow::anyhow!("reading result files: {}: {}", e.path.display(), e.message))
+pub fn dataset(db_args: &DbArgs, jobs: Vec<JobRecord>) -> Result<Dataset> {
+    Dataset::load(&db_args.data_dir()?, jobs).map_err(|e| anyhow::anyhow!("reading result files: {}: {}", e.path.display(), e.message))
 }
 
 /// Every fit of the campaign: the step exponents, the onset strains, φ0 and β, the scaling laws.
@@ -300,17 +299,17 @@ pub fn fits_table(fits: &[Fit]) -> Table {
 /// `jamrheo query`.
 pub fn run(a: &QueryArgs) -> Result<()> {
     let f = filter(a.protocol.as_deref(), a.filter.as_deref())?;
-    let matching = jobs(&a.db.db, &a.campaign, &f)?;
+    let matching = jobs(&a.db, &a.campaign, &f)?;
     if matching.is_empty() {
         bail!("campaign {}: no job matches the filter", a.campaign);
     }
     let table = match a.what {
         What::Moduli => moduli_table(&matching),
-        What::Curves => curves_table(&derived::curves(&dataset(&a.db.db, matching)?)),
+        What::Curves => curves_table(&derived::curves(&dataset(&a.db, matching)?)),
         What::Fits => {
             // fits run across the grid (φ0 needs the packings, γ_s the whole γ range): fit the
             // whole campaign, then keep the fits at the filtered points
-            let all = dataset(&a.db.db, jobs(&a.db.db, &a.campaign, &JobFilter::default())?)?;
+            let all = dataset(&a.db, jobs(&a.db, &a.campaign, &JobFilter::default())?)?;
             fits_table(&all_fits(&all).into_iter().filter(|x| fit_matches(x, &f)).collect::<Vec<_>>())
         }
     };

@@ -55,7 +55,7 @@ fn html_table(id: &str, t: &Table) -> String {
 /// `jamrheo report`.
 pub fn run(a: &ReportArgs) -> Result<()> {
     let rt = db::runtime()?;
-    let store = db::open(&rt, &a.db.db)?;
+    let store = db::open(&rt, &a.db)?;
     let jobs = rt.block_on(store.campaign_jobs(&a.campaign, &JobFilter::default()))?;
     let status = rt.block_on(store.status(Some(&a.campaign)))?;
     let (file, definition) = rt.block_on(store.campaign_definition(&a.campaign))?;
@@ -68,7 +68,7 @@ pub fn run(a: &ReportArgs) -> Result<()> {
         }
     }
     let moduli = query::moduli_table(&jobs);
-    let ds = query::dataset(&a.db.db, jobs.clone())?;
+    let ds = query::dataset(&a.db, jobs.clone())?;
     let fits = query::fits_table(&query::all_fits(&ds));
     let warnings: Vec<String> = jamrheo::analysis::aggregate::aggregate_scalars(&jobs)
         .into_iter()
@@ -127,7 +127,7 @@ pub fn run(a: &ReportArgs) -> Result<()> {
         "<h2>Provenance</h2><p id=\"provenance\">jamrheo {} (kernel {}), database {}, campaign file {}</p><pre>{}</pre>\n</body></html>\n",
         env!("CARGO_PKG_VERSION"),
         jamrheo::KERNEL_VERSION,
-        esc(&a.db.db.display().to_string()),
+        esc(&a.db.display()),
         esc(&file),
         esc(&definition)
     );

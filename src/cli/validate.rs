@@ -43,11 +43,11 @@ pub fn run(a: &ValidateArgs) -> Result<()> {
         eprintln!("interrupted: {} jobs checkpointed; `jamrheo validate` again continues", summary.interrupted);
         return Ok(());
     }
-    let store = db::open(&rt, &a.work.db.db)?;
+    let store = db::open(&rt, &a.work.db)?;
     let jobs = rt.block_on(store.campaign_jobs(&campaign.name, &JobFilter::default()))?;
     let status = rt.block_on(store.status(Some(&campaign.name)))?;
     rt.block_on(store.close());
-    let ds = query::dataset(&a.work.db.db, jobs)?;
+    let ds = query::dataset(&a.work.db, jobs)?;
     let rows = validation::table(&ds);
 
     let figure_dir = a.out.join("validation");
