@@ -63,8 +63,8 @@ pub fn fit_power_law(t: &[f64], y: &[f64], t_min: f64, t_max: f64) -> Option<Pow
         slope,
         slope_standard_error,
         prefactor: intercept.exp(),
-        t_min: pts.first().map(|p| p.0.exp()).unwrap_or(t_min),
-        t_max: pts.last().map(|p| p.0.exp()).unwrap_or(t_max),
+        t_min: pts.iter().map(|p| p.0).fold(f64::INFINITY, f64::min).exp(),
+        t_max: pts.iter().map(|p| p.0).fold(f64::NEG_INFINITY, f64::max).exp(),
         points: n,
     })
 }
@@ -82,6 +82,10 @@ mod tests {
         assert!((f.prefactor - 3.0).abs() < 1e-10);
         assert_eq!(f.points, 31);
         assert!(f.slope_standard_error < 1e-10);
+        // the window is the range of the points used, whatever their order
+        let (rt, ry): (Vec<f64>, Vec<f64>) = t.iter().rev().zip(y.iter().rev()).map(|(a, b)| (*a, *b)).unzip();
+        let r = fit_power_law(&rt, &ry, 1.0, 1e3).unwrap();
+        assert!((r.t_min - 1.0).abs() < 1e-12 && (r.t_max / 1e3 - 1.0).abs() < 1e-12, "{r:?}");
         for (_, s) in local_slopes(&t, &y) {
             assert!((s + 0.75).abs() < 1e-12);
         }
