@@ -83,10 +83,13 @@ fn main() {
         let run = dir.path().join(format!("threads{threads}"));
         let status = Command::new("cp").args(["-r", base.to_str().unwrap(), run.to_str().unwrap()]).status().unwrap();
         assert!(status.success());
+        // the set-up's jobs (shared by both campaigns) are already done: count only new work
+        let (busy0, jobs0) = job_seconds(&run, "bench-timed");
         let t0 = Instant::now();
         jamrheo(&run, &["work", "--threads", &threads.to_string()]);
         let wall = t0.elapsed().as_secs_f64();
-        let (busy, jobs) = job_seconds(&run, "bench-timed");
+        let (busy1, jobs1) = job_seconds(&run, "bench-timed");
+        let (busy, jobs) = (busy1 - busy0, jobs1 - jobs0);
         let overhead = 1.0 - busy / (threads as f64 * wall);
         let per_minute = jobs as f64 / wall * 60.0;
         println!(
