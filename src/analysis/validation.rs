@@ -334,6 +334,9 @@ fn below_jamming(ds: &Dataset) -> Vec<Row> {
     });
     // φ0 decreases with γ: the smaller γ of the grid with fits against the chosen one
     let smaller = gammas.iter().copied().filter(|x| Some(*x) < gamma).rev().find(|x| !per_seed("storage_modulus", Some(*x), "phi0").is_empty());
+    if smaller.is_none() {
+        rows.push(not_measured("A", "φ0 of G' at a smaller γ minus φ0 at the chosen γ", "> 0: φ0 decreases with γ (paper Fig 3)"));
+    }
     if let Some(gs) = smaller {
         let lo = per_seed("storage_modulus", Some(gs), "phi0");
         let d: Vec<f64> = phi0.iter().filter_map(|(seed, p)| Some(lo.iter().find(|x| x.0 == *seed)?.1 - p)).collect();
