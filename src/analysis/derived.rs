@@ -178,6 +178,12 @@ pub fn quasi_static_modulus_at(aqs: &Sample, gamma: f64) -> Option<f64> {
     aggregate::interpolate(&c, gamma)
 }
 
+/// The mean over samples of `G_qs(γ)` at `dphi` ([`quasi_static_modulus_at`]; NaN without data).
+pub fn mean_quasi_static_modulus(ds: &Dataset, dphi: f64, gamma: f64) -> f64 {
+    let v: Vec<f64> = ds.usable(JobKind::Aqs).filter(|a| a.job().dphi == Some(dphi)).filter_map(|a| quasi_static_modulus_at(a, gamma)).collect();
+    Stats::of(&v).mean
+}
+
 /// `ΔG'(ω, γ) = G'(ω, γ) − G_qs(γ)` per oscillatory sample (Fig 1), with `G_qs(γ)` from the
 /// quasi-static sample of the same seed and δφ (zero below jamming, δφ < 0, where the packing
 /// has no rigidity). Samples without a quasi-static partner above jamming use the value the
@@ -548,12 +554,7 @@ pub fn scaling_laws(ds: &Dataset, onsets: &[Fit]) -> Vec<Fit> {
     for dphi in ds.grid(JobKind::Oscillatory, |j| j.dphi).into_iter().filter(|d| *d > 0.0) {
         let pts: Vec<(f64, f64)> =
             delta.iter().filter(|a| a.point.dphi == Some(dphi) && a.point.gamma == gamma0).filter_map(|a| Some((a.point.omega?, a.stats.mean))).collect();
-        let g_qs: Vec<f64> = ds
-            .usable(JobKind::Aqs)
-            .filter(|a| a.job().dphi == Some(dphi))
-            .filter_map(|a| quasi_static_modulus_at(a, gamma0?))
-            .collect();
-        let g_qs = Stats::of(&g_qs).mean;
+        let g_qs = gamma0.map(|g| mean_quasi_static_modulus(ds, dphi, g)).unwrap_or(f64::NAN);
         let above: Vec<(f64, f64)> = pts.iter().copied().filter(|p| g_qs.is_nan() || g_qs <= 0.0 || p.1 > g_qs).collect();
         out.extend(power_law_row(GridPoint { dphi: Some(dphi), gamma: gamma0, ..point("oscillatory") }, "delta_storage_modulus", "omega", &above));
     }

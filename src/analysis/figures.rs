@@ -272,10 +272,10 @@ fn positive_dphi(p: &GridPoint) -> bool {
     p.dphi.is_some_and(|d| d > 0.0)
 }
 
-/// `figure` of the campaign in `ds`.
-pub fn figure(id: &str, ds: &Dataset, sel: Selection) -> Result<Figure, FigureError> {
+/// `figure` of the campaign in `ds`, whose averaged curves are `curves` ([`derived::curves`],
+/// computed once by a caller that draws several figures).
+pub fn figure(id: &str, ds: &Dataset, curves: &[CurveAggregate], sel: Selection) -> Result<Figure, FigureError> {
     let id = FIGURES.iter().find(|f| f.eq_ignore_ascii_case(id)).ok_or_else(|| FigureError::Unknown(id.to_string()))?;
-    let curves = derived::curves(ds);
     let pick = |kind: JobKind, coordinate: fn(&crate::engine::store::JobRecord) -> Option<f64>, chosen: Option<f64>, paper: f64| {
         chosen.or_else(|| closest(&ds.grid(kind, coordinate), paper))
     };

@@ -120,9 +120,8 @@ fn per_sample(f: &Fit) -> (f64, f64, String) {
 
 /// The validation table of the campaign in `ds`; `slice` is the paper's δφ = 10⁻⁴ (or the
 /// closest in the campaign).
-pub fn table(ds: &Dataset) -> Vec<Row> {
-    let curves = derived::curves(ds);
-    let onsets = derived::onset_strains(ds, &curves);
+pub fn table(ds: &Dataset, curves: &[derived::CurveAggregate]) -> Vec<Row> {
+    let onsets = derived::onset_strains(ds, curves);
     let laws = derived::scaling_laws(ds, &onsets);
     let steps = derived::step_exponents(ds, &curves);
     let law = |q: &str| laws.iter().find(|f| f.quantity == q);
@@ -237,9 +236,7 @@ fn onset_frequencies(ds: &Dataset) -> Vec<(f64, f64)> {
     let gamma0 = ds.grid(JobKind::Oscillatory, |j| j.gamma).first().copied();
     let mut out = Vec::new();
     for dphi in ds.grid(JobKind::Oscillatory, |j| j.dphi).into_iter().filter(|d| *d > 0.0) {
-        let g_qs: Vec<f64> =
-            ds.usable(JobKind::Aqs).filter(|a| a.job().dphi == Some(dphi)).filter_map(|a| derived::quasi_static_modulus_at(a, gamma0?)).collect();
-        let g_qs = Stats::of(&g_qs).mean;
+        let g_qs = gamma0.map(|g| derived::mean_quasi_static_modulus(ds, dphi, g)).unwrap_or(f64::NAN);
         let pts: Vec<(f64, f64)> = delta
             .iter()
             .filter(|a| a.point.dphi == Some(dphi) && a.point.gamma == gamma0 && a.stats.mean > 0.0)
@@ -502,7 +499,7 @@ mod tests {
 
     #[test]
     fn an_empty_campaign_measures_nothing() {
-        let rows = table(&Dataset::default());
+        let rows = table(&Dataset::default(), &[]);
         assert!(rows.len() >= 20, "{} rows", rows.len());
         assert!(rows.iter().all(|r| r.verdict == Verdict::NotMeasured), "{rows:#?}");
     }

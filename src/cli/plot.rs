@@ -9,6 +9,7 @@ use super::db::DbArgs;
 use super::query;
 use anyhow::{anyhow, bail, Context, Result};
 use jamrheo::analysis::dataset::Dataset;
+use jamrheo::analysis::derived;
 use jamrheo::analysis::figures::{self, Figure, Guide, Marker, Panel, Selection, Style, FIGURES};
 use jamrheo::engine::store::JobFilter;
 use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
@@ -284,7 +285,7 @@ pub fn run(a: &PlotArgs) -> Result<()> {
     }
     let jobs = query::jobs(&a.db, &a.campaign, &JobFilter::default())?;
     let ds = Dataset::load(&a.db.data_dir()?, jobs).map_err(|x| anyhow!("{}: {}", x.path.display(), x.message))?;
-    let figure = figures::figure(id, &ds, Selection { dphi: a.dphi, omega: a.omega, gamma: a.gamma })?;
+    let figure = figures::figure(id, &ds, &derived::curves(&ds), Selection { dphi: a.dphi, omega: a.omega, gamma: a.gamma })?;
     let (svg, n) = svg(&figure)?;
     let bytes = if ext.as_deref() == Some("png") { png(&svg)? } else { svg.into_bytes() };
     jamrheo::io::atomic::replace_atomically(&a.out, |tmp| std::fs::write(tmp, &bytes)).map_err(|m| anyhow!("{}: {m}", a.out.display()))?;

@@ -187,10 +187,9 @@ pub fn dataset(db_args: &DbArgs, jobs: Vec<JobRecord>) -> Result<Dataset> {
 }
 
 /// Every fit of the campaign: the step exponents, the onset strains, φ0 and β, the scaling laws.
-pub fn all_fits(ds: &Dataset) -> Vec<Fit> {
-    let curves = derived::curves(ds);
-    let mut fits = derived::step_exponents(ds, &curves);
-    let onsets = derived::onset_strains(ds, &curves);
+pub fn all_fits(ds: &Dataset, curves: &[CurveAggregate]) -> Vec<Fit> {
+    let mut fits = derived::step_exponents(ds, curves);
+    let onsets = derived::onset_strains(ds, curves);
     fits.extend(derived::scaling_laws(ds, &onsets));
     fits.extend(onsets);
     fits.extend(derived::jamming_offsets(ds));
@@ -310,7 +309,7 @@ pub fn run(a: &QueryArgs) -> Result<()> {
             // fits run across the grid (φ0 needs the packings, γ_s the whole γ range): fit the
             // whole campaign, then keep the fits at the filtered points
             let all = dataset(&a.db, jobs(&a.db, &a.campaign, &JobFilter::default())?)?;
-            fits_table(&all_fits(&all).into_iter().filter(|x| fit_matches(x, &f)).collect::<Vec<_>>())
+            fits_table(&all_fits(&all, &derived::curves(&all)).into_iter().filter(|x| fit_matches(x, &f)).collect::<Vec<_>>())
         }
     };
     print!("{}", table.render(a.format));

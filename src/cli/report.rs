@@ -69,7 +69,8 @@ pub fn run(a: &ReportArgs) -> Result<()> {
     }
     let moduli = query::moduli_table(&jobs);
     let ds = query::dataset(&a.db, jobs.clone())?;
-    let fits = query::fits_table(&query::all_fits(&ds));
+    let curves = jamrheo::analysis::derived::curves(&ds);
+    let fits = query::fits_table(&query::all_fits(&ds, &curves));
     let warnings: Vec<String> = jamrheo::analysis::aggregate::aggregate_scalars(&jobs)
         .into_iter()
         .filter(|(_, g)| g.n_failed + g.n_not_stationary > 0 || g.stats.n < g.n_expected)
@@ -109,7 +110,7 @@ pub fn run(a: &ReportArgs) -> Result<()> {
     }
     h.push_str("<h2>Figures</h2>\n");
     for f in FIGURES {
-        let figure = figures::figure(f, &ds, Selection::default())?;
+        let figure = figures::figure(f, &ds, &curves, Selection::default())?;
         let (svg, n) = plot::svg(&figure)?;
         let svg = svg.find("<svg").map(|i| &svg[i..]).unwrap_or(&svg);
         let _ = writeln!(

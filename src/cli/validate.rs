@@ -48,7 +48,8 @@ pub fn run(a: &ValidateArgs) -> Result<()> {
     let status = rt.block_on(store.status(Some(&campaign.name)))?;
     rt.block_on(store.close());
     let ds = query::dataset(&a.work.db, jobs)?;
-    let rows = validation::table(&ds);
+    let curves = jamrheo::analysis::derived::curves(&ds);
+    let rows = validation::table(&ds, &curves);
 
     let figure_dir = a.out.join("validation");
     std::fs::create_dir_all(&figure_dir).with_context(|| format!("creating {}", figure_dir.display()))?;
@@ -91,7 +92,7 @@ pub fn run(a: &ValidateArgs) -> Result<()> {
     md.push_str(&validation::markdown(&rows));
     md.push_str("\n## Figures\n\nMeans over seeds ± one standard error; dashed lines are the paper's power laws.\n\n");
     for id in FIGURES {
-        let figure = figures::figure(id, &ds, Selection::default())?;
+        let figure = figures::figure(id, &ds, &curves, Selection::default())?;
         let (svg, n) = plot::svg(&figure)?;
         let name = format!("fig-{id}.svg");
         write(&figure_dir.join(&name), svg.as_bytes())?;
