@@ -1,11 +1,11 @@
 //! A whole small campaign through the engine (issue 10, deliverable 1f), a plain bench binary
 //! that drives the real `jamrheo` binary on real SQLite and HDF5 files:
 //!
-//! 1. set-up (not timed): `jamrheo run` of a campaign that prepares 2 samples (N = 128) and
+//! 1. set-up (not timed): `jamrheo run` of a campaign that prepares 8 samples (N = 128) and
 //!    their packings;
 //! 2. timed, on two copies of that database: `jamrheo work --threads 1` and `--threads 2` on a
-//!    second campaign of 44 independent jobs over the same packings (32 step strains, 12
-//!    oscillatory shears, about a second each, all ready at once);
+//!    second campaign of 176 independent jobs over the same packings (128 step strains, 48
+//!    oscillatory shears, a fraction of a second each, all ready at once);
 //! 3. prints jobs per minute for 1 and 2 threads, the ratio (target ≥ 1.8) and the engine
 //!    overhead `1 − Σ job wall time / (threads × wall time)` (target ≤ 1 %): everything a
 //!    thread spends outside its jobs — claims, heartbeats, the database, process start.
@@ -22,7 +22,7 @@ const BIN: &str = env!("CARGO_BIN_EXE_jamrheo");
 const SETUP: &str = r#"version = 1
 name = "bench-setup"
 n = 128
-seeds = { count = 2, base = 1 }
+seeds = { count = 8, base = 1 }
 [aqs]
 dphi = [1e-2]
 gamma_max = 1e-6
@@ -31,7 +31,7 @@ gamma_max = 1e-6
 const TIMED: &str = r#"version = 1
 name = "bench-timed"
 n = 128
-seeds = { count = 2, base = 1 }
+seeds = { count = 8, base = 1 }
 [step]
 dphi = [1e-2]
 gamma = { from = 1e-6, to = 1e-1, per_decade = 3 }
@@ -92,9 +92,15 @@ fn main() {
         let (busy, jobs) = (busy1 - busy0, jobs1 - jobs0);
         let overhead = 1.0 - busy / (threads as f64 * wall);
         let per_minute = jobs as f64 / wall * 60.0;
+        // the fixed cost of a worker process: start, migrations check, an empty queue
+        let t1 = Instant::now();
+        jamrheo(&run, &["work", "--threads", &threads.to_string()]);
+        let start_up = t1.elapsed().as_secs_f64();
         println!(
-            "campaign, {threads} thread(s): {jobs} jobs in {wall:.2} s = {per_minute:.1} jobs/min; Σ job time {busy:.2} s; engine overhead {:.2} % (target ≤ 1 %)",
-            100.0 * overhead
+            "campaign, {threads} thread(s): {jobs} jobs in {wall:.2} s = {per_minute:.1} jobs/min; Σ job time {busy:.2} s; engine overhead {:.2} % (target ≤ 1 %), of which process start-up {:.2} % ({:.0} ms)",
+            100.0 * overhead,
+            100.0 * start_up / wall,
+            1e3 * start_up
         );
         rates.push(per_minute);
     }

@@ -27,7 +27,7 @@ use std::time::{Duration, Instant};
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, SamplingMode, Throughput};
 use jamrheo::io::packing::read_packing;
-use jamrheo::kernel::interaction::{force_norms, DEFAULT_SKIN};
+use jamrheo::kernel::interaction::{force_norms, PairKernelIsa, DEFAULT_SKIN};
 use jamrheo::kernel::overdamped::{LinearShear, Overdamped};
 use jamrheo::kernel::{
     Configuration, DtGrowth, Fire, FireParameters, ForceField, Interaction, NeighbourList,
@@ -145,6 +145,18 @@ fn force_evaluation(c: &mut Criterion) {
             field.neighbours.len(),
             field.neighbours.len() as f64 / cfg.len() as f64
         );
+    }
+    // the pair kernel alone, per instruction set (all give bitwise the same forces)
+    let mut field = Interaction::new(w.potential);
+    let mut forces = vec![[0.0; 2]; w.minimum.len()];
+    field.evaluate(&w.minimum, &mut forces);
+    for isa in [PairKernelIsa::Portable, PairKernelIsa::Avx2, PairKernelIsa::Avx512] {
+        if isa.available() != isa {
+            continue;
+        }
+        group.bench_function(format!("n1156_minimized_pair_kernel_{isa:?}").to_lowercase(), |b| {
+            b.iter(|| black_box(field.accumulate_harmonic_on(isa, black_box(&w.minimum), &mut forces)))
+        });
     }
     group.finish();
 }

@@ -15,4 +15,4 @@ pub mod random;
 
 /// Version of the physics kernel: part of every job identity, so results from a kernel whose
 /// numbers may differ are never mixed or resumed. Bump on any change to floating-point results.
-pub const KERNEL_VERSION: &str = "2";
+pub const KERNEL_VERSION: &str = "3";

@@ -48,7 +48,7 @@ fn kill_9_at_random_moments_loses_and_double_counts_nothing_and_is_bitwise_ident
     let t0 = Instant::now();
     while kills < 12 && t0.elapsed() < Duration::from_secs(60) {
         let mut child = spawn_work(&db, "2", &dir.path().join(format!("work{kills}.log")));
-        std::thread::sleep(Duration::from_secs_f64(rng.uniform(0.3, 2.0)));
+        std::thread::sleep(Duration::from_secs_f64(rng.uniform(0.2, 1.2)));
         if child.try_wait().unwrap().is_some() {
             break; // finished before this kill
         }

@@ -117,12 +117,7 @@ fn energy_is_invariant_under_translation_and_unit_strain_shift() {
 }
 
 fn listed_pairs(nl: &NeighbourList) -> Vec<(usize, usize)> {
-    let mut v = Vec::new();
-    for j in 0..nl.particles() {
-        for &k in nl.neighbours_of(j) {
-            v.push((j, k as usize));
-        }
-    }
+    let mut v: Vec<(usize, usize)> = nl.pairs().collect();
     v.sort_unstable();
     v
 }

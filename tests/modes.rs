@@ -168,9 +168,12 @@ fn born_term_is_the_second_strain_derivative_of_the_energy() {
 #[test]
 fn eigendecomposition_recomposes_and_a_minimum_has_exactly_two_zero_modes() {
     let c = jammed(64, 5);
-    let a = VibrationalAnalysis::new(&c, ModeParameters::default()).unwrap();
+    let expansion = HarmonicExpansion::new(&c, ModeParameters::default().potential, ModeParameters::default().rattlers);
+    let hessian = expansion.clone();
+    let a = VibrationalAnalysis::from_expansion(expansion, ModeParameters::default()).unwrap();
+    assert!(a.expansion.hessian.is_empty(), "the analysis consumed the dense Hessian");
     let d = a.expansion.dim;
-    let hmax = a.expansion.hessian.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let hmax = hessian.hessian.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     let mut worst_h: f64 = 0.0;
     let mut worst_o: f64 = 0.0;
     for i in 0..d {
@@ -181,7 +184,7 @@ fn eigendecomposition_recomposes_and_a_minimum_has_exactly_two_zero_modes() {
                 h += a.mode(k)[i] * a.eigenvalues[k] * a.mode(k)[j];
                 o += a.mode(i)[k] * a.mode(j)[k];
             }
-            worst_h = worst_h.max((h - a.expansion.get(i, j)).abs());
+            worst_h = worst_h.max((h - hessian.get(i, j)).abs());
             worst_o = worst_o.max((o - if i == j { 1.0 } else { 0.0 }).abs());
         }
     }

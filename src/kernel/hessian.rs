@@ -53,7 +53,8 @@ pub struct HarmonicExpansion {
     pub box_length: f64,
     /// Dimension `2N'` of the matrix.
     pub dim: usize,
-    /// The Hessian, dense, column-major (symmetric, so also row-major), `dim × dim`,
+    /// The Hessian, dense, column-major (symmetric, so also row-major), `dim × dim` (empty once
+    /// consumed by [`crate::protocol::modes::VibrationalAnalysis::from_expansion`]),
     /// units `ε/D_S²`.
     pub hessian: Vec<f64>,
     /// Affine force field `Ξ = ∂²W/∂s∂γ` (full form), length `dim`, units `ε/D_S`.

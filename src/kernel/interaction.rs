@@ -14,7 +14,7 @@
 use super::configuration::Configuration;
 use super::geometry::minimum_image;
 use super::model::SoftSpherePotential;
-use super::neighbour::NeighbourList;
+use super::neighbour::{NeighbourList, LANES};
 use serde::{Deserialize, Serialize};
 
 /// What one force evaluation returns besides the forces.
@@ -65,90 +65,94 @@ impl Interaction {
         self.evaluate(cfg, &mut f).energy
     }
 
-    fn accumulate<const HARMONIC: bool>(
+    /// The pair loop of a general exponent α (scalar: `powf` does not vectorise).
+    fn accumulate_general(&self, cfg: &Configuration, forces: &mut [[f64; 2]]) -> Evaluation {
+        let l = cfg.cell.length();
+        let table = NeighbourList::shift_table(l, cfg.cell.image_offset());
+        let (pos, diam) = (&cfg.positions, &cfg.diameters);
+        let (mut energy, mut stress, mut virial) = (0.0, 0.0, 0.0);
+        forces.fill([0.0; 2]);
+        let (js, ks, codes) = self.neighbours.padded_pairs();
+        for ((&j, &k), &code) in js.iter().zip(ks).zip(codes).take(self.neighbours.len()) {
+            let (j, k) = (j as usize, k as usize);
+            let shift = table[code as usize & 15];
+            let dx = pos[j][0] - pos[k][0] + shift[0];
+            let dy = pos[j][1] - pos[k][1] + shift[1];
+            let r2 = dx * dx + dy * dy;
+            let d = 0.5 * (diam[j] + diam[k]);
+            if r2 >= d * d {
+                continue;
+            }
+            let r = r2.sqrt();
+            let (u, t) = self.potential.energy_and_tension(r, d);
+            energy += u;
+            // F_j = −t r̂_jk
+            let s = -t / r;
+            let (fx, fy) = (s * dx, s * dy);
+            forces[j][0] += fx;
+            forces[j][1] += fy;
+            forces[k][0] -= fx;
+            forces[k][1] -= fy;
+            // t x y / r = −F_x y
+            stress -= fx * dy;
+            virial += t * r;
+        }
+        let area = l * l;
+        Evaluation { energy, shear_stress: stress / area, pressure: -0.5 * virial / area }
+    }
+
+    /// The harmonic pair loop, on the fastest instruction set this CPU has. Every variant
+    /// computes bitwise the same result (see [`harmonic_pairs`]), so a job resumed on another
+    /// node type continues exactly.
+    fn accumulate_harmonic(&self, cfg: &Configuration, forces: &mut [[f64; 2]]) -> Evaluation {
+        self.accumulate_harmonic_on(PairKernelIsa::detect(), cfg, forces)
+    }
+
+    /// [`Self::accumulate_harmonic`] on a given instruction set (for the tests and benches that
+    /// compare the variants); an `isa` the CPU lacks falls back to [`PairKernelIsa::Portable`].
+    #[doc(hidden)]
+    pub fn accumulate_harmonic_on(
         &self,
+        isa: PairKernelIsa,
         cfg: &Configuration,
         forces: &mut [[f64; 2]],
     ) -> Evaluation {
         let l = cfg.cell.length();
-        let offset = cfg.cell.image_offset();
-        let pos = &cfg.positions;
-        let diam = &cfg.diameters;
-        let eps = self.potential.epsilon;
-        let mut energy = 0.0;
-        let mut stress = 0.0;
-        let mut virial = 0.0;
-        for f in forces.iter_mut() {
-            *f = [0.0; 2];
-        }
-        // per-pair image shifts resolved at build time: no minimum-image branches per pair
-        let table = NeighbourList::shift_table(l, offset);
+        let n = cfg.len();
+        let nl = &self.neighbours;
         // The list was built for this configuration (`update` rebuilds on a change of N), so
-        // every listed k is < N: checked once here, not per pair.
-        let n = pos.len();
-        assert!(diam.len() == n && forces.len() == n && self.neighbours.particles() == n);
-        assert!(self.neighbours.max_index() < n as u32 || n == 0);
-        for j in 0..pos.len() {
-            let [xj, yj] = pos[j];
-            let dj = diam[j];
-            let mut fj = [0.0, 0.0];
-            let (ks, codes) = self.neighbours.neighbours_and_shifts_of(j);
-            for (&k, &code) in ks.iter().zip(codes) {
-                let k = k as usize;
-                let shift = table[code as usize & 15];
-                // SAFETY: k < n (asserted above through the list's maximum index)
-                let (pk, dk) = unsafe { (*pos.get_unchecked(k), *diam.get_unchecked(k)) };
-                let dx = xj - pk[0] + shift[0];
-                let dy = yj - pk[1] + shift[1];
-                let r2 = dx * dx + dy * dy;
-                let d = 0.5 * (dj + dk);
-                if HARMONIC {
-                    // branch-free: pairs out of contact contribute exact zeros. One sqrt and
-                    // one division per pair: inv = 1/(d r), r/d = r² inv.
-                    let contact = r2 < d * d;
-                    let r = r2.sqrt();
-                    let inv = 1.0 / (d * r);
-                    let h = if contact { 1.0 - r2 * inv } else { 0.0 };
-                    let eh = eps * h;
-                    energy += 0.5 * eh * h;
-                    // F_j = −U'(r) r̂_jk = (ε h / (d r)) r_jk
-                    let s = eh * inv;
-                    let fx = s * dx;
-                    let fy = s * dy;
-                    fj[0] += fx;
-                    fj[1] += fy;
-                    // SAFETY: k < n = forces.len() (asserted above)
-                    let fk = unsafe { forces.get_unchecked_mut(k) };
-                    fk[0] -= fx;
-                    fk[1] -= fy;
-                    stress -= fx * dy;
-                    // t r = −s r²
-                    virial -= s * r2;
-                } else {
-                    if r2 >= d * d {
-                        continue;
-                    }
-                    let r = r2.sqrt();
-                    let (u, t) = self.potential.energy_and_tension(r, d);
-                    energy += u;
-                    // F_j = −t r̂_jk
-                    let s = -t / r;
-                    let fx = s * dx;
-                    let fy = s * dy;
-                    fj[0] += fx;
-                    fj[1] += fy;
-                    forces[k][0] -= fx;
-                    forces[k][1] -= fy;
-                    // t x y / r = −F_x y
-                    stress -= fx * dy;
-                    virial += t * r;
-                }
+        // every listed index is < N: checked once here, which makes the unchecked loads sound.
+        assert!(cfg.diameters.len() == n && forces.len() == n && nl.particles() == n);
+        let (js, ks, codes) = nl.padded_pairs();
+        assert!(js.len() % LANES == 0 && ks.len() == js.len() && codes.len() == js.len());
+        assert!(js.is_empty() || (nl.max_index() as usize) < n);
+        assert!(n < 1 << 30, "the gathers index 2N doubles with 32-bit offsets");
+        let args = PairArgs {
+            positions: &cfg.positions,
+            diameters: &cfg.diameters,
+            table: NeighbourList::shift_table(l, cfg.cell.image_offset()),
+            epsilon: self.potential.epsilon,
+            js,
+            ks,
+            codes,
+        };
+        forces.fill([0.0; 2]);
+        // SAFETY: indices checked above; the target-feature variants run only where detected.
+        let sums = unsafe {
+            match isa.available() {
+                #[cfg(target_arch = "x86_64")]
+                PairKernelIsa::Avx512 => harmonic_pairs_avx512(&args, forces),
+                #[cfg(target_arch = "x86_64")]
+                PairKernelIsa::Avx2 => harmonic_pairs_avx2(&args, forces),
+                _ => harmonic_pairs(&args, forces),
             }
-            forces[j][0] += fj[0];
-            forces[j][1] += fj[1];
-        }
+        };
         let area = l * l;
-        Evaluation { energy, shear_stress: stress / area, pressure: -0.5 * virial / area }
+        Evaluation {
+            energy: sums.energy,
+            shear_stress: sums.stress / area,
+            pressure: -0.5 * sums.virial / area,
+        }
     }
 
     /// Contacts: every pair with `r_jk < D_jk`, as `(j, k)` with `j < k`.
@@ -156,10 +160,10 @@ impl Interaction {
         self.neighbours.update(cfg);
         let l = cfg.cell.length();
         let offset = cfg.cell.image_offset();
-        let mut out = Vec::new();
-        for j in 0..cfg.len() {
-            for &k in self.neighbours.neighbours_of(j) {
-                let k = k as usize;
+        let mut out: Vec<(usize, usize)> = self
+            .neighbours
+            .pairs()
+            .filter(|&(j, k)| {
                 let [dx, dy] = minimum_image(
                     cfg.positions[j][0] - cfg.positions[k][0],
                     cfg.positions[j][1] - cfg.positions[k][1],
@@ -167,16 +171,19 @@ impl Interaction {
                     offset,
                 );
                 let d = 0.5 * (cfg.diameters[j] + cfg.diameters[k]);
-                if dx * dx + dy * dy < d * d {
-                    out.push((j, k));
-                }
-            }
-        }
+                dx * dx + dy * dy < d * d
+            })
+            .collect();
+        out.sort_unstable();
         out
     }
 
-    /// All observables of a configuration (what `jamrheo inspect` prints).
+    /// All observables of a configuration (what `jamrheo inspect` prints), from a freshly built
+    /// neighbour list: the pair kernel's partial sums depend on the list's pair order, so a
+    /// list kept from an earlier configuration could change the last bits; a fresh one makes
+    /// these numbers a function of the configuration alone.
     pub fn observables(&mut self, cfg: &Configuration) -> Observables {
+        self.reset();
         let mut forces = vec![[0.0; 2]; cfg.len()];
         let ev = self.evaluate(cfg, &mut forces);
         let contacts = self.contacts(cfg);
@@ -203,9 +210,298 @@ impl ForceField for Interaction {
     fn evaluate(&mut self, cfg: &Configuration, forces: &mut [[f64; 2]]) -> Evaluation {
         self.neighbours.update(cfg);
         if self.potential.is_harmonic() {
-            self.accumulate::<true>(cfg, forces)
+            self.accumulate_harmonic(cfg, forces)
         } else {
-            self.accumulate::<false>(cfg, forces)
+            self.accumulate_general(cfg, forces)
+        }
+    }
+}
+
+/// Instruction sets of the harmonic pair kernel.
+#[doc(hidden)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PairKernelIsa {
+    /// Plain Rust (SSE2 on x86-64), every CPU.
+    Portable,
+    /// x86-64 AVX2 (4 lanes per instruction).
+    Avx2,
+    /// x86-64 AVX-512F (8 lanes per instruction).
+    Avx512,
+}
+
+impl PairKernelIsa {
+    /// The widest variant this CPU runs.
+    pub fn detect() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                return Self::Avx512;
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                return Self::Avx2;
+            }
+        }
+        Self::Portable
+    }
+
+    /// `self` if this CPU runs it, else [`Self::Portable`].
+    pub fn available(self) -> Self {
+        #[cfg(target_arch = "x86_64")]
+        {
+            let ok = match self {
+                Self::Portable => true,
+                Self::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
+                Self::Avx512 => std::arch::is_x86_feature_detected!("avx512f"),
+            };
+            if ok {
+                return self;
+            }
+        }
+        Self::Portable
+    }
+}
+
+/// Inputs of the harmonic pair kernel.
+struct PairArgs<'a> {
+    positions: &'a [[f64; 2]],
+    diameters: &'a [f64],
+    table: [[f64; 2]; 16],
+    epsilon: f64,
+    js: &'a [u32],
+    ks: &'a [u32],
+    codes: &'a [u8],
+}
+
+/// Sums of the pair kernel: `Σ U`, `Σ −F_x y` (L² σ) and `Σ t r` (−2 L² p).
+struct PairSums {
+    energy: f64,
+    stress: f64,
+    virial: f64,
+}
+
+/// Harmonic pair kernel (α = 2, eqn 1) over the padded pair arrays, [`LANES`] pairs at a time:
+/// gather the separations of a chunk, compute its pair terms lane by lane (a loop the compiler
+/// turns into vector `sqrt`, `div`, `mul`, compare-select), then scatter `±F` to the two
+/// particles in pair order. Energy, stress and virial are summed in `LANES` partial sums (pair
+/// `p` into sum `p mod LANES`), combined in a fixed order at the end.
+///
+/// Bitwise reproducibility: every lane operation is a correctly rounded IEEE operation (Rust
+/// never contracts `a·b + c` into an FMA), the scatter runs in pair order and the partial sums
+/// do not depend on the vector width, so the portable, AVX2 and AVX-512 builds of this one body
+/// give bitwise identical forces, energy and stress (tested).
+///
+/// Per pair, with `d = D_jk`, `r = |r_jk|`, `h = 1 − r/d` in contact and 0 otherwise:
+/// `U = ½ ε h²`, `F_j = (ε h / (d r)) r_jk`; padding pairs have `h = 0` and add exact zeros.
+///
+/// This portable build runs on every CPU and is the reference the intrinsics variants are
+/// tested against bitwise.
+///
+/// # Safety
+/// Every index in `js`, `ks` is `< positions.len() = diameters.len() = forces.len()`, and the
+/// arrays are `LANES`-padded.
+unsafe fn harmonic_pairs(a: &PairArgs, forces: &mut [[f64; 2]]) -> PairSums {
+    let mut energy = [0.0; LANES];
+    let mut stress = [0.0; LANES];
+    let mut virial = [0.0; LANES];
+    let eps = a.epsilon;
+    let chunks = a.js.chunks_exact(LANES).zip(a.ks.chunks_exact(LANES)).zip(a.codes.chunks_exact(LANES));
+    for (c, ((cj, ck), cc)) in chunks.enumerate() {
+        let mut dx = [0.0; LANES];
+        let mut dy = [0.0; LANES];
+        let mut d = [0.0; LANES];
+        for l in 0..LANES {
+            let (j, k) = (cj[l] as usize, ck[l] as usize);
+            let shift = a.table[cc[l] as usize & 15];
+            // SAFETY: j, k < N (caller's contract)
+            let (pj, pk) = unsafe { (*a.positions.get_unchecked(j), *a.positions.get_unchecked(k)) };
+            let (dj, dk) = unsafe { (*a.diameters.get_unchecked(j), *a.diameters.get_unchecked(k)) };
+            dx[l] = pj[0] - pk[0] + shift[0];
+            dy[l] = pj[1] - pk[1] + shift[1];
+            d[l] = 0.5 * (dj + dk);
+        }
+        let mut fx = [0.0; LANES];
+        let mut fy = [0.0; LANES];
+        for l in 0..LANES {
+            let r2 = dx[l] * dx[l] + dy[l] * dy[l];
+            let contact = r2 < d[l] * d[l];
+            // one sqrt and one division per pair: inv = 1/(d r), r/d = r² inv
+            let inv = 1.0 / (d[l] * r2.sqrt());
+            let h = if contact { 1.0 - r2 * inv } else { 0.0 };
+            let eh = eps * h;
+            energy[l] += 0.5 * eh * h;
+            let s = eh * inv;
+            fx[l] = s * dx[l];
+            fy[l] = s * dy[l];
+            // t x y / r = −F_x y;  t r = −s r²
+            stress[l] -= fx[l] * dy[l];
+            virial[l] -= s * r2;
+        }
+        // SAFETY: caller's contract
+        unsafe { scatter(a, c, &fx, &fy, forces) };
+    }
+    PairSums { energy: total(energy), stress: total(stress), virial: total(virial) }
+}
+
+/// [`harmonic_pairs`] with AVX2 intrinsics: a chunk is two 4-lane halves whose partial
+/// sums are lanes 0–3 and 4–7 of the portable kernel's, gathers for the loads.
+///
+/// # Safety
+/// As [`harmonic_pairs`]; the CPU has AVX2; `N < 2³⁰`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn harmonic_pairs_avx2(a: &PairArgs, forces: &mut [[f64; 2]]) -> PairSums {
+    use std::arch::x86_64::*;
+    let pos = a.positions.as_ptr() as *const f64;
+    let diam = a.diameters.as_ptr();
+    let table = a.table.as_ptr() as *const f64;
+    let eps = _mm256_set1_pd(a.epsilon);
+    let half = _mm256_set1_pd(0.5);
+    let one = _mm256_set1_pd(1.0);
+    let fifteen = _mm_set1_epi32(15);
+    let mut energy = [_mm256_setzero_pd(); 2];
+    let mut stress = [_mm256_setzero_pd(); 2];
+    let mut virial = [_mm256_setzero_pd(); 2];
+    let mut fx = [0.0f64; LANES];
+    let mut fy = [0.0f64; LANES];
+    for c in 0..a.js.len() / LANES {
+        for (h, base) in [(0usize, c * LANES), (1, c * LANES + 4)] {
+            // SAFETY: base + 4 ≤ len (padded arrays), indices < N (caller's contract)
+            unsafe {
+                let vj = _mm_loadu_si128(a.js.as_ptr().add(base) as *const __m128i);
+                let vk = _mm_loadu_si128(a.ks.as_ptr().add(base) as *const __m128i);
+                let codes = (a.codes.as_ptr().add(base) as *const i32).read_unaligned();
+                let code = _mm_and_si128(_mm_cvtepu8_epi32(_mm_cvtsi32_si128(codes)), fifteen);
+                let (j2, k2, c2) = (_mm_slli_epi32(vj, 1), _mm_slli_epi32(vk, 1), _mm_slli_epi32(code, 1));
+                let xj = _mm256_i32gather_pd::<8>(pos, j2);
+                let yj = _mm256_i32gather_pd::<8>(pos.add(1), j2);
+                let xk = _mm256_i32gather_pd::<8>(pos, k2);
+                let yk = _mm256_i32gather_pd::<8>(pos.add(1), k2);
+                let sx = _mm256_i32gather_pd::<8>(table, c2);
+                let sy = _mm256_i32gather_pd::<8>(table.add(1), c2);
+                let dj = _mm256_i32gather_pd::<8>(diam, vj);
+                let dk = _mm256_i32gather_pd::<8>(diam, vk);
+                let dx = _mm256_add_pd(_mm256_sub_pd(xj, xk), sx);
+                let dy = _mm256_add_pd(_mm256_sub_pd(yj, yk), sy);
+                let d = _mm256_mul_pd(half, _mm256_add_pd(dj, dk));
+                let r2 = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
+                let contact = _mm256_cmp_pd::<_CMP_LT_OQ>(r2, _mm256_mul_pd(d, d));
+                let inv = _mm256_div_pd(one, _mm256_mul_pd(d, _mm256_sqrt_pd(r2)));
+                let hh = _mm256_and_pd(contact, _mm256_sub_pd(one, _mm256_mul_pd(r2, inv)));
+                let eh = _mm256_mul_pd(eps, hh);
+                energy[h] = _mm256_add_pd(energy[h], _mm256_mul_pd(_mm256_mul_pd(half, eh), hh));
+                let s = _mm256_mul_pd(eh, inv);
+                let fxv = _mm256_mul_pd(s, dx);
+                let fyv = _mm256_mul_pd(s, dy);
+                stress[h] = _mm256_sub_pd(stress[h], _mm256_mul_pd(fxv, dy));
+                virial[h] = _mm256_sub_pd(virial[h], _mm256_mul_pd(s, r2));
+                _mm256_storeu_pd(fx.as_mut_ptr().add(4 * h), fxv);
+                _mm256_storeu_pd(fy.as_mut_ptr().add(4 * h), fyv);
+            }
+        }
+        // SAFETY: as in the body
+        unsafe { scatter(a, c, &fx, &fy, forces) };
+    }
+    let lanes = |v: [__m256d; 2]| {
+        let mut out = [0.0; LANES];
+        // SAFETY: two 4-lane stores into 8 doubles
+        unsafe {
+            _mm256_storeu_pd(out.as_mut_ptr(), v[0]);
+            _mm256_storeu_pd(out.as_mut_ptr().add(4), v[1]);
+        }
+        out
+    };
+    PairSums { energy: total(lanes(energy)), stress: total(lanes(stress)), virial: total(lanes(virial)) }
+}
+
+/// [`harmonic_pairs`] with AVX-512F intrinsics: one 8-lane register per chunk, gathers
+/// for the loads, a mask for the contact test.
+///
+/// # Safety
+/// As [`harmonic_pairs`]; the CPU has AVX-512F; `N < 2³⁰`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn harmonic_pairs_avx512(a: &PairArgs, forces: &mut [[f64; 2]]) -> PairSums {
+    use std::arch::x86_64::*;
+    let pos = a.positions.as_ptr() as *const f64;
+    let diam = a.diameters.as_ptr();
+    let table = a.table.as_ptr() as *const f64;
+    let eps = _mm512_set1_pd(a.epsilon);
+    let half = _mm512_set1_pd(0.5);
+    let one = _mm512_set1_pd(1.0);
+    let fifteen = _mm256_set1_epi32(15);
+    let mut energy = _mm512_setzero_pd();
+    let mut stress = _mm512_setzero_pd();
+    let mut virial = _mm512_setzero_pd();
+    let mut fx = [0.0f64; LANES];
+    let mut fy = [0.0f64; LANES];
+    for c in 0..a.js.len() / LANES {
+        let base = c * LANES;
+        // SAFETY: base + 8 ≤ len (padded arrays), indices < N (caller's contract)
+        unsafe {
+            let vj = _mm256_loadu_si256(a.js.as_ptr().add(base) as *const __m256i);
+            let vk = _mm256_loadu_si256(a.ks.as_ptr().add(base) as *const __m256i);
+            let codes = _mm_loadl_epi64(a.codes.as_ptr().add(base) as *const __m128i);
+            let code = _mm256_and_si256(_mm256_cvtepu8_epi32(codes), fifteen);
+            let (j2, k2, c2) = (_mm256_slli_epi32(vj, 1), _mm256_slli_epi32(vk, 1), _mm256_slli_epi32(code, 1));
+            let xj = _mm512_i32gather_pd::<8>(j2, pos);
+            let yj = _mm512_i32gather_pd::<8>(j2, pos.add(1));
+            let xk = _mm512_i32gather_pd::<8>(k2, pos);
+            let yk = _mm512_i32gather_pd::<8>(k2, pos.add(1));
+            let sx = _mm512_i32gather_pd::<8>(c2, table);
+            let sy = _mm512_i32gather_pd::<8>(c2, table.add(1));
+            let dj = _mm512_i32gather_pd::<8>(vj, diam);
+            let dk = _mm512_i32gather_pd::<8>(vk, diam);
+            let dx = _mm512_add_pd(_mm512_sub_pd(xj, xk), sx);
+            let dy = _mm512_add_pd(_mm512_sub_pd(yj, yk), sy);
+            let d = _mm512_mul_pd(half, _mm512_add_pd(dj, dk));
+            let r2 = _mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy));
+            let contact = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(r2, _mm512_mul_pd(d, d));
+            let inv = _mm512_div_pd(one, _mm512_mul_pd(d, _mm512_sqrt_pd(r2)));
+            let h = _mm512_maskz_sub_pd(contact, one, _mm512_mul_pd(r2, inv));
+            let eh = _mm512_mul_pd(eps, h);
+            energy = _mm512_add_pd(energy, _mm512_mul_pd(_mm512_mul_pd(half, eh), h));
+            let s = _mm512_mul_pd(eh, inv);
+            let fxv = _mm512_mul_pd(s, dx);
+            let fyv = _mm512_mul_pd(s, dy);
+            stress = _mm512_sub_pd(stress, _mm512_mul_pd(fxv, dy));
+            virial = _mm512_sub_pd(virial, _mm512_mul_pd(s, r2));
+            _mm512_storeu_pd(fx.as_mut_ptr(), fxv);
+            _mm512_storeu_pd(fy.as_mut_ptr(), fyv);
+            scatter(a, c, &fx, &fy, forces);
+        }
+    }
+    let lanes = |v: __m512d| {
+        let mut out = [0.0; LANES];
+        // SAFETY: one 8-lane store into 8 doubles
+        unsafe { _mm512_storeu_pd(out.as_mut_ptr(), v) };
+        out
+    };
+    PairSums { energy: total(lanes(energy)), stress: total(lanes(stress)), virial: total(lanes(virial)) }
+}
+
+/// The partial sums of the pair kernel combined in one fixed order.
+#[inline(always)]
+fn total(s: [f64; LANES]) -> f64 {
+    ((s[0] + s[1]) + (s[2] + s[3])) + ((s[4] + s[5]) + (s[6] + s[7]))
+}
+
+/// Adds `F` to `j` and subtracts it from `k` for the pairs of chunk `c`, in pair order.
+///
+/// # Safety
+/// As [`harmonic_pairs`].
+#[inline(always)]
+unsafe fn scatter(a: &PairArgs, c: usize, fx: &[f64; LANES], fy: &[f64; LANES], forces: &mut [[f64; 2]]) {
+    for l in 0..LANES {
+        // SAFETY: j, k < N (caller's contract), c·LANES + l < len (padded)
+        unsafe {
+            let j = *a.js.get_unchecked(c * LANES + l) as usize;
+            let k = *a.ks.get_unchecked(c * LANES + l) as usize;
+            let fj = forces.get_unchecked_mut(j);
+            fj[0] += fx[l];
+            fj[1] += fy[l];
+            let fk = forces.get_unchecked_mut(k);
+            fk[0] -= fx[l];
+            fk[1] -= fy[l];
         }
     }
 }
@@ -333,6 +629,56 @@ pub fn isostatic_z(n_backbone: usize) -> f64 {
 mod tests {
     use super::*;
     use crate::kernel::{Mixture, SoftSpherePotential};
+
+    /// The portable, AVX2 and AVX-512 builds of the pair kernel agree bitwise (forces, energy,
+    /// stress, pressure) on a dense random start at several strains, and agree to rounding with a
+    /// brute-force O(N²) sum over minimum images that shares no code with the kernel.
+    #[test]
+    fn pair_kernel_variants_agree_bitwise_and_with_brute_force() {
+        use crate::kernel::neighbour::brute_force_pairs;
+        let pot = SoftSpherePotential::default();
+        for (n, gamma) in [(37usize, 0.0), (300, 0.31), (300, -0.77), (1000, 2.45)] {
+            let mut cfg = crate::random::random_configuration(n, &Mixture::default(), 0.9, n as u64);
+            cfg.shear_affinely(gamma);
+            let mut field = Interaction::new(pot);
+            field.neighbours.build(&cfg);
+            let isas = [PairKernelIsa::Portable, PairKernelIsa::Avx2, PairKernelIsa::Avx512];
+            let runs: Vec<(Evaluation, Vec<[f64; 2]>)> = isas
+                .iter()
+                .map(|&isa| {
+                    let mut f = vec![[0.0; 2]; n];
+                    (field.accumulate_harmonic_on(isa, &cfg, &mut f), f)
+                })
+                .collect();
+            for (isa, r) in isas.iter().zip(&runs).skip(1) {
+                assert_eq!(r.0, runs[0].0, "{isa:?} vs portable");
+                assert!(r.1.iter().zip(&runs[0].1).all(|(a, b)| a[0].to_bits() == b[0].to_bits() && a[1].to_bits() == b[1].to_bits()), "{isa:?}");
+            }
+            // brute force: every pair in contact, minimum image, U = ε/2 (1 − r/d)²
+            let mut energy = 0.0;
+            let mut stress = 0.0;
+            let mut forces = vec![[0.0; 2]; n];
+            for (j, k) in brute_force_pairs(&cfg, 0.0) {
+                let [dx, dy] = cfg.cell.separation(cfg.positions[j], cfg.positions[k]);
+                let d = 0.5 * (cfg.diameters[j] + cfg.diameters[k]);
+                let r = dx.hypot(dy);
+                energy += 0.5 * (1.0 - r / d).powi(2);
+                let f = (1.0 - r / d) / d; // −U'(r)
+                forces[j][0] += f * dx / r;
+                forces[j][1] += f * dy / r;
+                forces[k][0] -= f * dx / r;
+                forces[k][1] -= f * dy / r;
+                stress += -f * dx * dy / r;
+            }
+            let (ev, f) = &runs[0];
+            assert!(energy > 0.0);
+            assert!((ev.energy - energy).abs() < 1e-12 * energy, "{} vs {energy}", ev.energy);
+            assert!((ev.shear_stress - stress / cfg.cell.area()).abs() < 1e-12 * energy);
+            for (a, b) in f.iter().zip(&forces) {
+                assert!((a[0] - b[0]).abs() < 1e-12 && (a[1] - b[1]).abs() < 1e-12);
+            }
+        }
+    }
 
     /// The per-pair image shifts stored at build time stay exact while the strain advances
     /// without a rebuild, and across `round γ` changing (γ through ±0.5): forces equal those

@@ -1,4 +1,5 @@
-//! Partition: an O(N) cell list feeding a Verlet (half) neighbour list, valid under
+//! Partition: an O(N) cell list feeding a Verlet (half) neighbour list, stored as flat pair
+//! arrays, valid under
 //! Lees-Edwards boundaries at any strain.
 //!
 //! A pair `(j, k)`, `k > j`, is listed when `r_jk < D_jk + skin` at build time. The list stays
@@ -17,19 +18,34 @@
 use super::configuration::Configuration;
 use super::geometry::{minimum_image, LeesEdwardsBox};
 
-/// Verlet neighbour list in compressed-row form, built through a cell list.
+/// Lanes of the pair kernel: the pair arrays are padded to a multiple of this with inert
+/// pairs (see [`PAD_CODE`]), so the kernel runs in whole chunks (one AVX-512 register of f64).
+pub const LANES: usize = 8;
+
+/// Image code of the padding pairs `(0, 0)`: its shift `(L, L)` puts the pair at distance
+/// `√2 L`, out of contact, so every term it contributes is an exact zero.
+pub const PAD_CODE: u8 = 15;
+
+/// Verlet neighbour list as flat pair arrays (structure of arrays), built through a cell list.
 #[derive(Clone, Debug)]
 pub struct NeighbourList {
     skin: f64,
-    /// `starts[j]..starts[j+1]` indexes the neighbours `k > j` of particle `j`.
-    starts: Vec<u32>,
-    neighbours: Vec<u32>,
+    /// Listed pairs `(j, k)`, `j < k`, in build order (by `j`, then by cell), padded to a
+    /// multiple of [`LANES`] with `(0, 0, PAD_CODE)`.
+    pair_j: Vec<u32>,
+    pair_k: Vec<u32>,
     /// Per listed pair, the periodic image of `k` seen from `j`, resolved at build time as a
     /// code `(iy + 1)·5 + (ix + 2)`, `ix ∈ −2..=2`, `iy ∈ −1..=1`: the separation is
     /// `r_j − r_k + (ix L + iy·offset, iy L)` with the *current* Lees-Edwards offset (see
     /// [`Self::shift_table`]). Valid while the list is: no particle wraps across the box
     /// between builds (a wrap forces a rebuild) and `round γ` is unchanged.
-    shift_codes: Vec<u8>,
+    pair_code: Vec<u8>,
+    /// Number of real (unpadded) pairs.
+    pairs: usize,
+    /// Number of particles the list was built for.
+    particles: usize,
+    /// Largest index in the pair arrays (0 when empty), for the pair kernel's one bounds check.
+    max_index: u32,
     reference_positions: Vec<[f64; 2]>,
     reference_cell: Option<LeesEdwardsBox>,
     list_range: f64,
@@ -38,8 +54,6 @@ pub struct NeighbourList {
     cell_of: Vec<u32>,
     cell_starts: Vec<u32>,
     cell_members: Vec<u32>,
-    /// Largest listed index (0 when empty), for the pair loop's single bounds check.
-    max_index: u32,
 }
 
 impl NeighbourList {
@@ -47,9 +61,12 @@ impl NeighbourList {
     pub fn new(skin: f64) -> Self {
         Self {
             skin,
-            starts: Vec::new(),
-            neighbours: Vec::new(),
-            shift_codes: Vec::new(),
+            pair_j: Vec::new(),
+            pair_k: Vec::new(),
+            pair_code: Vec::new(),
+            pairs: 0,
+            particles: 0,
+            max_index: 0,
             reference_positions: Vec::new(),
             reference_cell: None,
             list_range: 0.0,
@@ -57,7 +74,6 @@ impl NeighbourList {
             cell_of: Vec::new(),
             cell_starts: Vec::new(),
             cell_members: Vec::new(),
-            max_index: 0,
         }
     }
 
@@ -123,6 +139,13 @@ impl NeighbourList {
     }
 
     /// Builds the list from scratch through the cell list.
+    ///
+    /// Each cell visits its 3 × 3 (across the sheared boundary 3 × 4) neighbouring cell
+    /// images; the image shift of every pair found through one visit is the same, so it is
+    /// resolved once per visited cell image — the Lees-Edwards offset per cell pair, not per
+    /// particle pair — and no minimum image is taken. Needs `L ≥ 3 (max D + skin)` (then at most
+    /// one image of a particle is in range); smaller boxes are listed by the O(N²) minimum-image
+    /// scan.
     pub fn build(&mut self, cfg: &Configuration) {
         let n = cfg.len();
         let l = cfg.cell.length();
@@ -130,16 +153,39 @@ impl NeighbourList {
         let d_max = cfg.diameters.iter().cloned().fold(0.0, f64::max);
         self.list_range = d_max + self.skin;
         let range = self.list_range;
-        let mut nc = (l / range).floor() as usize;
+        self.pair_j.clear();
+        self.pair_k.clear();
+        self.pair_code.clear();
+        let nc = (l / range).floor() as usize;
         if nc < 3 {
-            nc = 1;
+            self.build_small_box(cfg);
+        } else {
+            self.build_cells(cfg, nc, l, offset);
         }
+        self.pairs = self.pair_j.len();
+        self.particles = n;
+        self.max_index = self.pair_k.iter().copied().max().unwrap_or(0);
+        while self.pair_j.len() % LANES != 0 {
+            self.pair_j.push(0);
+            self.pair_k.push(0);
+            self.pair_code.push(PAD_CODE);
+        }
+        self.reference_positions.clear();
+        self.reference_positions.extend_from_slice(&cfg.positions);
+        self.reference_cell = Some(cfg.cell);
+        self.builds += 1;
+    }
+
+    /// The cell-list build of [`Self::build`] on `nc × nc ≥ 3 × 3` cells.
+    fn build_cells(&mut self, cfg: &Configuration, nc: usize, l: f64, offset: f64) {
         let w = l / nc as f64;
+        let range = self.list_range;
+        let skin = self.skin;
         // counting sort of particles into cells (stable: members sorted by index)
+        let cell_index = |x: f64| ((x / w) as usize).min(nc - 1);
         self.cell_of.clear();
         self.cell_starts.clear();
         self.cell_starts.resize(nc * nc + 1, 0);
-        let cell_index = |x: f64| ((x / w) as usize).min(nc - 1);
         for p in &cfg.positions {
             let c = cell_index(p[1]) * nc + cell_index(p[0]);
             self.cell_of.push(c as u32);
@@ -149,91 +195,111 @@ impl NeighbourList {
             self.cell_starts[c + 1] += self.cell_starts[c];
         }
         self.cell_members.clear();
-        self.cell_members.resize(n, 0);
-        let mut fill = self.cell_starts.clone();
+        self.cell_members.resize(cfg.len(), 0);
         for (j, &c) in self.cell_of.iter().enumerate() {
-            self.cell_members[fill[c as usize] as usize] = j as u32;
-            fill[c as usize] += 1;
+            let slot = &mut self.cell_starts[c as usize];
+            self.cell_members[*slot as usize] = j as u32;
+            *slot += 1;
         }
+        // the fill advanced every start to the next cell's: shift back
+        for c in (1..=nc * nc).rev() {
+            self.cell_starts[c] = self.cell_starts[c - 1];
+        }
+        self.cell_starts[0] = 0;
 
-        self.starts.clear();
-        self.neighbours.clear();
-        self.shift_codes.clear();
-        self.starts.push(0);
-        let mut candidates: Vec<usize> = Vec::with_capacity(16);
-        let skin = self.skin;
-        for j in 0..n {
-            let [xj, yj] = cfg.positions[j];
-            let dj = cfg.diameters[j];
-            candidates.clear();
-            let cy = cell_index(yj) as isize;
-            for drow in -1isize..=1 {
-                let mut row = cy + drow;
-                // x position at which this row's particles must be looked for
-                let mut x_seen = xj;
-                if row < 0 {
-                    row += nc as isize;
-                    x_seen += offset;
-                } else if row >= nc as isize {
-                    row -= nc as isize;
-                    x_seen -= offset;
-                }
-                let lo = ((x_seen - range) / w).floor() as isize;
-                let hi = ((x_seen + range) / w).floor() as isize;
-                for cx in lo..=hi {
-                    let cx = cx.rem_euclid(nc as isize) as usize;
-                    candidates.push(row as usize * nc + cx);
-                }
-            }
-            candidates.sort_unstable();
-            candidates.dedup();
-            for &c in &candidates {
-                let members = &self.cell_members
-                    [self.cell_starts[c] as usize..self.cell_starts[c + 1] as usize];
-                for &k in members {
-                    let k = k as usize;
-                    if k <= j {
-                        continue;
-                    }
-                    let rx = xj - cfg.positions[k][0];
-                    let ry = yj - cfg.positions[k][1];
-                    let [dx, dy] = minimum_image(rx, ry, l, offset);
-                    let cut = 0.5 * (dj + cfg.diameters[k]) + skin;
-                    if dx * dx + dy * dy < cut * cut {
-                        self.neighbours.push(k as u32);
-                        let iy = ((dy - ry) / l).round();
-                        let ix = ((dx - rx - iy * offset) / l).round();
-                        debug_assert!(iy.abs() <= 1.0 && ix.abs() <= 2.0);
-                        self.shift_codes.push(((iy + 1.0) * 5.0 + (ix + 2.0)) as u8);
+        let table = Self::shift_table(l, offset);
+        // The cell images within range of one cell, as runs of consecutive columns of one row
+        // seen through one image: each run's members are one contiguous slice of
+        // `cell_members` (cells are stored row-major) with one image code.
+        let mut runs: Vec<(u32, u32, u8)> = Vec::with_capacity(6);
+        let (pos, diam) = (&cfg.positions, &cfg.diameters);
+        let starts = &self.cell_starts;
+        for cy in 0..nc {
+            for cx in 0..nc {
+                runs.clear();
+                for drow in -1isize..=1 {
+                    // k's image: r_k + (wx L + wy offset, wy L); the code is that shift negated
+                    let raw = cy as isize + drow;
+                    let wy = raw.div_euclid(nc as isize);
+                    let row = raw.rem_euclid(nc as isize) as usize;
+                    let x_seen = -(wy as f64) * offset;
+                    let lo = ((cx as f64 * w + x_seen - range) / w).floor() as isize;
+                    let hi = (((cx + 1) as f64 * w + x_seen + range) / w).floor() as isize;
+                    let mut first = lo;
+                    while first <= hi {
+                        let wx = first.div_euclid(nc as isize);
+                        let last = hi.min((wx + 1) * nc as isize - 1);
+                        let col = |raw_col: isize| row * nc + raw_col.rem_euclid(nc as isize) as usize;
+                        debug_assert!(wy.abs() <= 1 && wx.abs() <= 2);
+                        let code = ((1 - wy) * 5 + (2 - wx)) as u8;
+                        runs.push((starts[col(first)], starts[col(last) + 1], code));
+                        first = last + 1;
                     }
                 }
+                let c = cy * nc + cx;
+                for &j in &self.cell_members[starts[c] as usize..starts[c + 1] as usize] {
+                    let j = j as usize;
+                    let [xj, yj] = pos[j];
+                    let dj = diam[j];
+                    for &(begin, end, code) in &runs {
+                        let shift = table[code as usize];
+                        for &k in &self.cell_members[begin as usize..end as usize] {
+                            let k = k as usize;
+                            if k <= j {
+                                continue;
+                            }
+                            let dx = xj - pos[k][0] + shift[0];
+                            let dy = yj - pos[k][1] + shift[1];
+                            let cut = 0.5 * (dj + diam[k]) + skin;
+                            if dx * dx + dy * dy < cut * cut {
+                                self.pair_j.push(j as u32);
+                                self.pair_k.push(k as u32);
+                                self.pair_code.push(code);
+                            }
+                        }
+                    }
+                }
             }
-            self.starts.push(self.neighbours.len() as u32);
         }
-        self.max_index = self.neighbours.iter().copied().max().unwrap_or(0);
-        self.reference_positions.clear();
-        self.reference_positions.extend_from_slice(&cfg.positions);
-        self.reference_cell = Some(cfg.cell);
-        self.builds += 1;
     }
 
-    /// The neighbours `k > j` of particle `j`.
-    #[inline(always)]
-    pub fn neighbours_of(&self, j: usize) -> &[u32] {
-        &self.neighbours[self.starts[j] as usize..self.starts[j + 1] as usize]
+    /// Boxes narrower than three list ranges: every pair by its minimum image, O(N²).
+    fn build_small_box(&mut self, cfg: &Configuration) {
+        let l = cfg.cell.length();
+        let offset = cfg.cell.image_offset();
+        for j in 0..cfg.len() {
+            for k in j + 1..cfg.len() {
+                let rx = cfg.positions[j][0] - cfg.positions[k][0];
+                let ry = cfg.positions[j][1] - cfg.positions[k][1];
+                let [dx, dy] = minimum_image(rx, ry, l, offset);
+                let cut = 0.5 * (cfg.diameters[j] + cfg.diameters[k]) + self.skin;
+                if dx * dx + dy * dy < cut * cut {
+                    let iy = ((dy - ry) / l).round();
+                    let ix = ((dx - rx - iy * offset) / l).round();
+                    self.pair_j.push(j as u32);
+                    self.pair_k.push(k as u32);
+                    self.pair_code.push(((iy + 1.0) * 5.0 + (ix + 2.0)) as u8);
+                }
+            }
+        }
     }
 
-    /// The listed neighbours `k > j` of `j` (`k` and image code), for the pair loops.
-    #[inline(always)]
-    pub fn neighbours_and_shifts_of(&self, j: usize) -> (&[u32], &[u8]) {
-        let range = self.starts[j] as usize..self.starts[j + 1] as usize;
-        (&self.neighbours[range.clone()], &self.shift_codes[range])
+    /// The listed pairs `(j, k)`, `j < k`, in the kernel's order (padding excluded).
+    pub fn pairs(&self) -> impl Iterator<Item = (usize, usize)> + '_ {
+        self.pair_j[..self.pairs].iter().zip(&self.pair_k[..self.pairs]).map(|(&j, &k)| (j as usize, k as usize))
     }
 
-    /// The 15 image shifts indexed by the codes of [`Self::neighbours_and_shifts_of`], for a box
-    /// of side `l` whose upper image is shifted by `offset` (the current
-    /// [`LeesEdwardsBox::image_offset`]): code `(iy + 1)·5 + (ix + 2)` ↦ `(ix l + iy offset, iy l)`.
-    /// The unshifted code 7 is exactly `(0, 0)`.
+    /// The padded pair arrays `(j, k, image code)`, each a multiple of [`LANES`] long, every
+    /// index `< particles()` (or 0 when the list is empty), for the pair kernel.
+    #[inline]
+    pub fn padded_pairs(&self) -> (&[u32], &[u32], &[u8]) {
+        (&self.pair_j, &self.pair_k, &self.pair_code)
+    }
+
+    /// The 16 image shifts indexed by the codes of [`Self::padded_pairs`], for a box of side `l`
+    /// whose upper image is shifted by `offset` (the current [`LeesEdwardsBox::image_offset`]):
+    /// code `(iy + 1)·5 + (ix + 2)` ↦ `(ix l + iy offset, iy l)`; the unshifted code 7 is exactly
+    /// `(0, 0)`, the padding code [`PAD_CODE`] is `(l, l)`.
     #[inline]
     pub fn shift_table(l: f64, offset: f64) -> [[f64; 2]; 16] {
         let mut t = [[0.0; 2]; 16];
@@ -243,27 +309,28 @@ impl NeighbourList {
                 t[code] = [ix as f64 * l + iy as f64 * offset, iy as f64 * l];
             }
         }
+        t[PAD_CODE as usize] = [l, l];
         t
     }
 
-    /// The largest listed neighbour index (0 for an empty list).
+    /// The largest index in [`Self::padded_pairs`] (0 for an empty list; `k > j` for every pair).
     pub fn max_index(&self) -> u32 {
         self.max_index
     }
 
-    /// Number of listed pairs.
+    /// Number of listed pairs (padding excluded).
     pub fn len(&self) -> usize {
-        self.neighbours.len()
+        self.pairs
     }
 
     /// True when no pair is listed.
     pub fn is_empty(&self) -> bool {
-        self.neighbours.is_empty()
+        self.pairs == 0
     }
 
     /// Number of particles the list was built for.
     pub fn particles(&self) -> usize {
-        self.starts.len().saturating_sub(1)
+        self.particles
     }
 }
 

@@ -38,7 +38,7 @@ use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::evd::{
     self_adjoint_evd, self_adjoint_evd_scratch, ComputeEigenvectors, SelfAdjointEvdParams,
 };
-use faer::{Mat, MatRef, Par, Spec};
+use faer::{MatMut, MatRef, Par, Spec};
 use thiserror::Error;
 
 /// Failures of the vibrational analysis.
@@ -97,17 +97,15 @@ pub fn eigendecompose(a: &[f64], dim: usize, threads: usize) -> Result<(Vec<f64>
     let par = parallelism(threads);
     let a = MatRef::from_column_major_slice(a, dim, dim);
     let mut s = faer::diag::Diag::<f64>::zeros(dim);
-    let mut u = Mat::<f64>::zeros(dim, dim);
+    // the eigenvectors are written straight into the returned vector (no second dim² copy)
+    let mut vectors = vec![0.0; dim * dim];
+    let u = MatMut::from_column_major_slice_mut(&mut vectors, dim, dim);
     let params: Spec<SelfAdjointEvdParams, f64> = Default::default();
     let mut buf =
         MemBuffer::new(self_adjoint_evd_scratch::<f64>(dim, ComputeEigenvectors::Yes, par, params));
-    self_adjoint_evd(a, s.as_mut(), Some(u.as_mut()), par, MemStack::new(&mut buf), params)
+    self_adjoint_evd(a, s.as_mut(), Some(u), par, MemStack::new(&mut buf), params)
         .map_err(|_| ModesError::NoConvergence { dim })?;
     let values: Vec<f64> = (0..dim).map(|i| s.column_vector()[i]).collect();
-    let mut vectors = Vec::with_capacity(dim * dim);
-    for k in 0..dim {
-        vectors.extend_from_slice(u.col_as_slice(k));
-    }
     Ok((values, vectors))
 }
 
@@ -346,15 +344,20 @@ impl VibrationalAnalysis {
     }
 
     /// Diagonalises an assembled expansion.
+    ///
+    /// The dense Hessian is consumed (`expansion.hessian` is left empty): after the
+    /// decomposition only the eigenvectors are kept, so a job holds one `dim²` matrix.
     pub fn from_expansion(
-        expansion: HarmonicExpansion,
+        mut expansion: HarmonicExpansion,
         parameters: ModeParameters,
     ) -> Result<Self, ModesError> {
         let dim = expansion.dim;
         if expansion.n_included() < 2 {
             return Err(ModesError::NoBackbone { n_backbone: expansion.n_included() });
         }
-        let (eigenvalues, eigenvectors) = eigendecompose(&expansion.hessian, dim, parameters.threads)?;
+        let hessian = std::mem::take(&mut expansion.hessian);
+        let (eigenvalues, eigenvectors) = eigendecompose(&hessian, dim, parameters.threads)?;
+        drop(hessian);
         let np = expansion.n_included() as f64;
         // weight of e_k on span{T_x, T_y}, T_a = (uniform unit displacement along a)/√N'
         let mut weight: Vec<(f64, usize)> = (0..dim)
