@@ -27,7 +27,8 @@ use std::time::{Duration, Instant};
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, SamplingMode, Throughput};
 use jamrheo::io::packing::read_packing;
-use jamrheo::kernel::interaction::{force_norms, PairKernelIsa, DEFAULT_SKIN};
+use jamrheo::kernel::interaction::{force_norms, DEFAULT_SKIN};
+use jamrheo::kernel::simd::Isa;
 use jamrheo::kernel::overdamped::{LinearShear, Overdamped};
 use jamrheo::kernel::{
     Configuration, DtGrowth, Fire, FireParameters, ForceField, Interaction, NeighbourList,
@@ -150,7 +151,7 @@ fn force_evaluation(c: &mut Criterion) {
     let mut field = Interaction::new(w.potential);
     let mut forces = vec![[0.0; 2]; w.minimum.len()];
     field.evaluate(&w.minimum, &mut forces);
-    for isa in [PairKernelIsa::Portable, PairKernelIsa::Avx2, PairKernelIsa::Avx512] {
+    for isa in [Isa::Portable, Isa::Avx2, Isa::Avx512] {
         if isa.available() != isa {
             continue;
         }

@@ -382,10 +382,10 @@ fn out_of_range_values_are_errors_naming_the_field_and_range() {
     );
     let msg = read_error(d, "nanbox", |f| replace_attr(f, "box_length", f64::NAN));
     assert!(msg.contains("attribute 'box_length' = NaN is out of range"), "{msg}");
-    let msg = read_error(d, "smallbox", |f| replace_attr(f, "box_length", 3.3f64));
+    let msg = read_error(d, "smallbox", |f| replace_attr(f, "box_length", 3.1f64));
     assert!(
-        msg.contains("attribute 'box_length' = 3.3 is too small for the largest diameter 1.4")
-            && msg.contains("L must exceed 2*(max diameter + 0.25)"),
+        msg.contains("attribute 'box_length' = 3.1 is too small for the largest diameter 1.4")
+            && msg.contains("L must exceed 2*(max diameter + 0.2) = 3.2"),
         "{msg}"
     );
     let msg = read_error(d, "infstrain", |f| replace_attr(f, "shear_strain", f64::INFINITY));

@@ -5,6 +5,7 @@
 
 use super::geometry::LeesEdwardsBox;
 use super::model::{box_length_for, packing_fraction};
+use super::simd::{multiversion, LANES};
 use serde::{Deserialize, Serialize};
 
 /// Positions (wrapped into `[0, L)²`, units `D_S`), diameters and box of one packing.
@@ -43,10 +44,7 @@ impl Configuration {
 
     /// Wraps every position into `[0, L)²` (Lees-Edwards rule).
     pub fn wrap_positions(&mut self) {
-        let cell = self.cell;
-        for p in self.positions.iter_mut() {
-            *p = cell.wrap(*p);
-        }
+        wrap_all(&mut self.positions, self.cell);
     }
 
     /// Affine simple shear by `Δγ`: `x → x + Δγ y` and `γ → γ + Δγ`.
@@ -65,5 +63,28 @@ impl Configuration {
         }
         self.cell.set_length(new_length);
         self.wrap_positions();
+    }
+}
+
+multiversion! {
+    /// [`wrap_all_body`] on the widest instruction set the CPU runs.
+    fn wrap_all(positions: &mut [[f64; 2]], cell: LeesEdwardsBox) -> () = wrap_all_body;
+}
+
+/// [`LeesEdwardsBox::wrap`] of every position, tested [`LANES`] at a time: a chunk whose
+/// points are all inside the box (the common case, a vectorised test) is left as it is, which is
+/// what `wrap` would return for each of them.
+#[inline(always)]
+fn wrap_all_body(positions: &mut [[f64; 2]], cell: LeesEdwardsBox) {
+    let l = cell.length();
+    for chunk in positions.chunks_mut(LANES) {
+        let inside = chunk
+            .iter()
+            .fold(true, |ok, p| ok & (p[0] >= 0.0) & (p[0] < l) & (p[1] >= 0.0) & (p[1] < l));
+        if !inside {
+            for p in chunk.iter_mut() {
+                *p = cell.wrap(*p);
+            }
+        }
     }
 }

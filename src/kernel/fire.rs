@@ -20,6 +20,7 @@
 
 use super::configuration::Configuration;
 use super::interaction::{Evaluation, ForceField};
+use super::simd::{maximum, multiversion, total, LANES};
 use crate::error::KernelError;
 use serde::{Deserialize, Serialize};
 
@@ -152,16 +153,7 @@ impl Fire {
         let mut iterations = 0u64;
         loop {
             // one pass: mean and max |F| and the power P = Σ v·F
-            let mut force_sum = 0.0;
-            let mut max_force: f64 = 0.0;
-            let mut power = 0.0;
-            for ((vj, fj), mj) in v.iter().zip(f.iter()).zip(norms.iter_mut()) {
-                let m = (fj[0] * fj[0] + fj[1] * fj[1]).sqrt();
-                *mj = m;
-                force_sum += m;
-                max_force = max_force.max(m);
-                power += vj[0] * fj[0] + vj[1] * fj[1];
-            }
+            let (force_sum, max_force, power) = force_pass(v, f, norms);
             let mean_force = force_sum / n.max(1) as f64;
             let stress_ok = !params.shear_stabilization
                 || ev.shear_stress.abs() < params.shear_stress_tolerance;
@@ -226,36 +218,86 @@ impl Fire {
                 0.0
             };
             cfg.cell.add_strain(dgamma);
-            let cell = cfg.cell;
-            // fused per-particle pass: mixing (eqn A3), semi-implicit Euler (m = 1), advection
-            // fused per-particle pass: mixing (eqn A3), semi-implicit Euler (m = 1), advection.
-            // `mixing` is hoisted out of the loop; the F = 0 case is a select (F = 0 makes the
-            // mixing term an exact zero), so the body has no data-dependent branch but the wrap.
-            let keep = 1.0 - step_alpha;
-            let particles = v.iter_mut().zip(f.iter()).zip(cfg.positions.iter_mut()).zip(norms.iter());
-            if mixing {
-                for (((vj, fj), rj), &fnorm) in particles {
-                    let vnorm = (vj[0] * vj[0] + vj[1] * vj[1]).sqrt();
-                    let ratio = step_alpha * vnorm / fnorm;
-                    let c = if fnorm != 0.0 { ratio } else { 0.0 };
-                    vj[0] = keep * vj[0] + c * fj[0] + fj[0] * dt;
-                    vj[1] = keep * vj[1] + c * fj[1] + fj[1] * dt;
-                    rj[0] += vj[0] * dt;
-                    rj[1] += vj[1] * dt;
-                    rj[0] += dgamma * rj[1];
-                    *rj = cell.wrap(*rj);
-                }
-            } else {
-                for ((vj, fj), rj) in v.iter_mut().zip(f.iter()).zip(cfg.positions.iter_mut()) {
-                    vj[0] = fj[0] * dt;
-                    vj[1] = fj[1] * dt;
-                    rj[0] += vj[0] * dt;
-                    rj[1] += vj[1] * dt;
-                    rj[0] += dgamma * rj[1];
-                    *rj = cell.wrap(*rj);
-                }
-            }
+            let moves = Moves { alpha: step_alpha, dt, dgamma, mixing };
+            move_pass(v, f, norms, &mut cfg.positions, moves);
+            cfg.wrap_positions();
             ev = field.evaluate(cfg, f);
+        }
+    }
+}
+
+multiversion! {
+    /// [`force_pass_body`] on the widest instruction set the CPU runs.
+    fn force_pass(v: &[[f64; 2]], f: &[[f64; 2]], norms: &mut [f64]) -> (f64, f64, f64) = force_pass_body;
+}
+
+/// The pass over the forces: `|F_j|` into `norms`; returns `(Σ|F_j|, max|F_j|, P = Σ v_j·F_j)`
+/// summed in lanes (see [`crate::kernel::simd`]).
+#[inline(always)]
+fn force_pass_body(v: &[[f64; 2]], f: &[[f64; 2]], norms: &mut [f64]) -> (f64, f64, f64) {
+    let n = f.len();
+    assert!(v.len() == n && norms.len() == n);
+    let (mut sum, mut max, mut power) = ([0.0; LANES], [0.0; LANES], [0.0; LANES]);
+    let mut lane = |l: usize, p: usize| {
+        let m = (f[p][0] * f[p][0] + f[p][1] * f[p][1]).sqrt();
+        norms[p] = m;
+        sum[l] += m;
+        max[l] = if m > max[l] { m } else { max[l] };
+        power[l] += v[p][0] * f[p][0] + v[p][1] * f[p][1];
+    };
+    let full = n - n % LANES;
+    for c in (0..full).step_by(LANES) {
+        for l in 0..LANES {
+            lane(l, c + l);
+        }
+    }
+    for p in full..n {
+        lane(p - full, p);
+    }
+    (total(sum), maximum(max), total(power))
+}
+
+/// What one FIRE move needs besides the particle arrays.
+#[derive(Clone, Copy)]
+struct Moves {
+    alpha: f64,
+    dt: f64,
+    dgamma: f64,
+    mixing: bool,
+}
+
+multiversion! {
+    /// [`move_pass_body`] on the widest instruction set the CPU runs.
+    fn move_pass(v: &mut [[f64; 2]], f: &[[f64; 2]], norms: &[f64], r: &mut [[f64; 2]], m: Moves) -> () = move_pass_body;
+}
+
+/// The fused per-particle move: mixing (eqn A3, when `P > 0`; else `v = 0` first),
+/// semi-implicit Euler (`m = 1`), affine advection `x += Δγ y`; wrapping is left to the
+/// caller. `F_j = 0` makes the mixing term an exact zero (a select, no branch).
+#[inline(always)]
+fn move_pass_body(v: &mut [[f64; 2]], f: &[[f64; 2]], norms: &[f64], r: &mut [[f64; 2]], m: Moves) {
+    let n = f.len();
+    assert!(v.len() == n && norms.len() == n && r.len() == n);
+    let Moves { alpha, dt, dgamma, mixing } = m;
+    let keep = 1.0 - alpha;
+    if mixing {
+        for p in 0..n {
+            let vnorm = (v[p][0] * v[p][0] + v[p][1] * v[p][1]).sqrt();
+            let ratio = alpha * vnorm / norms[p];
+            let c = if norms[p] != 0.0 { ratio } else { 0.0 };
+            v[p][0] = keep * v[p][0] + c * f[p][0] + f[p][0] * dt;
+            v[p][1] = keep * v[p][1] + c * f[p][1] + f[p][1] * dt;
+            r[p][0] += v[p][0] * dt;
+            r[p][1] += v[p][1] * dt;
+            r[p][0] += dgamma * r[p][1];
+        }
+    } else {
+        for p in 0..n {
+            v[p][0] = f[p][0] * dt;
+            v[p][1] = f[p][1] * dt;
+            r[p][0] += v[p][0] * dt;
+            r[p][1] += v[p][1] * dt;
+            r[p][0] += dgamma * r[p][1];
         }
     }
 }

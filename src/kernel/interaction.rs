@@ -14,7 +14,8 @@
 use super::configuration::Configuration;
 use super::geometry::minimum_image;
 use super::model::SoftSpherePotential;
-use super::neighbour::{NeighbourList, LANES};
+use super::neighbour::NeighbourList;
+use super::simd::{total, Isa, LANES};
 use serde::{Deserialize, Serialize};
 
 /// What one force evaluation returns besides the forces.
@@ -44,8 +45,10 @@ pub struct Interaction {
     pub neighbours: NeighbourList,
 }
 
-/// Default Verlet skin (units `D_S`), chosen by the neighbour benchmark.
-pub const DEFAULT_SKIN: f64 = 0.25;
+/// Default Verlet skin (units `D_S`), chosen by the kernel benchmarks at N = 1156: 0.15, 0.2 and
+/// 0.25 give overdamped steps within 4 % of each other (12.6 µs at 0.2); 0.2 also gives the
+/// cheapest FIRE iteration of the three but one.
+pub const DEFAULT_SKIN: f64 = 0.2;
 
 impl Interaction {
     /// An interaction with the default skin.
@@ -105,15 +108,15 @@ impl Interaction {
     /// computes bitwise the same result (see [`harmonic_pairs`]), so a job resumed on another
     /// node type continues exactly.
     fn accumulate_harmonic(&self, cfg: &Configuration, forces: &mut [[f64; 2]]) -> Evaluation {
-        self.accumulate_harmonic_on(PairKernelIsa::detect(), cfg, forces)
+        self.accumulate_harmonic_on(Isa::detect(), cfg, forces)
     }
 
     /// [`Self::accumulate_harmonic`] on a given instruction set (for the tests and benches that
-    /// compare the variants); an `isa` the CPU lacks falls back to [`PairKernelIsa::Portable`].
+    /// compare the variants); an `isa` the CPU lacks falls back to [`Isa::Portable`].
     #[doc(hidden)]
     pub fn accumulate_harmonic_on(
         &self,
-        isa: PairKernelIsa,
+        isa: Isa,
         cfg: &Configuration,
         forces: &mut [[f64; 2]],
     ) -> Evaluation {
@@ -141,9 +144,9 @@ impl Interaction {
         let sums = unsafe {
             match isa.available() {
                 #[cfg(target_arch = "x86_64")]
-                PairKernelIsa::Avx512 => harmonic_pairs_avx512(&args, forces),
+                Isa::Avx512 => harmonic_pairs_avx512(&args, forces),
                 #[cfg(target_arch = "x86_64")]
-                PairKernelIsa::Avx2 => harmonic_pairs_avx2(&args, forces),
+                Isa::Avx2 => harmonic_pairs_avx2(&args, forces),
                 _ => harmonic_pairs(&args, forces),
             }
         };
@@ -214,50 +217,6 @@ impl ForceField for Interaction {
         } else {
             self.accumulate_general(cfg, forces)
         }
-    }
-}
-
-/// Instruction sets of the harmonic pair kernel.
-#[doc(hidden)]
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum PairKernelIsa {
-    /// Plain Rust (SSE2 on x86-64), every CPU.
-    Portable,
-    /// x86-64 AVX2 (4 lanes per instruction).
-    Avx2,
-    /// x86-64 AVX-512F (8 lanes per instruction).
-    Avx512,
-}
-
-impl PairKernelIsa {
-    /// The widest variant this CPU runs.
-    pub fn detect() -> Self {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                return Self::Avx512;
-            }
-            if std::arch::is_x86_feature_detected!("avx2") {
-                return Self::Avx2;
-            }
-        }
-        Self::Portable
-    }
-
-    /// `self` if this CPU runs it, else [`Self::Portable`].
-    pub fn available(self) -> Self {
-        #[cfg(target_arch = "x86_64")]
-        {
-            let ok = match self {
-                Self::Portable => true,
-                Self::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
-                Self::Avx512 => std::arch::is_x86_feature_detected!("avx512f"),
-            };
-            if ok {
-                return self;
-            }
-        }
-        Self::Portable
     }
 }
 
@@ -479,12 +438,6 @@ unsafe fn harmonic_pairs_avx512(a: &PairArgs, forces: &mut [[f64; 2]]) -> PairSu
     PairSums { energy: total(lanes(energy)), stress: total(lanes(stress)), virial: total(lanes(virial)) }
 }
 
-/// The partial sums of the pair kernel combined in one fixed order.
-#[inline(always)]
-fn total(s: [f64; LANES]) -> f64 {
-    ((s[0] + s[1]) + (s[2] + s[3])) + ((s[4] + s[5]) + (s[6] + s[7]))
-}
-
 /// Adds `F` to `j` and subtracts it from `k` for the pairs of chunk `c`, in pair order.
 ///
 /// # Safety
@@ -642,7 +595,7 @@ mod tests {
             cfg.shear_affinely(gamma);
             let mut field = Interaction::new(pot);
             field.neighbours.build(&cfg);
-            let isas = [PairKernelIsa::Portable, PairKernelIsa::Avx2, PairKernelIsa::Avx512];
+            let isas = [Isa::Portable, Isa::Avx2, Isa::Avx512];
             let runs: Vec<(Evaluation, Vec<[f64; 2]>)> = isas
                 .iter()
                 .map(|&isa| {

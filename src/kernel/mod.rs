@@ -3,6 +3,8 @@
 //! [`model`] and [`interaction`] (positions → energy, forces, stress) → [`fire`] (minimiser)
 //! and [`overdamped`] (integrator), which only call a [`interaction::ForceField`].
 //!
+//! [`simd`] holds the instruction-set dispatch their hot loops share.
+//!
 //! The kernel knows nothing of files, databases or the command line.
 
 pub mod configuration;
@@ -13,6 +15,7 @@ pub mod interaction;
 pub mod model;
 pub mod neighbour;
 pub mod overdamped;
+pub mod simd;
 
 pub use configuration::Configuration;
 pub use fire::{DtGrowth, Fire, FireParameters, Minimum};

@@ -17,10 +17,11 @@
 
 use super::configuration::Configuration;
 use super::geometry::{minimum_image, LeesEdwardsBox};
+use super::simd::{maximum, multiversion};
 
-/// Lanes of the pair kernel: the pair arrays are padded to a multiple of this with inert
-/// pairs (see [`PAD_CODE`]), so the kernel runs in whole chunks (one AVX-512 register of f64).
-pub const LANES: usize = 8;
+/// The pair arrays are padded to a multiple of [`LANES`] with inert pairs (see [`PAD_CODE`]),
+/// so the pair kernel runs in whole chunks.
+pub use super::simd::LANES;
 
 /// Image code of the padding pairs `(0, 0)`: its shift `(L, L)` puts the pair at distance
 /// `√2 L`, out of contact, so every term it contributes is an exact zero.
@@ -123,18 +124,8 @@ impl NeighbourList {
         let limit = 0.5 * (self.skin - affine_bound);
         let limit2 = limit * limit;
         // Raw differences, no minimum image: a particle that wrapped across the box since the
-        // build shows a displacement of order L and triggers a (conservative) rebuild. The
-        // branch-free max-reduction vectorises.
-        let max2 = cfg
-            .positions
-            .iter()
-            .zip(&self.reference_positions)
-            .map(|(p, p0)| {
-                let dx = p[0] - (p0[0] + dgamma * p0[1]);
-                let dy = p[1] - p0[1];
-                dx * dx + dy * dy
-            })
-            .fold(0.0, f64::max);
+        // build shows a displacement of order L and triggers a (conservative) rebuild.
+        let max2 = max_displacement2(&cfg.positions, &self.reference_positions, dgamma);
         max2 > limit2
     }
 
@@ -332,6 +323,27 @@ impl NeighbourList {
     pub fn particles(&self) -> usize {
         self.particles
     }
+}
+
+multiversion! {
+    /// [`max_displacement2_body`] on the widest instruction set the CPU runs.
+    fn max_displacement2(positions: &[[f64; 2]], reference: &[[f64; 2]], dgamma: f64) -> f64 = max_displacement2_body;
+}
+
+/// `max_j |r_j − (r⁰_j + Δγ y⁰_j e_x)|²`, the non-affine displacement since the build, as a
+/// lane-wise maximum (vectorises; exact, so the same on every instruction set).
+#[inline(always)]
+fn max_displacement2_body(positions: &[[f64; 2]], reference: &[[f64; 2]], dgamma: f64) -> f64 {
+    let mut max = [0.0; LANES];
+    for (p, p0) in positions.chunks(LANES).zip(reference.chunks(LANES)) {
+        for (l, (p, p0)) in p.iter().zip(p0).enumerate() {
+            let dx = p[0] - (p0[0] + dgamma * p0[1]);
+            let dy = p[1] - p0[1];
+            let d2 = dx * dx + dy * dy;
+            max[l] = if d2 > max[l] { d2 } else { max[l] };
+        }
+    }
+    maximum(max)
 }
 
 /// O(N²) oracle: every pair `j < k` with `r_jk < D_jk + margin`, in lexicographic order.

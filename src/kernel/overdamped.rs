@@ -8,6 +8,7 @@
 
 use super::configuration::Configuration;
 use super::interaction::{Evaluation, ForceField};
+use super::simd::multiversion;
 
 /// A prescribed strain history `γ(t)` relative to the start of the protocol.
 pub trait StrainHistory {
@@ -88,14 +89,23 @@ impl Overdamped {
     ) -> Evaluation {
         let dgamma = history.strain(t + dt) - history.strain(t);
         cfg.cell.add_strain(dgamma);
-        let cell = cfg.cell;
-        // one pass: Euler move, affine advection x += Δγ y, Lees-Edwards wrap
-        for (r, f) in cfg.positions.iter_mut().zip(&self.forces) {
-            r[0] += f[0] * dt;
-            r[1] += f[1] * dt;
-            r[0] += dgamma * r[1];
-            *r = cell.wrap(*r);
-        }
+        euler_pass(&mut cfg.positions, &self.forces, dt, dgamma);
+        cfg.wrap_positions();
         field.evaluate(cfg, &mut self.forces)
+    }
+}
+
+multiversion! {
+    /// [`euler_pass_body`] on the widest instruction set the CPU runs.
+    fn euler_pass(r: &mut [[f64; 2]], f: &[[f64; 2]], dt: f64, dgamma: f64) -> () = euler_pass_body;
+}
+
+/// The Euler move `r += F Δt` and the affine advection `x += Δγ y` (wrapping is the caller's).
+#[inline(always)]
+fn euler_pass_body(r: &mut [[f64; 2]], f: &[[f64; 2]], dt: f64, dgamma: f64) {
+    for (r, f) in r.iter_mut().zip(f) {
+        r[0] += f[0] * dt;
+        r[1] += f[1] * dt;
+        r[0] += dgamma * r[1];
     }
 }
