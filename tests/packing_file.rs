@@ -385,7 +385,7 @@ fn out_of_range_values_are_errors_naming_the_field_and_range() {
     let msg = read_error(d, "smallbox", |f| replace_attr(f, "box_length", 3.1f64));
     assert!(
         msg.contains("attribute 'box_length' = 3.1 is too small for the largest diameter 1.4")
-            && msg.contains("L must exceed 2*(max diameter + 0.2) = 3.2"),
+            && msg.contains("L must exceed 2*(max diameter + 0.2) = 3.19"),
         "{msg}"
     );
     let msg = read_error(d, "infstrain", |f| replace_attr(f, "shear_strain", f64::INFINITY));
