@@ -238,21 +238,27 @@ fn force_pass_body(v: &[[f64; 2]], f: &[[f64; 2]], norms: &mut [f64]) -> (f64, f
     let n = f.len();
     assert!(v.len() == n && norms.len() == n);
     let (mut sum, mut max, mut power) = ([0.0; LANES], [0.0; LANES], [0.0; LANES]);
-    let mut lane = |l: usize, p: usize| {
-        let m = (f[p][0] * f[p][0] + f[p][1] * f[p][1]).sqrt();
-        norms[p] = m;
-        sum[l] += m;
-        max[l] = if m > max[l] { m } else { max[l] };
-        power[l] += v[p][0] * f[p][0] + v[p][1] * f[p][1];
-    };
-    let full = n - n % LANES;
-    for c in (0..full).step_by(LANES) {
+    // particle p adds to lane p mod LANES; whole chunks first (fixed-size slices vectorise)
+    let (fc, vc) = (f.chunks_exact(LANES), v.chunks_exact(LANES));
+    let (f_rest, v_rest) = (fc.remainder(), vc.remainder());
+    let mut mc = norms.chunks_exact_mut(LANES);
+    for ((fc, vc), mc) in fc.zip(vc).zip(&mut mc) {
         for l in 0..LANES {
-            lane(l, c + l);
+            let m = (fc[l][0] * fc[l][0] + fc[l][1] * fc[l][1]).sqrt();
+            mc[l] = m;
+            sum[l] += m;
+            max[l] = if m > max[l] { m } else { max[l] };
+            power[l] += vc[l][0] * fc[l][0] + vc[l][1] * fc[l][1];
         }
     }
-    for p in full..n {
-        lane(p - full, p);
+    let m_rest = mc.into_remainder();
+    for l in 0..f_rest.len() {
+        let (fp, vp) = (f_rest[l], v_rest[l]);
+        let m = (fp[0] * fp[0] + fp[1] * fp[1]).sqrt();
+        m_rest[l] = m;
+        sum[l] += m;
+        max[l] = if m > max[l] { m } else { max[l] };
+        power[l] += vp[0] * fp[0] + vp[1] * fp[1];
     }
     (total(sum), maximum(max), total(power))
 }
