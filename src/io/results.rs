@@ -3,8 +3,8 @@
 //! Layout (format_version 1): root attributes `format_version` = 1, `kind` (the protocol
 //! name), and any number of scalar f64 or string attributes (parameters, fitted exponents);
 //! 1D float64 datasets under `/series/` (curves on their grids, e.g. `time`, `g_t`); and
-//! configurations under `/configurations/<name>/` (datasets `positions` [N,2] and `diameters`
-//! [N], attributes `box_length`, `shear_strain`). Written atomically.
+//! configurations under `/configurations/<name>/` (datasets `positions` `[N, 2]` and `diameters`
+//! `[N]`, attributes `box_length`, `shear_strain`). Written atomically.
 
 use super::atomic::replace_atomically;
 use super::packing::ParameterValue;

@@ -320,7 +320,7 @@ enum Reference {
     Known(f64),
 }
 
-/// Checkpointable state of oscillatory shear (destructured in full by [`Self::finish`]).
+/// Checkpointable state of oscillatory shear (destructured in full by its `finish`).
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct OscillatoryState {
     parameters: OscillatoryParameters,
