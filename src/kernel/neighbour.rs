@@ -31,7 +31,7 @@ pub const PAD_CODE: u8 = 15;
 #[derive(Clone, Debug)]
 pub struct NeighbourList {
     skin: f64,
-    /// Listed pairs `(j, k)`, `j < k`, in build order (by `j`, then by cell), padded to a
+    /// Listed pairs `(j, k)`, `j < k`, in build order (by the cell of `j`, then `j`), padded to a
     /// multiple of [`LANES`] with `(0, 0, PAD_CODE)`.
     pair_j: Vec<u32>,
     pair_k: Vec<u32>,
