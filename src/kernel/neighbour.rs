@@ -205,6 +205,7 @@ impl NeighbourList {
         let mut runs: Vec<(u32, u32, u8)> = Vec::with_capacity(6);
         let (pos, diam) = (&cfg.positions, &cfg.diameters);
         let starts = &self.cell_starts;
+        let mut count = 0;
         for cy in 0..nc {
             for cx in 0..nc {
                 runs.clear();
@@ -228,30 +229,40 @@ impl NeighbourList {
                     }
                 }
                 let c = cy * nc + cx;
+                let candidates: usize = runs.iter().map(|&(b, e, _)| (e - b) as usize).sum();
                 for &j in &self.cell_members[starts[c] as usize..starts[c + 1] as usize] {
                     let j = j as usize;
                     let [xj, yj] = pos[j];
                     let dj = diam[j];
+                    // branch-free compaction: every candidate is written at `count`, which
+                    // advances only for a listed pair (the k > j and distance tests are
+                    // data-dependent coin flips a branch would mispredict)
+                    if self.pair_j.len() < count + candidates {
+                        let grown = (count + candidates).max(2 * self.pair_j.len());
+                        self.pair_j.resize(grown, 0);
+                        self.pair_k.resize(grown, 0);
+                        self.pair_code.resize(grown, 0);
+                    }
                     for &(begin, end, code) in &runs {
                         let shift = table[code as usize];
                         for &k in &self.cell_members[begin as usize..end as usize] {
                             let k = k as usize;
-                            if k <= j {
-                                continue;
-                            }
                             let dx = xj - pos[k][0] + shift[0];
                             let dy = yj - pos[k][1] + shift[1];
                             let cut = 0.5 * (dj + diam[k]) + skin;
-                            if dx * dx + dy * dy < cut * cut {
-                                self.pair_j.push(j as u32);
-                                self.pair_k.push(k as u32);
-                                self.pair_code.push(code);
-                            }
+                            let listed = (k > j) & (dx * dx + dy * dy < cut * cut);
+                            self.pair_j[count] = j as u32;
+                            self.pair_k[count] = k as u32;
+                            self.pair_code[count] = code;
+                            count += listed as usize;
                         }
                     }
                 }
             }
         }
+        self.pair_j.truncate(count);
+        self.pair_k.truncate(count);
+        self.pair_code.truncate(count);
     }
 
     /// Boxes narrower than three list ranges: every pair by its minimum image, O(N²).
