@@ -239,15 +239,14 @@ struct PairSums {
 }
 
 /// Harmonic pair kernel (α = 2, eqn 1) over the padded pair arrays, [`LANES`] pairs at a time:
-/// gather the separations of a chunk, compute its pair terms lane by lane (a loop the compiler
-/// turns into vector `sqrt`, `div`, `mul`, compare-select), then scatter `±F` to the two
-/// particles in pair order. Energy, stress and virial are summed in `LANES` partial sums (pair
-/// `p` into sum `p mod LANES`), combined in a fixed order at the end.
+/// gather the separations of a chunk, compute its pair terms lane by lane, then scatter `±F` to
+/// the two particles in pair order. Energy, stress and virial are summed in `LANES` partial
+/// sums (pair `p` into sum `p mod LANES`), combined in a fixed order at the end.
 ///
 /// Bitwise reproducibility: every lane operation is a correctly rounded IEEE operation (Rust
 /// never contracts `a·b + c` into an FMA), the scatter runs in pair order and the partial sums
-/// do not depend on the vector width, so the portable, AVX2 and AVX-512 builds of this one body
-/// give bitwise identical forces, energy and stress (tested).
+/// do not depend on the vector width, so this kernel and its AVX2 and AVX-512 intrinsics
+/// versions give bitwise identical forces, energy and stress (tested).
 ///
 /// Per pair, with `d = D_jk`, `r = |r_jk|`, `h = 1 − r/d` in contact and 0 otherwise:
 /// `U = ½ ε h²`, `F_j = (ε h / (d r)) r_jk`; padding pairs have `h = 0` and add exact zeros.

@@ -222,8 +222,7 @@ impl NeighbourList {
                         let wx = first.div_euclid(nc as isize);
                         let last = hi.min((wx + 1) * nc as isize - 1);
                         let col = |raw_col: isize| row * nc + raw_col.rem_euclid(nc as isize) as usize;
-                        debug_assert!(wy.abs() <= 1 && wx.abs() <= 2);
-                        let code = ((1 - wy) * 5 + (2 - wx)) as u8;
+                        let code = image_code(-wx, -wy);
                         runs.push((starts[col(first)], starts[col(last) + 1], code));
                         first = last + 1;
                     }
@@ -276,11 +275,11 @@ impl NeighbourList {
                 let [dx, dy] = minimum_image(rx, ry, l, offset);
                 let cut = 0.5 * (cfg.diameters[j] + cfg.diameters[k]) + self.skin;
                 if dx * dx + dy * dy < cut * cut {
-                    let iy = ((dy - ry) / l).round();
-                    let ix = ((dx - rx - iy * offset) / l).round();
+                    let iy = ((dy - ry) / l).round() as isize;
+                    let ix = ((dx - rx - iy as f64 * offset) / l).round() as isize;
                     self.pair_j.push(j as u32);
                     self.pair_k.push(k as u32);
-                    self.pair_code.push(((iy + 1.0) * 5.0 + (ix + 2.0)) as u8);
+                    self.pair_code.push(image_code(ix, iy));
                 }
             }
         }
@@ -305,10 +304,9 @@ impl NeighbourList {
     #[inline]
     pub fn shift_table(l: f64, offset: f64) -> [[f64; 2]; 16] {
         let mut t = [[0.0; 2]; 16];
-        for iy in -1i32..=1 {
-            for ix in -2i32..=2 {
-                let code = ((iy + 1) * 5 + (ix + 2)) as usize;
-                t[code] = [ix as f64 * l + iy as f64 * offset, iy as f64 * l];
+        for iy in -1isize..=1 {
+            for ix in -2isize..=2 {
+                t[image_code(ix, iy) as usize] = [ix as f64 * l + iy as f64 * offset, iy as f64 * l];
             }
         }
         t[PAD_CODE as usize] = [l, l];
@@ -334,6 +332,14 @@ impl NeighbourList {
     pub fn particles(&self) -> usize {
         self.particles
     }
+}
+
+/// The image code `(iy + 1)·5 + (ix + 2)` of the shift `(ix L + iy·offset, iy L)`,
+/// `ix ∈ −2..=2`, `iy ∈ −1..=1` (see [`NeighbourList::shift_table`]).
+#[inline]
+fn image_code(ix: isize, iy: isize) -> u8 {
+    debug_assert!(ix.abs() <= 2 && iy.abs() <= 1);
+    ((iy + 1) * 5 + (ix + 2)) as u8
 }
 
 multiversion! {

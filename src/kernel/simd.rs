@@ -4,7 +4,7 @@
 //! `p mod LANES`) combined in one fixed order ([`total`]), and uses only correctly rounded IEEE
 //! operations (Rust never contracts `a·b + c` into an FMA). Its portable, AVX2 and AVX-512
 //! builds therefore give bitwise identical results, so a job checkpointed on one node type
-//! resumes exactly on another; [`multiversion!`](crate::kernel::simd) builds the three from one
+//! resumes exactly on another; `multiversion!` builds the three from one
 //! body and picks the widest the CPU runs.
 
 /// Lanes of the kernel's partial sums and of the pair kernel's chunks (one AVX-512 register
