@@ -131,7 +131,7 @@ async fn claim_complete(store: &Store, worker: &str, n: usize, done: &Completion
     let t = Instant::now();
     for _ in 0..n {
         let j = store.claim(worker, &kinds, 1, Duration::from_secs(30)).await.unwrap().remove(0);
-        assert_eq!(store.complete(worker, j.id, done).await.unwrap(), Ack::Applied);
+        assert_eq!(store.complete(worker, j.lease(), done).await.unwrap(), Ack::Applied);
     }
     t.elapsed().as_secs_f64()
 }

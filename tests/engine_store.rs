@@ -89,10 +89,10 @@ fn failed_inputs_block_dependants_with_the_cause_and_retry_unblocks_them(b: Back
     assert_eq!(claimed.iter().map(|j| j.kind).collect::<Vec<_>>(), vec![JobKind::Prepare; 2]);
     // a retryable failure goes back to pending; a final one blocks the dependants
     let f = Failure { kind: "io".into(), message: "disk full".into(), retryable: true, wall_seconds: 1.0 };
-    assert_eq!(store.fail("w1", claimed[0].id, &f, 3).await.unwrap(), Ack::Applied);
+    assert_eq!(store.fail("w1", claimed[0].lease(), &f, 3).await.unwrap(), Ack::Applied);
     assert_eq!(store.status(None).await.unwrap().states["pending"], 7);
     let f = Failure { kind: "kernel".into(), message: "FIRE did not converge".into(), retryable: false, wall_seconds: 1.0 };
-    assert_eq!(store.fail("w1", claimed[1].id, &f, 3).await.unwrap(), Ack::Applied);
+    assert_eq!(store.fail("w1", claimed[1].lease(), &f, 3).await.unwrap(), Ack::Applied);
     let s = store.status(None).await.unwrap();
     assert_eq!((s.states["failed"], s.states["blocked"]), (1, 3), "packing, aqs, step of that seed");
     let blocked: Vec<_> = s.failures.iter().filter(|g| g.state == "blocked").collect();
@@ -124,11 +124,11 @@ fn leases_expire_and_a_stale_owner_cannot_acknowledge(b: Backend) {
     let j = store.claim("old", &[JobKind::Prepare], 1, Duration::from_millis(1)).await.unwrap().remove(0);
     tokio::time::sleep(Duration::from_millis(20)).await;
     assert_eq!(store.expire_leases(5).await.unwrap(), 1);
-    assert_eq!(store.complete("old", j.id, &done("x.h5")).await.unwrap(), Ack::LeaseLost);
-    assert_eq!(store.heartbeat("old", &[j.id], TTL).await.unwrap(), vec![j.id], "lease reported lost");
+    assert_eq!(store.complete("old", j.lease(), &done("x.h5")).await.unwrap(), Ack::LeaseLost);
+    assert_eq!(store.heartbeat("old", &[j.lease()], TTL).await.unwrap(), vec![j.id], "lease reported lost");
     let again = store.claim("new", &[JobKind::Prepare], 1, TTL).await.unwrap().remove(0);
     assert_eq!((again.id, again.attempts), (j.id, 2));
-    assert_eq!(store.complete("new", j.id, &done("x.h5")).await.unwrap(), Ack::Applied);
+    assert_eq!(store.complete("new", again.lease(), &done("x.h5")).await.unwrap(), Ack::Applied);
     assert_eq!(store.all_results().await.unwrap().len(), 1, "one result, counted once");
     // a job whose worker keeps dying becomes dead and blocks its dependants
     let k = store.claim("a", &[JobKind::Prepare], 1, Duration::from_millis(1)).await.unwrap().remove(0);
@@ -167,7 +167,7 @@ fn concurrent_claimers_on_separate_connections_never_share_a_job(b: Backend) {
                     continue;
                 }
                 for j in got {
-                    assert_eq!(s.complete(&me, j.id, &done("r.h5")).await.unwrap(), Ack::Applied);
+                    assert_eq!(s.complete(&me, j.lease(), &done("r.h5")).await.unwrap(), Ack::Applied);
                     mine.push(j.key);
                 }
             }

@@ -1,5 +1,7 @@
 //! `jamrheo work [--threads K]`: run jobs from the database until none remain, with progress
-//! bars; SIGINT/SIGTERM checkpoint the running jobs, release their leases and exit 0.
+//! bars; SIGINT/SIGTERM checkpoint the running jobs, release their leases and exit 0; a second
+//! signal releases them and exits 130 at once. A job whose outcome cannot be recorded, or a
+//! data directory that takes no writes, stops (pauses) the worker: exit 1 with one line.
 
 use super::db::{self, DbArgs};
 use anyhow::{bail, Result};

@@ -9,6 +9,7 @@
 pub mod campaign;
 pub mod checkpoint;
 pub mod graph;
+pub mod retry;
 pub mod shard;
 pub mod slurm;
 pub mod store;

@@ -2,10 +2,15 @@
 //! and report back.
 //!
 //! Threads: K OS threads run kernels (one job each at a time); the tokio runtime only does
-//! database calls (blocked on from the kernel threads) and one heartbeat task that renews
-//! leases every TTL/3, requeues expired leases, reclaims at once the jobs of dead `work`
-//! processes on this host (pid + process start time), and checkpoints the WAL. A job whose
-//! lease is lost (reclaimed, or cancelled) is abandoned at its next unit of work.
+//! database calls (blocked on from the kernel threads, each through the one
+//! [`RetryPolicy`](super::retry)) and one heartbeat task that renews every TTL/3 the leases
+//! of jobs a live thread runs, requeues expired leases (by the store's clock), reclaims at
+//! once the jobs of provably dead `work` processes (same host, boot and PID namespace, no
+//! process with that pid and start time; any other worker is left to lease expiry), and
+//! checkpoints the WAL. A job whose lease is lost (expired, reclaimed, or cancelled) is
+//! abandoned at its next unit of work; every acknowledgement carries the lease epoch it was
+//! claimed with, so a stale one is refused. A job requeued after its worker died beside other
+//! jobs runs alone next time, so only a poison job is charged its crashes.
 //!
 //! Protocols join through [`protocol_for`], the one match from [`JobKind`] to a
 //! [`JobProtocol`]: it builds the initial state machine from the job's parameters and input
@@ -14,9 +19,10 @@
 //! file and returns the scalars stored in the database. A failed job is recorded and the
 //! thread moves on; a panic is caught and recorded as a failure.
 
-use super::checkpoint;
+use super::checkpoint::{self, CheckpointError};
 use super::graph::{JobKind, JobParameters};
-use super::store::{Ack, ClaimedJob, Completion, Failure, JobStore, WorkerInfo};
+use super::retry::{retry, RetryPolicy};
+use super::store::{Ack, ClaimedJob, Completion, Failure, JobStore, Lease, StoreError, WorkerInfo};
 use crate::io::packing::{read_packing, write_packing, PackingFile, ParameterValue};
 use crate::io::results::{read_results, write_results, ResultFile};
 use crate::kernel::{Configuration, Interaction};
@@ -32,6 +38,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
+use thiserror::Error;
 
 /// Settings of a worker process.
 #[derive(Clone, Debug)]
@@ -191,7 +198,8 @@ pub fn supported_kinds() -> Vec<JobKind> {
 }
 
 /// Drives a state machine for a job: resume from its checkpoint (a corrupt or mismatching
-/// one is logged, deleted, and the job starts over), save every `checkpoint_interval`, stop
+/// one is logged, deleted, and the job starts over; one that cannot be opened is kept and the
+/// attempt fails as a retryable I/O error), save every `checkpoint_interval`, stop
 /// with a checkpoint when `stop` is set, abandon when `abort` is set.
 pub fn drive_job<S: StateMachine>(
     ctx: &JobContext,
@@ -206,7 +214,9 @@ pub fn drive_job<S: StateMachine>(
             s
         }
         Ok(None) => initial()?,
-        Err(e) => {
+        // deleted only when the file itself is wrong (checksum, identity, unreadable state);
+        // an error opening or reading it (EIO, EACCES, …) keeps it for the next attempt
+        Err(e @ (CheckpointError::Corrupt { .. } | CheckpointError::Mismatch { .. } | CheckpointError::State { .. })) => {
             ctx.events.log(&format!(
                 "warning: discarding corrupt checkpoint of {} {}: {e}; restarting the job from its start",
                 ctx.job.kind,
@@ -215,6 +225,7 @@ pub fn drive_job<S: StateMachine>(
             checkpoint::remove(path).map_err(JobError::io)?;
             initial()?
         }
+        Err(e @ CheckpointError::Io { .. }) => return Err(JobError::io(format!("{e} (kept for the next attempt)"))),
     };
     let mut last_save = Instant::now();
     loop {
@@ -428,6 +439,11 @@ impl JobProtocol for ModesJob {
         let parameters = ModeParameters { potential: p.potential, ..ModeParameters::default() };
         let analysis = VibrationalAnalysis::new(&step.relaxed, parameters)
             .map_err(|e| JobError { kind: "kernel", message: e.to_string(), retryable: false })?;
+        // one computation: stop and abort are obeyed before it (run_one) and after it — a
+        // lost lease writes nothing; a stop keeps the finished analysis
+        if ctx.abort.load(Ordering::SeqCst) {
+            return Ok(JobRun::Lost);
+        }
         let mut r = modes_record(&analysis, &step.relaxed, Some(&step), &[], false)
             .map_err(|e| JobError { kind: "kernel", message: e.to_string(), retryable: false })?;
         tag(&mut r, ctx.job);
@@ -493,6 +509,25 @@ pub fn process_alive(pid: i64, start: i64) -> bool {
     process_start(pid) == Some(start)
 }
 
+/// The kernel's boot id (empty when unknown).
+pub fn boot_id() -> String {
+    std::fs::read_to_string("/proc/sys/kernel/random/boot_id").map(|s| s.trim().to_string()).unwrap_or_default()
+}
+
+/// This process's PID namespace, e.g. `pid:[4026531836]` (empty when unknown).
+pub fn pid_namespace() -> String {
+    std::fs::read_link("/proc/self/ns/pid").map(|p| p.to_string_lossy().into_owned()).unwrap_or_default()
+}
+
+/// Whether worker `w` is provably dead to an observer on `host`, `boot` and PID namespace
+/// `namespace`: only on the same host, boot and namespace, where no process has its pid and
+/// start time. A worker in another container or PID namespace, on a host of the same name, or
+/// registered without its identity is never judged from here: its leases expire instead.
+pub fn provably_dead(w: &WorkerInfo, host: &str, boot: &str, namespace: &str) -> bool {
+    let same = w.host == host && !boot.is_empty() && w.boot_id == boot && !namespace.is_empty() && w.pid_namespace == namespace;
+    same && !process_alive(w.pid, w.process_start)
+}
+
 /// Summary of a worker run.
 #[derive(Clone, Debug, Default)]
 pub struct WorkSummary {
@@ -502,17 +537,64 @@ pub struct WorkSummary {
     pub lost: u64,
 }
 
-static WORKER_COUNTER: AtomicU64 = AtomicU64::new(0);
+/// Why a worker stopped before its work was done.
+#[derive(Debug, Error)]
+pub enum WorkerError {
+    /// The store failed before any job was claimed.
+    #[error(transparent)]
+    Store(#[from] StoreError),
+    /// A kernel thread could not go on (a store call failed for good): the worker stopped
+    /// claiming, checkpointed and released what it ran, and exits. One line naming the job
+    /// and the cause.
+    #[error("{0}")]
+    Stopped(String),
+    /// The data directory takes no writes (full, read-only, over quota, no permission): the
+    /// worker paused — no new claims, jobs released with their failures uncharged.
+    #[error("{0}")]
+    Paused(String),
+}
 
-/// Requeues expired leases and the jobs of dead local workers; returns how many.
-pub async fn reclaim<S: JobStore>(store: &S, host: &str, max_crashes: i64, me: Option<&str>) -> Result<usize, super::store::StoreError> {
+static WORKER_COUNTER: AtomicU64 = AtomicU64::new(0);
+static PROBES: AtomicU64 = AtomicU64::new(0);
+
+/// Set by a second SIGINT/SIGTERM: release the running jobs' leases and exit at once.
+static FORCE_QUIT: AtomicBool = AtomicBool::new(false);
+
+/// Exit status after a second signal (128 + SIGINT).
+pub const FORCED_EXIT_CODE: i32 = 130;
+
+/// The error keeping the data directory `dir` from taking writes when it is environmental —
+/// no space (ENOSPC), read-only (EROFS), over quota (EDQUOT), no permission (EACCES, EPERM) —
+/// found by writing, syncing and removing a probe file; `None` when the directory works.
+pub fn environment_fault(dir: &Path) -> Option<std::io::Error> {
+    use std::io::Write;
+    let environmental = |e: std::io::Error| {
+        matches!(e.raw_os_error(), Some(libc::ENOSPC | libc::EROFS | libc::EDQUOT | libc::EACCES | libc::EPERM)).then_some(e)
+    };
+    if let Err(e) = std::fs::create_dir_all(dir) {
+        return environmental(e);
+    }
+    let probe = dir.join(format!(".write-probe-{}-{}", std::process::id(), PROBES.fetch_add(1, Ordering::Relaxed)));
+    let written = (|| {
+        let mut f = std::fs::File::create(&probe)?;
+        f.write_all(&[0u8; 4096])?;
+        f.sync_all()
+    })();
+    let _ = std::fs::remove_file(&probe);
+    written.err().and_then(environmental)
+}
+
+/// Requeues expired leases (by the store's clock) and the jobs of provably dead workers;
+/// returns how many.
+pub async fn reclaim<S: JobStore>(store: &S, host: &str, max_crashes: i64, me: Option<&str>) -> Result<usize, StoreError> {
     let mut n = store.expire_leases(max_crashes).await?;
+    let (boot, namespace) = (boot_id(), pid_namespace());
     let dead: Vec<String> = store
         .local_workers(host)
         .await?
         .into_iter()
-        .filter(|(id, pid, start)| Some(id.as_str()) != me && !process_alive(*pid, *start))
-        .map(|(id, _, _)| id)
+        .filter(|w| Some(w.id.as_str()) != me && provably_dead(w, host, &boot, &namespace))
+        .map(|w| w.id)
         .collect();
     n += store.reclaim_workers(&dead, max_crashes).await?;
     Ok(n)
@@ -542,7 +624,15 @@ fn provenance(job: &ClaimedJob, worker: &str, host: &str, wall: f64) -> String {
     .to_string()
 }
 
-fn run_one(job: &ClaimedJob, ctx: &JobContext) -> Result<JobRun, JobError> {
+/// Runs one job: its protocol under `catch_unwind`. A job claimed after a stop or an abort
+/// is not started (every protocol obeys both before its first unit of work).
+pub fn run_one(job: &ClaimedJob, ctx: &JobContext) -> Result<JobRun, JobError> {
+    if ctx.abort.load(Ordering::SeqCst) {
+        return Ok(JobRun::Lost);
+    }
+    if ctx.stop.load(Ordering::SeqCst) {
+        return Ok(JobRun::Interrupted);
+    }
     let Some(protocol) = protocol_for(job.kind) else {
         return Err(JobError { kind: "unsupported", message: format!("this build cannot run {} jobs", job.kind), retryable: false });
     };
@@ -558,64 +648,152 @@ fn run_one(job: &ClaimedJob, ctx: &JobContext) -> Result<JobRun, JobError> {
     }
 }
 
+/// A job a live kernel thread runs: what the heartbeat renews.
+struct Running {
+    lease: Lease,
+    abort: Arc<AtomicBool>,
+}
+
+/// What the kernel threads and the heartbeat of one worker share.
+#[derive(Default)]
+struct Shared {
+    /// Jobs of live threads, by id.
+    held: Mutex<HashMap<i64, Running>>,
+    /// One claim at a time, so "nothing else runs" is true when a job that must run alone is claimed.
+    claiming: Mutex<()>,
+    /// A job that must run alone runs: claim nothing beside it.
+    exclusive: AtomicBool,
+    /// Why the worker stops early (the first reason).
+    halt: Mutex<Option<WorkerError>>,
+}
+
+impl Shared {
+    fn halt(&self, stop: &AtomicBool, e: WorkerError) {
+        self.halt.lock().expect("halt").get_or_insert(e);
+        stop.store(true, Ordering::SeqCst);
+    }
+}
+
+/// Removes a thread's job from the held set however the thread leaves it (a panic included),
+/// so the heartbeat never renews a lease no thread runs.
+struct HeldGuard<'a> {
+    shared: &'a Shared,
+    job: i64,
+    isolate: bool,
+}
+
+impl Drop for HeldGuard<'_> {
+    fn drop(&mut self) {
+        if let Ok(mut h) = self.shared.held.lock() {
+            h.remove(&self.job);
+        }
+        if self.isolate {
+            self.shared.exclusive.store(false, Ordering::SeqCst);
+        }
+    }
+}
+
+/// Releases the running jobs' leases (best effort, ~2 s) and exits with
+/// [`FORCED_EXIT_CODE`] without running exit handlers (kernel threads may be inside HDF5).
+async fn force_quit<S: JobStore>(store: &S, worker: &str, shared: &Shared, events: &dyn WorkerEvents) {
+    let leases: Vec<Lease> = shared.held.lock().map(|h| h.values().map(|r| r.lease).collect()).unwrap_or_default();
+    let policy = RetryPolicy::within(Duration::from_secs(1));
+    let mut released = 0;
+    let _ = tokio::time::timeout(Duration::from_secs(2), async {
+        for l in &leases {
+            if let Ok(Ack::Applied) = retry(&policy, || store.release(worker, *l, 0.0)).await {
+                released += 1;
+            }
+        }
+        let _ = store.unregister_worker(worker).await;
+    })
+    .await;
+    events.log(&format!(
+        "second signal: exiting now; {released} of {} running jobs released (they resume from their last checkpoint)",
+        leases.len()
+    ));
+    // SAFETY: _exit ends the process at once; nothing after it runs.
+    unsafe { libc::_exit(FORCED_EXIT_CODE) };
+}
+
 /// Runs jobs until none of the supported kinds remain pending or running (or `stop` is set):
-/// K kernel threads, one heartbeat task on `rt`.
+/// K kernel threads, one heartbeat task on `rt`. Every store call goes through the one
+/// [`RetryPolicy`] (budget: the lease TTL). A thread whose store call fails for good stops
+/// the worker: no new claims, the running jobs checkpoint and release at their next unit of
+/// work, the job whose acknowledgement failed is released (or left to its lease), and the
+/// worker returns [`WorkerError::Stopped`] naming the job. An environmental I/O error of
+/// the data directory pauses the worker ([`WorkerError::Paused`]) instead of failing jobs.
 pub fn run_worker<S: JobStore>(
     store: Arc<S>,
     rt: &tokio::runtime::Runtime,
     options: &WorkerOptions,
     stop: Arc<AtomicBool>,
     events: Arc<dyn WorkerEvents>,
-) -> Result<WorkSummary, super::store::StoreError> {
+) -> Result<WorkSummary, WorkerError> {
     let host = hostname();
     let pid = std::process::id() as i64;
     let start = process_start(pid).unwrap_or(0);
+    let namespace = pid_namespace();
+    let ns_inode: String = namespace.chars().filter(|c| c.is_ascii_digit()).collect();
     let id = format!(
-        "{host}-{pid}-{start}-{}-{}",
+        "{host}-{ns_inode}-{pid}-{start}-{}-{}",
         WORKER_COUNTER.fetch_add(1, Ordering::Relaxed),
-        super::store::now_ms() % 1_000_000
+        super::store::host_clock_ms() % 1_000_000
     );
     let kinds = supported_kinds();
+    let ttl = options.lease_ttl;
+    let policy = RetryPolicy::within(ttl);
+    let info = WorkerInfo {
+        id: id.clone(),
+        host: host.clone(),
+        pid,
+        process_start: start,
+        threads: options.threads as i64,
+        boot_id: boot_id(),
+        pid_namespace: namespace,
+    };
     rt.block_on(async {
-        store
-            .register_worker(&WorkerInfo { id: id.clone(), host: host.clone(), pid, process_start: start, threads: options.threads as i64 })
-            .await?;
-        let n = reclaim(&*store, &host, options.max_crashes, Some(&id)).await?;
+        retry(&policy, || store.register_worker(&info)).await?;
+        let n = retry(&policy, || reclaim(&*store, &host, options.max_crashes, Some(&id))).await?;
         if n > 0 {
             events.log(&format!("requeued {n} jobs of dead or expired workers"));
         }
-        Ok::<_, super::store::StoreError>(())
+        Ok::<_, StoreError>(())
     })?;
-    let held: Arc<Mutex<HashMap<i64, Arc<AtomicBool>>>> = Arc::default();
+    let shared = Arc::new(Shared::default());
     let done = Arc::new(AtomicBool::new(false));
-    // heartbeat: renew leases, abandon lost ones, reclaim, checkpoint the WAL
+    // heartbeat: renew the leases of live threads, abandon lost ones, reclaim, checkpoint the WAL
     let heartbeat = {
-        let (store, held, done, id, host, events) = (store.clone(), held.clone(), done.clone(), id.clone(), host.clone(), events.clone());
-        let ttl = options.lease_ttl;
+        let (store, shared, done, id, host, events) = (store.clone(), shared.clone(), done.clone(), id.clone(), host.clone(), events.clone());
         let max_crashes = options.max_crashes;
         rt.spawn(async move {
             let period = ttl / 3;
+            let policy = RetryPolicy::within(period);
             let mut beats = 0u64;
             let mut next = tokio::time::Instant::now() + period;
             while !done.load(Ordering::SeqCst) {
                 tokio::time::sleep(Duration::from_millis(100)).await;
+                if FORCE_QUIT.load(Ordering::SeqCst) {
+                    force_quit(&*store, &id, &shared, &*events).await;
+                }
                 if tokio::time::Instant::now() < next {
                     continue;
                 }
                 next = tokio::time::Instant::now() + period;
-                let ids: Vec<i64> = held.lock().expect("held").keys().copied().collect();
-                match store.heartbeat(&id, &ids, ttl).await {
+                let leases: Vec<Lease> = shared.held.lock().expect("held").values().map(|r| r.lease).collect();
+                match retry(&policy, || store.heartbeat(&id, &leases, ttl)).await {
                     Ok(lost) => {
+                        let held = shared.held.lock().expect("held");
                         for l in lost {
-                            if let Some(flag) = held.lock().expect("held").get(&l) {
-                                events.log(&format!("lease of job {l} lost (reclaimed or cancelled): abandoning it"));
-                                flag.store(true, Ordering::SeqCst);
+                            if let Some(r) = held.get(&l) {
+                                events.log(&format!("lease of job {l} lost (expired, reclaimed or cancelled): abandoning it"));
+                                r.abort.store(true, Ordering::SeqCst);
                             }
                         }
                     }
                     Err(e) => events.log(&format!("warning: heartbeat failed: {e}")),
                 }
-                if let Err(e) = reclaim(&*store, &host, max_crashes, Some(&id)).await {
+                if let Err(e) = retry(&policy, || reclaim(&*store, &host, max_crashes, Some(&id))).await {
                     events.log(&format!("warning: reclaim failed: {e}"));
                 }
                 beats += 1;
@@ -626,28 +804,59 @@ pub fn run_worker<S: JobStore>(
         })
     };
     let summary = Arc::new(Mutex::new(WorkSummary::default()));
-    let mut first_error: Option<super::store::StoreError> = None;
     std::thread::scope(|scope| {
         let mut handles = Vec::new();
         for slot in 0..options.threads.max(1) {
-            let (store, held, stop, events, summary, id, host, kinds) =
-                (store.clone(), held.clone(), stop.clone(), events.clone(), summary.clone(), id.clone(), host.clone(), kinds.clone());
+            let (store, shared, stop, events, summary, id, host, kinds) =
+                (store.clone(), shared.clone(), stop.clone(), events.clone(), summary.clone(), id.clone(), host.clone(), kinds.clone());
             let handle = rt.handle().clone();
-            handles.push(scope.spawn(move || -> Result<(), super::store::StoreError> {
+            handles.push(scope.spawn(move || {
+                let shared = &*shared;
+                let call = |what: &str| format!("{what}; this worker stops (no new claims; running jobs checkpoint and release)");
                 loop {
                     if stop.load(Ordering::SeqCst) || options.claim_deadline.is_some_and(|d| Instant::now() >= d) {
-                        return Ok(());
+                        return;
                     }
-                    let claimed = handle.block_on(store.claim(&id, &kinds, 1, options.lease_ttl))?;
-                    let Some(job) = claimed.into_iter().next() else {
-                        if handle.block_on(store.remaining(&kinds))? == 0 {
-                            return Ok(());
-                        }
+                    if shared.exclusive.load(Ordering::SeqCst) {
                         std::thread::sleep(options.poll);
                         continue;
+                    }
+                    let claimed = {
+                        let _turn = shared.claiming.lock().expect("claim turn");
+                        if shared.exclusive.load(Ordering::SeqCst) || stop.load(Ordering::SeqCst) {
+                            continue;
+                        }
+                        let alone = shared.held.lock().expect("held").is_empty();
+                        match handle.block_on(retry(&policy, || store.claim_jobs(&id, &kinds, 1, ttl, alone))) {
+                            Ok(v) => v.into_iter().next().map(|job| {
+                                let abort = Arc::new(AtomicBool::new(false));
+                                if job.isolate {
+                                    shared.exclusive.store(true, Ordering::SeqCst);
+                                }
+                                shared.held.lock().expect("held").insert(job.id, Running { lease: job.lease(), abort: abort.clone() });
+                                (job, abort)
+                            }),
+                            Err(e) => {
+                                shared.halt(&stop, WorkerError::Stopped(call(&format!("claiming a job failed: {e}"))));
+                                return;
+                            }
+                        }
                     };
-                    let abort = Arc::new(AtomicBool::new(false));
-                    held.lock().expect("held").insert(job.id, abort.clone());
+                    let Some((job, abort)) = claimed else {
+                        match handle.block_on(retry(&policy, || store.remaining(&kinds))) {
+                            Ok(0) => return,
+                            Ok(_) => {
+                                std::thread::sleep(options.poll);
+                                continue;
+                            }
+                            Err(e) => {
+                                shared.halt(&stop, WorkerError::Stopped(call(&format!("counting the remaining jobs failed: {e}"))));
+                                return;
+                            }
+                        }
+                    };
+                    let _held = HeldGuard { shared, job: job.id, isolate: job.isolate };
+                    let name = format!("{} {}", job.kind, &job.key[..12]);
                     events.started(slot, &job);
                     let ctx = JobContext {
                         job: &job,
@@ -663,7 +872,15 @@ pub fn run_worker<S: JobStore>(
                     let t0 = Instant::now();
                     let outcome = run_one(&job, &ctx);
                     let wall = t0.elapsed().as_secs_f64();
-                    let ack = match outcome {
+                    // an acknowledgement that cannot be written: release the lease if the store
+                    // lets us, else leave it to expire — never orphaned
+                    let give_up = |what: &str, e: StoreError| {
+                        let short = RetryPolicy::within(ttl / 3);
+                        let released = matches!(handle.block_on(retry(&short, || store.release(&id, job.lease(), wall))), Ok(Ack::Applied));
+                        let lease = if released { "its lease was released" } else { "its lease is left to expire" };
+                        shared.halt(&stop, WorkerError::Stopped(call(&format!("job {name}: {what} failed: {e}; {lease}"))));
+                    };
+                    match outcome {
                         Ok(JobRun::Done(scalars)) => {
                             let c = Completion {
                                 scalars,
@@ -671,66 +888,95 @@ pub fn run_worker<S: JobStore>(
                                 provenance: provenance(&job, &id, &host, wall),
                                 wall_seconds: wall,
                             };
-                            let ack = handle.block_on(store.complete(&id, job.id, &c))?;
-                            if ack == Ack::Applied {
-                                let _ = checkpoint::remove(&ctx.checkpoint_path);
-                                if let Some(dir) = ctx.checkpoint_path.parent() {
-                                    remove_stale_temporaries(dir, &job.key);
+                            match handle.block_on(retry(&policy, || store.complete(&id, job.lease(), &c))) {
+                                Ok(Ack::Applied) => {
+                                    let _ = checkpoint::remove(&ctx.checkpoint_path);
+                                    if let Some(dir) = ctx.checkpoint_path.parent() {
+                                        remove_stale_temporaries(dir, &job.key);
+                                    }
+                                    summary.lock().expect("summary").succeeded += 1;
+                                    events.finished(slot, &job, true);
                                 }
-                                summary.lock().expect("summary").succeeded += 1;
+                                Ok(Ack::LeaseLost) => {
+                                    summary.lock().expect("summary").lost += 1;
+                                    events.log(&format!("lease of {name} lost before its result was recorded: abandoned"));
+                                    events.finished(slot, &job, false);
+                                }
+                                Err(e) => return give_up("recording its result", e),
                             }
-                            events.finished(slot, &job, ack == Ack::Applied);
-                            ack
                         }
                         Ok(JobRun::Interrupted) => {
                             summary.lock().expect("summary").interrupted += 1;
-                            events.log(&format!("interrupted {} {} (checkpointed)", job.kind, &job.key[..12]));
+                            events.log(&format!("interrupted {name} (checkpointed)"));
                             events.finished(slot, &job, false);
-                            handle.block_on(store.release(&id, job.id, wall))?
+                            match handle.block_on(retry(&policy, || store.release(&id, job.lease(), wall))) {
+                                Ok(Ack::Applied) => {}
+                                Ok(Ack::LeaseLost) => summary.lock().expect("summary").lost += 1,
+                                Err(e) => {
+                                    let line = format!("job {name}: releasing its lease failed: {e}; its lease is left to expire");
+                                    shared.halt(&stop, WorkerError::Stopped(call(&line)));
+                                    return;
+                                }
+                            }
                         }
-                        Ok(JobRun::Lost) => Ack::LeaseLost,
+                        Ok(JobRun::Lost) => {
+                            summary.lock().expect("summary").lost += 1;
+                            events.finished(slot, &job, false);
+                        }
                         Err(e) => {
+                            let environment = if e.kind == "io" { environment_fault(&options.data_dir) } else { None };
+                            if let Some(cause) = environment {
+                                let short = RetryPolicy::within(ttl / 3);
+                                let released = matches!(handle.block_on(retry(&short, || store.release(&id, job.lease(), wall))), Ok(Ack::Applied));
+                                events.finished(slot, &job, false);
+                                shared.halt(
+                                    &stop,
+                                    WorkerError::Paused(format!(
+                                        "data directory {} takes no writes ({cause}): worker paused — no new claims; job {name} {}, \
+                                         its failures uncharged; free space or fix the directory, then run `jamrheo work` again",
+                                        options.data_dir.display(),
+                                        if released { "released" } else { "left to its lease" },
+                                    )),
+                                );
+                                return;
+                            }
                             summary.lock().expect("summary").failed += 1;
-                            events.log(&format!("{} {} failed ({}): {}", job.kind, &job.key[..12], e.kind, e.message));
+                            events.log(&format!("{name} failed ({}): {}", e.kind, e.message));
                             events.finished(slot, &job, false);
                             let f = Failure { kind: e.kind.to_string(), message: e.message, retryable: e.retryable, wall_seconds: wall };
-                            handle.block_on(store.fail(&id, job.id, &f, options.max_failures))?
+                            match handle.block_on(retry(&policy, || store.fail(&id, job.lease(), &f, options.max_failures))) {
+                                Ok(Ack::Applied) => {}
+                                Ok(Ack::LeaseLost) => summary.lock().expect("summary").lost += 1,
+                                Err(e) => return give_up("recording its failure", e),
+                            }
                         }
-                    };
-                    if ack == Ack::LeaseLost {
-                        summary.lock().expect("summary").lost += 1;
                     }
-                    held.lock().expect("held").remove(&job.id);
                 }
             }));
         }
         for h in handles {
-            match h.join() {
-                Ok(Ok(())) => {}
-                Ok(Err(e)) => {
-                    stop.store(true, Ordering::SeqCst);
-                    first_error.get_or_insert(e);
-                }
-                Err(_) => {
-                    stop.store(true, Ordering::SeqCst);
-                }
+            if h.join().is_err() {
+                shared.halt(&stop, WorkerError::Stopped("a kernel thread panicked outside a job; this worker stops".into()));
             }
         }
     });
     done.store(true, Ordering::SeqCst);
     let _ = rt.block_on(heartbeat);
     rt.block_on(async {
-        let _ = store.unregister_worker(&id).await;
+        let short = RetryPolicy::within(ttl / 3);
+        let _ = retry(&short, || store.unregister_worker(&id)).await;
         let _ = store.checkpoint_wal().await;
     });
-    if let Some(e) = first_error {
+    if let Some(e) = shared.halt.lock().expect("halt").take() {
         return Err(e);
     }
     let s = summary.lock().expect("summary").clone();
     Ok(s)
 }
 
-/// Sets `stop` on SIGINT or SIGTERM (the running jobs then checkpoint and release).
+/// Sets `stop` on SIGINT or SIGTERM (the running jobs then checkpoint and release); a second
+/// signal quits at once: the running jobs' leases are released (they resume from their last
+/// checkpoint) and the process exits with [`FORCED_EXIT_CODE`].
 pub fn install_signal_handlers(rt: &tokio::runtime::Runtime, stop: Arc<AtomicBool>, events: Arc<dyn WorkerEvents>) {
     rt.spawn(async move {
         #[cfg(unix)]
@@ -743,12 +989,111 @@ pub fn install_signal_handlers(rt: &tokio::runtime::Runtime, stop: Arc<AtomicBoo
                 _ = term.recv() => {},
                 _ = int.recv() => {},
             }
+            events.log("signal received: checkpointing running jobs and releasing their leases (a second signal quits at once)");
+            stop.store(true, Ordering::SeqCst);
+            tokio::select! {
+                _ = term.recv() => {},
+                _ = int.recv() => {},
+            }
+            FORCE_QUIT.store(true, Ordering::SeqCst);
+            // the heartbeat releases the leases and exits; without a running worker, exit here
+            tokio::time::sleep(Duration::from_secs(3)).await;
+            events.log("second signal: exiting now");
+            // SAFETY: _exit ends the process at once; nothing after it runs.
+            unsafe { libc::_exit(FORCED_EXIT_CODE) };
         }
         #[cfg(not(unix))]
         {
             let _ = tokio::signal::ctrl_c().await;
+            events.log("signal received: checkpointing running jobs and releasing their leases");
+            stop.store(true, Ordering::SeqCst);
         }
-        events.log("signal received: checkpointing running jobs and releasing their leases");
-        stop.store(true, Ordering::SeqCst);
     });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn job(kind: JobKind) -> ClaimedJob {
+        ClaimedJob {
+            id: 1,
+            key: "0123456789abcdef0123456789abcdef".into(),
+            kind,
+            seed: 1,
+            dphi: None,
+            gamma: None,
+            omega: None,
+            parameters: "{}".into(),
+            attempts: 1,
+            epoch: 1,
+            isolate: false,
+            inputs: Vec::new(),
+        }
+    }
+
+    fn context<'a>(job: &'a ClaimedJob, dir: &'a Path, stop: &'a AtomicBool, abort: &'a AtomicBool) -> JobContext<'a> {
+        JobContext {
+            job,
+            data_dir: dir,
+            result_path: dir.join(result_file(&job.key)),
+            checkpoint_path: dir.join(checkpoint_file(&job.key)),
+            checkpoint_interval: Duration::ZERO,
+            stop,
+            abort,
+            events: &StderrEvents,
+            slot: 0,
+        }
+    }
+
+    #[test]
+    fn every_job_kind_obeys_stop_and_abort_before_it_starts() {
+        let dir = tempfile::tempdir().unwrap();
+        for kind in JobKind::ALL {
+            let j = job(kind);
+            let (yes, no) = (AtomicBool::new(true), AtomicBool::new(false));
+            assert!(matches!(run_one(&j, &context(&j, dir.path(), &yes, &no)), Ok(JobRun::Interrupted)), "{kind} stop");
+            assert!(matches!(run_one(&j, &context(&j, dir.path(), &no, &yes)), Ok(JobRun::Lost)), "{kind} abort");
+        }
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "nothing written");
+    }
+
+    #[test]
+    fn a_checkpoint_that_cannot_be_opened_is_kept() {
+        let dir = tempfile::tempdir().unwrap();
+        let j = job(JobKind::Prepare);
+        let (no, no2) = (AtomicBool::new(false), AtomicBool::new(false));
+        let ctx = context(&j, dir.path(), &no, &no2);
+        std::fs::create_dir_all(ctx.checkpoint_path.parent().unwrap()).unwrap();
+        std::fs::write(&ctx.checkpoint_path, b"not an HDF5 file").unwrap();
+        let r = drive_job::<PrepareState>(&ctx, || Err(JobError::input("the initial state is not reached")));
+        let e = r.err().expect("the attempt fails");
+        assert_eq!((e.kind, e.retryable), ("io", true), "{}", e.message);
+        assert!(ctx.checkpoint_path.exists(), "kept for the next attempt");
+    }
+
+    #[test]
+    fn only_a_worker_of_this_host_boot_and_pid_namespace_can_be_judged_dead() {
+        let me = WorkerInfo {
+            id: "w".into(),
+            host: hostname(),
+            pid: std::process::id() as i64,
+            process_start: process_start(std::process::id() as i64).unwrap(),
+            threads: 1,
+            boot_id: boot_id(),
+            pid_namespace: pid_namespace(),
+        };
+        let (host, boot, ns) = (me.host.clone(), me.boot_id.clone(), me.pid_namespace.clone());
+        assert!(!provably_dead(&me, &host, &boot, &ns), "alive");
+        let gone = WorkerInfo { process_start: me.process_start + 1, ..me.clone() };
+        assert!(provably_dead(&gone, &host, &boot, &ns), "same pid, another start: gone");
+        for other in [
+            WorkerInfo { pid_namespace: "pid:[1]".into(), ..gone.clone() },
+            WorkerInfo { boot_id: "another boot".into(), ..gone.clone() },
+            WorkerInfo { host: "elsewhere".into(), ..gone.clone() },
+            WorkerInfo { boot_id: String::new(), pid_namespace: String::new(), ..gone.clone() },
+        ] {
+            assert!(!provably_dead(&other, &host, &boot, &ns), "{other:?}: left to lease expiry");
+        }
+    }
 }

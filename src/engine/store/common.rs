@@ -43,6 +43,15 @@ pub(crate) const BLOCK_PENDING: &str = "UPDATE jobs SET state = 'blocked', error
      WHERE id > $1 AND state = 'pending' AND EXISTS (SELECT 1 FROM job_deps d JOIN jobs p ON p.key = d.dep_key \
         WHERE d.job_key = jobs.key AND p.state IN ('failed', 'dead', 'blocked', 'cancelled'))";
 
+/// Column `i` of a scalar result: SQLite stores NaN as NULL (it has no NaN), so NULL is NaN.
+pub(crate) fn scalar<R: sqlx::Row>(r: &R, i: usize) -> f64
+where
+    usize: sqlx::ColumnIndex<R>,
+    for<'a> Option<f64>: sqlx::Decode<'a, R::Database> + sqlx::Type<R::Database>,
+{
+    r.get::<Option<f64>, _>(i).unwrap_or(f64::NAN)
+}
+
 /// `impl JobStore` and the shared inherent queries for a backend `$store` on database `$db`
 /// (the two impl blocks are written at column 0 to keep the SQL readable).
 macro_rules! shared_store {
@@ -61,7 +70,7 @@ impl $store {
         let rows = sqlx::query("SELECT j.key, r.name, r.value FROM results r JOIN jobs j ON j.id = r.job_id ORDER BY j.key, r.name")
             .fetch_all(&self.reader)
             .await?;
-        Ok(rows.iter().map(|r| (r.get(0), r.get(1), r.get(2))).collect())
+        Ok(rows.iter().map(|r| (r.get(0), r.get(1), scalar(r, 2))).collect())
     }
 
     /// The event log as (job key, event, worker, time ms) — diagnostics and tests.
@@ -78,43 +87,68 @@ impl $store {
         Ok(row.and_then(|r| r.get(0)))
     }
 
-    async fn requeue_where(
-        &self,
+    /// Requeues running `jobs` (id, lease owner) of lost workers. A job whose owner held no
+    /// other running job is charged a crash (dead at `max_crashes`, blocking its dependants);
+    /// one held beside others cannot be told from its innocent neighbours, so it is requeued
+    /// uncharged and marked to run alone — a poison job then dies alone and is charged.
+    async fn requeue(
         tx: &mut Transaction<'static, $db>,
-        condition: &str,
-        bind: Option<i64>,
-        strings: &[String],
+        jobs: &[(i64, Option<String>)],
         max_crashes: i64,
         event: &str,
+        now: i64,
     ) -> Result<usize, StoreError> {
-        let sql = format!(
-            "UPDATE jobs SET crashes = crashes + 1, lease_owner = NULL, lease_expires_at = NULL, \
-               state = CASE WHEN crashes + 1 >= $1 THEN 'dead' ELSE 'pending' END, \
-               error_kind = CASE WHEN crashes + 1 >= $1 THEN 'crash' ELSE error_kind END, \
-               error_message = CASE WHEN crashes + 1 >= $1 THEN 'worker died ' || (crashes + 1) || ' times running this job' ELSE error_message END, \
-               finished_at = CASE WHEN crashes + 1 >= $1 THEN $2 ELSE finished_at END \
-             WHERE state = 'running' AND {condition} RETURNING id, key, state, lease_owner"
-        );
-        let now = now_ms();
-        let mut q = sqlx::query(AssertSqlSafe(sql)).bind(max_crashes).bind(now);
-        if let Some(b) = bind {
-            q = q.bind(b);
+        let mut held: HashMap<String, i64> = HashMap::new();
+        for (_, owner) in jobs {
+            if let Some(o) = owner {
+                if !held.contains_key(o) {
+                    let n: i64 = sqlx::query("SELECT count(*) FROM jobs WHERE state = 'running' AND lease_owner = $1")
+                        .bind(o)
+                        .fetch_one(&mut **tx)
+                        .await?
+                        .get(0);
+                    held.insert(o.clone(), n);
+                }
+            }
         }
-        for s in strings {
-            q = q.bind(s.clone());
-        }
-        let rows = q.fetch_all(&mut **tx).await?;
-        for r in &rows {
-            let id: i64 = r.get(0);
+        let mut requeued = 0;
+        for (id, owner) in jobs {
+            let alone = owner.as_ref().map(|o| held.get(o).copied().unwrap_or(1) <= 1).unwrap_or(true);
+            let row = if alone {
+                sqlx::query(
+                    "UPDATE jobs SET crashes = crashes + 1, lease_owner = NULL, lease_expires_at = NULL, \
+                       state = CASE WHEN crashes + 1 >= $1 THEN 'dead' ELSE 'pending' END, \
+                       error_kind = CASE WHEN crashes + 1 >= $1 THEN 'crash' ELSE error_kind END, \
+                       error_message = CASE WHEN crashes + 1 >= $1 THEN 'worker died ' || (crashes + 1) || ' times running this job' ELSE error_message END, \
+                       finished_at = CASE WHEN crashes + 1 >= $1 THEN $2 ELSE finished_at END \
+                     WHERE state = 'running' AND id = $3 RETURNING id, key, state",
+                )
+                .bind(max_crashes)
+                .bind(now)
+                .bind(*id)
+                .fetch_optional(&mut **tx)
+                .await?
+            } else {
+                sqlx::query(
+                    "UPDATE jobs SET isolate = TRUE, lease_owner = NULL, lease_expires_at = NULL, state = 'pending' \
+                     WHERE state = 'running' AND id = $1 RETURNING id, key, state",
+                )
+                .bind(*id)
+                .fetch_optional(&mut **tx)
+                .await?
+            };
+            let Some(r) = row else { continue };
+            requeued += 1;
             let key: String = r.get(1);
             let state: String = r.get(2);
-            sqlx::query(EVENT).bind(id).bind(event).bind(Option::<String>::None).bind(now).bind(&state).execute(&mut **tx).await?;
+            let detail = if alone { state.clone() } else { format!("{state} (held beside others: uncharged, next run alone)") };
+            sqlx::query(EVENT).bind(*id).bind(event).bind(Option::<String>::None).bind(now).bind(detail).execute(&mut **tx).await?;
             if state == "dead" {
                 let cause = format!("input {} is dead: worker died running it", &key[..12]);
                 sqlx::query(BLOCK_DEPENDANTS).bind(&key).bind(cause).execute(&mut **tx).await?;
             }
         }
-        Ok(rows.len())
+        Ok(requeued)
     }
 
     async fn unblock_all(tx: &mut Transaction<'static, $db>) -> Result<(), StoreError> {
@@ -169,7 +203,7 @@ impl $store {
             .await?;
         let mut scalars: HashMap<i64, BTreeMap<String, f64>> = HashMap::new();
         for r in &results {
-            scalars.entry(r.get(0)).or_default().insert(r.get(1), r.get(2));
+            scalars.entry(r.get(0)).or_default().insert(r.get(1), scalar(r, 2));
         }
         jobs.iter()
             .map(|r| {
@@ -279,7 +313,7 @@ impl $store {
         .fetch_all(&self.reader)
         .await?
         {
-            rows[index[r.get::<&str, _>(0)]].scalars.push((r.get(1), r.get(2)));
+            rows[index[r.get::<&str, _>(0)]].scalars.push((r.get(1), scalar(&r, 2)));
         }
         let campaigns = q(format!(
             "SELECT name, file, definition FROM campaigns WHERE id IN \
@@ -512,13 +546,13 @@ impl JobStore for $store {
     }
 
     async fn register_worker(&self, w: &WorkerInfo) -> Result<(), StoreError> {
-        let now = now_ms();
         let mut tx = self.write().await?;
+        let now = Self::clock(&mut *tx).await?;
         sqlx::query(
-            "INSERT INTO workers (id, host, pid, process_start, threads, started_at, heartbeat_at) \
-             VALUES ($1, $2, $3, $4, $5, $6, $6) ON CONFLICT (id) DO UPDATE SET host = excluded.host, pid = excluded.pid, \
+            "INSERT INTO workers (id, host, pid, process_start, threads, started_at, heartbeat_at, boot_id, pid_namespace) \
+             VALUES ($1, $2, $3, $4, $5, $6, $6, $7, $8) ON CONFLICT (id) DO UPDATE SET host = excluded.host, pid = excluded.pid, \
                process_start = excluded.process_start, threads = excluded.threads, started_at = excluded.started_at, \
-               heartbeat_at = excluded.heartbeat_at",
+               heartbeat_at = excluded.heartbeat_at, boot_id = excluded.boot_id, pid_namespace = excluded.pid_namespace",
         )
         .bind(&w.id)
         .bind(&w.host)
@@ -526,6 +560,8 @@ impl JobStore for $store {
         .bind(w.process_start)
         .bind(w.threads)
         .bind(now)
+        .bind(&w.boot_id)
+        .bind(&w.pid_namespace)
         .execute(&mut *tx)
         .await?;
         tx.commit().await?;
@@ -539,15 +575,16 @@ impl JobStore for $store {
         Ok(())
     }
 
-    async fn claim(&self, worker: &str, kinds: &[JobKind], n: usize, ttl: Duration) -> Result<Vec<ClaimedJob>, StoreError> {
-        let now = now_ms();
+    async fn claim_jobs(&self, worker: &str, kinds: &[JobKind], n: usize, ttl: Duration, alone: bool) -> Result<Vec<ClaimedJob>, StoreError> {
         let sql = Self::claim_sql(&kind_list(kinds));
         let mut tx = self.write().await?;
+        let now = Self::clock(&mut *tx).await?;
         let rows = sqlx::query(AssertSqlSafe(sql))
             .bind(worker)
             .bind(now + ttl.as_millis() as i64)
             .bind(now)
             .bind(n as i64)
+            .bind(alone)
             .fetch_all(&mut *tx)
             .await?;
         let mut out = Vec::with_capacity(rows.len());
@@ -572,6 +609,8 @@ impl JobStore for $store {
                 omega: r.get(6),
                 parameters: r.get(7),
                 attempts: r.get(8),
+                epoch: r.get(9),
+                isolate: r.get(10),
                 inputs,
             });
         }
@@ -580,44 +619,46 @@ impl JobStore for $store {
         Ok(out)
     }
 
-    async fn heartbeat(&self, worker: &str, jobs: &[i64], ttl: Duration) -> Result<Vec<i64>, StoreError> {
-        let now = now_ms();
+    async fn heartbeat(&self, worker: &str, leases: &[Lease], ttl: Duration) -> Result<Vec<i64>, StoreError> {
         let mut tx = self.write().await?;
+        let now = Self::clock(&mut *tx).await?;
         sqlx::query("UPDATE workers SET heartbeat_at = $2 WHERE id = $1").bind(worker).bind(now).execute(&mut *tx).await?;
         let mut lost = Vec::new();
-        for &id in jobs {
+        for l in leases {
             let n = sqlx::query(
-                "UPDATE jobs SET lease_expires_at = $3 WHERE id = $1 AND lease_owner = $2 AND state = 'running'",
+                "UPDATE jobs SET lease_expires_at = $3 WHERE id = $1 AND lease_owner = $2 AND lease_epoch = $4 AND state = 'running'",
             )
-            .bind(id)
+            .bind(l.job)
             .bind(worker)
             .bind(now + ttl.as_millis() as i64)
+            .bind(l.epoch)
             .execute(&mut *tx)
             .await?
             .rows_affected();
             if n == 0 {
-                lost.push(id);
+                lost.push(l.job);
             }
         }
         tx.commit().await?;
         Ok(lost)
     }
 
-    async fn complete(&self, worker: &str, job: i64, c: &Completion) -> Result<Ack, StoreError> {
-        let now = now_ms();
+    async fn complete(&self, worker: &str, lease: Lease, c: &Completion) -> Result<Ack, StoreError> {
         let mut tx = self.write().await?;
+        let now = Self::clock(&mut *tx).await?;
         let row = sqlx::query(
             "UPDATE jobs SET state = 'succeeded', lease_owner = NULL, lease_expires_at = NULL, finished_at = $3, \
                wall_seconds = wall_seconds + $4, result_path = $5, provenance = $6, error_kind = NULL, \
                error_message = NULL, retryable = FALSE \
-             WHERE id = $1 AND lease_owner = $2 AND state = 'running' RETURNING key",
+             WHERE id = $1 AND lease_owner = $2 AND lease_epoch = $7 AND state = 'running' RETURNING key",
         )
-        .bind(job)
+        .bind(lease.job)
         .bind(worker)
         .bind(now)
         .bind(c.wall_seconds)
         .bind(&c.result_path)
         .bind(&c.provenance)
+        .bind(lease.epoch)
         .fetch_optional(&mut *tx)
         .await?;
         let Some(row) = row else {
@@ -625,27 +666,29 @@ impl JobStore for $store {
             return Ok(Ack::LeaseLost);
         };
         let key: String = row.get(0);
-        Self::insert_scalars(&mut tx, job, &c.scalars).await?;
+        Self::insert_scalars(&mut tx, lease.job, &c.scalars).await?;
         sqlx::query("UPDATE jobs SET deps_left = deps_left - 1 WHERE key IN (SELECT job_key FROM job_deps WHERE dep_key = $1)")
             .bind(&key)
             .execute(&mut *tx)
             .await?;
-        sqlx::query(EVENT).bind(job).bind("succeeded").bind(worker).bind(now).bind(Option::<String>::None).execute(&mut *tx).await?;
+        sqlx::query(EVENT).bind(lease.job).bind("succeeded").bind(worker).bind(now).bind(Option::<String>::None).execute(&mut *tx).await?;
         tx.commit().await?;
         Ok(Ack::Applied)
     }
 
-    async fn fail(&self, worker: &str, job: i64, f: &Failure, max_failures: i64) -> Result<Ack, StoreError> {
-        let now = now_ms();
+    async fn fail(&self, worker: &str, lease: Lease, f: &Failure, max_failures: i64) -> Result<Ack, StoreError> {
         let mut tx = self.write().await?;
+        let now = Self::clock(&mut *tx).await?;
+        // a retryable failure waits 2^(failures − 1) s (at most 60 s) before its next claim
         let row = sqlx::query(
             "UPDATE jobs SET failures = failures + 1, wall_seconds = wall_seconds + $3, error_kind = $4, \
                error_message = $5, retryable = $6, lease_owner = NULL, lease_expires_at = NULL, \
                state = CASE WHEN $6 AND failures + 1 < $7 THEN 'pending' ELSE 'failed' END, \
-               finished_at = CASE WHEN $6 AND failures + 1 < $7 THEN finished_at ELSE $8 END \
-             WHERE id = $1 AND lease_owner = $2 AND state = 'running' RETURNING key, state, kind",
+               finished_at = CASE WHEN $6 AND failures + 1 < $7 THEN finished_at ELSE $8 END, \
+               retry_after = $8 + 1000 * CASE WHEN failures >= 6 THEN 60 ELSE (CAST(1 AS BIGINT) << CAST(failures AS INTEGER)) END \
+             WHERE id = $1 AND lease_owner = $2 AND lease_epoch = $9 AND state = 'running' RETURNING key, state, kind",
         )
-        .bind(job)
+        .bind(lease.job)
         .bind(worker)
         .bind(f.wall_seconds)
         .bind(&f.kind)
@@ -653,6 +696,7 @@ impl JobStore for $store {
         .bind(f.retryable)
         .bind(max_failures)
         .bind(now)
+        .bind(lease.epoch)
         .fetch_optional(&mut *tx)
         .await?;
         let Some(row) = row else {
@@ -666,21 +710,22 @@ impl JobStore for $store {
             let cause = format!("input {kind} {} failed: {}", &key[..12], f.message);
             sqlx::query(BLOCK_DEPENDANTS).bind(&key).bind(cause).execute(&mut *tx).await?;
         }
-        sqlx::query(EVENT).bind(job).bind("failed").bind(worker).bind(now).bind(&f.message).execute(&mut *tx).await?;
+        sqlx::query(EVENT).bind(lease.job).bind("failed").bind(worker).bind(now).bind(&f.message).execute(&mut *tx).await?;
         tx.commit().await?;
         Ok(Ack::Applied)
     }
 
-    async fn release(&self, worker: &str, job: i64, wall_seconds: f64) -> Result<Ack, StoreError> {
-        let now = now_ms();
+    async fn release(&self, worker: &str, lease: Lease, wall_seconds: f64) -> Result<Ack, StoreError> {
         let mut tx = self.write().await?;
+        let now = Self::clock(&mut *tx).await?;
         let n = sqlx::query(
             "UPDATE jobs SET state = 'pending', lease_owner = NULL, lease_expires_at = NULL, \
-               wall_seconds = wall_seconds + $3 WHERE id = $1 AND lease_owner = $2 AND state = 'running'",
+               wall_seconds = wall_seconds + $3 WHERE id = $1 AND lease_owner = $2 AND lease_epoch = $4 AND state = 'running'",
         )
-        .bind(job)
+        .bind(lease.job)
         .bind(worker)
         .bind(wall_seconds)
+        .bind(lease.epoch)
         .execute(&mut *tx)
         .await?
         .rows_affected();
@@ -688,13 +733,13 @@ impl JobStore for $store {
             tx.rollback().await?;
             return Ok(Ack::LeaseLost);
         }
-        sqlx::query(EVENT).bind(job).bind("released").bind(worker).bind(now).bind(Option::<String>::None).execute(&mut *tx).await?;
+        sqlx::query(EVENT).bind(lease.job).bind("released").bind(worker).bind(now).bind(Option::<String>::None).execute(&mut *tx).await?;
         tx.commit().await?;
         Ok(Ack::Applied)
     }
 
     async fn expire_leases(&self, max_crashes: i64) -> Result<usize, StoreError> {
-        let now = now_ms();
+        let now = Self::clock(&self.reader).await?;
         let expired: Option<i64> = sqlx::query("SELECT id FROM jobs WHERE state = 'running' AND lease_expires_at < $1 LIMIT 1")
             .bind(now)
             .fetch_optional(&self.reader)
@@ -704,17 +749,34 @@ impl JobStore for $store {
             return Ok(0);
         }
         let mut tx = self.write().await?;
-        let n = self.requeue_where(&mut tx, "lease_expires_at < $3", Some(now), &[], max_crashes, "expired").await?;
+        let now = Self::clock(&mut *tx).await?;
+        let rows = sqlx::query("SELECT id, lease_owner FROM jobs WHERE state = 'running' AND lease_expires_at < $1 ORDER BY id")
+            .bind(now)
+            .fetch_all(&mut *tx)
+            .await?;
+        let jobs: Vec<(i64, Option<String>)> = rows.iter().map(|r| (r.get(0), r.get(1))).collect();
+        let n = Self::requeue(&mut tx, &jobs, max_crashes, "expired", now).await?;
         tx.commit().await?;
         Ok(n)
     }
 
-    async fn local_workers(&self, host: &str) -> Result<Vec<(String, i64, i64)>, StoreError> {
-        let rows = sqlx::query("SELECT id, pid, process_start FROM workers WHERE host = $1")
+    async fn local_workers(&self, host: &str) -> Result<Vec<WorkerInfo>, StoreError> {
+        let rows = sqlx::query("SELECT id, host, pid, process_start, threads, boot_id, pid_namespace FROM workers WHERE host = $1")
             .bind(host)
             .fetch_all(&self.reader)
             .await?;
-        Ok(rows.iter().map(|r| (r.get(0), r.get(1), r.get(2))).collect())
+        Ok(rows
+            .iter()
+            .map(|r| WorkerInfo {
+                id: r.get(0),
+                host: r.get(1),
+                pid: r.get(2),
+                process_start: r.get(3),
+                threads: r.get(4),
+                boot_id: r.get(5),
+                pid_namespace: r.get(6),
+            })
+            .collect())
     }
 
     async fn reclaim_workers(&self, workers: &[String], max_crashes: i64) -> Result<usize, StoreError> {
@@ -722,10 +784,18 @@ impl JobStore for $store {
             return Ok(0);
         }
         let mut tx = self.write().await?;
-        let placeholders = (0..workers.len()).map(|i| format!("${}", i + 3)).collect::<Vec<_>>().join(",");
-        let n = self
-            .requeue_where(&mut tx, &format!("lease_owner IN ({placeholders})"), None, workers, max_crashes, "reclaimed")
-            .await?;
+        let now = Self::clock(&mut *tx).await?;
+        let mut jobs = Vec::new();
+        for w in workers {
+            for r in sqlx::query("SELECT id FROM jobs WHERE state = 'running' AND lease_owner = $1 ORDER BY id")
+                .bind(w)
+                .fetch_all(&mut *tx)
+                .await?
+            {
+                jobs.push((r.get::<i64, _>(0), Some(w.clone())));
+            }
+        }
+        let n = Self::requeue(&mut tx, &jobs, max_crashes, "reclaimed", now).await?;
         for w in workers {
             sqlx::query("DELETE FROM workers WHERE id = $1").bind(w).execute(&mut *tx).await?;
         }
@@ -864,7 +934,7 @@ impl JobStore for $store {
                     gamma: r.get(3),
                     omega: r.get(4),
                     name: r.get(5),
-                    value: r.get(6),
+                    value: scalar(r, 6),
                 })
             })
             .collect()

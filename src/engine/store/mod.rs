@@ -70,8 +70,30 @@ pub struct ClaimedJob {
     pub parameters: String,
     /// Times claimed, this claim included.
     pub attempts: i64,
+    /// The lease epoch of this claim (every acknowledgement presents it; see [`Lease`]).
+    pub epoch: i64,
+    /// Whether the job must run alone in its worker (a worker died holding it beside others).
+    pub isolate: bool,
     /// Its inputs (all succeeded).
     pub inputs: Vec<InputRef>,
+}
+
+impl ClaimedJob {
+    /// The lease this claim holds.
+    pub fn lease(&self) -> Lease {
+        Lease { job: self.id, epoch: self.epoch }
+    }
+}
+
+/// A lease as an acknowledgement presents it: the job and the epoch it was claimed with. Each
+/// claim increments the job's epoch, so a holder whose lease expired and was claimed again
+/// (by another worker, or by another thread of the same one) is refused — a fencing token.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct Lease {
+    /// Job id.
+    pub job: i64,
+    /// The job's lease epoch at the claim.
+    pub epoch: i64,
 }
 
 /// What a successful job reports.
@@ -109,8 +131,11 @@ pub enum Ack {
     LeaseLost,
 }
 
-/// A `work` process.
-#[derive(Clone, Debug)]
+/// A `work` process and its identity: host, boot, PID namespace, pid and process start
+/// time. A worker is provably dead only to an observer on the same host, boot and PID
+/// namespace that finds no process with that pid and start time (or to one on the same host
+/// after a reboot); any other worker is left to its leases' expiry.
+#[derive(Clone, Debug, PartialEq, Eq)]
 pub struct WorkerInfo {
     pub id: String,
     pub host: String,
@@ -118,6 +143,10 @@ pub struct WorkerInfo {
     /// Process start time (clock ticks since boot), to tell a reused pid apart.
     pub process_start: i64,
     pub threads: i64,
+    /// The kernel's boot id (`/proc/sys/kernel/random/boot_id`; empty when unknown).
+    pub boot_id: String,
+    /// The PID namespace (`/proc/self/ns/pid`, e.g. `pid:[4026531836]`; empty when unknown).
+    pub pid_namespace: String,
 }
 
 /// Result of a submission.
@@ -184,22 +213,33 @@ pub trait JobStore: Send + Sync + 'static {
     fn register_worker(&self, worker: &WorkerInfo) -> impl Future<Output = Result<(), StoreError>> + Send;
     /// Removes a worker process.
     fn unregister_worker(&self, worker: &str) -> impl Future<Output = Result<(), StoreError>> + Send;
-    /// Claims up to `n` ready jobs of `kinds` with a lease of `ttl`.
-    fn claim(&self, worker: &str, kinds: &[JobKind], n: usize, ttl: Duration) -> impl Future<Output = Result<Vec<ClaimedJob>, StoreError>> + Send;
-    /// Renews the leases of `jobs`; returns the ids whose lease is no longer held.
-    fn heartbeat(&self, worker: &str, jobs: &[i64], ttl: Duration) -> impl Future<Output = Result<Vec<i64>, StoreError>> + Send;
-    /// Marks a job succeeded and stores its scalars (only while `worker` holds the lease).
-    fn complete(&self, worker: &str, job: i64, completion: &Completion) -> impl Future<Output = Result<Ack, StoreError>> + Send;
-    /// Records a failed attempt: back to pending if retryable and under `max_failures`,
-    /// else failed, and its dependants blocked.
-    fn fail(&self, worker: &str, job: i64, failure: &Failure, max_failures: i64) -> impl Future<Output = Result<Ack, StoreError>> + Send;
+    /// Claims up to `n` ready jobs of `kinds` with a lease of `ttl` (lease times from the
+    /// store's clock). Jobs marked to run alone are claimed only when `alone` (the caller runs
+    /// nothing else).
+    fn claim_jobs(&self, worker: &str, kinds: &[JobKind], n: usize, ttl: Duration, alone: bool) -> impl Future<Output = Result<Vec<ClaimedJob>, StoreError>> + Send;
+    /// [`JobStore::claim_jobs`] for a caller that runs nothing else.
+    fn claim(&self, worker: &str, kinds: &[JobKind], n: usize, ttl: Duration) -> impl Future<Output = Result<Vec<ClaimedJob>, StoreError>> + Send {
+        self.claim_jobs(worker, kinds, n, ttl, true)
+    }
+    /// Renews `leases`; returns the job ids whose lease is no longer held (or whose epoch moved on).
+    fn heartbeat(&self, worker: &str, leases: &[Lease], ttl: Duration) -> impl Future<Output = Result<Vec<i64>, StoreError>> + Send;
+    /// Marks a job succeeded and stores its scalars (only while `worker` holds `lease` at its
+    /// epoch). Non-finite scalars are stored as such (NaN is SQL NULL on SQLite) and read back.
+    fn complete(&self, worker: &str, lease: Lease, completion: &Completion) -> impl Future<Output = Result<Ack, StoreError>> + Send;
+    /// Records a failed attempt: back to pending if retryable and under `max_failures` (not
+    /// claimed again before a back-off of 2^(failures−1) s, at most 60 s), else failed, and
+    /// its dependants blocked.
+    fn fail(&self, worker: &str, lease: Lease, failure: &Failure, max_failures: i64) -> impl Future<Output = Result<Ack, StoreError>> + Send;
     /// Returns an interrupted job to pending without counting a failure.
-    fn release(&self, worker: &str, job: i64, wall_seconds: f64) -> impl Future<Output = Result<Ack, StoreError>> + Send;
-    /// Requeues jobs whose lease expired (crash + 1; dead at `max_crashes`).
+    fn release(&self, worker: &str, lease: Lease, wall_seconds: f64) -> impl Future<Output = Result<Ack, StoreError>> + Send;
+    /// Requeues jobs whose lease expired by the store's clock. A job whose holder held no
+    /// other lease is charged a crash (dead at `max_crashes`); one held beside others is
+    /// requeued uncharged, to run alone next time.
     fn expire_leases(&self, max_crashes: i64) -> impl Future<Output = Result<usize, StoreError>> + Send;
-    /// Workers registered on `host`: (id, pid, process start).
-    fn local_workers(&self, host: &str) -> impl Future<Output = Result<Vec<(String, i64, i64)>, StoreError>> + Send;
-    /// Requeues at once every job leased by the given (dead) workers and forgets them.
+    /// Workers registered on `host`.
+    fn local_workers(&self, host: &str) -> impl Future<Output = Result<Vec<WorkerInfo>, StoreError>> + Send;
+    /// Requeues at once every job leased by the given (dead) workers, charged as
+    /// [`JobStore::expire_leases`] charges, and forgets them.
     fn reclaim_workers(&self, workers: &[String], max_crashes: i64) -> impl Future<Output = Result<usize, StoreError>> + Send;
     /// Pending and running jobs of `kinds` (a worker stops when none remain).
     fn remaining(&self, kinds: &[JobKind]) -> impl Future<Output = Result<i64, StoreError>> + Send;
@@ -217,12 +257,25 @@ pub trait JobStore: Send + Sync + 'static {
     fn checkpoint_wal(&self) -> impl Future<Output = Result<(), StoreError>> + Send;
 }
 
-/// Milliseconds since the Unix epoch.
-pub fn now_ms() -> i64 {
+/// Milliseconds since the Unix epoch by this host's clock.
+pub fn host_clock_ms() -> i64 {
     std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.as_millis() as i64)
         .unwrap_or(0)
+}
+
+/// Test-only: milliseconds added to this process's own clock ([`now_ms`]).
+pub const CLOCK_OFFSET_ENV: &str = "JAMRHEO_TEST_CLOCK_OFFSET_MS";
+
+/// Milliseconds since the Unix epoch by this process's own clock: the host clock, shifted by
+/// `JAMRHEO_TEST_CLOCK_OFFSET_MS` where a test sets it (to show that clock skew between the
+/// clients of a store is harmless). Lease times never come from here: a store takes them
+/// from its own clock (the server's on PostgreSQL, the one host's on SQLite).
+pub fn now_ms() -> i64 {
+    static OFFSET: std::sync::OnceLock<i64> = std::sync::OnceLock::new();
+    let offset = *OFFSET.get_or_init(|| std::env::var(CLOCK_OFFSET_ENV).ok().and_then(|v| v.trim().parse().ok()).unwrap_or(0));
+    host_clock_ms() + offset
 }
 
 /// One job of a campaign with its state and scalar results (the aggregation query, issue 8).
@@ -566,25 +619,25 @@ impl JobStore for Store {
     async fn unregister_worker(&self, worker: &str) -> Result<(), StoreError> {
         both!(self, s => s.unregister_worker(worker).await)
     }
-    async fn claim(&self, worker: &str, kinds: &[JobKind], n: usize, ttl: Duration) -> Result<Vec<ClaimedJob>, StoreError> {
-        both!(self, s => s.claim(worker, kinds, n, ttl).await)
+    async fn claim_jobs(&self, worker: &str, kinds: &[JobKind], n: usize, ttl: Duration, alone: bool) -> Result<Vec<ClaimedJob>, StoreError> {
+        both!(self, s => s.claim_jobs(worker, kinds, n, ttl, alone).await)
     }
-    async fn heartbeat(&self, worker: &str, jobs: &[i64], ttl: Duration) -> Result<Vec<i64>, StoreError> {
-        both!(self, s => s.heartbeat(worker, jobs, ttl).await)
+    async fn heartbeat(&self, worker: &str, leases: &[Lease], ttl: Duration) -> Result<Vec<i64>, StoreError> {
+        both!(self, s => s.heartbeat(worker, leases, ttl).await)
     }
-    async fn complete(&self, worker: &str, job: i64, completion: &Completion) -> Result<Ack, StoreError> {
-        both!(self, s => s.complete(worker, job, completion).await)
+    async fn complete(&self, worker: &str, lease: Lease, completion: &Completion) -> Result<Ack, StoreError> {
+        both!(self, s => s.complete(worker, lease, completion).await)
     }
-    async fn fail(&self, worker: &str, job: i64, failure: &Failure, max_failures: i64) -> Result<Ack, StoreError> {
-        both!(self, s => s.fail(worker, job, failure, max_failures).await)
+    async fn fail(&self, worker: &str, lease: Lease, failure: &Failure, max_failures: i64) -> Result<Ack, StoreError> {
+        both!(self, s => s.fail(worker, lease, failure, max_failures).await)
     }
-    async fn release(&self, worker: &str, job: i64, wall_seconds: f64) -> Result<Ack, StoreError> {
-        both!(self, s => s.release(worker, job, wall_seconds).await)
+    async fn release(&self, worker: &str, lease: Lease, wall_seconds: f64) -> Result<Ack, StoreError> {
+        both!(self, s => s.release(worker, lease, wall_seconds).await)
     }
     async fn expire_leases(&self, max_crashes: i64) -> Result<usize, StoreError> {
         both!(self, s => s.expire_leases(max_crashes).await)
     }
-    async fn local_workers(&self, host: &str) -> Result<Vec<(String, i64, i64)>, StoreError> {
+    async fn local_workers(&self, host: &str) -> Result<Vec<WorkerInfo>, StoreError> {
         both!(self, s => s.local_workers(host).await)
     }
     async fn reclaim_workers(&self, workers: &[String], max_crashes: i64) -> Result<usize, StoreError> {

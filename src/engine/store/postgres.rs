@@ -85,15 +85,26 @@ impl PgStore {
         Ok(())
     }
 
-    /// The claim: ready rows locked with `SKIP LOCKED`, so concurrent claimers take disjoint jobs.
+    /// The claim: ready rows locked with `SKIP LOCKED`, so concurrent claimers take disjoint
+    /// jobs (parameters: worker, lease end, now, n, alone). Each claim increments the lease
+    /// epoch; a job backing off after a retryable failure waits for `retry_after`.
     fn claim_sql(kinds: &str) -> String {
         format!(
             "UPDATE jobs SET state = 'running', lease_owner = $1, lease_expires_at = $2, attempts = attempts + 1, \
-               started_at = $3 \
+               lease_epoch = lease_epoch + 1, started_at = $3 \
              WHERE id IN (SELECT id FROM jobs WHERE state = 'pending' AND deps_left = 0 AND kind IN ({kinds}) \
+                            AND (retry_after IS NULL OR retry_after <= $3) AND (NOT isolate OR $5) \
                           ORDER BY id LIMIT $4 FOR UPDATE SKIP LOCKED) \
-             RETURNING id, key, kind, seed, dphi, gamma, omega, parameters, attempts"
+             RETURNING id, key, kind, seed, dphi, gamma, omega, parameters, attempts, lease_epoch, isolate"
         )
+    }
+
+    /// The store's clock for lease times: the server's (`clock_timestamp()`, ms), so the
+    /// clients' clocks never decide a lease, however skewed.
+    async fn clock<'e, E: sqlx::Executor<'e, Database = Postgres>>(on: E) -> Result<i64, StoreError> {
+        Ok(sqlx::query_scalar::<_, i64>("SELECT CAST(floor(extract(epoch FROM clock_timestamp()) * 1000) AS BIGINT)")
+            .fetch_one(on)
+            .await?)
     }
 
     /// No WAL to fold on a server.
