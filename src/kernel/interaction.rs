@@ -15,7 +15,9 @@ use super::configuration::Configuration;
 use super::geometry::minimum_image;
 use super::model::SoftSpherePotential;
 use super::neighbour::NeighbourList;
-use super::simd::{total, Isa, LANES};
+#[cfg(target_arch = "x86_64")]
+use super::simd::{Avx2, Avx512};
+use super::simd::{total, Isa, Lanes, Portable, LANES};
 use serde::{Deserialize, Serialize};
 
 /// What one force evaluation returns besides the forces.
@@ -147,7 +149,7 @@ impl Interaction {
                 Isa::Avx512 => harmonic_pairs_avx512(&args, forces),
                 #[cfg(target_arch = "x86_64")]
                 Isa::Avx2 => harmonic_pairs_avx2(&args, forces),
-                _ => harmonic_pairs(&args, forces),
+                _ => harmonic_pairs_portable(&args, forces),
             }
         };
         let area = l * l;
@@ -238,203 +240,101 @@ struct PairSums {
     virial: f64,
 }
 
-/// Harmonic pair kernel (α = 2, eqn 1) over the padded pair arrays, [`LANES`] pairs at a time:
-/// gather the separations of a chunk, compute its pair terms lane by lane, then scatter `±F` to
-/// the two particles in pair order. Energy, stress and virial are summed in `LANES` partial
-/// sums (pair `p` into sum `p mod LANES`), combined in a fixed order at the end.
+/// Harmonic pair kernel (α = 2, eqn 1) over the padded pair arrays, [`LANES`] pairs at a time,
+/// written once over the lane operations of [`Lanes`]: gather the separations of a chunk,
+/// compute its pair terms lane by lane, then scatter `±F` to the two particles in pair order.
+/// Energy, stress and virial are summed in `LANES` partial sums (pair `p` into sum
+/// `p mod LANES`), combined in a fixed order at the end.
 ///
-/// Bitwise reproducibility: every lane operation is a correctly rounded IEEE operation (Rust
-/// never contracts `a·b + c` into an FMA), the scatter runs in pair order and the partial sums
-/// do not depend on the vector width, so this kernel and its AVX2 and AVX-512 intrinsics
-/// versions give bitwise identical forces, energy and stress (tested).
+/// Bitwise reproducibility: every lane operation is a correctly rounded IEEE operation (never
+/// fused), the scatter runs in pair order and the partial sums do not depend on the vector
+/// width, so the portable, AVX2 and AVX-512 builds ([`harmonic_pairs_portable`],
+/// [`harmonic_pairs_avx2`], [`harmonic_pairs_avx512`]) give bitwise identical forces, energy
+/// and stress (tested).
 ///
 /// Per pair, with `d = D_jk`, `r = |r_jk|`, `h = 1 − r/d` in contact and 0 otherwise:
 /// `U = ½ ε h²`, `F_j = (ε h / (d r)) r_jk`; padding pairs have `h = 0` and add exact zeros.
 ///
-/// This portable build runs on every CPU and is the reference the intrinsics variants are
-/// tested against bitwise.
-///
 /// # Safety
-/// Every index in `js`, `ks` is `< positions.len() = diameters.len() = forces.len()`, and the
-/// arrays are `LANES`-padded.
-unsafe fn harmonic_pairs(a: &PairArgs, forces: &mut [[f64; 2]]) -> PairSums {
-    let mut energy = [0.0; LANES];
-    let mut stress = [0.0; LANES];
-    let mut virial = [0.0; LANES];
-    let eps = a.epsilon;
-    let chunks = a.js.chunks_exact(LANES).zip(a.ks.chunks_exact(LANES)).zip(a.codes.chunks_exact(LANES));
-    for (c, ((cj, ck), cc)) in chunks.enumerate() {
-        let mut dx = [0.0; LANES];
-        let mut dy = [0.0; LANES];
-        let mut d = [0.0; LANES];
-        for l in 0..LANES {
-            let (j, k) = (cj[l] as usize, ck[l] as usize);
-            let shift = a.table[cc[l] as usize & 15];
-            // SAFETY: j, k < N (caller's contract)
-            let (pj, pk) = unsafe { (*a.positions.get_unchecked(j), *a.positions.get_unchecked(k)) };
-            let (dj, dk) = unsafe { (*a.diameters.get_unchecked(j), *a.diameters.get_unchecked(k)) };
-            dx[l] = pj[0] - pk[0] + shift[0];
-            dy[l] = pj[1] - pk[1] + shift[1];
-            d[l] = 0.5 * (dj + dk);
-        }
-        let mut fx = [0.0; LANES];
-        let mut fy = [0.0; LANES];
-        for l in 0..LANES {
-            let r2 = dx[l] * dx[l] + dy[l] * dy[l];
-            let contact = r2 < d[l] * d[l];
-            // one sqrt and one division per pair: inv = 1/(d r), r/d = r² inv
-            let inv = 1.0 / (d[l] * r2.sqrt());
-            let h = if contact { 1.0 - r2 * inv } else { 0.0 };
-            let eh = eps * h;
-            energy[l] += 0.5 * eh * h;
-            let s = eh * inv;
-            fx[l] = s * dx[l];
-            fy[l] = s * dy[l];
-            // t x y / r = −F_x y;  t r = −s r²
-            stress[l] -= fx[l] * dy[l];
-            virial[l] -= s * r2;
-        }
+/// Every index in `js`, `ks` is `< positions.len() = diameters.len() = forces.len() < 2³⁰`,
+/// and the arrays are `LANES`-padded.
+#[inline(always)]
+unsafe fn harmonic_pairs<S: Lanes>(s: S, a: &PairArgs, forces: &mut [[f64; 2]]) -> PairSums {
+    let (pos, diam, table) = (a.positions.as_ptr(), a.diameters.as_ptr(), a.table.as_ptr());
+    let (eps, half, one) = (s.splat(a.epsilon), s.splat(0.5), s.splat(1.0));
+    let (mut energy, mut stress, mut virial) = (s.splat(0.0), s.splat(0.0), s.splat(0.0));
+    for c in 0..a.js.len() / LANES {
+        let base = c * LANES;
+        // SAFETY: base + LANES ≤ len (padded arrays), indices < N < 2³⁰ (caller's contract),
+        // codes reduced to the 16 entries of the table
+        let ((xj, yj), (xk, yk), (sx, sy), dj, dk) = unsafe {
+            let j = s.load_indices(a.js.as_ptr().add(base));
+            let k = s.load_indices(a.ks.as_ptr().add(base));
+            let code = s.load_nibbles(a.codes.as_ptr().add(base));
+            (
+                s.gather_pairs(pos, j),
+                s.gather_pairs(pos, k),
+                s.gather_pairs(table, code),
+                s.gather(diam, j),
+                s.gather(diam, k),
+            )
+        };
+        let dx = s.add(s.sub(xj, xk), sx);
+        let dy = s.add(s.sub(yj, yk), sy);
+        let d = s.mul(half, s.add(dj, dk));
+        let r2 = s.add(s.mul(dx, dx), s.mul(dy, dy));
+        let contact = s.lt(r2, s.mul(d, d));
+        // one sqrt and one division per pair: inv = 1/(d r), r/d = r² inv
+        let inv = s.div(one, s.mul(d, s.sqrt(r2)));
+        let h = s.select_or_zero(contact, s.sub(one, s.mul(r2, inv)));
+        let eh = s.mul(eps, h);
+        energy = s.add(energy, s.mul(s.mul(half, eh), h));
+        let f = s.mul(eh, inv);
+        let fx = s.mul(f, dx);
+        let fy = s.mul(f, dy);
+        // t x y / r = −F_x y;  t r = −f r²
+        stress = s.sub(stress, s.mul(fx, dy));
+        virial = s.sub(virial, s.mul(f, r2));
         // SAFETY: caller's contract
-        unsafe { scatter(a, c, &fx, &fy, forces) };
+        unsafe { scatter(a, c, &s.to_array(fx), &s.to_array(fy), forces) };
     }
-    PairSums { energy: total(energy), stress: total(stress), virial: total(virial) }
+    PairSums {
+        energy: total(s.to_array(energy)),
+        stress: total(s.to_array(stress)),
+        virial: total(s.to_array(virial)),
+    }
 }
 
-/// [`harmonic_pairs`] with AVX2 intrinsics: a chunk is two 4-lane halves whose partial
-/// sums are lanes 0–3 and 4–7 of the portable kernel's, gathers for the loads.
+/// [`harmonic_pairs`] in plain Rust, every CPU: the reference the other builds are tested
+/// against bitwise.
 ///
 /// # Safety
-/// As [`harmonic_pairs`]; the CPU has AVX2; `N < 2³⁰`.
+/// As [`harmonic_pairs`].
+unsafe fn harmonic_pairs_portable(a: &PairArgs, forces: &mut [[f64; 2]]) -> PairSums {
+    // SAFETY: caller's contract
+    unsafe { harmonic_pairs(Portable, a, forces) }
+}
+
+/// [`harmonic_pairs`] compiled for AVX2 (a chunk is two 4-lane registers).
+///
+/// # Safety
+/// As [`harmonic_pairs`]; the CPU runs AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn harmonic_pairs_avx2(a: &PairArgs, forces: &mut [[f64; 2]]) -> PairSums {
-    use std::arch::x86_64::*;
-    let pos = a.positions.as_ptr() as *const f64;
-    let diam = a.diameters.as_ptr();
-    let table = a.table.as_ptr() as *const f64;
-    let eps = _mm256_set1_pd(a.epsilon);
-    let half = _mm256_set1_pd(0.5);
-    let one = _mm256_set1_pd(1.0);
-    let fifteen = _mm_set1_epi32(15);
-    let mut energy = [_mm256_setzero_pd(); 2];
-    let mut stress = [_mm256_setzero_pd(); 2];
-    let mut virial = [_mm256_setzero_pd(); 2];
-    let mut fx = [0.0f64; LANES];
-    let mut fy = [0.0f64; LANES];
-    for c in 0..a.js.len() / LANES {
-        for (h, base) in [(0usize, c * LANES), (1, c * LANES + 4)] {
-            // SAFETY: base + 4 ≤ len (padded arrays), indices < N (caller's contract)
-            unsafe {
-                let vj = _mm_loadu_si128(a.js.as_ptr().add(base) as *const __m128i);
-                let vk = _mm_loadu_si128(a.ks.as_ptr().add(base) as *const __m128i);
-                let codes = (a.codes.as_ptr().add(base) as *const i32).read_unaligned();
-                let code = _mm_and_si128(_mm_cvtepu8_epi32(_mm_cvtsi32_si128(codes)), fifteen);
-                let (j2, k2, c2) = (_mm_slli_epi32(vj, 1), _mm_slli_epi32(vk, 1), _mm_slli_epi32(code, 1));
-                let xj = _mm256_i32gather_pd::<8>(pos, j2);
-                let yj = _mm256_i32gather_pd::<8>(pos.add(1), j2);
-                let xk = _mm256_i32gather_pd::<8>(pos, k2);
-                let yk = _mm256_i32gather_pd::<8>(pos.add(1), k2);
-                let sx = _mm256_i32gather_pd::<8>(table, c2);
-                let sy = _mm256_i32gather_pd::<8>(table.add(1), c2);
-                let dj = _mm256_i32gather_pd::<8>(diam, vj);
-                let dk = _mm256_i32gather_pd::<8>(diam, vk);
-                let dx = _mm256_add_pd(_mm256_sub_pd(xj, xk), sx);
-                let dy = _mm256_add_pd(_mm256_sub_pd(yj, yk), sy);
-                let d = _mm256_mul_pd(half, _mm256_add_pd(dj, dk));
-                let r2 = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
-                let contact = _mm256_cmp_pd::<_CMP_LT_OQ>(r2, _mm256_mul_pd(d, d));
-                let inv = _mm256_div_pd(one, _mm256_mul_pd(d, _mm256_sqrt_pd(r2)));
-                let hh = _mm256_and_pd(contact, _mm256_sub_pd(one, _mm256_mul_pd(r2, inv)));
-                let eh = _mm256_mul_pd(eps, hh);
-                energy[h] = _mm256_add_pd(energy[h], _mm256_mul_pd(_mm256_mul_pd(half, eh), hh));
-                let s = _mm256_mul_pd(eh, inv);
-                let fxv = _mm256_mul_pd(s, dx);
-                let fyv = _mm256_mul_pd(s, dy);
-                stress[h] = _mm256_sub_pd(stress[h], _mm256_mul_pd(fxv, dy));
-                virial[h] = _mm256_sub_pd(virial[h], _mm256_mul_pd(s, r2));
-                _mm256_storeu_pd(fx.as_mut_ptr().add(4 * h), fxv);
-                _mm256_storeu_pd(fy.as_mut_ptr().add(4 * h), fyv);
-            }
-        }
-        // SAFETY: as in the body
-        unsafe { scatter(a, c, &fx, &fy, forces) };
-    }
-    let lanes = |v: [__m256d; 2]| {
-        let mut out = [0.0; LANES];
-        // SAFETY: two 4-lane stores into 8 doubles
-        unsafe {
-            _mm256_storeu_pd(out.as_mut_ptr(), v[0]);
-            _mm256_storeu_pd(out.as_mut_ptr().add(4), v[1]);
-        }
-        out
-    };
-    PairSums { energy: total(lanes(energy)), stress: total(lanes(stress)), virial: total(lanes(virial)) }
+    // SAFETY: caller's contract
+    unsafe { harmonic_pairs(Avx2::new_unchecked(), a, forces) }
 }
 
-/// [`harmonic_pairs`] with AVX-512F intrinsics: one 8-lane register per chunk, gathers
-/// for the loads, a mask for the contact test.
+/// [`harmonic_pairs`] compiled for AVX-512F (a chunk is one 8-lane register).
 ///
 /// # Safety
-/// As [`harmonic_pairs`]; the CPU has AVX-512F; `N < 2³⁰`.
+/// As [`harmonic_pairs`]; the CPU runs AVX-512F.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 unsafe fn harmonic_pairs_avx512(a: &PairArgs, forces: &mut [[f64; 2]]) -> PairSums {
-    use std::arch::x86_64::*;
-    let pos = a.positions.as_ptr() as *const f64;
-    let diam = a.diameters.as_ptr();
-    let table = a.table.as_ptr() as *const f64;
-    let eps = _mm512_set1_pd(a.epsilon);
-    let half = _mm512_set1_pd(0.5);
-    let one = _mm512_set1_pd(1.0);
-    let fifteen = _mm256_set1_epi32(15);
-    let mut energy = _mm512_setzero_pd();
-    let mut stress = _mm512_setzero_pd();
-    let mut virial = _mm512_setzero_pd();
-    let mut fx = [0.0f64; LANES];
-    let mut fy = [0.0f64; LANES];
-    for c in 0..a.js.len() / LANES {
-        let base = c * LANES;
-        // SAFETY: base + 8 ≤ len (padded arrays), indices < N (caller's contract)
-        unsafe {
-            let vj = _mm256_loadu_si256(a.js.as_ptr().add(base) as *const __m256i);
-            let vk = _mm256_loadu_si256(a.ks.as_ptr().add(base) as *const __m256i);
-            let codes = _mm_loadl_epi64(a.codes.as_ptr().add(base) as *const __m128i);
-            let code = _mm256_and_si256(_mm256_cvtepu8_epi32(codes), fifteen);
-            let (j2, k2, c2) = (_mm256_slli_epi32(vj, 1), _mm256_slli_epi32(vk, 1), _mm256_slli_epi32(code, 1));
-            let xj = _mm512_i32gather_pd::<8>(j2, pos);
-            let yj = _mm512_i32gather_pd::<8>(j2, pos.add(1));
-            let xk = _mm512_i32gather_pd::<8>(k2, pos);
-            let yk = _mm512_i32gather_pd::<8>(k2, pos.add(1));
-            let sx = _mm512_i32gather_pd::<8>(c2, table);
-            let sy = _mm512_i32gather_pd::<8>(c2, table.add(1));
-            let dj = _mm512_i32gather_pd::<8>(vj, diam);
-            let dk = _mm512_i32gather_pd::<8>(vk, diam);
-            let dx = _mm512_add_pd(_mm512_sub_pd(xj, xk), sx);
-            let dy = _mm512_add_pd(_mm512_sub_pd(yj, yk), sy);
-            let d = _mm512_mul_pd(half, _mm512_add_pd(dj, dk));
-            let r2 = _mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy));
-            let contact = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(r2, _mm512_mul_pd(d, d));
-            let inv = _mm512_div_pd(one, _mm512_mul_pd(d, _mm512_sqrt_pd(r2)));
-            let h = _mm512_maskz_sub_pd(contact, one, _mm512_mul_pd(r2, inv));
-            let eh = _mm512_mul_pd(eps, h);
-            energy = _mm512_add_pd(energy, _mm512_mul_pd(_mm512_mul_pd(half, eh), h));
-            let s = _mm512_mul_pd(eh, inv);
-            let fxv = _mm512_mul_pd(s, dx);
-            let fyv = _mm512_mul_pd(s, dy);
-            stress = _mm512_sub_pd(stress, _mm512_mul_pd(fxv, dy));
-            virial = _mm512_sub_pd(virial, _mm512_mul_pd(s, r2));
-            _mm512_storeu_pd(fx.as_mut_ptr(), fxv);
-            _mm512_storeu_pd(fy.as_mut_ptr(), fyv);
-            scatter(a, c, &fx, &fy, forces);
-        }
-    }
-    let lanes = |v: __m512d| {
-        let mut out = [0.0; LANES];
-        // SAFETY: one 8-lane store into 8 doubles
-        unsafe { _mm512_storeu_pd(out.as_mut_ptr(), v) };
-        out
-    };
-    PairSums { energy: total(lanes(energy)), stress: total(lanes(stress)), virial: total(lanes(virial)) }
+    // SAFETY: caller's contract
+    unsafe { harmonic_pairs(Avx512::new_unchecked(), a, forces) }
 }
 
 /// Adds `F` to `j` and subtracts it from `k` for the pairs of chunk `c`, in pair order.
