@@ -9,7 +9,7 @@ use std::process::ExitCode;
 
 /// Rheology of jammed soft-disc packings: prepare, minimise and inspect packings.
 #[derive(Parser)]
-#[command(name = "jamrheo", version, about)]
+#[command(name = "jamrheo", version, long_version = jamrheo::io::results::long_version(), about)]
 struct Args {
     #[command(subcommand)]
     command: Command,
@@ -82,7 +82,21 @@ enum Command {
         /// Print JSON {"campaign", "jobs", "new_jobs"}.
         #[arg(long)]
         json: bool,
+        /// Print the plan (`jamrheo plan`) and write nothing.
+        #[arg(long)]
+        dry_run: bool,
+        /// With --dry-run: kernel threads of the wall-time estimate.
+        #[arg(long, requires = "dry_run")]
+        threads: Option<usize>,
     },
+    /// What a campaign would cost, writing nothing: jobs per protocol (done, shared, new),
+    /// core-hours, wall time on K threads, memory per job.
+    Plan(cli::plan::PlanArgs),
+    /// A tidy long table of every scalar result of a campaign (CSV or JSON), per seed or
+    /// aggregated over seeds.
+    Export(cli::export::ExportArgs),
+    /// Result-file paths of a campaign's jobs matching a protocol and filters.
+    Find(cli::find::FindArgs),
     /// Run jobs from the database until none remain (SIGINT/SIGTERM: checkpoint and exit 0).
     Work(cli::work::WorkArgs),
     /// Counts per state and protocol, throughput, ETA, failures.
@@ -160,7 +174,13 @@ fn run(args: Args) -> anyhow::Result<()> {
         Command::Prepare(o) => cli::prepare::run(&o),
         Command::Oscillate(o) => cli::oscillate::run(&o),
         Command::Modes(o) => cli::modes::run(&o),
-        Command::Submit { file, db, json } => cli::submit::run(&file, &db, json),
+        Command::Submit { file, db, json, dry_run: true, threads } => {
+            cli::plan::run(&cli::plan::PlanArgs { file, db, threads, json })
+        }
+        Command::Submit { file, db, json, .. } => cli::submit::run(&file, &db, json),
+        Command::Plan(a) => cli::plan::run(&a),
+        Command::Export(a) => cli::export::run(&a),
+        Command::Find(a) => cli::find::run(&a),
         Command::Work(a) => cli::work::run(&a),
         Command::Status { db, campaign, json } => cli::status::run(&db, campaign.as_deref(), json),
         Command::Resume { db, max_crashes } => cli::resume::run(&db, max_crashes),

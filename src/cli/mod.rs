@@ -4,10 +4,13 @@
 pub mod aqs;
 pub mod cancel;
 pub mod db;
+pub mod export;
+pub mod find;
 pub mod inspect;
 pub mod minimize;
 pub mod modes;
 pub mod oscillate;
+pub mod plan;
 pub mod plot;
 pub mod prepare;
 pub mod progress;

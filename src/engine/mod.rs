@@ -8,6 +8,7 @@
 
 pub mod campaign;
 pub mod checkpoint;
+pub mod cost;
 pub mod graph;
 pub mod shard;
 pub mod slurm;

@@ -18,7 +18,7 @@ use super::checkpoint;
 use super::graph::{JobKind, JobParameters};
 use super::store::{Ack, ClaimedJob, Completion, Failure, JobStore, WorkerInfo};
 use crate::io::packing::{read_packing, write_packing, PackingFile, ParameterValue};
-use crate::io::results::{read_results, write_results, ResultFile};
+use crate::io::results::{read_results, write_results, AttemptClock, Provenance, ResultFile};
 use crate::kernel::{Configuration, Interaction};
 use crate::protocol::aqs::AqsState;
 use crate::protocol::prepare::PrepareState;
@@ -152,6 +152,10 @@ pub struct JobContext<'a> {
     pub events: &'a dyn WorkerEvents,
     /// The kernel thread's slot (for progress).
     pub slot: usize,
+    /// Start, wall and CPU time of this attempt (provenance).
+    pub clock: AttemptClock,
+    /// Campaigns listing the job, comma-separated (provenance).
+    pub campaigns: String,
 }
 
 impl JobContext<'_> {
@@ -245,8 +249,14 @@ fn parameters(job: &ClaimedJob) -> Result<JobParameters, JobError> {
         .map_err(|e| JobError { kind: "invalid_parameter", message: format!("stored parameters: {e}"), retryable: false })
 }
 
-fn tag(r: &mut ResultFile, job: &ClaimedJob) {
-    r.text("job_key", &job.key).text("kernel_version", crate::KERNEL_VERSION).number("seed", job.seed as f64);
+/// The provenance attributes of the file a job attempt writes (io::results::Provenance).
+fn job_provenance(ctx: &JobContext) -> Provenance {
+    let j = ctx.job;
+    Provenance::for_job(&j.key, &ctx.campaigns, &j.parameters, j.seed, &hostname(), j.attempts, &ctx.clock)
+}
+
+fn tag(r: &mut ResultFile, ctx: &JobContext) {
+    r.provenance = Some(job_provenance(ctx));
 }
 
 fn read_packing_input(ctx: &JobContext) -> Result<Configuration, JobError> {
@@ -266,7 +276,7 @@ impl JobProtocol for PrepareJob {
             Err(run) => return Ok(run),
         };
         let mut r = ResultFile::new("prepare");
-        tag(&mut r, ctx.job);
+        tag(&mut r, ctx);
         r.number("phi_j", sample.phi_j).number("n", sample.parameters.n as f64);
         let col = |f: fn(&crate::protocol::prepare::PathPoint) -> f64| sample.path.iter().map(f).collect::<Vec<f64>>();
         r.curve("training_phi", col(|q| q.phi))
@@ -308,8 +318,8 @@ impl JobProtocol for PackingJob {
         let observables = Interaction::new(potential).observables(&packing.configuration);
         let mut parameters = BTreeMap::new();
         parameters.insert("protocol".to_string(), ParameterValue::Text("packing".into()));
-        parameters.insert("job_key".to_string(), ParameterValue::Text(ctx.job.key.clone()));
-        parameters.insert("kernel_version".to_string(), ParameterValue::Text(crate::KERNEL_VERSION.into()));
+        // provenance; the seed is the format's own attribute
+        parameters.extend(job_provenance(ctx).attributes().into_iter().filter(|(k, _)| k != "seed"));
         let file = PackingFile {
             configuration: packing.configuration.clone(),
             potential,
@@ -344,7 +354,7 @@ impl JobProtocol for AqsJob {
             Err(run) => return Ok(run),
         };
         let mut r = aqs_record(&res);
-        tag(&mut r, ctx.job);
+        tag(&mut r, ctx);
         write_results(&ctx.result_path, &r).map_err(JobError::io)?;
         let first = res.points.first().map(|q| q.modulus).unwrap_or(f64::NAN);
         Ok(JobRun::Done(vec![
@@ -369,7 +379,7 @@ impl JobProtocol for StepJob {
             Err(run) => return Ok(run),
         };
         let mut r = step_record(&res);
-        tag(&mut r, ctx.job);
+        tag(&mut r, ctx);
         let ex = res.exponents();
         let mut scalars = vec![
             ("g_0".to_string(), res.samples[0].modulus),
@@ -400,7 +410,7 @@ impl JobProtocol for OscillatoryJob {
             Err(run) => return Ok(run),
         };
         let mut r = oscillatory_record(&res);
-        tag(&mut r, ctx.job);
+        tag(&mut r, ctx);
         write_results(&ctx.result_path, &r).map_err(JobError::io)?;
         let mut scalars = vec![
             ("storage_modulus".to_string(), res.storage_modulus),
@@ -430,7 +440,7 @@ impl JobProtocol for ModesJob {
             .map_err(|e| JobError { kind: "kernel", message: e.to_string(), retryable: false })?;
         let mut r = modes_record(&analysis, &step.relaxed, Some(&step), &[], false)
             .map_err(|e| JobError { kind: "kernel", message: e.to_string(), retryable: false })?;
-        tag(&mut r, ctx.job);
+        tag(&mut r, ctx);
         write_results(&ctx.result_path, &r).map_err(JobError::io)?;
         Ok(JobRun::Done(vec![
             ("g_aff".to_string(), analysis.affine_modulus()),
@@ -518,11 +528,11 @@ pub async fn reclaim<S: JobStore>(store: &S, host: &str, max_crashes: i64, me: O
     Ok(n)
 }
 
-fn provenance(job: &ClaimedJob, worker: &str, host: &str, wall: f64) -> String {
+fn provenance(job: &ClaimedJob, worker: &str, host: &str, wall: f64, cpu: f64) -> String {
     let params: serde_json::Value = serde_json::from_str(&job.parameters).unwrap_or(serde_json::Value::Null);
     serde_json::json!({
         "crate_version": env!("CARGO_PKG_VERSION"),
-        "git_commit": option_env!("JAMRHEO_GIT_COMMIT").unwrap_or("unknown"),
+        "git_commit": crate::io::results::build_git_commit(),
         "kernel_version": crate::KERNEL_VERSION,
         "kind": job.kind.as_str(),
         "key": job.key,
@@ -536,6 +546,7 @@ fn provenance(job: &ClaimedJob, worker: &str, host: &str, wall: f64) -> String {
         "worker": worker,
         "pid": std::process::id(),
         "wall_seconds": wall,
+        "cpu_seconds": cpu,
         "attempts": job.attempts,
         "finished_at_ms": super::store::now_ms(),
     })
@@ -649,6 +660,7 @@ pub fn run_worker<S: JobStore>(
                     let abort = Arc::new(AtomicBool::new(false));
                     held.lock().expect("held").insert(job.id, abort.clone());
                     events.started(slot, &job);
+                    let campaigns = handle.block_on(store.job_campaigns(&job.key)).unwrap_or_default().join(",");
                     let ctx = JobContext {
                         job: &job,
                         data_dir: &options.data_dir,
@@ -659,6 +671,8 @@ pub fn run_worker<S: JobStore>(
                         abort: &abort,
                         events: &*events,
                         slot,
+                        clock: AttemptClock::start(),
+                        campaigns,
                     };
                     let t0 = Instant::now();
                     let outcome = run_one(&job, &ctx);
@@ -668,7 +682,7 @@ pub fn run_worker<S: JobStore>(
                             let c = Completion {
                                 scalars,
                                 result_path: result_file(&job.key),
-                                provenance: provenance(&job, &id, &host, wall),
+                                provenance: provenance(&job, &id, &host, wall, ctx.clock.cpu_seconds()),
                                 wall_seconds: wall,
                             };
                             let ack = handle.block_on(store.complete(&id, job.id, &c))?;

@@ -5,6 +5,11 @@
 //! 1D float64 datasets under `/series/` (curves on their grids, e.g. `time`, `g_t`); and
 //! configurations under `/configurations/<name>/` (datasets `positions` `[N, 2]` and `diameters`
 //! `[N]`, attributes `box_length`, `shear_strain`). Written atomically.
+//!
+//! Files written by the engine also carry the [`Provenance`] of the job as root attributes
+//! (what built and ran it, where, when, for how long); they are read back into
+//! [`ResultFile::provenance`], apart from the physics attributes. docs/results-format.md
+//! lists every attribute and dataset.
 
 use super::atomic::replace_atomically;
 use super::packing::ParameterValue;
@@ -38,6 +43,8 @@ pub struct ResultFile {
     pub series: BTreeMap<String, Vec<f64>>,
     /// Named configurations.
     pub configurations: BTreeMap<String, Configuration>,
+    /// Who made the file, when and how (engine jobs; `None` for files without it).
+    pub provenance: Option<Provenance>,
 }
 
 impl ResultFile {
@@ -71,6 +78,225 @@ impl ResultFile {
     }
 }
 
+/// The git commit this binary was built from, `-dirty` appended when the work tree had
+/// uncommitted changes; "unknown" outside a git checkout (build.rs).
+pub fn build_git_commit() -> &'static str {
+    const SHA: Option<&str> = option_env!("VERGEN_GIT_SHA");
+    const DIRTY: Option<&str> = option_env!("VERGEN_GIT_DIRTY");
+    match (SHA, DIRTY) {
+        (Some(sha), Some("true")) if is_hex(sha) => concat_dirty(sha),
+        (Some(sha), _) if is_hex(sha) => sha,
+        _ => "unknown",
+    }
+}
+
+fn is_hex(s: &str) -> bool {
+    !s.is_empty() && s.bytes().all(|b| b.is_ascii_hexdigit())
+}
+
+fn concat_dirty(sha: &'static str) -> &'static str {
+    static DIRTY: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    DIRTY.get_or_init(|| format!("{sha}-dirty")).as_str()
+}
+
+/// The long `--version` text: crate version, git commit (and dirty flag), kernel version.
+pub fn long_version() -> &'static str {
+    static TEXT: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    TEXT.get_or_init(|| {
+        format!(
+            "{}\ngit commit: {}\nkernel version: {}\nresult format: {}",
+            env!("CARGO_PKG_VERSION"),
+            build_git_commit(),
+            crate::KERNEL_VERSION,
+            RESULT_FORMAT_VERSION
+        )
+    })
+}
+
+/// Names of the provenance root attributes, in the order documented.
+pub const PROVENANCE_ATTRIBUTES: [&str; 14] = [
+    "jamrheo_version",
+    "git_commit",
+    "kernel_version",
+    "job_key",
+    "campaign",
+    "campaign_revision",
+    "parameters",
+    "seed",
+    "host",
+    "started_at",
+    "finished_at",
+    "wall_seconds",
+    "cpu_seconds",
+    "attempt",
+];
+
+/// Provenance of one output file: the build, the job, the campaign, the machine and the
+/// attempt that wrote it. `wall_seconds` and `cpu_seconds` are those of the attempt that
+/// finished the job (`attempt` counts claims, this one included); an interrupted and resumed
+/// job spent its earlier attempts' time too (the job store sums the wall time of all).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Provenance {
+    /// Crate version of the writer.
+    pub jamrheo_version: String,
+    /// Git commit of the writer's build (`-dirty` suffix for a modified work tree, or "unknown").
+    pub git_commit: String,
+    /// Kernel version (part of every job key).
+    pub kernel_version: String,
+    /// Job key (hex SHA-256), empty for a file not written by a job.
+    pub job_key: String,
+    /// Campaigns listing the job when it ran, comma-separated (jobs are shared).
+    pub campaign: String,
+    /// Revision of the campaign definition (1 until campaigns keep a history of revisions).
+    pub campaign_revision: i64,
+    /// Canonical JSON of the protocol parameters.
+    pub parameters: String,
+    /// Sample seed.
+    pub seed: u64,
+    /// Host that ran the attempt.
+    pub host: String,
+    /// Start of the attempt, UTC, RFC 3339.
+    pub started_at: String,
+    /// End of the attempt (when the file was written), UTC, RFC 3339.
+    pub finished_at: String,
+    /// Wall time of the attempt (s).
+    pub wall_seconds: f64,
+    /// CPU time of the attempt's kernel thread (s).
+    pub cpu_seconds: f64,
+    /// Which claim of the job this was (1 for a job that was never interrupted).
+    pub attempt: i64,
+}
+
+/// A UTC time as RFC 3339 with seconds (`2026-01-02T03:04:05Z`).
+pub fn utc_timestamp(t: std::time::SystemTime) -> String {
+    humantime::format_rfc3339_seconds(t).to_string()
+}
+
+/// CPU time consumed so far by the calling thread (s), from `CLOCK_THREAD_CPUTIME_ID`.
+pub fn thread_cpu_seconds() -> f64 {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: ts is a valid, writable timespec.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    if rc != 0 {
+        return 0.0;
+    }
+    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
+}
+
+/// The clock of one attempt, started on the kernel thread that runs it (CPU time is that
+/// thread's).
+#[derive(Clone, Debug)]
+pub struct AttemptClock {
+    started: std::time::SystemTime,
+    wall: std::time::Instant,
+    cpu: f64,
+}
+
+impl AttemptClock {
+    /// Starts now, on the calling thread.
+    pub fn start() -> Self {
+        Self { started: std::time::SystemTime::now(), wall: std::time::Instant::now(), cpu: thread_cpu_seconds() }
+    }
+
+    /// When it started.
+    pub fn started(&self) -> std::time::SystemTime {
+        self.started
+    }
+
+    /// Wall seconds since the start.
+    pub fn wall_seconds(&self) -> f64 {
+        self.wall.elapsed().as_secs_f64()
+    }
+
+    /// CPU seconds of the calling thread since the start (call on the starting thread).
+    pub fn cpu_seconds(&self) -> f64 {
+        (thread_cpu_seconds() - self.cpu).max(0.0)
+    }
+}
+
+impl Provenance {
+    /// The provenance of a job attempt timed by `clock`, ending now; build fields from this
+    /// binary.
+    pub fn for_job(job_key: &str, campaign: &str, parameters: &str, seed: u64, host: &str, attempt: i64, clock: &AttemptClock) -> Self {
+        Self {
+            jamrheo_version: env!("CARGO_PKG_VERSION").to_string(),
+            git_commit: build_git_commit().to_string(),
+            kernel_version: crate::KERNEL_VERSION.to_string(),
+            job_key: job_key.to_string(),
+            campaign: campaign.to_string(),
+            campaign_revision: 1,
+            parameters: parameters.to_string(),
+            seed,
+            host: host.to_string(),
+            started_at: utc_timestamp(clock.started()),
+            finished_at: utc_timestamp(std::time::SystemTime::now()),
+            wall_seconds: clock.wall_seconds(),
+            cpu_seconds: clock.cpu_seconds(),
+            attempt,
+        }
+    }
+
+    /// The attributes, by name (numbers as f64, the rest as text). `seed` is a number below
+    /// 2^53 for every campaign seed; larger seeds lose bits here (the job key keeps them).
+    pub fn attributes(&self) -> BTreeMap<String, ParameterValue> {
+        let t = |s: &str| ParameterValue::Text(s.to_string());
+        let n = ParameterValue::Number;
+        [
+            ("jamrheo_version", t(&self.jamrheo_version)),
+            ("git_commit", t(&self.git_commit)),
+            ("kernel_version", t(&self.kernel_version)),
+            ("job_key", t(&self.job_key)),
+            ("campaign", t(&self.campaign)),
+            ("campaign_revision", n(self.campaign_revision as f64)),
+            ("parameters", t(&self.parameters)),
+            ("seed", n(self.seed as f64)),
+            ("host", t(&self.host)),
+            ("started_at", t(&self.started_at)),
+            ("finished_at", t(&self.finished_at)),
+            ("wall_seconds", n(self.wall_seconds)),
+            ("cpu_seconds", n(self.cpu_seconds)),
+            ("attempt", n(self.attempt as f64)),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v))
+        .collect()
+    }
+
+    /// Takes the provenance attributes out of `attributes` when `started_at` is among them
+    /// (a file written with provenance); leaves everything in place otherwise.
+    pub fn take_from(attributes: &mut BTreeMap<String, ParameterValue>) -> Option<Self> {
+        if !attributes.contains_key("started_at") {
+            return None;
+        }
+        let mut take = |k: &str| attributes.remove(k);
+        let text = |v: Option<ParameterValue>| match v {
+            Some(ParameterValue::Text(s)) => s,
+            Some(ParameterValue::Number(x)) => x.to_string(),
+            None => String::new(),
+        };
+        let num = |v: Option<ParameterValue>| match v {
+            Some(ParameterValue::Number(x)) => x,
+            _ => f64::NAN,
+        };
+        Some(Self {
+            jamrheo_version: text(take("jamrheo_version")),
+            git_commit: text(take("git_commit")),
+            kernel_version: text(take("kernel_version")),
+            job_key: text(take("job_key")),
+            campaign: text(take("campaign")),
+            campaign_revision: num(take("campaign_revision")) as i64,
+            parameters: text(take("parameters")),
+            seed: num(take("seed")) as u64,
+            host: text(take("host")),
+            started_at: text(take("started_at")),
+            finished_at: text(take("finished_at")),
+            wall_seconds: num(take("wall_seconds")),
+            cpu_seconds: num(take("cpu_seconds")),
+            attempt: num(take("attempt")) as i64,
+        })
+    }
+}
+
 fn attr<T: hdf5::H5Type>(loc: &hdf5::Location, name: &str, v: &T) -> hdf5::Result<()> {
     loc.new_attr::<T>().shape(()).create(name)?.write_scalar(v)
 }
@@ -80,7 +306,8 @@ fn write_contents(tmp: &Path, r: &ResultFile) -> hdf5::Result<()> {
     attr(&file, "format_version", &RESULT_FORMAT_VERSION)?;
     let kind: VarLenUnicode = r.kind.parse().map_err(|e| hdf5::Error::from(format!("kind: {e}")))?;
     attr(&file, "kind", &kind)?;
-    for (k, v) in &r.attributes {
+    let provenance = r.provenance.as_ref().map(Provenance::attributes).unwrap_or_default();
+    for (k, v) in r.attributes.iter().chain(provenance.iter()) {
         match v {
             ParameterValue::Number(x) => attr(&file, k, x)?,
             ParameterValue::Text(s) => {
@@ -133,6 +360,7 @@ pub fn read_results(path: &Path) -> Result<ResultFile, ResultFileError> {
             out.text(&name, s.as_str());
         }
     }
+    out.provenance = Provenance::take_from(&mut out.attributes);
     let series = file.group("series").map_err(err)?;
     for name in series.member_names().map_err(err)? {
         let v = series.dataset(&name).and_then(|d| d.read_raw::<f64>()).map_err(err)?;
@@ -167,5 +395,47 @@ mod tests {
         write_results(&p, &r).unwrap();
         assert_eq!(read_results(&p).unwrap(), r);
         assert!(read_results(&dir.path().join("none.h5")).is_err());
+    }
+
+    #[test]
+    fn provenance_round_trips_apart_from_the_physics_attributes() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("r.h5");
+        let clock = AttemptClock::start();
+        let mut r = ResultFile::new("aqs");
+        r.number("gamma_max", 0.1);
+        r.provenance = Some(Provenance::for_job("ab12", "c1,c2", r#"{"n":32}"#, 7, "node1", 2, &clock));
+        write_results(&p, &r).unwrap();
+        let back = read_results(&p).unwrap();
+        assert_eq!(back, r);
+        assert_eq!(back.attributes.len(), 1, "physics attributes only: {:?}", back.attributes);
+        let prov = back.provenance.unwrap();
+        assert_eq!((prov.seed, prov.attempt, prov.campaign_revision), (7, 2, 1));
+        assert!(prov.started_at.ends_with('Z') && prov.started_at.len() == 20, "{}", prov.started_at);
+        assert!(prov.finished_at >= prov.started_at);
+        assert!(prov.wall_seconds >= 0.0 && prov.cpu_seconds >= 0.0);
+        assert_eq!(prov.kernel_version, crate::KERNEL_VERSION);
+    }
+
+    #[test]
+    fn the_build_records_its_git_commit() {
+        // built inside the repository's checkout: a 40-digit hex commit, maybe "-dirty"
+        let c = build_git_commit();
+        let sha = c.strip_suffix("-dirty").unwrap_or(c);
+        assert_eq!(sha.len(), 40, "{c}");
+        assert!(is_hex(sha), "{c}");
+        assert!(long_version().contains(c));
+    }
+
+    #[test]
+    fn thread_cpu_time_counts_work_on_this_thread() {
+        let clock = AttemptClock::start();
+        let mut x = 0u64;
+        for i in 0..20_000_000u64 {
+            x = x.wrapping_mul(6364136223846793005).wrapping_add(i);
+        }
+        std::hint::black_box(x);
+        assert!(clock.cpu_seconds() > 0.0);
+        assert!(clock.cpu_seconds() <= clock.wall_seconds() + 1e-3);
     }
 }

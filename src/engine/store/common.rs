@@ -873,7 +873,114 @@ impl JobStore for $store {
     async fn checkpoint_wal(&self) -> Result<(), StoreError> {
         self.fold_wal().await
     }
+
+    async fn job_campaigns(&self, key: &str) -> Result<Vec<String>, StoreError> {
+        let rows = sqlx::query(
+            "SELECT c.name FROM campaign_jobs cj JOIN campaigns c ON c.id = cj.campaign_id WHERE cj.job_key = $1 ORDER BY c.name",
+        )
+        .bind(key)
+        .fetch_all(&self.reader)
+        .await?;
+        Ok(rows.iter().map(|r| r.get(0)).collect())
+    }
 }
     };
 }
 pub(crate) use shared_store;
+
+/// Read-only queries of `plan`, `export` and `find` for a backend `$store` (never write).
+macro_rules! shared_reads {
+    ($store:ident) => {
+impl $store {
+    /// Every job with its measured times and the campaigns listing it (what `plan` compares a
+    /// campaign's expansion with, and fits its cost model to).
+    pub async fn job_summaries(&self) -> Result<Vec<JobSummary>, StoreError> {
+        let jobs = sqlx::query(
+            "SELECT key, kind, state, parameters, wall_seconds, provenance, dphi FROM jobs ORDER BY id",
+        )
+        .fetch_all(&self.reader)
+        .await?;
+        let links = sqlx::query(
+            "SELECT cj.job_key, c.name FROM campaign_jobs cj JOIN campaigns c ON c.id = cj.campaign_id ORDER BY c.name",
+        )
+        .fetch_all(&self.reader)
+        .await?;
+        let mut campaigns: HashMap<String, Vec<String>> = HashMap::new();
+        for r in &links {
+            campaigns.entry(r.get(0)).or_default().push(r.get(1));
+        }
+        let deps = sqlx::query("SELECT job_key, dep_key FROM job_deps ORDER BY job_key, dep_key").fetch_all(&self.reader).await?;
+        let mut inputs: HashMap<String, Vec<String>> = HashMap::new();
+        for r in &deps {
+            inputs.entry(r.get(0)).or_default().push(r.get(1));
+        }
+        jobs.iter()
+            .map(|r| {
+                let key: String = r.get(0);
+                let provenance: Option<String> = r.get(5);
+                let cpu_seconds = provenance
+                    .and_then(|p| serde_json::from_str::<serde_json::Value>(&p).ok())
+                    .and_then(|v| v.get("cpu_seconds").and_then(|c| c.as_f64()));
+                Ok(JobSummary {
+                    kind: kind_of(r.get::<&str, _>(1))?,
+                    state: r.get(2),
+                    parameters: r.get(3),
+                    wall_seconds: r.get(4),
+                    cpu_seconds,
+                    dphi: r.get(6),
+                    campaigns: campaigns.remove(&key).unwrap_or_default(),
+                    inputs: inputs.remove(&key).unwrap_or_default(),
+                    key,
+                })
+            })
+            .collect()
+    }
+
+    /// Every job of `campaign` with its key, state, result file and scalars (the export).
+    pub async fn campaign_export(&self, campaign: &str) -> Result<Vec<(String, JobRecord)>, StoreError> {
+        self.campaign_exists(campaign).await?;
+        let jobs = sqlx::query(
+            "SELECT j.id, j.key, j.kind, j.seed, j.dphi, j.gamma, j.omega, j.state, j.result_path              FROM campaign_jobs cj JOIN campaigns c ON c.id = cj.campaign_id JOIN jobs j ON j.key = cj.job_key              WHERE c.name = $1 ORDER BY j.id",
+        )
+        .bind(campaign)
+        .fetch_all(&self.reader)
+        .await?;
+        let results = sqlx::query(
+            "SELECT r.job_id, r.name, r.value FROM results r JOIN jobs j ON j.id = r.job_id              JOIN campaign_jobs cj ON cj.job_key = j.key JOIN campaigns c ON c.id = cj.campaign_id WHERE c.name = $1",
+        )
+        .bind(campaign)
+        .fetch_all(&self.reader)
+        .await?;
+        let mut scalars: HashMap<i64, BTreeMap<String, f64>> = HashMap::new();
+        for r in &results {
+            scalars.entry(r.get(0)).or_default().insert(r.get(1), r.get(2));
+        }
+        jobs.iter()
+            .map(|r| {
+                let id: i64 = r.get(0);
+                Ok((
+                    r.get(1),
+                    JobRecord {
+                        kind: kind_of(r.get::<&str, _>(2))?,
+                        seed: r.get::<i64, _>(3) as u64,
+                        dphi: r.get(4),
+                        gamma: r.get(5),
+                        omega: r.get(6),
+                        state: r.get(7),
+                        result_path: r.get(8),
+                        scalars: scalars.remove(&id).unwrap_or_default(),
+                    },
+                ))
+            })
+            .collect()
+    }
+
+    /// Names of every campaign.
+    pub async fn campaign_names(&self) -> Result<Vec<String>, StoreError> {
+        let rows = sqlx::query("SELECT name FROM campaigns ORDER BY name").fetch_all(&self.reader).await?;
+        Ok(rows.iter().map(|r| r.get(0)).collect())
+    }
+}
+    };
+}
+pub(crate) use shared_reads;

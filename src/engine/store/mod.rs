@@ -215,6 +215,8 @@ pub trait JobStore: Send + Sync + 'static {
     fn campaign_results(&self, campaign: &str) -> impl Future<Output = Result<Vec<ResultRow>, StoreError>> + Send;
     /// Folds the WAL back into the database (passive: never blocks readers or writers).
     fn checkpoint_wal(&self) -> impl Future<Output = Result<(), StoreError>> + Send;
+    /// Names of the campaigns listing job `key` (the provenance of its files).
+    fn job_campaigns(&self, key: &str) -> impl Future<Output = Result<Vec<String>, StoreError>> + Send;
 }
 
 /// Milliseconds since the Unix epoch.
@@ -610,5 +612,54 @@ impl JobStore for Store {
     }
     async fn checkpoint_wal(&self) -> Result<(), StoreError> {
         both!(self, s => s.checkpoint_wal().await)
+    }
+    async fn job_campaigns(&self, key: &str) -> Result<Vec<String>, StoreError> {
+        both!(self, s => s.job_campaigns(key).await)
+    }
+}
+
+/// A job as `plan` sees it: its state, parameters, measured times and campaigns.
+#[derive(Clone, Debug, PartialEq)]
+pub struct JobSummary {
+    pub key: String,
+    pub kind: JobKind,
+    /// One of [`STATES`].
+    pub state: String,
+    /// Canonical JSON of the parameters.
+    pub parameters: String,
+    /// Compute wall time summed over attempts (s).
+    pub wall_seconds: f64,
+    /// CPU time of the finishing attempt (s), where the provenance records it.
+    pub cpu_seconds: Option<f64>,
+    /// Offset `δφ` (all kinds but prepare).
+    pub dphi: Option<f64>,
+    /// Names of the campaigns listing it.
+    pub campaigns: Vec<String>,
+    /// Keys of its inputs.
+    pub inputs: Vec<String>,
+}
+
+impl Store {
+    /// Opens an existing store without writing to it: an SQLite file read-only (no creation,
+    /// no migration), a PostgreSQL server as usual. `Ok(None)` when the SQLite file does not
+    /// exist.
+    pub async fn open_read_only(db: &str) -> Result<Option<Store>, StoreError> {
+        match Location::parse(db) {
+            Location::Postgres(url) => Ok(Some(Store::Postgres(postgres::PgStore::open(&url).await?))),
+            Location::Sqlite(path) if !path.exists() => Ok(None),
+            Location::Sqlite(path) => Ok(Some(Store::Sqlite(sqlite::SqliteStore::open_read_only(&path).await?))),
+        }
+    }
+    /// Every job with its measured times and campaigns.
+    pub async fn job_summaries(&self) -> Result<Vec<JobSummary>, StoreError> {
+        both!(self, s => s.job_summaries().await)
+    }
+    /// Every job of `campaign` with its key.
+    pub async fn campaign_export(&self, campaign: &str) -> Result<Vec<(String, JobRecord)>, StoreError> {
+        both!(self, s => s.campaign_export(campaign).await)
+    }
+    /// Names of every campaign.
+    pub async fn campaign_names(&self) -> Result<Vec<String>, StoreError> {
+        both!(self, s => s.campaign_names().await)
     }
 }

@@ -141,3 +141,5 @@ mod tests {
         assert_eq!(redact("postgresql:///db?host=/tmp"), "postgresql:///db?host=/tmp");
     }
 }
+
+shared_reads!(PgStore);

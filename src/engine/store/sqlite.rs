@@ -184,3 +184,14 @@ mod tests {
     }
 }
 
+
+shared_reads!(SqliteStore);
+
+impl SqliteStore {
+    /// Opens an existing database read-only: no creation, no migration, no write.
+    pub async fn open_read_only(path: &Path) -> Result<Self, StoreError> {
+        let options = SqliteConnectOptions::new().filename(path).busy_timeout(BUSY_TIMEOUT).read_only(true);
+        let reader = SqlitePoolOptions::new().max_connections(1).connect_with(options).await?;
+        Ok(Self { writer: reader.clone(), reader, path: path.to_path_buf() })
+    }
+}

@@ -1,0 +1,49 @@
+//! `jamrheo find --campaign C [--protocol P] [--where dphi=…,omega=…,gamma=…,seed=…]`: the
+//! parameters → file lookup. Prints the result-file path (under the data directory) of every
+//! succeeded job of the campaign that matches, one per line, in job order. Reads the store
+//! read-only.
+
+use super::db::DbArgs;
+use super::query;
+use anyhow::{bail, Context, Result};
+use jamrheo::engine::store::Store;
+
+/// `jamrheo find` flags.
+#[derive(clap::Args, Clone, Debug)]
+pub struct FindArgs {
+    #[command(flatten)]
+    pub db: DbArgs,
+    /// The campaign.
+    #[arg(long)]
+    pub campaign: String,
+    /// Only this protocol (prepare, packing, aqs, oscillatory, step, modes).
+    #[arg(long)]
+    pub protocol: Option<String>,
+    /// Filters, e.g. dphi=1e-4,omega=1e-2 (fields: dphi, gamma, omega, seed).
+    #[arg(long = "where")]
+    pub filter: Option<String>,
+}
+
+/// Opens the store read-only, or fails when it does not exist.
+pub fn open_existing(rt: &tokio::runtime::Runtime, db: &DbArgs) -> Result<Store> {
+    match rt.block_on(Store::open_read_only(&db.db)).with_context(|| format!("opening {}", db.display()))? {
+        Some(s) => Ok(s),
+        None => bail!("{}: no such database (--db or JAMRHEO_DB)", db.display()),
+    }
+}
+
+/// `jamrheo find`.
+pub fn run(a: &FindArgs) -> Result<()> {
+    let f = query::filter(a.protocol.as_deref(), a.filter.as_deref())?;
+    let data = a.db.data_dir()?;
+    let rt = super::db::runtime()?;
+    let store = open_existing(&rt, &a.db)?;
+    let jobs = rt.block_on(store.campaign_jobs(&a.campaign, &f));
+    rt.block_on(store.close());
+    for j in jobs? {
+        if let (true, Some(p)) = (j.state == "succeeded", j.result_path) {
+            println!("{}", data.join(p).display());
+        }
+    }
+    Ok(())
+}

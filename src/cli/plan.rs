@@ -1,0 +1,246 @@
+//! `jamrheo plan FILE [--threads K] [--json]` (and `submit --dry-run`): what a campaign
+//! would cost before it is submitted. Validates the file, expands its job graph, compares it
+//! with the job store (opened read-only; a database that does not exist is not created) and
+//! prints per protocol the jobs of the expansion, those already done, those shared with other
+//! campaigns and those new; the estimated core-hours, the wall time on K kernel threads and
+//! the memory per job, from `engine::cost` (coefficients fitted to the store's measured job
+//! times where it has enough, else the built-in calibration). Writes nothing.
+
+use super::db::{self, DbArgs};
+use anyhow::{bail, Context, Result};
+use jamrheo::engine::campaign;
+use jamrheo::engine::cost::{self, CostModel, Measured, Source};
+use jamrheo::engine::graph::{self, JobKind, JobParameters};
+use jamrheo::engine::store::{JobSummary, Store};
+use serde::Serialize;
+use std::collections::{BTreeMap, HashMap};
+use std::path::Path;
+
+/// `jamrheo plan` flags.
+#[derive(clap::Args, Clone, Debug)]
+pub struct PlanArgs {
+    /// Campaign file (TOML, version = 1; see campaigns/).
+    pub file: std::path::PathBuf,
+    #[command(flatten)]
+    pub db: DbArgs,
+    /// Kernel threads the campaign would run on (1 … 1024; default: the number of cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Print JSON {"campaign", "threads", "protocols": {...}, "total": {...}}.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// One protocol's line of the plan.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct ProtocolPlan {
+    /// Jobs of the expansion.
+    pub jobs: usize,
+    /// Already succeeded in the store.
+    pub done: usize,
+    /// In the store and listed by another campaign too.
+    pub shared: usize,
+    /// Not in the store.
+    pub new: usize,
+    /// Not yet succeeded (what would run).
+    pub to_run: usize,
+    /// Estimated CPU seconds of the jobs to run.
+    pub cpu_seconds: f64,
+    /// The same in core-hours.
+    pub core_hours: f64,
+    /// Largest estimated memory of one job (bytes).
+    pub memory_bytes_per_job: f64,
+    /// CPU seconds per unit of work of the cost model.
+    pub seconds_per_work: f64,
+    /// Where the coefficient comes from.
+    pub source: Source,
+}
+
+/// A campaign's plan.
+#[derive(Clone, Debug, Serialize)]
+pub struct Plan {
+    pub campaign: String,
+    /// The database compared with (none when it does not exist).
+    pub database: Option<String>,
+    pub threads: usize,
+    pub protocols: BTreeMap<String, ProtocolPlan>,
+    pub total: ProtocolPlan,
+    /// Estimated wall time on `threads` kernel threads (s).
+    pub wall_seconds: f64,
+}
+
+/// Measured jobs of the store for the fit: CPU seconds from the provenance where recorded,
+/// else the summed wall time.
+pub fn measurements(jobs: &[JobSummary]) -> Vec<Measured> {
+    let parsed: Vec<(&JobSummary, Option<JobParameters>)> =
+        jobs.iter().map(|j| (j, JobParameters::from_json(j.kind, &j.parameters).ok())).collect();
+    let n = cost::particle_counts(
+        parsed.iter().filter_map(|(j, p)| p.as_ref().map(|p| (j.key.as_str(), p, j.inputs.as_slice()))),
+    );
+    parsed
+        .iter()
+        .filter(|(j, _)| j.state == "succeeded")
+        .filter_map(|(j, p)| {
+            let p = p.as_ref()?;
+            let nj = *n.get(&j.key)?;
+            let w = cost::work(p, nj, j.dphi);
+            Some(Measured { kind: j.kind, work: w, seconds: j.cpu_seconds.unwrap_or(j.wall_seconds) })
+        })
+        .collect()
+}
+
+/// Builds the plan of `file` against the store at `db` (read-only; absent is fine).
+pub fn plan(file: &Path, db_args: &DbArgs, threads: usize) -> Result<Plan> {
+    let c = campaign::load(file)?;
+    let jobs = graph::expand(&c);
+    let (summaries, database) = {
+        let rt = db::runtime()?;
+        let store: Option<Store> = rt
+            .block_on(Store::open_read_only(&db_args.db))
+            .with_context(|| format!("opening {} read-only", db_args.display()))?;
+        match store {
+            Some(s) => {
+                let v = rt.block_on(s.job_summaries())?;
+                rt.block_on(s.close());
+                (v, Some(db_args.display()))
+            }
+            None => (Vec::new(), None),
+        }
+    };
+    let model = CostModel::fit(&measurements(&summaries));
+    let by_key: HashMap<&str, &JobSummary> = summaries.iter().map(|j| (j.key.as_str(), j)).collect();
+    let estimates = cost::estimate(&jobs, &model);
+    let mut protocols: BTreeMap<String, ProtocolPlan> = BTreeMap::new();
+    let mut todo: HashMap<String, f64> = HashMap::new();
+    for j in &jobs {
+        let coefficient = &model.coefficients[&j.kind];
+        let p = protocols.entry(j.kind.as_str().to_string()).or_insert_with(|| ProtocolPlan {
+            seconds_per_work: coefficient.seconds_per_work,
+            source: coefficient.source.clone(),
+            ..ProtocolPlan::default()
+        });
+        let (seconds, memory) = estimates[&j.key];
+        p.jobs += 1;
+        p.memory_bytes_per_job = p.memory_bytes_per_job.max(memory);
+        match by_key.get(j.key.as_str()) {
+            None => p.new += 1,
+            Some(s) => {
+                if s.campaigns.iter().any(|n| n != &c.name) {
+                    p.shared += 1;
+                }
+                if s.state == "succeeded" {
+                    p.done += 1;
+                    continue;
+                }
+            }
+        }
+        p.to_run += 1;
+        p.cpu_seconds += seconds;
+        todo.insert(j.key.clone(), seconds);
+    }
+    let mut total = ProtocolPlan::default();
+    for p in protocols.values_mut() {
+        p.core_hours = p.cpu_seconds / 3600.0;
+        total.jobs += p.jobs;
+        total.done += p.done;
+        total.shared += p.shared;
+        total.new += p.new;
+        total.to_run += p.to_run;
+        total.cpu_seconds += p.cpu_seconds;
+        total.memory_bytes_per_job = total.memory_bytes_per_job.max(p.memory_bytes_per_job);
+    }
+    total.core_hours = total.cpu_seconds / 3600.0;
+    total.seconds_per_work = f64::NAN;
+    Ok(Plan {
+        campaign: c.name.clone(),
+        database,
+        threads,
+        wall_seconds: cost::wall_seconds(&jobs, &todo, threads),
+        protocols,
+        total,
+    })
+}
+
+/// `1 h 23 min`, `4 min 5 s`, `12 s`.
+pub fn duration(seconds: f64) -> String {
+    let s = seconds.max(0.0);
+    if s >= 86400.0 * 2.0 {
+        format!("{:.1} days", s / 86400.0)
+    } else if s >= 3600.0 {
+        format!("{} h {:02} min", (s / 3600.0) as u64, ((s % 3600.0) / 60.0) as u64)
+    } else if s >= 60.0 {
+        format!("{} min {:02} s", (s / 60.0) as u64, (s % 60.0) as u64)
+    } else {
+        format!("{s:.1} s")
+    }
+}
+
+fn mib(bytes: f64) -> String {
+    let m = bytes / (1024.0 * 1024.0);
+    if m >= 1024.0 {
+        format!("{:.1} GiB", m / 1024.0)
+    } else {
+        format!("{m:.0} MiB")
+    }
+}
+
+/// The plan as text, one line per protocol (what the campaign files carry as a comment).
+pub fn render(plan: &Plan) -> String {
+    let mut out = String::new();
+    out.push_str(&format!(
+        "campaign {}: {} jobs, {} done, {} shared with other campaigns, {} new ({})\n",
+        plan.campaign,
+        plan.total.jobs,
+        plan.total.done,
+        plan.total.shared,
+        plan.total.new,
+        plan.database.as_deref().map(|d| format!("database {d}")).unwrap_or_else(|| "no database yet".into())
+    ));
+    out.push_str(&format!(
+        "{:<12} {:>6} {:>6} {:>6} {:>6} {:>10} {:>9}  cost model\n",
+        "protocol", "jobs", "done", "shared", "new", "core-h", "mem/job"
+    ));
+    let order: Vec<&str> = JobKind::ALL.iter().map(|k| k.as_str()).collect();
+    for k in order {
+        let Some(p) = plan.protocols.get(k) else { continue };
+        let source = match p.source {
+            Source::Fitted { jobs } => format!("fitted to {jobs} jobs"),
+            Source::BuiltIn => "built-in".to_string(),
+        };
+        out.push_str(&format!(
+            "{:<12} {:>6} {:>6} {:>6} {:>6} {:>10.3} {:>9}  {:.3e} s/work ({source})\n",
+            k,
+            p.jobs,
+            p.done,
+            p.shared,
+            p.new,
+            p.core_hours,
+            mib(p.memory_bytes_per_job),
+            p.seconds_per_work
+        ));
+    }
+    out.push_str(&format!(
+        "total: {:.3} core-hours for {} jobs to run; wall ≈ {} on {} thread{}\n",
+        plan.total.core_hours,
+        plan.total.to_run,
+        duration(plan.wall_seconds),
+        plan.threads,
+        if plan.threads == 1 { "" } else { "s" }
+    ));
+    out
+}
+
+/// `jamrheo plan`.
+pub fn run(a: &PlanArgs) -> Result<()> {
+    let threads = a.threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+    if !(1..=1024).contains(&threads) {
+        bail!("--threads = {threads} is out of range (allowed: 1 … 1024)");
+    }
+    let p = plan(&a.file, &a.db, threads)?;
+    if a.json {
+        println!("{}", serde_json::to_string(&p)?);
+    } else {
+        print!("{}", render(&p));
+    }
+    Ok(())
+}

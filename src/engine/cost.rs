@@ -1,0 +1,293 @@
+//! Cost model of jobs: what `jamrheo plan` (and `submit --dry-run`) estimates before anything
+//! runs. Each protocol has a *work measure* `w` computed from a job's parameters and its `N`
+//! alone, and the CPU time of a job is modelled as `t = c · w` with one coefficient `c` per
+//! protocol (seconds per unit of work):
+//!
+//! | protocol | work measure `w` |
+//! | --- | --- |
+//! | prepare | `N^a` (`a` = [`PREPARE_EXPONENT`]; the training's minimisations and their FIRE iterations both grow with `N`) |
+//! | packing | `N^a · s`, `s` the steps of the offset walk from `φJ` to `φJ + δφ` (its schedule) |
+//! | aqs | `N^a · p`, `p` the strain points (one FIRE minimisation each) |
+//! | step | `N · min(t_max, τ_δφ)/Δt`: Euler steps, bounded by the relaxation time `τ_δφ` = [`STEP_RELAXATION`]` · N/|δφ|` (the run stops once the mean force is below its tolerance) |
+//! | oscillatory | `N · M · min(cycles_max, C)` Euler steps (`M` steps per cycle, `C` = [`TYPICAL_CYCLES`] cycles to the stationary state), plus the quasi-static reference `N^a · p(γ0)` when it is on |
+//! | modes | `(2N)³`: the dense eigendecomposition of the Hessian dominates |
+//!
+//! The coefficients are fitted to the CPU times recorded in the job store (the provenance of
+//! each succeeded job; its wall time where no CPU time was recorded) when at least
+//! [`MIN_FIT_JOBS`] jobs of that protocol succeeded, as `c = Σ t / Σ w` (the ratio estimator:
+//! unbiased for a proportional model, dominated by the large jobs whose cost matters). Else
+//! the built-in calibration [`CALIBRATION`], measured on this kernel (docs/engine.md says
+//! where and when). Memory per job is a formula per protocol ([`memory_bytes`]).
+
+use super::graph::{JobKind, JobParameters, JobSpec};
+use crate::protocol::prepare::OffsetSchedule;
+use serde::Serialize;
+use std::collections::{BTreeMap, HashMap};
+
+/// Exponent `a` of `N` in the FIRE-based work measures (prepare, packing, aqs): the CPU time
+/// of a minimisation grows like `N` per iteration times iterations growing like `N^{a−1}`.
+pub const PREPARE_EXPONENT: f64 = 1.5;
+
+/// `τ_δφ · |δφ| / N` (units `t0`): the time after which a step-strain run has relaxed to its
+/// force tolerance (1e-14), times `|δφ|/N`: the relaxation time diverges as `δφ⁻¹` at jamming
+/// and grows with the system (the slowest mode softens). Mean over seeds at N = 64 and 128,
+/// δφ = 1e-2, γ = 1e-3 (docs/engine.md); single runs scatter by a factor 3 around it.
+pub const STEP_RELAXATION: f64 = 8.0;
+
+/// Cycles an oscillatory run typically takes to its stationary state (bounded by the cap):
+/// 26–45 measured at N = 64, 128, ω = 0.1, 1, γ0 = 1e-4 (docs/engine.md).
+pub const TYPICAL_CYCLES: f64 = 35.0;
+
+/// Succeeded jobs of a protocol needed before its coefficient is fitted to the store.
+pub const MIN_FIT_JOBS: usize = 3;
+
+/// Built-in seconds of CPU per unit of work, by protocol (docs/engine.md, "Cost model").
+pub const CALIBRATION: [(JobKind, f64); 6] = [
+    (JobKind::Prepare, 1.8e-2),
+    (JobKind::Packing, 8.0e-6),
+    (JobKind::Aqs, 8.0e-6),
+    (JobKind::Step, 2.5e-8),
+    (JobKind::Oscillatory, 3.0e-8),
+    (JobKind::Modes, 2.0e-10),
+];
+
+/// The built-in coefficient of `kind`.
+pub fn built_in(kind: JobKind) -> f64 {
+    CALIBRATION.iter().find(|(k, _)| *k == kind).map(|(_, c)| *c).expect("every kind is calibrated")
+}
+
+/// Steps of the offset walk from `φJ` to `φJ + δφ` under `schedule`.
+pub fn offset_walk_steps(schedule: &OffsetSchedule, dphi: f64) -> f64 {
+    let target = dphi.abs();
+    let mut offset = 0.0f64;
+    let mut steps = 0u64;
+    while offset < target && steps < 1_000_000 {
+        let step = (schedule.relative_step * offset).clamp(schedule.min_step, schedule.max_step);
+        offset += step.max(1e-300);
+        steps += 1;
+    }
+    steps.max(1) as f64
+}
+
+/// Strain points of a quasi-static shear up to `gamma_max` with the rest of `p`.
+fn aqs_points(p: &crate::protocol::aqs::AqsParameters) -> f64 {
+    p.strains().len().max(1) as f64
+}
+
+/// The work measure `w` of a job of `N` particles (module table). `dphi` is the job's offset.
+pub fn work(parameters: &JobParameters, n: usize, dphi: Option<f64>) -> f64 {
+    let nf = n.max(1) as f64;
+    let fire = nf.powf(PREPARE_EXPONENT);
+    match parameters {
+        JobParameters::Prepare(_) => fire,
+        JobParameters::Packing(p) => {
+            let d = dphi.or_else(|| p.dphi.first().copied()).unwrap_or(0.0);
+            fire * offset_walk_steps(&p.schedule, d)
+        }
+        JobParameters::Aqs(p) => fire * aqs_points(p),
+        JobParameters::Step(p) => {
+            let tau = dphi.filter(|d| *d != 0.0).map(|d| STEP_RELAXATION * nf / d.abs()).unwrap_or(f64::INFINITY);
+            nf * (p.t_max.min(tau) / p.dt).max(1.0)
+        }
+        JobParameters::Oscillatory(p) => {
+            let cycles = (p.max_cycles as f64).min(TYPICAL_CYCLES.max(p.averaging_cycles as f64 + 1.0));
+            let mut w = nf * p.steps_per_cycle as f64 * cycles;
+            if p.quasi_static_reference {
+                let aqs = crate::protocol::aqs::AqsParameters { gamma_max: p.amplitude, ..Default::default() };
+                // the reference's FIRE work, in Euler-step units (ratio of the built-in coefficients)
+                w += fire * aqs_points(&aqs) * built_in(JobKind::Aqs) / built_in(JobKind::Oscillatory);
+            }
+            w
+        }
+        JobParameters::Modes(_) => (2.0 * nf).powi(3),
+    }
+}
+
+/// Memory a job needs (bytes): the process, configuration, neighbour lists and recorded
+/// series (16 MiB + 1 KiB per particle), plus for modes the dense `2N × 2N` Hessian, its
+/// eigenvectors and the eigensolver's scratch (5 matrices of f64). Measured max RSS at
+/// N = 1156: 17–18 MB, modes 207 MB (docs/benchmarks.md).
+pub fn memory_bytes(kind: JobKind, n: usize) -> f64 {
+    let base = 16.0 * 1024.0 * 1024.0 + 1024.0 * n as f64;
+    match kind {
+        JobKind::Modes => base + 5.0 * (2.0 * n as f64).powi(2) * 8.0,
+        _ => base,
+    }
+}
+
+/// A measured job: its work measure and CPU seconds.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Measured {
+    pub kind: JobKind,
+    pub work: f64,
+    pub seconds: f64,
+}
+
+/// Where a coefficient comes from.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Source {
+    /// Fitted to this many succeeded jobs of the store.
+    Fitted { jobs: usize },
+    /// The built-in calibration.
+    #[default]
+    BuiltIn,
+}
+
+/// The coefficient of one protocol.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Coefficient {
+    /// Seconds of CPU per unit of work.
+    pub seconds_per_work: f64,
+    pub source: Source,
+}
+
+/// Coefficients for every protocol.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct CostModel {
+    pub coefficients: BTreeMap<JobKind, Coefficient>,
+}
+
+impl CostModel {
+    /// The built-in calibration alone.
+    pub fn built_in() -> Self {
+        Self::fit(&[])
+    }
+
+    /// Fits `c = Σ t / Σ w` per protocol with at least [`MIN_FIT_JOBS`] measurements (finite,
+    /// positive work and time); the built-in value for the others.
+    pub fn fit(measured: &[Measured]) -> Self {
+        let mut sums: HashMap<JobKind, (usize, f64, f64)> = HashMap::new();
+        for m in measured.iter().filter(|m| m.work.is_finite() && m.work > 0.0 && m.seconds.is_finite() && m.seconds > 0.0) {
+            let e = sums.entry(m.kind).or_default();
+            e.0 += 1;
+            e.1 += m.seconds;
+            e.2 += m.work;
+        }
+        let coefficients = JobKind::ALL
+            .into_iter()
+            .map(|k| {
+                let c = match sums.get(&k) {
+                    Some(&(jobs, t, w)) if jobs >= MIN_FIT_JOBS => Coefficient { seconds_per_work: t / w, source: Source::Fitted { jobs } },
+                    _ => Coefficient { seconds_per_work: built_in(k), source: Source::BuiltIn },
+                };
+                (k, c)
+            })
+            .collect();
+        Self { coefficients }
+    }
+
+    /// Estimated CPU seconds of a job with work measure `w`.
+    pub fn seconds(&self, kind: JobKind, w: f64) -> f64 {
+        self.coefficients[&kind].seconds_per_work * w
+    }
+}
+
+/// `N` of every job of a graph (from the prepare/packing parameters up its inputs), by key.
+/// Jobs are listed inputs first (as [`super::graph::expand`] and the store list them).
+pub fn particle_counts<'a>(jobs: impl IntoIterator<Item = (&'a str, &'a JobParameters, &'a [String])>) -> HashMap<String, usize> {
+    let mut n: HashMap<String, usize> = HashMap::new();
+    for (key, p, inputs) in jobs {
+        let own = match p {
+            JobParameters::Prepare(p) | JobParameters::Packing(p) => Some(p.n),
+            _ => inputs.iter().find_map(|i| n.get(i).copied()),
+        };
+        if let Some(v) = own {
+            n.insert(key.to_string(), v);
+        }
+    }
+    n
+}
+
+/// Estimated CPU seconds and memory of each job of `jobs` (by key), with `model`.
+pub fn estimate(jobs: &[JobSpec], model: &CostModel) -> HashMap<String, (f64, f64)> {
+    let parsed: Vec<(&JobSpec, Option<JobParameters>)> =
+        jobs.iter().map(|j| (j, JobParameters::from_json(j.kind, &j.parameters).ok())).collect();
+    let n = particle_counts(parsed.iter().filter_map(|(j, p)| p.as_ref().map(|p| (j.key.as_str(), p, j.inputs.as_slice()))));
+    parsed
+        .iter()
+        .map(|(j, p)| {
+            let nj = n.get(&j.key).copied().unwrap_or(0);
+            let w = p.as_ref().map(|p| work(p, nj, j.dphi)).unwrap_or(0.0);
+            (j.key.clone(), (model.seconds(j.kind, w), memory_bytes(j.kind, nj)))
+        })
+        .collect()
+}
+
+/// Wall time of running the jobs `todo` (key → CPU seconds) of graph `jobs` on `threads`
+/// kernel threads: the larger of the work spread over the threads and the longest chain of
+/// dependent jobs still to run (a job cannot start before its inputs end).
+pub fn wall_seconds(jobs: &[JobSpec], todo: &HashMap<String, f64>, threads: usize) -> f64 {
+    let total: f64 = todo.values().sum();
+    let mut finish: HashMap<&str, f64> = HashMap::new();
+    let mut longest = 0.0f64;
+    for j in jobs {
+        let start = j.inputs.iter().filter_map(|i| finish.get(i.as_str()).copied()).fold(0.0, f64::max);
+        let end = start + todo.get(&j.key).copied().unwrap_or(0.0);
+        longest = longest.max(end);
+        finish.insert(j.key.as_str(), end);
+    }
+    (total / threads.max(1) as f64).max(longest)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_fit_recovers_a_known_coefficient_and_falls_back_below_the_minimum() {
+        // synthetic: t = 3e-6 · w with ±10 % noise that sums to zero
+        let noise = [1.1, 0.9, 1.05, 0.95];
+        let m: Vec<Measured> = noise
+            .iter()
+            .enumerate()
+            .map(|(i, f)| Measured { kind: JobKind::Step, work: 1e6 * (i + 1) as f64, seconds: 3e-6 * 1e6 * (i + 1) as f64 * f })
+            .collect();
+        let fit = CostModel::fit(&m);
+        let c = &fit.coefficients[&JobKind::Step];
+        assert_eq!(c.source, Source::Fitted { jobs: 4 });
+        // Σ t / Σ w = 3e-6 · (1.1 + 1.8 + 3.15 + 3.8) / 10
+        assert!((c.seconds_per_work - 3e-6 * 9.85 / 10.0).abs() < 1e-15, "{}", c.seconds_per_work);
+        // two jobs are not enough; bad measurements are ignored
+        let few = CostModel::fit(&[m[0], m[1], Measured { kind: JobKind::Step, work: 1.0, seconds: f64::NAN }]);
+        assert_eq!(few.coefficients[&JobKind::Step].source, Source::BuiltIn);
+        assert_eq!(few.coefficients[&JobKind::Step].seconds_per_work, built_in(JobKind::Step));
+    }
+
+    #[test]
+    fn work_measures_scale_as_documented() {
+        let step = |n, dphi| {
+            let p = crate::protocol::step::StepParameters { t_max: 1e4, dt: 0.1, ..crate::protocol::step::StepParameters::new(1e-4) };
+            work(&JobParameters::Step(p), n, Some(dphi))
+        };
+        assert_eq!(step(1, 1e-2), (STEP_RELAXATION / 1e-2) / 0.1, "bounded by the relaxation");
+        assert_eq!(step(100, 1e-6), 100.0 * 1e4 / 0.1, "bounded by t_max");
+        assert_eq!(step(200, 1e-6), 2.0 * step(100, 1e-6), "∝ N");
+        let modes = |n| work(&JobParameters::Modes(crate::engine::campaign::ModesJobParameters { gamma: 1e-4, potential: Default::default() }), n, Some(1e-3));
+        assert_eq!(modes(200) / modes(100), 8.0, "∝ N³");
+        let s = OffsetSchedule { relative_step: 0.1, min_step: 1e-6, max_step: 1e-3 };
+        assert_eq!(offset_walk_steps(&s, 5e-6), 5.0);
+        assert!(offset_walk_steps(&s, 1e-2) > offset_walk_steps(&s, 1e-3));
+    }
+
+    #[test]
+    fn wall_time_is_the_spread_work_or_the_longest_chain() {
+        let spec = |k: &str, inputs: &[&str]| JobSpec {
+            key: k.into(),
+            kind: JobKind::Step,
+            seed: 1,
+            dphi: None,
+            gamma: None,
+            omega: None,
+            parameters: String::new(),
+            inputs: inputs.iter().map(|s| s.to_string()).collect(),
+        };
+        let jobs = vec![spec("a", &[]), spec("b", &["a"]), spec("c", &["a"]), spec("d", &[])];
+        let t: HashMap<String, f64> = [("a", 10.0), ("b", 5.0), ("c", 1.0), ("d", 2.0)].into_iter().map(|(k, v)| (k.to_string(), v)).collect();
+        assert_eq!(wall_seconds(&jobs, &t, 1), 18.0);
+        assert_eq!(wall_seconds(&jobs, &t, 4), 15.0, "a then b");
+        // a done already: only b, c, d remain
+        let rest: HashMap<String, f64> = t.iter().filter(|(k, _)| *k != "a").map(|(k, v)| (k.clone(), *v)).collect();
+        assert_eq!(wall_seconds(&jobs, &rest, 4), 5.0);
+    }
+}
