@@ -4,7 +4,7 @@
 //! the store through the library's factory.
 
 use anyhow::{bail, Context, Result};
-use jamrheo::engine::store::{open_store, Location, Store};
+use jamrheo::engine::store::{open_existing_store, open_store, Location, Store};
 use std::path::PathBuf;
 
 /// The job database.
@@ -55,7 +55,17 @@ pub fn runtime() -> Result<tokio::runtime::Runtime> {
         .context("starting the tokio runtime")
 }
 
-/// Opens (creating and migrating) the store.
+/// Opens an existing store (migrating it if needed); an SQLite file that does not exist is
+/// an error naming the path (every command but `submit` and `run`).
 pub fn open(rt: &tokio::runtime::Runtime, db: &DbArgs) -> Result<Store> {
+    if !db.exists() {
+        bail!("{}: no such database (check --db or JAMRHEO_DB; `jamrheo submit` creates one)", db.display());
+    }
+    rt.block_on(open_existing_store(&db.db)).with_context(|| format!("opening {}", db.display()))
+}
+
+/// Opens the store, creating and migrating an SQLite file that does not exist yet
+/// (`submit`, and `run` through it).
+pub fn open_or_create(rt: &tokio::runtime::Runtime, db: &DbArgs) -> Result<Store> {
     rt.block_on(open_store(&db.db)).with_context(|| format!("opening {}", db.display()))
 }

@@ -1,5 +1,6 @@
 //! `jamrheo resume`: requeue expired leases, jobs of dead workers on this host, and
-//! retryable failures (then `jamrheo work` continues them from their checkpoints).
+//! retryable failures, and repair every runnable job's count of unfinished inputs and blocked
+//! state (then `jamrheo work` continues them from their checkpoints).
 
 use super::db::{self, DbArgs};
 use anyhow::Result;
@@ -12,7 +13,8 @@ pub fn run(db_args: &DbArgs, max_crashes: i64) -> Result<()> {
     let store = db::open(&rt, db_args)?;
     let leases = rt.block_on(worker::reclaim(&store, &worker::hostname(), max_crashes, None))?;
     let retried = rt.block_on(store.requeue_retryable())?;
+    let repaired = rt.block_on(store.repair_inputs())?;
     rt.block_on(store.close());
-    println!("requeued {leases} jobs with expired or dead leases and {retried} retryable failures");
+    println!("requeued {leases} jobs with expired or dead leases and {retried} retryable failures; repaired {repaired} jobs (unfinished-input counts, blocks)");
     Ok(())
 }

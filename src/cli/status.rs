@@ -7,9 +7,6 @@ use jamrheo::engine::store::{JobStore, StatusReport, STATES};
 
 /// `jamrheo status`.
 pub fn run(db_args: &DbArgs, campaign: Option<&str>, json: bool) -> Result<()> {
-    if !db_args.exists() {
-        anyhow::bail!("{}: no such database (submit a campaign first)", db_args.display());
-    }
     let rt = db::runtime()?;
     let store = db::open(&rt, db_args)?;
     let r = rt.block_on(store.status(campaign))?;

@@ -12,7 +12,7 @@ use std::path::Path;
 pub fn submit(rt: &tokio::runtime::Runtime, file: &Path, db_args: &DbArgs) -> Result<(campaign::Campaign, SubmitReport)> {
     let c = campaign::load(file)?;
     let jobs = graph::expand(&c);
-    let store = db::open(rt, db_args)?;
+    let store = db::open_or_create(rt, db_args)?;
     let report = rt.block_on(store.submit(&c, &jobs))?;
     rt.block_on(store.close());
     Ok((c, report))

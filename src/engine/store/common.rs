@@ -2,7 +2,9 @@
 //! with `$N` parameters, which SQLite and PostgreSQL both accept) and the Rust around it,
 //! expanded for each backend by [`shared_store!`]. A backend provides `write()` (a write
 //! transaction), `lock_graph()` (serialises whole-graph updates), `claim_sql()`, `fold_wal()`,
-//! `describe()` and a `reader` pool.
+//! `describe()`, `writer` and `reader` pools, and three constants: `SHARE_LOCK` (appended to
+//! a submission's look-ups), `LOCK_INPUTS` (what the input-count repair locks first) and
+//! `WRITE_GAP` (the pause between two batches of a whole-graph update).
 
 use super::StoreError;
 use crate::engine::graph::JobKind;
@@ -34,14 +36,95 @@ pub(crate) const BLOCK_DEPENDANTS: &str = "WITH RECURSIVE down(key) AS ( \
      UPDATE jobs SET state = 'blocked', error_kind = 'blocked', error_message = $2 \
      WHERE key IN (SELECT key FROM down) AND state = 'pending'";
 
-/// Blocks pending jobs (with id > $1) one of whose inputs failed, died, was blocked or cancelled.
-pub(crate) const BLOCK_PENDING: &str = "UPDATE jobs SET state = 'blocked', error_kind = 'blocked', \
+/// Jobs per transaction of a submission. A batch (look-ups, inserts of jobs, inputs and
+/// campaign membership) holds SQLite's write lock for a small fraction of a second, so a
+/// worker beside a 10⁵-job submission waits at most that long for a claim, heartbeat or
+/// acknowledgement instead of the whole submission.
+pub(crate) const SUBMIT_BATCH: usize = 2000;
+
+/// Job ids per transaction of the whole-graph updates (retry, cancel, resume, shard merge and
+/// the repair of unfinished-input counts): they walk the ids in ranges, inputs first.
+pub(crate) const ID_RANGE: i64 = 5000;
+
+/// Keys per look-up statement (both backends allow more than 32 000 bound values).
+pub(crate) const LOOKUP_BINDS: usize = 30_000;
+
+/// Recomputes the count of unfinished inputs of the jobs in ids $1 ..= $2 that can still run
+/// (neither succeeded nor running), where it is wrong.
+pub(crate) const REPAIR_COUNTS: &str = "UPDATE jobs SET deps_left = \
+       (SELECT count(*) FROM job_deps d JOIN jobs p ON p.key = d.dep_key \
+        WHERE d.job_key = jobs.key AND p.state <> 'succeeded') \
+     WHERE id BETWEEN $1 AND $2 AND state NOT IN ('succeeded', 'running') AND deps_left <> \
+       (SELECT count(*) FROM job_deps d JOIN jobs p ON p.key = d.dep_key \
+        WHERE d.job_key = jobs.key AND p.state <> 'succeeded')";
+
+/// Returns to pending the blocked jobs in ids $1 ..= $2 none of whose inputs failed, died,
+/// was blocked or cancelled.
+pub(crate) const UNBLOCK_RANGE: &str = "UPDATE jobs SET state = 'pending', error_kind = NULL, error_message = NULL \
+     WHERE id BETWEEN $1 AND $2 AND state = 'blocked' AND NOT EXISTS (SELECT 1 FROM job_deps d \
+        JOIN jobs p ON p.key = d.dep_key \
+        WHERE d.job_key = jobs.key AND p.state IN ('failed', 'dead', 'blocked', 'cancelled'))";
+
+/// Blocks the pending jobs in ids $1 ..= $2 one of whose inputs failed, died, was blocked or
+/// cancelled, naming that input.
+pub(crate) const BLOCK_RANGE: &str = "UPDATE jobs SET state = 'blocked', error_kind = 'blocked', \
        error_message = (SELECT 'input ' || p.kind || ' ' || substr(p.key, 1, 12) || ' is ' || p.state \
                           || coalesce(': ' || p.error_message, '') \
                         FROM job_deps d JOIN jobs p ON p.key = d.dep_key \
-                        WHERE d.job_key = jobs.key AND p.state IN ('failed', 'dead', 'blocked', 'cancelled') LIMIT 1) \
-     WHERE id > $1 AND state = 'pending' AND EXISTS (SELECT 1 FROM job_deps d JOIN jobs p ON p.key = d.dep_key \
+                        WHERE d.job_key = jobs.key AND p.state IN ('failed', 'dead', 'blocked', 'cancelled') \
+                        ORDER BY p.id LIMIT 1) \
+     WHERE id BETWEEN $1 AND $2 AND state = 'pending' AND EXISTS (SELECT 1 FROM job_deps d \
+        JOIN jobs p ON p.key = d.dep_key \
         WHERE d.job_key = jobs.key AND p.state IN ('failed', 'dead', 'blocked', 'cancelled'))";
+
+/// Whether a failed store call may succeed if repeated: SQLite BUSY or LOCKED (another
+/// process held the write lock past the busy timeout), a PostgreSQL serialisation failure
+/// (40001) or deadlock (40P01), a lost connection or a pool that timed out. Constraint and
+/// schema errors are not.
+pub(crate) fn transient(e: &StoreError) -> bool {
+    match e {
+        StoreError::Sqlx(sqlx::Error::Database(d)) => {
+            matches!(d.code().as_deref(), Some("5" | "6" | "261" | "262" | "517" | "40001" | "40P01" | "57P01" | "08006" | "08003"))
+        }
+        StoreError::Sqlx(sqlx::Error::Io(_) | sqlx::Error::PoolTimedOut | sqlx::Error::WorkerCrashed) => true,
+        _ => false,
+    }
+}
+
+/// Runs one whole transaction `f` again on a [`transient`] error, with exponential backoff
+/// (50 ms doubling to 2 s, 8 tries); a transaction that failed was rolled back, so repeating
+/// it is safe.
+pub(crate) async fn retrying<T, F, Fut>(mut f: F) -> Result<T, StoreError>
+where
+    F: FnMut() -> Fut,
+    Fut: std::future::Future<Output = Result<T, StoreError>>,
+{
+    let mut delay = std::time::Duration::from_millis(50);
+    let mut tries = 1;
+    loop {
+        match f().await {
+            Err(e) if transient(&e) && tries < 8 => {
+                tokio::time::sleep(delay).await;
+                delay = (delay * 2).min(std::time::Duration::from_secs(2));
+                tries += 1;
+            }
+            r => return r,
+        }
+    }
+}
+
+/// Test hook: `JAMRHEO_TEST_SUBMIT_PAUSE=NAME:MS` holds every submit batch of campaign NAME
+/// open for MS milliseconds after it has read the states of its inputs (to widen the window
+/// in which an acknowledgement of an input races the submission, or to interrupt a
+/// submission between batches).
+pub(crate) fn submit_pause(campaign: &str) -> Option<std::time::Duration> {
+    let v = std::env::var("JAMRHEO_TEST_SUBMIT_PAUSE").ok()?;
+    let (name, ms) = v.rsplit_once(':')?;
+    if name != campaign {
+        return None;
+    }
+    Some(std::time::Duration::from_millis(ms.parse().ok()?))
+}
 
 /// `impl JobStore` and the shared inherent queries for a backend `$store` on database `$db`
 /// (the two impl blocks are written at column 0 to keep the SQL readable).
@@ -117,18 +200,82 @@ impl $store {
         Ok(rows.len())
     }
 
-    async fn unblock_all(tx: &mut Transaction<'static, $db>) -> Result<(), StoreError> {
-        sqlx::query(
-            "UPDATE jobs SET state = 'pending', error_kind = NULL, error_message = NULL WHERE state = 'blocked'",
-        )
-        .execute(&mut **tx)
-        .await?;
-        loop {
-            let n = sqlx::query(BLOCK_PENDING).bind(0i64).execute(&mut **tx).await?.rows_affected();
-            if n == 0 {
-                return Ok(());
+    /// The largest job id (0 when there is none): whole-graph updates walk 1 ..= max in ranges.
+    async fn max_job_id(&self) -> Result<i64, StoreError> {
+        Ok(sqlx::query("SELECT CAST(coalesce(max(id), 0) AS BIGINT) FROM jobs").fetch_one(&self.writer).await?.get(0))
+    }
+
+    /// Makes the graph's bookkeeping agree with the states of the inputs, for every job that
+    /// can still run: its count of unfinished inputs (what a claim waits on) recomputed, a
+    /// pending job with a failed, dead, blocked or cancelled input blocked (naming it), a
+    /// blocked job with none unblocked. Idempotent; it walks the ids in ranges of
+    /// [`ID_RANGE`], one short transaction each, inputs before their dependants, and is safe
+    /// beside running workers (on PostgreSQL each range first locks its inputs' rows FOR
+    /// SHARE, so no acknowledgement of an input interleaves with the recount). Runs after
+    /// every retry, cancel, revival and shard merge, and at `resume`. Returns the rows changed.
+    pub async fn repair_inputs(&self) -> Result<usize, StoreError> {
+        let max = self.max_job_id().await?;
+        let mut changed = 0;
+        let mut lo = 1;
+        while lo <= max {
+            let hi = lo + ID_RANGE - 1;
+            changed += retrying(|| self.repair_range(lo, hi)).await?;
+            lo = hi + 1;
+            if lo <= max {
+                tokio::time::sleep(Self::WRITE_GAP).await;
             }
         }
+        Ok(changed)
+    }
+
+    async fn repair_range(&self, lo: i64, hi: i64) -> Result<usize, StoreError> {
+        let mut tx = self.write().await?;
+        Self::lock_graph(&mut tx).await?;
+        if let Some(sql) = Self::LOCK_INPUTS {
+            sqlx::query(sql).bind(lo).bind(hi).fetch_all(&mut *tx).await?;
+        }
+        let mut changed = sqlx::query(REPAIR_COUNTS).bind(lo).bind(hi).execute(&mut *tx).await?.rows_affected() as usize;
+        // chains inside the range settle in as many passes as they are deep
+        loop {
+            let a = sqlx::query(UNBLOCK_RANGE).bind(lo).bind(hi).execute(&mut *tx).await?.rows_affected();
+            let b = sqlx::query(BLOCK_RANGE).bind(lo).bind(hi).execute(&mut *tx).await?.rows_affected();
+            changed += (a + b) as usize;
+            if a + b == 0 {
+                break;
+            }
+        }
+        tx.commit().await?;
+        Ok(changed)
+    }
+
+    /// Runs `update` (binding $1 = `bind`, $2 ..= $3 the id range) over every job id in
+    /// ranges of [`ID_RANGE`], one transaction each; returns the rows changed.
+    async fn update_in_ranges(&self, update: &str, bind: &str) -> Result<usize, StoreError> {
+        let max = self.max_job_id().await?;
+        let mut n = 0;
+        let mut lo = 1;
+        while lo <= max {
+            let hi = lo + ID_RANGE - 1;
+            n += retrying(|| async move {
+                let mut tx = self.write().await?;
+                Self::lock_graph(&mut tx).await?;
+                let n = sqlx::query(AssertSqlSafe(update.to_string()))
+                    .bind(bind)
+                    .bind(lo)
+                    .bind(hi)
+                    .execute(&mut *tx)
+                    .await?
+                    .rows_affected() as usize;
+                tx.commit().await?;
+                Ok(n)
+            })
+            .await?;
+            lo = hi + 1;
+            if lo <= max {
+                tokio::time::sleep(Self::WRITE_GAP).await;
+            }
+        }
+        Ok(n)
     }
 
     fn campaign_filter(campaign: Option<&str>) -> &'static str {
@@ -366,14 +513,30 @@ impl $store {
     }
 
     /// Marks the given succeeded jobs succeeded here, with their scalars and result
-    /// paths, where they exist and are neither succeeded nor running; recomputes the
-    /// input counters and blocks. Returns the jobs changed (0 on a second merge).
+    /// paths, where they exist and are neither succeeded nor running; then repairs the
+    /// input counters and blocks ([`Self::repair_inputs`]). Writes in batches of
+    /// [`BATCH`] rows, one transaction each, so an interrupted merge is finished by merging
+    /// again. Returns the jobs changed (0 on a second merge).
     pub async fn merge_succeeded(&self, jobs: &[JobRow]) -> Result<usize, StoreError> {
         let now = now_ms();
+        let done: Vec<&JobRow> = jobs.iter().filter(|j| j.state == "succeeded").collect();
+        let mut merged = 0;
+        for (i, chunk) in done.chunks(BATCH).enumerate() {
+            if i > 0 {
+                tokio::time::sleep(Self::WRITE_GAP).await;
+            }
+            merged += retrying(|| self.merge_batch(chunk, now)).await?;
+        }
+        // also after a merge that found everything merged: an interrupted one may not have got here
+        self.repair_inputs().await?;
+        Ok(merged)
+    }
+
+    async fn merge_batch(&self, jobs: &[&JobRow], now: i64) -> Result<usize, StoreError> {
         let mut tx = self.write().await?;
         Self::lock_graph(&mut tx).await?;
         let mut merged = 0;
-        for j in jobs.iter().filter(|j| j.state == "succeeded") {
+        for j in jobs {
             let id: Option<i64> = sqlx::query(
                 "UPDATE jobs SET state = 'succeeded', lease_owner = NULL, lease_expires_at = NULL, error_kind = NULL, \
                    error_message = NULL, retryable = FALSE, result_path = $2, provenance = $3, \
@@ -394,18 +557,120 @@ impl $store {
             Self::insert_scalars(&mut tx, id, &j.scalars).await?;
             sqlx::query(EVENT).bind(id).bind("merged").bind(Option::<String>::None).bind(now).bind(Option::<String>::None).execute(&mut *tx).await?;
         }
-        if merged > 0 {
-            sqlx::query(
-                "UPDATE jobs SET deps_left = (SELECT count(*) FROM job_deps d JOIN jobs p ON p.key = d.dep_key \
-                                              WHERE d.job_key = jobs.key AND p.state <> 'succeeded') \
-                 WHERE state <> 'succeeded'",
-            )
-            .execute(&mut *tx)
-            .await?;
-            Self::unblock_all(&mut tx).await?;
-        }
         tx.commit().await?;
         Ok(merged)
+    }
+
+    /// The campaign's row (created, or updated and uncancelled); its id.
+    async fn upsert_campaign(&self, campaign: &Campaign, now: i64) -> Result<i64, StoreError> {
+        let mut tx = self.write().await?;
+        Self::lock_graph(&mut tx).await?;
+        let id: i64 = sqlx::query(
+            "INSERT INTO campaigns (name, file, definition, cancelled, submitted_at) VALUES ($1, $2, $3, 0, $4) \
+             ON CONFLICT (name) DO UPDATE SET file = excluded.file, definition = excluded.definition, \
+               cancelled = 0, submitted_at = excluded.submitted_at RETURNING id",
+        )
+        .bind(&campaign.name)
+        .bind(campaign.file.display().to_string())
+        .bind(&campaign.text)
+        .bind(now)
+        .fetch_one(&mut *tx)
+        .await?
+        .get(0);
+        tx.commit().await?;
+        Ok(id)
+    }
+
+    /// One batch of a submission (inputs before dependants), in its own transaction: reads
+    /// the states of the batch's jobs and of their inputs — on PostgreSQL locking those rows
+    /// FOR SHARE in id order, so a `complete` or `fail` of an input waits until the batch has
+    /// committed and then sees (and counts down or blocks) the new dependants, while one
+    /// that came first is seen here as succeeded or failed — then inserts the new jobs with
+    /// their counts of unfinished inputs, their input edges and the campaign's membership,
+    /// and revives the batch's cancelled jobs. Returns (new jobs, revived jobs).
+    async fn submit_batch(&self, campaign_id: i64, name: &str, chunk: &[JobSpec], now: i64) -> Result<(usize, u64), StoreError> {
+        let mut tx = self.write().await?;
+        Self::lock_graph(&mut tx).await?;
+        let mut wanted: Vec<&str> = Vec::new();
+        let mut seen: std::collections::HashSet<&str> = std::collections::HashSet::new();
+        for j in chunk {
+            for k in std::iter::once(&j.key).chain(&j.inputs) {
+                if seen.insert(k.as_str()) {
+                    wanted.push(k.as_str());
+                }
+            }
+        }
+        let mut existing: HashMap<String, (String, String)> = HashMap::new();
+        for part in wanted.chunks(LOOKUP_BINDS) {
+            let mut qb: QueryBuilder<$db> = QueryBuilder::new("SELECT key, state, kind FROM jobs WHERE key IN (");
+            let mut sep = qb.separated(", ");
+            for k in part {
+                sep.push_bind(k.to_string());
+            }
+            qb.push(") ORDER BY id");
+            qb.push(Self::SHARE_LOCK);
+            for r in qb.build().fetch_all(&mut *tx).await? {
+                existing.insert(r.get(0), (r.get(1), r.get(2)));
+            }
+        }
+        if let Some(pause) = submit_pause(name) {
+            tokio::time::sleep(pause).await;
+        }
+        let fresh = plan_submission(chunk, &existing)?;
+        for part in fresh.chunks(BATCH) {
+            let mut qb: QueryBuilder<$db> = QueryBuilder::new(
+                "INSERT INTO jobs (key, kind, seed, dphi, gamma, omega, parameters, created_at, deps_left, state, \
+                 error_kind, error_message) ",
+            );
+            qb.push_values(part, |mut b, n| {
+                let j = n.job;
+                b.push_bind(j.key.clone())
+                    .push_bind(j.kind.as_str())
+                    .push_bind(j.seed as i64)
+                    .push_bind(j.dphi)
+                    .push_bind(j.gamma)
+                    .push_bind(j.omega)
+                    .push_bind(j.parameters.clone())
+                    .push_bind(now)
+                    .push_bind(n.deps_left)
+                    .push_bind(if n.blocked.is_some() { "blocked" } else { "pending" })
+                    .push_bind(n.blocked.as_ref().map(|_| "blocked"))
+                    .push_bind(n.blocked.clone());
+            });
+            qb.build().execute(&mut *tx).await?;
+        }
+        let deps: Vec<(&str, &str)> =
+            fresh.iter().flat_map(|n| n.job.inputs.iter().map(move |i| (n.job.key.as_str(), i.as_str()))).collect();
+        for part in deps.chunks(BATCH) {
+            let mut qb: QueryBuilder<$db> = QueryBuilder::new("INSERT INTO job_deps (job_key, dep_key) ");
+            qb.push_values(part, |mut b, (j, d)| {
+                b.push_bind(j.to_string()).push_bind(d.to_string());
+            });
+            qb.push(" ON CONFLICT DO NOTHING");
+            qb.build().execute(&mut *tx).await?;
+        }
+        let mut revived = 0;
+        for part in chunk.chunks(BATCH) {
+            let mut qb: QueryBuilder<$db> = QueryBuilder::new("INSERT INTO campaign_jobs (campaign_id, job_key) ");
+            qb.push_values(part, |mut b, j| {
+                b.push_bind(campaign_id).push_bind(j.key.clone());
+            });
+            qb.push(" ON CONFLICT DO NOTHING");
+            qb.build().execute(&mut *tx).await?;
+            // resubmitting a cancelled campaign revives its cancelled jobs
+            let mut qb: QueryBuilder<$db> = QueryBuilder::new(
+                "UPDATE jobs SET state = 'pending', error_kind = NULL, error_message = NULL \
+                 WHERE state = 'cancelled' AND key IN (",
+            );
+            let mut sep = qb.separated(", ");
+            for j in part {
+                sep.push_bind(j.key.clone());
+            }
+            qb.push(")");
+            revived += qb.build().execute(&mut *tx).await?.rows_affected();
+        }
+        tx.commit().await?;
+        Ok((fresh.len(), revived))
     }
 
     async fn insert_scalars(tx: &mut Transaction<'static, $db>, job: i64, scalars: &[(String, f64)]) -> Result<(), StoreError> {
@@ -425,89 +690,20 @@ impl $store {
 impl JobStore for $store {
     async fn submit(&self, campaign: &Campaign, jobs: &[JobSpec]) -> Result<SubmitReport, StoreError> {
         let now = now_ms();
-        let mut tx = self.write().await?;
-        Self::lock_graph(&mut tx).await?;
-        let campaign_id: i64 = sqlx::query(
-            "INSERT INTO campaigns (name, file, definition, cancelled, submitted_at) VALUES ($1, $2, $3, 0, $4) \
-             ON CONFLICT (name) DO UPDATE SET file = excluded.file, definition = excluded.definition, \
-               cancelled = 0, submitted_at = excluded.submitted_at RETURNING id",
-        )
-        .bind(&campaign.name)
-        .bind(campaign.file.display().to_string())
-        .bind(&campaign.text)
-        .bind(now)
-        .fetch_one(&mut *tx)
-        .await?
-        .get(0);
-        // states of the jobs that already exist (the write lock makes this a stable view)
-        let mut existing: HashMap<String, (String, String)> = HashMap::new();
-        for chunk in jobs.chunks(BATCH) {
-            let mut qb: QueryBuilder<$db> = QueryBuilder::new("SELECT key, state, kind FROM jobs WHERE key IN (");
-            let mut sep = qb.separated(", ");
-            for j in chunk {
-                sep.push_bind(j.key.clone());
+        let campaign_id = retrying(|| self.upsert_campaign(campaign, now)).await?;
+        let mut new_jobs = 0;
+        let mut revived = 0;
+        for (i, chunk) in jobs.chunks(SUBMIT_BATCH).enumerate() {
+            if i > 0 {
+                tokio::time::sleep(Self::WRITE_GAP).await;
             }
-            qb.push(")");
-            for r in qb.build().fetch_all(&mut *tx).await? {
-                existing.insert(r.get(0), (r.get(1), r.get(2)));
-            }
+            let (n, r) = retrying(|| self.submit_batch(campaign_id, &campaign.name, chunk, now)).await?;
+            new_jobs += n;
+            revived += r;
         }
-        // new jobs: inputs not yet succeeded, and the cause if an input failed (inputs first)
-        let fresh = plan_submission(jobs, &existing)?;
-        let new_jobs = fresh.len();
-        for chunk in fresh.chunks(BATCH) {
-            let mut qb: QueryBuilder<$db> = QueryBuilder::new(
-                "INSERT INTO jobs (key, kind, seed, dphi, gamma, omega, parameters, created_at, deps_left, state, \
-                 error_kind, error_message) ",
-            );
-            qb.push_values(chunk, |mut b, n| {
-                let j = n.job;
-                b.push_bind(j.key.clone())
-                    .push_bind(j.kind.as_str())
-                    .push_bind(j.seed as i64)
-                    .push_bind(j.dphi)
-                    .push_bind(j.gamma)
-                    .push_bind(j.omega)
-                    .push_bind(j.parameters.clone())
-                    .push_bind(now)
-                    .push_bind(n.deps_left)
-                    .push_bind(if n.blocked.is_some() { "blocked" } else { "pending" })
-                    .push_bind(n.blocked.as_ref().map(|_| "blocked"))
-                    .push_bind(n.blocked.clone());
-            });
-            qb.build().execute(&mut *tx).await?;
-        }
-        let deps: Vec<(&str, &str)> =
-            fresh.iter().flat_map(|n| n.job.inputs.iter().map(move |i| (n.job.key.as_str(), i.as_str()))).collect();
-        for chunk in deps.chunks(BATCH) {
-            let mut qb: QueryBuilder<$db> = QueryBuilder::new("INSERT INTO job_deps (job_key, dep_key) ");
-            qb.push_values(chunk, |mut b, (j, d)| {
-                b.push_bind(j.to_string()).push_bind(d.to_string());
-            });
-            qb.push(" ON CONFLICT DO NOTHING");
-            qb.build().execute(&mut *tx).await?;
-        }
-        for chunk in jobs.chunks(BATCH) {
-            let mut qb: QueryBuilder<$db> = QueryBuilder::new("INSERT INTO campaign_jobs (campaign_id, job_key) ");
-            qb.push_values(chunk, |mut b, j| {
-                b.push_bind(campaign_id).push_bind(j.key.clone());
-            });
-            qb.push(" ON CONFLICT DO NOTHING");
-            qb.build().execute(&mut *tx).await?;
-        }
-        // resubmitting a cancelled campaign revives its cancelled jobs
-        let revived = sqlx::query(
-            "UPDATE jobs SET state = 'pending', error_kind = NULL, error_message = NULL WHERE state = 'cancelled' \
-             AND key IN (SELECT job_key FROM campaign_jobs WHERE campaign_id = $1)",
-        )
-        .bind(campaign_id)
-        .execute(&mut *tx)
-        .await?
-        .rows_affected();
         if revived > 0 {
-            Self::unblock_all(&mut tx).await?;
+            self.repair_inputs().await?;
         }
-        tx.commit().await?;
         Ok(SubmitReport { campaign: campaign.name.clone(), jobs: jobs.len(), new_jobs })
     }
 
@@ -783,18 +979,16 @@ impl JobStore for $store {
     }
 
     async fn requeue_retryable(&self) -> Result<usize, StoreError> {
-        let mut tx = self.write().await?;
-        Self::lock_graph(&mut tx).await?;
-        let n = sqlx::query(
-            "UPDATE jobs SET state = 'pending', finished_at = NULL WHERE state = 'failed' AND retryable = TRUE",
-        )
-        .execute(&mut *tx)
-        .await?
-        .rows_affected() as usize;
+        let n = self
+            .update_in_ranges(
+                "UPDATE jobs SET state = 'pending', finished_at = NULL \
+                 WHERE state = 'failed' AND retryable = TRUE AND $1 = '' AND id BETWEEN $2 AND $3",
+                "",
+            )
+            .await?;
         if n > 0 {
-            Self::unblock_all(&mut tx).await?;
+            self.repair_inputs().await?;
         }
-        tx.commit().await?;
         Ok(n)
     }
 
@@ -802,19 +996,13 @@ impl JobStore for $store {
         if let Some(c) = campaign {
             self.campaign_exists(c).await?;
         }
-        let mut tx = self.write().await?;
-        Self::lock_graph(&mut tx).await?;
-        let n = sqlx::query(AssertSqlSafe(format!(
+        let sql = format!(
             "UPDATE jobs SET state = 'pending', failures = 0, crashes = 0, error_kind = NULL, error_message = NULL, \
-               retryable = FALSE, finished_at = NULL WHERE state IN ('failed', 'dead') AND {}",
+               retryable = FALSE, finished_at = NULL WHERE state IN ('failed', 'dead') AND {} AND id BETWEEN $2 AND $3",
             Self::campaign_filter(campaign)
-        )))
-        .bind(campaign.unwrap_or(""))
-        .execute(&mut *tx)
-        .await?
-        .rows_affected() as usize;
-        Self::unblock_all(&mut tx).await?;
-        tx.commit().await?;
+        );
+        let n = self.update_in_ranges(&sql, campaign.unwrap_or("")).await?;
+        self.repair_inputs().await?;
         Ok(n)
     }
 
@@ -822,26 +1010,31 @@ impl JobStore for $store {
         if let Some(c) = campaign {
             self.campaign_exists(c).await?;
         }
-        let mut tx = self.write().await?;
-        Self::lock_graph(&mut tx).await?;
-        match campaign {
-            Some(c) => sqlx::query("UPDATE campaigns SET cancelled = 1 WHERE name = $1").bind(c).execute(&mut *tx).await?,
-            None => sqlx::query("UPDATE campaigns SET cancelled = 1").execute(&mut *tx).await?,
-        };
-        // a job is cancelled when no live (uncancelled) campaign still wants it
-        let n = sqlx::query(
-            "UPDATE jobs SET state = 'cancelled', error_kind = 'cancelled', error_message = 'campaign cancelled', \
-               lease_owner = NULL, lease_expires_at = NULL \
-             WHERE state IN ('pending', 'running', 'blocked') \
-               AND NOT EXISTS (SELECT 1 FROM campaign_jobs cj JOIN campaigns c ON c.id = cj.campaign_id \
-                               WHERE cj.job_key = jobs.key AND c.cancelled = 0)",
-        )
-        .execute(&mut *tx)
-        .await?
-        .rows_affected() as usize;
+        retrying(|| async move {
+            let mut tx = self.write().await?;
+            Self::lock_graph(&mut tx).await?;
+            match campaign {
+                Some(c) => sqlx::query("UPDATE campaigns SET cancelled = 1 WHERE name = $1").bind(c).execute(&mut *tx).await?,
+                None => sqlx::query("UPDATE campaigns SET cancelled = 1").execute(&mut *tx).await?,
+            };
+            tx.commit().await?;
+            Ok(())
+        })
+        .await?;
+        // a job is cancelled when no live (uncancelled) campaign still wants it; running ones
+        // lose their lease (the worker abandons them at its next heartbeat)
+        let n = self
+            .update_in_ranges(
+                "UPDATE jobs SET state = 'cancelled', error_kind = 'cancelled', error_message = 'campaign cancelled', \
+                   lease_owner = NULL, lease_expires_at = NULL \
+                 WHERE state IN ('pending', 'running', 'blocked') AND $1 = '' AND id BETWEEN $2 AND $3 \
+                   AND NOT EXISTS (SELECT 1 FROM campaign_jobs cj JOIN campaigns c ON c.id = cj.campaign_id \
+                                   WHERE cj.job_key = jobs.key AND c.cancelled = 0)",
+                "",
+            )
+            .await?;
         // dependants that a live campaign shares lose an input
-        while sqlx::query(BLOCK_PENDING).bind(0i64).execute(&mut *tx).await?.rows_affected() > 0 {}
-        tx.commit().await?;
+        self.repair_inputs().await?;
         Ok(n)
     }
 

@@ -2,10 +2,15 @@
 //! narrow interface the worker and the CLI use (submit a graph, claim, heartbeat, complete,
 //! fail, release, reclaim, status); [`sqlite::SqliteStore`] implements it on one SQLite file
 //! (WAL, one writer connection + a read pool, `BEGIN IMMEDIATE` writes, claims in one
-//! `UPDATE … RETURNING`), [`postgres::PgStore`] on a PostgreSQL server for multi-node runs
+//! `UPDATE … RETURNING`, creation and migrations under a file lock), [`postgres::PgStore`] on a PostgreSQL server for multi-node runs
 //! (claims with `FOR UPDATE SKIP LOCKED`). [`open_store`] picks the backend from the database
 //! location (`postgres://…` or a file path) and returns a [`Store`]; nothing outside this
 //! module names sqlx.
+//!
+//! Whole-graph updates (submit, retry, cancel, resume, shard merge) write in short batches,
+//! each its own transaction (inputs before dependants, so a partial update is a consistent
+//! graph and repeating the command finishes it): no writer holds SQLite's lock for more than
+//! a fraction of a second beside running workers.
 //!
 //! States: pending → running → succeeded | failed (retryable → pending) | dead (crash limit)
 //! | blocked (an input failed) | cancelled. See docs/engine.md.
@@ -37,6 +42,9 @@ pub enum StoreError {
     /// The database lies on a network file system (SQLite locking is unreliable there).
     #[error("{path}: the database is on a network file system ({fs}); SQLite locking is not reliable there — put it on a local disk (--db or JAMRHEO_DB)")]
     NetworkFileSystem { path: String, fs: String },
+    /// An SQLite database that does not exist, given to a command that does not create one.
+    #[error("{path}: no such database (check --db or JAMRHEO_DB; `jamrheo submit` creates one)")]
+    NoDatabase { path: String },
     /// Anything else (bad argument, inconsistent row).
     #[error("{0}")]
     Invalid(String),
@@ -480,12 +488,24 @@ pub enum Store {
 }
 
 /// Opens (creating and migrating) the store at `db`: `postgres://…` is PostgreSQL, anything
-/// else an SQLite file.
+/// else an SQLite file (created if missing; see [`open_existing_store`] for commands that
+/// only read or change an existing one).
 pub async fn open_store(db: &str) -> Result<Store, StoreError> {
     match Location::parse(db) {
         Location::Postgres(url) => Ok(Store::Postgres(postgres::PgStore::open(&url).await?)),
         Location::Sqlite(path) => Ok(Store::Sqlite(sqlite::SqliteStore::open(&path).await?)),
     }
+}
+
+/// Opens the store at `db`, refusing an SQLite file that does not exist (naming the path)
+/// instead of creating an empty one: every command but `submit` and `run` uses this, so a
+/// mistyped `--db` is an error, not a report of 0 jobs.
+pub async fn open_existing_store(db: &str) -> Result<Store, StoreError> {
+    let location = Location::parse(db);
+    if !location.exists() {
+        return Err(StoreError::NoDatabase { path: location.display() });
+    }
+    open_store(db).await
 }
 
 macro_rules! both {
@@ -539,6 +559,12 @@ impl Store {
     /// their scalars; returns how many changed. Merging the same rows twice changes nothing.
     pub async fn merge_succeeded(&self, jobs: &[JobRow]) -> Result<usize, StoreError> {
         both!(self, s => s.merge_succeeded(jobs).await)
+    }
+    /// Makes every runnable job's count of unfinished inputs and its blocked state agree with
+    /// its inputs' states, in short batches, safe beside running workers (run by `resume`, and
+    /// after retry, cancel, revival and shard merge); returns the rows it changed.
+    pub async fn repair_inputs(&self) -> Result<usize, StoreError> {
+        both!(self, s => s.repair_inputs().await)
     }
     /// Records a submitted Slurm job (PostgreSQL only: Slurm arrays need a shared server).
     pub async fn record_slurm_job(&self, campaign: &str, slurm_job_id: &str, array_spec: &str, script: &str) -> Result<(), StoreError> {

@@ -6,8 +6,10 @@
 //! UPDATE SKIP LOCKED) RETURNING …`, so concurrent workers never wait for each other's
 //! claims and never get the same job; heartbeats, completions and releases touch only the
 //! caller's rows and check `lease_owner`. Whole-graph updates (submit, retry, cancel, resume,
-//! shard merge) take a transaction-scoped advisory lock, so they serialise as SQLite's write
-//! lock would. The schema is `migrations/postgres/` (sqlx takes an advisory lock while
+//! shard merge) run in short batches, each taking a transaction-scoped advisory lock, so they
+//! serialise as SQLite's write lock would; a submission batch also locks the input rows it
+//! reads FOR SHARE, so it serialises with `complete`/`fail` of those inputs (which take no
+//! advisory lock). The schema is `migrations/postgres/` (sqlx takes an advisory lock while
 //! migrating, so many array tasks may open a fresh database at once). Each process keeps at
 //! most `JAMRHEO_PG_CONNECTIONS` (default 4) connections.
 
@@ -78,6 +80,19 @@ impl PgStore {
     async fn write(&self) -> Result<Transaction<'static, Postgres>, StoreError> {
         Ok(self.writer.begin().await?)
     }
+
+    /// Look-ups of a submission lock the rows they read (see `submit_batch`).
+    const SHARE_LOCK: &'static str = " FOR SHARE";
+
+    /// The rows of the inputs of the jobs in ids $1 ..= $2 that can still run, locked FOR
+    /// SHARE in id order: an acknowledgement of one of them waits for the repair to commit.
+    const LOCK_INPUTS: Option<&'static str> = Some(
+        "SELECT p.id FROM jobs j JOIN job_deps d ON d.job_key = j.key JOIN jobs p ON p.key = d.dep_key \
+         WHERE j.id BETWEEN $1 AND $2 AND j.state NOT IN ('succeeded', 'running') ORDER BY p.id FOR SHARE OF p",
+    );
+
+    /// No pause between batches: PostgreSQL's row locks queue waiters fairly.
+    const WRITE_GAP: Duration = Duration::ZERO;
 
     /// Serialises whole-graph updates (held until the transaction ends).
     async fn lock_graph(tx: &mut Transaction<'static, Postgres>) -> Result<(), StoreError> {

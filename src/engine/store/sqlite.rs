@@ -8,7 +8,8 @@
 //! A claim is one `UPDATE … WHERE id IN (SELECT … LIMIT n) RETURNING …`; acknowledgements
 //! only apply while the lease owner still matches (the SQL shared with PostgreSQL is in
 //! `common.rs`). The schema is `migrations/sqlite/` (run by
-//! `sqlx::migrate!` on open). Files on NFS/CIFS/SMB/Lustre/GPFS/… are refused.
+//! `sqlx::migrate!` on open, under an exclusive `flock` on `<db>-lock`, so many processes
+//! may open a new file at once). Whole-graph updates run in short batches (see `common.rs`). Files on NFS/CIFS/SMB/Lustre/GPFS/… are refused.
 
 use super::common::*;
 use super::*;
@@ -104,6 +105,9 @@ impl SqliteStore {
             .pragma("temp_store", "memory")
             // 64 MiB page cache: a 10⁵-job submission touches several key indexes at random
             .pragma("cache_size", "-65536");
+        // creation and migrations under an exclusive lock on `<db>-lock`, so processes that
+        // start at once on a new file wait for the first one instead of racing its schema
+        let lock = MigrationLock::acquire(path).await?;
         if !path.exists() {
             // WAL is a property of the file: set once, at creation
             let create = base.clone().create_if_missing(true).journal_mode(SqliteJournalMode::Wal);
@@ -116,6 +120,7 @@ impl SqliteStore {
             .connect_with(base.clone())
             .await?;
         MIGRATOR.run(&writer).await?;
+        drop(lock);
         let reader = SqlitePoolOptions::new()
             .max_connections(4)
             .acquire_timeout(Duration::from_secs(120))
@@ -138,6 +143,17 @@ impl SqliteStore {
     async fn write(&self) -> Result<Transaction<'static, Sqlite>, StoreError> {
         Ok(self.writer.begin_with("BEGIN IMMEDIATE").await?)
     }
+
+    /// Nothing to add to a look-up: `BEGIN IMMEDIATE` already holds the write lock.
+    const SHARE_LOCK: &'static str = "";
+
+    /// Nothing to lock: `BEGIN IMMEDIATE` already holds the write lock.
+    const LOCK_INPUTS: Option<&'static str> = None;
+
+    /// Pause between the transactions of a batched whole-graph update. SQLite's busy handler
+    /// polls a waiting writer at most every 100 ms, so a gap longer than that lets a waiting
+    /// worker's claim, heartbeat or acknowledgement in between two batches.
+    const WRITE_GAP: Duration = Duration::from_millis(110);
 
     /// Whole-graph updates need no extra lock: `BEGIN IMMEDIATE` already holds the write lock.
     async fn lock_graph(_tx: &mut Transaction<'static, Sqlite>) -> Result<(), StoreError> {
@@ -168,6 +184,37 @@ impl SqliteStore {
 }
 
 shared_store!(SqliteStore, Sqlite);
+
+/// An exclusive `flock` on `<db>-lock` beside the database, held while the file is created
+/// and migrated (released on drop). Where the directory is read-only and the database
+/// exists, nothing can be created or migrated there, so none is needed.
+struct MigrationLock(Option<std::fs::File>);
+
+impl MigrationLock {
+    async fn acquire(db: &Path) -> Result<Self, StoreError> {
+        let mut name = db.as_os_str().to_os_string();
+        name.push("-lock");
+        let lock_path = PathBuf::from(name);
+        let file = match std::fs::OpenOptions::new().create(true).truncate(false).write(true).open(&lock_path) {
+            Ok(f) => f,
+            Err(_) if db.exists() => return Ok(Self(None)),
+            Err(e) => return Err(StoreError::Invalid(format!("{}: cannot create the migration lock: {e}", lock_path.display()))),
+        };
+        let file = tokio::task::spawn_blocking(move || file.lock().map(|_| file))
+            .await
+            .map_err(|e| StoreError::Invalid(format!("{}: {e}", lock_path.display())))?
+            .map_err(|e| StoreError::Invalid(format!("{}: cannot lock: {e}", lock_path.display())))?;
+        Ok(Self(Some(file)))
+    }
+}
+
+impl Drop for MigrationLock {
+    fn drop(&mut self) {
+        if let Some(f) = &self.0 {
+            let _ = f.unlock();
+        }
+    }
+}
 
 
 #[cfg(test)]
