@@ -1057,6 +1057,8 @@ mod tests {
             abort,
             events: &StderrEvents,
             slot: 0,
+            clock: AttemptClock::start(),
+            campaigns: String::new(),
         }
     }
 
