@@ -79,6 +79,8 @@ enum Command {
         file: PathBuf,
         #[command(flatten)]
         db: cli::db::DbArgs,
+        #[command(flatten)]
+        memory: cli::submit::MemoryArgs,
         /// Print JSON {"campaign", "jobs", "new_jobs"}.
         #[arg(long)]
         json: bool,
@@ -146,6 +148,8 @@ enum Command {
         file: PathBuf,
         #[command(flatten)]
         work: cli::work::WorkArgs,
+        #[command(flatten)]
+        memory: cli::submit::MemoryArgs,
     },
 }
 
@@ -160,13 +164,13 @@ fn run(args: Args) -> anyhow::Result<()> {
         Command::Prepare(o) => cli::prepare::run(&o),
         Command::Oscillate(o) => cli::oscillate::run(&o),
         Command::Modes(o) => cli::modes::run(&o),
-        Command::Submit { file, db, json } => cli::submit::run(&file, &db, json),
+        Command::Submit { file, db, memory, json } => cli::submit::run(&file, &db, &memory, json),
         Command::Work(a) => cli::work::run(&a),
         Command::Status { db, campaign, json } => cli::status::run(&db, campaign.as_deref(), json),
         Command::Resume { db, max_crashes } => cli::resume::run(&db, max_crashes),
         Command::Cancel { db, campaign, all } => cli::cancel::run(&db, campaign.as_deref(), all),
         Command::Retry { db, failed, campaign } => cli::retry::run(&db, failed, campaign.as_deref()),
-        Command::Run { file, work } => cli::run::run(&file, &work),
+        Command::Run { file, work, memory } => cli::run::run(&file, &work, &memory),
         Command::Query(a) => cli::query::run(&a),
         Command::Plot(a) => cli::plot::run(&a),
         Command::Report(a) => cli::report::run(&a),

@@ -55,8 +55,36 @@ fn with_path(c: &mut Command, bin: &Path) {
     c.env("PATH", format!("{}:{}", bin.display(), std::env::var("PATH").unwrap_or_default()));
 }
 
+/// The first argument of an `#SBATCH` line as sbatch reads it: `'…'` and `"…"` group, a
+/// backslash escapes the next character, an unquoted `#` or blank ends it.
+fn sbatch_argument(line: &str) -> String {
+    let (mut out, mut quote, mut escape) = (String::new(), None, false);
+    for c in line.chars() {
+        if escape {
+            out.push(c);
+            escape = false;
+        } else if c == '\\' {
+            escape = true;
+        } else if let Some(q) = quote {
+            if c == q {
+                quote = None;
+            } else {
+                out.push(c);
+            }
+        } else if c == '"' || c == '\'' {
+            quote = Some(c);
+        } else if c == '#' || c.is_whitespace() {
+            break;
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
+
+/// The values of `#SBATCH --KEY=…` lines, as sbatch reads them.
 fn sbatch_lines(script: &str, key: &str) -> Vec<String> {
-    script.lines().filter_map(|l| l.strip_prefix(&format!("#SBATCH --{key}="))).map(str::to_string).collect()
+    script.lines().filter_map(|l| l.strip_prefix(&format!("#SBATCH --{key}="))).map(sbatch_argument).collect()
 }
 
 #[test]
@@ -149,6 +177,53 @@ fn bad_slurm_flags_get_one_line_errors_and_write_nothing() {
     c.env("PATH", "/nonexistent");
     let o = c.output().unwrap();
     assert!(String::from_utf8_lossy(&o.stderr).contains("sbatch not found on PATH"), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+#[test]
+fn slurm_render_refuses_a_url_with_a_password_and_writes_a_private_script() {
+    let dir = tempfile::tempdir().unwrap();
+    let script = dir.path().join("x.sbatch");
+    let tiny = campaign("tiny.toml");
+    for url in [
+        "postgres://alice:p@ssw0rd@127.0.0.1:1/none",
+        "postgres://alice@127.0.0.1:1/none?sslmode=disable&password=ssw0rd",
+        "postgres://alice@127.0.0.1:1/none?pass%77ord=ssw0rd",
+    ] {
+        let db = Db { url: url.into(), data: dir.path().join("data") };
+        let o = cmd(&db, &["slurm", "render", tiny.to_str().unwrap(), "--out", script.to_str().unwrap()]).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{err}");
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(err.contains("holds a password") && err.contains("~/.pgpass") && err.contains("PGPASSFILE"), "{err}");
+        assert!(!err.contains("ssw0rd"), "the password is never printed: {err}");
+        assert!(!script.exists(), "nothing written");
+    }
+    // without a password: the script is the owner's alone (0700) and holds no secret
+    let logs = dir.path().join("logs dir/it's \"q\" #1 50%");
+    let db = Db { url: "postgres://alice@127.0.0.1:1/none".into(), data: dir.path().join("data") };
+    let o = cmd(&db, &["slurm", "render", tiny.to_str().unwrap(), "--out", script.to_str().unwrap(), "--log-dir", logs.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let mode = std::fs::metadata(&script).unwrap().permissions().mode() & 0o777;
+    assert_eq!(mode, 0o700, "script mode {mode:o}");
+    let text = std::fs::read_to_string(&script).unwrap();
+    let check = Command::new("bash").arg("-n").arg(&script).output().unwrap();
+    assert!(check.status.success(), "bash -n: {}", String::from_utf8_lossy(&check.stderr));
+    // every #SBATCH value is quoted, and the log directory reads back whole (`%` doubled for
+    // Slurm's filename pattern)
+    for l in text.lines().filter(|l| l.starts_with("#SBATCH --")) {
+        let value = l.split_once('=').unwrap().1;
+        assert!(value.starts_with('"') && value.ends_with('"'), "unquoted: {l}");
+    }
+    let want = format!("{}/%x-%A_%a.out", logs.display().to_string().replace('%', "%%"));
+    assert_eq!(sbatch_lines(&text, "output"), [want]);
+    assert_eq!(sbatch_lines(&text, "job-name"), ["jamrheo-tiny"]);
+    // a line break in the log directory would end the #SBATCH line: refused
+    let o = cmd(&db, &["slurm", "render", tiny.to_str().unwrap(), "--out", dir.path().join("y.sbatch").to_str().unwrap(), "--log-dir", "/tmp/a\nb"])
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--log-dir = \"/tmp/a\\nb\" is malformed"), "{}", String::from_utf8_lossy(&o.stderr));
 }
 
 #[test]
@@ -256,6 +331,7 @@ fn split_into_shards_run_them_and_merge_back_twice_bitwise_as_a_local_run(b: Bac
         work_to_end(&shard, "2");
         paths.push(path.display().to_string());
     }
+    refuses_doctored_shards(&db, dir.path(), Path::new(&paths[0]));
     let mut merge: Vec<&str> = vec!["shard", "merge", "--json"];
     merge.extend(paths.iter().map(String::as_str));
     let o = cmd(&db, &merge).output().unwrap();
@@ -284,6 +360,61 @@ fn split_into_shards_run_them_and_merge_back_twice_bitwise_as_a_local_run(b: Bac
     });
     assert_eq!(results_after, results_before);
     assert_eq!(outcome(&db), want);
+}
+
+/// A shard from elsewhere cannot write outside the main data directory: copies of a worked
+/// shard whose result paths climb out (`..`), are absolute, or whose result files are symbolic
+/// links to files outside are refused whole, with one line; nothing is merged or copied.
+fn refuses_doctored_shards(db: &Db, dir: &Path, shard: &Path) {
+    let jobs_before = block(async {
+        let s = open_store(&db.url).await.unwrap();
+        let j = s.jobs().await.unwrap();
+        s.close().await;
+        j
+    });
+    let outside = dir.join("outside-secret.h5");
+    std::fs::write(&outside, b"not a result").unwrap();
+    for (tag, rel) in [("dotdot", Some("../../escaped.h5")), ("absolute", Some("/tmp/jamrheo-escaped.h5")), ("link", None)] {
+        let evil = dir.join(format!("evil-{tag}.db"));
+        let o = Command::new("cp").arg("-a").arg(shard).arg(&evil).output().unwrap();
+        assert!(o.status.success());
+        let o = Command::new("cp").arg("-a").arg(shard.with_extension("data")).arg(evil.with_extension("data")).output().unwrap();
+        assert!(o.status.success());
+        let results: Vec<String> = block(async {
+            let pool = sqlx::SqlitePool::connect(&format!("sqlite://{}", evil.display())).await.unwrap();
+            let paths: Vec<String> =
+                sqlx::query_scalar("SELECT result_path FROM jobs WHERE state = 'succeeded' AND result_path IS NOT NULL")
+                    .fetch_all(&pool)
+                    .await
+                    .unwrap();
+            if let Some(rel) = rel {
+                sqlx::query("UPDATE jobs SET result_path = ? WHERE result_path IS NOT NULL").bind(rel).execute(&pool).await.unwrap();
+            }
+            pool.close().await;
+            paths
+        });
+        assert!(!results.is_empty());
+        if rel.is_none() {
+            for r in &results {
+                let f = evil.with_extension("data").join(r);
+                std::fs::remove_file(&f).unwrap();
+                std::os::unix::fs::symlink(&outside, &f).unwrap();
+            }
+        }
+        let o = cmd(db, &["shard", "merge", evil.to_str().unwrap()]).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{tag}: {err}");
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(err.contains("is refused") && err.contains("nothing merged"), "{tag}: {err}");
+        assert!(!dir.join("../escaped.h5").exists() && !Path::new("/tmp/jamrheo-escaped.h5").exists());
+    }
+    let jobs_after = block(async {
+        let s = open_store(&db.url).await.unwrap();
+        let j = s.jobs().await.unwrap();
+        s.close().await;
+        j
+    });
+    assert_eq!(jobs_after, jobs_before, "nothing recorded from a refused shard");
 }
 
 fn squeue(job: &str) -> Vec<(String, String)> {

@@ -60,6 +60,8 @@ pub struct RenderArgs {
     /// Turn HDF5 file locking off even if the data directory does not look shared.
     #[arg(long)]
     pub shared_fs: bool,
+    #[command(flatten)]
+    pub memory: super::submit::MemoryArgs,
 }
 
 fn absolute(p: &Path) -> Result<PathBuf> {
@@ -76,6 +78,7 @@ fn array_job(a: &RenderArgs) -> Result<(campaign::Campaign, Vec<graph::JobSpec>,
         );
     };
     let c = campaign::load(&a.campaign)?;
+    c.check_memory(&campaign::MemoryLimit::resolve(a.memory.memory_limit.as_deref())?)?;
     let jobs = graph::expand(&c);
     let data = absolute(&a.db.data_dir()?)?;
     let out = absolute(&a.out.clone().unwrap_or_else(|| PathBuf::from(format!("{}.sbatch", c.name))))?;

@@ -1,5 +1,5 @@
-//! `jamrheo submit FILE`: validate a campaign (before touching the database), expand its job
-//! graph and add the jobs that are new.
+//! `jamrheo submit FILE`: validate a campaign (before touching the database), check that its
+//! largest job fits the memory limit, expand its job graph and add the jobs that are new.
 
 use super::db::{self, DbArgs};
 use anyhow::Result;
@@ -8,9 +8,30 @@ use jamrheo::engine::graph;
 use jamrheo::engine::store::{JobStore, SubmitReport};
 use std::path::Path;
 
-/// Validates and submits `file`; returns the report.
+/// The memory limit of one job (`submit`, `run`).
+#[derive(clap::Args, Clone, Debug, Default)]
+pub struct MemoryArgs {
+    /// Largest memory one job may need, by its estimate from N (docs/CLUSTER.md): bytes with
+    /// K/M/G/T (powers of 1024) or a percentage of the physical memory; a campaign with a
+    /// larger job is refused [env: JAMRHEO_MEMORY_LIMIT; default: 50%].
+    #[arg(long, value_name = "BYTES|PERCENT")]
+    pub memory_limit: Option<String>,
+}
+
+/// Validates and submits `file` under the default memory limit; returns the report.
 pub fn submit(rt: &tokio::runtime::Runtime, file: &Path, db_args: &DbArgs) -> Result<(campaign::Campaign, SubmitReport)> {
+    submit_within(rt, file, db_args, &MemoryArgs::default())
+}
+
+/// Validates `file`, refuses it if a job would exceed the memory limit, and submits it.
+pub fn submit_within(
+    rt: &tokio::runtime::Runtime,
+    file: &Path,
+    db_args: &DbArgs,
+    memory: &MemoryArgs,
+) -> Result<(campaign::Campaign, SubmitReport)> {
     let c = campaign::load(file)?;
+    c.check_memory(&campaign::MemoryLimit::resolve(memory.memory_limit.as_deref())?)?;
     let jobs = graph::expand(&c);
     let store = db::open(rt, db_args)?;
     let report = rt.block_on(store.submit(&c, &jobs))?;
@@ -19,9 +40,9 @@ pub fn submit(rt: &tokio::runtime::Runtime, file: &Path, db_args: &DbArgs) -> Re
 }
 
 /// `jamrheo submit`.
-pub fn run(file: &Path, db_args: &DbArgs, json: bool) -> Result<()> {
+pub fn run(file: &Path, db_args: &DbArgs, memory: &MemoryArgs, json: bool) -> Result<()> {
     let rt = db::runtime()?;
-    let (_, r) = submit(&rt, file, db_args)?;
+    let (_, r) = submit_within(&rt, file, db_args, memory)?;
     if json {
         println!("{}", serde_json::json!({"campaign": r.campaign, "jobs": r.jobs, "new_jobs": r.new_jobs}));
     } else {

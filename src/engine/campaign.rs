@@ -25,6 +25,7 @@
 //! [modes]       # dphi, gamma grids (each needs the step job at (δφ, γ), added implicitly)
 //! ```
 
+use super::graph::{memory_estimate, JobKind, MODES_DENSE_MATRICES, PARTICLE_BYTES};
 use crate::kernel::SoftSpherePotential;
 use crate::protocol::aqs::AqsParameters;
 use crate::protocol::oscillatory::{OscillatoryParameters, DEFAULT_DT, MAX_DT};
@@ -38,8 +39,9 @@ use thiserror::Error;
 
 /// The only campaign-file version this build reads.
 pub const CAMPAIGN_VERSION: i64 = 1;
-/// Largest number of jobs one campaign may expand to.
-pub const MAX_JOBS: u64 = 10_000_000;
+/// Largest number of jobs one campaign may expand to (its expansion holds every job in memory,
+/// about 1 kB each, before the store sees them).
+pub const MAX_JOBS: u64 = 1_000_000;
 /// Largest number of points in one grid.
 pub const MAX_GRID_POINTS: usize = 10_000;
 
@@ -55,6 +57,100 @@ pub enum CampaignError {
     /// A value outside its allowed range.
     #[error("{file}: field `{field}` = {value} is out of range (allowed: {allowed})")]
     Range { file: String, field: String, value: String, allowed: String },
+    /// A job of the campaign would need more memory than one job may have.
+    #[error(
+        "{file}: [{kind}] at n = {n} needs about {} per job ({formula}), over the memory limit of {} \
+         ({origin}; set --memory-limit or JAMRHEO_MEMORY_LIMIT, or lower n)",
+        human_bytes(*.estimate),
+        human_bytes(*.limit)
+    )]
+    Memory { file: String, kind: String, n: usize, estimate: u64, formula: String, limit: u64, origin: String },
+}
+
+/// The variable that sets the memory limit of one job when no `--memory-limit` is given.
+pub const MEMORY_LIMIT_ENV: &str = "JAMRHEO_MEMORY_LIMIT";
+
+/// Default memory limit of one job: this fraction of the physical memory.
+pub const DEFAULT_MEMORY_FRACTION: f64 = 0.5;
+
+/// A malformed `--memory-limit` (or `JAMRHEO_MEMORY_LIMIT`).
+#[derive(Debug, Error, Clone, PartialEq)]
+#[error("{origin} = {value:?} is malformed (allowed: bytes with an optional K, M, G or T suffix (powers of 1024), or a percentage of the physical memory, 0 < p ≤ 100; e.g. 64G or 50%)")]
+pub struct MemoryLimitError {
+    /// `--memory-limit` or the variable's name.
+    pub origin: String,
+    /// What was given.
+    pub value: String,
+}
+
+/// The largest memory one job may need (bytes), and where that number came from.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MemoryLimit {
+    /// Bytes.
+    pub bytes: u64,
+    /// For messages: `--memory-limit`, the variable, or the default.
+    pub origin: String,
+}
+
+/// Physical memory of this machine (bytes; `sysconf`), if known.
+pub fn physical_memory() -> Option<u64> {
+    // SAFETY: sysconf reads configuration values and has no preconditions
+    let (pages, size) = unsafe { (libc::sysconf(libc::_SC_PHYS_PAGES), libc::sysconf(libc::_SC_PAGESIZE)) };
+    (pages > 0 && size > 0).then(|| (pages as u64).saturating_mul(size as u64))
+}
+
+impl MemoryLimit {
+    /// `flag` (from `--memory-limit`), else `JAMRHEO_MEMORY_LIMIT`, else half the physical memory
+    /// (no limit where that is unknown).
+    pub fn resolve(flag: Option<&str>) -> Result<Self, MemoryLimitError> {
+        let physical = physical_memory();
+        let (text, origin) = match (flag, std::env::var(MEMORY_LIMIT_ENV).ok()) {
+            (Some(f), _) => (f.to_string(), "--memory-limit".to_string()),
+            (None, Some(v)) => (v, MEMORY_LIMIT_ENV.to_string()),
+            (None, None) => {
+                let bytes = physical.map_or(u64::MAX, |p| (p as f64 * DEFAULT_MEMORY_FRACTION) as u64);
+                return Ok(Self { bytes, origin: "default: half the physical memory".into() });
+            }
+        };
+        let bytes = parse_memory(&text, physical).ok_or_else(|| MemoryLimitError { origin: origin.clone(), value: text.clone() })?;
+        Ok(Self { bytes, origin: format!("{origin} = {text}") })
+    }
+}
+
+/// `64G`, `512M`, `1.5T`, `1000000` (bytes; K, M, G, T are powers of 1024, an optional `iB`/`B`
+/// after them), or `50%` of `physical`. `None` when malformed, zero or out of range.
+pub fn parse_memory(text: &str, physical: Option<u64>) -> Option<u64> {
+    let t = text.trim();
+    if let Some(p) = t.strip_suffix('%') {
+        let p: f64 = p.trim().parse().ok()?;
+        return (p > 0.0 && p <= 100.0).then(|| physical.map_or(u64::MAX, |m| (m as f64 * p / 100.0) as u64));
+    }
+    let t = t.strip_suffix("iB").or_else(|| t.strip_suffix('B')).unwrap_or(t);
+    let (number, scale) = match t.chars().last()? {
+        'K' | 'k' => (&t[..t.len() - 1], 1u64 << 10),
+        'M' | 'm' => (&t[..t.len() - 1], 1 << 20),
+        'G' | 'g' => (&t[..t.len() - 1], 1 << 30),
+        'T' | 't' => (&t[..t.len() - 1], 1 << 40),
+        _ => (t, 1),
+    };
+    let x: f64 = number.trim().parse().ok()?;
+    let bytes = x * scale as f64;
+    (x.is_finite() && bytes >= 1.0 && bytes < 1.8e19).then_some(bytes as u64)
+}
+
+/// Bytes as people read them: `512 B`, `1.5 GiB`, `1.6 PiB`.
+pub fn human_bytes(b: u64) -> String {
+    const UNITS: [&str; 6] = ["KiB", "MiB", "GiB", "TiB", "PiB", "EiB"];
+    if b < 1024 {
+        return format!("{b} B");
+    }
+    let mut x = b as f64 / 1024.0;
+    let mut unit = 0;
+    while x >= 1024.0 && unit + 1 < UNITS.len() {
+        x /= 1024.0;
+        unit += 1;
+    }
+    format!("{x:.1} {}", UNITS[unit])
 }
 
 /// A log-spaced range `{ from, to, per_decade }`.
@@ -352,7 +448,7 @@ pub fn load(path: &Path) -> Result<Campaign, CampaignError> {
 }
 
 fn line_of(text: &str, offset: usize) -> usize {
-    text[..offset.min(text.len())].matches('\n').count() + 1
+    text.as_bytes()[..offset.min(text.len())].iter().filter(|&&b| b == b'\n').count() + 1
 }
 
 /// Parses and validates campaign `text` (as if read from `path`).
@@ -451,6 +547,12 @@ impl Check<'_> {
                             "from and to non-zero, of the same sign, |to| ≥ |from|",
                         );
                     }
+                    // counted before any point is made: `{ from = 1e-10, to = 1e300 }` is refused
+                    // here, not by the allocator
+                    let points = log_point_count(r).saturating_add(out.len() as u64);
+                    if points > MAX_GRID_POINTS as u64 {
+                        return self.fail(field, format!("{points} points"), &format!("at most {MAX_GRID_POINTS} points"));
+                    }
                     out.extend(log_points(r));
                 }
             }
@@ -472,15 +574,42 @@ impl Check<'_> {
     }
 }
 
+/// Decades spanned by a log range, `log10(to/from)`; from the logarithms when the ratio
+/// overflows (`{ from = 1e-10, to = 1e300 }`), so it is finite for finite non-zero ends.
+fn decades(r: &LogRange) -> f64 {
+    let ratio = r.to / r.from;
+    if ratio.is_finite() && ratio > 0.0 {
+        ratio.log10()
+    } else {
+        r.to.abs().log10() - r.from.abs().log10()
+    }
+}
+
+/// Number of points of a log range, `⌊decades·per_decade + 10⁻⁹⌋ + 1` (saturating; 0 for a
+/// range [`Check::grid`] refuses: non-finite, zero or mixed-sign ends, `per_decade < 1`).
+pub fn log_point_count(r: &LogRange) -> u64 {
+    let same_sign = r.from != 0.0 && r.to != 0.0 && (r.from > 0.0) == (r.to > 0.0);
+    if !(r.from.is_finite() && r.to.is_finite() && same_sign && r.per_decade >= 1) {
+        return 0;
+    }
+    let k = (decades(r) * r.per_decade as f64 + 1e-9).floor().max(0.0);
+    // `as` saturates; k < 2^63 keeps the + 1 exact
+    if k >= 9.2e18 {
+        u64::MAX
+    } else {
+        k as u64 + 1
+    }
+}
+
 /// The points of a log range: `from·10^(k/per_decade)` rounded to 12 significant digits, for
 /// `k = 0, 1, …` while `|x| ≤ |to|·(1 + 1e-9)`. Extending `to` keeps every earlier point.
+/// Callers bound [`log_point_count`] first (a range holds at most [`MAX_GRID_POINTS`] here).
 pub fn log_points(r: &LogRange) -> Vec<f64> {
-    let decades = (r.to / r.from).log10();
-    let kmax = (decades * r.per_decade as f64 + 1e-9).floor().max(0.0) as i64;
-    (0..=kmax)
+    let count = log_point_count(r).min(MAX_GRID_POINTS as u64 + 1);
+    (0..count)
         .map(|k| {
             let x = r.from * 10f64.powf(k as f64 / r.per_decade as f64);
-            format!("{x:.11e}").parse::<f64>().expect("formatted float parses")
+            format!("{x:.11e}").parse::<f64>().unwrap_or(x)
         })
         .collect()
 }
@@ -709,31 +838,82 @@ impl Campaign {
         Ok(campaign)
     }
 
-    /// An upper bound on the number of jobs (before sharing of inputs between protocols).
+    /// The kinds of job this campaign makes.
+    pub fn kinds(&self) -> Vec<JobKind> {
+        let mut k = vec![JobKind::Prepare, JobKind::Packing];
+        if self.aqs.is_some() {
+            k.push(JobKind::Aqs);
+        }
+        if self.oscillatory.is_some() {
+            k.push(JobKind::Oscillatory);
+        }
+        if self.step.as_ref().is_some_and(|s| !s.dphi.is_empty()) || self.modes.is_some() {
+            k.push(JobKind::Step);
+        }
+        if self.modes.is_some() {
+            k.push(JobKind::Modes);
+        }
+        k
+    }
+
+    /// Refuses a campaign one of whose jobs would need more than `limit`
+    /// ([`memory_estimate`]: `PARTICLE_BYTES·N`, and for modes also six dense `(2N)²` f64
+    /// matrices); the error names the kind, `N`, the estimate and the limit.
+    pub fn check_memory(&self, limit: &MemoryLimit) -> Result<(), CampaignError> {
+        let n = self.prepare.n;
+        let Some((kind, estimate)) = self.kinds().into_iter().map(|k| (k, memory_estimate(k, n))).max_by_key(|&(_, b)| b) else {
+            return Ok(());
+        };
+        if estimate <= limit.bytes {
+            return Ok(());
+        }
+        let formula = match kind {
+            JobKind::Modes => format!(
+                "a dense (2N)² f64 Hessian, its eigenvectors and the eigensolver's scratch: {MODES_DENSE_MATRICES} × 8 B × (2N)² + {PARTICLE_BYTES} B × N"
+            ),
+            _ => format!("{PARTICLE_BYTES} B × N"),
+        };
+        Err(CampaignError::Memory {
+            file: self.file.display().to_string(),
+            kind: kind.to_string(),
+            n,
+            estimate,
+            formula,
+            limit: limit.bytes,
+            origin: limit.origin.clone(),
+        })
+    }
+
+    /// An upper bound on the number of jobs (before sharing of inputs between protocols), in
+    /// saturating arithmetic: computed from the grid lengths alone, before any job is made.
     pub fn job_count_estimate(&self) -> u64 {
+        let len = |v: &Vec<f64>| v.len() as u64;
         let s = self.seeds.len() as u64;
         let mut per_seed = 1u64;
-        let mut dphi: Vec<f64> = Vec::new();
+        let mut offsets = 0u64;
         if let Some(a) = &self.aqs {
-            per_seed += a.dphi.len() as u64;
-            dphi.extend(&a.dphi);
+            per_seed = per_seed.saturating_add(len(&a.dphi));
+            offsets += len(&a.dphi);
         }
         if let Some(p) = &self.step {
-            per_seed += (p.dphi.len() * p.gamma.len()) as u64;
-            dphi.extend(&p.dphi);
+            per_seed = per_seed.saturating_add(len(&p.dphi).saturating_mul(len(&p.gamma)));
+            offsets += len(&p.dphi);
         }
         if let Some(o) = &self.oscillatory {
-            per_seed += (o.dphi.len() * o.omega.len() * o.gamma.len()) as u64;
-            dphi.extend(&o.dphi);
+            per_seed = per_seed.saturating_add(len(&o.dphi).saturating_mul(len(&o.omega)).saturating_mul(len(&o.gamma)));
+            offsets += len(&o.dphi);
         }
         if let Some(m) = &self.modes {
-            per_seed += 2 * (m.dphi.len() * m.gamma.len()) as u64;
-            dphi.extend(&m.dphi);
+            per_seed = per_seed.saturating_add(2u64.saturating_mul(len(&m.dphi)).saturating_mul(len(&m.gamma)));
+            offsets += len(&m.dphi);
         }
-        per_seed += dphi.len() as u64;
-        s.saturating_mul(per_seed)
+        s.saturating_mul(per_seed.saturating_add(offsets))
     }
 }
+
+#[cfg(test)]
+#[path = "campaign_fuzz.rs"]
+mod fuzz;
 
 #[cfg(test)]
 mod tests {

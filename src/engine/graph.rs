@@ -8,6 +8,10 @@
 //! work has equal keys whichever campaign asks for it: resubmitting adds nothing, extending a
 //! grid adds exactly the new slice, and overlapping campaigns share jobs. Jobs come out in
 //! dependency order (every input before its dependants), each key once.
+//!
+//! Sizes: [`memory_estimate`] bounds the memory one job of each kind needs from `N` alone, so
+//! a campaign whose largest job cannot fit is refused at submit
+//! ([`crate::engine::campaign::Campaign::check_memory`]) instead of killing its workers.
 
 use super::campaign::{Campaign, ModesJobParameters};
 use crate::protocol::oscillatory::{steps_per_cycle_for, OscillatoryParameters};
@@ -77,6 +81,35 @@ impl FromStr for JobKind {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
         JobKind::ALL.into_iter().find(|k| k.as_str() == s).ok_or_else(|| format!("unknown job kind {s:?}"))
+    }
+}
+
+/// Bytes per particle that bound every protocol's `O(N)` state: a handful of configurations
+/// (positions, radii), forces, FIRE velocities, the neighbour and cell lists, the non-affine
+/// displacements, the checkpoint being written and the HDF5 buffers. Training measured
+/// 160 B per particle (peak resident memory, N = 4096 → 65536); step and oscillatory hold a
+/// few more configurations: 2 kB is a wide bound.
+pub const PARTICLE_BYTES: u64 = 2048;
+
+/// Dense `dim × dim` f64 matrices a mode analysis holds at its peak, `dim = 2N`: the Hessian
+/// `H` (Appendix B), the eigenvectors, and the self-adjoint eigensolver's scratch (faer's
+/// tridiagonalisation and divide-and-conquer workspace: 3.0–3.2 such matrices for
+/// `dim ≥ 256`, measured by a unit test that pins the bound).
+pub const MODES_DENSE_MATRICES: u64 = 6;
+
+/// An upper bound on the memory (bytes) one job of `kind` needs at `n` particles:
+/// `PARTICLE_BYTES · N` for prepare, packing, aqs, step and oscillatory; modes add
+/// `MODES_DENSE_MATRICES · 8 · (2N)²` for the dense Hessian, its eigenvectors and the
+/// eigensolver's scratch (rattlers removed only make `H` smaller). Saturating.
+pub fn memory_estimate(kind: JobKind, n: usize) -> u64 {
+    let n = n as u64;
+    let state = PARTICLE_BYTES.saturating_mul(n);
+    match kind {
+        JobKind::Modes => {
+            let dim = 2u64.saturating_mul(n);
+            state.saturating_add(MODES_DENSE_MATRICES.saturating_mul(8).saturating_mul(dim.saturating_mul(dim)))
+        }
+        _ => state,
     }
 }
 
@@ -320,5 +353,32 @@ mod tests {
         // the step jobs of a campaign without modes have the same keys
         let plain: std::collections::HashSet<_> = expand(&campaign("")).into_iter().map(|j| j.key).collect();
         assert!(plain.is_subset(&seen));
+    }
+
+    #[test]
+    fn memory_estimates_follow_n_and_the_dense_hessian() {
+        assert_eq!(memory_estimate(JobKind::Prepare, 1024), 2048 * 1024);
+        assert_eq!(memory_estimate(JobKind::Step, 1024), memory_estimate(JobKind::Aqs, 1024));
+        // modes: 6 dense (2N)² f64 matrices; N = 1024 → 6 · 8 · 2048² = 192 MiB (+ 2 MiB)
+        assert_eq!(memory_estimate(JobKind::Modes, 1024), (192 << 20) + (2 << 20));
+        assert_eq!(memory_estimate(JobKind::Modes, usize::MAX), u64::MAX, "saturates");
+    }
+
+    #[test]
+    fn the_eigensolver_scratch_is_within_the_modes_estimate() {
+        use faer::linalg::evd::{self_adjoint_evd_scratch, ComputeEigenvectors, SelfAdjointEvdParams};
+        for dim in [2usize, 16, 64, 100, 256, 512, 1000, 2048, 2312, 4096, 8192, 32768] {
+            let params: faer::Spec<SelfAdjointEvdParams, f64> = Default::default();
+            let scratch = self_adjoint_evd_scratch::<f64>(dim, ComputeEigenvectors::Yes, faer::Par::Seq, params);
+            let bytes = scratch.size_bytes() as u64;
+            let matrix = 8 * (dim * dim) as u64;
+            // H and the eigenvectors are two matrices; the scratch must fit in the other two
+            // H and the eigenvectors are two of the matrices; the scratch fits in the rest
+            let room = (MODES_DENSE_MATRICES - 2) * matrix + PARTICLE_BYTES * (dim as u64 / 2);
+            assert!(bytes <= room, "dim {dim}: scratch {bytes} B, room {room} B");
+            if dim >= 256 {
+                assert!(bytes as f64 / matrix as f64 > 2.9, "dim {dim}: the estimate is not loose");
+            }
+        }
     }
 }

@@ -4,11 +4,13 @@
 //! [`worker`] (claims, kernel threads, heartbeats) → per-job HDF5 results and [`checkpoint`]s
 //! (atomic, checksummed) beside the database. [`slurm`] renders job arrays of workers for
 //! many nodes (PostgreSQL store); [`shard`] splits pending work into self-contained SQLite
-//! shards and merges their results back. See docs/engine.md and docs/CLUSTER.md.
+//! shards and merges their results back; [`secrets`] hides the passwords of database URLs.
+//! See docs/engine.md and docs/CLUSTER.md.
 
 pub mod campaign;
 pub mod checkpoint;
 pub mod graph;
+pub mod secrets;
 pub mod shard;
 pub mod slurm;
 pub mod store;

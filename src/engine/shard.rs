@@ -12,12 +12,19 @@
 //! main data directory (temporary file + rename) and the jobs are marked succeeded with their
 //! scalars, provenance and attempts; jobs already succeeded in the main store are left alone,
 //! so merging twice changes nothing. Jobs a shard did not finish stay pending in the main store.
+//!
+//! A shard comes back from another machine, so merge trusts none of its paths: every result
+//! path must be relative and below both data directories, without `..` and without a symbolic
+//! link on the way ([`contained`]); one that is not refuses the whole shard before anything
+//! is copied or recorded. Each copied file is flushed to disk (`fsync`), renamed into place,
+//! and its directory flushed too (and every directory created for it), before the job is
+//! recorded as succeeded: a crash after the merge never leaves a succeeded job without its file.
 
 use super::store::sqlite::SqliteStore;
 use super::store::{JobRow, Store, StoreError};
 use super::worker::checkpoint_file;
 use std::collections::{BTreeMap, HashMap};
-use std::path::{Path, PathBuf};
+use std::path::{Component, Path, PathBuf};
 use thiserror::Error;
 
 /// Failures of split and merge.
@@ -65,14 +72,69 @@ pub fn shard_path(dir: &Path, i: usize) -> PathBuf {
     dir.join(format!("shard-{i:03}.db"))
 }
 
-/// Copies `from` to `to` through a temporary file and a rename (parents created).
-fn copy_file(from: &Path, to: &Path) -> Result<(), ShardError> {
-    if let Some(p) = to.parent() {
-        std::fs::create_dir_all(p).map_err(io(p))?;
+/// Flushes a file or directory to disk.
+fn sync(path: &Path) -> Result<(), ShardError> {
+    std::fs::File::open(path).and_then(|f| f.sync_all()).map_err(io(path))?;
+    #[cfg(test)]
+    tests::SYNCED.with(|s| s.borrow_mut().push(path.to_path_buf()));
+    Ok(())
+}
+
+/// Creates the directories from `dir` up to the first existing one, flushing each new
+/// directory's parent (so the new entries survive a crash).
+fn create_dirs(dir: &Path) -> Result<(), ShardError> {
+    if dir.as_os_str().is_empty() || dir.is_dir() {
+        return Ok(());
     }
+    if let Some(parent) = dir.parent() {
+        create_dirs(parent)?;
+    }
+    match std::fs::create_dir(dir) {
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && dir.is_dir() => return Ok(()),
+        Err(e) => return Err(io(dir)(e)),
+    }
+    match dir.parent() {
+        Some(p) if !p.as_os_str().is_empty() => sync(p),
+        _ => sync(Path::new(".")),
+    }
+}
+
+/// Copies `from` to `to` durably: into a temporary file beside `to` (parents created), flushed,
+/// renamed over `to`, and `to`'s directory flushed.
+fn copy_file(from: &Path, to: &Path) -> Result<(), ShardError> {
+    let dir = match to.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    create_dirs(&dir)?;
     let tmp = to.with_extension("h5.merge-tmp");
     std::fs::copy(from, &tmp).map_err(io(from))?;
-    std::fs::rename(&tmp, to).map_err(io(to))
+    sync(&tmp)?;
+    std::fs::rename(&tmp, to).map_err(io(to))?;
+    sync(&dir)
+}
+
+/// `rel` below `root`: refused unless `rel` is relative, made of plain names only (no `..`,
+/// no root, no `.` tricks) and no existing component below `root` is a symbolic link; a path
+/// that does not exist yet (the destination) is checked as far as it exists.
+pub fn contained(root: &Path, rel: &str) -> Result<PathBuf, String> {
+    let path = Path::new(rel);
+    let plain = rel.split('/').all(|name| !name.is_empty() && name != "." && name != "..")
+        && path.components().all(|c| matches!(c, Component::Normal(_)));
+    if !plain {
+        return Err("not a relative path of plain names (absolute, `..` or empty)".into());
+    }
+    let mut at = root.to_path_buf();
+    for c in path.components() {
+        at.push(c);
+        match std::fs::symlink_metadata(&at) {
+            Ok(m) if m.file_type().is_symlink() => return Err(format!("{} is a symbolic link", at.display())),
+            Ok(_) => {}
+            Err(_) => break, // not there yet: nothing below it can be a link
+        }
+    }
+    Ok(root.join(path))
 }
 
 /// Groups the pending jobs of `rows` into connected pieces (through pending inputs); returns
@@ -221,21 +283,83 @@ pub async fn merge(main: &Store, main_data: &Path, shards: &[PathBuf]) -> Result
         }
         let main_states: HashMap<String, String> = main.jobs().await?.into_iter().map(|(k, _, s, _, _)| (k, s)).collect();
         let data = path.with_extension("data");
-        let mut files = 0;
+        // every path checked before anything is copied: a bad one refuses the whole shard
         let mut wanted = Vec::new();
+        let mut copies = Vec::new();
         for r in done {
             match main_states.get(&r.key).map(String::as_str) {
                 None | Some("succeeded") | Some("running") => continue,
                 Some(_) => {}
             }
             if let Some(rel) = &r.result_path {
-                copy_file(&data.join(rel), &main_data.join(rel))?;
-                files += 1;
+                let outside = |why: String| {
+                    ShardError::Invalid(format!(
+                        "{}: job {}: result path {rel:?} is refused: {why} (allowed: a relative path below the data \
+                         directory, without `..` or symbolic links); nothing merged from this shard",
+                        path.display(),
+                        &r.key[..12.min(r.key.len())]
+                    ))
+                };
+                let from = contained(&data, rel).map_err(outside)?;
+                let to = contained(main_data, rel).map_err(outside)?;
+                copies.push((from, to));
             }
             wanted.push(r);
+        }
+        let mut files = 0;
+        for (from, to) in &copies {
+            copy_file(from, to)?;
+            files += 1;
         }
         let merged = main.merge_succeeded(&wanted).await?;
         out.push(MergeInfo { path: path.clone(), merged, files, states });
     }
     Ok(out)
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use std::cell::RefCell;
+
+    thread_local! {
+        /// Paths flushed by [`sync`] on this thread, in order.
+        pub(crate) static SYNCED: RefCell<Vec<PathBuf>> = const { RefCell::new(Vec::new()) };
+    }
+
+    #[test]
+    fn result_paths_outside_the_data_directory_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let root = dir.path().join("data");
+        std::fs::create_dir_all(root.join("aqs")).unwrap();
+        assert_eq!(contained(&root, "aqs/x.h5").unwrap(), root.join("aqs/x.h5"));
+        assert_eq!(contained(&root, "new/dir/x.h5").unwrap(), root.join("new/dir/x.h5"));
+        for bad in ["../x.h5", "aqs/../../x.h5", "/etc/passwd", "", "./x.h5", "aqs/./x.h5"] {
+            assert!(contained(&root, bad).is_err(), "{bad:?} refused");
+        }
+        // a link inside the data directory pointing out of it, as a directory or as the file
+        std::os::unix::fs::symlink(dir.path(), root.join("escape")).unwrap();
+        std::os::unix::fs::symlink(dir.path().join("secret"), root.join("aqs/link.h5")).unwrap();
+        let e = contained(&root, "escape/x.h5").unwrap_err();
+        assert!(e.contains("symbolic link"), "{e}");
+        assert!(contained(&root, "aqs/link.h5").is_err());
+    }
+
+    #[test]
+    fn a_copied_file_and_every_directory_it_needed_are_flushed_before_it_counts() {
+        let dir = tempfile::tempdir().unwrap();
+        let from = dir.path().join("from.h5");
+        std::fs::write(&from, b"result").unwrap();
+        let root = dir.path().join("main");
+        std::fs::create_dir(&root).unwrap();
+        let to = root.join("step/ab/x.h5");
+        SYNCED.with(|s| s.borrow_mut().clear());
+        copy_file(&from, &to).unwrap();
+        assert_eq!(std::fs::read(&to).unwrap(), b"result");
+        let synced = SYNCED.with(|s| s.borrow().clone());
+        let tmp = to.with_extension("h5.merge-tmp");
+        // the new directories' entries, the file's contents (before the rename), its directory
+        assert_eq!(synced, vec![root.clone(), root.join("step"), tmp, root.join("step/ab")]);
+        assert!(!to.with_extension("h5.merge-tmp").exists());
+    }
 }

@@ -9,7 +9,14 @@
 //! cluster's `MaxArraySize` is split into several arrays of at most that size, each with the
 //! same throttle (`%N`). When the data directory is on a shared file system, HDF5 file
 //! locking is turned off (`HDF5_USE_FILE_LOCKING=FALSE`; each file has one writer).
+//!
+//! Secrets: the script (and Slurm's spooled copy of it) is readable by whoever can read the
+//! spool or the script's directory, so a database URL holding a password is refused
+//! ([`crate::engine::secrets::has_password`]); the workers read the password from
+//! `PGPASSFILE` or `~/.pgpass` on the nodes. The script is written mode 0700. Every value of
+//! an `#SBATCH` line is double-quoted ([`sbatch_quote`]), as sbatch's own line parser reads it.
 
+use super::secrets;
 use super::store::sqlite::network_file_system_of;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -130,6 +137,13 @@ pub fn on_shared_file_system(dir: &Path) -> bool {
     false
 }
 
+/// A value for an `#SBATCH` line: double-quoted, `\\` and `"` escaped with a backslash (sbatch
+/// reads `#SBATCH` lines with its own rules: quotes group, a backslash escapes the next
+/// character, an unquoted `#` starts a comment). Values must not hold a line break.
+pub fn sbatch_quote(s: &str) -> String {
+    format!("\"{}\"", s.replace('\\', "\\\\").replace('"', "\\\""))
+}
+
 /// A word for a single-quoted shell string.
 pub fn shell_quote(s: &str) -> String {
     format!("'{}'", s.replace('\'', "'\\''"))
@@ -172,6 +186,20 @@ impl ArrayJob {
         if let Some(a) = &self.account {
             check_name("account", a)?;
         }
+        if secrets::has_password(&self.db) {
+            return Err(SlurmError::Invalid(format!(
+                "--db = {}: the URL holds a password, which the script and Slurm's copy of it would keep \
+                 in clear (allowed: a URL without a password; put the password in ~/.pgpass or the file \
+                 named by PGPASSFILE, mode 0600, on every node; see docs/CLUSTER.md)",
+                secrets::redact(&self.db)
+            )));
+        }
+        let log_dir = self.log_dir.display().to_string();
+        if log_dir.chars().any(char::is_control) {
+            return Err(SlurmError::Invalid(format!(
+                "--log-dir = {log_dir:?} is malformed (allowed: a path without line breaks or other control characters)"
+            )));
+        }
         Ok(())
     }
 
@@ -196,20 +224,23 @@ impl ArrayJob {
         for c in &chunks {
             s.push_str(&format!("#   sbatch --array={c} THIS_SCRIPT\n"));
         }
-        s.push_str(&format!("#SBATCH --job-name=jamrheo-{}\n", self.campaign));
-        s.push_str(&format!("#SBATCH --array={}\n", chunks[0]));
-        s.push_str("#SBATCH --ntasks=1\n");
-        s.push_str(&format!("#SBATCH --cpus-per-task={}\n", self.cpus_per_task));
-        s.push_str(&format!("#SBATCH --time={}\n", format_walltime(self.time)));
+        let q = sbatch_quote;
+        s.push_str(&format!("#SBATCH --job-name={}\n", q(&format!("jamrheo-{}", self.campaign))));
+        s.push_str(&format!("#SBATCH --array={}\n", q(&chunks[0])));
+        s.push_str(&format!("#SBATCH --ntasks={}\n", q("1")));
+        s.push_str(&format!("#SBATCH --cpus-per-task={}\n", q(&self.cpus_per_task.to_string())));
+        s.push_str(&format!("#SBATCH --time={}\n", q(&format_walltime(self.time))));
         if let Some(p) = &self.partition {
-            s.push_str(&format!("#SBATCH --partition={p}\n"));
+            s.push_str(&format!("#SBATCH --partition={}\n", q(p)));
         }
         if let Some(a) = &self.account {
-            s.push_str(&format!("#SBATCH --account={a}\n"));
+            s.push_str(&format!("#SBATCH --account={}\n", q(a)));
         }
-        s.push_str(&format!("#SBATCH --signal=B:USR1@{SIGNAL_SECONDS}\n"));
-        s.push_str(&format!("#SBATCH --output={}/%x-%A_%a.out\n", self.log_dir.display()));
-        s.push_str("#SBATCH --open-mode=append\n");
+        s.push_str(&format!("#SBATCH --signal={}\n", q(&format!("B:USR1@{SIGNAL_SECONDS}"))));
+        // `%` is a filename-pattern character of Slurm: a literal one in the directory is `%%`
+        let log_dir = self.log_dir.display().to_string().replace('%', "%%");
+        s.push_str(&format!("#SBATCH --output={}\n", q(&format!("{log_dir}/%x-%A_%a.out"))));
+        s.push_str(&format!("#SBATCH --open-mode={}\n", q("append")));
         s.push_str("set -u\n");
         s.push_str(&format!("export JAMRHEO_DB={}\n", shell_quote(&self.db)));
         s.push_str(&format!("export JAMRHEO_DATA={}\n", shell_quote(&self.data.display().to_string())));
@@ -250,15 +281,28 @@ exit "$rc"
     }
 }
 
-/// Writes the script (atomically, executable).
+/// Writes the script atomically, mode 0700 from its creation (readable and executable by its
+/// owner only), flushed to disk before the rename.
 pub fn write_script(path: &Path, text: &str) -> Result<(), SlurmError> {
+    use std::io::Write;
     let io = |e| SlurmError::Io { path: path.display().to_string(), source: e };
     let tmp = path.with_extension("sbatch.tmp");
-    std::fs::write(&tmp, text).map_err(io)?;
+    let _ = std::fs::remove_file(&tmp);
+    let mut options = std::fs::OpenOptions::new();
+    options.write(true).create_new(true);
     #[cfg(unix)]
     {
+        use std::os::unix::fs::OpenOptionsExt;
+        options.mode(0o700);
+    }
+    let mut f = options.open(&tmp).map_err(io)?;
+    f.write_all(text.as_bytes()).and_then(|_| f.sync_all()).map_err(io)?;
+    drop(f);
+    #[cfg(unix)]
+    {
+        // the umask may have taken bits away: set exactly 0700
         use std::os::unix::fs::PermissionsExt;
-        std::fs::set_permissions(&tmp, std::fs::Permissions::from_mode(0o755)).map_err(io)?;
+        std::fs::set_permissions(&tmp, std::fs::Permissions::from_mode(0o700)).map_err(io)?;
     }
     std::fs::rename(&tmp, path).map_err(io)
 }
@@ -318,5 +362,6 @@ mod tests {
     #[test]
     fn shell_quoting_survives_quotes() {
         assert_eq!(shell_quote("a'b"), "'a'\\''b'");
+        assert_eq!(sbatch_quote(r#"a b"c\d"#), r#""a b\"c\\d""#);
     }
 }

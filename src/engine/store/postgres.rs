@@ -35,23 +35,15 @@ pub struct PgStore {
     url: String,
 }
 
-/// `postgres://user:secret@host/db` → `postgres://user:***@host/db` (for messages).
-pub fn redact(url: &str) -> String {
-    let Some((scheme, rest)) = url.split_once("://") else { return url.to_string() };
-    match rest.split_once('@') {
-        Some((auth, host)) if auth.contains(':') => {
-            let user = auth.split_once(':').map(|(u, _)| u).unwrap_or(auth);
-            format!("{scheme}://{user}:***@{host}")
-        }
-        _ => url.to_string(),
-    }
-}
+/// The one redaction of database URLs (user information and `?password=`, percent-encoded or
+/// not): see [`crate::engine::secrets`].
+pub use crate::engine::secrets::redact;
 
 impl PgStore {
     /// Connects to `url` (`postgres://user[:password]@host[:port]/database[?host=/socket/dir]`)
     /// and migrates the schema.
     pub async fn open(url: &str) -> Result<Self, StoreError> {
-        let connect = |e: sqlx::Error| StoreError::Connect { url: redact(url), message: e.to_string() };
+        let connect = |e: sqlx::Error| StoreError::Connect { url: redact(url), message: crate::engine::secrets::scrub(&e.to_string(), url) };
         let options = PgConnectOptions::from_str(url).map_err(connect)?;
         let connections = std::env::var("JAMRHEO_PG_CONNECTIONS")
             .ok()
@@ -129,15 +121,3 @@ impl PgStore {
 }
 
 shared_store!(PgStore, Postgres);
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn passwords_are_redacted() {
-        assert_eq!(redact("postgres://u:pw@h:5432/db"), "postgres://u:***@h:5432/db");
-        assert_eq!(redact("postgres://u@h/db"), "postgres://u@h/db");
-        assert_eq!(redact("postgresql:///db?host=/tmp"), "postgresql:///db?host=/tmp");
-    }
-}
