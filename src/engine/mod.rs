@@ -9,7 +9,9 @@
 
 pub mod campaign;
 pub mod checkpoint;
+pub mod cost;
 pub mod graph;
+pub mod retry;
 pub mod secrets;
 pub mod shard;
 pub mod slurm;

@@ -2,7 +2,9 @@
 //! with `$N` parameters, which SQLite and PostgreSQL both accept) and the Rust around it,
 //! expanded for each backend by [`shared_store!`]. A backend provides `write()` (a write
 //! transaction), `lock_graph()` (serialises whole-graph updates), `claim_sql()`, `fold_wal()`,
-//! `describe()` and a `reader` pool.
+//! `describe()`, `writer` and `reader` pools, and three constants: `SHARE_LOCK` (appended to
+//! a submission's look-ups), `LOCK_INPUTS` (what the input-count repair locks first) and
+//! `WRITE_GAP` (the pause between two batches of a whole-graph update).
 
 use super::StoreError;
 use crate::engine::graph::JobKind;
@@ -34,14 +36,80 @@ pub(crate) const BLOCK_DEPENDANTS: &str = "WITH RECURSIVE down(key) AS ( \
      UPDATE jobs SET state = 'blocked', error_kind = 'blocked', error_message = $2 \
      WHERE key IN (SELECT key FROM down) AND state = 'pending'";
 
-/// Blocks pending jobs (with id > $1) one of whose inputs failed, died, was blocked or cancelled.
-pub(crate) const BLOCK_PENDING: &str = "UPDATE jobs SET state = 'blocked', error_kind = 'blocked', \
+/// Jobs per transaction of a submission. A batch (look-ups, inserts of jobs, inputs and
+/// campaign membership) holds SQLite's write lock for a small fraction of a second, so a
+/// worker beside a 10⁵-job submission waits at most that long for a claim, heartbeat or
+/// acknowledgement instead of the whole submission.
+pub(crate) const SUBMIT_BATCH: usize = 2000;
+
+/// Job ids per transaction of the whole-graph updates (retry, cancel, resume, shard merge and
+/// the repair of unfinished-input counts): they walk the ids in ranges, inputs first.
+pub(crate) const ID_RANGE: i64 = 5000;
+
+/// Keys per look-up statement (both backends allow more than 32 000 bound values).
+pub(crate) const LOOKUP_BINDS: usize = 30_000;
+
+/// Recomputes the count of unfinished inputs of the jobs in ids $1 ..= $2 that can still run
+/// (neither succeeded nor running), where it is wrong.
+pub(crate) const REPAIR_COUNTS: &str = "UPDATE jobs SET deps_left = \
+       (SELECT count(*) FROM job_deps d JOIN jobs p ON p.key = d.dep_key \
+        WHERE d.job_key = jobs.key AND p.state <> 'succeeded') \
+     WHERE id BETWEEN $1 AND $2 AND state NOT IN ('succeeded', 'running') AND deps_left <> \
+       (SELECT count(*) FROM job_deps d JOIN jobs p ON p.key = d.dep_key \
+        WHERE d.job_key = jobs.key AND p.state <> 'succeeded')";
+
+/// Returns to pending the blocked jobs in ids $1 ..= $2 none of whose inputs failed, died,
+/// was blocked or cancelled.
+pub(crate) const UNBLOCK_RANGE: &str = "UPDATE jobs SET state = 'pending', error_kind = NULL, error_message = NULL \
+     WHERE id BETWEEN $1 AND $2 AND state = 'blocked' AND NOT EXISTS (SELECT 1 FROM job_deps d \
+        JOIN jobs p ON p.key = d.dep_key \
+        WHERE d.job_key = jobs.key AND p.state IN ('failed', 'dead', 'blocked', 'cancelled'))";
+
+/// Blocks the pending jobs in ids $1 ..= $2 one of whose inputs failed, died, was blocked or
+/// cancelled, naming that input.
+pub(crate) const BLOCK_RANGE: &str = "UPDATE jobs SET state = 'blocked', error_kind = 'blocked', \
        error_message = (SELECT 'input ' || p.kind || ' ' || substr(p.key, 1, 12) || ' is ' || p.state \
                           || coalesce(': ' || p.error_message, '') \
                         FROM job_deps d JOIN jobs p ON p.key = d.dep_key \
-                        WHERE d.job_key = jobs.key AND p.state IN ('failed', 'dead', 'blocked', 'cancelled') LIMIT 1) \
-     WHERE id > $1 AND state = 'pending' AND EXISTS (SELECT 1 FROM job_deps d JOIN jobs p ON p.key = d.dep_key \
+                        WHERE d.job_key = jobs.key AND p.state IN ('failed', 'dead', 'blocked', 'cancelled') \
+                        ORDER BY p.id LIMIT 1) \
+     WHERE id BETWEEN $1 AND $2 AND state = 'pending' AND EXISTS (SELECT 1 FROM job_deps d \
+        JOIN jobs p ON p.key = d.dep_key \
         WHERE d.job_key = jobs.key AND p.state IN ('failed', 'dead', 'blocked', 'cancelled'))";
+
+/// Column `i` of a scalar result: SQLite stores NaN as NULL (it has no NaN), so NULL is NaN.
+pub(crate) fn scalar<R: sqlx::Row>(r: &R, i: usize) -> f64
+where
+    usize: sqlx::ColumnIndex<R>,
+    for<'a> Option<f64>: sqlx::Decode<'a, R::Database> + sqlx::Type<R::Database>,
+{
+    r.get::<Option<f64>, _>(i).unwrap_or(f64::NAN)
+}
+
+/// Runs one whole transaction `f` again on a transient error under the engine's one retry
+/// policy ([`crate::engine::retry`]: bounded exponential back-off with jitter, classified
+/// errors); a transaction that failed was rolled back, so repeating it is safe.
+pub(crate) async fn retrying<T, F, Fut>(f: F) -> Result<T, StoreError>
+where
+    F: FnMut() -> Fut,
+    Fut: std::future::Future<Output = Result<T, StoreError>>,
+{
+    let policy = crate::engine::retry::RetryPolicy::within(std::time::Duration::from_secs(10));
+    crate::engine::retry::retry(&policy, f).await
+}
+
+/// Test hook: `JAMRHEO_TEST_SUBMIT_PAUSE=NAME:MS` holds every submit batch of campaign NAME
+/// open for MS milliseconds after it has read the states of its inputs (to widen the window
+/// in which an acknowledgement of an input races the submission, or to interrupt a
+/// submission between batches).
+pub(crate) fn submit_pause(campaign: &str) -> Option<std::time::Duration> {
+    let v = std::env::var("JAMRHEO_TEST_SUBMIT_PAUSE").ok()?;
+    let (name, ms) = v.rsplit_once(':')?;
+    if name != campaign {
+        return None;
+    }
+    Some(std::time::Duration::from_millis(ms.parse().ok()?))
+}
 
 /// `impl JobStore` and the shared inherent queries for a backend `$store` on database `$db`
 /// (the two impl blocks are written at column 0 to keep the SQL readable).
@@ -61,7 +129,7 @@ impl $store {
         let rows = sqlx::query("SELECT j.key, r.name, r.value FROM results r JOIN jobs j ON j.id = r.job_id ORDER BY j.key, r.name")
             .fetch_all(&self.reader)
             .await?;
-        Ok(rows.iter().map(|r| (r.get(0), r.get(1), r.get(2))).collect())
+        Ok(rows.iter().map(|r| (r.get(0), r.get(1), scalar(r, 2))).collect())
     }
 
     /// The event log as (job key, event, worker, time ms) — diagnostics and tests.
@@ -78,57 +146,146 @@ impl $store {
         Ok(row.and_then(|r| r.get(0)))
     }
 
-    async fn requeue_where(
-        &self,
+    /// Requeues running `jobs` (id, lease owner) of lost workers. A job whose owner held no
+    /// other running job is charged a crash (dead at `max_crashes`, blocking its dependants);
+    /// one held beside others cannot be told from its innocent neighbours, so it is requeued
+    /// uncharged and marked to run alone — a poison job then dies alone and is charged.
+    async fn requeue(
         tx: &mut Transaction<'static, $db>,
-        condition: &str,
-        bind: Option<i64>,
-        strings: &[String],
+        jobs: &[(i64, Option<String>)],
         max_crashes: i64,
         event: &str,
+        now: i64,
     ) -> Result<usize, StoreError> {
-        let sql = format!(
-            "UPDATE jobs SET crashes = crashes + 1, lease_owner = NULL, lease_expires_at = NULL, \
-               state = CASE WHEN crashes + 1 >= $1 THEN 'dead' ELSE 'pending' END, \
-               error_kind = CASE WHEN crashes + 1 >= $1 THEN 'crash' ELSE error_kind END, \
-               error_message = CASE WHEN crashes + 1 >= $1 THEN 'worker died ' || (crashes + 1) || ' times running this job' ELSE error_message END, \
-               finished_at = CASE WHEN crashes + 1 >= $1 THEN $2 ELSE finished_at END \
-             WHERE state = 'running' AND {condition} RETURNING id, key, state, lease_owner"
-        );
-        let now = now_ms();
-        let mut q = sqlx::query(AssertSqlSafe(sql)).bind(max_crashes).bind(now);
-        if let Some(b) = bind {
-            q = q.bind(b);
+        let mut held: HashMap<String, i64> = HashMap::new();
+        for (_, owner) in jobs {
+            if let Some(o) = owner {
+                if !held.contains_key(o) {
+                    let n: i64 = sqlx::query("SELECT count(*) FROM jobs WHERE state = 'running' AND lease_owner = $1")
+                        .bind(o)
+                        .fetch_one(&mut **tx)
+                        .await?
+                        .get(0);
+                    held.insert(o.clone(), n);
+                }
+            }
         }
-        for s in strings {
-            q = q.bind(s.clone());
-        }
-        let rows = q.fetch_all(&mut **tx).await?;
-        for r in &rows {
-            let id: i64 = r.get(0);
+        let mut requeued = 0;
+        for (id, owner) in jobs {
+            let alone = owner.as_ref().map(|o| held.get(o).copied().unwrap_or(1) <= 1).unwrap_or(true);
+            let row = if alone {
+                sqlx::query(
+                    "UPDATE jobs SET crashes = crashes + 1, lease_owner = NULL, lease_expires_at = NULL, \
+                       state = CASE WHEN crashes + 1 >= $1 THEN 'dead' ELSE 'pending' END, \
+                       error_kind = CASE WHEN crashes + 1 >= $1 THEN 'crash' ELSE error_kind END, \
+                       error_message = CASE WHEN crashes + 1 >= $1 THEN 'worker died ' || (crashes + 1) || ' times running this job' ELSE error_message END, \
+                       finished_at = CASE WHEN crashes + 1 >= $1 THEN $2 ELSE finished_at END \
+                     WHERE state = 'running' AND id = $3 RETURNING id, key, state",
+                )
+                .bind(max_crashes)
+                .bind(now)
+                .bind(*id)
+                .fetch_optional(&mut **tx)
+                .await?
+            } else {
+                sqlx::query(
+                    "UPDATE jobs SET isolate = TRUE, lease_owner = NULL, lease_expires_at = NULL, state = 'pending' \
+                     WHERE state = 'running' AND id = $1 RETURNING id, key, state",
+                )
+                .bind(*id)
+                .fetch_optional(&mut **tx)
+                .await?
+            };
+            let Some(r) = row else { continue };
+            requeued += 1;
             let key: String = r.get(1);
             let state: String = r.get(2);
-            sqlx::query(EVENT).bind(id).bind(event).bind(Option::<String>::None).bind(now).bind(&state).execute(&mut **tx).await?;
+            let detail = if alone { state.clone() } else { format!("{state} (held beside others: uncharged, next run alone)") };
+            sqlx::query(EVENT).bind(*id).bind(event).bind(Option::<String>::None).bind(now).bind(detail).execute(&mut **tx).await?;
             if state == "dead" {
                 let cause = format!("input {} is dead: worker died running it", &key[..12]);
                 sqlx::query(BLOCK_DEPENDANTS).bind(&key).bind(cause).execute(&mut **tx).await?;
             }
         }
-        Ok(rows.len())
+        Ok(requeued)
     }
 
-    async fn unblock_all(tx: &mut Transaction<'static, $db>) -> Result<(), StoreError> {
-        sqlx::query(
-            "UPDATE jobs SET state = 'pending', error_kind = NULL, error_message = NULL WHERE state = 'blocked'",
-        )
-        .execute(&mut **tx)
-        .await?;
-        loop {
-            let n = sqlx::query(BLOCK_PENDING).bind(0i64).execute(&mut **tx).await?.rows_affected();
-            if n == 0 {
-                return Ok(());
+    /// The largest job id (0 when there is none): whole-graph updates walk 1 ..= max in ranges.
+    async fn max_job_id(&self) -> Result<i64, StoreError> {
+        Ok(sqlx::query("SELECT CAST(coalesce(max(id), 0) AS BIGINT) FROM jobs").fetch_one(&self.writer).await?.get(0))
+    }
+
+    /// Makes the graph's bookkeeping agree with the states of the inputs, for every job that
+    /// can still run: its count of unfinished inputs (what a claim waits on) recomputed, a
+    /// pending job with a failed, dead, blocked or cancelled input blocked (naming it), a
+    /// blocked job with none unblocked. Idempotent; it walks the ids in ranges of
+    /// [`ID_RANGE`], one short transaction each, inputs before their dependants, and is safe
+    /// beside running workers (on PostgreSQL each range first locks its inputs' rows FOR
+    /// SHARE, so no acknowledgement of an input interleaves with the recount). Runs after
+    /// every retry, cancel, revival and shard merge, and at `resume`. Returns the rows changed.
+    pub async fn repair_inputs(&self) -> Result<usize, StoreError> {
+        let max = self.max_job_id().await?;
+        let mut changed = 0;
+        let mut lo = 1;
+        while lo <= max {
+            let hi = lo + ID_RANGE - 1;
+            changed += retrying(|| self.repair_range(lo, hi)).await?;
+            lo = hi + 1;
+            if lo <= max {
+                tokio::time::sleep(Self::WRITE_GAP).await;
             }
         }
+        Ok(changed)
+    }
+
+    async fn repair_range(&self, lo: i64, hi: i64) -> Result<usize, StoreError> {
+        let mut tx = self.write().await?;
+        Self::lock_graph(&mut tx).await?;
+        if let Some(sql) = Self::LOCK_INPUTS {
+            sqlx::query(sql).bind(lo).bind(hi).fetch_all(&mut *tx).await?;
+        }
+        let mut changed = sqlx::query(REPAIR_COUNTS).bind(lo).bind(hi).execute(&mut *tx).await?.rows_affected() as usize;
+        // chains inside the range settle in as many passes as they are deep
+        loop {
+            let a = sqlx::query(UNBLOCK_RANGE).bind(lo).bind(hi).execute(&mut *tx).await?.rows_affected();
+            let b = sqlx::query(BLOCK_RANGE).bind(lo).bind(hi).execute(&mut *tx).await?.rows_affected();
+            changed += (a + b) as usize;
+            if a + b == 0 {
+                break;
+            }
+        }
+        tx.commit().await?;
+        Ok(changed)
+    }
+
+    /// Runs `update` (binding $1 = `bind`, $2 ..= $3 the id range) over every job id in
+    /// ranges of [`ID_RANGE`], one transaction each; returns the rows changed.
+    async fn update_in_ranges(&self, update: &str, bind: &str) -> Result<usize, StoreError> {
+        let max = self.max_job_id().await?;
+        let mut n = 0;
+        let mut lo = 1;
+        while lo <= max {
+            let hi = lo + ID_RANGE - 1;
+            n += retrying(|| async move {
+                let mut tx = self.write().await?;
+                Self::lock_graph(&mut tx).await?;
+                let n = sqlx::query(AssertSqlSafe(update.to_string()))
+                    .bind(bind)
+                    .bind(lo)
+                    .bind(hi)
+                    .execute(&mut *tx)
+                    .await?
+                    .rows_affected() as usize;
+                tx.commit().await?;
+                Ok(n)
+            })
+            .await?;
+            lo = hi + 1;
+            if lo <= max {
+                tokio::time::sleep(Self::WRITE_GAP).await;
+            }
+        }
+        Ok(n)
     }
 
     fn campaign_filter(campaign: Option<&str>) -> &'static str {
@@ -169,7 +326,7 @@ impl $store {
             .await?;
         let mut scalars: HashMap<i64, BTreeMap<String, f64>> = HashMap::new();
         for r in &results {
-            scalars.entry(r.get(0)).or_default().insert(r.get(1), r.get(2));
+            scalars.entry(r.get(0)).or_default().insert(r.get(1), scalar(r, 2));
         }
         jobs.iter()
             .map(|r| {
@@ -279,7 +436,7 @@ impl $store {
         .fetch_all(&self.reader)
         .await?
         {
-            rows[index[r.get::<&str, _>(0)]].scalars.push((r.get(1), r.get(2)));
+            rows[index[r.get::<&str, _>(0)]].scalars.push((r.get(1), scalar(&r, 2)));
         }
         let campaigns = q(format!(
             "SELECT name, file, definition FROM campaigns WHERE id IN \
@@ -366,14 +523,30 @@ impl $store {
     }
 
     /// Marks the given succeeded jobs succeeded here, with their scalars and result
-    /// paths, where they exist and are neither succeeded nor running; recomputes the
-    /// input counters and blocks. Returns the jobs changed (0 on a second merge).
+    /// paths, where they exist and are neither succeeded nor running; then repairs the
+    /// input counters and blocks ([`Self::repair_inputs`]). Writes in batches of
+    /// [`BATCH`] rows, one transaction each, so an interrupted merge is finished by merging
+    /// again. Returns the jobs changed (0 on a second merge).
     pub async fn merge_succeeded(&self, jobs: &[JobRow]) -> Result<usize, StoreError> {
         let now = now_ms();
+        let done: Vec<&JobRow> = jobs.iter().filter(|j| j.state == "succeeded").collect();
+        let mut merged = 0;
+        for (i, chunk) in done.chunks(BATCH).enumerate() {
+            if i > 0 {
+                tokio::time::sleep(Self::WRITE_GAP).await;
+            }
+            merged += retrying(|| self.merge_batch(chunk, now)).await?;
+        }
+        // also after a merge that found everything merged: an interrupted one may not have got here
+        self.repair_inputs().await?;
+        Ok(merged)
+    }
+
+    async fn merge_batch(&self, jobs: &[&JobRow], now: i64) -> Result<usize, StoreError> {
         let mut tx = self.write().await?;
         Self::lock_graph(&mut tx).await?;
         let mut merged = 0;
-        for j in jobs.iter().filter(|j| j.state == "succeeded") {
+        for j in jobs {
             let id: Option<i64> = sqlx::query(
                 "UPDATE jobs SET state = 'succeeded', lease_owner = NULL, lease_expires_at = NULL, error_kind = NULL, \
                    error_message = NULL, retryable = FALSE, result_path = $2, provenance = $3, \
@@ -394,18 +567,120 @@ impl $store {
             Self::insert_scalars(&mut tx, id, &j.scalars).await?;
             sqlx::query(EVENT).bind(id).bind("merged").bind(Option::<String>::None).bind(now).bind(Option::<String>::None).execute(&mut *tx).await?;
         }
-        if merged > 0 {
-            sqlx::query(
-                "UPDATE jobs SET deps_left = (SELECT count(*) FROM job_deps d JOIN jobs p ON p.key = d.dep_key \
-                                              WHERE d.job_key = jobs.key AND p.state <> 'succeeded') \
-                 WHERE state <> 'succeeded'",
-            )
-            .execute(&mut *tx)
-            .await?;
-            Self::unblock_all(&mut tx).await?;
-        }
         tx.commit().await?;
         Ok(merged)
+    }
+
+    /// The campaign's row (created, or updated and uncancelled); its id.
+    async fn upsert_campaign(&self, campaign: &Campaign, now: i64) -> Result<i64, StoreError> {
+        let mut tx = self.write().await?;
+        Self::lock_graph(&mut tx).await?;
+        let id: i64 = sqlx::query(
+            "INSERT INTO campaigns (name, file, definition, cancelled, submitted_at) VALUES ($1, $2, $3, 0, $4) \
+             ON CONFLICT (name) DO UPDATE SET file = excluded.file, definition = excluded.definition, \
+               cancelled = 0, submitted_at = excluded.submitted_at RETURNING id",
+        )
+        .bind(&campaign.name)
+        .bind(campaign.file.display().to_string())
+        .bind(&campaign.text)
+        .bind(now)
+        .fetch_one(&mut *tx)
+        .await?
+        .get(0);
+        tx.commit().await?;
+        Ok(id)
+    }
+
+    /// One batch of a submission (inputs before dependants), in its own transaction: reads
+    /// the states of the batch's jobs and of their inputs — on PostgreSQL locking those rows
+    /// FOR SHARE in id order, so a `complete` or `fail` of an input waits until the batch has
+    /// committed and then sees (and counts down or blocks) the new dependants, while one
+    /// that came first is seen here as succeeded or failed — then inserts the new jobs with
+    /// their counts of unfinished inputs, their input edges and the campaign's membership,
+    /// and revives the batch's cancelled jobs. Returns (new jobs, revived jobs).
+    async fn submit_batch(&self, campaign_id: i64, name: &str, chunk: &[JobSpec], now: i64) -> Result<(usize, u64), StoreError> {
+        let mut tx = self.write().await?;
+        Self::lock_graph(&mut tx).await?;
+        let mut wanted: Vec<&str> = Vec::new();
+        let mut seen: std::collections::HashSet<&str> = std::collections::HashSet::new();
+        for j in chunk {
+            for k in std::iter::once(&j.key).chain(&j.inputs) {
+                if seen.insert(k.as_str()) {
+                    wanted.push(k.as_str());
+                }
+            }
+        }
+        let mut existing: HashMap<String, (String, String)> = HashMap::new();
+        for part in wanted.chunks(LOOKUP_BINDS) {
+            let mut qb: QueryBuilder<$db> = QueryBuilder::new("SELECT key, state, kind FROM jobs WHERE key IN (");
+            let mut sep = qb.separated(", ");
+            for k in part {
+                sep.push_bind(k.to_string());
+            }
+            qb.push(") ORDER BY id");
+            qb.push(Self::SHARE_LOCK);
+            for r in qb.build().fetch_all(&mut *tx).await? {
+                existing.insert(r.get(0), (r.get(1), r.get(2)));
+            }
+        }
+        if let Some(pause) = submit_pause(name) {
+            tokio::time::sleep(pause).await;
+        }
+        let fresh = plan_submission(chunk, &existing)?;
+        for part in fresh.chunks(BATCH) {
+            let mut qb: QueryBuilder<$db> = QueryBuilder::new(
+                "INSERT INTO jobs (key, kind, seed, dphi, gamma, omega, parameters, created_at, deps_left, state, \
+                 error_kind, error_message) ",
+            );
+            qb.push_values(part, |mut b, n| {
+                let j = n.job;
+                b.push_bind(j.key.clone())
+                    .push_bind(j.kind.as_str())
+                    .push_bind(j.seed as i64)
+                    .push_bind(j.dphi)
+                    .push_bind(j.gamma)
+                    .push_bind(j.omega)
+                    .push_bind(j.parameters.clone())
+                    .push_bind(now)
+                    .push_bind(n.deps_left)
+                    .push_bind(if n.blocked.is_some() { "blocked" } else { "pending" })
+                    .push_bind(n.blocked.as_ref().map(|_| "blocked"))
+                    .push_bind(n.blocked.clone());
+            });
+            qb.build().execute(&mut *tx).await?;
+        }
+        let deps: Vec<(&str, &str)> =
+            fresh.iter().flat_map(|n| n.job.inputs.iter().map(move |i| (n.job.key.as_str(), i.as_str()))).collect();
+        for part in deps.chunks(BATCH) {
+            let mut qb: QueryBuilder<$db> = QueryBuilder::new("INSERT INTO job_deps (job_key, dep_key) ");
+            qb.push_values(part, |mut b, (j, d)| {
+                b.push_bind(j.to_string()).push_bind(d.to_string());
+            });
+            qb.push(" ON CONFLICT DO NOTHING");
+            qb.build().execute(&mut *tx).await?;
+        }
+        let mut revived = 0;
+        for part in chunk.chunks(BATCH) {
+            let mut qb: QueryBuilder<$db> = QueryBuilder::new("INSERT INTO campaign_jobs (campaign_id, job_key) ");
+            qb.push_values(part, |mut b, j| {
+                b.push_bind(campaign_id).push_bind(j.key.clone());
+            });
+            qb.push(" ON CONFLICT DO NOTHING");
+            qb.build().execute(&mut *tx).await?;
+            // resubmitting a cancelled campaign revives its cancelled jobs
+            let mut qb: QueryBuilder<$db> = QueryBuilder::new(
+                "UPDATE jobs SET state = 'pending', error_kind = NULL, error_message = NULL \
+                 WHERE state = 'cancelled' AND key IN (",
+            );
+            let mut sep = qb.separated(", ");
+            for j in part {
+                sep.push_bind(j.key.clone());
+            }
+            qb.push(")");
+            revived += qb.build().execute(&mut *tx).await?.rows_affected();
+        }
+        tx.commit().await?;
+        Ok((fresh.len(), revived))
     }
 
     async fn insert_scalars(tx: &mut Transaction<'static, $db>, job: i64, scalars: &[(String, f64)]) -> Result<(), StoreError> {
@@ -425,100 +700,31 @@ impl $store {
 impl JobStore for $store {
     async fn submit(&self, campaign: &Campaign, jobs: &[JobSpec]) -> Result<SubmitReport, StoreError> {
         let now = now_ms();
-        let mut tx = self.write().await?;
-        Self::lock_graph(&mut tx).await?;
-        let campaign_id: i64 = sqlx::query(
-            "INSERT INTO campaigns (name, file, definition, cancelled, submitted_at) VALUES ($1, $2, $3, 0, $4) \
-             ON CONFLICT (name) DO UPDATE SET file = excluded.file, definition = excluded.definition, \
-               cancelled = 0, submitted_at = excluded.submitted_at RETURNING id",
-        )
-        .bind(&campaign.name)
-        .bind(campaign.file.display().to_string())
-        .bind(&campaign.text)
-        .bind(now)
-        .fetch_one(&mut *tx)
-        .await?
-        .get(0);
-        // states of the jobs that already exist (the write lock makes this a stable view)
-        let mut existing: HashMap<String, (String, String)> = HashMap::new();
-        for chunk in jobs.chunks(BATCH) {
-            let mut qb: QueryBuilder<$db> = QueryBuilder::new("SELECT key, state, kind FROM jobs WHERE key IN (");
-            let mut sep = qb.separated(", ");
-            for j in chunk {
-                sep.push_bind(j.key.clone());
+        let campaign_id = retrying(|| self.upsert_campaign(campaign, now)).await?;
+        let mut new_jobs = 0;
+        let mut revived = 0;
+        for (i, chunk) in jobs.chunks(SUBMIT_BATCH).enumerate() {
+            if i > 0 {
+                tokio::time::sleep(Self::WRITE_GAP).await;
             }
-            qb.push(")");
-            for r in qb.build().fetch_all(&mut *tx).await? {
-                existing.insert(r.get(0), (r.get(1), r.get(2)));
-            }
+            let (n, r) = retrying(|| self.submit_batch(campaign_id, &campaign.name, chunk, now)).await?;
+            new_jobs += n;
+            revived += r;
         }
-        // new jobs: inputs not yet succeeded, and the cause if an input failed (inputs first)
-        let fresh = plan_submission(jobs, &existing)?;
-        let new_jobs = fresh.len();
-        for chunk in fresh.chunks(BATCH) {
-            let mut qb: QueryBuilder<$db> = QueryBuilder::new(
-                "INSERT INTO jobs (key, kind, seed, dphi, gamma, omega, parameters, created_at, deps_left, state, \
-                 error_kind, error_message) ",
-            );
-            qb.push_values(chunk, |mut b, n| {
-                let j = n.job;
-                b.push_bind(j.key.clone())
-                    .push_bind(j.kind.as_str())
-                    .push_bind(j.seed as i64)
-                    .push_bind(j.dphi)
-                    .push_bind(j.gamma)
-                    .push_bind(j.omega)
-                    .push_bind(j.parameters.clone())
-                    .push_bind(now)
-                    .push_bind(n.deps_left)
-                    .push_bind(if n.blocked.is_some() { "blocked" } else { "pending" })
-                    .push_bind(n.blocked.as_ref().map(|_| "blocked"))
-                    .push_bind(n.blocked.clone());
-            });
-            qb.build().execute(&mut *tx).await?;
-        }
-        let deps: Vec<(&str, &str)> =
-            fresh.iter().flat_map(|n| n.job.inputs.iter().map(move |i| (n.job.key.as_str(), i.as_str()))).collect();
-        for chunk in deps.chunks(BATCH) {
-            let mut qb: QueryBuilder<$db> = QueryBuilder::new("INSERT INTO job_deps (job_key, dep_key) ");
-            qb.push_values(chunk, |mut b, (j, d)| {
-                b.push_bind(j.to_string()).push_bind(d.to_string());
-            });
-            qb.push(" ON CONFLICT DO NOTHING");
-            qb.build().execute(&mut *tx).await?;
-        }
-        for chunk in jobs.chunks(BATCH) {
-            let mut qb: QueryBuilder<$db> = QueryBuilder::new("INSERT INTO campaign_jobs (campaign_id, job_key) ");
-            qb.push_values(chunk, |mut b, j| {
-                b.push_bind(campaign_id).push_bind(j.key.clone());
-            });
-            qb.push(" ON CONFLICT DO NOTHING");
-            qb.build().execute(&mut *tx).await?;
-        }
-        // resubmitting a cancelled campaign revives its cancelled jobs
-        let revived = sqlx::query(
-            "UPDATE jobs SET state = 'pending', error_kind = NULL, error_message = NULL WHERE state = 'cancelled' \
-             AND key IN (SELECT job_key FROM campaign_jobs WHERE campaign_id = $1)",
-        )
-        .bind(campaign_id)
-        .execute(&mut *tx)
-        .await?
-        .rows_affected();
         if revived > 0 {
-            Self::unblock_all(&mut tx).await?;
+            self.repair_inputs().await?;
         }
-        tx.commit().await?;
         Ok(SubmitReport { campaign: campaign.name.clone(), jobs: jobs.len(), new_jobs })
     }
 
     async fn register_worker(&self, w: &WorkerInfo) -> Result<(), StoreError> {
-        let now = now_ms();
         let mut tx = self.write().await?;
+        let now = Self::clock(&mut *tx).await?;
         sqlx::query(
-            "INSERT INTO workers (id, host, pid, process_start, threads, started_at, heartbeat_at) \
-             VALUES ($1, $2, $3, $4, $5, $6, $6) ON CONFLICT (id) DO UPDATE SET host = excluded.host, pid = excluded.pid, \
+            "INSERT INTO workers (id, host, pid, process_start, threads, started_at, heartbeat_at, boot_id, pid_namespace) \
+             VALUES ($1, $2, $3, $4, $5, $6, $6, $7, $8) ON CONFLICT (id) DO UPDATE SET host = excluded.host, pid = excluded.pid, \
                process_start = excluded.process_start, threads = excluded.threads, started_at = excluded.started_at, \
-               heartbeat_at = excluded.heartbeat_at",
+               heartbeat_at = excluded.heartbeat_at, boot_id = excluded.boot_id, pid_namespace = excluded.pid_namespace",
         )
         .bind(&w.id)
         .bind(&w.host)
@@ -526,6 +732,8 @@ impl JobStore for $store {
         .bind(w.process_start)
         .bind(w.threads)
         .bind(now)
+        .bind(&w.boot_id)
+        .bind(&w.pid_namespace)
         .execute(&mut *tx)
         .await?;
         tx.commit().await?;
@@ -539,15 +747,16 @@ impl JobStore for $store {
         Ok(())
     }
 
-    async fn claim(&self, worker: &str, kinds: &[JobKind], n: usize, ttl: Duration) -> Result<Vec<ClaimedJob>, StoreError> {
-        let now = now_ms();
+    async fn claim_jobs(&self, worker: &str, kinds: &[JobKind], n: usize, ttl: Duration, alone: bool) -> Result<Vec<ClaimedJob>, StoreError> {
         let sql = Self::claim_sql(&kind_list(kinds));
         let mut tx = self.write().await?;
+        let now = Self::clock(&mut *tx).await?;
         let rows = sqlx::query(AssertSqlSafe(sql))
             .bind(worker)
             .bind(now + ttl.as_millis() as i64)
             .bind(now)
             .bind(n as i64)
+            .bind(alone)
             .fetch_all(&mut *tx)
             .await?;
         let mut out = Vec::with_capacity(rows.len());
@@ -572,6 +781,8 @@ impl JobStore for $store {
                 omega: r.get(6),
                 parameters: r.get(7),
                 attempts: r.get(8),
+                epoch: r.get(9),
+                isolate: r.get(10),
                 inputs,
             });
         }
@@ -580,44 +791,46 @@ impl JobStore for $store {
         Ok(out)
     }
 
-    async fn heartbeat(&self, worker: &str, jobs: &[i64], ttl: Duration) -> Result<Vec<i64>, StoreError> {
-        let now = now_ms();
+    async fn heartbeat(&self, worker: &str, leases: &[Lease], ttl: Duration) -> Result<Vec<i64>, StoreError> {
         let mut tx = self.write().await?;
+        let now = Self::clock(&mut *tx).await?;
         sqlx::query("UPDATE workers SET heartbeat_at = $2 WHERE id = $1").bind(worker).bind(now).execute(&mut *tx).await?;
         let mut lost = Vec::new();
-        for &id in jobs {
+        for l in leases {
             let n = sqlx::query(
-                "UPDATE jobs SET lease_expires_at = $3 WHERE id = $1 AND lease_owner = $2 AND state = 'running'",
+                "UPDATE jobs SET lease_expires_at = $3 WHERE id = $1 AND lease_owner = $2 AND lease_epoch = $4 AND state = 'running'",
             )
-            .bind(id)
+            .bind(l.job)
             .bind(worker)
             .bind(now + ttl.as_millis() as i64)
+            .bind(l.epoch)
             .execute(&mut *tx)
             .await?
             .rows_affected();
             if n == 0 {
-                lost.push(id);
+                lost.push(l.job);
             }
         }
         tx.commit().await?;
         Ok(lost)
     }
 
-    async fn complete(&self, worker: &str, job: i64, c: &Completion) -> Result<Ack, StoreError> {
-        let now = now_ms();
+    async fn complete(&self, worker: &str, lease: Lease, c: &Completion) -> Result<Ack, StoreError> {
         let mut tx = self.write().await?;
+        let now = Self::clock(&mut *tx).await?;
         let row = sqlx::query(
             "UPDATE jobs SET state = 'succeeded', lease_owner = NULL, lease_expires_at = NULL, finished_at = $3, \
                wall_seconds = wall_seconds + $4, result_path = $5, provenance = $6, error_kind = NULL, \
                error_message = NULL, retryable = FALSE \
-             WHERE id = $1 AND lease_owner = $2 AND state = 'running' RETURNING key",
+             WHERE id = $1 AND lease_owner = $2 AND lease_epoch = $7 AND state = 'running' RETURNING key",
         )
-        .bind(job)
+        .bind(lease.job)
         .bind(worker)
         .bind(now)
         .bind(c.wall_seconds)
         .bind(&c.result_path)
         .bind(&c.provenance)
+        .bind(lease.epoch)
         .fetch_optional(&mut *tx)
         .await?;
         let Some(row) = row else {
@@ -625,27 +838,29 @@ impl JobStore for $store {
             return Ok(Ack::LeaseLost);
         };
         let key: String = row.get(0);
-        Self::insert_scalars(&mut tx, job, &c.scalars).await?;
+        Self::insert_scalars(&mut tx, lease.job, &c.scalars).await?;
         sqlx::query("UPDATE jobs SET deps_left = deps_left - 1 WHERE key IN (SELECT job_key FROM job_deps WHERE dep_key = $1)")
             .bind(&key)
             .execute(&mut *tx)
             .await?;
-        sqlx::query(EVENT).bind(job).bind("succeeded").bind(worker).bind(now).bind(Option::<String>::None).execute(&mut *tx).await?;
+        sqlx::query(EVENT).bind(lease.job).bind("succeeded").bind(worker).bind(now).bind(Option::<String>::None).execute(&mut *tx).await?;
         tx.commit().await?;
         Ok(Ack::Applied)
     }
 
-    async fn fail(&self, worker: &str, job: i64, f: &Failure, max_failures: i64) -> Result<Ack, StoreError> {
-        let now = now_ms();
+    async fn fail(&self, worker: &str, lease: Lease, f: &Failure, max_failures: i64) -> Result<Ack, StoreError> {
         let mut tx = self.write().await?;
+        let now = Self::clock(&mut *tx).await?;
+        // a retryable failure waits 2^(failures − 1) s (at most 60 s) before its next claim
         let row = sqlx::query(
             "UPDATE jobs SET failures = failures + 1, wall_seconds = wall_seconds + $3, error_kind = $4, \
                error_message = $5, retryable = $6, lease_owner = NULL, lease_expires_at = NULL, \
                state = CASE WHEN $6 AND failures + 1 < $7 THEN 'pending' ELSE 'failed' END, \
-               finished_at = CASE WHEN $6 AND failures + 1 < $7 THEN finished_at ELSE $8 END \
-             WHERE id = $1 AND lease_owner = $2 AND state = 'running' RETURNING key, state, kind",
+               finished_at = CASE WHEN $6 AND failures + 1 < $7 THEN finished_at ELSE $8 END, \
+               retry_after = $8 + 1000 * CASE WHEN failures >= 6 THEN 60 ELSE (CAST(1 AS BIGINT) << CAST(failures AS INTEGER)) END \
+             WHERE id = $1 AND lease_owner = $2 AND lease_epoch = $9 AND state = 'running' RETURNING key, state, kind",
         )
-        .bind(job)
+        .bind(lease.job)
         .bind(worker)
         .bind(f.wall_seconds)
         .bind(&f.kind)
@@ -653,6 +868,7 @@ impl JobStore for $store {
         .bind(f.retryable)
         .bind(max_failures)
         .bind(now)
+        .bind(lease.epoch)
         .fetch_optional(&mut *tx)
         .await?;
         let Some(row) = row else {
@@ -666,21 +882,22 @@ impl JobStore for $store {
             let cause = format!("input {kind} {} failed: {}", &key[..12], f.message);
             sqlx::query(BLOCK_DEPENDANTS).bind(&key).bind(cause).execute(&mut *tx).await?;
         }
-        sqlx::query(EVENT).bind(job).bind("failed").bind(worker).bind(now).bind(&f.message).execute(&mut *tx).await?;
+        sqlx::query(EVENT).bind(lease.job).bind("failed").bind(worker).bind(now).bind(&f.message).execute(&mut *tx).await?;
         tx.commit().await?;
         Ok(Ack::Applied)
     }
 
-    async fn release(&self, worker: &str, job: i64, wall_seconds: f64) -> Result<Ack, StoreError> {
-        let now = now_ms();
+    async fn release(&self, worker: &str, lease: Lease, wall_seconds: f64) -> Result<Ack, StoreError> {
         let mut tx = self.write().await?;
+        let now = Self::clock(&mut *tx).await?;
         let n = sqlx::query(
             "UPDATE jobs SET state = 'pending', lease_owner = NULL, lease_expires_at = NULL, \
-               wall_seconds = wall_seconds + $3 WHERE id = $1 AND lease_owner = $2 AND state = 'running'",
+               wall_seconds = wall_seconds + $3 WHERE id = $1 AND lease_owner = $2 AND lease_epoch = $4 AND state = 'running'",
         )
-        .bind(job)
+        .bind(lease.job)
         .bind(worker)
         .bind(wall_seconds)
+        .bind(lease.epoch)
         .execute(&mut *tx)
         .await?
         .rows_affected();
@@ -688,13 +905,13 @@ impl JobStore for $store {
             tx.rollback().await?;
             return Ok(Ack::LeaseLost);
         }
-        sqlx::query(EVENT).bind(job).bind("released").bind(worker).bind(now).bind(Option::<String>::None).execute(&mut *tx).await?;
+        sqlx::query(EVENT).bind(lease.job).bind("released").bind(worker).bind(now).bind(Option::<String>::None).execute(&mut *tx).await?;
         tx.commit().await?;
         Ok(Ack::Applied)
     }
 
     async fn expire_leases(&self, max_crashes: i64) -> Result<usize, StoreError> {
-        let now = now_ms();
+        let now = Self::clock(&self.reader).await?;
         let expired: Option<i64> = sqlx::query("SELECT id FROM jobs WHERE state = 'running' AND lease_expires_at < $1 LIMIT 1")
             .bind(now)
             .fetch_optional(&self.reader)
@@ -704,17 +921,34 @@ impl JobStore for $store {
             return Ok(0);
         }
         let mut tx = self.write().await?;
-        let n = self.requeue_where(&mut tx, "lease_expires_at < $3", Some(now), &[], max_crashes, "expired").await?;
+        let now = Self::clock(&mut *tx).await?;
+        let rows = sqlx::query("SELECT id, lease_owner FROM jobs WHERE state = 'running' AND lease_expires_at < $1 ORDER BY id")
+            .bind(now)
+            .fetch_all(&mut *tx)
+            .await?;
+        let jobs: Vec<(i64, Option<String>)> = rows.iter().map(|r| (r.get(0), r.get(1))).collect();
+        let n = Self::requeue(&mut tx, &jobs, max_crashes, "expired", now).await?;
         tx.commit().await?;
         Ok(n)
     }
 
-    async fn local_workers(&self, host: &str) -> Result<Vec<(String, i64, i64)>, StoreError> {
-        let rows = sqlx::query("SELECT id, pid, process_start FROM workers WHERE host = $1")
+    async fn local_workers(&self, host: &str) -> Result<Vec<WorkerInfo>, StoreError> {
+        let rows = sqlx::query("SELECT id, host, pid, process_start, threads, boot_id, pid_namespace FROM workers WHERE host = $1")
             .bind(host)
             .fetch_all(&self.reader)
             .await?;
-        Ok(rows.iter().map(|r| (r.get(0), r.get(1), r.get(2))).collect())
+        Ok(rows
+            .iter()
+            .map(|r| WorkerInfo {
+                id: r.get(0),
+                host: r.get(1),
+                pid: r.get(2),
+                process_start: r.get(3),
+                threads: r.get(4),
+                boot_id: r.get(5),
+                pid_namespace: r.get(6),
+            })
+            .collect())
     }
 
     async fn reclaim_workers(&self, workers: &[String], max_crashes: i64) -> Result<usize, StoreError> {
@@ -722,10 +956,18 @@ impl JobStore for $store {
             return Ok(0);
         }
         let mut tx = self.write().await?;
-        let placeholders = (0..workers.len()).map(|i| format!("${}", i + 3)).collect::<Vec<_>>().join(",");
-        let n = self
-            .requeue_where(&mut tx, &format!("lease_owner IN ({placeholders})"), None, workers, max_crashes, "reclaimed")
-            .await?;
+        let now = Self::clock(&mut *tx).await?;
+        let mut jobs = Vec::new();
+        for w in workers {
+            for r in sqlx::query("SELECT id FROM jobs WHERE state = 'running' AND lease_owner = $1 ORDER BY id")
+                .bind(w)
+                .fetch_all(&mut *tx)
+                .await?
+            {
+                jobs.push((r.get::<i64, _>(0), Some(w.clone())));
+            }
+        }
+        let n = Self::requeue(&mut tx, &jobs, max_crashes, "reclaimed", now).await?;
         for w in workers {
             sqlx::query("DELETE FROM workers WHERE id = $1").bind(w).execute(&mut *tx).await?;
         }
@@ -783,18 +1025,16 @@ impl JobStore for $store {
     }
 
     async fn requeue_retryable(&self) -> Result<usize, StoreError> {
-        let mut tx = self.write().await?;
-        Self::lock_graph(&mut tx).await?;
-        let n = sqlx::query(
-            "UPDATE jobs SET state = 'pending', finished_at = NULL WHERE state = 'failed' AND retryable = TRUE",
-        )
-        .execute(&mut *tx)
-        .await?
-        .rows_affected() as usize;
+        let n = self
+            .update_in_ranges(
+                "UPDATE jobs SET state = 'pending', finished_at = NULL \
+                 WHERE state = 'failed' AND retryable = TRUE AND $1 = '' AND id BETWEEN $2 AND $3",
+                "",
+            )
+            .await?;
         if n > 0 {
-            Self::unblock_all(&mut tx).await?;
+            self.repair_inputs().await?;
         }
-        tx.commit().await?;
         Ok(n)
     }
 
@@ -802,19 +1042,13 @@ impl JobStore for $store {
         if let Some(c) = campaign {
             self.campaign_exists(c).await?;
         }
-        let mut tx = self.write().await?;
-        Self::lock_graph(&mut tx).await?;
-        let n = sqlx::query(AssertSqlSafe(format!(
+        let sql = format!(
             "UPDATE jobs SET state = 'pending', failures = 0, crashes = 0, error_kind = NULL, error_message = NULL, \
-               retryable = FALSE, finished_at = NULL WHERE state IN ('failed', 'dead') AND {}",
+               retryable = FALSE, finished_at = NULL WHERE state IN ('failed', 'dead') AND {} AND id BETWEEN $2 AND $3",
             Self::campaign_filter(campaign)
-        )))
-        .bind(campaign.unwrap_or(""))
-        .execute(&mut *tx)
-        .await?
-        .rows_affected() as usize;
-        Self::unblock_all(&mut tx).await?;
-        tx.commit().await?;
+        );
+        let n = self.update_in_ranges(&sql, campaign.unwrap_or("")).await?;
+        self.repair_inputs().await?;
         Ok(n)
     }
 
@@ -822,26 +1056,31 @@ impl JobStore for $store {
         if let Some(c) = campaign {
             self.campaign_exists(c).await?;
         }
-        let mut tx = self.write().await?;
-        Self::lock_graph(&mut tx).await?;
-        match campaign {
-            Some(c) => sqlx::query("UPDATE campaigns SET cancelled = 1 WHERE name = $1").bind(c).execute(&mut *tx).await?,
-            None => sqlx::query("UPDATE campaigns SET cancelled = 1").execute(&mut *tx).await?,
-        };
-        // a job is cancelled when no live (uncancelled) campaign still wants it
-        let n = sqlx::query(
-            "UPDATE jobs SET state = 'cancelled', error_kind = 'cancelled', error_message = 'campaign cancelled', \
-               lease_owner = NULL, lease_expires_at = NULL \
-             WHERE state IN ('pending', 'running', 'blocked') \
-               AND NOT EXISTS (SELECT 1 FROM campaign_jobs cj JOIN campaigns c ON c.id = cj.campaign_id \
-                               WHERE cj.job_key = jobs.key AND c.cancelled = 0)",
-        )
-        .execute(&mut *tx)
-        .await?
-        .rows_affected() as usize;
+        retrying(|| async move {
+            let mut tx = self.write().await?;
+            Self::lock_graph(&mut tx).await?;
+            match campaign {
+                Some(c) => sqlx::query("UPDATE campaigns SET cancelled = 1 WHERE name = $1").bind(c).execute(&mut *tx).await?,
+                None => sqlx::query("UPDATE campaigns SET cancelled = 1").execute(&mut *tx).await?,
+            };
+            tx.commit().await?;
+            Ok(())
+        })
+        .await?;
+        // a job is cancelled when no live (uncancelled) campaign still wants it; running ones
+        // lose their lease (the worker abandons them at its next heartbeat)
+        let n = self
+            .update_in_ranges(
+                "UPDATE jobs SET state = 'cancelled', error_kind = 'cancelled', error_message = 'campaign cancelled', \
+                   lease_owner = NULL, lease_expires_at = NULL \
+                 WHERE state IN ('pending', 'running', 'blocked') AND $1 = '' AND id BETWEEN $2 AND $3 \
+                   AND NOT EXISTS (SELECT 1 FROM campaign_jobs cj JOIN campaigns c ON c.id = cj.campaign_id \
+                                   WHERE cj.job_key = jobs.key AND c.cancelled = 0)",
+                "",
+            )
+            .await?;
         // dependants that a live campaign shares lose an input
-        while sqlx::query(BLOCK_PENDING).bind(0i64).execute(&mut *tx).await?.rows_affected() > 0 {}
-        tx.commit().await?;
+        self.repair_inputs().await?;
         Ok(n)
     }
 
@@ -864,7 +1103,7 @@ impl JobStore for $store {
                     gamma: r.get(3),
                     omega: r.get(4),
                     name: r.get(5),
-                    value: r.get(6),
+                    value: scalar(r, 6),
                 })
             })
             .collect()
@@ -873,7 +1112,114 @@ impl JobStore for $store {
     async fn checkpoint_wal(&self) -> Result<(), StoreError> {
         self.fold_wal().await
     }
+
+    async fn job_campaigns(&self, key: &str) -> Result<Vec<String>, StoreError> {
+        let rows = sqlx::query(
+            "SELECT c.name FROM campaign_jobs cj JOIN campaigns c ON c.id = cj.campaign_id WHERE cj.job_key = $1 ORDER BY c.name",
+        )
+        .bind(key)
+        .fetch_all(&self.reader)
+        .await?;
+        Ok(rows.iter().map(|r| r.get(0)).collect())
+    }
 }
     };
 }
 pub(crate) use shared_store;
+
+/// Read-only queries of `plan`, `export` and `find` for a backend `$store` (never write).
+macro_rules! shared_reads {
+    ($store:ident) => {
+impl $store {
+    /// Every job with its measured times and the campaigns listing it (what `plan` compares a
+    /// campaign's expansion with, and fits its cost model to).
+    pub async fn job_summaries(&self) -> Result<Vec<JobSummary>, StoreError> {
+        let jobs = sqlx::query(
+            "SELECT key, kind, state, parameters, wall_seconds, provenance, dphi FROM jobs ORDER BY id",
+        )
+        .fetch_all(&self.reader)
+        .await?;
+        let links = sqlx::query(
+            "SELECT cj.job_key, c.name FROM campaign_jobs cj JOIN campaigns c ON c.id = cj.campaign_id ORDER BY c.name",
+        )
+        .fetch_all(&self.reader)
+        .await?;
+        let mut campaigns: HashMap<String, Vec<String>> = HashMap::new();
+        for r in &links {
+            campaigns.entry(r.get(0)).or_default().push(r.get(1));
+        }
+        let deps = sqlx::query("SELECT job_key, dep_key FROM job_deps ORDER BY job_key, dep_key").fetch_all(&self.reader).await?;
+        let mut inputs: HashMap<String, Vec<String>> = HashMap::new();
+        for r in &deps {
+            inputs.entry(r.get(0)).or_default().push(r.get(1));
+        }
+        jobs.iter()
+            .map(|r| {
+                let key: String = r.get(0);
+                let provenance: Option<String> = r.get(5);
+                let cpu_seconds = provenance
+                    .and_then(|p| serde_json::from_str::<serde_json::Value>(&p).ok())
+                    .and_then(|v| v.get("cpu_seconds").and_then(|c| c.as_f64()));
+                Ok(JobSummary {
+                    kind: kind_of(r.get::<&str, _>(1))?,
+                    state: r.get(2),
+                    parameters: r.get(3),
+                    wall_seconds: r.get(4),
+                    cpu_seconds,
+                    dphi: r.get(6),
+                    campaigns: campaigns.remove(&key).unwrap_or_default(),
+                    inputs: inputs.remove(&key).unwrap_or_default(),
+                    key,
+                })
+            })
+            .collect()
+    }
+
+    /// Every job of `campaign` with its key, state, result file and scalars (the export).
+    pub async fn campaign_export(&self, campaign: &str) -> Result<Vec<(String, JobRecord)>, StoreError> {
+        self.campaign_exists(campaign).await?;
+        let jobs = sqlx::query(
+            "SELECT j.id, j.key, j.kind, j.seed, j.dphi, j.gamma, j.omega, j.state, j.result_path              FROM campaign_jobs cj JOIN campaigns c ON c.id = cj.campaign_id JOIN jobs j ON j.key = cj.job_key              WHERE c.name = $1 ORDER BY j.id",
+        )
+        .bind(campaign)
+        .fetch_all(&self.reader)
+        .await?;
+        let results = sqlx::query(
+            "SELECT r.job_id, r.name, r.value FROM results r JOIN jobs j ON j.id = r.job_id              JOIN campaign_jobs cj ON cj.job_key = j.key JOIN campaigns c ON c.id = cj.campaign_id WHERE c.name = $1",
+        )
+        .bind(campaign)
+        .fetch_all(&self.reader)
+        .await?;
+        let mut scalars: HashMap<i64, BTreeMap<String, f64>> = HashMap::new();
+        for r in &results {
+            scalars.entry(r.get(0)).or_default().insert(r.get(1), r.get(2));
+        }
+        jobs.iter()
+            .map(|r| {
+                let id: i64 = r.get(0);
+                Ok((
+                    r.get(1),
+                    JobRecord {
+                        kind: kind_of(r.get::<&str, _>(2))?,
+                        seed: r.get::<i64, _>(3) as u64,
+                        dphi: r.get(4),
+                        gamma: r.get(5),
+                        omega: r.get(6),
+                        state: r.get(7),
+                        result_path: r.get(8),
+                        scalars: scalars.remove(&id).unwrap_or_default(),
+                    },
+                ))
+            })
+            .collect()
+    }
+
+    /// Names of every campaign.
+    pub async fn campaign_names(&self) -> Result<Vec<String>, StoreError> {
+        let rows = sqlx::query("SELECT name FROM campaigns ORDER BY name").fetch_all(&self.reader).await?;
+        Ok(rows.iter().map(|r| r.get(0)).collect())
+    }
+}
+    };
+}
+pub(crate) use shared_reads;

@@ -6,8 +6,10 @@
 //! UPDATE SKIP LOCKED) RETURNING …`, so concurrent workers never wait for each other's
 //! claims and never get the same job; heartbeats, completions and releases touch only the
 //! caller's rows and check `lease_owner`. Whole-graph updates (submit, retry, cancel, resume,
-//! shard merge) take a transaction-scoped advisory lock, so they serialise as SQLite's write
-//! lock would. The schema is `migrations/postgres/` (sqlx takes an advisory lock while
+//! shard merge) run in short batches, each taking a transaction-scoped advisory lock, so they
+//! serialise as SQLite's write lock would; a submission batch also locks the input rows it
+//! reads FOR SHARE, so it serialises with `complete`/`fail` of those inputs (which take no
+//! advisory lock). The schema is `migrations/postgres/` (sqlx takes an advisory lock while
 //! migrating, so many array tasks may open a fresh database at once). Each process keeps at
 //! most `JAMRHEO_PG_CONNECTIONS` (default 4) connections.
 
@@ -71,21 +73,45 @@ impl PgStore {
         Ok(self.writer.begin().await?)
     }
 
+    /// Look-ups of a submission lock the rows they read (see `submit_batch`).
+    const SHARE_LOCK: &'static str = " FOR SHARE";
+
+    /// The rows of the inputs of the jobs in ids $1 ..= $2 that can still run, locked FOR
+    /// SHARE in id order: an acknowledgement of one of them waits for the repair to commit.
+    const LOCK_INPUTS: Option<&'static str> = Some(
+        "SELECT p.id FROM jobs j JOIN job_deps d ON d.job_key = j.key JOIN jobs p ON p.key = d.dep_key \
+         WHERE j.id BETWEEN $1 AND $2 AND j.state NOT IN ('succeeded', 'running') ORDER BY p.id FOR SHARE OF p",
+    );
+
+    /// No pause between batches: PostgreSQL's row locks queue waiters fairly.
+    const WRITE_GAP: Duration = Duration::ZERO;
+
     /// Serialises whole-graph updates (held until the transaction ends).
     async fn lock_graph(tx: &mut Transaction<'static, Postgres>) -> Result<(), StoreError> {
         sqlx::query("SELECT pg_advisory_xact_lock($1)").bind(GRAPH_LOCK).execute(&mut **tx).await?;
         Ok(())
     }
 
-    /// The claim: ready rows locked with `SKIP LOCKED`, so concurrent claimers take disjoint jobs.
+    /// The claim: ready rows locked with `SKIP LOCKED`, so concurrent claimers take disjoint
+    /// jobs (parameters: worker, lease end, now, n, alone). Each claim increments the lease
+    /// epoch; a job backing off after a retryable failure waits for `retry_after`.
     fn claim_sql(kinds: &str) -> String {
         format!(
             "UPDATE jobs SET state = 'running', lease_owner = $1, lease_expires_at = $2, attempts = attempts + 1, \
-               started_at = $3 \
+               lease_epoch = lease_epoch + 1, started_at = $3 \
              WHERE id IN (SELECT id FROM jobs WHERE state = 'pending' AND deps_left = 0 AND kind IN ({kinds}) \
+                            AND (retry_after IS NULL OR retry_after <= $3) AND (NOT isolate OR $5) \
                           ORDER BY id LIMIT $4 FOR UPDATE SKIP LOCKED) \
-             RETURNING id, key, kind, seed, dphi, gamma, omega, parameters, attempts"
+             RETURNING id, key, kind, seed, dphi, gamma, omega, parameters, attempts, lease_epoch, isolate"
         )
+    }
+
+    /// The store's clock for lease times: the server's (`clock_timestamp()`, ms), so the
+    /// clients' clocks never decide a lease, however skewed.
+    async fn clock<'e, E: sqlx::Executor<'e, Database = Postgres>>(on: E) -> Result<i64, StoreError> {
+        Ok(sqlx::query_scalar::<_, i64>("SELECT CAST(floor(extract(epoch FROM clock_timestamp()) * 1000) AS BIGINT)")
+            .fetch_one(on)
+            .await?)
     }
 
     /// No WAL to fold on a server.
@@ -121,3 +147,5 @@ impl PgStore {
 }
 
 shared_store!(PgStore, Postgres);
+
+shared_reads!(PgStore);
