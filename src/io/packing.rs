@@ -102,37 +102,39 @@ pub enum ParameterValue {
     Text(String),
 }
 
-/// Why a packing file could not be read or written. Every message is one line that names the
-/// file and, where there is one, the field and what it must be.
+/// Why a packing file could not be read or written: the file and what is wrong with it. Every
+/// message is one line, `packing file {path}: {kind}`, that names the file and, where there is
+/// one, the field and what it must be.
 #[derive(Clone, Debug, Error, PartialEq)]
-pub enum PackingError {
+#[error("packing file {}: {kind}", .path.display())]
+pub struct PackingError {
+    /// The file.
+    pub path: PathBuf,
+    /// What is wrong with it.
+    pub kind: PackingErrorKind,
+}
+
+/// What is wrong with a packing file (see [`PackingError`]).
+#[derive(Clone, Debug, Error, PartialEq)]
+pub enum PackingErrorKind {
     /// The file to read does not exist.
-    #[error("packing file {}: no such file", .path.display())]
-    NotFound {
-        /// The file.
-        path: PathBuf,
-    },
+    #[error("no such file")]
+    NotFound,
     /// The file exists but the HDF5 library cannot open it (not HDF5, truncated, a directory …).
-    #[error("packing file {}: cannot open as HDF5: {message}", .path.display())]
+    #[error("cannot open as HDF5: {message}")]
     NotHdf5 {
-        /// The file.
-        path: PathBuf,
         /// What the HDF5 library (or the OS) said.
         message: String,
     },
     /// A required dataset or attribute is absent.
-    #[error("packing file {}: required {field} is missing", .path.display())]
+    #[error("required {field} is missing")]
     Missing {
-        /// The file.
-        path: PathBuf,
         /// E.g. `attribute 'alpha'` or `dataset 'positions'`.
         field: String,
     },
     /// A dataset or attribute has a type the format does not allow.
-    #[error("packing file {}: {field} has type {found} (must be {expected})", .path.display())]
+    #[error("{field} has type {found} (must be {expected})")]
     WrongType {
-        /// The file.
-        path: PathBuf,
         /// E.g. `attribute 'box_length'`.
         field: String,
         /// The type found.
@@ -141,10 +143,8 @@ pub enum PackingError {
         expected: String,
     },
     /// A dataset or attribute has the wrong shape.
-    #[error("packing file {}: {field} has shape {found} (must be {expected})", .path.display())]
+    #[error("{field} has shape {found} (must be {expected})")]
     WrongShape {
-        /// The file.
-        path: PathBuf,
         /// E.g. `dataset 'positions'`.
         field: String,
         /// The shape found, e.g. `[32, 3]`.
@@ -153,26 +153,16 @@ pub enum PackingError {
         expected: String,
     },
     /// `positions` and `diameters` disagree on the number of particles.
-    #[error(
-        "packing file {}: N mismatch: positions has N={positions} rows, diameters has {diameters}",
-        .path.display()
-    )]
+    #[error("N mismatch: positions has N={positions} rows, diameters has {diameters}")]
     NMismatch {
-        /// The file.
-        path: PathBuf,
         /// Rows of `positions`.
         positions: usize,
         /// Length of `diameters`.
         diameters: usize,
     },
     /// A value is NaN, infinite or outside its allowed range.
-    #[error(
-        "packing file {}: {field} = {value} is out of range (must be {requirement})",
-        .path.display()
-    )]
+    #[error("{field} = {value} is out of range (must be {requirement})")]
     OutOfRange {
-        /// The file.
-        path: PathBuf,
         /// E.g. `attribute 'box_length'` or `dataset 'diameters' entry 3`.
         field: String,
         /// The offending value as text.
@@ -181,24 +171,14 @@ pub enum PackingError {
         requirement: String,
     },
     /// The file declares a format version this build cannot read.
-    #[error(
-        "packing file {}: format_version = {found} is not supported (this build reads {FORMAT_VERSION})",
-        .path.display()
-    )]
+    #[error("format_version = {found} is not supported (this build reads {FORMAT_VERSION})")]
     UnsupportedVersion {
-        /// The file.
-        path: PathBuf,
         /// The version found.
         found: String,
     },
     /// The box is too small for the neighbour list: `L` must exceed `2 (max D + skin)`.
-    #[error(
-        "packing file {}: attribute 'box_length' = {box_length} is too small for the largest diameter {max_diameter} (L must exceed 2*(max diameter + {skin}) = {minimum})",
-        .path.display()
-    )]
+    #[error("attribute 'box_length' = {box_length} is too small for the largest diameter {max_diameter} (L must exceed 2*(max diameter + {skin}) = {minimum})")]
     BoxTooSmall {
-        /// The file.
-        path: PathBuf,
         /// The box side `L`.
         box_length: f64,
         /// The largest diameter.
@@ -210,28 +190,22 @@ pub enum PackingError {
     },
     /// A packing to be written is inconsistent (observables of another configuration, a
     /// parameter named like a reserved attribute, …).
-    #[error("packing file {}: {message}", .path.display())]
+    #[error("{message}")]
     Invalid {
-        /// The file.
-        path: PathBuf,
         /// What is wrong.
         message: String,
     },
     /// The HDF5 library failed while reading or writing a file that could be opened.
-    #[error("packing file {}: HDF5 error while {context}: {message}", .path.display())]
+    #[error("HDF5 error while {context}: {message}")]
     Hdf5 {
-        /// The file.
-        path: PathBuf,
         /// What was being done.
         context: String,
         /// What the HDF5 library said.
         message: String,
     },
     /// A file-system operation of the atomic write failed.
-    #[error("packing file {}: {context}: {message}", .path.display())]
+    #[error("{context}: {message}")]
     Io {
-        /// The file.
-        path: PathBuf,
         /// What was being done.
         context: String,
         /// What the OS said.
@@ -246,37 +220,36 @@ struct Ctx<'a> {
 }
 
 impl Ctx<'_> {
-    fn path(&self) -> PathBuf {
-        self.path.to_path_buf()
+    fn error(&self, kind: PackingErrorKind) -> PackingError {
+        PackingError { path: self.path.to_path_buf(), kind }
     }
 
     fn hdf5(&self, context: &str, err: hdf5::Error) -> PackingError {
-        PackingError::Hdf5 { path: self.path(), context: context.into(), message: one_line(&err) }
+        self.error(PackingErrorKind::Hdf5 { context: context.into(), message: one_line(&err) })
     }
 
     fn io(&self, context: &str, err: std::io::Error) -> PackingError {
-        PackingError::Io { path: self.path(), context: context.into(), message: err.to_string() }
+        self.error(PackingErrorKind::Io { context: context.into(), message: err.to_string() })
     }
 
     fn missing(&self, field: String) -> PackingError {
-        PackingError::Missing { path: self.path(), field }
+        self.error(PackingErrorKind::Missing { field })
     }
 
     fn wrong_type(&self, field: String, found: String, expected: &str) -> PackingError {
-        PackingError::WrongType { path: self.path(), field, found, expected: expected.into() }
+        self.error(PackingErrorKind::WrongType { field, found, expected: expected.into() })
     }
 
     fn out_of_range(&self, field: String, value: String, requirement: &str) -> PackingError {
-        PackingError::OutOfRange {
-            path: self.path(),
+        self.error(PackingErrorKind::OutOfRange {
             field,
             value,
             requirement: requirement.into(),
-        }
+        })
     }
 
     fn invalid(&self, message: String) -> PackingError {
-        PackingError::Invalid { path: self.path(), message }
+        self.error(PackingErrorKind::Invalid { message })
     }
 }
 
@@ -335,19 +308,17 @@ fn validated_configuration(
     potential: &SoftSpherePotential,
 ) -> Result<Configuration, PackingError> {
     if positions.len() != diameters.len() {
-        return Err(PackingError::NMismatch {
-            path: ctx.path(),
+        return Err(ctx.error(PackingErrorKind::NMismatch {
             positions: positions.len(),
             diameters: diameters.len(),
-        });
+        }));
     }
     if positions.is_empty() {
-        return Err(PackingError::WrongShape {
-            path: ctx.path(),
+        return Err(ctx.error(PackingErrorKind::WrongShape {
             field: dataset_field(POSITIONS),
             found: "[0, 2]".into(),
             expected: "[N, 2] with N >= 1".into(),
-        });
+        }));
     }
     check_f64(ctx, BOX_LENGTH, box_length, |l| l > 0.0, "finite and > 0")?;
     check_f64(ctx, SHEAR_STRAIN, shear_strain, |_| true, "finite")?;
@@ -367,13 +338,12 @@ fn validated_configuration(
     let minimum = 2.0 * (max_diameter + DEFAULT_SKIN);
     // both sides are finite here: L and every diameter were checked above
     if box_length <= minimum {
-        return Err(PackingError::BoxTooSmall {
-            path: ctx.path(),
+        return Err(ctx.error(PackingErrorKind::BoxTooSmall {
             box_length,
             max_diameter,
             skin: DEFAULT_SKIN,
             minimum,
-        });
+        }));
     }
     for (j, p) in positions.iter().enumerate() {
         if !(p[0].is_finite() && p[1].is_finite()) {
@@ -624,12 +594,11 @@ fn read_f64_dataset(
     if space.is_null() || !shape_ok(&shape) {
         let found =
             if space.is_null() { "empty (null dataspace)".into() } else { shape_text(&shape) };
-        return Err(PackingError::WrongShape {
-            path: ctx.path(),
+        return Err(ctx.error(PackingErrorKind::WrongShape {
             field: dataset_field(name),
             found,
             expected: expected_shape.into(),
-        });
+        }));
     }
     let data = ds.read_raw::<f64>().map_err(|e| ctx.hdf5(&format!("reading '{name}'"), e))?;
     Ok((shape, data))
@@ -648,19 +617,18 @@ pub fn read_packing(path: &Path) -> Result<PackingFile, PackingError> {
     let ctx = Ctx { path };
     match std::fs::metadata(path) {
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-            return Err(PackingError::NotFound { path: ctx.path() });
+            return Err(ctx.error(PackingErrorKind::NotFound));
         }
-        Err(e) => return Err(PackingError::NotHdf5 { path: ctx.path(), message: e.to_string() }),
+        Err(e) => return Err(ctx.error(PackingErrorKind::NotHdf5 { message: e.to_string() })),
         Ok(m) if m.is_dir() => {
-            return Err(PackingError::NotHdf5 {
-                path: ctx.path(),
+            return Err(ctx.error(PackingErrorKind::NotHdf5 {
                 message: "is a directory".into(),
-            });
+            }));
         }
         Ok(_) => {}
     }
     let file = hdf5::File::open(path)
-        .map_err(|e| PackingError::NotHdf5 { path: ctx.path(), message: one_line(&e) })?;
+        .map_err(|e| ctx.error(PackingErrorKind::NotHdf5 { message: one_line(&e) }))?;
 
     let names = file.attr_names().map_err(|e| ctx.hdf5("listing the root attributes", e))?;
     let mut values = BTreeMap::new();
@@ -688,10 +656,9 @@ pub fn read_packing(path: &Path) -> Result<PackingFile, PackingError> {
     }
     let version = attrs.int_opt(FORMAT_VERSION_ATTR)?.unwrap_or_default();
     if version != i128::from(FORMAT_VERSION) {
-        return Err(PackingError::UnsupportedVersion {
-            path: ctx.path(),
+        return Err(ctx.error(PackingErrorKind::UnsupportedVersion {
             found: version.to_string(),
-        });
+        }));
     }
 
     let (pshape, flat) = read_f64_dataset(
@@ -703,11 +670,10 @@ pub fn read_packing(path: &Path) -> Result<PackingFile, PackingError> {
     )?;
     let (dshape, diameters) = read_f64_dataset(ctx, &file, DIAMETERS, |s| s.len() == 1, "[N]")?;
     if pshape[0] != dshape[0] || flat.len() != 2 * diameters.len() {
-        return Err(PackingError::NMismatch {
-            path: ctx.path(),
+        return Err(ctx.error(PackingErrorKind::NMismatch {
             positions: pshape[0],
             diameters: dshape[0],
-        });
+        }));
     }
     let positions: Vec<[f64; 2]> = flat.chunks_exact(2).map(|c| [c[0], c[1]]).collect();
 
@@ -880,11 +846,10 @@ pub fn write_packing(path: &Path, packing: &PackingFile) -> Result<(), PackingEr
         _ => PathBuf::from("."),
     };
     if !parent.is_dir() {
-        return Err(PackingError::Io {
-            path: ctx.path(),
+        return Err(ctx.error(PackingErrorKind::Io {
             context: "cannot write".into(),
             message: format!("parent directory {} does not exist", parent.display()),
-        });
+        }));
     }
     let k = TEMP_COUNTER.fetch_add(1, Ordering::Relaxed);
     let mut tmp_name = std::ffi::OsString::from(".");
