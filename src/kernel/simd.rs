@@ -4,8 +4,10 @@
 //! `p mod LANES`) combined in one fixed order ([`total`]), and uses only correctly rounded IEEE
 //! operations (Rust never contracts `a·b + c` into an FMA). Its portable, AVX2 and AVX-512
 //! builds therefore give bitwise identical results, so a job checkpointed on one node type
-//! resumes exactly on another; `multiversion!` builds the three from one
-//! body and picks the widest the CPU runs.
+//! resumes exactly on another. Loops the compiler vectorises by itself are built three times
+//! from one body by `multiversion!`; the pair kernel, which needs gathers and masks, is written
+//! once over the lane operations of [`Lanes`] ([`Portable`], `Avx2`, `Avx512`). Both pick the
+//! widest instruction set the CPU runs.
 
 /// Lanes of the kernel's partial sums and of the pair kernel's chunks (one AVX-512 register
 /// of `f64`).
