@@ -163,14 +163,24 @@ pub(crate) trait Lanes: Copy {
 pub(crate) struct Portable;
 
 impl Portable {
+    // Plain loops over initialised arrays: `array::map` and `from_fn` go through `MaybeUninit`
+    // and cost extra moves in the pair kernel.
     #[inline(always)]
     fn map(a: [f64; LANES], f: impl Fn(f64) -> f64) -> [f64; LANES] {
-        a.map(f)
+        let mut out = a;
+        for x in &mut out {
+            *x = f(*x);
+        }
+        out
     }
 
     #[inline(always)]
     fn zip(a: [f64; LANES], b: [f64; LANES], f: impl Fn(f64, f64) -> f64) -> [f64; LANES] {
-        std::array::from_fn(|l| f(a[l], b[l]))
+        let mut out = a;
+        for (x, y) in out.iter_mut().zip(b) {
+            *x = f(*x, y);
+        }
+        out
     }
 }
 
@@ -205,11 +215,21 @@ impl Lanes for Portable {
     }
     #[inline(always)]
     fn lt(self, a: Self::F, b: Self::F) -> Self::Mask {
-        std::array::from_fn(|l| a[l] < b[l])
+        let mut m = [false; LANES];
+        for l in 0..LANES {
+            m[l] = a[l] < b[l];
+        }
+        m
     }
     #[inline(always)]
     fn select_or_zero(self, m: Self::Mask, a: Self::F) -> Self::F {
-        std::array::from_fn(|l| if m[l] { a[l] } else { 0.0 })
+        let mut out = [0.0; LANES];
+        for l in 0..LANES {
+            if m[l] {
+                out[l] = a[l];
+            }
+        }
+        out
     }
     #[inline(always)]
     fn to_array(self, a: Self::F) -> [f64; LANES] {
@@ -224,18 +244,30 @@ impl Lanes for Portable {
     unsafe fn load_nibbles(self, p: *const u8) -> Self::Index {
         // SAFETY: caller's contract
         let bytes = unsafe { p.cast::<[u8; LANES]>().read_unaligned() };
-        bytes.map(|b| u32::from(b & 15))
+        let mut out = [0; LANES];
+        for l in 0..LANES {
+            out[l] = u32::from(bytes[l] & 15);
+        }
+        out
     }
     #[inline(always)]
     unsafe fn gather(self, base: *const f64, i: Self::Index) -> Self::F {
-        // SAFETY: caller's contract
-        i.map(|i| unsafe { *base.add(i as usize) })
+        let mut out = [0.0; LANES];
+        for l in 0..LANES {
+            // SAFETY: caller's contract
+            out[l] = unsafe { *base.add(i[l] as usize) };
+        }
+        out
     }
     #[inline(always)]
     unsafe fn gather_pairs(self, base: *const [f64; 2], i: Self::Index) -> (Self::F, Self::F) {
-        // SAFETY: caller's contract
-        let p = i.map(|i| unsafe { *base.add(i as usize) });
-        (p.map(|p| p[0]), p.map(|p| p[1]))
+        let (mut x, mut y) = ([0.0; LANES], [0.0; LANES]);
+        for l in 0..LANES {
+            // SAFETY: caller's contract
+            let p = unsafe { *base.add(i[l] as usize) };
+            (x[l], y[l]) = (p[0], p[1]);
+        }
+        (x, y)
     }
 }
 
