@@ -81,8 +81,8 @@ impl ResultFile {
 /// The git commit this binary was built from, `-dirty` appended when the work tree had
 /// uncommitted changes; "unknown" outside a git checkout (build.rs).
 pub fn build_git_commit() -> &'static str {
-    const SHA: Option<&str> = option_env!("VERGEN_GIT_SHA");
-    const DIRTY: Option<&str> = option_env!("VERGEN_GIT_DIRTY");
+    const SHA: Option<&str> = option_env!("JAMRHEO_GIT_COMMIT");
+    const DIRTY: Option<&str> = option_env!("JAMRHEO_GIT_DIRTY");
     match (SHA, DIRTY) {
         (Some(sha), Some("true")) if is_hex(sha) => concat_dirty(sha),
         (Some(sha), _) if is_hex(sha) => sha,
