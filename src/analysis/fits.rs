@@ -1,5 +1,24 @@
 //! Power laws: local slopes `d ln y / d ln t` and least-squares fits of `y = A t^s` in log-log
 //! coordinates over a recorded window (paper, eqn 9 and Fig 6: `β_O` with `O ∝ t^{−β_O}`).
+//!
+//! The window of a relaxation exponent is picked by one rule, [`WindowRule`], fixed on
+//! synthetic relaxations with known exponents before any campaign was looked at, and applied
+//! to each observable on its own curve (never to one observable's window borrowed from
+//! another):
+//!
+//! 1. the curve is the contiguous run of points with `y > 0`, ending before the first point
+//!    after the maximum of `y` where `y < signal_floor · max y` (the difference `O(t) − O(∞)`
+//!    is then no longer resolved above the noise of `O(∞)`);
+//! 2. the local slope `s(t)` is the least-squares slope of `ln y` against `ln t` over the
+//!    points within `slope_half_width` decades of `t`;
+//! 3. the window starts at the first `t ≥ earliest` past the microscopic crossover, where the
+//!    slope has settled: `|s(t) − s(t · 10^settle_lag)| ≤ settle_tolerance`;
+//! 4. it ends at the last `t` up to which every local slope stays within `drift_tolerance` of
+//!    `s(t_start)` (the slow end: the lowest modes, `t ≈ 1/λ_min`, or saturation);
+//! 5. it is refused when it spans fewer than `min_decades` decades or fewer than
+//!    2 × 2 points (two parameters), and the fit then reports no exponent.
+//!
+//! Every fit records its window (`t_min`, `t_max`, `points`) and the rule that chose it.
 
 use serde::{Deserialize, Serialize};
 
@@ -18,6 +37,139 @@ pub struct PowerLawFit {
     pub t_max: f64,
     /// Number of points in the window.
     pub points: usize,
+}
+
+/// The rule that picks the fit window of a power law (module docs). The constants of
+/// [`WindowRule::RELAXATION`] were fixed on the synthetic harmonic relaxations of the tests
+/// (`ρ(λ) ∝ λ^{−1/2}`, `β_G = β_E = 1/2`, `β_F = 3/4`, `β_δr = 1/4`, recovered within 0.03)
+/// before any validation campaign was analysed.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct WindowRule {
+    /// Earliest start of the window (units of the variable; `t0` for relaxations: past the
+    /// microscopic crossover `t ≈ 1/λ_max`).
+    pub earliest: f64,
+    /// Half-width of the local-slope window, in decades.
+    pub slope_half_width: f64,
+    /// Lag over which a settled slope may change by at most `settle_tolerance`, in decades.
+    pub settle_lag: f64,
+    /// Largest change of the local slope over `settle_lag` at the start.
+    pub settle_tolerance: f64,
+    /// Largest departure of the local slope from its value at the start, inside the window.
+    pub drift_tolerance: f64,
+    /// Smallest `y / max y` after the maximum that is still signal.
+    pub signal_floor: f64,
+    /// Narrowest window, in decades.
+    pub min_decades: f64,
+}
+
+impl WindowRule {
+    /// The rule for step-strain relaxations `ΔG`, `ΔE`, `F`, `δr` (module docs).
+    pub const RELAXATION: WindowRule = WindowRule {
+        earliest: 1.0,
+        slope_half_width: 0.25,
+        settle_lag: 0.5,
+        settle_tolerance: 0.01,
+        drift_tolerance: 0.03,
+        signal_floor: 1e-4,
+        min_decades: 1.0,
+    };
+
+    /// A one-line statement of the rule, recorded beside the fits it chose.
+    pub fn describe(&self) -> String {
+        format!(
+            "settled slope: start t ≥ {} where |s(t) − s(t·10^{})| ≤ {}, end before s departs by > {}, y ≥ {} max y, ≥ {} decade(s)",
+            self.earliest, self.settle_lag, self.settle_tolerance, self.drift_tolerance, self.signal_floor, self.min_decades
+        )
+    }
+}
+
+/// Least-squares slope of `ln y` on `ln t` over `pts` (already logarithms); `None` for fewer
+/// than 2 distinct abscissae.
+fn slope_of(pts: &[(f64, f64)]) -> Option<f64> {
+    let n = pts.len() as f64;
+    if pts.len() < 2 {
+        return None;
+    }
+    let mx = pts.iter().map(|p| p.0).sum::<f64>() / n;
+    let my = pts.iter().map(|p| p.1).sum::<f64>() / n;
+    let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    (sxx > 0.0).then(|| sxy / sxx)
+}
+
+/// The window `[t_min, t_max]` that `rule` picks on the curve `(t, y)` (module docs), `None`
+/// where it finds no settled power law over `rule.min_decades`.
+pub fn settled_window(t: &[f64], y: &[f64], rule: &WindowRule) -> Option<(f64, f64)> {
+    // 1. the contiguous signal: from the first positive point to before the first point that is
+    //    non-positive or, after the maximum, below the signal floor
+    let all: Vec<(f64, f64)> = t.iter().zip(y).map(|(a, b)| (*a, *b)).filter(|(a, _)| *a > 0.0 && a.is_finite()).collect();
+    let first = all.iter().position(|p| p.1 > 0.0 && p.1.is_finite())?;
+    let mut pts: Vec<(f64, f64)> = Vec::new();
+    let mut peak = 0.0f64;
+    let mut past_peak = false;
+    for &(a, b) in &all[first..] {
+        if !(b > 0.0 && b.is_finite()) {
+            break;
+        }
+        if b >= peak {
+            peak = b;
+            past_peak = false;
+        } else {
+            past_peak = true;
+        }
+        if past_peak && b < rule.signal_floor * peak {
+            break;
+        }
+        pts.push((a.ln(), b.ln()));
+    }
+    // 2. local slopes
+    let h = rule.slope_half_width * std::f64::consts::LN_10;
+    let slopes: Vec<Option<f64>> = (0..pts.len())
+        .map(|i| {
+            let x = pts[i].0;
+            let lo = pts.partition_point(|p| p.0 < x - h);
+            let hi = pts.partition_point(|p| p.0 <= x + h);
+            // a slope needs the full half-width on both sides
+            if pts[0].0 > x - h + 1e-9 || pts[pts.len() - 1].0 < x + h - 1e-9 {
+                return None;
+            }
+            slope_of(&pts[lo..hi])
+        })
+        .collect();
+    let lag = rule.settle_lag * std::f64::consts::LN_10;
+    let earliest = rule.earliest.ln();
+    // 3. the start: the first settled slope at t ≥ earliest
+    let start = (0..pts.len()).find(|&i| {
+        if pts[i].0 < earliest - 1e-12 {
+            return false;
+        }
+        let j = pts.partition_point(|p| p.0 < pts[i].0 + lag - 1e-9);
+        match (slopes[i], slopes.get(j).copied().flatten()) {
+            (Some(a), Some(b)) => (a - b).abs() <= rule.settle_tolerance,
+            _ => false,
+        }
+    })?;
+    let s0 = slopes[start]?;
+    // 4. the end: the last point before the slope departs from s0 (or is undefined)
+    let mut end = start;
+    for (k, s) in slopes.iter().enumerate().skip(start) {
+        match s {
+            Some(s) if (s - s0).abs() <= rule.drift_tolerance => end = k,
+            _ => break,
+        }
+    }
+    // the window extends the half-width of the last slope that held
+    let t_end = (pts[end].0 + h).min(pts[pts.len() - 1].0);
+    let (t_min, t_max) = (pts[start].0.exp(), t_end.exp());
+    let inside = pts.iter().filter(|p| p.0 >= pts[start].0 - 1e-12 && p.0 <= t_end + 1e-12).count();
+    // 5. refuse a narrow window
+    (t_max >= t_min * 10f64.powf(rule.min_decades) * (1.0 - 1e-9) && inside >= 4).then_some((t_min, t_max))
+}
+
+/// A power law fitted over the window `rule` picks ([`settled_window`]).
+pub fn fit_settled(t: &[f64], y: &[f64], rule: &WindowRule) -> Option<PowerLawFit> {
+    let (lo, hi) = settled_window(t, y, rule)?;
+    fit_power_law(t, y, lo * (1.0 - 1e-12), hi * (1.0 + 1e-12))
 }
 
 /// Local slopes `d ln y / d ln t` by centred differences on the points where `y > 0`; returns
@@ -89,6 +241,65 @@ mod tests {
         for (_, s) in local_slopes(&t, &y) {
             assert!((s + 0.75).abs() < 1e-12);
         }
+    }
+
+    /// A harmonic relaxation with `ρ(λ) ∝ λ^{−1/2}` on `[λ_min, 10]` (M modes at the quantiles),
+    /// flat `A(λ)` and `B(λ) = 1/λ` (paper, Appendix B): `ΔG = Σ A e^{−λt}`,
+    /// `ΔE = ½ Σ λ B e^{−2λt}`, and for Gaussian mode vectors `F ∝ (Σ λ² B e^{−2λt})^{1/2}`,
+    /// `δr ∝ (Σ B (1 − e^{−λt})²)^{1/2}`: exponents 1/2, 1/2, 3/4, 1/4 for `1 ≪ t ≪ 1/λ_min`,
+    /// on the step protocol's grid (20 points per decade of steps of `Δt = 0.05`).
+    fn harmonic_relaxation(lambda_min: f64) -> (Vec<f64>, [Vec<f64>; 4]) {
+        let m = 4000;
+        let (a, b) = (lambda_min.sqrt(), 10f64.sqrt());
+        let lambda: Vec<f64> = (0..m).map(|k| (a + (k as f64 + 0.5) / m as f64 * (b - a)).powi(2)).collect();
+        let mut steps: Vec<u64> = (0..=180).map(|i| 10f64.powf(i as f64 / 20.0).ceil() as u64).collect();
+        steps.dedup();
+        let t: Vec<f64> = steps.iter().map(|s| *s as f64 * 0.05).collect();
+        let mut out: [Vec<f64>; 4] = Default::default();
+        for &t in &t {
+            let (mut g, mut e, mut f, mut r) = (0.0, 0.0, 0.0, 0.0);
+            for &l in &lambda {
+                let x = (-l * t).exp();
+                g += x;
+                e += 0.5 * x * x;
+                f += l * x * x;
+                r += (1.0 - x).powi(2) / l;
+            }
+            out[0].push(g);
+            out[1].push(e);
+            out[2].push(f.sqrt());
+            out[3].push(r.sqrt());
+        }
+        (t, out)
+    }
+
+    #[test]
+    fn the_window_rule_recovers_the_harmonic_exponents() {
+        for lambda_min in [1e-5, 1e-4] {
+            let (t, curves) = harmonic_relaxation(lambda_min);
+            for (y, expected) in curves.iter().zip([-0.5, -0.5, -0.75, 0.25]) {
+                let f = fit_settled(&t, y, &WindowRule::RELAXATION).expect("a settled power law");
+                assert!((f.slope - expected).abs() < 0.03, "λ_min {lambda_min}: {expected} → {f:?}");
+                // the window lies past the microscopic crossover and before 1/λ_min
+                assert!(f.t_min >= 1.0 && f.t_max <= 1.0 / lambda_min && f.t_max >= 10.0 * f.t_min, "{f:?}");
+            }
+        }
+        // the same rule with the old fixed start t = 1 and the G-chosen end biases δr upwards
+        let (t, curves) = harmonic_relaxation(1e-5);
+        let old = fit_power_law(&t, &curves[3], 1.0, 1.6e3).unwrap();
+        assert!(old.slope > 0.265, "{old:?}");
+    }
+
+    #[test]
+    fn no_power_law_gives_no_window() {
+        // an exponential never settles to a constant local slope; a curve too short is refused
+        let t: Vec<f64> = (0..100).map(|i| 10f64.powf(i as f64 / 20.0 - 1.0)).collect();
+        let y: Vec<f64> = t.iter().map(|t| (-t).exp()).collect();
+        assert!(settled_window(&t, &y, &WindowRule::RELAXATION).is_none());
+        let short: Vec<f64> = t.iter().map(|t| t.powf(-0.5)).collect();
+        assert!(settled_window(&t[..35], &short[..35], &WindowRule::RELAXATION).is_none(), "under a decade past t = 1");
+        let w = settled_window(&t, &short, &WindowRule::RELAXATION).unwrap();
+        assert!((w.0 - 1.0).abs() < 1e-12 && w.1 > 1e3, "{w:?}");
     }
 
     #[test]

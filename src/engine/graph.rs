@@ -58,10 +58,12 @@ impl JobKind {
     /// Revision of the protocol's semantics beyond the kernel's: raised when a protocol's
     /// results change for the same parameters, so cached results of the old semantics are not
     /// reused. Part of the key only when above 1 (keys of unrevised protocols stay as they were).
-    /// Step 2: a run that reaches `t_max` unconverged completes `O(∞)` by FIRE.
+    /// Step 2: a run that reaches `t_max` unconverged completes `O(∞)` by FIRE. Step 3: the
+    /// stall rule looks at the floating-point floor (realised against commanded Euler moves), and
+    /// the exponents' windows are chosen per observable by the settled-slope rule.
     pub fn protocol_revision(self) -> u32 {
         match self {
-            JobKind::Step => 2,
+            JobKind::Step => 3,
             _ => 1,
         }
     }

@@ -13,10 +13,16 @@
 //!
 //! Floating-point floor: an Euler move `F Δt` smaller than half an ulp of a position (≈ 1e-15
 //! for `L ≈ 10`, so `F ≈ 1e-14` at `Δt = 0.1`) no longer changes it, and mean `|F| < 1e-14`
-//! can become unreachable by the dynamics alone (it stalls at `N = 1156`). When `F` has fallen
-//! below `stall_force` and decayed by less than half over the last decade of time, the run
-//! is declared stalled and the terminal state `O(∞)` is completed by FIRE at fixed strain
-//! (inertia carries it below the floor); `terminal_by_minimization` records this.
+//! can become unreachable by the dynamics alone (it stalls at `N = 1156`). The stall rule looks
+//! at that floor itself, not at how fast `F` decays (a slow decay is physics: `F ∝ t^{−3/4}`
+//! until `t ≈ 1/λ_min`, and a tiny `γ` starts below any fixed force threshold): at each
+//! recorded time the Euler move actually realised by the positions, `Σ_j |r_j(t+Δt) − r_j(t)|`,
+//! is compared with the move commanded, `Σ_j |F_j| Δt`. The run is stalled when rounding has
+//! eaten more than half of the commanded move (`realised < stall_realised_fraction ·
+//! commanded`) while `F < stall_force`; only then does the dynamics no longer move the system,
+//! so the rule cannot cut a relaxation that is still progressing, however slowly. The terminal
+//! state `O(∞)` is then completed by FIRE at fixed strain (inertia carries it below the floor);
+//! `terminal_by_minimization` records this.
 //! A run that reaches `t_max` first is completed the same way: the recorded curve ends at
 //! `t_max` and `O(∞)` is the minimum FIRE reaches from there (the slowest mode, `λ_min ≈ 1e-5`
 //! at N = 256 and δφ = 1e-4, needs `t ≈ 10⁶–10⁷` of Euler dynamics to reach mean |F| < 1e-14).
@@ -28,7 +34,7 @@
 //! `0.025` agrees within ≈ 0.3 % (tested: within 0.5 %).
 
 use super::{Advance, ProtocolError, StateMachine};
-use crate::analysis::fits::{fit_power_law, PowerLawFit};
+use crate::analysis::fits::{fit_power_law, fit_settled, PowerLawFit, WindowRule};
 use crate::analysis::fourier::complex_modulus;
 use crate::kernel::interaction::force_norms;
 use crate::kernel::overdamped::{FixedStrain, Overdamped};
@@ -50,7 +56,8 @@ pub struct StepParameters {
     pub points_per_decade: u32,
     /// Euler steps per unit of work (checkpoint granularity).
     pub steps_per_advance: u64,
-    /// Below this mean `|F|` a run whose force no longer decays is stalled (module docs).
+    /// Below this mean `|F|` a run whose Euler moves are eaten by rounding is stalled (module
+    /// docs), 1e-11.
     pub stall_force: f64,
     /// Pair potential.
     pub potential: SoftSpherePotential,
@@ -94,6 +101,10 @@ impl StepParameters {
         Ok(())
     }
 }
+
+/// A step is on the floating-point floor when its positions realise less than this fraction of
+/// the commanded Euler move `Σ_j |F_j| Δt` (module docs).
+pub const STALL_REALISED_FRACTION: f64 = 0.5;
 
 /// Observables at one time.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -215,16 +226,28 @@ impl StepResult {
         fit_power_law(&t, &y, t_min, t_max)
     }
 
-    /// Exponents over the default window: from `t = 1` to the last time at which
-    /// `f_G(t) ≥ 0.02` (before `G` saturates at `G(∞)`); the window is stored in each fit.
+    /// The curve fitted for `o`: `|ΔO(t)|` for `G` and `E`, `O(t)` itself for `F` and `δr`
+    /// (`F(∞) ≈ 0`; `δr` grows from 0), every sample but the terminal one.
+    pub fn fitted_curve(&self, o: Observable) -> (Vec<f64>, Vec<f64>) {
+        match o {
+            Observable::Modulus | Observable::Energy => self.delta(o).into_iter().map(|(t, v)| (t, v.abs())).unzip(),
+            _ => {
+                let n = self.samples.len() - 1;
+                self.samples[..n].iter().map(|s| (s.time, s.get(o))).unzip()
+            }
+        }
+    }
+
+    /// Exponents of every observable over the window [`WindowRule::RELAXATION`] picks on that
+    /// observable's own curve ([`crate::analysis::fits`]: past the microscopic crossover, where
+    /// the local slope has settled, up to where it departs or the signal is lost); the window
+    /// is stored in each fit, and an observable with no settled power law over a decade (large
+    /// `γ`, where `G(t)` has none) has no fit.
     pub fn exponents(&self) -> RelaxationExponents {
-        let t_max = self
-            .normalized(Observable::Modulus)
-            .iter()
-            .filter(|(_, f)| *f >= 0.02)
-            .map(|(t, _)| *t)
-            .fold(0.0, f64::max);
-        let fit = |o| self.fit(o, 1.0, t_max);
+        let fit = |o| {
+            let (t, y) = self.fitted_curve(o);
+            fit_settled(&t, &y, &WindowRule::RELAXATION)
+        };
         RelaxationExponents {
             modulus: fit(Observable::Modulus),
             energy: fit(Observable::Energy),
@@ -296,17 +319,11 @@ impl StepState {
         10f64.powf(i as f64 / self.parameters.points_per_decade as f64).ceil() as u64
     }
 
-    /// True when the force has stalled: below `stall_force` and less than halved over the
-    /// last decade of recorded time.
-    fn stalled(&self) -> bool {
-        let ppd = self.parameters.points_per_decade as usize;
-        let n = self.samples.len();
-        if n <= ppd + 1 {
-            return false;
-        }
-        let now = self.samples[n - 1].mean_force;
-        let decade_ago = self.samples[n - 1 - ppd].mean_force;
-        now < self.parameters.stall_force && now > 0.5 * decade_ago
+    /// True when the run sits on the floating-point floor: `F < stall_force` and the Euler
+    /// step just taken realised less than [`STALL_REALISED_FRACTION`] of the move it commanded
+    /// (`realised`, `commanded`: `Σ_j |Δr_j|` and `Σ_j |F_j| Δt`; module docs).
+    fn stalled(&self, mean_force: f64, realised: f64, commanded: f64) -> bool {
+        mean_force < self.parameters.stall_force && realised < STALL_REALISED_FRACTION * commanded
     }
 
     fn finish(&self, converged: bool, terminal_by_minimization: bool) -> StepResult {
@@ -342,7 +359,15 @@ impl StateMachine for StepState {
         let end = (self.steps + p.steps_per_advance).min(max_steps);
         let mut converged = false;
         let mut stalled = false;
+        let mut before: Vec<[f64; 2]> = Vec::new();
         while self.steps < end {
+            let record = self.steps + 1 == self.record_step(self.next_record);
+            // the move this step commands, Σ |F_j| Δt, and the positions it starts from
+            let mut commanded = 0.0;
+            if record {
+                before.clone_from(&self.configuration.positions);
+                commanded = integrator.forces().iter().map(|f| (f[0] * f[0] + f[1] * f[1]).sqrt()).sum::<f64>() * p.dt;
+            }
             for (d, f) in self.displacement.iter_mut().zip(integrator.forces()) {
                 d[0] += f[0] * p.dt;
                 d[1] += f[1] * p.dt;
@@ -352,13 +377,27 @@ impl StateMachine for StepState {
             self.steps += 1;
             let (mean_force, _) = force_norms(integrator.forces());
             converged = mean_force < p.mean_force_tolerance;
-            if self.steps == self.record_step(self.next_record) || converged {
+            if record || converged {
                 let s = self.sample(ev.shear_stress, ev.energy, integrator.forces());
                 self.samples.push(s);
                 while self.record_step(self.next_record) <= self.steps {
                     self.next_record += 1;
                 }
-                stalled = !converged && self.stalled();
+                if record && !converged {
+                    let cell = &self.configuration.cell;
+                    let realised: f64 = self
+                        .configuration
+                        .positions
+                        .iter()
+                        .zip(&before)
+                        .map(|(b, a)| {
+                            let [dx, dy] = cell.separation(*b, *a);
+                            (dx * dx + dy * dy).sqrt()
+                        })
+                        .sum();
+                    let previous_mean_force = commanded / (p.dt * self.configuration.len() as f64);
+                    stalled = self.stalled(previous_mean_force, realised, commanded);
+                }
             }
             if converged || stalled {
                 break;
