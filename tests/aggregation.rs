@@ -1,4 +1,4 @@
-//! Issue 8 through the real binary on a real SQLite file: tests/campaigns/aggregation.toml is
+//! Aggregation through the real binary on a real SQLite file: tests/campaigns/aggregation.toml is
 //! run once per test binary (N = 32, 2 seeds); then `query` CSV and JSON parse back to the
 //! same numbers, the moduli equal the hand-computed mean and standard error of the stored
 //! scalars, an unknown `--where` field lists the valid ones, every fit carries its window and
@@ -192,6 +192,14 @@ fn fits_carry_their_window_and_uncertainty() {
             assert!(x["value"].as_f64().is_some() && x["se"].as_f64().is_some_and(|s| s >= 0.0), "{parameter}: {x}");
         }
     }
+    // every fit of a mean carries its bootstrap over seeds and the rule of its window
+    for x in rows.iter().filter(|r| r["seed"].is_null()) {
+        assert!(x["window_rule"].as_str().is_some_and(|w| !w.is_empty()), "{x}");
+        if x["parameter"] == "exponent" && x["quantity"] == "pressure" {
+            let (lo, hi, se) = (x["bootstrap_lo68"].as_f64().unwrap(), x["bootstrap_hi68"].as_f64().unwrap(), x["bootstrap_se"].as_f64().unwrap());
+            assert!(lo <= hi && se >= 0.0 && x["bootstrap_resamples"].as_i64().unwrap() > 500, "{x}");
+        }
+    }
     // the pressure grows linearly with δφ (N = 32, 2 seeds: within 0.2 of 1)
     let p = rows.iter().find(|r| r["quantity"] == "pressure").unwrap();
     assert!((p["value"].as_f64().unwrap() - 1.0).abs() < 0.2, "{p}");
@@ -228,11 +236,15 @@ fn validate_regenerates_the_validation_page() {
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("validation-notes.md"), "## Discussion\n\nhand-written notes\n").unwrap();
     let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/campaigns/aggregation.toml");
-    let o = jamrheo(&["validate", file.to_str().unwrap(), "--out", dir.path().to_str().unwrap(), "--threads", "1"], &c.db);
+    let o = jamrheo(&["validate", file.to_str().unwrap(), "--out", dir.path().to_str().unwrap(), "--threads", "1", "--resamples", "100"], &c.db);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{err}");
     let md = std::fs::read_to_string(dir.path().join("VALIDATION.md")).unwrap();
-    assert!(md.contains("| § | quantity | paper or literature (source) | ours ± SE | criterion | agrees? |"));
+    assert!(md.contains("| § | quantity | paper or literature (source) | N = 32: ours ± SE [68 %] | trend in N | criterion | agrees at the largest N? |"), "{md}");
+    assert!(md.contains("`aggregation` (`") && md.contains("N = 32, 2 seeds"), "the campaign's line");
+    // every measured exponent carries its bootstrap interval
+    let row = md.lines().find(|l| l.contains("z − z_iso ∝ δφ^a")).expect("contact row");
+    assert!(row.contains(" [") && row.contains("] ("), "bootstrap interval: {row}");
     // p ∝ δφ holds even at N = 32 (a = 1.04 ± 0.01 when this test was written)
     let row = md.lines().find(|l| l.contains("p ∝ δφ^a")).expect("pressure row");
     assert!(row.ends_with("| yes |"), "{row}");
@@ -243,4 +255,8 @@ fn validate_regenerates_the_validation_page() {
         assert!(std::fs::read_to_string(dir.path().join(format!("validation/fig-{f}.svg"))).unwrap().starts_with("<svg"));
     }
     assert!(md.trim_end().ends_with("hand-written notes"), "the notes are appended");
+    // too few resamples for a reported uncertainty: one-line error, nothing written
+    let o = jamrheo(&["validate", file.to_str().unwrap(), "--out", dir.path().join("x").to_str().unwrap(), "--analyse-only", "--resamples", "10"], &c.db);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("--resamples = 10 is out of range"));
+    assert!(!dir.path().join("x").exists());
 }

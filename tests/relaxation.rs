@@ -1,7 +1,7 @@
 //! Quasi-static shear and step-strain relaxation against known limits and each other:
 //! linear response of G_qs(γ), the energy of an affine-plus-relaxed strain, G(t → ∞) = G_qs,
-//! convergence in Δt, no centre-of-mass drift, exact resume, large strains, and the scaling
-//! G_qs(γ → 0) ∝ δφ^{1/2}.
+//! convergence in Δt, no centre-of-mass drift, exact resume, large strains, a stall rule that
+//! cannot cut a tiny or slow relaxation, and the scaling G_qs(γ → 0) ∝ δφ^{1/2}.
 
 use jamrheo::kernel::{Configuration, Fire, FireParameters, Interaction, Mixture, SoftSpherePotential};
 use jamrheo::protocol::aqs::{quasi_static_shear, AqsParameters, AqsState};
@@ -103,6 +103,41 @@ fn step_strain_relaxes_to_the_quasi_static_modulus_without_drift() {
         let ex = step.exponents();
         let bg = -ex.modulus.unwrap().slope;
         assert!(bg > 0.2 && bg < 1.5, "β_G = {bg}");
+    }
+}
+
+/// One N = 64 sample close to jamming (δφ = 1e-5: small λ_min, slow relaxation).
+fn near_jamming() -> Configuration {
+    static SAMPLE: OnceLock<PreparedSample> = OnceLock::new();
+    SAMPLE.get_or_init(|| prepare(PrepareParameters::paper(64, 2, vec![1e-5])).unwrap()).packings[0].configuration.clone()
+}
+
+/// The last time of the relaxation's dynamics (the terminal sample is the completed `O(∞)`).
+fn last_dynamic_time(r: &StepResult) -> f64 {
+    r.samples[r.samples.len() - 2].time
+}
+
+/// The stall rule must not cut a relaxation that still progresses: at γ = 1e-8 the force
+/// starts below any fixed threshold (F ≈ 1e-10 < stall_force) and decays slowly near jamming,
+/// yet linear response makes `f_G(t)` identical to the one at γ = 1e-6 up to `t_max`. (The
+/// rule it replaced — F < 1e-11 and less than halved over a decade — cut the γ = 1e-8 run.)
+#[test]
+fn the_stall_rule_cannot_cut_a_tiny_or_slow_relaxation() {
+    for (cfg, t_max) in [(near_jamming(), 3e3), (packing(1e-3), 3e3)] {
+        let run = |gamma: f64| step_strain(StepParameters { t_max, ..StepParameters::new(gamma) }, cfg.clone()).unwrap();
+        let (tiny, linear) = (run(1e-8), run(1e-6));
+        assert!(tiny.samples[1].mean_force < StepParameters::new(1e-8).stall_force, "starts below the force threshold");
+        let (a, b) = (last_dynamic_time(&tiny), last_dynamic_time(&linear));
+        assert!(a >= 0.99 * t_max.min(b), "γ = 1e-8 cut at t = {a}, γ = 1e-6 ran to {b}");
+        // linear response: the normalised relaxations coincide wherever both are resolved
+        let (ft, fl) = (tiny.normalized(jamrheo::protocol::step::Observable::Modulus), linear.normalized(jamrheo::protocol::step::Observable::Modulus));
+        let mut compared = 0;
+        for (x, y) in ft.iter().zip(&fl).filter(|(x, _)| x.1 > 1e-3) {
+            assert_eq!(x.0, y.0, "same time grid");
+            assert!((x.1 - y.1).abs() < 1e-3 * y.1.abs().max(0.1), "t = {}: f_G {} vs {}", x.0, x.1, y.1);
+            compared += 1;
+        }
+        assert!(compared > 40, "{compared} points compared");
     }
 }
 

@@ -1,4 +1,4 @@
-//! Derived results of a campaign (issue 8), pure functions of a [`Dataset`]:
+//! Derived results of a campaign, pure functions of a [`Dataset`]:
 //!
 //! - [`curves`]: every recorded curve averaged pointwise over the seeds of its grid point;
 //! - [`step_exponents`]: `β_G, β_E, β_F, β_δr` of the averaged step curves (paper eqn 9, Fig 6);
@@ -12,12 +12,16 @@
 //!   `p ∝ δφ`, `z − z_iso ∝ δφ^{1/2}`, `ΔG' ∝ ω^{1/2}`).
 //!
 //! Every fit is a [`Fit`]: the model, the parameter, its value and standard error, the window
-//! over which it was fitted (in the named variable) and the number of points; fits of a mean
-//! also carry the statistics of the same fit over the individual samples.
+//! over which it was fitted (in the named variable), the rule that chose that window and the
+//! number of points; fits of a mean also carry the statistics of the same fit over the
+//! individual samples and, after [`bootstrap_fits`], the bootstrap over seeds of the whole
+//! estimate (its standard error and 68 % interval). Nonlinear fits (the crossover `𝒢`, the
+//! offset `(φ − φ0)^β`) are Levenberg–Marquardt fits with their covariance errors.
 
 use super::aggregate::{self, GridPoint, Outcome, Stats};
+use super::bootstrap::{bootstrap_dataset, Bootstrap, BootstrapEstimate};
 use super::dataset::{Dataset, Sample};
-use super::fits::fit_power_law;
+use super::fits::{fit_power_law, fit_settled, levenberg_marquardt, FitError, WindowRule};
 use super::fourier::complex_modulus;
 use crate::engine::graph::JobKind;
 use serde::Serialize;
@@ -123,7 +127,19 @@ pub struct Fit {
     pub points: usize,
     /// The same fit over the individual samples (n = 0 when not done).
     pub per_sample: Stats,
+    /// The rule that chose the window (written down before any campaign was analysed).
+    pub window_rule: String,
+    /// The bootstrap over seeds of the whole estimate (fits of a mean; `None` for per-sample
+    /// fits and before [`bootstrap_fits`] ran).
+    pub bootstrap: Option<BootstrapEstimate>,
 }
+
+/// Window rule of the crossover fits: every point up to the minimum of `y`.
+pub const CROSSOVER_WINDOW: &str = "all γ with y > 0 up to the minimum of y (beyond it the packing hardens)";
+/// Window rule of the offset fits: every δφ of the grid with `y > 0`.
+pub const OFFSET_WINDOW: &str = "all δφ with y > 0";
+/// Window rule of the power laws across a grid: every grid point with a positive mean.
+pub const GRID_WINDOW: &str = "all grid points with a positive mean";
 
 const NO_SAMPLES: Stats = Stats { n: 0, mean: f64::NAN, sd: f64::NAN, se: f64::NAN };
 
@@ -132,23 +148,40 @@ const NO_SAMPLES: Stats = Stats { n: 0, mean: f64::NAN, sd: f64::NAN, se: f64::N
 pub const FITTED: [(&str, &str, f64); 4] =
     [("delta_g_t", "beta_g", -1.0), ("delta_energy_t", "beta_e", -1.0), ("force_t", "beta_f", -1.0), ("dr_t", "beta_dr", 1.0)];
 
-/// Power-law fits `O ∝ t^{∓β}` of each averaged step curve over the geometric mean of the
-/// per-sample fit windows (recorded in the result files), with the per-sample exponents.
+/// The curve of a step sample that [`FITTED`] fits: `|ΔO|`, `F`, `δr` on the time grid, the
+/// terminal (minimised) sample left out.
+fn fitted_step_curve(s: &Sample, name: &str) -> Option<aggregate::Curve> {
+    let mut c = sample_curve(s, "time", name)?;
+    if name == "force_t" || name == "dr_t" {
+        c.x.pop();
+        c.y.pop();
+    }
+    c.y.iter_mut().for_each(|v| *v = v.abs());
+    (!c.x.is_empty()).then_some(c)
+}
+
+/// Power-law fits `O ∝ t^{∓β}` of each averaged step curve, each over the window that
+/// [`WindowRule::RELAXATION`] picks on that curve (`fits` module docs), with the same rule
+/// applied to every sample's own curve for the per-sample exponents.
 pub fn step_exponents(ds: &Dataset, curves: &[CurveAggregate]) -> Vec<Fit> {
+    let rule = WindowRule::RELAXATION;
     let mut out = Vec::new();
     for c in curves.iter().filter(|c| c.point.protocol == "step") {
         let Some((_, beta, sign)) = FITTED.iter().find(|f| f.0 == c.y_name) else { continue };
         let members: Vec<&Sample> = ds.usable(JobKind::Step).filter(|s| aggregate::grid_point(s.job()) == c.point).collect();
-        let gm = |key: String| {
-            let v: Vec<f64> = members.iter().filter_map(|s| s.numbers.get(&key).copied()).filter(|x| *x > 0.0).collect();
-            (!v.is_empty()).then(|| (v.iter().map(|x| x.ln()).sum::<f64>() / v.len() as f64).exp())
-        };
-        let (lo, hi) = match (gm(format!("{beta}_t_min")), gm(format!("{beta}_t_max"))) {
-            (Some(a), Some(b)) => (a * (1.0 - 1e-12), b * (1.0 + 1e-12)),
-            _ => (0.0, f64::INFINITY),
-        };
-        let per: Vec<f64> = members.iter().filter_map(|s| s.numbers.get(*beta).copied()).filter(|x| x.is_finite()).collect();
-        let Some(f) = fit_power_law(&c.curve.x, &c.curve.mean(), lo, hi) else { continue };
+        let per: Vec<f64> = members
+            .iter()
+            .filter_map(|s| fitted_step_curve(s, c.y_name))
+            .filter_map(|k| fit_settled(&k.x, &k.y, &rule))
+            .map(|f| sign * f.slope)
+            .collect();
+        // the mean curve, on the grid of the samples' curves with the terminal sample left out
+        let k: Vec<aggregate::Curve> = members.iter().filter_map(|s| fitted_step_curve(s, c.y_name)).collect();
+        if k.is_empty() {
+            continue;
+        }
+        let mean = aggregate::average_curves(&k, &aggregate::common_grid(&k));
+        let Some(f) = fit_settled(&mean.x, &mean.mean(), &rule) else { continue };
         out.push(Fit {
             point: c.point.clone(),
             seed: None,
@@ -163,6 +196,8 @@ pub fn step_exponents(ds: &Dataset, curves: &[CurveAggregate]) -> Vec<Fit> {
             window_max: f.t_max,
             points: f.points,
             per_sample: Stats::of(&per),
+            window_rule: rule.describe(),
+            bootstrap: None,
         });
     }
     out
@@ -241,25 +276,12 @@ fn minimise(f: impl Fn(f64) -> f64, a: f64, b: f64) -> (f64, f64, bool) {
     (x, f(x), at_end)
 }
 
-/// Standard error of the parameter `u` at a least-squares minimum `R(u)` with `n` points and
-/// `k` parameters: `σ_u² = 2 s² / R''(u)`, `s² = R/(n − k)`.
-fn curvature_se(f: impl Fn(f64) -> f64, u: f64, n: usize, k: usize) -> f64 {
-    let h = 1e-3;
-    let d2 = (f(u + h) - 2.0 * f(u) + f(u - h)) / (h * h);
-    let s2 = f(u) / (n.saturating_sub(k).max(1)) as f64;
-    if d2 > 0.0 {
-        (2.0 * s2 / d2).sqrt()
-    } else {
-        f64::INFINITY
-    }
-}
-
 /// A fitted crossover `y = G0 𝒢(γ/γ_s)`, `𝒢(x) = (1 + x)^{−1/2}` (eqn 3).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CrossoverFit {
     pub g0: f64,
     pub onset: f64,
-    /// Standard error of `γ_s` (from the curvature of the residual in `ln γ_s`).
+    /// Standard error of `γ_s` (Levenberg–Marquardt covariance of `ln γ_s`, times `γ_s`).
     pub onset_se: f64,
     pub window_min: f64,
     pub window_max: f64,
@@ -291,11 +313,19 @@ pub fn crossover_fit(x: &[f64], y: &[f64]) -> Option<CrossoverFit> {
     if at_end {
         return None;
     }
-    let onset = u.exp();
+    // Levenberg–Marquardt from the scan's minimum, parameters (ln G0, ln γ_s): the minimum
+    // and the covariance of both parameters together
+    let model = |p: &[f64], x: f64| {
+        let r = x / p[1].exp();
+        (p[0] - 0.5 * r.ln_1p(), vec![1.0, 0.5 * r / (1.0 + r)])
+    };
+    let (x, y): (Vec<f64>, Vec<f64>) = pts.iter().map(|(a, b)| (*a, b.ln())).unzip();
+    let f = levenberg_marquardt(&model, &x, &y, &[ln_g0(u), u]).ok()?;
+    let onset = f.parameters[1].exp();
     Some(CrossoverFit {
-        g0: ln_g0(u).exp(),
+        g0: f.parameters[0].exp(),
         onset,
-        onset_se: onset * curvature_se(residual, u, pts.len(), 2),
+        onset_se: onset * f.standard_errors[1],
         window_min: pts[0].0,
         window_max: pts[pts.len() - 1].0,
         points: pts.len(),
@@ -317,6 +347,8 @@ fn crossover_row(point: GridPoint, seed: Option<u64>, quantity: &str, f: &Crosso
         window_max: f.window_max,
         points: f.points,
         per_sample,
+        window_rule: CROSSOVER_WINDOW.into(),
+        bootstrap: None,
     }
 }
 
@@ -380,20 +412,22 @@ pub struct OffsetFit {
     pub points: usize,
 }
 
-/// Fits `ln y = ln A + β ln(φ − φ0)` over the points with `y > 0`: for each trial `φ0` below
-/// the smallest such `φ` (`φ_min − φ0` from 10⁻³ to 10 times the span of `φ`, in log) `A`
-/// and `β` by linear least squares, `φ0` minimising the residual. `None` with fewer than 4
-/// points or when the best `φ0` lies at the edge of the search.
-pub fn offset_fit(phi: &[f64], y: &[f64]) -> Option<OffsetFit> {
+/// Fits `ln y = ln A + β ln(φ − φ0)` over the points with `y > 0`: a start from a scan (for
+/// each trial `φ0` below the smallest such `φ`, `φ_min − φ0` from 10⁻³ to 10 times the span of
+/// `φ` in log, `A` and `β` by linear least squares), then Levenberg–Marquardt on
+/// `(ln A, β, ln(φ_min − φ0))` for the minimum and the covariance of all three. Refused with
+/// fewer than 6 points (2 × 3 parameters), when the best `φ0` lies at the edge of the search
+/// (the data hold no offset), or when the fit does not converge or identify its parameters.
+pub fn offset_fit(phi: &[f64], y: &[f64]) -> Result<OffsetFit, FitError> {
     let mut pts: Vec<(f64, f64)> = phi.iter().zip(y).map(|(a, b)| (*a, *b)).filter(|(a, b)| a.is_finite() && *b > 0.0 && b.is_finite()).collect();
     pts.sort_by(|a, b| a.0.total_cmp(&b.0));
-    if pts.len() < 4 {
-        return None;
+    if pts.len() < 6 {
+        return Err(FitError::TooFewPoints { points: pts.len(), parameters: 3 });
     }
     let (lo, hi) = (pts[0].0, pts[pts.len() - 1].0);
     let span = hi - lo;
     if span <= 0.0 {
-        return None;
+        return Err(FitError::NotIdentifiable { condition: f64::INFINITY });
     }
     let line = |v: f64| {
         let phi0 = lo - v.exp();
@@ -405,25 +439,52 @@ pub fn offset_fit(phi: &[f64], y: &[f64]) -> Option<OffsetFit> {
         let sxy: f64 = xs.iter().zip(&ys).map(|(x, y)| (x - mx) * (y - my)).sum();
         let beta = sxy / sxx;
         let r: f64 = xs.iter().zip(&ys).map(|(x, y)| (y - my - beta * (x - mx)).powi(2)).sum();
-        (beta, my - beta * mx, r, sxx)
+        (beta, my - beta * mx, r)
     };
-    let residual = |v: f64| line(v).2;
-    let (v, _, at_end) = minimise(residual, (1e-3 * span).ln(), (10.0 * span).ln());
+    let (v, _, at_end) = minimise(|v| line(v).2, (1e-3 * span).ln(), (10.0 * span).ln());
     if at_end {
-        return None;
+        return Err(FitError::AtSearchEdge);
     }
-    let (beta, ln_a, r, sxx) = line(v);
-    let n = pts.len();
-    Some(OffsetFit {
-        phi0: lo - v.exp(),
-        phi0_se: v.exp() * curvature_se(residual, v, n, 3),
-        beta,
-        beta_se: (r / (n - 3) as f64 / sxx).sqrt(),
-        prefactor: ln_a.exp(),
+    let (beta, ln_a, _) = line(v);
+    // y = A (φ − φ0)^β with φ0 = φ_min − e^w: parameters (ln A, β, w)
+    let model = |p: &[f64], x: f64| {
+        let d = x - lo + p[2].exp();
+        let l = d.ln();
+        (p[0] + p[1] * l, vec![1.0, l, p[1] * p[2].exp() / d])
+    };
+    let (x, ly): (Vec<f64>, Vec<f64>) = pts.iter().map(|(a, b)| (*a, b.ln())).unzip();
+    let f = levenberg_marquardt(&model, &x, &ly, &[ln_a, beta, v])?;
+    let w = f.parameters[2].exp();
+    Ok(OffsetFit {
+        phi0: lo - w,
+        phi0_se: w * f.standard_errors[2],
+        beta: f.parameters[1],
+        beta_se: f.standard_errors[1],
+        prefactor: f.parameters[0].exp(),
         window_min: lo,
         window_max: hi,
-        points: n,
+        points: pts.len(),
     })
+}
+
+/// The seeds with oscillatory samples, ascending.
+pub fn offset_seeds(ds: &Dataset) -> Vec<u64> {
+    let mut seeds: Vec<u64> = ds.of(JobKind::Oscillatory).map(|s| s.job().seed).collect();
+    seeds.sort_unstable();
+    seeds.dedup();
+    seeds
+}
+
+/// `(φ, y)` of one seed's oscillatory samples at `(ω, γ)`: `φ = φJ + δφ` of each, `y` its
+/// `quantity` (`storage_modulus` or `loss_modulus`).
+pub fn offset_data(ds: &Dataset, seed: u64, omega: f64, gamma: f64, quantity: &str) -> (Vec<f64>, Vec<f64>) {
+    ds.usable(JobKind::Oscillatory)
+        .filter(|s| {
+            let j = s.job();
+            j.seed == seed && j.omega == Some(omega) && j.gamma == Some(gamma)
+        })
+        .filter_map(|s| Some((ds.phi(seed, s.job().dphi?)?, s.number(quantity)?)))
+        .unzip()
 }
 
 /// `φ0` and `β` of `G'(ω, γ)` and `G''(ω, γ) ∝ (φ − φ0)^β` (Appendix A, Fig A3): per sample
@@ -432,24 +493,15 @@ pub fn jamming_offsets(ds: &Dataset) -> Vec<Fit> {
     let mut out = Vec::new();
     let omegas = ds.grid(JobKind::Oscillatory, |j| j.omega);
     let gammas = ds.grid(JobKind::Oscillatory, |j| j.gamma);
-    let mut seeds: Vec<u64> = ds.of(JobKind::Oscillatory).map(|s| s.job().seed).collect();
-    seeds.sort_unstable();
-    seeds.dedup();
+    let seeds = offset_seeds(ds);
     for &omega in &omegas {
         for &gamma in &gammas {
             for quantity in ["storage_modulus", "loss_modulus"] {
                 let point = GridPoint { protocol: "oscillatory".into(), dphi: None, omega: Some(omega), gamma: Some(gamma) };
                 let mut rows = Vec::new();
                 for &seed in &seeds {
-                    let (phi, y): (Vec<f64>, Vec<f64>) = ds
-                        .usable(JobKind::Oscillatory)
-                        .filter(|s| {
-                            let j = s.job();
-                            j.seed == seed && j.omega == Some(omega) && j.gamma == Some(gamma)
-                        })
-                        .filter_map(|s| Some((ds.phi(seed, s.job().dphi?)?, s.number(quantity)?)))
-                        .unzip();
-                    if let Some(f) = offset_fit(&phi, &y) {
+                    let (phi, y) = offset_data(ds, seed, omega, gamma, quantity);
+                    if let Ok(f) = offset_fit(&phi, &y) {
                         rows.push((seed, f));
                     }
                 }
@@ -486,6 +538,8 @@ fn offset_row(point: GridPoint, seed: Option<u64>, quantity: &str, parameter: &'
         window_max: f.window_max,
         points: f.points,
         per_sample,
+        window_rule: OFFSET_WINDOW.into(),
+        bootstrap: None,
     }
 }
 
@@ -507,6 +561,8 @@ pub fn power_law_row(point: GridPoint, quantity: &str, variable: &'static str, p
         window_max: f.t_max,
         points: f.points,
         per_sample: NO_SAMPLES,
+        window_rule: GRID_WINDOW.into(),
+        bootstrap: None,
     })
 }
 
@@ -561,6 +617,119 @@ pub fn scaling_laws(ds: &Dataset, onsets: &[Fit]) -> Vec<Fit> {
     out
 }
 
+/// The active eigenvalues of a modes sample and, when it analysed a step, the weights `A_k`,
+/// `B_k` of the same modes: `lambda_k`, `a_k`, `b_k` when recorded, else every eigenvalue
+/// above the zero tolerance that is not a translation mode.
+pub fn active_modes(s: &Sample) -> (Vec<f64>, Option<Vec<f64>>, Option<Vec<f64>>) {
+    let (l, a, b) = (s.series("lambda_k"), s.series("a_k"), s.series("b_k"));
+    if !l.is_empty() {
+        let w = |v: &[f64]| (v.len() == l.len()).then(|| v.to_vec());
+        return (l.to_vec(), w(a), w(b));
+    }
+    let tol = s.number("zero_tolerance").unwrap_or(1e-10);
+    let translations = [s.number("translation_mode_0"), s.number("translation_mode_1")];
+    let l = s
+        .series("eigenvalues")
+        .iter()
+        .enumerate()
+        .filter(|(k, v)| **v > tol && !translations.contains(&Some(*k as f64)))
+        .map(|(_, v)| *v)
+        .collect();
+    (l, None, None)
+}
+
+/// `ρ(λ)`, `D(Ω)`, `A(λ)`, `B(λ)` of the usable modes samples at `point`, pooled on common
+/// zero-filled log bins ([`crate::protocol::modes::ensemble_spectra`]).
+pub fn ensemble_spectra(ds: &Dataset, point: &GridPoint) -> Option<crate::protocol::modes::EnsembleSpectra> {
+    let members: Vec<&Sample> = ds.usable(JobKind::Modes).filter(|s| aggregate::grid_point(s.job()) == *point).collect();
+    let data: Vec<(Vec<f64>, Option<Vec<f64>>, Option<Vec<f64>>, usize)> = members
+        .iter()
+        .filter_map(|s| {
+            let (l, a, b) = active_modes(s);
+            Some((l, a, b, s.number("n_particles")? as usize))
+        })
+        .collect();
+    let modes: Vec<crate::protocol::modes::SampleModes> = data
+        .iter()
+        .map(|(l, a, b, n)| crate::protocol::modes::SampleModes { eigenvalues: l, n_particles: *n, a: a.as_deref(), b: b.as_deref() })
+        .collect();
+    let per_decade = members.first().and_then(|s| s.number("bins_per_decade")).unwrap_or(10.0) as u32;
+    crate::protocol::modes::ensemble_spectra(&modes, per_decade)
+}
+
+/// The linear-response `(G'(ω), G''(ω))` of one modes sample from its recorded modes,
+/// `L⁻² [∂²W/∂γ² − Σ_k ξ_k²/(λ_k + iω)]` over the active modes (Appendix B; `ζ = 1`), with
+/// `L⁻² = G_aff/(∂²W/∂γ²)` from the recorded `g_aff` and `d2u_dgamma2`.
+pub fn modes_complex_modulus(s: &Sample, omegas: &[f64]) -> Option<Vec<(f64, f64)>> {
+    let (born, g_aff) = (s.number("d2u_dgamma2")?, s.number("g_aff")?);
+    if born == 0.0 {
+        return None;
+    }
+    let inverse_area = g_aff / born;
+    let tol = s.number("zero_tolerance").unwrap_or(1e-10);
+    let translations = [s.number("translation_mode_0"), s.number("translation_mode_1")];
+    let (l, xi) = (s.series("eigenvalues"), s.series("xi_projections"));
+    if l.is_empty() || l.len() != xi.len() {
+        return None;
+    }
+    let active: Vec<(f64, f64)> =
+        l.iter().zip(xi).enumerate().filter(|(k, (v, _))| **v > tol && !translations.contains(&Some(*k as f64))).map(|(_, (v, x))| (*v, x * x)).collect();
+    Some(
+        omegas
+            .iter()
+            .map(|&w| {
+                let (mut re, mut im) = (born, 0.0);
+                for &(l, x2) in &active {
+                    let den = l * l + w * w;
+                    re -= x2 * l / den;
+                    im += x2 * w / den;
+                }
+                (re * inverse_area, im * inverse_area)
+            })
+            .collect(),
+    )
+}
+
+/// The frequency grid of the modes' `G*(ω)`: `10^{−5} … 1`, 20 points per decade.
+pub fn modes_frequencies() -> Vec<f64> {
+    (0..=100).map(|i| 10f64.powf(-5.0 + i as f64 / 20.0)).collect()
+}
+
+/// The onset frequency `ω_s` of a loss modulus `G''(ω)` on a log grid: scanning up from the
+/// lowest `ω`, where the local slope `d ln G''/d ln ω` first falls below 3/4, midway between
+/// `G'' ∝ ω` below `ω_s` and `∝ ω^{1/2}` above (log-interpolated between grid points).
+/// `None` when it never does on the grid.
+pub fn loss_onset(omega: &[f64], loss: &[f64]) -> Option<f64> {
+    let slopes = super::fits::local_slopes(omega, loss);
+    let first = slopes.iter().position(|p| p.1 < 0.75)?;
+    if first == 0 {
+        return None;
+    }
+    let ((w0, s0), (w1, s1)) = (slopes[first - 1], slopes[first]);
+    let f = (s0 - 0.75) / (s0 - s1);
+    Some((w0.ln() + f * (w1 / w0).ln()).exp())
+}
+
+/// The key of a fit of a mean across resamples: what, where, which parameter.
+pub fn fit_key(f: &Fit) -> String {
+    format!("{}|{}|{}|{:?}|{:?}|{:?}", f.point.protocol, f.quantity, f.parameter, f.point.dphi, f.point.omega, f.point.gamma)
+}
+
+/// Attaches to every fit of a mean in `fits` the bootstrap over seeds of the whole estimate:
+/// `compute` (the function that produced `fits`) is rerun on each resampled campaign
+/// ([`super::bootstrap`]) and the resampled values of the same fit summarised.
+pub fn bootstrap_fits(ds: &Dataset, mut fits: Vec<Fit>, compute: impl Fn(&Dataset) -> Vec<Fit> + Sync, b: &Bootstrap) -> Vec<Fit> {
+    let boot = bootstrap_dataset(
+        ds,
+        |r| compute(r).iter().filter(|f| f.seed.is_none()).map(|f| (fit_key(f), f.value)).collect(),
+        b,
+    );
+    for f in fits.iter_mut().filter(|f| f.seed.is_none()) {
+        f.bootstrap = boot.get(&fit_key(f)).copied();
+    }
+    fits
+}
+
 /// `G*_FT(ω) − G(∞)` of one step sample (paper eqn 7 and Fig 2): the Fourier transform of its
 /// `ΔG(t) = G(t) − G(∞)`; `(ΔG'_FT, G''_FT)`.
 pub fn fourier_delta_modulus(step: &Sample, omega: f64) -> Option<(f64, f64)> {
@@ -603,14 +772,14 @@ mod tests {
         let phi = [0.838, 0.840, 0.842, 0.845, 0.850, 0.86];
         let y: Vec<f64> = phi.iter().map(|p: &f64| 2.0 * (p - 0.835f64).powf(1.2)).collect();
         let f = offset_fit(&phi, &y).unwrap();
-        assert!((f.phi0 - 0.835).abs() < 1e-7, "{f:?}");
-        assert!((f.beta - 1.2).abs() < 1e-5 && (f.prefactor - 2.0).abs() < 1e-4);
+        assert!((f.phi0 - 0.835).abs() < 1e-9, "{f:?}");
+        assert!((f.beta - 1.2).abs() < 1e-7 && (f.prefactor - 2.0).abs() < 1e-6);
         assert_eq!((f.points, f.window_min, f.window_max), (6, 0.838, 0.86));
-        // zeros below φ0 are left out, too few points is no fit
+        // zeros below φ0 are left out; fewer than 2 × 3 points is refused, saying why
         let mut y0 = y.clone();
         y0[0] = 0.0;
-        assert_eq!(offset_fit(&phi, &y0).unwrap().points, 5);
-        assert!(offset_fit(&phi[..3], &y[..3]).is_none());
+        assert_eq!(offset_fit(&phi, &y0), Err(FitError::TooFewPoints { points: 5, parameters: 3 }));
+        assert_eq!(offset_fit(&phi[..4], &y[..4]).unwrap_err().to_string(), "4 points for 3 parameters (at least 6 needed)");
     }
 
     #[test]

@@ -20,7 +20,11 @@
 //!
 //! Every fit records its window (`t_min`, `t_max`, `points`) and the rule that chose it.
 
+use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
+use nalgebra::storage::Owned;
+use nalgebra::{DMatrix, DVector, Dyn};
 use serde::{Deserialize, Serialize};
+use thiserror::Error;
 
 /// A fitted power law `y = prefactor · t^slope` over `[t_min, t_max]`.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -106,18 +110,12 @@ pub fn settled_window(t: &[f64], y: &[f64], rule: &WindowRule) -> Option<(f64, f
     let first = all.iter().position(|p| p.1 > 0.0 && p.1.is_finite())?;
     let mut pts: Vec<(f64, f64)> = Vec::new();
     let mut peak = 0.0f64;
-    let mut past_peak = false;
     for &(a, b) in &all[first..] {
         if !(b > 0.0 && b.is_finite()) {
             break;
         }
-        if b >= peak {
-            peak = b;
-            past_peak = false;
-        } else {
-            past_peak = true;
-        }
-        if past_peak && b < rule.signal_floor * peak {
+        peak = peak.max(b);
+        if b < rule.signal_floor * peak {
             break;
         }
         pts.push((a.ln(), b.ln()));
@@ -221,6 +219,112 @@ pub fn fit_power_law(t: &[f64], y: &[f64], t_min: f64, t_max: f64) -> Option<Pow
     })
 }
 
+/// Why a nonlinear fit was refused.
+#[derive(Clone, Debug, PartialEq, Error)]
+pub enum FitError {
+    /// Fewer points than twice the parameters: the fit would follow the noise.
+    #[error("{points} points for {parameters} parameters (at least {needed} needed)", needed = .parameters * 2)]
+    TooFewPoints { points: usize, parameters: usize },
+    /// Levenberg–Marquardt stopped without meeting its tolerances.
+    #[error("Levenberg–Marquardt did not converge: {reason}")]
+    NotConverged { reason: String },
+    /// The parameters are not determined by the data: `JᵀJ` is singular at the minimum (its
+    /// condition number is above 1e12) or a standard error is not finite.
+    #[error("parameters not identifiable (condition number of JᵀJ {condition:.1e})")]
+    NotIdentifiable { condition: f64 },
+    /// The best start lies at the edge of the parameter range searched: the data hold no
+    /// crossover or offset inside it.
+    #[error("the best fit lies at the edge of the search: no crossover or offset inside the data")]
+    AtSearchEdge,
+}
+
+/// A nonlinear least-squares fit: parameters, their standard errors from the covariance
+/// `s² (JᵀJ)⁻¹` at the minimum (`s² = RSS/(n − k)`), the residual sum of squares.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct NonlinearFit {
+    pub parameters: Vec<f64>,
+    pub standard_errors: Vec<f64>,
+    pub residual_sum_of_squares: f64,
+    pub points: usize,
+    pub evaluations: usize,
+}
+
+struct Problem<'a, M> {
+    model: &'a M,
+    x: &'a [f64],
+    y: &'a [f64],
+    p: DVector<f64>,
+}
+
+impl<M: Fn(&[f64], f64) -> (f64, Vec<f64>)> LeastSquaresProblem<f64, Dyn, Dyn> for Problem<'_, M> {
+    type ResidualStorage = Owned<f64, Dyn>;
+    type JacobianStorage = Owned<f64, Dyn, Dyn>;
+    type ParameterStorage = Owned<f64, Dyn>;
+
+    fn set_params(&mut self, p: &DVector<f64>) {
+        self.p.copy_from(p);
+    }
+    fn params(&self) -> DVector<f64> {
+        self.p.clone()
+    }
+    fn residuals(&self) -> Option<DVector<f64>> {
+        let p = self.p.as_slice();
+        let r = DVector::from_iterator(self.x.len(), self.x.iter().zip(self.y).map(|(x, y)| (self.model)(p, *x).0 - y));
+        r.iter().all(|v| v.is_finite()).then_some(r)
+    }
+    fn jacobian(&self) -> Option<DMatrix<f64>> {
+        let p = self.p.as_slice();
+        let (m, k) = (self.x.len(), p.len());
+        let mut j = DMatrix::zeros(m, k);
+        for (i, x) in self.x.iter().enumerate() {
+            let (_, g) = (self.model)(p, *x);
+            for (c, v) in g.iter().enumerate() {
+                j[(i, c)] = *v;
+            }
+        }
+        j.iter().all(|v| v.is_finite()).then_some(j)
+    }
+}
+
+/// Fits `y ≈ model(p, x)` by Levenberg–Marquardt (the `levenberg-marquardt` crate, MINPACK's
+/// algorithm, on nalgebra) from the start `p0`; `model` returns the value and its gradient in
+/// `p`. Refuses fewer than `2 k` points for `k` parameters, a run that does not converge, and
+/// parameters the data do not determine ([`FitError`]).
+pub fn levenberg_marquardt<M: Fn(&[f64], f64) -> (f64, Vec<f64>)>(model: &M, x: &[f64], y: &[f64], p0: &[f64]) -> Result<NonlinearFit, FitError> {
+    let (n, k) = (x.len().min(y.len()), p0.len());
+    if n < 2 * k {
+        return Err(FitError::TooFewPoints { points: n, parameters: k });
+    }
+    let problem = Problem { model, x: &x[..n], y: &y[..n], p: DVector::from_column_slice(p0) };
+    let (problem, report) = LevenbergMarquardt::new().minimize(problem);
+    if !report.termination.was_successful() {
+        return Err(FitError::NotConverged { reason: format!("{:?}", report.termination) });
+    }
+    let r = problem.residuals().ok_or(FitError::NotConverged { reason: "non-finite residuals".into() })?;
+    let j = problem.jacobian().ok_or(FitError::NotConverged { reason: "non-finite Jacobian".into() })?;
+    let rss = r.norm_squared();
+    let jtj = j.transpose() * &j;
+    let eig = jtj.clone().symmetric_eigen();
+    let (lo, hi) = eig.eigenvalues.iter().fold((f64::INFINITY, 0.0f64), |(a, b), v| (a.min(v.abs()), b.max(v.abs())));
+    let condition = if lo > 0.0 { hi / lo } else { f64::INFINITY };
+    if !(condition < 1e12) {
+        return Err(FitError::NotIdentifiable { condition });
+    }
+    let inverse = jtj.try_inverse().ok_or(FitError::NotIdentifiable { condition })?;
+    let s2 = rss / (n - k) as f64;
+    let standard_errors: Vec<f64> = (0..k).map(|i| (s2 * inverse[(i, i)]).max(0.0).sqrt()).collect();
+    if standard_errors.iter().any(|e| !e.is_finite()) {
+        return Err(FitError::NotIdentifiable { condition });
+    }
+    Ok(NonlinearFit {
+        parameters: problem.p.as_slice().to_vec(),
+        standard_errors,
+        residual_sum_of_squares: rss,
+        points: n,
+        evaluations: report.number_of_evaluations,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -300,6 +404,54 @@ mod tests {
         assert!(settled_window(&t[..35], &short[..35], &WindowRule::RELAXATION).is_none(), "under a decade past t = 1");
         let w = settled_window(&t, &short, &WindowRule::RELAXATION).unwrap();
         assert!((w.0 - 1.0).abs() < 1e-12 && w.1 > 1e3, "{w:?}");
+    }
+
+    #[test]
+    fn levenberg_marquardt_recovers_known_parameters_and_their_errors() {
+        // y = a e^{−b x} + noise of known size: the fitted SE matches the scatter of the fits
+        let model = |p: &[f64], x: f64| {
+            let e = (-p[1] * x).exp();
+            (p[0] * e, vec![e, -p[0] * x * e])
+        };
+        let x: Vec<f64> = (0..40).map(|i| i as f64 * 0.1).collect();
+        let exact: Vec<f64> = x.iter().map(|x| 2.0 * (-1.3 * x).exp()).collect();
+        let f = levenberg_marquardt(&model, &x, &exact, &[1.0, 1.0]).unwrap();
+        assert!((f.parameters[0] - 2.0).abs() < 1e-8 && (f.parameters[1] - 1.3).abs() < 1e-8, "{f:?}");
+        let mut bs = Vec::new();
+        let mut ses = Vec::new();
+        let mut state = 5u64;
+        for _ in 0..200 {
+            let y: Vec<f64> = exact
+                .iter()
+                .map(|v| {
+                    state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                    // uniform noise of standard deviation 0.01
+                    v + 0.01 * 3f64.sqrt() * (2.0 * ((state >> 11) as f64 / (1u64 << 53) as f64) - 1.0)
+                })
+                .collect();
+            let f = levenberg_marquardt(&model, &x, &y, &[1.0, 1.0]).unwrap();
+            bs.push(f.parameters[1]);
+            ses.push(f.standard_errors[1]);
+        }
+        let m = bs.iter().sum::<f64>() / 200.0;
+        let spread = (bs.iter().map(|b| (b - m).powi(2)).sum::<f64>() / 199.0).sqrt();
+        let se = ses.iter().sum::<f64>() / 200.0;
+        assert!((se / spread - 1.0).abs() < 0.2, "covariance SE {se} vs scatter {spread}");
+    }
+
+    #[test]
+    fn levenberg_marquardt_refuses_what_the_data_cannot_settle() {
+        let model = |p: &[f64], x: f64| (p[0] + p[1] * x, vec![1.0, x]);
+        // 3 points for 2 parameters: refused before fitting
+        assert_eq!(
+            levenberg_marquardt(&model, &[1.0, 2.0, 3.0], &[1.0, 2.0, 3.0], &[0.0, 0.0]),
+            Err(FitError::TooFewPoints { points: 3, parameters: 2 })
+        );
+        // two parameters that only enter as a sum are not identifiable
+        let sum = |p: &[f64], x: f64| ((p[0] + p[1]) * x, vec![x, x]);
+        let x = [1.0, 2.0, 3.0, 4.0, 5.0];
+        let y = [2.0, 4.1, 5.9, 8.0, 10.1];
+        assert!(matches!(levenberg_marquardt(&sum, &x, &y, &[1.0, 0.5]), Err(FitError::NotIdentifiable { .. })));
     }
 
     #[test]

@@ -1,7 +1,7 @@
-//! The validation table (issue 9): the paper's findings measured on a campaign, each row the
-//! quantity, the paper's or the literature's value with its source, ours ± one standard error,
-//! the criterion and whether it holds. The criteria are fixed here, before any run, and are
-//! not tuned to the results:
+//! The validation table: the paper's findings measured on a campaign, each row the quantity,
+//! the paper's or the literature's value with its source, ours ± its uncertainty, the
+//! criterion and whether it holds. The criteria are fixed here, before any run, and are not
+//! tuned to the results:
 //!
 //! - an exponent or value agrees when `|ours − reference| ≤ max(2 SE, tolerance)`, with the
 //!   tolerance 0.1 for exponents (the precision to which the paper quotes them: "≈ 1.2",
@@ -9,10 +9,14 @@
 //! - a qualitative statement ("finite below φJ", "φ0 < φJ", "harmonic = simulation") has a
 //!   stated inequality.
 //!
-//! A row whose data the campaign lacks says so ("not measured") instead of passing.
-//! Pure functions of a [`Dataset`].
+//! The SE of every row is the bootstrap over seeds of the whole estimate ([`with_bootstrap`],
+//! [`super::bootstrap`]: 1000 resamples, the 68 % interval beside it) once it has run; before,
+//! the row's own error (a fit's residual error, or the SE of a mean over samples) stands in.
+//! A row whose data the campaign lacks says so ("not measured", with the reason where a fit
+//! was refused) instead of passing. Pure functions of a [`Dataset`].
 
 use super::aggregate::{self, GridPoint, Outcome, Stats};
+use super::bootstrap::{bootstrap_dataset, Bootstrap, BootstrapEstimate};
 use super::dataset::{closest, Dataset};
 use super::derived::{self, sample_curve, Fit};
 use super::fits::fit_power_law;
@@ -41,6 +45,59 @@ impl Verdict {
     }
 }
 
+/// The inequality a row is held to (its SE is the bootstrap SE once that has run).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Criterion {
+    /// `|value − reference| ≤ max(2 SE, tolerance)`.
+    Within { reference: f64, tolerance: f64 },
+    /// `value > 2 SE` (and `> 0`).
+    Positive,
+    /// `value ≤ bound`.
+    AtMost(f64),
+    /// `value ≥ bound`.
+    AtLeast(f64),
+    /// `|value| ≤ max(2 SE, bound)`.
+    Zero(f64),
+    /// `|value| > max(2 SE, bound)`.
+    NonZero(f64),
+    /// No reference to hold it to.
+    Information,
+}
+
+impl Criterion {
+    /// As printed in the table.
+    pub fn describe(&self) -> String {
+        match self {
+            Criterion::Within { tolerance, .. } => format!("|Δ| ≤ max(2 SE, {tolerance})"),
+            Criterion::Positive => "mean > 2 SE".into(),
+            Criterion::AtMost(b) => format!("≤ {b}"),
+            Criterion::AtLeast(b) => format!("≥ {b}"),
+            Criterion::Zero(b) => format!("|Δ| ≤ max(2 SE, {b})"),
+            Criterion::NonZero(b) => format!("|Δ| > max(2 SE, {b})"),
+            Criterion::Information => "—".into(),
+        }
+    }
+
+    /// Whether `value ± se` holds.
+    pub fn judge(&self, value: f64, se: f64) -> Verdict {
+        let se = if se.is_finite() { se } else { f64::INFINITY };
+        let holds = match *self {
+            Criterion::Within { reference, tolerance } => (value - reference).abs() <= (2.0 * se).max(tolerance),
+            Criterion::Positive => value > 0.0 && value > 2.0 * se,
+            Criterion::AtMost(b) => value <= b,
+            Criterion::AtLeast(b) => value >= b,
+            Criterion::Zero(b) => value.abs() <= (2.0 * se).max(b),
+            Criterion::NonZero(b) => value.abs() > (2.0 * se).max(b),
+            Criterion::Information => return Verdict::Information,
+        };
+        if holds {
+            Verdict::Agrees
+        } else {
+            Verdict::Disagrees
+        }
+    }
+}
+
 /// One row of the table.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Row {
@@ -49,11 +106,52 @@ pub struct Row {
     pub quantity: String,
     /// The reference value and its source.
     pub reference: String,
-    /// Ours, `mean ± SE` (and the window or the points used).
-    pub ours: String,
-    /// The criterion applied.
-    pub criterion: String,
+    /// How ours was measured (window, points, samples), or why it was not.
+    pub detail: String,
+    /// Ours (`None`: not measured).
+    pub value: Option<f64>,
+    /// The row's own error (fit residuals or the SE of a mean over samples).
+    pub own_se: f64,
+    /// The bootstrap over seeds, once [`with_bootstrap`] ran.
+    pub bootstrap: Option<BootstrapEstimate>,
+    pub criterion: Criterion,
     pub verdict: Verdict,
+}
+
+impl Row {
+    /// The SE the criterion uses: the bootstrap's when there is one.
+    pub fn se(&self) -> f64 {
+        self.bootstrap.map(|b| b.se).unwrap_or(self.own_se)
+    }
+
+    /// Ours as printed: `value ± SE [68 % interval]` and the detail.
+    pub fn ours(&self) -> String {
+        let Some(v) = self.value else {
+            return if self.detail.is_empty() { "—".into() } else { format!("— ({})", self.detail) };
+        };
+        let core = match (self.criterion, self.bootstrap) {
+            (Criterion::Information, _) => g(v),
+            (_, Some(b)) => format!("{} ± {} [{}, {}]", g(v), g(b.se), g(b.lo68), g(b.hi68)),
+            (_, None) => pm(v, self.own_se),
+        };
+        if self.detail.is_empty() {
+            core
+        } else {
+            format!("{core} ({})", self.detail)
+        }
+    }
+
+    /// The identity of the row across resamples and campaigns.
+    pub fn key(&self) -> String {
+        format!("{} | {}", self.section, self.quantity)
+    }
+
+    fn rejudge(&mut self) {
+        self.verdict = match self.value {
+            Some(v) if v.is_finite() => self.criterion.judge(v, self.se()),
+            _ => Verdict::NotMeasured,
+        };
+    }
 }
 
 /// Tolerance for exponents (the paper's "≈").
@@ -75,33 +173,37 @@ fn pm(v: f64, se: f64) -> String {
     format!("{} ± {}", g(v), g(se))
 }
 
+/// A row holding `value ± se` (with its detail) to `criterion`.
+fn row(section: &'static str, quantity: &str, reference: String, value: Option<(f64, f64, String)>, criterion: Criterion) -> Row {
+    let mut r = Row {
+        section,
+        quantity: quantity.into(),
+        reference,
+        detail: String::new(),
+        value: None,
+        own_se: f64::NAN,
+        bootstrap: None,
+        criterion,
+        verdict: Verdict::NotMeasured,
+    };
+    if let Some((v, se, detail)) = value {
+        if v.is_finite() {
+            (r.value, r.own_se, r.detail) = (Some(v), se, detail);
+        } else {
+            r.detail = detail;
+        }
+    }
+    r.rejudge();
+    r
+}
+
 /// A row comparing `value ± se` with `reference` at `tolerance`.
 fn compare(section: &'static str, quantity: &str, reference: f64, source: &str, value: Option<(f64, f64, String)>, tolerance: f64) -> Row {
-    match value {
-        Some((v, se, detail)) if v.is_finite() => {
-            let bound = (2.0 * se).max(tolerance);
-            Row {
-                section,
-                quantity: quantity.into(),
-                reference: format!("{} ({source})", g(reference)),
-                ours: if detail.is_empty() { pm(v, se) } else { format!("{} ({detail})", pm(v, se)) },
-                criterion: format!("|Δ| ≤ max(2 SE, {tolerance})"),
-                verdict: if (v - reference).abs() <= bound { Verdict::Agrees } else { Verdict::Disagrees },
-            }
-        }
-        _ => not_measured(section, quantity, &format!("{} ({source})", g(reference))),
-    }
+    row(section, quantity, format!("{} ({source})", g(reference)), value, Criterion::Within { reference, tolerance })
 }
 
 fn not_measured(section: &'static str, quantity: &str, reference: &str) -> Row {
-    Row {
-        section,
-        quantity: quantity.into(),
-        reference: reference.into(),
-        ours: "—".into(),
-        criterion: "—".into(),
-        verdict: Verdict::NotMeasured,
-    }
+    row(section, quantity, reference.into(), None, Criterion::Information)
 }
 
 /// A fit's exponent as `(value, se, "n points, x ∈ [a, b]")`.
@@ -109,13 +211,11 @@ fn exponent_of(f: &Fit) -> (f64, f64, String) {
     (f.value, f.se, format!("{} points, {} ∈ [{}, {}]", f.points, f.variable, g(f.window_min), g(f.window_max)))
 }
 
-/// The per-sample mean ± SE of a fit (the fit of the mean when fewer than 2 samples).
+/// A step exponent: the fit of the mean curve over its own settled window, with the mean ±
+/// SE of the same rule applied to each sample beside it.
 fn per_sample(f: &Fit) -> (f64, f64, String) {
-    if f.per_sample.n >= 2 {
-        (f.per_sample.mean, f.per_sample.se, format!("{} samples, t ∈ [{}, {}]", f.per_sample.n, g(f.window_min), g(f.window_max)))
-    } else {
-        (f.value, f.se, format!("fit of the mean, t ∈ [{}, {}]", g(f.window_min), g(f.window_max)))
-    }
+    let samples = if f.per_sample.n >= 2 { format!("; per sample {} ± {} ({} samples)", g(f.per_sample.mean), g(f.per_sample.se), f.per_sample.n) } else { String::new() };
+    (f.value, f.se, format!("mean curve, t ∈ [{}, {}]{samples}", g(f.window_min), g(f.window_max)))
 }
 
 /// The validation table of the campaign in `ds`; `slice` is the paper's δφ = 10⁻⁴ (or the
@@ -139,14 +239,13 @@ pub fn table(ds: &Dataset, curves: &[derived::CurveAggregate]) -> Vec<Row> {
         (st.n > 0).then(|| (st.mean, st.se, format!("{} samples", st.n))),
         PHI_J_TOLERANCE,
     ));
-    rows.push(Row {
-        section: "II",
-        quantity: "sample spread of φJ (s.d.)".into(),
-        reference: "shrinks as N^(−1/(2ν)), ν ≈ 0.7 (O'Hern et al. 2003)".into(),
-        ours: if st.n > 1 { g(st.sd) } else { "—".into() },
-        criterion: "—".into(),
-        verdict: if st.n > 1 { Verdict::Information } else { Verdict::NotMeasured },
-    });
+    rows.push(row(
+        "II",
+        "sample spread of φJ (s.d.)",
+        "shrinks as N^(−1/(2ν)), ν ≈ 0.7 (O'Hern et al. 2003)".into(),
+        (st.n > 1).then(|| (st.sd, f64::NAN, format!("{} samples", st.n))),
+        Criterion::Information,
+    ));
     rows.push(compare("II", "p ∝ δφ^a: a", 1.0, o_hern, law("pressure").map(exponent_of), EXPONENT_TOLERANCE));
     rows.push(compare("II", "z − z_iso ∝ δφ^a: a", 0.5, o_hern, law("z_minus_z_iso").map(exponent_of), EXPONENT_TOLERANCE));
 
@@ -164,11 +263,6 @@ pub fn table(ds: &Dataset, curves: &[derived::CurveAggregate]) -> Vec<Row> {
         dg_omega.map(exponent_of),
         EXPONENT_TOLERANCE,
     ));
-    let omega_s = onset_frequencies(ds);
-    let (x, y): (Vec<f64>, Vec<f64>) = omega_s.iter().copied().unzip();
-    let ws = fit_power_law(&x, &y, 0.0, f64::INFINITY).map(|f| (f.slope, f.slope_standard_error, format!("{} δφ, ω_s = (G_qs/A)²", f.points)));
-    rows.push(compare("A", "ω_s ∝ δφ^a: a", 1.0, "paper below eqn 2", ws, EXPONENT_TOLERANCE));
-    rows.push(compare("A", "G''(ω) ∝ ω^a below ω_s: a", 1.0, "paper, Fig A1a", loss_below_onset(ds, &omega_s), EXPONENT_TOLERANCE));
     rows.push(compare(
         "III",
         "collapse ΔG'/ω^½ vs γ/δφ: slope beyond γ/δφ = 1",
@@ -229,51 +323,6 @@ fn softening_exponent(_ds: &Dataset, curves: &[derived::CurveAggregate], onsets:
     best.map(|b| (b.0, b.1, b.2))
 }
 
-/// `ω_s(δφ)` at the smallest γ: `(G_qs/A)²` with `A` the geometric mean of `ΔG'/ω^½` over the
-/// frequencies where `ΔG' > G_qs` (where none, over all).
-fn onset_frequencies(ds: &Dataset) -> Vec<(f64, f64)> {
-    let delta = aggregate::aggregate(&derived::delta_storage_samples(ds));
-    let gamma0 = ds.grid(JobKind::Oscillatory, |j| j.gamma).first().copied();
-    let mut out = Vec::new();
-    for dphi in ds.grid(JobKind::Oscillatory, |j| j.dphi).into_iter().filter(|d| *d > 0.0) {
-        let g_qs = gamma0.map(|g| derived::mean_quasi_static_modulus(ds, dphi, g)).unwrap_or(f64::NAN);
-        let pts: Vec<(f64, f64)> = delta
-            .iter()
-            .filter(|a| a.point.dphi == Some(dphi) && a.point.gamma == gamma0 && a.stats.mean > 0.0)
-            .filter_map(|a| Some((a.point.omega?, a.stats.mean)))
-            .collect();
-        let above: Vec<&(f64, f64)> = pts.iter().filter(|p| p.1 > g_qs).collect();
-        let used: Vec<&(f64, f64)> = if above.is_empty() { pts.iter().collect() } else { above };
-        if used.is_empty() || g_qs.is_nan() || g_qs <= 0.0 {
-            continue;
-        }
-        let ln_a = used.iter().map(|p| (p.1 / p.0.sqrt()).ln()).sum::<f64>() / used.len() as f64;
-        out.push((dphi, (g_qs / ln_a.exp()).powi(2)));
-    }
-    out
-}
-
-/// The slope of `G''(ω)` at the smallest γ over `ω < ω_s`, at the δφ with the most such points.
-fn loss_below_onset(ds: &Dataset, omega_s: &[(f64, f64)]) -> Option<(f64, f64, String)> {
-    let gamma0 = ds.grid(JobKind::Oscillatory, |j| j.gamma).first().copied();
-    let osc: Vec<_> = ds.of(JobKind::Oscillatory).map(|s| s.job().clone()).collect();
-    let loss = aggregate::aggregate(&aggregate::scalar_samples(&osc, "loss_modulus"));
-    omega_s
-        .iter()
-        .filter_map(|&(dphi, ws)| {
-            let (x, y): (Vec<f64>, Vec<f64>) = loss
-                .iter()
-                .filter(|a| a.point.dphi == Some(dphi) && a.point.gamma == gamma0)
-                .filter_map(|a| Some((a.point.omega?, a.stats.mean)))
-                .filter(|p| p.0 < ws)
-                .unzip();
-            let f = fit_power_law(&x, &y, 0.0, f64::INFINITY)?;
-            Some((f.slope, f.slope_standard_error, format!("δφ = {}, ω < ω_s = {}, {} points", g(dphi), g(ws), f.points), f.points))
-        })
-        .max_by_key(|r| r.3)
-        .map(|r| (r.0, r.1, r.2))
-}
-
 /// The slope of the collapsed `ΔG'/ω^½` versus `γ/δφ` over `γ/δφ ≥ 1` (all δφ > 0 and ω).
 fn collapse_exponent(ds: &Dataset) -> Option<(f64, f64, String)> {
     let delta = aggregate::aggregate(&derived::delta_storage_samples(ds));
@@ -299,17 +348,25 @@ fn below_jamming(ds: &Dataset) -> Vec<Row> {
     let at = |p: &GridPoint, d: Option<f64>, gm: Option<f64>| p.dphi == d && p.omega == omega && p.gamma == gm;
     let quantity = format!("G'(ω = {}, γ = {}) at δφ = {} < 0", omega.map(g).unwrap_or_default(), gamma.map(g).unwrap_or_default(), below.map(g).unwrap_or_default());
     match storage.iter().find(|a| at(&a.point, below, gamma) && a.stats.n > 0) {
-        Some(a) => rows.push(Row {
-            section: "A",
-            quantity,
-            reference: "finite below φJ (paper Fig 3, A3)".into(),
-            ours: format!("{} ({} samples)", pm(a.stats.mean, a.stats.se), a.stats.n),
-            criterion: "mean > 2 SE".into(),
-            verdict: if a.stats.mean > 2.0 * a.stats.se && a.stats.mean > 0.0 { Verdict::Agrees } else { Verdict::Disagrees },
-        }),
+        Some(a) => rows.push(row(
+            "A",
+            &quantity,
+            "finite below φJ (paper Fig 3, A3)".into(),
+            Some((a.stats.mean, a.stats.se, format!("{} samples", a.stats.n))),
+            Criterion::Positive,
+        )),
         None => rows.push(not_measured("A", &quantity, "finite below φJ (paper Fig 3, A3)")),
     }
     let fits = derived::jamming_offsets(ds);
+    // why a seed's (φ − φ0)^β fit was refused (the first seed with data), for the rows below
+    let refusal = |q: &str, gm: Option<f64>| -> Option<String> {
+        let (w, gm) = (omega?, gm?);
+        derived::offset_seeds(ds).into_iter().find_map(|seed| {
+            let (phi, y) = derived::offset_data(ds, seed, w, gm, q);
+            (!phi.is_empty()).then(|| derived::offset_fit(&phi, &y).err()).flatten().map(|e| format!("(φ − φ0)^β refused: {e}"))
+        })
+    };
+    let refused = refusal("storage_modulus", gamma);
     let per_seed = |q: &str, gm: Option<f64>, p: &str| -> Vec<(u64, f64)> {
         fits.iter().filter(|f| f.quantity == q && f.parameter == p && f.point.omega == omega && f.point.gamma == gm).filter_map(|f| Some((f.seed?, f.value))).collect()
     };
@@ -317,41 +374,36 @@ fn below_jamming(ds: &Dataset) -> Vec<Row> {
     let gap: Vec<f64> = phi0.iter().filter_map(|(seed, p0)| Some(ds.phi_j(*seed)? - p0)).collect();
     let st = Stats::of(&gap);
     let quantity = format!("φJ − φ0 of G' (ω = {}, γ = {})", omega.map(g).unwrap_or_default(), gamma.map(g).unwrap_or_default());
-    rows.push(if st.n > 0 {
-        Row {
-            section: "A",
-            quantity,
-            reference: "> 0: G' vanishes at φ0 < φJ (paper Fig 3, A3)".into(),
-            ours: format!("{} ({} samples)", pm(st.mean, st.se), st.n),
-            criterion: "mean > 2 SE".into(),
-            verdict: if st.mean > 2.0 * st.se { Verdict::Agrees } else { Verdict::Disagrees },
-        }
-    } else {
-        not_measured("A", &quantity, "> 0 (paper Fig 3, A3)")
-    });
+    rows.push(row(
+        "A",
+        &quantity,
+        "> 0: G' vanishes at φ0 < φJ (paper Fig 3, A3)".into(),
+        if st.n > 0 { Some((st.mean, st.se, format!("{} samples", st.n))) } else { refused.clone().map(|r| (f64::NAN, f64::NAN, r)) },
+        Criterion::Positive,
+    ));
     // φ0 decreases with γ: the smaller γ of the grid with fits against the chosen one
     let smaller = gammas.iter().copied().filter(|x| Some(*x) < gamma).rev().find(|x| !per_seed("storage_modulus", Some(*x), "phi0").is_empty());
     if smaller.is_none() {
-        rows.push(not_measured("A", "φ0 of G' at a smaller γ minus φ0 at the chosen γ", "> 0: φ0 decreases with γ (paper Fig 3)"));
+        let why = if gammas.iter().any(|x| Some(*x) < gamma) { refusal("storage_modulus", gammas.first().copied()) } else { Some("one γ in the grid".into()) };
+        rows.push(row(
+            "A",
+            "φ0 of G' at the smaller γ minus φ0 at the chosen γ",
+            "> 0: φ0 decreases with γ (paper Fig 3)".into(),
+            why.map(|w| (f64::NAN, f64::NAN, w)),
+            Criterion::Positive,
+        ));
     }
     if let Some(gs) = smaller {
         let lo = per_seed("storage_modulus", Some(gs), "phi0");
         let d: Vec<f64> = phi0.iter().filter_map(|(seed, p)| Some(lo.iter().find(|x| x.0 == *seed)?.1 - p)).collect();
         let st = Stats::of(&d);
-        rows.push(Row {
-            section: "A",
-            quantity: format!("φ0(γ = {}) − φ0(γ = {}) of G'", g(gs), gamma.map(g).unwrap_or_default()),
-            reference: "> 0: φ0 decreases with γ (paper Fig 3)".into(),
-            ours: format!("{} ({} samples)", pm(st.mean, st.se), st.n),
-            criterion: "mean > 2 SE".into(),
-            verdict: if st.n == 0 {
-                Verdict::NotMeasured
-            } else if st.mean > 2.0 * st.se {
-                Verdict::Agrees
-            } else {
-                Verdict::Disagrees
-            },
-        });
+        rows.push(row(
+            "A",
+            "φ0 of G' at the smaller γ minus φ0 at the chosen γ",
+            "> 0: φ0 decreases with γ (paper Fig 3)".into(),
+            (st.n > 0).then(|| (st.mean, st.se, format!("γ = {} vs {}, {} samples", g(gs), gamma.map(g).unwrap_or_default(), st.n))),
+            Criterion::Positive,
+        ));
     }
     for (q, name, reference) in [("storage_modulus", "G'", 1.2), ("loss_modulus", "G''", 2.0)] {
         let b: Vec<f64> = per_seed(q, gamma, "beta").into_iter().map(|x| x.1).collect();
@@ -361,7 +413,7 @@ fn below_jamming(ds: &Dataset) -> Vec<Row> {
             &format!("{name} ∝ (φ − φ0)^β (ω = {}, γ = {}): β", omega.map(g).unwrap_or_default(), gamma.map(g).unwrap_or_default()),
             reference,
             "paper Fig A3",
-            (st.n > 0).then(|| (st.mean, st.se, format!("{} samples", st.n))),
+            if st.n > 0 { Some((st.mean, st.se, format!("{} samples", st.n))) } else { refusal(q, gamma).map(|r| (f64::NAN, f64::NAN, r)) },
             EXPONENT_TOLERANCE,
         ));
     }
@@ -374,18 +426,22 @@ fn modes_rows(ds: &Dataset, curves: &[derived::CurveAggregate]) -> Vec<Row> {
     let dphi = closest(&ds.grid(JobKind::Modes, |j| j.dphi), 1e-4);
     let gammas = ds.grid(JobKind::Modes, |j| j.gamma);
     let (g_lo, g_hi) = (gammas.first().copied(), gammas.last().copied());
-    let curve = |name: &str, gamma: Option<f64>| curves.iter().find(|c| c.point.protocol == "modes" && c.point.dphi == dphi && c.point.gamma == gamma && c.y_name == name);
-    let slope = |name: &str, decades: f64| -> Option<(f64, f64, String)> {
-        let c = curve(name, g_lo)?;
-        let mean = c.curve.mean();
-        let lo = c.curve.x.iter().zip(&mean).find(|(x, y)| **x > 0.0 && **y > 0.0)?.0;
-        let f = fit_power_law(&c.curve.x, &mean, *lo, lo * 10f64.powf(decades))?;
-        Some((f.slope, f.slope_standard_error, format!("λ ∈ [{}, {}], {} bins", g(f.t_min), g(f.t_max), f.points)))
+    // ρ(λ), A(λ), B(λ) of the ensemble on common zero-filled bins, fitted over two decades
+    // from 10 λ_min of the ensemble (the bins below hold the few lowest, finite-size modes)
+    let point = GridPoint { protocol: "modes".into(), dphi, omega: None, gamma: g_lo };
+    let spectra = derived::ensemble_spectra(ds, &point);
+    let slope = |pick: fn(&crate::protocol::modes::EnsembleSpectra) -> &crate::protocol::modes::Binned| -> Option<(f64, f64, String)> {
+        let e = spectra.as_ref()?;
+        let b = pick(e);
+        let (lo, hi) = (10.0 * e.lambda_min, 1e3 * e.lambda_min);
+        let f = fit_power_law(&b.centers, &b.values, lo, hi)?;
+        Some((f.slope, f.slope_standard_error, format!("λ ∈ [{}, {}], {} bins, {} samples pooled", g(f.t_min), g(f.t_max), f.points, e.samples)))
     };
+    let _ = curves;
     let at = format!("δφ = {}, γ = {}", dphi.map(g).unwrap_or_default(), g_lo.map(g).unwrap_or_default());
-    rows.push(compare("B", &format!("ρ(λ) ∝ λ^a at small λ ({at}): a"), -0.5, "paper Fig B1", slope("rho_lambda", 2.0), EXPONENT_TOLERANCE));
-    rows.push(compare("B", &format!("A(λ) ∝ λ^a ({at}): a"), 0.0, "paper Fig B2a (flat)", slope("a_lambda", 2.0), EXPONENT_TOLERANCE));
-    rows.push(compare("B", &format!("B(λ) ∝ λ^a ({at}): a"), -1.0, "paper Fig B2b", slope("b_lambda", 2.0), EXPONENT_TOLERANCE));
+    rows.push(compare("B", &format!("ρ(λ) ∝ λ^a at small λ ({at}): a"), -0.5, "paper Fig B1", slope(|e| &e.eigenvalue_density), EXPONENT_TOLERANCE));
+    rows.push(compare("B", &format!("A(λ) ∝ λ^a ({at}): a"), 0.0, "paper Fig B2a (flat)", slope(|e| &e.a), EXPONENT_TOLERANCE));
+    rows.push(compare("B", &format!("B(λ) ∝ λ^a ({at}): a"), -1.0, "paper Fig B2b", slope(|e| &e.b), EXPONENT_TOLERANCE));
     // harmonic prediction vs simulation: max relative deviation where ΔG_sim > 1 % of ΔG_sim(0)
     let deviation = |gamma: Option<f64>| -> Option<(f64, f64)> {
         let per: Vec<f64> = ds
@@ -403,18 +459,76 @@ fn modes_rows(ds: &Dataset, curves: &[derived::CurveAggregate]) -> Vec<Row> {
     };
     for (gamma, holds, reference) in [(g_lo, true, "= simulation at γ = 1e-6 (paper Fig 7)"), (g_hi, false, "fails at γ = 1e-1 (paper Fig 7)")] {
         let quantity = format!("harmonic ΔG(t) vs simulation: max relative deviation (δφ = {}, γ = {})", dphi.map(g).unwrap_or_default(), gamma.map(g).unwrap_or_default());
-        rows.push(match deviation(gamma) {
-            Some((m, se)) => Row {
-                section: "B",
-                quantity,
-                reference: reference.into(),
-                ours: pm(m, se),
-                criterion: if holds { "≤ 0.05".into() } else { "≥ 0.2".into() },
-                verdict: if (holds && m <= 0.05) || (!holds && m >= 0.2) { Verdict::Agrees } else { Verdict::Disagrees },
-            },
-            None => not_measured("B", &quantity, reference),
-        });
+        let criterion = if holds { Criterion::AtMost(0.05) } else { Criterion::AtLeast(0.2) };
+        rows.push(row("B", &quantity, reference.into(), deviation(gamma).map(|(m, se)| (m, se, String::new())), criterion));
     }
+    rows.extend(modes_response_rows(ds));
+    rows
+}
+
+/// Linear response from the modes (Appendix A, B): `G_qs(γ → 0) ∝ δφ^a` from the modes'
+/// `G_qs`; `ω_s(δφ)` where the local slope of the mean `G''(ω)` of the modes' `G*(ω)`
+/// (ω = 1e-5 … 1) first falls below 3/4 ([`derived::loss_onset`]), `ω_s ∝ δφ^a`; `G'' ∝ ω^a`
+/// over `[ω_s/100, ω_s/10]` at the δφ with the largest `ω_s`; and oscillatory runs below
+/// `ω_s` there against the modes' `G''` of the same seed.
+fn modes_response_rows(ds: &Dataset) -> Vec<Row> {
+    let mut rows = Vec::new();
+    let gamma0 = ds.grid(JobKind::Modes, |j| j.gamma).first().copied();
+    let dphis: Vec<f64> = ds.grid(JobKind::Modes, |j| j.dphi).into_iter().filter(|d| *d > 0.0).collect();
+    let members = |d: f64| ds.usable(JobKind::Modes).filter(move |s| s.job().dphi == Some(d) && s.job().gamma == gamma0);
+    let g_qs: Vec<(f64, f64)> = dphis
+        .iter()
+        .filter_map(|&d| {
+            let st = Stats::of(&members(d).filter_map(|s| s.number("g_qs")).collect::<Vec<_>>());
+            (st.n > 0).then_some((d, st.mean))
+        })
+        .collect();
+    let law = |pts: &[(f64, f64)], what: &str| -> Option<(f64, f64, String)> {
+        let (x, y): (Vec<f64>, Vec<f64>) = pts.iter().copied().filter(|p| p.0 > 0.0 && p.1 > 0.0).unzip();
+        if x.len() < 3 {
+            return (!x.is_empty()).then(|| (f64::NAN, f64::NAN, format!("{} δφ with {what}, 3 needed", x.len())));
+        }
+        let f = fit_power_law(&x, &y, 0.0, f64::INFINITY)?;
+        Some((f.slope, f.slope_standard_error, format!("{} δφ ∈ [{}, {}], {what}", f.points, g(f.t_min), g(f.t_max))))
+    };
+    rows.push(compare("A", "G_qs(γ → 0) from the modes ∝ δφ^a: a", 0.5, "paper eqn 2; O'Hern et al. 2003", law(&g_qs, "modes' G_qs"), EXPONENT_TOLERANCE));
+    let omegas = derived::modes_frequencies();
+    let mean_loss = |d: f64| -> Option<Vec<f64>> {
+        let per: Vec<Vec<(f64, f64)>> = members(d).filter_map(|s| derived::modes_complex_modulus(s, &omegas)).collect();
+        (!per.is_empty()).then(|| (0..omegas.len()).map(|i| per.iter().map(|p| p[i].1).sum::<f64>() / per.len() as f64).collect())
+    };
+    let onsets: Vec<(f64, f64)> = dphis.iter().filter_map(|&d| Some((d, derived::loss_onset(&omegas, &mean_loss(d)?)?))).collect();
+    rows.push(compare("A", "ω_s ∝ δφ^a (modes' G*(ω)): a", 1.0, "paper below eqn 2", law(&onsets, "ω_s where d ln G''/d ln ω = 3/4"), EXPONENT_TOLERANCE));
+    let top = onsets.iter().copied().max_by(|a, b| a.1.total_cmp(&b.1));
+    let below = top.and_then(|(d, ws)| {
+        let loss = mean_loss(d)?;
+        let f = fit_power_law(&omegas, &loss, ws / 100.0, ws / 10.0)?;
+        Some((f.slope, f.slope_standard_error, format!("δφ = {}, ω ∈ [{}, {}], {} points", g(d), g(f.t_min), g(f.t_max), f.points)))
+    });
+    rows.push(compare("A", "G''(ω) ∝ ω^a below ω_s (modes' G*(ω)): a", 1.0, "paper, Fig A1a", below, EXPONENT_TOLERANCE));
+    // oscillatory runs below ω_s at that δφ (smallest γ), against the same seed's modes
+    let osc_gamma = ds.grid(JobKind::Oscillatory, |j| j.gamma).first().copied();
+    let ratios: Vec<f64> = top
+        .map(|(d, ws)| {
+            ds.usable(JobKind::Oscillatory)
+                .filter(|s| s.job().dphi == Some(d) && s.job().gamma == osc_gamma && s.job().omega.is_some_and(|w| w < ws))
+                .filter_map(|s| {
+                    let w = s.job().omega?;
+                    let m = members(d).find(|m| m.job().seed == s.job().seed)?;
+                    let (_, gpp) = derived::modes_complex_modulus(m, &[w])?[0];
+                    Some(s.number("loss_modulus")? / gpp - 1.0)
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    let st = Stats::of(&ratios);
+    rows.push(row(
+        "A",
+        "G''_osc / G''_modes − 1 at ω < ω_s (δφ with the largest ω_s, smallest γ)",
+        "0: the oscillatory runs confirm the modes' G'' below ω_s".into(),
+        (st.n > 0).then(|| (st.mean, st.se, format!("{} runs", st.n))),
+        Criterion::Zero(0.1),
+    ));
     rows
 }
 
@@ -446,26 +560,123 @@ fn equivalence_rows(ds: &Dataset) -> Vec<Row> {
             })
             .collect();
         let st = Stats::of(&per);
-        rows.push(if st.n == 0 || (!linear && common.len() < 2) {
-            not_measured("III", &quantity, reference)
-        } else {
-            let ok = if linear { st.mean.abs() <= (2.0 * st.se).max(0.05) } else { st.mean.abs() > (2.0 * st.se).max(0.05) };
-            Row {
-                section: "III",
-                quantity,
-                reference: reference.into(),
-                ours: format!("{} ({} samples)", pm(st.mean, st.se), st.n),
-                criterion: if linear { "|Δ| ≤ max(2 SE, 0.05)".into() } else { "|Δ| > max(2 SE, 0.05)".into() },
-                verdict: if ok { Verdict::Agrees } else { Verdict::Disagrees },
-            }
-        });
+        let criterion = if linear { Criterion::Zero(0.05) } else { Criterion::NonZero(0.05) };
+        let value = (st.n > 0 && (linear || common.len() >= 2)).then(|| (st.mean, st.se, format!("{} samples", st.n)));
+        rows.push(row("III", &quantity, reference.into(), value, criterion));
     }
     rows
 }
 
+/// The table with every row's SE from the bootstrap over seeds ([`super::bootstrap`]): the
+/// whole table is recomputed on each resampled campaign and each row's values summarised;
+/// the verdicts are then judged with the bootstrap SE.
+pub fn with_bootstrap(ds: &Dataset, b: &Bootstrap) -> Vec<Row> {
+    let compute = |d: &Dataset| {
+        let curves = derived::curves(d);
+        table(d, &curves)
+    };
+    let mut rows = compute(ds);
+    let boot = bootstrap_dataset(ds, |d| compute(d).into_iter().filter_map(|r| Some((r.key(), r.value?))).collect(), b);
+    for r in rows.iter_mut() {
+        if r.value.is_some() && r.criterion != Criterion::Information {
+            r.bootstrap = boot.get(&r.key()).copied();
+        }
+        r.rejudge();
+    }
+    rows
+}
+
+/// One campaign's table for the multi-N page: its particle number and rows.
+#[derive(Clone, Debug)]
+pub struct SizeTable {
+    pub n: usize,
+    pub campaign: String,
+    pub rows: Vec<Row>,
+}
+
+/// A row across system sizes: ours at each N, the verdict at the largest N that measured it,
+/// and the trend between the smallest and the largest such N.
+#[derive(Clone, Debug)]
+pub struct MergedRow {
+    pub section: &'static str,
+    pub quantity: String,
+    pub reference: String,
+    pub criterion: String,
+    /// Per N (ascending): the row, when that campaign has it.
+    pub per_n: Vec<(usize, Option<Row>)>,
+    pub verdict: Verdict,
+    /// `value(N_max) − value(N_min) ± √(SE² + SE²)` where both are measured.
+    pub trend: Option<(f64, f64, usize, usize)>,
+}
+
+/// Merges per-N tables row by row (in the order of the first table, then rows only later
+/// tables have).
+pub fn merge(tables: &[SizeTable]) -> Vec<MergedRow> {
+    let mut sorted: Vec<&SizeTable> = tables.iter().collect();
+    sorted.sort_by_key(|t| t.n);
+    let mut keys: Vec<String> = Vec::new();
+    for t in tables {
+        for r in &t.rows {
+            if !keys.contains(&r.key()) {
+                keys.push(r.key());
+            }
+        }
+    }
+    keys.into_iter()
+        .map(|k| {
+            let per_n: Vec<(usize, Option<Row>)> = sorted.iter().map(|t| (t.n, t.rows.iter().find(|r| r.key() == k).cloned())).collect();
+            let any = per_n.iter().find_map(|p| p.1.clone()).expect("the key came from a table");
+            let measured: Vec<&Row> = per_n.iter().filter_map(|p| p.1.as_ref()).filter(|r| r.value.is_some()).collect();
+            let verdict = measured.last().map(|r| r.verdict).unwrap_or(Verdict::NotMeasured);
+            let sizes: Vec<usize> = per_n.iter().filter(|p| p.1.as_ref().is_some_and(|r| r.value.is_some())).map(|p| p.0).collect();
+            let trend = match (measured.first(), measured.last()) {
+                (Some(a), Some(b)) if measured.len() >= 2 => match (a.value, b.value) {
+                    (Some(x), Some(y)) => Some((y - x, (a.se().powi(2) + b.se().powi(2)).sqrt(), sizes[0], sizes[sizes.len() - 1])),
+                    _ => None,
+                },
+                _ => None,
+            };
+            MergedRow {
+                section: any.section,
+                quantity: any.quantity.clone(),
+                reference: any.reference.clone(),
+                criterion: any.criterion.describe(),
+                per_n,
+                verdict,
+                trend,
+            }
+        })
+        .collect()
+}
+
+/// The merged table as Markdown: a column per N, the trend, the criterion and the verdict at
+/// the largest N.
+pub fn markdown_by_n(rows: &[MergedRow]) -> String {
+    let sizes: Vec<usize> = rows.first().map(|r| r.per_n.iter().map(|p| p.0).collect()).unwrap_or_default();
+    let cell = |x: &str| x.replace('|', "\\|");
+    let mut s = String::from("| § | quantity | paper or literature (source) |");
+    for n in &sizes {
+        s.push_str(&format!(" N = {n}: ours ± SE [68 %] |"));
+    }
+    s.push_str(" trend in N | criterion | agrees at the largest N? |\n|---|---|---|");
+    for _ in &sizes {
+        s.push_str("---|");
+    }
+    s.push_str("---|---|---|\n");
+    for r in rows {
+        s.push_str(&format!("| {} | {} | {} |", r.section, cell(&r.quantity), cell(&r.reference)));
+        for (_, row) in &r.per_n {
+            s.push_str(&format!(" {} |", row.as_ref().map(|x| cell(&x.ours())).unwrap_or_else(|| "—".into())));
+        }
+        let trend = r.trend.map(|(d, se, a, b)| format!("N {a} → {b}: {}", pm(d, se))).unwrap_or_else(|| "—".into());
+        s.push_str(&format!(" {} | {} | {} |\n", cell(&trend), cell(&r.criterion), r.verdict.as_str()));
+    }
+    s
+}
+
 /// The table as Markdown.
 pub fn markdown(rows: &[Row]) -> String {
-    let mut s = String::from("| § | quantity | paper or literature (source) | ours ± SE | criterion | agrees? |\n|---|---|---|---|---|---|\n");
+    let mut s = String::from("| § | quantity | paper or literature (source) | ours ± SE [68 %] | criterion | agrees? |\n|---|---|---|---|---|---|\n");
     let cell = |x: &str| x.replace('|', "\\|");
     for r in rows {
         s.push_str(&format!(
@@ -473,8 +684,8 @@ pub fn markdown(rows: &[Row]) -> String {
             r.section,
             cell(&r.quantity),
             cell(&r.reference),
-            cell(&r.ours),
-            cell(&r.criterion),
+            cell(&r.ours()),
+            cell(&r.criterion.describe()),
             r.verdict.as_str()
         ));
     }

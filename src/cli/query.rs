@@ -186,14 +186,20 @@ pub fn dataset(db_args: &DbArgs, jobs: Vec<JobRecord>) -> Result<Dataset> {
     Dataset::load(&db_args.data_dir()?, jobs).map_err(|e| anyhow::anyhow!("reading result files: {}: {}", e.path.display(), e.message))
 }
 
-/// Every fit of the campaign: the step exponents, the onset strains, φ0 and β, the scaling laws.
+/// Every fit of the campaign: the step exponents, the onset strains, φ0 and β, the scaling
+/// laws; each fit of a mean with the bootstrap over seeds of its whole estimate (1000
+/// resamples, `analysis::bootstrap`).
 pub fn all_fits(ds: &Dataset, curves: &[CurveAggregate]) -> Vec<Fit> {
-    let mut fits = derived::step_exponents(ds, curves);
-    let onsets = derived::onset_strains(ds, curves);
-    fits.extend(derived::scaling_laws(ds, &onsets));
-    fits.extend(onsets);
-    fits.extend(derived::jamming_offsets(ds));
-    fits
+    let compute = |d: &Dataset, c: &[CurveAggregate]| {
+        let mut fits = derived::step_exponents(d, c);
+        let onsets = derived::onset_strains(d, c);
+        fits.extend(derived::scaling_laws(d, &onsets));
+        fits.extend(onsets);
+        fits.extend(derived::jamming_offsets(d));
+        fits
+    };
+    let fits = compute(ds, curves);
+    derived::bootstrap_fits(ds, fits, |d| compute(d, &derived::curves(d)), &jamrheo::analysis::bootstrap::Bootstrap::default())
 }
 
 /// Whether a fit's grid point passes `f` (coordinates the fit runs over always pass).
@@ -269,6 +275,7 @@ pub fn fits_table(fits: &[Fit]) -> Table {
         columns: vec![
             "protocol", "dphi", "omega", "gamma", "seed", "quantity", "model", "parameter", "value", "se", "prefactor", "variable",
             "window_min", "window_max", "points", "per_sample_n", "per_sample_mean", "per_sample_se",
+            "bootstrap_se", "bootstrap_lo68", "bootstrap_hi68", "bootstrap_resamples", "window_rule",
         ],
         rows: Vec::new(),
     };
@@ -289,6 +296,11 @@ pub fn fits_table(fits: &[Fit]) -> Table {
             Cell::Int(f.per_sample.n as i64),
             Cell::Num(f.per_sample.mean),
             Cell::Num(f.per_sample.se),
+            f.bootstrap.map(|b| Cell::Num(b.se)).unwrap_or(Cell::Null),
+            f.bootstrap.map(|b| Cell::Num(b.lo68)).unwrap_or(Cell::Null),
+            f.bootstrap.map(|b| Cell::Num(b.hi68)).unwrap_or(Cell::Null),
+            f.bootstrap.map(|b| Cell::Int(b.resamples as i64)).unwrap_or(Cell::Null),
+            Cell::Text(f.window_rule.clone()),
         ]);
         t.rows.push(r);
     }

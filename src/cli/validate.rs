@@ -1,13 +1,19 @@
-//! `jamrheo validate FILE [--out DIR]` (issue 9): runs (or resumes) the validation campaign,
-//! then regenerates `DIR/VALIDATION.md` — the table of `analysis::validation`, every figure
-//! (as `DIR/validation/fig-ID.svg`), the campaign's size and cost — and appends
-//! `DIR/validation-notes.md` (the hand-written discussion of the rows that disagree) verbatim.
+//! `jamrheo validate FILE… [--out DIR]`: runs (or resumes) the validation campaigns — one per
+//! system size N, e.g. validation.toml (N = 256) and the finite-size members — then
+//! regenerates `DIR/VALIDATION.md`: the table of `analysis::validation` with every row's value
+//! at each N and its bootstrap SE and 68 % interval, the verdict at the largest N that measured
+//! the row and the trend in N beside it; every figure of the first campaign (as
+//! `DIR/validation/fig-ID.svg`); each campaign's size, completion and cost. It appends
+//! `DIR/validation-notes.md` (the hand-written discussion) verbatim. With `--analyse-only` no
+//! job runs: the page is made from whatever results exist, and a campaign's unfinished jobs are
+//! counted in its line.
 
 use super::db;
 use super::plot;
 use super::query;
 use super::work::WorkArgs;
-use anyhow::{anyhow, Context, Result};
+use anyhow::{anyhow, bail, Context, Result};
+use jamrheo::analysis::bootstrap::Bootstrap;
 use jamrheo::analysis::figures::{self, Selection, FIGURES};
 use jamrheo::analysis::validation;
 use jamrheo::engine::store::{JobFilter, JobStore};
@@ -18,11 +24,22 @@ use std::time::Instant;
 /// `jamrheo validate` flags.
 #[derive(clap::Args, Clone, Debug)]
 pub struct ValidateArgs {
-    /// The validation campaign (campaigns/validation.toml).
-    pub file: PathBuf,
+    /// The validation campaigns, one per N (campaigns/validation.toml and the finite-size
+    /// members campaigns/validation-large*.toml).
+    #[arg(required = true)]
+    pub files: Vec<PathBuf>,
     /// Directory of VALIDATION.md and its figures (validation/).
     #[arg(long, default_value = "docs")]
     pub out: PathBuf,
+    /// Make the page from the results that exist, running no job.
+    #[arg(long)]
+    pub analyse_only: bool,
+    /// Bootstrap resamples over seeds per campaign (the uncertainty of every row), 100 … 100000.
+    #[arg(long, default_value_t = 1000)]
+    pub resamples: usize,
+    /// Seed of the bootstrap.
+    #[arg(long, default_value_t = 1)]
+    pub bootstrap_seed: u64,
     #[command(flatten)]
     pub work: WorkArgs,
 }
@@ -33,78 +50,112 @@ fn write(path: &Path, bytes: &[u8]) -> Result<()> {
 
 /// `jamrheo validate`.
 pub fn run(a: &ValidateArgs) -> Result<()> {
-    let rt = db::runtime()?;
-    let (campaign, report) = super::submit::submit(&rt, &a.file, &a.work.db)?;
-    eprintln!("campaign {}: {} jobs, {} new", report.campaign, report.jobs, report.new_jobs);
-    let started = Instant::now();
-    let summary = super::work::work(&rt, &a.work)?;
-    let wall = started.elapsed().as_secs_f64();
-    if summary.interrupted > 0 {
-        eprintln!("interrupted: {} jobs checkpointed; `jamrheo validate` again continues", summary.interrupted);
-        return Ok(());
+    if !(100..=100_000).contains(&a.resamples) {
+        bail!("--resamples = {} is out of range (allowed: 100 … 100000)", a.resamples);
     }
-    let store = db::open(&rt, &a.work.db)?;
-    let jobs = rt.block_on(store.campaign_jobs(&campaign.name, &JobFilter::default()))?;
-    let status = rt.block_on(store.status(Some(&campaign.name)))?;
-    rt.block_on(store.close());
-    let ds = query::dataset(&a.work.db, jobs)?;
-    let curves = jamrheo::analysis::derived::curves(&ds);
-    let rows = validation::table(&ds, &curves);
-
-    let figure_dir = a.out.join("validation");
-    std::fs::create_dir_all(&figure_dir).with_context(|| format!("creating {}", figure_dir.display()))?;
+    let rt = db::runtime()?;
+    let mut campaigns = Vec::new();
+    for file in &a.files {
+        let (campaign, report) = super::submit::submit(&rt, file, &a.work.db)?;
+        eprintln!("campaign {}: N = {}, {} jobs, {} new", report.campaign, campaign.prepare.n, report.jobs, report.new_jobs);
+        campaigns.push(campaign);
+    }
+    let started = Instant::now();
+    if !a.analyse_only {
+        let summary = super::work::work(&rt, &a.work)?;
+        if summary.interrupted > 0 {
+            eprintln!("interrupted: {} jobs checkpointed; `jamrheo validate` again continues", summary.interrupted);
+            return Ok(());
+        }
+    }
+    let wall = started.elapsed().as_secs_f64();
+    let bootstrap = Bootstrap { resamples: a.resamples, seed: a.bootstrap_seed };
+    let mut tables = Vec::new();
+    let mut lines = String::new();
+    let mut first_dataset = None;
+    for campaign in &campaigns {
+        let store = db::open(&rt, &a.work.db)?;
+        let jobs = rt.block_on(store.campaign_jobs(&campaign.name, &JobFilter::default()))?;
+        let status = rt.block_on(store.status(Some(&campaign.name)))?;
+        rt.block_on(store.close());
+        let ds = query::dataset(&a.work.db, jobs)?;
+        eprintln!("campaign {}: bootstrap over seeds, {} resamples", campaign.name, a.resamples);
+        let rows = validation::with_bootstrap(&ds, &bootstrap);
+        let s = &status.states;
+        let count = |k: &str| s.get(k).copied().unwrap_or(0);
+        let cpu: f64 = status
+            .kinds
+            .iter()
+            .map(|(kind, states)| status.mean_job_seconds.get(kind).copied().unwrap_or(0.0) * states.get("succeeded").copied().unwrap_or(0) as f64)
+            .sum();
+        let _ = writeln!(
+            lines,
+            "- `{name}` (`{file}`): N = {n}, {seeds} seeds, {jobs} jobs: {ok} succeeded, {failed} failed, {dead} dead, {blocked} blocked, \
+             {pending} pending or running. CPU time of the succeeded jobs: {cpu:.0} s ({hours:.2} core-hours).",
+            name = campaign.name,
+            file = campaign.file.display(),
+            n = campaign.prepare.n,
+            seeds = campaign.seeds.len(),
+            jobs = s.values().sum::<i64>(),
+            ok = count("succeeded"),
+            failed = count("failed"),
+            dead = count("dead"),
+            blocked = count("blocked"),
+            pending = count("pending") + count("running"),
+            hours = cpu / 3600.0,
+        );
+        tables.push(validation::SizeTable { n: campaign.prepare.n, campaign: campaign.name.clone(), rows });
+        if first_dataset.is_none() {
+            first_dataset = Some(ds);
+        }
+    }
+    let merged = validation::merge(&tables);
+    let agree = merged.iter().filter(|r| r.verdict == validation::Verdict::Agrees).count();
+    let disagree = merged.iter().filter(|r| r.verdict == validation::Verdict::Disagrees).count();
+    let unmeasured = merged.iter().filter(|r| r.verdict == validation::Verdict::NotMeasured).count();
+    let files: Vec<String> = a.files.iter().map(|f| f.display().to_string()).collect();
     let mut md = String::new();
-    let s = &status.states;
-    let cpu: f64 = status
-        .kinds
-        .iter()
-        .map(|(kind, states)| status.mean_job_seconds.get(kind).copied().unwrap_or(0.0) * states.get("succeeded").copied().unwrap_or(0) as f64)
-        .sum();
-    let agree = rows.iter().filter(|r| r.verdict == validation::Verdict::Agrees).count();
-    let disagree = rows.iter().filter(|r| r.verdict == validation::Verdict::Disagrees).count();
     let _ = writeln!(
         md,
         "# Validation: the paper's findings at reduced scale\n\n\
-         Generated by `jamrheo validate {file} --out {out}` (jamrheo {version}, kernel {kernel}) from the \
-         campaign `{name}`: N = {n}, {seeds} seeds, {jobs} jobs ({ok} succeeded, {failed} failed, {dead} dead, \
-         {blocked} blocked). CPU time of the jobs: {cpu:.0} s ({hours:.2} core-hours); wall time of the run \
+         Generated by `jamrheo validate {files} --out {out}` (jamrheo {version}, kernel {kernel}); wall time of the run \
          that produced this file: {wall:.0} s. Do not edit by hand: rerun the command (the discussion is \
-         `{out}/validation-notes.md`).\n\n\
-         {agree} rows agree, {disagree} disagree; criteria are fixed in `src/analysis/validation.rs` \
-         (exponents: |ours − paper| ≤ max(2 SE, {tol}); φJ: ≤ max(2 SE, {tol_phi})), never tuned to the results.\n",
-        file = a.file.display(),
+         `{out}/validation-notes.md`).\n\n{lines}\n\
+         {agree} rows agree, {disagree} disagree, {unmeasured} not measured, judged at the largest N that measured each row. \
+         Every SE is the bootstrap over seeds of the whole estimate ({resamples} resamples; the 68 % interval in brackets). \
+         Criteria are fixed in `src/analysis/validation.rs` (exponents: |ours − paper| ≤ max(2 SE, {tol}); \
+         φJ: ≤ max(2 SE, {tol_phi})), never tuned to the results; fit windows are chosen by the rules in \
+         `src/analysis/fits.rs` and `docs/analysis.md`, written down before any campaign was analysed.\n",
+        files = files.join(" "),
         out = a.out.display(),
         version = env!("CARGO_PKG_VERSION"),
         kernel = jamrheo::KERNEL_VERSION,
-        name = campaign.name,
-        n = campaign.prepare.n,
-        seeds = campaign.seeds.len(),
-        jobs = s.values().sum::<i64>(),
-        ok = s["succeeded"],
-        failed = s["failed"],
-        dead = s["dead"],
-        blocked = s["blocked"],
-        hours = cpu / 3600.0,
+        resamples = a.resamples,
         tol = validation::EXPONENT_TOLERANCE,
         tol_phi = validation::PHI_J_TOLERANCE,
     );
     md.push_str("## Table\n\n");
-    md.push_str(&validation::markdown(&rows));
-    md.push_str("\n## Figures\n\nMeans over seeds ± one standard error; dashed lines are the paper's power laws.\n\n");
-    for id in FIGURES {
-        let figure = figures::figure(id, &ds, &curves, Selection::default())?;
-        let (svg, n) = plot::svg(&figure)?;
-        let name = format!("fig-{id}.svg");
-        write(&figure_dir.join(&name), svg.as_bytes())?;
-        let _ = writeln!(md, "### {}\n\n![{}](validation/{name})\n\n{n} data points.\n", figure.title, figure.title);
+    md.push_str(&validation::markdown_by_n(&merged));
+    let figure_dir = a.out.join("validation");
+    std::fs::create_dir_all(&figure_dir).with_context(|| format!("creating {}", figure_dir.display()))?;
+    if let (Some(ds), Some(first)) = (&first_dataset, campaigns.first()) {
+        let curves = jamrheo::analysis::derived::curves(ds);
+        let _ = writeln!(md, "\n## Figures\n\nCampaign `{}` (N = {}): means over seeds ± one standard error; dashed lines are the paper's power laws.\n", first.name, first.prepare.n);
+        for id in FIGURES {
+            let figure = figures::figure(id, ds, &curves, Selection::default())?;
+            let (svg, n) = plot::svg(&figure)?;
+            let name = format!("fig-{id}.svg");
+            write(&figure_dir.join(&name), svg.as_bytes())?;
+            let _ = writeln!(md, "### {}\n\n![{}](validation/{name})\n\n{n} data points.\n", figure.title, figure.title);
+        }
     }
     let notes = a.out.join("validation-notes.md");
     if let Ok(text) = std::fs::read_to_string(&notes) {
-        md.push_str("\n");
+        md.push('\n');
         md.push_str(&text);
     }
     let page = a.out.join("VALIDATION.md");
     write(&page, md.as_bytes())?;
-    eprintln!("validation: {agree} agree, {disagree} disagree, {} rows → {}", rows.len(), page.display());
+    eprintln!("validation: {agree} agree, {disagree} disagree, {unmeasured} not measured, {} rows → {}", merged.len(), page.display());
     Ok(())
 }

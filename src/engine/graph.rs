@@ -61,9 +61,12 @@ impl JobKind {
     /// Step 2: a run that reaches `t_max` unconverged completes `O(∞)` by FIRE. Step 3: the
     /// stall rule looks at the floating-point floor (realised against commanded Euler moves), and
     /// the exponents' windows are chosen per observable by the settled-slope rule.
+    /// Modes 2: `ρ(λ)` and `D(Ω)` normalised by `dN − d` with `N` every particle (was `dN' − d`
+    /// over the backbone).
     pub fn protocol_revision(self) -> u32 {
         match self {
             JobKind::Step => 3,
+            JobKind::Modes => 2,
             _ => 1,
         }
     }

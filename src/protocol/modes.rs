@@ -179,6 +179,76 @@ fn bin_means(xs: &[f64], ys: &[f64], edges: Vec<f64>) -> Binned {
     Binned { edges, centers, values, counts }
 }
 
+/// The spectra of an ensemble of configurations (the seeds of one grid point) on common log
+/// bins (paper, Appendix B, eqns B6 and B7): every sample's modes land in the same bins, which
+/// are aligned on `10^{i/per_decade}` and span the ensemble's whole `λ` range; an empty bin is
+/// a zero of the density, not a missing point, so no sample's own lowest bin (which holds at
+/// least its lowest mode by construction) is averaged on its own.
+/// - `ρ(λ) = Σ_s count_s(bin) / (width · Σ_s (d N_s − d))`, `N_s` every particle of sample `s`
+///   (the paper's `(dN − d)⁻¹ Σ_k δ(λ − λ_k)`, averaged over the ensemble);
+/// - `D(Ω)` the same on bins of `Ω = √λ`;
+/// - `A(λ)`, `B(λ)`: the mean of `A_k`, `B_k` over every mode of the ensemble in the bin (NaN
+///   where the bin is empty: a mean of nothing).
+#[derive(Clone, Debug, PartialEq)]
+pub struct EnsembleSpectra {
+    pub eigenvalue_density: Binned,
+    pub density_of_states: Binned,
+    /// `A(λ)` (empty when no sample has step weights).
+    pub a: Binned,
+    /// `B(λ)`.
+    pub b: Binned,
+    /// Smallest active eigenvalue of the ensemble.
+    pub lambda_min: f64,
+    /// Samples pooled.
+    pub samples: usize,
+}
+
+/// One sample's input to [`ensemble_spectra`]: its active eigenvalues, its particle number
+/// `N` (rattlers included) and, for a step, the weights `A_k`, `B_k` of the same modes.
+#[derive(Clone, Copy, Debug)]
+pub struct SampleModes<'a> {
+    pub eigenvalues: &'a [f64],
+    pub n_particles: usize,
+    pub a: Option<&'a [f64]>,
+    pub b: Option<&'a [f64]>,
+}
+
+/// Pools the modes of `samples` on common log bins, `per_decade` per decade (see
+/// [`EnsembleSpectra`]; `d = 2`). `None` when no sample has a positive eigenvalue.
+pub fn ensemble_spectra(samples: &[SampleModes], per_decade: u32) -> Option<EnsembleSpectra> {
+    let positive = |v: &&f64| **v > 0.0 && v.is_finite();
+    let lo = samples.iter().flat_map(|s| s.eigenvalues.iter().filter(positive)).copied().fold(f64::INFINITY, f64::min);
+    let hi = samples.iter().flat_map(|s| s.eigenvalues.iter().filter(positive)).copied().fold(0.0, f64::max);
+    if !lo.is_finite() {
+        return None;
+    }
+    let norm: f64 = samples.iter().map(|s| (2 * s.n_particles) as f64 - 2.0).sum();
+    let all: Vec<f64> = samples.iter().flat_map(|s| s.eigenvalues.iter().filter(positive)).copied().collect();
+    let omegas: Vec<f64> = all.iter().map(|l| l.sqrt()).collect();
+    let weights = |picked: Vec<Option<&[f64]>>| {
+        let (mut x, mut y) = (Vec::new(), Vec::new());
+        for (s, w) in samples.iter().zip(picked) {
+            if let Some(w) = w {
+                for (l, v) in s.eigenvalues.iter().zip(w) {
+                    if *l > 0.0 && l.is_finite() {
+                        x.push(*l);
+                        y.push(*v);
+                    }
+                }
+            }
+        }
+        bin_means(&x, &y, log_edges(lo, hi, per_decade))
+    };
+    Some(EnsembleSpectra {
+        eigenvalue_density: density(&all, log_edges(lo, hi, per_decade), norm),
+        density_of_states: density(&omegas, log_edges(lo.sqrt(), hi.sqrt(), per_decade), norm),
+        a: weights(samples.iter().map(|s| s.a).collect()),
+        b: weights(samples.iter().map(|s| s.b).collect()),
+        lambda_min: lo,
+        samples: samples.len(),
+    })
+}
+
 /// Time evolution of one overdamped mode (`ζ = 1`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Propagator {
@@ -309,7 +379,7 @@ pub struct StepAnalysis {
 /// Binned spectra of one configuration.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Spectra {
-    /// `ρ(λ) = (dN' − d)⁻¹ Σ_k δ(λ − λ_k)` on log bins of `λ`.
+    /// `ρ(λ) = (dN − d)⁻¹ Σ_k δ(λ − λ_k)` on log bins of `λ` (`N` every particle).
     pub eigenvalue_density: Binned,
     /// `D(Ω)` on log bins of `Ω = √λ`, same normalisation (`ρ(λ) = D(Ω) dΩ/dλ`).
     pub density_of_states: Binned,
@@ -470,10 +540,12 @@ impl VibrationalAnalysis {
         g
     }
 
-    /// `ρ(λ)` and `D(Ω)` over the active modes, normalised by `dN' − d` (`= 2N' − 2`).
+    /// `ρ(λ)` and `D(Ω)` over the active modes, normalised by `dN − d` with `N` every
+    /// particle, rattlers included, as the paper's `ρ(λ) = (dN − d)⁻¹ Σ_k δ(λ − λ_k)` (eqn B6).
+    /// One sample's bins; an ensemble's are [`ensemble_spectra`].
     pub fn spectra(&self) -> Spectra {
         let lambdas: Vec<f64> = self.active_modes().map(|k| self.eigenvalues[k]).collect();
-        let norm = (self.n_modes() - 2) as f64;
+        let norm = (2 * self.expansion.n_particles - 2) as f64;
         let per = self.parameters.bins_per_decade;
         let (lo, hi) = match (lambdas.first(), lambdas.last()) {
             (Some(&lo), Some(&hi)) => (lo, hi),
@@ -578,6 +650,38 @@ mod tests {
         let integral: f64 =
             d.values.iter().enumerate().map(|(b, v)| v * (d.edges[b + 1] - d.edges[b])).sum();
         assert!((integral - 2.0).abs() < 1e-12);
+    }
+
+    /// 8 samples × 510 modes drawn from an exact `ρ ∝ λ^{−1/2}` on `[1e-5, 4]`: the pooled,
+    /// zero-filled density fitted from 10 λ_min over two decades has the slope −1/2 within 0.1,
+    /// integrates to the modes over `Σ (dN − d)`, and `B_k = 1/λ_k` gives `B(λ) ∝ λ^{−1}`.
+    #[test]
+    fn pooled_spectra_of_an_exact_square_root_ensemble() {
+        let mut state = 17u64;
+        let mut uniform = || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (a, b) = (1e-5f64.sqrt(), 2.0);
+        let lambdas: Vec<Vec<f64>> = (0..8).map(|_| (0..510).map(|_| (a + uniform() * (b - a)).powi(2)).collect()).collect();
+        let weights: Vec<Vec<f64>> = lambdas.iter().map(|l| l.iter().map(|x| 1.0 / x).collect()).collect();
+        let samples: Vec<SampleModes> = lambdas
+            .iter()
+            .zip(&weights)
+            .map(|(l, w)| SampleModes { eigenvalues: l, n_particles: 256, a: None, b: Some(w) })
+            .collect();
+        let e = ensemble_spectra(&samples, 10).unwrap();
+        let rho = &e.eigenvalue_density;
+        let integral: f64 = rho.values.iter().enumerate().map(|(i, v)| v * (rho.edges[i + 1] - rho.edges[i])).sum();
+        assert!((integral - 8.0 * 510.0 / (8.0 * 510.0)).abs() < 1e-12, "{integral}");
+        assert_eq!(rho.counts.iter().sum::<usize>(), 8 * 510);
+        assert!(rho.values.iter().all(|v| v.is_finite()), "empty bins are zeros");
+        let (lo, hi) = (10.0 * e.lambda_min, 1e3 * e.lambda_min);
+        let f = crate::analysis::fits::fit_power_law(&rho.centers, &rho.values, lo, hi).unwrap();
+        assert!((f.slope + 0.5).abs() < 0.1, "{f:?}");
+        let fb = crate::analysis::fits::fit_power_law(&e.b.centers, &e.b.values, lo, hi).unwrap();
+        assert!((fb.slope + 1.0).abs() < 0.05, "{fb:?}");
+        assert!(e.a.counts.iter().all(|c| *c == 0), "no A weights given");
     }
 
     #[test]
