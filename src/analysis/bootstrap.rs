@@ -100,9 +100,10 @@ pub fn bootstrap_units<T: Sync>(units: &[T], estimate: impl Fn(&[&T]) -> Option<
     summarise(&values, b.resamples, units.len())
 }
 
-/// The distinct seeds of `ds`, ascending.
+/// The distinct seeds of `ds` with at least one usable sample, ascending (a seed whose jobs
+/// are all pending contributes nothing and is not a sample of the ensemble).
 pub fn seeds(ds: &Dataset) -> Vec<u64> {
-    let mut s: Vec<u64> = ds.samples.iter().filter_map(|s| s.job.as_ref().map(|j| j.seed)).collect();
+    let mut s: Vec<u64> = ds.samples.iter().filter(|s| s.usable).filter_map(|s| s.job.as_ref().map(|j| j.seed)).collect();
     s.sort_unstable();
     s.dedup();
     s
