@@ -8,7 +8,9 @@
 
 pub mod campaign;
 pub mod checkpoint;
+pub mod cost;
 pub mod graph;
+pub mod retry;
 pub mod shard;
 pub mod slurm;
 pub mod store;

@@ -77,40 +77,15 @@ pub(crate) const BLOCK_RANGE: &str = "UPDATE jobs SET state = 'blocked', error_k
         JOIN jobs p ON p.key = d.dep_key \
         WHERE d.job_key = jobs.key AND p.state IN ('failed', 'dead', 'blocked', 'cancelled'))";
 
-/// Whether a failed store call may succeed if repeated: SQLite BUSY or LOCKED (another
-/// process held the write lock past the busy timeout), a PostgreSQL serialisation failure
-/// (40001) or deadlock (40P01), a lost connection or a pool that timed out. Constraint and
-/// schema errors are not.
-pub(crate) fn transient(e: &StoreError) -> bool {
-    match e {
-        StoreError::Sqlx(sqlx::Error::Database(d)) => {
-            matches!(d.code().as_deref(), Some("5" | "6" | "261" | "262" | "517" | "40001" | "40P01" | "57P01" | "08006" | "08003"))
-        }
-        StoreError::Sqlx(sqlx::Error::Io(_) | sqlx::Error::PoolTimedOut | sqlx::Error::WorkerCrashed) => true,
-        _ => false,
-    }
-}
-
-/// Runs one whole transaction `f` again on a [`transient`] error, with exponential backoff
-/// (50 ms doubling to 2 s, 8 tries); a transaction that failed was rolled back, so repeating
-/// it is safe.
-pub(crate) async fn retrying<T, F, Fut>(mut f: F) -> Result<T, StoreError>
+/// Runs one whole transaction `f` again on a transient error, under the engine's one retry
+/// policy (`engine::retry`: backoff with jitter, 30 s in all); a transaction that failed was
+/// rolled back, so repeating it is safe.
+pub(crate) async fn retrying<T, F, Fut>(f: F) -> Result<T, StoreError>
 where
     F: FnMut() -> Fut,
     Fut: std::future::Future<Output = Result<T, StoreError>>,
 {
-    let mut delay = std::time::Duration::from_millis(50);
-    let mut tries = 1;
-    loop {
-        match f().await {
-            Err(e) if transient(&e) && tries < 8 => {
-                tokio::time::sleep(delay).await;
-                delay = (delay * 2).min(std::time::Duration::from_secs(2));
-                tries += 1;
-            }
-            r => return r,
-        }
-    }
+    crate::engine::retry::retry(&crate::engine::retry::RetryPolicy::within(std::time::Duration::from_secs(30)), f).await
 }
 
 /// Test hook: `JAMRHEO_TEST_SUBMIT_PAUSE=NAME:MS` holds every submit batch of campaign NAME
@@ -124,6 +99,15 @@ pub(crate) fn submit_pause(campaign: &str) -> Option<std::time::Duration> {
         return None;
     }
     Some(std::time::Duration::from_millis(ms.parse().ok()?))
+}
+
+/// Column `i` of a scalar result: SQLite stores NaN as NULL (it has no NaN), so NULL is NaN.
+pub(crate) fn scalar<R: sqlx::Row>(r: &R, i: usize) -> f64
+where
+    usize: sqlx::ColumnIndex<R>,
+    for<'a> Option<f64>: sqlx::Decode<'a, R::Database> + sqlx::Type<R::Database>,
+{
+    r.get::<Option<f64>, _>(i).unwrap_or(f64::NAN)
 }
 
 /// `impl JobStore` and the shared inherent queries for a backend `$store` on database `$db`
@@ -144,7 +128,7 @@ impl $store {
         let rows = sqlx::query("SELECT j.key, r.name, r.value FROM results r JOIN jobs j ON j.id = r.job_id ORDER BY j.key, r.name")
             .fetch_all(&self.reader)
             .await?;
-        Ok(rows.iter().map(|r| (r.get(0), r.get(1), r.get(2))).collect())
+        Ok(rows.iter().map(|r| (r.get(0), r.get(1), scalar(r, 2))).collect())
     }
 
     /// The event log as (job key, event, worker, time ms) — diagnostics and tests.
@@ -161,43 +145,68 @@ impl $store {
         Ok(row.and_then(|r| r.get(0)))
     }
 
-    async fn requeue_where(
-        &self,
+    /// Requeues running `jobs` (id, lease owner) of lost workers. A job whose owner held no
+    /// other running job is charged a crash (dead at `max_crashes`, blocking its dependants);
+    /// one held beside others cannot be told from its innocent neighbours, so it is requeued
+    /// uncharged and marked to run alone — a poison job then dies alone and is charged.
+    async fn requeue(
         tx: &mut Transaction<'static, $db>,
-        condition: &str,
-        bind: Option<i64>,
-        strings: &[String],
+        jobs: &[(i64, Option<String>)],
         max_crashes: i64,
         event: &str,
+        now: i64,
     ) -> Result<usize, StoreError> {
-        let sql = format!(
-            "UPDATE jobs SET crashes = crashes + 1, lease_owner = NULL, lease_expires_at = NULL, \
-               state = CASE WHEN crashes + 1 >= $1 THEN 'dead' ELSE 'pending' END, \
-               error_kind = CASE WHEN crashes + 1 >= $1 THEN 'crash' ELSE error_kind END, \
-               error_message = CASE WHEN crashes + 1 >= $1 THEN 'worker died ' || (crashes + 1) || ' times running this job' ELSE error_message END, \
-               finished_at = CASE WHEN crashes + 1 >= $1 THEN $2 ELSE finished_at END \
-             WHERE state = 'running' AND {condition} RETURNING id, key, state, lease_owner"
-        );
-        let now = now_ms();
-        let mut q = sqlx::query(AssertSqlSafe(sql)).bind(max_crashes).bind(now);
-        if let Some(b) = bind {
-            q = q.bind(b);
+        let mut held: HashMap<String, i64> = HashMap::new();
+        for (_, owner) in jobs {
+            if let Some(o) = owner {
+                if !held.contains_key(o) {
+                    let n: i64 = sqlx::query("SELECT count(*) FROM jobs WHERE state = 'running' AND lease_owner = $1")
+                        .bind(o)
+                        .fetch_one(&mut **tx)
+                        .await?
+                        .get(0);
+                    held.insert(o.clone(), n);
+                }
+            }
         }
-        for s in strings {
-            q = q.bind(s.clone());
-        }
-        let rows = q.fetch_all(&mut **tx).await?;
-        for r in &rows {
-            let id: i64 = r.get(0);
+        let mut requeued = 0;
+        for (id, owner) in jobs {
+            let alone = owner.as_ref().map(|o| held.get(o).copied().unwrap_or(1) <= 1).unwrap_or(true);
+            let row = if alone {
+                sqlx::query(
+                    "UPDATE jobs SET crashes = crashes + 1, lease_owner = NULL, lease_expires_at = NULL, \
+                       state = CASE WHEN crashes + 1 >= $1 THEN 'dead' ELSE 'pending' END, \
+                       error_kind = CASE WHEN crashes + 1 >= $1 THEN 'crash' ELSE error_kind END, \
+                       error_message = CASE WHEN crashes + 1 >= $1 THEN 'worker died ' || (crashes + 1) || ' times running this job' ELSE error_message END, \
+                       finished_at = CASE WHEN crashes + 1 >= $1 THEN $2 ELSE finished_at END \
+                     WHERE state = 'running' AND id = $3 RETURNING id, key, state",
+                )
+                .bind(max_crashes)
+                .bind(now)
+                .bind(*id)
+                .fetch_optional(&mut **tx)
+                .await?
+            } else {
+                sqlx::query(
+                    "UPDATE jobs SET isolate = TRUE, lease_owner = NULL, lease_expires_at = NULL, state = 'pending' \
+                     WHERE state = 'running' AND id = $1 RETURNING id, key, state",
+                )
+                .bind(*id)
+                .fetch_optional(&mut **tx)
+                .await?
+            };
+            let Some(r) = row else { continue };
+            requeued += 1;
             let key: String = r.get(1);
             let state: String = r.get(2);
-            sqlx::query(EVENT).bind(id).bind(event).bind(Option::<String>::None).bind(now).bind(&state).execute(&mut **tx).await?;
+            let detail = if alone { state.clone() } else { format!("{state} (held beside others: uncharged, next run alone)") };
+            sqlx::query(EVENT).bind(*id).bind(event).bind(Option::<String>::None).bind(now).bind(detail).execute(&mut **tx).await?;
             if state == "dead" {
                 let cause = format!("input {} is dead: worker died running it", &key[..12]);
                 sqlx::query(BLOCK_DEPENDANTS).bind(&key).bind(cause).execute(&mut **tx).await?;
             }
         }
-        Ok(rows.len())
+        Ok(requeued)
     }
 
     /// The largest job id (0 when there is none): whole-graph updates walk 1 ..= max in ranges.
@@ -316,7 +325,7 @@ impl $store {
             .await?;
         let mut scalars: HashMap<i64, BTreeMap<String, f64>> = HashMap::new();
         for r in &results {
-            scalars.entry(r.get(0)).or_default().insert(r.get(1), r.get(2));
+            scalars.entry(r.get(0)).or_default().insert(r.get(1), scalar(r, 2));
         }
         jobs.iter()
             .map(|r| {
@@ -426,7 +435,7 @@ impl $store {
         .fetch_all(&self.reader)
         .await?
         {
-            rows[index[r.get::<&str, _>(0)]].scalars.push((r.get(1), r.get(2)));
+            rows[index[r.get::<&str, _>(0)]].scalars.push((r.get(1), scalar(&r, 2)));
         }
         let campaigns = q(format!(
             "SELECT name, file, definition FROM campaigns WHERE id IN \
@@ -708,13 +717,13 @@ impl JobStore for $store {
     }
 
     async fn register_worker(&self, w: &WorkerInfo) -> Result<(), StoreError> {
-        let now = now_ms();
         let mut tx = self.write().await?;
+        let now = Self::clock(&mut *tx).await?;
         sqlx::query(
-            "INSERT INTO workers (id, host, pid, process_start, threads, started_at, heartbeat_at) \
-             VALUES ($1, $2, $3, $4, $5, $6, $6) ON CONFLICT (id) DO UPDATE SET host = excluded.host, pid = excluded.pid, \
+            "INSERT INTO workers (id, host, pid, process_start, threads, started_at, heartbeat_at, boot_id, pid_namespace) \
+             VALUES ($1, $2, $3, $4, $5, $6, $6, $7, $8) ON CONFLICT (id) DO UPDATE SET host = excluded.host, pid = excluded.pid, \
                process_start = excluded.process_start, threads = excluded.threads, started_at = excluded.started_at, \
-               heartbeat_at = excluded.heartbeat_at",
+               heartbeat_at = excluded.heartbeat_at, boot_id = excluded.boot_id, pid_namespace = excluded.pid_namespace",
         )
         .bind(&w.id)
         .bind(&w.host)
@@ -722,6 +731,8 @@ impl JobStore for $store {
         .bind(w.process_start)
         .bind(w.threads)
         .bind(now)
+        .bind(&w.boot_id)
+        .bind(&w.pid_namespace)
         .execute(&mut *tx)
         .await?;
         tx.commit().await?;
@@ -735,15 +746,16 @@ impl JobStore for $store {
         Ok(())
     }
 
-    async fn claim(&self, worker: &str, kinds: &[JobKind], n: usize, ttl: Duration) -> Result<Vec<ClaimedJob>, StoreError> {
-        let now = now_ms();
+    async fn claim_jobs(&self, worker: &str, kinds: &[JobKind], n: usize, ttl: Duration, alone: bool) -> Result<Vec<ClaimedJob>, StoreError> {
         let sql = Self::claim_sql(&kind_list(kinds));
         let mut tx = self.write().await?;
+        let now = Self::clock(&mut *tx).await?;
         let rows = sqlx::query(AssertSqlSafe(sql))
             .bind(worker)
             .bind(now + ttl.as_millis() as i64)
             .bind(now)
             .bind(n as i64)
+            .bind(alone)
             .fetch_all(&mut *tx)
             .await?;
         let mut out = Vec::with_capacity(rows.len());
@@ -768,6 +780,8 @@ impl JobStore for $store {
                 omega: r.get(6),
                 parameters: r.get(7),
                 attempts: r.get(8),
+                epoch: r.get(9),
+                isolate: r.get(10),
                 inputs,
             });
         }
@@ -776,44 +790,46 @@ impl JobStore for $store {
         Ok(out)
     }
 
-    async fn heartbeat(&self, worker: &str, jobs: &[i64], ttl: Duration) -> Result<Vec<i64>, StoreError> {
-        let now = now_ms();
+    async fn heartbeat(&self, worker: &str, leases: &[Lease], ttl: Duration) -> Result<Vec<i64>, StoreError> {
         let mut tx = self.write().await?;
+        let now = Self::clock(&mut *tx).await?;
         sqlx::query("UPDATE workers SET heartbeat_at = $2 WHERE id = $1").bind(worker).bind(now).execute(&mut *tx).await?;
         let mut lost = Vec::new();
-        for &id in jobs {
+        for l in leases {
             let n = sqlx::query(
-                "UPDATE jobs SET lease_expires_at = $3 WHERE id = $1 AND lease_owner = $2 AND state = 'running'",
+                "UPDATE jobs SET lease_expires_at = $3 WHERE id = $1 AND lease_owner = $2 AND lease_epoch = $4 AND state = 'running'",
             )
-            .bind(id)
+            .bind(l.job)
             .bind(worker)
             .bind(now + ttl.as_millis() as i64)
+            .bind(l.epoch)
             .execute(&mut *tx)
             .await?
             .rows_affected();
             if n == 0 {
-                lost.push(id);
+                lost.push(l.job);
             }
         }
         tx.commit().await?;
         Ok(lost)
     }
 
-    async fn complete(&self, worker: &str, job: i64, c: &Completion) -> Result<Ack, StoreError> {
-        let now = now_ms();
+    async fn complete(&self, worker: &str, lease: Lease, c: &Completion) -> Result<Ack, StoreError> {
         let mut tx = self.write().await?;
+        let now = Self::clock(&mut *tx).await?;
         let row = sqlx::query(
             "UPDATE jobs SET state = 'succeeded', lease_owner = NULL, lease_expires_at = NULL, finished_at = $3, \
                wall_seconds = wall_seconds + $4, result_path = $5, provenance = $6, error_kind = NULL, \
                error_message = NULL, retryable = FALSE \
-             WHERE id = $1 AND lease_owner = $2 AND state = 'running' RETURNING key",
+             WHERE id = $1 AND lease_owner = $2 AND lease_epoch = $7 AND state = 'running' RETURNING key",
         )
-        .bind(job)
+        .bind(lease.job)
         .bind(worker)
         .bind(now)
         .bind(c.wall_seconds)
         .bind(&c.result_path)
         .bind(&c.provenance)
+        .bind(lease.epoch)
         .fetch_optional(&mut *tx)
         .await?;
         let Some(row) = row else {
@@ -821,27 +837,29 @@ impl JobStore for $store {
             return Ok(Ack::LeaseLost);
         };
         let key: String = row.get(0);
-        Self::insert_scalars(&mut tx, job, &c.scalars).await?;
+        Self::insert_scalars(&mut tx, lease.job, &c.scalars).await?;
         sqlx::query("UPDATE jobs SET deps_left = deps_left - 1 WHERE key IN (SELECT job_key FROM job_deps WHERE dep_key = $1)")
             .bind(&key)
             .execute(&mut *tx)
             .await?;
-        sqlx::query(EVENT).bind(job).bind("succeeded").bind(worker).bind(now).bind(Option::<String>::None).execute(&mut *tx).await?;
+        sqlx::query(EVENT).bind(lease.job).bind("succeeded").bind(worker).bind(now).bind(Option::<String>::None).execute(&mut *tx).await?;
         tx.commit().await?;
         Ok(Ack::Applied)
     }
 
-    async fn fail(&self, worker: &str, job: i64, f: &Failure, max_failures: i64) -> Result<Ack, StoreError> {
-        let now = now_ms();
+    async fn fail(&self, worker: &str, lease: Lease, f: &Failure, max_failures: i64) -> Result<Ack, StoreError> {
         let mut tx = self.write().await?;
+        let now = Self::clock(&mut *tx).await?;
+        // a retryable failure waits 2^(failures − 1) s (at most 60 s) before its next claim
         let row = sqlx::query(
             "UPDATE jobs SET failures = failures + 1, wall_seconds = wall_seconds + $3, error_kind = $4, \
                error_message = $5, retryable = $6, lease_owner = NULL, lease_expires_at = NULL, \
                state = CASE WHEN $6 AND failures + 1 < $7 THEN 'pending' ELSE 'failed' END, \
-               finished_at = CASE WHEN $6 AND failures + 1 < $7 THEN finished_at ELSE $8 END \
-             WHERE id = $1 AND lease_owner = $2 AND state = 'running' RETURNING key, state, kind",
+               finished_at = CASE WHEN $6 AND failures + 1 < $7 THEN finished_at ELSE $8 END, \
+               retry_after = $8 + 1000 * CASE WHEN failures >= 6 THEN 60 ELSE (CAST(1 AS BIGINT) << CAST(failures AS INTEGER)) END \
+             WHERE id = $1 AND lease_owner = $2 AND lease_epoch = $9 AND state = 'running' RETURNING key, state, kind",
         )
-        .bind(job)
+        .bind(lease.job)
         .bind(worker)
         .bind(f.wall_seconds)
         .bind(&f.kind)
@@ -849,6 +867,7 @@ impl JobStore for $store {
         .bind(f.retryable)
         .bind(max_failures)
         .bind(now)
+        .bind(lease.epoch)
         .fetch_optional(&mut *tx)
         .await?;
         let Some(row) = row else {
@@ -862,21 +881,22 @@ impl JobStore for $store {
             let cause = format!("input {kind} {} failed: {}", &key[..12], f.message);
             sqlx::query(BLOCK_DEPENDANTS).bind(&key).bind(cause).execute(&mut *tx).await?;
         }
-        sqlx::query(EVENT).bind(job).bind("failed").bind(worker).bind(now).bind(&f.message).execute(&mut *tx).await?;
+        sqlx::query(EVENT).bind(lease.job).bind("failed").bind(worker).bind(now).bind(&f.message).execute(&mut *tx).await?;
         tx.commit().await?;
         Ok(Ack::Applied)
     }
 
-    async fn release(&self, worker: &str, job: i64, wall_seconds: f64) -> Result<Ack, StoreError> {
-        let now = now_ms();
+    async fn release(&self, worker: &str, lease: Lease, wall_seconds: f64) -> Result<Ack, StoreError> {
         let mut tx = self.write().await?;
+        let now = Self::clock(&mut *tx).await?;
         let n = sqlx::query(
             "UPDATE jobs SET state = 'pending', lease_owner = NULL, lease_expires_at = NULL, \
-               wall_seconds = wall_seconds + $3 WHERE id = $1 AND lease_owner = $2 AND state = 'running'",
+               wall_seconds = wall_seconds + $3 WHERE id = $1 AND lease_owner = $2 AND lease_epoch = $4 AND state = 'running'",
         )
-        .bind(job)
+        .bind(lease.job)
         .bind(worker)
         .bind(wall_seconds)
+        .bind(lease.epoch)
         .execute(&mut *tx)
         .await?
         .rows_affected();
@@ -884,13 +904,13 @@ impl JobStore for $store {
             tx.rollback().await?;
             return Ok(Ack::LeaseLost);
         }
-        sqlx::query(EVENT).bind(job).bind("released").bind(worker).bind(now).bind(Option::<String>::None).execute(&mut *tx).await?;
+        sqlx::query(EVENT).bind(lease.job).bind("released").bind(worker).bind(now).bind(Option::<String>::None).execute(&mut *tx).await?;
         tx.commit().await?;
         Ok(Ack::Applied)
     }
 
     async fn expire_leases(&self, max_crashes: i64) -> Result<usize, StoreError> {
-        let now = now_ms();
+        let now = Self::clock(&self.reader).await?;
         let expired: Option<i64> = sqlx::query("SELECT id FROM jobs WHERE state = 'running' AND lease_expires_at < $1 LIMIT 1")
             .bind(now)
             .fetch_optional(&self.reader)
@@ -900,17 +920,34 @@ impl JobStore for $store {
             return Ok(0);
         }
         let mut tx = self.write().await?;
-        let n = self.requeue_where(&mut tx, "lease_expires_at < $3", Some(now), &[], max_crashes, "expired").await?;
+        let now = Self::clock(&mut *tx).await?;
+        let rows = sqlx::query("SELECT id, lease_owner FROM jobs WHERE state = 'running' AND lease_expires_at < $1 ORDER BY id")
+            .bind(now)
+            .fetch_all(&mut *tx)
+            .await?;
+        let jobs: Vec<(i64, Option<String>)> = rows.iter().map(|r| (r.get(0), r.get(1))).collect();
+        let n = Self::requeue(&mut tx, &jobs, max_crashes, "expired", now).await?;
         tx.commit().await?;
         Ok(n)
     }
 
-    async fn local_workers(&self, host: &str) -> Result<Vec<(String, i64, i64)>, StoreError> {
-        let rows = sqlx::query("SELECT id, pid, process_start FROM workers WHERE host = $1")
+    async fn local_workers(&self, host: &str) -> Result<Vec<WorkerInfo>, StoreError> {
+        let rows = sqlx::query("SELECT id, host, pid, process_start, threads, boot_id, pid_namespace FROM workers WHERE host = $1")
             .bind(host)
             .fetch_all(&self.reader)
             .await?;
-        Ok(rows.iter().map(|r| (r.get(0), r.get(1), r.get(2))).collect())
+        Ok(rows
+            .iter()
+            .map(|r| WorkerInfo {
+                id: r.get(0),
+                host: r.get(1),
+                pid: r.get(2),
+                process_start: r.get(3),
+                threads: r.get(4),
+                boot_id: r.get(5),
+                pid_namespace: r.get(6),
+            })
+            .collect())
     }
 
     async fn reclaim_workers(&self, workers: &[String], max_crashes: i64) -> Result<usize, StoreError> {
@@ -918,10 +955,18 @@ impl JobStore for $store {
             return Ok(0);
         }
         let mut tx = self.write().await?;
-        let placeholders = (0..workers.len()).map(|i| format!("${}", i + 3)).collect::<Vec<_>>().join(",");
-        let n = self
-            .requeue_where(&mut tx, &format!("lease_owner IN ({placeholders})"), None, workers, max_crashes, "reclaimed")
-            .await?;
+        let now = Self::clock(&mut *tx).await?;
+        let mut jobs = Vec::new();
+        for w in workers {
+            for r in sqlx::query("SELECT id FROM jobs WHERE state = 'running' AND lease_owner = $1 ORDER BY id")
+                .bind(w)
+                .fetch_all(&mut *tx)
+                .await?
+            {
+                jobs.push((r.get::<i64, _>(0), Some(w.clone())));
+            }
+        }
+        let n = Self::requeue(&mut tx, &jobs, max_crashes, "reclaimed", now).await?;
         for w in workers {
             sqlx::query("DELETE FROM workers WHERE id = $1").bind(w).execute(&mut *tx).await?;
         }
@@ -1057,7 +1102,7 @@ impl JobStore for $store {
                     gamma: r.get(3),
                     omega: r.get(4),
                     name: r.get(5),
-                    value: r.get(6),
+                    value: scalar(r, 6),
                 })
             })
             .collect()
@@ -1066,7 +1111,114 @@ impl JobStore for $store {
     async fn checkpoint_wal(&self) -> Result<(), StoreError> {
         self.fold_wal().await
     }
+
+    async fn job_campaigns(&self, key: &str) -> Result<Vec<String>, StoreError> {
+        let rows = sqlx::query(
+            "SELECT c.name FROM campaign_jobs cj JOIN campaigns c ON c.id = cj.campaign_id WHERE cj.job_key = $1 ORDER BY c.name",
+        )
+        .bind(key)
+        .fetch_all(&self.reader)
+        .await?;
+        Ok(rows.iter().map(|r| r.get(0)).collect())
+    }
 }
     };
 }
 pub(crate) use shared_store;
+
+/// Read-only queries of `plan`, `export` and `find` for a backend `$store` (never write).
+macro_rules! shared_reads {
+    ($store:ident) => {
+impl $store {
+    /// Every job with its measured times and the campaigns listing it (what `plan` compares a
+    /// campaign's expansion with, and fits its cost model to).
+    pub async fn job_summaries(&self) -> Result<Vec<JobSummary>, StoreError> {
+        let jobs = sqlx::query(
+            "SELECT key, kind, state, parameters, wall_seconds, provenance, dphi FROM jobs ORDER BY id",
+        )
+        .fetch_all(&self.reader)
+        .await?;
+        let links = sqlx::query(
+            "SELECT cj.job_key, c.name FROM campaign_jobs cj JOIN campaigns c ON c.id = cj.campaign_id ORDER BY c.name",
+        )
+        .fetch_all(&self.reader)
+        .await?;
+        let mut campaigns: HashMap<String, Vec<String>> = HashMap::new();
+        for r in &links {
+            campaigns.entry(r.get(0)).or_default().push(r.get(1));
+        }
+        let deps = sqlx::query("SELECT job_key, dep_key FROM job_deps ORDER BY job_key, dep_key").fetch_all(&self.reader).await?;
+        let mut inputs: HashMap<String, Vec<String>> = HashMap::new();
+        for r in &deps {
+            inputs.entry(r.get(0)).or_default().push(r.get(1));
+        }
+        jobs.iter()
+            .map(|r| {
+                let key: String = r.get(0);
+                let provenance: Option<String> = r.get(5);
+                let cpu_seconds = provenance
+                    .and_then(|p| serde_json::from_str::<serde_json::Value>(&p).ok())
+                    .and_then(|v| v.get("cpu_seconds").and_then(|c| c.as_f64()));
+                Ok(JobSummary {
+                    kind: kind_of(r.get::<&str, _>(1))?,
+                    state: r.get(2),
+                    parameters: r.get(3),
+                    wall_seconds: r.get(4),
+                    cpu_seconds,
+                    dphi: r.get(6),
+                    campaigns: campaigns.remove(&key).unwrap_or_default(),
+                    inputs: inputs.remove(&key).unwrap_or_default(),
+                    key,
+                })
+            })
+            .collect()
+    }
+
+    /// Every job of `campaign` with its key, state, result file and scalars (the export).
+    pub async fn campaign_export(&self, campaign: &str) -> Result<Vec<(String, JobRecord)>, StoreError> {
+        self.campaign_exists(campaign).await?;
+        let jobs = sqlx::query(
+            "SELECT j.id, j.key, j.kind, j.seed, j.dphi, j.gamma, j.omega, j.state, j.result_path              FROM campaign_jobs cj JOIN campaigns c ON c.id = cj.campaign_id JOIN jobs j ON j.key = cj.job_key              WHERE c.name = $1 ORDER BY j.id",
+        )
+        .bind(campaign)
+        .fetch_all(&self.reader)
+        .await?;
+        let results = sqlx::query(
+            "SELECT r.job_id, r.name, r.value FROM results r JOIN jobs j ON j.id = r.job_id              JOIN campaign_jobs cj ON cj.job_key = j.key JOIN campaigns c ON c.id = cj.campaign_id WHERE c.name = $1",
+        )
+        .bind(campaign)
+        .fetch_all(&self.reader)
+        .await?;
+        let mut scalars: HashMap<i64, BTreeMap<String, f64>> = HashMap::new();
+        for r in &results {
+            scalars.entry(r.get(0)).or_default().insert(r.get(1), r.get(2));
+        }
+        jobs.iter()
+            .map(|r| {
+                let id: i64 = r.get(0);
+                Ok((
+                    r.get(1),
+                    JobRecord {
+                        kind: kind_of(r.get::<&str, _>(2))?,
+                        seed: r.get::<i64, _>(3) as u64,
+                        dphi: r.get(4),
+                        gamma: r.get(5),
+                        omega: r.get(6),
+                        state: r.get(7),
+                        result_path: r.get(8),
+                        scalars: scalars.remove(&id).unwrap_or_default(),
+                    },
+                ))
+            })
+            .collect()
+    }
+
+    /// Names of every campaign.
+    pub async fn campaign_names(&self) -> Result<Vec<String>, StoreError> {
+        let rows = sqlx::query("SELECT name FROM campaigns ORDER BY name").fetch_all(&self.reader).await?;
+        Ok(rows.iter().map(|r| r.get(0)).collect())
+    }
+}
+    };
+}
+pub(crate) use shared_reads;
