@@ -218,6 +218,17 @@ fn aqs_campaign(dir: &Path, name: &str, seeds: usize, dphis: usize) -> std::path
     p
 }
 
+/// Jobs in an SQLite file that another process may still be creating (0 until its schema is there).
+async fn job_count(db: &Path) -> usize {
+    let Ok(pool) = sqlx::SqlitePool::connect_with(sqlx::sqlite::SqliteConnectOptions::new().filename(db).read_only(true)).await
+    else {
+        return 0;
+    };
+    let n: Result<i64, _> = sqlx::query_scalar("SELECT count(*) FROM jobs").fetch_one(&pool).await;
+    pool.close().await;
+    n.unwrap_or(0) as usize
+}
+
 /// (key, state, unfinished inputs) of every job, and the campaign memberships, straight from
 /// the SQLite file.
 async fn graph_rows(db: &Path) -> (Vec<(String, String, i64)>, i64) {
@@ -310,7 +321,7 @@ fn a_submission_killed_between_batches_is_finished_by_submitting_again() {
     // wait until the first batch has committed, then kill -9 while the second is open
     let t0 = std::time::Instant::now();
     loop {
-        if killed.exists() && block(graph_rows(&killed)).0.len() >= 2000 {
+        if killed.exists() && block(job_count(&killed)) >= 2000 {
             break;
         }
         assert!(t0.elapsed() < Duration::from_secs(120), "the first batch never committed");
@@ -485,7 +496,7 @@ fn a_300k_job_submission_beside_a_running_worker_costs_it_no_thread_no_lease_no_
         .spawn()
         .unwrap();
     let t0 = std::time::Instant::now();
-    while !(db.exists() && block(graph_rows(&db)).0.len() >= 2000) {
+    while !(db.exists() && block(job_count(&db)) >= 2000) {
         assert!(t0.elapsed() < Duration::from_secs(120), "the first batch never committed");
         std::thread::sleep(Duration::from_millis(20));
     }
