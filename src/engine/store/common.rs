@@ -77,25 +77,15 @@ pub(crate) const BLOCK_RANGE: &str = "UPDATE jobs SET state = 'blocked', error_k
         JOIN jobs p ON p.key = d.dep_key \
         WHERE d.job_key = jobs.key AND p.state IN ('failed', 'dead', 'blocked', 'cancelled'))";
 
-/// Column `i` of a scalar result: SQLite stores NaN as NULL (it has no NaN), so NULL is NaN.
-pub(crate) fn scalar<R: sqlx::Row>(r: &R, i: usize) -> f64
-where
-    usize: sqlx::ColumnIndex<R>,
-    for<'a> Option<f64>: sqlx::Decode<'a, R::Database> + sqlx::Type<R::Database>,
-{
-    r.get::<Option<f64>, _>(i).unwrap_or(f64::NAN)
-}
-
-/// Runs one whole transaction `f` again on a transient error under the engine's one retry
-/// policy ([`crate::engine::retry`]: bounded exponential back-off with jitter, classified
-/// errors); a transaction that failed was rolled back, so repeating it is safe.
+/// Runs one whole transaction `f` again on a transient error, under the engine's one retry
+/// policy (`engine::retry`: backoff with jitter, 30 s in all); a transaction that failed was
+/// rolled back, so repeating it is safe.
 pub(crate) async fn retrying<T, F, Fut>(f: F) -> Result<T, StoreError>
 where
     F: FnMut() -> Fut,
     Fut: std::future::Future<Output = Result<T, StoreError>>,
 {
-    let policy = crate::engine::retry::RetryPolicy::within(std::time::Duration::from_secs(10));
-    crate::engine::retry::retry(&policy, f).await
+    crate::engine::retry::retry(&crate::engine::retry::RetryPolicy::within(std::time::Duration::from_secs(30)), f).await
 }
 
 /// Test hook: `JAMRHEO_TEST_SUBMIT_PAUSE=NAME:MS` holds every submit batch of campaign NAME
@@ -109,6 +99,15 @@ pub(crate) fn submit_pause(campaign: &str) -> Option<std::time::Duration> {
         return None;
     }
     Some(std::time::Duration::from_millis(ms.parse().ok()?))
+}
+
+/// Column `i` of a scalar result: SQLite stores NaN as NULL (it has no NaN), so NULL is NaN.
+pub(crate) fn scalar<R: sqlx::Row>(r: &R, i: usize) -> f64
+where
+    usize: sqlx::ColumnIndex<R>,
+    for<'a> Option<f64>: sqlx::Decode<'a, R::Database> + sqlx::Type<R::Database>,
+{
+    r.get::<Option<f64>, _>(i).unwrap_or(f64::NAN)
 }
 
 /// `impl JobStore` and the shared inherent queries for a backend `$store` on database `$db`
