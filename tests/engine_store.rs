@@ -341,7 +341,7 @@ fn a_submission_killed_between_batches_is_finished_by_submitting_again() {
             last = Some(j);
         }
         let f = Failure { kind: "kernel".into(), message: "no minimum".into(), retryable: false, wall_seconds: 0.0 };
-        assert_eq!(store.fail("w", last.unwrap().id, &f, 3).await.unwrap(), Ack::Applied);
+        assert_eq!(store.fail("w", last.unwrap().lease(), &f, 3).await.unwrap(), Ack::Applied);
         let s = store.status(None).await.unwrap();
         assert_eq!((s.states["failed"], s.states["blocked"]), (1, 80));
         assert_eq!(store.retry_failed(Some("wide")).await.unwrap(), 1);
@@ -391,8 +391,8 @@ fn a_submission_extending_a_running_campaign_serialises_with_acknowledgements_of
         tokio::time::sleep(Duration::from_millis(1000)).await;
         let acks = open_store(&db).await.unwrap();
         let f = Failure { kind: "kernel".into(), message: "no minimum".into(), retryable: false, wall_seconds: 0.0 };
-        assert_eq!(acks.complete("w", prepares[0].id, &done("p0.h5")).await.unwrap(), Ack::Applied);
-        assert_eq!(acks.fail("w", prepares[1].id, &f, 3).await.unwrap(), Ack::Applied);
+        assert_eq!(acks.complete("w", prepares[0].lease(), &done("p0.h5")).await.unwrap(), Ack::Applied);
+        assert_eq!(acks.fail("w", prepares[1].lease(), &f, 3).await.unwrap(), Ack::Applied);
         assert_eq!(submitter.await.unwrap().new_jobs, 4);
         // the packings of the completed prepare (old δφ and new) are claimable
         let ready = store.claim("w2", &[JobKind::Packing], 10, TTL).await.unwrap();
@@ -417,9 +417,9 @@ fn the_repair_restores_wrong_counts_of_unfinished_inputs_and_blocks(b: Backend) 
         let c = tiny();
         store.submit(&c, &graph::expand(&c)).await.unwrap();
         let p = store.claim("w", &[JobKind::Prepare], 2, TTL).await.unwrap();
-        assert_eq!(store.complete("w", p[0].id, &done("p0.h5")).await.unwrap(), Ack::Applied);
+        assert_eq!(store.complete("w", p[0].lease(), &done("p0.h5")).await.unwrap(), Ack::Applied);
         let f = Failure { kind: "kernel".into(), message: "no minimum".into(), retryable: false, wall_seconds: 0.0 };
-        assert_eq!(store.fail("w", p[1].id, &f, 3).await.unwrap(), Ack::Applied);
+        assert_eq!(store.fail("w", p[1].lease(), &f, 3).await.unwrap(), Ack::Applied);
         let good = store.claim("w", &[JobKind::Packing], 1, TTL).await.unwrap().remove(0);
         assert_eq!(good.seed, p[0].seed);
         // break it: the running packing's dependants wait on 5 inputs, the failed seed's are pending
@@ -448,7 +448,7 @@ fn the_repair_restores_wrong_counts_of_unfinished_inputs_and_blocks(b: Backend) 
         assert_eq!(store.repair_inputs().await.unwrap(), 5);
         let s = store.status(None).await.unwrap();
         assert_eq!((s.states["pending"], s.states["running"], s.states["blocked"]), (2, 1, 3), "{:?}", s.states);
-        assert_eq!(store.complete("w", good.id, &done("k.h5")).await.unwrap(), Ack::Applied);
+        assert_eq!(store.complete("w", good.lease(), &done("k.h5")).await.unwrap(), Ack::Applied);
         let next = store.claim("w", &[JobKind::Aqs, JobKind::Step], 10, TTL).await.unwrap();
         assert_eq!(next.len(), 2, "the good seed's AQS and step run");
         assert_eq!(store.repair_inputs().await.unwrap(), 0, "idempotent");

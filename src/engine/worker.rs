@@ -1057,6 +1057,8 @@ mod tests {
             abort,
             events: &StderrEvents,
             slot: 0,
+            clock: crate::io::results::AttemptClock::start(),
+            campaigns: String::new(),
         }
     }
 
