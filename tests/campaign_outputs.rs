@@ -149,12 +149,15 @@ fn plan_run_provenance_find_and_export_of_a_small_campaign() {
         assert_eq!(prov.attempt, 1);
         assert!(prov.cpu_seconds > 0.0 && prov.wall_seconds > 0.0);
         assert!(prov.started_at <= prov.finished_at && prov.finished_at.ends_with('Z'));
-        assert_eq!(Some(prov.cpu_seconds), j.cpu_seconds, "file and store agree");
+        // the file is written before the attempt ends: its CPU time is the store's, less the write
+        let stored = j.cpu_seconds.unwrap();
+        assert!(prov.cpu_seconds <= stored, "file {} s, store {stored} s", prov.cpu_seconds);
     }
 
     // find: the parameters → file lookup
     let found = ok(&jamrheo(d, &["find", "--db", "j.db", "--campaign", "outputs", "--protocol", "aqs", "--where", "dphi=0.01"]));
-    let files: Vec<PathBuf> = found.lines().map(PathBuf::from).collect();
+    // paths as the data directory was given: here relative to the working directory
+    let files: Vec<PathBuf> = found.lines().map(|l| d.join(l)).collect();
     assert_eq!(files.len(), 2, "one aqs file per seed: {found}");
     assert!(files.iter().all(|f| f.exists()));
     let one = ok(&jamrheo(d, &["find", "--db", "j.db", "--campaign", "outputs", "--protocol", "step", "--where", "seed=4"]));
