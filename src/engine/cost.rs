@@ -61,7 +61,8 @@ pub fn offset_walk_steps(schedule: &OffsetSchedule, dphi: f64) -> f64 {
     let target = dphi.abs();
     let mut offset = 0.0f64;
     let mut steps = 0u64;
-    while offset < target && steps < 1_000_000 {
+    // (a walk that lands on the target within rounding has arrived)
+    while offset < target * (1.0 - 1e-12) && steps < 1_000_000 {
         let step = (schedule.relative_step * offset).clamp(schedule.min_step, schedule.max_step);
         offset += step.max(1e-300);
         steps += 1;
