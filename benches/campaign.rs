@@ -1,4 +1,4 @@
-//! A whole small campaign through the engine (issue 10, deliverable 1f), a plain bench binary
+//! A whole small campaign through the engine, a plain bench binary
 //! that drives the real `jamrheo` binary on real SQLite and HDF5 files:
 //!
 //! 1. set-up (not timed): `jamrheo run` of a campaign that prepares 8 samples (N = 128) and

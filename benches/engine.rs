@@ -1,4 +1,4 @@
-//! Engine benchmarks (issue 7, deliverable 9), a plain bench binary:
+//! Engine benchmarks, a plain bench binary:
 //! - submitting a ≈100 000-job grid (expansion + one transaction) — target < 5 s;
 //! - claim + complete overhead per job (store round trips, no kernel) — target < 2 ms;
 //! - `status` on 10⁶ jobs — target < 1 s;

@@ -1,4 +1,4 @@
-//! O(N) check (issue 10, target 2): the cost per particle-step of the force evaluation and of
+//! O(N) check: the cost per particle-step of the force evaluation and of
 //! an overdamped step from N = 256 to N = 65 536, on random 50:50 bidisperse packings at
 //! φ = 0.86 (`jamrheo::random::random_configuration`, seed 1), each relaxed by FIRE
 //! (`FireParameters::default()` to mean |F| < 1e-10, at most 60 000 iterations: a jammed state

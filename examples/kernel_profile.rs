@@ -1,26 +1,23 @@
 //! A short, deterministic kernel workload for instruction counting (callgrind) and `perf`:
-//! 3000 FIRE iterations from the peers' shared start (`../shared/peers/config.h5`, or
-//! `$JAMRHEO_PEERS_CONFIG`), then 2000 overdamped steps under shear 1e-4 at dt = 0.01.
+//! 3000 FIRE iterations from the benchmark start (`benches/support/start.rs`, or
+//! `$JAMRHEO_BENCH_START`), then 2000 overdamped steps under shear 1e-4 at dt = 0.01.
 //!
 //! ```sh
 //! cargo build --release --example kernel_profile
 //! valgrind --tool=callgrind target/release/examples/kernel_profile
 //! ```
-use jamrheo::io::packing::read_packing;
 use jamrheo::kernel::interaction::force_norms;
 use jamrheo::kernel::overdamped::{LinearShear, Overdamped};
 use jamrheo::kernel::{Fire, FireParameters, Interaction};
-use std::path::PathBuf;
+
+#[path = "../benches/support/start.rs"]
+mod start;
 
 fn main() {
-    let path = match std::env::var_os("JAMRHEO_PEERS_CONFIG") {
-        Some(p) => PathBuf::from(p),
-        None => PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/peers/config.h5"),
-    };
     let fire_iterations: u64 =
         std::env::args().nth(1).map(|s| s.parse().unwrap()).unwrap_or(3000);
     let steps: usize = std::env::args().nth(2).map(|s| s.parse().unwrap()).unwrap_or(2000);
-    let packing = read_packing(&path).expect("peers' config");
+    let (packing, _) = start::start().expect("the benchmark start");
     let mut cfg = packing.configuration;
     let mut field = Interaction::new(packing.potential);
     let params = FireParameters { max_iterations: fire_iterations, ..FireParameters::default() };

@@ -128,7 +128,7 @@ enum Command {
     },
     /// Aggregated results of a campaign: moduli, averaged curves or fits (table, CSV, JSON).
     Query(cli::query::QueryArgs),
-    /// Draw one of the paper's figures from a campaign (SVG or PNG).
+    /// Draw one of the paper's figures from a campaign (SVG, PDF or PNG; its numbers as CSV).
     Plot(cli::plot::PlotArgs),
     /// Write a self-contained HTML report of a campaign (figures, tables, fits, status).
     Report(cli::report::ReportArgs),

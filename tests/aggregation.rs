@@ -1,9 +1,9 @@
-//! Issue 8 through the real binary on a real SQLite file: tests/campaigns/aggregation.toml is
+//! Aggregation through the real binary on a real SQLite file: tests/campaigns/aggregation.toml is
 //! run once per test binary (N = 32, 2 seeds); then `query` CSV and JSON parse back to the
 //! same numbers, the moduli equal the hand-computed mean and standard error of the stored
 //! scalars, an unknown `--where` field lists the valid ones, every fit carries its window and
-//! error, every figure's SVG holds one circle per data point of the campaign (and PNG
-//! renders), and the report page holds every figure and table.
+//! error, every figure's SVG holds one marker per data point of the campaign (and PNG and PDF
+//! render, the plotted numbers come as CSV), and the report page holds every figure and table.
 
 use jamrheo::engine::store::sqlite::SqliteStore;
 use jamrheo::engine::store::JobStore;
@@ -144,9 +144,9 @@ fn every_figure_contains_its_data_points() {
         let n = plot(figure, &out);
         let svg = std::fs::read_to_string(&out).unwrap();
         assert!(svg.starts_with("<svg"), "{figure}");
-        // the markers (r = 3; error bars add an r = 2 ring at the mean where s.e. > 0)
-        assert_eq!(svg.matches("<circle").count(), svg.matches("r=\"3\"").count() + svg.matches("r=\"2\"").count() + svg.matches("r=\"0\"").count());
-        assert_eq!(svg.matches(" r=\"3\"").count(), n, "figure {figure}: one marker per data point");
+        // one marker symbol (<use>) per data point; legend symbols are paths
+        assert_eq!(svg.matches("<use ").count(), n, "figure {figure}: one marker per data point");
+        assert!(svg.len() < 500_000, "figure {figure}: {} bytes", svg.len());
         assert!(n > 0, "figure {figure}: no data");
         counts.insert(figure, n);
     }
@@ -159,24 +159,47 @@ fn every_figure_contains_its_data_points() {
     // Fig 6: β_E and β_F at every γ of the step grid
     assert_eq!(counts["6"], 4);
     // the paper's guides are there: dashed power laws, the dotted quench values of Fig 6
-    for (figure, guide) in [("4", "t^-½"), ("a1b", "(γ/δφ)^-½"), ("6", "0.92"), ("b2", "λ^-1"), ("a1a", "ω^½")] {
+    // (as real superscripts: the exponent is a raised, smaller tspan)
+    for (figure, guide) in [("4", ">−1/2</tspan>"), ("a1b", "(γ/δφ)<tspan"), ("6", "0.92"), ("b2", ">−1</tspan>"), ("a1a", "ω<tspan")] {
         let svg = std::fs::read_to_string(dir.path().join(format!("fig{figure}.svg"))).unwrap();
         assert!(svg.contains(guide), "figure {figure}: guide {guide}");
         assert!(svg.contains("stroke-dasharray") || svg.matches("<polyline").count() > 4, "figure {figure}: dashed references");
     }
-    // PNG: the same figure rasterised
+    // PNG: the same figure rasterised at --dpi (its width in pt × dpi / 72 pixels)
     let png = dir.path().join("fig1.png");
-    assert_eq!(plot("1", &png), counts["1"]);
+    let o = jamrheo(&["plot", "1", "--campaign", "aggregation", "--out", png.to_str().unwrap(), "--dpi", "144"], &campaign().db);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let bytes = std::fs::read(&png).unwrap();
     assert!(bytes.starts_with(b"\x89PNG\r\n\x1a\n") && bytes.len() > 10_000, "{} bytes", bytes.len());
+    let svg1 = std::fs::read_to_string(dir.path().join("fig1.svg")).unwrap();
+    let width_pt: f64 = svg1.split("width=\"").nth(1).unwrap().split("pt\"").next().unwrap().parse().unwrap();
+    let width_px = u32::from_be_bytes(bytes[16..20].try_into().unwrap());
+    assert_eq!(width_px, (width_pt * 2.0).ceil() as u32);
+    // PDF, and the plotted numbers as CSV beside the figure: one row per point, markers included
+    let pdf = dir.path().join("fig5.pdf");
+    let csv = dir.path().join("fig5.csv");
+    let o = jamrheo(&["plot", "5", "--campaign", "aggregation", "--out", pdf.to_str().unwrap(), "--csv", csv.to_str().unwrap()], &campaign().db);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(std::fs::read(&pdf).unwrap().starts_with(b"%PDF-"));
+    let table = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = table.lines();
+    assert_eq!(lines.next(), Some("panel,series,x,y,se,n"));
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert!(rows.len() >= counts["5"], "{} rows for {} markers", rows.len(), counts["5"]);
+    assert!(rows.iter().all(|r| r.len() == 6 && r[5].parse::<usize>().unwrap() <= 2), "n ≤ 2 seeds");
+    assert!(rows.iter().any(|r| r[0] == "(a) inset"), "the inset's numbers are there");
     // bad figure names and output types are one-line errors
     let o = jamrheo(&["plot", "99", "--campaign", "aggregation", "--out", "x.svg"], &campaign().db);
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("the figures are: 1, 2, 3"));
-    let o = jamrheo(&["plot", "1", "--campaign", "aggregation", "--out", dir.path().join("x.pdf").to_str().unwrap()], &campaign().db);
+    let o = jamrheo(&["plot", "1", "--campaign", "aggregation", "--out", dir.path().join("x.eps").to_str().unwrap()], &campaign().db);
     assert_eq!(o.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&o.stderr).contains(".svg or .png"));
-    assert!(!dir.path().join("x.pdf").exists());
+    assert!(String::from_utf8_lossy(&o.stderr).contains(".svg, .pdf or .png"));
+    assert!(!dir.path().join("x.eps").exists());
+    let o = jamrheo(&["plot", "1", "--campaign", "aggregation", "--out", dir.path().join("x.png").to_str().unwrap(), "--dpi", "0"], &campaign().db);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--dpi = 0 is out of range (allowed: 36 … 2400)"));
+    assert!(!dir.path().join("x.png").exists());
 }
 
 #[test]
@@ -214,6 +237,8 @@ fn the_report_contains_every_figure_and_table() {
     let html = std::fs::read_to_string(dir.path().join("report.html")).unwrap();
     for f in FIGURES {
         assert!(html.contains(&format!("<figure id=\"figure-{f}\"><svg")), "figure {f}");
+        let csv = std::fs::read_to_string(dir.path().join(format!("fig-{f}.csv"))).unwrap();
+        assert!(csv.starts_with("panel,series,x,y,se,n\n") && csv.lines().count() > 1, "figure {f}: plotted numbers");
     }
     for t in ["status", "moduli", "fits"] {
         assert!(html.contains(&format!("<table id=\"{t}\">")), "table {t}");

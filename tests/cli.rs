@@ -6,7 +6,6 @@ use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 const BIN: &str = env!("CARGO_BIN_EXE_jamrheo");
-const PEERS_CONFIG: &str = "../shared/peers/config.h5";
 
 /// Runs the binary. HDF5 opens files without close-on-exec and locks them with flock, so a
 /// child spawned by one test thread can inherit (and hold the lock of) a file another thread
@@ -92,14 +91,23 @@ fn minimize_writes_a_force_balanced_shear_stabilised_packing() {
 }
 
 #[test]
-fn minimize_of_the_shared_peer_start_converges() {
-    if !Path::new(PEERS_CONFIG).exists() {
-        eprintln!("skipping: {PEERS_CONFIG} not present");
-        return;
-    }
+fn minimize_of_the_benchmark_start_converges() {
+    // the benchmarks' start (benches/support/start.rs): N = 1156, φ = 0.86, seed 20240601
     let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("peer-min.h5");
-    let o = jamrheo(&["minimize", PEERS_CONFIG, "--out", out.to_str().unwrap(), "--json"]);
+    let input = dir.path().join("start.h5");
+    let cfg = jamrheo::random::random_configuration(1156, &jamrheo::kernel::Mixture::default(), 0.86, 20240601);
+    let packing = jamrheo::io::PackingFile {
+        configuration: cfg,
+        potential: Default::default(),
+        phi_j: None,
+        dphi: None,
+        seed: Some(20240601),
+        observables: None,
+        parameters: Default::default(),
+    };
+    jamrheo::io::write_packing(&input, &packing).unwrap();
+    let out = dir.path().join("start-min.h5");
+    let o = jamrheo(&["minimize", input.to_str().unwrap(), "--out", out.to_str().unwrap(), "--json"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["n"], 1156);

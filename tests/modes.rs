@@ -1,5 +1,5 @@
-//! The vibrational analysis checked against the energy and against the protocols (issue 6,
-//! deliverable 7): Hessian = finite-difference Jacobian of the kernel's forces, Ξ and ∂²U/∂γ²
+//! The vibrational analysis checked against the energy and against the protocols:
+//! Hessian = finite-difference Jacobian of the kernel's forces, Ξ and ∂²U/∂γ²
 //! = finite differences under affine shear, the eigendecomposition recomposes to H with exactly
 //! two zero modes at a minimum, and linear response from the modes equals the quasi-static and
 //! step-strain protocols.

@@ -1,4 +1,4 @@
-//! Aggregation over seeds (issue 8): per grid point (protocol, δφ, ω, γ) the number of usable
+//! Aggregation over seeds: per grid point (protocol, δφ, ω, γ) the number of usable
 //! samples `n`, the mean, the sample standard deviation `s` (divisor `n − 1`), the standard
 //! error `s/√n`, and the bookkeeping of what was excluded: `n_expected` (every job of the grid
 //! point in the campaign), `n_failed` (failed, dead, blocked or cancelled) and

@@ -1,4 +1,4 @@
-//! Derived results of a campaign (issue 8), pure functions of a [`Dataset`]:
+//! Derived results of a campaign, pure functions of a [`Dataset`]:
 //!
 //! - [`curves`]: every recorded curve averaged pointwise over the seeds of its grid point;
 //! - [`step_exponents`]: `β_G, β_E, β_F, β_δr` of the averaged step curves (paper eqn 9, Fig 6);

@@ -1,26 +1,32 @@
-//! The paper's figures as data (issue 8): [`figure`] turns a [`Dataset`] into a [`Figure`] —
-//! panels of series (mean ± one standard error over seeds), reference power laws at the
-//! paper's exponents (dashed, anchored on the data they annotate), horizontal and vertical
-//! guides — which `jamrheo plot` draws (SVG, PNG). Pure functions; no drawing here.
+//! The paper's figures as data: [`figure`] turns a [`Dataset`] into a [`Figure`] — panels of
+//! series (mean ± one standard error over seeds, with the number of samples), reference power
+//! laws at the paper's exponents (anchored on the data they annotate), horizontal and vertical
+//! guides, insets drawn inside their panel — which `jamrheo plot` draws (SVG, PDF, PNG) and
+//! writes as CSV. Pure functions; no drawing here. One function per figure, listed in
+//! [`TABLE`] in this order:
 //!
 //! | id | paper | content |
 //! |---|---|---|
-//! | 1 | Fig 1 | ΔG'(ω, γ) vs γ per (δφ, ω); ΔG'/ω^½ vs γ/δφ (slope −½) |
-//! | 2 | Fig 2 | ΔG'_sim, G_qs, ΔG'_FT, G(t=0) vs γ normalised at γ → 0, γ_s of G_qs |
-//! | 3 | Fig 3 | ΔG'(ω, γ) over the φ–γ plane (map), φJ and γ_s(φ) |
-//! | 4 | Fig 4 | G, E, F, δr and f_G, f_E vs t at the smallest γ, per δφ (t^−½, t^−¾, t^¼) |
-//! | 5 | Fig 5 | G, E/γ², F/γ, δr/γ and f_G, f_E vs t per γ at one δφ |
+//! | 1 | Fig 1 | ΔG′(ω, γ) vs γ per (δφ, ω); ΔG′/ω^½ vs γ/δφ (slope −½) |
+//! | 2 | Fig 2 | ΔG′_Sim, G_qs, ΔG′_FT, G(t=0) vs γ normalised at γ → 0, γ_s of G_qs |
+//! | 3 | Fig 3 | ΔG′(ω, γ) over the ⟨φ⟩–γ plane (map), φ_J and γ_s(φ) |
+//! | 4 | Fig 4 | G, E, F, δr vs t at the smallest γ per δφ, insets f_G, f_E (t^−½, t^−¾, t^¼) |
+//! | 5 | Fig 5 | G, E/γ², F/γ, δr/γ vs t per γ at one δφ, insets f_G, f_E |
 //! | 6 | Fig 6 | β_E, β_F vs γ (½, ¾ solid; 0.84, 0.92 dotted) |
 //! | 7 | Fig 7 | ΔG(t), ΔE(t)/γ²: simulation (dots) and harmonic approximation (lines) |
-//! | a1a | Fig A1a | G'(ω), G''(ω) at the smallest γ per δφ (ω^½, ω); G*/δφ^½ vs ω/δφ |
-//! | a1b | Fig A1b | G_qs/δφ^½ vs γ/δφ (γ^−½); raw G_qs(γ) |
-//! | a2 | Fig A2 | G''(ω, γ) vs γ; G''/ω^½ vs γ/δφ |
-//! | a3 | Fig A3 | G', G'' vs φ − φ0 per sample (β = 1.2, 2) |
-//! | b1 | Fig B1 | ρ(λ) per γ (λ^−½); D(Ω) |
+//! | a1a | Fig A1a | G′(ω), G″(ω) at the smallest γ per δφ (ω^½); inset G*/δφ^½ vs ω/δφ (ω^½, ω) |
+//! | a1b | Fig A1b | G_qs/δφ^½ vs γ/δφ (γ^−½); inset raw G_qs(γ) |
+//! | a2 | Fig A2 | G″(ω, γ) vs γ; G″/ω^½ vs γ/δφ |
+//! | a3 | Fig A3 | G′, G″ vs φ − φ_0 per sample (β = 1.2, 2) |
+//! | b1 | Fig B1 | ρ(λ) per γ (λ^−½); inset D(Ω) |
 //! | b2 | Fig B2 | A(λ)/γ, B(λ)/γ² per γ (λ^−1) |
 //!
 //! Figures that show one slice of a campaign take the grid value closest (in log) to the
 //! paper's — δφ = 10⁻⁴, ω = 10⁻², γ = 10⁻² for Fig A3 — unless [`Selection`] names another.
+//!
+//! Labels are plain text with two pieces of markup the renderer turns into real scripts:
+//! `^{…}` (superscript) and `_{…}` (subscript), e.g. `ω^{1/2}`, `G_{qs}`, `t^{−3/4}`. Units are
+//! the paper's (section II): length D_S, energy ε, stress ε/D_S², time t_0 = ζD_S²/ε.
 
 use super::aggregate::{self, GridPoint, Stats};
 use super::dataset::{closest, Dataset};
@@ -30,23 +36,77 @@ use crate::engine::graph::JobKind;
 /// The figures, in the paper's order.
 pub const FIGURES: [&str; 13] = ["1", "2", "3", "4", "5", "6", "7", "a1a", "a1b", "a2", "a3", "b1", "b2"];
 
-/// Marker of a series.
+/// Each figure's function, in the order of [`FIGURES`] and of the module doc's table.
+pub const TABLE: [(&str, fn(&Context) -> Figure); 13] = [
+    ("1", fig_1),
+    ("2", fig_2),
+    ("3", fig_3),
+    ("4", fig_4),
+    ("5", fig_5),
+    ("6", fig_6),
+    ("7", fig_7),
+    ("a1a", fig_a1a),
+    ("a1b", fig_a1b),
+    ("a2", fig_a2),
+    ("a3", fig_a3),
+    ("b1", fig_b1),
+    ("b2", fig_b2),
+];
+
+/// Unit of stress (moduli), in the markup of the labels.
+const STRESS: &str = "[ε D_{S}^{−2}]";
+
+/// Marker fill of a series.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Marker {
     Filled,
     Open,
-    /// A line only (the harmonic approximation of Fig 7).
+    /// A line only (the harmonic approximation of Fig 7, G(t = 0) of Fig 2).
     None,
 }
 
-/// A data series: points `(x, y, standard error)`.
+/// Marker shape of a series (the paper tells ω, samples or quantities apart by symbol).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Shape {
+    Circle,
+    Square,
+    Triangle,
+    Diamond,
+    Pentagon,
+    Hexagon,
+}
+
+/// The shapes in the order they are handed out.
+pub const SHAPES: [Shape; 6] = [Shape::Circle, Shape::Square, Shape::Triangle, Shape::Diamond, Shape::Pentagon, Shape::Hexagon];
+
+/// Colour of a series.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Colour {
+    /// The value of the figure's colour parameter ([`Figure::colour_by`]).
+    Value(f64),
+    /// A colour of the categorical palette.
+    Index(usize),
+    Grey,
+    Black,
+}
+
+/// One plotted point: the mean over `n` samples and its standard error.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Point {
+    pub x: f64,
+    pub y: f64,
+    pub se: f64,
+    pub n: usize,
+}
+
+/// A data series.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Series {
     pub label: String,
-    pub points: Vec<(f64, f64, f64)>,
+    pub points: Vec<Point>,
     pub marker: Marker,
-    /// Colour index (series of one grid point share it).
-    pub colour: usize,
+    pub shape: Shape,
+    pub colour: Colour,
 }
 
 /// Line style of a guide.
@@ -60,30 +120,42 @@ pub enum Style {
 /// A guide line.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Guide {
-    /// A reference power law through the given points.
+    /// A reference power law through the given points (labelled at its end).
     Curve { label: String, points: Vec<(f64, f64)>, style: Style },
     Horizontal { label: String, y: f64, style: Style },
     Vertical { label: String, x: f64, style: Style },
 }
 
-/// One panel.
+/// One panel (or the inset of one).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Panel {
-    pub title: String,
+    /// The panel's letter as in the paper, "(a)", or "" for a figure of one panel.
+    pub tag: String,
+    /// The slice shown (δφ, ω, …), written in the panel's upper margin.
+    pub note: String,
     pub x_label: String,
     pub y_label: String,
     pub x_log: bool,
     pub y_log: bool,
     pub series: Vec<Series>,
     pub guides: Vec<Guide>,
-    /// A map panel (Fig 3): points `(x, y, value)` coloured by `value` (log scale).
+    /// A map panel (Fig 3): cells `(x, y, value)` coloured by `value` (log scale).
     pub map: Vec<(f64, f64, f64)>,
+    /// The colour bar's label of the map.
+    pub map_label: String,
+    /// Whether the series need a legend (they are not told apart by the colour parameter).
+    pub legend: bool,
+    /// An inset drawn inside this panel (in its emptiest corner).
+    pub inset: Option<Box<Panel>>,
+    /// Legend entries of symbols alone (which shape is which ω, filled G′ and open G″).
+    pub key: Vec<(Shape, Marker, String)>,
 }
 
 impl Panel {
-    fn new(title: &str, x: &str, y: &str) -> Self {
+    fn new(tag: &str, x: &str, y: &str) -> Self {
         Self {
-            title: title.into(),
+            tag: tag.into(),
+            note: String::new(),
             x_label: x.into(),
             y_label: y.into(),
             x_log: true,
@@ -91,6 +163,10 @@ impl Panel {
             series: Vec::new(),
             guides: Vec::new(),
             map: Vec::new(),
+            map_label: String::new(),
+            legend: false,
+            inset: None,
+            key: Vec::new(),
         }
     }
     fn linear_y(mut self) -> Self {
@@ -101,26 +177,49 @@ impl Panel {
         self.series = series;
         self
     }
-    /// Adds the reference `y ∝ x^slope` anchored on all drawable points (least squares in
-    /// log-log with the slope fixed), spanning their x range.
+    fn note(mut self, note: String) -> Self {
+        self.note = note;
+        self
+    }
+    fn legend(mut self) -> Self {
+        self.legend = true;
+        self
+    }
+    fn key(mut self, key: Vec<(Shape, Marker, String)>) -> Self {
+        self.key = key;
+        self
+    }
+    fn inset(mut self, inset: Panel) -> Self {
+        self.inset = Some(Box::new(inset));
+        self
+    }
+    /// Adds the reference `y ∝ x^slope` anchored on all drawable points, spanning their x range.
     fn reference(mut self, label: &str, slope: f64, style: Style) -> Self {
         if let Some(points) = anchored(&self.series, slope, |_| true) {
             self.guides.push(Guide::Curve { label: label.into(), points, style });
         }
         self
     }
-    /// As [`Panel::reference`], anchored on the points with `x` in `[lo, hi]`.
+    /// As [`Panel::reference`], dashed, anchored on the points with `x` in `[lo, hi]`.
     fn reference_within(mut self, label: &str, slope: f64, lo: f64, hi: f64) -> Self {
         if let Some(points) = anchored(&self.series, slope, |x| x >= lo && x <= hi) {
             self.guides.push(Guide::Curve { label: label.into(), points, style: Style::Dashed });
         }
         self
     }
-    /// The number of points drawn as markers (positive coordinates on log axes).
+    /// Whether a point is drawable on this panel's axes (finite; positive on a log axis).
+    pub fn drawable(&self, x: f64, y: f64) -> bool {
+        x.is_finite() && y.is_finite() && (!self.x_log || x > 0.0) && (!self.y_log || y > 0.0)
+    }
+    /// The number of points drawn as markers, the inset's included.
     pub fn markers(&self) -> usize {
-        let drawn = |p: &(f64, f64, f64)| p.0.is_finite() && p.1.is_finite() && (!self.x_log || p.0 > 0.0) && (!self.y_log || p.1 > 0.0);
-        self.series.iter().filter(|s| s.marker != Marker::None).map(|s| s.points.iter().filter(|p| drawn(p)).count()).sum::<usize>()
-            + self.map.iter().filter(|p| drawn(p) && p.2 > 0.0).count()
+        self.series
+            .iter()
+            .filter(|s| s.marker != Marker::None)
+            .map(|s| s.points.iter().filter(|p| self.drawable(p.x, p.y)).count())
+            .sum::<usize>()
+            + self.map.iter().filter(|p| self.drawable(p.0, p.1) && p.2 > 0.0).count()
+            + self.inset.as_ref().map_or(0, |i| i.markers())
     }
 }
 
@@ -129,7 +228,7 @@ impl Panel {
 /// paper's guides do, instead of being pulled off by the cut-offs at the window's ends.
 fn anchored(series: &[Series], slope: f64, keep: impl Fn(f64) -> bool) -> Option<Vec<(f64, f64)>> {
     let mut pts: Vec<(f64, f64)> =
-        series.iter().flat_map(|s| s.points.iter()).filter(|p| p.0 > 0.0 && p.1 > 0.0 && keep(p.0)).map(|p| (p.0, p.1)).collect();
+        series.iter().flat_map(|s| s.points.iter()).filter(|p| p.x > 0.0 && p.y > 0.0 && keep(p.x)).map(|p| (p.x, p.y)).collect();
     if pts.is_empty() {
         return None;
     }
@@ -137,25 +236,100 @@ fn anchored(series: &[Series], slope: f64, keep: impl Fn(f64) -> bool) -> Option
     let (xm, ym) = pts[pts.len() / 2];
     let c = ym / xm.powf(slope);
     let (lo, hi) = (pts[0].0, pts[pts.len() - 1].0);
-    let n = 24;
-    Some((0..=n).map(|i| lo * (hi / lo).powf(i as f64 / n as f64)).map(|x| (x, c * x.powf(slope))).collect())
+    // a straight line on log-log axes: its two ends suffice
+    Some([lo, hi].iter().map(|&x| (x, c * x.powf(slope))).collect())
 }
 
-/// A figure: a title and its panels on a `rows × columns` grid.
+/// The parameter that colours a figure's series, and its values in the figure.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ColourScale {
+    /// In label markup: "δφ" or "γ".
+    pub name: String,
+    /// The values of the series, sorted and deduplicated (the colour bar spans them, in log).
+    pub values: Vec<f64>,
+}
+
+/// A figure: its panels on a `rows × columns` grid.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Figure {
     pub id: &'static str,
+    /// The caption's first sentence (HTML and Markdown pages, the SVG's `<title>`).
     pub title: String,
     pub rows: usize,
     pub columns: usize,
     pub panels: Vec<Panel>,
+    /// Where series are told apart by a parameter: the colour bar's parameter.
+    pub colour_by: Option<ColourScale>,
 }
 
 impl Figure {
+    fn new(id: &'static str, title: String, rows: usize, columns: usize, panels: Vec<Panel>) -> Self {
+        Self { id, title, rows, columns, panels, colour_by: None }
+    }
+    /// Colours the series by `name` (their [`Colour::Value`]s).
+    fn coloured_by(mut self, name: &str) -> Self {
+        let mut values: Vec<f64> = Vec::new();
+        fn collect(p: &Panel, values: &mut Vec<f64>) {
+            for s in &p.series {
+                if let Colour::Value(v) = s.colour {
+                    values.push(v);
+                }
+            }
+            if let Some(i) = &p.inset {
+                collect(i, values);
+            }
+        }
+        for p in &self.panels {
+            collect(p, &mut values);
+        }
+        values.retain(|v| v.is_finite() && *v > 0.0);
+        values.sort_by(f64::total_cmp);
+        values.dedup();
+        self.colour_by = Some(ColourScale { name: name.into(), values });
+        self
+    }
     /// The number of data points drawn as markers.
     pub fn markers(&self) -> usize {
         self.panels.iter().map(Panel::markers).sum()
     }
+    /// The plotted numbers as CSV: one row per point of every series (insets included), with
+    /// the panel, the series, x, y, its standard error and the number of samples averaged.
+    pub fn csv(&self) -> String {
+        fn rows(out: &mut String, tag: &str, p: &Panel) {
+            for s in &p.series {
+                for q in &s.points {
+                    out.push_str(&format!("{},{},{:e},{:e},{:e},{}\n", csv_text(tag), csv_text(&s.label), q.x, q.y, q.se, q.n));
+                }
+            }
+            for q in &p.map {
+                out.push_str(&format!("{},{},{:e},{:e},{:e},{}\n", csv_text(tag), csv_text(&p.map_label), q.0, q.1, f64::NAN, 0));
+            }
+            if let Some(i) = &p.inset {
+                rows(out, &format!("{} inset", tag).trim_start().to_string(), i);
+            }
+        }
+        let mut out = String::from("panel,series,x,y,se,n\n");
+        for (i, p) in self.panels.iter().enumerate() {
+            let tag = if p.tag.is_empty() { format!("({})", (b'a' + i as u8) as char) } else { p.tag.clone() };
+            rows(&mut out, &tag, p);
+        }
+        out
+    }
+}
+
+/// A CSV field: the label's markup removed, quoted when it holds a comma or a quote.
+fn csv_text(s: &str) -> String {
+    let plain = plain(s);
+    if plain.contains([',', '"']) {
+        format!("\"{}\"", plain.replace('"', "\"\""))
+    } else {
+        plain
+    }
+}
+
+/// A label without its `^{…}`/`_{…}` markup (`ω^{1/2}` → `ω^1/2`, `G_{qs}` → `G_qs`).
+pub fn plain(s: &str) -> String {
+    s.replace("^{", "^").replace("_{", "_").replace('}', "")
 }
 
 /// Slices chosen by the user (`jamrheo plot --dphi --omega --gamma`); `None`: the paper's.
@@ -173,7 +347,47 @@ pub enum FigureError {
     Unknown(String),
 }
 
-fn fmt(v: f64) -> String {
+/// What every figure function reads: the campaign, its averaged curves, the user's slices.
+pub struct Context<'a> {
+    pub ds: &'a Dataset,
+    pub curves: &'a [CurveAggregate],
+    pub sel: Selection,
+}
+
+impl Context<'_> {
+    /// The chosen value of a coordinate, else the grid value of `kind` closest to the paper's.
+    fn pick(&self, kind: JobKind, coordinate: fn(&crate::engine::store::JobRecord) -> Option<f64>, chosen: Option<f64>, paper: f64) -> Option<f64> {
+        chosen.or_else(|| closest(&self.ds.grid(kind, coordinate), paper))
+    }
+}
+
+/// A value in label markup, two significant digits: `10^{−4}`, `3×10^{−3}`, `1`, `2.5`.
+pub fn fmt(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    let sign = if v < 0.0 { "−" } else { "" };
+    let a = v.abs();
+    let mut e = a.log10().floor() as i32;
+    let mut m = (a / 10f64.powi(e) * 10.0).round() / 10.0;
+    if m >= 10.0 {
+        m /= 10.0;
+        e += 1;
+    }
+    let mant = if m.fract() == 0.0 { format!("{}", m as i64) } else { format!("{m:.1}") };
+    if e == 0 {
+        return format!("{sign}{mant}");
+    }
+    let exp = if e < 0 { format!("−{}", -e) } else { e.to_string() };
+    if mant == "1" {
+        format!("{sign}10^{{{exp}}}")
+    } else {
+        format!("{sign}{mant}×10^{{{exp}}}")
+    }
+}
+
+/// A value in plain text for titles: `1e-4`, `3e-3`, `2.5e-3`.
+fn short(v: f64) -> String {
     let s = format!("{v:.0e}");
     if s.parse::<f64>().ok().is_some_and(|r| ((r - v) / v).abs() < 1e-9) {
         s
@@ -186,56 +400,58 @@ fn label(p: &GridPoint) -> String {
     let mut v = Vec::new();
     for (name, x) in [("δφ", p.dphi), ("ω", p.omega), ("γ", p.gamma)] {
         if let Some(x) = x {
-            v.push(format!("{name}={}", fmt(x)));
+            v.push(format!("{name} = {}", fmt(x)));
         }
     }
-    v.join(" ")
+    v.join(", ")
 }
 
 /// The averaged curves of `y_name` for the grid points accepted by `keep`, one series each,
-/// `y` (and its SE) multiplied by `scale(point)`.
+/// `x` multiplied by `x_scale(point)` and `y` (and its SE) by `scale(point)`, coloured by
+/// `colour(point)`.
 fn curve_series(
-    curves: &[CurveAggregate],
-    y_name: &str,
-    keep: impl Fn(&GridPoint) -> bool,
-    scale: impl Fn(&GridPoint) -> f64,
-    marker: Marker,
-) -> Vec<Series> {
-    scaled_curve_series(curves, y_name, keep, |_| 1.0, scale, marker)
-}
-
-/// As [`curve_series`], `x` also multiplied by `x_scale(point)` (the collapses).
-fn scaled_curve_series(
     curves: &[CurveAggregate],
     y_name: &str,
     keep: impl Fn(&GridPoint) -> bool,
     x_scale: impl Fn(&GridPoint) -> f64,
     scale: impl Fn(&GridPoint) -> f64,
+    colour: impl Fn(&GridPoint) -> Colour,
     marker: Marker,
 ) -> Vec<Series> {
     curves
         .iter()
         .filter(|c| c.y_name == y_name && keep(&c.point))
-        .enumerate()
-        .map(|(i, c)| {
+        .map(|c| {
             let (fx, f) = (x_scale(&c.point), scale(&c.point));
             Series {
                 label: label(&c.point),
-                points: c.curve.x.iter().zip(&c.curve.stats).map(|(x, s)| (*x * fx, s.mean * f, s.se * f.abs())).collect(),
+                points: c.curve.x.iter().zip(&c.curve.stats).map(|(x, s)| Point { x: *x * fx, y: s.mean * f, se: s.se * f.abs(), n: s.n }).collect(),
                 marker,
-                colour: i,
+                shape: Shape::Circle,
+                colour: colour(&c.point),
             }
         })
         .collect()
 }
 
+fn one(_: &GridPoint) -> f64 {
+    1.0
+}
+fn by_dphi(p: &GridPoint) -> Colour {
+    Colour::Value(p.dphi.unwrap_or(f64::NAN))
+}
+fn by_gamma(p: &GridPoint) -> Colour {
+    Colour::Value(p.gamma.unwrap_or(f64::NAN))
+}
+
 /// Aggregates grouped into series by `series_key` (the point without the coordinate on x),
-/// x from `x_of`, values scaled by `scale`.
+/// x from `x_of`, values scaled by `scale`; colour and shape from the key.
 fn grouped(
     aggs: &[aggregate::Aggregate],
     series_key: impl Fn(&GridPoint) -> GridPoint,
     x_of: impl Fn(&GridPoint) -> Option<f64>,
     scale: impl Fn(&GridPoint) -> f64,
+    style: impl Fn(&GridPoint) -> (Colour, Shape),
     marker: Marker,
 ) -> Vec<Series> {
     let mut out: Vec<(GridPoint, Series)> = Vec::new();
@@ -243,24 +459,22 @@ fn grouped(
         let Some(x) = x_of(&a.point) else { continue };
         let key = series_key(&a.point);
         let f = scale(&a.point);
-        let p = (x, a.stats.mean * f, a.stats.se * f.abs());
+        let p = Point { x, y: a.stats.mean * f, se: a.stats.se * f.abs(), n: a.stats.n };
         match out.iter_mut().find(|s| s.0 == key) {
             Some(s) => s.1.points.push(p),
             None => {
-                let colour = out.len();
-                out.push((key.clone(), Series { label: label(&key), points: vec![p], marker, colour }))
+                let (colour, shape) = style(&key);
+                out.push((key.clone(), Series { label: label(&key), points: vec![p], marker, shape, colour }))
             }
         }
     }
-    out.into_iter().map(|(_, mut s)| {
-        s.points.sort_by(|a, b| a.0.total_cmp(&b.0));
-        s
-    }).collect()
+    out.into_iter()
+        .map(|(_, mut s)| {
+            s.points.sort_by(|a, b| a.x.total_cmp(&b.x));
+            s
+        })
+        .collect()
 }
-
-/// A grid-point predicate and a per-point factor (Figs 4, 5).
-type Keep = Box<dyn Fn(&GridPoint) -> bool>;
-type Scale = fn(&GridPoint) -> f64;
 
 fn without_gamma(p: &GridPoint) -> GridPoint {
     GridPoint { gamma: None, ..p.clone() }
@@ -272,335 +486,432 @@ fn positive_dphi(p: &GridPoint) -> bool {
     p.dphi.is_some_and(|d| d > 0.0)
 }
 
+/// Shape by the rank of `v` in `grid` (ω of Figs 1, A2).
+fn shape_of(grid: &[f64], v: Option<f64>) -> Shape {
+    let i = v.and_then(|v| grid.iter().position(|g| *g == v)).unwrap_or(0);
+    SHAPES[i % SHAPES.len()]
+}
+
+/// Figs 1 and A2: a modulus vs γ per (δφ, ω), and the collapse `/ω^½` vs γ/δφ.
+fn strain_softening(c: &Context, id: &'static str, samples: Vec<aggregate::Sample>, name: &str, paper: &str) -> Figure {
+    let aggs = aggregate::aggregate(&samples);
+    let above: Vec<aggregate::Aggregate> = aggs.into_iter().filter(|a| positive_dphi(&a.point)).collect();
+    let omegas = c.ds.grid(JobKind::Oscillatory, |j| j.omega);
+    let style = |p: &GridPoint| (by_dphi(p), shape_of(&omegas, p.omega));
+    let sqrt_w = |p: &GridPoint| p.omega.map(|w| 1.0 / w.sqrt()).unwrap_or(f64::NAN);
+    let raw = grouped(&above, without_gamma, |p| p.gamma, one, style, Marker::Filled);
+    let scaled = grouped(&above, without_gamma, |p| Some(p.gamma? / p.dphi?), sqrt_w, style, Marker::Filled);
+    Figure::new(
+        id,
+        format!("{paper}: {}(ω, γ) above jamming", plain(name)),
+        1,
+        2,
+        vec![
+            Panel::new("(a)", "γ", &format!("{name} {STRESS}")).with(raw).key(omega_key(&omegas)),
+            Panel::new("(b)", "γ/δφ", &format!("{name}/ω^{{1/2}} [ε D_{{S}}^{{−2}} t_{{0}}^{{1/2}}]"))
+                .with(scaled)
+                .reference_within("(γ/δφ)^{−1/2}", -0.5, 1.0, f64::INFINITY),
+        ],
+    )
+    .coloured_by("δφ")
+}
+
+/// Which symbol is which ω (Figs 1, A2).
+fn omega_key(omegas: &[f64]) -> Vec<(Shape, Marker, String)> {
+    omegas.iter().enumerate().map(|(i, w)| (SHAPES[i % SHAPES.len()], Marker::Filled, format!("ω t_{{0}} = {}", fmt(*w)))).collect()
+}
+
+fn fig_1(c: &Context) -> Figure {
+    strain_softening(c, "1", derived::delta_storage_samples(c.ds), "ΔG′", "Fig 1")
+}
+
+fn fig_a2(c: &Context) -> Figure {
+    let jobs: Vec<_> = c.ds.of(JobKind::Oscillatory).map(|s| s.job().clone()).collect();
+    strain_softening(c, "a2", aggregate::scalar_samples(&jobs, "loss_modulus"), "G″", "Fig A2")
+}
+
+fn fig_2(c: &Context) -> Figure {
+    let ds = c.ds;
+    let dphi = c.pick(JobKind::Oscillatory, |j| j.dphi, c.sel.dphi, 1e-4).or_else(|| c.pick(JobKind::Step, |j| j.dphi, c.sel.dphi, 1e-4));
+    let omega = c.pick(JobKind::Oscillatory, |j| j.omega, c.sel.omega, 1e-2).unwrap_or(1e-2);
+    let at = |p: &GridPoint| p.dphi == dphi;
+    let normalised = |label: &str, mut pts: Vec<Point>, marker: Marker, shape: Shape, colour: Colour| {
+        pts.sort_by(|a, b| a.x.total_cmp(&b.x));
+        let first = pts.iter().find(|p| p.y > 0.0).map(|p| p.y).unwrap_or(f64::NAN);
+        Series { label: label.into(), points: pts.into_iter().map(|p| Point { y: p.y / first, se: p.se / first, ..p }).collect(), marker, shape, colour }
+    };
+    let sim: Vec<Point> = aggregate::aggregate(&derived::delta_storage_samples(ds))
+        .into_iter()
+        .filter(|a| at(&a.point) && a.point.omega == Some(omega) && a.stats.n > 0)
+        .filter_map(|a| Some(Point { x: a.point.gamma?, y: a.stats.mean, se: a.stats.se, n: a.stats.n }))
+        .collect();
+    let qs: Vec<Point> = c
+        .curves
+        .iter()
+        .filter(|c| c.point.protocol == "aqs" && c.y_name == "g_qs" && at(&c.point))
+        .flat_map(|c| c.curve.x.iter().zip(&c.curve.stats).map(|(x, s)| Point { x: *x, y: s.mean, se: s.se, n: s.n }).collect::<Vec<_>>())
+        .collect();
+    let step_points = |value: &dyn Fn(&super::dataset::Sample) -> Option<f64>| -> Vec<Point> {
+        ds.grid(JobKind::Step, |j| j.gamma)
+            .into_iter()
+            .filter_map(|g| {
+                let v: Vec<f64> = ds.usable(JobKind::Step).filter(|s| s.job().gamma == Some(g) && s.job().dphi == dphi).filter_map(value).collect();
+                let st = Stats::of(&v);
+                (st.n > 0).then_some(Point { x: g, y: st.mean, se: st.se, n: st.n })
+            })
+            .collect()
+    };
+    let ft = step_points(&|s| derived::fourier_delta_modulus(s, omega).map(|v| v.0));
+    let g0 = step_points(&|s| s.number("g_0").or_else(|| s.series("g_t").first().copied()));
+    let onset = derived::onset_strains(ds, c.curves).into_iter().find(|f| f.quantity == "g_qs" && f.point.dphi == dphi);
+    let mut p = Panel::new("", "γ", "modulus / its γ → 0 value")
+        .note(format!("δφ = {}, ω t_{{0}} = {}", dphi.map(fmt).unwrap_or_default(), fmt(omega)))
+        .with(vec![
+            normalised("ΔG′_{Sim}(ω, γ)", sim, Marker::Filled, Shape::Circle, Colour::Index(1)),
+            normalised("G_{qs}(γ)", qs, Marker::Filled, Shape::Triangle, Colour::Grey),
+            normalised("ΔG′_{FT}(ω, γ)", ft, Marker::Open, Shape::Circle, Colour::Black),
+            normalised("G(t = 0)", g0, Marker::None, Shape::Circle, Colour::Grey),
+        ])
+        .legend();
+    if let Some(f) = onset {
+        p.guides.push(Guide::Vertical { label: format!("γ_{{s}} = {}", fmt_sig(f.value)), x: f.value, style: Style::Solid });
+    }
+    Figure::new("2", "Fig 2: softening of the moduli".into(), 1, 1, vec![p])
+}
+
+/// Two significant digits in label markup.
+fn fmt_sig(v: f64) -> String {
+    if !(v.is_finite() && v != 0.0) {
+        return format!("{v}");
+    }
+    let e = v.abs().log10().floor() as i32;
+    let m = v / 10f64.powi(e);
+    if (-2..=2).contains(&e) {
+        format!("{:.*}", (1 - e).max(0) as usize, v)
+    } else {
+        let exp = if e < 0 { format!("−{}", -e) } else { e.to_string() };
+        format!("{m:.1}×10^{{{exp}}}")
+    }
+}
+
+fn fig_3(c: &Context) -> Figure {
+    let ds = c.ds;
+    let omega = c.pick(JobKind::Oscillatory, |j| j.omega, c.sel.omega, 1e-2);
+    let aggs = aggregate::aggregate(&derived::delta_storage_samples(ds));
+    let phi_of = |dphi: f64| {
+        let v: Vec<f64> = ds.of(JobKind::Packing).filter(|s| s.job().dphi == Some(dphi)).filter_map(|s| ds.phi(s.job().seed, dphi)).collect();
+        Stats::of(&v).mean
+    };
+    let mut p = Panel::new("", "⟨φ⟩", "γ").note(format!("ω t_{{0}} = {}", omega.map(fmt).unwrap_or_default()));
+    p.x_log = false;
+    p.map_label = format!("ΔG′ {STRESS}");
+    p.map = aggs
+        .iter()
+        .filter(|a| a.point.omega == omega && a.stats.n > 0)
+        .filter_map(|a| Some((phi_of(a.point.dphi?), a.point.gamma?, a.stats.mean)))
+        .collect();
+    let phi_j = Stats::of(&ds.usable(JobKind::Prepare).filter_map(|s| s.number("phi_j")).collect::<Vec<_>>()).mean;
+    if phi_j.is_finite() {
+        p.guides.push(Guide::Vertical { label: format!("⟨φ_{{J}}⟩ = {phi_j:.4}"), x: phi_j, style: Style::Solid });
+    }
+    let onsets: Vec<Point> = derived::onset_strains(ds, c.curves)
+        .into_iter()
+        .filter(|f| f.quantity == "g_qs")
+        .filter_map(|f| Some(Point { x: phi_of(f.point.dphi?), y: f.value, se: f.se, n: f.per_sample.n.max(1) }))
+        .filter(|p| p.x.is_finite())
+        .collect();
+    p.series.push(Series { label: "γ_{s} of G_{qs}".into(), points: onsets, marker: Marker::Open, shape: Shape::Circle, colour: Colour::Index(1) });
+    p.legend = true;
+    Figure::new("3", "Fig 3: the φ–γ map of ΔG′".into(), 1, 1, vec![p])
+}
+
+/// Figs 4 and 5: the four relaxation functions, f_G and f_E as insets of (a) and (b).
+#[allow(clippy::too_many_arguments)]
+fn relaxation(
+    c: &Context,
+    id: &'static str,
+    title: String,
+    note: String,
+    keep: &dyn Fn(&GridPoint) -> bool,
+    scale_e: fn(&GridPoint) -> f64,
+    scale_f: fn(&GridPoint) -> f64,
+    colour: fn(&GridPoint) -> Colour,
+    labels: [&str; 3],
+) -> Figure {
+    let series = |name: &str, scale: fn(&GridPoint) -> f64| curve_series(c.curves, name, keep, one, scale, colour, Marker::Filled);
+    let t = "t / t_{0}";
+    let inset = |name: &str, y: &str| Panel::new("", t, y).with(series(name, one)).reference_within("t^{−1/2}", -0.5, 1.0, f64::INFINITY);
+    Figure::new(
+        id,
+        title,
+        2,
+        2,
+        vec![
+            Panel::new("(a)", t, &format!("G(t) {STRESS}")).with(series("g_t", one)).note(note).inset(inset("f_g_t", "f_{G}(t)")),
+            Panel::new("(b)", t, labels[0]).with(series("energy_t", scale_e)).inset(inset("f_energy_t", "f_{E}(t)")),
+            Panel::new("(c)", t, labels[1]).with(series("force_t", scale_f)).reference("t^{−3/4}", -0.75, Style::Dashed),
+            Panel::new("(d)", t, labels[2]).with(series("dr_t", scale_f)).reference_within("t^{1/4}", 0.25, 1.0, f64::INFINITY),
+        ],
+    )
+}
+
+fn fig_4(c: &Context) -> Figure {
+    let gamma = c.ds.grid(JobKind::Step, |j| j.gamma).first().copied();
+    relaxation(
+        c,
+        "4",
+        format!("Fig 4: linear relaxation at γ={}", gamma.map(short).unwrap_or_default()),
+        format!("γ = {}", gamma.map(fmt).unwrap_or_default()),
+        &move |p: &GridPoint| p.protocol == "step" && p.gamma == gamma,
+        one,
+        one,
+        by_dphi,
+        ["E(t) [ε]", "F(t) [ε D_{S}^{−1}]", "δr(t) [D_{S}]"],
+    )
+    .coloured_by("δφ")
+}
+
+fn fig_5(c: &Context) -> Figure {
+    let dphi = c.pick(JobKind::Step, |j| j.dphi, c.sel.dphi, 1e-4);
+    relaxation(
+        c,
+        "5",
+        format!("Fig 5: relaxation at δφ={} for several γ", dphi.map(short).unwrap_or_default()),
+        format!("δφ = {}", dphi.map(fmt).unwrap_or_default()),
+        &move |p: &GridPoint| p.protocol == "step" && p.dphi == dphi,
+        |p| p.gamma.map(|g| 1.0 / (g * g)).unwrap_or(1.0),
+        |p| p.gamma.map(|g| 1.0 / g).unwrap_or(1.0),
+        by_gamma,
+        ["E(t)/γ^{2} [ε]", "F(t)/γ [ε D_{S}^{−1}]", "δr(t)/γ [D_{S}]"],
+    )
+    .coloured_by("γ")
+}
+
+fn fig_6(c: &Context) -> Figure {
+    let dphi = c.pick(JobKind::Step, |j| j.dphi, c.sel.dphi, 1e-4);
+    let fits = derived::step_exponents(c.ds, c.curves);
+    let series = |name: &str, lab: &str, marker, shape, colour| Series {
+        label: lab.into(),
+        points: {
+            let mut v: Vec<Point> = fits
+                .iter()
+                .filter(|f| f.parameter == name && f.point.dphi == dphi)
+                .filter_map(|f| {
+                    let (m, e, n) = if f.per_sample.n >= 2 { (f.per_sample.mean, f.per_sample.se, f.per_sample.n) } else { (f.value, f.se, 1) };
+                    Some(Point { x: f.point.gamma?, y: m, se: e, n })
+                })
+                .collect();
+            v.sort_by(|a, b| a.x.total_cmp(&b.x));
+            v
+        },
+        marker,
+        shape,
+        colour,
+    };
+    let mut p = Panel::new("", "γ", "β").linear_y().note(format!("δφ = {}", dphi.map(fmt).unwrap_or_default())).legend();
+    p.series = vec![
+        series("beta_e", "β_{E}", Marker::Filled, Shape::Circle, Colour::Index(1)),
+        series("beta_f", "β_{F}", Marker::Filled, Shape::Triangle, Colour::Index(0)),
+    ];
+    p.guides = vec![
+        Guide::Horizontal { label: "β_{E} = 1/2".into(), y: 0.5, style: Style::Solid },
+        Guide::Horizontal { label: "β_{F} = 3/4".into(), y: 0.75, style: Style::Solid },
+        Guide::Horizontal { label: "β_{E} = 0.84 (quench)".into(), y: 0.84, style: Style::Dotted },
+        Guide::Horizontal { label: "β_{F} = 0.92 (quench)".into(), y: 0.92, style: Style::Dotted },
+    ];
+    Figure::new("6", "Fig 6: β_E and β_F versus γ".into(), 1, 1, vec![p])
+}
+
+fn fig_7(c: &Context) -> Figure {
+    let dphi = c.pick(JobKind::Modes, |j| j.dphi, c.sel.dphi, 1e-4);
+    let keep = |p: &GridPoint| p.protocol == "modes" && p.dphi == dphi;
+    let inv_g2 = |p: &GridPoint| p.gamma.map(|g| 1.0 / (g * g)).unwrap_or(1.0);
+    let pair = |sim: &str, harm: &str, scale: &dyn Fn(&GridPoint) -> f64| {
+        let mut v = curve_series(c.curves, sim, keep, one, scale, by_gamma, Marker::Filled);
+        for s in curve_series(c.curves, harm, keep, one, scale, by_gamma, Marker::None) {
+            v.push(Series { label: format!("{}, harmonic", s.label), ..s });
+        }
+        v
+    };
+    let t = "t / t_{0}";
+    Figure::new(
+        "7",
+        format!("Fig 7: simulation vs harmonic approximation, δφ={}", dphi.map(short).unwrap_or_default()),
+        1,
+        2,
+        vec![
+            Panel::new("(a)", t, &format!("ΔG(t) {STRESS}"))
+                .with(pair("dg_simulated", "dg_harmonic", &one))
+                .note(format!("δφ = {}; dots: simulation, lines: harmonic", dphi.map(fmt).unwrap_or_default()))
+                .reference("t^{−1/2}", -0.5, Style::Dotted),
+            Panel::new("(b)", t, "ΔE(t)/γ^{2} [ε]").with(pair("de_simulated", "de_harmonic", &inv_g2)),
+        ],
+    )
+    .coloured_by("γ")
+}
+
+fn fig_a1a(c: &Context) -> Figure {
+    let gamma = c.ds.grid(JobKind::Oscillatory, |j| j.gamma).first().copied();
+    let osc: Vec<_> = c.ds.of(JobKind::Oscillatory).map(|s| s.job().clone()).filter(|j| j.gamma == gamma).collect();
+    let above = |q: &str| aggregate::aggregate(&aggregate::scalar_samples(&osc, q)).into_iter().filter(|a| positive_dphi(&a.point)).collect::<Vec<_>>();
+    let (g1, g2) = (above("storage_modulus"), above("loss_modulus"));
+    let style = |p: &GridPoint| (by_dphi(p), Shape::Circle);
+    let both = |x_of: &dyn Fn(&GridPoint) -> Option<f64>, scale: &dyn Fn(&GridPoint) -> f64| {
+        let mut v: Vec<Series> =
+            grouped(&g1, without_omega, x_of, scale, style, Marker::Filled).into_iter().map(|s| Series { label: format!("G′, {}", s.label), ..s }).collect();
+        v.extend(grouped(&g2, without_omega, x_of, scale, style, Marker::Open).into_iter().map(|s| Series { label: format!("G″, {}", s.label), ..s }));
+        v
+    };
+    let raw = both(&|p| p.omega, &one);
+    let scaled = both(&|p| Some(p.omega? / p.dphi?), &|p| p.dphi.map(|d| 1.0 / d.sqrt()).unwrap_or(f64::NAN));
+    let inset = Panel::new("", "ω t_{0}/δφ", "G*/δφ^{1/2}")
+        .with(scaled)
+        .reference("(ω/δφ)^{1/2}", 0.5, Style::Dashed)
+        .reference("ω/δφ", 1.0, Style::Solid);
+    Figure::new(
+        "a1a",
+        format!("Fig A1(a): G′(ω), G″(ω) at γ={}", gamma.map(short).unwrap_or_default()),
+        1,
+        1,
+        vec![Panel::new("(a)", "ω t_{0}", &format!("G′, G″ {STRESS}"))
+            .with(raw)
+            .note(format!("γ = {}", gamma.map(fmt).unwrap_or_default()))
+            .key(vec![(Shape::Circle, Marker::Filled, "G′".into()), (Shape::Circle, Marker::Open, "G″".into())])
+            .reference("ω^{1/2}", 0.5, Style::Dashed)
+            .inset(inset)],
+    )
+    .coloured_by("δφ")
+}
+
+fn fig_a1b(c: &Context) -> Figure {
+    let qs = |p: &GridPoint| p.protocol == "aqs" && positive_dphi(p);
+    let collapse = curve_series(c.curves, "g_qs", qs, |p| 1.0 / p.dphi.unwrap_or(1.0), |p| 1.0 / p.dphi.unwrap_or(1.0).sqrt(), by_dphi, Marker::Filled);
+    let raw = curve_series(c.curves, "g_qs", |p| p.protocol == "aqs", one, one, by_dphi, Marker::Filled);
+    Figure::new(
+        "a1b",
+        "Fig A1(b): quasi-static modulus G_qs(γ)".into(),
+        1,
+        1,
+        vec![Panel::new("(b)", "γ/δφ", &format!("G_{{qs}}/δφ^{{1/2}} {STRESS}"))
+            .with(collapse)
+            .reference_within("(γ/δφ)^{−1/2}", -0.5, 1.0, 30.0)
+            .inset(Panel::new("", "γ", "G_{qs}").with(raw))],
+    )
+    .coloured_by("δφ")
+}
+
+fn fig_a3(c: &Context) -> Figure {
+    let ds = c.ds;
+    // the (ω, γ) closest to the paper's 1e-2, 1e-2 among those with fitted samples
+    let fits = derived::jamming_offsets(ds);
+    let fitted = |f: &&derived::Fit| f.seed.is_some() && f.parameter == "phi0";
+    let omegas: Vec<f64> = fits.iter().filter(fitted).filter_map(|f| f.point.omega).collect();
+    let omega = c.sel.omega.or_else(|| closest(&omegas, 1e-2));
+    let gammas: Vec<f64> = fits.iter().filter(fitted).filter(|f| f.point.omega == omega).filter_map(|f| f.point.gamma).collect();
+    let gamma = c.sel.gamma.or_else(|| closest(&gammas, 1e-2));
+    let mut panel = Panel::new("", "φ − φ_{0}", &format!("G′, G″ {STRESS}"))
+        .note(format!("ω t_{{0}} = {}, γ = {}; G′ filled, G″ open", omega.map(fmt).unwrap_or_default(), gamma.map(fmt).unwrap_or_default()))
+        .legend();
+    for (quantity, name, beta, marker) in [("storage_modulus", "G′", 1.2, Marker::Filled), ("loss_modulus", "G″", 2.0, Marker::Open)] {
+        let mut series = Vec::new();
+        for (i, f) in fits.iter().filter(|f| f.quantity == quantity && f.parameter == "phi0" && f.point.omega == omega && f.point.gamma == gamma).enumerate() {
+            let Some(seed) = f.seed else { continue };
+            let mut points: Vec<Point> = ds
+                .usable(JobKind::Oscillatory)
+                .filter(|s| s.job().seed == seed && s.job().omega == omega && s.job().gamma == gamma)
+                .filter_map(|s| Some(Point { x: ds.phi(seed, s.job().dphi?)? - f.value, y: s.number(quantity)?, se: 0.0, n: 1 }))
+                .collect();
+            points.sort_by(|a, b| a.x.total_cmp(&b.x));
+            series.push(Series { label: format!("{name}, sample {seed}"), points, marker, shape: SHAPES[i % SHAPES.len()], colour: Colour::Index(i) });
+        }
+        let sub = Panel::new("", "", "").with(series).reference(&format!("(φ − φ_{{0}})^{{{beta}}}"), beta, Style::Dashed);
+        panel.series.extend(sub.series);
+        panel.guides.extend(sub.guides);
+    }
+    Figure::new("a3", "Fig A3: vanishing of the moduli at φ0".into(), 1, 1, vec![panel])
+}
+
+fn fig_b1(c: &Context) -> Figure {
+    let dphi = c.pick(JobKind::Modes, |j| j.dphi, c.sel.dphi, 1e-4);
+    let keep = |p: &GridPoint| p.protocol == "modes" && p.dphi == dphi;
+    Figure::new(
+        "b1",
+        format!("Fig B1: eigenvalue density at δφ={}", dphi.map(short).unwrap_or_default()),
+        1,
+        1,
+        vec![Panel::new("", "λ [ε D_{S}^{−2}]", "ρ(λ) [D_{S}^{2} ε^{−1}]")
+            .with(curve_series(c.curves, "rho_lambda", keep, one, one, by_gamma, Marker::Filled))
+            .note(format!("δφ = {}", dphi.map(fmt).unwrap_or_default()))
+            .reference_within("λ^{−1/2}", -0.5, 0.0, 1e-1)
+            .inset(Panel::new("", "Ω", "D(Ω)").with(curve_series(c.curves, "dos_omega", keep, one, one, by_gamma, Marker::Filled)))],
+    )
+    .coloured_by("γ")
+}
+
+fn fig_b2(c: &Context) -> Figure {
+    let dphi = c.pick(JobKind::Modes, |j| j.dphi, c.sel.dphi, 1e-4);
+    let keep = |p: &GridPoint| p.protocol == "modes" && p.dphi == dphi;
+    let inv = |p: &GridPoint| p.gamma.map(|g| 1.0 / g).unwrap_or(1.0);
+    let inv2 = |p: &GridPoint| p.gamma.map(|g| 1.0 / (g * g)).unwrap_or(1.0);
+    let lambda = "λ [ε D_{S}^{−2}]";
+    Figure::new(
+        "b2",
+        format!("Fig B2: mode weights at δφ={}", dphi.map(short).unwrap_or_default()),
+        1,
+        2,
+        vec![
+            Panel::new("(a)", lambda, "A(λ)/γ [ε]")
+                .with(curve_series(c.curves, "a_lambda", keep, one, inv, by_gamma, Marker::Filled))
+                .note(format!("δφ = {}", dphi.map(fmt).unwrap_or_default())),
+            Panel::new("(b)", lambda, "B(λ)/γ^{2} [D_{S}^{2}]")
+                .with(curve_series(c.curves, "b_lambda", keep, one, inv2, by_gamma, Marker::Filled))
+                .reference("λ^{−1}", -1.0, Style::Dashed),
+        ],
+    )
+    .coloured_by("γ")
+}
+
 /// `figure` of the campaign in `ds`, whose averaged curves are `curves` ([`derived::curves`],
 /// computed once by a caller that draws several figures).
 pub fn figure(id: &str, ds: &Dataset, curves: &[CurveAggregate], sel: Selection) -> Result<Figure, FigureError> {
-    let id = FIGURES.iter().find(|f| f.eq_ignore_ascii_case(id)).ok_or_else(|| FigureError::Unknown(id.to_string()))?;
-    let pick = |kind: JobKind, coordinate: fn(&crate::engine::store::JobRecord) -> Option<f64>, chosen: Option<f64>, paper: f64| {
-        chosen.or_else(|| closest(&ds.grid(kind, coordinate), paper))
-    };
-    let sqrt_w = |p: &GridPoint| p.omega.map(|w| 1.0 / w.sqrt()).unwrap_or(f64::NAN);
-    let (title, rows, columns, panels) = match *id {
-        "1" | "a2" => {
-            let (samples, name, sym) = if *id == "1" {
-                (derived::delta_storage_samples(ds), "ΔG'", "Fig 1")
-            } else {
-                (aggregate::scalar_samples(&ds.of(JobKind::Oscillatory).map(|s| s.job().clone()).collect::<Vec<_>>(), "loss_modulus"), "G''", "Fig A2")
-            };
-            let aggs = aggregate::aggregate(&samples);
-            let above: Vec<aggregate::Aggregate> = aggs.into_iter().filter(|a| positive_dphi(&a.point)).collect();
-            let raw = grouped(&above, without_gamma, |p| p.gamma, |_| 1.0, Marker::Filled);
-            let scaled = grouped(&above, without_gamma, |p| Some(p.gamma? / p.dphi?), sqrt_w, Marker::Filled);
-            (
-                format!("{sym}: {name}(ω, γ) above jamming"),
-                1,
-                2,
-                vec![
-                    Panel::new(&format!("(a) {name}(ω, γ)"), "γ", name).with(raw),
-                    Panel::new(&format!("(b) {name}/ω^½ vs γ/δφ"), "γ/δφ", &format!("{name}/ω^½")).with(scaled).reference_within(
-                        "∝ (γ/δφ)^-½",
-                        -0.5,
-                        1.0,
-                        f64::INFINITY,
-                    ),
-                ],
-            )
-        }
-        "2" => {
-            let dphi = pick(JobKind::Oscillatory, |j| j.dphi, sel.dphi, 1e-4).or_else(|| pick(JobKind::Step, |j| j.dphi, sel.dphi, 1e-4));
-            let omega = pick(JobKind::Oscillatory, |j| j.omega, sel.omega, 1e-2).unwrap_or(1e-2);
-            let at = |p: &GridPoint| p.dphi == dphi;
-            let normalised = |label: &str, mut pts: Vec<(f64, f64, f64)>, marker: Marker, colour: usize| {
-                pts.sort_by(|a, b| a.0.total_cmp(&b.0));
-                let first = pts.iter().find(|p| p.1 > 0.0).map(|p| p.1).unwrap_or(f64::NAN);
-                Series { label: label.into(), points: pts.into_iter().map(|(x, y, e)| (x, y / first, e / first)).collect(), marker, colour }
-            };
-            let sim: Vec<(f64, f64, f64)> = aggregate::aggregate(&derived::delta_storage_samples(ds))
-                .into_iter()
-                .filter(|a| at(&a.point) && a.point.omega == Some(omega) && a.stats.n > 0)
-                .filter_map(|a| Some((a.point.gamma?, a.stats.mean, a.stats.se)))
-                .collect();
-            let qs: Vec<(f64, f64, f64)> = curves
-                .iter()
-                .filter(|c| c.point.protocol == "aqs" && c.y_name == "g_qs" && at(&c.point))
-                .flat_map(|c| c.curve.x.iter().zip(&c.curve.stats).map(|(x, s)| (*x, s.mean, s.se)).collect::<Vec<_>>())
-                .collect();
-            let step_points = |value: &dyn Fn(&super::dataset::Sample) -> Option<f64>| -> Vec<(f64, f64, f64)> {
-                ds.grid(JobKind::Step, |j| j.gamma)
-                    .into_iter()
-                    .filter_map(|g| {
-                        let v: Vec<f64> = ds.usable(JobKind::Step).filter(|s| s.job().gamma == Some(g) && s.job().dphi == dphi).filter_map(value).collect();
-                        let st = Stats::of(&v);
-                        (st.n > 0).then_some((g, st.mean, st.se))
-                    })
-                    .collect()
-            };
-            let ft = step_points(&|s| derived::fourier_delta_modulus(s, omega).map(|v| v.0));
-            let g0 = step_points(&|s| s.number("g_0").or_else(|| s.series("g_t").first().copied()));
-            let onset = derived::onset_strains(ds, &curves).into_iter().find(|f| f.quantity == "g_qs" && f.point.dphi == dphi);
-            let mut p = Panel::new(
-                &format!("δφ={}, ω={}: moduli / their γ → 0 values", dphi.map(fmt).unwrap_or_default(), fmt(omega)),
-                "γ",
-                "normalised modulus",
-            )
-            .with(vec![
-                normalised("ΔG'_sim(ω, γ)", sim, Marker::Filled, 1),
-                normalised("G_qs(γ)", qs, Marker::Filled, 5),
-                normalised("ΔG'_FT(ω, γ)", ft, Marker::Open, 0),
-                normalised("G(t=0)", g0, Marker::None, 2),
-            ]);
-            if let Some(f) = onset {
-                p.guides.push(Guide::Vertical { label: format!("γ_s(G_qs)={}", fmt(f.value)), x: f.value, style: Style::Solid });
-            }
-            ("Fig 2: softening of the moduli".into(), 1, 1, vec![p])
-        }
-        "3" => {
-            let omega = pick(JobKind::Oscillatory, |j| j.omega, sel.omega, 1e-2);
-            let aggs = aggregate::aggregate(&derived::delta_storage_samples(ds));
-            let phi_of = |dphi: f64| {
-                let v: Vec<f64> = ds.of(JobKind::Packing).filter(|s| s.job().dphi == Some(dphi)).filter_map(|s| ds.phi(s.job().seed, dphi)).collect();
-                Stats::of(&v).mean
-            };
-            let mut p = Panel::new(&format!("ΔG'(ω={}, γ) over (⟨φ⟩, γ)", omega.map(fmt).unwrap_or_default()), "⟨φ⟩", "γ");
-            p.x_log = false;
-            p.map = aggs
-                .iter()
-                .filter(|a| a.point.omega == omega && a.stats.n > 0)
-                .filter_map(|a| Some((phi_of(a.point.dphi?), a.point.gamma?, a.stats.mean)))
-                .collect();
-            let phi_j = Stats::of(&ds.usable(JobKind::Prepare).filter_map(|s| s.number("phi_j")).collect::<Vec<_>>()).mean;
-            if phi_j.is_finite() {
-                p.guides.push(Guide::Vertical { label: format!("⟨φJ⟩={phi_j:.4}"), x: phi_j, style: Style::Solid });
-            }
-            let onsets: Vec<(f64, f64, f64)> = derived::onset_strains(ds, &curves)
-                .into_iter()
-                .filter(|f| f.quantity == "g_qs")
-                .filter_map(|f| Some((phi_of(f.point.dphi?), f.value, f.se)))
-                .filter(|p| p.0.is_finite())
-                .collect();
-            p.series.push(Series { label: "γ_s (G_qs)".into(), points: onsets, marker: Marker::Open, colour: 1 });
-            ("Fig 3: the φ–γ map of ΔG'".into(), 1, 1, vec![p])
-        }
-        "4" | "5" => {
-            let (keep, scale_e, scale_f, title): (Keep, Scale, Scale, String) = if *id == "4" {
-                let gamma = ds.grid(JobKind::Step, |j| j.gamma).first().copied();
-                (
-                    Box::new(move |p: &GridPoint| p.protocol == "step" && p.gamma == gamma),
-                    |_| 1.0,
-                    |_| 1.0,
-                    format!("Fig 4: linear relaxation at γ={}", gamma.map(fmt).unwrap_or_default()),
-                )
-            } else {
-                let dphi = pick(JobKind::Step, |j| j.dphi, sel.dphi, 1e-4);
-                (
-                    Box::new(move |p: &GridPoint| p.protocol == "step" && p.dphi == dphi),
-                    |p| p.gamma.map(|g| 1.0 / (g * g)).unwrap_or(1.0),
-                    |p| p.gamma.map(|g| 1.0 / g).unwrap_or(1.0),
-                    format!("Fig 5: relaxation at δφ={} for several γ", dphi.map(fmt).unwrap_or_default()),
-                )
-            };
-            let (e, f, r) = if *id == "4" { ("E(t)", "F(t)", "δr(t)") } else { ("E(t)/γ²", "F(t)/γ", "δr(t)/γ") };
-            (
-                title,
-                2,
-                3,
-                vec![
-                    Panel::new("(a) G(t)", "t", "G(t)").with(curve_series(&curves, "g_t", &keep, |_| 1.0, Marker::Filled)),
-                    Panel::new("(b) E(t)", "t", e).with(curve_series(&curves, "energy_t", &keep, scale_e, Marker::Filled)),
-                    Panel::new("(c) F(t)", "t", f).with(curve_series(&curves, "force_t", &keep, scale_f, Marker::Filled)).reference(
-                        "t^-¾",
-                        -0.75,
-                        Style::Dashed,
-                    ),
-                    Panel::new("(d) δr(t)", "t", r).with(curve_series(&curves, "dr_t", &keep, scale_f, Marker::Filled)).reference_within(
-                        "t^¼",
-                        0.25,
-                        1.0,
-                        f64::INFINITY,
-                    ),
-                    Panel::new("(a, inset) f_G(t)", "t", "f_G").with(curve_series(&curves, "f_g_t", &keep, |_| 1.0, Marker::Filled)).reference_within(
-                        "t^-½",
-                        -0.5,
-                        1.0,
-                        f64::INFINITY,
-                    ),
-                    Panel::new("(b, inset) f_E(t)", "t", "f_E").with(curve_series(&curves, "f_energy_t", &keep, |_| 1.0, Marker::Filled)).reference_within(
-                        "t^-½",
-                        -0.5,
-                        1.0,
-                        f64::INFINITY,
-                    ),
-                ],
-            )
-        }
-        "6" => {
-            let dphi = pick(JobKind::Step, |j| j.dphi, sel.dphi, 1e-4);
-            let fits = derived::step_exponents(ds, &curves);
-            let series = |name: &str, lab: &str, marker, colour| Series {
-                label: lab.into(),
-                points: {
-                    let mut v: Vec<(f64, f64, f64)> = fits
-                        .iter()
-                        .filter(|f| f.parameter == name && f.point.dphi == dphi)
-                        .filter_map(|f| {
-                            let (m, e) = if f.per_sample.n >= 2 { (f.per_sample.mean, f.per_sample.se) } else { (f.value, f.se) };
-                            Some((f.point.gamma?, m, e))
-                        })
-                        .collect();
-                    v.sort_by(|a, b| a.0.total_cmp(&b.0));
-                    v
-                },
-                marker,
-                colour,
-            };
-            let mut p = Panel::new(&format!("δφ={}: relaxation exponents", dphi.map(fmt).unwrap_or_default()), "γ", "β").linear_y();
-            p.series = vec![series("beta_e", "β_E", Marker::Filled, 1), series("beta_f", "β_F", Marker::Open, 0)];
-            p.guides = vec![
-                Guide::Horizontal { label: "β_E = ½ (linear)".into(), y: 0.5, style: Style::Solid },
-                Guide::Horizontal { label: "β_F = ¾ (linear)".into(), y: 0.75, style: Style::Solid },
-                Guide::Horizontal { label: "β_E = 0.84 (T = ∞ quench)".into(), y: 0.84, style: Style::Dotted },
-                Guide::Horizontal { label: "β_F = 0.92 (T = ∞ quench)".into(), y: 0.92, style: Style::Dotted },
-            ];
-            ("Fig 6: β_E and β_F versus γ".into(), 1, 1, vec![p])
-        }
-        "7" => {
-            let dphi = pick(JobKind::Modes, |j| j.dphi, sel.dphi, 1e-4);
-            let keep = |p: &GridPoint| p.protocol == "modes" && p.dphi == dphi;
-            let inv_g2 = |p: &GridPoint| p.gamma.map(|g| 1.0 / (g * g)).unwrap_or(1.0);
-            let pair = |sim: &str, harm: &str, scale: &dyn Fn(&GridPoint) -> f64| {
-                let mut v = curve_series(&curves, sim, keep, scale, Marker::Filled);
-                for s in curve_series(&curves, harm, keep, scale, Marker::None) {
-                    v.push(Series { label: format!("{} harmonic", s.label), ..s });
-                }
-                v
-            };
-            (
-                format!("Fig 7: simulation vs harmonic approximation, δφ={}", dphi.map(fmt).unwrap_or_default()),
-                1,
-                2,
-                vec![
-                    Panel::new("(a) ΔG(t)", "t", "ΔG(t)").with(pair("dg_simulated", "dg_harmonic", &|_| 1.0)).reference("t^-½", -0.5, Style::Dotted),
-                    Panel::new("(b) ΔE(t)/γ²", "t", "ΔE(t)/γ²").with(pair("de_simulated", "de_harmonic", &inv_g2)),
-                ],
-            )
-        }
-        "a1a" => {
-            let gamma = ds.grid(JobKind::Oscillatory, |j| j.gamma).first().copied();
-            let osc: Vec<_> = ds.of(JobKind::Oscillatory).map(|s| s.job().clone()).filter(|j| j.gamma == gamma).collect();
-            let g1 = aggregate::aggregate(&aggregate::scalar_samples(&osc, "storage_modulus"));
-            let g2 = aggregate::aggregate(&aggregate::scalar_samples(&osc, "loss_modulus"));
-            let (g1, g2): (Vec<_>, Vec<_>) = (
-                g1.into_iter().filter(|a| positive_dphi(&a.point)).collect(),
-                g2.into_iter().filter(|a| positive_dphi(&a.point)).collect(),
-            );
-            let both = |x_of: &dyn Fn(&GridPoint) -> Option<f64>, scale: &dyn Fn(&GridPoint) -> f64| {
-                let mut v: Vec<Series> = grouped(&g1, without_omega, x_of, scale, Marker::Filled)
-                    .into_iter()
-                    .map(|s| Series { label: format!("G' {}", s.label), ..s })
-                    .collect();
-                v.extend(grouped(&g2, without_omega, x_of, scale, Marker::Open).into_iter().map(|s| Series { label: format!("G'' {}", s.label), ..s }));
-                v
-            };
-            let raw = both(&|p| p.omega, &|_| 1.0);
-            let scaled = both(&|p| Some(p.omega? / p.dphi?), &|p| p.dphi.map(|d| 1.0 / d.sqrt()).unwrap_or(f64::NAN));
-            (
-                format!("Fig A1(a): G'(ω), G''(ω) at γ={}", gamma.map(fmt).unwrap_or_default()),
-                1,
-                2,
-                vec![
-                    Panel::new("(a) G'(ω) filled, G''(ω) open", "ω", "G', G''").with(raw).reference("ω^½", 0.5, Style::Dashed),
-                    Panel::new("(inset) G*/δφ^½ vs ω/δφ", "ω/δφ", "G*/δφ^½").with(scaled).reference("∝ (ω/δφ)^½", 0.5, Style::Dashed).reference(
-                        "∝ ω/δφ",
-                        1.0,
-                        Style::Solid,
-                    ),
-                ],
-            )
-        }
-        "a1b" => (
-            "Fig A1(b): quasi-static modulus G_qs(γ)".into(),
-            1,
-            2,
-            vec![
-                Panel::new("(b) G_qs/δφ^½ vs γ/δφ", "γ/δφ", "G_qs/δφ^½")
-                    .with(scaled_curve_series(
-                        &curves,
-                        "g_qs",
-                        |p| p.protocol == "aqs" && positive_dphi(p),
-                        |p| 1.0 / p.dphi.unwrap_or(1.0),
-                        |p| 1.0 / p.dphi.unwrap_or(1.0).sqrt(),
-                        Marker::Filled,
-                    ))
-                    .reference_within("∝ (γ/δφ)^-½", -0.5, 1.0, 30.0),
-                Panel::new("(inset) G_qs(γ)", "γ", "G_qs").with(curve_series(&curves, "g_qs", |p| p.protocol == "aqs", |_| 1.0, Marker::Filled)),
-            ],
-        ),
-        "a3" => {
-            // the (ω, γ) closest to the paper's 1e-2, 1e-2 among those with fitted samples
-            let fits = derived::jamming_offsets(ds);
-            let fitted = |f: &&derived::Fit| f.seed.is_some() && f.parameter == "phi0";
-            let omegas: Vec<f64> = fits.iter().filter(fitted).filter_map(|f| f.point.omega).collect();
-            let omega = sel.omega.or_else(|| closest(&omegas, 1e-2));
-            let gammas: Vec<f64> = fits.iter().filter(fitted).filter(|f| f.point.omega == omega).filter_map(|f| f.point.gamma).collect();
-            let gamma = sel.gamma.or_else(|| closest(&gammas, 1e-2));
-            let mut panels = Vec::new();
-            for (quantity, name, beta) in [("storage_modulus", "G'", 1.2), ("loss_modulus", "G''", 2.0)] {
-                let mut series = Vec::new();
-                for (i, f) in fits.iter().filter(|f| f.quantity == quantity && f.parameter == "phi0" && f.point.omega == omega && f.point.gamma == gamma).enumerate() {
-                    let Some(seed) = f.seed else { continue };
-                    let points: Vec<(f64, f64, f64)> = ds
-                        .usable(JobKind::Oscillatory)
-                        .filter(|s| s.job().seed == seed && s.job().omega == omega && s.job().gamma == gamma)
-                        .filter_map(|s| Some((ds.phi(seed, s.job().dphi?)? - f.value, s.number(quantity)?, 0.0)))
-                        .collect();
-                    series.push(Series { label: format!("seed {seed}"), points, marker: if quantity == "storage_modulus" { Marker::Filled } else { Marker::Open }, colour: i });
-                }
-                panels.push(
-                    Panel::new(&format!("{name}(ω={}, γ={})", omega.map(fmt).unwrap_or_default(), gamma.map(fmt).unwrap_or_default()), "φ − φ0", name)
-                        .with(series)
-                        .reference(&format!("(φ − φ0)^{beta}"), beta, Style::Dashed),
-                );
-            }
-            ("Fig A3: vanishing of the moduli at φ0".into(), 1, 2, panels)
-        }
-        "b1" | "b2" => {
-            let dphi = pick(JobKind::Modes, |j| j.dphi, sel.dphi, 1e-4);
-            let keep = |p: &GridPoint| p.protocol == "modes" && p.dphi == dphi;
-            let at = format!("δφ={}", dphi.map(fmt).unwrap_or_default());
-            if *id == "b1" {
-                (
-                    format!("Fig B1: eigenvalue density at {at}"),
-                    1,
-                    2,
-                    vec![
-                        Panel::new("ρ(λ)", "λ", "ρ(λ)").with(curve_series(&curves, "rho_lambda", keep, |_| 1.0, Marker::Filled)).reference_within(
-                            "λ^-½",
-                            -0.5,
-                            0.0,
-                            1e-1,
-                        ),
-                        Panel::new("(inset) D(Ω)", "Ω", "D(Ω)").with(curve_series(&curves, "dos_omega", keep, |_| 1.0, Marker::Filled)),
-                    ],
-                )
-            } else {
-                let inv = |p: &GridPoint| p.gamma.map(|g| 1.0 / g).unwrap_or(1.0);
-                let inv2 = |p: &GridPoint| p.gamma.map(|g| 1.0 / (g * g)).unwrap_or(1.0);
-                (
-                    format!("Fig B2: mode weights at {at}"),
-                    1,
-                    2,
-                    vec![
-                        Panel::new("(a) A(λ)/γ", "λ", "A(λ)/γ").with(curve_series(&curves, "a_lambda", keep, inv, Marker::Filled)),
-                        Panel::new("(b) B(λ)/γ²", "λ", "B(λ)/γ²").with(curve_series(&curves, "b_lambda", keep, inv2, Marker::Filled)).reference(
-                            "λ^-1",
-                            -1.0,
-                            Style::Dashed,
-                        ),
-                    ],
-                )
-            }
-        }
-        _ => unreachable!("FIGURES lists every id"),
-    };
-    Ok(Figure { id, title, rows, columns, panels })
+    let (_, build) = TABLE.iter().find(|(f, _)| f.eq_ignore_ascii_case(id)).ok_or_else(|| FigureError::Unknown(id.to_string()))?;
+    Ok(build(&Context { ds, curves, sel }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_table_lists_every_figure_in_order() {
+        assert_eq!(TABLE.map(|(id, _)| id), FIGURES);
+    }
+
+    #[test]
+    fn values_are_written_as_powers_of_ten() {
+        assert_eq!(fmt(1e-4), "10^{−4}");
+        assert_eq!(fmt(3e-3), "3×10^{−3}");
+        assert_eq!(fmt(1.0), "1");
+        assert_eq!(fmt(-1e-3), "−10^{−3}");
+        assert_eq!(plain("G_{qs}/δφ^{1/2}"), "G_qs/δφ^1/2");
+    }
+
+    #[test]
+    fn csv_holds_every_point_with_its_standard_error_and_count() {
+        let s = |label: &str, pts: Vec<Point>| Series { label: label.into(), points: pts, marker: Marker::Filled, shape: Shape::Circle, colour: Colour::Black };
+        let inset = Panel::new("", "x", "y").with(vec![s("f", vec![Point { x: 2.0, y: 0.5, se: 0.0, n: 1 }])]);
+        let p = Panel::new("(a)", "x", "y").with(vec![s("G_{qs}, δφ = 10^{−3}", vec![Point { x: 1.0, y: 0.25, se: 0.125, n: 3 }])]).inset(inset);
+        let f = Figure::new("1", "t".into(), 1, 1, vec![p]);
+        assert_eq!(f.csv(), "panel,series,x,y,se,n\n(a),\"G_qs, δφ = 10^−3\",1e0,2.5e-1,1.25e-1,3\n(a) inset,f,2e0,5e-1,0e0,1\n");
+        assert_eq!(f.markers(), 2);
+    }
+
+    #[test]
+    fn a_reference_touches_the_median_point() {
+        let pts = (1..=5).map(|i| Point { x: i as f64, y: (i * i) as f64, se: 0.0, n: 1 }).collect();
+        let s = Series { label: String::new(), points: pts, marker: Marker::Filled, shape: Shape::Circle, colour: Colour::Black };
+        let r = anchored(&[s], 1.0, |_| true).unwrap();
+        // through (3, 9) with slope 1: y = 3x from x = 1 to 5
+        assert_eq!(r, vec![(1.0, 3.0), (5.0, 15.0)]);
+    }
 }

@@ -1,4 +1,4 @@
-//! The validation table (issue 9): the paper's findings measured on a campaign, each row the
+//! The validation table: the paper's findings measured on a campaign, each row the
 //! quantity, the paper's or the literature's value with its source, ours ± one standard error,
 //! the criterion and whether it holds. The criteria are fixed here, before any run, and are
 //! not tuned to the results:

@@ -1,5 +1,5 @@
 //! `jamrheo modes PACKING [--step STEP_RESULT] [--omega LIST] --out FILE [--json]`: the
-//! vibrational analysis of issue 6 (Appendix B of the paper).
+//! vibrational analysis of the paper's Appendix B.
 //!
 //! Without `--step` the packing itself is analysed. With `--step` (a step-strain result file,
 //! kind `"step"`) the analysed configuration is the step's `relaxed` one, `r_eq` (the packing

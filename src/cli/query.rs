@@ -1,5 +1,5 @@
 //! `jamrheo query moduli|curves|fits --campaign C [--protocol P] [--where dphi=1e-4,…]
-//! --format table|csv|json` (issue 8): aggregated scalars, averaged curves and every fit, from
+//! --format table|csv|json`: aggregated scalars, averaged curves and every fit, from
 //! the store query `campaign_jobs` (constant SQL, bound parameters) and the result files,
 //! through `analysis::aggregate` and `analysis::derived`.
 

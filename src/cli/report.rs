@@ -1,7 +1,9 @@
-//! `jamrheo report --campaign C --out DIR` (issue 8): one self-contained HTML page,
-//! `DIR/report.html`, that opens offline: campaign status, every figure of `jamrheo plot`
-//! as inline SVG, the moduli and fits tables, convergence warnings (jobs excluded as failed
-//! or not stationary), and provenance (the campaign file, its TOML, the build).
+//! `jamrheo report --campaign C --out DIR`: one self-contained HTML page, `DIR/report.html`,
+//! that opens offline: campaign status, every figure of `jamrheo plot` as inline SVG, the
+//! moduli and fits tables, convergence warnings (jobs excluded as failed or not stationary),
+//! and provenance (the campaign file, its TOML, the build). Beside the page, each figure's
+//! plotted numbers: `DIR/fig-ID.csv` (panel, series, x, y, standard error, samples), linked
+//! from its caption.
 
 use super::db::{self, DbArgs};
 use super::plot;
@@ -113,9 +115,12 @@ pub fn run(a: &ReportArgs) -> Result<()> {
         let figure = figures::figure(f, &ds, &curves, Selection::default())?;
         let (svg, n) = plot::svg(&figure)?;
         let svg = svg.find("<svg").map(|i| &svg[i..]).unwrap_or(&svg);
+        let csv = format!("fig-{f}.csv");
+        std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+        plot::write(&a.out.join(&csv), figure.csv().as_bytes())?;
         let _ = writeln!(
             h,
-            "<figure id=\"figure-{f}\">{svg}<figcaption>{} ({n} data points, ± one standard error)</figcaption></figure>",
+            "<figure id=\"figure-{f}\">{svg}<figcaption>{} ({n} data points, ± one standard error; <a href=\"{csv}\">plotted numbers</a>)</figcaption></figure>",
             esc(&figure.title)
         );
     }

@@ -1,4 +1,4 @@
-//! `jamrheo validate FILE [--out DIR]` (issue 9): runs (or resumes) the validation campaign,
+//! `jamrheo validate FILE [--out DIR]`: runs (or resumes) the validation campaign,
 //! then regenerates `DIR/VALIDATION.md` — the table of `analysis::validation`, every figure
 //! (as `DIR/validation/fig-ID.svg`), the campaign's size and cost — and appends
 //! `DIR/validation-notes.md` (the hand-written discussion of the rows that disagree) verbatim.

@@ -138,7 +138,7 @@ impl $store {
         }
     }
 
-    /// Every job of `campaign` matching `filter`, with its state and scalars (issue 8). The SQL
+    /// Every job of `campaign` matching `filter`, with its state and scalars. The SQL
     /// is constant; the campaign and every filter value are bound parameters.
     pub async fn campaign_jobs(&self, campaign: &str, filter: &JobFilter) -> Result<Vec<JobRecord>, StoreError> {
         self.campaign_exists(campaign).await?;

@@ -225,7 +225,7 @@ pub fn now_ms() -> i64 {
         .unwrap_or(0)
 }
 
-/// One job of a campaign with its state and scalar results (the aggregation query, issue 8).
+/// One job of a campaign with its state and scalar results (the aggregation query).
 #[derive(Clone, Debug)]
 pub struct JobRecord {
     pub kind: JobKind,
