@@ -184,10 +184,11 @@ fn every_figure_contains_its_data_points() {
     let table = std::fs::read_to_string(&csv).unwrap();
     let mut lines = table.lines();
     assert_eq!(lines.next(), Some("panel,series,x,y,se,n"));
-    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    // the last four fields are numbers (a quoted series label may hold commas)
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.rsplitn(5, ',').collect()).collect();
     assert!(rows.len() >= counts["5"], "{} rows for {} markers", rows.len(), counts["5"]);
-    assert!(rows.iter().all(|r| r.len() == 6 && r[5].parse::<usize>().unwrap() <= 2), "n ≤ 2 seeds");
-    assert!(rows.iter().any(|r| r[0] == "(a) inset"), "the inset's numbers are there");
+    assert!(rows.iter().all(|r| r.len() == 5 && r[0].parse::<usize>().unwrap() <= 2 && r[3].parse::<f64>().is_ok()), "n ≤ 2 seeds");
+    assert!(rows.iter().any(|r| r[4].starts_with("(a) inset,")), "the inset's numbers are there");
     // bad figure names and output types are one-line errors
     let o = jamrheo(&["plot", "99", "--campaign", "aggregation", "--out", "x.svg"], &campaign().db);
     assert_eq!(o.status.code(), Some(1));
