@@ -288,7 +288,7 @@ pub fn now_ms() -> i64 {
     host_clock_ms() + offset
 }
 
-/// One job of a campaign with its state and scalar results (the aggregation query, issue 8).
+/// One job of a campaign with its state and scalar results (the aggregation query).
 #[derive(Clone, Debug)]
 pub struct JobRecord {
     pub kind: JobKind,
