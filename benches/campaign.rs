@@ -49,9 +49,9 @@ fn jamrheo(dir: &Path, args: &[&str]) -> std::process::Output {
     o
 }
 
-/// Σ wall_seconds of the succeeded jobs of `campaign` (from `jamrheo status --json`).
+/// Σ wall_seconds of the succeeded jobs of `campaign` (from `jamrheo status --format json`).
 fn job_seconds(dir: &Path, campaign: &str) -> (f64, i64) {
-    let o = jamrheo(dir, &["status", "--campaign", campaign, "--json"]);
+    let o = jamrheo(dir, &["status", "--campaign", campaign, "--format", "json"]);
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("status JSON");
     let mut total = 0.0;
     let mut n = 0;

@@ -3,7 +3,7 @@
 
 mod cli;
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, Parser, Subcommand};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -11,6 +11,8 @@ use std::process::ExitCode;
 #[derive(Parser)]
 #[command(name = "jamrheo", version, long_version = jamrheo::io::results::long_version(), about)]
 struct Args {
+    #[command(flatten)]
+    global: cli::style::GlobalArgs,
     #[command(subcommand)]
     command: Command,
 }
@@ -21,9 +23,8 @@ enum Command {
     Inspect {
         /// Packing file (HDF5, docs/packing-format.md).
         file: PathBuf,
-        /// Print JSON instead of a table.
-        #[arg(long)]
-        json: bool,
+        #[command(flatten)]
+        output: cli::style::FormatArgs,
     },
     /// Minimise a packing with FIRE and write the minimum.
     #[command(allow_negative_numbers = true)]
@@ -33,15 +34,14 @@ enum Command {
     Aqs {
         /// Input packing file.
         packing: PathBuf,
-        /// Largest strain, in (0, 10].
-        #[arg(long, default_value_t = 0.1)]
-        gamma_max: f64,
+        /// Largest strain γ, in (0, 10].
+        #[arg(long, alias = "gamma-max", default_value_t = 0.1)]
+        strain_max: f64,
         /// Result file (HDF5).
-        #[arg(long)]
+        #[arg(short, long)]
         out: PathBuf,
-        /// Print a JSON summary.
-        #[arg(long)]
-        json: bool,
+        #[command(flatten)]
+        output: cli::style::FormatArgs,
     },
     /// Step-strain relaxation G(t), E(t), F(t), δr(t) of a packing (overdamped Euler).
     #[command(allow_negative_numbers = true)]
@@ -49,8 +49,8 @@ enum Command {
         /// Input packing file.
         packing: PathBuf,
         /// Step strain γ, 0 < |γ| ≤ 10.
-        #[arg(long)]
-        gamma: f64,
+        #[arg(long, alias = "gamma")]
+        strain: f64,
         /// Longest time simulated (units t0), ≥ dt.
         #[arg(long)]
         t_max: Option<f64>,
@@ -58,22 +58,22 @@ enum Command {
         #[arg(long)]
         dt: Option<f64>,
         /// Result file (HDF5).
-        #[arg(long)]
+        #[arg(short, long)]
         out: PathBuf,
-        /// Print a JSON summary.
-        #[arg(long)]
-        json: bool,
+        #[command(flatten)]
+        output: cli::style::FormatArgs,
     },
     /// Train jammed packings (section II): find φJ for one seed, write packings at φJ + δφ.
     #[command(allow_negative_numbers = true)]
     Prepare(cli::prepare::Options),
     /// Oscillatory shear γ0 sin(ωt) to the stationary state (section III): G', G'', harmonics.
-    #[command(allow_negative_numbers = true)]
-    Oscillate(cli::oscillate::Options),
+    #[command(allow_negative_numbers = true, alias = "oscillate")]
+    Oscillatory(cli::oscillatory::Options),
     /// Vibrational analysis (Appendix B): Hessian modes, ρ(λ), D(Ω), G_aff, G_qs, G*(ω); with
     /// --step, A(λ), B(λ) and the harmonic ΔG(t), ΔE(t) of a step strain.
     Modes(cli::modes::Options),
-    /// Validate a campaign file and add its new jobs to the database.
+    /// Validate a campaign file and add its new jobs to the database (JSON: {"campaign", "jobs",
+    /// "new_jobs"}).
     Submit {
         /// Campaign file (TOML, version = 1; see campaigns/).
         file: PathBuf,
@@ -81,14 +81,13 @@ enum Command {
         db: cli::db::DbArgs,
         #[command(flatten)]
         memory: cli::submit::MemoryArgs,
-        /// Print JSON {"campaign", "jobs", "new_jobs"}.
-        #[arg(long)]
-        json: bool,
+        #[command(flatten)]
+        output: cli::style::FormatArgs,
         /// Print the plan (`jamrheo plan`) and write nothing.
         #[arg(long)]
         dry_run: bool,
-        /// With --dry-run: kernel threads of the wall-time estimate.
-        #[arg(long, requires = "dry_run")]
+        /// With --dry-run: kernel threads of the wall-time estimate (default: all cores).
+        #[arg(short = 'j', long, requires = "dry_run")]
         threads: Option<usize>,
     },
     /// What a campaign would cost, writing nothing: jobs per protocol (done, shared, new),
@@ -101,16 +100,15 @@ enum Command {
     Find(cli::find::FindArgs),
     /// Run jobs from the database until none remain (SIGINT/SIGTERM: checkpoint and exit 0).
     Work(cli::work::WorkArgs),
-    /// Counts per state and protocol, throughput, ETA, failures.
+    /// Counts per state and protocol, throughput, ETA, failures (JSON: {"states", "kinds", …}).
     Status {
         #[command(flatten)]
         db: cli::db::DbArgs,
         /// Only the jobs of this campaign.
         #[arg(long)]
         campaign: Option<String>,
-        /// Print JSON {"states": {...}, "kinds": {...}, ...}.
-        #[arg(long)]
-        json: bool,
+        #[command(flatten)]
+        output: cli::style::FormatArgs,
     },
     /// Requeue expired leases and retryable failures.
     Resume {
@@ -165,28 +163,32 @@ enum Command {
         #[command(flatten)]
         memory: cli::submit::MemoryArgs,
     },
+    /// Print a shell's completion script (e.g. `jamrheo completions bash > ~/.local/share/bash-completion/completions/jamrheo`).
+    Completions(cli::manual::CompletionsArgs),
+    /// Print the man page (roff), or write one page per command into a directory with -o.
+    Man(cli::manual::ManArgs),
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
     match args.command {
-        Command::Inspect { file, json } => cli::inspect::run(&file, json),
+        Command::Inspect { file, output } => cli::inspect::run(&file, output.get()),
         Command::Minimize(o) => cli::minimize::run(&o),
-        Command::Aqs { packing, gamma_max, out, json } => cli::aqs::run(&packing, gamma_max, &out, json),
-        Command::Step { packing, gamma, t_max, dt, out, json } => {
-            cli::step::run(&packing, gamma, t_max, dt, &out, json)
+        Command::Aqs { packing, strain_max, out, output } => cli::aqs::run(&packing, strain_max, &out, output.get()),
+        Command::Step { packing, strain, t_max, dt, out, output } => {
+            cli::step::run(&packing, strain, t_max, dt, &out, output.get())
         }
         Command::Prepare(o) => cli::prepare::run(&o),
-        Command::Oscillate(o) => cli::oscillate::run(&o),
+        Command::Oscillatory(o) => cli::oscillatory::run(&o),
         Command::Modes(o) => cli::modes::run(&o),
-        Command::Submit { file, db, json, dry_run: true, threads, .. } => {
-            cli::plan::run(&cli::plan::PlanArgs { file, db, threads, json })
+        Command::Submit { file, db, output, dry_run: true, threads, .. } => {
+            cli::plan::run(&cli::plan::PlanArgs { file, db, threads, output })
         }
-        Command::Submit { file, db, memory, json, .. } => cli::submit::run(&file, &db, &memory, json),
+        Command::Submit { file, db, memory, output, .. } => cli::submit::run(&file, &db, &memory, output.get()),
         Command::Plan(a) => cli::plan::run(&a),
         Command::Export(a) => cli::export::run(&a),
         Command::Find(a) => cli::find::run(&a),
         Command::Work(a) => cli::work::run(&a),
-        Command::Status { db, campaign, json } => cli::status::run(&db, campaign.as_deref(), json),
+        Command::Status { db, campaign, output } => cli::status::run(&db, campaign.as_deref(), output.get()),
         Command::Resume { db, max_crashes } => cli::resume::run(&db, max_crashes),
         Command::Cancel { db, campaign, all } => cli::cancel::run(&db, campaign.as_deref(), all),
         Command::Retry { db, failed, campaign } => cli::retry::run(&db, failed, campaign.as_deref()),
@@ -197,6 +199,8 @@ fn run(args: Args) -> anyhow::Result<()> {
         Command::Validate(a) => cli::validate::run(&a),
         Command::Slurm(c) => cli::slurm::run(&c),
         Command::Shard(c) => cli::shard::run(&c),
+        Command::Completions(a) => cli::manual::completions(Args::command(), &a),
+        Command::Man(a) => cli::manual::man(Args::command(), &a),
     }
 }
 
@@ -215,6 +219,7 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
+    args.global.apply();
     match run(args) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

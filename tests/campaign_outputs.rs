@@ -87,8 +87,8 @@ fn plan_run_provenance_find_and_export_of_a_small_campaign() {
     std::fs::write(d.join("outputs.toml"), CAMPAIGN).unwrap();
 
     // plan and submit --dry-run write nothing, not even the database
-    let plan = plan_json(d, &["plan", "outputs.toml", "--db", "j.db", "--threads", "1", "--json"]);
-    let dry = plan_json(d, &["submit", "outputs.toml", "--db", "j.db", "--dry-run", "--threads", "1", "--json"]);
+    let plan = plan_json(d, &["plan", "outputs.toml", "--db", "j.db", "--threads", "1", "--format", "json"]);
+    let dry = plan_json(d, &["submit", "outputs.toml", "--db", "j.db", "--dry-run", "--threads", "1", "--format", "json"]);
     assert_eq!(entries(d), BTreeSet::from(["outputs.toml".to_string()]), "nothing written");
     assert_eq!(plan["total"]["jobs"], dry["total"]["jobs"]);
     // per seed: prepare, packing, aqs, step, modes
@@ -121,7 +121,7 @@ fn plan_run_provenance_find_and_export_of_a_small_campaign() {
     // untouched; coefficients fitted where a protocol has enough jobs (none has 3 here)
     let before = std::fs::read(d.join("j.db")).unwrap();
     let listing = entries(d);
-    let again = plan_json(d, &["plan", "outputs.toml", "--db", "j.db", "--json"]);
+    let again = plan_json(d, &["plan", "outputs.toml", "--db", "j.db", "--format", "json"]);
     assert_eq!(again["total"]["done"], 10);
     assert_eq!(again["total"]["to_run"], 0);
     assert_eq!(again["total"]["cpu_seconds"], 0.0);

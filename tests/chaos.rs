@@ -214,7 +214,7 @@ fn the_chaos_soak_loses_and_doubles_nothing_and_every_worker_exits_on_its_own(b:
                 let (file, url, data) = (large_campaign(dir.path()), db.url.clone(), db.data.clone());
                 large = Some(std::thread::spawn(move || {
                     let db = Db { url, data };
-                    let o = cmd(&db, &["submit", "--json"]).arg(&file).output().unwrap();
+                    let o = cmd(&db, &["submit", "--format", "json"]).arg(&file).output().unwrap();
                     assert!(o.status.success(), "large submit: {}", String::from_utf8_lossy(&o.stderr));
                     let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
                     let o = cmd(&db, &["cancel", "--campaign", "large"]).output().unwrap();

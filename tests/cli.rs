@@ -49,7 +49,7 @@ fn make_random_packing(dir: &Path) -> std::path::PathBuf {
 fn inspect_prints_exactly_the_documented_json_keys() {
     let dir = tempfile::tempdir().unwrap();
     let input = make_random_packing(dir.path());
-    let o = jamrheo(&["inspect", input.to_str().unwrap(), "--json"]);
+    let o = jamrheo(&["inspect", input.to_str().unwrap(), "--format", "json"]);
     assert!(o.status.success());
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let mut keys: Vec<&str> = v.as_object().unwrap().keys().map(|s| s.as_str()).collect();
@@ -76,14 +76,14 @@ fn minimize_writes_a_force_balanced_shear_stabilised_packing() {
         "--out",
         out.to_str().unwrap(),
         "--shear-stabilize",
-        "--json",
+        "--format", "json",
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert!(v["mean_force"].as_f64().unwrap() < 1e-14);
     assert!(v["shear_stress"].as_f64().unwrap().abs() < 1e-13);
     // inspect recomputes the same numbers from the written file
-    let i = jamrheo(&["inspect", out.to_str().unwrap(), "--json"]);
+    let i = jamrheo(&["inspect", out.to_str().unwrap(), "--format", "json"]);
     let w: serde_json::Value = serde_json::from_slice(&i.stdout).unwrap();
     assert_eq!(v["energy_per_particle"], w["energy_per_particle"]);
     assert_eq!(v["shear_strain"], w["shear_strain"]);
@@ -107,7 +107,7 @@ fn minimize_of_the_benchmark_start_converges() {
     };
     jamrheo::io::write_packing(&input, &packing).unwrap();
     let out = dir.path().join("start-min.h5");
-    let o = jamrheo(&["minimize", input.to_str().unwrap(), "--out", out.to_str().unwrap(), "--json"]);
+    let o = jamrheo(&["minimize", input.to_str().unwrap(), "--out", out.to_str().unwrap(), "--format", "json"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["n"], 1156);
@@ -178,7 +178,8 @@ fn prepare_killed_with_sigkill_resumes_to_a_bitwise_identical_result() {
             out.display().to_string(),
             "--checkpoint-interval".into(),
             "0.05".into(),
-            "--json".into(),
+            "--format".into(),
+            "json".into(),
         ]
     };
     // interrupted run: kill -9 twice once checkpoints exist, then let it finish
@@ -236,7 +237,7 @@ fn aqs_and_step_write_result_files_and_json_summaries() {
     let packing = make_jammed_packing(dir.path());
     let p = packing.to_str().unwrap();
     let aqs_out = dir.path().join("aqs.h5");
-    let o = jamrheo(&["aqs", p, "--gamma-max", "2e-3", "--out", aqs_out.to_str().unwrap(), "--json"]);
+    let o = jamrheo(&["aqs", p, "--strain-max", "2e-3", "--out", aqs_out.to_str().unwrap(), "--format", "json"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let strain = v["strain"].as_array().unwrap();
@@ -251,7 +252,7 @@ fn aqs_and_step_write_result_files_and_json_summaries() {
     assert!(record.configurations.contains_key("final"));
 
     let step_out = dir.path().join("step.h5");
-    let o = jamrheo(&["step", p, "--gamma", "1e-6", "--out", step_out.to_str().unwrap(), "--json"]);
+    let o = jamrheo(&["step", p, "--strain", "1e-6", "--out", step_out.to_str().unwrap(), "--format", "json"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     for key in ["gamma", "g0", "g_inf", "time", "g_t", "energy_t", "force_t", "dr_t", "beta_g", "beta_e", "beta_f", "beta_dr"] {
@@ -268,13 +269,102 @@ fn aqs_and_step_write_result_files_and_json_summaries() {
 
     let bad = dir.path().join("bad.h5");
     for args in [
-        vec!["step", p, "--gamma", "0", "--out", bad.to_str().unwrap()],
-        vec!["step", p, "--gamma", "1e-6", "--dt", "2", "--out", bad.to_str().unwrap()],
-        vec!["aqs", p, "--gamma-max", "-1", "--out", bad.to_str().unwrap()],
+        vec!["step", p, "--strain", "0", "--out", bad.to_str().unwrap()],
+        vec!["step", p, "--strain", "1e-6", "--dt", "2", "--out", bad.to_str().unwrap()],
+        vec!["aqs", p, "--strain-max", "-1", "--out", bad.to_str().unwrap()],
     ] {
         let o = jamrheo(&args);
         assert_eq!(o.status.code(), Some(1));
         assert!(stderr_line(&o).contains("--"));
         assert!(!bad.exists());
     }
+}
+
+#[test]
+fn completions_and_man_pages_come_from_the_command_line_itself() {
+    for shell in ["bash", "zsh", "fish"] {
+        let o = jamrheo(&["completions", shell]);
+        assert!(o.status.success(), "{shell}: {}", String::from_utf8_lossy(&o.stderr));
+        let script = String::from_utf8(o.stdout).unwrap();
+        assert!(script.contains("jamrheo") && script.contains("oscillatory") && script.contains("amplitude"), "{shell}: {script}");
+    }
+    let o = jamrheo(&["man"]);
+    assert!(o.status.success());
+    let page = String::from_utf8(o.stdout).unwrap();
+    assert!(page.contains(".TH jamrheo 1") && page.contains("oscillatory"), "{page}");
+
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path().join("man1");
+    let o = jamrheo(&["man", "-o", d.to_str().unwrap()]);
+    assert!(o.status.success());
+    assert_eq!(String::from_utf8_lossy(&o.stderr).trim(), format!("man pages → {}", d.display()));
+    for page in ["jamrheo.1", "jamrheo-oscillatory.1", "jamrheo-shard-split.1"] {
+        let text = std::fs::read_to_string(d.join(page)).unwrap();
+        assert!(text.contains(".TH"), "{page}");
+    }
+    // --quiet drops the information line
+    let o = jamrheo(&["man", "-q", "-o", d.to_str().unwrap()]);
+    assert!(o.status.success() && o.stderr.is_empty());
+}
+
+#[test]
+fn json_is_the_alias_of_format_json_and_csv_is_a_long_table() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = make_random_packing(dir.path());
+    let p = input.to_str().unwrap();
+    let json = jamrheo(&["inspect", p, "--format", "json"]);
+    assert!(json.status.success());
+    assert_eq!(jamrheo(&["inspect", p, "--json"]).stdout, json.stdout);
+    let v: serde_json::Value = serde_json::from_slice(&json.stdout).unwrap();
+    let csv = String::from_utf8(jamrheo(&["inspect", p, "--format", "csv"]).stdout).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(lines[0], "field,index,value");
+    assert_eq!(lines.len(), 1 + v.as_object().unwrap().len());
+    assert!(lines.contains(&"n,,96"), "{csv}");
+    assert!(lines.contains(&format!("n_rattlers,,{}", v["n_rattlers"]).as_str()), "{csv}");
+    let o = jamrheo(&["inspect", p, "--json", "--format", "csv"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr_line(&o).contains("--json"));
+}
+
+#[test]
+fn old_flag_names_still_parse_and_errors_name_the_new_ones() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.h5");
+    let b = bad.to_str().unwrap();
+    for (args, flag) in [
+        (vec!["oscillate", "none.h5", "--omega", "0.1", "--gamma", "20", "--out", b], "--amplitude = 20"),
+        (vec!["oscillatory", "none.h5", "--omega", "0.1", "--amplitude", "-1", "-o", b], "--amplitude = -1"),
+        (vec!["modes", "none.h5", "-j", "0", "-o", b], "--threads = 0"),
+        (vec!["plan", "none.toml", "--threads", "2000"], "--threads = 2000"),
+    ] {
+        let o = jamrheo(&args);
+        assert_eq!(o.status.code(), Some(1), "{args:?}");
+        assert!(stderr_line(&o).contains(flag), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+        assert!(!bad.exists());
+    }
+}
+
+#[test]
+fn verbose_names_each_job_by_its_parameters_and_quiet_prints_no_information() {
+    let campaign = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/campaigns/single.toml");
+    let dir = tempfile::tempdir().unwrap();
+    let run = |db: &str, flag: &str| {
+        let o = Command::new(BIN)
+            .env("HDF5_USE_FILE_LOCKING", "FALSE")
+            .env("NO_COLOR", "1")
+            .args(["run", campaign, "-j", "1", flag, "--db", dir.path().join(db).to_str().unwrap()])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        (String::from_utf8(o.stdout).unwrap(), String::from_utf8(o.stderr).unwrap())
+    };
+    let (table, log) = run("v.db", "-v");
+    for line in ["started prepare seed 5", "succeeded prepare seed 5", "started aqs δφ=1e-2 seed 5", "succeeded aqs δφ=1e-2 seed 5"] {
+        assert!(log.lines().any(|l| l.starts_with(line)), "{line} in {log}");
+    }
+    assert!(log.contains("campaign single: "), "{log}");
+    let (quiet_table, quiet_log) = run("q.db", "-q");
+    assert_eq!(quiet_log, "", "nothing but errors with -q");
+    assert_eq!(quiet_table, table, "the results are the same");
 }

@@ -293,7 +293,7 @@ fn stop_claiming_after_claims_nothing_new_once_past() {
     submit(&db, "tiny.toml");
     let o = cmd(&db, &["work", "--threads", "1", "--stop-claiming-after", "0"]).output().unwrap();
     assert!(o.status.success());
-    let o = cmd(&db, &["status", "--json"]).output().unwrap();
+    let o = cmd(&db, &["status", "--format", "json"]).output().unwrap();
     let s: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!((s["states"]["pending"].as_i64(), s["states"]["succeeded"].as_i64()), (Some(8), Some(0)));
     let o = cmd(&db, &["work", "--stop-claiming-after=-1"]).output().unwrap();
@@ -312,7 +312,7 @@ fn split_into_shards_run_them_and_merge_back_twice_bitwise_as_a_local_run(b: Bac
     let o = cmd(&db, &["work", "--threads", "1", "--stop-claiming-after", "0.5"]).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let shards = dir.path().join("shards");
-    let o = cmd(&db, &["shard", "split", "--parts", "3", "--out", shards.to_str().unwrap(), "--json"]).output().unwrap();
+    let o = cmd(&db, &["shard", "split", "--parts", "3", "--out", shards.to_str().unwrap(), "--format", "json"]).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let split: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let split = split.as_array().unwrap();
@@ -332,7 +332,7 @@ fn split_into_shards_run_them_and_merge_back_twice_bitwise_as_a_local_run(b: Bac
         paths.push(path.display().to_string());
     }
     refuses_doctored_shards(&db, dir.path(), Path::new(&paths[0]));
-    let mut merge: Vec<&str> = vec!["shard", "merge", "--json"];
+    let mut merge: Vec<&str> = vec!["shard", "merge", "--format", "json"];
     merge.extend(paths.iter().map(String::as_str));
     let o = cmd(&db, &merge).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -466,7 +466,7 @@ fn real_slurm_runs_a_campaign_as_a_job_array_with_a_killed_task() {
         ids[0].0.clone()
     });
     let status = |db: &Db| {
-        let o = cmd(db, &["status", "--json"]).output().unwrap();
+        let o = cmd(db, &["status", "--format", "json"]).output().unwrap();
         serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap()
     };
     // kill one array task's worker mid-run: SIGKILL to the process holding a running job (no

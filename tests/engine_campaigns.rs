@@ -18,7 +18,7 @@ fn jamrheo(args: &[&str], db: impl AsRef<OsStr>) -> Output {
 }
 
 fn submit_json(file: &Path, db: &str) -> serde_json::Value {
-    let o = jamrheo(&["submit", file.to_str().unwrap(), "--json"], db);
+    let o = jamrheo(&["submit", file.to_str().unwrap(), "--format", "json"], db);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     serde_json::from_slice(&o.stdout).unwrap()
 }
@@ -95,13 +95,13 @@ fn resubmitting_adds_nothing_extending_adds_the_slice_and_campaigns_share_jobs(b
     let r = submit_json(&b, db);
     // per seed: prepare (shared), packing 1e-2 (shared), aqs 1e-2 (shared), packing+aqs 1e-1 (new)
     assert_eq!((r["jobs"].as_u64(), r["new_jobs"].as_u64()), (Some(10), Some(4)));
-    let o = jamrheo(&["status", "--json"], db);
+    let o = jamrheo(&["status", "--format", "json"], db);
     let s: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(s["states"]["pending"], 40);
     for state in ["pending", "running", "succeeded", "failed", "dead", "blocked", "cancelled"] {
         assert!(s["states"][state].is_i64(), "state {state} present");
     }
-    let o = jamrheo(&["status", "--json", "--campaign", "b"], db);
+    let o = jamrheo(&["status", "--format", "json", "--campaign", "b"], db);
     let s: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(s["states"]["pending"], 10);
     assert_eq!(s["kinds"]["aqs"]["pending"], 4);

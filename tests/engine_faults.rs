@@ -142,7 +142,7 @@ fn read(path: &Path) -> String {
 }
 
 fn status_json(db: &Db) -> serde_json::Value {
-    let o = cmd(db, &["status", "--json"]).output().unwrap();
+    let o = cmd(db, &["status", "--format", "json"]).output().unwrap();
     serde_json::from_slice(&o.stdout).unwrap()
 }
 

@@ -156,7 +156,7 @@ fn sigterm_checkpoints_releases_and_exits_0(b: Backend) {
     unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
     let status = child.wait().unwrap();
     assert!(status.success(), "exit 0 after SIGTERM: {status:?}");
-    let o = cmd(&db, &["status", "--json"]).output().unwrap();
+    let o = cmd(&db, &["status", "--format", "json"]).output().unwrap();
     let s: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(s["states"]["running"], 0, "leases released");
     assert_eq!(s["states"]["failed"], 0, "not a failure");

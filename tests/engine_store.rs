@@ -331,7 +331,7 @@ fn a_submission_killed_between_batches_is_finished_by_submitting_again() {
     c.wait().unwrap();
     let partial = block(graph_rows(&killed)).0.len();
     assert!((2000..5670).contains(&partial), "killed part-way: {partial} jobs");
-    let o = jamrheo(killed.to_str().unwrap(), dir.path()).args(["submit", "--json"]).arg(&file).output().unwrap();
+    let o = jamrheo(killed.to_str().unwrap(), dir.path()).args(["submit", "--format", "json"]).arg(&file).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(report["new_jobs"].as_u64().unwrap() as usize, 5670 - partial, "only the missing jobs added");
@@ -489,7 +489,7 @@ fn a_300k_job_submission_beside_a_running_worker_costs_it_no_thread_no_lease_no_
     let db_s = db.to_str().unwrap().to_string();
     let submit_start = jamrheo::engine::store::now_ms();
     let submitter = jamrheo(&db_s, &data)
-        .args(["submit", "--json"])
+        .args(["submit", "--format", "json"])
         .arg(&file)
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())

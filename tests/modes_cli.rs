@@ -64,8 +64,8 @@ fn modes_prints_the_documented_json_and_stores_the_step_predictions() {
     let step = step_file(dir.path(), &c, 1e-7);
     let out = dir.path().join("modes.h5");
 
-    // the packing alone
-    let o = jamrheo(&["modes", s(&packing), "--omega", "0.001,0.1", "--out", s(&out), "--json"]);
+    // the packing alone, sequential (-j 1) as the library's default
+    let o = jamrheo(&["modes", s(&packing), "--omega", "0.001,0.1", "-j", "1", "--out", s(&out), "--format", "json"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let mut keys: Vec<&str> = v.as_object().unwrap().keys().map(|k| k.as_str()).collect();

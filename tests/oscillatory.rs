@@ -214,7 +214,7 @@ fn the_cli_writes_the_result_and_prints_the_documented_json() {
     let (i, o) = (input.to_str().unwrap(), out.to_str().unwrap());
     let run = Command::new(BIN)
         .env("HDF5_USE_FILE_LOCKING", "FALSE")
-        .args(["oscillate", i, "--omega", "0.1", "--gamma", "1e-6", "--max-cycles", "40", "--out", o, "--json"])
+        .args(["oscillatory", i, "--omega", "0.1", "--amplitude", "1e-6", "--max-cycles", "40", "--out", o, "--format", "json"])
         .output()
         .unwrap();
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
@@ -239,13 +239,13 @@ fn the_cli_writes_the_result_and_prints_the_documented_json() {
     // bad flags: one line naming the flag and its range, no output file
     let bad = dir.path().join("bad.h5");
     let b = bad.to_str().unwrap();
-    for (flag, value) in [("--omega", "0"), ("--gamma", "-1"), ("--gamma", "20"), ("--dt", "0.5"), ("--max-cycles", "1")] {
-        let mut flags = vec![("--omega", "0.1"), ("--gamma", "1e-6"), ("--out", b)];
+    for (flag, value) in [("--omega", "0"), ("--amplitude", "-1"), ("--amplitude", "20"), ("--dt", "0.5"), ("--max-cycles", "1")] {
+        let mut flags = vec![("--omega", "0.1"), ("--amplitude", "1e-6"), ("--out", b)];
         match flags.iter_mut().find(|f| f.0 == flag) {
             Some(f) => f.1 = value,
             None => flags.push((flag, value)),
         }
-        let mut args = vec!["oscillate", i];
+        let mut args = vec!["oscillatory", i];
         args.extend(flags.iter().flat_map(|&(f, v)| [f, v]));
         let o = Command::new(BIN).env("HDF5_USE_FILE_LOCKING", "FALSE").args(&args).output().unwrap();
         assert!(!o.status.success(), "{flag} {value}");
@@ -283,10 +283,10 @@ fn the_cli_killed_with_sigkill_resumes_to_a_bitwise_identical_result() {
     .unwrap();
     // ω = 3e-4: 209 440 steps a cycle, a few seconds in all, checkpoints every unit of work
     let args = |out: &std::path::Path| {
-        let mut a: Vec<String> = ["oscillate", input.to_str().unwrap(), "--omega", "3e-4", "--gamma", "1e-7"]
+        let mut a: Vec<String> = ["oscillatory", input.to_str().unwrap(), "--omega", "3e-4", "--amplitude", "1e-7"]
             .map(String::from)
             .to_vec();
-        a.extend(["--checkpoint-interval", "0.01", "--json", "--out"].map(String::from));
+        a.extend(["--checkpoint-interval", "0.01", "--format", "json", "--out"].map(String::from));
         a.push(out.display().to_string());
         a
     };

@@ -332,7 +332,7 @@ pub fn plain(s: &str) -> String {
     s.replace("^{", "^").replace("_{", "_").replace('}', "")
 }
 
-/// Slices chosen by the user (`jamrheo plot --dphi --omega --gamma`); `None`: the paper's.
+/// Slices chosen by the user (`jamrheo plot --dphi --omega --amplitude`); `None`: the paper's.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Selection {
     pub dphi: Option<f64>,

@@ -1,6 +1,7 @@
-//! `jamrheo aqs PACKING --gamma-max X --out FILE [--json]`: quasi-static shear, standalone.
+//! `jamrheo aqs PACKING --strain-max X -o FILE [--format table|csv|json]`: quasi-static shear, standalone.
 
 use super::progress::Bar;
+use super::style::{self, Format};
 use anyhow::Result;
 use jamrheo::io::records::aqs_record;
 use jamrheo::io::{read_packing, write_results};
@@ -9,29 +10,24 @@ use jamrheo::protocol::{drive, identity, StateMachine};
 use std::path::Path;
 
 /// Runs quasi-static shear on `packing` up to `gamma_max` and writes the result file.
-pub fn run(packing: &Path, gamma_max: f64, out: &Path, json: bool) -> Result<()> {
+pub fn run(packing: &Path, gamma_max: f64, out: &Path, format: Format) -> Result<()> {
     let input = read_packing(packing)?;
     let parameters = AqsParameters { gamma_max, potential: input.potential, ..AqsParameters::default() };
-    parameters.validate().map_err(|e| anyhow::anyhow!("--{}", e.to_string().replace('_', "-")))?;
+    parameters.validate().map_err(|e| anyhow::anyhow!("--{}", e.to_string().replace("gamma_max", "strain-max").replace('_', "-")))?;
     let policy = super::checkpoint_beside(out, identity(AqsState::NAME, &(&parameters, &input.configuration)));
-    let mut bar = Bar::new("aqs");
+    let mut bar = Bar::new(&format!("aqs γ ≤ {gamma_max:e}"));
     let result = drive(|| AqsState::new(parameters, input.configuration), Some(&policy), &mut bar)?;
     bar.finish();
     let record = aqs_record(&result);
     write_results(out, &record)?;
-    if json {
-        println!(
-            "{}",
-            serde_json::json!({
-                "strain": record.series["strain"],
-                "shear_stress": record.series["shear_stress"],
-                "g_qs": record.series["g_qs"],
-                "g_qs_linear": result.points[0].modulus,
-                "drops": result.drops.len(),
-            })
-        );
-    } else {
+    let summary = serde_json::json!({
+        "strain": record.series["strain"],
+        "shear_stress": record.series["shear_stress"],
+        "g_qs": record.series["g_qs"],
+        "g_qs_linear": result.points[0].modulus,
+        "drops": result.drops.len(),
+    });
+    style::print(format, &summary, || {
         println!("G_qs(γ={:e}) = {:.6e}, {} stress drops -> {}", result.points[0].strain, result.points[0].modulus, result.drops.len(), out.display());
-    }
-    Ok(())
+    })
 }

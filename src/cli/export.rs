@@ -37,11 +37,11 @@ pub struct ExportArgs {
     /// One row per seed (with job key and result file) instead of mean, s.e. and n over seeds.
     #[arg(long)]
     pub per_seed: bool,
-    /// csv | json.
+    /// csv | json (a long table has no aligned-text form).
     #[arg(long, value_enum, default_value = "csv")]
     pub format: ExportFormat,
     /// Write here (atomically) instead of standard output.
-    #[arg(long)]
+    #[arg(short, long)]
     pub out: Option<PathBuf>,
 }
 

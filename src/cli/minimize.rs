@@ -11,7 +11,7 @@ pub struct Options {
     /// Input packing file.
     pub file: PathBuf,
     /// Output packing file (written atomically).
-    #[arg(long)]
+    #[arg(short, long)]
     pub out: PathBuf,
     /// Treat the shear strain as a degree of freedom (Appendix A): residual stress → 0.
     #[arg(long)]
@@ -22,9 +22,8 @@ pub struct Options {
     /// Iteration cap, ≥ 1.
     #[arg(long, default_value_t = 20_000_000)]
     pub max_iterations: u64,
-    /// Print JSON.
-    #[arg(long)]
-    pub json: bool,
+    #[command(flatten)]
+    pub output: super::style::FormatArgs,
 }
 
 /// Minimises the packing and writes it (atomically) with recomputed observables.
@@ -58,14 +57,11 @@ pub fn run(o: &Options) -> Result<()> {
         ParameterValue::Number(if o.shear_stabilize { 1.0 } else { 0.0 }),
     );
     write_packing(&o.out, &packing)?;
-    if o.json {
-        let mut v = serde_json::to_value(observables)?;
-        v["iterations"] = minimum.iterations.into();
-        v["path"] = o.out.display().to_string().into();
-        println!("{v}");
-    } else {
+    let mut v = serde_json::to_value(observables)?;
+    v["iterations"] = minimum.iterations.into();
+    v["path"] = o.out.display().to_string().into();
+    super::style::print(o.output.get(), &v, || {
         println!("converged in {} FIRE iterations -> {}", minimum.iterations, o.out.display());
         super::print_observables(&observables);
-    }
-    Ok(())
+    })
 }

@@ -1,4 +1,4 @@
-//! `jamrheo modes PACKING [--step STEP_RESULT] [--omega LIST] --out FILE [--json]`: the
+//! `jamrheo modes PACKING [--step STEP_RESULT] [--omega LIST] -o FILE [--format table|csv|json]`: the
 //! vibrational analysis of the paper's Appendix B.
 //!
 //! Without `--step` the packing itself is analysed. With `--step` (a step-strain result file,
@@ -7,7 +7,7 @@
 //! `B` and harmonic predictions are stored beside its simulated `ΔG(t)`, `ΔE(t)`.
 //!
 //! Output: a result file (kind `"modes"`, `docs/modes.md` lists every attribute and series);
-//! `--json` prints `{"n_modes", "n_zero_modes", "lowest_nonzero", "g_aff", "g_qs",
+//! `--format json` prints `{"n_modes", "n_zero_modes", "lowest_nonzero", "g_aff", "g_qs",
 //! "g_star": [{"omega", "g_prime", "g_double_prime"}]}`.
 
 use anyhow::{bail, Context, Result};
@@ -29,7 +29,7 @@ pub struct Options {
     #[arg(long, value_delimiter = ',')]
     pub omega: Vec<f64>,
     /// Output result file (HDF5, written atomically).
-    #[arg(long)]
+    #[arg(short, long)]
     pub out: PathBuf,
     /// Also store the eigenvectors (2N'×2N' floats).
     #[arg(long)]
@@ -43,12 +43,11 @@ pub struct Options {
     /// |λ| below this is a zero mode (units ε/D_S²).
     #[arg(long, default_value_t = 1e-10)]
     pub zero_tolerance: f64,
-    /// Eigensolver threads (1 = sequential, 0 = all cores).
-    #[arg(long, default_value_t = 1)]
-    pub threads: usize,
-    /// Print JSON {"n_modes", "n_zero_modes", "lowest_nonzero", "g_aff", "g_qs", "g_star"}.
-    #[arg(long)]
-    pub json: bool,
+    /// Eigensolver threads, 1 … 1024 (default: all cores).
+    #[arg(short = 'j', long)]
+    pub threads: Option<usize>,
+    #[command(flatten)]
+    pub output: super::style::FormatArgs,
 }
 
 /// Runs the analysis and writes the result file.
@@ -88,7 +87,7 @@ pub fn run(o: &Options) -> Result<()> {
         zero_tolerance: o.zero_tolerance,
         rattlers: if o.keep_rattlers { Rattlers::Keep } else { Rattlers::Remove },
         bins_per_decade: o.bins_per_decade,
-        threads: o.threads,
+        threads: super::style::threads(o.threads)?,
     };
     let cfg = step.as_ref().map(|s| &s.relaxed).unwrap_or(&packing.configuration);
     let analysis = VibrationalAnalysis::new(cfg, parameters)
@@ -106,21 +105,19 @@ pub fn run(o: &Options) -> Result<()> {
     r.text("packing", &o.packing.display().to_string());
     write_results(&o.out, &r)?;
 
-    if o.json {
-        let nan_to_null = |x: f64| if x.is_finite() { serde_json::json!(x) } else { serde_json::Value::Null };
-        let v = serde_json::json!({
-            "n_modes": analysis.n_modes(),
-            "n_zero_modes": analysis.n_zero_modes(),
-            "lowest_nonzero": nan_to_null(analysis.lowest_nonzero()),
-            "g_aff": analysis.affine_modulus(),
-            "g_qs": analysis.quasi_static_modulus(),
-            "g_star": g_star
-                .iter()
-                .map(|&(w, gp, gpp)| serde_json::json!({"omega": w, "g_prime": gp, "g_double_prime": gpp}))
-                .collect::<Vec<_>>(),
-        });
-        println!("{v}");
-    } else {
+    let nan_to_null = |x: f64| if x.is_finite() { serde_json::json!(x) } else { serde_json::Value::Null };
+    let v = serde_json::json!({
+        "n_modes": analysis.n_modes(),
+        "n_zero_modes": analysis.n_zero_modes(),
+        "lowest_nonzero": nan_to_null(analysis.lowest_nonzero()),
+        "g_aff": analysis.affine_modulus(),
+        "g_qs": analysis.quasi_static_modulus(),
+        "g_star": g_star
+            .iter()
+            .map(|&(w, gp, gpp)| serde_json::json!({"omega": w, "g_prime": gp, "g_double_prime": gpp}))
+            .collect::<Vec<_>>(),
+    });
+    super::style::print(o.output.get(), &v, || {
         println!("n_modes         {}", analysis.n_modes());
         println!("n_zero_modes    {}", analysis.n_zero_modes());
         println!("lowest_nonzero  {:.6e}", analysis.lowest_nonzero());
@@ -130,6 +127,5 @@ pub fn run(o: &Options) -> Result<()> {
             println!("G*({w:.3e})    {gp:.8e} + i {gpp:.8e}");
         }
         println!("-> {}", o.out.display());
-    }
-    Ok(())
+    })
 }

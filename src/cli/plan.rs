@@ -1,4 +1,4 @@
-//! `jamrheo plan FILE [--threads K] [--json]` (and `submit --dry-run`): what a campaign
+//! `jamrheo plan FILE [-j K] [--format table|csv|json]` (and `submit --dry-run`): what a campaign
 //! would cost before it is submitted. Validates the file, expands its job graph, compares it
 //! with the job store (opened read-only; a database that does not exist is not created) and
 //! prints per protocol the jobs of the expansion, those already done, those shared with other
@@ -7,7 +7,7 @@
 //! times where it has enough, else the built-in calibration). Writes nothing.
 
 use super::db::{self, DbArgs};
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use jamrheo::engine::campaign;
 use jamrheo::engine::cost::{self, CostModel, Measured, Source};
 use jamrheo::engine::graph::{self, JobKind, JobParameters};
@@ -23,12 +23,11 @@ pub struct PlanArgs {
     pub file: std::path::PathBuf,
     #[command(flatten)]
     pub db: DbArgs,
-    /// Kernel threads the campaign would run on (1 … 1024; default: the number of cores).
-    #[arg(long)]
+    /// Kernel threads the campaign would run on (1 … 1024; default: all cores).
+    #[arg(short = 'j', long)]
     pub threads: Option<usize>,
-    /// Print JSON {"campaign", "threads", "protocols": {...}, "total": {...}}.
-    #[arg(long)]
-    pub json: bool,
+    #[command(flatten)]
+    pub output: super::style::FormatArgs,
 }
 
 /// One protocol's line of the plan.
@@ -232,15 +231,6 @@ pub fn render(plan: &Plan) -> String {
 
 /// `jamrheo plan`.
 pub fn run(a: &PlanArgs) -> Result<()> {
-    let threads = a.threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
-    if !(1..=1024).contains(&threads) {
-        bail!("--threads = {threads} is out of range (allowed: 1 … 1024)");
-    }
-    let p = plan(&a.file, &a.db, threads)?;
-    if a.json {
-        println!("{}", serde_json::to_string(&p)?);
-    } else {
-        print!("{}", render(&p));
-    }
-    Ok(())
+    let p = plan(&a.file, &a.db, super::style::threads(a.threads)?)?;
+    super::style::print(a.output.get(), &p, || print!("{}", render(&p)))
 }

@@ -32,7 +32,7 @@ pub struct PlotArgs {
     #[arg(long)]
     pub campaign: String,
     /// Output file: .svg, .pdf or .png.
-    #[arg(long)]
+    #[arg(short, long)]
     pub out: PathBuf,
     /// Resolution of a PNG, dots per inch (36 … 2400).
     #[arg(long, default_value_t = 300.0)]
@@ -46,9 +46,9 @@ pub struct PlotArgs {
     /// ω of the one-ω figures (2, 3, a3); default: the grid value closest to 1e-2.
     #[arg(long)]
     pub omega: Option<f64>,
-    /// γ of Fig A3; default: the grid value closest to 1e-2.
-    #[arg(long)]
-    pub gamma: Option<f64>,
+    /// Oscillatory strain amplitude γ0 of Fig A3; default: the grid value closest to 1e-2.
+    #[arg(long, alias = "gamma")]
+    pub amplitude: Option<f64>,
 }
 
 // ---- geometry (pt) ----
@@ -805,13 +805,13 @@ pub fn run(a: &PlotArgs) -> Result<()> {
     }
     let jobs = query::jobs(&a.db, &a.campaign, &JobFilter::default())?;
     let ds = Dataset::load(&a.db.data_dir()?, jobs).map_err(|x| anyhow!("{}: {}", x.path.display(), x.message))?;
-    let figure = figures::figure(id, &ds, &derived::curves(&ds), Selection { dphi: a.dphi, omega: a.omega, gamma: a.gamma })?;
+    let figure = figures::figure(id, &ds, &derived::curves(&ds), Selection { dphi: a.dphi, omega: a.omega, gamma: a.amplitude })?;
     let (bytes, n) = render(&figure, format, a.dpi)?;
     write(&a.out, &bytes)?;
     if let Some(d) = &a.csv {
         write(d, figure.csv().as_bytes())?;
     }
-    eprintln!("figure {id}: {n} data points → {}", a.out.display());
+    super::style::info(format!("figure {id}: {n} data points → {}", a.out.display()));
     Ok(())
 }
 

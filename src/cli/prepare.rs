@@ -1,4 +1,5 @@
-//! `jamrheo prepare --n N --seed S --dphi LIST --out DIR`: mechanical training of one sample.
+//! `jamrheo prepare --n N --seed S --dphi LIST -o DIR [--format table|csv|json]`: mechanical
+//! training of one sample (JSON: {"phi_j", "seed", "n", "packings": [{"dphi", "path"}]}).
 //!
 //! Resumable: the state machine is checkpointed to `DIR/.prepare-seed{S}.checkpoint.h5` at
 //! most every `--checkpoint-interval` seconds; rerunning the same command after a crash or
@@ -30,7 +31,7 @@ pub struct Options {
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true, required = true)]
     pub dphi: Vec<f64>,
     /// Output directory (created if missing).
-    #[arg(long)]
+    #[arg(short, long)]
     pub out: PathBuf,
     /// Pair-potential exponent α (> 1; 2 = harmonic).
     #[arg(long, default_value_t = 2.0)]
@@ -38,9 +39,8 @@ pub struct Options {
     /// Seconds of wall time between checkpoints (> 0).
     #[arg(long, default_value_t = 30.0)]
     pub checkpoint_interval: f64,
-    /// Print JSON {"phi_j", "seed", "n", "packings": [{"dphi", "path"}]}.
-    #[arg(long)]
-    pub json: bool,
+    #[command(flatten)]
+    pub output: super::style::FormatArgs,
 }
 
 /// Runs (or resumes) the training and writes the packings.
@@ -62,24 +62,19 @@ pub fn run(o: &Options) -> Result<()> {
     let sample = drive(|| PrepareState::new(parameters), Some(&policy), &mut bar)?;
     bar.finish();
     let paths = write_sample(&sample, &o.out)?;
-    if o.json {
-        let packings: Vec<_> = sample
-            .packings
-            .iter()
-            .zip(&paths)
-            .map(|(p, path)| serde_json::json!({"dphi": p.dphi, "path": path.display().to_string()}))
-            .collect();
-        println!(
-            "{}",
-            serde_json::json!({"phi_j": sample.phi_j, "seed": o.seed, "n": o.n, "packings": packings})
-        );
-    } else {
+    let packings: Vec<_> = sample
+        .packings
+        .iter()
+        .zip(&paths)
+        .map(|(p, path)| serde_json::json!({"dphi": p.dphi, "path": path.display().to_string()}))
+        .collect();
+    let summary = serde_json::json!({"phi_j": sample.phi_j, "seed": o.seed, "n": o.n, "packings": packings});
+    super::style::print(o.output.get(), &summary, || {
         println!("seed {}: phi_j = {:.8} after {} minimisations", o.seed, sample.phi_j, sample.path.len());
         for (p, path) in sample.packings.iter().zip(&paths) {
             println!("  dphi = {:+e} -> {}", p.dphi, path.display());
         }
-    }
-    Ok(())
+    })
 }
 
 /// Writes every packing and the training path; returns the packing paths in `dphi` order.

@@ -1,6 +1,9 @@
-//! Progress bars (indicatif) for long protocol runs; hidden when stderr is not a terminal.
+//! Progress bars (indicatif) for long runs: hidden when stderr is not a terminal or with
+//! `--quiet`, uncoloured with `NO_COLOR`; elapsed time and ETA as human durations.
 
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use jamrheo::engine::graph::JobKind;
+use jamrheo::engine::store::ClaimedJob;
 use jamrheo::protocol::ProgressSink;
 
 /// A [`ProgressSink`] drawing one indicatif bar.
@@ -9,12 +12,8 @@ pub struct Bar(ProgressBar);
 impl Bar {
     /// A bar labelled `prefix`.
     pub fn new(prefix: &str) -> Self {
-        let bar = ProgressBar::new(1);
-        bar.set_style(
-            ProgressStyle::with_template("{prefix} [{elapsed_precise}] {wide_bar} {pos}/{len} {msg}")
-                .expect("static template")
-                .progress_chars("=> "),
-        );
+        let bar = ProgressBar::with_draw_target(Some(1), draw_target());
+        bar.set_style(style("{prefix} [{elapsed}] {wide_bar:.cyan/blue} {pos}/{len} eta {eta} {msg}"));
         bar.set_prefix(prefix.to_string());
         Self(bar)
     }
@@ -30,5 +29,64 @@ impl ProgressSink for Bar {
         self.0.set_length(total);
         self.0.set_position(done);
         self.0.set_message(message.to_string());
+    }
+}
+
+/// Where bars draw: stderr, or nowhere with `--quiet`.
+pub fn draw_target() -> ProgressDrawTarget {
+    if super::style::quiet() {
+        ProgressDrawTarget::hidden()
+    } else {
+        ProgressDrawTarget::stderr()
+    }
+}
+
+/// A bar style from a static template.
+pub fn style(template: &str) -> ProgressStyle {
+    ProgressStyle::with_template(template).expect("static template").progress_chars("=> ")
+}
+
+/// A job named by its protocol and parameters, e.g. `step δφ=1e-3 γ=1e-2 seed 3` (γ0 and ω
+/// of an oscillatory job; numbers in their shortest exact form).
+pub fn job_label(job: &ClaimedJob) -> String {
+    let gamma = if job.kind == JobKind::Oscillatory { "γ0" } else { "γ" };
+    let mut label = job.kind.to_string();
+    for (name, value) in [("δφ", job.dphi), (gamma, job.gamma), ("ω", job.omega)] {
+        if let Some(v) = value {
+            label.push_str(&format!(" {name}={v:e}"));
+        }
+    }
+    label + &format!(" seed {}", job.seed)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn job(kind: JobKind, dphi: Option<f64>, gamma: Option<f64>, omega: Option<f64>) -> ClaimedJob {
+        ClaimedJob {
+            id: 1,
+            key: "3f2a1b9c".repeat(8),
+            kind,
+            seed: 3,
+            dphi,
+            gamma,
+            omega,
+            parameters: "{}".into(),
+            attempts: 1,
+            epoch: 1,
+            isolate: false,
+            inputs: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn jobs_are_labelled_by_protocol_and_parameters() {
+        assert_eq!(job_label(&job(JobKind::Step, Some(1e-3), Some(1e-2), None)), "step δφ=1e-3 γ=1e-2 seed 3");
+        assert_eq!(
+            job_label(&job(JobKind::Oscillatory, Some(-2.5e-3), Some(1e-4), Some(0.1))),
+            "oscillatory δφ=-2.5e-3 γ0=1e-4 ω=1e-1 seed 3"
+        );
+        assert_eq!(job_label(&job(JobKind::Prepare, None, None, None)), "prepare seed 3");
     }
 }

@@ -1,5 +1,5 @@
 //! `jamrheo query moduli|curves|fits --campaign C [--protocol P] [--where dphi=1e-4,…]
-//! --format table|csv|json`: aggregated scalars, averaged curves and every fit, from
+//! [--format table|csv|json]`: aggregated scalars, averaged curves and every fit, from
 //! the store query `campaign_jobs` (constant SQL, bound parameters) and the result files,
 //! through `analysis::aggregate` and `analysis::derived`.
 
@@ -24,13 +24,7 @@ pub enum What {
     Fits,
 }
 
-/// Output format.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub enum Format {
-    Table,
-    Csv,
-    Json,
-}
+use super::style::Format;
 
 /// `jamrheo query` flags.
 #[derive(clap::Args, Clone, Debug)]
@@ -49,9 +43,8 @@ pub struct QueryArgs {
     /// Filters, e.g. dphi=1e-4,omega=1e-2 (fields: dphi, gamma, omega, seed).
     #[arg(long = "where")]
     pub filter: Option<String>,
-    /// table | csv | json.
-    #[arg(long, value_enum, default_value = "table")]
-    pub format: Format,
+    #[command(flatten)]
+    pub output: super::style::FormatArgs,
 }
 
 /// A cell of an output table.
@@ -324,6 +317,6 @@ pub fn run(a: &QueryArgs) -> Result<()> {
             fits_table(&all_fits(&all, &derived::curves(&all)).into_iter().filter(|x| fit_matches(x, &f)).collect::<Vec<_>>())
         }
     };
-    print!("{}", table.render(a.format));
+    print!("{}", table.render(a.output.get()));
     Ok(())
 }

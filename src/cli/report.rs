@@ -23,7 +23,7 @@ pub struct ReportArgs {
     #[arg(long)]
     pub campaign: String,
     /// Output directory (created if missing); the page is DIR/report.html.
-    #[arg(long)]
+    #[arg(short, long)]
     pub out: PathBuf,
 }
 
@@ -140,6 +140,6 @@ pub fn run(a: &ReportArgs) -> Result<()> {
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let page = a.out.join("report.html");
     jamrheo::io::atomic::replace_atomically(&page, |tmp| std::fs::write(tmp, &h)).map_err(|m| anyhow!("{}: {m}", page.display()))?;
-    eprintln!("report → {}", page.display());
+    super::style::info(format!("report → {}", page.display()));
     Ok(())
 }

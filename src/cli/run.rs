@@ -113,7 +113,7 @@ pub fn print_table(campaign: &str, rows: &[ResultRow], status: &jamrheo::engine:
 pub fn run(file: &Path, a: &WorkArgs, memory: &super::submit::MemoryArgs) -> Result<()> {
     let rt = db::runtime()?;
     let (c, report) = super::submit::submit_within(&rt, file, &a.db, memory)?;
-    eprintln!("campaign {}: {} jobs, {} new", report.campaign, report.jobs, report.new_jobs);
+    super::style::info(format!("campaign {}: {} jobs, {} new", report.campaign, report.jobs, report.new_jobs));
     let summary = super::work::work(&rt, a)?;
     let store = db::open(&rt, &a.db)?;
     let rows = rt.block_on(store.campaign_results(&c.name))?;

@@ -1,7 +1,8 @@
-//! `jamrheo shard split --parts K [--out DIR]` and `jamrheo shard merge SHARD…`: node-local
+//! `jamrheo shard split --parts K [-o DIR]` and `jamrheo shard merge SHARD…`: node-local
 //! SQLite shards for sites without a database server (src/engine/shard.rs; docs/CLUSTER.md).
 
 use super::db::{self, DbArgs};
+use super::style::{self, FormatArgs};
 use anyhow::Result;
 use jamrheo::engine::shard;
 use std::path::PathBuf;
@@ -17,11 +18,10 @@ pub enum ShardCommand {
         #[arg(long)]
         parts: usize,
         /// Directory of the shards (`shard-000.db`, `shard-000.data/`, …).
-        #[arg(long, default_value = "shards")]
+        #[arg(short, long, default_value = "shards")]
         out: PathBuf,
-        /// Print JSON.
-        #[arg(long)]
-        json: bool,
+        #[command(flatten)]
+        output: FormatArgs,
     },
     /// Merge the succeeded jobs of shards back (idempotent: merging twice changes nothing).
     Merge {
@@ -30,9 +30,8 @@ pub enum ShardCommand {
         /// Shard databases.
         #[arg(required = true)]
         shards: Vec<PathBuf>,
-        /// Print JSON.
-        #[arg(long)]
-        json: bool,
+        #[command(flatten)]
+        output: FormatArgs,
     },
 }
 
@@ -40,7 +39,7 @@ pub enum ShardCommand {
 pub fn run(cmd: &ShardCommand) -> Result<()> {
     let rt = db::runtime()?;
     match cmd {
-        ShardCommand::Split { db: d, parts, out, json } => {
+        ShardCommand::Split { db: d, parts, out, output } => {
             if *parts == 0 || *parts > 10_000 {
                 anyhow::bail!("--parts = {parts} is out of range (allowed: 1 … 10000)");
             }
@@ -52,29 +51,25 @@ pub fn run(cmd: &ShardCommand) -> Result<()> {
             let r = rt.block_on(shard::split(&store, &data, out, *parts));
             rt.block_on(store.close());
             let shards = r?;
-            if *json {
-                println!("{}", serde_json::to_string(&shards)?);
-            } else {
+            style::print(output.get(), &shards, || {
                 for s in &shards {
                     println!("{}: {} jobs to run, {} inputs, {} files", s.path.display(), s.jobs, s.inputs, s.files);
                 }
                 println!("{} shards", shards.len());
-            }
+            })?;
         }
-        ShardCommand::Merge { db: d, shards, json } => {
+        ShardCommand::Merge { db: d, shards, output } => {
             let data = d.data_dir()?;
             let store = db::open(&rt, d)?;
             let r = rt.block_on(shard::merge(&store, &data, shards));
             rt.block_on(store.close());
             let merged = r?;
-            if *json {
-                println!("{}", serde_json::to_string(&merged)?);
-            } else {
+            style::print(output.get(), &merged, || {
                 for m in &merged {
                     let states: Vec<String> = m.states.iter().map(|(s, n)| format!("{n} {s}")).collect();
                     println!("{}: {} jobs merged, {} files ({})", m.path.display(), m.merged, m.files, states.join(", "));
                 }
-            }
+            })?;
         }
     }
     Ok(())

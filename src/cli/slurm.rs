@@ -52,7 +52,7 @@ pub struct RenderArgs {
     #[arg(long, default_value_t = 600)]
     pub margin: u64,
     /// Script to write (default: `<campaign name>.sbatch`).
-    #[arg(long)]
+    #[arg(short, long)]
     pub out: Option<PathBuf>,
     /// Directory of the task logs (default: `slurm-logs/` beside the script).
     #[arg(long)]

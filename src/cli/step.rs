@@ -1,7 +1,8 @@
-//! `jamrheo step PACKING --gamma G [--t-max T] [--dt DT] --out FILE [--json]`: step-strain
+//! `jamrheo step PACKING --strain G [--t-max T] [--dt DT] -o FILE [--format table|csv|json]`: step-strain
 //! relaxation, standalone.
 
 use super::progress::Bar;
+use super::style::{self, Format};
 use anyhow::Result;
 use jamrheo::io::records::step_record;
 use jamrheo::io::{read_packing, write_results, ParameterValue};
@@ -10,7 +11,7 @@ use jamrheo::protocol::{drive, identity, StateMachine};
 use std::path::Path;
 
 /// Runs a step strain `gamma` on `packing` and writes the result file.
-pub fn run(packing: &Path, gamma: f64, t_max: Option<f64>, dt: Option<f64>, out: &Path, json: bool) -> Result<()> {
+pub fn run(packing: &Path, gamma: f64, t_max: Option<f64>, dt: Option<f64>, out: &Path, format: Format) -> Result<()> {
     let input = read_packing(packing)?;
     let mut parameters = StepParameters::new(gamma);
     parameters.potential = input.potential;
@@ -20,12 +21,9 @@ pub fn run(packing: &Path, gamma: f64, t_max: Option<f64>, dt: Option<f64>, out:
     if let Some(d) = dt {
         parameters.dt = d;
     }
-    parameters.validate().map_err(|e| {
-        let m = e.to_string();
-        anyhow::anyhow!("--{}", if m.starts_with("strain") { m.replace("strain", "gamma") } else { m.replace('_', "-") })
-    })?;
+    parameters.validate().map_err(|e| anyhow::anyhow!("--{}", e.to_string().replace('_', "-")))?;
     let policy = super::checkpoint_beside(out, identity(StepState::NAME, &(&parameters, &input.configuration)));
-    let mut bar = Bar::new("step");
+    let mut bar = Bar::new(&format!("step γ={gamma:e}"));
     let result = drive(|| StepState::new(parameters, input.configuration), Some(&policy), &mut bar)?;
     bar.finish();
     let record = step_record(&result);
@@ -34,26 +32,22 @@ pub fn run(packing: &Path, gamma: f64, t_max: Option<f64>, dt: Option<f64>, out:
         Some(ParameterValue::Number(x)) if x.is_finite() => serde_json::json!(x),
         _ => serde_json::Value::Null,
     };
-    if json {
-        println!(
-            "{}",
-            serde_json::json!({
-                "gamma": gamma,
-                "g0": num("g0"),
-                "g_inf": num("g_inf"),
-                "time": record.series["time"],
-                "g_t": record.series["g_t"],
-                "energy_t": record.series["energy_t"],
-                "force_t": record.series["force_t"],
-                "dr_t": record.series["dr_t"],
-                "beta_g": num("beta_g"),
-                "beta_e": num("beta_e"),
-                "beta_f": num("beta_f"),
-                "beta_dr": num("beta_dr"),
-                "converged": result.converged,
-            })
-        );
-    } else {
+    let summary = serde_json::json!({
+        "gamma": gamma,
+        "g0": num("g0"),
+        "g_inf": num("g_inf"),
+        "time": record.series["time"],
+        "g_t": record.series["g_t"],
+        "energy_t": record.series["energy_t"],
+        "force_t": record.series["force_t"],
+        "dr_t": record.series["dr_t"],
+        "beta_g": num("beta_g"),
+        "beta_e": num("beta_e"),
+        "beta_f": num("beta_f"),
+        "beta_dr": num("beta_dr"),
+        "converged": result.converged,
+    });
+    style::print(format, &summary, || {
         println!(
             "G(0) = {:.6e}, G(∞) = {:.6e} after t = {:.3e} ({} steps) -> {}",
             result.samples[0].modulus,
@@ -62,6 +56,5 @@ pub fn run(packing: &Path, gamma: f64, t_max: Option<f64>, dt: Option<f64>, out:
             result.steps,
             out.display()
         );
-    }
-    Ok(())
+    })
 }

@@ -2,6 +2,7 @@
 //! largest job fits the memory limit, expand its job graph and add the jobs that are new.
 
 use super::db::{self, DbArgs};
+use super::style::Format;
 use anyhow::Result;
 use jamrheo::engine::campaign;
 use jamrheo::engine::graph;
@@ -40,13 +41,9 @@ pub fn submit_within(
 }
 
 /// `jamrheo submit`.
-pub fn run(file: &Path, db_args: &DbArgs, memory: &MemoryArgs, json: bool) -> Result<()> {
+pub fn run(file: &Path, db_args: &DbArgs, memory: &MemoryArgs, format: Format) -> Result<()> {
     let rt = db::runtime()?;
     let (_, r) = submit_within(&rt, file, db_args, memory)?;
-    if json {
-        println!("{}", serde_json::json!({"campaign": r.campaign, "jobs": r.jobs, "new_jobs": r.new_jobs}));
-    } else {
-        println!("campaign {}: {} jobs, {} new", r.campaign, r.jobs, r.new_jobs);
-    }
-    Ok(())
+    let summary = serde_json::json!({"campaign": r.campaign, "jobs": r.jobs, "new_jobs": r.new_jobs});
+    super::style::print(format, &summary, || println!("campaign {}: {} jobs, {} new", r.campaign, r.jobs, r.new_jobs))
 }

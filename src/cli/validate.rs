@@ -29,7 +29,7 @@ pub struct ValidateArgs {
     #[arg(required = true)]
     pub files: Vec<PathBuf>,
     /// Directory of VALIDATION.md and its figures (validation/).
-    #[arg(long, default_value = "docs")]
+    #[arg(short, long, default_value = "docs")]
     pub out: PathBuf,
     /// Make the page from the results that exist, running no job.
     #[arg(long)]
@@ -57,7 +57,7 @@ pub fn run(a: &ValidateArgs) -> Result<()> {
     let mut campaigns = Vec::new();
     for file in &a.files {
         let (campaign, report) = super::submit::submit(&rt, file, &a.work.db)?;
-        eprintln!("campaign {}: N = {}, {} jobs, {} new", report.campaign, campaign.prepare.n, report.jobs, report.new_jobs);
+        super::style::info(format!("campaign {}: N = {}, {} jobs, {} new", report.campaign, campaign.prepare.n, report.jobs, report.new_jobs));
         campaigns.push(campaign);
     }
     let started = Instant::now();
@@ -79,7 +79,7 @@ pub fn run(a: &ValidateArgs) -> Result<()> {
         let status = rt.block_on(store.status(Some(&campaign.name)))?;
         rt.block_on(store.close());
         let ds = query::dataset(&a.work.db, jobs)?;
-        eprintln!("campaign {}: bootstrap over seeds, {} resamples", campaign.name, a.resamples);
+        super::style::info(format!("campaign {}: bootstrap over seeds, {} resamples", campaign.name, a.resamples));
         let rows = validation::with_bootstrap(&ds, &bootstrap);
         let s = &status.states;
         let count = |k: &str| s.get(k).copied().unwrap_or(0);
@@ -156,6 +156,6 @@ pub fn run(a: &ValidateArgs) -> Result<()> {
     }
     let page = a.out.join("VALIDATION.md");
     write(&page, md.as_bytes())?;
-    eprintln!("validation: {agree} agree, {disagree} disagree, {unmeasured} not measured, {} rows → {}", merged.len(), page.display());
+    super::style::info(format!("validation: {agree} agree, {disagree} disagree, {unmeasured} not measured, {} rows → {}", merged.len(), page.display()));
     Ok(())
 }

@@ -1,14 +1,15 @@
-//! `jamrheo work [--threads K]`: run jobs from the database until none remain, with progress
+//! `jamrheo work [-j K]`: run jobs from the database until none remain, with progress
 //! bars; SIGINT/SIGTERM checkpoint the running jobs, release their leases and exit 0; a second
 //! signal releases them and exits 130 at once. A job whose outcome cannot be recorded, or a
 //! data directory that takes no writes, stops (pauses) the worker: exit 1 with one line.
 
 use super::db::{self, DbArgs};
+use super::{progress, style};
 use anyhow::{bail, Result};
-use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
+use indicatif::{HumanDuration, MultiProgress, ProgressBar};
 use jamrheo::engine::store::{ClaimedJob, JobStore};
-use jamrheo::engine::worker::{self, WorkSummary, WorkerEvents, WorkerOptions};
-use std::sync::atomic::AtomicBool;
+use jamrheo::engine::worker::{self, JobEnd, WorkSummary, WorkerEvents, WorkerOptions};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -17,8 +18,8 @@ use std::time::Duration;
 pub struct WorkArgs {
     #[command(flatten)]
     pub db: DbArgs,
-    /// Kernel threads (default: the number of cores).
-    #[arg(long)]
+    /// Kernel threads, 1 … 1024 (default: all cores).
+    #[arg(short = 'j', long)]
     pub threads: Option<usize>,
     /// Seconds between checkpoints of a running job (> 0; 0 = after every unit of work).
     #[arg(long, env = "JAMRHEO_CHECKPOINT_INTERVAL", default_value_t = 30.0)]
@@ -35,34 +36,29 @@ pub struct WorkArgs {
     pub stop_claiming_after: Option<f64>,
 }
 
-/// Progress bars: one per kernel thread plus the log above them.
+/// Progress bars: one per kernel thread, labelled by the job's protocol and parameters, under
+/// a total with the failures counted; the log above them (with `--verbose`, a line per job).
 pub struct Bars {
     multi: MultiProgress,
     slots: Vec<ProgressBar>,
     total: ProgressBar,
+    failed: AtomicU64,
 }
 
 impl Bars {
     pub fn new(threads: usize, remaining: u64) -> Self {
-        let multi = MultiProgress::new();
+        let multi = MultiProgress::with_draw_target(progress::draw_target());
         let total = multi.add(ProgressBar::new(remaining));
-        total.set_style(
-            ProgressStyle::with_template("jobs [{elapsed_precise}] {wide_bar} {pos}/{len} eta {eta}")
-                .expect("static template")
-                .progress_chars("=> "),
-        );
+        total.set_style(progress::style("jobs [{elapsed}] {wide_bar:.cyan/blue} {pos}/{len} eta {eta} {msg}"));
+        total.set_message("0 failed");
         let slots = (0..threads)
             .map(|_| {
                 let b = multi.add(ProgressBar::new(1));
-                b.set_style(
-                    ProgressStyle::with_template("  {prefix:<24} {bar:30} {pos}/{len} {msg}")
-                        .expect("static template")
-                        .progress_chars("=> "),
-                );
+                b.set_style(progress::style("  {prefix:<44} {bar:30.cyan/blue} {pos}/{len} {msg}"));
                 b
             })
             .collect();
-        Self { multi, slots, total }
+        Self { multi, slots, total, failed: AtomicU64::new(0) }
     }
 
     pub fn finish(&self) {
@@ -82,9 +78,13 @@ impl WorkerEvents for Bars {
         }
     }
     fn started(&self, slot: usize, job: &ClaimedJob) {
+        let label = progress::job_label(job);
+        if style::verbose() {
+            self.log(&format!("started {label}"));
+        }
         if let Some(b) = self.slots.get(slot) {
-            b.set_prefix(format!("{} {}", job.kind, &job.key[..8]));
-            b.set_position(0);
+            b.set_prefix(label);
+            b.reset();
         }
     }
     fn progress(&self, slot: usize, done: u64, total: u64, message: &str) {
@@ -94,9 +94,19 @@ impl WorkerEvents for Bars {
             b.set_message(message.to_string());
         }
     }
-    fn finished(&self, _slot: usize, _job: &ClaimedJob, ok: bool) {
-        if ok {
-            self.total.inc(1);
+    fn finished(&self, slot: usize, job: &ClaimedJob, end: JobEnd) {
+        match end {
+            JobEnd::Succeeded => self.total.inc(1),
+            JobEnd::Failed => {
+                let failed = self.failed.fetch_add(1, Ordering::Relaxed) + 1;
+                self.total.set_message(format!("{failed} failed"));
+            }
+            JobEnd::Interrupted | JobEnd::Lost => {}
+        }
+        if style::verbose() {
+            let took = self.slots.get(slot).map(|b| format!(" after {:#}", HumanDuration(b.elapsed()))).unwrap_or_default();
+            let end = format!("{end:?}").to_lowercase();
+            self.log(&format!("{end} {}{took}", progress::job_label(job)));
         }
     }
 }
@@ -112,10 +122,7 @@ pub fn options(a: &WorkArgs) -> Result<WorkerOptions> {
     if a.max_crashes < 1 {
         bail!("--max-crashes = {} is out of range (allowed: ≥ 1)", a.max_crashes);
     }
-    let threads = a.threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
-    if !(1..=1024).contains(&threads) {
-        bail!("--threads = {threads} is out of range (allowed: 1 … 1024)");
-    }
+    let threads = style::threads(a.threads)?;
     if let Some(t) = a.stop_claiming_after {
         if !(t.is_finite() && t >= 0.0) {
             bail!("--stop-claiming-after = {t} is out of range (allowed: ≥ 0 seconds)");
@@ -149,9 +156,9 @@ pub fn work(rt: &tokio::runtime::Runtime, a: &WorkArgs) -> Result<WorkSummary> {
 pub fn run(a: &WorkArgs) -> Result<()> {
     let rt = db::runtime()?;
     let s = work(&rt, a)?;
-    eprintln!(
+    super::style::info(format!(
         "work: {} succeeded, {} failed, {} interrupted, {} lost leases",
         s.succeeded, s.failed, s.interrupted, s.lost
-    );
+    ));
     Ok(())
 }

@@ -126,8 +126,21 @@ pub trait WorkerEvents: Send + Sync {
     fn started(&self, _slot: usize, _job: &ClaimedJob) {}
     /// Progress of the job on `slot`.
     fn progress(&self, _slot: usize, _done: u64, _total: u64, _message: &str) {}
-    /// The job on `slot` ended (`ok` when it succeeded).
-    fn finished(&self, _slot: usize, _job: &ClaimedJob, _ok: bool) {}
+    /// The job on `slot` ended, as `end` says.
+    fn finished(&self, _slot: usize, _job: &ClaimedJob, _end: JobEnd) {}
+}
+
+/// How a job's run on a worker ended (for [`WorkerEvents::finished`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum JobEnd {
+    /// Its result is recorded.
+    Succeeded,
+    /// It failed (recorded as a failure; retried if retryable).
+    Failed,
+    /// Stopped and checkpointed (a signal, or a data directory that takes no writes).
+    Interrupted,
+    /// Its lease was lost: abandoned.
+    Lost,
 }
 
 /// Logs to stderr.
@@ -909,12 +922,12 @@ pub fn run_worker<S: JobStore>(
                                         remove_stale_temporaries(dir, &job.key);
                                     }
                                     summary.lock().expect("summary").succeeded += 1;
-                                    events.finished(slot, &job, true);
+                                    events.finished(slot, &job, JobEnd::Succeeded);
                                 }
                                 Ok(Ack::LeaseLost) => {
                                     summary.lock().expect("summary").lost += 1;
                                     events.log(&format!("lease of {name} lost before its result was recorded: abandoned"));
-                                    events.finished(slot, &job, false);
+                                    events.finished(slot, &job, JobEnd::Lost);
                                 }
                                 Err(e) => return give_up("recording its result", e),
                             }
@@ -922,7 +935,7 @@ pub fn run_worker<S: JobStore>(
                         Ok(JobRun::Interrupted) => {
                             summary.lock().expect("summary").interrupted += 1;
                             events.log(&format!("interrupted {name} (checkpointed)"));
-                            events.finished(slot, &job, false);
+                            events.finished(slot, &job, JobEnd::Interrupted);
                             match handle.block_on(retry(&policy, || store.release(&id, job.lease(), wall))) {
                                 Ok(Ack::Applied) => {}
                                 Ok(Ack::LeaseLost) => summary.lock().expect("summary").lost += 1,
@@ -935,14 +948,14 @@ pub fn run_worker<S: JobStore>(
                         }
                         Ok(JobRun::Lost) => {
                             summary.lock().expect("summary").lost += 1;
-                            events.finished(slot, &job, false);
+                            events.finished(slot, &job, JobEnd::Lost);
                         }
                         Err(e) => {
                             let environment = if e.kind == "io" { environment_fault(&options.data_dir) } else { None };
                             if let Some(cause) = environment {
                                 let short = RetryPolicy::within(ttl / 3);
                                 let released = matches!(handle.block_on(retry(&short, || store.release(&id, job.lease(), wall))), Ok(Ack::Applied));
-                                events.finished(slot, &job, false);
+                                events.finished(slot, &job, JobEnd::Interrupted);
                                 shared.halt(
                                     &stop,
                                     WorkerError::Paused(format!(
@@ -956,7 +969,7 @@ pub fn run_worker<S: JobStore>(
                             }
                             summary.lock().expect("summary").failed += 1;
                             events.log(&format!("{name} failed ({}): {}", e.kind, e.message));
-                            events.finished(slot, &job, false);
+                            events.finished(slot, &job, JobEnd::Failed);
                             let f = Failure { kind: e.kind.to_string(), message: e.message, retryable: e.retryable, wall_seconds: wall };
                             match handle.block_on(retry(&policy, || store.fail(&id, job.lease(), &f, options.max_failures))) {
                                 Ok(Ack::Applied) => {}

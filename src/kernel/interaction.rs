@@ -370,7 +370,7 @@ pub fn force_norms(forces: &[[f64; 2]]) -> (f64, f64) {
     (sum / forces.len().max(1) as f64, max)
 }
 
-/// The observables of a packing, as printed by `jamrheo inspect --json` and stored as
+/// The observables of a packing, as printed by `jamrheo inspect --format json` and stored as
 /// attributes of packing files.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Observables {

@@ -1,4 +1,5 @@
-//! `jamrheo oscillate PACKING --omega W --gamma G [--dt DT] [--max-cycles K] --out FILE [--json]`:
+//! `jamrheo oscillatory PACKING --omega W --amplitude G [--dt DT] [--max-cycles K] -o FILE
+//! [--format table|csv|json]`:
 //! oscillatory shear to the stationary state (section III), `G'`, `G''`, harmonics, class.
 //!
 //! Resumable: the state machine is checkpointed to `.<FILE name>.checkpoint.h5` next to `FILE`
@@ -18,7 +19,7 @@ use jamrheo::protocol::{drive, identity, CheckpointPolicy, StateMachine};
 use std::path::PathBuf;
 use std::time::Duration;
 
-/// Resolved flags of `oscillate`.
+/// Resolved flags of `oscillatory`.
 #[derive(clap::Args)]
 pub struct Options {
     /// Input packing file.
@@ -27,8 +28,8 @@ pub struct Options {
     #[arg(long)]
     pub omega: f64,
     /// Strain amplitude γ0, in (0, 10].
-    #[arg(long)]
-    pub gamma: f64,
+    #[arg(long, alias = "gamma")]
+    pub amplitude: f64,
     /// Largest Euler step, in (0, 0.2]; the cycle gets ⌈2π/(ω dt)⌉ ≥ 512 steps (default 0.1).
     #[arg(long)]
     pub dt: Option<f64>,
@@ -42,11 +43,10 @@ pub struct Options {
     #[arg(long, default_value_t = 30.0)]
     pub checkpoint_interval: f64,
     /// Result file (HDF5, docs/oscillatory.md; written atomically).
-    #[arg(long)]
+    #[arg(short, long)]
     pub out: PathBuf,
-    /// Print the JSON summary.
-    #[arg(long)]
-    pub json: bool,
+    #[command(flatten)]
+    pub output: super::style::FormatArgs,
 }
 
 /// Checks the flags (each message names the flag and its range) and builds the parameters.
@@ -54,8 +54,8 @@ fn parameters(o: &Options) -> Result<OscillatoryParameters> {
     if !(o.omega >= 1e-7 && o.omega <= 100.0) {
         bail!("--omega = {} is out of range (allowed: 1e-7 ≤ omega ≤ 100)", o.omega);
     }
-    if !(o.gamma.is_finite() && o.gamma > 0.0 && o.gamma <= 10.0) {
-        bail!("--gamma = {} is out of range (allowed: 0 < gamma ≤ 10)", o.gamma);
+    if !(o.amplitude.is_finite() && o.amplitude > 0.0 && o.amplitude <= 10.0) {
+        bail!("--amplitude = {} is out of range (allowed: 0 < amplitude ≤ 10)", o.amplitude);
     }
     if let Some(dt) = o.dt {
         if !(dt > 0.0 && dt <= MAX_DT) {
@@ -71,7 +71,7 @@ fn parameters(o: &Options) -> Result<OscillatoryParameters> {
     if !(o.checkpoint_interval.is_finite() && o.checkpoint_interval > 0.0) {
         bail!("--checkpoint-interval = {} is out of range (allowed: > 0 seconds)", o.checkpoint_interval);
     }
-    let mut p = OscillatoryParameters::new(o.gamma, o.omega);
+    let mut p = OscillatoryParameters::new(o.amplitude, o.omega);
     p.steps_per_cycle = steps_per_cycle_for(o.omega, o.dt.unwrap_or(DEFAULT_DT));
     p.max_cycles = o.max_cycles;
     p.quasi_static_reference = !o.no_quasi_static;
@@ -93,17 +93,14 @@ pub fn run(o: &Options) -> Result<()> {
         identity: identity(OscillatoryState::NAME, &(&p, fingerprint(&packing.configuration))),
         interval: Duration::from_secs_f64(o.checkpoint_interval),
     };
-    let mut bar = Bar::new("oscillate");
+    let mut bar = Bar::new(&format!("oscillatory γ0={:e} ω={:e}", o.amplitude, o.omega));
     let configuration = packing.configuration.clone();
     let result = drive(|| OscillatoryState::new(p, configuration), Some(&policy), &mut bar)?;
     bar.finish();
     let mut record = oscillatory_record(&result);
     record.text("packing", &o.file.display().to_string());
     write_results(&o.out, &record)?;
-    let summary = summary(&result);
-    if o.json {
-        println!("{summary}");
-    } else {
+    super::style::print(o.output.get(), &summary(&result), || {
         println!(
             "G' = {:.6e} ± {:.1e}, G'' = {:.6e} ± {:.1e}, delta G' = {}, I3/I1 = {:.3e}",
             result.storage_modulus,
@@ -122,8 +119,7 @@ pub fn run(o: &Options) -> Result<()> {
             result.reversibility.class.as_str(),
             o.out.display()
         );
-    }
-    Ok(())
+    })
 }
 
 /// FNV-1a (64 bit) of every bit of a configuration: positions, diameters, box side and strain.
