@@ -163,7 +163,7 @@ enum Command {
         #[command(flatten)]
         memory: cli::submit::MemoryArgs,
     },
-    /// Print a shell's completion script (e.g. `jamrheo completions bash > ~/.local/share/bash-completion/completions/jamrheo`).
+    /// Print a shell's completion script (bash, zsh, fish, elvish, powershell; see the README).
     Completions(cli::manual::CompletionsArgs),
     /// Print the man page (roff), or write one page per command into a directory with -o.
     Man(cli::manual::ManArgs),

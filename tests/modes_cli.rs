@@ -90,7 +90,7 @@ fn modes_prints_the_documented_json_and_stores_the_step_predictions() {
     assert!(!r.series.contains_key("dg_harmonic"));
 
     // with the step: the relaxed configuration is analysed, predictions beside the simulation
-    let o = jamrheo(&["modes", s(&packing), "--step", s(&step), "--out", s(&out), "--eigenvectors"]);
+    let o = jamrheo(&["modes", s(&packing), "--step", s(&step), "-j", "1", "--out", s(&out), "--eigenvectors"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let r = read_results(&out).unwrap();
     let n_modes = r.series["eigenvalues"].len();

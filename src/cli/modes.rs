@@ -63,6 +63,7 @@ pub fn run(o: &Options) -> Result<()> {
     if !(o.zero_tolerance > 0.0 && o.zero_tolerance < 1.0) {
         bail!("--zero-tolerance = {} is out of range (allowed: 0 < tolerance < 1)", o.zero_tolerance);
     }
+    let threads = super::style::threads(o.threads)?;
     let packing = read_packing(&o.packing)?;
     let step = match &o.step {
         Some(path) => {
@@ -87,7 +88,7 @@ pub fn run(o: &Options) -> Result<()> {
         zero_tolerance: o.zero_tolerance,
         rattlers: if o.keep_rattlers { Rattlers::Keep } else { Rattlers::Remove },
         bins_per_decade: o.bins_per_decade,
-        threads: super::style::threads(o.threads)?,
+        threads,
     };
     let cfg = step.as_ref().map(|s| &s.relaxed).unwrap_or(&packing.configuration);
     let analysis = VibrationalAnalysis::new(cfg, parameters)

@@ -79,10 +79,10 @@ fn flatten(v: &Value, field: &str, index: &str, rows: &mut Vec<Vec<Cell>>) {
 #[derive(clap::Args, Clone, Copy, Debug)]
 pub struct GlobalArgs {
     /// No progress bars and no information lines on stderr (results and errors still print).
-    #[arg(short, long, global = true, conflicts_with = "verbose")]
+    #[arg(short, long, global = true, conflicts_with = "verbose", help_heading = "Global options")]
     pub quiet: bool,
     /// Also a line on stderr for every job as it starts and ends.
-    #[arg(short, long, global = true)]
+    #[arg(short, long, global = true, help_heading = "Global options")]
     pub verbose: bool,
 }
 
