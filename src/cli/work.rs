@@ -105,8 +105,7 @@ impl WorkerEvents for Bars {
         }
         if style::verbose() {
             let took = self.slots.get(slot).map(|b| format!(" after {:#}", HumanDuration(b.elapsed()))).unwrap_or_default();
-            let end = format!("{end:?}").to_lowercase();
-            self.log(&format!("{end} {}{took}", progress::job_label(job)));
+            self.log(&format!("{} {}{took}", end.as_str(), progress::job_label(job)));
         }
     }
 }

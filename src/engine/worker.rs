@@ -143,6 +143,18 @@ pub enum JobEnd {
     Lost,
 }
 
+impl JobEnd {
+    /// The word for it: succeeded, failed, interrupted, lost.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            JobEnd::Succeeded => "succeeded",
+            JobEnd::Failed => "failed",
+            JobEnd::Interrupted => "interrupted",
+            JobEnd::Lost => "lost",
+        }
+    }
+}
+
 /// Logs to stderr.
 pub struct StderrEvents;
 
