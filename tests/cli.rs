@@ -255,8 +255,12 @@ fn aqs_and_step_write_result_files_and_json_summaries() {
     let o = jamrheo(&["step", p, "--strain", "1e-6", "--out", step_out.to_str().unwrap(), "--format", "json"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    for key in ["gamma", "g0", "g_inf", "time", "g_t", "energy_t", "force_t", "dr_t", "beta_g", "beta_e", "beta_f", "beta_dr"] {
+    for key in ["gamma", "g0", "g_inf", "time", "g_t", "energy_t", "force_t", "dr_t"] {
         assert!(!v[key].is_null(), "missing {key}");
+    }
+    // the exponents are null where the settled-slope rule finds no window (docs/analysis.md)
+    for key in ["beta_g", "beta_e", "beta_f", "beta_dr"] {
+        assert!(v.get(key).is_some_and(|b| b.is_null() || b.is_f64()), "missing {key}");
     }
     let n = v["time"].as_array().unwrap().len();
     assert!(n > 40, "≥ 20 points per decade: {n}");
