@@ -4,7 +4,7 @@
 //! `[GAMMA0=γ0] [STEP_HALF=1] cargo run --profile test --example oscillatory_convergence -- [fast|prepare] [omega …]`
 //! (`fast`: random start at φ = 0.88 + shear-stabilised FIRE; `prepare`: the training protocol).
 
-use jamrheo::analysis::fourier::complex_modulus;
+use jamrheo::numerics::fourier::complex_modulus;
 use jamrheo::kernel::{Fire, FireParameters, Interaction, Mixture};
 use jamrheo::protocol::oscillatory::{oscillatory_shear, OscillatoryParameters};
 use jamrheo::protocol::prepare::{prepare, PrepareParameters};

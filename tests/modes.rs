@@ -6,7 +6,7 @@
 
 #![allow(clippy::needless_range_loop)] // index loops over parallel curves read clearer here
 
-use jamrheo::analysis::fourier;
+use jamrheo::numerics::fourier;
 use jamrheo::kernel::hessian::{shear_curvature, HarmonicExpansion, Rattlers};
 use jamrheo::kernel::{
     Configuration, ContactNetwork, Fire, FireParameters, ForceField, Interaction, Mixture,

@@ -7,7 +7,7 @@
 //! reaches the stationary state in 5–15 cycles (< 0.3 s each run), and ω = 1e-3 is already
 //! quasi-static within 1 % (62 832 steps a cycle).
 
-use jamrheo::analysis::fourier::complex_modulus;
+use jamrheo::numerics::fourier::complex_modulus;
 use jamrheo::io::{read_results, write_packing, PackingFile};
 use jamrheo::kernel::{Configuration, Interaction, LeesEdwardsBox};
 use jamrheo::protocol::oscillatory::{
@@ -83,7 +83,7 @@ fn storage_modulus_tends_to_the_quasi_static_modulus_as_omega_goes_to_zero() {
         let stride = r.parameters.loop_stride();
         assert_eq!(r.last_cycle.stress.len() as u64, r.parameters.steps_per_cycle / stride);
         let phases: Vec<f64> = r.last_cycle.time.iter().map(|t| omega * t).collect();
-        let loop_g = jamrheo::analysis::harmonics::harmonic(&r.last_cycle.stress, &phases, 1).in_phase / gamma0;
+        let loop_g = jamrheo::numerics::harmonics::harmonic(&r.last_cycle.stress, &phases, 1).in_phase / gamma0;
         let last = r.records.last().unwrap().storage_modulus;
         let tol = if r.parameters.steps_per_cycle % stride == 0 { 1e-9 } else { 1e-3 };
         assert!((loop_g / last - 1.0).abs() < tol, "loop {loop_g} vs {last}");

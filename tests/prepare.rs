@@ -9,7 +9,7 @@ use jamrheo::kernel::{
     ContactNetwork, Configuration, Fire, FireParameters, Interaction, SoftSpherePotential,
 };
 use jamrheo::protocol::prepare::{prepare, PrepareParameters, PrepareState, PreparedSample};
-use jamrheo::protocol::{drive, NoProgress};
+use jamrheo::protocol::{run, NoProgress};
 
 const N: usize = 64;
 const SEEDS: [u64; 8] = [1, 2, 3, 4, 5, 6, 7, 8];
@@ -93,12 +93,9 @@ fn training_finds_a_jamming_point_per_sample_and_jammed_packings_above_it() {
         let mut params = s.parameters.clone();
         params.schedule = params.schedule.halved();
         params.dphi = vec![1e-2];
-        let halved = drive(
-            || PrepareState::from_jamming_point(params, s.phi_j, s.jamming_configuration.clone()),
-            None,
-            &mut NoProgress,
-        )
-        .unwrap();
+        let halved =
+            run(PrepareState::from_jamming_point(params, s.phi_j, s.jamming_configuration.clone()), &mut NoProgress)
+                .unwrap();
         let a = &s.packings[2].configuration;
         let b = &halved.packings[0].configuration;
         let (pa, pb) = (inter.observables(a).pressure, inter.observables(b).pressure);

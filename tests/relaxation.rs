@@ -246,7 +246,7 @@ fn quasi_static_modulus_scales_as_the_square_root_of_dphi() {
         handles.into_iter().map(|h| h.join().unwrap()).collect()
     });
     let mean: Vec<f64> = (0..dphi.len()).map(|i| moduli.iter().map(|m| m[i]).sum::<f64>() / seeds.len() as f64).collect();
-    let fit = jamrheo::analysis::fits::fit_power_law(&dphi, &mean, 0.0, 1.0).unwrap();
+    let fit = jamrheo::numerics::fits::fit_power_law(&dphi, &mean, 0.0, 1.0).unwrap();
     eprintln!("G_qs(δφ) = {mean:?}: exponent {:.3} ± {:.3}", fit.slope, fit.slope_standard_error);
     assert!((fit.slope - 0.5).abs() < 0.2, "exponent {}", fit.slope);
 }

@@ -155,7 +155,7 @@ pub fn bootstrap_dataset(ds: &Dataset, estimate: impl Fn(&Dataset) -> Vec<(Strin
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::analysis::fits::fit_power_law;
+    use crate::numerics::fits::fit_power_law;
     use crate::engine::graph::JobKind;
     use crate::engine::store::JobRecord;
 

@@ -21,8 +21,8 @@
 use super::aggregate::{self, GridPoint, Outcome, Stats};
 use super::bootstrap::{bootstrap_dataset, Bootstrap, BootstrapEstimate};
 use super::dataset::{Dataset, Sample};
-use super::fits::{fit_power_law, fit_settled, levenberg_marquardt, FitError, WindowRule};
-use super::fourier::complex_modulus;
+use crate::numerics::fits::{fit_power_law, fit_settled, levenberg_marquardt, FitError, WindowRule};
+use crate::numerics::fourier::complex_modulus;
 use crate::engine::graph::JobKind;
 use serde::Serialize;
 
@@ -700,7 +700,7 @@ pub fn modes_frequencies() -> Vec<f64> {
 /// `G'' ∝ ω` below `ω_s` and `∝ ω^{1/2}` above (log-interpolated between grid points).
 /// `None` when it never does on the grid.
 pub fn loss_onset(omega: &[f64], loss: &[f64]) -> Option<f64> {
-    let slopes = super::fits::local_slopes(omega, loss);
+    let slopes = crate::numerics::fits::local_slopes(omega, loss);
     let first = slopes.iter().position(|p| p.1 < 0.75)?;
     if first == 0 {
         return None;

@@ -19,7 +19,7 @@ use super::aggregate::{self, GridPoint, Outcome, Stats};
 use super::bootstrap::{bootstrap_dataset, Bootstrap, BootstrapEstimate};
 use super::dataset::{closest, Dataset};
 use super::derived::{self, sample_curve, Fit};
-use super::fits::fit_power_law;
+use crate::numerics::fits::fit_power_law;
 use crate::engine::graph::JobKind;
 
 /// Whether a row holds.

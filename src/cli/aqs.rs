@@ -5,7 +5,8 @@ use anyhow::Result;
 use jamrheo::io::records::aqs_record;
 use jamrheo::io::{read_packing, write_results};
 use jamrheo::protocol::aqs::{AqsParameters, AqsState};
-use jamrheo::protocol::{drive, identity, StateMachine};
+use jamrheo::io::checkpoint::drive;
+use jamrheo::protocol::{identity, StateMachine};
 use std::path::Path;
 
 /// Runs quasi-static shear on `packing` up to `gamma_max` and writes the result file.
@@ -15,7 +16,7 @@ pub fn run(packing: &Path, gamma_max: f64, out: &Path, json: bool) -> Result<()>
     parameters.validate().map_err(|e| anyhow::anyhow!("--{}", e.to_string().replace('_', "-")))?;
     let policy = super::checkpoint_beside(out, identity(AqsState::NAME, &(&parameters, &input.configuration)));
     let mut bar = Bar::new("aqs");
-    let result = drive(|| AqsState::new(parameters, input.configuration), Some(&policy), &mut bar)?;
+    let result = drive(|| AqsState::new(parameters, input.configuration), &policy, &mut bar)?;
     bar.finish();
     let record = aqs_record(&result);
     write_results(out, &record)?;

@@ -28,7 +28,7 @@ pub mod validate;
 pub mod work;
 
 use jamrheo::kernel::Observables;
-use jamrheo::protocol::CheckpointPolicy;
+use jamrheo::io::checkpoint::CheckpointPolicy;
 use std::path::Path;
 use std::time::Duration;
 

@@ -14,7 +14,8 @@ use jamrheo::protocol::oscillatory::{
     steps_per_cycle_for, OscillatoryParameters, OscillatoryResult, OscillatoryState, DEFAULT_DT,
     MAX_DT,
 };
-use jamrheo::protocol::{drive, identity, CheckpointPolicy, StateMachine};
+use jamrheo::io::checkpoint::{drive, CheckpointPolicy};
+use jamrheo::protocol::{identity, StateMachine};
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -95,7 +96,7 @@ pub fn run(o: &Options) -> Result<()> {
     };
     let mut bar = Bar::new("oscillate");
     let configuration = packing.configuration.clone();
-    let result = drive(|| OscillatoryState::new(p, configuration), Some(&policy), &mut bar)?;
+    let result = drive(|| OscillatoryState::new(p, configuration), &policy, &mut bar)?;
     bar.finish();
     let mut record = oscillatory_record(&result);
     record.text("packing", &o.file.display().to_string());

@@ -12,7 +12,8 @@ use jamrheo::io::atomic::replace_atomically;
 use jamrheo::io::{write_packing, PackingFile, ParameterValue};
 use jamrheo::kernel::Interaction;
 use jamrheo::protocol::prepare::{PrepareParameters, PrepareState, PreparedSample};
-use jamrheo::protocol::{drive, identity, CheckpointPolicy, StateMachine};
+use jamrheo::io::checkpoint::{drive, CheckpointPolicy};
+use jamrheo::protocol::{identity, StateMachine};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -59,7 +60,7 @@ pub fn run(o: &Options) -> Result<()> {
         interval: Duration::from_secs_f64(o.checkpoint_interval),
     };
     let mut bar = Bar::new(&format!("prepare seed {}", o.seed));
-    let sample = drive(|| PrepareState::new(parameters), Some(&policy), &mut bar)?;
+    let sample = drive(|| PrepareState::new(parameters), &policy, &mut bar)?;
     bar.finish();
     let paths = write_sample(&sample, &o.out)?;
     if o.json {

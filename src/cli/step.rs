@@ -6,7 +6,8 @@ use anyhow::Result;
 use jamrheo::io::records::step_record;
 use jamrheo::io::{read_packing, write_results, ParameterValue};
 use jamrheo::protocol::step::{StepParameters, StepState};
-use jamrheo::protocol::{drive, identity, StateMachine};
+use jamrheo::io::checkpoint::drive;
+use jamrheo::protocol::{identity, StateMachine};
 use std::path::Path;
 
 /// Runs a step strain `gamma` on `packing` and writes the result file.
@@ -26,7 +27,7 @@ pub fn run(packing: &Path, gamma: f64, t_max: Option<f64>, dt: Option<f64>, out:
     })?;
     let policy = super::checkpoint_beside(out, identity(StepState::NAME, &(&parameters, &input.configuration)));
     let mut bar = Bar::new("step");
-    let result = drive(|| StepState::new(parameters, input.configuration), Some(&policy), &mut bar)?;
+    let result = drive(|| StepState::new(parameters, input.configuration), &policy, &mut bar)?;
     bar.finish();
     let record = step_record(&result);
     write_results(out, &record)?;

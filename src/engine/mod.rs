@@ -1,14 +1,14 @@
 //! The batch engine: declare a sweep, let it run for days, kill it, resume it, never lose or
 //! double-count a sample. Data flows campaign file → [`campaign`] (parse, validate) →
 //! [`graph`] (jobs with content keys) → [`store`] (SQLite job graph, leases, results) →
-//! [`worker`] (claims, kernel threads, heartbeats) → per-job HDF5 results and [`checkpoint`]s
-//! (atomic, checksummed) beside the database. [`slurm`] renders job arrays of workers for
-//! many nodes (PostgreSQL store); [`shard`] splits pending work into self-contained SQLite
-//! shards and merges their results back; [`secrets`] hides the passwords of database URLs.
+//! [`worker`] (claims, kernel threads, heartbeats) → per-job HDF5 results and checkpoints
+//! ([`crate::io::checkpoint`]: atomic, checksummed) beside the database. [`slurm`] renders
+//! job arrays of workers for many nodes (PostgreSQL store); [`shard`] splits pending work into
+//! self-contained SQLite shards and merges their results back; [`secrets`] hides the passwords
+//! of database URLs.
 //! See docs/engine.md and docs/CLUSTER.md.
 
 pub mod campaign;
-pub mod checkpoint;
 pub mod cost;
 pub mod graph;
 pub mod retry;

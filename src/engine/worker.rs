@@ -19,7 +19,7 @@
 //! file and returns the scalars stored in the database. A failed job is recorded and the
 //! thread moves on; a panic is caught and recorded as a failure.
 
-use super::checkpoint::{self, CheckpointError};
+use crate::io::checkpoint::{self, CheckpointError};
 use super::graph::{JobKind, JobParameters};
 use super::retry::{retry, RetryPolicy};
 use super::store::{Ack, ClaimedJob, Completion, Failure, JobStore, Lease, StoreError, WorkerInfo};
@@ -103,7 +103,6 @@ impl From<ProtocolError> for JobError {
         match e {
             ProtocolError::Kernel { .. } => JobError { kind: "kernel", message: e.to_string(), retryable: false },
             ProtocolError::InvalidParameter(m) => JobError { kind: "invalid_parameter", message: m, retryable: false },
-            ProtocolError::Checkpoint(c) => JobError::io(c),
         }
     }
 }

@@ -232,3 +232,44 @@ pub fn modes_record(
     }
     Ok(r)
 }
+
+impl StepData {
+    /// From a step result file (kind `"step"`: configurations `post_step`, `relaxed`; series
+    /// `time`, `g_t`, `energy_t`; attribute `gamma`, optional `dt`).
+    pub fn from_result_file(r: &ResultFile) -> Result<Self, ModesError> {
+        let err = |m: String| ModesError::Step(m);
+        if r.kind != "step" {
+            return Err(err(format!("kind is \"{}\", expected \"step\"", r.kind)));
+        }
+        let number = |k: &str| match r.attributes.get(k) {
+            Some(super::ParameterValue::Number(x)) => Some(*x),
+            _ => None,
+        };
+        let gamma = number("gamma").ok_or_else(|| err("missing attribute gamma".into()))?;
+        let config = |k: &str| {
+            r.configurations.get(k).cloned().ok_or_else(|| err(format!("missing configuration {k}")))
+        };
+        let series = |k: &str| {
+            r.series.get(k).cloned().ok_or_else(|| err(format!("missing series {k}")))
+        };
+        let d = Self {
+            gamma,
+            post_step: config("post_step")?,
+            relaxed: config("relaxed")?,
+            time: series("time")?,
+            modulus: series("g_t")?,
+            energy: series("energy_t")?,
+            dt: number("dt"),
+        };
+        if d.modulus.len() != d.time.len() || d.energy.len() != d.time.len() || d.time.is_empty() {
+            return Err(err("series time, g_t, energy_t differ in length or are empty".into()));
+        }
+        if d.post_step.len() != d.relaxed.len() {
+            return Err(err("post_step and relaxed have different particle numbers".into()));
+        }
+        if !(gamma.is_finite() && gamma != 0.0) {
+            return Err(err(format!("gamma = {gamma} must be finite and non-zero")));
+        }
+        Ok(d)
+    }
+}

@@ -237,5 +237,5 @@ pub fn quasi_static_shear(
     packing: Configuration,
 ) -> Result<AqsResult, ProtocolError> {
     parameters.validate()?;
-    super::drive(|| AqsState::new(parameters, packing), None, &mut super::NoProgress)
+    super::run(AqsState::new(parameters, packing), &mut super::NoProgress)
 }

@@ -30,7 +30,6 @@
 //! nothing to `G_qs`; its `κ` term in `∂²U/∂γ²` is one-sided under a finite step (it counts only
 //! if the step closes the contact), which is why the backbone value is the modes' `G(0)`.
 
-use crate::io::ResultFile;
 use crate::kernel::hessian::{HarmonicExpansion, Rattlers};
 use crate::kernel::{Configuration, SoftSpherePotential};
 use crate::protocol::step::StepResult;
@@ -303,46 +302,6 @@ impl From<&StepResult> for StepData {
     }
 }
 
-impl StepData {
-    /// From a step result file (kind `"step"`: configurations `post_step`, `relaxed`; series
-    /// `time`, `g_t`, `energy_t`; attribute `gamma`, optional `dt`).
-    pub fn from_result_file(r: &ResultFile) -> Result<Self, ModesError> {
-        let err = |m: String| ModesError::Step(m);
-        if r.kind != "step" {
-            return Err(err(format!("kind is \"{}\", expected \"step\"", r.kind)));
-        }
-        let number = |k: &str| match r.attributes.get(k) {
-            Some(crate::io::ParameterValue::Number(x)) => Some(*x),
-            _ => None,
-        };
-        let gamma = number("gamma").ok_or_else(|| err("missing attribute gamma".into()))?;
-        let config = |k: &str| {
-            r.configurations.get(k).cloned().ok_or_else(|| err(format!("missing configuration {k}")))
-        };
-        let series = |k: &str| {
-            r.series.get(k).cloned().ok_or_else(|| err(format!("missing series {k}")))
-        };
-        let d = Self {
-            gamma,
-            post_step: config("post_step")?,
-            relaxed: config("relaxed")?,
-            time: series("time")?,
-            modulus: series("g_t")?,
-            energy: series("energy_t")?,
-            dt: number("dt"),
-        };
-        if d.modulus.len() != d.time.len() || d.energy.len() != d.time.len() || d.time.is_empty() {
-            return Err(err("series time, g_t, energy_t differ in length or are empty".into()));
-        }
-        if d.post_step.len() != d.relaxed.len() {
-            return Err(err("post_step and relaxed have different particle numbers".into()));
-        }
-        if !(gamma.is_finite() && gamma != 0.0) {
-            return Err(err(format!("gamma = {gamma} must be finite and non-zero")));
-        }
-        Ok(d)
-    }
-}
 
 /// Per-mode weights of a step strain and the harmonic predictions on the step's time grid.
 #[derive(Clone, Debug, PartialEq)]
@@ -677,9 +636,9 @@ mod tests {
         assert_eq!(rho.counts.iter().sum::<usize>(), 8 * 510);
         assert!(rho.values.iter().all(|v| v.is_finite()), "empty bins are zeros");
         let (lo, hi) = (10.0 * e.lambda_min, 1e3 * e.lambda_min);
-        let f = crate::analysis::fits::fit_power_law(&rho.centers, &rho.values, lo, hi).unwrap();
+        let f = crate::numerics::fits::fit_power_law(&rho.centers, &rho.values, lo, hi).unwrap();
         assert!((f.slope + 0.5).abs() < 0.1, "{f:?}");
-        let fb = crate::analysis::fits::fit_power_law(&e.b.centers, &e.b.values, lo, hi).unwrap();
+        let fb = crate::numerics::fits::fit_power_law(&e.b.centers, &e.b.values, lo, hi).unwrap();
         assert!((fb.slope + 1.0).abs() < 0.05, "{fb:?}");
         assert!(e.a.counts.iter().all(|c| *c == 0), "no A weights given");
     }

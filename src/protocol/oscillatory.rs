@@ -11,7 +11,7 @@
 //!
 //! Per cycle `c` (steps `cM + 1 … (c+1)M`):
 //! - `G'_c`, `G''_c` from eqn 6 by the trapezoid rule on the recorded `σ(t_k)`, with
-//!   `sin(ωt_k)`, `cos(ωt_k)` at the same times ([`crate::analysis::harmonics`]); the 3rd and 5th
+//!   `sin(ωt_k)`, `cos(ωt_k)` at the same times ([`crate::numerics::harmonics`]); the 3rd and 5th
 //!   harmonics the same way;
 //! - the stroboscopic displacement `d_c = ⟨|r_j((c+1)T) − r_j(cT)|⟩/γ0` (units `D_S`), from the
 //!   minimum-image difference of the configurations at the two cycle ends (both at `γ = 0`), and
@@ -36,7 +36,7 @@
 
 use super::aqs::{AqsParameters, AqsState};
 use super::{Advance, ProtocolError, StateMachine};
-use crate::analysis::harmonics::{mean_and_spread, FourierSums, Harmonic};
+use crate::numerics::harmonics::{mean_and_spread, FourierSums, Harmonic};
 use crate::kernel::overdamped::{OscillatoryShear, Overdamped};
 use crate::kernel::{Configuration, Interaction, SoftSpherePotential};
 use serde::{Deserialize, Serialize};
@@ -671,7 +671,7 @@ pub fn oscillatory_shear(
     packing: Configuration,
 ) -> Result<OscillatoryResult, ProtocolError> {
     parameters.validate()?;
-    super::drive(|| OscillatoryState::new(parameters, packing), None, &mut super::NoProgress)
+    super::run(OscillatoryState::new(parameters, packing), &mut super::NoProgress)
 }
 
 #[cfg(test)]

@@ -457,8 +457,8 @@ impl StateMachine for PrepareState {
 }
 
 /// Trains one sample: the protocol's entry function (no checkpoints; see
-/// [`super::drive`] for the resumable form).
+/// [`crate::io::checkpoint::drive`] for the resumable form).
 pub fn prepare(parameters: PrepareParameters) -> Result<PreparedSample, ProtocolError> {
     parameters.validate()?;
-    super::drive(|| PrepareState::new(parameters), None, &mut super::NoProgress)
+    super::run(PrepareState::new(parameters), &mut super::NoProgress)
 }

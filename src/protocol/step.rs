@@ -34,8 +34,8 @@
 //! `0.025` agrees within ≈ 0.3 % (tested: within 0.5 %).
 
 use super::{Advance, ProtocolError, StateMachine};
-use crate::analysis::fits::{fit_power_law, fit_settled, PowerLawFit, WindowRule};
-use crate::analysis::fourier::complex_modulus;
+use crate::numerics::fits::{fit_power_law, fit_settled, PowerLawFit, WindowRule};
+use crate::numerics::fourier::complex_modulus;
 use crate::kernel::interaction::force_norms;
 use crate::kernel::overdamped::{FixedStrain, Overdamped};
 use crate::kernel::{Configuration, Fire, FireParameters, Interaction, SoftSpherePotential};
@@ -208,7 +208,7 @@ impl StepResult {
     }
 
     /// `G*_FT(ω) = G_qs + iω ∫ e^{−iωt} ΔG(t) dt` (eqn 7) from this relaxation, with
-    /// `G_qs = G(∞)`; returns `(G', G'')` (see [`crate::analysis::fourier`]).
+    /// `G_qs = G(∞)`; returns `(G', G'')` (see [`crate::numerics::fourier`]).
     pub fn fourier_modulus(&self, omega: f64) -> (f64, f64) {
         let (t, dg): (Vec<f64>, Vec<f64>) = self.delta(Observable::Modulus).into_iter().unzip();
         complex_modulus(self.terminal().modulus, &t, &dg, omega)
@@ -239,7 +239,7 @@ impl StepResult {
     }
 
     /// Exponents of every observable over the window [`WindowRule::RELAXATION`] picks on that
-    /// observable's own curve ([`crate::analysis::fits`]: past the microscopic crossover, where
+    /// observable's own curve ([`crate::numerics::fits`]: past the microscopic crossover, where
     /// the local slope has settled, up to where it departs or the signal is lost); the window
     /// is stored in each fit, and an observable with no settled power law over a decade (large
     /// `γ`, where `G(t)` has none) has no fit.
@@ -446,5 +446,5 @@ impl StateMachine for StepState {
 /// Step-strain relaxation of a packing: the protocol's entry function.
 pub fn step_strain(parameters: StepParameters, packing: Configuration) -> Result<StepResult, ProtocolError> {
     parameters.validate()?;
-    super::drive(|| StepState::new(parameters, packing), None, &mut super::NoProgress)
+    super::run(StepState::new(parameters, packing), &mut super::NoProgress)
 }

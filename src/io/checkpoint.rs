@@ -9,11 +9,16 @@
 //! engine jobs, dataset `job_key` (u8, the job's key). A checkpoint whose checksum or key does
 //! not match is [`CheckpointError::Corrupt`] / [`CheckpointError::Mismatch`]; the engine logs
 //! it, deletes it and restarts the job from its start. Version-1 files (no checksum) still load.
+//!
+//! [`drive`] runs a protocol's state machine with checkpoints (the standalone commands use it;
+//! the engine's worker has its own loop, which also obeys stop and abort flags).
 
 use crate::io::atomic::replace_atomically;
+use crate::protocol::{Advance, ProgressSink, ProtocolError, StateMachine};
 use serde::de::DeserializeOwned;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
 use thiserror::Error;
 
 /// Version of the checkpoint layout.
@@ -43,7 +48,7 @@ fn io_err(path: &Path, e: impl std::fmt::Display) -> CheckpointError {
 /// Hex SHA-256 of `bytes`.
 pub fn sha256_hex(bytes: &[u8]) -> String {
     use sha2::Digest;
-    crate::engine::graph::hex(&sha2::Sha256::digest(bytes))
+    sha2::Sha256::digest(bytes).iter().map(|b| format!("{b:02x}")).collect()
 }
 
 /// Writes `state` for `identity` to `path` atomically.
@@ -130,6 +135,56 @@ pub fn remove(path: &Path) -> Result<(), CheckpointError> {
         Ok(()) => Ok(()),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
         Err(e) => Err(io_err(path, e)),
+    }
+}
+
+/// Where and how often [`drive`] checkpoints.
+#[derive(Clone, Debug)]
+pub struct CheckpointPolicy {
+    /// The checkpoint file (HDF5).
+    pub path: PathBuf,
+    /// Identity of the job (protocol, parameters, kernel version); a checkpoint with another
+    /// identity is refused.
+    pub identity: String,
+    /// Minimum wall time between saves.
+    pub interval: Duration,
+}
+
+/// Failures of a checkpointed run.
+#[derive(Debug, Error)]
+pub enum DriveError {
+    /// The protocol failed.
+    #[error(transparent)]
+    Protocol(#[from] ProtocolError),
+    /// Reading or writing its checkpoint failed.
+    #[error(transparent)]
+    Checkpoint(#[from] CheckpointError),
+}
+
+/// Runs a state machine to completion, resuming from `policy`'s checkpoint when one exists and
+/// saving at most every `policy.interval`; the checkpoint is removed when the run finishes.
+pub fn drive<S: StateMachine>(
+    initial: impl FnOnce() -> S,
+    policy: &CheckpointPolicy,
+    progress: &mut dyn ProgressSink,
+) -> Result<S::Output, DriveError> {
+    let mut state = load::<S>(&policy.path, &policy.identity)?.unwrap_or_else(initial);
+    let mut last_save = Instant::now();
+    loop {
+        let step = state.advance()?;
+        let (done, total) = state.progress();
+        progress.report(done, total, &state.describe());
+        match step {
+            Advance::Done(output) => {
+                remove(&policy.path)?;
+                return Ok(output);
+            }
+            Advance::Continue if last_save.elapsed() >= policy.interval => {
+                save(&policy.path, &policy.identity, &state)?;
+                last_save = Instant::now();
+            }
+            Advance::Continue => {}
+        }
     }
 }
 
