@@ -43,6 +43,24 @@ fn query(what: &str, format: &str, extra: &[&str]) -> String {
     String::from_utf8(o.stdout).unwrap()
 }
 
+/// The cells of one CSV line (RFC 4180: a quoted cell may hold commas and doubled quotes).
+fn csv_cells(line: &str) -> Vec<String> {
+    let (mut cells, mut cell, mut quoted, mut chars) = (Vec::new(), String::new(), false, line.chars().peekable());
+    while let Some(c) = chars.next() {
+        match (c, quoted) {
+            ('"', true) if chars.peek() == Some(&'"') => {
+                chars.next();
+                cell.push('"');
+            }
+            ('"', _) => quoted = !quoted,
+            (',', false) => cells.push(std::mem::take(&mut cell)),
+            _ => cell.push(c),
+        }
+    }
+    cells.push(cell);
+    cells
+}
+
 #[test]
 fn csv_and_json_parse_back_to_the_same_numbers() {
     for what in ["moduli", "curves", "fits"] {
@@ -50,14 +68,16 @@ fn csv_and_json_parse_back_to_the_same_numbers() {
         let json: serde_json::Value = serde_json::from_str(&query(what, "json", &[])).unwrap();
         let rows = json.as_array().unwrap();
         let mut lines = csv.lines();
-        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let header = csv_cells(lines.next().unwrap());
         let body: Vec<&str> = lines.collect();
         assert_eq!(body.len(), rows.len(), "{what}: same number of rows");
         assert!(!rows.is_empty(), "{what}: some rows");
         let mut numbers = 0;
         for (line, obj) in body.iter().zip(rows) {
-            for (k, cell) in header.iter().zip(line.split(',')) {
-                let v = &obj[*k];
+            let cells = csv_cells(line);
+            assert_eq!(cells.len(), header.len(), "{what}: {line}");
+            for (k, cell) in header.iter().zip(&cells) {
+                let v = &obj[k.as_str()];
                 match v {
                     serde_json::Value::Null => assert!(cell.is_empty() || cell == "NaN", "{what} {k}: {cell} vs null"),
                     serde_json::Value::String(s) => assert_eq!(s, cell),
@@ -156,8 +176,16 @@ fn every_figure_contains_its_data_points() {
     let fig4: usize = ["g_t", "energy_t", "force_t", "dr_t", "f_g_t", "f_energy_t"].iter().map(|q| positive_curve_points("step", q, Some(1e-4))).sum();
     assert_eq!(counts["4"], fig4);
     assert_eq!(counts["b1"], positive_curve_points("modes", "rho_lambda", None) + positive_curve_points("modes", "dos_omega", None));
-    // Fig 6: β_E and β_F at every γ of the step grid
-    assert_eq!(counts["6"], 4);
+    // Fig 6: every β_E and β_F fit of the means at the figure's δφ (1e-2, nearest 1e-4)
+    let fits: serde_json::Value = serde_json::from_str(&query("fits", "json", &["--protocol", "step"])).unwrap();
+    let fig6 = fits
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|r| (r["parameter"] == "beta_e" || r["parameter"] == "beta_f") && r["seed"].is_null())
+        .filter(|r| r["dphi"].as_f64() == Some(1e-2))
+        .count();
+    assert_eq!(counts["6"], fig6);
     // the paper's guides are there: dashed power laws, the dotted quench values of Fig 6
     // (as real superscripts: the exponent is a raised, smaller tspan)
     for (figure, guide) in [("4", ">−1/2</tspan>"), ("a1b", "(γ/δφ)<tspan"), ("6", "0.92"), ("b2", ">−1</tspan>"), ("a1a", "ω<tspan")] {
@@ -207,7 +235,8 @@ fn every_figure_contains_its_data_points() {
 fn fits_carry_their_window_and_uncertainty() {
     let json: serde_json::Value = serde_json::from_str(&query("fits", "json", &[])).unwrap();
     let rows = json.as_array().unwrap();
-    for parameter in ["beta_e", "beta_f", "gamma_s", "phi0", "beta", "exponent"] {
+    // β_E has no settled window at N = 32 (see tests/campaigns/aggregation.toml); β_F has one
+    for parameter in ["beta_f", "gamma_s", "phi0", "beta", "exponent"] {
         let r: Vec<&serde_json::Value> = rows.iter().filter(|r| r["parameter"] == parameter).collect();
         assert!(!r.is_empty(), "no {parameter} fit");
         for x in r {
@@ -232,9 +261,9 @@ fn fits_carry_their_window_and_uncertainty() {
     assert_eq!(onsets.len(), 2, "two δφ");
     assert!(onsets[0] < onsets[1], "{onsets:?}");
     // a filter keeps the fits at the matching points and those across the grid
-    let json: serde_json::Value = serde_json::from_str(&query("fits", "json", &["--protocol", "step", "--where", "gamma=1e-2"])).unwrap();
+    let json: serde_json::Value = serde_json::from_str(&query("fits", "json", &["--protocol", "step", "--where", "gamma=1e-4"])).unwrap();
     let rows = json.as_array().unwrap();
-    assert!(!rows.is_empty() && rows.iter().all(|r| r["protocol"] == "step" && r["gamma"].as_f64() == Some(1e-2)));
+    assert!(!rows.is_empty() && rows.iter().all(|r| r["protocol"] == "step" && r["gamma"].as_f64() == Some(1e-4)));
 }
 
 #[test]

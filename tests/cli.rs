@@ -254,8 +254,14 @@ fn aqs_and_step_write_result_files_and_json_summaries() {
     let o = jamrheo(&["step", p, "--gamma", "1e-6", "--out", step_out.to_str().unwrap(), "--json"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    for key in ["gamma", "g0", "g_inf", "time", "g_t", "energy_t", "force_t", "dr_t", "beta_g", "beta_e", "beta_f", "beta_dr"] {
+    for key in ["gamma", "g0", "g_inf", "time", "g_t", "energy_t", "force_t", "dr_t"] {
         assert!(!v[key].is_null(), "missing {key}");
+    }
+    // an exponent is a number, or null where the settled-slope rule finds no window (as for
+    // this small packing, whose relaxation ends before any slope settles; the rule itself is
+    // tested on synthetic relaxations in src/numerics/fits.rs)
+    for key in ["beta_g", "beta_e", "beta_f", "beta_dr"] {
+        assert!(v.get(key).is_some_and(|b| b.is_null() || b.as_f64().is_some_and(|b| b > 0.0 && b < 1.5)), "{key}: {}", v[key]);
     }
     let n = v["time"].as_array().unwrap().len();
     assert!(n > 40, "≥ 20 points per decade: {n}");

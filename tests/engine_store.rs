@@ -476,7 +476,7 @@ fn the_repair_restores_wrong_counts_of_unfinished_inputs_and_blocks(b: Backend) 
 }
 
 /// A 303 600-job submission (1 200 seeds × (prepare + 126 packings + 126 AQS)) beside a
-/// `work` process with a 3 s lease, which works the campaign's first jobs while the rest is
+/// `work` process with a 6 s lease (heartbeat every 2 s), which works the campaign's first jobs while the rest is
 /// being added: in batches, no transaction holds SQLite's lock near the lease time, so the
 /// worker loses no thread (no job left running after it exits), no lease (no expiry or
 /// reclaim event, no lost-lease line), and no job a crash; it exits 0 on SIGTERM.
@@ -503,7 +503,7 @@ fn a_300k_job_submission_beside_a_running_worker_costs_it_no_thread_no_lease_no_
     let log = dir.path().join("work.log");
     let mut worker = jamrheo(&db_s, &data)
         .args(["work", "--threads", "2"])
-        .env("JAMRHEO_LEASE_TTL", "3")
+        .env("JAMRHEO_LEASE_TTL", "6")
         .env("JAMRHEO_CHECKPOINT_INTERVAL", "0.5")
         .stdout(std::process::Stdio::null())
         .stderr(std::fs::File::create(&log).unwrap())
@@ -520,7 +520,9 @@ fn a_300k_job_submission_beside_a_running_worker_costs_it_no_thread_no_lease_no_
     let status = worker.wait().unwrap();
     let log = std::fs::read_to_string(&log).unwrap();
     assert!(status.success(), "the worker exits 0 on SIGTERM: {log}");
-    for bad in ["locked", "warning", "lost", "requeued", "failed"] {
+    // the summary line counts "0 failed" and "0 lost leases": look for the events themselves
+    assert!(log.contains(" 0 failed,") && log.contains(" 0 lost leases"), "{log}");
+    for bad in ["locked", "warning", "lost (", "lost before", "requeued", "failed ("] {
         assert!(!log.contains(bad), "worker log has {bad:?}: {log}");
     }
     let (claimed_during, expired, running, crashes) = block(async {

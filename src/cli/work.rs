@@ -141,6 +141,11 @@ pub fn work(rt: &tokio::runtime::Runtime, a: &WorkArgs) -> Result<WorkSummary> {
     worker::install_signal_handlers(rt, stop.clone(), bars.clone());
     let summary = worker::run_worker(store.clone(), rt, &o, stop, bars.clone())?;
     bars.finish();
+    if let Ok(jobs) = rt.block_on(store.jobs()) {
+        let succeeded: std::collections::HashSet<String> =
+            jobs.into_iter().filter(|j| j.2 == "succeeded").map(|j| j.0).collect();
+        worker::remove_leftovers_of_succeeded(&o.data_dir, |key| succeeded.contains(key));
+    }
     rt.block_on(store.close());
     Ok(summary)
 }

@@ -489,6 +489,27 @@ pub fn remove_stale_temporaries(dir: &Path, key: &str) {
     }
 }
 
+/// Removes the checkpoints, and the temporaries of checkpoint or result writes, of jobs that
+/// have succeeded: what a worker killed between recording a result and cleaning up (or while
+/// writing a temporary before another worker finished the job) left in `data_dir`. Only jobs
+/// `succeeded` names are touched, so no live writer can own these files. Returns the count.
+pub fn remove_leftovers_of_succeeded(data_dir: &Path, succeeded: impl Fn(&str) -> bool) -> usize {
+    let mut removed = 0;
+    let Ok(shards) = std::fs::read_dir(data_dir) else { return 0 };
+    for shard in shards.flatten().filter(|e| e.file_type().is_ok_and(|t| t.is_dir())) {
+        let Ok(files) = std::fs::read_dir(shard.path()) else { continue };
+        for file in files.flatten() {
+            let name = file.file_name().to_string_lossy().into_owned();
+            let leftover = name.ends_with(".checkpoint.h5") || name.contains(".tmp-");
+            let key = name.trim_start_matches('.').split('.').next().unwrap_or_default();
+            if leftover && succeeded(key) && std::fs::remove_file(file.path()).is_ok() {
+                removed += 1;
+            }
+        }
+    }
+    removed
+}
+
 /// This host's name.
 pub fn hostname() -> String {
     let mut buf = [0u8; 256];
@@ -1071,6 +1092,29 @@ mod tests {
             assert!(matches!(run_one(&j, &context(&j, dir.path(), &no, &yes)), Ok(JobRun::Lost)), "{kind} abort");
         }
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "nothing written");
+    }
+
+    #[test]
+    fn leftovers_of_succeeded_jobs_are_removed_and_nothing_else() {
+        let dir = tempfile::tempdir().unwrap();
+        let (done, running) = ("ab".repeat(32), "ac".repeat(32));
+        let shard = dir.path().join("ab");
+        std::fs::create_dir_all(&shard).unwrap();
+        let files = [
+            format!("{done}.checkpoint.h5"),
+            format!(".{done}.checkpoint.h5.tmp-4242-15"),
+            format!(".{done}.h5.tmp-4242-16"),
+            format!("{done}.h5"),
+            format!("{running}.checkpoint.h5"),
+            format!(".{running}.checkpoint.h5.tmp-4242-17"),
+        ];
+        for f in &files {
+            std::fs::write(shard.join(f), b"x").unwrap();
+        }
+        assert_eq!(remove_leftovers_of_succeeded(dir.path(), |k| k == done), 3);
+        let mut left: Vec<String> = std::fs::read_dir(&shard).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+        left.sort();
+        assert_eq!(left, vec![files[5].clone(), files[3].clone(), files[4].clone()]);
     }
 
     #[test]

@@ -13,6 +13,30 @@ pub fn temporary_sibling(path: &Path) -> PathBuf {
     path.with_file_name(format!(".{name}.tmp-{}-{k}", std::process::id()))
 }
 
+/// Removes every temporary sibling of `path` (`.{name}.tmp-*`, any process's): what a writer
+/// killed between creating its temporary and renaming it leaves behind. Call it only when no
+/// live writer can be writing `path` (e.g. once the job that owns the file has finished).
+pub fn remove_temporaries(path: &Path) -> std::io::Result<()> {
+    let (Some(parent), Some(name)) = (path.parent(), path.file_name()) else { return Ok(()) };
+    let parent = if parent.as_os_str().is_empty() { Path::new(".") } else { parent };
+    let prefix = format!(".{}.tmp-", name.to_string_lossy());
+    let entries = match std::fs::read_dir(parent) {
+        Ok(entries) => entries,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => return Err(e),
+    };
+    for entry in entries {
+        let entry = entry?;
+        if entry.file_name().to_string_lossy().starts_with(&prefix) {
+            match std::fs::remove_file(entry.path()) {
+                Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(e),
+                _ => {}
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Runs `write` on a temporary sibling of `path`, then atomically replaces `path` with it.
 /// On any error the temporary file is removed and the error is returned as a message.
 pub fn replace_atomically<E: std::fmt::Display>(

@@ -129,13 +129,15 @@ pub fn load_for_job<S: DeserializeOwned>(
     Ok(Some(state))
 }
 
-/// Removes the checkpoint once its job is done (missing files are fine).
+/// Removes the checkpoint once its job is done (missing files are fine), and the temporaries
+/// of saves that a killed process left half-written beside it.
 pub fn remove(path: &Path) -> Result<(), CheckpointError> {
     match std::fs::remove_file(path) {
-        Ok(()) => Ok(()),
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
-        Err(e) => Err(io_err(path, e)),
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+        Err(e) => return Err(io_err(path, e)),
     }
+    crate::io::atomic::remove_temporaries(path).map_err(|e| io_err(path, e))
 }
 
 /// Where and how often [`drive`] checkpoints.
@@ -214,8 +216,12 @@ mod tests {
         assert_eq!(load_for_job::<S>(&p, "job-1", Some("k1")).unwrap().unwrap(), s);
         assert!(matches!(load_for_job::<S>(&p, "job-1", Some("k2")), Err(CheckpointError::Mismatch { .. })));
         assert!(load::<S>(&dir.path().join("none.h5"), "job-1").unwrap().is_none());
+        // a save killed between its temporary and the rename leaves `.c.h5.tmp-…`
+        std::fs::write(dir.path().join(".c.h5.tmp-999999-7"), b"half").unwrap();
+        std::fs::write(dir.path().join(".other.h5.tmp-999999-7"), b"not ours").unwrap();
         remove(&p).unwrap();
         assert!(!p.exists());
+        std::fs::remove_file(dir.path().join(".other.h5.tmp-999999-7")).expect("another file's temporary is kept");
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "no temporary left");
     }
 }
