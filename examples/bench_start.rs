@@ -22,7 +22,7 @@ mod start;
 
 fn main() {
     let Some(dir) = std::env::args_os().nth(1).map(PathBuf::from) else {
-        eprintln!("usage: bench_start DIR (writes DIR/{start,minimum}.{h5,txt})");
+        eprintln!("usage: bench_start DIR (writes DIR/{{start,minimum}}.{{h5,txt}})");
         std::process::exit(2);
     };
     if let Err(e) = std::fs::create_dir_all(&dir) {

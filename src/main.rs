@@ -1,5 +1,6 @@
 //! The `jamrheo` command line: parses arguments and dispatches to `cli::*` (ripgrep style:
-//! `main` only maps `run`'s `anyhow::Result` to an exit code and a one-line error).
+//! `main` only maps `run`'s `anyhow::Result` to an exit code and a one-line error; argument
+//! errors are clap's, in full, with exit 2; README "Exit codes").
 
 mod cli;
 
@@ -81,7 +82,9 @@ enum Command {
         db: cli::db::DbArgs,
         #[command(flatten)]
         memory: cli::submit::MemoryArgs,
-        /// Print JSON {"campaign", "jobs", "new_jobs"}.
+        #[command(flatten)]
+        revise: cli::submit::ReviseArgs,
+        /// Print JSON {"campaign", "jobs", "new_jobs", "revision", "change", "joined", "left", "cancelled"}.
         #[arg(long)]
         json: bool,
         /// Print the plan (`jamrheo plan`) and write nothing.
@@ -99,16 +102,17 @@ enum Command {
     Export(cli::export::ExportArgs),
     /// Result-file paths of a campaign's jobs matching a protocol and filters.
     Find(cli::find::FindArgs),
-    /// Run jobs from the database until none remain (SIGINT/SIGTERM: checkpoint and exit 0).
+    /// Run jobs from the database until none remain (exit 1 if any failed; SIGTERM/SIGUSR1:
+    /// checkpoint and exit 0; SIGINT: checkpoint and exit 130).
     Work(cli::work::WorkArgs),
     /// Counts per state and protocol, throughput, ETA, failures.
     Status {
         #[command(flatten)]
         db: cli::db::DbArgs,
-        /// Only the jobs of this campaign.
-        #[arg(long)]
-        campaign: Option<String>,
-        /// Print JSON {"states": {...}, "kinds": {...}, ...}.
+        /// Only the jobs of this campaign (repeatable: one report each).
+        #[arg(long = "campaign", value_name = "NAME")]
+        campaigns: Vec<String>,
+        /// Print JSON {"states": {...}, "kinds": {...}, ...} (one object per line and campaign).
         #[arg(long)]
         json: bool,
     },
@@ -119,16 +123,19 @@ enum Command {
         /// Times a job may lose its worker before it is dead.
         #[arg(long, env = "JAMRHEO_MAX_CRASHES", default_value_t = 5)]
         max_crashes: i64,
+        /// Requeue only the retryable failures of this campaign (repeatable).
+        #[arg(long = "campaign", value_name = "NAME")]
+        campaigns: Vec<String>,
     },
     /// Cancel the unfinished jobs of a campaign.
     Cancel {
         #[command(flatten)]
         db: cli::db::DbArgs,
-        /// The campaign.
-        #[arg(long)]
-        campaign: Option<String>,
+        /// The campaign (repeatable).
+        #[arg(long = "campaign", value_name = "NAME")]
+        campaigns: Vec<String>,
         /// Every campaign.
-        #[arg(long, conflicts_with = "campaign")]
+        #[arg(long, conflicts_with = "campaigns")]
         all: bool,
     },
     /// Requeue failed and dead jobs and unblock their dependants.
@@ -138,9 +145,9 @@ enum Command {
         /// Requeue failed (and dead) jobs.
         #[arg(long)]
         failed: bool,
-        /// Only the jobs of this campaign.
-        #[arg(long)]
-        campaign: Option<String>,
+        /// Only the jobs of this campaign (repeatable).
+        #[arg(long = "campaign", value_name = "NAME")]
+        campaigns: Vec<String>,
     },
     /// Aggregated results of a campaign: moduli, averaged curves or fits (table, CSV, JSON).
     Query(cli::query::QueryArgs),
@@ -164,6 +171,8 @@ enum Command {
         work: cli::work::WorkArgs,
         #[command(flatten)]
         memory: cli::submit::MemoryArgs,
+        #[command(flatten)]
+        revise: cli::submit::ReviseArgs,
     },
 }
 
@@ -181,16 +190,16 @@ fn run(args: Args) -> anyhow::Result<()> {
         Command::Submit { file, db, json, dry_run: true, threads, .. } => {
             cli::plan::run(&cli::plan::PlanArgs { file, db, threads, json })
         }
-        Command::Submit { file, db, memory, json, .. } => cli::submit::run(&file, &db, &memory, json),
+        Command::Submit { file, db, memory, revise, json, .. } => cli::submit::run(&file, &db, &memory, &revise, json),
         Command::Plan(a) => cli::plan::run(&a),
         Command::Export(a) => cli::export::run(&a),
         Command::Find(a) => cli::find::run(&a),
         Command::Work(a) => cli::work::run(&a),
-        Command::Status { db, campaign, json } => cli::status::run(&db, campaign.as_deref(), json),
-        Command::Resume { db, max_crashes } => cli::resume::run(&db, max_crashes),
-        Command::Cancel { db, campaign, all } => cli::cancel::run(&db, campaign.as_deref(), all),
-        Command::Retry { db, failed, campaign } => cli::retry::run(&db, failed, campaign.as_deref()),
-        Command::Run { file, work, memory } => cli::run::run(&file, &work, &memory),
+        Command::Status { db, campaigns, json } => cli::status::run(&db, &campaigns, json),
+        Command::Resume { db, max_crashes, campaigns } => cli::resume::run(&db, max_crashes, &campaigns),
+        Command::Cancel { db, campaigns, all } => cli::cancel::run(&db, &campaigns, all),
+        Command::Retry { db, failed, campaigns } => cli::retry::run(&db, failed, &campaigns),
+        Command::Run { file, work, memory, revise } => cli::run::run(&file, &work, &memory, &revise),
         Command::Query(a) => cli::query::run(&a),
         Command::Plot(a) => cli::plot::run(&a),
         Command::Report(a) => cli::report::run(&a),
@@ -209,17 +218,22 @@ fn main() -> ExitCode {
             return ExitCode::SUCCESS;
         }
         Err(e) => {
-            // clap's message is several lines (usage, tips): keep its first, one-line form
-            let text = e.render().to_string();
-            eprintln!("{}", text.lines().next().unwrap_or("error: invalid arguments"));
+            // in full, as clap writes it: the error, usage, "did you mean", possible values
+            let _ = e.print();
             return ExitCode::from(2);
         }
     };
     match run(args) {
         Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e:#}");
-            ExitCode::FAILURE
-        }
+        Err(e) => match e.downcast_ref::<cli::ExitWith>() {
+            Some(x) => {
+                eprintln!("{}", x.message);
+                ExitCode::from(x.code)
+            }
+            None => {
+                eprintln!("error: {e:#}");
+                ExitCode::FAILURE
+            }
+        },
     }
 }

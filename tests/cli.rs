@@ -278,3 +278,17 @@ fn aqs_and_step_write_result_files_and_json_summaries() {
         assert!(!bad.exists());
     }
 }
+
+#[test]
+fn argument_errors_are_printed_in_full_as_clap_writes_them() {
+    let o = jamrheo(&["work", "--campain", "x"]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("error: unexpected argument '--campain' found"), "{err}");
+    assert!(err.contains("tip: a similar argument exists: '--campaign'"), "did you mean: {err}");
+    assert!(err.contains("Usage: jamrheo work"), "usage: {err}");
+    let o = jamrheo(&["export", "--campaign", "c", "--format", "xml"]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("[possible values: csv, json]"), "possible values: {err}");
+}

@@ -69,7 +69,12 @@ fn malformed_campaigns_are_refused_with_their_error_and_leave_the_db_unchanged()
     assert_eq!(snapshot(dir.path()), before, "database files byte-for-byte unchanged");
 }
 
-both_backends!(resubmitting_adds_nothing_extending_adds_the_slice_and_campaigns_share_jobs);
+both_backends!(
+    resubmitting_adds_nothing_extending_adds_the_slice_and_campaigns_share_jobs,
+    run_and_work_take_only_the_campaigns_named,
+    work_and_run_exit_1_with_one_summary_line_when_a_job_in_scope_failed,
+    a_changed_campaign_is_refused_replaced_on_request_and_extended_as_a_new_revision,
+);
 
 fn resubmitting_adds_nothing_extending_adds_the_slice_and_campaigns_share_jobs(b: Backend) {
     let dir = tempfile::tempdir().unwrap();
@@ -122,4 +127,149 @@ fn shipped_campaigns_validate() {
     for name in ["tiny.toml", "single.toml"] {
         jamrheo::engine::campaign::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/campaigns").join(name)).unwrap();
     }
+}
+
+/// A campaign of three N = 32 jobs (prepare, packing, aqs) that run in about a second.
+fn small_campaign(name: &str, dphi: &str) -> String {
+    format!("version = 1\nname = \"{name}\"\nn = 32\nseeds = [1]\n[aqs]\ndphi = [{dphi}]\ngamma_max = 1e-3\npoints_per_decade = 5\n")
+}
+
+fn states_of(db: &common::engine::Db, campaign: Option<&str>) -> serde_json::Value {
+    let mut args = vec!["status", "--json"];
+    args.extend(campaign.map(|c| ["--campaign", c]).into_iter().flatten());
+    let o = common::engine::cmd(db, &args).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap()["states"].clone()
+}
+
+
+fn run_and_work_take_only_the_campaigns_named(b: Backend) {
+    use common::engine::{cmd, Db};
+    let dir = tempfile::tempdir().unwrap();
+    let db = Db::new(b, dir.path(), "scope");
+    let small = write(dir.path(), "small.toml", &small_campaign("small", "1e-2"));
+    // the same seed: the prepare job is shared, packing and aqs at δφ = 2e-2, 3e-2 are their own
+    for (name, dphi) in [("other", "2e-2"), ("third", "3e-2")] {
+        let f = write(dir.path(), &format!("{name}.toml"), &small_campaign(name, dphi));
+        assert!(cmd(&db, &["submit", f.to_str().unwrap()]).status().unwrap().success());
+    }
+    let o = cmd(&db, &["run", small.to_str().unwrap(), "--threads", "1"]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("work: campaign small only"), "{err}");
+    assert_eq!((states_of(&db, Some("small"))["succeeded"].as_i64(), states_of(&db, Some("small"))["pending"].as_i64()), (Some(3), Some(0)));
+    let other = states_of(&db, Some("other"));
+    assert_eq!((other["succeeded"].as_i64(), other["pending"].as_i64()), (Some(1), Some(2)), "only the shared prepare ran: {other}");
+    let o = cmd(&db, &["work", "--threads", "1", "--campaign", "other"]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert_eq!(err.lines().next(), Some("work: campaign other only (with the inputs it shares)"), "{err}");
+    assert_eq!(states_of(&db, Some("other"))["succeeded"], 3);
+    assert_eq!(states_of(&db, Some("third"))["pending"], 2, "third untouched");
+    let o = cmd(&db, &["work", "--threads", "1", "--campaign", "nosuch"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no campaign named \"nosuch\""));
+    let o = cmd(&db, &["work", "--threads", "1"]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert_eq!(err.lines().next(), Some("work: every campaign in the database (no --campaign given)"), "{err}");
+    let all = states_of(&db, None);
+    assert_eq!((all["succeeded"].as_i64(), all["pending"].as_i64()), (Some(7), Some(0)), "{all}");
+}
+
+
+fn work_and_run_exit_1_with_one_summary_line_when_a_job_in_scope_failed(b: Backend) {
+    use common::engine::{cmd, Db};
+    let dir = tempfile::tempdir().unwrap();
+    let db = Db::new(b, dir.path(), "exit");
+    // one FIRE iteration cannot relax the training: prepare fails, packing and aqs are blocked
+    let bad = write(dir.path(), "bad.toml", &(small_campaign("bad", "1e-2") + "[prepare]\nmax_iterations = 1\n"));
+    let good = write(dir.path(), "good.toml", &small_campaign("good", "1e-2"));
+    let o = cmd(&db, &["run", bad.to_str().unwrap(), "--threads", "1"]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    let last = err.lines().last().unwrap_or_default();
+    assert!(last.starts_with("error: 1 failed, 0 dead, 2 blocked jobs; first error: prepare "), "{last}");
+    assert!(last.contains("not converge") || last.contains("iterations"), "names the cause: {last}");
+    assert!(String::from_utf8_lossy(&o.stdout).contains("campaign bad: 3 jobs — 0 succeeded, 1 failed, 0 dead, 2 blocked"), "the table still prints");
+    // the failure is in every unscoped run's scope, and in no other campaign's
+    assert!(cmd(&db, &["submit", good.to_str().unwrap()]).status().unwrap().success());
+    let o = cmd(&db, &["work", "--threads", "1", "--campaign", "good"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = cmd(&db, &["work", "--threads", "1"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = cmd(&db, &["run", good.to_str().unwrap(), "--threads", "1"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(0), "run exits 0 when its campaign succeeded: {}", String::from_utf8_lossy(&o.stderr));
+}
+
+fn submit_with(db: &common::engine::Db, file: &Path, extra: &[&str]) -> Output {
+    let mut args = vec!["submit", file.to_str().unwrap(), "--json"];
+    args.extend(extra);
+    common::engine::cmd(db, &args).output().unwrap()
+}
+
+fn json_of(o: &Output) -> serde_json::Value {
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    serde_json::from_slice(&o.stdout).unwrap()
+}
+
+/// (δφ, n, mean) of every aqs `g_qs_first` row of `query moduli`: what the campaign's
+/// aggregation holds.
+fn aqs_rows(db: &common::engine::Db, campaign: &str) -> Vec<(f64, i64, f64)> {
+    let o = common::engine::cmd(db, &["query", "moduli", "--campaign", campaign, "--protocol", "aqs", "--format", "json"]).output().unwrap();
+    let v = json_of(&o);
+    let rows = v.as_array().or_else(|| v["rows"].as_array()).unwrap_or_else(|| panic!("{v}")).clone();
+    rows.iter()
+        .filter(|r| r["quantity"] == "g_qs_first")
+        .map(|r| (r["dphi"].as_f64().unwrap(), r["n"].as_i64().unwrap(), r["mean"].as_f64().unwrap()))
+        .collect()
+}
+
+fn a_changed_campaign_is_refused_replaced_on_request_and_extended_as_a_new_revision(b: Backend) {
+    use common::engine::{cmd, Db};
+    let dir = tempfile::tempdir().unwrap();
+    let db = Db::new(b, dir.path(), "revisions");
+    let v1 = small_campaign("rev", "1e-2").replace("seeds = [1]", "seeds = [1, 2]");
+    let f1 = write(dir.path(), "v1.toml", &v1);
+    let o = cmd(&db, &["run", f1.to_str().unwrap(), "--threads", "2"]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let before = aqs_rows(&db, "rev");
+    assert_eq!((before.len(), before[0].0, before[0].1), (1, 1e-2, 2), "{before:?}");
+    // a changed N is refused, naming the field and the jobs that would leave and join
+    let f2 = write(dir.path(), "v2.toml", &v1.replace("n = 32", "n = 48"));
+    let o = submit_with(&db, &f2, &[]);
+    let err = String::from_utf8_lossy(&o.stderr).trim().to_string();
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(err.contains("campaign \"rev\" differs from its current revision 1") && err.contains("n: 32 → 48"), "{err}");
+    assert!(err.contains("jobs that would leave: 6 (2 prepare, 2 packing, 2 aqs), join: 6"), "{err}");
+    assert!(err.contains("--replace"), "{err}");
+    // `--replace`: revision 2; the finished N = 32 jobs keep their files but leave the results
+    let r = json_of(&submit_with(&db, &f2, &["--replace"]));
+    assert_eq!((r["revision"].as_i64(), r["change"].as_str(), r["left"].as_i64(), r["cancelled"].as_i64()), (Some(2), Some("replacement"), Some(6), Some(0)), "{r}");
+    let o = cmd(&db, &["run", f2.to_str().unwrap(), "--threads", "2"]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("campaign rev revision 2 (unchanged)"), "{}", String::from_utf8_lossy(&o.stderr));
+    let after = aqs_rows(&db, "rev");
+    assert_eq!((after.len(), after[0].0, after[0].1), (1, 1e-2, 2), "N = 48 only, n = 2 seeds (not 4): {after:?}");
+    assert_ne!(after[0].2, before[0].2, "the mean is N = 48's, not N = 32's");
+    let s = json_of(&cmd(&db, &["status", "--campaign", "rev", "--json"]).output().unwrap());
+    assert_eq!((s["revision"].as_i64(), s["revisions"].as_i64(), s["superseded"]["succeeded"].as_i64()), (Some(2), Some(2), Some(6)), "{s}");
+    assert_eq!(s["states"]["succeeded"], 6, "{s}");
+    let kept = json_of(&cmd(&db, &["status", "--json"]).output().unwrap());
+    assert_eq!(kept["states"]["succeeded"], 12, "the superseded jobs and their files stay: {kept}");
+    // an extension (one more δφ; comments and layout do not count): revision 3, +4 jobs,
+    // the prepare jobs shared
+    let v3 = format!("# one more offset\n{}", v1.replace("n = 32", "n = 48").replace("dphi = [1e-2]", "dphi = [1e-2, 2e-2]"));
+    let f3 = write(dir.path(), "v3.toml", &v3);
+    let r = json_of(&submit_with(&db, &f3, &[]));
+    assert_eq!((r["revision"].as_i64(), r["change"].as_str(), r["joined"].as_i64(), r["new_jobs"].as_i64()), (Some(3), Some("extension"), Some(4), Some(4)), "{r}");
+    let r = json_of(&submit_with(&db, &write(dir.path(), "v3b.toml", &format!("{v3}\n# same content\n")), &[]));
+    assert_eq!((r["revision"].as_i64(), r["change"].as_str(), r["new_jobs"].as_i64()), (Some(3), Some("unchanged"), Some(0)), "{r}");
+    // replacing a revision with pending jobs cancels those that leave
+    let f4 = write(dir.path(), "v4.toml", &v1.replace("n = 32", "n = 64"));
+    let r = json_of(&submit_with(&db, &f4, &["--replace"]));
+    assert_eq!((r["revision"].as_i64(), r["left"].as_i64(), r["cancelled"].as_i64()), (Some(4), Some(10), Some(4)), "{r}");
+    let s = json_of(&cmd(&db, &["status", "--campaign", "rev", "--json"]).output().unwrap());
+    assert_eq!((s["states"]["pending"].as_i64(), s["states"]["succeeded"].as_i64()), (Some(6), Some(0)), "only N = 64 is the campaign's: {s}");
 }

@@ -12,7 +12,7 @@ use common::engine::*;
 use common::postgres::Backend;
 use jamrheo::engine::campaign;
 use jamrheo::engine::graph::{self, JobKind};
-use jamrheo::engine::store::{open_store, Ack, Completion, JobStore, Store};
+use jamrheo::engine::store::{open_store, Ack, Completion, JobStore, Scope, Store};
 use std::collections::HashMap;
 use std::path::Path;
 use std::process::{Child, Command, ExitStatus, Stdio};
@@ -76,7 +76,7 @@ fn a_worker_lost_beside_other_jobs_charges_none_and_a_poison_job_dies_alone(b: B
         let store = fresh(b, dir.path(), &seeds_campaign("poison", 3)).await;
         let prepare = [JobKind::Prepare];
         // one worker holds all three prepare jobs and dies (its leases expire)
-        let held = store.claim_jobs("w", &prepare, 3, Duration::from_millis(1), false).await.unwrap();
+        let held = store.claim_jobs("w", &prepare, &Scope::all(), 3, Duration::from_millis(1), false).await.unwrap();
         assert_eq!(held.len(), 3);
         tokio::time::sleep(Duration::from_millis(20)).await;
         // max_crashes = 1: a charged crash would make a job dead at once
@@ -84,15 +84,15 @@ fn a_worker_lost_beside_other_jobs_charges_none_and_a_poison_job_dies_alone(b: B
         let s = store.status(None).await.unwrap();
         assert_eq!((s.states["dead"], s.states["pending"]), (0, 9), "no crash charged: which one killed it is unknown");
         // they now run alone: none is claimed beside other work
-        assert!(store.claim_jobs("x", &prepare, 3, TTL, false).await.unwrap().is_empty());
-        let poison = store.claim_jobs("x", &prepare, 1, Duration::from_millis(1), true).await.unwrap().remove(0);
+        assert!(store.claim_jobs("x", &prepare, &Scope::all(), 3, TTL, false).await.unwrap().is_empty());
+        let poison = store.claim_jobs("x", &prepare, &Scope::all(), 1, Duration::from_millis(1), true).await.unwrap().remove(0);
         assert!(poison.isolate);
         tokio::time::sleep(Duration::from_millis(20)).await;
         // its worker dies again, holding only it: charged, dead at the limit
         assert_eq!(store.expire_leases(1).await.unwrap(), 1);
         let s = store.status(None).await.unwrap();
         assert_eq!((s.states["dead"], s.states["blocked"], s.states["pending"]), (1, 2, 6), "only the poison job (and its dependants)");
-        let innocent = store.claim_jobs("y", &prepare, 1, TTL, true).await.unwrap().remove(0);
+        let innocent = store.claim_jobs("y", &prepare, &Scope::all(), 1, TTL, true).await.unwrap().remove(0);
         assert_ne!(innocent.id, poison.id);
         assert_eq!(store.complete("y", innocent.lease(), &done(vec![])).await.unwrap(), Ack::Applied);
         store.close().await;
@@ -364,4 +364,29 @@ fn a_second_sigint_quits_at_once_while_the_store_is_locked() {
     // what it ran resumes from its checkpoint once its lease expires
     work_to_end(&db, "1");
     succeeded_exactly_once(&db);
+}
+
+#[test]
+fn sigint_checkpoints_and_exits_130_sigterm_and_sigusr1_exit_0() {
+    use std::os::unix::process::ExitStatusExt;
+    let dir = tempfile::tempdir().unwrap();
+    for (signal, code) in [(libc::SIGINT, 130), (libc::SIGTERM, 0), (libc::SIGUSR1, 0)] {
+        let db = Db::new(Backend::Sqlite, dir.path(), &format!("signal{signal}"));
+        submit(&db, "tiny.toml");
+        let log = dir.path().join(format!("signal{signal}.log"));
+        let mut child = spawn_work(&db, "1", &log);
+        wait_for_claim(&db);
+        // SAFETY: signalling our own child process
+        unsafe { libc::kill(child.id() as i32, signal) };
+        let status = wait_bounded(&mut child, Duration::from_secs(60));
+        assert_eq!(status.code(), Some(code), "signal {signal}: {status:?} {:?}: {}", status.signal(), read(&log));
+        if signal == libc::SIGINT {
+            assert!(read(&log).lines().last().unwrap_or_default().starts_with("interrupted (SIGINT)"), "{}", read(&log));
+        }
+        let s = status_json(&db);
+        assert_eq!((s["states"]["running"].as_i64(), s["states"]["failed"].as_i64()), (Some(0), Some(0)), "released, uncharged: {s}");
+        // the next worker finishes from the checkpoints
+        work_to_end(&db, "1");
+        succeeded_exactly_once(&db);
+    }
 }

@@ -8,7 +8,7 @@ use jamrheo::engine::campaign;
 use jamrheo::engine::graph::{self, JobKind};
 use jamrheo::engine::store::sqlite::{SqliteStore, MIGRATOR};
 use common::postgres::Backend;
-use jamrheo::engine::store::{open_store, Ack, Completion, Failure, JobStore, Store};
+use jamrheo::engine::store::{open_store, Ack, Completion, Failure, JobStore, Scope, Store};
 use std::collections::HashSet;
 use std::path::Path;
 use std::time::Duration;
@@ -162,7 +162,7 @@ fn concurrent_claimers_on_separate_connections_never_share_a_job(b: Backend) {
             loop {
                 let got = s.claim(&me, &kinds, 2, TTL).await.unwrap();
                 if got.is_empty() {
-                    if s.remaining(&kinds).await.unwrap() == 0 {
+                    if s.remaining(&kinds, &Scope::all()).await.unwrap() == 0 {
                         break;
                     }
                     tokio::time::sleep(Duration::from_millis(2)).await;

@@ -1,4 +1,4 @@
-//! `jamrheo cancel (--campaign C | --all)`: cancel unfinished jobs that no other live
+//! `jamrheo cancel (--campaign C … | --all)`: cancel unfinished jobs that no other live
 //! campaign shares (running ones are abandoned at their next heartbeat).
 
 use super::db::{self, DbArgs};
@@ -6,13 +6,17 @@ use anyhow::{bail, Result};
 use jamrheo::engine::store::JobStore;
 
 /// `jamrheo cancel`.
-pub fn run(db_args: &DbArgs, campaign: Option<&str>, all: bool) -> Result<()> {
-    if campaign.is_none() && !all {
+pub fn run(db_args: &DbArgs, campaigns: &[String], all: bool) -> Result<()> {
+    if campaigns.is_empty() && !all {
         bail!("cancel needs --campaign NAME or --all");
     }
     let rt = db::runtime()?;
     let store = db::open(&rt, db_args)?;
-    let n = rt.block_on(store.cancel(campaign))?;
+    let n = if all {
+        rt.block_on(store.cancel(None))?
+    } else {
+        db::each_campaign(&rt, campaigns, |c| store.cancel(Some(c)))?
+    };
     rt.block_on(store.close());
     println!("cancelled {n} jobs");
     Ok(())

@@ -69,3 +69,16 @@ pub fn open(rt: &tokio::runtime::Runtime, db: &DbArgs) -> Result<Store> {
 pub fn open_or_create(rt: &tokio::runtime::Runtime, db: &DbArgs) -> Result<Store> {
     rt.block_on(open_store(&db.db)).with_context(|| format!("opening {}", db.display()))
 }
+
+/// Applies a store update to each of `campaigns` in turn; returns the jobs changed in all.
+pub fn each_campaign<'a, F, Fut>(rt: &tokio::runtime::Runtime, campaigns: &'a [String], mut update: F) -> Result<usize>
+where
+    F: FnMut(&'a str) -> Fut,
+    Fut: std::future::Future<Output = Result<usize, jamrheo::engine::store::StoreError>>,
+{
+    let mut n = 0;
+    for c in campaigns {
+        n += rt.block_on(update(c))?;
+    }
+    Ok(n)
+}

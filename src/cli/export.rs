@@ -45,15 +45,12 @@ pub struct ExportArgs {
     pub out: Option<PathBuf>,
 }
 
-/// Revision of a campaign's definition (1 until campaigns keep a history of revisions).
-pub const CAMPAIGN_REVISION: i64 = 1;
-
 fn coords(j: &JobRecord) -> [Cell; 3] {
     [Cell::from(j.dphi), Cell::from(j.omega), Cell::from(j.gamma)]
 }
 
 /// The per-seed table of `jobs` (key, record) of `campaign`.
-pub fn per_seed_table(campaign: &str, jobs: &[(String, JobRecord)]) -> Table {
+pub fn per_seed_table(campaign: &str, revision: i64, jobs: &[(String, JobRecord)]) -> Table {
     let mut t = Table {
         columns: vec!["campaign", "revision", "protocol", "seed", "dphi", "omega", "gamma", "quantity", "value", "job_key", "result_file"],
         rows: Vec::new(),
@@ -63,7 +60,7 @@ pub fn per_seed_table(campaign: &str, jobs: &[(String, JobRecord)]) -> Table {
             let [d, w, g] = coords(j);
             t.rows.push(vec![
                 Cell::Text(campaign.into()),
-                Cell::Int(CAMPAIGN_REVISION),
+                Cell::Int(revision),
                 Cell::Text(j.kind.as_str().into()),
                 Cell::Int(j.seed as i64),
                 d,
@@ -80,7 +77,7 @@ pub fn per_seed_table(campaign: &str, jobs: &[(String, JobRecord)]) -> Table {
 }
 
 /// The aggregated table: per (protocol, δφ, ω, γ, quantity), in job order, mean, s.e., n.
-pub fn aggregated_table(campaign: &str, jobs: &[(String, JobRecord)]) -> Table {
+pub fn aggregated_table(campaign: &str, revision: i64, jobs: &[(String, JobRecord)]) -> Table {
     type Key = (String, [Option<u64>; 3], String);
     let mut order: Vec<Key> = Vec::new();
     let mut groups: HashMap<Key, (Option<f64>, Option<f64>, Option<f64>, Vec<f64>)> = HashMap::new();
@@ -104,7 +101,7 @@ pub fn aggregated_table(campaign: &str, jobs: &[(String, JobRecord)]) -> Table {
         let s = Stats::of(values);
         t.rows.push(vec![
             Cell::Text(campaign.into()),
-            Cell::Int(CAMPAIGN_REVISION),
+            Cell::Int(revision),
             Cell::Text(key.0.clone()),
             Cell::from(*d),
             Cell::from(*w),
@@ -120,10 +117,10 @@ pub fn aggregated_table(campaign: &str, jobs: &[(String, JobRecord)]) -> Table {
 
 /// The campaign's provenance for an export: name, revision, the file it was submitted from,
 /// the SHA-256 of its stored definition, and the exporting build.
-pub fn metadata(campaign: &str, file: &str, definition: &str, per_seed: bool) -> serde_json::Value {
+pub fn metadata(campaign: &str, revision: i64, file: &str, definition: &str, per_seed: bool) -> serde_json::Value {
     serde_json::json!({
         "campaign": campaign,
-        "campaign_revision": CAMPAIGN_REVISION,
+        "campaign_revision": revision,
         "campaign_file": file,
         "definition_sha256": hex(&Sha256::digest(definition.as_bytes())),
         "jamrheo_version": env!("CARGO_PKG_VERSION"),
@@ -152,13 +149,14 @@ pub fn run(a: &ExportArgs) -> Result<()> {
     let read = async {
         let jobs = store.campaign_export(&a.campaign).await?;
         let (file, definition) = store.campaign_definition(&a.campaign).await?;
-        Ok::<_, jamrheo::engine::store::StoreError>((jobs, file, definition))
+        let revision = store.campaign_revision(&a.campaign).await?;
+        Ok::<_, jamrheo::engine::store::StoreError>((jobs, file, definition, revision))
     };
     let read = rt.block_on(read);
     rt.block_on(store.close());
-    let (jobs, file, definition) = read?;
-    let table = if a.per_seed { per_seed_table(&a.campaign, &jobs) } else { aggregated_table(&a.campaign, &jobs) };
-    let meta = metadata(&a.campaign, &file, &definition, a.per_seed);
+    let (jobs, file, definition, revision) = read?;
+    let table = if a.per_seed { per_seed_table(&a.campaign, revision, &jobs) } else { aggregated_table(&a.campaign, revision, &jobs) };
+    let meta = metadata(&a.campaign, revision, &file, &definition, a.per_seed);
     let text = match a.format {
         ExportFormat::Csv => {
             let mut out = String::new();

@@ -27,6 +27,15 @@ pub mod submit;
 pub mod validate;
 pub mod work;
 
+/// An exit status other than 0 and 1 that a subcommand asks for (e.g. 130 after SIGINT), with
+/// its one-line message: `main` prints the message and exits with the code.
+#[derive(Debug, thiserror::Error)]
+#[error("{message}")]
+pub struct ExitWith {
+    pub code: u8,
+    pub message: String,
+}
+
 use jamrheo::kernel::Observables;
 use jamrheo::protocol::CheckpointPolicy;
 use std::path::Path;

@@ -1,4 +1,4 @@
-//! `jamrheo retry --failed [--campaign C]`: requeue failed and dead jobs (counters reset) and
+//! `jamrheo retry --failed [--campaign C …]`: requeue failed and dead jobs (counters reset) and
 //! unblock their dependants.
 
 use super::db::{self, DbArgs};
@@ -6,13 +6,17 @@ use anyhow::{bail, Result};
 use jamrheo::engine::store::JobStore;
 
 /// `jamrheo retry`.
-pub fn run(db_args: &DbArgs, failed: bool, campaign: Option<&str>) -> Result<()> {
+pub fn run(db_args: &DbArgs, failed: bool, campaigns: &[String]) -> Result<()> {
     if !failed {
         bail!("retry needs --failed (requeue failed and dead jobs)");
     }
     let rt = db::runtime()?;
     let store = db::open(&rt, db_args)?;
-    let n = rt.block_on(store.retry_failed(campaign))?;
+    let n = if campaigns.is_empty() {
+        rt.block_on(store.retry_failed(None))?
+    } else {
+        db::each_campaign(&rt, campaigns, |c| store.retry_failed(Some(c)))?
+    };
     rt.block_on(store.close());
     println!("requeued {n} failed or dead jobs");
     Ok(())

@@ -110,11 +110,15 @@ pub fn print_table(campaign: &str, rows: &[ResultRow], status: &jamrheo::engine:
 }
 
 /// `jamrheo run FILE`.
-pub fn run(file: &Path, a: &WorkArgs, memory: &super::submit::MemoryArgs) -> Result<()> {
+pub fn run(file: &Path, a: &WorkArgs, memory: &super::submit::MemoryArgs, revise: &super::submit::ReviseArgs) -> Result<()> {
     let rt = db::runtime()?;
-    let (c, report) = super::submit::submit_within(&rt, file, &a.db, memory)?;
-    eprintln!("campaign {}: {} jobs, {} new", report.campaign, report.jobs, report.new_jobs);
-    let summary = super::work::work(&rt, a)?;
+    let (c, report) = super::submit::submit_within(&rt, file, &a.db, memory, revise.revise())?;
+    eprintln!("{}", super::submit::report_line(&report));
+    let mut scoped = a.clone();
+    if !scoped.campaigns.contains(&c.name) {
+        scoped.campaigns.push(c.name.clone());
+    }
+    let (summary, unsuccessful) = super::work::work(&rt, &scoped)?;
     let store = db::open(&rt, &a.db)?;
     let rows = rt.block_on(store.campaign_results(&c.name))?;
     let status = rt.block_on(store.status(Some(&c.name)))?;
@@ -123,5 +127,5 @@ pub fn run(file: &Path, a: &WorkArgs, memory: &super::submit::MemoryArgs) -> Res
         eprintln!("interrupted: {} jobs checkpointed; `jamrheo run` again (or `jamrheo work`) continues", summary.interrupted);
     }
     print_table(&c.name, &rows, &status);
-    Ok(())
+    super::work::verdict(&unsuccessful)
 }

@@ -62,6 +62,8 @@ pub struct RenderArgs {
     pub shared_fs: bool,
     #[command(flatten)]
     pub memory: super::submit::MemoryArgs,
+    #[command(flatten)]
+    pub revise: super::submit::ReviseArgs,
 }
 
 fn absolute(p: &Path) -> Result<PathBuf> {
@@ -134,8 +136,8 @@ pub fn submit(a: &RenderArgs) -> Result<()> {
     let sbatch = slurm::find_sbatch().ok_or(slurm::SlurmError::NoSbatch)?;
     let rt = db::runtime()?;
     let store = db::open(&rt, &a.db)?;
-    let report = rt.block_on(store.submit(&c, &jobs))?;
-    println!("campaign {}: {} jobs, {} new", report.campaign, report.jobs, report.new_jobs);
+    let report = rt.block_on(store.submit_as(&c, &jobs, a.revise.revise()))?;
+    println!("{}", super::submit::report_line(&report));
     write(&job, &out)?;
     std::fs::create_dir_all(&job.data).with_context(|| format!("creating {}", job.data.display()))?;
     for spec in job.chunks() {

@@ -1,27 +1,39 @@
-//! `jamrheo status [--campaign C] [--json]`: counts per state and protocol, throughput, ETA
-//! from measured job times, failures grouped by message.
+//! `jamrheo status [--campaign C …] [--json]`: counts per state and protocol, throughput, ETA
+//! from measured job times, failures grouped by message; with a campaign, its current revision
+//! and the jobs superseded by replaced revisions.
 
 use super::db::{self, DbArgs};
 use anyhow::Result;
 use jamrheo::engine::store::{JobStore, StatusReport, STATES};
 
 /// `jamrheo status`.
-pub fn run(db_args: &DbArgs, campaign: Option<&str>, json: bool) -> Result<()> {
+pub fn run(db_args: &DbArgs, campaigns: &[String], json: bool) -> Result<()> {
     let rt = db::runtime()?;
     let store = db::open(&rt, db_args)?;
-    let r = rt.block_on(store.status(campaign))?;
-    rt.block_on(store.close());
-    if json {
-        println!("{}", serde_json::to_string(&r)?);
-    } else {
-        print_status(&r);
+    let wanted: Vec<Option<&str>> = if campaigns.is_empty() { vec![None] } else { campaigns.iter().map(|c| Some(c.as_str())).collect() };
+    for (i, c) in wanted.into_iter().enumerate() {
+        let r = rt.block_on(store.status(c))?;
+        if json {
+            println!("{}", serde_json::to_string(&r)?);
+        } else {
+            if i > 0 {
+                println!();
+            }
+            print_status(&r);
+        }
     }
+    rt.block_on(store.close());
     Ok(())
 }
 
 fn print_status(r: &StatusReport) {
     if let Some(c) = &r.campaign {
-        println!("campaign {c}");
+        println!("campaign {c}: revision {} of {}", r.revision.unwrap_or(1), r.revisions.unwrap_or(1));
+        let superseded: i64 = r.superseded.values().sum();
+        if superseded > 0 {
+            let per: Vec<String> = r.superseded.iter().map(|(s, n)| format!("{n} {s}")).collect();
+            println!("superseded: {superseded} jobs left it with replaced revisions ({}); not in its results", per.join(", "));
+        }
     }
     print!("{:<12}", "kind");
     for s in STATES {

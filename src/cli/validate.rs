@@ -62,7 +62,7 @@ pub fn run(a: &ValidateArgs) -> Result<()> {
     }
     let started = Instant::now();
     if !a.analyse_only {
-        let summary = super::work::work(&rt, &a.work)?;
+        let (summary, _) = super::work::work(&rt, &a.work)?;
         if summary.interrupted > 0 {
             eprintln!("interrupted: {} jobs checkpointed; `jamrheo validate` again continues", summary.interrupted);
             return Ok(());

@@ -1,12 +1,15 @@
-//! `jamrheo work [--threads K]`: run jobs from the database until none remain, with progress
-//! bars; SIGINT/SIGTERM checkpoint the running jobs, release their leases and exit 0; a second
-//! signal releases them and exits 130 at once. A job whose outcome cannot be recorded, or a
-//! data directory that takes no writes, stops (pauses) the worker: exit 1 with one line.
+//! `jamrheo work [--threads K] [--campaign C …]`: run jobs from the database (of the named
+//! campaigns, else all) until none remain, with progress bars. Exit 0 when every job of the
+//! scope succeeded, 1 (one summary line) when one failed, died or is blocked. SIGINT, SIGTERM
+//! and SIGUSR1 checkpoint the running jobs and release their leases: exit 130 after SIGINT, 0
+//! after SIGTERM or SIGUSR1 (how Slurm stops a task); a second signal releases them and exits
+//! 130 at once. A job whose outcome cannot be recorded, or a data directory that takes no
+//! writes, stops (pauses) the worker: exit 1 with one line.
 
 use super::db::{self, DbArgs};
 use anyhow::{bail, Result};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
-use jamrheo::engine::store::{ClaimedJob, JobStore};
+use jamrheo::engine::store::{ClaimedJob, JobStore, Unsuccessful};
 use jamrheo::engine::worker::{self, WorkSummary, WorkerEvents, WorkerOptions};
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
@@ -33,6 +36,10 @@ pub struct WorkArgs {
     /// margin); running jobs go on until done or SIGTERM/SIGINT.
     #[arg(long, env = "JAMRHEO_STOP_CLAIMING_AFTER")]
     pub stop_claiming_after: Option<f64>,
+    /// Run only the jobs of this campaign (its current revision, with the inputs it shares
+    /// with other campaigns); repeatable. Without it: every campaign.
+    #[arg(long = "campaign", value_name = "NAME")]
+    pub campaigns: Vec<String>,
 }
 
 /// Progress bars: one per kernel thread plus the log above them.
@@ -127,31 +134,71 @@ pub fn options(a: &WorkArgs) -> Result<WorkerOptions> {
     o.checkpoint_interval = Duration::from_secs_f64(a.checkpoint_interval);
     o.lease_ttl = Duration::from_secs_f64(a.lease_ttl);
     o.max_crashes = a.max_crashes;
+    o.campaigns = a.campaigns.clone();
     Ok(o)
 }
 
-/// Runs a worker on an open runtime until no runnable job remains.
-pub fn work(rt: &tokio::runtime::Runtime, a: &WorkArgs) -> Result<WorkSummary> {
+/// Runs a worker on an open runtime until no runnable job remains; returns its summary and
+/// the jobs of its scope that failed, died or are blocked.
+pub fn work(rt: &tokio::runtime::Runtime, a: &WorkArgs) -> Result<(WorkSummary, Unsuccessful)> {
     let o = options(a)?;
     std::fs::create_dir_all(&o.data_dir)?;
     let store = Arc::new(db::open(rt, &a.db)?);
-    let remaining = rt.block_on(store.remaining(&worker::supported_kinds()))?;
+    let scope = rt.block_on(store.scope(&o.campaigns))?;
+    eprintln!("{}", scope_line(&o.campaigns));
+    let remaining = rt.block_on(store.remaining(&worker::supported_kinds(), &scope))?;
     let bars = Arc::new(Bars::new(o.threads, remaining.max(0) as u64));
     let stop = Arc::new(AtomicBool::new(false));
     worker::install_signal_handlers(rt, stop.clone(), bars.clone());
     let summary = worker::run_worker(store.clone(), rt, &o, stop, bars.clone())?;
     bars.finish();
+    let unsuccessful = rt.block_on(store.unsuccessful(&scope))?;
     rt.block_on(store.close());
-    Ok(summary)
+    Ok((summary, unsuccessful))
+}
+
+/// The exit status of `work` and `run` (README, "Exit codes"): after SIGINT 130 (the running
+/// jobs checkpointed and released); after SIGTERM or SIGUSR1 0 (the same, as Slurm stops a
+/// task); else 1 with one summary line when a job of the scope failed, died or is blocked,
+/// 0 when none did.
+pub fn verdict(unsuccessful: &Unsuccessful) -> Result<()> {
+    match worker::stop_signal() {
+        Some(libc::SIGINT) => {
+            let message = "interrupted (SIGINT): running jobs checkpointed and released; `jamrheo work` continues them".into();
+            return Err(super::ExitWith { code: 130, message }.into());
+        }
+        Some(_) => return Ok(()),
+        None => {}
+    }
+    let u = unsuccessful;
+    if u.is_empty() {
+        return Ok(());
+    }
+    bail!(
+        "{} failed, {} dead, {} blocked jobs; first error: {} (`jamrheo status` lists them, `jamrheo retry --failed` requeues)",
+        u.failed,
+        u.dead,
+        u.blocked,
+        u.first_error.as_deref().unwrap_or("?")
+    )
+}
+
+/// The first line of `work`: which jobs it runs.
+fn scope_line(campaigns: &[String]) -> String {
+    if campaigns.is_empty() {
+        "work: every campaign in the database (no --campaign given)".into()
+    } else {
+        format!("work: campaign {} only (with the inputs it shares)", campaigns.join(", "))
+    }
 }
 
 /// `jamrheo work`.
 pub fn run(a: &WorkArgs) -> Result<()> {
     let rt = db::runtime()?;
-    let s = work(&rt, a)?;
+    let (s, unsuccessful) = work(&rt, a)?;
     eprintln!(
         "work: {} succeeded, {} failed, {} interrupted, {} lost leases",
         s.succeeded, s.failed, s.interrupted, s.lost
     );
-    Ok(())
+    verdict(&unsuccessful)
 }

@@ -12,6 +12,7 @@ pub mod checkpoint;
 pub mod cost;
 pub mod graph;
 pub mod retry;
+pub mod revision;
 pub mod secrets;
 pub mod shard;
 pub mod slurm;

@@ -249,6 +249,8 @@ impl ArrayJob {
             s.push_str("export HDF5_USE_FILE_LOCKING=FALSE\n");
         }
         s.push_str(&format!("JAMRHEO={}\n", shell_quote(&self.binary.display().to_string())));
+        s.push_str("# the tasks work this campaign's jobs only (and the inputs it shares)\n");
+        s.push_str(&format!("CAMPAIGN={}\n", shell_quote(&self.campaign)));
         s.push_str("THREADS=\"${SLURM_CPUS_PER_TASK:-1}\"\n");
         s.push_str(&format!("WALLTIME={}\nMARGIN={}\n", self.time, self.margin));
         s.push_str(&format!(
@@ -264,7 +266,7 @@ stop_worker() {{
 trap 'stop_worker USR1' USR1
 trap 'stop_worker TERM' TERM
 trap 'stop_worker INT' INT
-"$JAMRHEO" work --threads "$THREADS" --stop-claiming-after "$CLAIM_SECONDS" &
+"$JAMRHEO" work --threads "$THREADS" --stop-claiming-after "$CLAIM_SECONDS" --campaign "$CAMPAIGN" &
 worker=$!
 rc=0
 while :; do

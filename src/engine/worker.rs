@@ -35,7 +35,7 @@ use crate::protocol::step::StepState;
 use crate::protocol::{Advance, ProtocolError, StateMachine};
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicI32, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use thiserror::Error;
@@ -60,6 +60,8 @@ pub struct WorkerOptions {
     /// No new claims after this instant (a Slurm task's walltime minus a margin); running
     /// jobs go on until they finish or a signal stops them.
     pub claim_deadline: Option<Instant>,
+    /// Campaigns whose jobs (inputs included) this worker runs; empty: every job.
+    pub campaigns: Vec<String>,
 }
 
 impl WorkerOptions {
@@ -74,6 +76,7 @@ impl WorkerOptions {
             data_dir,
             poll: Duration::from_millis(250),
             claim_deadline: None,
+            campaigns: Vec::new(),
         }
     }
 }
@@ -573,6 +576,14 @@ static FORCE_QUIT: AtomicBool = AtomicBool::new(false);
 /// Exit status after a second signal (128 + SIGINT).
 pub const FORCED_EXIT_CODE: i32 = 130;
 
+/// The signal that stopped the worker (0: none yet).
+static STOP_SIGNAL: AtomicI32 = AtomicI32::new(0);
+
+/// The signal (SIGINT, SIGTERM or SIGUSR1) that asked this process's worker to stop, if any.
+pub fn stop_signal() -> Option<i32> {
+    Some(STOP_SIGNAL.load(Ordering::SeqCst)).filter(|s| *s != 0)
+}
+
 /// The error keeping the data directory `dir` from taking writes when it is environmental —
 /// no space (ENOSPC), read-only (EROFS), over quota (EDQUOT), no permission (EACCES, EPERM) —
 /// found by writing, syncing and removing a probe file; `None` when the directory works.
@@ -763,6 +774,7 @@ pub fn run_worker<S: JobStore>(
         boot_id: boot_id(),
         pid_namespace: namespace,
     };
+    let campaigns = rt.block_on(retry(&policy, || store.scope(&options.campaigns)))?;
     rt.block_on(async {
         retry(&policy, || store.register_worker(&info)).await?;
         let n = retry(&policy, || reclaim(&*store, &host, options.max_crashes, Some(&id))).await?;
@@ -818,8 +830,17 @@ pub fn run_worker<S: JobStore>(
     std::thread::scope(|scope| {
         let mut handles = Vec::new();
         for slot in 0..options.threads.max(1) {
-            let (store, shared, stop, events, summary, id, host, kinds) =
-                (store.clone(), shared.clone(), stop.clone(), events.clone(), summary.clone(), id.clone(), host.clone(), kinds.clone());
+            let (store, shared, stop, events, summary, id, host, kinds, campaigns) = (
+                store.clone(),
+                shared.clone(),
+                stop.clone(),
+                events.clone(),
+                summary.clone(),
+                id.clone(),
+                host.clone(),
+                kinds.clone(),
+                campaigns.clone(),
+            );
             let handle = rt.handle().clone();
             handles.push(scope.spawn(move || {
                 let shared = &*shared;
@@ -838,7 +859,7 @@ pub fn run_worker<S: JobStore>(
                             continue;
                         }
                         let alone = shared.held.lock().expect("held").is_empty();
-                        match handle.block_on(retry(&policy, || store.claim_jobs(&id, &kinds, 1, ttl, alone))) {
+                        match handle.block_on(retry(&policy, || store.claim_jobs(&id, &kinds, &campaigns, 1, ttl, alone))) {
                             Ok(v) => v.into_iter().next().map(|job| {
                                 let abort = Arc::new(AtomicBool::new(false));
                                 if job.isolate {
@@ -854,7 +875,7 @@ pub fn run_worker<S: JobStore>(
                         }
                     };
                     let Some((job, abort)) = claimed else {
-                        match handle.block_on(retry(&policy, || store.remaining(&kinds))) {
+                        match handle.block_on(retry(&policy, || store.remaining(&kinds, &campaigns))) {
                             Ok(0) => return,
                             Ok(_) => {
                                 std::thread::sleep(options.poll);
@@ -988,26 +1009,32 @@ pub fn run_worker<S: JobStore>(
     Ok(s)
 }
 
-/// Sets `stop` on SIGINT or SIGTERM (the running jobs then checkpoint and release); a second
-/// signal quits at once: the running jobs' leases are released (they resume from their last
-/// checkpoint) and the process exits with [`FORCED_EXIT_CODE`].
+/// Sets `stop` on SIGINT, SIGTERM or SIGUSR1 (the running jobs then checkpoint and release;
+/// [`stop_signal`] tells which came); a second signal quits at once: the running jobs' leases
+/// are released (they resume from their last checkpoint) and the process exits with
+/// [`FORCED_EXIT_CODE`].
 pub fn install_signal_handlers(rt: &tokio::runtime::Runtime, stop: Arc<AtomicBool>, events: Arc<dyn WorkerEvents>) {
     rt.spawn(async move {
         #[cfg(unix)]
         {
             use tokio::signal::unix::{signal, SignalKind};
-            let (Ok(mut term), Ok(mut int)) = (signal(SignalKind::terminate()), signal(SignalKind::interrupt())) else {
+            let (Ok(mut term), Ok(mut int), Ok(mut usr1)) =
+                (signal(SignalKind::terminate()), signal(SignalKind::interrupt()), signal(SignalKind::user_defined1()))
+            else {
                 return;
             };
-            tokio::select! {
-                _ = term.recv() => {},
-                _ = int.recv() => {},
-            }
+            let first = tokio::select! {
+                _ = term.recv() => libc::SIGTERM,
+                _ = int.recv() => libc::SIGINT,
+                _ = usr1.recv() => libc::SIGUSR1,
+            };
+            STOP_SIGNAL.store(first, Ordering::SeqCst);
             events.log("signal received: checkpointing running jobs and releasing their leases (a second signal quits at once)");
             stop.store(true, Ordering::SeqCst);
             tokio::select! {
                 _ = term.recv() => {},
                 _ = int.recv() => {},
+                _ = usr1.recv() => {},
             }
             FORCE_QUIT.store(true, Ordering::SeqCst);
             // the heartbeat releases the leases and exits; without a running worker, exit here
@@ -1019,6 +1046,7 @@ pub fn install_signal_handlers(rt: &tokio::runtime::Runtime, stop: Arc<AtomicBoo
         #[cfg(not(unix))]
         {
             let _ = tokio::signal::ctrl_c().await;
+            STOP_SIGNAL.store(2, Ordering::SeqCst);
             events.log("signal received: checkpointing running jobs and releasing their leases");
             stop.store(true, Ordering::SeqCst);
         }

@@ -101,6 +101,15 @@ pub(crate) fn submit_pause(campaign: &str) -> Option<std::time::Duration> {
     Some(std::time::Duration::from_millis(ms.parse().ok()?))
 }
 
+/// A campaign's current revision as a resubmission is compared with it.
+pub(crate) struct CurrentRevision {
+    pub revision: i64,
+    /// Canonical content of its stored definition.
+    pub canonical: String,
+    /// Its jobs: key → kind.
+    pub jobs: std::collections::BTreeMap<String, JobKind>,
+}
+
 /// Column `i` of a scalar result: SQLite stores NaN as NULL (it has no NaN), so NULL is NaN.
 pub(crate) fn scalar<R: sqlx::Row>(r: &R, i: usize) -> f64
 where
@@ -294,6 +303,58 @@ impl $store {
         }
     }
 
+    /// The current revision of campaign `name`, its count of revisions and its superseded jobs
+    /// per state, into `report`.
+    async fn revision_status(&self, name: &str, report: &mut StatusReport) -> Result<(), StoreError> {
+        let id = self.campaign_id(name).await?;
+        let r = sqlx::query(
+            "SELECT revision, (SELECT count(*) FROM campaign_revisions WHERE campaign_id = $1) FROM campaigns WHERE id = $1",
+        )
+        .bind(id)
+        .fetch_one(&self.reader)
+        .await?;
+        report.revision = Some(r.get(0));
+        report.revisions = Some(r.get(1));
+        for r in sqlx::query(
+            "SELECT j.state, count(*) FROM superseded_jobs s JOIN jobs j ON j.key = s.job_key WHERE s.campaign_id = $1 GROUP BY j.state",
+        )
+        .bind(id)
+        .fetch_all(&self.reader)
+        .await?
+        {
+            report.superseded.insert(r.get(0), r.get(1));
+        }
+        Ok(())
+    }
+
+    /// The current revision of campaign `name`.
+    pub async fn campaign_revision(&self, name: &str) -> Result<i64, StoreError> {
+        let id = self.campaign_id(name).await?;
+        Ok(sqlx::query("SELECT revision FROM campaigns WHERE id = $1").bind(id).fetch_one(&self.reader).await?.get(0))
+    }
+
+    /// Failed, dead and blocked jobs of `scope`, and the first error (a failed or dead job's
+    /// before a blocked one's, then in claim order).
+    pub async fn unsuccessful(&self, scope: &Scope) -> Result<Unsuccessful, StoreError> {
+        let scope = scope.sql();
+        let mut out = Unsuccessful::default();
+        let counts = format!("SELECT state, count(*) FROM jobs WHERE state IN ('failed', 'dead', 'blocked'){scope} GROUP BY state");
+        for r in sqlx::query(AssertSqlSafe(counts)).fetch_all(&self.reader).await? {
+            let n: i64 = r.get(1);
+            match r.get::<&str, _>(0) {
+                "failed" => out.failed = n,
+                "dead" => out.dead = n,
+                _ => out.blocked = n,
+            }
+        }
+        let first = format!(
+            "SELECT kind || ' ' || substr(key, 1, 12) || ': ' || coalesce(error_message, state) FROM jobs \
+             WHERE state IN ('failed', 'dead', 'blocked'){scope} ORDER BY CASE WHEN state = 'blocked' THEN 1 ELSE 0 END, id LIMIT 1"
+        );
+        out.first_error = sqlx::query(AssertSqlSafe(first)).fetch_optional(&self.reader).await?.map(|r| r.get(0));
+        Ok(out)
+    }
+
     /// Every job of `campaign` matching `filter`, with its state and scalars. The SQL
     /// is constant; the campaign and every filter value are bound parameters.
     pub async fn campaign_jobs(&self, campaign: &str, filter: &JobFilter) -> Result<Vec<JobRecord>, StoreError> {
@@ -352,9 +413,14 @@ impl $store {
     }
 
     async fn campaign_exists(&self, name: &str) -> Result<(), StoreError> {
-        let r = sqlx::query("SELECT 1 FROM campaigns WHERE name = $1").bind(name).fetch_optional(&self.reader).await?;
+        self.campaign_id(name).await.map(|_| ())
+    }
+
+    /// The id of campaign `name`; an error naming it (and the database) when there is none.
+    async fn campaign_id(&self, name: &str) -> Result<i64, StoreError> {
+        let r = sqlx::query("SELECT id FROM campaigns WHERE name = $1").bind(name).fetch_optional(&self.reader).await?;
         match r {
-            Some(_) => Ok(()),
+            Some(r) => Ok(r.get(0)),
             None => Err(StoreError::Invalid(format!("no campaign named {name:?} in {}", self.describe()))),
         }
     }
@@ -570,24 +636,126 @@ impl $store {
         Ok(merged)
     }
 
-    /// The campaign's row (created, or updated and uncancelled); its id.
-    async fn upsert_campaign(&self, campaign: &Campaign, now: i64) -> Result<i64, StoreError> {
+    /// The current revision of campaign `name`, if it exists: id, revision number, canonical
+    /// content (of the stored definition) and its jobs (key → kind).
+    async fn current_revision(&self, name: &str) -> Result<Option<CurrentRevision>, StoreError> {
+        let Some(r) = sqlx::query("SELECT id, revision, definition FROM campaigns WHERE name = $1")
+            .bind(name)
+            .fetch_optional(&self.reader)
+            .await?
+        else {
+            return Ok(None);
+        };
+        let id: i64 = r.get(0);
+        let canonical = crate::engine::revision::canonical(r.get::<&str, _>(2)).unwrap_or_default();
+        let mut jobs = BTreeMap::new();
+        for m in sqlx::query("SELECT cj.job_key, j.kind FROM campaign_jobs cj JOIN jobs j ON j.key = cj.job_key WHERE cj.campaign_id = $1")
+            .bind(id)
+            .fetch_all(&self.reader)
+            .await?
+        {
+            jobs.insert(m.get::<String, _>(0), kind_of(m.get::<&str, _>(1))?);
+        }
+        Ok(Some(CurrentRevision { revision: r.get(1), canonical, jobs }))
+    }
+
+    /// Records the submission on the campaign's row (created, or uncancelled), and — where its
+    /// content is new — as the next revision; returns (campaign id, current revision).
+    async fn record_revision(&self, campaign: &Campaign, canonical: &str, change: &str, jobs: usize, now: i64) -> Result<(i64, i64), StoreError> {
         let mut tx = self.write().await?;
         Self::lock_graph(&mut tx).await?;
-        let id: i64 = sqlx::query(
-            "INSERT INTO campaigns (name, file, definition, cancelled, submitted_at) VALUES ($1, $2, $3, 0, $4) \
-             ON CONFLICT (name) DO UPDATE SET file = excluded.file, definition = excluded.definition, \
-               cancelled = 0, submitted_at = excluded.submitted_at RETURNING id",
+        let row = sqlx::query(
+            "INSERT INTO campaigns (name, file, definition, cancelled, submitted_at, revision) VALUES ($1, $2, $3, 0, $4, 1) \
+             ON CONFLICT (name) DO UPDATE SET cancelled = 0 RETURNING id, revision, definition",
         )
         .bind(&campaign.name)
         .bind(campaign.file.display().to_string())
         .bind(&campaign.text)
         .bind(now)
         .fetch_one(&mut *tx)
-        .await?
-        .get(0);
+        .await?;
+        let (id, mut revision): (i64, i64) = (row.get(0), row.get(1));
+        let stored = crate::engine::revision::canonical(row.get::<&str, _>(2)).unwrap_or_default();
+        if stored != canonical {
+            revision = sqlx::query(
+                "UPDATE campaigns SET file = $2, definition = $3, submitted_at = $4, revision = revision + 1 WHERE id = $1 RETURNING revision",
+            )
+            .bind(id)
+            .bind(campaign.file.display().to_string())
+            .bind(&campaign.text)
+            .bind(now)
+            .fetch_one(&mut *tx)
+            .await?
+            .get(0);
+        }
+        let (user, host) = crate::engine::revision::submitter();
+        sqlx::query(
+            "INSERT INTO campaign_revisions (campaign_id, revision, definition, canonical, hash, file, jobs, change, submitted_at, \
+               submitted_by, host) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11) ON CONFLICT DO NOTHING",
+        )
+        .bind(id)
+        .bind(revision)
+        .bind(&campaign.text)
+        .bind(canonical)
+        .bind(crate::engine::revision::hash(canonical))
+        .bind(campaign.file.display().to_string())
+        .bind(jobs as i64)
+        .bind(change)
+        .bind(now)
+        .bind(user)
+        .bind(host)
+        .execute(&mut *tx)
+        .await?;
         tx.commit().await?;
-        Ok(id)
+        Ok((id, revision))
+    }
+
+    /// Takes `keys` out of the campaign (they left at `revision`), in batches: no longer its
+    /// jobs, listed as superseded; the unfinished ones that no live campaign lists any more are
+    /// cancelled (running ones lose their lease). Returns the jobs cancelled.
+    async fn supersede(&self, campaign_id: i64, revision: i64, keys: &[String]) -> Result<usize, StoreError> {
+        let mut cancelled = 0;
+        for (i, part) in keys.chunks(BATCH).enumerate() {
+            if i > 0 {
+                tokio::time::sleep(Self::WRITE_GAP).await;
+            }
+            cancelled += retrying(|| self.supersede_batch(campaign_id, revision, part)).await?;
+        }
+        Ok(cancelled)
+    }
+
+    async fn supersede_batch(&self, campaign_id: i64, revision: i64, keys: &[String]) -> Result<usize, StoreError> {
+        let mut tx = self.write().await?;
+        Self::lock_graph(&mut tx).await?;
+        let in_keys = |sql: &str| {
+            let mut qb: QueryBuilder<$db> = QueryBuilder::new(sql);
+            let mut sep = qb.separated(", ");
+            for k in keys {
+                sep.push_bind(k.clone());
+            }
+            qb.push(")");
+            qb
+        };
+        in_keys(&format!("DELETE FROM campaign_jobs WHERE campaign_id = {campaign_id} AND job_key IN (")).build().execute(&mut *tx).await?;
+        let mut qb: QueryBuilder<$db> = QueryBuilder::new("INSERT INTO superseded_jobs (campaign_id, job_key, revision) ");
+        qb.push_values(keys, |mut b, k| {
+            b.push_bind(campaign_id).push_bind(k.clone()).push_bind(revision);
+        });
+        qb.push(" ON CONFLICT (campaign_id, job_key) DO UPDATE SET revision = excluded.revision");
+        qb.build().execute(&mut *tx).await?;
+        let n = in_keys(
+            "UPDATE jobs SET state = 'cancelled', error_kind = 'cancelled', error_message = 'left its campaign (revision replaced)', \
+               lease_owner = NULL, lease_expires_at = NULL \
+             WHERE state IN ('pending', 'running', 'blocked') \
+               AND NOT EXISTS (SELECT 1 FROM campaign_jobs cj JOIN campaigns c ON c.id = cj.campaign_id \
+                               WHERE cj.job_key = jobs.key AND c.cancelled = 0) AND key IN (",
+        )
+        .build()
+        .execute(&mut *tx)
+        .await?
+        .rows_affected() as usize;
+        tx.commit().await?;
+        Ok(n)
     }
 
     /// One batch of a submission (inputs before dependants), in its own transaction: reads
@@ -666,6 +834,15 @@ impl $store {
             });
             qb.push(" ON CONFLICT DO NOTHING");
             qb.build().execute(&mut *tx).await?;
+            // a job that left at an earlier revision and joins again is no longer superseded
+            let mut qb: QueryBuilder<$db> = QueryBuilder::new("DELETE FROM superseded_jobs WHERE campaign_id = ");
+            qb.push_bind(campaign_id).push(" AND job_key IN (");
+            let mut sep = qb.separated(", ");
+            for j in part {
+                sep.push_bind(j.key.clone());
+            }
+            qb.push(")");
+            qb.build().execute(&mut *tx).await?;
             // resubmitting a cancelled campaign revives its cancelled jobs
             let mut qb: QueryBuilder<$db> = QueryBuilder::new(
                 "UPDATE jobs SET state = 'pending', error_kind = NULL, error_message = NULL \
@@ -680,6 +857,21 @@ impl $store {
         }
         tx.commit().await?;
         Ok((fresh.len(), revived))
+    }
+
+    /// Inserts a campaign's graph in batches of [`SUBMIT_BATCH`] jobs, one transaction each
+    /// ([`Self::submit_batch`]); returns (new jobs, revived jobs).
+    async fn submit_jobs(&self, campaign_id: i64, name: &str, jobs: &[JobSpec], now: i64) -> Result<(usize, u64), StoreError> {
+        let (mut new_jobs, mut revived) = (0, 0);
+        for (i, chunk) in jobs.chunks(SUBMIT_BATCH).enumerate() {
+            if i > 0 {
+                tokio::time::sleep(Self::WRITE_GAP).await;
+            }
+            let (n, r) = retrying(|| self.submit_batch(campaign_id, name, chunk, now)).await?;
+            new_jobs += n;
+            revived += r;
+        }
+        Ok((new_jobs, revived))
     }
 
     async fn insert_scalars(tx: &mut Transaction<'static, $db>, job: i64, scalars: &[(String, f64)]) -> Result<(), StoreError> {
@@ -697,23 +889,31 @@ impl $store {
         }
 
 impl JobStore for $store {
-    async fn submit(&self, campaign: &Campaign, jobs: &[JobSpec]) -> Result<SubmitReport, StoreError> {
-        let now = now_ms();
-        let campaign_id = retrying(|| self.upsert_campaign(campaign, now)).await?;
-        let mut new_jobs = 0;
-        let mut revived = 0;
-        for (i, chunk) in jobs.chunks(SUBMIT_BATCH).enumerate() {
-            if i > 0 {
-                tokio::time::sleep(Self::WRITE_GAP).await;
+    async fn submit_as(&self, campaign: &Campaign, jobs: &[JobSpec], revise: Revise) -> Result<SubmitReport, StoreError> {
+        use crate::engine::revision::{self, Change};
+        let canonical = revision::canonical(&campaign.text).map_err(StoreError::Invalid)?;
+        let wanted: BTreeMap<String, JobKind> = jobs.iter().map(|j| (j.key.clone(), j.kind)).collect();
+        let current = self.current_revision(&campaign.name).await?;
+        let change = revision::classify(current.as_ref().map(|c| (c.canonical.as_str(), &c.jobs)), &canonical, &wanted);
+        let label = match (&change, revise, &current) {
+            (Change::Incompatible(d), Revise::Extend, Some(c)) => {
+                return Err(StoreError::Revision { campaign: campaign.name.clone(), revision: c.revision, summary: d.summary() })
             }
-            let (n, r) = retrying(|| self.submit_batch(campaign_id, &campaign.name, chunk, now)).await?;
-            new_jobs += n;
-            revived += r;
-        }
-        if revived > 0 {
+            (Change::New, ..) => "new",
+            (Change::Unchanged, ..) => "unchanged",
+            (Change::Extension { .. }, ..) => "extension",
+            (Change::Incompatible(_), ..) => "replacement",
+        };
+        let leaving: Vec<String> = current.as_ref().map(|c| c.jobs.keys().filter(|k| !wanted.contains_key(*k)).cloned().collect()).unwrap_or_default();
+        let joined = wanted.keys().filter(|k| !current.as_ref().is_some_and(|c| c.jobs.contains_key(*k))).count();
+        let now = now_ms();
+        let (campaign_id, revision) = retrying(|| self.record_revision(campaign, &canonical, label, jobs.len(), now)).await?;
+        let (new_jobs, revived) = self.submit_jobs(campaign_id, &campaign.name, jobs, now).await?;
+        let cancelled = self.supersede(campaign_id, revision, &leaving).await?;
+        if revived > 0 || !leaving.is_empty() {
             self.repair_inputs().await?;
         }
-        Ok(SubmitReport { campaign: campaign.name.clone(), jobs: jobs.len(), new_jobs })
+        Ok(SubmitReport { campaign: campaign.name.clone(), jobs: jobs.len(), new_jobs, revision, change: label, joined, left: leaving.len(), cancelled })
     }
 
     async fn register_worker(&self, w: &WorkerInfo) -> Result<(), StoreError> {
@@ -746,8 +946,19 @@ impl JobStore for $store {
         Ok(())
     }
 
-    async fn claim_jobs(&self, worker: &str, kinds: &[JobKind], n: usize, ttl: Duration, alone: bool) -> Result<Vec<ClaimedJob>, StoreError> {
-        let sql = Self::claim_sql(&kind_list(kinds));
+    async fn scope(&self, campaigns: &[String]) -> Result<Scope, StoreError> {
+        if campaigns.is_empty() {
+            return Ok(Scope::all());
+        }
+        let mut ids = Vec::with_capacity(campaigns.len());
+        for name in campaigns {
+            ids.push(self.campaign_id(name).await?);
+        }
+        Ok(Scope::campaigns(ids))
+    }
+
+    async fn claim_jobs(&self, worker: &str, kinds: &[JobKind], scope: &Scope, n: usize, ttl: Duration, alone: bool) -> Result<Vec<ClaimedJob>, StoreError> {
+        let sql = Self::claim_sql(&kind_list(kinds), &scope.sql());
         let mut tx = self.write().await?;
         let now = Self::clock(&mut *tx).await?;
         let rows = sqlx::query(AssertSqlSafe(sql))
@@ -974,10 +1185,11 @@ impl JobStore for $store {
         Ok(n)
     }
 
-    async fn remaining(&self, kinds: &[JobKind]) -> Result<i64, StoreError> {
+    async fn remaining(&self, kinds: &[JobKind], scope: &Scope) -> Result<i64, StoreError> {
         let sql = format!(
-            "SELECT count(*) FROM jobs WHERE state IN ('pending', 'running') AND kind IN ({})",
-            kind_list(kinds)
+            "SELECT count(*) FROM jobs WHERE state IN ('pending', 'running') AND kind IN ({}){}",
+            kind_list(kinds),
+            scope.sql()
         );
         Ok(sqlx::query(AssertSqlSafe(sql)).fetch_one(&self.reader).await?.get(0))
     }
@@ -1020,17 +1232,23 @@ impl JobStore for $store {
         .iter()
         .map(|r| FailureGroup { kind: r.get(0), state: r.get(1), error_kind: r.get(2), message: r.get(3), count: r.get(4) })
         .collect();
-        Ok(status_report(campaign, &rows, succeeded_last_hour, last_10min, active_threads, failures))
+        let mut report = status_report(campaign, &rows, succeeded_last_hour, last_10min, active_threads, failures);
+        if let Some(c) = campaign {
+            self.revision_status(c, &mut report).await?;
+        }
+        Ok(report)
     }
 
-    async fn requeue_retryable(&self) -> Result<usize, StoreError> {
-        let n = self
-            .update_in_ranges(
-                "UPDATE jobs SET state = 'pending', finished_at = NULL \
-                 WHERE state = 'failed' AND retryable = TRUE AND $1 = '' AND id BETWEEN $2 AND $3",
-                "",
-            )
-            .await?;
+    async fn requeue_retryable(&self, campaign: Option<&str>) -> Result<usize, StoreError> {
+        if let Some(c) = campaign {
+            self.campaign_exists(c).await?;
+        }
+        let sql = format!(
+            "UPDATE jobs SET state = 'pending', finished_at = NULL \
+             WHERE state = 'failed' AND retryable = TRUE AND {} AND id BETWEEN $2 AND $3",
+            Self::campaign_filter(campaign)
+        );
+        let n = self.update_in_ranges(&sql, campaign.unwrap_or("")).await?;
         if n > 0 {
             self.repair_inputs().await?;
         }

@@ -21,6 +21,7 @@ pub mod sqlite;
 
 use super::campaign::Campaign;
 use super::graph::{JobKind, JobSpec};
+pub use super::revision::Revise;
 use serde::Serialize;
 use std::collections::{BTreeMap, HashMap};
 use std::future::Future;
@@ -45,6 +46,9 @@ pub enum StoreError {
     /// An SQLite database that does not exist, given to a command that does not create one.
     #[error("{path}: no such database (check --db or JAMRHEO_DB; `jamrheo submit` creates one)")]
     NoDatabase { path: String },
+    /// A resubmission that would change the campaign's jobs beyond an extension, refused.
+    #[error("campaign {campaign:?} differs from its current revision {revision}: {summary}; submit it under a new name, or with --replace to make it the current revision (pending jobs that leave are cancelled; finished ones keep their files but leave the campaign's results)")]
+    Revision { campaign: String, revision: i64, summary: String },
     /// Anything else (bad argument, inconsistent row).
     #[error("{0}")]
     Invalid(String),
@@ -166,6 +170,16 @@ pub struct SubmitReport {
     pub jobs: usize,
     /// Jobs that were new to the database.
     pub new_jobs: usize,
+    /// The campaign's current revision after the submission.
+    pub revision: i64,
+    /// new | unchanged | extension | replacement.
+    pub change: &'static str,
+    /// Jobs that joined the campaign.
+    pub joined: usize,
+    /// Jobs that left it (a replacement).
+    pub left: usize,
+    /// Of those, the unfinished ones cancelled (no other live campaign lists them).
+    pub cancelled: usize,
 }
 
 /// One failure group in a status report.
@@ -199,6 +213,31 @@ pub struct StatusReport {
     pub eta_seconds: Option<f64>,
     /// Failed, dead and blocked jobs grouped by message.
     pub failures: Vec<FailureGroup>,
+    /// With a campaign: its current revision.
+    pub revision: Option<i64>,
+    /// With a campaign: its revisions so far.
+    pub revisions: Option<i64>,
+    /// With a campaign: jobs that left it through replaced revisions, per current state.
+    pub superseded: BTreeMap<String, i64>,
+}
+
+/// Jobs of a scope that did not succeed and cannot run on their own (what decides the exit
+/// status of `work` and `run`).
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Unsuccessful {
+    pub failed: i64,
+    pub dead: i64,
+    pub blocked: i64,
+    /// The first failure in claim order: `kind key: message` of a failed or dead job, else
+    /// of a blocked one.
+    pub first_error: Option<String>,
+}
+
+impl Unsuccessful {
+    /// Whether every job is succeeded, runnable or cancelled.
+    pub fn is_empty(&self) -> bool {
+        self.failed + self.dead + self.blocked == 0
+    }
 }
 
 /// A scalar result row of a campaign (for the aggregated table).
@@ -213,21 +252,69 @@ pub struct ResultRow {
     pub value: f64,
 }
 
+/// The jobs a worker takes: every job, or those of some campaigns — the jobs of their current
+/// revisions, which include every input those jobs need (an expansion lists its inputs, so a
+/// prepare job shared with another campaign belongs to both). Resolved from campaign names by
+/// [`JobStore::scope`]; the SQL it adds names only integer ids.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Scope {
+    /// Campaign ids; `None` is every job.
+    ids: Option<Vec<i64>>,
+}
+
+impl Scope {
+    /// Every job in the database.
+    pub fn all() -> Self {
+        Self { ids: None }
+    }
+
+    /// The jobs of the campaigns with these ids.
+    pub(crate) fn campaigns(ids: Vec<i64>) -> Self {
+        Self { ids: Some(ids) }
+    }
+
+    /// Whether this is every job.
+    pub fn is_all(&self) -> bool {
+        self.ids.is_none()
+    }
+
+    /// `AND key IN (…)` restricting a `jobs` query to the scope (empty for every job).
+    pub(crate) fn sql(&self) -> String {
+        match &self.ids {
+            None => String::new(),
+            Some(ids) => {
+                let list = if ids.is_empty() { "NULL".to_string() } else { ids.iter().map(i64::to_string).collect::<Vec<_>>().join(",") };
+                format!(" AND key IN (SELECT job_key FROM campaign_jobs WHERE campaign_id IN ({list}))")
+            }
+        }
+    }
+}
+
 /// The store interface of the engine.
 pub trait JobStore: Send + Sync + 'static {
-    /// Adds a campaign and its graph; jobs already present (same key) are shared.
-    fn submit(&self, campaign: &Campaign, jobs: &[JobSpec]) -> impl Future<Output = Result<SubmitReport, StoreError>> + Send;
+    /// Adds a campaign and its graph (jobs already present, same key, are shared) as a new
+    /// revision where its content changed: identical content is a no-op, a pure extension a
+    /// new revision; anything else is refused ([`StoreError::Revision`]) unless `revise` is
+    /// [`Revise::Replace`] (module `engine::revision`).
+    fn submit_as(&self, campaign: &Campaign, jobs: &[JobSpec], revise: Revise) -> impl Future<Output = Result<SubmitReport, StoreError>> + Send;
+    /// [`JobStore::submit_as`] refusing anything but identical content or an extension.
+    fn submit(&self, campaign: &Campaign, jobs: &[JobSpec]) -> impl Future<Output = Result<SubmitReport, StoreError>> + Send {
+        async move { self.submit_as(campaign, jobs, Revise::Extend).await }
+    }
     /// Registers a worker process.
     fn register_worker(&self, worker: &WorkerInfo) -> impl Future<Output = Result<(), StoreError>> + Send;
     /// Removes a worker process.
     fn unregister_worker(&self, worker: &str) -> impl Future<Output = Result<(), StoreError>> + Send;
-    /// Claims up to `n` ready jobs of `kinds` with a lease of `ttl` (lease times from the
-    /// store's clock). Jobs marked to run alone are claimed only when `alone` (the caller runs
-    /// nothing else).
-    fn claim_jobs(&self, worker: &str, kinds: &[JobKind], n: usize, ttl: Duration, alone: bool) -> impl Future<Output = Result<Vec<ClaimedJob>, StoreError>> + Send;
-    /// [`JobStore::claim_jobs`] for a caller that runs nothing else.
+    /// Resolves campaign names into a [`Scope`] (none: every job); an unknown name is an error
+    /// naming it.
+    fn scope(&self, campaigns: &[String]) -> impl Future<Output = Result<Scope, StoreError>> + Send;
+    /// Claims up to `n` ready jobs of `kinds` in `scope` with a lease of `ttl` (lease times
+    /// from the store's clock). Jobs marked to run alone are claimed only when `alone` (the
+    /// caller runs nothing else).
+    fn claim_jobs(&self, worker: &str, kinds: &[JobKind], scope: &Scope, n: usize, ttl: Duration, alone: bool) -> impl Future<Output = Result<Vec<ClaimedJob>, StoreError>> + Send;
+    /// [`JobStore::claim_jobs`] of any job, for a caller that runs nothing else.
     fn claim(&self, worker: &str, kinds: &[JobKind], n: usize, ttl: Duration) -> impl Future<Output = Result<Vec<ClaimedJob>, StoreError>> + Send {
-        self.claim_jobs(worker, kinds, n, ttl, true)
+        async move { self.claim_jobs(worker, kinds, &Scope::all(), n, ttl, true).await }
     }
     /// Renews `leases`; returns the job ids whose lease is no longer held (or whose epoch moved on).
     fn heartbeat(&self, worker: &str, leases: &[Lease], ttl: Duration) -> impl Future<Output = Result<Vec<i64>, StoreError>> + Send;
@@ -249,12 +336,12 @@ pub trait JobStore: Send + Sync + 'static {
     /// Requeues at once every job leased by the given (dead) workers, charged as
     /// [`JobStore::expire_leases`] charges, and forgets them.
     fn reclaim_workers(&self, workers: &[String], max_crashes: i64) -> impl Future<Output = Result<usize, StoreError>> + Send;
-    /// Pending and running jobs of `kinds` (a worker stops when none remain).
-    fn remaining(&self, kinds: &[JobKind]) -> impl Future<Output = Result<i64, StoreError>> + Send;
+    /// Pending and running jobs of `kinds` in `scope` (a worker stops when none remain).
+    fn remaining(&self, kinds: &[JobKind], scope: &Scope) -> impl Future<Output = Result<i64, StoreError>> + Send;
     /// Counts, throughput, ETA and failures.
     fn status(&self, campaign: Option<&str>) -> impl Future<Output = Result<StatusReport, StoreError>> + Send;
-    /// Requeues retryable failures (`jamrheo resume`).
-    fn requeue_retryable(&self) -> impl Future<Output = Result<usize, StoreError>> + Send;
+    /// Requeues retryable failures (optionally of one campaign; `jamrheo resume`).
+    fn requeue_retryable(&self, campaign: Option<&str>) -> impl Future<Output = Result<usize, StoreError>> + Send;
     /// Requeues every failed and dead job (optionally of one campaign) and unblocks dependants.
     fn retry_failed(&self, campaign: Option<&str>) -> impl Future<Output = Result<usize, StoreError>> + Send;
     /// Cancels the unfinished jobs of a campaign (or all) that no live campaign shares.
@@ -408,6 +495,9 @@ pub(crate) fn status_report(
         active_threads,
         eta_seconds,
         failures,
+        revision: None,
+        revisions: None,
+        superseded: BTreeMap::new(),
     }
 }
 
@@ -593,6 +683,14 @@ impl Store {
     pub async fn provenance(&self, key: &str) -> Result<Option<String>, StoreError> {
         both!(self, s => s.provenance(key).await)
     }
+    /// The current revision of a campaign.
+    pub async fn campaign_revision(&self, campaign: &str) -> Result<i64, StoreError> {
+        both!(self, s => s.campaign_revision(campaign).await)
+    }
+    /// Failed, dead and blocked jobs of `scope`, with the first error.
+    pub async fn unsuccessful(&self, scope: &Scope) -> Result<Unsuccessful, StoreError> {
+        both!(self, s => s.unsuccessful(scope).await)
+    }
     /// Every job of `campaign` matching `filter`, with its state and scalars.
     pub async fn campaign_jobs(&self, campaign: &str, filter: &JobFilter) -> Result<Vec<JobRecord>, StoreError> {
         both!(self, s => s.campaign_jobs(campaign, filter).await)
@@ -638,8 +736,8 @@ impl Store {
 }
 
 impl JobStore for Store {
-    async fn submit(&self, campaign: &Campaign, jobs: &[JobSpec]) -> Result<SubmitReport, StoreError> {
-        both!(self, s => s.submit(campaign, jobs).await)
+    async fn submit_as(&self, campaign: &Campaign, jobs: &[JobSpec], revise: Revise) -> Result<SubmitReport, StoreError> {
+        both!(self, s => s.submit_as(campaign, jobs, revise).await)
     }
     async fn register_worker(&self, worker: &WorkerInfo) -> Result<(), StoreError> {
         both!(self, s => s.register_worker(worker).await)
@@ -647,8 +745,11 @@ impl JobStore for Store {
     async fn unregister_worker(&self, worker: &str) -> Result<(), StoreError> {
         both!(self, s => s.unregister_worker(worker).await)
     }
-    async fn claim_jobs(&self, worker: &str, kinds: &[JobKind], n: usize, ttl: Duration, alone: bool) -> Result<Vec<ClaimedJob>, StoreError> {
-        both!(self, s => s.claim_jobs(worker, kinds, n, ttl, alone).await)
+    async fn scope(&self, campaigns: &[String]) -> Result<Scope, StoreError> {
+        both!(self, s => s.scope(campaigns).await)
+    }
+    async fn claim_jobs(&self, worker: &str, kinds: &[JobKind], scope: &Scope, n: usize, ttl: Duration, alone: bool) -> Result<Vec<ClaimedJob>, StoreError> {
+        both!(self, s => s.claim_jobs(worker, kinds, scope, n, ttl, alone).await)
     }
     async fn heartbeat(&self, worker: &str, leases: &[Lease], ttl: Duration) -> Result<Vec<i64>, StoreError> {
         both!(self, s => s.heartbeat(worker, leases, ttl).await)
@@ -671,14 +772,14 @@ impl JobStore for Store {
     async fn reclaim_workers(&self, workers: &[String], max_crashes: i64) -> Result<usize, StoreError> {
         both!(self, s => s.reclaim_workers(workers, max_crashes).await)
     }
-    async fn remaining(&self, kinds: &[JobKind]) -> Result<i64, StoreError> {
-        both!(self, s => s.remaining(kinds).await)
+    async fn remaining(&self, kinds: &[JobKind], scope: &Scope) -> Result<i64, StoreError> {
+        both!(self, s => s.remaining(kinds, scope).await)
     }
     async fn status(&self, campaign: Option<&str>) -> Result<StatusReport, StoreError> {
         both!(self, s => s.status(campaign).await)
     }
-    async fn requeue_retryable(&self) -> Result<usize, StoreError> {
-        both!(self, s => s.requeue_retryable().await)
+    async fn requeue_retryable(&self, campaign: Option<&str>) -> Result<usize, StoreError> {
+        both!(self, s => s.requeue_retryable(campaign).await)
     }
     async fn retry_failed(&self, campaign: Option<&str>) -> Result<usize, StoreError> {
         both!(self, s => s.retry_failed(campaign).await)
