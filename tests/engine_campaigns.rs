@@ -151,7 +151,7 @@ fn run_and_work_take_only_the_campaigns_named(b: Backend) {
     // the same seed: the prepare job is shared, packing and aqs at δφ = 2e-2, 3e-2 are their own
     for (name, dphi) in [("other", "2e-2"), ("third", "3e-2")] {
         let f = write(dir.path(), &format!("{name}.toml"), &small_campaign(name, dphi));
-        assert!(cmd(&db, &["submit", f.to_str().unwrap()]).status().unwrap().success());
+        assert!(cmd(&db, &["submit", f.to_str().unwrap()]).output().unwrap().status.success());
     }
     let o = cmd(&db, &["run", small.to_str().unwrap(), "--threads", "1"]).output().unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
@@ -193,7 +193,7 @@ fn work_and_run_exit_1_with_one_summary_line_when_a_job_in_scope_failed(b: Backe
     assert!(last.contains("not converge") || last.contains("iterations"), "names the cause: {last}");
     assert!(String::from_utf8_lossy(&o.stdout).contains("campaign bad: 3 jobs — 0 succeeded, 1 failed, 0 dead, 2 blocked"), "the table still prints");
     // the failure is in every unscoped run's scope, and in no other campaign's
-    assert!(cmd(&db, &["submit", good.to_str().unwrap()]).status().unwrap().success());
+    assert!(cmd(&db, &["submit", good.to_str().unwrap()]).output().unwrap().status.success());
     let o = cmd(&db, &["work", "--threads", "1", "--campaign", "good"]).output().unwrap();
     assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
     let o = cmd(&db, &["work", "--threads", "1"]).output().unwrap();
