@@ -166,6 +166,8 @@ pub struct JobContext<'a> {
     pub clock: AttemptClock,
     /// Campaigns listing the job, comma-separated (provenance).
     pub campaigns: String,
+    /// Current revision of the first of them (provenance; 1 when none lists it).
+    pub campaign_revision: i64,
 }
 
 impl JobContext<'_> {
@@ -266,7 +268,9 @@ fn parameters(job: &ClaimedJob) -> Result<JobParameters, JobError> {
 /// The provenance attributes of the file a job attempt writes (io::results::Provenance).
 fn job_provenance(ctx: &JobContext) -> Provenance {
     let j = ctx.job;
-    Provenance::for_job(&j.key, &ctx.campaigns, &j.parameters, j.seed, &hostname(), j.attempts, &ctx.clock)
+    let mut p = Provenance::for_job(&j.key, &ctx.campaigns, &j.parameters, j.seed, &hostname(), j.attempts, &ctx.clock);
+    p.campaign_revision = ctx.campaign_revision;
+    p
 }
 
 fn tag(r: &mut ResultFile, ctx: &JobContext) {
@@ -890,7 +894,9 @@ pub fn run_worker<S: JobStore>(
                     let _held = HeldGuard { shared, job: job.id, isolate: job.isolate };
                     let name = format!("{} {}", job.kind, &job.key[..12]);
                     events.started(slot, &job);
-                    let campaigns = handle.block_on(store.job_campaigns(&job.key)).unwrap_or_default().join(",");
+                    let listing = handle.block_on(store.job_campaigns(&job.key)).unwrap_or_default();
+                    let campaign_revision = listing.first().map(|c| c.1).unwrap_or(1);
+                    let campaigns = listing.into_iter().map(|c| c.0).collect::<Vec<_>>().join(",");
                     let ctx = JobContext {
                         job: &job,
                         data_dir: &options.data_dir,
@@ -903,6 +909,7 @@ pub fn run_worker<S: JobStore>(
                         slot,
                         clock: AttemptClock::start(),
                         campaigns,
+                        campaign_revision,
                     };
                     let t0 = Instant::now();
                     let outcome = run_one(&job, &ctx);
@@ -1087,6 +1094,7 @@ mod tests {
             slot: 0,
             clock: AttemptClock::start(),
             campaigns: String::new(),
+            campaign_revision: 1,
         }
     }
 

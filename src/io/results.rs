@@ -147,7 +147,8 @@ pub struct Provenance {
     pub job_key: String,
     /// Campaigns listing the job when it ran, comma-separated (jobs are shared).
     pub campaign: String,
-    /// Revision of the campaign definition (1 until campaigns keep a history of revisions).
+    /// Current revision of the first campaign listed when the job ran (1 for a file not
+    /// written by a job).
     pub campaign_revision: i64,
     /// Canonical JSON of the protocol parameters.
     pub parameters: String,

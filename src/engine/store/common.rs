@@ -1330,14 +1330,15 @@ impl JobStore for $store {
         self.fold_wal().await
     }
 
-    async fn job_campaigns(&self, key: &str) -> Result<Vec<String>, StoreError> {
+    async fn job_campaigns(&self, key: &str) -> Result<Vec<(String, i64)>, StoreError> {
         let rows = sqlx::query(
-            "SELECT c.name FROM campaign_jobs cj JOIN campaigns c ON c.id = cj.campaign_id WHERE cj.job_key = $1 ORDER BY c.name",
+            "SELECT c.name, c.revision FROM campaign_jobs cj JOIN campaigns c ON c.id = cj.campaign_id WHERE cj.job_key = $1 \
+             ORDER BY c.name",
         )
         .bind(key)
         .fetch_all(&self.reader)
         .await?;
-        Ok(rows.iter().map(|r| r.get(0)).collect())
+        Ok(rows.iter().map(|r| (r.get(0), r.get(1))).collect())
     }
 }
     };

@@ -350,8 +350,8 @@ pub trait JobStore: Send + Sync + 'static {
     fn campaign_results(&self, campaign: &str) -> impl Future<Output = Result<Vec<ResultRow>, StoreError>> + Send;
     /// Folds the WAL back into the database (passive: never blocks readers or writers).
     fn checkpoint_wal(&self) -> impl Future<Output = Result<(), StoreError>> + Send;
-    /// Names of the campaigns listing job `key` (the provenance of its files).
-    fn job_campaigns(&self, key: &str) -> impl Future<Output = Result<Vec<String>, StoreError>> + Send;
+    /// The campaigns (name, current revision) listing job `key` (the provenance of its files).
+    fn job_campaigns(&self, key: &str) -> impl Future<Output = Result<Vec<(String, i64)>, StoreError>> + Send;
 }
 
 /// Milliseconds since the Unix epoch by this host's clock.
@@ -793,7 +793,7 @@ impl JobStore for Store {
     async fn checkpoint_wal(&self) -> Result<(), StoreError> {
         both!(self, s => s.checkpoint_wal().await)
     }
-    async fn job_campaigns(&self, key: &str) -> Result<Vec<String>, StoreError> {
+    async fn job_campaigns(&self, key: &str) -> Result<Vec<(String, i64)>, StoreError> {
         both!(self, s => s.job_campaigns(key).await)
     }
 }
