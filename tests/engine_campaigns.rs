@@ -273,3 +273,45 @@ fn a_changed_campaign_is_refused_replaced_on_request_and_extended_as_a_new_revis
     let s = json_of(&cmd(&db, &["status", "--campaign", "rev", "--json"]).output().unwrap());
     assert_eq!((s["states"]["pending"].as_i64(), s["states"]["succeeded"].as_i64()), (Some(6), Some(0)), "only N = 64 is the campaign's: {s}");
 }
+
+/// The fenced block of `lang` in README.md's section `heading`.
+fn readme_block(heading: &str, lang: &str) -> String {
+    let readme = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("README.md")).unwrap();
+    let section = readme.split(&format!("## {heading}\n")).nth(1).unwrap_or_else(|| panic!("README has no section {heading:?}"));
+    let section = section.split("\n## ").next().unwrap();
+    let start = section.find(&format!("```{lang}\n")).unwrap_or_else(|| panic!("no {lang} block")) + lang.len() + 4;
+    section[start..].split("```").next().unwrap().to_string()
+}
+
+#[test]
+fn the_readme_sweep_runs_as_written() {
+    use common::engine::{cmd, Db};
+    let dir = tempfile::tempdir().unwrap();
+    let db = Db::new(Backend::Sqlite, dir.path(), "mine");
+    let toml = readme_block("Your own sweep", "toml");
+    jamrheo::engine::campaign::parse(&toml, Path::new("mine.toml")).unwrap_or_else(|e| panic!("the README's campaign: {e}"));
+    // the same campaign, smaller (N = 32, 2 seeds), so the test takes seconds
+    let small = toml.replace("n = 256", "n = 32").replace("count = 4", "count = 2");
+    assert_ne!(small, toml, "the README's n and seed count changed: update this test");
+    write(dir.path(), "mine.toml", &small);
+    let mut ran = 0;
+    for line in readme_block("Your own sweep", "sh").lines() {
+        let line = line.split("  #").next().unwrap().trim();
+        let Some(rest) = line.strip_prefix("jamrheo ") else { continue };
+        let (args, out) = match rest.split_once(" > ") {
+            Some((a, f)) => (a, Some(f.trim())),
+            None => (rest, None),
+        };
+        let args: Vec<&str> = args.split_whitespace().collect();
+        let o = cmd(&db, &args).current_dir(dir.path()).output().unwrap();
+        assert!(o.status.success(), "`jamrheo {rest}`: {}", String::from_utf8_lossy(&o.stderr));
+        if let Some(f) = out {
+            std::fs::write(dir.path().join(f), &o.stdout).unwrap();
+        }
+        ran += 1;
+    }
+    assert!(ran >= 9, "{ran} commands");
+    for f in ["moduli.csv", "curves.json", "results.csv", "fig5.pdf", "fig5.csv", "report/report.html"] {
+        assert!(std::fs::metadata(dir.path().join(f)).unwrap().len() > 0, "{f} written");
+    }
+}
