@@ -272,6 +272,13 @@ fn a_changed_campaign_is_refused_replaced_on_request_and_extended_as_a_new_revis
     assert_eq!((r["revision"].as_i64(), r["left"].as_i64(), r["cancelled"].as_i64()), (Some(4), Some(10), Some(4)), "{r}");
     let s = json_of(&cmd(&db, &["status", "--campaign", "rev", "--json"]).output().unwrap());
     assert_eq!((s["states"]["pending"].as_i64(), s["states"]["succeeded"].as_i64()), (Some(6), Some(0)), "only N = 64 is the campaign's: {s}");
+    // restoring the first content: its finished jobs are the campaign's again, nothing reruns
+    let r = json_of(&submit_with(&db, &f1, &["--replace"]));
+    assert_eq!((r["revision"].as_i64(), r["joined"].as_i64(), r["new_jobs"].as_i64(), r["cancelled"].as_i64()), (Some(5), Some(6), Some(0), Some(6)), "{r}");
+    let s = json_of(&cmd(&db, &["status", "--campaign", "rev", "--json"]).output().unwrap());
+    assert_eq!((s["states"]["succeeded"].as_i64(), s["states"]["pending"].as_i64()), (Some(6), Some(0)), "{s}");
+    assert_eq!((s["superseded"]["succeeded"].as_i64(), s["superseded"]["cancelled"].as_i64()), (Some(6), Some(10)), "{s}");
+    assert_eq!(aqs_rows(&db, "rev"), before, "the first revision's results, bit for bit");
 }
 
 /// The fenced block of `lang` in README.md's section `heading`.

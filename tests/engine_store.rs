@@ -520,8 +520,10 @@ fn a_300k_job_submission_beside_a_running_worker_costs_it_no_thread_no_lease_no_
     let status = worker.wait().unwrap();
     let log = std::fs::read_to_string(&log).unwrap();
     assert!(status.success(), "the worker exits 0 on SIGTERM: {log}");
+    // the scope line and the summary line ("0 failed, …, 0 lost leases") start with "work:"
+    let events: Vec<&str> = log.lines().filter(|l| !l.starts_with("work: ")).collect();
     for bad in ["locked", "warning", "lost", "requeued", "failed"] {
-        assert!(!log.contains(bad), "worker log has {bad:?}: {log}");
+        assert!(!events.iter().any(|l| l.contains(bad)), "worker log has {bad:?}: {log}");
     }
     let (claimed_during, expired, running, crashes) = block(async {
         let pool = sqlx::SqlitePool::connect_with(sqlx::sqlite::SqliteConnectOptions::new().filename(&db)).await.unwrap();

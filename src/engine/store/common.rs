@@ -710,6 +710,22 @@ impl $store {
         Ok((id, revision))
     }
 
+    /// Jobs that left the campaign at an earlier revision and are its jobs again are no longer
+    /// superseded (one statement over the campaign's superseded jobs: none, for most).
+    async fn rejoin(&self, campaign_id: i64) -> Result<(), StoreError> {
+        let mut tx = self.write().await?;
+        Self::lock_graph(&mut tx).await?;
+        sqlx::query(
+            "DELETE FROM superseded_jobs WHERE campaign_id = $1 \
+               AND job_key IN (SELECT job_key FROM campaign_jobs WHERE campaign_id = $1)",
+        )
+        .bind(campaign_id)
+        .execute(&mut *tx)
+        .await?;
+        tx.commit().await?;
+        Ok(())
+    }
+
     /// Takes `keys` out of the campaign (they left at `revision`), in batches: no longer its
     /// jobs, listed as superseded; the unfinished ones that no live campaign lists any more are
     /// cancelled (running ones lose their lease). Returns the jobs cancelled.
@@ -834,15 +850,6 @@ impl $store {
             });
             qb.push(" ON CONFLICT DO NOTHING");
             qb.build().execute(&mut *tx).await?;
-            // a job that left at an earlier revision and joins again is no longer superseded
-            let mut qb: QueryBuilder<$db> = QueryBuilder::new("DELETE FROM superseded_jobs WHERE campaign_id = ");
-            qb.push_bind(campaign_id).push(" AND job_key IN (");
-            let mut sep = qb.separated(", ");
-            for j in part {
-                sep.push_bind(j.key.clone());
-            }
-            qb.push(")");
-            qb.build().execute(&mut *tx).await?;
             // resubmitting a cancelled campaign revives its cancelled jobs
             let mut qb: QueryBuilder<$db> = QueryBuilder::new(
                 "UPDATE jobs SET state = 'pending', error_kind = NULL, error_message = NULL \
@@ -909,6 +916,7 @@ impl JobStore for $store {
         let now = now_ms();
         let (campaign_id, revision) = retrying(|| self.record_revision(campaign, &canonical, label, jobs.len(), now)).await?;
         let (new_jobs, revived) = self.submit_jobs(campaign_id, &campaign.name, jobs, now).await?;
+        retrying(|| self.rejoin(campaign_id)).await?;
         let cancelled = self.supersede(campaign_id, revision, &leaving).await?;
         if revived > 0 || !leaving.is_empty() {
             self.repair_inputs().await?;
