@@ -62,7 +62,9 @@ pub fn run(a: &ValidateArgs) -> Result<()> {
     }
     let started = Instant::now();
     if !a.analyse_only {
-        let (summary, _) = super::work::work(&rt, &a.work)?;
+        let mut scoped = a.work.clone();
+        scoped.campaigns.extend(campaigns.iter().map(|c| c.name.clone()).filter(|n| !a.work.campaigns.contains(n)));
+        let (summary, _) = super::work::work(&rt, &scoped)?;
         if summary.interrupted > 0 {
             eprintln!("interrupted: {} jobs checkpointed; `jamrheo validate` again continues", summary.interrupted);
             return Ok(());
