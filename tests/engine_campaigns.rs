@@ -175,6 +175,10 @@ fn run_and_work_take_only_the_campaigns_named(b: Backend) {
     assert_eq!(err.lines().next(), Some("work: every campaign in the database (no --campaign given)"), "{err}");
     let all = states_of(&db, None);
     assert_eq!((all["succeeded"].as_i64(), all["pending"].as_i64()), (Some(7), Some(0)), "{all}");
+    // several campaigns: one report each
+    let o = cmd(&db, &["status", "--json", "--campaign", "small", "--campaign", "third"]).output().unwrap();
+    let reports: Vec<serde_json::Value> = String::from_utf8_lossy(&o.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(reports.iter().map(|r| r["campaign"].as_str().unwrap()).collect::<Vec<_>>(), ["small", "third"]);
 }
 
 

@@ -843,3 +843,19 @@ impl Store {
         both!(self, s => s.campaign_names().await)
     }
 }
+
+#[cfg(test)]
+mod scope_tests {
+    use super::Scope;
+
+    #[test]
+    fn a_scope_restricts_by_integer_campaign_ids_only() {
+        assert_eq!(Scope::all().sql(), "");
+        assert!(Scope::all().is_all());
+        assert_eq!(
+            Scope::campaigns(vec![3, 7]).sql(),
+            " AND key IN (SELECT job_key FROM campaign_jobs WHERE campaign_id IN (3,7))"
+        );
+        assert!(Scope::campaigns(vec![]).sql().ends_with("IN (NULL))"), "no campaign: no job");
+    }
+}
