@@ -325,4 +325,6 @@ fn the_readme_sweep_runs_as_written() {
     for f in ["moduli.csv", "curves.json", "results.csv", "fig5.pdf", "fig5.csv", "report/report.html"] {
         assert!(std::fs::metadata(dir.path().join(f)).unwrap().len() > 0, "{f} written");
     }
+    let html = std::fs::read_to_string(dir.path().join("report/report.html")).unwrap();
+    assert!(html.contains("campaign file mine.toml, revision 1 of 1"), "the report names the revision");
 }

@@ -130,11 +130,13 @@ pub fn run(a: &ReportArgs) -> Result<()> {
     h.push_str(&html_table("fits", &fits));
     let _ = write!(
         h,
-        "<h2>Provenance</h2><p id=\"provenance\">jamrheo {} (kernel {}), database {}, campaign file {}</p><pre>{}</pre>\n</body></html>\n",
+        "<h2>Provenance</h2><p id=\"provenance\">jamrheo {} (kernel {}), database {}, campaign file {}, revision {} of {}</p><pre>{}</pre>\n</body></html>\n",
         env!("CARGO_PKG_VERSION"),
         jamrheo::KERNEL_VERSION,
         esc(&a.db.display()),
         esc(&file),
+        status.revision.unwrap_or(1),
+        status.revisions.unwrap_or(1),
         esc(&definition)
     );
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
