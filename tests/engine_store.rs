@@ -8,7 +8,7 @@ use jamrheo::engine::campaign;
 use jamrheo::engine::graph::{self, JobKind};
 use jamrheo::engine::store::sqlite::{SqliteStore, MIGRATOR};
 use common::postgres::Backend;
-use jamrheo::engine::store::{open_store, Ack, Completion, Failure, JobStore, Store};
+use jamrheo::engine::store::{open_store, Ack, Completion, Failure, JobStore, Scope, Store};
 use std::collections::HashSet;
 use std::path::Path;
 use std::time::Duration;
@@ -162,7 +162,7 @@ fn concurrent_claimers_on_separate_connections_never_share_a_job(b: Backend) {
             loop {
                 let got = s.claim(&me, &kinds, 2, TTL).await.unwrap();
                 if got.is_empty() {
-                    if s.remaining(&kinds).await.unwrap() == 0 {
+                    if s.remaining(&kinds, &Scope::all()).await.unwrap() == 0 {
                         break;
                     }
                     tokio::time::sleep(Duration::from_millis(2)).await;
@@ -520,10 +520,10 @@ fn a_300k_job_submission_beside_a_running_worker_costs_it_no_thread_no_lease_no_
     let status = worker.wait().unwrap();
     let log = std::fs::read_to_string(&log).unwrap();
     assert!(status.success(), "the worker exits 0 on SIGTERM: {log}");
-    // the summary line counts "0 failed" and "0 lost leases": look for the events themselves
-    assert!(log.contains(" 0 failed,") && log.contains(" 0 lost leases"), "{log}");
-    for bad in ["locked", "warning", "lost (", "lost before", "requeued", "failed ("] {
-        assert!(!log.contains(bad), "worker log has {bad:?}: {log}");
+    // the scope line and the summary line ("0 failed, …, 0 lost leases") start with "work:"
+    let events: Vec<&str> = log.lines().filter(|l| !l.starts_with("work: ")).collect();
+    for bad in ["locked", "warning", "lost", "requeued", "failed"] {
+        assert!(!events.iter().any(|l| l.contains(bad)), "worker log has {bad:?}: {log}");
     }
     let (claimed_during, expired, running, crashes) = block(async {
         let pool = sqlx::SqlitePool::connect_with(sqlx::sqlite::SqliteConnectOptions::new().filename(&db)).await.unwrap();
