@@ -1,5 +1,6 @@
 //! The `jamrheo` command line: parses arguments and dispatches to `cli::*` (ripgrep style:
-//! `main` only maps `run`'s `anyhow::Result` to an exit code and a one-line error).
+//! `main` only maps `run`'s `anyhow::Result` to an exit code and a one-line error; argument
+//! errors are clap's, in full, with exit 2; README "Exit codes").
 
 mod cli;
 
@@ -83,6 +84,8 @@ enum Command {
         memory: cli::submit::MemoryArgs,
         #[command(flatten)]
         output: cli::style::FormatArgs,
+        #[command(flatten)]
+        revise: cli::submit::ReviseArgs,
         /// Print the plan (`jamrheo plan`) and write nothing.
         #[arg(long)]
         dry_run: bool,
@@ -98,15 +101,16 @@ enum Command {
     Export(cli::export::ExportArgs),
     /// Result-file paths of a campaign's jobs matching a protocol and filters.
     Find(cli::find::FindArgs),
-    /// Run jobs from the database until none remain (SIGINT/SIGTERM: checkpoint and exit 0).
+    /// Run jobs from the database until none remain (exit 1 if any failed; SIGTERM/SIGUSR1:
+    /// checkpoint and exit 0; SIGINT: checkpoint and exit 130).
     Work(cli::work::WorkArgs),
     /// Counts per state and protocol, throughput, ETA, failures (JSON: {"states", "kinds", …}).
     Status {
         #[command(flatten)]
         db: cli::db::DbArgs,
-        /// Only the jobs of this campaign.
-        #[arg(long)]
-        campaign: Option<String>,
+        /// Only the jobs of this campaign (repeatable: one report each).
+        #[arg(long = "campaign", value_name = "NAME")]
+        campaigns: Vec<String>,
         #[command(flatten)]
         output: cli::style::FormatArgs,
     },
@@ -117,16 +121,19 @@ enum Command {
         /// Times a job may lose its worker before it is dead.
         #[arg(long, env = "JAMRHEO_MAX_CRASHES", default_value_t = 5)]
         max_crashes: i64,
+        /// Requeue only the retryable failures of this campaign (repeatable).
+        #[arg(long = "campaign", value_name = "NAME")]
+        campaigns: Vec<String>,
     },
     /// Cancel the unfinished jobs of a campaign.
     Cancel {
         #[command(flatten)]
         db: cli::db::DbArgs,
-        /// The campaign.
-        #[arg(long)]
-        campaign: Option<String>,
+        /// The campaign (repeatable).
+        #[arg(long = "campaign", value_name = "NAME")]
+        campaigns: Vec<String>,
         /// Every campaign.
-        #[arg(long, conflicts_with = "campaign")]
+        #[arg(long, conflicts_with = "campaigns")]
         all: bool,
     },
     /// Requeue failed and dead jobs and unblock their dependants.
@@ -136,9 +143,9 @@ enum Command {
         /// Requeue failed (and dead) jobs.
         #[arg(long)]
         failed: bool,
-        /// Only the jobs of this campaign.
-        #[arg(long)]
-        campaign: Option<String>,
+        /// Only the jobs of this campaign (repeatable).
+        #[arg(long = "campaign", value_name = "NAME")]
+        campaigns: Vec<String>,
     },
     /// Aggregated results of a campaign: moduli, averaged curves or fits (table, CSV, JSON).
     Query(cli::query::QueryArgs),
@@ -162,6 +169,8 @@ enum Command {
         work: cli::work::WorkArgs,
         #[command(flatten)]
         memory: cli::submit::MemoryArgs,
+        #[command(flatten)]
+        revise: cli::submit::ReviseArgs,
     },
     /// Print a shell's completion script (bash, zsh, fish, elvish, powershell; see the README).
     Completions(cli::manual::CompletionsArgs),
@@ -183,16 +192,16 @@ fn run(args: Args) -> anyhow::Result<()> {
         Command::Submit { file, db, output, dry_run: true, threads, .. } => {
             cli::plan::run(&cli::plan::PlanArgs { file, db, threads, output })
         }
-        Command::Submit { file, db, memory, output, .. } => cli::submit::run(&file, &db, &memory, output.get()),
+        Command::Submit { file, db, memory, revise, output, .. } => cli::submit::run(&file, &db, &memory, &revise, output.get()),
         Command::Plan(a) => cli::plan::run(&a),
         Command::Export(a) => cli::export::run(&a),
         Command::Find(a) => cli::find::run(&a),
         Command::Work(a) => cli::work::run(&a),
-        Command::Status { db, campaign, output } => cli::status::run(&db, campaign.as_deref(), output.get()),
-        Command::Resume { db, max_crashes } => cli::resume::run(&db, max_crashes),
-        Command::Cancel { db, campaign, all } => cli::cancel::run(&db, campaign.as_deref(), all),
-        Command::Retry { db, failed, campaign } => cli::retry::run(&db, failed, campaign.as_deref()),
-        Command::Run { file, work, memory } => cli::run::run(&file, &work, &memory),
+        Command::Status { db, campaigns, output } => cli::status::run(&db, &campaigns, output.get()),
+        Command::Resume { db, max_crashes, campaigns } => cli::resume::run(&db, max_crashes, &campaigns),
+        Command::Cancel { db, campaigns, all } => cli::cancel::run(&db, &campaigns, all),
+        Command::Retry { db, failed, campaigns } => cli::retry::run(&db, failed, &campaigns),
+        Command::Run { file, work, memory, revise } => cli::run::run(&file, &work, &memory, &revise),
         Command::Query(a) => cli::query::run(&a),
         Command::Plot(a) => cli::plot::run(&a),
         Command::Report(a) => cli::report::run(&a),
@@ -213,18 +222,23 @@ fn main() -> ExitCode {
             return ExitCode::SUCCESS;
         }
         Err(e) => {
-            // clap's message is several lines (usage, tips): keep its first, one-line form
-            let text = e.render().to_string();
-            eprintln!("{}", text.lines().next().unwrap_or("error: invalid arguments"));
+            // in full, as clap writes it: the error, usage, "did you mean", possible values
+            let _ = e.print();
             return ExitCode::from(2);
         }
     };
     args.global.apply();
     match run(args) {
         Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e:#}");
-            ExitCode::FAILURE
-        }
+        Err(e) => match e.downcast_ref::<cli::ExitWith>() {
+            Some(x) => {
+                eprintln!("{}", x.message);
+                ExitCode::from(x.code)
+            }
+            None => {
+                eprintln!("error: {e:#}");
+                ExitCode::FAILURE
+            }
+        },
     }
 }

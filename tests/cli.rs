@@ -258,9 +258,11 @@ fn aqs_and_step_write_result_files_and_json_summaries() {
     for key in ["gamma", "g0", "g_inf", "time", "g_t", "energy_t", "force_t", "dr_t"] {
         assert!(!v[key].is_null(), "missing {key}");
     }
-    // the exponents are null where the settled-slope rule finds no window (docs/analysis.md)
+    // an exponent is a number, or null where the settled-slope rule finds no window (as for
+    // this small packing, whose relaxation ends before any slope settles; the rule itself is
+    // tested on synthetic relaxations in src/numerics/fits.rs)
     for key in ["beta_g", "beta_e", "beta_f", "beta_dr"] {
-        assert!(v.get(key).is_some_and(|b| b.is_null() || b.is_f64()), "missing {key}");
+        assert!(v.get(key).is_some_and(|b| b.is_null() || b.as_f64().is_some_and(|b| b > 0.0 && b < 1.5)), "{key}: {}", v[key]);
     }
     let n = v["time"].as_array().unwrap().len();
     assert!(n > 40, "≥ 20 points per decade: {n}");
@@ -371,4 +373,18 @@ fn verbose_names_each_job_by_its_parameters_and_quiet_prints_no_information() {
     let (quiet_table, quiet_log) = run("q.db", "-q");
     assert_eq!(quiet_log, "", "nothing but errors with -q");
     assert_eq!(quiet_table, table, "the results are the same");
+}
+
+#[test]
+fn argument_errors_are_printed_in_full_as_clap_writes_them() {
+    let o = jamrheo(&["work", "--campain", "x"]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("error: unexpected argument '--campain' found"), "{err}");
+    assert!(err.contains("tip: a similar argument exists: '--campaign'"), "did you mean: {err}");
+    assert!(err.contains("Usage: jamrheo work"), "usage: {err}");
+    let o = jamrheo(&["export", "--campaign", "c", "--format", "xml"]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("[possible values: csv, json]"), "possible values: {err}");
 }

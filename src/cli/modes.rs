@@ -43,7 +43,8 @@ pub struct Options {
     /// |λ| below this is a zero mode (units ε/D_S²).
     #[arg(long, default_value_t = 1e-10)]
     pub zero_tolerance: f64,
-    /// Eigensolver threads, 1 … 1024 (default: all cores).
+    /// Eigensolver threads, 1 … 1024 (default 1, unlike other commands: the eigenvalues' last
+    /// bits depend on the thread count, and one thread gives the same bits on every machine).
     #[arg(short = 'j', long)]
     pub threads: Option<usize>,
     #[command(flatten)]
@@ -63,7 +64,7 @@ pub fn run(o: &Options) -> Result<()> {
     if !(o.zero_tolerance > 0.0 && o.zero_tolerance < 1.0) {
         bail!("--zero-tolerance = {} is out of range (allowed: 0 < tolerance < 1)", o.zero_tolerance);
     }
-    let threads = super::style::threads(o.threads)?;
+    let threads = super::style::threads(Some(o.threads.unwrap_or(1)))?;
     let packing = read_packing(&o.packing)?;
     let step = match &o.step {
         Some(path) => {

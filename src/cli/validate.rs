@@ -62,7 +62,9 @@ pub fn run(a: &ValidateArgs) -> Result<()> {
     }
     let started = Instant::now();
     if !a.analyse_only {
-        let summary = super::work::work(&rt, &a.work)?;
+        let mut scoped = a.work.clone();
+        scoped.campaigns.extend(campaigns.iter().map(|c| c.name.clone()).filter(|n| !a.work.campaigns.contains(n)));
+        let (summary, _) = super::work::work(&rt, &scoped)?;
         if summary.interrupted > 0 {
             eprintln!("interrupted: {} jobs checkpointed; `jamrheo validate` again continues", summary.interrupted);
             return Ok(());
@@ -125,7 +127,7 @@ pub fn run(a: &ValidateArgs) -> Result<()> {
          Every SE is the bootstrap over seeds of the whole estimate ({resamples} resamples; the 68 % interval in brackets). \
          Criteria are fixed in `src/analysis/validation.rs` (exponents: |ours − paper| ≤ max(2 SE, {tol}); \
          φJ: ≤ max(2 SE, {tol_phi})), never tuned to the results; fit windows are chosen by the rules in \
-         `src/analysis/fits.rs` and `docs/analysis.md`, written down before any campaign was analysed.\n",
+         `src/numerics/fits.rs` and `docs/analysis.md`, written down before any campaign was analysed.\n",
         files = files.join(" "),
         out = a.out.display(),
         version = env!("CARGO_PKG_VERSION"),

@@ -19,7 +19,7 @@
 //! file and returns the scalars stored in the database. A failed job is recorded and the
 //! thread moves on; a panic is caught and recorded as a failure.
 
-use super::checkpoint::{self, CheckpointError};
+use crate::io::checkpoint::{self, CheckpointError};
 use super::graph::{JobKind, JobParameters};
 use super::retry::{retry, RetryPolicy};
 use super::store::{Ack, ClaimedJob, Completion, Failure, JobStore, Lease, StoreError, WorkerInfo};
@@ -35,7 +35,7 @@ use crate::protocol::step::StepState;
 use crate::protocol::{Advance, ProtocolError, StateMachine};
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicI32, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use thiserror::Error;
@@ -60,6 +60,8 @@ pub struct WorkerOptions {
     /// No new claims after this instant (a Slurm task's walltime minus a margin); running
     /// jobs go on until they finish or a signal stops them.
     pub claim_deadline: Option<Instant>,
+    /// Campaigns whose jobs (inputs included) this worker runs; empty: every job.
+    pub campaigns: Vec<String>,
 }
 
 impl WorkerOptions {
@@ -74,6 +76,7 @@ impl WorkerOptions {
             data_dir,
             poll: Duration::from_millis(250),
             claim_deadline: None,
+            campaigns: Vec::new(),
         }
     }
 }
@@ -103,7 +106,6 @@ impl From<ProtocolError> for JobError {
         match e {
             ProtocolError::Kernel { .. } => JobError { kind: "kernel", message: e.to_string(), retryable: false },
             ProtocolError::InvalidParameter(m) => JobError { kind: "invalid_parameter", message: m, retryable: false },
-            ProtocolError::Checkpoint(c) => JobError::io(c),
         }
     }
 }
@@ -188,6 +190,8 @@ pub struct JobContext<'a> {
     pub clock: AttemptClock,
     /// Campaigns listing the job, comma-separated (provenance).
     pub campaigns: String,
+    /// Current revision of the first of them (provenance; 1 when none lists it).
+    pub campaign_revision: i64,
 }
 
 impl JobContext<'_> {
@@ -288,7 +292,9 @@ fn parameters(job: &ClaimedJob) -> Result<JobParameters, JobError> {
 /// The provenance attributes of the file a job attempt writes (io::results::Provenance).
 fn job_provenance(ctx: &JobContext) -> Provenance {
     let j = ctx.job;
-    Provenance::for_job(&j.key, &ctx.campaigns, &j.parameters, j.seed, &hostname(), j.attempts, &ctx.clock)
+    let mut p = Provenance::for_job(&j.key, &ctx.campaigns, &j.parameters, j.seed, &hostname(), j.attempts, &ctx.clock);
+    p.campaign_revision = ctx.campaign_revision;
+    p
 }
 
 fn tag(r: &mut ResultFile, ctx: &JobContext) {
@@ -515,6 +521,27 @@ pub fn remove_stale_temporaries(dir: &Path, key: &str) {
     }
 }
 
+/// Removes the checkpoints, and the temporaries of checkpoint or result writes, of jobs that
+/// have succeeded: what a worker killed between recording a result and cleaning up (or while
+/// writing a temporary before another worker finished the job) left in `data_dir`. Only jobs
+/// `succeeded` names are touched, so no live writer can own these files. Returns the count.
+pub fn remove_leftovers_of_succeeded(data_dir: &Path, succeeded: impl Fn(&str) -> bool) -> usize {
+    let mut removed = 0;
+    let Ok(shards) = std::fs::read_dir(data_dir) else { return 0 };
+    for shard in shards.flatten().filter(|e| e.file_type().is_ok_and(|t| t.is_dir())) {
+        let Ok(files) = std::fs::read_dir(shard.path()) else { continue };
+        for file in files.flatten() {
+            let name = file.file_name().to_string_lossy().into_owned();
+            let leftover = name.ends_with(".checkpoint.h5") || name.contains(".tmp-");
+            let key = name.trim_start_matches('.').split('.').next().unwrap_or_default();
+            if leftover && succeeded(key) && std::fs::remove_file(file.path()).is_ok() {
+                removed += 1;
+            }
+        }
+    }
+    removed
+}
+
 /// This host's name.
 pub fn hostname() -> String {
     let mut buf = [0u8; 256];
@@ -597,6 +624,14 @@ static FORCE_QUIT: AtomicBool = AtomicBool::new(false);
 
 /// Exit status after a second signal (128 + SIGINT).
 pub const FORCED_EXIT_CODE: i32 = 130;
+
+/// The signal that stopped the worker (0: none yet).
+static STOP_SIGNAL: AtomicI32 = AtomicI32::new(0);
+
+/// The signal (SIGINT, SIGTERM or SIGUSR1) that asked this process's worker to stop, if any.
+pub fn stop_signal() -> Option<i32> {
+    Some(STOP_SIGNAL.load(Ordering::SeqCst)).filter(|s| *s != 0)
+}
 
 /// The error keeping the data directory `dir` from taking writes when it is environmental —
 /// no space (ENOSPC), read-only (EROFS), over quota (EDQUOT), no permission (EACCES, EPERM) —
@@ -688,6 +723,10 @@ pub fn run_one(job: &ClaimedJob, ctx: &JobContext) -> Result<JobRun, JobError> {
 struct Running {
     lease: Lease,
     abort: Arc<AtomicBool>,
+    /// Set once the job's run has ended and its thread acknowledges it: a lease the store no
+    /// longer holds is then the acknowledgement's own doing (or its own report), not a loss
+    /// for the heartbeat to announce.
+    settling: Arc<AtomicBool>,
 }
 
 /// What the kernel threads and the heartbeat of one worker share.
@@ -788,6 +827,7 @@ pub fn run_worker<S: JobStore>(
         boot_id: boot_id(),
         pid_namespace: namespace,
     };
+    let campaigns = rt.block_on(retry(&policy, || store.scope(&options.campaigns)))?;
     rt.block_on(async {
         retry(&policy, || store.register_worker(&info)).await?;
         let n = retry(&policy, || reclaim(&*store, &host, options.max_crashes, Some(&id))).await?;
@@ -821,7 +861,7 @@ pub fn run_worker<S: JobStore>(
                     Ok(lost) => {
                         let held = shared.held.lock().expect("held");
                         for l in lost {
-                            if let Some(r) = held.get(&l) {
+                            if let Some(r) = held.get(&l).filter(|r| !r.settling.load(Ordering::SeqCst)) {
                                 events.log(&format!("lease of job {l} lost (expired, reclaimed or cancelled): abandoning it"));
                                 r.abort.store(true, Ordering::SeqCst);
                             }
@@ -843,8 +883,17 @@ pub fn run_worker<S: JobStore>(
     std::thread::scope(|scope| {
         let mut handles = Vec::new();
         for slot in 0..options.threads.max(1) {
-            let (store, shared, stop, events, summary, id, host, kinds) =
-                (store.clone(), shared.clone(), stop.clone(), events.clone(), summary.clone(), id.clone(), host.clone(), kinds.clone());
+            let (store, shared, stop, events, summary, id, host, kinds, campaigns) = (
+                store.clone(),
+                shared.clone(),
+                stop.clone(),
+                events.clone(),
+                summary.clone(),
+                id.clone(),
+                host.clone(),
+                kinds.clone(),
+                campaigns.clone(),
+            );
             let handle = rt.handle().clone();
             handles.push(scope.spawn(move || {
                 let shared = &*shared;
@@ -863,14 +912,15 @@ pub fn run_worker<S: JobStore>(
                             continue;
                         }
                         let alone = shared.held.lock().expect("held").is_empty();
-                        match handle.block_on(retry(&policy, || store.claim_jobs(&id, &kinds, 1, ttl, alone))) {
+                        match handle.block_on(retry(&policy, || store.claim_jobs(&id, &kinds, &campaigns, 1, ttl, alone))) {
                             Ok(v) => v.into_iter().next().map(|job| {
-                                let abort = Arc::new(AtomicBool::new(false));
+                                let (abort, settling) = (Arc::new(AtomicBool::new(false)), Arc::new(AtomicBool::new(false)));
                                 if job.isolate {
                                     shared.exclusive.store(true, Ordering::SeqCst);
                                 }
-                                shared.held.lock().expect("held").insert(job.id, Running { lease: job.lease(), abort: abort.clone() });
-                                (job, abort)
+                                let running = Running { lease: job.lease(), abort: abort.clone(), settling: settling.clone() };
+                                shared.held.lock().expect("held").insert(job.id, running);
+                                (job, abort, settling)
                             }),
                             Err(e) => {
                                 shared.halt(&stop, WorkerError::Stopped(call(&format!("claiming a job failed: {e}"))));
@@ -878,8 +928,8 @@ pub fn run_worker<S: JobStore>(
                             }
                         }
                     };
-                    let Some((job, abort)) = claimed else {
-                        match handle.block_on(retry(&policy, || store.remaining(&kinds))) {
+                    let Some((job, abort, settling)) = claimed else {
+                        match handle.block_on(retry(&policy, || store.remaining(&kinds, &campaigns))) {
                             Ok(0) => return,
                             Ok(_) => {
                                 std::thread::sleep(options.poll);
@@ -894,7 +944,9 @@ pub fn run_worker<S: JobStore>(
                     let _held = HeldGuard { shared, job: job.id, isolate: job.isolate };
                     let name = format!("{} {}", job.kind, &job.key[..12]);
                     events.started(slot, &job);
-                    let campaigns = handle.block_on(store.job_campaigns(&job.key)).unwrap_or_default().join(",");
+                    let listing = handle.block_on(store.job_campaigns(&job.key)).unwrap_or_default();
+                    let campaign_revision = listing.first().map(|c| c.1).unwrap_or(1);
+                    let campaigns = listing.into_iter().map(|c| c.0).collect::<Vec<_>>().join(",");
                     let ctx = JobContext {
                         job: &job,
                         data_dir: &options.data_dir,
@@ -907,9 +959,11 @@ pub fn run_worker<S: JobStore>(
                         slot,
                         clock: AttemptClock::start(),
                         campaigns,
+                        campaign_revision,
                     };
                     let t0 = Instant::now();
                     let outcome = run_one(&job, &ctx);
+                    settling.store(true, Ordering::SeqCst);
                     let wall = t0.elapsed().as_secs_f64();
                     // an acknowledgement that cannot be written: release the lease if the store
                     // lets us, else leave it to expire — never orphaned
@@ -1013,26 +1067,32 @@ pub fn run_worker<S: JobStore>(
     Ok(s)
 }
 
-/// Sets `stop` on SIGINT or SIGTERM (the running jobs then checkpoint and release); a second
-/// signal quits at once: the running jobs' leases are released (they resume from their last
-/// checkpoint) and the process exits with [`FORCED_EXIT_CODE`].
+/// Sets `stop` on SIGINT, SIGTERM or SIGUSR1 (the running jobs then checkpoint and release;
+/// [`stop_signal`] tells which came); a second signal quits at once: the running jobs' leases
+/// are released (they resume from their last checkpoint) and the process exits with
+/// [`FORCED_EXIT_CODE`].
 pub fn install_signal_handlers(rt: &tokio::runtime::Runtime, stop: Arc<AtomicBool>, events: Arc<dyn WorkerEvents>) {
     rt.spawn(async move {
         #[cfg(unix)]
         {
             use tokio::signal::unix::{signal, SignalKind};
-            let (Ok(mut term), Ok(mut int)) = (signal(SignalKind::terminate()), signal(SignalKind::interrupt())) else {
+            let (Ok(mut term), Ok(mut int), Ok(mut usr1)) =
+                (signal(SignalKind::terminate()), signal(SignalKind::interrupt()), signal(SignalKind::user_defined1()))
+            else {
                 return;
             };
-            tokio::select! {
-                _ = term.recv() => {},
-                _ = int.recv() => {},
-            }
+            let first = tokio::select! {
+                _ = term.recv() => libc::SIGTERM,
+                _ = int.recv() => libc::SIGINT,
+                _ = usr1.recv() => libc::SIGUSR1,
+            };
+            STOP_SIGNAL.store(first, Ordering::SeqCst);
             events.log("signal received: checkpointing running jobs and releasing their leases (a second signal quits at once)");
             stop.store(true, Ordering::SeqCst);
             tokio::select! {
                 _ = term.recv() => {},
                 _ = int.recv() => {},
+                _ = usr1.recv() => {},
             }
             FORCE_QUIT.store(true, Ordering::SeqCst);
             // the heartbeat releases the leases and exits; without a running worker, exit here
@@ -1044,6 +1104,7 @@ pub fn install_signal_handlers(rt: &tokio::runtime::Runtime, stop: Arc<AtomicBoo
         #[cfg(not(unix))]
         {
             let _ = tokio::signal::ctrl_c().await;
+            STOP_SIGNAL.store(2, Ordering::SeqCst);
             events.log("signal received: checkpointing running jobs and releasing their leases");
             stop.store(true, Ordering::SeqCst);
         }
@@ -1084,6 +1145,7 @@ mod tests {
             slot: 0,
             clock: AttemptClock::start(),
             campaigns: String::new(),
+            campaign_revision: 1,
         }
     }
 
@@ -1097,6 +1159,29 @@ mod tests {
             assert!(matches!(run_one(&j, &context(&j, dir.path(), &no, &yes)), Ok(JobRun::Lost)), "{kind} abort");
         }
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "nothing written");
+    }
+
+    #[test]
+    fn leftovers_of_succeeded_jobs_are_removed_and_nothing_else() {
+        let dir = tempfile::tempdir().unwrap();
+        let (done, running) = ("ab".repeat(32), "ac".repeat(32));
+        let shard = dir.path().join("ab");
+        std::fs::create_dir_all(&shard).unwrap();
+        let files = [
+            format!("{done}.checkpoint.h5"),
+            format!(".{done}.checkpoint.h5.tmp-4242-15"),
+            format!(".{done}.h5.tmp-4242-16"),
+            format!("{done}.h5"),
+            format!("{running}.checkpoint.h5"),
+            format!(".{running}.checkpoint.h5.tmp-4242-17"),
+        ];
+        for f in &files {
+            std::fs::write(shard.join(f), b"x").unwrap();
+        }
+        assert_eq!(remove_leftovers_of_succeeded(dir.path(), |k| k == done), 3);
+        let mut left: Vec<String> = std::fs::read_dir(&shard).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+        left.sort();
+        assert_eq!(left, vec![files[5].clone(), files[3].clone(), files[4].clone()]);
     }
 
     #[test]
