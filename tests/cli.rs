@@ -330,7 +330,7 @@ fn json_is_the_alias_of_format_json_and_csv_is_a_long_table() {
     assert!(lines.contains(&format!("n_rattlers,,{}", v["n_rattlers"]).as_str()), "{csv}");
     let o = jamrheo(&["inspect", p, "--json", "--format", "csv"]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(stderr_line(&o).contains("--json"));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("the argument '--json' cannot be used with '--format <FORMAT>'"));
 }
 
 #[test]
@@ -369,7 +369,7 @@ fn verbose_names_each_job_by_its_parameters_and_quiet_prints_no_information() {
     for line in ["started prepare seed 5", "succeeded prepare seed 5", "started aqs δφ=1e-2 seed 5", "succeeded aqs δφ=1e-2 seed 5"] {
         assert!(log.lines().any(|l| l.starts_with(line)), "{line} in {log}");
     }
-    assert!(log.contains("campaign single: "), "{log}");
+    assert!(log.contains("campaign single revision 1 (new): 3 jobs, 3 new"), "{log}");
     let (quiet_table, quiet_log) = run("q.db", "-q");
     assert_eq!(quiet_log, "", "nothing but errors with -q");
     assert_eq!(quiet_table, table, "the results are the same");

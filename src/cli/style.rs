@@ -284,7 +284,9 @@ mod walk {
                 }
                 if a.get_long() == Some("threads") {
                     threads.push(path.clone());
-                    assert!(help(a).contains("default: all cores"), "{path}: {}", help(a));
+                    // one default everywhere but `modes` (its eigenvalues' bits would depend on it)
+                    let default = if path == "modes" { "default 1" } else { "default: all cores" };
+                    assert!(help(a).contains(default), "{path}: {}", help(a));
                 }
             }
         }
