@@ -44,7 +44,12 @@ max_cycles = 20
 "#;
 
 fn jamrheo(dir: &Path, args: &[&str]) -> std::process::Output {
-    let o = Command::new(BIN).current_dir(dir).env("JAMRHEO_DB", dir.join("bench.db")).args(args).output().expect("jamrheo runs");
+    let o = Command::new(BIN)
+        .current_dir(dir)
+        .env("JAMRHEO_DB", dir.join("bench.db"))
+        .args(args)
+        .output()
+        .expect("jamrheo runs");
     assert!(o.status.success(), "jamrheo {args:?}: {}", String::from_utf8_lossy(&o.stderr));
     o
 }

@@ -30,11 +30,10 @@ use std::time::{Duration, Instant};
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, SamplingMode, Throughput};
 use jamrheo::kernel::interaction::{force_norms, DEFAULT_SKIN};
-use jamrheo::kernel::simd::Isa;
 use jamrheo::kernel::overdamped::{LinearShear, Overdamped};
+use jamrheo::kernel::simd::Isa;
 use jamrheo::kernel::{
-    Configuration, DtGrowth, Fire, FireParameters, ForceField, Interaction, NeighbourList,
-    SoftSpherePotential,
+    Configuration, DtGrowth, Fire, FireParameters, ForceField, Interaction, NeighbourList, SoftSpherePotential,
 };
 
 /// LAMMPS and jax-md figures recorded with `benches/peers.sh` (one core of a 2-vCPU Xeon VM,
@@ -127,9 +126,7 @@ fn force_evaluation(c: &mut Criterion) {
         let mut forces = vec![[0.0; 2]; cfg.len()];
         field.evaluate(cfg, &mut forces); // builds the neighbour list
         let builds = field.neighbours.builds();
-        group.bench_function(name, |b| {
-            b.iter(|| black_box(field.evaluate(black_box(cfg), &mut forces)))
-        });
+        group.bench_function(name, |b| b.iter(|| black_box(field.evaluate(black_box(cfg), &mut forces))));
         assert_eq!(field.neighbours.builds(), builds, "the timed evaluations rebuilt the list");
         println!(
             "force_evaluation/{name}: {} listed pairs ({:.2} per particle), skin {DEFAULT_SKIN}",
@@ -261,12 +258,7 @@ fn fire(c: &mut Criterion) {
 }
 
 /// `steps` overdamped steps from `cfg` at `t = 0` (forces already evaluated by `od`).
-fn run_overdamped(
-    od: &mut Overdamped,
-    field: &mut Interaction,
-    cfg: &mut Configuration,
-    steps: usize,
-) {
+fn run_overdamped(od: &mut Overdamped, field: &mut Interaction, cfg: &mut Configuration, steps: usize) {
     let history = LinearShear { rate: SHEAR_RATE };
     for i in 0..steps {
         od.step(field, cfg, &history, i as f64 * DT, DT);

@@ -153,9 +153,7 @@ fn compare_with_numpy(w: &Workload) {
     let matrix = dir.path().join("hessian.npy");
     let evals = dir.path().join("faer_eigenvalues.npy");
     let (_, values) = time_faer(w, 1);
-    if write_npy(&matrix, &w.expansion.hessian, &[dim, dim]).is_err()
-        || write_npy(&evals, &values, &[dim]).is_err()
-    {
+    if write_npy(&matrix, &w.expansion.hessian, &[dim, dim]).is_err() || write_npy(&evals, &values, &[dim]).is_err() {
         return println!("modes bench: cannot write the .npy files: numpy comparison skipped");
     }
     let stats = |mut v: Vec<f64>| {

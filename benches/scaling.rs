@@ -32,11 +32,7 @@ fn main() {
         return;
     }
     let quick = std::env::args().any(|a| a == "quick");
-    let sizes: &[usize] = if quick {
-        &[256, 1024, 4096, 16384]
-    } else {
-        &[256, 1024, 4096, 16384, 65536]
-    };
+    let sizes: &[usize] = if quick { &[256, 1024, 4096, 16384] } else { &[256, 1024, 4096, 16384, 65536] };
     let potential = SoftSpherePotential::default();
     let mut rows = Vec::new();
     println!("scaling: N, pairs/N, FIRE iterations, force ns/particle, overdamped ns/particle-step, rebuilds");

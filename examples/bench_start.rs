@@ -35,9 +35,8 @@ fn main() {
     });
     let mut minimum = packing.clone();
     let mut field = Interaction::new(packing.potential);
-    let m = Fire::new()
-        .minimize(&mut field, &mut minimum.configuration, &FireParameters::default())
-        .unwrap_or_else(|e| {
+    let m =
+        Fire::new().minimize(&mut field, &mut minimum.configuration, &FireParameters::default()).unwrap_or_else(|e| {
             eprintln!("FIRE from the benchmark start: {e}");
             std::process::exit(1)
         });
@@ -68,14 +67,7 @@ fn text(packing: &PackingFile) -> String {
     let small = c.diameters.iter().copied().fold(f64::INFINITY, f64::min);
     let mut t = String::new();
     let _ = writeln!(t, "# N L phi seed");
-    let _ = writeln!(
-        t,
-        "# {} {:e} {:e} {}",
-        c.len(),
-        c.cell.length(),
-        c.packing_fraction(),
-        packing.seed.unwrap_or(0)
-    );
+    let _ = writeln!(t, "# {} {:e} {:e} {}", c.len(), c.cell.length(), c.packing_fraction(), packing.seed.unwrap_or(0));
     let _ = writeln!(t, "# x y D species");
     for (p, d) in c.positions.iter().zip(&c.diameters) {
         // `{:e}` prints the shortest representation that round-trips

@@ -14,8 +14,7 @@ use jamrheo::kernel::{Fire, FireParameters, Interaction};
 mod start;
 
 fn main() {
-    let fire_iterations: u64 =
-        std::env::args().nth(1).map(|s| s.parse().unwrap()).unwrap_or(3000);
+    let fire_iterations: u64 = std::env::args().nth(1).map(|s| s.parse().unwrap()).unwrap_or(3000);
     let steps: usize = std::env::args().nth(2).map(|s| s.parse().unwrap()).unwrap_or(2000);
     let (packing, _) = start::start().expect("the benchmark start");
     let mut cfg = packing.configuration;

@@ -4,8 +4,8 @@
 //! `[GAMMA0=γ0] [STEP_HALF=1] cargo run --profile test --example oscillatory_convergence -- [fast|prepare] [omega …]`
 //! (`fast`: random start at φ = 0.88 + shear-stabilised FIRE; `prepare`: the training protocol).
 
-use jamrheo::numerics::fourier::complex_modulus;
 use jamrheo::kernel::{Fire, FireParameters, Interaction, Mixture};
+use jamrheo::numerics::fourier::complex_modulus;
 use jamrheo::protocol::oscillatory::{oscillatory_shear, OscillatoryParameters};
 use jamrheo::protocol::prepare::{prepare, PrepareParameters};
 use jamrheo::protocol::step::{step_strain, StepParameters};
@@ -27,18 +27,28 @@ fn main() {
         c
     };
     let o = Interaction::new(Default::default()).observables(&packing);
-    println!("packing ({mode}) in {:.1?}: phi {:.5} z {:.3} p {:.3e} sigma {:.1e}", t.elapsed(), o.phi, o.z, o.pressure, o.shear_stress);
+    println!(
+        "packing ({mode}) in {:.1?}: phi {:.5} z {:.3} p {:.3e} sigma {:.1e}",
+        t.elapsed(),
+        o.phi,
+        o.z,
+        o.pressure,
+        o.shear_stress
+    );
 
     let gamma = 1e-7; // the step strain (linear response)
     let gamma0: f64 = std::env::var("GAMMA0").ok().map(|g| g.parse().unwrap()).unwrap_or(gamma);
     let t = Instant::now();
     let step = step_strain(StepParameters::new(gamma), packing.clone()).unwrap();
     let g_inf = step.terminal().modulus;
-    let (tt, dg): (Vec<f64>, Vec<f64>) =
-        step.delta(jamrheo::protocol::step::Observable::Modulus).into_iter().unzip();
+    let (tt, dg): (Vec<f64>, Vec<f64>) = step.delta(jamrheo::protocol::step::Observable::Modulus).into_iter().unzip();
     println!(
         "step: G(0) {:.5e} G(inf) {:.6e} steps {} converged {} in {:.1?}",
-        step.samples[0].modulus, g_inf, step.steps, step.converged, t.elapsed()
+        step.samples[0].modulus,
+        g_inf,
+        step.steps,
+        step.converged,
+        t.elapsed()
     );
     // STEP_HALF=1: also the FT of the step response at Δt/2 (its O(Δt) error on G'')
     let step_half = std::env::var("STEP_HALF").is_ok().then(|| {
@@ -52,7 +62,8 @@ fn main() {
     for &w in &omegas {
         let (g1, g2) = complex_modulus(g_inf, &tt, &dg, w);
         if let Some(sh) = &step_half {
-            let (th, dgh): (Vec<f64>, Vec<f64>) = sh.delta(jamrheo::protocol::step::Observable::Modulus).into_iter().unzip();
+            let (th, dgh): (Vec<f64>, Vec<f64>) =
+                sh.delta(jamrheo::protocol::step::Observable::Modulus).into_iter().unzip();
             let (h1, h2) = complex_modulus(sh.terminal().modulus, &th, &dgh, w);
             println!("  omega {w:e}: FT at step dt/2 vs dt: {:+.2e} {:+.2e}", h1 / g1 - 1.0, h2 / g2 - 1.0);
         }

@@ -192,7 +192,9 @@ fn run(args: Args) -> anyhow::Result<()> {
         Command::Submit { file, db, output, dry_run: true, threads, .. } => {
             cli::plan::run(&cli::plan::PlanArgs { file, db, threads, output })
         }
-        Command::Submit { file, db, memory, revise, output, .. } => cli::submit::run(&file, &db, &memory, &revise, output.get()),
+        Command::Submit { file, db, memory, revise, output, .. } => {
+            cli::submit::run(&file, &db, &memory, &revise, output.get())
+        }
         Command::Plan(a) => cli::plan::run(&a),
         Command::Export(a) => cli::export::run(&a),
         Command::Find(a) => cli::find::run(&a),

@@ -2,8 +2,8 @@
 //! from a `u64` through `SeedableRng::seed_from_u64`. Never the OS or a thread RNG, so a seed
 //! gives the same packing on every machine.
 
-use crate::kernel::{Configuration, LeesEdwardsBox, Mixture};
 use crate::kernel::model::box_length_for;
+use crate::kernel::{Configuration, LeesEdwardsBox, Mixture};
 use rand::RngExt;
 use rand::SeedableRng;
 use rand_pcg::Pcg64;

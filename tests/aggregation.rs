@@ -31,7 +31,12 @@ fn campaign() -> &'static Campaign {
 }
 
 fn jamrheo(args: &[&str], db: &Path) -> Output {
-    Command::new(BIN).env("HDF5_USE_FILE_LOCKING", "FALSE").args(args).env("JAMRHEO_DB", db).output().expect("jamrheo runs")
+    Command::new(BIN)
+        .env("HDF5_USE_FILE_LOCKING", "FALSE")
+        .args(args)
+        .env("JAMRHEO_DB", db)
+        .output()
+        .expect("jamrheo runs")
 }
 
 fn query(what: &str, format: &str, extra: &[&str]) -> String {
@@ -105,10 +110,13 @@ fn moduli_equal_the_hand_computed_mean_and_standard_error() {
         r
     });
     let at = |r: &jamrheo::engine::store::ResultRow| r.dphi == Some(1e-2) && r.gamma == Some(1e-4);
-    let v: Vec<f64> = rows.iter().filter(|r| r.kind.as_str() == "step" && r.name == "g_0" && at(r)).map(|r| r.value).collect();
+    let v: Vec<f64> =
+        rows.iter().filter(|r| r.kind.as_str() == "step" && r.name == "g_0" && at(r)).map(|r| r.value).collect();
     assert_eq!(v.len(), 2, "two seeds");
     let (mean, se) = ((v[0] + v[1]) / 2.0, (v[0] - v[1]).abs() / 2.0);
-    let json: serde_json::Value = serde_json::from_str(&query("moduli", "json", &["--protocol", "step", "--where", "dphi=1e-2,gamma=1e-4"])).unwrap();
+    let json: serde_json::Value =
+        serde_json::from_str(&query("moduli", "json", &["--protocol", "step", "--where", "dphi=1e-2,gamma=1e-4"]))
+            .unwrap();
     let row = json.as_array().unwrap().iter().find(|r| r["quantity"] == "g_0").expect("g_0 row");
     assert_eq!(row["n"], 2);
     assert_eq!(row["n_expected"], 2);
@@ -141,7 +149,13 @@ fn plot(figure: &str, out: &Path) -> usize {
     let o = jamrheo(&["plot", figure, "--campaign", "aggregation", "--out", out.to_str().unwrap()], &campaign().db);
     let err = String::from_utf8_lossy(&o.stderr).to_string();
     assert!(o.status.success(), "plot {figure}: {err}");
-    err.split("figure ").nth(1).and_then(|s| s.split(": ").nth(1)).and_then(|s| s.split(' ').next()).unwrap().parse().unwrap()
+    err.split("figure ")
+        .nth(1)
+        .and_then(|s| s.split(": ").nth(1))
+        .and_then(|s| s.split(' ').next())
+        .unwrap()
+        .parse()
+        .unwrap()
 }
 
 /// Positive means of the averaged curve `quantity` of `protocol` (optionally at one γ).
@@ -173,9 +187,15 @@ fn every_figure_contains_its_data_points() {
     // the markers are the campaign's data: Fig A1b draws G_qs(γ) twice (collapse and raw),
     // Fig 4 the six curves at the smallest γ, B1 ρ(λ) and D(Ω)
     assert_eq!(counts["a1b"], 2 * positive_curve_points("aqs", "g_qs", None));
-    let fig4: usize = ["g_t", "energy_t", "force_t", "dr_t", "f_g_t", "f_energy_t"].iter().map(|q| positive_curve_points("step", q, Some(1e-4))).sum();
+    let fig4: usize = ["g_t", "energy_t", "force_t", "dr_t", "f_g_t", "f_energy_t"]
+        .iter()
+        .map(|q| positive_curve_points("step", q, Some(1e-4)))
+        .sum();
     assert_eq!(counts["4"], fig4);
-    assert_eq!(counts["b1"], positive_curve_points("modes", "rho_lambda", None) + positive_curve_points("modes", "dos_omega", None));
+    assert_eq!(
+        counts["b1"],
+        positive_curve_points("modes", "rho_lambda", None) + positive_curve_points("modes", "dos_omega", None)
+    );
     // Fig 6: every β_E and β_F fit of the means at the figure's δφ (1e-2, nearest 1e-4)
     let fits: serde_json::Value = serde_json::from_str(&query("fits", "json", &["--protocol", "step"])).unwrap();
     let fig6 = fits
@@ -188,14 +208,22 @@ fn every_figure_contains_its_data_points() {
     assert_eq!(counts["6"], fig6);
     // the paper's guides are there: dashed power laws, the dotted quench values of Fig 6
     // (as real superscripts: the exponent is a raised, smaller tspan)
-    for (figure, guide) in [("4", ">−1/2</tspan>"), ("a1b", "(γ/δφ)<tspan"), ("6", "0.92"), ("b2", ">−1</tspan>"), ("a1a", "ω<tspan")] {
+    for (figure, guide) in
+        [("4", ">−1/2</tspan>"), ("a1b", "(γ/δφ)<tspan"), ("6", "0.92"), ("b2", ">−1</tspan>"), ("a1a", "ω<tspan")]
+    {
         let svg = std::fs::read_to_string(dir.path().join(format!("fig{figure}.svg"))).unwrap();
         assert!(svg.contains(guide), "figure {figure}: guide {guide}");
-        assert!(svg.contains("stroke-dasharray") || svg.matches("<polyline").count() > 4, "figure {figure}: dashed references");
+        assert!(
+            svg.contains("stroke-dasharray") || svg.matches("<polyline").count() > 4,
+            "figure {figure}: dashed references"
+        );
     }
     // PNG: the same figure rasterised at --dpi (its width in pt × dpi / 72 pixels)
     let png = dir.path().join("fig1.png");
-    let o = jamrheo(&["plot", "1", "--campaign", "aggregation", "--out", png.to_str().unwrap(), "--dpi", "144"], &campaign().db);
+    let o = jamrheo(
+        &["plot", "1", "--campaign", "aggregation", "--out", png.to_str().unwrap(), "--dpi", "144"],
+        &campaign().db,
+    );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let bytes = std::fs::read(&png).unwrap();
     assert!(bytes.starts_with(b"\x89PNG\r\n\x1a\n") && bytes.len() > 10_000, "{} bytes", bytes.len());
@@ -206,7 +234,10 @@ fn every_figure_contains_its_data_points() {
     // PDF, and the plotted numbers as CSV beside the figure: one row per point, markers included
     let pdf = dir.path().join("fig5.pdf");
     let csv = dir.path().join("fig5.csv");
-    let o = jamrheo(&["plot", "5", "--campaign", "aggregation", "--out", pdf.to_str().unwrap(), "--csv", csv.to_str().unwrap()], &campaign().db);
+    let o = jamrheo(
+        &["plot", "5", "--campaign", "aggregation", "--out", pdf.to_str().unwrap(), "--csv", csv.to_str().unwrap()],
+        &campaign().db,
+    );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(std::fs::read(&pdf).unwrap().starts_with(b"%PDF-"));
     let table = std::fs::read_to_string(&csv).unwrap();
@@ -215,17 +246,26 @@ fn every_figure_contains_its_data_points() {
     // the last four fields are numbers (a quoted series label may hold commas)
     let rows: Vec<Vec<&str>> = lines.map(|l| l.rsplitn(5, ',').collect()).collect();
     assert!(rows.len() >= counts["5"], "{} rows for {} markers", rows.len(), counts["5"]);
-    assert!(rows.iter().all(|r| r.len() == 5 && r[0].parse::<usize>().unwrap() <= 2 && r[3].parse::<f64>().is_ok()), "n ≤ 2 seeds");
+    assert!(
+        rows.iter().all(|r| r.len() == 5 && r[0].parse::<usize>().unwrap() <= 2 && r[3].parse::<f64>().is_ok()),
+        "n ≤ 2 seeds"
+    );
     assert!(rows.iter().any(|r| r[4].starts_with("(a) inset,")), "the inset's numbers are there");
     // bad figure names and output types are one-line errors
     let o = jamrheo(&["plot", "99", "--campaign", "aggregation", "--out", "x.svg"], &campaign().db);
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("the figures are: 1, 2, 3"));
-    let o = jamrheo(&["plot", "1", "--campaign", "aggregation", "--out", dir.path().join("x.eps").to_str().unwrap()], &campaign().db);
+    let o = jamrheo(
+        &["plot", "1", "--campaign", "aggregation", "--out", dir.path().join("x.eps").to_str().unwrap()],
+        &campaign().db,
+    );
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains(".svg, .pdf or .png"));
     assert!(!dir.path().join("x.eps").exists());
-    let o = jamrheo(&["plot", "1", "--campaign", "aggregation", "--out", dir.path().join("x.png").to_str().unwrap(), "--dpi", "0"], &campaign().db);
+    let o = jamrheo(
+        &["plot", "1", "--campaign", "aggregation", "--out", dir.path().join("x.png").to_str().unwrap(), "--dpi", "0"],
+        &campaign().db,
+    );
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--dpi = 0 is out of range (allowed: 36 … 2400)"));
     assert!(!dir.path().join("x.png").exists());
@@ -249,7 +289,11 @@ fn fits_carry_their_window_and_uncertainty() {
     for x in rows.iter().filter(|r| r["seed"].is_null()) {
         assert!(x["window_rule"].as_str().is_some_and(|w| !w.is_empty()), "{x}");
         if x["parameter"] == "exponent" && x["quantity"] == "pressure" {
-            let (lo, hi, se) = (x["bootstrap_lo68"].as_f64().unwrap(), x["bootstrap_hi68"].as_f64().unwrap(), x["bootstrap_se"].as_f64().unwrap());
+            let (lo, hi, se) = (
+                x["bootstrap_lo68"].as_f64().unwrap(),
+                x["bootstrap_hi68"].as_f64().unwrap(),
+                x["bootstrap_se"].as_f64().unwrap(),
+            );
             assert!(lo <= hi && se >= 0.0 && x["bootstrap_resamples"].as_i64().unwrap() > 500, "{x}");
         }
     }
@@ -257,11 +301,16 @@ fn fits_carry_their_window_and_uncertainty() {
     let p = rows.iter().find(|r| r["quantity"] == "pressure").unwrap();
     assert!((p["value"].as_f64().unwrap() - 1.0).abs() < 0.2, "{p}");
     // the onset strain of G_qs grows with δφ
-    let onsets: Vec<f64> = rows.iter().filter(|r| r["quantity"] == "g_qs" && r["parameter"] == "gamma_s").map(|r| r["value"].as_f64().unwrap()).collect();
+    let onsets: Vec<f64> = rows
+        .iter()
+        .filter(|r| r["quantity"] == "g_qs" && r["parameter"] == "gamma_s")
+        .map(|r| r["value"].as_f64().unwrap())
+        .collect();
     assert_eq!(onsets.len(), 2, "two δφ");
     assert!(onsets[0] < onsets[1], "{onsets:?}");
     // a filter keeps the fits at the matching points and those across the grid
-    let json: serde_json::Value = serde_json::from_str(&query("fits", "json", &["--protocol", "step", "--where", "gamma=1e-4"])).unwrap();
+    let json: serde_json::Value =
+        serde_json::from_str(&query("fits", "json", &["--protocol", "step", "--where", "gamma=1e-4"])).unwrap();
     let rows = json.as_array().unwrap();
     assert!(!rows.is_empty() && rows.iter().all(|r| r["protocol"] == "step" && r["gamma"].as_f64() == Some(1e-4)));
 }
@@ -291,7 +340,19 @@ fn validate_regenerates_the_validation_page() {
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("validation-notes.md"), "## Discussion\n\nhand-written notes\n").unwrap();
     let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/campaigns/aggregation.toml");
-    let o = jamrheo(&["validate", file.to_str().unwrap(), "--out", dir.path().to_str().unwrap(), "--threads", "1", "--resamples", "100"], &c.db);
+    let o = jamrheo(
+        &[
+            "validate",
+            file.to_str().unwrap(),
+            "--out",
+            dir.path().to_str().unwrap(),
+            "--threads",
+            "1",
+            "--resamples",
+            "100",
+        ],
+        &c.db,
+    );
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{err}");
     let md = std::fs::read_to_string(dir.path().join("VALIDATION.md")).unwrap();
@@ -307,11 +368,24 @@ fn validate_regenerates_the_validation_page() {
     assert!(md.lines().any(|l| l.contains("G_qs(γ → 0)") && l.ends_with("| not measured |")));
     for f in FIGURES {
         assert!(md.contains(&format!("(validation/fig-{f}.svg)")), "figure {f}");
-        assert!(std::fs::read_to_string(dir.path().join(format!("validation/fig-{f}.svg"))).unwrap().starts_with("<svg"));
+        assert!(std::fs::read_to_string(dir.path().join(format!("validation/fig-{f}.svg")))
+            .unwrap()
+            .starts_with("<svg"));
     }
     assert!(md.trim_end().ends_with("hand-written notes"), "the notes are appended");
     // too few resamples for a reported uncertainty: one-line error, nothing written
-    let o = jamrheo(&["validate", file.to_str().unwrap(), "--out", dir.path().join("x").to_str().unwrap(), "--analyse-only", "--resamples", "10"], &c.db);
+    let o = jamrheo(
+        &[
+            "validate",
+            file.to_str().unwrap(),
+            "--out",
+            dir.path().join("x").to_str().unwrap(),
+            "--analyse-only",
+            "--resamples",
+            "10",
+        ],
+        &c.db,
+    );
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("--resamples = 10 is out of range"));
     assert!(!dir.path().join("x").exists());
 }

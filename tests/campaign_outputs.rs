@@ -63,11 +63,8 @@ fn plan_json(dir: &Path, args: &[&str]) -> serde_json::Value {
 /// The interpreter for the h5py + pandas example: `$JAMRHEO_PYTHON`, else `python3`.
 fn python_with_h5py_and_pandas() -> Option<String> {
     let python = std::env::var("JAMRHEO_PYTHON").unwrap_or_else(|_| "python3".into());
-    let ok = Command::new(&python)
-        .args(["-c", "import h5py, pandas"])
-        .output()
-        .map(|o| o.status.success())
-        .unwrap_or(false);
+    let ok =
+        Command::new(&python).args(["-c", "import h5py, pandas"]).output().map(|o| o.status.success()).unwrap_or(false);
     ok.then_some(python)
 }
 
@@ -88,7 +85,8 @@ fn plan_run_provenance_find_and_export_of_a_small_campaign() {
 
     // plan and submit --dry-run write nothing, not even the database
     let plan = plan_json(d, &["plan", "outputs.toml", "--db", "j.db", "--threads", "1", "--format", "json"]);
-    let dry = plan_json(d, &["submit", "outputs.toml", "--db", "j.db", "--dry-run", "--threads", "1", "--format", "json"]);
+    let dry =
+        plan_json(d, &["submit", "outputs.toml", "--db", "j.db", "--dry-run", "--threads", "1", "--format", "json"]);
     assert_eq!(entries(d), BTreeSet::from(["outputs.toml".to_string()]), "nothing written");
     assert_eq!(plan["total"]["jobs"], dry["total"]["jobs"]);
     // per seed: prepare, packing, aqs, step, modes
@@ -155,12 +153,16 @@ fn plan_run_provenance_find_and_export_of_a_small_campaign() {
     }
 
     // find: the parameters → file lookup
-    let found = ok(&jamrheo(d, &["find", "--db", "j.db", "--campaign", "outputs", "--protocol", "aqs", "--where", "dphi=0.01"]));
+    let found = ok(&jamrheo(
+        d,
+        &["find", "--db", "j.db", "--campaign", "outputs", "--protocol", "aqs", "--where", "dphi=0.01"],
+    ));
     // paths as the data directory was given: here relative to the working directory
     let files: Vec<PathBuf> = found.lines().map(|l| d.join(l)).collect();
     assert_eq!(files.len(), 2, "one aqs file per seed: {found}");
     assert!(files.iter().all(|f| f.exists()));
-    let one = ok(&jamrheo(d, &["find", "--db", "j.db", "--campaign", "outputs", "--protocol", "step", "--where", "seed=4"]));
+    let one =
+        ok(&jamrheo(d, &["find", "--db", "j.db", "--campaign", "outputs", "--protocol", "step", "--where", "seed=4"]));
     assert_eq!(one.lines().count(), 1);
     assert!(ok(&jamrheo(d, &["find", "--db", "j.db", "--campaign", "outputs", "--where", "dphi=0.5"])).is_empty());
 

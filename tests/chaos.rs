@@ -135,7 +135,9 @@ fn large_campaign(dir: &Path) -> PathBuf {
 /// Makes `data` read-only for `seconds` with a read-only bind mount over it (root can write
 /// through any mode bits); false where mounting is not allowed.
 fn read_only_for(data: &Path, seconds: f64) -> bool {
-    let mount = |args: &[&str]| Command::new("mount").args(args).arg(data).arg(data).status().map(|s| s.success()).unwrap_or(false);
+    let mount = |args: &[&str]| {
+        Command::new("mount").args(args).arg(data).arg(data).status().map(|s| s.success()).unwrap_or(false)
+    };
     if !mount(&["--bind"]) {
         return false;
     }
@@ -166,13 +168,15 @@ fn the_chaos_soak_loses_and_doubles_nothing_and_every_worker_exits_on_its_own(b:
     let seed = rng.0;
     let t0 = Instant::now();
 
-    let mut schedule = vec![Fault::Kill9, Fault::Kill9, Fault::Kill9, Fault::Kill9, Fault::StopPastTtl, Fault::StopPastTtl];
+    let mut schedule =
+        vec![Fault::Kill9, Fault::Kill9, Fault::Kill9, Fault::Kill9, Fault::StopPastTtl, Fault::StopPastTtl];
     schedule.extend([Fault::LargeSubmit, Fault::ReadOnlyData, Fault::ExtendGrid]);
     for i in (1..schedule.len()).rev() {
         let j = rng.below(i + 1);
         schedule.swap(i, j);
     }
-    let mut slots: Vec<Slot> = (0..3).map(|i| Slot { child: None, log: dir.path().join(format!("work{i}.log")) }).collect();
+    let mut slots: Vec<Slot> =
+        (0..3).map(|i| Slot { child: None, log: dir.path().join(format!("work{i}.log")) }).collect();
     let mut spawned = 0;
     let mut respawn = |slots: &mut Vec<Slot>, i: usize| {
         slots[i].child = Some(spawn(&db, dir.path(), spawned, seed));
@@ -254,7 +258,10 @@ fn the_chaos_soak_loses_and_doubles_nothing_and_every_worker_exits_on_its_own(b:
             }
             if faults_over.elapsed() > EXIT_BOUND {
                 let _ = c.kill();
-                panic!("a worker did not exit within {EXIT_BOUND:?} of the last fault: {}", std::fs::read_to_string(&s.log).unwrap());
+                panic!(
+                    "a worker did not exit within {EXIT_BOUND:?} of the last fault: {}",
+                    std::fs::read_to_string(&s.log).unwrap()
+                );
             }
             std::thread::sleep(Duration::from_millis(100));
         }
@@ -298,8 +305,14 @@ fn the_chaos_soak_loses_and_doubles_nothing_and_every_worker_exits_on_its_own(b:
         t0.elapsed().as_secs_f64()
     );
     assert_eq!((duplicates, lost, dead), (0, 0, 0), "seed {seed}");
-    let pick = |m: &BTreeMap<String, _>| -> Vec<String> { m.keys().filter(|k| want.states.contains_key(*k)).cloned().collect() };
-    assert_eq!(pick(&got.states), want.states.keys().cloned().collect::<Vec<_>>(), "seed {seed}: every job of the campaign");
+    let pick = |m: &BTreeMap<String, _>| -> Vec<String> {
+        m.keys().filter(|k| want.states.contains_key(*k)).cloned().collect()
+    };
+    assert_eq!(
+        pick(&got.states),
+        want.states.keys().cloned().collect::<Vec<_>>(),
+        "seed {seed}: every job of the campaign"
+    );
     for key in want.states.keys() {
         assert_eq!(got.states[key], "succeeded", "seed {seed}: job {key}");
         assert_eq!(got.scalars.get(key), want.scalars.get(key), "seed {seed}: scalars of {key} bitwise");

@@ -22,12 +22,7 @@ fn stderr_line(o: &Output) -> String {
 }
 
 fn make_random_packing(dir: &Path) -> std::path::PathBuf {
-    let cfg = jamrheo::random::random_configuration(
-        96,
-        &jamrheo::kernel::Mixture::default(),
-        0.86,
-        5,
-    );
+    let cfg = jamrheo::random::random_configuration(96, &jamrheo::kernel::Mixture::default(), 0.86, 5);
     let path = dir.join("random.h5");
     jamrheo::io::write_packing(
         &path,
@@ -55,8 +50,17 @@ fn inspect_prints_exactly_the_documented_json_keys() {
     let mut keys: Vec<&str> = v.as_object().unwrap().keys().map(|s| s.as_str()).collect();
     keys.sort_unstable();
     let mut expected = vec![
-        "n", "phi", "box_length", "shear_strain", "energy_per_particle", "shear_stress",
-        "pressure", "mean_force", "max_force", "z", "n_rattlers",
+        "n",
+        "phi",
+        "box_length",
+        "shear_strain",
+        "energy_per_particle",
+        "shear_stress",
+        "pressure",
+        "mean_force",
+        "max_force",
+        "z",
+        "n_rattlers",
     ];
     expected.sort_unstable();
     assert_eq!(keys, expected);
@@ -76,7 +80,8 @@ fn minimize_writes_a_force_balanced_shear_stabilised_packing() {
         "--out",
         out.to_str().unwrap(),
         "--shear-stabilize",
-        "--format", "json",
+        "--format",
+        "json",
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
@@ -185,7 +190,13 @@ fn prepare_killed_with_sigkill_resumes_to_a_bitwise_identical_result() {
     // interrupted run: kill -9 twice once checkpoints exist, then let it finish
     let checkpoint = b.join(".prepare-seed3.checkpoint.h5");
     for round in 0..2 {
-        let mut child = Command::new(BIN).env("HDF5_USE_FILE_LOCKING", "FALSE").args(args(&b)).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
+        let mut child = Command::new(BIN)
+            .env("HDF5_USE_FILE_LOCKING", "FALSE")
+            .args(args(&b))
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
         let start = Instant::now();
         while !checkpoint.exists() && start.elapsed() < Duration::from_secs(60) {
             std::thread::sleep(Duration::from_millis(20));
@@ -194,9 +205,9 @@ fn prepare_killed_with_sigkill_resumes_to_a_bitwise_identical_result() {
         child.kill().unwrap(); // SIGKILL
         child.wait().unwrap();
         assert!(checkpoint.exists(), "round {round}: checkpoint survives kill -9");
-        let outputs = std::fs::read_dir(&b).unwrap().filter(|e| {
-            !e.as_ref().unwrap().file_name().to_string_lossy().starts_with('.')
-        });
+        let outputs = std::fs::read_dir(&b)
+            .unwrap()
+            .filter(|e| !e.as_ref().unwrap().file_name().to_string_lossy().starts_with('.'));
         assert_eq!(outputs.count(), 0, "no packing is written before training ends");
     }
     let resumed = Command::new(BIN).env("HDF5_USE_FILE_LOCKING", "FALSE").args(args(&b)).output().unwrap();
@@ -262,7 +273,11 @@ fn aqs_and_step_write_result_files_and_json_summaries() {
     // this small packing, whose relaxation ends before any slope settles; the rule itself is
     // tested on synthetic relaxations in src/numerics/fits.rs)
     for key in ["beta_g", "beta_e", "beta_f", "beta_dr"] {
-        assert!(v.get(key).is_some_and(|b| b.is_null() || b.as_f64().is_some_and(|b| b > 0.0 && b < 1.5)), "{key}: {}", v[key]);
+        assert!(
+            v.get(key).is_some_and(|b| b.is_null() || b.as_f64().is_some_and(|b| b > 0.0 && b < 1.5)),
+            "{key}: {}",
+            v[key]
+        );
     }
     let n = v["time"].as_array().unwrap().len();
     assert!(n > 40, "≥ 20 points per decade: {n}");
@@ -292,7 +307,10 @@ fn completions_and_man_pages_come_from_the_command_line_itself() {
         let o = jamrheo(&["completions", shell]);
         assert!(o.status.success(), "{shell}: {}", String::from_utf8_lossy(&o.stderr));
         let script = String::from_utf8(o.stdout).unwrap();
-        assert!(script.contains("jamrheo") && script.contains("oscillatory") && script.contains("amplitude"), "{shell}: {script}");
+        assert!(
+            script.contains("jamrheo") && script.contains("oscillatory") && script.contains("amplitude"),
+            "{shell}: {script}"
+        );
     }
     let o = jamrheo(&["man"]);
     assert!(o.status.success());
@@ -330,7 +348,9 @@ fn json_is_the_alias_of_format_json_and_csv_is_a_long_table() {
     assert!(lines.contains(&format!("n_rattlers,,{}", v["n_rattlers"]).as_str()), "{csv}");
     let o = jamrheo(&["inspect", p, "--json", "--format", "csv"]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("the argument '--json' cannot be used with '--format <FORMAT>'"));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("the argument '--json' cannot be used with '--format <FORMAT>'")
+    );
 }
 
 #[test]
@@ -366,7 +386,12 @@ fn verbose_names_each_job_by_its_parameters_and_quiet_prints_no_information() {
         (String::from_utf8(o.stdout).unwrap(), String::from_utf8(o.stderr).unwrap())
     };
     let (table, log) = run("v.db", "-v");
-    for line in ["started prepare seed 5", "succeeded prepare seed 5", "started aqs δφ=1e-2 seed 5", "succeeded aqs δφ=1e-2 seed 5"] {
+    for line in [
+        "started prepare seed 5",
+        "succeeded prepare seed 5",
+        "started aqs δφ=1e-2 seed 5",
+        "succeeded aqs δφ=1e-2 seed 5",
+    ] {
         assert!(log.lines().any(|l| l.starts_with(line)), "{line} in {log}");
     }
     assert!(log.contains("campaign single revision 1 (new): 3 jobs, 3 new"), "{log}");

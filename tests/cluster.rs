@@ -95,9 +95,25 @@ fn the_script_of_a_100k_job_campaign_is_valid_bash_respects_max_array_size_and_s
     let script = dir.path().join("big.sbatch");
     let args = |verb: &str| -> Vec<String> {
         [
-            "slurm", verb, file.to_str().unwrap(), "--tasks", "2500", "--cpus-per-task", "8", "--time", "1-12:00:00",
-            "--partition", "compute", "--account", "phys-42", "--max-array-size", "1001", "--throttle", "100",
-            "--out", script.to_str().unwrap(),
+            "slurm",
+            verb,
+            file.to_str().unwrap(),
+            "--tasks",
+            "2500",
+            "--cpus-per-task",
+            "8",
+            "--time",
+            "1-12:00:00",
+            "--partition",
+            "compute",
+            "--account",
+            "phys-42",
+            "--max-array-size",
+            "1001",
+            "--throttle",
+            "100",
+            "--out",
+            script.to_str().unwrap(),
         ]
         .iter()
         .map(|s| s.to_string())
@@ -119,7 +135,10 @@ fn the_script_of_a_100k_job_campaign_is_valid_bash_respects_max_array_size_and_s
     assert!(text.contains("trap 'stop_worker USR1' USR1") && text.contains("trap 'stop_worker TERM' TERM"));
     assert!(text.contains("THREADS=\"${SLURM_CPUS_PER_TASK:-1}\""));
     assert!(text.contains("CLAIM_SECONDS=$(( WALLTIME - MARGIN ))") && text.contains("WALLTIME=129600\nMARGIN=600\n"));
-    assert!(text.contains("CAMPAIGN='big'\n") && text.contains("--campaign \"$CAMPAIGN\" &"), "tasks work this campaign only");
+    assert!(
+        text.contains("CAMPAIGN='big'\n") && text.contains("--campaign \"$CAMPAIGN\" &"),
+        "tasks work this campaign only"
+    );
     // submit: 101 200 jobs into PostgreSQL, three arrays through the stub, ids recorded
     let bin = stub_sbatch(dir.path(), 1001);
     let t0 = Instant::now();
@@ -134,16 +153,40 @@ fn the_script_of_a_100k_job_campaign_is_valid_bash_respects_max_array_size_and_s
     block(async {
         let s = open_store(&db.url).await.unwrap();
         let ids = s.slurm_jobs("big").await.unwrap();
-        assert_eq!(ids, [("1000".into(), "0-1000%100".into()), ("1001".into(), "0-1000%100".into()), ("1002".into(), "0-497%100".into())]);
+        assert_eq!(
+            ids,
+            [
+                ("1000".into(), "0-1000%100".into()),
+                ("1001".into(), "0-1000%100".into()),
+                ("1002".into(), "0-497%100".into())
+            ]
+        );
         assert_eq!(s.status(Some("big")).await.unwrap().states["pending"], 101_200);
         s.close().await;
     });
     // an array over MaxArraySize is refused by the stub (as by Slurm), so the split matters
-    let mut c = cmd(&db, &["slurm", "submit", file.to_str().unwrap(), "--tasks", "2000", "--max-array-size", "5000", "--out", script.to_str().unwrap()]);
+    let mut c = cmd(
+        &db,
+        &[
+            "slurm",
+            "submit",
+            file.to_str().unwrap(),
+            "--tasks",
+            "2000",
+            "--max-array-size",
+            "5000",
+            "--out",
+            script.to_str().unwrap(),
+        ],
+    );
     with_path(&mut c, &stub_sbatch(&dir.path().join("strict"), 1001));
     let o = c.output().unwrap();
     assert!(!o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("Invalid job array specification"), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("Invalid job array specification"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
 }
 
 #[test]
@@ -170,14 +213,19 @@ fn bad_slurm_flags_get_one_line_errors_and_write_nothing() {
         assert!(!script.exists(), "nothing written");
     }
     let sqlite = Db { url: dir.path().join("j.db").display().to_string(), data: dir.path().join("j.data") };
-    let o = cmd(&sqlite, &["slurm", "render", tiny.to_str().unwrap(), "--out", script.to_str().unwrap()]).output().unwrap();
+    let o =
+        cmd(&sqlite, &["slurm", "render", tiny.to_str().unwrap(), "--out", script.to_str().unwrap()]).output().unwrap();
     assert!(String::from_utf8_lossy(&o.stderr).contains("needs a postgres:// database"));
     assert!(!script.exists());
     // no sbatch on PATH: submit refuses before touching the store
     let mut c = cmd(&db, &["slurm", "submit", tiny.to_str().unwrap(), "--out", script.to_str().unwrap()]);
     c.env("PATH", "/nonexistent");
     let o = c.output().unwrap();
-    assert!(String::from_utf8_lossy(&o.stderr).contains("sbatch not found on PATH"), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("sbatch not found on PATH"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
 }
 
 #[test]
@@ -191,7 +239,8 @@ fn slurm_render_refuses_a_url_with_a_password_and_writes_a_private_script() {
         "postgres://alice@127.0.0.1:1/none?pass%77ord=ssw0rd",
     ] {
         let db = Db { url: url.into(), data: dir.path().join("data") };
-        let o = cmd(&db, &["slurm", "render", tiny.to_str().unwrap(), "--out", script.to_str().unwrap()]).output().unwrap();
+        let o =
+            cmd(&db, &["slurm", "render", tiny.to_str().unwrap(), "--out", script.to_str().unwrap()]).output().unwrap();
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(1), "{err}");
         assert_eq!(err.lines().count(), 1, "{err}");
@@ -202,9 +251,20 @@ fn slurm_render_refuses_a_url_with_a_password_and_writes_a_private_script() {
     // without a password: the script is the owner's alone (0700) and holds no secret
     let logs = dir.path().join("logs dir/it's \"q\" #1 50%");
     let db = Db { url: "postgres://alice@127.0.0.1:1/none".into(), data: dir.path().join("data") };
-    let o = cmd(&db, &["slurm", "render", tiny.to_str().unwrap(), "--out", script.to_str().unwrap(), "--log-dir", logs.to_str().unwrap()])
-        .output()
-        .unwrap();
+    let o = cmd(
+        &db,
+        &[
+            "slurm",
+            "render",
+            tiny.to_str().unwrap(),
+            "--out",
+            script.to_str().unwrap(),
+            "--log-dir",
+            logs.to_str().unwrap(),
+        ],
+    )
+    .output()
+    .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let mode = std::fs::metadata(&script).unwrap().permissions().mode() & 0o777;
     assert_eq!(mode, 0o700, "script mode {mode:o}");
@@ -221,10 +281,25 @@ fn slurm_render_refuses_a_url_with_a_password_and_writes_a_private_script() {
     assert_eq!(sbatch_lines(&text, "output"), [want]);
     assert_eq!(sbatch_lines(&text, "job-name"), ["jamrheo-tiny"]);
     // a line break in the log directory would end the #SBATCH line: refused
-    let o = cmd(&db, &["slurm", "render", tiny.to_str().unwrap(), "--out", dir.path().join("y.sbatch").to_str().unwrap(), "--log-dir", "/tmp/a\nb"])
-        .output()
-        .unwrap();
-    assert!(String::from_utf8_lossy(&o.stderr).contains("--log-dir = \"/tmp/a\\nb\" is malformed"), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = cmd(
+        &db,
+        &[
+            "slurm",
+            "render",
+            tiny.to_str().unwrap(),
+            "--out",
+            dir.path().join("y.sbatch").to_str().unwrap(),
+            "--log-dir",
+            "/tmp/a\nb",
+        ],
+    )
+    .output()
+    .unwrap();
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("--log-dir = \"/tmp/a\\nb\" is malformed"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
 }
 
 #[test]
@@ -233,9 +308,22 @@ fn usr1_to_the_script_checkpoints_releases_leases_and_the_task_exits_0() {
     let db = Db::new(Backend::Postgres, dir.path(), "trap");
     submit(&db, "tiny.toml");
     let script = dir.path().join("tiny.sbatch");
-    let o = cmd(&db, &["slurm", "render", campaign("tiny.toml").to_str().unwrap(), "--tasks", "1", "--cpus-per-task", "2", "--out", script.to_str().unwrap()])
-        .output()
-        .unwrap();
+    let o = cmd(
+        &db,
+        &[
+            "slurm",
+            "render",
+            campaign("tiny.toml").to_str().unwrap(),
+            "--tasks",
+            "1",
+            "--cpus-per-task",
+            "2",
+            "--out",
+            script.to_str().unwrap(),
+        ],
+    )
+    .output()
+    .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let task = |log: &str| {
         // JAMRHEO_DB and JAMRHEO_DATA come from the script only
@@ -299,7 +387,8 @@ fn stop_claiming_after_claims_nothing_new_once_past() {
     assert_eq!((s["states"]["pending"].as_i64(), s["states"]["succeeded"].as_i64()), (Some(8), Some(0)));
     let o = cmd(&db, &["work", "--stop-claiming-after=-1"]).output().unwrap();
     assert_eq!(o.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("--stop-claiming-after = -1 is out of range (allowed: ≥ 0 seconds)"));
+    assert!(String::from_utf8_lossy(&o.stderr)
+        .contains("--stop-claiming-after = -1 is out of range (allowed: ≥ 0 seconds)"));
 }
 
 both_backends!(split_into_shards_run_them_and_merge_back_twice_bitwise_as_a_local_run);
@@ -313,14 +402,19 @@ fn split_into_shards_run_them_and_merge_back_twice_bitwise_as_a_local_run(b: Bac
     let o = cmd(&db, &["work", "--threads", "1", "--stop-claiming-after", "0.5"]).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let shards = dir.path().join("shards");
-    let o = cmd(&db, &["shard", "split", "--parts", "3", "--out", shards.to_str().unwrap(), "--format", "json"]).output().unwrap();
+    let o = cmd(&db, &["shard", "split", "--parts", "3", "--out", shards.to_str().unwrap(), "--format", "json"])
+        .output()
+        .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let split: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let split = split.as_array().unwrap();
     let done_before = 8 - split.iter().map(|s| s["jobs"].as_u64().unwrap()).sum::<u64>();
     assert!(done_before >= 1, "{split:?}");
     assert_eq!(split.len(), 2, "two seeds: two independent pieces, so two shards of three: {split:?}");
-    assert!(split.iter().map(|s| s["inputs"].as_u64().unwrap()).sum::<u64>() >= 1, "succeeded inputs travel: {split:?}");
+    assert!(
+        split.iter().map(|s| s["inputs"].as_u64().unwrap()).sum::<u64>() >= 1,
+        "succeeded inputs travel: {split:?}"
+    );
     // a second split over existing shards is refused
     let o = cmd(&db, &["shard", "split", "--parts", "3", "--out", shards.to_str().unwrap()]).output().unwrap();
     assert!(String::from_utf8_lossy(&o.stderr).contains("exists already"));
@@ -375,21 +469,33 @@ fn refuses_doctored_shards(db: &Db, dir: &Path, shard: &Path) {
     });
     let outside = dir.join("outside-secret.h5");
     std::fs::write(&outside, b"not a result").unwrap();
-    for (tag, rel) in [("dotdot", Some("../../escaped.h5")), ("absolute", Some("/tmp/jamrheo-escaped.h5")), ("link", None)] {
+    for (tag, rel) in
+        [("dotdot", Some("../../escaped.h5")), ("absolute", Some("/tmp/jamrheo-escaped.h5")), ("link", None)]
+    {
         let evil = dir.join(format!("evil-{tag}.db"));
         let o = Command::new("cp").arg("-a").arg(shard).arg(&evil).output().unwrap();
         assert!(o.status.success());
-        let o = Command::new("cp").arg("-a").arg(shard.with_extension("data")).arg(evil.with_extension("data")).output().unwrap();
+        let o = Command::new("cp")
+            .arg("-a")
+            .arg(shard.with_extension("data"))
+            .arg(evil.with_extension("data"))
+            .output()
+            .unwrap();
         assert!(o.status.success());
         let results: Vec<String> = block(async {
             let pool = sqlx::SqlitePool::connect(&format!("sqlite://{}", evil.display())).await.unwrap();
-            let paths: Vec<String> =
-                sqlx::query_scalar("SELECT result_path FROM jobs WHERE state = 'succeeded' AND result_path IS NOT NULL")
-                    .fetch_all(&pool)
+            let paths: Vec<String> = sqlx::query_scalar(
+                "SELECT result_path FROM jobs WHERE state = 'succeeded' AND result_path IS NOT NULL",
+            )
+            .fetch_all(&pool)
+            .await
+            .unwrap();
+            if let Some(rel) = rel {
+                sqlx::query("UPDATE jobs SET result_path = ? WHERE result_path IS NOT NULL")
+                    .bind(rel)
+                    .execute(&pool)
                     .await
                     .unwrap();
-            if let Some(rel) = rel {
-                sqlx::query("UPDATE jobs SET result_path = ? WHERE result_path IS NOT NULL").bind(rel).execute(&pool).await.unwrap();
             }
             pool.close().await;
             paths
@@ -442,7 +548,9 @@ fn real_slurm_runs_a_campaign_as_a_job_array_with_a_killed_task() {
     let setup = Command::new("bash").arg(root.join("tests/slurm/setup.sh")).status().unwrap();
     assert!(setup.success(), "tests/slurm/setup.sh failed");
     let dir = tempfile::tempdir().unwrap();
-    let text = std::fs::read_to_string(campaign("tiny.toml")).unwrap().replace("seeds = { count = 2, base = 11 }", "seeds = { count = 4, base = 11 }");
+    let text = std::fs::read_to_string(campaign("tiny.toml"))
+        .unwrap()
+        .replace("seeds = { count = 2, base = 11 }", "seeds = { count = 4, base = 11 }");
     let file = dir.path().join("e2e.toml");
     std::fs::write(&file, text.replace("name = \"tiny\"", "name = \"e2e\"")).unwrap();
     let db = Db::new(Backend::Postgres, dir.path(), "e2e");
@@ -450,10 +558,24 @@ fn real_slurm_runs_a_campaign_as_a_job_array_with_a_killed_task() {
     let logs = dir.path().join("logs");
     // sbatch exports this environment to the tasks (short leases: the killed task's job is
     // requeued within seconds)
-    let o = cmd(&db, &[
-        "slurm", "submit", file.to_str().unwrap(), "--tasks", "3", "--cpus-per-task", "1", "--time", "00:20:00",
-        "--out", script.to_str().unwrap(), "--log-dir", logs.to_str().unwrap(),
-    ])
+    let o = cmd(
+        &db,
+        &[
+            "slurm",
+            "submit",
+            file.to_str().unwrap(),
+            "--tasks",
+            "3",
+            "--cpus-per-task",
+            "1",
+            "--time",
+            "00:20:00",
+            "--out",
+            script.to_str().unwrap(),
+            "--log-dir",
+            logs.to_str().unwrap(),
+        ],
+    )
     .env("JAMRHEO_LEASE_TTL", "3")
     .output()
     .unwrap();
@@ -501,7 +623,10 @@ fn real_slurm_runs_a_campaign_as_a_job_array_with_a_killed_task() {
     let s = status(&db);
     assert_eq!(s["states"]["succeeded"], 16, "every job succeeded: {s}");
     let events = events(&db);
-    assert!(events.values().flatten().any(|(e, _)| e == "reclaimed" || e == "expired"), "the killed task's job was requeued: {events:?}");
+    assert!(
+        events.values().flatten().any(|(e, _)| e == "reclaimed" || e == "expired"),
+        "the killed task's job was requeued: {events:?}"
+    );
     let failed_tasks = Command::new("bash").arg("-c").arg(format!("cat {}/*.out", logs.display())).output().unwrap();
     let logs_text = String::from_utf8_lossy(&failed_tasks.stdout);
     assert!(logs_text.contains("worker exited with 137"), "one task lost its worker to SIGKILL:\n{logs_text}");

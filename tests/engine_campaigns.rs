@@ -14,7 +14,12 @@ use std::process::{Command, Output};
 const BIN: &str = env!("CARGO_BIN_EXE_jamrheo");
 
 fn jamrheo(args: &[&str], db: impl AsRef<OsStr>) -> Output {
-    Command::new(BIN).env("HDF5_USE_FILE_LOCKING", "FALSE").args(args).env("JAMRHEO_DB", db).output().expect("jamrheo runs")
+    Command::new(BIN)
+        .env("HDF5_USE_FILE_LOCKING", "FALSE")
+        .args(args)
+        .env("JAMRHEO_DB", db)
+        .output()
+        .expect("jamrheo runs")
 }
 
 fn submit_json(file: &Path, db: &str) -> serde_json::Value {
@@ -44,7 +49,8 @@ fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
 fn malformed_campaigns_are_refused_with_their_error_and_leave_the_db_unchanged() {
     let dir = tempfile::tempdir().unwrap();
     let db = dir.path().join("jobs.db");
-    let good = write(dir.path(), "good.toml", "version = 1\nname = \"good\"\nn = 32\nseeds = [1]\n[aqs]\ndphi = [1e-2]\n");
+    let good =
+        write(dir.path(), "good.toml", "version = 1\nname = \"good\"\nn = 32\nseeds = [1]\n[aqs]\ndphi = [1e-2]\n");
     assert_eq!(submit_json(&good, db.to_str().unwrap())["new_jobs"], 3);
     let before = snapshot(dir.path());
     let bad_dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/campaigns/bad");
@@ -54,7 +60,11 @@ fn malformed_campaigns_are_refused_with_their_error_and_leave_the_db_unchanged()
     let fresh = dir.path().join("never.db");
     for f in &files {
         let text = std::fs::read_to_string(f).unwrap();
-        let expected = text.lines().next().and_then(|l| l.strip_prefix("# expect: ")).unwrap_or_else(|| panic!("{}: no '# expect:' line", f.display()));
+        let expected = text
+            .lines()
+            .next()
+            .and_then(|l| l.strip_prefix("# expect: "))
+            .unwrap_or_else(|| panic!("{}: no '# expect:' line", f.display()));
         let o = jamrheo(&["submit", f.to_str().unwrap()], &db);
         let err = String::from_utf8_lossy(&o.stderr).trim().to_string();
         assert_eq!(o.status.code(), Some(1), "{}: {err}", f.display());
@@ -92,11 +102,8 @@ fn resubmitting_adds_nothing_extending_adds_the_slice_and_campaigns_share_jobs(b
     let r = submit_json(&a2, db);
     assert_eq!((r["jobs"].as_u64(), r["new_jobs"].as_u64()), (Some(36), Some(3 + 9)));
     // another campaign overlapping on seeds 1–2 and δφ = 1e-2 shares those jobs
-    let b = write(
-        dir.path(),
-        "b.toml",
-        "version = 1\nname = \"b\"\nn = 32\nseeds = [1, 2]\n[aqs]\ndphi = [1e-2, 1e-1]\n",
-    );
+    let b =
+        write(dir.path(), "b.toml", "version = 1\nname = \"b\"\nn = 32\nseeds = [1, 2]\n[aqs]\ndphi = [1e-2, 1e-1]\n");
     let r = submit_json(&b, db);
     // per seed: prepare (shared), packing 1e-2 (shared), aqs 1e-2 (shared), packing+aqs 1e-1 (new)
     assert_eq!((r["jobs"].as_u64(), r["new_jobs"].as_u64()), (Some(10), Some(4)));
@@ -125,7 +132,8 @@ fn shipped_campaigns_validate() {
     }
     assert!(n >= 2);
     for name in ["tiny.toml", "single.toml"] {
-        jamrheo::engine::campaign::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/campaigns").join(name)).unwrap();
+        jamrheo::engine::campaign::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/campaigns").join(name))
+            .unwrap();
     }
 }
 
@@ -142,7 +150,6 @@ fn states_of(db: &common::engine::Db, campaign: Option<&str>) -> serde_json::Val
     serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap()["states"].clone()
 }
 
-
 fn run_and_work_take_only_the_campaigns_named(b: Backend) {
     use common::engine::{cmd, Db};
     let dir = tempfile::tempdir().unwrap();
@@ -157,9 +164,16 @@ fn run_and_work_take_only_the_campaigns_named(b: Backend) {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{err}");
     assert!(err.contains("work: campaign small only"), "{err}");
-    assert_eq!((states_of(&db, Some("small"))["succeeded"].as_i64(), states_of(&db, Some("small"))["pending"].as_i64()), (Some(3), Some(0)));
+    assert_eq!(
+        (states_of(&db, Some("small"))["succeeded"].as_i64(), states_of(&db, Some("small"))["pending"].as_i64()),
+        (Some(3), Some(0))
+    );
     let other = states_of(&db, Some("other"));
-    assert_eq!((other["succeeded"].as_i64(), other["pending"].as_i64()), (Some(1), Some(2)), "only the shared prepare ran: {other}");
+    assert_eq!(
+        (other["succeeded"].as_i64(), other["pending"].as_i64()),
+        (Some(1), Some(2)),
+        "only the shared prepare ran: {other}"
+    );
     let o = cmd(&db, &["work", "--threads", "1", "--campaign", "other"]).output().unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{err}");
@@ -177,10 +191,10 @@ fn run_and_work_take_only_the_campaigns_named(b: Backend) {
     assert_eq!((all["succeeded"].as_i64(), all["pending"].as_i64()), (Some(7), Some(0)), "{all}");
     // several campaigns: one report each
     let o = cmd(&db, &["status", "--json", "--campaign", "small", "--campaign", "third"]).output().unwrap();
-    let reports: Vec<serde_json::Value> = String::from_utf8_lossy(&o.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    let reports: Vec<serde_json::Value> =
+        String::from_utf8_lossy(&o.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
     assert_eq!(reports.iter().map(|r| r["campaign"].as_str().unwrap()).collect::<Vec<_>>(), ["small", "third"]);
 }
-
 
 fn work_and_run_exit_1_with_one_summary_line_when_a_job_in_scope_failed(b: Backend) {
     use common::engine::{cmd, Db};
@@ -195,7 +209,10 @@ fn work_and_run_exit_1_with_one_summary_line_when_a_job_in_scope_failed(b: Backe
     let last = err.lines().last().unwrap_or_default();
     assert!(last.starts_with("error: 1 failed, 0 dead, 2 blocked jobs; first error: prepare "), "{last}");
     assert!(last.contains("not converge") || last.contains("iterations"), "names the cause: {last}");
-    assert!(String::from_utf8_lossy(&o.stdout).contains("campaign bad: 3 jobs — 0 succeeded, 1 failed, 0 dead, 2 blocked"), "the table still prints");
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("campaign bad: 3 jobs — 0 succeeded, 1 failed, 0 dead, 2 blocked"),
+        "the table still prints"
+    );
     // the failure is in every unscoped run's scope, and in no other campaign's
     assert!(cmd(&db, &["submit", good.to_str().unwrap()]).output().unwrap().status.success());
     let o = cmd(&db, &["work", "--threads", "1", "--campaign", "good"]).output().unwrap();
@@ -203,7 +220,12 @@ fn work_and_run_exit_1_with_one_summary_line_when_a_job_in_scope_failed(b: Backe
     let o = cmd(&db, &["work", "--threads", "1"]).output().unwrap();
     assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
     let o = cmd(&db, &["run", good.to_str().unwrap(), "--threads", "1"]).output().unwrap();
-    assert_eq!(o.status.code(), Some(0), "run exits 0 when its campaign succeeded: {}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "run exits 0 when its campaign succeeded: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
 }
 
 fn submit_with(db: &common::engine::Db, file: &Path, extra: &[&str]) -> Output {
@@ -220,7 +242,10 @@ fn json_of(o: &Output) -> serde_json::Value {
 /// (δφ, n, mean) of every aqs `g_qs_first` row of `query moduli`: what the campaign's
 /// aggregation holds.
 fn aqs_rows(db: &common::engine::Db, campaign: &str) -> Vec<(f64, i64, f64)> {
-    let o = common::engine::cmd(db, &["query", "moduli", "--campaign", campaign, "--protocol", "aqs", "--format", "json"]).output().unwrap();
+    let o =
+        common::engine::cmd(db, &["query", "moduli", "--campaign", campaign, "--protocol", "aqs", "--format", "json"])
+            .output()
+            .unwrap();
     let v = json_of(&o);
     let rows = v.as_array().or_else(|| v["rows"].as_array()).unwrap_or_else(|| panic!("{v}")).clone();
     rows.iter()
@@ -245,50 +270,93 @@ fn a_changed_campaign_is_refused_replaced_on_request_and_extended_as_a_new_revis
     let err = String::from_utf8_lossy(&o.stderr).trim().to_string();
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert_eq!(err.lines().count(), 1, "{err}");
-    assert!(err.contains("campaign \"rev\" differs from its current revision 1") && err.contains("n: 32 → 48"), "{err}");
+    assert!(
+        err.contains("campaign \"rev\" differs from its current revision 1") && err.contains("n: 32 → 48"),
+        "{err}"
+    );
     assert!(err.contains("jobs that would leave: 6 (2 prepare, 2 packing, 2 aqs), join: 6"), "{err}");
     assert!(err.contains("--replace"), "{err}");
     // `--replace`: revision 2; the finished N = 32 jobs keep their files but leave the results
     let r = json_of(&submit_with(&db, &f2, &["--replace"]));
-    assert_eq!((r["revision"].as_i64(), r["change"].as_str(), r["left"].as_i64(), r["cancelled"].as_i64()), (Some(2), Some("replacement"), Some(6), Some(0)), "{r}");
+    assert_eq!(
+        (r["revision"].as_i64(), r["change"].as_str(), r["left"].as_i64(), r["cancelled"].as_i64()),
+        (Some(2), Some("replacement"), Some(6), Some(0)),
+        "{r}"
+    );
     let o = cmd(&db, &["run", f2.to_str().unwrap(), "--threads", "2"]).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("campaign rev revision 2 (unchanged)"), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("campaign rev revision 2 (unchanged)"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     let after = aqs_rows(&db, "rev");
     assert_eq!((after.len(), after[0].0, after[0].1), (1, 1e-2, 2), "N = 48 only, n = 2 seeds (not 4): {after:?}");
     assert_ne!(after[0].2, before[0].2, "the mean is N = 48's, not N = 32's");
     let s = json_of(&cmd(&db, &["status", "--campaign", "rev", "--json"]).output().unwrap());
-    assert_eq!((s["revision"].as_i64(), s["revisions"].as_i64(), s["superseded"]["succeeded"].as_i64()), (Some(2), Some(2), Some(6)), "{s}");
+    assert_eq!(
+        (s["revision"].as_i64(), s["revisions"].as_i64(), s["superseded"]["succeeded"].as_i64()),
+        (Some(2), Some(2), Some(6)),
+        "{s}"
+    );
     assert_eq!(s["states"]["succeeded"], 6, "{s}");
     let kept = json_of(&cmd(&db, &["status", "--json"]).output().unwrap());
     assert_eq!(kept["states"]["succeeded"], 12, "the superseded jobs and their files stay: {kept}");
     // an extension (one more δφ; comments and layout do not count): revision 3, +4 jobs,
     // the prepare jobs shared
-    let v3 = format!("# one more offset\n{}", v1.replace("n = 32", "n = 48").replace("dphi = [1e-2]", "dphi = [1e-2, 2e-2]"));
+    let v3 = format!(
+        "# one more offset\n{}",
+        v1.replace("n = 32", "n = 48").replace("dphi = [1e-2]", "dphi = [1e-2, 2e-2]")
+    );
     let f3 = write(dir.path(), "v3.toml", &v3);
     let r = json_of(&submit_with(&db, &f3, &[]));
-    assert_eq!((r["revision"].as_i64(), r["change"].as_str(), r["joined"].as_i64(), r["new_jobs"].as_i64()), (Some(3), Some("extension"), Some(4), Some(4)), "{r}");
+    assert_eq!(
+        (r["revision"].as_i64(), r["change"].as_str(), r["joined"].as_i64(), r["new_jobs"].as_i64()),
+        (Some(3), Some("extension"), Some(4), Some(4)),
+        "{r}"
+    );
     let r = json_of(&submit_with(&db, &write(dir.path(), "v3b.toml", &format!("{v3}\n# same content\n")), &[]));
-    assert_eq!((r["revision"].as_i64(), r["change"].as_str(), r["new_jobs"].as_i64()), (Some(3), Some("unchanged"), Some(0)), "{r}");
+    assert_eq!(
+        (r["revision"].as_i64(), r["change"].as_str(), r["new_jobs"].as_i64()),
+        (Some(3), Some("unchanged"), Some(0)),
+        "{r}"
+    );
     // replacing a revision with pending jobs cancels those that leave
     let f4 = write(dir.path(), "v4.toml", &v1.replace("n = 32", "n = 64"));
     let r = json_of(&submit_with(&db, &f4, &["--replace"]));
-    assert_eq!((r["revision"].as_i64(), r["left"].as_i64(), r["cancelled"].as_i64()), (Some(4), Some(10), Some(4)), "{r}");
+    assert_eq!(
+        (r["revision"].as_i64(), r["left"].as_i64(), r["cancelled"].as_i64()),
+        (Some(4), Some(10), Some(4)),
+        "{r}"
+    );
     let s = json_of(&cmd(&db, &["status", "--campaign", "rev", "--json"]).output().unwrap());
-    assert_eq!((s["states"]["pending"].as_i64(), s["states"]["succeeded"].as_i64()), (Some(6), Some(0)), "only N = 64 is the campaign's: {s}");
+    assert_eq!(
+        (s["states"]["pending"].as_i64(), s["states"]["succeeded"].as_i64()),
+        (Some(6), Some(0)),
+        "only N = 64 is the campaign's: {s}"
+    );
     // restoring the first content: its finished jobs are the campaign's again, nothing reruns
     let r = json_of(&submit_with(&db, &f1, &["--replace"]));
-    assert_eq!((r["revision"].as_i64(), r["joined"].as_i64(), r["new_jobs"].as_i64(), r["cancelled"].as_i64()), (Some(5), Some(6), Some(0), Some(6)), "{r}");
+    assert_eq!(
+        (r["revision"].as_i64(), r["joined"].as_i64(), r["new_jobs"].as_i64(), r["cancelled"].as_i64()),
+        (Some(5), Some(6), Some(0), Some(6)),
+        "{r}"
+    );
     let s = json_of(&cmd(&db, &["status", "--campaign", "rev", "--json"]).output().unwrap());
     assert_eq!((s["states"]["succeeded"].as_i64(), s["states"]["pending"].as_i64()), (Some(6), Some(0)), "{s}");
-    assert_eq!((s["superseded"]["succeeded"].as_i64(), s["superseded"]["cancelled"].as_i64()), (Some(6), Some(10)), "{s}");
+    assert_eq!(
+        (s["superseded"]["succeeded"].as_i64(), s["superseded"]["cancelled"].as_i64()),
+        (Some(6), Some(10)),
+        "{s}"
+    );
     assert_eq!(aqs_rows(&db, "rev"), before, "the first revision's results, bit for bit");
 }
 
 /// The fenced block of `lang` in README.md's section `heading`.
 fn readme_block(heading: &str, lang: &str) -> String {
     let readme = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("README.md")).unwrap();
-    let section = readme.split(&format!("## {heading}\n")).nth(1).unwrap_or_else(|| panic!("README has no section {heading:?}"));
+    let section =
+        readme.split(&format!("## {heading}\n")).nth(1).unwrap_or_else(|| panic!("README has no section {heading:?}"));
     let section = section.split("\n## ").next().unwrap();
     let start = section.find(&format!("```{lang}\n")).unwrap_or_else(|| panic!("no {lang} block")) + lang.len() + 4;
     section[start..].split("```").next().unwrap().to_string()
@@ -300,7 +368,8 @@ fn the_readme_sweep_runs_as_written() {
     let dir = tempfile::tempdir().unwrap();
     let db = Db::new(Backend::Sqlite, dir.path(), "mine");
     let toml = readme_block("Your own sweep", "toml");
-    jamrheo::engine::campaign::parse(&toml, Path::new("mine.toml")).unwrap_or_else(|e| panic!("the README's campaign: {e}"));
+    jamrheo::engine::campaign::parse(&toml, Path::new("mine.toml"))
+        .unwrap_or_else(|e| panic!("the README's campaign: {e}"));
     // the same campaign, smaller (N = 32, 2 seeds), so the test takes seconds
     let small = toml.replace("n = 256", "n = 32").replace("count = 4", "count = 2");
     assert_ne!(small, toml, "the README's n and seed count changed: update this test");

@@ -59,7 +59,11 @@ fn a_stale_lease_epoch_is_refused_even_for_the_same_worker(b: Backend) {
         let second = store.claim("w", &[JobKind::Prepare], 1, TTL).await.unwrap().remove(0);
         assert_eq!(second.id, first.id);
         assert_eq!(second.epoch, first.epoch + 1);
-        assert_eq!(store.heartbeat("w", &[first.lease()], TTL).await.unwrap(), vec![first.id], "stale lease not renewed");
+        assert_eq!(
+            store.heartbeat("w", &[first.lease()], TTL).await.unwrap(),
+            vec![first.id],
+            "stale lease not renewed"
+        );
         assert_eq!(store.release("w", first.lease(), 0.0).await.unwrap(), Ack::LeaseLost);
         assert_eq!(store.complete("w", first.lease(), &done(vec![("x".into(), 1.0)])).await.unwrap(), Ack::LeaseLost);
         assert_eq!(store.complete("w", second.lease(), &done(vec![("x".into(), 2.0)])).await.unwrap(), Ack::Applied);
@@ -85,13 +89,18 @@ fn a_worker_lost_beside_other_jobs_charges_none_and_a_poison_job_dies_alone(b: B
         assert_eq!((s.states["dead"], s.states["pending"]), (0, 9), "no crash charged: which one killed it is unknown");
         // they now run alone: none is claimed beside other work
         assert!(store.claim_jobs("x", &prepare, &Scope::all(), 3, TTL, false).await.unwrap().is_empty());
-        let poison = store.claim_jobs("x", &prepare, &Scope::all(), 1, Duration::from_millis(1), true).await.unwrap().remove(0);
+        let poison =
+            store.claim_jobs("x", &prepare, &Scope::all(), 1, Duration::from_millis(1), true).await.unwrap().remove(0);
         assert!(poison.isolate);
         tokio::time::sleep(Duration::from_millis(20)).await;
         // its worker dies again, holding only it: charged, dead at the limit
         assert_eq!(store.expire_leases(1).await.unwrap(), 1);
         let s = store.status(None).await.unwrap();
-        assert_eq!((s.states["dead"], s.states["blocked"], s.states["pending"]), (1, 2, 6), "only the poison job (and its dependants)");
+        assert_eq!(
+            (s.states["dead"], s.states["blocked"], s.states["pending"]),
+            (1, 2, 6),
+            "only the poison job (and its dependants)"
+        );
         let innocent = store.claim_jobs("y", &prepare, &Scope::all(), 1, TTL, true).await.unwrap().remove(0);
         assert_ne!(innocent.id, poison.id);
         assert_eq!(store.complete("y", innocent.lease(), &done(vec![])).await.unwrap(), Ack::Applied);
@@ -111,7 +120,8 @@ fn non_finite_scalars_are_stored_and_read_back_as_such(b: Backend) {
             ("phi_j".to_string(), 0.84),
         ];
         assert_eq!(store.complete("w", j.lease(), &done(scalars)).await.unwrap(), Ack::Applied);
-        let got: HashMap<String, f64> = store.all_results().await.unwrap().into_iter().map(|(_, n, v)| (n, v)).collect();
+        let got: HashMap<String, f64> =
+            store.all_results().await.unwrap().into_iter().map(|(_, n, v)| (n, v)).collect();
         assert!(got["lowest_nonzero"].is_nan());
         assert_eq!(got["plus"], f64::INFINITY);
         assert_eq!(got["minus"], f64::NEG_INFINITY);
@@ -328,7 +338,10 @@ fn a_read_only_data_directory_pauses_the_worker_and_charges_no_failure() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success(), "exit non-zero: {err}");
     let last = err.lines().last().unwrap_or_default();
-    assert!(last.contains("takes no writes") && last.contains("Read-only file system") && last.contains("paused"), "{last}");
+    assert!(
+        last.contains("takes no writes") && last.contains("Read-only file system") && last.contains("paused"),
+        "{last}"
+    );
     let s = status_json(&db);
     assert_eq!((s["states"]["failed"].as_i64(), s["states"]["running"].as_i64()), (Some(0), Some(0)), "{s}");
     assert!(s["failures"].as_array().unwrap().is_empty(), "no attempt charged: {s}");
@@ -381,10 +394,18 @@ fn sigint_checkpoints_and_exits_130_sigterm_and_sigusr1_exit_0() {
         let status = wait_bounded(&mut child, Duration::from_secs(60));
         assert_eq!(status.code(), Some(code), "signal {signal}: {status:?} {:?}: {}", status.signal(), read(&log));
         if signal == libc::SIGINT {
-            assert!(read(&log).lines().last().unwrap_or_default().starts_with("interrupted (SIGINT)"), "{}", read(&log));
+            assert!(
+                read(&log).lines().last().unwrap_or_default().starts_with("interrupted (SIGINT)"),
+                "{}",
+                read(&log)
+            );
         }
         let s = status_json(&db);
-        assert_eq!((s["states"]["running"].as_i64(), s["states"]["failed"].as_i64()), (Some(0), Some(0)), "released, uncharged: {s}");
+        assert_eq!(
+            (s["states"]["running"].as_i64(), s["states"]["failed"].as_i64()),
+            (Some(0), Some(0)),
+            "released, uncharged: {s}"
+        );
         // the next worker finishes from the checkpoints
         work_to_end(&db, "1");
         succeeded_exactly_once(&db);

@@ -113,7 +113,8 @@ fn a_corrupted_checkpoint_is_detected_and_the_job_completes_correctly() {
     let db = Db::new(Backend::Sqlite, dir.path(), "corrupt");
     submit(&db, "single.toml");
     let data = db.data.clone();
-    let mut child = cmd(&db, &["work", "--threads", "1", "--checkpoint-interval", "0"]).stderr(Stdio::null()).spawn().unwrap();
+    let mut child =
+        cmd(&db, &["work", "--threads", "1", "--checkpoint-interval", "0"]).stderr(Stdio::null()).spawn().unwrap();
     let t0 = Instant::now();
     let checkpoint = loop {
         if let Some(p) = walk(&data).into_iter().find(|p| p.to_string_lossy().ends_with(".checkpoint.h5")) {

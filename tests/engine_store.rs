@@ -4,10 +4,10 @@
 
 mod common;
 
+use common::postgres::Backend;
 use jamrheo::engine::campaign;
 use jamrheo::engine::graph::{self, JobKind};
 use jamrheo::engine::store::sqlite::{SqliteStore, MIGRATOR};
-use common::postgres::Backend;
 use jamrheo::engine::store::{open_store, Ack, Completion, Failure, JobStore, Scope, Store};
 use std::collections::HashSet;
 use std::path::Path;
@@ -38,7 +38,12 @@ both_backends!(
 );
 
 fn done(path: &str) -> Completion {
-    Completion { scalars: vec![("x".into(), 1.5)], result_path: path.into(), provenance: "{}".into(), wall_seconds: 0.1 }
+    Completion {
+        scalars: vec![("x".into(), 1.5)],
+        result_path: path.into(),
+        provenance: "{}".into(),
+        wall_seconds: 0.1,
+    }
 }
 
 #[tokio::test]
@@ -65,7 +70,9 @@ async fn a_database_created_by_the_first_migration_opens_and_migrates() {
     }
     let store = SqliteStore::open(&db).await.unwrap();
     let applied: i64 = sqlx::query_scalar("SELECT count(*) FROM _sqlx_migrations")
-        .fetch_one(&sqlx::SqlitePool::connect_with(sqlx::sqlite::SqliteConnectOptions::new().filename(&db)).await.unwrap())
+        .fetch_one(
+            &sqlx::SqlitePool::connect_with(sqlx::sqlite::SqliteConnectOptions::new().filename(&db)).await.unwrap(),
+        )
         .await
         .unwrap();
     assert_eq!(applied as usize, MIGRATOR.iter().count());
@@ -80,115 +87,120 @@ async fn a_database_created_by_the_first_migration_opens_and_migrates() {
 fn failed_inputs_block_dependants_with_the_cause_and_retry_unblocks_them(b: Backend) {
     let dir = tempfile::tempdir().unwrap();
     block(async {
-    let (_, store) = fresh(b, dir.path()).await;
-    let c = tiny();
-    let jobs = graph::expand(&c);
-    assert_eq!(jobs.len(), 8);
-    store.submit(&c, &jobs).await.unwrap();
-    let all = [JobKind::Prepare, JobKind::Packing, JobKind::Aqs, JobKind::Step];
-    // only the two prepare jobs are ready
-    let claimed = store.claim("w1", &all, 10, TTL).await.unwrap();
-    assert_eq!(claimed.iter().map(|j| j.kind).collect::<Vec<_>>(), vec![JobKind::Prepare; 2]);
-    // a retryable failure goes back to pending; a final one blocks the dependants
-    let f = Failure { kind: "io".into(), message: "disk full".into(), retryable: true, wall_seconds: 1.0 };
-    assert_eq!(store.fail("w1", claimed[0].lease(), &f, 3).await.unwrap(), Ack::Applied);
-    assert_eq!(store.status(None).await.unwrap().states["pending"], 7);
-    let f = Failure { kind: "kernel".into(), message: "FIRE did not converge".into(), retryable: false, wall_seconds: 1.0 };
-    assert_eq!(store.fail("w1", claimed[1].lease(), &f, 3).await.unwrap(), Ack::Applied);
-    let s = store.status(None).await.unwrap();
-    assert_eq!((s.states["failed"], s.states["blocked"]), (1, 3), "packing, aqs, step of that seed");
-    let blocked: Vec<_> = s.failures.iter().filter(|g| g.state == "blocked").collect();
-    assert_eq!(blocked.iter().map(|g| g.count).sum::<i64>(), 3, "grouped per kind and message");
-    for g in &blocked {
-        assert!(g.message.contains("failed: FIRE did not converge"), "cause named: {}", g.message);
-    }
-    // the same campaign submitted again adds nothing and keeps the blocks
-    assert_eq!(store.submit(&c, &jobs).await.unwrap().new_jobs, 0);
-    assert_eq!(store.status(None).await.unwrap().states["blocked"], 3);
-    assert_eq!(store.retry_failed(None).await.unwrap(), 1);
-    let s = store.status(None).await.unwrap();
-    assert_eq!((s.states["pending"], s.states["failed"], s.states["blocked"]), (8, 0, 0));
-    // cancel: every unfinished job of the only campaign; resubmitting revives them
-    assert_eq!(store.cancel(Some("tiny")).await.unwrap(), 8);
-    assert!(store.claim("w1", &all, 10, TTL).await.unwrap().is_empty());
-    store.submit(&c, &jobs).await.unwrap();
-    assert_eq!(store.status(None).await.unwrap().states["pending"], 8);
-    store.close().await;
+        let (_, store) = fresh(b, dir.path()).await;
+        let c = tiny();
+        let jobs = graph::expand(&c);
+        assert_eq!(jobs.len(), 8);
+        store.submit(&c, &jobs).await.unwrap();
+        let all = [JobKind::Prepare, JobKind::Packing, JobKind::Aqs, JobKind::Step];
+        // only the two prepare jobs are ready
+        let claimed = store.claim("w1", &all, 10, TTL).await.unwrap();
+        assert_eq!(claimed.iter().map(|j| j.kind).collect::<Vec<_>>(), vec![JobKind::Prepare; 2]);
+        // a retryable failure goes back to pending; a final one blocks the dependants
+        let f = Failure { kind: "io".into(), message: "disk full".into(), retryable: true, wall_seconds: 1.0 };
+        assert_eq!(store.fail("w1", claimed[0].lease(), &f, 3).await.unwrap(), Ack::Applied);
+        assert_eq!(store.status(None).await.unwrap().states["pending"], 7);
+        let f = Failure {
+            kind: "kernel".into(),
+            message: "FIRE did not converge".into(),
+            retryable: false,
+            wall_seconds: 1.0,
+        };
+        assert_eq!(store.fail("w1", claimed[1].lease(), &f, 3).await.unwrap(), Ack::Applied);
+        let s = store.status(None).await.unwrap();
+        assert_eq!((s.states["failed"], s.states["blocked"]), (1, 3), "packing, aqs, step of that seed");
+        let blocked: Vec<_> = s.failures.iter().filter(|g| g.state == "blocked").collect();
+        assert_eq!(blocked.iter().map(|g| g.count).sum::<i64>(), 3, "grouped per kind and message");
+        for g in &blocked {
+            assert!(g.message.contains("failed: FIRE did not converge"), "cause named: {}", g.message);
+        }
+        // the same campaign submitted again adds nothing and keeps the blocks
+        assert_eq!(store.submit(&c, &jobs).await.unwrap().new_jobs, 0);
+        assert_eq!(store.status(None).await.unwrap().states["blocked"], 3);
+        assert_eq!(store.retry_failed(None).await.unwrap(), 1);
+        let s = store.status(None).await.unwrap();
+        assert_eq!((s.states["pending"], s.states["failed"], s.states["blocked"]), (8, 0, 0));
+        // cancel: every unfinished job of the only campaign; resubmitting revives them
+        assert_eq!(store.cancel(Some("tiny")).await.unwrap(), 8);
+        assert!(store.claim("w1", &all, 10, TTL).await.unwrap().is_empty());
+        store.submit(&c, &jobs).await.unwrap();
+        assert_eq!(store.status(None).await.unwrap().states["pending"], 8);
+        store.close().await;
     });
 }
 
 fn leases_expire_and_a_stale_owner_cannot_acknowledge(b: Backend) {
     let dir = tempfile::tempdir().unwrap();
     block(async {
-    let (_, store) = fresh(b, dir.path()).await;
-    let c = tiny();
-    store.submit(&c, &graph::expand(&c)).await.unwrap();
-    let j = store.claim("old", &[JobKind::Prepare], 1, Duration::from_millis(1)).await.unwrap().remove(0);
-    tokio::time::sleep(Duration::from_millis(20)).await;
-    assert_eq!(store.expire_leases(5).await.unwrap(), 1);
-    assert_eq!(store.complete("old", j.lease(), &done("x.h5")).await.unwrap(), Ack::LeaseLost);
-    assert_eq!(store.heartbeat("old", &[j.lease()], TTL).await.unwrap(), vec![j.id], "lease reported lost");
-    let again = store.claim("new", &[JobKind::Prepare], 1, TTL).await.unwrap().remove(0);
-    assert_eq!((again.id, again.attempts), (j.id, 2));
-    assert_eq!(store.complete("new", again.lease(), &done("x.h5")).await.unwrap(), Ack::Applied);
-    assert_eq!(store.all_results().await.unwrap().len(), 1, "one result, counted once");
-    // a job whose worker keeps dying becomes dead and blocks its dependants
-    let k = store.claim("a", &[JobKind::Prepare], 1, Duration::from_millis(1)).await.unwrap().remove(0);
-    tokio::time::sleep(Duration::from_millis(5)).await;
-    assert_eq!(store.expire_leases(1).await.unwrap(), 1);
-    let s = store.status(None).await.unwrap();
-    assert_eq!((s.states["dead"], s.states["blocked"]), (1, 3));
-    let _ = k;
-    store.close().await;
+        let (_, store) = fresh(b, dir.path()).await;
+        let c = tiny();
+        store.submit(&c, &graph::expand(&c)).await.unwrap();
+        let j = store.claim("old", &[JobKind::Prepare], 1, Duration::from_millis(1)).await.unwrap().remove(0);
+        tokio::time::sleep(Duration::from_millis(20)).await;
+        assert_eq!(store.expire_leases(5).await.unwrap(), 1);
+        assert_eq!(store.complete("old", j.lease(), &done("x.h5")).await.unwrap(), Ack::LeaseLost);
+        assert_eq!(store.heartbeat("old", &[j.lease()], TTL).await.unwrap(), vec![j.id], "lease reported lost");
+        let again = store.claim("new", &[JobKind::Prepare], 1, TTL).await.unwrap().remove(0);
+        assert_eq!((again.id, again.attempts), (j.id, 2));
+        assert_eq!(store.complete("new", again.lease(), &done("x.h5")).await.unwrap(), Ack::Applied);
+        assert_eq!(store.all_results().await.unwrap().len(), 1, "one result, counted once");
+        // a job whose worker keeps dying becomes dead and blocks its dependants
+        let k = store.claim("a", &[JobKind::Prepare], 1, Duration::from_millis(1)).await.unwrap().remove(0);
+        tokio::time::sleep(Duration::from_millis(5)).await;
+        assert_eq!(store.expire_leases(1).await.unwrap(), 1);
+        let s = store.status(None).await.unwrap();
+        assert_eq!((s.states["dead"], s.states["blocked"]), (1, 3));
+        let _ = k;
+        store.close().await;
     });
 }
 
 fn concurrent_claimers_on_separate_connections_never_share_a_job(b: Backend) {
     let dir = tempfile::tempdir().unwrap();
     block(async {
-    let (db, store) = fresh(b, dir.path()).await;
-    let text = "version = 1\nname = \"wide\"\nn = 32\nseeds = { count = 40, base = 0 }\n[aqs]\ndphi = [1e-3, 1e-2, 1e-1]\n";
-    let c = campaign::parse(text, Path::new("wide.toml")).unwrap();
-    let jobs = graph::expand(&c);
-    store.submit(&c, &jobs).await.unwrap();
-    let kinds = [JobKind::Prepare, JobKind::Packing, JobKind::Aqs];
-    let mut tasks = Vec::new();
-    for w in 0..4 {
-        let db = db.clone();
-        tasks.push(tokio::spawn(async move {
-            let s = open_store(&db).await.unwrap();
-            let me = format!("w{w}");
-            let mut mine = Vec::new();
-            loop {
-                let got = s.claim(&me, &kinds, 2, TTL).await.unwrap();
-                if got.is_empty() {
-                    if s.remaining(&kinds, &Scope::all()).await.unwrap() == 0 {
-                        break;
+        let (db, store) = fresh(b, dir.path()).await;
+        let text = "version = 1\nname = \"wide\"\nn = 32\nseeds = { count = 40, base = 0 }\n[aqs]\ndphi = [1e-3, 1e-2, 1e-1]\n";
+        let c = campaign::parse(text, Path::new("wide.toml")).unwrap();
+        let jobs = graph::expand(&c);
+        store.submit(&c, &jobs).await.unwrap();
+        let kinds = [JobKind::Prepare, JobKind::Packing, JobKind::Aqs];
+        let mut tasks = Vec::new();
+        for w in 0..4 {
+            let db = db.clone();
+            tasks.push(tokio::spawn(async move {
+                let s = open_store(&db).await.unwrap();
+                let me = format!("w{w}");
+                let mut mine = Vec::new();
+                loop {
+                    let got = s.claim(&me, &kinds, 2, TTL).await.unwrap();
+                    if got.is_empty() {
+                        if s.remaining(&kinds, &Scope::all()).await.unwrap() == 0 {
+                            break;
+                        }
+                        tokio::time::sleep(Duration::from_millis(2)).await;
+                        continue;
                     }
-                    tokio::time::sleep(Duration::from_millis(2)).await;
-                    continue;
+                    for j in got {
+                        assert_eq!(s.complete(&me, j.lease(), &done("r.h5")).await.unwrap(), Ack::Applied);
+                        mine.push(j.key);
+                    }
                 }
-                for j in got {
-                    assert_eq!(s.complete(&me, j.lease(), &done("r.h5")).await.unwrap(), Ack::Applied);
-                    mine.push(j.key);
-                }
-            }
-            mine
-        }));
-    }
-    let mut seen = HashSet::new();
-    let mut total = 0;
-    for t in tasks {
-        for k in t.await.unwrap() {
-            total += 1;
-            assert!(seen.insert(k), "a job was claimed twice");
+                mine
+            }));
         }
-    }
-    assert_eq!(total, jobs.len());
-    assert_eq!(store.status(None).await.unwrap().states["succeeded"], jobs.len() as i64);
-    // every claim is in the event log once, by the worker that completed it
-    assert_eq!(store.events().await.unwrap().iter().filter(|e| e.1 == "claimed").count(), jobs.len());
-    store.close().await;
+        let mut seen = HashSet::new();
+        let mut total = 0;
+        for t in tasks {
+            for k in t.await.unwrap() {
+                total += 1;
+                assert!(seen.insert(k), "a job was claimed twice");
+            }
+        }
+        assert_eq!(total, jobs.len());
+        assert_eq!(store.status(None).await.unwrap().states["succeeded"], jobs.len() as i64);
+        // every claim is in the event log once, by the worker that completed it
+        assert_eq!(store.events().await.unwrap().iter().filter(|e| e.1 == "claimed").count(), jobs.len());
+        store.close().await;
     });
 }
 
@@ -220,7 +232,8 @@ fn aqs_campaign(dir: &Path, name: &str, seeds: usize, dphis: usize) -> std::path
 
 /// Jobs in an SQLite file that another process may still be creating (0 until its schema is there).
 async fn job_count(db: &Path) -> usize {
-    let Ok(pool) = sqlx::SqlitePool::connect_with(sqlx::sqlite::SqliteConnectOptions::new().filename(db).read_only(true)).await
+    let Ok(pool) =
+        sqlx::SqlitePool::connect_with(sqlx::sqlite::SqliteConnectOptions::new().filename(db).read_only(true)).await
     else {
         return 0;
     };
@@ -266,7 +279,8 @@ fn many_processes_opening_a_new_sqlite_file_at_once_all_succeed() {
         let (rows, members) = block(graph_rows(&db));
         assert_eq!((rows.len(), members), (8, 8), "one graph, submitted once");
         let applied: i64 = block(async {
-            let pool = sqlx::SqlitePool::connect_with(sqlx::sqlite::SqliteConnectOptions::new().filename(&db)).await.unwrap();
+            let pool =
+                sqlx::SqlitePool::connect_with(sqlx::sqlite::SqliteConnectOptions::new().filename(&db)).await.unwrap();
             sqlx::query_scalar("SELECT count(*) FROM _sqlx_migrations").fetch_one(&pool).await.unwrap()
         });
         assert_eq!(applied as usize, MIGRATOR.iter().count(), "each migration applied once");
@@ -331,7 +345,8 @@ fn a_submission_killed_between_batches_is_finished_by_submitting_again() {
     c.wait().unwrap();
     let partial = block(graph_rows(&killed)).0.len();
     assert!((2000..5670).contains(&partial), "killed part-way: {partial} jobs");
-    let o = jamrheo(killed.to_str().unwrap(), dir.path()).args(["submit", "--format", "json"]).arg(&file).output().unwrap();
+    let o =
+        jamrheo(killed.to_str().unwrap(), dir.path()).args(["submit", "--format", "json"]).arg(&file).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(report["new_jobs"].as_u64().unwrap() as usize, 5670 - partial, "only the missing jobs added");
@@ -466,7 +481,10 @@ fn the_repair_restores_wrong_counts_of_unfinished_inputs_and_blocks(b: Backend) 
         store.close().await;
         if b == Backend::Sqlite {
             let pool = sqlx::SqlitePool::connect(&format!("sqlite://{db}")).await.unwrap();
-            sqlx::query("UPDATE jobs SET state = 'pending', error_kind = NULL WHERE state = 'blocked'").execute(&pool).await.unwrap();
+            sqlx::query("UPDATE jobs SET state = 'pending', error_kind = NULL WHERE state = 'blocked'")
+                .execute(&pool)
+                .await
+                .unwrap();
             pool.close().await;
             let o = jamrheo(&db, &dir.path().join("j.data")).arg("resume").output().unwrap();
             let out = String::from_utf8_lossy(&o.stdout);
@@ -514,7 +532,11 @@ fn a_300k_job_submission_beside_a_running_worker_costs_it_no_thread_no_lease_no_
     let submit_end = jamrheo::engine::store::now_ms();
     let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(report["jobs"], 303_600);
-    assert!(worker.try_wait().unwrap().is_none(), "the worker is still running: {}", std::fs::read_to_string(&log).unwrap());
+    assert!(
+        worker.try_wait().unwrap().is_none(),
+        "the worker is still running: {}",
+        std::fs::read_to_string(&log).unwrap()
+    );
     // SAFETY: kill(2) with a valid pid and signal.
     unsafe { libc::kill(worker.id() as i32, libc::SIGTERM) };
     let status = worker.wait().unwrap();
@@ -526,20 +548,24 @@ fn a_300k_job_submission_beside_a_running_worker_costs_it_no_thread_no_lease_no_
         assert!(!events.iter().any(|l| l.contains(bad)), "worker log has {bad:?}: {log}");
     }
     let (claimed_during, expired, running, crashes) = block(async {
-        let pool = sqlx::SqlitePool::connect_with(sqlx::sqlite::SqliteConnectOptions::new().filename(&db)).await.unwrap();
-        let claimed: i64 = sqlx::query_scalar("SELECT count(*) FROM job_events WHERE event = 'claimed' AND at BETWEEN $1 AND $2")
-            .bind(submit_start)
-            .bind(submit_end)
-            .fetch_one(&pool)
-            .await
-            .unwrap();
-        let expired: i64 = sqlx::query_scalar("SELECT count(*) FROM job_events WHERE event IN ('expired', 'reclaimed')")
-            .fetch_one(&pool)
-            .await
-            .unwrap();
+        let pool =
+            sqlx::SqlitePool::connect_with(sqlx::sqlite::SqliteConnectOptions::new().filename(&db)).await.unwrap();
+        let claimed: i64 =
+            sqlx::query_scalar("SELECT count(*) FROM job_events WHERE event = 'claimed' AND at BETWEEN $1 AND $2")
+                .bind(submit_start)
+                .bind(submit_end)
+                .fetch_one(&pool)
+                .await
+                .unwrap();
+        let expired: i64 =
+            sqlx::query_scalar("SELECT count(*) FROM job_events WHERE event IN ('expired', 'reclaimed')")
+                .fetch_one(&pool)
+                .await
+                .unwrap();
         let running: i64 =
             sqlx::query_scalar("SELECT count(*) FROM jobs WHERE state = 'running'").fetch_one(&pool).await.unwrap();
-        let crashes: i64 = sqlx::query_scalar("SELECT coalesce(max(crashes), 0) FROM jobs").fetch_one(&pool).await.unwrap();
+        let crashes: i64 =
+            sqlx::query_scalar("SELECT coalesce(max(crashes), 0) FROM jobs").fetch_one(&pool).await.unwrap();
         (claimed, expired, running, crashes)
     });
     eprintln!("the worker claimed {claimed_during} jobs during the {} ms submission", submit_end - submit_start);

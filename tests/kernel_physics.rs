@@ -3,8 +3,8 @@
 
 use jamrheo::kernel::neighbour::brute_force_pairs;
 use jamrheo::kernel::{
-    Configuration, DtGrowth, Evaluation, Fire, FireParameters, ForceField, Interaction, LeesEdwardsBox,
-    Mixture, NeighbourList, SoftSpherePotential,
+    Configuration, DtGrowth, Evaluation, Fire, FireParameters, ForceField, Interaction, LeesEdwardsBox, Mixture,
+    NeighbourList, SoftSpherePotential,
 };
 use jamrheo::random::random_configuration;
 
@@ -32,6 +32,7 @@ fn forces_are_minus_the_gradient_of_the_energy() {
             assert!(ev.energy > 1.0, "configuration must overlap");
             let h = 1e-6;
             for j in (0..c.len()).step_by(5) {
+                #[allow(clippy::needless_range_loop)] // `a` perturbs p and m and reads f
                 for a in 0..2 {
                     let mut p = c.clone();
                     p.positions[j][a] += h;
@@ -239,10 +240,10 @@ struct Bowl {
 impl ForceField for Bowl {
     fn evaluate(&mut self, cfg: &Configuration, forces: &mut [[f64; 2]]) -> Evaluation {
         let mut e = 0.0;
-        for j in 0..cfg.len() {
-            let d = [cfg.positions[j][0] - self.centre[j][0], cfg.positions[j][1] - self.centre[j][1]];
-            e += 0.5 * self.stiffness[j] * (d[0] * d[0] + d[1] * d[1]);
-            forces[j] = [-self.stiffness[j] * d[0], -self.stiffness[j] * d[1]];
+        for (((f, r), c), k) in forces.iter_mut().zip(&cfg.positions).zip(&self.centre).zip(&self.stiffness) {
+            let d = [r[0] - c[0], r[1] - c[1]];
+            e += 0.5 * k * (d[0] * d[0] + d[1] * d[1]);
+            *f = [-k * d[0], -k * d[1]];
         }
         self.energies.push(e);
         Evaluation { energy: e, shear_stress: 0.0, pressure: 0.0 }

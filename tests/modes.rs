@@ -6,12 +6,11 @@
 
 #![allow(clippy::needless_range_loop)] // index loops over parallel curves read clearer here
 
-use jamrheo::numerics::fourier;
 use jamrheo::kernel::hessian::{shear_curvature, HarmonicExpansion, Rattlers};
 use jamrheo::kernel::{
-    Configuration, ContactNetwork, Fire, FireParameters, ForceField, Interaction, Mixture,
-    SoftSpherePotential,
+    Configuration, ContactNetwork, Fire, FireParameters, ForceField, Interaction, Mixture, SoftSpherePotential,
 };
+use jamrheo::numerics::fourier;
 use jamrheo::protocol::aqs::{quasi_static_shear, AqsParameters};
 use jamrheo::protocol::modes::{ModeParameters, Propagator, StepData, VibrationalAnalysis};
 use jamrheo::protocol::step::{step_strain, StepParameters};
@@ -128,9 +127,8 @@ fn affine_force_field_is_the_mixed_derivative_of_the_energy() {
         // (2) Ξ_j = L² ∂σ/∂r_j (the paper's definition of the affine force field)
         for j in (0..c.len()).step_by(3) {
             for a in 0..2 {
-                let fd = l2 * (forces(pot, &displaced(&c, j, a, h)).1
-                    - forces(pot, &displaced(&c, j, a, -h)).1)
-                    / (2.0 * h);
+                let fd =
+                    l2 * (forces(pot, &displaced(&c, j, a, h)).1 - forces(pot, &displaced(&c, j, a, -h)).1) / (2.0 * h);
                 let xi = e.affine_force[2 * j + a];
                 assert!((fd - xi).abs() < 1e-6 * (1.0 + scale), "stress gradient, {j}: {fd} vs {xi}");
             }
@@ -201,8 +199,7 @@ fn eigendecomposition_recomposes_and_a_minimum_has_exactly_two_zero_modes() {
     // spectra are normalised: ∫ρ dλ = ∫D dΩ = (active modes)/(dN' − d) = 1
     let s = a.spectra();
     for b in [&s.eigenvalue_density, &s.density_of_states] {
-        let integral: f64 =
-            b.values.iter().enumerate().map(|(i, v)| v * (b.edges[i + 1] - b.edges[i])).sum();
+        let integral: f64 = b.values.iter().enumerate().map(|(i, v)| v * (b.edges[i + 1] - b.edges[i])).sum();
         assert!((integral - 1.0).abs() < 1e-12, "normalisation {integral}");
     }
 }
@@ -213,12 +210,8 @@ fn modes_g_qs_equals_the_quasi_static_protocol() {
     for seed in [2, 4] {
         let c = jammed(96, seed);
         let a = VibrationalAnalysis::new(&c, ModeParameters::default()).unwrap();
-        let params = AqsParameters {
-            gamma_max: 1e-8,
-            points_per_decade: 1,
-            potential: pot,
-            ..AqsParameters::default()
-        };
+        let params =
+            AqsParameters { gamma_max: 1e-8, points_per_decade: 1, potential: pot, ..AqsParameters::default() };
         let aqs = quasi_static_shear(params, c.clone()).unwrap();
         let last = aqs.points.last().unwrap();
         assert!((last.strain - 1e-8).abs() < 1e-20);
@@ -246,8 +239,7 @@ fn step_strain_agrees_with_the_harmonic_modes() {
     let g0 = step.samples[0].modulus;
     let g_aff = a.affine_modulus();
     let rel = (g0 - g_aff).abs() / g_aff;
-    eprintln!("G(0) {g0:.8e}, G_aff {g_aff:.8e} (all contacts {:.8e}), rel {rel:.2e}",
-        a.affine_modulus_all_contacts());
+    eprintln!("G(0) {g0:.8e}, G_aff {g_aff:.8e} (all contacts {:.8e}), rel {rel:.2e}", a.affine_modulus_all_contacts());
     assert!(rel < 1e-4, "G(0) {g0} vs G_aff {g_aff}");
     // G(∞) of the step = G_qs of the modes
     let g_end = step.terminal().modulus;
@@ -277,8 +269,10 @@ fn step_strain_agrees_with_the_harmonic_modes() {
     let de_e = s.de_harmonic_euler.as_ref().unwrap();
     for i in 0..s.time.len() {
         if std::env::var_os("MODES_DEBUG").is_some() {
-            eprintln!("t {:.3e} dG sim {:.6e} harm {:.6e} euler {:.6e} | dE sim {:.6e} harm {:.6e} euler {:.6e}",
-                s.time[i], s.dg_simulated[i], s.dg_harmonic[i], euler[i], s.de_simulated[i], s.de_harmonic[i], de_e[i]);
+            eprintln!(
+                "t {:.3e} dG sim {:.6e} harm {:.6e} euler {:.6e} | dE sim {:.6e} harm {:.6e} euler {:.6e}",
+                s.time[i], s.dg_simulated[i], s.dg_harmonic[i], euler[i], s.de_simulated[i], s.de_harmonic[i], de_e[i]
+            );
         }
         if s.de_simulated[i] > 0.1 * de0 {
             let sim = s.de_simulated[i];

@@ -7,12 +7,11 @@
 //! reaches the stationary state in 5–15 cycles (< 0.3 s each run), and ω = 1e-3 is already
 //! quasi-static within 1 % (62 832 steps a cycle).
 
-use jamrheo::numerics::fourier::complex_modulus;
 use jamrheo::io::{read_results, write_packing, PackingFile};
 use jamrheo::kernel::{Configuration, Interaction, LeesEdwardsBox};
+use jamrheo::numerics::fourier::complex_modulus;
 use jamrheo::protocol::oscillatory::{
-    oscillatory_shear, OscillatoryParameters, OscillatoryResult, OscillatoryState,
-    ReversibilityClass,
+    oscillatory_shear, OscillatoryParameters, OscillatoryResult, OscillatoryState, ReversibilityClass,
 };
 use jamrheo::protocol::prepare::{prepare, PrepareParameters, PreparedSample};
 use jamrheo::protocol::step::{step_strain, Observable, StepParameters};
@@ -85,7 +84,7 @@ fn storage_modulus_tends_to_the_quasi_static_modulus_as_omega_goes_to_zero() {
         let phases: Vec<f64> = r.last_cycle.time.iter().map(|t| omega * t).collect();
         let loop_g = jamrheo::numerics::harmonics::harmonic(&r.last_cycle.stress, &phases, 1).in_phase / gamma0;
         let last = r.records.last().unwrap().storage_modulus;
-        let tol = if r.parameters.steps_per_cycle % stride == 0 { 1e-9 } else { 1e-3 };
+        let tol = if r.parameters.steps_per_cycle.is_multiple_of(stride) { 1e-9 } else { 1e-3 };
         assert!((loop_g / last - 1.0).abs() < tol, "loop {loop_g} vs {last}");
         if let Some(delta) = r.delta_storage_modulus {
             assert_eq!(delta, r.storage_modulus - g);
@@ -214,12 +213,33 @@ fn the_cli_writes_the_result_and_prints_the_documented_json() {
     let (i, o) = (input.to_str().unwrap(), out.to_str().unwrap());
     let run = Command::new(BIN)
         .env("HDF5_USE_FILE_LOCKING", "FALSE")
-        .args(["oscillatory", i, "--omega", "0.1", "--amplitude", "1e-6", "--max-cycles", "40", "--out", o, "--format", "json"])
+        .args([
+            "oscillatory",
+            i,
+            "--omega",
+            "0.1",
+            "--amplitude",
+            "1e-6",
+            "--max-cycles",
+            "40",
+            "--out",
+            o,
+            "--format",
+            "json",
+        ])
         .output()
         .unwrap();
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
     let v: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
-    for key in ["storage_modulus", "loss_modulus", "delta_storage_modulus", "harmonics", "cycles", "stationary", "reversibility"] {
+    for key in [
+        "storage_modulus",
+        "loss_modulus",
+        "delta_storage_modulus",
+        "harmonics",
+        "cycles",
+        "stationary",
+        "reversibility",
+    ] {
         assert!(v.get(key).is_some(), "key {key}");
     }
     assert_eq!(v["reversibility"], "loop");
@@ -239,7 +259,9 @@ fn the_cli_writes_the_result_and_prints_the_documented_json() {
     // bad flags: one line naming the flag and its range, no output file
     let bad = dir.path().join("bad.h5");
     let b = bad.to_str().unwrap();
-    for (flag, value) in [("--omega", "0"), ("--amplitude", "-1"), ("--amplitude", "20"), ("--dt", "0.5"), ("--max-cycles", "1")] {
+    for (flag, value) in
+        [("--omega", "0"), ("--amplitude", "-1"), ("--amplitude", "20"), ("--dt", "0.5"), ("--max-cycles", "1")]
+    {
         let mut flags = vec![("--omega", "0.1"), ("--amplitude", "1e-6"), ("--out", b)];
         match flags.iter_mut().find(|f| f.0 == flag) {
             Some(f) => f.1 = value,
@@ -292,7 +314,13 @@ fn the_cli_killed_with_sigkill_resumes_to_a_bitwise_identical_result() {
     };
     let (a, b) = (dir.path().join("a.h5"), dir.path().join("b.h5"));
     let checkpoint = dir.path().join(".b.h5.checkpoint.h5");
-    let mut child = Command::new(BIN).env("HDF5_USE_FILE_LOCKING", "FALSE").args(args(&b)).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
+    let mut child = Command::new(BIN)
+        .env("HDF5_USE_FILE_LOCKING", "FALSE")
+        .args(args(&b))
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
     let start = Instant::now();
     while !checkpoint.exists() && start.elapsed() < Duration::from_secs(60) {
         std::thread::sleep(Duration::from_millis(20));

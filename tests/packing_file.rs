@@ -31,10 +31,8 @@ fn sample_packing() -> PackingFile {
 
 /// Names of everything in `dir` (to check that failed writes leave nothing behind).
 fn entries(dir: &Path) -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
+    let mut v: Vec<String> =
+        std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
     v.sort();
     v
 }
@@ -51,18 +49,8 @@ const MIN_DIAMETERS: [f64; 3] = [1.0, 1.4, 1.0];
 /// change it.
 fn write_minimal(path: &Path, tweak: impl FnOnce(&hdf5::File)) {
     let file = hdf5::File::create(path).unwrap();
-    file.new_dataset::<f64>()
-        .shape([3, 2])
-        .create("positions")
-        .unwrap()
-        .write_raw(&MIN_POSITIONS[..])
-        .unwrap();
-    file.new_dataset::<f64>()
-        .shape([3])
-        .create("diameters")
-        .unwrap()
-        .write_raw(&MIN_DIAMETERS[..])
-        .unwrap();
+    file.new_dataset::<f64>().shape([3, 2]).create("positions").unwrap().write_raw(&MIN_POSITIONS[..]).unwrap();
+    file.new_dataset::<f64>().shape([3]).create("diameters").unwrap().write_raw(&MIN_DIAMETERS[..]).unwrap();
     scalar(&file, "format_version", 1i64);
     scalar(&file, "box_length", 4.5f64);
     scalar(&file, "shear_strain", 0.1f64);
@@ -344,26 +332,20 @@ fn wrong_shapes_and_types_are_errors_naming_the_field() {
         f.new_dataset::<f32>().shape([3]).create("diameters").unwrap();
     });
     assert!(msg.contains("dataset 'diameters' has type float32"), "{msg}");
-    let msg = read_error(d, "text-box", |f| {
-        replace_attr(f, "box_length", "4.5".parse::<VarLenUnicode>().unwrap())
-    });
+    let msg = read_error(d, "text-box", |f| replace_attr(f, "box_length", "4.5".parse::<VarLenUnicode>().unwrap()));
     assert!(msg.contains("attribute 'box_length' has type string (must be float64)"), "{msg}");
     let msg = read_error(d, "array-alpha", |f| {
         f.delete_attr("alpha").unwrap();
         f.new_attr::<f64>().shape([2]).create("alpha").unwrap();
     });
-    assert!(
-        msg.contains("attribute 'alpha' has type array of shape [2] (must be float64)"),
-        "{msg}"
-    );
+    assert!(msg.contains("attribute 'alpha' has type array of shape [2] (must be float64)"), "{msg}");
     let msg = read_error(d, "null-epsilon", |f| {
         f.delete_attr("epsilon").unwrap();
         f.new_attr::<f64>().shape(hdf5::Extents::null()).create("epsilon").unwrap();
     });
     assert!(msg.contains("attribute 'epsilon' has type null dataspace (empty)"), "{msg}");
-    let msg = read_error(d, "text-version", |f| {
-        replace_attr(f, "format_version", "1".parse::<VarLenUnicode>().unwrap())
-    });
+    let msg =
+        read_error(d, "text-version", |f| replace_attr(f, "format_version", "1".parse::<VarLenUnicode>().unwrap()));
     assert!(msg.contains("attribute 'format_version' has type string"), "{msg}");
     let msg = read_error(d, "float-version", |f| replace_attr(f, "format_version", 1.5f64));
     assert!(msg.contains("attribute 'format_version' has type float (must be integer)"), "{msg}");
@@ -376,10 +358,7 @@ fn out_of_range_values_are_errors_naming_the_field_and_range() {
     let msg = read_error(d, "version7", |f| replace_attr(f, "format_version", 7i64));
     assert!(msg.ends_with("format_version = 7 is not supported (this build reads 1)"), "{msg}");
     let msg = read_error(d, "negbox", |f| replace_attr(f, "box_length", -3.0f64));
-    assert!(
-        msg.ends_with("attribute 'box_length' = -3 is out of range (must be finite and > 0)"),
-        "{msg}"
-    );
+    assert!(msg.ends_with("attribute 'box_length' = -3 is out of range (must be finite and > 0)"), "{msg}");
     let msg = read_error(d, "nanbox", |f| replace_attr(f, "box_length", f64::NAN));
     assert!(msg.contains("attribute 'box_length' = NaN is out of range"), "{msg}");
     let msg = read_error(d, "smallbox", |f| replace_attr(f, "box_length", 3.1f64));
@@ -389,23 +368,13 @@ fn out_of_range_values_are_errors_naming_the_field_and_range() {
         "{msg}"
     );
     let msg = read_error(d, "infstrain", |f| replace_attr(f, "shear_strain", f64::INFINITY));
-    assert!(
-        msg.contains("attribute 'shear_strain' = inf is out of range (must be finite)"),
-        "{msg}"
-    );
+    assert!(msg.contains("attribute 'shear_strain' = inf is out of range (must be finite)"), "{msg}");
     let msg = read_error(d, "alpha1", |f| replace_attr(f, "alpha", 1.0f64));
-    assert!(
-        msg.contains("attribute 'alpha' = 1 is out of range (must be finite and > 1)"),
-        "{msg}"
-    );
+    assert!(msg.contains("attribute 'alpha' = 1 is out of range (must be finite and > 1)"), "{msg}");
     let msg = read_error(d, "eps0", |f| replace_attr(f, "epsilon", 0.0f64));
-    assert!(
-        msg.contains("attribute 'epsilon' = 0 is out of range (must be finite and > 0)"),
-        "{msg}"
-    );
-    let msg = read_error(d, "nanpos", |f| {
-        replace_dataset(f, "positions", &[3, 2], &[0.5, 0.5, 2.0, f64::NAN, 3.5, 4.0])
-    });
+    assert!(msg.contains("attribute 'epsilon' = 0 is out of range (must be finite and > 0)"), "{msg}");
+    let msg =
+        read_error(d, "nanpos", |f| replace_dataset(f, "positions", &[3, 2], &[0.5, 0.5, 2.0, f64::NAN, 3.5, 4.0]));
     assert!(msg.contains("dataset 'positions' row 1 = [2, NaN] is out of range"), "{msg}");
     let msg = read_error(d, "infpos", |f| {
         replace_dataset(f, "positions", &[3, 2], &[0.5, 0.5, 2.0, 1.5, f64::NEG_INFINITY, 4.0])
@@ -416,17 +385,11 @@ fn out_of_range_values_are_errors_naming_the_field_and_range() {
         replace_dataset(f, "positions", &[3, 2], &[0.5, 0.5, 2.0, 1.5, f64::MAX, -f64::MAX])
     });
     assert!(msg.contains("dataset 'positions' row 2") && msg.contains("wrap"), "{msg}");
-    let msg =
-        read_error(d, "negdiam", |f| replace_dataset(f, "diameters", &[3], &[1.0, -1.4, 1.0]));
-    assert!(
-        msg.contains("dataset 'diameters' entry 1 = -1.4 is out of range (must be finite and > 0)"),
-        "{msg}"
-    );
-    let msg =
-        read_error(d, "zerodiam", |f| replace_dataset(f, "diameters", &[3], &[1.0, 1.4, 0.0]));
+    let msg = read_error(d, "negdiam", |f| replace_dataset(f, "diameters", &[3], &[1.0, -1.4, 1.0]));
+    assert!(msg.contains("dataset 'diameters' entry 1 = -1.4 is out of range (must be finite and > 0)"), "{msg}");
+    let msg = read_error(d, "zerodiam", |f| replace_dataset(f, "diameters", &[3], &[1.0, 1.4, 0.0]));
     assert!(msg.contains("dataset 'diameters' entry 2 = 0"), "{msg}");
-    let msg =
-        read_error(d, "nandiam", |f| replace_dataset(f, "diameters", &[3], &[f64::NAN, 1.4, 1.0]));
+    let msg = read_error(d, "nandiam", |f| replace_dataset(f, "diameters", &[3], &[f64::NAN, 1.4, 1.0]));
     assert!(msg.contains("dataset 'diameters' entry 0 = NaN"), "{msg}");
     let msg = read_error(d, "negseed", |f| scalar(f, "seed", -1i64));
     assert!(msg.contains("attribute 'seed' = -1 is out of range"), "{msg}");
@@ -529,22 +492,18 @@ with h5py.File(sys.argv[1], "r") as f:
 #[test]
 fn h5py_reads_our_files_and_the_docs_snippet_writes_a_valid_one() {
     let Some(python) = python_with_h5py() else {
-        eprintln!(
-            "skipped: no python3 with h5py (set JAMRHEO_PYTHON to an interpreter that has it)"
-        );
+        eprintln!("skipped: no python3 with h5py (set JAMRHEO_PYTHON to an interpreter that has it)");
         return;
     };
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("ours.h5");
     let packing = sample_packing();
     write_packing(&path, &packing).unwrap();
-    let out =
-        std::process::Command::new(&python).args(["-c", H5PY_READER]).arg(&path).output().unwrap();
+    let out = std::process::Command::new(&python).args(["-c", H5PY_READER]).arg(&path).output().unwrap();
     assert!(out.status.success(), "h5py: {}", String::from_utf8_lossy(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let cfg = &packing.configuration;
-    let bits: Vec<u64> =
-        cfg.positions.iter().flat_map(|p| [p[0].to_bits(), p[1].to_bits()]).collect();
+    let bits: Vec<u64> = cfg.positions.iter().flat_map(|p| [p[0].to_bits(), p[1].to_bits()]).collect();
     assert_eq!(v["positions"], serde_json::json!(["float64", [32, 2], bits]));
     let bits: Vec<u64> = cfg.diameters.iter().map(|d| d.to_bits()).collect();
     assert_eq!(v["diameters"], serde_json::json!(["float64", [32], bits]));

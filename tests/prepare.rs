@@ -5,9 +5,7 @@
 //! z − z_iso ∝ δφ^{1/2} need δφ·N² ≫ 10, i.e. N ≥ 256 for δφ ≥ 1e-3, which costs minutes per
 //! sample: they are checked in the validation campaign, not here.
 
-use jamrheo::kernel::{
-    ContactNetwork, Configuration, Fire, FireParameters, Interaction, SoftSpherePotential,
-};
+use jamrheo::kernel::{Configuration, ContactNetwork, Fire, FireParameters, Interaction, SoftSpherePotential};
 use jamrheo::protocol::prepare::{prepare, PrepareParameters, PrepareState, PreparedSample};
 use jamrheo::protocol::{run, NoProgress};
 

@@ -115,7 +115,9 @@ fn step_strain_relaxes_to_the_quasi_static_modulus_without_drift() {
 /// One N = 64 sample close to jamming (δφ = 1e-5: small λ_min, slow relaxation).
 fn near_jamming() -> Configuration {
     static SAMPLE: OnceLock<PreparedSample> = OnceLock::new();
-    SAMPLE.get_or_init(|| prepare(PrepareParameters::paper(64, 2, vec![1e-5])).unwrap()).packings[0].configuration.clone()
+    SAMPLE.get_or_init(|| prepare(PrepareParameters::paper(64, 2, vec![1e-5])).unwrap()).packings[0]
+        .configuration
+        .clone()
 }
 
 /// The last time of the relaxation's dynamics (the terminal sample is the completed `O(∞)`).
@@ -138,7 +140,8 @@ fn last_dynamic_time(r: &StepResult) -> f64 {
 fn the_stall_rule_cannot_cut_a_tiny_or_slow_relaxation() {
     for (cfg, linear_gamma, tiny_gamma) in [(near_jamming(), 1e-8, 1e-9), (packing(1e-3), 1e-6, 1e-8)] {
         let t_max = 3e3;
-        let run = |gamma: f64| step_strain(StepParameters { t_max, ..StepParameters::new(gamma) }, cfg.clone()).unwrap();
+        let run =
+            |gamma: f64| step_strain(StepParameters { t_max, ..StepParameters::new(gamma) }, cfg.clone()).unwrap();
         let linear = run(linear_gamma);
         {
             let gamma = tiny_gamma;
@@ -152,7 +155,13 @@ fn the_stall_rule_cannot_cut_a_tiny_or_slow_relaxation() {
             let mut compared = 0;
             for (x, y) in ft.iter().zip(&fl).filter(|(x, _)| x.1 > 1e-3) {
                 assert_eq!(x.0, y.0, "same time grid");
-                assert!((x.1 - y.1).abs() < 1e-2 * y.1.abs().max(0.1), "γ = {gamma:e}, t = {}: f_G {} vs {}", x.0, x.1, y.1);
+                assert!(
+                    (x.1 - y.1).abs() < 1e-2 * y.1.abs().max(0.1),
+                    "γ = {gamma:e}, t = {}: f_G {} vs {}",
+                    x.0,
+                    x.1,
+                    y.1
+                );
                 compared += 1;
             }
             assert!(compared > 40, "γ = {gamma:e}: {compared} points compared");
@@ -258,13 +267,18 @@ fn quasi_static_modulus_scales_as_the_square_root_of_dphi() {
                 let dphi = dphi.clone();
                 s.spawn(move || {
                     let sample = prepare(PrepareParameters::paper(256, seed, dphi)).unwrap();
-                    sample.packings.iter().map(|p| aqs(p.configuration.clone(), 1e-8).points.last().unwrap().modulus).collect()
+                    sample
+                        .packings
+                        .iter()
+                        .map(|p| aqs(p.configuration.clone(), 1e-8).points.last().unwrap().modulus)
+                        .collect()
                 })
             })
             .collect();
         handles.into_iter().map(|h| h.join().unwrap()).collect()
     });
-    let mean: Vec<f64> = (0..dphi.len()).map(|i| moduli.iter().map(|m| m[i]).sum::<f64>() / seeds.len() as f64).collect();
+    let mean: Vec<f64> =
+        (0..dphi.len()).map(|i| moduli.iter().map(|m| m[i]).sum::<f64>() / seeds.len() as f64).collect();
     let fit = jamrheo::numerics::fits::fit_power_law(&dphi, &mean, 0.0, 1.0).unwrap();
     eprintln!("G_qs(δφ) = {mean:?}: exponent {:.3} ± {:.3}", fit.slope, fit.slope_standard_error);
     assert!((fit.slope - 0.5).abs() < 0.2, "exponent {}", fit.slope);

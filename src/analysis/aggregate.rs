@@ -101,7 +101,8 @@ pub struct Aggregate {
 
 /// Aggregates samples per grid point, in the order (protocol, δφ, ω, γ).
 pub fn aggregate(samples: &[Sample]) -> Vec<Aggregate> {
-    let mut groups: BTreeMap<(String, [u64; 3]), (GridPoint, Vec<&Sample>)> = BTreeMap::new();
+    type Members<'a> = (GridPoint, Vec<&'a Sample>);
+    let mut groups: BTreeMap<(String, [u64; 3]), Members> = BTreeMap::new();
     for s in samples {
         groups.entry(s.point.key()).or_insert_with(|| (s.point.clone(), Vec::new())).1.push(s);
     }
@@ -115,7 +116,9 @@ pub fn aggregate(samples: &[Sample]) -> Vec<Aggregate> {
                     _ => None,
                 })
                 .collect();
-            let count = |o: &Outcome| v.iter().filter(|s| std::mem::discriminant(&s.outcome) == std::mem::discriminant(o)).count();
+            let count = |o: &Outcome| {
+                v.iter().filter(|s| std::mem::discriminant(&s.outcome) == std::mem::discriminant(o)).count()
+            };
             Aggregate {
                 point,
                 stats: Stats::of(&values),
@@ -337,7 +340,9 @@ mod tests {
             state: state.into(),
             result_path: None,
             scalars: g
-                .map(|g| [("storage_modulus".to_string(), g), ("stationary".to_string(), stationary)].into_iter().collect())
+                .map(|g| {
+                    [("storage_modulus".to_string(), g), ("stationary".to_string(), stationary)].into_iter().collect()
+                })
                 .unwrap_or_default(),
         };
         let jobs = vec![

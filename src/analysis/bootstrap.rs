@@ -56,7 +56,9 @@ pub struct BootstrapEstimate {
 
 /// The seed indices of resample `r`: `n` draws in `0..n` with replacement.
 pub fn draw(n: usize, r: usize, b: &Bootstrap) -> Vec<usize> {
-    let mut rng = Pcg64::seed_from_u64(b.seed ^ (r as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(0x6A09_E667_F3BC_C908));
+    let mut rng = Pcg64::seed_from_u64(
+        b.seed ^ (r as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(0x6A09_E667_F3BC_C908),
+    );
     (0..n).map(|_| rng.random_range(0..n)).collect()
 }
 
@@ -86,7 +88,11 @@ pub fn summarise(values: &[f64], drawn: usize, seeds: usize) -> Option<Bootstrap
 
 /// Bootstraps an estimate over independent units: `estimate` gets the drawn units (in draw
 /// order) of each resample. `None` with fewer than 2 units.
-pub fn bootstrap_units<T: Sync>(units: &[T], estimate: impl Fn(&[&T]) -> Option<f64> + Sync, b: &Bootstrap) -> Option<BootstrapEstimate> {
+pub fn bootstrap_units<T: Sync>(
+    units: &[T],
+    estimate: impl Fn(&[&T]) -> Option<f64> + Sync,
+    b: &Bootstrap,
+) -> Option<BootstrapEstimate> {
     if units.len() < 2 {
         return None;
     }
@@ -103,7 +109,8 @@ pub fn bootstrap_units<T: Sync>(units: &[T], estimate: impl Fn(&[&T]) -> Option<
 /// The distinct seeds of `ds` with at least one usable sample, ascending (a seed whose jobs
 /// are all pending contributes nothing and is not a sample of the ensemble).
 pub fn seeds(ds: &Dataset) -> Vec<u64> {
-    let mut s: Vec<u64> = ds.samples.iter().filter(|s| s.usable).filter_map(|s| s.job.as_ref().map(|j| j.seed)).collect();
+    let mut s: Vec<u64> =
+        ds.samples.iter().filter(|s| s.usable).filter_map(|s| s.job.as_ref().map(|j| j.seed)).collect();
     s.sort_unstable();
     s.dedup();
     s
@@ -134,15 +141,17 @@ pub fn resample(ds: &Dataset, seeds: &[u64], picks: &[usize]) -> Dataset {
 /// Bootstraps every named estimate of `estimate` over the seeds of `ds`: per name, the summary
 /// of its values over the resamples (a name missing from a resample counts as a resample
 /// without an estimate).
-pub fn bootstrap_dataset(ds: &Dataset, estimate: impl Fn(&Dataset) -> Vec<(String, f64)> + Sync, b: &Bootstrap) -> BTreeMap<String, BootstrapEstimate> {
+pub fn bootstrap_dataset(
+    ds: &Dataset,
+    estimate: impl Fn(&Dataset) -> Vec<(String, f64)> + Sync,
+    b: &Bootstrap,
+) -> BTreeMap<String, BootstrapEstimate> {
     let seeds = seeds(ds);
     if seeds.len() < 2 {
         return BTreeMap::new();
     }
-    let per: Vec<Vec<(String, f64)>> = (0..b.resamples)
-        .into_par_iter()
-        .map(|r| estimate(&resample(ds, &seeds, &draw(seeds.len(), r, b))))
-        .collect();
+    let per: Vec<Vec<(String, f64)>> =
+        (0..b.resamples).into_par_iter().map(|r| estimate(&resample(ds, &seeds, &draw(seeds.len(), r, b)))).collect();
     let mut values: BTreeMap<String, Vec<f64>> = BTreeMap::new();
     for resample in per {
         for (name, v) in resample {
@@ -155,9 +164,9 @@ pub fn bootstrap_dataset(ds: &Dataset, estimate: impl Fn(&Dataset) -> Vec<(Strin
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::numerics::fits::fit_power_law;
     use crate::engine::graph::JobKind;
     use crate::engine::store::JobRecord;
+    use crate::numerics::fits::fit_power_law;
 
     #[test]
     fn draws_are_seeded_and_thread_independent() {
@@ -166,8 +175,16 @@ mod tests {
         assert_ne!(draw(8, 3, &b), draw(8, 4, &b));
         let units: Vec<f64> = (0..10).map(|i| i as f64).collect();
         let mean = |v: &[&f64]| Some(v.iter().copied().sum::<f64>() / v.len() as f64);
-        let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap().install(|| bootstrap_units(&units, mean, &b));
-        let four = rayon::ThreadPoolBuilder::new().num_threads(4).build().unwrap().install(|| bootstrap_units(&units, mean, &b));
+        let one = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap()
+            .install(|| bootstrap_units(&units, mean, &b));
+        let four = rayon::ThreadPoolBuilder::new()
+            .num_threads(4)
+            .build()
+            .unwrap()
+            .install(|| bootstrap_units(&units, mean, &b));
         assert_eq!(one, four, "bitwise the same on 1 and 4 threads");
     }
 
@@ -199,14 +216,16 @@ mod tests {
         let t: Vec<f64> = (0..=40).map(|i| 10f64.powf(i as f64 / 20.0)).collect();
         let curves: Vec<Vec<f64>> = exponents.iter().map(|a| t.iter().map(|t| t.powf(-a)).collect()).collect();
         let estimate = |drawn: &[&Vec<f64>]| {
-            let mean: Vec<f64> = (0..t.len()).map(|i| drawn.iter().map(|c| c[i]).sum::<f64>() / drawn.len() as f64).collect();
+            let mean: Vec<f64> =
+                (0..t.len()).map(|i| drawn.iter().map(|c| c[i]).sum::<f64>() / drawn.len() as f64).collect();
             fit_power_law(&t, &mean, 0.0, f64::INFINITY).map(|f| -f.slope)
         };
         let b = Bootstrap::default();
         let e = bootstrap_units(&curves, estimate, &b).unwrap();
         let known = sigma / (n as f64).sqrt();
         let m = exponents.iter().sum::<f64>() / n as f64;
-        let sample = (exponents.iter().map(|a| (a - m).powi(2)).sum::<f64>() / (n as f64 - 1.0)).sqrt() / (n as f64).sqrt();
+        let sample =
+            (exponents.iter().map(|a| (a - m).powi(2)).sum::<f64>() / (n as f64 - 1.0)).sqrt() / (n as f64).sqrt();
         assert!((e.se / known - 1.0).abs() < 0.2, "bootstrap SE {} vs σ/√n {known}", e.se);
         assert!((e.se / sample - 1.0).abs() < 0.2, "bootstrap SE {} vs s/√n {sample}", e.se);
         assert!(e.lo68 < m && m < e.hi68 && ((e.hi68 - e.lo68) / 2.0 / e.se - 1.0).abs() < 0.2, "{e:?}");
@@ -228,7 +247,11 @@ mod tests {
         let ds = Dataset {
             samples: [(JobKind::Prepare, 3), (JobKind::Packing, 3), (JobKind::Prepare, 9), (JobKind::Packing, 9)]
                 .into_iter()
-                .map(|(k, s)| crate::analysis::dataset::Sample { job: Some(job(k, s)), usable: true, ..Default::default() })
+                .map(|(k, s)| crate::analysis::dataset::Sample {
+                    job: Some(job(k, s)),
+                    usable: true,
+                    ..Default::default()
+                })
                 .collect(),
         };
         let seeds = seeds(&ds);

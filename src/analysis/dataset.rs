@@ -61,7 +61,8 @@ impl Dataset {
     pub fn load(data_dir: &Path, jobs: Vec<JobRecord>) -> Result<Self, ResultFileError> {
         let mut samples = Vec::with_capacity(jobs.len());
         for job in jobs {
-            let usable = matches!(aggregate::outcome(&job, ""), None | Some(Outcome::Value(_))) && job.state == "succeeded";
+            let usable =
+                matches!(aggregate::outcome(&job, ""), None | Some(Outcome::Value(_))) && job.state == "succeeded";
             let mut s = Sample { job: None, usable, ..Sample::default() };
             if let (true, Some(rel)) = (usable && CURVE_KINDS.contains(&job.kind), &job.result_path) {
                 let f = read_results(&data_dir.join(rel))?;
@@ -92,7 +93,14 @@ impl Dataset {
     }
 
     /// The usable sample of `kind` for (seed, δφ, γ, ω) (`None` fields must be `None`).
-    pub fn find(&self, kind: JobKind, seed: u64, dphi: Option<f64>, gamma: Option<f64>, omega: Option<f64>) -> Option<&Sample> {
+    pub fn find(
+        &self,
+        kind: JobKind,
+        seed: u64,
+        dphi: Option<f64>,
+        gamma: Option<f64>,
+        omega: Option<f64>,
+    ) -> Option<&Sample> {
         self.usable(kind).find(|s| {
             let j = s.job();
             j.seed == seed && same(j.dphi, dphi) && same(j.gamma, gamma) && same(j.omega, omega)

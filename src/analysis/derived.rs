@@ -21,9 +21,9 @@
 use super::aggregate::{self, GridPoint, Outcome, Stats};
 use super::bootstrap::{bootstrap_dataset, Bootstrap, BootstrapEstimate};
 use super::dataset::{Dataset, Sample};
+use crate::engine::graph::JobKind;
 use crate::numerics::fits::{fit_power_law, fit_settled, levenberg_marquardt, FitError, WindowRule};
 use crate::numerics::fourier::complex_modulus;
-use crate::engine::graph::JobKind;
 use serde::Serialize;
 
 /// Curves of each protocol: (protocol, x series, y series).
@@ -81,7 +81,8 @@ pub fn curves(ds: &Dataset) -> Vec<CurveAggregate> {
         let (failed, not_stationary) = (count(Outcome::Failed), count(Outcome::NotStationary));
         for (_, x_name, ys) in CURVES.iter().filter(|c| c.0 == kind) {
             for y_name in ys.iter() {
-                let cs: Vec<aggregate::Curve> = group.iter().filter(|s| s.usable).filter_map(|s| sample_curve(s, x_name, y_name)).collect();
+                let cs: Vec<aggregate::Curve> =
+                    group.iter().filter(|s| s.usable).filter_map(|s| sample_curve(s, x_name, y_name)).collect();
                 if cs.is_empty() {
                     continue;
                 }
@@ -145,8 +146,12 @@ const NO_SAMPLES: Stats = Stats { n: 0, mean: f64::NAN, sd: f64::NAN, se: f64::N
 
 /// The step observables fitted as power laws, as in `StepResult::fit` (ΔG = G − G(∞) and ΔE,
 /// F, δr): (curve, exponent name, sign: β = sign · slope).
-pub const FITTED: [(&str, &str, f64); 4] =
-    [("delta_g_t", "beta_g", -1.0), ("delta_energy_t", "beta_e", -1.0), ("force_t", "beta_f", -1.0), ("dr_t", "beta_dr", 1.0)];
+pub const FITTED: [(&str, &str, f64); 4] = [
+    ("delta_g_t", "beta_g", -1.0),
+    ("delta_energy_t", "beta_e", -1.0),
+    ("force_t", "beta_f", -1.0),
+    ("dr_t", "beta_dr", 1.0),
+];
 
 /// The curve of a step sample that [`FITTED`] fits: `|ΔO|`, `F`, `δr` on the time grid, the
 /// terminal (minimised) sample left out.
@@ -168,7 +173,8 @@ pub fn step_exponents(ds: &Dataset, curves: &[CurveAggregate]) -> Vec<Fit> {
     let mut out = Vec::new();
     for c in curves.iter().filter(|c| c.point.protocol == "step") {
         let Some((_, beta, sign)) = FITTED.iter().find(|f| f.0 == c.y_name) else { continue };
-        let members: Vec<&Sample> = ds.usable(JobKind::Step).filter(|s| aggregate::grid_point(s.job()) == c.point).collect();
+        let members: Vec<&Sample> =
+            ds.usable(JobKind::Step).filter(|s| aggregate::grid_point(s.job()) == c.point).collect();
         let per: Vec<f64> = members
             .iter()
             .filter_map(|s| fitted_step_curve(s, c.y_name))
@@ -215,7 +221,11 @@ pub fn quasi_static_modulus_at(aqs: &Sample, gamma: f64) -> Option<f64> {
 
 /// The mean over samples of `G_qs(γ)` at `dphi` ([`quasi_static_modulus_at`]; NaN without data).
 pub fn mean_quasi_static_modulus(ds: &Dataset, dphi: f64, gamma: f64) -> f64 {
-    let v: Vec<f64> = ds.usable(JobKind::Aqs).filter(|a| a.job().dphi == Some(dphi)).filter_map(|a| quasi_static_modulus_at(a, gamma)).collect();
+    let v: Vec<f64> = ds
+        .usable(JobKind::Aqs)
+        .filter(|a| a.job().dphi == Some(dphi))
+        .filter_map(|a| quasi_static_modulus_at(a, gamma))
+        .collect();
     Stats::of(&v).mean
 }
 
@@ -234,7 +244,8 @@ pub fn delta_storage_samples(ds: &Dataset) -> Vec<aggregate::Sample> {
                     let g_qs = if dphi < 0.0 {
                         Some(0.0)
                     } else {
-                        ds.find(JobKind::Aqs, j.seed, j.dphi, None, None).and_then(|a| quasi_static_modulus_at(a, j.gamma?))
+                        ds.find(JobKind::Aqs, j.seed, j.dphi, None, None)
+                            .and_then(|a| quasi_static_modulus_at(a, j.gamma?))
                     };
                     match (g_qs, j.scalars.get("delta_storage_modulus")) {
                         (Some(q), _) => Outcome::Value(g - q),
@@ -294,7 +305,8 @@ pub struct CrossoverFit {
 /// data. `None` with fewer than 4 points or when the best `x_s` lies at the edge of the search
 /// (no crossover inside the data).
 pub fn crossover_fit(x: &[f64], y: &[f64]) -> Option<CrossoverFit> {
-    let mut pts: Vec<(f64, f64)> = x.iter().zip(y).map(|(a, b)| (*a, *b)).filter(|(a, b)| *a > 0.0 && *b > 0.0 && b.is_finite()).collect();
+    let mut pts: Vec<(f64, f64)> =
+        x.iter().zip(y).map(|(a, b)| (*a, *b)).filter(|(a, b)| *a > 0.0 && *b > 0.0 && b.is_finite()).collect();
     pts.sort_by(|a, b| a.0.total_cmp(&b.0));
     let last = pts.iter().enumerate().min_by(|a, b| a.1 .1.total_cmp(&b.1 .1))?.0;
     pts.truncate(last + 1);
@@ -374,7 +386,8 @@ pub fn onset_strains(ds: &Dataset, curves: &[CurveAggregate]) -> Vec<Fit> {
     slices.dedup();
     for slice in slices.into_iter().filter(|p| p.dphi.is_some_and(|d| d > 0.0)) {
         let of = |p: &GridPoint| GridPoint { gamma: None, ..p.clone() } == slice;
-        let (x, y): (Vec<f64>, Vec<f64>) = means.iter().filter(|a| of(&a.point)).filter_map(|a| Some((a.point.gamma?, a.stats.mean))).unzip();
+        let (x, y): (Vec<f64>, Vec<f64>) =
+            means.iter().filter(|a| of(&a.point)).filter_map(|a| Some((a.point.gamma?, a.stats.mean))).unzip();
         let mut seeds: Vec<u64> = samples.iter().filter(|s| of(&s.point)).map(|s| s.seed).collect();
         seeds.sort_unstable();
         seeds.dedup();
@@ -419,7 +432,8 @@ pub struct OffsetFit {
 /// fewer than 6 points (2 × 3 parameters), when the best `φ0` lies at the edge of the search
 /// (the data hold no offset), or when the fit does not converge or identify its parameters.
 pub fn offset_fit(phi: &[f64], y: &[f64]) -> Result<OffsetFit, FitError> {
-    let mut pts: Vec<(f64, f64)> = phi.iter().zip(y).map(|(a, b)| (*a, *b)).filter(|(a, b)| a.is_finite() && *b > 0.0 && b.is_finite()).collect();
+    let mut pts: Vec<(f64, f64)> =
+        phi.iter().zip(y).map(|(a, b)| (*a, *b)).filter(|(a, b)| a.is_finite() && *b > 0.0 && b.is_finite()).collect();
     pts.sort_by(|a, b| a.0.total_cmp(&b.0));
     if pts.len() < 6 {
         return Err(FitError::TooFewPoints { points: pts.len(), parameters: 3 });
@@ -497,7 +511,8 @@ pub fn jamming_offsets(ds: &Dataset) -> Vec<Fit> {
     for &omega in &omegas {
         for &gamma in &gammas {
             for quantity in ["storage_modulus", "loss_modulus"] {
-                let point = GridPoint { protocol: "oscillatory".into(), dphi: None, omega: Some(omega), gamma: Some(gamma) };
+                let point =
+                    GridPoint { protocol: "oscillatory".into(), dphi: None, omega: Some(omega), gamma: Some(gamma) };
                 let mut rows = Vec::new();
                 for &seed in &seeds {
                     let (phi, y) = offset_data(ds, seed, omega, gamma, quantity);
@@ -523,7 +538,16 @@ pub fn jamming_offsets(ds: &Dataset) -> Vec<Fit> {
 }
 
 #[allow(clippy::too_many_arguments)]
-fn offset_row(point: GridPoint, seed: Option<u64>, quantity: &str, parameter: &'static str, value: f64, se: f64, f: &OffsetFit, per_sample: Stats) -> Fit {
+fn offset_row(
+    point: GridPoint,
+    seed: Option<u64>,
+    quantity: &str,
+    parameter: &'static str,
+    value: f64,
+    se: f64,
+    f: &OffsetFit,
+    per_sample: Stats,
+) -> Fit {
     Fit {
         point,
         seed,
@@ -593,14 +617,27 @@ pub fn scaling_laws(ds: &Dataset, onsets: &[Fit]) -> Vec<Fit> {
     let g = by_dphi(ds, JobKind::Aqs, |s| sample_curve(s, "strain", "g_qs").and_then(|c| c.y.first().copied()));
     out.extend(power_law_row(point("aqs"), "g_qs_linear", "dphi", &g));
     for q in ["g_qs", "delta_storage_modulus"] {
-        let mut pts: Vec<(f64, f64)> = onsets.iter().filter(|f| f.quantity == q && f.seed.is_none()).filter_map(|f| Some((f.point.dphi?, f.value))).collect();
+        let mut pts: Vec<(f64, f64)> = onsets
+            .iter()
+            .filter(|f| f.quantity == q && f.seed.is_none())
+            .filter_map(|f| Some((f.point.dphi?, f.value)))
+            .collect();
         if q == "delta_storage_modulus" {
             // one ω: the one with the most δφ values
             let omegas: Vec<f64> = onsets.iter().filter(|f| f.quantity == q).filter_map(|f| f.point.omega).collect();
             let best = omegas.iter().copied().max_by_key(|w| omegas.iter().filter(|x| *x == w).count());
-            pts = onsets.iter().filter(|f| f.quantity == q && f.point.omega == best).filter_map(|f| Some((f.point.dphi?, f.value))).collect();
+            pts = onsets
+                .iter()
+                .filter(|f| f.quantity == q && f.point.omega == best)
+                .filter_map(|f| Some((f.point.dphi?, f.value)))
+                .collect();
             let Some(w) = best else { continue };
-            out.extend(power_law_row(GridPoint { omega: Some(w), ..point("oscillatory") }, "gamma_s_delta_storage_modulus", "dphi", &pts));
+            out.extend(power_law_row(
+                GridPoint { omega: Some(w), ..point("oscillatory") },
+                "gamma_s_delta_storage_modulus",
+                "dphi",
+                &pts,
+            ));
         } else {
             out.extend(power_law_row(point("aqs"), "gamma_s_g_qs", "dphi", &pts));
         }
@@ -608,11 +645,20 @@ pub fn scaling_laws(ds: &Dataset, onsets: &[Fit]) -> Vec<Fit> {
     let delta = aggregate::aggregate(&delta_storage_samples(ds));
     let gamma0 = ds.grid(JobKind::Oscillatory, |j| j.gamma).first().copied();
     for dphi in ds.grid(JobKind::Oscillatory, |j| j.dphi).into_iter().filter(|d| *d > 0.0) {
-        let pts: Vec<(f64, f64)> =
-            delta.iter().filter(|a| a.point.dphi == Some(dphi) && a.point.gamma == gamma0).filter_map(|a| Some((a.point.omega?, a.stats.mean))).collect();
+        let pts: Vec<(f64, f64)> = delta
+            .iter()
+            .filter(|a| a.point.dphi == Some(dphi) && a.point.gamma == gamma0)
+            .filter_map(|a| Some((a.point.omega?, a.stats.mean)))
+            .collect();
         let g_qs = gamma0.map(|g| mean_quasi_static_modulus(ds, dphi, g)).unwrap_or(f64::NAN);
-        let above: Vec<(f64, f64)> = pts.iter().copied().filter(|p| g_qs.is_nan() || g_qs <= 0.0 || p.1 > g_qs).collect();
-        out.extend(power_law_row(GridPoint { dphi: Some(dphi), gamma: gamma0, ..point("oscillatory") }, "delta_storage_modulus", "omega", &above));
+        let above: Vec<(f64, f64)> =
+            pts.iter().copied().filter(|p| g_qs.is_nan() || g_qs <= 0.0 || p.1 > g_qs).collect();
+        out.extend(power_law_row(
+            GridPoint { dphi: Some(dphi), gamma: gamma0, ..point("oscillatory") },
+            "delta_storage_modulus",
+            "omega",
+            &above,
+        ));
     }
     out
 }
@@ -641,8 +687,11 @@ pub fn active_modes(s: &Sample) -> (Vec<f64>, Option<Vec<f64>>, Option<Vec<f64>>
 /// `ρ(λ)`, `D(Ω)`, `A(λ)`, `B(λ)` of the usable modes samples at `point`, pooled on common
 /// zero-filled log bins ([`crate::protocol::modes::ensemble_spectra`]).
 pub fn ensemble_spectra(ds: &Dataset, point: &GridPoint) -> Option<crate::protocol::modes::EnsembleSpectra> {
-    let members: Vec<&Sample> = ds.usable(JobKind::Modes).filter(|s| aggregate::grid_point(s.job()) == *point).collect();
-    let data: Vec<(Vec<f64>, Option<Vec<f64>>, Option<Vec<f64>>, usize)> = members
+    let members: Vec<&Sample> =
+        ds.usable(JobKind::Modes).filter(|s| aggregate::grid_point(s.job()) == *point).collect();
+    // per sample: λ of the active modes, A(λ), B(λ) when recorded, and N
+    type Modes = (Vec<f64>, Option<Vec<f64>>, Option<Vec<f64>>, usize);
+    let data: Vec<Modes> = members
         .iter()
         .filter_map(|s| {
             let (l, a, b) = active_modes(s);
@@ -651,7 +700,12 @@ pub fn ensemble_spectra(ds: &Dataset, point: &GridPoint) -> Option<crate::protoc
         .collect();
     let modes: Vec<crate::protocol::modes::SampleModes> = data
         .iter()
-        .map(|(l, a, b, n)| crate::protocol::modes::SampleModes { eigenvalues: l, n_particles: *n, a: a.as_deref(), b: b.as_deref() })
+        .map(|(l, a, b, n)| crate::protocol::modes::SampleModes {
+            eigenvalues: l,
+            n_particles: *n,
+            a: a.as_deref(),
+            b: b.as_deref(),
+        })
         .collect();
     let per_decade = members.first().and_then(|s| s.number("bins_per_decade")).unwrap_or(10.0) as u32;
     crate::protocol::modes::ensemble_spectra(&modes, per_decade)
@@ -672,8 +726,13 @@ pub fn modes_complex_modulus(s: &Sample, omegas: &[f64]) -> Option<Vec<(f64, f64
     if l.is_empty() || l.len() != xi.len() {
         return None;
     }
-    let active: Vec<(f64, f64)> =
-        l.iter().zip(xi).enumerate().filter(|(k, (v, _))| **v > tol && !translations.contains(&Some(*k as f64))).map(|(_, (v, x))| (*v, x * x)).collect();
+    let active: Vec<(f64, f64)> = l
+        .iter()
+        .zip(xi)
+        .enumerate()
+        .filter(|(k, (v, _))| **v > tol && !translations.contains(&Some(*k as f64)))
+        .map(|(_, (v, x))| (*v, x * x))
+        .collect();
     Some(
         omegas
             .iter()
@@ -712,13 +771,21 @@ pub fn loss_onset(omega: &[f64], loss: &[f64]) -> Option<f64> {
 
 /// The key of a fit of a mean across resamples: what, where, which parameter.
 pub fn fit_key(f: &Fit) -> String {
-    format!("{}|{}|{}|{:?}|{:?}|{:?}", f.point.protocol, f.quantity, f.parameter, f.point.dphi, f.point.omega, f.point.gamma)
+    format!(
+        "{}|{}|{}|{:?}|{:?}|{:?}",
+        f.point.protocol, f.quantity, f.parameter, f.point.dphi, f.point.omega, f.point.gamma
+    )
 }
 
 /// Attaches to every fit of a mean in `fits` the bootstrap over seeds of the whole estimate:
 /// `compute` (the function that produced `fits`) is rerun on each resampled campaign
 /// ([`super::bootstrap`]) and the resampled values of the same fit summarised.
-pub fn bootstrap_fits(ds: &Dataset, mut fits: Vec<Fit>, compute: impl Fn(&Dataset) -> Vec<Fit> + Sync, b: &Bootstrap) -> Vec<Fit> {
+pub fn bootstrap_fits(
+    ds: &Dataset,
+    mut fits: Vec<Fit>,
+    compute: impl Fn(&Dataset) -> Vec<Fit> + Sync,
+    b: &Bootstrap,
+) -> Vec<Fit> {
     let boot = bootstrap_dataset(
         ds,
         |r| compute(r).iter().filter(|f| f.seed.is_none()).map(|f| (fit_key(f), f.value)).collect(),
@@ -760,7 +827,8 @@ mod tests {
         assert_eq!(f.points, n - 1);
         assert!(f.window_max < 1e-2);
         // ±5 % multiplicative noise: γ_s within 20 %, a finite error bar
-        let noisy: Vec<f64> = y.iter().enumerate().map(|(i, v)| v * (1.0 + 0.05 * ((i * 7919 % 13) as f64 / 6.0 - 1.0))).collect();
+        let noisy: Vec<f64> =
+            y.iter().enumerate().map(|(i, v)| v * (1.0 + 0.05 * ((i * 7919 % 13) as f64 / 6.0 - 1.0))).collect();
         let f = crossover_fit(&x, &noisy).unwrap();
         assert!((f.onset / 2e-5 - 1.0).abs() < 0.2 && f.onset_se.is_finite() && f.onset_se > 0.0, "{f:?}");
         // a pure plateau has no crossover inside the data
@@ -779,7 +847,10 @@ mod tests {
         let mut y0 = y.clone();
         y0[0] = 0.0;
         assert_eq!(offset_fit(&phi, &y0), Err(FitError::TooFewPoints { points: 5, parameters: 3 }));
-        assert_eq!(offset_fit(&phi[..4], &y[..4]).unwrap_err().to_string(), "4 points for 3 parameters (at least 6 needed)");
+        assert_eq!(
+            offset_fit(&phi[..4], &y[..4]).unwrap_err().to_string(),
+            "4 points for 3 parameters (at least 6 needed)"
+        );
     }
 
     #[test]

@@ -33,11 +33,14 @@ use super::dataset::{closest, Dataset};
 use super::derived::{self, CurveAggregate};
 use crate::engine::graph::JobKind;
 
+/// The function that builds one figure from its context.
+pub type Build = fn(&Context) -> Figure;
+
 /// The figures, in the paper's order.
 pub const FIGURES: [&str; 13] = ["1", "2", "3", "4", "5", "6", "7", "a1a", "a1b", "a2", "a3", "b1", "b2"];
 
 /// Each figure's function, in the order of [`FIGURES`] and of the module doc's table.
-pub const TABLE: [(&str, fn(&Context) -> Figure); 13] = [
+pub const TABLE: [(&str, Build); 13] = [
     ("1", fig_1),
     ("2", fig_2),
     ("3", fig_3),
@@ -77,7 +80,8 @@ pub enum Shape {
 }
 
 /// The shapes in the order they are handed out.
-pub const SHAPES: [Shape; 6] = [Shape::Circle, Shape::Square, Shape::Triangle, Shape::Diamond, Shape::Pentagon, Shape::Hexagon];
+pub const SHAPES: [Shape; 6] =
+    [Shape::Circle, Shape::Square, Shape::Triangle, Shape::Diamond, Shape::Pentagon, Shape::Hexagon];
 
 /// Colour of a series.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -121,9 +125,21 @@ pub enum Style {
 #[derive(Clone, Debug, PartialEq)]
 pub enum Guide {
     /// A reference power law through the given points (labelled at its end).
-    Curve { label: String, points: Vec<(f64, f64)>, style: Style },
-    Horizontal { label: String, y: f64, style: Style },
-    Vertical { label: String, x: f64, style: Style },
+    Curve {
+        label: String,
+        points: Vec<(f64, f64)>,
+        style: Style,
+    },
+    Horizontal {
+        label: String,
+        y: f64,
+        style: Style,
+    },
+    Vertical {
+        label: String,
+        x: f64,
+        style: Style,
+    },
 }
 
 /// One panel (or the inset of one).
@@ -227,8 +243,12 @@ impl Panel {
 /// their x range: the line touches the data in the middle of the window it annotates, as the
 /// paper's guides do, instead of being pulled off by the cut-offs at the window's ends.
 fn anchored(series: &[Series], slope: f64, keep: impl Fn(f64) -> bool) -> Option<Vec<(f64, f64)>> {
-    let mut pts: Vec<(f64, f64)> =
-        series.iter().flat_map(|s| s.points.iter()).filter(|p| p.x > 0.0 && p.y > 0.0 && keep(p.x)).map(|p| (p.x, p.y)).collect();
+    let mut pts: Vec<(f64, f64)> = series
+        .iter()
+        .flat_map(|s| s.points.iter())
+        .filter(|p| p.x > 0.0 && p.y > 0.0 && keep(p.x))
+        .map(|p| (p.x, p.y))
+        .collect();
     if pts.is_empty() {
         return None;
     }
@@ -298,14 +318,30 @@ impl Figure {
         fn rows(out: &mut String, tag: &str, p: &Panel) {
             for s in &p.series {
                 for q in &s.points {
-                    out.push_str(&format!("{},{},{:e},{:e},{:e},{}\n", csv_text(tag), csv_text(&s.label), q.x, q.y, q.se, q.n));
+                    out.push_str(&format!(
+                        "{},{},{:e},{:e},{:e},{}\n",
+                        csv_text(tag),
+                        csv_text(&s.label),
+                        q.x,
+                        q.y,
+                        q.se,
+                        q.n
+                    ));
                 }
             }
             for q in &p.map {
-                out.push_str(&format!("{},{},{:e},{:e},{:e},{}\n", csv_text(tag), csv_text(&p.map_label), q.0, q.1, f64::NAN, 0));
+                out.push_str(&format!(
+                    "{},{},{:e},{:e},{:e},{}\n",
+                    csv_text(tag),
+                    csv_text(&p.map_label),
+                    q.0,
+                    q.1,
+                    f64::NAN,
+                    0
+                ));
             }
             if let Some(i) = &p.inset {
-                rows(out, &format!("{} inset", tag).trim_start().to_string(), i);
+                rows(out, format!("{tag} inset").trim_start(), i);
             }
         }
         let mut out = String::from("panel,series,x,y,se,n\n");
@@ -356,7 +392,13 @@ pub struct Context<'a> {
 
 impl Context<'_> {
     /// The chosen value of a coordinate, else the grid value of `kind` closest to the paper's.
-    fn pick(&self, kind: JobKind, coordinate: fn(&crate::engine::store::JobRecord) -> Option<f64>, chosen: Option<f64>, paper: f64) -> Option<f64> {
+    fn pick(
+        &self,
+        kind: JobKind,
+        coordinate: fn(&crate::engine::store::JobRecord) -> Option<f64>,
+        chosen: Option<f64>,
+        paper: f64,
+    ) -> Option<f64> {
         chosen.or_else(|| closest(&self.ds.grid(kind, coordinate), paper))
     }
 }
@@ -425,7 +467,13 @@ fn curve_series(
             let (fx, f) = (x_scale(&c.point), scale(&c.point));
             Series {
                 label: label(&c.point),
-                points: c.curve.x.iter().zip(&c.curve.stats).map(|(x, s)| Point { x: *x * fx, y: s.mean * f, se: s.se * f.abs(), n: s.n }).collect(),
+                points: c
+                    .curve
+                    .x
+                    .iter()
+                    .zip(&c.curve.stats)
+                    .map(|(x, s)| Point { x: *x * fx, y: s.mean * f, se: s.se * f.abs(), n: s.n })
+                    .collect(),
                 marker,
                 shape: Shape::Circle,
                 colour: colour(&c.point),
@@ -518,7 +566,11 @@ fn strain_softening(c: &Context, id: &'static str, samples: Vec<aggregate::Sampl
 
 /// Which symbol is which ω (Figs 1, A2).
 fn omega_key(omegas: &[f64]) -> Vec<(Shape, Marker, String)> {
-    omegas.iter().enumerate().map(|(i, w)| (SHAPES[i % SHAPES.len()], Marker::Filled, format!("ω t_{{0}} = {}", fmt(*w)))).collect()
+    omegas
+        .iter()
+        .enumerate()
+        .map(|(i, w)| (SHAPES[i % SHAPES.len()], Marker::Filled, format!("ω t_{{0}} = {}", fmt(*w))))
+        .collect()
 }
 
 fn fig_1(c: &Context) -> Figure {
@@ -532,13 +584,21 @@ fn fig_a2(c: &Context) -> Figure {
 
 fn fig_2(c: &Context) -> Figure {
     let ds = c.ds;
-    let dphi = c.pick(JobKind::Oscillatory, |j| j.dphi, c.sel.dphi, 1e-4).or_else(|| c.pick(JobKind::Step, |j| j.dphi, c.sel.dphi, 1e-4));
+    let dphi = c
+        .pick(JobKind::Oscillatory, |j| j.dphi, c.sel.dphi, 1e-4)
+        .or_else(|| c.pick(JobKind::Step, |j| j.dphi, c.sel.dphi, 1e-4));
     let omega = c.pick(JobKind::Oscillatory, |j| j.omega, c.sel.omega, 1e-2).unwrap_or(1e-2);
     let at = |p: &GridPoint| p.dphi == dphi;
     let normalised = |label: &str, mut pts: Vec<Point>, marker: Marker, shape: Shape, colour: Colour| {
         pts.sort_by(|a, b| a.x.total_cmp(&b.x));
         let first = pts.iter().find(|p| p.y > 0.0).map(|p| p.y).unwrap_or(f64::NAN);
-        Series { label: label.into(), points: pts.into_iter().map(|p| Point { y: p.y / first, se: p.se / first, ..p }).collect(), marker, shape, colour }
+        Series {
+            label: label.into(),
+            points: pts.into_iter().map(|p| Point { y: p.y / first, se: p.se / first, ..p }).collect(),
+            marker,
+            shape,
+            colour,
+        }
     };
     let sim: Vec<Point> = aggregate::aggregate(&derived::delta_storage_samples(ds))
         .into_iter()
@@ -549,13 +609,24 @@ fn fig_2(c: &Context) -> Figure {
         .curves
         .iter()
         .filter(|c| c.point.protocol == "aqs" && c.y_name == "g_qs" && at(&c.point))
-        .flat_map(|c| c.curve.x.iter().zip(&c.curve.stats).map(|(x, s)| Point { x: *x, y: s.mean, se: s.se, n: s.n }).collect::<Vec<_>>())
+        .flat_map(|c| {
+            c.curve
+                .x
+                .iter()
+                .zip(&c.curve.stats)
+                .map(|(x, s)| Point { x: *x, y: s.mean, se: s.se, n: s.n })
+                .collect::<Vec<_>>()
+        })
         .collect();
     let step_points = |value: &dyn Fn(&super::dataset::Sample) -> Option<f64>| -> Vec<Point> {
         ds.grid(JobKind::Step, |j| j.gamma)
             .into_iter()
             .filter_map(|g| {
-                let v: Vec<f64> = ds.usable(JobKind::Step).filter(|s| s.job().gamma == Some(g) && s.job().dphi == dphi).filter_map(value).collect();
+                let v: Vec<f64> = ds
+                    .usable(JobKind::Step)
+                    .filter(|s| s.job().gamma == Some(g) && s.job().dphi == dphi)
+                    .filter_map(value)
+                    .collect();
                 let st = Stats::of(&v);
                 (st.n > 0).then_some(Point { x: g, y: st.mean, se: st.se, n: st.n })
             })
@@ -574,7 +645,11 @@ fn fig_2(c: &Context) -> Figure {
         ])
         .legend();
     if let Some(f) = onset {
-        p.guides.push(Guide::Vertical { label: format!("γ_{{s}} = {}", fmt_sig(f.value)), x: f.value, style: Style::Solid });
+        p.guides.push(Guide::Vertical {
+            label: format!("γ_{{s}} = {}", fmt_sig(f.value)),
+            x: f.value,
+            style: Style::Solid,
+        });
     }
     Figure::new("2", "Fig 2: softening of the moduli".into(), 1, 1, vec![p])
 }
@@ -599,7 +674,11 @@ fn fig_3(c: &Context) -> Figure {
     let omega = c.pick(JobKind::Oscillatory, |j| j.omega, c.sel.omega, 1e-2);
     let aggs = aggregate::aggregate(&derived::delta_storage_samples(ds));
     let phi_of = |dphi: f64| {
-        let v: Vec<f64> = ds.of(JobKind::Packing).filter(|s| s.job().dphi == Some(dphi)).filter_map(|s| ds.phi(s.job().seed, dphi)).collect();
+        let v: Vec<f64> = ds
+            .of(JobKind::Packing)
+            .filter(|s| s.job().dphi == Some(dphi))
+            .filter_map(|s| ds.phi(s.job().seed, dphi))
+            .collect();
         Stats::of(&v).mean
     };
     let mut p = Panel::new("", "⟨φ⟩", "γ").note(format!("ω t_{{0}} = {}", omega.map(fmt).unwrap_or_default()));
@@ -620,7 +699,13 @@ fn fig_3(c: &Context) -> Figure {
         .filter_map(|f| Some(Point { x: phi_of(f.point.dphi?), y: f.value, se: f.se, n: f.per_sample.n.max(1) }))
         .filter(|p| p.x.is_finite())
         .collect();
-    p.series.push(Series { label: "γ_{s} of G_{qs}".into(), points: onsets, marker: Marker::Open, shape: Shape::Circle, colour: Colour::Index(1) });
+    p.series.push(Series {
+        label: "γ_{s} of G_{qs}".into(),
+        points: onsets,
+        marker: Marker::Open,
+        shape: Shape::Circle,
+        colour: Colour::Index(1),
+    });
     p.legend = true;
     Figure::new("3", "Fig 3: the φ–γ map of ΔG′".into(), 1, 1, vec![p])
 }
@@ -638,19 +723,35 @@ fn relaxation(
     colour: fn(&GridPoint) -> Colour,
     labels: [&str; 3],
 ) -> Figure {
-    let series = |name: &str, scale: fn(&GridPoint) -> f64| curve_series(c.curves, name, keep, one, scale, colour, Marker::Filled);
+    let series = |name: &str, scale: fn(&GridPoint) -> f64| {
+        curve_series(c.curves, name, keep, one, scale, colour, Marker::Filled)
+    };
     let t = "t / t_{0}";
-    let inset = |name: &str, y: &str| Panel::new("", t, y).with(series(name, one)).reference_within("t^{−1/2}", -0.5, 1.0, f64::INFINITY);
+    let inset = |name: &str, y: &str| {
+        Panel::new("", t, y).with(series(name, one)).reference_within("t^{−1/2}", -0.5, 1.0, f64::INFINITY)
+    };
     Figure::new(
         id,
         title,
         2,
         2,
         vec![
-            Panel::new("(a)", t, &format!("G(t) {STRESS}")).with(series("g_t", one)).note(note).inset(inset("f_g_t", "f_{G}(t)")),
+            Panel::new("(a)", t, &format!("G(t) {STRESS}"))
+                .with(series("g_t", one))
+                .note(note)
+                .inset(inset("f_g_t", "f_{G}(t)")),
             Panel::new("(b)", t, labels[0]).with(series("energy_t", scale_e)).inset(inset("f_energy_t", "f_{E}(t)")),
-            Panel::new("(c)", t, labels[1]).with(series("force_t", scale_f)).reference("t^{−3/4}", -0.75, Style::Dashed),
-            Panel::new("(d)", t, labels[2]).with(series("dr_t", scale_f)).reference_within("t^{1/4}", 0.25, 1.0, f64::INFINITY),
+            Panel::new("(c)", t, labels[1]).with(series("force_t", scale_f)).reference(
+                "t^{−3/4}",
+                -0.75,
+                Style::Dashed,
+            ),
+            Panel::new("(d)", t, labels[2]).with(series("dr_t", scale_f)).reference_within(
+                "t^{1/4}",
+                0.25,
+                1.0,
+                f64::INFINITY,
+            ),
         ],
     )
 }
@@ -697,7 +798,11 @@ fn fig_6(c: &Context) -> Figure {
                 .iter()
                 .filter(|f| f.parameter == name && f.point.dphi == dphi)
                 .filter_map(|f| {
-                    let (m, e, n) = if f.per_sample.n >= 2 { (f.per_sample.mean, f.per_sample.se, f.per_sample.n) } else { (f.value, f.se, 1) };
+                    let (m, e, n) = if f.per_sample.n >= 2 {
+                        (f.per_sample.mean, f.per_sample.se, f.per_sample.n)
+                    } else {
+                        (f.value, f.se, 1)
+                    };
                     Some(Point { x: f.point.gamma?, y: m, se: e, n })
                 })
                 .collect();
@@ -708,7 +813,8 @@ fn fig_6(c: &Context) -> Figure {
         shape,
         colour,
     };
-    let mut p = Panel::new("", "γ", "β").linear_y().note(format!("δφ = {}", dphi.map(fmt).unwrap_or_default())).legend();
+    let mut p =
+        Panel::new("", "γ", "β").linear_y().note(format!("δφ = {}", dphi.map(fmt).unwrap_or_default())).legend();
     p.series = vec![
         series("beta_e", "β_{E}", Marker::Filled, Shape::Circle, Colour::Index(1)),
         series("beta_f", "β_{F}", Marker::Filled, Shape::Triangle, Colour::Index(0)),
@@ -753,13 +859,24 @@ fn fig_7(c: &Context) -> Figure {
 fn fig_a1a(c: &Context) -> Figure {
     let gamma = c.ds.grid(JobKind::Oscillatory, |j| j.gamma).first().copied();
     let osc: Vec<_> = c.ds.of(JobKind::Oscillatory).map(|s| s.job().clone()).filter(|j| j.gamma == gamma).collect();
-    let above = |q: &str| aggregate::aggregate(&aggregate::scalar_samples(&osc, q)).into_iter().filter(|a| positive_dphi(&a.point)).collect::<Vec<_>>();
+    let above = |q: &str| {
+        aggregate::aggregate(&aggregate::scalar_samples(&osc, q))
+            .into_iter()
+            .filter(|a| positive_dphi(&a.point))
+            .collect::<Vec<_>>()
+    };
     let (g1, g2) = (above("storage_modulus"), above("loss_modulus"));
     let style = |p: &GridPoint| (by_dphi(p), Shape::Circle);
     let both = |x_of: &dyn Fn(&GridPoint) -> Option<f64>, scale: &dyn Fn(&GridPoint) -> f64| {
-        let mut v: Vec<Series> =
-            grouped(&g1, without_omega, x_of, scale, style, Marker::Filled).into_iter().map(|s| Series { label: format!("G′, {}", s.label), ..s }).collect();
-        v.extend(grouped(&g2, without_omega, x_of, scale, style, Marker::Open).into_iter().map(|s| Series { label: format!("G″, {}", s.label), ..s }));
+        let mut v: Vec<Series> = grouped(&g1, without_omega, x_of, scale, style, Marker::Filled)
+            .into_iter()
+            .map(|s| Series { label: format!("G′, {}", s.label), ..s })
+            .collect();
+        v.extend(
+            grouped(&g2, without_omega, x_of, scale, style, Marker::Open)
+                .into_iter()
+                .map(|s| Series { label: format!("G″, {}", s.label), ..s }),
+        );
         v
     };
     let raw = both(&|p| p.omega, &one);
@@ -785,7 +902,15 @@ fn fig_a1a(c: &Context) -> Figure {
 
 fn fig_a1b(c: &Context) -> Figure {
     let qs = |p: &GridPoint| p.protocol == "aqs" && positive_dphi(p);
-    let collapse = curve_series(c.curves, "g_qs", qs, |p| 1.0 / p.dphi.unwrap_or(1.0), |p| 1.0 / p.dphi.unwrap_or(1.0).sqrt(), by_dphi, Marker::Filled);
+    let collapse = curve_series(
+        c.curves,
+        "g_qs",
+        qs,
+        |p| 1.0 / p.dphi.unwrap_or(1.0),
+        |p| 1.0 / p.dphi.unwrap_or(1.0).sqrt(),
+        by_dphi,
+        Marker::Filled,
+    );
     let raw = curve_series(c.curves, "g_qs", |p| p.protocol == "aqs", one, one, by_dphi, Marker::Filled);
     Figure::new(
         "a1b",
@@ -807,24 +932,46 @@ fn fig_a3(c: &Context) -> Figure {
     let fitted = |f: &&derived::Fit| f.seed.is_some() && f.parameter == "phi0";
     let omegas: Vec<f64> = fits.iter().filter(fitted).filter_map(|f| f.point.omega).collect();
     let omega = c.sel.omega.or_else(|| closest(&omegas, 1e-2));
-    let gammas: Vec<f64> = fits.iter().filter(fitted).filter(|f| f.point.omega == omega).filter_map(|f| f.point.gamma).collect();
+    let gammas: Vec<f64> =
+        fits.iter().filter(fitted).filter(|f| f.point.omega == omega).filter_map(|f| f.point.gamma).collect();
     let gamma = c.sel.gamma.or_else(|| closest(&gammas, 1e-2));
     let mut panel = Panel::new("", "φ − φ_{0}", &format!("G′, G″ {STRESS}"))
-        .note(format!("ω t_{{0}} = {}, γ = {}; G′ filled, G″ open", omega.map(fmt).unwrap_or_default(), gamma.map(fmt).unwrap_or_default()))
+        .note(format!(
+            "ω t_{{0}} = {}, γ = {}; G′ filled, G″ open",
+            omega.map(fmt).unwrap_or_default(),
+            gamma.map(fmt).unwrap_or_default()
+        ))
         .legend();
-    for (quantity, name, beta, marker) in [("storage_modulus", "G′", 1.2, Marker::Filled), ("loss_modulus", "G″", 2.0, Marker::Open)] {
+    for (quantity, name, beta, marker) in
+        [("storage_modulus", "G′", 1.2, Marker::Filled), ("loss_modulus", "G″", 2.0, Marker::Open)]
+    {
         let mut series = Vec::new();
-        for (i, f) in fits.iter().filter(|f| f.quantity == quantity && f.parameter == "phi0" && f.point.omega == omega && f.point.gamma == gamma).enumerate() {
+        for (i, f) in fits
+            .iter()
+            .filter(|f| {
+                f.quantity == quantity && f.parameter == "phi0" && f.point.omega == omega && f.point.gamma == gamma
+            })
+            .enumerate()
+        {
             let Some(seed) = f.seed else { continue };
             let mut points: Vec<Point> = ds
                 .usable(JobKind::Oscillatory)
                 .filter(|s| s.job().seed == seed && s.job().omega == omega && s.job().gamma == gamma)
-                .filter_map(|s| Some(Point { x: ds.phi(seed, s.job().dphi?)? - f.value, y: s.number(quantity)?, se: 0.0, n: 1 }))
+                .filter_map(|s| {
+                    Some(Point { x: ds.phi(seed, s.job().dphi?)? - f.value, y: s.number(quantity)?, se: 0.0, n: 1 })
+                })
                 .collect();
             points.sort_by(|a, b| a.x.total_cmp(&b.x));
-            series.push(Series { label: format!("{name}, sample {seed}"), points, marker, shape: SHAPES[i % SHAPES.len()], colour: Colour::Index(i) });
+            series.push(Series {
+                label: format!("{name}, sample {seed}"),
+                points,
+                marker,
+                shape: SHAPES[i % SHAPES.len()],
+                colour: Colour::Index(i),
+            });
         }
-        let sub = Panel::new("", "", "").with(series).reference(&format!("(φ − φ_{{0}})^{{{beta}}}"), beta, Style::Dashed);
+        let sub =
+            Panel::new("", "", "").with(series).reference(&format!("(φ − φ_{{0}})^{{{beta}}}"), beta, Style::Dashed);
         panel.series.extend(sub.series);
         panel.guides.extend(sub.guides);
     }
@@ -843,7 +990,15 @@ fn fig_b1(c: &Context) -> Figure {
             .with(curve_series(c.curves, "rho_lambda", keep, one, one, by_gamma, Marker::Filled))
             .note(format!("δφ = {}", dphi.map(fmt).unwrap_or_default()))
             .reference_within("λ^{−1/2}", -0.5, 0.0, 1e-1)
-            .inset(Panel::new("", "Ω", "D(Ω)").with(curve_series(c.curves, "dos_omega", keep, one, one, by_gamma, Marker::Filled)))],
+            .inset(Panel::new("", "Ω", "D(Ω)").with(curve_series(
+                c.curves,
+                "dos_omega",
+                keep,
+                one,
+                one,
+                by_gamma,
+                Marker::Filled,
+            )))],
     )
     .coloured_by("γ")
 }
@@ -874,7 +1029,8 @@ fn fig_b2(c: &Context) -> Figure {
 /// `figure` of the campaign in `ds`, whose averaged curves are `curves` ([`derived::curves`],
 /// computed once by a caller that draws several figures).
 pub fn figure(id: &str, ds: &Dataset, curves: &[CurveAggregate], sel: Selection) -> Result<Figure, FigureError> {
-    let (_, build) = TABLE.iter().find(|(f, _)| f.eq_ignore_ascii_case(id)).ok_or_else(|| FigureError::Unknown(id.to_string()))?;
+    let (_, build) =
+        TABLE.iter().find(|(f, _)| f.eq_ignore_ascii_case(id)).ok_or_else(|| FigureError::Unknown(id.to_string()))?;
     Ok(build(&Context { ds, curves, sel }))
 }
 
@@ -898,18 +1054,35 @@ mod tests {
 
     #[test]
     fn csv_holds_every_point_with_its_standard_error_and_count() {
-        let s = |label: &str, pts: Vec<Point>| Series { label: label.into(), points: pts, marker: Marker::Filled, shape: Shape::Circle, colour: Colour::Black };
+        let s = |label: &str, pts: Vec<Point>| Series {
+            label: label.into(),
+            points: pts,
+            marker: Marker::Filled,
+            shape: Shape::Circle,
+            colour: Colour::Black,
+        };
         let inset = Panel::new("", "x", "y").with(vec![s("f", vec![Point { x: 2.0, y: 0.5, se: 0.0, n: 1 }])]);
-        let p = Panel::new("(a)", "x", "y").with(vec![s("G_{qs}, δφ = 10^{−3}", vec![Point { x: 1.0, y: 0.25, se: 0.125, n: 3 }])]).inset(inset);
+        let p = Panel::new("(a)", "x", "y")
+            .with(vec![s("G_{qs}, δφ = 10^{−3}", vec![Point { x: 1.0, y: 0.25, se: 0.125, n: 3 }])])
+            .inset(inset);
         let f = Figure::new("1", "t".into(), 1, 1, vec![p]);
-        assert_eq!(f.csv(), "panel,series,x,y,se,n\n(a),\"G_qs, δφ = 10^−3\",1e0,2.5e-1,1.25e-1,3\n(a) inset,f,2e0,5e-1,0e0,1\n");
+        assert_eq!(
+            f.csv(),
+            "panel,series,x,y,se,n\n(a),\"G_qs, δφ = 10^−3\",1e0,2.5e-1,1.25e-1,3\n(a) inset,f,2e0,5e-1,0e0,1\n"
+        );
         assert_eq!(f.markers(), 2);
     }
 
     #[test]
     fn a_reference_touches_the_median_point() {
         let pts = (1..=5).map(|i| Point { x: i as f64, y: (i * i) as f64, se: 0.0, n: 1 }).collect();
-        let s = Series { label: String::new(), points: pts, marker: Marker::Filled, shape: Shape::Circle, colour: Colour::Black };
+        let s = Series {
+            label: String::new(),
+            points: pts,
+            marker: Marker::Filled,
+            shape: Shape::Circle,
+            colour: Colour::Black,
+        };
         let r = anchored(&[s], 1.0, |_| true).unwrap();
         // through (3, 9) with slope 1: y = 3x from x = 1 to 5
         assert_eq!(r, vec![(1.0, 3.0), (5.0, 15.0)]);

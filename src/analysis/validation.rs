@@ -19,8 +19,8 @@ use super::aggregate::{self, GridPoint, Outcome, Stats};
 use super::bootstrap::{bootstrap_dataset, Bootstrap, BootstrapEstimate};
 use super::dataset::{closest, Dataset};
 use super::derived::{self, sample_curve, Fit};
-use crate::numerics::fits::fit_power_law;
 use crate::engine::graph::JobKind;
+use crate::numerics::fits::fit_power_law;
 
 /// Whether a row holds.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -174,7 +174,13 @@ fn pm(v: f64, se: f64) -> String {
 }
 
 /// A row holding `value ± se` (with its detail) to `criterion`.
-fn row(section: &'static str, quantity: &str, reference: String, value: Option<(f64, f64, String)>, criterion: Criterion) -> Row {
+fn row(
+    section: &'static str,
+    quantity: &str,
+    reference: String,
+    value: Option<(f64, f64, String)>,
+    criterion: Criterion,
+) -> Row {
     let mut r = Row {
         section,
         quantity: quantity.into(),
@@ -198,7 +204,14 @@ fn row(section: &'static str, quantity: &str, reference: String, value: Option<(
 }
 
 /// A row comparing `value ± se` with `reference` at `tolerance`.
-fn compare(section: &'static str, quantity: &str, reference: f64, source: &str, value: Option<(f64, f64, String)>, tolerance: f64) -> Row {
+fn compare(
+    section: &'static str,
+    quantity: &str,
+    reference: f64,
+    source: &str,
+    value: Option<(f64, f64, String)>,
+    tolerance: f64,
+) -> Row {
     row(section, quantity, format!("{} ({source})", g(reference)), value, Criterion::Within { reference, tolerance })
 }
 
@@ -214,7 +227,11 @@ fn exponent_of(f: &Fit) -> (f64, f64, String) {
 /// A step exponent: the fit of the mean curve over its own settled window, with the mean ±
 /// SE of the same rule applied to each sample beside it.
 fn per_sample(f: &Fit) -> (f64, f64, String) {
-    let samples = if f.per_sample.n >= 2 { format!("; per sample {} ± {} ({} samples)", g(f.per_sample.mean), g(f.per_sample.se), f.per_sample.n) } else { String::new() };
+    let samples = if f.per_sample.n >= 2 {
+        format!("; per sample {} ± {} ({} samples)", g(f.per_sample.mean), g(f.per_sample.se), f.per_sample.n)
+    } else {
+        String::new()
+    };
     (f.value, f.se, format!("mean curve, t ∈ [{}, {}]{samples}", g(f.window_min), g(f.window_max)))
 }
 
@@ -223,7 +240,7 @@ fn per_sample(f: &Fit) -> (f64, f64, String) {
 pub fn table(ds: &Dataset, curves: &[derived::CurveAggregate]) -> Vec<Row> {
     let onsets = derived::onset_strains(ds, curves);
     let laws = derived::scaling_laws(ds, &onsets);
-    let steps = derived::step_exponents(ds, &curves);
+    let steps = derived::step_exponents(ds, curves);
     let law = |q: &str| laws.iter().find(|f| f.quantity == q);
     let mut rows = Vec::new();
     let o_hern = "O'Hern et al. 2003";
@@ -247,14 +264,43 @@ pub fn table(ds: &Dataset, curves: &[derived::CurveAggregate]) -> Vec<Row> {
         Criterion::Information,
     ));
     rows.push(compare("II", "p ∝ δφ^a: a", 1.0, o_hern, law("pressure").map(exponent_of), EXPONENT_TOLERANCE));
-    rows.push(compare("II", "z − z_iso ∝ δφ^a: a", 0.5, o_hern, law("z_minus_z_iso").map(exponent_of), EXPONENT_TOLERANCE));
+    rows.push(compare(
+        "II",
+        "z − z_iso ∝ δφ^a: a",
+        0.5,
+        o_hern,
+        law("z_minus_z_iso").map(exponent_of),
+        EXPONENT_TOLERANCE,
+    ));
 
     // Section III / Appendix A: quasi-static and oscillatory moduli
-    rows.push(compare("A", "G_qs(γ → 0) ∝ δφ^a: a", 0.5, "paper eqn 2; O'Hern et al. 2003", law("g_qs_linear").map(exponent_of), EXPONENT_TOLERANCE));
-    rows.push(compare("III", "γ_s(G_qs) ∝ δφ^a: a", 1.0, "paper eqn 3; Kawasaki et al. 2024", law("gamma_s_g_qs").map(exponent_of), EXPONENT_TOLERANCE));
-    rows.push(compare("III", "G_qs ∝ γ^a beyond γ_s: a", -0.5, "paper eqn 4, Fig A1b", softening_exponent(ds, &curves, &onsets), EXPONENT_TOLERANCE));
+    rows.push(compare(
+        "A",
+        "G_qs(γ → 0) ∝ δφ^a: a",
+        0.5,
+        "paper eqn 2; O'Hern et al. 2003",
+        law("g_qs_linear").map(exponent_of),
+        EXPONENT_TOLERANCE,
+    ));
+    rows.push(compare(
+        "III",
+        "γ_s(G_qs) ∝ δφ^a: a",
+        1.0,
+        "paper eqn 3; Kawasaki et al. 2024",
+        law("gamma_s_g_qs").map(exponent_of),
+        EXPONENT_TOLERANCE,
+    ));
+    rows.push(compare(
+        "III",
+        "G_qs ∝ γ^a beyond γ_s: a",
+        -0.5,
+        "paper eqn 4, Fig A1b",
+        softening_exponent(ds, curves, &onsets),
+        EXPONENT_TOLERANCE,
+    ));
     let slice = closest(&ds.grid(JobKind::Oscillatory, |j| j.dphi), 1e-4);
-    let dg_omega = laws.iter().find(|f| f.quantity == "delta_storage_modulus" && f.variable == "omega" && f.point.dphi == slice);
+    let dg_omega =
+        laws.iter().find(|f| f.quantity == "delta_storage_modulus" && f.variable == "omega" && f.point.dphi == slice);
     rows.push(compare(
         "A",
         &format!("ΔG'(ω) ∝ ω^a above ω_s (δφ = {}): a", slice.map(g).unwrap_or_default()),
@@ -276,10 +322,26 @@ pub fn table(ds: &Dataset, curves: &[derived::CurveAggregate]) -> Vec<Row> {
     let step_slice = closest(&ds.grid(JobKind::Step, |j| j.dphi), 1e-4);
     let g_min = ds.grid(JobKind::Step, |j| j.gamma).first().copied();
     let g_max = ds.grid(JobKind::Step, |j| j.gamma).last().copied();
-    let step_fit = |name: &str, gamma: Option<f64>| steps.iter().find(|f| f.parameter == name && f.point.dphi == step_slice && f.point.gamma == gamma);
-    let at = |gamma: Option<f64>| format!("δφ = {}, γ = {}", step_slice.map(g).unwrap_or_default(), gamma.map(g).unwrap_or_default());
-    for (name, label, reference) in [("beta_g", "G(t) − G(∞) ∝ t^−β: β", 0.5), ("beta_e", "ΔE(t) ∝ t^−β: β", 0.5), ("beta_f", "F(t) ∝ t^−β: β", 0.75), ("beta_dr", "δr(t) ∝ t^β: β", 0.25)] {
-        rows.push(compare("IV", &format!("{label} ({})", at(g_min)), reference, "paper eqn 9, Fig 4", step_fit(name, g_min).map(per_sample), EXPONENT_TOLERANCE));
+    let step_fit = |name: &str, gamma: Option<f64>| {
+        steps.iter().find(|f| f.parameter == name && f.point.dphi == step_slice && f.point.gamma == gamma)
+    };
+    let at = |gamma: Option<f64>| {
+        format!("δφ = {}, γ = {}", step_slice.map(g).unwrap_or_default(), gamma.map(g).unwrap_or_default())
+    };
+    for (name, label, reference) in [
+        ("beta_g", "G(t) − G(∞) ∝ t^−β: β", 0.5),
+        ("beta_e", "ΔE(t) ∝ t^−β: β", 0.5),
+        ("beta_f", "F(t) ∝ t^−β: β", 0.75),
+        ("beta_dr", "δr(t) ∝ t^β: β", 0.25),
+    ] {
+        rows.push(compare(
+            "IV",
+            &format!("{label} ({})", at(g_min)),
+            reference,
+            "paper eqn 9, Fig 4",
+            step_fit(name, g_min).map(per_sample),
+            EXPONENT_TOLERANCE,
+        ));
     }
     for (name, label, reference) in [("beta_e", "β_E", 0.84), ("beta_f", "β_F", 0.92)] {
         rows.push(compare(
@@ -296,7 +358,7 @@ pub fn table(ds: &Dataset, curves: &[derived::CurveAggregate]) -> Vec<Row> {
     rows.extend(below_jamming(ds));
 
     // Appendix B: modes and the harmonic approximation
-    rows.extend(modes_rows(ds, &curves));
+    rows.extend(modes_rows(ds, curves));
 
     // Fig 2: step (FT) vs oscillatory shear
     rows.extend(equivalence_rows(ds));
@@ -315,7 +377,13 @@ fn softening_exponent(_ds: &Dataset, curves: &[derived::CurveAggregate], onsets:
             best = Some((
                 fit.slope,
                 fit.slope_standard_error,
-                format!("δφ = {}, γ ∈ [{}, {}], {} points", g(f.point.dphi.unwrap_or(f64::NAN)), g(fit.t_min), g(fit.t_max), fit.points),
+                format!(
+                    "δφ = {}, γ ∈ [{}, {}], {} points",
+                    g(f.point.dphi.unwrap_or(f64::NAN)),
+                    g(fit.t_min),
+                    g(fit.t_max),
+                    fit.points
+                ),
                 fit.points,
             ));
         }
@@ -346,7 +414,12 @@ fn below_jamming(ds: &Dataset) -> Vec<Row> {
     let osc: Vec<_> = ds.of(JobKind::Oscillatory).map(|s| s.job().clone()).collect();
     let storage = aggregate::aggregate(&aggregate::scalar_samples(&osc, "storage_modulus"));
     let at = |p: &GridPoint, d: Option<f64>, gm: Option<f64>| p.dphi == d && p.omega == omega && p.gamma == gm;
-    let quantity = format!("G'(ω = {}, γ = {}) at δφ = {} < 0", omega.map(g).unwrap_or_default(), gamma.map(g).unwrap_or_default(), below.map(g).unwrap_or_default());
+    let quantity = format!(
+        "G'(ω = {}, γ = {}) at δφ = {} < 0",
+        omega.map(g).unwrap_or_default(),
+        gamma.map(g).unwrap_or_default(),
+        below.map(g).unwrap_or_default()
+    );
     match storage.iter().find(|a| at(&a.point, below, gamma) && a.stats.n > 0) {
         Some(a) => rows.push(row(
             "A",
@@ -363,28 +436,48 @@ fn below_jamming(ds: &Dataset) -> Vec<Row> {
         let (w, gm) = (omega?, gm?);
         derived::offset_seeds(ds).into_iter().find_map(|seed| {
             let (phi, y) = derived::offset_data(ds, seed, w, gm, q);
-            (!phi.is_empty()).then(|| derived::offset_fit(&phi, &y).err()).flatten().map(|e| format!("(φ − φ0)^β refused: {e}"))
+            (!phi.is_empty())
+                .then(|| derived::offset_fit(&phi, &y).err())
+                .flatten()
+                .map(|e| format!("(φ − φ0)^β refused: {e}"))
         })
     };
     let refused = refusal("storage_modulus", gamma);
     let per_seed = |q: &str, gm: Option<f64>, p: &str| -> Vec<(u64, f64)> {
-        fits.iter().filter(|f| f.quantity == q && f.parameter == p && f.point.omega == omega && f.point.gamma == gm).filter_map(|f| Some((f.seed?, f.value))).collect()
+        fits.iter()
+            .filter(|f| f.quantity == q && f.parameter == p && f.point.omega == omega && f.point.gamma == gm)
+            .filter_map(|f| Some((f.seed?, f.value)))
+            .collect()
     };
     let phi0 = per_seed("storage_modulus", gamma, "phi0");
     let gap: Vec<f64> = phi0.iter().filter_map(|(seed, p0)| Some(ds.phi_j(*seed)? - p0)).collect();
     let st = Stats::of(&gap);
-    let quantity = format!("φJ − φ0 of G' (ω = {}, γ = {})", omega.map(g).unwrap_or_default(), gamma.map(g).unwrap_or_default());
+    let quantity =
+        format!("φJ − φ0 of G' (ω = {}, γ = {})", omega.map(g).unwrap_or_default(), gamma.map(g).unwrap_or_default());
     rows.push(row(
         "A",
         &quantity,
         "> 0: G' vanishes at φ0 < φJ (paper Fig 3, A3)".into(),
-        if st.n > 0 { Some((st.mean, st.se, format!("{} samples", st.n))) } else { refused.clone().map(|r| (f64::NAN, f64::NAN, r)) },
+        if st.n > 0 {
+            Some((st.mean, st.se, format!("{} samples", st.n)))
+        } else {
+            refused.clone().map(|r| (f64::NAN, f64::NAN, r))
+        },
         Criterion::Positive,
     ));
     // φ0 decreases with γ: the smaller γ of the grid with fits against the chosen one
-    let smaller = gammas.iter().copied().filter(|x| Some(*x) < gamma).rev().find(|x| !per_seed("storage_modulus", Some(*x), "phi0").is_empty());
+    let smaller = gammas
+        .iter()
+        .copied()
+        .filter(|x| Some(*x) < gamma)
+        .rev()
+        .find(|x| !per_seed("storage_modulus", Some(*x), "phi0").is_empty());
     if smaller.is_none() {
-        let why = if gammas.iter().any(|x| Some(*x) < gamma) { refusal("storage_modulus", gammas.first().copied()) } else { Some("one γ in the grid".into()) };
+        let why = if gammas.iter().any(|x| Some(*x) < gamma) {
+            refusal("storage_modulus", gammas.first().copied())
+        } else {
+            Some("one γ in the grid".into())
+        };
         rows.push(row(
             "A",
             "φ0 of G' at the smaller γ minus φ0 at the chosen γ",
@@ -401,7 +494,9 @@ fn below_jamming(ds: &Dataset) -> Vec<Row> {
             "A",
             "φ0 of G' at the smaller γ minus φ0 at the chosen γ",
             "> 0: φ0 decreases with γ (paper Fig 3)".into(),
-            (st.n > 0).then(|| (st.mean, st.se, format!("γ = {} vs {}, {} samples", g(gs), gamma.map(g).unwrap_or_default(), st.n))),
+            (st.n > 0).then(|| {
+                (st.mean, st.se, format!("γ = {} vs {}, {} samples", g(gs), gamma.map(g).unwrap_or_default(), st.n))
+            }),
             Criterion::Positive,
         ));
     }
@@ -410,10 +505,18 @@ fn below_jamming(ds: &Dataset) -> Vec<Row> {
         let st = Stats::of(&b);
         rows.push(compare(
             "A",
-            &format!("{name} ∝ (φ − φ0)^β (ω = {}, γ = {}): β", omega.map(g).unwrap_or_default(), gamma.map(g).unwrap_or_default()),
+            &format!(
+                "{name} ∝ (φ − φ0)^β (ω = {}, γ = {}): β",
+                omega.map(g).unwrap_or_default(),
+                gamma.map(g).unwrap_or_default()
+            ),
             reference,
             "paper Fig A3",
-            if st.n > 0 { Some((st.mean, st.se, format!("{} samples", st.n))) } else { refusal(q, gamma).map(|r| (f64::NAN, f64::NAN, r)) },
+            if st.n > 0 {
+                Some((st.mean, st.se, format!("{} samples", st.n)))
+            } else {
+                refusal(q, gamma).map(|r| (f64::NAN, f64::NAN, r))
+            },
             EXPONENT_TOLERANCE,
         ));
     }
@@ -439,9 +542,30 @@ fn modes_rows(ds: &Dataset, curves: &[derived::CurveAggregate]) -> Vec<Row> {
     };
     let _ = curves;
     let at = format!("δφ = {}, γ = {}", dphi.map(g).unwrap_or_default(), g_lo.map(g).unwrap_or_default());
-    rows.push(compare("B", &format!("ρ(λ) ∝ λ^a at small λ ({at}): a"), -0.5, "paper Fig B1", slope(|e| &e.eigenvalue_density), EXPONENT_TOLERANCE));
-    rows.push(compare("B", &format!("A(λ) ∝ λ^a ({at}): a"), 0.0, "paper Fig B2a (flat)", slope(|e| &e.a), EXPONENT_TOLERANCE));
-    rows.push(compare("B", &format!("B(λ) ∝ λ^a ({at}): a"), -1.0, "paper Fig B2b", slope(|e| &e.b), EXPONENT_TOLERANCE));
+    rows.push(compare(
+        "B",
+        &format!("ρ(λ) ∝ λ^a at small λ ({at}): a"),
+        -0.5,
+        "paper Fig B1",
+        slope(|e| &e.eigenvalue_density),
+        EXPONENT_TOLERANCE,
+    ));
+    rows.push(compare(
+        "B",
+        &format!("A(λ) ∝ λ^a ({at}): a"),
+        0.0,
+        "paper Fig B2a (flat)",
+        slope(|e| &e.a),
+        EXPONENT_TOLERANCE,
+    ));
+    rows.push(compare(
+        "B",
+        &format!("B(λ) ∝ λ^a ({at}): a"),
+        -1.0,
+        "paper Fig B2b",
+        slope(|e| &e.b),
+        EXPONENT_TOLERANCE,
+    ));
     // harmonic prediction vs simulation: max relative deviation where ΔG_sim > 1 % of ΔG_sim(0)
     let deviation = |gamma: Option<f64>| -> Option<(f64, f64)> {
         let per: Vec<f64> = ds
@@ -451,16 +575,33 @@ fn modes_rows(ds: &Dataset, curves: &[derived::CurveAggregate]) -> Vec<Row> {
                 let sim = sample_curve(s, "time", "dg_simulated")?;
                 let harm = sample_curve(s, "time", "dg_harmonic")?;
                 let d0 = sim.y.first().copied()?.abs();
-                sim.y.iter().zip(&harm.y).filter(|(a, _)| a.abs() > 1e-2 * d0).map(|(a, b)| ((b - a) / a).abs()).reduce(f64::max)
+                sim.y
+                    .iter()
+                    .zip(&harm.y)
+                    .filter(|(a, _)| a.abs() > 1e-2 * d0)
+                    .map(|(a, b)| ((b - a) / a).abs())
+                    .reduce(f64::max)
             })
             .collect();
         let st = Stats::of(&per);
         (st.n > 0).then_some((st.mean, st.se))
     };
-    for (gamma, holds, reference) in [(g_lo, true, "= simulation at γ = 1e-6 (paper Fig 7)"), (g_hi, false, "fails at γ = 1e-1 (paper Fig 7)")] {
-        let quantity = format!("harmonic ΔG(t) vs simulation: max relative deviation (δφ = {}, γ = {})", dphi.map(g).unwrap_or_default(), gamma.map(g).unwrap_or_default());
+    for (gamma, holds, reference) in
+        [(g_lo, true, "= simulation at γ = 1e-6 (paper Fig 7)"), (g_hi, false, "fails at γ = 1e-1 (paper Fig 7)")]
+    {
+        let quantity = format!(
+            "harmonic ΔG(t) vs simulation: max relative deviation (δφ = {}, γ = {})",
+            dphi.map(g).unwrap_or_default(),
+            gamma.map(g).unwrap_or_default()
+        );
         let criterion = if holds { Criterion::AtMost(0.05) } else { Criterion::AtLeast(0.2) };
-        rows.push(row("B", &quantity, reference.into(), deviation(gamma).map(|(m, se)| (m, se, String::new())), criterion));
+        rows.push(row(
+            "B",
+            &quantity,
+            reference.into(),
+            deviation(gamma).map(|(m, se)| (m, se, String::new())),
+            criterion,
+        ));
     }
     rows.extend(modes_response_rows(ds));
     rows
@@ -475,7 +616,8 @@ fn modes_response_rows(ds: &Dataset) -> Vec<Row> {
     let mut rows = Vec::new();
     let gamma0 = ds.grid(JobKind::Modes, |j| j.gamma).first().copied();
     let dphis: Vec<f64> = ds.grid(JobKind::Modes, |j| j.dphi).into_iter().filter(|d| *d > 0.0).collect();
-    let members = |d: f64| ds.usable(JobKind::Modes).filter(move |s| s.job().dphi == Some(d) && s.job().gamma == gamma0);
+    let members =
+        |d: f64| ds.usable(JobKind::Modes).filter(move |s| s.job().dphi == Some(d) && s.job().gamma == gamma0);
     let g_qs: Vec<(f64, f64)> = dphis
         .iter()
         .filter_map(|&d| {
@@ -491,27 +633,56 @@ fn modes_response_rows(ds: &Dataset) -> Vec<Row> {
         let f = fit_power_law(&x, &y, 0.0, f64::INFINITY)?;
         Some((f.slope, f.slope_standard_error, format!("{} δφ ∈ [{}, {}], {what}", f.points, g(f.t_min), g(f.t_max))))
     };
-    rows.push(compare("A", "G_qs(γ → 0) from the modes ∝ δφ^a: a", 0.5, "paper eqn 2; O'Hern et al. 2003", law(&g_qs, "modes' G_qs"), EXPONENT_TOLERANCE));
+    rows.push(compare(
+        "A",
+        "G_qs(γ → 0) from the modes ∝ δφ^a: a",
+        0.5,
+        "paper eqn 2; O'Hern et al. 2003",
+        law(&g_qs, "modes' G_qs"),
+        EXPONENT_TOLERANCE,
+    ));
     let omegas = derived::modes_frequencies();
     let mean_loss = |d: f64| -> Option<Vec<f64>> {
         let per: Vec<Vec<(f64, f64)>> = members(d).filter_map(|s| derived::modes_complex_modulus(s, &omegas)).collect();
-        (!per.is_empty()).then(|| (0..omegas.len()).map(|i| per.iter().map(|p| p[i].1).sum::<f64>() / per.len() as f64).collect())
+        (!per.is_empty())
+            .then(|| (0..omegas.len()).map(|i| per.iter().map(|p| p[i].1).sum::<f64>() / per.len() as f64).collect())
     };
-    let onsets: Vec<(f64, f64)> = dphis.iter().filter_map(|&d| Some((d, derived::loss_onset(&omegas, &mean_loss(d)?)?))).collect();
-    rows.push(compare("A", "ω_s ∝ δφ^a (modes' G*(ω)): a", 1.0, "paper below eqn 2", law(&onsets, "ω_s where d ln G''/d ln ω = 3/4"), EXPONENT_TOLERANCE));
+    let onsets: Vec<(f64, f64)> =
+        dphis.iter().filter_map(|&d| Some((d, derived::loss_onset(&omegas, &mean_loss(d)?)?))).collect();
+    rows.push(compare(
+        "A",
+        "ω_s ∝ δφ^a (modes' G*(ω)): a",
+        1.0,
+        "paper below eqn 2",
+        law(&onsets, "ω_s where d ln G''/d ln ω = 3/4"),
+        EXPONENT_TOLERANCE,
+    ));
     let top = onsets.iter().copied().max_by(|a, b| a.1.total_cmp(&b.1));
     let below = top.and_then(|(d, ws)| {
         let loss = mean_loss(d)?;
         let f = fit_power_law(&omegas, &loss, ws / 100.0, ws / 10.0)?;
-        Some((f.slope, f.slope_standard_error, format!("δφ = {}, ω ∈ [{}, {}], {} points", g(d), g(f.t_min), g(f.t_max), f.points)))
+        Some((
+            f.slope,
+            f.slope_standard_error,
+            format!("δφ = {}, ω ∈ [{}, {}], {} points", g(d), g(f.t_min), g(f.t_max), f.points),
+        ))
     });
-    rows.push(compare("A", "G''(ω) ∝ ω^a below ω_s (modes' G*(ω)): a", 1.0, "paper, Fig A1a", below, EXPONENT_TOLERANCE));
+    rows.push(compare(
+        "A",
+        "G''(ω) ∝ ω^a below ω_s (modes' G*(ω)): a",
+        1.0,
+        "paper, Fig A1a",
+        below,
+        EXPONENT_TOLERANCE,
+    ));
     // oscillatory runs below ω_s at that δφ (smallest γ), against the same seed's modes
     let osc_gamma = ds.grid(JobKind::Oscillatory, |j| j.gamma).first().copied();
     let ratios: Vec<f64> = top
         .map(|(d, ws)| {
             ds.usable(JobKind::Oscillatory)
-                .filter(|s| s.job().dphi == Some(d) && s.job().gamma == osc_gamma && s.job().omega.is_some_and(|w| w < ws))
+                .filter(|s| {
+                    s.job().dphi == Some(d) && s.job().gamma == osc_gamma && s.job().omega.is_some_and(|w| w < ws)
+                })
                 .filter_map(|s| {
                     let w = s.job().omega?;
                     let m = members(d).find(|m| m.job().seed == s.job().seed)?;
@@ -538,7 +709,8 @@ fn equivalence_rows(ds: &Dataset) -> Vec<Row> {
     let dphi = closest(&ds.grid(JobKind::Oscillatory, |j| j.dphi), 1e-4);
     let omega = closest(&ds.grid(JobKind::Oscillatory, |j| j.omega), 1e-2);
     let step_gammas = ds.grid(JobKind::Step, |j| j.gamma);
-    let common: Vec<f64> = ds.grid(JobKind::Oscillatory, |j| j.gamma).into_iter().filter(|x| step_gammas.contains(x)).collect();
+    let common: Vec<f64> =
+        ds.grid(JobKind::Oscillatory, |j| j.gamma).into_iter().filter(|x| step_gammas.contains(x)).collect();
     let delta = derived::delta_storage_samples(ds);
     let mut rows = Vec::new();
     for (gamma, linear) in [(common.first().copied(), true), (common.last().copied(), false)] {
@@ -624,14 +796,18 @@ pub fn merge(tables: &[SizeTable]) -> Vec<MergedRow> {
     }
     keys.into_iter()
         .map(|k| {
-            let per_n: Vec<(usize, Option<Row>)> = sorted.iter().map(|t| (t.n, t.rows.iter().find(|r| r.key() == k).cloned())).collect();
+            let per_n: Vec<(usize, Option<Row>)> =
+                sorted.iter().map(|t| (t.n, t.rows.iter().find(|r| r.key() == k).cloned())).collect();
             let any = per_n.iter().find_map(|p| p.1.clone()).expect("the key came from a table");
             let measured: Vec<&Row> = per_n.iter().filter_map(|p| p.1.as_ref()).filter(|r| r.value.is_some()).collect();
             let verdict = measured.last().map(|r| r.verdict).unwrap_or(Verdict::NotMeasured);
-            let sizes: Vec<usize> = per_n.iter().filter(|p| p.1.as_ref().is_some_and(|r| r.value.is_some())).map(|p| p.0).collect();
+            let sizes: Vec<usize> =
+                per_n.iter().filter(|p| p.1.as_ref().is_some_and(|r| r.value.is_some())).map(|p| p.0).collect();
             let trend = match (measured.first(), measured.last()) {
                 (Some(a), Some(b)) if measured.len() >= 2 => match (a.value, b.value) {
-                    (Some(x), Some(y)) => Some((y - x, (a.se().powi(2) + b.se().powi(2)).sqrt(), sizes[0], sizes[sizes.len() - 1])),
+                    (Some(x), Some(y)) => {
+                        Some((y - x, (a.se().powi(2) + b.se().powi(2)).sqrt(), sizes[0], sizes[sizes.len() - 1]))
+                    }
                     _ => None,
                 },
                 _ => None,

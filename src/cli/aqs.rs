@@ -3,10 +3,10 @@
 use super::progress::Bar;
 use super::style::{self, Format};
 use anyhow::Result;
+use jamrheo::io::checkpoint::drive;
 use jamrheo::io::records::aqs_record;
 use jamrheo::io::{read_packing, write_results};
 use jamrheo::protocol::aqs::{AqsParameters, AqsState};
-use jamrheo::io::checkpoint::drive;
 use jamrheo::protocol::{identity, StateMachine};
 use std::path::Path;
 
@@ -14,7 +14,9 @@ use std::path::Path;
 pub fn run(packing: &Path, gamma_max: f64, out: &Path, format: Format) -> Result<()> {
     let input = read_packing(packing)?;
     let parameters = AqsParameters { gamma_max, potential: input.potential, ..AqsParameters::default() };
-    parameters.validate().map_err(|e| anyhow::anyhow!("--{}", e.to_string().replace("gamma_max", "strain-max").replace('_', "-")))?;
+    parameters
+        .validate()
+        .map_err(|e| anyhow::anyhow!("--{}", e.to_string().replace("gamma_max", "strain-max").replace('_', "-")))?;
     let policy = super::checkpoint_beside(out, identity(AqsState::NAME, &(&parameters, &input.configuration)));
     let mut bar = Bar::new(&format!("aqs γ ≤ {gamma_max:e}"));
     let result = drive(|| AqsState::new(parameters, input.configuration), &policy, &mut bar)?;
@@ -29,6 +31,12 @@ pub fn run(packing: &Path, gamma_max: f64, out: &Path, format: Format) -> Result
         "drops": result.drops.len(),
     });
     style::print(format, &summary, || {
-        println!("G_qs(γ={:e}) = {:.6e}, {} stress drops -> {}", result.points[0].strain, result.points[0].modulus, result.drops.len(), out.display());
+        println!(
+            "G_qs(γ={:e}) = {:.6e}, {} stress drops -> {}",
+            result.points[0].strain,
+            result.points[0].modulus,
+            result.drops.len(),
+            out.display()
+        );
     })
 }

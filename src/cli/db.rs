@@ -31,7 +31,9 @@ impl DbArgs {
         match (&self.data, self.location().default_data_dir()) {
             (Some(d), _) => Ok(d.clone()),
             (None, Some(d)) => Ok(d),
-            (None, None) => bail!("--data is required with a PostgreSQL database (a directory every worker sees; env JAMRHEO_DATA)"),
+            (None, None) => {
+                bail!("--data is required with a PostgreSQL database (a directory every worker sees; env JAMRHEO_DATA)")
+            }
         }
     }
 

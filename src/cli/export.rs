@@ -52,7 +52,19 @@ fn coords(j: &JobRecord) -> [Cell; 3] {
 /// The per-seed table of `jobs` (key, record) of `campaign`.
 pub fn per_seed_table(campaign: &str, revision: i64, jobs: &[(String, JobRecord)]) -> Table {
     let mut t = Table {
-        columns: vec!["campaign", "revision", "protocol", "seed", "dphi", "omega", "gamma", "quantity", "value", "job_key", "result_file"],
+        columns: vec![
+            "campaign",
+            "revision",
+            "protocol",
+            "seed",
+            "dphi",
+            "omega",
+            "gamma",
+            "quantity",
+            "value",
+            "job_key",
+            "result_file",
+        ],
         rows: Vec::new(),
     };
     for (key, j) in jobs.iter().filter(|(_, j)| j.state == "succeeded") {
@@ -80,7 +92,8 @@ pub fn per_seed_table(campaign: &str, revision: i64, jobs: &[(String, JobRecord)
 pub fn aggregated_table(campaign: &str, revision: i64, jobs: &[(String, JobRecord)]) -> Table {
     type Key = (String, [Option<u64>; 3], String);
     let mut order: Vec<Key> = Vec::new();
-    let mut groups: HashMap<Key, (Option<f64>, Option<f64>, Option<f64>, Vec<f64>)> = HashMap::new();
+    type Values = (Option<f64>, Option<f64>, Option<f64>, Vec<f64>); // δφ, ω, γ, the values
+    let mut groups: HashMap<Key, Values> = HashMap::new();
     for (_, j) in jobs.iter().filter(|(_, j)| j.state == "succeeded") {
         for (name, value) in &j.scalars {
             let bits = [j.dphi.map(f64::to_bits), j.omega.map(f64::to_bits), j.gamma.map(f64::to_bits)];
@@ -155,14 +168,21 @@ pub fn run(a: &ExportArgs) -> Result<()> {
     let read = rt.block_on(read);
     rt.block_on(store.close());
     let (jobs, file, definition, revision) = read?;
-    let table = if a.per_seed { per_seed_table(&a.campaign, revision, &jobs) } else { aggregated_table(&a.campaign, revision, &jobs) };
+    let table = if a.per_seed {
+        per_seed_table(&a.campaign, revision, &jobs)
+    } else {
+        aggregated_table(&a.campaign, revision, &jobs)
+    };
     let meta = metadata(&a.campaign, revision, &file, &definition, a.per_seed);
     let text = match a.format {
         ExportFormat::Csv => {
             let mut out = String::new();
             if let serde_json::Value::Object(m) = &meta {
                 for (k, v) in m {
-                    out.push_str(&format!("# {k}: {}\n", v.as_str().map(str::to_string).unwrap_or_else(|| v.to_string())));
+                    out.push_str(&format!(
+                        "# {k}: {}\n",
+                        v.as_str().map(str::to_string).unwrap_or_else(|| v.to_string())
+                    ));
                 }
             }
             out + &table.to_csv()

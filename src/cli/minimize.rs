@@ -49,13 +49,10 @@ pub fn run(o: &Options) -> Result<()> {
     let observables = interaction.observables(&packing.configuration);
     packing.observables = Some(observables);
     packing.parameters.insert("protocol".into(), ParameterValue::Text("minimize".into()));
+    packing.parameters.insert("fire_iterations".into(), ParameterValue::Number(minimum.iterations as f64));
     packing
         .parameters
-        .insert("fire_iterations".into(), ParameterValue::Number(minimum.iterations as f64));
-    packing.parameters.insert(
-        "shear_stabilization".into(),
-        ParameterValue::Number(if o.shear_stabilize { 1.0 } else { 0.0 }),
-    );
+        .insert("shear_stabilization".into(), ParameterValue::Number(if o.shear_stabilize { 1.0 } else { 0.0 }));
     write_packing(&o.out, &packing)?;
     let mut v = serde_json::to_value(observables)?;
     v["iterations"] = minimum.iterations.into();

@@ -17,13 +17,13 @@ pub mod prepare;
 pub mod progress;
 pub mod query;
 pub mod report;
-pub mod step;
 pub mod resume;
 pub mod retry;
 pub mod run;
 pub mod shard;
 pub mod slurm;
 pub mod status;
+pub mod step;
 pub mod style;
 pub mod submit;
 pub mod validate;
@@ -38,8 +38,8 @@ pub struct ExitWith {
     pub message: String,
 }
 
-use jamrheo::kernel::Observables;
 use jamrheo::io::checkpoint::CheckpointPolicy;
+use jamrheo::kernel::Observables;
 use std::path::Path;
 use std::time::Duration;
 

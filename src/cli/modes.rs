@@ -92,8 +92,8 @@ pub fn run(o: &Options) -> Result<()> {
         threads,
     };
     let cfg = step.as_ref().map(|s| &s.relaxed).unwrap_or(&packing.configuration);
-    let analysis = VibrationalAnalysis::new(cfg, parameters)
-        .with_context(|| format!("analysing {}", o.packing.display()))?;
+    let analysis =
+        VibrationalAnalysis::new(cfg, parameters).with_context(|| format!("analysing {}", o.packing.display()))?;
 
     let g_star: Vec<(f64, f64, f64)> = o
         .omega

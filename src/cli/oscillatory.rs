@@ -8,14 +8,13 @@
 
 use super::progress::Bar;
 use anyhow::{bail, Result};
+use jamrheo::io::checkpoint::{drive, CheckpointPolicy};
 use jamrheo::io::records::oscillatory_record;
 use jamrheo::io::{read_packing, write_results};
 use jamrheo::kernel::Configuration;
 use jamrheo::protocol::oscillatory::{
-    steps_per_cycle_for, OscillatoryParameters, OscillatoryResult, OscillatoryState, DEFAULT_DT,
-    MAX_DT,
+    steps_per_cycle_for, OscillatoryParameters, OscillatoryResult, OscillatoryState, DEFAULT_DT, MAX_DT,
 };
-use jamrheo::io::checkpoint::{drive, CheckpointPolicy};
 use jamrheo::protocol::{identity, StateMachine};
 use std::path::PathBuf;
 use std::time::Duration;

@@ -16,7 +16,9 @@ use super::query;
 use anyhow::{anyhow, bail, Context as _, Result};
 use jamrheo::analysis::dataset::Dataset;
 use jamrheo::analysis::derived;
-use jamrheo::analysis::figures::{self, Colour, Figure, Guide, Marker, Panel, Selection, Shape, Style, FIGURES, SHAPES};
+use jamrheo::analysis::figures::{
+    self, Colour, Figure, Guide, Marker, Panel, Selection, Shape, Style, FIGURES, SHAPES,
+};
 use jamrheo::engine::store::JobFilter;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -72,8 +74,13 @@ const PALETTE: [&str; 8] = ["#1f5fa8", "#d62728", "#2ca02c", "#9467bd", "#e68a00
 /// The colour map over a parameter (log scale): blue → teal → green → orange → red, as the
 /// paper orders its series (smallest blue, largest red).
 fn colour_map(t: f64) -> String {
-    const STOPS: [(f64, [f64; 3]); 5] =
-        [(0.0, [40.0, 70.0, 165.0]), (0.25, [25.0, 150.0, 190.0]), (0.5, [40.0, 160.0, 60.0]), (0.75, [235.0, 150.0, 0.0]), (1.0, [210.0, 35.0, 40.0])];
+    const STOPS: [(f64, [f64; 3]); 5] = [
+        (0.0, [40.0, 70.0, 165.0]),
+        (0.25, [25.0, 150.0, 190.0]),
+        (0.5, [40.0, 160.0, 60.0]),
+        (0.75, [235.0, 150.0, 0.0]),
+        (1.0, [210.0, 35.0, 40.0]),
+    ];
     let t = if t.is_finite() { t.clamp(0.0, 1.0) } else { 0.5 };
     let i = STOPS.iter().rposition(|s| s.0 <= t).unwrap_or(0).min(STOPS.len() - 2);
     let (a, b) = (STOPS[i], STOPS[i + 1]);
@@ -152,7 +159,14 @@ fn width(s: &str, size: f64) -> f64 {
 
 /// A `<text>` element of label `s` with real sub- and superscripts.
 fn text(x: f64, y: f64, s: &str, size: f64, anchor: &str, extra: &str) -> String {
-    let mut out = format!("<text x=\"{}\" y=\"{}\" font-size=\"{}\"{}{}>", n(x), n(y), n(size), if anchor == "start" { String::new() } else { format!(" text-anchor=\"{anchor}\"") }, extra);
+    let mut out = format!(
+        "<text x=\"{}\" y=\"{}\" font-size=\"{}\"{}{}>",
+        n(x),
+        n(y),
+        n(size),
+        if anchor == "start" { String::new() } else { format!(" text-anchor=\"{anchor}\"") },
+        extra
+    );
     let offset = |l: i8| match l {
         1 => -0.38 * size,
         -1 => 0.2 * size,
@@ -223,7 +237,12 @@ impl Axis {
             let decades = (b - a + 1).max(1);
             let every = ((decades as f64) / max_labels as f64).ceil().max(1.0) as i32;
             let major = (a..=b)
-                .map(|d| (10f64.powi(d), if d.rem_euclid(every) == 0 { format!("10^{{{}}}", minus(d)) } else { String::new() }))
+                .map(|d| {
+                    (
+                        10f64.powi(d),
+                        if d.rem_euclid(every) == 0 { format!("10^{{{}}}", minus(d)) } else { String::new() },
+                    )
+                })
                 .collect();
             let mut minor = Vec::new();
             if decades <= 8 {
@@ -329,7 +348,8 @@ fn marker_path(shape: Shape, r: f64) -> String {
         let mut d = String::new();
         for i in 0..k {
             let a = phase + i as f64 * std::f64::consts::TAU / k as f64;
-            let _ = write!(d, "{}{},{}", if i == 0 { "M" } else { "L" }, n(scale * r * a.cos()), n(scale * r * a.sin()));
+            let _ =
+                write!(d, "{}{},{}", if i == 0 { "M" } else { "L" }, n(scale * r * a.cos()), n(scale * r * a.sin()));
         }
         d.push('Z');
         d
@@ -351,7 +371,12 @@ fn defs() -> String {
     let mut d = String::from("<defs>");
     for shape in SHAPES {
         for small in [false, true] {
-            let _ = write!(d, "<path id=\"{}\" d=\"{}\"/>", marker_id(shape, small), marker_path(shape, if small { R_SMALL } else { R_MARKER }));
+            let _ = write!(
+                d,
+                "<path id=\"{}\" d=\"{}\"/>",
+                marker_id(shape, small),
+                marker_path(shape, if small { R_SMALL } else { R_MARKER })
+            );
         }
     }
     d.push_str("</defs>\n");
@@ -373,7 +398,11 @@ fn decimate(pts: &[(f64, f64)], eps: f64) -> Vec<(f64, f64)> {
         let len = (dx * dx + dy * dy).sqrt();
         let mut best = (0.0, a);
         for (i, r) in pts.iter().enumerate().take(b).skip(a + 1) {
-            let d = if len > 0.0 { ((r.0 - p.0) * dy - (r.1 - p.1) * dx).abs() / len } else { ((r.0 - p.0).powi(2) + (r.1 - p.1).powi(2)).sqrt() };
+            let d = if len > 0.0 {
+                ((r.0 - p.0) * dy - (r.1 - p.1) * dx).abs() / len
+            } else {
+                ((r.0 - p.0).powi(2) + (r.1 - p.1).powi(2)).sqrt()
+            };
             if d > best.0 {
                 best = (d, i);
             }
@@ -411,7 +440,10 @@ fn dash(style: Style) -> &'static str {
 fn emptiest_corner(f: &Frame, points: &[(f64, f64)], w: f64, h: f64, taken: &[usize]) -> usize {
     let count = |c: usize| {
         let (x0, y0) = (if c % 2 == 1 { f.x0 + f.w - w } else { f.x0 }, if c >= 2 { f.y0 } else { f.y0 + f.h - h });
-        points.iter().filter(|p| p.0 >= x0 - 3.0 && p.0 <= x0 + w + 3.0 && p.1 >= y0 - 3.0 && p.1 <= y0 + h + 3.0).count()
+        points
+            .iter()
+            .filter(|p| p.0 >= x0 - 3.0 && p.0 <= x0 + w + 3.0 && p.1 >= y0 - 3.0 && p.1 <= y0 + h + 3.0)
+            .count()
     };
     [3usize, 2, 1, 0].into_iter().filter(|c| !taken.contains(c)).min_by_key(|c| count(*c)).unwrap_or(3)
 }
@@ -421,9 +453,18 @@ struct Drawn {
     markers: usize,
 }
 
-/// Draws panel `p` with its plot area at `(x0, y0)` of size `w × h`; `inset`: smaller text and
-/// markers, a white backdrop.
-fn panel(p: &Panel, x0: f64, y0: f64, w: f64, h: f64, scale: Option<LogScale>, clip: &mut usize, inset: bool) -> Drawn {
+/// A plot area: its top-left corner `(x, y)` and size `w × h` (pt).
+#[derive(Clone, Copy)]
+struct Area {
+    x: f64,
+    y: f64,
+    w: f64,
+    h: f64,
+}
+
+/// Draws panel `p` in the plot area `area`; `inset`: smaller text and markers, a white backdrop.
+fn panel(p: &Panel, area: Area, scale: Option<LogScale>, clip: &mut usize, inset: bool) -> Drawn {
+    let Area { x: x0, y: y0, w, h } = area;
     let mut s = String::new();
     let (tick_font, label_font) = if inset { (INSET_FONT, INSET_FONT) } else { (TICK_FONT, LABEL_FONT) };
     if !inset {
@@ -437,13 +478,26 @@ fn panel(p: &Panel, x0: f64, y0: f64, w: f64, h: f64, scale: Option<LogScale>, c
         }
     }
     let Some((xa, ya)) = axes(p) else {
-        s.push_str(&format!("<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"none\" stroke=\"#000\"/>\n", n(x0), n(y0), n(w), n(h)));
+        s.push_str(&format!(
+            "<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"none\" stroke=\"#000\"/>\n",
+            n(x0),
+            n(y0),
+            n(w),
+            n(h)
+        ));
         s.push_str(&text(x0 + w / 2.0, y0 + h / 2.0, "no data", TEXT_FONT, "middle", ""));
         return Drawn { svg: s, markers: 0 };
     };
     let f = Frame { x0, y0, w, h, x: xa, y: ya };
     // axes: frame, ticks (inward), labels
-    let _ = writeln!(s, "<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"none\" stroke=\"#000\" stroke-width=\"0.8\"/>", n(x0), n(y0), n(w), n(h));
+    let _ = writeln!(
+        s,
+        "<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"none\" stroke=\"#000\" stroke-width=\"0.8\"/>",
+        n(x0),
+        n(y0),
+        n(w),
+        n(h)
+    );
     let mut ticks = String::new();
     let max_labels = if inset { 3 } else { 6 };
     let (xmaj, xmin) = xa.ticks(max_labels);
@@ -478,13 +532,27 @@ fn panel(p: &Panel, x0: f64, y0: f64, w: f64, h: f64, scale: Option<LogScale>, c
     s.push('\n');
     s.push_str(&text(x0 + w / 2.0, y0 + h + tick_font + label_font + 8.0, &p.x_label, label_font, "middle", ""));
     let yl = x0 - widest - 8.0 - 0.3 * label_font;
-    s.push_str(&text(0.0, 0.0, &p.y_label, label_font, "middle", &format!(" transform=\"translate({},{}) rotate(-90)\"", n(yl), n(y0 + h / 2.0))));
+    s.push_str(&text(
+        0.0,
+        0.0,
+        &p.y_label,
+        label_font,
+        "middle",
+        &format!(" transform=\"translate({},{}) rotate(-90)\"", n(yl), n(y0 + h / 2.0)),
+    ));
     s.push('\n');
 
     // data, clipped to the plot area
     *clip += 1;
     let id = format!("k{clip}");
-    let _ = writeln!(s, "<clipPath id=\"{id}\"><rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\"/></clipPath>", n(x0), n(y0), n(w), n(h));
+    let _ = writeln!(
+        s,
+        "<clipPath id=\"{id}\"><rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\"/></clipPath>",
+        n(x0),
+        n(y0),
+        n(w),
+        n(h)
+    );
     let _ = writeln!(s, "<g clip-path=\"url(#{id})\">");
     let mut markers = 0;
     let mut screen: Vec<(f64, f64)> = Vec::new();
@@ -498,7 +566,10 @@ fn panel(p: &Panel, x0: f64, y0: f64, w: f64, h: f64, scale: Option<LogScale>, c
             v.dedup();
             v.len().max(1) as f64
         };
-        let (cw, ch) = (0.85 * w / distinct(cells.iter().map(|q| q.0).collect()), 0.85 * h / distinct(cells.iter().map(|q| q.1).collect()));
+        let (cw, ch) = (
+            0.85 * w / distinct(cells.iter().map(|q| q.0).collect()),
+            0.85 * h / distinct(cells.iter().map(|q| q.1).collect()),
+        );
         for q in &cells {
             let (x, y) = f.at(q.0, q.1);
             let c = map_scale.map(|m| colour_map(m.t(q.2))).unwrap_or_else(|| PALETTE[0].into());
@@ -550,7 +621,12 @@ fn panel(p: &Panel, x0: f64, y0: f64, w: f64, h: f64, scale: Option<LogScale>, c
     let mut curves_labelled = 0usize;
     for g in &p.guides {
         let (label, pts, style, colour) = match g {
-            Guide::Curve { label, points, style } => (label, points.iter().filter(|q| p.drawable(q.0, q.1)).map(|q| f.at(q.0, q.1)).collect::<Vec<_>>(), *style, "#000"),
+            Guide::Curve { label, points, style } => (
+                label,
+                points.iter().filter(|q| p.drawable(q.0, q.1)).map(|q| f.at(q.0, q.1)).collect::<Vec<_>>(),
+                *style,
+                "#000",
+            ),
             Guide::Horizontal { label, y, style } => {
                 let (_, ys) = f.at(xa.lo, *y);
                 (label, vec![(x0, ys), (x0 + w, ys)], *style, "#000")
@@ -582,7 +658,14 @@ fn panel(p: &Panel, x0: f64, y0: f64, w: f64, h: f64, scale: Option<LogScale>, c
                 (end.0.min(x0 + w - 2.0), if rising { end.1 - 4.0 - shift } else { end.1 + font + shift }, "end")
             }
         };
-        guide_labels.push_str(&text(lx, ly.clamp(y0 + font, y0 + h - 3.0), label, font, anchor, &format!(" fill=\"{colour}\"")));
+        guide_labels.push_str(&text(
+            lx,
+            ly.clamp(y0 + font, y0 + h - 3.0),
+            label,
+            font,
+            anchor,
+            &format!(" fill=\"{colour}\""),
+        ));
         guide_labels.push('\n');
     }
     s.push_str(&guide_labels);
@@ -597,14 +680,22 @@ fn panel(p: &Panel, x0: f64, y0: f64, w: f64, h: f64, scale: Option<LogScale>, c
         taken.push(corner);
         let bx = if corner % 2 == 1 { x0 + w - bw } else { x0 };
         let by = if corner >= 2 { y0 } else { y0 + h - bh };
-        let _ = writeln!(s, "<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"#fff\"/>", n(bx + 1.0), n(by + 1.0), n(bw - 2.0), n(bh - 2.0));
-        let d = panel(i, bx + pad_l, by + pad_t, iw, ih, scale, clip, true);
+        let _ = writeln!(
+            s,
+            "<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"#fff\"/>",
+            n(bx + 1.0),
+            n(by + 1.0),
+            n(bw - 2.0),
+            n(bh - 2.0)
+        );
+        let d = panel(i, Area { x: bx + pad_l, y: by + pad_t, w: iw, h: ih }, scale, clip, true);
         s.push_str(&d.svg);
         markers += d.markers;
     }
     // legend (series labels) and key (symbols alone)
     let font = if inset { INSET_FONT } else { TEXT_FONT };
-    let mut entries: Vec<(String, String, Option<(Shape, Marker)>, bool)> = Vec::new(); // label, colour, symbol, line
+    type Entry = (String, String, Option<(Shape, Marker)>, bool); // label, colour, symbol, line
+    let mut entries: Vec<Entry> = Vec::new();
     if p.legend {
         for sr in &p.series {
             if sr.points.iter().any(|q| p.drawable(q.x, q.y)) && !entries.iter().any(|e| e.0 == sr.label) {
@@ -627,7 +718,8 @@ fn panel(p: &Panel, x0: f64, y0: f64, w: f64, h: f64, scale: Option<LogScale>, c
         for (k, (label, colour, sym, is_line)) in entries.iter().enumerate() {
             let cy = by + 3.0 + (k as f64 + 0.5) * line;
             if *is_line {
-                let _ = writeln!(s, "<path d=\"M{} {}h16\" stroke=\"{colour}\" stroke-width=\"1.6\"/>", n(bx + 5.0), n(cy));
+                let _ =
+                    writeln!(s, "<path d=\"M{} {}h16\" stroke=\"{colour}\" stroke-width=\"1.6\"/>", n(bx + 5.0), n(cy));
             }
             if let Some((shape, marker)) = sym {
                 let fill = if *marker == Marker::Filled { colour.as_str() } else { "#fff" };
@@ -641,7 +733,8 @@ fn panel(p: &Panel, x0: f64, y0: f64, w: f64, h: f64, scale: Option<LogScale>, c
         let values: Vec<f64> = p.map.iter().map(|q| q.2).filter(|v| *v > 0.0).collect();
         if let Some(m) = LogScale::of(&values) {
             // labelled at the smallest and largest value when less than two decades are spanned
-            let ends = [values.iter().copied().fold(f64::INFINITY, f64::min), values.iter().copied().fold(0.0, f64::max)];
+            let ends =
+                [values.iter().copied().fold(f64::INFINITY, f64::min), values.iter().copied().fold(0.0, f64::max)];
             s.push_str(&colour_bar(x0 + w + 14.0, y0, h, m, &p.map_label, &ends));
         }
     }
@@ -657,9 +750,24 @@ fn colour_bar(x: f64, y: f64, h: f64, m: LogScale, name: &str, values: &[f64]) -
     let steps = 48;
     for i in 0..steps {
         let t0 = i as f64 / steps as f64;
-        let _ = write!(s, "<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"{}\"/>", n(x), n(y + (1.0 - t0 - 1.0 / steps as f64) * h), n(bw), n(h / steps as f64 + 0.3), colour_map(t0 + 0.5 / steps as f64));
+        let _ = write!(
+            s,
+            "<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"{}\"/>",
+            n(x),
+            n(y + (1.0 - t0 - 1.0 / steps as f64) * h),
+            n(bw),
+            n(h / steps as f64 + 0.3),
+            colour_map(t0 + 0.5 / steps as f64)
+        );
     }
-    let _ = writeln!(s, "<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"none\" stroke=\"#000\" stroke-width=\"0.6\"/>", n(x), n(y), n(bw), n(h));
+    let _ = writeln!(
+        s,
+        "<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"none\" stroke=\"#000\" stroke-width=\"0.6\"/>",
+        n(x),
+        n(y),
+        n(bw),
+        n(h)
+    );
     let axis = Axis { lo: m.lo, hi: m.hi, log: true };
     let (a, b) = (m.lo.log10().ceil() as i32, m.hi.log10().floor() as i32);
     let mut labelled: Vec<(f64, String)> = (a..=b).map(|d| (10f64.powi(d), format!("10^{{{}}}", minus(d)))).collect();
@@ -704,7 +812,7 @@ pub fn svg(figure: &Figure) -> Result<(String, usize)> {
     for (i, p) in figure.panels.iter().enumerate() {
         let (r, c) = (i / figure.columns, i % figure.columns);
         let (x0, y0) = (c as f64 * cell_w + LEFT, r as f64 * cell_h + TOP);
-        let d = panel(p, x0, y0, PLOT_W, PLOT_H, scale, &mut clip, false);
+        let d = panel(p, Area { x: x0, y: y0, w: PLOT_W, h: PLOT_H }, scale, &mut clip, false);
         s.push_str(&d.svg);
         markers += d.markers;
     }
@@ -722,7 +830,12 @@ fn tree(svg: &str) -> Result<resvg::usvg::Tree> {
     let fonts = opt.fontdb_mut();
     fonts.load_system_fonts();
     let families: Vec<String> = fonts.faces().flat_map(|f| f.families.iter().map(|x| x.0.clone())).collect();
-    if let Some(f) = ["DejaVu Sans", "Liberation Sans", "Arial", "Noto Sans"].iter().find(|f| families.iter().any(|x| x == *f)).map(|f| f.to_string()).or_else(|| families.first().cloned()) {
+    if let Some(f) = ["DejaVu Sans", "Liberation Sans", "Arial", "Noto Sans"]
+        .iter()
+        .find(|f| families.iter().any(|x| x == *f))
+        .map(|f| f.to_string())
+        .or_else(|| families.first().cloned())
+    {
         fonts.set_sans_serif_family(f);
     }
     resvg::usvg::Tree::from_str(svg, &opt).context("parsing the SVG")
@@ -743,7 +856,8 @@ pub fn png(svg: &str, dpi: f64) -> Result<Vec<u8>> {
 /// Converts an SVG document to PDF (svg2pdf; text embedded as font subsets), page at print size.
 pub fn pdf(svg: &str) -> Result<Vec<u8>> {
     let tree = tree(svg)?;
-    svg2pdf::to_pdf(&tree, svg2pdf::ConversionOptions::default(), svg2pdf::PageOptions { dpi: 72.0 }).map_err(|x| anyhow!("converting to PDF: {x}"))
+    svg2pdf::to_pdf(&tree, svg2pdf::ConversionOptions::default(), svg2pdf::PageOptions { dpi: 72.0 })
+        .map_err(|x| anyhow!("converting to PDF: {x}"))
 }
 
 /// The output format named by a file's extension.
@@ -778,7 +892,8 @@ pub fn render(figure: &Figure, format: Format, dpi: f64) -> Result<(Vec<u8>, usi
 
 /// Writes `bytes` to `path` atomically.
 pub fn write(path: &Path, bytes: &[u8]) -> Result<()> {
-    jamrheo::io::atomic::replace_atomically(path, |tmp| std::fs::write(tmp, bytes)).map_err(|m| anyhow!("{}: {m}", path.display()))
+    jamrheo::io::atomic::replace_atomically(path, |tmp| std::fs::write(tmp, bytes))
+        .map_err(|m| anyhow!("{}: {m}", path.display()))
 }
 
 /// Checks `--dpi`.
@@ -805,7 +920,12 @@ pub fn run(a: &PlotArgs) -> Result<()> {
     }
     let jobs = query::jobs(&a.db, &a.campaign, &JobFilter::default())?;
     let ds = Dataset::load(&a.db.data_dir()?, jobs).map_err(|x| anyhow!("{}: {}", x.path.display(), x.message))?;
-    let figure = figures::figure(id, &ds, &derived::curves(&ds), Selection { dphi: a.dphi, omega: a.omega, gamma: a.amplitude })?;
+    let figure = figures::figure(
+        id,
+        &ds,
+        &derived::curves(&ds),
+        Selection { dphi: a.dphi, omega: a.omega, gamma: a.amplitude },
+    )?;
     let (bytes, n) = render(&figure, format, a.dpi)?;
     write(&a.out, &bytes)?;
     if let Some(d) = &a.csv {
@@ -827,7 +947,10 @@ mod tests {
             "<text x=\"0\" y=\"0\" font-size=\"10\">ω<tspan dy=\"-3.8\" font-size=\"7\">1/2</tspan>\
              <tspan dy=\"3.8\" font-size=\"10\">G</tspan><tspan dy=\"2\" font-size=\"7\">qs</tspan></text>"
         );
-        assert_eq!(pieces("t^{−3/4} end"), vec![("t".to_string(), 0i8), ("−3/4".to_string(), 1), (" end".to_string(), 0)]);
+        assert_eq!(
+            pieces("t^{−3/4} end"),
+            vec![("t".to_string(), 0i8), ("−3/4".to_string(), 1), (" end".to_string(), 0)]
+        );
     }
 
     #[test]

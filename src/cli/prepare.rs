@@ -10,10 +10,10 @@
 use super::progress::Bar;
 use anyhow::{bail, Context, Result};
 use jamrheo::io::atomic::replace_atomically;
+use jamrheo::io::checkpoint::{drive, CheckpointPolicy};
 use jamrheo::io::{write_packing, PackingFile, ParameterValue};
 use jamrheo::kernel::Interaction;
 use jamrheo::protocol::prepare::{PrepareParameters, PrepareState, PreparedSample};
-use jamrheo::io::checkpoint::{drive, CheckpointPolicy};
 use jamrheo::protocol::{identity, StateMachine};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -52,8 +52,7 @@ pub fn run(o: &Options) -> Result<()> {
     let mut parameters = PrepareParameters::paper(o.n, o.seed, o.dphi.clone());
     parameters.potential.alpha = o.alpha;
     parameters.validate().map_err(|e| anyhow::anyhow!("--{e}"))?;
-    std::fs::create_dir_all(&o.out)
-        .with_context(|| format!("creating output directory {}", o.out.display()))?;
+    std::fs::create_dir_all(&o.out).with_context(|| format!("creating output directory {}", o.out.display()))?;
     let policy = CheckpointPolicy {
         path: o.out.join(format!(".prepare-seed{}.checkpoint.h5", o.seed)),
         identity: identity(PrepareState::NAME, &parameters),

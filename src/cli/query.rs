@@ -133,7 +133,9 @@ impl Table {
                     .map(|(k, c)| {
                         let v = match c {
                             Cell::Text(s) => serde_json::Value::from(s.clone()),
-                            Cell::Num(x) => serde_json::Number::from_f64(*x).map(serde_json::Value::Number).unwrap_or(serde_json::Value::Null),
+                            Cell::Num(x) => serde_json::Number::from_f64(*x)
+                                .map(serde_json::Value::Number)
+                                .unwrap_or(serde_json::Value::Null),
                             Cell::Int(i) => serde_json::Value::from(*i),
                             Cell::Null => serde_json::Value::Null,
                         };
@@ -176,7 +178,8 @@ pub fn jobs(db_args: &DbArgs, campaign: &str, f: &JobFilter) -> Result<Vec<JobRe
 
 /// The dataset of `jobs` (their result files read).
 pub fn dataset(db_args: &DbArgs, jobs: Vec<JobRecord>) -> Result<Dataset> {
-    Dataset::load(&db_args.data_dir()?, jobs).map_err(|e| anyhow::anyhow!("reading result files: {}: {}", e.path.display(), e.message))
+    Dataset::load(&db_args.data_dir()?, jobs)
+        .map_err(|e| anyhow::anyhow!("reading result files: {}: {}", e.path.display(), e.message))
 }
 
 /// Every fit of the campaign: the step exponents, the onset strains, φ0 and β, the scaling
@@ -192,7 +195,12 @@ pub fn all_fits(ds: &Dataset, curves: &[CurveAggregate]) -> Vec<Fit> {
         fits
     };
     let fits = compute(ds, curves);
-    derived::bootstrap_fits(ds, fits, |d| compute(d, &derived::curves(d)), &jamrheo::analysis::bootstrap::Bootstrap::default())
+    derived::bootstrap_fits(
+        ds,
+        fits,
+        |d| compute(d, &derived::curves(d)),
+        &jamrheo::analysis::bootstrap::Bootstrap::default(),
+    )
 }
 
 /// Whether a fit's grid point passes `f` (coordinates the fit runs over always pass).
@@ -215,7 +223,20 @@ fn point_cells(p: &GridPoint) -> Vec<Cell> {
 /// `moduli`: every scalar aggregated.
 pub fn moduli_table(jobs: &[JobRecord]) -> Table {
     let mut t = Table {
-        columns: vec!["protocol", "dphi", "omega", "gamma", "quantity", "n", "mean", "sd", "se", "n_expected", "n_failed", "n_not_stationary"],
+        columns: vec![
+            "protocol",
+            "dphi",
+            "omega",
+            "gamma",
+            "quantity",
+            "n",
+            "mean",
+            "sd",
+            "se",
+            "n_expected",
+            "n_failed",
+            "n_not_stationary",
+        ],
         rows: Vec::new(),
     };
     for (name, a) in aggregate::aggregate_scalars(jobs) {
@@ -238,7 +259,22 @@ pub fn moduli_table(jobs: &[JobRecord]) -> Table {
 /// `curves`: one row per curve point.
 pub fn curves_table(curves: &[CurveAggregate]) -> Table {
     let mut t = Table {
-        columns: vec!["protocol", "dphi", "omega", "gamma", "quantity", "x_name", "x", "n", "mean", "sd", "se", "n_expected", "n_failed", "n_not_stationary"],
+        columns: vec![
+            "protocol",
+            "dphi",
+            "omega",
+            "gamma",
+            "quantity",
+            "x_name",
+            "x",
+            "n",
+            "mean",
+            "sd",
+            "se",
+            "n_expected",
+            "n_failed",
+            "n_not_stationary",
+        ],
         rows: Vec::new(),
     };
     for c in curves {
@@ -266,9 +302,29 @@ pub fn curves_table(curves: &[CurveAggregate]) -> Table {
 pub fn fits_table(fits: &[Fit]) -> Table {
     let mut t = Table {
         columns: vec![
-            "protocol", "dphi", "omega", "gamma", "seed", "quantity", "model", "parameter", "value", "se", "prefactor", "variable",
-            "window_min", "window_max", "points", "per_sample_n", "per_sample_mean", "per_sample_se",
-            "bootstrap_se", "bootstrap_lo68", "bootstrap_hi68", "bootstrap_resamples", "window_rule",
+            "protocol",
+            "dphi",
+            "omega",
+            "gamma",
+            "seed",
+            "quantity",
+            "model",
+            "parameter",
+            "value",
+            "se",
+            "prefactor",
+            "variable",
+            "window_min",
+            "window_max",
+            "points",
+            "per_sample_n",
+            "per_sample_mean",
+            "per_sample_se",
+            "bootstrap_se",
+            "bootstrap_lo68",
+            "bootstrap_hi68",
+            "bootstrap_resamples",
+            "window_rule",
         ],
         rows: Vec::new(),
     };
@@ -314,7 +370,9 @@ pub fn run(a: &QueryArgs) -> Result<()> {
             // fits run across the grid (φ0 needs the packings, γ_s the whole γ range): fit the
             // whole campaign, then keep the fits at the filtered points
             let all = dataset(&a.db, jobs(&a.db, &a.campaign, &JobFilter::default())?)?;
-            fits_table(&all_fits(&all, &derived::curves(&all)).into_iter().filter(|x| fit_matches(x, &f)).collect::<Vec<_>>())
+            fits_table(
+                &all_fits(&all, &derived::curves(&all)).into_iter().filter(|x| fit_matches(x, &f)).collect::<Vec<_>>(),
+            )
         }
     };
     print!("{}", table.render(a.output.get()));

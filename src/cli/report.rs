@@ -79,7 +79,15 @@ pub fn run(a: &ReportArgs) -> Result<()> {
         .map(|(name, g)| {
             format!(
                 "{} {} δφ={:?} ω={:?} γ={:?}: {} of {} used ({} failed, {} not stationary)",
-                g.point.protocol, name, g.point.dphi, g.point.omega, g.point.gamma, g.stats.n, g.n_expected, g.n_failed, g.n_not_stationary
+                g.point.protocol,
+                name,
+                g.point.dphi,
+                g.point.omega,
+                g.point.gamma,
+                g.stats.n,
+                g.n_expected,
+                g.n_failed,
+                g.n_not_stationary
             )
         })
         .collect();
@@ -141,7 +149,8 @@ pub fn run(a: &ReportArgs) -> Result<()> {
     );
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let page = a.out.join("report.html");
-    jamrheo::io::atomic::replace_atomically(&page, |tmp| std::fs::write(tmp, &h)).map_err(|m| anyhow!("{}: {m}", page.display()))?;
+    jamrheo::io::atomic::replace_atomically(&page, |tmp| std::fs::write(tmp, &h))
+        .map_err(|m| anyhow!("{}: {m}", page.display()))?;
     super::style::info(format!("report → {}", page.display()));
     Ok(())
 }

@@ -12,7 +12,12 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 /// Groups `name` of `kind` by a coordinate key (as f64 bits, to keep grid values exact).
-fn group(rows: &[ResultRow], kind: JobKind, name: &str, coords: impl Fn(&ResultRow) -> Vec<f64>) -> BTreeMap<Vec<OrdF64>, Vec<f64>> {
+fn group(
+    rows: &[ResultRow],
+    kind: JobKind,
+    name: &str,
+    coords: impl Fn(&ResultRow) -> Vec<f64>,
+) -> BTreeMap<Vec<OrdF64>, Vec<f64>> {
     let mut m: BTreeMap<Vec<OrdF64>, Vec<f64>> = BTreeMap::new();
     for r in rows.iter().filter(|r| r.kind == kind && r.name == name) {
         m.entry(coords(r).into_iter().map(OrdF64).collect()).or_default().push(r.value);
@@ -82,15 +87,26 @@ pub fn print_table(campaign: &str, rows: &[ResultRow], status: &jamrheo::engine:
         println!("{:>12} {:>12}  {:>27}  {:>27}  {:>4}", "δφ", "γ", "G(0) (mean ± s.e.)", "G(∞) (mean ± s.e.)", "n");
         for (k, v) in &g0 {
             let inf = ginf.get(k).cloned().unwrap_or_default();
-            println!("{:>12.4e} {:>12.4e}  {}  {}  {:>4}", k[0].0, k[1].0, pm(v), if inf.is_empty() { format!("{:>27}", "-") } else { pm(&inf) }, v.len());
+            println!(
+                "{:>12.4e} {:>12.4e}  {}  {}  {:>4}",
+                k[0].0,
+                k[1].0,
+                pm(v),
+                if inf.is_empty() { format!("{:>27}", "-") } else { pm(&inf) },
+                v.len()
+            );
         }
     }
-    let coords = |r: &ResultRow| vec![r.dphi.unwrap_or(f64::NAN), r.omega.unwrap_or(f64::NAN), r.gamma.unwrap_or(f64::NAN)];
+    let coords =
+        |r: &ResultRow| vec![r.dphi.unwrap_or(f64::NAN), r.omega.unwrap_or(f64::NAN), r.gamma.unwrap_or(f64::NAN)];
     let storage = group(rows, JobKind::Oscillatory, "storage_modulus", coords);
     let loss = group(rows, JobKind::Oscillatory, "loss_modulus", coords);
     if !storage.is_empty() {
         println!("\noscillatory shear: G'(ω, γ) and G''(ω, γ) in the stationary state (eqn 6)");
-        println!("{:>12} {:>12} {:>12}  {:>27}  {:>27}  {:>4}", "δφ", "ω", "γ", "G' (mean ± s.e.)", "G'' (mean ± s.e.)", "n");
+        println!(
+            "{:>12} {:>12} {:>12}  {:>27}  {:>27}  {:>4}",
+            "δφ", "ω", "γ", "G' (mean ± s.e.)", "G'' (mean ± s.e.)", "n"
+        );
         for (k, v) in &storage {
             let l = loss.get(k).cloned().unwrap_or_default();
             println!("{:>12.4e} {:>12.4e} {:>12.4e}  {}  {}  {:>4}", k[0].0, k[1].0, k[2].0, pm(v), pm(&l), v.len());
@@ -110,7 +126,12 @@ pub fn print_table(campaign: &str, rows: &[ResultRow], status: &jamrheo::engine:
 }
 
 /// `jamrheo run FILE`.
-pub fn run(file: &Path, a: &WorkArgs, memory: &super::submit::MemoryArgs, revise: &super::submit::ReviseArgs) -> Result<()> {
+pub fn run(
+    file: &Path,
+    a: &WorkArgs,
+    memory: &super::submit::MemoryArgs,
+    revise: &super::submit::ReviseArgs,
+) -> Result<()> {
     let rt = db::runtime()?;
     let (c, report) = super::submit::submit_within(&rt, file, &a.db, memory, revise.revise())?;
     super::style::info(super::submit::report_line(&report));
@@ -124,7 +145,10 @@ pub fn run(file: &Path, a: &WorkArgs, memory: &super::submit::MemoryArgs, revise
     let status = rt.block_on(store.status(Some(&c.name)))?;
     rt.block_on(store.close());
     if summary.interrupted > 0 {
-        eprintln!("interrupted: {} jobs checkpointed; `jamrheo run` again (or `jamrheo work`) continues", summary.interrupted);
+        eprintln!(
+            "interrupted: {} jobs checkpointed; `jamrheo run` again (or `jamrheo work`) continues",
+            summary.interrupted
+        );
     }
     print_table(&c.name, &rows, &status);
     super::work::verdict(&unsuccessful)

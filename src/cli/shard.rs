@@ -67,7 +67,13 @@ pub fn run(cmd: &ShardCommand) -> Result<()> {
             style::print(output.get(), &merged, || {
                 for m in &merged {
                     let states: Vec<String> = m.states.iter().map(|(s, n)| format!("{n} {s}")).collect();
-                    println!("{}: {} jobs merged, {} files ({})", m.path.display(), m.merged, m.files, states.join(", "));
+                    println!(
+                        "{}: {} jobs merged, {} files ({})",
+                        m.path.display(),
+                        m.merged,
+                        m.files,
+                        states.join(", ")
+                    );
                 }
             })?;
         }

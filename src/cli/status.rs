@@ -12,7 +12,8 @@ use jamrheo::engine::store::{JobStore, StatusReport, STATES};
 pub fn run(db_args: &DbArgs, campaigns: &[String], format: Format) -> Result<()> {
     let rt = db::runtime()?;
     let store = db::open(&rt, db_args)?;
-    let wanted: Vec<Option<&str>> = if campaigns.is_empty() { vec![None] } else { campaigns.iter().map(|c| Some(c.as_str())).collect() };
+    let wanted: Vec<Option<&str>> =
+        if campaigns.is_empty() { vec![None] } else { campaigns.iter().map(|c| Some(c.as_str())).collect() };
     for (i, c) in wanted.into_iter().enumerate() {
         let r = rt.block_on(store.status(c))?;
         style::print(format, &r, || {
@@ -32,7 +33,10 @@ fn print_status(r: &StatusReport) {
         let superseded: i64 = r.superseded.values().sum();
         if superseded > 0 {
             let per: Vec<String> = r.superseded.iter().map(|(s, n)| format!("{n} {s}")).collect();
-            println!("superseded: {superseded} jobs left it with replaced revisions ({}); not in its results", per.join(", "));
+            println!(
+                "superseded: {superseded} jobs left it with replaced revisions ({}); not in its results",
+                per.join(", ")
+            );
         }
     }
     print!("{:<12}", "kind");

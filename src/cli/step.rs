@@ -4,10 +4,10 @@
 use super::progress::Bar;
 use super::style::{self, Format};
 use anyhow::Result;
+use jamrheo::io::checkpoint::drive;
 use jamrheo::io::records::step_record;
 use jamrheo::io::{read_packing, write_results, ParameterValue};
 use jamrheo::protocol::step::{StepParameters, StepState};
-use jamrheo::io::checkpoint::drive;
 use jamrheo::protocol::{identity, StateMachine};
 use std::path::Path;
 

@@ -65,7 +65,9 @@ fn flatten(v: &Value, field: &str, index: &str, rows: &mut Vec<Vec<Cell>>) {
     let join = |a: &str, b: &str| if a.is_empty() { b.to_string() } else { format!("{a}.{b}") };
     let cell = match v {
         Value::Object(m) => return m.iter().for_each(|(k, x)| flatten(x, &join(field, k), index, rows)),
-        Value::Array(a) => return a.iter().enumerate().for_each(|(i, x)| flatten(x, field, &join(index, &i.to_string()), rows)),
+        Value::Array(a) => {
+            return a.iter().enumerate().for_each(|(i, x)| flatten(x, field, &join(index, &i.to_string()), rows))
+        }
         Value::Null => Cell::Null,
         Value::Bool(b) => Cell::Text(b.to_string()),
         Value::String(s) => Cell::Text(s.clone()),
@@ -94,7 +96,13 @@ static LEVEL: AtomicU8 = AtomicU8::new(NORMAL);
 impl GlobalArgs {
     /// Sets the process's verbosity, and turns colours off where `NO_COLOR` asks.
     pub fn apply(&self) {
-        let level = if self.quiet { QUIET } else if self.verbose { VERBOSE } else { NORMAL };
+        let level = if self.quiet {
+            QUIET
+        } else if self.verbose {
+            VERBOSE
+        } else {
+            NORMAL
+        };
         LEVEL.store(level, Ordering::Relaxed);
         if !colours(std::env::var_os("NO_COLOR").as_deref()) {
             console::set_colors_enabled(false);
@@ -173,8 +181,20 @@ mod walk {
     /// Commands whose results have a format; `export` writes a long table, which has no
     /// aligned-text form: csv | json only.
     const FORMATTED: &[&str] = &[
-        "inspect", "minimize", "aqs", "step", "prepare", "oscillatory", "modes", "submit", "plan", "status", "query",
-        "shard split", "shard merge", "export",
+        "inspect",
+        "minimize",
+        "aqs",
+        "step",
+        "prepare",
+        "oscillatory",
+        "modes",
+        "submit",
+        "plan",
+        "status",
+        "query",
+        "shard split",
+        "shard merge",
+        "export",
     ];
     const NO_TABLE: &[&str] = &["export"];
 
@@ -193,7 +213,8 @@ mod walk {
         root.build();
         let mut all = Vec::new();
         let ours = |c: &&Command| c.get_name() != "help";
-        let mut todo: Vec<(String, Command)> = root.get_subcommands().filter(ours).map(|c| (c.get_name().to_string(), c.clone())).collect();
+        let mut todo: Vec<(String, Command)> =
+            root.get_subcommands().filter(ours).map(|c| (c.get_name().to_string(), c.clone())).collect();
         while let Some((path, c)) = todo.pop() {
             todo.extend(c.get_subcommands().filter(ours).map(|s| (format!("{path} {}", s.get_name()), s.clone())));
             all.push((path, c));
@@ -223,7 +244,11 @@ mod walk {
         let all = commands();
         for (path, c) in &all {
             let format = long(c, "format");
-            assert_eq!(format.is_some(), FORMATTED.contains(&path.as_str()), "{path}: --format exactly where output has a format");
+            assert_eq!(
+                format.is_some(),
+                FORMATTED.contains(&path.as_str()),
+                "{path}: --format exactly where output has a format"
+            );
             let Some(format) = format else {
                 assert!(long(c, "json").is_none(), "{path}: --json without --format");
                 continue;
@@ -247,7 +272,11 @@ mod walk {
         for (path, c) in &all {
             for a in c.get_arguments() {
                 for (name, others) in QUANTITIES {
-                    assert!(!others.contains(&a.get_long().unwrap_or("")), "{path}: --{} should be --{name}", a.get_long().unwrap_or(""));
+                    assert!(
+                        !others.contains(&a.get_long().unwrap_or("")),
+                        "{path}: --{} should be --{name}",
+                        a.get_long().unwrap_or("")
+                    );
                 }
                 // the step strain and the oscillatory amplitude by their help text
                 let h = help(a);

@@ -42,7 +42,11 @@ impl ReviseArgs {
 }
 
 /// Validates and submits `file` under the default memory limit; returns the report.
-pub fn submit(rt: &tokio::runtime::Runtime, file: &Path, db_args: &DbArgs) -> Result<(campaign::Campaign, SubmitReport)> {
+pub fn submit(
+    rt: &tokio::runtime::Runtime,
+    file: &Path,
+    db_args: &DbArgs,
+) -> Result<(campaign::Campaign, SubmitReport)> {
     submit_within(rt, file, db_args, &MemoryArgs::default(), Revise::Extend)
 }
 

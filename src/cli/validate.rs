@@ -45,7 +45,8 @@ pub struct ValidateArgs {
 }
 
 fn write(path: &Path, bytes: &[u8]) -> Result<()> {
-    jamrheo::io::atomic::replace_atomically(path, |tmp| std::fs::write(tmp, bytes)).map_err(|m| anyhow!("{}: {m}", path.display()))
+    jamrheo::io::atomic::replace_atomically(path, |tmp| std::fs::write(tmp, bytes))
+        .map_err(|m| anyhow!("{}: {m}", path.display()))
 }
 
 /// `jamrheo validate`.
@@ -57,7 +58,10 @@ pub fn run(a: &ValidateArgs) -> Result<()> {
     let mut campaigns = Vec::new();
     for file in &a.files {
         let (campaign, report) = super::submit::submit(&rt, file, &a.work.db)?;
-        super::style::info(format!("campaign {}: N = {}, {} jobs, {} new", report.campaign, campaign.prepare.n, report.jobs, report.new_jobs));
+        super::style::info(format!(
+            "campaign {}: N = {}, {} jobs, {} new",
+            report.campaign, campaign.prepare.n, report.jobs, report.new_jobs
+        ));
         campaigns.push(campaign);
     }
     let started = Instant::now();
@@ -88,7 +92,10 @@ pub fn run(a: &ValidateArgs) -> Result<()> {
         let cpu: f64 = status
             .kinds
             .iter()
-            .map(|(kind, states)| status.mean_job_seconds.get(kind).copied().unwrap_or(0.0) * states.get("succeeded").copied().unwrap_or(0) as f64)
+            .map(|(kind, states)| {
+                status.mean_job_seconds.get(kind).copied().unwrap_or(0.0)
+                    * states.get("succeeded").copied().unwrap_or(0) as f64
+            })
             .sum();
         let _ = writeln!(
             lines,
@@ -148,7 +155,8 @@ pub fn run(a: &ValidateArgs) -> Result<()> {
             let (svg, n) = plot::svg(&figure)?;
             let name = format!("fig-{id}.svg");
             write(&figure_dir.join(&name), svg.as_bytes())?;
-            let _ = writeln!(md, "### {}\n\n![{}](validation/{name})\n\n{n} data points.\n", figure.title, figure.title);
+            let _ =
+                writeln!(md, "### {}\n\n![{}](validation/{name})\n\n{n} data points.\n", figure.title, figure.title);
         }
     }
     let notes = a.out.join("validation-notes.md");
@@ -158,6 +166,10 @@ pub fn run(a: &ValidateArgs) -> Result<()> {
     }
     let page = a.out.join("VALIDATION.md");
     write(&page, md.as_bytes())?;
-    super::style::info(format!("validation: {agree} agree, {disagree} disagree, {unmeasured} not measured, {} rows → {}", merged.len(), page.display()));
+    super::style::info(format!(
+        "validation: {agree} agree, {disagree} disagree, {unmeasured} not measured, {} rows → {}",
+        merged.len(),
+        page.display()
+    ));
     Ok(())
 }

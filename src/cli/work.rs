@@ -111,7 +111,8 @@ impl WorkerEvents for Bars {
             JobEnd::Interrupted | JobEnd::Lost => {}
         }
         if style::verbose() {
-            let took = self.slots.get(slot).map(|b| format!(" after {:#}", HumanDuration(b.elapsed()))).unwrap_or_default();
+            let took =
+                self.slots.get(slot).map(|b| format!(" after {:#}", HumanDuration(b.elapsed()))).unwrap_or_default();
             self.log(&format!("{} {}{took}", end.as_str(), progress::job_label(job)));
         }
     }
@@ -175,7 +176,8 @@ pub fn work(rt: &tokio::runtime::Runtime, a: &WorkArgs) -> Result<(WorkSummary, 
 pub fn verdict(unsuccessful: &Unsuccessful) -> Result<()> {
     match worker::stop_signal() {
         Some(libc::SIGINT) => {
-            let message = "interrupted (SIGINT): running jobs checkpointed and released; `jamrheo work` continues them".into();
+            let message =
+                "interrupted (SIGINT): running jobs checkpointed and released; `jamrheo work` continues them".into();
             return Err(super::ExitWith { code: 130, message }.into());
         }
         Some(_) => return Ok(()),

@@ -112,7 +112,8 @@ impl MemoryLimit {
                 return Ok(Self { bytes, origin: "default: half the physical memory".into() });
             }
         };
-        let bytes = parse_memory(&text, physical).ok_or_else(|| MemoryLimitError { origin: origin.clone(), value: text.clone() })?;
+        let bytes = parse_memory(&text, physical)
+            .ok_or_else(|| MemoryLimitError { origin: origin.clone(), value: text.clone() })?;
         Ok(Self { bytes, origin: format!("{origin} = {text}") })
     }
 }
@@ -135,7 +136,7 @@ pub fn parse_memory(text: &str, physical: Option<u64>) -> Option<u64> {
     };
     let x: f64 = number.trim().parse().ok()?;
     let bytes = x * scale as f64;
-    (x.is_finite() && bytes >= 1.0 && bytes < 1.8e19).then_some(bytes as u64)
+    (x.is_finite() && (1.0..1.8e19).contains(&bytes)).then_some(bytes as u64)
 }
 
 /// Bytes as people read them: `512 B`, `1.5 GiB`, `1.6 PiB`.
@@ -454,11 +455,7 @@ fn line_of(text: &str, offset: usize) -> usize {
 /// Parses and validates campaign `text` (as if read from `path`).
 pub fn parse(text: &str, path: &Path) -> Result<Campaign, CampaignError> {
     let file = path.display().to_string();
-    let structure = |field: String, message: String| CampaignError::Structure {
-        file: file.clone(),
-        field,
-        message,
-    };
+    let structure = |field: String, message: String| CampaignError::Structure { file: file.clone(), field, message };
     let deserializer = toml::Deserializer::parse(text).map_err(|e| {
         let line = e.span().map(|s| line_of(text, s.start)).unwrap_or(0);
         structure("(syntax)".into(), format!("line {line}: {}", e.message().trim()))
@@ -470,7 +467,8 @@ pub fn parse(text: &str, path: &Path) -> Result<Campaign, CampaignError> {
         let line = inner.span().map(|s| format!(" (line {})", line_of(text, s.start))).unwrap_or_default();
         // serde reports an unknown key at its table's path; name the key itself
         let last = field.rsplit('.').next().unwrap_or("").to_string();
-        if let Some(rest) = message.strip_prefix("unknown field `").or_else(|| message.strip_prefix("missing field `")) {
+        if let Some(rest) = message.strip_prefix("unknown field `").or_else(|| message.strip_prefix("missing field `"))
+        {
             if let Some(key) = rest.split('`').next() {
                 if last != key {
                     field = if field == "." || field.is_empty() { key.to_string() } else { format!("{field}.{key}") };
@@ -507,7 +505,15 @@ impl Check<'_> {
     }
 
     /// `lo < v ≤ hi` (open below) or `lo ≤ v ≤ hi`.
-    fn real(&self, field: &str, v: Option<f64>, default: f64, lo: f64, hi: f64, open_low: bool) -> Result<f64, CampaignError> {
+    fn real(
+        &self,
+        field: &str,
+        v: Option<f64>,
+        default: f64,
+        lo: f64,
+        hi: f64,
+        open_low: bool,
+    ) -> Result<f64, CampaignError> {
         let x = v.unwrap_or(default);
         let ok = x.is_finite() && (if open_low { x > lo } else { x >= lo }) && x <= hi;
         if !ok {
@@ -527,7 +533,13 @@ impl Check<'_> {
     }
 
     /// Expands a grid; `value_ok` decides each point, `allowed` describes the range.
-    fn grid(&self, field: &str, grid: &Grid, value_ok: impl Fn(f64) -> bool, allowed: &str) -> Result<Vec<f64>, CampaignError> {
+    fn grid(
+        &self,
+        field: &str,
+        grid: &Grid,
+        value_ok: impl Fn(f64) -> bool,
+        allowed: &str,
+    ) -> Result<Vec<f64>, CampaignError> {
         let mut out: Vec<f64> = Vec::new();
         if grid.0.is_empty() {
             return self.fail(field, "[]", &format!("a non-empty grid, each point {allowed}"));
@@ -551,7 +563,11 @@ impl Check<'_> {
                     // here, not by the allocator
                     let points = log_point_count(r).saturating_add(out.len() as u64);
                     if points > MAX_GRID_POINTS as u64 {
-                        return self.fail(field, format!("{points} points"), &format!("at most {MAX_GRID_POINTS} points"));
+                        return self.fail(
+                            field,
+                            format!("{points} points"),
+                            &format!("at most {MAX_GRID_POINTS} points"),
+                        );
                     }
                     out.extend(log_points(r));
                 }
@@ -677,8 +693,14 @@ impl Campaign {
             0.1,
             true,
         )?;
-        prepare.fine_energy_threshold =
-            c.real("prepare.fine_energy_threshold", rp.fine_energy_threshold, prepare.fine_energy_threshold, 0.0, 1.0, true)?;
+        prepare.fine_energy_threshold = c.real(
+            "prepare.fine_energy_threshold",
+            rp.fine_energy_threshold,
+            prepare.fine_energy_threshold,
+            0.0,
+            1.0,
+            true,
+        )?;
         prepare.jamming_energy_threshold = c.real(
             "prepare.jamming_energy_threshold",
             rp.jamming_energy_threshold,
@@ -771,7 +793,13 @@ impl Campaign {
             Some(r) => {
                 let defaults = OscillatoryParameters::new(1.0, 1.0);
                 let template = OscillatoryParameters {
-                    max_cycles: c.int("oscillatory.max_cycles", r.max_cycles, defaults.max_cycles as i64, 3, 10_000_000)? as u64,
+                    max_cycles: c.int(
+                        "oscillatory.max_cycles",
+                        r.max_cycles,
+                        defaults.max_cycles as i64,
+                        3,
+                        10_000_000,
+                    )? as u64,
                     displacement_tolerance: c.real(
                         "oscillatory.displacement_tolerance",
                         r.displacement_tolerance,
@@ -795,8 +823,18 @@ impl Campaign {
                     template,
                     dt: c.real("oscillatory.dt", r.dt, DEFAULT_DT, 0.0, MAX_DT, true)?,
                     dphi: c.grid("oscillatory.dphi", &r.dphi, dphi_ok, dphi_range)?,
-                    omega: c.grid("oscillatory.omega", &r.omega, |x| x.is_finite() && x > 0.0 && x <= 1e3, "0 < omega ≤ 1e3")?,
-                    gamma: c.grid("oscillatory.gamma", &r.gamma, |x| x.is_finite() && x > 0.0 && x <= 10.0, "0 < gamma ≤ 10")?,
+                    omega: c.grid(
+                        "oscillatory.omega",
+                        &r.omega,
+                        |x| x.is_finite() && x > 0.0 && x <= 1e3,
+                        "0 < omega ≤ 1e3",
+                    )?,
+                    gamma: c.grid(
+                        "oscillatory.gamma",
+                        &r.gamma,
+                        |x| x.is_finite() && x > 0.0 && x <= 10.0,
+                        "0 < gamma ≤ 10",
+                    )?,
                 })
             }
         };
@@ -809,14 +847,13 @@ impl Campaign {
         };
         // modes need step jobs: the [step] table's parameters (or the defaults) build them
         let step = match (step, &modes) {
-            (None, Some(_)) => Some(StepPlan {
-                template: step_template(&RawStep::default())?,
-                dphi: Vec::new(),
-                gamma: Vec::new(),
-            }),
+            (None, Some(_)) => {
+                Some(StepPlan { template: step_template(&RawStep::default())?, dphi: Vec::new(), gamma: Vec::new() })
+            }
             (s, _) => s,
         };
-        if aqs.is_none() && oscillatory.is_none() && modes.is_none() && step.as_ref().is_none_or(|s| s.dphi.is_empty()) {
+        if aqs.is_none() && oscillatory.is_none() && modes.is_none() && step.as_ref().is_none_or(|s| s.dphi.is_empty())
+        {
             return c.fail("(protocols)", "none", "at least one of [aqs], [step], [oscillatory], [modes]");
         }
         let campaign = Campaign {
@@ -861,7 +898,9 @@ impl Campaign {
     /// matrices); the error names the kind, `N`, the estimate and the limit.
     pub fn check_memory(&self, limit: &MemoryLimit) -> Result<(), CampaignError> {
         let n = self.prepare.n;
-        let Some((kind, estimate)) = self.kinds().into_iter().map(|k| (k, memory_estimate(k, n))).max_by_key(|&(_, b)| b) else {
+        let Some((kind, estimate)) =
+            self.kinds().into_iter().map(|k| (k, memory_estimate(k, n))).max_by_key(|&(_, b)| b)
+        else {
             return Ok(());
         };
         if estimate <= limit.bytes {
@@ -900,7 +939,8 @@ impl Campaign {
             offsets += len(&p.dphi);
         }
         if let Some(o) = &self.oscillatory {
-            per_seed = per_seed.saturating_add(len(&o.dphi).saturating_mul(len(&o.omega)).saturating_mul(len(&o.gamma)));
+            per_seed =
+                per_seed.saturating_add(len(&o.dphi).saturating_mul(len(&o.omega)).saturating_mul(len(&o.gamma)));
             offsets += len(&o.dphi);
         }
         if let Some(m) = &self.modes {

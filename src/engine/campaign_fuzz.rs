@@ -49,7 +49,19 @@ fn value() -> impl Strategy<Value = String> {
 
 /// A key, known somewhere or not.
 fn key() -> impl Strategy<Value = &'static str> {
-    prop::sample::select(vec!["from", "to", "per_decade", "count", "base", "dphi", "gamma", "n", "bogus", "x_y", "Version"])
+    prop::sample::select(vec![
+        "from",
+        "to",
+        "per_decade",
+        "count",
+        "base",
+        "dphi",
+        "gamma",
+        "n",
+        "bogus",
+        "x_y",
+        "Version",
+    ])
 }
 
 /// A log range, often overflowing or huge.
@@ -86,7 +98,11 @@ fn line(keys: &'static [&'static str], grids: &'static [&'static str]) -> impl S
     ]
 }
 
-fn table(name: &'static str, keys: &'static [&'static str], grids: &'static [&'static str]) -> impl Strategy<Value = String> {
+fn table(
+    name: &'static str,
+    keys: &'static [&'static str],
+    grids: &'static [&'static str],
+) -> impl Strategy<Value = String> {
     prop::collection::vec(line(keys, grids), 0..5).prop_map(move |lines| format!("[{name}]\n{}\n", lines.join("\n")))
 }
 
@@ -107,12 +123,16 @@ fn sane_tables() -> impl Strategy<Value = String> {
     const OMEGA: &[&str] = &["1e-3", "1e-2", "1.0"];
     (
         prop::option::of(sane_grid(DPHI).prop_map(|d| format!("[aqs]\ndphi = {d}\n"))),
-        prop::option::of((sane_grid(DPHI), sane_grid(GAMMA)).prop_map(|(d, g)| format!("[step]\ndphi = {d}\ngamma = {g}\n"))),
+        prop::option::of(
+            (sane_grid(DPHI), sane_grid(GAMMA)).prop_map(|(d, g)| format!("[step]\ndphi = {d}\ngamma = {g}\n")),
+        ),
         prop::option::of(
             (sane_grid(DPHI), sane_grid(OMEGA), sane_grid(GAMMA))
                 .prop_map(|(d, w, g)| format!("[oscillatory]\ndphi = {d}\nomega = {w}\ngamma = {g}\n")),
         ),
-        prop::option::of((sane_grid(DPHI), sane_grid(GAMMA)).prop_map(|(d, g)| format!("[modes]\ndphi = {d}\ngamma = {g}\n"))),
+        prop::option::of(
+            (sane_grid(DPHI), sane_grid(GAMMA)).prop_map(|(d, g)| format!("[modes]\ndphi = {d}\ngamma = {g}\n")),
+        ),
         prop::option::of(Just("[prepare]\nphi_start = 0.8\n[packing]\nmin_step = 1e-6\n".to_string())),
     )
         .prop_map(|(a, s, o, m, p)| [a, s, o, m, p].into_iter().flatten().collect())
@@ -135,18 +155,38 @@ fn campaign_text() -> impl Strategy<Value = String> {
     let tables = (
         prop::option::of(table(
             "prepare",
-            &["phi_start", "compression_step", "phi_max", "coarse_decompression_step", "fine_decompression_step",
-              "fine_energy_threshold", "jamming_energy_threshold", "mean_force_tolerance", "max_iterations"],
+            &[
+                "phi_start",
+                "compression_step",
+                "phi_max",
+                "coarse_decompression_step",
+                "fine_decompression_step",
+                "fine_energy_threshold",
+                "jamming_energy_threshold",
+                "mean_force_tolerance",
+                "max_iterations",
+            ],
             &["phi_start"],
         )),
         prop::option::of(table("packing", &["relative_step", "min_step", "max_step"], &["min_step"])),
         prop::option::of(table(
             "aqs",
-            &["gamma_max", "gamma_first", "gamma_log_end", "points_per_decade", "linear_increment", "drop_threshold",
-              "mean_force_tolerance"],
+            &[
+                "gamma_max",
+                "gamma_first",
+                "gamma_log_end",
+                "points_per_decade",
+                "linear_increment",
+                "drop_threshold",
+                "mean_force_tolerance",
+            ],
             &["dphi"],
         )),
-        prop::option::of(table("step", &["dt", "t_max", "mean_force_tolerance", "points_per_decade", "steps_per_advance"], &["dphi", "gamma"])),
+        prop::option::of(table(
+            "step",
+            &["dt", "t_max", "mean_force_tolerance", "points_per_decade", "steps_per_advance"],
+            &["dphi", "gamma"],
+        )),
         prop::option::of(table(
             "oscillatory",
             &["dt", "max_cycles", "displacement_tolerance", "modulus_tolerance"],
@@ -163,7 +203,11 @@ fn campaign_text() -> impl Strategy<Value = String> {
     let junk = prop::collection::vec(any::<char>(), 0..120).prop_map(|v| v.into_iter().collect::<String>());
     let sane_head = (
         prop::sample::select(vec!["16", "32", "64", "1156", "4194304"]),
-        prop_oneof![Just("{ count = 2, base = 1 }".to_string()), Just("[3, 1, 2]".to_string()), (1i64..5).prop_map(|c| format!("{{ count = {c} }}"))],
+        prop_oneof![
+            Just("{ count = 2, base = 1 }".to_string()),
+            Just("[3, 1, 2]".to_string()),
+            (1i64..5).prop_map(|c| format!("{{ count = {c} }}"))
+        ],
     );
     prop_oneof![
         12 => (sane_head, sane_tables(), prop::option::of(line(&["alpha"], &["alpha"])))
@@ -224,7 +268,11 @@ fn check(text: &str) -> Result<bool, TestCaseError> {
             }
             if estimate <= 64 {
                 let jobs = graph::expand(&c);
-                prop_assert!(!jobs.is_empty() && jobs.len() as u64 <= estimate, "{} jobs > estimate {estimate}", jobs.len());
+                prop_assert!(
+                    !jobs.is_empty() && jobs.len() as u64 <= estimate,
+                    "{} jobs > estimate {estimate}",
+                    jobs.len()
+                );
                 let mut seen = std::collections::HashSet::new();
                 for j in &jobs {
                     prop_assert!(j.inputs.iter().all(|i| seen.contains(i)), "inputs first");
@@ -241,10 +289,12 @@ fn generated_campaign_files_give_one_line_errors_or_valid_plans_never_a_panic() 
     const CASES: u32 = 100_000;
     let config = Config { cases: CASES, failure_persistence: None, ..Config::default() };
     // a fixed seed: the same 10⁵ files every run (a failure replays)
-    let mut runner = TestRunner::new_with_rng(config, proptest::test_runner::TestRng::deterministic_rng(config_algorithm()));
+    let mut runner =
+        TestRunner::new_with_rng(config, proptest::test_runner::TestRng::deterministic_rng(config_algorithm()));
     let valid = std::cell::Cell::new(0u32);
     let result = runner.run(&campaign_text(), |text| {
-        let ok = std::panic::catch_unwind(|| check(&text)).map_err(|_| TestCaseError::fail(format!("panicked on:\n{text}")))??;
+        let ok = std::panic::catch_unwind(|| check(&text))
+            .map_err(|_| TestCaseError::fail(format!("panicked on:\n{text}")))??;
         valid.set(valid.get() + ok as u32);
         Ok(())
     });
@@ -264,7 +314,10 @@ fn config_algorithm() -> proptest::test_runner::RngAlgorithm {
 #[test]
 fn the_issue_s_overflowing_range_gets_the_one_line_error() {
     for (range, want) in [
-        ("{ from = 1e-10, to = 1e300, per_decade = 100 }", "field `aqs.dphi` = 31001 points is out of range (allowed: at most 10000 points)"),
+        (
+            "{ from = 1e-10, to = 1e300, per_decade = 100 }",
+            "field `aqs.dphi` = 31001 points is out of range (allowed: at most 10000 points)",
+        ),
         ("{ from = 1e-10, to = 1e300, per_decade = 1 }", "field `aqs.dphi` = 1e0 is out of range"),
         ("{ from = 5e-324, to = 1.7976931348623157e308, per_decade = 100 }", "= 63157 points is out of range"),
     ] {

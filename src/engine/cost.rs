@@ -159,7 +159,9 @@ impl CostModel {
     /// positive work and time); the built-in value for the others.
     pub fn fit(measured: &[Measured]) -> Self {
         let mut sums: HashMap<JobKind, (usize, f64, f64)> = HashMap::new();
-        for m in measured.iter().filter(|m| m.work.is_finite() && m.work > 0.0 && m.seconds.is_finite() && m.seconds > 0.0) {
+        for m in
+            measured.iter().filter(|m| m.work.is_finite() && m.work > 0.0 && m.seconds.is_finite() && m.seconds > 0.0)
+        {
             let e = sums.entry(m.kind).or_default();
             e.0 += 1;
             e.1 += m.seconds;
@@ -169,7 +171,9 @@ impl CostModel {
             .into_iter()
             .map(|k| {
                 let c = match sums.get(&k) {
-                    Some(&(jobs, t, w)) if jobs >= MIN_FIT_JOBS => Coefficient { seconds_per_work: t / w, source: Source::Fitted { jobs } },
+                    Some(&(jobs, t, w)) if jobs >= MIN_FIT_JOBS => {
+                        Coefficient { seconds_per_work: t / w, source: Source::Fitted { jobs } }
+                    }
                     _ => Coefficient { seconds_per_work: built_in(k), source: Source::BuiltIn },
                 };
                 (k, c)
@@ -186,7 +190,9 @@ impl CostModel {
 
 /// `N` of every job of a graph (from the prepare/packing parameters up its inputs), by key.
 /// Jobs are listed inputs first (as [`super::graph::expand`] and the store list them).
-pub fn particle_counts<'a>(jobs: impl IntoIterator<Item = (&'a str, &'a JobParameters, &'a [String])>) -> HashMap<String, usize> {
+pub fn particle_counts<'a>(
+    jobs: impl IntoIterator<Item = (&'a str, &'a JobParameters, &'a [String])>,
+) -> HashMap<String, usize> {
     let mut n: HashMap<String, usize> = HashMap::new();
     for (key, p, inputs) in jobs {
         let own = match p {
@@ -204,7 +210,9 @@ pub fn particle_counts<'a>(jobs: impl IntoIterator<Item = (&'a str, &'a JobParam
 pub fn estimate(jobs: &[JobSpec], model: &CostModel) -> HashMap<String, (f64, f64)> {
     let parsed: Vec<(&JobSpec, Option<JobParameters>)> =
         jobs.iter().map(|j| (j, JobParameters::from_json(j.kind, &j.parameters).ok())).collect();
-    let n = particle_counts(parsed.iter().filter_map(|(j, p)| p.as_ref().map(|p| (j.key.as_str(), p, j.inputs.as_slice()))));
+    let n = particle_counts(
+        parsed.iter().filter_map(|(j, p)| p.as_ref().map(|p| (j.key.as_str(), p, j.inputs.as_slice()))),
+    );
     parsed
         .iter()
         .map(|(j, p)| {
@@ -242,7 +250,11 @@ mod tests {
         let m: Vec<Measured> = noise
             .iter()
             .enumerate()
-            .map(|(i, f)| Measured { kind: JobKind::Step, work: 1e6 * (i + 1) as f64, seconds: 3e-6 * 1e6 * (i + 1) as f64 * f })
+            .map(|(i, f)| Measured {
+                kind: JobKind::Step,
+                work: 1e6 * (i + 1) as f64,
+                seconds: 3e-6 * 1e6 * (i + 1) as f64 * f,
+            })
             .collect();
         let fit = CostModel::fit(&m);
         let c = &fit.coefficients[&JobKind::Step];
@@ -258,13 +270,26 @@ mod tests {
     #[test]
     fn work_measures_scale_as_documented() {
         let step = |n, dphi| {
-            let p = crate::protocol::step::StepParameters { t_max: 1e4, dt: 0.1, ..crate::protocol::step::StepParameters::new(1e-4) };
+            let p = crate::protocol::step::StepParameters {
+                t_max: 1e4,
+                dt: 0.1,
+                ..crate::protocol::step::StepParameters::new(1e-4)
+            };
             work(&JobParameters::Step(p), n, Some(dphi))
         };
         assert_eq!(step(1, 1e-2), (STEP_RELAXATION / 1e-2) / 0.1, "bounded by the relaxation");
         assert_eq!(step(100, 1e-6), 100.0 * 1e4 / 0.1, "bounded by t_max");
         assert_eq!(step(200, 1e-6), 2.0 * step(100, 1e-6), "∝ N");
-        let modes = |n| work(&JobParameters::Modes(crate::engine::campaign::ModesJobParameters { gamma: 1e-4, potential: Default::default() }), n, Some(1e-3));
+        let modes = |n| {
+            work(
+                &JobParameters::Modes(crate::engine::campaign::ModesJobParameters {
+                    gamma: 1e-4,
+                    potential: Default::default(),
+                }),
+                n,
+                Some(1e-3),
+            )
+        };
         assert_eq!(modes(200) / modes(100), 8.0, "∝ N³");
         let s = OffsetSchedule { relative_step: 0.1, min_step: 1e-6, max_step: 1e-3 };
         assert_eq!(offset_walk_steps(&s, 5e-6), 5.0);
@@ -284,7 +309,8 @@ mod tests {
             inputs: inputs.iter().map(|s| s.to_string()).collect(),
         };
         let jobs = vec![spec("a", &[]), spec("b", &["a"]), spec("c", &["a"]), spec("d", &[])];
-        let t: HashMap<String, f64> = [("a", 10.0), ("b", 5.0), ("c", 1.0), ("d", 2.0)].into_iter().map(|(k, v)| (k.to_string(), v)).collect();
+        let t: HashMap<String, f64> =
+            [("a", 10.0), ("b", 5.0), ("c", 1.0), ("d", 2.0)].into_iter().map(|(k, v)| (k.to_string(), v)).collect();
         assert_eq!(wall_seconds(&jobs, &t, 1), 18.0);
         assert_eq!(wall_seconds(&jobs, &t, 4), 15.0, "a then b");
         // a done already: only b, c, d remain

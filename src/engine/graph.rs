@@ -14,8 +14,8 @@
 //! ([`crate::engine::campaign::Campaign::check_memory`]) instead of killing its workers.
 
 use super::campaign::{Campaign, ModesJobParameters};
-use crate::protocol::oscillatory::{steps_per_cycle_for, OscillatoryParameters};
 use crate::protocol::aqs::AqsParameters;
+use crate::protocol::oscillatory::{steps_per_cycle_for, OscillatoryParameters};
 use crate::protocol::prepare::PrepareParameters;
 use crate::protocol::step::StepParameters;
 use serde::{Deserialize, Serialize};
@@ -299,7 +299,10 @@ pub fn expand(c: &Campaign) -> Vec<JobSpec> {
                             steps_per_cycle: steps_per_cycle_for(w, o.dt),
                             ..o.template.clone()
                         };
-                        push(&mut out, spec(JobParameters::Oscillatory(p), seed, Some(d), Some(g), Some(w), vec![pk(d)]));
+                        push(
+                            &mut out,
+                            spec(JobParameters::Oscillatory(p), seed, Some(d), Some(g), Some(w), vec![pk(d)]),
+                        );
                     }
                 }
             }

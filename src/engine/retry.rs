@@ -162,12 +162,22 @@ mod tests {
     #[test]
     fn transient_errors_are_retried_within_the_budget_others_at_once() {
         let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
-        let policy = RetryPolicy { first: Duration::from_millis(1), max_delay: Duration::from_millis(4), budget: Duration::from_secs(30) };
+        let policy = RetryPolicy {
+            first: Duration::from_millis(1),
+            max_delay: Duration::from_millis(4),
+            budget: Duration::from_secs(30),
+        };
         let mut calls = 0;
         let r: Result<i32, _> = rt.block_on(retry(&policy, || {
             calls += 1;
             let c = calls;
-            async move { if c < 4 { Err(StoreError::Sqlx(sqlx::Error::PoolTimedOut)) } else { Ok(c) } }
+            async move {
+                if c < 4 {
+                    Err(StoreError::Sqlx(sqlx::Error::PoolTimedOut))
+                } else {
+                    Ok(c)
+                }
+            }
         }));
         assert_eq!(r.unwrap(), 4, "three transient failures, then success");
         let mut calls = 0;

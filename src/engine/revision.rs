@@ -101,7 +101,11 @@ impl Difference {
 
 /// Classifies a resubmission: `old` is the current revision's canonical content and its jobs
 /// (key → kind), `new` the submitted one's.
-pub fn classify(old: Option<(&str, &BTreeMap<String, JobKind>)>, new_canonical: &str, new_jobs: &BTreeMap<String, JobKind>) -> Change {
+pub fn classify(
+    old: Option<(&str, &BTreeMap<String, JobKind>)>,
+    new_canonical: &str,
+    new_jobs: &BTreeMap<String, JobKind>,
+) -> Change {
     let Some((old_canonical, old_jobs)) = old else {
         return Change::New;
     };
@@ -181,7 +185,13 @@ mod tests {
         assert_eq!(classify(None, &c1, &old), Change::New);
         assert_eq!(classify(Some((&c1, &old)), &c1, &old), Change::Unchanged);
         let c2 = canonical("n = 32\n[aqs]\ndphi = [1e-2, 2e-2]\n").unwrap();
-        let wider = jobs(&[("p", JobKind::Prepare), ("k", JobKind::Packing), ("a", JobKind::Aqs), ("k2", JobKind::Packing), ("a2", JobKind::Aqs)]);
+        let wider = jobs(&[
+            ("p", JobKind::Prepare),
+            ("k", JobKind::Packing),
+            ("a", JobKind::Aqs),
+            ("k2", JobKind::Packing),
+            ("a2", JobKind::Aqs),
+        ]);
         assert_eq!(classify(Some((&c1, &old)), &c2, &wider), Change::Extension { joins: 2 });
         let c3 = canonical("n = 64\n[aqs]\ndphi = [1e-2]\n").unwrap();
         let other = jobs(&[("P", JobKind::Prepare), ("K", JobKind::Packing), ("A", JobKind::Aqs)]);

@@ -33,7 +33,8 @@ pub fn secret_spans(url: &str) -> Vec<Range<usize>> {
     }
     // query: the first `?` outside the user information's password
     let in_password = |i: usize| spans.first().is_some_and(|s: &Range<usize>| s.contains(&i));
-    let Some(q) = url.bytes().enumerate().skip(start).find(|&(i, b)| b == b'?' && !in_password(i)).map(|(i, _)| i) else {
+    let Some(q) = url.bytes().enumerate().skip(start).find(|&(i, b)| b == b'?' && !in_password(i)).map(|(i, _)| i)
+    else {
         return spans;
     };
     let end = url[q..].find('#').map_or(url.len(), |f| q + f);
@@ -100,7 +101,10 @@ mod tests {
             ("postgres://alice:p%40ss%3Aw@host/db", "postgres://alice:***@host/db"),
             ("postgres://alice:p/ss?w#rd@host/db", "postgres://alice:***@host/db"),
             ("postgres://host/db?password=secret", "postgres://host/db?password=***"),
-            ("postgres://host/db?sslmode=require&password=s%26t&application_name=x", "postgres://host/db?sslmode=require&password=***&application_name=x"),
+            (
+                "postgres://host/db?sslmode=require&password=s%26t&application_name=x",
+                "postgres://host/db?sslmode=require&password=***&application_name=x",
+            ),
             ("postgres://host/db?pass%77ord=secret", "postgres://host/db?pass%77ord=***"),
             ("postgresql://h/db?PASSWORD=x#frag", "postgresql://h/db?PASSWORD=***#frag"),
             ("postgres://u:a?b@h/db?password=c", "postgres://u:***@h/db?password=***"),

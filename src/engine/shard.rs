@@ -178,7 +178,10 @@ pub async fn split(main: &Store, main_data: &Path, out: &Path, parts: usize) -> 
     for i in 0..parts {
         let p = shard_path(out, i);
         if p.exists() || p.with_extension("data").exists() {
-            return Err(ShardError::Invalid(format!("{}: exists already (merge and remove old shards first)", p.display())));
+            return Err(ShardError::Invalid(format!(
+                "{}: exists already (merge and remove old shards first)",
+                p.display()
+            )));
         }
     }
     let (campaigns, rows) = main.export_unfinished().await?;
@@ -232,7 +235,8 @@ async fn write_shard(
     let mut all: Vec<usize> = inputs.iter().chain(pending.iter()).copied().collect();
     all.sort_unstable(); // export order = id order: inputs first
     let selected: Vec<JobRow> = all.iter().map(|&i| rows[i].clone()).collect();
-    let names: std::collections::HashSet<&str> = selected.iter().flat_map(|r| r.campaigns.iter().map(String::as_str)).collect();
+    let names: std::collections::HashSet<&str> =
+        selected.iter().flat_map(|r| r.campaigns.iter().map(String::as_str)).collect();
     let camps: Vec<_> = campaigns.iter().filter(|c| names.contains(c.name.as_str())).cloned().collect();
     let data = path.with_extension("data");
     let mut files = 0;
@@ -281,7 +285,8 @@ pub async fn merge(main: &Store, main_data: &Path, shards: &[PathBuf]) -> Result
         for (_, _, state, _, _) in &jobs {
             *states.entry(state.clone()).or_default() += 1;
         }
-        let main_states: HashMap<String, String> = main.jobs().await?.into_iter().map(|(k, _, s, _, _)| (k, s)).collect();
+        let main_states: HashMap<String, String> =
+            main.jobs().await?.into_iter().map(|(k, _, s, _, _)| (k, s)).collect();
         let data = path.with_extension("data");
         // every path checked before anything is copied: a bad one refuses the whole shard
         let mut wanted = Vec::new();

@@ -78,7 +78,9 @@ pub struct ArrayJob {
 
 /// Parses `[D-]HH:MM:SS`, `MM:SS` or minutes into seconds (> 0).
 pub fn parse_walltime(text: &str) -> Result<u64, SlurmError> {
-    let bad = || SlurmError::Invalid(format!("--time = {text:?} is malformed (allowed: [D-]HH:MM:SS, MM:SS or minutes, > 0)"));
+    let bad = || {
+        SlurmError::Invalid(format!("--time = {text:?} is malformed (allowed: [D-]HH:MM:SS, MM:SS or minutes, > 0)"))
+    };
     let (days, rest) = match text.split_once('-') {
         Some((d, r)) => (d.parse::<u64>().map_err(|_| bad())?, r),
         None => (0, text),
@@ -151,7 +153,9 @@ pub fn shell_quote(s: &str) -> String {
 
 fn check_name(flag: &str, v: &str) -> Result<(), SlurmError> {
     if v.is_empty() || v.len() > 200 || !v.chars().all(|c| c.is_ascii_alphanumeric() || "_.,-".contains(c)) {
-        return Err(SlurmError::Invalid(format!("--{flag} = {v:?} is malformed (allowed: 1 … 200 of A-Z a-z 0-9 _ . , -)")));
+        return Err(SlurmError::Invalid(format!(
+            "--{flag} = {v:?} is malformed (allowed: 1 … 200 of A-Z a-z 0-9 _ . , -)"
+        )));
     }
     Ok(())
 }
@@ -214,7 +218,12 @@ impl ArrayJob {
         let chunks = self.chunks();
         let mut s = String::new();
         s.push_str("#!/bin/bash\n");
-        s.push_str(&format!("# jamrheo {} worker array for campaign {}: {} tasks.\n", env!("CARGO_PKG_VERSION"), self.campaign, self.tasks));
+        s.push_str(&format!(
+            "# jamrheo {} worker array for campaign {}: {} tasks.\n",
+            env!("CARGO_PKG_VERSION"),
+            self.campaign,
+            self.tasks
+        ));
         s.push_str(&format!(
             "# MaxArraySize {}: {} array(s): {}\n# Submit with `jamrheo slurm submit` (records the job ids), or by hand:\n",
             self.max_array_size,

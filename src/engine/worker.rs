@@ -19,18 +19,18 @@
 //! file and returns the scalars stored in the database. A failed job is recorded and the
 //! thread moves on; a panic is caught and recorded as a failure.
 
-use crate::io::checkpoint::{self, CheckpointError};
 use super::graph::{JobKind, JobParameters};
 use super::retry::{retry, RetryPolicy};
 use super::store::{Ack, ClaimedJob, Completion, Failure, JobStore, Lease, StoreError, WorkerInfo};
+use crate::io::checkpoint::{self, CheckpointError};
 use crate::io::packing::{read_packing, write_packing, PackingFile, ParameterValue};
+use crate::io::records::{aqs_record, modes_record, oscillatory_record, step_record};
 use crate::io::results::{read_results, write_results, AttemptClock, Provenance, ResultFile};
 use crate::kernel::{Configuration, Interaction};
 use crate::protocol::aqs::AqsState;
-use crate::protocol::prepare::PrepareState;
-use crate::io::records::{aqs_record, modes_record, oscillatory_record, step_record};
 use crate::protocol::modes::{ModeParameters, StepData, VibrationalAnalysis};
 use crate::protocol::oscillatory::OscillatoryState;
+use crate::protocol::prepare::PrepareState;
 use crate::protocol::step::StepState;
 use crate::protocol::{Advance, ProtocolError, StateMachine};
 use std::collections::{BTreeMap, HashMap};
@@ -197,7 +197,8 @@ pub struct JobContext<'a> {
 impl JobContext<'_> {
     /// The result file of input `i` (absolute).
     pub fn input_path(&self, i: usize) -> Result<PathBuf, JobError> {
-        let input = self.job.inputs.get(i).ok_or_else(|| JobError::input(format!("job {} has no input {i}", self.job.key)))?;
+        let input =
+            self.job.inputs.get(i).ok_or_else(|| JobError::input(format!("job {} has no input {i}", self.job.key)))?;
         let rel = input
             .result_path
             .as_ref()
@@ -249,7 +250,9 @@ pub fn drive_job<S: StateMachine>(
         Ok(None) => initial()?,
         // deleted only when the file itself is wrong (checksum, identity, unreadable state);
         // an error opening or reading it (EIO, EACCES, …) keeps it for the next attempt
-        Err(e @ (CheckpointError::Corrupt { .. } | CheckpointError::Mismatch { .. } | CheckpointError::State { .. })) => {
+        Err(
+            e @ (CheckpointError::Corrupt { .. } | CheckpointError::Mismatch { .. } | CheckpointError::State { .. }),
+        ) => {
             ctx.events.log(&format!(
                 "warning: discarding corrupt checkpoint of {} {}: {e}; restarting the job from its start",
                 ctx.job.kind,
@@ -285,8 +288,11 @@ pub fn drive_job<S: StateMachine>(
 }
 
 fn parameters(job: &ClaimedJob) -> Result<JobParameters, JobError> {
-    JobParameters::from_json(job.kind, &job.parameters)
-        .map_err(|e| JobError { kind: "invalid_parameter", message: format!("stored parameters: {e}"), retryable: false })
+    JobParameters::from_json(job.kind, &job.parameters).map_err(|e| JobError {
+        kind: "invalid_parameter",
+        message: format!("stored parameters: {e}"),
+        retryable: false,
+    })
 }
 
 /// The provenance attributes of the file a job attempt writes (io::results::Provenance).
@@ -329,10 +335,7 @@ impl JobProtocol for PrepareJob {
             .curve("training_iterations", col(|q| q.iterations as f64));
         r.configuration("jamming", &sample.jamming_configuration);
         write_results(&ctx.result_path, &r).map_err(JobError::io)?;
-        Ok(JobRun::Done(vec![
-            ("phi_j".into(), sample.phi_j),
-            ("minimisations".into(), sample.path.len() as f64),
-        ]))
+        Ok(JobRun::Done(vec![("phi_j".into(), sample.phi_j), ("minimisations".into(), sample.path.len() as f64)]))
     }
 }
 
@@ -349,7 +352,11 @@ impl JobProtocol for PackingJob {
             Some(ParameterValue::Number(x)) => *x,
             _ => return Err(JobError::input("prepare result has no phi_j")),
         };
-        let jammed = input.configurations.get("jamming").cloned().ok_or_else(|| JobError::input("prepare result has no jamming configuration"))?;
+        let jammed = input
+            .configurations
+            .get("jamming")
+            .cloned()
+            .ok_or_else(|| JobError::input("prepare result has no jamming configuration"))?;
         let potential = p.potential;
         let seed = p.seed;
         let sample = match drive_job(ctx, || Ok(PrepareState::from_jamming_point(p, phi_j, jammed)))? {
@@ -429,7 +436,9 @@ impl JobProtocol for StepJob {
             ("converged".to_string(), if res.converged { 1.0 } else { 0.0 }),
             ("steps".to_string(), res.steps as f64),
         ];
-        for (name, fit) in [("beta_g", ex.modulus), ("beta_e", ex.energy), ("beta_f", ex.mean_force), ("beta_dr", ex.displacement)] {
+        for (name, fit) in
+            [("beta_g", ex.modulus), ("beta_e", ex.energy), ("beta_f", ex.mean_force), ("beta_dr", ex.displacement)]
+        {
             if let Some(f) = fit {
                 scalars.push((name.to_string(), if name == "beta_dr" { f.slope } else { -f.slope }));
             }
@@ -478,15 +487,21 @@ impl JobProtocol for ModesJob {
         let step_file = read_results(&ctx.input_path(0)?).map_err(JobError::input)?;
         let step = StepData::from_result_file(&step_file).map_err(JobError::input)?;
         let parameters = ModeParameters { potential: p.potential, ..ModeParameters::default() };
-        let analysis = VibrationalAnalysis::new(&step.relaxed, parameters)
-            .map_err(|e| JobError { kind: "kernel", message: e.to_string(), retryable: false })?;
+        let analysis = VibrationalAnalysis::new(&step.relaxed, parameters).map_err(|e| JobError {
+            kind: "kernel",
+            message: e.to_string(),
+            retryable: false,
+        })?;
         // one computation: stop and abort are obeyed before it (run_one) and after it — a
         // lost lease writes nothing; a stop keeps the finished analysis
         if ctx.abort.load(Ordering::SeqCst) {
             return Ok(JobRun::Lost);
         }
-        let mut r = modes_record(&analysis, &step.relaxed, Some(&step), &[], false)
-            .map_err(|e| JobError { kind: "kernel", message: e.to_string(), retryable: false })?;
+        let mut r = modes_record(&analysis, &step.relaxed, Some(&step), &[], false).map_err(|e| JobError {
+            kind: "kernel",
+            message: e.to_string(),
+            retryable: false,
+        })?;
         tag(&mut r, ctx);
         write_results(&ctx.result_path, &r).map_err(JobError::io)?;
         Ok(JobRun::Done(vec![
@@ -586,7 +601,11 @@ pub fn pid_namespace() -> String {
 /// start time. A worker in another container or PID namespace, on a host of the same name, or
 /// registered without its identity is never judged from here: its leases expire instead.
 pub fn provably_dead(w: &WorkerInfo, host: &str, boot: &str, namespace: &str) -> bool {
-    let same = w.host == host && !boot.is_empty() && w.boot_id == boot && !namespace.is_empty() && w.pid_namespace == namespace;
+    let same = w.host == host
+        && !boot.is_empty()
+        && w.boot_id == boot
+        && !namespace.is_empty()
+        && w.pid_namespace == namespace;
     same && !process_alive(w.pid, w.process_start)
 }
 
@@ -639,7 +658,8 @@ pub fn stop_signal() -> Option<i32> {
 pub fn environment_fault(dir: &Path) -> Option<std::io::Error> {
     use std::io::Write;
     let environmental = |e: std::io::Error| {
-        matches!(e.raw_os_error(), Some(libc::ENOSPC | libc::EROFS | libc::EDQUOT | libc::EACCES | libc::EPERM)).then_some(e)
+        matches!(e.raw_os_error(), Some(libc::ENOSPC | libc::EROFS | libc::EDQUOT | libc::EACCES | libc::EPERM))
+            .then_some(e)
     };
     if let Err(e) = std::fs::create_dir_all(dir) {
         return environmental(e);
@@ -656,7 +676,12 @@ pub fn environment_fault(dir: &Path) -> Option<std::io::Error> {
 
 /// Requeues expired leases (by the store's clock) and the jobs of provably dead workers;
 /// returns how many.
-pub async fn reclaim<S: JobStore>(store: &S, host: &str, max_crashes: i64, me: Option<&str>) -> Result<usize, StoreError> {
+pub async fn reclaim<S: JobStore>(
+    store: &S,
+    host: &str,
+    max_crashes: i64,
+    me: Option<&str>,
+) -> Result<usize, StoreError> {
     let mut n = store.expire_leases(max_crashes).await?;
     let (boot, namespace) = (boot_id(), pid_namespace());
     let dead: Vec<String> = store
@@ -705,7 +730,11 @@ pub fn run_one(job: &ClaimedJob, ctx: &JobContext) -> Result<JobRun, JobError> {
         return Ok(JobRun::Interrupted);
     }
     let Some(protocol) = protocol_for(job.kind) else {
-        return Err(JobError { kind: "unsupported", message: format!("this build cannot run {} jobs", job.kind), retryable: false });
+        return Err(JobError {
+            kind: "unsupported",
+            message: format!("this build cannot run {} jobs", job.kind),
+            retryable: false,
+        });
     };
     if let Some(dir) = ctx.result_path.parent() {
         std::fs::create_dir_all(dir).map_err(|e| JobError::io(format!("creating {}: {e}", dir.display())))?;
@@ -713,7 +742,11 @@ pub fn run_one(job: &ClaimedJob, ctx: &JobContext) -> Result<JobRun, JobError> {
     match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| protocol.run(ctx))) {
         Ok(r) => r,
         Err(p) => {
-            let msg = p.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| p.downcast_ref::<String>().cloned()).unwrap_or_else(|| "panic".into());
+            let msg = p
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| p.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "panic".into());
             Err(JobError { kind: "panic", message: msg, retryable: false })
         }
     }
@@ -840,7 +873,8 @@ pub fn run_worker<S: JobStore>(
     let done = Arc::new(AtomicBool::new(false));
     // heartbeat: renew the leases of live threads, abandon lost ones, reclaim, checkpoint the WAL
     let heartbeat = {
-        let (store, shared, done, id, host, events) = (store.clone(), shared.clone(), done.clone(), id.clone(), host.clone(), events.clone());
+        let (store, shared, done, id, host, events) =
+            (store.clone(), shared.clone(), done.clone(), id.clone(), host.clone(), events.clone());
         let max_crashes = options.max_crashes;
         rt.spawn(async move {
             let period = ttl / 3;
@@ -862,7 +896,9 @@ pub fn run_worker<S: JobStore>(
                         let held = shared.held.lock().expect("held");
                         for l in lost {
                             if let Some(r) = held.get(&l).filter(|r| !r.settling.load(Ordering::SeqCst)) {
-                                events.log(&format!("lease of job {l} lost (expired, reclaimed or cancelled): abandoning it"));
+                                events.log(&format!(
+                                    "lease of job {l} lost (expired, reclaimed or cancelled): abandoning it"
+                                ));
                                 r.abort.store(true, Ordering::SeqCst);
                             }
                         }
@@ -873,7 +909,7 @@ pub fn run_worker<S: JobStore>(
                     events.log(&format!("warning: reclaim failed: {e}"));
                 }
                 beats += 1;
-                if beats % 10 == 0 {
+                if beats.is_multiple_of(10) {
                     let _ = store.checkpoint_wal().await;
                 }
             }
@@ -1049,7 +1085,10 @@ pub fn run_worker<S: JobStore>(
         }
         for h in handles {
             if h.join().is_err() {
-                shared.halt(&stop, WorkerError::Stopped("a kernel thread panicked outside a job; this worker stops".into()));
+                shared.halt(
+                    &stop,
+                    WorkerError::Stopped("a kernel thread panicked outside a job; this worker stops".into()),
+                );
             }
         }
     });
@@ -1179,7 +1218,8 @@ mod tests {
             std::fs::write(shard.join(f), b"x").unwrap();
         }
         assert_eq!(remove_leftovers_of_succeeded(dir.path(), |k| k == done), 3);
-        let mut left: Vec<String> = std::fs::read_dir(&shard).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+        let mut left: Vec<String> =
+            std::fs::read_dir(&shard).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
         left.sort();
         assert_eq!(left, vec![files[5].clone(), files[3].clone(), files[4].clone()]);
     }

@@ -53,9 +53,7 @@ pub fn replace_atomically<E: std::fmt::Display>(
     let tmp = temporary_sibling(path);
     let result = write(&tmp)
         .map_err(|e| e.to_string())
-        .and_then(|()| {
-            std::fs::File::open(&tmp).and_then(|f| f.sync_all()).map_err(|e| e.to_string())
-        })
+        .and_then(|()| std::fs::File::open(&tmp).and_then(|f| f.sync_all()).map_err(|e| e.to_string()))
         .and_then(|()| std::fs::rename(&tmp, path).map_err(|e| e.to_string()));
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);

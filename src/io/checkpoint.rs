@@ -105,7 +105,8 @@ pub fn load_for_job<S: DeserializeOwned>(
         return Err(CheckpointError::Mismatch { path: path.to_path_buf(), found });
     }
     if let Some(k) = key {
-        let found = file.dataset("job_key").and_then(|d| d.read_raw::<u8>()).map(|b| String::from_utf8_lossy(&b).into_owned());
+        let found =
+            file.dataset("job_key").and_then(|d| d.read_raw::<u8>()).map(|b| String::from_utf8_lossy(&b).into_owned());
         match found {
             Ok(f) if f == k => {}
             Ok(f) => return Err(CheckpointError::Mismatch { path: path.to_path_buf(), found: format!("job {f}") }),
@@ -118,7 +119,10 @@ pub fn load_for_job<S: DeserializeOwned>(
         if sum != actual.as_bytes() {
             return Err(CheckpointError::Corrupt {
                 path: path.to_path_buf(),
-                message: format!("SHA-256 of the state is {actual}, the file records {}", String::from_utf8_lossy(&sum)),
+                message: format!(
+                    "SHA-256 of the state is {actual}, the file records {}",
+                    String::from_utf8_lossy(&sum)
+                ),
             });
         }
     } else if key.is_some() {

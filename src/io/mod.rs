@@ -12,7 +12,6 @@ pub mod records;
 pub mod results;
 
 pub use packing::{
-    read_packing, write_packing, PackingError, PackingErrorKind, PackingFile, ParameterValue,
-    FORMAT_VERSION,
+    read_packing, write_packing, PackingError, PackingErrorKind, PackingFile, ParameterValue, FORMAT_VERSION,
 };
 pub use results::{read_results, write_results, ResultFile, ResultFileError};

@@ -241,11 +241,7 @@ impl Ctx<'_> {
     }
 
     fn out_of_range(&self, field: String, value: String, requirement: &str) -> PackingError {
-        self.error(PackingErrorKind::OutOfRange {
-            field,
-            value,
-            requirement: requirement.into(),
-        })
+        self.error(PackingErrorKind::OutOfRange { field, value, requirement: requirement.into() })
     }
 
     fn invalid(&self, message: String) -> PackingError {
@@ -308,10 +304,7 @@ fn validated_configuration(
     potential: &SoftSpherePotential,
 ) -> Result<Configuration, PackingError> {
     if positions.len() != diameters.len() {
-        return Err(ctx.error(PackingErrorKind::NMismatch {
-            positions: positions.len(),
-            diameters: diameters.len(),
-        }));
+        return Err(ctx.error(PackingErrorKind::NMismatch { positions: positions.len(), diameters: diameters.len() }));
     }
     if positions.is_empty() {
         return Err(ctx.error(PackingErrorKind::WrongShape {
@@ -327,23 +320,14 @@ fn validated_configuration(
     let mut max_diameter: f64 = 0.0;
     for (j, &d) in diameters.iter().enumerate() {
         if !(d.is_finite() && d > 0.0) {
-            return Err(ctx.out_of_range(
-                format!("dataset '{DIAMETERS}' entry {j}"),
-                d.to_string(),
-                "finite and > 0",
-            ));
+            return Err(ctx.out_of_range(format!("dataset '{DIAMETERS}' entry {j}"), d.to_string(), "finite and > 0"));
         }
         max_diameter = max_diameter.max(d);
     }
     let minimum = 2.0 * (max_diameter + DEFAULT_SKIN);
     // both sides are finite here: L and every diameter were checked above
     if box_length <= minimum {
-        return Err(ctx.error(PackingErrorKind::BoxTooSmall {
-            box_length,
-            max_diameter,
-            skin: DEFAULT_SKIN,
-            minimum,
-        }));
+        return Err(ctx.error(PackingErrorKind::BoxTooSmall { box_length, max_diameter, skin: DEFAULT_SKIN, minimum }));
     }
     for (j, p) in positions.iter().enumerate() {
         if !(p[0].is_finite() && p[1].is_finite()) {
@@ -414,17 +398,11 @@ fn validate_for_writing(ctx: Ctx, packing: &PackingFile) -> Result<Configuration
             )));
         }
         if RESERVED_ATTRIBUTES.contains(&key.as_str()) {
-            return Err(ctx.invalid(format!(
-                "parameter '{key}' collides with the reserved attribute of the same name"
-            )));
+            return Err(ctx.invalid(format!("parameter '{key}' collides with the reserved attribute of the same name")));
         }
         match value {
             ParameterValue::Number(v) if !v.is_finite() => {
-                return Err(ctx.out_of_range(
-                    format!("parameter '{key}'"),
-                    v.to_string(),
-                    "finite",
-                ));
+                return Err(ctx.out_of_range(format!("parameter '{key}'"), v.to_string(), "finite"));
             }
             ParameterValue::Text(s) if s.contains('\0') => {
                 return Err(ctx.invalid(format!("parameter '{key}' contains a NUL character")));
@@ -494,9 +472,7 @@ fn read_raw_attr(attr: &hdf5::Attribute) -> hdf5::Result<Raw> {
         TypeDescriptor::Integer(_) => Raw::Int(first(reader.read_raw::<i64>()?)?.into()),
         TypeDescriptor::Unsigned(_) => Raw::Int(first(reader.read_raw::<u64>()?)?.into()),
         TypeDescriptor::Float(_) => Raw::Float(first(reader.read_raw::<f64>()?)?),
-        TypeDescriptor::VarLenUnicode => {
-            text(first(reader.read_raw::<VarLenUnicode>()?)?.as_bytes())
-        }
+        TypeDescriptor::VarLenUnicode => text(first(reader.read_raw::<VarLenUnicode>()?)?.as_bytes()),
         TypeDescriptor::VarLenAscii => text(first(reader.read_raw::<VarLenAscii>()?)?.as_bytes()),
         TypeDescriptor::FixedAscii(n) if n <= MAX_FIXED_STRING => {
             text(first(reader.read_raw::<FixedAscii<MAX_FIXED_STRING>>()?)?.as_bytes())
@@ -542,9 +518,7 @@ impl Attributes<'_> {
         match self.get(name) {
             None => Ok(None),
             Some(Raw::Int(i)) => Ok(Some(*i)),
-            Some(Raw::Float(v)) if v.fract() == 0.0 && v.abs() <= EXACT_INTEGER_LIMIT as f64 => {
-                Ok(Some(*v as i128))
-            }
+            Some(Raw::Float(v)) if v.fract() == 0.0 && v.abs() <= EXACT_INTEGER_LIMIT as f64 => Ok(Some(*v as i128)),
             Some(other) => Err(self.ctx.wrong_type(attr_field(name), other.type_name(), "integer")),
         }
     }
@@ -552,9 +526,9 @@ impl Attributes<'_> {
     fn u64_opt(&self, name: &str) -> Result<Option<u64>, PackingError> {
         match self.int_opt(name)? {
             None => Ok(None),
-            Some(i) => u64::try_from(i).map(Some).map_err(|_| {
-                self.ctx.out_of_range(attr_field(name), i.to_string(), "an integer in [0, 2^64)")
-            }),
+            Some(i) => u64::try_from(i)
+                .map(Some)
+                .map_err(|_| self.ctx.out_of_range(attr_field(name), i.to_string(), "an integer in [0, 2^64)")),
         }
     }
 }
@@ -571,29 +545,18 @@ fn read_f64_dataset(
         return Err(ctx.missing(dataset_field(name)));
     }
     let ds = file.dataset(name).map_err(|e| {
-        ctx.wrong_type(
-            dataset_field(name),
-            format!("non-dataset object ({})", one_line(&e)),
-            "float64 dataset",
-        )
+        ctx.wrong_type(dataset_field(name), format!("non-dataset object ({})", one_line(&e)), "float64 dataset")
     })?;
     let found = ds.dtype().and_then(|t| t.to_descriptor());
     match found {
         Ok(TypeDescriptor::Float(hdf5::types::FloatSize::U8)) => {}
         Ok(other) => return Err(ctx.wrong_type(dataset_field(name), other.to_string(), "float64")),
-        Err(_) => {
-            return Err(ctx.wrong_type(
-                dataset_field(name),
-                "unsupported HDF5 type".into(),
-                "float64",
-            ))
-        }
+        Err(_) => return Err(ctx.wrong_type(dataset_field(name), "unsupported HDF5 type".into(), "float64")),
     }
     let space = ds.space().map_err(|e| ctx.hdf5(&format!("reading the shape of '{name}'"), e))?;
     let shape = space.shape();
     if space.is_null() || !shape_ok(&shape) {
-        let found =
-            if space.is_null() { "empty (null dataspace)".into() } else { shape_text(&shape) };
+        let found = if space.is_null() { "empty (null dataspace)".into() } else { shape_text(&shape) };
         return Err(ctx.error(PackingErrorKind::WrongShape {
             field: dataset_field(name),
             found,
@@ -621,21 +584,17 @@ pub fn read_packing(path: &Path) -> Result<PackingFile, PackingError> {
         }
         Err(e) => return Err(ctx.error(PackingErrorKind::NotHdf5 { message: e.to_string() })),
         Ok(m) if m.is_dir() => {
-            return Err(ctx.error(PackingErrorKind::NotHdf5 {
-                message: "is a directory".into(),
-            }));
+            return Err(ctx.error(PackingErrorKind::NotHdf5 { message: "is a directory".into() }));
         }
         Ok(_) => {}
     }
-    let file = hdf5::File::open(path)
-        .map_err(|e| ctx.error(PackingErrorKind::NotHdf5 { message: one_line(&e) }))?;
+    let file = hdf5::File::open(path).map_err(|e| ctx.error(PackingErrorKind::NotHdf5 { message: one_line(&e) }))?;
 
     let names = file.attr_names().map_err(|e| ctx.hdf5("listing the root attributes", e))?;
     let mut values = BTreeMap::new();
     for name in names {
         let raw = match file.attr(&name) {
-            Ok(attr) => read_raw_attr(&attr)
-                .map_err(|e| ctx.hdf5(&format!("reading attribute '{name}'"), e))?,
+            Ok(attr) => read_raw_attr(&attr).map_err(|e| ctx.hdf5(&format!("reading attribute '{name}'"), e))?,
             Err(e) => Raw::Other(format!("unreadable attribute ({})", one_line(&e))),
         };
         values.insert(name, raw);
@@ -646,43 +605,27 @@ pub fn read_packing(path: &Path) -> Result<PackingFile, PackingError> {
     match attrs.get(FORMAT_VERSION_ATTR) {
         None => return Err(ctx.missing(attr_field(FORMAT_VERSION_ATTR))),
         Some(Raw::Text(s)) => {
-            return Err(ctx.wrong_type(
-                attr_field(FORMAT_VERSION_ATTR),
-                format!("string {s:?}"),
-                "integer",
-            ))
+            return Err(ctx.wrong_type(attr_field(FORMAT_VERSION_ATTR), format!("string {s:?}"), "integer"))
         }
         Some(_) => {}
     }
     let version = attrs.int_opt(FORMAT_VERSION_ATTR)?.unwrap_or_default();
     if version != i128::from(FORMAT_VERSION) {
-        return Err(ctx.error(PackingErrorKind::UnsupportedVersion {
-            found: version.to_string(),
-        }));
+        return Err(ctx.error(PackingErrorKind::UnsupportedVersion { found: version.to_string() }));
     }
 
-    let (pshape, flat) = read_f64_dataset(
-        ctx,
-        &file,
-        POSITIONS,
-        |s| s.len() == 2 && s[1] == 2 && s[0] >= 1,
-        "[N, 2] with N >= 1",
-    )?;
+    let (pshape, flat) =
+        read_f64_dataset(ctx, &file, POSITIONS, |s| s.len() == 2 && s[1] == 2 && s[0] >= 1, "[N, 2] with N >= 1")?;
     let (dshape, diameters) = read_f64_dataset(ctx, &file, DIAMETERS, |s| s.len() == 1, "[N]")?;
     if pshape[0] != dshape[0] || flat.len() != 2 * diameters.len() {
-        return Err(ctx.error(PackingErrorKind::NMismatch {
-            positions: pshape[0],
-            diameters: dshape[0],
-        }));
+        return Err(ctx.error(PackingErrorKind::NMismatch { positions: pshape[0], diameters: dshape[0] }));
     }
     let positions: Vec<[f64; 2]> = flat.chunks_exact(2).map(|c| [c[0], c[1]]).collect();
 
     let box_length = attrs.f64_req(BOX_LENGTH)?;
     let shear_strain = attrs.f64_req(SHEAR_STRAIN)?;
-    let potential =
-        SoftSpherePotential { alpha: attrs.f64_req(ALPHA)?, epsilon: attrs.f64_req(EPSILON)? };
-    let configuration =
-        validated_configuration(ctx, positions, diameters, box_length, shear_strain, &potential)?;
+    let potential = SoftSpherePotential { alpha: attrs.f64_req(ALPHA)?, epsilon: attrs.f64_req(EPSILON)? };
+    let configuration = validated_configuration(ctx, positions, diameters, box_length, shear_strain, &potential)?;
 
     let phi_j = attrs.f64_opt(PHI_J)?;
     if let Some(v) = phi_j {
@@ -703,20 +646,12 @@ pub fn read_packing(path: &Path) -> Result<PackingFile, PackingError> {
     let z = attrs.f64_opt(Z)?;
     let n_rattlers = match attrs.int_opt(N_RATTLERS)? {
         None => None,
-        Some(i) => Some(usize::try_from(i).map_err(|_| {
-            ctx.out_of_range(attr_field(N_RATTLERS), i.to_string(), "an integer >= 0")
-        })?),
+        Some(i) => Some(
+            usize::try_from(i)
+                .map_err(|_| ctx.out_of_range(attr_field(N_RATTLERS), i.to_string(), "an integer >= 0"))?,
+        ),
     };
-    let observables = match (
-        phi,
-        energy_per_particle,
-        shear_stress,
-        pressure,
-        mean_force,
-        max_force,
-        z,
-        n_rattlers,
-    ) {
+    let observables = match (phi, energy_per_particle, shear_stress, pressure, mean_force, max_force, z, n_rattlers) {
         (
             Some(phi),
             Some(energy_per_particle),
@@ -777,10 +712,7 @@ fn write_contents(tmp: &Path, packing: &PackingFile) -> hdf5::Result<()> {
         let n = cfg.len();
         let flat: Vec<f64> = cfg.positions.iter().flat_map(|p| [p[0], p[1]]).collect();
         file.new_dataset::<f64>().shape([n, 2]).create(POSITIONS)?.write_raw(flat.as_slice())?;
-        file.new_dataset::<f64>()
-            .shape([n])
-            .create(DIAMETERS)?
-            .write_raw(cfg.diameters.as_slice())?;
+        file.new_dataset::<f64>().shape([n]).create(DIAMETERS)?.write_raw(cfg.diameters.as_slice())?;
 
         write_attr(&file, FORMAT_VERSION_ATTR, &FORMAT_VERSION)?;
         write_attr(&file, BOX_LENGTH, &cfg.cell.length())?;
@@ -804,17 +736,16 @@ fn write_contents(tmp: &Path, packing: &PackingFile) -> hdf5::Result<()> {
             write_attr(&file, MEAN_FORCE, &o.mean_force)?;
             write_attr(&file, MAX_FORCE, &o.max_force)?;
             write_attr(&file, Z, &o.z)?;
-            let n_rattlers = i64::try_from(o.n_rattlers)
-                .map_err(|_| hdf5::Error::from("n_rattlers does not fit in int64"))?;
+            let n_rattlers =
+                i64::try_from(o.n_rattlers).map_err(|_| hdf5::Error::from("n_rattlers does not fit in int64"))?;
             write_attr(&file, N_RATTLERS, &n_rattlers)?;
         }
         for (key, value) in &packing.parameters {
             match value {
                 ParameterValue::Number(v) => write_attr(&file, key, v)?,
                 ParameterValue::Text(s) => {
-                    let s: VarLenUnicode = s
-                        .parse()
-                        .map_err(|e| hdf5::Error::from(format!("parameter '{key}': {e}")))?;
+                    let s: VarLenUnicode =
+                        s.parse().map_err(|e| hdf5::Error::from(format!("parameter '{key}': {e}")))?;
                     write_attr(&file, key, &s)?;
                 }
             }
@@ -865,9 +796,8 @@ pub fn write_packing(path: &Path, packing: &PackingFile) -> Result<(), PackingEr
                 .map_err(|e| ctx.io(&format!("syncing the temporary file {}", tmp.display()), e))
         })
         .and_then(|()| {
-            std::fs::rename(&tmp, path).map_err(|e| {
-                ctx.io(&format!("renaming the temporary file {} over it", tmp.display()), e)
-            })
+            std::fs::rename(&tmp, path)
+                .map_err(|e| ctx.io(&format!("renaming the temporary file {} over it", tmp.display()), e))
         });
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);

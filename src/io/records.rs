@@ -3,8 +3,8 @@
 //! engine.
 
 use super::results::ResultFile;
-use crate::protocol::aqs::AqsResult;
 use crate::kernel::{Configuration, Rattlers};
+use crate::protocol::aqs::AqsResult;
 use crate::protocol::modes::{ModesError, Propagator, StepData, VibrationalAnalysis};
 use crate::protocol::oscillatory::OscillatoryResult;
 use crate::protocol::step::{Observable, StepResult};
@@ -76,9 +76,12 @@ pub fn step_record(r: &StepResult) -> ResultFile {
         ("beta_f", ex.mean_force, -1.0),
         ("beta_dr", ex.displacement, 1.0),
     ] {
-        let (beta, se, lo, hi) = fit
-            .map(|x| (sign * x.slope, x.slope_standard_error, x.t_min, x.t_max))
-            .unwrap_or((f64::NAN, f64::NAN, f64::NAN, f64::NAN));
+        let (beta, se, lo, hi) = fit.map(|x| (sign * x.slope, x.slope_standard_error, x.t_min, x.t_max)).unwrap_or((
+            f64::NAN,
+            f64::NAN,
+            f64::NAN,
+            f64::NAN,
+        ));
         f.number(name, beta)
             .number(&format!("{name}_se"), se)
             .number(&format!("{name}_t_min"), lo)
@@ -127,9 +130,8 @@ pub fn oscillatory_record(r: &OscillatoryResult) -> ResultFile {
     f.curve("last_cycle_time", r.last_cycle.time.clone())
         .curve("last_cycle_strain", r.last_cycle.strain.clone())
         .curve("last_cycle_stress", r.last_cycle.stress.clone());
-    let col = |g: fn(&crate::protocol::oscillatory::CycleRecord) -> f64| -> Vec<f64> {
-        r.records.iter().map(g).collect()
-    };
+    let col =
+        |g: fn(&crate::protocol::oscillatory::CycleRecord) -> f64| -> Vec<f64> { r.records.iter().map(g).collect() };
     f.curve("cycle", col(|c| c.cycle as f64))
         .curve("cycle_storage_modulus", col(|c| c.storage_modulus))
         .curve("cycle_loss_modulus", col(|c| c.loss_modulus))
@@ -246,12 +248,9 @@ impl StepData {
             _ => None,
         };
         let gamma = number("gamma").ok_or_else(|| err("missing attribute gamma".into()))?;
-        let config = |k: &str| {
-            r.configurations.get(k).cloned().ok_or_else(|| err(format!("missing configuration {k}")))
-        };
-        let series = |k: &str| {
-            r.series.get(k).cloned().ok_or_else(|| err(format!("missing series {k}")))
-        };
+        let config =
+            |k: &str| r.configurations.get(k).cloned().ok_or_else(|| err(format!("missing configuration {k}")));
+        let series = |k: &str| r.series.get(k).cloned().ok_or_else(|| err(format!("missing series {k}")));
         let d = Self {
             gamma,
             post_step: config("post_step")?,

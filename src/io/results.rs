@@ -218,7 +218,15 @@ impl AttemptClock {
 impl Provenance {
     /// The provenance of a job attempt timed by `clock`, ending now; build fields from this
     /// binary.
-    pub fn for_job(job_key: &str, campaign: &str, parameters: &str, seed: u64, host: &str, attempt: i64, clock: &AttemptClock) -> Self {
+    pub fn for_job(
+        job_key: &str,
+        campaign: &str,
+        parameters: &str,
+        seed: u64,
+        host: &str,
+        attempt: i64,
+        clock: &AttemptClock,
+    ) -> Self {
         Self {
             jamrheo_version: env!("CARGO_PKG_VERSION").to_string(),
             git_commit: build_git_commit().to_string(),
@@ -312,8 +320,7 @@ fn write_contents(tmp: &Path, r: &ResultFile) -> hdf5::Result<()> {
         match v {
             ParameterValue::Number(x) => attr(&file, k, x)?,
             ParameterValue::Text(s) => {
-                let s: VarLenUnicode =
-                    s.parse().map_err(|e| hdf5::Error::from(format!("attribute {k}: {e}")))?;
+                let s: VarLenUnicode = s.parse().map_err(|e| hdf5::Error::from(format!("attribute {k}: {e}")))?;
                 attr(&file, k, &s)?
             }
         }
@@ -375,8 +382,7 @@ pub fn read_results(path: &Path) -> Result<ResultFile, ResultFileError> {
         let l: f64 = g.attr("box_length").and_then(|a| a.read_scalar()).map_err(err)?;
         let gamma: f64 = g.attr("shear_strain").and_then(|a| a.read_scalar()).map_err(err)?;
         let positions = flat.chunks_exact(2).map(|c| [c[0], c[1]]).collect();
-        out.configurations
-            .insert(name, Configuration::new(positions, diameters, LeesEdwardsBox::new(l, gamma)));
+        out.configurations.insert(name, Configuration::new(positions, diameters, LeesEdwardsBox::new(l, gamma)));
     }
     Ok(out)
 }

@@ -78,9 +78,7 @@ multiversion! {
 fn wrap_all_body(positions: &mut [[f64; 2]], cell: LeesEdwardsBox) {
     let l = cell.length();
     for chunk in positions.chunks_mut(LANES) {
-        let inside = chunk
-            .iter()
-            .fold(true, |ok, p| ok & (p[0] >= 0.0) & (p[0] < l) & (p[1] >= 0.0) & (p[1] < l));
+        let inside = chunk.iter().fold(true, |ok, p| ok & (p[0] >= 0.0) & (p[0] < l) & (p[1] >= 0.0) & (p[1] < l));
         if !inside {
             for p in chunk.iter_mut() {
                 *p = cell.wrap(*p);

@@ -155,8 +155,7 @@ impl Fire {
             // one pass: mean and max |F| and the power P = Σ v·F
             let (force_sum, max_force, power) = force_pass(v, f, norms);
             let mean_force = force_sum / n.max(1) as f64;
-            let stress_ok = !params.shear_stabilization
-                || ev.shear_stress.abs() < params.shear_stress_tolerance;
+            let stress_ok = !params.shear_stabilization || ev.shear_stress.abs() < params.shear_stress_tolerance;
             if mean_force < params.mean_force_tolerance && stress_ok {
                 return Ok(Minimum { iterations, evaluation: ev, mean_force, max_force });
             }
@@ -164,11 +163,7 @@ impl Fire {
                 return Err(KernelError::NonFinite { iterations });
             }
             if iterations >= params.max_iterations {
-                return Err(KernelError::NotConverged {
-                    iterations,
-                    mean_force,
-                    shear_stress: ev.shear_stress,
-                });
+                return Err(KernelError::NotConverged { iterations, mean_force, shear_stress: ev.shear_stress });
             }
             iterations += 1;
 

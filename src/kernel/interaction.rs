@@ -15,9 +15,9 @@ use super::configuration::Configuration;
 use super::geometry::minimum_image;
 use super::model::SoftSpherePotential;
 use super::neighbour::NeighbourList;
+use super::simd::{total, Isa, Lanes, Portable, LANES};
 #[cfg(target_arch = "x86_64")]
 use super::simd::{Avx2, Avx512};
-use super::simd::{total, Isa, Lanes, Portable, LANES};
 use serde::{Deserialize, Serialize};
 
 /// What one force evaluation returns besides the forces.
@@ -116,12 +116,7 @@ impl Interaction {
     /// [`Self::accumulate_harmonic`] on a given instruction set (for the tests and benches that
     /// compare the variants); an `isa` the CPU lacks falls back to [`Isa::Portable`].
     #[doc(hidden)]
-    pub fn accumulate_harmonic_on(
-        &self,
-        isa: Isa,
-        cfg: &Configuration,
-        forces: &mut [[f64; 2]],
-    ) -> Evaluation {
+    pub fn accumulate_harmonic_on(&self, isa: Isa, cfg: &Configuration, forces: &mut [[f64; 2]]) -> Evaluation {
         let l = cfg.cell.length();
         let n = cfg.len();
         let nl = &self.neighbours;
@@ -153,11 +148,7 @@ impl Interaction {
             }
         };
         let area = l * l;
-        Evaluation {
-            energy: sums.energy,
-            shear_stress: sums.stress / area,
-            pressure: -0.5 * sums.virial / area,
-        }
+        Evaluation { energy: sums.energy, shear_stress: sums.stress / area, pressure: -0.5 * sums.virial / area }
     }
 
     /// Contacts: every pair with `r_jk < D_jk`, as `(j, k)` with `j < k`.
@@ -298,11 +289,7 @@ unsafe fn harmonic_pairs<S: Lanes>(s: S, a: &PairArgs, forces: &mut [[f64; 2]]) 
         // SAFETY: caller's contract
         unsafe { scatter(a, c, &s.to_array(fx), &s.to_array(fy), forces) };
     }
-    PairSums {
-        energy: total(s.to_array(energy)),
-        stress: total(s.to_array(stress)),
-        virial: total(s.to_array(virial)),
-    }
+    PairSums { energy: total(s.to_array(energy)), stress: total(s.to_array(stress)), virial: total(s.to_array(virial)) }
 }
 
 /// [`harmonic_pairs`] in plain Rust, every CPU: the reference the other builds are tested
@@ -504,7 +491,12 @@ mod tests {
                 .collect();
             for (isa, r) in isas.iter().zip(&runs).skip(1) {
                 assert_eq!(r.0, runs[0].0, "{isa:?} vs portable");
-                assert!(r.1.iter().zip(&runs[0].1).all(|(a, b)| a[0].to_bits() == b[0].to_bits() && a[1].to_bits() == b[1].to_bits()), "{isa:?}");
+                assert!(
+                    r.1.iter()
+                        .zip(&runs[0].1)
+                        .all(|(a, b)| a[0].to_bits() == b[0].to_bits() && a[1].to_bits() == b[1].to_bits()),
+                    "{isa:?}"
+                );
             }
             // brute force: every pair in contact, minimum image, U = ε/2 (1 − r/d)²
             let mut energy = 0.0;

@@ -9,8 +9,8 @@
 
 pub mod configuration;
 pub mod fire;
-pub mod hessian;
 pub mod geometry;
+pub mod hessian;
 pub mod interaction;
 pub mod model;
 pub mod neighbour;

@@ -156,7 +156,7 @@ impl NeighbourList {
         self.pairs = self.pair_j.len();
         self.particles = n;
         self.max_index = self.pair_k.iter().copied().max().unwrap_or(0);
-        while self.pair_j.len() % LANES != 0 {
+        while !self.pair_j.len().is_multiple_of(LANES) {
             self.pair_j.push(0);
             self.pair_k.push(0);
             self.pair_code.push(PAD_CODE);

@@ -359,12 +359,7 @@ mod avx2 {
         #[inline(always)]
         unsafe fn load_indices(self, p: *const u32) -> Self::Index {
             // SAFETY: caller's contract (8 readable u32s); the CPU runs AVX2
-            unsafe {
-                [
-                    _mm_loadu_si128(p as *const __m128i),
-                    _mm_loadu_si128(p.add(4) as *const __m128i),
-                ]
-            }
+            unsafe { [_mm_loadu_si128(p as *const __m128i), _mm_loadu_si128(p.add(4) as *const __m128i)] }
         }
         #[inline(always)]
         unsafe fn load_nibbles(self, p: *const u8) -> Self::Index {

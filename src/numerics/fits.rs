@@ -106,7 +106,8 @@ fn slope_of(pts: &[(f64, f64)]) -> Option<f64> {
 pub fn settled_window(t: &[f64], y: &[f64], rule: &WindowRule) -> Option<(f64, f64)> {
     // 1. the contiguous signal: from the first positive point to before the first point that is
     //    non-positive or, after the maximum, below the signal floor
-    let all: Vec<(f64, f64)> = t.iter().zip(y).map(|(a, b)| (*a, *b)).filter(|(a, _)| *a > 0.0 && a.is_finite()).collect();
+    let all: Vec<(f64, f64)> =
+        t.iter().zip(y).map(|(a, b)| (*a, *b)).filter(|(a, _)| *a > 0.0 && a.is_finite()).collect();
     let first = all.iter().position(|p| p.1 > 0.0 && p.1.is_finite())?;
     let mut pts: Vec<(f64, f64)> = Vec::new();
     let mut peak = 0.0f64;
@@ -173,8 +174,7 @@ pub fn fit_settled(t: &[f64], y: &[f64], rule: &WindowRule) -> Option<PowerLawFi
 /// Local slopes `d ln y / d ln t` by centred differences on the points where `y > 0`; returns
 /// `(t, slope)` pairs at the geometric midpoints of neighbouring points.
 pub fn local_slopes(t: &[f64], y: &[f64]) -> Vec<(f64, f64)> {
-    let pts: Vec<(f64, f64)> =
-        t.iter().zip(y).filter(|(t, y)| **t > 0.0 && **y > 0.0).map(|(t, y)| (*t, *y)).collect();
+    let pts: Vec<(f64, f64)> = t.iter().zip(y).filter(|(t, y)| **t > 0.0 && **y > 0.0).map(|(t, y)| (*t, *y)).collect();
     pts.windows(2)
         .map(|w| {
             let (t0, y0) = w[0];
@@ -290,7 +290,12 @@ impl<M: Fn(&[f64], f64) -> (f64, Vec<f64>)> LeastSquaresProblem<f64, Dyn, Dyn> f
 /// algorithm, on nalgebra) from the start `p0`; `model` returns the value and its gradient in
 /// `p`. Refuses fewer than `2 k` points for `k` parameters, a run that does not converge, and
 /// parameters the data do not determine ([`FitError`]).
-pub fn levenberg_marquardt<M: Fn(&[f64], f64) -> (f64, Vec<f64>)>(model: &M, x: &[f64], y: &[f64], p0: &[f64]) -> Result<NonlinearFit, FitError> {
+pub fn levenberg_marquardt<M: Fn(&[f64], f64) -> (f64, Vec<f64>)>(
+    model: &M,
+    x: &[f64],
+    y: &[f64],
+    p0: &[f64],
+) -> Result<NonlinearFit, FitError> {
     let (n, k) = (x.len().min(y.len()), p0.len());
     if n < 2 * k {
         return Err(FitError::TooFewPoints { points: n, parameters: k });
@@ -307,7 +312,8 @@ pub fn levenberg_marquardt<M: Fn(&[f64], f64) -> (f64, Vec<f64>)>(model: &M, x: 
     let eig = jtj.clone().symmetric_eigen();
     let (lo, hi) = eig.eigenvalues.iter().fold((f64::INFINITY, 0.0f64), |(a, b), v| (a.min(v.abs()), b.max(v.abs())));
     let condition = if lo > 0.0 { hi / lo } else { f64::INFINITY };
-    if !(condition < 1e12) {
+    // a NaN condition number (a NaN Jacobian) is as unidentifiable as a huge one
+    if condition.is_nan() || condition >= 1e12 {
         return Err(FitError::NotIdentifiable { condition });
     }
     let inverse = jtj.try_inverse().ok_or(FitError::NotIdentifiable { condition })?;

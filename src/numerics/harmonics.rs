@@ -76,7 +76,13 @@ pub struct FourierSums {
 impl FourierSums {
     /// Empty sums for `orders`.
     pub fn new(orders: &[u32]) -> Self {
-        Self { orders: orders.to_vec(), samples: 0, sum: 0.0, sin: vec![0.0; orders.len()], cos: vec![0.0; orders.len()] }
+        Self {
+            orders: orders.to_vec(),
+            samples: 0,
+            sum: 0.0,
+            sin: vec![0.0; orders.len()],
+            cos: vec![0.0; orders.len()],
+        }
     }
 
     /// Adds the sample `y` at phase `theta`.

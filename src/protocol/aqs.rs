@@ -174,9 +174,7 @@ impl StateMachine for AqsState {
 
     fn advance(&mut self) -> Result<Advance<AqsResult>, ProtocolError> {
         let potential = self.parameters.potential;
-        let ws = self
-            .workspace
-            .get_or_insert_with(|| Box::new((Interaction::new(potential), Fire::new())));
+        let ws = self.workspace.get_or_insert_with(|| Box::new((Interaction::new(potential), Fire::new())));
         let (interaction, fire) = &mut **ws;
         interaction.reset();
         let measure = |interaction: &mut Interaction, c: &Configuration, strain, sigma0, it| {
@@ -232,10 +230,7 @@ impl StateMachine for AqsState {
 }
 
 /// Quasi-static shear of a packing: the protocol's entry function.
-pub fn quasi_static_shear(
-    parameters: AqsParameters,
-    packing: Configuration,
-) -> Result<AqsResult, ProtocolError> {
+pub fn quasi_static_shear(parameters: AqsParameters, packing: Configuration) -> Result<AqsResult, ProtocolError> {
     parameters.validate()?;
     super::run(AqsState::new(parameters, packing), &mut super::NoProgress)
 }

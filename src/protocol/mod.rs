@@ -8,8 +8,8 @@
 //! and a FIRE started from rest — so it cannot depend on whether the run was interrupted.
 
 pub mod aqs;
-pub mod oscillatory;
 pub mod modes;
+pub mod oscillatory;
 pub mod prepare;
 pub mod step;
 
@@ -86,9 +86,5 @@ pub fn run<S: StateMachine>(mut state: S, progress: &mut dyn ProgressSink) -> Re
 /// Identity string of a job: protocol name, kernel version and the canonical JSON of its
 /// parameters.
 pub fn identity<P: Serialize>(name: &str, parameters: &P) -> String {
-    format!(
-        "{name} kernel={} {}",
-        crate::KERNEL_VERSION,
-        serde_json::to_string(parameters).unwrap_or_default()
-    )
+    format!("{name} kernel={} {}", crate::KERNEL_VERSION, serde_json::to_string(parameters).unwrap_or_default())
 }

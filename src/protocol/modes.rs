@@ -34,9 +34,7 @@ use crate::kernel::hessian::{HarmonicExpansion, Rattlers};
 use crate::kernel::{Configuration, SoftSpherePotential};
 use crate::protocol::step::StepResult;
 use faer::dyn_stack::{MemBuffer, MemStack};
-use faer::linalg::evd::{
-    self_adjoint_evd, self_adjoint_evd_scratch, ComputeEigenvectors, SelfAdjointEvdParams,
-};
+use faer::linalg::evd::{self_adjoint_evd, self_adjoint_evd_scratch, ComputeEigenvectors, SelfAdjointEvdParams};
 use faer::{MatMut, MatRef, Par, Spec};
 use thiserror::Error;
 
@@ -100,8 +98,7 @@ pub fn eigendecompose(a: &[f64], dim: usize, threads: usize) -> Result<(Vec<f64>
     let mut vectors = vec![0.0; dim * dim];
     let u = MatMut::from_column_major_slice_mut(&mut vectors, dim, dim);
     let params: Spec<SelfAdjointEvdParams, f64> = Default::default();
-    let mut buf =
-        MemBuffer::new(self_adjoint_evd_scratch::<f64>(dim, ComputeEigenvectors::Yes, par, params));
+    let mut buf = MemBuffer::new(self_adjoint_evd_scratch::<f64>(dim, ComputeEigenvectors::Yes, par, params));
     self_adjoint_evd(a, s.as_mut(), Some(u), par, MemStack::new(&mut buf), params)
         .map_err(|_| ModesError::NoConvergence { dim })?;
     let values: Vec<f64> = (0..dim).map(|i| s.column_vector()[i]).collect();
@@ -171,9 +168,7 @@ fn bin_means(xs: &[f64], ys: &[f64], edges: Vec<f64>) -> Binned {
             sums[b] += y;
         }
     }
-    let values = (0..nb)
-        .map(|b| if counts[b] == 0 { f64::NAN } else { sums[b] / counts[b] as f64 })
-        .collect();
+    let values = (0..nb).map(|b| if counts[b] == 0 { f64::NAN } else { sums[b] / counts[b] as f64 }).collect();
     let centers = (0..nb).map(|b| (edges[b] * edges[b + 1]).sqrt()).collect();
     Binned { edges, centers, values, counts }
 }
@@ -302,7 +297,6 @@ impl From<&StepResult> for StepData {
     }
 }
 
-
 /// Per-mode weights of a step strain and the harmonic predictions on the step's time grid.
 #[derive(Clone, Debug, PartialEq)]
 pub struct StepAnalysis {
@@ -376,10 +370,7 @@ impl VibrationalAnalysis {
     ///
     /// The dense Hessian is consumed (`expansion.hessian` is left empty): after the
     /// decomposition only the eigenvectors are kept, so a job holds one `dim²` matrix.
-    pub fn from_expansion(
-        mut expansion: HarmonicExpansion,
-        parameters: ModeParameters,
-    ) -> Result<Self, ModesError> {
+    pub fn from_expansion(mut expansion: HarmonicExpansion, parameters: ModeParameters) -> Result<Self, ModesError> {
         let dim = expansion.dim;
         if expansion.n_included() < 2 {
             return Err(ModesError::NoBackbone { n_backbone: expansion.n_included() });
@@ -402,17 +393,12 @@ impl VibrationalAnalysis {
             .collect();
         weight.sort_by(|a, b| b.0.total_cmp(&a.0));
         let translation_modes = [weight[0].1.min(weight[1].1), weight[0].1.max(weight[1].1)];
-        let translation_weight = if weight[0].1 < weight[1].1 {
-            [weight[0].0, weight[1].0]
-        } else {
-            [weight[1].0, weight[0].0]
-        };
-        let projections = (0..dim)
-            .map(|k| dot(&eigenvectors[k * dim..(k + 1) * dim], &expansion.affine_force))
-            .collect();
-        let active = (0..dim)
-            .map(|k| !translation_modes.contains(&k) && eigenvalues[k] > parameters.zero_tolerance)
-            .collect();
+        let translation_weight =
+            if weight[0].1 < weight[1].1 { [weight[0].0, weight[1].0] } else { [weight[1].0, weight[0].0] };
+        let projections =
+            (0..dim).map(|k| dot(&eigenvectors[k * dim..(k + 1) * dim], &expansion.affine_force)).collect();
+        let active =
+            (0..dim).map(|k| !translation_modes.contains(&k) && eigenvalues[k] > parameters.zero_tolerance).collect();
         Ok(Self {
             expansion,
             parameters,
@@ -472,8 +458,7 @@ impl VibrationalAnalysis {
 
     /// `G_qs = L⁻² (∂²W/∂γ² − Ξᵀ H⁺ Ξ)`.
     pub fn quasi_static_modulus(&self) -> f64 {
-        let relax: f64 =
-            self.active_modes().map(|k| self.projections[k].powi(2) / self.eigenvalues[k]).sum();
+        let relax: f64 = self.active_modes().map(|k| self.projections[k].powi(2) / self.eigenvalues[k]).sum();
         (self.expansion.born - relax) * self.inverse_area()
     }
 
@@ -606,8 +591,7 @@ mod tests {
         // a density integrates to the number of points / norm
         let xs = [0.02, 0.05, 0.5, 1.0, 2.0, 9.0];
         let d = density(&xs, e, 3.0);
-        let integral: f64 =
-            d.values.iter().enumerate().map(|(b, v)| v * (d.edges[b + 1] - d.edges[b])).sum();
+        let integral: f64 = d.values.iter().enumerate().map(|(b, v)| v * (d.edges[b + 1] - d.edges[b])).sum();
         assert!((integral - 2.0).abs() < 1e-12);
     }
 
@@ -622,7 +606,8 @@ mod tests {
             (state >> 11) as f64 / (1u64 << 53) as f64
         };
         let (a, b) = (1e-5f64.sqrt(), 2.0);
-        let lambdas: Vec<Vec<f64>> = (0..8).map(|_| (0..510).map(|_| (a + uniform() * (b - a)).powi(2)).collect()).collect();
+        let lambdas: Vec<Vec<f64>> =
+            (0..8).map(|_| (0..510).map(|_| (a + uniform() * (b - a)).powi(2)).collect()).collect();
         let weights: Vec<Vec<f64>> = lambdas.iter().map(|l| l.iter().map(|x| 1.0 / x).collect()).collect();
         let samples: Vec<SampleModes> = lambdas
             .iter()

@@ -36,9 +36,9 @@
 
 use super::aqs::{AqsParameters, AqsState};
 use super::{Advance, ProtocolError, StateMachine};
-use crate::numerics::harmonics::{mean_and_spread, FourierSums, Harmonic};
 use crate::kernel::overdamped::{OscillatoryShear, Overdamped};
 use crate::kernel::{Configuration, Interaction, SoftSpherePotential};
+use crate::numerics::harmonics::{mean_and_spread, FourierSums, Harmonic};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
@@ -354,11 +354,8 @@ pub struct OscillatoryState {
 }
 
 fn sorted_contacts(interaction: &mut Interaction, cfg: &Configuration) -> Vec<(u32, u32)> {
-    let mut c: Vec<(u32, u32)> = interaction
-        .contacts(cfg)
-        .into_iter()
-        .map(|(j, k)| (j.min(k) as u32, j.max(k) as u32))
-        .collect();
+    let mut c: Vec<(u32, u32)> =
+        interaction.contacts(cfg).into_iter().map(|(j, k)| (j.min(k) as u32, j.max(k) as u32)).collect();
     c.sort_unstable();
     c
 }
@@ -466,8 +463,8 @@ impl OscillatoryState {
                 diff / storage.hypot(loss)
             }
         });
-        let stationary = displacement <= p.displacement_tolerance
-            && modulus_change.is_some_and(|c| c <= p.modulus_tolerance);
+        let stationary =
+            displacement <= p.displacement_tolerance && modulus_change.is_some_and(|c| c <= p.modulus_tolerance);
         let record = CycleRecord {
             cycle,
             storage_modulus: storage,
@@ -519,13 +516,10 @@ impl OscillatoryState {
         let stationary = *stationary_run >= p.averaging_cycles;
         let k = p.averaging_cycles.min(cycles) as usize;
         let window = &records[records.len() - k..];
-        let (storage, storage_spread) =
-            mean_and_spread(&window.iter().map(|r| r.storage_modulus).collect::<Vec<_>>());
-        let (loss, loss_spread) =
-            mean_and_spread(&window.iter().map(|r| r.loss_modulus).collect::<Vec<_>>());
+        let (storage, storage_spread) = mean_and_spread(&window.iter().map(|r| r.storage_modulus).collect::<Vec<_>>());
+        let (loss, loss_spread) = mean_and_spread(&window.iter().map(|r| r.loss_modulus).collect::<Vec<_>>());
         let harmonics = [0, 1, 2].map(|i| {
-            Harmonic::mean(&window.iter().map(|r| r.harmonics[i]).collect::<Vec<_>>())
-                .expect("at least one cycle")
+            Harmonic::mean(&window.iter().map(|r| r.harmonics[i]).collect::<Vec<_>>()).expect("at least one cycle")
         });
         let i1 = harmonics[0].amplitude();
         let ratio = |h: &Harmonic| if i1 > 0.0 { h.amplitude() / i1 } else { 0.0 };
@@ -603,10 +597,8 @@ impl StateMachine for OscillatoryState {
         let p = self.parameters.clone();
         let (m, dt, q, stride) = (p.steps_per_cycle, p.dt(), p.samples_per_cycle, p.loop_stride());
         let history = p.history();
-        let mut ws = self
-            .workspace
-            .take()
-            .unwrap_or_else(|| Box::new((Interaction::new(p.potential), Overdamped::new())));
+        let mut ws =
+            self.workspace.take().unwrap_or_else(|| Box::new((Interaction::new(p.potential), Overdamped::new())));
         let (interaction, integrator) = &mut *ws;
         // fresh list and forces at every unit of work: resumed runs stay bitwise identical
         interaction.reset();
@@ -625,7 +617,7 @@ impl StateMachine for OscillatoryState {
             let theta = self.phase(self.steps);
             self.sums.add(ev.shear_stress, theta);
             let local = self.steps - cycle * m;
-            if local % stride == 0 {
+            if local.is_multiple_of(stride) {
                 self.loop_stress.push(ev.shear_stress);
             }
             // samples at the first step at or past each i·M/Q, i = 1 … Q (the last at M)

@@ -18,9 +18,7 @@
 //! one decompression path; the last step of each lands exactly on the target.
 
 use super::{Advance, ProtocolError, StateMachine};
-use crate::kernel::{
-    Configuration, Fire, FireParameters, Interaction, Minimum, Mixture, SoftSpherePotential,
-};
+use crate::kernel::{Configuration, Fire, FireParameters, Interaction, Minimum, Mixture, SoftSpherePotential};
 use crate::random::random_configuration;
 use serde::{Deserialize, Serialize};
 
@@ -44,11 +42,7 @@ impl Default for OffsetSchedule {
 impl OffsetSchedule {
     /// The same schedule with every step halved (for the convergence test).
     pub fn halved(&self) -> Self {
-        Self {
-            relative_step: 0.5 * self.relative_step,
-            min_step: 0.5 * self.min_step,
-            max_step: 0.5 * self.max_step,
-        }
+        Self { relative_step: 0.5 * self.relative_step, min_step: 0.5 * self.min_step, max_step: 0.5 * self.max_step }
     }
 
     fn step(&self, offset: f64) -> f64 {
@@ -113,16 +107,18 @@ impl PrepareParameters {
     /// Checks every field; the message names the field, its value and the allowed range.
     pub fn validate(&self) -> Result<(), ProtocolError> {
         let bad = |field: &str, value: String, range: &str| {
-            Err(ProtocolError::InvalidParameter(format!(
-                "{field} = {value} is out of range (allowed: {range})"
-            )))
+            Err(ProtocolError::InvalidParameter(format!("{field} = {value} is out of range (allowed: {range})")))
         };
         if self.n < 16 || self.n > 1 << 22 {
             return bad("n", self.n.to_string(), "16 ≤ n ≤ 4194304");
         }
         let pos = |x: f64| x.is_finite() && x > 0.0;
         if !(pos(self.phi_start) && self.phi_start < self.phi_max && self.phi_max < 1.0) {
-            return bad("phi_start/phi_max", format!("{}/{}", self.phi_start, self.phi_max), "0 < phi_start < phi_max < 1");
+            return bad(
+                "phi_start/phi_max",
+                format!("{}/{}", self.phi_start, self.phi_max),
+                "0 < phi_start < phi_max < 1",
+            );
         }
         for (field, v) in [
             ("compression_step", self.compression_step),
@@ -214,10 +210,16 @@ pub struct PreparedSample {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 enum Phase {
     Start,
-    Compress { steps_done: u64 },
+    Compress {
+        steps_done: u64,
+    },
     Decompress,
     /// Walking from `φJ` towards the targets in `order[next..]` on one side.
-    Offsets { side: Side, offset: f64, next: usize },
+    Offsets {
+        side: Side,
+        offset: f64,
+        next: usize,
+    },
     Done,
 }
 
@@ -246,12 +248,8 @@ pub struct PrepareState {
 impl PrepareState {
     /// The initial state: the seeded random configuration at `phi_start`.
     pub fn new(parameters: PrepareParameters) -> Self {
-        let configuration = random_configuration(
-            parameters.n,
-            &parameters.mixture,
-            parameters.phi_start,
-            parameters.seed,
-        );
+        let configuration =
+            random_configuration(parameters.n, &parameters.mixture, parameters.phi_start, parameters.seed);
         Self {
             phi: parameters.phi_start,
             parameters,
@@ -283,28 +281,24 @@ impl PrepareState {
                 Side::Below => self.parameters.dphi[i] < 0.0,
             })
             .collect();
-        idx.sort_by(|&a, &b| {
-            self.parameters.dphi[a].abs().total_cmp(&self.parameters.dphi[b].abs()).then(a.cmp(&b))
-        });
+        idx.sort_by(|&a, &b| self.parameters.dphi[a].abs().total_cmp(&self.parameters.dphi[b].abs()).then(a.cmp(&b)));
         idx
     }
 
     /// Rescales to `phi`, minimises and records the point.
     fn relax_at(&mut self, phi: f64, stage: Stage) -> Result<Minimum, ProtocolError> {
         let potential = self.parameters.potential;
-        let ws = self
-            .workspace
-            .get_or_insert_with(|| Box::new((Interaction::new(potential), Fire::new())));
+        let ws = self.workspace.get_or_insert_with(|| Box::new((Interaction::new(potential), Fire::new())));
         let (interaction, fire) = &mut **ws;
         self.configuration.rescale_to_packing_fraction(phi);
         self.phi = phi;
         interaction.reset();
-        let m = fire
-            .minimize(interaction, &mut self.configuration, &self.parameters.fire)
-            .map_err(|source| ProtocolError::Kernel {
+        let m = fire.minimize(interaction, &mut self.configuration, &self.parameters.fire).map_err(|source| {
+            ProtocolError::Kernel {
                 stage: format!("prepare seed {} at phi = {phi:.8} ({stage:?})", self.parameters.seed),
                 source,
-            })?;
+            }
+        })?;
         self.path.push(PathPoint {
             stage,
             phi,
@@ -372,19 +366,12 @@ impl StateMachine for PrepareState {
                 let k = steps_done + 1;
                 let phi = (p.phi_start + k as f64 * p.compression_step).min(p.phi_max);
                 self.relax_at(phi, Stage::Compression)?;
-                self.phase = if phi >= p.phi_max {
-                    Phase::Decompress
-                } else {
-                    Phase::Compress { steps_done: k }
-                };
+                self.phase = if phi >= p.phi_max { Phase::Decompress } else { Phase::Compress { steps_done: k } };
             }
             Phase::Decompress => {
                 let e = self.path.last().map(|q| q.energy_per_particle).unwrap_or(f64::INFINITY);
-                let step = if e > p.fine_energy_threshold {
-                    p.coarse_decompression_step
-                } else {
-                    p.fine_decompression_step
-                };
+                let step =
+                    if e > p.fine_energy_threshold { p.coarse_decompression_step } else { p.fine_decompression_step };
                 let phi = self.phi - step;
                 if phi <= 0.1 {
                     return Err(ProtocolError::InvalidParameter(format!(

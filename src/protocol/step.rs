@@ -34,11 +34,11 @@
 //! `0.025` agrees within ≈ 0.3 % (tested: within 0.5 %).
 
 use super::{Advance, ProtocolError, StateMachine};
-use crate::numerics::fits::{fit_power_law, fit_settled, PowerLawFit, WindowRule};
-use crate::numerics::fourier::complex_modulus;
 use crate::kernel::interaction::force_norms;
 use crate::kernel::overdamped::{FixedStrain, Overdamped};
 use crate::kernel::{Configuration, Fire, FireParameters, Interaction, SoftSpherePotential};
+use crate::numerics::fits::{fit_power_law, fit_settled, PowerLawFit, WindowRule};
+use crate::numerics::fourier::complex_modulus;
 use serde::{Deserialize, Serialize};
 
 /// Parameters of step-strain relaxation.
@@ -218,9 +218,7 @@ impl StepResult {
     /// force, both of which have `O(∞)` ≈ 0 or grow) over `[t_min, t_max]`.
     pub fn fit(&self, o: Observable, t_min: f64, t_max: f64) -> Option<PowerLawFit> {
         let (t, y): (Vec<f64>, Vec<f64>) = match o {
-            Observable::Modulus | Observable::Energy => {
-                self.delta(o).into_iter().map(|(t, v)| (t, v.abs())).unzip()
-            }
+            Observable::Modulus | Observable::Energy => self.delta(o).into_iter().map(|(t, v)| (t, v.abs())).unzip(),
             _ => self.samples.iter().map(|s| (s.time, s.get(o))).unzip(),
         };
         fit_power_law(&t, &y, t_min, t_max)
@@ -302,8 +300,7 @@ impl StepState {
     fn sample(&self, stress: f64, energy: f64, forces: &[[f64; 2]]) -> RelaxationSample {
         let n = self.configuration.len() as f64;
         let (mean_force, _) = force_norms(forces);
-        let displacement =
-            self.displacement.iter().map(|d| (d[0] * d[0] + d[1] * d[1]).sqrt()).sum::<f64>() / n;
+        let displacement = self.displacement.iter().map(|d| (d[0] * d[0] + d[1] * d[1]).sqrt()).sum::<f64>() / n;
         RelaxationSample {
             time: self.steps as f64 * self.parameters.dt,
             shear_stress: stress,
@@ -347,10 +344,8 @@ impl StateMachine for StepState {
 
     fn advance(&mut self) -> Result<Advance<StepResult>, ProtocolError> {
         let p = self.parameters.clone();
-        let mut ws = self
-            .workspace
-            .take()
-            .unwrap_or_else(|| Box::new((Interaction::new(p.potential), Overdamped::new())));
+        let mut ws =
+            self.workspace.take().unwrap_or_else(|| Box::new((Interaction::new(p.potential), Overdamped::new())));
         let (interaction, integrator) = &mut *ws;
         // fresh list and forces at every unit of work: resumed runs stay bitwise identical
         interaction.reset();
@@ -428,7 +423,11 @@ impl StateMachine for StepState {
             self.samples.push(s);
         }
         self.workspace = Some(ws);
-        Ok(if done { Advance::Done(self.finish(converged || by_minimization, by_minimization)) } else { Advance::Continue })
+        Ok(if done {
+            Advance::Done(self.finish(converged || by_minimization, by_minimization))
+        } else {
+            Advance::Continue
+        })
     }
 
     fn progress(&self) -> (u64, u64) {
@@ -439,7 +438,10 @@ impl StateMachine for StepState {
     }
 
     fn describe(&self) -> String {
-        self.samples.last().map(|s| format!("t={:.3e} G={:.4e} F={:.2e}", s.time, s.modulus, s.mean_force)).unwrap_or_default()
+        self.samples
+            .last()
+            .map(|s| format!("t={:.3e} G={:.4e} F={:.2e}", s.time, s.modulus, s.mean_force))
+            .unwrap_or_default()
     }
 }
 

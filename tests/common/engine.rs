@@ -89,7 +89,10 @@ pub fn outcome(db: &Db) -> Outcome {
                 let flat: Vec<f64> = p.configuration.positions.iter().flat_map(|q| [q[0], q[1]]).collect();
                 content.push(("positions".into(), bits(&flat)));
                 content.push(("diameters".into(), bits(&p.configuration.diameters)));
-                content.push(("box".into(), bits(&[p.configuration.cell.length(), p.configuration.cell.strain(), p.phi_j.unwrap()])));
+                content.push((
+                    "box".into(),
+                    bits(&[p.configuration.cell.length(), p.configuration.cell.strain(), p.phi_j.unwrap()]),
+                ));
             } else {
                 let r = read_results(&path).unwrap();
                 for (k, v) in &r.attributes {
@@ -137,4 +140,3 @@ pub fn reference(dir: &Path, file: &str) -> Outcome {
     assert!(o.states.values().all(|s| s == "succeeded"), "{:?}", o.states);
     o
 }
-

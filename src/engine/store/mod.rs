@@ -283,7 +283,11 @@ impl Scope {
         match &self.ids {
             None => String::new(),
             Some(ids) => {
-                let list = if ids.is_empty() { "NULL".to_string() } else { ids.iter().map(i64::to_string).collect::<Vec<_>>().join(",") };
+                let list = if ids.is_empty() {
+                    "NULL".to_string()
+                } else {
+                    ids.iter().map(i64::to_string).collect::<Vec<_>>().join(",")
+                };
                 format!(" AND key IN (SELECT job_key FROM campaign_jobs WHERE campaign_id IN ({list}))")
             }
         }
@@ -296,9 +300,18 @@ pub trait JobStore: Send + Sync + 'static {
     /// revision where its content changed: identical content is a no-op, a pure extension a
     /// new revision; anything else is refused ([`StoreError::Revision`]) unless `revise` is
     /// [`Revise::Replace`] (module `engine::revision`).
-    fn submit_as(&self, campaign: &Campaign, jobs: &[JobSpec], revise: Revise) -> impl Future<Output = Result<SubmitReport, StoreError>> + Send;
+    fn submit_as(
+        &self,
+        campaign: &Campaign,
+        jobs: &[JobSpec],
+        revise: Revise,
+    ) -> impl Future<Output = Result<SubmitReport, StoreError>> + Send;
     /// [`JobStore::submit_as`] refusing anything but identical content or an extension.
-    fn submit(&self, campaign: &Campaign, jobs: &[JobSpec]) -> impl Future<Output = Result<SubmitReport, StoreError>> + Send {
+    fn submit(
+        &self,
+        campaign: &Campaign,
+        jobs: &[JobSpec],
+    ) -> impl Future<Output = Result<SubmitReport, StoreError>> + Send {
         async move { self.submit_as(campaign, jobs, Revise::Extend).await }
     }
     /// Registers a worker process.
@@ -311,22 +324,57 @@ pub trait JobStore: Send + Sync + 'static {
     /// Claims up to `n` ready jobs of `kinds` in `scope` with a lease of `ttl` (lease times
     /// from the store's clock). Jobs marked to run alone are claimed only when `alone` (the
     /// caller runs nothing else).
-    fn claim_jobs(&self, worker: &str, kinds: &[JobKind], scope: &Scope, n: usize, ttl: Duration, alone: bool) -> impl Future<Output = Result<Vec<ClaimedJob>, StoreError>> + Send;
+    fn claim_jobs(
+        &self,
+        worker: &str,
+        kinds: &[JobKind],
+        scope: &Scope,
+        n: usize,
+        ttl: Duration,
+        alone: bool,
+    ) -> impl Future<Output = Result<Vec<ClaimedJob>, StoreError>> + Send;
     /// [`JobStore::claim_jobs`] of any job, for a caller that runs nothing else.
-    fn claim(&self, worker: &str, kinds: &[JobKind], n: usize, ttl: Duration) -> impl Future<Output = Result<Vec<ClaimedJob>, StoreError>> + Send {
+    fn claim(
+        &self,
+        worker: &str,
+        kinds: &[JobKind],
+        n: usize,
+        ttl: Duration,
+    ) -> impl Future<Output = Result<Vec<ClaimedJob>, StoreError>> + Send {
         async move { self.claim_jobs(worker, kinds, &Scope::all(), n, ttl, true).await }
     }
     /// Renews `leases`; returns the job ids whose lease is no longer held (or whose epoch moved on).
-    fn heartbeat(&self, worker: &str, leases: &[Lease], ttl: Duration) -> impl Future<Output = Result<Vec<i64>, StoreError>> + Send;
+    fn heartbeat(
+        &self,
+        worker: &str,
+        leases: &[Lease],
+        ttl: Duration,
+    ) -> impl Future<Output = Result<Vec<i64>, StoreError>> + Send;
     /// Marks a job succeeded and stores its scalars (only while `worker` holds `lease` at its
     /// epoch). Non-finite scalars are stored as such (NaN is SQL NULL on SQLite) and read back.
-    fn complete(&self, worker: &str, lease: Lease, completion: &Completion) -> impl Future<Output = Result<Ack, StoreError>> + Send;
+    fn complete(
+        &self,
+        worker: &str,
+        lease: Lease,
+        completion: &Completion,
+    ) -> impl Future<Output = Result<Ack, StoreError>> + Send;
     /// Records a failed attempt: back to pending if retryable and under `max_failures` (not
     /// claimed again before a back-off of 2^(failures−1) s, at most 60 s), else failed, and
     /// its dependants blocked.
-    fn fail(&self, worker: &str, lease: Lease, failure: &Failure, max_failures: i64) -> impl Future<Output = Result<Ack, StoreError>> + Send;
+    fn fail(
+        &self,
+        worker: &str,
+        lease: Lease,
+        failure: &Failure,
+        max_failures: i64,
+    ) -> impl Future<Output = Result<Ack, StoreError>> + Send;
     /// Returns an interrupted job to pending without counting a failure.
-    fn release(&self, worker: &str, lease: Lease, wall_seconds: f64) -> impl Future<Output = Result<Ack, StoreError>> + Send;
+    fn release(
+        &self,
+        worker: &str,
+        lease: Lease,
+        wall_seconds: f64,
+    ) -> impl Future<Output = Result<Ack, StoreError>> + Send;
     /// Requeues jobs whose lease expired by the store's clock. A job whose holder held no
     /// other lease is charged a crash (dead at `max_crashes`); one held beside others is
     /// requeued uncharged, to run alone next time.
@@ -335,7 +383,11 @@ pub trait JobStore: Send + Sync + 'static {
     fn local_workers(&self, host: &str) -> impl Future<Output = Result<Vec<WorkerInfo>, StoreError>> + Send;
     /// Requeues at once every job leased by the given (dead) workers, charged as
     /// [`JobStore::expire_leases`] charges, and forgets them.
-    fn reclaim_workers(&self, workers: &[String], max_crashes: i64) -> impl Future<Output = Result<usize, StoreError>> + Send;
+    fn reclaim_workers(
+        &self,
+        workers: &[String],
+        max_crashes: i64,
+    ) -> impl Future<Output = Result<usize, StoreError>> + Send;
     /// Pending and running jobs of `kinds` in `scope` (a worker stops when none remain).
     fn remaining(&self, kinds: &[JobKind], scope: &Scope) -> impl Future<Output = Result<i64, StoreError>> + Send;
     /// Counts, throughput, ETA and failures.
@@ -356,10 +408,7 @@ pub trait JobStore: Send + Sync + 'static {
 
 /// Milliseconds since the Unix epoch by this host's clock.
 pub fn host_clock_ms() -> i64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_millis() as i64)
-        .unwrap_or(0)
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_millis() as i64).unwrap_or(0)
 }
 
 /// Test-only: milliseconds added to this process's own clock ([`now_ms`]).
@@ -371,7 +420,8 @@ pub const CLOCK_OFFSET_ENV: &str = "JAMRHEO_TEST_CLOCK_OFFSET_MS";
 /// from its own clock (the server's on PostgreSQL, the one host's on SQLite).
 pub fn now_ms() -> i64 {
     static OFFSET: std::sync::OnceLock<i64> = std::sync::OnceLock::new();
-    let offset = *OFFSET.get_or_init(|| std::env::var(CLOCK_OFFSET_ENV).ok().and_then(|v| v.trim().parse().ok()).unwrap_or(0));
+    let offset =
+        *OFFSET.get_or_init(|| std::env::var(CLOCK_OFFSET_ENV).ok().and_then(|v| v.trim().parse().ok()).unwrap_or(0));
     host_clock_ms() + offset
 }
 
@@ -425,7 +475,10 @@ impl JobFilter {
                 "gamma" => f.gamma = Some(num()?),
                 "omega" => f.omega = Some(num()?),
                 "seed" => {
-                    f.seed = Some(v.parse().map_err(|_| StoreError::Invalid(format!("--where: seed = {v:?} is not an integer")))?)
+                    f.seed = Some(
+                        v.parse()
+                            .map_err(|_| StoreError::Invalid(format!("--where: seed = {v:?} is not an integer")))?,
+                    )
                 }
                 _ => {
                     return Err(StoreError::Invalid(format!(
@@ -720,7 +773,13 @@ impl Store {
         both!(self, s => s.repair_inputs().await)
     }
     /// Records a submitted Slurm job (PostgreSQL only: Slurm arrays need a shared server).
-    pub async fn record_slurm_job(&self, campaign: &str, slurm_job_id: &str, array_spec: &str, script: &str) -> Result<(), StoreError> {
+    pub async fn record_slurm_job(
+        &self,
+        campaign: &str,
+        slurm_job_id: &str,
+        array_spec: &str,
+        script: &str,
+    ) -> Result<(), StoreError> {
         match self {
             Store::Postgres(s) => s.record_slurm_job(campaign, slurm_job_id, array_spec, script).await,
             Store::Sqlite(_) => Err(StoreError::Invalid("Slurm jobs are recorded in a PostgreSQL store only".into())),
@@ -736,7 +795,12 @@ impl Store {
 }
 
 impl JobStore for Store {
-    async fn submit_as(&self, campaign: &Campaign, jobs: &[JobSpec], revise: Revise) -> Result<SubmitReport, StoreError> {
+    async fn submit_as(
+        &self,
+        campaign: &Campaign,
+        jobs: &[JobSpec],
+        revise: Revise,
+    ) -> Result<SubmitReport, StoreError> {
         both!(self, s => s.submit_as(campaign, jobs, revise).await)
     }
     async fn register_worker(&self, worker: &WorkerInfo) -> Result<(), StoreError> {
@@ -748,7 +812,15 @@ impl JobStore for Store {
     async fn scope(&self, campaigns: &[String]) -> Result<Scope, StoreError> {
         both!(self, s => s.scope(campaigns).await)
     }
-    async fn claim_jobs(&self, worker: &str, kinds: &[JobKind], scope: &Scope, n: usize, ttl: Duration, alone: bool) -> Result<Vec<ClaimedJob>, StoreError> {
+    async fn claim_jobs(
+        &self,
+        worker: &str,
+        kinds: &[JobKind],
+        scope: &Scope,
+        n: usize,
+        ttl: Duration,
+        alone: bool,
+    ) -> Result<Vec<ClaimedJob>, StoreError> {
         both!(self, s => s.claim_jobs(worker, kinds, scope, n, ttl, alone).await)
     }
     async fn heartbeat(&self, worker: &str, leases: &[Lease], ttl: Duration) -> Result<Vec<i64>, StoreError> {

@@ -45,7 +45,10 @@ impl PgStore {
     /// Connects to `url` (`postgres://user[:password]@host[:port]/database[?host=/socket/dir]`)
     /// and migrates the schema.
     pub async fn open(url: &str) -> Result<Self, StoreError> {
-        let connect = |e: sqlx::Error| StoreError::Connect { url: redact(url), message: crate::engine::secrets::scrub(&e.to_string(), url) };
+        let connect = |e: sqlx::Error| StoreError::Connect {
+            url: redact(url),
+            message: crate::engine::secrets::scrub(&e.to_string(), url),
+        };
         let options = PgConnectOptions::from_str(url).map_err(connect)?;
         let connections = std::env::var("JAMRHEO_PG_CONNECTIONS")
             .ok()
@@ -124,7 +127,13 @@ impl PgStore {
     }
 
     /// Records a submitted Slurm job (one per array chunk).
-    pub async fn record_slurm_job(&self, campaign: &str, slurm_job_id: &str, array_spec: &str, script: &str) -> Result<(), StoreError> {
+    pub async fn record_slurm_job(
+        &self,
+        campaign: &str,
+        slurm_job_id: &str,
+        array_spec: &str,
+        script: &str,
+    ) -> Result<(), StoreError> {
         sqlx::query("INSERT INTO slurm_jobs (campaign, slurm_job_id, array_spec, script, submitted_at) VALUES ($1, $2, $3, $4, $5)")
             .bind(campaign)
             .bind(slurm_job_id)

@@ -207,7 +207,12 @@ impl MigrationLock {
         let file = match std::fs::OpenOptions::new().create(true).truncate(false).write(true).open(&lock_path) {
             Ok(f) => f,
             Err(_) if db.exists() => return Ok(Self(None)),
-            Err(e) => return Err(StoreError::Invalid(format!("{}: cannot create the migration lock: {e}", lock_path.display()))),
+            Err(e) => {
+                return Err(StoreError::Invalid(format!(
+                    "{}: cannot create the migration lock: {e}",
+                    lock_path.display()
+                )))
+            }
         };
         let file = tokio::task::spawn_blocking(move || file.lock().map(|_| file))
             .await
@@ -225,7 +230,6 @@ impl Drop for MigrationLock {
     }
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -239,7 +243,6 @@ mod tests {
         check_local_file_system(Path::new(".")).unwrap();
     }
 }
-
 
 shared_reads!(SqliteStore);
 
