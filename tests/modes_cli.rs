@@ -124,7 +124,7 @@ fn modes_bad_input_gets_a_one_line_error_and_writes_nothing() {
     for args in [
         vec!["modes", s(&packing), "--step", s(&wrong), "--out", s(&out)],
         vec!["modes", s(&missing), "--out", s(&out)],
-        vec!["modes", s(&packing), "--omega", "-1", "--out", s(&out)],
+        vec!["modes", s(&packing), "--omega=-1", "--out", s(&out)],
         vec!["modes", s(&packing), "--bins-per-decade", "0", "--out", s(&out)],
     ] {
         let o = jamrheo(&args);
