@@ -13,15 +13,8 @@ use jamrheo::engine::store::Store;
 pub struct FindArgs {
     #[command(flatten)]
     pub db: DbArgs,
-    /// The campaign.
-    #[arg(long)]
-    pub campaign: String,
-    /// Only this protocol (prepare, packing, aqs, oscillatory, step, modes).
-    #[arg(long)]
-    pub protocol: Option<String>,
-    /// Filters, e.g. dphi=1e-4,omega=1e-2 (fields: dphi, gamma, omega, seed).
-    #[arg(long = "where")]
-    pub filter: Option<String>,
+    #[command(flatten)]
+    pub select: query::Selection,
 }
 
 /// Opens the store read-only, or fails when it does not exist.
@@ -34,11 +27,11 @@ pub fn open_existing(rt: &tokio::runtime::Runtime, db: &DbArgs) -> Result<Store>
 
 /// `jamrheo find`.
 pub fn run(a: &FindArgs) -> Result<()> {
-    let f = query::filter(a.protocol.as_deref(), a.filter.as_deref())?;
+    let f = a.select.job_filter()?;
     let data = a.db.data_dir()?;
     let rt = super::db::runtime()?;
     let store = open_existing(&rt, &a.db)?;
-    let jobs = rt.block_on(store.campaign_jobs(&a.campaign, &f));
+    let jobs = rt.block_on(store.campaign_jobs(&a.select.campaign, &f));
     rt.block_on(store.close());
     for j in jobs? {
         if let (true, Some(p)) = (j.state == "succeeded", j.result_path) {

@@ -26,14 +26,9 @@ pub enum What {
 
 use super::style::Format;
 
-/// `jamrheo query` flags.
+/// Which jobs of a campaign a `query` or `find` reads.
 #[derive(clap::Args, Clone, Debug)]
-pub struct QueryArgs {
-    /// moduli | curves | fits.
-    #[arg(value_enum)]
-    pub what: What,
-    #[command(flatten)]
-    pub db: DbArgs,
+pub struct Selection {
     /// The campaign.
     #[arg(long)]
     pub campaign: String,
@@ -43,6 +38,25 @@ pub struct QueryArgs {
     /// Filters, e.g. dphi=1e-4,omega=1e-2 (fields: dphi, gamma, omega, seed).
     #[arg(long = "where")]
     pub filter: Option<String>,
+}
+
+impl Selection {
+    /// The store's filter of the protocol and `--where` fields.
+    pub fn job_filter(&self) -> Result<JobFilter> {
+        filter(self.protocol.as_deref(), self.filter.as_deref())
+    }
+}
+
+/// `jamrheo query` flags.
+#[derive(clap::Args, Clone, Debug)]
+pub struct QueryArgs {
+    /// moduli | curves | fits.
+    #[arg(value_enum)]
+    pub what: What,
+    #[command(flatten)]
+    pub db: DbArgs,
+    #[command(flatten)]
+    pub select: Selection,
     #[command(flatten)]
     pub output: super::style::FormatArgs,
 }
@@ -358,10 +372,10 @@ pub fn fits_table(fits: &[Fit]) -> Table {
 
 /// `jamrheo query`.
 pub fn run(a: &QueryArgs) -> Result<()> {
-    let f = filter(a.protocol.as_deref(), a.filter.as_deref())?;
-    let matching = jobs(&a.db, &a.campaign, &f)?;
+    let f = a.select.job_filter()?;
+    let matching = jobs(&a.db, &a.select.campaign, &f)?;
     if matching.is_empty() {
-        bail!("campaign {}: no job matches the filter", a.campaign);
+        bail!("campaign {}: no job matches the filter", a.select.campaign);
     }
     let table = match a.what {
         What::Moduli => moduli_table(&matching),
@@ -369,7 +383,7 @@ pub fn run(a: &QueryArgs) -> Result<()> {
         What::Fits => {
             // fits run across the grid (φ0 needs the packings, γ_s the whole γ range): fit the
             // whole campaign, then keep the fits at the filtered points
-            let all = dataset(&a.db, jobs(&a.db, &a.campaign, &JobFilter::default())?)?;
+            let all = dataset(&a.db, jobs(&a.db, &a.select.campaign, &JobFilter::default())?)?;
             fits_table(
                 &all_fits(&all, &derived::curves(&all)).into_iter().filter(|x| fit_matches(x, &f)).collect::<Vec<_>>(),
             )
