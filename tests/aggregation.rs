@@ -5,13 +5,13 @@
 //! error, every figure's SVG holds one marker per data point of the campaign (and PNG and PDF
 //! render, the plotted numbers come as CSV), and the report page holds every figure and table.
 
+mod common;
+
+use common::cli::jamrheo_on;
 use jamrheo::engine::store::sqlite::SqliteStore;
 use jamrheo::engine::store::JobStore;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 use std::sync::OnceLock;
-
-const BIN: &str = env!("CARGO_BIN_EXE_jamrheo");
 
 struct Campaign {
     _dir: tempfile::TempDir,
@@ -24,26 +24,17 @@ fn campaign() -> &'static Campaign {
         let dir = tempfile::tempdir().unwrap();
         let db = dir.path().join("agg.db");
         let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/campaigns/aggregation.toml");
-        let o = jamrheo(&["run", file.to_str().unwrap(), "--threads", "2"], &db);
+        let o = jamrheo_on(&["run", file.to_str().unwrap(), "--threads", "2"], &db);
         assert!(o.status.success(), "run: {}", String::from_utf8_lossy(&o.stderr));
         Campaign { _dir: dir, db }
     })
-}
-
-fn jamrheo(args: &[&str], db: &Path) -> Output {
-    Command::new(BIN)
-        .env("HDF5_USE_FILE_LOCKING", "FALSE")
-        .args(args)
-        .env("JAMRHEO_DB", db)
-        .output()
-        .expect("jamrheo runs")
 }
 
 fn query(what: &str, format: &str, extra: &[&str]) -> String {
     let c = campaign();
     let mut args = vec!["query", what, "--campaign", "aggregation", "--format", format];
     args.extend_from_slice(extra);
-    let o = jamrheo(&args, &c.db);
+    let o = jamrheo_on(&args, &c.db);
     assert!(o.status.success(), "query {what}: {}", String::from_utf8_lossy(&o.stderr));
     String::from_utf8(o.stdout).unwrap()
 }
@@ -132,12 +123,12 @@ fn moduli_equal_the_hand_computed_mean_and_standard_error() {
 #[test]
 fn unknown_fields_are_errors_listing_the_valid_ones() {
     let c = campaign();
-    let o = jamrheo(&["query", "moduli", "--campaign", "aggregation", "--where", "dphi=1e-2,phi=3"], &c.db);
+    let o = jamrheo_on(&["query", "moduli", "--campaign", "aggregation", "--where", "dphi=1e-2,phi=3"], &c.db);
     assert_eq!(o.status.code(), Some(1));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("unknown field \"phi\"") && err.contains("dphi, gamma, omega, seed"), "{err}");
     // text meant as SQL is a value, never SQL
-    let o = jamrheo(&["query", "moduli", "--campaign", "aggregation' OR 1=1 --"], &c.db);
+    let o = jamrheo_on(&["query", "moduli", "--campaign", "aggregation' OR 1=1 --"], &c.db);
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("no campaign named"));
 }
@@ -146,7 +137,7 @@ const FIGURES: [&str; 13] = ["1", "2", "3", "4", "5", "6", "7", "a1a", "a1b", "a
 
 /// Renders `figure` to `out`; returns the number of data points `plot` reports.
 fn plot(figure: &str, out: &Path) -> usize {
-    let o = jamrheo(&["plot", figure, "--campaign", "aggregation", "--out", out.to_str().unwrap()], &campaign().db);
+    let o = jamrheo_on(&["plot", figure, "--campaign", "aggregation", "--out", out.to_str().unwrap()], &campaign().db);
     let err = String::from_utf8_lossy(&o.stderr).to_string();
     assert!(o.status.success(), "plot {figure}: {err}");
     err.split("figure ")
@@ -220,7 +211,7 @@ fn every_figure_contains_its_data_points() {
     }
     // PNG: the same figure rasterised at --dpi (its width in pt × dpi / 72 pixels)
     let png = dir.path().join("fig1.png");
-    let o = jamrheo(
+    let o = jamrheo_on(
         &["plot", "1", "--campaign", "aggregation", "--out", png.to_str().unwrap(), "--dpi", "144"],
         &campaign().db,
     );
@@ -234,7 +225,7 @@ fn every_figure_contains_its_data_points() {
     // PDF, and the plotted numbers as CSV beside the figure: one row per point, markers included
     let pdf = dir.path().join("fig5.pdf");
     let csv = dir.path().join("fig5.csv");
-    let o = jamrheo(
+    let o = jamrheo_on(
         &["plot", "5", "--campaign", "aggregation", "--out", pdf.to_str().unwrap(), "--csv", csv.to_str().unwrap()],
         &campaign().db,
     );
@@ -252,17 +243,17 @@ fn every_figure_contains_its_data_points() {
     );
     assert!(rows.iter().any(|r| r[4].starts_with("(a) inset,")), "the inset's numbers are there");
     // bad figure names and output types are one-line errors
-    let o = jamrheo(&["plot", "99", "--campaign", "aggregation", "--out", "x.svg"], &campaign().db);
+    let o = jamrheo_on(&["plot", "99", "--campaign", "aggregation", "--out", "x.svg"], &campaign().db);
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("the figures are: 1, 2, 3"));
-    let o = jamrheo(
+    let o = jamrheo_on(
         &["plot", "1", "--campaign", "aggregation", "--out", dir.path().join("x.eps").to_str().unwrap()],
         &campaign().db,
     );
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains(".svg, .pdf or .png"));
     assert!(!dir.path().join("x.eps").exists());
-    let o = jamrheo(
+    let o = jamrheo_on(
         &["plot", "1", "--campaign", "aggregation", "--out", dir.path().join("x.png").to_str().unwrap(), "--dpi", "0"],
         &campaign().db,
     );
@@ -319,7 +310,7 @@ fn fits_carry_their_window_and_uncertainty() {
 fn the_report_contains_every_figure_and_table() {
     let c = campaign();
     let dir = tempfile::tempdir().unwrap();
-    let o = jamrheo(&["report", "--campaign", "aggregation", "--out", dir.path().to_str().unwrap()], &c.db);
+    let o = jamrheo_on(&["report", "--campaign", "aggregation", "--out", dir.path().to_str().unwrap()], &c.db);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let html = std::fs::read_to_string(dir.path().join("report.html")).unwrap();
     for f in FIGURES {
@@ -340,7 +331,7 @@ fn validate_regenerates_the_validation_page() {
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("validation-notes.md"), "## Discussion\n\nhand-written notes\n").unwrap();
     let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/campaigns/aggregation.toml");
-    let o = jamrheo(
+    let o = jamrheo_on(
         &[
             "validate",
             file.to_str().unwrap(),
@@ -374,7 +365,7 @@ fn validate_regenerates_the_validation_page() {
     }
     assert!(md.trim_end().ends_with("hand-written notes"), "the notes are appended");
     // too few resamples for a reported uncertainty: one-line error, nothing written
-    let o = jamrheo(
+    let o = jamrheo_on(
         &[
             "validate",
             file.to_str().unwrap(),

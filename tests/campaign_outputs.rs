@@ -4,14 +4,15 @@
 //! provenance, which h5py reads through the Python example of docs/results-format.md; `find`
 //! maps parameters to files; `export` gives the tidy table with the campaign's provenance.
 
+mod common;
+
+use common::cli::jamrheo_in;
 use jamrheo::engine::store::open_store;
 use jamrheo::io::packing::{read_packing, ParameterValue};
 use jamrheo::io::results::{build_git_commit, read_results};
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
-
-const BIN: &str = env!("CARGO_BIN_EXE_jamrheo");
 
 /// A small campaign of every non-oscillatory protocol (seconds of CPU in all).
 const CAMPAIGN: &str = r#"
@@ -36,17 +37,6 @@ dphi = [1e-2]
 gamma = [1e-3]
 "#;
 
-fn jamrheo(dir: &Path, args: &[&str]) -> Output {
-    Command::new(BIN)
-        .args(args)
-        .current_dir(dir)
-        .env_remove("JAMRHEO_DB")
-        .env_remove("JAMRHEO_DATA")
-        .env("HDF5_USE_FILE_LOCKING", "FALSE")
-        .output()
-        .unwrap()
-}
-
 fn ok(out: &Output) -> String {
     assert!(out.status.success(), "stderr: {}", String::from_utf8_lossy(&out.stderr));
     String::from_utf8(out.stdout.clone()).unwrap()
@@ -57,7 +47,7 @@ fn entries(dir: &Path) -> BTreeSet<String> {
 }
 
 fn plan_json(dir: &Path, args: &[&str]) -> serde_json::Value {
-    serde_json::from_str(&ok(&jamrheo(dir, args))).unwrap()
+    serde_json::from_str(&ok(&jamrheo_in(dir, args))).unwrap()
 }
 
 /// The interpreter for the h5py + pandas example: `$JAMRHEO_PYTHON`, else `python3`.
@@ -100,7 +90,7 @@ fn plan_run_provenance_find_and_export_of_a_small_campaign() {
     assert!((plan["wall_seconds"].as_f64().unwrap() - planned).abs() <= 1e-9 * planned);
     assert!(plan["protocols"]["modes"]["memory_bytes_per_job"].as_f64().unwrap() > 0.0);
 
-    ok(&jamrheo(d, &["run", "outputs.toml", "--db", "j.db", "--threads", "1"]));
+    ok(&jamrheo_in(d, &["run", "outputs.toml", "--db", "j.db", "--threads", "1"]));
 
     // the measured CPU time (kernel thread, from each job's provenance) is within a factor 2
     let url = d.join("j.db").to_string_lossy().into_owned();
@@ -153,7 +143,7 @@ fn plan_run_provenance_find_and_export_of_a_small_campaign() {
     }
 
     // find: the parameters → file lookup
-    let found = ok(&jamrheo(
+    let found = ok(&jamrheo_in(
         d,
         &["find", "--db", "j.db", "--campaign", "outputs", "--protocol", "aqs", "--where", "dphi=0.01"],
     ));
@@ -161,10 +151,12 @@ fn plan_run_provenance_find_and_export_of_a_small_campaign() {
     let files: Vec<PathBuf> = found.lines().map(|l| d.join(l)).collect();
     assert_eq!(files.len(), 2, "one aqs file per seed: {found}");
     assert!(files.iter().all(|f| f.exists()));
-    let one =
-        ok(&jamrheo(d, &["find", "--db", "j.db", "--campaign", "outputs", "--protocol", "step", "--where", "seed=4"]));
+    let one = ok(&jamrheo_in(
+        d,
+        &["find", "--db", "j.db", "--campaign", "outputs", "--protocol", "step", "--where", "seed=4"],
+    ));
     assert_eq!(one.lines().count(), 1);
-    assert!(ok(&jamrheo(d, &["find", "--db", "j.db", "--campaign", "outputs", "--where", "dphi=0.5"])).is_empty());
+    assert!(ok(&jamrheo_in(d, &["find", "--db", "j.db", "--campaign", "outputs", "--where", "dphi=0.5"])).is_empty());
 
     // h5py + pandas: the docs' example reads a real result file
     match python_with_h5py_and_pandas() {
@@ -186,7 +178,7 @@ fn plan_run_provenance_find_and_export_of_a_small_campaign() {
     }
 
     // export per seed: one row per scalar of each succeeded job, the provenance in the header
-    let csv = ok(&jamrheo(d, &["export", "--db", "j.db", "--campaign", "outputs", "--per-seed"]));
+    let csv = ok(&jamrheo_in(d, &["export", "--db", "j.db", "--campaign", "outputs", "--per-seed"]));
     let header: Vec<&str> = csv.lines().filter(|l| l.starts_with("# ")).collect();
     assert!(header.iter().any(|l| *l == format!("# git_commit: {}", build_git_commit())), "{header:?}");
     assert!(header.iter().any(|l| l.starts_with("# definition_sha256: ") && l.len() == 21 + 64));
@@ -206,7 +198,7 @@ fn plan_run_provenance_find_and_export_of_a_small_campaign() {
     assert!(row.contains(&format!(",g_qs_first,{value:?},{key},")), "{row}");
 
     // export aggregated, JSON, to a file: mean, s.e. and n over the two seeds
-    ok(&jamrheo(d, &["export", "--db", "j.db", "--campaign", "outputs", "--format", "json", "--out", "agg.json"]));
+    ok(&jamrheo_in(d, &["export", "--db", "j.db", "--campaign", "outputs", "--format", "json", "--out", "agg.json"]));
     let agg: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("agg.json")).unwrap()).unwrap();
     assert_eq!(agg["metadata"]["campaign"], "outputs");
     assert_eq!(agg["metadata"]["campaign_revision"], 1);
@@ -217,11 +209,11 @@ fn plan_run_provenance_find_and_export_of_a_small_campaign() {
     assert!(!entries(d).iter().any(|e| e.contains(".tmp-")), "no temporary file left");
 
     // export and find of a database that does not exist: an error, and no database created
-    let out = jamrheo(d, &["export", "--db", "none.db", "--campaign", "outputs"]);
+    let out = jamrheo_in(d, &["export", "--db", "none.db", "--campaign", "outputs"]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("no such database"));
     assert!(!d.join("none.db").exists());
-    let out = jamrheo(d, &["export", "--db", "j.db", "--campaign", "nope"]);
+    let out = jamrheo_in(d, &["export", "--db", "j.db", "--campaign", "nope"]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("no campaign named"));
 }
@@ -229,14 +221,14 @@ fn plan_run_provenance_find_and_export_of_a_small_campaign() {
 #[test]
 fn version_shows_the_git_commit_and_plan_refuses_bad_flags() {
     let dir = tempfile::tempdir().unwrap();
-    let long = ok(&jamrheo(dir.path(), &["--version"]));
+    let long = ok(&jamrheo_in(dir.path(), &["--version"]));
     assert!(long.contains(&format!("git commit: {}", build_git_commit())), "{long}");
     assert!(long.contains(jamrheo::KERNEL_VERSION));
     std::fs::write(dir.path().join("c.toml"), CAMPAIGN).unwrap();
-    let out = jamrheo(dir.path(), &["plan", "c.toml", "--threads", "0"]);
+    let out = jamrheo_in(dir.path(), &["plan", "c.toml", "--threads", "0"]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("--threads = 0 is out of range (allowed: 1 … 1024)"));
-    let out = jamrheo(dir.path(), &["plan", "missing.toml"]);
+    let out = jamrheo_in(dir.path(), &["plan", "missing.toml"]);
     assert!(!out.status.success());
     assert_eq!(entries(dir.path()), BTreeSet::from(["c.toml".to_string()]), "nothing written");
 }

@@ -1,19 +1,12 @@
 //! The command line as a user runs it: real processes, real HDF5 files, kill -9 and resume.
 
+mod common;
+
+use common::cli::{command, jamrheo};
 use jamrheo::io::read_packing;
 use std::path::Path;
-use std::process::{Command, Output, Stdio};
+use std::process::{Output, Stdio};
 use std::time::{Duration, Instant};
-
-const BIN: &str = env!("CARGO_BIN_EXE_jamrheo");
-
-/// Runs the binary. HDF5 opens files without close-on-exec and locks them with flock, so a
-/// child spawned by one test thread can inherit (and hold the lock of) a file another thread
-/// is writing in-process; the children therefore run with HDF5's file locking off. (A test
-/// harness artefact: the jamrheo process itself never forks.)
-fn jamrheo(args: &[&str]) -> Output {
-    Command::new(BIN).env("HDF5_USE_FILE_LOCKING", "FALSE").args(args).output().expect("jamrheo runs")
-}
 
 fn stderr_line(o: &Output) -> String {
     let e = String::from_utf8_lossy(&o.stderr).trim().to_string();
@@ -190,13 +183,7 @@ fn prepare_killed_with_sigkill_resumes_to_a_bitwise_identical_result() {
     // interrupted run: kill -9 twice once checkpoints exist, then let it finish
     let checkpoint = b.join(".prepare-seed3.checkpoint.h5");
     for round in 0..2 {
-        let mut child = Command::new(BIN)
-            .env("HDF5_USE_FILE_LOCKING", "FALSE")
-            .args(args(&b))
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap();
+        let mut child = command().args(args(&b)).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
         let start = Instant::now();
         while !checkpoint.exists() && start.elapsed() < Duration::from_secs(60) {
             std::thread::sleep(Duration::from_millis(20));
@@ -210,10 +197,10 @@ fn prepare_killed_with_sigkill_resumes_to_a_bitwise_identical_result() {
             .filter(|e| !e.as_ref().unwrap().file_name().to_string_lossy().starts_with('.'));
         assert_eq!(outputs.count(), 0, "no packing is written before training ends");
     }
-    let resumed = Command::new(BIN).env("HDF5_USE_FILE_LOCKING", "FALSE").args(args(&b)).output().unwrap();
+    let resumed = command().args(args(&b)).output().unwrap();
     assert!(resumed.status.success(), "{}", String::from_utf8_lossy(&resumed.stderr));
     assert!(!checkpoint.exists(), "checkpoint removed when done");
-    let straight = Command::new(BIN).env("HDF5_USE_FILE_LOCKING", "FALSE").args(args(&a)).output().unwrap();
+    let straight = command().args(args(&a)).output().unwrap();
     assert!(straight.status.success());
 
     let ja: serde_json::Value = serde_json::from_slice(&straight.stdout).unwrap();
@@ -376,8 +363,7 @@ fn verbose_names_each_job_by_its_parameters_and_quiet_prints_no_information() {
     let campaign = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/campaigns/single.toml");
     let dir = tempfile::tempdir().unwrap();
     let run = |db: &str, flag: &str| {
-        let o = Command::new(BIN)
-            .env("HDF5_USE_FILE_LOCKING", "FALSE")
+        let o = command()
             .env("NO_COLOR", "1")
             .args(["run", campaign, "-j", "1", flag, "--db", dir.path().join(db).to_str().unwrap()])
             .output()

@@ -6,24 +6,13 @@
 
 mod common;
 
+use common::cli::jamrheo_on;
 use common::postgres::Backend;
-use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-const BIN: &str = env!("CARGO_BIN_EXE_jamrheo");
-
-fn jamrheo(args: &[&str], db: impl AsRef<OsStr>) -> Output {
-    Command::new(BIN)
-        .env("HDF5_USE_FILE_LOCKING", "FALSE")
-        .args(args)
-        .env("JAMRHEO_DB", db)
-        .output()
-        .expect("jamrheo runs")
-}
+use std::process::Output;
 
 fn submit_json(file: &Path, db: &str) -> serde_json::Value {
-    let o = jamrheo(&["submit", file.to_str().unwrap(), "--format", "json"], db);
+    let o = jamrheo_on(&["submit", file.to_str().unwrap(), "--format", "json"], db);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     serde_json::from_slice(&o.stdout).unwrap()
 }
@@ -65,14 +54,14 @@ fn malformed_campaigns_are_refused_with_their_error_and_leave_the_db_unchanged()
             .next()
             .and_then(|l| l.strip_prefix("# expect: "))
             .unwrap_or_else(|| panic!("{}: no '# expect:' line", f.display()));
-        let o = jamrheo(&["submit", f.to_str().unwrap()], &db);
+        let o = jamrheo_on(&["submit", f.to_str().unwrap()], &db);
         let err = String::from_utf8_lossy(&o.stderr).trim().to_string();
         assert_eq!(o.status.code(), Some(1), "{}: {err}", f.display());
         assert_eq!(err.lines().count(), 1, "one-line error: {err}");
         assert!(err.contains(expected), "{}:\n  expected {expected}\n  got      {err}", f.display());
         assert!(err.contains(f.file_name().unwrap().to_str().unwrap()), "names the file: {err}");
         // `run` validates first, too, and a fresh DB is never created
-        let o = jamrheo(&["run", f.to_str().unwrap(), "--threads", "1"], &fresh);
+        let o = jamrheo_on(&["run", f.to_str().unwrap(), "--threads", "1"], &fresh);
         assert!(!o.status.success());
         assert!(!fresh.exists(), "{}: no database created", f.display());
     }
@@ -107,13 +96,13 @@ fn resubmitting_adds_nothing_extending_adds_the_slice_and_campaigns_share_jobs(b
     let r = submit_json(&b, db);
     // per seed: prepare (shared), packing 1e-2 (shared), aqs 1e-2 (shared), packing+aqs 1e-1 (new)
     assert_eq!((r["jobs"].as_u64(), r["new_jobs"].as_u64()), (Some(10), Some(4)));
-    let o = jamrheo(&["status", "--format", "json"], db);
+    let o = jamrheo_on(&["status", "--format", "json"], db);
     let s: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(s["states"]["pending"], 40);
     for state in ["pending", "running", "succeeded", "failed", "dead", "blocked", "cancelled"] {
         assert!(s["states"][state].is_i64(), "state {state} present");
     }
-    let o = jamrheo(&["status", "--format", "json", "--campaign", "b"], db);
+    let o = jamrheo_on(&["status", "--format", "json", "--campaign", "b"], db);
     let s: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(s["states"]["pending"], 10);
     assert_eq!(s["kinds"]["aqs"]["pending"], 4);

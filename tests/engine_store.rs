@@ -206,11 +206,10 @@ fn concurrent_claimers_on_separate_connections_never_share_a_job(b: Backend) {
 
 // ---- whole-graph updates in batches, migrations under a file lock, missing databases ----
 
-const BIN: &str = env!("CARGO_BIN_EXE_jamrheo");
-
+/// `jamrheo` on the database `db` with its data directory `data`, ready for arguments.
 fn jamrheo(db: &str, data: &Path) -> std::process::Command {
-    let mut c = std::process::Command::new(BIN);
-    c.env("HDF5_USE_FILE_LOCKING", "FALSE").env("JAMRHEO_DB", db).env("JAMRHEO_DATA", data);
+    let mut c = common::cli::command();
+    c.env("JAMRHEO_DB", db).env("JAMRHEO_DATA", data);
     c
 }
 

@@ -1,18 +1,15 @@
 //! Kernel physics checked against its own energy: forces = −∇U and σ = L⁻² ∂U/∂γ by central
 //! finite differences, invariances, the neighbour list against brute force, FIRE convergence.
 
+mod common;
+
+use common::packings::overlapping;
 use jamrheo::kernel::neighbour::brute_force_pairs;
 use jamrheo::kernel::{
     Configuration, DtGrowth, Evaluation, Fire, FireParameters, ForceField, Interaction, LeesEdwardsBox, Mixture,
     NeighbourList, SoftSpherePotential,
 };
 use jamrheo::random::random_configuration;
-
-fn overlapping(n: usize, gamma: f64, seed: u64) -> Configuration {
-    let mut c = random_configuration(n, &Mixture::default(), 0.9, seed);
-    c.shear_affinely(gamma);
-    c
-}
 
 fn potentials() -> [SoftSpherePotential; 2] {
     [SoftSpherePotential::default(), SoftSpherePotential { alpha: 2.5, epsilon: 1.0 }]

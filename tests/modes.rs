@@ -6,30 +6,15 @@
 
 #![allow(clippy::needless_range_loop)] // index loops over parallel curves read clearer here
 
+mod common;
+
+use common::packings::{jammed, overlapping};
 use jamrheo::kernel::hessian::{shear_curvature, HarmonicExpansion, Rattlers};
-use jamrheo::kernel::{
-    Configuration, ContactNetwork, Fire, FireParameters, ForceField, Interaction, Mixture, SoftSpherePotential,
-};
+use jamrheo::kernel::{Configuration, ContactNetwork, ForceField, Interaction, SoftSpherePotential};
 use jamrheo::numerics::fourier;
 use jamrheo::protocol::aqs::{quasi_static_shear, AqsParameters};
 use jamrheo::protocol::modes::{ModeParameters, Propagator, StepData, VibrationalAnalysis};
 use jamrheo::protocol::step::{step_strain, StepParameters};
-use jamrheo::random::random_configuration;
-
-/// A jammed packing: random at φ = 0.88, FIRE with shear stabilisation to mean |F| < 1e-14.
-fn jammed(n: usize, seed: u64) -> Configuration {
-    let mut c = random_configuration(n, &Mixture::default(), 0.88, seed);
-    let mut i = Interaction::new(SoftSpherePotential::default());
-    Fire::new().minimize(&mut i, &mut c, &FireParameters::shear_stabilized()).unwrap();
-    c
-}
-
-/// A random, strongly overlapping (far from force balance) configuration at strain `gamma`.
-fn overlapping(n: usize, gamma: f64, seed: u64) -> Configuration {
-    let mut c = random_configuration(n, &Mixture::default(), 0.9, seed);
-    c.shear_affinely(gamma);
-    c
-}
 
 fn forces(pot: SoftSpherePotential, c: &Configuration) -> (Vec<[f64; 2]>, f64) {
     let mut f = vec![[0.0; 2]; c.len()];

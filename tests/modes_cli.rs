@@ -2,25 +2,15 @@
 //! step-strain result file in the layout of `jamrheo step`: kind "step", configurations
 //! `post_step`, `relaxed`, series `time`, `g_t`, `energy_t`, attribute `gamma`).
 
+mod common;
+
+use common::cli::jamrheo;
+use common::packings::jammed;
 use jamrheo::io::{read_results, write_packing, write_results, PackingFile, ResultFile};
-use jamrheo::kernel::{Configuration, Fire, FireParameters, Interaction, Mixture, SoftSpherePotential};
+use jamrheo::kernel::{Configuration, SoftSpherePotential};
 use jamrheo::protocol::modes::{ModeParameters, StepData, VibrationalAnalysis};
 use jamrheo::protocol::step::{step_strain, StepParameters};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-const BIN: &str = env!("CARGO_BIN_EXE_jamrheo");
-
-fn jamrheo(args: &[&str]) -> Output {
-    Command::new(BIN).env("HDF5_USE_FILE_LOCKING", "FALSE").args(args).output().expect("jamrheo runs")
-}
-
-fn jammed(n: usize, seed: u64) -> Configuration {
-    let mut c = jamrheo::random::random_configuration(n, &Mixture::default(), 0.88, seed);
-    let mut i = Interaction::new(SoftSpherePotential::default());
-    Fire::new().minimize(&mut i, &mut c, &FireParameters::shear_stabilized()).unwrap();
-    c
-}
 
 fn packing_file(dir: &Path, c: &Configuration) -> PathBuf {
     let path = dir.join("packing.h5");

@@ -7,6 +7,9 @@
 //! reaches the stationary state in 5–15 cycles (< 0.3 s each run), and ω = 1e-3 is already
 //! quasi-static within 1 % (62 832 steps a cycle).
 
+mod common;
+
+use common::cli::command;
 use jamrheo::io::{read_results, write_packing, PackingFile};
 use jamrheo::kernel::{Configuration, Interaction, LeesEdwardsBox};
 use jamrheo::numerics::fourier::complex_modulus;
@@ -16,10 +19,7 @@ use jamrheo::protocol::oscillatory::{
 use jamrheo::protocol::prepare::{prepare, PrepareParameters, PreparedSample};
 use jamrheo::protocol::step::{step_strain, Observable, StepParameters};
 use jamrheo::protocol::{Advance, StateMachine};
-use std::process::Command;
 use std::sync::OnceLock;
-
-const BIN: &str = env!("CARGO_BIN_EXE_jamrheo");
 
 fn sample() -> &'static PreparedSample {
     static SAMPLE: OnceLock<PreparedSample> = OnceLock::new();
@@ -211,8 +211,7 @@ fn the_cli_writes_the_result_and_prints_the_documented_json() {
     .unwrap();
     let out = dir.path().join("osc.h5");
     let (i, o) = (input.to_str().unwrap(), out.to_str().unwrap());
-    let run = Command::new(BIN)
-        .env("HDF5_USE_FILE_LOCKING", "FALSE")
+    let run = command()
         .args([
             "oscillatory",
             i,
@@ -269,7 +268,7 @@ fn the_cli_writes_the_result_and_prints_the_documented_json() {
         }
         let mut args = vec!["oscillatory", i];
         args.extend(flags.iter().flat_map(|&(f, v)| [f, v]));
-        let o = Command::new(BIN).env("HDF5_USE_FILE_LOCKING", "FALSE").args(&args).output().unwrap();
+        let o = command().args(&args).output().unwrap();
         assert!(!o.status.success(), "{flag} {value}");
         let e = String::from_utf8_lossy(&o.stderr).trim().to_string();
         assert_eq!(e.lines().count(), 1, "one line: {e}");
@@ -314,13 +313,7 @@ fn the_cli_killed_with_sigkill_resumes_to_a_bitwise_identical_result() {
     };
     let (a, b) = (dir.path().join("a.h5"), dir.path().join("b.h5"));
     let checkpoint = dir.path().join(".b.h5.checkpoint.h5");
-    let mut child = Command::new(BIN)
-        .env("HDF5_USE_FILE_LOCKING", "FALSE")
-        .args(args(&b))
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut child = command().args(args(&b)).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
     let start = Instant::now();
     while !checkpoint.exists() && start.elapsed() < Duration::from_secs(60) {
         std::thread::sleep(Duration::from_millis(20));
@@ -330,10 +323,10 @@ fn the_cli_killed_with_sigkill_resumes_to_a_bitwise_identical_result() {
     child.wait().unwrap();
     assert!(checkpoint.exists(), "checkpoint survives kill -9");
     assert!(!b.exists(), "no result before the run ends");
-    let resumed = Command::new(BIN).env("HDF5_USE_FILE_LOCKING", "FALSE").args(args(&b)).output().unwrap();
+    let resumed = command().args(args(&b)).output().unwrap();
     assert!(resumed.status.success(), "{}", String::from_utf8_lossy(&resumed.stderr));
     assert!(!checkpoint.exists());
-    let straight = Command::new(BIN).env("HDF5_USE_FILE_LOCKING", "FALSE").args(args(&a)).output().unwrap();
+    let straight = command().args(args(&a)).output().unwrap();
     assert!(straight.status.success());
     assert_eq!(straight.stdout, resumed.stdout, "the same JSON, digit for digit");
     let (ra, rb) = (read_results(&a).unwrap(), read_results(&b).unwrap());
