@@ -81,11 +81,47 @@ impl WorkerOptions {
     }
 }
 
+/// What kind of failure ended a job (stored as [`ErrorKind::as_str`] in the job's row).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ErrorKind {
+    /// The kernel failed (FIRE hit its cap, an eigensolver did not converge …).
+    Kernel,
+    /// The job's parameters are out of range.
+    InvalidParameter,
+    /// Reading or writing a file failed (retryable).
+    Io,
+    /// An input job's result file is missing or malformed.
+    Input,
+    /// The protocol panicked.
+    Panic,
+    /// This build cannot run the job's kind.
+    Unsupported,
+}
+
+impl ErrorKind {
+    /// The name stored in the database and printed in logs.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ErrorKind::Kernel => "kernel",
+            ErrorKind::InvalidParameter => "invalid_parameter",
+            ErrorKind::Io => "io",
+            ErrorKind::Input => "input",
+            ErrorKind::Panic => "panic",
+            ErrorKind::Unsupported => "unsupported",
+        }
+    }
+}
+
+impl std::fmt::Display for ErrorKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
 /// Why a job failed.
 #[derive(Clone, Debug)]
 pub struct JobError {
-    /// kernel | invalid_parameter | io | input | panic | unsupported
-    pub kind: &'static str,
+    pub kind: ErrorKind,
     /// One line.
     pub message: String,
     /// Whether a retry may succeed.
@@ -93,19 +129,23 @@ pub struct JobError {
 }
 
 impl JobError {
+    /// A failure no retry can mend.
+    fn fatal(kind: ErrorKind, message: impl std::fmt::Display) -> Self {
+        Self { kind, message: message.to_string(), retryable: false }
+    }
     fn io(message: impl std::fmt::Display) -> Self {
-        Self { kind: "io", message: message.to_string(), retryable: true }
+        Self { kind: ErrorKind::Io, message: message.to_string(), retryable: true }
     }
     fn input(message: impl std::fmt::Display) -> Self {
-        Self { kind: "input", message: message.to_string(), retryable: false }
+        Self::fatal(ErrorKind::Input, message)
     }
 }
 
 impl From<ProtocolError> for JobError {
     fn from(e: ProtocolError) -> Self {
         match e {
-            ProtocolError::Kernel { .. } => JobError { kind: "kernel", message: e.to_string(), retryable: false },
-            ProtocolError::InvalidParameter(m) => JobError { kind: "invalid_parameter", message: m, retryable: false },
+            ProtocolError::Kernel { .. } => JobError::fatal(ErrorKind::Kernel, e),
+            ProtocolError::InvalidParameter(m) => JobError::fatal(ErrorKind::InvalidParameter, m),
         }
     }
 }
@@ -288,11 +328,8 @@ pub fn drive_job<S: StateMachine>(
 }
 
 fn parameters(job: &ClaimedJob) -> Result<JobParameters, JobError> {
-    JobParameters::from_json(job.kind, &job.parameters).map_err(|e| JobError {
-        kind: "invalid_parameter",
-        message: format!("stored parameters: {e}"),
-        retryable: false,
-    })
+    JobParameters::from_json(job.kind, &job.parameters)
+        .map_err(|e| JobError::fatal(ErrorKind::InvalidParameter, format!("stored parameters: {e}")))
 }
 
 /// The provenance attributes of the file a job attempt writes (io::results::Provenance).
@@ -487,21 +524,15 @@ impl JobProtocol for ModesJob {
         let step_file = read_results(&ctx.input_path(0)?).map_err(JobError::input)?;
         let step = StepData::from_result_file(&step_file).map_err(JobError::input)?;
         let parameters = ModeParameters { potential: p.potential, ..ModeParameters::default() };
-        let analysis = VibrationalAnalysis::new(&step.relaxed, parameters).map_err(|e| JobError {
-            kind: "kernel",
-            message: e.to_string(),
-            retryable: false,
-        })?;
+        let analysis =
+            VibrationalAnalysis::new(&step.relaxed, parameters).map_err(|e| JobError::fatal(ErrorKind::Kernel, e))?;
         // one computation: stop and abort are obeyed before it (run_one) and after it — a
         // lost lease writes nothing; a stop keeps the finished analysis
         if ctx.abort.load(Ordering::SeqCst) {
             return Ok(JobRun::Lost);
         }
-        let mut r = modes_record(&analysis, &step.relaxed, Some(&step), &[], false).map_err(|e| JobError {
-            kind: "kernel",
-            message: e.to_string(),
-            retryable: false,
-        })?;
+        let mut r = modes_record(&analysis, &step.relaxed, Some(&step), &[], false)
+            .map_err(|e| JobError::fatal(ErrorKind::Kernel, e))?;
         tag(&mut r, ctx);
         write_results(&ctx.result_path, &r).map_err(JobError::io)?;
         Ok(JobRun::Done(vec![
@@ -730,11 +761,7 @@ pub fn run_one(job: &ClaimedJob, ctx: &JobContext) -> Result<JobRun, JobError> {
         return Ok(JobRun::Interrupted);
     }
     let Some(protocol) = protocol_for(job.kind) else {
-        return Err(JobError {
-            kind: "unsupported",
-            message: format!("this build cannot run {} jobs", job.kind),
-            retryable: false,
-        });
+        return Err(JobError::fatal(ErrorKind::Unsupported, format!("this build cannot run {} jobs", job.kind)));
     };
     if let Some(dir) = ctx.result_path.parent() {
         std::fs::create_dir_all(dir).map_err(|e| JobError::io(format!("creating {}: {e}", dir.display())))?;
@@ -747,7 +774,7 @@ pub fn run_one(job: &ClaimedJob, ctx: &JobContext) -> Result<JobRun, JobError> {
                 .map(|s| s.to_string())
                 .or_else(|| p.downcast_ref::<String>().cloned())
                 .unwrap_or_else(|| "panic".into());
-            Err(JobError { kind: "panic", message: msg, retryable: false })
+            Err(JobError::fatal(ErrorKind::Panic, msg))
         }
     }
 }
@@ -1053,7 +1080,7 @@ pub fn run_worker<S: JobStore>(
                             events.finished(slot, &job, JobEnd::Lost);
                         }
                         Err(e) => {
-                            let environment = if e.kind == "io" { environment_fault(&options.data_dir) } else { None };
+                            let environment = if e.kind == ErrorKind::Io { environment_fault(&options.data_dir) } else { None };
                             if let Some(cause) = environment {
                                 let short = RetryPolicy::within(ttl / 3);
                                 let released = matches!(handle.block_on(retry(&short, || store.release(&id, job.lease(), wall))), Ok(Ack::Applied));
@@ -1234,7 +1261,7 @@ mod tests {
         std::fs::write(&ctx.checkpoint_path, b"not an HDF5 file").unwrap();
         let r = drive_job::<PrepareState>(&ctx, || Err(JobError::input("the initial state is not reached")));
         let e = r.err().expect("the attempt fails");
-        assert_eq!((e.kind, e.retryable), ("io", true), "{}", e.message);
+        assert_eq!((e.kind, e.retryable), (ErrorKind::Io, true), "{}", e.message);
         assert!(ctx.checkpoint_path.exists(), "kept for the next attempt");
     }
 
