@@ -21,7 +21,7 @@
 
 use super::graph::{JobKind, JobParameters};
 use super::retry::{retry, RetryPolicy};
-use super::store::{Ack, ClaimedJob, Completion, Failure, JobStore, Lease, StoreError, WorkerInfo};
+use super::store::{Ack, ClaimedJob, Completion, Failure, JobStore, Lease, Scope, StoreError, WorkerInfo};
 use crate::io::checkpoint::{self, CheckpointError};
 use crate::io::packing::{read_packing, write_packing, PackingFile, ParameterValue};
 use crate::io::records::{aqs_record, modes_record, oscillatory_record, step_record};
@@ -851,6 +851,303 @@ async fn force_quit<S: JobStore>(store: &S, worker: &str, shared: &Shared, event
     unsafe { libc::_exit(FORCED_EXIT_CODE) };
 }
 
+/// The heartbeat of one worker, a task on the tokio runtime: every TTL/3 it renews the leases
+/// of the jobs its live threads run (a lease the store no longer grants is abandoned), reclaims
+/// the jobs of dead or expired workers, and every tenth beat checkpoints SQLite's WAL; after a
+/// second signal it releases the leases and quits the process ([`force_quit`]).
+struct Heartbeat<S> {
+    store: Arc<S>,
+    shared: Arc<Shared>,
+    done: Arc<AtomicBool>,
+    id: String,
+    host: String,
+    events: Arc<dyn WorkerEvents>,
+    ttl: Duration,
+    max_crashes: i64,
+}
+
+impl<S: JobStore> Heartbeat<S> {
+    async fn run(self) {
+        let period = self.ttl / 3;
+        let policy = RetryPolicy::within(period);
+        let mut beats = 0u64;
+        let mut next = tokio::time::Instant::now() + period;
+        while !self.done.load(Ordering::SeqCst) {
+            tokio::time::sleep(Duration::from_millis(100)).await;
+            if FORCE_QUIT.load(Ordering::SeqCst) {
+                force_quit(&*self.store, &self.id, &self.shared, &*self.events).await;
+            }
+            if tokio::time::Instant::now() < next {
+                continue;
+            }
+            next = tokio::time::Instant::now() + period;
+            self.renew(&policy).await;
+            let (store, host, id) = (&*self.store, &self.host, &self.id);
+            if let Err(e) = retry(&policy, || reclaim(store, host, self.max_crashes, Some(id))).await {
+                self.events.log(&format!("warning: reclaim failed: {e}"));
+            }
+            beats += 1;
+            if beats.is_multiple_of(10) {
+                let _ = self.store.checkpoint_wal().await;
+            }
+        }
+    }
+
+    /// Renews the leases of the held jobs; one the store no longer grants, and that its thread
+    /// is not already settling, is abandoned (its thread's abort flag is set).
+    async fn renew(&self, policy: &RetryPolicy) {
+        let leases: Vec<Lease> = self.shared.held.lock().expect("held").values().map(|r| r.lease).collect();
+        match retry(policy, || self.store.heartbeat(&self.id, &leases, self.ttl)).await {
+            Ok(lost) => {
+                let held = self.shared.held.lock().expect("held");
+                for l in lost {
+                    if let Some(r) = held.get(&l).filter(|r| !r.settling.load(Ordering::SeqCst)) {
+                        self.events
+                            .log(&format!("lease of job {l} lost (expired, reclaimed or cancelled): abandoning it"));
+                        r.abort.store(true, Ordering::SeqCst);
+                    }
+                }
+            }
+            Err(e) => self.events.log(&format!("warning: heartbeat failed: {e}")),
+        }
+    }
+}
+
+/// What claiming a job gave.
+enum Claim {
+    /// A job, with its abort and settling flags (also held in [`Shared::held`]).
+    Job(ClaimedJob, Arc<AtomicBool>, Arc<AtomicBool>),
+    /// Nothing to claim now.
+    Empty,
+    /// Another thread's job must run alone, or a stop came while waiting for the turn: look again.
+    Again,
+    /// The claim failed for good: the worker stops.
+    Halted,
+}
+
+/// The thread has to end: the worker stops or pauses ([`Shared::halt`] holds why).
+struct Halted;
+
+/// One kernel thread's view of its worker: it claims a job, runs it ([`run_one`]) and settles
+/// the outcome with the store, one job at a time.
+struct KernelThread<'a, S> {
+    store: &'a S,
+    shared: &'a Shared,
+    options: &'a WorkerOptions,
+    stop: &'a AtomicBool,
+    events: &'a dyn WorkerEvents,
+    summary: &'a Mutex<WorkSummary>,
+    id: &'a str,
+    host: &'a str,
+    kinds: &'a [JobKind],
+    campaigns: &'a Scope,
+    handle: tokio::runtime::Handle,
+    policy: RetryPolicy,
+    ttl: Duration,
+}
+
+impl<S: JobStore> KernelThread<'_, S> {
+    /// Runs jobs until none remain, a stop, the claim deadline, or a store failure.
+    fn run(&self, slot: usize) {
+        loop {
+            if self.stop.load(Ordering::SeqCst) || self.options.claim_deadline.is_some_and(|d| Instant::now() >= d) {
+                return;
+            }
+            if self.shared.exclusive.load(Ordering::SeqCst) {
+                std::thread::sleep(self.options.poll);
+                continue;
+            }
+            let (job, abort, settling) = match self.claim() {
+                Claim::Job(job, abort, settling) => (job, abort, settling),
+                Claim::Again => continue,
+                Claim::Halted => return,
+                Claim::Empty => {
+                    match self.handle.block_on(retry(&self.policy, || self.store.remaining(self.kinds, self.campaigns)))
+                    {
+                        Ok(0) => return,
+                        Ok(_) => {
+                            std::thread::sleep(self.options.poll);
+                            continue;
+                        }
+                        Err(e) => {
+                            self.stop_worker(&format!("counting the remaining jobs failed: {e}"));
+                            return;
+                        }
+                    }
+                }
+            };
+            let _held = HeldGuard { shared: self.shared, job: job.id, isolate: job.isolate };
+            self.events.started(slot, &job);
+            let listing = self.handle.block_on(self.store.job_campaigns(&job.key)).unwrap_or_default();
+            let ctx = JobContext {
+                job: &job,
+                data_dir: &self.options.data_dir,
+                result_path: self.options.data_dir.join(result_file(&job.key)),
+                checkpoint_path: self.options.data_dir.join(checkpoint_file(&job.key)),
+                checkpoint_interval: self.options.checkpoint_interval,
+                stop: self.stop,
+                abort: &abort,
+                events: self.events,
+                slot,
+                clock: AttemptClock::start(),
+                campaign_revision: listing.first().map(|c| c.1).unwrap_or(1),
+                campaigns: listing.into_iter().map(|c| c.0).collect::<Vec<_>>().join(","),
+            };
+            let t0 = Instant::now();
+            let outcome = run_one(&job, &ctx);
+            settling.store(true, Ordering::SeqCst);
+            if self.settle(&ctx, outcome, t0.elapsed().as_secs_f64()).is_err() {
+                return;
+            }
+        }
+    }
+
+    /// Claims one job (one thread at a time, so "nothing else runs" holds for a job that must
+    /// run alone) and records it as held.
+    fn claim(&self) -> Claim {
+        let _turn = self.shared.claiming.lock().expect("claim turn");
+        if self.shared.exclusive.load(Ordering::SeqCst) || self.stop.load(Ordering::SeqCst) {
+            return Claim::Again;
+        }
+        let alone = self.shared.held.lock().expect("held").is_empty();
+        let claimed =
+            retry(&self.policy, || self.store.claim_jobs(self.id, self.kinds, self.campaigns, 1, self.ttl, alone));
+        match self.handle.block_on(claimed) {
+            Ok(v) => match v.into_iter().next() {
+                Some(job) => {
+                    let (abort, settling) = (Arc::new(AtomicBool::new(false)), Arc::new(AtomicBool::new(false)));
+                    if job.isolate {
+                        self.shared.exclusive.store(true, Ordering::SeqCst);
+                    }
+                    let running = Running { lease: job.lease(), abort: abort.clone(), settling: settling.clone() };
+                    self.shared.held.lock().expect("held").insert(job.id, running);
+                    Claim::Job(job, abort, settling)
+                }
+                None => Claim::Empty,
+            },
+            Err(e) => {
+                self.stop_worker(&format!("claiming a job failed: {e}"));
+                Claim::Halted
+            }
+        }
+    }
+
+    /// Acknowledges how the job's run ended — its result, its release, or its failure — and
+    /// counts it. An acknowledgement that cannot be written stops the worker, with the job
+    /// released if the store lets us, else left to its lease: never orphaned.
+    fn settle(&self, ctx: &JobContext, outcome: Result<JobRun, JobError>, wall: f64) -> Result<(), Halted> {
+        let (job, slot) = (ctx.job, ctx.slot);
+        let name = format!("{} {}", job.kind, &job.key[..12]);
+        let count = |f: fn(&mut WorkSummary)| f(&mut self.summary.lock().expect("summary"));
+        match outcome {
+            Ok(JobRun::Done(scalars)) => {
+                let c = Completion {
+                    scalars,
+                    result_path: result_file(&job.key),
+                    provenance: provenance(job, self.id, self.host, wall, ctx.clock.cpu_seconds()),
+                    wall_seconds: wall,
+                };
+                match self.handle.block_on(retry(&self.policy, || self.store.complete(self.id, job.lease(), &c))) {
+                    Ok(Ack::Applied) => {
+                        let _ = checkpoint::remove(&ctx.checkpoint_path);
+                        if let Some(dir) = ctx.checkpoint_path.parent() {
+                            remove_stale_temporaries(dir, &job.key);
+                        }
+                        count(|s| s.succeeded += 1);
+                        self.events.finished(slot, job, JobEnd::Succeeded);
+                    }
+                    Ok(Ack::LeaseLost) => {
+                        count(|s| s.lost += 1);
+                        self.events.log(&format!("lease of {name} lost before its result was recorded: abandoned"));
+                        self.events.finished(slot, job, JobEnd::Lost);
+                    }
+                    Err(e) => {
+                        return Err(self.give_up(job, &format!("job {name}: recording its result failed: {e}"), wall))
+                    }
+                }
+            }
+            Ok(JobRun::Interrupted) => {
+                count(|s| s.interrupted += 1);
+                self.events.log(&format!("interrupted {name} (checkpointed)"));
+                self.events.finished(slot, job, JobEnd::Interrupted);
+                match self.handle.block_on(retry(&self.policy, || self.store.release(self.id, job.lease(), wall))) {
+                    Ok(Ack::Applied) => {}
+                    Ok(Ack::LeaseLost) => count(|s| s.lost += 1),
+                    Err(e) => {
+                        self.stop_worker(&format!(
+                            "job {name}: releasing its lease failed: {e}; its lease is left to expire"
+                        ));
+                        return Err(Halted);
+                    }
+                }
+            }
+            Ok(JobRun::Lost) => {
+                count(|s| s.lost += 1);
+                self.events.finished(slot, job, JobEnd::Lost);
+            }
+            Err(e) => {
+                if let Some(cause) =
+                    (e.kind == ErrorKind::Io).then(|| environment_fault(&self.options.data_dir)).flatten()
+                {
+                    let released = self.release_briefly(job, wall);
+                    self.events.finished(slot, job, JobEnd::Interrupted);
+                    let pause = format!(
+                        "data directory {} takes no writes ({cause}): worker paused — no new claims; job {name} {}, \
+                         its failures uncharged; free space or fix the directory, then run `jamrheo work` again",
+                        self.options.data_dir.display(),
+                        if released { "released" } else { "left to its lease" },
+                    );
+                    self.shared.halt(self.stop, WorkerError::Paused(pause));
+                    return Err(Halted);
+                }
+                count(|s| s.failed += 1);
+                self.events.log(&format!("{name} failed ({}): {}", e.kind, e.message));
+                self.events.finished(slot, job, JobEnd::Failed);
+                let f = Failure {
+                    kind: e.kind.to_string(),
+                    message: e.message,
+                    retryable: e.retryable,
+                    wall_seconds: wall,
+                };
+                let failed =
+                    retry(&self.policy, || self.store.fail(self.id, job.lease(), &f, self.options.max_failures));
+                match self.handle.block_on(failed) {
+                    Ok(Ack::Applied) => {}
+                    Ok(Ack::LeaseLost) => count(|s| s.lost += 1),
+                    Err(e) => {
+                        return Err(self.give_up(job, &format!("job {name}: recording its failure failed: {e}"), wall))
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Releases the job's lease within a third of the TTL; whether the store took it.
+    fn release_briefly(&self, job: &ClaimedJob, wall: f64) -> bool {
+        let short = RetryPolicy::within(self.ttl / 3);
+        matches!(
+            self.handle.block_on(retry(&short, || self.store.release(self.id, job.lease(), wall))),
+            Ok(Ack::Applied)
+        )
+    }
+
+    /// An acknowledgement that cannot be written: the job is released if the store lets us,
+    /// else left to its lease, and the worker stops with one line naming the job and the cause.
+    fn give_up(&self, job: &ClaimedJob, what: &str, wall: f64) -> Halted {
+        let lease =
+            if self.release_briefly(job, wall) { "its lease was released" } else { "its lease is left to expire" };
+        self.stop_worker(&format!("{what}; {lease}"))
+    }
+
+    /// Stops the worker for `what`: no new claims; the running jobs checkpoint and release.
+    fn stop_worker(&self, what: &str) -> Halted {
+        let line = format!("{what}; this worker stops (no new claims; running jobs checkpoint and release)");
+        self.shared.halt(self.stop, WorkerError::Stopped(line));
+        Halted
+    }
+}
+
 /// Runs jobs until none of the supported kinds remain pending or running (or `stop` is set):
 /// K kernel threads, one heartbeat task on `rt`. Every store call goes through the one
 /// [`RetryPolicy`] (budget: the lease TTL). A thread whose store call fails for good stops
@@ -898,224 +1195,41 @@ pub fn run_worker<S: JobStore>(
     })?;
     let shared = Arc::new(Shared::default());
     let done = Arc::new(AtomicBool::new(false));
-    // heartbeat: renew the leases of live threads, abandon lost ones, reclaim, checkpoint the WAL
-    let heartbeat = {
-        let (store, shared, done, id, host, events) =
-            (store.clone(), shared.clone(), done.clone(), id.clone(), host.clone(), events.clone());
-        let max_crashes = options.max_crashes;
-        rt.spawn(async move {
-            let period = ttl / 3;
-            let policy = RetryPolicy::within(period);
-            let mut beats = 0u64;
-            let mut next = tokio::time::Instant::now() + period;
-            while !done.load(Ordering::SeqCst) {
-                tokio::time::sleep(Duration::from_millis(100)).await;
-                if FORCE_QUIT.load(Ordering::SeqCst) {
-                    force_quit(&*store, &id, &shared, &*events).await;
-                }
-                if tokio::time::Instant::now() < next {
-                    continue;
-                }
-                next = tokio::time::Instant::now() + period;
-                let leases: Vec<Lease> = shared.held.lock().expect("held").values().map(|r| r.lease).collect();
-                match retry(&policy, || store.heartbeat(&id, &leases, ttl)).await {
-                    Ok(lost) => {
-                        let held = shared.held.lock().expect("held");
-                        for l in lost {
-                            if let Some(r) = held.get(&l).filter(|r| !r.settling.load(Ordering::SeqCst)) {
-                                events.log(&format!(
-                                    "lease of job {l} lost (expired, reclaimed or cancelled): abandoning it"
-                                ));
-                                r.abort.store(true, Ordering::SeqCst);
-                            }
-                        }
-                    }
-                    Err(e) => events.log(&format!("warning: heartbeat failed: {e}")),
-                }
-                if let Err(e) = retry(&policy, || reclaim(&*store, &host, max_crashes, Some(&id))).await {
-                    events.log(&format!("warning: reclaim failed: {e}"));
-                }
-                beats += 1;
-                if beats.is_multiple_of(10) {
-                    let _ = store.checkpoint_wal().await;
-                }
-            }
-        })
-    };
-    let summary = Arc::new(Mutex::new(WorkSummary::default()));
-    std::thread::scope(|scope| {
-        let mut handles = Vec::new();
-        for slot in 0..options.threads.max(1) {
-            let (store, shared, stop, events, summary, id, host, kinds, campaigns) = (
-                store.clone(),
-                shared.clone(),
-                stop.clone(),
-                events.clone(),
-                summary.clone(),
-                id.clone(),
-                host.clone(),
-                kinds.clone(),
-                campaigns.clone(),
-            );
-            let handle = rt.handle().clone();
-            handles.push(scope.spawn(move || {
-                let shared = &*shared;
-                let call = |what: &str| format!("{what}; this worker stops (no new claims; running jobs checkpoint and release)");
-                loop {
-                    if stop.load(Ordering::SeqCst) || options.claim_deadline.is_some_and(|d| Instant::now() >= d) {
-                        return;
-                    }
-                    if shared.exclusive.load(Ordering::SeqCst) {
-                        std::thread::sleep(options.poll);
-                        continue;
-                    }
-                    let claimed = {
-                        let _turn = shared.claiming.lock().expect("claim turn");
-                        if shared.exclusive.load(Ordering::SeqCst) || stop.load(Ordering::SeqCst) {
-                            continue;
-                        }
-                        let alone = shared.held.lock().expect("held").is_empty();
-                        match handle.block_on(retry(&policy, || store.claim_jobs(&id, &kinds, &campaigns, 1, ttl, alone))) {
-                            Ok(v) => v.into_iter().next().map(|job| {
-                                let (abort, settling) = (Arc::new(AtomicBool::new(false)), Arc::new(AtomicBool::new(false)));
-                                if job.isolate {
-                                    shared.exclusive.store(true, Ordering::SeqCst);
-                                }
-                                let running = Running { lease: job.lease(), abort: abort.clone(), settling: settling.clone() };
-                                shared.held.lock().expect("held").insert(job.id, running);
-                                (job, abort, settling)
-                            }),
-                            Err(e) => {
-                                shared.halt(&stop, WorkerError::Stopped(call(&format!("claiming a job failed: {e}"))));
-                                return;
-                            }
-                        }
-                    };
-                    let Some((job, abort, settling)) = claimed else {
-                        match handle.block_on(retry(&policy, || store.remaining(&kinds, &campaigns))) {
-                            Ok(0) => return,
-                            Ok(_) => {
-                                std::thread::sleep(options.poll);
-                                continue;
-                            }
-                            Err(e) => {
-                                shared.halt(&stop, WorkerError::Stopped(call(&format!("counting the remaining jobs failed: {e}"))));
-                                return;
-                            }
-                        }
-                    };
-                    let _held = HeldGuard { shared, job: job.id, isolate: job.isolate };
-                    let name = format!("{} {}", job.kind, &job.key[..12]);
-                    events.started(slot, &job);
-                    let listing = handle.block_on(store.job_campaigns(&job.key)).unwrap_or_default();
-                    let campaign_revision = listing.first().map(|c| c.1).unwrap_or(1);
-                    let campaigns = listing.into_iter().map(|c| c.0).collect::<Vec<_>>().join(",");
-                    let ctx = JobContext {
-                        job: &job,
-                        data_dir: &options.data_dir,
-                        result_path: options.data_dir.join(result_file(&job.key)),
-                        checkpoint_path: options.data_dir.join(checkpoint_file(&job.key)),
-                        checkpoint_interval: options.checkpoint_interval,
-                        stop: &stop,
-                        abort: &abort,
-                        events: &*events,
-                        slot,
-                        clock: AttemptClock::start(),
-                        campaigns,
-                        campaign_revision,
-                    };
-                    let t0 = Instant::now();
-                    let outcome = run_one(&job, &ctx);
-                    settling.store(true, Ordering::SeqCst);
-                    let wall = t0.elapsed().as_secs_f64();
-                    // an acknowledgement that cannot be written: release the lease if the store
-                    // lets us, else leave it to expire — never orphaned
-                    let give_up = |what: &str, e: StoreError| {
-                        let short = RetryPolicy::within(ttl / 3);
-                        let released = matches!(handle.block_on(retry(&short, || store.release(&id, job.lease(), wall))), Ok(Ack::Applied));
-                        let lease = if released { "its lease was released" } else { "its lease is left to expire" };
-                        shared.halt(&stop, WorkerError::Stopped(call(&format!("job {name}: {what} failed: {e}; {lease}"))));
-                    };
-                    match outcome {
-                        Ok(JobRun::Done(scalars)) => {
-                            let c = Completion {
-                                scalars,
-                                result_path: result_file(&job.key),
-                                provenance: provenance(&job, &id, &host, wall, ctx.clock.cpu_seconds()),
-                                wall_seconds: wall,
-                            };
-                            match handle.block_on(retry(&policy, || store.complete(&id, job.lease(), &c))) {
-                                Ok(Ack::Applied) => {
-                                    let _ = checkpoint::remove(&ctx.checkpoint_path);
-                                    if let Some(dir) = ctx.checkpoint_path.parent() {
-                                        remove_stale_temporaries(dir, &job.key);
-                                    }
-                                    summary.lock().expect("summary").succeeded += 1;
-                                    events.finished(slot, &job, JobEnd::Succeeded);
-                                }
-                                Ok(Ack::LeaseLost) => {
-                                    summary.lock().expect("summary").lost += 1;
-                                    events.log(&format!("lease of {name} lost before its result was recorded: abandoned"));
-                                    events.finished(slot, &job, JobEnd::Lost);
-                                }
-                                Err(e) => return give_up("recording its result", e),
-                            }
-                        }
-                        Ok(JobRun::Interrupted) => {
-                            summary.lock().expect("summary").interrupted += 1;
-                            events.log(&format!("interrupted {name} (checkpointed)"));
-                            events.finished(slot, &job, JobEnd::Interrupted);
-                            match handle.block_on(retry(&policy, || store.release(&id, job.lease(), wall))) {
-                                Ok(Ack::Applied) => {}
-                                Ok(Ack::LeaseLost) => summary.lock().expect("summary").lost += 1,
-                                Err(e) => {
-                                    let line = format!("job {name}: releasing its lease failed: {e}; its lease is left to expire");
-                                    shared.halt(&stop, WorkerError::Stopped(call(&line)));
-                                    return;
-                                }
-                            }
-                        }
-                        Ok(JobRun::Lost) => {
-                            summary.lock().expect("summary").lost += 1;
-                            events.finished(slot, &job, JobEnd::Lost);
-                        }
-                        Err(e) => {
-                            let environment = if e.kind == ErrorKind::Io { environment_fault(&options.data_dir) } else { None };
-                            if let Some(cause) = environment {
-                                let short = RetryPolicy::within(ttl / 3);
-                                let released = matches!(handle.block_on(retry(&short, || store.release(&id, job.lease(), wall))), Ok(Ack::Applied));
-                                events.finished(slot, &job, JobEnd::Interrupted);
-                                shared.halt(
-                                    &stop,
-                                    WorkerError::Paused(format!(
-                                        "data directory {} takes no writes ({cause}): worker paused — no new claims; job {name} {}, \
-                                         its failures uncharged; free space or fix the directory, then run `jamrheo work` again",
-                                        options.data_dir.display(),
-                                        if released { "released" } else { "left to its lease" },
-                                    )),
-                                );
-                                return;
-                            }
-                            summary.lock().expect("summary").failed += 1;
-                            events.log(&format!("{name} failed ({}): {}", e.kind, e.message));
-                            events.finished(slot, &job, JobEnd::Failed);
-                            let f = Failure { kind: e.kind.to_string(), message: e.message, retryable: e.retryable, wall_seconds: wall };
-                            match handle.block_on(retry(&policy, || store.fail(&id, job.lease(), &f, options.max_failures))) {
-                                Ok(Ack::Applied) => {}
-                                Ok(Ack::LeaseLost) => summary.lock().expect("summary").lost += 1,
-                                Err(e) => return give_up("recording its failure", e),
-                            }
-                        }
-                    }
-                }
-            }));
+    let heartbeat = rt.spawn(
+        Heartbeat {
+            store: store.clone(),
+            shared: shared.clone(),
+            done: done.clone(),
+            id: id.clone(),
+            host: host.clone(),
+            events: events.clone(),
+            ttl,
+            max_crashes: options.max_crashes,
         }
+        .run(),
+    );
+    let summary = Mutex::new(WorkSummary::default());
+    let thread = KernelThread {
+        store: &*store,
+        shared: &shared,
+        options,
+        stop: &stop,
+        events: &*events,
+        summary: &summary,
+        id: &id,
+        host: &host,
+        kinds: &kinds,
+        campaigns: &campaigns,
+        handle: rt.handle().clone(),
+        policy,
+        ttl,
+    };
+    std::thread::scope(|scope| {
+        let thread = &thread;
+        let handles: Vec<_> = (0..options.threads.max(1)).map(|slot| scope.spawn(move || thread.run(slot))).collect();
         for h in handles {
             if h.join().is_err() {
-                shared.halt(
-                    &stop,
-                    WorkerError::Stopped("a kernel thread panicked outside a job; this worker stops".into()),
-                );
+                thread.stop_worker("a kernel thread panicked outside a job");
             }
         }
     });
