@@ -52,7 +52,7 @@ fn jacobian_mismatch(pot: SoftSpherePotential, c: &Configuration, e: &HarmonicEx
 #[test]
 fn hessian_equals_the_finite_difference_jacobian_of_the_forces() {
     let pot = SoftSpherePotential::default();
-    // the jammed packing of the issue (N = 32), every particle kept
+    // a jammed packing of N = 32, every particle kept
     let c = jammed(32, 1);
     let e = HarmonicExpansion::new(&c, pot, Rattlers::Keep);
     let scale = e.hessian.iter().fold(0.0f64, |m, v| m.max(v.abs()));

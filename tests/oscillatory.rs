@@ -1,4 +1,4 @@
-//! Oscillatory shear (issue: G'(ω,γ), G''(ω,γ), harmonics and reversibility class), with real
+//! Oscillatory shear (G'(ω,γ), G''(ω,γ), harmonics and reversibility class), with real
 //! values on one trained N = 64 packing (seed 1) at δφ = 1e-2 and δφ = −1e-3, trained once per
 //! test binary (≈ 10 s) and shared by every test.
 //!

@@ -1,4 +1,4 @@
-//! The training protocol (issue: jammed packings by mechanical training): φJ per sample, the
+//! The training protocol (jammed packings by mechanical training): φJ per sample, the
 //! packings at φJ + δφ, determinism, and the step-schedule convergence check.
 //!
 //! Size: N = 64 over 8 seeds (≈ 9 s a sample in release). The scaling laws p ∝ δφ and

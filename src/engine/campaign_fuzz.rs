@@ -312,7 +312,7 @@ fn config_algorithm() -> proptest::test_runner::RngAlgorithm {
 }
 
 #[test]
-fn the_issue_s_overflowing_range_gets_the_one_line_error() {
+fn an_overflowing_range_gets_the_one_line_error() {
     for (range, want) in [
         (
             "{ from = 1e-10, to = 1e300, per_decade = 100 }",

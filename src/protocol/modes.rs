@@ -57,7 +57,7 @@ pub enum ModesError {
 pub struct ModeParameters {
     /// Pair potential.
     pub potential: SoftSpherePotential,
-    /// `|λ| <` this is a zero mode, 1e-10 (`ε/D_S²`; the test threshold).
+    /// `|λ| <` this is a zero mode, 1e-10 (`ε/D_S²`; the threshold the mode tests use).
     pub zero_tolerance: f64,
     /// Rattlers removed (default) or kept.
     pub rattlers: Rattlers,

@@ -22,7 +22,7 @@ use std::path::{Path, PathBuf};
 /// The schema, embedded at build time.
 pub static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("migrations/sqlite");
 
-/// Busy timeout of every connection (the issue asks for ≥ 10 s).
+/// Busy timeout of every connection (≥ 10 s: longer than any batch of writes holds the lock).
 pub const BUSY_TIMEOUT: Duration = Duration::from_secs(10);
 
 /// The SQLite job store.
