@@ -434,21 +434,20 @@ impl JobProtocol for AqsJob {
     fn run(&self, ctx: &JobContext) -> Result<JobRun, JobError> {
         let JobParameters::Aqs(p) = parameters(ctx.job)? else { unreachable!("kind checked") };
         p.validate()?;
-        let packing = read_packing_input(ctx)?;
-        let res = match drive_job(ctx, || Ok(AqsState::new(p, packing)))? {
-            Ok(s) => s,
-            Err(run) => return Ok(run),
-        };
-        let mut r = aqs_record(&res);
-        tag(&mut r, ctx);
-        write_results(&ctx.result_path, &r).map_err(JobError::io)?;
-        let first = res.points.first().map(|q| q.modulus).unwrap_or(f64::NAN);
-        Ok(JobRun::Done(vec![
-            ("g_qs_first".into(), first),
-            ("gamma_first".into(), res.points.first().map(|q| q.strain).unwrap_or(f64::NAN)),
-            ("g_qs_last".into(), res.points.last().map(|q| q.modulus).unwrap_or(f64::NAN)),
-            ("stress_drops".into(), res.drops.len() as f64),
-        ]))
+        drive_on_packing(
+            ctx,
+            |packing| AqsState::new(p, packing),
+            aqs_record,
+            |res| {
+                let first = res.points.first();
+                vec![
+                    ("g_qs_first".into(), first.map(|q| q.modulus).unwrap_or(f64::NAN)),
+                    ("gamma_first".into(), first.map(|q| q.strain).unwrap_or(f64::NAN)),
+                    ("g_qs_last".into(), res.points.last().map(|q| q.modulus).unwrap_or(f64::NAN)),
+                    ("stress_drops".into(), res.drops.len() as f64),
+                ]
+            },
+        )
     }
 }
 
@@ -459,29 +458,32 @@ impl JobProtocol for StepJob {
     fn run(&self, ctx: &JobContext) -> Result<JobRun, JobError> {
         let JobParameters::Step(p) = parameters(ctx.job)? else { unreachable!("kind checked") };
         p.validate()?;
-        let packing = read_packing_input(ctx)?;
-        let res = match drive_job(ctx, || Ok(StepState::new(p, packing)))? {
-            Ok(s) => s,
-            Err(run) => return Ok(run),
-        };
-        let mut r = step_record(&res);
-        tag(&mut r, ctx);
-        let ex = res.exponents();
-        let mut scalars = vec![
-            ("g_0".to_string(), res.samples[0].modulus),
-            ("g_inf".to_string(), res.terminal().modulus),
-            ("converged".to_string(), if res.converged { 1.0 } else { 0.0 }),
-            ("steps".to_string(), res.steps as f64),
-        ];
-        for (name, fit) in
-            [("beta_g", ex.modulus), ("beta_e", ex.energy), ("beta_f", ex.mean_force), ("beta_dr", ex.displacement)]
-        {
-            if let Some(f) = fit {
-                scalars.push((name.to_string(), if name == "beta_dr" { f.slope } else { -f.slope }));
-            }
-        }
-        write_results(&ctx.result_path, &r).map_err(JobError::io)?;
-        Ok(JobRun::Done(scalars))
+        drive_on_packing(
+            ctx,
+            |packing| StepState::new(p, packing),
+            step_record,
+            |res| {
+                let ex = res.exponents();
+                let mut scalars = vec![
+                    ("g_0".to_string(), res.samples[0].modulus),
+                    ("g_inf".to_string(), res.terminal().modulus),
+                    ("converged".to_string(), if res.converged { 1.0 } else { 0.0 }),
+                    ("steps".to_string(), res.steps as f64),
+                ];
+                // β_O of O ∝ t^(−β_O) (eqn 9); δr grows, so its exponent is the slope itself
+                for (name, fit, sign) in [
+                    ("beta_g", ex.modulus, -1.0),
+                    ("beta_e", ex.energy, -1.0),
+                    ("beta_f", ex.mean_force, -1.0),
+                    ("beta_dr", ex.displacement, 1.0),
+                ] {
+                    if let Some(f) = fit {
+                        scalars.push((name.to_string(), sign * f.slope));
+                    }
+                }
+                scalars
+            },
+        )
     }
 }
 
@@ -492,26 +494,46 @@ impl JobProtocol for OscillatoryJob {
     fn run(&self, ctx: &JobContext) -> Result<JobRun, JobError> {
         let JobParameters::Oscillatory(p) = parameters(ctx.job)? else { unreachable!("kind checked") };
         p.validate()?;
-        let packing = read_packing_input(ctx)?;
-        let res = match drive_job(ctx, || Ok(OscillatoryState::new(p, packing)))? {
-            Ok(s) => s,
-            Err(run) => return Ok(run),
-        };
-        let mut r = oscillatory_record(&res);
-        tag(&mut r, ctx);
-        write_results(&ctx.result_path, &r).map_err(JobError::io)?;
-        let mut scalars = vec![
-            ("storage_modulus".to_string(), res.storage_modulus),
-            ("loss_modulus".to_string(), res.loss_modulus),
-            ("stationary".to_string(), if res.stationary { 1.0 } else { 0.0 }),
-            ("cycles".to_string(), res.cycles as f64),
-            ("i3_over_i1".to_string(), res.third_harmonic_ratio),
-        ];
-        if let Some(d) = res.delta_storage_modulus {
-            scalars.push(("delta_storage_modulus".to_string(), d));
-        }
-        Ok(JobRun::Done(scalars))
+        drive_on_packing(
+            ctx,
+            |packing| OscillatoryState::new(p, packing),
+            oscillatory_record,
+            |res| {
+                let mut scalars = vec![
+                    ("storage_modulus".to_string(), res.storage_modulus),
+                    ("loss_modulus".to_string(), res.loss_modulus),
+                    ("stationary".to_string(), if res.stationary { 1.0 } else { 0.0 }),
+                    ("cycles".to_string(), res.cycles as f64),
+                    ("i3_over_i1".to_string(), res.third_harmonic_ratio),
+                ];
+                if let Some(d) = res.delta_storage_modulus {
+                    scalars.push(("delta_storage_modulus".to_string(), d));
+                }
+                scalars
+            },
+        )
     }
+}
+
+/// The steps of every protocol run on the job's input packing: read the packing, drive the
+/// state machine `start` makes of it with checkpoints ([`drive_job`]; a stop or a lost lease
+/// ends it early), write its result file (`record`, tagged with the job's provenance) and
+/// return its scalar results.
+fn drive_on_packing<S: StateMachine>(
+    ctx: &JobContext,
+    start: impl FnOnce(Configuration) -> S,
+    record: impl FnOnce(&S::Output) -> ResultFile,
+    scalars: impl FnOnce(&S::Output) -> Vec<(String, f64)>,
+) -> Result<JobRun, JobError> {
+    let packing = read_packing_input(ctx)?;
+    let res = match drive_job(ctx, || Ok(start(packing)))? {
+        Ok(res) => res,
+        Err(run) => return Ok(run),
+    };
+    let mut r = record(&res);
+    tag(&mut r, ctx);
+    write_results(&ctx.result_path, &r).map_err(JobError::io)?;
+    Ok(JobRun::Done(scalars(&res)))
 }
 
 /// modes(seed, δφ, γ): vibrational analysis of the step job's relaxed configuration, with its
