@@ -489,6 +489,41 @@ fn num(x: f64) -> String {
     }
 }
 
+/// An allowed interval of a real field: closed above, open or closed below.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Range {
+    lo: f64,
+    hi: f64,
+    open_low: bool,
+}
+
+impl Range {
+    /// `lo < v ≤ hi`.
+    pub fn open_closed(lo: f64, hi: f64) -> Self {
+        Self { lo, hi, open_low: true }
+    }
+
+    /// `lo ≤ v ≤ hi`.
+    pub fn closed(lo: f64, hi: f64) -> Self {
+        Self { lo, hi, open_low: false }
+    }
+
+    /// Whether `x` is finite and inside.
+    pub fn contains(&self, x: f64) -> bool {
+        x.is_finite() && (if self.open_low { x > self.lo } else { x >= self.lo }) && x <= self.hi
+    }
+
+    /// The interval as an error message writes it, e.g. `0 < step.dt ≤ 0.5`.
+    pub fn describe(&self, field: &str) -> String {
+        let (l, h) = (num(self.lo), num(self.hi));
+        if self.open_low {
+            format!("{l} < {field} ≤ {h}")
+        } else {
+            format!("{l} ≤ {field} ≤ {h}")
+        }
+    }
+}
+
 /// Range checks with uniform messages.
 struct Check<'a> {
     file: &'a str,
@@ -504,22 +539,11 @@ impl Check<'_> {
         })
     }
 
-    /// `lo < v ≤ hi` (open below) or `lo ≤ v ≤ hi`.
-    fn real(
-        &self,
-        field: &str,
-        v: Option<f64>,
-        default: f64,
-        lo: f64,
-        hi: f64,
-        open_low: bool,
-    ) -> Result<f64, CampaignError> {
+    /// `v` (or `default` when absent) within `range`.
+    fn real(&self, field: &str, v: Option<f64>, default: f64, range: Range) -> Result<f64, CampaignError> {
         let x = v.unwrap_or(default);
-        let ok = x.is_finite() && (if open_low { x > lo } else { x >= lo }) && x <= hi;
-        if !ok {
-            let (l, h) = (num(lo), num(hi));
-            let allowed = if open_low { format!("{l} < {field} ≤ {h}") } else { format!("{l} ≤ {field} ≤ {h}") };
-            return self.fail(field, x, &allowed);
+        if !range.contains(x) {
+            return self.fail(field, x, &range.describe(field));
         }
         Ok(x)
     }
@@ -647,7 +671,7 @@ impl Campaign {
             return c.fail("name", format!("{:?}", raw.name), "1–100 characters from A-Z a-z 0-9 _ . -");
         }
         let n = c.int("n", Some(raw.n), 0, 16, 1 << 22)? as usize;
-        let alpha = c.real("alpha", raw.alpha, 2.0, 1.0, 10.0, true)?;
+        let alpha = c.real("alpha", raw.alpha, 2.0, Range::open_closed(1.0, 10.0))?;
         let seeds: Vec<u64> = match raw.seeds {
             RawSeeds::Range { count, base } => {
                 let count = c.int("seeds.count", Some(count), 0, 1, 100_000)?;
@@ -673,49 +697,45 @@ impl Campaign {
         let rp = raw.prepare.unwrap_or_default();
         let mut prepare = PrepareParameters::paper(n, 0, Vec::new());
         prepare.potential.alpha = alpha;
-        prepare.phi_start = c.real("prepare.phi_start", rp.phi_start, prepare.phi_start, 0.0, 0.99, true)?;
-        prepare.phi_max = c.real("prepare.phi_max", rp.phi_max, prepare.phi_max, prepare.phi_start, 0.99, true)?;
-        prepare.compression_step =
-            c.real("prepare.compression_step", rp.compression_step, prepare.compression_step, 0.0, 0.1, true)?;
+        prepare.phi_start =
+            c.real("prepare.phi_start", rp.phi_start, prepare.phi_start, Range::open_closed(0.0, 0.99))?;
+        prepare.phi_max =
+            c.real("prepare.phi_max", rp.phi_max, prepare.phi_max, Range::open_closed(prepare.phi_start, 0.99))?;
+        prepare.compression_step = c.real(
+            "prepare.compression_step",
+            rp.compression_step,
+            prepare.compression_step,
+            Range::open_closed(0.0, 0.1),
+        )?;
         prepare.coarse_decompression_step = c.real(
             "prepare.coarse_decompression_step",
             rp.coarse_decompression_step,
             prepare.coarse_decompression_step,
-            0.0,
-            0.1,
-            true,
+            Range::open_closed(0.0, 0.1),
         )?;
         prepare.fine_decompression_step = c.real(
             "prepare.fine_decompression_step",
             rp.fine_decompression_step,
             prepare.fine_decompression_step,
-            0.0,
-            0.1,
-            true,
+            Range::open_closed(0.0, 0.1),
         )?;
         prepare.fine_energy_threshold = c.real(
             "prepare.fine_energy_threshold",
             rp.fine_energy_threshold,
             prepare.fine_energy_threshold,
-            0.0,
-            1.0,
-            true,
+            Range::open_closed(0.0, 1.0),
         )?;
         prepare.jamming_energy_threshold = c.real(
             "prepare.jamming_energy_threshold",
             rp.jamming_energy_threshold,
             prepare.jamming_energy_threshold,
-            0.0,
-            prepare.fine_energy_threshold,
-            true,
+            Range::open_closed(0.0, prepare.fine_energy_threshold),
         )?;
         prepare.fire.mean_force_tolerance = c.real(
             "prepare.mean_force_tolerance",
             rp.mean_force_tolerance,
             prepare.fire.mean_force_tolerance,
-            0.0,
-            1e-3,
-            true,
+            Range::open_closed(0.0, 1e-3),
         )?;
         prepare.fire.max_iterations =
             c.int("prepare.max_iterations", rp.max_iterations, prepare.fire.max_iterations as i64, 1, i64::MAX)? as u64;
@@ -723,9 +743,14 @@ impl Campaign {
         let rk = raw.packing.unwrap_or_default();
         let d = OffsetSchedule::default();
         let schedule = OffsetSchedule {
-            relative_step: c.real("packing.relative_step", rk.relative_step, d.relative_step, 0.0, 1.0, true)?,
-            min_step: c.real("packing.min_step", rk.min_step, d.min_step, 0.0, 0.1, true)?,
-            max_step: c.real("packing.max_step", rk.max_step, d.max_step, 0.0, 0.1, true)?,
+            relative_step: c.real(
+                "packing.relative_step",
+                rk.relative_step,
+                d.relative_step,
+                Range::open_closed(0.0, 1.0),
+            )?,
+            min_step: c.real("packing.min_step", rk.min_step, d.min_step, Range::open_closed(0.0, 0.1))?,
+            max_step: c.real("packing.max_step", rk.max_step, d.max_step, Range::open_closed(0.0, 0.1))?,
         };
         if schedule.min_step > schedule.max_step {
             return c.fail("packing.min_step", schedule.min_step, "min_step ≤ packing.max_step");
@@ -742,24 +767,29 @@ impl Campaign {
                 let d = AqsParameters::default();
                 let mut p = d.clone();
                 p.potential.alpha = alpha;
-                p.gamma_max = c.real("aqs.gamma_max", r.gamma_max, d.gamma_max, 0.0, 10.0, true)?;
-                p.gamma_log_end = c.real("aqs.gamma_log_end", r.gamma_log_end, d.gamma_log_end, 0.0, 1.0, true)?;
-                p.gamma_first = c.real("aqs.gamma_first", r.gamma_first, d.gamma_first, 0.0, p.gamma_log_end, true)?;
+                p.gamma_max = c.real("aqs.gamma_max", r.gamma_max, d.gamma_max, Range::open_closed(0.0, 10.0))?;
+                p.gamma_log_end =
+                    c.real("aqs.gamma_log_end", r.gamma_log_end, d.gamma_log_end, Range::open_closed(0.0, 1.0))?;
+                p.gamma_first =
+                    c.real("aqs.gamma_first", r.gamma_first, d.gamma_first, Range::open_closed(0.0, p.gamma_log_end))?;
                 if p.gamma_first >= p.gamma_log_end {
                     return c.fail("aqs.gamma_first", p.gamma_first, "0 < gamma_first < aqs.gamma_log_end");
                 }
                 p.points_per_decade =
                     c.int("aqs.points_per_decade", r.points_per_decade, d.points_per_decade as i64, 1, 1000)? as u32;
-                p.linear_increment =
-                    c.real("aqs.linear_increment", r.linear_increment, d.linear_increment, 0.0, 0.1, true)?;
-                p.drop_threshold = c.real("aqs.drop_threshold", r.drop_threshold, d.drop_threshold, 0.0, 1.0, true)?;
+                p.linear_increment = c.real(
+                    "aqs.linear_increment",
+                    r.linear_increment,
+                    d.linear_increment,
+                    Range::open_closed(0.0, 0.1),
+                )?;
+                p.drop_threshold =
+                    c.real("aqs.drop_threshold", r.drop_threshold, d.drop_threshold, Range::open_closed(0.0, 1.0))?;
                 p.fire.mean_force_tolerance = c.real(
                     "aqs.mean_force_tolerance",
                     r.mean_force_tolerance,
                     d.fire.mean_force_tolerance,
-                    0.0,
-                    1e-3,
-                    true,
+                    Range::open_closed(0.0, 1e-3),
                 )?;
                 let dphi = c.grid("aqs.dphi", &r.dphi, dphi_ok, dphi_range)?;
                 Some(AqsPlan { parameters: p, dphi })
@@ -770,10 +800,14 @@ impl Campaign {
             let d = StepParameters::new(1.0);
             let mut p = d.clone();
             p.potential.alpha = alpha;
-            p.dt = c.real("step.dt", r.dt, d.dt, 0.0, 0.5, true)?;
-            p.t_max = c.real("step.t_max", r.t_max, d.t_max, p.dt, 1e12, false)?;
-            p.mean_force_tolerance =
-                c.real("step.mean_force_tolerance", r.mean_force_tolerance, d.mean_force_tolerance, 0.0, 1e-3, true)?;
+            p.dt = c.real("step.dt", r.dt, d.dt, Range::open_closed(0.0, 0.5))?;
+            p.t_max = c.real("step.t_max", r.t_max, d.t_max, Range::closed(p.dt, 1e12))?;
+            p.mean_force_tolerance = c.real(
+                "step.mean_force_tolerance",
+                r.mean_force_tolerance,
+                d.mean_force_tolerance,
+                Range::open_closed(0.0, 1e-3),
+            )?;
             p.points_per_decade =
                 c.int("step.points_per_decade", r.points_per_decade, d.points_per_decade as i64, 20, 1000)? as u32;
             p.steps_per_advance =
@@ -804,24 +838,20 @@ impl Campaign {
                         "oscillatory.displacement_tolerance",
                         r.displacement_tolerance,
                         defaults.displacement_tolerance,
-                        0.0,
-                        1.0,
-                        true,
+                        Range::open_closed(0.0, 1.0),
                     )?,
                     modulus_tolerance: c.real(
                         "oscillatory.modulus_tolerance",
                         r.modulus_tolerance,
                         defaults.modulus_tolerance,
-                        0.0,
-                        1.0,
-                        true,
+                        Range::open_closed(0.0, 1.0),
                     )?,
                     potential: SoftSpherePotential { alpha, ..SoftSpherePotential::default() },
                     ..defaults
                 };
                 Some(OscillatoryPlan {
                     template,
-                    dt: c.real("oscillatory.dt", r.dt, DEFAULT_DT, 0.0, MAX_DT, true)?,
+                    dt: c.real("oscillatory.dt", r.dt, DEFAULT_DT, Range::open_closed(0.0, MAX_DT))?,
                     dphi: c.grid("oscillatory.dphi", &r.dphi, dphi_ok, dphi_range)?,
                     omega: c.grid(
                         "oscillatory.omega",
