@@ -241,7 +241,9 @@ fn the_chaos_soak_loses_and_doubles_nothing_and_every_worker_exits_on_its_own(b:
         injected.remove("read_only_data"); // not root, or no mount(8) here
     }
 
-    // faults over: every worker must finish the campaign and exit on its own
+    // faults over: every worker must finish the campaign and exit on its own. A worker that
+    // found nothing left just before the last submission committed exits, as `work` should;
+    // so, as a user would after submitting, one more worker starts after the last fault.
     let faults_over = Instant::now();
     for i in 0..slots.len() {
         if let Some(Some(st)) = slots[i].child.as_mut().map(|c| c.try_wait().unwrap()) {
@@ -249,6 +251,9 @@ fn the_chaos_soak_loses_and_doubles_nothing_and_every_worker_exits_on_its_own(b:
             respawn(&mut slots, i);
         }
     }
+    slots.push(Slot { child: None, log: PathBuf::new() });
+    let last = slots.len() - 1;
+    respawn(&mut slots, last);
     for s in &mut slots {
         let c = s.child.as_mut().unwrap();
         loop {
