@@ -576,19 +576,6 @@ pub fn checkpoint_file(key: &str) -> String {
     format!("{}/{key}.checkpoint.h5", &key[..2])
 }
 
-/// Removes temporary files a killed writer left for job `key` in `dir` (`.{key}….tmp-…`).
-pub fn remove_stale_temporaries(dir: &Path, key: &str) {
-    let prefix = format!(".{key}.");
-    if let Ok(rd) = std::fs::read_dir(dir) {
-        for e in rd.flatten() {
-            let name = e.file_name().to_string_lossy().into_owned();
-            if name.starts_with(&prefix) && name.contains(".tmp-") {
-                let _ = std::fs::remove_file(e.path());
-            }
-        }
-    }
-}
-
 /// Removes the checkpoints, and the temporaries of checkpoint or result writes, of jobs that
 /// have succeeded: what a worker killed between recording a result and cleaning up (or while
 /// writing a temporary before another worker finished the job) left in `data_dir`. Only jobs
@@ -1071,10 +1058,9 @@ impl<S: JobStore> KernelThread<'_, S> {
                 };
                 match self.handle.block_on(retry(&self.policy, || self.store.complete(self.id, job.lease(), &c))) {
                     Ok(Ack::Applied) => {
+                        // the checkpoint and what killed writers left of it or of the result
                         let _ = checkpoint::remove(&ctx.checkpoint_path);
-                        if let Some(dir) = ctx.checkpoint_path.parent() {
-                            remove_stale_temporaries(dir, &job.key);
-                        }
+                        let _ = crate::io::atomic::remove_temporaries(&ctx.result_path);
                         count(|s| s.succeeded += 1);
                         self.events.finished(slot, job, JobEnd::Succeeded);
                     }
