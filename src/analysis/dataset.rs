@@ -9,11 +9,17 @@ use crate::engine::graph::JobKind;
 use crate::engine::store::JobRecord;
 use crate::io::packing::ParameterValue;
 use crate::io::results::{read_results, ResultFileError};
+use crate::protocol::prepare::names as prepare;
 use std::collections::BTreeMap;
 use std::path::Path;
 
-/// The protocols whose result files hold curves the analysis reads.
-pub const CURVE_KINDS: [JobKind; 4] = [JobKind::Aqs, JobKind::Step, JobKind::Oscillatory, JobKind::Modes];
+/// Whether the analysis reads the result files of `kind`'s jobs: the measurements, every
+/// protocol of the registry that starts from an input and records series (the training's
+/// path and the packings it reads from the store's scalars).
+pub fn reads_curves(kind: JobKind) -> bool {
+    let d = kind.descriptor();
+    d.input.is_some() && !d.series.is_empty()
+}
 
 /// One job and, when usable, its result file's numbers and curves.
 #[derive(Clone, Debug, Default)]
@@ -57,14 +63,14 @@ fn same(a: Option<f64>, b: Option<f64>) -> bool {
 }
 
 impl Dataset {
-    /// Reads the result files of the usable jobs of [`CURVE_KINDS`] under `data_dir`.
+    /// Reads the result files of the usable jobs whose curves it [`reads_curves`] under `data_dir`.
     pub fn load(data_dir: &Path, jobs: Vec<JobRecord>) -> Result<Self, ResultFileError> {
         let mut samples = Vec::with_capacity(jobs.len());
         for job in jobs {
             let usable =
                 matches!(aggregate::outcome(&job, ""), None | Some(Outcome::Value(_))) && job.state == "succeeded";
             let mut s = Sample { job: None, usable, ..Sample::default() };
-            if let (true, Some(rel)) = (usable && CURVE_KINDS.contains(&job.kind), &job.result_path) {
+            if let (true, Some(rel)) = (usable && reads_curves(job.kind), &job.result_path) {
                 let f = read_results(&data_dir.join(rel))?;
                 s.series = f.series;
                 s.numbers = f
@@ -109,25 +115,36 @@ impl Dataset {
 
     /// `φJ` of `seed` (its prepare job's scalar).
     pub fn phi_j(&self, seed: u64) -> Option<f64> {
-        self.usable(JobKind::Prepare).find(|s| s.job().seed == seed).and_then(|s| s.number("phi_j"))
+        self.usable(JobKind::Prepare).find(|s| s.job().seed == seed).and_then(|s| s.number(prepare::PHI_J))
     }
 
     /// The packing fraction `φ = φJ + δφ` of `seed`'s packing at `dphi`: the packing job's
     /// measured `phi`, else `φJ + δφ`.
     pub fn phi(&self, seed: u64, dphi: f64) -> Option<f64> {
         self.find(JobKind::Packing, seed, Some(dphi), None, None)
-            .and_then(|s| s.number("phi"))
+            .and_then(|s| s.number(prepare::PHI))
             .or_else(|| self.phi_j(seed).map(|p| p + dphi))
     }
 
     /// The sorted distinct values of a grid coordinate over the usable jobs of `kind` (a
     /// value none of whose jobs succeeded has nothing to show).
     pub fn grid(&self, kind: JobKind, coordinate: fn(&JobRecord) -> Option<f64>) -> Vec<f64> {
-        let mut v: Vec<f64> = self.usable(kind).filter_map(|s| coordinate(s.job())).collect();
-        v.sort_by(f64::total_cmp);
-        v.dedup_by(|a, b| same(Some(*a), Some(*b)));
-        v
+        sorted_distinct(self.usable(kind).filter_map(|s| coordinate(s.job())))
     }
+
+    /// The sorted distinct values of a grid coordinate over every job of `kind`, finished or
+    /// not: the campaign's declared grid, so what a table row measures does not depend on
+    /// which jobs have finished.
+    pub fn declared_grid(&self, kind: JobKind, coordinate: fn(&JobRecord) -> Option<f64>) -> Vec<f64> {
+        sorted_distinct(self.of(kind).filter_map(|s| coordinate(s.job())))
+    }
+}
+
+fn sorted_distinct(values: impl Iterator<Item = f64>) -> Vec<f64> {
+    let mut v: Vec<f64> = values.collect();
+    v.sort_by(f64::total_cmp);
+    v.dedup_by(|a, b| same(Some(*a), Some(*b)));
+    v
 }
 
 /// The value of `grid` closest to `target` in `ln |x|` (same sign preferred), for figures that
@@ -146,6 +163,30 @@ pub fn closest(grid: &[f64], target: f64) -> Option<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_measurements_are_the_protocols_whose_curves_are_read() {
+        let read: Vec<JobKind> = JobKind::ALL.into_iter().filter(|k| reads_curves(*k)).collect();
+        assert_eq!(read, [JobKind::Aqs, JobKind::Oscillatory, JobKind::Step, JobKind::Modes]);
+    }
+
+    #[test]
+    fn the_declared_grid_holds_unfinished_jobs_and_the_grid_only_usable_ones() {
+        let job = |gamma: f64, state: &str| JobRecord {
+            kind: JobKind::Step,
+            seed: 1,
+            dphi: Some(1e-4),
+            gamma: Some(gamma),
+            omega: None,
+            state: state.into(),
+            result_path: None,
+            scalars: BTreeMap::new(),
+        };
+        let sample = |j: JobRecord| Sample { usable: j.state == "succeeded", job: Some(j), ..Sample::default() };
+        let ds = Dataset { samples: vec![sample(job(1.0, "pending")), sample(job(1e-6, "succeeded"))] };
+        assert_eq!(ds.grid(JobKind::Step, |j| j.gamma), [1e-6]);
+        assert_eq!(ds.declared_grid(JobKind::Step, |j| j.gamma), [1e-6, 1.0]);
+    }
 
     #[test]
     fn closest_is_nearest_in_log_and_sign() {

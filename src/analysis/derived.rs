@@ -24,20 +24,36 @@ use super::dataset::{Dataset, Sample};
 use crate::engine::graph::JobKind;
 use crate::numerics::fits::{fit_power_law, fit_settled, levenberg_marquardt, FitError, WindowRule};
 use crate::numerics::fourier::complex_modulus;
+use crate::protocol::aqs::{names as aqs, Aqs};
+use crate::protocol::modes::names as modes;
+use crate::protocol::oscillatory::{names as oscillatory, Oscillatory};
+use crate::protocol::prepare::{names as prepare, Packing};
+use crate::protocol::step::{names as step, Step};
+use crate::protocol::Protocol;
 use serde::Serialize;
 
 /// Curves of each protocol: (protocol, x series, y series).
 pub const CURVES: &[(JobKind, &str, &[&str])] = &[
-    (JobKind::Aqs, "strain", &["g_qs", "shear_stress", "energy_per_particle", "z"]),
+    (JobKind::Aqs, aqs::STRAIN, &[aqs::G_QS, aqs::SHEAR_STRESS, aqs::ENERGY_PER_PARTICLE, aqs::Z]),
     (
         JobKind::Step,
-        "time",
-        &["g_t", "energy_t", "force_t", "dr_t", "shear_stress_t", "delta_g_t", "delta_energy_t", "f_g_t", "f_energy_t"],
+        step::TIME,
+        &[
+            step::MODULUS,
+            step::ENERGY,
+            step::MEAN_FORCE,
+            step::DISPLACEMENT,
+            step::SHEAR_STRESS,
+            step::DELTA_MODULUS,
+            step::DELTA_ENERGY,
+            step::F_MODULUS,
+            step::F_ENERGY,
+        ],
     ),
-    (JobKind::Oscillatory, "cycle", &["cycle_storage_modulus", "cycle_loss_modulus"]),
-    (JobKind::Modes, "lambda_centers", &["rho_lambda", "a_lambda", "b_lambda"]),
-    (JobKind::Modes, "omega_centers", &["dos_omega"]),
-    (JobKind::Modes, "time", &["dg_harmonic", "de_harmonic", "dg_simulated", "de_simulated"]),
+    (JobKind::Oscillatory, oscillatory::CYCLE, &[oscillatory::CYCLE_STORAGE_MODULUS, oscillatory::CYCLE_LOSS_MODULUS]),
+    (JobKind::Modes, modes::LAMBDA_CENTERS, &[modes::RHO_LAMBDA, modes::A_LAMBDA, modes::B_LAMBDA]),
+    (JobKind::Modes, modes::OMEGA_CENTERS, &[modes::DOS_OMEGA]),
+    (JobKind::Modes, modes::TIME, &[modes::DG_HARMONIC, modes::DE_HARMONIC, modes::DG_SIMULATED, modes::DE_SIMULATED]),
 ];
 
 /// One averaged curve of one grid point.
@@ -147,17 +163,17 @@ const NO_SAMPLES: Stats = Stats { n: 0, mean: f64::NAN, sd: f64::NAN, se: f64::N
 /// The step observables fitted as power laws, as in `StepResult::fit` (ΔG = G − G(∞) and ΔE,
 /// F, δr): (curve, exponent name, sign: β = sign · slope).
 pub const FITTED: [(&str, &str, f64); 4] = [
-    ("delta_g_t", "beta_g", -1.0),
-    ("delta_energy_t", "beta_e", -1.0),
-    ("force_t", "beta_f", -1.0),
-    ("dr_t", "beta_dr", 1.0),
+    (step::DELTA_MODULUS, step::BETA_G, -1.0),
+    (step::DELTA_ENERGY, step::BETA_E, -1.0),
+    (step::MEAN_FORCE, step::BETA_F, -1.0),
+    (step::DISPLACEMENT, step::BETA_DR, 1.0),
 ];
 
 /// The curve of a step sample that [`FITTED`] fits: `|ΔO|`, `F`, `δr` on the time grid, the
 /// terminal (minimised) sample left out.
 fn fitted_step_curve(s: &Sample, name: &str) -> Option<aggregate::Curve> {
-    let mut c = sample_curve(s, "time", name)?;
-    if name == "force_t" || name == "dr_t" {
+    let mut c = sample_curve(s, step::TIME, name)?;
+    if name == step::MEAN_FORCE || name == step::DISPLACEMENT {
         c.x.pop();
         c.y.pop();
     }
@@ -171,7 +187,7 @@ fn fitted_step_curve(s: &Sample, name: &str) -> Option<aggregate::Curve> {
 pub fn step_exponents(ds: &Dataset, curves: &[CurveAggregate]) -> Vec<Fit> {
     let rule = WindowRule::RELAXATION;
     let mut out = Vec::new();
-    for c in curves.iter().filter(|c| c.point.protocol == "step") {
+    for c in curves.iter().filter(|c| c.point.protocol == Step::NAME) {
         let Some((_, beta, sign)) = FITTED.iter().find(|f| f.0 == c.y_name) else { continue };
         let members: Vec<&Sample> =
             ds.usable(JobKind::Step).filter(|s| aggregate::grid_point(s.job()) == c.point).collect();
@@ -212,7 +228,7 @@ pub fn step_exponents(ds: &Dataset, curves: &[CurveAggregate]) -> Vec<Fit> {
 /// `G_qs` of one quasi-static sample at strain `gamma`: interpolated in `ln γ` on its curve,
 /// its first (linear-response) value below the curve's first strain; `None` beyond its end.
 pub fn quasi_static_modulus_at(aqs: &Sample, gamma: f64) -> Option<f64> {
-    let c = sample_curve(aqs, "strain", "g_qs")?;
+    let c = sample_curve(aqs, aqs::STRAIN, aqs::G_QS)?;
     if gamma <= c.x[0] {
         return c.y.first().copied();
     }
@@ -238,7 +254,7 @@ pub fn delta_storage_samples(ds: &Dataset) -> Vec<aggregate::Sample> {
         .filter_map(|s| {
             let j = s.job();
             let point = aggregate::grid_point(j);
-            let outcome = match aggregate::outcome(j, "storage_modulus")? {
+            let outcome = match aggregate::outcome(j, oscillatory::STORAGE_MODULUS)? {
                 Outcome::Value(g) => {
                     let dphi = j.dphi.unwrap_or(0.0);
                     let g_qs = if dphi < 0.0 {
@@ -247,7 +263,7 @@ pub fn delta_storage_samples(ds: &Dataset) -> Vec<aggregate::Sample> {
                         ds.find(JobKind::Aqs, j.seed, j.dphi, None, None)
                             .and_then(|a| quasi_static_modulus_at(a, j.gamma?))
                     };
-                    match (g_qs, j.scalars.get("delta_storage_modulus")) {
+                    match (g_qs, j.scalars.get(oscillatory::DELTA_STORAGE_MODULUS)) {
                         (Some(q), _) => Outcome::Value(g - q),
                         (None, Some(d)) => Outcome::Value(*d),
                         (None, None) => return None,
@@ -368,16 +384,16 @@ fn crossover_row(point: GridPoint, seed: Option<u64>, quantity: &str, f: &Crosso
 /// (δφ, ω) over the oscillatory γ grid, each fitted to the mean and to every sample.
 pub fn onset_strains(ds: &Dataset, curves: &[CurveAggregate]) -> Vec<Fit> {
     let mut out = Vec::new();
-    for c in curves.iter().filter(|c| c.point.protocol == "aqs" && c.y_name == "g_qs") {
+    for c in curves.iter().filter(|c| c.point.protocol == Aqs::NAME && c.y_name == aqs::G_QS) {
         let per: Vec<f64> = ds
             .usable(JobKind::Aqs)
             .filter(|s| aggregate::grid_point(s.job()) == c.point)
-            .filter_map(|s| sample_curve(s, "strain", "g_qs"))
+            .filter_map(|s| sample_curve(s, aqs::STRAIN, aqs::G_QS))
             .filter_map(|k| crossover_fit(&k.x, &k.y))
             .map(|f| f.onset)
             .collect();
         if let Some(f) = crossover_fit(&c.curve.x, &c.curve.mean()) {
-            out.push(crossover_row(c.point.clone(), None, "g_qs", &f, Stats::of(&per)));
+            out.push(crossover_row(c.point.clone(), None, aqs::G_QS, &f, Stats::of(&per)));
         }
     }
     let samples = delta_storage_samples(ds);
@@ -406,7 +422,7 @@ pub fn onset_strains(ds: &Dataset, curves: &[CurveAggregate]) -> Vec<Fit> {
             })
             .collect();
         if let Some(f) = crossover_fit(&x, &y) {
-            out.push(crossover_row(slice, None, "delta_storage_modulus", &f, Stats::of(&per)));
+            out.push(crossover_row(slice, None, oscillatory::DELTA_STORAGE_MODULUS, &f, Stats::of(&per)));
         }
     }
     out
@@ -510,9 +526,13 @@ pub fn jamming_offsets(ds: &Dataset) -> Vec<Fit> {
     let seeds = offset_seeds(ds);
     for &omega in &omegas {
         for &gamma in &gammas {
-            for quantity in ["storage_modulus", "loss_modulus"] {
-                let point =
-                    GridPoint { protocol: "oscillatory".into(), dphi: None, omega: Some(omega), gamma: Some(gamma) };
+            for quantity in [oscillatory::STORAGE_MODULUS, oscillatory::LOSS_MODULUS] {
+                let point = GridPoint {
+                    protocol: Oscillatory::NAME.into(),
+                    dphi: None,
+                    omega: Some(omega),
+                    gamma: Some(gamma),
+                };
                 let mut rows = Vec::new();
                 for &seed in &seeds {
                     let (phi, y) = offset_data(ds, seed, omega, gamma, quantity);
@@ -610,19 +630,19 @@ fn by_dphi(ds: &Dataset, kind: JobKind, value: impl Fn(&Sample) -> Option<f64>) 
 pub fn scaling_laws(ds: &Dataset, onsets: &[Fit]) -> Vec<Fit> {
     let point = |protocol: &str| GridPoint { protocol: protocol.into(), dphi: None, omega: None, gamma: None };
     let mut out = Vec::new();
-    let p = by_dphi(ds, JobKind::Packing, |s| s.number("pressure"));
-    out.extend(power_law_row(point("packing"), "pressure", "dphi", &p));
-    let z = by_dphi(ds, JobKind::Packing, |s| Some(s.number("z")? - s.number("z_iso")?));
-    out.extend(power_law_row(point("packing"), "z_minus_z_iso", "dphi", &z));
-    let g = by_dphi(ds, JobKind::Aqs, |s| sample_curve(s, "strain", "g_qs").and_then(|c| c.y.first().copied()));
-    out.extend(power_law_row(point("aqs"), "g_qs_linear", "dphi", &g));
-    for q in ["g_qs", "delta_storage_modulus"] {
+    let p = by_dphi(ds, JobKind::Packing, |s| s.number(prepare::PRESSURE));
+    out.extend(power_law_row(point(Packing::NAME), "pressure", "dphi", &p));
+    let z = by_dphi(ds, JobKind::Packing, |s| Some(s.number(prepare::Z)? - s.number(prepare::Z_ISO)?));
+    out.extend(power_law_row(point(Packing::NAME), "z_minus_z_iso", "dphi", &z));
+    let g = by_dphi(ds, JobKind::Aqs, |s| sample_curve(s, aqs::STRAIN, aqs::G_QS).and_then(|c| c.y.first().copied()));
+    out.extend(power_law_row(point(Aqs::NAME), "g_qs_linear", "dphi", &g));
+    for q in [aqs::G_QS, oscillatory::DELTA_STORAGE_MODULUS] {
         let mut pts: Vec<(f64, f64)> = onsets
             .iter()
             .filter(|f| f.quantity == q && f.seed.is_none())
             .filter_map(|f| Some((f.point.dphi?, f.value)))
             .collect();
-        if q == "delta_storage_modulus" {
+        if q == oscillatory::DELTA_STORAGE_MODULUS {
             // one ω: the one with the most δφ values
             let omegas: Vec<f64> = onsets.iter().filter(|f| f.quantity == q).filter_map(|f| f.point.omega).collect();
             let best = omegas.iter().copied().max_by_key(|w| omegas.iter().filter(|x| *x == w).count());
@@ -633,13 +653,13 @@ pub fn scaling_laws(ds: &Dataset, onsets: &[Fit]) -> Vec<Fit> {
                 .collect();
             let Some(w) = best else { continue };
             out.extend(power_law_row(
-                GridPoint { omega: Some(w), ..point("oscillatory") },
+                GridPoint { omega: Some(w), ..point(Oscillatory::NAME) },
                 "gamma_s_delta_storage_modulus",
                 "dphi",
                 &pts,
             ));
         } else {
-            out.extend(power_law_row(point("aqs"), "gamma_s_g_qs", "dphi", &pts));
+            out.extend(power_law_row(point(Aqs::NAME), "gamma_s_g_qs", "dphi", &pts));
         }
     }
     let delta = aggregate::aggregate(&delta_storage_samples(ds));
@@ -654,8 +674,8 @@ pub fn scaling_laws(ds: &Dataset, onsets: &[Fit]) -> Vec<Fit> {
         let above: Vec<(f64, f64)> =
             pts.iter().copied().filter(|p| g_qs.is_nan() || g_qs <= 0.0 || p.1 > g_qs).collect();
         out.extend(power_law_row(
-            GridPoint { dphi: Some(dphi), gamma: gamma0, ..point("oscillatory") },
-            "delta_storage_modulus",
+            GridPoint { dphi: Some(dphi), gamma: gamma0, ..point(Oscillatory::NAME) },
+            oscillatory::DELTA_STORAGE_MODULUS,
             "omega",
             &above,
         ));
@@ -667,15 +687,15 @@ pub fn scaling_laws(ds: &Dataset, onsets: &[Fit]) -> Vec<Fit> {
 /// `B_k` of the same modes: `lambda_k`, `a_k`, `b_k` when recorded, else every eigenvalue
 /// above the zero tolerance that is not a translation mode.
 pub fn active_modes(s: &Sample) -> (Vec<f64>, Option<Vec<f64>>, Option<Vec<f64>>) {
-    let (l, a, b) = (s.series("lambda_k"), s.series("a_k"), s.series("b_k"));
+    let (l, a, b) = (s.series(modes::LAMBDA_K), s.series(modes::A_K), s.series(modes::B_K));
     if !l.is_empty() {
         let w = |v: &[f64]| (v.len() == l.len()).then(|| v.to_vec());
         return (l.to_vec(), w(a), w(b));
     }
-    let tol = s.number("zero_tolerance").unwrap_or(1e-10);
-    let translations = [s.number("translation_mode_0"), s.number("translation_mode_1")];
+    let tol = s.number(modes::ZERO_TOLERANCE).unwrap_or(1e-10);
+    let translations = modes::TRANSLATION_MODES.map(|m| s.number(m));
     let l = s
-        .series("eigenvalues")
+        .series(modes::EIGENVALUES)
         .iter()
         .enumerate()
         .filter(|(k, v)| **v > tol && !translations.contains(&Some(*k as f64)))
@@ -695,7 +715,7 @@ pub fn ensemble_spectra(ds: &Dataset, point: &GridPoint) -> Option<crate::protoc
         .iter()
         .filter_map(|s| {
             let (l, a, b) = active_modes(s);
-            Some((l, a, b, s.number("n_particles")? as usize))
+            Some((l, a, b, s.number(modes::N_PARTICLES)? as usize))
         })
         .collect();
     let modes: Vec<crate::protocol::modes::SampleModes> = data
@@ -707,7 +727,7 @@ pub fn ensemble_spectra(ds: &Dataset, point: &GridPoint) -> Option<crate::protoc
             b: b.as_deref(),
         })
         .collect();
-    let per_decade = members.first().and_then(|s| s.number("bins_per_decade")).unwrap_or(10.0) as u32;
+    let per_decade = members.first().and_then(|s| s.number(modes::BINS_PER_DECADE)).unwrap_or(10.0) as u32;
     crate::protocol::modes::ensemble_spectra(&modes, per_decade)
 }
 
@@ -715,14 +735,14 @@ pub fn ensemble_spectra(ds: &Dataset, point: &GridPoint) -> Option<crate::protoc
 /// `L⁻² [∂²W/∂γ² − Σ_k ξ_k²/(λ_k + iω)]` over the active modes (Appendix B; `ζ = 1`), with
 /// `L⁻² = G_aff/(∂²W/∂γ²)` from the recorded `g_aff` and `d2u_dgamma2`.
 pub fn modes_complex_modulus(s: &Sample, omegas: &[f64]) -> Option<Vec<(f64, f64)>> {
-    let (born, g_aff) = (s.number("d2u_dgamma2")?, s.number("g_aff")?);
+    let (born, g_aff) = (s.number(modes::BORN)?, s.number(modes::G_AFF)?);
     if born == 0.0 {
         return None;
     }
     let inverse_area = g_aff / born;
-    let tol = s.number("zero_tolerance").unwrap_or(1e-10);
-    let translations = [s.number("translation_mode_0"), s.number("translation_mode_1")];
-    let (l, xi) = (s.series("eigenvalues"), s.series("xi_projections"));
+    let tol = s.number(modes::ZERO_TOLERANCE).unwrap_or(1e-10);
+    let translations = modes::TRANSLATION_MODES.map(|m| s.number(m));
+    let (l, xi) = (s.series(modes::EIGENVALUES), s.series(modes::XI_PROJECTIONS));
     if l.is_empty() || l.len() != xi.len() {
         return None;
     }
@@ -800,8 +820,8 @@ pub fn bootstrap_fits(
 /// `G*_FT(ω) − G(∞)` of one step sample (paper eqn 7 and Fig 2): the Fourier transform of its
 /// `ΔG(t) = G(t) − G(∞)`; `(ΔG'_FT, G''_FT)`.
 pub fn fourier_delta_modulus(step: &Sample, omega: f64) -> Option<(f64, f64)> {
-    let (t, g) = (step.series("time"), step.series("g_t"));
-    let g_inf = step.number("g_inf")?;
+    let (t, g) = (step.series(step::TIME), step.series(step::MODULUS));
+    let g_inf = step.number(step::G_INF)?;
     if t.is_empty() || t.len() != g.len() {
         return None;
     }

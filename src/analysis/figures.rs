@@ -32,6 +32,12 @@ use super::aggregate::{self, GridPoint, Stats};
 use super::dataset::{closest, Dataset};
 use super::derived::{self, CurveAggregate};
 use crate::engine::graph::JobKind;
+use crate::protocol::aqs::{names as aqs, Aqs};
+use crate::protocol::modes::{names as modes, Modes};
+use crate::protocol::oscillatory::names as oscillatory;
+use crate::protocol::prepare::names as prepare;
+use crate::protocol::step::{names as step, Step};
+use crate::protocol::Protocol;
 
 /// The function that builds one figure from its context.
 pub type Build = fn(&Context) -> Figure;
@@ -579,7 +585,7 @@ fn fig_1(c: &Context) -> Figure {
 
 fn fig_a2(c: &Context) -> Figure {
     let jobs: Vec<_> = c.ds.of(JobKind::Oscillatory).map(|s| s.job().clone()).collect();
-    strain_softening(c, "a2", aggregate::scalar_samples(&jobs, "loss_modulus"), "G″", "Fig A2")
+    strain_softening(c, "a2", aggregate::scalar_samples(&jobs, oscillatory::LOSS_MODULUS), "G″", "Fig A2")
 }
 
 fn fig_2(c: &Context) -> Figure {
@@ -608,7 +614,7 @@ fn fig_2(c: &Context) -> Figure {
     let qs: Vec<Point> = c
         .curves
         .iter()
-        .filter(|c| c.point.protocol == "aqs" && c.y_name == "g_qs" && at(&c.point))
+        .filter(|c| c.point.protocol == Aqs::NAME && c.y_name == aqs::G_QS && at(&c.point))
         .flat_map(|c| {
             c.curve
                 .x
@@ -633,8 +639,9 @@ fn fig_2(c: &Context) -> Figure {
             .collect()
     };
     let ft = step_points(&|s| derived::fourier_delta_modulus(s, omega).map(|v| v.0));
-    let g0 = step_points(&|s| s.number("g_0").or_else(|| s.series("g_t").first().copied()));
-    let onset = derived::onset_strains(ds, c.curves).into_iter().find(|f| f.quantity == "g_qs" && f.point.dphi == dphi);
+    let g0 = step_points(&|s| s.number(step::G_0).or_else(|| s.series(step::MODULUS).first().copied()));
+    let onset =
+        derived::onset_strains(ds, c.curves).into_iter().find(|f| f.quantity == aqs::G_QS && f.point.dphi == dphi);
     let mut p = Panel::new("", "γ", "modulus / its γ → 0 value")
         .note(format!("δφ = {}, ω t_{{0}} = {}", dphi.map(fmt).unwrap_or_default(), fmt(omega)))
         .with(vec![
@@ -689,13 +696,14 @@ fn fig_3(c: &Context) -> Figure {
         .filter(|a| a.point.omega == omega && a.stats.n > 0)
         .filter_map(|a| Some((phi_of(a.point.dphi?), a.point.gamma?, a.stats.mean)))
         .collect();
-    let phi_j = Stats::of(&ds.usable(JobKind::Prepare).filter_map(|s| s.number("phi_j")).collect::<Vec<_>>()).mean;
+    let phi_j =
+        Stats::of(&ds.usable(JobKind::Prepare).filter_map(|s| s.number(prepare::PHI_J)).collect::<Vec<_>>()).mean;
     if phi_j.is_finite() {
         p.guides.push(Guide::Vertical { label: format!("⟨φ_{{J}}⟩ = {phi_j:.4}"), x: phi_j, style: Style::Solid });
     }
     let onsets: Vec<Point> = derived::onset_strains(ds, c.curves)
         .into_iter()
-        .filter(|f| f.quantity == "g_qs")
+        .filter(|f| f.quantity == aqs::G_QS)
         .filter_map(|f| Some(Point { x: phi_of(f.point.dphi?), y: f.value, se: f.se, n: f.per_sample.n.max(1) }))
         .filter(|p| p.x.is_finite())
         .collect();
@@ -737,16 +745,18 @@ fn relaxation(
         2,
         vec![
             Panel::new("(a)", t, &format!("G(t) {STRESS}"))
-                .with(series("g_t", one))
+                .with(series(step::MODULUS, one))
                 .note(note)
-                .inset(inset("f_g_t", "f_{G}(t)")),
-            Panel::new("(b)", t, labels[0]).with(series("energy_t", scale_e)).inset(inset("f_energy_t", "f_{E}(t)")),
-            Panel::new("(c)", t, labels[1]).with(series("force_t", scale_f)).reference(
+                .inset(inset(step::F_MODULUS, "f_{G}(t)")),
+            Panel::new("(b)", t, labels[0])
+                .with(series(step::ENERGY, scale_e))
+                .inset(inset(step::F_ENERGY, "f_{E}(t)")),
+            Panel::new("(c)", t, labels[1]).with(series(step::MEAN_FORCE, scale_f)).reference(
                 "t^{−3/4}",
                 -0.75,
                 Style::Dashed,
             ),
-            Panel::new("(d)", t, labels[2]).with(series("dr_t", scale_f)).reference_within(
+            Panel::new("(d)", t, labels[2]).with(series(step::DISPLACEMENT, scale_f)).reference_within(
                 "t^{1/4}",
                 0.25,
                 1.0,
@@ -763,7 +773,7 @@ fn fig_4(c: &Context) -> Figure {
         "4",
         format!("Fig 4: linear relaxation at γ={}", gamma.map(short).unwrap_or_default()),
         format!("γ = {}", gamma.map(fmt).unwrap_or_default()),
-        &move |p: &GridPoint| p.protocol == "step" && p.gamma == gamma,
+        &move |p: &GridPoint| p.protocol == Step::NAME && p.gamma == gamma,
         one,
         one,
         by_dphi,
@@ -779,7 +789,7 @@ fn fig_5(c: &Context) -> Figure {
         "5",
         format!("Fig 5: relaxation at δφ={} for several γ", dphi.map(short).unwrap_or_default()),
         format!("δφ = {}", dphi.map(fmt).unwrap_or_default()),
-        &move |p: &GridPoint| p.protocol == "step" && p.dphi == dphi,
+        &move |p: &GridPoint| p.protocol == Step::NAME && p.dphi == dphi,
         |p| p.gamma.map(|g| 1.0 / (g * g)).unwrap_or(1.0),
         |p| p.gamma.map(|g| 1.0 / g).unwrap_or(1.0),
         by_gamma,
@@ -816,8 +826,8 @@ fn fig_6(c: &Context) -> Figure {
     let mut p =
         Panel::new("", "γ", "β").linear_y().note(format!("δφ = {}", dphi.map(fmt).unwrap_or_default())).legend();
     p.series = vec![
-        series("beta_e", "β_{E}", Marker::Filled, Shape::Circle, Colour::Index(1)),
-        series("beta_f", "β_{F}", Marker::Filled, Shape::Triangle, Colour::Index(0)),
+        series(step::BETA_E, "β_{E}", Marker::Filled, Shape::Circle, Colour::Index(1)),
+        series(step::BETA_F, "β_{F}", Marker::Filled, Shape::Triangle, Colour::Index(0)),
     ];
     p.guides = vec![
         Guide::Horizontal { label: "β_{E} = 1/2".into(), y: 0.5, style: Style::Solid },
@@ -830,7 +840,7 @@ fn fig_6(c: &Context) -> Figure {
 
 fn fig_7(c: &Context) -> Figure {
     let dphi = c.pick(JobKind::Modes, |j| j.dphi, c.sel.dphi, 1e-4);
-    let keep = |p: &GridPoint| p.protocol == "modes" && p.dphi == dphi;
+    let keep = |p: &GridPoint| p.protocol == Modes::NAME && p.dphi == dphi;
     let inv_g2 = |p: &GridPoint| p.gamma.map(|g| 1.0 / (g * g)).unwrap_or(1.0);
     let pair = |sim: &str, harm: &str, scale: &dyn Fn(&GridPoint) -> f64| {
         let mut v = curve_series(c.curves, sim, keep, one, scale, by_gamma, Marker::Filled);
@@ -847,10 +857,10 @@ fn fig_7(c: &Context) -> Figure {
         2,
         vec![
             Panel::new("(a)", t, &format!("ΔG(t) {STRESS}"))
-                .with(pair("dg_simulated", "dg_harmonic", &one))
+                .with(pair(modes::DG_SIMULATED, modes::DG_HARMONIC, &one))
                 .note(format!("δφ = {}; dots: simulation, lines: harmonic", dphi.map(fmt).unwrap_or_default()))
                 .reference("t^{−1/2}", -0.5, Style::Dotted),
-            Panel::new("(b)", t, "ΔE(t)/γ^{2} [ε]").with(pair("de_simulated", "de_harmonic", &inv_g2)),
+            Panel::new("(b)", t, "ΔE(t)/γ^{2} [ε]").with(pair(modes::DE_SIMULATED, modes::DE_HARMONIC, &inv_g2)),
         ],
     )
     .coloured_by("γ")
@@ -865,7 +875,7 @@ fn fig_a1a(c: &Context) -> Figure {
             .filter(|a| positive_dphi(&a.point))
             .collect::<Vec<_>>()
     };
-    let (g1, g2) = (above("storage_modulus"), above("loss_modulus"));
+    let (g1, g2) = (above(oscillatory::STORAGE_MODULUS), above(oscillatory::LOSS_MODULUS));
     let style = |p: &GridPoint| (by_dphi(p), Shape::Circle);
     let both = |x_of: &dyn Fn(&GridPoint) -> Option<f64>, scale: &dyn Fn(&GridPoint) -> f64| {
         let mut v: Vec<Series> = grouped(&g1, without_omega, x_of, scale, style, Marker::Filled)
@@ -901,17 +911,17 @@ fn fig_a1a(c: &Context) -> Figure {
 }
 
 fn fig_a1b(c: &Context) -> Figure {
-    let qs = |p: &GridPoint| p.protocol == "aqs" && positive_dphi(p);
+    let qs = |p: &GridPoint| p.protocol == Aqs::NAME && positive_dphi(p);
     let collapse = curve_series(
         c.curves,
-        "g_qs",
+        aqs::G_QS,
         qs,
         |p| 1.0 / p.dphi.unwrap_or(1.0),
         |p| 1.0 / p.dphi.unwrap_or(1.0).sqrt(),
         by_dphi,
         Marker::Filled,
     );
-    let raw = curve_series(c.curves, "g_qs", |p| p.protocol == "aqs", one, one, by_dphi, Marker::Filled);
+    let raw = curve_series(c.curves, aqs::G_QS, |p| p.protocol == Aqs::NAME, one, one, by_dphi, Marker::Filled);
     Figure::new(
         "a1b",
         "Fig A1(b): quasi-static modulus G_qs(γ)".into(),
@@ -942,9 +952,10 @@ fn fig_a3(c: &Context) -> Figure {
             gamma.map(fmt).unwrap_or_default()
         ))
         .legend();
-    for (quantity, name, beta, marker) in
-        [("storage_modulus", "G′", 1.2, Marker::Filled), ("loss_modulus", "G″", 2.0, Marker::Open)]
-    {
+    for (quantity, name, beta, marker) in [
+        (oscillatory::STORAGE_MODULUS, "G′", 1.2, Marker::Filled),
+        (oscillatory::LOSS_MODULUS, "G″", 2.0, Marker::Open),
+    ] {
         let mut series = Vec::new();
         for (i, f) in fits
             .iter()
@@ -980,19 +991,19 @@ fn fig_a3(c: &Context) -> Figure {
 
 fn fig_b1(c: &Context) -> Figure {
     let dphi = c.pick(JobKind::Modes, |j| j.dphi, c.sel.dphi, 1e-4);
-    let keep = |p: &GridPoint| p.protocol == "modes" && p.dphi == dphi;
+    let keep = |p: &GridPoint| p.protocol == Modes::NAME && p.dphi == dphi;
     Figure::new(
         "b1",
         format!("Fig B1: eigenvalue density at δφ={}", dphi.map(short).unwrap_or_default()),
         1,
         1,
         vec![Panel::new("", "λ [ε D_{S}^{−2}]", "ρ(λ) [D_{S}^{2} ε^{−1}]")
-            .with(curve_series(c.curves, "rho_lambda", keep, one, one, by_gamma, Marker::Filled))
+            .with(curve_series(c.curves, modes::RHO_LAMBDA, keep, one, one, by_gamma, Marker::Filled))
             .note(format!("δφ = {}", dphi.map(fmt).unwrap_or_default()))
             .reference_within("λ^{−1/2}", -0.5, 0.0, 1e-1)
             .inset(Panel::new("", "Ω", "D(Ω)").with(curve_series(
                 c.curves,
-                "dos_omega",
+                modes::DOS_OMEGA,
                 keep,
                 one,
                 one,
@@ -1005,7 +1016,7 @@ fn fig_b1(c: &Context) -> Figure {
 
 fn fig_b2(c: &Context) -> Figure {
     let dphi = c.pick(JobKind::Modes, |j| j.dphi, c.sel.dphi, 1e-4);
-    let keep = |p: &GridPoint| p.protocol == "modes" && p.dphi == dphi;
+    let keep = |p: &GridPoint| p.protocol == Modes::NAME && p.dphi == dphi;
     let inv = |p: &GridPoint| p.gamma.map(|g| 1.0 / g).unwrap_or(1.0);
     let inv2 = |p: &GridPoint| p.gamma.map(|g| 1.0 / (g * g)).unwrap_or(1.0);
     let lambda = "λ [ε D_{S}^{−2}]";
@@ -1016,10 +1027,10 @@ fn fig_b2(c: &Context) -> Figure {
         2,
         vec![
             Panel::new("(a)", lambda, "A(λ)/γ [ε]")
-                .with(curve_series(c.curves, "a_lambda", keep, one, inv, by_gamma, Marker::Filled))
+                .with(curve_series(c.curves, modes::A_LAMBDA, keep, one, inv, by_gamma, Marker::Filled))
                 .note(format!("δφ = {}", dphi.map(fmt).unwrap_or_default())),
             Panel::new("(b)", lambda, "B(λ)/γ^{2} [D_{S}^{2}]")
-                .with(curve_series(c.curves, "b_lambda", keep, one, inv2, by_gamma, Marker::Filled))
+                .with(curve_series(c.curves, modes::B_LAMBDA, keep, one, inv2, by_gamma, Marker::Filled))
                 .reference("λ^{−1}", -1.0, Style::Dashed),
         ],
     )

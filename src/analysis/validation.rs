@@ -21,6 +21,11 @@ use super::dataset::{closest, Dataset};
 use super::derived::{self, sample_curve, Fit};
 use crate::engine::graph::JobKind;
 use crate::numerics::fits::fit_power_law;
+use crate::protocol::aqs::names as aqs;
+use crate::protocol::modes::{names as modes, Modes};
+use crate::protocol::oscillatory::names as oscillatory;
+use crate::protocol::prepare::names as prepare;
+use crate::protocol::Protocol;
 
 /// Whether a row holds.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -246,7 +251,7 @@ pub fn table(ds: &Dataset, curves: &[derived::CurveAggregate]) -> Vec<Row> {
     let o_hern = "O'Hern et al. 2003";
 
     // Section II: jamming
-    let phi_j: Vec<f64> = ds.usable(JobKind::Prepare).filter_map(|s| s.number("phi_j")).collect();
+    let phi_j: Vec<f64> = ds.usable(JobKind::Prepare).filter_map(|s| s.number(prepare::PHI_J)).collect();
     let st = Stats::of(&phi_j);
     rows.push(compare(
         "II",
@@ -298,9 +303,10 @@ pub fn table(ds: &Dataset, curves: &[derived::CurveAggregate]) -> Vec<Row> {
         softening_exponent(ds, curves, &onsets),
         EXPONENT_TOLERANCE,
     ));
-    let slice = closest(&ds.grid(JobKind::Oscillatory, |j| j.dphi), 1e-4);
-    let dg_omega =
-        laws.iter().find(|f| f.quantity == "delta_storage_modulus" && f.variable == "omega" && f.point.dphi == slice);
+    let slice = closest(&ds.declared_grid(JobKind::Oscillatory, |j| j.dphi), 1e-4);
+    let dg_omega = laws
+        .iter()
+        .find(|f| f.quantity == oscillatory::DELTA_STORAGE_MODULUS && f.variable == "omega" && f.point.dphi == slice);
     rows.push(compare(
         "A",
         &format!("ΔG'(ω) ∝ ω^a above ω_s (δφ = {}): a", slice.map(g).unwrap_or_default()),
@@ -319,9 +325,9 @@ pub fn table(ds: &Dataset, curves: &[derived::CurveAggregate]) -> Vec<Row> {
     ));
 
     // Section IV: step strain
-    let step_slice = closest(&ds.grid(JobKind::Step, |j| j.dphi), 1e-4);
-    let g_min = ds.grid(JobKind::Step, |j| j.gamma).first().copied();
-    let g_max = ds.grid(JobKind::Step, |j| j.gamma).last().copied();
+    let step_slice = closest(&ds.declared_grid(JobKind::Step, |j| j.dphi), 1e-4);
+    let g_min = ds.declared_grid(JobKind::Step, |j| j.gamma).first().copied();
+    let g_max = ds.declared_grid(JobKind::Step, |j| j.gamma).last().copied();
     let step_fit = |name: &str, gamma: Option<f64>| {
         steps.iter().find(|f| f.parameter == name && f.point.dphi == step_slice && f.point.gamma == gamma)
     };
@@ -369,8 +375,8 @@ pub fn table(ds: &Dataset, curves: &[derived::CurveAggregate]) -> Vec<Row> {
 /// the widest such window.
 fn softening_exponent(_ds: &Dataset, curves: &[derived::CurveAggregate], onsets: &[Fit]) -> Option<(f64, f64, String)> {
     let mut best: Option<(f64, f64, String, usize)> = None;
-    for f in onsets.iter().filter(|f| f.quantity == "g_qs" && f.seed.is_none()) {
-        let Some(c) = curves.iter().find(|c| c.point == f.point && c.y_name == "g_qs") else { continue };
+    for f in onsets.iter().filter(|f| f.quantity == aqs::G_QS && f.seed.is_none()) {
+        let Some(c) = curves.iter().find(|c| c.point == f.point && c.y_name == aqs::G_QS) else { continue };
         let mean = c.curve.mean();
         let fit = fit_power_law(&c.curve.x, &mean, 3.0 * f.value, f.window_max)?;
         if best.as_ref().is_none_or(|b| fit.points > b.3) {
@@ -407,10 +413,10 @@ fn collapse_exponent(ds: &Dataset) -> Option<(f64, f64, String)> {
 /// Appendix A: G' finite below φJ, φ0 < φJ decreasing with γ, β of (φ − φ0)^β.
 fn below_jamming(ds: &Dataset) -> Vec<Row> {
     let mut rows = Vec::new();
-    let omega = closest(&ds.grid(JobKind::Oscillatory, |j| j.omega), 1e-2);
-    let gammas = ds.grid(JobKind::Oscillatory, |j| j.gamma);
+    let omega = closest(&ds.declared_grid(JobKind::Oscillatory, |j| j.omega), 1e-2);
+    let gammas = ds.declared_grid(JobKind::Oscillatory, |j| j.gamma);
     let gamma = closest(&gammas, 1e-2);
-    let below = ds.grid(JobKind::Oscillatory, |j| j.dphi).into_iter().rfind(|d| *d < 0.0);
+    let below = ds.declared_grid(JobKind::Oscillatory, |j| j.dphi).into_iter().rfind(|d| *d < 0.0);
     let osc: Vec<_> = ds.of(JobKind::Oscillatory).map(|s| s.job().clone()).collect();
     let storage = aggregate::aggregate(&aggregate::scalar_samples(&osc, "storage_modulus"));
     let at = |p: &GridPoint, d: Option<f64>, gm: Option<f64>| p.dphi == d && p.omega == omega && p.gamma == gm;
@@ -526,12 +532,12 @@ fn below_jamming(ds: &Dataset) -> Vec<Row> {
 /// Appendix B: ρ(λ), A(λ), B(λ) exponents at the smallest γ; harmonic vs simulated ΔG(t).
 fn modes_rows(ds: &Dataset, curves: &[derived::CurveAggregate]) -> Vec<Row> {
     let mut rows = Vec::new();
-    let dphi = closest(&ds.grid(JobKind::Modes, |j| j.dphi), 1e-4);
-    let gammas = ds.grid(JobKind::Modes, |j| j.gamma);
+    let dphi = closest(&ds.declared_grid(JobKind::Modes, |j| j.dphi), 1e-4);
+    let gammas = ds.declared_grid(JobKind::Modes, |j| j.gamma);
     let (g_lo, g_hi) = (gammas.first().copied(), gammas.last().copied());
     // ρ(λ), A(λ), B(λ) of the ensemble on common zero-filled bins, fitted over two decades
     // from 10 λ_min of the ensemble (the bins below hold the few lowest, finite-size modes)
-    let point = GridPoint { protocol: "modes".into(), dphi, omega: None, gamma: g_lo };
+    let point = GridPoint { protocol: Modes::NAME.into(), dphi, omega: None, gamma: g_lo };
     let spectra = derived::ensemble_spectra(ds, &point);
     let slope = |pick: fn(&crate::protocol::modes::EnsembleSpectra) -> &crate::protocol::modes::Binned| -> Option<(f64, f64, String)> {
         let e = spectra.as_ref()?;
@@ -614,14 +620,14 @@ fn modes_rows(ds: &Dataset, curves: &[derived::CurveAggregate]) -> Vec<Row> {
 /// `ω_s` there against the modes' `G''` of the same seed.
 fn modes_response_rows(ds: &Dataset) -> Vec<Row> {
     let mut rows = Vec::new();
-    let gamma0 = ds.grid(JobKind::Modes, |j| j.gamma).first().copied();
-    let dphis: Vec<f64> = ds.grid(JobKind::Modes, |j| j.dphi).into_iter().filter(|d| *d > 0.0).collect();
+    let gamma0 = ds.declared_grid(JobKind::Modes, |j| j.gamma).first().copied();
+    let dphis: Vec<f64> = ds.declared_grid(JobKind::Modes, |j| j.dphi).into_iter().filter(|d| *d > 0.0).collect();
     let members =
         |d: f64| ds.usable(JobKind::Modes).filter(move |s| s.job().dphi == Some(d) && s.job().gamma == gamma0);
     let g_qs: Vec<(f64, f64)> = dphis
         .iter()
         .filter_map(|&d| {
-            let st = Stats::of(&members(d).filter_map(|s| s.number("g_qs")).collect::<Vec<_>>());
+            let st = Stats::of(&members(d).filter_map(|s| s.number(modes::G_QS)).collect::<Vec<_>>());
             (st.n > 0).then_some((d, st.mean))
         })
         .collect();
@@ -676,7 +682,7 @@ fn modes_response_rows(ds: &Dataset) -> Vec<Row> {
         EXPONENT_TOLERANCE,
     ));
     // oscillatory runs below ω_s at that δφ (smallest γ), against the same seed's modes
-    let osc_gamma = ds.grid(JobKind::Oscillatory, |j| j.gamma).first().copied();
+    let osc_gamma = ds.declared_grid(JobKind::Oscillatory, |j| j.gamma).first().copied();
     let ratios: Vec<f64> = top
         .map(|(d, ws)| {
             ds.usable(JobKind::Oscillatory)
@@ -687,7 +693,7 @@ fn modes_response_rows(ds: &Dataset) -> Vec<Row> {
                     let w = s.job().omega?;
                     let m = members(d).find(|m| m.job().seed == s.job().seed)?;
                     let (_, gpp) = derived::modes_complex_modulus(m, &[w])?[0];
-                    Some(s.number("loss_modulus")? / gpp - 1.0)
+                    Some(s.number(oscillatory::LOSS_MODULUS)? / gpp - 1.0)
                 })
                 .collect()
         })
@@ -706,11 +712,11 @@ fn modes_response_rows(ds: &Dataset) -> Vec<Row> {
 /// Fig 2: ΔG'_FT (Fourier transform of the step G(t)) against ΔG'_sim (oscillatory) at the
 /// smallest and the largest common γ, δφ and ω closest to the paper's 1e-4 and 1e-2.
 fn equivalence_rows(ds: &Dataset) -> Vec<Row> {
-    let dphi = closest(&ds.grid(JobKind::Oscillatory, |j| j.dphi), 1e-4);
-    let omega = closest(&ds.grid(JobKind::Oscillatory, |j| j.omega), 1e-2);
-    let step_gammas = ds.grid(JobKind::Step, |j| j.gamma);
+    let dphi = closest(&ds.declared_grid(JobKind::Oscillatory, |j| j.dphi), 1e-4);
+    let omega = closest(&ds.declared_grid(JobKind::Oscillatory, |j| j.omega), 1e-2);
+    let step_gammas = ds.declared_grid(JobKind::Step, |j| j.gamma);
     let common: Vec<f64> =
-        ds.grid(JobKind::Oscillatory, |j| j.gamma).into_iter().filter(|x| step_gammas.contains(x)).collect();
+        ds.declared_grid(JobKind::Oscillatory, |j| j.gamma).into_iter().filter(|x| step_gammas.contains(x)).collect();
     let delta = derived::delta_storage_samples(ds);
     let mut rows = Vec::new();
     for (gamma, linear) in [(common.first().copied(), true), (common.last().copied(), false)] {

@@ -6,8 +6,8 @@ use anyhow::Result;
 use jamrheo::io::checkpoint::drive;
 use jamrheo::io::records::aqs_record;
 use jamrheo::io::{read_packing, write_results};
-use jamrheo::protocol::aqs::{AqsParameters, AqsState};
-use jamrheo::protocol::{identity, StateMachine};
+use jamrheo::protocol::aqs::{names, AqsParameters, AqsState};
+use jamrheo::protocol::{identity, Parameters, StateMachine};
 use std::path::Path;
 
 /// Runs quasi-static shear on `packing` up to `gamma_max` and writes the result file.
@@ -24,9 +24,9 @@ pub fn run(packing: &Path, gamma_max: f64, out: &Path, format: Format) -> Result
     let record = aqs_record(&result);
     write_results(out, &record)?;
     let summary = serde_json::json!({
-        "strain": record.series["strain"],
-        "shear_stress": record.series["shear_stress"],
-        "g_qs": record.series["g_qs"],
+        "strain": record.series[names::STRAIN],
+        "shear_stress": record.series[names::SHEAR_STRESS],
+        "g_qs": record.series[names::G_QS],
         "g_qs_linear": result.points[0].modulus,
         "drops": result.drops.len(),
     });

@@ -15,7 +15,7 @@ use jamrheo::kernel::Configuration;
 use jamrheo::protocol::oscillatory::{
     steps_per_cycle_for, OscillatoryParameters, OscillatoryResult, OscillatoryState, DEFAULT_DT, MAX_DT,
 };
-use jamrheo::protocol::{identity, StateMachine};
+use jamrheo::protocol::{identity, Parameters, StateMachine};
 use std::path::PathBuf;
 use std::time::Duration;
 

@@ -14,7 +14,7 @@ use jamrheo::io::checkpoint::{drive, CheckpointPolicy};
 use jamrheo::io::{write_packing, PackingFile, ParameterValue};
 use jamrheo::kernel::Interaction;
 use jamrheo::protocol::prepare::{PrepareParameters, PrepareState, PreparedSample};
-use jamrheo::protocol::{identity, StateMachine};
+use jamrheo::protocol::{identity, Parameters, StateMachine};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Duration;

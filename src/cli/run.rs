@@ -8,6 +8,11 @@ use anyhow::Result;
 use jamrheo::engine::graph::JobKind;
 use jamrheo::engine::store::{JobStore, ResultRow};
 use jamrheo::engine::worker;
+use jamrheo::protocol::aqs::names as aqs;
+use jamrheo::protocol::modes::names as modes;
+use jamrheo::protocol::oscillatory::names as oscillatory;
+use jamrheo::protocol::prepare::names as prepare;
+use jamrheo::protocol::step::names as step;
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -64,13 +69,13 @@ pub fn print_table(campaign: &str, rows: &[ResultRow], status: &jamrheo::engine:
     if !unsupported.is_empty() {
         println!("waiting for protocols this build lacks: {}", unsupported.join(", "));
     }
-    let phi = group(rows, JobKind::Prepare, "phi_j", |_| vec![]);
+    let phi = group(rows, JobKind::Prepare, prepare::PHI_J, |_| vec![]);
     if let Some(v) = phi.values().next() {
         println!("\nφJ = {} (n = {})", pm(v).trim(), v.len());
     }
-    let gqs = group(rows, JobKind::Aqs, "g_qs_first", |r| vec![r.dphi.unwrap_or(f64::NAN)]);
+    let gqs = group(rows, JobKind::Aqs, aqs::G_QS_FIRST, |r| vec![r.dphi.unwrap_or(f64::NAN)]);
     if !gqs.is_empty() {
-        let g1 = rows.iter().find(|r| r.kind == JobKind::Aqs && r.name == "gamma_first").map(|r| r.value);
+        let g1 = rows.iter().find(|r| r.kind == JobKind::Aqs && r.name == aqs::GAMMA_FIRST).map(|r| r.value);
         println!(
             "\nquasi-static shear: G_qs at the smallest strain (γ = {})",
             g1.map(|g| format!("{g:e}")).unwrap_or_else(|| "?".into())
@@ -80,8 +85,9 @@ pub fn print_table(campaign: &str, rows: &[ResultRow], status: &jamrheo::engine:
             println!("{:>12.4e}  {}  {:>4}", k[0].0, pm(v), v.len());
         }
     }
-    let g0 = group(rows, JobKind::Step, "g_0", |r| vec![r.dphi.unwrap_or(f64::NAN), r.gamma.unwrap_or(f64::NAN)]);
-    let ginf = group(rows, JobKind::Step, "g_inf", |r| vec![r.dphi.unwrap_or(f64::NAN), r.gamma.unwrap_or(f64::NAN)]);
+    let g0 = group(rows, JobKind::Step, step::G_0, |r| vec![r.dphi.unwrap_or(f64::NAN), r.gamma.unwrap_or(f64::NAN)]);
+    let ginf =
+        group(rows, JobKind::Step, step::G_INF, |r| vec![r.dphi.unwrap_or(f64::NAN), r.gamma.unwrap_or(f64::NAN)]);
     if !g0.is_empty() {
         println!("\nstep strain: G(0) = σ(0⁺)/γ and G(∞) = σ(∞)/γ");
         println!("{:>12} {:>12}  {:>27}  {:>27}  {:>4}", "δφ", "γ", "G(0) (mean ± s.e.)", "G(∞) (mean ± s.e.)", "n");
@@ -99,8 +105,8 @@ pub fn print_table(campaign: &str, rows: &[ResultRow], status: &jamrheo::engine:
     }
     let coords =
         |r: &ResultRow| vec![r.dphi.unwrap_or(f64::NAN), r.omega.unwrap_or(f64::NAN), r.gamma.unwrap_or(f64::NAN)];
-    let storage = group(rows, JobKind::Oscillatory, "storage_modulus", coords);
-    let loss = group(rows, JobKind::Oscillatory, "loss_modulus", coords);
+    let storage = group(rows, JobKind::Oscillatory, oscillatory::STORAGE_MODULUS, coords);
+    let loss = group(rows, JobKind::Oscillatory, oscillatory::LOSS_MODULUS, coords);
     if !storage.is_empty() {
         println!("\noscillatory shear: G'(ω, γ) and G''(ω, γ) in the stationary state (eqn 6)");
         println!(
@@ -113,8 +119,8 @@ pub fn print_table(campaign: &str, rows: &[ResultRow], status: &jamrheo::engine:
         }
     }
     let at = |r: &ResultRow| vec![r.dphi.unwrap_or(f64::NAN), r.gamma.unwrap_or(f64::NAN)];
-    let g_aff = group(rows, JobKind::Modes, "g_aff", at);
-    let g_qs = group(rows, JobKind::Modes, "g_qs_modes", at);
+    let g_aff = group(rows, JobKind::Modes, modes::G_AFF, at);
+    let g_qs = group(rows, JobKind::Modes, modes::G_QS_MODES, at);
     if !g_aff.is_empty() {
         println!("\nmodes (relaxed step configuration): G_aff and G_qs = L⁻²(∂²U/∂γ² − Ξᵀ H⁺ Ξ)");
         println!("{:>12} {:>12}  {:>27}  {:>27}  {:>4}", "δφ", "γ", "G_aff (mean ± s.e.)", "G_qs (mean ± s.e.)", "n");

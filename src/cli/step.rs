@@ -7,8 +7,8 @@ use anyhow::Result;
 use jamrheo::io::checkpoint::drive;
 use jamrheo::io::records::step_record;
 use jamrheo::io::{read_packing, write_results, ParameterValue};
-use jamrheo::protocol::step::{StepParameters, StepState};
-use jamrheo::protocol::{identity, StateMachine};
+use jamrheo::protocol::step::{names, StepParameters, StepState};
+use jamrheo::protocol::{identity, Parameters, StateMachine};
 use std::path::Path;
 
 /// Runs a step strain `gamma` on `packing` and writes the result file.
@@ -37,11 +37,11 @@ pub fn run(packing: &Path, gamma: f64, t_max: Option<f64>, dt: Option<f64>, out:
         "gamma": gamma,
         "g0": num("g0"),
         "g_inf": num("g_inf"),
-        "time": record.series["time"],
-        "g_t": record.series["g_t"],
-        "energy_t": record.series["energy_t"],
-        "force_t": record.series["force_t"],
-        "dr_t": record.series["dr_t"],
+        "time": record.series[names::TIME],
+        "g_t": record.series[names::MODULUS],
+        "energy_t": record.series[names::ENERGY],
+        "force_t": record.series[names::MEAN_FORCE],
+        "dr_t": record.series[names::DISPLACEMENT],
         "beta_g": num("beta_g"),
         "beta_e": num("beta_e"),
         "beta_f": num("beta_f"),

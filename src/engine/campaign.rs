@@ -27,12 +27,18 @@
 
 use super::graph::{memory_estimate, JobKind, MODES_DENSE_MATRICES, PARTICLE_BYTES};
 use crate::kernel::SoftSpherePotential;
-use crate::protocol::aqs::AqsParameters;
-use crate::protocol::oscillatory::{OscillatoryParameters, DEFAULT_DT, MAX_DT};
-use crate::protocol::prepare::{OffsetSchedule, PrepareParameters};
-use crate::protocol::step::StepParameters;
+use crate::protocol::aqs::{Aqs, AqsParameters};
+use crate::protocol::modes::Modes;
+use crate::protocol::oscillatory::{
+    steps_per_cycle_for, Oscillatory, OscillatoryParameters, AMPLITUDE, ANGULAR_FREQUENCY, DEFAULT_DT, TIME_STEP,
+};
+pub use crate::protocol::parameters::Range;
+use crate::protocol::parameters::{Count, ParameterError, Parameters};
+use crate::protocol::prepare::{OffsetSchedule, Packing, Prepare, PrepareParameters, ALPHA, OFFSET, PARTICLES};
+use crate::protocol::step::{Step, StepParameters, STRAIN};
+use crate::protocol::Protocol;
 use serde::de::{self, MapAccess, SeqAccess, Visitor};
-use serde::{Deserialize, Deserializer, Serialize};
+use serde::{Deserialize, Deserializer};
 use std::fmt;
 use std::path::{Path, PathBuf};
 use thiserror::Error;
@@ -371,15 +377,6 @@ pub struct RawModes {
     pub gamma: Grid,
 }
 
-/// Parameters of a vibrational-mode job (the step job at the same `(δφ, γ)` is its input).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct ModesJobParameters {
-    /// The step strain of the input (for display; the input key pins it).
-    pub gamma: f64,
-    /// Pair potential (the campaign's).
-    pub potential: SoftSpherePotential,
-}
-
 /// Quasi-static shear over a `δφ` grid.
 #[derive(Clone, Debug, PartialEq)]
 pub struct AqsPlan {
@@ -480,50 +477,6 @@ pub fn parse(text: &str, path: &Path) -> Result<Campaign, CampaignError> {
     Campaign::from_raw(raw, path, text)
 }
 
-/// A number as people write it: plain for 1e-3 ≤ |x| < 1e5 (and 0), else scientific.
-fn num(x: f64) -> String {
-    if x == 0.0 || (1e-3..1e5).contains(&x.abs()) {
-        format!("{x}")
-    } else {
-        format!("{x:e}")
-    }
-}
-
-/// An allowed interval of a real field: closed above, open or closed below.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Range {
-    lo: f64,
-    hi: f64,
-    open_low: bool,
-}
-
-impl Range {
-    /// `lo < v ≤ hi`.
-    pub fn open_closed(lo: f64, hi: f64) -> Self {
-        Self { lo, hi, open_low: true }
-    }
-
-    /// `lo ≤ v ≤ hi`.
-    pub fn closed(lo: f64, hi: f64) -> Self {
-        Self { lo, hi, open_low: false }
-    }
-
-    /// Whether `x` is finite and inside.
-    pub fn contains(&self, x: f64) -> bool {
-        x.is_finite() && (if self.open_low { x > self.lo } else { x >= self.lo }) && x <= self.hi
-    }
-
-    /// The interval as an error message writes it, e.g. `0 < step.dt ≤ 0.5`.
-    pub fn describe(&self, field: &str) -> String {
-        let (l, h) = (num(self.lo), num(self.hi));
-        if self.open_low {
-            format!("{l} < {field} ≤ {h}")
-        } else {
-            format!("{l} ≤ {field} ≤ {h}")
-        }
-    }
-}
-
 /// Range checks with uniform messages.
 struct Check<'a> {
     file: &'a str,
@@ -541,11 +494,44 @@ impl Check<'_> {
 
     /// `v` (or `default` when absent) within `range`.
     fn real(&self, field: &str, v: Option<f64>, default: f64, range: Range) -> Result<f64, CampaignError> {
-        let x = v.unwrap_or(default);
-        if !range.contains(x) {
-            return self.fail(field, x, &range.describe(field));
+        range.check(field, v.unwrap_or(default)).map_err(|e| self.parameter(e))
+    }
+
+    /// A protocol's refusal of its parameters, under the campaign table that set them.
+    fn parameter(&self, e: ParameterError) -> CampaignError {
+        CampaignError::Range {
+            file: self.file.to_string(),
+            field: e.field.clone(),
+            value: e.value.clone(),
+            allowed: e.allowed_text(),
         }
-        Ok(x)
+    }
+
+    /// `validate()` of parameters that campaign table `table` filled: the protocol's own ranges,
+    /// the error under the table's dotted path. `raw_ints` are the integers as the file wrote
+    /// them (an integer that does not fit its field is stored saturated, so out of its range,
+    /// and the error shows what the file said).
+    fn validated<P: Parameters>(
+        &self,
+        table: &str,
+        p: P,
+        raw_ints: &[(&str, Option<i64>)],
+    ) -> Result<P, CampaignError> {
+        p.validate().map_err(|mut e| {
+            if let Some((_, Some(v))) = raw_ints.iter().find(|(f, _)| *f == e.field) {
+                e.value = v.to_string();
+            }
+            self.parameter(e.within(table))
+        })?;
+        Ok(p)
+    }
+
+    /// An integer of the file within a protocol's [`Count`].
+    fn count(&self, field: &str, v: i64, range: Count) -> Result<u64, CampaignError> {
+        range.check(field, saturating_u64(v)).map_err(|mut e| {
+            e.value = v.to_string();
+            self.parameter(e)
+        })
     }
 
     fn int(&self, field: &str, v: Option<i64>, default: i64, lo: i64, hi: i64) -> Result<i64, CampaignError> {
@@ -656,6 +642,17 @@ pub fn log_points(r: &LogRange) -> Vec<f64> {
 
 const LARGEST_SEED: i64 = 1 << 53;
 
+/// An integer of the file as an unsigned field: negative values become 0 (below every
+/// integer range of the protocols, so refused with the value the file wrote).
+fn saturating_u64(v: i64) -> u64 {
+    u64::try_from(v).unwrap_or(0)
+}
+
+/// As [`saturating_u64`], and values past `u32::MAX` become `u32::MAX` (above every range).
+fn saturating_u32(v: i64) -> u32 {
+    u32::try_from(v).unwrap_or(if v < 0 { 0 } else { u32::MAX })
+}
+
 impl Campaign {
     /// Validates the raw campaign; every error names the file, field, value and range.
     pub fn from_raw(raw: RawCampaign, path: &Path, text: &str) -> Result<Self, CampaignError> {
@@ -670,8 +667,8 @@ impl Campaign {
         if !name_ok {
             return c.fail("name", format!("{:?}", raw.name), "1–100 characters from A-Z a-z 0-9 _ . -");
         }
-        let n = c.int("n", Some(raw.n), 0, 16, 1 << 22)? as usize;
-        let alpha = c.real("alpha", raw.alpha, 2.0, Range::open_closed(1.0, 10.0))?;
+        let n = c.count("n", raw.n, PARTICLES)? as usize;
+        let alpha = c.real("alpha", raw.alpha, 2.0, ALPHA)?;
         let seeds: Vec<u64> = match raw.seeds {
             RawSeeds::Range { count, base } => {
                 let count = c.int("seeds.count", Some(count), 0, 1, 100_000)?;
@@ -695,185 +692,110 @@ impl Campaign {
         };
 
         let rp = raw.prepare.unwrap_or_default();
-        let mut prepare = PrepareParameters::paper(n, 0, Vec::new());
+        let d = PrepareParameters::paper(n, 0, Vec::new());
+        let mut prepare = PrepareParameters {
+            phi_start: rp.phi_start.unwrap_or(d.phi_start),
+            phi_max: rp.phi_max.unwrap_or(d.phi_max),
+            compression_step: rp.compression_step.unwrap_or(d.compression_step),
+            coarse_decompression_step: rp.coarse_decompression_step.unwrap_or(d.coarse_decompression_step),
+            fine_decompression_step: rp.fine_decompression_step.unwrap_or(d.fine_decompression_step),
+            fine_energy_threshold: rp.fine_energy_threshold.unwrap_or(d.fine_energy_threshold),
+            jamming_energy_threshold: rp.jamming_energy_threshold.unwrap_or(d.jamming_energy_threshold),
+            ..d.clone()
+        };
         prepare.potential.alpha = alpha;
-        prepare.phi_start =
-            c.real("prepare.phi_start", rp.phi_start, prepare.phi_start, Range::open_closed(0.0, 0.99))?;
-        prepare.phi_max =
-            c.real("prepare.phi_max", rp.phi_max, prepare.phi_max, Range::open_closed(prepare.phi_start, 0.99))?;
-        prepare.compression_step = c.real(
-            "prepare.compression_step",
-            rp.compression_step,
-            prepare.compression_step,
-            Range::open_closed(0.0, 0.1),
-        )?;
-        prepare.coarse_decompression_step = c.real(
-            "prepare.coarse_decompression_step",
-            rp.coarse_decompression_step,
-            prepare.coarse_decompression_step,
-            Range::open_closed(0.0, 0.1),
-        )?;
-        prepare.fine_decompression_step = c.real(
-            "prepare.fine_decompression_step",
-            rp.fine_decompression_step,
-            prepare.fine_decompression_step,
-            Range::open_closed(0.0, 0.1),
-        )?;
-        prepare.fine_energy_threshold = c.real(
-            "prepare.fine_energy_threshold",
-            rp.fine_energy_threshold,
-            prepare.fine_energy_threshold,
-            Range::open_closed(0.0, 1.0),
-        )?;
-        prepare.jamming_energy_threshold = c.real(
-            "prepare.jamming_energy_threshold",
-            rp.jamming_energy_threshold,
-            prepare.jamming_energy_threshold,
-            Range::open_closed(0.0, prepare.fine_energy_threshold),
-        )?;
-        prepare.fire.mean_force_tolerance = c.real(
-            "prepare.mean_force_tolerance",
-            rp.mean_force_tolerance,
-            prepare.fire.mean_force_tolerance,
-            Range::open_closed(0.0, 1e-3),
-        )?;
-        prepare.fire.max_iterations =
-            c.int("prepare.max_iterations", rp.max_iterations, prepare.fire.max_iterations as i64, 1, i64::MAX)? as u64;
+        prepare.fire.mean_force_tolerance = rp.mean_force_tolerance.unwrap_or(d.fire.mean_force_tolerance);
+        prepare.fire.max_iterations = rp.max_iterations.map_or(d.fire.max_iterations, saturating_u64);
+        let prepare = c.validated(Prepare::NAME, prepare, &[("max_iterations", rp.max_iterations)])?;
 
         let rk = raw.packing.unwrap_or_default();
         let d = OffsetSchedule::default();
         let schedule = OffsetSchedule {
-            relative_step: c.real(
-                "packing.relative_step",
-                rk.relative_step,
-                d.relative_step,
-                Range::open_closed(0.0, 1.0),
-            )?,
-            min_step: c.real("packing.min_step", rk.min_step, d.min_step, Range::open_closed(0.0, 0.1))?,
-            max_step: c.real("packing.max_step", rk.max_step, d.max_step, Range::open_closed(0.0, 0.1))?,
+            relative_step: rk.relative_step.unwrap_or(d.relative_step),
+            min_step: rk.min_step.unwrap_or(d.min_step),
+            max_step: rk.max_step.unwrap_or(d.max_step),
         };
-        if schedule.min_step > schedule.max_step {
-            return c.fail("packing.min_step", schedule.min_step, "min_step ≤ packing.max_step");
-        }
+        let schedule = c.validated(Packing::NAME, schedule, &[])?;
 
-        let dphi_ok = |x: f64| x.is_finite() && x.abs() <= 0.2;
-        let dphi_range = "-0.2 ≤ dphi ≤ 0.2";
-        let gamma_ok = |x: f64| x.is_finite() && x != 0.0 && x.abs() <= 10.0;
-        let gamma_range = "0 < |gamma| ≤ 10";
+        let grid_of = |field: &str, grid: &Grid, range: Range| {
+            c.grid(field, grid, |x| range.contains(x), &range.describe(field.rsplit('.').next().unwrap_or(field)))
+        };
+        let dphi = |table: &str, grid: &Grid| grid_of(&format!("{table}.dphi"), grid, OFFSET);
 
         let aqs = match raw.aqs {
             None => None,
             Some(r) => {
                 let d = AqsParameters::default();
-                let mut p = d.clone();
+                let mut p = AqsParameters {
+                    gamma_max: r.gamma_max.unwrap_or(d.gamma_max),
+                    gamma_log_end: r.gamma_log_end.unwrap_or(d.gamma_log_end),
+                    gamma_first: r.gamma_first.unwrap_or(d.gamma_first),
+                    points_per_decade: r.points_per_decade.map_or(d.points_per_decade, saturating_u32),
+                    linear_increment: r.linear_increment.unwrap_or(d.linear_increment),
+                    drop_threshold: r.drop_threshold.unwrap_or(d.drop_threshold),
+                    ..d.clone()
+                };
                 p.potential.alpha = alpha;
-                p.gamma_max = c.real("aqs.gamma_max", r.gamma_max, d.gamma_max, Range::open_closed(0.0, 10.0))?;
-                p.gamma_log_end =
-                    c.real("aqs.gamma_log_end", r.gamma_log_end, d.gamma_log_end, Range::open_closed(0.0, 1.0))?;
-                p.gamma_first =
-                    c.real("aqs.gamma_first", r.gamma_first, d.gamma_first, Range::open_closed(0.0, p.gamma_log_end))?;
-                if p.gamma_first >= p.gamma_log_end {
-                    return c.fail("aqs.gamma_first", p.gamma_first, "0 < gamma_first < aqs.gamma_log_end");
-                }
-                p.points_per_decade =
-                    c.int("aqs.points_per_decade", r.points_per_decade, d.points_per_decade as i64, 1, 1000)? as u32;
-                p.linear_increment = c.real(
-                    "aqs.linear_increment",
-                    r.linear_increment,
-                    d.linear_increment,
-                    Range::open_closed(0.0, 0.1),
-                )?;
-                p.drop_threshold =
-                    c.real("aqs.drop_threshold", r.drop_threshold, d.drop_threshold, Range::open_closed(0.0, 1.0))?;
-                p.fire.mean_force_tolerance = c.real(
-                    "aqs.mean_force_tolerance",
-                    r.mean_force_tolerance,
-                    d.fire.mean_force_tolerance,
-                    Range::open_closed(0.0, 1e-3),
-                )?;
-                let dphi = c.grid("aqs.dphi", &r.dphi, dphi_ok, dphi_range)?;
-                Some(AqsPlan { parameters: p, dphi })
+                p.fire.mean_force_tolerance = r.mean_force_tolerance.unwrap_or(d.fire.mean_force_tolerance);
+                let parameters = c.validated(Aqs::NAME, p, &[("points_per_decade", r.points_per_decade)])?;
+                Some(AqsPlan { parameters, dphi: dphi(Aqs::NAME, &r.dphi)? })
             }
         };
 
+        // the template's strain is a placeholder (each job sets its own γ from the grid)
         let step_template = |r: &RawStep| -> Result<StepParameters, CampaignError> {
             let d = StepParameters::new(1.0);
-            let mut p = d.clone();
+            let mut p = StepParameters {
+                dt: r.dt.unwrap_or(d.dt),
+                t_max: r.t_max.unwrap_or(d.t_max),
+                mean_force_tolerance: r.mean_force_tolerance.unwrap_or(d.mean_force_tolerance),
+                points_per_decade: r.points_per_decade.map_or(d.points_per_decade, saturating_u32),
+                steps_per_advance: r.steps_per_advance.map_or(d.steps_per_advance, saturating_u64),
+                ..d
+            };
             p.potential.alpha = alpha;
-            p.dt = c.real("step.dt", r.dt, d.dt, Range::open_closed(0.0, 0.5))?;
-            p.t_max = c.real("step.t_max", r.t_max, d.t_max, Range::closed(p.dt, 1e12))?;
-            p.mean_force_tolerance = c.real(
-                "step.mean_force_tolerance",
-                r.mean_force_tolerance,
-                d.mean_force_tolerance,
-                Range::open_closed(0.0, 1e-3),
-            )?;
-            p.points_per_decade =
-                c.int("step.points_per_decade", r.points_per_decade, d.points_per_decade as i64, 20, 1000)? as u32;
-            p.steps_per_advance =
-                c.int("step.steps_per_advance", r.steps_per_advance, d.steps_per_advance as i64, 1, 1 << 40)? as u64;
-            Ok(p)
+            let ints = [("points_per_decade", r.points_per_decade), ("steps_per_advance", r.steps_per_advance)];
+            c.validated(Step::NAME, p, &ints)
         };
         let step = match &raw.step {
             None => None,
             Some(r) => Some(StepPlan {
                 template: step_template(r)?,
-                dphi: c.grid("step.dphi", &r.dphi, dphi_ok, dphi_range)?,
-                gamma: c.grid("step.gamma", &r.gamma, gamma_ok, gamma_range)?,
+                dphi: dphi(Step::NAME, &r.dphi)?,
+                gamma: grid_of("step.gamma", &r.gamma, STRAIN)?,
             }),
         };
         let oscillatory = match raw.oscillatory {
             None => None,
             Some(r) => {
-                let defaults = OscillatoryParameters::new(1.0, 1.0);
+                let dt = c.real("oscillatory.dt", r.dt, DEFAULT_DT, TIME_STEP)?;
+                let omega = grid_of("oscillatory.omega", &r.omega, ANGULAR_FREQUENCY)?;
+                let gamma = grid_of("oscillatory.gamma", &r.gamma, AMPLITUDE)?;
+                let d = OscillatoryParameters::new(1.0, 1.0);
                 let template = OscillatoryParameters {
-                    max_cycles: c.int(
-                        "oscillatory.max_cycles",
-                        r.max_cycles,
-                        defaults.max_cycles as i64,
-                        3,
-                        10_000_000,
-                    )? as u64,
-                    displacement_tolerance: c.real(
-                        "oscillatory.displacement_tolerance",
-                        r.displacement_tolerance,
-                        defaults.displacement_tolerance,
-                        Range::open_closed(0.0, 1.0),
-                    )?,
-                    modulus_tolerance: c.real(
-                        "oscillatory.modulus_tolerance",
-                        r.modulus_tolerance,
-                        defaults.modulus_tolerance,
-                        Range::open_closed(0.0, 1.0),
-                    )?,
+                    max_cycles: r.max_cycles.map_or(d.max_cycles, saturating_u64),
+                    displacement_tolerance: r.displacement_tolerance.unwrap_or(d.displacement_tolerance),
+                    modulus_tolerance: r.modulus_tolerance.unwrap_or(d.modulus_tolerance),
                     potential: SoftSpherePotential { alpha, ..SoftSpherePotential::default() },
-                    ..defaults
+                    ..d
                 };
-                Some(OscillatoryPlan {
-                    template,
-                    dt: c.real("oscillatory.dt", r.dt, DEFAULT_DT, Range::open_closed(0.0, MAX_DT))?,
-                    dphi: c.grid("oscillatory.dphi", &r.dphi, dphi_ok, dphi_range)?,
-                    omega: c.grid(
-                        "oscillatory.omega",
-                        &r.omega,
-                        |x| x.is_finite() && x > 0.0 && x <= 1e3,
-                        "0 < omega ≤ 1e3",
-                    )?,
-                    gamma: c.grid(
-                        "oscillatory.gamma",
-                        &r.gamma,
-                        |x| x.is_finite() && x > 0.0 && x <= 10.0,
-                        "0 < gamma ≤ 10",
-                    )?,
-                })
+                // every job of the grid is checked as it will run: its ω sets the steps per cycle
+                for &w in &omega {
+                    let job = OscillatoryParameters {
+                        angular_frequency: w,
+                        steps_per_cycle: steps_per_cycle_for(w, dt),
+                        ..template.clone()
+                    };
+                    c.validated(Oscillatory::NAME, job, &[("max_cycles", r.max_cycles)])?;
+                }
+                Some(OscillatoryPlan { template, dt, dphi: dphi(Oscillatory::NAME, &r.dphi)?, omega, gamma })
             }
         };
         let modes = match raw.modes {
             None => None,
-            Some(r) => Some(ModesPlan {
-                dphi: c.grid("modes.dphi", &r.dphi, dphi_ok, dphi_range)?,
-                gamma: c.grid("modes.gamma", &r.gamma, gamma_ok, gamma_range)?,
-            }),
+            Some(r) => {
+                Some(ModesPlan { dphi: dphi(Modes::NAME, &r.dphi)?, gamma: grid_of("modes.gamma", &r.gamma, STRAIN)? })
+            }
         };
         // modes need step jobs: the [step] table's parameters (or the defaults) build them
         let step = match (step, &modes) {

@@ -282,7 +282,7 @@ mod tests {
         assert_eq!(step(200, 1e-6), 2.0 * step(100, 1e-6), "∝ N");
         let modes = |n| {
             work(
-                &JobParameters::Modes(crate::engine::campaign::ModesJobParameters {
+                &JobParameters::Modes(crate::protocol::modes::ModesJobParameters {
                     gamma: 1e-4,
                     potential: Default::default(),
                 }),

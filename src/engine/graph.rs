@@ -13,11 +13,13 @@
 //! a campaign whose largest job cannot fit is refused at submit
 //! ([`crate::engine::campaign::Campaign::check_memory`]) instead of killing its workers.
 
-use super::campaign::{Campaign, ModesJobParameters};
+use super::campaign::Campaign;
 use crate::protocol::aqs::AqsParameters;
+use crate::protocol::modes::ModesJobParameters;
 use crate::protocol::oscillatory::{steps_per_cycle_for, OscillatoryParameters};
 use crate::protocol::prepare::PrepareParameters;
 use crate::protocol::step::StepParameters;
+use crate::protocol::{Descriptor, REGISTRY};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 use std::collections::HashMap;
@@ -47,32 +49,21 @@ impl JobKind {
     pub const ALL: [JobKind; 6] =
         [JobKind::Prepare, JobKind::Packing, JobKind::Aqs, JobKind::Oscillatory, JobKind::Step, JobKind::Modes];
 
-    /// The name used in the database, job keys and file names.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            JobKind::Prepare => "prepare",
-            JobKind::Packing => "packing",
-            JobKind::Aqs => "aqs",
-            JobKind::Oscillatory => "oscillatory",
-            JobKind::Step => "step",
-            JobKind::Modes => "modes",
-        }
+    /// The protocol's entry in the registry (`crate::protocol::REGISTRY`, whose order is that of
+    /// the variants).
+    pub fn descriptor(self) -> &'static Descriptor {
+        &REGISTRY[self as usize]
     }
 
-    /// Revision of the protocol's semantics beyond the kernel's: raised when a protocol's
-    /// results change for the same parameters, so cached results of the old semantics are not
-    /// reused. Part of the key only when above 1 (keys of unrevised protocols stay as they were).
-    /// Step 2: a run that reaches `t_max` unconverged completes `O(∞)` by FIRE. Step 3: the
-    /// stall rule looks at the floating-point floor (realised against commanded Euler moves), and
-    /// the exponents' windows are chosen per observable by the settled-slope rule.
-    /// Modes 2: `ρ(λ)` and `D(Ω)` normalised by `dN − d` with `N` every particle (was `dN' − d`
-    /// over the backbone).
+    /// The name used in the database, job keys and file names ([`crate::protocol::Protocol::NAME`]).
+    pub fn as_str(self) -> &'static str {
+        self.descriptor().name
+    }
+
+    /// Revision of the protocol's semantics beyond the kernel's ([`crate::protocol::Protocol::REVISION`]):
+    /// part of the key only when above 1.
     pub fn protocol_revision(self) -> u32 {
-        match self {
-            JobKind::Step => 3,
-            JobKind::Modes => 2,
-            _ => 1,
-        }
+        self.descriptor().revision
     }
 }
 
@@ -361,6 +352,23 @@ mod tests {
         // the step jobs of a campaign without modes have the same keys
         let plain: std::collections::HashSet<_> = expand(&campaign("")).into_iter().map(|j| j.key).collect();
         assert!(plain.is_subset(&seen));
+    }
+
+    #[test]
+    fn job_kinds_are_the_registry_in_order() {
+        assert_eq!(JobKind::ALL.len(), REGISTRY.len());
+        for (kind, d) in JobKind::ALL.into_iter().zip(REGISTRY) {
+            // the serde name comes from the variant, the name from the registry: equal only in order
+            assert_eq!(serde_json::to_string(&kind).unwrap(), format!("\"{}\"", d.name));
+            assert_eq!(kind.as_str().parse::<JobKind>(), Ok(kind));
+            if let Some(input) = d.input {
+                let i = REGISTRY.iter().position(|e| e.name == input).expect("an input is a protocol");
+                assert!(i < kind as usize, "{} comes after its input {input}", d.name);
+            }
+        }
+        // the revisions in today's job keys
+        let revisions: Vec<u32> = JobKind::ALL.iter().map(|k| k.protocol_revision()).collect();
+        assert_eq!(revisions, [1, 1, 1, 1, 3, 2]);
     }
 
     #[test]

@@ -19,21 +19,15 @@
 //! file and returns the scalars stored in the database. A failed job is recorded and the
 //! thread moves on; a panic is caught and recorded as a failure.
 
-use super::graph::{JobKind, JobParameters};
+use super::graph::JobKind;
 use super::retry::{retry, RetryPolicy};
 use super::store::{Ack, ClaimedJob, Completion, Failure, JobStore, Lease, Scope, StoreError, WorkerInfo};
 use crate::io::checkpoint::{self, CheckpointError};
-use crate::io::packing::{read_packing, write_packing, PackingFile, ParameterValue};
-use crate::io::records::{aqs_record, modes_record, oscillatory_record, step_record};
-use crate::io::results::{read_results, write_results, AttemptClock, Provenance, ResultFile};
-use crate::kernel::{Configuration, Interaction};
-use crate::protocol::aqs::AqsState;
-use crate::protocol::modes::{ModeParameters, StepData, VibrationalAnalysis};
-use crate::protocol::oscillatory::OscillatoryState;
-use crate::protocol::prepare::PrepareState;
-use crate::protocol::step::StepState;
-use crate::protocol::{Advance, ProtocolError, StateMachine};
-use std::collections::{BTreeMap, HashMap};
+use crate::io::records::{Record, RecordError};
+use crate::io::results::{AttemptClock, Provenance};
+use crate::protocol::{Advance, ParameterError, Parameters, ProtocolError, StateMachine};
+use std::collections::HashMap;
+use std::marker::PhantomData;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicI32, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -141,11 +135,29 @@ impl JobError {
     }
 }
 
+impl From<RecordError> for JobError {
+    fn from(e: RecordError) -> Self {
+        match e {
+            RecordError::Input(m) => JobError::input(m),
+            RecordError::Analysis(m) => JobError::fatal(ErrorKind::Kernel, m),
+            RecordError::Write(m) => JobError::io(m),
+        }
+    }
+}
+
+impl From<ParameterError> for JobError {
+    fn from(e: ParameterError) -> Self {
+        JobError::fatal(ErrorKind::InvalidParameter, e)
+    }
+}
+
 impl From<ProtocolError> for JobError {
     fn from(e: ProtocolError) -> Self {
         match e {
-            ProtocolError::Kernel { .. } => JobError::fatal(ErrorKind::Kernel, e),
-            ProtocolError::InvalidParameter(m) => JobError::fatal(ErrorKind::InvalidParameter, m),
+            ProtocolError::Kernel { .. } | ProtocolError::Modes(_) => JobError::fatal(ErrorKind::Kernel, e),
+            ProtocolError::InvalidParameter(_) | ProtocolError::NoJammingPoint { .. } => {
+                JobError::fatal(ErrorKind::InvalidParameter, e)
+            }
         }
     }
 }
@@ -253,17 +265,46 @@ pub trait JobProtocol: Sync {
     fn run(&self, ctx: &JobContext) -> Result<JobRun, JobError>;
 }
 
-/// The one place a protocol joins the engine: the protocol that runs jobs of `kind`, or
-/// `None` when this build has none (those jobs stay pending until one that has it runs).
-pub fn protocol_for(kind: JobKind) -> Option<&'static dyn JobProtocol> {
-    match kind {
-        JobKind::Prepare => Some(&PrepareJob),
-        JobKind::Packing => Some(&PackingJob),
-        JobKind::Aqs => Some(&AqsJob),
-        JobKind::Step => Some(&StepJob),
-        JobKind::Oscillatory => Some(&OscillatoryJob),
-        JobKind::Modes => Some(&ModesJob),
+/// The one runner of every protocol `P`: parse and validate the job's stored parameters,
+/// start `P`'s state machine from its input's result file (or resume it from the job's
+/// checkpoint), drive it with checkpoints ([`drive_job`]; a stop or a lost lease ends it
+/// early), write its record tagged with the job's provenance, and return its scalar results.
+pub struct Runner<P>(PhantomData<fn() -> P>);
+
+impl<P: Record> JobProtocol for Runner<P> {
+    fn run(&self, ctx: &JobContext) -> Result<JobRun, JobError> {
+        let parameters: P::Parameters = serde_json::from_str(&ctx.job.parameters)
+            .map_err(|e| JobError::fatal(ErrorKind::InvalidParameter, format!("stored parameters: {e}")))?;
+        parameters.validate()?;
+        let input = match P::INPUT {
+            Some(_) => Some(ctx.input_path(0)?),
+            None => None,
+        };
+        let output = match drive_job(ctx, || Ok(P::start(parameters, P::read_input(input.as_deref())?)))? {
+            Ok(output) => output,
+            Err(run) => return Ok(run),
+        };
+        // a lease lost during the last unit of work (a mode job's one decomposition) writes nothing
+        if ctx.abort.load(Ordering::SeqCst) {
+            return Ok(JobRun::Lost);
+        }
+        P::record(&output, job_provenance(ctx))?.write(&ctx.result_path)?;
+        Ok(JobRun::Done(P::scalars(&output).into_iter().map(|(name, v)| (name.to_string(), v)).collect()))
     }
+}
+
+macro_rules! runners {
+    ($($p:ty),*) => {
+        /// The runner of every protocol, in the registry's order (that of [`JobKind::ALL`]).
+        static RUNNERS: &[&dyn JobProtocol] = &[$(&Runner::<$p>(PhantomData)),*];
+    };
+}
+crate::with_protocols!(runners);
+
+/// The one place a protocol joins the engine: the runner of `kind`'s protocol, or `None` when
+/// this build has none (those jobs stay pending until a build that has it runs).
+pub fn protocol_for(kind: JobKind) -> Option<&'static dyn JobProtocol> {
+    RUNNERS.get(kind as usize).copied()
 }
 
 /// The kinds this build can run.
@@ -327,243 +368,12 @@ pub fn drive_job<S: StateMachine>(
     }
 }
 
-fn parameters(job: &ClaimedJob) -> Result<JobParameters, JobError> {
-    JobParameters::from_json(job.kind, &job.parameters)
-        .map_err(|e| JobError::fatal(ErrorKind::InvalidParameter, format!("stored parameters: {e}")))
-}
-
 /// The provenance attributes of the file a job attempt writes (io::results::Provenance).
 fn job_provenance(ctx: &JobContext) -> Provenance {
     let j = ctx.job;
     let mut p = Provenance::for_job(&j.key, &ctx.campaigns, &j.parameters, j.seed, &hostname(), j.attempts, &ctx.clock);
     p.campaign_revision = ctx.campaign_revision;
     p
-}
-
-fn tag(r: &mut ResultFile, ctx: &JobContext) {
-    r.provenance = Some(job_provenance(ctx));
-}
-
-fn read_packing_input(ctx: &JobContext) -> Result<Configuration, JobError> {
-    let p = ctx.input_path(0)?;
-    Ok(read_packing(&p).map_err(JobError::input)?.configuration)
-}
-
-/// prepare(seed): training to `φJ`; result `prepare` file with the jamming configuration.
-pub struct PrepareJob;
-
-impl JobProtocol for PrepareJob {
-    fn run(&self, ctx: &JobContext) -> Result<JobRun, JobError> {
-        let JobParameters::Prepare(p) = parameters(ctx.job)? else { unreachable!("kind checked") };
-        p.validate()?;
-        let sample = match drive_job(ctx, || Ok(PrepareState::new(p)))? {
-            Ok(s) => s,
-            Err(run) => return Ok(run),
-        };
-        let mut r = ResultFile::new("prepare");
-        tag(&mut r, ctx);
-        r.number("phi_j", sample.phi_j).number("n", sample.parameters.n as f64);
-        let col = |f: fn(&crate::protocol::prepare::PathPoint) -> f64| sample.path.iter().map(f).collect::<Vec<f64>>();
-        r.curve("training_phi", col(|q| q.phi))
-            .curve("training_energy_per_particle", col(|q| q.energy_per_particle))
-            .curve("training_pressure", col(|q| q.pressure))
-            .curve("training_shear_stress", col(|q| q.shear_stress))
-            .curve("training_shear_strain", col(|q| q.shear_strain))
-            .curve("training_iterations", col(|q| q.iterations as f64));
-        r.configuration("jamming", &sample.jamming_configuration);
-        write_results(&ctx.result_path, &r).map_err(JobError::io)?;
-        Ok(JobRun::Done(vec![("phi_j".into(), sample.phi_j), ("minimisations".into(), sample.path.len() as f64)]))
-    }
-}
-
-/// packing(seed, δφ): the walk from the jamming configuration to `φJ + δφ`; result a packing
-/// file (docs/packing-format.md).
-pub struct PackingJob;
-
-impl JobProtocol for PackingJob {
-    fn run(&self, ctx: &JobContext) -> Result<JobRun, JobError> {
-        let JobParameters::Packing(p) = parameters(ctx.job)? else { unreachable!("kind checked") };
-        p.validate()?;
-        let input = read_results(&ctx.input_path(0)?).map_err(JobError::input)?;
-        let phi_j = match input.attributes.get("phi_j") {
-            Some(ParameterValue::Number(x)) => *x,
-            _ => return Err(JobError::input("prepare result has no phi_j")),
-        };
-        let jammed = input
-            .configurations
-            .get("jamming")
-            .cloned()
-            .ok_or_else(|| JobError::input("prepare result has no jamming configuration"))?;
-        let potential = p.potential;
-        let seed = p.seed;
-        let sample = match drive_job(ctx, || Ok(PrepareState::from_jamming_point(p, phi_j, jammed)))? {
-            Ok(s) => s,
-            Err(run) => return Ok(run),
-        };
-        let packing = sample.packings.first().ok_or_else(|| JobError::input("offset walk produced no packing"))?;
-        let observables = Interaction::new(potential).observables(&packing.configuration);
-        let mut parameters = BTreeMap::new();
-        parameters.insert("protocol".to_string(), ParameterValue::Text("packing".into()));
-        // provenance; the seed is the format's own attribute
-        parameters.extend(job_provenance(ctx).attributes().into_iter().filter(|(k, _)| k != "seed"));
-        let file = PackingFile {
-            configuration: packing.configuration.clone(),
-            potential,
-            phi_j: Some(phi_j),
-            dphi: Some(packing.dphi),
-            seed: Some(seed),
-            observables: Some(observables),
-            parameters,
-        };
-        write_packing(&ctx.result_path, &file).map_err(JobError::io)?;
-        Ok(JobRun::Done(vec![
-            ("phi".into(), observables.phi),
-            ("pressure".into(), observables.pressure),
-            ("energy_per_particle".into(), observables.energy_per_particle),
-            ("z".into(), observables.z),
-            ("z_iso".into(), crate::kernel::interaction::isostatic_z(observables.n - observables.n_rattlers)),
-            ("n_rattlers".into(), observables.n_rattlers as f64),
-        ]))
-    }
-}
-
-/// aqs(seed, δφ): quasi-static shear of the packing.
-pub struct AqsJob;
-
-impl JobProtocol for AqsJob {
-    fn run(&self, ctx: &JobContext) -> Result<JobRun, JobError> {
-        let JobParameters::Aqs(p) = parameters(ctx.job)? else { unreachable!("kind checked") };
-        p.validate()?;
-        drive_on_packing(
-            ctx,
-            |packing| AqsState::new(p, packing),
-            aqs_record,
-            |res| {
-                let first = res.points.first();
-                vec![
-                    ("g_qs_first".into(), first.map(|q| q.modulus).unwrap_or(f64::NAN)),
-                    ("gamma_first".into(), first.map(|q| q.strain).unwrap_or(f64::NAN)),
-                    ("g_qs_last".into(), res.points.last().map(|q| q.modulus).unwrap_or(f64::NAN)),
-                    ("stress_drops".into(), res.drops.len() as f64),
-                ]
-            },
-        )
-    }
-}
-
-/// step(seed, δφ, γ): step-strain relaxation of the packing.
-pub struct StepJob;
-
-impl JobProtocol for StepJob {
-    fn run(&self, ctx: &JobContext) -> Result<JobRun, JobError> {
-        let JobParameters::Step(p) = parameters(ctx.job)? else { unreachable!("kind checked") };
-        p.validate()?;
-        drive_on_packing(
-            ctx,
-            |packing| StepState::new(p, packing),
-            step_record,
-            |res| {
-                let ex = res.exponents();
-                let mut scalars = vec![
-                    ("g_0".to_string(), res.samples[0].modulus),
-                    ("g_inf".to_string(), res.terminal().modulus),
-                    ("converged".to_string(), if res.converged { 1.0 } else { 0.0 }),
-                    ("steps".to_string(), res.steps as f64),
-                ];
-                // β_O of O ∝ t^(−β_O) (eqn 9); δr grows, so its exponent is the slope itself
-                for (name, fit, sign) in [
-                    ("beta_g", ex.modulus, -1.0),
-                    ("beta_e", ex.energy, -1.0),
-                    ("beta_f", ex.mean_force, -1.0),
-                    ("beta_dr", ex.displacement, 1.0),
-                ] {
-                    if let Some(f) = fit {
-                        scalars.push((name.to_string(), sign * f.slope));
-                    }
-                }
-                scalars
-            },
-        )
-    }
-}
-
-/// oscillatory(seed, δφ, ω, γ): oscillatory shear of the packing to the stationary state.
-pub struct OscillatoryJob;
-
-impl JobProtocol for OscillatoryJob {
-    fn run(&self, ctx: &JobContext) -> Result<JobRun, JobError> {
-        let JobParameters::Oscillatory(p) = parameters(ctx.job)? else { unreachable!("kind checked") };
-        p.validate()?;
-        drive_on_packing(
-            ctx,
-            |packing| OscillatoryState::new(p, packing),
-            oscillatory_record,
-            |res| {
-                let mut scalars = vec![
-                    ("storage_modulus".to_string(), res.storage_modulus),
-                    ("loss_modulus".to_string(), res.loss_modulus),
-                    ("stationary".to_string(), if res.stationary { 1.0 } else { 0.0 }),
-                    ("cycles".to_string(), res.cycles as f64),
-                    ("i3_over_i1".to_string(), res.third_harmonic_ratio),
-                ];
-                if let Some(d) = res.delta_storage_modulus {
-                    scalars.push(("delta_storage_modulus".to_string(), d));
-                }
-                scalars
-            },
-        )
-    }
-}
-
-/// The steps of every protocol run on the job's input packing: read the packing, drive the
-/// state machine `start` makes of it with checkpoints ([`drive_job`]; a stop or a lost lease
-/// ends it early), write its result file (`record`, tagged with the job's provenance) and
-/// return its scalar results.
-fn drive_on_packing<S: StateMachine>(
-    ctx: &JobContext,
-    start: impl FnOnce(Configuration) -> S,
-    record: impl FnOnce(&S::Output) -> ResultFile,
-    scalars: impl FnOnce(&S::Output) -> Vec<(String, f64)>,
-) -> Result<JobRun, JobError> {
-    let packing = read_packing_input(ctx)?;
-    let res = match drive_job(ctx, || Ok(start(packing)))? {
-        Ok(res) => res,
-        Err(run) => return Ok(run),
-    };
-    let mut r = record(&res);
-    tag(&mut r, ctx);
-    write_results(&ctx.result_path, &r).map_err(JobError::io)?;
-    Ok(JobRun::Done(scalars(&res)))
-}
-
-/// modes(seed, δφ, γ): vibrational analysis of the step job's relaxed configuration, with its
-/// mode weights and harmonic predictions (Appendix B). One computation, no checkpoint.
-pub struct ModesJob;
-
-impl JobProtocol for ModesJob {
-    fn run(&self, ctx: &JobContext) -> Result<JobRun, JobError> {
-        let JobParameters::Modes(p) = parameters(ctx.job)? else { unreachable!("kind checked") };
-        let step_file = read_results(&ctx.input_path(0)?).map_err(JobError::input)?;
-        let step = StepData::from_result_file(&step_file).map_err(JobError::input)?;
-        let parameters = ModeParameters { potential: p.potential, ..ModeParameters::default() };
-        let analysis =
-            VibrationalAnalysis::new(&step.relaxed, parameters).map_err(|e| JobError::fatal(ErrorKind::Kernel, e))?;
-        // one computation: stop and abort are obeyed before it (run_one) and after it — a
-        // lost lease writes nothing; a stop keeps the finished analysis
-        if ctx.abort.load(Ordering::SeqCst) {
-            return Ok(JobRun::Lost);
-        }
-        let mut r = modes_record(&analysis, &step.relaxed, Some(&step), &[], false)
-            .map_err(|e| JobError::fatal(ErrorKind::Kernel, e))?;
-        tag(&mut r, ctx);
-        write_results(&ctx.result_path, &r).map_err(JobError::io)?;
-        Ok(JobRun::Done(vec![
-            ("g_aff".to_string(), analysis.affine_modulus()),
-            ("g_qs_modes".to_string(), analysis.quasi_static_modulus()),
-            ("lowest_nonzero".to_string(), analysis.lowest_nonzero()),
-            ("n_zero_modes".to_string(), analysis.n_zero_modes() as f64),
-        ]))
-    }
 }
 
 /// Result and checkpoint file names of a job (relative to the data directory).
@@ -1302,6 +1112,7 @@ pub fn install_signal_handlers(rt: &tokio::runtime::Runtime, stop: Arc<AtomicBoo
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::protocol::prepare::PrepareState;
 
     fn job(kind: JobKind) -> ClaimedJob {
         ClaimedJob {

@@ -1,29 +1,214 @@
-//! Protocol results as result files ([`super::results::ResultFile`]): the one place that
-//! names the datasets and attributes of each protocol's output, shared by the CLI and the
-//! engine.
+//! Protocol results as files: the one place that lays out the datasets and attributes of
+//! each protocol's output (their names are the protocols' `names` constants), shared by the
+//! CLI and the engine. [`Record`] is a protocol's file role: how a job reads its input from
+//! the input's result and writes its own output ([`Recorded`]: a result file, or a packing
+//! file for the packings).
 
-use super::results::ResultFile;
-use crate::kernel::{Configuration, Rattlers};
-use crate::protocol::aqs::AqsResult;
-use crate::protocol::modes::{ModesError, Propagator, StepData, VibrationalAnalysis};
-use crate::protocol::oscillatory::OscillatoryResult;
-use crate::protocol::step::{Observable, StepResult};
+use super::packing::{read_packing, write_packing, PackingFile, ParameterValue};
+use super::results::{read_results, write_results, Provenance, ResultFile};
+use crate::kernel::{Configuration, Interaction, Rattlers};
+use crate::protocol::aqs::{self, Aqs, AqsResult};
+use crate::protocol::modes::{self, Modes, ModesError, ModesOutput, Propagator, StepData, VibrationalAnalysis};
+use crate::protocol::oscillatory::{self, Oscillatory, OscillatoryResult};
+use crate::protocol::prepare::{self, Packing, Prepare, PreparedSample};
+use crate::protocol::step::{self, Observable, Step, StepResult};
+use crate::protocol::{Protocol, StateMachine};
+use std::collections::BTreeMap;
+use std::path::Path;
+use thiserror::Error;
+
+/// The output type of protocol `P`.
+pub type Output<P> = <<P as Protocol>::Machine as StateMachine>::Output;
+
+/// Why a job's input could not be read or its output not be recorded.
+#[derive(Debug, Error)]
+pub enum RecordError {
+    /// The input's result file is missing, unreadable or lacks what the protocol needs.
+    #[error("{0}")]
+    Input(String),
+    /// Analysing the output for its record failed (a mode job's step analysis).
+    #[error("{0}")]
+    Analysis(String),
+    /// Writing the output failed.
+    #[error("{0}")]
+    Write(String),
+}
+
+/// What a job leaves on disk.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Recorded {
+    /// A result file (`crate::io::results`).
+    Results(ResultFile),
+    /// A packing file (docs/packing-format.md).
+    Packing(PackingFile),
+}
+
+impl Recorded {
+    /// Writes it to `path` (atomically).
+    pub fn write(&self, path: &Path) -> Result<(), RecordError> {
+        let write = |e: &dyn std::fmt::Display| RecordError::Write(e.to_string());
+        match self {
+            Recorded::Results(r) => write_results(path, r).map_err(|e| write(&e)),
+            Recorded::Packing(p) => write_packing(path, p).map_err(|e| write(&e)),
+        }
+    }
+
+    /// Reads back a file of the same form as `self` from `path`.
+    pub fn read_like(&self, path: &Path) -> Result<Self, RecordError> {
+        let input = |e: &dyn std::fmt::Display| RecordError::Input(e.to_string());
+        Ok(match self {
+            Recorded::Results(_) => Recorded::Results(read_results(path).map_err(|e| input(&e))?),
+            Recorded::Packing(_) => Recorded::Packing(read_packing(path).map_err(|e| input(&e))?),
+        })
+    }
+}
+
+/// A protocol's file role: its input read from the result file of its [`Protocol::INPUT`]
+/// job, its output laid out as a file with the job's provenance.
+pub trait Record: Protocol {
+    /// The input from its result file (`None` for a protocol without an input).
+    fn read_input(input: Option<&Path>) -> Result<Self::Input, RecordError>;
+    /// The output as a file, with `provenance`.
+    fn record(output: &Output<Self>, provenance: Provenance) -> Result<Recorded, RecordError>;
+}
+
+fn input_path(input: Option<&Path>) -> Result<&Path, RecordError> {
+    input.ok_or_else(|| RecordError::Input("no input file".into()))
+}
+
+fn input_results(input: Option<&Path>) -> Result<ResultFile, RecordError> {
+    read_results(input_path(input)?).map_err(|e| RecordError::Input(e.to_string()))
+}
+
+/// The configuration of a packing file.
+fn input_packing(input: Option<&Path>) -> Result<Configuration, RecordError> {
+    Ok(read_packing(input_path(input)?).map_err(|e| RecordError::Input(e.to_string()))?.configuration)
+}
+
+fn with_provenance(mut r: ResultFile, provenance: Provenance) -> Recorded {
+    r.provenance = Some(provenance);
+    Recorded::Results(r)
+}
+
+impl Record for Prepare {
+    fn read_input(_: Option<&Path>) -> Result<(), RecordError> {
+        Ok(())
+    }
+
+    fn record(sample: &PreparedSample, provenance: Provenance) -> Result<Recorded, RecordError> {
+        Ok(with_provenance(prepare_record(sample), provenance))
+    }
+}
+
+impl Record for Packing {
+    fn read_input(input: Option<&Path>) -> Result<(f64, Configuration), RecordError> {
+        let r = input_results(input)?;
+        let phi_j = match r.attributes.get(prepare::names::PHI_J) {
+            Some(ParameterValue::Number(x)) => *x,
+            _ => return Err(RecordError::Input("prepare result has no phi_j".into())),
+        };
+        let jammed = r
+            .configurations
+            .get(prepare::JAMMING_CONFIGURATION)
+            .cloned()
+            .ok_or_else(|| RecordError::Input("prepare result has no jamming configuration".into()))?;
+        Ok((phi_j, jammed))
+    }
+
+    fn record(sample: &PreparedSample, provenance: Provenance) -> Result<Recorded, RecordError> {
+        let packing =
+            sample.packings.first().ok_or_else(|| RecordError::Input("offset walk produced no packing".into()))?;
+        let potential = sample.parameters.potential;
+        let mut parameters = BTreeMap::new();
+        parameters.insert("protocol".to_string(), ParameterValue::Text(Packing::NAME.into()));
+        // provenance; the seed is the format's own attribute
+        parameters.extend(provenance.attributes().into_iter().filter(|(k, _)| k != "seed"));
+        Ok(Recorded::Packing(PackingFile {
+            configuration: packing.configuration.clone(),
+            potential,
+            phi_j: Some(sample.phi_j),
+            dphi: Some(packing.dphi),
+            seed: Some(sample.parameters.seed),
+            observables: Some(Interaction::new(potential).observables(&packing.configuration)),
+            parameters,
+        }))
+    }
+}
+
+impl Record for Aqs {
+    fn read_input(input: Option<&Path>) -> Result<Configuration, RecordError> {
+        input_packing(input)
+    }
+
+    fn record(r: &AqsResult, provenance: Provenance) -> Result<Recorded, RecordError> {
+        Ok(with_provenance(aqs_record(r), provenance))
+    }
+}
+
+impl Record for Step {
+    fn read_input(input: Option<&Path>) -> Result<Configuration, RecordError> {
+        input_packing(input)
+    }
+
+    fn record(r: &StepResult, provenance: Provenance) -> Result<Recorded, RecordError> {
+        Ok(with_provenance(step_record(r), provenance))
+    }
+}
+
+impl Record for Oscillatory {
+    fn read_input(input: Option<&Path>) -> Result<Configuration, RecordError> {
+        input_packing(input)
+    }
+
+    fn record(r: &OscillatoryResult, provenance: Provenance) -> Result<Recorded, RecordError> {
+        Ok(with_provenance(oscillatory_record(r), provenance))
+    }
+}
+
+impl Record for Modes {
+    fn read_input(input: Option<&Path>) -> Result<StepData, RecordError> {
+        StepData::from_result_file(&input_results(input)?).map_err(|e| RecordError::Input(e.to_string()))
+    }
+
+    fn record(o: &ModesOutput, provenance: Provenance) -> Result<Recorded, RecordError> {
+        let r = modes_record(&o.analysis, &o.step.relaxed, Some(&o.step), &[], false)
+            .map_err(|e| RecordError::Analysis(e.to_string()))?;
+        Ok(with_provenance(r, provenance))
+    }
+}
+
+/// `prepare` result: attributes `phi_j` and `n`; the training path as series; configuration
+/// `jamming`.
+pub fn prepare_record(sample: &PreparedSample) -> ResultFile {
+    use prepare::names::*;
+    let mut r = ResultFile::new(Prepare::NAME);
+    r.number(PHI_J, sample.phi_j).number("n", sample.parameters.n as f64);
+    let col = |f: fn(&prepare::PathPoint) -> f64| sample.path.iter().map(f).collect::<Vec<f64>>();
+    r.curve(TRAINING_PHI, col(|q| q.phi))
+        .curve(TRAINING_ENERGY_PER_PARTICLE, col(|q| q.energy_per_particle))
+        .curve(TRAINING_PRESSURE, col(|q| q.pressure))
+        .curve(TRAINING_SHEAR_STRESS, col(|q| q.shear_stress))
+        .curve(TRAINING_SHEAR_STRAIN, col(|q| q.shear_strain))
+        .curve(TRAINING_ITERATIONS, col(|q| q.iterations as f64));
+    r.configuration(prepare::JAMMING_CONFIGURATION, &sample.jamming_configuration);
+    r
+}
 
 /// `aqs` result: series `strain`, `shear_stress`, `energy_per_particle`, `z`, `g_qs`,
 /// `iterations`, `drop_strain`, `drop_size`, `drop_energy`; attribute `g_qs_linear` (`G_qs` at
 /// the smallest strain), the parameters; configuration `final`.
 pub fn aqs_record(r: &AqsResult) -> ResultFile {
-    let mut f = ResultFile::new("aqs");
-    let col = |get: fn(&crate::protocol::aqs::AqsPoint) -> f64| r.points.iter().map(get).collect();
-    f.curve("strain", col(|p| p.strain))
-        .curve("shear_stress", col(|p| p.shear_stress))
-        .curve("energy_per_particle", col(|p| p.energy_per_particle))
-        .curve("z", col(|p| p.z))
-        .curve("g_qs", col(|p| p.modulus))
-        .curve("iterations", col(|p| p.iterations as f64))
-        .curve("drop_strain", r.drops.iter().map(|d| d.strain).collect())
-        .curve("drop_size", r.drops.iter().map(|d| d.size).collect())
-        .curve("drop_energy", r.drops.iter().map(|d| d.energy_drop).collect())
+    let mut f = ResultFile::new(Aqs::NAME);
+    let col = |get: fn(&aqs::AqsPoint) -> f64| r.points.iter().map(get).collect();
+    f.curve(aqs::names::STRAIN, col(|p| p.strain))
+        .curve(aqs::names::SHEAR_STRESS, col(|p| p.shear_stress))
+        .curve(aqs::names::ENERGY_PER_PARTICLE, col(|p| p.energy_per_particle))
+        .curve(aqs::names::Z, col(|p| p.z))
+        .curve(aqs::names::G_QS, col(|p| p.modulus))
+        .curve(aqs::names::ITERATIONS, col(|p| p.iterations as f64))
+        .curve(aqs::names::DROP_STRAIN, r.drops.iter().map(|d| d.strain).collect())
+        .curve(aqs::names::DROP_SIZE, r.drops.iter().map(|d| d.size).collect())
+        .curve(aqs::names::DROP_ENERGY, r.drops.iter().map(|d| d.energy_drop).collect())
         .number("g_qs_linear", r.points.first().map(|p| p.modulus).unwrap_or(f64::NAN))
         .number("initial_shear_stress", r.initial.shear_stress)
         .number("initial_energy_per_particle", r.initial.energy_per_particle)
@@ -42,50 +227,40 @@ pub fn aqs_record(r: &AqsResult) -> ResultFile {
 /// attributes `gamma`, `g0`, `g_inf`, `beta_g`, `beta_e`, `beta_f`, `beta_dr` with their
 /// standard errors and fit windows; configurations `post_step` and `relaxed`.
 pub fn step_record(r: &StepResult) -> ResultFile {
-    let mut f = ResultFile::new("step");
+    let mut f = ResultFile::new(Step::NAME);
     let s = &r.samples;
     let col = |o: Observable| s.iter().map(|x| x.get(o)).collect();
     let second = |v: Vec<(f64, f64)>| v.into_iter().map(|p| p.1).collect();
-    f.curve("time", s.iter().map(|x| x.time).collect())
-        .curve("shear_stress_t", s.iter().map(|x| x.shear_stress).collect())
-        .curve("g_t", col(Observable::Modulus))
-        .curve("energy_t", col(Observable::Energy))
-        .curve("force_t", col(Observable::MeanForce))
-        .curve("dr_t", col(Observable::Displacement))
-        .curve("delta_g_t", second(r.delta(Observable::Modulus)))
-        .curve("delta_energy_t", second(r.delta(Observable::Energy)))
-        .curve("f_g_t", second(r.normalized(Observable::Modulus)))
-        .curve("f_energy_t", second(r.normalized(Observable::Energy)))
+    f.curve(step::names::TIME, s.iter().map(|x| x.time).collect())
+        .curve(step::names::SHEAR_STRESS, s.iter().map(|x| x.shear_stress).collect())
+        .curve(step::names::MODULUS, col(Observable::Modulus))
+        .curve(step::names::ENERGY, col(Observable::Energy))
+        .curve(step::names::MEAN_FORCE, col(Observable::MeanForce))
+        .curve(step::names::DISPLACEMENT, col(Observable::Displacement))
+        .curve(step::names::DELTA_MODULUS, second(r.delta(Observable::Modulus)))
+        .curve(step::names::DELTA_ENERGY, second(r.delta(Observable::Energy)))
+        .curve(step::names::F_MODULUS, second(r.normalized(Observable::Modulus)))
+        .curve(step::names::F_ENERGY, second(r.normalized(Observable::Energy)))
         .number("gamma", r.parameters.strain)
         .number("dt", r.parameters.dt)
         .number("t_max", r.parameters.t_max)
         .number("mean_force_tolerance", r.parameters.mean_force_tolerance)
         .number("g0", s[0].modulus)
-        .number("g_inf", r.terminal().modulus)
+        .number(step::names::G_INF, r.terminal().modulus)
         .number("energy_before", r.energy_before)
         .number("stress_before", r.stress_before)
-        .number("steps", r.steps as f64)
-        .number("converged", if r.converged { 1.0 } else { 0.0 })
+        .number(step::names::STEPS, r.steps as f64)
+        .number(step::names::CONVERGED, if r.converged { 1.0 } else { 0.0 })
         .number("terminal_by_minimization", if r.terminal_by_minimization { 1.0 } else { 0.0 })
         .configuration("post_step", &r.post_step)
         .configuration("relaxed", &r.relaxed);
-    let ex = r.exponents();
-    for (name, fit, sign) in [
-        ("beta_g", ex.modulus, -1.0),
-        ("beta_e", ex.energy, -1.0),
-        ("beta_f", ex.mean_force, -1.0),
-        ("beta_dr", ex.displacement, 1.0),
-    ] {
-        let (beta, se, lo, hi) = fit.map(|x| (sign * x.slope, x.slope_standard_error, x.t_min, x.t_max)).unwrap_or((
-            f64::NAN,
-            f64::NAN,
-            f64::NAN,
-            f64::NAN,
-        ));
-        f.number(name, beta)
-            .number(&format!("{name}_se"), se)
-            .number(&format!("{name}_t_min"), lo)
-            .number(&format!("{name}_t_max"), hi);
+    for (name, beta) in r.exponents().betas() {
+        let nan = step::Beta { value: f64::NAN, se: f64::NAN, t_min: f64::NAN, t_max: f64::NAN };
+        let b = beta.unwrap_or(nan);
+        f.number(name, b.value)
+            .number(&format!("{name}_se"), b.se)
+            .number(&format!("{name}_t_min"), b.t_min)
+            .number(&format!("{name}_t_max"), b.t_max);
     }
     f
 }
@@ -94,7 +269,7 @@ pub fn step_record(r: &StepResult) -> ResultFile {
 /// record as series, the final configuration.
 pub fn oscillatory_record(r: &OscillatoryResult) -> ResultFile {
     let p = &r.parameters;
-    let mut f = ResultFile::new("oscillatory");
+    let mut f = ResultFile::new(Oscillatory::NAME);
     f.number("omega", p.angular_frequency)
         .number("gamma", p.amplitude)
         .number("dt", r.dt)
@@ -105,15 +280,15 @@ pub fn oscillatory_record(r: &OscillatoryResult) -> ResultFile {
         .number("modulus_tolerance", p.modulus_tolerance)
         .number("point_tolerance", p.point_tolerance)
         .number("samples_per_cycle", p.samples_per_cycle as f64)
-        .number("storage_modulus", r.storage_modulus)
-        .number("loss_modulus", r.loss_modulus)
+        .number(oscillatory::names::STORAGE_MODULUS, r.storage_modulus)
+        .number(oscillatory::names::LOSS_MODULUS, r.loss_modulus)
         .number("storage_modulus_spread", r.storage_modulus_spread)
         .number("loss_modulus_spread", r.loss_modulus_spread)
         .number("averaged_cycles", r.averaged_cycles as f64)
-        .number("cycles", r.cycles as f64)
-        .number("stationary", if r.stationary { 1.0 } else { 0.0 })
+        .number(oscillatory::names::CYCLES, r.cycles as f64)
+        .number(oscillatory::names::STATIONARY, if r.stationary { 1.0 } else { 0.0 })
         .number("transient_cycles", r.transient_cycles.map(|c| c as f64).unwrap_or(f64::NAN))
-        .number("i3_over_i1", r.third_harmonic_ratio)
+        .number(oscillatory::names::I3_OVER_I1, r.third_harmonic_ratio)
         .number("i5_over_i1", r.fifth_harmonic_ratio)
         .text("reversibility", r.reversibility.class.as_str())
         .number("stroboscopic_displacement", r.reversibility.stroboscopic_displacement)
@@ -121,20 +296,19 @@ pub fn oscillatory_record(r: &OscillatoryResult) -> ResultFile {
         .number("contact_changes", r.reversibility.contact_changes as f64)
         .number("msd_growth_per_cycle", r.reversibility.msd_growth_per_cycle);
     if let (Some(g), Some(d)) = (r.quasi_static_modulus, r.delta_storage_modulus) {
-        f.number("quasi_static_modulus", g).number("delta_storage_modulus", d);
+        f.number("quasi_static_modulus", g).number(oscillatory::names::DELTA_STORAGE_MODULUS, d);
     }
     for (h, name) in r.harmonics.iter().zip(["first", "third", "fifth"]) {
         f.number(&format!("harmonic_{name}_amplitude"), h.amplitude())
             .number(&format!("harmonic_{name}_phase"), h.phase());
     }
-    f.curve("last_cycle_time", r.last_cycle.time.clone())
-        .curve("last_cycle_strain", r.last_cycle.strain.clone())
-        .curve("last_cycle_stress", r.last_cycle.stress.clone());
-    let col =
-        |g: fn(&crate::protocol::oscillatory::CycleRecord) -> f64| -> Vec<f64> { r.records.iter().map(g).collect() };
-    f.curve("cycle", col(|c| c.cycle as f64))
-        .curve("cycle_storage_modulus", col(|c| c.storage_modulus))
-        .curve("cycle_loss_modulus", col(|c| c.loss_modulus))
+    f.curve(oscillatory::names::LAST_CYCLE_TIME, r.last_cycle.time.clone())
+        .curve(oscillatory::names::LAST_CYCLE_STRAIN, r.last_cycle.strain.clone())
+        .curve(oscillatory::names::LAST_CYCLE_STRESS, r.last_cycle.stress.clone());
+    let col = |g: fn(&oscillatory::CycleRecord) -> f64| -> Vec<f64> { r.records.iter().map(g).collect() };
+    f.curve(oscillatory::names::CYCLE, col(|c| c.cycle as f64))
+        .curve(oscillatory::names::CYCLE_STORAGE_MODULUS, col(|c| c.storage_modulus))
+        .curve(oscillatory::names::CYCLE_LOSS_MODULUS, col(|c| c.loss_modulus))
         .curve("cycle_third_harmonic", col(|c| c.harmonics[1].amplitude()))
         .curve("cycle_fifth_harmonic", col(|c| c.harmonics[2].amplitude()))
         .curve("cycle_mean_stress", col(|c| c.mean_stress))
@@ -159,40 +333,40 @@ pub fn modes_record(
     omega: &[f64],
     eigenvectors: bool,
 ) -> Result<ResultFile, ModesError> {
-    let mut r = ResultFile::new("modes");
+    let mut r = ResultFile::new(Modes::NAME);
     let e = &analysis.expansion;
     r.text("source", if step.is_some() { "step relaxed" } else { "packing" })
-        .number("n_particles", e.n_particles as f64)
+        .number(modes::names::N_PARTICLES, e.n_particles as f64)
         .number("n_backbone", e.n_included() as f64)
         .number("n_contacts", e.n_contacts as f64)
         .number("rattlers_removed", if analysis.parameters.rattlers == Rattlers::Keep { 0.0 } else { 1.0 })
-        .number("zero_tolerance", analysis.parameters.zero_tolerance)
-        .number("bins_per_decade", analysis.parameters.bins_per_decade as f64)
+        .number(modes::names::ZERO_TOLERANCE, analysis.parameters.zero_tolerance)
+        .number(modes::names::BINS_PER_DECADE, analysis.parameters.bins_per_decade as f64)
         .number("n_modes", analysis.n_modes() as f64)
-        .number("n_zero_modes", analysis.n_zero_modes() as f64)
+        .number(modes::names::N_ZERO_MODES, analysis.n_zero_modes() as f64)
         .number("n_negative_modes", analysis.n_negative_modes() as f64)
-        .number("translation_mode_0", analysis.translation_modes[0] as f64)
-        .number("translation_mode_1", analysis.translation_modes[1] as f64)
-        .number("lowest_nonzero", analysis.lowest_nonzero())
-        .number("g_aff", analysis.affine_modulus())
+        .number(modes::names::TRANSLATION_MODES[0], analysis.translation_modes[0] as f64)
+        .number(modes::names::TRANSLATION_MODES[1], analysis.translation_modes[1] as f64)
+        .number(modes::names::LOWEST_NONZERO, analysis.lowest_nonzero())
+        .number(modes::names::G_AFF, analysis.affine_modulus())
         .number("g_aff_all_contacts", analysis.affine_modulus_all_contacts())
-        .number("g_qs", analysis.quasi_static_modulus())
-        .number("d2u_dgamma2", e.born);
-    r.curve("eigenvalues", analysis.eigenvalues.clone())
-        .curve("xi_projections", analysis.projections.clone())
-        .curve("affine_force", e.affine_force.clone());
+        .number(modes::names::G_QS, analysis.quasi_static_modulus())
+        .number(modes::names::BORN, e.born);
+    r.curve(modes::names::EIGENVALUES, analysis.eigenvalues.clone())
+        .curve(modes::names::XI_PROJECTIONS, analysis.projections.clone())
+        .curve(modes::names::AFFINE_FORCE, e.affine_force.clone());
     if eigenvectors {
         r.curve("eigenvectors", analysis.eigenvectors.clone());
     }
     let spectra = analysis.spectra();
     let rho = &spectra.eigenvalue_density;
     let dos = &spectra.density_of_states;
-    r.curve("lambda_edges", rho.edges.clone())
-        .curve("lambda_centers", rho.centers.clone())
-        .curve("rho_lambda", rho.values.clone())
-        .curve("omega_edges", dos.edges.clone())
-        .curve("omega_centers", dos.centers.clone())
-        .curve("dos_omega", dos.values.clone());
+    r.curve(modes::names::LAMBDA_EDGES, rho.edges.clone())
+        .curve(modes::names::LAMBDA_CENTERS, rho.centers.clone())
+        .curve(modes::names::RHO_LAMBDA, rho.values.clone())
+        .curve(modes::names::OMEGA_EDGES, dos.edges.clone())
+        .curve(modes::names::OMEGA_CENTERS, dos.centers.clone())
+        .curve(modes::names::DOS_OMEGA, dos.values.clone());
     let g_star: Vec<(f64, f64, f64)> = omega
         .iter()
         .map(|&w| {
@@ -212,19 +386,19 @@ pub fn modes_record(
             .number("u0_norm", s.displacement_norm.0)
             .number("u0_norm_active", s.displacement_norm.1);
         let lambdas: Vec<f64> = analysis.active_modes().map(|k| analysis.eigenvalues[k]).collect();
-        r.curve("mode_amplitudes", s.amplitudes.clone())
-            .curve("lambda_k", lambdas)
-            .curve("a_k", s.a.clone())
-            .curve("b_k", s.b.clone())
-            .curve("a_lambda", s.a_binned.values.clone())
-            .curve("b_lambda", s.b_binned.values.clone())
-            .curve("time", s.time.clone())
-            .curve("dg_simulated", s.dg_simulated.clone())
-            .curve("de_simulated", s.de_simulated.clone())
-            .curve("dg_harmonic", s.dg_harmonic.clone())
-            .curve("de_harmonic", s.de_harmonic.clone())
+        r.curve(modes::names::MODE_AMPLITUDES, s.amplitudes.clone())
+            .curve(modes::names::LAMBDA_K, lambdas)
+            .curve(modes::names::A_K, s.a.clone())
+            .curve(modes::names::B_K, s.b.clone())
+            .curve(modes::names::A_LAMBDA, s.a_binned.values.clone())
+            .curve(modes::names::B_LAMBDA, s.b_binned.values.clone())
+            .curve(modes::names::TIME, s.time.clone())
+            .curve(modes::names::DG_SIMULATED, s.dg_simulated.clone())
+            .curve(modes::names::DE_SIMULATED, s.de_simulated.clone())
+            .curve(modes::names::DG_HARMONIC, s.dg_harmonic.clone())
+            .curve(modes::names::DE_HARMONIC, s.de_harmonic.clone())
             .curve(
-                "g_t_modes",
+                modes::names::G_T_MODES,
                 s.time.iter().map(|&t| analysis.relaxation_modulus(t, Propagator::Continuous)).collect(),
             );
         if let (Some(g), Some(e), Some(dt)) = (&s.dg_harmonic_euler, &s.de_harmonic_euler, step.dt) {
@@ -240,7 +414,7 @@ impl StepData {
     /// `time`, `g_t`, `energy_t`; attribute `gamma`, optional `dt`).
     pub fn from_result_file(r: &ResultFile) -> Result<Self, ModesError> {
         let err = |m: String| ModesError::Step(m);
-        if r.kind != "step" {
+        if r.kind != Step::NAME {
             return Err(err(format!("kind is \"{}\", expected \"step\"", r.kind)));
         }
         let number = |k: &str| match r.attributes.get(k) {
@@ -255,9 +429,9 @@ impl StepData {
             gamma,
             post_step: config("post_step")?,
             relaxed: config("relaxed")?,
-            time: series("time")?,
-            modulus: series("g_t")?,
-            energy: series("energy_t")?,
+            time: series(step::names::TIME)?,
+            modulus: series(step::names::MODULUS)?,
+            energy: series(step::names::ENERGY)?,
             dt: number("dt"),
         };
         if d.modulus.len() != d.time.len() || d.energy.len() != d.time.len() || d.time.is_empty() {

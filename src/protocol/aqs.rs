@@ -9,7 +9,9 @@
 //! are every decrease of `σ` by more than `drop_threshold` between consecutive points.
 //! `γ` here is the strain applied by the protocol, on top of the packing's own strain.
 
-use super::{Advance, ProtocolError, StateMachine};
+use super::parameters::{Count, ParameterError, Parameters, Range};
+use super::prepare::MEAN_FORCE_TOLERANCE;
+use super::{Advance, Protocol, ProtocolError, StateMachine};
 use crate::kernel::{Configuration, Fire, FireParameters, Interaction, SoftSpherePotential};
 use serde::{Deserialize, Serialize};
 
@@ -49,27 +51,24 @@ impl Default for AqsParameters {
     }
 }
 
-impl AqsParameters {
-    /// Checks the fields (message names the field and the allowed range).
-    pub fn validate(&self) -> Result<(), ProtocolError> {
-        let err = |f: &str, v: f64, r: &str| {
-            Err(ProtocolError::InvalidParameter(format!("{f} = {v} is out of range (allowed: {r})")))
-        };
-        if !(self.gamma_max.is_finite() && self.gamma_max > 0.0 && self.gamma_max <= 10.0) {
-            return err("gamma_max", self.gamma_max, "0 < gamma_max ≤ 10");
-        }
-        if !(self.gamma_first > 0.0 && self.gamma_first < self.gamma_log_end) {
-            return err("gamma_first", self.gamma_first, "0 < gamma_first < gamma_log_end");
-        }
-        if !(self.linear_increment > 0.0 && self.linear_increment <= 0.1) {
-            return err("linear_increment", self.linear_increment, "0 < increment ≤ 0.1");
-        }
-        if self.points_per_decade == 0 || self.points_per_decade > 1000 {
-            return err("points_per_decade", self.points_per_decade as f64, "1 … 1000");
-        }
+/// The largest strain of a quasi-static run.
+pub const GAMMA_MAX: Range = Range::open_closed(0.0, 10.0);
+
+impl Parameters for AqsParameters {
+    /// Checks the fields (the error names the field and the allowed range).
+    fn validate(&self) -> Result<(), ParameterError> {
+        GAMMA_MAX.check("gamma_max", self.gamma_max)?;
+        Range::open_closed(0.0, 1.0).check("gamma_log_end", self.gamma_log_end)?;
+        Range::open(0.0, self.gamma_log_end).check("gamma_first", self.gamma_first)?;
+        Count::between(1, 1000).check("points_per_decade", self.points_per_decade.into())?;
+        Range::open_closed(0.0, 0.1).check("linear_increment", self.linear_increment)?;
+        Range::open_closed(0.0, 1.0).check("drop_threshold", self.drop_threshold)?;
+        MEAN_FORCE_TOLERANCE.check("mean_force_tolerance", self.fire.mean_force_tolerance)?;
         Ok(())
     }
+}
 
+impl AqsParameters {
     /// The strain points `γ_k` (exclusive of 0), increasing, ending at `gamma_max`.
     pub fn strains(&self) -> Vec<f64> {
         let mut out = Vec::new();
@@ -170,7 +169,7 @@ impl AqsState {
 
 impl StateMachine for AqsState {
     type Output = AqsResult;
-    const NAME: &'static str = "aqs";
+    const NAME: &'static str = <Aqs as Protocol>::NAME;
 
     fn advance(&mut self) -> Result<Advance<AqsResult>, ProtocolError> {
         let potential = self.parameters.potential;
@@ -233,4 +232,74 @@ impl StateMachine for AqsState {
 pub fn quasi_static_shear(parameters: AqsParameters, packing: Configuration) -> Result<AqsResult, ProtocolError> {
     parameters.validate()?;
     super::run(AqsState::new(parameters, packing), &mut super::NoProgress)
+}
+
+/// Names in the `aqs` result file (`crate::io::records`) and of its scalar results.
+pub mod names {
+    /// Series: applied strain `γ`.
+    pub const STRAIN: &str = "strain";
+    /// Series: `σ(γ)`.
+    pub const SHEAR_STRESS: &str = "shear_stress";
+    /// Series: `E(γ)` per particle.
+    pub const ENERGY_PER_PARTICLE: &str = "energy_per_particle";
+    /// Series: contact number `z(γ)`.
+    pub const Z: &str = "z";
+    /// Series: `G_qs(γ)` (eqn 4).
+    pub const G_QS: &str = "g_qs";
+    /// Series: FIRE iterations per point.
+    pub const ITERATIONS: &str = "iterations";
+    /// Series: strain after each stress drop.
+    pub const DROP_STRAIN: &str = "drop_strain";
+    /// Series: size of each stress drop.
+    pub const DROP_SIZE: &str = "drop_size";
+    /// Series: energy released by each stress drop.
+    pub const DROP_ENERGY: &str = "drop_energy";
+    /// Scalar: `G_qs` at the smallest strain.
+    pub const G_QS_FIRST: &str = "g_qs_first";
+    /// Scalar: the smallest strain.
+    pub const GAMMA_FIRST: &str = "gamma_first";
+    /// Scalar: `G_qs` at `gamma_max`.
+    pub const G_QS_LAST: &str = "g_qs_last";
+    /// Scalar: the number of stress drops.
+    pub const STRESS_DROPS: &str = "stress_drops";
+}
+
+/// Quasi-static shear as a [`Protocol`]: from a packing to `G_qs(γ)`.
+pub struct Aqs;
+
+impl Protocol for Aqs {
+    const NAME: &'static str = "aqs";
+    const REVISION: u32 = 1;
+    const INPUT: Option<&'static str> = Some(super::prepare::Packing::NAME);
+    const SUMMARY: &'static str = "quasi-static shear G_qs(γ)";
+    const SERIES: &'static [&'static str] = &[
+        names::STRAIN,
+        names::SHEAR_STRESS,
+        names::ENERGY_PER_PARTICLE,
+        names::Z,
+        names::G_QS,
+        names::ITERATIONS,
+        names::DROP_STRAIN,
+        names::DROP_SIZE,
+        names::DROP_ENERGY,
+    ];
+    const SCALARS: &'static [&'static str] =
+        &[names::G_QS_FIRST, names::GAMMA_FIRST, names::G_QS_LAST, names::STRESS_DROPS];
+    type Parameters = AqsParameters;
+    type Input = Configuration;
+    type Machine = AqsState;
+
+    fn start(parameters: AqsParameters, packing: Configuration) -> AqsState {
+        AqsState::new(parameters, packing)
+    }
+
+    fn scalars(r: &AqsResult) -> Vec<(&'static str, f64)> {
+        let first = r.points.first();
+        vec![
+            (names::G_QS_FIRST, first.map(|q| q.modulus).unwrap_or(f64::NAN)),
+            (names::GAMMA_FIRST, first.map(|q| q.strain).unwrap_or(f64::NAN)),
+            (names::G_QS_LAST, r.points.last().map(|q| q.modulus).unwrap_or(f64::NAN)),
+            (names::STRESS_DROPS, r.drops.len() as f64),
+        ]
+    }
 }

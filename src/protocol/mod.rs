@@ -10,10 +10,12 @@
 pub mod aqs;
 pub mod modes;
 pub mod oscillatory;
+pub mod parameters;
 pub mod prepare;
 pub mod step;
 
 use crate::error::KernelError;
+pub use parameters::{ParameterError, Parameters, Range};
 use serde::de::DeserializeOwned;
 use serde::Serialize;
 use thiserror::Error;
@@ -28,9 +30,15 @@ pub enum ProtocolError {
         #[source]
         source: KernelError,
     },
-    /// Parameters out of range (field, value, allowed range in the message).
-    #[error("{0}")]
-    InvalidParameter(String),
+    /// Parameters out of range (field, value and allowed range).
+    #[error(transparent)]
+    InvalidParameter(#[from] ParameterError),
+    /// Training found no jamming point: the energy stayed above the threshold down to φ = 0.1.
+    #[error("prepare seed {seed}: no jamming point found above phi = 0.1")]
+    NoJammingPoint { seed: u64 },
+    /// The vibrational analysis failed.
+    #[error("modes: {0}")]
+    Modes(#[from] modes::ModesError),
 }
 
 /// One bounded unit of work done, or the result.
@@ -55,6 +63,103 @@ pub trait StateMachine: Serialize + DeserializeOwned {
     fn describe(&self) -> String {
         String::new()
     }
+}
+
+/// A measurement protocol as the rest of the program sees it: the roles it plays, not the
+/// plumbing around it. The job graph keys a job by [`Protocol::NAME`], [`Protocol::REVISION`]
+/// and the canonical JSON of [`Protocol::Parameters`] (whose `validate()` is the one place its
+/// ranges are written); a job starts [`Protocol::start`] from what its [`Protocol::INPUT`]
+/// produced, drives the [`StateMachine`] with checkpoints, and stores the result file (series
+/// [`Protocol::SERIES`], `crate::io::records`) and the scalar results [`Protocol::scalars`]
+/// (named by [`Protocol::SCALARS`]). [`REGISTRY`] lists every protocol, in dependency order;
+/// the engine's job kinds, its worker and the analysis loop over it (docs/architecture.md).
+pub trait Protocol: 'static {
+    /// The job kind's name: job keys, the database, checkpoints, file names, campaign tables.
+    const NAME: &'static str;
+    /// Revision of the protocol's semantics beyond the kernel's: raised when its results
+    /// change for the same parameters, so results of the old semantics are not reused. Part of
+    /// the job key only when above 1 (keys of unrevised protocols stay as they were).
+    const REVISION: u32;
+    /// The protocol whose result a job of this one starts from (`None`: from nothing).
+    const INPUT: Option<&'static str>;
+    /// One line on what it measures, in the paper's words.
+    const SUMMARY: &'static str;
+    /// Series of its result file that every job writes (names the analysis may read).
+    const SERIES: &'static [&'static str];
+    /// Names of its scalar results, in the order [`Protocol::scalars`] gives them.
+    const SCALARS: &'static [&'static str];
+    /// Typed parameters; their canonical JSON is part of the job key.
+    type Parameters: Parameters + Serialize + DeserializeOwned + Clone + std::fmt::Debug;
+    /// What a job starts from, as read from its input's result file.
+    type Input;
+    /// The resumable state machine.
+    type Machine: StateMachine;
+    /// The state machine at the start of a job.
+    fn start(parameters: Self::Parameters, input: Self::Input) -> Self::Machine;
+    /// The scalar results of an output, named by [`Protocol::SCALARS`] (a fit that does not
+    /// exist leaves its scalar out).
+    fn scalars(output: &<Self::Machine as StateMachine>::Output) -> Vec<(&'static str, f64)>;
+}
+
+/// A protocol's roles as data: what the job graph, the store and the analysis need to know of
+/// it without its types.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Descriptor {
+    /// [`Protocol::NAME`].
+    pub name: &'static str,
+    /// [`Protocol::REVISION`].
+    pub revision: u32,
+    /// [`Protocol::INPUT`].
+    pub input: Option<&'static str>,
+    /// [`Protocol::SUMMARY`].
+    pub summary: &'static str,
+    /// [`Protocol::SERIES`].
+    pub series: &'static [&'static str],
+    /// [`Protocol::SCALARS`].
+    pub scalars: &'static [&'static str],
+}
+
+/// The descriptor of protocol `P`.
+pub const fn describe<P: Protocol>() -> Descriptor {
+    Descriptor {
+        name: P::NAME,
+        revision: P::REVISION,
+        input: P::INPUT,
+        summary: P::SUMMARY,
+        series: P::SERIES,
+        scalars: P::SCALARS,
+    }
+}
+
+/// Every protocol, in dependency order (each after its input): **the one list of them**.
+/// `with_protocols!(m)` calls the macro `m!` with the protocols' types; [`REGISTRY`] and the
+/// engine's runners are made from it, so a new protocol is a new module implementing
+/// [`Protocol`] (and its record in `crate::io::records`) plus one line here.
+#[macro_export]
+macro_rules! with_protocols {
+    ($m:ident) => {
+        $m! {
+            $crate::protocol::prepare::Prepare,
+            $crate::protocol::prepare::Packing,
+            $crate::protocol::aqs::Aqs,
+            $crate::protocol::oscillatory::Oscillatory,
+            $crate::protocol::step::Step,
+            $crate::protocol::modes::Modes
+        }
+    };
+}
+
+macro_rules! descriptors {
+    ($($p:ty),*) => {
+        /// The descriptors of every protocol, in the order of [`with_protocols!`].
+        pub const REGISTRY: &[Descriptor] = &[$(describe::<$p>()),*];
+    };
+}
+with_protocols!(descriptors);
+
+/// The registry's entry named `name`.
+pub fn descriptor(name: &str) -> Option<&'static Descriptor> {
+    REGISTRY.iter().find(|d| d.name == name)
 }
 
 /// Receives progress reports from a driver (the CLI implements it with indicatif).

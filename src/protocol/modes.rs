@@ -30,6 +30,8 @@
 //! nothing to `G_qs`; its `κ` term in `∂²U/∂γ²` is one-sided under a finite step (it counts only
 //! if the step closes the contact), which is why the backbone value is the modes' `G(0)`.
 
+use super::parameters::{ParameterError, Parameters};
+use super::{Advance, Protocol, ProtocolError, StateMachine};
 use crate::kernel::hessian::{HarmonicExpansion, Rattlers};
 use crate::kernel::{Configuration, SoftSpherePotential};
 use crate::protocol::step::StepResult;
@@ -265,7 +267,7 @@ impl Propagator {
 }
 
 /// What a step strain contributes: its strain, `r(0⁺)`, `r_eq` and the simulated curves.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct StepData {
     /// Step strain `γ`.
     pub gamma: f64,
@@ -571,6 +573,177 @@ impl VibrationalAnalysis {
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// Names in the `modes` result file (`crate::io::records`) and of its scalar results.
+pub mod names {
+    /// Series: eigenvalues `λ_k`, ascending.
+    pub const EIGENVALUES: &str = "eigenvalues";
+    /// Series: `ξ_k`, the projections of the affine force on the modes.
+    pub const XI_PROJECTIONS: &str = "xi_projections";
+    /// Series: the affine force `Ξ`.
+    pub const AFFINE_FORCE: &str = "affine_force";
+    /// Series: edges of the `λ` bins.
+    pub const LAMBDA_EDGES: &str = "lambda_edges";
+    /// Series: centres of the `λ` bins.
+    pub const LAMBDA_CENTERS: &str = "lambda_centers";
+    /// Series: `ρ(λ)` (eqn B6's normalisation, `dN − d`).
+    pub const RHO_LAMBDA: &str = "rho_lambda";
+    /// Series: edges of the `Ω` bins.
+    pub const OMEGA_EDGES: &str = "omega_edges";
+    /// Series: centres of the `Ω` bins.
+    pub const OMEGA_CENTERS: &str = "omega_centers";
+    /// Series: `D(Ω)`.
+    pub const DOS_OMEGA: &str = "dos_omega";
+    /// Series: `c_k = u(0)·e_k`.
+    pub const MODE_AMPLITUDES: &str = "mode_amplitudes";
+    /// Series: `λ_k` of the active modes.
+    pub const LAMBDA_K: &str = "lambda_k";
+    /// Series: `A_k` per active mode.
+    pub const A_K: &str = "a_k";
+    /// Series: `B_k` per active mode.
+    pub const B_K: &str = "b_k";
+    /// Series: `A(λ)` binned.
+    pub const A_LAMBDA: &str = "a_lambda";
+    /// Series: `B(λ)` binned.
+    pub const B_LAMBDA: &str = "b_lambda";
+    /// Series: the step's time grid.
+    pub const TIME: &str = "time";
+    /// Series: simulated `ΔG(t)`.
+    pub const DG_SIMULATED: &str = "dg_simulated";
+    /// Series: simulated `ΔE(t)`.
+    pub const DE_SIMULATED: &str = "de_simulated";
+    /// Series: harmonic `ΔG(t)` (eqn B6 / γ).
+    pub const DG_HARMONIC: &str = "dg_harmonic";
+    /// Series: harmonic `ΔE(t)` (eqn B7 / N).
+    pub const DE_HARMONIC: &str = "de_harmonic";
+    /// Series: `G(t)` of the modes (linear response).
+    pub const G_T_MODES: &str = "g_t_modes";
+    /// Attribute: particles `N`.
+    pub const N_PARTICLES: &str = "n_particles";
+    /// Attribute: `|λ|` below this is a zero mode.
+    pub const ZERO_TOLERANCE: &str = "zero_tolerance";
+    /// Attribute: log bins per decade of the spectra.
+    pub const BINS_PER_DECADE: &str = "bins_per_decade";
+    /// Attributes: indices of the two translation modes.
+    pub const TRANSLATION_MODES: [&str; 2] = ["translation_mode_0", "translation_mode_1"];
+    /// Attribute: `G_qs` of the modes (as the scalar [`G_QS_MODES`]).
+    pub const G_QS: &str = "g_qs";
+    /// Attribute: the Born term `∂²U/∂γ²`.
+    pub const BORN: &str = "d2u_dgamma2";
+    /// Scalar and attribute: the affine modulus `G_aff`.
+    pub const G_AFF: &str = "g_aff";
+    /// Scalar: `G_qs` of the modes (`G_aff − Σ ξ_k²/λ_k / L²`).
+    pub const G_QS_MODES: &str = "g_qs_modes";
+    /// Scalar and attribute: the lowest non-zero eigenvalue.
+    pub const LOWEST_NONZERO: &str = "lowest_nonzero";
+    /// Scalar and attribute: the number of zero modes.
+    pub const N_ZERO_MODES: &str = "n_zero_modes";
+}
+
+/// Parameters of a vibrational-mode job (the step job at the same `(δφ, γ)` is its input).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ModesJobParameters {
+    /// The step strain of the input (for display; the input key pins it).
+    pub gamma: f64,
+    /// Pair potential (the campaign's).
+    pub potential: SoftSpherePotential,
+}
+
+impl Parameters for ModesJobParameters {
+    fn validate(&self) -> Result<(), ParameterError> {
+        super::step::STRAIN.check("gamma", self.gamma)?;
+        super::prepare::ALPHA.check("alpha", self.potential.alpha)?;
+        Ok(())
+    }
+}
+
+/// A mode job as a state machine: one unit of work, the dense eigendecomposition of the step
+/// job's relaxed configuration. A stop before it checkpoints the input; none is needed after.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct ModesState {
+    parameters: ModesJobParameters,
+    step: StepData,
+    done: bool,
+}
+
+/// The analysis of a mode job and the step it analysed.
+pub struct ModesOutput {
+    /// The modes of the step's relaxed configuration.
+    pub analysis: VibrationalAnalysis,
+    /// The step strain analysed.
+    pub step: StepData,
+}
+
+impl StateMachine for ModesState {
+    type Output = ModesOutput;
+    const NAME: &'static str = <Modes as Protocol>::NAME;
+
+    fn advance(&mut self) -> Result<Advance<ModesOutput>, ProtocolError> {
+        let parameters = ModeParameters { potential: self.parameters.potential, ..ModeParameters::default() };
+        let analysis = VibrationalAnalysis::new(&self.step.relaxed, parameters)?;
+        self.done = true;
+        Ok(Advance::Done(ModesOutput { analysis, step: self.step.clone() }))
+    }
+
+    fn progress(&self) -> (u64, u64) {
+        (u64::from(self.done), 1)
+    }
+}
+
+/// The vibrational analysis of a step strain as a [`Protocol`] (Appendix B): from a step
+/// result to `ρ(λ)`, `A(λ)`, `B(λ)` and the harmonic predictions.
+pub struct Modes;
+
+impl Protocol for Modes {
+    const NAME: &'static str = "modes";
+    /// 2: `ρ(λ)` and `D(Ω)` normalised by `dN − d` with `N` every particle (was `dN' − d`
+    /// over the backbone).
+    const REVISION: u32 = 2;
+    const INPUT: Option<&'static str> = Some(super::step::Step::NAME);
+    const SUMMARY: &'static str = "Hessian modes ρ(λ), A(λ), B(λ) and the harmonic approximation";
+    const SERIES: &'static [&'static str] = &[
+        names::EIGENVALUES,
+        names::XI_PROJECTIONS,
+        names::AFFINE_FORCE,
+        names::LAMBDA_EDGES,
+        names::LAMBDA_CENTERS,
+        names::RHO_LAMBDA,
+        names::OMEGA_EDGES,
+        names::OMEGA_CENTERS,
+        names::DOS_OMEGA,
+        names::MODE_AMPLITUDES,
+        names::LAMBDA_K,
+        names::A_K,
+        names::B_K,
+        names::A_LAMBDA,
+        names::B_LAMBDA,
+        names::TIME,
+        names::DG_SIMULATED,
+        names::DE_SIMULATED,
+        names::DG_HARMONIC,
+        names::DE_HARMONIC,
+        names::G_T_MODES,
+    ];
+    const SCALARS: &'static [&'static str] =
+        &[names::G_AFF, names::G_QS_MODES, names::LOWEST_NONZERO, names::N_ZERO_MODES];
+    type Parameters = ModesJobParameters;
+    type Input = StepData;
+    type Machine = ModesState;
+
+    fn start(parameters: ModesJobParameters, step: StepData) -> ModesState {
+        ModesState { parameters, step, done: false }
+    }
+
+    fn scalars(o: &ModesOutput) -> Vec<(&'static str, f64)> {
+        let a = &o.analysis;
+        vec![
+            (names::G_AFF, a.affine_modulus()),
+            (names::G_QS_MODES, a.quasi_static_modulus()),
+            (names::LOWEST_NONZERO, a.lowest_nonzero()),
+            (names::N_ZERO_MODES, a.n_zero_modes() as f64),
+        ]
+    }
 }
 
 #[cfg(test)]

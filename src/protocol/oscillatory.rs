@@ -35,7 +35,8 @@
 //! run is bitwise identical to an uninterrupted one.
 
 use super::aqs::{AqsParameters, AqsState};
-use super::{Advance, ProtocolError, StateMachine};
+use super::parameters::{number, Count, ParameterError, Parameters, Range};
+use super::{Advance, Protocol, ProtocolError, StateMachine};
 use crate::kernel::overdamped::{OscillatoryShear, Overdamped};
 use crate::kernel::{Configuration, Interaction, SoftSpherePotential};
 use crate::numerics::harmonics::{mean_and_spread, FourierSums, Harmonic};
@@ -135,50 +136,6 @@ impl OscillatoryParameters {
         2.0 * PI / self.angular_frequency
     }
 
-    /// Checks the fields (message names the field and the allowed range).
-    pub fn validate(&self) -> Result<(), ProtocolError> {
-        let err = |f: &str, v: f64, r: &str| {
-            Err(ProtocolError::InvalidParameter(format!("{f} = {v} is out of range (allowed: {r})")))
-        };
-        if !(self.amplitude.is_finite() && self.amplitude > 0.0 && self.amplitude <= 10.0) {
-            return err("amplitude", self.amplitude, "0 < amplitude ≤ 10");
-        }
-        if !(self.angular_frequency >= 1e-7 && self.angular_frequency <= 100.0) {
-            return err("angular_frequency", self.angular_frequency, "1e-7 ≤ angular_frequency ≤ 100");
-        }
-        if !(32..=1_000_000_000).contains(&self.steps_per_cycle) {
-            return err("steps_per_cycle", self.steps_per_cycle as f64, "32 … 1e9");
-        }
-        if self.dt() > MAX_DT {
-            return err("dt", self.dt(), "2π/(angular_frequency·steps_per_cycle) ≤ 0.2 (Euler stability)");
-        }
-        if self.averaging_cycles == 0 || self.averaging_cycles > 1000 {
-            return err("averaging_cycles", self.averaging_cycles as f64, "1 … 1000");
-        }
-        if self.max_cycles < self.averaging_cycles || self.max_cycles > 10_000_000 {
-            return err("max_cycles", self.max_cycles as f64, "averaging_cycles … 1e7");
-        }
-        for (f, v) in [
-            ("displacement_tolerance", self.displacement_tolerance),
-            ("modulus_tolerance", self.modulus_tolerance),
-            ("point_tolerance", self.point_tolerance),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return err(f, v, "≥ 0");
-            }
-        }
-        if self.samples_per_cycle == 0 || self.samples_per_cycle > self.steps_per_cycle {
-            return err("samples_per_cycle", self.samples_per_cycle as f64, "1 … steps_per_cycle");
-        }
-        if self.steps_per_advance == 0 {
-            return err("steps_per_advance", 0.0, "≥ 1");
-        }
-        if self.max_loop_points == 0 {
-            return err("max_loop_points", 0.0, "≥ 1");
-        }
-        Ok(())
-    }
-
     /// Every how many steps the Lissajous loop is recorded, `⌈M/max_loop_points⌉`.
     pub fn loop_stride(&self) -> u64 {
         self.steps_per_cycle.div_ceil(self.max_loop_points.max(1))
@@ -186,6 +143,40 @@ impl OscillatoryParameters {
 
     fn history(&self) -> OscillatoryShear {
         OscillatoryShear { amplitude: self.amplitude, angular_frequency: self.angular_frequency }
+    }
+}
+
+/// The strain amplitude `γ` of eqn 2.
+pub const AMPLITUDE: Range = Range::open_closed(0.0, 10.0);
+/// The angular frequency `ω` (units `1/t0`).
+pub const ANGULAR_FREQUENCY: Range = Range::closed(1e-7, 100.0);
+/// The Euler step `Δt = 2π/(ωM)` (Euler stability).
+pub const TIME_STEP: Range = Range::open_closed(0.0, MAX_DT);
+/// A stationarity tolerance (relative).
+pub const TOLERANCE: Range = Range::open_closed(0.0, 1.0);
+
+impl Parameters for OscillatoryParameters {
+    /// Checks the fields (the error names the field and the allowed range).
+    fn validate(&self) -> Result<(), ParameterError> {
+        AMPLITUDE.check("amplitude", self.amplitude)?;
+        ANGULAR_FREQUENCY.check("angular_frequency", self.angular_frequency)?;
+        Count::between(32, 1_000_000_000).check("steps_per_cycle", self.steps_per_cycle)?;
+        if !TIME_STEP.contains(self.dt()) {
+            return Err(ParameterError::rule(
+                "dt",
+                number(self.dt()),
+                format!("2π/(angular_frequency·steps_per_cycle) ≤ {MAX_DT} (Euler stability)"),
+            ));
+        }
+        Count::between(1, 1000).check("averaging_cycles", self.averaging_cycles)?;
+        Count::between(self.averaging_cycles, 10_000_000).check("max_cycles", self.max_cycles)?;
+        TOLERANCE.check("displacement_tolerance", self.displacement_tolerance)?;
+        TOLERANCE.check("modulus_tolerance", self.modulus_tolerance)?;
+        Range::closed(0.0, 1.0).check("point_tolerance", self.point_tolerance)?;
+        Count::between(1, self.steps_per_cycle).check("samples_per_cycle", self.samples_per_cycle)?;
+        Count::between(1, u64::MAX).check("steps_per_advance", self.steps_per_advance)?;
+        Count::between(1, u64::MAX).check("max_loop_points", self.max_loop_points)?;
+        Ok(())
     }
 }
 
@@ -583,7 +574,7 @@ impl OscillatoryState {
 
 impl StateMachine for OscillatoryState {
     type Output = OscillatoryResult;
-    const NAME: &'static str = "oscillatory";
+    const NAME: &'static str = <Oscillatory as Protocol>::NAME;
 
     fn advance(&mut self) -> Result<Advance<OscillatoryResult>, ProtocolError> {
         // the quasi-static reference first, one minimisation per unit of work
@@ -664,6 +655,79 @@ pub fn oscillatory_shear(
 ) -> Result<OscillatoryResult, ProtocolError> {
     parameters.validate()?;
     super::run(OscillatoryState::new(parameters, packing), &mut super::NoProgress)
+}
+
+/// Names in the `oscillatory` result file (`crate::io::records`) and of its scalar results.
+pub mod names {
+    /// Series: time within the last cycle.
+    pub const LAST_CYCLE_TIME: &str = "last_cycle_time";
+    /// Series: strain `γ(t)` over the last cycle.
+    pub const LAST_CYCLE_STRAIN: &str = "last_cycle_strain";
+    /// Series: stress `σ(t)` over the last cycle.
+    pub const LAST_CYCLE_STRESS: &str = "last_cycle_stress";
+    /// Series: cycle number.
+    pub const CYCLE: &str = "cycle";
+    /// Series: `G'` of each cycle.
+    pub const CYCLE_STORAGE_MODULUS: &str = "cycle_storage_modulus";
+    /// Series: `G''` of each cycle.
+    pub const CYCLE_LOSS_MODULUS: &str = "cycle_loss_modulus";
+    /// Scalar and attribute: `G'(ω, γ)` in the stationary state (eqn 5).
+    pub const STORAGE_MODULUS: &str = "storage_modulus";
+    /// Scalar and attribute: `G''(ω, γ)` (eqn 5).
+    pub const LOSS_MODULUS: &str = "loss_modulus";
+    /// Scalar: 1 when the run reached the stationary state.
+    pub const STATIONARY: &str = "stationary";
+    /// Scalar: cycles run.
+    pub const CYCLES: &str = "cycles";
+    /// Scalar: third-harmonic ratio `I3/I1`.
+    pub const I3_OVER_I1: &str = "i3_over_i1";
+    /// Scalar: `ΔG' = G' − G_qs(γ)` (with the quasi-static reference).
+    pub const DELTA_STORAGE_MODULUS: &str = "delta_storage_modulus";
+}
+
+/// Oscillatory shear as a [`Protocol`]: from a packing to `G'(ω, γ)`, `G''(ω, γ)`.
+pub struct Oscillatory;
+
+impl Protocol for Oscillatory {
+    const NAME: &'static str = "oscillatory";
+    const REVISION: u32 = 1;
+    const INPUT: Option<&'static str> = Some(super::prepare::Packing::NAME);
+    const SUMMARY: &'static str = "oscillatory shear G'(ω, γ), G''(ω, γ) in the stationary state";
+    const SERIES: &'static [&'static str] = &[
+        names::LAST_CYCLE_TIME,
+        names::LAST_CYCLE_STRAIN,
+        names::LAST_CYCLE_STRESS,
+        names::CYCLE,
+        names::CYCLE_STORAGE_MODULUS,
+        names::CYCLE_LOSS_MODULUS,
+    ];
+    const SCALARS: &'static [&'static str] = &[
+        names::STORAGE_MODULUS,
+        names::LOSS_MODULUS,
+        names::STATIONARY,
+        names::CYCLES,
+        names::I3_OVER_I1,
+        names::DELTA_STORAGE_MODULUS,
+    ];
+    type Parameters = OscillatoryParameters;
+    type Input = Configuration;
+    type Machine = OscillatoryState;
+
+    fn start(parameters: OscillatoryParameters, packing: Configuration) -> OscillatoryState {
+        OscillatoryState::new(parameters, packing)
+    }
+
+    fn scalars(r: &OscillatoryResult) -> Vec<(&'static str, f64)> {
+        let mut scalars = vec![
+            (names::STORAGE_MODULUS, r.storage_modulus),
+            (names::LOSS_MODULUS, r.loss_modulus),
+            (names::STATIONARY, if r.stationary { 1.0 } else { 0.0 }),
+            (names::CYCLES, r.cycles as f64),
+            (names::I3_OVER_I1, r.third_harmonic_ratio),
+        ];
+        scalars.extend(r.delta_storage_modulus.map(|d| (names::DELTA_STORAGE_MODULUS, d)));
+        scalars
+    }
 }
 
 #[cfg(test)]

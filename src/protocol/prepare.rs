@@ -17,7 +17,8 @@
 //! targets are visited in increasing order along one compression path, negative ones along
 //! one decompression path; the last step of each lands exactly on the target.
 
-use super::{Advance, ProtocolError, StateMachine};
+use super::parameters::{number, Count, ParameterError, Parameters, Range};
+use super::{Advance, Protocol, ProtocolError, StateMachine};
 use crate::kernel::{Configuration, Fire, FireParameters, Interaction, Minimum, Mixture, SoftSpherePotential};
 use crate::random::random_configuration;
 use serde::{Deserialize, Serialize};
@@ -103,48 +104,60 @@ impl PrepareParameters {
             dphi,
         }
     }
+}
 
-    /// Checks every field; the message names the field, its value and the allowed range.
-    pub fn validate(&self) -> Result<(), ProtocolError> {
-        let bad = |field: &str, value: String, range: &str| {
-            Err(ProtocolError::InvalidParameter(format!("{field} = {value} is out of range (allowed: {range})")))
-        };
-        if self.n < 16 || self.n > 1 << 22 {
-            return bad("n", self.n.to_string(), "16 ≤ n ≤ 4194304");
+/// Particles `N`: 16 … 2²².
+pub const PARTICLES: Count = Count::between(16, 1 << 22);
+/// The exponent `α` of the pair potential (eqn 1): `1 < α ≤ 10`.
+pub const ALPHA: Range = Range::open_closed(1.0, 10.0);
+/// An offset `δφ = φ − φJ` of a packing (either sign).
+pub const OFFSET: Range = Range::closed(-0.2, 0.2);
+/// A compression or decompression step of the training.
+pub const TRAINING_STEP: Range = Range::open_closed(0.0, 0.1);
+/// The FIRE convergence criterion, mean `|F|` (1e-14 in the paper).
+pub const MEAN_FORCE_TOLERANCE: Range = Range::open_closed(0.0, 1e-3);
+
+impl Parameters for OffsetSchedule {
+    fn validate(&self) -> Result<(), ParameterError> {
+        Range::open_closed(0.0, 1.0).check("relative_step", self.relative_step)?;
+        TRAINING_STEP.check("min_step", self.min_step)?;
+        TRAINING_STEP.check("max_step", self.max_step)?;
+        if self.min_step > self.max_step {
+            return Err(ParameterError::rule("min_step", number(self.min_step), "min_step ≤ max_step"));
         }
-        let pos = |x: f64| x.is_finite() && x > 0.0;
-        if !(pos(self.phi_start) && self.phi_start < self.phi_max && self.phi_max < 1.0) {
-            return bad(
-                "phi_start/phi_max",
-                format!("{}/{}", self.phi_start, self.phi_max),
-                "0 < phi_start < phi_max < 1",
-            );
+        Ok(())
+    }
+}
+
+impl Parameters for PrepareParameters {
+    /// Checks every field; the error names the field, its value and the allowed range.
+    fn validate(&self) -> Result<(), ParameterError> {
+        PARTICLES.check("n", self.n as u64)?;
+        ALPHA.check("alpha", self.potential.alpha)?;
+        if !(self.potential.epsilon.is_finite() && self.potential.epsilon > 0.0) {
+            return Err(ParameterError::rule("epsilon", number(self.potential.epsilon), "0 < epsilon, finite"));
         }
-        for (field, v) in [
-            ("compression_step", self.compression_step),
-            ("coarse_decompression_step", self.coarse_decompression_step),
-            ("fine_decompression_step", self.fine_decompression_step),
-            ("schedule.min_step", self.schedule.min_step),
-            ("schedule.max_step", self.schedule.max_step),
-            ("schedule.relative_step", self.schedule.relative_step),
-        ] {
-            if !(pos(v) && v <= 0.1) {
-                return bad(field, v.to_string(), "0 < step ≤ 0.1");
-            }
+        let m = &self.mixture;
+        if !(m.size_ratio.is_finite() && m.size_ratio > 0.0 && (0.0..=1.0).contains(&m.large_fraction)) {
+            return Err(ParameterError::rule(
+                "size_ratio",
+                number(m.size_ratio),
+                "size_ratio > 0, 0 ≤ large_fraction ≤ 1",
+            ));
         }
-        if self.schedule.min_step > self.schedule.max_step {
-            return bad("schedule.min_step", self.schedule.min_step.to_string(), "≤ schedule.max_step");
-        }
-        if !(self.potential.alpha > 1.0 && self.potential.alpha.is_finite() && pos(self.potential.epsilon)) {
-            return bad("alpha", self.potential.alpha.to_string(), "alpha > 1 and epsilon > 0");
-        }
-        if !(pos(self.mixture.size_ratio) && (0.0..=1.0).contains(&self.mixture.large_fraction)) {
-            return bad("size_ratio", self.mixture.size_ratio.to_string(), "size_ratio > 0, 0 ≤ large_fraction ≤ 1");
-        }
+        Range::open_closed(0.0, 0.99).check("phi_start", self.phi_start)?;
+        Range::open_closed(self.phi_start, 0.99).check("phi_max", self.phi_max)?;
+        TRAINING_STEP.check("compression_step", self.compression_step)?;
+        TRAINING_STEP.check("coarse_decompression_step", self.coarse_decompression_step)?;
+        TRAINING_STEP.check("fine_decompression_step", self.fine_decompression_step)?;
+        Range::open_closed(0.0, 1.0).check("fine_energy_threshold", self.fine_energy_threshold)?;
+        Range::open_closed(0.0, self.fine_energy_threshold)
+            .check("jamming_energy_threshold", self.jamming_energy_threshold)?;
+        MEAN_FORCE_TOLERANCE.check("mean_force_tolerance", self.fire.mean_force_tolerance)?;
+        Count::between(1, u64::MAX).check("max_iterations", self.fire.max_iterations)?;
+        self.schedule.validate().map_err(|e| e.within("schedule"))?;
         for &d in &self.dphi {
-            if !(d.is_finite() && d.abs() <= 0.2) {
-                return bad("dphi", d.to_string(), "-0.2 ≤ dphi ≤ 0.2, finite");
-            }
+            OFFSET.check("dphi", d)?;
         }
         Ok(())
     }
@@ -353,7 +366,7 @@ impl PrepareState {
 
 impl StateMachine for PrepareState {
     type Output = PreparedSample;
-    const NAME: &'static str = "prepare";
+    const NAME: &'static str = <Prepare as Protocol>::NAME;
 
     fn advance(&mut self) -> Result<Advance<PreparedSample>, ProtocolError> {
         let p = self.parameters.clone();
@@ -374,10 +387,7 @@ impl StateMachine for PrepareState {
                     if e > p.fine_energy_threshold { p.coarse_decompression_step } else { p.fine_decompression_step };
                 let phi = self.phi - step;
                 if phi <= 0.1 {
-                    return Err(ProtocolError::InvalidParameter(format!(
-                        "prepare seed {}: no jamming point found above phi = 0.1",
-                        p.seed
-                    )));
+                    return Err(ProtocolError::NoJammingPoint { seed: p.seed });
                 }
                 let m = self.relax_at(phi, Stage::Decompression)?;
                 if self.energy_per_particle(&m) < p.jamming_energy_threshold {
@@ -448,4 +458,106 @@ impl StateMachine for PrepareState {
 pub fn prepare(parameters: PrepareParameters) -> Result<PreparedSample, ProtocolError> {
     parameters.validate()?;
     super::run(PrepareState::new(parameters), &mut super::NoProgress)
+}
+
+/// The configuration of the `prepare` result file holding the jamming configuration.
+pub const JAMMING_CONFIGURATION: &str = "jamming";
+
+/// Names in the `prepare` result file and the packing files (`crate::io`) and of their scalar
+/// results.
+pub mod names {
+    /// Series: `φ` of every minimisation on the training path.
+    pub const TRAINING_PHI: &str = "training_phi";
+    /// Series: energy per particle at each minimum.
+    pub const TRAINING_ENERGY_PER_PARTICLE: &str = "training_energy_per_particle";
+    /// Series: pressure at each minimum.
+    pub const TRAINING_PRESSURE: &str = "training_pressure";
+    /// Series: shear stress at each minimum.
+    pub const TRAINING_SHEAR_STRESS: &str = "training_shear_stress";
+    /// Series: the box's shear strain at each minimum (shear stabilisation).
+    pub const TRAINING_SHEAR_STRAIN: &str = "training_shear_strain";
+    /// Series: FIRE iterations of each minimisation.
+    pub const TRAINING_ITERATIONS: &str = "training_iterations";
+    /// Scalar and attribute: the jamming point `φJ`.
+    pub const PHI_J: &str = "phi_j";
+    /// Scalar: minimisations on the training path.
+    pub const MINIMISATIONS: &str = "minimisations";
+    /// Scalar: the packing's `φ`.
+    pub const PHI: &str = "phi";
+    /// Scalar: the packing's pressure `p`.
+    pub const PRESSURE: &str = "pressure";
+    /// Scalar: the packing's energy per particle.
+    pub const ENERGY_PER_PARTICLE: &str = "energy_per_particle";
+    /// Scalar: the mean contact number `z` of the non-rattlers.
+    pub const Z: &str = "z";
+    /// Scalar: the isostatic `z_iso` of the non-rattlers.
+    pub const Z_ISO: &str = "z_iso";
+    /// Scalar: the number of rattlers.
+    pub const N_RATTLERS: &str = "n_rattlers";
+}
+
+/// Training to the jamming point as a [`Protocol`] (section II): from nothing to `φJ` and
+/// the jamming configuration of one seed.
+pub struct Prepare;
+
+impl Protocol for Prepare {
+    const NAME: &'static str = "prepare";
+    const REVISION: u32 = 1;
+    const INPUT: Option<&'static str> = None;
+    const SUMMARY: &'static str = "training to the jamming point φJ by compression and decompression";
+    const SERIES: &'static [&'static str] = &[
+        names::TRAINING_PHI,
+        names::TRAINING_ENERGY_PER_PARTICLE,
+        names::TRAINING_PRESSURE,
+        names::TRAINING_SHEAR_STRESS,
+        names::TRAINING_SHEAR_STRAIN,
+        names::TRAINING_ITERATIONS,
+    ];
+    const SCALARS: &'static [&'static str] = &[names::PHI_J, names::MINIMISATIONS];
+    type Parameters = PrepareParameters;
+    type Input = ();
+    type Machine = PrepareState;
+
+    fn start(parameters: PrepareParameters, _: ()) -> PrepareState {
+        PrepareState::new(parameters)
+    }
+
+    fn scalars(s: &PreparedSample) -> Vec<(&'static str, f64)> {
+        vec![(names::PHI_J, s.phi_j), (names::MINIMISATIONS, s.path.len() as f64)]
+    }
+}
+
+/// The walk from a sample's jamming point to `φJ + δφ` as a [`Protocol`]: the training's
+/// parameters with `dphi = [δφ]`, from the `prepare` result to a packing file.
+pub struct Packing;
+
+impl Protocol for Packing {
+    const NAME: &'static str = "packing";
+    const REVISION: u32 = 1;
+    const INPUT: Option<&'static str> = Some(Prepare::NAME);
+    const SUMMARY: &'static str = "the packing at φJ + δφ, walked from the jamming configuration";
+    const SERIES: &'static [&'static str] = &[];
+    const SCALARS: &'static [&'static str] =
+        &[names::PHI, names::PRESSURE, names::ENERGY_PER_PARTICLE, names::Z, names::Z_ISO, names::N_RATTLERS];
+    type Parameters = PrepareParameters;
+    /// `φJ` and the jamming configuration.
+    type Input = (f64, Configuration);
+    type Machine = PrepareState;
+
+    fn start(parameters: PrepareParameters, (phi_j, jammed): (f64, Configuration)) -> PrepareState {
+        PrepareState::from_jamming_point(parameters, phi_j, jammed)
+    }
+
+    fn scalars(s: &PreparedSample) -> Vec<(&'static str, f64)> {
+        let Some(packing) = s.packings.first() else { return Vec::new() };
+        let o = Interaction::new(s.parameters.potential).observables(&packing.configuration);
+        vec![
+            (names::PHI, o.phi),
+            (names::PRESSURE, o.pressure),
+            (names::ENERGY_PER_PARTICLE, o.energy_per_particle),
+            (names::Z, o.z),
+            (names::Z_ISO, crate::kernel::interaction::isostatic_z(o.n - o.n_rattlers)),
+            (names::N_RATTLERS, o.n_rattlers as f64),
+        ]
+    }
 }

@@ -33,7 +33,9 @@
 //! between `Δt = 0.2` and `0.1`, 0.45–0.56 % between `0.1` and `0.05`; so `0.05` against
 //! `0.025` agrees within ≈ 0.3 % (tested: within 0.5 %).
 
-use super::{Advance, ProtocolError, StateMachine};
+use super::parameters::{Count, ParameterError, Parameters, Range};
+use super::prepare::MEAN_FORCE_TOLERANCE;
+use super::{Advance, Protocol, ProtocolError, StateMachine};
 use crate::kernel::interaction::force_norms;
 use crate::kernel::overdamped::{FixedStrain, Overdamped};
 use crate::kernel::{Configuration, Fire, FireParameters, Interaction, SoftSpherePotential};
@@ -77,27 +79,20 @@ impl StepParameters {
             potential: SoftSpherePotential::default(),
         }
     }
+}
 
-    /// Checks the fields (message names the field and the allowed range).
-    pub fn validate(&self) -> Result<(), ProtocolError> {
-        let err = |f: &str, v: f64, r: &str| {
-            Err(ProtocolError::InvalidParameter(format!("{f} = {v} is out of range (allowed: {r})")))
-        };
-        if !(self.strain.is_finite() && self.strain != 0.0 && self.strain.abs() <= 10.0) {
-            return err("strain", self.strain, "0 < |strain| ≤ 10");
-        }
-        if !(self.dt > 0.0 && self.dt <= 0.5) {
-            return err("dt", self.dt, "0 < dt ≤ 0.5 (Euler stability)");
-        }
-        if !(self.t_max >= self.dt && self.t_max <= 1e12) {
-            return err("t_max", self.t_max, "dt ≤ t_max ≤ 1e12");
-        }
-        if self.points_per_decade < 20 || self.points_per_decade > 1000 {
-            return err("points_per_decade", self.points_per_decade as f64, "20 … 1000");
-        }
-        if self.steps_per_advance == 0 {
-            return err("steps_per_advance", 0.0, "≥ 1");
-        }
+/// A step strain `γ` (either sign).
+pub const STRAIN: Range = Range::nonzero_magnitude(10.0);
+
+impl Parameters for StepParameters {
+    /// Checks the fields (the error names the field and the allowed range).
+    fn validate(&self) -> Result<(), ParameterError> {
+        STRAIN.check("strain", self.strain)?;
+        Range::open_closed(0.0, 0.5).check("dt", self.dt)?;
+        Range::closed(self.dt, 1e12).check("t_max", self.t_max)?;
+        MEAN_FORCE_TOLERANCE.check("mean_force_tolerance", self.mean_force_tolerance)?;
+        Count::between(20, 1000).check("points_per_decade", self.points_per_decade.into())?;
+        Count::between(1, 1 << 40).check("steps_per_advance", self.steps_per_advance)?;
         Ok(())
     }
 }
@@ -161,6 +156,35 @@ pub struct RelaxationExponents {
     pub mean_force: Option<PowerLawFit>,
     /// Fit of `δr(t)`.
     pub displacement: Option<PowerLawFit>,
+}
+
+/// One of the paper's exponents with its fit: `β`, its standard error and the window.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Beta {
+    /// `β` (sign as in eqn 9).
+    pub value: f64,
+    /// Standard error of `β`.
+    pub se: f64,
+    /// Window start.
+    pub t_min: f64,
+    /// Window end.
+    pub t_max: f64,
+}
+
+impl RelaxationExponents {
+    /// The paper's exponents (eqn 9) by name: `β_O` of `O ∝ t^(−β_O)` for `ΔG`, `ΔE`, `F`, and
+    /// for `δr`, which grows, its slope itself; each when its fit exists.
+    pub fn betas(&self) -> [(&'static str, Option<Beta>); 4] {
+        let beta = |fit: Option<PowerLawFit>, sign: f64| {
+            fit.map(|f| Beta { value: sign * f.slope, se: f.slope_standard_error, t_min: f.t_min, t_max: f.t_max })
+        };
+        [
+            (names::BETA_G, beta(self.modulus, -1.0)),
+            (names::BETA_E, beta(self.energy, -1.0)),
+            (names::BETA_F, beta(self.mean_force, -1.0)),
+            (names::BETA_DR, beta(self.displacement, 1.0)),
+        ]
+    }
 }
 
 /// The result of a step-strain run.
@@ -340,7 +364,7 @@ impl StepState {
 
 impl StateMachine for StepState {
     type Output = StepResult;
-    const NAME: &'static str = "step";
+    const NAME: &'static str = <Step as Protocol>::NAME;
 
     fn advance(&mut self) -> Result<Advance<StepResult>, ProtocolError> {
         let p = self.parameters.clone();
@@ -449,4 +473,97 @@ impl StateMachine for StepState {
 pub fn step_strain(parameters: StepParameters, packing: Configuration) -> Result<StepResult, ProtocolError> {
     parameters.validate()?;
     super::run(StepState::new(parameters, packing), &mut super::NoProgress)
+}
+
+/// Names in the `step` result file (`crate::io::records`) and of its scalar results.
+pub mod names {
+    /// Series: time since the step (units `t0`).
+    pub const TIME: &str = "time";
+    /// Series: `σ(t)`.
+    pub const SHEAR_STRESS: &str = "shear_stress_t";
+    /// Series: `G(t) = σ(t)/γ`.
+    pub const MODULUS: &str = "g_t";
+    /// Series: `E(t)` per particle.
+    pub const ENERGY: &str = "energy_t";
+    /// Series: `F(t)`, the mean `|F_j|`.
+    pub const MEAN_FORCE: &str = "force_t";
+    /// Series: `δr(t)`.
+    pub const DISPLACEMENT: &str = "dr_t";
+    /// Series: `ΔG(t) = G(t) − G(∞)` (all but the terminal sample).
+    pub const DELTA_MODULUS: &str = "delta_g_t";
+    /// Series: `ΔE(t) = E(t) − E(∞)`.
+    pub const DELTA_ENERGY: &str = "delta_energy_t";
+    /// Series: `f_G(t) = ΔG(t)/ΔG(0)`.
+    pub const F_MODULUS: &str = "f_g_t";
+    /// Series: `f_E(t) = ΔE(t)/ΔE(0)`.
+    pub const F_ENERGY: &str = "f_energy_t";
+    /// Scalar and attribute: `G(0⁺)`.
+    pub const G_0: &str = "g_0";
+    /// Scalar and attribute: `G(∞)`.
+    pub const G_INF: &str = "g_inf";
+    /// Scalar: 1 when the run converged (mean `|F|` below the tolerance), else 0.
+    pub const CONVERGED: &str = "converged";
+    /// Scalar: Euler steps run.
+    pub const STEPS: &str = "steps";
+    /// Scalar: `β_G` of `ΔG ∝ t^−β_G` (eqn 9).
+    pub const BETA_G: &str = "beta_g";
+    /// Scalar: `β_E`.
+    pub const BETA_E: &str = "beta_e";
+    /// Scalar: `β_F`.
+    pub const BETA_F: &str = "beta_f";
+    /// Scalar: `β_δr` of `δr ∝ t^β_δr`.
+    pub const BETA_DR: &str = "beta_dr";
+}
+
+/// Step-strain relaxation as a [`Protocol`]: from a packing to `G(t)`, `E(t)`, `F(t)`, `δr(t)`.
+pub struct Step;
+
+impl Protocol for Step {
+    const NAME: &'static str = "step";
+    /// 2: a run that reaches `t_max` unconverged completes `O(∞)` by FIRE. 3: the stall rule
+    /// looks at the floating-point floor (realised against commanded Euler moves), and the
+    /// exponents' windows are chosen per observable by the settled-slope rule.
+    const REVISION: u32 = 3;
+    const INPUT: Option<&'static str> = Some(super::prepare::Packing::NAME);
+    const SUMMARY: &'static str = "step-strain relaxation G(t), E(t), F(t), δr(t)";
+    const SERIES: &'static [&'static str] = &[
+        names::TIME,
+        names::SHEAR_STRESS,
+        names::MODULUS,
+        names::ENERGY,
+        names::MEAN_FORCE,
+        names::DISPLACEMENT,
+        names::DELTA_MODULUS,
+        names::DELTA_ENERGY,
+        names::F_MODULUS,
+        names::F_ENERGY,
+    ];
+    const SCALARS: &'static [&'static str] = &[
+        names::G_0,
+        names::G_INF,
+        names::CONVERGED,
+        names::STEPS,
+        names::BETA_G,
+        names::BETA_E,
+        names::BETA_F,
+        names::BETA_DR,
+    ];
+    type Parameters = StepParameters;
+    type Input = Configuration;
+    type Machine = StepState;
+
+    fn start(parameters: StepParameters, packing: Configuration) -> StepState {
+        StepState::new(parameters, packing)
+    }
+
+    fn scalars(r: &StepResult) -> Vec<(&'static str, f64)> {
+        let mut scalars = vec![
+            (names::G_0, r.samples[0].modulus),
+            (names::G_INF, r.terminal().modulus),
+            (names::CONVERGED, if r.converged { 1.0 } else { 0.0 }),
+            (names::STEPS, r.steps as f64),
+        ];
+        scalars.extend(r.exponents().betas().into_iter().filter_map(|(name, beta)| Some((name, beta?.value))));
+        scalars
+    }
 }

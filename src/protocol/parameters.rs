@@ -1,0 +1,196 @@
+//! Allowed values of the protocols' parameters: the one place each range is written. A
+//! protocol's `validate()` checks its typed parameters against its own [`Range`]s and
+//! [`Count`]s; campaign parsing fills the same structs and calls the same `validate()`,
+//! adding the table's dotted path to the error ([`ParameterError::within`]), and the CLI does
+//! the same with its flags. So a range cannot drift between a campaign file, a command and a
+//! job, and every refusal names the field, its value and the allowed range in one line.
+
+use std::fmt;
+use thiserror::Error;
+
+/// A number as people write it: plain for 1e-3 ≤ |x| < 1e5 (and 0), else scientific.
+pub fn number(x: f64) -> String {
+    if x == 0.0 || (1e-3..1e5).contains(&x.abs()) {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
+}
+
+/// An allowed interval of a real parameter (of its magnitude, for signed strains): open or
+/// closed at each end, never containing NaN or ±∞.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Range {
+    lo: f64,
+    hi: f64,
+    open_low: bool,
+    open_high: bool,
+    magnitude: bool,
+}
+
+impl Range {
+    /// `lo < x ≤ hi`.
+    pub const fn open_closed(lo: f64, hi: f64) -> Self {
+        Self { lo, hi, open_low: true, open_high: false, magnitude: false }
+    }
+
+    /// `lo ≤ x ≤ hi`.
+    pub const fn closed(lo: f64, hi: f64) -> Self {
+        Self { lo, hi, open_low: false, open_high: false, magnitude: false }
+    }
+
+    /// `lo < x < hi`.
+    pub const fn open(lo: f64, hi: f64) -> Self {
+        Self { lo, hi, open_low: true, open_high: true, magnitude: false }
+    }
+
+    /// `0 < |x| ≤ hi`: either sign, not zero (a strain).
+    pub const fn nonzero_magnitude(hi: f64) -> Self {
+        Self { lo: 0.0, hi, open_low: true, open_high: false, magnitude: true }
+    }
+
+    /// Whether `x` is finite and inside.
+    pub fn contains(&self, x: f64) -> bool {
+        let v = if self.magnitude { x.abs() } else { x };
+        x.is_finite()
+            && (if self.open_low { v > self.lo } else { v >= self.lo })
+            && (if self.open_high { v < self.hi } else { v <= self.hi })
+    }
+
+    /// The interval as an error message writes it, e.g. `0 < step.dt ≤ 0.5`.
+    pub fn describe(&self, field: &str) -> String {
+        let below = if self.open_low { "<" } else { "≤" };
+        let above = if self.open_high { "<" } else { "≤" };
+        let field = if self.magnitude { format!("|{field}|") } else { field.to_string() };
+        format!("{} {below} {field} {above} {}", number(self.lo), number(self.hi))
+    }
+
+    /// `x` when inside, else the error naming `field`.
+    pub fn check(&self, field: &str, x: f64) -> Result<f64, ParameterError> {
+        if self.contains(x) {
+            Ok(x)
+        } else {
+            Err(ParameterError::new(field, number(x), Allowed::Real(*self)))
+        }
+    }
+}
+
+/// An allowed closed interval of an integer parameter.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Count {
+    lo: u64,
+    hi: u64,
+}
+
+impl Count {
+    /// `lo ≤ k ≤ hi`.
+    pub const fn between(lo: u64, hi: u64) -> Self {
+        Self { lo, hi }
+    }
+
+    /// Whether `k` is inside.
+    pub fn contains(&self, k: u64) -> bool {
+        (self.lo..=self.hi).contains(&k)
+    }
+
+    /// `k` when inside, else the error naming `field`.
+    pub fn check(&self, field: &str, k: u64) -> Result<u64, ParameterError> {
+        if self.contains(k) {
+            Ok(k)
+        } else {
+            Err(ParameterError::new(field, k.to_string(), Allowed::Count(*self)))
+        }
+    }
+}
+
+/// What a refused parameter was allowed to be.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Allowed {
+    /// A real interval.
+    Real(Range),
+    /// An integer interval.
+    Count(Count),
+    /// A rule no interval states (e.g. `min_step ≤ max_step`), in words that name the field.
+    Rule(String),
+}
+
+/// A parameter out of its range: the field (a dotted path once a campaign table adds its
+/// name), the value as given and what is allowed.
+#[derive(Clone, Debug, PartialEq, Error)]
+pub struct ParameterError {
+    /// The field, e.g. `gamma_max`, or `aqs.gamma_max` in a campaign.
+    pub field: String,
+    /// The refused value as written.
+    pub value: String,
+    /// The allowed values.
+    pub allowed: Allowed,
+}
+
+impl ParameterError {
+    /// A refusal of `field = value`.
+    pub fn new(field: &str, value: impl Into<String>, allowed: Allowed) -> Self {
+        Self { field: field.to_string(), value: value.into(), allowed }
+    }
+
+    /// A refusal by a rule no interval states, written in words.
+    pub fn rule(field: &str, value: impl Into<String>, rule: impl Into<String>) -> Self {
+        Self::new(field, value, Allowed::Rule(rule.into()))
+    }
+
+    /// The same refusal under a table: `gamma_max` becomes `aqs.gamma_max`.
+    pub fn within(mut self, table: &str) -> Self {
+        self.field = format!("{table}.{}", self.field);
+        self
+    }
+
+    /// The allowed values as the message writes them, naming the (dotted) field.
+    pub fn allowed_text(&self) -> String {
+        match &self.allowed {
+            Allowed::Real(r) => r.describe(&self.field),
+            Allowed::Count(c) => format!("{} ≤ {} ≤ {}", c.lo, self.field, c.hi),
+            Allowed::Rule(text) => text.clone(),
+        }
+    }
+}
+
+impl fmt::Display for ParameterError {
+    fn fmt(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        write!(f, "{} = {} is out of range (allowed: {})", self.field, self.value, self.allowed_text())
+    }
+}
+
+/// Typed parameters that check their own ranges.
+pub trait Parameters {
+    /// `Ok` when every field is inside its range, else the first field that is not.
+    fn validate(&self) -> Result<(), ParameterError>;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ranges_state_their_ends_and_refuse_non_finite_values() {
+        let r = Range::open_closed(0.0, 0.5);
+        assert!(r.contains(0.5) && !r.contains(0.0) && !r.contains(f64::NAN) && !r.contains(f64::INFINITY));
+        assert_eq!(r.describe("dt"), "0 < dt ≤ 0.5");
+        assert!(Range::closed(0.0, 1.0).contains(0.0));
+        assert!(!Range::open(0.0, 1e-3).contains(1e-3));
+        let strain = Range::nonzero_magnitude(10.0);
+        assert!(strain.contains(-10.0) && strain.contains(1e-9) && !strain.contains(0.0) && !strain.contains(-11.0));
+        assert_eq!(strain.describe("gamma"), "0 < |gamma| ≤ 10");
+        assert_eq!(Range::closed(1e-7, 1e3).describe("omega"), "1e-7 ≤ omega ≤ 1000");
+    }
+
+    #[test]
+    fn an_error_names_the_dotted_field_value_and_range() {
+        let e = Range::open_closed(0.0, 10.0).check("gamma_max", 20.0).unwrap_err().within("aqs");
+        assert_eq!(e.to_string(), "aqs.gamma_max = 20 is out of range (allowed: 0 < aqs.gamma_max ≤ 10)");
+        let e = Count::between(20, 1000).check("points_per_decade", 5).unwrap_err().within("step");
+        assert_eq!(
+            e.to_string(),
+            "step.points_per_decade = 5 is out of range (allowed: 20 ≤ step.points_per_decade ≤ 1000)"
+        );
+        assert_eq!(Count::between(1, 3).check("k", 3), Ok(3));
+    }
+}

@@ -1,0 +1,188 @@
+//! Walks the protocol registry: every protocol validates its ranges (its example parameters
+//! pass, one field out of range is refused with the field, value and range named), its
+//! parameters round-trip through their canonical JSON, it runs from its input to an output
+//! whose scalars are the ones it declares, and its record round-trips through a real file
+//! holding every series it names. A protocol added to the registry without a fixture here
+//! does not compile.
+
+use jamrheo::io::records::{Output, Record, Recorded};
+use jamrheo::io::results::{AttemptClock, Provenance};
+use jamrheo::kernel::Configuration;
+use jamrheo::protocol::aqs::{Aqs, AqsParameters};
+use jamrheo::protocol::modes::{Modes, ModesJobParameters, StepData};
+use jamrheo::protocol::oscillatory::{Oscillatory, OscillatoryParameters};
+use jamrheo::protocol::prepare::{Packing, Prepare, PrepareParameters, PreparedSample};
+use jamrheo::protocol::step::{Step, StepParameters, StepResult};
+use jamrheo::protocol::{run, NoProgress, Parameters, Protocol, REGISTRY};
+use std::sync::OnceLock;
+
+/// What the walk needs of each protocol: small, fast parameters and the input they start
+/// from, and one field set out of its range.
+trait Fixture: Record {
+    fn example() -> (Self::Parameters, Self::Input);
+    /// The example with one field out of range, and that field's name.
+    fn out_of_range() -> (Self::Parameters, &'static str);
+}
+
+/// Training of a small sample with coarse steps (fast, still a jammed packing).
+fn training(dphi: Vec<f64>) -> PrepareParameters {
+    let mut p = PrepareParameters::paper(32, 7, dphi);
+    p.compression_step = 1e-3;
+    p.coarse_decompression_step = 1e-3;
+    p.fine_decompression_step = 1e-5;
+    p
+}
+
+fn prepared() -> &'static PreparedSample {
+    static S: OnceLock<PreparedSample> = OnceLock::new();
+    S.get_or_init(|| run(Prepare::start(training(vec![]), ()), &mut NoProgress).unwrap())
+}
+
+fn packing() -> &'static Configuration {
+    static C: OnceLock<Configuration> = OnceLock::new();
+    C.get_or_init(|| {
+        let s = prepared();
+        let p = Packing::start(training(vec![1e-2]), (s.phi_j, s.jamming_configuration.clone()));
+        run(p, &mut NoProgress).unwrap().packings[0].configuration.clone()
+    })
+}
+
+fn step_parameters() -> StepParameters {
+    StepParameters { t_max: 50.0, ..StepParameters::new(1e-4) }
+}
+
+fn stepped() -> &'static StepResult {
+    static R: OnceLock<StepResult> = OnceLock::new();
+    R.get_or_init(|| run(Step::start(step_parameters(), packing().clone()), &mut NoProgress).unwrap())
+}
+
+impl Fixture for Prepare {
+    fn example() -> (PrepareParameters, ()) {
+        (training(vec![]), ())
+    }
+    fn out_of_range() -> (PrepareParameters, &'static str) {
+        (PrepareParameters { compression_step: 0.5, ..training(vec![]) }, "compression_step")
+    }
+}
+
+impl Fixture for Packing {
+    fn example() -> (PrepareParameters, (f64, Configuration)) {
+        let s = prepared();
+        (training(vec![1e-2]), (s.phi_j, s.jamming_configuration.clone()))
+    }
+    fn out_of_range() -> (PrepareParameters, &'static str) {
+        (training(vec![0.3]), "dphi")
+    }
+}
+
+impl Fixture for Aqs {
+    fn example() -> (AqsParameters, Configuration) {
+        let p = AqsParameters { gamma_max: 2e-3, points_per_decade: 1, gamma_first: 1e-6, ..AqsParameters::default() };
+        (p, packing().clone())
+    }
+    fn out_of_range() -> (AqsParameters, &'static str) {
+        (AqsParameters { gamma_max: 20.0, ..AqsParameters::default() }, "gamma_max")
+    }
+}
+
+impl Fixture for Oscillatory {
+    fn example() -> (OscillatoryParameters, Configuration) {
+        let p = OscillatoryParameters { max_cycles: 4, ..OscillatoryParameters::new(1e-4, 0.5) };
+        (p, packing().clone())
+    }
+    fn out_of_range() -> (OscillatoryParameters, &'static str) {
+        (OscillatoryParameters::new(1e-4, 500.0), "angular_frequency")
+    }
+}
+
+impl Fixture for Step {
+    fn example() -> (StepParameters, Configuration) {
+        (step_parameters(), packing().clone())
+    }
+    fn out_of_range() -> (StepParameters, &'static str) {
+        (StepParameters { dt: 0.9, ..step_parameters() }, "dt")
+    }
+}
+
+impl Fixture for Modes {
+    fn example() -> (ModesJobParameters, StepData) {
+        let r = stepped();
+        (ModesJobParameters { gamma: r.parameters.strain, potential: r.parameters.potential }, StepData::from(r))
+    }
+    fn out_of_range() -> (ModesJobParameters, &'static str) {
+        let (p, _) = Self::example();
+        (ModesJobParameters { gamma: 0.0, ..p }, "gamma")
+    }
+}
+
+fn provenance() -> Provenance {
+    Provenance::for_job("0123abcd", "walk", "{}", 7, "host", 1, &AttemptClock::start())
+}
+
+fn walk<P: Fixture>() {
+    let name = P::NAME;
+    let (parameters, input) = P::example();
+    parameters.validate().unwrap_or_else(|e| panic!("{name}: the example is refused: {e}"));
+    let (bad, field) = P::out_of_range();
+    let e = bad.validate().expect_err(&format!("{name}: {field} out of range is accepted"));
+    assert_eq!(e.field, field, "{name}");
+    let message = e.to_string();
+    assert!(message.starts_with(&format!("{field} = ")) && message.contains("allowed: "), "{name}: {message}");
+    let json = serde_json::to_string(&parameters).unwrap();
+    let back: P::Parameters = serde_json::from_str(&json).unwrap();
+    assert_eq!(serde_json::to_string(&back).unwrap(), json, "{name}: canonical JSON round trip");
+
+    let output: Output<P> = run(P::start(parameters, input), &mut NoProgress).unwrap();
+    let scalars = P::scalars(&output);
+    assert!(!scalars.is_empty(), "{name}: no scalars");
+    for (scalar, _) in &scalars {
+        assert!(P::SCALARS.contains(scalar), "{name}: scalar {scalar} is not declared");
+    }
+
+    let recorded = P::record(&output, provenance()).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join(format!("{name}.h5"));
+    recorded.write(&path).unwrap();
+    let back = recorded.read_like(&path).unwrap();
+    // compared as printed: Debug writes every f64 exactly and NaN (a fit that does not exist) as NaN
+    assert!(format!("{back:?}") == format!("{recorded:?}"), "{name}: the record does not round-trip through its file");
+    match &back {
+        Recorded::Results(r) => {
+            assert_eq!(r.kind, name);
+            for series in P::SERIES {
+                assert!(r.series.contains_key(*series), "{name}: series {series} missing from its file");
+            }
+        }
+        Recorded::Packing(p) => {
+            assert!(P::SERIES.is_empty(), "{name}: a packing file holds no series");
+            assert!(p.observables.is_some() && p.phi_j.is_some());
+        }
+    }
+}
+
+macro_rules! walk_all {
+    ($($p:ty),*) => {
+        #[test]
+        fn every_protocol_of_the_registry_validates_runs_and_round_trips_its_record() {
+            let mut walked = Vec::new();
+            $(
+                walk::<$p>();
+                walked.push(<$p as Protocol>::NAME);
+            )*
+            let registered: Vec<&str> = REGISTRY.iter().map(|d| d.name).collect();
+            assert_eq!(walked, registered);
+        }
+    };
+}
+jamrheo::with_protocols!(walk_all);
+
+#[test]
+fn the_registry_declares_inputs_before_dependants_and_names_each_once() {
+    for (i, d) in REGISTRY.iter().enumerate() {
+        assert_eq!(REGISTRY.iter().filter(|e| e.name == d.name).count(), 1, "{} once", d.name);
+        if let Some(input) = d.input {
+            assert!(REGISTRY[..i].iter().any(|e| e.name == input), "{}: input {input} comes first", d.name);
+        }
+        assert!(!d.summary.is_empty() && !d.scalars.is_empty(), "{}", d.name);
+    }
+}
