@@ -80,11 +80,6 @@ fn input_results(input: Option<&Path>) -> Result<ResultFile, RecordError> {
     read_results(input_path(input)?).map_err(|e| RecordError::Input(e.to_string()))
 }
 
-/// The configuration of a packing file.
-fn input_packing(input: Option<&Path>) -> Result<Configuration, RecordError> {
-    Ok(read_packing(input_path(input)?).map_err(|e| RecordError::Input(e.to_string()))?.configuration)
-}
-
 fn with_provenance(mut r: ResultFile, provenance: Provenance) -> Recorded {
     r.provenance = Some(provenance);
     Recorded::Results(r)
@@ -135,33 +130,37 @@ impl Record for Packing {
     }
 }
 
-impl Record for Aqs {
+/// A measurement on a packing whose output is one result file: aqs, step, oscillatory.
+pub trait OnPacking: Protocol<Input = Configuration> {
+    /// The output's result file.
+    fn result_file(output: &Output<Self>) -> ResultFile;
+}
+
+impl<P: OnPacking> Record for P {
     fn read_input(input: Option<&Path>) -> Result<Configuration, RecordError> {
-        input_packing(input)
+        Ok(read_packing(input_path(input)?).map_err(|e| RecordError::Input(e.to_string()))?.configuration)
     }
 
-    fn record(r: &AqsResult, provenance: Provenance) -> Result<Recorded, RecordError> {
-        Ok(with_provenance(aqs_record(r), provenance))
+    fn record(output: &Output<P>, provenance: Provenance) -> Result<Recorded, RecordError> {
+        Ok(with_provenance(P::result_file(output), provenance))
     }
 }
 
-impl Record for Step {
-    fn read_input(input: Option<&Path>) -> Result<Configuration, RecordError> {
-        input_packing(input)
-    }
-
-    fn record(r: &StepResult, provenance: Provenance) -> Result<Recorded, RecordError> {
-        Ok(with_provenance(step_record(r), provenance))
+impl OnPacking for Aqs {
+    fn result_file(r: &AqsResult) -> ResultFile {
+        aqs_record(r)
     }
 }
 
-impl Record for Oscillatory {
-    fn read_input(input: Option<&Path>) -> Result<Configuration, RecordError> {
-        input_packing(input)
+impl OnPacking for Step {
+    fn result_file(r: &StepResult) -> ResultFile {
+        step_record(r)
     }
+}
 
-    fn record(r: &OscillatoryResult, provenance: Provenance) -> Result<Recorded, RecordError> {
-        Ok(with_provenance(oscillatory_record(r), provenance))
+impl OnPacking for Oscillatory {
+    fn result_file(r: &OscillatoryResult) -> ResultFile {
+        oscillatory_record(r)
     }
 }
 
