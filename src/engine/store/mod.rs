@@ -1,11 +1,25 @@
 //! The job store: where campaigns, jobs, leases and scalar results live. [`JobStore`] is the
 //! narrow interface the worker and the CLI use (submit a graph, claim, heartbeat, complete,
-//! fail, release, reclaim, status); [`sqlite::SqliteStore`] implements it on one SQLite file
-//! (WAL, one writer connection + a read pool, `BEGIN IMMEDIATE` writes, claims in one
-//! `UPDATE … RETURNING`, creation and migrations under a file lock), [`postgres::PgStore`] on a PostgreSQL server for multi-node runs
-//! (claims with `FOR UPDATE SKIP LOCKED`). [`open_store`] picks the backend from the database
+//! fail, release, reclaim, status); [`open_store`] picks the backend from the database
 //! location (`postgres://…` or a file path) and returns a [`Store`]; nothing outside this
 //! module names sqlx.
+//!
+//! Layout:
+//! - `sql/`: every statement, one per file (`sql/sqlite/`, `sql/postgres/`: the dialects'
+//!   own), embedded by `include_str!` ([`sql`] lists the shared ones).
+//! - [`backend`]: the [`backend::Backend`] trait — the pools and what a dialect does
+//!   differently (write transaction, graph lock, claim, clock, WAL, batch pause, share locks);
+//!   its documentation is the contract a backend meets.
+//! - `shared.rs`: [`SqlStore`], every operation written once over any backend (and its
+//!   [`JobStore`] impl).
+//! - [`sqlite`]: [`sqlite::SqliteBackend`] on one SQLite file (WAL, one writer connection + a
+//!   read pool, `BEGIN IMMEDIATE` writes, claims in one `UPDATE … RETURNING`, creation and
+//!   migrations under a file lock); [`postgres`]: [`postgres::PgBackend`] on a PostgreSQL
+//!   server for multi-node runs (claims with `FOR UPDATE SKIP LOCKED`, an advisory lock for
+//!   whole-graph updates). [`sqlite::SqliteStore`] and [`postgres::PgStore`] are
+//!   [`SqlStore`] on each.
+//! - Here: the types, and [`Store`], the one dispatch from the backend chosen at run time to
+//!   the shared code.
 //!
 //! Whole-graph updates (submit, retry, cancel, resume, shard merge) write in short batches,
 //! each its own transaction (inputs before dependants, so a partial update is a consistent
@@ -15,9 +29,13 @@
 //! States: pending → running → succeeded | failed (retryable → pending) | dead (crash limit)
 //! | blocked (an input failed) | cancelled. See docs/engine.md.
 
-mod common;
+pub mod backend;
 pub mod postgres;
+mod shared;
+mod sql;
 pub mod sqlite;
+
+pub use shared::SqlStore;
 
 use super::campaign::Campaign;
 use super::graph::{JobKind, JobSpec};
@@ -706,6 +724,7 @@ pub async fn open_existing_store(db: &str) -> Result<Store, StoreError> {
     open_store(db).await
 }
 
+/// The one dispatch: `$e` on the [`SqlStore`] of either backend, bound as `$s`.
 macro_rules! both {
     ($self:ident, $s:ident => $e:expr) => {
         match $self {

@@ -1,24 +1,45 @@
-//! [`JobStore`] on a PostgreSQL server through sqlx: one database shared by the workers of
-//! every node of a cluster (SQLite must never be shared over NFS/Lustre).
+//! The PostgreSQL backend: one database shared by the workers of every node of a cluster
+//! (SQLite must never be shared over NFS/Lustre), through sqlx.
 //!
-//! The SQL is the SQLite store's (`common.rs`), with PostgreSQL's concurrency: transactions
-//! are READ COMMITTED, a claim is `UPDATE … WHERE id IN (SELECT … ORDER BY id LIMIT n FOR
-//! UPDATE SKIP LOCKED) RETURNING …`, so concurrent workers never wait for each other's
-//! claims and never get the same job; heartbeats, completions and releases touch only the
-//! caller's rows and check `lease_owner`. Whole-graph updates (submit, retry, cancel, resume,
-//! shard merge) run in short batches, each taking a transaction-scoped advisory lock, so they
-//! serialise as SQLite's write lock would; a submission batch also locks the input rows it
-//! reads FOR SHARE, so it serialises with `complete`/`fail` of those inputs (which take no
-//! advisory lock). The schema is `migrations/postgres/` (sqlx takes an advisory lock while
-//! migrating, so many array tasks may open a fresh database at once). Each process keeps at
-//! most `JAMRHEO_PG_CONNECTIONS` (default 4) connections.
+//! The statements are the SQLite store's (`sql/`), with PostgreSQL's concurrency
+//! (`sql/postgres/`): transactions are READ COMMITTED, a claim is `UPDATE … WHERE id IN
+//! (SELECT … ORDER BY id LIMIT n FOR UPDATE SKIP LOCKED) RETURNING …`, so concurrent workers
+//! never wait for each other's claims and never get the same job; heartbeats, completions and
+//! releases touch only the caller's rows and check `lease_owner`. Whole-graph updates
+//! (submit, retry, cancel, resume, shard merge) run in short batches, each taking a
+//! transaction-scoped advisory lock, so they serialise as SQLite's write lock would; a
+//! submission batch also locks the input rows it reads FOR SHARE, so it serialises with
+//! `complete`/`fail` of those inputs (which take no advisory lock). The schema is
+//! `migrations/postgres/` (sqlx takes an advisory lock while migrating, so many array tasks
+//! may open a fresh database at once). Each process keeps at most `JAMRHEO_PG_CONNECTIONS`
+//! (default 4) connections.
 
-use super::common::*;
+use super::backend::Backend;
+use super::shared::SqlStore;
 use super::*;
-use crate::engine::graph::JobKind;
 use sqlx::postgres::{PgConnectOptions, PgPoolOptions};
-use sqlx::{AssertSqlSafe, PgPool, Postgres, QueryBuilder, Row, Transaction};
+use sqlx::{PgConnection, PgPool, Pool, Postgres, Row, Transaction};
 use std::str::FromStr;
+
+/// The claim (see [`Backend::claim`]): ready rows locked with `SKIP LOCKED`, so concurrent
+/// claimers take disjoint jobs.
+pub(crate) const CLAIM: &str = include_str!("sql/postgres/claim.sql");
+
+/// Takes the advisory lock $1 until the transaction ends.
+const LOCK_GRAPH: &str = include_str!("sql/postgres/lock_graph.sql");
+
+/// The server's clock (`clock_timestamp()`) in ms since the Unix epoch.
+const CLOCK: &str = include_str!("sql/postgres/clock.sql");
+
+/// The rows of the inputs of the jobs in ids $1 ..= $2 that can still run, locked FOR SHARE
+/// in id order.
+const LOCK_INPUTS: &str = include_str!("sql/postgres/lock_inputs.sql");
+
+/// Records a submitted Slurm job: campaign $1, Slurm job id $2, array spec $3, script $4, time $5.
+const RECORD_SLURM_JOB: &str = include_str!("sql/postgres/record_slurm_job.sql");
+
+/// The recorded Slurm jobs of campaign $1 as (Slurm job id, array spec), oldest first.
+const SLURM_JOBS: &str = include_str!("sql/postgres/slurm_jobs.sql");
 
 /// The schema, embedded at build time.
 pub static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("migrations/postgres");
@@ -29,13 +50,15 @@ const GRAPH_LOCK: i64 = 0x006a_616d_7268_656f;
 /// Connections per process unless `JAMRHEO_PG_CONNECTIONS` says otherwise (1 … 64).
 pub const DEFAULT_CONNECTIONS: u32 = 4;
 
-/// The PostgreSQL job store.
+/// The PostgreSQL backend: one pool (it both writes and reads) and the server's URL.
 #[derive(Clone)]
-pub struct PgStore {
-    writer: PgPool,
-    reader: PgPool,
+pub struct PgBackend {
+    pool: PgPool,
     url: String,
 }
+
+/// The PostgreSQL job store.
+pub type PgStore = SqlStore<PgBackend>;
 
 /// The one redaction of database URLs (user information and `?password=`, percent-encoded or
 /// not): see [`crate::engine::secrets`].
@@ -64,57 +87,74 @@ impl PgStore {
             .await
             .map_err(connect)?;
         MIGRATOR.run(&pool).await?;
-        Ok(Self { writer: pool.clone(), reader: pool, url: url.to_string() })
+        Ok(SqlStore::new(PgBackend { pool, url: url.to_string() }))
     }
 
-    /// Closes the pool.
-    pub async fn close(&self) {
-        self.writer.close().await;
+    /// Records a submitted Slurm job (one per array chunk).
+    pub async fn record_slurm_job(
+        &self,
+        campaign: &str,
+        slurm_job_id: &str,
+        array_spec: &str,
+        script: &str,
+    ) -> Result<(), StoreError> {
+        sqlx::query(RECORD_SLURM_JOB)
+            .bind(campaign)
+            .bind(slurm_job_id)
+            .bind(array_spec)
+            .bind(script)
+            .bind(now_ms())
+            .execute(&self.backend.pool)
+            .await?;
+        Ok(())
     }
 
-    async fn write(&self) -> Result<Transaction<'static, Postgres>, StoreError> {
-        Ok(self.writer.begin().await?)
+    /// Recorded Slurm jobs of a campaign as (slurm job id, array spec), oldest first.
+    pub async fn slurm_jobs(&self, campaign: &str) -> Result<Vec<(String, String)>, StoreError> {
+        let rows = sqlx::query(SLURM_JOBS).bind(campaign).fetch_all(&self.backend.pool).await?;
+        Ok(rows.iter().map(|r| (r.get(0), r.get(1))).collect())
     }
+}
+
+impl Backend for PgBackend {
+    type Db = Postgres;
 
     /// Look-ups of a submission lock the rows they read (see `submit_batch`).
     const SHARE_LOCK: &'static str = " FOR SHARE";
 
-    /// The rows of the inputs of the jobs in ids $1 ..= $2 that can still run, locked FOR
-    /// SHARE in id order: an acknowledgement of one of them waits for the repair to commit.
-    const LOCK_INPUTS: Option<&'static str> = Some(
-        "SELECT p.id FROM jobs j JOIN job_deps d ON d.job_key = j.key JOIN jobs p ON p.key = d.dep_key \
-         WHERE j.id BETWEEN $1 AND $2 AND j.state NOT IN ('succeeded', 'running') ORDER BY p.id FOR SHARE OF p",
-    );
+    /// The rows of the inputs, locked FOR SHARE in id order: an acknowledgement of one of them
+    /// waits for the repair to commit.
+    const LOCK_INPUTS: Option<&'static str> = Some(LOCK_INPUTS);
 
     /// No pause between batches: PostgreSQL's row locks queue waiters fairly.
     const WRITE_GAP: Duration = Duration::ZERO;
 
-    /// Serialises whole-graph updates (held until the transaction ends).
+    fn writer(&self) -> &Pool<Postgres> {
+        &self.pool
+    }
+
+    fn reader(&self) -> &Pool<Postgres> {
+        &self.pool
+    }
+
+    /// A READ COMMITTED transaction (the server's default).
+    async fn write(&self) -> Result<Transaction<'static, Postgres>, StoreError> {
+        Ok(self.pool.begin().await?)
+    }
+
+    /// The transaction-scoped advisory lock [`GRAPH_LOCK`].
     async fn lock_graph(tx: &mut Transaction<'static, Postgres>) -> Result<(), StoreError> {
-        sqlx::query("SELECT pg_advisory_xact_lock($1)").bind(GRAPH_LOCK).execute(&mut **tx).await?;
+        sqlx::query(LOCK_GRAPH).bind(GRAPH_LOCK).execute(&mut **tx).await?;
         Ok(())
     }
 
-    /// The claim: ready rows locked with `SKIP LOCKED`, so concurrent claimers take disjoint
-    /// jobs (parameters: worker, lease end, now, n, alone). Each claim increments the lease
-    /// epoch; a job backing off after a retryable failure waits for `retry_after`.
-    fn claim_sql(kinds: &str, scope: &str) -> String {
-        format!(
-            "UPDATE jobs SET state = 'running', lease_owner = $1, lease_expires_at = $2, attempts = attempts + 1, \
-               lease_epoch = lease_epoch + 1, started_at = $3 \
-             WHERE id IN (SELECT id FROM jobs WHERE state = 'pending' AND deps_left = 0 AND kind IN ({kinds}) \
-                            AND (retry_after IS NULL OR retry_after <= $3) AND (NOT isolate OR $5){scope} \
-                          ORDER BY id LIMIT $4 FOR UPDATE SKIP LOCKED) \
-             RETURNING id, key, kind, seed, dphi, gamma, omega, parameters, attempts, lease_epoch, isolate"
-        )
+    fn claim(kinds: &str, scope: &str) -> String {
+        super::sql::fill(CLAIM, &[("kinds", kinds), ("scope", scope)])
     }
 
-    /// The store's clock for lease times: the server's (`clock_timestamp()`, ms), so the
-    /// clients' clocks never decide a lease, however skewed.
-    async fn clock<'e, E: sqlx::Executor<'e, Database = Postgres>>(on: E) -> Result<i64, StoreError> {
-        Ok(sqlx::query_scalar::<_, i64>("SELECT CAST(floor(extract(epoch FROM clock_timestamp()) * 1000) AS BIGINT)")
-            .fetch_one(on)
-            .await?)
+    /// The server's clock, so the clients' clocks never decide a lease, however skewed.
+    async fn clock(on: &mut PgConnection) -> Result<i64, StoreError> {
+        Ok(sqlx::query_scalar::<_, i64>(CLOCK).fetch_one(on).await?)
     }
 
     /// No WAL to fold on a server.
@@ -126,35 +166,7 @@ impl PgStore {
         redact(&self.url)
     }
 
-    /// Records a submitted Slurm job (one per array chunk).
-    pub async fn record_slurm_job(
-        &self,
-        campaign: &str,
-        slurm_job_id: &str,
-        array_spec: &str,
-        script: &str,
-    ) -> Result<(), StoreError> {
-        sqlx::query("INSERT INTO slurm_jobs (campaign, slurm_job_id, array_spec, script, submitted_at) VALUES ($1, $2, $3, $4, $5)")
-            .bind(campaign)
-            .bind(slurm_job_id)
-            .bind(array_spec)
-            .bind(script)
-            .bind(now_ms())
-            .execute(&self.writer)
-            .await?;
-        Ok(())
-    }
-
-    /// Recorded Slurm jobs of a campaign as (slurm job id, array spec), oldest first.
-    pub async fn slurm_jobs(&self, campaign: &str) -> Result<Vec<(String, String)>, StoreError> {
-        let rows = sqlx::query("SELECT slurm_job_id, array_spec FROM slurm_jobs WHERE campaign = $1 ORDER BY id")
-            .bind(campaign)
-            .fetch_all(&self.reader)
-            .await?;
-        Ok(rows.iter().map(|r| (r.get(0), r.get(1))).collect())
+    async fn close(&self) {
+        self.pool.close().await;
     }
 }
-
-shared_store!(PgStore, Postgres);
-
-shared_reads!(PgStore);

@@ -1,23 +1,34 @@
-//! [`JobStore`] on one SQLite file through sqlx.
+//! The SQLite backend: one SQLite file through sqlx.
 //!
 //! Connections: one writer (a pool of exactly one connection, so this process never contends
 //! with itself) and a read pool (`read_only`). Every connection gets its pragmas from the
 //! connect options (`busy_timeout` 10 s, `synchronous = NORMAL`, `foreign_keys`); WAL is set
 //! once, when the file is created. Every write is a `BEGIN IMMEDIATE` transaction, so a
 //! read-then-write never fails to upgrade its lock; other processes wait on `busy_timeout`.
-//! A claim is one `UPDATE … WHERE id IN (SELECT … LIMIT n) RETURNING …`; acknowledgements
-//! only apply while the lease owner still matches (the SQL shared with PostgreSQL is in
-//! `common.rs`). The schema is `migrations/sqlite/` (run by
-//! `sqlx::migrate!` on open, under an exclusive `flock` on `<db>-lock`, so many processes
-//! may open a new file at once). Whole-graph updates run in short batches (see `common.rs`). Files on NFS/CIFS/SMB/Lustre/GPFS/… are refused.
+//! A claim is one `UPDATE … WHERE id IN (SELECT … LIMIT n) RETURNING …` (`sql/sqlite/claim.sql`);
+//! acknowledgements only apply while the lease owner still matches (the statements shared
+//! with PostgreSQL are in `sql/`, the operations around them in `shared.rs`). The schema is
+//! `migrations/sqlite/` (run by `sqlx::migrate!` on open, under an exclusive `flock` on
+//! `<db>-lock`, so many processes may open a new file at once). Whole-graph updates run in
+//! short batches, with a pause between them ([`Backend::WRITE_GAP`]). Files on
+//! NFS/CIFS/SMB/Lustre/GPFS/… are refused.
 
-use super::common::*;
+use super::backend::Backend;
+use super::shared::SqlStore;
 use super::*;
-use crate::engine::graph::JobKind;
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
-use sqlx::{AssertSqlSafe, QueryBuilder, Row, Sqlite, SqlitePool, Transaction};
-use std::collections::HashMap;
+use sqlx::{Pool, Sqlite, SqliteConnection, SqlitePool, Transaction};
 use std::path::{Path, PathBuf};
+
+/// The claim (see [`Backend::claim`]): one `UPDATE … RETURNING` through the ready index, under
+/// the write lock.
+pub(crate) const CLAIM: &str = include_str!("sql/sqlite/claim.sql");
+
+/// Begins a write transaction holding the write lock from the start.
+const BEGIN_IMMEDIATE: &str = include_str!("sql/sqlite/begin_immediate.sql");
+
+/// Folds the WAL back into the database, never blocking readers or writers.
+const WAL_CHECKPOINT: &str = include_str!("sql/sqlite/wal_checkpoint.sql");
 
 /// The schema, embedded at build time.
 pub static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("migrations/sqlite");
@@ -25,13 +36,16 @@ pub static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("migrations/sqlite
 /// Busy timeout of every connection (≥ 10 s: longer than any batch of writes holds the lock).
 pub const BUSY_TIMEOUT: Duration = Duration::from_secs(10);
 
-/// The SQLite job store.
+/// The SQLite backend: its pools and its file.
 #[derive(Clone)]
-pub struct SqliteStore {
+pub struct SqliteBackend {
     writer: SqlitePool,
     reader: SqlitePool,
     path: PathBuf,
 }
+
+/// The SQLite job store.
+pub type SqliteStore = SqlStore<SqliteBackend>;
 
 /// Magic numbers (`statfs.f_type`) of network and cluster file systems on Linux.
 pub const NETWORK_FILE_SYSTEMS: [(i64, &str); 14] = [
@@ -126,23 +140,24 @@ impl SqliteStore {
             .acquire_timeout(Duration::from_secs(120))
             .connect_with(base.read_only(true))
             .await?;
-        Ok(Self { writer, reader, path: path.to_path_buf() })
+        Ok(SqlStore::new(SqliteBackend { writer, reader, path: path.to_path_buf() }))
     }
 
     /// The database file.
     pub fn path(&self) -> &Path {
-        &self.path
+        &self.backend.path
     }
 
-    /// Closes both pools.
-    pub async fn close(&self) {
-        self.writer.close().await;
-        self.reader.close().await;
+    /// Opens an existing database read-only: no creation, no migration, no write.
+    pub async fn open_read_only(path: &Path) -> Result<Self, StoreError> {
+        let options = SqliteConnectOptions::new().filename(path).busy_timeout(BUSY_TIMEOUT).read_only(true);
+        let reader = SqlitePoolOptions::new().max_connections(1).connect_with(options).await?;
+        Ok(SqlStore::new(SqliteBackend { writer: reader.clone(), reader, path: path.to_path_buf() }))
     }
+}
 
-    async fn write(&self) -> Result<Transaction<'static, Sqlite>, StoreError> {
-        Ok(self.writer.begin_with("BEGIN IMMEDIATE").await?)
-    }
+impl Backend for SqliteBackend {
+    type Db = Sqlite;
 
     /// Nothing to add to a look-up: `BEGIN IMMEDIATE` already holds the write lock.
     const SHARE_LOCK: &'static str = "";
@@ -150,49 +165,53 @@ impl SqliteStore {
     /// Nothing to lock: `BEGIN IMMEDIATE` already holds the write lock.
     const LOCK_INPUTS: Option<&'static str> = None;
 
-    /// Pause between the transactions of a batched whole-graph update. SQLite's busy handler
-    /// polls a waiting writer at most every 100 ms, so a gap longer than that lets a waiting
-    /// worker's claim, heartbeat or acknowledgement in between two batches.
+    /// SQLite's busy handler polls a waiting writer at most every 100 ms, so a gap longer than
+    /// that lets a waiting worker's claim, heartbeat or acknowledgement in between two batches.
     const WRITE_GAP: Duration = Duration::from_millis(110);
+
+    fn writer(&self) -> &Pool<Sqlite> {
+        &self.writer
+    }
+
+    fn reader(&self) -> &Pool<Sqlite> {
+        &self.reader
+    }
+
+    /// `BEGIN IMMEDIATE`: the write lock from the start, so a read-then-write never fails to
+    /// upgrade.
+    async fn write(&self) -> Result<Transaction<'static, Sqlite>, StoreError> {
+        Ok(self.writer.begin_with(BEGIN_IMMEDIATE).await?)
+    }
 
     /// Whole-graph updates need no extra lock: `BEGIN IMMEDIATE` already holds the write lock.
     async fn lock_graph(_tx: &mut Transaction<'static, Sqlite>) -> Result<(), StoreError> {
         Ok(())
     }
 
-    /// The claim: one `UPDATE … RETURNING` through the ready index, under the write lock
-    /// (parameters: worker, lease end, now, n, alone). Each claim increments the lease epoch;
-    /// a job backing off after a retryable failure waits for `retry_after`.
-    fn claim_sql(kinds: &str, scope: &str) -> String {
-        format!(
-            "UPDATE jobs SET state = 'running', lease_owner = $1, lease_expires_at = $2, attempts = attempts + 1, \
-               lease_epoch = lease_epoch + 1, started_at = $3 \
-             WHERE id IN (SELECT id FROM jobs INDEXED BY jobs_ready \
-                          WHERE state = 'pending' AND deps_left = 0 AND kind IN ({kinds}) \
-                            AND (retry_after IS NULL OR retry_after <= $3) AND (NOT isolate OR $5){scope} \
-                          ORDER BY id LIMIT $4) \
-             RETURNING id, key, kind, seed, dphi, gamma, omega, parameters, attempts, lease_epoch, isolate"
-        )
+    fn claim(kinds: &str, scope: &str) -> String {
+        super::sql::fill(CLAIM, &[("kinds", kinds), ("scope", scope)])
     }
 
-    /// The store's clock for lease times: this host's (one host shares an SQLite file), read
-    /// once per statement — never a client's own, possibly offset, clock.
-    async fn clock<'e, E: sqlx::Executor<'e, Database = Sqlite>>(_on: E) -> Result<i64, StoreError> {
+    /// This host's clock (one host shares an SQLite file), read once per statement — never a
+    /// client's own, possibly offset, clock.
+    async fn clock(_on: &mut SqliteConnection) -> Result<i64, StoreError> {
         Ok(host_clock_ms())
     }
 
-    /// Folds the WAL back into the database (passive: never blocks readers or writers).
     async fn fold_wal(&self) -> Result<(), StoreError> {
-        sqlx::query("PRAGMA wal_checkpoint(PASSIVE)").execute(&self.writer).await?;
+        sqlx::query(WAL_CHECKPOINT).execute(&self.writer).await?;
         Ok(())
     }
 
     fn describe(&self) -> String {
         self.path.display().to_string()
     }
-}
 
-shared_store!(SqliteStore, Sqlite);
+    async fn close(&self) {
+        self.writer.close().await;
+        self.reader.close().await;
+    }
+}
 
 /// An exclusive `flock` on `<db>-lock` beside the database, held while the file is created
 /// and migrated (released on drop). Where the directory is read-only and the database
@@ -241,16 +260,5 @@ mod tests {
         assert_eq!(network_file_system(0xEF53), None, "ext4 is local");
         assert_eq!(network_file_system(0x0102_1994), None, "tmpfs is local");
         check_local_file_system(Path::new(".")).unwrap();
-    }
-}
-
-shared_reads!(SqliteStore);
-
-impl SqliteStore {
-    /// Opens an existing database read-only: no creation, no migration, no write.
-    pub async fn open_read_only(path: &Path) -> Result<Self, StoreError> {
-        let options = SqliteConnectOptions::new().filename(path).busy_timeout(BUSY_TIMEOUT).read_only(true);
-        let reader = SqlitePoolOptions::new().max_connections(1).connect_with(options).await?;
-        Ok(Self { writer: reader.clone(), reader, path: path.to_path_buf() })
     }
 }

@@ -1,0 +1,1330 @@
+//! The store's operations, written once over any [`Backend`]: [`SqlStore`] runs the
+//! statements of `sql/` (see [`super::sql`]) through the backend's pools, and asks the backend
+//! only for what its dialect does differently (the write transaction, the graph lock, the
+//! claim, the clock, the WAL).
+
+use super::backend::{Backend, Field, RowsAffected};
+use super::sql::{self, fill};
+use super::*;
+use crate::engine::graph::JobKind;
+use sqlx::query_builder::Separated;
+use sqlx::{AssertSqlSafe, ColumnIndex, Database, Decode, Encode, Executor, IntoArguments, QueryBuilder, Row};
+use sqlx::{Transaction, Type};
+use std::collections::{HashMap, HashSet};
+use std::str::FromStr;
+
+/// Rows per multi-row INSERT (SQLite allows 32766 bound variables, PostgreSQL 65535).
+pub(crate) const BATCH: usize = 1000;
+
+/// Jobs per transaction of a submission. A batch (look-ups, inserts of jobs, inputs and
+/// campaign membership) holds SQLite's write lock for a small fraction of a second, so a
+/// worker beside a 10⁵-job submission waits at most that long for a claim, heartbeat or
+/// acknowledgement instead of the whole submission.
+pub(crate) const SUBMIT_BATCH: usize = 2000;
+
+/// Job ids per transaction of the whole-graph updates (retry, cancel, resume, shard merge and
+/// the repair of unfinished-input counts): they walk the ids in ranges, inputs first.
+pub(crate) const ID_RANGE: i64 = 5000;
+
+/// Keys per look-up statement (both backends allow more than 32 000 bound values).
+pub(crate) const LOOKUP_BINDS: usize = 30_000;
+
+pub(crate) fn kind_of(s: &str) -> Result<JobKind, StoreError> {
+    JobKind::from_str(s).map_err(StoreError::Invalid)
+}
+
+/// The kinds as quoted SQL literals (what a claim's `{kinds}` is; `''` for none).
+pub(crate) fn kind_list(kinds: &[JobKind]) -> String {
+    if kinds.is_empty() {
+        return "''".into();
+    }
+    kinds.iter().map(|k| format!("'{}'", k.as_str())).collect::<Vec<_>>().join(",")
+}
+
+/// Runs one whole transaction `f` again on a transient error, under the engine's one retry
+/// policy (`engine::retry`: backoff with jitter, 30 s in all); a transaction that failed was
+/// rolled back, so repeating it is safe.
+pub(crate) async fn retrying<T, F, Fut>(f: F) -> Result<T, StoreError>
+where
+    F: FnMut() -> Fut,
+    Fut: std::future::Future<Output = Result<T, StoreError>>,
+{
+    crate::engine::retry::retry(&crate::engine::retry::RetryPolicy::within(std::time::Duration::from_secs(30)), f).await
+}
+
+/// Test hook: `JAMRHEO_TEST_SUBMIT_PAUSE=NAME:MS` holds every submit batch of campaign NAME
+/// open for MS milliseconds after it has read the states of its inputs (to widen the window
+/// in which an acknowledgement of an input races the submission, or to interrupt a
+/// submission between batches).
+pub(crate) fn submit_pause(campaign: &str) -> Option<std::time::Duration> {
+    let v = std::env::var("JAMRHEO_TEST_SUBMIT_PAUSE").ok()?;
+    let (name, ms) = v.rsplit_once(':')?;
+    if name != campaign {
+        return None;
+    }
+    Some(std::time::Duration::from_millis(ms.parse().ok()?))
+}
+
+/// A campaign's current revision as a resubmission is compared with it.
+pub(crate) struct CurrentRevision {
+    pub revision: i64,
+    /// Canonical content of its stored definition.
+    pub canonical: String,
+    /// Its jobs: key → kind.
+    pub jobs: BTreeMap<String, JobKind>,
+}
+
+/// Column `i` of a scalar result: SQLite stores NaN as NULL (it has no NaN), so NULL is NaN.
+pub(crate) fn scalar<R: Row>(r: &R, i: usize) -> f64
+where
+    usize: ColumnIndex<R>,
+    for<'a> Option<f64>: Decode<'a, R::Database> + Type<R::Database>,
+{
+    r.get::<Option<f64>, _>(i).unwrap_or(f64::NAN)
+}
+
+/// `template` as a query whose `{keys}` marker is the list of `values`, each bound.
+fn with_list<DB, T>(template: &str, values: impl IntoIterator<Item = T>) -> QueryBuilder<DB>
+where
+    DB: Database,
+    T: for<'q> Encode<'q, DB> + Type<DB>,
+{
+    let (before, after) = sql::around(template, "keys");
+    let mut qb = QueryBuilder::new(before);
+    let mut sep = qb.separated(", ");
+    for v in values {
+        sep.push_bind(v);
+    }
+    qb.push(after);
+    qb
+}
+
+/// `template` as a multi-row INSERT whose `{values}` marker holds one tuple per row, each
+/// pushed by `push`.
+fn with_rows<DB, I, F>(template: &str, rows: I, push: F) -> QueryBuilder<DB>
+where
+    DB: Database,
+    I: IntoIterator,
+    F: FnMut(Separated<'_, DB, &'static str>, I::Item),
+{
+    let (before, after) = sql::around(template, "values");
+    let mut qb = QueryBuilder::new(before);
+    qb.push_values(rows, push);
+    qb.push(after);
+    qb
+}
+
+/// The job store on backend `B`: every operation, written once. The `where` clauses of its
+/// impls are the one list of what the operations need of the backend's sqlx database (an
+/// executor on its connections, and so on its pools; arguments; column indexes; the column
+/// types they bind and read, `Option`s of them following).
+#[derive(Clone)]
+pub struct SqlStore<B> {
+    pub(super) backend: B,
+}
+
+impl<B: Backend> SqlStore<B> {
+    /// The store on an open backend.
+    pub(super) fn new(backend: B) -> Self {
+        Self { backend }
+    }
+
+    /// Closes the connections.
+    pub async fn close(&self) {
+        self.backend.close().await
+    }
+}
+
+impl<B, DB> SqlStore<B>
+where
+    B: Backend<Db = DB>,
+    DB: Database,
+    for<'c> &'c mut DB::Connection: Executor<'c, Database = DB>,
+    DB::Arguments: IntoArguments<DB>,
+    usize: ColumnIndex<DB::Row>,
+    i64: Field<DB>,
+    f64: Field<DB>,
+    bool: Field<DB>,
+    String: Field<DB>,
+    for<'r> &'r str: Type<DB> + Encode<'r, DB> + Decode<'r, DB>,
+    Option<i64>: Field<DB>,
+    Option<f64>: Field<DB>,
+    Option<String>: Field<DB>,
+    for<'r> Option<&'r str>: Encode<'r, DB>,
+    DB::QueryResult: RowsAffected,
+{
+    /// Every job as (key, kind, state, attempts, result_path) — diagnostics and tests.
+    pub async fn jobs(&self) -> Result<Vec<(String, String, String, i64, Option<String>)>, StoreError> {
+        let rows = sqlx::query(sql::JOBS).fetch_all(self.backend.reader()).await?;
+        Ok(rows.iter().map(|r| (r.get(0), r.get(1), r.get(2), r.get(3), r.get(4))).collect())
+    }
+
+    /// Every scalar result as (job key, name, value) — diagnostics and tests.
+    pub async fn all_results(&self) -> Result<Vec<(String, String, f64)>, StoreError> {
+        let rows = sqlx::query(sql::ALL_RESULTS).fetch_all(self.backend.reader()).await?;
+        Ok(rows.iter().map(|r| (r.get(0), r.get(1), scalar(r, 2))).collect())
+    }
+
+    /// The event log as (job key, event, worker, time ms) — diagnostics and tests.
+    pub async fn events(&self) -> Result<Vec<(String, String, Option<String>, i64)>, StoreError> {
+        let rows = sqlx::query(sql::EVENTS).fetch_all(self.backend.reader()).await?;
+        Ok(rows.iter().map(|r| (r.get(0), r.get(1), r.get(2), r.get(3))).collect())
+    }
+
+    /// The provenance JSON of a job.
+    pub async fn provenance(&self, key: &str) -> Result<Option<String>, StoreError> {
+        let row = sqlx::query(sql::PROVENANCE).bind(key).fetch_optional(self.backend.reader()).await?;
+        Ok(row.and_then(|r| r.get(0)))
+    }
+
+    /// Requeues running `jobs` (id, lease owner) of lost workers. A job whose owner held no
+    /// other running job is charged a crash (dead at `max_crashes`, blocking its dependants);
+    /// one held beside others cannot be told from its innocent neighbours, so it is requeued
+    /// uncharged and marked to run alone — a poison job then dies alone and is charged.
+    async fn requeue(
+        tx: &mut Transaction<'static, DB>,
+        jobs: &[(i64, Option<String>)],
+        max_crashes: i64,
+        event: &str,
+        now: i64,
+    ) -> Result<usize, StoreError> {
+        let mut held: HashMap<String, i64> = HashMap::new();
+        for (_, owner) in jobs {
+            if let Some(o) = owner {
+                if !held.contains_key(o) {
+                    let n: i64 = sqlx::query(sql::RUNNING_HELD_BY).bind(o).fetch_one(&mut **tx).await?.get(0);
+                    held.insert(o.clone(), n);
+                }
+            }
+        }
+        let mut requeued = 0;
+        for (id, owner) in jobs {
+            let alone = owner.as_ref().map(|o| held.get(o).copied().unwrap_or(1) <= 1).unwrap_or(true);
+            let row = if alone {
+                sqlx::query(sql::REQUEUE_CHARGED)
+                    .bind(max_crashes)
+                    .bind(now)
+                    .bind(*id)
+                    .fetch_optional(&mut **tx)
+                    .await?
+            } else {
+                sqlx::query(sql::REQUEUE_ISOLATED).bind(*id).fetch_optional(&mut **tx).await?
+            };
+            let Some(r) = row else { continue };
+            requeued += 1;
+            let key: String = r.get(1);
+            let state: String = r.get(2);
+            let detail =
+                if alone { state.clone() } else { format!("{state} (held beside others: uncharged, next run alone)") };
+            sqlx::query(sql::INSERT_EVENT)
+                .bind(*id)
+                .bind(event)
+                .bind(Option::<String>::None)
+                .bind(now)
+                .bind(detail)
+                .execute(&mut **tx)
+                .await?;
+            if state == "dead" {
+                let cause = format!("input {} is dead: worker died running it", &key[..12]);
+                sqlx::query(sql::BLOCK_DEPENDANTS).bind(&key).bind(cause).execute(&mut **tx).await?;
+            }
+        }
+        Ok(requeued)
+    }
+
+    /// The largest job id (0 when there is none): whole-graph updates walk 1 ..= max in ranges.
+    async fn max_job_id(&self) -> Result<i64, StoreError> {
+        Ok(sqlx::query(sql::MAX_JOB_ID).fetch_one(self.backend.writer()).await?.get(0))
+    }
+
+    /// Makes the graph's bookkeeping agree with the states of the inputs, for every job that
+    /// can still run: its count of unfinished inputs (what a claim waits on) recomputed, a
+    /// pending job with a failed, dead, blocked or cancelled input blocked (naming it), a
+    /// blocked job with none unblocked. Idempotent; it walks the ids in ranges of
+    /// [`ID_RANGE`], one short transaction each, inputs before their dependants, and is safe
+    /// beside running workers (each range first takes the backend's
+    /// [`Backend::LOCK_INPUTS`]: on PostgreSQL its inputs' rows FOR SHARE, so no
+    /// acknowledgement of an input interleaves with the recount). Runs after every retry,
+    /// cancel, revival and shard merge, and at `resume`. Returns the rows changed.
+    pub async fn repair_inputs(&self) -> Result<usize, StoreError> {
+        let max = self.max_job_id().await?;
+        let mut changed = 0;
+        let mut lo = 1;
+        while lo <= max {
+            let hi = lo + ID_RANGE - 1;
+            changed += retrying(|| self.repair_range(lo, hi)).await?;
+            lo = hi + 1;
+            if lo <= max {
+                tokio::time::sleep(B::WRITE_GAP).await;
+            }
+        }
+        Ok(changed)
+    }
+
+    async fn repair_range(&self, lo: i64, hi: i64) -> Result<usize, StoreError> {
+        let mut tx = self.backend.write().await?;
+        B::lock_graph(&mut tx).await?;
+        if let Some(lock) = B::LOCK_INPUTS {
+            sqlx::query(lock).bind(lo).bind(hi).fetch_all(&mut *tx).await?;
+        }
+        let mut changed =
+            sqlx::query(sql::REPAIR_COUNTS).bind(lo).bind(hi).execute(&mut *tx).await?.rows_affected() as usize;
+        // chains inside the range settle in as many passes as they are deep
+        loop {
+            let a = sqlx::query(sql::UNBLOCK_RANGE).bind(lo).bind(hi).execute(&mut *tx).await?.rows_affected();
+            let b = sqlx::query(sql::BLOCK_RANGE).bind(lo).bind(hi).execute(&mut *tx).await?.rows_affected();
+            changed += (a + b) as usize;
+            if a + b == 0 {
+                break;
+            }
+        }
+        tx.commit().await?;
+        Ok(changed)
+    }
+
+    /// Runs `update` (binding $1 = `bind`, $2 ..= $3 the id range) over every job id in
+    /// ranges of [`ID_RANGE`], one transaction each; returns the rows changed.
+    async fn update_in_ranges(&self, update: &str, bind: &str) -> Result<usize, StoreError> {
+        let max = self.max_job_id().await?;
+        let mut n = 0;
+        let mut lo = 1;
+        while lo <= max {
+            let hi = lo + ID_RANGE - 1;
+            n += retrying(|| async move {
+                let mut tx = self.backend.write().await?;
+                B::lock_graph(&mut tx).await?;
+                let n = sqlx::query(AssertSqlSafe(update.to_string()))
+                    .bind(bind)
+                    .bind(lo)
+                    .bind(hi)
+                    .execute(&mut *tx)
+                    .await?
+                    .rows_affected() as usize;
+                tx.commit().await?;
+                Ok(n)
+            })
+            .await?;
+            lo = hi + 1;
+            if lo <= max {
+                tokio::time::sleep(B::WRITE_GAP).await;
+            }
+        }
+        Ok(n)
+    }
+
+    /// The condition at `{filter}`: the jobs of the campaign bound as $1, or (`''` bound)
+    /// every job.
+    fn campaign_filter(campaign: Option<&str>) -> &'static str {
+        match campaign {
+            Some(_) => sql::FILTER_CAMPAIGN,
+            None => sql::FILTER_ALL,
+        }
+    }
+
+    /// The current revision of campaign `name`, its count of revisions and its superseded jobs
+    /// per state, into `report`.
+    async fn revision_status(&self, name: &str, report: &mut StatusReport) -> Result<(), StoreError> {
+        let id = self.campaign_id(name).await?;
+        let r = sqlx::query(sql::REVISION_COUNT).bind(id).fetch_one(self.backend.reader()).await?;
+        report.revision = Some(r.get(0));
+        report.revisions = Some(r.get(1));
+        for r in sqlx::query(sql::SUPERSEDED_STATES).bind(id).fetch_all(self.backend.reader()).await? {
+            report.superseded.insert(r.get(0), r.get(1));
+        }
+        Ok(())
+    }
+
+    /// The current revision of campaign `name`.
+    pub async fn campaign_revision(&self, name: &str) -> Result<i64, StoreError> {
+        let id = self.campaign_id(name).await?;
+        Ok(sqlx::query(sql::CAMPAIGN_REVISION).bind(id).fetch_one(self.backend.reader()).await?.get(0))
+    }
+
+    /// Failed, dead and blocked jobs of `scope`, and the first error (a failed or dead job's
+    /// before a blocked one's, then in claim order).
+    pub async fn unsuccessful(&self, scope: &Scope) -> Result<Unsuccessful, StoreError> {
+        let scope = scope.sql();
+        let mut out = Unsuccessful::default();
+        let counts = fill(sql::UNSUCCESSFUL_COUNTS, &[("scope", &scope)]);
+        for r in sqlx::query(AssertSqlSafe(counts)).fetch_all(self.backend.reader()).await? {
+            let n: i64 = r.get(1);
+            match r.get::<&str, _>(0) {
+                "failed" => out.failed = n,
+                "dead" => out.dead = n,
+                _ => out.blocked = n,
+            }
+        }
+        let first = fill(sql::FIRST_ERROR, &[("scope", &scope)]);
+        out.first_error =
+            sqlx::query(AssertSqlSafe(first)).fetch_optional(self.backend.reader()).await?.map(|r| r.get(0));
+        Ok(out)
+    }
+
+    /// Every job of `campaign` matching `filter`, with its state and scalars. The SQL
+    /// is constant; the campaign and every filter value are bound parameters.
+    pub async fn campaign_jobs(&self, campaign: &str, filter: &JobFilter) -> Result<Vec<JobRecord>, StoreError> {
+        self.campaign_exists(campaign).await?;
+        let bind = |sql: &'static str| {
+            sqlx::query(sql)
+                .bind(campaign)
+                .bind(filter.kind.map(|k| k.as_str()))
+                .bind(filter.dphi)
+                .bind(filter.gamma)
+                .bind(filter.omega)
+                .bind(filter.seed.map(|s| s as i64))
+        };
+        let jobs = bind(sql::CAMPAIGN_JOBS).fetch_all(self.backend.reader()).await?;
+        let results = bind(sql::CAMPAIGN_JOB_RESULTS).fetch_all(self.backend.reader()).await?;
+        let mut scalars: HashMap<i64, BTreeMap<String, f64>> = HashMap::new();
+        for r in &results {
+            scalars.entry(r.get(0)).or_default().insert(r.get(1), scalar(r, 2));
+        }
+        jobs.iter()
+            .map(|r| {
+                let id: i64 = r.get(0);
+                Ok(JobRecord {
+                    kind: kind_of(r.get::<&str, _>(1))?,
+                    seed: r.get::<i64, _>(2) as u64,
+                    dphi: r.get(3),
+                    gamma: r.get(4),
+                    omega: r.get(5),
+                    state: r.get(6),
+                    result_path: r.get(7),
+                    scalars: scalars.remove(&id).unwrap_or_default(),
+                })
+            })
+            .collect()
+    }
+
+    /// The campaign's TOML definition and the file it was submitted from (provenance).
+    pub async fn campaign_definition(&self, campaign: &str) -> Result<(String, String), StoreError> {
+        self.campaign_exists(campaign).await?;
+        let r = sqlx::query(sql::CAMPAIGN_DEFINITION).bind(campaign).fetch_one(self.backend.reader()).await?;
+        Ok((r.get(0), r.get(1)))
+    }
+
+    async fn campaign_exists(&self, name: &str) -> Result<(), StoreError> {
+        self.campaign_id(name).await.map(|_| ())
+    }
+
+    /// The id of campaign `name`; an error naming it (and the database) when there is none.
+    async fn campaign_id(&self, name: &str) -> Result<i64, StoreError> {
+        let r = sqlx::query(sql::CAMPAIGN_ID).bind(name).fetch_optional(self.backend.reader()).await?;
+        match r {
+            Some(r) => Ok(r.get(0)),
+            None => Err(StoreError::Invalid(format!("no campaign named {name:?} in {}", self.backend.describe()))),
+        }
+    }
+
+    /// Unfinished jobs (pending or running, exported as pending), their succeeded
+    /// inputs with results, and the campaigns listing them: a shard's content.
+    pub async fn export_unfinished(&self) -> Result<(Vec<CampaignRow>, Vec<JobRow>), StoreError> {
+        self.export_rows(sql::UNFINISHED_KEYS).await
+    }
+
+    /// Every succeeded job with its scalars (what a shard merges back).
+    pub async fn export_succeeded(&self) -> Result<Vec<JobRow>, StoreError> {
+        Ok(self.export_rows(sql::SUCCEEDED_KEYS).await?.1)
+    }
+
+    /// The jobs whose keys the subquery `wanted` selects, with their inputs, campaigns and
+    /// scalars, and those campaigns.
+    async fn export_rows(&self, wanted: &str) -> Result<(Vec<CampaignRow>, Vec<JobRow>), StoreError> {
+        let q = |template: &str| sqlx::query(AssertSqlSafe(fill(template, &[("wanted", wanted)])));
+        let jobs = q(sql::EXPORT_JOBS).fetch_all(self.backend.reader()).await?;
+        let mut rows: Vec<JobRow> = jobs
+            .iter()
+            .map(|r| {
+                let state: String = r.get(7);
+                JobRow {
+                    key: r.get(0),
+                    kind: r.get(1),
+                    seed: r.get(2),
+                    dphi: r.get(3),
+                    gamma: r.get(4),
+                    omega: r.get(5),
+                    parameters: r.get(6),
+                    state: if state == "running" { "pending".into() } else { state },
+                    attempts: r.get(8),
+                    wall_seconds: r.get(9),
+                    result_path: r.get(10),
+                    provenance: r.get(11),
+                    inputs: Vec::new(),
+                    campaigns: Vec::new(),
+                    scalars: Vec::new(),
+                }
+            })
+            .collect();
+        let index: HashMap<String, usize> = rows.iter().enumerate().map(|(i, r)| (r.key.clone(), i)).collect();
+        let pairs = |template: &'static str| async move {
+            let rows = q(template).fetch_all(self.backend.reader()).await?;
+            Ok::<Vec<(String, String)>, StoreError>(rows.iter().map(|r| (r.get(0), r.get(1))).collect())
+        };
+        for (job, dep) in pairs(sql::EXPORT_INPUTS).await? {
+            rows[index[&job]].inputs.push(dep);
+        }
+        for (job, campaign) in pairs(sql::EXPORT_MEMBERSHIPS).await? {
+            rows[index[&job]].campaigns.push(campaign);
+        }
+        for r in q(sql::EXPORT_RESULTS).fetch_all(self.backend.reader()).await? {
+            rows[index[r.get::<&str, _>(0)]].scalars.push((r.get(1), scalar(&r, 2)));
+        }
+        let campaigns = q(sql::EXPORT_CAMPAIGNS)
+            .fetch_all(self.backend.reader())
+            .await?
+            .iter()
+            .map(|r| CampaignRow { name: r.get(0), file: r.get(1), definition: r.get(2) })
+            .collect();
+        Ok((campaigns, rows))
+    }
+
+    /// Inserts exported campaigns and jobs (inputs first) into this (shard) database;
+    /// jobs already present are left alone. Returns the jobs added.
+    pub async fn import_rows(&self, campaigns: &[CampaignRow], jobs: &[JobRow]) -> Result<usize, StoreError> {
+        let now = now_ms();
+        let mut tx = self.backend.write().await?;
+        B::lock_graph(&mut tx).await?;
+        for c in campaigns {
+            sqlx::query(sql::IMPORT_CAMPAIGN)
+                .bind(&c.name)
+                .bind(&c.file)
+                .bind(&c.definition)
+                .bind(now)
+                .execute(&mut *tx)
+                .await?;
+        }
+        let succeeded: HashSet<&str> = jobs.iter().filter(|j| j.state == "succeeded").map(|j| j.key.as_str()).collect();
+        let mut added = 0;
+        for j in jobs {
+            let deps_left = j.inputs.iter().filter(|i| !succeeded.contains(i.as_str())).count() as i64;
+            let id: Option<i64> = sqlx::query(sql::IMPORT_JOB)
+                .bind(&j.key)
+                .bind(&j.kind)
+                .bind(j.seed)
+                .bind(j.dphi)
+                .bind(j.gamma)
+                .bind(j.omega)
+                .bind(&j.parameters)
+                .bind(&j.state)
+                .bind(j.attempts)
+                .bind(j.wall_seconds)
+                .bind(&j.result_path)
+                .bind(&j.provenance)
+                .bind(now)
+                .bind((j.state == "succeeded").then_some(now))
+                .bind(deps_left)
+                .fetch_optional(&mut *tx)
+                .await?
+                .map(|r| r.get(0));
+            let Some(id) = id else { continue };
+            added += 1;
+            Self::insert_scalars(&mut tx, id, &j.scalars).await?;
+            for d in &j.inputs {
+                sqlx::query(sql::IMPORT_INPUT).bind(&j.key).bind(d).execute(&mut *tx).await?;
+            }
+            for c in &j.campaigns {
+                sqlx::query(sql::IMPORT_MEMBERSHIP).bind(c).bind(&j.key).execute(&mut *tx).await?;
+            }
+        }
+        tx.commit().await?;
+        Ok(added)
+    }
+
+    /// Marks the given succeeded jobs succeeded here, with their scalars and result
+    /// paths, where they exist and are neither succeeded nor running; then repairs the
+    /// input counters and blocks ([`Self::repair_inputs`]). Writes in batches of
+    /// [`BATCH`] rows, one transaction each, so an interrupted merge is finished by merging
+    /// again. Returns the jobs changed (0 on a second merge).
+    pub async fn merge_succeeded(&self, jobs: &[JobRow]) -> Result<usize, StoreError> {
+        let now = now_ms();
+        let done: Vec<&JobRow> = jobs.iter().filter(|j| j.state == "succeeded").collect();
+        let mut merged = 0;
+        for (i, chunk) in done.chunks(BATCH).enumerate() {
+            if i > 0 {
+                tokio::time::sleep(B::WRITE_GAP).await;
+            }
+            merged += retrying(|| self.merge_batch(chunk, now)).await?;
+        }
+        // also after a merge that found everything merged: an interrupted one may not have got here
+        self.repair_inputs().await?;
+        Ok(merged)
+    }
+
+    async fn merge_batch(&self, jobs: &[&JobRow], now: i64) -> Result<usize, StoreError> {
+        let mut tx = self.backend.write().await?;
+        B::lock_graph(&mut tx).await?;
+        let mut merged = 0;
+        for j in jobs {
+            let id: Option<i64> = sqlx::query(sql::MERGE_SUCCEEDED)
+                .bind(&j.key)
+                .bind(&j.result_path)
+                .bind(&j.provenance)
+                .bind(j.wall_seconds)
+                .bind(j.attempts)
+                .bind(now)
+                .fetch_optional(&mut *tx)
+                .await?
+                .map(|r| r.get(0));
+            let Some(id) = id else { continue };
+            merged += 1;
+            Self::insert_scalars(&mut tx, id, &j.scalars).await?;
+            sqlx::query(sql::INSERT_EVENT)
+                .bind(id)
+                .bind("merged")
+                .bind(Option::<String>::None)
+                .bind(now)
+                .bind(Option::<String>::None)
+                .execute(&mut *tx)
+                .await?;
+        }
+        tx.commit().await?;
+        Ok(merged)
+    }
+
+    /// The current revision of campaign `name`, if it exists: id, revision number, canonical
+    /// content (of the stored definition) and its jobs (key → kind).
+    async fn current_revision(&self, name: &str) -> Result<Option<CurrentRevision>, StoreError> {
+        let Some(r) = sqlx::query(sql::CURRENT_CAMPAIGN).bind(name).fetch_optional(self.backend.reader()).await? else {
+            return Ok(None);
+        };
+        let id: i64 = r.get(0);
+        let canonical = crate::engine::revision::canonical(r.get::<&str, _>(2)).unwrap_or_default();
+        let mut jobs = BTreeMap::new();
+        for m in sqlx::query(sql::CAMPAIGN_MEMBERS).bind(id).fetch_all(self.backend.reader()).await? {
+            jobs.insert(m.get::<String, _>(0), kind_of(m.get::<&str, _>(1))?);
+        }
+        Ok(Some(CurrentRevision { revision: r.get(1), canonical, jobs }))
+    }
+
+    /// Records the submission on the campaign's row (created, or uncancelled), and — where its
+    /// content is new — as the next revision; returns (campaign id, current revision).
+    async fn record_revision(
+        &self,
+        campaign: &Campaign,
+        canonical: &str,
+        change: &str,
+        jobs: usize,
+        now: i64,
+    ) -> Result<(i64, i64), StoreError> {
+        let mut tx = self.backend.write().await?;
+        B::lock_graph(&mut tx).await?;
+        let row = sqlx::query(sql::UPSERT_CAMPAIGN)
+            .bind(&campaign.name)
+            .bind(campaign.file.display().to_string())
+            .bind(&campaign.text)
+            .bind(now)
+            .fetch_one(&mut *tx)
+            .await?;
+        let (id, mut revision): (i64, i64) = (row.get(0), row.get(1));
+        let stored = crate::engine::revision::canonical(row.get::<&str, _>(2)).unwrap_or_default();
+        if stored != canonical {
+            revision = sqlx::query(sql::NEXT_REVISION)
+                .bind(id)
+                .bind(campaign.file.display().to_string())
+                .bind(&campaign.text)
+                .bind(now)
+                .fetch_one(&mut *tx)
+                .await?
+                .get(0);
+        }
+        let (user, host) = crate::engine::revision::submitter();
+        sqlx::query(sql::INSERT_REVISION)
+            .bind(id)
+            .bind(revision)
+            .bind(&campaign.text)
+            .bind(canonical)
+            .bind(crate::engine::revision::hash(canonical))
+            .bind(campaign.file.display().to_string())
+            .bind(jobs as i64)
+            .bind(change)
+            .bind(now)
+            .bind(user)
+            .bind(host)
+            .execute(&mut *tx)
+            .await?;
+        tx.commit().await?;
+        Ok((id, revision))
+    }
+
+    /// Jobs that left the campaign at an earlier revision and are its jobs again are no longer
+    /// superseded (one statement over the campaign's superseded jobs: none, for most).
+    async fn rejoin(&self, campaign_id: i64) -> Result<(), StoreError> {
+        let mut tx = self.backend.write().await?;
+        B::lock_graph(&mut tx).await?;
+        sqlx::query(sql::REJOIN).bind(campaign_id).execute(&mut *tx).await?;
+        tx.commit().await?;
+        Ok(())
+    }
+
+    /// Takes `keys` out of the campaign (they left at `revision`), in batches: no longer its
+    /// jobs, listed as superseded; the unfinished ones that no live campaign lists any more are
+    /// cancelled (running ones lose their lease). Returns the jobs cancelled.
+    async fn supersede(&self, campaign_id: i64, revision: i64, keys: &[String]) -> Result<usize, StoreError> {
+        let mut cancelled = 0;
+        for (i, part) in keys.chunks(BATCH).enumerate() {
+            if i > 0 {
+                tokio::time::sleep(B::WRITE_GAP).await;
+            }
+            cancelled += retrying(|| self.supersede_batch(campaign_id, revision, part)).await?;
+        }
+        Ok(cancelled)
+    }
+
+    async fn supersede_batch(&self, campaign_id: i64, revision: i64, keys: &[String]) -> Result<usize, StoreError> {
+        let mut tx = self.backend.write().await?;
+        B::lock_graph(&mut tx).await?;
+        let leave = fill(sql::LEAVE_CAMPAIGN, &[("campaign", &campaign_id.to_string())]);
+        with_list::<DB, _>(&leave, keys.iter().cloned()).build().execute(&mut *tx).await?;
+        with_rows::<DB, _, _>(sql::INSERT_SUPERSEDED, keys, |mut b, k| {
+            b.push_bind(campaign_id).push_bind(k.clone()).push_bind(revision);
+        })
+        .build()
+        .execute(&mut *tx)
+        .await?;
+        let n = with_list::<DB, _>(sql::CANCEL_SUPERSEDED, keys.iter().cloned())
+            .build()
+            .execute(&mut *tx)
+            .await?
+            .rows_affected() as usize;
+        tx.commit().await?;
+        Ok(n)
+    }
+
+    /// One batch of a submission (inputs before dependants), in its own transaction: reads
+    /// the states of the batch's jobs and of their inputs — with the backend's
+    /// [`Backend::SHARE_LOCK`] (on PostgreSQL locking those rows FOR SHARE in id order, so a
+    /// `complete` or `fail` of an input waits until the batch has committed and then sees
+    /// (and counts down or blocks) the new dependants, while one that came first is seen here
+    /// as succeeded or failed) — then inserts the new jobs with their counts of unfinished
+    /// inputs, their input edges and the campaign's membership, and revives the batch's
+    /// cancelled jobs. Returns (new jobs, revived jobs).
+    async fn submit_batch(
+        &self,
+        campaign_id: i64,
+        name: &str,
+        chunk: &[JobSpec],
+        now: i64,
+    ) -> Result<(usize, u64), StoreError> {
+        let mut tx = self.backend.write().await?;
+        B::lock_graph(&mut tx).await?;
+        let mut wanted: Vec<&str> = Vec::new();
+        let mut seen: HashSet<&str> = HashSet::new();
+        for j in chunk {
+            for k in std::iter::once(&j.key).chain(&j.inputs) {
+                if seen.insert(k.as_str()) {
+                    wanted.push(k.as_str());
+                }
+            }
+        }
+        let lookup = fill(sql::JOB_STATES, &[("lock", B::SHARE_LOCK)]);
+        let mut existing: HashMap<String, (String, String)> = HashMap::new();
+        for part in wanted.chunks(LOOKUP_BINDS) {
+            let mut qb = with_list::<DB, _>(&lookup, part.iter().map(|k| k.to_string()));
+            for r in qb.build().fetch_all(&mut *tx).await? {
+                existing.insert(r.get(0), (r.get(1), r.get(2)));
+            }
+        }
+        if let Some(pause) = submit_pause(name) {
+            tokio::time::sleep(pause).await;
+        }
+        let fresh = plan_submission(chunk, &existing)?;
+        for part in fresh.chunks(BATCH) {
+            let mut qb = with_rows::<DB, _, _>(sql::INSERT_JOBS, part, |mut b, n| {
+                let j = n.job;
+                b.push_bind(j.key.clone())
+                    .push_bind(j.kind.as_str())
+                    .push_bind(j.seed as i64)
+                    .push_bind(j.dphi)
+                    .push_bind(j.gamma)
+                    .push_bind(j.omega)
+                    .push_bind(j.parameters.clone())
+                    .push_bind(now)
+                    .push_bind(n.deps_left)
+                    .push_bind(if n.blocked.is_some() { "blocked" } else { "pending" })
+                    .push_bind(n.blocked.as_ref().map(|_| "blocked"))
+                    .push_bind(n.blocked.clone());
+            });
+            qb.build().execute(&mut *tx).await?;
+        }
+        let deps: Vec<(&str, &str)> =
+            fresh.iter().flat_map(|n| n.job.inputs.iter().map(move |i| (n.job.key.as_str(), i.as_str()))).collect();
+        for part in deps.chunks(BATCH) {
+            let mut qb = with_rows::<DB, _, _>(sql::INSERT_INPUTS, part, |mut b, (j, d)| {
+                b.push_bind(j.to_string()).push_bind(d.to_string());
+            });
+            qb.build().execute(&mut *tx).await?;
+        }
+        let mut revived = 0;
+        for part in chunk.chunks(BATCH) {
+            let mut qb = with_rows::<DB, _, _>(sql::INSERT_MEMBERSHIPS, part, |mut b, j| {
+                b.push_bind(campaign_id).push_bind(j.key.clone());
+            });
+            qb.build().execute(&mut *tx).await?;
+            // resubmitting a cancelled campaign revives its cancelled jobs
+            let mut qb = with_list::<DB, _>(sql::REVIVE, part.iter().map(|j| j.key.clone()));
+            revived += qb.build().execute(&mut *tx).await?.rows_affected();
+        }
+        tx.commit().await?;
+        Ok((fresh.len(), revived))
+    }
+
+    /// Inserts a campaign's graph in batches of [`SUBMIT_BATCH`] jobs, one transaction each
+    /// ([`Self::submit_batch`]); returns (new jobs, revived jobs).
+    async fn submit_jobs(
+        &self,
+        campaign_id: i64,
+        name: &str,
+        jobs: &[JobSpec],
+        now: i64,
+    ) -> Result<(usize, u64), StoreError> {
+        let (mut new_jobs, mut revived) = (0, 0);
+        for (i, chunk) in jobs.chunks(SUBMIT_BATCH).enumerate() {
+            if i > 0 {
+                tokio::time::sleep(B::WRITE_GAP).await;
+            }
+            let (n, r) = retrying(|| self.submit_batch(campaign_id, name, chunk, now)).await?;
+            new_jobs += n;
+            revived += r;
+        }
+        Ok((new_jobs, revived))
+    }
+
+    async fn insert_scalars(
+        tx: &mut Transaction<'static, DB>,
+        job: i64,
+        scalars: &[(String, f64)],
+    ) -> Result<(), StoreError> {
+        if scalars.is_empty() {
+            return Ok(());
+        }
+        let mut qb = with_rows::<DB, _, _>(sql::INSERT_RESULTS, scalars, |mut b, (name, value)| {
+            b.push_bind(job).push_bind(name.clone()).push_bind(*value);
+        });
+        qb.build().execute(&mut **tx).await?;
+        Ok(())
+    }
+
+    /// Every job with its measured times and the campaigns listing it (what `plan` compares a
+    /// campaign's expansion with, and fits its cost model to).
+    pub async fn job_summaries(&self) -> Result<Vec<JobSummary>, StoreError> {
+        let jobs = sqlx::query(sql::JOB_SUMMARIES).fetch_all(self.backend.reader()).await?;
+        let links = sqlx::query(sql::ALL_MEMBERSHIPS).fetch_all(self.backend.reader()).await?;
+        let mut campaigns: HashMap<String, Vec<String>> = HashMap::new();
+        for r in &links {
+            campaigns.entry(r.get(0)).or_default().push(r.get(1));
+        }
+        let deps = sqlx::query(sql::ALL_INPUTS).fetch_all(self.backend.reader()).await?;
+        let mut inputs: HashMap<String, Vec<String>> = HashMap::new();
+        for r in &deps {
+            inputs.entry(r.get(0)).or_default().push(r.get(1));
+        }
+        jobs.iter()
+            .map(|r| {
+                let key: String = r.get(0);
+                let provenance: Option<String> = r.get(5);
+                let cpu_seconds = provenance
+                    .and_then(|p| serde_json::from_str::<serde_json::Value>(&p).ok())
+                    .and_then(|v| v.get("cpu_seconds").and_then(|c| c.as_f64()));
+                Ok(JobSummary {
+                    kind: kind_of(r.get::<&str, _>(1))?,
+                    state: r.get(2),
+                    parameters: r.get(3),
+                    wall_seconds: r.get(4),
+                    cpu_seconds,
+                    dphi: r.get(6),
+                    campaigns: campaigns.remove(&key).unwrap_or_default(),
+                    inputs: inputs.remove(&key).unwrap_or_default(),
+                    key,
+                })
+            })
+            .collect()
+    }
+
+    /// Every job of `campaign` with its key, state, result file and scalars (the export).
+    pub async fn campaign_export(&self, campaign: &str) -> Result<Vec<(String, JobRecord)>, StoreError> {
+        self.campaign_exists(campaign).await?;
+        let jobs = sqlx::query(sql::CAMPAIGN_EXPORT).bind(campaign).fetch_all(self.backend.reader()).await?;
+        let results = sqlx::query(sql::CAMPAIGN_EXPORT_RESULTS).bind(campaign).fetch_all(self.backend.reader()).await?;
+        let mut scalars: HashMap<i64, BTreeMap<String, f64>> = HashMap::new();
+        for r in &results {
+            scalars.entry(r.get(0)).or_default().insert(r.get(1), r.get(2));
+        }
+        jobs.iter()
+            .map(|r| {
+                let id: i64 = r.get(0);
+                Ok((
+                    r.get(1),
+                    JobRecord {
+                        kind: kind_of(r.get::<&str, _>(2))?,
+                        seed: r.get::<i64, _>(3) as u64,
+                        dphi: r.get(4),
+                        gamma: r.get(5),
+                        omega: r.get(6),
+                        state: r.get(7),
+                        result_path: r.get(8),
+                        scalars: scalars.remove(&id).unwrap_or_default(),
+                    },
+                ))
+            })
+            .collect()
+    }
+
+    /// Names of every campaign.
+    pub async fn campaign_names(&self) -> Result<Vec<String>, StoreError> {
+        let rows = sqlx::query(sql::CAMPAIGN_NAMES).fetch_all(self.backend.reader()).await?;
+        Ok(rows.iter().map(|r| r.get(0)).collect())
+    }
+}
+
+impl<B, DB> JobStore for SqlStore<B>
+where
+    B: Backend<Db = DB>,
+    DB: Database,
+    for<'c> &'c mut DB::Connection: Executor<'c, Database = DB>,
+    DB::Arguments: IntoArguments<DB>,
+    usize: ColumnIndex<DB::Row>,
+    i64: Field<DB>,
+    f64: Field<DB>,
+    bool: Field<DB>,
+    String: Field<DB>,
+    for<'r> &'r str: Type<DB> + Encode<'r, DB> + Decode<'r, DB>,
+    Option<i64>: Field<DB>,
+    Option<f64>: Field<DB>,
+    Option<String>: Field<DB>,
+    for<'r> Option<&'r str>: Encode<'r, DB>,
+    DB::QueryResult: RowsAffected,
+{
+    async fn submit_as(
+        &self,
+        campaign: &Campaign,
+        jobs: &[JobSpec],
+        revise: Revise,
+    ) -> Result<SubmitReport, StoreError> {
+        use crate::engine::revision::{self, Change};
+        let canonical = revision::canonical(&campaign.text).map_err(StoreError::Invalid)?;
+        let wanted: BTreeMap<String, JobKind> = jobs.iter().map(|j| (j.key.clone(), j.kind)).collect();
+        let current = self.current_revision(&campaign.name).await?;
+        let change = revision::classify(current.as_ref().map(|c| (c.canonical.as_str(), &c.jobs)), &canonical, &wanted);
+        let label = match (&change, revise, &current) {
+            (Change::Incompatible(d), Revise::Extend, Some(c)) => {
+                return Err(StoreError::Revision {
+                    campaign: campaign.name.clone(),
+                    revision: c.revision,
+                    summary: d.summary(),
+                })
+            }
+            (Change::New, ..) => "new",
+            (Change::Unchanged, ..) => "unchanged",
+            (Change::Extension { .. }, ..) => "extension",
+            (Change::Incompatible(_), ..) => "replacement",
+        };
+        let leaving: Vec<String> = current
+            .as_ref()
+            .map(|c| c.jobs.keys().filter(|k| !wanted.contains_key(*k)).cloned().collect())
+            .unwrap_or_default();
+        let joined = wanted.keys().filter(|k| !current.as_ref().is_some_and(|c| c.jobs.contains_key(*k))).count();
+        let now = now_ms();
+        let (campaign_id, revision) =
+            retrying(|| self.record_revision(campaign, &canonical, label, jobs.len(), now)).await?;
+        let (new_jobs, revived) = self.submit_jobs(campaign_id, &campaign.name, jobs, now).await?;
+        retrying(|| self.rejoin(campaign_id)).await?;
+        let cancelled = self.supersede(campaign_id, revision, &leaving).await?;
+        if revived > 0 || !leaving.is_empty() {
+            self.repair_inputs().await?;
+        }
+        Ok(SubmitReport {
+            campaign: campaign.name.clone(),
+            jobs: jobs.len(),
+            new_jobs,
+            revision,
+            change: label,
+            joined,
+            left: leaving.len(),
+            cancelled,
+        })
+    }
+
+    async fn register_worker(&self, w: &WorkerInfo) -> Result<(), StoreError> {
+        let mut tx = self.backend.write().await?;
+        let now = B::clock(&mut *tx).await?;
+        sqlx::query(sql::REGISTER_WORKER)
+            .bind(&w.id)
+            .bind(&w.host)
+            .bind(w.pid)
+            .bind(w.process_start)
+            .bind(w.threads)
+            .bind(now)
+            .bind(&w.boot_id)
+            .bind(&w.pid_namespace)
+            .execute(&mut *tx)
+            .await?;
+        tx.commit().await?;
+        Ok(())
+    }
+
+    async fn unregister_worker(&self, worker: &str) -> Result<(), StoreError> {
+        let mut tx = self.backend.write().await?;
+        sqlx::query(sql::UNREGISTER_WORKER).bind(worker).execute(&mut *tx).await?;
+        tx.commit().await?;
+        Ok(())
+    }
+
+    async fn scope(&self, campaigns: &[String]) -> Result<Scope, StoreError> {
+        if campaigns.is_empty() {
+            return Ok(Scope::all());
+        }
+        let mut ids = Vec::with_capacity(campaigns.len());
+        for name in campaigns {
+            ids.push(self.campaign_id(name).await?);
+        }
+        Ok(Scope::campaigns(ids))
+    }
+
+    async fn claim_jobs(
+        &self,
+        worker: &str,
+        kinds: &[JobKind],
+        scope: &Scope,
+        n: usize,
+        ttl: Duration,
+        alone: bool,
+    ) -> Result<Vec<ClaimedJob>, StoreError> {
+        let claim = B::claim(&kind_list(kinds), &scope.sql());
+        let mut tx = self.backend.write().await?;
+        let now = B::clock(&mut *tx).await?;
+        let rows = sqlx::query(AssertSqlSafe(claim))
+            .bind(worker)
+            .bind(now + ttl.as_millis() as i64)
+            .bind(now)
+            .bind(n as i64)
+            .bind(alone)
+            .fetch_all(&mut *tx)
+            .await?;
+        let mut out = Vec::with_capacity(rows.len());
+        for r in rows {
+            let key: String = r.get(1);
+            let inputs = sqlx::query(sql::CLAIM_INPUTS)
+                .bind(&key)
+                .fetch_all(&mut *tx)
+                .await?
+                .iter()
+                .map(|i| Ok(InputRef { key: i.get(0), kind: kind_of(i.get::<&str, _>(1))?, result_path: i.get(2) }))
+                .collect::<Result<Vec<_>, StoreError>>()?;
+            let id: i64 = r.get(0);
+            sqlx::query(sql::INSERT_EVENT)
+                .bind(id)
+                .bind("claimed")
+                .bind(worker)
+                .bind(now)
+                .bind(Option::<String>::None)
+                .execute(&mut *tx)
+                .await?;
+            out.push(ClaimedJob {
+                id,
+                key,
+                kind: kind_of(r.get::<&str, _>(2))?,
+                seed: r.get::<i64, _>(3) as u64,
+                dphi: r.get(4),
+                gamma: r.get(5),
+                omega: r.get(6),
+                parameters: r.get(7),
+                attempts: r.get(8),
+                epoch: r.get(9),
+                isolate: r.get(10),
+                inputs,
+            });
+        }
+        tx.commit().await?;
+        out.sort_by_key(|j| j.id);
+        Ok(out)
+    }
+
+    async fn heartbeat(&self, worker: &str, leases: &[Lease], ttl: Duration) -> Result<Vec<i64>, StoreError> {
+        let mut tx = self.backend.write().await?;
+        let now = B::clock(&mut *tx).await?;
+        sqlx::query(sql::WORKER_HEARTBEAT).bind(worker).bind(now).execute(&mut *tx).await?;
+        let mut lost = Vec::new();
+        for l in leases {
+            let n = sqlx::query(sql::RENEW_LEASE)
+                .bind(l.job)
+                .bind(worker)
+                .bind(now + ttl.as_millis() as i64)
+                .bind(l.epoch)
+                .execute(&mut *tx)
+                .await?
+                .rows_affected();
+            if n == 0 {
+                lost.push(l.job);
+            }
+        }
+        tx.commit().await?;
+        Ok(lost)
+    }
+
+    async fn complete(&self, worker: &str, lease: Lease, c: &Completion) -> Result<Ack, StoreError> {
+        let mut tx = self.backend.write().await?;
+        let now = B::clock(&mut *tx).await?;
+        let row = sqlx::query(sql::COMPLETE)
+            .bind(lease.job)
+            .bind(worker)
+            .bind(now)
+            .bind(c.wall_seconds)
+            .bind(&c.result_path)
+            .bind(&c.provenance)
+            .bind(lease.epoch)
+            .fetch_optional(&mut *tx)
+            .await?;
+        let Some(row) = row else {
+            tx.rollback().await?;
+            return Ok(Ack::LeaseLost);
+        };
+        let key: String = row.get(0);
+        Self::insert_scalars(&mut tx, lease.job, &c.scalars).await?;
+        sqlx::query(sql::COUNT_DOWN_DEPENDANTS).bind(&key).execute(&mut *tx).await?;
+        sqlx::query(sql::INSERT_EVENT)
+            .bind(lease.job)
+            .bind("succeeded")
+            .bind(worker)
+            .bind(now)
+            .bind(Option::<String>::None)
+            .execute(&mut *tx)
+            .await?;
+        tx.commit().await?;
+        Ok(Ack::Applied)
+    }
+
+    async fn fail(&self, worker: &str, lease: Lease, f: &Failure, max_failures: i64) -> Result<Ack, StoreError> {
+        let mut tx = self.backend.write().await?;
+        let now = B::clock(&mut *tx).await?;
+        // a retryable failure waits 2^(failures − 1) s (at most 60 s) before its next claim
+        let row = sqlx::query(sql::FAIL)
+            .bind(lease.job)
+            .bind(worker)
+            .bind(f.wall_seconds)
+            .bind(&f.kind)
+            .bind(&f.message)
+            .bind(f.retryable)
+            .bind(max_failures)
+            .bind(now)
+            .bind(lease.epoch)
+            .fetch_optional(&mut *tx)
+            .await?;
+        let Some(row) = row else {
+            tx.rollback().await?;
+            return Ok(Ack::LeaseLost);
+        };
+        let key: String = row.get(0);
+        let state: String = row.get(1);
+        let kind: String = row.get(2);
+        if state == "failed" {
+            let cause = format!("input {kind} {} failed: {}", &key[..12], f.message);
+            sqlx::query(sql::BLOCK_DEPENDANTS).bind(&key).bind(cause).execute(&mut *tx).await?;
+        }
+        sqlx::query(sql::INSERT_EVENT)
+            .bind(lease.job)
+            .bind("failed")
+            .bind(worker)
+            .bind(now)
+            .bind(&f.message)
+            .execute(&mut *tx)
+            .await?;
+        tx.commit().await?;
+        Ok(Ack::Applied)
+    }
+
+    async fn release(&self, worker: &str, lease: Lease, wall_seconds: f64) -> Result<Ack, StoreError> {
+        let mut tx = self.backend.write().await?;
+        let now = B::clock(&mut *tx).await?;
+        let n = sqlx::query(sql::RELEASE)
+            .bind(lease.job)
+            .bind(worker)
+            .bind(wall_seconds)
+            .bind(lease.epoch)
+            .execute(&mut *tx)
+            .await?
+            .rows_affected();
+        if n == 0 {
+            tx.rollback().await?;
+            return Ok(Ack::LeaseLost);
+        }
+        sqlx::query(sql::INSERT_EVENT)
+            .bind(lease.job)
+            .bind("released")
+            .bind(worker)
+            .bind(now)
+            .bind(Option::<String>::None)
+            .execute(&mut *tx)
+            .await?;
+        tx.commit().await?;
+        Ok(Ack::Applied)
+    }
+
+    async fn expire_leases(&self, max_crashes: i64) -> Result<usize, StoreError> {
+        let mut read = self.backend.reader().acquire().await?;
+        let now = B::clock(&mut read).await?;
+        let expired: Option<i64> =
+            sqlx::query(sql::ANY_EXPIRED).bind(now).fetch_optional(&mut *read).await?.map(|r| r.get(0));
+        drop(read);
+        if expired.is_none() {
+            return Ok(0);
+        }
+        let mut tx = self.backend.write().await?;
+        let now = B::clock(&mut *tx).await?;
+        let rows = sqlx::query(sql::EXPIRED_LEASES).bind(now).fetch_all(&mut *tx).await?;
+        let jobs: Vec<(i64, Option<String>)> = rows.iter().map(|r| (r.get(0), r.get(1))).collect();
+        let n = Self::requeue(&mut tx, &jobs, max_crashes, "expired", now).await?;
+        tx.commit().await?;
+        Ok(n)
+    }
+
+    async fn local_workers(&self, host: &str) -> Result<Vec<WorkerInfo>, StoreError> {
+        let rows = sqlx::query(sql::LOCAL_WORKERS).bind(host).fetch_all(self.backend.reader()).await?;
+        Ok(rows
+            .iter()
+            .map(|r| WorkerInfo {
+                id: r.get(0),
+                host: r.get(1),
+                pid: r.get(2),
+                process_start: r.get(3),
+                threads: r.get(4),
+                boot_id: r.get(5),
+                pid_namespace: r.get(6),
+            })
+            .collect())
+    }
+
+    async fn reclaim_workers(&self, workers: &[String], max_crashes: i64) -> Result<usize, StoreError> {
+        if workers.is_empty() {
+            return Ok(0);
+        }
+        let mut tx = self.backend.write().await?;
+        let now = B::clock(&mut *tx).await?;
+        let mut jobs = Vec::new();
+        for w in workers {
+            for r in sqlx::query(sql::LEASED_BY).bind(w).fetch_all(&mut *tx).await? {
+                jobs.push((r.get::<i64, _>(0), Some(w.clone())));
+            }
+        }
+        let n = Self::requeue(&mut tx, &jobs, max_crashes, "reclaimed", now).await?;
+        for w in workers {
+            sqlx::query(sql::UNREGISTER_WORKER).bind(w).execute(&mut *tx).await?;
+        }
+        tx.commit().await?;
+        Ok(n)
+    }
+
+    async fn remaining(&self, kinds: &[JobKind], scope: &Scope) -> Result<i64, StoreError> {
+        let count = fill(sql::REMAINING, &[("kinds", &kind_list(kinds)), ("scope", &scope.sql())]);
+        Ok(sqlx::query(AssertSqlSafe(count)).fetch_one(self.backend.reader()).await?.get(0))
+    }
+
+    async fn status(&self, campaign: Option<&str>) -> Result<StatusReport, StoreError> {
+        if let Some(c) = campaign {
+            self.campaign_exists(c).await?;
+        }
+        let filter = [("filter", Self::campaign_filter(campaign))];
+        let bind = campaign.unwrap_or("");
+        let now = now_ms();
+        let rows = sqlx::query(AssertSqlSafe(fill(sql::STATE_COUNTS, &filter)))
+            .bind(bind)
+            .fetch_all(self.backend.reader())
+            .await?;
+        let rows: Vec<StateCount> = rows.iter().map(|r| (r.get(0), r.get(1), r.get(2), r.get(3))).collect();
+        let recent =
+            |since: i64| sqlx::query(AssertSqlSafe(fill(sql::SUCCEEDED_SINCE, &filter))).bind(bind).bind(since);
+        let succeeded_last_hour: i64 = recent(now - 3_600_000).fetch_one(self.backend.reader()).await?.get(0);
+        let last_10min: i64 = recent(now - 600_000).fetch_one(self.backend.reader()).await?.get(0);
+        let active_threads: i64 =
+            sqlx::query(sql::ACTIVE_THREADS).bind(now - 120_000).fetch_one(self.backend.reader()).await?.get(0);
+        let failures = sqlx::query(AssertSqlSafe(fill(sql::FAILURE_GROUPS, &filter)))
+            .bind(bind)
+            .fetch_all(self.backend.reader())
+            .await?
+            .iter()
+            .map(|r| FailureGroup {
+                kind: r.get(0),
+                state: r.get(1),
+                error_kind: r.get(2),
+                message: r.get(3),
+                count: r.get(4),
+            })
+            .collect();
+        let mut report = status_report(campaign, &rows, succeeded_last_hour, last_10min, active_threads, failures);
+        if let Some(c) = campaign {
+            self.revision_status(c, &mut report).await?;
+        }
+        Ok(report)
+    }
+
+    async fn requeue_retryable(&self, campaign: Option<&str>) -> Result<usize, StoreError> {
+        if let Some(c) = campaign {
+            self.campaign_exists(c).await?;
+        }
+        let update = fill(sql::REQUEUE_RETRYABLE, &[("filter", Self::campaign_filter(campaign))]);
+        let n = self.update_in_ranges(&update, campaign.unwrap_or("")).await?;
+        if n > 0 {
+            self.repair_inputs().await?;
+        }
+        Ok(n)
+    }
+
+    async fn retry_failed(&self, campaign: Option<&str>) -> Result<usize, StoreError> {
+        if let Some(c) = campaign {
+            self.campaign_exists(c).await?;
+        }
+        let update = fill(sql::RETRY_FAILED, &[("filter", Self::campaign_filter(campaign))]);
+        let n = self.update_in_ranges(&update, campaign.unwrap_or("")).await?;
+        self.repair_inputs().await?;
+        Ok(n)
+    }
+
+    async fn cancel(&self, campaign: Option<&str>) -> Result<usize, StoreError> {
+        if let Some(c) = campaign {
+            self.campaign_exists(c).await?;
+        }
+        retrying(|| async move {
+            let mut tx = self.backend.write().await?;
+            B::lock_graph(&mut tx).await?;
+            match campaign {
+                Some(c) => sqlx::query(sql::CANCEL_CAMPAIGN).bind(c).execute(&mut *tx).await?,
+                None => sqlx::query(sql::CANCEL_ALL_CAMPAIGNS).execute(&mut *tx).await?,
+            };
+            tx.commit().await?;
+            Ok(())
+        })
+        .await?;
+        // a job is cancelled when no live (uncancelled) campaign still wants it; running ones
+        // lose their lease (the worker abandons them at its next heartbeat)
+        let n = self.update_in_ranges(sql::CANCEL_ORPHANS, "").await?;
+        // dependants that a live campaign shares lose an input
+        self.repair_inputs().await?;
+        Ok(n)
+    }
+
+    async fn campaign_results(&self, campaign: &str) -> Result<Vec<ResultRow>, StoreError> {
+        self.campaign_exists(campaign).await?;
+        let rows = sqlx::query(sql::CAMPAIGN_RESULTS).bind(campaign).fetch_all(self.backend.reader()).await?;
+        rows.iter()
+            .map(|r| {
+                Ok(ResultRow {
+                    kind: kind_of(r.get::<&str, _>(0))?,
+                    seed: r.get::<i64, _>(1) as u64,
+                    dphi: r.get(2),
+                    gamma: r.get(3),
+                    omega: r.get(4),
+                    name: r.get(5),
+                    value: scalar(r, 6),
+                })
+            })
+            .collect()
+    }
+
+    async fn checkpoint_wal(&self) -> Result<(), StoreError> {
+        self.backend.fold_wal().await
+    }
+
+    async fn job_campaigns(&self, key: &str) -> Result<Vec<(String, i64)>, StoreError> {
+        let rows = sqlx::query(sql::JOB_CAMPAIGNS).bind(key).fetch_all(self.backend.reader()).await?;
+        Ok(rows.iter().map(|r| (r.get(0), r.get(1))).collect())
+    }
+}

@@ -1,0 +1,1 @@
+SELECT CAST(coalesce(sum(threads), 0) AS BIGINT) FROM workers WHERE heartbeat_at > $1

@@ -1,0 +1,4 @@
+SELECT j.key, r.name, r.value
+FROM results r
+JOIN jobs j ON j.id = r.job_id
+ORDER BY j.key, r.name

@@ -1,0 +1,1 @@
+SELECT file, definition FROM campaigns WHERE name = $1

@@ -1,0 +1,1 @@
+SELECT revision FROM campaigns WHERE id = $1

@@ -1,0 +1,1 @@
+UPDATE campaigns SET cancelled = 1 WHERE name = $1

@@ -1,0 +1,1 @@
+SELECT id, revision, definition FROM campaigns WHERE name = $1

@@ -1,0 +1,5 @@
+SELECT cj.job_key, c.name
+FROM campaign_jobs cj
+JOIN campaigns c ON c.id = cj.campaign_id
+WHERE cj.job_key IN ({wanted})
+ORDER BY c.name

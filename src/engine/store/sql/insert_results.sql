@@ -1,0 +1,3 @@
+INSERT INTO results (job_id, name, value)
+{values}
+ON CONFLICT DO NOTHING

@@ -1,0 +1,1 @@
+SELECT key, kind, state, parameters, wall_seconds, provenance, dphi FROM jobs ORDER BY id

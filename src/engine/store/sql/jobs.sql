@@ -1,0 +1,3 @@
+SELECT key, kind, state, attempts, result_path
+FROM jobs
+ORDER BY id

@@ -1,0 +1,1 @@
+DELETE FROM campaign_jobs WHERE campaign_id = {campaign} AND job_key IN ({keys})

@@ -1,0 +1,1 @@
+SELECT CAST(coalesce(max(id), 0) AS BIGINT) FROM jobs

@@ -1,0 +1,1 @@
+SELECT provenance FROM jobs WHERE key = $1

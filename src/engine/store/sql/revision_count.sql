@@ -1,0 +1,3 @@
+SELECT revision, (SELECT count(*) FROM campaign_revisions WHERE campaign_id = $1)
+FROM campaigns
+WHERE id = $1

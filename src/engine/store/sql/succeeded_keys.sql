@@ -1,0 +1,1 @@
+SELECT key FROM jobs WHERE state = 'succeeded'

@@ -1,0 +1,5 @@
+SELECT j.state, count(*)
+FROM superseded_jobs s
+JOIN jobs j ON j.key = s.job_key
+WHERE s.campaign_id = $1
+GROUP BY j.state
