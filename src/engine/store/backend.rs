@@ -1,5 +1,5 @@
 //! What a database backend gives the store: its pools and its dialect differences. Every
-//! operation of the store is written once, over any [`Backend`] ([`super::shared::SqlStore`]);
+//! operation of the store is written once, over any [`Backend`] ([`super::SqlStore`]);
 //! [`super::sqlite::SqliteBackend`] and [`super::postgres::PgBackend`] are the two there are.
 
 use super::StoreError;
@@ -13,8 +13,8 @@ use std::time::Duration;
 ///
 /// - Every statement of `store/sql/` runs on it unchanged (`$N` parameters, `RETURNING`,
 ///   `ON CONFLICT`, recursive CTEs, `CAST(… AS BIGINT)`), and its type mapping decodes what
-///   they return as the Rust types the shared code reads (the `where` clauses of the impls
-///   in [`super::shared`], the one list of the sqlx bounds they need).
+///   they return as the Rust types the shared code reads (the `where` clause of the generic
+///   impls in `shared.rs` lists the sqlx bounds they need).
 /// - [`Backend::write`] begins a transaction in which a read followed by a write never fails
 ///   to get its lock (SQLite: `BEGIN IMMEDIATE`); acknowledgements (complete, fail, release,
 ///   heartbeat) run in such a transaction and check the lease owner and epoch themselves.

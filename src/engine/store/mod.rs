@@ -6,7 +6,7 @@
 //!
 //! Layout:
 //! - `sql/`: every statement, one per file (`sql/sqlite/`, `sql/postgres/`: the dialects'
-//!   own), embedded by `include_str!` ([`sql`] lists the shared ones).
+//!   own), embedded by `include_str!` (`sql.rs` lists the shared ones).
 //! - [`backend`]: the [`backend::Backend`] trait — the pools and what a dialect does
 //!   differently (write transaction, graph lock, claim, clock, WAL, batch pause, share locks);
 //!   its documentation is the contract a backend meets.

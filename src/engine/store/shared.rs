@@ -114,10 +114,12 @@ where
     qb
 }
 
-/// The job store on backend `B`: every operation, written once. The `where` clauses of its
-/// impls are the one list of what the operations need of the backend's sqlx database (an
-/// executor on its connections, and so on its pools; arguments; column indexes; the column
-/// types they bind and read, `Option`s of them following).
+/// The job store on backend `B`: every operation, written once. Its two generic impls (the
+/// inherent operations and [`JobStore`]) share one `where` clause, the list of what the
+/// operations need of the backend's sqlx database: an executor on its connections (and so on
+/// its pools), arguments, column indexes, the column types they bind and read, and the rows a
+/// statement changed. Rust does not carry bounds such as `i64: Encode<DB>` from a trait to its
+/// users, so the clause is written on each impl rather than on [`Backend`].
 #[derive(Clone)]
 pub struct SqlStore<B> {
     pub(super) backend: B,
