@@ -157,11 +157,6 @@ macro_rules! descriptors {
 }
 with_protocols!(descriptors);
 
-/// The registry's entry named `name`.
-pub fn descriptor(name: &str) -> Option<&'static Descriptor> {
-    REGISTRY.iter().find(|d| d.name == name)
-}
-
 /// Receives progress reports from a driver (the CLI implements it with indicatif).
 pub trait ProgressSink {
     /// Called after every unit of work.
