@@ -207,7 +207,8 @@ pub fn difference(a: Stats, b: Stats) -> (f64, f64) {
 pub fn outcome(job: &JobRecord, name: &str) -> Option<Outcome> {
     match job.state.as_str() {
         "succeeded" => {
-            let flagged = ["stationary", "converged"].iter().any(|f| job.scalars.get(*f) == Some(&0.0));
+            let flags = [crate::protocol::oscillatory::names::STATIONARY, crate::protocol::step::names::CONVERGED];
+            let flagged = flags.iter().any(|f| job.scalars.get(*f) == Some(&0.0));
             if flagged {
                 Some(Outcome::NotStationary)
             } else {

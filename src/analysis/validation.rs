@@ -307,14 +307,17 @@ pub fn table(ds: &Dataset, curves: &[derived::CurveAggregate]) -> Vec<Row> {
     let dg_omega = laws
         .iter()
         .find(|f| f.quantity == oscillatory::DELTA_STORAGE_MODULUS && f.variable == "omega" && f.point.dphi == slice);
-    rows.push(compare(
-        "A",
-        &format!("ΔG'(ω) ∝ ω^a above ω_s (δφ = {}): a", slice.map(g).unwrap_or_default()),
-        0.5,
-        "paper eqn 2, Fig A1a; Tighe et al. 2011",
-        dg_omega.map(exponent_of),
-        EXPONENT_TOLERANCE,
-    ));
+    // a row is a campaign's only where its grid has the slice (no oscillatory grid: no row)
+    if let Some(slice) = slice {
+        rows.push(compare(
+            "A",
+            &format!("ΔG'(ω) ∝ ω^a above ω_s (δφ = {}): a", g(slice)),
+            0.5,
+            "paper eqn 2, Fig A1a; Tighe et al. 2011",
+            dg_omega.map(exponent_of),
+            EXPONENT_TOLERANCE,
+        ));
+    }
     rows.push(compare(
         "III",
         "collapse ΔG'/ω^½ vs γ/δφ: slope beyond γ/δφ = 1",
@@ -334,30 +337,32 @@ pub fn table(ds: &Dataset, curves: &[derived::CurveAggregate]) -> Vec<Row> {
     let at = |gamma: Option<f64>| {
         format!("δφ = {}, γ = {}", step_slice.map(g).unwrap_or_default(), gamma.map(g).unwrap_or_default())
     };
-    for (name, label, reference) in [
-        ("beta_g", "G(t) − G(∞) ∝ t^−β: β", 0.5),
-        ("beta_e", "ΔE(t) ∝ t^−β: β", 0.5),
-        ("beta_f", "F(t) ∝ t^−β: β", 0.75),
-        ("beta_dr", "δr(t) ∝ t^β: β", 0.25),
-    ] {
-        rows.push(compare(
-            "IV",
-            &format!("{label} ({})", at(g_min)),
-            reference,
-            "paper eqn 9, Fig 4",
-            step_fit(name, g_min).map(per_sample),
-            EXPONENT_TOLERANCE,
-        ));
-    }
-    for (name, label, reference) in [("beta_e", "β_E", 0.84), ("beta_f", "β_F", 0.92)] {
-        rows.push(compare(
-            "IV",
-            &format!("{label} at large γ ({})", at(g_max)),
-            reference,
-            "paper Fig 6; Chacko et al. 2019, Nishikawa et al. 2022",
-            step_fit(name, g_max).filter(|_| g_max.is_some_and(|x| x >= 0.1)).map(per_sample),
-            EXPONENT_TOLERANCE,
-        ));
+    if step_slice.is_some() {
+        for (name, label, reference) in [
+            ("beta_g", "G(t) − G(∞) ∝ t^−β: β", 0.5),
+            ("beta_e", "ΔE(t) ∝ t^−β: β", 0.5),
+            ("beta_f", "F(t) ∝ t^−β: β", 0.75),
+            ("beta_dr", "δr(t) ∝ t^β: β", 0.25),
+        ] {
+            rows.push(compare(
+                "IV",
+                &format!("{label} ({})", at(g_min)),
+                reference,
+                "paper eqn 9, Fig 4",
+                step_fit(name, g_min).map(per_sample),
+                EXPONENT_TOLERANCE,
+            ));
+        }
+        for (name, label, reference) in [("beta_e", "β_E", 0.84), ("beta_f", "β_F", 0.92)] {
+            rows.push(compare(
+                "IV",
+                &format!("{label} at large γ ({})", at(g_max)),
+                reference,
+                "paper Fig 6; Chacko et al. 2019, Nishikawa et al. 2022",
+                step_fit(name, g_max).filter(|_| g_max.is_some_and(|x| x >= 0.1)).map(per_sample),
+                EXPONENT_TOLERANCE,
+            ));
+        }
     }
 
     // Appendix A: below jamming
@@ -417,8 +422,11 @@ fn below_jamming(ds: &Dataset) -> Vec<Row> {
     let gammas = ds.declared_grid(JobKind::Oscillatory, |j| j.gamma);
     let gamma = closest(&gammas, 1e-2);
     let below = ds.declared_grid(JobKind::Oscillatory, |j| j.dphi).into_iter().rfind(|d| *d < 0.0);
+    if omega.is_none() || gamma.is_none() || below.is_none() {
+        return rows; // the campaign's grid has no oscillatory runs below jamming
+    }
     let osc: Vec<_> = ds.of(JobKind::Oscillatory).map(|s| s.job().clone()).collect();
-    let storage = aggregate::aggregate(&aggregate::scalar_samples(&osc, "storage_modulus"));
+    let storage = aggregate::aggregate(&aggregate::scalar_samples(&osc, oscillatory::STORAGE_MODULUS));
     let at = |p: &GridPoint, d: Option<f64>, gm: Option<f64>| p.dphi == d && p.omega == omega && p.gamma == gm;
     let quantity = format!(
         "G'(ω = {}, γ = {}) at δφ = {} < 0",
@@ -448,14 +456,14 @@ fn below_jamming(ds: &Dataset) -> Vec<Row> {
                 .map(|e| format!("(φ − φ0)^β refused: {e}"))
         })
     };
-    let refused = refusal("storage_modulus", gamma);
+    let refused = refusal(oscillatory::STORAGE_MODULUS, gamma);
     let per_seed = |q: &str, gm: Option<f64>, p: &str| -> Vec<(u64, f64)> {
         fits.iter()
             .filter(|f| f.quantity == q && f.parameter == p && f.point.omega == omega && f.point.gamma == gm)
             .filter_map(|f| Some((f.seed?, f.value)))
             .collect()
     };
-    let phi0 = per_seed("storage_modulus", gamma, "phi0");
+    let phi0 = per_seed(oscillatory::STORAGE_MODULUS, gamma, "phi0");
     let gap: Vec<f64> = phi0.iter().filter_map(|(seed, p0)| Some(ds.phi_j(*seed)? - p0)).collect();
     let st = Stats::of(&gap);
     let quantity =
@@ -477,10 +485,10 @@ fn below_jamming(ds: &Dataset) -> Vec<Row> {
         .copied()
         .filter(|x| Some(*x) < gamma)
         .rev()
-        .find(|x| !per_seed("storage_modulus", Some(*x), "phi0").is_empty());
+        .find(|x| !per_seed(oscillatory::STORAGE_MODULUS, Some(*x), "phi0").is_empty());
     if smaller.is_none() {
         let why = if gammas.iter().any(|x| Some(*x) < gamma) {
-            refusal("storage_modulus", gammas.first().copied())
+            refusal(oscillatory::STORAGE_MODULUS, gammas.first().copied())
         } else {
             Some("one γ in the grid".into())
         };
@@ -493,7 +501,7 @@ fn below_jamming(ds: &Dataset) -> Vec<Row> {
         ));
     }
     if let Some(gs) = smaller {
-        let lo = per_seed("storage_modulus", Some(gs), "phi0");
+        let lo = per_seed(oscillatory::STORAGE_MODULUS, Some(gs), "phi0");
         let d: Vec<f64> = phi0.iter().filter_map(|(seed, p)| Some(lo.iter().find(|x| x.0 == *seed)?.1 - p)).collect();
         let st = Stats::of(&d);
         rows.push(row(
@@ -506,7 +514,7 @@ fn below_jamming(ds: &Dataset) -> Vec<Row> {
             Criterion::Positive,
         ));
     }
-    for (q, name, reference) in [("storage_modulus", "G'", 1.2), ("loss_modulus", "G''", 2.0)] {
+    for (q, name, reference) in [(oscillatory::STORAGE_MODULUS, "G'", 1.2), (oscillatory::LOSS_MODULUS, "G''", 2.0)] {
         let b: Vec<f64> = per_seed(q, gamma, "beta").into_iter().map(|x| x.1).collect();
         let st = Stats::of(&b);
         rows.push(compare(
@@ -535,6 +543,9 @@ fn modes_rows(ds: &Dataset, curves: &[derived::CurveAggregate]) -> Vec<Row> {
     let dphi = closest(&ds.declared_grid(JobKind::Modes, |j| j.dphi), 1e-4);
     let gammas = ds.declared_grid(JobKind::Modes, |j| j.gamma);
     let (g_lo, g_hi) = (gammas.first().copied(), gammas.last().copied());
+    if dphi.is_none() || g_lo.is_none() {
+        return rows; // the campaign's grid has no modes
+    }
     // ρ(λ), A(λ), B(λ) of the ensemble on common zero-filled bins, fitted over two decades
     // from 10 λ_min of the ensemble (the bins below hold the few lowest, finite-size modes)
     let point = GridPoint { protocol: Modes::NAME.into(), dphi, omega: None, gamma: g_lo };
@@ -578,8 +589,8 @@ fn modes_rows(ds: &Dataset, curves: &[derived::CurveAggregate]) -> Vec<Row> {
             .usable(JobKind::Modes)
             .filter(|s| s.job().dphi == dphi && s.job().gamma == gamma)
             .filter_map(|s| {
-                let sim = sample_curve(s, "time", "dg_simulated")?;
-                let harm = sample_curve(s, "time", "dg_harmonic")?;
+                let sim = sample_curve(s, modes::TIME, modes::DG_SIMULATED)?;
+                let harm = sample_curve(s, modes::TIME, modes::DG_HARMONIC)?;
                 let d0 = sim.y.first().copied()?.abs();
                 sim.y
                     .iter()
@@ -720,6 +731,9 @@ fn equivalence_rows(ds: &Dataset) -> Vec<Row> {
     let delta = derived::delta_storage_samples(ds);
     let mut rows = Vec::new();
     for (gamma, linear) in [(common.first().copied(), true), (common.last().copied(), false)] {
+        if dphi.is_none() || omega.is_none() || gamma.is_none() {
+            continue; // no oscillatory run at a strain of the step grid: nothing to compare
+        }
         let quantity = format!(
             "ΔG'_FT / ΔG'_sim − 1 (δφ = {}, ω = {}, γ = {})",
             dphi.map(g).unwrap_or_default(),
@@ -891,9 +905,38 @@ mod tests {
     }
 
     #[test]
+    fn rows_are_labelled_by_the_declared_grid_and_a_grid_without_a_protocol_has_none_of_its_rows() {
+        use crate::engine::store::JobRecord;
+        // a campaign whose step jobs have not run yet and which has no oscillatory grid
+        let job = |gamma: f64| JobRecord {
+            kind: JobKind::Step,
+            seed: 1,
+            dphi: Some(1e-4),
+            gamma: Some(gamma),
+            omega: None,
+            state: "pending".into(),
+            result_path: None,
+            scalars: Default::default(),
+        };
+        let ds = Dataset {
+            samples: [1e-6, 1.0]
+                .map(|gamma| crate::analysis::dataset::Sample { job: Some(job(gamma)), ..Default::default() })
+                .into(),
+        };
+        let rows = table(&ds, &[]);
+        for r in &rows {
+            let blank = ["= ,", "= )", "=  "].iter().any(|b| r.quantity.contains(b));
+            assert!(!blank, "a label with an empty grid value: {}", r.quantity);
+            assert!(!r.quantity.contains("G'("), "an oscillatory row without an oscillatory grid: {}", r.quantity);
+        }
+        assert!(rows.iter().any(|r| r.quantity == "G(t) − G(∞) ∝ t^−β: β (δφ = 1.00e-4, γ = 1.00e-6)"), "{rows:#?}");
+    }
+
+    #[test]
     fn an_empty_campaign_measures_nothing() {
+        // only the rows whose labels name no grid value: the others belong to grids it lacks
         let rows = table(&Dataset::default(), &[]);
-        assert!(rows.len() >= 20, "{} rows", rows.len());
+        assert!(rows.len() >= 8, "{} rows", rows.len());
         assert!(rows.iter().all(|r| r.verdict == Verdict::NotMeasured), "{rows:#?}");
     }
 }
