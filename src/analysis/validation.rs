@@ -772,10 +772,24 @@ pub fn with_bootstrap(ds: &Dataset, b: &Bootstrap) -> Vec<Row> {
     for r in rows.iter_mut() {
         if r.value.is_some() && r.criterion != Criterion::Information {
             r.bootstrap = boot.get(&r.key()).copied();
+            if r.bootstrap.is_some_and(|b| carried_by_one_seed(b.se, r.value.unwrap_or(0.0))) {
+                // every resample that has the row gives the same number: one seed's data, not
+                // an ensemble with an error bar; the row waits for a second seed
+                r.value = None;
+                r.bootstrap = None;
+                let note = "one seed has finished so far";
+                r.detail = if r.detail.is_empty() { note.into() } else { format!("{}; {note}", r.detail) };
+            }
         }
         r.rejudge();
     }
     rows
+}
+
+/// Whether a bootstrap SE of zero (to rounding) says that a single seed carries the estimate:
+/// resamples with two different seeds' data never agree to 1e-9.
+fn carried_by_one_seed(bootstrap_se: f64, value: f64) -> bool {
+    bootstrap_se <= 1e-9 * value.abs().max(f64::MIN_POSITIVE)
 }
 
 /// One campaign's table for the multi-N page: its particle number and rows.
@@ -930,6 +944,13 @@ mod tests {
             assert!(!r.quantity.contains("G'("), "an oscillatory row without an oscillatory grid: {}", r.quantity);
         }
         assert!(rows.iter().any(|r| r.quantity == "G(t) − G(∞) ∝ t^−β: β (δφ = 1.00e-4, γ = 1.00e-6)"), "{rows:#?}");
+    }
+
+    #[test]
+    fn a_row_carried_by_one_seed_is_not_judged() {
+        assert!(carried_by_one_seed(1.78e-15, 0.362), "the bootstrap of one seed's G_qs exponent");
+        assert!(carried_by_one_seed(0.0, 0.0));
+        assert!(!carried_by_one_seed(0.023, 0.314), "eight seeds");
     }
 
     #[test]
