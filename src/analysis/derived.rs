@@ -160,14 +160,9 @@ pub const GRID_WINDOW: &str = "all grid points with a positive mean";
 
 const NO_SAMPLES: Stats = Stats { n: 0, mean: f64::NAN, sd: f64::NAN, se: f64::NAN };
 
-/// The step observables fitted as power laws, as in `StepResult::fit` (ΔG = G − G(∞) and ΔE,
-/// F, δr): (curve, exponent name, sign: β = sign · slope).
-pub const FITTED: [(&str, &str, f64); 4] = [
-    (step::DELTA_MODULUS, step::BETA_G, -1.0),
-    (step::DELTA_ENERGY, step::BETA_E, -1.0),
-    (step::MEAN_FORCE, step::BETA_F, -1.0),
-    (step::DISPLACEMENT, step::BETA_DR, 1.0),
-];
+/// The step observables fitted as power laws, as the step protocol fits them (ΔG = G − G(∞)
+/// and ΔE, F, δr): (curve, exponent name, sign: β = sign · slope).
+pub use crate::protocol::step::EXPONENTS as FITTED;
 
 /// The curve of a step sample that [`FITTED`] fits: `|ΔO|`, `F`, `δr` on the time grid, the
 /// terminal (minimised) sample left out.

@@ -32,7 +32,7 @@ use crate::protocol::modes::Modes;
 use crate::protocol::oscillatory::{
     steps_per_cycle_for, Oscillatory, OscillatoryParameters, AMPLITUDE, ANGULAR_FREQUENCY, DEFAULT_DT, TIME_STEP,
 };
-pub use crate::protocol::parameters::Range;
+use crate::protocol::parameters::Range;
 use crate::protocol::parameters::{Count, ParameterError, Parameters};
 use crate::protocol::prepare::{OffsetSchedule, Packing, Prepare, PrepareParameters, ALPHA, OFFSET, PARTICLES};
 use crate::protocol::step::{Step, StepParameters, STRAIN};
@@ -534,22 +534,18 @@ impl Check<'_> {
         })
     }
 
-    fn int(&self, field: &str, v: Option<i64>, default: i64, lo: i64, hi: i64) -> Result<i64, CampaignError> {
-        let x = v.unwrap_or(default);
+    /// An integer of the file in `lo ..= hi` (the seeds, whose range starts at 0).
+    fn int(&self, field: &str, x: i64, lo: i64, hi: i64) -> Result<i64, CampaignError> {
         if x < lo || x > hi {
             return self.fail(field, x, &format!("{lo} ≤ {field} ≤ {hi}"));
         }
         Ok(x)
     }
 
-    /// Expands a grid; `value_ok` decides each point, `allowed` describes the range.
-    fn grid(
-        &self,
-        field: &str,
-        grid: &Grid,
-        value_ok: impl Fn(f64) -> bool,
-        allowed: &str,
-    ) -> Result<Vec<f64>, CampaignError> {
+    /// Expands a grid, each point within the protocol's `range` (described with the field's
+    /// last name: `aqs.dphi` is allowed `-0.2 ≤ dphi ≤ 0.2`).
+    fn grid(&self, field: &str, grid: &Grid, range: Range) -> Result<Vec<f64>, CampaignError> {
+        let allowed = &range.describe(field.rsplit('.').next().unwrap_or(field));
         let mut out: Vec<f64> = Vec::new();
         if grid.0.is_empty() {
             return self.fail(field, "[]", &format!("a non-empty grid, each point {allowed}"));
@@ -587,7 +583,7 @@ impl Check<'_> {
             }
         }
         for &v in &out {
-            if !value_ok(v) {
+            if !range.contains(v) {
                 return self.fail(field, format!("{v:e}"), allowed);
             }
         }
@@ -671,8 +667,8 @@ impl Campaign {
         let alpha = c.real("alpha", raw.alpha, 2.0, ALPHA)?;
         let seeds: Vec<u64> = match raw.seeds {
             RawSeeds::Range { count, base } => {
-                let count = c.int("seeds.count", Some(count), 0, 1, 100_000)?;
-                let base = c.int("seeds.base", Some(base), 0, 0, LARGEST_SEED - count)?;
+                let count = c.int("seeds.count", count, 1, 100_000)?;
+                let base = c.int("seeds.base", base, 0, LARGEST_SEED - count)?;
                 (base..base + count).map(|s| s as u64).collect()
             }
             RawSeeds::List(list) => {
@@ -685,7 +681,7 @@ impl Campaign {
                     return c.fail("seeds", format!("{} (twice)", w[0]), "each seed once");
                 }
                 for &s in &list {
-                    c.int("seeds", Some(s), 0, 0, LARGEST_SEED)?;
+                    c.int("seeds", s, 0, LARGEST_SEED)?;
                 }
                 list.into_iter().map(|s| s as u64).collect()
             }
@@ -717,10 +713,7 @@ impl Campaign {
         };
         let schedule = c.validated(Packing::NAME, schedule, &[])?;
 
-        let grid_of = |field: &str, grid: &Grid, range: Range| {
-            c.grid(field, grid, |x| range.contains(x), &range.describe(field.rsplit('.').next().unwrap_or(field)))
-        };
-        let dphi = |table: &str, grid: &Grid| grid_of(&format!("{table}.dphi"), grid, OFFSET);
+        let dphi = |table: &str, grid: &Grid| c.grid(&format!("{table}.dphi"), grid, OFFSET);
 
         let aqs = match raw.aqs {
             None => None,
@@ -762,15 +755,15 @@ impl Campaign {
             Some(r) => Some(StepPlan {
                 template: step_template(r)?,
                 dphi: dphi(Step::NAME, &r.dphi)?,
-                gamma: grid_of("step.gamma", &r.gamma, STRAIN)?,
+                gamma: c.grid("step.gamma", &r.gamma, STRAIN)?,
             }),
         };
         let oscillatory = match raw.oscillatory {
             None => None,
             Some(r) => {
                 let dt = c.real("oscillatory.dt", r.dt, DEFAULT_DT, TIME_STEP)?;
-                let omega = grid_of("oscillatory.omega", &r.omega, ANGULAR_FREQUENCY)?;
-                let gamma = grid_of("oscillatory.gamma", &r.gamma, AMPLITUDE)?;
+                let omega = c.grid("oscillatory.omega", &r.omega, ANGULAR_FREQUENCY)?;
+                let gamma = c.grid("oscillatory.gamma", &r.gamma, AMPLITUDE)?;
                 let d = OscillatoryParameters::new(1.0, 1.0);
                 let template = OscillatoryParameters {
                     max_cycles: r.max_cycles.map_or(d.max_cycles, saturating_u64),
@@ -794,7 +787,7 @@ impl Campaign {
         let modes = match raw.modes {
             None => None,
             Some(r) => {
-                Some(ModesPlan { dphi: dphi(Modes::NAME, &r.dphi)?, gamma: grid_of("modes.gamma", &r.gamma, STRAIN)? })
+                Some(ModesPlan { dphi: dphi(Modes::NAME, &r.dphi)?, gamma: c.grid("modes.gamma", &r.gamma, STRAIN)? })
             }
         };
         // modes need step jobs: the [step] table's parameters (or the defaults) build them

@@ -172,20 +172,31 @@ pub struct Beta {
 }
 
 impl RelaxationExponents {
-    /// The paper's exponents (eqn 9) by name: `β_O` of `O ∝ t^(−β_O)` for `ΔG`, `ΔE`, `F`, and
-    /// for `δr`, which grows, its slope itself; each when its fit exists.
+    /// The paper's exponents ([`EXPONENTS`]) by name, each when its fit exists.
     pub fn betas(&self) -> [(&'static str, Option<Beta>); 4] {
-        let beta = |fit: Option<PowerLawFit>, sign: f64| {
-            fit.map(|f| Beta { value: sign * f.slope, se: f.slope_standard_error, t_min: f.t_min, t_max: f.t_max })
-        };
-        [
-            (names::BETA_G, beta(self.modulus, -1.0)),
-            (names::BETA_E, beta(self.energy, -1.0)),
-            (names::BETA_F, beta(self.mean_force, -1.0)),
-            (names::BETA_DR, beta(self.displacement, 1.0)),
-        ]
+        let fits = [self.modulus, self.energy, self.mean_force, self.displacement];
+        std::array::from_fn(|i| {
+            let (_, name, sign) = EXPONENTS[i];
+            let beta = fits[i].map(|f| Beta {
+                value: sign * f.slope,
+                se: f.slope_standard_error,
+                t_min: f.t_min,
+                t_max: f.t_max,
+            });
+            (name, beta)
+        })
     }
 }
+
+/// The paper's exponents (eqn 9) in the order of [`RelaxationExponents`]: the series fitted
+/// (`|ΔG|`, `|ΔE|`, `F`, `δr`), the exponent's name and its sign, `β = sign · slope` (the
+/// three decays have `O ∝ t^(−β)`; `δr` grows, so its β is the slope itself).
+pub const EXPONENTS: [(&str, &str, f64); 4] = [
+    (names::DELTA_MODULUS, names::BETA_G, -1.0),
+    (names::DELTA_ENERGY, names::BETA_E, -1.0),
+    (names::MEAN_FORCE, names::BETA_F, -1.0),
+    (names::DISPLACEMENT, names::BETA_DR, 1.0),
+];
 
 /// The result of a step-strain run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
