@@ -10,10 +10,10 @@ use jamrheo::io::results::{AttemptClock, Provenance};
 use jamrheo::kernel::Configuration;
 use jamrheo::protocol::aqs::{Aqs, AqsParameters};
 use jamrheo::protocol::modes::{Modes, ModesJobParameters, StepData};
-use jamrheo::protocol::oscillatory::{Oscillatory, OscillatoryParameters};
+use jamrheo::protocol::oscillatory::{Oscillatory, OscillatoryParameters, OscillatoryTemplate, DEFAULT_DT};
 use jamrheo::protocol::prepare::{Packing, Prepare, PrepareParameters, PreparedSample};
 use jamrheo::protocol::step::{Step, StepParameters, StepResult};
-use jamrheo::protocol::{run, NoProgress, Parameters, Protocol, REGISTRY};
+use jamrheo::protocol::{run, GridPoint, NoProgress, Parameters, Protocol, REGISTRY};
 use std::sync::OnceLock;
 
 /// What the walk needs of each protocol: small, fast parameters and the input they start
@@ -22,6 +22,9 @@ trait Fixture: Record {
     fn example() -> (Self::Parameters, Self::Input);
     /// The example with one field out of range, and that field's name.
     fn out_of_range() -> (Self::Parameters, &'static str);
+    /// A campaign's template of the example, and the example's point and seed: the job
+    /// [`Protocol::at`] that point is the example.
+    fn template() -> (Self::Template, GridPoint, u64);
 }
 
 /// Training of a small sample with coarse steps (fast, still a jammed packing).
@@ -63,6 +66,9 @@ impl Fixture for Prepare {
     fn out_of_range() -> (PrepareParameters, &'static str) {
         (PrepareParameters { compression_step: 0.5, ..training(vec![]) }, "compression_step")
     }
+    fn template() -> (PrepareParameters, GridPoint, u64) {
+        (PrepareParameters { seed: 0, ..training(vec![]) }, GridPoint::default(), 7)
+    }
 }
 
 impl Fixture for Packing {
@@ -72,6 +78,9 @@ impl Fixture for Packing {
     }
     fn out_of_range() -> (PrepareParameters, &'static str) {
         (training(vec![0.3]), "dphi")
+    }
+    fn template() -> (PrepareParameters, GridPoint, u64) {
+        (PrepareParameters { seed: 0, ..training(vec![]) }, at(Some(1e-2), None, None), 7)
     }
 }
 
@@ -83,6 +92,9 @@ impl Fixture for Aqs {
     fn out_of_range() -> (AqsParameters, &'static str) {
         (AqsParameters { gamma_max: 20.0, ..AqsParameters::default() }, "gamma_max")
     }
+    fn template() -> (AqsParameters, GridPoint, u64) {
+        (Self::example().0, at(Some(1e-2), None, None), 7)
+    }
 }
 
 impl Fixture for Oscillatory {
@@ -93,6 +105,10 @@ impl Fixture for Oscillatory {
     fn out_of_range() -> (OscillatoryParameters, &'static str) {
         (OscillatoryParameters::new(1e-4, 500.0), "angular_frequency")
     }
+    fn template() -> (OscillatoryTemplate, GridPoint, u64) {
+        let parameters = OscillatoryParameters { max_cycles: 4, ..OscillatoryParameters::new(1.0, 1.0) };
+        (OscillatoryTemplate { parameters, dt: DEFAULT_DT }, at(Some(1e-2), Some(1e-4), Some(0.5)), 7)
+    }
 }
 
 impl Fixture for Step {
@@ -101,6 +117,9 @@ impl Fixture for Step {
     }
     fn out_of_range() -> (StepParameters, &'static str) {
         (StepParameters { dt: 0.9, ..step_parameters() }, "dt")
+    }
+    fn template() -> (StepParameters, GridPoint, u64) {
+        (StepParameters { strain: 1.0, ..step_parameters() }, at(Some(1e-2), Some(1e-4), None), 7)
     }
 }
 
@@ -113,6 +132,15 @@ impl Fixture for Modes {
         let (p, _) = Self::example();
         (ModesJobParameters { gamma: 0.0, ..p }, "gamma")
     }
+    fn template() -> (ModesJobParameters, GridPoint, u64) {
+        let (p, _) = Self::example();
+        (ModesJobParameters { gamma: 1.0, ..p }, at(Some(1e-2), Some(p.gamma), None), 7)
+    }
+}
+
+/// A grid point.
+fn at(dphi: Option<f64>, gamma: Option<f64>, omega: Option<f64>) -> GridPoint {
+    GridPoint { dphi, gamma, omega }
 }
 
 fn provenance() -> Provenance {
@@ -131,6 +159,26 @@ fn walk<P: Fixture>() {
     let json = serde_json::to_string(&parameters).unwrap();
     let back: P::Parameters = serde_json::from_str(&json).unwrap();
     assert_eq!(serde_json::to_string(&back).unwrap(), json, "{name}: canonical JSON round trip");
+
+    // its campaign role: the job at the example's point of its grid is the example, the
+    // point has exactly the protocol's axes, another strain or frequency is another job, and
+    // the job has a finite, positive cost
+    let (template, point, seed) = P::template();
+    assert_eq!(point.project(P::AXES), point, "{name}: the fixture's point is on the protocol's axes");
+    let job = P::at(&template, point, seed);
+    assert_eq!(serde_json::to_string(&job).unwrap(), json, "{name}: the job at the example's point");
+    for (on, other) in [
+        (P::AXES.strain, GridPoint { gamma: point.gamma.map(|g| 2.0 * g), ..point }),
+        (P::AXES.frequency, GridPoint { omega: point.omega.map(|w| 2.0 * w), ..point }),
+    ] {
+        if on {
+            let other = serde_json::to_string(&P::at(&template, other, seed)).unwrap();
+            assert_ne!(other, json, "{name}: the point's coordinates reach the job's parameters");
+        }
+    }
+    let work = P::work(&job, 64, point);
+    assert!(work.is_finite() && work > 0.0, "{name}: work {work}");
+    assert!(P::SECONDS_PER_WORK > 0.0, "{name}: calibrated");
 
     let output: Output<P> = run(P::start(parameters, input), &mut NoProgress).unwrap();
     let scalars = P::scalars(&output);
@@ -161,7 +209,7 @@ fn walk<P: Fixture>() {
 }
 
 macro_rules! walk_all {
-    ($($p:ty),*) => {
+    ($($variant:ident: $p:ty),*) => {
         #[test]
         fn every_protocol_of_the_registry_validates_runs_and_round_trips_its_record() {
             let mut walked = Vec::new();

@@ -12,6 +12,7 @@ use jamrheo::engine::campaign;
 use jamrheo::engine::cost::{self, CostModel, Measured, Source};
 use jamrheo::engine::graph::{self, JobKind, JobParameters};
 use jamrheo::engine::store::{JobSummary, Store};
+use jamrheo::protocol::GridPoint;
 use serde::Serialize;
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
@@ -82,7 +83,7 @@ pub fn measurements(jobs: &[JobSummary]) -> Vec<Measured> {
         .filter_map(|(j, p)| {
             let p = p.as_ref()?;
             let nj = *n.get(&j.key)?;
-            let w = cost::work(p, nj, j.dphi);
+            let w = p.work(nj, GridPoint { dphi: j.dphi, ..GridPoint::default() });
             Some(Measured { kind: j.kind, work: w, seconds: j.cpu_seconds.unwrap_or(j.wall_seconds) })
         })
         .collect()

@@ -60,7 +60,7 @@ pub fn run(a: &ValidateArgs) -> Result<()> {
         let (campaign, report) = super::submit::submit(&rt, file, &a.work.db)?;
         super::style::info(format!(
             "campaign {}: N = {}, {} jobs, {} new",
-            report.campaign, campaign.prepare.n, report.jobs, report.new_jobs
+            report.campaign, campaign.n, report.jobs, report.new_jobs
         ));
         campaigns.push(campaign);
     }
@@ -103,7 +103,7 @@ pub fn run(a: &ValidateArgs) -> Result<()> {
              {pending} pending or running. CPU time of the succeeded jobs: {cpu:.0} s ({hours:.2} core-hours).",
             name = campaign.name,
             file = campaign.file.display(),
-            n = campaign.prepare.n,
+            n = campaign.n,
             seeds = campaign.seeds.len(),
             jobs = s.values().sum::<i64>(),
             ok = count("succeeded"),
@@ -113,7 +113,7 @@ pub fn run(a: &ValidateArgs) -> Result<()> {
             pending = count("pending") + count("running"),
             hours = cpu / 3600.0,
         );
-        tables.push(validation::SizeTable { n: campaign.prepare.n, campaign: campaign.name.clone(), rows });
+        tables.push(validation::SizeTable { n: campaign.n, campaign: campaign.name.clone(), rows });
         if first_dataset.is_none() {
             first_dataset = Some(ds);
         }
@@ -149,7 +149,7 @@ pub fn run(a: &ValidateArgs) -> Result<()> {
     std::fs::create_dir_all(&figure_dir).with_context(|| format!("creating {}", figure_dir.display()))?;
     if let (Some(ds), Some(first)) = (&first_dataset, campaigns.first()) {
         let curves = jamrheo::analysis::derived::curves(ds);
-        let _ = writeln!(md, "\n## Figures\n\nCampaign `{}` (N = {}): means over seeds ± one standard error; dashed lines are the paper's power laws.\n", first.name, first.prepare.n);
+        let _ = writeln!(md, "\n## Figures\n\nCampaign `{}` (N = {}): means over seeds ± one standard error; dashed lines are the paper's power laws.\n", first.name, first.n);
         for id in FIGURES {
             let figure = figures::figure(id, ds, &curves, Selection::default())?;
             let (svg, n) = plot::svg(&figure)?;

@@ -25,18 +25,19 @@
 //! [modes]       # dphi, gamma grids (each needs the step job at (δφ, γ), added implicitly)
 //! ```
 
-use super::graph::{memory_estimate, JobKind, MODES_DENSE_MATRICES, PARTICLE_BYTES};
+use super::graph::{memory_estimate, points, JobKind, JobTemplate, Plan, MODES_DENSE_MATRICES, PARTICLE_BYTES};
 use crate::kernel::SoftSpherePotential;
 use crate::protocol::aqs::{Aqs, AqsParameters};
-use crate::protocol::modes::Modes;
+use crate::protocol::modes::{Modes, ModesJobParameters};
 use crate::protocol::oscillatory::{
-    steps_per_cycle_for, Oscillatory, OscillatoryParameters, AMPLITUDE, ANGULAR_FREQUENCY, DEFAULT_DT, TIME_STEP,
+    steps_per_cycle_for, Oscillatory, OscillatoryParameters, OscillatoryTemplate, AMPLITUDE, ANGULAR_FREQUENCY,
+    DEFAULT_DT, TIME_STEP,
 };
 use crate::protocol::parameters::Range;
 use crate::protocol::parameters::{Count, ParameterError, Parameters};
 use crate::protocol::prepare::{OffsetSchedule, Packing, Prepare, PrepareParameters, ALPHA, OFFSET, PARTICLES};
 use crate::protocol::step::{Step, StepParameters, STRAIN};
-use crate::protocol::Protocol;
+use crate::protocol::{Axes, Protocol};
 use serde::de::{self, MapAccess, SeqAccess, Visitor};
 use serde::{Deserialize, Deserializer};
 use std::fmt;
@@ -377,41 +378,6 @@ pub struct RawModes {
     pub gamma: Grid,
 }
 
-/// Quasi-static shear over a `δφ` grid.
-#[derive(Clone, Debug, PartialEq)]
-pub struct AqsPlan {
-    pub parameters: AqsParameters,
-    pub dphi: Vec<f64>,
-}
-
-/// Step strain over `δφ × γ`.
-#[derive(Clone, Debug, PartialEq)]
-pub struct StepPlan {
-    /// Parameters with `strain` to be set per job.
-    pub template: StepParameters,
-    pub dphi: Vec<f64>,
-    pub gamma: Vec<f64>,
-}
-
-/// Oscillatory shear over `δφ × ω × γ`.
-#[derive(Clone, Debug, PartialEq)]
-pub struct OscillatoryPlan {
-    /// Parameters with amplitude, frequency and steps per cycle set per job.
-    pub template: OscillatoryParameters,
-    /// Largest Euler step; each job gets `steps_per_cycle_for(ω, dt)` steps per cycle.
-    pub dt: f64,
-    pub dphi: Vec<f64>,
-    pub omega: Vec<f64>,
-    pub gamma: Vec<f64>,
-}
-
-/// Modes over `δφ × γ`.
-#[derive(Clone, Debug, PartialEq)]
-pub struct ModesPlan {
-    pub dphi: Vec<f64>,
-    pub gamma: Vec<f64>,
-}
-
 /// A validated campaign.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Campaign {
@@ -423,18 +389,12 @@ pub struct Campaign {
     pub text: String,
     /// Seeds, in the order given.
     pub seeds: Vec<u64>,
-    /// Training parameters for seed 0 without offsets (seed and `dphi` are set per job).
-    pub prepare: PrepareParameters,
-    /// Steps from `φJ` to each `φJ + δφ`.
-    pub schedule: OffsetSchedule,
-    /// Quasi-static shear, if requested.
-    pub aqs: Option<AqsPlan>,
-    /// Step strain, if requested (also the parameters of the inputs of `modes`).
-    pub step: Option<StepPlan>,
-    /// Oscillatory shear, if requested.
-    pub oscillatory: Option<OscillatoryPlan>,
-    /// Mode analysis, if requested.
-    pub modes: Option<ModesPlan>,
+    /// Particles per sample.
+    pub n: usize,
+    /// Each protocol's template and grid, in the registry's order: always training and the
+    /// packings (whose points are those their dependants need), the tables the file has, and
+    /// the step template of a `[modes]` table without `[step]`.
+    pub plans: Vec<Plan>,
 }
 
 /// Reads and validates a campaign file.
@@ -731,7 +691,7 @@ impl Campaign {
                 p.potential.alpha = alpha;
                 p.fire.mean_force_tolerance = r.mean_force_tolerance.unwrap_or(d.fire.mean_force_tolerance);
                 let parameters = c.validated(Aqs::NAME, p, &[("points_per_decade", r.points_per_decade)])?;
-                Some(AqsPlan { parameters, dphi: dphi(Aqs::NAME, &r.dphi)? })
+                Some(Plan { dphi: dphi(Aqs::NAME, &r.dphi)?, ..Plan::inputs_only(JobTemplate::Aqs(parameters)) })
             }
         };
 
@@ -752,10 +712,10 @@ impl Campaign {
         };
         let step = match &raw.step {
             None => None,
-            Some(r) => Some(StepPlan {
-                template: step_template(r)?,
+            Some(r) => Some(Plan {
                 dphi: dphi(Step::NAME, &r.dphi)?,
                 gamma: c.grid("step.gamma", &r.gamma, STRAIN)?,
+                ..Plan::inputs_only(JobTemplate::Step(step_template(r)?))
             }),
         };
         let oscillatory = match raw.oscillatory {
@@ -781,38 +741,45 @@ impl Campaign {
                     };
                     c.validated(Oscillatory::NAME, job, &[("max_cycles", r.max_cycles)])?;
                 }
-                Some(OscillatoryPlan { template, dt, dphi: dphi(Oscillatory::NAME, &r.dphi)?, omega, gamma })
+                Some(Plan {
+                    template: JobTemplate::Oscillatory(OscillatoryTemplate { parameters: template, dt }),
+                    dphi: dphi(Oscillatory::NAME, &r.dphi)?,
+                    omega,
+                    gamma,
+                })
             }
         };
         let modes = match raw.modes {
             None => None,
             Some(r) => {
-                Some(ModesPlan { dphi: dphi(Modes::NAME, &r.dphi)?, gamma: c.grid("modes.gamma", &r.gamma, STRAIN)? })
+                // the template's strain is a placeholder (each job sets its own γ from the grid)
+                let template = ModesJobParameters { gamma: 1.0, potential: prepare.potential };
+                Some(Plan {
+                    dphi: dphi(Modes::NAME, &r.dphi)?,
+                    gamma: c.grid("modes.gamma", &r.gamma, STRAIN)?,
+                    ..Plan::inputs_only(JobTemplate::Modes(template))
+                })
             }
         };
         // modes need step jobs: the [step] table's parameters (or the defaults) build them
         let step = match (step, &modes) {
-            (None, Some(_)) => {
-                Some(StepPlan { template: step_template(&RawStep::default())?, dphi: Vec::new(), gamma: Vec::new() })
-            }
+            (None, Some(_)) => Some(Plan::inputs_only(JobTemplate::Step(step_template(&RawStep::default())?))),
             (s, _) => s,
         };
-        if aqs.is_none() && oscillatory.is_none() && modes.is_none() && step.as_ref().is_none_or(|s| s.dphi.is_empty())
-        {
+        let packing = PrepareParameters { schedule, ..prepare.clone() };
+        let plans: Vec<Plan> = [
+            Some(Plan::inputs_only(JobTemplate::Prepare(prepare))),
+            Some(Plan::inputs_only(JobTemplate::Packing(packing))),
+        ]
+        .into_iter()
+        .chain([aqs, oscillatory, step, modes])
+        .flatten()
+        .collect();
+        // a campaign measures something: some protocol with a grid has a point of its own
+        if !plans.iter().any(|p| p.kind().axes() != Axes::NONE && p.count_on(p.kind().axes()) > 0) {
             return c.fail("(protocols)", "none", "at least one of [aqs], [step], [oscillatory], [modes]");
         }
-        let campaign = Campaign {
-            name: raw.name,
-            file: path.to_path_buf(),
-            text: text.to_string(),
-            seeds,
-            prepare,
-            schedule,
-            aqs,
-            step,
-            oscillatory,
-            modes,
-        };
+        let campaign = Campaign { name: raw.name, file: path.to_path_buf(), text: text.to_string(), seeds, n, plans };
         let jobs = campaign.job_count_estimate();
         if jobs > MAX_JOBS {
             return c.fail("(grid size)", format!("{jobs} jobs"), &format!("at most {MAX_JOBS} jobs"));
@@ -820,29 +787,17 @@ impl Campaign {
         Ok(campaign)
     }
 
-    /// The kinds of job this campaign makes.
+    /// The kinds of job this campaign makes (those with points, [`points`]).
     pub fn kinds(&self) -> Vec<JobKind> {
-        let mut k = vec![JobKind::Prepare, JobKind::Packing];
-        if self.aqs.is_some() {
-            k.push(JobKind::Aqs);
-        }
-        if self.oscillatory.is_some() {
-            k.push(JobKind::Oscillatory);
-        }
-        if self.step.as_ref().is_some_and(|s| !s.dphi.is_empty()) || self.modes.is_some() {
-            k.push(JobKind::Step);
-        }
-        if self.modes.is_some() {
-            k.push(JobKind::Modes);
-        }
-        k
+        let points = points(&self.plans);
+        JobKind::ALL.into_iter().filter(|&k| !points[k as usize].is_empty()).collect()
     }
 
     /// Refuses a campaign one of whose jobs would need more than `limit`
     /// ([`memory_estimate`]: `PARTICLE_BYTES·N`, and for modes also six dense `(2N)²` f64
     /// matrices); the error names the kind, `N`, the estimate and the limit.
     pub fn check_memory(&self, limit: &MemoryLimit) -> Result<(), CampaignError> {
-        let n = self.prepare.n;
+        let n = self.n;
         let Some((kind, estimate)) =
             self.kinds().into_iter().map(|k| (k, memory_estimate(k, n))).max_by_key(|&(_, b)| b)
         else {
@@ -870,29 +825,24 @@ impl Campaign {
 
     /// An upper bound on the number of jobs (before sharing of inputs between protocols), in
     /// saturating arithmetic: computed from the grid lengths alone, before any job is made.
+    /// Per seed: each plan's own points, and for each of them one job of each kind up its
+    /// chain of inputs that has a grid (a job with no axis, the training, is one per seed).
     pub fn job_count_estimate(&self) -> u64 {
-        let len = |v: &Vec<f64>| v.len() as u64;
-        let s = self.seeds.len() as u64;
-        let mut per_seed = 1u64;
-        let mut offsets = 0u64;
-        if let Some(a) = &self.aqs {
-            per_seed = per_seed.saturating_add(len(&a.dphi));
-            offsets += len(&a.dphi);
-        }
-        if let Some(p) = &self.step {
-            per_seed = per_seed.saturating_add(len(&p.dphi).saturating_mul(len(&p.gamma)));
-            offsets += len(&p.dphi);
-        }
-        if let Some(o) = &self.oscillatory {
-            per_seed =
-                per_seed.saturating_add(len(&o.dphi).saturating_mul(len(&o.omega)).saturating_mul(len(&o.gamma)));
-            offsets += len(&o.dphi);
-        }
-        if let Some(m) = &self.modes {
-            per_seed = per_seed.saturating_add(2u64.saturating_mul(len(&m.dphi)).saturating_mul(len(&m.gamma)));
-            offsets += len(&m.dphi);
-        }
-        s.saturating_mul(per_seed.saturating_add(offsets))
+        let per_seed = self.plans.iter().fold(0u64, |total, plan| {
+            let mut jobs = plan.count_on(plan.kind().axes());
+            if jobs == 0 {
+                return total;
+            }
+            let mut input = plan.kind().input();
+            while let Some(i) = input {
+                if i.axes() != Axes::NONE {
+                    jobs = jobs.saturating_add(plan.count_on(i.axes()));
+                }
+                input = i.input();
+            }
+            total.saturating_add(jobs)
+        });
+        (self.seeds.len() as u64).saturating_mul(per_seed)
     }
 }
 
@@ -923,8 +873,10 @@ mod tests {
         let text = "version = 1\nname = \"t\"\nn = 64\nseeds = { count = 2, base = 5 }\n[aqs]\ndphi = [1e-3, { from = 1e-2, to = 1e-1, per_decade = 1 }]\n";
         let c = parse(text, Path::new("t.toml")).unwrap();
         assert_eq!(c.seeds, vec![5, 6]);
-        assert_eq!(c.aqs.as_ref().unwrap().dphi, vec![1e-3, 1e-2, 1e-1]);
-        assert_eq!(c.prepare.phi_start, 0.8395);
+        let aqs = c.plans.iter().find(|p| p.kind() == JobKind::Aqs).unwrap();
+        assert_eq!(aqs.dphi, vec![1e-3, 1e-2, 1e-1]);
+        let JobTemplate::Prepare(prepare) = &c.plans[0].template else { panic!("training first") };
+        assert_eq!(prepare.phi_start, 0.8395);
         let e = parse(&text.replace("n = 64", "n = 64\nbogus = 1"), Path::new("t.toml")).unwrap_err();
         assert!(e.to_string().contains("bogus"), "{e}");
     }

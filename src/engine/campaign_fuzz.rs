@@ -264,7 +264,7 @@ fn check(text: &str) -> Result<bool, TestCaseError> {
             let limit = MemoryLimit { bytes: 1 << 30, origin: "test".into() };
             if let Err(e) = c.check_memory(&limit) {
                 let m = e.to_string();
-                prop_assert!(!m.contains('\n') && m.contains(&format!("n = {}", c.prepare.n)), "{m}");
+                prop_assert!(!m.contains('\n') && m.contains(&format!("n = {}", c.n)), "{m}");
             }
             if estimate <= 64 {
                 let jobs = graph::expand(&c);

@@ -3,12 +3,12 @@
 //! alone, and the CPU time of a job is modelled as `t = c · w` with one coefficient `c` per
 //! protocol (seconds per unit of work):
 //!
-//! | protocol | work measure `w` |
+//! | protocol | work measure `w` ([`crate::protocol::Protocol::work`]) |
 //! | --- | --- |
-//! | prepare | `N^a` (`a` = [`PREPARE_EXPONENT`]; the training's minimisations and their FIRE iterations both grow with `N`) |
+//! | prepare | `N^a` (`a` = [`FIRE_WORK_EXPONENT`]; the training's minimisations and their FIRE iterations both grow with `N`) |
 //! | packing | `N^a · s`, `s` the steps of the offset walk from `φJ` to `φJ + δφ` (its schedule) |
 //! | aqs | `N^a · p`, `p` the strain points (one FIRE minimisation each) |
-//! | step | `N · min(t_max, τ_δφ)/Δt`: Euler steps, bounded by the relaxation time `τ_δφ` = [`STEP_RELAXATION`]` · N/|δφ|` (the run stops once the mean force is below its tolerance) |
+//! | step | `N · min(t_max, τ_δφ)/Δt`: Euler steps, bounded by the relaxation time `τ_δφ` = [`RELAXATION_TIME`]` · N/|δφ|` (the run stops once the mean force is below its tolerance) |
 //! | oscillatory | `N · M · min(cycles_max, C)` Euler steps (`M` steps per cycle, `C` = [`TYPICAL_CYCLES`] cycles to the stationary state), plus the quasi-static reference `N^a · p(γ0)` when it is on |
 //! | modes | `(2N)³`: the dense eigendecomposition of the Hessian dominates |
 //!
@@ -16,92 +16,22 @@
 //! each succeeded job; its wall time where no CPU time was recorded) when at least
 //! [`MIN_FIT_JOBS`] jobs of that protocol succeeded, as `c = Σ t / Σ w` (the ratio estimator:
 //! unbiased for a proportional model, dominated by the large jobs whose cost matters). Else
-//! the built-in calibration [`CALIBRATION`], measured on this kernel (docs/engine.md says
+//! the built-in calibration ([`crate::protocol::Protocol::SECONDS_PER_WORK`]), measured on this kernel (docs/engine.md says
 //! where and when). Memory per job is a formula per protocol ([`memory_bytes`]).
 
 use super::graph::{JobKind, JobParameters, JobSpec};
-use crate::protocol::prepare::OffsetSchedule;
+pub use crate::protocol::oscillatory::TYPICAL_CYCLES;
+pub use crate::protocol::prepare::FIRE_WORK_EXPONENT;
+pub use crate::protocol::step::RELAXATION_TIME;
 use serde::Serialize;
 use std::collections::{BTreeMap, HashMap};
-
-/// Exponent `a` of `N` in the FIRE-based work measures (prepare, packing, aqs): the CPU time
-/// of a minimisation grows like `N` per iteration times iterations growing like `N^{a−1}`.
-pub const PREPARE_EXPONENT: f64 = 1.5;
-
-/// `τ_δφ · |δφ| / N` (units `t0`): the time after which a step-strain run has relaxed to its
-/// force tolerance (1e-14), times `|δφ|/N`: the relaxation time diverges as `δφ⁻¹` at jamming
-/// and grows with the system (the slowest mode softens). Mean over seeds at N = 64 and 128,
-/// δφ = 1e-2, γ = 1e-3 (docs/engine.md); single runs scatter by a factor 3 around it.
-pub const STEP_RELAXATION: f64 = 8.0;
-
-/// Cycles an oscillatory run typically takes to its stationary state (bounded by the cap):
-/// 26–45 measured at N = 64, 128, ω = 0.1, 1, γ0 = 1e-4 (docs/engine.md).
-pub const TYPICAL_CYCLES: f64 = 35.0;
 
 /// Succeeded jobs of a protocol needed before its coefficient is fitted to the store.
 pub const MIN_FIT_JOBS: usize = 3;
 
-/// Built-in seconds of CPU per unit of work, by protocol (docs/engine.md, "Cost model").
-pub const CALIBRATION: [(JobKind, f64); 6] = [
-    (JobKind::Prepare, 1.8e-2),
-    (JobKind::Packing, 8.0e-6),
-    (JobKind::Aqs, 8.0e-6),
-    (JobKind::Step, 2.5e-8),
-    (JobKind::Oscillatory, 3.0e-8),
-    (JobKind::Modes, 2.0e-10),
-];
-
-/// The built-in coefficient of `kind`.
+/// The built-in coefficient of `kind` ([`crate::protocol::Protocol::SECONDS_PER_WORK`]).
 pub fn built_in(kind: JobKind) -> f64 {
-    CALIBRATION.iter().find(|(k, _)| *k == kind).map(|(_, c)| *c).expect("every kind is calibrated")
-}
-
-/// Steps of the offset walk from `φJ` to `φJ + δφ` under `schedule`.
-pub fn offset_walk_steps(schedule: &OffsetSchedule, dphi: f64) -> f64 {
-    let target = dphi.abs();
-    let mut offset = 0.0f64;
-    let mut steps = 0u64;
-    // (a walk that lands on the target within rounding has arrived)
-    while offset < target * (1.0 - 1e-12) && steps < 1_000_000 {
-        let step = (schedule.relative_step * offset).clamp(schedule.min_step, schedule.max_step);
-        offset += step.max(1e-300);
-        steps += 1;
-    }
-    steps.max(1) as f64
-}
-
-/// Strain points of a quasi-static shear up to `gamma_max` with the rest of `p`.
-fn aqs_points(p: &crate::protocol::aqs::AqsParameters) -> f64 {
-    p.strains().len().max(1) as f64
-}
-
-/// The work measure `w` of a job of `N` particles (module table). `dphi` is the job's offset.
-pub fn work(parameters: &JobParameters, n: usize, dphi: Option<f64>) -> f64 {
-    let nf = n.max(1) as f64;
-    let fire = nf.powf(PREPARE_EXPONENT);
-    match parameters {
-        JobParameters::Prepare(_) => fire,
-        JobParameters::Packing(p) => {
-            let d = dphi.or_else(|| p.dphi.first().copied()).unwrap_or(0.0);
-            fire * offset_walk_steps(&p.schedule, d)
-        }
-        JobParameters::Aqs(p) => fire * aqs_points(p),
-        JobParameters::Step(p) => {
-            let tau = dphi.filter(|d| *d != 0.0).map(|d| STEP_RELAXATION * nf / d.abs()).unwrap_or(f64::INFINITY);
-            nf * (p.t_max.min(tau) / p.dt).max(1.0)
-        }
-        JobParameters::Oscillatory(p) => {
-            let cycles = (p.max_cycles as f64).min(TYPICAL_CYCLES.max(p.averaging_cycles as f64 + 1.0));
-            let mut w = nf * p.steps_per_cycle as f64 * cycles;
-            if p.quasi_static_reference {
-                let aqs = crate::protocol::aqs::AqsParameters { gamma_max: p.amplitude, ..Default::default() };
-                // the reference's FIRE work, in Euler-step units (ratio of the built-in coefficients)
-                w += fire * aqs_points(&aqs) * built_in(JobKind::Aqs) / built_in(JobKind::Oscillatory);
-            }
-            w
-        }
-        JobParameters::Modes(_) => (2.0 * nf).powi(3),
-    }
+    kind.descriptor().seconds_per_work
 }
 
 /// Memory a job needs (bytes): the process, configuration, neighbour lists and recorded
@@ -217,7 +147,7 @@ pub fn estimate(jobs: &[JobSpec], model: &CostModel) -> HashMap<String, (f64, f6
         .iter()
         .map(|(j, p)| {
             let nj = n.get(&j.key).copied().unwrap_or(0);
-            let w = p.as_ref().map(|p| work(p, nj, j.dphi)).unwrap_or(0.0);
+            let w = p.as_ref().map(|p| p.work(nj, j.point())).unwrap_or(0.0);
             (j.key.clone(), (model.seconds(j.kind, w), memory_bytes(j.kind, nj)))
         })
         .collect()
@@ -269,31 +199,34 @@ mod tests {
 
     #[test]
     fn work_measures_scale_as_documented() {
+        use crate::protocol::prepare::OffsetSchedule;
+        use crate::protocol::GridPoint;
+        let at = |dphi| GridPoint { dphi: Some(dphi), ..GridPoint::default() };
         let step = |n, dphi| {
             let p = crate::protocol::step::StepParameters {
                 t_max: 1e4,
                 dt: 0.1,
                 ..crate::protocol::step::StepParameters::new(1e-4)
             };
-            work(&JobParameters::Step(p), n, Some(dphi))
+            JobParameters::Step(p).work(n, at(dphi))
         };
-        assert_eq!(step(1, 1e-2), (STEP_RELAXATION / 1e-2) / 0.1, "bounded by the relaxation");
+        assert_eq!(step(1, 1e-2), (RELAXATION_TIME / 1e-2) / 0.1, "bounded by the relaxation");
         assert_eq!(step(100, 1e-6), 100.0 * 1e4 / 0.1, "bounded by t_max");
         assert_eq!(step(200, 1e-6), 2.0 * step(100, 1e-6), "∝ N");
         let modes = |n| {
-            work(
-                &JobParameters::Modes(crate::protocol::modes::ModesJobParameters {
-                    gamma: 1e-4,
-                    potential: Default::default(),
-                }),
-                n,
-                Some(1e-3),
-            )
+            JobParameters::Modes(crate::protocol::modes::ModesJobParameters {
+                gamma: 1e-4,
+                potential: Default::default(),
+            })
+            .work(n, at(1e-3))
         };
         assert_eq!(modes(200) / modes(100), 8.0, "∝ N³");
         let s = OffsetSchedule { relative_step: 0.1, min_step: 1e-6, max_step: 1e-3 };
-        assert_eq!(offset_walk_steps(&s, 5e-6), 5.0);
-        assert!(offset_walk_steps(&s, 1e-2) > offset_walk_steps(&s, 1e-3));
+        assert_eq!(s.walk_steps(5e-6), 5.0);
+        assert!(s.walk_steps(1e-2) > s.walk_steps(1e-3));
+        // the built-in calibration, per protocol (docs/engine.md)
+        let built: Vec<f64> = JobKind::ALL.into_iter().map(built_in).collect();
+        assert_eq!(built, [1.8e-2, 8.0e-6, 8.0e-6, 3.0e-8, 2.5e-8, 2.0e-10]);
     }
 
     #[test]

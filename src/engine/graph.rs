@@ -14,41 +14,104 @@
 //! ([`crate::engine::campaign::Campaign::check_memory`]) instead of killing its workers.
 
 use super::campaign::Campaign;
-use crate::protocol::aqs::AqsParameters;
-use crate::protocol::modes::ModesJobParameters;
-use crate::protocol::oscillatory::{steps_per_cycle_for, OscillatoryParameters};
-use crate::protocol::prepare::PrepareParameters;
-use crate::protocol::step::StepParameters;
-use crate::protocol::{Descriptor, REGISTRY};
+use crate::protocol::{Axes, Descriptor, GridPoint, Protocol, REGISTRY};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 use std::fmt;
 use std::str::FromStr;
 
-/// The kinds of job.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum JobKind {
-    /// Training to `φJ` (section II): result `φJ` and the jamming configuration.
-    Prepare,
-    /// The packing at `φJ + δφ` walked from the jamming configuration.
-    Packing,
-    /// Quasi-static shear `G_qs(γ)`.
-    Aqs,
-    /// Oscillatory shear `G'(ω, γ)`, `G''(ω, γ)` (section III).
-    Oscillatory,
-    /// Step-strain relaxation `G(t)` (section IV).
-    Step,
-    /// Vibrational modes of the step-strain configurations (Appendix B).
-    Modes,
+/// The kinds of job, their typed parameters and a campaign's templates of them: one variant
+/// per protocol of the registry (`crate::with_protocols!`, in its order), so a protocol's
+/// kind, parameters and template are its [`Protocol`] impl's.
+macro_rules! job_kinds {
+    ($($variant:ident: $p:ty),*) => {
+        /// The kinds of job, one per protocol (what each measures: [`Descriptor::summary`]).
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+        #[serde(rename_all = "snake_case")]
+        pub enum JobKind {
+            $(
+                #[doc = concat!("The `", stringify!($p), "` protocol.")]
+                $variant
+            ),*
+        }
+
+        impl JobKind {
+            /// Every kind, in dependency order (the registry's).
+            pub const ALL: [JobKind; REGISTRY.len()] = [$(JobKind::$variant),*];
+        }
+
+        /// Typed parameters of a job, one variant per kind (serialised canonically into the key).
+        #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+        #[serde(tag = "kind", content = "parameters", rename_all = "snake_case")]
+        pub enum JobParameters {
+            $(
+                #[doc = concat!("[`Protocol::Parameters`] of `", stringify!($p), "`.")]
+                $variant(<$p as Protocol>::Parameters)
+            ),*
+        }
+
+        impl JobParameters {
+            /// The kind of job these parameters belong to.
+            pub fn kind(&self) -> JobKind {
+                match self {
+                    $(JobParameters::$variant(_) => JobKind::$variant),*
+                }
+            }
+
+            /// Canonical JSON of the parameters alone.
+            pub fn canonical_json(&self) -> String {
+                match self {
+                    $(JobParameters::$variant(p) => serde_json::to_string(p)),*
+                }
+                .expect("parameter structs serialise")
+            }
+
+            /// Parses the canonical JSON stored for a job of `kind`.
+            pub fn from_json(kind: JobKind, json: &str) -> Result<Self, serde_json::Error> {
+                Ok(match kind {
+                    $(JobKind::$variant => JobParameters::$variant(serde_json::from_str(json)?)),*
+                })
+            }
+
+            /// The cost model's work measure of the job at `point` with `n` particles
+            /// ([`Protocol::work`]).
+            pub fn work(&self, n: usize, point: GridPoint) -> f64 {
+                match self {
+                    $(JobParameters::$variant(p) => <$p as Protocol>::work(p, n, point)),*
+                }
+            }
+        }
+
+        /// A campaign's template of one protocol's jobs ([`Protocol::Template`]).
+        #[derive(Clone, Debug, PartialEq)]
+        pub enum JobTemplate {
+            $(
+                #[doc = concat!("[`Protocol::Template`] of `", stringify!($p), "`.")]
+                $variant(<$p as Protocol>::Template)
+            ),*
+        }
+
+        impl JobTemplate {
+            /// The kind of the jobs it makes.
+            pub fn kind(&self) -> JobKind {
+                match self {
+                    $(JobTemplate::$variant(_) => JobKind::$variant),*
+                }
+            }
+
+            /// The parameters of the job at `point` for `seed` ([`Protocol::at`]).
+            pub fn at(&self, point: GridPoint, seed: u64) -> JobParameters {
+                match self {
+                    $(JobTemplate::$variant(t) => JobParameters::$variant(<$p as Protocol>::at(t, point, seed))),*
+                }
+            }
+        }
+    };
 }
+crate::with_protocols!(job_kinds);
 
 impl JobKind {
-    /// Every kind, in dependency order.
-    pub const ALL: [JobKind; 6] =
-        [JobKind::Prepare, JobKind::Packing, JobKind::Aqs, JobKind::Oscillatory, JobKind::Step, JobKind::Modes];
-
     /// The protocol's entry in the registry (`crate::protocol::REGISTRY`, whose order is that of
     /// the variants).
     pub fn descriptor(self) -> &'static Descriptor {
@@ -64,6 +127,17 @@ impl JobKind {
     /// part of the key only when above 1.
     pub fn protocol_revision(self) -> u32 {
         self.descriptor().revision
+    }
+
+    /// The kind whose result a job of this kind starts from ([`Protocol::INPUT`]).
+    pub fn input(self) -> Option<JobKind> {
+        let input = self.descriptor().input?;
+        JobKind::ALL.into_iter().find(|k| k.as_str() == input)
+    }
+
+    /// The axes of its campaign grid ([`Protocol::AXES`]).
+    pub fn axes(self) -> Axes {
+        self.descriptor().axes
     }
 }
 
@@ -106,62 +180,6 @@ pub fn memory_estimate(kind: JobKind, n: usize) -> u64 {
             state.saturating_add(MODES_DENSE_MATRICES.saturating_mul(8).saturating_mul(dim.saturating_mul(dim)))
         }
         _ => state,
-    }
-}
-
-/// Typed parameters of a job, one variant per kind (serialised canonically into the key).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", content = "parameters", rename_all = "snake_case")]
-pub enum JobParameters {
-    /// Training of one seed (`dphi` empty).
-    Prepare(PrepareParameters),
-    /// The walk to one offset: the training parameters with `dphi = [δφ]`.
-    Packing(PrepareParameters),
-    /// Quasi-static shear.
-    Aqs(AqsParameters),
-    /// Oscillatory shear.
-    Oscillatory(OscillatoryParameters),
-    /// Step strain.
-    Step(StepParameters),
-    /// Mode analysis.
-    Modes(ModesJobParameters),
-}
-
-impl JobParameters {
-    /// The kind of job these parameters belong to.
-    pub fn kind(&self) -> JobKind {
-        match self {
-            JobParameters::Prepare(_) => JobKind::Prepare,
-            JobParameters::Packing(_) => JobKind::Packing,
-            JobParameters::Aqs(_) => JobKind::Aqs,
-            JobParameters::Oscillatory(_) => JobKind::Oscillatory,
-            JobParameters::Step(_) => JobKind::Step,
-            JobParameters::Modes(_) => JobKind::Modes,
-        }
-    }
-
-    /// Canonical JSON of the parameters alone.
-    pub fn canonical_json(&self) -> String {
-        let v = match self {
-            JobParameters::Prepare(p) | JobParameters::Packing(p) => serde_json::to_string(p),
-            JobParameters::Aqs(p) => serde_json::to_string(p),
-            JobParameters::Oscillatory(p) => serde_json::to_string(p),
-            JobParameters::Step(p) => serde_json::to_string(p),
-            JobParameters::Modes(p) => serde_json::to_string(p),
-        };
-        v.expect("parameter structs serialise")
-    }
-
-    /// Parses the canonical JSON stored for a job of `kind`.
-    pub fn from_json(kind: JobKind, json: &str) -> Result<Self, serde_json::Error> {
-        Ok(match kind {
-            JobKind::Prepare => JobParameters::Prepare(serde_json::from_str(json)?),
-            JobKind::Packing => JobParameters::Packing(serde_json::from_str(json)?),
-            JobKind::Aqs => JobParameters::Aqs(serde_json::from_str(json)?),
-            JobKind::Oscillatory => JobParameters::Oscillatory(serde_json::from_str(json)?),
-            JobKind::Step => JobParameters::Step(serde_json::from_str(json)?),
-            JobKind::Modes => JobParameters::Modes(serde_json::from_str(json)?),
-        })
     }
 }
 
@@ -215,107 +233,122 @@ pub fn hex(bytes: &[u8]) -> String {
     s
 }
 
-fn spec(
-    parameters: JobParameters,
-    seed: u64,
-    dphi: Option<f64>,
-    gamma: Option<f64>,
-    omega: Option<f64>,
-    inputs: Vec<String>,
-) -> JobSpec {
-    let kind = parameters.kind();
-    let json = parameters.canonical_json();
-    JobSpec { key: job_key(kind, &json, &inputs), kind, seed, dphi, gamma, omega, parameters: json, inputs }
+impl JobSpec {
+    /// Where the job sits in its campaign's grid.
+    pub fn point(&self) -> GridPoint {
+        GridPoint { dphi: self.dphi, gamma: self.gamma, omega: self.omega }
+    }
 }
 
-/// Expands a campaign into its jobs, inputs first, each key once.
-pub fn expand(c: &Campaign) -> Vec<JobSpec> {
-    let mut out: Vec<JobSpec> = Vec::new();
-    let mut index: HashMap<String, usize> = HashMap::new();
-    let mut push = |out: &mut Vec<JobSpec>, j: JobSpec| -> String {
-        let key = j.key.clone();
-        if !index.contains_key(&key) {
-            index.insert(key.clone(), out.len());
-            out.push(j);
-        }
-        key
-    };
-    // the union of offsets every protocol needs, in first-seen order
-    let mut dphis: Vec<f64> = Vec::new();
-    let mut add = |v: &[f64]| {
-        for &d in v {
-            if !dphis.iter().any(|x| x.to_bits() == d.to_bits()) {
-                dphis.push(d);
+/// A campaign's jobs of one protocol: its template and its grid, one list per axis (an axis
+/// the protocol lacks is ignored; a protocol with no axis has one point).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Plan {
+    /// What every job of it shares.
+    pub template: JobTemplate,
+    /// The offsets `δφ`.
+    pub dphi: Vec<f64>,
+    /// The angular frequencies `ω`.
+    pub omega: Vec<f64>,
+    /// The strains (or strain amplitudes) `γ`.
+    pub gamma: Vec<f64>,
+}
+
+impl Plan {
+    /// A template with no grid of its own: its jobs are those its dependants need.
+    pub fn inputs_only(template: JobTemplate) -> Self {
+        Self { template, dphi: Vec::new(), omega: Vec::new(), gamma: Vec::new() }
+    }
+
+    /// The kind of its jobs.
+    pub fn kind(&self) -> JobKind {
+        self.template.kind()
+    }
+
+    /// The number of its own points on `axes` (saturating): the product of the grids' lengths
+    /// over the axes both its protocol and `axes` have (1 where there are none).
+    pub fn count_on(&self, axes: Axes) -> u64 {
+        let own = self.kind().axes();
+        [
+            (own.offset && axes.offset, &self.dphi),
+            (own.frequency && axes.frequency, &self.omega),
+            (own.strain && axes.strain, &self.gamma),
+        ]
+        .into_iter()
+        .filter(|(on, _)| *on)
+        .fold(1u64, |n, (_, grid)| n.saturating_mul(grid.len() as u64))
+    }
+
+    /// Its own points: the product of its grids over its protocol's axes, `δφ` outermost,
+    /// then `ω`, then `γ`.
+    pub fn points(&self) -> Vec<GridPoint> {
+        let axes = self.kind().axes();
+        let axis = |on: bool, grid: &[f64]| -> Vec<Option<f64>> {
+            if on {
+                grid.iter().map(|&x| Some(x)).collect()
+            } else {
+                vec![None]
             }
-        }
-    };
-    if let Some(a) = &c.aqs {
-        add(&a.dphi);
-    }
-    if let Some(s) = &c.step {
-        add(&s.dphi);
-    }
-    if let Some(o) = &c.oscillatory {
-        add(&o.dphi);
-    }
-    if let Some(m) = &c.modes {
-        add(&m.dphi);
-    }
-    for &seed in &c.seeds {
-        let mut prepare = c.prepare.clone();
-        prepare.seed = seed;
-        prepare.dphi = Vec::new();
-        let pkey = push(&mut out, spec(JobParameters::Prepare(prepare.clone()), seed, None, None, None, vec![]));
-        let mut packing_key: HashMap<u64, String> = HashMap::new();
-        for &d in &dphis {
-            let mut p = prepare.clone();
-            p.schedule = c.schedule;
-            p.dphi = vec![d];
-            let k = push(&mut out, spec(JobParameters::Packing(p), seed, Some(d), None, None, vec![pkey.clone()]));
-            packing_key.insert(d.to_bits(), k);
-        }
-        let pk = |d: f64| packing_key[&d.to_bits()].clone();
-        if let Some(a) = &c.aqs {
-            for &d in &a.dphi {
-                push(&mut out, spec(JobParameters::Aqs(a.parameters.clone()), seed, Some(d), None, None, vec![pk(d)]));
-            }
-        }
-        if let Some(o) = &c.oscillatory {
-            for &d in &o.dphi {
-                for &w in &o.omega {
-                    for &g in &o.gamma {
-                        let p = OscillatoryParameters {
-                            amplitude: g,
-                            angular_frequency: w,
-                            steps_per_cycle: steps_per_cycle_for(w, o.dt),
-                            ..o.template.clone()
-                        };
-                        push(
-                            &mut out,
-                            spec(JobParameters::Oscillatory(p), seed, Some(d), Some(g), Some(w), vec![pk(d)]),
-                        );
-                    }
-                }
-            }
-        }
-        let step_job = |d: f64, g: f64| {
-            let s = c.step.as_ref().expect("campaign validation adds [step] for modes");
-            let p = StepParameters { strain: g, ..s.template.clone() };
-            spec(JobParameters::Step(p), seed, Some(d), Some(g), None, vec![pk(d)])
         };
-        if let Some(s) = &c.step {
-            for &d in &s.dphi {
-                for &g in &s.gamma {
-                    push(&mut out, step_job(d, g));
+        let mut out = Vec::new();
+        for &dphi in &axis(axes.offset, &self.dphi) {
+            for &omega in &axis(axes.frequency, &self.omega) {
+                for &gamma in &axis(axes.strain, &self.gamma) {
+                    out.push(GridPoint { dphi, gamma, omega });
                 }
             }
         }
-        if let Some(m) = &c.modes {
-            for &d in &m.dphi {
-                for &g in &m.gamma {
-                    let sk = push(&mut out, step_job(d, g));
-                    let p = ModesJobParameters { gamma: g, potential: c.prepare.potential };
-                    push(&mut out, spec(JobParameters::Modes(p), seed, Some(d), Some(g), None, vec![sk]));
+        out
+    }
+}
+
+/// The points of every kind (indexed by `JobKind as usize`): a plan's own, then those its
+/// dependants' jobs start from (a dependant's point projected onto the input's axes), each
+/// once. Seed-independent.
+pub fn points(plans: &[Plan]) -> Vec<Vec<GridPoint>> {
+    let mut points: Vec<Vec<GridPoint>> = vec![Vec::new(); JobKind::ALL.len()];
+    let mut seen: Vec<HashSet<[Option<u64>; 3]>> = vec![HashSet::new(); JobKind::ALL.len()];
+    for plan in plans {
+        let k = plan.kind() as usize;
+        for p in plan.points() {
+            if seen[k].insert(p.bits()) {
+                points[k].push(p);
+            }
+        }
+    }
+    // dependants come after their inputs in the registry: walk it backwards
+    for kind in JobKind::ALL.into_iter().rev() {
+        let Some(input) = kind.input() else { continue };
+        let needed: Vec<GridPoint> = points[kind as usize].iter().map(|p| p.project(input.axes())).collect();
+        for q in needed {
+            if seen[input as usize].insert(q.bits()) {
+                points[input as usize].push(q);
+            }
+        }
+    }
+    points
+}
+
+/// Expands a campaign into its jobs: per seed, every kind in dependency order at each of its
+/// [`points`], its parameters [`JobTemplate::at`] the point and its input the input kind's
+/// job at the point's projection; inputs first, each key once.
+pub fn expand(c: &Campaign) -> Vec<JobSpec> {
+    let points = points(&c.plans);
+    let mut out: Vec<JobSpec> = Vec::new();
+    let mut made: HashSet<String> = HashSet::new();
+    for &seed in &c.seeds {
+        let mut keys: HashMap<(JobKind, [Option<u64>; 3]), String> = HashMap::new();
+        for plan in &c.plans {
+            let kind = plan.kind();
+            for &point in &points[kind as usize] {
+                let inputs: Vec<String> =
+                    kind.input().map(|i| keys[&(i, point.project(i.axes()).bits())].clone()).into_iter().collect();
+                let parameters = plan.template.at(point, seed).canonical_json();
+                let key = job_key(kind, &parameters, &inputs);
+                keys.insert((kind, point.bits()), key.clone());
+                if made.insert(key.clone()) {
+                    let GridPoint { dphi, gamma, omega } = point;
+                    out.push(JobSpec { key, kind, seed, dphi, gamma, omega, parameters, inputs });
                 }
             }
         }

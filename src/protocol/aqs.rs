@@ -11,7 +11,7 @@
 
 use super::parameters::{Count, ParameterError, Parameters, Range};
 use super::prepare::MEAN_FORCE_TOLERANCE;
-use super::{Advance, Protocol, ProtocolError, StateMachine};
+use super::{Advance, Axes, GridPoint, Protocol, ProtocolError, StateMachine};
 use crate::kernel::{Configuration, Fire, FireParameters, Interaction, SoftSpherePotential};
 use serde::{Deserialize, Serialize};
 
@@ -292,6 +292,20 @@ impl Protocol for Aqs {
     fn start(parameters: AqsParameters, packing: Configuration) -> AqsState {
         AqsState::new(parameters, packing)
     }
+
+    const AXES: Axes = Axes::OFFSET;
+    type Template = AqsParameters;
+
+    fn at(template: &AqsParameters, _: GridPoint, _: u64) -> AqsParameters {
+        template.clone()
+    }
+
+    /// `N^a · p`, `p` the strain points (one FIRE minimisation each).
+    fn work(p: &AqsParameters, n: usize, _: GridPoint) -> f64 {
+        super::prepare::fire_work(n) * p.strains().len().max(1) as f64
+    }
+
+    const SECONDS_PER_WORK: f64 = 8.0e-6;
 
     fn scalars(r: &AqsResult) -> Vec<(&'static str, f64)> {
         let first = r.points.first();

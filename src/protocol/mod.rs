@@ -99,11 +99,75 @@ pub trait Protocol: 'static {
     /// The scalar results of an output, named by [`Protocol::SCALARS`] (a fit that does not
     /// exist leaves its scalar out).
     fn scalars(output: &<Self::Machine as StateMachine>::Output) -> Vec<(&'static str, f64)>;
+    /// The axes of its campaign grid: a job's [`GridPoint`] has exactly these coordinates, and
+    /// its input is the job of [`Protocol::INPUT`] at the point's projection onto the input's
+    /// axes (the job graph, `crate::engine::graph`).
+    const AXES: Axes;
+    /// What a campaign sets once for every job of this protocol (its table's parameters).
+    type Template: Clone + std::fmt::Debug + PartialEq;
+    /// The parameters of the job at `point` of a campaign's grid, for sample `seed`.
+    fn at(template: &Self::Template, point: GridPoint, seed: u64) -> Self::Parameters;
+    /// The cost model's work measure of a job of `n` particles at `point`
+    /// (`crate::engine::cost`: CPU seconds ≈ coefficient · work).
+    fn work(parameters: &Self::Parameters, n: usize, point: GridPoint) -> f64;
+    /// Built-in CPU seconds per unit of [`Protocol::work`], measured on this kernel
+    /// (docs/engine.md, "Cost model"); a store with enough finished jobs refits it.
+    const SECONDS_PER_WORK: f64;
+}
+
+/// The axes a protocol's campaign grid spans.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Axes {
+    /// The offset `δφ = φ − φJ`.
+    pub offset: bool,
+    /// The strain `γ` (a step's strain, an oscillation's amplitude `γ0`).
+    pub strain: bool,
+    /// The angular frequency `ω`.
+    pub frequency: bool,
+}
+
+impl Axes {
+    /// No axis: one job per seed.
+    pub const NONE: Axes = Axes { offset: false, strain: false, frequency: false };
+    /// `δφ`.
+    pub const OFFSET: Axes = Axes { offset: true, ..Axes::NONE };
+    /// `δφ × γ`.
+    pub const OFFSET_STRAIN: Axes = Axes { strain: true, ..Axes::OFFSET };
+    /// `δφ × ω × γ`.
+    pub const OFFSET_FREQUENCY_STRAIN: Axes = Axes { frequency: true, ..Axes::OFFSET_STRAIN };
+}
+
+/// Where a job sits in its campaign's grid: `δφ`, `γ` and `ω`, each present only on the axes
+/// of its protocol ([`Protocol::AXES`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct GridPoint {
+    /// The offset `δφ`.
+    pub dphi: Option<f64>,
+    /// The strain or strain amplitude `γ`.
+    pub gamma: Option<f64>,
+    /// The angular frequency `ω`.
+    pub omega: Option<f64>,
+}
+
+impl GridPoint {
+    /// The point with only the coordinates on `axes` (the input's point of a job).
+    pub fn project(self, axes: Axes) -> GridPoint {
+        GridPoint {
+            dphi: self.dphi.filter(|_| axes.offset),
+            gamma: self.gamma.filter(|_| axes.strain),
+            omega: self.omega.filter(|_| axes.frequency),
+        }
+    }
+
+    /// The coordinates' bits: equal points, equal keys (`-0.0` and `0.0` differ, as in job keys).
+    pub fn bits(self) -> [Option<u64>; 3] {
+        [self.dphi.map(f64::to_bits), self.gamma.map(f64::to_bits), self.omega.map(f64::to_bits)]
+    }
 }
 
 /// A protocol's roles as data: what the job graph, the store and the analysis need to know of
 /// it without its types.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Descriptor {
     /// [`Protocol::NAME`].
     pub name: &'static str,
@@ -117,6 +181,10 @@ pub struct Descriptor {
     pub series: &'static [&'static str],
     /// [`Protocol::SCALARS`].
     pub scalars: &'static [&'static str],
+    /// [`Protocol::AXES`].
+    pub axes: Axes,
+    /// [`Protocol::SECONDS_PER_WORK`].
+    pub seconds_per_work: f64,
 }
 
 /// The descriptor of protocol `P`.
@@ -128,29 +196,33 @@ pub const fn describe<P: Protocol>() -> Descriptor {
         summary: P::SUMMARY,
         series: P::SERIES,
         scalars: P::SCALARS,
+        axes: P::AXES,
+        seconds_per_work: P::SECONDS_PER_WORK,
     }
 }
 
 /// Every protocol, in dependency order (each after its input): **the one list of them**.
-/// `with_protocols!(m)` calls the macro `m!` with the protocols' types; [`REGISTRY`] and the
-/// engine's runners are made from it, so a new protocol is a new module implementing
-/// [`Protocol`] (and its record in `crate::io::records`) plus one line here.
+/// `with_protocols!(m)` calls the macro `m!` with `Variant: Type` for each protocol (the
+/// variant names the job kind in the engine's enums, whose serde name is the snake case of it
+/// and equals [`Protocol::NAME`]); [`REGISTRY`], the engine's job kinds, job parameters,
+/// campaign templates and runners are made from it, so a new protocol is a new module
+/// implementing [`Protocol`] (and its record in `crate::io::records`) plus one line here.
 #[macro_export]
 macro_rules! with_protocols {
     ($m:ident) => {
         $m! {
-            $crate::protocol::prepare::Prepare,
-            $crate::protocol::prepare::Packing,
-            $crate::protocol::aqs::Aqs,
-            $crate::protocol::oscillatory::Oscillatory,
-            $crate::protocol::step::Step,
-            $crate::protocol::modes::Modes
+            Prepare: $crate::protocol::prepare::Prepare,
+            Packing: $crate::protocol::prepare::Packing,
+            Aqs: $crate::protocol::aqs::Aqs,
+            Oscillatory: $crate::protocol::oscillatory::Oscillatory,
+            Step: $crate::protocol::step::Step,
+            Modes: $crate::protocol::modes::Modes
         }
     };
 }
 
 macro_rules! descriptors {
-    ($($p:ty),*) => {
+    ($($variant:ident: $p:ty),*) => {
         /// The descriptors of every protocol, in the order of [`with_protocols!`].
         pub const REGISTRY: &[Descriptor] = &[$(describe::<$p>()),*];
     };

@@ -31,7 +31,7 @@
 //! if the step closes the contact), which is why the backbone value is the modes' `G(0)`.
 
 use super::parameters::{ParameterError, Parameters};
-use super::{Advance, Protocol, ProtocolError, StateMachine};
+use super::{Advance, Axes, GridPoint, Protocol, ProtocolError, StateMachine};
 use crate::kernel::hessian::{HarmonicExpansion, Rattlers};
 use crate::kernel::{Configuration, SoftSpherePotential};
 use crate::protocol::step::StepResult;
@@ -734,6 +734,21 @@ impl Protocol for Modes {
     fn start(parameters: ModesJobParameters, step: StepData) -> ModesState {
         ModesState { parameters, step, done: false }
     }
+
+    const AXES: Axes = Axes::OFFSET_STRAIN;
+    /// The campaign's pair potential (each job sets its strain `γ`).
+    type Template = ModesJobParameters;
+
+    fn at(template: &ModesJobParameters, point: GridPoint, _: u64) -> ModesJobParameters {
+        ModesJobParameters { gamma: point.gamma.unwrap_or(template.gamma), ..template.clone() }
+    }
+
+    /// `(2N)³`: the dense eigendecomposition of the Hessian dominates.
+    fn work(_: &ModesJobParameters, n: usize, _: GridPoint) -> f64 {
+        (2.0 * n.max(1) as f64).powi(3)
+    }
+
+    const SECONDS_PER_WORK: f64 = 2.0e-10;
 
     fn scalars(o: &ModesOutput) -> Vec<(&'static str, f64)> {
         let a = &o.analysis;

@@ -34,9 +34,9 @@
 //! end; it starts with a fresh neighbour list and fresh forces, so an interrupted and resumed
 //! run is bitwise identical to an uninterrupted one.
 
-use super::aqs::{AqsParameters, AqsState};
+use super::aqs::{Aqs, AqsParameters, AqsState};
 use super::parameters::{number, Count, ParameterError, Parameters, Range};
-use super::{Advance, Protocol, ProtocolError, StateMachine};
+use super::{Advance, Axes, GridPoint, Protocol, ProtocolError, StateMachine};
 use crate::kernel::overdamped::{OscillatoryShear, Overdamped};
 use crate::kernel::{Configuration, Interaction, SoftSpherePotential};
 use crate::numerics::harmonics::{mean_and_spread, FourierSums, Harmonic};
@@ -685,6 +685,22 @@ pub mod names {
     pub const DELTA_STORAGE_MODULUS: &str = "delta_storage_modulus";
 }
 
+/// Cycles an oscillatory run typically takes to its stationary state (bounded by the cap):
+/// 26–45 measured at N = 64, 128, ω = 0.1, 1, γ0 = 1e-4 (docs/engine.md); the cost model's
+/// bound on a job's run ([`Protocol::work`]).
+pub const TYPICAL_CYCLES: f64 = 35.0;
+
+/// What a campaign's `[oscillatory]` table sets for all its jobs: the parameters but the
+/// amplitude and frequency, and the largest Euler step `dt` (each job gets
+/// [`steps_per_cycle_for`]`(ω, dt)` steps per cycle).
+#[derive(Clone, Debug, PartialEq)]
+pub struct OscillatoryTemplate {
+    /// Parameters with amplitude, frequency and steps per cycle set per job.
+    pub parameters: OscillatoryParameters,
+    /// Largest Euler step.
+    pub dt: f64,
+}
+
 /// Oscillatory shear as a [`Protocol`]: from a packing to `G'(ω, γ)`, `G''(ω, γ)`.
 pub struct Oscillatory;
 
@@ -716,6 +732,34 @@ impl Protocol for Oscillatory {
     fn start(parameters: OscillatoryParameters, packing: Configuration) -> OscillatoryState {
         OscillatoryState::new(parameters, packing)
     }
+
+    const AXES: Axes = Axes::OFFSET_FREQUENCY_STRAIN;
+    type Template = OscillatoryTemplate;
+
+    fn at(t: &OscillatoryTemplate, point: GridPoint, _: u64) -> OscillatoryParameters {
+        let angular_frequency = point.omega.unwrap_or(t.parameters.angular_frequency);
+        OscillatoryParameters {
+            amplitude: point.gamma.unwrap_or(t.parameters.amplitude),
+            angular_frequency,
+            steps_per_cycle: steps_per_cycle_for(angular_frequency, t.dt),
+            ..t.parameters.clone()
+        }
+    }
+
+    /// `N · M · min(cycles_max, C)` Euler steps (`M` steps per cycle, `C` =
+    /// [`TYPICAL_CYCLES`] cycles to the stationary state), plus the quasi-static reference's
+    /// FIRE work in Euler-step units when it is on.
+    fn work(p: &OscillatoryParameters, n: usize, point: GridPoint) -> f64 {
+        let cycles = (p.max_cycles as f64).min(TYPICAL_CYCLES.max(p.averaging_cycles as f64 + 1.0));
+        let mut w = n.max(1) as f64 * p.steps_per_cycle as f64 * cycles;
+        if p.quasi_static_reference {
+            let aqs = AqsParameters { gamma_max: p.amplitude, ..Default::default() };
+            w += Aqs::work(&aqs, n, point) * Aqs::SECONDS_PER_WORK / Self::SECONDS_PER_WORK;
+        }
+        w
+    }
+
+    const SECONDS_PER_WORK: f64 = 3.0e-8;
 
     fn scalars(r: &OscillatoryResult) -> Vec<(&'static str, f64)> {
         let mut scalars = vec![

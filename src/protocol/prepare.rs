@@ -18,7 +18,7 @@
 //! one decompression path; the last step of each lands exactly on the target.
 
 use super::parameters::{number, Count, ParameterError, Parameters, Range};
-use super::{Advance, Protocol, ProtocolError, StateMachine};
+use super::{Advance, Axes, GridPoint, Protocol, ProtocolError, StateMachine};
 use crate::kernel::{Configuration, Fire, FireParameters, Interaction, Minimum, Mixture, SoftSpherePotential};
 use crate::random::random_configuration;
 use serde::{Deserialize, Serialize};
@@ -49,6 +49,30 @@ impl OffsetSchedule {
     fn step(&self, offset: f64) -> f64 {
         (self.relative_step * offset.abs()).clamp(self.min_step, self.max_step)
     }
+
+    /// Steps of the walk from `φJ` to `φJ + δφ` under this schedule (at least 1; the cost
+    /// model's measure of a packing job).
+    pub fn walk_steps(&self, dphi: f64) -> f64 {
+        let target = dphi.abs();
+        let mut offset = 0.0f64;
+        let mut steps = 0u64;
+        // (a walk that lands on the target within rounding has arrived)
+        while offset < target * (1.0 - 1e-12) && steps < 1_000_000 {
+            offset += self.step(offset).max(1e-300);
+            steps += 1;
+        }
+        steps.max(1) as f64
+    }
+}
+
+/// Exponent `a` of `N` in the work measure of FIRE-based jobs (training, the offset walk,
+/// quasi-static shear: [`Protocol::work`]): the CPU time of a minimisation grows like `N` per
+/// iteration times iterations growing like `N^{a−1}`.
+pub const FIRE_WORK_EXPONENT: f64 = 1.5;
+
+/// The work measure of one FIRE-minimisation-sized piece of work at `n` particles, `N^a`.
+pub fn fire_work(n: usize) -> f64 {
+    (n.max(1) as f64).powf(FIRE_WORK_EXPONENT)
 }
 
 /// Parameters of the training protocol; defaults are the paper's (section II).
@@ -525,6 +549,21 @@ impl Protocol for Prepare {
     fn scalars(s: &PreparedSample) -> Vec<(&'static str, f64)> {
         vec![(names::PHI_J, s.phi_j), (names::MINIMISATIONS, s.path.len() as f64)]
     }
+
+    const AXES: Axes = Axes::NONE;
+    /// The campaign's training parameters (its seed and offsets are set per job).
+    type Template = PrepareParameters;
+
+    fn at(template: &PrepareParameters, _: GridPoint, seed: u64) -> PrepareParameters {
+        PrepareParameters { seed, dphi: Vec::new(), ..template.clone() }
+    }
+
+    /// `N^a`: the training's minimisations and their FIRE iterations both grow with `N`.
+    fn work(_: &PrepareParameters, n: usize, _: GridPoint) -> f64 {
+        fire_work(n)
+    }
+
+    const SECONDS_PER_WORK: f64 = 1.8e-2;
 }
 
 /// The walk from a sample's jamming point to `φJ + δφ` as a [`Protocol`]: the training's
@@ -547,6 +586,22 @@ impl Protocol for Packing {
     fn start(parameters: PrepareParameters, (phi_j, jammed): (f64, Configuration)) -> PrepareState {
         PrepareState::from_jamming_point(parameters, phi_j, jammed)
     }
+
+    const AXES: Axes = Axes::OFFSET;
+    /// The campaign's training parameters with its offset schedule.
+    type Template = PrepareParameters;
+
+    fn at(template: &PrepareParameters, point: GridPoint, seed: u64) -> PrepareParameters {
+        PrepareParameters { seed, dphi: point.dphi.into_iter().collect(), ..template.clone() }
+    }
+
+    /// `N^a · s`, `s` the steps of the walk from `φJ` to `φJ + δφ` ([`OffsetSchedule::walk_steps`]).
+    fn work(p: &PrepareParameters, n: usize, point: GridPoint) -> f64 {
+        let dphi = point.dphi.or_else(|| p.dphi.first().copied()).unwrap_or(0.0);
+        fire_work(n) * p.schedule.walk_steps(dphi)
+    }
+
+    const SECONDS_PER_WORK: f64 = 8.0e-6;
 
     fn scalars(s: &PreparedSample) -> Vec<(&'static str, f64)> {
         let Some(packing) = s.packings.first() else { return Vec::new() };

@@ -35,7 +35,7 @@
 
 use super::parameters::{Count, ParameterError, Parameters, Range};
 use super::prepare::MEAN_FORCE_TOLERANCE;
-use super::{Advance, Protocol, ProtocolError, StateMachine};
+use super::{Advance, Axes, GridPoint, Protocol, ProtocolError, StateMachine};
 use crate::kernel::interaction::force_norms;
 use crate::kernel::overdamped::{FixedStrain, Overdamped};
 use crate::kernel::{Configuration, Fire, FireParameters, Interaction, SoftSpherePotential};
@@ -526,6 +526,13 @@ pub mod names {
     pub const BETA_DR: &str = "beta_dr";
 }
 
+/// `τ_δφ · |δφ| / N` (units `t0`): the time after which a step-strain run has relaxed to its
+/// force tolerance (1e-14), times `|δφ|/N`: the relaxation time diverges as `δφ⁻¹` at jamming
+/// and grows with the system (the slowest mode softens). Mean over seeds at N = 64 and 128,
+/// δφ = 1e-2, γ = 1e-3 (docs/engine.md); single runs scatter by a factor 3 around it. The cost
+/// model's bound on a step job's run ([`Protocol::work`]).
+pub const RELAXATION_TIME: f64 = 8.0;
+
 /// Step-strain relaxation as a [`Protocol`]: from a packing to `G(t)`, `E(t)`, `F(t)`, `δr(t)`.
 pub struct Step;
 
@@ -566,6 +573,24 @@ impl Protocol for Step {
     fn start(parameters: StepParameters, packing: Configuration) -> StepState {
         StepState::new(parameters, packing)
     }
+
+    const AXES: Axes = Axes::OFFSET_STRAIN;
+    /// The campaign's step parameters (each job sets its strain `γ`).
+    type Template = StepParameters;
+
+    fn at(template: &StepParameters, point: GridPoint, _: u64) -> StepParameters {
+        StepParameters { strain: point.gamma.unwrap_or(template.strain), ..template.clone() }
+    }
+
+    /// `N · min(t_max, τ_δφ)/Δt` Euler steps, bounded by the relaxation time
+    /// `τ_δφ = `[`RELAXATION_TIME`]` · N/|δφ|` (a run stops once the mean force is below its tolerance).
+    fn work(p: &StepParameters, n: usize, point: GridPoint) -> f64 {
+        let nf = n.max(1) as f64;
+        let tau = point.dphi.filter(|d| *d != 0.0).map_or(f64::INFINITY, |d| RELAXATION_TIME * nf / d.abs());
+        nf * (p.t_max.min(tau) / p.dt).max(1.0)
+    }
+
+    const SECONDS_PER_WORK: f64 = 2.5e-8;
 
     fn scalars(r: &StepResult) -> Vec<(&'static str, f64)> {
         let mut scalars = vec![
