@@ -13,6 +13,7 @@ use jamrheo::protocol::modes::{Modes, ModesJobParameters, StepData};
 use jamrheo::protocol::oscillatory::{Oscillatory, OscillatoryParameters, OscillatoryTemplate, DEFAULT_DT};
 use jamrheo::protocol::prepare::{Packing, Prepare, PrepareParameters, PreparedSample};
 use jamrheo::protocol::step::{Step, StepParameters, StepResult};
+use jamrheo::protocol::table::Axis;
 use jamrheo::protocol::{run, GridPoint, NoProgress, Parameters, Protocol, REGISTRY};
 use std::sync::OnceLock;
 
@@ -24,7 +25,7 @@ trait Fixture: Record {
     fn out_of_range() -> (Self::Parameters, &'static str);
     /// A campaign's template of the example, and the example's point and seed: the job
     /// [`Protocol::at`] that point is the example.
-    fn template() -> (Self::Template, GridPoint, u64);
+    fn campaign_job() -> (Self::Template, GridPoint, u64);
 }
 
 /// Training of a small sample with coarse steps (fast, still a jammed packing).
@@ -66,7 +67,7 @@ impl Fixture for Prepare {
     fn out_of_range() -> (PrepareParameters, &'static str) {
         (PrepareParameters { compression_step: 0.5, ..training(vec![]) }, "compression_step")
     }
-    fn template() -> (PrepareParameters, GridPoint, u64) {
+    fn campaign_job() -> (PrepareParameters, GridPoint, u64) {
         (PrepareParameters { seed: 0, ..training(vec![]) }, GridPoint::default(), 7)
     }
 }
@@ -79,7 +80,7 @@ impl Fixture for Packing {
     fn out_of_range() -> (PrepareParameters, &'static str) {
         (training(vec![0.3]), "dphi")
     }
-    fn template() -> (PrepareParameters, GridPoint, u64) {
+    fn campaign_job() -> (PrepareParameters, GridPoint, u64) {
         (PrepareParameters { seed: 0, ..training(vec![]) }, at(Some(1e-2), None, None), 7)
     }
 }
@@ -92,7 +93,7 @@ impl Fixture for Aqs {
     fn out_of_range() -> (AqsParameters, &'static str) {
         (AqsParameters { gamma_max: 20.0, ..AqsParameters::default() }, "gamma_max")
     }
-    fn template() -> (AqsParameters, GridPoint, u64) {
+    fn campaign_job() -> (AqsParameters, GridPoint, u64) {
         (Self::example().0, at(Some(1e-2), None, None), 7)
     }
 }
@@ -105,7 +106,7 @@ impl Fixture for Oscillatory {
     fn out_of_range() -> (OscillatoryParameters, &'static str) {
         (OscillatoryParameters::new(1e-4, 500.0), "angular_frequency")
     }
-    fn template() -> (OscillatoryTemplate, GridPoint, u64) {
+    fn campaign_job() -> (OscillatoryTemplate, GridPoint, u64) {
         let parameters = OscillatoryParameters { max_cycles: 4, ..OscillatoryParameters::new(1.0, 1.0) };
         (OscillatoryTemplate { parameters, dt: DEFAULT_DT }, at(Some(1e-2), Some(1e-4), Some(0.5)), 7)
     }
@@ -118,7 +119,7 @@ impl Fixture for Step {
     fn out_of_range() -> (StepParameters, &'static str) {
         (StepParameters { dt: 0.9, ..step_parameters() }, "dt")
     }
-    fn template() -> (StepParameters, GridPoint, u64) {
+    fn campaign_job() -> (StepParameters, GridPoint, u64) {
         (StepParameters { strain: 1.0, ..step_parameters() }, at(Some(1e-2), Some(1e-4), None), 7)
     }
 }
@@ -132,7 +133,7 @@ impl Fixture for Modes {
         let (p, _) = Self::example();
         (ModesJobParameters { gamma: 0.0, ..p }, "gamma")
     }
-    fn template() -> (ModesJobParameters, GridPoint, u64) {
+    fn campaign_job() -> (ModesJobParameters, GridPoint, u64) {
         let (p, _) = Self::example();
         (ModesJobParameters { gamma: 1.0, ..p }, at(Some(1e-2), Some(p.gamma), None), 7)
     }
@@ -163,7 +164,7 @@ fn walk<P: Fixture>() {
     // its campaign role: the job at the example's point of its grid is the example, the
     // point has exactly the protocol's axes, another strain or frequency is another job, and
     // the job has a finite, positive cost
-    let (template, point, seed) = P::template();
+    let (template, point, seed) = P::campaign_job();
     assert_eq!(point.project(P::AXES), point, "{name}: the fixture's point is on the protocol's axes");
     let job = P::at(&template, point, seed);
     assert_eq!(serde_json::to_string(&job).unwrap(), json, "{name}: the job at the example's point");
@@ -176,6 +177,18 @@ fn walk<P: Fixture>() {
             assert_ne!(other, json, "{name}: the point's coordinates reach the job's parameters");
         }
     }
+    // a campaign's table of it: the defaults make a template whose jobs validate, and the
+    // table declares a grid on each of the protocol's axes or none (an input only)
+    let training = PrepareParameters::paper(64, 0, Vec::new());
+    let defaults = P::template(&P::Table::default(), &training).unwrap_or_else(|e| panic!("{name}: {e}"));
+    P::at(&defaults, point, seed).validate().unwrap_or_else(|e| panic!("{name}: the defaults' job: {e}"));
+    let axes = P::grids(&P::Table::default()).iter().map(|g| g.axis).collect::<Vec<_>>();
+    let declared =
+        [(Axis::Offset, P::AXES.offset), (Axis::Frequency, P::AXES.frequency), (Axis::Strain, P::AXES.strain)];
+    assert!(
+        axes.is_empty() || declared.iter().all(|(axis, on)| axes.contains(axis) == *on),
+        "{name}: its table's grids {axes:?} are its axes"
+    );
     let work = P::work(&job, 64, point);
     assert!(work.is_finite() && work > 0.0, "{name}: work {work}");
     assert!(P::SECONDS_PER_WORK > 0.0, "{name}: calibrated");
@@ -209,12 +222,13 @@ fn walk<P: Fixture>() {
 }
 
 macro_rules! walk_all {
-    ($($variant:ident: $p:ty),*) => {
+    ($($name:ident $variant:ident: $p:ty),*) => {
         #[test]
         fn every_protocol_of_the_registry_validates_runs_and_round_trips_its_record() {
             let mut walked = Vec::new();
             $(
                 walk::<$p>();
+                assert_eq!(stringify!($name), <$p as Protocol>::NAME, "the registry's table name");
                 walked.push(<$p as Protocol>::NAME);
             )*
             let registered: Vec<&str> = REGISTRY.iter().map(|d| d.name).collect();

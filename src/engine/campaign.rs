@@ -2,11 +2,13 @@
 //! validated into a [`Campaign`] before anything touches the database.
 //!
 //! Parsing is two-staged. Serde (with `deny_unknown_fields` on every table) maps the text onto
-//! raw structs, so a misspelt or unknown key is an error naming its dotted path and the keys
-//! that are allowed; then [`Campaign::from_raw`] checks every value against its allowed range.
-//! Every error is one line naming the file, the field, the value and the allowed range.
-//! Defaults are the paper's (section II; `PrepareParameters::paper`, `AqsParameters::default`,
-//! `StepParameters::new`). Grids are explicit lists or log ranges
+//! [`RawCampaign`], whose tables are the protocols' own (`Protocol::Table`, one per protocol of
+//! the registry), so a misspelt or unknown key is an error naming its dotted path and the keys
+//! that are allowed; then [`Campaign::from_raw`] checks every value against its allowed range:
+//! each protocol's template and the job at every grid value through the protocol's own
+//! `validate()`. Every error is one line naming the file, the field, the value and the allowed
+//! range. Defaults are the paper's (section II; `PrepareParameters::paper`,
+//! `AqsParameters::default`, `StepParameters::new`). Grids are explicit lists or log ranges
 //! `{ from = 1e-6, to = 1e-1, per_decade = 4 }` (points `from·10^(k/per_decade)`, rounded to 12
 //! significant digits, up to `to`); a list may mix numbers and ranges.
 //!
@@ -26,17 +28,11 @@
 //! ```
 
 use super::graph::{memory_estimate, points, JobKind, JobTemplate, Plan, MODES_DENSE_MATRICES, PARTICLE_BYTES};
-use crate::kernel::SoftSpherePotential;
-use crate::protocol::aqs::{Aqs, AqsParameters};
-use crate::protocol::modes::{Modes, ModesJobParameters};
-use crate::protocol::oscillatory::{
-    steps_per_cycle_for, Oscillatory, OscillatoryParameters, OscillatoryTemplate, AMPLITUDE, ANGULAR_FREQUENCY,
-    DEFAULT_DT, TIME_STEP,
-};
-use crate::protocol::parameters::Range;
-use crate::protocol::parameters::{Count, ParameterError, Parameters};
-use crate::protocol::prepare::{OffsetSchedule, Packing, Prepare, PrepareParameters, ALPHA, OFFSET, PARTICLES};
-use crate::protocol::step::{Step, StepParameters, STRAIN};
+use crate::protocol::parameters::{Count, ParameterError, Parameters, Range};
+use crate::protocol::prepare::{PrepareParameters, ALPHA, PARTICLES};
+use crate::protocol::table::saturating_u64;
+use crate::protocol::table::TableGrid;
+pub use crate::protocol::table::{Grid, GridItem, LogRange};
 use crate::protocol::{Axes, Protocol};
 use serde::de::{self, MapAccess, SeqAccess, Visitor};
 use serde::{Deserialize, Deserializer};
@@ -161,94 +157,6 @@ pub fn human_bytes(b: u64) -> String {
     format!("{x:.1} {}", UNITS[unit])
 }
 
-/// A log-spaced range `{ from, to, per_decade }`.
-#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct LogRange {
-    /// First point (non-zero).
-    pub from: f64,
-    /// Last point (same sign, `|to| ≥ |from|`).
-    pub to: f64,
-    /// Points per decade, 1 … 100.
-    pub per_decade: i64,
-}
-
-/// One element of a grid list.
-#[derive(Clone, Debug, PartialEq)]
-pub enum GridItem {
-    /// An explicit value.
-    Value(f64),
-    /// A log range.
-    Range(LogRange),
-}
-
-/// A grid as written: a list of values and ranges (a lone range or value is a one-item list).
-#[derive(Clone, Debug, PartialEq, Default)]
-pub struct Grid(pub Vec<GridItem>);
-
-struct GridVisitor;
-
-impl<'de> Visitor<'de> for GridVisitor {
-    type Value = Grid;
-    fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
-        f.write_str("a number, a list of numbers, or a log range { from, to, per_decade }")
-    }
-    fn visit_f64<E: de::Error>(self, v: f64) -> Result<Grid, E> {
-        Ok(Grid(vec![GridItem::Value(v)]))
-    }
-    fn visit_i64<E: de::Error>(self, v: i64) -> Result<Grid, E> {
-        Ok(Grid(vec![GridItem::Value(v as f64)]))
-    }
-    fn visit_u64<E: de::Error>(self, v: u64) -> Result<Grid, E> {
-        Ok(Grid(vec![GridItem::Value(v as f64)]))
-    }
-    fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Grid, A::Error> {
-        let mut items = Vec::new();
-        while let Some(item) = seq.next_element::<ItemWrapper>()? {
-            items.push(item.0);
-        }
-        Ok(Grid(items))
-    }
-    fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<Grid, A::Error> {
-        let r = LogRange::deserialize(de::value::MapAccessDeserializer::new(map))?;
-        Ok(Grid(vec![GridItem::Range(r)]))
-    }
-}
-
-impl<'de> Deserialize<'de> for Grid {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        d.deserialize_any(GridVisitor)
-    }
-}
-
-struct ItemWrapper(GridItem);
-
-impl<'de> Deserialize<'de> for ItemWrapper {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        struct V;
-        impl<'de> Visitor<'de> for V {
-            type Value = ItemWrapper;
-            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
-                f.write_str("a number or a log range { from, to, per_decade }")
-            }
-            fn visit_f64<E: de::Error>(self, v: f64) -> Result<ItemWrapper, E> {
-                Ok(ItemWrapper(GridItem::Value(v)))
-            }
-            fn visit_i64<E: de::Error>(self, v: i64) -> Result<ItemWrapper, E> {
-                Ok(ItemWrapper(GridItem::Value(v as f64)))
-            }
-            fn visit_u64<E: de::Error>(self, v: u64) -> Result<ItemWrapper, E> {
-                Ok(ItemWrapper(GridItem::Value(v as f64)))
-            }
-            fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<ItemWrapper, A::Error> {
-                let r = LogRange::deserialize(de::value::MapAccessDeserializer::new(map))?;
-                Ok(ItemWrapper(GridItem::Range(r)))
-            }
-        }
-        d.deserialize_any(V)
-    }
-}
-
 /// Seeds as written: `{ count, base }` or an explicit list.
 #[derive(Clone, Debug, PartialEq)]
 pub enum RawSeeds {
@@ -289,94 +197,77 @@ impl<'de> Deserialize<'de> for RawSeeds {
     }
 }
 
-/// The campaign file as written (serde layer).
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RawCampaign {
-    pub version: i64,
-    pub name: String,
-    pub n: i64,
-    pub alpha: Option<f64>,
-    pub seeds: RawSeeds,
-    pub prepare: Option<RawPrepare>,
-    pub packing: Option<RawPacking>,
-    pub aqs: Option<RawAqs>,
-    pub step: Option<RawStep>,
-    pub oscillatory: Option<RawOscillatory>,
-    pub modes: Option<RawModes>,
-}
+/// The campaign file as written (serde layer), and every protocol's part of a campaign: both
+/// made from the protocol registry (`crate::with_protocols!`), one optional table per
+/// protocol named by it ([`Protocol::Table`]).
+macro_rules! campaign_tables {
+    ($($name:ident $variant:ident: $p:ty),*) => {
+        /// The campaign file as written (serde layer).
+        #[derive(Debug, Deserialize)]
+        #[serde(deny_unknown_fields)]
+        pub struct RawCampaign {
+            pub version: i64,
+            pub name: String,
+            pub n: i64,
+            pub alpha: Option<f64>,
+            pub seeds: RawSeeds,
+            $(
+                #[doc = concat!("`[", stringify!($name), "]`.")]
+                pub $name: Option<<$p as Protocol>::Table>,
+            )*
+        }
 
-/// `[prepare]`: training overrides (paper, section II).
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RawPrepare {
-    pub phi_start: Option<f64>,
-    pub compression_step: Option<f64>,
-    pub phi_max: Option<f64>,
-    pub coarse_decompression_step: Option<f64>,
-    pub fine_decompression_step: Option<f64>,
-    pub fine_energy_threshold: Option<f64>,
-    pub jamming_energy_threshold: Option<f64>,
-    pub mean_force_tolerance: Option<f64>,
-    pub max_iterations: Option<i64>,
-}
+        impl RawCampaign {
+            /// The kinds whose tables the file has.
+            fn tables(&self) -> Vec<JobKind> {
+                let mut kinds = Vec::new();
+                $(
+                    if self.$name.is_some() {
+                        kinds.push(JobKind::$variant);
+                    }
+                )*
+                kinds
+            }
+        }
 
-/// `[packing]`: the offset schedule from `φJ` to `φJ + δφ`.
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RawPacking {
-    pub relative_step: Option<f64>,
-    pub min_step: Option<f64>,
-    pub max_step: Option<f64>,
-}
+        /// Every protocol's plan, in the registry's order: from its table, or from its table's
+        /// defaults when it is (up its chain of inputs) the input of a protocol whose table
+        /// the file has. `training` starts as the paper's parameters at the campaign's `N`
+        /// and `α` and is the `[prepare]` table's from then on.
+        #[allow(unused_assignments)] // (the last protocol's update of `training` is not read)
+        fn plans(c: &Check, raw: &RawCampaign, mut training: PrepareParameters) -> Result<Vec<Plan>, CampaignError> {
+            let mut needed = raw.tables();
+            for kind in JobKind::ALL.into_iter().rev() {
+                if let Some(input) = kind.input().filter(|_| needed.contains(&kind)) {
+                    needed.push(input);
+                }
+            }
+            let mut plans = Vec::new();
+            $(
+                if needed.contains(&JobKind::$variant) {
+                    let plan = c.protocol::<$p>(raw.$name.as_ref(), &training, JobTemplate::$variant)?;
+                    if let JobTemplate::Prepare(p) = &plan.template {
+                        training = p.clone();
+                    }
+                    plans.push(plan);
+                }
+            )*
+            Ok(plans)
+        }
 
-/// `[aqs]`: quasi-static shear.
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RawAqs {
-    pub dphi: Grid,
-    pub gamma_max: Option<f64>,
-    pub gamma_first: Option<f64>,
-    pub gamma_log_end: Option<f64>,
-    pub points_per_decade: Option<i64>,
-    pub linear_increment: Option<f64>,
-    pub drop_threshold: Option<f64>,
-    pub mean_force_tolerance: Option<f64>,
+        /// The tables that declare a grid (`[aqs]`, …): a campaign needs one of them.
+        fn measuring_tables() -> Vec<String> {
+            let mut names = Vec::new();
+            $(
+                if !<$p as Protocol>::grids(&Default::default()).is_empty() {
+                    names.push(format!("[{}]", <$p as Protocol>::NAME));
+                }
+            )*
+            names
+        }
+    };
 }
-
-/// `[step]`: step-strain relaxation.
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RawStep {
-    pub dphi: Grid,
-    pub gamma: Grid,
-    pub dt: Option<f64>,
-    pub t_max: Option<f64>,
-    pub mean_force_tolerance: Option<f64>,
-    pub points_per_decade: Option<i64>,
-    pub steps_per_advance: Option<i64>,
-}
-
-/// `[oscillatory]`: oscillatory shear `γ(t) = γ sin(ωt)` (section III).
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RawOscillatory {
-    pub dphi: Grid,
-    pub omega: Grid,
-    pub gamma: Grid,
-    pub dt: Option<f64>,
-    pub max_cycles: Option<i64>,
-    pub displacement_tolerance: Option<f64>,
-    pub modulus_tolerance: Option<f64>,
-}
-
-/// `[modes]`: vibrational modes of the step-strain configurations (Appendix B).
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RawModes {
-    pub dphi: Grid,
-    pub gamma: Grid,
-}
+crate::with_protocols!(campaign_tables);
 
 /// A validated campaign.
 #[derive(Clone, Debug, PartialEq)]
@@ -484,6 +375,32 @@ impl Check<'_> {
             self.parameter(e.within(table))
         })?;
         Ok(p)
+    }
+
+    /// Protocol `P`'s plan, from its table (`None`: the defaults, no grid): its template
+    /// ([`Protocol::template`], `wrap`ped as the engine's [`JobTemplate`]), its grids (each
+    /// point within its range) and every grid value checked in a job against `P`'s own ranges
+    /// ([`Plan::checked_points`]); each error under the table's name.
+    fn protocol<P: Protocol>(
+        &self,
+        table: Option<&P::Table>,
+        training: &PrepareParameters,
+        wrap: fn(P::Template) -> JobTemplate,
+    ) -> Result<Plan, CampaignError> {
+        let defaults = P::Table::default();
+        let t = table.unwrap_or(&defaults);
+        let template = P::template(t, training).map_err(|e| self.parameter(e.within(P::NAME)))?;
+        let mut plan = Plan::inputs_only(wrap(template.clone()));
+        if table.is_some() {
+            for TableGrid { axis, grid, range } in P::grids(t) {
+                *plan.grid_mut(axis) = self.grid(&format!("{}.{}", P::NAME, axis.field()), grid, range)?;
+            }
+        }
+        let written = P::written_integers(t);
+        for point in plan.checked_points() {
+            self.validated(P::NAME, P::at(&template, point, 0), &written)?;
+        }
+        Ok(plan)
     }
 
     /// An integer of the file within a protocol's [`Count`].
@@ -598,17 +515,6 @@ pub fn log_points(r: &LogRange) -> Vec<f64> {
 
 const LARGEST_SEED: i64 = 1 << 53;
 
-/// An integer of the file as an unsigned field: negative values become 0 (below every
-/// integer range of the protocols, so refused with the value the file wrote).
-fn saturating_u64(v: i64) -> u64 {
-    u64::try_from(v).unwrap_or(0)
-}
-
-/// As [`saturating_u64`], and values past `u32::MAX` become `u32::MAX` (above every range).
-fn saturating_u32(v: i64) -> u32 {
-    u32::try_from(v).unwrap_or(if v < 0 { 0 } else { u32::MAX })
-}
-
 impl Campaign {
     /// Validates the raw campaign; every error names the file, field, value and range.
     pub fn from_raw(raw: RawCampaign, path: &Path, text: &str) -> Result<Self, CampaignError> {
@@ -625,10 +531,10 @@ impl Campaign {
         }
         let n = c.count("n", raw.n, PARTICLES)? as usize;
         let alpha = c.real("alpha", raw.alpha, 2.0, ALPHA)?;
-        let seeds: Vec<u64> = match raw.seeds {
+        let seeds: Vec<u64> = match &raw.seeds {
             RawSeeds::Range { count, base } => {
-                let count = c.int("seeds.count", count, 1, 100_000)?;
-                let base = c.int("seeds.base", base, 0, LARGEST_SEED - count)?;
+                let count = c.int("seeds.count", *count, 1, 100_000)?;
+                let base = c.int("seeds.base", *base, 0, LARGEST_SEED - count)?;
                 (base..base + count).map(|s| s as u64).collect()
             }
             RawSeeds::List(list) => {
@@ -640,144 +546,19 @@ impl Campaign {
                 if let Some(w) = sorted.windows(2).find(|w| w[0] == w[1]) {
                     return c.fail("seeds", format!("{} (twice)", w[0]), "each seed once");
                 }
-                for &s in &list {
+                for &s in list {
                     c.int("seeds", s, 0, LARGEST_SEED)?;
                 }
-                list.into_iter().map(|s| s as u64).collect()
+                list.iter().map(|&s| s as u64).collect()
             }
         };
 
-        let rp = raw.prepare.unwrap_or_default();
-        let d = PrepareParameters::paper(n, 0, Vec::new());
-        let mut prepare = PrepareParameters {
-            phi_start: rp.phi_start.unwrap_or(d.phi_start),
-            phi_max: rp.phi_max.unwrap_or(d.phi_max),
-            compression_step: rp.compression_step.unwrap_or(d.compression_step),
-            coarse_decompression_step: rp.coarse_decompression_step.unwrap_or(d.coarse_decompression_step),
-            fine_decompression_step: rp.fine_decompression_step.unwrap_or(d.fine_decompression_step),
-            fine_energy_threshold: rp.fine_energy_threshold.unwrap_or(d.fine_energy_threshold),
-            jamming_energy_threshold: rp.jamming_energy_threshold.unwrap_or(d.jamming_energy_threshold),
-            ..d.clone()
-        };
-        prepare.potential.alpha = alpha;
-        prepare.fire.mean_force_tolerance = rp.mean_force_tolerance.unwrap_or(d.fire.mean_force_tolerance);
-        prepare.fire.max_iterations = rp.max_iterations.map_or(d.fire.max_iterations, saturating_u64);
-        let prepare = c.validated(Prepare::NAME, prepare, &[("max_iterations", rp.max_iterations)])?;
-
-        let rk = raw.packing.unwrap_or_default();
-        let d = OffsetSchedule::default();
-        let schedule = OffsetSchedule {
-            relative_step: rk.relative_step.unwrap_or(d.relative_step),
-            min_step: rk.min_step.unwrap_or(d.min_step),
-            max_step: rk.max_step.unwrap_or(d.max_step),
-        };
-        let schedule = c.validated(Packing::NAME, schedule, &[])?;
-
-        let dphi = |table: &str, grid: &Grid| c.grid(&format!("{table}.dphi"), grid, OFFSET);
-
-        let aqs = match raw.aqs {
-            None => None,
-            Some(r) => {
-                let d = AqsParameters::default();
-                let mut p = AqsParameters {
-                    gamma_max: r.gamma_max.unwrap_or(d.gamma_max),
-                    gamma_log_end: r.gamma_log_end.unwrap_or(d.gamma_log_end),
-                    gamma_first: r.gamma_first.unwrap_or(d.gamma_first),
-                    points_per_decade: r.points_per_decade.map_or(d.points_per_decade, saturating_u32),
-                    linear_increment: r.linear_increment.unwrap_or(d.linear_increment),
-                    drop_threshold: r.drop_threshold.unwrap_or(d.drop_threshold),
-                    ..d.clone()
-                };
-                p.potential.alpha = alpha;
-                p.fire.mean_force_tolerance = r.mean_force_tolerance.unwrap_or(d.fire.mean_force_tolerance);
-                let parameters = c.validated(Aqs::NAME, p, &[("points_per_decade", r.points_per_decade)])?;
-                Some(Plan { dphi: dphi(Aqs::NAME, &r.dphi)?, ..Plan::inputs_only(JobTemplate::Aqs(parameters)) })
-            }
-        };
-
-        // the template's strain is a placeholder (each job sets its own γ from the grid)
-        let step_template = |r: &RawStep| -> Result<StepParameters, CampaignError> {
-            let d = StepParameters::new(1.0);
-            let mut p = StepParameters {
-                dt: r.dt.unwrap_or(d.dt),
-                t_max: r.t_max.unwrap_or(d.t_max),
-                mean_force_tolerance: r.mean_force_tolerance.unwrap_or(d.mean_force_tolerance),
-                points_per_decade: r.points_per_decade.map_or(d.points_per_decade, saturating_u32),
-                steps_per_advance: r.steps_per_advance.map_or(d.steps_per_advance, saturating_u64),
-                ..d
-            };
-            p.potential.alpha = alpha;
-            let ints = [("points_per_decade", r.points_per_decade), ("steps_per_advance", r.steps_per_advance)];
-            c.validated(Step::NAME, p, &ints)
-        };
-        let step = match &raw.step {
-            None => None,
-            Some(r) => Some(Plan {
-                dphi: dphi(Step::NAME, &r.dphi)?,
-                gamma: c.grid("step.gamma", &r.gamma, STRAIN)?,
-                ..Plan::inputs_only(JobTemplate::Step(step_template(r)?))
-            }),
-        };
-        let oscillatory = match raw.oscillatory {
-            None => None,
-            Some(r) => {
-                let dt = c.real("oscillatory.dt", r.dt, DEFAULT_DT, TIME_STEP)?;
-                let omega = c.grid("oscillatory.omega", &r.omega, ANGULAR_FREQUENCY)?;
-                let gamma = c.grid("oscillatory.gamma", &r.gamma, AMPLITUDE)?;
-                let d = OscillatoryParameters::new(1.0, 1.0);
-                let template = OscillatoryParameters {
-                    max_cycles: r.max_cycles.map_or(d.max_cycles, saturating_u64),
-                    displacement_tolerance: r.displacement_tolerance.unwrap_or(d.displacement_tolerance),
-                    modulus_tolerance: r.modulus_tolerance.unwrap_or(d.modulus_tolerance),
-                    potential: SoftSpherePotential { alpha, ..SoftSpherePotential::default() },
-                    ..d
-                };
-                // every job of the grid is checked as it will run: its ω sets the steps per cycle
-                for &w in &omega {
-                    let job = OscillatoryParameters {
-                        angular_frequency: w,
-                        steps_per_cycle: steps_per_cycle_for(w, dt),
-                        ..template.clone()
-                    };
-                    c.validated(Oscillatory::NAME, job, &[("max_cycles", r.max_cycles)])?;
-                }
-                Some(Plan {
-                    template: JobTemplate::Oscillatory(OscillatoryTemplate { parameters: template, dt }),
-                    dphi: dphi(Oscillatory::NAME, &r.dphi)?,
-                    omega,
-                    gamma,
-                })
-            }
-        };
-        let modes = match raw.modes {
-            None => None,
-            Some(r) => {
-                // the template's strain is a placeholder (each job sets its own γ from the grid)
-                let template = ModesJobParameters { gamma: 1.0, potential: prepare.potential };
-                Some(Plan {
-                    dphi: dphi(Modes::NAME, &r.dphi)?,
-                    gamma: c.grid("modes.gamma", &r.gamma, STRAIN)?,
-                    ..Plan::inputs_only(JobTemplate::Modes(template))
-                })
-            }
-        };
-        // modes need step jobs: the [step] table's parameters (or the defaults) build them
-        let step = match (step, &modes) {
-            (None, Some(_)) => Some(Plan::inputs_only(JobTemplate::Step(step_template(&RawStep::default())?))),
-            (s, _) => s,
-        };
-        let packing = PrepareParameters { schedule, ..prepare.clone() };
-        let plans: Vec<Plan> = [
-            Some(Plan::inputs_only(JobTemplate::Prepare(prepare))),
-            Some(Plan::inputs_only(JobTemplate::Packing(packing))),
-        ]
-        .into_iter()
-        .chain([aqs, oscillatory, step, modes])
-        .flatten()
-        .collect();
+        let mut training = PrepareParameters::paper(n, 0, Vec::new());
+        training.potential.alpha = alpha;
+        let plans = plans(&c, &raw, training)?;
         // a campaign measures something: some protocol with a grid has a point of its own
         if !plans.iter().any(|p| p.kind().axes() != Axes::NONE && p.count_on(p.kind().axes()) > 0) {
-            return c.fail("(protocols)", "none", "at least one of [aqs], [step], [oscillatory], [modes]");
+            return c.fail("(protocols)", "none", &format!("at least one of {}", measuring_tables().join(", ")));
         }
         let campaign = Campaign { name: raw.name, file: path.to_path_buf(), text: text.to_string(), seeds, n, plans };
         let jobs = campaign.job_count_estimate();

@@ -14,6 +14,7 @@
 //! ([`crate::engine::campaign::Campaign::check_memory`]) instead of killing its workers.
 
 use super::campaign::Campaign;
+use crate::protocol::table::Axis;
 use crate::protocol::{Axes, Descriptor, GridPoint, Protocol, REGISTRY};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
@@ -25,7 +26,7 @@ use std::str::FromStr;
 /// per protocol of the registry (`crate::with_protocols!`, in its order), so a protocol's
 /// kind, parameters and template are its [`Protocol`] impl's.
 macro_rules! job_kinds {
-    ($($variant:ident: $p:ty),*) => {
+    ($($name:ident $variant:ident: $p:ty),*) => {
         /// The kinds of job, one per protocol (what each measures: [`Descriptor::summary`]).
         #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
         #[serde(rename_all = "snake_case")]
@@ -263,6 +264,31 @@ impl Plan {
     /// The kind of its jobs.
     pub fn kind(&self) -> JobKind {
         self.template.kind()
+    }
+
+    /// The grid of `axis`.
+    pub fn grid_mut(&mut self, axis: Axis) -> &mut Vec<f64> {
+        match axis {
+            Axis::Offset => &mut self.dphi,
+            Axis::Frequency => &mut self.omega,
+            Axis::Strain => &mut self.gamma,
+        }
+    }
+
+    /// The points a campaign checks every grid value in (`O(Σ lengths)`, not the product):
+    /// each value of one axis with the other axes at their first value (no grid: the point of
+    /// no axis).
+    pub fn checked_points(&self) -> Vec<GridPoint> {
+        let first = GridPoint {
+            dphi: self.dphi.first().copied(),
+            gamma: self.gamma.first().copied(),
+            omega: self.omega.first().copied(),
+        };
+        let mut out = vec![first];
+        out.extend(self.dphi.iter().skip(1).map(|&d| GridPoint { dphi: Some(d), ..first }));
+        out.extend(self.omega.iter().skip(1).map(|&w| GridPoint { omega: Some(w), ..first }));
+        out.extend(self.gamma.iter().skip(1).map(|&g| GridPoint { gamma: Some(g), ..first }));
+        out
     }
 
     /// The number of its own points on `axes` (saturating): the product of the grids' lengths

@@ -294,7 +294,7 @@ impl<P: Record> JobProtocol for Runner<P> {
 }
 
 macro_rules! runners {
-    ($($variant:ident: $p:ty),*) => {
+    ($($name:ident $variant:ident: $p:ty),*) => {
         /// The runner of every protocol, in the registry's order (that of [`JobKind::ALL`]).
         static RUNNERS: &[&dyn JobProtocol] = &[$(&Runner::<$p>(PhantomData)),*];
     };

@@ -11,6 +11,8 @@
 
 use super::parameters::{Count, ParameterError, Parameters, Range};
 use super::prepare::MEAN_FORCE_TOLERANCE;
+use super::prepare::{PrepareParameters, OFFSET};
+use super::table::{saturating_u32, Axis, Grid, TableGrid};
 use super::{Advance, Axes, GridPoint, Protocol, ProtocolError, StateMachine};
 use crate::kernel::{Configuration, Fire, FireParameters, Interaction, SoftSpherePotential};
 use serde::{Deserialize, Serialize};
@@ -264,6 +266,20 @@ pub mod names {
     pub const STRESS_DROPS: &str = "stress_drops";
 }
 
+/// `[aqs]` of a campaign file: the `δφ` grid and overrides of [`AqsParameters::default`].
+#[derive(Debug, Default, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AqsTable {
+    pub dphi: Grid,
+    pub gamma_max: Option<f64>,
+    pub gamma_first: Option<f64>,
+    pub gamma_log_end: Option<f64>,
+    pub points_per_decade: Option<i64>,
+    pub linear_increment: Option<f64>,
+    pub drop_threshold: Option<f64>,
+    pub mean_force_tolerance: Option<f64>,
+}
+
 /// Quasi-static shear as a [`Protocol`]: from a packing to `G_qs(γ)`.
 pub struct Aqs;
 
@@ -306,6 +322,32 @@ impl Protocol for Aqs {
     }
 
     const SECONDS_PER_WORK: f64 = 8.0e-6;
+
+    type Table = AqsTable;
+
+    fn template(t: &AqsTable, training: &PrepareParameters) -> Result<AqsParameters, ParameterError> {
+        let d = AqsParameters::default();
+        let mut p = AqsParameters {
+            gamma_max: t.gamma_max.unwrap_or(d.gamma_max),
+            gamma_log_end: t.gamma_log_end.unwrap_or(d.gamma_log_end),
+            gamma_first: t.gamma_first.unwrap_or(d.gamma_first),
+            points_per_decade: t.points_per_decade.map_or(d.points_per_decade, saturating_u32),
+            linear_increment: t.linear_increment.unwrap_or(d.linear_increment),
+            drop_threshold: t.drop_threshold.unwrap_or(d.drop_threshold),
+            ..d.clone()
+        };
+        p.potential.alpha = training.potential.alpha;
+        p.fire.mean_force_tolerance = t.mean_force_tolerance.unwrap_or(d.fire.mean_force_tolerance);
+        Ok(p)
+    }
+
+    fn grids(t: &AqsTable) -> Vec<TableGrid<'_>> {
+        vec![TableGrid { axis: Axis::Offset, grid: &t.dphi, range: OFFSET }]
+    }
+
+    fn written_integers(t: &AqsTable) -> Vec<(&'static str, Option<i64>)> {
+        vec![("points_per_decade", t.points_per_decade)]
+    }
 
     fn scalars(r: &AqsResult) -> Vec<(&'static str, f64)> {
         let first = r.points.first();

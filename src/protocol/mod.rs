@@ -13,6 +13,7 @@ pub mod oscillatory;
 pub mod parameters;
 pub mod prepare;
 pub mod step;
+pub mod table;
 
 use crate::error::KernelError;
 pub use parameters::{ParameterError, Parameters, Range};
@@ -113,6 +114,24 @@ pub trait Protocol: 'static {
     /// Built-in CPU seconds per unit of [`Protocol::work`], measured on this kernel
     /// (docs/engine.md, "Cost model"); a store with enough finished jobs refits it.
     const SECONDS_PER_WORK: f64;
+    /// Its table in a campaign file (`[aqs]`, named [`Protocol::NAME`]), as written: its grids
+    /// ([`Protocol::grids`]) and overrides of its parameters' defaults, unknown keys refused.
+    /// The default is the table of a protocol a campaign runs only as another's input.
+    type Table: serde::de::DeserializeOwned + Default + std::fmt::Debug;
+    /// The template a table sets, on the campaign's training parameters `training` (its `N`,
+    /// `α` and `[prepare]` table; while the `[prepare]` table itself is read, the paper's
+    /// parameters at the campaign's `N` and `α`). Refuses what no job's parameters hold (the
+    /// error names the table's field).
+    fn template(table: &Self::Table, training: &prepare::PrepareParameters) -> Result<Self::Template, ParameterError>;
+    /// The table's grids, one per axis of [`Protocol::AXES`], with the range of their points.
+    fn grids(_table: &Self::Table) -> Vec<table::TableGrid<'_>> {
+        Vec::new()
+    }
+    /// The table's integers as the file wrote them, by field: an integer that does not fit
+    /// its field is stored saturated, so out of its range, and the error shows what the file said.
+    fn written_integers(_table: &Self::Table) -> Vec<(&'static str, Option<i64>)> {
+        Vec::new()
+    }
 }
 
 /// The axes a protocol's campaign grid spans.
@@ -202,27 +221,28 @@ pub const fn describe<P: Protocol>() -> Descriptor {
 }
 
 /// Every protocol, in dependency order (each after its input): **the one list of them**.
-/// `with_protocols!(m)` calls the macro `m!` with `Variant: Type` for each protocol (the
-/// variant names the job kind in the engine's enums, whose serde name is the snake case of it
-/// and equals [`Protocol::NAME`]); [`REGISTRY`], the engine's job kinds, job parameters,
-/// campaign templates and runners are made from it, so a new protocol is a new module
-/// implementing [`Protocol`] (and its record in `crate::io::records`) plus one line here.
+/// `with_protocols!(m)` calls the macro `m!` with `name Variant: Type` for each protocol:
+/// `name` is [`Protocol::NAME`] (the campaign table's key), `Variant` names its job kind in
+/// the engine's enums (whose serde name, its snake case, is `name` again). [`REGISTRY`], the
+/// engine's job kinds, job parameters, campaign templates, campaign tables and runners are
+/// made from it, so a new protocol is a new module implementing [`Protocol`] (and its record
+/// in `crate::io::records`) plus one line here.
 #[macro_export]
 macro_rules! with_protocols {
     ($m:ident) => {
         $m! {
-            Prepare: $crate::protocol::prepare::Prepare,
-            Packing: $crate::protocol::prepare::Packing,
-            Aqs: $crate::protocol::aqs::Aqs,
-            Oscillatory: $crate::protocol::oscillatory::Oscillatory,
-            Step: $crate::protocol::step::Step,
-            Modes: $crate::protocol::modes::Modes
+            prepare Prepare: $crate::protocol::prepare::Prepare,
+            packing Packing: $crate::protocol::prepare::Packing,
+            aqs Aqs: $crate::protocol::aqs::Aqs,
+            oscillatory Oscillatory: $crate::protocol::oscillatory::Oscillatory,
+            step Step: $crate::protocol::step::Step,
+            modes Modes: $crate::protocol::modes::Modes
         }
     };
 }
 
 macro_rules! descriptors {
-    ($($variant:ident: $p:ty),*) => {
+    ($($name:ident $variant:ident: $p:ty),*) => {
         /// The descriptors of every protocol, in the order of [`with_protocols!`].
         pub const REGISTRY: &[Descriptor] = &[$(describe::<$p>()),*];
     };

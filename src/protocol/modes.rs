@@ -31,6 +31,9 @@
 //! if the step closes the contact), which is why the backbone value is the modes' `G(0)`.
 
 use super::parameters::{ParameterError, Parameters};
+use super::prepare::{PrepareParameters, OFFSET};
+use super::step::STRAIN;
+use super::table::{Axis, Grid, TableGrid};
 use super::{Advance, Axes, GridPoint, Protocol, ProtocolError, StateMachine};
 use crate::kernel::hessian::{HarmonicExpansion, Rattlers};
 use crate::kernel::{Configuration, SoftSpherePotential};
@@ -691,6 +694,15 @@ impl StateMachine for ModesState {
     }
 }
 
+/// `[modes]` of a campaign file: the `δφ` and `γ` grids (each point needs the step job at
+/// `(δφ, γ)`, made from the `[step]` table or its defaults).
+#[derive(Debug, Default, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModesTable {
+    pub dphi: Grid,
+    pub gamma: Grid,
+}
+
 /// The vibrational analysis of a step strain as a [`Protocol`] (Appendix B): from a step
 /// result to `ρ(λ)`, `A(λ)`, `B(λ)` and the harmonic predictions.
 pub struct Modes;
@@ -749,6 +761,20 @@ impl Protocol for Modes {
     }
 
     const SECONDS_PER_WORK: f64 = 2.0e-10;
+
+    type Table = ModesTable;
+
+    /// The campaign's pair potential; the strain is a placeholder (each job sets its own `γ`).
+    fn template(_: &ModesTable, training: &PrepareParameters) -> Result<ModesJobParameters, ParameterError> {
+        Ok(ModesJobParameters { gamma: 1.0, potential: training.potential })
+    }
+
+    fn grids(t: &ModesTable) -> Vec<TableGrid<'_>> {
+        vec![
+            TableGrid { axis: Axis::Offset, grid: &t.dphi, range: OFFSET },
+            TableGrid { axis: Axis::Strain, grid: &t.gamma, range: STRAIN },
+        ]
+    }
 
     fn scalars(o: &ModesOutput) -> Vec<(&'static str, f64)> {
         let a = &o.analysis;

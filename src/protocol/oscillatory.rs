@@ -36,6 +36,8 @@
 
 use super::aqs::{Aqs, AqsParameters, AqsState};
 use super::parameters::{number, Count, ParameterError, Parameters, Range};
+use super::prepare::{PrepareParameters, OFFSET};
+use super::table::{saturating_u64, Axis, Grid, TableGrid};
 use super::{Advance, Axes, GridPoint, Protocol, ProtocolError, StateMachine};
 use crate::kernel::overdamped::{OscillatoryShear, Overdamped};
 use crate::kernel::{Configuration, Interaction, SoftSpherePotential};
@@ -701,6 +703,20 @@ pub struct OscillatoryTemplate {
     pub dt: f64,
 }
 
+/// `[oscillatory]` of a campaign file: the `δφ`, `ω` and `γ0` grids of `γ(t) = γ0 sin(ωt)`
+/// (section III), the largest Euler step and overrides of [`OscillatoryParameters::new`].
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OscillatoryTable {
+    pub dphi: Grid,
+    pub omega: Grid,
+    pub gamma: Grid,
+    pub dt: Option<f64>,
+    pub max_cycles: Option<i64>,
+    pub displacement_tolerance: Option<f64>,
+    pub modulus_tolerance: Option<f64>,
+}
+
 /// Oscillatory shear as a [`Protocol`]: from a packing to `G'(ω, γ)`, `G''(ω, γ)`.
 pub struct Oscillatory;
 
@@ -760,6 +776,35 @@ impl Protocol for Oscillatory {
     }
 
     const SECONDS_PER_WORK: f64 = 3.0e-8;
+
+    type Table = OscillatoryTable;
+
+    /// The parameters' amplitude and frequency are placeholders (each job sets its own).
+    fn template(t: &OscillatoryTable, training: &PrepareParameters) -> Result<OscillatoryTemplate, ParameterError> {
+        let dt = t.dt.unwrap_or(DEFAULT_DT);
+        TIME_STEP.check("dt", dt)?;
+        let d = OscillatoryParameters::new(1.0, 1.0);
+        let parameters = OscillatoryParameters {
+            max_cycles: t.max_cycles.map_or(d.max_cycles, saturating_u64),
+            displacement_tolerance: t.displacement_tolerance.unwrap_or(d.displacement_tolerance),
+            modulus_tolerance: t.modulus_tolerance.unwrap_or(d.modulus_tolerance),
+            potential: SoftSpherePotential { alpha: training.potential.alpha, ..SoftSpherePotential::default() },
+            ..d
+        };
+        Ok(OscillatoryTemplate { parameters, dt })
+    }
+
+    fn grids(t: &OscillatoryTable) -> Vec<TableGrid<'_>> {
+        vec![
+            TableGrid { axis: Axis::Offset, grid: &t.dphi, range: OFFSET },
+            TableGrid { axis: Axis::Frequency, grid: &t.omega, range: ANGULAR_FREQUENCY },
+            TableGrid { axis: Axis::Strain, grid: &t.gamma, range: AMPLITUDE },
+        ]
+    }
+
+    fn written_integers(t: &OscillatoryTable) -> Vec<(&'static str, Option<i64>)> {
+        vec![("max_cycles", t.max_cycles)]
+    }
 
     fn scalars(r: &OscillatoryResult) -> Vec<(&'static str, f64)> {
         let mut scalars = vec![

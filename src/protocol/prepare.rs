@@ -18,6 +18,7 @@
 //! one decompression path; the last step of each lands exactly on the target.
 
 use super::parameters::{number, Count, ParameterError, Parameters, Range};
+use super::table::saturating_u64;
 use super::{Advance, Axes, GridPoint, Protocol, ProtocolError, StateMachine};
 use crate::kernel::{Configuration, Fire, FireParameters, Interaction, Minimum, Mixture, SoftSpherePotential};
 use crate::random::random_configuration;
@@ -520,6 +521,30 @@ pub mod names {
     pub const N_RATTLERS: &str = "n_rattlers";
 }
 
+/// `[prepare]` of a campaign file: overrides of the paper's training parameters (section II).
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PrepareTable {
+    pub phi_start: Option<f64>,
+    pub compression_step: Option<f64>,
+    pub phi_max: Option<f64>,
+    pub coarse_decompression_step: Option<f64>,
+    pub fine_decompression_step: Option<f64>,
+    pub fine_energy_threshold: Option<f64>,
+    pub jamming_energy_threshold: Option<f64>,
+    pub mean_force_tolerance: Option<f64>,
+    pub max_iterations: Option<i64>,
+}
+
+/// `[packing]` of a campaign file: the offset schedule from `φJ` to `φJ + δφ`.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PackingTable {
+    pub relative_step: Option<f64>,
+    pub min_step: Option<f64>,
+    pub max_step: Option<f64>,
+}
+
 /// Training to the jamming point as a [`Protocol`] (section II): from nothing to `φJ` and
 /// the jamming configuration of one seed.
 pub struct Prepare;
@@ -564,6 +589,29 @@ impl Protocol for Prepare {
     }
 
     const SECONDS_PER_WORK: f64 = 1.8e-2;
+
+    type Table = PrepareTable;
+
+    /// `training` is the paper's at the campaign's `N` and `α`; the table overrides it.
+    fn template(t: &PrepareTable, d: &PrepareParameters) -> Result<PrepareParameters, ParameterError> {
+        let mut p = PrepareParameters {
+            phi_start: t.phi_start.unwrap_or(d.phi_start),
+            phi_max: t.phi_max.unwrap_or(d.phi_max),
+            compression_step: t.compression_step.unwrap_or(d.compression_step),
+            coarse_decompression_step: t.coarse_decompression_step.unwrap_or(d.coarse_decompression_step),
+            fine_decompression_step: t.fine_decompression_step.unwrap_or(d.fine_decompression_step),
+            fine_energy_threshold: t.fine_energy_threshold.unwrap_or(d.fine_energy_threshold),
+            jamming_energy_threshold: t.jamming_energy_threshold.unwrap_or(d.jamming_energy_threshold),
+            ..d.clone()
+        };
+        p.fire.mean_force_tolerance = t.mean_force_tolerance.unwrap_or(d.fire.mean_force_tolerance);
+        p.fire.max_iterations = t.max_iterations.map_or(d.fire.max_iterations, saturating_u64);
+        Ok(p)
+    }
+
+    fn written_integers(t: &PrepareTable) -> Vec<(&'static str, Option<i64>)> {
+        vec![("max_iterations", t.max_iterations)]
+    }
 }
 
 /// The walk from a sample's jamming point to `φJ + δφ` as a [`Protocol`]: the training's
@@ -602,6 +650,21 @@ impl Protocol for Packing {
     }
 
     const SECONDS_PER_WORK: f64 = 8.0e-6;
+
+    type Table = PackingTable;
+
+    /// The campaign's training with the table's offset schedule (checked here: the error
+    /// names `packing.relative_step`, not the parameters' `schedule.relative_step`).
+    fn template(t: &PackingTable, training: &PrepareParameters) -> Result<PrepareParameters, ParameterError> {
+        let d = OffsetSchedule::default();
+        let schedule = OffsetSchedule {
+            relative_step: t.relative_step.unwrap_or(d.relative_step),
+            min_step: t.min_step.unwrap_or(d.min_step),
+            max_step: t.max_step.unwrap_or(d.max_step),
+        };
+        schedule.validate()?;
+        Ok(PrepareParameters { schedule, ..training.clone() })
+    }
 
     fn scalars(s: &PreparedSample) -> Vec<(&'static str, f64)> {
         let Some(packing) = s.packings.first() else { return Vec::new() };

@@ -35,6 +35,8 @@
 
 use super::parameters::{Count, ParameterError, Parameters, Range};
 use super::prepare::MEAN_FORCE_TOLERANCE;
+use super::prepare::{PrepareParameters, OFFSET};
+use super::table::{saturating_u32, saturating_u64, Axis, Grid, TableGrid};
 use super::{Advance, Axes, GridPoint, Protocol, ProtocolError, StateMachine};
 use crate::kernel::interaction::force_norms;
 use crate::kernel::overdamped::{FixedStrain, Overdamped};
@@ -533,6 +535,19 @@ pub mod names {
 /// model's bound on a step job's run ([`Protocol::work`]).
 pub const RELAXATION_TIME: f64 = 8.0;
 
+/// `[step]` of a campaign file: the `δφ` and `γ` grids and overrides of [`StepParameters::new`].
+#[derive(Debug, Default, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StepTable {
+    pub dphi: Grid,
+    pub gamma: Grid,
+    pub dt: Option<f64>,
+    pub t_max: Option<f64>,
+    pub mean_force_tolerance: Option<f64>,
+    pub points_per_decade: Option<i64>,
+    pub steps_per_advance: Option<i64>,
+}
+
 /// Step-strain relaxation as a [`Protocol`]: from a packing to `G(t)`, `E(t)`, `F(t)`, `δr(t)`.
 pub struct Step;
 
@@ -591,6 +606,34 @@ impl Protocol for Step {
     }
 
     const SECONDS_PER_WORK: f64 = 2.5e-8;
+
+    type Table = StepTable;
+
+    /// The template's strain is a placeholder (each job sets its own `γ` from the grid).
+    fn template(t: &StepTable, training: &PrepareParameters) -> Result<StepParameters, ParameterError> {
+        let d = StepParameters::new(1.0);
+        let mut p = StepParameters {
+            dt: t.dt.unwrap_or(d.dt),
+            t_max: t.t_max.unwrap_or(d.t_max),
+            mean_force_tolerance: t.mean_force_tolerance.unwrap_or(d.mean_force_tolerance),
+            points_per_decade: t.points_per_decade.map_or(d.points_per_decade, saturating_u32),
+            steps_per_advance: t.steps_per_advance.map_or(d.steps_per_advance, saturating_u64),
+            ..d
+        };
+        p.potential.alpha = training.potential.alpha;
+        Ok(p)
+    }
+
+    fn grids(t: &StepTable) -> Vec<TableGrid<'_>> {
+        vec![
+            TableGrid { axis: Axis::Offset, grid: &t.dphi, range: OFFSET },
+            TableGrid { axis: Axis::Strain, grid: &t.gamma, range: STRAIN },
+        ]
+    }
+
+    fn written_integers(t: &StepTable) -> Vec<(&'static str, Option<i64>)> {
+        vec![("points_per_decade", t.points_per_decade), ("steps_per_advance", t.steps_per_advance)]
+    }
 
     fn scalars(r: &StepResult) -> Vec<(&'static str, f64)> {
         let mut scalars = vec![
