@@ -27,7 +27,7 @@
 //! [modes]       # dphi, gamma grids (each needs the step job at (δφ, γ), added implicitly)
 //! ```
 
-use super::graph::{memory_estimate, points, JobKind, JobTemplate, Plan, MODES_DENSE_MATRICES, PARTICLE_BYTES};
+use super::graph::{memory_estimate, points, JobKind, JobTemplate, Plan, PARTICLE_BYTES};
 use crate::protocol::parameters::{Count, ParameterError, Parameters, Range};
 use crate::protocol::prepare::{PrepareParameters, ALPHA, PARTICLES};
 use crate::protocol::table::saturating_u64;
@@ -576,7 +576,7 @@ impl Campaign {
 
     /// Refuses a campaign one of whose jobs would need more than `limit`
     /// ([`memory_estimate`]: `PARTICLE_BYTES·N`, and for modes also six dense `(2N)²` f64
-    /// matrices); the error names the kind, `N`, the estimate and the limit.
+    /// matrices); the error names the kind, `N`, the estimate, its formula and the limit.
     pub fn check_memory(&self, limit: &MemoryLimit) -> Result<(), CampaignError> {
         let n = self.n;
         let Some((kind, estimate)) =
@@ -587,11 +587,9 @@ impl Campaign {
         if estimate <= limit.bytes {
             return Ok(());
         }
-        let formula = match kind {
-            JobKind::Modes => format!(
-                "a dense (2N)² f64 Hessian, its eigenvectors and the eigensolver's scratch: {MODES_DENSE_MATRICES} × 8 B × (2N)² + {PARTICLE_BYTES} B × N"
-            ),
-            _ => format!("{PARTICLE_BYTES} B × N"),
+        let formula = match kind.descriptor().dense_matrices {
+            0 => format!("{PARTICLE_BYTES} B × N"),
+            d => format!("{d} dense (2N)² f64 matrices and the state: {d} × 8 B × (2N)² + {PARTICLE_BYTES} B × N"),
         };
         Err(CampaignError::Memory {
             file: self.file.display().to_string(),

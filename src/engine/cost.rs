@@ -17,7 +17,7 @@
 //! [`MIN_FIT_JOBS`] jobs of that protocol succeeded, as `c = Σ t / Σ w` (the ratio estimator:
 //! unbiased for a proportional model, dominated by the large jobs whose cost matters). Else
 //! the built-in calibration ([`crate::protocol::Protocol::SECONDS_PER_WORK`]), measured on this kernel (docs/engine.md says
-//! where and when). Memory per job is a formula per protocol ([`memory_bytes`]).
+//! where and when). Memory per job is the process plus the bound `submit` checks ([`memory_bytes`]).
 
 use super::graph::{JobKind, JobParameters, JobSpec};
 pub use crate::protocol::oscillatory::TYPICAL_CYCLES;
@@ -34,16 +34,16 @@ pub fn built_in(kind: JobKind) -> f64 {
     kind.descriptor().seconds_per_work
 }
 
-/// Memory a job needs (bytes): the process, configuration, neighbour lists and recorded
-/// series (16 MiB + 1 KiB per particle), plus for modes the dense `2N × 2N` Hessian, its
-/// eigenvectors and the eigensolver's scratch (5 matrices of f64). Measured max RSS at
-/// N = 1156: 17–18 MB, modes 207 MB (docs/benchmarks.md).
+/// The resident memory of a worker process before its jobs (its code, the HDF5 library, the
+/// store's connection): 16 MiB.
+pub const PROCESS_BYTES: u64 = 16 << 20;
+
+/// Memory a job needs (bytes): the process and the job's bound
+/// ([`super::graph::memory_estimate`], the one `submit` refuses a campaign by). Measured max
+/// RSS at N = 1156: 17–18 MB, modes 207 MB (docs/benchmarks.md); the bound: 18.3 MiB, modes
+/// 263 MiB.
 pub fn memory_bytes(kind: JobKind, n: usize) -> f64 {
-    let base = 16.0 * 1024.0 * 1024.0 + 1024.0 * n as f64;
-    match kind {
-        JobKind::Modes => base + 5.0 * (2.0 * n as f64).powi(2) * 8.0,
-        _ => base,
-    }
+    PROCESS_BYTES.saturating_add(super::graph::memory_estimate(kind, n)) as f64
 }
 
 /// A measured job: its work measure and CPU seconds.

@@ -162,26 +162,16 @@ impl FromStr for JobKind {
 /// few more configurations: 2 kB is a wide bound.
 pub const PARTICLE_BYTES: u64 = 2048;
 
-/// Dense `dim × dim` f64 matrices a mode analysis holds at its peak, `dim = 2N`: the Hessian
-/// `H` (Appendix B), the eigenvectors, and the self-adjoint eigensolver's scratch (faer's
-/// tridiagonalisation and divide-and-conquer workspace: 3.0–3.2 such matrices for
-/// `dim ≥ 256`, measured by a unit test that pins the bound).
-pub const MODES_DENSE_MATRICES: u64 = 6;
-
 /// An upper bound on the memory (bytes) one job of `kind` needs at `n` particles:
-/// `PARTICLE_BYTES · N` for prepare, packing, aqs, step and oscillatory; modes add
-/// `MODES_DENSE_MATRICES · 8 · (2N)²` for the dense Hessian, its eigenvectors and the
-/// eigensolver's scratch (rattlers removed only make `H` smaller). Saturating.
+/// `PARTICLE_BYTES · N` for its state, plus `D · 8 · (2N)²` for the `D` dense `2N × 2N` f64
+/// matrices its protocol holds at its peak ([`Protocol::DENSE_MATRICES`]: the Hessian, its
+/// eigenvectors and the eigensolver's scratch of a mode analysis; rattlers removed only make
+/// `H` smaller). Saturating.
 pub fn memory_estimate(kind: JobKind, n: usize) -> u64 {
     let n = n as u64;
-    let state = PARTICLE_BYTES.saturating_mul(n);
-    match kind {
-        JobKind::Modes => {
-            let dim = 2u64.saturating_mul(n);
-            state.saturating_add(MODES_DENSE_MATRICES.saturating_mul(8).saturating_mul(dim.saturating_mul(dim)))
-        }
-        _ => state,
-    }
+    let dim = 2u64.saturating_mul(n);
+    let dense = kind.descriptor().dense_matrices.saturating_mul(8).saturating_mul(dim.saturating_mul(dim));
+    PARTICLE_BYTES.saturating_mul(n).saturating_add(dense)
 }
 
 /// One job of the graph.
@@ -414,6 +404,32 @@ mod tests {
     }
 
     #[test]
+    fn inputs_no_table_asks_for_come_from_their_defaults_and_the_estimate_bounds_the_jobs() {
+        let c = campaign("[modes]\ndphi = [1e-2]\ngamma = [1e-4, 1e-1]\n");
+        // per seed: prepare 1; aqs 2 + their packings 2; step 2 + packing 1; modes 2 + steps 2 + packing 1
+        assert_eq!(c.job_count_estimate(), 2 * 13);
+        assert!(expand(&c).len() as u64 <= c.job_count_estimate());
+        // [modes] alone: its step jobs are those of a [step] table of defaults at its points
+        let head = "version = 1\nname = \"g\"\nn = 32\nseeds = [3]\n";
+        let parse = |t: &str| crate::engine::campaign::parse(&format!("{head}{t}"), Path::new("g.toml")).unwrap();
+        let alone = expand(&parse("[modes]\ndphi = [1e-2]\ngamma = [1e-3]\n"));
+        let kinds: Vec<JobKind> = alone.iter().map(|j| j.kind).collect();
+        assert_eq!(kinds, [JobKind::Prepare, JobKind::Packing, JobKind::Step, JobKind::Modes]);
+        let with_step =
+            expand(&parse("[step]\ndphi = [1e-2]\ngamma = [1e-3]\n[modes]\ndphi = [1e-2]\ngamma = [1e-3]\n"));
+        assert_eq!(alone, with_step, "the same jobs, the same keys");
+        // the input of each job is the input kind's job at the point's projection
+        let by_key: HashMap<&str, &JobSpec> = alone.iter().map(|j| (j.key.as_str(), j)).collect();
+        for j in &alone {
+            for i in &j.inputs {
+                let input = by_key[i.as_str()];
+                assert_eq!(Some(input.kind), j.kind.input());
+                assert_eq!(input.point(), j.point().project(input.kind.axes()));
+            }
+        }
+    }
+
+    #[test]
     fn job_kinds_are_the_registry_in_order() {
         assert_eq!(JobKind::ALL.len(), REGISTRY.len());
         for (kind, d) in JobKind::ALL.into_iter().zip(REGISTRY) {
@@ -447,9 +463,8 @@ mod tests {
             let scratch = self_adjoint_evd_scratch::<f64>(dim, ComputeEigenvectors::Yes, faer::Par::Seq, params);
             let bytes = scratch.size_bytes() as u64;
             let matrix = 8 * (dim * dim) as u64;
-            // H and the eigenvectors are two matrices; the scratch must fit in the other two
             // H and the eigenvectors are two of the matrices; the scratch fits in the rest
-            let room = (MODES_DENSE_MATRICES - 2) * matrix + PARTICLE_BYTES * (dim as u64 / 2);
+            let room = (JobKind::Modes.descriptor().dense_matrices - 2) * matrix + PARTICLE_BYTES * (dim as u64 / 2);
             assert!(bytes <= room, "dim {dim}: scratch {bytes} B, room {room} B");
             if dim >= 256 {
                 assert!(bytes as f64 / matrix as f64 > 2.9, "dim {dim}: the estimate is not loose");

@@ -127,6 +127,10 @@ pub trait Protocol: 'static {
     fn grids(_table: &Self::Table) -> Vec<table::TableGrid<'_>> {
         Vec::new()
     }
+    /// Dense `2N × 2N` f64 matrices a job holds at its peak beside its `O(N)` state (the
+    /// memory bound of a job, `crate::engine::graph::memory_estimate`); none but for a mode
+    /// analysis.
+    const DENSE_MATRICES: u64 = 0;
     /// The table's integers as the file wrote them, by field: an integer that does not fit
     /// its field is stored saturated, so out of its range, and the error shows what the file said.
     fn written_integers(_table: &Self::Table) -> Vec<(&'static str, Option<i64>)> {
@@ -204,6 +208,8 @@ pub struct Descriptor {
     pub axes: Axes,
     /// [`Protocol::SECONDS_PER_WORK`].
     pub seconds_per_work: f64,
+    /// [`Protocol::DENSE_MATRICES`].
+    pub dense_matrices: u64,
 }
 
 /// The descriptor of protocol `P`.
@@ -217,6 +223,7 @@ pub const fn describe<P: Protocol>() -> Descriptor {
         scalars: P::SCALARS,
         axes: P::AXES,
         seconds_per_work: P::SECONDS_PER_WORK,
+        dense_matrices: P::DENSE_MATRICES,
     }
 }
 

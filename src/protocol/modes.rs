@@ -762,6 +762,11 @@ impl Protocol for Modes {
 
     const SECONDS_PER_WORK: f64 = 2.0e-10;
 
+    /// The Hessian `H` (Appendix B), the eigenvectors, and the self-adjoint eigensolver's
+    /// scratch (faer's tridiagonalisation and divide-and-conquer workspace: 3.0–3.2 such
+    /// matrices for `2N ≥ 256`, measured by a unit test of the job graph that pins the bound).
+    const DENSE_MATRICES: u64 = 6;
+
     type Table = ModesTable;
 
     /// The campaign's pair potential; the strain is a placeholder (each job sets its own `γ`).
