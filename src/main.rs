@@ -73,6 +73,12 @@ enum Command {
     /// Vibrational analysis (Appendix B): Hessian modes, ρ(λ), D(Ω), G_aff, G_qs, G*(ω); with
     /// --step, A(λ), B(λ) and the harmonic ΔG(t), ΔE(t) of a step strain.
     Modes(cli::modes::Options),
+    /// List the protocols: each one's campaign table and its keys, grid axes, input, and the
+    /// series and scalars its results hold.
+    Protocols {
+        #[command(flatten)]
+        output: cli::style::FormatArgs,
+    },
     /// Validate a campaign file and add its new jobs to the database (JSON: {"campaign", "jobs",
     /// "new_jobs"}).
     Submit {
@@ -182,6 +188,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     match args.command {
         Command::Inspect { file, output } => cli::inspect::run(&file, output.get()),
         Command::Minimize(o) => cli::minimize::run(&o),
+        Command::Protocols { output } => cli::protocols::run(output.get()),
         Command::Aqs { packing, strain_max, out, output } => cli::aqs::run(&packing, strain_max, &out, output.get()),
         Command::Step { packing, strain, t_max, dt, out, output } => {
             cli::step::run(&packing, strain, t_max, dt, &out, output.get())

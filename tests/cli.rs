@@ -399,3 +399,32 @@ fn argument_errors_are_printed_in_full_as_clap_writes_them() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("[possible values: csv, json]"), "possible values: {err}");
 }
+
+#[test]
+fn protocols_lists_the_registry_with_each_table_its_grid_and_its_names() {
+    let o = jamrheo(&["protocols", "--format", "json"]);
+    assert!(o.status.success());
+    let listed: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let names: Vec<&str> = listed.as_array().unwrap().iter().map(|p| p["name"].as_str().unwrap()).collect();
+    let registry: Vec<&str> = jamrheo::protocol::REGISTRY.iter().map(|d| d.name).collect();
+    assert_eq!(names, registry);
+    let aqs = &listed[2];
+    assert_eq!(aqs["input"], "packing");
+    assert_eq!(aqs["grid"], serde_json::json!(["dphi"]));
+    let keys: Vec<&str> = aqs["table_keys"].as_array().unwrap().iter().map(|k| k.as_str().unwrap()).collect();
+    assert!(keys.contains(&"dphi") && keys.contains(&"gamma_max") && !keys.contains(&"potential"), "{keys:?}");
+    assert_eq!(listed[3]["grid"], serde_json::json!(["dphi", "omega", "gamma"]));
+    assert!(listed[4]["scalars"].as_array().unwrap().iter().any(|s| s == "beta_g"));
+    // the keys it lists are the keys a campaign table takes: one it does not list is refused
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("c.toml");
+    let head = "version = 1\nname = \"c\"\nn = 32\nseeds = [1]\n[aqs]\ndphi = [1e-2]\n";
+    std::fs::write(&file, format!("{head}gamma_max = 0.5\n")).unwrap();
+    assert!(jamrheo(&["plan", file.to_str().unwrap()]).status.success());
+    std::fs::write(&file, format!("{head}potential = 1\n")).unwrap();
+    let o = jamrheo(&["plan", file.to_str().unwrap()]);
+    assert!(stderr_line(&o).contains("field `aqs.potential`: unknown field `potential`"));
+    let text = jamrheo(&["protocols"]);
+    assert!(String::from_utf8_lossy(&text.stdout)
+        .contains("[oscillatory] grid dphi × omega × gamma; keys: dphi, omega, gamma, dt"));
+}

@@ -183,6 +183,10 @@ fn walk<P: Fixture>() {
     let defaults = P::template(&P::Table::default(), &training).unwrap_or_else(|e| panic!("{name}: {e}"));
     P::at(&defaults, point, seed).validate().unwrap_or_else(|e| panic!("{name}: the defaults' job: {e}"));
     let axes = P::grids(&P::Table::default()).iter().map(|g| g.axis).collect::<Vec<_>>();
+    let keys = serde_aux::serde_introspection::serde_introspect::<P::Table>();
+    for axis in &axes {
+        assert!(keys.contains(&axis.field()), "{name}: its grid of {axis:?} is the table's key {}", axis.field());
+    }
     let declared =
         [(Axis::Offset, P::AXES.offset), (Axis::Frequency, P::AXES.frequency), (Axis::Strain, P::AXES.strain)];
     assert!(

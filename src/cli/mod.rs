@@ -15,6 +15,7 @@ pub mod plan;
 pub mod plot;
 pub mod prepare;
 pub mod progress;
+pub mod protocols;
 pub mod query;
 pub mod report;
 pub mod resume;
