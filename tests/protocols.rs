@@ -225,6 +225,17 @@ fn walk<P: Fixture>() {
     }
 }
 
+/// The keys in backticks of docs/engine.md's row of table `[name]`.
+fn documented_keys(name: &str) -> Vec<String> {
+    let doc = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/engine.md")).unwrap();
+    let row = doc
+        .lines()
+        .find(|l| l.starts_with(&format!("| `[{name}]` |")))
+        .unwrap_or_else(|| panic!("docs/engine.md has no row of [{name}]"));
+    let keys = row.split('|').nth(2).unwrap();
+    keys.split('`').skip(1).step_by(2).map(str::to_string).collect()
+}
+
 macro_rules! walk_all {
     ($($name:ident $variant:ident: $p:ty),*) => {
         #[test]
@@ -237,6 +248,11 @@ macro_rules! walk_all {
             )*
             let registered: Vec<&str> = REGISTRY.iter().map(|d| d.name).collect();
             assert_eq!(walked, registered);
+            // the campaign-file documentation lists exactly each table's keys
+            $(
+                let keys = serde_aux::serde_introspection::serde_introspect::<<$p as Protocol>::Table>();
+                assert_eq!(documented_keys(stringify!($name)), keys, "docs/engine.md's [{}]", stringify!($name));
+            )*
         }
     };
 }
