@@ -677,12 +677,24 @@ fn modes_response_rows(ds: &Dataset) -> Vec<Row> {
     let top = onsets.iter().copied().max_by(|a, b| a.1.total_cmp(&b.1));
     let below = top.and_then(|(d, ws)| {
         let loss = mean_loss(d)?;
-        let f = fit_power_law(&omegas, &loss, ws / 100.0, ws / 10.0)?;
-        Some((
-            f.slope,
-            f.slope_standard_error,
-            format!("δφ = {}, ω ∈ [{}, {}], {} points", g(d), g(f.t_min), g(f.t_max), f.points),
-        ))
+        Some(match fit_power_law(&omegas, &loss, ws / 100.0, ws / 10.0) {
+            Some(f) => (
+                f.slope,
+                f.slope_standard_error,
+                format!("δφ = {}, ω ∈ [{}, {}], {} points", g(d), g(f.t_min), g(f.t_max), f.points),
+            ),
+            // the window is the rule's; where it falls off the ω grid, say so
+            None => (
+                f64::NAN,
+                f64::NAN,
+                format!(
+                    "δφ = {}, ω_s = {}: [ω_s/100, ω_s/10] holds too few of the ω grid's points (from {})",
+                    g(d),
+                    g(ws),
+                    g(omegas[0])
+                ),
+            ),
+        })
     });
     rows.push(compare(
         "A",

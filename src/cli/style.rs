@@ -190,6 +190,7 @@ mod walk {
         "modes",
         "submit",
         "plan",
+        "protocols",
         "status",
         "query",
         "shard split",

@@ -114,6 +114,10 @@ pub trait Protocol: 'static {
     /// Built-in CPU seconds per unit of [`Protocol::work`], measured on this kernel
     /// (docs/engine.md, "Cost model"); a store with enough finished jobs refits it.
     const SECONDS_PER_WORK: f64;
+    /// Dense `2N × 2N` f64 matrices a job holds at its peak beside its `O(N)` state (the
+    /// memory bound of a job, `crate::engine::graph::memory_estimate`); none but for a mode
+    /// analysis.
+    const DENSE_MATRICES: u64 = 0;
     /// Its table in a campaign file (`[aqs]`, named [`Protocol::NAME`]), as written: its grids
     /// ([`Protocol::grids`]) and overrides of its parameters' defaults, unknown keys refused.
     /// The default is the table of a protocol a campaign runs only as another's input.
@@ -127,10 +131,6 @@ pub trait Protocol: 'static {
     fn grids(_table: &Self::Table) -> Vec<table::TableGrid<'_>> {
         Vec::new()
     }
-    /// Dense `2N × 2N` f64 matrices a job holds at its peak beside its `O(N)` state (the
-    /// memory bound of a job, `crate::engine::graph::memory_estimate`); none but for a mode
-    /// analysis.
-    const DENSE_MATRICES: u64 = 0;
     /// The table's integers as the file wrote them, by field: an integer that does not fit
     /// its field is stored saturated, so out of its range, and the error shows what the file said.
     fn written_integers(_table: &Self::Table) -> Vec<(&'static str, Option<i64>)> {
