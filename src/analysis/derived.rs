@@ -769,18 +769,25 @@ pub fn modes_frequencies() -> Vec<f64> {
     (0..=100).map(|i| 10f64.powf(-5.0 + i as f64 / 20.0)).collect()
 }
 
-/// The onset frequency `ω_s` of a loss modulus `G''(ω)` on a log grid: scanning up from the
-/// lowest `ω`, where the local slope `d ln G''/d ln ω` first falls below 3/4, midway between
-/// `G'' ∝ ω` below `ω_s` and `∝ ω^{1/2}` above (log-interpolated between grid points).
-/// `None` when it never does on the grid.
-pub fn loss_onset(omega: &[f64], loss: &[f64]) -> Option<f64> {
-    let slopes = crate::numerics::fits::local_slopes(omega, loss);
-    let first = slopes.iter().position(|p| p.1 < 0.75)?;
-    if first == 0 {
+/// The onset frequency `ω_s` of a storage modulus `G'(ω)` on a rising log grid (paper Fig A1a
+/// and its inset, `G*/δφ^{1/2}` against `ω/δφ`): the lowest `ω` at which `ΔG'(ω) = G'(ω) − G_qs`
+/// has reached the plateau `G_qs = G'(ω → 0)`, i.e. `G'(ω_s) = 2 G_qs`, where the rise
+/// `A ω^{1/2}` overtakes the plateau in `G'(ω) ≈ G_qs [1 + (ω/ω_s)^{1/2}]`, so `ω_s = (G_qs/A)²`.
+/// The same boundary chooses the frequencies of `ΔG' ∝ ω^{1/2}` in [`scaling_laws`].
+/// `ln G'` is interpolated linearly in `ln ω` between the grid points that bracket `2 G_qs`.
+/// `None` when `G'` never doubles on the grid, or has doubled already at its lowest `ω` (then
+/// `ω_s` lies below the grid).
+pub fn storage_onset(omega: &[f64], storage: &[f64], g_qs: f64) -> Option<f64> {
+    if omega.len() != storage.len() || !(g_qs.is_finite() && g_qs > 0.0) {
         return None;
     }
-    let ((w0, s0), (w1, s1)) = (slopes[first - 1], slopes[first]);
-    let f = (s0 - 0.75) / (s0 - s1);
+    let target = 2.0 * g_qs;
+    let first = storage.iter().position(|&s| s >= target)?;
+    if first == 0 || storage[first - 1] <= 0.0 {
+        return None;
+    }
+    let (w0, w1, s0, s1) = (omega[first - 1], omega[first], storage[first - 1], storage[first]);
+    let f = (target / s0).ln() / (s1 / s0).ln();
     Some((w0.ln() + f * (w1 / w0).ln()).exp())
 }
 
@@ -828,6 +835,31 @@ pub fn fourier_delta_modulus(step: &Sample, omega: f64) -> Option<(f64, f64)> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn storage_onset_recovers_a_known_crossover_frequency() {
+        let omegas = modes_frequencies();
+        let curve =
+            |g_qs: f64, w_s: f64| -> Vec<f64> { omegas.iter().map(|w| g_qs * (1.0 + (w / w_s).sqrt())).collect() };
+        // ω_s = 0.3 δφ with G_qs ∝ δφ^{1/2}: recovered within 1 %, and ω_s ∝ δφ^1
+        let dphis = [1e-4f64, 1e-3, 1e-2];
+        let onsets: Vec<f64> = dphis
+            .iter()
+            .map(|&d| {
+                let w = storage_onset(&omegas, &curve(0.2 * d.sqrt(), 0.3 * d), 0.2 * d.sqrt()).unwrap();
+                assert!((w / (0.3 * d) - 1.0).abs() < 0.01, "ω_s {w} at δφ {d}");
+                w
+            })
+            .collect();
+        let f = fit_power_law(&dphis, &onsets, 0.0, f64::INFINITY).unwrap();
+        assert!((f.slope - 1.0).abs() < 0.01, "ω_s ∝ δφ^{}", f.slope);
+        // below the grid (doubled at its lowest ω), never doubling, or no plateau: none
+        assert_eq!(storage_onset(&omegas, &curve(1.0, 1e-7), 1.0), None);
+        let saturating: Vec<f64> = omegas.iter().map(|w| 1.0 + 0.9 * w / (1.0 + w)).collect();
+        assert_eq!(storage_onset(&omegas, &saturating, 1.0), None);
+        assert_eq!(storage_onset(&omegas, &curve(1.0, 1e-3), 0.0), None);
+        assert_eq!(storage_onset(&omegas[1..], &curve(1.0, 1e-3), 1.0), None);
+    }
 
     #[test]
     fn crossover_fit_recovers_the_onset_strain() {

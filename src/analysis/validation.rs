@@ -308,13 +308,26 @@ pub fn table(ds: &Dataset, curves: &[derived::CurveAggregate]) -> Vec<Row> {
         .iter()
         .find(|f| f.quantity == oscillatory::DELTA_STORAGE_MODULUS && f.variable == "omega" && f.point.dphi == slice);
     // a row is a campaign's only where its grid has the slice (no oscillatory grid: no row)
+    // (one row across sizes: the δφ of the slice is in the detail, not the quantity)
     if let Some(slice) = slice {
+        let omegas = ds.declared_grid(JobKind::Oscillatory, |j| j.omega).len();
+        let value = match dg_omega {
+            Some(f) => {
+                let (v, se, detail) = exponent_of(f);
+                (v, se, format!("δφ = {}, {detail}", g(slice)))
+            }
+            None => (
+                f64::NAN,
+                f64::NAN,
+                format!("δφ = {}: fewer than 3 of the grid's {omegas} ω have ΔG' > G_qs", g(slice)),
+            ),
+        };
         rows.push(compare(
             "A",
-            &format!("ΔG'(ω) ∝ ω^a above ω_s (δφ = {}): a", g(slice)),
+            "ΔG'(ω) ∝ ω^a above ω_s (δφ nearest 1e-4, smallest γ): a",
             0.5,
             "paper eqn 2, Fig A1a; Tighe et al. 2011",
-            dg_omega.map(exponent_of),
+            Some(value),
             EXPONENT_TOLERANCE,
         ));
     }
@@ -334,6 +347,17 @@ pub fn table(ds: &Dataset, curves: &[derived::CurveAggregate]) -> Vec<Row> {
     let step_fit = |name: &str, gamma: Option<f64>| {
         steps.iter().find(|f| f.parameter == name && f.point.dphi == step_slice && f.point.gamma == gamma)
     };
+    // a fit, or why there is none: no runs, or no settled window on the mean curve
+    let step_value = |name: &str, gamma: Option<f64>| -> Option<(f64, f64, String)> {
+        if let Some(f) = step_fit(name, gamma) {
+            return Some(per_sample(f));
+        }
+        let runs = ds.usable(JobKind::Step).filter(|s| s.job().dphi == step_slice && s.job().gamma == gamma).count();
+        (runs > 0).then(|| {
+            let why = format!("{runs} samples: the rule finds no settled power law over ≥ 1 decade on the mean curve");
+            (f64::NAN, f64::NAN, why)
+        })
+    };
     let at = |gamma: Option<f64>| {
         format!("δφ = {}, γ = {}", step_slice.map(g).unwrap_or_default(), gamma.map(g).unwrap_or_default())
     };
@@ -349,7 +373,7 @@ pub fn table(ds: &Dataset, curves: &[derived::CurveAggregate]) -> Vec<Row> {
                 &format!("{label} ({})", at(g_min)),
                 reference,
                 "paper eqn 9, Fig 4",
-                step_fit(name, g_min).map(per_sample),
+                step_value(name, g_min),
                 EXPONENT_TOLERANCE,
             ));
         }
@@ -359,7 +383,7 @@ pub fn table(ds: &Dataset, curves: &[derived::CurveAggregate]) -> Vec<Row> {
                 &format!("{label} at large γ ({})", at(g_max)),
                 reference,
                 "paper Fig 6; Chacko et al. 2019, Nishikawa et al. 2022",
-                step_fit(name, g_max).filter(|_| g_max.is_some_and(|x| x >= 0.1)).map(per_sample),
+                step_value(name, g_max).filter(|_| g_max.is_some_and(|x| x >= 0.1)),
                 EXPONENT_TOLERANCE,
             ));
         }
@@ -625,8 +649,8 @@ fn modes_rows(ds: &Dataset, curves: &[derived::CurveAggregate]) -> Vec<Row> {
 }
 
 /// Linear response from the modes (Appendix A, B): `G_qs(γ → 0) ∝ δφ^a` from the modes'
-/// `G_qs`; `ω_s(δφ)` where the local slope of the mean `G''(ω)` of the modes' `G*(ω)`
-/// (ω = 1e-5 … 1) first falls below 3/4 ([`derived::loss_onset`]), `ω_s ∝ δφ^a`; `G'' ∝ ω^a`
+/// `G_qs`; `ω_s(δφ)` where the mean `G'(ω)` of the modes' `G*(ω)` (ω = 1e-5 … 1) has doubled
+/// from the mean `G'(0)` ([`derived::storage_onset`]), `ω_s ∝ δφ^a`; `G'' ∝ ω^a`
 /// over `[ω_s/100, ω_s/10]` at the δφ with the largest `ω_s`; and oscillatory runs below
 /// `ω_s` there against the modes' `G''` of the same seed.
 fn modes_response_rows(ds: &Dataset) -> Vec<Row> {
@@ -659,24 +683,39 @@ fn modes_response_rows(ds: &Dataset) -> Vec<Row> {
         EXPONENT_TOLERANCE,
     ));
     let omegas = derived::modes_frequencies();
-    let mean_loss = |d: f64| -> Option<Vec<f64>> {
-        let per: Vec<Vec<(f64, f64)>> = members(d).filter_map(|s| derived::modes_complex_modulus(s, &omegas)).collect();
-        (!per.is_empty())
-            .then(|| (0..omegas.len()).map(|i| per.iter().map(|p| p[i].1).sum::<f64>() / per.len() as f64).collect())
+    // the mean over the seeds of G*(ω) at δφ: (G'(0), G'(ω), G''(ω))
+    let mean_modulus = |d: f64| -> Option<(f64, Vec<f64>, Vec<f64>)> {
+        let per: Vec<Vec<(f64, f64)>> = members(d)
+            .filter_map(|s| derived::modes_complex_modulus(s, &[&[0.0], omegas.as_slice()].concat()))
+            .collect();
+        let mean =
+            |i: usize, part: fn(&(f64, f64)) -> f64| per.iter().map(|p| part(&p[i])).sum::<f64>() / per.len() as f64;
+        (!per.is_empty()).then(|| {
+            let over_omega = |part: fn(&(f64, f64)) -> f64| (1..=omegas.len()).map(|i| mean(i, part)).collect();
+            (mean(0, |p| p.0), over_omega(|p| p.0), over_omega(|p| p.1))
+        })
     };
-    let onsets: Vec<(f64, f64)> =
-        dphis.iter().filter_map(|&d| Some((d, derived::loss_onset(&omegas, &mean_loss(d)?)?))).collect();
+    let onsets: Vec<(f64, f64)> = dphis
+        .iter()
+        .filter_map(|&d| {
+            let (g_qs, storage, _) = mean_modulus(d)?;
+            Some((d, derived::storage_onset(&omegas, &storage, g_qs)?))
+        })
+        .collect();
     rows.push(compare(
         "A",
         "ω_s ∝ δφ^a (modes' G*(ω)): a",
         1.0,
         "paper below eqn 2",
-        law(&onsets, "ω_s where d ln G''/d ln ω = 3/4"),
+        law(&onsets, "ω_s where G'(ω) = 2 G'(0)").map(|(a, se, detail)| {
+            let at: Vec<String> = onsets.iter().map(|(d, w)| format!("{} at {}", g(*w), g(*d))).collect();
+            (a, se, format!("{detail}: {}", at.join(", ")))
+        }),
         EXPONENT_TOLERANCE,
     ));
     let top = onsets.iter().copied().max_by(|a, b| a.1.total_cmp(&b.1));
     let below = top.and_then(|(d, ws)| {
-        let loss = mean_loss(d)?;
+        let (_, _, loss) = mean_modulus(d)?;
         Some(match fit_power_law(&omegas, &loss, ws / 100.0, ws / 10.0) {
             Some(f) => (
                 f.slope,
