@@ -307,8 +307,8 @@ pub fn table(ds: &Dataset, curves: &[derived::CurveAggregate]) -> Vec<Row> {
     let dg_omega = laws
         .iter()
         .find(|f| f.quantity == oscillatory::DELTA_STORAGE_MODULUS && f.variable == "omega" && f.point.dphi == slice);
-    // a row is a campaign's only where its grid has the slice (no oscillatory grid: no row)
-    // (one row across sizes: the δφ of the slice is in the detail, not the quantity)
+    // a row only where the campaign's grid has a slice (no oscillatory grid: no row), and one
+    // row across sizes: the slice's δφ goes in the detail, not in the quantity
     if let Some(slice) = slice {
         let omegas = ds.declared_grid(JobKind::Oscillatory, |j| j.omega).len();
         let value = match dg_omega {

@@ -171,19 +171,6 @@ pub fn fit_settled(t: &[f64], y: &[f64], rule: &WindowRule) -> Option<PowerLawFi
     fit_power_law(t, y, lo * (1.0 - 1e-12), hi * (1.0 + 1e-12))
 }
 
-/// Local slopes `d ln y / d ln t` by centred differences on the points where `y > 0`; returns
-/// `(t, slope)` pairs at the geometric midpoints of neighbouring points.
-pub fn local_slopes(t: &[f64], y: &[f64]) -> Vec<(f64, f64)> {
-    let pts: Vec<(f64, f64)> = t.iter().zip(y).filter(|(t, y)| **t > 0.0 && **y > 0.0).map(|(t, y)| (*t, *y)).collect();
-    pts.windows(2)
-        .map(|w| {
-            let (t0, y0) = w[0];
-            let (t1, y1) = w[1];
-            ((t0 * t1).sqrt(), (y1 / y0).ln() / (t1 / t0).ln())
-        })
-        .collect()
-}
-
 /// Least-squares fit of `ln y = ln A + s ln t` over the points with `t_min ≤ t ≤ t_max` and
 /// `y > 0`; `None` with fewer than 3 such points.
 pub fn fit_power_law(t: &[f64], y: &[f64], t_min: f64, t_max: f64) -> Option<PowerLawFit> {
@@ -348,9 +335,6 @@ mod tests {
         let (rt, ry): (Vec<f64>, Vec<f64>) = t.iter().rev().zip(y.iter().rev()).map(|(a, b)| (*a, *b)).unzip();
         let r = fit_power_law(&rt, &ry, 1.0, 1e3).unwrap();
         assert!((r.t_min - 1.0).abs() < 1e-12 && (r.t_max / 1e3 - 1.0).abs() < 1e-12, "{r:?}");
-        for (_, s) in local_slopes(&t, &y) {
-            assert!((s + 0.75).abs() < 1e-12);
-        }
     }
 
     /// A harmonic relaxation with `ρ(λ) ∝ λ^{−1/2}` on `[λ_min, 10]` (M modes at the quantiles),
