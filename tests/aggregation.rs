@@ -9,7 +9,7 @@ mod common;
 
 use common::cli::jamrheo_on;
 use jamrheo::engine::store::sqlite::SqliteStore;
-use jamrheo::engine::store::JobStore;
+use jamrheo::engine::store::{open_store, JobStore, Store};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
@@ -349,6 +349,20 @@ fn validate_regenerates_the_validation_page() {
     let md = std::fs::read_to_string(dir.path().join("VALIDATION.md")).unwrap();
     assert!(md.contains("| § | quantity | paper or literature (source) | N = 32: ours ± SE [68 %] | trend in N | criterion | agrees at the largest N? |"), "{md}");
     assert!(md.contains("`aggregation` (`") && md.contains("N = 32, 2 seeds"), "the campaign's line");
+    // the campaign's cost is the CPU time its jobs' provenance records, beside their wall time
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    let summaries = rt.block_on(async {
+        let s = open_store(&c.db.to_string_lossy()).await.unwrap();
+        let v = Store::job_summaries(&s).await.unwrap();
+        s.close().await;
+        v
+    });
+    let ran: Vec<_> =
+        summaries.iter().filter(|j| j.state == "succeeded" && j.campaigns.iter().any(|n| n == "aggregation")).collect();
+    let cpu: f64 = ran.iter().map(|j| j.cpu_seconds.expect("cpu time recorded")).sum();
+    let wall: f64 = ran.iter().map(|j| j.wall_seconds).sum();
+    assert!(md.contains(&format!("Succeeded jobs: {cpu:.0} s of CPU time")), "CPU time {cpu}: {md}");
+    assert!(md.contains(&format!("{wall:.0} s of wall time")), "wall time {wall}");
     // every measured exponent carries its bootstrap interval
     let row = md.lines().find(|l| l.contains("z − z_iso ∝ δφ^a")).expect("contact row");
     assert!(row.contains(" [") && row.contains("] ("), "bootstrap interval: {row}");

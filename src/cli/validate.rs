@@ -83,24 +83,23 @@ pub fn run(a: &ValidateArgs) -> Result<()> {
         let store = db::open(&rt, &a.work.db)?;
         let jobs = rt.block_on(store.campaign_jobs(&campaign.name, &JobFilter::default()))?;
         let status = rt.block_on(store.status(Some(&campaign.name)))?;
+        let summaries = rt.block_on(store.job_summaries())?;
         rt.block_on(store.close());
         let ds = query::dataset(&a.work.db, jobs)?;
         super::style::info(format!("campaign {}: bootstrap over seeds, {} resamples", campaign.name, a.resamples));
         let rows = validation::with_bootstrap(&ds, &bootstrap);
         let s = &status.states;
         let count = |k: &str| s.get(k).copied().unwrap_or(0);
-        let cpu: f64 = status
-            .kinds
-            .iter()
-            .map(|(kind, states)| {
-                status.mean_job_seconds.get(kind).copied().unwrap_or(0.0)
-                    * states.get("succeeded").copied().unwrap_or(0) as f64
-            })
-            .sum();
+        // the succeeded jobs' wall time (all attempts) and CPU time (finishing attempts)
+        let succeeded: Vec<_> =
+            summaries.iter().filter(|j| j.state == "succeeded" && j.campaigns.contains(&campaign.name)).collect();
+        let job_wall: f64 = succeeded.iter().map(|j| j.wall_seconds).sum();
+        let cpu: f64 = succeeded.iter().filter_map(|j| j.cpu_seconds).sum();
         let _ = writeln!(
             lines,
             "- `{name}` (`{file}`): N = {n}, {seeds} seeds, {jobs} jobs: {ok} succeeded, {failed} failed, {dead} dead, {blocked} blocked, \
-             {pending} pending or running. CPU time of the succeeded jobs: {cpu:.0} s ({hours:.2} core-hours).",
+             {pending} pending or running. Succeeded jobs: {cpu:.0} s of CPU time ({hours:.2} core-hours; \
+             a resumed job counts its last attempt), {job_wall:.0} s of wall time.",
             name = campaign.name,
             file = campaign.file.display(),
             n = campaign.n,
