@@ -683,24 +683,23 @@ fn modes_response_rows(ds: &Dataset) -> Vec<Row> {
         EXPONENT_TOLERANCE,
     ));
     let omegas = derived::modes_frequencies();
-    // the mean over the seeds of G*(ω) at δφ: (G'(0), G'(ω), G''(ω))
-    let mean_modulus = |d: f64| -> Option<(f64, Vec<f64>, Vec<f64>)> {
-        let per: Vec<Vec<(f64, f64)>> = members(d)
-            .filter_map(|s| derived::modes_complex_modulus(s, &[&[0.0], omegas.as_slice()].concat()))
-            .collect();
-        let mean =
-            |i: usize, part: fn(&(f64, f64)) -> f64| per.iter().map(|p| part(&p[i])).sum::<f64>() / per.len() as f64;
-        (!per.is_empty()).then(|| {
-            let over_omega = |part: fn(&(f64, f64)) -> f64| (1..=omegas.len()).map(|i| mean(i, part)).collect();
-            (mean(0, |p| p.0), over_omega(|p| p.0), over_omega(|p| p.1))
-        })
-    };
-    let onsets: Vec<(f64, f64)> = dphis
+    // the mean over the seeds of G*(ω) at each δφ: (δφ, G'(0), G'(ω), G''(ω))
+    let with_zero = [&[0.0], omegas.as_slice()].concat();
+    let mean_moduli: Vec<(f64, f64, Vec<f64>, Vec<f64>)> = dphis
         .iter()
         .filter_map(|&d| {
-            let (g_qs, storage, _) = mean_modulus(d)?;
-            Some((d, derived::storage_onset(&omegas, &storage, g_qs)?))
+            let per: Vec<Vec<(f64, f64)>> =
+                members(d).filter_map(|s| derived::modes_complex_modulus(s, &with_zero)).collect();
+            let mean = |i: usize, part: fn(&(f64, f64)) -> f64| {
+                per.iter().map(|p| part(&p[i])).sum::<f64>() / per.len() as f64
+            };
+            let over_omega = |part: fn(&(f64, f64)) -> f64| (1..=omegas.len()).map(|i| mean(i, part)).collect();
+            (!per.is_empty()).then(|| (d, mean(0, |p| p.0), over_omega(|p| p.0), over_omega(|p| p.1)))
         })
+        .collect();
+    let onsets: Vec<(f64, f64)> = mean_moduli
+        .iter()
+        .filter_map(|(d, g_qs, storage, _)| Some((*d, derived::storage_onset(&omegas, storage, *g_qs)?)))
         .collect();
     rows.push(compare(
         "A",
@@ -715,8 +714,8 @@ fn modes_response_rows(ds: &Dataset) -> Vec<Row> {
     ));
     let top = onsets.iter().copied().max_by(|a, b| a.1.total_cmp(&b.1));
     let below = top.and_then(|(d, ws)| {
-        let (_, _, loss) = mean_modulus(d)?;
-        Some(match fit_power_law(&omegas, &loss, ws / 100.0, ws / 10.0) {
+        let (_, _, _, loss) = mean_moduli.iter().find(|m| m.0 == d)?;
+        Some(match fit_power_law(&omegas, loss, ws / 100.0, ws / 10.0) {
             Some(f) => (
                 f.slope,
                 f.slope_standard_error,
