@@ -266,7 +266,7 @@ fn every_figure_contains_its_data_points() {
 fn fits_carry_their_window_and_uncertainty() {
     let json: serde_json::Value = serde_json::from_str(&query("fits", "json", &[])).unwrap();
     let rows = json.as_array().unwrap();
-    // β_E has no settled window at N = 32 (see tests/campaigns/aggregation.toml); β_F has one
+    // β_F has a window at N = 32 (see tests/campaigns/aggregation.toml)
     for parameter in ["beta_f", "gamma_s", "phi0", "beta", "exponent"] {
         let r: Vec<&serde_json::Value> = rows.iter().filter(|r| r["parameter"] == parameter).collect();
         assert!(!r.is_empty(), "no {parameter} fit");

@@ -22,7 +22,7 @@ use super::aggregate::{self, GridPoint, Outcome, Stats};
 use super::bootstrap::{bootstrap_dataset, Bootstrap, BootstrapEstimate};
 use super::dataset::{Dataset, Sample};
 use crate::engine::graph::JobKind;
-use crate::numerics::fits::{fit_power_law, fit_settled, levenberg_marquardt, FitError, WindowRule};
+use crate::numerics::fits::{fit_power_law, fit_relaxation, levenberg_marquardt, FitError};
 use crate::numerics::fourier::complex_modulus;
 use crate::protocol::aqs::{names as aqs, Aqs};
 use crate::protocol::modes::names as modes;
@@ -177,10 +177,10 @@ fn fitted_step_curve(s: &Sample, name: &str) -> Option<aggregate::Curve> {
 }
 
 /// Power-law fits `O ∝ t^{∓β}` of each averaged step curve, each over the window that
-/// [`WindowRule::RELAXATION`] picks on that curve (`fits` module docs), with the same rule
-/// applied to every sample's own curve for the per-sample exponents.
+/// [`fit_relaxation`] picks on that curve (`fits` module docs: the settled-slope rule, else
+/// the least-curvature rule for a noisy mean), with the same rules applied to every sample's
+/// own curve for the per-sample exponents.
 pub fn step_exponents(ds: &Dataset, curves: &[CurveAggregate]) -> Vec<Fit> {
-    let rule = WindowRule::RELAXATION;
     let mut out = Vec::new();
     for c in curves.iter().filter(|c| c.point.protocol == Step::NAME) {
         let Some((_, beta, sign)) = FITTED.iter().find(|f| f.0 == c.y_name) else { continue };
@@ -189,8 +189,8 @@ pub fn step_exponents(ds: &Dataset, curves: &[CurveAggregate]) -> Vec<Fit> {
         let per: Vec<f64> = members
             .iter()
             .filter_map(|s| fitted_step_curve(s, c.y_name))
-            .filter_map(|k| fit_settled(&k.x, &k.y, &rule))
-            .map(|f| sign * f.slope)
+            .filter_map(|k| fit_relaxation(&k.x, &k.y))
+            .map(|(f, _)| sign * f.slope)
             .collect();
         // the mean curve, on the grid of the samples' curves with the terminal sample left out
         let k: Vec<aggregate::Curve> = members.iter().filter_map(|s| fitted_step_curve(s, c.y_name)).collect();
@@ -198,7 +198,7 @@ pub fn step_exponents(ds: &Dataset, curves: &[CurveAggregate]) -> Vec<Fit> {
             continue;
         }
         let mean = aggregate::average_curves(&k, &aggregate::common_grid(&k));
-        let Some(f) = fit_settled(&mean.x, &mean.mean(), &rule) else { continue };
+        let Some((f, rule)) = fit_relaxation(&mean.x, &mean.mean()) else { continue };
         out.push(Fit {
             point: c.point.clone(),
             seed: None,
@@ -213,7 +213,7 @@ pub fn step_exponents(ds: &Dataset, curves: &[CurveAggregate]) -> Vec<Fit> {
             window_max: f.t_max,
             points: f.points,
             per_sample: Stats::of(&per),
-            window_rule: rule.describe(),
+            window_rule: rule,
             bootstrap: None,
         });
     }

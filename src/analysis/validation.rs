@@ -20,7 +20,7 @@ use super::bootstrap::{bootstrap_dataset, Bootstrap, BootstrapEstimate};
 use super::dataset::{closest, Dataset};
 use super::derived::{self, sample_curve, Fit};
 use crate::engine::graph::JobKind;
-use crate::numerics::fits::fit_power_law;
+use crate::numerics::fits::{fit_power_law, CurvatureRule};
 use crate::protocol::aqs::names as aqs;
 use crate::protocol::modes::{names as modes, Modes};
 use crate::protocol::oscillatory::names as oscillatory;
@@ -229,15 +229,17 @@ fn exponent_of(f: &Fit) -> (f64, f64, String) {
     (f.value, f.se, format!("{} points, {} ∈ [{}, {}]", f.points, f.variable, g(f.window_min), g(f.window_max)))
 }
 
-/// A step exponent: the fit of the mean curve over its own settled window, with the mean ±
-/// SE of the same rule applied to each sample beside it.
+/// A step exponent: the fit of the mean curve over its own window (named when the
+/// least-curvature rule chose it), with the mean ± SE of the same rules applied to each
+/// sample beside it.
 fn per_sample(f: &Fit) -> (f64, f64, String) {
     let samples = if f.per_sample.n >= 2 {
         format!("; per sample {} ± {} ({} samples)", g(f.per_sample.mean), g(f.per_sample.se), f.per_sample.n)
     } else {
         String::new()
     };
-    (f.value, f.se, format!("mean curve, t ∈ [{}, {}]{samples}", g(f.window_min), g(f.window_max)))
+    let rule = if f.window_rule == CurvatureRule::RELAXATION.describe() { " (least-curvature window)" } else { "" };
+    (f.value, f.se, format!("mean curve{rule}, t ∈ [{}, {}]{samples}", g(f.window_min), g(f.window_max)))
 }
 
 /// The validation table of the campaign in `ds`; `slice` is the paper's δφ = 10⁻⁴ (or the
@@ -347,14 +349,15 @@ pub fn table(ds: &Dataset, curves: &[derived::CurveAggregate]) -> Vec<Row> {
     let step_fit = |name: &str, gamma: Option<f64>| {
         steps.iter().find(|f| f.parameter == name && f.point.dphi == step_slice && f.point.gamma == gamma)
     };
-    // a fit, or why there is none: no runs, or no settled window on the mean curve
+    // a fit, or why there is none: no runs, or no window on the mean curve
     let step_value = |name: &str, gamma: Option<f64>| -> Option<(f64, f64, String)> {
         if let Some(f) = step_fit(name, gamma) {
             return Some(per_sample(f));
         }
         let runs = ds.usable(JobKind::Step).filter(|s| s.job().dphi == step_slice && s.job().gamma == gamma).count();
         (runs > 0).then(|| {
-            let why = format!("{runs} samples: the rule finds no settled power law over ≥ 1 decade on the mean curve");
+            let why =
+                format!("{runs} samples: neither window rule finds a power law over ≥ 1 decade on the mean curve");
             (f64::NAN, f64::NAN, why)
         })
     };

@@ -18,7 +18,23 @@
 //! 5. it is refused when it spans fewer than `min_decades` decades or fewer than
 //!    2 × 2 points (two parameters), and the fit then reports no exponent.
 //!
-//! Every fit records its window (`t_min`, `t_max`, `points`) and the rule that chose it.
+//! A mean over a few seeds of a relaxation from a random configuration (step strain far past
+//! yielding) is a power law seen through sample noise: its local slopes wander by more than
+//! `settle_tolerance` and the rule above finds no window. Such a curve gets a second rule,
+//! [`CurvatureRule`], written down with its constants on synthetic noisy power laws before it
+//! was applied to any campaign:
+//!
+//! 6. the curve is the contiguous signal of item 1, from `t ≥ earliest`;
+//! 7. over a candidate window the quadratic `ln y = a + b u + c u²` (`u = ln t`) is fitted, and
+//!    the window holds a power law when its slope changes by `|2c (u_max − u_min)| ≤
+//!    slope_change_tolerance` from one end to the other: the same ±0.03 envelope that
+//!    `drift_tolerance` allows the settled rule, read from a fit to all the points instead of
+//!    from pointwise local slopes;
+//! 8. of the windows that hold a power law, spanning `≥ min_decades` and `≥ 2 × 3` points
+//!    (three parameters), the widest is taken, the earliest among equals; none: no exponent.
+//!
+//! Every fit records its window (`t_min`, `t_max`, `points`) and the rule that chose it
+//! ([`fit_relaxation`] tries the settled rule first, then the curvature rule).
 
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
 use nalgebra::storage::Owned;
@@ -104,22 +120,10 @@ fn slope_of(pts: &[(f64, f64)]) -> Option<f64> {
 /// The window `[t_min, t_max]` that `rule` picks on the curve `(t, y)` (module docs), `None`
 /// where it finds no settled power law over `rule.min_decades`.
 pub fn settled_window(t: &[f64], y: &[f64], rule: &WindowRule) -> Option<(f64, f64)> {
-    // 1. the contiguous signal: from the first positive point to before the first point that is
-    //    non-positive or, after the maximum, below the signal floor
-    let all: Vec<(f64, f64)> =
-        t.iter().zip(y).map(|(a, b)| (*a, *b)).filter(|(a, _)| *a > 0.0 && a.is_finite()).collect();
-    let first = all.iter().position(|p| p.1 > 0.0 && p.1.is_finite())?;
-    let mut pts: Vec<(f64, f64)> = Vec::new();
-    let mut peak = 0.0f64;
-    for &(a, b) in &all[first..] {
-        if !(b > 0.0 && b.is_finite()) {
-            break;
-        }
-        peak = peak.max(b);
-        if b < rule.signal_floor * peak {
-            break;
-        }
-        pts.push((a.ln(), b.ln()));
+    // 1. the contiguous signal
+    let pts = signal(t, y, rule.signal_floor);
+    if pts.is_empty() {
+        return None;
     }
     // 2. local slopes
     let h = rule.slope_half_width * std::f64::consts::LN_10;
@@ -169,6 +173,116 @@ pub fn settled_window(t: &[f64], y: &[f64], rule: &WindowRule) -> Option<(f64, f
 pub fn fit_settled(t: &[f64], y: &[f64], rule: &WindowRule) -> Option<PowerLawFit> {
     let (lo, hi) = settled_window(t, y, rule)?;
     fit_power_law(t, y, lo * (1.0 - 1e-12), hi * (1.0 + 1e-12))
+}
+
+/// The rule for a power law seen through sample noise (module docs, items 6–8).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CurvatureRule {
+    /// Earliest start of the window, as [`WindowRule::earliest`].
+    pub earliest: f64,
+    /// Smallest `y / max y` after the maximum that is still signal, as [`WindowRule::signal_floor`].
+    pub signal_floor: f64,
+    /// Largest change of the quadratic fit's slope `b + 2cu` across the window.
+    pub slope_change_tolerance: f64,
+    /// Narrowest window, in decades.
+    pub min_decades: f64,
+}
+
+impl CurvatureRule {
+    /// The rule for the noisy mean step-strain relaxations, with the settled rule's
+    /// [`WindowRule::RELAXATION`] start, signal floor and width, and its ±0.03 drift as the
+    /// end-to-end change 0.06.
+    pub const RELAXATION: CurvatureRule =
+        CurvatureRule { earliest: 1.0, signal_floor: 1e-4, slope_change_tolerance: 0.06, min_decades: 1.0 };
+
+    /// A one-line statement of the rule, recorded beside the fits it chose.
+    pub fn describe(&self) -> String {
+        format!(
+            "least curvature: the widest window at t ≥ {} where a quadratic in ln t changes slope by ≤ {}, y ≥ {} max y, ≥ {} decade(s)",
+            self.earliest, self.slope_change_tolerance, self.signal_floor, self.min_decades
+        )
+    }
+}
+
+/// The contiguous signal of `(t, y)` as `(ln t, ln y)` (module docs, item 1): from the first
+/// positive point to before the first point that is non-positive or, after the maximum, below
+/// `floor · max y`.
+fn signal(t: &[f64], y: &[f64], floor: f64) -> Vec<(f64, f64)> {
+    let all: Vec<(f64, f64)> =
+        t.iter().zip(y).map(|(a, b)| (*a, *b)).filter(|(a, _)| *a > 0.0 && a.is_finite()).collect();
+    let Some(first) = all.iter().position(|p| p.1 > 0.0 && p.1.is_finite()) else { return Vec::new() };
+    let mut pts = Vec::new();
+    let mut peak = 0.0f64;
+    for &(a, b) in &all[first..] {
+        if !(b > 0.0 && b.is_finite()) {
+            break;
+        }
+        peak = peak.max(b);
+        if b < floor * peak {
+            break;
+        }
+        pts.push((a.ln(), b.ln()));
+    }
+    pts
+}
+
+/// The window `[t_min, t_max]` that `rule` picks on the curve `(t, y)` (module docs, items
+/// 6–8), `None` where no window of `rule.min_decades` holds a power law.
+pub fn curvature_window(t: &[f64], y: &[f64], rule: &CurvatureRule) -> Option<(f64, f64)> {
+    let pts = signal(t, y, rule.signal_floor);
+    let earliest = rule.earliest.ln() - 1e-12;
+    let pts: Vec<(f64, f64)> = pts.into_iter().filter(|p| p.0 >= earliest).collect();
+    // prefix sums of u^k (k ≤ 4) and u^k ln y (k ≤ 2), u centred for conditioning
+    let centre = pts.iter().map(|p| p.0).sum::<f64>() / pts.len().max(1) as f64;
+    let mut sums = vec![[0.0f64; 8]];
+    for &(x, v) in &pts {
+        let u = x - centre;
+        let last = sums[sums.len() - 1];
+        let terms = [1.0, u, u * u, u * u * u, u * u * u * u, v, u * v, u * u * v];
+        sums.push(std::array::from_fn(|k| last[k] + terms[k]));
+    }
+    let min_span = rule.min_decades * std::f64::consts::LN_10 * (1.0 - 1e-9);
+    let mut best: Option<(usize, usize)> = None;
+    for i in 0..pts.len() {
+        for j in (i + 5)..pts.len() {
+            let span = pts[j].0 - pts[i].0;
+            let wider = best.is_none_or(|(a, b)| span > pts[b].0 - pts[a].0 + 1e-12);
+            if span < min_span || !wider {
+                continue;
+            }
+            if let Some(c) = quadratic_coefficient(std::array::from_fn(|k| sums[j + 1][k] - sums[i][k])) {
+                if (2.0 * c * span).abs() <= rule.slope_change_tolerance {
+                    best = Some((i, j));
+                }
+            }
+        }
+    }
+    best.map(|(i, j)| (pts[i].0.exp(), pts[j].0.exp()))
+}
+
+/// The coefficient `c` of the least-squares quadratic `a + b u + c u²` from the window's sums
+/// `[Σ1, Σu, Σu², Σu³, Σu⁴, Σv, Σuv, Σu²v]` (Cramer's rule on the normal equations); `None`
+/// when they are singular.
+fn quadratic_coefficient(s: [f64; 8]) -> Option<f64> {
+    let det3 = |a: [f64; 3], b: [f64; 3], c: [f64; 3]| {
+        a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0]) + a[2] * (b[0] * c[1] - b[1] * c[0])
+    };
+    // rows of the normal matrix, and the right-hand side in place of the third column
+    let (r0, r1, r2) = ([s[0], s[1], s[2]], [s[1], s[2], s[3]], [s[2], s[3], s[4]]);
+    let d = det3(r0, r1, r2);
+    (d.abs() > 0.0).then(|| det3([s[0], s[1], s[5]], [s[1], s[2], s[6]], [s[2], s[3], s[7]]) / d)
+}
+
+/// A relaxation's power law (module docs): over the settled window of
+/// [`WindowRule::RELAXATION`] where there is one, else over the window of
+/// [`CurvatureRule::RELAXATION`]; with the statement of the rule that chose it.
+pub fn fit_relaxation(t: &[f64], y: &[f64]) -> Option<(PowerLawFit, String)> {
+    if let Some(f) = fit_settled(t, y, &WindowRule::RELAXATION) {
+        return Some((f, WindowRule::RELAXATION.describe()));
+    }
+    let rule = CurvatureRule::RELAXATION;
+    let (lo, hi) = curvature_window(t, y, &rule)?;
+    Some((fit_power_law(t, y, lo * (1.0 - 1e-12), hi * (1.0 + 1e-12))?, rule.describe()))
 }
 
 /// Least-squares fit of `ln y = ln A + s ln t` over the points with `t_min ≤ t ≤ t_max` and
@@ -394,6 +508,87 @@ mod tests {
         assert!(settled_window(&t[..35], &short[..35], &WindowRule::RELAXATION).is_none(), "under a decade past t = 1");
         let w = settled_window(&t, &short, &WindowRule::RELAXATION).unwrap();
         assert!((w.0 - 1.0).abs() < 1e-12 && w.1 > 1e3, "{w:?}");
+    }
+
+    /// The mean over 8 seeds of `(t + 1)^{−β} e^{−t/τ} e^{η_k(t)}` on the step protocol's grid:
+    /// a power law past the microscopic crossover `t ≈ 1` up to the cutoff `τ = 10⁴`, each seed's
+    /// curve wobbling in `ln y` by `η_k`, three sinusoids in `log₁₀ t` of amplitude `wobble` and
+    /// periods 0.6, 1 and 1.7 decades with random phases (`draw` seeds them).
+    fn noisy_relaxation(beta: f64, wobble: f64, draw: u64) -> (Vec<f64>, Vec<f64>) {
+        let mut steps: Vec<u64> = (0..=120).map(|i| 10f64.powf(i as f64 / 20.0).ceil() as u64).collect();
+        steps.dedup();
+        let t: Vec<f64> = steps.iter().map(|s| *s as f64 * 0.05).collect();
+        let mut state = draw.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+        let mut uniform = move || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let phases: Vec<[f64; 3]> =
+            (0..8).map(|_| std::array::from_fn(|_| std::f64::consts::TAU * uniform())).collect();
+        let y = t
+            .iter()
+            .map(|&t| {
+                let d = t.log10();
+                let wobbles = phases.iter().map(|p| {
+                    let eta: f64 = [0.6, 1.0, 1.7]
+                        .iter()
+                        .zip(p)
+                        .map(|(period, phase)| wobble * (std::f64::consts::TAU * d / period + phase).sin())
+                        .sum();
+                    eta.exp()
+                });
+                (t + 1.0).powf(-beta) * (-t / 1e4).exp() * wobbles.sum::<f64>() / 8.0
+            })
+            .collect();
+        (t, y)
+    }
+
+    #[test]
+    fn the_curvature_rule_recovers_a_noisy_power_law() {
+        let fit = |beta, wobble, draw| {
+            let (t, y) = noisy_relaxation(beta, wobble, draw);
+            let (lo, hi) = curvature_window(&t, &y, &CurvatureRule::RELAXATION).expect("a noisy power law");
+            let f = fit_power_law(&t, &y, lo * (1.0 - 1e-12), hi * (1.0 + 1e-12)).unwrap();
+            assert!(f.t_min >= 1.0 && f.t_max <= 1e4 && f.t_max >= 10.0 * f.t_min, "{f:?}");
+            (f.slope + beta, settled_window(&t, &y, &WindowRule::RELAXATION).is_none())
+        };
+        // without the wobble, past the crossover and before the cutoff: within 0.01
+        for beta in [0.5, 0.84, 0.92] {
+            let (error, _) = fit(beta, 0.0, 0);
+            assert!(error.abs() < 0.01, "β {beta}: error {error}");
+        }
+        // with it, the settled rule refuses most curves; the curvature rule is unbiased within
+        // 0.01, and its scatter is the wobble's (≈ 0.03 over two decades)
+        let runs: Vec<(f64, bool)> =
+            (0..20).flat_map(|draw| [0.5, 0.84, 0.92].map(|beta| fit(beta, 0.1, draw))).collect();
+        let n = runs.len() as f64;
+        let bias = runs.iter().map(|r| r.0).sum::<f64>() / n;
+        let rms = (runs.iter().map(|r| r.0 * r.0).sum::<f64>() / n).sqrt();
+        let refused = runs.iter().filter(|r| r.1).count();
+        assert!(bias.abs() < 0.01 && rms < 0.045, "bias {bias}, rms {rms}");
+        assert!(refused >= 30, "the settled rule refused only {refused} of 60");
+    }
+
+    #[test]
+    fn the_curvature_rule_finds_no_power_law_where_there_is_none() {
+        let t: Vec<f64> = (0..80).map(|i| 10f64.powf(i as f64 / 20.0 - 1.0)).collect();
+        for y in [
+            t.iter().map(|t| (-t / 10.0).exp()).collect::<Vec<f64>>(),
+            t.iter().map(|t| (-(t / 10.0).sqrt()).exp()).collect(),
+            // t^{−1/2} turning into t^{−3/2} at t = 30: neither side holds a decade past t = 1
+            t.iter().map(|t| t.powf(-0.5) / (1.0 + t / 30.0)).collect(),
+        ] {
+            assert!(curvature_window(&t, &y, &CurvatureRule::RELAXATION).is_none(), "{y:?}");
+        }
+        // a clean power law is found over the whole curve past t = 1, by the settled rule first
+        let y: Vec<f64> = t.iter().map(|t| t.powf(-0.75)).collect();
+        let w = curvature_window(&t, &y, &CurvatureRule::RELAXATION).unwrap();
+        assert!((w.0 - 1.0).abs() < 1e-12 && (w.1 / t[79] - 1.0).abs() < 1e-12, "{w:?}");
+        let (f, rule) = fit_relaxation(&t, &y).unwrap();
+        assert!((f.slope + 0.75).abs() < 1e-12 && rule == WindowRule::RELAXATION.describe(), "{rule}");
+        let (t, y) = noisy_relaxation(0.84, 0.1, 1);
+        let (_, rule) = fit_relaxation(&t, &y).unwrap();
+        assert_eq!(rule, CurvatureRule::RELAXATION.describe());
     }
 
     #[test]

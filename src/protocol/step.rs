@@ -277,7 +277,8 @@ impl StepResult {
     /// observable's own curve ([`crate::numerics::fits`]: past the microscopic crossover, where
     /// the local slope has settled, up to where it departs or the signal is lost); the window
     /// is stored in each fit, and an observable with no settled power law over a decade (large
-    /// `γ`, where `G(t)` has none) has no fit.
+    /// `γ`, where `G(t)` has none) has no fit. A campaign's fits of the mean curves add the
+    /// least-curvature rule for noisy means ([`crate::numerics::fits::fit_relaxation`]).
     pub fn exponents(&self) -> RelaxationExponents {
         let fit = |o| {
             let (t, y) = self.fitted_curve(o);
