@@ -836,6 +836,51 @@ pub fn fourier_delta_modulus(step: &Sample, omega: f64) -> Option<(f64, f64)> {
 mod tests {
     use super::*;
 
+    /// Eight step samples whose `|ΔE(t)|` is `(t + 1)^{−0.84} e^{−t/10⁴}` wobbling per seed in
+    /// `ln` by two sinusoids in `log₁₀ t` (amplitude 0.1, periods 0.6 and 1 decade): the mean
+    /// curve's local slopes wander by more than the settled rule allows, and the campaign's
+    /// β_E comes from the least-curvature window, near 0.84.
+    #[test]
+    fn a_noisy_mean_relaxation_gets_its_exponent_from_the_curvature_rule() {
+        let t: Vec<f64> = (0..=120).map(|i| 0.05 * 10f64.powf(i as f64 / 20.0)).collect();
+        let samples = (0..8u64)
+            .map(|seed| {
+                let (p1, p2) = (seed as f64 * 2.1, seed as f64 * 0.7 + 1.0);
+                let y: Vec<f64> = t
+                    .iter()
+                    .map(|&t| {
+                        let d = t.log10();
+                        let eta = 0.1 * (std::f64::consts::TAU * d / 0.6 + p1).sin()
+                            + 0.1 * (std::f64::consts::TAU * d + p2).sin();
+                        (t + 1.0).powf(-0.84) * (-t / 1e4).exp() * eta.exp()
+                    })
+                    .collect();
+                Sample {
+                    job: Some(crate::engine::store::JobRecord {
+                        kind: JobKind::Step,
+                        seed: seed + 1,
+                        dphi: Some(1e-4),
+                        gamma: Some(1.0),
+                        omega: None,
+                        state: "succeeded".into(),
+                        result_path: None,
+                        scalars: Default::default(),
+                    }),
+                    series: [(step::TIME.to_string(), t.clone()), (step::DELTA_ENERGY.to_string(), y)]
+                        .into_iter()
+                        .collect(),
+                    usable: true,
+                    ..Default::default()
+                }
+            })
+            .collect();
+        let ds = Dataset { samples };
+        let fits = step_exponents(&ds, &curves(&ds));
+        let f = fits.iter().find(|f| f.parameter == step::BETA_E).expect("a β_E fit");
+        assert_eq!(f.window_rule, crate::numerics::fits::CurvatureRule::RELAXATION.describe());
+        assert!((f.value - 0.84).abs() < 0.05 && f.window_max >= 10.0 * f.window_min, "{f:?}");
+    }
+
     #[test]
     fn storage_onset_recovers_a_known_crossover_frequency() {
         let omegas = modes_frequencies();
