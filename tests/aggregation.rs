@@ -369,6 +369,10 @@ fn validate_regenerates_the_validation_page() {
     // p ∝ δφ holds even at N = 32 (a = 1.04 ± 0.01 when this test was written)
     let row = md.lines().find(|l| l.contains("p ∝ δφ^a")).expect("pressure row");
     assert!(row.ends_with("| yes |"), "{row}");
+    // the Fourier comparison (Fig 2) is made at a δφ that both the step and the oscillatory
+    // grids hold (1e-2; the oscillatory δφ nearest 1e-4, 1e-3, has no step runs)
+    let row = md.lines().find(|l| l.contains("ΔG'_FT / ΔG'_sim − 1")).expect("Fig 2 row");
+    assert!(row.contains("(δφ = 0.010, ω = 0.100, γ = 0.010)"), "{row}");
     // rows without data say so instead of passing
     assert!(md.lines().any(|l| l.contains("G_qs(γ → 0)") && l.ends_with("| not measured |")));
     for f in FIGURES {

@@ -774,9 +774,13 @@ fn modes_response_rows(ds: &Dataset) -> Vec<Row> {
 }
 
 /// Fig 2: ΔG'_FT (Fourier transform of the step G(t)) against ΔG'_sim (oscillatory) at the
-/// smallest and the largest common γ, δφ and ω closest to the paper's 1e-4 and 1e-2.
+/// smallest and the largest common γ, the common δφ closest to the paper's 1e-4 and the ω
+/// closest to 1e-2.
 fn equivalence_rows(ds: &Dataset) -> Vec<Row> {
-    let dphi = closest(&ds.declared_grid(JobKind::Oscillatory, |j| j.dphi), 1e-4);
+    let step_dphis = ds.declared_grid(JobKind::Step, |j| j.dphi);
+    let common_dphis: Vec<f64> =
+        ds.declared_grid(JobKind::Oscillatory, |j| j.dphi).into_iter().filter(|x| step_dphis.contains(x)).collect();
+    let dphi = closest(&common_dphis, 1e-4);
     let omega = closest(&ds.declared_grid(JobKind::Oscillatory, |j| j.omega), 1e-2);
     let step_gammas = ds.declared_grid(JobKind::Step, |j| j.gamma);
     let common: Vec<f64> =
