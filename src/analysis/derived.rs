@@ -144,7 +144,7 @@ pub struct Fit {
     pub points: usize,
     /// The same fit over the individual samples (n = 0 when not done).
     pub per_sample: Stats,
-    /// The rule that chose the window (written down before any campaign was analysed).
+    /// The rule that chose the window (written down before it was applied to a campaign).
     pub window_rule: String,
     /// The bootstrap over seeds of the whole estimate (fits of a mean; `None` for per-sample
     /// fits and before [`bootstrap_fits`] ran).

@@ -138,7 +138,7 @@ pub fn run(a: &ValidateArgs) -> Result<()> {
          Every SE is the bootstrap over seeds of the whole estimate ({resamples} resamples; the 68 % interval in brackets). \
          Criteria are fixed in `src/analysis/validation.rs` (exponents: |ours − paper| ≤ max(2 SE, {tol}); \
          φJ: ≤ max(2 SE, {tol_phi})), never tuned to the results; fit windows are chosen by the rules in \
-         `src/numerics/fits.rs` and `docs/analysis.md`, written down before any campaign was analysed.\n",
+         `src/numerics/fits.rs` and `docs/analysis.md`, each written down before it was applied to a campaign.\n",
         files = files.join(" "),
         out = a.out.display(),
         version = env!("CARGO_PKG_VERSION"),
