@@ -163,6 +163,9 @@ impl Row {
 pub const EXPONENT_TOLERANCE: f64 = 0.1;
 /// Tolerance for φJ (sample-to-sample spread at N ≈ 10³).
 pub const PHI_J_TOLERANCE: f64 = 0.003;
+/// Tolerance for the step's β_G against the same samples' harmonic one: the precision the
+/// window rule recovers exponents to on synthetic relaxations (`numerics::fits`).
+pub const BETA_HARMONIC_TOLERANCE: f64 = 0.03;
 
 fn g(x: f64) -> String {
     if x == 0.0 || !x.is_finite() {
@@ -396,7 +399,7 @@ pub fn table(ds: &Dataset, curves: &[derived::CurveAggregate]) -> Vec<Row> {
     rows.extend(below_jamming(ds));
 
     // Appendix B: modes and the harmonic approximation
-    rows.extend(modes_rows(ds, curves));
+    rows.extend(modes_rows(ds, &steps));
 
     // Fig 2: step (FT) vs oscillatory shear
     rows.extend(equivalence_rows(ds));
@@ -564,8 +567,9 @@ fn below_jamming(ds: &Dataset) -> Vec<Row> {
     rows
 }
 
-/// Appendix B: ρ(λ), A(λ), B(λ) exponents at the smallest γ; harmonic vs simulated ΔG(t).
-fn modes_rows(ds: &Dataset, curves: &[derived::CurveAggregate]) -> Vec<Row> {
+/// Appendix B: ρ(λ), A(λ), B(λ) exponents at the smallest γ; harmonic vs simulated ΔG(t), and
+/// the step's β_G against the same samples' harmonic ΔG(t) (`steps`: the step exponents).
+fn modes_rows(ds: &Dataset, steps: &[Fit]) -> Vec<Row> {
     let mut rows = Vec::new();
     let dphi = closest(&ds.declared_grid(JobKind::Modes, |j| j.dphi), 1e-4);
     let gammas = ds.declared_grid(JobKind::Modes, |j| j.gamma);
@@ -584,7 +588,6 @@ fn modes_rows(ds: &Dataset, curves: &[derived::CurveAggregate]) -> Vec<Row> {
         let f = fit_power_law(&b.centers, &b.values, lo, hi)?;
         Some((f.slope, f.slope_standard_error, format!("λ ∈ [{}, {}], {} bins, {} samples pooled", g(f.t_min), g(f.t_max), f.points, e.samples)))
     };
-    let _ = curves;
     let at = format!("δφ = {}, γ = {}", dphi.map(g).unwrap_or_default(), g_lo.map(g).unwrap_or_default());
     rows.push(compare(
         "B",
@@ -645,6 +648,43 @@ fn modes_rows(ds: &Dataset, curves: &[derived::CurveAggregate]) -> Vec<Row> {
             reference.into(),
             deviation(gamma).map(|(m, se)| (m, se, String::new())),
             criterion,
+        ));
+    }
+    // β_G of the step runs against the harmonic ΔG(t) = Σ_k A_k e^{−λ_k t} of the same
+    // samples' modes (eqn B6), over the step fit's window: the exponent the spectrum gives
+    let step_beta = steps
+        .iter()
+        .find(|f| f.parameter == crate::protocol::step::names::BETA_G && f.point.dphi == dphi && f.point.gamma == g_lo);
+    if let Some(f) = step_beta {
+        let harmonic: Vec<aggregate::Curve> = ds
+            .usable(JobKind::Modes)
+            .filter(|s| s.job().dphi == dphi && s.job().gamma == g_lo)
+            .filter_map(|s| sample_curve(s, modes::TIME, modes::DG_HARMONIC))
+            .map(|mut c| {
+                c.y.iter_mut().for_each(|v| *v = v.abs());
+                c
+            })
+            .collect();
+        let fit = (!harmonic.is_empty())
+            .then(|| aggregate::average_curves(&harmonic, &aggregate::common_grid(&harmonic)))
+            .and_then(|m| fit_power_law(&m.x, &m.mean(), f.window_min * (1.0 - 1e-12), f.window_max * (1.0 + 1e-12)));
+        let value = fit.map(|h| {
+            let detail = format!(
+                "β_G = {} from {} samples' modes, {} from the step runs, t ∈ [{}, {}]",
+                g(-h.slope),
+                harmonic.len(),
+                g(f.value),
+                g(f.window_min),
+                g(f.window_max)
+            );
+            (-h.slope - f.value, h.slope_standard_error.hypot(f.se), detail)
+        });
+        rows.push(row(
+            "B",
+            &format!("β_G of the harmonic ΔG(t) minus the step's ({at})"),
+            "0: the linear relaxation is the harmonic one (paper eqn B6, Fig 7)".into(),
+            value,
+            Criterion::Zero(BETA_HARMONIC_TOLERANCE),
         ));
     }
     rows.extend(modes_response_rows(ds));
@@ -962,6 +1002,50 @@ pub fn markdown(rows: &[Row]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::analysis::dataset::Sample;
+    use crate::engine::store::JobRecord;
+    use crate::protocol::step::names as step;
+
+    /// Four seeds of step runs relaxing as `ΔG ∝ t^{−1/2}` and modes runs whose harmonic
+    /// `ΔG(t)` decays as `t^{−β_h}`: the harmonic β_G row reads `β_h − ½` over the step fit's
+    /// window, and holds the 0.03 tolerance only when the two agree.
+    #[test]
+    fn the_harmonic_beta_row_compares_the_modes_with_the_step_runs() {
+        let t: Vec<f64> = (0..=100).map(|i| 0.05 * 10f64.powf(i as f64 / 20.0)).collect();
+        let sample = |kind, seed, name: &str, y: Vec<f64>, time: &str| Sample {
+            job: Some(JobRecord {
+                kind,
+                seed,
+                dphi: Some(1e-4),
+                gamma: Some(1e-6),
+                omega: None,
+                state: "succeeded".into(),
+                result_path: None,
+                scalars: Default::default(),
+            }),
+            series: [(time.to_string(), t.clone()), (name.to_string(), y)].into_iter().collect(),
+            usable: true,
+            ..Default::default()
+        };
+        let power = |beta: f64| t.iter().map(|t| t.powf(-beta)).collect::<Vec<f64>>();
+        let row_for = |beta_h: f64| {
+            let samples = (1..=4u64)
+                .flat_map(|seed| {
+                    [
+                        sample(JobKind::Step, seed, step::DELTA_MODULUS, power(0.5), step::TIME),
+                        sample(JobKind::Modes, seed, modes::DG_HARMONIC, power(beta_h), modes::TIME),
+                    ]
+                })
+                .collect();
+            let ds = Dataset { samples };
+            let steps = derived::step_exponents(&ds, &derived::curves(&ds));
+            modes_rows(&ds, &steps).into_iter().find(|r| r.quantity.starts_with("β_G of the harmonic")).unwrap()
+        };
+        let same = row_for(0.5);
+        assert!(same.value.unwrap().abs() < 1e-9 && same.verdict == Verdict::Agrees, "{same:?}");
+        let steeper = row_for(0.6);
+        assert!((steeper.value.unwrap() - 0.1).abs() < 1e-9 && steeper.verdict == Verdict::Disagrees, "{steeper:?}");
+    }
 
     #[test]
     fn compare_applies_the_stated_criterion() {
