@@ -46,6 +46,27 @@ impl Sample {
     pub fn number(&self, name: &str) -> Option<f64> {
         self.numbers.get(name).or_else(|| self.job().scalars.get(name)).copied()
     }
+
+    /// A succeeded, usable sample of `kind` and `seed` at `(dphi, gamma)` holding `series`
+    /// (synthetic data for the estimators' tests).
+    #[cfg(test)]
+    pub(crate) fn synthetic(kind: JobKind, seed: u64, dphi: f64, gamma: f64, series: &[(&str, &[f64])]) -> Sample {
+        Sample {
+            job: Some(JobRecord {
+                kind,
+                seed,
+                dphi: Some(dphi),
+                gamma: Some(gamma),
+                omega: None,
+                state: "succeeded".into(),
+                result_path: None,
+                scalars: Default::default(),
+            }),
+            series: series.iter().map(|(n, v)| (n.to_string(), v.to_vec())).collect(),
+            usable: true,
+            ..Default::default()
+        }
+    }
 }
 
 /// A campaign's samples.

@@ -855,23 +855,7 @@ mod tests {
                         (t + 1.0).powf(-0.84) * (-t / 1e4).exp() * eta.exp()
                     })
                     .collect();
-                Sample {
-                    job: Some(crate::engine::store::JobRecord {
-                        kind: JobKind::Step,
-                        seed: seed + 1,
-                        dphi: Some(1e-4),
-                        gamma: Some(1.0),
-                        omega: None,
-                        state: "succeeded".into(),
-                        result_path: None,
-                        scalars: Default::default(),
-                    }),
-                    series: [(step::TIME.to_string(), t.clone()), (step::DELTA_ENERGY.to_string(), y)]
-                        .into_iter()
-                        .collect(),
-                    usable: true,
-                    ..Default::default()
-                }
+                Sample::synthetic(JobKind::Step, seed + 1, 1e-4, 1.0, &[(step::TIME, &t), (step::DELTA_ENERGY, &y)])
             })
             .collect();
         let ds = Dataset { samples };

@@ -1003,7 +1003,6 @@ pub fn markdown(rows: &[Row]) -> String {
 mod tests {
     use super::*;
     use crate::analysis::dataset::Sample;
-    use crate::engine::store::JobRecord;
     use crate::protocol::step::names as step;
 
     /// Four seeds of step runs relaxing as `ΔG ∝ t^{−1/2}` and modes runs whose harmonic
@@ -1012,28 +1011,25 @@ mod tests {
     #[test]
     fn the_harmonic_beta_row_compares_the_modes_with_the_step_runs() {
         let t: Vec<f64> = (0..=100).map(|i| 0.05 * 10f64.powf(i as f64 / 20.0)).collect();
-        let sample = |kind, seed, name: &str, y: Vec<f64>, time: &str| Sample {
-            job: Some(JobRecord {
-                kind,
-                seed,
-                dphi: Some(1e-4),
-                gamma: Some(1e-6),
-                omega: None,
-                state: "succeeded".into(),
-                result_path: None,
-                scalars: Default::default(),
-            }),
-            series: [(time.to_string(), t.clone()), (name.to_string(), y)].into_iter().collect(),
-            usable: true,
-            ..Default::default()
-        };
         let power = |beta: f64| t.iter().map(|t| t.powf(-beta)).collect::<Vec<f64>>();
         let row_for = |beta_h: f64| {
             let samples = (1..=4u64)
                 .flat_map(|seed| {
                     [
-                        sample(JobKind::Step, seed, step::DELTA_MODULUS, power(0.5), step::TIME),
-                        sample(JobKind::Modes, seed, modes::DG_HARMONIC, power(beta_h), modes::TIME),
+                        Sample::synthetic(
+                            JobKind::Step,
+                            seed,
+                            1e-4,
+                            1e-6,
+                            &[(step::TIME, &t), (step::DELTA_MODULUS, &power(0.5))],
+                        ),
+                        Sample::synthetic(
+                            JobKind::Modes,
+                            seed,
+                            1e-4,
+                            1e-6,
+                            &[(modes::TIME, &t), (modes::DG_HARMONIC, &power(beta_h))],
+                        ),
                     ]
                 })
                 .collect();

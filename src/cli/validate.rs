@@ -79,17 +79,16 @@ pub fn run(a: &ValidateArgs) -> Result<()> {
     let mut tables = Vec::new();
     let mut lines = String::new();
     let mut first_dataset = None;
-    let summaries = {
-        let store = db::open(&rt, &a.work.db)?;
-        let summaries = rt.block_on(store.job_summaries())?;
-        rt.block_on(store.close());
-        summaries
-    };
+    // everything the page reads from the store, in one connection, before the analysis
+    let store = db::open(&rt, &a.work.db)?;
+    let summaries = rt.block_on(store.job_summaries())?;
+    let mut reads = Vec::new();
     for campaign in &campaigns {
-        let store = db::open(&rt, &a.work.db)?;
         let jobs = rt.block_on(store.campaign_jobs(&campaign.name, &JobFilter::default()))?;
-        let status = rt.block_on(store.status(Some(&campaign.name)))?;
-        rt.block_on(store.close());
+        reads.push((campaign, jobs, rt.block_on(store.status(Some(&campaign.name)))?));
+    }
+    rt.block_on(store.close());
+    for (campaign, jobs, status) in reads {
         let ds = query::dataset(&a.work.db, jobs)?;
         super::style::info(format!("campaign {}: bootstrap over seeds, {} resamples", campaign.name, a.resamples));
         let rows = validation::with_bootstrap(&ds, &bootstrap);
