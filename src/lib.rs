@@ -1,5 +1,6 @@
 //! jamrheo: rheology of jammed soft-disc packings (Bessho, Kawasaki & Miyazaki, "Pre-yielding
-//! mechanical response near the jamming transition").
+//! mechanical response near the jamming transition", Soft Matter 22, 2487 (2026),
+//! DOI 10.1039/D5SM01183C).
 //!
 //! Layout, in data-flow order; imports only point down this list (a module uses its own layer
 //! and the ones before it, never a later one — `.ci/layering` checks every `crate::` path):
