@@ -120,6 +120,14 @@ enum Command {
         #[command(flatten)]
         output: cli::style::FormatArgs,
     },
+    /// A consistent copy of the SQLite job database in a new file, taken beside running
+    /// workers (restore: put it in the database's place while nothing has it open).
+    Backup {
+        #[command(flatten)]
+        db: cli::db::DbArgs,
+        /// The new file to write the copy to.
+        out: std::path::PathBuf,
+    },
     /// Requeue expired leases and retryable failures.
     Resume {
         #[command(flatten)]
@@ -207,6 +215,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         Command::Find(a) => cli::find::run(&a),
         Command::Work(a) => cli::work::run(&a),
         Command::Status { db, campaigns, output } => cli::status::run(&db, &campaigns, output.get()),
+        Command::Backup { db, out } => cli::backup::run(&db, &out),
         Command::Resume { db, max_crashes, campaigns } => cli::resume::run(&db, max_crashes, &campaigns),
         Command::Cancel { db, campaigns, all } => cli::cancel::run(&db, &campaigns, all),
         Command::Retry { db, failed, campaigns } => cli::retry::run(&db, failed, &campaigns),

@@ -4,7 +4,7 @@
 //! the store through the library's factory.
 
 use anyhow::{bail, Context, Result};
-use jamrheo::engine::store::{open_existing_store, open_store, Location, Store};
+use jamrheo::engine::store::{open_existing_store, open_store, open_store_read_only, Location, Store};
 use std::path::PathBuf;
 
 /// The job database.
@@ -63,13 +63,33 @@ pub fn open(rt: &tokio::runtime::Runtime, db: &DbArgs) -> Result<Store> {
     if !db.exists() {
         bail!("{}: no such database (check --db or JAMRHEO_DB; `jamrheo submit` creates one)", db.display());
     }
-    rt.block_on(open_existing_store(&db.db)).with_context(|| format!("opening {}", db.display()))
+    let store = rt.block_on(open_existing_store(&db.db)).with_context(|| format!("opening {}", db.display()))?;
+    recorded(rt, db, store)
+}
+
+/// Opens an existing store to read only (`status`, `query`, `report`, `validate`): nothing is
+/// created or migrated; a file that is not a jamrheo database is an error, left unchanged.
+pub fn open_read(rt: &tokio::runtime::Runtime, db: &DbArgs) -> Result<Store> {
+    let store = rt.block_on(open_store_read_only(&db.db)).with_context(|| format!("opening {}", db.display()))?;
+    recorded(rt, db, store)
 }
 
 /// Opens the store, creating and migrating an SQLite file that does not exist yet
 /// (`submit`, and `run` through it).
 pub fn open_or_create(rt: &tokio::runtime::Runtime, db: &DbArgs) -> Result<Store> {
-    rt.block_on(open_store(&db.db)).with_context(|| format!("opening {}", db.display()))
+    let store = rt.block_on(open_store(&db.db)).with_context(|| format!("opening {}", db.display()))?;
+    recorded(rt, db, store)
+}
+
+/// `store`, unless it holds no jobs while the data directory holds results (a lost database).
+fn recorded(rt: &tokio::runtime::Runtime, db: &DbArgs, store: Store) -> Result<Store> {
+    if let Ok(data) = db.data_dir() {
+        if let Err(e) = rt.block_on(store.check_recorded(&data)) {
+            rt.block_on(store.close());
+            return Err(e.into());
+        }
+    }
+    Ok(store)
 }
 
 /// Applies a store update to each of `campaigns` in turn; returns the jobs changed in all.

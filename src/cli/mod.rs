@@ -2,6 +2,7 @@
 //! calls the library, and prints. Errors are `anyhow` with context (the CLI edge).
 
 pub mod aqs;
+pub mod backup;
 pub mod cancel;
 pub mod db;
 pub mod export;

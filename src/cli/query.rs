@@ -184,7 +184,7 @@ pub fn filter(protocol: Option<&str>, filter: Option<&str>) -> Result<JobFilter>
 /// The jobs of a campaign matching `f`.
 pub fn jobs(db_args: &DbArgs, campaign: &str, f: &JobFilter) -> Result<Vec<JobRecord>> {
     let rt = db::runtime()?;
-    let store = db::open(&rt, db_args)?;
+    let store = db::open_read(&rt, db_args)?;
     let jobs = rt.block_on(store.campaign_jobs(campaign, f))?;
     rt.block_on(store.close());
     Ok(jobs)

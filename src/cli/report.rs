@@ -57,7 +57,7 @@ fn html_table(id: &str, t: &Table) -> String {
 /// `jamrheo report`.
 pub fn run(a: &ReportArgs) -> Result<()> {
     let rt = db::runtime()?;
-    let store = db::open(&rt, &a.db)?;
+    let store = db::open_read(&rt, &a.db)?;
     let jobs = rt.block_on(store.campaign_jobs(&a.campaign, &JobFilter::default()))?;
     let status = rt.block_on(store.status(Some(&a.campaign)))?;
     let (file, definition) = rt.block_on(store.campaign_definition(&a.campaign))?;

@@ -1,7 +1,7 @@
 //! `jamrheo status [--campaign C …] [--format table|csv|json]`: counts per state and protocol,
 //! throughput, ETA from measured job times (a human duration in the table, seconds in CSV and
 //! JSON), failures grouped by message; with a campaign, its current revision and the jobs
-//! superseded by replaced revisions.
+//! superseded by replaced revisions, and whether that revision's submission finished.
 
 use super::db::{self, DbArgs};
 use super::style::{self, Format};
@@ -11,7 +11,7 @@ use jamrheo::engine::store::{JobStore, StatusReport, STATES};
 /// `jamrheo status`.
 pub fn run(db_args: &DbArgs, campaigns: &[String], format: Format) -> Result<()> {
     let rt = db::runtime()?;
-    let store = db::open(&rt, db_args)?;
+    let store = db::open_read(&rt, db_args)?;
     let wanted: Vec<Option<&str>> =
         if campaigns.is_empty() { vec![None] } else { campaigns.iter().map(|c| Some(c.as_str())).collect() };
     for (i, c) in wanted.into_iter().enumerate() {
@@ -29,7 +29,13 @@ pub fn run(db_args: &DbArgs, campaigns: &[String], format: Format) -> Result<()>
 
 fn print_status(r: &StatusReport) {
     if let Some(c) = &r.campaign {
-        println!("campaign {c}: revision {} of {}", r.revision.unwrap_or(1), r.revisions.unwrap_or(1));
+        let incomplete = if r.revision_complete == Some(false) {
+            " — INCOMPLETE: its submission was interrupted or is still running, so its jobs mix two \
+             definitions; submit the same file again to finish it"
+        } else {
+            ""
+        };
+        println!("campaign {c}: revision {} of {}{incomplete}", r.revision.unwrap_or(1), r.revisions.unwrap_or(1));
         let superseded: i64 = r.superseded.values().sum();
         if superseded > 0 {
             let per: Vec<String> = r.superseded.iter().map(|(s, n)| format!("{n} {s}")).collect();

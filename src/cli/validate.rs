@@ -80,7 +80,7 @@ pub fn run(a: &ValidateArgs) -> Result<()> {
     let mut lines = String::new();
     let mut first_dataset = None;
     // everything the page reads from the store, in one connection, before the analysis
-    let store = db::open(&rt, &a.work.db)?;
+    let store = db::open_read(&rt, &a.work.db)?;
     let summaries = rt.block_on(store.job_summaries())?;
     let mut reads = Vec::new();
     for campaign in &campaigns {

@@ -52,7 +52,7 @@ pub fn transient(e: &StoreError) -> bool {
             | sqlx::Error::WorkerCrashed => true,
             _ => false,
         },
-        StoreError::Connect { .. } => true,
+        StoreError::Connect { .. } | StoreError::Stalled { .. } => true,
         _ => false,
     }
 }
@@ -107,23 +107,52 @@ fn injected() -> Option<StoreError> {
 }
 
 /// Runs `op` until it succeeds, fails with a non-transient error, or the budget is spent (then
-/// the last error is returned).
-pub async fn retry<T, F, Fut>(policy: &RetryPolicy, mut op: F) -> Result<T, StoreError>
+/// the last error is returned). Each attempt is bounded by what is left of the budget (at
+/// least one first delay), so no call outlasts its budget by more than that, whatever the
+/// store does (a stalled server, a lock held elsewhere).
+pub async fn retry<T, F, Fut>(policy: &RetryPolicy, op: F) -> Result<T, StoreError>
 where
     F: FnMut() -> Fut,
     Fut: Future<Output = Result<T, StoreError>>,
 {
+    retry_noting(policy, Duration::MAX, |_| {}, op).await
+}
+
+/// [`retry`], calling `note` with the error of the first transient failure that comes `quiet`
+/// or later after the first attempt began (to say once what the caller is waiting for, and
+/// not for a blip that the next attempt clears).
+pub async fn retry_noting<T, F, Fut, N>(
+    policy: &RetryPolicy,
+    quiet: Duration,
+    note: N,
+    mut op: F,
+) -> Result<T, StoreError>
+where
+    F: FnMut() -> Fut,
+    Fut: Future<Output = Result<T, StoreError>>,
+    N: FnOnce(&StoreError),
+{
     static JITTER: AtomicU64 = AtomicU64::new(0);
     let t0 = Instant::now();
     let mut delay = policy.first;
+    let mut note = Some(note);
     loop {
+        let left = policy.budget.saturating_sub(t0.elapsed()).max(policy.first);
         let result = match injected() {
             Some(e) => Err(e),
-            None => op().await,
+            None => match tokio::time::timeout(left, op()).await {
+                Ok(r) => r,
+                Err(_) => Err(StoreError::Stalled { seconds: policy.budget.as_secs_f64() }),
+            },
         };
         match result {
             Ok(v) => return Ok(v),
             Err(e) if transient(&e) && t0.elapsed() + delay < policy.budget => {
+                if t0.elapsed() >= quiet {
+                    if let Some(n) = note.take() {
+                        n(&e);
+                    }
+                }
                 let jitter = 0.5 + 0.5 * uniform(0x6a61_6d72, JITTER.fetch_add(1, Ordering::Relaxed));
                 tokio::time::sleep(delay.mul_f64(jitter)).await;
                 delay = (delay * 2).min(policy.max_delay);

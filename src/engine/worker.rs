@@ -20,7 +20,7 @@
 //! thread moves on; a panic is caught and recorded as a failure.
 
 use super::graph::JobKind;
-use super::retry::{retry, RetryPolicy};
+use super::retry::{retry, retry_noting, transient, RetryPolicy};
 use super::store::{Ack, ClaimedJob, Completion, Failure, JobStore, Lease, Scope, StoreError, WorkerInfo};
 use crate::io::checkpoint::{self, CheckpointError};
 use crate::io::records::{Record, RecordError};
@@ -56,7 +56,14 @@ pub struct WorkerOptions {
     pub claim_deadline: Option<Instant>,
     /// Campaigns whose jobs (inputs included) this worker runs; empty: every job.
     pub campaigns: Vec<String>,
+    /// How long a kernel thread waits out a store that does not answer (a lock held by
+    /// another process, a server down or cut off) before the worker stops: finished results
+    /// are kept meanwhile and recorded when it answers. Default [`STORE_WAIT`].
+    pub store_wait: Duration,
 }
+
+/// How long a worker waits out a store that does not answer (15 min).
+pub const STORE_WAIT: Duration = Duration::from_secs(900);
 
 impl WorkerOptions {
     /// Defaults for `data_dir`: 1 thread, TTL 30 s, checkpoints every 30 s.
@@ -71,6 +78,7 @@ impl WorkerOptions {
             poll: Duration::from_millis(250),
             claim_deadline: None,
             campaigns: Vec::new(),
+            store_wait: STORE_WAIT,
         }
     }
 }
@@ -524,15 +532,16 @@ pub fn environment_fault(dir: &Path) -> Option<std::io::Error> {
     written.err().and_then(environmental)
 }
 
-/// Requeues expired leases (by the store's clock) and the jobs of provably dead workers;
-/// returns how many.
+/// Requeues the jobs of provably dead workers (charged) and expired leases (by the store's
+/// clock; charged only when the holder is known dead); returns how many.
 pub async fn reclaim<S: JobStore>(
     store: &S,
     host: &str,
     max_crashes: i64,
     me: Option<&str>,
 ) -> Result<usize, StoreError> {
-    let mut n = store.expire_leases(max_crashes).await?;
+    // the provably dead first: their jobs are charged; an expired lease of a holder not known
+    // dead (frozen, suspended, cut off) is requeued uncharged
     let (boot, namespace) = (boot_id(), pid_namespace());
     let dead: Vec<String> = store
         .local_workers(host)
@@ -541,7 +550,8 @@ pub async fn reclaim<S: JobStore>(
         .filter(|w| Some(w.id.as_str()) != me && provably_dead(w, host, &boot, &namespace))
         .map(|w| w.id)
         .collect();
-    n += store.reclaim_workers(&dead, max_crashes).await?;
+    let mut n = store.reclaim_workers(&dead, max_crashes).await?;
+    n += store.expire_leases(max_crashes).await?;
     Ok(n)
 }
 
@@ -619,6 +629,8 @@ struct Shared {
     exclusive: AtomicBool,
     /// Why the worker stops early (the first reason).
     halt: Mutex<Option<WorkerError>>,
+    /// A store call is being waited out (said once, until the store answers again).
+    waiting: AtomicBool,
 }
 
 impl Shared {
@@ -678,6 +690,8 @@ struct Heartbeat<S> {
     store: Arc<S>,
     shared: Arc<Shared>,
     done: Arc<AtomicBool>,
+    /// The worker's stop flag (set when the database's files vanish under it).
+    stop: Arc<AtomicBool>,
     id: String,
     host: String,
     events: Arc<dyn WorkerEvents>,
@@ -702,8 +716,11 @@ impl<S: JobStore> Heartbeat<S> {
             next = tokio::time::Instant::now() + period;
             self.renew(&policy).await;
             let (store, host, id) = (&*self.store, &self.host, &self.id);
-            if let Err(e) = retry(&policy, || reclaim(store, host, self.max_crashes, Some(id))).await {
-                self.events.log(&format!("warning: reclaim failed: {e}"));
+            match retry(&policy, || reclaim(store, host, self.max_crashes, Some(id))).await {
+                Err(e) if !(transient(&e) && self.shared.waiting.load(Ordering::SeqCst)) => {
+                    self.events.log(&format!("warning: reclaim failed: {e}"))
+                }
+                _ => {}
             }
             beats += 1;
             if beats.is_multiple_of(10) {
@@ -718,6 +735,9 @@ impl<S: JobStore> Heartbeat<S> {
         let leases: Vec<Lease> = self.shared.held.lock().expect("held").values().map(|r| r.lease).collect();
         match retry(policy, || self.store.heartbeat(&self.id, &leases, self.ttl)).await {
             Ok(lost) => {
+                if self.shared.waiting.swap(false, Ordering::SeqCst) {
+                    self.events.log("the store answers again: going on");
+                }
                 let held = self.shared.held.lock().expect("held");
                 for l in lost {
                     if let Some(r) = held.get(&l).filter(|r| !r.settling.load(Ordering::SeqCst)) {
@@ -725,6 +745,18 @@ impl<S: JobStore> Heartbeat<S> {
                             .log(&format!("lease of job {l} lost (expired, reclaimed or cancelled): abandoning it"));
                         r.abort.store(true, Ordering::SeqCst);
                     }
+                }
+            }
+            Err(e @ StoreError::Vanished { .. }) => {
+                let line = format!("{e}; this worker stops (no new claims; running jobs checkpoint)");
+                self.shared.halt(&self.stop, WorkerError::Stopped(line));
+            }
+            Err(e) if transient(&e) => {
+                if !self.shared.waiting.swap(true, Ordering::SeqCst) {
+                    self.events.log(&format!(
+                        "waiting for the store to renew the leases ({e}); finished results are kept and recorded \
+                         when it answers"
+                    ));
                 }
             }
             Err(e) => self.events.log(&format!("warning: heartbeat failed: {e}")),
@@ -766,6 +798,43 @@ struct KernelThread<'a, S> {
 }
 
 impl<S: JobStore> KernelThread<'_, S> {
+    /// A store call of this thread, waited out: a transient failure is retried for up to
+    /// [`WorkerOptions::store_wait`], and the first one says — once for the whole worker,
+    /// until the store answers again — what the worker waits for. With `interruptible`, a
+    /// stop ends the wait (nothing is lost: a claim or a count).
+    fn wait_for<T, F, Fut>(&self, what: &str, interruptible: bool, mut op: F) -> Result<T, StoreError>
+    where
+        F: FnMut() -> Fut,
+        Fut: std::future::Future<Output = Result<T, StoreError>>,
+    {
+        let policy = RetryPolicy::within(self.options.store_wait.max(self.ttl));
+        let (shared, events, stop) = (self.shared, self.events, self.stop);
+        let note = |e: &StoreError| {
+            if !shared.waiting.swap(true, Ordering::SeqCst) {
+                events.log(&format!(
+                    "waiting for the store to {what} ({e}); finished results are kept and recorded when it \
+                     answers (this worker waits up to {} s)",
+                    policy.budget.as_secs()
+                ));
+            }
+        };
+        let attempt = || {
+            let stopped = interruptible && stop.load(Ordering::SeqCst);
+            let call = (!stopped).then(&mut op);
+            async move {
+                match call {
+                    Some(c) => c.await,
+                    None => Err(StoreError::Invalid("stopped while waiting for the store".into())),
+                }
+            }
+        };
+        let r = self.handle.block_on(retry_noting(&policy, Duration::from_secs(1), note, attempt));
+        if r.is_ok() && shared.waiting.swap(false, Ordering::SeqCst) {
+            events.log("the store answers again: going on");
+        }
+        r
+    }
+
     /// Runs jobs until none remain, a stop, the claim deadline, or a store failure.
     fn run(&self, slot: usize) {
         loop {
@@ -781,13 +850,15 @@ impl<S: JobStore> KernelThread<'_, S> {
                 Claim::Again => continue,
                 Claim::Halted => return,
                 Claim::Empty => {
-                    match self.handle.block_on(retry(&self.policy, || self.store.remaining(self.kinds, self.campaigns)))
+                    match self
+                        .wait_for("count the remaining jobs", true, || self.store.remaining(self.kinds, self.campaigns))
                     {
                         Ok(0) => return,
                         Ok(_) => {
                             std::thread::sleep(self.options.poll);
                             continue;
                         }
+                        Err(_) if self.stop.load(Ordering::SeqCst) => return,
                         Err(e) => {
                             self.stop_worker(&format!("counting the remaining jobs failed: {e}"));
                             return;
@@ -829,9 +900,10 @@ impl<S: JobStore> KernelThread<'_, S> {
             return Claim::Again;
         }
         let alone = self.shared.held.lock().expect("held").is_empty();
-        let claimed =
-            retry(&self.policy, || self.store.claim_jobs(self.id, self.kinds, self.campaigns, 1, self.ttl, alone));
-        match self.handle.block_on(claimed) {
+        let claimed = self.wait_for("claim a job", true, || {
+            self.store.claim_jobs(self.id, self.kinds, self.campaigns, 1, self.ttl, alone)
+        });
+        match claimed {
             Ok(v) => match v.into_iter().next() {
                 Some(job) => {
                     let (abort, settling) = (Arc::new(AtomicBool::new(false)), Arc::new(AtomicBool::new(false)));
@@ -844,6 +916,7 @@ impl<S: JobStore> KernelThread<'_, S> {
                 }
                 None => Claim::Empty,
             },
+            Err(_) if self.stop.load(Ordering::SeqCst) => Claim::Again,
             Err(e) => {
                 self.stop_worker(&format!("claiming a job failed: {e}"));
                 Claim::Halted
@@ -866,7 +939,8 @@ impl<S: JobStore> KernelThread<'_, S> {
                     provenance: provenance(job, self.id, self.host, wall, ctx.clock.cpu_seconds()),
                     wall_seconds: wall,
                 };
-                match self.handle.block_on(retry(&self.policy, || self.store.complete(self.id, job.lease(), &c))) {
+                let what = format!("record the result of {name}");
+                match self.wait_for(&what, false, || self.store.complete(self.id, job.lease(), &c)) {
                     Ok(Ack::Applied) => {
                         // the checkpoint and what killed writers left of it or of the result
                         let _ = checkpoint::remove(&ctx.checkpoint_path);
@@ -927,9 +1001,10 @@ impl<S: JobStore> KernelThread<'_, S> {
                     retryable: e.retryable,
                     wall_seconds: wall,
                 };
-                let failed =
-                    retry(&self.policy, || self.store.fail(self.id, job.lease(), &f, self.options.max_failures));
-                match self.handle.block_on(failed) {
+                let what = format!("record the failure of {name}");
+                match self
+                    .wait_for(&what, false, || self.store.fail(self.id, job.lease(), &f, self.options.max_failures))
+                {
                     Ok(Ack::Applied) => {}
                     Ok(Ack::LeaseLost) => count(|s| s.lost += 1),
                     Err(e) => {
@@ -1018,6 +1093,7 @@ pub fn run_worker<S: JobStore>(
             store: store.clone(),
             shared: shared.clone(),
             done: done.clone(),
+            stop: stop.clone(),
             id: id.clone(),
             host: host.clone(),
             events: events.clone(),

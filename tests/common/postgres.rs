@@ -169,3 +169,75 @@ macro_rules! both_backends {
         }
     };
 }
+
+/// A server of one test's own, which it may stop and start (a store outage) without
+/// disturbing the other tests' shared server; stopped and removed on drop.
+pub struct PrivateServer {
+    pub port: u16,
+    bin: PathBuf,
+    root: PathBuf,
+    user: Option<String>,
+}
+
+impl PrivateServer {
+    /// Starts a new server (as [`PgServer::get`] does) with one database `t`.
+    pub fn start() -> PrivateServer {
+        let bin = pg_bin();
+        // SAFETY: geteuid has no preconditions.
+        let user = (unsafe { libc::geteuid() } == 0).then(|| "postgres".to_string());
+        let root = std::env::temp_dir().join(format!("jamrheo-pgp-{}-{}", std::process::id(), crate_nanos()));
+        std::fs::create_dir_all(&root).unwrap();
+        if let Some(u) = &user {
+            let mut c = Command::new("chown");
+            c.arg(u).arg(&root);
+            run(c, "chown of the test server directory");
+        }
+        let mut c = as_user(&user, &bin.join("initdb"));
+        c.arg("-D").arg(root.join("data")).args(["-U", "postgres", "--auth=trust", "-E", "UTF8", "--no-sync"]);
+        run(c, "initdb");
+        let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+        let s = PrivateServer { port, bin, root, user };
+        s.resume();
+        let mut c = Command::new(s.bin.join("createdb"));
+        c.args(["-h", "127.0.0.1", "-p", &port.to_string(), "-U", "postgres", "t"]);
+        run(c, "createdb");
+        s
+    }
+
+    /// The URL of its database.
+    pub fn url(&self) -> String {
+        format!("postgres://postgres@127.0.0.1:{}/t", self.port)
+    }
+
+    /// Stops the server (fast shutdown: connections are closed).
+    pub fn stop(&self) {
+        let mut c = as_user(&self.user, &self.bin.join("pg_ctl"));
+        c.arg("-D").arg(self.root.join("data")).args(["-m", "fast", "-w", "stop"]);
+        run(c, "pg_ctl stop");
+    }
+
+    /// Starts it again.
+    pub fn resume(&self) {
+        let opts = format!(
+            "-p {} -k {} -c listen_addresses=127.0.0.1 -c fsync=off -c synchronous_commit=off -c max_connections=50",
+            self.port,
+            self.root.display()
+        );
+        let mut c = as_user(&self.user, &self.bin.join("pg_ctl"));
+        c.arg("-D")
+            .arg(self.root.join("data"))
+            .arg("-l")
+            .arg(self.root.join("server.log"))
+            .args(["-o", &opts, "-w", "-t", "60", "start"]);
+        run(c, "pg_ctl start");
+    }
+}
+
+impl Drop for PrivateServer {
+    fn drop(&mut self) {
+        let mut c = as_user(&self.user, &self.bin.join("pg_ctl"));
+        c.arg("-D").arg(self.root.join("data")).args(["-m", "immediate", "-w", "stop"]);
+        let _ = c.output();
+        let _ = std::fs::remove_dir_all(&self.root);
+    }
+}

@@ -70,6 +70,12 @@ pub trait Backend: Clone + Send + Sync + 'static {
     /// The database for messages (a path, or a URL without its password).
     fn describe(&self) -> String;
 
+    /// Checks that the database's files are still the ones this process opened (an SQLite
+    /// file and its WAL; nothing to check on a server). Called before every heartbeat.
+    fn check_files(&self) -> Result<(), StoreError> {
+        Ok(())
+    }
+
     /// Closes the pools.
     fn close(&self) -> impl Future<Output = ()> + Send;
 }

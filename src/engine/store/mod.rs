@@ -67,6 +67,29 @@ pub enum StoreError {
     /// A resubmission that would change the campaign's jobs beyond an extension, refused.
     #[error("campaign {campaign:?} differs from its current revision {revision}: {summary}; submit it under a new name, or with --replace to make it the current revision (pending jobs that leave are cancelled; finished ones keep their files but leave the campaign's results)")]
     Revision { campaign: String, revision: i64, summary: String },
+    /// A submission whose revision another submission of the same campaign replaced while it
+    /// was writing its jobs: it stopped, and the other one's revision is current.
+    #[error("campaign {campaign:?}: revision {revision} was replaced by revision {by}, submitted at the same time; this submission stopped (check `jamrheo status --campaign {campaign}`, then submit again if it is still wanted)")]
+    Superseded { campaign: String, revision: i64, by: i64 },
+    /// A campaign whose current revision's submission did not finish (interrupted, or still
+    /// running): its jobs are a mixture of two definitions until it is finished.
+    #[error("campaign {campaign:?}: revision {revision} is incomplete (its submission was interrupted or is still running); submit the same file again to finish it{hint}")]
+    Incomplete { campaign: String, revision: i64, hint: &'static str },
+    /// A store call that got no answer within its retry budget.
+    #[error("the database gave no answer within {seconds:.0} s")]
+    Stalled { seconds: f64 },
+    /// A database that is not one of jamrheo's: left as it is.
+    #[error("{path}: not a jamrheo database ({what}); nothing was changed (check --db or JAMRHEO_DB)")]
+    Foreign { path: String, what: String },
+    /// A jamrheo database whose schema this build cannot read without migrating it, or at all.
+    #[error("{path}: {message}")]
+    Schema { path: String, message: String },
+    /// A database that lost what it recorded: no jobs, while its data directory holds results.
+    #[error("{path} holds no jobs, but the data directory {data} holds {files} result files of jobs recorded before: the database was lost or replaced (a deleted {path}-wal, a copy of the file alone); restore it from its backup (`jamrheo backup`, docs/engine.md), or give another --data")]
+    Lost { path: String, data: String, files: usize },
+    /// The database's files were deleted or replaced under an open connection.
+    #[error("{path}: {what} was deleted or replaced while this process had the database open; what was recorded since the last checkpoint exists only in this process's open files, so it stops (restore from a backup, docs/engine.md)")]
+    Vanished { path: String, what: String },
     /// Anything else (bad argument, inconsistent row).
     #[error("{0}")]
     Invalid(String),
@@ -237,6 +260,9 @@ pub struct StatusReport {
     pub revisions: Option<i64>,
     /// With a campaign: jobs that left it through replaced revisions, per current state.
     pub superseded: BTreeMap<String, i64>,
+    /// With a campaign: whether its current revision's submission finished (false while an
+    /// interrupted or running submission has written only part of its jobs).
+    pub revision_complete: Option<bool>,
 }
 
 /// Jobs of a scope that did not succeed and cannot run on their own (what decides the exit
@@ -361,7 +387,10 @@ pub trait JobStore: Send + Sync + 'static {
     ) -> impl Future<Output = Result<Vec<ClaimedJob>, StoreError>> + Send {
         async move { self.claim_jobs(worker, kinds, &Scope::all(), n, ttl, true).await }
     }
-    /// Renews `leases`; returns the job ids whose lease is no longer held (or whose epoch moved on).
+    /// Renews `leases` (taking back one whose expiry requeued it from `worker` while no one
+    /// claimed it since); returns the job ids whose lease is no longer held (or whose epoch
+    /// moved on). Fails with [`StoreError::Vanished`] when the database's files were deleted
+    /// or replaced under this process.
     fn heartbeat(
         &self,
         worker: &str,
@@ -393,9 +422,12 @@ pub trait JobStore: Send + Sync + 'static {
         lease: Lease,
         wall_seconds: f64,
     ) -> impl Future<Output = Result<Ack, StoreError>> + Send;
-    /// Requeues jobs whose lease expired by the store's clock. A job whose holder held no
-    /// other lease is charged a crash (dead at `max_crashes`); one held beside others is
-    /// requeued uncharged, to run alone next time.
+    /// Requeues jobs whose lease expired by the store's clock. Only a holder known dead (not
+    /// registered, or its heartbeat silent for [`DEAD_AFTER`]) is charged: a job it held alone
+    /// is charged a crash (dead at `max_crashes`), one held beside others is requeued
+    /// uncharged, to run alone next time. The job of a holder not known dead (frozen, cut off)
+    /// is requeued uncharged and remembers it: its heartbeat may take the lease back while no
+    /// one claimed the job, and the job is charged if the holder later turns out dead.
     fn expire_leases(&self, max_crashes: i64) -> impl Future<Output = Result<usize, StoreError>> + Send;
     /// Workers registered on `host`.
     fn local_workers(&self, host: &str) -> impl Future<Output = Result<Vec<WorkerInfo>, StoreError>> + Send;
@@ -424,23 +456,44 @@ pub trait JobStore: Send + Sync + 'static {
     fn job_campaigns(&self, key: &str) -> impl Future<Output = Result<Vec<(String, i64)>, StoreError>> + Send;
 }
 
-/// Milliseconds since the Unix epoch by this host's clock.
+/// How long a registered worker's heartbeat may be silent before it counts as dead (its
+/// expired leases are then charged as crashes): far longer than any lease, so a worker frozen
+/// past its lease (SIGSTOP, a suspend, an outage of the store) is not taken for a crashed one.
+pub const DEAD_AFTER: Duration = Duration::from_secs(600);
+
+/// Milliseconds since the Unix epoch by this process's wall clock (shifted by
+/// `JAMRHEO_TEST_CLOCK_OFFSET_MS` where a test sets it, as a stepped clock would be). No lease
+/// time comes from here.
 pub fn host_clock_ms() -> i64 {
-    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_millis() as i64).unwrap_or(0)
+    static OFFSET: std::sync::OnceLock<i64> = std::sync::OnceLock::new();
+    let offset =
+        *OFFSET.get_or_init(|| std::env::var(CLOCK_OFFSET_ENV).ok().and_then(|v| v.trim().parse().ok()).unwrap_or(0));
+    let wall =
+        std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_millis() as i64).unwrap_or(0);
+    wall + offset
+}
+
+/// Milliseconds since this host booted, suspends included (CLOCK_BOOTTIME): one clock for
+/// every process of a boot, never stepped with the wall clock.
+pub fn boot_clock_ms() -> i64 {
+    let mut t = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: `t` is a valid, writable timespec.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_BOOTTIME, &mut t) };
+    if rc != 0 {
+        return 0;
+    }
+    t.tv_sec * 1000 + t.tv_nsec / 1_000_000
 }
 
 /// Test-only: milliseconds added to this process's own clock ([`now_ms`]).
 pub const CLOCK_OFFSET_ENV: &str = "JAMRHEO_TEST_CLOCK_OFFSET_MS";
 
-/// Milliseconds since the Unix epoch by this process's own clock: the host clock, shifted by
-/// `JAMRHEO_TEST_CLOCK_OFFSET_MS` where a test sets it (to show that clock skew between the
-/// clients of a store is harmless). Lease times never come from here: a store takes them
-/// from its own clock (the server's on PostgreSQL, the one host's on SQLite).
+/// Milliseconds since the Unix epoch by this process's own clock ([`host_clock_ms`], shifted
+/// by `JAMRHEO_TEST_CLOCK_OFFSET_MS` where a test sets it, to show that clock skew and steps
+/// are harmless). Lease times never come from here: a store takes them from its own clock
+/// (the server's on PostgreSQL; on SQLite the host's boot clock, [`boot_clock_ms`]).
 pub fn now_ms() -> i64 {
-    static OFFSET: std::sync::OnceLock<i64> = std::sync::OnceLock::new();
-    let offset =
-        *OFFSET.get_or_init(|| std::env::var(CLOCK_OFFSET_ENV).ok().and_then(|v| v.trim().parse().ok()).unwrap_or(0));
-    host_clock_ms() + offset
+    host_clock_ms()
 }
 
 /// One job of a campaign with its state and scalar results (the aggregation query).
@@ -569,6 +622,7 @@ pub(crate) fn status_report(
         revision: None,
         revisions: None,
         superseded: BTreeMap::new(),
+        revision_complete: None,
     }
 }
 
@@ -713,6 +767,93 @@ pub async fn open_store(db: &str) -> Result<Store, StoreError> {
     }
 }
 
+/// What a database holds, judged from its tables before anything is written to it.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub(crate) enum Contents {
+    /// No table at all: a new (or empty) database, which a creating command may set up.
+    Empty,
+    /// jamrheo's schema.
+    Jamrheo,
+    /// Something else: a one-line description of it.
+    Foreign(String),
+}
+
+impl Contents {
+    /// Judges a database by the names of its tables: jamrheo's schema has the migrations'
+    /// ledger, `jobs` and `campaigns`.
+    pub(crate) fn of(tables: &[String]) -> Contents {
+        let has = |t: &str| tables.iter().any(|n| n == t);
+        if tables.is_empty() {
+            Contents::Empty
+        } else if has("_sqlx_migrations") && has("jobs") && has("campaigns") {
+            Contents::Jamrheo
+        } else {
+            let shown: Vec<&str> = tables.iter().take(5).map(String::as_str).collect();
+            let more = if tables.len() > 5 { format!(", … {} in all", tables.len()) } else { String::new() };
+            Contents::Foreign(format!("its tables are {}{more}", shown.join(", ")))
+        }
+    }
+}
+
+/// Checks that a database read without migrating has this build's schema: migrations applied
+/// up to `latest` (the last of this build), no newer one.
+pub(crate) fn check_schema(path: &str, applied: i64, latest: i64) -> Result<(), StoreError> {
+    if applied < latest {
+        return Err(StoreError::Schema {
+            path: path.to_string(),
+            message: format!(
+                "the database's schema is at migration {applied}, this jamrheo's at {latest}; a command that only \
+                 reads never migrates — run `jamrheo resume` (or any command that writes) once to migrate it"
+            ),
+        });
+    }
+    if applied > latest {
+        return Err(StoreError::Schema {
+            path: path.to_string(),
+            message: format!(
+                "the database's schema is at migration {applied}, newer than this jamrheo's ({latest}); use a newer jamrheo"
+            ),
+        });
+    }
+    Ok(())
+}
+
+/// Result files (`<2 hex>/<key>.h5`, checkpoints aside) under a data directory, up to `limit`.
+pub fn result_files(data: &std::path::Path, limit: usize) -> usize {
+    let mut n = 0;
+    let Ok(top) = std::fs::read_dir(data) else { return 0 };
+    for d in top.flatten() {
+        let name = d.file_name();
+        let name = name.to_string_lossy();
+        if name.len() != 2 || !name.bytes().all(|b| b.is_ascii_hexdigit()) {
+            continue;
+        }
+        let Ok(files) = std::fs::read_dir(d.path()) else { continue };
+        for f in files.flatten() {
+            let f = f.file_name();
+            let f = f.to_string_lossy();
+            if f.ends_with(".h5") && !f.ends_with(".checkpoint.h5") && f.len() == 64 + 3 {
+                n += 1;
+                if n >= limit {
+                    return n;
+                }
+            }
+        }
+    }
+    n
+}
+
+/// Opens the store at `db` to read only: nothing is created, migrated or written. An SQLite
+/// file that does not exist, is not jamrheo's, or whose schema is not this build's is an
+/// error naming the path; so is a PostgreSQL database without jamrheo's schema.
+pub async fn open_store_read_only(db: &str) -> Result<Store, StoreError> {
+    let location = Location::parse(db);
+    match Store::open_read_only(db).await? {
+        Some(s) => Ok(s),
+        None => Err(StoreError::NoDatabase { path: location.display() }),
+    }
+}
+
 /// Opens the store at `db`, refusing an SQLite file that does not exist (naming the path)
 /// instead of creating an empty one: every command but `submit` and `run` uses this, so a
 /// mistyped `--db` is an error, not a report of 0 jobs.
@@ -738,6 +879,24 @@ impl Store {
     /// Closes the connections.
     pub async fn close(&self) {
         both!(self, s => s.close().await)
+    }
+    /// Writes a consistent copy of an SQLite database to the new file `to`
+    /// ([`sqlite::SqliteStore::backup`]); a PostgreSQL database is backed up with the server's
+    /// own tools.
+    pub async fn backup(&self, to: &std::path::Path) -> Result<(), StoreError> {
+        match self {
+            Store::Sqlite(s) => s.backup(to).await,
+            Store::Postgres(_) => Err(StoreError::Invalid(
+                "a PostgreSQL database is backed up with the server's tools (pg_dump -Fc DB > FILE; \
+                 restore with pg_restore), see docs/engine.md"
+                    .into(),
+            )),
+        }
+    }
+    /// Refuses a database with no jobs whose data directory `data` holds result files (lost
+    /// or replaced, not new).
+    pub async fn check_recorded(&self, data: &std::path::Path) -> Result<(), StoreError> {
+        both!(self, s => s.check_recorded(data).await)
     }
     /// Every job as (key, kind, state, attempts, result_path).
     pub async fn jobs(&self) -> Result<Vec<(String, String, String, i64, Option<String>)>, StoreError> {
@@ -911,12 +1070,12 @@ pub struct JobSummary {
 }
 
 impl Store {
-    /// Opens an existing store without writing to it: an SQLite file read-only (no creation,
-    /// no migration), a PostgreSQL server as usual. `Ok(None)` when the SQLite file does not
-    /// exist.
+    /// Opens an existing store without writing to it: no creation, no migration (an SQLite file
+    /// read-only; a PostgreSQL database that must have this build's schema). `Ok(None)` when the
+    /// SQLite file does not exist.
     pub async fn open_read_only(db: &str) -> Result<Option<Store>, StoreError> {
         match Location::parse(db) {
-            Location::Postgres(url) => Ok(Some(Store::Postgres(postgres::PgStore::open(&url).await?))),
+            Location::Postgres(url) => Ok(Some(Store::Postgres(postgres::PgStore::open_read_only(&url).await?))),
             Location::Sqlite(path) if !path.exists() => Ok(None),
             Location::Sqlite(path) => Ok(Some(Store::Sqlite(sqlite::SqliteStore::open_read_only(&path).await?))),
         }

@@ -41,6 +41,14 @@ const RECORD_SLURM_JOB: &str = include_str!("sql/postgres/record_slurm_job.sql")
 /// The recorded Slurm jobs of campaign $1 as (Slurm job id, array spec), oldest first.
 const SLURM_JOBS: &str = include_str!("sql/postgres/slurm_jobs.sql");
 
+/// The names of the tables of the database's current schema.
+const TABLES: &str = include_str!("sql/postgres/tables.sql");
+
+/// How long one connection attempt (or one wait for a pooled connection) may take: a server
+/// that is down or a wrong port is said within seconds, and every store call is bounded by
+/// its caller's retry budget rather than by the pool.
+pub const CONNECT_TIMEOUT: Duration = Duration::from_secs(5);
+
 /// The schema, embedded at build time.
 pub static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("migrations/postgres");
 
@@ -66,13 +74,64 @@ pub use crate::engine::secrets::redact;
 
 impl PgStore {
     /// Connects to `url` (`postgres://user[:password]@host[:port]/database[?host=/socket/dir]`)
-    /// and migrates the schema.
+    /// and migrates the schema; a database holding other tables than jamrheo's is refused,
+    /// unchanged.
     pub async fn open(url: &str) -> Result<Self, StoreError> {
-        let connect = |e: sqlx::Error| StoreError::Connect {
-            url: redact(url),
-            message: crate::engine::secrets::scrub(&e.to_string(), url),
+        let store = Self::connect(url).await?;
+        if let Contents::Foreign(what) = store.contents().await? {
+            store.close().await;
+            return Err(StoreError::Foreign { path: redact(url), what });
+        }
+        MIGRATOR.run(&store.backend.pool).await?;
+        Ok(store)
+    }
+
+    /// Connects to `url` without creating or migrating anything: the database must have this
+    /// build's schema.
+    pub async fn open_read_only(url: &str) -> Result<Self, StoreError> {
+        let store = Self::connect(url).await?;
+        let checked = async {
+            match store.contents().await? {
+                Contents::Jamrheo => {}
+                Contents::Empty => {
+                    return Err(StoreError::Foreign { path: redact(url), what: "an empty database".into() })
+                }
+                Contents::Foreign(what) => return Err(StoreError::Foreign { path: redact(url), what }),
+            }
+            let applied: i64 =
+                sqlx::query_scalar(super::sql::APPLIED_MIGRATIONS).fetch_one(&store.backend.pool).await?;
+            let latest = MIGRATOR.iter().map(|m| m.version).max().unwrap_or(0);
+            check_schema(&redact(url), applied, latest)
         };
-        let options = PgConnectOptions::from_str(url).map_err(connect)?;
+        if let Err(e) = checked.await {
+            store.close().await;
+            return Err(e);
+        }
+        Ok(store)
+    }
+
+    /// What the database holds, by the tables of its current schema.
+    async fn contents(&self) -> Result<Contents, StoreError> {
+        let tables: Vec<String> = sqlx::query_scalar(TABLES).fetch_all(&self.backend.pool).await?;
+        Ok(Contents::of(&tables))
+    }
+
+    /// The pool on `url`, after one direct connection attempt bounded by [`CONNECT_TIMEOUT`]
+    /// (so "connection refused" or a wrong password is said at once, as such).
+    async fn connect(url: &str) -> Result<Self, StoreError> {
+        use sqlx::ConnectOptions;
+        let connect = |message: String| StoreError::Connect {
+            url: redact(url),
+            message: crate::engine::secrets::scrub(&message, url),
+        };
+        let options = PgConnectOptions::from_str(url).map_err(|e| connect(e.to_string()))?;
+        match tokio::time::timeout(CONNECT_TIMEOUT, options.connect()).await {
+            Ok(Ok(c)) => {
+                let _ = sqlx::Connection::close(c).await;
+            }
+            Ok(Err(e)) => return Err(connect(e.to_string())),
+            Err(_) => return Err(connect(format!("no answer within {} s", CONNECT_TIMEOUT.as_secs()))),
+        }
         let connections = std::env::var("JAMRHEO_PG_CONNECTIONS")
             .ok()
             .and_then(|v| v.parse::<u32>().ok())
@@ -82,11 +141,8 @@ impl PgStore {
             .max_connections(connections)
             .min_connections(0)
             .idle_timeout(Some(Duration::from_secs(60)))
-            .acquire_timeout(Duration::from_secs(120))
-            .connect_with(options)
-            .await
-            .map_err(connect)?;
-        MIGRATOR.run(&pool).await?;
+            .acquire_timeout(CONNECT_TIMEOUT)
+            .connect_lazy_with(options);
         Ok(SqlStore::new(PgBackend { pool, url: url.to_string() }))
     }
 

@@ -67,11 +67,34 @@ pub(crate) fn submit_pause(campaign: &str) -> Option<std::time::Duration> {
 
 /// A campaign's current revision as a resubmission is compared with it.
 pub(crate) struct CurrentRevision {
+    pub id: i64,
     pub revision: i64,
     /// Canonical content of its stored definition.
     pub canonical: String,
+    /// Whether the campaign is cancelled.
+    pub cancelled: bool,
+    /// Whether its submission did not finish.
+    pub incomplete: bool,
+    /// Its kind of change (new, extension, replacement, unchanged).
+    pub change: String,
     /// Its jobs: key → kind.
     pub jobs: BTreeMap<String, JobKind>,
+}
+
+/// A submission recorded against the current revision: what it writes next.
+pub(crate) struct RevisionPlan {
+    /// Campaign id.
+    pub id: i64,
+    /// The revision it writes (current from now on).
+    pub revision: i64,
+    /// new | unchanged | extension | replacement.
+    pub change: &'static str,
+    /// Jobs of the campaign that leave it.
+    pub leaving: Vec<String>,
+    /// Jobs that join it.
+    pub joined: usize,
+    /// Whether the jobs must be written (not for the same content with every job present).
+    pub write_jobs: bool,
 }
 
 /// Column `i` of a scalar result: SQLite stores NaN as NULL (it has no NaN), so NULL is NaN.
@@ -161,6 +184,21 @@ where
         Ok(rows.iter().map(|r| (r.get(0), r.get(1), r.get(2), r.get(3), r.get(4))).collect())
     }
 
+    /// Refuses a database that recorded nothing while its data directory `data` holds result
+    /// files: a lost or replaced database (a deleted WAL, a copy of the file alone), not a
+    /// new one.
+    pub async fn check_recorded(&self, data: &std::path::Path) -> Result<(), StoreError> {
+        let jobs: i64 = sqlx::query(sql::JOB_COUNT).fetch_one(self.backend.reader()).await?.get(0);
+        if jobs > 0 {
+            return Ok(());
+        }
+        let files = result_files(data, 1000);
+        if files > 0 {
+            return Err(StoreError::Lost { path: self.backend.describe(), data: data.display().to_string(), files });
+        }
+        Ok(())
+    }
+
     /// Every scalar result as (job key, name, value) — diagnostics and tests.
     pub async fn all_results(&self) -> Result<Vec<(String, String, f64)>, StoreError> {
         let rows = sqlx::query(sql::ALL_RESULTS).fetch_all(self.backend.reader()).await?;
@@ -232,6 +270,35 @@ where
             }
         }
         Ok(requeued)
+    }
+
+    /// Charges a crash to the unfinished jobs that `worker`'s expired leases requeued uncharged,
+    /// now that it is known dead (dead at `max_crashes` where pending, blocking dependants).
+    async fn charge_expired_from(
+        tx: &mut Transaction<'static, DB>,
+        worker: &str,
+        max_crashes: i64,
+        now: i64,
+    ) -> Result<(), StoreError> {
+        let rows =
+            sqlx::query(sql::CHARGE_EXPIRED_FROM).bind(max_crashes).bind(now).bind(worker).fetch_all(&mut **tx).await?;
+        for r in rows {
+            let (id, key, state): (i64, String, String) = (r.get(0), r.get(1), r.get(2));
+            let detail = format!("{state} (its expired holder {worker} is dead: charged)");
+            sqlx::query(sql::INSERT_EVENT)
+                .bind(id)
+                .bind("charged")
+                .bind(Option::<String>::None)
+                .bind(now)
+                .bind(detail)
+                .execute(&mut **tx)
+                .await?;
+            if state == "dead" {
+                let cause = format!("input {} is dead: worker died running it", &key[..12.min(key.len())]);
+                sqlx::query(sql::BLOCK_DEPENDANTS).bind(&key).bind(cause).execute(&mut **tx).await?;
+            }
+        }
+        Ok(())
     }
 
     /// The largest job id (0 when there is none): whole-graph updates walk 1 ..= max in ranges.
@@ -330,6 +397,8 @@ where
         let r = sqlx::query(sql::REVISION_COUNT).bind(id).fetch_one(self.backend.reader()).await?;
         report.revision = Some(r.get(0));
         report.revisions = Some(r.get(1));
+        let incomplete = sqlx::query(sql::REVISION_INCOMPLETE).bind(id).fetch_optional(self.backend.reader()).await?;
+        report.revision_complete = Some(incomplete.is_none());
         for r in sqlx::query(sql::SUPERSEDED_STATES).bind(id).fetch_all(self.backend.reader()).await? {
             report.superseded.insert(r.get(0), r.get(1));
         }
@@ -365,7 +434,7 @@ where
     /// Every job of `campaign` matching `filter`, with its state and scalars. The SQL
     /// is constant; the campaign and every filter value are bound parameters.
     pub async fn campaign_jobs(&self, campaign: &str, filter: &JobFilter) -> Result<Vec<JobRecord>, StoreError> {
-        self.campaign_exists(campaign).await?;
+        self.require_complete(campaign).await?;
         let bind = |sql: &'static str| {
             sqlx::query(sql)
                 .bind(campaign)
@@ -583,33 +652,93 @@ where
         Ok(merged)
     }
 
-    /// The current revision of campaign `name`, if it exists: id, revision number, canonical
-    /// content (of the stored definition) and its jobs (key → kind).
-    async fn current_revision(&self, name: &str) -> Result<Option<CurrentRevision>, StoreError> {
-        let Some(r) = sqlx::query(sql::CURRENT_CAMPAIGN).bind(name).fetch_optional(self.backend.reader()).await? else {
-            return Ok(None);
-        };
-        let id: i64 = r.get(0);
-        let canonical = crate::engine::revision::canonical(r.get::<&str, _>(2)).unwrap_or_default();
-        let mut jobs = BTreeMap::new();
-        for m in sqlx::query(sql::CAMPAIGN_MEMBERS).bind(id).fetch_all(self.backend.reader()).await? {
-            jobs.insert(m.get::<String, _>(0), kind_of(m.get::<&str, _>(1))?);
-        }
-        Ok(Some(CurrentRevision { revision: r.get(1), canonical, jobs }))
-    }
-
-    /// Records the submission on the campaign's row (created, or uncancelled), and — where its
-    /// content is new — as the next revision; returns (campaign id, current revision).
-    async fn record_revision(
+    /// Reads the campaign's current revision and records this submission against it, in one
+    /// write transaction under the graph lock: two submissions of one campaign at the same
+    /// moment are serialised here, the second classified against what the first recorded
+    /// (an extension of it, a replacement of it, or refused). A current revision whose
+    /// submission did not finish is finished by a submission of the same content; a
+    /// different one is refused unless it replaces the revision. Returns what the rest of
+    /// the submission writes.
+    async fn begin_revision(
         &self,
         campaign: &Campaign,
         canonical: &str,
-        change: &str,
-        jobs: usize,
+        wanted: &BTreeMap<String, JobKind>,
+        revise: Revise,
         now: i64,
-    ) -> Result<(i64, i64), StoreError> {
+    ) -> Result<RevisionPlan, StoreError> {
+        use crate::engine::revision::{self, Change};
         let mut tx = self.backend.write().await?;
         B::lock_graph(&mut tx).await?;
+        let row = sqlx::query(sql::REVISION_ROW).bind(&campaign.name).fetch_optional(&mut *tx).await?;
+        let mut current: Option<CurrentRevision> = None;
+        let mut any_cancelled = false;
+        if let Some(r) = row {
+            let id: i64 = r.get(0);
+            let mut jobs = BTreeMap::new();
+            for m in sqlx::query(sql::REVISION_MEMBERS).bind(id).fetch_all(&mut *tx).await? {
+                any_cancelled |= m.get::<&str, _>(2) == "cancelled";
+                jobs.insert(m.get::<String, _>(0), kind_of(m.get::<&str, _>(1))?);
+            }
+            current = Some(CurrentRevision {
+                id,
+                revision: r.get(1),
+                canonical: revision::canonical(r.get::<&str, _>(2)).unwrap_or_default(),
+                cancelled: r.get::<i64, _>(3) != 0,
+                incomplete: r.get::<i64, _>(4) != 0,
+                change: r.get(5),
+                jobs,
+            });
+        }
+        let leaving: Vec<String> = current
+            .as_ref()
+            .map(|c| c.jobs.keys().filter(|k| !wanted.contains_key(*k)).cloned().collect())
+            .unwrap_or_default();
+        let joined = wanted.keys().filter(|k| !current.as_ref().is_some_and(|c| c.jobs.contains_key(*k))).count();
+        // an unfinished revision of the same content: finish it (its jobs written so far are a
+        // part of the expansion, plus, after an interrupted replacement, the old jobs to leave)
+        if let Some(c) = current.as_ref().filter(|c| c.incomplete) {
+            if c.canonical == canonical {
+                let change = match c.change.as_str() {
+                    "extension" => "extension",
+                    "replacement" => "replacement",
+                    "unchanged" => "unchanged",
+                    _ => "new",
+                };
+                // uncancels it, as any submission does
+                sqlx::query(sql::UPSERT_CAMPAIGN)
+                    .bind(&campaign.name)
+                    .bind(campaign.file.display().to_string())
+                    .bind(&campaign.text)
+                    .bind(now)
+                    .fetch_one(&mut *tx)
+                    .await?;
+                tx.commit().await?;
+                return Ok(RevisionPlan { id: c.id, revision: c.revision, change, leaving, joined, write_jobs: true });
+            }
+            if revise == Revise::Extend {
+                return Err(StoreError::Incomplete {
+                    campaign: campaign.name.clone(),
+                    revision: c.revision,
+                    hint: ", or submit this one with --replace",
+                });
+            }
+        }
+        let change = revision::classify(current.as_ref().map(|c| (c.canonical.as_str(), &c.jobs)), canonical, wanted);
+        let label = match (&change, revise, &current) {
+            (Change::Incompatible(d), Revise::Extend, Some(c)) if !c.incomplete => {
+                return Err(StoreError::Revision {
+                    campaign: campaign.name.clone(),
+                    revision: c.revision,
+                    summary: d.summary(),
+                })
+            }
+            (_, _, Some(c)) if c.incomplete => "replacement",
+            (Change::New, ..) => "new",
+            (Change::Unchanged, ..) => "unchanged",
+            (Change::Extension { .. }, ..) => "extension",
+            (Change::Incompatible(_), ..) => "replacement",
+        };
         let row = sqlx::query(sql::UPSERT_CAMPAIGN)
             .bind(&campaign.name)
             .bind(campaign.file.display().to_string())
@@ -618,8 +747,8 @@ where
             .fetch_one(&mut *tx)
             .await?;
         let (id, mut revision): (i64, i64) = (row.get(0), row.get(1));
-        let stored = crate::engine::revision::canonical(row.get::<&str, _>(2)).unwrap_or_default();
-        if stored != canonical {
+        let stored = revision::canonical(row.get::<&str, _>(2)).unwrap_or_default();
+        if stored != canonical || current.as_ref().is_some_and(|c| c.incomplete) {
             revision = sqlx::query(sql::NEXT_REVISION)
                 .bind(id)
                 .bind(campaign.file.display().to_string())
@@ -629,30 +758,77 @@ where
                 .await?
                 .get(0);
         }
-        let (user, host) = crate::engine::revision::submitter();
+        let (user, host) = revision::submitter();
         sqlx::query(sql::INSERT_REVISION)
             .bind(id)
             .bind(revision)
             .bind(&campaign.text)
             .bind(canonical)
-            .bind(crate::engine::revision::hash(canonical))
+            .bind(revision::hash(canonical))
             .bind(campaign.file.display().to_string())
-            .bind(jobs as i64)
-            .bind(change)
+            .bind(wanted.len() as i64)
+            .bind(label)
             .bind(now)
             .bind(user)
             .bind(host)
             .execute(&mut *tx)
             .await?;
         tx.commit().await?;
-        Ok((id, revision))
+        // nothing to write for the same content when every job is there and none was cancelled
+        let write_jobs = !(label == "unchanged" && current.as_ref().is_some_and(|c| !c.cancelled) && !any_cancelled);
+        Ok(RevisionPlan { id, revision, change: label, leaving, joined, write_jobs })
+    }
+
+    /// The pause between two batches of a submission: the backend's [`Backend::WRITE_GAP`]
+    /// where a worker is registered (whose claims, heartbeats and acknowledgements must get in
+    /// between), none where no worker runs.
+    async fn write_gap(&self) -> Result<Duration, StoreError> {
+        let workers: i64 = sqlx::query(sql::WORKER_COUNT).fetch_one(self.backend.reader()).await?.get(0);
+        Ok(if workers > 0 { B::WRITE_GAP } else { Duration::ZERO })
+    }
+
+    /// Fails unless `revision` is still campaign `id`'s current revision (checked inside each
+    /// transaction of a submission, after the graph lock: a concurrent submission that
+    /// recorded a newer revision stops this one before it writes another batch).
+    async fn check_revision(
+        tx: &mut Transaction<'static, DB>,
+        id: i64,
+        name: &str,
+        revision: i64,
+    ) -> Result<(), StoreError> {
+        let now: i64 = sqlx::query(sql::CAMPAIGN_REVISION).bind(id).fetch_one(&mut **tx).await?.get(0);
+        if now != revision {
+            return Err(StoreError::Superseded { campaign: name.to_string(), revision, by: now });
+        }
+        Ok(())
+    }
+
+    /// Marks `revision` complete (its last batch written), if it is still current.
+    async fn complete_revision(&self, id: i64, name: &str, revision: i64, now: i64) -> Result<(), StoreError> {
+        let mut tx = self.backend.write().await?;
+        B::lock_graph(&mut tx).await?;
+        Self::check_revision(&mut tx, id, name, revision).await?;
+        sqlx::query(sql::COMPLETE_REVISION).bind(id).bind(revision).bind(now).execute(&mut *tx).await?;
+        tx.commit().await?;
+        Ok(())
+    }
+
+    /// Fails when campaign `name`'s current revision is incomplete (what the results of a
+    /// campaign are read through: its jobs are a mixture until the submission is finished).
+    async fn require_complete(&self, name: &str) -> Result<(), StoreError> {
+        let id = self.campaign_id(name).await?;
+        if let Some(r) = sqlx::query(sql::REVISION_INCOMPLETE).bind(id).fetch_optional(self.backend.reader()).await? {
+            return Err(StoreError::Incomplete { campaign: name.to_string(), revision: r.get(0), hint: "" });
+        }
+        Ok(())
     }
 
     /// Jobs that left the campaign at an earlier revision and are its jobs again are no longer
     /// superseded (one statement over the campaign's superseded jobs: none, for most).
-    async fn rejoin(&self, campaign_id: i64) -> Result<(), StoreError> {
+    async fn rejoin(&self, campaign_id: i64, name: &str, revision: i64) -> Result<(), StoreError> {
         let mut tx = self.backend.write().await?;
         B::lock_graph(&mut tx).await?;
+        Self::check_revision(&mut tx, campaign_id, name, revision).await?;
         sqlx::query(sql::REJOIN).bind(campaign_id).execute(&mut *tx).await?;
         tx.commit().await?;
         Ok(())
@@ -661,20 +837,34 @@ where
     /// Takes `keys` out of the campaign (they left at `revision`), in batches: no longer its
     /// jobs, listed as superseded; the unfinished ones that no live campaign lists any more are
     /// cancelled (running ones lose their lease). Returns the jobs cancelled.
-    async fn supersede(&self, campaign_id: i64, revision: i64, keys: &[String]) -> Result<usize, StoreError> {
+    async fn supersede(
+        &self,
+        campaign_id: i64,
+        name: &str,
+        revision: i64,
+        keys: &[String],
+    ) -> Result<usize, StoreError> {
         let mut cancelled = 0;
+        let gap = if keys.len() > BATCH { self.write_gap().await? } else { Duration::ZERO };
         for (i, part) in keys.chunks(BATCH).enumerate() {
-            if i > 0 {
-                tokio::time::sleep(B::WRITE_GAP).await;
+            if i > 0 && !gap.is_zero() {
+                tokio::time::sleep(gap).await;
             }
-            cancelled += retrying(|| self.supersede_batch(campaign_id, revision, part)).await?;
+            cancelled += retrying(|| self.supersede_batch(campaign_id, name, revision, part)).await?;
         }
         Ok(cancelled)
     }
 
-    async fn supersede_batch(&self, campaign_id: i64, revision: i64, keys: &[String]) -> Result<usize, StoreError> {
+    async fn supersede_batch(
+        &self,
+        campaign_id: i64,
+        name: &str,
+        revision: i64,
+        keys: &[String],
+    ) -> Result<usize, StoreError> {
         let mut tx = self.backend.write().await?;
         B::lock_graph(&mut tx).await?;
+        Self::check_revision(&mut tx, campaign_id, name, revision).await?;
         let leave = fill(sql::LEAVE_CAMPAIGN, &[("campaign", &campaign_id.to_string())]);
         with_list::<DB, _>(&leave, keys.iter().cloned()).build().execute(&mut *tx).await?;
         with_rows::<DB, _, _>(sql::INSERT_SUPERSEDED, keys, |mut b, k| {
@@ -703,12 +893,14 @@ where
     async fn submit_batch(
         &self,
         campaign_id: i64,
+        revision: i64,
         name: &str,
         chunk: &[JobSpec],
         now: i64,
     ) -> Result<(usize, u64), StoreError> {
         let mut tx = self.backend.write().await?;
         B::lock_graph(&mut tx).await?;
+        Self::check_revision(&mut tx, campaign_id, name, revision).await?;
         let mut wanted: Vec<&str> = Vec::new();
         let mut seen: HashSet<&str> = HashSet::new();
         for j in chunk {
@@ -762,8 +954,16 @@ where
                 b.push_bind(campaign_id).push_bind(j.key.clone());
             });
             qb.build().execute(&mut *tx).await?;
-            // resubmitting a cancelled campaign revives its cancelled jobs
-            let mut qb = with_list::<DB, _>(sql::REVIVE, part.iter().map(|j| j.key.clone()));
+        }
+        // resubmitting a cancelled campaign revives its cancelled jobs (only jobs that were
+        // there can be: the lookup above has their states)
+        let cancelled: Vec<String> = chunk
+            .iter()
+            .filter(|j| existing.get(&j.key).is_some_and(|(state, _)| state == "cancelled"))
+            .map(|j| j.key.clone())
+            .collect();
+        for part in cancelled.chunks(BATCH) {
+            let mut qb = with_list::<DB, _>(sql::REVIVE, part.iter().cloned());
             revived += qb.build().execute(&mut *tx).await?.rows_affected();
         }
         tx.commit().await?;
@@ -775,16 +975,18 @@ where
     async fn submit_jobs(
         &self,
         campaign_id: i64,
+        revision: i64,
         name: &str,
         jobs: &[JobSpec],
         now: i64,
     ) -> Result<(usize, u64), StoreError> {
         let (mut new_jobs, mut revived) = (0, 0);
+        let gap = self.write_gap().await?;
         for (i, chunk) in jobs.chunks(SUBMIT_BATCH).enumerate() {
-            if i > 0 {
-                tokio::time::sleep(B::WRITE_GAP).await;
+            if i > 0 && !gap.is_zero() {
+                tokio::time::sleep(gap).await;
             }
-            let (n, r) = retrying(|| self.submit_batch(campaign_id, name, chunk, now)).await?;
+            let (n, r) = retrying(|| self.submit_batch(campaign_id, revision, name, chunk, now)).await?;
             new_jobs += n;
             revived += r;
         }
@@ -902,36 +1104,19 @@ where
         jobs: &[JobSpec],
         revise: Revise,
     ) -> Result<SubmitReport, StoreError> {
-        use crate::engine::revision::{self, Change};
-        let canonical = revision::canonical(&campaign.text).map_err(StoreError::Invalid)?;
+        let canonical = crate::engine::revision::canonical(&campaign.text).map_err(StoreError::Invalid)?;
         let wanted: BTreeMap<String, JobKind> = jobs.iter().map(|j| (j.key.clone(), j.kind)).collect();
-        let current = self.current_revision(&campaign.name).await?;
-        let change = revision::classify(current.as_ref().map(|c| (c.canonical.as_str(), &c.jobs)), &canonical, &wanted);
-        let label = match (&change, revise, &current) {
-            (Change::Incompatible(d), Revise::Extend, Some(c)) => {
-                return Err(StoreError::Revision {
-                    campaign: campaign.name.clone(),
-                    revision: c.revision,
-                    summary: d.summary(),
-                })
-            }
-            (Change::New, ..) => "new",
-            (Change::Unchanged, ..) => "unchanged",
-            (Change::Extension { .. }, ..) => "extension",
-            (Change::Incompatible(_), ..) => "replacement",
-        };
-        let leaving: Vec<String> = current
-            .as_ref()
-            .map(|c| c.jobs.keys().filter(|k| !wanted.contains_key(*k)).cloned().collect())
-            .unwrap_or_default();
-        let joined = wanted.keys().filter(|k| !current.as_ref().is_some_and(|c| c.jobs.contains_key(*k))).count();
         let now = now_ms();
-        let (campaign_id, revision) =
-            retrying(|| self.record_revision(campaign, &canonical, label, jobs.len(), now)).await?;
-        let (new_jobs, revived) = self.submit_jobs(campaign_id, &campaign.name, jobs, now).await?;
-        retrying(|| self.rejoin(campaign_id)).await?;
-        let cancelled = self.supersede(campaign_id, revision, &leaving).await?;
-        if revived > 0 || !leaving.is_empty() {
+        let plan = retrying(|| self.begin_revision(campaign, &canonical, &wanted, revise, now)).await?;
+        let (id, revision, name) = (plan.id, plan.revision, campaign.name.as_str());
+        let (new_jobs, revived) =
+            if plan.write_jobs { self.submit_jobs(id, revision, name, jobs, now).await? } else { (0, 0) };
+        if plan.write_jobs || !plan.leaving.is_empty() {
+            retrying(|| self.rejoin(id, name, revision)).await?;
+        }
+        let cancelled = self.supersede(id, name, revision, &plan.leaving).await?;
+        retrying(|| self.complete_revision(id, name, revision, now_ms())).await?;
+        if revived > 0 || !plan.leaving.is_empty() {
             self.repair_inputs().await?;
         }
         Ok(SubmitReport {
@@ -939,9 +1124,9 @@ where
             jobs: jobs.len(),
             new_jobs,
             revision,
-            change: label,
-            joined,
-            left: leaving.len(),
+            change: plan.change,
+            joined: plan.joined,
+            left: plan.leaving.len(),
             cancelled,
         })
     }
@@ -1042,6 +1227,7 @@ where
     }
 
     async fn heartbeat(&self, worker: &str, leases: &[Lease], ttl: Duration) -> Result<Vec<i64>, StoreError> {
+        self.backend.check_files()?;
         let mut tx = self.backend.write().await?;
         let now = B::clock(&mut *tx).await?;
         sqlx::query(sql::WORKER_HEARTBEAT).bind(worker).bind(now).execute(&mut *tx).await?;
@@ -1164,17 +1350,62 @@ where
     async fn expire_leases(&self, max_crashes: i64) -> Result<usize, StoreError> {
         let mut read = self.backend.reader().acquire().await?;
         let now = B::clock(&mut read).await?;
+        let horizon = now - DEAD_AFTER.as_millis() as i64;
         let expired: Option<i64> =
             sqlx::query(sql::ANY_EXPIRED).bind(now).fetch_optional(&mut *read).await?.map(|r| r.get(0));
+        let silent = sqlx::query(sql::SILENT_WORKERS).bind(horizon).fetch_optional(&mut *read).await?;
         drop(read);
-        if expired.is_none() {
+        if expired.is_none() && silent.is_none() {
             return Ok(0);
         }
         let mut tx = self.backend.write().await?;
         let now = B::clock(&mut *tx).await?;
+        let horizon = now - DEAD_AFTER.as_millis() as i64;
+        let silent: HashSet<String> = sqlx::query(sql::SILENT_WORKERS)
+            .bind(horizon)
+            .fetch_all(&mut *tx)
+            .await?
+            .iter()
+            .map(|r| r.get(0))
+            .collect();
         let rows = sqlx::query(sql::EXPIRED_LEASES).bind(now).fetch_all(&mut *tx).await?;
-        let jobs: Vec<(i64, Option<String>)> = rows.iter().map(|r| (r.get(0), r.get(1))).collect();
-        let n = Self::requeue(&mut tx, &jobs, max_crashes, "expired", now).await?;
+        // a lease expired: its holder may be frozen (SIGSTOP, a suspend, a partition), not
+        // dead; only a holder known dead — not registered, or silent past the horizon — is
+        // charged a crash
+        let (mut dead, mut frozen) = (Vec::new(), Vec::new());
+        for r in &rows {
+            let (id, owner): (i64, Option<String>) = (r.get(0), r.get(1));
+            let known_dead = match &owner {
+                None => true,
+                Some(o) => {
+                    silent.contains(o)
+                        || sqlx::query(sql::WORKER_SEEN).bind(o).fetch_optional(&mut *tx).await?.is_none()
+                }
+            };
+            if known_dead {
+                dead.push((id, owner));
+            } else {
+                frozen.push(id);
+            }
+        }
+        let mut n = Self::requeue(&mut tx, &dead, max_crashes, "expired", now).await?;
+        for id in frozen {
+            if sqlx::query(sql::REQUEUE_UNCHARGED).bind(id).fetch_optional(&mut *tx).await?.is_some() {
+                n += 1;
+                sqlx::query(sql::INSERT_EVENT)
+                    .bind(id)
+                    .bind("expired")
+                    .bind(Option::<String>::None)
+                    .bind(now)
+                    .bind("pending (holder alive or not known dead: uncharged)")
+                    .execute(&mut *tx)
+                    .await?;
+            }
+        }
+        for w in &silent {
+            Self::charge_expired_from(&mut tx, w, max_crashes, now).await?;
+            sqlx::query(sql::UNREGISTER_WORKER).bind(w).execute(&mut *tx).await?;
+        }
         tx.commit().await?;
         Ok(n)
     }
@@ -1209,6 +1440,7 @@ where
         }
         let n = Self::requeue(&mut tx, &jobs, max_crashes, "reclaimed", now).await?;
         for w in workers {
+            Self::charge_expired_from(&mut tx, w, max_crashes, now).await?;
             sqlx::query(sql::UNREGISTER_WORKER).bind(w).execute(&mut *tx).await?;
         }
         tx.commit().await?;
@@ -1304,7 +1536,7 @@ where
     }
 
     async fn campaign_results(&self, campaign: &str) -> Result<Vec<ResultRow>, StoreError> {
-        self.campaign_exists(campaign).await?;
+        self.require_complete(campaign).await?;
         let rows = sqlx::query(sql::CAMPAIGN_RESULTS).bind(campaign).fetch_all(self.backend.reader()).await?;
         rows.iter()
             .map(|r| {

@@ -14,6 +14,15 @@
 /// Every job as (key, kind, state, attempts, result_path).
 pub(crate) const JOBS: &str = include_str!("sql/jobs.sql");
 
+/// The number of registered workers.
+pub(crate) const WORKER_COUNT: &str = include_str!("sql/worker_count.sql");
+
+/// The number of jobs.
+pub(crate) const JOB_COUNT: &str = include_str!("sql/job_count.sql");
+
+/// The version of the last migration applied (0 for none).
+pub(crate) const APPLIED_MIGRATIONS: &str = include_str!("sql/applied_migrations.sql");
+
 /// Every scalar result as (job key, name, value).
 pub(crate) const ALL_RESULTS: &str = include_str!("sql/all_results.sql");
 
@@ -28,6 +37,19 @@ pub(crate) const RUNNING_HELD_BY: &str = include_str!("sql/running_held_by.sql")
 
 /// Requeues running job $3 of a lost worker, charged a crash: dead at $1 crashes (finished at $2).
 pub(crate) const REQUEUE_CHARGED: &str = include_str!("sql/requeue_charged.sql");
+
+/// Requeues running job $1 whose lease expired uncharged, noting its holder in `expired_from`.
+pub(crate) const REQUEUE_UNCHARGED: &str = include_str!("sql/requeue_uncharged.sql");
+
+/// The last heartbeat of worker $1 (no row: not registered).
+pub(crate) const WORKER_SEEN: &str = include_str!("sql/worker_seen.sql");
+
+/// Registered workers whose last heartbeat is before $1.
+pub(crate) const SILENT_WORKERS: &str = include_str!("sql/silent_workers.sql");
+
+/// Charges a crash to the unfinished jobs that dead worker $3's expired leases requeued
+/// uncharged: dead at $1 crashes (finished at $2) where pending.
+pub(crate) const CHARGE_EXPIRED_FROM: &str = include_str!("sql/charge_expired_from.sql");
 
 /// Requeues running job $1 of a lost worker uncharged, marked to run alone.
 pub(crate) const REQUEUE_ISOLATED: &str = include_str!("sql/requeue_isolated.sql");
@@ -128,11 +150,18 @@ pub(crate) const INSERT_RESULTS: &str = include_str!("sql/insert_results.sql");
 /// Marks job $1 succeeded with a shard's result, unless it is succeeded or running here.
 pub(crate) const MERGE_SUCCEEDED: &str = include_str!("sql/merge_succeeded.sql");
 
-/// Id, current revision and definition of campaign $1.
-pub(crate) const CURRENT_CAMPAIGN: &str = include_str!("sql/current_campaign.sql");
+/// Id, current revision, definition and cancelled flag of campaign $1, whether its current
+/// revision is incomplete (its submission did not finish), and that revision's change.
+pub(crate) const REVISION_ROW: &str = include_str!("sql/revision_row.sql");
 
-/// The jobs of campaign id $1 as (key, kind).
-pub(crate) const CAMPAIGN_MEMBERS: &str = include_str!("sql/campaign_members.sql");
+/// The jobs of campaign id $1 as (key, kind, state).
+pub(crate) const REVISION_MEMBERS: &str = include_str!("sql/revision_members.sql");
+
+/// Marks revision $2 of campaign id $1 complete at time $3.
+pub(crate) const COMPLETE_REVISION: &str = include_str!("sql/complete_revision.sql");
+
+/// The current revision of campaign id $1 if its submission is incomplete (no row otherwise).
+pub(crate) const REVISION_INCOMPLETE: &str = include_str!("sql/revision_incomplete.sql");
 
 /// Creates campaign $1 at revision 1, or uncancels it; returns id, revision and definition.
 pub(crate) const UPSERT_CAMPAIGN: &str = include_str!("sql/upsert_campaign.sql");
@@ -183,10 +212,12 @@ pub(crate) const CLAIM_INPUTS: &str = include_str!("sql/claim_inputs.sql");
 /// Worker $1 is alive at $2.
 pub(crate) const WORKER_HEARTBEAT: &str = include_str!("sql/worker_heartbeat.sql");
 
-/// Renews the lease of job $1 held by $2 at epoch $4 until $3.
+/// Renews the lease of job $1 held by $2 at epoch $4 until $3 — or takes it back where its
+/// expiry requeued it from $2 uncharged and no one claimed it since (the epoch unchanged).
 pub(crate) const RENEW_LEASE: &str = include_str!("sql/renew_lease.sql");
 
-/// Marks job $1 succeeded while $2 holds its lease at epoch $7; returns its key.
+/// Marks job $1 succeeded while $2 holds its lease at epoch $7 (or its expiry requeued it
+/// from $2 and no one claimed it since); returns its key.
 pub(crate) const COMPLETE: &str = include_str!("sql/complete.sql");
 
 /// One unfinished input fewer for the dependants of job key $1.

@@ -11,7 +11,10 @@
 //! `migrations/sqlite/` (run by `sqlx::migrate!` on open, under an exclusive `flock` on
 //! `<db>-lock`, so many processes may open a new file at once). Whole-graph updates run in
 //! short batches, with a pause between them ([`Backend::WRITE_GAP`]). Files on
-//! NFS/CIFS/SMB/Lustre/GPFS/… are refused.
+//! NFS/CIFS/SMB/Lustre/GPFS/… are refused. Lease times come from the host's boot clock
+//! (CLOCK_BOOTTIME from a base per boot recorded in `lease_clock`), never from a process's
+//! wall clock, so a step of the wall clock steals no lease. Only jamrheo's databases (or
+//! empty ones) are opened to write; [`SqliteStore::open_read_only`] never migrates.
 
 use super::backend::Backend;
 use super::shared::SqlStore;
@@ -30,6 +33,27 @@ const BEGIN_IMMEDIATE: &str = include_str!("sql/sqlite/begin_immediate.sql");
 /// Folds the WAL back into the database, never blocking readers or writers.
 const WAL_CHECKPOINT: &str = include_str!("sql/sqlite/wal_checkpoint.sql");
 
+/// Writes a consistent copy of the database (one read snapshot) into the new file $1.
+const VACUUM_INTO: &str = include_str!("sql/sqlite/vacuum_into.sql");
+
+/// Puts a database into WAL mode (a copy made by `VACUUM INTO` is not).
+const SET_WAL: &str = include_str!("sql/sqlite/set_wal.sql");
+
+/// Records the lease clock's base of boot $1 as $2 unless one is recorded.
+const BOOT_BASE: &str = include_str!("sql/sqlite/boot_base.sql");
+
+/// The lease clock's base of boot $1.
+const READ_BOOT_BASE: &str = include_str!("sql/sqlite/read_boot_base.sql");
+
+/// This boot's id (read once).
+fn this_boot() -> &'static str {
+    static BOOT: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    BOOT.get_or_init(crate::engine::worker::boot_id)
+}
+
+/// The names of the database's tables.
+const TABLES: &str = include_str!("sql/sqlite/tables.sql");
+
 /// The schema, embedded at build time.
 pub static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("migrations/sqlite");
 
@@ -42,6 +66,59 @@ pub struct SqliteBackend {
     writer: SqlitePool,
     reader: SqlitePool,
     path: PathBuf,
+    /// The database file and its WAL as this process opened them (device, inode), where it
+    /// writes: a file deleted or replaced under the open connections is a lost database.
+    files: std::sync::Arc<std::sync::Mutex<OpenFiles>>,
+}
+
+/// (device, inode) of the database file and of its `-wal` as first seen.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+struct OpenFiles {
+    db: Option<(u64, u64)>,
+    wal: Option<(u64, u64)>,
+    /// Whether to check them (a writing process; a read-only one keeps no WAL of its own).
+    watch: bool,
+}
+
+/// (device, inode) of a file, if it exists.
+fn file_id(p: &Path) -> Option<(u64, u64)> {
+    use std::os::unix::fs::MetadataExt;
+    std::fs::metadata(p).ok().map(|m| (m.dev(), m.ino()))
+}
+
+/// `<db>` with `suffix` appended (`-wal`, `-shm`, `-lock`).
+fn beside(db: &Path, suffix: &str) -> PathBuf {
+    let mut name = db.as_os_str().to_os_string();
+    name.push(suffix);
+    PathBuf::from(name)
+}
+
+/// What the SQLite file at `path` holds, read through a read-only connection (nothing is
+/// created or written; a file that is not SQLite at all is foreign).
+pub(crate) async fn contents(path: &Path) -> Result<Contents, StoreError> {
+    use sqlx::ConnectOptions;
+    let options = SqliteConnectOptions::new().filename(path).busy_timeout(BUSY_TIMEOUT).read_only(true);
+    let not_sqlite = |e: &sqlx::Error| match e {
+        sqlx::Error::Database(d) => d.code().is_some_and(|c| c == "26") || d.message().contains("not a database"),
+        _ => false,
+    };
+    let mut conn = match options.connect().await {
+        Ok(c) => c,
+        Err(e) if not_sqlite(&e) => return Ok(Contents::Foreign("not an SQLite database file".into())),
+        Err(e) => return Err(e.into()),
+    };
+    let tables = sqlx::query_scalar::<_, String>(TABLES).fetch_all(&mut conn).await;
+    let _ = sqlx::Connection::close(conn).await;
+    match tables {
+        Ok(t) => Ok(Contents::of(&t)),
+        Err(e) if not_sqlite(&e) => Ok(Contents::Foreign("not an SQLite database file".into())),
+        Err(e) => Err(e.into()),
+    }
+}
+
+/// The last migration of this build.
+fn latest_migration() -> i64 {
+    MIGRATOR.iter().map(|m| m.version).max().unwrap_or(0)
 }
 
 /// The SQLite job store.
@@ -111,6 +188,13 @@ impl SqliteStore {
             return Err(StoreError::Invalid(format!("{}: directory {} does not exist", path.display(), dir.display())));
         }
         check_local_file_system(&dir)?;
+        // only jamrheo's databases (or empty ones) are opened to write: a foreign file is left
+        // byte for byte as it was, with no `-lock` file beside it
+        if path.exists() {
+            if let Contents::Foreign(what) = contents(path).await? {
+                return Err(StoreError::Foreign { path: path.display().to_string(), what });
+            }
+        }
         let base = SqliteConnectOptions::new()
             .filename(path)
             .busy_timeout(BUSY_TIMEOUT)
@@ -122,25 +206,51 @@ impl SqliteStore {
         // creation and migrations under an exclusive lock on `<db>-lock`, so processes that
         // start at once on a new file wait for the first one instead of racing its schema
         let lock = MigrationLock::acquire(path).await?;
-        if !path.exists() {
+        if !path.exists() || contents(path).await? == Contents::Empty {
             // WAL is a property of the file: set once, at creation
             let create = base.clone().create_if_missing(true).journal_mode(SqliteJournalMode::Wal);
             let pool = SqlitePoolOptions::new().max_connections(1).connect_with(create).await?;
             pool.close().await;
         }
+        // the one writer connection lives as long as the process: while it is open, SQLite
+        // never deletes the WAL, so a WAL that vanishes was deleted by someone else
         let writer = SqlitePoolOptions::new()
             .max_connections(1)
+            .min_connections(1)
+            .idle_timeout(None)
+            .max_lifetime(None)
             .acquire_timeout(Duration::from_secs(120))
             .connect_with(base.clone())
             .await?;
         MIGRATOR.run(&writer).await?;
         drop(lock);
+        // the lease clock of this boot: the first process of the boot fixes its base
+        sqlx::query(BOOT_BASE).bind(this_boot()).bind(host_clock_ms() - boot_clock_ms()).execute(&writer).await?;
         let reader = SqlitePoolOptions::new()
             .max_connections(4)
             .acquire_timeout(Duration::from_secs(120))
             .connect_with(base.read_only(true))
             .await?;
-        Ok(SqlStore::new(SqliteBackend { writer, reader, path: path.to_path_buf() }))
+        let files = OpenFiles { db: file_id(path), wal: file_id(&beside(path, "-wal")), watch: true };
+        let files = std::sync::Arc::new(std::sync::Mutex::new(files));
+        Ok(SqlStore::new(SqliteBackend { writer, reader, path: path.to_path_buf(), files }))
+    }
+
+    /// Writes a consistent copy of the database to the new file `to` (SQLite's `VACUUM INTO`:
+    /// one read snapshot, taken beside running workers, which it does not block), in WAL mode
+    /// like the original; `to` must not exist. Restoring is putting the copy in the
+    /// database's place (with no `-wal` or `-shm` beside it) while no process has it open.
+    pub async fn backup(&self, to: &Path) -> Result<(), StoreError> {
+        if to.exists() {
+            return Err(StoreError::Invalid(format!("{}: exists; a backup is written to a new file", to.display())));
+        }
+        let target = to.to_str().ok_or_else(|| StoreError::Invalid(format!("{}: not UTF-8", to.display())))?;
+        sqlx::query(VACUUM_INTO).bind(target).execute(&self.backend.reader).await?;
+        let copy = SqliteConnectOptions::new().filename(to).busy_timeout(BUSY_TIMEOUT);
+        let pool = SqlitePoolOptions::new().max_connections(1).connect_with(copy).await?;
+        sqlx::query(SET_WAL).execute(&pool).await?;
+        pool.close().await;
+        Ok(())
     }
 
     /// The database file.
@@ -148,11 +258,24 @@ impl SqliteStore {
         &self.backend.path
     }
 
-    /// Opens an existing database read-only: no creation, no migration, no write.
+    /// Opens an existing database read-only: no creation, no migration, no write. A file that
+    /// is not jamrheo's, or whose schema is not this build's, is an error naming it.
     pub async fn open_read_only(path: &Path) -> Result<Self, StoreError> {
+        let shown = path.display().to_string();
+        match contents(path).await? {
+            Contents::Jamrheo => {}
+            Contents::Empty => return Err(StoreError::Foreign { path: shown, what: "an empty database".into() }),
+            Contents::Foreign(what) => return Err(StoreError::Foreign { path: shown, what }),
+        }
         let options = SqliteConnectOptions::new().filename(path).busy_timeout(BUSY_TIMEOUT).read_only(true);
         let reader = SqlitePoolOptions::new().max_connections(1).connect_with(options).await?;
-        Ok(SqlStore::new(SqliteBackend { writer: reader.clone(), reader, path: path.to_path_buf() }))
+        let applied: i64 = sqlx::query_scalar(super::sql::APPLIED_MIGRATIONS).fetch_one(&reader).await?;
+        if let Err(e) = check_schema(&shown, applied, latest_migration()) {
+            reader.close().await;
+            return Err(e);
+        }
+        let files = std::sync::Arc::new(std::sync::Mutex::new(OpenFiles::default()));
+        Ok(SqlStore::new(SqliteBackend { writer: reader.clone(), reader, path: path.to_path_buf(), files }))
     }
 }
 
@@ -192,10 +315,13 @@ impl Backend for SqliteBackend {
         super::sql::fill(CLAIM, &[("kinds", kinds), ("scope", scope)])
     }
 
-    /// This host's clock (one host shares an SQLite file), read once per statement — never a
-    /// client's own, possibly offset, clock.
-    async fn clock(_on: &mut SqliteConnection) -> Result<i64, StoreError> {
-        Ok(host_clock_ms())
+    /// The host's boot clock (one host shares an SQLite file) on the wall-clock scale: the
+    /// boot's base, recorded by its first process, plus CLOCK_BOOTTIME — the same in every
+    /// process of the boot, counting suspends, and never stepped with the wall clock.
+    async fn clock(on: &mut SqliteConnection) -> Result<i64, StoreError> {
+        let base: Option<i64> = sqlx::query_scalar(READ_BOOT_BASE).bind(this_boot()).fetch_optional(&mut *on).await?;
+        let boot = boot_clock_ms();
+        Ok(base.unwrap_or_else(|| host_clock_ms() - boot) + boot)
     }
 
     async fn fold_wal(&self) -> Result<(), StoreError> {
@@ -205,6 +331,28 @@ impl Backend for SqliteBackend {
 
     fn describe(&self) -> String {
         self.path.display().to_string()
+    }
+
+    /// The database file and its WAL must be the ones this process opened: SQLite does not
+    /// notice a `-wal` deleted under its open connections, and what it held since the last
+    /// checkpoint would be lost to every other process (which would see an older database).
+    fn check_files(&self) -> Result<(), StoreError> {
+        let mut f = self.files.lock().map_err(|_| StoreError::Invalid("file check poisoned".into()))?;
+        if !f.watch {
+            return Ok(());
+        }
+        let wal_path = beside(&self.path, "-wal");
+        let (db, wal) = (file_id(&self.path), file_id(&wal_path));
+        let vanished = |what: String| Err(StoreError::Vanished { path: self.path.display().to_string(), what });
+        if db != f.db {
+            return vanished(format!("the database file {}", self.path.display()));
+        }
+        match (f.wal, wal) {
+            (None, w) => f.wal = w,
+            (Some(a), Some(b)) if a == b => {}
+            (Some(_), _) => return vanished(format!("its write-ahead log {}", wal_path.display())),
+        }
+        Ok(())
     }
 
     async fn close(&self) {
@@ -220,9 +368,7 @@ struct MigrationLock(Option<std::fs::File>);
 
 impl MigrationLock {
     async fn acquire(db: &Path) -> Result<Self, StoreError> {
-        let mut name = db.as_os_str().to_os_string();
-        name.push("-lock");
-        let lock_path = PathBuf::from(name);
+        let lock_path = beside(db, "-lock");
         let file = match std::fs::OpenOptions::new().create(true).truncate(false).write(true).open(&lock_path) {
             Ok(f) => f,
             Err(_) if db.exists() => return Ok(Self(None)),

@@ -1,1 +1,0 @@
-SELECT id, revision, definition FROM campaigns WHERE name = $1

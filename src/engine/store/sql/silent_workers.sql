@@ -1,0 +1,1 @@
+SELECT id FROM workers WHERE heartbeat_at < $1 ORDER BY id
