@@ -103,6 +103,9 @@ fn main() {
             let t0 = Instant::now();
             let r = store.submit(&c, &jobs).await.unwrap();
             println!("{name}: submit {} jobs in {:.3} s", r.new_jobs, t0.elapsed().as_secs_f64());
+            let t1 = Instant::now();
+            let again = store.submit(&c, &jobs).await.unwrap();
+            println!("{name}: resubmit: {} new jobs in {:.3} s", again.new_jobs, t1.elapsed().as_secs_f64());
             let per = claim_complete(&store, "one", n, &done).await / n as f64;
             println!("{name}: claim + complete, 1 client: {:.3} ms per job over {n} jobs", per * 1e3);
             let t1 = Instant::now();
