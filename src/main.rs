@@ -2,9 +2,45 @@
 //! `main` only maps `run`'s `anyhow::Result` to an exit code and a one-line error; argument
 //! errors are clap's, in full, with exit 2; README "Exit codes").
 
+/// `println!` that never panics: a closed standard output (`jamrheo status | head -1`, a reader
+/// that went away) loses what is printed after it, quietly; the command goes on to its own exit
+/// status (README, "Exit codes"). Defined before the modules, so it is the one they use.
+macro_rules! println {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout().lock(), $($t)*);
+    }};
+}
+
+/// `print!` that never panics (see `println!`).
+macro_rules! print {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = write!(std::io::stdout().lock(), $($t)*);
+    }};
+}
+
+/// `eprintln!` that never panics: a closed standard error (`… 2>&1 | tee log` and tee killed)
+/// loses the line, quietly.
+macro_rules! eprintln {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr().lock(), $($t)*);
+    }};
+}
+
+/// `eprint!` that never panics (see `eprintln!`).
+#[allow(unused_macros)]
+macro_rules! eprint {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = write!(std::io::stderr().lock(), $($t)*);
+    }};
+}
+
 mod cli;
 
-use clap::{CommandFactory, Parser, Subcommand};
+use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -125,7 +161,7 @@ enum Command {
         #[command(flatten)]
         db: cli::db::DbArgs,
         /// Times a job may lose its worker before it is dead.
-        #[arg(long, env = "JAMRHEO_MAX_CRASHES", default_value_t = 5)]
+        #[arg(long, env = "JAMRHEO_MAX_CRASHES", hide_env_values = true, default_value_t = 5)]
         max_crashes: i64,
         /// Requeue only the retryable failures of this campaign (repeatable).
         #[arg(long = "campaign", value_name = "NAME")]
@@ -153,6 +189,10 @@ enum Command {
         #[arg(long = "campaign", value_name = "NAME")]
         campaigns: Vec<String>,
     },
+    /// Check the result file of every succeeded job (opens whole, holds the job's key); with
+    /// --repair, requeue the damaged ones and the jobs that used them (exit 1: damage found and
+    /// not repaired).
+    Verify(cli::verify::VerifyArgs),
     /// Aggregated results of a campaign: moduli, averaged curves or fits (table, CSV, JSON).
     Query(cli::query::QueryArgs),
     /// Draw one of the paper's figures from a campaign (SVG, PDF or PNG; its numbers as CSV).
@@ -211,6 +251,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         Command::Cancel { db, campaigns, all } => cli::cancel::run(&db, &campaigns, all),
         Command::Retry { db, failed, campaigns } => cli::retry::run(&db, failed, &campaigns),
         Command::Run { file, work, memory, revise } => cli::run::run(&file, &work, &memory, &revise),
+        Command::Verify(a) => cli::verify::run(&a),
         Command::Query(a) => cli::query::run(&a),
         Command::Plot(a) => cli::plot::run(&a),
         Command::Report(a) => cli::report::run(&a),
@@ -222,9 +263,50 @@ fn run(args: Args) -> anyhow::Result<()> {
     }
 }
 
+/// The `--db` values of a command line (the flag, or `JAMRHEO_DB`), at every level of
+/// subcommands.
+fn database_values(m: &clap::ArgMatches, out: &mut Vec<String>) {
+    if let Ok(Some(db)) = m.try_get_one::<String>("db") {
+        out.push(db.clone());
+    }
+    if let Some((_, sub)) = m.subcommand() {
+        database_values(sub, out);
+    }
+}
+
+/// One line from an error and its causes: each cause once (a cause whose text its parent
+/// already holds is left out), line breaks folded (an HDF5 error stack is several lines),
+/// PostgreSQL's "at line N" of its own source file dropped.
+fn one_line(e: &anyhow::Error) -> String {
+    let mut out = String::new();
+    for cause in e.chain() {
+        let text = jamrheo::io::one_line(&cause.to_string());
+        if text.is_empty() || out.contains(&text) {
+            continue;
+        }
+        if !out.is_empty() {
+            out.push_str(": ");
+        }
+        out.push_str(&text);
+    }
+    out
+}
+
 fn main() -> ExitCode {
-    let args = match Args::try_parse() {
-        Ok(args) => args,
+    let parsed = Args::command().try_get_matches().and_then(|m| {
+        let mut dbs = Vec::new();
+        database_values(&m, &mut dbs);
+        Args::from_arg_matches(&m).map(|a| (a, dbs))
+    });
+    let args = match parsed {
+        Ok((args, dbs)) => {
+            // before anything is opened or created: no file name or message holds a password
+            if let Some(m) = dbs.iter().find_map(|db| jamrheo::engine::secrets::misread_location(db)) {
+                eprintln!("error: {m}");
+                return ExitCode::FAILURE;
+            }
+            args
+        }
         Err(e) if !e.use_stderr() => {
             // --help and --version
             let _ = e.print();
@@ -245,7 +327,7 @@ fn main() -> ExitCode {
                 ExitCode::from(x.code)
             }
             None => {
-                eprintln!("error: {e:#}");
+                eprintln!("error: {}", one_line(&e));
                 ExitCode::FAILURE
             }
         },

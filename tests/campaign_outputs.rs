@@ -119,7 +119,13 @@ fn plan_run_provenance_find_and_export_of_a_small_campaign() {
     // provenance of every file, in Rust
     let data = d.join("j.data");
     for j in &summaries {
-        let path = data.join(format!("{}/{}.h5", &j.key[..2], j.key));
+        // one attempt each: the job's one result file, `<key>.e<epoch>.h5`
+        let attempt = format!("{}.e", j.key);
+        let path = std::fs::read_dir(data.join(&j.key[..2]))
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .find(|p| p.file_name().unwrap().to_string_lossy().starts_with(&attempt))
+            .expect("the job's result file");
         if j.kind.as_str() == "packing" {
             let p = read_packing(&path).unwrap();
             assert_eq!(p.parameters.get("job_key"), Some(&ParameterValue::Text(j.key.clone())));

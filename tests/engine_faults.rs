@@ -339,7 +339,7 @@ fn a_read_only_data_directory_pauses_the_worker_and_charges_no_failure() {
     assert!(!o.status.success(), "exit non-zero: {err}");
     let last = err.lines().last().unwrap_or_default();
     assert!(
-        last.contains("takes no writes") && last.contains("Read-only file system") && last.contains("paused"),
+        last.starts_with("error: EROFS: ") && last.contains("Read-only file system") && last.contains("worker paused"),
         "{last}"
     );
     let s = status_json(&db);

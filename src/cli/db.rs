@@ -12,11 +12,11 @@ use std::path::PathBuf;
 pub struct DbArgs {
     /// Job database: an SQLite file on a local disk, or postgres://user@host[:port]/db for
     /// workers on many nodes.
-    #[arg(long, env = "JAMRHEO_DB", default_value = "jamrheo.db")]
+    #[arg(long, env = "JAMRHEO_DB", hide_env_values = true, default_value = "jamrheo.db")]
     pub db: String,
     /// Directory of result and checkpoint files (default: `<db stem>.data/` beside an SQLite
     /// file; required with PostgreSQL, on a file system every worker sees).
-    #[arg(long, env = "JAMRHEO_DATA")]
+    #[arg(long, env = "JAMRHEO_DATA", hide_env_values = true)]
     pub data: Option<PathBuf>,
 }
 
@@ -60,6 +60,7 @@ pub fn runtime() -> Result<tokio::runtime::Runtime> {
 /// Opens an existing store (migrating it if needed); an SQLite file that does not exist is
 /// an error naming the path (every command but `submit` and `run`).
 pub fn open(rt: &tokio::runtime::Runtime, db: &DbArgs) -> Result<Store> {
+    refuse_directory(db)?;
     if !db.exists() {
         bail!("{}: no such database (check --db or JAMRHEO_DB; `jamrheo submit` creates one)", db.display());
     }
@@ -69,7 +70,19 @@ pub fn open(rt: &tokio::runtime::Runtime, db: &DbArgs) -> Result<Store> {
 /// Opens the store, creating and migrating an SQLite file that does not exist yet
 /// (`submit`, and `run` through it).
 pub fn open_or_create(rt: &tokio::runtime::Runtime, db: &DbArgs) -> Result<Store> {
+    refuse_directory(db)?;
     rt.block_on(open_store(&db.db)).with_context(|| format!("opening {}", db.display()))
+}
+
+/// A directory given as the SQLite file: said as such (SQLite only says "unable to open
+/// database file").
+pub fn refuse_directory(db: &DbArgs) -> Result<()> {
+    if let Location::Sqlite(p) = db.location() {
+        if p.is_dir() {
+            bail!("{}: a directory, not a database file (check --db or JAMRHEO_DB)", p.display());
+        }
+    }
+    Ok(())
 }
 
 /// Applies a store update to each of `campaigns` in turn; returns the jobs changed in all.

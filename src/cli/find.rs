@@ -19,6 +19,7 @@ pub struct FindArgs {
 
 /// Opens the store read-only, or fails when it does not exist.
 pub fn open_existing(rt: &tokio::runtime::Runtime, db: &DbArgs) -> Result<Store> {
+    super::db::refuse_directory(db)?;
     match rt.block_on(Store::open_read_only(&db.db)).with_context(|| format!("opening {}", db.display()))? {
         Some(s) => Ok(s),
         None => bail!("{}: no such database (--db or JAMRHEO_DB)", db.display()),

@@ -26,8 +26,18 @@ pub struct ManArgs {
 /// Prints the completion script of `a.shell` for `cmd`.
 pub fn completions(mut cmd: clap::Command, a: &CompletionsArgs) -> Result<()> {
     let name = cmd.get_name().to_string();
-    clap_complete::generate(a.shell, &mut cmd, name, &mut std::io::stdout());
-    Ok(())
+    // generated whole, then written: a closed stdout loses it quietly (clap_complete would panic)
+    let mut script = Vec::new();
+    clap_complete::generate(a.shell, &mut cmd, name, &mut script);
+    write_stdout(&script)
+}
+
+/// Writes `bytes` to stdout; a reader that went away (a closed pipe) is no error.
+fn write_stdout(bytes: &[u8]) -> Result<()> {
+    match std::io::stdout().lock().write_all(bytes) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(e.into()),
+        _ => Ok(()),
+    }
 }
 
 /// Prints the man page of `cmd`, or writes the pages of it and its commands into `a.out`.
@@ -36,7 +46,7 @@ pub fn man(cmd: clap::Command, a: &ManArgs) -> Result<()> {
         None => {
             let mut page = Vec::new();
             clap_mangen::Man::new(cmd).render(&mut page)?;
-            std::io::stdout().write_all(&page)?;
+            write_stdout(&page)?;
         }
         Some(dir) => {
             std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;

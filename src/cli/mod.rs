@@ -28,6 +28,7 @@ pub mod step;
 pub mod style;
 pub mod submit;
 pub mod validate;
+pub mod verify;
 pub mod work;
 
 /// An exit status other than 0 and 1 that a subcommand asks for (e.g. 130 after SIGINT), with

@@ -95,6 +95,7 @@ pub fn plan(file: &Path, db_args: &DbArgs, threads: usize) -> Result<Plan> {
     let jobs = graph::expand(&c);
     let (summaries, database) = {
         let rt = db::runtime()?;
+        db::refuse_directory(db_args)?;
         let store: Option<Store> = rt
             .block_on(Store::open_read_only(&db_args.db))
             .with_context(|| format!("opening {} read-only", db_args.display()))?;

@@ -1,57 +1,58 @@
 //! `jamrheo run FILE`: submit + work until done + the aggregated moduli table (mean ± standard
-//! error over seeds, `analysis::aggregate::Stats`): `φJ`; per δφ `G_qs` at the smallest strain; per (δφ, γ) `G(0)` and
+//! error over seeds, `analysis::aggregate`, the numbers of `jamrheo query moduli`): `φJ`; per δφ `G_qs` at the smallest strain; per (δφ, γ) `G(0)` and
 //! `G(∞)` of the step strain; counts of jobs.
 
 use super::db;
 use super::work::WorkArgs;
 use anyhow::Result;
+use jamrheo::analysis::aggregate::{self, Aggregate, GridPoint};
 use jamrheo::engine::graph::JobKind;
-use jamrheo::engine::store::{JobStore, ResultRow};
+use jamrheo::engine::store::{JobFilter, JobRecord, JobStore};
 use jamrheo::engine::worker;
 use jamrheo::protocol::aqs::names as aqs;
 use jamrheo::protocol::modes::names as modes;
 use jamrheo::protocol::oscillatory::names as oscillatory;
 use jamrheo::protocol::prepare::names as prepare;
 use jamrheo::protocol::step::names as step;
-use std::collections::BTreeMap;
 use std::path::Path;
 
-/// Groups `name` of `kind` by a coordinate key (as f64 bits, to keep grid values exact).
-fn group(
-    rows: &[ResultRow],
-    kind: JobKind,
-    name: &str,
-    coords: impl Fn(&ResultRow) -> Vec<f64>,
-) -> BTreeMap<Vec<OrdF64>, Vec<f64>> {
-    let mut m: BTreeMap<Vec<OrdF64>, Vec<f64>> = BTreeMap::new();
-    for r in rows.iter().filter(|r| r.kind == kind && r.name == name) {
-        m.entry(coords(r).into_iter().map(OrdF64).collect()).or_default().push(r.value);
-    }
-    m
+/// The aggregates of scalar `name` of `kind`'s jobs per grid point, as `jamrheo query moduli`
+/// makes them (`analysis::aggregate`): succeeded samples only, those not stationary (or not
+/// converged) and non-finite values left out and counted.
+fn aggregates(jobs: &[JobRecord], kind: JobKind, name: &str) -> Vec<Aggregate> {
+    let of_kind: Vec<JobRecord> = jobs.iter().filter(|j| j.kind == kind).cloned().collect();
+    aggregate::aggregate(&aggregate::scalar_samples(&of_kind, name))
 }
 
-#[derive(Clone, Copy, PartialEq)]
-struct OrdF64(f64);
-impl PartialOrd for OrdF64 {
-    fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
-        Some(self.cmp(o))
-    }
+/// The aggregate of `name` of `kind` at `point` (same δφ, ω, γ).
+fn at<'a>(list: &'a [Aggregate], point: &GridPoint) -> Option<&'a Aggregate> {
+    list.iter().find(|a| a.point.dphi == point.dphi && a.point.omega == point.omega && a.point.gamma == point.gamma)
 }
-impl Eq for OrdF64 {}
-impl Ord for OrdF64 {
-    fn cmp(&self, o: &Self) -> std::cmp::Ordering {
-        self.0.total_cmp(&o.0)
+
+fn pm(a: Option<&Aggregate>) -> String {
+    match a {
+        Some(a) if a.stats.n > 0 => format!("{:>13.6e} ± {:<11.3e}", a.stats.mean, a.stats.se),
+        _ => format!("{:>27}", "-"),
     }
 }
 
-fn pm(v: &[f64]) -> String {
-    let s = jamrheo::analysis::aggregate::Stats::of(v);
-    let (m, e) = (s.mean, s.se);
-    format!("{m:>13.6e} ± {e:<11.3e}")
+/// `n` of an aggregate and, when any sample was left out, how many (`3 (1 excl.)`).
+fn count(a: &Aggregate, excluded: &mut bool) -> String {
+    if a.n_not_stationary > 0 {
+        *excluded = true;
+        format!("{} ({} excl.)", a.stats.n, a.n_not_stationary)
+    } else {
+        a.stats.n.to_string()
+    }
 }
 
-/// Prints the aggregated table of a campaign.
-pub fn print_table(campaign: &str, rows: &[ResultRow], status: &jamrheo::engine::store::StatusReport) {
+fn x(v: Option<f64>) -> f64 {
+    v.unwrap_or(f64::NAN)
+}
+
+/// Prints the aggregated table of a campaign: the same numbers as `jamrheo query moduli`
+/// (samples not stationary, or not converged, are left out, and counted as `excl.`).
+pub fn print_table(campaign: &str, jobs: &[JobRecord], status: &jamrheo::engine::store::StatusReport) {
     let s = &status.states;
     let total: i64 = s.values().sum();
     println!(
@@ -69,65 +70,80 @@ pub fn print_table(campaign: &str, rows: &[ResultRow], status: &jamrheo::engine:
     if !unsupported.is_empty() {
         println!("waiting for protocols this build lacks: {}", unsupported.join(", "));
     }
-    let phi = group(rows, JobKind::Prepare, prepare::PHI_J, |_| vec![]);
-    if let Some(v) = phi.values().next() {
-        println!("\nφJ = {} (n = {})", pm(v).trim(), v.len());
+    let mut excluded = false;
+    let phi = aggregates(jobs, JobKind::Prepare, prepare::PHI_J);
+    if let Some(a) = phi.first().filter(|a| a.stats.n > 0) {
+        println!("\nφJ = {} (n = {})", pm(Some(a)).trim(), count(a, &mut excluded));
     }
-    let gqs = group(rows, JobKind::Aqs, aqs::G_QS_FIRST, |r| vec![r.dphi.unwrap_or(f64::NAN)]);
+    let gqs = aggregates(jobs, JobKind::Aqs, aqs::G_QS_FIRST);
     if !gqs.is_empty() {
-        let g1 = rows.iter().find(|r| r.kind == JobKind::Aqs && r.name == aqs::GAMMA_FIRST).map(|r| r.value);
+        let g1 = jobs.iter().find_map(|j| (j.kind == JobKind::Aqs).then(|| j.scalars.get(aqs::GAMMA_FIRST)).flatten());
         println!(
             "\nquasi-static shear: G_qs at the smallest strain (γ = {})",
             g1.map(|g| format!("{g:e}")).unwrap_or_else(|| "?".into())
         );
         println!("{:>12}  {:>27}  {:>4}", "δφ", "G_qs (mean ± s.e.)", "n");
-        for (k, v) in &gqs {
-            println!("{:>12.4e}  {}  {:>4}", k[0].0, pm(v), v.len());
+        for a in &gqs {
+            println!("{:>12.4e}  {}  {:>4}", x(a.point.dphi), pm(Some(a)), count(a, &mut excluded));
         }
     }
-    let g0 = group(rows, JobKind::Step, step::G_0, |r| vec![r.dphi.unwrap_or(f64::NAN), r.gamma.unwrap_or(f64::NAN)]);
-    let ginf =
-        group(rows, JobKind::Step, step::G_INF, |r| vec![r.dphi.unwrap_or(f64::NAN), r.gamma.unwrap_or(f64::NAN)]);
+    let g0 = aggregates(jobs, JobKind::Step, step::G_0);
+    let ginf = aggregates(jobs, JobKind::Step, step::G_INF);
     if !g0.is_empty() {
         println!("\nstep strain: G(0) = σ(0⁺)/γ and G(∞) = σ(∞)/γ");
         println!("{:>12} {:>12}  {:>27}  {:>27}  {:>4}", "δφ", "γ", "G(0) (mean ± s.e.)", "G(∞) (mean ± s.e.)", "n");
-        for (k, v) in &g0 {
-            let inf = ginf.get(k).cloned().unwrap_or_default();
+        for a in &g0 {
             println!(
                 "{:>12.4e} {:>12.4e}  {}  {}  {:>4}",
-                k[0].0,
-                k[1].0,
-                pm(v),
-                if inf.is_empty() { format!("{:>27}", "-") } else { pm(&inf) },
-                v.len()
+                x(a.point.dphi),
+                x(a.point.gamma),
+                pm(Some(a)),
+                pm(at(&ginf, &a.point)),
+                count(a, &mut excluded)
             );
         }
     }
-    let coords =
-        |r: &ResultRow| vec![r.dphi.unwrap_or(f64::NAN), r.omega.unwrap_or(f64::NAN), r.gamma.unwrap_or(f64::NAN)];
-    let storage = group(rows, JobKind::Oscillatory, oscillatory::STORAGE_MODULUS, coords);
-    let loss = group(rows, JobKind::Oscillatory, oscillatory::LOSS_MODULUS, coords);
+    let storage = aggregates(jobs, JobKind::Oscillatory, oscillatory::STORAGE_MODULUS);
+    let loss = aggregates(jobs, JobKind::Oscillatory, oscillatory::LOSS_MODULUS);
     if !storage.is_empty() {
         println!("\noscillatory shear: G'(ω, γ) and G''(ω, γ) in the stationary state (eqn 6)");
         println!(
             "{:>12} {:>12} {:>12}  {:>27}  {:>27}  {:>4}",
             "δφ", "ω", "γ", "G' (mean ± s.e.)", "G'' (mean ± s.e.)", "n"
         );
-        for (k, v) in &storage {
-            let l = loss.get(k).cloned().unwrap_or_default();
-            println!("{:>12.4e} {:>12.4e} {:>12.4e}  {}  {}  {:>4}", k[0].0, k[1].0, k[2].0, pm(v), pm(&l), v.len());
+        for a in &storage {
+            println!(
+                "{:>12.4e} {:>12.4e} {:>12.4e}  {}  {}  {:>4}",
+                x(a.point.dphi),
+                x(a.point.omega),
+                x(a.point.gamma),
+                pm(Some(a)),
+                pm(at(&loss, &a.point)),
+                count(a, &mut excluded)
+            );
         }
     }
-    let at = |r: &ResultRow| vec![r.dphi.unwrap_or(f64::NAN), r.gamma.unwrap_or(f64::NAN)];
-    let g_aff = group(rows, JobKind::Modes, modes::G_AFF, at);
-    let g_qs = group(rows, JobKind::Modes, modes::G_QS_MODES, at);
+    let g_aff = aggregates(jobs, JobKind::Modes, modes::G_AFF);
+    let g_qs = aggregates(jobs, JobKind::Modes, modes::G_QS_MODES);
     if !g_aff.is_empty() {
         println!("\nmodes (relaxed step configuration): G_aff and G_qs = L⁻²(∂²U/∂γ² − Ξᵀ H⁺ Ξ)");
         println!("{:>12} {:>12}  {:>27}  {:>27}  {:>4}", "δφ", "γ", "G_aff (mean ± s.e.)", "G_qs (mean ± s.e.)", "n");
-        for (k, v) in &g_aff {
-            let q = g_qs.get(k).cloned().unwrap_or_default();
-            println!("{:>12.4e} {:>12.4e}  {}  {}  {:>4}", k[0].0, k[1].0, pm(v), pm(&q), v.len());
+        for a in &g_aff {
+            println!(
+                "{:>12.4e} {:>12.4e}  {}  {}  {:>4}",
+                x(a.point.dphi),
+                x(a.point.gamma),
+                pm(Some(a)),
+                pm(at(&g_qs, &a.point)),
+                count(a, &mut excluded)
+            );
         }
+    }
+    if excluded {
+        println!(
+            "\nexcl.: samples that finished but never became stationary (or did not converge), left out of the \
+             means as in `jamrheo query moduli` (its n_not_stationary)"
+        );
     }
 }
 
@@ -147,7 +163,7 @@ pub fn run(
     }
     let (summary, unsuccessful) = super::work::work(&rt, &scoped)?;
     let store = db::open(&rt, &a.db)?;
-    let rows = rt.block_on(store.campaign_results(&c.name))?;
+    let jobs = rt.block_on(store.campaign_jobs(&c.name, &JobFilter::default()))?;
     let status = rt.block_on(store.status(Some(&c.name)))?;
     rt.block_on(store.close());
     if summary.interrupted > 0 {
@@ -156,6 +172,6 @@ pub fn run(
             summary.interrupted
         );
     }
-    print_table(&c.name, &rows, &status);
+    print_table(&c.name, &jobs, &status);
     super::work::verdict(&unsuccessful)
 }

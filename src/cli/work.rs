@@ -8,7 +8,7 @@
 
 use super::db::{self, DbArgs};
 use super::{progress, style};
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
 use indicatif::{HumanDuration, MultiProgress, ProgressBar};
 use jamrheo::engine::store::{ClaimedJob, JobStore, Unsuccessful};
 use jamrheo::engine::worker::{self, JobEnd, WorkSummary, WorkerEvents, WorkerOptions};
@@ -25,17 +25,17 @@ pub struct WorkArgs {
     #[arg(short = 'j', long)]
     pub threads: Option<usize>,
     /// Seconds between checkpoints of a running job (> 0; 0 = after every unit of work).
-    #[arg(long, env = "JAMRHEO_CHECKPOINT_INTERVAL", default_value_t = 30.0)]
+    #[arg(long, env = "JAMRHEO_CHECKPOINT_INTERVAL", hide_env_values = true, default_value_t = 30.0)]
     pub checkpoint_interval: f64,
     /// Lease time to live in seconds (1 … 60), renewed every third of it.
-    #[arg(long, env = "JAMRHEO_LEASE_TTL", default_value_t = 30.0)]
+    #[arg(long, env = "JAMRHEO_LEASE_TTL", hide_env_values = true, default_value_t = 30.0)]
     pub lease_ttl: f64,
     /// Times a job may lose its worker (crash, kill -9) before it is dead.
-    #[arg(long, env = "JAMRHEO_MAX_CRASHES", default_value_t = 5)]
+    #[arg(long, env = "JAMRHEO_MAX_CRASHES", hide_env_values = true, default_value_t = 5)]
     pub max_crashes: i64,
     /// Claim no new job after this many seconds (≥ 0; e.g. a Slurm task's walltime minus a
     /// margin); running jobs go on until done or SIGTERM/SIGINT.
-    #[arg(long, env = "JAMRHEO_STOP_CLAIMING_AFTER")]
+    #[arg(long, env = "JAMRHEO_STOP_CLAIMING_AFTER", hide_env_values = true)]
     pub stop_claiming_after: Option<f64>,
     /// Run only the jobs of this campaign (its current revision, with the inputs it shares
     /// with other campaigns); repeatable. Without it: every campaign.
@@ -149,7 +149,14 @@ pub fn options(a: &WorkArgs) -> Result<WorkerOptions> {
 /// the jobs of its scope that failed, died or are blocked.
 pub fn work(rt: &tokio::runtime::Runtime, a: &WorkArgs) -> Result<(WorkSummary, Unsuccessful)> {
     let o = options(a)?;
-    std::fs::create_dir_all(&o.data_dir)?;
+    if o.data_dir.exists() && !o.data_dir.is_dir() {
+        bail!(
+            "--data {}: not a directory (the data directory of result and checkpoint files; env JAMRHEO_DATA)",
+            o.data_dir.display()
+        );
+    }
+    std::fs::create_dir_all(&o.data_dir)
+        .with_context(|| format!("--data {}: creating the data directory", o.data_dir.display()))?;
     let store = Arc::new(db::open(rt, &a.db)?);
     let scope = rt.block_on(store.scope(&o.campaigns))?;
     super::style::info(scope_line(&o.campaigns));
@@ -160,9 +167,9 @@ pub fn work(rt: &tokio::runtime::Runtime, a: &WorkArgs) -> Result<(WorkSummary, 
     let summary = worker::run_worker(store.clone(), rt, &o, stop, bars.clone())?;
     bars.finish();
     if let Ok(jobs) = rt.block_on(store.jobs()) {
-        let succeeded: std::collections::HashSet<String> =
-            jobs.into_iter().filter(|j| j.2 == "succeeded").map(|j| j.0).collect();
-        worker::remove_leftovers_of_succeeded(&o.data_dir, |key| succeeded.contains(key));
+        let recorded: std::collections::HashMap<String, String> =
+            jobs.into_iter().filter(|j| j.2 == "succeeded").map(|j| (j.0, j.4.unwrap_or_default())).collect();
+        worker::remove_leftovers_of_succeeded(&o.data_dir, |key| recorded.get(key).cloned());
     }
     let unsuccessful = rt.block_on(store.unsuccessful(&scope))?;
     rt.block_on(store.close());

@@ -15,7 +15,7 @@
 //! Schema (all tables but the top level optional):
 //! ```toml
 //! version = 1
-//! name = "quickstart"             # [A-Za-z0-9_.-], 1–100 characters
+//! name = "quickstart"             # [A-Za-z0-9_.-], 1–100 characters, the first a letter or digit
 //! n = 128                         # 16 … 4194304
 //! alpha = 2.0                     # pair-potential exponent, 1 < α ≤ 10
 //! seeds = { count = 4, base = 1 } # or seeds = [1, 2, 7]
@@ -523,11 +523,18 @@ impl Campaign {
         if raw.version != CAMPAIGN_VERSION {
             return c.fail("version", raw.version, "1");
         }
-        let name_ok = !raw.name.is_empty()
-            && raw.name.len() <= 100
+        // the first character a letter or digit: a name is a command-line value (`--campaign
+        // NAME`, a Slurm script's) and a file name (`NAME.sbatch`), never a flag (`-rf`, `--db`),
+        // `.`, `..` or a hidden file
+        let name_ok = raw.name.len() <= 100
+            && raw.name.chars().next().is_some_and(|ch| ch.is_ascii_alphanumeric())
             && raw.name.chars().all(|ch| ch.is_ascii_alphanumeric() || "_.-".contains(ch));
         if !name_ok {
-            return c.fail("name", format!("{:?}", raw.name), "1–100 characters from A-Z a-z 0-9 _ . -");
+            return c.fail(
+                "name",
+                format!("{:?}", raw.name),
+                "1–100 characters from A-Z a-z 0-9 _ . -, the first a letter or digit",
+            );
         }
         let n = c.count("n", raw.n, PARTICLES)? as usize;
         let alpha = c.real("alpha", raw.alpha, 2.0, ALPHA)?;

@@ -5,7 +5,7 @@
 //! ([`crate::io::checkpoint`]: atomic, checksummed) beside the database. [`slurm`] renders
 //! job arrays of workers for many nodes (PostgreSQL store); [`shard`] splits pending work into
 //! self-contained SQLite shards and merges their results back; [`secrets`] hides the passwords
-//! of database URLs.
+//! of database URLs; [`verify`] checks the recorded result files.
 //! See docs/engine.md and docs/CLUSTER.md.
 
 pub mod campaign;
@@ -17,4 +17,5 @@ pub mod secrets;
 pub mod shard;
 pub mod slurm;
 pub mod store;
+pub mod verify;
 pub mod worker;

@@ -89,6 +89,78 @@ pub fn scrub(text: &str, url: &str) -> String {
     out.replace(url, &redact(url))
 }
 
+/// Keywords of a libpq `key=value` connection string (PostgreSQL's documentation,
+/// "Parameter Key Words"), the ones a user would write first.
+const LIBPQ_KEYWORDS: [&str; 18] = [
+    "host",
+    "hostaddr",
+    "port",
+    "dbname",
+    "user",
+    "password",
+    "passfile",
+    "sslmode",
+    "sslcert",
+    "sslkey",
+    "sslrootcert",
+    "application_name",
+    "connect_timeout",
+    "options",
+    "service",
+    "target_session_attrs",
+    "krbsrvname",
+    "gssencmode",
+];
+
+/// Why a `--db` value is refused, or `None` when it is a location jamrheo reads: a
+/// `postgres://` or `postgresql://` URL, `sqlite://PATH`, or a plain SQLite file path. Refused,
+/// because taking them for a file path would echo their password and create a file whose name
+/// holds it: a libpq `key=value` string (`host=h user=u password=…`), a mistyped or
+/// wrongly-cased scheme (`PostgreSQL://`, `postgres:/`, `postgres:`, `pg://`, any other
+/// `scheme://`), and a URL without its scheme (`user:secret@host/db`). The message never
+/// shows the value, only what was recognised (a scheme is a run of letters, digits and `+.-`,
+/// no secret).
+pub fn misread_location(db: &str) -> Option<String> {
+    const HOW: &str = "write a PostgreSQL URL as postgres://USER@HOST[:PORT]/DATABASE (the password in PGPASSWORD \
+                       or ~/.pgpass), or an SQLite file path; the value is not shown, as it may hold a password";
+    if db.starts_with("postgres://") || db.starts_with("postgresql://") || db.starts_with("sqlite://") {
+        return None;
+    }
+    let words: Vec<&str> = db.split_whitespace().collect();
+    let libpq = words.iter().any(|w| {
+        w.split_once('=').is_some_and(|(k, _)| LIBPQ_KEYWORDS.contains(&k.trim().to_ascii_lowercase().as_str()))
+    });
+    if libpq || db.to_ascii_lowercase().contains("password=") {
+        return Some(format!("--db (or JAMRHEO_DB): a libpq key=value connection string is not accepted; {HOW}"));
+    }
+    // `scheme:` at the start (RFC 3986: a letter, then letters, digits, `+`, `-`, `.`)
+    let scheme_end = db
+        .char_indices()
+        .find(|&(i, c)| !(c.is_ascii_alphabetic() || (i > 0 && (c.is_ascii_digit() || "+-.".contains(c)))))
+        .filter(|&(i, c)| i > 0 && c == ':')
+        .map(|(i, _)| i);
+    if let Some(end) = scheme_end {
+        let scheme = &db[..end];
+        let lower = scheme.to_ascii_lowercase();
+        let postgres_like = lower.starts_with("postgres") || lower.starts_with("pg") || lower == "psql";
+        if postgres_like || lower == "sqlite" || db[end..].starts_with("://") {
+            return Some(format!(
+                "--db (or JAMRHEO_DB): `{scheme}:…` is not a scheme jamrheo reads (postgres:// or postgresql://, \
+                 in lower case, with two slashes); {HOW}"
+            ));
+        }
+    }
+    // `user:secret@host…` without a scheme
+    if let Some(at) = db.rfind('@') {
+        if db[..at].contains(':') && !db[..at].contains('/') {
+            return Some(format!(
+                "--db (or JAMRHEO_DB): this looks like a URL without its scheme (user:…@host); {HOW}"
+            ));
+        }
+    }
+    None
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -132,5 +204,41 @@ mod tests {
         let url = "postgres://alice:p%40ss@host/db";
         let m = scrub("password authentication failed for p@ss at postgres://alice:p%40ss@host/db", url);
         assert_eq!(m, "password authentication failed for *** at postgres://alice:***@host/db");
+    }
+
+    #[test]
+    fn libpq_strings_and_misspelt_schemes_are_refused_without_their_password() {
+        for db in [
+            "host=db.example.org user=alice password=hunter2 dbname=jobs",
+            "dbname=jobs password=hunter2",
+            "HOST=h PASSWORD=hunter2",
+            "PostgreSQL://alice:hunter2@h/db",
+            "POSTGRES://alice:hunter2@h/db",
+            "postgres:/alice:hunter2@h/db",
+            "postgres:alice:hunter2@h/db",
+            "postgresql:/alice:hunter2@h/db",
+            "postgress://alice:hunter2@h/db",
+            "pg://alice:hunter2@h/db",
+            "mysql://alice:hunter2@h/db",
+            "SQLite://jobs.db?password=hunter2",
+            "alice:hunter2@h/db",
+            "jobs.db?password=hunter2",
+        ] {
+            let m = misread_location(db).unwrap_or_else(|| panic!("{db:?} accepted"));
+            assert!(!m.contains("hunter2") && !m.contains("alice"), "{m}");
+            assert!(m.starts_with("--db (or JAMRHEO_DB): ") && m.contains("postgres://USER@HOST"), "{m}");
+        }
+        for db in [
+            "jobs.db",
+            "./runs/jobs.db",
+            "/scratch/a b/jobs.db",
+            "sqlite://jobs.db",
+            "postgres://alice:hunter2@h/db",
+            "postgresql:///db?host=/tmp",
+            "run-2026-01-01.db",
+            "data/x@y.db",
+        ] {
+            assert_eq!(misread_location(db), None, "{db:?}");
+        }
     }
 }

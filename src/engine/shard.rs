@@ -14,15 +14,18 @@
 //! so merging twice changes nothing. Jobs a shard did not finish stay pending in the main store.
 //!
 //! A shard comes back from another machine, so merge trusts none of its paths: every result
-//! path must be relative and below both data directories, without `..` and without a symbolic
-//! link on the way ([`contained`]); one that is not refuses the whole shard before anything
-//! is copied or recorded. Each copied file is flushed to disk (`fsync`), renamed into place,
+//! path must be the job's own result file name (`worker::result_file` of its key, some
+//! epoch), relative and below both data directories, without `..` and without a symbolic
+//! link on the way ([`contained`]), a regular file with one name (no FIFO, device or hard
+//! link) that opens whole and holds the job's key (`verify::check_result_file`); one that is
+//! not refuses the whole shard before anything is copied or recorded. Each copied file is flushed to disk (`fsync`), renamed into place,
 //! and its directory flushed too (and every directory created for it), before the job is
 //! recorded as succeeded: a crash after the merge never leaves a succeeded job without its file.
 
 use super::store::sqlite::SqliteStore;
 use super::store::{JobRow, Store, StoreError};
-use super::worker::checkpoint_file;
+use super::verify::check_result_file;
+use super::worker::{checkpoint_file, is_result_file_of};
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Component, Path, PathBuf};
 use thiserror::Error;
@@ -296,19 +299,35 @@ pub async fn merge(main: &Store, main_data: &Path, shards: &[PathBuf]) -> Result
                 None | Some("succeeded") | Some("running") => continue,
                 Some(_) => {}
             }
-            if let Some(rel) = &r.result_path {
-                let outside = |why: String| {
-                    ShardError::Invalid(format!(
-                        "{}: job {}: result path {rel:?} is refused: {why} (allowed: a relative path below the data \
-                         directory, without `..` or symbolic links); nothing merged from this shard",
-                        path.display(),
-                        &r.key[..12.min(r.key.len())]
-                    ))
-                };
-                let from = contained(&data, rel).map_err(outside)?;
-                let to = contained(main_data, rel).map_err(outside)?;
-                copies.push((from, to));
+            let refuse = |rel: &str, why: String| {
+                ShardError::Invalid(format!(
+                    "{}: job {}: result path {rel:?} is refused: {why} (allowed: the job's own result file \
+                     `<key[0..2]>/<key>.e<epoch>.h5` below the data directory, a regular file holding the job's key, \
+                     without `..` or links); nothing merged from this shard",
+                    path.display(),
+                    &r.key[..12.min(r.key.len())]
+                ))
+            };
+            let Some(rel) = &r.result_path else {
+                return Err(refuse("", "a succeeded job without a result file".into()));
+            };
+            // the job's own name: never another job's file (the destination is overwritten)
+            if !is_result_file_of(&r.key, rel) {
+                return Err(refuse(rel, "not the name of this job's result file".into()));
             }
+            let from = contained(&data, rel).map_err(|why| refuse(rel, why))?;
+            let to = contained(main_data, rel).map_err(|why| refuse(rel, why))?;
+            // a regular file of its own (no FIFO to block on, no device, no hard link to a file
+            // outside the shard), whose job key is this job's
+            let meta = std::fs::symlink_metadata(&from).map_err(|e| refuse(rel, e.to_string()))?;
+            if !meta.file_type().is_file() {
+                return Err(refuse(rel, "not a regular file (a FIFO, device, directory or link)".into()));
+            }
+            if std::os::unix::fs::MetadataExt::nlink(&meta) != 1 {
+                return Err(refuse(rel, "a hard link (a file with other names)".into()));
+            }
+            check_result_file(&from, &r.kind, &r.key).map_err(|why| refuse(rel, why))?;
+            copies.push((from, to));
             wanted.push(r);
         }
         let mut files = 0;

@@ -275,7 +275,7 @@ stop_worker() {{
 trap 'stop_worker USR1' USR1
 trap 'stop_worker TERM' TERM
 trap 'stop_worker INT' INT
-"$JAMRHEO" work --threads "$THREADS" --stop-claiming-after "$CLAIM_SECONDS" --campaign "$CAMPAIGN" &
+"$JAMRHEO" work --threads "$THREADS" --stop-claiming-after "$CLAIM_SECONDS" --campaign="$CAMPAIGN" &
 worker=$!
 rc=0
 while :; do

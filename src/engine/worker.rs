@@ -213,8 +213,10 @@ impl JobEnd {
 pub struct StderrEvents;
 
 impl WorkerEvents for StderrEvents {
+    /// A closed stderr (the reader of a pipe went away) loses the line, never panics.
     fn log(&self, line: &str) {
-        eprintln!("{line}");
+        use std::io::Write;
+        let _ = writeln!(std::io::stderr().lock(), "{line}");
     }
 }
 
@@ -280,7 +282,25 @@ impl<P: Record> JobProtocol for Runner<P> {
             Some(_) => Some(ctx.input_path(0)?),
             None => None,
         };
-        let output = match drive_job(ctx, || Ok(P::start(parameters, P::read_input(input.as_deref())?)))? {
+        // an input that cannot be read: the failure names its file and the command that
+        // recomputes a damaged one (with this job)
+        let read_input = || {
+            P::read_input(input.as_deref()).map_err(|e| {
+                let mut e = JobError::from(e);
+                if let (ErrorKind::Input, Some(i), Some(path)) = (e.kind, ctx.job.inputs.first(), input.as_deref()) {
+                    e.message = format!(
+                        "input {} {} ({}): {}; if that file is damaged, `jamrheo verify --repair` recomputes it \
+                         and the jobs that used it",
+                        i.kind,
+                        &i.key[..12.min(i.key.len())],
+                        path.display(),
+                        e.message
+                    );
+                }
+                e
+            })
+        };
+        let output = match drive_job(ctx, || Ok(P::start(parameters, read_input()?)))? {
             Ok(output) => output,
             Err(run) => return Ok(run),
         };
@@ -376,9 +396,27 @@ fn job_provenance(ctx: &JobContext) -> Provenance {
     p
 }
 
-/// Result and checkpoint file names of a job (relative to the data directory).
-pub fn result_file(key: &str) -> String {
-    format!("{}/{key}.h5", &key[..2])
+/// The result file of one attempt at a job (relative to the data directory): named by the
+/// job's key and the lease epoch of the claim (`ab/abcd….e3.h5`), so each attempt writes its
+/// own file and `complete` records which one. A fenced-out holder (its lease expired and the
+/// job claimed again) can only ever rename its own attempt's file into place, never touch
+/// the bytes another attempt recorded.
+pub fn result_file(key: &str, epoch: i64) -> String {
+    format!("{}/{key}.e{epoch}.h5", &key[..2])
+}
+
+/// Whether `rel` is the name [`result_file`] gives an attempt at job `key` (any epoch), or the
+/// name of the files of earlier versions (`ab/abcd….h5`, one per job).
+pub fn is_result_file_of(key: &str, rel: &str) -> bool {
+    if key.len() < 2 || !key.bytes().all(|b| b.is_ascii_alphanumeric()) {
+        return false;
+    }
+    let Some(name) = rel.strip_prefix(&key[..2]).and_then(|r| r.strip_prefix('/')) else { return false };
+    let Some(rest) = name.strip_prefix(key) else { return false };
+    match rest.strip_prefix(".e").and_then(|r| r.strip_suffix(".h5")) {
+        Some(epoch) => !epoch.is_empty() && epoch.bytes().all(|b| b.is_ascii_digit()) && !epoch.starts_with('0'),
+        None => rest == ".h5",
+    }
 }
 
 /// The checkpoint of a job (relative to the data directory).
@@ -386,20 +424,27 @@ pub fn checkpoint_file(key: &str) -> String {
     format!("{}/{key}.checkpoint.h5", &key[..2])
 }
 
-/// Removes the checkpoints, and the temporaries of checkpoint or result writes, of jobs that
-/// have succeeded: what a worker killed between recording a result and cleaning up (or while
-/// writing a temporary before another worker finished the job) left in `data_dir`. Only jobs
-/// `succeeded` names are touched, so no live writer can own these files. Returns the count.
-pub fn remove_leftovers_of_succeeded(data_dir: &Path, succeeded: impl Fn(&str) -> bool) -> usize {
+/// Removes what a succeeded job left beside its recorded result in `data_dir`: its
+/// checkpoint, the temporaries of checkpoint or result writes (a worker killed between
+/// recording a result and cleaning up, or while writing), and the result files of its other
+/// attempts (a fenced-out holder's). `recorded` gives a succeeded job's recorded result path
+/// (relative), `None` for any other job, whose files are never touched (a live writer may own
+/// them). Returns the count.
+pub fn remove_leftovers_of_succeeded(data_dir: &Path, recorded: impl Fn(&str) -> Option<String>) -> usize {
     let mut removed = 0;
     let Ok(shards) = std::fs::read_dir(data_dir) else { return 0 };
     for shard in shards.flatten().filter(|e| e.file_type().is_ok_and(|t| t.is_dir())) {
         let Ok(files) = std::fs::read_dir(shard.path()) else { continue };
+        let prefix = shard.file_name().to_string_lossy().into_owned();
         for file in files.flatten() {
             let name = file.file_name().to_string_lossy().into_owned();
-            let leftover = name.ends_with(".checkpoint.h5") || name.contains(".tmp-");
             let key = name.trim_start_matches('.').split('.').next().unwrap_or_default();
-            if leftover && succeeded(key) && std::fs::remove_file(file.path()).is_ok() {
+            let Some(kept) = recorded(key) else { continue };
+            let rel = format!("{prefix}/{name}");
+            let leftover = name.ends_with(".checkpoint.h5")
+                || name.contains(".tmp-")
+                || (is_result_file_of(key, &rel) && rel != kept);
+            if leftover && std::fs::remove_file(file.path()).is_ok() {
                 removed += 1;
             }
         }
@@ -486,7 +531,6 @@ pub enum WorkerError {
 }
 
 static WORKER_COUNTER: AtomicU64 = AtomicU64::new(0);
-static PROBES: AtomicU64 = AtomicU64::new(0);
 
 /// Set by a second SIGINT/SIGTERM: release the running jobs' leases and exit at once.
 static FORCE_QUIT: AtomicBool = AtomicBool::new(false);
@@ -502,26 +546,38 @@ pub fn stop_signal() -> Option<i32> {
     Some(STOP_SIGNAL.load(Ordering::SeqCst)).filter(|s| *s != 0)
 }
 
-/// The error keeping the data directory `dir` from taking writes when it is environmental —
-/// no space (ENOSPC), read-only (EROFS), over quota (EDQUOT), no permission (EACCES, EPERM) —
-/// found by writing, syncing and removing a probe file; `None` when the directory works.
-pub fn environment_fault(dir: &Path) -> Option<std::io::Error> {
-    use std::io::Write;
-    let environmental = |e: std::io::Error| {
-        matches!(e.raw_os_error(), Some(libc::ENOSPC | libc::EROFS | libc::EDQUOT | libc::EACCES | libc::EPERM))
-            .then_some(e)
+/// The environmental faults a job's own error can name: the file system, not the job, is at
+/// fault, so the worker pauses instead of charging the job (errno, its name, and the C
+/// library's text of it, which `std::io::Error` and HDF5's message chain quote).
+const ENVIRONMENTAL: [(i32, &str, &str); 6] = [
+    (libc::ENOSPC, "ENOSPC", "No space left on device"),
+    (libc::EDQUOT, "EDQUOT", "Disk quota exceeded"),
+    (libc::EROFS, "EROFS", "Read-only file system"),
+    (libc::EACCES, "EACCES", "Permission denied"),
+    (libc::EPERM, "EPERM", "Operation not permitted"),
+    (libc::EIO, "EIO", "Input/output error"),
+];
+
+/// The environmental fault a job's error `message` names, as `NAME: text` (`ENOSPC: No space
+/// left on device`), or `None`: read from the error itself — an `os error N` of Rust's I/O
+/// errors, an `errno = N` of HDF5's message chain, or the C library's text of one of
+/// [`ENVIRONMENTAL`] — never from a probe of the directory (a probe may succeed where the job's
+/// own write failed: a few kilobytes left, one unwritable subdirectory).
+pub fn environmental_fault(message: &str) -> Option<String> {
+    let numbers = |tag: &str| -> Vec<i32> {
+        message
+            .match_indices(tag)
+            .filter_map(|(i, _)| {
+                let digits: String = message[i + tag.len()..].chars().take_while(char::is_ascii_digit).collect();
+                digits.parse().ok()
+            })
+            .collect()
     };
-    if let Err(e) = std::fs::create_dir_all(dir) {
-        return environmental(e);
-    }
-    let probe = dir.join(format!(".write-probe-{}-{}", std::process::id(), PROBES.fetch_add(1, Ordering::Relaxed)));
-    let written = (|| {
-        let mut f = std::fs::File::create(&probe)?;
-        f.write_all(&[0u8; 4096])?;
-        f.sync_all()
-    })();
-    let _ = std::fs::remove_file(&probe);
-    written.err().and_then(environmental)
+    let errnos: Vec<i32> = numbers("os error ").into_iter().chain(numbers("errno = ")).collect();
+    ENVIRONMENTAL
+        .iter()
+        .find(|(errno, _, text)| errnos.contains(errno) || message.contains(text))
+        .map(|(_, name, text)| format!("{name}: {text}"))
 }
 
 /// Requeues expired leases (by the store's clock) and the jobs of provably dead workers;
@@ -801,7 +857,7 @@ impl<S: JobStore> KernelThread<'_, S> {
             let ctx = JobContext {
                 job: &job,
                 data_dir: &self.options.data_dir,
-                result_path: self.options.data_dir.join(result_file(&job.key)),
+                result_path: self.options.data_dir.join(result_file(&job.key, job.epoch)),
                 checkpoint_path: self.options.data_dir.join(checkpoint_file(&job.key)),
                 checkpoint_interval: self.options.checkpoint_interval,
                 stop: self.stop,
@@ -862,7 +918,7 @@ impl<S: JobStore> KernelThread<'_, S> {
             Ok(JobRun::Done(scalars)) => {
                 let c = Completion {
                     scalars,
-                    result_path: result_file(&job.key),
+                    result_path: result_file(&job.key, job.epoch),
                     provenance: provenance(job, self.id, self.host, wall, ctx.clock.cpu_seconds()),
                     wall_seconds: wall,
                 };
@@ -904,34 +960,45 @@ impl<S: JobStore> KernelThread<'_, S> {
                 self.events.finished(slot, job, JobEnd::Lost);
             }
             Err(e) => {
-                if let Some(cause) =
-                    (e.kind == ErrorKind::Io).then(|| environment_fault(&self.options.data_dir)).flatten()
-                {
+                let message = crate::io::one_line(&e.message);
+                let environmental =
+                    matches!(e.kind, ErrorKind::Io | ErrorKind::Input).then(|| environmental_fault(&message)).flatten();
+                if let Some(cause) = environmental {
+                    // the file system, not the job: released uncharged, and so are the jobs of
+                    // the other threads (they stop at their next unit of work)
                     let released = self.release_briefly(job, wall);
                     self.events.finished(slot, job, JobEnd::Interrupted);
                     let pause = format!(
-                        "data directory {} takes no writes ({cause}): worker paused — no new claims; job {name} {}, \
-                         its failures uncharged; free space or fix the directory, then run `jamrheo work` again",
+                        "{cause}: job {name}: {message}: worker paused — no new claims, the running jobs {} with \
+                         their failures uncharged; free space or fix the file system under {}, then run `jamrheo work` \
+                         again",
+                        if released { "released" } else { "left to their leases" },
                         self.options.data_dir.display(),
-                        if released { "released" } else { "left to its lease" },
                     );
                     self.shared.halt(self.stop, WorkerError::Paused(pause));
                     return Err(Halted);
                 }
-                count(|s| s.failed += 1);
-                self.events.log(&format!("{name} failed ({}): {}", e.kind, e.message));
-                self.events.finished(slot, job, JobEnd::Failed);
                 let f = Failure {
                     kind: e.kind.to_string(),
-                    message: e.message,
+                    message: message.clone(),
                     retryable: e.retryable,
                     wall_seconds: wall,
                 };
                 let failed =
                     retry(&self.policy, || self.store.fail(self.id, job.lease(), &f, self.options.max_failures));
                 match self.handle.block_on(failed) {
-                    Ok(Ack::Applied) => {}
-                    Ok(Ack::LeaseLost) => count(|s| s.lost += 1),
+                    // counted as failed only once the store has it: a fenced-out worker's job
+                    // may have succeeded elsewhere
+                    Ok(Ack::Applied) => {
+                        count(|s| s.failed += 1);
+                        self.events.log(&format!("{name} failed ({}): {message}", e.kind));
+                        self.events.finished(slot, job, JobEnd::Failed);
+                    }
+                    Ok(Ack::LeaseLost) => {
+                        count(|s| s.lost += 1);
+                        self.events.log(&format!("{name} failed ({}) after its lease was lost: not recorded", e.kind));
+                        self.events.finished(slot, job, JobEnd::Lost);
+                    }
                     Err(e) => {
                         return Err(self.give_up(job, &format!("job {name}: recording its failure failed: {e}"), wall))
                     }
@@ -1084,9 +1151,10 @@ pub fn install_signal_handlers(rt: &tokio::runtime::Runtime, stop: Arc<AtomicBoo
                 _ = int.recv() => libc::SIGINT,
                 _ = usr1.recv() => libc::SIGUSR1,
             };
+            // the flags first: logging may fail or block (a terminal or pipe that went away)
             STOP_SIGNAL.store(first, Ordering::SeqCst);
-            events.log("signal received: checkpointing running jobs and releasing their leases (a second signal quits at once)");
             stop.store(true, Ordering::SeqCst);
+            events.log("signal received: checkpointing running jobs and releasing their leases (a second signal quits at once)");
             tokio::select! {
                 _ = term.recv() => {},
                 _ = int.recv() => {},
@@ -1103,8 +1171,8 @@ pub fn install_signal_handlers(rt: &tokio::runtime::Runtime, stop: Arc<AtomicBoo
         {
             let _ = tokio::signal::ctrl_c().await;
             STOP_SIGNAL.store(2, Ordering::SeqCst);
-            events.log("signal received: checkpointing running jobs and releasing their leases");
             stop.store(true, Ordering::SeqCst);
+            events.log("signal received: checkpointing running jobs and releasing their leases");
         }
     });
 }
@@ -1135,7 +1203,7 @@ mod tests {
         JobContext {
             job,
             data_dir: dir,
-            result_path: dir.join(result_file(&job.key)),
+            result_path: dir.join(result_file(&job.key, job.epoch)),
             checkpoint_path: dir.join(checkpoint_file(&job.key)),
             checkpoint_interval: Duration::ZERO,
             stop,
@@ -1169,29 +1237,85 @@ mod tests {
         let files = [
             format!("{done}.checkpoint.h5"),
             format!(".{done}.checkpoint.h5.tmp-4242-15"),
-            format!(".{done}.h5.tmp-4242-16"),
-            format!("{done}.h5"),
+            format!(".{done}.e2.h5.tmp-4242-16"),
+            format!("{done}.e3.h5"),
             format!("{running}.checkpoint.h5"),
             format!(".{running}.checkpoint.h5.tmp-4242-17"),
+            format!("{done}.e2.h5"),
+            format!("{running}.e1.h5"),
         ];
         for f in &files {
             std::fs::write(shard.join(f), b"x").unwrap();
         }
-        assert_eq!(remove_leftovers_of_succeeded(dir.path(), |k| k == done), 3);
+        let recorded = result_file(&done, 3);
+        assert_eq!(remove_leftovers_of_succeeded(dir.path(), |k| (k == done).then(|| recorded.clone())), 4);
         let mut left: Vec<String> =
             std::fs::read_dir(&shard).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
         left.sort();
-        assert_eq!(left, vec![files[5].clone(), files[3].clone(), files[4].clone()]);
+        assert_eq!(left, vec![files[5].clone(), files[3].clone(), files[4].clone(), files[7].clone()]);
     }
 
     #[test]
-    fn a_checkpoint_that_cannot_be_opened_is_kept() {
+    fn environmental_faults_are_read_from_the_jobs_own_error() {
+        let enospc = std::io::Error::from_raw_os_error(libc::ENOSPC);
+        for (message, want) in [
+            (format!("creating /d/ab: {enospc}"), Some("ENOSPC: No space left on device")),
+            (
+                "checkpoint /d/ab/x.checkpoint.h5: H5Dwrite(): can't write data: file write failed: time = Sun Dec \
+                 20 15:46:01 2026, filename = '/d/ab/.x.tmp-1-2', file descriptor = 9, errno = 122, error message = \
+                 'Disk quota exceeded', buf = 0x1"
+                    .to_string(),
+                Some("EDQUOT: Disk quota exceeded"),
+            ),
+            (
+                "unable to open file: name = '/d/ab/x.h5', errno = 13, flags = 13".into(),
+                Some("EACCES: Permission denied"),
+            ),
+            ("reading /d/ab/x.h5: Input/output error".into(), Some("EIO: Input/output error")),
+            (format!("{}", std::io::Error::from_raw_os_error(libc::EROFS)), Some("EROFS: Read-only file system")),
+            ("unable to open file: name = '/d/x.h5', errno = 2, error message = 'No such file'".into(), None),
+            ("FIRE did not converge after 100000 steps".into(), None),
+            ("os error 130".into(), None),
+        ] {
+            assert_eq!(environmental_fault(&message).as_deref(), want, "{message}");
+        }
+    }
+
+    #[test]
+    fn result_files_are_named_per_attempt() {
+        let key = "ab".repeat(32);
+        assert_eq!(result_file(&key, 7), format!("ab/{key}.e7.h5"));
+        assert!(is_result_file_of(&key, &result_file(&key, 7)));
+        assert!(is_result_file_of(&key, &format!("ab/{key}.h5")), "the one name of earlier versions");
+        let other = "ac".repeat(32);
+        for bad in [
+            result_file(&other, 7),
+            format!("ab/{key}.e.h5"),
+            format!("ab/{key}.e07.h5"),
+            format!("ab/{key}.e7.h5.tmp-1-2"),
+            format!("ab/{key}.checkpoint.h5"),
+            format!("ac/{key}.e7.h5"),
+            format!("ab/x/{key}.e7.h5"),
+            format!("ab/{key}.e7.h5/x"),
+        ] {
+            assert!(!is_result_file_of(&key, &bad), "{bad}");
+        }
+    }
+
+    #[test]
+    fn a_damaged_checkpoint_is_discarded_and_one_the_system_cannot_read_is_kept() {
         let dir = tempfile::tempdir().unwrap();
         let j = job(JobKind::Prepare);
         let (no, no2) = (AtomicBool::new(false), AtomicBool::new(false));
         let ctx = context(&j, dir.path(), &no, &no2);
         std::fs::create_dir_all(ctx.checkpoint_path.parent().unwrap()).unwrap();
+        // bytes the system reads but HDF5 cannot: damaged, discarded, the job starts over
         std::fs::write(&ctx.checkpoint_path, b"not an HDF5 file").unwrap();
+        let r = drive_job::<PrepareState>(&ctx, || Err(JobError::input("started from the input")));
+        assert_eq!(r.err().expect("the initial state is asked for").message, "started from the input");
+        assert!(!ctx.checkpoint_path.exists(), "discarded");
+        // a path the system cannot read as a file (here a directory: EISDIR): kept
+        std::fs::create_dir(&ctx.checkpoint_path).unwrap();
         let r = drive_job::<PrepareState>(&ctx, || Err(JobError::input("the initial state is not reached")));
         let e = r.err().expect("the attempt fails");
         assert_eq!((e.kind, e.retryable), (ErrorKind::Io, true), "{}", e.message);

@@ -45,6 +45,23 @@ fn io_err(path: &Path, e: impl std::fmt::Display) -> CheckpointError {
     CheckpointError::Io { path: path.to_path_buf(), message: e.to_string() }
 }
 
+/// A failure of HDF5 on the checkpoint `path`, told apart by whether the operating system
+/// reads the file: if it reads every byte, the file itself is damaged (truncated, torn,
+/// overwritten) and [`CheckpointError::Corrupt`] (the engine discards it and starts the job
+/// over); if the reading fails (EIO, EACCES, …), [`CheckpointError::Io`] (the file may be
+/// sound: it is kept for the next attempt).
+fn hdf5_err(path: &Path, e: hdf5::Error) -> CheckpointError {
+    let message = crate::io::one_line(&e.to_string());
+    let readable = std::fs::File::open(path).and_then(|mut f| std::io::copy(&mut f, &mut std::io::sink()));
+    match readable {
+        Ok(_) => CheckpointError::Corrupt {
+            path: path.to_path_buf(),
+            message: format!("not a readable checkpoint ({message})"),
+        },
+        Err(os) => CheckpointError::Io { path: path.to_path_buf(), message: format!("{message}: {os}") },
+    }
+}
+
 /// Hex SHA-256 of `bytes`.
 pub fn sha256_hex(bytes: &[u8]) -> String {
     use sha2::Digest;
@@ -96,9 +113,9 @@ pub fn load_for_job<S: DeserializeOwned>(
     if !path.exists() {
         return Ok(None);
     }
-    let file = hdf5::File::open(path).map_err(|e| io_err(path, e))?;
+    let file = hdf5::File::open(path).map_err(|e| hdf5_err(path, e))?;
     let read = |name: &str| -> Result<Vec<u8>, CheckpointError> {
-        file.dataset(name).and_then(|d| d.read_raw::<u8>()).map_err(|e| io_err(path, e))
+        file.dataset(name).and_then(|d| d.read_raw::<u8>()).map_err(|e| hdf5_err(path, e))
     };
     let found = String::from_utf8_lossy(&read("identity")?).into_owned();
     if found != identity {

@@ -15,3 +15,60 @@ pub use packing::{
     read_packing, write_packing, PackingError, PackingErrorKind, PackingFile, ParameterValue, FORMAT_VERSION,
 };
 pub use results::{read_results, write_results, ResultFile, ResultFileError};
+
+/// `text` as one line: its lines trimmed and joined by `; ` (an HDF5 error stack is several),
+/// each `: `-separated part once (a driver that repeats its cause says it once), a trailing
+/// ` at line N` of a server's own source file dropped.
+pub fn one_line(text: &str) -> String {
+    let mut joined = String::new();
+    for line in text.lines().map(str::trim).filter(|l| !l.is_empty()) {
+        // a line that goes on a sentence (HDF5 puts a line break after a time stamp) joins it
+        if !joined.is_empty() && !line.starts_with([',', ')', ';', '.']) {
+            joined.push_str("; ");
+        }
+        joined.push_str(line);
+    }
+    let mut parts: Vec<&str> = Vec::new();
+    for part in joined.split(": ") {
+        let part = strip_source_line(part.trim());
+        if !part.is_empty() && !parts.contains(&part) {
+            parts.push(part);
+        }
+    }
+    parts.join(": ")
+}
+
+/// `part` without a trailing ` at line N` (PostgreSQL's source line of an error, no help to a
+/// user).
+fn strip_source_line(part: &str) -> &str {
+    match part.rsplit_once(" at line ") {
+        Some((head, n)) if !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()) => head,
+        _ => part,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::one_line;
+
+    #[test]
+    fn messages_are_folded_into_one_line_each_part_once() {
+        assert_eq!(
+            one_line("opening j.db: database: file is not a database: file is not a database"),
+            "opening j.db: database: file is not a database"
+        );
+        assert_eq!(
+            one_line(
+                "H5Fcreate(): unable to create file: file write failed: time = Sun Dec 20 15:46:01 2026\n, errno = 28"
+            ),
+            "H5Fcreate(): unable to create file: file write failed: time = Sun Dec 20 15:46:01 2026, errno = 28"
+        );
+        assert_eq!(
+            one_line(
+                "cannot connect to PostgreSQL: error returned from database: role \"u\" does not exist at line 334"
+            ),
+            "cannot connect to PostgreSQL: error returned from database: role \"u\" does not exist"
+        );
+        assert_eq!(one_line("the line 7 is kept at line x"), "the line 7 is kept at line x");
+    }
+}

@@ -707,6 +707,7 @@ pub enum Store {
 /// else an SQLite file (created if missing; see [`open_existing_store`] for commands that
 /// only read or change an existing one).
 pub async fn open_store(db: &str) -> Result<Store, StoreError> {
+    refuse_misread(db)?;
     match Location::parse(db) {
         Location::Postgres(url) => Ok(Store::Postgres(postgres::PgStore::open(&url).await?)),
         Location::Sqlite(path) => Ok(Store::Sqlite(sqlite::SqliteStore::open(&path).await?)),
@@ -717,11 +718,19 @@ pub async fn open_store(db: &str) -> Result<Store, StoreError> {
 /// instead of creating an empty one: every command but `submit` and `run` uses this, so a
 /// mistyped `--db` is an error, not a report of 0 jobs.
 pub async fn open_existing_store(db: &str) -> Result<Store, StoreError> {
+    refuse_misread(db)?;
     let location = Location::parse(db);
     if !location.exists() {
         return Err(StoreError::NoDatabase { path: location.display() });
     }
     open_store(db).await
+}
+
+/// A `--db` value that is neither a URL jamrheo reads nor a file path (a libpq `key=value`
+/// string, a mistyped scheme) is refused before anything is opened or created, without showing
+/// it ([`crate::engine::secrets::misread_location`]).
+fn refuse_misread(db: &str) -> Result<(), StoreError> {
+    crate::engine::secrets::misread_location(db).map_or(Ok(()), |m| Err(StoreError::Invalid(m)))
 }
 
 /// The one dispatch: `$e` on the [`SqlStore`] of either backend, bound as `$s`.
@@ -784,6 +793,11 @@ impl Store {
     /// their scalars; returns how many changed. Merging the same rows twice changes nothing.
     pub async fn merge_succeeded(&self, jobs: &[JobRow]) -> Result<usize, StoreError> {
         both!(self, s => s.merge_succeeded(jobs).await)
+    }
+    /// Returns the jobs `keys` (key, why: their result files are damaged) and every finished
+    /// job that used them, transitively, to pending without results; returns how many changed.
+    pub async fn requeue_damaged(&self, keys: &[(String, String)]) -> Result<usize, StoreError> {
+        both!(self, s => s.requeue_damaged(keys).await)
     }
     /// Makes every runnable job's count of unfinished inputs and its blocked state agree with
     /// its inputs' states, in short batches, safe beside running workers (run by `resume`, and
@@ -915,6 +929,7 @@ impl Store {
     /// no migration), a PostgreSQL server as usual. `Ok(None)` when the SQLite file does not
     /// exist.
     pub async fn open_read_only(db: &str) -> Result<Option<Store>, StoreError> {
+        refuse_misread(db)?;
         match Location::parse(db) {
             Location::Postgres(url) => Ok(Some(Store::Postgres(postgres::PgStore::open(&url).await?))),
             Location::Sqlite(path) if !path.exists() => Ok(None),

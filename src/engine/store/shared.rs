@@ -552,6 +552,47 @@ where
         Ok(merged)
     }
 
+    /// Returns the jobs `keys` (their result files damaged) and every job that used them,
+    /// transitively, to pending without their results, so they are computed again; each gets
+    /// the event `requeued` with `detail` (`damaged result file …`). Returns the jobs changed.
+    pub async fn requeue_damaged(&self, keys: &[(String, String)]) -> Result<usize, StoreError> {
+        let now = now_ms();
+        let mut n = 0;
+        for chunk in keys.chunks(BATCH) {
+            n += retrying(|| async move {
+                let mut tx = self.backend.write().await?;
+                B::lock_graph(&mut tx).await?;
+                let mut n = 0;
+                for (key, detail) in chunk {
+                    let ids: Vec<i64> = sqlx::query(sql::REQUEUE_DAMAGED)
+                        .bind(key)
+                        .fetch_all(&mut *tx)
+                        .await?
+                        .iter()
+                        .map(|r| r.get(0))
+                        .collect();
+                    for id in &ids {
+                        sqlx::query(sql::DELETE_RESULTS).bind(*id).execute(&mut *tx).await?;
+                        sqlx::query(sql::INSERT_EVENT)
+                            .bind(*id)
+                            .bind("requeued")
+                            .bind(Option::<String>::None)
+                            .bind(now)
+                            .bind(Some(detail.as_str()))
+                            .execute(&mut *tx)
+                            .await?;
+                    }
+                    n += ids.len();
+                }
+                tx.commit().await?;
+                Ok(n)
+            })
+            .await?;
+        }
+        self.repair_inputs().await?;
+        Ok(n)
+    }
+
     async fn merge_batch(&self, jobs: &[&JobRow], now: i64) -> Result<usize, StoreError> {
         let mut tx = self.backend.write().await?;
         B::lock_graph(&mut tx).await?;

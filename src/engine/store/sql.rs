@@ -35,6 +35,13 @@ pub(crate) const REQUEUE_ISOLATED: &str = include_str!("sql/requeue_isolated.sql
 /// One entry of the event log: job $1, event $2, worker $3, time $4, detail $5.
 pub(crate) const INSERT_EVENT: &str = include_str!("sql/insert_event.sql");
 
+/// Returns succeeded job $1 and every transitive dependant of it that has finished
+/// (succeeded, failed, dead or blocked) to pending, without result; returns their ids.
+pub(crate) const REQUEUE_DAMAGED: &str = include_str!("sql/requeue_damaged.sql");
+
+/// Deletes the scalar results of job $1.
+pub(crate) const DELETE_RESULTS: &str = include_str!("sql/delete_results.sql");
+
 /// Marks every transitive dependant of `key` ($1) that is pending as blocked, with cause $2.
 pub(crate) const BLOCK_DEPENDANTS: &str = include_str!("sql/block_dependants.sql");
 
