@@ -171,7 +171,9 @@ fn plan_run_provenance_find_and_export_of_a_small_campaign() {
             let out = Command::new(&python).args(["-c", &docs_python_example()]).arg(&files[0]).output().unwrap();
             assert!(out.status.success(), "python: {}", String::from_utf8_lossy(&out.stderr));
             let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-            let key = files[0].file_stem().unwrap().to_string_lossy().into_owned();
+            // `<key>.e<epoch>.h5`: the key is the name up to its first dot
+            let stem = files[0].file_stem().unwrap().to_string_lossy().into_owned();
+            let key = stem.split('.').next().unwrap().to_string();
             assert_eq!(v["kind"], "aqs");
             assert_eq!(v["job_key"], key);
             assert_eq!(v["git_commit"], build_git_commit());
