@@ -11,4 +11,8 @@ pub enum KernelError {
     /// Forces or energy became NaN or infinite.
     #[error("forces became non-finite after {iterations} iterations")]
     NonFinite { iterations: u64 },
+    /// The stabilized integrator's step fell below the rounding of the time (forces
+    /// non-finite, or an error tolerance too tight for the arithmetic).
+    #[error("RKC step size {step:.3e} underflowed at t = {time:.6e}")]
+    StepSizeUnderflow { time: f64, step: f64 },
 }

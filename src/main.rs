@@ -44,7 +44,7 @@ enum Command {
         #[command(flatten)]
         output: cli::style::FormatArgs,
     },
-    /// Step-strain relaxation G(t), E(t), F(t), δr(t) of a packing (overdamped Euler).
+    /// Step-strain relaxation G(t), E(t), F(t), δr(t) of a packing (overdamped, Euler or RKC).
     #[command(allow_negative_numbers = true)]
     Step {
         /// Input packing file.
@@ -55,9 +55,11 @@ enum Command {
         /// Longest time simulated (units t0), ≥ dt.
         #[arg(long)]
         t_max: Option<f64>,
-        /// Euler time step (units t0), in (0, 0.5].
+        /// Euler time step (units t0), in (0, 0.5]; with RKC, the spacing of the first samples.
         #[arg(long)]
         dt: Option<f64>,
+        #[command(flatten)]
+        integrator: cli::step::IntegratorArgs,
         /// Result file (HDF5).
         #[arg(short, long)]
         out: PathBuf,
@@ -190,8 +192,8 @@ fn run(args: Args) -> anyhow::Result<()> {
         Command::Minimize(o) => cli::minimize::run(&o),
         Command::Protocols { output } => cli::protocols::run(output.get()),
         Command::Aqs { packing, strain_max, out, output } => cli::aqs::run(&packing, strain_max, &out, output.get()),
-        Command::Step { packing, strain, t_max, dt, out, output } => {
-            cli::step::run(&packing, strain, t_max, dt, &out, output.get())
+        Command::Step { packing, strain, t_max, dt, integrator, out, output } => {
+            cli::step::run(&packing, strain, t_max, dt, &integrator, &out, output.get())
         }
         Command::Prepare(o) => cli::prepare::run(&o),
         Command::Oscillatory(o) => cli::oscillatory::run(&o),

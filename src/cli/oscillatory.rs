@@ -1,5 +1,5 @@
-//! `jamrheo oscillatory PACKING --omega W --amplitude G [--dt DT] [--max-cycles K] -o FILE
-//! [--format table|csv|json]`:
+//! `jamrheo oscillatory PACKING --omega W --amplitude G [--dt DT] [--max-cycles K]
+//! [--integrator euler|rkc] [--tolerance TOL] -o FILE [--format table|csv|json]`:
 //! oscillatory shear to the stationary state (section III), `G'`, `G''`, harmonics, class.
 //!
 //! Resumable: the state machine is checkpointed to `.<FILE name>.checkpoint.h5` next to `FILE`
@@ -14,7 +14,9 @@ use jamrheo::io::{read_packing, write_results};
 use jamrheo::kernel::Configuration;
 use jamrheo::protocol::oscillatory::{
     steps_per_cycle_for, OscillatoryParameters, OscillatoryResult, OscillatoryState, DEFAULT_DT, MAX_DT,
+    RKC_NODES_PER_CYCLE,
 };
+use jamrheo::protocol::parameters::Integrator;
 use jamrheo::protocol::{identity, Parameters, StateMachine};
 use std::path::PathBuf;
 use std::time::Duration;
@@ -36,6 +38,8 @@ pub struct Options {
     /// Cycle cap, in [3, 1e7].
     #[arg(long, default_value_t = 100)]
     pub max_cycles: u64,
+    #[command(flatten)]
+    pub integrator: super::step::IntegratorArgs,
     /// Skip the quasi-static reference G_qs(γ0) (then delta_storage_modulus is null).
     #[arg(long)]
     pub no_quasi_static: bool,
@@ -75,6 +79,15 @@ fn parameters(o: &Options) -> Result<OscillatoryParameters> {
     p.steps_per_cycle = steps_per_cycle_for(o.omega, o.dt.unwrap_or(DEFAULT_DT));
     p.max_cycles = o.max_cycles;
     p.quasi_static_reference = !o.no_quasi_static;
+    match o.integrator.integrator()? {
+        Integrator::Rkc => {
+            if o.dt.is_some() {
+                bail!("--dt is Euler's step (with --integrator rkc the steps land on {RKC_NODES_PER_CYCLE} nodes per cycle)");
+            }
+            p = p.with_rkc(o.integrator.tolerance);
+        }
+        Integrator::Euler => p.tolerance = o.integrator.tolerance,
+    }
     p.validate()?;
     Ok(p)
 }
@@ -169,5 +182,8 @@ pub fn summary(r: &OscillatoryResult) -> serde_json::Value {
         "gamma": r.parameters.amplitude,
         "dt": r.dt,
         "steps_per_cycle": r.parameters.steps_per_cycle,
+        "integrator": r.parameters.integrator.as_str(),
+        "tolerance": r.parameters.tolerance(),
+        "force_evaluations": r.force_evaluations,
     })
 }

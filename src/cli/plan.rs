@@ -12,6 +12,7 @@ use jamrheo::engine::campaign;
 use jamrheo::engine::cost::{self, CostModel, Measured, Source};
 use jamrheo::engine::graph::{self, JobKind, JobParameters};
 use jamrheo::engine::store::{JobSummary, Store};
+use jamrheo::protocol::step::names::FORCE_EVALUATIONS;
 use jamrheo::protocol::GridPoint;
 use serde::Serialize;
 use std::collections::{BTreeMap, HashMap};
@@ -70,8 +71,9 @@ pub struct Plan {
 }
 
 /// Measured jobs of the store for the fit: CPU seconds from the provenance where recorded,
-/// else the summed wall time.
-pub fn measurements(jobs: &[JobSummary]) -> Vec<Measured> {
+/// else the summed wall time; the force evaluations recorded by a job (its
+/// `force_evaluations` result, by key in `evaluations`) against the predicted ones.
+pub fn measurements(jobs: &[JobSummary], evaluations: &HashMap<String, f64>) -> Vec<Measured> {
     let parsed: Vec<(&JobSummary, Option<JobParameters>)> =
         jobs.iter().map(|j| (j, JobParameters::from_json(j.kind, &j.parameters).ok())).collect();
     let n = cost::particle_counts(
@@ -83,8 +85,16 @@ pub fn measurements(jobs: &[JobSummary]) -> Vec<Measured> {
         .filter_map(|(j, p)| {
             let p = p.as_ref()?;
             let nj = *n.get(&j.key)?;
-            let w = p.work(nj, GridPoint { dphi: j.dphi, ..GridPoint::default() });
-            Some(Measured { kind: j.kind, work: w, seconds: j.cpu_seconds.unwrap_or(j.wall_seconds) })
+            let point = GridPoint { dphi: j.dphi, ..GridPoint::default() };
+            let w = p.work(nj, point);
+            let recorded = evaluations.get(&j.key).copied();
+            Some(Measured {
+                kind: j.kind,
+                work: w,
+                seconds: j.cpu_seconds.unwrap_or(j.wall_seconds),
+                integrator: cost::integrator(p),
+                evaluations: recorded.zip(cost::predicted_evaluations(p, point)),
+            })
         })
         .collect()
 }
@@ -93,7 +103,7 @@ pub fn measurements(jobs: &[JobSummary]) -> Vec<Measured> {
 pub fn plan(file: &Path, db_args: &DbArgs, threads: usize) -> Result<Plan> {
     let c = campaign::load(file)?;
     let jobs = graph::expand(&c);
-    let (summaries, database) = {
+    let (summaries, evaluations, database) = {
         let rt = db::runtime()?;
         let store: Option<Store> = rt
             .block_on(Store::open_read_only(&db_args.db))
@@ -101,13 +111,19 @@ pub fn plan(file: &Path, db_args: &DbArgs, threads: usize) -> Result<Plan> {
         match store {
             Some(s) => {
                 let v = rt.block_on(s.job_summaries())?;
+                let results = rt.block_on(s.all_results())?;
                 rt.block_on(s.close());
-                (v, Some(db_args.display()))
+                let evaluations: HashMap<String, f64> = results
+                    .into_iter()
+                    .filter(|(_, name, _)| name == FORCE_EVALUATIONS)
+                    .map(|(key, _, v)| (key, v))
+                    .collect();
+                (v, evaluations, Some(db_args.display()))
             }
-            None => (Vec::new(), None),
+            None => (Vec::new(), HashMap::new(), None),
         }
     };
-    let model = CostModel::fit(&measurements(&summaries));
+    let model = CostModel::fit(&measurements(&summaries, &evaluations));
     let by_key: HashMap<&str, &JobSummary> = summaries.iter().map(|j| (j.key.as_str(), j)).collect();
     let estimates = cost::estimate(&jobs, &model);
     let mut protocols: BTreeMap<String, ProtocolPlan> = BTreeMap::new();
@@ -220,8 +236,9 @@ pub fn render(plan: &Plan) -> String {
         ));
     }
     out.push_str(&format!(
-        "total: {:.3} core-hours for {} jobs to run; wall ≈ {} on {} thread{}\n",
+        "total: {:.3} core-hours ({} of CPU) for {} jobs to run; wall ≈ {} on {} thread{}\n",
         plan.total.core_hours,
+        duration(plan.total.cpu_seconds),
         plan.total.to_run,
         duration(plan.wall_seconds),
         plan.threads,
@@ -230,8 +247,37 @@ pub fn render(plan: &Plan) -> String {
     out
 }
 
+/// The warning `plan` prints when `-j` asks for more kernel threads than this machine has
+/// cores (the wall time then assumes cores it does not have).
+pub fn oversubscription_warning(threads: usize, cores: usize) -> Option<String> {
+    (threads > cores).then(|| {
+        format!(
+            "warning: -j {threads} is more than the {cores} cores of this machine; the wall time assumes {threads} cores (run it where they are)"
+        )
+    })
+}
+
 /// `jamrheo plan`.
 pub fn run(a: &PlanArgs) -> Result<()> {
-    let p = plan(&a.file, &a.db, super::style::threads(a.threads)?)?;
+    let threads = super::style::threads(a.threads)?;
+    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    if let Some(w) = oversubscription_warning(threads, cores) {
+        eprintln!("{w}");
+    }
+    let p = plan(&a.file, &a.db, threads)?;
     super::style::print(a.output.get(), &p, || print!("{}", render(&p)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn more_threads_than_cores_is_warned_about_and_small_plans_read_in_seconds() {
+        assert_eq!(oversubscription_warning(2, 2), None);
+        let w = oversubscription_warning(16, 2).unwrap();
+        assert!(w.starts_with("warning: -j 16 is more than the 2 cores"), "{w}");
+        assert_eq!(duration(11.25), "11.2 s");
+        assert_eq!(duration(125.0), "2 min 05 s");
+    }
 }

@@ -1,5 +1,5 @@
-//! `jamrheo step PACKING --strain G [--t-max T] [--dt DT] -o FILE [--format table|csv|json]`: step-strain
-//! relaxation, standalone.
+//! `jamrheo step PACKING --strain G [--t-max T] [--dt DT] [--integrator euler|rkc] [--tolerance TOL]
+//! -o FILE [--format table|csv|json]`: step-strain relaxation, standalone.
 
 use super::progress::Bar;
 use super::style::{self, Format};
@@ -7,12 +7,42 @@ use anyhow::Result;
 use jamrheo::io::checkpoint::drive;
 use jamrheo::io::records::step_record;
 use jamrheo::io::{read_packing, write_results, ParameterValue};
+use jamrheo::protocol::parameters::Integrator;
 use jamrheo::protocol::step::{names, StepParameters, StepState};
 use jamrheo::protocol::{identity, Parameters, StateMachine};
 use std::path::Path;
 
+/// `--integrator` and `--tolerance`, shared by `step` and `oscillatory`.
+#[derive(clap::Args, Clone, Debug, Default)]
+pub struct IntegratorArgs {
+    /// The integrator: euler (fixed dt) or rkc (Runge–Kutta–Chebyshev with error control,
+    /// far fewer force evaluations for slow relaxations; docs/benchmarks.md).
+    #[arg(long, value_parser = ["euler", "rkc"])]
+    pub integrator: Option<String>,
+    /// RKC tolerance: RMS local error per step relative to the strain, in [1e-12, 0.1]
+    /// (default 1e-5; only with --integrator rkc).
+    #[arg(long)]
+    pub tolerance: Option<f64>,
+}
+
+impl IntegratorArgs {
+    /// The integrator chosen (Euler when none).
+    pub fn integrator(&self) -> Result<Integrator> {
+        let name = self.integrator.as_deref().unwrap_or("euler");
+        Integrator::parse("--integrator", name).map_err(|e| anyhow::anyhow!("{e}"))
+    }
+}
+
 /// Runs a step strain `gamma` on `packing` and writes the result file.
-pub fn run(packing: &Path, gamma: f64, t_max: Option<f64>, dt: Option<f64>, out: &Path, format: Format) -> Result<()> {
+pub fn run(
+    packing: &Path,
+    gamma: f64,
+    t_max: Option<f64>,
+    dt: Option<f64>,
+    integrator: &IntegratorArgs,
+    out: &Path,
+    format: Format,
+) -> Result<()> {
     let input = read_packing(packing)?;
     let mut parameters = StepParameters::new(gamma);
     parameters.potential = input.potential;
@@ -21,6 +51,10 @@ pub fn run(packing: &Path, gamma: f64, t_max: Option<f64>, dt: Option<f64>, out:
     }
     if let Some(d) = dt {
         parameters.dt = d;
+    }
+    match integrator.integrator()? {
+        Integrator::Rkc => parameters = parameters.with_rkc(integrator.tolerance),
+        Integrator::Euler => parameters.tolerance = integrator.tolerance,
     }
     parameters.validate().map_err(|e| anyhow::anyhow!("--{}", e.to_string().replace('_', "-")))?;
     let policy = super::checkpoint_beside(out, identity(StepState::NAME, &(&parameters, &input.configuration)));
@@ -47,14 +81,19 @@ pub fn run(packing: &Path, gamma: f64, t_max: Option<f64>, dt: Option<f64>, out:
         "beta_f": num("beta_f"),
         "beta_dr": num("beta_dr"),
         "converged": result.converged,
+        "integrator": result.parameters.integrator.as_str(),
+        "tolerance": result.parameters.tolerance(),
+        "force_evaluations": result.force_evaluations,
     });
     style::print(format, &summary, || {
         println!(
-            "G(0) = {:.6e}, G(∞) = {:.6e} after t = {:.3e} ({} steps) -> {}",
+            "G(0) = {:.6e}, G(∞) = {:.6e} after t = {:.3e} ({} {} steps, {} force evaluations) -> {}",
             result.samples[0].modulus,
             result.terminal().modulus,
             result.terminal().time,
             result.steps,
+            result.parameters.integrator.as_str(),
+            result.force_evaluations,
             out.display()
         );
     })

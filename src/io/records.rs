@@ -221,6 +221,11 @@ pub fn aqs_record(r: &AqsResult) -> ResultFile {
     f
 }
 
+/// A count as an HDF5 int64 attribute.
+fn saturating_i64(k: u64) -> i64 {
+    i64::try_from(k).unwrap_or(i64::MAX)
+}
+
 /// `step` result: series `time`, `g_t`, `energy_t`, `force_t`, `dr_t`, `shear_stress_t`, and
 /// `delta_g_t`, `delta_energy_t`, `f_g_t`, `f_energy_t` (all but the terminal sample);
 /// attributes `gamma`, `g0`, `g_inf`, `beta_g`, `beta_e`, `beta_f`, `beta_dr` with their
@@ -249,6 +254,9 @@ pub fn step_record(r: &StepResult) -> ResultFile {
         .number("energy_before", r.energy_before)
         .number("stress_before", r.stress_before)
         .number(step::names::STEPS, r.steps as f64)
+        .text("integrator", r.parameters.integrator.as_str())
+        .number("tolerance", r.parameters.tolerance().unwrap_or(f64::NAN))
+        .integer(step::names::FORCE_EVALUATIONS, saturating_i64(r.force_evaluations))
         .number(step::names::CONVERGED, if r.converged { 1.0 } else { 0.0 })
         .number("terminal_by_minimization", if r.terminal_by_minimization { 1.0 } else { 0.0 })
         .configuration("post_step", &r.post_step)
@@ -279,6 +287,9 @@ pub fn oscillatory_record(r: &OscillatoryResult) -> ResultFile {
         .number("modulus_tolerance", p.modulus_tolerance)
         .number("point_tolerance", p.point_tolerance)
         .number("samples_per_cycle", p.samples_per_cycle as f64)
+        .text("integrator", p.integrator.as_str())
+        .number("tolerance", p.tolerance().unwrap_or(f64::NAN))
+        .integer(oscillatory::names::FORCE_EVALUATIONS, saturating_i64(r.force_evaluations))
         .number(oscillatory::names::STORAGE_MODULUS, r.storage_modulus)
         .number(oscillatory::names::LOSS_MODULUS, r.loss_modulus)
         .number("storage_modulus_spread", r.storage_modulus_spread)

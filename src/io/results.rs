@@ -39,6 +39,8 @@ pub struct ResultFile {
     pub kind: String,
     /// Scalar attributes.
     pub attributes: BTreeMap<String, ParameterValue>,
+    /// Integer attributes (written as HDF5 int64: counts such as `force_evaluations`).
+    pub integers: BTreeMap<String, i64>,
     /// Curves (1D float64).
     pub series: BTreeMap<String, Vec<f64>>,
     /// Named configurations.
@@ -56,6 +58,12 @@ impl ResultFile {
     /// Adds a numeric attribute.
     pub fn number(&mut self, key: &str, v: f64) -> &mut Self {
         self.attributes.insert(key.to_string(), ParameterValue::Number(v));
+        self
+    }
+
+    /// Adds an integer attribute (an exact count).
+    pub fn integer(&mut self, key: &str, v: i64) -> &mut Self {
+        self.integers.insert(key.to_string(), v);
         self
     }
 
@@ -325,6 +333,9 @@ fn write_contents(tmp: &Path, r: &ResultFile) -> hdf5::Result<()> {
             }
         }
     }
+    for (k, v) in &r.integers {
+        attr(&file, k, v)?;
+    }
     let series = file.create_group("series")?;
     for (k, v) in &r.series {
         series.new_dataset_builder().with_data(v.as_slice()).create(k.as_str())?;
@@ -362,6 +373,16 @@ pub fn read_results(path: &Path) -> Result<ResultFile, ResultFileError> {
             continue;
         }
         let a = file.attr(&name).map_err(err)?;
+        let integral = matches!(
+            a.dtype().and_then(|t| t.to_descriptor()),
+            Ok(hdf5::types::TypeDescriptor::Integer(_) | hdf5::types::TypeDescriptor::Unsigned(_))
+        );
+        if integral {
+            if let Ok(i) = a.read_scalar::<i64>() {
+                out.integer(&name, i);
+                continue;
+            }
+        }
         if let Ok(x) = a.read_scalar::<f64>() {
             out.number(&name, x);
         } else if let Ok(s) = a.read_scalar::<VarLenUnicode>() {
@@ -398,9 +419,12 @@ mod tests {
         let c = crate::random::random_configuration(10, &Default::default(), 0.8, 3);
         let mut r = ResultFile::new("step");
         r.number("gamma", 1e-6).text("note", "ok").curve("time", vec![0.0, 0.1, 1.0 / 3.0]);
+        r.integer("force_evaluations", (1 << 53) + 1);
         r.configuration("relaxed", &c);
         write_results(&p, &r).unwrap();
-        assert_eq!(read_results(&p).unwrap(), r);
+        let back = read_results(&p).unwrap();
+        assert_eq!(back, r);
+        assert_eq!(back.integers["force_evaluations"], (1 << 53) + 1, "an integer, not a float");
         assert!(read_results(&dir.path().join("none.h5")).is_err());
     }
 

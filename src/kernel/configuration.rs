@@ -19,6 +19,13 @@ pub struct Configuration {
     pub cell: LeesEdwardsBox,
 }
 
+impl Default for Configuration {
+    /// No particles in a unit box at zero strain (an empty buffer to be filled).
+    fn default() -> Self {
+        Self { positions: Vec::new(), diameters: Vec::new(), cell: LeesEdwardsBox::new(1.0, 0.0) }
+    }
+}
+
 impl Configuration {
     /// A configuration from raw parts; positions are wrapped into the primary cell.
     pub fn new(positions: Vec<[f64; 2]>, diameters: Vec<f64>, cell: LeesEdwardsBox) -> Self {

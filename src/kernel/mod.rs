@@ -1,7 +1,7 @@
 //! The physics kernel, in data-flow order (as jax-md's space → partition → energy → minimize →
 //! simulate): [`geometry`] (the Lees-Edwards box) → [`neighbour`] (cell + Verlet lists) →
 //! [`model`] and [`interaction`] (positions → energy, forces, stress) → [`fire`] (minimiser)
-//! and [`overdamped`] (integrator), which only call a [`interaction::ForceField`].
+//! and the integrators [`overdamped`] (explicit Euler) and [`rkc`] (Runge–Kutta–Chebyshev), which only call a [`interaction::ForceField`].
 //!
 //! [`simd`] holds the instruction-set dispatch their hot loops share.
 //!
@@ -15,6 +15,7 @@ pub mod interaction;
 pub mod model;
 pub mod neighbour;
 pub mod overdamped;
+pub mod rkc;
 pub mod simd;
 
 pub use configuration::Configuration;

@@ -35,11 +35,12 @@
 //! run is bitwise identical to an uninterrupted one.
 
 use super::aqs::{Aqs, AqsParameters, AqsState};
-use super::parameters::{number, Count, ParameterError, Parameters, Range};
+use super::parameters::{number, Count, Integrator, ParameterError, Parameters, Range};
 use super::prepare::{PrepareParameters, OFFSET};
 use super::table::{saturating_u64, Axis, Grid, TableGrid};
 use super::{Advance, Axes, GridPoint, Protocol, ProtocolError, StateMachine};
-use crate::kernel::overdamped::{OscillatoryShear, Overdamped};
+use crate::kernel::overdamped::{OscillatoryShear, Overdamped, StrainHistory};
+use crate::kernel::rkc::{Rkc, RkcState};
 use crate::kernel::{Configuration, Interaction, SoftSpherePotential};
 use crate::numerics::harmonics::{mean_and_spread, FourierSums, Harmonic};
 use serde::{Deserialize, Serialize};
@@ -87,7 +88,8 @@ pub struct OscillatoryParameters {
     pub point_tolerance: f64,
     /// Samples per cycle of the non-affine excursion and of the contacts, 32.
     pub samples_per_cycle: u64,
-    /// Largest number of Euler steps per unit of work (checkpoint granularity), 50 000.
+    /// Largest number of Euler steps per unit of work (checkpoint granularity), 50 000; with
+    /// RKC, force evaluations (the unit ends at the first node past them).
     pub steps_per_advance: u64,
     /// Most points kept of the last cycle's Lissajous loop, 8192: every `⌈M/8192⌉`-th step
     /// (all steps when `M ≤ 8192`). The moduli always use every step.
@@ -96,7 +98,23 @@ pub struct OscillatoryParameters {
     pub quasi_static_reference: bool,
     /// Pair potential.
     pub potential: SoftSpherePotential,
+    /// The integrator ([`Integrator`]); Euler, the default, is left out of the canonical
+    /// parameters (job keys without it are unchanged). With RKC, `steps_per_cycle` is the
+    /// number of nodes per cycle its steps land on ([`RKC_NODES_PER_CYCLE`] by default).
+    #[serde(default, skip_serializing_if = "Integrator::is_euler")]
+    pub integrator: Integrator,
+    /// RKC: the RMS local error per step relative to `γ0` ([`DEFAULT_TOLERANCE`] when unset).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tolerance: Option<f64>,
 }
+
+/// Nodes per cycle of an RKC run: its steps land on `t_k = kT/M` and the moduli are the same
+/// sums over the nodes as over Euler's steps. 256: with 64 nodes the kinks contact changes put
+/// into `σ(t)` bias `G''`.
+pub const RKC_NODES_PER_CYCLE: u64 = 256;
+
+/// The RKC tolerance of oscillatory shear when none is given (relative to `γ0`).
+pub const DEFAULT_TOLERANCE: f64 = 1e-5;
 
 /// `M = max(MIN_STEPS_PER_CYCLE, ⌈2π/(ω Δt)⌉)`: the fewest steps per cycle with `Δt` at most `dt`.
 pub fn steps_per_cycle_for(angular_frequency: f64, dt: f64) -> u64 {
@@ -125,6 +143,27 @@ impl OscillatoryParameters {
             max_loop_points: 8192,
             quasi_static_reference: true,
             potential: SoftSpherePotential::default(),
+            integrator: Integrator::Euler,
+            tolerance: None,
+        }
+    }
+
+    /// The same parameters on the RKC integrator at `tolerance` (the default when `None`),
+    /// with [`RKC_NODES_PER_CYCLE`] nodes per cycle.
+    pub fn with_rkc(self, tolerance: Option<f64>) -> Self {
+        Self {
+            integrator: Integrator::Rkc,
+            tolerance: Some(tolerance.unwrap_or(DEFAULT_TOLERANCE)),
+            steps_per_cycle: RKC_NODES_PER_CYCLE,
+            ..self
+        }
+    }
+
+    /// The tolerance in use: the set one for RKC, `None` for Euler.
+    pub fn tolerance(&self) -> Option<f64> {
+        match self.integrator {
+            Integrator::Euler => None,
+            Integrator::Rkc => Some(self.tolerance.unwrap_or(DEFAULT_TOLERANCE)),
         }
     }
 
@@ -163,7 +202,7 @@ impl Parameters for OscillatoryParameters {
         AMPLITUDE.check("amplitude", self.amplitude)?;
         ANGULAR_FREQUENCY.check("angular_frequency", self.angular_frequency)?;
         Count::between(32, 1_000_000_000).check("steps_per_cycle", self.steps_per_cycle)?;
-        if !TIME_STEP.contains(self.dt()) {
+        if self.integrator == Integrator::Euler && !TIME_STEP.contains(self.dt()) {
             return Err(ParameterError::rule(
                 "dt",
                 number(self.dt()),
@@ -178,7 +217,7 @@ impl Parameters for OscillatoryParameters {
         Count::between(1, self.steps_per_cycle).check("samples_per_cycle", self.samples_per_cycle)?;
         Count::between(1, u64::MAX).check("steps_per_advance", self.steps_per_advance)?;
         Count::between(1, u64::MAX).check("max_loop_points", self.max_loop_points)?;
-        Ok(())
+        super::step::check_integrator(self.integrator, self.tolerance, &self.potential)
     }
 }
 
@@ -303,6 +342,8 @@ pub struct OscillatoryResult {
     pub last_cycle: LissajousLoop,
     /// The configuration after the last cycle.
     pub final_configuration: Configuration,
+    /// Force evaluations of the integrator (the quasi-static reference not counted).
+    pub force_evaluations: u64,
 }
 
 /// The quasi-static reference `G_qs(γ0)`: not asked for, running, or known.
@@ -342,8 +383,17 @@ pub struct OscillatoryState {
     records: Vec<CycleRecord>,
     /// Consecutive stationary cycles at the end of `records`.
     stationary_run: u64,
+    /// Force evaluations of the integrator so far (Euler: one per step and one per unit of
+    /// work; RKC: see `crate::kernel::rkc`); the quasi-static reference is not counted.
+    #[serde(default)]
+    force_evaluations: u64,
+    /// The RKC integrator's state, on the current cycle's start (`None` with Euler).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    rkc: Option<Box<RkcState>>,
     #[serde(skip)]
     workspace: Option<Box<(Interaction, Overdamped)>>,
+    #[serde(skip)]
+    rkc_workspace: Option<Box<Rkc>>,
 }
 
 fn sorted_contacts(interaction: &mut Interaction, cfg: &Configuration) -> Vec<(u32, u32)> {
@@ -410,9 +460,14 @@ impl OscillatoryState {
             stroboscopic: vec![[0.0; 2]; n],
             records: Vec::new(),
             stationary_run: 0,
+            force_evaluations: 0,
+            rkc: parameters
+                .tolerance()
+                .map(|tol| Box::new(RkcState::new(packing.clone(), 0.0, 0.0, tol * parameters.amplitude))),
             configuration: packing,
             parameters,
             workspace: None,
+            rkc_workspace: None,
         }
     }
 
@@ -503,7 +558,10 @@ impl OscillatoryState {
             stroboscopic: _,
             records,
             stationary_run,
+            force_evaluations,
+            rkc: _,
             workspace: _,
+            rkc_workspace: _,
         } = self;
         let cycles = records.len() as u64;
         let stationary = *stationary_run >= p.averaging_cycles;
@@ -565,12 +623,83 @@ impl OscillatoryState {
             records: records.clone(),
             last_cycle: LissajousLoop { time, strain, stress: last_loop_stress.clone() },
             final_configuration: configuration.clone(),
+            force_evaluations: *force_evaluations,
         }
     }
 
     /// Cycles completed so far.
     pub fn cycles(&self) -> u64 {
         self.records.len() as u64
+    }
+}
+
+impl OscillatoryState {
+    /// One unit of work on the RKC integrator: steps landing on the `M` nodes `t_k = kT/M` of
+    /// the cycle (several steps between two nodes when the error asks for it), at most
+    /// `steps_per_advance` force evaluations (checked at the nodes), never past the cycle's
+    /// end. The moduli, the loop and the samples of the excursion and the contacts are taken
+    /// at the nodes as the Euler run takes them at its steps; the non-affine displacement is
+    /// `A(Δγ) u`, the integrated displacement since the cycle start carried by the shear. At
+    /// the cycle's end the configuration becomes the next cycle's reference.
+    fn advance_rkc(&mut self) -> Result<Advance<OscillatoryResult>, ProtocolError> {
+        let p = self.parameters.clone();
+        let (m, dt, q, stride) = (p.steps_per_cycle, p.dt(), p.samples_per_cycle, p.loop_stride());
+        let history = p.history();
+        let mut ws =
+            self.workspace.take().unwrap_or_else(|| Box::new((Interaction::new(p.potential), Overdamped::new())));
+        let mut rkc = self.rkc_workspace.take().unwrap_or_default();
+        let (interaction, _) = &mut *ws;
+        let mut state = self.rkc.take().expect("an RKC run");
+        // fresh list and forces at every unit of work: resumed runs stay bitwise identical
+        interaction.reset();
+        let before = state.force_evaluations;
+        rkc.begin(interaction, &mut state, &history);
+        let cycle = self.records.len() as u64;
+        let cycle_end = (cycle + 1) * m;
+        let budget = state.force_evaluations.saturating_add(p.steps_per_advance);
+        let mut result = Ok(());
+        while self.steps < cycle_end {
+            let target = (self.steps + 1) as f64 * dt;
+            let ev = match rkc.advance_to(interaction, &mut state, &history, target) {
+                Ok(ev) => ev,
+                Err(source) => {
+                    result = Err(ProtocolError::Kernel { stage: "oscillatory: RKC integration".into(), source });
+                    break;
+                }
+            };
+            self.steps += 1;
+            let theta = self.phase(self.steps);
+            self.sums.add(ev.shear_stress, theta);
+            let local = self.steps - cycle * m;
+            if local.is_multiple_of(stride) {
+                self.loop_stress.push(ev.shear_stress);
+            }
+            if (local * q) / m > ((local - 1) * q) / m {
+                let dgamma = history.strain(state.time) - state.reference_strain;
+                let excursion = state.displacement.iter().map(|u| (u[0] + dgamma * u[1]).hypot(u[1])).sum::<f64>()
+                    / state.displacement.len().max(1) as f64;
+                self.cycle_excursion = self.cycle_excursion.max(excursion);
+                let contacts = sorted_contacts(interaction, rkc.configuration());
+                self.cycle_contact_changes =
+                    self.cycle_contact_changes.max(contact_changes(&contacts, &self.start_contacts));
+            }
+            if state.force_evaluations >= budget {
+                break;
+            }
+        }
+        self.force_evaluations += state.force_evaluations - before;
+        self.configuration.clone_from(rkc.configuration());
+        let mut done = false;
+        if result.is_ok() && self.steps == cycle_end {
+            self.close_cycle(interaction);
+            rkc.rebase(&mut state, &history);
+            done = self.stationary_run >= p.averaging_cycles || self.cycles() >= p.max_cycles;
+        }
+        self.rkc = Some(state);
+        self.workspace = Some(ws);
+        self.rkc_workspace = Some(rkc);
+        result?;
+        Ok(if done { Advance::Done(self.finish()) } else { Advance::Continue })
     }
 }
 
@@ -587,6 +716,9 @@ impl StateMachine for OscillatoryState {
             }
             return Ok(Advance::Continue);
         }
+        if self.rkc.is_some() {
+            return self.advance_rkc();
+        }
         let p = self.parameters.clone();
         let (m, dt, q, stride) = (p.steps_per_cycle, p.dt(), p.samples_per_cycle, p.loop_stride());
         let history = p.history();
@@ -596,6 +728,7 @@ impl StateMachine for OscillatoryState {
         // fresh list and forces at every unit of work: resumed runs stay bitwise identical
         interaction.reset();
         integrator.evaluate(interaction, &self.configuration);
+        self.force_evaluations += 1;
         let cycle = self.records.len() as u64;
         let cycle_end = (cycle + 1) * m;
         let end = (self.steps + p.steps_per_advance).min(cycle_end);
@@ -607,6 +740,7 @@ impl StateMachine for OscillatoryState {
             let t = self.steps as f64 * dt;
             let ev = integrator.step(interaction, &mut self.configuration, &history, t, dt);
             self.steps += 1;
+            self.force_evaluations += 1;
             let theta = self.phase(self.steps);
             self.sums.add(ev.shear_stress, theta);
             let local = self.steps - cycle * m;
@@ -685,12 +819,36 @@ pub mod names {
     pub const I3_OVER_I1: &str = "i3_over_i1";
     /// Scalar: `ΔG' = G' − G_qs(γ)` (with the quasi-static reference).
     pub const DELTA_STORAGE_MODULUS: &str = "delta_storage_modulus";
+    /// Scalar and integer attribute: force evaluations of the integrator.
+    pub const FORCE_EVALUATIONS: &str = "force_evaluations";
 }
 
 /// Cycles an oscillatory run typically takes to its stationary state (bounded by the cap):
 /// 26–45 measured at N = 64, 128, ω = 0.1, 1, γ0 = 1e-4 (docs/engine.md); the cost model's
 /// bound on a job's run ([`Protocol::work`]).
 pub const TYPICAL_CYCLES: f64 = 35.0;
+
+/// RKC force evaluations per node of a cycle (measured at N = 256, ω = 1e-2 … 1e-3, γ0 = 1e-4 …
+/// 1e-2: docs/benchmarks.md), per `√(ωM)`-scaled step: a node spacing `h = T/M` needs
+/// `s ≈ √(1.54 h ρ)` stages.
+pub const RKC_EVALUATIONS_PER_NODE: f64 = 1.0;
+
+/// The force evaluations an oscillatory job is expected to need: `M · min(cycles_max, C)` Euler
+/// steps (`C` = [`TYPICAL_CYCLES`]); with RKC `M` nodes per cycle of `1 + ⌊√(1 + 1.54 h ρ)⌋`
+/// stages each (`h = T/M`, `ρ ≈ 8` the contact Gershgorin bound), times
+/// [`RKC_EVALUATIONS_PER_NODE`].
+pub fn predicted_evaluations(p: &OscillatoryParameters) -> f64 {
+    let cycles = (p.max_cycles as f64).min(TYPICAL_CYCLES.max(p.averaging_cycles as f64 + 1.0));
+    let per_cycle = match p.integrator {
+        Integrator::Euler => p.steps_per_cycle as f64,
+        Integrator::Rkc => {
+            let h = p.period() / p.steps_per_cycle as f64;
+            let stages = 1.0 + (1.0 + 1.54 * h * 8.0).sqrt().floor();
+            RKC_EVALUATIONS_PER_NODE * stages * p.steps_per_cycle as f64
+        }
+    };
+    per_cycle * cycles
+}
 
 /// What a campaign's `[oscillatory]` table sets for all its jobs: the parameters but the
 /// amplitude and frequency, and the largest Euler step `dt` (each job gets
@@ -715,6 +873,10 @@ pub struct OscillatoryTable {
     pub max_cycles: Option<i64>,
     pub displacement_tolerance: Option<f64>,
     pub modulus_tolerance: Option<f64>,
+    /// `"euler"` (default) or `"rkc"`.
+    pub integrator: Option<Integrator>,
+    /// RKC tolerance relative to `γ0` (default [`DEFAULT_TOLERANCE`]).
+    pub tolerance: Option<f64>,
 }
 
 /// Oscillatory shear as a [`Protocol`]: from a packing to `G'(ω, γ)`, `G''(ω, γ)`.
@@ -740,6 +902,7 @@ impl Protocol for Oscillatory {
         names::CYCLES,
         names::I3_OVER_I1,
         names::DELTA_STORAGE_MODULUS,
+        names::FORCE_EVALUATIONS,
     ];
     type Parameters = OscillatoryParameters;
     type Input = Configuration;
@@ -757,17 +920,19 @@ impl Protocol for Oscillatory {
         OscillatoryParameters {
             amplitude: point.gamma.unwrap_or(t.parameters.amplitude),
             angular_frequency,
-            steps_per_cycle: steps_per_cycle_for(angular_frequency, t.dt),
+            steps_per_cycle: match t.parameters.integrator {
+                Integrator::Euler => steps_per_cycle_for(angular_frequency, t.dt),
+                Integrator::Rkc => t.parameters.steps_per_cycle,
+            },
             ..t.parameters.clone()
         }
     }
 
-    /// `N · M · min(cycles_max, C)` Euler steps (`M` steps per cycle, `C` =
+    /// `N ·` [`predicted_evaluations`] (`M` steps or nodes per cycle, `C` =
     /// [`TYPICAL_CYCLES`] cycles to the stationary state), plus the quasi-static reference's
-    /// FIRE work in Euler-step units when it is on.
+    /// FIRE work in force-evaluation units when it is on.
     fn work(p: &OscillatoryParameters, n: usize, point: GridPoint) -> f64 {
-        let cycles = (p.max_cycles as f64).min(TYPICAL_CYCLES.max(p.averaging_cycles as f64 + 1.0));
-        let mut w = n.max(1) as f64 * p.steps_per_cycle as f64 * cycles;
+        let mut w = n.max(1) as f64 * predicted_evaluations(p);
         if p.quasi_static_reference {
             let aqs = AqsParameters { gamma_max: p.amplitude, ..Default::default() };
             w += Aqs::work(&aqs, n, point) * Aqs::SECONDS_PER_WORK / Self::SECONDS_PER_WORK;
@@ -790,6 +955,15 @@ impl Protocol for Oscillatory {
             modulus_tolerance: t.modulus_tolerance.unwrap_or(d.modulus_tolerance),
             potential: SoftSpherePotential { alpha: training.potential.alpha, ..SoftSpherePotential::default() },
             ..d
+        };
+        let parameters = match t.integrator.unwrap_or_default() {
+            Integrator::Rkc => parameters.with_rkc(t.tolerance),
+            Integrator::Euler => {
+                if let Some(tol) = t.tolerance {
+                    return Err(ParameterError::rule("tolerance", number(tol), "only with integrator = \"rkc\""));
+                }
+                parameters
+            }
         };
         Ok(OscillatoryTemplate { parameters, dt })
     }
@@ -815,6 +989,7 @@ impl Protocol for Oscillatory {
             (names::I3_OVER_I1, r.third_harmonic_ratio),
         ];
         scalars.extend(r.delta_storage_modulus.map(|d| (names::DELTA_STORAGE_MODULUS, d)));
+        scalars.push((names::FORCE_EVALUATIONS, r.force_evaluations as f64));
         scalars
     }
 }

@@ -194,3 +194,50 @@ mod tests {
         assert_eq!(Count::between(1, 3).check("k", 3), Ok(3));
     }
 }
+
+/// The integrator of the overdamped equation (eqn 2) in step strain and oscillatory shear.
+///
+/// - `euler`: explicit Euler at a fixed step `Δt` (`crate::kernel::overdamped`), stable for
+///   `Δt < 2/λ_max`, first order: the default, and what every campaign without an `integrator`
+///   key runs (its job keys do not name it).
+/// - `rkc`: the Runge–Kutta–Chebyshev method with error control (`crate::kernel::rkc`),
+///   second order, its step set by its `tolerance`: tens of times fewer force evaluations where
+///   the relaxation is slow (docs/benchmarks.md).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Integrator {
+    /// Explicit Euler at fixed `Δt`.
+    #[default]
+    Euler,
+    /// Runge–Kutta–Chebyshev with error control.
+    Rkc,
+}
+
+impl Integrator {
+    /// True for the default (kept out of the canonical parameters, so job keys of campaigns
+    /// written before the choice existed do not change).
+    pub fn is_euler(&self) -> bool {
+        *self == Self::Euler
+    }
+
+    /// `"euler"` or `"rkc"`.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Self::Euler => "euler",
+            Self::Rkc => "rkc",
+        }
+    }
+
+    /// Parses `"euler"` or `"rkc"` (the error names the field and the allowed values).
+    pub fn parse(field: &str, s: &str) -> Result<Self, ParameterError> {
+        match s {
+            "euler" => Ok(Self::Euler),
+            "rkc" => Ok(Self::Rkc),
+            _ => Err(ParameterError::rule(field, format!("{s:?}"), "\"euler\" or \"rkc\"")),
+        }
+    }
+}
+
+/// The RKC tolerance: the RMS local error per step relative to the strain (`γ` of a step,
+/// `γ0` of a cycle).
+pub const INTEGRATOR_TOLERANCE: Range = Range::closed(1e-12, 1e-1);

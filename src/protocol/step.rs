@@ -28,18 +28,26 @@
 //! at N = 256 and δφ = 1e-4, needs `t ≈ 10⁶–10⁷` of Euler dynamics to reach mean |F| < 1e-14).
 //! The post-step and relaxed configurations are kept (the mode analysis needs both).
 //!
+//! With `integrator = rkc` the relaxation is integrated by [`crate::kernel::rkc`] instead: the
+//! displacements from `r(0⁺)`, error-controlled steps landing on the same recorded times
+//! (`Δt·⌈10^{i/ppd}⌉`, so `Δt` only sets the grid), until mean `|F|` < tolerance or `t_max`
+//! (then FIRE, as above); no stall rule is needed, the displacements do not round at the ulp
+//! of the box. [`StepResult::force_evaluations`] counts the work of either integrator.
+//!
 //! Default `Δt = 0.05 t0`. Euler's error is first order: measured at N = 128 (δφ = 1e-3 and
 //! 1e-2, γ = 1e-6), the largest relative difference of `G(t)` for `t ≥ 0.2` is 1.0–1.2 %
 //! between `Δt = 0.2` and `0.1`, 0.45–0.56 % between `0.1` and `0.05`; so `0.05` against
 //! `0.025` agrees within ≈ 0.3 % (tested: within 0.5 %).
 
-use super::parameters::{Count, ParameterError, Parameters, Range};
+use super::parameters::{number, Count, Integrator, ParameterError, Parameters, Range, INTEGRATOR_TOLERANCE};
 use super::prepare::MEAN_FORCE_TOLERANCE;
 use super::prepare::{PrepareParameters, OFFSET};
 use super::table::{saturating_u32, saturating_u64, Axis, Grid, TableGrid};
 use super::{Advance, Axes, GridPoint, Protocol, ProtocolError, StateMachine};
 use crate::kernel::interaction::force_norms;
 use crate::kernel::overdamped::{FixedStrain, Overdamped};
+use crate::kernel::rkc::{Rkc, RkcState};
+use crate::kernel::ForceField;
 use crate::kernel::{Configuration, Fire, FireParameters, Interaction, SoftSpherePotential};
 use crate::numerics::fits::{fit_power_law, fit_settled, PowerLawFit, WindowRule};
 use crate::numerics::fourier::complex_modulus;
@@ -58,14 +66,28 @@ pub struct StepParameters {
     pub mean_force_tolerance: f64,
     /// Recorded points per decade of time, ≥ 20.
     pub points_per_decade: u32,
-    /// Euler steps per unit of work (checkpoint granularity).
+    /// Euler steps per unit of work (checkpoint granularity); with RKC, force evaluations
+    /// (the unit ends at the first recorded time past them).
     pub steps_per_advance: u64,
     /// Below this mean `|F|` a run whose Euler moves are eaten by rounding is stalled (module
     /// docs), 1e-11.
     pub stall_force: f64,
     /// Pair potential.
     pub potential: SoftSpherePotential,
+    /// The integrator ([`Integrator`]); Euler, the default, is left out of the canonical
+    /// parameters (job keys without it are unchanged).
+    #[serde(default, skip_serializing_if = "Integrator::is_euler")]
+    pub integrator: Integrator,
+    /// RKC: the RMS local error per step relative to `|γ|` ([`DEFAULT_TOLERANCE`] when unset);
+    /// Euler has none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tolerance: Option<f64>,
 }
+
+/// The RKC tolerance of a step strain when none is given: the RMS local error per step
+/// relative to `|γ|`. Measured at N = 256 (docs/benchmarks.md): `G(t)` within 1e-4 of the
+/// Richardson-extrapolated Euler reference at every sample.
+pub const DEFAULT_TOLERANCE: f64 = 1e-5;
 
 impl StepParameters {
     /// The defaults for a step of size `strain`.
@@ -79,6 +101,21 @@ impl StepParameters {
             steps_per_advance: 50_000,
             stall_force: 1e-11,
             potential: SoftSpherePotential::default(),
+            integrator: Integrator::Euler,
+            tolerance: None,
+        }
+    }
+
+    /// The same parameters on the RKC integrator at `tolerance` (the default when `None`).
+    pub fn with_rkc(self, tolerance: Option<f64>) -> Self {
+        Self { integrator: Integrator::Rkc, tolerance: Some(tolerance.unwrap_or(DEFAULT_TOLERANCE)), ..self }
+    }
+
+    /// The tolerance in use: the set one for RKC, `None` for Euler.
+    pub fn tolerance(&self) -> Option<f64> {
+        match self.integrator {
+            Integrator::Euler => None,
+            Integrator::Rkc => Some(self.tolerance.unwrap_or(DEFAULT_TOLERANCE)),
         }
     }
 }
@@ -95,8 +132,34 @@ impl Parameters for StepParameters {
         MEAN_FORCE_TOLERANCE.check("mean_force_tolerance", self.mean_force_tolerance)?;
         Count::between(20, 1000).check("points_per_decade", self.points_per_decade.into())?;
         Count::between(1, 1 << 40).check("steps_per_advance", self.steps_per_advance)?;
-        Ok(())
+        check_integrator(self.integrator, self.tolerance, &self.potential)
     }
+}
+
+/// The integrator's own fields: a tolerance only with RKC, inside [`INTEGRATOR_TOLERANCE`];
+/// RKC needs a Hessian bounded at contact onset, `α ≥ 2`.
+pub fn check_integrator(
+    integrator: Integrator,
+    tolerance: Option<f64>,
+    potential: &SoftSpherePotential,
+) -> Result<(), ParameterError> {
+    match (integrator, tolerance) {
+        (Integrator::Euler, Some(t)) => {
+            return Err(ParameterError::rule("tolerance", number(t), "only with integrator = \"rkc\""))
+        }
+        (Integrator::Rkc, Some(t)) => {
+            INTEGRATOR_TOLERANCE.check("tolerance", t)?;
+        }
+        _ => {}
+    }
+    if integrator == Integrator::Rkc && potential.alpha < 2.0 {
+        return Err(ParameterError::rule(
+            "alpha",
+            number(potential.alpha),
+            "alpha ≥ 2 with integrator = \"rkc\" (its spectral bound needs a finite contact stiffness)",
+        ));
+    }
+    Ok(())
 }
 
 /// A step is on the floating-point floor when its positions realise less than this fraction of
@@ -216,8 +279,12 @@ pub struct StepResult {
     /// Whether the dynamics stalled at the floating-point floor and `O(∞)` was completed by
     /// FIRE at fixed strain.
     pub terminal_by_minimization: bool,
-    /// Euler steps taken.
+    /// Steps taken (Euler steps, or accepted RKC steps).
     pub steps: u64,
+    /// Force evaluations of the integrator (Euler: one per step and one at the start of each
+    /// unit of work; RKC: `s` per attempted step, one per unit of work, one for its first step
+    /// size); the terminal FIRE completion is not counted.
+    pub force_evaluations: u64,
     /// Configuration right after the affine step, `r(0⁺)`.
     pub post_step: Configuration,
     /// Relaxed configuration, `r(∞)`.
@@ -306,8 +373,16 @@ pub struct StepState {
     steps: u64,
     next_record: u32,
     samples: Vec<RelaxationSample>,
+    /// Force evaluations so far (see [`StepResult::force_evaluations`]).
+    #[serde(default)]
+    force_evaluations: u64,
+    /// The RKC integrator's state, on the post-step reference (`None` with Euler).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    rkc: Option<Box<RkcState>>,
     #[serde(skip)]
     workspace: Option<Box<(Interaction, Overdamped)>>,
+    #[serde(skip)]
+    rkc_workspace: Option<Box<Rkc>>,
 }
 
 impl StepState {
@@ -317,6 +392,9 @@ impl StepState {
         let before = interaction.observables(&packing);
         let mut post_step = packing;
         post_step.shear_affinely(parameters.strain);
+        let rkc = parameters
+            .tolerance()
+            .map(|tol| Box::new(RkcState::new(post_step.clone(), 0.0, 0.0, tol * parameters.strain.abs())));
         let mut s = Self {
             displacement: vec![[0.0; 2]; post_step.len()],
             configuration: post_step.clone(),
@@ -326,21 +404,24 @@ impl StepState {
             steps: 0,
             next_record: 1,
             samples: Vec::new(),
+            force_evaluations: 1,
+            rkc,
             parameters,
             workspace: None,
+            rkc_workspace: None,
         };
         let mut integrator = Overdamped::new();
         let ev = integrator.evaluate(&mut interaction, &s.configuration);
-        s.samples.push(s.sample(ev.shear_stress, ev.energy, integrator.forces()));
+        s.samples.push(s.sample(0.0, ev.shear_stress, ev.energy, integrator.forces()));
         s
     }
 
-    fn sample(&self, stress: f64, energy: f64, forces: &[[f64; 2]]) -> RelaxationSample {
+    fn sample(&self, time: f64, stress: f64, energy: f64, forces: &[[f64; 2]]) -> RelaxationSample {
         let n = self.configuration.len() as f64;
         let (mean_force, _) = force_norms(forces);
         let displacement = self.displacement.iter().map(|d| (d[0] * d[0] + d[1] * d[1]).sqrt()).sum::<f64>() / n;
         RelaxationSample {
-            time: self.steps as f64 * self.parameters.dt,
+            time,
             shear_stress: stress,
             modulus: stress / self.parameters.strain,
             energy: energy / n - self.energy_before,
@@ -370,9 +451,94 @@ impl StepState {
             converged,
             terminal_by_minimization,
             steps: self.steps,
+            force_evaluations: self.force_evaluations,
             post_step: self.post_step.clone(),
             relaxed: self.configuration.clone(),
         }
+    }
+}
+
+impl StepState {
+    /// One unit of work on the RKC integrator: steps landing on the recorded times of the log
+    /// grid (the Euler grid, `Δt·⌈10^{i/ppd}⌉`) until the mean force is below its tolerance
+    /// or `t_max`, at most `steps_per_advance` force evaluations (checked at the recorded
+    /// times). No stall rule: the displacements, integrated from the post-step configuration,
+    /// do not round at the ulp of the box; a run cut at `t_max` completes `O(∞)` by FIRE as the
+    /// Euler run does.
+    fn advance_rkc(&mut self) -> Result<Advance<StepResult>, ProtocolError> {
+        let p = self.parameters.clone();
+        let mut ws =
+            self.workspace.take().unwrap_or_else(|| Box::new((Interaction::new(p.potential), Overdamped::new())));
+        let mut rkc = self.rkc_workspace.take().unwrap_or_default();
+        let (interaction, _) = &mut *ws;
+        let mut state = self.rkc.take().expect("an RKC run");
+        // fresh list and forces at every unit of work: resumed runs stay bitwise identical
+        interaction.reset();
+        let before = state.force_evaluations;
+        rkc.begin(interaction, &mut state, &FixedStrain);
+        let t_end = (p.t_max / p.dt).floor() * p.dt;
+        let budget = state.force_evaluations.saturating_add(p.steps_per_advance);
+        let mut converged = false;
+        let mut result = Ok(());
+        while state.time < t_end {
+            let grid = self.record_step(self.next_record) as f64 * p.dt;
+            let target = grid.min(t_end);
+            let ev = match rkc.advance_to(interaction, &mut state, &FixedStrain, target) {
+                Ok(ev) => ev,
+                Err(source) => {
+                    result = Err(ProtocolError::Kernel { stage: "step: RKC integration".into(), source });
+                    break;
+                }
+            };
+            while self.record_step(self.next_record) as f64 * p.dt <= state.time {
+                self.next_record += 1;
+            }
+            self.displacement.clone_from(&state.displacement);
+            self.steps = state.accepted;
+            let s = self.sample(state.time, ev.shear_stress, ev.energy, rkc.forces());
+            converged = s.mean_force < p.mean_force_tolerance;
+            // t_max off the grid is not recorded unless it ends the run (as with Euler)
+            if target == grid || converged {
+                self.samples.push(s);
+            }
+            if converged || state.force_evaluations >= budget {
+                break;
+            }
+        }
+        self.force_evaluations += state.force_evaluations - before;
+        self.configuration.clone_from(rkc.configuration());
+        let out_of_time = !converged && state.time >= t_end;
+        let mut by_minimization = false;
+        if result.is_ok() && out_of_time {
+            // complete O(∞) by FIRE at fixed strain, as the Euler run does; displacements follow
+            let start = self.configuration.clone();
+            let fire = FireParameters { mean_force_tolerance: p.mean_force_tolerance, ..FireParameters::default() };
+            interaction.reset();
+            match Fire::new().minimize(interaction, &mut self.configuration, &fire) {
+                Ok(m) => {
+                    for ((d, a), b) in
+                        self.displacement.iter_mut().zip(&start.positions).zip(&self.configuration.positions)
+                    {
+                        let [dx, dy] = self.configuration.cell.separation(*b, *a);
+                        d[0] += dx;
+                        d[1] += dy;
+                    }
+                    let mut forces = vec![[0.0; 2]; self.configuration.len()];
+                    interaction.evaluate(&self.configuration, &mut forces);
+                    let s = self.sample(state.time, m.evaluation.shear_stress, m.evaluation.energy, &forces);
+                    self.samples.push(s);
+                    by_minimization = true;
+                }
+                Err(source) => {
+                    result = Err(ProtocolError::Kernel { stage: "step: terminal minimisation".into(), source });
+                }
+            }
+        }
+        self.rkc = Some(state);
+        self.workspace = Some(ws);
+        self.rkc_workspace = Some(rkc);
+        result?;
+        Ok(if converged || out_of_time { Advance::Done(self.finish(true, by_minimization)) } else { Advance::Continue })
     }
 }
 
@@ -381,6 +547,9 @@ impl StateMachine for StepState {
     const NAME: &'static str = <Step as Protocol>::NAME;
 
     fn advance(&mut self) -> Result<Advance<StepResult>, ProtocolError> {
+        if self.rkc.is_some() {
+            return self.advance_rkc();
+        }
         let p = self.parameters.clone();
         let mut ws =
             self.workspace.take().unwrap_or_else(|| Box::new((Interaction::new(p.potential), Overdamped::new())));
@@ -388,6 +557,7 @@ impl StateMachine for StepState {
         // fresh list and forces at every unit of work: resumed runs stay bitwise identical
         interaction.reset();
         let mut ev = integrator.evaluate(interaction, &self.configuration);
+        self.force_evaluations += 1;
         let max_steps = (p.t_max / p.dt).floor() as u64;
         let end = (self.steps + p.steps_per_advance).min(max_steps);
         let mut converged = false;
@@ -408,10 +578,11 @@ impl StateMachine for StepState {
             let t = self.steps as f64 * p.dt;
             ev = integrator.step(interaction, &mut self.configuration, &FixedStrain, t, p.dt);
             self.steps += 1;
+            self.force_evaluations += 1;
             let (mean_force, _) = force_norms(integrator.forces());
             converged = mean_force < p.mean_force_tolerance;
             if record || converged {
-                let s = self.sample(ev.shear_stress, ev.energy, integrator.forces());
+                let s = self.sample(self.steps as f64 * p.dt, ev.shear_stress, ev.energy, integrator.forces());
                 self.samples.push(s);
                 while self.record_step(self.next_record) <= self.steps {
                     self.next_record += 1;
@@ -457,7 +628,7 @@ impl StateMachine for StepState {
         }
         let done = converged || stalled || self.steps >= max_steps;
         if done && (by_minimization || self.samples.last().map(|s| s.time) != Some(self.steps as f64 * p.dt)) {
-            let s = self.sample(ev.shear_stress, ev.energy, integrator.forces());
+            let s = self.sample(self.steps as f64 * p.dt, ev.shear_stress, ev.energy, integrator.forces());
             self.samples.push(s);
         }
         self.workspace = Some(ws);
@@ -471,7 +642,7 @@ impl StateMachine for StepState {
     fn progress(&self) -> (u64, u64) {
         // progress in decades of time reached, out of the decades up to t_max
         let decades = |t: f64| (t.max(self.parameters.dt) / self.parameters.dt).log10();
-        let now = decades(self.steps as f64 * self.parameters.dt);
+        let now = decades(self.rkc.as_ref().map_or(self.steps as f64 * self.parameters.dt, |r| r.time));
         ((now * 10.0) as u64, (decades(self.parameters.t_max) * 10.0) as u64)
     }
 
@@ -517,8 +688,10 @@ pub mod names {
     pub const G_INF: &str = "g_inf";
     /// Scalar: 1 when the run converged (mean `|F|` below the tolerance), else 0.
     pub const CONVERGED: &str = "converged";
-    /// Scalar: Euler steps run.
+    /// Scalar: steps run (Euler steps, or accepted RKC steps).
     pub const STEPS: &str = "steps";
+    /// Scalar and integer attribute: force evaluations of the integrator.
+    pub const FORCE_EVALUATIONS: &str = "force_evaluations";
     /// Scalar: `β_G` of `ΔG ∝ t^−β_G` (eqn 9).
     pub const BETA_G: &str = "beta_g";
     /// Scalar: `β_E`.
@@ -529,12 +702,32 @@ pub mod names {
     pub const BETA_DR: &str = "beta_dr";
 }
 
-/// `τ_δφ · |δφ| / N` (units `t0`): the time after which a step-strain run has relaxed to its
-/// force tolerance (1e-14), times `|δφ|/N`: the relaxation time diverges as `δφ⁻¹` at jamming
-/// and grows with the system (the slowest mode softens). Mean over seeds at N = 64 and 128,
-/// δφ = 1e-2, γ = 1e-3 (docs/engine.md); single runs scatter by a factor 3 around it. The cost
-/// model's bound on a step job's run ([`Protocol::work`]).
-pub const RELAXATION_TIME: f64 = 8.0;
+/// `τ_δφ · |δφ|` (units `t0`): the time after which a step-strain run has relaxed to its force
+/// tolerance (1e-14), times `|δφ|`: the relaxation time diverges as `δφ⁻¹` at jamming. Measured
+/// `τ·δφ` ≈ 22–63 at N = 128 (δφ = 1e-3 … 1e-2, γ = 1e-6 … 1e-2); the cost model's built-in
+/// bound on a step job's run ([`predicted_evaluations`]), corrected by the evaluations recorded
+/// in the store once it has some (`engine::cost`).
+pub const RELAXATION_TIME: f64 = 40.0;
+
+/// RKC force evaluations of a step-strain run to time `T`, per `√T` (units `t0^{-1/2}`): the
+/// controller's steps grow with `t`, so the evaluations grow as `≈ T^{1/2}`; measured at
+/// N = 256 (docs/benchmarks.md, "Euler and RKC").
+pub const RKC_EVALUATIONS_PER_ROOT_TIME: f64 = 100.0;
+
+/// The force evaluations a step-strain job is expected to need: to `T = min(t_max, τ_δφ)`
+/// ([`RELAXATION_TIME`]), `T/Δt` with Euler; with RKC [`RKC_EVALUATIONS_PER_ROOT_TIME`]` · √T`
+/// plus two per recorded time.
+pub fn predicted_evaluations(p: &StepParameters, point: GridPoint) -> f64 {
+    let tau = point.dphi.filter(|d| *d != 0.0).map_or(f64::INFINITY, |d| RELAXATION_TIME / d.abs());
+    let t = p.t_max.min(tau).max(p.dt);
+    match p.integrator {
+        Integrator::Euler => (t / p.dt).max(1.0),
+        Integrator::Rkc => {
+            let samples = p.points_per_decade as f64 * (t / p.dt).log10() + 1.0;
+            RKC_EVALUATIONS_PER_ROOT_TIME * t.sqrt() + 2.0 * samples
+        }
+    }
+}
 
 /// `[step]` of a campaign file: the `δφ` and `γ` grids and overrides of [`StepParameters::new`].
 #[derive(Debug, Default, serde::Deserialize)]
@@ -547,6 +740,10 @@ pub struct StepTable {
     pub mean_force_tolerance: Option<f64>,
     pub points_per_decade: Option<i64>,
     pub steps_per_advance: Option<i64>,
+    /// `"euler"` (default) or `"rkc"`.
+    pub integrator: Option<Integrator>,
+    /// RKC tolerance relative to `|γ|` (default [`DEFAULT_TOLERANCE`]).
+    pub tolerance: Option<f64>,
 }
 
 /// Step-strain relaxation as a [`Protocol`]: from a packing to `G(t)`, `E(t)`, `F(t)`, `δr(t)`.
@@ -577,6 +774,7 @@ impl Protocol for Step {
         names::G_INF,
         names::CONVERGED,
         names::STEPS,
+        names::FORCE_EVALUATIONS,
         names::BETA_G,
         names::BETA_E,
         names::BETA_F,
@@ -598,12 +796,11 @@ impl Protocol for Step {
         StepParameters { strain: point.gamma.unwrap_or(template.strain), ..template.clone() }
     }
 
-    /// `N · min(t_max, τ_δφ)/Δt` Euler steps, bounded by the relaxation time
-    /// `τ_δφ = `[`RELAXATION_TIME`]` · N/|δφ|` (a run stops once the mean force is below its tolerance).
+    /// `N ·` [`predicted_evaluations`]: particle-force evaluations, bounded by the relaxation
+    /// time `τ_δφ = `[`RELAXATION_TIME`]`/|δφ|` (a run stops once the mean force is below its
+    /// tolerance).
     fn work(p: &StepParameters, n: usize, point: GridPoint) -> f64 {
-        let nf = n.max(1) as f64;
-        let tau = point.dphi.filter(|d| *d != 0.0).map_or(f64::INFINITY, |d| RELAXATION_TIME * nf / d.abs());
-        nf * (p.t_max.min(tau) / p.dt).max(1.0)
+        n.max(1) as f64 * predicted_evaluations(p, point)
     }
 
     const SECONDS_PER_WORK: f64 = 2.5e-8;
@@ -619,8 +816,14 @@ impl Protocol for Step {
             mean_force_tolerance: t.mean_force_tolerance.unwrap_or(d.mean_force_tolerance),
             points_per_decade: t.points_per_decade.map_or(d.points_per_decade, saturating_u32),
             steps_per_advance: t.steps_per_advance.map_or(d.steps_per_advance, saturating_u64),
+            integrator: t.integrator.unwrap_or_default(),
             ..d
         };
+        if p.integrator == Integrator::Rkc {
+            p.tolerance = Some(t.tolerance.unwrap_or(DEFAULT_TOLERANCE));
+        } else if let Some(tol) = t.tolerance {
+            return Err(ParameterError::rule("tolerance", number(tol), "only with integrator = \"rkc\""));
+        }
         p.potential.alpha = training.potential.alpha;
         Ok(p)
     }
@@ -642,6 +845,7 @@ impl Protocol for Step {
             (names::G_INF, r.terminal().modulus),
             (names::CONVERGED, if r.converged { 1.0 } else { 0.0 }),
             (names::STEPS, r.steps as f64),
+            (names::FORCE_EVALUATIONS, r.force_evaluations as f64),
         ];
         scalars.extend(r.exponents().betas().into_iter().filter_map(|(name, beta)| Some((name, beta?.value))));
         scalars
