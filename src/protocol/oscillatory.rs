@@ -828,9 +828,9 @@ pub mod names {
 /// bound on a job's run ([`Protocol::work`]).
 pub const TYPICAL_CYCLES: f64 = 35.0;
 
-/// RKC force evaluations per node of a cycle (measured at N = 256, ω = 1e-2 … 1e-3, γ0 = 1e-4 …
-/// 1e-2: docs/benchmarks.md), per `√(ωM)`-scaled step: a node spacing `h = T/M` needs
-/// `s ≈ √(1.54 h ρ)` stages.
+/// RKC force evaluations per node of a cycle in units of the stages the published rule gives a
+/// node spacing `h = T/M`, `s = 1 + ⌊√(1 + 1.54 h ρ)⌋`: 1 when no step is rejected and none is
+/// split (not yet fitted; the store's records correct it).
 pub const RKC_EVALUATIONS_PER_NODE: f64 = 1.0;
 
 /// The force evaluations an oscillatory job is expected to need: `M · min(cycles_max, C)` Euler

@@ -85,8 +85,8 @@ pub struct StepParameters {
 }
 
 /// The RKC tolerance of a step strain when none is given: the RMS local error per step
-/// relative to `|γ|`. Measured at N = 256 (docs/benchmarks.md): `G(t)` within 1e-4 of the
-/// Richardson-extrapolated Euler reference at every sample.
+/// relative to `|γ|`. At N = 64 (`tests/integrator.rs`): `G(t)` within 1e-4 of the
+/// Richardson-extrapolated Euler reference at every sample to `t = 1e3` (9e-6 at `γ = 1e-6`).
 pub const DEFAULT_TOLERANCE: f64 = 1e-5;
 
 impl StepParameters {
@@ -710,8 +710,8 @@ pub mod names {
 pub const RELAXATION_TIME: f64 = 40.0;
 
 /// RKC force evaluations of a step-strain run to time `T`, per `√T` (units `t0^{-1/2}`): the
-/// controller's steps grow with `t`, so the evaluations grow as `≈ T^{1/2}`; measured at
-/// N = 256 (docs/benchmarks.md, "Euler and RKC").
+/// controller's steps grow with `t`, so the evaluations grow as `≈ T^{1/2}`; 43 (`γ = 1e-6`) and
+/// 105 (`γ = 1e-2`) at N = 64, `T = 1e3` (`tests/integrator.rs`); the store's records correct it.
 pub const RKC_EVALUATIONS_PER_ROOT_TIME: f64 = 100.0;
 
 /// The force evaluations a step-strain job is expected to need: to `T = min(t_max, τ_δφ)`
