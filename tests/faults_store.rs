@@ -423,7 +423,7 @@ fn ten_freezes_past_the_lease_charge_no_crash(b: Backend) {
             continue;
         }
         signal(&w, libc::SIGSTOP);
-        std::thread::sleep(Duration::from_millis(1150));
+        std::thread::sleep(Duration::from_millis(1300));
         let mut r = jamrheo(&db, &data);
         env(&mut r);
         let mut sweep = r.arg("resume").stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
@@ -446,7 +446,7 @@ fn ten_freezes_past_the_lease_charge_no_crash(b: Backend) {
             freezes += 1; // a lease expired while the worker was frozen
         }
         signal(&w, libc::SIGCONT);
-        std::thread::sleep(Duration::from_millis(300));
+        std::thread::sleep(Duration::from_millis(400));
     }
     let status = w.wait().unwrap();
     let log = std::fs::read_to_string(&log).unwrap();
@@ -510,7 +510,7 @@ fn a_wall_clock_step_of_300_s_steals_no_lease() {
     let dir = tempfile::tempdir().unwrap();
     let db = dir.path().join("step.db").display().to_string();
     let data = dir.path().join("step.data");
-    let file = slow_campaign(dir.path(), "step", 1);
+    let file = slow_campaign(dir.path(), "step", 2);
     let o = jamrheo(&db, &data).arg("submit").arg(&file).output().unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
     let mut w = jamrheo(&db, &data)
@@ -546,7 +546,7 @@ fn deleting_the_wal_under_a_running_worker_stops_it_with_one_line() {
     let dir = tempfile::tempdir().unwrap();
     let db = dir.path().join("gone.db");
     let data = dir.path().join("gone.data");
-    let file = write_campaign(dir.path(), "gone.toml", "gone", 16, 20, 4);
+    let file = slow_campaign(dir.path(), "gone", 3);
     let url = db.display().to_string();
     let o = jamrheo(&url, &data).arg("submit").arg(&file).output().unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
@@ -582,7 +582,7 @@ fn a_backup_taken_beside_a_worker_is_consistent_and_restores() {
     let db = dir.path().join("lab.db");
     let url = db.display().to_string();
     let data = dir.path().join("lab.data");
-    let file = write_campaign(dir.path(), "lab.toml", "lab", 16, 3, 4);
+    let file = slow_campaign(dir.path(), "lab", 2);
     let o = jamrheo(&url, &data).arg("submit").arg(&file).output().unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
     let jobs = scalar(&url, "SELECT count(*) FROM jobs");
@@ -633,7 +633,7 @@ fn a_write_lock_held_by_another_process_is_waited_out() {
     let db = dir.path().join("locked.db");
     let url = db.display().to_string();
     let data = dir.path().join("locked.data");
-    let file = write_campaign(dir.path(), "locked.toml", "locked", 16, 3, 3);
+    let file = slow_campaign(dir.path(), "locked", 2);
     let o = jamrheo(&url, &data).arg("submit").arg(&file).output().unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
     let jobs = scalar(&url, "SELECT count(*) FROM jobs");
@@ -679,7 +679,7 @@ fn a_postgresql_outage_of_two_and_a_half_leases_is_waited_out() {
     let server = common::postgres::PrivateServer::start();
     let url = server.url();
     let data = dir.path().join("pg.data");
-    let file = write_campaign(dir.path(), "outage.toml", "outage", 16, 3, 3);
+    let file = slow_campaign(dir.path(), "outage", 2);
     let o = jamrheo(&url, &data).arg("submit").arg(&file).output().unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
     let jobs = scalar(&url, "SELECT count(*) FROM jobs");
