@@ -107,6 +107,9 @@ enum Command {
     Export(cli::export::ExportArgs),
     /// Result-file paths of a campaign's jobs matching a protocol and filters.
     Find(cli::find::FindArgs),
+    /// Fit a power law to a CSV curve (columns x, y, optional se) by the project's window
+    /// rules: slope, window, SE, points, or why the curve was refused.
+    Fit(cli::fit::FitArgs),
     /// Run jobs from the database until none remain (exit 1 if any failed; SIGTERM/SIGUSR1:
     /// checkpoint and exit 0; SIGINT: checkpoint and exit 130).
     Work(cli::work::WorkArgs),
@@ -205,6 +208,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         Command::Plan(a) => cli::plan::run(&a),
         Command::Export(a) => cli::export::run(&a),
         Command::Find(a) => cli::find::run(&a),
+        Command::Fit(a) => cli::fit::run(&a),
         Command::Work(a) => cli::work::run(&a),
         Command::Status { db, campaigns, output } => cli::status::run(&db, &campaigns, output.get()),
         Command::Resume { db, max_crashes, campaigns } => cli::resume::run(&db, max_crashes, &campaigns),

@@ -40,8 +40,11 @@ impl Default for Bootstrap {
 /// The bootstrap distribution of one estimate, summarised.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct BootstrapEstimate {
-    /// Standard deviation of the resampled values: the standard error of the estimate.
+    /// Standard deviation of the resampled values (a long tail of a few resamples, e.g. ones
+    /// whose window moved, inflates it; the criteria use [`BootstrapEstimate::half_width`]).
     pub se: f64,
+    /// Mean of the resampled values.
+    pub mean: f64,
     /// 16th percentile of the resampled values (lower end of the 68 % interval).
     pub lo68: f64,
     /// 84th percentile (upper end of the 68 % interval).
@@ -52,6 +55,21 @@ pub struct BootstrapEstimate {
     pub drawn: usize,
     /// Distinct seeds resampled.
     pub seeds: usize,
+}
+
+impl BootstrapEstimate {
+    /// Half the width of the 68 % percentile interval, `(hi68 − lo68)/2`: the standard error
+    /// the validation criteria use (it is the s.d. for a normal distribution of resamples and
+    /// is not inflated by a few outlying ones).
+    pub fn half_width(&self) -> f64 {
+        (self.hi68 - self.lo68) / 2.0
+    }
+
+    /// `|mean of the resamples − estimate| / half_width`: the bootstrap's bias in units of the
+    /// SE; above 0.5 the row is flagged.
+    pub fn bias_in_se(&self, estimate: f64) -> f64 {
+        (self.mean - estimate).abs() / self.half_width()
+    }
 }
 
 /// The seed indices of resample `r`: `n` draws in `0..n` with replacement.
@@ -83,7 +101,7 @@ pub fn summarise(values: &[f64], drawn: usize, seeds: usize) -> Option<Bootstrap
             v[i]
         }
     };
-    Some(BootstrapEstimate { se, lo68: q(0.16), hi68: q(0.84), resamples: v.len(), drawn, seeds })
+    Some(BootstrapEstimate { se, mean, lo68: q(0.16), hi68: q(0.84), resamples: v.len(), drawn, seeds })
 }
 
 /// Bootstraps an estimate over independent units: `estimate` gets the drawn units (in draw

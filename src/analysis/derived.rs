@@ -144,8 +144,11 @@ pub struct Fit {
     pub points: usize,
     /// The same fit over the individual samples (n = 0 when not done).
     pub per_sample: Stats,
-    /// The rule that chose the window (written down before it was applied to a campaign).
+    /// The rule that chose the window.
     pub window_rule: String,
+    /// The range of the local slopes inside the window, in the parameter's sign (relaxation
+    /// fits; `None` for fits whose rule does not test them).
+    pub local_slopes: Option<(f64, f64)>,
     /// The bootstrap over seeds of the whole estimate (fits of a mean; `None` for per-sample
     /// fits and before [`bootstrap_fits`] ran).
     pub bootstrap: Option<BootstrapEstimate>,
@@ -176,11 +179,46 @@ fn fitted_step_curve(s: &Sample, name: &str) -> Option<aggregate::Curve> {
     (!c.x.is_empty()).then_some(c)
 }
 
+/// The mean over the samples at `point` of the step curve `y_name` that [`FITTED`] fits, on
+/// the grid of the samples' curves with the terminal sample left out; `None` without samples.
+pub fn step_mean_curve(ds: &Dataset, point: &GridPoint, y_name: &str) -> Option<aggregate::AveragedCurve> {
+    let k: Vec<aggregate::Curve> = ds
+        .usable(JobKind::Step)
+        .filter(|s| aggregate::grid_point(s.job()) == *point)
+        .filter_map(|s| fitted_step_curve(s, y_name))
+        .collect();
+    (!k.is_empty()).then(|| aggregate::average_curves(&k, &aggregate::common_grid(&k)))
+}
+
 /// Power-law fits `O ∝ t^{∓β}` of each averaged step curve, each over the window that
-/// [`fit_relaxation`] picks on that curve (`fits` module docs: the settled-slope rule, else
-/// the least-curvature rule for a noisy mean), with the same rules applied to every sample's
-/// own curve for the per-sample exponents.
+/// [`fit_relaxation`] picks on that curve (`fits` module docs: the local-slope rule), with the
+/// same rule applied to every sample's own curve for the per-sample exponents. A curve the rule
+/// refuses has no fit here ([`step_refusal`] says why).
 pub fn step_exponents(ds: &Dataset, curves: &[CurveAggregate]) -> Vec<Fit> {
+    step_exponents_within(ds, curves, None)
+}
+
+/// The windows of the mean-curve step fits, by [`window_key`]: what a resample of the
+/// bootstrap holds fixed.
+pub type Windows = std::collections::BTreeMap<String, (f64, f64)>;
+
+/// The key of a mean-curve fit's window in [`Windows`].
+pub fn window_key(point: &GridPoint, quantity: &str) -> String {
+    format!("{point:?} | {quantity}")
+}
+
+/// The windows `fits` chose, by [`window_key`].
+pub fn windows_of(fits: &[Fit]) -> Windows {
+    fits.iter()
+        .filter(|f| f.seed.is_none())
+        .map(|f| (window_key(&f.point, &f.quantity), (f.window_min, f.window_max)))
+        .collect()
+}
+
+/// [`step_exponents`], with the mean curves fitted over the windows in `fixed` where it has
+/// one (the full sample's, held fixed in the bootstrap's resamples) instead of the window the
+/// rule would choose on the resampled curve.
+pub fn step_exponents_within(ds: &Dataset, curves: &[CurveAggregate], fixed: Option<&Windows>) -> Vec<Fit> {
     let mut out = Vec::new();
     for c in curves.iter().filter(|c| c.point.protocol == Step::NAME) {
         let Some((_, beta, sign)) = FITTED.iter().find(|f| f.0 == c.y_name) else { continue };
@@ -189,16 +227,27 @@ pub fn step_exponents(ds: &Dataset, curves: &[CurveAggregate]) -> Vec<Fit> {
         let per: Vec<f64> = members
             .iter()
             .filter_map(|s| fitted_step_curve(s, c.y_name))
-            .filter_map(|k| fit_relaxation(&k.x, &k.y))
-            .map(|(f, _)| sign * f.slope)
+            .filter_map(|k| fit_relaxation(&k.x, &k.y).ok())
+            .map(|f| sign * f.fit.slope)
             .collect();
-        // the mean curve, on the grid of the samples' curves with the terminal sample left out
-        let k: Vec<aggregate::Curve> = members.iter().filter_map(|s| fitted_step_curve(s, c.y_name)).collect();
-        if k.is_empty() {
-            continue;
-        }
-        let mean = aggregate::average_curves(&k, &aggregate::common_grid(&k));
-        let Some((f, rule)) = fit_relaxation(&mean.x, &mean.mean()) else { continue };
+        let Some(mean) = step_mean_curve(ds, &c.point, c.y_name) else { continue };
+        let y = mean.mean();
+        let w = match fixed.and_then(|m| m.get(&window_key(&c.point, c.y_name))) {
+            Some(&(lo, hi)) => {
+                let Some(fit) = fit_power_law(&mean.x, &y, lo * (1.0 - 1e-12), hi * (1.0 + 1e-12)) else { continue };
+                crate::numerics::fits::WindowedFit {
+                    fit,
+                    rule: "the full sample's window, held fixed".into(),
+                    local_slopes: (fit.slope, fit.slope),
+                }
+            }
+            None => {
+                let Ok(w) = fit_relaxation(&mean.x, &y) else { continue };
+                w
+            }
+        };
+        let f = w.fit;
+        let (a, b) = (sign * w.local_slopes.0, sign * w.local_slopes.1);
         out.push(Fit {
             point: c.point.clone(),
             seed: None,
@@ -213,11 +262,19 @@ pub fn step_exponents(ds: &Dataset, curves: &[CurveAggregate]) -> Vec<Fit> {
             window_max: f.t_max,
             points: f.points,
             per_sample: Stats::of(&per),
-            window_rule: rule,
+            window_rule: w.rule,
+            local_slopes: Some((a.min(b), a.max(b))),
             bootstrap: None,
         });
     }
     out
+}
+
+/// Why [`fit_relaxation`] refuses the mean step curve `y_name` at `point` (`None`: it does
+/// not, or there are no samples).
+pub fn step_refusal(ds: &Dataset, point: &GridPoint, y_name: &str) -> Option<String> {
+    let mean = step_mean_curve(ds, point, y_name)?;
+    fit_relaxation(&mean.x, &mean.mean()).err().map(|e| e.to_string())
 }
 
 /// `G_qs` of one quasi-static sample at strain `gamma`: interpolated in `ln γ` on its curve,
@@ -371,6 +428,7 @@ fn crossover_row(point: GridPoint, seed: Option<u64>, quantity: &str, f: &Crosso
         points: f.points,
         per_sample,
         window_rule: CROSSOVER_WINDOW.into(),
+        local_slopes: None,
         bootstrap: None,
     }
 }
@@ -578,6 +636,7 @@ fn offset_row(
         points: f.points,
         per_sample,
         window_rule: OFFSET_WINDOW.into(),
+        local_slopes: None,
         bootstrap: None,
     }
 }
@@ -601,6 +660,7 @@ pub fn power_law_row(point: GridPoint, quantity: &str, variable: &'static str, p
         points: f.points,
         per_sample: NO_SAMPLES,
         window_rule: GRID_WINDOW.into(),
+        local_slopes: None,
         bootstrap: None,
     })
 }
@@ -836,33 +896,45 @@ pub fn fourier_delta_modulus(step: &Sample, omega: f64) -> Option<(f64, f64)> {
 mod tests {
     use super::*;
 
-    /// Eight step samples whose `|ΔE(t)|` is `(t + 1)^{−0.84} e^{−t/10⁴}` wobbling per seed in
-    /// `ln` by two sinusoids in `log₁₀ t` (amplitude 0.1, periods 0.6 and 1 decade): the mean
-    /// curve's local slopes wander by more than the settled rule allows, and the campaign's
-    /// β_E comes from the least-curvature window, near 0.84.
+    /// Eight step samples whose `|ΔE(t)|` is `(t + 1)^{−0.7} e^{−t/10⁵}`, one of them also
+    /// wobbling in `ln` by 0.3 sin(2π log₁₀ t): the mean of the clean ones is fitted by the
+    /// local-slope rule with the range of its local slopes recorded, the wobbling mean is
+    /// refused and the refusal says why.
     #[test]
-    fn a_noisy_mean_relaxation_gets_its_exponent_from_the_curvature_rule() {
-        let t: Vec<f64> = (0..=120).map(|i| 0.05 * 10f64.powf(i as f64 / 20.0)).collect();
-        let samples = (0..8u64)
-            .map(|seed| {
-                let (p1, p2) = (seed as f64 * 2.1, seed as f64 * 0.7 + 1.0);
-                let y: Vec<f64> = t
-                    .iter()
-                    .map(|&t| {
-                        let d = t.log10();
-                        let eta = 0.1 * (std::f64::consts::TAU * d / 0.6 + p1).sin()
-                            + 0.1 * (std::f64::consts::TAU * d + p2).sin();
-                        (t + 1.0).powf(-0.84) * (-t / 1e4).exp() * eta.exp()
-                    })
-                    .collect();
-                Sample::synthetic(JobKind::Step, seed + 1, 1e-4, 1.0, &[(step::TIME, &t), (step::DELTA_ENERGY, &y)])
-            })
-            .collect();
-        let ds = Dataset { samples };
+    fn step_exponents_test_the_power_law_and_record_why_they_refuse() {
+        let mut steps: Vec<u64> = (0..=120).map(|i| 10f64.powf(i as f64 / 20.0).ceil() as u64).collect();
+        steps.dedup();
+        let t: Vec<f64> = steps.iter().map(|s| *s as f64 * 0.05).collect();
+        let campaign = |wobble: f64| {
+            let samples = (0..8u64)
+                .map(|seed| {
+                    let w = if seed == 0 { wobble } else { 0.0 };
+                    let y: Vec<f64> = t
+                        .iter()
+                        .map(|&t| {
+                            let eta = w * (std::f64::consts::TAU * t.log10()).sin();
+                            (t + 1.0).powf(-0.7) * (-t / 1e5).exp() * (8.0 * eta).exp()
+                        })
+                        .collect();
+                    Sample::synthetic(JobKind::Step, seed + 1, 1e-4, 1.0, &[(step::TIME, &t), (step::DELTA_ENERGY, &y)])
+                })
+                .collect();
+            Dataset { samples }
+        };
+        let ds = campaign(0.0);
         let fits = step_exponents(&ds, &curves(&ds));
         let f = fits.iter().find(|f| f.parameter == step::BETA_E).expect("a β_E fit");
-        assert_eq!(f.window_rule, crate::numerics::fits::CurvatureRule::RELAXATION.describe());
-        assert!((f.value - 0.84).abs() < 0.05 && f.window_max >= 10.0 * f.window_min, "{f:?}");
+        assert_eq!(f.window_rule, crate::numerics::fits::LocalSlopeRule::RELAXATION.describe());
+        assert!((f.value - 0.7).abs() < 0.02 && f.window_max >= 10.0 * f.window_min, "{f:?}");
+        let (lo, hi) = f.local_slopes.unwrap();
+        assert!(lo <= f.value + 1e-9 && f.value <= hi + 1e-9 && hi - lo <= 0.1, "{f:?}");
+        assert!((f.per_sample.mean - 0.7).abs() < 0.02 && f.per_sample.n == 8, "{f:?}");
+        let ds = campaign(0.3);
+        let fits = step_exponents(&ds, &curves(&ds));
+        assert!(fits.iter().all(|f| f.parameter != step::BETA_E), "{fits:?}");
+        let point = aggregate::grid_point(ds.samples[0].job());
+        let why = step_refusal(&ds, &point, step::DELTA_ENERGY).expect("a refusal");
+        assert!(why.contains("local slopes"), "{why}");
     }
 
     #[test]

@@ -6,6 +6,7 @@ pub mod cancel;
 pub mod db;
 pub mod export;
 pub mod find;
+pub mod fit;
 pub mod inspect;
 pub mod manual;
 pub mod minimize;

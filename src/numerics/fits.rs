@@ -33,8 +33,27 @@
 //! 8. of the windows that hold a power law, spanning `≥ min_decades` and `≥ 2 × 3` points
 //!    (three parameters), the widest is taken, the earliest among equals; none: no exponent.
 //!
-//! Every fit records its window (`t_min`, `t_max`, `points`) and the rule that chose it
-//! ([`fit_relaxation`] tries the settled rule first, then the curvature rule).
+//! Both rules accept windows whose local slopes are not one power law: a slope bump
+//! (`a → b → a`), a stretched exponential, the mean `ΔG(t)` after a step far past yielding.
+//! The analysis therefore fits with a third rule, [`LocalSlopeRule`], which tests the power law
+//! itself instead of a proxy for it (written down after the two above had met the validation
+//! campaigns; its constants were fixed on the generated suites of `tests/window_rules.rs`,
+//! whose exponents, crossovers and cut-offs are not the paper's values):
+//!
+//! 9. the curve is the contiguous signal of item 1, from `x ≥ earliest`;
+//! 10. the local slope at a point is the least-squares slope of `ln y` on `ln x` over the
+//!     points within ± `slope_span / 2` decades of it (a quarter decade in all);
+//! 11. a window holds a power law when every local slope whose span lies inside it is within
+//!     ± `tolerance` (0.05) of the slope fitted over the whole window;
+//! 12. of the windows that hold one, spanning `≥ min_decades` and `≥ min_points` points, the
+//!     widest is taken, the earliest among equals; none: no exponent, and the refusal says why
+//!     ([`Refusal`]), with the range of the curve's local slopes.
+//!
+//! Every fit records its window (`t_min`, `t_max`, `points`), the rule that chose it and, for
+//! [`fit_window`], the range of the local slopes inside it. [`fit_relaxation`] is the local-slope
+//! rule with [`LocalSlopeRule::RELAXATION`]; [`LocalSlopeRule::SPECTRUM`] is the same test for
+//! curves without a microscopic crossover or a decay to noise (spectra, moduli against
+//! frequency). The step protocol's own per-run fit keeps the settled rule (items 1–5).
 
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
 use nalgebra::storage::Owned;
@@ -273,16 +292,177 @@ fn quadratic_coefficient(s: [f64; 8]) -> Option<f64> {
     (d.abs() > 0.0).then(|| det3([s[0], s[1], s[5]], [s[1], s[2], s[6]], [s[2], s[3], s[7]]) / d)
 }
 
-/// A relaxation's power law (module docs): over the settled window of
-/// [`WindowRule::RELAXATION`] where there is one, else over the window of
-/// [`CurvatureRule::RELAXATION`]; with the statement of the rule that chose it.
-pub fn fit_relaxation(t: &[f64], y: &[f64]) -> Option<(PowerLawFit, String)> {
-    if let Some(f) = fit_settled(t, y, &WindowRule::RELAXATION) {
-        return Some((f, WindowRule::RELAXATION.describe()));
+/// A relaxation's power law (module docs, items 9–12): the window of
+/// [`LocalSlopeRule::RELAXATION`], or why there is none.
+pub fn fit_relaxation(t: &[f64], y: &[f64]) -> Result<WindowedFit, Refusal> {
+    fit_window(t, y, &LocalSlopeRule::RELAXATION)
+}
+
+/// The rule that accepts a window only where the curve is a power law in it (module docs,
+/// items 9–12).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LocalSlopeRule {
+    /// Its name, as `jamrheo fit --rule` takes it.
+    pub name: &'static str,
+    /// Earliest start of the window (units of `x`; 0: none).
+    pub earliest: f64,
+    /// Smallest `y / max y` after the maximum that is still signal (0: any positive `y`).
+    pub signal_floor: f64,
+    /// Span of a local slope, in decades.
+    pub slope_span: f64,
+    /// Largest departure of a local slope from the window's fitted slope.
+    pub tolerance: f64,
+    /// Narrowest window, in decades.
+    pub min_decades: f64,
+    /// Fewest points in a window.
+    pub min_points: usize,
+}
+
+impl LocalSlopeRule {
+    /// Relaxations after a step (`ΔG`, `ΔE`, `F`, `δr`): past the microscopic crossover
+    /// `t ≈ t0`, until the signal falls below 10⁻⁴ of its maximum.
+    pub const RELAXATION: LocalSlopeRule = LocalSlopeRule {
+        name: "relaxation",
+        earliest: 1.0,
+        signal_floor: 1e-4,
+        slope_span: 0.25,
+        tolerance: 0.05,
+        min_decades: 1.0,
+        min_points: 6,
+    };
+
+    /// Spectra and moduli against frequency (`ρ(λ)`, `A(λ)`, `G''(ω)`): the whole positive curve.
+    pub const SPECTRUM: LocalSlopeRule = LocalSlopeRule {
+        name: "spectrum",
+        earliest: 0.0,
+        signal_floor: 0.0,
+        slope_span: 0.25,
+        tolerance: 0.05,
+        min_decades: 1.0,
+        min_points: 6,
+    };
+
+    /// The rule called `name` (`relaxation`, `spectrum`).
+    pub fn named(name: &str) -> Option<LocalSlopeRule> {
+        [Self::RELAXATION, Self::SPECTRUM].into_iter().find(|r| r.name == name)
     }
-    let rule = CurvatureRule::RELAXATION;
-    let (lo, hi) = curvature_window(t, y, &rule)?;
-    Some((fit_power_law(t, y, lo * (1.0 - 1e-12), hi * (1.0 + 1e-12))?, rule.describe()))
+
+    /// A one-line statement of the rule, recorded beside the fits it chose.
+    pub fn describe(&self) -> String {
+        format!(
+            "local slope ({}): the widest window at x ≥ {}, y ≥ {} max y, ≥ {} decade(s) and ≥ {} points, in which every local slope over {} decade lies within ±{} of the fitted slope",
+            self.name, self.earliest, self.signal_floor, self.min_decades, self.min_points, self.slope_span, self.tolerance
+        )
+    }
+}
+
+/// A power law over the window a [`LocalSlopeRule`] chose.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct WindowedFit {
+    pub fit: PowerLawFit,
+    /// The statement of the rule ([`LocalSlopeRule::describe`]).
+    pub rule: String,
+    /// The smallest and the largest local slope inside the window.
+    pub local_slopes: (f64, f64),
+}
+
+/// Why a [`LocalSlopeRule`] gave no window.
+#[derive(Clone, Debug, PartialEq, Error)]
+pub enum Refusal {
+    /// Too little positive signal past the start.
+    #[error("the signal holds {points} points over {decades:.2} decades past x ≥ {earliest}; a window needs ≥ {min_points} points over ≥ {min_decades} decade(s)")]
+    TooShort { points: usize, decades: f64, earliest: f64, min_points: usize, min_decades: f64 },
+    /// No window is a power law.
+    #[error("no window of ≥ {min_decades} decade(s) has every local slope within ±{tolerance} of its fitted slope (local slopes {lo:.3} … {hi:.3})")]
+    NotPowerLaw { min_decades: f64, tolerance: f64, lo: f64, hi: f64 },
+}
+
+/// The power law `rule` finds on `(x, y)` (module docs, items 9–12), or why there is none.
+pub fn fit_window(x: &[f64], y: &[f64], rule: &LocalSlopeRule) -> Result<WindowedFit, Refusal> {
+    let earliest = if rule.earliest > 0.0 { rule.earliest.ln() - 1e-12 } else { f64::NEG_INFINITY };
+    let pts: Vec<(f64, f64)> = signal(x, y, rule.signal_floor).into_iter().filter(|p| p.0 >= earliest).collect();
+    let n = pts.len();
+    let decades = if n > 1 { (pts[n - 1].0 - pts[0].0) / std::f64::consts::LN_10 } else { 0.0 };
+    let too_short = || Refusal::TooShort {
+        points: n,
+        decades,
+        earliest: rule.earliest,
+        min_points: rule.min_points,
+        min_decades: rule.min_decades,
+    };
+    if n < rule.min_points.max(3) || decades < rule.min_decades * (1.0 - 1e-9) {
+        return Err(too_short());
+    }
+    let eps = 1e-9;
+    let h = rule.slope_span / 2.0 * std::f64::consts::LN_10;
+    // local slopes with their full span inside the signal, from ≥ 3 points
+    let local: Vec<Option<f64>> = (0..n)
+        .map(|k| {
+            let u = pts[k].0;
+            if u - h < pts[0].0 - eps || u + h > pts[n - 1].0 + eps {
+                return None;
+            }
+            let lo = pts.partition_point(|p| p.0 < u - h - eps);
+            let hi = pts.partition_point(|p| p.0 <= u + h + eps);
+            if hi - lo < 3 {
+                return None;
+            }
+            slope_of(&pts[lo..hi])
+        })
+        .collect();
+    // prefix sums of 1, u, u², v, uv (u centred) for the slope of any window
+    let centre = pts.iter().map(|p| p.0).sum::<f64>() / n as f64;
+    let mut sums = vec![[0.0f64; 5]];
+    for &(u, v) in &pts {
+        let u = u - centre;
+        let last = sums[sums.len() - 1];
+        let terms = [1.0, u, u * u, v, u * v];
+        sums.push(std::array::from_fn(|k| last[k] + terms[k]));
+    }
+    let slope = |i: usize, j: usize| {
+        let s: [f64; 5] = std::array::from_fn(|k| sums[j + 1][k] - sums[i][k]);
+        let sxx = s[2] - s[1] * s[1] / s[0];
+        let sxy = s[4] - s[1] * s[3] / s[0];
+        sxy / sxx
+    };
+    let min_span = rule.min_decades * std::f64::consts::LN_10 * (1.0 - 1e-9);
+    let mut best: Option<(usize, usize, f64, f64)> = None;
+    for i in 0..n {
+        // the local slopes whose span starts at or after the window's start
+        let k_lo = pts.partition_point(|p| p.0 - h < pts[i].0 - eps);
+        let (mut k_hi, mut lo, mut hi, mut broken) = (k_lo, f64::INFINITY, f64::NEG_INFINITY, false);
+        for j in (i + 1)..n {
+            while k_hi < n && pts[k_hi].0 + h <= pts[j].0 + eps {
+                match local[k_hi] {
+                    Some(s) => (lo, hi) = (lo.min(s), hi.max(s)),
+                    None => broken = true,
+                }
+                k_hi += 1;
+            }
+            let span = pts[j].0 - pts[i].0;
+            if broken || k_hi <= k_lo || span < min_span || j + 1 - i < rule.min_points {
+                continue;
+            }
+            if best.is_some_and(|(a, b, _, _)| span <= pts[b].0 - pts[a].0 + 1e-12) {
+                continue;
+            }
+            let s = slope(i, j);
+            if hi - s <= rule.tolerance && s - lo <= rule.tolerance {
+                best = Some((i, j, lo, hi));
+            }
+        }
+    }
+    let Some((i, j, lo, hi)) = best else {
+        let (lo, hi) =
+            local.iter().flatten().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), s| (a.min(*s), b.max(*s)));
+        if !lo.is_finite() {
+            return Err(too_short());
+        }
+        return Err(Refusal::NotPowerLaw { min_decades: rule.min_decades, tolerance: rule.tolerance, lo, hi });
+    };
+    let (t_lo, t_hi) = (pts[i].0.exp(), pts[j].0.exp());
+    let fit = fit_power_law(x, y, t_lo * (1.0 - 1e-12), t_hi * (1.0 + 1e-12)).ok_or_else(too_short)?;
+    Ok(WindowedFit { fit, rule: rule.describe(), local_slopes: (lo, hi) })
 }
 
 /// Least-squares fit of `ln y = ln A + s ln t` over the points with `t_min ≤ t ≤ t_max` and
@@ -584,11 +764,23 @@ mod tests {
         let y: Vec<f64> = t.iter().map(|t| t.powf(-0.75)).collect();
         let w = curvature_window(&t, &y, &CurvatureRule::RELAXATION).unwrap();
         assert!((w.0 - 1.0).abs() < 1e-12 && (w.1 / t[79] - 1.0).abs() < 1e-12, "{w:?}");
-        let (f, rule) = fit_relaxation(&t, &y).unwrap();
-        assert!((f.slope + 0.75).abs() < 1e-12 && rule == WindowRule::RELAXATION.describe(), "{rule}");
-        let (t, y) = noisy_relaxation(0.84, 0.1, 1);
-        let (_, rule) = fit_relaxation(&t, &y).unwrap();
-        assert_eq!(rule, CurvatureRule::RELAXATION.describe());
+        // and by the local-slope rule, which refuses the three curves above and says why
+        let f = fit_relaxation(&t, &y).unwrap();
+        assert!((f.fit.slope + 0.75).abs() < 1e-12 && (f.fit.t_min - 1.0).abs() < 1e-12, "{f:?}");
+        assert!((f.local_slopes.0 + 0.75).abs() < 1e-9 && (f.local_slopes.1 + 0.75).abs() < 1e-9, "{f:?}");
+        assert_eq!(f.rule, LocalSlopeRule::RELAXATION.describe());
+        for y in [
+            t.iter().map(|t| (-t / 10.0).exp()).collect::<Vec<f64>>(),
+            t.iter().map(|t| (-(t / 10.0).sqrt()).exp()).collect(),
+            t.iter().map(|t| t.powf(-0.5) / (1.0 + t / 30.0)).collect(),
+        ] {
+            let why = fit_relaxation(&t, &y).unwrap_err();
+            assert!(matches!(why, Refusal::NotPowerLaw { .. } | Refusal::TooShort { .. }), "{why}");
+        }
+        // too short a signal past t = 1 is refused as such, naming the span
+        let short = fit_relaxation(&t[..35], &y[..35]).unwrap_err();
+        assert!(matches!(short, Refusal::TooShort { points: 15, .. }), "{short}");
+        assert!(short.to_string().contains("0.70 decades"), "{short}");
     }
 
     #[test]
