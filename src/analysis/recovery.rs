@@ -174,7 +174,6 @@ mod tests {
     }
 
     #[test]
-    #[test]
     fn a_check_is_recovered_only_when_every_case_is() {
         assert_eq!(Check::from_errors(&[Some(0.01), Some(-0.02)], "x", "y").floor(), 0.02);
         assert!(matches!(Check::from_errors(&[Some(0.01), None], "x", "y"), Check::NotTestable { error: None, .. }));
