@@ -347,7 +347,7 @@ fn validate_regenerates_the_validation_page() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{err}");
     let md = std::fs::read_to_string(dir.path().join("VALIDATION.md")).unwrap();
-    assert!(md.contains("| § | quantity | paper or literature (source) | N = 32: ours ± SE [68 %] | trend in N | criterion | agrees at the largest N? |"), "{md}");
+    assert!(md.contains("| § | quantity | paper or literature (source) | N = 32: ours ± SE [68 %] | trend in N | criterion | \\|Δ\\|/SE | estimator on synthetic data | agrees at the largest N? |"), "{md}");
     assert!(md.contains("`aggregation` (`") && md.contains("N = 32, 2 seeds"), "the campaign's line");
     // the campaign's cost is the CPU time its jobs' provenance records, beside their wall time
     let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();

@@ -181,6 +181,8 @@ mod walk {
     /// Commands whose results have a format; `export` writes a long table, which has no
     /// aligned-text form: csv | json only.
     const FORMATTED: &[&str] = &[
+        "fit",
+        "verify",
         "inspect",
         "minimize",
         "aqs",

@@ -771,7 +771,8 @@ pub async fn open_store(db: &str) -> Result<Store, StoreError> {
 /// What a database holds, judged from its tables before anything is written to it.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub(crate) enum Contents {
-    /// No table at all: a new (or empty) database, which a creating command may set up.
+    /// No table at all, or only the migrations' ledger: a new (or empty) database, which a
+    /// creating command may set up.
     Empty,
     /// jamrheo's schema.
     Jamrheo,
@@ -784,7 +785,9 @@ impl Contents {
     /// ledger, `jobs` and `campaigns`.
     pub(crate) fn of(tables: &[String]) -> Contents {
         let has = |t: &str| tables.iter().any(|n| n == t);
-        if tables.is_empty() {
+        // the migrations' ledger alone is a jamrheo database another process is setting up
+        // (sqlx creates the ledger before the first migration's transaction)
+        if tables.iter().all(|n| n == "_sqlx_migrations" || n == "sqlite_sequence") {
             Contents::Empty
         } else if has("_sqlx_migrations") && has("jobs") && has("campaigns") {
             Contents::Jamrheo
@@ -833,7 +836,7 @@ pub fn result_files(data: &std::path::Path, limit: usize) -> usize {
         for f in files.flatten() {
             let f = f.file_name();
             let f = f.to_string_lossy();
-            if f.ends_with(".h5") && !f.ends_with(".checkpoint.h5") && f.len() == 64 + 3 {
+            if is_result_name(&f) {
                 n += 1;
                 if n >= limit {
                     return n;
@@ -842,6 +845,18 @@ pub fn result_files(data: &std::path::Path, limit: usize) -> usize {
         }
     }
     n
+}
+
+/// A result file's name: `<job key>.h5` (earlier versions) or `<job key>.e<attempt epoch>.h5`.
+fn is_result_name(name: &str) -> bool {
+    let Some(stem) = name.strip_suffix(".h5") else { return false };
+    if stem.len() < 64 || !stem.is_char_boundary(64) {
+        return false;
+    }
+    let (key, rest) = stem.split_at(64);
+    key.bytes().all(|b| b.is_ascii_hexdigit())
+        && (rest.is_empty()
+            || rest.strip_prefix(".e").is_some_and(|d| !d.is_empty() && d.bytes().all(|b| b.is_ascii_digit())))
 }
 
 /// Opens the store at `db` to read only: nothing is created, migrated or written. An SQLite
@@ -1122,5 +1137,34 @@ mod scope_tests {
             " AND key IN (SELECT job_key FROM campaign_jobs WHERE campaign_id IN (3,7))"
         );
         assert!(Scope::campaigns(vec![]).sql().ends_with("IN (NULL))"), "no campaign: no job");
+    }
+}
+
+#[cfg(test)]
+mod contents_tests {
+    use super::Contents;
+
+    fn of(tables: &[&str]) -> Contents {
+        Contents::of(&tables.iter().map(|t| t.to_string()).collect::<Vec<_>>())
+    }
+
+    #[test]
+    fn a_database_is_judged_by_its_tables() {
+        assert_eq!(of(&[]), Contents::Empty);
+        // another process has created the ledger and not yet applied the first migration
+        assert_eq!(of(&["_sqlx_migrations"]), Contents::Empty);
+        assert_eq!(of(&["_sqlx_migrations", "campaigns", "jobs"]), Contents::Jamrheo);
+        assert!(matches!(of(&["users"]), Contents::Foreign(w) if w == "its tables are users"));
+        assert!(matches!(of(&["_sqlx_migrations", "users"]), Contents::Foreign(_)));
+    }
+
+    #[test]
+    fn result_files_are_told_by_their_names() {
+        let key = "ab".repeat(32);
+        assert!(super::is_result_name(&format!("{key}.h5")));
+        assert!(super::is_result_name(&format!("{key}.e12.h5")));
+        for bad in [format!("{key}.checkpoint.h5"), format!("{key}.e.h5"), format!("{key}.e1.h5.tmp"), "x.h5".into()] {
+            assert!(!super::is_result_name(&bad), "{bad}");
+        }
     }
 }
