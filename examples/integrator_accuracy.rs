@@ -3,7 +3,12 @@
 //! oscillatory shear, Euler against RKC, both against a reference.
 //!
 //! `cargo run --release --example integrator_accuracy -- [step|oscillatory|all] [N] [T_MAX]`
-//! (default `all 256 1e5`).
+//! (default `all 256 1e5`) prepares seed 1 at `N` (or reads the packings of a directory given
+//! in its place, as below) and prints the comparison with `uptime`;
+//! `… -- reference DIR` reads the packings `DIR/dphi_1e-4.h5` and `DIR/dphi_1e-3.h5` instead
+//! (`jamrheo prepare --n 256 --seed 1 --dphi 1e-4,1e-3`) and writes the reference, Euler's
+//! curves and moduli as `DIR/reference.json`: the fixture `tests/integrator_accuracy.rs` checks
+//! RKC against (tests/data/n256/, about 15 minutes on one core).
 //!
 //! Step strain, per `δφ ∈ {1e-4, 1e-3}` × `γ ∈ {1e-6, 1e-2}`: the protocol on Euler
 //! (`Δt = 0.05`) and on RKC (default tolerance, and a tight one, 1e-8); the reference is
@@ -16,11 +21,14 @@
 //! `M` (`Δt ≤ 0.1`) and `2M` steps per cycle and their Richardson value `2 G(2M) − G(M)`, and
 //! RKC on 256 nodes per cycle.
 
+use jamrheo::io::packing::read_packing;
 use jamrheo::kernel::overdamped::{FixedStrain, Overdamped};
 use jamrheo::kernel::{Configuration, Interaction};
 use jamrheo::protocol::oscillatory::{oscillatory_shear, OscillatoryParameters, OscillatoryResult};
 use jamrheo::protocol::prepare::{prepare, PrepareParameters};
 use jamrheo::protocol::step::{step_strain, Observable, StepParameters, StepResult};
+use serde_json::{json, Value};
+use std::path::Path;
 use std::time::Instant;
 
 /// Largest time of the Richardson reference.
@@ -62,8 +70,8 @@ fn step_case(packing: &Configuration, dphi: f64, gamma: f64, t_max: f64) {
     let (euler, t_euler) = timed(|| step_strain(p.clone(), packing.clone()).unwrap());
     let (rkc, t_rkc) = timed(|| step_strain(p.clone().with_rkc(None), packing.clone()).unwrap());
     let (tight, _) = timed(|| step_strain(p.clone().with_rkc(Some(1e-8)), packing.clone()).unwrap());
-    let n = rkc.samples.len() - 1;
-    assert_eq!(n, euler.samples.len() - 1);
+    // the runs stop where their mean force reaches the tolerance: compare the common times
+    let n = [&euler, &rkc, &tight].map(|r| r.samples.len() - 1).into_iter().min().unwrap();
     let times: Vec<f64> = rkc.samples[1..n].iter().map(|s| s.time).filter(|&t| t <= T_REFERENCE).collect();
     let (levels, t_reference) = timed(|| [0.025, 0.0125, 0.00625].map(|dt| euler_modulus(packing, gamma, dt, &times)));
     let reference: Vec<f64> =
@@ -157,14 +165,146 @@ fn oscillatory_case(packing: &Configuration, omega: f64, gamma0: f64) {
     );
 }
 
+/// The step-strain fixture of one case: the recorded times of the protocol's grid (Euler
+/// `Δt = 0.05` to `t_max`), Euler's `G(t)` on them, the Richardson levels and value at
+/// `t ≤ T_REFERENCE`, the tight RKC run's `G(t)` and the reference (Richardson, then the tight
+/// run), and the tight run's exponents and `ΔE(t)` over `[10, 1e3]`.
+fn step_reference(packing: &Configuration, dphi: f64, gamma: f64, t_max: f64) -> Value {
+    let p = StepParameters { t_max, ..StepParameters::new(gamma) };
+    let euler = step_strain(p.clone(), packing.clone()).unwrap();
+    let tight = step_strain(p.with_rkc(Some(1e-8)), packing.clone()).unwrap();
+    // each run stops where its mean force reaches the tolerance; the reference is given at the
+    // tight run's times (the protocol's grid), Euler's curve at its own
+    let curve = |r: &StepResult| -> (Vec<f64>, Vec<f64>) {
+        r.samples[1..r.samples.len() - 1].iter().map(|s| (s.time, s.modulus)).unzip()
+    };
+    let (times, g_tight) = curve(&tight);
+    let (euler_times, g_euler) = curve(&euler);
+    let head: Vec<f64> = times.iter().copied().filter(|&t| t <= T_REFERENCE).collect();
+    let levels = [0.025, 0.0125, 0.00625].map(|dt| euler_modulus(packing, gamma, dt, &head));
+    let richardson: Vec<f64> =
+        (0..head.len()).map(|i| (8.0 * levels[2][i] - 6.0 * levels[1][i] + levels[0][i]) / 3.0).collect();
+    let reference: Vec<f64> = (0..times.len()).map(|i| richardson.get(i).copied().unwrap_or(g_tight[i])).collect();
+    let tight_vs_richardson = richardson.iter().zip(&g_tight).map(|(a, b)| (a - b).abs()).fold(0.0f64, f64::max);
+    let delta_e: Vec<[f64; 2]> = tight
+        .delta(Observable::Energy)
+        .into_iter()
+        .filter(|(t, _)| (10.0..=1e3).contains(t))
+        .map(|(t, v)| [t, v])
+        .collect();
+    println!(
+        "step dphi {dphi:e} gamma {gamma:e}: {} samples, max|G_tight - G_richardson| {tight_vs_richardson:.2e}",
+        times.len()
+    );
+    json!({
+        "dphi": dphi,
+        "gamma": gamma,
+        "t_max": t_max,
+        "t_reference": T_REFERENCE,
+        "times": times,
+        "g_tight": g_tight,
+        "euler_times": euler_times,
+        "g_euler": g_euler,
+        "g_euler_terminal": euler.terminal().modulus,
+        "g_terminal": tight.terminal().modulus,
+        "richardson_levels": { "0.025": levels[0], "0.0125": levels[1], "0.00625": levels[2] },
+        "g_reference": reference,
+        "tight_vs_richardson": tight_vs_richardson,
+        "beta_g": beta(&tight, Observable::Modulus),
+        "beta_e": beta(&tight, Observable::Energy),
+        "delta_e": delta_e,
+        "euler_force_evaluations": euler.force_evaluations,
+        "tight_force_evaluations": tight.force_evaluations,
+    })
+}
+
+/// The oscillatory fixture of one case: Euler at the default `M` and at `2M` (moduli, the
+/// cycle it became stationary in, its reversibility class) and the Richardson moduli.
+fn oscillatory_reference(packing: &Configuration, omega: f64, gamma0: f64) -> Value {
+    let run = |m: Option<u64>| {
+        let mut p = OscillatoryParameters::new(gamma0, omega);
+        p.quasi_static_reference = false;
+        p.max_cycles = 20;
+        if let Some(m) = m {
+            p.steps_per_cycle = m;
+        }
+        oscillatory_shear(p, packing.clone()).unwrap()
+    };
+    let e1 = run(None);
+    let e2 = run(Some(2 * e1.parameters.steps_per_cycle));
+    let record = |r: &OscillatoryResult| {
+        json!({
+            "steps_per_cycle": r.parameters.steps_per_cycle,
+            "storage_modulus": r.storage_modulus,
+            "loss_modulus": r.loss_modulus,
+            "stationary": r.stationary,
+            "transient_cycles": r.transient_cycles,
+            "class": r.reversibility.class.as_str(),
+            "cycles": r.cycles,
+            "force_evaluations": r.force_evaluations,
+        })
+    };
+    println!(
+        "oscillatory omega {omega:e} gamma0 {gamma0:e}: G' {:.6e} G'' {:.6e}",
+        e1.storage_modulus, e1.loss_modulus
+    );
+    json!({
+        "omega": omega,
+        "gamma0": gamma0,
+        "euler": record(&e1),
+        "euler_2m": record(&e2),
+        "richardson": {
+            "storage_modulus": 2.0 * e2.storage_modulus - e1.storage_modulus,
+            "loss_modulus": 2.0 * e2.loss_modulus - e1.loss_modulus,
+        },
+    })
+}
+
+/// `reference DIR`: the fixture of `tests/integrator_accuracy.rs` from `DIR`'s packings.
+fn write_reference(dir: &Path) {
+    let packing = |dphi: &str| read_packing(&dir.join(format!("dphi_{dphi}.h5"))).unwrap().configuration;
+    let (low, high) = (packing("1e-4"), packing("1e-3"));
+    let mut step = Vec::new();
+    for (dphi, cfg) in [(1e-4, &low), (1e-3, &high)] {
+        for gamma in [1e-6, 1e-2] {
+            step.push(step_reference(cfg, dphi, gamma, 1e5));
+        }
+    }
+    let mut oscillatory = Vec::new();
+    for omega in [1e-2, 1e-3] {
+        for gamma0 in [1e-4, 1e-2] {
+            oscillatory.push(oscillatory_reference(&high, omega, gamma0));
+        }
+    }
+    let out = json!({ "n": low.len(), "seed": 1, "oscillatory_dphi": 1e-3, "step": step, "oscillatory": oscillatory });
+    std::fs::write(dir.join("reference.json"), serde_json::to_string_pretty(&out).unwrap()).unwrap();
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let what = args.first().map(String::as_str).unwrap_or("all");
-    let n: usize = args.get(1).map(|a| a.parse().unwrap()).unwrap_or(256);
+    if what == "reference" {
+        return write_reference(Path::new(args.get(1).expect("reference DIR")));
+    }
+    let source = args.get(1).map(String::as_str).unwrap_or("256");
     let t_max: f64 = args.get(2).map(|a| a.parse().unwrap()).unwrap_or(1e5);
-    let (sample, t_prepare) = timed(|| prepare(PrepareParameters::paper(n, 1, vec![1e-4, 1e-3])).unwrap());
-    println!("N = {n}, seed 1: phi_J {:.5}, prepared in {t_prepare:.1} s", sample.phi_j);
-    let packing = |dphi: f64| sample.packings.iter().find(|p| p.dphi == dphi).unwrap().configuration.clone();
+    let packings: Vec<(f64, Configuration)> = if Path::new(source).is_dir() {
+        let read = |name: &str| read_packing(&Path::new(source).join(name)).unwrap().configuration;
+        vec![(1e-4, read("dphi_1e-4.h5")), (1e-3, read("dphi_1e-3.h5"))]
+    } else {
+        let n: usize = source.parse().expect("N or a directory of packings");
+        let (sample, t_prepare) = timed(|| prepare(PrepareParameters::paper(n, 1, vec![1e-4, 1e-3])).unwrap());
+        println!("N = {n}, seed 1: phi_J {:.5}, prepared in {t_prepare:.1} s", sample.phi_j);
+        sample.packings.into_iter().map(|p| (p.dphi, p.configuration)).collect()
+    };
+    println!(
+        "N = {}, {}",
+        packings[0].1.len(),
+        std::process::Command::new("uptime")
+            .output()
+            .map_or(String::new(), |o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+    );
+    let packing = |dphi: f64| packings.iter().find(|p| p.0 == dphi).unwrap().1.clone();
     if what == "step" || what == "all" {
         for dphi in [1e-4, 1e-3] {
             for gamma in [1e-6, 1e-2] {

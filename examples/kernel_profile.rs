@@ -34,11 +34,12 @@ fn main() {
     let t_od = t0.elapsed().as_secs_f64();
     let (mean, max) = force_norms(od.forces());
     println!(
-        "fire: {:?}\nfire {:.2} µs/iteration; overdamped {:.2} µs/step; builds {}\nfinal: {:?} mean|F| {:e} max|F| {:e} x0 {:?}",
+        "fire: {:?}\nfire {:.2} µs/iteration; overdamped {:.2} µs/step; builds {}; listed pairs {}\nfinal: {:?} mean|F| {:e} max|F| {:e} x0 {:?}",
         r.map(|m| m.iterations).map_err(|e| e.to_string()),
         t_fire / fire_iterations as f64 * 1e6,
         t_od / steps.max(1) as f64 * 1e6,
         field.neighbours.builds(),
+        field.neighbours.len(),
         ev,
         mean,
         max,

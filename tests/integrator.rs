@@ -9,7 +9,9 @@
 use jamrheo::kernel::interaction::Evaluation;
 use jamrheo::kernel::overdamped::{FixedStrain, Overdamped};
 use jamrheo::kernel::rkc::{Coefficients, Rkc, RkcState, SpectralBound, DAMPING};
-use jamrheo::kernel::{Configuration, ForceField, HarmonicExpansion, Interaction, LeesEdwardsBox, Rattlers};
+use jamrheo::kernel::{
+    Configuration, Fire, FireParameters, ForceField, HarmonicExpansion, Interaction, LeesEdwardsBox, Mixture, Rattlers,
+};
 use jamrheo::protocol::oscillatory::{oscillatory_shear, OscillatoryParameters, OscillatoryResult, OscillatoryState};
 use jamrheo::protocol::parameters::{Integrator, Parameters};
 use jamrheo::protocol::prepare::{prepare, PrepareParameters, PreparedSample};
@@ -346,4 +348,62 @@ fn parameters_without_an_integrator_serialise_as_before() {
     assert!(e.to_string().starts_with("tolerance = 1e-6 is out of range (allowed: only with integrator"), "{e}");
     let e = StepParameters::new(1e-3).with_rkc(Some(0.5)).validate().unwrap_err();
     assert_eq!(e.to_string(), "tolerance = 0.5 is out of range (allowed: 1e-12 ≤ tolerance ≤ 0.1)");
+}
+
+/// The cases of the convergence table of docs/oscillatory.md ("Convergence check", N = 64):
+/// on RKC the run becomes stationary in the same cycle and falls in the same reversibility
+/// class as on Euler at the default `M`. ω = 1e-4 (628 319 Euler steps per cycle) is left out.
+#[test]
+fn rkc_reaches_stationarity_in_the_same_cycle_and_class_as_euler_on_the_convergence_cases() {
+    let fast = {
+        let mut c = jamrheo::random::random_configuration(64, &Mixture::default(), 0.88, 1);
+        Fire::new()
+            .minimize(&mut Interaction::new(Default::default()), &mut c, &FireParameters::shear_stabilized())
+            .unwrap();
+        c
+    };
+    let trained = packing(1e-2);
+    let mut cases: Vec<(&Configuration, f64, f64)> = Vec::new();
+    for omega in [1e-3, 1e-2, 3e-2, 0.1, 0.3, 1.0, 3.0] {
+        cases.push((&fast, 1e-7, omega));
+    }
+    for omega in [1e-3, 1e-2, 3e-2, 0.1] {
+        cases.push((&trained, 1e-7, omega));
+    }
+    for gamma0 in [1e-3, 1e-2] {
+        for omega in [1e-2, 0.1, 1.0] {
+            cases.push((&trained, gamma0, omega));
+        }
+    }
+    let mut stationary = 0;
+    let total = cases.len();
+    for (cfg, gamma0, omega) in cases {
+        let run = |rkc: bool| {
+            let mut p = OscillatoryParameters::new(gamma0, omega);
+            p.quasi_static_reference = false;
+            p.max_cycles = 24;
+            if rkc {
+                p = p.with_rkc(None);
+            }
+            oscillatory_shear(p, cfg.clone()).unwrap()
+        };
+        let (e, r) = (run(false), run(true));
+        eprintln!(
+            "γ0 {gamma0} ω {omega}: transient Euler {:?} RKC {:?}, class {} / {}, G' {:.6e} / {:.6e}, G'' {:.6e} / {:.6e}",
+            e.transient_cycles,
+            r.transient_cycles,
+            e.reversibility.class.as_str(),
+            r.reversibility.class.as_str(),
+            e.storage_modulus,
+            r.storage_modulus,
+            e.loss_modulus,
+            r.loss_modulus
+        );
+        assert_eq!(r.stationary, e.stationary, "γ0 {gamma0} ω {omega}");
+        stationary += usize::from(e.stationary);
+        assert_eq!(r.transient_cycles, e.transient_cycles, "γ0 {gamma0} ω {omega}: the same cycle");
+        assert_eq!(r.reversibility.class, e.reversibility.class, "γ0 {gamma0} ω {omega}");
+    }
+    // not vacuous: most of the cases become stationary (γ0 ≥ 1e-3 at ω = 1 does not in 24 cycles)
+    assert!(stationary + 2 >= total, "{stationary} of {total} stationary");
 }

@@ -94,6 +94,7 @@ pub fn measurements(jobs: &[JobSummary], evaluations: &HashMap<String, f64>) -> 
                 seconds: j.cpu_seconds.unwrap_or(j.wall_seconds),
                 integrator: cost::integrator(p),
                 evaluations: recorded.zip(cost::predicted_evaluations(p, point)),
+                scale: cost::Scale::of(p, nj, point),
             })
         })
         .collect()

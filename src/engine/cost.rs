@@ -19,12 +19,18 @@
 //!
 //! The two overdamped protocols (step, oscillatory) record the force evaluations they really
 //! did (`force_evaluations`): per protocol *and integrator* the predicted evaluations are
-//! corrected by the factor `φ = Σ E_recorded / Σ E_predicted` over the succeeded jobs that
-//! recorded them (at least [`MIN_FIT_JOBS`]; else 1): a relaxation that converges long before
-//! `τ_δφ`, or an RKC run that needs fewer stages than the built-in rule, is priced at what such
-//! jobs did. The seconds per unit of work are then fitted to the work measure with the recorded
-//! evaluations in place of the predicted ones, `c = Σ t / Σ w·(E_recorded/E_predicted)`, and a
-//! job is priced `c · φ · w`. Else
+//! corrected by a factor fitted to the succeeded jobs that recorded them (at least
+//! [`MIN_FIT_JOBS`]; else 1), `φ(N, δφ, γ) = φ0 · (N/N̄)^a (|δφ|/δφ̄)^b (|γ|/γ̄)^c`: the exponents
+//! by least squares on `ln(E_recorded/E_predicted)` over the variables that take at least two
+//! values among those jobs (the others get exponent 0; each exponent is kept within
+//! ±[`MAX_EXPONENT`], so a fit on two sizes does not run away when it is carried to a third),
+//! `N̄, δφ̄, γ̄` the geometric means of the fitted jobs, and the scale by the ratio estimator
+//! `φ0 = Σ E_recorded / Σ E_predicted·(…)^a(…)^b(…)^c`. This is the fit of the relaxation time
+//! `τ(N, δφ, γ)` (step) and of the cycles to the stationary state (oscillatory) to what such jobs
+//! did: a relaxation that converges long before `τ_δφ`, or an RKC run that needs fewer stages
+//! than the built-in rule, is priced at what such jobs did. The seconds per unit of work are
+//! then fitted to the work measure with the recorded evaluations in place of the predicted
+//! ones, `c = Σ t / Σ w·(E_recorded/E_predicted)`, and a job is priced `c · φ · w`. Else
 //! the built-in calibration ([`crate::protocol::Protocol::SECONDS_PER_WORK`]), measured on this kernel (docs/engine.md says
 //! where and when). Memory per job is the process plus the bound `submit` checks ([`memory_bytes`]).
 
@@ -39,6 +45,41 @@ use std::collections::{BTreeMap, HashMap};
 
 /// Succeeded jobs of a protocol needed before its coefficient is fitted to the store.
 pub const MIN_FIT_JOBS: usize = 3;
+
+/// The largest magnitude of a fitted exponent of the evaluation factor (module docs).
+pub const MAX_EXPONENT: f64 = 2.0;
+
+/// Where a job sits for the evaluation factor: its `N`, `|δφ|` and `|γ|` (the step's strain or
+/// the oscillation's amplitude; 1 where a protocol has none).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Scale {
+    pub n: f64,
+    pub dphi: f64,
+    pub strain: f64,
+}
+
+impl Scale {
+    /// The scale of a job with parameters `p` at `N = n` on grid point `point`.
+    pub fn of(p: &JobParameters, n: usize, point: GridPoint) -> Self {
+        let strain = match p {
+            JobParameters::Step(p) => p.strain,
+            JobParameters::Oscillatory(p) => p.amplitude,
+            _ => 1.0,
+        };
+        let positive = |x: f64| if x.is_finite() && x != 0.0 { x.abs() } else { 1.0 };
+        Self { n: positive(n as f64), dphi: positive(point.dphi.unwrap_or(1.0)), strain: positive(strain) }
+    }
+
+    fn logs(&self) -> [f64; 3] {
+        [self.n.ln(), self.dphi.ln(), self.strain.ln()]
+    }
+}
+
+impl Default for Scale {
+    fn default() -> Self {
+        Self { n: 1.0, dphi: 1.0, strain: 1.0 }
+    }
+}
 
 /// The built-in coefficient of `kind` ([`crate::protocol::Protocol::SECONDS_PER_WORK`]).
 pub fn built_in(kind: JobKind) -> f64 {
@@ -68,12 +109,14 @@ pub struct Measured {
     pub integrator: Integrator,
     /// `(recorded, predicted)` force evaluations, where the job recorded them.
     pub evaluations: Option<(f64, f64)>,
+    /// Its `N`, `|δφ|`, `|γ|`.
+    pub scale: Scale,
 }
 
 impl Measured {
     /// A job without recorded force evaluations.
     pub fn new(kind: JobKind, work: f64, seconds: f64) -> Self {
-        Self { kind, work, seconds, integrator: Integrator::Euler, evaluations: None }
+        Self { kind, work, seconds, integrator: Integrator::Euler, evaluations: None, scale: Scale::default() }
     }
 
     /// The correction `E_recorded/E_predicted` of its work (1 without records).
@@ -128,12 +171,59 @@ pub struct Coefficient {
     pub source: Source,
 }
 
-/// The correction of the predicted force evaluations of one protocol on one integrator.
+/// The correction of the predicted force evaluations of one protocol on one integrator,
+/// `φ(N, δφ, γ) = factor · Π (x_i/centre_i)^exponents_i` over `x = (N, |δφ|, |γ|)` (module docs).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct EvaluationFactor {
-    /// `φ = Σ E_recorded / Σ E_predicted` (1 when built in).
+    /// `φ0` (1 when built in).
     pub factor: f64,
+    /// The exponents on `N`, `|δφ|`, `|γ|` (0 where the fitted jobs held one value).
+    pub exponents: [f64; 3],
+    /// The geometric means of `N`, `|δφ|`, `|γ|` over the fitted jobs.
+    pub centre: Scale,
     pub source: Source,
+}
+
+impl EvaluationFactor {
+    /// No correction.
+    pub fn none() -> Self {
+        Self { factor: 1.0, exponents: [0.0; 3], centre: Scale::default(), source: Source::BuiltIn }
+    }
+
+    /// `φ` at `scale`.
+    pub fn at(&self, scale: Scale) -> f64 {
+        let (x, c) = (scale.logs(), self.centre.logs());
+        self.factor * (0..3).map(|i| self.exponents[i] * (x[i] - c[i])).sum::<f64>().exp()
+    }
+
+    /// Fits `φ` to `(scale, recorded, predicted)` of at least [`MIN_FIT_JOBS`] jobs.
+    fn fit(jobs: &[(Scale, f64, f64)]) -> Self {
+        let count = jobs.len() as f64;
+        let logs: Vec<[f64; 3]> = jobs.iter().map(|(s, _, _)| s.logs()).collect();
+        let mean: [f64; 3] = std::array::from_fn(|i| logs.iter().map(|l| l[i]).sum::<f64>() / count);
+        let centre = Scale { n: mean[0].exp(), dphi: mean[1].exp(), strain: mean[2].exp() };
+        // the variables that vary: at least two distinct values among the jobs
+        let varying: Vec<usize> = (0..3)
+            .filter(|&i| logs.iter().any(|l| (l[i] - logs[0][i]).abs() > 1e-9))
+            .filter(|_| jobs.len() > 3)
+            .collect();
+        let mut exponents = [0.0; 3];
+        if !varying.is_empty() {
+            let x =
+                nalgebra::DMatrix::from_fn(jobs.len(), varying.len(), |r, c| logs[r][varying[c]] - mean[varying[c]]);
+            let y_mean = jobs.iter().map(|(_, r, p)| (r / p).ln()).sum::<f64>() / count;
+            let y = nalgebra::DVector::from_iterator(jobs.len(), jobs.iter().map(|(_, r, p)| (r / p).ln() - y_mean));
+            if let Ok(b) = x.clone().svd(true, true).solve(&y, 1e-9) {
+                for (k, &i) in varying.iter().enumerate() {
+                    exponents[i] = if b[k].is_finite() { b[k].clamp(-MAX_EXPONENT, MAX_EXPONENT) } else { 0.0 };
+                }
+            }
+        }
+        let shape = Self { factor: 1.0, exponents, centre, source: Source::BuiltIn };
+        let recorded: f64 = jobs.iter().map(|(_, r, _)| r).sum();
+        let predicted: f64 = jobs.iter().map(|(s, _, p)| p * shape.at(*s)).sum();
+        Self { factor: recorded / predicted, source: Source::Fitted { jobs: jobs.len() }, ..shape }
+    }
 }
 
 /// Coefficients for every protocol.
@@ -156,7 +246,7 @@ impl CostModel {
     /// others.
     pub fn fit(measured: &[Measured]) -> Self {
         let mut sums: HashMap<JobKind, (usize, f64, f64)> = HashMap::new();
-        let mut evaluations: HashMap<String, (usize, f64, f64)> = HashMap::new();
+        let mut evaluations: HashMap<String, Vec<(Scale, f64, f64)>> = HashMap::new();
         for m in
             measured.iter().filter(|m| m.work.is_finite() && m.work > 0.0 && m.seconds.is_finite() && m.seconds > 0.0)
         {
@@ -166,16 +256,13 @@ impl CostModel {
             e.2 += m.work * m.correction();
             if let Some((r, p)) = m.evaluations.filter(|(r, p)| r.is_finite() && p.is_finite() && *r > 0.0 && *p > 0.0)
             {
-                let f = evaluations.entry(integrator_key(m.kind, m.integrator)).or_default();
-                f.0 += 1;
-                f.1 += r;
-                f.2 += p;
+                evaluations.entry(integrator_key(m.kind, m.integrator)).or_default().push((m.scale, r, p));
             }
         }
         let evaluations = evaluations
             .into_iter()
-            .filter(|(_, (jobs, _, _))| *jobs >= MIN_FIT_JOBS)
-            .map(|(k, (jobs, r, p))| (k, EvaluationFactor { factor: r / p, source: Source::Fitted { jobs } }))
+            .filter(|(_, jobs)| jobs.len() >= MIN_FIT_JOBS)
+            .map(|(k, jobs)| (k, EvaluationFactor::fit(&jobs)))
             .collect();
         let coefficients = JobKind::ALL
             .into_iter()
@@ -194,20 +281,17 @@ impl CostModel {
 
     /// The evaluation factor of `kind` on `integrator` (1, built in, without records).
     pub fn evaluation_factor(&self, kind: JobKind, integrator: Integrator) -> EvaluationFactor {
-        self.evaluations
-            .get(&integrator_key(kind, integrator))
-            .cloned()
-            .unwrap_or(EvaluationFactor { factor: 1.0, source: Source::BuiltIn })
+        self.evaluations.get(&integrator_key(kind, integrator)).cloned().unwrap_or_else(EvaluationFactor::none)
     }
 
     /// Estimated CPU seconds of a job with work measure `w` (Euler, or no integrator).
     pub fn seconds(&self, kind: JobKind, w: f64) -> f64 {
-        self.seconds_on(kind, Integrator::Euler, w)
+        self.seconds_on(kind, Integrator::Euler, w, Scale::default())
     }
 
-    /// Estimated CPU seconds of a job of `kind` on `integrator` with work measure `w`.
-    pub fn seconds_on(&self, kind: JobKind, integrator: Integrator, w: f64) -> f64 {
-        self.coefficients[&kind].seconds_per_work * self.evaluation_factor(kind, integrator).factor * w
+    /// Estimated CPU seconds of a job of `kind` on `integrator` with work measure `w` at `scale`.
+    pub fn seconds_on(&self, kind: JobKind, integrator: Integrator, w: f64, scale: Scale) -> f64 {
+        self.coefficients[&kind].seconds_per_work * self.evaluation_factor(kind, integrator).at(scale) * w
     }
 }
 
@@ -242,7 +326,8 @@ pub fn estimate(jobs: &[JobSpec], model: &CostModel) -> HashMap<String, (f64, f6
             let nj = n.get(&j.key).copied().unwrap_or(0);
             let w = p.as_ref().map(|p| p.work(nj, j.point())).unwrap_or(0.0);
             let on = p.as_ref().map(integrator).unwrap_or_default();
-            (j.key.clone(), (model.seconds_on(j.kind, on, w), memory_bytes(j.kind, nj)))
+            let scale = p.as_ref().map(|p| Scale::of(p, nj, j.point())).unwrap_or_default();
+            (j.key.clone(), (model.seconds_on(j.kind, on, w, scale), memory_bytes(j.kind, nj)))
         })
         .collect()
 }
@@ -333,6 +418,7 @@ mod tests {
                 seconds: 2e-8 * n * recorded,
                 integrator,
                 evaluations: Some((recorded, predicted)),
+                scale: Scale { n, ..Scale::default() },
             }
         };
         let m: Vec<Measured> = (1..=3)
@@ -350,11 +436,63 @@ mod tests {
         assert!((euler.factor - 0.05).abs() < 1e-12 && (rkc.factor - 2.0).abs() < 1e-12);
         // a new job is priced at what such jobs really did
         for j in &m {
-            let (predicted_seconds, real) = (fit.seconds_on(j.kind, j.integrator, j.work), j.seconds);
+            let (predicted_seconds, real) = (fit.seconds_on(j.kind, j.integrator, j.work, j.scale), j.seconds);
             assert!((predicted_seconds / real - 1.0).abs() < 1e-9, "{predicted_seconds} vs {real}");
         }
         // oscillatory has no records: built in
         assert_eq!(fit.evaluation_factor(JobKind::Oscillatory, Integrator::Rkc).source, Source::BuiltIn);
+    }
+
+    #[test]
+    fn the_evaluation_factor_recovers_known_exponents_and_carries_them_to_a_new_size() {
+        // recorded = predicted · 3 (N/128)^0.7 (|δφ|/1e-3)^−0.4 (|γ|/1e-4)^0.2, with a
+        // deterministic ±5 % wobble, on the README's grid at N = 128 and 256 (not the paper's)
+        let law = |s: Scale| 3.0 * (s.n / 128.0).powf(0.7) * (s.dphi / 1e-3).powf(-0.4) * (s.strain / 1e-4).powf(0.2);
+        let mut jobs = Vec::new();
+        let mut i = 0;
+        for n in [128.0, 256.0] {
+            for dphi in [1e-3, 1e-2] {
+                for strain in [1e-4, 1e-2] {
+                    for seed in 0..4 {
+                        let scale = Scale { n, dphi, strain };
+                        let wobble = 1.0 + 0.05 * [1.0, -1.0, 0.5, -0.5][(i + seed) % 4];
+                        let predicted = 1e5 * (seed + 1) as f64;
+                        jobs.push(Measured {
+                            kind: JobKind::Step,
+                            work: n * predicted,
+                            seconds: 2e-8 * n * predicted * law(scale) * wobble,
+                            integrator: Integrator::Rkc,
+                            evaluations: Some((predicted * law(scale) * wobble, predicted)),
+                            scale,
+                        });
+                    }
+                    i += 1;
+                }
+            }
+        }
+        let fit = CostModel::fit(&jobs).evaluation_factor(JobKind::Step, Integrator::Rkc);
+        assert_eq!(fit.source, Source::Fitted { jobs: 32 });
+        for (e, want) in fit.exponents.iter().zip([0.7, -0.4, 0.2]) {
+            assert!((e - want).abs() < 0.03, "exponents {:?}", fit.exponents);
+        }
+        // carried to N = 1156 (outside the fitted sizes): within 10 % of the law
+        let far = Scale { n: 1156.0, dphi: 1e-4, strain: 1e-2 };
+        assert!((fit.at(far) / law(far) - 1.0).abs() < 0.1, "{} vs {}", fit.at(far), law(far));
+        // one size only: no exponent on N, and the others still found
+        let small: Vec<Measured> = jobs.iter().copied().filter(|m| m.scale.n == 128.0).collect();
+        let one = CostModel::fit(&small).evaluation_factor(JobKind::Step, Integrator::Rkc);
+        assert_eq!(one.exponents[0], 0.0);
+        assert!((one.exponents[1] + 0.4).abs() < 0.03 && (one.exponents[2] - 0.2).abs() < 0.03, "{:?}", one.exponents);
+        // an exponent the data would push past ±MAX_EXPONENT is held there
+        let steep: Vec<Measured> = small
+            .iter()
+            .map(|m| {
+                let (r, p) = m.evaluations.unwrap();
+                Measured { evaluations: Some((r * (m.scale.dphi / 1e-3).powf(-5.0), p)), ..*m }
+            })
+            .collect();
+        let held = CostModel::fit(&steep).evaluation_factor(JobKind::Step, Integrator::Rkc);
+        assert_eq!(held.exponents[1], -MAX_EXPONENT);
     }
 
     #[test]
