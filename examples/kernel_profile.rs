@@ -23,6 +23,7 @@ fn main() {
     let t0 = std::time::Instant::now();
     let r = Fire::new().minimize(&mut field, &mut cfg, &params);
     let t_fire = t0.elapsed().as_secs_f64();
+    let z = field.observables(&cfg).z;
     let mut od = Overdamped::new();
     od.evaluate(&mut field, &cfg);
     let history = LinearShear { rate: 1e-4 };
@@ -34,12 +35,13 @@ fn main() {
     let t_od = t0.elapsed().as_secs_f64();
     let (mean, max) = force_norms(od.forces());
     println!(
-        "fire: {:?}\nfire {:.2} µs/iteration; overdamped {:.2} µs/step; builds {}; listed pairs {}\nfinal: {:?} mean|F| {:e} max|F| {:e} x0 {:?}",
+        "fire: {:?}\nfire {:.2} µs/iteration; overdamped {:.2} µs/step; builds {}; listed pairs {}; z at the minimum {:.3}\nfinal: {:?} mean|F| {:e} max|F| {:e} x0 {:?}",
         r.map(|m| m.iterations).map_err(|e| e.to_string()),
         t_fire / fire_iterations as f64 * 1e6,
         t_od / steps.max(1) as f64 * 1e6,
         field.neighbours.builds(),
         field.neighbours.len(),
+        z,
         ev,
         mean,
         max,
