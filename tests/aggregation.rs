@@ -9,7 +9,7 @@ mod common;
 
 use common::cli::jamrheo_on;
 use jamrheo::engine::store::sqlite::SqliteStore;
-use jamrheo::engine::store::{open_store, JobStore, Store};
+use jamrheo::engine::store::{open_store, JobState, JobStore, Store};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
@@ -357,8 +357,10 @@ fn validate_regenerates_the_validation_page() {
         s.close().await;
         v
     });
-    let ran: Vec<_> =
-        summaries.iter().filter(|j| j.state == "succeeded" && j.campaigns.iter().any(|n| n == "aggregation")).collect();
+    let ran: Vec<_> = summaries
+        .iter()
+        .filter(|j| j.state == JobState::Succeeded && j.campaigns.iter().any(|n| n == "aggregation"))
+        .collect();
     let cpu: f64 = ran.iter().map(|j| j.cpu_seconds.expect("cpu time recorded")).sum();
     let wall: f64 = ran.iter().map(|j| j.wall_seconds).sum();
     assert!(md.contains(&format!("Succeeded jobs: {cpu:.0} s of CPU time")), "CPU time {cpu}: {md}");

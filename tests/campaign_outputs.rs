@@ -200,7 +200,7 @@ fn plan_run_provenance_find_and_export_of_a_small_campaign() {
     });
     assert_eq!(rows.len() - 1, scalars.len());
     // the g_qs_first of one seed, exactly as stored
-    let (key, _, value) = scalars.iter().find(|(_, n, _)| n == "g_qs_first").unwrap();
+    let (key, value) = scalars.iter().find(|r| r.name == "g_qs_first").map(|r| (&r.key, r.value)).unwrap();
     let row = rows.iter().find(|r| r.contains(key.as_str()) && r.contains(",g_qs_first,")).unwrap();
     assert!(row.starts_with("outputs,1,aqs,"), "{row}");
     assert!(row.contains(&format!(",g_qs_first,{value:?},{key},")), "{row}");
@@ -212,7 +212,7 @@ fn plan_run_provenance_find_and_export_of_a_small_campaign() {
     assert_eq!(agg["metadata"]["campaign_revision"], 1);
     let g = agg["rows"].as_array().unwrap().iter().find(|r| r["quantity"] == "g_qs_first").unwrap();
     assert_eq!(g["n"], 2);
-    let both: Vec<f64> = scalars.iter().filter(|(_, n, _)| n == "g_qs_first").map(|(_, _, v)| *v).collect();
+    let both: Vec<f64> = scalars.iter().filter(|r| r.name == "g_qs_first").map(|r| r.value).collect();
     assert_eq!(g["mean"].as_f64().unwrap(), (both[0] + both[1]) / 2.0);
     assert!(!entries(d).iter().any(|e| e.contains(".tmp-")), "no temporary file left");
 

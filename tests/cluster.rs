@@ -152,7 +152,8 @@ fn the_script_of_a_100k_job_campaign_is_valid_bash_respects_max_array_size_and_s
     assert_eq!(arrays, ["0-1000%100", "0-1000%100", "0-497%100"], "2500 tasks under MaxArraySize 1001");
     block(async {
         let s = open_store(&db.url).await.unwrap();
-        let ids = s.slurm_jobs("big").await.unwrap();
+        let ids: Vec<(String, String)> =
+            s.slurm_jobs("big").await.unwrap().into_iter().map(|j| (j.slurm_job_id, j.array_spec)).collect();
         assert_eq!(
             ids,
             [
@@ -365,7 +366,7 @@ fn usr1_to_the_script_checkpoints_releases_leases_and_the_task_exits_0() {
         let st = s.status(None).await.unwrap();
         assert_eq!((st.states["running"], st.states["failed"]), (0, 0), "leases released, no failure");
         assert!(st.states["pending"] > 0, "work left for the next task");
-        assert!(s.events().await.unwrap().iter().any(|e| e.1 == "released"));
+        assert!(s.events().await.unwrap().iter().any(|e| e.event == "released"));
         s.close().await;
     });
     // the next task finishes the campaign from the checkpoints, bitwise as a local run
@@ -586,7 +587,7 @@ fn real_slurm_runs_a_campaign_as_a_job_array_with_a_killed_task() {
         let ids = s.slurm_jobs("e2e").await.unwrap();
         s.close().await;
         assert_eq!(ids.len(), 1, "{ids:?}");
-        ids[0].0.clone()
+        ids[0].slurm_job_id.clone()
     });
     let status = |db: &Db| {
         let o = cmd(db, &["status", "--format", "json"]).output().unwrap();

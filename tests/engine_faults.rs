@@ -69,7 +69,7 @@ fn a_stale_lease_epoch_is_refused_even_for_the_same_worker(b: Backend) {
         assert_eq!(store.complete("w", second.lease(), &done(vec![("x".into(), 2.0)])).await.unwrap(), Ack::Applied);
         let results = store.all_results().await.unwrap();
         assert_eq!(results.len(), 1, "recorded once");
-        assert_eq!(results[0].2, 2.0, "by the current holder");
+        assert_eq!(results[0].value, 2.0, "by the current holder");
         store.close().await;
     });
 }
@@ -121,7 +121,7 @@ fn non_finite_scalars_are_stored_and_read_back_as_such(b: Backend) {
         ];
         assert_eq!(store.complete("w", j.lease(), &done(scalars)).await.unwrap(), Ack::Applied);
         let got: HashMap<String, f64> =
-            store.all_results().await.unwrap().into_iter().map(|(_, n, v)| (n, v)).collect();
+            store.all_results().await.unwrap().into_iter().map(|r| (r.name, r.value)).collect();
         assert!(got["lowest_nonzero"].is_nan());
         assert_eq!(got["plus"], f64::INFINITY);
         assert_eq!(got["minus"], f64::NEG_INFINITY);

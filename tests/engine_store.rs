@@ -8,7 +8,7 @@ use common::postgres::Backend;
 use jamrheo::engine::campaign;
 use jamrheo::engine::graph::{self, JobKind};
 use jamrheo::engine::store::sqlite::{SqliteStore, MIGRATOR};
-use jamrheo::engine::store::{open_store, Ack, Completion, Failure, JobStore, Scope, Store};
+use jamrheo::engine::store::{open_store, Ack, Completion, Failure, JobState, JobStore, Scope, Store};
 use std::collections::HashSet;
 use std::path::Path;
 use std::time::Duration;
@@ -109,7 +109,7 @@ fn failed_inputs_block_dependants_with_the_cause_and_retry_unblocks_them(b: Back
         assert_eq!(store.fail("w1", claimed[1].lease(), &f, 3).await.unwrap(), Ack::Applied);
         let s = store.status(None).await.unwrap();
         assert_eq!((s.states["failed"], s.states["blocked"]), (1, 3), "packing, aqs, step of that seed");
-        let blocked: Vec<_> = s.failures.iter().filter(|g| g.state == "blocked").collect();
+        let blocked: Vec<_> = s.failures.iter().filter(|g| g.state == JobState::Blocked).collect();
         assert_eq!(blocked.iter().map(|g| g.count).sum::<i64>(), 3, "grouped per kind and message");
         for g in &blocked {
             assert!(g.message.contains("failed: FIRE did not converge"), "cause named: {}", g.message);
@@ -199,7 +199,7 @@ fn concurrent_claimers_on_separate_connections_never_share_a_job(b: Backend) {
         assert_eq!(total, jobs.len());
         assert_eq!(store.status(None).await.unwrap().states["succeeded"], jobs.len() as i64);
         // every claim is in the event log once, by the worker that completed it
-        assert_eq!(store.events().await.unwrap().iter().filter(|e| e.1 == "claimed").count(), jobs.len());
+        assert_eq!(store.events().await.unwrap().iter().filter(|e| e.event == "claimed").count(), jobs.len());
         store.close().await;
     });
 }

@@ -288,7 +288,7 @@ fn now_ms() -> i64 {
 fn job_events_after(db: &Db, at: i64) -> Vec<(String, String)> {
     block(async {
         let s = jamrheo::engine::store::open_store(&db.url).await.unwrap();
-        let v = s.events().await.unwrap().into_iter().filter(|e| e.3 > at).map(|e| (e.1, e.0)).collect();
+        let v = s.events().await.unwrap().into_iter().filter(|e| e.at > at).map(|e| (e.event, e.key)).collect();
         s.close().await;
         v
     })

@@ -65,8 +65,8 @@ fn expansion(text: &str) -> BTreeSet<String> {
 fn campaign_state(db: &str, name: &str) -> (String, BTreeSet<String>, i64, Option<bool>) {
     block(async {
         let s = open_store(db).await.unwrap();
-        let (_, text) = s.campaign_definition(name).await.unwrap();
-        let keys = s.campaign_export(name).await.unwrap().into_iter().map(|(k, _)| k).collect();
+        let text = s.campaign_definition(name).await.unwrap().definition;
+        let keys = s.campaign_export(name).await.unwrap().into_iter().map(|j| j.key).collect();
         let st = s.status(Some(name)).await.unwrap();
         s.close().await;
         (text, keys, st.revision.unwrap(), st.revision_complete)

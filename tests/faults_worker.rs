@@ -115,7 +115,7 @@ impl Mkdir for PathBuf {
 fn job_keys(db: &Db) -> Vec<(String, String)> {
     block(async {
         let s = jamrheo::engine::store::open_store(&db.url).await.unwrap();
-        let v = s.jobs().await.unwrap().into_iter().map(|j| (j.0, j.1)).collect();
+        let v = s.jobs().await.unwrap().into_iter().map(|j| (j.key, j.kind.as_str().to_string())).collect();
         s.close().await;
         v
     })
@@ -222,7 +222,7 @@ fn sha256(path: &Path) -> String {
 fn recorded(db: &Db) -> BTreeMap<String, Option<String>> {
     block(async {
         let s = jamrheo::engine::store::open_store(&db.url).await.unwrap();
-        let v = s.jobs().await.unwrap().into_iter().map(|j| (j.0, j.4)).collect();
+        let v = s.jobs().await.unwrap().into_iter().map(|j| (j.key, j.result_path)).collect();
         s.close().await;
         v
     })

@@ -12,7 +12,7 @@
 //! `Store::campaign_jobs`).
 
 use crate::engine::graph::JobKind;
-use crate::engine::store::JobRecord;
+use crate::engine::store::{JobRecord, JobState};
 use serde::Serialize;
 use std::cmp::Ordering;
 use std::collections::BTreeMap;
@@ -205,8 +205,8 @@ pub fn difference(a: Stats, b: Stats) -> (f64, f64) {
 /// Stationarity flags: a scalar `stationary` or `converged` equal to 0 marks the job not
 /// stationary.
 pub fn outcome(job: &JobRecord, name: &str) -> Option<Outcome> {
-    match job.state.as_str() {
-        "succeeded" => {
+    match job.state {
+        JobState::Succeeded => {
             let flags = [crate::protocol::oscillatory::names::STATIONARY, crate::protocol::step::names::CONVERGED];
             let flagged = flags.iter().any(|f| job.scalars.get(*f) == Some(&0.0));
             if flagged {
@@ -215,7 +215,7 @@ pub fn outcome(job: &JobRecord, name: &str) -> Option<Outcome> {
                 job.scalars.get(name).map(|v| Outcome::Value(*v))
             }
         }
-        "pending" | "running" => Some(Outcome::Pending),
+        JobState::Pending | JobState::Running => Some(Outcome::Pending),
         _ => Some(Outcome::Failed),
     }
 }
@@ -235,7 +235,7 @@ pub fn scalar_samples(jobs: &[JobRecord], name: &str) -> Vec<Sample> {
 /// Per protocol, the scalar names its succeeded jobs report (sorted).
 pub fn scalar_names(jobs: &[JobRecord]) -> BTreeMap<JobKind, Vec<String>> {
     let mut m: BTreeMap<JobKind, std::collections::BTreeSet<String>> = BTreeMap::new();
-    for j in jobs.iter().filter(|j| j.state == "succeeded") {
+    for j in jobs.iter().filter(|j| j.state == JobState::Succeeded) {
         m.entry(j.kind).or_default().extend(j.scalars.keys().cloned());
     }
     m.into_iter().map(|(k, v)| (k, v.into_iter().collect())).collect()
@@ -332,13 +332,13 @@ mod tests {
     #[test]
     fn job_records_feed_the_aggregator() {
         // a synthetic campaign: 4 oscillatory seeds at one point, one not stationary, one failed
-        let job = |seed: u64, state: &str, g: Option<f64>, stationary: f64| JobRecord {
+        let job = |seed: u64, state: JobState, g: Option<f64>, stationary: f64| JobRecord {
             kind: JobKind::Oscillatory,
             seed,
             dphi: Some(1e-2),
             gamma: Some(1e-4),
             omega: Some(1e-2),
-            state: state.into(),
+            state,
             result_path: None,
             scalars: g
                 .map(|g| {
@@ -347,10 +347,10 @@ mod tests {
                 .unwrap_or_default(),
         };
         let jobs = vec![
-            job(1, "succeeded", Some(0.10), 1.0),
-            job(2, "succeeded", Some(0.14), 1.0),
-            job(3, "succeeded", Some(9.0), 0.0),
-            job(4, "failed", None, 0.0),
+            job(1, JobState::Succeeded, Some(0.10), 1.0),
+            job(2, JobState::Succeeded, Some(0.14), 1.0),
+            job(3, JobState::Succeeded, Some(9.0), 0.0),
+            job(4, JobState::Failed, None, 0.0),
         ];
         let all = aggregate_scalars(&jobs);
         let (_, g) = all.iter().find(|(n, _)| n == "storage_modulus").unwrap();

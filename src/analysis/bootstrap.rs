@@ -258,7 +258,7 @@ mod tests {
             dphi: Some(1e-3),
             gamma: None,
             omega: None,
-            state: "succeeded".into(),
+            state: crate::engine::store::JobState::Succeeded,
             result_path: None,
             scalars: [("phi_j".to_string(), seed as f64)].into_iter().collect(),
         };

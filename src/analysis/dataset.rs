@@ -6,7 +6,7 @@
 
 use super::aggregate::{self, Outcome};
 use crate::engine::graph::JobKind;
-use crate::engine::store::JobRecord;
+use crate::engine::store::{JobRecord, JobState};
 use crate::io::packing::ParameterValue;
 use crate::io::results::{read_results, ResultFileError};
 use crate::protocol::prepare::names as prepare;
@@ -58,7 +58,7 @@ impl Sample {
                 dphi: Some(dphi),
                 gamma: Some(gamma),
                 omega: None,
-                state: "succeeded".into(),
+                state: JobState::Succeeded,
                 result_path: None,
                 scalars: Default::default(),
             }),
@@ -88,8 +88,8 @@ impl Dataset {
     pub fn load(data_dir: &Path, jobs: Vec<JobRecord>) -> Result<Self, ResultFileError> {
         let mut samples = Vec::with_capacity(jobs.len());
         for job in jobs {
-            let usable =
-                matches!(aggregate::outcome(&job, ""), None | Some(Outcome::Value(_))) && job.state == "succeeded";
+            let usable = matches!(aggregate::outcome(&job, ""), None | Some(Outcome::Value(_)))
+                && job.state == JobState::Succeeded;
             let mut s = Sample { job: None, usable, ..Sample::default() };
             if let (true, Some(rel)) = (usable && reads_curves(job.kind), &job.result_path) {
                 let f = read_results(&data_dir.join(rel))?;
@@ -193,18 +193,19 @@ mod tests {
 
     #[test]
     fn the_declared_grid_holds_unfinished_jobs_and_the_grid_only_usable_ones() {
-        let job = |gamma: f64, state: &str| JobRecord {
+        let job = |gamma: f64, state: JobState| JobRecord {
             kind: JobKind::Step,
             seed: 1,
             dphi: Some(1e-4),
             gamma: Some(gamma),
             omega: None,
-            state: state.into(),
+            state,
             result_path: None,
             scalars: BTreeMap::new(),
         };
-        let sample = |j: JobRecord| Sample { usable: j.state == "succeeded", job: Some(j), ..Sample::default() };
-        let ds = Dataset { samples: vec![sample(job(1.0, "pending")), sample(job(1e-6, "succeeded"))] };
+        let sample =
+            |j: JobRecord| Sample { usable: j.state == JobState::Succeeded, job: Some(j), ..Sample::default() };
+        let ds = Dataset { samples: vec![sample(job(1.0, JobState::Pending)), sample(job(1e-6, JobState::Succeeded))] };
         assert_eq!(ds.grid(JobKind::Step, |j| j.gamma), [1e-6]);
         assert_eq!(ds.declared_grid(JobKind::Step, |j| j.gamma), [1e-6, 1.0]);
     }

@@ -1015,7 +1015,7 @@ mod tests {
             dphi: None,
             gamma: None,
             omega: None,
-            state: "succeeded".into(),
+            state: crate::engine::store::JobState::Succeeded,
             result_path: None,
             scalars: Default::default(),
         });

@@ -1540,7 +1540,7 @@ mod tests {
             dphi: Some(1e-4),
             gamma: Some(gamma),
             omega: None,
-            state: "pending".into(),
+            state: crate::engine::store::JobState::Pending,
             result_path: None,
             scalars: Default::default(),
         };

@@ -14,7 +14,7 @@ use super::query::{Cell, Table};
 use anyhow::{Context, Result};
 use jamrheo::analysis::aggregate::Stats;
 use jamrheo::engine::graph::hex;
-use jamrheo::engine::store::JobRecord;
+use jamrheo::engine::store::{JobRecord, JobState, KeyedJob};
 use sha2::{Digest, Sha256};
 use std::collections::HashMap;
 use std::path::PathBuf;
@@ -50,7 +50,7 @@ fn coords(j: &JobRecord) -> [Cell; 3] {
 }
 
 /// The per-seed table of `jobs` (key, record) of `campaign`.
-pub fn per_seed_table(campaign: &str, revision: i64, jobs: &[(String, JobRecord)]) -> Table {
+pub fn per_seed_table(campaign: &str, revision: i64, jobs: &[KeyedJob]) -> Table {
     let mut t = Table {
         columns: vec![
             "campaign",
@@ -67,7 +67,7 @@ pub fn per_seed_table(campaign: &str, revision: i64, jobs: &[(String, JobRecord)
         ],
         rows: Vec::new(),
     };
-    for (key, j) in jobs.iter().filter(|(_, j)| j.state == "succeeded") {
+    for KeyedJob { key, job: j } in jobs.iter().filter(|k| k.job.state == JobState::Succeeded) {
         for (name, value) in &j.scalars {
             let [d, w, g] = coords(j);
             t.rows.push(vec![
@@ -89,12 +89,12 @@ pub fn per_seed_table(campaign: &str, revision: i64, jobs: &[(String, JobRecord)
 }
 
 /// The aggregated table: per (protocol, δφ, ω, γ, quantity), in job order, mean, s.e., n.
-pub fn aggregated_table(campaign: &str, revision: i64, jobs: &[(String, JobRecord)]) -> Table {
+pub fn aggregated_table(campaign: &str, revision: i64, jobs: &[KeyedJob]) -> Table {
     type Key = (String, [Option<u64>; 3], String);
     let mut order: Vec<Key> = Vec::new();
     type Values = (Option<f64>, Option<f64>, Option<f64>, Vec<f64>); // δφ, ω, γ, the values
     let mut groups: HashMap<Key, Values> = HashMap::new();
-    for (_, j) in jobs.iter().filter(|(_, j)| j.state == "succeeded") {
+    for j in jobs.iter().map(|k| &k.job).filter(|j| j.state == JobState::Succeeded) {
         for (name, value) in &j.scalars {
             let bits = [j.dphi.map(f64::to_bits), j.omega.map(f64::to_bits), j.gamma.map(f64::to_bits)];
             let key: Key = (j.kind.as_str().to_string(), bits, name.clone());
@@ -161,7 +161,8 @@ pub fn run(a: &ExportArgs) -> Result<()> {
     let store = open_existing(&rt, &a.db)?;
     let read = async {
         let jobs = store.campaign_export(&a.campaign).await?;
-        let (file, definition) = store.campaign_definition(&a.campaign).await?;
+        let campaign = store.campaign_definition(&a.campaign).await?;
+        let (file, definition) = (campaign.file, campaign.definition);
         let revision = store.campaign_revision(&a.campaign).await?;
         Ok::<_, jamrheo::engine::store::StoreError>((jobs, file, definition, revision))
     };

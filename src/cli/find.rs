@@ -6,7 +6,7 @@
 use super::db::DbArgs;
 use super::query;
 use anyhow::{bail, Context, Result};
-use jamrheo::engine::store::Store;
+use jamrheo::engine::store::{JobState, Store};
 
 /// `jamrheo find` flags.
 #[derive(clap::Args, Clone, Debug)]
@@ -35,7 +35,7 @@ pub fn run(a: &FindArgs) -> Result<()> {
     let jobs = rt.block_on(store.campaign_jobs(&a.select.campaign, &f));
     rt.block_on(store.close());
     for j in jobs? {
-        if let (true, Some(p)) = (j.state == "succeeded", j.result_path) {
+        if let (true, Some(p)) = (j.state == JobState::Succeeded, j.result_path) {
             println!("{}", data.join(p).display());
         }
     }

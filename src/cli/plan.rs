@@ -11,7 +11,7 @@ use anyhow::{Context, Result};
 use jamrheo::engine::campaign;
 use jamrheo::engine::cost::{self, CostModel, Measured, Source};
 use jamrheo::engine::graph::{self, JobKind, JobParameters};
-use jamrheo::engine::store::{JobSummary, Store};
+use jamrheo::engine::store::{JobState, JobSummary, Store};
 use jamrheo::protocol::step::names::FORCE_EVALUATIONS;
 use jamrheo::protocol::GridPoint;
 use serde::Serialize;
@@ -81,7 +81,7 @@ pub fn measurements(jobs: &[JobSummary], evaluations: &HashMap<String, f64>) -> 
     );
     parsed
         .iter()
-        .filter(|(j, _)| j.state == "succeeded")
+        .filter(|(j, _)| j.state == JobState::Succeeded)
         .filter_map(|(j, p)| {
             let p = p.as_ref()?;
             let nj = *n.get(&j.key)?;
@@ -114,11 +114,8 @@ pub fn plan(file: &Path, db_args: &DbArgs, threads: usize) -> Result<Plan> {
                 let v = rt.block_on(s.job_summaries())?;
                 let results = rt.block_on(s.all_results())?;
                 rt.block_on(s.close());
-                let evaluations: HashMap<String, f64> = results
-                    .into_iter()
-                    .filter(|(_, name, _)| name == FORCE_EVALUATIONS)
-                    .map(|(key, _, v)| (key, v))
-                    .collect();
+                let evaluations: HashMap<String, f64> =
+                    results.into_iter().filter(|r| r.name == FORCE_EVALUATIONS).map(|r| (r.key, r.value)).collect();
                 (v, evaluations, Some(db_args.display()))
             }
             None => (Vec::new(), HashMap::new(), None),
@@ -145,7 +142,7 @@ pub fn plan(file: &Path, db_args: &DbArgs, threads: usize) -> Result<Plan> {
                 if s.campaigns.iter().any(|n| n != &c.name) {
                     p.shared += 1;
                 }
-                if s.state == "succeeded" {
+                if s.state == JobState::Succeeded {
                     p.done += 1;
                     continue;
                 }

@@ -10,7 +10,7 @@ use super::plot;
 use super::query::{self, Table};
 use anyhow::{anyhow, Context, Result};
 use jamrheo::analysis::figures::{self, Selection, FIGURES};
-use jamrheo::engine::store::{JobFilter, JobStore};
+use jamrheo::engine::store::{JobFilter, JobState, JobStore};
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
@@ -60,7 +60,8 @@ pub fn run(a: &ReportArgs) -> Result<()> {
     let store = db::open_read(&rt, &a.db)?;
     let jobs = rt.block_on(store.campaign_jobs(&a.campaign, &JobFilter::default()))?;
     let status = rt.block_on(store.status(Some(&a.campaign)))?;
-    let (file, definition) = rt.block_on(store.campaign_definition(&a.campaign))?;
+    let campaign = rt.block_on(store.campaign_definition(&a.campaign))?;
+    let (file, definition) = (campaign.file, campaign.definition);
     rt.block_on(store.close());
 
     let mut st = Table { columns: vec!["protocol", "state", "jobs"], rows: Vec::new() };
@@ -101,12 +102,10 @@ pub fn run(a: &ReportArgs) -> Result<()> {
          <h1>Campaign {c}</h1>\n",
         c = esc(&a.campaign)
     );
-    let s = &status.states;
-    let _ = writeln!(
-        h,
-        "<h2>Status</h2><p>{} succeeded, {} failed, {} dead, {} blocked, {} cancelled, {} pending, {} running.</p>",
-        s["succeeded"], s["failed"], s["dead"], s["blocked"], s["cancelled"], s["pending"], s["running"]
-    );
+    use JobState::*;
+    let counts =
+        [Succeeded, Failed, Dead, Blocked, Cancelled, Pending, Running].map(|s| format!("{} {s}", status.count(s)));
+    let _ = writeln!(h, "<h2>Status</h2><p>{}.</p>", counts.join(", "));
     h.push_str(&html_table("status", &st));
     h.push_str("<h2>Convergence warnings</h2>\n");
     if warnings.is_empty() {

@@ -7,7 +7,7 @@ use super::work::WorkArgs;
 use anyhow::Result;
 use jamrheo::analysis::aggregate::{self, Aggregate, GridPoint};
 use jamrheo::engine::graph::JobKind;
-use jamrheo::engine::store::{JobFilter, JobRecord, JobStore};
+use jamrheo::engine::store::{JobFilter, JobRecord, JobState, JobStore};
 use jamrheo::engine::worker;
 use jamrheo::protocol::aqs::names as aqs;
 use jamrheo::protocol::modes::names as modes;
@@ -53,17 +53,15 @@ fn x(v: Option<f64>) -> f64 {
 /// Prints the aggregated table of a campaign: the same numbers as `jamrheo query moduli`
 /// (samples not stationary, or not converged, are left out, and counted as `excl.`).
 pub fn print_table(campaign: &str, jobs: &[JobRecord], status: &jamrheo::engine::store::StatusReport) {
-    let s = &status.states;
-    let total: i64 = s.values().sum();
-    println!(
-        "campaign {campaign}: {total} jobs — {} succeeded, {} failed, {} dead, {} blocked, {} cancelled, {} pending",
-        s["succeeded"], s["failed"], s["dead"], s["blocked"], s["cancelled"], s["pending"]
-    );
+    use JobState::*;
+    let total: i64 = status.states.values().sum();
+    let counts = [Succeeded, Failed, Dead, Blocked, Cancelled, Pending].map(|s| format!("{} {s}", status.count(s)));
+    println!("campaign {campaign}: {total} jobs — {}", counts.join(", "));
     let unsupported: Vec<String> = JobKind::ALL
         .into_iter()
         .filter(|k| worker::protocol_for(*k).is_none())
         .filter_map(|k| {
-            let n = status.kinds.get(k.as_str()).map(|c| c["pending"]).unwrap_or(0);
+            let n = status.count_of(k.as_str(), Pending);
             (n > 0).then(|| format!("{n} {k}"))
         })
         .collect();

@@ -6,7 +6,7 @@
 use super::db::{self, DbArgs};
 use super::style::{self, Format};
 use anyhow::Result;
-use jamrheo::engine::store::{JobStore, StatusReport, STATES};
+use jamrheo::engine::store::{JobState, JobStore, StatusReport};
 
 /// `jamrheo status`.
 pub fn run(db_args: &DbArgs, campaigns: &[String], format: Format) -> Result<()> {
@@ -46,14 +46,14 @@ fn print_status(r: &StatusReport) {
         }
     }
     print!("{:<12}", "kind");
-    for s in STATES {
+    for s in JobState::ALL {
         print!("{s:>10}");
     }
     println!("{:>12}", "mean s/job");
     for (kind, counts) in &r.kinds {
         print!("{kind:<12}");
-        for s in STATES {
-            print!("{:>10}", counts.get(s).copied().unwrap_or(0));
+        for s in JobState::ALL {
+            print!("{:>10}", counts.get(s.as_str()).copied().unwrap_or(0));
         }
         match r.mean_job_seconds.get(kind) {
             Some(t) => println!("{t:>12.2}"),
@@ -61,8 +61,8 @@ fn print_status(r: &StatusReport) {
         }
     }
     print!("{:<12}", "total");
-    for s in STATES {
-        print!("{:>10}", r.states.get(s).copied().unwrap_or(0));
+    for s in JobState::ALL {
+        print!("{:>10}", r.count(s));
     }
     println!();
     println!(

@@ -16,7 +16,7 @@ use anyhow::{anyhow, bail, Context, Result};
 use jamrheo::analysis::bootstrap::Bootstrap;
 use jamrheo::analysis::figures::{self, Selection, FIGURES};
 use jamrheo::analysis::validation;
-use jamrheo::engine::store::{JobFilter, JobStore};
+use jamrheo::engine::store::{JobFilter, JobState, JobStore};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -92,11 +92,12 @@ pub fn run(a: &ValidateArgs) -> Result<()> {
         let ds = query::dataset(&a.work.db, jobs)?;
         super::style::info(format!("campaign {}: bootstrap over seeds, {} resamples", campaign.name, a.resamples));
         let rows = validation::with_bootstrap(&ds, &bootstrap);
-        let s = &status.states;
-        let count = |k: &str| s.get(k).copied().unwrap_or(0);
+        let count = |state| status.count(state);
         // the succeeded jobs' wall time (all attempts) and CPU time (finishing attempts)
-        let succeeded: Vec<_> =
-            summaries.iter().filter(|j| j.state == "succeeded" && j.campaigns.contains(&campaign.name)).collect();
+        let succeeded: Vec<_> = summaries
+            .iter()
+            .filter(|j| j.state == JobState::Succeeded && j.campaigns.contains(&campaign.name))
+            .collect();
         let job_wall: f64 = succeeded.iter().map(|j| j.wall_seconds).sum();
         let cpu: f64 = succeeded.iter().filter_map(|j| j.cpu_seconds).sum();
         let _ = writeln!(
@@ -108,12 +109,12 @@ pub fn run(a: &ValidateArgs) -> Result<()> {
             file = campaign.file.display(),
             n = campaign.n,
             seeds = campaign.seeds.len(),
-            jobs = s.values().sum::<i64>(),
-            ok = count("succeeded"),
-            failed = count("failed"),
-            dead = count("dead"),
-            blocked = count("blocked"),
-            pending = count("pending") + count("running"),
+            jobs = status.states.values().sum::<i64>(),
+            ok = count(JobState::Succeeded),
+            failed = count(JobState::Failed),
+            dead = count(JobState::Dead),
+            blocked = count(JobState::Blocked),
+            pending = count(JobState::Pending) + count(JobState::Running),
             hours = cpu / 3600.0,
         );
         tables.push(validation::SizeTable { n: campaign.n, campaign: campaign.name.clone(), rows });

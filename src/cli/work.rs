@@ -10,7 +10,7 @@ use super::db::{self, DbArgs};
 use super::{progress, style};
 use anyhow::{bail, Context, Result};
 use indicatif::{HumanDuration, MultiProgress, ProgressBar};
-use jamrheo::engine::store::{ClaimedJob, JobStore, Unsuccessful};
+use jamrheo::engine::store::{ClaimedJob, JobState, JobStore, Unsuccessful};
 use jamrheo::engine::worker::{self, JobEnd, WorkSummary, WorkerEvents, WorkerOptions};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
@@ -167,8 +167,11 @@ pub fn work(rt: &tokio::runtime::Runtime, a: &WorkArgs) -> Result<(WorkSummary, 
     let summary = worker::run_worker(store.clone(), rt, &o, stop, bars.clone())?;
     bars.finish();
     if let Ok(jobs) = rt.block_on(store.jobs()) {
-        let recorded: std::collections::HashMap<String, String> =
-            jobs.into_iter().filter(|j| j.2 == "succeeded").map(|j| (j.0, j.4.unwrap_or_default())).collect();
+        let recorded: std::collections::HashMap<String, String> = jobs
+            .into_iter()
+            .filter(|j| j.state == JobState::Succeeded)
+            .map(|j| (j.key, j.result_path.unwrap_or_default()))
+            .collect();
         worker::remove_leftovers_of_succeeded(&o.data_dir, |key| recorded.get(key).cloned());
     }
     let unsuccessful = rt.block_on(store.unsuccessful(&scope))?;

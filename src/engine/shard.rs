@@ -23,7 +23,7 @@
 //! recorded as succeeded: a crash after the merge never leaves a succeeded job without its file.
 
 use super::store::sqlite::SqliteStore;
-use super::store::{JobRow, Store, StoreError};
+use super::store::{Export, JobRow, JobState, Store, StoreError};
 use super::verify::check_result_file;
 use super::worker::{checkpoint_file, is_result_file_of};
 use std::collections::{BTreeMap, HashMap};
@@ -152,10 +152,10 @@ fn pieces(rows: &[JobRow]) -> Vec<Vec<usize>> {
         }
         i
     }
-    for (i, r) in rows.iter().enumerate().filter(|(_, r)| r.state == "pending") {
+    for (i, r) in rows.iter().enumerate().filter(|(_, r)| r.state == JobState::Pending) {
         for input in &r.inputs {
             if let Some(&j) = index.get(input.as_str()) {
-                if rows[j].state == "pending" {
+                if rows[j].state == JobState::Pending {
                     let (a, b) = (find(&mut parent, i), find(&mut parent, j));
                     parent[a.max(b)] = a.min(b);
                 }
@@ -163,7 +163,7 @@ fn pieces(rows: &[JobRow]) -> Vec<Vec<usize>> {
         }
     }
     let mut groups: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
-    for i in (0..rows.len()).filter(|&i| rows[i].state == "pending") {
+    for i in (0..rows.len()).filter(|&i| rows[i].state == JobState::Pending) {
         let root = find(&mut parent, i);
         groups.entry(root).or_default().push(i);
     }
@@ -187,7 +187,7 @@ pub async fn split(main: &Store, main_data: &Path, out: &Path, parts: usize) -> 
             )));
         }
     }
-    let (campaigns, rows) = main.export_unfinished().await?;
+    let Export { campaigns, jobs: rows } = main.export_unfinished().await?;
     let index: HashMap<&str, usize> = rows.iter().enumerate().map(|(i, r)| (r.key.as_str(), i)).collect();
     // pieces to the least-loaded shard, largest first
     let mut load = vec![0usize; parts];
@@ -231,7 +231,7 @@ async fn write_shard(
         .iter()
         .flat_map(|&i| rows[i].inputs.iter())
         .filter_map(|k| index.get(k.as_str()).copied())
-        .filter(|&j| rows[j].state == "succeeded")
+        .filter(|&j| rows[j].state == JobState::Succeeded)
         .collect();
     inputs.sort_unstable();
     inputs.dedup();
@@ -285,18 +285,17 @@ pub async fn merge(main: &Store, main_data: &Path, shards: &[PathBuf]) -> Result
         shard.close().await;
         let (done, jobs) = (done?, jobs?);
         let mut states: BTreeMap<String, usize> = BTreeMap::new();
-        for (_, _, state, _, _) in &jobs {
-            *states.entry(state.clone()).or_default() += 1;
+        for j in &jobs {
+            *states.entry(j.state.to_string()).or_default() += 1;
         }
-        let main_states: HashMap<String, String> =
-            main.jobs().await?.into_iter().map(|(k, _, s, _, _)| (k, s)).collect();
+        let main_states: HashMap<String, JobState> = main.jobs().await?.into_iter().map(|j| (j.key, j.state)).collect();
         let data = path.with_extension("data");
         // every path checked before anything is copied: a bad one refuses the whole shard
         let mut wanted = Vec::new();
         let mut copies = Vec::new();
         for r in done {
-            match main_states.get(&r.key).map(String::as_str) {
-                None | Some("succeeded") | Some("running") => continue,
+            match main_states.get(&r.key) {
+                None | Some(JobState::Succeeded | JobState::Running) => continue,
                 Some(_) => {}
             }
             let refuse = |rel: &str, why: String| {

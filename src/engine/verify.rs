@@ -9,7 +9,7 @@
 //! `Store::requeue_damaged` returns them and every job that used them (transitively) to
 //! pending, so `jamrheo work` computes them again.
 
-use super::store::{Store, StoreError};
+use super::store::{JobListing, JobState, Store, StoreError};
 use crate::io::{read_packing, read_results, ParameterValue};
 use crate::protocol::{prepare::Packing, Protocol};
 use std::collections::HashSet;
@@ -65,12 +65,13 @@ pub struct Verification {
 /// or of the whole store) in `data_dir`.
 pub async fn verify(store: &Store, data_dir: &Path, campaign: Option<&str>) -> Result<Verification, StoreError> {
     let wanted: Option<HashSet<String>> = match campaign {
-        Some(c) => Some(store.campaign_export(c).await?.into_iter().map(|(k, _)| k).collect()),
+        Some(c) => Some(store.campaign_export(c).await?.into_iter().map(|j| j.key).collect()),
         None => None,
     };
     let mut v = Verification { checked: 0, damaged: Vec::new() };
-    for (key, kind, state, _, path) in store.jobs().await? {
-        if state != "succeeded" || wanted.as_ref().is_some_and(|w| !w.contains(&key)) {
+    for JobListing { key, kind, state, result_path: path, .. } in store.jobs().await? {
+        let kind = kind.as_str().to_string();
+        if state != JobState::Succeeded || wanted.as_ref().is_some_and(|w| !w.contains(&key)) {
             continue;
         }
         v.checked += 1;

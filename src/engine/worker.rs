@@ -936,8 +936,8 @@ impl<S: JobStore> KernelThread<'_, S> {
                 events: self.events,
                 slot,
                 clock: AttemptClock::start(),
-                campaign_revision: listing.first().map(|c| c.1).unwrap_or(1),
-                campaigns: listing.into_iter().map(|c| c.0).collect::<Vec<_>>().join(","),
+                campaign_revision: listing.first().map(|c| c.revision).unwrap_or(1),
+                campaigns: listing.into_iter().map(|c| c.name).collect::<Vec<_>>().join(","),
             };
             let t0 = Instant::now();
             let outcome = run_one(&job, &ctx);

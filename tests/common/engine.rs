@@ -79,12 +79,13 @@ pub fn outcome(db: &Db) -> Outcome {
         let s = open_store(&db.url).await.unwrap();
         let mut states = BTreeMap::new();
         let mut files = BTreeMap::new();
-        for (key, kind, state, _, path) in s.jobs().await.unwrap() {
-            states.insert(key.clone(), state);
-            let Some(path) = path else { continue };
+        for j in s.jobs().await.unwrap() {
+            let key = j.key;
+            states.insert(key.clone(), j.state.to_string());
+            let Some(path) = j.result_path else { continue };
             let path = data.join(path);
             let mut content = Vec::new();
-            if kind == "packing" {
+            if j.kind.as_str() == "packing" {
                 let p = read_packing(&path).unwrap();
                 let flat: Vec<f64> = p.configuration.positions.iter().flat_map(|q| [q[0], q[1]]).collect();
                 content.push(("positions".into(), bits(&flat)));
@@ -111,8 +112,8 @@ pub fn outcome(db: &Db) -> Outcome {
             files.insert(key, content);
         }
         let mut scalars: BTreeMap<String, Vec<(String, u64)>> = BTreeMap::new();
-        for (key, name, value) in s.all_results().await.unwrap() {
-            scalars.entry(key).or_default().push((name, value.to_bits()));
+        for r in s.all_results().await.unwrap() {
+            scalars.entry(r.key).or_default().push((r.name, r.value.to_bits()));
         }
         s.close().await;
         Outcome { states, scalars, files }
@@ -124,8 +125,8 @@ pub fn events(db: &Db) -> HashMap<String, Vec<(String, Option<String>)>> {
     block(async {
         let s = open_store(&db.url).await.unwrap();
         let mut m: HashMap<String, Vec<(String, Option<String>)>> = HashMap::new();
-        for (key, event, worker, _) in s.events().await.unwrap() {
-            m.entry(key).or_default().push((event, worker));
+        for e in s.events().await.unwrap() {
+            m.entry(e.key).or_default().push((e.event, e.worker));
         }
         s.close().await;
         m

@@ -31,11 +31,14 @@
 
 pub mod backend;
 pub mod postgres;
+mod rows;
 mod shared;
 mod sql;
 pub mod sqlite;
+mod state;
 
 pub use shared::SqlStore;
+pub use state::JobState;
 
 use super::campaign::Campaign;
 use super::graph::{JobKind, JobSpec};
@@ -95,11 +98,8 @@ pub enum StoreError {
     Invalid(String),
 }
 
-/// Job states as stored.
-pub const STATES: [&str; 7] = ["pending", "running", "succeeded", "failed", "dead", "blocked", "cancelled"];
-
 /// An input of a claimed job.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, sqlx::FromRow)]
 pub struct InputRef {
     /// Its key.
     pub key: String,
@@ -110,11 +110,12 @@ pub struct InputRef {
 }
 
 /// A job handed to a worker under a lease.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, sqlx::FromRow)]
 pub struct ClaimedJob {
     pub id: i64,
     pub key: String,
     pub kind: JobKind,
+    #[sqlx(try_from = "rows::Seed")]
     pub seed: u64,
     pub dphi: Option<f64>,
     pub gamma: Option<f64>,
@@ -128,6 +129,7 @@ pub struct ClaimedJob {
     /// Whether the job must run alone in its worker (a worker died holding it beside others).
     pub isolate: bool,
     /// Its inputs (all succeeded).
+    #[sqlx(skip)]
     pub inputs: Vec<InputRef>,
 }
 
@@ -188,7 +190,7 @@ pub enum Ack {
 /// time. A worker is provably dead only to an observer on the same host, boot and PID
 /// namespace that finds no process with that pid and start time (or to one on the same host
 /// after a reboot); any other worker is left to its leases' expiry.
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq, Eq, sqlx::FromRow)]
 pub struct WorkerInfo {
     pub id: String,
     pub host: String,
@@ -224,10 +226,10 @@ pub struct SubmitReport {
 }
 
 /// One failure group in a status report.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, sqlx::FromRow)]
 pub struct FailureGroup {
     pub kind: String,
-    pub state: String,
+    pub state: JobState,
     pub error_kind: String,
     pub message: String,
     pub count: i64,
@@ -265,6 +267,18 @@ pub struct StatusReport {
     pub revision_complete: Option<bool>,
 }
 
+impl StatusReport {
+    /// The jobs in `state`.
+    pub fn count(&self, state: JobState) -> i64 {
+        self.states.get(state.as_str()).copied().unwrap_or(0)
+    }
+
+    /// The jobs of `kind` in `state`.
+    pub fn count_of(&self, kind: &str, state: JobState) -> i64 {
+        self.kinds.get(kind).and_then(|c| c.get(state.as_str())).copied().unwrap_or(0)
+    }
+}
+
 /// Jobs of a scope that did not succeed and cannot run on their own (what decides the exit
 /// status of `work` and `run`).
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
@@ -285,15 +299,67 @@ impl Unsuccessful {
 }
 
 /// A scalar result row of a campaign (for the aggregated table).
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, sqlx::FromRow)]
 pub struct ResultRow {
     pub kind: JobKind,
+    #[sqlx(try_from = "rows::Seed")]
     pub seed: u64,
     pub dphi: Option<f64>,
     pub gamma: Option<f64>,
     pub omega: Option<f64>,
     pub name: String,
+    #[sqlx(try_from = "rows::Scalar")]
     pub value: f64,
+}
+
+/// A job as listed for diagnostics: key, kind, state, attempts and result file.
+#[derive(Clone, Debug, PartialEq, sqlx::FromRow)]
+pub struct JobListing {
+    pub key: String,
+    pub kind: JobKind,
+    pub state: JobState,
+    /// Times claimed.
+    pub attempts: i64,
+    /// Result file, relative to the data directory (succeeded jobs).
+    pub result_path: Option<String>,
+}
+
+/// A scalar result of a job.
+#[derive(Clone, Debug, PartialEq, sqlx::FromRow)]
+pub struct StoredScalar {
+    /// The job's key.
+    pub key: String,
+    pub name: String,
+    /// The value (NaN where it was not finite and the database has no NaN).
+    #[sqlx(try_from = "rows::Scalar")]
+    pub value: f64,
+}
+
+/// An entry of the event log.
+#[derive(Clone, Debug, PartialEq, Eq, sqlx::FromRow)]
+pub struct JobEvent {
+    /// The job's key.
+    pub key: String,
+    /// claimed, succeeded, failed, released, expired, reclaimed, charged, requeued, merged.
+    pub event: String,
+    /// The worker, where one did it.
+    pub worker: Option<String>,
+    /// When, in ms since the Unix epoch.
+    pub at: i64,
+}
+
+/// A campaign listing a job, with the campaign's current revision.
+#[derive(Clone, Debug, PartialEq, Eq, sqlx::FromRow)]
+pub struct CampaignListing {
+    pub name: String,
+    pub revision: i64,
+}
+
+/// A submitted Slurm job of a campaign (PostgreSQL stores only).
+#[derive(Clone, Debug, PartialEq, Eq, sqlx::FromRow)]
+pub struct SlurmJob {
+    pub slurm_job_id: String,
+    pub array_spec: String,
 }
 
 /// The jobs a worker takes: every job, or those of some campaigns — the jobs of their current
@@ -452,8 +518,9 @@ pub trait JobStore: Send + Sync + 'static {
     fn campaign_results(&self, campaign: &str) -> impl Future<Output = Result<Vec<ResultRow>, StoreError>> + Send;
     /// Folds the WAL back into the database (passive: never blocks readers or writers).
     fn checkpoint_wal(&self) -> impl Future<Output = Result<(), StoreError>> + Send;
-    /// The campaigns (name, current revision) listing job `key` (the provenance of its files).
-    fn job_campaigns(&self, key: &str) -> impl Future<Output = Result<Vec<(String, i64)>, StoreError>> + Send;
+    /// The campaigns listing job `key`, with their current revisions (the provenance of its
+    /// files).
+    fn job_campaigns(&self, key: &str) -> impl Future<Output = Result<Vec<CampaignListing>, StoreError>> + Send;
 }
 
 /// How long a registered worker's heartbeat may be silent before it counts as dead (its
@@ -497,19 +564,28 @@ pub fn now_ms() -> i64 {
 }
 
 /// One job of a campaign with its state and scalar results (the aggregation query).
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, sqlx::FromRow)]
 pub struct JobRecord {
     pub kind: JobKind,
+    #[sqlx(try_from = "rows::Seed")]
     pub seed: u64,
     pub dphi: Option<f64>,
     pub gamma: Option<f64>,
     pub omega: Option<f64>,
-    /// One of [`STATES`].
-    pub state: String,
+    pub state: JobState,
     /// Result file, relative to the data directory (succeeded jobs).
     pub result_path: Option<String>,
     /// Scalar results (succeeded jobs).
+    #[sqlx(skip)]
     pub scalars: BTreeMap<String, f64>,
+}
+
+/// A job of a campaign's export: its key and its record.
+#[derive(Clone, Debug, sqlx::FromRow)]
+pub struct KeyedJob {
+    pub key: String,
+    #[sqlx(flatten)]
+    pub job: JobRecord,
 }
 
 /// Fields a query may filter on (`--where dphi=1e-4,omega=1e-2`).
@@ -563,31 +639,29 @@ impl JobFilter {
     }
 }
 
-/// Rows of the count query of a status report: (kind, state, jobs, total wall seconds).
-pub(crate) type StateCount = (String, String, i64, f64);
-
 /// Assembles a status report from the backend's counts (shared by both backends).
 pub(crate) fn status_report(
     campaign: Option<&str>,
-    rows: &[StateCount],
+    rows: &[rows::KindStateCount],
     succeeded_last_hour: i64,
     last_10min: i64,
     active_threads: i64,
     failures: Vec<FailureGroup>,
 ) -> StatusReport {
-    let mut states: BTreeMap<String, i64> = STATES.iter().map(|s| (s.to_string(), 0)).collect();
+    let every = || JobState::ALL.iter().map(|s| (s.as_str().to_string(), 0)).collect::<BTreeMap<String, i64>>();
+    let mut states = every();
     let mut kinds: BTreeMap<String, BTreeMap<String, i64>> = BTreeMap::new();
     let mut time: BTreeMap<String, (i64, f64)> = BTreeMap::new();
     let mut remaining: BTreeMap<String, i64> = BTreeMap::new();
-    for (kind, state, count, seconds) in rows {
-        *states.entry(state.clone()).or_default() += count;
-        let per = kinds.entry(kind.clone()).or_insert_with(|| STATES.iter().map(|s| (s.to_string(), 0)).collect());
-        *per.entry(state.clone()).or_default() += count;
-        if state == "succeeded" {
-            time.insert(kind.clone(), (*count, *seconds));
+    for r in rows {
+        let state = r.state.as_str();
+        *states.entry(state.to_string()).or_default() += r.jobs;
+        *kinds.entry(r.kind.clone()).or_insert_with(every).entry(state.to_string()).or_default() += r.jobs;
+        if r.state == JobState::Succeeded {
+            time.insert(r.kind.clone(), (r.jobs, r.wall_seconds));
         }
-        if state == "pending" || state == "running" {
-            *remaining.entry(kind.clone()).or_default() += count;
+        if r.state.is_unfinished() {
+            *remaining.entry(r.kind.clone()).or_default() += r.jobs;
         }
     }
     let mean_job_seconds: BTreeMap<String, f64> =
@@ -635,11 +709,11 @@ pub(crate) struct NewJob<'a> {
     pub blocked: Option<String>,
 }
 
-/// The jobs of `jobs` not in `existing` (key → (state, kind)), with their counters (inputs
-/// must come before their dependants).
+/// The jobs of `jobs` not in `existing` (by key), with their counters (inputs must come
+/// before their dependants).
 pub(crate) fn plan_submission<'a>(
     jobs: &'a [JobSpec],
-    existing: &HashMap<String, (String, String)>,
+    existing: &HashMap<String, rows::Member>,
 ) -> Result<Vec<NewJob<'a>>, StoreError> {
     let mut fresh: Vec<NewJob> = Vec::new();
     let mut fresh_state: HashMap<&str, bool> = HashMap::new(); // key → blocked
@@ -651,12 +725,12 @@ pub(crate) fn plan_submission<'a>(
         let mut blocked = None;
         for i in &j.inputs {
             match (existing.get(i), fresh_state.get(i.as_str())) {
-                (Some((state, kind)), _) => {
-                    if state != "succeeded" {
+                (Some(m), _) => {
+                    if m.state != JobState::Succeeded {
                         deps_left += 1;
                     }
-                    if ["failed", "dead", "blocked", "cancelled"].contains(&state.as_str()) && blocked.is_none() {
-                        blocked = Some(format!("input {kind} {} is {state}", &i[..12]));
+                    if (m.state.is_unsuccessful() || m.state == JobState::Cancelled) && blocked.is_none() {
+                        blocked = Some(format!("input {} {} is {}", m.kind.as_str(), &i[..12], m.state));
                     }
                 }
                 (None, Some(b)) => {
@@ -675,15 +749,22 @@ pub(crate) fn plan_submission<'a>(
 }
 
 /// A campaign as exported to a shard.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, sqlx::FromRow)]
 pub struct CampaignRow {
     pub name: String,
     pub file: String,
     pub definition: String,
 }
 
-/// A job with everything a self-contained shard (or a merge back) needs.
+/// What a shard holds: campaigns and their jobs.
 #[derive(Clone, Debug, PartialEq)]
+pub struct Export {
+    pub campaigns: Vec<CampaignRow>,
+    pub jobs: Vec<JobRow>,
+}
+
+/// A job with everything a self-contained shard (or a merge back) needs.
+#[derive(Clone, Debug, PartialEq, sqlx::FromRow)]
 pub struct JobRow {
     pub key: String,
     pub kind: String,
@@ -692,17 +773,20 @@ pub struct JobRow {
     pub gamma: Option<f64>,
     pub omega: Option<f64>,
     pub parameters: String,
-    /// `pending` (to run) or `succeeded` (an input, with its result).
-    pub state: String,
+    /// Pending (to run) or succeeded (an input, with its result).
+    pub state: JobState,
     pub attempts: i64,
     pub wall_seconds: f64,
     pub result_path: Option<String>,
     pub provenance: Option<String>,
     /// Input keys.
+    #[sqlx(skip)]
     pub inputs: Vec<String>,
     /// Names of the campaigns that list it.
+    #[sqlx(skip)]
     pub campaigns: Vec<String>,
     /// Scalar results (succeeded jobs).
+    #[sqlx(skip)]
     pub scalars: Vec<(String, f64)>,
 }
 
@@ -922,16 +1006,16 @@ impl Store {
     pub async fn check_recorded(&self, data: &std::path::Path) -> Result<(), StoreError> {
         both!(self, s => s.check_recorded(data).await)
     }
-    /// Every job as (key, kind, state, attempts, result_path).
-    pub async fn jobs(&self) -> Result<Vec<(String, String, String, i64, Option<String>)>, StoreError> {
+    /// Every job with its state, attempts and result file.
+    pub async fn jobs(&self) -> Result<Vec<JobListing>, StoreError> {
         both!(self, s => s.jobs().await)
     }
-    /// Every scalar result as (job key, name, value).
-    pub async fn all_results(&self) -> Result<Vec<(String, String, f64)>, StoreError> {
+    /// Every scalar result, by job key and name.
+    pub async fn all_results(&self) -> Result<Vec<StoredScalar>, StoreError> {
         both!(self, s => s.all_results().await)
     }
-    /// The event log as (job key, event, worker, time ms).
-    pub async fn events(&self) -> Result<Vec<(String, String, Option<String>, i64)>, StoreError> {
+    /// The event log.
+    pub async fn events(&self) -> Result<Vec<JobEvent>, StoreError> {
         both!(self, s => s.events().await)
     }
     /// The provenance JSON of a job.
@@ -951,12 +1035,12 @@ impl Store {
         both!(self, s => s.campaign_jobs(campaign, filter).await)
     }
     /// The campaign's TOML definition and the file it was submitted from.
-    pub async fn campaign_definition(&self, campaign: &str) -> Result<(String, String), StoreError> {
+    pub async fn campaign_definition(&self, campaign: &str) -> Result<CampaignRow, StoreError> {
         both!(self, s => s.campaign_definition(campaign).await)
     }
     /// Unfinished (pending or running) jobs as `pending`, their succeeded inputs, and the
     /// campaigns listing them — the content of shards.
-    pub async fn export_unfinished(&self) -> Result<(Vec<CampaignRow>, Vec<JobRow>), StoreError> {
+    pub async fn export_unfinished(&self) -> Result<Export, StoreError> {
         both!(self, s => s.export_unfinished().await)
     }
     /// Succeeded jobs of the database, with their scalars (what a shard merges back).
@@ -992,8 +1076,8 @@ impl Store {
             Store::Sqlite(_) => Err(StoreError::Invalid("Slurm jobs are recorded in a PostgreSQL store only".into())),
         }
     }
-    /// Recorded Slurm jobs of a campaign as (slurm job id, array spec).
-    pub async fn slurm_jobs(&self, campaign: &str) -> Result<Vec<(String, String)>, StoreError> {
+    /// Recorded Slurm jobs of a campaign.
+    pub async fn slurm_jobs(&self, campaign: &str) -> Result<Vec<SlurmJob>, StoreError> {
         match self {
             Store::Postgres(s) => s.slurm_jobs(campaign).await,
             Store::Sqlite(_) => Ok(Vec::new()),
@@ -1072,29 +1156,31 @@ impl JobStore for Store {
     async fn checkpoint_wal(&self) -> Result<(), StoreError> {
         both!(self, s => s.checkpoint_wal().await)
     }
-    async fn job_campaigns(&self, key: &str) -> Result<Vec<(String, i64)>, StoreError> {
+    async fn job_campaigns(&self, key: &str) -> Result<Vec<CampaignListing>, StoreError> {
         both!(self, s => s.job_campaigns(key).await)
     }
 }
 
 /// A job as `plan` sees it: its state, parameters, measured times and campaigns.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, sqlx::FromRow)]
 pub struct JobSummary {
     pub key: String,
     pub kind: JobKind,
-    /// One of [`STATES`].
-    pub state: String,
+    pub state: JobState,
     /// Canonical JSON of the parameters.
     pub parameters: String,
     /// Compute wall time summed over attempts (s).
     pub wall_seconds: f64,
     /// CPU time of the finishing attempt (s), where the provenance records it.
+    #[sqlx(skip)]
     pub cpu_seconds: Option<f64>,
     /// Offset `δφ` (all kinds but prepare).
     pub dphi: Option<f64>,
     /// Names of the campaigns listing it.
+    #[sqlx(skip)]
     pub campaigns: Vec<String>,
     /// Keys of its inputs.
+    #[sqlx(skip)]
     pub inputs: Vec<String>,
 }
 
@@ -1115,7 +1201,7 @@ impl Store {
         both!(self, s => s.job_summaries().await)
     }
     /// Every job of `campaign` with its key.
-    pub async fn campaign_export(&self, campaign: &str) -> Result<Vec<(String, JobRecord)>, StoreError> {
+    pub async fn campaign_export(&self, campaign: &str) -> Result<Vec<KeyedJob>, StoreError> {
         both!(self, s => s.campaign_export(campaign).await)
     }
     /// Names of every campaign.

@@ -18,7 +18,7 @@ use super::backend::Backend;
 use super::shared::SqlStore;
 use super::*;
 use sqlx::postgres::{PgConnectOptions, PgPoolOptions};
-use sqlx::{PgConnection, PgPool, Pool, Postgres, Row, Transaction};
+use sqlx::{PgConnection, PgPool, Pool, Postgres, Transaction};
 use std::str::FromStr;
 
 /// The claim (see [`Backend::claim`]): ready rows locked with `SKIP LOCKED`, so concurrent
@@ -165,10 +165,9 @@ impl PgStore {
         Ok(())
     }
 
-    /// Recorded Slurm jobs of a campaign as (slurm job id, array spec), oldest first.
-    pub async fn slurm_jobs(&self, campaign: &str) -> Result<Vec<(String, String)>, StoreError> {
-        let rows = sqlx::query(SLURM_JOBS).bind(campaign).fetch_all(&self.backend.pool).await?;
-        Ok(rows.iter().map(|r| (r.get(0), r.get(1))).collect())
+    /// Recorded Slurm jobs of a campaign, oldest first.
+    pub async fn slurm_jobs(&self, campaign: &str) -> Result<Vec<SlurmJob>, StoreError> {
+        Ok(sqlx::query_as(SLURM_JOBS).bind(campaign).fetch_all(&self.backend.pool).await?)
     }
 }
 

@@ -4,14 +4,14 @@
 //! claim, the clock, the WAL).
 
 use super::backend::{Backend, Field, RowsAffected};
+use super::rows::{self, Member};
 use super::sql::{self, fill};
 use super::*;
 use crate::engine::graph::JobKind;
 use sqlx::query_builder::Separated;
-use sqlx::{AssertSqlSafe, ColumnIndex, Database, Decode, Encode, Executor, IntoArguments, QueryBuilder, Row};
-use sqlx::{Transaction, Type};
+use sqlx::{query_as, query_scalar, AssertSqlSafe, ColumnIndex, Database, Decode, Encode, Executor, IntoArguments};
+use sqlx::{QueryBuilder, Transaction, Type};
 use std::collections::{HashMap, HashSet};
-use std::str::FromStr;
 
 /// Rows per multi-row INSERT (SQLite allows 32766 bound variables, PostgreSQL 65535).
 pub(crate) const BATCH: usize = 1000;
@@ -28,10 +28,6 @@ pub(crate) const ID_RANGE: i64 = 5000;
 
 /// Keys per look-up statement (both backends allow more than 32 000 bound values).
 pub(crate) const LOOKUP_BINDS: usize = 30_000;
-
-pub(crate) fn kind_of(s: &str) -> Result<JobKind, StoreError> {
-    JobKind::from_str(s).map_err(StoreError::Invalid)
-}
 
 /// The kinds as quoted SQL literals (what a claim's `{kinds}` is; `''` for none).
 pub(crate) fn kind_list(kinds: &[JobKind]) -> String {
@@ -81,6 +77,15 @@ pub(crate) struct CurrentRevision {
     pub jobs: BTreeMap<String, JobKind>,
 }
 
+/// What one batch of a submission wrote.
+#[derive(Clone, Copy, Default)]
+pub(crate) struct Written {
+    /// Jobs new to the database.
+    pub new_jobs: usize,
+    /// Cancelled jobs returned to pending.
+    pub revived: u64,
+}
+
 /// A submission recorded against the current revision: what it writes next.
 pub(crate) struct RevisionPlan {
     /// Campaign id.
@@ -97,13 +102,23 @@ pub(crate) struct RevisionPlan {
     pub write_jobs: bool,
 }
 
-/// Column `i` of a scalar result: SQLite stores NaN as NULL (it has no NaN), so NULL is NaN.
-pub(crate) fn scalar<R: Row>(r: &R, i: usize) -> f64
-where
-    usize: ColumnIndex<R>,
-    for<'a> Option<f64>: Decode<'a, R::Database> + Type<R::Database>,
-{
-    r.get::<Option<f64>, _>(i).unwrap_or(f64::NAN)
+/// The rows of `jobs` with the scalars of `results` that are theirs (by job id), each set by
+/// `set`.
+fn with_scalars<T>(
+    jobs: Vec<rows::WithId<T>>,
+    results: Vec<rows::JobScalar>,
+    mut set: impl FnMut(&mut T, BTreeMap<String, f64>),
+) -> Vec<T> {
+    let mut scalars: HashMap<i64, BTreeMap<String, f64>> = HashMap::new();
+    for r in results {
+        scalars.entry(r.job_id).or_default().insert(r.name, r.value);
+    }
+    jobs.into_iter()
+        .map(|mut j| {
+            set(&mut j.row, scalars.remove(&j.id).unwrap_or_default());
+            j.row
+        })
+        .collect()
 }
 
 /// `template` as a query whose `{keys}` marker is the list of `values`, each bound.
@@ -112,13 +127,13 @@ where
     DB: Database,
     T: for<'q> Encode<'q, DB> + Type<DB>,
 {
-    let (before, after) = sql::around(template, "keys");
-    let mut qb = QueryBuilder::new(before);
+    let parts = sql::around(template, "keys");
+    let mut qb = QueryBuilder::new(parts.before);
     let mut sep = qb.separated(", ");
     for v in values {
         sep.push_bind(v);
     }
-    qb.push(after);
+    qb.push(parts.after);
     qb
 }
 
@@ -130,10 +145,10 @@ where
     I: IntoIterator,
     F: FnMut(Separated<'_, DB, &'static str>, I::Item),
 {
-    let (before, after) = sql::around(template, "values");
-    let mut qb = QueryBuilder::new(before);
+    let parts = sql::around(template, "values");
+    let mut qb = QueryBuilder::new(parts.before);
     qb.push_values(rows, push);
-    qb.push(after);
+    qb.push(parts.after);
     qb
 }
 
@@ -167,6 +182,7 @@ where
     for<'c> &'c mut DB::Connection: Executor<'c, Database = DB>,
     DB::Arguments: IntoArguments<DB>,
     usize: ColumnIndex<DB::Row>,
+    for<'r> &'r str: ColumnIndex<DB::Row>,
     i64: Field<DB>,
     f64: Field<DB>,
     bool: Field<DB>,
@@ -178,17 +194,16 @@ where
     for<'r> Option<&'r str>: Encode<'r, DB>,
     DB::QueryResult: RowsAffected,
 {
-    /// Every job as (key, kind, state, attempts, result_path) — diagnostics and tests.
-    pub async fn jobs(&self) -> Result<Vec<(String, String, String, i64, Option<String>)>, StoreError> {
-        let rows = sqlx::query(sql::JOBS).fetch_all(self.backend.reader()).await?;
-        Ok(rows.iter().map(|r| (r.get(0), r.get(1), r.get(2), r.get(3), r.get(4))).collect())
+    /// Every job with its state, attempts and result file — diagnostics and tests.
+    pub async fn jobs(&self) -> Result<Vec<JobListing>, StoreError> {
+        Ok(query_as(sql::JOBS).fetch_all(self.backend.reader()).await?)
     }
 
     /// Refuses a database that recorded nothing while its data directory `data` holds result
     /// files: a lost or replaced database (a deleted WAL, a copy of the file alone), not a
     /// new one.
     pub async fn check_recorded(&self, data: &std::path::Path) -> Result<(), StoreError> {
-        let jobs: i64 = sqlx::query(sql::JOB_COUNT).fetch_one(self.backend.reader()).await?.get(0);
+        let jobs: i64 = query_scalar(sql::JOB_COUNT).fetch_one(self.backend.reader()).await?;
         if jobs > 0 {
             return Ok(());
         }
@@ -199,22 +214,21 @@ where
         Ok(())
     }
 
-    /// Every scalar result as (job key, name, value) — diagnostics and tests.
-    pub async fn all_results(&self) -> Result<Vec<(String, String, f64)>, StoreError> {
-        let rows = sqlx::query(sql::ALL_RESULTS).fetch_all(self.backend.reader()).await?;
-        Ok(rows.iter().map(|r| (r.get(0), r.get(1), scalar(r, 2))).collect())
+    /// Every scalar result, by job key and name — diagnostics and tests.
+    pub async fn all_results(&self) -> Result<Vec<StoredScalar>, StoreError> {
+        Ok(query_as(sql::ALL_RESULTS).fetch_all(self.backend.reader()).await?)
     }
 
-    /// The event log as (job key, event, worker, time ms) — diagnostics and tests.
-    pub async fn events(&self) -> Result<Vec<(String, String, Option<String>, i64)>, StoreError> {
-        let rows = sqlx::query(sql::EVENTS).fetch_all(self.backend.reader()).await?;
-        Ok(rows.iter().map(|r| (r.get(0), r.get(1), r.get(2), r.get(3))).collect())
+    /// The event log — diagnostics and tests.
+    pub async fn events(&self) -> Result<Vec<JobEvent>, StoreError> {
+        Ok(query_as(sql::EVENTS).fetch_all(self.backend.reader()).await?)
     }
 
     /// The provenance JSON of a job.
     pub async fn provenance(&self, key: &str) -> Result<Option<String>, StoreError> {
-        let row = sqlx::query(sql::PROVENANCE).bind(key).fetch_optional(self.backend.reader()).await?;
-        Ok(row.and_then(|r| r.get(0)))
+        let row: Option<Option<String>> =
+            query_scalar(sql::PROVENANCE).bind(key).fetch_optional(self.backend.reader()).await?;
+        Ok(row.flatten())
     }
 
     /// Requeues running `jobs` (id, lease owner) of lost workers. A job whose owner held no
@@ -223,48 +237,43 @@ where
     /// uncharged and marked to run alone — a poison job then dies alone and is charged.
     async fn requeue(
         tx: &mut Transaction<'static, DB>,
-        jobs: &[(i64, Option<String>)],
+        jobs: &[rows::ExpiredLease],
         max_crashes: i64,
         event: &str,
         now: i64,
     ) -> Result<usize, StoreError> {
         let mut held: HashMap<String, i64> = HashMap::new();
-        for (_, owner) in jobs {
-            if let Some(o) = owner {
-                if !held.contains_key(o) {
-                    let n: i64 = sqlx::query(sql::RUNNING_HELD_BY).bind(o).fetch_one(&mut **tx).await?.get(0);
-                    held.insert(o.clone(), n);
-                }
+        for owner in jobs.iter().filter_map(|j| j.lease_owner.as_ref()) {
+            if !held.contains_key(owner) {
+                let n: i64 = query_scalar(sql::RUNNING_HELD_BY).bind(owner).fetch_one(&mut **tx).await?;
+                held.insert(owner.clone(), n);
             }
         }
         let mut requeued = 0;
-        for (id, owner) in jobs {
-            let alone = owner.as_ref().map(|o| held.get(o).copied().unwrap_or(1) <= 1).unwrap_or(true);
-            let row = if alone {
-                sqlx::query(sql::REQUEUE_CHARGED)
-                    .bind(max_crashes)
-                    .bind(now)
-                    .bind(*id)
-                    .fetch_optional(&mut **tx)
-                    .await?
+        for job in jobs {
+            let id = job.id;
+            let alone = job.lease_owner.as_ref().map(|o| held.get(o).copied().unwrap_or(1) <= 1).unwrap_or(true);
+            let row: Option<rows::Requeued> = if alone {
+                query_as(sql::REQUEUE_CHARGED).bind(max_crashes).bind(now).bind(id).fetch_optional(&mut **tx).await?
             } else {
-                sqlx::query(sql::REQUEUE_ISOLATED).bind(*id).fetch_optional(&mut **tx).await?
+                query_as(sql::REQUEUE_ISOLATED).bind(id).fetch_optional(&mut **tx).await?
             };
-            let Some(r) = row else { continue };
+            let Some(rows::Requeued { key, state, .. }) = row else { continue };
             requeued += 1;
-            let key: String = r.get(1);
-            let state: String = r.get(2);
-            let detail =
-                if alone { state.clone() } else { format!("{state} (held beside others: uncharged, next run alone)") };
+            let detail = if alone {
+                state.to_string()
+            } else {
+                format!("{state} (held beside others: uncharged, next run alone)")
+            };
             sqlx::query(sql::INSERT_EVENT)
-                .bind(*id)
+                .bind(id)
                 .bind(event)
                 .bind(Option::<String>::None)
                 .bind(now)
                 .bind(detail)
                 .execute(&mut **tx)
                 .await?;
-            if state == "dead" {
+            if state == JobState::Dead {
                 let cause = format!("input {} is dead: worker died running it", &key[..12]);
                 sqlx::query(sql::BLOCK_DEPENDANTS).bind(&key).bind(cause).execute(&mut **tx).await?;
             }
@@ -280,10 +289,9 @@ where
         max_crashes: i64,
         now: i64,
     ) -> Result<(), StoreError> {
-        let rows =
-            sqlx::query(sql::CHARGE_EXPIRED_FROM).bind(max_crashes).bind(now).bind(worker).fetch_all(&mut **tx).await?;
-        for r in rows {
-            let (id, key, state): (i64, String, String) = (r.get(0), r.get(1), r.get(2));
+        let rows: Vec<rows::Requeued> =
+            query_as(sql::CHARGE_EXPIRED_FROM).bind(max_crashes).bind(now).bind(worker).fetch_all(&mut **tx).await?;
+        for rows::Requeued { id, key, state } in rows {
             let detail = format!("{state} (its expired holder {worker} is dead: charged)");
             sqlx::query(sql::INSERT_EVENT)
                 .bind(id)
@@ -293,7 +301,7 @@ where
                 .bind(detail)
                 .execute(&mut **tx)
                 .await?;
-            if state == "dead" {
+            if state == JobState::Dead {
                 let cause = format!("input {} is dead: worker died running it", &key[..12.min(key.len())]);
                 sqlx::query(sql::BLOCK_DEPENDANTS).bind(&key).bind(cause).execute(&mut **tx).await?;
             }
@@ -303,7 +311,7 @@ where
 
     /// The largest job id (0 when there is none): whole-graph updates walk 1 ..= max in ranges.
     async fn max_job_id(&self) -> Result<i64, StoreError> {
-        Ok(sqlx::query(sql::MAX_JOB_ID).fetch_one(self.backend.writer()).await?.get(0))
+        Ok(query_scalar(sql::MAX_JOB_ID).fetch_one(self.backend.writer()).await?)
     }
 
     /// Makes the graph's bookkeeping agree with the states of the inputs, for every job that
@@ -394,13 +402,16 @@ where
     /// per state, into `report`.
     async fn revision_status(&self, name: &str, report: &mut StatusReport) -> Result<(), StoreError> {
         let id = self.campaign_id(name).await?;
-        let r = sqlx::query(sql::REVISION_COUNT).bind(id).fetch_one(self.backend.reader()).await?;
-        report.revision = Some(r.get(0));
-        report.revisions = Some(r.get(1));
-        let incomplete = sqlx::query(sql::REVISION_INCOMPLETE).bind(id).fetch_optional(self.backend.reader()).await?;
+        let r: rows::RevisionCount = query_as(sql::REVISION_COUNT).bind(id).fetch_one(self.backend.reader()).await?;
+        report.revision = Some(r.revision);
+        report.revisions = Some(r.revisions);
+        let incomplete: Option<i64> =
+            query_scalar(sql::REVISION_INCOMPLETE).bind(id).fetch_optional(self.backend.reader()).await?;
         report.revision_complete = Some(incomplete.is_none());
-        for r in sqlx::query(sql::SUPERSEDED_STATES).bind(id).fetch_all(self.backend.reader()).await? {
-            report.superseded.insert(r.get(0), r.get(1));
+        let superseded: Vec<rows::StateCount> =
+            query_as(sql::SUPERSEDED_STATES).bind(id).fetch_all(self.backend.reader()).await?;
+        for r in superseded {
+            report.superseded.insert(r.state.as_str().to_string(), r.jobs);
         }
         Ok(())
     }
@@ -408,7 +419,7 @@ where
     /// The current revision of campaign `name`.
     pub async fn campaign_revision(&self, name: &str) -> Result<i64, StoreError> {
         let id = self.campaign_id(name).await?;
-        Ok(sqlx::query(sql::CAMPAIGN_REVISION).bind(id).fetch_one(self.backend.reader()).await?.get(0))
+        Ok(query_scalar(sql::CAMPAIGN_REVISION).bind(id).fetch_one(self.backend.reader()).await?)
     }
 
     /// Failed, dead and blocked jobs of `scope`, and the first error (a failed or dead job's
@@ -417,17 +428,16 @@ where
         let scope = scope.sql();
         let mut out = Unsuccessful::default();
         let counts = fill(sql::UNSUCCESSFUL_COUNTS, &[("scope", &scope)]);
-        for r in sqlx::query(AssertSqlSafe(counts)).fetch_all(self.backend.reader()).await? {
-            let n: i64 = r.get(1);
-            match r.get::<&str, _>(0) {
-                "failed" => out.failed = n,
-                "dead" => out.dead = n,
-                _ => out.blocked = n,
+        let counts: Vec<rows::StateCount> = query_as(AssertSqlSafe(counts)).fetch_all(self.backend.reader()).await?;
+        for r in counts {
+            match r.state {
+                JobState::Failed => out.failed = r.jobs,
+                JobState::Dead => out.dead = r.jobs,
+                _ => out.blocked = r.jobs,
             }
         }
         let first = fill(sql::FIRST_ERROR, &[("scope", &scope)]);
-        out.first_error =
-            sqlx::query(AssertSqlSafe(first)).fetch_optional(self.backend.reader()).await?.map(|r| r.get(0));
+        out.first_error = query_scalar(AssertSqlSafe(first)).fetch_optional(self.backend.reader()).await?;
         Ok(out)
     }
 
@@ -435,43 +445,28 @@ where
     /// is constant; the campaign and every filter value are bound parameters.
     pub async fn campaign_jobs(&self, campaign: &str, filter: &JobFilter) -> Result<Vec<JobRecord>, StoreError> {
         self.require_complete(campaign).await?;
-        let bind = |sql: &'static str| {
-            sqlx::query(sql)
-                .bind(campaign)
-                .bind(filter.kind.map(|k| k.as_str()))
-                .bind(filter.dphi)
-                .bind(filter.gamma)
-                .bind(filter.omega)
-                .bind(filter.seed.map(|s| s as i64))
-        };
-        let jobs = bind(sql::CAMPAIGN_JOBS).fetch_all(self.backend.reader()).await?;
-        let results = bind(sql::CAMPAIGN_JOB_RESULTS).fetch_all(self.backend.reader()).await?;
-        let mut scalars: HashMap<i64, BTreeMap<String, f64>> = HashMap::new();
-        for r in &results {
-            scalars.entry(r.get(0)).or_default().insert(r.get(1), scalar(r, 2));
+        // the same parameters for both statements
+        macro_rules! filtered {
+            ($template:expr) => {
+                query_as($template)
+                    .bind(campaign)
+                    .bind(filter.kind.map(|k| k.as_str()))
+                    .bind(filter.dphi)
+                    .bind(filter.gamma)
+                    .bind(filter.omega)
+                    .bind(filter.seed.map(|s| s as i64))
+                    .fetch_all(self.backend.reader())
+            };
         }
-        jobs.iter()
-            .map(|r| {
-                let id: i64 = r.get(0);
-                Ok(JobRecord {
-                    kind: kind_of(r.get::<&str, _>(1))?,
-                    seed: r.get::<i64, _>(2) as u64,
-                    dphi: r.get(3),
-                    gamma: r.get(4),
-                    omega: r.get(5),
-                    state: r.get(6),
-                    result_path: r.get(7),
-                    scalars: scalars.remove(&id).unwrap_or_default(),
-                })
-            })
-            .collect()
+        let jobs: Vec<rows::WithId<JobRecord>> = filtered!(sql::CAMPAIGN_JOBS).await?;
+        let results: Vec<rows::JobScalar> = filtered!(sql::CAMPAIGN_JOB_RESULTS).await?;
+        Ok(with_scalars(jobs, results, |job, scalars| job.scalars = scalars))
     }
 
     /// The campaign's TOML definition and the file it was submitted from (provenance).
-    pub async fn campaign_definition(&self, campaign: &str) -> Result<(String, String), StoreError> {
+    pub async fn campaign_definition(&self, campaign: &str) -> Result<CampaignRow, StoreError> {
         self.campaign_exists(campaign).await?;
-        let r = sqlx::query(sql::CAMPAIGN_DEFINITION).bind(campaign).fetch_one(self.backend.reader()).await?;
-        Ok((r.get(0), r.get(1)))
+        Ok(query_as(sql::CAMPAIGN_DEFINITION).bind(campaign).fetch_one(self.backend.reader()).await?)
     }
 
     async fn campaign_exists(&self, name: &str) -> Result<(), StoreError> {
@@ -480,73 +475,50 @@ where
 
     /// The id of campaign `name`; an error naming it (and the database) when there is none.
     async fn campaign_id(&self, name: &str) -> Result<i64, StoreError> {
-        let r = sqlx::query(sql::CAMPAIGN_ID).bind(name).fetch_optional(self.backend.reader()).await?;
-        match r {
-            Some(r) => Ok(r.get(0)),
+        let id: Option<i64> = query_scalar(sql::CAMPAIGN_ID).bind(name).fetch_optional(self.backend.reader()).await?;
+        match id {
+            Some(id) => Ok(id),
             None => Err(StoreError::Invalid(format!("no campaign named {name:?} in {}", self.backend.describe()))),
         }
     }
 
     /// Unfinished jobs (pending or running, exported as pending), their succeeded
     /// inputs with results, and the campaigns listing them: a shard's content.
-    pub async fn export_unfinished(&self) -> Result<(Vec<CampaignRow>, Vec<JobRow>), StoreError> {
+    pub async fn export_unfinished(&self) -> Result<Export, StoreError> {
         self.export_rows(sql::UNFINISHED_KEYS).await
     }
 
     /// Every succeeded job with its scalars (what a shard merges back).
     pub async fn export_succeeded(&self) -> Result<Vec<JobRow>, StoreError> {
-        Ok(self.export_rows(sql::SUCCEEDED_KEYS).await?.1)
+        Ok(self.export_rows(sql::SUCCEEDED_KEYS).await?.jobs)
     }
 
     /// The jobs whose keys the subquery `wanted` selects, with their inputs, campaigns and
     /// scalars, and those campaigns.
-    async fn export_rows(&self, wanted: &str) -> Result<(Vec<CampaignRow>, Vec<JobRow>), StoreError> {
-        let q = |template: &str| sqlx::query(AssertSqlSafe(fill(template, &[("wanted", wanted)])));
-        let jobs = q(sql::EXPORT_JOBS).fetch_all(self.backend.reader()).await?;
-        let mut rows: Vec<JobRow> = jobs
-            .iter()
-            .map(|r| {
-                let state: String = r.get(7);
-                JobRow {
-                    key: r.get(0),
-                    kind: r.get(1),
-                    seed: r.get(2),
-                    dphi: r.get(3),
-                    gamma: r.get(4),
-                    omega: r.get(5),
-                    parameters: r.get(6),
-                    state: if state == "running" { "pending".into() } else { state },
-                    attempts: r.get(8),
-                    wall_seconds: r.get(9),
-                    result_path: r.get(10),
-                    provenance: r.get(11),
-                    inputs: Vec::new(),
-                    campaigns: Vec::new(),
-                    scalars: Vec::new(),
-                }
-            })
-            .collect();
+    async fn export_rows(&self, wanted: &str) -> Result<Export, StoreError> {
+        let q = |template: &str| AssertSqlSafe(fill(template, &[("wanted", wanted)]));
+        let reader = self.backend.reader();
+        let mut rows: Vec<JobRow> = query_as(q(sql::EXPORT_JOBS)).fetch_all(reader).await?;
+        for r in &mut rows {
+            if r.state == JobState::Running {
+                r.state = JobState::Pending;
+            }
+        }
         let index: HashMap<String, usize> = rows.iter().enumerate().map(|(i, r)| (r.key.clone(), i)).collect();
-        let pairs = |template: &'static str| async move {
-            let rows = q(template).fetch_all(self.backend.reader()).await?;
-            Ok::<Vec<(String, String)>, StoreError>(rows.iter().map(|r| (r.get(0), r.get(1))).collect())
-        };
-        for (job, dep) in pairs(sql::EXPORT_INPUTS).await? {
-            rows[index[&job]].inputs.push(dep);
+        let edges: Vec<rows::InputEdge> = query_as(q(sql::EXPORT_INPUTS)).fetch_all(reader).await?;
+        for e in edges {
+            rows[index[&e.job_key]].inputs.push(e.input_key);
         }
-        for (job, campaign) in pairs(sql::EXPORT_MEMBERSHIPS).await? {
-            rows[index[&job]].campaigns.push(campaign);
+        let memberships: Vec<rows::Membership> = query_as(q(sql::EXPORT_MEMBERSHIPS)).fetch_all(reader).await?;
+        for m in memberships {
+            rows[index[&m.job_key]].campaigns.push(m.campaign);
         }
-        for r in q(sql::EXPORT_RESULTS).fetch_all(self.backend.reader()).await? {
-            rows[index[r.get::<&str, _>(0)]].scalars.push((r.get(1), scalar(&r, 2)));
+        let scalars: Vec<StoredScalar> = query_as(q(sql::EXPORT_RESULTS)).fetch_all(reader).await?;
+        for s in scalars {
+            rows[index[&s.key]].scalars.push((s.name, s.value));
         }
-        let campaigns = q(sql::EXPORT_CAMPAIGNS)
-            .fetch_all(self.backend.reader())
-            .await?
-            .iter()
-            .map(|r| CampaignRow { name: r.get(0), file: r.get(1), definition: r.get(2) })
-            .collect();
-        Ok((campaigns, rows))
+        let campaigns = query_as(q(sql::EXPORT_CAMPAIGNS)).fetch_all(reader).await?;
+        Ok(Export { campaigns, jobs: rows })
     }
 
     /// Inserts exported campaigns and jobs (inputs first) into this (shard) database;
@@ -564,11 +536,12 @@ where
                 .execute(&mut *tx)
                 .await?;
         }
-        let succeeded: HashSet<&str> = jobs.iter().filter(|j| j.state == "succeeded").map(|j| j.key.as_str()).collect();
+        let succeeded: HashSet<&str> =
+            jobs.iter().filter(|j| j.state == JobState::Succeeded).map(|j| j.key.as_str()).collect();
         let mut added = 0;
         for j in jobs {
             let deps_left = j.inputs.iter().filter(|i| !succeeded.contains(i.as_str())).count() as i64;
-            let id: Option<i64> = sqlx::query(sql::IMPORT_JOB)
+            let id: Option<i64> = query_scalar(sql::IMPORT_JOB)
                 .bind(&j.key)
                 .bind(&j.kind)
                 .bind(j.seed)
@@ -576,17 +549,16 @@ where
                 .bind(j.gamma)
                 .bind(j.omega)
                 .bind(&j.parameters)
-                .bind(&j.state)
+                .bind(j.state.as_str())
                 .bind(j.attempts)
                 .bind(j.wall_seconds)
                 .bind(&j.result_path)
                 .bind(&j.provenance)
                 .bind(now)
-                .bind((j.state == "succeeded").then_some(now))
+                .bind((j.state == JobState::Succeeded).then_some(now))
                 .bind(deps_left)
                 .fetch_optional(&mut *tx)
-                .await?
-                .map(|r| r.get(0));
+                .await?;
             let Some(id) = id else { continue };
             added += 1;
             Self::insert_scalars(&mut tx, id, &j.scalars).await?;
@@ -608,7 +580,7 @@ where
     /// again. Returns the jobs changed (0 on a second merge).
     pub async fn merge_succeeded(&self, jobs: &[JobRow]) -> Result<usize, StoreError> {
         let now = now_ms();
-        let done: Vec<&JobRow> = jobs.iter().filter(|j| j.state == "succeeded").collect();
+        let done: Vec<&JobRow> = jobs.iter().filter(|j| j.state == JobState::Succeeded).collect();
         let mut merged = 0;
         for (i, chunk) in done.chunks(BATCH).enumerate() {
             if i > 0 {
@@ -633,13 +605,7 @@ where
                 B::lock_graph(&mut tx).await?;
                 let mut n = 0;
                 for (key, detail) in chunk {
-                    let ids: Vec<i64> = sqlx::query(sql::REQUEUE_DAMAGED)
-                        .bind(key)
-                        .fetch_all(&mut *tx)
-                        .await?
-                        .iter()
-                        .map(|r| r.get(0))
-                        .collect();
+                    let ids: Vec<i64> = query_scalar(sql::REQUEUE_DAMAGED).bind(key).fetch_all(&mut *tx).await?;
                     for id in &ids {
                         sqlx::query(sql::DELETE_RESULTS).bind(*id).execute(&mut *tx).await?;
                         sqlx::query(sql::INSERT_EVENT)
@@ -667,7 +633,7 @@ where
         B::lock_graph(&mut tx).await?;
         let mut merged = 0;
         for j in jobs {
-            let id: Option<i64> = sqlx::query(sql::MERGE_SUCCEEDED)
+            let id: Option<i64> = query_scalar(sql::MERGE_SUCCEEDED)
                 .bind(&j.key)
                 .bind(&j.result_path)
                 .bind(&j.provenance)
@@ -675,8 +641,7 @@ where
                 .bind(j.attempts)
                 .bind(now)
                 .fetch_optional(&mut *tx)
-                .await?
-                .map(|r| r.get(0));
+                .await?;
             let Some(id) = id else { continue };
             merged += 1;
             Self::insert_scalars(&mut tx, id, &j.scalars).await?;
@@ -711,23 +676,24 @@ where
         use crate::engine::revision::{self, Change};
         let mut tx = self.backend.write().await?;
         B::lock_graph(&mut tx).await?;
-        let row = sqlx::query(sql::REVISION_ROW).bind(&campaign.name).fetch_optional(&mut *tx).await?;
+        let row: Option<rows::RevisionRow> =
+            query_as(sql::REVISION_ROW).bind(&campaign.name).fetch_optional(&mut *tx).await?;
         let mut current: Option<CurrentRevision> = None;
         let mut any_cancelled = false;
         if let Some(r) = row {
-            let id: i64 = r.get(0);
             let mut jobs = BTreeMap::new();
-            for m in sqlx::query(sql::REVISION_MEMBERS).bind(id).fetch_all(&mut *tx).await? {
-                any_cancelled |= m.get::<&str, _>(2) == "cancelled";
-                jobs.insert(m.get::<String, _>(0), kind_of(m.get::<&str, _>(1))?);
+            let members: Vec<Member> = query_as(sql::REVISION_MEMBERS).bind(r.id).fetch_all(&mut *tx).await?;
+            for m in members {
+                any_cancelled |= m.state == JobState::Cancelled;
+                jobs.insert(m.key, m.kind);
             }
             current = Some(CurrentRevision {
-                id,
-                revision: r.get(1),
-                canonical: revision::canonical(r.get::<&str, _>(2)).unwrap_or_default(),
-                cancelled: r.get::<i64, _>(3) != 0,
-                incomplete: r.get::<i64, _>(4) != 0,
-                change: r.get(5),
+                id: r.id,
+                revision: r.revision,
+                canonical: revision::canonical(&r.definition).unwrap_or_default(),
+                cancelled: r.cancelled != 0,
+                incomplete: r.incomplete != 0,
+                change: r.change,
                 jobs,
             });
         }
@@ -780,24 +746,23 @@ where
             (Change::Extension { .. }, ..) => "extension",
             (Change::Incompatible(_), ..) => "replacement",
         };
-        let row = sqlx::query(sql::UPSERT_CAMPAIGN)
+        let row: rows::UpsertedCampaign = query_as(sql::UPSERT_CAMPAIGN)
             .bind(&campaign.name)
             .bind(campaign.file.display().to_string())
             .bind(&campaign.text)
             .bind(now)
             .fetch_one(&mut *tx)
             .await?;
-        let (id, mut revision): (i64, i64) = (row.get(0), row.get(1));
-        let stored = revision::canonical(row.get::<&str, _>(2)).unwrap_or_default();
+        let (id, mut revision) = (row.id, row.revision);
+        let stored = revision::canonical(&row.definition).unwrap_or_default();
         if stored != canonical || current.as_ref().is_some_and(|c| c.incomplete) {
-            revision = sqlx::query(sql::NEXT_REVISION)
+            revision = query_scalar(sql::NEXT_REVISION)
                 .bind(id)
                 .bind(campaign.file.display().to_string())
                 .bind(&campaign.text)
                 .bind(now)
                 .fetch_one(&mut *tx)
-                .await?
-                .get(0);
+                .await?;
         }
         let (user, host) = revision::submitter();
         sqlx::query(sql::INSERT_REVISION)
@@ -824,7 +789,7 @@ where
     /// where a worker is registered (whose claims, heartbeats and acknowledgements must get in
     /// between), none where no worker runs.
     async fn write_gap(&self) -> Result<Duration, StoreError> {
-        let workers: i64 = sqlx::query(sql::WORKER_COUNT).fetch_one(self.backend.reader()).await?.get(0);
+        let workers: i64 = query_scalar(sql::WORKER_COUNT).fetch_one(self.backend.reader()).await?;
         Ok(if workers > 0 { B::WRITE_GAP } else { Duration::ZERO })
     }
 
@@ -837,7 +802,7 @@ where
         name: &str,
         revision: i64,
     ) -> Result<(), StoreError> {
-        let now: i64 = sqlx::query(sql::CAMPAIGN_REVISION).bind(id).fetch_one(&mut **tx).await?.get(0);
+        let now: i64 = query_scalar(sql::CAMPAIGN_REVISION).bind(id).fetch_one(&mut **tx).await?;
         if now != revision {
             return Err(StoreError::Superseded { campaign: name.to_string(), revision, by: now });
         }
@@ -858,8 +823,10 @@ where
     /// campaign are read through: its jobs are a mixture until the submission is finished).
     async fn require_complete(&self, name: &str) -> Result<(), StoreError> {
         let id = self.campaign_id(name).await?;
-        if let Some(r) = sqlx::query(sql::REVISION_INCOMPLETE).bind(id).fetch_optional(self.backend.reader()).await? {
-            return Err(StoreError::Incomplete { campaign: name.to_string(), revision: r.get(0), hint: "" });
+        let incomplete: Option<i64> =
+            query_scalar(sql::REVISION_INCOMPLETE).bind(id).fetch_optional(self.backend.reader()).await?;
+        if let Some(revision) = incomplete {
+            return Err(StoreError::Incomplete { campaign: name.to_string(), revision, hint: "" });
         }
         Ok(())
     }
@@ -930,7 +897,7 @@ where
     /// (and counts down or blocks) the new dependants, while one that came first is seen here
     /// as succeeded or failed) — then inserts the new jobs with their counts of unfinished
     /// inputs, their input edges and the campaign's membership, and revives the batch's
-    /// cancelled jobs. Returns (new jobs, revived jobs).
+    /// cancelled jobs.
     async fn submit_batch(
         &self,
         campaign_id: i64,
@@ -938,7 +905,7 @@ where
         name: &str,
         chunk: &[JobSpec],
         now: i64,
-    ) -> Result<(usize, u64), StoreError> {
+    ) -> Result<Written, StoreError> {
         let mut tx = self.backend.write().await?;
         B::lock_graph(&mut tx).await?;
         Self::check_revision(&mut tx, campaign_id, name, revision).await?;
@@ -952,11 +919,11 @@ where
             }
         }
         let lookup = fill(sql::JOB_STATES, &[("lock", B::SHARE_LOCK)]);
-        let mut existing: HashMap<String, (String, String)> = HashMap::new();
+        let mut existing: HashMap<String, Member> = HashMap::new();
         for part in wanted.chunks(LOOKUP_BINDS) {
             let mut qb = with_list::<DB, _>(&lookup, part.iter().map(|k| k.to_string()));
-            for r in qb.build().fetch_all(&mut *tx).await? {
-                existing.insert(r.get(0), (r.get(1), r.get(2)));
+            for m in qb.build_query_as::<Member>().fetch_all(&mut *tx).await? {
+                existing.insert(m.key.clone(), m);
             }
         }
         if let Some(pause) = submit_pause(name) {
@@ -975,8 +942,8 @@ where
                     .push_bind(j.parameters.clone())
                     .push_bind(now)
                     .push_bind(n.deps_left)
-                    .push_bind(if n.blocked.is_some() { "blocked" } else { "pending" })
-                    .push_bind(n.blocked.as_ref().map(|_| "blocked"))
+                    .push_bind(if n.blocked.is_some() { JobState::Blocked } else { JobState::Pending }.as_str())
+                    .push_bind(n.blocked.as_ref().map(|_| JobState::Blocked.as_str()))
                     .push_bind(n.blocked.clone());
             });
             qb.build().execute(&mut *tx).await?;
@@ -1000,7 +967,7 @@ where
         // there can be: the lookup above has their states)
         let cancelled: Vec<String> = chunk
             .iter()
-            .filter(|j| existing.get(&j.key).is_some_and(|(state, _)| state == "cancelled"))
+            .filter(|j| existing.get(&j.key).is_some_and(|m| m.state == JobState::Cancelled))
             .map(|j| j.key.clone())
             .collect();
         for part in cancelled.chunks(BATCH) {
@@ -1008,11 +975,11 @@ where
             revived += qb.build().execute(&mut *tx).await?.rows_affected();
         }
         tx.commit().await?;
-        Ok((fresh.len(), revived))
+        Ok(Written { new_jobs: fresh.len(), revived })
     }
 
     /// Inserts a campaign's graph in batches of [`SUBMIT_BATCH`] jobs, one transaction each
-    /// ([`Self::submit_batch`]); returns (new jobs, revived jobs).
+    /// ([`Self::submit_batch`]).
     async fn submit_jobs(
         &self,
         campaign_id: i64,
@@ -1020,18 +987,18 @@ where
         name: &str,
         jobs: &[JobSpec],
         now: i64,
-    ) -> Result<(usize, u64), StoreError> {
-        let (mut new_jobs, mut revived) = (0, 0);
+    ) -> Result<Written, StoreError> {
+        let mut written = Written::default();
         let gap = self.write_gap().await?;
         for (i, chunk) in jobs.chunks(SUBMIT_BATCH).enumerate() {
             if i > 0 && !gap.is_zero() {
                 tokio::time::sleep(gap).await;
             }
-            let (n, r) = retrying(|| self.submit_batch(campaign_id, revision, name, chunk, now)).await?;
-            new_jobs += n;
-            revived += r;
+            let w = retrying(|| self.submit_batch(campaign_id, revision, name, chunk, now)).await?;
+            written.new_jobs += w.new_jobs;
+            written.revived += w.revived;
         }
-        Ok((new_jobs, revived))
+        Ok(written)
     }
 
     async fn insert_scalars(
@@ -1052,72 +1019,46 @@ where
     /// Every job with its measured times and the campaigns listing it (what `plan` compares a
     /// campaign's expansion with, and fits its cost model to).
     pub async fn job_summaries(&self) -> Result<Vec<JobSummary>, StoreError> {
-        let jobs = sqlx::query(sql::JOB_SUMMARIES).fetch_all(self.backend.reader()).await?;
-        let links = sqlx::query(sql::ALL_MEMBERSHIPS).fetch_all(self.backend.reader()).await?;
+        let reader = self.backend.reader();
+        let jobs: Vec<rows::SummaryRow> = query_as(sql::JOB_SUMMARIES).fetch_all(reader).await?;
+        let links: Vec<rows::Membership> = query_as(sql::ALL_MEMBERSHIPS).fetch_all(reader).await?;
         let mut campaigns: HashMap<String, Vec<String>> = HashMap::new();
-        for r in &links {
-            campaigns.entry(r.get(0)).or_default().push(r.get(1));
+        for m in links {
+            campaigns.entry(m.job_key).or_default().push(m.campaign);
         }
-        let deps = sqlx::query(sql::ALL_INPUTS).fetch_all(self.backend.reader()).await?;
+        let edges: Vec<rows::InputEdge> = query_as(sql::ALL_INPUTS).fetch_all(reader).await?;
         let mut inputs: HashMap<String, Vec<String>> = HashMap::new();
-        for r in &deps {
-            inputs.entry(r.get(0)).or_default().push(r.get(1));
+        for e in edges {
+            inputs.entry(e.job_key).or_default().push(e.input_key);
         }
-        jobs.iter()
+        Ok(jobs
+            .into_iter()
             .map(|r| {
-                let key: String = r.get(0);
-                let provenance: Option<String> = r.get(5);
-                let cpu_seconds = provenance
+                let mut s = r.summary;
+                s.cpu_seconds = r
+                    .provenance
                     .and_then(|p| serde_json::from_str::<serde_json::Value>(&p).ok())
                     .and_then(|v| v.get("cpu_seconds").and_then(|c| c.as_f64()));
-                Ok(JobSummary {
-                    kind: kind_of(r.get::<&str, _>(1))?,
-                    state: r.get(2),
-                    parameters: r.get(3),
-                    wall_seconds: r.get(4),
-                    cpu_seconds,
-                    dphi: r.get(6),
-                    campaigns: campaigns.remove(&key).unwrap_or_default(),
-                    inputs: inputs.remove(&key).unwrap_or_default(),
-                    key,
-                })
+                s.campaigns = campaigns.remove(&s.key).unwrap_or_default();
+                s.inputs = inputs.remove(&s.key).unwrap_or_default();
+                s
             })
-            .collect()
+            .collect())
     }
 
     /// Every job of `campaign` with its key, state, result file and scalars (the export).
-    pub async fn campaign_export(&self, campaign: &str) -> Result<Vec<(String, JobRecord)>, StoreError> {
+    pub async fn campaign_export(&self, campaign: &str) -> Result<Vec<KeyedJob>, StoreError> {
         self.campaign_exists(campaign).await?;
-        let jobs = sqlx::query(sql::CAMPAIGN_EXPORT).bind(campaign).fetch_all(self.backend.reader()).await?;
-        let results = sqlx::query(sql::CAMPAIGN_EXPORT_RESULTS).bind(campaign).fetch_all(self.backend.reader()).await?;
-        let mut scalars: HashMap<i64, BTreeMap<String, f64>> = HashMap::new();
-        for r in &results {
-            scalars.entry(r.get(0)).or_default().insert(r.get(1), r.get(2));
-        }
-        jobs.iter()
-            .map(|r| {
-                let id: i64 = r.get(0);
-                Ok((
-                    r.get(1),
-                    JobRecord {
-                        kind: kind_of(r.get::<&str, _>(2))?,
-                        seed: r.get::<i64, _>(3) as u64,
-                        dphi: r.get(4),
-                        gamma: r.get(5),
-                        omega: r.get(6),
-                        state: r.get(7),
-                        result_path: r.get(8),
-                        scalars: scalars.remove(&id).unwrap_or_default(),
-                    },
-                ))
-            })
-            .collect()
+        let reader = self.backend.reader();
+        let jobs: Vec<rows::WithId<KeyedJob>> = query_as(sql::CAMPAIGN_EXPORT).bind(campaign).fetch_all(reader).await?;
+        let results: Vec<rows::JobScalar> =
+            query_as(sql::CAMPAIGN_EXPORT_RESULTS).bind(campaign).fetch_all(reader).await?;
+        Ok(with_scalars(jobs, results, |keyed, scalars| keyed.job.scalars = scalars))
     }
 
     /// Names of every campaign.
     pub async fn campaign_names(&self) -> Result<Vec<String>, StoreError> {
-        let rows = sqlx::query(sql::CAMPAIGN_NAMES).fetch_all(self.backend.reader()).await?;
-        Ok(rows.iter().map(|r| r.get(0)).collect())
+        Ok(query_scalar(sql::CAMPAIGN_NAMES).fetch_all(self.backend.reader()).await?)
     }
 }
 
@@ -1128,6 +1069,7 @@ where
     for<'c> &'c mut DB::Connection: Executor<'c, Database = DB>,
     DB::Arguments: IntoArguments<DB>,
     usize: ColumnIndex<DB::Row>,
+    for<'r> &'r str: ColumnIndex<DB::Row>,
     i64: Field<DB>,
     f64: Field<DB>,
     bool: Field<DB>,
@@ -1150,8 +1092,8 @@ where
         let now = now_ms();
         let plan = retrying(|| self.begin_revision(campaign, &canonical, &wanted, revise, now)).await?;
         let (id, revision, name) = (plan.id, plan.revision, campaign.name.as_str());
-        let (new_jobs, revived) =
-            if plan.write_jobs { self.submit_jobs(id, revision, name, jobs, now).await? } else { (0, 0) };
+        let Written { new_jobs, revived } =
+            if plan.write_jobs { self.submit_jobs(id, revision, name, jobs, now).await? } else { Written::default() };
         if plan.write_jobs || !plan.leaving.is_empty() {
             retrying(|| self.rejoin(id, name, revision)).await?;
         }
@@ -1220,7 +1162,7 @@ where
         let claim = B::claim(&kind_list(kinds), &scope.sql());
         let mut tx = self.backend.write().await?;
         let now = B::clock(&mut *tx).await?;
-        let rows = sqlx::query(AssertSqlSafe(claim))
+        let mut out: Vec<ClaimedJob> = query_as(AssertSqlSafe(claim))
             .bind(worker)
             .bind(now + ttl.as_millis() as i64)
             .bind(now)
@@ -1228,39 +1170,16 @@ where
             .bind(alone)
             .fetch_all(&mut *tx)
             .await?;
-        let mut out = Vec::with_capacity(rows.len());
-        for r in rows {
-            let key: String = r.get(1);
-            let inputs = sqlx::query(sql::CLAIM_INPUTS)
-                .bind(&key)
-                .fetch_all(&mut *tx)
-                .await?
-                .iter()
-                .map(|i| Ok(InputRef { key: i.get(0), kind: kind_of(i.get::<&str, _>(1))?, result_path: i.get(2) }))
-                .collect::<Result<Vec<_>, StoreError>>()?;
-            let id: i64 = r.get(0);
+        for job in &mut out {
+            job.inputs = query_as(sql::CLAIM_INPUTS).bind(&job.key).fetch_all(&mut *tx).await?;
             sqlx::query(sql::INSERT_EVENT)
-                .bind(id)
+                .bind(job.id)
                 .bind("claimed")
                 .bind(worker)
                 .bind(now)
                 .bind(Option::<String>::None)
                 .execute(&mut *tx)
                 .await?;
-            out.push(ClaimedJob {
-                id,
-                key,
-                kind: kind_of(r.get::<&str, _>(2))?,
-                seed: r.get::<i64, _>(3) as u64,
-                dphi: r.get(4),
-                gamma: r.get(5),
-                omega: r.get(6),
-                parameters: r.get(7),
-                attempts: r.get(8),
-                epoch: r.get(9),
-                isolate: r.get(10),
-                inputs,
-            });
         }
         tx.commit().await?;
         out.sort_by_key(|j| j.id);
@@ -1293,7 +1212,7 @@ where
     async fn complete(&self, worker: &str, lease: Lease, c: &Completion) -> Result<Ack, StoreError> {
         let mut tx = self.backend.write().await?;
         let now = B::clock(&mut *tx).await?;
-        let row = sqlx::query(sql::COMPLETE)
+        let key: Option<String> = query_scalar(sql::COMPLETE)
             .bind(lease.job)
             .bind(worker)
             .bind(now)
@@ -1303,11 +1222,10 @@ where
             .bind(lease.epoch)
             .fetch_optional(&mut *tx)
             .await?;
-        let Some(row) = row else {
+        let Some(key) = key else {
             tx.rollback().await?;
             return Ok(Ack::LeaseLost);
         };
-        let key: String = row.get(0);
         Self::insert_scalars(&mut tx, lease.job, &c.scalars).await?;
         sqlx::query(sql::COUNT_DOWN_DEPENDANTS).bind(&key).execute(&mut *tx).await?;
         sqlx::query(sql::INSERT_EVENT)
@@ -1326,7 +1244,7 @@ where
         let mut tx = self.backend.write().await?;
         let now = B::clock(&mut *tx).await?;
         // a retryable failure waits 2^(failures − 1) s (at most 60 s) before its next claim
-        let row = sqlx::query(sql::FAIL)
+        let row: Option<Member> = query_as(sql::FAIL)
             .bind(lease.job)
             .bind(worker)
             .bind(f.wall_seconds)
@@ -1338,15 +1256,12 @@ where
             .bind(lease.epoch)
             .fetch_optional(&mut *tx)
             .await?;
-        let Some(row) = row else {
+        let Some(Member { key, kind, state }) = row else {
             tx.rollback().await?;
             return Ok(Ack::LeaseLost);
         };
-        let key: String = row.get(0);
-        let state: String = row.get(1);
-        let kind: String = row.get(2);
-        if state == "failed" {
-            let cause = format!("input {kind} {} failed: {}", &key[..12], f.message);
+        if state == JobState::Failed {
+            let cause = format!("input {} {} failed: {}", kind.as_str(), &key[..12], f.message);
             sqlx::query(sql::BLOCK_DEPENDANTS).bind(&key).bind(cause).execute(&mut *tx).await?;
         }
         sqlx::query(sql::INSERT_EVENT)
@@ -1392,9 +1307,8 @@ where
         let mut read = self.backend.reader().acquire().await?;
         let now = B::clock(&mut read).await?;
         let horizon = now - DEAD_AFTER.as_millis() as i64;
-        let expired: Option<i64> =
-            sqlx::query(sql::ANY_EXPIRED).bind(now).fetch_optional(&mut *read).await?.map(|r| r.get(0));
-        let silent = sqlx::query(sql::SILENT_WORKERS).bind(horizon).fetch_optional(&mut *read).await?;
+        let expired: Option<i64> = query_scalar(sql::ANY_EXPIRED).bind(now).fetch_optional(&mut *read).await?;
+        let silent: Option<String> = query_scalar(sql::SILENT_WORKERS).bind(horizon).fetch_optional(&mut *read).await?;
         drop(read);
         if expired.is_none() && silent.is_none() {
             return Ok(0);
@@ -1402,31 +1316,25 @@ where
         let mut tx = self.backend.write().await?;
         let now = B::clock(&mut *tx).await?;
         let horizon = now - DEAD_AFTER.as_millis() as i64;
-        let silent: HashSet<String> = sqlx::query(sql::SILENT_WORKERS)
-            .bind(horizon)
-            .fetch_all(&mut *tx)
-            .await?
-            .iter()
-            .map(|r| r.get(0))
-            .collect();
-        let rows = sqlx::query(sql::EXPIRED_LEASES).bind(now).fetch_all(&mut *tx).await?;
+        let silent: Vec<String> = query_scalar(sql::SILENT_WORKERS).bind(horizon).fetch_all(&mut *tx).await?;
+        let silent: HashSet<String> = silent.into_iter().collect();
+        let rows: Vec<rows::ExpiredLease> = query_as(sql::EXPIRED_LEASES).bind(now).fetch_all(&mut *tx).await?;
         // a lease expired: its holder may be frozen (SIGSTOP, a suspend, a partition), not
         // dead; only a holder known dead — not registered, or silent past the horizon — is
         // charged a crash
         let (mut dead, mut frozen) = (Vec::new(), Vec::new());
-        for r in &rows {
-            let (id, owner): (i64, Option<String>) = (r.get(0), r.get(1));
-            let known_dead = match &owner {
+        for lease in rows {
+            let known_dead = match &lease.lease_owner {
                 None => true,
                 Some(o) => {
                     silent.contains(o)
-                        || sqlx::query(sql::WORKER_SEEN).bind(o).fetch_optional(&mut *tx).await?.is_none()
+                        || query_scalar::<_, i64>(sql::WORKER_SEEN).bind(o).fetch_optional(&mut *tx).await?.is_none()
                 }
             };
             if known_dead {
-                dead.push((id, owner));
+                dead.push(lease);
             } else {
-                frozen.push(id);
+                frozen.push(lease.id);
             }
         }
         let mut n = Self::requeue(&mut tx, &dead, max_crashes, "expired", now).await?;
@@ -1452,19 +1360,7 @@ where
     }
 
     async fn local_workers(&self, host: &str) -> Result<Vec<WorkerInfo>, StoreError> {
-        let rows = sqlx::query(sql::LOCAL_WORKERS).bind(host).fetch_all(self.backend.reader()).await?;
-        Ok(rows
-            .iter()
-            .map(|r| WorkerInfo {
-                id: r.get(0),
-                host: r.get(1),
-                pid: r.get(2),
-                process_start: r.get(3),
-                threads: r.get(4),
-                boot_id: r.get(5),
-                pid_namespace: r.get(6),
-            })
-            .collect())
+        Ok(query_as(sql::LOCAL_WORKERS).bind(host).fetch_all(self.backend.reader()).await?)
     }
 
     async fn reclaim_workers(&self, workers: &[String], max_crashes: i64) -> Result<usize, StoreError> {
@@ -1475,9 +1371,8 @@ where
         let now = B::clock(&mut *tx).await?;
         let mut jobs = Vec::new();
         for w in workers {
-            for r in sqlx::query(sql::LEASED_BY).bind(w).fetch_all(&mut *tx).await? {
-                jobs.push((r.get::<i64, _>(0), Some(w.clone())));
-            }
+            let ids: Vec<i64> = query_scalar(sql::LEASED_BY).bind(w).fetch_all(&mut *tx).await?;
+            jobs.extend(ids.into_iter().map(|id| rows::ExpiredLease { id, lease_owner: Some(w.clone()) }));
         }
         let n = Self::requeue(&mut tx, &jobs, max_crashes, "reclaimed", now).await?;
         for w in workers {
@@ -1490,7 +1385,7 @@ where
 
     async fn remaining(&self, kinds: &[JobKind], scope: &Scope) -> Result<i64, StoreError> {
         let count = fill(sql::REMAINING, &[("kinds", &kind_list(kinds)), ("scope", &scope.sql())]);
-        Ok(sqlx::query(AssertSqlSafe(count)).fetch_one(self.backend.reader()).await?.get(0))
+        Ok(query_scalar(AssertSqlSafe(count)).fetch_one(self.backend.reader()).await?)
     }
 
     async fn status(&self, campaign: Option<&str>) -> Result<StatusReport, StoreError> {
@@ -1500,30 +1395,16 @@ where
         let filter = [("filter", Self::campaign_filter(campaign))];
         let bind = campaign.unwrap_or("");
         let now = now_ms();
-        let rows = sqlx::query(AssertSqlSafe(fill(sql::STATE_COUNTS, &filter)))
-            .bind(bind)
-            .fetch_all(self.backend.reader())
-            .await?;
-        let rows: Vec<StateCount> = rows.iter().map(|r| (r.get(0), r.get(1), r.get(2), r.get(3))).collect();
-        let recent =
-            |since: i64| sqlx::query(AssertSqlSafe(fill(sql::SUCCEEDED_SINCE, &filter))).bind(bind).bind(since);
-        let succeeded_last_hour: i64 = recent(now - 3_600_000).fetch_one(self.backend.reader()).await?.get(0);
-        let last_10min: i64 = recent(now - 600_000).fetch_one(self.backend.reader()).await?.get(0);
-        let active_threads: i64 =
-            sqlx::query(sql::ACTIVE_THREADS).bind(now - 120_000).fetch_one(self.backend.reader()).await?.get(0);
-        let failures = sqlx::query(AssertSqlSafe(fill(sql::FAILURE_GROUPS, &filter)))
-            .bind(bind)
-            .fetch_all(self.backend.reader())
-            .await?
-            .iter()
-            .map(|r| FailureGroup {
-                kind: r.get(0),
-                state: r.get(1),
-                error_kind: r.get(2),
-                message: r.get(3),
-                count: r.get(4),
-            })
-            .collect();
+        let reader = self.backend.reader();
+        let rows: Vec<rows::KindStateCount> =
+            query_as(AssertSqlSafe(fill(sql::STATE_COUNTS, &filter))).bind(bind).fetch_all(reader).await?;
+        let recent = |since: i64| {
+            query_scalar::<_, i64>(AssertSqlSafe(fill(sql::SUCCEEDED_SINCE, &filter))).bind(bind).bind(since)
+        };
+        let succeeded_last_hour = recent(now - 3_600_000).fetch_one(reader).await?;
+        let last_10min = recent(now - 600_000).fetch_one(reader).await?;
+        let active_threads: i64 = query_scalar(sql::ACTIVE_THREADS).bind(now - 120_000).fetch_one(reader).await?;
+        let failures = query_as(AssertSqlSafe(fill(sql::FAILURE_GROUPS, &filter))).bind(bind).fetch_all(reader).await?;
         let mut report = status_report(campaign, &rows, succeeded_last_hour, last_10min, active_threads, failures);
         if let Some(c) = campaign {
             self.revision_status(c, &mut report).await?;
@@ -1578,28 +1459,14 @@ where
 
     async fn campaign_results(&self, campaign: &str) -> Result<Vec<ResultRow>, StoreError> {
         self.require_complete(campaign).await?;
-        let rows = sqlx::query(sql::CAMPAIGN_RESULTS).bind(campaign).fetch_all(self.backend.reader()).await?;
-        rows.iter()
-            .map(|r| {
-                Ok(ResultRow {
-                    kind: kind_of(r.get::<&str, _>(0))?,
-                    seed: r.get::<i64, _>(1) as u64,
-                    dphi: r.get(2),
-                    gamma: r.get(3),
-                    omega: r.get(4),
-                    name: r.get(5),
-                    value: scalar(r, 6),
-                })
-            })
-            .collect()
+        Ok(query_as(sql::CAMPAIGN_RESULTS).bind(campaign).fetch_all(self.backend.reader()).await?)
     }
 
     async fn checkpoint_wal(&self) -> Result<(), StoreError> {
         self.backend.fold_wal().await
     }
 
-    async fn job_campaigns(&self, key: &str) -> Result<Vec<(String, i64)>, StoreError> {
-        let rows = sqlx::query(sql::JOB_CAMPAIGNS).bind(key).fetch_all(self.backend.reader()).await?;
-        Ok(rows.iter().map(|r| (r.get(0), r.get(1))).collect())
+    async fn job_campaigns(&self, key: &str) -> Result<Vec<CampaignListing>, StoreError> {
+        Ok(query_as(sql::JOB_CAMPAIGNS).bind(key).fetch_all(self.backend.reader()).await?)
     }
 }

@@ -11,7 +11,7 @@
 //!
 //! [`Scope::sql`]: super::Scope
 
-/// Every job as (key, kind, state, attempts, result_path).
+/// Every job: key, kind, state, attempts, result_path.
 pub(crate) const JOBS: &str = include_str!("sql/jobs.sql");
 
 /// The number of registered workers.
@@ -23,10 +23,10 @@ pub(crate) const JOB_COUNT: &str = include_str!("sql/job_count.sql");
 /// The version of the last migration applied (0 for none).
 pub(crate) const APPLIED_MIGRATIONS: &str = include_str!("sql/applied_migrations.sql");
 
-/// Every scalar result as (job key, name, value).
+/// Every scalar result: job key, name, value.
 pub(crate) const ALL_RESULTS: &str = include_str!("sql/all_results.sql");
 
-/// The event log as (job key, event, worker, time ms).
+/// The event log: job key, event, worker, at (ms).
 pub(crate) const EVENTS: &str = include_str!("sql/events.sql");
 
 /// The provenance JSON of job $1.
@@ -111,7 +111,7 @@ pub(crate) const CAMPAIGN_JOBS: &str = include_str!("sql/campaign_jobs.sql");
 /// The scalar results of the jobs [`CAMPAIGN_JOBS`] selects (same parameters).
 pub(crate) const CAMPAIGN_JOB_RESULTS: &str = include_str!("sql/campaign_job_results.sql");
 
-/// The file and TOML definition of campaign $1.
+/// The name, file and TOML definition of campaign $1.
 pub(crate) const CAMPAIGN_DEFINITION: &str = include_str!("sql/campaign_definition.sql");
 
 /// The id of campaign $1.
@@ -130,7 +130,7 @@ pub(crate) const EXPORT_JOBS: &str = include_str!("sql/export_jobs.sql");
 /// The input edges of the unfinished jobs at `{wanted}`.
 pub(crate) const EXPORT_INPUTS: &str = include_str!("sql/export_inputs.sql");
 
-/// The campaigns listing the jobs at `{wanted}`, as (job key, campaign name).
+/// The campaigns listing the jobs at `{wanted}`: job key, campaign (its name).
 pub(crate) const EXPORT_MEMBERSHIPS: &str = include_str!("sql/export_memberships.sql");
 
 /// The scalar results of the jobs at `{wanted}`.
@@ -161,7 +161,7 @@ pub(crate) const MERGE_SUCCEEDED: &str = include_str!("sql/merge_succeeded.sql")
 /// revision is incomplete (its submission did not finish), and that revision's change.
 pub(crate) const REVISION_ROW: &str = include_str!("sql/revision_row.sql");
 
-/// The jobs of campaign id $1 as (key, kind, state).
+/// The jobs of campaign id $1: key, kind, state.
 pub(crate) const REVISION_MEMBERS: &str = include_str!("sql/revision_members.sql");
 
 /// Marks revision $2 of campaign id $1 complete at time $3.
@@ -284,16 +284,16 @@ pub(crate) const CANCEL_ORPHANS: &str = include_str!("sql/cancel_orphans.sql");
 /// Scalar results of the succeeded jobs of campaign $1.
 pub(crate) const CAMPAIGN_RESULTS: &str = include_str!("sql/campaign_results.sql");
 
-/// The campaigns (name, current revision) listing job key $1.
+/// The campaigns listing job key $1: name, revision (the current one).
 pub(crate) const JOB_CAMPAIGNS: &str = include_str!("sql/job_campaigns.sql");
 
 /// Every job with its measured times (what `plan` compares an expansion with).
 pub(crate) const JOB_SUMMARIES: &str = include_str!("sql/job_summaries.sql");
 
-/// Every campaign membership as (job key, campaign name).
+/// Every campaign membership: job key, campaign (its name).
 pub(crate) const ALL_MEMBERSHIPS: &str = include_str!("sql/all_memberships.sql");
 
-/// Every input edge as (job key, input key).
+/// Every input edge: job key, input key.
 pub(crate) const ALL_INPUTS: &str = include_str!("sql/all_inputs.sql");
 
 /// Every job of campaign $1 with its key, state and result file.
@@ -310,10 +310,19 @@ pub(crate) fn fill(template: &str, parts: &[(&str, &str)]) -> String {
     parts.iter().fold(template.to_string(), |sql, (name, text)| sql.replace(&format!("{{{name}}}"), text))
 }
 
+/// A template split at a marker.
+pub(crate) struct Around<'a> {
+    /// The text before it.
+    pub before: &'a str,
+    /// The text after it.
+    pub after: &'a str,
+}
+
 /// The text of `template` before and after its `{name}` marker (where a query builder adds
 /// bound values); the whole template and nothing when it has none.
-pub(crate) fn around<'a>(template: &'a str, name: &str) -> (&'a str, &'a str) {
-    template.split_once(&format!("{{{name}}}")).unwrap_or((template, ""))
+pub(crate) fn around<'a>(template: &'a str, name: &str) -> Around<'a> {
+    let (before, after) = template.split_once(&format!("{{{name}}}")).unwrap_or((template, ""));
+    Around { before, after }
 }
 
 #[cfg(test)]
@@ -360,8 +369,8 @@ mod tests {
         }
         assert_eq!(super::super::postgres::CLAIM.matches('{').count(), 2);
         assert_eq!(fill(REMAINING, &[("kinds", "'a'"), ("scope", "")]).matches("'a')").count(), 1);
-        let (before, after) = around(REVIVE, "keys");
-        assert!(before.trim_end().ends_with("IN (") && after.trim() == ")");
+        let parts = around(REVIVE, "keys");
+        assert!(parts.before.trim_end().ends_with("IN (") && parts.after.trim() == ")");
     }
 
     #[test]

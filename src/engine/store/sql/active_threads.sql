@@ -1,1 +1,1 @@
-SELECT CAST(coalesce(sum(threads), 0) AS BIGINT) FROM workers WHERE heartbeat_at > $1
+SELECT CAST(coalesce(sum(threads), 0) AS BIGINT) AS threads FROM workers WHERE heartbeat_at > $1

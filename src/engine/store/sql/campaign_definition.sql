@@ -1,1 +1,1 @@
-SELECT file, definition FROM campaigns WHERE name = $1
+SELECT name, file, definition FROM campaigns WHERE name = $1

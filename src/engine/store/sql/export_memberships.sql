@@ -1,4 +1,4 @@
-SELECT cj.job_key, c.name
+SELECT cj.job_key, c.name AS campaign
 FROM campaign_jobs cj
 JOIN campaigns c ON c.id = cj.campaign_id
 WHERE cj.job_key IN ({wanted})

@@ -1,1 +1,1 @@
-SELECT count(*) FROM jobs
+SELECT count(*) AS jobs FROM jobs

@@ -1,1 +1,1 @@
-SELECT CAST(coalesce(max(id), 0) AS BIGINT) FROM jobs
+SELECT CAST(coalesce(max(id), 0) AS BIGINT) AS max_id FROM jobs

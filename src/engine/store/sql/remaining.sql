@@ -1,1 +1,1 @@
-SELECT count(*) FROM jobs WHERE state IN ('pending', 'running') AND kind IN ({kinds}){scope}
+SELECT count(*) AS jobs FROM jobs WHERE state IN ('pending', 'running') AND kind IN ({kinds}){scope}

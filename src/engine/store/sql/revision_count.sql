@@ -1,3 +1,3 @@
-SELECT revision, (SELECT count(*) FROM campaign_revisions WHERE campaign_id = $1)
+SELECT revision, (SELECT count(*) FROM campaign_revisions WHERE campaign_id = $1) AS revisions
 FROM campaigns
 WHERE id = $1

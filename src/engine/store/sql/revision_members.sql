@@ -1,4 +1,4 @@
-SELECT cj.job_key, j.kind, j.state
+SELECT cj.job_key AS key, j.kind, j.state
 FROM campaign_jobs cj
 JOIN jobs j ON j.key = cj.job_key
 WHERE cj.campaign_id = $1

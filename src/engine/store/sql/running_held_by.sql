@@ -1,1 +1,1 @@
-SELECT count(*) FROM jobs WHERE state = 'running' AND lease_owner = $1
+SELECT count(*) AS jobs FROM jobs WHERE state = 'running' AND lease_owner = $1

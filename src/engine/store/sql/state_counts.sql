@@ -1,4 +1,4 @@
-SELECT kind, state, count(*), coalesce(sum(wall_seconds), 0.0)
+SELECT kind, state, count(*) AS jobs, coalesce(sum(wall_seconds), 0.0) AS wall_seconds
 FROM jobs
 WHERE {filter}
 GROUP BY kind, state

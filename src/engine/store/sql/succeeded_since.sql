@@ -1,1 +1,1 @@
-SELECT count(*) FROM jobs WHERE state = 'succeeded' AND finished_at > $2 AND {filter}
+SELECT count(*) AS jobs FROM jobs WHERE state = 'succeeded' AND finished_at > $2 AND {filter}

@@ -1,4 +1,4 @@
-SELECT j.state, count(*)
+SELECT j.state, count(*) AS jobs
 FROM superseded_jobs s
 JOIN jobs j ON j.key = s.job_key
 WHERE s.campaign_id = $1

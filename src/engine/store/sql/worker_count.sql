@@ -1,1 +1,1 @@
-SELECT count(*) FROM workers
+SELECT count(*) AS workers FROM workers
