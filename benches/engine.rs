@@ -11,7 +11,7 @@
 use jamrheo::engine::campaign;
 use jamrheo::engine::graph::{self, JobKind};
 use jamrheo::engine::store::sqlite::SqliteStore;
-use jamrheo::engine::store::{open_store, Ack, Completion, JobStore, Store};
+use jamrheo::engine::store::{open_store, Ack, Completion, JobStore, Operations, Store};
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -28,7 +28,7 @@ fn main() {
         );
         let c = campaign::parse(&text, Path::new("bench.toml")).unwrap();
         let db = dir.path().join("submit.db");
-        let store = Store::Sqlite(SqliteStore::open(&db).await.unwrap());
+        let store = Store::new(SqliteStore::open(&db).await.unwrap());
         let t0 = Instant::now();
         let jobs = graph::expand(&c);
         let t_expand = t0.elapsed();

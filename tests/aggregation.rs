@@ -9,7 +9,7 @@ mod common;
 
 use common::cli::jamrheo_on;
 use jamrheo::engine::store::sqlite::SqliteStore;
-use jamrheo::engine::store::{open_store, JobState, JobStore, Store};
+use jamrheo::engine::store::{open_store, JobState, JobStore, Operations};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
@@ -353,7 +353,7 @@ fn validate_regenerates_the_validation_page() {
     let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
     let summaries = rt.block_on(async {
         let s = open_store(&c.db.to_string_lossy()).await.unwrap();
-        let v = Store::job_summaries(&s).await.unwrap();
+        let v = s.job_summaries().await.unwrap();
         s.close().await;
         v
     });

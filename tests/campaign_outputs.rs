@@ -96,7 +96,7 @@ fn plan_run_provenance_find_and_export_of_a_small_campaign() {
     let url = d.join("j.db").to_string_lossy().into_owned();
     let summaries = common_block(async {
         let s = open_store(&url).await.unwrap();
-        let v = jamrheo::engine::store::Store::job_summaries(&s).await.unwrap();
+        let v = s.job_summaries().await.unwrap();
         s.close().await;
         v
     });

@@ -8,7 +8,7 @@ mod common;
 
 use common::engine::*;
 use common::postgres::Backend;
-use jamrheo::engine::store::{open_store, JobStore};
+use jamrheo::engine::store::open_store;
 use std::os::unix::fs::PermissionsExt;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};

@@ -12,7 +12,7 @@ use common::engine::*;
 use common::postgres::Backend;
 use jamrheo::engine::campaign;
 use jamrheo::engine::graph::{self, JobKind};
-use jamrheo::engine::store::{open_store, Ack, Completion, JobStore, Scope, Store};
+use jamrheo::engine::store::{open_store, Ack, Completion, Scope, Store};
 use std::collections::HashMap;
 use std::path::Path;
 use std::process::{Child, Command, ExitStatus, Stdio};

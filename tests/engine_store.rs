@@ -8,7 +8,7 @@ use common::postgres::Backend;
 use jamrheo::engine::campaign;
 use jamrheo::engine::graph::{self, JobKind};
 use jamrheo::engine::store::sqlite::{SqliteStore, MIGRATOR};
-use jamrheo::engine::store::{open_store, Ack, Completion, Failure, JobState, JobStore, Scope, Store};
+use jamrheo::engine::store::{open_store, Ack, Completion, Failure, JobState, JobStore, Operations, Scope, Store};
 use std::collections::HashSet;
 use std::path::Path;
 use std::time::Duration;

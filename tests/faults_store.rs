@@ -9,7 +9,7 @@ mod common;
 use common::postgres::Backend;
 use jamrheo::engine::campaign;
 use jamrheo::engine::graph;
-use jamrheo::engine::store::{open_store, JobStore};
+use jamrheo::engine::store::open_store;
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};

@@ -3,7 +3,6 @@
 
 use super::db::{self, DbArgs};
 use anyhow::{bail, Result};
-use jamrheo::engine::store::JobStore;
 
 /// `jamrheo cancel`.
 pub fn run(db_args: &DbArgs, campaigns: &[String], all: bool) -> Result<()> {

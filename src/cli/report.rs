@@ -10,7 +10,7 @@ use super::plot;
 use super::query::{self, Table};
 use anyhow::{anyhow, Context, Result};
 use jamrheo::analysis::figures::{self, Selection, FIGURES};
-use jamrheo::engine::store::{JobFilter, JobState, JobStore};
+use jamrheo::engine::store::{JobFilter, JobState};
 use std::fmt::Write as _;
 use std::path::PathBuf;
 

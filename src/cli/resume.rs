@@ -4,14 +4,13 @@
 
 use super::db::{self, DbArgs};
 use anyhow::Result;
-use jamrheo::engine::store::JobStore;
 use jamrheo::engine::worker;
 
 /// `jamrheo resume`.
 pub fn run(db_args: &DbArgs, max_crashes: i64, campaigns: &[String]) -> Result<()> {
     let rt = db::runtime()?;
     let store = db::open(&rt, db_args)?;
-    let leases = rt.block_on(worker::reclaim(&store, &worker::hostname(), max_crashes, None))?;
+    let leases = rt.block_on(worker::reclaim(&*store, &worker::hostname(), max_crashes, None))?;
     let retried = if campaigns.is_empty() {
         rt.block_on(store.requeue_retryable(None))?
     } else {

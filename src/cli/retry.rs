@@ -3,7 +3,6 @@
 
 use super::db::{self, DbArgs};
 use anyhow::{bail, Result};
-use jamrheo::engine::store::JobStore;
 
 /// `jamrheo retry`.
 pub fn run(db_args: &DbArgs, failed: bool, campaigns: &[String]) -> Result<()> {

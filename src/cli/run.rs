@@ -7,7 +7,7 @@ use super::work::WorkArgs;
 use anyhow::Result;
 use jamrheo::analysis::aggregate::{self, Aggregate, GridPoint};
 use jamrheo::engine::graph::JobKind;
-use jamrheo::engine::store::{JobFilter, JobRecord, JobState, JobStore};
+use jamrheo::engine::store::{JobFilter, JobRecord, JobState};
 use jamrheo::engine::worker;
 use jamrheo::protocol::aqs::names as aqs;
 use jamrheo::protocol::modes::names as modes;

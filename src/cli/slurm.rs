@@ -6,7 +6,7 @@ use anyhow::{bail, Context, Result};
 use jamrheo::engine::campaign;
 use jamrheo::engine::graph;
 use jamrheo::engine::slurm::{self, ArrayJob, DEFAULT_MAX_ARRAY_SIZE};
-use jamrheo::engine::store::{JobStore, Location};
+use jamrheo::engine::store::Location;
 use std::path::{Path, PathBuf};
 
 /// `jamrheo slurm …`.

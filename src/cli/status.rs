@@ -6,7 +6,7 @@
 use super::db::{self, DbArgs};
 use super::style::{self, Format};
 use anyhow::Result;
-use jamrheo::engine::store::{JobState, JobStore, StatusReport};
+use jamrheo::engine::store::{JobState, StatusReport};
 
 /// `jamrheo status`.
 pub fn run(db_args: &DbArgs, campaigns: &[String], format: Format) -> Result<()> {

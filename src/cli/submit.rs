@@ -8,7 +8,7 @@ use super::style::Format;
 use anyhow::Result;
 use jamrheo::engine::campaign;
 use jamrheo::engine::graph;
-use jamrheo::engine::store::{JobStore, Revise, SubmitReport};
+use jamrheo::engine::store::{Revise, SubmitReport};
 use std::path::Path;
 
 /// The memory limit of one job (`submit`, `run`).

@@ -16,7 +16,7 @@ use anyhow::{anyhow, bail, Context, Result};
 use jamrheo::analysis::bootstrap::Bootstrap;
 use jamrheo::analysis::figures::{self, Selection, FIGURES};
 use jamrheo::analysis::validation;
-use jamrheo::engine::store::{JobFilter, JobState, JobStore};
+use jamrheo::engine::store::{JobFilter, JobState};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;

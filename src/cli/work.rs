@@ -10,7 +10,7 @@ use super::db::{self, DbArgs};
 use super::{progress, style};
 use anyhow::{bail, Context, Result};
 use indicatif::{HumanDuration, MultiProgress, ProgressBar};
-use jamrheo::engine::store::{ClaimedJob, JobState, JobStore, Unsuccessful};
+use jamrheo::engine::store::{ClaimedJob, JobState, Unsuccessful};
 use jamrheo::engine::worker::{self, JobEnd, WorkSummary, WorkerEvents, WorkerOptions};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
@@ -157,14 +157,14 @@ pub fn work(rt: &tokio::runtime::Runtime, a: &WorkArgs) -> Result<(WorkSummary, 
     }
     std::fs::create_dir_all(&o.data_dir)
         .with_context(|| format!("--data {}: creating the data directory", o.data_dir.display()))?;
-    let store = Arc::new(db::open(rt, &a.db)?);
+    let store = db::open(rt, &a.db)?;
     let scope = rt.block_on(store.scope(&o.campaigns))?;
     super::style::info(scope_line(&o.campaigns));
     let remaining = rt.block_on(store.remaining(&worker::supported_kinds(), &scope))?;
     let bars = Arc::new(Bars::new(o.threads, remaining.max(0) as u64));
     let stop = Arc::new(AtomicBool::new(false));
     worker::install_signal_handlers(rt, stop.clone(), bars.clone());
-    let summary = worker::run_worker(store.clone(), rt, &o, stop, bars.clone())?;
+    let summary = worker::run_worker(store.handle(), rt, &o, stop, bars.clone())?;
     bars.finish();
     if let Ok(jobs) = rt.block_on(store.jobs()) {
         let recorded: std::collections::HashMap<String, String> = jobs

@@ -23,7 +23,7 @@
 //! recorded as succeeded: a crash after the merge never leaves a succeeded job without its file.
 
 use super::store::sqlite::SqliteStore;
-use super::store::{Export, JobRow, JobState, Store, StoreError};
+use super::store::{Export, JobRow, JobState, Operations, Store, StoreError};
 use super::verify::check_result_file;
 use super::worker::{checkpoint_file, is_result_file_of};
 use std::collections::{BTreeMap, HashMap};

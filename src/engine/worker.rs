@@ -590,7 +590,7 @@ pub fn environmental_fault(message: &str) -> Option<String> {
 
 /// Requeues the jobs of provably dead workers (charged) and expired leases (by the store's
 /// clock; charged only when the holder is known dead); returns how many.
-pub async fn reclaim<S: JobStore>(
+pub async fn reclaim<S: JobStore + ?Sized>(
     store: &S,
     host: &str,
     max_crashes: i64,
@@ -717,7 +717,7 @@ impl Drop for HeldGuard<'_> {
 
 /// Releases the running jobs' leases (best effort, ~2 s) and exits with
 /// [`FORCED_EXIT_CODE`] without running exit handlers (kernel threads may be inside HDF5).
-async fn force_quit<S: JobStore>(store: &S, worker: &str, shared: &Shared, events: &dyn WorkerEvents) {
+async fn force_quit<S: JobStore + ?Sized>(store: &S, worker: &str, shared: &Shared, events: &dyn WorkerEvents) {
     let leases: Vec<Lease> = shared.held.lock().map(|h| h.values().map(|r| r.lease).collect()).unwrap_or_default();
     let policy = RetryPolicy::within(Duration::from_secs(1));
     let mut released = 0;
@@ -742,7 +742,7 @@ async fn force_quit<S: JobStore>(store: &S, worker: &str, shared: &Shared, event
 /// of the jobs its live threads run (a lease the store no longer grants is abandoned), reclaims
 /// the jobs of dead or expired workers, and every tenth beat checkpoints SQLite's WAL; after a
 /// second signal it releases the leases and quits the process ([`force_quit`]).
-struct Heartbeat<S> {
+struct Heartbeat<S: ?Sized> {
     store: Arc<S>,
     shared: Arc<Shared>,
     done: Arc<AtomicBool>,
@@ -755,7 +755,7 @@ struct Heartbeat<S> {
     max_crashes: i64,
 }
 
-impl<S: JobStore> Heartbeat<S> {
+impl<S: JobStore + ?Sized> Heartbeat<S> {
     async fn run(self) {
         let period = self.ttl / 3;
         let policy = RetryPolicy::within(period);
@@ -837,7 +837,7 @@ struct Halted;
 
 /// One kernel thread's view of its worker: it claims a job, runs it ([`run_one`]) and settles
 /// the outcome with the store, one job at a time.
-struct KernelThread<'a, S> {
+struct KernelThread<'a, S: ?Sized> {
     store: &'a S,
     shared: &'a Shared,
     options: &'a WorkerOptions,
@@ -853,7 +853,7 @@ struct KernelThread<'a, S> {
     ttl: Duration,
 }
 
-impl<S: JobStore> KernelThread<'_, S> {
+impl<S: JobStore + ?Sized> KernelThread<'_, S> {
     /// A store call of this thread, waited out: a transient failure is retried for up to
     /// [`WorkerOptions::store_wait`], and the first one says — once for the whole worker,
     /// until the store answers again — what the worker waits for. With `interruptible`, a
@@ -1115,7 +1115,7 @@ impl<S: JobStore> KernelThread<'_, S> {
 /// work, the job whose acknowledgement failed is released (or left to its lease), and the
 /// worker returns [`WorkerError::Stopped`] naming the job. An environmental I/O error of
 /// the data directory pauses the worker ([`WorkerError::Paused`]) instead of failing jobs.
-pub fn run_worker<S: JobStore>(
+pub fn run_worker<S: JobStore + ?Sized>(
     store: Arc<S>,
     rt: &tokio::runtime::Runtime,
     options: &WorkerOptions,

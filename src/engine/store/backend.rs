@@ -2,7 +2,7 @@
 //! operation of the store is written once, over any [`Backend`] ([`super::SqlStore`]);
 //! [`super::sqlite::SqliteBackend`] and [`super::postgres::PgBackend`] are the two there are.
 
-use super::StoreError;
+use super::{SlurmJob, StoreError};
 use sqlx::{Database, Decode, Encode, Pool, Transaction, Type};
 use std::future::Future;
 use std::time::Duration;
@@ -78,6 +78,23 @@ pub trait Backend: Clone + Send + Sync + 'static {
 
     /// Closes the pools.
     fn close(&self) -> impl Future<Output = ()> + Send;
+
+    /// Writes a consistent copy of the database to the new file `to`, where the backend can
+    /// (SQLite); an error saying how to back it up otherwise.
+    fn backup(&self, to: &std::path::Path) -> impl Future<Output = Result<(), StoreError>> + Send;
+
+    /// Records a submitted Slurm job of `campaign` (one per array chunk), where the backend
+    /// can (PostgreSQL: Slurm arrays need a shared server).
+    fn record_slurm_job(
+        &self,
+        campaign: &str,
+        slurm_job_id: &str,
+        array_spec: &str,
+        script: &str,
+    ) -> impl Future<Output = Result<(), StoreError>> + Send;
+
+    /// The recorded Slurm jobs of `campaign`, oldest first (none where there are none).
+    fn slurm_jobs(&self, campaign: &str) -> impl Future<Output = Result<Vec<SlurmJob>, StoreError>> + Send;
 }
 
 /// A Rust type stored in a column of `DB`: bound as a parameter, and read back (a shorthand

@@ -1,8 +1,9 @@
 //! The job store: where campaigns, jobs, leases and scalar results live. [`JobStore`] is the
 //! narrow interface the worker and the CLI use (submit a graph, claim, heartbeat, complete,
-//! fail, release, reclaim, status); [`open_store`] picks the backend from the database
-//! location (`postgres://…` or a file path) and returns a [`Store`]; nothing outside this
-//! module names sqlx.
+//! fail, release, reclaim, status), [`Operations`] the rest (diagnostics, reads, shards,
+//! repairs, backups); [`open_store`] picks the backend from the database location
+//! (`postgres://…` or a file path) and returns a [`Store`], on which every operation is
+//! called; nothing outside this module names sqlx.
 //!
 //! Layout:
 //! - `sql/`: every statement, one per file (`sql/sqlite/`, `sql/postgres/`: the dialects'
@@ -10,16 +11,20 @@
 //! - [`backend`]: the [`backend::Backend`] trait — the pools and what a dialect does
 //!   differently (write transaction, graph lock, claim, clock, WAL, batch pause, share locks);
 //!   its documentation is the contract a backend meets.
-//! - `shared.rs`: [`SqlStore`], every operation written once over any backend (and its
-//!   [`JobStore`] impl).
+//! - `shared.rs`: [`SqlStore`], every operation written once over any backend (its
+//!   [`JobStore`] and [`Operations`] impls).
+//! - `rows.rs`: the rows the statements return, by column name (`sqlx::FromRow`), beside
+//!   the public row types here; `state.rs`: [`JobState`].
 //! - [`sqlite`]: [`sqlite::SqliteBackend`] on one SQLite file (WAL, one writer connection + a
 //!   read pool, `BEGIN IMMEDIATE` writes, claims in one `UPDATE … RETURNING`, creation and
 //!   migrations under a file lock); [`postgres`]: [`postgres::PgBackend`] on a PostgreSQL
 //!   server for multi-node runs (claims with `FOR UPDATE SKIP LOCKED`, an advisory lock for
 //!   whole-graph updates). [`sqlite::SqliteStore`] and [`postgres::PgStore`] are
 //!   [`SqlStore`] on each.
-//! - Here: the types, and [`Store`], the one dispatch from the backend chosen at run time to
-//!   the shared code.
+//! - Here: the types, the operations ([`JobStore`], the worker's; [`Operations`], the rest),
+//!   and [`Store`]: the [`SqlStore`] of the backend chosen at run time, behind one `dyn`
+//!   object (the operations return boxed futures, [`Call`], so that they can be called
+//!   through it), so an operation is declared once and written once.
 //!
 //! Whole-graph updates (submit, retry, cancel, resume, shard merge) write in short batches,
 //! each its own transaction (inputs before dependants, so a partial update is a consistent
@@ -46,6 +51,8 @@ pub use super::revision::Revise;
 use serde::Serialize;
 use std::collections::{BTreeMap, HashMap};
 use std::future::Future;
+use std::pin::Pin;
+use std::sync::Arc;
 use std::time::Duration;
 use thiserror::Error;
 
@@ -404,123 +411,155 @@ impl Scope {
     }
 }
 
+/// What a store operation returns: a boxed future, so that a [`Store`] can call the
+/// operations of either backend through one `dyn` object.
+pub type Call<'a, T> = Pin<Box<dyn Future<Output = Result<T, StoreError>> + Send + 'a>>;
+
 /// The store interface of the engine.
 pub trait JobStore: Send + Sync + 'static {
     /// Adds a campaign and its graph (jobs already present, same key, are shared) as a new
     /// revision where its content changed: identical content is a no-op, a pure extension a
     /// new revision; anything else is refused ([`StoreError::Revision`]) unless `revise` is
     /// [`Revise::Replace`] (module `engine::revision`).
-    fn submit_as(
-        &self,
-        campaign: &Campaign,
-        jobs: &[JobSpec],
-        revise: Revise,
-    ) -> impl Future<Output = Result<SubmitReport, StoreError>> + Send;
+    fn submit_as<'a>(&'a self, campaign: &'a Campaign, jobs: &'a [JobSpec], revise: Revise) -> Call<'a, SubmitReport>;
     /// [`JobStore::submit_as`] refusing anything but identical content or an extension.
-    fn submit(
-        &self,
-        campaign: &Campaign,
-        jobs: &[JobSpec],
-    ) -> impl Future<Output = Result<SubmitReport, StoreError>> + Send {
-        async move { self.submit_as(campaign, jobs, Revise::Extend).await }
+    fn submit<'a>(&'a self, campaign: &'a Campaign, jobs: &'a [JobSpec]) -> Call<'a, SubmitReport> {
+        self.submit_as(campaign, jobs, Revise::Extend)
     }
     /// Registers a worker process.
-    fn register_worker(&self, worker: &WorkerInfo) -> impl Future<Output = Result<(), StoreError>> + Send;
+    fn register_worker<'a>(&'a self, worker: &'a WorkerInfo) -> Call<'a, ()>;
     /// Removes a worker process.
-    fn unregister_worker(&self, worker: &str) -> impl Future<Output = Result<(), StoreError>> + Send;
+    fn unregister_worker<'a>(&'a self, worker: &'a str) -> Call<'a, ()>;
     /// Resolves campaign names into a [`Scope`] (none: every job); an unknown name is an error
     /// naming it.
-    fn scope(&self, campaigns: &[String]) -> impl Future<Output = Result<Scope, StoreError>> + Send;
+    fn scope<'a>(&'a self, campaigns: &'a [String]) -> Call<'a, Scope>;
     /// Claims up to `n` ready jobs of `kinds` in `scope` with a lease of `ttl` (lease times
     /// from the store's clock). Jobs marked to run alone are claimed only when `alone` (the
     /// caller runs nothing else).
-    fn claim_jobs(
-        &self,
-        worker: &str,
-        kinds: &[JobKind],
-        scope: &Scope,
+    fn claim_jobs<'a>(
+        &'a self,
+        worker: &'a str,
+        kinds: &'a [JobKind],
+        scope: &'a Scope,
         n: usize,
         ttl: Duration,
         alone: bool,
-    ) -> impl Future<Output = Result<Vec<ClaimedJob>, StoreError>> + Send;
+    ) -> Call<'a, Vec<ClaimedJob>>;
     /// [`JobStore::claim_jobs`] of any job, for a caller that runs nothing else.
-    fn claim(
-        &self,
-        worker: &str,
-        kinds: &[JobKind],
+    fn claim<'a>(
+        &'a self,
+        worker: &'a str,
+        kinds: &'a [JobKind],
         n: usize,
         ttl: Duration,
-    ) -> impl Future<Output = Result<Vec<ClaimedJob>, StoreError>> + Send {
-        async move { self.claim_jobs(worker, kinds, &Scope::all(), n, ttl, true).await }
+    ) -> Call<'a, Vec<ClaimedJob>> {
+        Box::pin(async move { self.claim_jobs(worker, kinds, &Scope::all(), n, ttl, true).await })
     }
     /// Renews `leases` (taking back one whose expiry requeued it from `worker` while no one
     /// claimed it since); returns the job ids whose lease is no longer held (or whose epoch
     /// moved on). Fails with [`StoreError::Vanished`] when the database's files were deleted
     /// or replaced under this process.
-    fn heartbeat(
-        &self,
-        worker: &str,
-        leases: &[Lease],
-        ttl: Duration,
-    ) -> impl Future<Output = Result<Vec<i64>, StoreError>> + Send;
+    fn heartbeat<'a>(&'a self, worker: &'a str, leases: &'a [Lease], ttl: Duration) -> Call<'a, Vec<i64>>;
     /// Marks a job succeeded and stores its scalars (only while `worker` holds `lease` at its
     /// epoch). Non-finite scalars are stored as such (NaN is SQL NULL on SQLite) and read back.
-    fn complete(
-        &self,
-        worker: &str,
-        lease: Lease,
-        completion: &Completion,
-    ) -> impl Future<Output = Result<Ack, StoreError>> + Send;
+    fn complete<'a>(&'a self, worker: &'a str, lease: Lease, completion: &'a Completion) -> Call<'a, Ack>;
     /// Records a failed attempt: back to pending if retryable and under `max_failures` (not
     /// claimed again before a back-off of 2^(failures−1) s, at most 60 s), else failed, and
     /// its dependants blocked.
-    fn fail(
-        &self,
-        worker: &str,
-        lease: Lease,
-        failure: &Failure,
-        max_failures: i64,
-    ) -> impl Future<Output = Result<Ack, StoreError>> + Send;
+    fn fail<'a>(&'a self, worker: &'a str, lease: Lease, failure: &'a Failure, max_failures: i64) -> Call<'a, Ack>;
     /// Returns an interrupted job to pending without counting a failure.
-    fn release(
-        &self,
-        worker: &str,
-        lease: Lease,
-        wall_seconds: f64,
-    ) -> impl Future<Output = Result<Ack, StoreError>> + Send;
+    fn release<'a>(&'a self, worker: &'a str, lease: Lease, wall_seconds: f64) -> Call<'a, Ack>;
     /// Requeues jobs whose lease expired by the store's clock. Only a holder known dead (not
     /// registered, or its heartbeat silent for [`DEAD_AFTER`]) is charged: a job it held alone
     /// is charged a crash (dead at `max_crashes`), one held beside others is requeued
     /// uncharged, to run alone next time. The job of a holder not known dead (frozen, cut off)
     /// is requeued uncharged and remembers it: its heartbeat may take the lease back while no
     /// one claimed the job, and the job is charged if the holder later turns out dead.
-    fn expire_leases(&self, max_crashes: i64) -> impl Future<Output = Result<usize, StoreError>> + Send;
+    fn expire_leases(&self, max_crashes: i64) -> Call<'_, usize>;
     /// Workers registered on `host`.
-    fn local_workers(&self, host: &str) -> impl Future<Output = Result<Vec<WorkerInfo>, StoreError>> + Send;
+    fn local_workers<'a>(&'a self, host: &'a str) -> Call<'a, Vec<WorkerInfo>>;
     /// Requeues at once every job leased by the given (dead) workers, charged as
     /// [`JobStore::expire_leases`] charges, and forgets them.
-    fn reclaim_workers(
-        &self,
-        workers: &[String],
-        max_crashes: i64,
-    ) -> impl Future<Output = Result<usize, StoreError>> + Send;
+    fn reclaim_workers<'a>(&'a self, workers: &'a [String], max_crashes: i64) -> Call<'a, usize>;
     /// Pending and running jobs of `kinds` in `scope` (a worker stops when none remain).
-    fn remaining(&self, kinds: &[JobKind], scope: &Scope) -> impl Future<Output = Result<i64, StoreError>> + Send;
+    fn remaining<'a>(&'a self, kinds: &'a [JobKind], scope: &'a Scope) -> Call<'a, i64>;
     /// Counts, throughput, ETA and failures.
-    fn status(&self, campaign: Option<&str>) -> impl Future<Output = Result<StatusReport, StoreError>> + Send;
+    fn status<'a>(&'a self, campaign: Option<&'a str>) -> Call<'a, StatusReport>;
     /// Requeues retryable failures (optionally of one campaign; `jamrheo resume`).
-    fn requeue_retryable(&self, campaign: Option<&str>) -> impl Future<Output = Result<usize, StoreError>> + Send;
+    fn requeue_retryable<'a>(&'a self, campaign: Option<&'a str>) -> Call<'a, usize>;
     /// Requeues every failed and dead job (optionally of one campaign) and unblocks dependants.
-    fn retry_failed(&self, campaign: Option<&str>) -> impl Future<Output = Result<usize, StoreError>> + Send;
+    fn retry_failed<'a>(&'a self, campaign: Option<&'a str>) -> Call<'a, usize>;
     /// Cancels the unfinished jobs of a campaign (or all) that no live campaign shares.
-    fn cancel(&self, campaign: Option<&str>) -> impl Future<Output = Result<usize, StoreError>> + Send;
+    fn cancel<'a>(&'a self, campaign: Option<&'a str>) -> Call<'a, usize>;
     /// Scalar results of a campaign's succeeded jobs.
-    fn campaign_results(&self, campaign: &str) -> impl Future<Output = Result<Vec<ResultRow>, StoreError>> + Send;
+    fn campaign_results<'a>(&'a self, campaign: &'a str) -> Call<'a, Vec<ResultRow>>;
     /// Folds the WAL back into the database (passive: never blocks readers or writers).
-    fn checkpoint_wal(&self) -> impl Future<Output = Result<(), StoreError>> + Send;
+    fn checkpoint_wal(&self) -> Call<'_, ()>;
     /// The campaigns listing job `key`, with their current revisions (the provenance of its
     /// files).
-    fn job_campaigns(&self, key: &str) -> impl Future<Output = Result<Vec<CampaignListing>, StoreError>> + Send;
+    fn job_campaigns<'a>(&'a self, key: &'a str) -> Call<'a, Vec<CampaignListing>>;
+}
+
+/// Every operation of a store beyond the worker's [`JobStore`]: diagnostics, the reads of
+/// the commands and the analysis, shards, repairs and backups. [`SqlStore`] implements it once
+/// for both backends; a [`Store`] is one behind a `dyn` object.
+pub trait Operations: JobStore {
+    /// Closes the connections.
+    fn close(&self) -> Pin<Box<dyn Future<Output = ()> + Send + '_>>;
+    /// Writes a consistent copy of an SQLite database to the new file `to`
+    /// ([`backend::Backend::backup`]); a PostgreSQL database is backed up with the server's
+    /// own tools.
+    fn backup<'a>(&'a self, to: &'a std::path::Path) -> Call<'a, ()>;
+    /// Refuses a database with no jobs whose data directory `data` holds result files (lost
+    /// or replaced, not new).
+    fn check_recorded<'a>(&'a self, data: &'a std::path::Path) -> Call<'a, ()>;
+    /// Every job with its state, attempts and result file — diagnostics and tests.
+    fn jobs(&self) -> Call<'_, Vec<JobListing>>;
+    /// Every scalar result, by job key and name — diagnostics and tests.
+    fn all_results(&self) -> Call<'_, Vec<StoredScalar>>;
+    /// The event log — diagnostics and tests.
+    fn events(&self) -> Call<'_, Vec<JobEvent>>;
+    /// The provenance JSON of a job.
+    fn provenance<'a>(&'a self, key: &'a str) -> Call<'a, Option<String>>;
+    /// The current revision of a campaign.
+    fn campaign_revision<'a>(&'a self, campaign: &'a str) -> Call<'a, i64>;
+    /// Failed, dead and blocked jobs of `scope`, with the first error.
+    fn unsuccessful<'a>(&'a self, scope: &'a Scope) -> Call<'a, Unsuccessful>;
+    /// Every job of `campaign` matching `filter`, with its state and scalars.
+    fn campaign_jobs<'a>(&'a self, campaign: &'a str, filter: &'a JobFilter) -> Call<'a, Vec<JobRecord>>;
+    /// The campaign's TOML definition and the file it was submitted from.
+    fn campaign_definition<'a>(&'a self, campaign: &'a str) -> Call<'a, CampaignRow>;
+    /// Unfinished (pending or running) jobs as pending, their succeeded inputs, and the
+    /// campaigns listing them — the content of shards.
+    fn export_unfinished(&self) -> Call<'_, Export>;
+    /// Succeeded jobs of the database, with their scalars (what a shard merges back).
+    fn export_succeeded(&self) -> Call<'_, Vec<JobRow>>;
+    /// Marks the given succeeded jobs succeeded here where they are not (nor running), with
+    /// their scalars; returns how many changed. Merging the same rows twice changes nothing.
+    fn merge_succeeded<'a>(&'a self, jobs: &'a [JobRow]) -> Call<'a, usize>;
+    /// Returns the jobs `keys` (key, why: their result files are damaged) and every finished
+    /// job that used them, transitively, to pending without results; returns how many changed.
+    fn requeue_damaged<'a>(&'a self, keys: &'a [(String, String)]) -> Call<'a, usize>;
+    /// Makes every runnable job's count of unfinished inputs and its blocked state agree with
+    /// its inputs' states, in short batches, safe beside running workers (run by `resume`, and
+    /// after retry, cancel, revival and shard merge); returns the rows it changed.
+    fn repair_inputs(&self) -> Call<'_, usize>;
+    /// Records a submitted Slurm job (PostgreSQL only: Slurm arrays need a shared server).
+    fn record_slurm_job<'a>(
+        &'a self,
+        campaign: &'a str,
+        slurm_job_id: &'a str,
+        array_spec: &'a str,
+        script: &'a str,
+    ) -> Call<'a, ()>;
+    /// Recorded Slurm jobs of a campaign, oldest first (none on SQLite).
+    fn slurm_jobs<'a>(&'a self, campaign: &'a str) -> Call<'a, Vec<SlurmJob>>;
+    /// Every job with its measured times and campaigns.
+    fn job_summaries(&self) -> Call<'_, Vec<JobSummary>>;
+    /// Every job of `campaign` with its key.
+    fn campaign_export<'a>(&'a self, campaign: &'a str) -> Call<'a, Vec<KeyedJob>>;
+    /// Names of every campaign.
+    fn campaign_names(&self) -> Call<'_, Vec<String>>;
 }
 
 /// How long a registered worker's heartbeat may be silent before it counts as dead (its
@@ -834,12 +873,10 @@ impl Location {
     }
 }
 
-/// An open job store of either backend.
+/// An open job store of either backend: the backend is chosen once, when it is opened
+/// ([`open_store`]); every operation is a method of [`Operations`] (and [`JobStore`]) on it.
 #[derive(Clone)]
-pub enum Store {
-    Sqlite(sqlite::SqliteStore),
-    Postgres(postgres::PgStore),
-}
+pub struct Store(Arc<dyn Operations>);
 
 /// Opens (creating and migrating) the store at `db`: `postgres://…` is PostgreSQL, anything
 /// else an SQLite file (created if missing; see [`open_existing_store`] for commands that
@@ -847,8 +884,8 @@ pub enum Store {
 pub async fn open_store(db: &str) -> Result<Store, StoreError> {
     refuse_misread(db)?;
     match Location::parse(db) {
-        Location::Postgres(url) => Ok(Store::Postgres(postgres::PgStore::open(&url).await?)),
-        Location::Sqlite(path) => Ok(Store::Sqlite(sqlite::SqliteStore::open(&path).await?)),
+        Location::Postgres(url) => Ok(Store::new(postgres::PgStore::open(&url).await?)),
+        Location::Sqlite(path) => Ok(Store::new(sqlite::SqliteStore::open(&path).await?)),
     }
 }
 
@@ -973,194 +1010,6 @@ fn refuse_misread(db: &str) -> Result<(), StoreError> {
     crate::engine::secrets::misread_location(db).map_or(Ok(()), |m| Err(StoreError::Invalid(m)))
 }
 
-/// The one dispatch: `$e` on the [`SqlStore`] of either backend, bound as `$s`.
-macro_rules! both {
-    ($self:ident, $s:ident => $e:expr) => {
-        match $self {
-            Store::Sqlite($s) => $e,
-            Store::Postgres($s) => $e,
-        }
-    };
-}
-
-impl Store {
-    /// Closes the connections.
-    pub async fn close(&self) {
-        both!(self, s => s.close().await)
-    }
-    /// Writes a consistent copy of an SQLite database to the new file `to`
-    /// ([`sqlite::SqliteStore::backup`]); a PostgreSQL database is backed up with the server's
-    /// own tools.
-    pub async fn backup(&self, to: &std::path::Path) -> Result<(), StoreError> {
-        match self {
-            Store::Sqlite(s) => s.backup(to).await,
-            Store::Postgres(_) => Err(StoreError::Invalid(
-                "a PostgreSQL database is backed up with the server's tools (pg_dump -Fc DB > FILE; \
-                 restore with pg_restore), see docs/engine.md"
-                    .into(),
-            )),
-        }
-    }
-    /// Refuses a database with no jobs whose data directory `data` holds result files (lost
-    /// or replaced, not new).
-    pub async fn check_recorded(&self, data: &std::path::Path) -> Result<(), StoreError> {
-        both!(self, s => s.check_recorded(data).await)
-    }
-    /// Every job with its state, attempts and result file.
-    pub async fn jobs(&self) -> Result<Vec<JobListing>, StoreError> {
-        both!(self, s => s.jobs().await)
-    }
-    /// Every scalar result, by job key and name.
-    pub async fn all_results(&self) -> Result<Vec<StoredScalar>, StoreError> {
-        both!(self, s => s.all_results().await)
-    }
-    /// The event log.
-    pub async fn events(&self) -> Result<Vec<JobEvent>, StoreError> {
-        both!(self, s => s.events().await)
-    }
-    /// The provenance JSON of a job.
-    pub async fn provenance(&self, key: &str) -> Result<Option<String>, StoreError> {
-        both!(self, s => s.provenance(key).await)
-    }
-    /// The current revision of a campaign.
-    pub async fn campaign_revision(&self, campaign: &str) -> Result<i64, StoreError> {
-        both!(self, s => s.campaign_revision(campaign).await)
-    }
-    /// Failed, dead and blocked jobs of `scope`, with the first error.
-    pub async fn unsuccessful(&self, scope: &Scope) -> Result<Unsuccessful, StoreError> {
-        both!(self, s => s.unsuccessful(scope).await)
-    }
-    /// Every job of `campaign` matching `filter`, with its state and scalars.
-    pub async fn campaign_jobs(&self, campaign: &str, filter: &JobFilter) -> Result<Vec<JobRecord>, StoreError> {
-        both!(self, s => s.campaign_jobs(campaign, filter).await)
-    }
-    /// The campaign's TOML definition and the file it was submitted from.
-    pub async fn campaign_definition(&self, campaign: &str) -> Result<CampaignRow, StoreError> {
-        both!(self, s => s.campaign_definition(campaign).await)
-    }
-    /// Unfinished (pending or running) jobs as `pending`, their succeeded inputs, and the
-    /// campaigns listing them — the content of shards.
-    pub async fn export_unfinished(&self) -> Result<Export, StoreError> {
-        both!(self, s => s.export_unfinished().await)
-    }
-    /// Succeeded jobs of the database, with their scalars (what a shard merges back).
-    pub async fn export_succeeded(&self) -> Result<Vec<JobRow>, StoreError> {
-        both!(self, s => s.export_succeeded().await)
-    }
-    /// Marks the given succeeded jobs succeeded here where they are not (nor running), with
-    /// their scalars; returns how many changed. Merging the same rows twice changes nothing.
-    pub async fn merge_succeeded(&self, jobs: &[JobRow]) -> Result<usize, StoreError> {
-        both!(self, s => s.merge_succeeded(jobs).await)
-    }
-    /// Returns the jobs `keys` (key, why: their result files are damaged) and every finished
-    /// job that used them, transitively, to pending without results; returns how many changed.
-    pub async fn requeue_damaged(&self, keys: &[(String, String)]) -> Result<usize, StoreError> {
-        both!(self, s => s.requeue_damaged(keys).await)
-    }
-    /// Makes every runnable job's count of unfinished inputs and its blocked state agree with
-    /// its inputs' states, in short batches, safe beside running workers (run by `resume`, and
-    /// after retry, cancel, revival and shard merge); returns the rows it changed.
-    pub async fn repair_inputs(&self) -> Result<usize, StoreError> {
-        both!(self, s => s.repair_inputs().await)
-    }
-    /// Records a submitted Slurm job (PostgreSQL only: Slurm arrays need a shared server).
-    pub async fn record_slurm_job(
-        &self,
-        campaign: &str,
-        slurm_job_id: &str,
-        array_spec: &str,
-        script: &str,
-    ) -> Result<(), StoreError> {
-        match self {
-            Store::Postgres(s) => s.record_slurm_job(campaign, slurm_job_id, array_spec, script).await,
-            Store::Sqlite(_) => Err(StoreError::Invalid("Slurm jobs are recorded in a PostgreSQL store only".into())),
-        }
-    }
-    /// Recorded Slurm jobs of a campaign.
-    pub async fn slurm_jobs(&self, campaign: &str) -> Result<Vec<SlurmJob>, StoreError> {
-        match self {
-            Store::Postgres(s) => s.slurm_jobs(campaign).await,
-            Store::Sqlite(_) => Ok(Vec::new()),
-        }
-    }
-}
-
-impl JobStore for Store {
-    async fn submit_as(
-        &self,
-        campaign: &Campaign,
-        jobs: &[JobSpec],
-        revise: Revise,
-    ) -> Result<SubmitReport, StoreError> {
-        both!(self, s => s.submit_as(campaign, jobs, revise).await)
-    }
-    async fn register_worker(&self, worker: &WorkerInfo) -> Result<(), StoreError> {
-        both!(self, s => s.register_worker(worker).await)
-    }
-    async fn unregister_worker(&self, worker: &str) -> Result<(), StoreError> {
-        both!(self, s => s.unregister_worker(worker).await)
-    }
-    async fn scope(&self, campaigns: &[String]) -> Result<Scope, StoreError> {
-        both!(self, s => s.scope(campaigns).await)
-    }
-    async fn claim_jobs(
-        &self,
-        worker: &str,
-        kinds: &[JobKind],
-        scope: &Scope,
-        n: usize,
-        ttl: Duration,
-        alone: bool,
-    ) -> Result<Vec<ClaimedJob>, StoreError> {
-        both!(self, s => s.claim_jobs(worker, kinds, scope, n, ttl, alone).await)
-    }
-    async fn heartbeat(&self, worker: &str, leases: &[Lease], ttl: Duration) -> Result<Vec<i64>, StoreError> {
-        both!(self, s => s.heartbeat(worker, leases, ttl).await)
-    }
-    async fn complete(&self, worker: &str, lease: Lease, completion: &Completion) -> Result<Ack, StoreError> {
-        both!(self, s => s.complete(worker, lease, completion).await)
-    }
-    async fn fail(&self, worker: &str, lease: Lease, failure: &Failure, max_failures: i64) -> Result<Ack, StoreError> {
-        both!(self, s => s.fail(worker, lease, failure, max_failures).await)
-    }
-    async fn release(&self, worker: &str, lease: Lease, wall_seconds: f64) -> Result<Ack, StoreError> {
-        both!(self, s => s.release(worker, lease, wall_seconds).await)
-    }
-    async fn expire_leases(&self, max_crashes: i64) -> Result<usize, StoreError> {
-        both!(self, s => s.expire_leases(max_crashes).await)
-    }
-    async fn local_workers(&self, host: &str) -> Result<Vec<WorkerInfo>, StoreError> {
-        both!(self, s => s.local_workers(host).await)
-    }
-    async fn reclaim_workers(&self, workers: &[String], max_crashes: i64) -> Result<usize, StoreError> {
-        both!(self, s => s.reclaim_workers(workers, max_crashes).await)
-    }
-    async fn remaining(&self, kinds: &[JobKind], scope: &Scope) -> Result<i64, StoreError> {
-        both!(self, s => s.remaining(kinds, scope).await)
-    }
-    async fn status(&self, campaign: Option<&str>) -> Result<StatusReport, StoreError> {
-        both!(self, s => s.status(campaign).await)
-    }
-    async fn requeue_retryable(&self, campaign: Option<&str>) -> Result<usize, StoreError> {
-        both!(self, s => s.requeue_retryable(campaign).await)
-    }
-    async fn retry_failed(&self, campaign: Option<&str>) -> Result<usize, StoreError> {
-        both!(self, s => s.retry_failed(campaign).await)
-    }
-    async fn cancel(&self, campaign: Option<&str>) -> Result<usize, StoreError> {
-        both!(self, s => s.cancel(campaign).await)
-    }
-    async fn campaign_results(&self, campaign: &str) -> Result<Vec<ResultRow>, StoreError> {
-        both!(self, s => s.campaign_results(campaign).await)
-    }
-    async fn checkpoint_wal(&self) -> Result<(), StoreError> {
-        both!(self, s => s.checkpoint_wal().await)
-    }
-    async fn job_campaigns(&self, key: &str) -> Result<Vec<CampaignListing>, StoreError> {
-        both!(self, s => s.job_campaigns(key).await)
-    }
-}
-
 /// A job as `plan` sees it: its state, parameters, measured times and campaigns.
 #[derive(Clone, Debug, PartialEq, sqlx::FromRow)]
 pub struct JobSummary {
@@ -1185,28 +1034,33 @@ pub struct JobSummary {
 }
 
 impl Store {
+    /// The store on an open backend.
+    pub fn new(store: impl Operations) -> Self {
+        Store(Arc::new(store))
+    }
+
     /// Opens an existing store without writing to it: no creation, no migration (an SQLite file
     /// read-only; a PostgreSQL database that must have this build's schema). `Ok(None)` when the
     /// SQLite file does not exist.
     pub async fn open_read_only(db: &str) -> Result<Option<Store>, StoreError> {
         refuse_misread(db)?;
         match Location::parse(db) {
-            Location::Postgres(url) => Ok(Some(Store::Postgres(postgres::PgStore::open_read_only(&url).await?))),
+            Location::Postgres(url) => Ok(Some(Store::new(postgres::PgStore::open_read_only(&url).await?))),
             Location::Sqlite(path) if !path.exists() => Ok(None),
-            Location::Sqlite(path) => Ok(Some(Store::Sqlite(sqlite::SqliteStore::open_read_only(&path).await?))),
+            Location::Sqlite(path) => Ok(Some(Store::new(sqlite::SqliteStore::open_read_only(&path).await?))),
         }
     }
-    /// Every job with its measured times and campaigns.
-    pub async fn job_summaries(&self) -> Result<Vec<JobSummary>, StoreError> {
-        both!(self, s => s.job_summaries().await)
+
+    /// The operations, shared (what a worker's threads hold).
+    pub fn handle(&self) -> Arc<dyn Operations> {
+        self.0.clone()
     }
-    /// Every job of `campaign` with its key.
-    pub async fn campaign_export(&self, campaign: &str) -> Result<Vec<KeyedJob>, StoreError> {
-        both!(self, s => s.campaign_export(campaign).await)
-    }
-    /// Names of every campaign.
-    pub async fn campaign_names(&self) -> Result<Vec<String>, StoreError> {
-        both!(self, s => s.campaign_names().await)
+}
+
+impl std::ops::Deref for Store {
+    type Target = dyn Operations;
+    fn deref(&self) -> &(dyn Operations + 'static) {
+        &*self.0
     }
 }
 

@@ -145,30 +145,6 @@ impl PgStore {
             .connect_lazy_with(options);
         Ok(SqlStore::new(PgBackend { pool, url: url.to_string() }))
     }
-
-    /// Records a submitted Slurm job (one per array chunk).
-    pub async fn record_slurm_job(
-        &self,
-        campaign: &str,
-        slurm_job_id: &str,
-        array_spec: &str,
-        script: &str,
-    ) -> Result<(), StoreError> {
-        sqlx::query(RECORD_SLURM_JOB)
-            .bind(campaign)
-            .bind(slurm_job_id)
-            .bind(array_spec)
-            .bind(script)
-            .bind(now_ms())
-            .execute(&self.backend.pool)
-            .await?;
-        Ok(())
-    }
-
-    /// Recorded Slurm jobs of a campaign, oldest first.
-    pub async fn slurm_jobs(&self, campaign: &str) -> Result<Vec<SlurmJob>, StoreError> {
-        Ok(sqlx::query_as(SLURM_JOBS).bind(campaign).fetch_all(&self.backend.pool).await?)
-    }
 }
 
 impl Backend for PgBackend {
@@ -219,6 +195,36 @@ impl Backend for PgBackend {
 
     fn describe(&self) -> String {
         redact(&self.url)
+    }
+
+    async fn backup(&self, _: &std::path::Path) -> Result<(), StoreError> {
+        Err(StoreError::Invalid(
+            "a PostgreSQL database is backed up with the server's tools (pg_dump -Fc DB > FILE; \
+             restore with pg_restore), see docs/engine.md"
+                .into(),
+        ))
+    }
+
+    async fn record_slurm_job(
+        &self,
+        campaign: &str,
+        slurm_job_id: &str,
+        array_spec: &str,
+        script: &str,
+    ) -> Result<(), StoreError> {
+        sqlx::query(RECORD_SLURM_JOB)
+            .bind(campaign)
+            .bind(slurm_job_id)
+            .bind(array_spec)
+            .bind(script)
+            .bind(now_ms())
+            .execute(&self.pool)
+            .await?;
+        Ok(())
+    }
+
+    async fn slurm_jobs(&self, campaign: &str) -> Result<Vec<SlurmJob>, StoreError> {
+        Ok(sqlx::query_as(SLURM_JOBS).bind(campaign).fetch_all(&self.pool).await?)
     }
 
     async fn close(&self) {

@@ -152,8 +152,8 @@ where
     qb
 }
 
-/// The job store on backend `B`: every operation, written once. Its two generic impls (the
-/// inherent operations and [`JobStore`]) share one `where` clause, the list of what the
+/// The job store on backend `B`: every operation, written once. Its generic impls (the
+/// inherent helpers, [`Operations`] and [`JobStore`]) share one `where` clause, the list of what the
 /// operations need of the backend's sqlx database: an executor on its connections (and so on
 /// its pools), arguments, column indexes, the column types they bind and read, and the rows a
 /// statement changed. Rust does not carry bounds such as `i64: Encode<DB>` from a trait to its
@@ -167,11 +167,6 @@ impl<B: Backend> SqlStore<B> {
     /// The store on an open backend.
     pub(super) fn new(backend: B) -> Self {
         Self { backend }
-    }
-
-    /// Closes the connections.
-    pub async fn close(&self) {
-        self.backend.close().await
     }
 }
 
@@ -194,43 +189,6 @@ where
     for<'r> Option<&'r str>: Encode<'r, DB>,
     DB::QueryResult: RowsAffected,
 {
-    /// Every job with its state, attempts and result file — diagnostics and tests.
-    pub async fn jobs(&self) -> Result<Vec<JobListing>, StoreError> {
-        Ok(query_as(sql::JOBS).fetch_all(self.backend.reader()).await?)
-    }
-
-    /// Refuses a database that recorded nothing while its data directory `data` holds result
-    /// files: a lost or replaced database (a deleted WAL, a copy of the file alone), not a
-    /// new one.
-    pub async fn check_recorded(&self, data: &std::path::Path) -> Result<(), StoreError> {
-        let jobs: i64 = query_scalar(sql::JOB_COUNT).fetch_one(self.backend.reader()).await?;
-        if jobs > 0 {
-            return Ok(());
-        }
-        let files = result_files(data, 1000);
-        if files > 0 {
-            return Err(StoreError::Lost { path: self.backend.describe(), data: data.display().to_string(), files });
-        }
-        Ok(())
-    }
-
-    /// Every scalar result, by job key and name — diagnostics and tests.
-    pub async fn all_results(&self) -> Result<Vec<StoredScalar>, StoreError> {
-        Ok(query_as(sql::ALL_RESULTS).fetch_all(self.backend.reader()).await?)
-    }
-
-    /// The event log — diagnostics and tests.
-    pub async fn events(&self) -> Result<Vec<JobEvent>, StoreError> {
-        Ok(query_as(sql::EVENTS).fetch_all(self.backend.reader()).await?)
-    }
-
-    /// The provenance JSON of a job.
-    pub async fn provenance(&self, key: &str) -> Result<Option<String>, StoreError> {
-        let row: Option<Option<String>> =
-            query_scalar(sql::PROVENANCE).bind(key).fetch_optional(self.backend.reader()).await?;
-        Ok(row.flatten())
-    }
-
     /// Requeues running `jobs` (id, lease owner) of lost workers. A job whose owner held no
     /// other running job is charged a crash (dead at `max_crashes`, blocking its dependants);
     /// one held beside others cannot be told from its innocent neighbours, so it is requeued
@@ -314,30 +272,6 @@ where
         Ok(query_scalar(sql::MAX_JOB_ID).fetch_one(self.backend.writer()).await?)
     }
 
-    /// Makes the graph's bookkeeping agree with the states of the inputs, for every job that
-    /// can still run: its count of unfinished inputs (what a claim waits on) recomputed, a
-    /// pending job with a failed, dead, blocked or cancelled input blocked (naming it), a
-    /// blocked job with none unblocked. Idempotent; it walks the ids in ranges of
-    /// [`ID_RANGE`], one short transaction each, inputs before their dependants, and is safe
-    /// beside running workers (each range first takes the backend's
-    /// [`Backend::LOCK_INPUTS`]: on PostgreSQL its inputs' rows FOR SHARE, so no
-    /// acknowledgement of an input interleaves with the recount). Runs after every retry,
-    /// cancel, revival and shard merge, and at `resume`. Returns the rows changed.
-    pub async fn repair_inputs(&self) -> Result<usize, StoreError> {
-        let max = self.max_job_id().await?;
-        let mut changed = 0;
-        let mut lo = 1;
-        while lo <= max {
-            let hi = lo + ID_RANGE - 1;
-            changed += retrying(|| self.repair_range(lo, hi)).await?;
-            lo = hi + 1;
-            if lo <= max {
-                tokio::time::sleep(B::WRITE_GAP).await;
-            }
-        }
-        Ok(changed)
-    }
-
     async fn repair_range(&self, lo: i64, hi: i64) -> Result<usize, StoreError> {
         let mut tx = self.backend.write().await?;
         B::lock_graph(&mut tx).await?;
@@ -416,59 +350,6 @@ where
         Ok(())
     }
 
-    /// The current revision of campaign `name`.
-    pub async fn campaign_revision(&self, name: &str) -> Result<i64, StoreError> {
-        let id = self.campaign_id(name).await?;
-        Ok(query_scalar(sql::CAMPAIGN_REVISION).bind(id).fetch_one(self.backend.reader()).await?)
-    }
-
-    /// Failed, dead and blocked jobs of `scope`, and the first error (a failed or dead job's
-    /// before a blocked one's, then in claim order).
-    pub async fn unsuccessful(&self, scope: &Scope) -> Result<Unsuccessful, StoreError> {
-        let scope = scope.sql();
-        let mut out = Unsuccessful::default();
-        let counts = fill(sql::UNSUCCESSFUL_COUNTS, &[("scope", &scope)]);
-        let counts: Vec<rows::StateCount> = query_as(AssertSqlSafe(counts)).fetch_all(self.backend.reader()).await?;
-        for r in counts {
-            match r.state {
-                JobState::Failed => out.failed = r.jobs,
-                JobState::Dead => out.dead = r.jobs,
-                _ => out.blocked = r.jobs,
-            }
-        }
-        let first = fill(sql::FIRST_ERROR, &[("scope", &scope)]);
-        out.first_error = query_scalar(AssertSqlSafe(first)).fetch_optional(self.backend.reader()).await?;
-        Ok(out)
-    }
-
-    /// Every job of `campaign` matching `filter`, with its state and scalars. The SQL
-    /// is constant; the campaign and every filter value are bound parameters.
-    pub async fn campaign_jobs(&self, campaign: &str, filter: &JobFilter) -> Result<Vec<JobRecord>, StoreError> {
-        self.require_complete(campaign).await?;
-        // the same parameters for both statements
-        macro_rules! filtered {
-            ($template:expr) => {
-                query_as($template)
-                    .bind(campaign)
-                    .bind(filter.kind.map(|k| k.as_str()))
-                    .bind(filter.dphi)
-                    .bind(filter.gamma)
-                    .bind(filter.omega)
-                    .bind(filter.seed.map(|s| s as i64))
-                    .fetch_all(self.backend.reader())
-            };
-        }
-        let jobs: Vec<rows::WithId<JobRecord>> = filtered!(sql::CAMPAIGN_JOBS).await?;
-        let results: Vec<rows::JobScalar> = filtered!(sql::CAMPAIGN_JOB_RESULTS).await?;
-        Ok(with_scalars(jobs, results, |job, scalars| job.scalars = scalars))
-    }
-
-    /// The campaign's TOML definition and the file it was submitted from (provenance).
-    pub async fn campaign_definition(&self, campaign: &str) -> Result<CampaignRow, StoreError> {
-        self.campaign_exists(campaign).await?;
-        Ok(query_as(sql::CAMPAIGN_DEFINITION).bind(campaign).fetch_one(self.backend.reader()).await?)
-    }
-
     async fn campaign_exists(&self, name: &str) -> Result<(), StoreError> {
         self.campaign_id(name).await.map(|_| ())
     }
@@ -480,17 +361,6 @@ where
             Some(id) => Ok(id),
             None => Err(StoreError::Invalid(format!("no campaign named {name:?} in {}", self.backend.describe()))),
         }
-    }
-
-    /// Unfinished jobs (pending or running, exported as pending), their succeeded
-    /// inputs with results, and the campaigns listing them: a shard's content.
-    pub async fn export_unfinished(&self) -> Result<Export, StoreError> {
-        self.export_rows(sql::UNFINISHED_KEYS).await
-    }
-
-    /// Every succeeded job with its scalars (what a shard merges back).
-    pub async fn export_succeeded(&self) -> Result<Vec<JobRow>, StoreError> {
-        Ok(self.export_rows(sql::SUCCEEDED_KEYS).await?.jobs)
     }
 
     /// The jobs whose keys the subquery `wanted` selects, with their inputs, campaigns and
@@ -571,61 +441,6 @@ where
         }
         tx.commit().await?;
         Ok(added)
-    }
-
-    /// Marks the given succeeded jobs succeeded here, with their scalars and result
-    /// paths, where they exist and are neither succeeded nor running; then repairs the
-    /// input counters and blocks ([`Self::repair_inputs`]). Writes in batches of
-    /// [`BATCH`] rows, one transaction each, so an interrupted merge is finished by merging
-    /// again. Returns the jobs changed (0 on a second merge).
-    pub async fn merge_succeeded(&self, jobs: &[JobRow]) -> Result<usize, StoreError> {
-        let now = now_ms();
-        let done: Vec<&JobRow> = jobs.iter().filter(|j| j.state == JobState::Succeeded).collect();
-        let mut merged = 0;
-        for (i, chunk) in done.chunks(BATCH).enumerate() {
-            if i > 0 {
-                tokio::time::sleep(B::WRITE_GAP).await;
-            }
-            merged += retrying(|| self.merge_batch(chunk, now)).await?;
-        }
-        // also after a merge that found everything merged: an interrupted one may not have got here
-        self.repair_inputs().await?;
-        Ok(merged)
-    }
-
-    /// Returns the jobs `keys` (their result files damaged) and every job that used them,
-    /// transitively, to pending without their results, so they are computed again; each gets
-    /// the event `requeued` with `detail` (`damaged result file …`). Returns the jobs changed.
-    pub async fn requeue_damaged(&self, keys: &[(String, String)]) -> Result<usize, StoreError> {
-        let now = now_ms();
-        let mut n = 0;
-        for chunk in keys.chunks(BATCH) {
-            n += retrying(|| async move {
-                let mut tx = self.backend.write().await?;
-                B::lock_graph(&mut tx).await?;
-                let mut n = 0;
-                for (key, detail) in chunk {
-                    let ids: Vec<i64> = query_scalar(sql::REQUEUE_DAMAGED).bind(key).fetch_all(&mut *tx).await?;
-                    for id in &ids {
-                        sqlx::query(sql::DELETE_RESULTS).bind(*id).execute(&mut *tx).await?;
-                        sqlx::query(sql::INSERT_EVENT)
-                            .bind(*id)
-                            .bind("requeued")
-                            .bind(Option::<String>::None)
-                            .bind(now)
-                            .bind(Some(detail.as_str()))
-                            .execute(&mut *tx)
-                            .await?;
-                    }
-                    n += ids.len();
-                }
-                tx.commit().await?;
-                Ok(n)
-            })
-            .await?;
-        }
-        self.repair_inputs().await?;
-        Ok(n)
     }
 
     async fn merge_batch(&self, jobs: &[&JobRow], now: i64) -> Result<usize, StoreError> {
@@ -1015,50 +830,300 @@ where
         qb.build().execute(&mut **tx).await?;
         Ok(())
     }
+}
+
+impl<B, DB> Operations for SqlStore<B>
+where
+    B: Backend<Db = DB>,
+    DB: Database,
+    for<'c> &'c mut DB::Connection: Executor<'c, Database = DB>,
+    DB::Arguments: IntoArguments<DB>,
+    usize: ColumnIndex<DB::Row>,
+    for<'r> &'r str: ColumnIndex<DB::Row>,
+    i64: Field<DB>,
+    f64: Field<DB>,
+    bool: Field<DB>,
+    String: Field<DB>,
+    for<'r> &'r str: Type<DB> + Encode<'r, DB> + Decode<'r, DB>,
+    Option<i64>: Field<DB>,
+    Option<f64>: Field<DB>,
+    Option<String>: Field<DB>,
+    for<'r> Option<&'r str>: Encode<'r, DB>,
+    DB::QueryResult: RowsAffected,
+{
+    fn close(&self) -> Pin<Box<dyn Future<Output = ()> + Send + '_>> {
+        Box::pin(self.backend.close())
+    }
+
+    fn backup<'a>(&'a self, to: &'a std::path::Path) -> Call<'a, ()> {
+        Box::pin(self.backend.backup(to))
+    }
+
+    fn record_slurm_job<'a>(
+        &'a self,
+        campaign: &'a str,
+        slurm_job_id: &'a str,
+        array_spec: &'a str,
+        script: &'a str,
+    ) -> Call<'a, ()> {
+        Box::pin(self.backend.record_slurm_job(campaign, slurm_job_id, array_spec, script))
+    }
+
+    fn slurm_jobs<'a>(&'a self, campaign: &'a str) -> Call<'a, Vec<SlurmJob>> {
+        Box::pin(self.backend.slurm_jobs(campaign))
+    }
+
+    /// Every job with its state, attempts and result file — diagnostics and tests.
+    fn jobs(&self) -> Call<'_, Vec<JobListing>> {
+        Box::pin(async move { Ok(query_as(sql::JOBS).fetch_all(self.backend.reader()).await?) })
+    }
+
+    /// Refuses a database that recorded nothing while its data directory `data` holds result
+    /// files: a lost or replaced database (a deleted WAL, a copy of the file alone), not a
+    /// new one.
+    fn check_recorded<'a>(&'a self, data: &'a std::path::Path) -> Call<'a, ()> {
+        Box::pin(async move {
+            let jobs: i64 = query_scalar(sql::JOB_COUNT).fetch_one(self.backend.reader()).await?;
+            if jobs > 0 {
+                return Ok(());
+            }
+            let files = result_files(data, 1000);
+            if files > 0 {
+                return Err(StoreError::Lost {
+                    path: self.backend.describe(),
+                    data: data.display().to_string(),
+                    files,
+                });
+            }
+            Ok(())
+        })
+    }
+
+    /// Every scalar result, by job key and name — diagnostics and tests.
+    fn all_results(&self) -> Call<'_, Vec<StoredScalar>> {
+        Box::pin(async move { Ok(query_as(sql::ALL_RESULTS).fetch_all(self.backend.reader()).await?) })
+    }
+
+    /// The event log — diagnostics and tests.
+    fn events(&self) -> Call<'_, Vec<JobEvent>> {
+        Box::pin(async move { Ok(query_as(sql::EVENTS).fetch_all(self.backend.reader()).await?) })
+    }
+
+    /// The provenance JSON of a job.
+    fn provenance<'a>(&'a self, key: &'a str) -> Call<'a, Option<String>> {
+        Box::pin(async move {
+            let row: Option<Option<String>> =
+                query_scalar(sql::PROVENANCE).bind(key).fetch_optional(self.backend.reader()).await?;
+            Ok(row.flatten())
+        })
+    }
+
+    /// Makes the graph's bookkeeping agree with the states of the inputs, for every job that
+    /// can still run: its count of unfinished inputs (what a claim waits on) recomputed, a
+    /// pending job with a failed, dead, blocked or cancelled input blocked (naming it), a
+    /// blocked job with none unblocked. Idempotent; it walks the ids in ranges of
+    /// [`ID_RANGE`], one short transaction each, inputs before their dependants, and is safe
+    /// beside running workers (each range first takes the backend's
+    /// [`Backend::LOCK_INPUTS`]: on PostgreSQL its inputs' rows FOR SHARE, so no
+    /// acknowledgement of an input interleaves with the recount). Runs after every retry,
+    /// cancel, revival and shard merge, and at `resume`. Returns the rows changed.
+    fn repair_inputs(&self) -> Call<'_, usize> {
+        Box::pin(async move {
+            let max = self.max_job_id().await?;
+            let mut changed = 0;
+            let mut lo = 1;
+            while lo <= max {
+                let hi = lo + ID_RANGE - 1;
+                changed += retrying(|| self.repair_range(lo, hi)).await?;
+                lo = hi + 1;
+                if lo <= max {
+                    tokio::time::sleep(B::WRITE_GAP).await;
+                }
+            }
+            Ok(changed)
+        })
+    }
+
+    /// The current revision of campaign `name`.
+    fn campaign_revision<'a>(&'a self, name: &'a str) -> Call<'a, i64> {
+        Box::pin(async move {
+            let id = self.campaign_id(name).await?;
+            Ok(query_scalar(sql::CAMPAIGN_REVISION).bind(id).fetch_one(self.backend.reader()).await?)
+        })
+    }
+
+    /// Failed, dead and blocked jobs of `scope`, and the first error (a failed or dead job's
+    /// before a blocked one's, then in claim order).
+    fn unsuccessful<'a>(&'a self, scope: &'a Scope) -> Call<'a, Unsuccessful> {
+        Box::pin(async move {
+            let scope = scope.sql();
+            let mut out = Unsuccessful::default();
+            let counts = fill(sql::UNSUCCESSFUL_COUNTS, &[("scope", &scope)]);
+            let counts: Vec<rows::StateCount> =
+                query_as(AssertSqlSafe(counts)).fetch_all(self.backend.reader()).await?;
+            for r in counts {
+                match r.state {
+                    JobState::Failed => out.failed = r.jobs,
+                    JobState::Dead => out.dead = r.jobs,
+                    _ => out.blocked = r.jobs,
+                }
+            }
+            let first = fill(sql::FIRST_ERROR, &[("scope", &scope)]);
+            out.first_error = query_scalar(AssertSqlSafe(first)).fetch_optional(self.backend.reader()).await?;
+            Ok(out)
+        })
+    }
+
+    /// Every job of `campaign` matching `filter`, with its state and scalars. The SQL
+    /// is constant; the campaign and every filter value are bound parameters.
+    fn campaign_jobs<'a>(&'a self, campaign: &'a str, filter: &'a JobFilter) -> Call<'a, Vec<JobRecord>> {
+        Box::pin(async move {
+            self.require_complete(campaign).await?;
+            // the same parameters for both statements
+            macro_rules! filtered {
+                ($template:expr) => {
+                    query_as($template)
+                        .bind(campaign)
+                        .bind(filter.kind.map(|k| k.as_str()))
+                        .bind(filter.dphi)
+                        .bind(filter.gamma)
+                        .bind(filter.omega)
+                        .bind(filter.seed.map(|s| s as i64))
+                        .fetch_all(self.backend.reader())
+                };
+            }
+            let jobs: Vec<rows::WithId<JobRecord>> = filtered!(sql::CAMPAIGN_JOBS).await?;
+            let results: Vec<rows::JobScalar> = filtered!(sql::CAMPAIGN_JOB_RESULTS).await?;
+            Ok(with_scalars(jobs, results, |job, scalars| job.scalars = scalars))
+        })
+    }
+
+    /// The campaign's TOML definition and the file it was submitted from (provenance).
+    fn campaign_definition<'a>(&'a self, campaign: &'a str) -> Call<'a, CampaignRow> {
+        Box::pin(async move {
+            self.campaign_exists(campaign).await?;
+            Ok(query_as(sql::CAMPAIGN_DEFINITION).bind(campaign).fetch_one(self.backend.reader()).await?)
+        })
+    }
+
+    /// Unfinished jobs (pending or running, exported as pending), their succeeded
+    /// inputs with results, and the campaigns listing them: a shard's content.
+    fn export_unfinished(&self) -> Call<'_, Export> {
+        Box::pin(async move { self.export_rows(sql::UNFINISHED_KEYS).await })
+    }
+
+    /// Every succeeded job with its scalars (what a shard merges back).
+    fn export_succeeded(&self) -> Call<'_, Vec<JobRow>> {
+        Box::pin(async move { Ok(self.export_rows(sql::SUCCEEDED_KEYS).await?.jobs) })
+    }
+
+    /// Marks the given succeeded jobs succeeded here, with their scalars and result
+    /// paths, where they exist and are neither succeeded nor running; then repairs the
+    /// input counters and blocks ([`Self::repair_inputs`]). Writes in batches of
+    /// [`BATCH`] rows, one transaction each, so an interrupted merge is finished by merging
+    /// again. Returns the jobs changed (0 on a second merge).
+    fn merge_succeeded<'a>(&'a self, jobs: &'a [JobRow]) -> Call<'a, usize> {
+        Box::pin(async move {
+            let now = now_ms();
+            let done: Vec<&JobRow> = jobs.iter().filter(|j| j.state == JobState::Succeeded).collect();
+            let mut merged = 0;
+            for (i, chunk) in done.chunks(BATCH).enumerate() {
+                if i > 0 {
+                    tokio::time::sleep(B::WRITE_GAP).await;
+                }
+                merged += retrying(|| self.merge_batch(chunk, now)).await?;
+            }
+            // also after a merge that found everything merged: an interrupted one may not have got here
+            self.repair_inputs().await?;
+            Ok(merged)
+        })
+    }
+
+    /// Returns the jobs `keys` (their result files damaged) and every job that used them,
+    /// transitively, to pending without their results, so they are computed again; each gets
+    /// the event `requeued` with `detail` (`damaged result file …`). Returns the jobs changed.
+    fn requeue_damaged<'a>(&'a self, keys: &'a [(String, String)]) -> Call<'a, usize> {
+        Box::pin(async move {
+            let now = now_ms();
+            let mut n = 0;
+            for chunk in keys.chunks(BATCH) {
+                n += retrying(|| async move {
+                    let mut tx = self.backend.write().await?;
+                    B::lock_graph(&mut tx).await?;
+                    let mut n = 0;
+                    for (key, detail) in chunk {
+                        let ids: Vec<i64> = query_scalar(sql::REQUEUE_DAMAGED).bind(key).fetch_all(&mut *tx).await?;
+                        for id in &ids {
+                            sqlx::query(sql::DELETE_RESULTS).bind(*id).execute(&mut *tx).await?;
+                            sqlx::query(sql::INSERT_EVENT)
+                                .bind(*id)
+                                .bind("requeued")
+                                .bind(Option::<String>::None)
+                                .bind(now)
+                                .bind(Some(detail.as_str()))
+                                .execute(&mut *tx)
+                                .await?;
+                        }
+                        n += ids.len();
+                    }
+                    tx.commit().await?;
+                    Ok(n)
+                })
+                .await?;
+            }
+            self.repair_inputs().await?;
+            Ok(n)
+        })
+    }
 
     /// Every job with its measured times and the campaigns listing it (what `plan` compares a
     /// campaign's expansion with, and fits its cost model to).
-    pub async fn job_summaries(&self) -> Result<Vec<JobSummary>, StoreError> {
-        let reader = self.backend.reader();
-        let jobs: Vec<rows::SummaryRow> = query_as(sql::JOB_SUMMARIES).fetch_all(reader).await?;
-        let links: Vec<rows::Membership> = query_as(sql::ALL_MEMBERSHIPS).fetch_all(reader).await?;
-        let mut campaigns: HashMap<String, Vec<String>> = HashMap::new();
-        for m in links {
-            campaigns.entry(m.job_key).or_default().push(m.campaign);
-        }
-        let edges: Vec<rows::InputEdge> = query_as(sql::ALL_INPUTS).fetch_all(reader).await?;
-        let mut inputs: HashMap<String, Vec<String>> = HashMap::new();
-        for e in edges {
-            inputs.entry(e.job_key).or_default().push(e.input_key);
-        }
-        Ok(jobs
-            .into_iter()
-            .map(|r| {
-                let mut s = r.summary;
-                s.cpu_seconds = r
-                    .provenance
-                    .and_then(|p| serde_json::from_str::<serde_json::Value>(&p).ok())
-                    .and_then(|v| v.get("cpu_seconds").and_then(|c| c.as_f64()));
-                s.campaigns = campaigns.remove(&s.key).unwrap_or_default();
-                s.inputs = inputs.remove(&s.key).unwrap_or_default();
-                s
-            })
-            .collect())
+    fn job_summaries(&self) -> Call<'_, Vec<JobSummary>> {
+        Box::pin(async move {
+            let reader = self.backend.reader();
+            let jobs: Vec<rows::SummaryRow> = query_as(sql::JOB_SUMMARIES).fetch_all(reader).await?;
+            let links: Vec<rows::Membership> = query_as(sql::ALL_MEMBERSHIPS).fetch_all(reader).await?;
+            let mut campaigns: HashMap<String, Vec<String>> = HashMap::new();
+            for m in links {
+                campaigns.entry(m.job_key).or_default().push(m.campaign);
+            }
+            let edges: Vec<rows::InputEdge> = query_as(sql::ALL_INPUTS).fetch_all(reader).await?;
+            let mut inputs: HashMap<String, Vec<String>> = HashMap::new();
+            for e in edges {
+                inputs.entry(e.job_key).or_default().push(e.input_key);
+            }
+            Ok(jobs
+                .into_iter()
+                .map(|r| {
+                    let mut s = r.summary;
+                    s.cpu_seconds = r
+                        .provenance
+                        .and_then(|p| serde_json::from_str::<serde_json::Value>(&p).ok())
+                        .and_then(|v| v.get("cpu_seconds").and_then(|c| c.as_f64()));
+                    s.campaigns = campaigns.remove(&s.key).unwrap_or_default();
+                    s.inputs = inputs.remove(&s.key).unwrap_or_default();
+                    s
+                })
+                .collect())
+        })
     }
 
     /// Every job of `campaign` with its key, state, result file and scalars (the export).
-    pub async fn campaign_export(&self, campaign: &str) -> Result<Vec<KeyedJob>, StoreError> {
-        self.campaign_exists(campaign).await?;
-        let reader = self.backend.reader();
-        let jobs: Vec<rows::WithId<KeyedJob>> = query_as(sql::CAMPAIGN_EXPORT).bind(campaign).fetch_all(reader).await?;
-        let results: Vec<rows::JobScalar> =
-            query_as(sql::CAMPAIGN_EXPORT_RESULTS).bind(campaign).fetch_all(reader).await?;
-        Ok(with_scalars(jobs, results, |keyed, scalars| keyed.job.scalars = scalars))
+    fn campaign_export<'a>(&'a self, campaign: &'a str) -> Call<'a, Vec<KeyedJob>> {
+        Box::pin(async move {
+            self.campaign_exists(campaign).await?;
+            let reader = self.backend.reader();
+            let jobs: Vec<rows::WithId<KeyedJob>> =
+                query_as(sql::CAMPAIGN_EXPORT).bind(campaign).fetch_all(reader).await?;
+            let results: Vec<rows::JobScalar> =
+                query_as(sql::CAMPAIGN_EXPORT_RESULTS).bind(campaign).fetch_all(reader).await?;
+            Ok(with_scalars(jobs, results, |keyed, scalars| keyed.job.scalars = scalars))
+        })
     }
 
     /// Names of every campaign.
-    pub async fn campaign_names(&self) -> Result<Vec<String>, StoreError> {
-        Ok(query_scalar(sql::CAMPAIGN_NAMES).fetch_all(self.backend.reader()).await?)
+    fn campaign_names(&self) -> Call<'_, Vec<String>> {
+        Box::pin(async move { Ok(query_scalar(sql::CAMPAIGN_NAMES).fetch_all(self.backend.reader()).await?) })
     }
 }
 
@@ -1081,392 +1146,430 @@ where
     for<'r> Option<&'r str>: Encode<'r, DB>,
     DB::QueryResult: RowsAffected,
 {
-    async fn submit_as(
-        &self,
-        campaign: &Campaign,
-        jobs: &[JobSpec],
-        revise: Revise,
-    ) -> Result<SubmitReport, StoreError> {
-        let canonical = crate::engine::revision::canonical(&campaign.text).map_err(StoreError::Invalid)?;
-        let wanted: BTreeMap<String, JobKind> = jobs.iter().map(|j| (j.key.clone(), j.kind)).collect();
-        let now = now_ms();
-        let plan = retrying(|| self.begin_revision(campaign, &canonical, &wanted, revise, now)).await?;
-        let (id, revision, name) = (plan.id, plan.revision, campaign.name.as_str());
-        let Written { new_jobs, revived } =
-            if plan.write_jobs { self.submit_jobs(id, revision, name, jobs, now).await? } else { Written::default() };
-        if plan.write_jobs || !plan.leaving.is_empty() {
-            retrying(|| self.rejoin(id, name, revision)).await?;
-        }
-        let cancelled = self.supersede(id, name, revision, &plan.leaving).await?;
-        retrying(|| self.complete_revision(id, name, revision, now_ms())).await?;
-        if revived > 0 || !plan.leaving.is_empty() {
-            self.repair_inputs().await?;
-        }
-        Ok(SubmitReport {
-            campaign: campaign.name.clone(),
-            jobs: jobs.len(),
-            new_jobs,
-            revision,
-            change: plan.change,
-            joined: plan.joined,
-            left: plan.leaving.len(),
-            cancelled,
+    fn submit_as<'a>(&'a self, campaign: &'a Campaign, jobs: &'a [JobSpec], revise: Revise) -> Call<'a, SubmitReport> {
+        Box::pin(async move {
+            let canonical = crate::engine::revision::canonical(&campaign.text).map_err(StoreError::Invalid)?;
+            let wanted: BTreeMap<String, JobKind> = jobs.iter().map(|j| (j.key.clone(), j.kind)).collect();
+            let now = now_ms();
+            let plan = retrying(|| self.begin_revision(campaign, &canonical, &wanted, revise, now)).await?;
+            let (id, revision, name) = (plan.id, plan.revision, campaign.name.as_str());
+            let Written { new_jobs, revived } = if plan.write_jobs {
+                self.submit_jobs(id, revision, name, jobs, now).await?
+            } else {
+                Written::default()
+            };
+            if plan.write_jobs || !plan.leaving.is_empty() {
+                retrying(|| self.rejoin(id, name, revision)).await?;
+            }
+            let cancelled = self.supersede(id, name, revision, &plan.leaving).await?;
+            retrying(|| self.complete_revision(id, name, revision, now_ms())).await?;
+            if revived > 0 || !plan.leaving.is_empty() {
+                self.repair_inputs().await?;
+            }
+            Ok(SubmitReport {
+                campaign: campaign.name.clone(),
+                jobs: jobs.len(),
+                new_jobs,
+                revision,
+                change: plan.change,
+                joined: plan.joined,
+                left: plan.leaving.len(),
+                cancelled,
+            })
         })
     }
 
-    async fn register_worker(&self, w: &WorkerInfo) -> Result<(), StoreError> {
-        let mut tx = self.backend.write().await?;
-        let now = B::clock(&mut *tx).await?;
-        sqlx::query(sql::REGISTER_WORKER)
-            .bind(&w.id)
-            .bind(&w.host)
-            .bind(w.pid)
-            .bind(w.process_start)
-            .bind(w.threads)
-            .bind(now)
-            .bind(&w.boot_id)
-            .bind(&w.pid_namespace)
-            .execute(&mut *tx)
-            .await?;
-        tx.commit().await?;
-        Ok(())
+    fn register_worker<'a>(&'a self, w: &'a WorkerInfo) -> Call<'a, ()> {
+        Box::pin(async move {
+            let mut tx = self.backend.write().await?;
+            let now = B::clock(&mut *tx).await?;
+            sqlx::query(sql::REGISTER_WORKER)
+                .bind(&w.id)
+                .bind(&w.host)
+                .bind(w.pid)
+                .bind(w.process_start)
+                .bind(w.threads)
+                .bind(now)
+                .bind(&w.boot_id)
+                .bind(&w.pid_namespace)
+                .execute(&mut *tx)
+                .await?;
+            tx.commit().await?;
+            Ok(())
+        })
     }
 
-    async fn unregister_worker(&self, worker: &str) -> Result<(), StoreError> {
-        let mut tx = self.backend.write().await?;
-        sqlx::query(sql::UNREGISTER_WORKER).bind(worker).execute(&mut *tx).await?;
-        tx.commit().await?;
-        Ok(())
+    fn unregister_worker<'a>(&'a self, worker: &'a str) -> Call<'a, ()> {
+        Box::pin(async move {
+            let mut tx = self.backend.write().await?;
+            sqlx::query(sql::UNREGISTER_WORKER).bind(worker).execute(&mut *tx).await?;
+            tx.commit().await?;
+            Ok(())
+        })
     }
 
-    async fn scope(&self, campaigns: &[String]) -> Result<Scope, StoreError> {
-        if campaigns.is_empty() {
-            return Ok(Scope::all());
-        }
-        let mut ids = Vec::with_capacity(campaigns.len());
-        for name in campaigns {
-            ids.push(self.campaign_id(name).await?);
-        }
-        Ok(Scope::campaigns(ids))
+    fn scope<'a>(&'a self, campaigns: &'a [String]) -> Call<'a, Scope> {
+        Box::pin(async move {
+            if campaigns.is_empty() {
+                return Ok(Scope::all());
+            }
+            let mut ids = Vec::with_capacity(campaigns.len());
+            for name in campaigns {
+                ids.push(self.campaign_id(name).await?);
+            }
+            Ok(Scope::campaigns(ids))
+        })
     }
 
-    async fn claim_jobs(
-        &self,
-        worker: &str,
-        kinds: &[JobKind],
-        scope: &Scope,
+    fn claim_jobs<'a>(
+        &'a self,
+        worker: &'a str,
+        kinds: &'a [JobKind],
+        scope: &'a Scope,
         n: usize,
         ttl: Duration,
         alone: bool,
-    ) -> Result<Vec<ClaimedJob>, StoreError> {
-        let claim = B::claim(&kind_list(kinds), &scope.sql());
-        let mut tx = self.backend.write().await?;
-        let now = B::clock(&mut *tx).await?;
-        let mut out: Vec<ClaimedJob> = query_as(AssertSqlSafe(claim))
-            .bind(worker)
-            .bind(now + ttl.as_millis() as i64)
-            .bind(now)
-            .bind(n as i64)
-            .bind(alone)
-            .fetch_all(&mut *tx)
-            .await?;
-        for job in &mut out {
-            job.inputs = query_as(sql::CLAIM_INPUTS).bind(&job.key).fetch_all(&mut *tx).await?;
+    ) -> Call<'a, Vec<ClaimedJob>> {
+        Box::pin(async move {
+            let claim = B::claim(&kind_list(kinds), &scope.sql());
+            let mut tx = self.backend.write().await?;
+            let now = B::clock(&mut *tx).await?;
+            let mut out: Vec<ClaimedJob> = query_as(AssertSqlSafe(claim))
+                .bind(worker)
+                .bind(now + ttl.as_millis() as i64)
+                .bind(now)
+                .bind(n as i64)
+                .bind(alone)
+                .fetch_all(&mut *tx)
+                .await?;
+            for job in &mut out {
+                job.inputs = query_as(sql::CLAIM_INPUTS).bind(&job.key).fetch_all(&mut *tx).await?;
+                sqlx::query(sql::INSERT_EVENT)
+                    .bind(job.id)
+                    .bind("claimed")
+                    .bind(worker)
+                    .bind(now)
+                    .bind(Option::<String>::None)
+                    .execute(&mut *tx)
+                    .await?;
+            }
+            tx.commit().await?;
+            out.sort_by_key(|j| j.id);
+            Ok(out)
+        })
+    }
+
+    fn heartbeat<'a>(&'a self, worker: &'a str, leases: &'a [Lease], ttl: Duration) -> Call<'a, Vec<i64>> {
+        Box::pin(async move {
+            self.backend.check_files()?;
+            let mut tx = self.backend.write().await?;
+            let now = B::clock(&mut *tx).await?;
+            sqlx::query(sql::WORKER_HEARTBEAT).bind(worker).bind(now).execute(&mut *tx).await?;
+            let mut lost = Vec::new();
+            for l in leases {
+                let n = sqlx::query(sql::RENEW_LEASE)
+                    .bind(l.job)
+                    .bind(worker)
+                    .bind(now + ttl.as_millis() as i64)
+                    .bind(l.epoch)
+                    .execute(&mut *tx)
+                    .await?
+                    .rows_affected();
+                if n == 0 {
+                    lost.push(l.job);
+                }
+            }
+            tx.commit().await?;
+            Ok(lost)
+        })
+    }
+
+    fn complete<'a>(&'a self, worker: &'a str, lease: Lease, c: &'a Completion) -> Call<'a, Ack> {
+        Box::pin(async move {
+            let mut tx = self.backend.write().await?;
+            let now = B::clock(&mut *tx).await?;
+            let key: Option<String> = query_scalar(sql::COMPLETE)
+                .bind(lease.job)
+                .bind(worker)
+                .bind(now)
+                .bind(c.wall_seconds)
+                .bind(&c.result_path)
+                .bind(&c.provenance)
+                .bind(lease.epoch)
+                .fetch_optional(&mut *tx)
+                .await?;
+            let Some(key) = key else {
+                tx.rollback().await?;
+                return Ok(Ack::LeaseLost);
+            };
+            Self::insert_scalars(&mut tx, lease.job, &c.scalars).await?;
+            sqlx::query(sql::COUNT_DOWN_DEPENDANTS).bind(&key).execute(&mut *tx).await?;
             sqlx::query(sql::INSERT_EVENT)
-                .bind(job.id)
-                .bind("claimed")
+                .bind(lease.job)
+                .bind("succeeded")
                 .bind(worker)
                 .bind(now)
                 .bind(Option::<String>::None)
                 .execute(&mut *tx)
                 .await?;
-        }
-        tx.commit().await?;
-        out.sort_by_key(|j| j.id);
-        Ok(out)
+            tx.commit().await?;
+            Ok(Ack::Applied)
+        })
     }
 
-    async fn heartbeat(&self, worker: &str, leases: &[Lease], ttl: Duration) -> Result<Vec<i64>, StoreError> {
-        self.backend.check_files()?;
-        let mut tx = self.backend.write().await?;
-        let now = B::clock(&mut *tx).await?;
-        sqlx::query(sql::WORKER_HEARTBEAT).bind(worker).bind(now).execute(&mut *tx).await?;
-        let mut lost = Vec::new();
-        for l in leases {
-            let n = sqlx::query(sql::RENEW_LEASE)
-                .bind(l.job)
+    fn fail<'a>(&'a self, worker: &'a str, lease: Lease, f: &'a Failure, max_failures: i64) -> Call<'a, Ack> {
+        Box::pin(async move {
+            let mut tx = self.backend.write().await?;
+            let now = B::clock(&mut *tx).await?;
+            // a retryable failure waits 2^(failures − 1) s (at most 60 s) before its next claim
+            let row: Option<Member> = query_as(sql::FAIL)
+                .bind(lease.job)
                 .bind(worker)
-                .bind(now + ttl.as_millis() as i64)
-                .bind(l.epoch)
+                .bind(f.wall_seconds)
+                .bind(&f.kind)
+                .bind(&f.message)
+                .bind(f.retryable)
+                .bind(max_failures)
+                .bind(now)
+                .bind(lease.epoch)
+                .fetch_optional(&mut *tx)
+                .await?;
+            let Some(Member { key, kind, state }) = row else {
+                tx.rollback().await?;
+                return Ok(Ack::LeaseLost);
+            };
+            if state == JobState::Failed {
+                let cause = format!("input {} {} failed: {}", kind.as_str(), &key[..12], f.message);
+                sqlx::query(sql::BLOCK_DEPENDANTS).bind(&key).bind(cause).execute(&mut *tx).await?;
+            }
+            sqlx::query(sql::INSERT_EVENT)
+                .bind(lease.job)
+                .bind("failed")
+                .bind(worker)
+                .bind(now)
+                .bind(&f.message)
+                .execute(&mut *tx)
+                .await?;
+            tx.commit().await?;
+            Ok(Ack::Applied)
+        })
+    }
+
+    fn release<'a>(&'a self, worker: &'a str, lease: Lease, wall_seconds: f64) -> Call<'a, Ack> {
+        Box::pin(async move {
+            let mut tx = self.backend.write().await?;
+            let now = B::clock(&mut *tx).await?;
+            let n = sqlx::query(sql::RELEASE)
+                .bind(lease.job)
+                .bind(worker)
+                .bind(wall_seconds)
+                .bind(lease.epoch)
                 .execute(&mut *tx)
                 .await?
                 .rows_affected();
             if n == 0 {
-                lost.push(l.job);
+                tx.rollback().await?;
+                return Ok(Ack::LeaseLost);
             }
-        }
-        tx.commit().await?;
-        Ok(lost)
-    }
-
-    async fn complete(&self, worker: &str, lease: Lease, c: &Completion) -> Result<Ack, StoreError> {
-        let mut tx = self.backend.write().await?;
-        let now = B::clock(&mut *tx).await?;
-        let key: Option<String> = query_scalar(sql::COMPLETE)
-            .bind(lease.job)
-            .bind(worker)
-            .bind(now)
-            .bind(c.wall_seconds)
-            .bind(&c.result_path)
-            .bind(&c.provenance)
-            .bind(lease.epoch)
-            .fetch_optional(&mut *tx)
-            .await?;
-        let Some(key) = key else {
-            tx.rollback().await?;
-            return Ok(Ack::LeaseLost);
-        };
-        Self::insert_scalars(&mut tx, lease.job, &c.scalars).await?;
-        sqlx::query(sql::COUNT_DOWN_DEPENDANTS).bind(&key).execute(&mut *tx).await?;
-        sqlx::query(sql::INSERT_EVENT)
-            .bind(lease.job)
-            .bind("succeeded")
-            .bind(worker)
-            .bind(now)
-            .bind(Option::<String>::None)
-            .execute(&mut *tx)
-            .await?;
-        tx.commit().await?;
-        Ok(Ack::Applied)
-    }
-
-    async fn fail(&self, worker: &str, lease: Lease, f: &Failure, max_failures: i64) -> Result<Ack, StoreError> {
-        let mut tx = self.backend.write().await?;
-        let now = B::clock(&mut *tx).await?;
-        // a retryable failure waits 2^(failures − 1) s (at most 60 s) before its next claim
-        let row: Option<Member> = query_as(sql::FAIL)
-            .bind(lease.job)
-            .bind(worker)
-            .bind(f.wall_seconds)
-            .bind(&f.kind)
-            .bind(&f.message)
-            .bind(f.retryable)
-            .bind(max_failures)
-            .bind(now)
-            .bind(lease.epoch)
-            .fetch_optional(&mut *tx)
-            .await?;
-        let Some(Member { key, kind, state }) = row else {
-            tx.rollback().await?;
-            return Ok(Ack::LeaseLost);
-        };
-        if state == JobState::Failed {
-            let cause = format!("input {} {} failed: {}", kind.as_str(), &key[..12], f.message);
-            sqlx::query(sql::BLOCK_DEPENDANTS).bind(&key).bind(cause).execute(&mut *tx).await?;
-        }
-        sqlx::query(sql::INSERT_EVENT)
-            .bind(lease.job)
-            .bind("failed")
-            .bind(worker)
-            .bind(now)
-            .bind(&f.message)
-            .execute(&mut *tx)
-            .await?;
-        tx.commit().await?;
-        Ok(Ack::Applied)
-    }
-
-    async fn release(&self, worker: &str, lease: Lease, wall_seconds: f64) -> Result<Ack, StoreError> {
-        let mut tx = self.backend.write().await?;
-        let now = B::clock(&mut *tx).await?;
-        let n = sqlx::query(sql::RELEASE)
-            .bind(lease.job)
-            .bind(worker)
-            .bind(wall_seconds)
-            .bind(lease.epoch)
-            .execute(&mut *tx)
-            .await?
-            .rows_affected();
-        if n == 0 {
-            tx.rollback().await?;
-            return Ok(Ack::LeaseLost);
-        }
-        sqlx::query(sql::INSERT_EVENT)
-            .bind(lease.job)
-            .bind("released")
-            .bind(worker)
-            .bind(now)
-            .bind(Option::<String>::None)
-            .execute(&mut *tx)
-            .await?;
-        tx.commit().await?;
-        Ok(Ack::Applied)
-    }
-
-    async fn expire_leases(&self, max_crashes: i64) -> Result<usize, StoreError> {
-        let mut read = self.backend.reader().acquire().await?;
-        let now = B::clock(&mut read).await?;
-        let horizon = now - DEAD_AFTER.as_millis() as i64;
-        let expired: Option<i64> = query_scalar(sql::ANY_EXPIRED).bind(now).fetch_optional(&mut *read).await?;
-        let silent: Option<String> = query_scalar(sql::SILENT_WORKERS).bind(horizon).fetch_optional(&mut *read).await?;
-        drop(read);
-        if expired.is_none() && silent.is_none() {
-            return Ok(0);
-        }
-        let mut tx = self.backend.write().await?;
-        let now = B::clock(&mut *tx).await?;
-        let horizon = now - DEAD_AFTER.as_millis() as i64;
-        let silent: Vec<String> = query_scalar(sql::SILENT_WORKERS).bind(horizon).fetch_all(&mut *tx).await?;
-        let silent: HashSet<String> = silent.into_iter().collect();
-        let rows: Vec<rows::ExpiredLease> = query_as(sql::EXPIRED_LEASES).bind(now).fetch_all(&mut *tx).await?;
-        // a lease expired: its holder may be frozen (SIGSTOP, a suspend, a partition), not
-        // dead; only a holder known dead — not registered, or silent past the horizon — is
-        // charged a crash
-        let (mut dead, mut frozen) = (Vec::new(), Vec::new());
-        for lease in rows {
-            let known_dead = match &lease.lease_owner {
-                None => true,
-                Some(o) => {
-                    silent.contains(o)
-                        || query_scalar::<_, i64>(sql::WORKER_SEEN).bind(o).fetch_optional(&mut *tx).await?.is_none()
-                }
-            };
-            if known_dead {
-                dead.push(lease);
-            } else {
-                frozen.push(lease.id);
-            }
-        }
-        let mut n = Self::requeue(&mut tx, &dead, max_crashes, "expired", now).await?;
-        for id in frozen {
-            if sqlx::query(sql::REQUEUE_UNCHARGED).bind(id).fetch_optional(&mut *tx).await?.is_some() {
-                n += 1;
-                sqlx::query(sql::INSERT_EVENT)
-                    .bind(id)
-                    .bind("expired")
-                    .bind(Option::<String>::None)
-                    .bind(now)
-                    .bind("pending (holder alive or not known dead: uncharged)")
-                    .execute(&mut *tx)
-                    .await?;
-            }
-        }
-        for w in &silent {
-            Self::charge_expired_from(&mut tx, w, max_crashes, now).await?;
-            sqlx::query(sql::UNREGISTER_WORKER).bind(w).execute(&mut *tx).await?;
-        }
-        tx.commit().await?;
-        Ok(n)
-    }
-
-    async fn local_workers(&self, host: &str) -> Result<Vec<WorkerInfo>, StoreError> {
-        Ok(query_as(sql::LOCAL_WORKERS).bind(host).fetch_all(self.backend.reader()).await?)
-    }
-
-    async fn reclaim_workers(&self, workers: &[String], max_crashes: i64) -> Result<usize, StoreError> {
-        if workers.is_empty() {
-            return Ok(0);
-        }
-        let mut tx = self.backend.write().await?;
-        let now = B::clock(&mut *tx).await?;
-        let mut jobs = Vec::new();
-        for w in workers {
-            let ids: Vec<i64> = query_scalar(sql::LEASED_BY).bind(w).fetch_all(&mut *tx).await?;
-            jobs.extend(ids.into_iter().map(|id| rows::ExpiredLease { id, lease_owner: Some(w.clone()) }));
-        }
-        let n = Self::requeue(&mut tx, &jobs, max_crashes, "reclaimed", now).await?;
-        for w in workers {
-            Self::charge_expired_from(&mut tx, w, max_crashes, now).await?;
-            sqlx::query(sql::UNREGISTER_WORKER).bind(w).execute(&mut *tx).await?;
-        }
-        tx.commit().await?;
-        Ok(n)
-    }
-
-    async fn remaining(&self, kinds: &[JobKind], scope: &Scope) -> Result<i64, StoreError> {
-        let count = fill(sql::REMAINING, &[("kinds", &kind_list(kinds)), ("scope", &scope.sql())]);
-        Ok(query_scalar(AssertSqlSafe(count)).fetch_one(self.backend.reader()).await?)
-    }
-
-    async fn status(&self, campaign: Option<&str>) -> Result<StatusReport, StoreError> {
-        if let Some(c) = campaign {
-            self.campaign_exists(c).await?;
-        }
-        let filter = [("filter", Self::campaign_filter(campaign))];
-        let bind = campaign.unwrap_or("");
-        let now = now_ms();
-        let reader = self.backend.reader();
-        let rows: Vec<rows::KindStateCount> =
-            query_as(AssertSqlSafe(fill(sql::STATE_COUNTS, &filter))).bind(bind).fetch_all(reader).await?;
-        let recent = |since: i64| {
-            query_scalar::<_, i64>(AssertSqlSafe(fill(sql::SUCCEEDED_SINCE, &filter))).bind(bind).bind(since)
-        };
-        let succeeded_last_hour = recent(now - 3_600_000).fetch_one(reader).await?;
-        let last_10min = recent(now - 600_000).fetch_one(reader).await?;
-        let active_threads: i64 = query_scalar(sql::ACTIVE_THREADS).bind(now - 120_000).fetch_one(reader).await?;
-        let failures = query_as(AssertSqlSafe(fill(sql::FAILURE_GROUPS, &filter))).bind(bind).fetch_all(reader).await?;
-        let mut report = status_report(campaign, &rows, succeeded_last_hour, last_10min, active_threads, failures);
-        if let Some(c) = campaign {
-            self.revision_status(c, &mut report).await?;
-        }
-        Ok(report)
-    }
-
-    async fn requeue_retryable(&self, campaign: Option<&str>) -> Result<usize, StoreError> {
-        if let Some(c) = campaign {
-            self.campaign_exists(c).await?;
-        }
-        let update = fill(sql::REQUEUE_RETRYABLE, &[("filter", Self::campaign_filter(campaign))]);
-        let n = self.update_in_ranges(&update, campaign.unwrap_or("")).await?;
-        if n > 0 {
-            self.repair_inputs().await?;
-        }
-        Ok(n)
-    }
-
-    async fn retry_failed(&self, campaign: Option<&str>) -> Result<usize, StoreError> {
-        if let Some(c) = campaign {
-            self.campaign_exists(c).await?;
-        }
-        let update = fill(sql::RETRY_FAILED, &[("filter", Self::campaign_filter(campaign))]);
-        let n = self.update_in_ranges(&update, campaign.unwrap_or("")).await?;
-        self.repair_inputs().await?;
-        Ok(n)
-    }
-
-    async fn cancel(&self, campaign: Option<&str>) -> Result<usize, StoreError> {
-        if let Some(c) = campaign {
-            self.campaign_exists(c).await?;
-        }
-        retrying(|| async move {
-            let mut tx = self.backend.write().await?;
-            B::lock_graph(&mut tx).await?;
-            match campaign {
-                Some(c) => sqlx::query(sql::CANCEL_CAMPAIGN).bind(c).execute(&mut *tx).await?,
-                None => sqlx::query(sql::CANCEL_ALL_CAMPAIGNS).execute(&mut *tx).await?,
-            };
+            sqlx::query(sql::INSERT_EVENT)
+                .bind(lease.job)
+                .bind("released")
+                .bind(worker)
+                .bind(now)
+                .bind(Option::<String>::None)
+                .execute(&mut *tx)
+                .await?;
             tx.commit().await?;
-            Ok(())
+            Ok(Ack::Applied)
         })
-        .await?;
-        // a job is cancelled when no live (uncancelled) campaign still wants it; running ones
-        // lose their lease (the worker abandons them at its next heartbeat)
-        let n = self.update_in_ranges(sql::CANCEL_ORPHANS, "").await?;
-        // dependants that a live campaign shares lose an input
-        self.repair_inputs().await?;
-        Ok(n)
     }
 
-    async fn campaign_results(&self, campaign: &str) -> Result<Vec<ResultRow>, StoreError> {
-        self.require_complete(campaign).await?;
-        Ok(query_as(sql::CAMPAIGN_RESULTS).bind(campaign).fetch_all(self.backend.reader()).await?)
+    fn expire_leases(&self, max_crashes: i64) -> Call<'_, usize> {
+        Box::pin(async move {
+            let mut read = self.backend.reader().acquire().await?;
+            let now = B::clock(&mut read).await?;
+            let horizon = now - DEAD_AFTER.as_millis() as i64;
+            let expired: Option<i64> = query_scalar(sql::ANY_EXPIRED).bind(now).fetch_optional(&mut *read).await?;
+            let silent: Option<String> =
+                query_scalar(sql::SILENT_WORKERS).bind(horizon).fetch_optional(&mut *read).await?;
+            drop(read);
+            if expired.is_none() && silent.is_none() {
+                return Ok(0);
+            }
+            let mut tx = self.backend.write().await?;
+            let now = B::clock(&mut *tx).await?;
+            let horizon = now - DEAD_AFTER.as_millis() as i64;
+            let silent: Vec<String> = query_scalar(sql::SILENT_WORKERS).bind(horizon).fetch_all(&mut *tx).await?;
+            let silent: HashSet<String> = silent.into_iter().collect();
+            let rows: Vec<rows::ExpiredLease> = query_as(sql::EXPIRED_LEASES).bind(now).fetch_all(&mut *tx).await?;
+            // a lease expired: its holder may be frozen (SIGSTOP, a suspend, a partition), not
+            // dead; only a holder known dead — not registered, or silent past the horizon — is
+            // charged a crash
+            let (mut dead, mut frozen) = (Vec::new(), Vec::new());
+            for lease in rows {
+                let known_dead = match &lease.lease_owner {
+                    None => true,
+                    Some(o) => {
+                        silent.contains(o)
+                            || query_scalar::<_, i64>(sql::WORKER_SEEN)
+                                .bind(o)
+                                .fetch_optional(&mut *tx)
+                                .await?
+                                .is_none()
+                    }
+                };
+                if known_dead {
+                    dead.push(lease);
+                } else {
+                    frozen.push(lease.id);
+                }
+            }
+            let mut n = Self::requeue(&mut tx, &dead, max_crashes, "expired", now).await?;
+            for id in frozen {
+                if sqlx::query(sql::REQUEUE_UNCHARGED).bind(id).fetch_optional(&mut *tx).await?.is_some() {
+                    n += 1;
+                    sqlx::query(sql::INSERT_EVENT)
+                        .bind(id)
+                        .bind("expired")
+                        .bind(Option::<String>::None)
+                        .bind(now)
+                        .bind("pending (holder alive or not known dead: uncharged)")
+                        .execute(&mut *tx)
+                        .await?;
+                }
+            }
+            for w in &silent {
+                Self::charge_expired_from(&mut tx, w, max_crashes, now).await?;
+                sqlx::query(sql::UNREGISTER_WORKER).bind(w).execute(&mut *tx).await?;
+            }
+            tx.commit().await?;
+            Ok(n)
+        })
     }
 
-    async fn checkpoint_wal(&self) -> Result<(), StoreError> {
-        self.backend.fold_wal().await
+    fn local_workers<'a>(&'a self, host: &'a str) -> Call<'a, Vec<WorkerInfo>> {
+        Box::pin(async move { Ok(query_as(sql::LOCAL_WORKERS).bind(host).fetch_all(self.backend.reader()).await?) })
     }
 
-    async fn job_campaigns(&self, key: &str) -> Result<Vec<CampaignListing>, StoreError> {
-        Ok(query_as(sql::JOB_CAMPAIGNS).bind(key).fetch_all(self.backend.reader()).await?)
+    fn reclaim_workers<'a>(&'a self, workers: &'a [String], max_crashes: i64) -> Call<'a, usize> {
+        Box::pin(async move {
+            if workers.is_empty() {
+                return Ok(0);
+            }
+            let mut tx = self.backend.write().await?;
+            let now = B::clock(&mut *tx).await?;
+            let mut jobs = Vec::new();
+            for w in workers {
+                let ids: Vec<i64> = query_scalar(sql::LEASED_BY).bind(w).fetch_all(&mut *tx).await?;
+                jobs.extend(ids.into_iter().map(|id| rows::ExpiredLease { id, lease_owner: Some(w.clone()) }));
+            }
+            let n = Self::requeue(&mut tx, &jobs, max_crashes, "reclaimed", now).await?;
+            for w in workers {
+                Self::charge_expired_from(&mut tx, w, max_crashes, now).await?;
+                sqlx::query(sql::UNREGISTER_WORKER).bind(w).execute(&mut *tx).await?;
+            }
+            tx.commit().await?;
+            Ok(n)
+        })
+    }
+
+    fn remaining<'a>(&'a self, kinds: &'a [JobKind], scope: &'a Scope) -> Call<'a, i64> {
+        Box::pin(async move {
+            let count = fill(sql::REMAINING, &[("kinds", &kind_list(kinds)), ("scope", &scope.sql())]);
+            Ok(query_scalar(AssertSqlSafe(count)).fetch_one(self.backend.reader()).await?)
+        })
+    }
+
+    fn status<'a>(&'a self, campaign: Option<&'a str>) -> Call<'a, StatusReport> {
+        Box::pin(async move {
+            if let Some(c) = campaign {
+                self.campaign_exists(c).await?;
+            }
+            let filter = [("filter", Self::campaign_filter(campaign))];
+            let bind = campaign.unwrap_or("");
+            let now = now_ms();
+            let reader = self.backend.reader();
+            let rows: Vec<rows::KindStateCount> =
+                query_as(AssertSqlSafe(fill(sql::STATE_COUNTS, &filter))).bind(bind).fetch_all(reader).await?;
+            let recent = |since: i64| {
+                query_scalar::<_, i64>(AssertSqlSafe(fill(sql::SUCCEEDED_SINCE, &filter))).bind(bind).bind(since)
+            };
+            let succeeded_last_hour = recent(now - 3_600_000).fetch_one(reader).await?;
+            let last_10min = recent(now - 600_000).fetch_one(reader).await?;
+            let active_threads: i64 = query_scalar(sql::ACTIVE_THREADS).bind(now - 120_000).fetch_one(reader).await?;
+            let failures =
+                query_as(AssertSqlSafe(fill(sql::FAILURE_GROUPS, &filter))).bind(bind).fetch_all(reader).await?;
+            let mut report = status_report(campaign, &rows, succeeded_last_hour, last_10min, active_threads, failures);
+            if let Some(c) = campaign {
+                self.revision_status(c, &mut report).await?;
+            }
+            Ok(report)
+        })
+    }
+
+    fn requeue_retryable<'a>(&'a self, campaign: Option<&'a str>) -> Call<'a, usize> {
+        Box::pin(async move {
+            if let Some(c) = campaign {
+                self.campaign_exists(c).await?;
+            }
+            let update = fill(sql::REQUEUE_RETRYABLE, &[("filter", Self::campaign_filter(campaign))]);
+            let n = self.update_in_ranges(&update, campaign.unwrap_or("")).await?;
+            if n > 0 {
+                self.repair_inputs().await?;
+            }
+            Ok(n)
+        })
+    }
+
+    fn retry_failed<'a>(&'a self, campaign: Option<&'a str>) -> Call<'a, usize> {
+        Box::pin(async move {
+            if let Some(c) = campaign {
+                self.campaign_exists(c).await?;
+            }
+            let update = fill(sql::RETRY_FAILED, &[("filter", Self::campaign_filter(campaign))]);
+            let n = self.update_in_ranges(&update, campaign.unwrap_or("")).await?;
+            self.repair_inputs().await?;
+            Ok(n)
+        })
+    }
+
+    fn cancel<'a>(&'a self, campaign: Option<&'a str>) -> Call<'a, usize> {
+        Box::pin(async move {
+            if let Some(c) = campaign {
+                self.campaign_exists(c).await?;
+            }
+            retrying(|| async move {
+                let mut tx = self.backend.write().await?;
+                B::lock_graph(&mut tx).await?;
+                match campaign {
+                    Some(c) => sqlx::query(sql::CANCEL_CAMPAIGN).bind(c).execute(&mut *tx).await?,
+                    None => sqlx::query(sql::CANCEL_ALL_CAMPAIGNS).execute(&mut *tx).await?,
+                };
+                tx.commit().await?;
+                Ok(())
+            })
+            .await?;
+            // a job is cancelled when no live (uncancelled) campaign still wants it; running ones
+            // lose their lease (the worker abandons them at its next heartbeat)
+            let n = self.update_in_ranges(sql::CANCEL_ORPHANS, "").await?;
+            // dependants that a live campaign shares lose an input
+            self.repair_inputs().await?;
+            Ok(n)
+        })
+    }
+
+    fn campaign_results<'a>(&'a self, campaign: &'a str) -> Call<'a, Vec<ResultRow>> {
+        Box::pin(async move {
+            self.require_complete(campaign).await?;
+            Ok(query_as(sql::CAMPAIGN_RESULTS).bind(campaign).fetch_all(self.backend.reader()).await?)
+        })
+    }
+
+    fn checkpoint_wal(&self) -> Call<'_, ()> {
+        Box::pin(async move { self.backend.fold_wal().await })
+    }
+
+    fn job_campaigns<'a>(&'a self, key: &'a str) -> Call<'a, Vec<CampaignListing>> {
+        Box::pin(async move { Ok(query_as(sql::JOB_CAMPAIGNS).bind(key).fetch_all(self.backend.reader()).await?) })
     }
 }

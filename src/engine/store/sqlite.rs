@@ -71,19 +71,26 @@ pub struct SqliteBackend {
     files: std::sync::Arc<std::sync::Mutex<OpenFiles>>,
 }
 
-/// (device, inode) of the database file and of its `-wal` as first seen.
+/// The database file and its `-wal` as first seen.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 struct OpenFiles {
-    db: Option<(u64, u64)>,
-    wal: Option<(u64, u64)>,
+    db: Option<FileId>,
+    wal: Option<FileId>,
     /// Whether to check them (a writing process; a read-only one keeps no WAL of its own).
     watch: bool,
 }
 
-/// (device, inode) of a file, if it exists.
-fn file_id(p: &Path) -> Option<(u64, u64)> {
+/// A file as the file system names it: its device and inode.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct FileId {
+    device: u64,
+    inode: u64,
+}
+
+/// The device and inode of a file, if it exists.
+fn file_id(p: &Path) -> Option<FileId> {
     use std::os::unix::fs::MetadataExt;
-    std::fs::metadata(p).ok().map(|m| (m.dev(), m.ino()))
+    std::fs::metadata(p).ok().map(|m| FileId { device: m.dev(), inode: m.ino() })
 }
 
 /// `<db>` with `suffix` appended (`-wal`, `-shm`, `-lock`).
@@ -236,23 +243,6 @@ impl SqliteStore {
         Ok(SqlStore::new(SqliteBackend { writer, reader, path: path.to_path_buf(), files }))
     }
 
-    /// Writes a consistent copy of the database to the new file `to` (SQLite's `VACUUM INTO`:
-    /// one read snapshot, taken beside running workers, which it does not block), in WAL mode
-    /// like the original; `to` must not exist. Restoring is putting the copy in the
-    /// database's place (with no `-wal` or `-shm` beside it) while no process has it open.
-    pub async fn backup(&self, to: &Path) -> Result<(), StoreError> {
-        if to.exists() {
-            return Err(StoreError::Invalid(format!("{}: exists; a backup is written to a new file", to.display())));
-        }
-        let target = to.to_str().ok_or_else(|| StoreError::Invalid(format!("{}: not UTF-8", to.display())))?;
-        sqlx::query(VACUUM_INTO).bind(target).execute(&self.backend.reader).await?;
-        let copy = SqliteConnectOptions::new().filename(to).busy_timeout(BUSY_TIMEOUT);
-        let pool = SqlitePoolOptions::new().max_connections(1).connect_with(copy).await?;
-        sqlx::query(SET_WAL).execute(&pool).await?;
-        pool.close().await;
-        Ok(())
-    }
-
     /// The database file.
     pub fn path(&self) -> &Path {
         &self.backend.path
@@ -353,6 +343,31 @@ impl Backend for SqliteBackend {
             (Some(_), _) => return vanished(format!("its write-ahead log {}", wal_path.display())),
         }
         Ok(())
+    }
+
+    /// SQLite's `VACUUM INTO`: one read snapshot, taken beside running workers, which it does
+    /// not block, in WAL mode like the original; `to` must not exist. Restoring is putting the
+    /// copy in the database's place (with no `-wal` or `-shm` beside it) while no process has
+    /// it open.
+    async fn backup(&self, to: &Path) -> Result<(), StoreError> {
+        if to.exists() {
+            return Err(StoreError::Invalid(format!("{}: exists; a backup is written to a new file", to.display())));
+        }
+        let target = to.to_str().ok_or_else(|| StoreError::Invalid(format!("{}: not UTF-8", to.display())))?;
+        sqlx::query(VACUUM_INTO).bind(target).execute(&self.reader).await?;
+        let copy = SqliteConnectOptions::new().filename(to).busy_timeout(BUSY_TIMEOUT);
+        let pool = SqlitePoolOptions::new().max_connections(1).connect_with(copy).await?;
+        sqlx::query(SET_WAL).execute(&pool).await?;
+        pool.close().await;
+        Ok(())
+    }
+
+    async fn record_slurm_job(&self, _: &str, _: &str, _: &str, _: &str) -> Result<(), StoreError> {
+        Err(StoreError::Invalid("Slurm jobs are recorded in a PostgreSQL store only".into()))
+    }
+
+    async fn slurm_jobs(&self, _: &str) -> Result<Vec<SlurmJob>, StoreError> {
+        Ok(Vec::new())
     }
 
     async fn close(&self) {
