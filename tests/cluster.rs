@@ -136,7 +136,7 @@ fn the_script_of_a_100k_job_campaign_is_valid_bash_respects_max_array_size_and_s
     assert!(text.contains("THREADS=\"${SLURM_CPUS_PER_TASK:-1}\""));
     assert!(text.contains("CLAIM_SECONDS=$(( WALLTIME - MARGIN ))") && text.contains("WALLTIME=129600\nMARGIN=600\n"));
     assert!(
-        text.contains("CAMPAIGN='big'\n") && text.contains("--campaign=\"$CAMPAIGN\" &"),
+        text.contains("CAMPAIGN=big\n") && text.contains("--campaign=\"$CAMPAIGN\" &"),
         "tasks work this campaign only"
     );
     // submit: 101 200 jobs into PostgreSQL, three arrays through the stub, ids recorded

@@ -319,53 +319,42 @@ impl Figure {
         self.panels.iter().map(Panel::markers).sum()
     }
     /// The plotted numbers as CSV: one row per point of every series (insets included), with
-    /// the panel, the series, x, y, its standard error and the number of samples averaged.
+    /// the panel, the series (its label's markup removed), x, y, its standard error and the
+    /// number of samples averaged (`crate::io::csv_text`: labels with commas or quotes quoted).
     pub fn csv(&self) -> String {
-        fn rows(out: &mut String, tag: &str, p: &Panel) {
+        fn rows(out: &mut Vec<[String; 6]>, tag: &str, p: &Panel) {
             for s in &p.series {
                 for q in &s.points {
-                    out.push_str(&format!(
-                        "{},{},{:e},{:e},{:e},{}\n",
-                        csv_text(tag),
-                        csv_text(&s.label),
-                        q.x,
-                        q.y,
-                        q.se,
-                        q.n
-                    ));
+                    out.push([
+                        tag.to_string(),
+                        plain(&s.label),
+                        format!("{:e}", q.x),
+                        format!("{:e}", q.y),
+                        format!("{:e}", q.se),
+                        q.n.to_string(),
+                    ]);
                 }
             }
             for q in &p.map {
-                out.push_str(&format!(
-                    "{},{},{:e},{:e},{:e},{}\n",
-                    csv_text(tag),
-                    csv_text(&p.map_label),
-                    q.0,
-                    q.1,
-                    f64::NAN,
-                    0
-                ));
+                out.push([
+                    tag.to_string(),
+                    plain(&p.map_label),
+                    format!("{:e}", q.0),
+                    format!("{:e}", q.1),
+                    format!("{:e}", f64::NAN),
+                    "0".to_string(),
+                ]);
             }
             if let Some(i) = &p.inset {
                 rows(out, format!("{tag} inset").trim_start(), i);
             }
         }
-        let mut out = String::from("panel,series,x,y,se,n\n");
+        let mut out = vec![["panel", "series", "x", "y", "se", "n"].map(String::from)];
         for (i, p) in self.panels.iter().enumerate() {
             let tag = if p.tag.is_empty() { format!("({})", (b'a' + i as u8) as char) } else { p.tag.clone() };
             rows(&mut out, &tag, p);
         }
-        out
-    }
-}
-
-/// A CSV field: the label's markup removed, quoted when it holds a comma or a quote.
-fn csv_text(s: &str) -> String {
-    let plain = plain(s);
-    if plain.contains([',', '"']) {
-        format!("\"{}\"", plain.replace('"', "\"\""))
-    } else {
-        plain
+        crate::io::csv_text(out)
     }
 }
 

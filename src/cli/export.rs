@@ -144,15 +144,12 @@ pub fn metadata(campaign: &str, revision: i64, file: &str, definition: &str, per
     })
 }
 
-/// Writes `text` to `path` atomically (a temporary file beside it, then a rename).
+/// Writes `text` to `path` atomically and durably (`jamrheo::io::atomic`: a temporary file
+/// beside it, flushed, renamed over it, the directory flushed).
 fn write_atomically(path: &std::path::Path, text: &str) -> Result<()> {
-    let name = path.file_name().with_context(|| format!("--out {}: not a file name", path.display()))?;
-    let tmp = path.with_file_name(format!(".{}.tmp-{}", name.to_string_lossy(), std::process::id()));
-    let result = std::fs::write(&tmp, text).and_then(|_| std::fs::rename(&tmp, path));
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result.with_context(|| format!("writing {}", path.display()))
+    path.file_name().with_context(|| format!("--out {}: not a file name", path.display()))?;
+    jamrheo::io::atomic::replace_atomically(path, |tmp| std::fs::write(tmp, text))
+        .map_err(|m| anyhow::anyhow!("writing {}: {m}", path.display()))
 }
 
 /// `jamrheo export`.

@@ -192,13 +192,9 @@ pub fn duration(seconds: f64) -> String {
     }
 }
 
+/// A job's estimated memory (`bytesize`, powers of 1024: `194.0 MiB`, `3.0 GiB`).
 fn mib(bytes: f64) -> String {
-    let m = bytes / (1024.0 * 1024.0);
-    if m >= 1024.0 {
-        format!("{:.1} GiB", m / 1024.0)
-    } else {
-        format!("{m:.0} MiB")
-    }
+    campaign::human_bytes(bytes.max(0.0) as u64)
 }
 
 /// The plan as text, one line per protocol (what the campaign files carry as a comment).
@@ -213,29 +209,27 @@ pub fn render(plan: &Plan) -> String {
         plan.total.new,
         plan.database.as_deref().map(|d| format!("database {d}")).unwrap_or_else(|| "no database yet".into())
     ));
-    out.push_str(&format!(
-        "{:<12} {:>6} {:>6} {:>6} {:>6} {:>10} {:>9}  cost model\n",
-        "protocol", "jobs", "done", "shared", "new", "core-h", "mem/job"
-    ));
+    let header = ["protocol", "jobs", "done", "shared", "new", "core-h", "mem/job", "cost model"];
     let order: Vec<&str> = JobKind::ALL.iter().map(|k| k.as_str()).collect();
+    let mut rows = Vec::new();
     for k in order {
         let Some(p) = plan.protocols.get(k) else { continue };
         let source = match p.source {
             Source::Fitted { jobs } => format!("fitted to {jobs} jobs"),
             Source::BuiltIn => "built-in".to_string(),
         };
-        out.push_str(&format!(
-            "{:<12} {:>6} {:>6} {:>6} {:>6} {:>10.3} {:>9}  {:.3e} s/work ({source})\n",
-            k,
-            p.jobs,
-            p.done,
-            p.shared,
-            p.new,
-            p.core_hours,
+        rows.push(vec![
+            k.to_string(),
+            p.jobs.to_string(),
+            p.done.to_string(),
+            p.shared.to_string(),
+            p.new.to_string(),
+            format!("{:.3}", p.core_hours),
             mib(p.memory_bytes_per_job),
-            p.seconds_per_work
-        ));
+            format!("{:.3e} s/work ({source})", p.seconds_per_work),
+        ]);
     }
+    out.push_str(&super::style::aligned(header.map(String::from).to_vec(), rows, &[0, 7]));
     out.push_str(&format!(
         "total: {:.3} core-hours ({} of CPU) for {} jobs to run; wall ≈ {} on {} thread{}\n",
         plan.total.core_hours,

@@ -116,19 +116,21 @@ pub fn write_sample(sample: &PreparedSample, dir: &Path) -> Result<Vec<PathBuf>>
         paths.push(path);
     }
     let csv = dir.join(format!("seed{}_training.csv", p.seed));
-    let mut text = String::from("stage,phi,energy_per_particle,pressure,shear_stress,shear_strain,iterations\n");
+    let mut records =
+        vec![["stage", "phi", "energy_per_particle", "pressure", "shear_stress", "shear_strain", "iterations"]
+            .map(String::from)];
     for q in &sample.path {
-        text.push_str(&format!(
-            "{},{:e},{:e},{:e},{:e},{:e},{}\n",
-            serde_json::to_value(q.stage)?.as_str().unwrap_or("?"),
-            q.phi,
-            q.energy_per_particle,
-            q.pressure,
-            q.shear_stress,
-            q.shear_strain,
-            q.iterations
-        ));
+        records.push([
+            serde_json::to_value(q.stage)?.as_str().unwrap_or("?").to_string(),
+            format!("{:e}", q.phi),
+            format!("{:e}", q.energy_per_particle),
+            format!("{:e}", q.pressure),
+            format!("{:e}", q.shear_stress),
+            format!("{:e}", q.shear_strain),
+            q.iterations.to_string(),
+        ]);
     }
+    let text = jamrheo::io::csv_text(records);
     replace_atomically(&csv, |tmp| std::fs::write(tmp, text.as_bytes()))
         .map_err(|e| anyhow::anyhow!("writing {}: {e}", csv.display()))?;
     Ok(paths)

@@ -84,54 +84,36 @@ pub struct Table {
 }
 
 impl Table {
-    /// The table as aligned text.
+    /// The table as aligned text: right-aligned columns two spaces apart (comfy-table, no
+    /// borders), numbers to seven significant digits, `-` for none.
     pub fn to_text(&self) -> String {
-        let cells: Vec<Vec<String>> = self
-            .rows
-            .iter()
-            .map(|r| {
-                r.iter()
-                    .map(|c| match c {
-                        Cell::Text(s) => s.clone(),
-                        Cell::Num(x) => format!("{x:.6e}"),
-                        Cell::Int(i) => i.to_string(),
-                        Cell::Null => "-".into(),
-                    })
-                    .collect()
-            })
-            .collect();
-        let w: Vec<usize> = (0..self.columns.len())
-            .map(|i| cells.iter().map(|r| r[i].chars().count()).chain([self.columns[i].len()]).max().unwrap_or(0))
-            .collect();
-        let line = |v: Vec<String>| v.iter().zip(&w).map(|(s, &w)| format!("{s:>w$}")).collect::<Vec<_>>().join("  ");
-        let mut out = line(self.columns.iter().map(|s| s.to_string()).collect());
-        out.push('\n');
-        for r in cells {
-            out.push_str(&line(r));
-            out.push('\n');
-        }
-        out
+        let rows = self.rows.iter().map(|r| {
+            r.iter()
+                .map(|c| match c {
+                    Cell::Text(s) => s.clone(),
+                    Cell::Num(x) => format!("{x:.6e}"),
+                    Cell::Int(i) => i.to_string(),
+                    Cell::Null => "-".into(),
+                })
+                .collect()
+        });
+        super::style::aligned(self.columns.iter().map(|c| c.to_string()).collect(), rows, &[])
     }
 
-    /// CSV: a header row; numbers in Rust's shortest round-trip form (exact), empty for none.
+    /// CSV (the `csv` crate: a field holding a comma, a quote or a line break is quoted): a
+    /// header row; numbers in Rust's shortest round-trip form (exact), empty for none.
     pub fn to_csv(&self) -> String {
-        let mut out = self.columns.join(",");
-        out.push('\n');
-        for r in &self.rows {
-            let v: Vec<String> = r
-                .iter()
+        let rows = self.rows.iter().map(|r| {
+            r.iter()
                 .map(|c| match c {
-                    Cell::Text(s) if s.contains([',', '"', '\n']) => format!("\"{}\"", s.replace('"', "\"\"")),
                     Cell::Text(s) => s.clone(),
                     Cell::Num(x) => format!("{x:?}"),
                     Cell::Int(i) => i.to_string(),
                     Cell::Null => String::new(),
                 })
-                .collect();
-            out.push_str(&v.join(","));
-            out.push('\n');
-        }
-        out
+                .collect::<Vec<_>>()
+        });
+        jamrheo::io::csv_text(std::iter::once(self.columns.iter().map(|c| c.to_string()).collect()).chain(rows))
     }
 
     /// JSON: an array of objects (NaN and ±∞ as null).

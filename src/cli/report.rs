@@ -3,7 +3,8 @@
 //! moduli and fits tables, convergence warnings (jobs excluded as failed or not stationary),
 //! and provenance (the campaign file, its TOML, the build). Beside the page, each figure's
 //! plotted numbers: `DIR/fig-ID.csv` (panel, series, x, y, standard error, samples), linked
-//! from its caption.
+//! from its caption. The page is the minijinja template `src/cli/report.html`, which
+//! HTML-escapes every value but the figures' SVG.
 
 use super::db::{self, DbArgs};
 use super::plot;
@@ -11,7 +12,7 @@ use super::query::{self, Table};
 use anyhow::{anyhow, Context, Result};
 use jamrheo::analysis::figures::{self, Selection, FIGURES};
 use jamrheo::engine::store::{JobFilter, JobStore};
-use std::fmt::Write as _;
+use minijinja::{context, Value};
 use std::path::PathBuf;
 
 /// `jamrheo report` flags.
@@ -27,31 +28,34 @@ pub struct ReportArgs {
     pub out: PathBuf,
 }
 
-fn esc(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
+/// The page's template.
+const TEMPLATE: &str = include_str!("report.html");
+
+/// A table for the template: its columns and its cells as text (`–` for none).
+fn html_table(t: &Table) -> Value {
+    let rows: Vec<Vec<String>> = t
+        .rows
+        .iter()
+        .map(|r| {
+            r.iter()
+                .map(|c| match c {
+                    query::Cell::Text(s) => s.clone(),
+                    query::Cell::Num(x) => format!("{x:.6e}"),
+                    query::Cell::Int(i) => i.to_string(),
+                    query::Cell::Null => "–".into(),
+                })
+                .collect()
+        })
+        .collect();
+    context! { columns => t.columns, rows => rows }
 }
 
-fn html_table(id: &str, t: &Table) -> String {
-    let mut h = format!("<table id=\"{id}\">\n<tr>");
-    for c in &t.columns {
-        let _ = write!(h, "<th>{}</th>", esc(c));
-    }
-    h.push_str("</tr>\n");
-    for r in &t.rows {
-        h.push_str("<tr>");
-        for c in r {
-            let s = match c {
-                query::Cell::Text(s) => esc(s),
-                query::Cell::Num(x) => format!("{x:.6e}"),
-                query::Cell::Int(i) => i.to_string(),
-                query::Cell::Null => "–".into(),
-            };
-            let _ = write!(h, "<td>{s}</td>");
-        }
-        h.push_str("</tr>\n");
-    }
-    h.push_str("</table>\n");
-    h
+/// The page of `values` (the template's names: see `src/cli/report.html`).
+fn page(values: Value) -> Result<String> {
+    let mut env = minijinja::Environment::new();
+    env.set_keep_trailing_newline(true);
+    env.add_template("report.html", TEMPLATE).context("the report's template")?;
+    env.get_template("report.html").and_then(|t| t.render(values)).context("rendering the report")
 }
 
 /// `jamrheo report`.
@@ -92,65 +96,88 @@ pub fn run(a: &ReportArgs) -> Result<()> {
         })
         .collect();
 
-    let mut h = String::new();
-    let _ = write!(
-        h,
-        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>jamrheo report: {c}</title>\n\
-         <style>body{{font-family:sans-serif;max-width:1100px;margin:auto}}table{{border-collapse:collapse;font-size:12px}}\
-         td,th{{border:1px solid #bbb;padding:2px 6px;text-align:right}}pre{{background:#f4f4f4;padding:8px}}</style></head><body>\n\
-         <h1>Campaign {c}</h1>\n",
-        c = esc(&a.campaign)
-    );
-    let s = &status.states;
-    let _ = writeln!(
-        h,
-        "<h2>Status</h2><p>{} succeeded, {} failed, {} dead, {} blocked, {} cancelled, {} pending, {} running.</p>",
-        s["succeeded"], s["failed"], s["dead"], s["blocked"], s["cancelled"], s["pending"], s["running"]
-    );
-    h.push_str(&html_table("status", &st));
-    h.push_str("<h2>Convergence warnings</h2>\n");
-    if warnings.is_empty() {
-        h.push_str("<p id=\"warnings\">None: every expected sample was used.</p>\n");
-    } else {
-        h.push_str("<ul id=\"warnings\">\n");
-        for w in &warnings {
-            let _ = writeln!(h, "<li>{}</li>", esc(w));
-        }
-        h.push_str("</ul>\n");
-    }
-    h.push_str("<h2>Figures</h2>\n");
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let mut shown = Vec::new();
     for f in FIGURES {
         let figure = figures::figure(f, &ds, &curves, Selection::default())?;
         let (svg, n) = plot::svg(&figure)?;
         let svg = svg.find("<svg").map(|i| &svg[i..]).unwrap_or(&svg);
         let csv = format!("fig-{f}.csv");
-        std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
         plot::write(&a.out.join(&csv), figure.csv().as_bytes())?;
-        let _ = writeln!(
-            h,
-            "<figure id=\"figure-{f}\">{svg}<figcaption>{} ({n} data points, ± one standard error; <a href=\"{csv}\">plotted numbers</a>)</figcaption></figure>",
-            esc(&figure.title)
-        );
+        shown.push(context! {
+            id => f,
+            svg => Value::from_safe_string(svg.to_string()),
+            title => figure.title,
+            points => n,
+            csv => csv,
+        });
     }
-    h.push_str("<h2>Moduli (mean, s.d., s.e. over seeds)</h2>\n");
-    h.push_str(&html_table("moduli", &moduli));
-    h.push_str("<h2>Fits (window, standard error, per-sample statistics)</h2>\n");
-    h.push_str(&html_table("fits", &fits));
-    let _ = write!(
-        h,
-        "<h2>Provenance</h2><p id=\"provenance\">jamrheo {} (kernel {}), database {}, campaign file {}, revision {} of {}</p><pre>{}</pre>\n</body></html>\n",
-        env!("CARGO_PKG_VERSION"),
-        jamrheo::KERNEL_VERSION,
-        esc(&a.db.display()),
-        esc(&file),
-        status.revision.unwrap_or(1),
-        status.revisions.unwrap_or(1),
-        esc(&definition)
-    );
+    let h = page(context! {
+                campaign => a.campaign,
+                states => status.states,
+                status => html_table(&st),
+                warnings => warnings,
+                figures => shown,
+                moduli => html_table(&moduli),
+                fits => html_table(&fits),
+                version => env!("CARGO_PKG_VERSION"),
+                kernel => jamrheo::KERNEL_VERSION,
+                database => a.db.display(),
+                file => file,
+                revision => status.revision.unwrap_or(1),
+                revisions => status.revisions.unwrap_or(1),
+                definition => definition,
+    })?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let page = a.out.join("report.html");
     jamrheo::io::atomic::replace_atomically(&page, |tmp| std::fs::write(tmp, &h))
         .map_err(|m| anyhow!("{}: {m}", page.display()))?;
     super::style::info(format!("report → {}", page.display()));
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_page_escapes_every_value_but_the_svg() {
+        let t = Table {
+            columns: vec!["quantity", "mean"],
+            rows: vec![
+                vec![query::Cell::Text("a<b & \"c\"".into()), query::Cell::Num(0.5)],
+                vec![query::Cell::Text("x".into()), query::Cell::Null],
+            ],
+        };
+        let states: std::collections::BTreeMap<&str, i64> =
+            jamrheo::engine::store::STATES.iter().map(|s| (*s, 1)).collect();
+        let h = page(context! {
+            campaign => "<script>",
+            states => states,
+            status => html_table(&t),
+            warnings => vec!["δφ=0.01: 1 of 2 used"],
+            figures => vec![context! { id => "1", svg => Value::from_safe_string("<svg id=\"s\"></svg>".into()),
+                title => "Fig 1 & more", points => 3, csv => "fig-1.csv" }],
+            moduli => html_table(&t),
+            fits => html_table(&t),
+            version => "0", kernel => "3", database => "j.db", file => "c.toml", revision => 1, revisions => 2,
+            definition => "name = \"c\"",
+        })
+        .unwrap();
+        assert!(h.starts_with("<!DOCTYPE html>\n") && h.ends_with("</body></html>\n"), "{h}");
+        assert!(h.contains("<title>jamrheo report: &lt;script&gt;</title>"), "{h}");
+        assert!(h.contains("<tr><td>a&lt;b &amp; &quot;c&quot;</td><td>5.000000e-1</td></tr>"), "{h}");
+        assert!(h.contains("<tr><td>x</td><td>–</td></tr>"), "{h}");
+        assert!(
+            h.contains("<figure id=\"figure-1\"><svg id=\"s\"></svg><figcaption>Fig 1 &amp; more (3 data points"),
+            "{h}"
+        );
+        assert!(h.contains("<li>δφ=0.01: 1 of 2 used</li>") && h.contains("<ul id=\"warnings\">"), "{h}");
+        assert!(h.contains("campaign file c.toml, revision 1 of 2</p><pre>name = &quot;c&quot;</pre>"), "{h}");
+        assert!(
+            h.contains("<p>1 succeeded, 1 failed, 1 dead, 1 blocked, 1 cancelled, 1 pending, 1 running.</p>"),
+            "{h}"
+        );
+        assert_eq!(h.matches("<table id=").count(), 3);
+    }
 }

@@ -31,8 +31,8 @@ fn at<'a>(list: &'a [Aggregate], point: &GridPoint) -> Option<&'a Aggregate> {
 
 fn pm(a: Option<&Aggregate>) -> String {
     match a {
-        Some(a) if a.stats.n > 0 => format!("{:>13.6e} ± {:<11.3e}", a.stats.mean, a.stats.se),
-        _ => format!("{:>27}", "-"),
+        Some(a) if a.stats.n > 0 => format!("{:.6e} ± {:.3e}", a.stats.mean, a.stats.se),
+        _ => "-".to_string(),
     }
 }
 
@@ -46,8 +46,13 @@ fn count(a: &Aggregate, excluded: &mut bool) -> String {
     }
 }
 
-fn x(v: Option<f64>) -> f64 {
-    v.unwrap_or(f64::NAN)
+fn x(v: Option<f64>) -> String {
+    format!("{:.4e}", v.unwrap_or(f64::NAN))
+}
+
+/// An aligned table of `header` and `rows` (`style::aligned`).
+fn table(header: &[&str], rows: Vec<Vec<String>>) -> String {
+    super::style::aligned(header.iter().map(|h| h.to_string()).collect(), rows, &[])
 }
 
 /// Prints the aggregated table of a campaign: the same numbers as `jamrheo query moduli`
@@ -82,62 +87,51 @@ pub fn print_table(campaign: &str, jobs: &[JobRecord], status: &jamrheo::engine:
             "\nquasi-static shear: G_qs at the smallest strain (γ = {})",
             g1.map(|g| format!("{g:e}")).unwrap_or_else(|| "?".into())
         );
-        println!("{:>12}  {:>27}  {:>4}", "δφ", "G_qs (mean ± s.e.)", "n");
-        for a in &gqs {
-            println!("{:>12.4e}  {}  {:>4}", x(a.point.dphi), pm(Some(a)), count(a, &mut excluded));
-        }
+        let rows = gqs.iter().map(|a| vec![x(a.point.dphi), pm(Some(a)), count(a, &mut excluded)]).collect();
+        print!("{}", table(&["δφ", "G_qs (mean ± s.e.)", "n"], rows));
     }
     let g0 = aggregates(jobs, JobKind::Step, step::G_0);
     let ginf = aggregates(jobs, JobKind::Step, step::G_INF);
     if !g0.is_empty() {
         println!("\nstep strain: G(0) = σ(0⁺)/γ and G(∞) = σ(∞)/γ");
-        println!("{:>12} {:>12}  {:>27}  {:>27}  {:>4}", "δφ", "γ", "G(0) (mean ± s.e.)", "G(∞) (mean ± s.e.)", "n");
-        for a in &g0 {
-            println!(
-                "{:>12.4e} {:>12.4e}  {}  {}  {:>4}",
-                x(a.point.dphi),
-                x(a.point.gamma),
-                pm(Some(a)),
-                pm(at(&ginf, &a.point)),
-                count(a, &mut excluded)
-            );
-        }
+        let rows = g0
+            .iter()
+            .map(|a| {
+                vec![x(a.point.dphi), x(a.point.gamma), pm(Some(a)), pm(at(&ginf, &a.point)), count(a, &mut excluded)]
+            })
+            .collect();
+        print!("{}", table(&["δφ", "γ", "G(0) (mean ± s.e.)", "G(∞) (mean ± s.e.)", "n"], rows));
     }
     let storage = aggregates(jobs, JobKind::Oscillatory, oscillatory::STORAGE_MODULUS);
     let loss = aggregates(jobs, JobKind::Oscillatory, oscillatory::LOSS_MODULUS);
     if !storage.is_empty() {
         println!("\noscillatory shear: G'(ω, γ) and G''(ω, γ) in the stationary state (eqn 6)");
-        println!(
-            "{:>12} {:>12} {:>12}  {:>27}  {:>27}  {:>4}",
-            "δφ", "ω", "γ", "G' (mean ± s.e.)", "G'' (mean ± s.e.)", "n"
-        );
-        for a in &storage {
-            println!(
-                "{:>12.4e} {:>12.4e} {:>12.4e}  {}  {}  {:>4}",
-                x(a.point.dphi),
-                x(a.point.omega),
-                x(a.point.gamma),
-                pm(Some(a)),
-                pm(at(&loss, &a.point)),
-                count(a, &mut excluded)
-            );
-        }
+        let rows = storage
+            .iter()
+            .map(|a| {
+                vec![
+                    x(a.point.dphi),
+                    x(a.point.omega),
+                    x(a.point.gamma),
+                    pm(Some(a)),
+                    pm(at(&loss, &a.point)),
+                    count(a, &mut excluded),
+                ]
+            })
+            .collect();
+        print!("{}", table(&["δφ", "ω", "γ", "G' (mean ± s.e.)", "G'' (mean ± s.e.)", "n"], rows));
     }
     let g_aff = aggregates(jobs, JobKind::Modes, modes::G_AFF);
     let g_qs = aggregates(jobs, JobKind::Modes, modes::G_QS_MODES);
     if !g_aff.is_empty() {
         println!("\nmodes (relaxed step configuration): G_aff and G_qs = L⁻²(∂²U/∂γ² − Ξᵀ H⁺ Ξ)");
-        println!("{:>12} {:>12}  {:>27}  {:>27}  {:>4}", "δφ", "γ", "G_aff (mean ± s.e.)", "G_qs (mean ± s.e.)", "n");
-        for a in &g_aff {
-            println!(
-                "{:>12.4e} {:>12.4e}  {}  {}  {:>4}",
-                x(a.point.dphi),
-                x(a.point.gamma),
-                pm(Some(a)),
-                pm(at(&g_qs, &a.point)),
-                count(a, &mut excluded)
-            );
-        }
+        let rows = g_aff
+            .iter()
+            .map(|a| {
+                vec![x(a.point.dphi), x(a.point.gamma), pm(Some(a)), pm(at(&g_qs, &a.point)), count(a, &mut excluded)]
+            })
+            .collect();
+        print!("{}", table(&["δφ", "γ", "G_aff (mean ± s.e.)", "G_qs (mean ± s.e.)", "n"], rows));
     }
     if excluded {
         println!(

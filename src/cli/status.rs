@@ -45,26 +45,27 @@ fn print_status(r: &StatusReport) {
             );
         }
     }
-    print!("{:<12}", "kind");
-    for s in STATES {
-        print!("{s:>10}");
-    }
-    println!("{:>12}", "mean s/job");
-    for (kind, counts) in &r.kinds {
-        print!("{kind:<12}");
-        for s in STATES {
-            print!("{:>10}", counts.get(s).copied().unwrap_or(0));
-        }
-        match r.mean_job_seconds.get(kind) {
-            Some(t) => println!("{t:>12.2}"),
-            None => println!("{:>12}", "-"),
-        }
-    }
-    print!("{:<12}", "total");
-    for s in STATES {
-        print!("{:>10}", r.states.get(s).copied().unwrap_or(0));
-    }
-    println!();
+    let header = std::iter::once("kind".to_string())
+        .chain(STATES.iter().map(|s| s.to_string()))
+        .chain(["mean s/job".to_string()])
+        .collect();
+    let mut rows: Vec<Vec<String>> = r
+        .kinds
+        .iter()
+        .map(|(kind, counts)| {
+            std::iter::once(kind.clone())
+                .chain(STATES.iter().map(|s| counts.get(*s).copied().unwrap_or(0).to_string()))
+                .chain([r.mean_job_seconds.get(kind).map_or_else(|| "-".to_string(), |t| format!("{t:.2}"))])
+                .collect()
+        })
+        .collect();
+    rows.push(
+        std::iter::once("total".to_string())
+            .chain(STATES.iter().map(|s| r.states.get(*s).copied().unwrap_or(0).to_string()))
+            .chain([String::new()])
+            .collect(),
+    );
+    print!("{}", style::aligned(header, rows, &[0]));
     println!(
         "throughput {:.1} jobs/h (last 10 min), {} in the last hour; {} kernel threads active; ETA {}",
         r.throughput_per_hour,

@@ -77,6 +77,22 @@ fn flatten(v: &Value, field: &str, index: &str, rows: &mut Vec<Vec<Cell>>) {
     rows.push(vec![Cell::Text(field.to_string()), index, cell]);
 }
 
+/// An aligned text table (comfy-table, no borders and no rules): the header row, then the rows;
+/// columns two spaces apart, right-aligned but for those listed in `left`; no trailing spaces.
+pub fn aligned(header: Vec<String>, rows: impl IntoIterator<Item = Vec<String>>, left: &[usize]) -> String {
+    use comfy_table::{presets, CellAlignment};
+    let mut t = comfy_table::Table::new();
+    t.load_preset(presets::NOTHING).set_header(header);
+    for r in rows {
+        t.add_row(r);
+    }
+    for (i, c) in t.column_iter_mut().enumerate() {
+        c.set_padding((if i == 0 { 0 } else { 2 }, 0));
+        c.set_cell_alignment(if left.contains(&i) { CellAlignment::Left } else { CellAlignment::Right });
+    }
+    t.trim_fmt() + "\n"
+}
+
 /// `-q/--quiet` and `-v/--verbose`, global: accepted by every subcommand.
 #[derive(clap::Args, Clone, Copy, Debug)]
 pub struct GlobalArgs {
@@ -154,6 +170,16 @@ mod tests {
             long_table(&v).to_csv(),
             "field,index,value\ng,,1.5\nn,,3\nnone,,\nok,,true\np.dphi,0,0.001\np.dphi,1,-0.002\n"
         );
+    }
+
+    #[test]
+    fn aligned_tables_right_align_two_spaces_apart() {
+        let t = aligned(
+            vec!["kind".into(), "n".into(), "mean".into()],
+            vec![vec!["δφ-aqs".into(), "12".into(), "1.5".into()], vec!["step".into(), "3".into(), "-".into()]],
+            &[0],
+        );
+        assert_eq!(t, "kind    n  mean\nδφ-aqs  12   1.5\nstep     3     -\n");
     }
 
     #[test]

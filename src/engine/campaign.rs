@@ -123,6 +123,11 @@ impl MemoryLimit {
 
 /// `64G`, `512M`, `1.5T`, `1000000` (bytes; K, M, G, T are powers of 1024, an optional `iB`/`B`
 /// after them), or `50%` of `physical`. `None` when malformed, zero or out of range.
+///
+/// The number and its unit are read here (the grammar above, which is what `--memory-limit`
+/// has always accepted: any number Rust reads as an `f64`, e.g. `1e3` or `+2`); the bytes they
+/// make come from the `bytesize` crate, given the number in its shortest round-trip form and
+/// the unit as `KiB` … `TiB` (fractions of a byte dropped, as before).
 pub fn parse_memory(text: &str, physical: Option<u64>) -> Option<u64> {
     let t = text.trim();
     if let Some(p) = t.strip_suffix('%') {
@@ -130,31 +135,24 @@ pub fn parse_memory(text: &str, physical: Option<u64>) -> Option<u64> {
         return (p > 0.0 && p <= 100.0).then(|| physical.map_or(u64::MAX, |m| (m as f64 * p / 100.0) as u64));
     }
     let t = t.strip_suffix("iB").or_else(|| t.strip_suffix('B')).unwrap_or(t);
-    let (number, scale) = match t.chars().last()? {
-        'K' | 'k' => (&t[..t.len() - 1], 1u64 << 10),
-        'M' | 'm' => (&t[..t.len() - 1], 1 << 20),
-        'G' | 'g' => (&t[..t.len() - 1], 1 << 30),
-        'T' | 't' => (&t[..t.len() - 1], 1 << 40),
-        _ => (t, 1),
+    let (number, unit) = match t.chars().last()? {
+        'K' | 'k' => (&t[..t.len() - 1], "KiB"),
+        'M' | 'm' => (&t[..t.len() - 1], "MiB"),
+        'G' | 'g' => (&t[..t.len() - 1], "GiB"),
+        'T' | 't' => (&t[..t.len() - 1], "TiB"),
+        _ => (t, "B"),
     };
     let x: f64 = number.trim().parse().ok()?;
-    let bytes = x * scale as f64;
-    (x.is_finite() && (1.0..1.8e19).contains(&bytes)).then_some(bytes as u64)
+    if !x.is_finite() || x < 0.0 {
+        return None;
+    }
+    let bytes = format!("{x} {unit}").parse::<bytesize::ByteSize>().ok()?.as_u64();
+    (1..18_000_000_000_000_000_000).contains(&bytes).then_some(bytes)
 }
 
-/// Bytes as people read them: `512 B`, `1.5 GiB`, `1.6 PiB`.
+/// Bytes as people read them (`bytesize`, powers of 1024): `512 B`, `1.5 GiB`, `1.6 PiB`.
 pub fn human_bytes(b: u64) -> String {
-    const UNITS: [&str; 6] = ["KiB", "MiB", "GiB", "TiB", "PiB", "EiB"];
-    if b < 1024 {
-        return format!("{b} B");
-    }
-    let mut x = b as f64 / 1024.0;
-    let mut unit = 0;
-    while x >= 1024.0 && unit + 1 < UNITS.len() {
-        x /= 1024.0;
-        unit += 1;
-    }
-    format!("{x:.1} {}", UNITS[unit])
+    bytesize::ByteSize::b(b).display().iec().to_string()
 }
 
 /// Seeds as written: `{ count, base }` or an explicit list.
@@ -639,6 +637,98 @@ mod fuzz;
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The parser `--memory-limit` had before `bytesize`: every input must still give the same
+    /// bytes (or be refused the same way).
+    fn parse_memory_before(text: &str, physical: Option<u64>) -> Option<u64> {
+        let t = text.trim();
+        if let Some(p) = t.strip_suffix('%') {
+            let p: f64 = p.trim().parse().ok()?;
+            return (p > 0.0 && p <= 100.0).then(|| physical.map_or(u64::MAX, |m| (m as f64 * p / 100.0) as u64));
+        }
+        let t = t.strip_suffix("iB").or_else(|| t.strip_suffix('B')).unwrap_or(t);
+        let (number, scale) = match t.chars().last()? {
+            'K' | 'k' => (&t[..t.len() - 1], 1u64 << 10),
+            'M' | 'm' => (&t[..t.len() - 1], 1 << 20),
+            'G' | 'g' => (&t[..t.len() - 1], 1 << 30),
+            'T' | 't' => (&t[..t.len() - 1], 1 << 40),
+            _ => (t, 1),
+        };
+        let x: f64 = number.trim().parse().ok()?;
+        let bytes = x * scale as f64;
+        (x.is_finite() && (1.0..1.8e19).contains(&bytes)).then_some(bytes as u64)
+    }
+
+    #[test]
+    fn memory_sizes_parse_to_the_same_bytes_as_before() {
+        let physical = Some(64u64 << 30);
+        assert_eq!(parse_memory("64G", physical), Some(64 << 30));
+        assert_eq!(parse_memory("512M", physical), Some(512 << 20));
+        assert_eq!(parse_memory("1.5T", physical), Some(3 << 39));
+        assert_eq!(parse_memory("2.5GiB", physical), Some(5 << 29));
+        assert_eq!(parse_memory(" 16 gb ", physical), None, "a lower-case b is no unit, as before");
+        assert_eq!(parse_memory("1000000", physical), Some(1_000_000));
+        assert_eq!(parse_memory("1.7K", physical), Some(1740), "fractions of a byte dropped");
+        assert_eq!(parse_memory("50%", physical), Some(32 << 30));
+        for bad in ["", "G", "0", "0.5", "-1G", "1P", "1E", "abc", "inf", "NaN", "1e20", "20000P", "0%", "101%", "1 2G"]
+        {
+            assert_eq!(parse_memory(bad, physical), None, "{bad:?} is refused");
+        }
+        let mut inputs: Vec<String> = [
+            "1",
+            "1B",
+            "1KiB",
+            "1k",
+            "+2G",
+            ".5G",
+            "5.G",
+            "1e3",
+            "1E3M",
+            "3.999999T",
+            "16383.9999999T",
+            "9007199254740993",
+            "17999999999999999999",
+            "0.0009765625K",
+            "1.0000001M",
+            "7.3%",
+            " 64G ",
+        ]
+        .map(String::from)
+        .to_vec();
+        // generated numbers with every unit
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        for _ in 0..2000 {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            let mantissa = (state % 1_000_000) as f64 / [1.0, 10.0, 1000.0, 1e6][(state >> 20) as usize % 4];
+            let unit = ["", "B", "K", "KiB", "M", "MB", "G", "GiB", "T", "TiB", "k", "m", "g", "t"]
+                [(state >> 30) as usize % 14];
+            inputs.push(format!("{mantissa}{unit}"));
+            inputs.push(format!("{mantissa:e}{unit}"));
+        }
+        for text in &inputs {
+            assert_eq!(parse_memory(text, physical), parse_memory_before(text, physical), "{text:?}");
+        }
+    }
+
+    #[test]
+    fn a_malformed_memory_limit_is_one_line_naming_the_flag_and_the_range() {
+        let e = MemoryLimit::resolve(Some("64X")).unwrap_err().to_string();
+        assert_eq!(e.lines().count(), 1, "{e}");
+        assert!(
+            e.starts_with("--memory-limit = \"64X\" is malformed (allowed: bytes with an optional K, M, G or T"),
+            "{e}"
+        );
+        assert!(e.contains("0 < p ≤ 100"), "{e}");
+    }
+
+    #[test]
+    fn bytes_read_in_powers_of_1024() {
+        assert_eq!(human_bytes(512), "512 B");
+        assert_eq!(human_bytes(3 << 29), "1.5 GiB");
+        assert_eq!(human_bytes(1_801_439_850_948_198), "1.6 PiB");
+    }
 
     #[test]
     fn log_points_are_round_and_extensible() {

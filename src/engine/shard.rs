@@ -103,19 +103,21 @@ fn create_dirs(dir: &Path) -> Result<(), ShardError> {
     }
 }
 
-/// Copies `from` to `to` durably: into a temporary file beside `to` (parents created), flushed,
-/// renamed over `to`, and `to`'s directory flushed.
+/// Copies `from` to `to` durably: the directories it needs created (each new entry flushed),
+/// then `crate::io::atomic::replace_with` (a temporary file beside `to`, flushed, renamed over
+/// `to`, `to`'s directory flushed).
 fn copy_file(from: &Path, to: &Path) -> Result<(), ShardError> {
+    use crate::io::atomic::{replace_with, ReplaceError};
     let dir = match to.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
     };
     create_dirs(&dir)?;
-    let tmp = to.with_extension("h5.merge-tmp");
-    std::fs::copy(from, &tmp).map_err(io(from))?;
-    sync(&tmp)?;
-    std::fs::rename(&tmp, to).map_err(io(to))?;
-    sync(&dir)
+    replace_with(to, |tmp| std::fs::copy(from, tmp).map(drop)).map_err(|e| match e {
+        ReplaceError::Write { error, .. } => io(from)(error),
+        ReplaceError::Io { error, .. } => io(to)(error),
+        e @ ReplaceError::NoParent(_) => ShardError::Invalid(format!("{}: {e}", to.display())),
+    })
 }
 
 /// `rel` below `root`: refused unless `rel` is relative, made of plain names only (no `..`,
@@ -381,9 +383,9 @@ pub(crate) mod tests {
         copy_file(&from, &to).unwrap();
         assert_eq!(std::fs::read(&to).unwrap(), b"result");
         let synced = SYNCED.with(|s| s.borrow().clone());
-        let tmp = to.with_extension("h5.merge-tmp");
-        // the new directories' entries, the file's contents (before the rename), its directory
-        assert_eq!(synced, vec![root.clone(), root.join("step"), tmp, root.join("step/ab")]);
-        assert!(!to.with_extension("h5.merge-tmp").exists());
+        // the new directories' entries (the file and its directory: `io::atomic`)
+        assert_eq!(synced, vec![root.clone(), root.join("step")]);
+        let left: Vec<_> = std::fs::read_dir(root.join("step/ab")).unwrap().map(|e| e.unwrap().file_name()).collect();
+        assert_eq!(left, ["x.h5"], "no temporary file left");
     }
 }

@@ -146,9 +146,11 @@ pub fn sbatch_quote(s: &str) -> String {
     format!("\"{}\"", s.replace('\\', "\\\\").replace('"', "\\\""))
 }
 
-/// A word for a single-quoted shell string.
+/// `s` as one shell word (the `shlex` crate: left bare when it holds only characters that need
+/// no quoting, else single- or double-quoted). [`ArrayJob::validate`] refuses NUL bytes, which
+/// no shell word can hold.
 pub fn shell_quote(s: &str) -> String {
-    format!("'{}'", s.replace('\'', "'\\''"))
+    shlex::Quoter::new().allow_nul(true).quote(s).map(|w| w.into_owned()).unwrap_or_default()
 }
 
 fn check_name(flag: &str, v: &str) -> Result<(), SlurmError> {
@@ -196,6 +198,17 @@ impl ArrayJob {
                  in clear (allowed: a URL without a password; put the password in ~/.pgpass or the file \
                  named by PGPASSFILE, mode 0600, on every node; see docs/CLUSTER.md)",
                 secrets::redact(&self.db)
+            )));
+        }
+        let words = [
+            ("campaign", self.campaign.clone()),
+            ("db", self.db.clone()),
+            ("data", self.data.display().to_string()),
+            ("binary", self.binary.display().to_string()),
+        ];
+        if let Some((flag, v)) = words.iter().find(|(_, v)| v.contains('\0')) {
+            return Err(SlurmError::Invalid(format!(
+                "--{flag} = {v:?} is malformed (allowed: any text without a NUL byte)"
             )));
         }
         let log_dir = self.log_dir.display().to_string();
@@ -296,26 +309,26 @@ exit "$rc"
 /// owner only), flushed to disk before the rename.
 pub fn write_script(path: &Path, text: &str) -> Result<(), SlurmError> {
     use std::io::Write;
-    let io = |e| SlurmError::Io { path: path.display().to_string(), source: e };
-    let tmp = path.with_extension("sbatch.tmp");
-    let _ = std::fs::remove_file(&tmp);
-    let mut options = std::fs::OpenOptions::new();
-    options.write(true).create_new(true);
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::OpenOptionsExt;
-        options.mode(0o700);
-    }
-    let mut f = options.open(&tmp).map_err(io)?;
-    f.write_all(text.as_bytes()).and_then(|_| f.sync_all()).map_err(io)?;
-    drop(f);
-    #[cfg(unix)]
-    {
+    crate::io::atomic::replace_atomically(path, |tmp| {
+        let mut options = std::fs::OpenOptions::new();
+        options.write(true).create_new(true);
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::OpenOptionsExt;
+            options.mode(0o700);
+        }
+        let mut f = options.open(tmp)?;
+        f.write_all(text.as_bytes())?;
+        drop(f);
         // the umask may have taken bits away: set exactly 0700
-        use std::os::unix::fs::PermissionsExt;
-        std::fs::set_permissions(&tmp, std::fs::Permissions::from_mode(0o700)).map_err(io)?;
-    }
-    std::fs::rename(&tmp, path).map_err(io)
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            std::fs::set_permissions(tmp, std::fs::Permissions::from_mode(0o700))?;
+        }
+        Ok::<(), std::io::Error>(())
+    })
+    .map_err(|m| SlurmError::Io { path: path.display().to_string(), source: std::io::Error::other(m) })
 }
 
 /// `sbatch` on PATH, if any.
@@ -372,7 +385,57 @@ mod tests {
 
     #[test]
     fn shell_quoting_survives_quotes() {
-        assert_eq!(shell_quote("a'b"), "'a'\\''b'");
+        assert_eq!(shell_quote("big"), "big");
+        for word in ["a'b", "my campaign", "it's \"quoted\" $HOME `x` \\", ""] {
+            assert_eq!(shlex::split(&shell_quote(word)), Some(vec![word.to_string()]), "{word}");
+        }
         assert_eq!(sbatch_quote(r#"a b"c\d"#), r#""a b\"c\\d""#);
+    }
+
+    /// A campaign name and paths with spaces and quotes: the rendered script is valid bash, and
+    /// bash reads back each value exactly.
+    #[test]
+    fn a_rendered_script_keeps_names_with_spaces_and_quotes() {
+        let job = ArrayJob {
+            campaign: "it's a \"test\"".into(),
+            db: "postgres://host/my db".into(),
+            data: PathBuf::from("/data/o'neil/run 1"),
+            binary: PathBuf::from("/opt/jam rheo/jamrheo"),
+            tasks: 3,
+            cpus_per_task: 4,
+            time: 3600,
+            margin: 600,
+            throttle: None,
+            max_array_size: DEFAULT_MAX_ARRAY_SIZE,
+            partition: None,
+            account: None,
+            log_dir: PathBuf::from("/logs"),
+            shared_fs: false,
+        };
+        job.validate().unwrap();
+        let script = job.render();
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("job.sbatch");
+        std::fs::write(&file, &script).unwrap();
+        let check = Command::new("bash").arg("-n").arg(&file).output().unwrap();
+        assert!(check.status.success(), "bash -n: {}", String::from_utf8_lossy(&check.stderr));
+        let assignments: String = script
+            .lines()
+            .filter(|l| {
+                ["export JAMRHEO_DB=", "export JAMRHEO_DATA=", "JAMRHEO=", "CAMPAIGN="].iter().any(|p| l.starts_with(p))
+            })
+            .map(|l| format!("{l}\n"))
+            .collect();
+        let o = Command::new("bash")
+            .arg("-c")
+            .arg(format!("{assignments}printf '%s\\n' \"$CAMPAIGN\" \"$JAMRHEO_DB\" \"$JAMRHEO_DATA\" \"$JAMRHEO\""))
+            .output()
+            .unwrap();
+        assert_eq!(
+            String::from_utf8_lossy(&o.stdout),
+            "it's a \"test\"\npostgres://host/my db\n/data/o'neil/run 1\n/opt/jam rheo/jamrheo\n"
+        );
+        let nul = ArrayJob { campaign: "a\0b".into(), ..job };
+        assert!(nul.validate().unwrap_err().to_string().starts_with("--campaign = \"a\\0b\" is malformed"));
     }
 }

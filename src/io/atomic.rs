@@ -37,24 +37,52 @@ pub fn remove_temporaries(path: &Path) -> std::io::Result<()> {
     Ok(())
 }
 
-/// Runs `write` on a temporary sibling of `path`, then atomically replaces `path` with it.
-/// On any error the temporary file is removed and the error is returned as a message.
-pub fn replace_atomically<E: std::fmt::Display>(
-    path: &Path,
-    write: impl FnOnce(&Path) -> Result<(), E>,
-) -> Result<(), String> {
+/// What failed in [`replace_with`].
+#[derive(Debug)]
+pub enum ReplaceError<E> {
+    /// The directory `path` would be in does not exist.
+    NoParent(PathBuf),
+    /// `write` failed on the temporary file (which is then removed).
+    Write { tmp: PathBuf, error: E },
+    /// Flushing the temporary file to disk, or renaming it over `path`, failed.
+    Io { step: Step, tmp: PathBuf, error: std::io::Error },
+}
+
+/// The file-system steps of a replacement after the write.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Step {
+    Sync,
+    Rename,
+}
+
+impl<E: std::fmt::Display> std::fmt::Display for ReplaceError<E> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::NoParent(p) => write!(f, "parent directory {} does not exist", p.display()),
+            Self::Write { error, .. } => write!(f, "{error}"),
+            Self::Io { error, .. } => write!(f, "{error}"),
+        }
+    }
+}
+
+/// Runs `write` on a temporary sibling of `path`, then atomically replaces `path` with it:
+/// the temporary file is flushed to disk, renamed over `path`, and the directory flushed (best
+/// effort). On any error the temporary file is removed. The one atomic write of the crate and
+/// the command line: every file written whole goes through here.
+pub fn replace_with<E>(path: &Path, write: impl FnOnce(&Path) -> Result<(), E>) -> Result<(), ReplaceError<E>> {
     let parent = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
     };
     if !parent.is_dir() {
-        return Err(format!("parent directory {} does not exist", parent.display()));
+        return Err(ReplaceError::NoParent(parent));
     }
     let tmp = temporary_sibling(path);
+    let io = |step, error| ReplaceError::Io { step, tmp: tmp.clone(), error };
     let result = write(&tmp)
-        .map_err(|e| e.to_string())
-        .and_then(|()| std::fs::File::open(&tmp).and_then(|f| f.sync_all()).map_err(|e| e.to_string()))
-        .and_then(|()| std::fs::rename(&tmp, path).map_err(|e| e.to_string()));
+        .map_err(|error| ReplaceError::Write { tmp: tmp.clone(), error })
+        .and_then(|()| std::fs::File::open(&tmp).and_then(|f| f.sync_all()).map_err(|e| io(Step::Sync, e)))
+        .and_then(|()| std::fs::rename(&tmp, path).map_err(|e| io(Step::Rename, e)));
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
         return result;
@@ -63,4 +91,12 @@ pub fn replace_atomically<E: std::fmt::Display>(
         let _ = dir.sync_all();
     }
     Ok(())
+}
+
+/// [`replace_with`], its error as a message.
+pub fn replace_atomically<E: std::fmt::Display>(
+    path: &Path,
+    write: impl FnOnce(&Path) -> Result<(), E>,
+) -> Result<(), String> {
+    replace_with(path, write).map_err(|e| e.to_string())
 }

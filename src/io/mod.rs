@@ -3,7 +3,8 @@
 //! configuration, its potential, its observables and the protocol's metadata; result files
 //! of protocol runs ([`results`]) and the records that map protocol results onto them
 //! ([`records`]); checkpoints of a protocol's state machine and the checkpointed driver
-//! ([`checkpoint`]); and atomic replacement of files ([`atomic`]).
+//! ([`checkpoint`]); atomic replacement of files ([`atomic`]); and the text of every CSV
+//! written ([`csv_text`]).
 
 pub mod atomic;
 pub mod checkpoint;
@@ -15,6 +16,24 @@ pub use packing::{
     read_packing, write_packing, PackingError, PackingErrorKind, PackingFile, ParameterValue, FORMAT_VERSION,
 };
 pub use results::{read_results, write_results, ResultFile, ResultFileError};
+
+/// Records as CSV text (the `csv` crate, RFC 4180: a field holding a comma, a quote or a line
+/// break is quoted, quotes doubled; `\n` ends each record). Every CSV the crate and the command
+/// line write goes through here, so each reads back with any CSV reader (`pandas.read_csv`).
+pub fn csv_text<R, F>(records: impl IntoIterator<Item = R>) -> String
+where
+    R: IntoIterator<Item = F>,
+    F: AsRef<[u8]>,
+{
+    let mut w =
+        csv::WriterBuilder::new().flexible(true).terminator(csv::Terminator::Any(b'\n')).from_writer(Vec::new());
+    for r in records {
+        // writing to memory, records of any length (flexible): nothing can fail
+        w.write_record(r).expect("CSV into memory");
+    }
+    let bytes = w.into_inner().expect("CSV into memory");
+    String::from_utf8(bytes).expect("CSV of UTF-8 fields")
+}
 
 /// `text` as one line: its lines trimmed and joined by `; ` (an HDF5 error stack is several),
 /// each `: `-separated part once (a driver that repeats its cause says it once), a trailing
@@ -49,7 +68,18 @@ fn strip_source_line(part: &str) -> &str {
 
 #[cfg(test)]
 mod tests {
-    use super::one_line;
+    use super::{csv_text, one_line};
+
+    #[test]
+    fn csv_fields_with_commas_quotes_and_line_breaks_round_trip() {
+        let fields = ["plain", "a,b", "say \"hi\"", "two\nlines", "", "ω^1/2"];
+        let text = csv_text([["h1", "h2", "h3", "h4", "h5", "h6"], fields]);
+        assert_eq!(text.lines().next(), Some("h1,h2,h3,h4,h5,h6"));
+        assert!(text.contains("plain,\"a,b\",\"say \"\"hi\"\"\",\"two\nlines\",,ω^1/2\n"), "{text}");
+        let mut r = csv::Reader::from_reader(text.as_bytes());
+        let back: Vec<String> = r.records().next().unwrap().unwrap().iter().map(str::to_string).collect();
+        assert_eq!(back, fields);
+    }
 
     #[test]
     fn messages_are_folded_into_one_line_each_part_once() {

@@ -13,7 +13,6 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
 
 use hdf5::types::{FixedAscii, FixedUnicode, TypeDescriptor, VarLenAscii, VarLenUnicode};
 use serde::{Deserialize, Serialize};
@@ -698,9 +697,6 @@ pub fn read_packing(path: &Path) -> Result<PackingFile, PackingError> {
 // Writing
 // ---------------------------------------------------------------------------------------------
 
-/// Distinguishes temporary files of concurrent writes within one process.
-static TEMP_COUNTER: AtomicU64 = AtomicU64::new(0);
-
 fn write_attr<T: hdf5::H5Type>(file: &hdf5::File, name: &str, value: &T) -> hdf5::Result<()> {
     file.new_attr::<T>().shape(()).create(name)?.write_scalar(value)
 }
@@ -755,8 +751,9 @@ fn write_contents(tmp: &Path, packing: &PackingFile) -> hdf5::Result<()> {
     file.close()
 }
 
-/// Writes a packing file (format version 1), replacing `path` atomically: the contents go to
-/// `.{name}.tmp-{pid}-{k}` in the same directory, are synced, and the temporary file is then
+/// Writes a packing file (format version 1), replacing `path` atomically
+/// ([`super::atomic::replace_with`]): the contents go to `.{name}.tmp-{pid}-{k}` in the same
+/// directory, are synced, and the temporary file is then
 /// renamed over `path`, so `path` always holds either its old contents or the complete new
 /// file. The packing is validated first, with the reader's rules (plus: observables must
 /// belong to this configuration, parameter names must not be reserved attribute names,
@@ -769,44 +766,22 @@ pub fn write_packing(path: &Path, packing: &PackingFile) -> Result<(), PackingEr
     let ctx = Ctx { path };
     validate_for_writing(ctx, packing)?;
 
-    let Some(name) = path.file_name() else {
+    if path.file_name().is_none() {
         return Err(ctx.invalid("the path has no file name".into()));
-    };
-    let parent = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    if !parent.is_dir() {
-        return Err(ctx.error(PackingErrorKind::Io {
+    }
+    use super::atomic::{replace_with, ReplaceError, Step};
+    replace_with(path, |tmp| write_contents(tmp, packing)).map_err(|e| match e {
+        ReplaceError::NoParent(parent) => ctx.error(PackingErrorKind::Io {
             context: "cannot write".into(),
             message: format!("parent directory {} does not exist", parent.display()),
-        }));
-    }
-    let k = TEMP_COUNTER.fetch_add(1, Ordering::Relaxed);
-    let mut tmp_name = std::ffi::OsString::from(".");
-    tmp_name.push(name);
-    tmp_name.push(format!(".tmp-{}-{k}", std::process::id()));
-    let tmp = parent.join(tmp_name);
-
-    let result = write_contents(&tmp, packing)
-        .map_err(|e| ctx.hdf5(&format!("writing the temporary file {}", tmp.display()), e))
-        .and_then(|()| {
-            std::fs::File::open(&tmp)
-                .and_then(|f| f.sync_all())
-                .map_err(|e| ctx.io(&format!("syncing the temporary file {}", tmp.display()), e))
-        })
-        .and_then(|()| {
-            std::fs::rename(&tmp, path)
-                .map_err(|e| ctx.io(&format!("renaming the temporary file {} over it", tmp.display()), e))
-        });
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-        return result;
-    }
-    // Make the rename itself durable where the platform allows it (best effort).
-    #[cfg(unix)]
-    if let Ok(dir) = std::fs::File::open(&parent) {
-        let _ = dir.sync_all();
-    }
+        }),
+        ReplaceError::Write { tmp, error } => ctx.hdf5(&format!("writing the temporary file {}", tmp.display()), error),
+        ReplaceError::Io { step: Step::Sync, tmp, error } => {
+            ctx.io(&format!("syncing the temporary file {}", tmp.display()), error)
+        }
+        ReplaceError::Io { step: Step::Rename, tmp, error } => {
+            ctx.io(&format!("renaming the temporary file {} over it", tmp.display()), error)
+        }
+    })?;
     Ok(())
 }
