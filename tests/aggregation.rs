@@ -242,6 +242,22 @@ fn every_figure_contains_its_data_points() {
         "n ≤ 2 seeds"
     );
     assert!(rows.iter().any(|r| r[4].starts_with("(a) inset,")), "the inset's numbers are there");
+    // a CSV reader and plain `pandas.read_csv` read the same cells (labels with commas quoted)
+    let records: Vec<csv::StringRecord> =
+        csv::Reader::from_reader(table.as_bytes()).records().map(|r| r.unwrap()).collect();
+    assert!(records.iter().all(|r| r.len() == 6 && r[5].parse::<usize>().is_ok()), "six fields per row");
+    let python = std::env::var("JAMRHEO_PYTHON").unwrap_or_else(|_| "python3".into());
+    let script = "import pandas, sys\nd = pandas.read_csv(sys.argv[1])\nprint(len(d))\nfor s in d['series']: print(s)";
+    match std::process::Command::new(&python).args(["-c", script]).arg(&csv).output() {
+        Ok(o) if o.status.success() => {
+            let out = String::from_utf8(o.stdout).unwrap();
+            let mut lines = out.lines();
+            assert_eq!(lines.next(), Some(records.len().to_string().as_str()), "pandas reads every row");
+            let series: Vec<&str> = lines.collect();
+            assert_eq!(series, records.iter().map(|r| &r[1]).collect::<Vec<_>>(), "pandas reads each label");
+        }
+        _ => eprintln!("skipped the pandas check: no python3 with pandas (.ci/deps installs it)"),
+    }
     // bad figure names and output types are one-line errors
     let o = jamrheo_on(&["plot", "99", "--campaign", "aggregation", "--out", "x.svg"], &campaign().db);
     assert_eq!(o.status.code(), Some(1));

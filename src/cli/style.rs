@@ -179,7 +179,7 @@ mod tests {
             vec![vec!["δφ-aqs".into(), "12".into(), "1.5".into()], vec!["step".into(), "3".into(), "-".into()]],
             &[0],
         );
-        assert_eq!(t, "kind    n  mean\nδφ-aqs  12   1.5\nstep     3     -\n");
+        assert_eq!(t, "kind     n  mean\nδφ-aqs  12   1.5\nstep     3     -\n");
     }
 
     #[test]
