@@ -22,8 +22,7 @@
 //! RKC on 256 nodes per cycle.
 
 use jamrheo::io::packing::read_packing;
-use jamrheo::kernel::overdamped::{FixedStrain, Overdamped};
-use jamrheo::kernel::{Configuration, Interaction};
+use jamrheo::kernel::Configuration;
 use jamrheo::protocol::oscillatory::{oscillatory_shear, OscillatoryParameters, OscillatoryResult};
 use jamrheo::protocol::prepare::{prepare, PrepareParameters};
 use jamrheo::protocol::step::{step_strain, Observable, StepParameters, StepResult};
@@ -31,29 +30,12 @@ use serde_json::{json, Value};
 use std::path::Path;
 use std::time::Instant;
 
+#[path = "../benches/support/euler_reference.rs"]
+mod euler_reference;
+use euler_reference::euler_modulus;
+
 /// Largest time of the Richardson reference.
 const T_REFERENCE: f64 = 1e4;
-
-/// `G(t)` by Euler at `dt` from the post-step configuration at `times` (multiples of `dt`).
-fn euler_modulus(packing: &Configuration, gamma: f64, dt: f64, times: &[f64]) -> Vec<f64> {
-    let mut cfg = packing.clone();
-    cfg.shear_affinely(gamma);
-    let mut field = Interaction::new(Default::default());
-    let mut euler = Overdamped::new();
-    let mut ev = euler.evaluate(&mut field, &cfg);
-    let mut steps = 0u64;
-    times
-        .iter()
-        .map(|&t| {
-            let target = (t / dt).round() as u64;
-            while steps < target {
-                ev = euler.step(&mut field, &mut cfg, &FixedStrain, steps as f64 * dt, dt);
-                steps += 1;
-            }
-            ev.shear_stress / gamma
-        })
-        .collect()
-}
 
 fn beta(r: &StepResult, o: Observable) -> f64 {
     r.fit(o, 10.0, 1e3).map_or(f64::NAN, |f| -f.slope)

@@ -15,13 +15,16 @@
 //! kernel is deterministic), so the fixture is what the example writes at this commit.
 
 use jamrheo::io::packing::read_packing;
-use jamrheo::kernel::overdamped::{FixedStrain, Overdamped};
-use jamrheo::kernel::{Configuration, Interaction};
+use jamrheo::kernel::Configuration;
 use jamrheo::protocol::oscillatory::{oscillatory_shear, OscillatoryParameters};
 use jamrheo::protocol::step::{step_strain, Observable, StepParameters, StepResult};
 use serde_json::Value;
 use std::path::Path;
 use std::sync::OnceLock;
+
+#[path = "../benches/support/euler_reference.rs"]
+mod euler_reference;
+use euler_reference::euler_modulus;
 
 fn fixture() -> &'static Value {
     static F: OnceLock<Value> = OnceLock::new();
@@ -126,28 +129,6 @@ fn rkc_step_strain_at_larger_dphi_matches_the_reference_at_every_sample() {
     for case in fixture()["step"].as_array().unwrap().iter().filter(|c| number(c, "dphi") == 1e-3) {
         step_case(case);
     }
-}
-
-/// `G(t)` by Euler at `dt` from the post-step configuration at `times` (multiples of `dt`), as
-/// the example computes the reference.
-fn euler_modulus(packing: &Configuration, gamma: f64, dt: f64, times: &[f64]) -> Vec<f64> {
-    let mut cfg = packing.clone();
-    cfg.shear_affinely(gamma);
-    let mut field = Interaction::new(Default::default());
-    let mut euler = Overdamped::new();
-    let mut ev = euler.evaluate(&mut field, &cfg);
-    let mut steps = 0u64;
-    times
-        .iter()
-        .map(|&t| {
-            let target = (t / dt).round() as u64;
-            while steps < target {
-                ev = euler.step(&mut field, &mut cfg, &FixedStrain, steps as f64 * dt, dt);
-                steps += 1;
-            }
-            ev.shear_stress / gamma
-        })
-        .collect()
 }
 
 #[test]
