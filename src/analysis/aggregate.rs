@@ -58,6 +58,15 @@ pub struct GridPoint {
 }
 
 impl GridPoint {
+    /// The point's coordinates for a person, those it has only: `δφ=0.01 γ=1e-6`.
+    pub fn describe(&self) -> String {
+        [("δφ", self.dphi), ("ω", self.omega), ("γ", self.gamma)]
+            .iter()
+            .filter_map(|(name, v)| v.map(|v| format!("{name}={v}")))
+            .collect::<Vec<_>>()
+            .join(" ")
+    }
+
     fn key(&self) -> (String, [u64; 3]) {
         let b = |x: Option<f64>| x.map(|v| v.to_bits() ^ (1 << 63)).unwrap_or(0);
         (self.protocol.clone(), [b(self.dphi), b(self.omega), b(self.gamma)])

@@ -29,6 +29,25 @@ pub struct Bootstrap {
     pub seed: u64,
 }
 
+/// A bootstrap whose resamples are out of [`Bootstrap::RESAMPLES`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("--resamples = {0} is out of range (allowed: 100 … 100000)")]
+pub struct ResamplesOutOfRange(pub usize);
+
+impl Bootstrap {
+    /// The resamples a reported uncertainty may rest on.
+    pub const RESAMPLES: std::ops::RangeInclusive<usize> = 100..=100_000;
+
+    /// `resamples` resamples with streams from `seed`, checked against [`Self::RESAMPLES`].
+    pub fn new(resamples: usize, seed: u64) -> Result<Self, ResamplesOutOfRange> {
+        if Self::RESAMPLES.contains(&resamples) {
+            Ok(Self { resamples, seed })
+        } else {
+            Err(ResamplesOutOfRange(resamples))
+        }
+    }
+}
+
 impl Default for Bootstrap {
     /// 1000 resamples (the 68 % interval's ends, the 16th and 84th percentiles, then rest on
     /// 160 values each), seed 1.

@@ -879,6 +879,37 @@ pub fn bootstrap_fits(
     fits
 }
 
+/// Every fit of a campaign: the step exponents, the onset strains, φ0 and β, the scaling
+/// laws; each fit of a mean with the bootstrap over seeds of its whole estimate
+/// ([`Bootstrap::default`], [`bootstrap_fits`]).
+pub fn all_fits(ds: &Dataset, curves: &[CurveAggregate]) -> Vec<Fit> {
+    let compute = |d: &Dataset, c: &[CurveAggregate]| {
+        let mut fits = step_exponents(d, c);
+        let onsets = onset_strains(d, c);
+        fits.extend(scaling_laws(d, &onsets));
+        fits.extend(onsets);
+        fits.extend(jamming_offsets(d));
+        fits
+    };
+    let fits = compute(ds, curves);
+    bootstrap_fits(ds, fits, |d| compute(d, &self::curves(d)), &Bootstrap::default())
+}
+
+impl Fit {
+    /// Whether the fit's grid point passes `f` (coordinates the fit runs over always pass).
+    pub fn at(&self, f: &crate::engine::store::JobFilter) -> bool {
+        let same = |a: Option<f64>, b: Option<f64>| match (a, b) {
+            (Some(x), Some(y)) => (x - y).abs() <= 1e-9 * x.abs().max(y.abs()),
+            _ => true,
+        };
+        f.kind.is_none_or(|k| k.as_str() == self.point.protocol)
+            && same(self.point.dphi, f.dphi)
+            && same(self.point.gamma, f.gamma)
+            && same(self.point.omega, f.omega)
+            && f.seed.is_none_or(|s| self.seed.is_none_or(|x| x == s))
+    }
+}
+
 /// `G*_FT(ω) − G(∞)` of one step sample (paper eqn 7 and Fig 2): the Fourier transform of its
 /// `ΔG(t) = G(t) − G(∞)`; `(ΔG'_FT, G''_FT)`.
 pub fn fourier_delta_modulus(step: &Sample, omega: f64) -> Option<(f64, f64)> {

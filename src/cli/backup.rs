@@ -10,7 +10,7 @@ use std::path::Path;
 /// `jamrheo backup`.
 pub fn run(db_args: &DbArgs, out: &Path) -> Result<()> {
     let rt = db::runtime()?;
-    let store = db::open_read(&rt, db_args)?;
+    let store = db_args.open(&rt, super::db::Access::ReadOnly)?;
     let done = rt.block_on(store.backup(out)).with_context(|| format!("backing up {}", db_args.display()));
     rt.block_on(store.close());
     done?;

@@ -10,7 +10,7 @@ pub fn run(db_args: &DbArgs, campaigns: &[String], all: bool) -> Result<()> {
         bail!("cancel needs --campaign NAME or --all");
     }
     let rt = db::runtime()?;
-    let store = db::open(&rt, db_args)?;
+    let store = db_args.open(&rt, super::db::Access::Existing)?;
     let n = if all {
         rt.block_on(store.cancel(None))?
     } else {

@@ -1,19 +1,26 @@
 //! Shared pieces of the engine subcommands: the `--db` flag (env `JAMRHEO_DB`: an SQLite file
-//! or a `postgres://` URL), the data directory (`--data`, env `JAMRHEO_DATA`; beside an
-//! SQLite file by default), the tokio runtime (database and heartbeats only), and opening
-//! the store through the library's factory.
+//! or a `postgres://` URL, parsed once into a `Location`), the data directory (`--data`, env
+//! `JAMRHEO_DATA`; beside an SQLite file by default), the tokio runtime (database and
+//! heartbeats only), and opening the store (`Store::open`).
 
 use anyhow::{bail, Context, Result};
-use jamrheo::engine::store::{open_existing_store, open_store, open_store_read_only, Location, Store};
+pub use jamrheo::engine::store::Access;
+use jamrheo::engine::store::{Location, Store};
 use std::path::PathBuf;
+
+/// `--db`'s value parser: every value is a location (one that cannot be opened is refused
+/// when it is, without showing it).
+fn location(db: &str) -> Result<Location, std::convert::Infallible> {
+    db.parse()
+}
 
 /// The job database.
 #[derive(clap::Args, Clone, Debug)]
 pub struct DbArgs {
     /// Job database: an SQLite file on a local disk, or postgres://user@host[:port]/db for
     /// workers on many nodes.
-    #[arg(long, env = "JAMRHEO_DB", hide_env_values = true, default_value = "jamrheo.db")]
-    pub db: String,
+    #[arg(long, env = "JAMRHEO_DB", hide_env_values = true, default_value = "jamrheo.db", value_parser = location)]
+    pub db: Location,
     /// Directory of result and checkpoint files (default: `<db stem>.data/` beside an SQLite
     /// file; required with PostgreSQL, on a file system every worker sees).
     #[arg(long, env = "JAMRHEO_DATA", hide_env_values = true)]
@@ -21,14 +28,9 @@ pub struct DbArgs {
 }
 
 impl DbArgs {
-    /// Where the store lives.
-    pub fn location(&self) -> Location {
-        Location::parse(&self.db)
-    }
-
     /// The data directory: `--data`, else beside the SQLite file (`./jamrheo.db` → `./jamrheo.data`).
     pub fn data_dir(&self) -> Result<PathBuf> {
-        match (&self.data, self.location().default_data_dir()) {
+        match (&self.data, self.db.default_data_dir()) {
             (Some(d), _) => Ok(d.clone()),
             (None, Some(d)) => Ok(d),
             (None, None) => {
@@ -39,12 +41,26 @@ impl DbArgs {
 
     /// Whether the database exists (a server is assumed to).
     pub fn exists(&self) -> bool {
-        self.location().exists()
+        self.db.exists()
     }
 
     /// For messages (no password).
     pub fn display(&self) -> String {
-        self.location().display()
+        self.db.display()
+    }
+
+    /// Opens the store for `access`, unless it holds no jobs while the data directory holds
+    /// results (a lost database).
+    pub fn open(&self, rt: &tokio::runtime::Runtime, access: Access) -> Result<Store> {
+        let store =
+            rt.block_on(Store::open(&self.db, access)).with_context(|| format!("opening {}", self.display()))?;
+        if let Ok(data) = self.data_dir() {
+            if let Err(e) = rt.block_on(store.check_recorded(&data)) {
+                rt.block_on(store.close());
+                return Err(e.into());
+            }
+        }
+        Ok(store)
     }
 }
 
@@ -55,55 +71,6 @@ pub fn runtime() -> Result<tokio::runtime::Runtime> {
         .enable_all()
         .build()
         .context("starting the tokio runtime")
-}
-
-/// Opens an existing store (migrating it if needed); an SQLite file that does not exist is
-/// an error naming the path (every command but `submit` and `run`).
-pub fn open(rt: &tokio::runtime::Runtime, db: &DbArgs) -> Result<Store> {
-    refuse_directory(db)?;
-    if !db.exists() {
-        bail!("{}: no such database (check --db or JAMRHEO_DB; `jamrheo submit` creates one)", db.display());
-    }
-    let store = rt.block_on(open_existing_store(&db.db)).with_context(|| format!("opening {}", db.display()))?;
-    recorded(rt, db, store)
-}
-
-/// Opens an existing store to read only (`status`, `query`, `report`, `validate`): nothing is
-/// created or migrated; a file that is not a jamrheo database is an error, left unchanged.
-pub fn open_read(rt: &tokio::runtime::Runtime, db: &DbArgs) -> Result<Store> {
-    refuse_directory(db)?;
-    let store = rt.block_on(open_store_read_only(&db.db)).with_context(|| format!("opening {}", db.display()))?;
-    recorded(rt, db, store)
-}
-
-/// Opens the store, creating and migrating an SQLite file that does not exist yet
-/// (`submit`, and `run` through it).
-pub fn open_or_create(rt: &tokio::runtime::Runtime, db: &DbArgs) -> Result<Store> {
-    refuse_directory(db)?;
-    let store = rt.block_on(open_store(&db.db)).with_context(|| format!("opening {}", db.display()))?;
-    recorded(rt, db, store)
-}
-
-/// `store`, unless it holds no jobs while the data directory holds results (a lost database).
-fn recorded(rt: &tokio::runtime::Runtime, db: &DbArgs, store: Store) -> Result<Store> {
-    if let Ok(data) = db.data_dir() {
-        if let Err(e) = rt.block_on(store.check_recorded(&data)) {
-            rt.block_on(store.close());
-            return Err(e.into());
-        }
-    }
-    Ok(store)
-}
-
-/// A directory given as the SQLite file: said as such (SQLite only says "unable to open
-/// database file").
-pub fn refuse_directory(db: &DbArgs) -> Result<()> {
-    if let Location::Sqlite(p) = db.location() {
-        if p.is_dir() {
-            bail!("{}: a directory, not a database file (check --db or JAMRHEO_DB)", p.display());
-        }
-    }
-    Ok(())
 }
 
 /// Applies a store update to each of `campaigns` in turn; returns the jobs changed in all.

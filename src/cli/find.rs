@@ -5,8 +5,8 @@
 
 use super::db::DbArgs;
 use super::query;
-use anyhow::{bail, Context, Result};
-use jamrheo::engine::store::{JobState, Store};
+use anyhow::Result;
+use jamrheo::engine::store::JobState;
 
 /// `jamrheo find` flags.
 #[derive(clap::Args, Clone, Debug)]
@@ -17,21 +17,12 @@ pub struct FindArgs {
     pub select: query::Selection,
 }
 
-/// Opens the store read-only, or fails when it does not exist.
-pub fn open_existing(rt: &tokio::runtime::Runtime, db: &DbArgs) -> Result<Store> {
-    super::db::refuse_directory(db)?;
-    match rt.block_on(Store::open_read_only(&db.db)).with_context(|| format!("opening {}", db.display()))? {
-        Some(s) => Ok(s),
-        None => bail!("{}: no such database (--db or JAMRHEO_DB)", db.display()),
-    }
-}
-
 /// `jamrheo find`.
 pub fn run(a: &FindArgs) -> Result<()> {
     let f = a.select.job_filter()?;
     let data = a.db.data_dir()?;
     let rt = super::db::runtime()?;
-    let store = open_existing(&rt, &a.db)?;
+    let store = a.db.open(&rt, super::db::Access::ReadOnly)?;
     let jobs = rt.block_on(store.campaign_jobs(&a.select.campaign, &f));
     rt.block_on(store.close());
     for j in jobs? {

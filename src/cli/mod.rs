@@ -72,3 +72,18 @@ pub fn print_observables(o: &Observables) {
     println!("z                    {:.6}", o.z);
     println!("n_rattlers           {}", o.n_rattlers);
 }
+
+/// Writes `bytes` as the whole of `path`, atomically (`jamrheo::io::atomic::write`).
+pub fn write(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    jamrheo::io::atomic::write(path, bytes).map_err(anyhow::Error::msg)
+}
+
+/// A protocol's refusal of a parameter, naming the flag given for it in place of the field:
+/// the flag `flags` (field → flag) names, else `--` and the field with `-` for `_`.
+pub fn flag_error(mut e: jamrheo::protocol::parameters::ParameterError, flags: &[(&str, &str)]) -> anyhow::Error {
+    e.field = match flags.iter().find(|(field, _)| *field == e.field) {
+        Some((_, flag)) => flag.to_string(),
+        None => format!("--{}", e.field.replace('_', "-")),
+    };
+    anyhow::Error::new(e)
+}

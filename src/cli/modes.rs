@@ -13,7 +13,7 @@
 use anyhow::{bail, Context, Result};
 use jamrheo::io::records::modes_record;
 use jamrheo::io::{read_packing, read_results, write_results};
-use jamrheo::kernel::Rattlers;
+use jamrheo::kernel::{Configuration, Rattlers};
 use jamrheo::protocol::modes::{ModeParameters, StepData, VibrationalAnalysis};
 use std::path::PathBuf;
 
@@ -51,50 +51,25 @@ pub struct Options {
     pub output: super::style::FormatArgs,
 }
 
-/// Runs the analysis and writes the result file.
-pub fn run(o: &Options) -> Result<()> {
-    for &w in &o.omega {
-        if !(w.is_finite() && w >= 0.0) {
-            bail!("--omega = {w} is out of range (allowed: finite ω ≥ 0)");
-        }
+/// The step result of `--step`, checked against the packing's particles.
+fn step_data(o: &Options, packing: &Configuration) -> Result<Option<StepData>> {
+    let Some(path) = &o.step else { return Ok(None) };
+    let r = read_results(path)?;
+    let d = StepData::from_result_file(&r).with_context(|| format!("reading {}", path.display()))?;
+    if d.relaxed.len() != packing.len() || d.relaxed.diameters != packing.diameters {
+        bail!(
+            "{}: the step's configurations have {} particles or other diameters than the packing {} ({})",
+            path.display(),
+            d.relaxed.len(),
+            o.packing.display(),
+            packing.len()
+        );
     }
-    if !(1..=100).contains(&o.bins_per_decade) {
-        bail!("--bins-per-decade = {} is out of range (allowed: 1 … 100)", o.bins_per_decade);
-    }
-    if !(o.zero_tolerance > 0.0 && o.zero_tolerance < 1.0) {
-        bail!("--zero-tolerance = {} is out of range (allowed: 0 < tolerance < 1)", o.zero_tolerance);
-    }
-    let threads = super::style::threads(Some(o.threads.unwrap_or(1)))?;
-    let packing = read_packing(&o.packing)?;
-    let step = match &o.step {
-        Some(path) => {
-            let r = read_results(path)?;
-            let d = StepData::from_result_file(&r).with_context(|| format!("reading {}", path.display()))?;
-            let c = &packing.configuration;
-            if d.relaxed.len() != c.len() || d.relaxed.diameters != c.diameters {
-                bail!(
-                    "{}: the step's configurations have {} particles or other diameters than the packing {} ({})",
-                    path.display(),
-                    d.relaxed.len(),
-                    o.packing.display(),
-                    c.len()
-                );
-            }
-            Some(d)
-        }
-        None => None,
-    };
-    let parameters = ModeParameters {
-        potential: packing.potential,
-        zero_tolerance: o.zero_tolerance,
-        rattlers: if o.keep_rattlers { Rattlers::Keep } else { Rattlers::Remove },
-        bins_per_decade: o.bins_per_decade,
-        threads,
-    };
-    let cfg = step.as_ref().map(|s| &s.relaxed).unwrap_or(&packing.configuration);
-    let analysis =
-        VibrationalAnalysis::new(cfg, parameters).with_context(|| format!("analysing {}", o.packing.display()))?;
+    Ok(Some(d))
+}
 
+/// Prints the analysis: its counts, moduli and `G*(ω)`.
+fn print(o: &Options, analysis: &VibrationalAnalysis) -> Result<()> {
     let g_star: Vec<(f64, f64, f64)> = o
         .omega
         .iter()
@@ -103,10 +78,6 @@ pub fn run(o: &Options) -> Result<()> {
             (w, gp, gpp)
         })
         .collect();
-    let mut r = modes_record(&analysis, cfg, step.as_ref(), &o.omega, o.eigenvectors)?;
-    r.text("packing", &o.packing.display().to_string());
-    write_results(&o.out, &r)?;
-
     let nan_to_null = |x: f64| if x.is_finite() { serde_json::json!(x) } else { serde_json::Value::Null };
     let v = serde_json::json!({
         "n_modes": analysis.n_modes(),
@@ -130,4 +101,31 @@ pub fn run(o: &Options) -> Result<()> {
         }
         println!("-> {}", o.out.display());
     })
+}
+
+/// Runs the analysis and writes the result file.
+pub fn run(o: &Options) -> Result<()> {
+    if let Some(w) = o.omega.iter().find(|w| !(w.is_finite() && **w >= 0.0)) {
+        bail!("--omega = {w} is out of range (allowed: finite ω ≥ 0)");
+    }
+    let mut parameters = ModeParameters {
+        zero_tolerance: o.zero_tolerance,
+        rattlers: if o.keep_rattlers { Rattlers::Keep } else { Rattlers::Remove },
+        bins_per_decade: o.bins_per_decade,
+        threads: super::style::threads(Some(o.threads.unwrap_or(1)))?,
+        ..ModeParameters::default()
+    };
+    parameters.validate().map_err(|e| {
+        super::flag_error(e, &[("bins_per_decade", "--bins-per-decade"), ("zero_tolerance", "--zero-tolerance")])
+    })?;
+    let packing = read_packing(&o.packing)?;
+    parameters.potential = packing.potential;
+    let step = step_data(o, &packing.configuration)?;
+    let cfg = step.as_ref().map(|s| &s.relaxed).unwrap_or(&packing.configuration);
+    let analysis =
+        VibrationalAnalysis::new(cfg, parameters).with_context(|| format!("analysing {}", o.packing.display()))?;
+    let mut r = modes_record(&analysis, cfg, step.as_ref(), &o.omega, o.eigenvectors)?;
+    r.text("packing", &o.packing.display().to_string());
+    write_results(&o.out, &r)?;
+    print(o, &analysis)
 }

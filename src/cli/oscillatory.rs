@@ -12,10 +12,7 @@ use jamrheo::io::checkpoint::{drive, CheckpointPolicy};
 use jamrheo::io::records::oscillatory_record;
 use jamrheo::io::{read_packing, write_results};
 use jamrheo::kernel::Configuration;
-use jamrheo::protocol::oscillatory::{
-    steps_per_cycle_for, OscillatoryParameters, OscillatoryResult, OscillatoryState, DEFAULT_DT, MAX_DT,
-    RKC_NODES_PER_CYCLE,
-};
+use jamrheo::protocol::oscillatory::{OscillatoryParameters, OscillatoryResult, OscillatoryState, RKC_NODES_PER_CYCLE};
 use jamrheo::protocol::parameters::Integrator;
 use jamrheo::protocol::{identity, Parameters, StateMachine};
 use std::path::PathBuf;
@@ -53,30 +50,25 @@ pub struct Options {
     pub output: super::style::FormatArgs,
 }
 
-/// Checks the flags (each message names the flag and its range) and builds the parameters.
+/// The flags of the protocol's fields, for its messages.
+const FLAGS: &[(&str, &str)] = &[
+    ("angular_frequency", "--omega"),
+    ("amplitude", "--amplitude"),
+    ("dt", "--dt"),
+    ("steps_per_cycle", "steps per cycle ⌈2π/(ω·dt)⌉ of --dt"),
+    ("max_cycles", "--max-cycles"),
+    ("tolerance", "--tolerance"),
+];
+
+/// Builds the parameters; the protocol checks them (each message names the flag and its range).
 fn parameters(o: &Options) -> Result<OscillatoryParameters> {
-    if !(o.omega >= 1e-7 && o.omega <= 100.0) {
-        bail!("--omega = {} is out of range (allowed: 1e-7 ≤ omega ≤ 100)", o.omega);
-    }
-    if !(o.amplitude.is_finite() && o.amplitude > 0.0 && o.amplitude <= 10.0) {
-        bail!("--amplitude = {} is out of range (allowed: 0 < amplitude ≤ 10)", o.amplitude);
-    }
-    if let Some(dt) = o.dt {
-        if !(dt > 0.0 && dt <= MAX_DT) {
-            bail!("--dt = {dt} is out of range (allowed: 0 < dt ≤ {MAX_DT}, Euler stability)");
-        }
-        if steps_per_cycle_for(o.omega, dt) > 1_000_000_000 {
-            bail!("--dt = {dt} is out of range (allowed: at most 1e9 steps per cycle, dt ≥ 2π/(1e9·omega))");
-        }
-    }
-    if !(3..=10_000_000).contains(&o.max_cycles) {
-        bail!("--max-cycles = {} is out of range (allowed: 3 … 1e7)", o.max_cycles);
-    }
     if !(o.checkpoint_interval.is_finite() && o.checkpoint_interval > 0.0) {
         bail!("--checkpoint-interval = {} is out of range (allowed: > 0 seconds)", o.checkpoint_interval);
     }
     let mut p = OscillatoryParameters::new(o.amplitude, o.omega);
-    p.steps_per_cycle = steps_per_cycle_for(o.omega, o.dt.unwrap_or(DEFAULT_DT));
+    if let Some(dt) = o.dt {
+        p = p.with_time_step(dt).map_err(|e| super::flag_error(e, FLAGS))?;
+    }
     p.max_cycles = o.max_cycles;
     p.quasi_static_reference = !o.no_quasi_static;
     match o.integrator.integrator()? {
@@ -88,7 +80,7 @@ fn parameters(o: &Options) -> Result<OscillatoryParameters> {
         }
         Integrator::Euler => p.tolerance = o.integrator.tolerance,
     }
-    p.validate()?;
+    p.validate().map_err(|e| super::flag_error(e, FLAGS))?;
     Ok(p)
 }
 
@@ -97,7 +89,7 @@ pub fn run(o: &Options) -> Result<()> {
     let mut p = parameters(o)?;
     let packing = read_packing(&o.file)?;
     p.potential = packing.potential;
-    p.validate()?;
+    p.validate().map_err(|e| super::flag_error(e, FLAGS))?;
     let name = o.out.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let checkpoint = o.out.with_file_name(format!(".{name}.checkpoint.h5"));
     // the job is the parameters and the exact input configuration (by a hash of its bits)

@@ -7,11 +7,11 @@
 //! times where it has enough, else the built-in calibration). Writes nothing.
 
 use super::db::{self, DbArgs};
-use anyhow::{Context, Result};
+use anyhow::Result;
 use jamrheo::engine::campaign;
 use jamrheo::engine::cost::{self, CostModel, Measured, Source};
 use jamrheo::engine::graph::{self, JobKind, JobParameters};
-use jamrheo::engine::store::{JobState, JobSummary, Store};
+use jamrheo::engine::store::{JobState, JobSummary, StoreError};
 use jamrheo::protocol::step::names::FORCE_EVALUATIONS;
 use jamrheo::protocol::GridPoint;
 use serde::Serialize;
@@ -100,28 +100,29 @@ pub fn measurements(jobs: &[JobSummary], evaluations: &HashMap<String, f64>) -> 
         .collect()
 }
 
+/// What a store measured: its jobs, their force evaluations by job key, and the database's name.
+type Recorded = (Vec<JobSummary>, HashMap<String, f64>, Option<String>);
+
+/// What the store at `db` measured (nothing, and no name, where it does not exist; opened
+/// read-only).
+fn recorded(db_args: &DbArgs) -> Result<Recorded> {
+    if !db_args.exists() {
+        return Ok((Vec::new(), HashMap::new(), None));
+    }
+    let rt = db::runtime()?;
+    let store = db_args.open(&rt, db::Access::ReadOnly)?;
+    let read = rt.block_on(async { Ok::<_, StoreError>((store.job_summaries().await?, store.all_results().await?)) });
+    rt.block_on(store.close());
+    let (summaries, results) = read?;
+    let evaluations = results.into_iter().filter(|r| r.name == FORCE_EVALUATIONS).map(|r| (r.key, r.value)).collect();
+    Ok((summaries, evaluations, Some(db_args.display())))
+}
+
 /// Builds the plan of `file` against the store at `db` (read-only; absent is fine).
 pub fn plan(file: &Path, db_args: &DbArgs, threads: usize) -> Result<Plan> {
     let c = campaign::load(file)?;
     let jobs = graph::expand(&c);
-    let (summaries, evaluations, database) = {
-        let rt = db::runtime()?;
-        db::refuse_directory(db_args)?;
-        let store: Option<Store> = rt
-            .block_on(Store::open_read_only(&db_args.db))
-            .with_context(|| format!("opening {} read-only", db_args.display()))?;
-        match store {
-            Some(s) => {
-                let v = rt.block_on(s.job_summaries())?;
-                let results = rt.block_on(s.all_results())?;
-                rt.block_on(s.close());
-                let evaluations: HashMap<String, f64> =
-                    results.into_iter().filter(|r| r.name == FORCE_EVALUATIONS).map(|r| (r.key, r.value)).collect();
-                (v, evaluations, Some(db_args.display()))
-            }
-            None => (Vec::new(), HashMap::new(), None),
-        }
-    };
+    let (summaries, evaluations, database) = recorded(db_args)?;
     let model = CostModel::fit(&measurements(&summaries, &evaluations));
     let by_key: HashMap<&str, &JobSummary> = summaries.iter().map(|j| (j.key.as_str(), j)).collect();
     let estimates = cost::estimate(&jobs, &model);

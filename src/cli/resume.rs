@@ -9,7 +9,7 @@ use jamrheo::engine::worker;
 /// `jamrheo resume`.
 pub fn run(db_args: &DbArgs, max_crashes: i64, campaigns: &[String]) -> Result<()> {
     let rt = db::runtime()?;
-    let store = db::open(&rt, db_args)?;
+    let store = db_args.open(&rt, super::db::Access::Existing)?;
     let leases = rt.block_on(worker::reclaim(&*store, &worker::hostname(), max_crashes, None))?;
     let retried = if campaigns.is_empty() {
         rt.block_on(store.requeue_retryable(None))?

@@ -10,7 +10,7 @@ pub fn run(db_args: &DbArgs, failed: bool, campaigns: &[String]) -> Result<()> {
         bail!("retry needs --failed (requeue failed and dead jobs)");
     }
     let rt = db::runtime()?;
-    let store = db::open(&rt, db_args)?;
+    let store = db_args.open(&rt, super::db::Access::Existing)?;
     let n = if campaigns.is_empty() {
         rt.block_on(store.retry_failed(None))?
     } else {

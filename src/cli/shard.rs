@@ -43,11 +43,8 @@ pub fn run(cmd: &ShardCommand) -> Result<()> {
             if *parts == 0 || *parts > 10_000 {
                 anyhow::bail!("--parts = {parts} is out of range (allowed: 1 … 10000)");
             }
-            if !d.exists() {
-                anyhow::bail!("{}: no such database (submit a campaign first)", d.display());
-            }
             let data = d.data_dir()?;
-            let store = db::open(&rt, d)?;
+            let store = d.open(&rt, super::db::Access::Existing)?;
             let r = rt.block_on(shard::split(&store, &data, out, *parts));
             rt.block_on(store.close());
             let shards = r?;
@@ -60,7 +57,7 @@ pub fn run(cmd: &ShardCommand) -> Result<()> {
         }
         ShardCommand::Merge { db: d, shards, output } => {
             let data = d.data_dir()?;
-            let store = db::open(&rt, d)?;
+            let store = d.open(&rt, super::db::Access::Existing)?;
             let r = rt.block_on(shard::merge(&store, &data, shards));
             rt.block_on(store.close());
             let merged = r?;

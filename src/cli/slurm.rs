@@ -72,11 +72,11 @@ fn absolute(p: &Path) -> Result<PathBuf> {
 
 /// Validates every flag and builds the array job (nothing written).
 fn array_job(a: &RenderArgs) -> Result<(campaign::Campaign, Vec<graph::JobSpec>, ArrayJob, PathBuf)> {
-    let Location::Postgres(url) = a.db.location() else {
+    let Location::Postgres(url) = &a.db.db else {
         bail!(
             "--db = {:?}: a Slurm array runs workers on many nodes and needs a postgres:// database \
              (SQLite must not be shared between nodes; for node-local SQLite see `jamrheo shard split`)",
-            a.db.db
+            a.db.display()
         );
     };
     let c = campaign::load(&a.campaign)?;
@@ -91,7 +91,7 @@ fn array_job(a: &RenderArgs) -> Result<(campaign::Campaign, Vec<graph::JobSpec>,
     let binary = std::env::current_exe().context("locating the jamrheo binary")?;
     let job = ArrayJob {
         campaign: c.name.clone(),
-        db: url,
+        db: url.clone(),
         shared_fs: a.shared_fs || slurm::on_shared_file_system(&data),
         data,
         binary,
@@ -135,7 +135,7 @@ pub fn submit(a: &RenderArgs) -> Result<()> {
     let (c, jobs, job, out) = array_job(a)?;
     let sbatch = slurm::find_sbatch().ok_or(slurm::SlurmError::NoSbatch)?;
     let rt = db::runtime()?;
-    let store = db::open(&rt, &a.db)?;
+    let store = a.db.open(&rt, super::db::Access::Existing)?;
     let report = rt.block_on(store.submit_as(&c, &jobs, a.revise.revise()))?;
     println!("{}", super::submit::report_line(&report));
     write(&job, &out)?;

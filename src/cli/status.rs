@@ -11,7 +11,7 @@ use jamrheo::engine::store::{JobState, StatusReport};
 /// `jamrheo status`.
 pub fn run(db_args: &DbArgs, campaigns: &[String], format: Format) -> Result<()> {
     let rt = db::runtime()?;
-    let store = db::open_read(&rt, db_args)?;
+    let store = db_args.open(&rt, super::db::Access::ReadOnly)?;
     let wanted: Vec<Option<&str>> =
         if campaigns.is_empty() { vec![None] } else { campaigns.iter().map(|c| Some(c.as_str())).collect() };
     for (i, c) in wanted.into_iter().enumerate() {

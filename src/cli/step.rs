@@ -6,9 +6,9 @@ use super::style::{self, Format};
 use anyhow::Result;
 use jamrheo::io::checkpoint::drive;
 use jamrheo::io::records::step_record;
-use jamrheo::io::{read_packing, write_results, ParameterValue};
+use jamrheo::io::{read_packing, write_results, ParameterValue, ResultFile};
 use jamrheo::protocol::parameters::Integrator;
-use jamrheo::protocol::step::{names, StepParameters, StepState};
+use jamrheo::protocol::step::{names, StepParameters, StepResult, StepState};
 use jamrheo::protocol::{identity, Parameters, StateMachine};
 use std::path::Path;
 
@@ -31,6 +31,32 @@ impl IntegratorArgs {
         let name = self.integrator.as_deref().unwrap_or("euler");
         Integrator::parse("--integrator", name).map_err(|e| anyhow::anyhow!("{e}"))
     }
+}
+
+/// The JSON summary of a step result: its moduli, series and exponents, and the cost.
+fn summary(gamma: f64, result: &StepResult, record: &ResultFile) -> serde_json::Value {
+    let num = |k: &str| match record.attributes.get(k) {
+        Some(ParameterValue::Number(x)) if x.is_finite() => serde_json::json!(x),
+        _ => serde_json::Value::Null,
+    };
+    serde_json::json!({
+        "gamma": gamma,
+        "g0": num("g0"),
+        "g_inf": num("g_inf"),
+        "time": record.series[names::TIME],
+        "g_t": record.series[names::MODULUS],
+        "energy_t": record.series[names::ENERGY],
+        "force_t": record.series[names::MEAN_FORCE],
+        "dr_t": record.series[names::DISPLACEMENT],
+        "beta_g": num("beta_g"),
+        "beta_e": num("beta_e"),
+        "beta_f": num("beta_f"),
+        "beta_dr": num("beta_dr"),
+        "converged": result.converged,
+        "integrator": result.parameters.integrator.as_str(),
+        "tolerance": result.parameters.tolerance(),
+        "force_evaluations": result.force_evaluations,
+    })
 }
 
 /// Runs a step strain `gamma` on `packing` and writes the result file.
@@ -56,35 +82,14 @@ pub fn run(
         Integrator::Rkc => parameters = parameters.with_rkc(integrator.tolerance),
         Integrator::Euler => parameters.tolerance = integrator.tolerance,
     }
-    parameters.validate().map_err(|e| anyhow::anyhow!("--{}", e.to_string().replace('_', "-")))?;
+    parameters.validate().map_err(|e| super::flag_error(e, &[]))?;
     let policy = super::checkpoint_beside(out, identity(StepState::NAME, &(&parameters, &input.configuration)));
     let mut bar = Bar::new(&format!("step γ={gamma:e}"));
     let result = drive(|| StepState::new(parameters, input.configuration), &policy, &mut bar)?;
     bar.finish();
     let record = step_record(&result);
     write_results(out, &record)?;
-    let num = |k: &str| match record.attributes.get(k) {
-        Some(ParameterValue::Number(x)) if x.is_finite() => serde_json::json!(x),
-        _ => serde_json::Value::Null,
-    };
-    let summary = serde_json::json!({
-        "gamma": gamma,
-        "g0": num("g0"),
-        "g_inf": num("g_inf"),
-        "time": record.series[names::TIME],
-        "g_t": record.series[names::MODULUS],
-        "energy_t": record.series[names::ENERGY],
-        "force_t": record.series[names::MEAN_FORCE],
-        "dr_t": record.series[names::DISPLACEMENT],
-        "beta_g": num("beta_g"),
-        "beta_e": num("beta_e"),
-        "beta_f": num("beta_f"),
-        "beta_dr": num("beta_dr"),
-        "converged": result.converged,
-        "integrator": result.parameters.integrator.as_str(),
-        "tolerance": result.parameters.tolerance(),
-        "force_evaluations": result.force_evaluations,
-    });
+    let summary = summary(gamma, &result, &record);
     style::print(format, &summary, || {
         println!(
             "G(0) = {:.6e}, G(∞) = {:.6e} after t = {:.3e} ({} {} steps, {} force evaluations) -> {}",

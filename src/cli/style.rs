@@ -2,23 +2,12 @@
 //! `--json` kept as its alias), the global `-q/--quiet` and `-v/--verbose`, kernel threads
 //! (`-j/--threads`, all cores by default) and colours (off when `NO_COLOR` is set).
 
-use super::query::{Cell, Table};
 use anyhow::{bail, Result};
+use jamrheo::analysis::tables::long_table;
+pub use jamrheo::analysis::tables::{aligned, Format};
 use serde::Serialize;
-use serde_json::Value;
 use std::ffi::OsStr;
 use std::sync::atomic::{AtomicU8, Ordering};
-
-/// Output format of a command's results.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub enum Format {
-    /// Aligned text for a terminal.
-    Table,
-    /// Comma-separated values with a header row.
-    Csv,
-    /// JSON.
-    Json,
-}
 
 /// `--format table|csv|json` and its alias `--json`.
 #[derive(clap::Args, Clone, Debug)]
@@ -52,45 +41,6 @@ pub fn print<T: Serialize>(format: Format, value: &T, table: impl FnOnce()) -> R
         Format::Table => table(),
     }
     Ok(())
-}
-
-/// The long table of a JSON value (see [`print`]).
-pub fn long_table(v: &Value) -> Table {
-    let mut t = Table { columns: vec!["field", "index", "value"], rows: Vec::new() };
-    flatten(v, "", "", &mut t.rows);
-    t
-}
-
-fn flatten(v: &Value, field: &str, index: &str, rows: &mut Vec<Vec<Cell>>) {
-    let join = |a: &str, b: &str| if a.is_empty() { b.to_string() } else { format!("{a}.{b}") };
-    let cell = match v {
-        Value::Object(m) => return m.iter().for_each(|(k, x)| flatten(x, &join(field, k), index, rows)),
-        Value::Array(a) => {
-            return a.iter().enumerate().for_each(|(i, x)| flatten(x, field, &join(index, &i.to_string()), rows))
-        }
-        Value::Null => Cell::Null,
-        Value::Bool(b) => Cell::Text(b.to_string()),
-        Value::String(s) => Cell::Text(s.clone()),
-        Value::Number(n) => n.as_i64().map(Cell::Int).unwrap_or_else(|| Cell::Num(n.as_f64().unwrap_or(f64::NAN))),
-    };
-    let index = if index.is_empty() { Cell::Null } else { Cell::Text(index.to_string()) };
-    rows.push(vec![Cell::Text(field.to_string()), index, cell]);
-}
-
-/// An aligned text table (comfy-table, no borders and no rules): the header row, then the rows;
-/// columns two spaces apart, right-aligned but for those listed in `left`; no trailing spaces.
-pub fn aligned(header: Vec<String>, rows: impl IntoIterator<Item = Vec<String>>, left: &[usize]) -> String {
-    use comfy_table::{presets, CellAlignment};
-    let mut t = comfy_table::Table::new();
-    t.load_preset(presets::NOTHING).set_header(header);
-    for r in rows {
-        t.add_row(r);
-    }
-    for (i, c) in t.column_iter_mut().enumerate() {
-        c.set_padding((if i == 0 { 0 } else { 2 }, 0));
-        c.set_cell_alignment(if left.contains(&i) { CellAlignment::Left } else { CellAlignment::Right });
-    }
-    t.trim_fmt() + "\n"
 }
 
 /// `-q/--quiet` and `-v/--verbose`, global: accepted by every subcommand.
@@ -162,25 +112,6 @@ pub fn threads(flag: Option<usize>) -> Result<usize> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn the_long_table_names_nested_fields_and_array_positions() {
-        let v = serde_json::json!({"n": 3, "g": 1.5, "ok": true, "none": null, "p": [{"dphi": 1e-3}, {"dphi": -2e-3}]});
-        assert_eq!(
-            long_table(&v).to_csv(),
-            "field,index,value\ng,,1.5\nn,,3\nnone,,\nok,,true\np.dphi,0,0.001\np.dphi,1,-0.002\n"
-        );
-    }
-
-    #[test]
-    fn aligned_tables_right_align_two_spaces_apart() {
-        let t = aligned(
-            vec!["kind".into(), "n".into(), "mean".into()],
-            vec![vec!["δφ-aqs".into(), "12".into(), "1.5".into()], vec!["step".into(), "3".into(), "-".into()]],
-            &[0],
-        );
-        assert_eq!(t, "kind     n  mean\nδφ-aqs  12   1.5\nstep     3     -\n");
-    }
 
     #[test]
     fn no_color_turns_colours_off_unless_empty() {

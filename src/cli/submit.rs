@@ -72,7 +72,7 @@ pub fn submit_within(
     let c = campaign::load(file)?;
     c.check_memory(&campaign::MemoryLimit::resolve(memory.memory_limit.as_deref())?)?;
     let jobs = graph::expand(&c);
-    let store = db::open_or_create(rt, db_args)?;
+    let store = db_args.open(rt, super::db::Access::Create)?;
     let report = rt.block_on(store.submit_as(&c, &jobs, revise));
     rt.block_on(store.close());
     Ok((c, report?))

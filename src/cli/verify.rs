@@ -37,7 +37,7 @@ struct Report {
 pub fn run(a: &VerifyArgs) -> Result<()> {
     let rt = db::runtime()?;
     let data = a.db.data_dir()?;
-    let store = db::open(&rt, &a.db)?;
+    let store = a.db.open(&rt, super::db::Access::Existing)?;
     let found = rt.block_on(verify::verify(&store, &data, a.campaign.as_deref()));
     let found = match found {
         Ok(f) => f,

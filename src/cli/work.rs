@@ -157,7 +157,7 @@ pub fn work(rt: &tokio::runtime::Runtime, a: &WorkArgs) -> Result<(WorkSummary, 
     }
     std::fs::create_dir_all(&o.data_dir)
         .with_context(|| format!("--data {}: creating the data directory", o.data_dir.display()))?;
-    let store = db::open(rt, &a.db)?;
+    let store = a.db.open(rt, super::db::Access::Existing)?;
     let scope = rt.block_on(store.scope(&o.campaigns))?;
     super::style::info(scope_line(&o.campaigns));
     let remaining = rt.block_on(store.remaining(&worker::supported_kinds(), &scope))?;

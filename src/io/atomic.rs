@@ -100,3 +100,8 @@ pub fn replace_atomically<E: std::fmt::Display>(
 ) -> Result<(), String> {
     replace_with(path, write).map_err(|e| e.to_string())
 }
+
+/// Writes `bytes` as the whole of `path` ([`replace_with`]); the error names the path.
+pub fn write(path: &Path, bytes: &[u8]) -> Result<(), String> {
+    replace_atomically(path, |tmp| std::fs::write(tmp, bytes)).map_err(|m| format!("{}: {m}", path.display()))
+}

@@ -30,7 +30,7 @@
 //! nothing to `G_qs`; its `κ` term in `∂²U/∂γ²` is one-sided under a finite step (it counts only
 //! if the step closes the contact), which is why the backbone value is the modes' `G(0)`.
 
-use super::parameters::{ParameterError, Parameters};
+use super::parameters::{Count, ParameterError, Parameters, Range};
 use super::prepare::{PrepareParameters, OFFSET};
 use super::step::STRAIN;
 use super::table::{Axis, Grid, TableGrid};
@@ -81,6 +81,16 @@ impl Default for ModeParameters {
             bins_per_decade: 10,
             threads: 1,
         }
+    }
+}
+
+impl ModeParameters {
+    /// Checks the fields (the error names the field and the allowed range): 1 ≤
+    /// `bins_per_decade` ≤ 100, 0 < `zero_tolerance` < 1.
+    pub fn validate(&self) -> Result<(), ParameterError> {
+        Count::between(1, 100).check("bins_per_decade", u64::from(self.bins_per_decade))?;
+        Range::open(0.0, 1.0).check("zero_tolerance", self.zero_tolerance)?;
+        Ok(())
     }
 }
 

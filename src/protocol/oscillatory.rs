@@ -127,6 +127,16 @@ pub fn steps_per_cycle_for(angular_frequency: f64, dt: f64) -> u64 {
 }
 
 impl OscillatoryParameters {
+    /// The same with Euler's largest step `dt` (in [`TIME_STEP`]): ⌈2π/(ωΔt)⌉ steps per cycle
+    /// ([`steps_per_cycle_for`]).
+    pub fn with_time_step(mut self, dt: f64) -> Result<Self, ParameterError> {
+        TIME_STEP.check("dt", dt)?;
+        self.steps_per_cycle = steps_per_cycle_for(self.angular_frequency, dt);
+        Ok(self)
+    }
+}
+
+impl OscillatoryParameters {
     /// The defaults at amplitude `γ0` and frequency `ω`.
     pub fn new(amplitude: f64, angular_frequency: f64) -> Self {
         Self {

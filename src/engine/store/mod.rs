@@ -74,6 +74,10 @@ pub enum StoreError {
     /// An SQLite database that does not exist, given to a command that does not create one.
     #[error("{path}: no such database (check --db or JAMRHEO_DB; `jamrheo submit` creates one)")]
     NoDatabase { path: String },
+    /// A directory given as the SQLite file (SQLite itself only says "unable to open
+    /// database file").
+    #[error("{path}: a directory, not a database file (check --db or JAMRHEO_DB)")]
+    Directory { path: String },
     /// A resubmission that would change the campaign's jobs beyond an extension, refused.
     #[error("campaign {campaign:?} differs from its current revision {revision}: {summary}; submit it under a new name, or with --replace to make it the current revision (pending jobs that leave are cancelled; finished ones keep their files but leave the campaign's results)")]
     Revision { campaign: String, revision: i64, summary: String },
@@ -838,16 +842,35 @@ pub enum Location {
     Sqlite(std::path::PathBuf),
 }
 
-impl Location {
-    /// Parses a `--db` value.
-    pub fn parse(db: &str) -> Self {
-        if db.starts_with("postgres://") || db.starts_with("postgresql://") {
+impl std::str::FromStr for Location {
+    type Err = std::convert::Infallible;
+
+    /// A `--db` value: `postgres://…` or `postgresql://…` is PostgreSQL, anything else an
+    /// SQLite file (`sqlite://PATH` or a path). Never fails: a value that is neither a URL
+    /// jamrheo reads nor a path is refused when opened ([`Store::open`]), without showing it.
+    fn from_str(db: &str) -> Result<Self, Self::Err> {
+        Ok(if db.starts_with("postgres://") || db.starts_with("postgresql://") {
             Location::Postgres(db.to_string())
         } else {
             Location::Sqlite(std::path::PathBuf::from(db.strip_prefix("sqlite://").unwrap_or(db)))
-        }
+        })
     }
+}
 
+/// How a command opens the store.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Access {
+    /// Creates and migrates an SQLite file that does not exist yet (`submit`, `run`).
+    Create,
+    /// An existing database, migrated if needed: a mistyped `--db` is an error, not a report
+    /// of 0 jobs (every command that changes the store but `submit` and `run`).
+    Existing,
+    /// An existing database, to read only: nothing is created, migrated or written; a file
+    /// that is not jamrheo's, or whose schema is not this build's, is an error naming it.
+    ReadOnly,
+}
+
+impl Location {
     /// The data directory beside an SQLite file (`X.db` → `X.data`); none for a server.
     pub fn default_data_dir(&self) -> Option<std::path::PathBuf> {
         match self {
@@ -878,15 +901,10 @@ impl Location {
 #[derive(Clone)]
 pub struct Store(Arc<dyn Operations>);
 
-/// Opens (creating and migrating) the store at `db`: `postgres://…` is PostgreSQL, anything
-/// else an SQLite file (created if missing; see [`open_existing_store`] for commands that
-/// only read or change an existing one).
+/// Opens (creating and migrating) the store at `db` ([`Store::open`] with [`Access::Create`]).
 pub async fn open_store(db: &str) -> Result<Store, StoreError> {
-    refuse_misread(db)?;
-    match Location::parse(db) {
-        Location::Postgres(url) => Ok(Store::new(postgres::PgStore::open(&url).await?)),
-        Location::Sqlite(path) => Ok(Store::new(sqlite::SqliteStore::open(&path).await?)),
-    }
+    let Ok(location) = db.parse::<Location>();
+    Store::open(&location, Access::Create).await
 }
 
 /// What a database holds, judged from its tables before anything is written to it.
@@ -980,34 +998,13 @@ fn is_result_name(name: &str) -> bool {
             || rest.strip_prefix(".e").is_some_and(|d| !d.is_empty() && d.bytes().all(|b| b.is_ascii_digit())))
 }
 
-/// Opens the store at `db` to read only: nothing is created, migrated or written. An SQLite
-/// file that does not exist, is not jamrheo's, or whose schema is not this build's is an
-/// error naming the path; so is a PostgreSQL database without jamrheo's schema.
-pub async fn open_store_read_only(db: &str) -> Result<Store, StoreError> {
-    let location = Location::parse(db);
-    match Store::open_read_only(db).await? {
-        Some(s) => Ok(s),
-        None => Err(StoreError::NoDatabase { path: location.display() }),
-    }
-}
-
-/// Opens the store at `db`, refusing an SQLite file that does not exist (naming the path)
-/// instead of creating an empty one: every command but `submit` and `run` uses this, so a
-/// mistyped `--db` is an error, not a report of 0 jobs.
-pub async fn open_existing_store(db: &str) -> Result<Store, StoreError> {
-    refuse_misread(db)?;
-    let location = Location::parse(db);
-    if !location.exists() {
-        return Err(StoreError::NoDatabase { path: location.display() });
-    }
-    open_store(db).await
-}
-
 /// A `--db` value that is neither a URL jamrheo reads nor a file path (a libpq `key=value`
 /// string, a mistyped scheme) is refused before anything is opened or created, without showing
 /// it ([`crate::engine::secrets::misread_location`]).
-fn refuse_misread(db: &str) -> Result<(), StoreError> {
-    crate::engine::secrets::misread_location(db).map_or(Ok(()), |m| Err(StoreError::Invalid(m)))
+fn refuse_misread(location: &Location) -> Result<(), StoreError> {
+    let Location::Sqlite(path) = location else { return Ok(()) };
+    let db = path.to_string_lossy();
+    crate::engine::secrets::misread_location(&db).map_or(Ok(()), |m| Err(StoreError::Invalid(m)))
 }
 
 /// A job as `plan` sees it: its state, parameters, measured times and campaigns.
@@ -1039,16 +1036,26 @@ impl Store {
         Store(Arc::new(store))
     }
 
-    /// Opens an existing store without writing to it: no creation, no migration (an SQLite file
-    /// read-only; a PostgreSQL database that must have this build's schema). `Ok(None)` when the
-    /// SQLite file does not exist.
-    pub async fn open_read_only(db: &str) -> Result<Option<Store>, StoreError> {
-        refuse_misread(db)?;
-        match Location::parse(db) {
-            Location::Postgres(url) => Ok(Some(Store::new(postgres::PgStore::open_read_only(&url).await?))),
-            Location::Sqlite(path) if !path.exists() => Ok(None),
-            Location::Sqlite(path) => Ok(Some(Store::new(sqlite::SqliteStore::open_read_only(&path).await?))),
+    /// Opens the store at `location` for `access`; the backend is chosen here, once. A value
+    /// that is neither a URL jamrheo reads nor a path, a directory given as the SQLite file,
+    /// and (but with [`Access::Create`]) an SQLite file that does not exist are errors naming
+    /// the database, before anything is opened or created.
+    pub async fn open(location: &Location, access: Access) -> Result<Store, StoreError> {
+        refuse_misread(location)?;
+        if let Location::Sqlite(path) = location {
+            if path.is_dir() {
+                return Err(StoreError::Directory { path: location.display() });
+            }
+            if access != Access::Create && !path.exists() {
+                return Err(StoreError::NoDatabase { path: location.display() });
+            }
         }
+        Ok(match (location, access) {
+            (Location::Postgres(url), Access::ReadOnly) => Store::new(postgres::PgStore::open_read_only(url).await?),
+            (Location::Postgres(url), _) => Store::new(postgres::PgStore::open(url).await?),
+            (Location::Sqlite(path), Access::ReadOnly) => Store::new(sqlite::SqliteStore::open_read_only(path).await?),
+            (Location::Sqlite(path), _) => Store::new(sqlite::SqliteStore::open(path).await?),
+        })
     }
 
     /// The operations, shared (what a worker's threads hold).

@@ -1,0 +1,915 @@
+//! The renderer of the paper's figures ([`crate::analysis::figures`]): SVG written here, at
+//! print size (lengths in pt: one panel's plot area is 230 × 180 pt, text 12–14 pt), with real
+//! sub- and superscripts, decade-only labels on log axes, a colour bar where the series are a
+//! parameter (δφ or γ, one colour map for every figure), insets inside their panel, error bars
+//! of ± one standard error and the paper's reference power laws. PDF is the same SVG converted
+//! by svg2pdf, PNG the same SVG rasterised by resvg (text in the first sans-serif system font;
+//! `.ci/deps` installs fonts-dejavu-core).
+//!
+//! Every data point is one `<use>` of a marker symbol, so a figure's points can be counted;
+//! legend symbols are paths. Connecting lines are decimated (Ramer–Douglas–Peucker, 0.25 pt):
+//! the file stays small (< 500 kB) while every data point stays.
+
+use crate::analysis::figures::{self, Colour, Figure, Guide, Marker, Panel, Shape, Style, SHAPES};
+use std::fmt::Write as _;
+use std::path::Path;
+use thiserror::Error;
+
+/// Why a figure could not be rendered.
+#[derive(Debug, Error)]
+pub enum RenderError {
+    /// A PNG resolution outside [`DPI_RANGE`].
+    #[error("--dpi = {0} is out of range (allowed: 36 … 2400)")]
+    Dpi(f64),
+    /// The SVG could not be parsed or converted.
+    #[error("{0}")]
+    Convert(String),
+}
+
+/// The resolutions of a PNG, dots per inch.
+pub const DPI_RANGE: std::ops::RangeInclusive<f64> = 36.0..=2400.0;
+
+// ---- geometry (pt) ----
+const PLOT_W: f64 = 230.0;
+const PLOT_H: f64 = 180.0;
+const LEFT: f64 = 64.0;
+const RIGHT: f64 = 16.0;
+const TOP: f64 = 28.0;
+const BOTTOM: f64 = 46.0;
+/// The strip right of the panels holding a colour bar.
+const BAR_STRIP: f64 = 92.0;
+const TICK_FONT: f64 = 13.0;
+const LABEL_FONT: f64 = 14.0;
+const TEXT_FONT: f64 = 12.5;
+const INSET_FONT: f64 = 12.0;
+const FONTS: &str = "DejaVu Sans, Liberation Sans, Arial, Helvetica, sans-serif";
+
+/// Categorical palette (series that are not a parameter).
+const PALETTE: [&str; 8] = ["#1f5fa8", "#d62728", "#2ca02c", "#9467bd", "#e68a00", "#646464", "#17a2b8", "#8c564b"];
+
+/// The colour map over a parameter (log scale): blue → teal → green → orange → red, as the
+/// paper orders its series (smallest blue, largest red).
+fn colour_map(t: f64) -> String {
+    const STOPS: [(f64, [f64; 3]); 5] = [
+        (0.0, [40.0, 70.0, 165.0]),
+        (0.25, [25.0, 150.0, 190.0]),
+        (0.5, [40.0, 160.0, 60.0]),
+        (0.75, [235.0, 150.0, 0.0]),
+        (1.0, [210.0, 35.0, 40.0]),
+    ];
+    let t = if t.is_finite() { t.clamp(0.0, 1.0) } else { 0.5 };
+    let i = STOPS.iter().rposition(|s| s.0 <= t).unwrap_or(0).min(STOPS.len() - 2);
+    let (a, b) = (STOPS[i], STOPS[i + 1]);
+    let u = (t - a.0) / (b.0 - a.0);
+    let c: Vec<u8> = (0..3).map(|k| (a.1[k] + u * (b.1[k] - a.1[k])).round() as u8).collect();
+    format!("#{:02x}{:02x}{:02x}", c[0], c[1], c[2])
+}
+
+/// A log range `[lo, hi]` of a colour parameter and the position of `v` in it.
+#[derive(Clone, Copy)]
+struct LogScale {
+    lo: f64,
+    hi: f64,
+}
+
+impl LogScale {
+    fn of(values: &[f64]) -> Option<Self> {
+        let v: Vec<f64> = values.iter().copied().filter(|v| v.is_finite() && *v > 0.0).collect();
+        let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        if !lo.is_finite() {
+            return None;
+        }
+        Some(if hi / lo < 1.0001 { Self { lo: lo / 10f64.sqrt(), hi: hi * 10f64.sqrt() } } else { Self { lo, hi } })
+    }
+    fn t(&self, v: f64) -> f64 {
+        (v / self.lo).ln() / (self.hi / self.lo).ln()
+    }
+}
+
+fn colour_of(c: Colour, scale: Option<LogScale>) -> String {
+    match c {
+        Colour::Value(v) => scale.map(|s| colour_map(s.t(v))).unwrap_or_else(|| PALETTE[0].into()),
+        Colour::Index(i) => PALETTE[i % PALETTE.len()].into(),
+        Colour::Grey => "#7f7f7f".into(),
+        Colour::Black => "#000000".into(),
+    }
+}
+
+// ---- text ----
+
+fn esc(s: &str) -> String {
+    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
+}
+
+/// Pieces of a label with their script level: 0 baseline, 1 superscript, −1 subscript.
+fn pieces(s: &str) -> Vec<(String, i8)> {
+    let mut out: Vec<(String, i8)> = Vec::new();
+    let mut cur = String::new();
+    let mut level = 0i8;
+    let mut chars = s.chars().peekable();
+    while let Some(c) = chars.next() {
+        if (c == '^' || c == '_') && chars.peek() == Some(&'{') && level == 0 {
+            chars.next();
+            if !cur.is_empty() {
+                out.push((std::mem::take(&mut cur), 0));
+            }
+            level = if c == '^' { 1 } else { -1 };
+        } else if c == '}' && level != 0 {
+            out.push((std::mem::take(&mut cur), level));
+            level = 0;
+        } else {
+            cur.push(c);
+        }
+    }
+    if !cur.is_empty() {
+        out.push((cur, level));
+    }
+    out
+}
+
+/// Estimated width of a label at `size` (DejaVu Sans averages ≈ 0.6 em a glyph).
+fn width(s: &str, size: f64) -> f64 {
+    pieces(s).iter().map(|(t, l)| t.chars().count() as f64 * 0.6 * size * if *l == 0 { 1.0 } else { 0.7 }).sum()
+}
+
+/// A `<text>` element of label `s` with real sub- and superscripts.
+fn text(x: f64, y: f64, s: &str, size: f64, anchor: &str, extra: &str) -> String {
+    let mut out = format!(
+        "<text x=\"{}\" y=\"{}\" font-size=\"{}\"{}{}>",
+        n(x),
+        n(y),
+        n(size),
+        if anchor == "start" { String::new() } else { format!(" text-anchor=\"{anchor}\"") },
+        extra
+    );
+    let offset = |l: i8| match l {
+        1 => -0.38 * size,
+        -1 => 0.2 * size,
+        _ => 0.0,
+    };
+    let mut prev = 0i8;
+    for (t, l) in pieces(s) {
+        if l == 0 && prev == 0 {
+            out.push_str(&esc(&t));
+        } else {
+            let dy = offset(l) - offset(prev);
+            let fs = if l == 0 { size } else { 0.7 * size };
+            let _ = write!(out, "<tspan dy=\"{}\" font-size=\"{}\">{}</tspan>", n(dy), n(fs), esc(&t));
+        }
+        prev = l;
+    }
+    out.push_str("</text>");
+    out
+}
+
+/// A coordinate with one decimal (0.1 pt is far below what print resolves).
+fn n(v: f64) -> String {
+    let s = format!("{v:.1}");
+    s.strip_suffix(".0").map(str::to_string).unwrap_or(s)
+}
+
+// ---- axes ----
+
+#[derive(Clone, Copy, Debug)]
+struct Axis {
+    lo: f64,
+    hi: f64,
+    log: bool,
+}
+
+impl Axis {
+    fn frac(&self, v: f64) -> f64 {
+        if self.log {
+            (v / self.lo).ln() / (self.hi / self.lo).ln()
+        } else {
+            (v - self.lo) / (self.hi - self.lo)
+        }
+    }
+    /// From the values to show: a log axis pads 5 % of its span either way and widens to whole
+    /// decades when fewer than two decades would be labelled; a linear one pads 6 %.
+    fn fit(values: &[f64], log: bool) -> Option<Self> {
+        let v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite() && (!log || *x > 0.0)).collect();
+        let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        if !lo.is_finite() {
+            return None;
+        }
+        if log {
+            let (a, b) = (lo.log10(), hi.log10());
+            let (a, b) = if b - a < 1e-3 { (a - 0.5, b + 0.5) } else { (a - 0.05 * (b - a), b + 0.05 * (b - a)) };
+            let (a, b) = if b.floor() - a.ceil() < 1.0 { (a.floor(), b.ceil().max(a.floor() + 1.0)) } else { (a, b) };
+            Some(Self { lo: 10f64.powf(a), hi: 10f64.powf(b), log })
+        } else {
+            let pad = if hi > lo { 0.06 * (hi - lo) } else { 0.1 * hi.abs().max(1e-3) };
+            Some(Self { lo: lo - pad, hi: hi + pad, log })
+        }
+    }
+    /// Major ticks with their labels ("" for an unlabelled major tick; at most about
+    /// `max_labels` labels), and minor ticks.
+    fn ticks(&self, max_labels: usize) -> (Vec<(f64, String)>, Vec<f64>) {
+        if self.log {
+            let (a, b) = (self.lo.log10().ceil() as i32, self.hi.log10().floor() as i32);
+            let decades = (b - a + 1).max(1);
+            let every = ((decades as f64) / max_labels as f64).ceil().max(1.0) as i32;
+            let major = (a..=b)
+                .map(|d| {
+                    (
+                        10f64.powi(d),
+                        if d.rem_euclid(every) == 0 { format!("10^{{{}}}", minus(d)) } else { String::new() },
+                    )
+                })
+                .collect();
+            let mut minor = Vec::new();
+            if decades <= 8 {
+                for d in (a - 1)..=b {
+                    for m in 2..=9 {
+                        let v = m as f64 * 10f64.powi(d);
+                        if v > self.lo && v < self.hi {
+                            minor.push(v);
+                        }
+                    }
+                }
+            }
+            (major, minor)
+        } else {
+            let raw = (self.hi - self.lo) / max_labels.clamp(2, 5) as f64;
+            let mag = 10f64.powf(raw.log10().floor());
+            let step = [1.0, 2.0, 5.0, 10.0].iter().map(|m| m * mag).find(|s| *s >= raw).unwrap_or(10.0 * mag);
+            let digits = (-(step.log10().floor())).max(0.0) as usize;
+            let first = (self.lo / step).ceil() as i64;
+            let last = (self.hi / step).floor() as i64;
+            let major = (first..=last)
+                .map(|k| {
+                    let v = k as f64 * step;
+                    let v = if v.abs() < step * 1e-9 { 0.0 } else { v };
+                    (v, format!("{v:.digits$}").replace('-', "−"))
+                })
+                .collect();
+            (major, Vec::new())
+        }
+    }
+}
+
+fn minus(d: i32) -> String {
+    if d < 0 {
+        format!("−{}", -d)
+    } else {
+        d.to_string()
+    }
+}
+
+/// The axes of a panel from its data, guides and map.
+fn axes(p: &Panel) -> Option<(Axis, Axis)> {
+    let mut xs = Vec::new();
+    let mut ys = Vec::new();
+    for s in &p.series {
+        for q in s.points.iter().filter(|q| p.drawable(q.x, q.y)) {
+            xs.push(q.x);
+            ys.push(q.y);
+        }
+    }
+    for q in p.map.iter().filter(|q| p.drawable(q.0, q.1)) {
+        xs.push(q.0);
+        ys.push(q.1);
+    }
+    if xs.is_empty() {
+        return None;
+    }
+    for g in &p.guides {
+        match g {
+            Guide::Horizontal { y, .. } => ys.push(*y),
+            Guide::Vertical { x, .. } => xs.push(*x),
+            Guide::Curve { .. } => {}
+        }
+    }
+    Some((Axis::fit(&xs, p.x_log)?, Axis::fit(&ys, p.y_log)?))
+}
+
+/// A plot area on the page: its origin (upper left), size and axes.
+#[derive(Clone, Copy)]
+struct Frame {
+    x0: f64,
+    y0: f64,
+    w: f64,
+    h: f64,
+    x: Axis,
+    y: Axis,
+}
+
+impl Frame {
+    fn at(&self, x: f64, y: f64) -> (f64, f64) {
+        (self.x0 + self.x.frac(x) * self.w, self.y0 + (1.0 - self.y.frac(y)) * self.h)
+    }
+}
+
+// ---- markers and lines ----
+
+/// The marker symbol's id: shape and size ("c" circle, "s" square, …; "S" suffix: small).
+fn marker_id(shape: Shape, small: bool) -> String {
+    let c = match shape {
+        Shape::Circle => "c",
+        Shape::Square => "s",
+        Shape::Triangle => "t",
+        Shape::Diamond => "d",
+        Shape::Pentagon => "p",
+        Shape::Hexagon => "h",
+    };
+    format!("{c}{}", if small { "S" } else { "" })
+}
+
+/// The outline of a marker of radius `r` centred at the origin, as path data.
+fn marker_path(shape: Shape, r: f64) -> String {
+    let polygon = |k: usize, phase: f64, scale: f64| {
+        let mut d = String::new();
+        for i in 0..k {
+            let a = phase + i as f64 * std::f64::consts::TAU / k as f64;
+            let _ =
+                write!(d, "{}{},{}", if i == 0 { "M" } else { "L" }, n(scale * r * a.cos()), n(scale * r * a.sin()));
+        }
+        d.push('Z');
+        d
+    };
+    match shape {
+        Shape::Circle => format!("M{},0A{r2},{r2} 0 1,0 {},0A{r2},{r2} 0 1,0 {},0Z", n(-r), n(r), n(-r), r2 = n(r)),
+        Shape::Square => polygon(4, std::f64::consts::FRAC_PI_4, 1.2),
+        Shape::Triangle => polygon(3, -std::f64::consts::FRAC_PI_2, 1.3),
+        Shape::Diamond => polygon(4, 0.0, 1.3),
+        Shape::Pentagon => polygon(5, -std::f64::consts::FRAC_PI_2, 1.15),
+        Shape::Hexagon => polygon(6, 0.0, 1.1),
+    }
+}
+
+const R_MARKER: f64 = 2.7;
+const R_SMALL: f64 = 1.5;
+
+fn defs() -> String {
+    let mut d = String::from("<defs>");
+    for shape in SHAPES {
+        for small in [false, true] {
+            let _ = write!(
+                d,
+                "<path id=\"{}\" d=\"{}\"/>",
+                marker_id(shape, small),
+                marker_path(shape, if small { R_SMALL } else { R_MARKER })
+            );
+        }
+    }
+    d.push_str("</defs>\n");
+    d
+}
+
+/// Ramer–Douglas–Peucker: the vertices of `pts` that keep the polyline within `eps` of itself.
+fn decimate(pts: &[(f64, f64)], eps: f64) -> Vec<(f64, f64)> {
+    if pts.len() <= 2 {
+        return pts.to_vec();
+    }
+    let mut keep = vec![false; pts.len()];
+    keep[0] = true;
+    keep[pts.len() - 1] = true;
+    let mut stack = vec![(0, pts.len() - 1)];
+    while let Some((a, b)) = stack.pop() {
+        let (p, q) = (pts[a], pts[b]);
+        let (dx, dy) = (q.0 - p.0, q.1 - p.1);
+        let len = (dx * dx + dy * dy).sqrt();
+        let mut best = (0.0, a);
+        for (i, r) in pts.iter().enumerate().take(b).skip(a + 1) {
+            let d = if len > 0.0 {
+                ((r.0 - p.0) * dy - (r.1 - p.1) * dx).abs() / len
+            } else {
+                ((r.0 - p.0).powi(2) + (r.1 - p.1).powi(2)).sqrt()
+            };
+            if d > best.0 {
+                best = (d, i);
+            }
+        }
+        if best.0 > eps {
+            keep[best.1] = true;
+            stack.push((a, best.1));
+            stack.push((best.1, b));
+        }
+    }
+    pts.iter().zip(keep).filter(|(_, k)| *k).map(|(p, _)| *p).collect()
+}
+
+fn polyline(pts: &[(f64, f64)], attrs: &str) -> String {
+    let pts = decimate(pts, 0.25);
+    let mut d = String::new();
+    for (i, p) in pts.iter().enumerate() {
+        let _ = write!(d, "{}{} {}", if i == 0 { "M" } else { "L" }, n(p.0), n(p.1));
+    }
+    format!("<path fill=\"none\" d=\"{d}\" {attrs}/>\n")
+}
+
+fn dash(style: Style) -> &'static str {
+    match style {
+        Style::Solid => "",
+        Style::Dashed => " stroke-dasharray=\"5 3\"",
+        Style::Dotted => " stroke-dasharray=\"1.2 2.4\"",
+    }
+}
+
+// ---- panels ----
+
+/// The corner (0 lower left, 1 lower right, 2 upper left, 3 upper right) of a `w × h` box
+/// inside `f` covering the fewest data points, skipping `taken`.
+fn emptiest_corner(f: &Frame, points: &[(f64, f64)], w: f64, h: f64, taken: &[usize]) -> usize {
+    let count = |c: usize| {
+        let (x0, y0) = (if c % 2 == 1 { f.x0 + f.w - w } else { f.x0 }, if c >= 2 { f.y0 } else { f.y0 + f.h - h });
+        points
+            .iter()
+            .filter(|p| p.0 >= x0 - 3.0 && p.0 <= x0 + w + 3.0 && p.1 >= y0 - 3.0 && p.1 <= y0 + h + 3.0)
+            .count()
+    };
+    [3usize, 2, 1, 0].into_iter().filter(|c| !taken.contains(c)).min_by_key(|c| count(*c)).unwrap_or(3)
+}
+
+struct Drawn {
+    svg: String,
+    markers: usize,
+}
+
+/// A plot area: its top-left corner `(x, y)` and size `w × h` (pt).
+#[derive(Clone, Copy)]
+struct Area {
+    x: f64,
+    y: f64,
+    w: f64,
+    h: f64,
+}
+
+/// Draws panel `p` in the plot area `area`; `inset`: smaller text and markers, a white backdrop.
+fn panel(p: &Panel, area: Area, scale: Option<LogScale>, clip: &mut usize, inset: bool) -> Drawn {
+    let Area { x: x0, y: y0, w, h } = area;
+    let mut s = String::new();
+    let (tick_font, label_font) = if inset { (INSET_FONT, INSET_FONT) } else { (TICK_FONT, LABEL_FONT) };
+    if !inset {
+        let mut head = p.tag.clone();
+        if !p.note.is_empty() {
+            head = if head.is_empty() { p.note.clone() } else { format!("{head}  {}", p.note) };
+        }
+        if !head.is_empty() {
+            s.push_str(&text(x0, y0 - 9.0, &head, TEXT_FONT, "start", ""));
+            s.push('\n');
+        }
+    }
+    let Some((xa, ya)) = axes(p) else {
+        s.push_str(&format!(
+            "<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"none\" stroke=\"#000\"/>\n",
+            n(x0),
+            n(y0),
+            n(w),
+            n(h)
+        ));
+        s.push_str(&text(x0 + w / 2.0, y0 + h / 2.0, "no data", TEXT_FONT, "middle", ""));
+        return Drawn { svg: s, markers: 0 };
+    };
+    let f = Frame { x0, y0, w, h, x: xa, y: ya };
+    // axes: frame, ticks (inward), labels
+    let _ = writeln!(
+        s,
+        "<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"none\" stroke=\"#000\" stroke-width=\"0.8\"/>",
+        n(x0),
+        n(y0),
+        n(w),
+        n(h)
+    );
+    let mut ticks = String::new();
+    let max_labels = if inset { 3 } else { 6 };
+    let (xmaj, xmin) = xa.ticks(max_labels);
+    let (ymaj, ymin) = ya.ticks(max_labels);
+    let mut labels = String::new();
+    for (v, l) in &xmaj {
+        let x = x0 + xa.frac(*v) * w;
+        let _ = write!(ticks, "M{} {}v-5M{} {}v5", n(x), n(y0 + h), n(x), n(y0));
+        if !l.is_empty() {
+            labels.push_str(&text(x, y0 + h + tick_font + 4.0, l, tick_font, "middle", ""));
+        }
+    }
+    for v in &xmin {
+        let x = x0 + xa.frac(*v) * w;
+        let _ = write!(ticks, "M{} {}v-2.5M{} {}v2.5", n(x), n(y0 + h), n(x), n(y0));
+    }
+    let mut widest: f64 = 0.0;
+    for (v, l) in &ymaj {
+        let y = y0 + (1.0 - ya.frac(*v)) * h;
+        let _ = write!(ticks, "M{} {}h5M{} {}h-5", n(x0), n(y), n(x0 + w), n(y));
+        if !l.is_empty() {
+            labels.push_str(&text(x0 - 4.0, y + 0.35 * tick_font, l, tick_font, "end", ""));
+            widest = widest.max(width(l, tick_font));
+        }
+    }
+    for v in &ymin {
+        let y = y0 + (1.0 - ya.frac(*v)) * h;
+        let _ = write!(ticks, "M{} {}h2.5M{} {}h-2.5", n(x0), n(y), n(x0 + w), n(y));
+    }
+    let _ = writeln!(s, "<path d=\"{ticks}\" stroke=\"#000\" stroke-width=\"0.6\"/>");
+    s.push_str(&labels);
+    s.push('\n');
+    s.push_str(&text(x0 + w / 2.0, y0 + h + tick_font + label_font + 8.0, &p.x_label, label_font, "middle", ""));
+    let yl = x0 - widest - 8.0 - 0.3 * label_font;
+    s.push_str(&text(
+        0.0,
+        0.0,
+        &p.y_label,
+        label_font,
+        "middle",
+        &format!(" transform=\"translate({},{}) rotate(-90)\"", n(yl), n(y0 + h / 2.0)),
+    ));
+    s.push('\n');
+
+    // data, clipped to the plot area
+    *clip += 1;
+    let id = format!("k{clip}");
+    let _ = writeln!(
+        s,
+        "<clipPath id=\"{id}\"><rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\"/></clipPath>",
+        n(x0),
+        n(y0),
+        n(w),
+        n(h)
+    );
+    let _ = writeln!(s, "<g clip-path=\"url(#{id})\">");
+    let mut markers = 0;
+    let mut screen: Vec<(f64, f64)> = Vec::new();
+    if !p.map.is_empty() {
+        let cells: Vec<(f64, f64, f64)> = p.map.iter().copied().filter(|q| p.drawable(q.0, q.1) && q.2 > 0.0).collect();
+        let values: Vec<f64> = cells.iter().map(|q| q.2).collect();
+        let map_scale = LogScale::of(&values);
+        let distinct = |v: Vec<f64>| {
+            let mut v = v;
+            v.sort_by(f64::total_cmp);
+            v.dedup();
+            v.len().max(1) as f64
+        };
+        let (cw, ch) = (
+            0.85 * w / distinct(cells.iter().map(|q| q.0).collect()),
+            0.85 * h / distinct(cells.iter().map(|q| q.1).collect()),
+        );
+        for q in &cells {
+            let (x, y) = f.at(q.0, q.1);
+            let c = map_scale.map(|m| colour_map(m.t(q.2))).unwrap_or_else(|| PALETTE[0].into());
+            let _ = writeln!(s, "<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"{c}\" fill-opacity=\"0.75\"/><use xlink:href=\"#cS\" x=\"{}\" y=\"{}\" fill=\"#000\"/>", n(x - cw / 2.0), n(y - ch / 2.0), n(cw), n(ch), n(x), n(y));
+            markers += 1;
+            screen.push((x, y));
+        }
+    }
+    for sr in &p.series {
+        let c = colour_of(sr.colour, scale);
+        let pts: Vec<_> = sr.points.iter().filter(|q| p.drawable(q.x, q.y)).collect();
+        if pts.is_empty() {
+            continue;
+        }
+        let xy: Vec<(f64, f64)> = pts.iter().map(|q| f.at(q.x, q.y)).collect();
+        let line_w = if sr.marker == Marker::None { 1.6 } else { 0.7 };
+        s.push_str(&polyline(&xy, &format!("stroke=\"{c}\" stroke-width=\"{line_w}\"")));
+        if sr.marker == Marker::None {
+            continue;
+        }
+        let mut bars = String::new();
+        for (q, (x, y)) in pts.iter().zip(&xy) {
+            if q.se > 0.0 && q.se.is_finite() {
+                let lo = if p.y_log { (q.y - q.se).max(ya.lo) } else { q.y - q.se };
+                let (_, y1) = f.at(q.x, lo);
+                let (_, y2) = f.at(q.x, q.y + q.se);
+                if (y1 - y2).abs() > 0.8 {
+                    let _ = write!(bars, "M{} {}V{}", n(*x), n(y1), n(y2));
+                }
+                let _ = y;
+            }
+        }
+        if !bars.is_empty() {
+            let _ = writeln!(s, "<path d=\"{bars}\" stroke=\"{c}\" stroke-width=\"0.7\"/>");
+        }
+        let small = pts.len() > 40 || inset;
+        let fill = if sr.marker == Marker::Filled { c.clone() } else { "#fff".into() };
+        let _ = write!(s, "<g fill=\"{fill}\" stroke=\"{c}\" stroke-width=\"0.8\">");
+        let mid = marker_id(sr.shape, small);
+        for (x, y) in &xy {
+            let _ = write!(s, "<use xlink:href=\"#{mid}\" x=\"{}\" y=\"{}\"/>", n(*x), n(*y));
+        }
+        s.push_str("</g>\n");
+        markers += xy.len();
+        screen.extend(xy);
+    }
+    // guides
+    let mut guide_labels = String::new();
+    let mut curves_labelled = 0usize;
+    for g in &p.guides {
+        let (label, pts, style, colour) = match g {
+            Guide::Curve { label, points, style } => (
+                label,
+                points.iter().filter(|q| p.drawable(q.0, q.1)).map(|q| f.at(q.0, q.1)).collect::<Vec<_>>(),
+                *style,
+                "#000",
+            ),
+            Guide::Horizontal { label, y, style } => {
+                let (_, ys) = f.at(xa.lo, *y);
+                (label, vec![(x0, ys), (x0 + w, ys)], *style, "#000")
+            }
+            Guide::Vertical { label, x, style } => {
+                if !p.drawable(*x, if ya.log { ya.lo } else { 0.0 }) && xa.log && *x <= 0.0 {
+                    continue;
+                }
+                let (xs, _) = f.at(*x, ya.lo);
+                (label, vec![(xs, y0), (xs, y0 + h)], *style, PALETTE[1])
+            }
+        };
+        if pts.len() < 2 {
+            continue;
+        }
+        s.push_str(&polyline(&pts, &format!("stroke=\"{colour}\" stroke-width=\"1\"{}", dash(style))));
+        let font = if inset { INSET_FONT } else { TEXT_FONT };
+        let end = pts[pts.len() - 1];
+        let (lx, ly, anchor) = match g {
+            Guide::Horizontal { .. } => (x0 + 4.0, end.1 - 3.0, "start"),
+            Guide::Vertical { .. } => (end.0 + 3.0, y0 + font + 2.0, "start"),
+            Guide::Curve { .. } => {
+                // at the end inside the frame, above the line where it rises, below where it falls
+                let start = pts[0];
+                let rising = end.1 < start.1;
+                // successive power laws ending together get their labels one line apart
+                curves_labelled += 1;
+                let shift = (curves_labelled - 1) as f64 * font;
+                (end.0.min(x0 + w - 2.0), if rising { end.1 - 4.0 - shift } else { end.1 + font + shift }, "end")
+            }
+        };
+        guide_labels.push_str(&text(
+            lx,
+            ly.clamp(y0 + font, y0 + h - 3.0),
+            label,
+            font,
+            anchor,
+            &format!(" fill=\"{colour}\""),
+        ));
+        guide_labels.push('\n');
+    }
+    s.push_str(&guide_labels);
+    s.push_str("</g>\n");
+
+    let mut taken = Vec::new();
+    if let Some(i) = &p.inset {
+        let (iw, ih) = (0.42 * w, 0.40 * h);
+        let (pad_l, pad_b, pad_t, pad_r) = (50.0, 2.0 * INSET_FONT + 10.0, 6.0, 6.0);
+        let (bw, bh) = (pad_l + iw + pad_r, pad_t + ih + pad_b);
+        let corner = emptiest_corner(&f, &screen, bw, bh, &[]);
+        taken.push(corner);
+        let bx = if corner % 2 == 1 { x0 + w - bw } else { x0 };
+        let by = if corner >= 2 { y0 } else { y0 + h - bh };
+        let _ = writeln!(
+            s,
+            "<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"#fff\"/>",
+            n(bx + 1.0),
+            n(by + 1.0),
+            n(bw - 2.0),
+            n(bh - 2.0)
+        );
+        let d = panel(i, Area { x: bx + pad_l, y: by + pad_t, w: iw, h: ih }, scale, clip, true);
+        s.push_str(&d.svg);
+        markers += d.markers;
+    }
+    // legend (series labels) and key (symbols alone)
+    let font = if inset { INSET_FONT } else { TEXT_FONT };
+    type Entry = (String, String, Option<(Shape, Marker)>, bool); // label, colour, symbol, line
+    let mut entries: Vec<Entry> = Vec::new();
+    if p.legend {
+        for sr in &p.series {
+            if sr.points.iter().any(|q| p.drawable(q.x, q.y)) && !entries.iter().any(|e| e.0 == sr.label) {
+                let sym = (sr.marker != Marker::None).then_some((sr.shape, sr.marker));
+                entries.push((sr.label.clone(), colour_of(sr.colour, scale), sym, sr.marker == Marker::None));
+            }
+        }
+    }
+    for (shape, marker, label) in &p.key {
+        entries.push((label.clone(), "#333".into(), Some((*shape, *marker)), false));
+    }
+    if !entries.is_empty() {
+        let line = 1.3 * font;
+        let lw = 26.0 + entries.iter().map(|e| width(&e.0, font)).fold(0.0, f64::max) + 6.0;
+        let lh = entries.len() as f64 * line + 6.0;
+        let corner = emptiest_corner(&f, &screen, lw, lh, &taken);
+        let bx = if corner % 2 == 1 { x0 + w - lw - 3.0 } else { x0 + 3.0 };
+        let by = if corner >= 2 { y0 + 3.0 } else { y0 + h - lh - 3.0 };
+        let _ = writeln!(s, "<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"#fff\" fill-opacity=\"0.85\" stroke=\"#999\" stroke-width=\"0.5\"/>", n(bx), n(by), n(lw), n(lh));
+        for (k, (label, colour, sym, is_line)) in entries.iter().enumerate() {
+            let cy = by + 3.0 + (k as f64 + 0.5) * line;
+            if *is_line {
+                let _ =
+                    writeln!(s, "<path d=\"M{} {}h16\" stroke=\"{colour}\" stroke-width=\"1.6\"/>", n(bx + 5.0), n(cy));
+            }
+            if let Some((shape, marker)) = sym {
+                let fill = if *marker == Marker::Filled { colour.as_str() } else { "#fff" };
+                let _ = writeln!(s, "<path transform=\"translate({},{})\" d=\"{}\" fill=\"{fill}\" stroke=\"{colour}\" stroke-width=\"0.8\"/>", n(bx + 13.0), n(cy), marker_path(*shape, R_MARKER));
+            }
+            s.push_str(&text(bx + 26.0, cy + 0.35 * font, label, font, "start", ""));
+            s.push('\n');
+        }
+    }
+    if !p.map.is_empty() {
+        let values: Vec<f64> = p.map.iter().map(|q| q.2).filter(|v| *v > 0.0).collect();
+        if let Some(m) = LogScale::of(&values) {
+            // labelled at the smallest and largest value when less than two decades are spanned
+            let ends =
+                [values.iter().copied().fold(f64::INFINITY, f64::min), values.iter().copied().fold(0.0, f64::max)];
+            s.push_str(&colour_bar(x0 + w + 14.0, y0, h, m, &p.map_label, &ends));
+        }
+    }
+    Drawn { svg: s, markers }
+}
+
+/// A vertical colour bar at `(x, y)`, `h` tall, over the log range of `m`: labelled decades
+/// (or, when fewer than two decades fall inside, the `values` themselves) and a tick at every
+/// value a series has.
+fn colour_bar(x: f64, y: f64, h: f64, m: LogScale, name: &str, values: &[f64]) -> String {
+    let mut s = String::new();
+    let bw = 11.0;
+    let steps = 48;
+    for i in 0..steps {
+        let t0 = i as f64 / steps as f64;
+        let _ = write!(
+            s,
+            "<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"{}\"/>",
+            n(x),
+            n(y + (1.0 - t0 - 1.0 / steps as f64) * h),
+            n(bw),
+            n(h / steps as f64 + 0.3),
+            colour_map(t0 + 0.5 / steps as f64)
+        );
+    }
+    let _ = writeln!(
+        s,
+        "<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"none\" stroke=\"#000\" stroke-width=\"0.6\"/>",
+        n(x),
+        n(y),
+        n(bw),
+        n(h)
+    );
+    let axis = Axis { lo: m.lo, hi: m.hi, log: true };
+    let (a, b) = (m.lo.log10().ceil() as i32, m.hi.log10().floor() as i32);
+    let mut labelled: Vec<(f64, String)> = (a..=b).map(|d| (10f64.powi(d), format!("10^{{{}}}", minus(d)))).collect();
+    if labelled.len() < 2 {
+        labelled = values.iter().map(|v| (*v, figures::fmt(*v))).collect();
+    }
+    let mut ticks = String::new();
+    for (v, l) in &labelled {
+        let ty = y + (1.0 - axis.frac(*v)) * h;
+        let _ = write!(ticks, "M{} {}h4", n(x + bw), n(ty));
+        s.push_str(&text(x + bw + 6.0, ty + 0.35 * TICK_FONT, l, TICK_FONT, "start", ""));
+    }
+    for v in values {
+        let ty = y + (1.0 - axis.frac(*v)) * h;
+        let _ = write!(ticks, "M{} {}h{}", n(x), n(ty), n(bw));
+    }
+    let _ = writeln!(s, "<path d=\"{ticks}\" stroke=\"#000\" stroke-width=\"0.8\"/>");
+    s.push_str(&text(x + bw / 2.0, y - 8.0, name, LABEL_FONT, "middle", ""));
+    s.push('\n');
+    s
+}
+
+/// `figure` as an SVG document at print size (1 user unit = 1 pt); also the number of data
+/// points drawn.
+pub fn svg(figure: &Figure) -> (String, usize) {
+    let scale = figure.colour_by.as_ref().and_then(|c| LogScale::of(&c.values));
+    let has_map = figure.panels.iter().any(|p| !p.map.is_empty());
+    let strip = if scale.is_some() || has_map { BAR_STRIP } else { 0.0 };
+    let cell_w = LEFT + PLOT_W + RIGHT;
+    let cell_h = TOP + PLOT_H + BOTTOM;
+    let (w, h) = (figure.columns as f64 * cell_w + strip + 4.0, figure.rows as f64 * cell_h + 4.0);
+    let mut s = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" xmlns:xlink=\"http://www.w3.org/1999/xlink\" width=\"{w}pt\" height=\"{h}pt\" viewBox=\"0 0 {w} {h}\" font-family=\"{FONTS}\">\n<title>{}</title>\n",
+        esc(&figure.title),
+        w = n(w),
+        h = n(h)
+    );
+    s.push_str(&defs());
+    let _ = writeln!(s, "<rect width=\"{}\" height=\"{}\" fill=\"#fff\"/>", n(w), n(h));
+    let mut markers = 0;
+    let mut clip = 0;
+    for (i, p) in figure.panels.iter().enumerate() {
+        let (r, c) = (i / figure.columns, i % figure.columns);
+        let (x0, y0) = (c as f64 * cell_w + LEFT, r as f64 * cell_h + TOP);
+        let d = panel(p, Area { x: x0, y: y0, w: PLOT_W, h: PLOT_H }, scale, &mut clip, false);
+        s.push_str(&d.svg);
+        markers += d.markers;
+    }
+    if let (Some(m), Some(cb)) = (scale, &figure.colour_by) {
+        s.push_str(&colour_bar(figure.columns as f64 * cell_w + 8.0, TOP, PLOT_H, m, &cb.name, &cb.values));
+    }
+    s.push_str("</svg>\n");
+    (s, markers)
+}
+
+/// The parsed SVG with system fonts (sans-serif: DejaVu Sans, Liberation Sans, Arial or Noto
+/// Sans, whichever is installed first), 1 user unit = 1 pt.
+fn tree(svg: &str) -> Result<resvg::usvg::Tree, RenderError> {
+    let mut opt = resvg::usvg::Options { dpi: 72.0, ..Default::default() };
+    let fonts = opt.fontdb_mut();
+    fonts.load_system_fonts();
+    let families: Vec<String> = fonts.faces().flat_map(|f| f.families.iter().map(|x| x.0.clone())).collect();
+    if let Some(f) = ["DejaVu Sans", "Liberation Sans", "Arial", "Noto Sans"]
+        .iter()
+        .find(|f| families.iter().any(|x| x == *f))
+        .map(|f| f.to_string())
+        .or_else(|| families.first().cloned())
+    {
+        fonts.set_sans_serif_family(f);
+    }
+    resvg::usvg::Tree::from_str(svg, &opt).map_err(|x| RenderError::Convert(format!("parsing the SVG: {x}")))
+}
+
+/// Rasterises an SVG document to PNG at `dpi` dots per inch (resvg).
+pub fn png(svg: &str, dpi: f64) -> Result<Vec<u8>, RenderError> {
+    if !DPI_RANGE.contains(&dpi) {
+        return Err(RenderError::Dpi(dpi));
+    }
+    let tree = tree(svg)?;
+    let size = tree.size();
+    let k = (dpi / 72.0) as f32;
+    let (pw, ph) = ((size.width() * k).ceil() as u32, (size.height() * k).ceil() as u32);
+    let mut pixmap = resvg::tiny_skia::Pixmap::new(pw, ph).ok_or_else(|| RenderError::Convert("empty image".into()))?;
+    pixmap.fill(resvg::tiny_skia::Color::WHITE);
+    resvg::render(&tree, resvg::tiny_skia::Transform::from_scale(k, k), &mut pixmap.as_mut());
+    pixmap.encode_png().map_err(|x| RenderError::Convert(format!("encoding PNG: {x}")))
+}
+
+/// Converts an SVG document to PDF (svg2pdf; text embedded as font subsets), page at print size.
+pub fn pdf(svg: &str) -> Result<Vec<u8>, RenderError> {
+    let tree = tree(svg)?;
+    svg2pdf::to_pdf(&tree, svg2pdf::ConversionOptions::default(), svg2pdf::PageOptions { dpi: 72.0 })
+        .map_err(|x| RenderError::Convert(format!("converting to PDF: {x}")))
+}
+
+/// The output format named by a file's extension.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    Svg,
+    Pdf,
+    Png,
+}
+
+impl Format {
+    pub fn of(path: &Path) -> Option<Self> {
+        match path.extension().and_then(|x| x.to_str()).map(str::to_ascii_lowercase).as_deref() {
+            Some("svg") => Some(Self::Svg),
+            Some("pdf") => Some(Self::Pdf),
+            Some("png") => Some(Self::Png),
+            _ => None,
+        }
+    }
+}
+
+/// `figure` in `format`; also the number of data points drawn.
+pub fn render(figure: &Figure, format: Format, dpi: f64) -> Result<(Vec<u8>, usize), RenderError> {
+    let (svg, n) = svg(figure);
+    let bytes = match format {
+        Format::Svg => svg.into_bytes(),
+        Format::Pdf => pdf(&svg)?,
+        Format::Png => png(&svg, dpi)?,
+    };
+    Ok((bytes, n))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scripts_become_shifted_smaller_tspans() {
+        let t = text(0.0, 0.0, "ω^{1/2}G_{qs}", 10.0, "start", "");
+        assert_eq!(
+            t,
+            "<text x=\"0\" y=\"0\" font-size=\"10\">ω<tspan dy=\"-3.8\" font-size=\"7\">1/2</tspan>\
+             <tspan dy=\"3.8\" font-size=\"10\">G</tspan><tspan dy=\"2\" font-size=\"7\">qs</tspan></text>"
+        );
+        assert_eq!(
+            pieces("t^{−3/4} end"),
+            vec![("t".to_string(), 0i8), ("−3/4".to_string(), 1), (" end".to_string(), 0)]
+        );
+    }
+
+    #[test]
+    fn log_axes_label_decades_only() {
+        let a = Axis::fit(&[0.012, 0.09], true).unwrap();
+        let (major, _) = a.ticks(6);
+        // less than a decade of data widens to whole decades
+        assert_eq!(major.iter().map(|m| m.1.as_str()).collect::<Vec<_>>(), vec!["10^{−2}", "10^{−1}"]);
+        let a = Axis::fit(&[1e-12, 1.0], true).unwrap();
+        let labelled: Vec<String> = a.ticks(6).0.into_iter().map(|m| m.1).filter(|l| !l.is_empty()).collect();
+        assert!(labelled.len() <= 7 && labelled.iter().all(|l| l.starts_with("10^{")), "{labelled:?}");
+    }
+
+    #[test]
+    fn decimation_drops_collinear_vertices_only() {
+        let line: Vec<(f64, f64)> = (0..100).map(|i| (i as f64, 2.0 * i as f64)).collect();
+        assert_eq!(decimate(&line, 0.25), vec![(0.0, 0.0), (99.0, 198.0)]);
+        let corner = vec![(0.0, 0.0), (1.0, 0.0), (2.0, 0.0), (2.0, 5.0)];
+        assert_eq!(decimate(&corner, 0.25), vec![(0.0, 0.0), (2.0, 0.0), (2.0, 5.0)]);
+    }
+
+    #[test]
+    fn the_colour_map_runs_blue_to_red() {
+        assert_eq!(colour_map(0.0), "#2846a5");
+        assert_eq!(colour_map(1.0), "#d22328");
+        assert_eq!(colour_map(0.5), "#28a03c");
+    }
+}
