@@ -180,13 +180,17 @@ fn plan_run_provenance_find_and_export_of_a_small_campaign() {
             assert_eq!(v["campaign"], "outputs");
             assert!(v["cpu_seconds"].as_f64().unwrap() > 0.0);
             assert!(v["curves"].as_array().unwrap().contains(&"g_qs".into()));
+            // the curves of quasi-static shear on their abscissa, the strain, with their units
+            assert!(v["indices"].as_array().unwrap().contains(&"strain".into()), "{v}");
+            assert_eq!(v["units"]["g_qs"], "ε/D_S²");
             assert_eq!(v["configurations"], serde_json::json!(["final"]));
             assert!(v["parameters"].as_array().unwrap().contains(&"gamma_max".into()));
         }
     }
 
-    // export per seed: one row per scalar of each succeeded job, the provenance in the header
-    let csv = ok(&jamrheo_in(d, &["export", "--db", "j.db", "--campaign", "outputs", "--per-seed"]));
+    // export per seed: one row per scalar of each succeeded job, the provenance in `#` lines
+    // with --header
+    let csv = ok(&jamrheo_in(d, &["export", "--db", "j.db", "--campaign", "outputs", "--per-seed", "--header"]));
     let header: Vec<&str> = csv.lines().filter(|l| l.starts_with("# ")).collect();
     assert!(header.iter().any(|l| *l == format!("# git_commit: {}", build_git_commit())), "{header:?}");
     assert!(header.iter().any(|l| l.starts_with("# definition_sha256: ") && l.len() == 21 + 64));
@@ -204,6 +208,24 @@ fn plan_run_provenance_find_and_export_of_a_small_campaign() {
     let row = rows.iter().find(|r| r.contains(key.as_str()) && r.contains(",g_qs_first,")).unwrap();
     assert!(row.starts_with("outputs,1,aqs,"), "{row}");
     assert!(row.contains(&format!(",g_qs_first,{value:?},{key},")), "{row}");
+
+    // to a file: a plain CSV (pandas reads it as it is), its provenance beside it naming the
+    // data directory its result_file column is relative to
+    ok(&jamrheo_in(d, &["export", "--db", "j.db", "--campaign", "outputs", "--per-seed", "--out", "seeds.csv"]));
+    let plain = std::fs::read_to_string(d.join("seeds.csv")).unwrap();
+    assert_eq!(plain.lines().next(), Some(rows[0]), "the header first, no comment line");
+    assert_eq!(plain.lines().count(), rows.len());
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("seeds.csv.meta.json")).unwrap()).unwrap();
+    let data = PathBuf::from(meta["data_directory"].as_str().unwrap());
+    assert!(data.is_absolute() && data.join(files[0].strip_prefix(d.join("j.data")).unwrap()).exists(), "{meta}");
+    if let Some(python) = python_with_h5py_and_pandas() {
+        let read = "import pandas as pd, sys, os; t = pd.read_csv(sys.argv[1]); \
+                    print(len(t), all(os.path.exists(os.path.join(sys.argv[2], f)) for f in t.result_file))";
+        let out = Command::new(&python).args(["-c", read]).arg(d.join("seeds.csv")).arg(&data).output().unwrap();
+        assert!(out.status.success(), "pandas: {}", String::from_utf8_lossy(&out.stderr));
+        assert_eq!(String::from_utf8_lossy(&out.stdout).trim(), format!("{} True", scalars.len()));
+    }
 
     // export aggregated, JSON, to a file: mean, s.e. and n over the two seeds
     ok(&jamrheo_in(d, &["export", "--db", "j.db", "--campaign", "outputs", "--format", "json", "--out", "agg.json"]));

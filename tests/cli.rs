@@ -253,7 +253,7 @@ fn aqs_and_step_write_result_files_and_json_summaries() {
     let o = jamrheo(&["step", p, "--strain", "1e-6", "--out", step_out.to_str().unwrap(), "--format", "json"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    for key in ["gamma", "g0", "g_inf", "time", "g_t", "energy_t", "force_t", "dr_t"] {
+    for key in ["gamma", "g_0", "g_inf", "time", "g_t", "energy_t", "force_t", "dr_t"] {
         assert!(!v[key].is_null(), "missing {key}");
     }
     // an exponent is a number, or null where the settled-slope rule finds no window (as for
@@ -271,7 +271,7 @@ fn aqs_and_step_write_result_files_and_json_summaries() {
     assert_eq!(v["g_t"].as_array().unwrap().len(), n);
     let g_inf = v["g_inf"].as_f64().unwrap();
     assert!((g_inf - g_lin).abs() < 0.02 * g_lin, "G(∞) {g_inf} vs G_qs {g_lin}");
-    assert!(v["g0"].as_f64().unwrap() > g_inf);
+    assert!(v["g_0"].as_f64().unwrap() > g_inf);
     let record = jamrheo::io::read_results(&step_out).unwrap();
     assert!(record.configurations.contains_key("post_step") && record.configurations.contains_key("relaxed"));
 

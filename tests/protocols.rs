@@ -214,13 +214,68 @@ fn walk<P: Fixture>() {
     match &back {
         Recorded::Results(r) => {
             assert_eq!(r.kind, name);
-            for series in P::SERIES {
-                assert!(r.series.contains_key(*series), "{name}: series {series} missing from its file");
+            for series in P::SERIES.iter().filter(|s| s.always) {
+                assert!(r.series.contains_key(series.name), "{name}: series {} missing from its file", series.name);
             }
+            for written in r.series.keys() {
+                assert!(P::SERIES.iter().any(|s| s.name == written), "{name}: series {written} is not described");
+            }
+            read_with_h5py::<P>(&path);
         }
         Recorded::Packing(p) => {
             assert!(P::SERIES.is_empty(), "{name}: a packing file holds no series");
             assert!(p.observables.is_some() && p.phi_j.is_some());
+        }
+    }
+}
+
+/// Every dataset of a result file as h5py sees it: its path, length, `units`, `long_name`,
+/// the dimension scales of its first dimension and their lengths, and whether it is a scale.
+const H5PY_DATASETS: &str = r#"
+import h5py, json, sys
+f = h5py.File(sys.argv[1], "r")
+out = []
+def visit(name, obj):
+    if isinstance(obj, h5py.Dataset):
+        scales = [s.name for s in obj.dims[0].values()]
+        out.append({"path": "/" + name, "len": obj.shape[0], "units": obj.attrs.get("units"),
+                    "long_name": obj.attrs.get("long_name"), "scales": scales,
+                    "scale_lengths": [f[s].shape[0] for s in scales],
+                    "is_scale": bool(h5py.h5ds.is_scale(obj.id))})
+f.visititems(visit)
+print(json.dumps(out))
+"#;
+
+/// Reads `path` (a result file of `P`) with h5py: every dataset has units and a long name, each
+/// series on an abscissa has that abscissa, of its length, as its dimension scale, and each
+/// abscissa is a scale (skipped, saying so, without python3 and h5py; `.ci/deps` installs them).
+fn read_with_h5py<P: Protocol>(path: &std::path::Path) {
+    let python = std::env::var("JAMRHEO_PYTHON").unwrap_or_else(|_| "python3".into());
+    let Ok(out) = std::process::Command::new(&python).args(["-c", H5PY_DATASETS]).arg(path).output() else {
+        return eprintln!("skipped the h5py check: no {python}");
+    };
+    if !out.status.success() && String::from_utf8_lossy(&out.stderr).contains("No module named") {
+        return eprintln!("skipped the h5py check: no h5py");
+    }
+    assert!(out.status.success(), "h5py: {}", String::from_utf8_lossy(&out.stderr));
+    let datasets: Vec<serde_json::Value> = serde_json::from_slice(&out.stdout).unwrap();
+    let name = P::NAME;
+    assert!(!datasets.is_empty(), "{name}: no dataset");
+    for d in &datasets {
+        let path = d["path"].as_str().unwrap();
+        for attr in ["units", "long_name"] {
+            assert!(d[attr].as_str().is_some_and(|u| !u.is_empty()), "{name}: {path} has no {attr}: {d}");
+        }
+        let Some(series) = path.strip_prefix("/series/") else { continue };
+        let s = P::SERIES.iter().find(|s| s.name == series).unwrap();
+        assert_eq!(d["units"], s.units, "{name}: {path}");
+        assert_eq!(d["is_scale"], s.is_axis(), "{name}: {path} is a dimension scale exactly when an abscissa: {d}");
+        match s.abscissa.filter(|a| *a != s.name) {
+            Some(a) => {
+                assert_eq!(d["scales"], serde_json::json!([format!("/series/{a}")]), "{name}: {path}'s abscissa: {d}");
+                assert_eq!(d["scale_lengths"][0], d["len"], "{name}: {path} has its abscissa's length: {d}");
+            }
+            None => assert_eq!(d["scales"], serde_json::json!([]), "{name}: {path} has no abscissa: {d}"),
         }
     }
 }

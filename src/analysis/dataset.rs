@@ -101,6 +101,7 @@ impl Dataset {
                         ParameterValue::Number(x) => Some((k, x)),
                         _ => None,
                     })
+                    .chain(f.integers.into_iter().map(|(k, i)| (k, i as f64)))
                     .collect();
             }
             s.job = Some(job);

@@ -81,9 +81,18 @@ fn groups(ds: &Dataset) -> Vec<(GridPoint, Vec<&Sample>)> {
     out
 }
 
-/// The curve `(x, y)` of one sample (`None` when either series is missing).
+/// Series `O(t) − O(∞)` and their normalisations, whose terminal point is `0` by definition.
+const TO_THE_END: [&str; 4] = [step::DELTA_MODULUS, step::DELTA_ENERGY, step::F_MODULUS, step::F_ENERGY];
+
+/// The curve `(x, y)` of one sample (`None` when either series is missing). The terminal `0`
+/// of a series `O(t) − O(∞)` (and of its normalisation) is left out: a log axis has no `0`,
+/// and the fits of `ΔO ∝ t^−β` end before it.
 pub fn sample_curve(s: &Sample, x: &str, y: &str) -> Option<aggregate::Curve> {
-    let (x, y) = (s.series(x), s.series(y));
+    let (x, y_name) = (s.series(x), y);
+    let mut y = s.series(y);
+    if TO_THE_END.contains(&y_name) && y.len() == x.len() && y.last() == Some(&0.0) {
+        y = &y[..y.len() - 1];
+    }
     let n = x.len().min(y.len());
     (n > 0).then(|| aggregate::Curve { x: x[..n].to_vec(), y: y[..n].to_vec() })
 }

@@ -379,13 +379,15 @@ pub fn aggregated(campaign: &str, revision: i64, jobs: &[KeyedJob]) -> Table {
 }
 
 /// The campaign's provenance for an export: name, revision, the file it was submitted from,
-/// the SHA-256 of its stored definition, and the exporting build.
+/// the SHA-256 of its stored definition, the exporting build, and the data directory the
+/// per-seed `result_file` column is relative to.
 pub fn export_metadata(
     campaign: &str,
     revision: i64,
     file: &str,
     definition: &str,
     per_seed: bool,
+    data_directory: &std::path::Path,
 ) -> serde_json::Value {
     serde_json::json!({
         "campaign": campaign,
@@ -397,7 +399,16 @@ pub fn export_metadata(
         "kernel_version": crate::KERNEL_VERSION,
         "exported_at": crate::io::results::utc_timestamp(std::time::SystemTime::now()),
         "rows": if per_seed { "per seed" } else { "aggregated over seeds" },
+        "data_directory": data_directory.display().to_string(),
     })
+}
+
+/// Metadata as `# key: value` lines (texts bare, the rest as JSON), for the top of a CSV.
+pub fn comment_lines(meta: &serde_json::Value) -> String {
+    let Value::Object(m) = meta else { return String::new() };
+    m.iter()
+        .map(|(k, v)| format!("# {k}: {}\n", v.as_str().map(str::to_string).unwrap_or_else(|| v.to_string())))
+        .collect()
 }
 
 #[cfg(test)]

@@ -2,11 +2,13 @@
 //! result of a campaign's succeeded jobs as a tidy long table, one value per row. Per seed:
 //! campaign, revision, protocol, seed, δφ, ω, γ, quantity, value, job key, result file;
 //! aggregated (the default): per grid point and quantity the mean, standard error and number
-//! of seeds (`analysis::aggregate::Stats`). The campaign's provenance (definition hash, the
-//! exporting build, when) goes in a `#` header of the CSV and a `metadata` object of the
-//! JSON. Numbers are exact (shortest round-trip form). Parquet is not offered: the `arrow`
-//! and `parquet` crates cost more to build than CSV readers save. Reads the store read-only;
-//! `--out` is written atomically.
+//! of seeds (`analysis::aggregate::Stats`). The CSV is plain (`pandas.read_csv` reads it as it
+//! is); the campaign's provenance (definition hash, the exporting build, when, and the data
+//! directory the `result_file` column is relative to) goes beside it, in `FILE.meta.json` with
+//! `--out FILE`, in `#` lines before the header with `--header`, and in the `metadata` object
+//! of the JSON. Numbers are exact (shortest round-trip form). Parquet is not offered: the
+//! `arrow` and `parquet` crates cost more to build than CSV readers save. Reads the store
+//! read-only; files are written atomically.
 
 use super::db::DbArgs;
 use anyhow::{Context, Result};
@@ -34,9 +36,14 @@ pub struct ExportArgs {
     /// csv | json (a long table has no aligned-text form).
     #[arg(long, value_enum, default_value = "csv")]
     pub format: ExportFormat,
-    /// Write here (atomically) instead of standard output.
+    /// Write here (atomically) instead of standard output; a CSV's provenance goes to
+    /// FILE.meta.json beside it.
     #[arg(short, long)]
     pub out: Option<PathBuf>,
+    /// Also write a CSV's provenance as `# key: value` lines before its header (read them with
+    /// `pandas.read_csv(…, comment="#")`).
+    #[arg(long)]
+    pub header: bool,
 }
 
 /// Writes `text` to `path` atomically and durably (`jamrheo::io::atomic`: a temporary file
@@ -49,6 +56,8 @@ fn write_atomically(path: &std::path::Path, text: &str) -> Result<()> {
 /// `jamrheo export`.
 pub fn run(a: &ExportArgs) -> Result<()> {
     let rt = super::db::runtime()?;
+    let data = a.db.data_dir()?;
+    let data = std::path::absolute(&data).unwrap_or(data);
     let store = a.db.open(&rt, super::db::Access::ReadOnly)?;
     let read = async {
         let jobs = store.campaign_export(&a.campaign).await?;
@@ -65,29 +74,23 @@ pub fn run(a: &ExportArgs) -> Result<()> {
     } else {
         tables::aggregated(&a.campaign, revision, &jobs)
     };
-    let meta = tables::export_metadata(&a.campaign, revision, &file, &definition, a.per_seed);
+    let meta = tables::export_metadata(&a.campaign, revision, &file, &definition, a.per_seed, &data);
     let text = match a.format {
-        ExportFormat::Csv => {
-            let mut out = String::new();
-            if let serde_json::Value::Object(m) = &meta {
-                for (k, v) in m {
-                    out.push_str(&format!(
-                        "# {k}: {}\n",
-                        v.as_str().map(str::to_string).unwrap_or_else(|| v.to_string())
-                    ));
-                }
-            }
-            out + &table.to_csv()
-        }
+        ExportFormat::Csv if a.header => tables::comment_lines(&meta) + &table.to_csv(),
+        ExportFormat::Csv => table.to_csv(),
         ExportFormat::Json => {
             serde_json::to_string_pretty(&serde_json::json!({"metadata": meta, "rows": table.to_json()}))? + "\n"
         }
     };
-    match &a.out {
-        Some(p) => write_atomically(p, &text),
-        None => {
-            print!("{text}");
-            Ok(())
-        }
+    let Some(out) = &a.out else {
+        print!("{text}");
+        return Ok(());
+    };
+    write_atomically(out, &text)?;
+    if a.format == ExportFormat::Csv {
+        let mut sidecar = out.as_os_str().to_owned();
+        sidecar.push(".meta.json");
+        write_atomically(std::path::Path::new(&sidecar), &(serde_json::to_string_pretty(&meta)? + "\n"))?;
     }
+    Ok(())
 }

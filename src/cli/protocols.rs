@@ -20,7 +20,7 @@ struct Listed {
     grid: Vec<&'static str>,
     /// Every key its campaign table takes.
     table_keys: &'static [&'static str],
-    series: &'static [&'static str],
+    series: Vec<&'static str>,
     scalars: &'static [&'static str],
 }
 
@@ -32,7 +32,7 @@ fn listed<P: Protocol>() -> Listed {
         revision: P::REVISION,
         grid: P::grids(&Default::default()).iter().map(|g| g.axis.field()).collect(),
         table_keys: serde_introspect::<P::Table>(),
-        series: P::SERIES,
+        series: P::SERIES.iter().map(|s| s.name).collect(),
         scalars: P::SCALARS,
     }
 }

@@ -41,7 +41,7 @@ fn summary(gamma: f64, result: &StepResult, record: &ResultFile) -> serde_json::
     };
     serde_json::json!({
         "gamma": gamma,
-        "g0": num("g0"),
+        "g_0": num(names::G_0),
         "g_inf": num("g_inf"),
         "time": record.series[names::TIME],
         "g_t": record.series[names::MODULUS],

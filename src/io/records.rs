@@ -117,7 +117,9 @@ impl Record for Packing {
         let mut parameters = BTreeMap::new();
         parameters.insert("protocol".to_string(), ParameterValue::Text(Packing::NAME.into()));
         // provenance; the seed is the format's own attribute
-        parameters.extend(provenance.attributes().into_iter().filter(|(k, _)| k != "seed"));
+        parameters.extend(provenance.attributes());
+        let counts = provenance.integers().into_iter().filter(|(k, _)| k != "seed");
+        parameters.extend(counts.map(|(k, v)| (k, ParameterValue::Number(v as f64))));
         Ok(Recorded::Packing(PackingFile {
             configuration: packing.configuration.clone(),
             potential,
@@ -181,7 +183,7 @@ impl Record for Modes {
 pub fn prepare_record(sample: &PreparedSample) -> ResultFile {
     use prepare::names::*;
     let mut r = ResultFile::new(Prepare::NAME);
-    r.number(PHI_J, sample.phi_j).number("n", sample.parameters.n as f64);
+    r.number(PHI_J, sample.phi_j).integer("n", sample.parameters.n as i64);
     let col = |f: fn(&prepare::PathPoint) -> f64| sample.path.iter().map(f).collect::<Vec<f64>>();
     r.curve(TRAINING_PHI, col(|q| q.phi))
         .curve(TRAINING_ENERGY_PER_PARTICLE, col(|q| q.energy_per_particle))
@@ -214,7 +216,7 @@ pub fn aqs_record(r: &AqsResult) -> ResultFile {
         .number("gamma_max", r.parameters.gamma_max)
         .number("gamma_first", r.parameters.gamma_first)
         .number("gamma_log_end", r.parameters.gamma_log_end)
-        .number("points_per_decade", r.parameters.points_per_decade as f64)
+        .integer("points_per_decade", r.parameters.points_per_decade as i64)
         .number("linear_increment", r.parameters.linear_increment)
         .number("mean_force_tolerance", r.parameters.fire.mean_force_tolerance)
         .configuration("final", &r.final_configuration);
@@ -234,26 +236,25 @@ pub fn step_record(r: &StepResult) -> ResultFile {
     let mut f = ResultFile::new(Step::NAME);
     let s = &r.samples;
     let col = |o: Observable| s.iter().map(|x| x.get(o)).collect();
-    let second = |v: Vec<(f64, f64)>| v.into_iter().map(|p| p.1).collect();
     f.curve(step::names::TIME, s.iter().map(|x| x.time).collect())
         .curve(step::names::SHEAR_STRESS, s.iter().map(|x| x.shear_stress).collect())
         .curve(step::names::MODULUS, col(Observable::Modulus))
         .curve(step::names::ENERGY, col(Observable::Energy))
         .curve(step::names::MEAN_FORCE, col(Observable::MeanForce))
         .curve(step::names::DISPLACEMENT, col(Observable::Displacement))
-        .curve(step::names::DELTA_MODULUS, second(r.delta(Observable::Modulus)))
-        .curve(step::names::DELTA_ENERGY, second(r.delta(Observable::Energy)))
-        .curve(step::names::F_MODULUS, second(r.normalized(Observable::Modulus)))
-        .curve(step::names::F_ENERGY, second(r.normalized(Observable::Energy)))
+        .curve(step::names::DELTA_MODULUS, r.delta_series(Observable::Modulus))
+        .curve(step::names::DELTA_ENERGY, r.delta_series(Observable::Energy))
+        .curve(step::names::F_MODULUS, r.normalized_series(Observable::Modulus))
+        .curve(step::names::F_ENERGY, r.normalized_series(Observable::Energy))
         .number("gamma", r.parameters.strain)
         .number("dt", r.parameters.dt)
         .number("t_max", r.parameters.t_max)
         .number("mean_force_tolerance", r.parameters.mean_force_tolerance)
-        .number("g0", s[0].modulus)
+        .number(step::names::G_0, s[0].modulus)
         .number(step::names::G_INF, r.terminal().modulus)
         .number("energy_before", r.energy_before)
         .number("stress_before", r.stress_before)
-        .number(step::names::STEPS, r.steps as f64)
+        .integer(step::names::STEPS, r.steps as i64)
         .text("integrator", r.parameters.integrator.as_str())
         .number("tolerance", r.parameters.tolerance().unwrap_or(f64::NAN))
         .integer(step::names::FORCE_EVALUATIONS, saturating_i64(r.force_evaluations))
@@ -280,13 +281,13 @@ pub fn oscillatory_record(r: &OscillatoryResult) -> ResultFile {
     f.number("omega", p.angular_frequency)
         .number("gamma", p.amplitude)
         .number("dt", r.dt)
-        .number("steps_per_cycle", p.steps_per_cycle as f64)
-        .number("max_cycles", p.max_cycles as f64)
-        .number("averaging_cycles", p.averaging_cycles as f64)
+        .integer("steps_per_cycle", p.steps_per_cycle as i64)
+        .integer("max_cycles", p.max_cycles as i64)
+        .integer("averaging_cycles", p.averaging_cycles as i64)
         .number("displacement_tolerance", p.displacement_tolerance)
         .number("modulus_tolerance", p.modulus_tolerance)
         .number("point_tolerance", p.point_tolerance)
-        .number("samples_per_cycle", p.samples_per_cycle as f64)
+        .integer("samples_per_cycle", p.samples_per_cycle as i64)
         .text("integrator", p.integrator.as_str())
         .number("tolerance", p.tolerance().unwrap_or(f64::NAN))
         .integer(oscillatory::names::FORCE_EVALUATIONS, saturating_i64(r.force_evaluations))
@@ -294,8 +295,8 @@ pub fn oscillatory_record(r: &OscillatoryResult) -> ResultFile {
         .number(oscillatory::names::LOSS_MODULUS, r.loss_modulus)
         .number("storage_modulus_spread", r.storage_modulus_spread)
         .number("loss_modulus_spread", r.loss_modulus_spread)
-        .number("averaged_cycles", r.averaged_cycles as f64)
-        .number(oscillatory::names::CYCLES, r.cycles as f64)
+        .integer("averaged_cycles", r.averaged_cycles as i64)
+        .integer(oscillatory::names::CYCLES, r.cycles as i64)
         .number(oscillatory::names::STATIONARY, if r.stationary { 1.0 } else { 0.0 })
         .number("transient_cycles", r.transient_cycles.map(|c| c as f64).unwrap_or(f64::NAN))
         .number(oscillatory::names::I3_OVER_I1, r.third_harmonic_ratio)
@@ -303,7 +304,7 @@ pub fn oscillatory_record(r: &OscillatoryResult) -> ResultFile {
         .text("reversibility", r.reversibility.class.as_str())
         .number("stroboscopic_displacement", r.reversibility.stroboscopic_displacement)
         .number("nonaffine_excursion", r.reversibility.nonaffine_excursion)
-        .number("contact_changes", r.reversibility.contact_changes as f64)
+        .integer("contact_changes", r.reversibility.contact_changes as i64)
         .number("msd_growth_per_cycle", r.reversibility.msd_growth_per_cycle);
     if let (Some(g), Some(d)) = (r.quasi_static_modulus, r.delta_storage_modulus) {
         f.number("quasi_static_modulus", g).number(oscillatory::names::DELTA_STORAGE_MODULUS, d);
@@ -346,17 +347,17 @@ pub fn modes_record(
     let mut r = ResultFile::new(Modes::NAME);
     let e = &analysis.expansion;
     r.text("source", if step.is_some() { "step relaxed" } else { "packing" })
-        .number(modes::names::N_PARTICLES, e.n_particles as f64)
-        .number("n_backbone", e.n_included() as f64)
-        .number("n_contacts", e.n_contacts as f64)
+        .integer(modes::names::N_PARTICLES, e.n_particles as i64)
+        .integer("n_backbone", e.n_included() as i64)
+        .integer("n_contacts", e.n_contacts as i64)
         .number("rattlers_removed", if analysis.parameters.rattlers == Rattlers::Keep { 0.0 } else { 1.0 })
         .number(modes::names::ZERO_TOLERANCE, analysis.parameters.zero_tolerance)
-        .number(modes::names::BINS_PER_DECADE, analysis.parameters.bins_per_decade as f64)
-        .number("n_modes", analysis.n_modes() as f64)
-        .number(modes::names::N_ZERO_MODES, analysis.n_zero_modes() as f64)
-        .number("n_negative_modes", analysis.n_negative_modes() as f64)
-        .number(modes::names::TRANSLATION_MODES[0], analysis.translation_modes[0] as f64)
-        .number(modes::names::TRANSLATION_MODES[1], analysis.translation_modes[1] as f64)
+        .integer(modes::names::BINS_PER_DECADE, analysis.parameters.bins_per_decade as i64)
+        .integer("n_modes", analysis.n_modes() as i64)
+        .integer(modes::names::N_ZERO_MODES, analysis.n_zero_modes() as i64)
+        .integer("n_negative_modes", analysis.n_negative_modes() as i64)
+        .integer(modes::names::TRANSLATION_MODES[0], analysis.translation_modes[0] as i64)
+        .integer(modes::names::TRANSLATION_MODES[1], analysis.translation_modes[1] as i64)
         .number(modes::names::LOWEST_NONZERO, analysis.lowest_nonzero())
         .number(modes::names::G_AFF, analysis.affine_modulus())
         .number("g_aff_all_contacts", analysis.affine_modulus_all_contacts())
@@ -366,7 +367,7 @@ pub fn modes_record(
         .curve(modes::names::XI_PROJECTIONS, analysis.projections.clone())
         .curve(modes::names::AFFINE_FORCE, e.affine_force.clone());
     if eigenvectors {
-        r.curve("eigenvectors", analysis.eigenvectors.clone());
+        r.curve(modes::names::EIGENVECTORS, analysis.eigenvectors.clone());
     }
     let spectra = analysis.spectra();
     let rho = &spectra.eigenvalue_density;
@@ -385,9 +386,9 @@ pub fn modes_record(
         })
         .collect();
     if !g_star.is_empty() {
-        r.curve("omega", g_star.iter().map(|g| g.0).collect())
-            .curve("g_prime", g_star.iter().map(|g| g.1).collect())
-            .curve("g_double_prime", g_star.iter().map(|g| g.2).collect());
+        r.curve(modes::names::FREQUENCY, g_star.iter().map(|g| g.0).collect())
+            .curve(modes::names::G_PRIME, g_star.iter().map(|g| g.1).collect())
+            .curve(modes::names::G_DOUBLE_PRIME, g_star.iter().map(|g| g.2).collect());
     }
     r.configuration("analysed", cfg);
     if let Some(step) = step {
@@ -412,7 +413,9 @@ pub fn modes_record(
                 s.time.iter().map(|&t| analysis.relaxation_modulus(t, Propagator::Continuous)).collect(),
             );
         if let (Some(g), Some(e), Some(dt)) = (&s.dg_harmonic_euler, &s.de_harmonic_euler, step.dt) {
-            r.number("dt", dt).curve("dg_harmonic_euler", g.clone()).curve("de_harmonic_euler", e.clone());
+            r.number("dt", dt)
+                .curve(modes::names::DG_HARMONIC_EULER, g.clone())
+                .curve(modes::names::DE_HARMONIC_EULER, e.clone());
         }
         r.configuration("post_step", &step.post_step);
     }

@@ -19,6 +19,10 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use thiserror::Error;
 
+/// Attributes renamed since files were first written: (kind, old name, name), read under the
+/// new name.
+const RENAMED: &[(&str, &str, &str)] = &[("step", "g0", "g_0")];
+
 /// Version of the result-file layout.
 pub const RESULT_FORMAT_VERSION: i64 = 1;
 
@@ -253,8 +257,16 @@ impl Provenance {
         }
     }
 
-    /// The attributes, by name (numbers as f64, the rest as text). `seed` is a number below
-    /// 2^53 for every campaign seed; larger seeds lose bits here (the job key keeps them).
+    /// The counts, by name (int64 attributes of a result file): `campaign_revision`, `seed`
+    /// (below 2^63 for every campaign seed) and `attempt`.
+    pub fn integers(&self) -> BTreeMap<String, i64> {
+        [("campaign_revision", self.campaign_revision), ("seed", self.seed as i64), ("attempt", self.attempt)]
+            .into_iter()
+            .map(|(k, v)| (k.to_string(), v))
+            .collect()
+    }
+
+    /// The other attributes, by name (numbers as f64, the rest as text).
     pub fn attributes(&self) -> BTreeMap<String, ParameterValue> {
         let t = |s: &str| ParameterValue::Text(s.to_string());
         let n = ParameterValue::Number;
@@ -264,15 +276,12 @@ impl Provenance {
             ("kernel_version", t(&self.kernel_version)),
             ("job_key", t(&self.job_key)),
             ("campaign", t(&self.campaign)),
-            ("campaign_revision", n(self.campaign_revision as f64)),
             ("parameters", t(&self.parameters)),
-            ("seed", n(self.seed as f64)),
             ("host", t(&self.host)),
             ("started_at", t(&self.started_at)),
             ("finished_at", t(&self.finished_at)),
             ("wall_seconds", n(self.wall_seconds)),
             ("cpu_seconds", n(self.cpu_seconds)),
-            ("attempt", n(self.attempt as f64)),
         ]
         .into_iter()
         .map(|(k, v)| (k.to_string(), v))
@@ -281,10 +290,22 @@ impl Provenance {
 
     /// Takes the provenance attributes out of `attributes` when `started_at` is among them
     /// (a file written with provenance); leaves everything in place otherwise.
-    pub fn take_from(attributes: &mut BTreeMap<String, ParameterValue>) -> Option<Self> {
+    pub fn take_from(
+        attributes: &mut BTreeMap<String, ParameterValue>,
+        integers: &mut BTreeMap<String, i64>,
+    ) -> Option<Self> {
         if !attributes.contains_key("started_at") {
             return None;
         }
+        // the counts are int64 (files written before: float64)
+        let mut count = |k: &str| match integers.remove(k) {
+            Some(i) => i,
+            None => match attributes.remove(k) {
+                Some(ParameterValue::Number(x)) => x as i64,
+                _ => 0,
+            },
+        };
+        let (campaign_revision, seed, attempt) = (count("campaign_revision"), count("seed"), count("attempt"));
         let mut take = |k: &str| attributes.remove(k);
         let text = |v: Option<ParameterValue>| match v {
             Some(ParameterValue::Text(s)) => s,
@@ -301,15 +322,15 @@ impl Provenance {
             kernel_version: text(take("kernel_version")),
             job_key: text(take("job_key")),
             campaign: text(take("campaign")),
-            campaign_revision: num(take("campaign_revision")) as i64,
+            campaign_revision,
             parameters: text(take("parameters")),
-            seed: num(take("seed")) as u64,
+            seed: seed as u64,
             host: text(take("host")),
             started_at: text(take("started_at")),
             finished_at: text(take("finished_at")),
             wall_seconds: num(take("wall_seconds")),
             cpu_seconds: num(take("cpu_seconds")),
-            attempt: num(take("attempt")) as i64,
+            attempt,
         })
     }
 }
@@ -318,34 +339,106 @@ fn attr<T: hdf5::H5Type>(loc: &hdf5::Location, name: &str, v: &T) -> hdf5::Resul
     loc.new_attr::<T>().shape(()).create(name)?.write_scalar(v)
 }
 
+fn text_attr(loc: &hdf5::Location, name: &str, v: &str) -> hdf5::Result<()> {
+    let v: VarLenUnicode = v.parse().map_err(|e| hdf5::Error::from(format!("attribute {name}: {e}")))?;
+    attr(loc, name, &v)
+}
+
+/// A dataset's `units` and `long_name` (the netCDF conventions h5py, xarray and ncdump show).
+fn describe(d: &hdf5::Dataset, units: &str, long_name: &str) -> hdf5::Result<()> {
+    text_attr(d, "units", units)?;
+    text_attr(d, "long_name", long_name)
+}
+
+/// HDF5 dimension scales (the high-level library's `H5DS`, the layout h5py's `dims`, netCDF-4
+/// and xarray read): no crate wraps them, so the two calls are declared here.
+mod scales {
+    use std::ffi::CString;
+    use std::os::raw::{c_char, c_int, c_uint};
+
+    #[link(name = "hdf5_hl")]
+    extern "C" {
+        fn H5DSset_scale(dsid: i64, dimname: *const c_char) -> c_int;
+        fn H5DSattach_scale(did: i64, dsid: i64, idx: c_uint) -> c_int;
+    }
+
+    fn check(status: c_int, what: &str) -> hdf5::Result<()> {
+        if status < 0 {
+            Err(hdf5::Error::from(format!("{what}: the HDF5 dimension-scale call failed")))
+        } else {
+            Ok(())
+        }
+    }
+
+    /// Makes `d` a dimension scale named `name`.
+    pub fn set(d: &hdf5::Dataset, name: &str) -> hdf5::Result<()> {
+        let name = CString::new(name).map_err(|e| hdf5::Error::from(e.to_string()))?;
+        // SAFETY: both identifiers are open datasets owned by the caller; the library's
+        // calls are serialised by the hdf5 crate's lock.
+        let status = hdf5::sync::sync(|| unsafe { H5DSset_scale(d.id(), name.as_ptr()) });
+        check(status, "setting a dimension scale")
+    }
+
+    /// Attaches scale `scale` to the only dimension of `d`.
+    pub fn attach(d: &hdf5::Dataset, scale: &hdf5::Dataset) -> hdf5::Result<()> {
+        // SAFETY: as in `set`.
+        let status = hdf5::sync::sync(|| unsafe { H5DSattach_scale(d.id(), scale.id(), 0) });
+        check(status, "attaching a dimension scale")
+    }
+}
+
+/// Writes the series of `r` under `group`, each with its `units` and `long_name` and, where
+/// its protocol names one of the same length, its abscissa as a dimension scale.
+fn write_series(group: &hdf5::Group, r: &ResultFile) -> hdf5::Result<()> {
+    let mut written = BTreeMap::new();
+    for (k, v) in &r.series {
+        let d = group.new_dataset_builder().with_data(v.as_slice()).create(k.as_str())?;
+        if let Some(s) = crate::protocol::series(&r.kind, k) {
+            describe(&d, s.units, s.long_name)?;
+        }
+        written.insert(k.as_str(), d);
+    }
+    for (k, v) in &r.series {
+        let Some(axis) = crate::protocol::series(&r.kind, k).and_then(|s| s.abscissa) else { continue };
+        match (written.get(axis), r.series.get(axis)) {
+            (Some(scale), Some(x)) if x.len() == v.len() && axis != k => scales::attach(&written[k.as_str()], scale)?,
+            _ => {}
+        }
+    }
+    for (k, d) in &written {
+        if crate::protocol::series(&r.kind, k).is_some_and(|s| s.is_axis()) {
+            scales::set(d, k)?;
+        }
+    }
+    Ok(())
+}
+
 fn write_contents(tmp: &Path, r: &ResultFile) -> hdf5::Result<()> {
     let file = hdf5::File::create(tmp)?;
     attr(&file, "format_version", &RESULT_FORMAT_VERSION)?;
     let kind: VarLenUnicode = r.kind.parse().map_err(|e| hdf5::Error::from(format!("kind: {e}")))?;
     attr(&file, "kind", &kind)?;
     let provenance = r.provenance.as_ref().map(Provenance::attributes).unwrap_or_default();
+    let integers = r.provenance.as_ref().map(Provenance::integers).unwrap_or_default();
     for (k, v) in r.attributes.iter().chain(provenance.iter()) {
         match v {
             ParameterValue::Number(x) => attr(&file, k, x)?,
-            ParameterValue::Text(s) => {
-                let s: VarLenUnicode = s.parse().map_err(|e| hdf5::Error::from(format!("attribute {k}: {e}")))?;
-                attr(&file, k, &s)?
-            }
+            ParameterValue::Text(s) => text_attr(&file, k, s)?,
         }
     }
-    for (k, v) in &r.integers {
+    for (k, v) in r.integers.iter().chain(integers.iter()) {
         attr(&file, k, v)?;
     }
-    let series = file.create_group("series")?;
-    for (k, v) in &r.series {
-        series.new_dataset_builder().with_data(v.as_slice()).create(k.as_str())?;
-    }
+    write_series(&file.create_group("series")?, r)?;
     let configurations = file.create_group("configurations")?;
     for (k, c) in &r.configurations {
         let g = configurations.create_group(k)?;
         let flat: Vec<f64> = c.positions.iter().flat_map(|p| [p[0], p[1]]).collect();
-        g.new_dataset::<f64>().shape([c.len(), 2]).create("positions")?.write_raw(&flat)?;
-        g.new_dataset_builder().with_data(c.diameters.as_slice()).create("diameters")?;
+        let positions = g.new_dataset::<f64>().shape([c.len(), 2]).create("positions")?;
+        positions.write_raw(&flat)?;
+        describe(&positions, "D_S", "positions (x, y) of the discs, wrapped into the Lees–Edwards box")?;
+        let diameters = g.new_dataset_builder().with_data(c.diameters.as_slice()).create("diameters")?;
+        describe(&diameters, "D_S", "diameters of the discs")?;
         attr(&g, "box_length", &c.cell.length())?;
         attr(&g, "shear_strain", &c.cell.strain())?;
     }
@@ -389,7 +482,14 @@ pub fn read_results(path: &Path) -> Result<ResultFile, ResultFileError> {
             out.text(&name, s.as_str());
         }
     }
-    out.provenance = Provenance::take_from(&mut out.attributes);
+    out.provenance = Provenance::take_from(&mut out.attributes, &mut out.integers);
+    for (kind, old, new) in RENAMED {
+        if out.kind == *kind {
+            if let Some(v) = out.attributes.remove(*old) {
+                out.attributes.entry(new.to_string()).or_insert(v);
+            }
+        }
+    }
     let series = file.group("series").map_err(err)?;
     for name in series.member_names().map_err(err)? {
         let v = series.dataset(&name).and_then(|d| d.read_raw::<f64>()).map_err(err)?;

@@ -13,7 +13,7 @@ use super::parameters::{Count, ParameterError, Parameters, Range};
 use super::prepare::MEAN_FORCE_TOLERANCE;
 use super::prepare::{PrepareParameters, OFFSET};
 use super::table::{saturating_u32, Axis, Grid, TableGrid};
-use super::{Advance, Axes, GridPoint, Protocol, ProtocolError, StateMachine};
+use super::{Advance, Axes, GridPoint, Protocol, ProtocolError, Series, StateMachine};
 use crate::kernel::{Configuration, Fire, FireParameters, Interaction, SoftSpherePotential};
 use serde::{Deserialize, Serialize};
 
@@ -288,16 +288,16 @@ impl Protocol for Aqs {
     const REVISION: u32 = 1;
     const INPUT: Option<&'static str> = Some(super::prepare::Packing::NAME);
     const SUMMARY: &'static str = "quasi-static shear G_qs(γ)";
-    const SERIES: &'static [&'static str] = &[
-        names::STRAIN,
-        names::SHEAR_STRESS,
-        names::ENERGY_PER_PARTICLE,
-        names::Z,
-        names::G_QS,
-        names::ITERATIONS,
-        names::DROP_STRAIN,
-        names::DROP_SIZE,
-        names::DROP_ENERGY,
+    const SERIES: &'static [Series] = &[
+        Series::axis(names::STRAIN, "applied shear strain γ", "1"),
+        Series::on(names::STRAIN, names::SHEAR_STRESS, "shear stress σ(γ)", "ε/D_S²"),
+        Series::on(names::STRAIN, names::ENERGY_PER_PARTICLE, "energy per particle E(γ)/N", "ε"),
+        Series::on(names::STRAIN, names::Z, "mean contact number z(γ) of the non-rattlers", "1"),
+        Series::on(names::STRAIN, names::G_QS, "quasi-static shear modulus G_qs(γ) = σ(γ)/γ (eqn 4)", "ε/D_S²"),
+        Series::on(names::STRAIN, names::ITERATIONS, "FIRE iterations of each strain point", "1"),
+        Series::axis(names::DROP_STRAIN, "strain after each stress drop", "1"),
+        Series::on(names::DROP_STRAIN, names::DROP_SIZE, "size of the stress drop", "ε/D_S²"),
+        Series::on(names::DROP_STRAIN, names::DROP_ENERGY, "energy released by the stress drop", "ε"),
     ];
     const SCALARS: &'static [&'static str] =
         &[names::G_QS_FIRST, names::GAMMA_FIRST, names::G_QS_LAST, names::STRESS_DROPS];

@@ -85,8 +85,9 @@ pub trait Protocol: 'static {
     const INPUT: Option<&'static str>;
     /// One line on what it measures, in the paper's words.
     const SUMMARY: &'static str;
-    /// Series of its result file that every job writes (names the analysis may read).
-    const SERIES: &'static [&'static str];
+    /// Series of its result file: names, meaning, units and abscissae (the analysis reads
+    /// them by name; the file carries the rest as attributes and dimension scales).
+    const SERIES: &'static [Series];
     /// Names of its scalar results, in the order [`Protocol::scalars`] gives them.
     const SCALARS: &'static [&'static str];
     /// Typed parameters; their canonical JSON is part of the job key.
@@ -188,6 +189,52 @@ impl GridPoint {
     }
 }
 
+/// A series of a protocol's result file: its name, what it is and its units (the dataset's
+/// `long_name` and `units` attributes), and the series it is a function of, its abscissa
+/// (attached as the dataset's HDF5 dimension scale, which h5py and xarray read).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Series {
+    /// The dataset's name under `/series/`.
+    pub name: &'static str,
+    /// What it is, in the paper's words and symbols.
+    pub long_name: &'static str,
+    /// Its units: `1` (a number), or products of `ε`, `D_S` and `t0 = ζ D_S²/ε`.
+    pub units: &'static str,
+    /// The series it is a function of: itself for an abscissa (a dimension scale), `None` for
+    /// a list on no grid (edges of bins, components of a vector).
+    pub abscissa: Option<&'static str>,
+    /// Whether every result file of the protocol holds it (some are written only with an
+    /// option, e.g. the modes' eigenvectors).
+    pub always: bool,
+}
+
+impl Series {
+    /// An abscissa: the dimension scale of the series on it.
+    pub const fn axis(name: &'static str, long_name: &'static str, units: &'static str) -> Self {
+        Series { name, long_name, units, abscissa: Some(name), always: true }
+    }
+
+    /// A series on `abscissa`'s grid (the same length).
+    pub const fn on(abscissa: &'static str, name: &'static str, long_name: &'static str, units: &'static str) -> Self {
+        Series { name, long_name, units, abscissa: Some(abscissa), always: true }
+    }
+
+    /// A list on no grid.
+    pub const fn list(name: &'static str, long_name: &'static str, units: &'static str) -> Self {
+        Series { name, long_name, units, abscissa: None, always: true }
+    }
+
+    /// The same, written only with an option.
+    pub const fn optional(self) -> Self {
+        Series { always: false, ..self }
+    }
+
+    /// Whether it is an abscissa.
+    pub fn is_axis(&self) -> bool {
+        self.abscissa == Some(self.name)
+    }
+}
+
 /// A protocol's roles as data: what the job graph, the store and the analysis need to know of
 /// it without its types.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -201,7 +248,7 @@ pub struct Descriptor {
     /// [`Protocol::SUMMARY`].
     pub summary: &'static str,
     /// [`Protocol::SERIES`].
-    pub series: &'static [&'static str],
+    pub series: &'static [Series],
     /// [`Protocol::SCALARS`].
     pub scalars: &'static [&'static str],
     /// [`Protocol::AXES`].
@@ -210,6 +257,12 @@ pub struct Descriptor {
     pub seconds_per_work: f64,
     /// [`Protocol::DENSE_MATRICES`].
     pub dense_matrices: u64,
+}
+
+/// The description of series `name` of a result file of protocol `kind` (`None` for a name no
+/// protocol describes).
+pub fn series(kind: &str, name: &str) -> Option<&'static Series> {
+    REGISTRY.iter().find(|d| d.name == kind)?.series.iter().find(|s| s.name == name)
 }
 
 /// The descriptor of protocol `P`.

@@ -34,7 +34,7 @@ use super::parameters::{Count, ParameterError, Parameters, Range};
 use super::prepare::{PrepareParameters, OFFSET};
 use super::step::STRAIN;
 use super::table::{Axis, Grid, TableGrid};
-use super::{Advance, Axes, GridPoint, Protocol, ProtocolError, StateMachine};
+use super::{Advance, Axes, GridPoint, Protocol, ProtocolError, Series, StateMachine};
 use crate::kernel::hessian::{HarmonicExpansion, Rattlers};
 use crate::kernel::{Configuration, SoftSpherePotential};
 use crate::protocol::step::StepResult;
@@ -592,6 +592,18 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 pub mod names {
     /// Series: eigenvalues `λ_k`, ascending.
     pub const EIGENVALUES: &str = "eigenvalues";
+    /// Series (with `--eigenvectors`): the eigenvectors, column-major.
+    pub const EIGENVECTORS: &str = "eigenvectors";
+    /// Series (with `--omega`): the angular frequencies `ω` of `G*(ω)`.
+    pub const FREQUENCY: &str = "omega";
+    /// Series (with `--omega`): `G'(ω)` of the harmonic approximation.
+    pub const G_PRIME: &str = "g_prime";
+    /// Series (with `--omega`): `G''(ω)`.
+    pub const G_DOUBLE_PRIME: &str = "g_double_prime";
+    /// Series (with a step whose `Δt` is known): harmonic `ΔG(t)` under the Euler propagator.
+    pub const DG_HARMONIC_EULER: &str = "dg_harmonic_euler";
+    /// Series: harmonic `ΔE(t)` under the Euler propagator.
+    pub const DE_HARMONIC_EULER: &str = "de_harmonic_euler";
     /// Series: `ξ_k`, the projections of the affine force on the modes.
     pub const XI_PROJECTIONS: &str = "xi_projections";
     /// Series: the affine force `Ξ`.
@@ -724,28 +736,58 @@ impl Protocol for Modes {
     const REVISION: u32 = 2;
     const INPUT: Option<&'static str> = Some(super::step::Step::NAME);
     const SUMMARY: &'static str = "Hessian modes ρ(λ), A(λ), B(λ) and the harmonic approximation";
-    const SERIES: &'static [&'static str] = &[
-        names::EIGENVALUES,
-        names::XI_PROJECTIONS,
-        names::AFFINE_FORCE,
-        names::LAMBDA_EDGES,
-        names::LAMBDA_CENTERS,
-        names::RHO_LAMBDA,
-        names::OMEGA_EDGES,
-        names::OMEGA_CENTERS,
-        names::DOS_OMEGA,
-        names::MODE_AMPLITUDES,
-        names::LAMBDA_K,
-        names::A_K,
-        names::B_K,
-        names::A_LAMBDA,
-        names::B_LAMBDA,
-        names::TIME,
-        names::DG_SIMULATED,
-        names::DE_SIMULATED,
-        names::DG_HARMONIC,
-        names::DE_HARMONIC,
-        names::G_T_MODES,
+    const SERIES: &'static [Series] = &[
+        Series::axis(names::EIGENVALUES, "eigenvalues λ_k of the Hessian, ascending", "ε/D_S²"),
+        Series::on(names::EIGENVALUES, names::XI_PROJECTIONS, "ξ_k = e_k·Ξ, the affine force on mode k", "ε/D_S"),
+        Series::list(names::AFFINE_FORCE, "affine force Ξ (x, y of each particle in turn)", "ε/D_S"),
+        Series::list(
+            names::EIGENVECTORS,
+            "eigenvectors e_k, column-major (e_k is elements k·2N′ … (k+1)·2N′ − 1)",
+            "1",
+        )
+        .optional(),
+        Series::list(names::LAMBDA_EDGES, "edges of the λ bins", "ε/D_S²"),
+        Series::axis(names::LAMBDA_CENTERS, "centres of the λ bins", "ε/D_S²"),
+        Series::on(names::LAMBDA_CENTERS, names::RHO_LAMBDA, "density of eigenvalues ρ(λ) (eqn B5)", "D_S²/ε"),
+        Series::list(names::OMEGA_EDGES, "edges of the Ω = √λ bins", "(ε/D_S²)^(1/2)"),
+        Series::axis(names::OMEGA_CENTERS, "centres of the Ω = √λ bins", "(ε/D_S²)^(1/2)"),
+        Series::on(names::OMEGA_CENTERS, names::DOS_OMEGA, "vibrational density of states D(Ω)", "(D_S²/ε)^(1/2)"),
+        Series::axis(names::FREQUENCY, "angular frequency ω of G*(ω)", "1/t0").optional(),
+        Series::on(names::FREQUENCY, names::G_PRIME, "storage modulus G′(ω) of the harmonic approximation", "ε/D_S²")
+            .optional(),
+        Series::on(
+            names::FREQUENCY,
+            names::G_DOUBLE_PRIME,
+            "loss modulus G″(ω) of the harmonic approximation",
+            "ε/D_S²",
+        )
+        .optional(),
+        Series::on(
+            names::EIGENVALUES,
+            names::MODE_AMPLITUDES,
+            "c_k = u(0)·e_k, the step's non-affine displacement on mode k",
+            "D_S",
+        ),
+        Series::axis(names::LAMBDA_K, "eigenvalues λ_k of the active modes", "ε/D_S²"),
+        Series::on(names::LAMBDA_K, names::A_K, "A_k = L⁻² ξ_k c_k (eqn B6)", "ε/D_S²"),
+        Series::on(names::LAMBDA_K, names::B_K, "B_k = c_k² (eqn B7)", "D_S²"),
+        Series::on(names::LAMBDA_CENTERS, names::A_LAMBDA, "A(λ), the binned mean of A_k (NaN where empty)", "ε/D_S²"),
+        Series::on(names::LAMBDA_CENTERS, names::B_LAMBDA, "B(λ), the binned mean of B_k (NaN where empty)", "D_S²"),
+        Series::axis(names::TIME, "time since the step strain", "t0"),
+        Series::on(names::TIME, names::DG_SIMULATED, "simulated ΔG(t) = G(t) − G(t_last)", "ε/D_S²"),
+        Series::on(names::TIME, names::DE_SIMULATED, "simulated ΔE(t) = E(t) − E(t_last), per particle", "ε"),
+        Series::on(names::TIME, names::DG_HARMONIC, "harmonic ΔG(t) (eqn B6 / γ)", "ε/D_S²"),
+        Series::on(names::TIME, names::DE_HARMONIC, "harmonic ΔE(t) per particle (eqn B7 / N)", "ε"),
+        Series::on(names::TIME, names::DG_HARMONIC_EULER, "harmonic ΔG(t) under the step's Euler propagator", "ε/D_S²")
+            .optional(),
+        Series::on(
+            names::TIME,
+            names::DE_HARMONIC_EULER,
+            "harmonic ΔE(t) per particle under the step's Euler propagator",
+            "ε",
+        )
+        .optional(),
+        Series::on(names::TIME, names::G_T_MODES, "G(t) of the modes (linear response)", "ε/D_S²"),
     ];
     const SCALARS: &'static [&'static str] =
         &[names::G_AFF, names::G_QS_MODES, names::LOWEST_NONZERO, names::N_ZERO_MODES];

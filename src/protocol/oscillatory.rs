@@ -38,7 +38,7 @@ use super::aqs::{Aqs, AqsParameters, AqsState};
 use super::parameters::{number, Count, Integrator, ParameterError, Parameters, Range};
 use super::prepare::{PrepareParameters, OFFSET};
 use super::table::{saturating_u64, Axis, Grid, TableGrid};
-use super::{Advance, Axes, GridPoint, Protocol, ProtocolError, StateMachine};
+use super::{Advance, Axes, GridPoint, Protocol, ProtocolError, Series, StateMachine};
 use crate::kernel::overdamped::{OscillatoryShear, Overdamped, StrainHistory};
 use crate::kernel::rkc::{Rkc, RkcState};
 use crate::kernel::{Configuration, Interaction, SoftSpherePotential};
@@ -897,13 +897,18 @@ impl Protocol for Oscillatory {
     const REVISION: u32 = 1;
     const INPUT: Option<&'static str> = Some(super::prepare::Packing::NAME);
     const SUMMARY: &'static str = "oscillatory shear G'(ω, γ), G''(ω, γ) in the stationary state";
-    const SERIES: &'static [&'static str] = &[
-        names::LAST_CYCLE_TIME,
-        names::LAST_CYCLE_STRAIN,
-        names::LAST_CYCLE_STRESS,
-        names::CYCLE,
-        names::CYCLE_STORAGE_MODULUS,
-        names::CYCLE_LOSS_MODULUS,
+    const SERIES: &'static [Series] = &[
+        Series::axis(names::LAST_CYCLE_TIME, "time within the last cycle", "t0"),
+        Series::on(
+            names::LAST_CYCLE_TIME,
+            names::LAST_CYCLE_STRAIN,
+            "strain γ(t) = γ0 sin(ωt) over the last cycle",
+            "1",
+        ),
+        Series::on(names::LAST_CYCLE_TIME, names::LAST_CYCLE_STRESS, "shear stress σ(t) over the last cycle", "ε/D_S²"),
+        Series::axis(names::CYCLE, "cycle number", "1"),
+        Series::on(names::CYCLE, names::CYCLE_STORAGE_MODULUS, "storage modulus G′ of each cycle (eqn 6)", "ε/D_S²"),
+        Series::on(names::CYCLE, names::CYCLE_LOSS_MODULUS, "loss modulus G″ of each cycle (eqn 6)", "ε/D_S²"),
     ];
     const SCALARS: &'static [&'static str] = &[
         names::STORAGE_MODULUS,

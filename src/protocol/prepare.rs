@@ -19,7 +19,7 @@
 
 use super::parameters::{number, Count, ParameterError, Parameters, Range};
 use super::table::saturating_u64;
-use super::{Advance, Axes, GridPoint, Protocol, ProtocolError, StateMachine};
+use super::{Advance, Axes, GridPoint, Protocol, ProtocolError, Series, StateMachine};
 use crate::kernel::{Configuration, Fire, FireParameters, Interaction, Minimum, Mixture, SoftSpherePotential};
 use crate::random::random_configuration;
 use serde::{Deserialize, Serialize};
@@ -554,13 +554,23 @@ impl Protocol for Prepare {
     const REVISION: u32 = 1;
     const INPUT: Option<&'static str> = None;
     const SUMMARY: &'static str = "training to the jamming point φJ by compression and decompression";
-    const SERIES: &'static [&'static str] = &[
-        names::TRAINING_PHI,
-        names::TRAINING_ENERGY_PER_PARTICLE,
-        names::TRAINING_PRESSURE,
-        names::TRAINING_SHEAR_STRESS,
-        names::TRAINING_SHEAR_STRAIN,
-        names::TRAINING_ITERATIONS,
+    const SERIES: &'static [Series] = &[
+        Series::axis(names::TRAINING_PHI, "packing fraction φ at each minimum of the training path", "1"),
+        Series::on(
+            names::TRAINING_PHI,
+            names::TRAINING_ENERGY_PER_PARTICLE,
+            "energy per particle E/N at each minimum",
+            "ε",
+        ),
+        Series::on(names::TRAINING_PHI, names::TRAINING_PRESSURE, "pressure p at each minimum", "ε/D_S²"),
+        Series::on(names::TRAINING_PHI, names::TRAINING_SHEAR_STRESS, "shear stress σ at each minimum", "ε/D_S²"),
+        Series::on(
+            names::TRAINING_PHI,
+            names::TRAINING_SHEAR_STRAIN,
+            "shear strain of the box at each minimum (shear stabilisation)",
+            "1",
+        ),
+        Series::on(names::TRAINING_PHI, names::TRAINING_ITERATIONS, "FIRE iterations of each minimisation", "1"),
     ];
     const SCALARS: &'static [&'static str] = &[names::PHI_J, names::MINIMISATIONS];
     type Parameters = PrepareParameters;
@@ -623,7 +633,7 @@ impl Protocol for Packing {
     const REVISION: u32 = 1;
     const INPUT: Option<&'static str> = Some(Prepare::NAME);
     const SUMMARY: &'static str = "the packing at φJ + δφ, walked from the jamming configuration";
-    const SERIES: &'static [&'static str] = &[];
+    const SERIES: &'static [Series] = &[];
     const SCALARS: &'static [&'static str] =
         &[names::PHI, names::PRESSURE, names::ENERGY_PER_PARTICLE, names::Z, names::Z_ISO, names::N_RATTLERS];
     type Parameters = PrepareParameters;

@@ -43,7 +43,7 @@ use super::parameters::{number, Count, Integrator, ParameterError, Parameters, R
 use super::prepare::MEAN_FORCE_TOLERANCE;
 use super::prepare::{PrepareParameters, OFFSET};
 use super::table::{saturating_u32, saturating_u64, Axis, Grid, TableGrid};
-use super::{Advance, Axes, GridPoint, Protocol, ProtocolError, StateMachine};
+use super::{Advance, Axes, GridPoint, Protocol, ProtocolError, Series, StateMachine};
 use crate::kernel::interaction::force_norms;
 use crate::kernel::overdamped::{FixedStrain, Overdamped};
 use crate::kernel::rkc::{Rkc, RkcState};
@@ -302,6 +302,20 @@ impl StepResult {
         let end = self.terminal().get(o);
         let n = self.samples.len() - 1;
         self.samples[..n].iter().map(|s| (s.time, s.get(o) - end)).collect()
+    }
+
+    /// `ΔO(t) = O(t) − O(∞)` on the whole time grid, the terminal sample's `0` included (what
+    /// the result file stores: every series of a step on the grid of `time`).
+    pub fn delta_series(&self, o: Observable) -> Vec<f64> {
+        let end = self.terminal().get(o);
+        self.samples.iter().map(|s| s.get(o) - end).collect()
+    }
+
+    /// `f_O(t) = ΔO(t)/ΔO(0)` on the whole time grid (its terminal value `0`).
+    pub fn normalized_series(&self, o: Observable) -> Vec<f64> {
+        let d = self.delta_series(o);
+        let d0 = d.first().copied().unwrap_or(f64::NAN);
+        d.into_iter().map(|v| v / d0).collect()
     }
 
     /// `f_O(t) = ΔO(t)/ΔO(0)` (eqn 8).
@@ -674,7 +688,8 @@ pub mod names {
     pub const MEAN_FORCE: &str = "force_t";
     /// Series: `δr(t)`.
     pub const DISPLACEMENT: &str = "dr_t";
-    /// Series: `ΔG(t) = G(t) − G(∞)` (all but the terminal sample).
+    /// Series: `ΔG(t) = G(t) − G(∞)` (on the grid of `time`: the terminal sample's `0` last;
+    /// files written before it was kept are one shorter).
     pub const DELTA_MODULUS: &str = "delta_g_t";
     /// Series: `ΔE(t) = E(t) − E(∞)`.
     pub const DELTA_ENERGY: &str = "delta_energy_t";
@@ -757,17 +772,17 @@ impl Protocol for Step {
     const REVISION: u32 = 3;
     const INPUT: Option<&'static str> = Some(super::prepare::Packing::NAME);
     const SUMMARY: &'static str = "step-strain relaxation G(t), E(t), F(t), δr(t)";
-    const SERIES: &'static [&'static str] = &[
-        names::TIME,
-        names::SHEAR_STRESS,
-        names::MODULUS,
-        names::ENERGY,
-        names::MEAN_FORCE,
-        names::DISPLACEMENT,
-        names::DELTA_MODULUS,
-        names::DELTA_ENERGY,
-        names::F_MODULUS,
-        names::F_ENERGY,
+    const SERIES: &'static [Series] = &[
+        Series::axis(names::TIME, "time since the step strain", "t0"),
+        Series::on(names::TIME, names::SHEAR_STRESS, "shear stress σ(t)", "ε/D_S²"),
+        Series::on(names::TIME, names::MODULUS, "relaxation modulus G(t) = σ(t)/γ", "ε/D_S²"),
+        Series::on(names::TIME, names::ENERGY, "energy per particle E(t)", "ε"),
+        Series::on(names::TIME, names::MEAN_FORCE, "mean force F(t) = ⟨|F_j|⟩", "ε/D_S"),
+        Series::on(names::TIME, names::DISPLACEMENT, "mean non-affine displacement δr(t)", "D_S"),
+        Series::on(names::TIME, names::DELTA_MODULUS, "ΔG(t) = G(t) − G(∞)", "ε/D_S²"),
+        Series::on(names::TIME, names::DELTA_ENERGY, "ΔE(t) = E(t) − E(∞)", "ε"),
+        Series::on(names::TIME, names::F_MODULUS, "f_G(t) = ΔG(t)/ΔG(0) (eqn 8)", "1"),
+        Series::on(names::TIME, names::F_ENERGY, "f_E(t) = ΔE(t)/ΔE(0) (eqn 8)", "1"),
     ];
     const SCALARS: &'static [&'static str] = &[
         names::G_0,
