@@ -63,6 +63,9 @@ enum Command {
         #[command(flatten)]
         output: cli::style::FormatArgs,
     },
+    /// Convert configurations between packing files (.h5), LAMMPS data files (.data, .lmp) and
+    /// extended XYZ (.xyz), or write a result file's configurations as extended XYZ.
+    Convert(cli::convert::Options),
     /// Minimise a packing with FIRE and write the minimum.
     #[command(allow_negative_numbers = true)]
     Minimize(cli::minimize::Options),
@@ -240,6 +243,7 @@ enum Command {
 fn run(args: Args) -> anyhow::Result<()> {
     match args.command {
         Command::Inspect { file, output } => cli::inspect::run(&file, output.get()),
+        Command::Convert(o) => cli::convert::run(&o),
         Command::Minimize(o) => cli::minimize::run(&o),
         Command::Protocols { output } => cli::protocols::run(output.get()),
         Command::Aqs { packing, strain_max, out, output } => cli::aqs::run(&packing, strain_max, &out, output.get()),

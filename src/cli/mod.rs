@@ -4,6 +4,7 @@
 pub mod aqs;
 pub mod backup;
 pub mod cancel;
+pub mod convert;
 pub mod db;
 pub mod export;
 pub mod find;

@@ -210,6 +210,7 @@ mod walk {
         "fit",
         "verify",
         "inspect",
+        "convert",
         "minimize",
         "aqs",
         "step",

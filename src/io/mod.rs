@@ -3,14 +3,19 @@
 //! configuration, its potential, its observables and the protocol's metadata; result files
 //! of protocol runs ([`results`]) and the records that map protocol results onto them
 //! ([`records`]); checkpoints of a protocol's state machine and the checkpointed driver
-//! ([`checkpoint`]); atomic replacement of files ([`atomic`]); and the text of every CSV
-//! written ([`csv_text`]).
+//! ([`checkpoint`]); atomic replacement of files ([`atomic`]); the text of every CSV
+//! written ([`csv_text`]); and configurations in other programs' formats: LAMMPS data files
+//! ([`lammps`]) and extended XYZ ([`xyz`]), sharing [`text`], converted by [`convert`].
 
 pub mod atomic;
 pub mod checkpoint;
+pub mod convert;
+pub mod lammps;
 pub mod packing;
 pub mod records;
 pub mod results;
+pub mod text;
+pub mod xyz;
 
 pub use packing::{
     read_packing, write_packing, PackingError, PackingErrorKind, PackingFile, ParameterValue, FORMAT_VERSION,
