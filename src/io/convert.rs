@@ -273,3 +273,67 @@ pub fn convert(request: &Request) -> Result<Report, ConvertError> {
             .collect(),
     })
 }
+
+/// The content hash of a packing (hex SHA-256): of what determines every measurement on it,
+/// the positions, diameters, box side `L`, strain `γ` and the potential's `α` and `ε`, as
+/// the bits of their f64s in a fixed order. The same configuration read from any format has
+/// the same hash; metadata (`φJ`, `Δφ`, seed, parameters) and stored observables do not enter.
+pub fn content_hash(p: &PackingFile) -> String {
+    use sha2::{Digest, Sha256};
+    let cfg = &p.configuration;
+    let mut h = Sha256::new();
+    h.update(b"jamrheo-packing-v1\0");
+    h.update((cfg.len() as u64).to_le_bytes());
+    for x in [cfg.cell.length(), cfg.cell.strain(), p.potential.alpha, p.potential.epsilon] {
+        h.update(x.to_bits().to_le_bytes());
+    }
+    for (q, d) in cfg.positions.iter().zip(&cfg.diameters) {
+        h.update(q[0].to_bits().to_le_bytes());
+        h.update(q[1].to_bits().to_le_bytes());
+        h.update(d.to_bits().to_le_bytes());
+    }
+    h.finalize().iter().map(|b| format!("{b:02x}")).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kernel::{Configuration, LeesEdwardsBox, SoftSpherePotential};
+
+    fn packing() -> PackingFile {
+        PackingFile {
+            configuration: Configuration::new(
+                vec![[0.5, 0.25], [2.0, 1.5], [3.5, 4.0]],
+                vec![1.0, 1.4, 1.0],
+                LeesEdwardsBox::new(4.5, 0.1),
+            ),
+            potential: SoftSpherePotential::default(),
+            phi_j: None,
+            dphi: None,
+            seed: None,
+            observables: None,
+            parameters: Default::default(),
+        }
+    }
+
+    #[test]
+    fn the_content_hash_follows_the_configuration_not_the_format_or_labels() {
+        let p = packing();
+        let h = content_hash(&p);
+        assert_eq!(h.len(), 64);
+        let dir = tempfile::tempdir().unwrap();
+        let data = dir.path().join("p.data");
+        lammps::write_lammps(&data, &Frame::from_packing(&p)).unwrap();
+        let q = read_packing_any(&data, None, &Metadata { seed: Some(3), ..Metadata::default() }).unwrap();
+        assert_eq!(content_hash(&q), h, "the same configuration from a LAMMPS file, a seed added");
+        let mut moved = p.clone();
+        moved.configuration.positions[2][0] = f64::from_bits(3.5f64.to_bits() + 1);
+        assert_ne!(content_hash(&moved), h, "one ulp of one coordinate");
+        let mut hertz = p.clone();
+        hertz.potential.alpha = 2.5;
+        assert_ne!(content_hash(&hertz), h);
+        let mut sheared = p;
+        sheared.configuration.cell = LeesEdwardsBox::new(4.5, 1.1);
+        assert_ne!(content_hash(&sheared), h, "the same box geometry, another strain history");
+    }
+}
