@@ -141,6 +141,7 @@ mod walk {
         "fit",
         "verify",
         "inspect",
+        "convert",
         "minimize",
         "aqs",
         "step",
