@@ -1,11 +1,13 @@
 //! `jamrheo slurm render | submit CAMPAIGN --db postgres://… --data DIR`: a Slurm job array of
-//! workers for one campaign (script: src/engine/slurm.rs; docs/CLUSTER.md).
+//! workers for one campaign; `--store shard --shards DIR`: one task per node-local SQLite shard
+//! (script: src/engine/slurm.rs; docs/CLUSTER.md).
 
 use super::db::{self, DbArgs};
 use anyhow::{bail, Context, Result};
 use jamrheo::engine::campaign;
 use jamrheo::engine::graph;
-use jamrheo::engine::slurm::{self, ArrayJob, DEFAULT_MAX_ARRAY_SIZE};
+use jamrheo::engine::graph::memory_estimate;
+use jamrheo::engine::slurm::{self, ArrayJob, Mode, ShardArray, DEFAULT_MAX_ARRAY_SIZE};
 use jamrheo::engine::store::Location;
 use std::path::{Path, PathBuf};
 
@@ -17,6 +19,15 @@ pub enum SlurmCommand {
     /// Submit the campaign to the store, write the script and sbatch every array; the Slurm
     /// job ids are recorded in the store.
     Submit(RenderArgs),
+}
+
+/// Where the array's jobs live (`--store`).
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StoreMode {
+    /// Every task works against the shared PostgreSQL store (`--db postgres://…`).
+    Postgres,
+    /// Task i works shard-<i>.db of `--shards` on node-local storage and copies it back.
+    Shard,
 }
 
 /// Flags of `slurm render` and `slurm submit`.
@@ -41,6 +52,28 @@ pub struct RenderArgs {
     /// Slurm account.
     #[arg(long)]
     pub account: Option<String>,
+    /// Slurm quality of service.
+    #[arg(long)]
+    pub qos: Option<String>,
+    /// Slurm node features (`--constraint`, with Slurm's `&`, `|`, `[…]`, `*N`).
+    #[arg(long)]
+    pub constraint: Option<String>,
+    /// Memory of a task (`64G`, `3500M`; powers of 1024); default: derived from the memory
+    /// estimate of the jobs the tasks run (docs/CLUSTER.md).
+    #[arg(long)]
+    pub mem: Option<String>,
+    /// File of shell lines (`module load hdf5`, …) run after the #SBATCH header, before the worker.
+    #[arg(long, value_name = "FILE")]
+    pub preamble: Option<PathBuf>,
+    /// Where the jobs live: one shared PostgreSQL store, or node-local SQLite shards.
+    #[arg(long = "store", value_enum, default_value_t = StoreMode::Postgres)]
+    pub store: StoreMode,
+    /// With `--store shard`: the directory of `jamrheo shard split --out`.
+    #[arg(long, default_value = "shards")]
+    pub shards: PathBuf,
+    /// With `--store shard`: node-local directory the tasks work in (default: `$TMPDIR`, else /tmp).
+    #[arg(long)]
+    pub scratch: Option<PathBuf>,
     /// The cluster's MaxArraySize (`scontrol show config`); larger arrays are split.
     #[arg(long, default_value_t = DEFAULT_MAX_ARRAY_SIZE)]
     pub max_array_size: usize,
@@ -71,18 +104,60 @@ fn absolute(p: &Path) -> Result<PathBuf> {
 }
 
 /// Validates every flag and builds the array job (nothing written).
-fn array_job(a: &RenderArgs) -> Result<(campaign::Campaign, Vec<graph::JobSpec>, ArrayJob, PathBuf)> {
-    let Location::Postgres(url) = a.db.location() else {
-        bail!(
+/// The validated pieces of a render: the campaign, its jobs (PostgreSQL; the shards hold theirs),
+/// the count of jobs the tasks will run, the array job and the script's path.
+struct Rendered {
+    campaign: campaign::Campaign,
+    jobs: Vec<graph::JobSpec>,
+    count: usize,
+    job: ArrayJob,
+    out: PathBuf,
+}
+
+fn array_job(a: &RenderArgs) -> Result<Rendered> {
+    let url = match (a.store, a.db.location()) {
+        (StoreMode::Postgres, Location::Postgres(url)) => url,
+        (StoreMode::Postgres, Location::Sqlite(_)) => bail!(
             "--db = {:?}: a Slurm array runs workers on many nodes and needs a postgres:// database \
-             (SQLite must not be shared between nodes; for node-local SQLite see `jamrheo shard split`)",
+             (SQLite must not be shared between nodes; for node-local SQLite shards see `--store shard`)",
             a.db.db
-        );
+        ),
+        (StoreMode::Shard, _) => a.db.db.clone(),
     };
+    if a.store == StoreMode::Postgres && a.scratch.is_some() {
+        bail!("--scratch is for --store shard only (allowed: leave it out, or add --store shard)");
+    }
     let c = campaign::load(&a.campaign)?;
     c.check_memory(&campaign::MemoryLimit::resolve(a.memory.memory_limit.as_deref())?)?;
-    let jobs = graph::expand(&c);
+    let time = slurm::parse_walltime(&a.time)?;
+    let explicit_mem = a.mem.as_deref().map(slurm::parse_mem).transpose()?;
+    let preamble = a.preamble.as_deref().map(slurm::read_preamble).transpose()?;
     let data = absolute(&a.db.data_dir()?)?;
+    let (mode, tasks, jobs, count, largest_job) = match a.store {
+        StoreMode::Postgres => {
+            let jobs = graph::expand(&c);
+            let largest = slurm::largest_pending_estimate(
+                jobs.iter().map(|j| (j.kind, j.key.as_str(), j.parameters.as_str(), j.inputs.as_slice(), true)),
+            );
+            let (tasks, count) = (a.tasks.unwrap_or_else(|| jobs.len().clamp(1, 100)), jobs.len());
+            (Mode::Postgres, tasks, jobs, count, largest)
+        }
+        StoreMode::Shard => {
+            let dir = absolute(&a.shards)?;
+            let rt = db::runtime()?;
+            let shards = rt.block_on(slurm::read_shards(&dir))?;
+            // a shard without pending jobs still gets its task (it exits at once); the campaign's
+            // own bound covers an empty set
+            let largest = match shards.pending {
+                0 => c.kinds().into_iter().map(|k| memory_estimate(k, c.n)).max().unwrap_or(0),
+                _ => shards.largest_job,
+            };
+            let n = shards.indices.len();
+            let scratch = a.scratch.clone();
+            let mode = Mode::Shard(ShardArray { dir, indices: shards.indices, scratch });
+            (mode, a.tasks.unwrap_or(n), Vec::new(), shards.pending, largest)
+        }
+    };
     let out = absolute(&a.out.clone().unwrap_or_else(|| PathBuf::from(format!("{}.sbatch", c.name))))?;
     let log_dir = match &a.log_dir {
         Some(d) => absolute(d)?,
@@ -95,18 +170,23 @@ fn array_job(a: &RenderArgs) -> Result<(campaign::Campaign, Vec<graph::JobSpec>,
         shared_fs: a.shared_fs || slurm::on_shared_file_system(&data),
         data,
         binary,
-        tasks: a.tasks.unwrap_or_else(|| jobs.len().clamp(1, 100)),
+        tasks,
         cpus_per_task: a.cpus_per_task,
-        time: slurm::parse_walltime(&a.time)?,
+        time,
         margin: a.margin,
         partition: a.partition.clone(),
         account: a.account.clone(),
+        qos: a.qos.clone(),
+        constraint: a.constraint.clone(),
+        mem: explicit_mem.unwrap_or_else(|| slurm::derived_mem(largest_job, a.cpus_per_task)),
+        preamble,
+        mode,
         max_array_size: a.max_array_size,
         throttle: a.throttle,
         log_dir,
     };
     job.validate()?;
-    Ok((c, jobs, job, out))
+    Ok(Rendered { campaign: c, jobs, count, job, out })
 }
 
 fn write(job: &ArrayJob, out: &Path) -> Result<()> {
@@ -115,25 +195,44 @@ fn write(job: &ArrayJob, out: &Path) -> Result<()> {
     Ok(())
 }
 
-/// `jamrheo slurm render`.
-pub fn render(a: &RenderArgs) -> Result<()> {
-    let (_, jobs, job, out) = array_job(a)?;
-    write(&job, &out)?;
-    println!(
-        "{}: {} tasks × {} CPUs for {} jobs, arrays {}",
+/// The line `render` prints.
+fn summary(job: &ArrayJob, jobs: usize, out: &Path) -> String {
+    let what = match job.mode {
+        Mode::Postgres => format!("{jobs} jobs"),
+        Mode::Shard(_) => format!("{jobs} pending jobs in {} shards", job.tasks),
+    };
+    format!(
+        "{}: {} tasks × {} CPUs, {} MiB each, for {what}, arrays {}",
         out.display(),
         job.tasks,
         job.cpus_per_task,
-        jobs.len(),
+        job.mem.mib,
         job.chunks().join(" ")
-    );
+    )
+}
+
+/// `jamrheo slurm render`.
+pub fn render(a: &RenderArgs) -> Result<()> {
+    let Rendered { job, count, out, .. } = array_job(a)?;
+    write(&job, &out)?;
+    println!("{}", summary(&job, count, &out));
     Ok(())
 }
 
 /// `jamrheo slurm submit`.
 pub fn submit(a: &RenderArgs) -> Result<()> {
-    let (c, jobs, job, out) = array_job(a)?;
+    let Rendered { campaign: c, jobs, count, job, out } = array_job(a)?;
     let sbatch = slurm::find_sbatch().ok_or(slurm::SlurmError::NoSbatch)?;
+    if let Mode::Shard(_) = job.mode {
+        // the shards hold the jobs already (`shard split`); nothing goes to the main store
+        write(&job, &out)?;
+        println!("{}", summary(&job, count, &out));
+        for spec in job.chunks() {
+            let id = slurm::sbatch(&sbatch, &out, &spec)?;
+            println!("submitted array {spec} as Slurm job {id}");
+        }
+        return Ok(());
+    }
     let rt = db::runtime()?;
     let store = db::open(&rt, &a.db)?;
     let report = rt.block_on(store.submit_as(&c, &jobs, a.revise.revise()))?;
