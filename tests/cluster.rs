@@ -638,3 +638,283 @@ fn real_slurm_runs_a_campaign_as_a_job_array_with_a_killed_task() {
     assert_eq!(outcome(&db), want, "bitwise identical to a local run");
     let _ = Command::new("bash").arg(root.join("tests/slurm/setup.sh")).arg("stop").status();
 }
+
+/// `--mem` as docs/CLUSTER.md states the rule, computed here from the memory bound of the
+/// largest job: `⌈(16 MiB + jobs at once × bound) × 1.25 / 1 MiB⌉` MiB.
+fn expected_mem(largest_job_bytes: u64, jobs_at_once: u64) -> String {
+    let mib = 1u64 << 20;
+    let bytes_times_100 = (16 * mib + jobs_at_once * largest_job_bytes) * 125;
+    format!("{}M", bytes_times_100.div_ceil(100 * mib))
+}
+
+/// The site flags of both scripts: PostgreSQL (the default) and node-local SQLite shards, from
+/// a real SQLite main database split into shards; every flag is one quoted `#SBATCH` line, the
+/// preamble sits between the header and the worker, `--mem` is derived from the memory bound
+/// of the jobs, and both scripts are valid bash.
+#[test]
+fn slurm_render_writes_the_site_flags_and_both_scripts() {
+    let dir = tempfile::tempdir().unwrap();
+    let preamble = dir.path().join("site preamble.sh");
+    std::fs::write(&preamble, "module purge\nmodule load hdf5/1.14.3\n").unwrap();
+    // a campaign with modes at N = 256: the largest job is the modes job,
+    // 6 dense (2N)² f64 matrices + 2048 B × N (docs/CLUSTER.md, "Memory")
+    let modes = dir.path().join("modes.toml");
+    std::fs::write(
+        &modes,
+        "version = 1\nname = \"modes256\"\nn = 256\nseeds = [1, 2]\n[step]\ndphi = [1e-2]\ngamma = [1e-3]\n\
+         [modes]\ndphi = [1e-2]\ngamma = [1e-3]\n",
+    )
+    .unwrap();
+    let pg = Db { url: "postgres://alice@127.0.0.1:1/none".into(), data: dir.path().join("pg.data") };
+    let script = dir.path().join("pg.sbatch");
+    let site = [
+        "--partition",
+        "compute",
+        "--account",
+        "phys-42",
+        "--qos",
+        "long",
+        "--constraint",
+        "[rack1|rack2]&avx512",
+        "--preamble",
+        preamble.to_str().unwrap(),
+    ];
+    let mut args = vec!["slurm", "render", modes.to_str().unwrap(), "--cpus-per-task", "4", "--out"];
+    args.push(script.to_str().unwrap());
+    args.extend(site);
+    let o = cmd(&pg, &args).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(&script).unwrap();
+    let check = Command::new("bash").arg("-n").arg(&script).output().unwrap();
+    assert!(check.status.success(), "bash -n: {}", String::from_utf8_lossy(&check.stderr));
+    let n = 256u64;
+    let modes_bound = 6 * 8 * (2 * n) * (2 * n) + 2048 * n;
+    assert_eq!(sbatch_lines(&text, "mem"), [expected_mem(modes_bound, 4)]);
+    assert_eq!(sbatch_lines(&text, "mem"), ["83M"], "(16 MiB + 4 × 12.5 MiB) × 1.25 = 82.5 MiB");
+    assert!(String::from_utf8_lossy(&o.stdout).contains("83 MiB each"), "{}", String::from_utf8_lossy(&o.stdout));
+    assert_eq!(sbatch_lines(&text, "partition"), ["compute"]);
+    assert_eq!(sbatch_lines(&text, "account"), ["phys-42"]);
+    assert_eq!(sbatch_lines(&text, "qos"), ["long"]);
+    assert_eq!(sbatch_lines(&text, "constraint"), ["[rack1|rack2]&avx512"]);
+    assert!(text.contains("\nset -euo pipefail\n"));
+    let lines: Vec<&str> = text.lines().collect();
+    let header_end = lines.iter().rposition(|l| l.starts_with("#SBATCH ")).unwrap();
+    let module = lines.iter().position(|l| *l == "module load hdf5/1.14.3").unwrap();
+    let worker = lines.iter().position(|l| l.starts_with("\"$JAMRHEO\" work ")).unwrap();
+    assert!(header_end < module && module < worker, "the preamble between the header and the worker");
+    // an explicit --mem wins, rounded up to whole MiB
+    let mut explicit = args.clone();
+    explicit.extend(["--mem", "1.5G"]);
+    let o = cmd(&pg, &explicit).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(sbatch_lines(&std::fs::read_to_string(&script).unwrap(), "mem"), ["1536M"]);
+
+    // shards: a real SQLite main database, split in two (tiny: two seeds, two pieces)
+    let main = Db::new(Backend::Sqlite, dir.path(), "main");
+    submit(&main, "tiny.toml");
+    let shards = dir.path().join("shard dir");
+    let o = cmd(&main, &["shard", "split", "--parts", "2", "--out", shards.to_str().unwrap()]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let shard_script = dir.path().join("shards.sbatch");
+    let tiny = campaign("tiny.toml");
+    let mut args = vec!["slurm", "render", tiny.to_str().unwrap(), "--store", "shard", "--shards"];
+    args.extend([shards.to_str().unwrap(), "--cpus-per-task", "2", "--out", shard_script.to_str().unwrap()]);
+    args.extend(site);
+    let o = cmd(&main, &args).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("2 tasks × 2 CPUs, 21 MiB each, for 8 pending jobs in 2 shards"),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    let text = std::fs::read_to_string(&shard_script).unwrap();
+    let check = Command::new("bash").arg("-n").arg(&shard_script).output().unwrap();
+    assert!(check.status.success(), "bash -n: {}", String::from_utf8_lossy(&check.stderr));
+    assert_eq!(std::fs::metadata(&shard_script).unwrap().permissions().mode() & 0o777, 0o700);
+    // tiny is N = 32 without modes: every job 2048 B × N
+    assert_eq!(sbatch_lines(&text, "mem"), [expected_mem(2048 * 32, 2)]);
+    assert_eq!(sbatch_lines(&text, "array"), ["0-1"]);
+    assert_eq!(sbatch_lines(&text, "qos"), ["long"]);
+    assert_eq!(sbatch_lines(&text, "constraint"), ["[rack1|rack2]&avx512"]);
+    assert!(text.contains("\nset -euo pipefail\n") && text.contains("\nmodule load hdf5/1.14.3\n"));
+    assert!(text.contains(&format!("SHARDS='{}'\n", shards.display())), "{text}");
+    assert!(text.contains(&format!("#   jamrheo shard merge --db {} --data ", main.url)), "{text}");
+}
+
+/// The shard script run as Slurm would run each array task (its environment, a node-local
+/// `$TMPDIR`): each task copies its shard to the scratch directory, works it, copies it back
+/// and cleans up; `shard merge` then gives every job, bitwise as a local run.
+#[test]
+fn the_rendered_shard_script_works_each_shard_node_locally_and_merges_bitwise() {
+    let dir = tempfile::tempdir().unwrap();
+    let want = reference(dir.path(), "tiny.toml");
+    let main = Db::new(Backend::Sqlite, dir.path(), "main");
+    submit(&main, "tiny.toml");
+    let shards = dir.path().join("shards");
+    let o = cmd(&main, &["shard", "split", "--parts", "2", "--out", shards.to_str().unwrap()]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let script = dir.path().join("tiny-shards.sbatch");
+    let o = cmd(
+        &main,
+        &[
+            "slurm",
+            "render",
+            campaign("tiny.toml").to_str().unwrap(),
+            "--store",
+            "shard",
+            "--shards",
+            shards.to_str().unwrap(),
+            "--out",
+            script.to_str().unwrap(),
+        ],
+    )
+    .output()
+    .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for task in ["0", "1"] {
+        let node = dir.path().join(format!("node{task}"));
+        std::fs::create_dir(&node).unwrap();
+        // sbatch exports the submit host's environment: JAMRHEO_DB / JAMRHEO_DATA of the main
+        // store must not reach the worker of a shard
+        let o = Command::new("bash")
+            .arg(&script)
+            .env("JAMRHEO_DB", &main.url)
+            .env("JAMRHEO_DATA", &main.data)
+            .env("HDF5_USE_FILE_LOCKING", "FALSE")
+            .env("SLURM_ARRAY_JOB_ID", "42")
+            .env("SLURM_ARRAY_TASK_ID", task)
+            .env("SLURM_CPUS_PER_TASK", "2")
+            .env("TMPDIR", &node)
+            .output()
+            .unwrap();
+        let log = String::from_utf8_lossy(&o.stdout);
+        assert!(o.status.success(), "task {task}: {log}{}", String::from_utf8_lossy(&o.stderr));
+        assert!(log.contains(&format!("42_{task} (shard-00{task}): worker exited with 0")), "{log}");
+        assert!(log.contains("copied back to"), "{log}");
+        let left: Vec<_> = std::fs::read_dir(&node).unwrap().collect();
+        assert!(left.is_empty(), "the node-local copy is removed: {left:?}");
+    }
+    // nothing of the copy left beside the shards, no write-ahead log
+    let mut names: Vec<String> =
+        std::fs::read_dir(&shards).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    names.sort();
+    assert!(names.iter().all(|n| !n.starts_with('.') && !n.ends_with("-wal")), "{names:?}");
+    let o = cmd(&main, &["status", "--format", "json"]).output().unwrap();
+    let s: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(s["states"]["succeeded"], 0, "the main store is untouched until the merge");
+    let o = Command::new("bash")
+        .arg("-c")
+        .arg(format!("{} shard merge --format json {}/shard-*.db", BIN, shards.display()))
+        .env("JAMRHEO_DB", &main.url)
+        .env("JAMRHEO_DATA", &main.data)
+        .env("HDF5_USE_FILE_LOCKING", "FALSE")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let m: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(m.as_array().unwrap().iter().map(|x| x["merged"].as_u64().unwrap()).sum::<u64>(), 8);
+    assert_eq!(outcome(&main), want, "bitwise as a local run");
+}
+
+/// Bad site flags: one line naming the flag and what is allowed, exit 1, no script.
+#[test]
+fn bad_site_flags_get_one_line_errors_and_write_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let pg = Db { url: "postgres://nobody@127.0.0.1:1/none".into(), data: dir.path().join("data") };
+    let main = Db::new(Backend::Sqlite, dir.path(), "main");
+    submit(&main, "tiny.toml");
+    let shards = dir.path().join("shards");
+    let o = cmd(&main, &["shard", "split", "--parts", "2", "--out", shards.to_str().unwrap()]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let script = dir.path().join("x.sbatch");
+    let missing = dir.path().join("no-such-preamble.sh");
+    let sbatch_in_preamble = dir.path().join("bad.sh");
+    std::fs::write(&sbatch_in_preamble, "module load x\n#SBATCH --mem=1G\n").unwrap();
+    let tiny = campaign("tiny.toml");
+    let (shards_s, missing_s, bad_s) =
+        (shards.display().to_string(), missing.display().to_string(), sbatch_in_preamble.display().to_string());
+    let shard = |extra: &[&'static str]| {
+        let mut v = vec!["--store", "shard", "--shards", shards_s.as_str()];
+        v.extend(extra);
+        v
+    };
+    for (db, flags, want) in [
+        (&pg, vec!["--qos", "a b"], "--qos = \"a b\" is malformed (allowed: 1 … 200 of A-Z a-z 0-9 _ . , -)"),
+        (&pg, vec!["--account", "x'y"], "--account = \"x'y\" is malformed"),
+        (
+            &pg,
+            vec!["--constraint", "gpu;reboot"],
+            "--constraint = \"gpu;reboot\" is malformed (allowed: 1 … 1000 of A-Z a-z 0-9 _ . - and the operators",
+        ),
+        (&pg, vec!["--mem", "lots"], "--mem = \"lots\" is malformed (allowed: a size with an optional K, M, G or T"),
+        (&pg, vec!["--mem", "50%"], "--mem = \"50%\" is malformed"),
+        (&pg, vec!["--preamble", missing_s.as_str()], "cannot read: "),
+        (&pg, vec!["--preamble", bad_s.as_str()], "line 2 is an #SBATCH line"),
+        (&pg, vec!["--scratch", "/local"], "--scratch is for --store shard only"),
+        (&main, vec!["--store", "shard", "--shards", "/nonexistent/shards"], "--shards = /nonexistent/shards: "),
+        (&main, shard(&["--scratch", "local"]), "--scratch = local: not an absolute path"),
+        (
+            &main,
+            shard(&["--tasks", "5"]),
+            "--tasks = 5 is out of range (allowed: with --store shard one task per shard: 2)",
+        ),
+        (&main, shard(&["--max-array-size", "1"]), "--max-array-size = 1 is out of range (allowed: above the largest"),
+    ] {
+        let mut args = vec!["slurm", "render", tiny.to_str().unwrap(), "--out", script.to_str().unwrap()];
+        args.extend(flags);
+        let o = cmd(db, &args).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(err.contains(want), "{err} does not contain {want}");
+        assert!(!script.exists(), "nothing written");
+    }
+}
+
+/// Opt-in, with the single-node Slurm of tests/slurm/setup.sh (`JAMRHEO_SLURM_E2E=1 cargo test
+/// --test cluster -- --ignored sbatch_test_only`): `sbatch --test-only` accepts both rendered
+/// scripts with the site flags that Slurm has (its partition `debug`, the node feature
+/// `jamrheo`, the derived `--mem`; no accounting there, so no `--account` or `--qos`).
+#[test]
+#[ignore = "opt-in: needs root and a real Slurm (JAMRHEO_SLURM_E2E=1; docs/CLUSTER.md)"]
+fn real_slurm_sbatch_test_only_accepts_both_scripts() {
+    assert_eq!(
+        std::env::var("JAMRHEO_SLURM_E2E").as_deref(),
+        Ok("1"),
+        "set JAMRHEO_SLURM_E2E=1 to run the real-Slurm tests (they install and start slurm-wlm + munge as root)"
+    );
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let setup = Command::new("bash").arg(root.join("tests/slurm/setup.sh")).status().unwrap();
+    assert!(setup.success(), "tests/slurm/setup.sh failed");
+    let dir = tempfile::tempdir().unwrap();
+    let preamble = dir.path().join("preamble.sh");
+    std::fs::write(&preamble, "echo preamble\n").unwrap();
+    let site = ["--partition", "debug", "--constraint", "jamrheo", "--preamble", preamble.to_str().unwrap()];
+    let pg = Db { url: "postgres://alice@127.0.0.1:1/none".into(), data: dir.path().join("pg.data") };
+    let main = Db::new(Backend::Sqlite, dir.path(), "main");
+    submit(&main, "tiny.toml");
+    let shards = dir.path().join("shards");
+    let o = cmd(&main, &["shard", "split", "--parts", "2", "--out", shards.to_str().unwrap()]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let tiny = campaign("tiny.toml");
+    for (db, mode, name) in [(&pg, vec![], "pg.sbatch"), (&main, vec!["--store", "shard", "--shards"], "shards.sbatch")]
+    {
+        let script = dir.path().join(name);
+        let mut args =
+            vec!["slurm", "render", tiny.to_str().unwrap(), "--tasks", "2", "--out", script.to_str().unwrap()];
+        args.extend(mode.iter().copied());
+        if !mode.is_empty() {
+            args.push(shards.to_str().unwrap());
+        }
+        args.extend(site);
+        let o = cmd(db, &args).output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let text = std::fs::read_to_string(&script).unwrap();
+        let array = sbatch_lines(&text, "array").remove(0);
+        let o =
+            Command::new("sbatch").arg("--test-only").arg(format!("--array={array}")).arg(&script).output().unwrap();
+        let said = format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+        assert!(o.status.success(), "sbatch --test-only {name}: {said}");
+        assert!(said.contains("to start at"), "sbatch --test-only {name}: {said}");
+    }
+}

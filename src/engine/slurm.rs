@@ -13,12 +13,12 @@
 //! locking is turned off (`HDF5_USE_FILE_LOCKING=FALSE`; each file has one writer).
 //!
 //! Shards: array task `i` works `shard-<i>.db` of the shards directory (`jamrheo shard split`):
-//! it refuses a shard with a `-wal` beside it (open elsewhere), copies the database and its
-//! data directory to node-local storage (`--scratch`, else `$TMPDIR`, else `/tmp`), runs
-//! `jamrheo work` there with the same signal handling and walltime margin, and copies it back:
-//! the data directory's files first, then a consistent copy of the database (`jamrheo backup`,
-//! which folds in a write-ahead log a killed worker left) under a temporary name renamed over
-//! the shard. `jamrheo shard merge` on the submit host then brings the results into the main
+//! it copies a consistent snapshot of the database (`jamrheo backup`, which folds in its
+//! write-ahead log) and its data directory to node-local storage (`--scratch`, else `$TMPDIR`,
+//! else `/tmp`), runs `jamrheo work` there with the same signal handling and walltime margin,
+//! and copies it back: the data directory's files first, then a snapshot of the worked
+//! database under a temporary name, renamed over the shard once the old file's `-wal` and
+//! `-shm` are gone. `jamrheo shard merge` on the submit host then brings the results into the main
 //! store (the script's header names the command).
 //!
 //! Memory: `--mem` is given, or derived from the largest memory estimate among the jobs the
@@ -695,14 +695,11 @@ SHARD=$(printf 'shard-%03d' "$TASK")
 LOCAL="$SCRATCH/jamrheo-${SLURM_ARRAY_JOB_ID:-0}-$TASK"
 say() { echo "jamrheo task ${SLURM_ARRAY_JOB_ID:-?}_${TASK} ($SHARD): $*"; }
 if [ ! -f "$SHARDS/$SHARD.db" ]; then say "no shard $SHARDS/$SHARD.db"; exit 1; fi
-if [ -e "$SHARDS/$SHARD.db-wal" ]; then
-  say "$SHARDS/$SHARD.db-wal exists: the shard is open elsewhere (stop that process first)"
-  exit 1
-fi
-# 1. the shard to node-local storage (a fresh copy: the one in $SHARDS is the current one)
+# 1. the shard to node-local storage, fresh: a consistent copy of its database (`jamrheo
+# backup`: one snapshot, with what its write-ahead log holds) and its data directory
 rm -rf "$LOCAL"
 mkdir -p "$LOCAL"
-cp "$SHARDS/$SHARD.db" "$LOCAL/$SHARD.db"
+"$JAMRHEO" backup --db "$SHARDS/$SHARD.db" --data "$SHARDS/$SHARD.data" "$LOCAL/$SHARD.db" >/dev/null
 if [ -d "$SHARDS/$SHARD.data" ]; then cp -R "$SHARDS/$SHARD.data" "$LOCAL/$SHARD.data"; else mkdir "$LOCAL/$SHARD.data"; fi
 say "working $SHARD in $LOCAL"
 # 2. every job of the shard, there (a shard holds whole pieces of the graph: nothing else runs them)
@@ -714,12 +711,14 @@ say "working $SHARD in $LOCAL"
         );
         s.push_str(
             r#"# 3. back to $SHARDS: the data directory's files first (result files have names of their own),
-# then a consistent copy of the database (`jamrheo backup`: one snapshot, with what a killed
-# worker left in the write-ahead log) under a temporary name, renamed over the shard
+# then a consistent copy of the database (`jamrheo backup`, with what a killed worker left in
+# the write-ahead log) under a temporary name; the old database's write-ahead log and index
+# go before it is renamed over the shard (they belong to the old file)
 mkdir -p "$SHARDS/$SHARD.data"
 cp -R "$LOCAL/$SHARD.data/." "$SHARDS/$SHARD.data/"
 "$JAMRHEO" backup --db "$LOCAL/$SHARD.db" --data "$LOCAL/$SHARD.data" "$LOCAL/back.db" >/dev/null
 cp "$LOCAL/back.db" "$SHARDS/.$SHARD.db.part"
+rm -f "$SHARDS/$SHARD.db-wal" "$SHARDS/$SHARD.db-shm"
 mv -f "$SHARDS/.$SHARD.db.part" "$SHARDS/$SHARD.db"
 rm -rf "$LOCAL"
 say "copied back to $SHARDS"

@@ -49,7 +49,7 @@ KillWait=30
 MaxArraySize=1001
 SlurmctldTimeout=30
 SlurmdTimeout=30
-NodeName=$host CPUs=$cpus RealMemory=$mem State=UNKNOWN
+NodeName=$host CPUs=$cpus RealMemory=$mem Features=jamrheo State=UNKNOWN
 PartitionName=debug Nodes=$host Default=YES MaxTime=INFINITE State=UP OverSubscribe=NO
 CONF
 # Slurm 22.05 (bookworm) has no CgroupPlugin=disabled; with ProctrackType=linuxproc and
