@@ -214,9 +214,9 @@ enum Command {
     Report(cli::report::ReportArgs),
     /// Run (or resume) the validation campaign and regenerate docs/VALIDATION.md with its figures.
     Validate(cli::validate::ValidateArgs),
-    /// Slurm job arrays of workers on many nodes (PostgreSQL store; docs/CLUSTER.md).
+    /// Slurm job arrays of workers on many nodes (a PostgreSQL store, or node-local SQLite shards; docs/CLUSTER.md).
     #[command(subcommand)]
-    Slurm(cli::slurm::SlurmCommand),
+    Slurm(Box<cli::slurm::SlurmCommand>),
     /// Node-local SQLite shards of the pending jobs, and merging their results back.
     #[command(subcommand)]
     Shard(cli::shard::ShardCommand),

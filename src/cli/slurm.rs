@@ -122,7 +122,9 @@ fn array_job(a: &RenderArgs) -> Result<Rendered> {
              (SQLite must not be shared between nodes; for node-local SQLite shards see `--store shard`)",
             a.db.db
         ),
-        (StoreMode::Shard, _) => a.db.db.clone(),
+        // the main store, for the merge command of the script's header
+        (StoreMode::Shard, Location::Sqlite(p)) => absolute(&p)?.display().to_string(),
+        (StoreMode::Shard, Location::Postgres(url)) => url,
     };
     if a.store == StoreMode::Postgres && a.scratch.is_some() {
         bail!("--scratch is for --store shard only (allowed: leave it out, or add --store shard)");

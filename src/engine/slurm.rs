@@ -243,8 +243,8 @@ pub fn derived_mem(largest_job: u64, jobs_at_once: u32) -> Mem {
     Mem {
         mib,
         rule: format!(
-            "derived: ({} process + {jobs_at_once} jobs at once × {} largest job estimate) × {MEM_HEADROOM_PERCENT} %, \
-             rounded up to whole MiB",
+            "derived: ({} process + {jobs_at_once} × {} largest job estimate, jobs at once = --cpus-per-task) \
+             × {MEM_HEADROOM_PERCENT} %, rounded up to whole MiB",
             super::campaign::human_bytes(PROCESS_BYTES),
             super::campaign::human_bytes(largest_job)
         ),
@@ -945,11 +945,7 @@ mod tests {
         assert!(e.starts_with("--mem = 22517998136852500M is out of range (allowed: 1M … 1024T; derived: "), "{e}");
         let m = derived_mem(65_536, 4);
         assert_eq!(m.mib, 21);
-        assert!(
-            m.rule.contains("4 jobs at once × 64 KiB largest job estimate") && m.rule.contains("125 %"),
-            "{}",
-            m.rule
-        );
+        assert!(m.rule.contains("+ 4 × 64.0 KiB largest job estimate") && m.rule.contains("125 %"), "{}", m.rule);
     }
 
     #[test]
