@@ -8,6 +8,7 @@ use crate::analysis::aggregate::{self, GridPoint, Stats};
 use crate::analysis::derived::{CurveAggregate, Fit};
 use crate::engine::graph::hex;
 use crate::engine::store::{JobRecord, JobState, KeyedJob};
+pub use crate::io::aligned;
 use serde_json::Value;
 use sha2::{Digest, Sha256};
 use std::collections::HashMap;
@@ -137,22 +138,6 @@ fn flatten(v: &Value, field: &str, index: &str, rows: &mut Vec<Vec<Cell>>) {
     };
     let index = if index.is_empty() { Cell::Null } else { Cell::Text(index.to_string()) };
     rows.push(vec![Cell::Text(field.to_string()), index, cell]);
-}
-
-/// An aligned text table (comfy-table, no borders and no rules): the header row, then the rows;
-/// columns two spaces apart, right-aligned but for those listed in `left`; no trailing spaces.
-pub fn aligned(header: Vec<String>, rows: impl IntoIterator<Item = Vec<String>>, left: &[usize]) -> String {
-    use comfy_table::{presets, CellAlignment};
-    let mut t = comfy_table::Table::new();
-    t.load_preset(presets::NOTHING).set_header(header);
-    for r in rows {
-        t.add_row(r);
-    }
-    for (i, c) in t.column_iter_mut().enumerate() {
-        c.set_padding((if i == 0 { 0 } else { 2 }, 0));
-        c.set_cell_alignment(if left.contains(&i) { CellAlignment::Left } else { CellAlignment::Right });
-    }
-    t.trim_fmt() + "\n"
 }
 
 fn point_cells(p: &GridPoint) -> Vec<Cell> {

@@ -114,30 +114,12 @@ struct Rendered {
     out: PathBuf,
 }
 
-fn array_job(a: &RenderArgs) -> Result<Rendered> {
-    let url = match (a.store, &a.db.db) {
-        (StoreMode::Postgres, Location::Postgres(url)) => url.clone(),
-        (StoreMode::Postgres, Location::Sqlite(_)) => bail!(
-            "--db = {:?}: a Slurm array runs workers on many nodes and needs a postgres:// database \
-             (SQLite must not be shared between nodes; for node-local SQLite shards see `--store shard`)",
-            a.db.display()
-        ),
-        // the main store, for the merge command of the script's header
-        (StoreMode::Shard, Location::Sqlite(p)) => absolute(p)?.display().to_string(),
-        (StoreMode::Shard, Location::Postgres(url)) => url.clone(),
-    };
-    if a.store == StoreMode::Postgres && a.scratch.is_some() {
-        bail!("--scratch is for --store shard only (allowed: leave it out, or add --store shard)");
-    }
-    let c = campaign::load(&a.campaign)?;
-    c.check_memory(&campaign::MemoryLimit::resolve(a.memory.memory_limit.as_deref())?)?;
-    let time = slurm::parse_walltime(&a.time)?;
-    let explicit_mem = a.mem.as_deref().map(slurm::parse_mem).transpose()?;
-    let preamble = a.preamble.as_deref().map(slurm::read_preamble).transpose()?;
-    let data = absolute(&a.db.data_dir()?)?;
-    let (mode, tasks, jobs, count, largest_job) = match a.store {
+/// What the tasks run: the mode, the number of tasks, the jobs (PostgreSQL; the shards hold
+/// theirs), how many, and the largest memory estimate of one.
+fn tasks(a: &RenderArgs, c: &campaign::Campaign) -> Result<(Mode, usize, Vec<graph::JobSpec>, usize, u64)> {
+    Ok(match a.store {
         StoreMode::Postgres => {
-            let jobs = graph::expand(&c);
+            let jobs = graph::expand(c);
             let largest = slurm::largest_pending_estimate(
                 jobs.iter().map(|j| (j.kind, j.key.as_str(), j.parameters.as_str(), j.inputs.as_slice(), true)),
             );
@@ -159,7 +141,36 @@ fn array_job(a: &RenderArgs) -> Result<Rendered> {
             let mode = Mode::Shard(ShardArray { dir, indices: shards.indices, scratch });
             (mode, a.tasks.unwrap_or(n), Vec::new(), shards.pending, largest)
         }
-    };
+    })
+}
+
+/// The store the tasks' workers use: the PostgreSQL URL; with shards, the main store (for the
+/// merge command of the script's header).
+fn store_url(a: &RenderArgs) -> Result<String> {
+    Ok(match (a.store, &a.db.db) {
+        (StoreMode::Postgres, Location::Postgres(url)) => url.clone(),
+        (StoreMode::Postgres, Location::Sqlite(_)) => bail!(
+            "--db = {:?}: a Slurm array runs workers on many nodes and needs a postgres:// database \
+             (SQLite must not be shared between nodes; for node-local SQLite shards see `--store shard`)",
+            a.db.display()
+        ),
+        (StoreMode::Shard, Location::Sqlite(p)) => absolute(p)?.display().to_string(),
+        (StoreMode::Shard, Location::Postgres(url)) => url.clone(),
+    })
+}
+
+fn array_job(a: &RenderArgs) -> Result<Rendered> {
+    let url = store_url(a)?;
+    if a.store == StoreMode::Postgres && a.scratch.is_some() {
+        bail!("--scratch is for --store shard only (allowed: leave it out, or add --store shard)");
+    }
+    let c = campaign::load(&a.campaign)?;
+    c.check_memory(&campaign::MemoryLimit::resolve(a.memory.memory_limit.as_deref())?)?;
+    let time = slurm::parse_walltime(&a.time)?;
+    let explicit_mem = a.mem.as_deref().map(slurm::parse_mem).transpose()?;
+    let preamble = a.preamble.as_deref().map(slurm::read_preamble).transpose()?;
+    let data = absolute(&a.db.data_dir()?)?;
+    let (mode, tasks, jobs, count, largest_job) = tasks(a, &c)?;
     let out = absolute(&a.out.clone().unwrap_or_else(|| PathBuf::from(format!("{}.sbatch", c.name))))?;
     let log_dir = match &a.log_dir {
         Some(d) => absolute(d)?,

@@ -4,13 +4,15 @@
 //! [`worker`] (claims, kernel threads, heartbeats) → per-job HDF5 results and checkpoints
 //! ([`crate::io::checkpoint`]: atomic, checksummed) beside the database. [`slurm`] renders
 //! job arrays of workers for many nodes (PostgreSQL store); [`shard`] splits pending work into
-//! self-contained SQLite shards and merges their results back; [`secrets`] hides the passwords
-//! of database URLs; [`verify`] checks the recorded result files.
+//! self-contained SQLite shards and merges their results back; [`plan`] prices a campaign before
+//! it is submitted; [`secrets`] hides the passwords of database URLs; [`verify`] checks the
+//! recorded result files.
 //! See docs/engine.md and docs/CLUSTER.md.
 
 pub mod campaign;
 pub mod cost;
 pub mod graph;
+pub mod plan;
 pub mod retry;
 pub mod revision;
 pub mod secrets;

@@ -4,7 +4,7 @@
 //! of protocol runs ([`results`]) and the records that map protocol results onto them
 //! ([`records`]); checkpoints of a protocol's state machine and the checkpointed driver
 //! ([`checkpoint`]); atomic replacement of files ([`atomic`]); the text of every CSV
-//! written ([`csv_text`]); and configurations in other programs' formats: LAMMPS data files
+//! written ([`csv_text`]) and of every aligned text table ([`aligned`]); and configurations in other programs' formats: LAMMPS data files
 //! ([`lammps`]) and extended XYZ ([`xyz`]), sharing [`text`], converted by [`convert`].
 
 pub mod atomic;
@@ -38,6 +38,22 @@ where
     }
     let bytes = w.into_inner().expect("CSV into memory");
     String::from_utf8(bytes).expect("CSV of UTF-8 fields")
+}
+
+/// An aligned text table (comfy-table, no borders and no rules): the header row, then the rows;
+/// columns two spaces apart, right-aligned but for those listed in `left`; no trailing spaces.
+pub fn aligned(header: Vec<String>, rows: impl IntoIterator<Item = Vec<String>>, left: &[usize]) -> String {
+    use comfy_table::{presets, CellAlignment};
+    let mut t = comfy_table::Table::new();
+    t.load_preset(presets::NOTHING).set_header(header);
+    for r in rows {
+        t.add_row(r);
+    }
+    for (i, c) in t.column_iter_mut().enumerate() {
+        c.set_padding((if i == 0 { 0 } else { 2 }, 0));
+        c.set_cell_alignment(if left.contains(&i) { CellAlignment::Left } else { CellAlignment::Right });
+    }
+    t.trim_fmt() + "\n"
 }
 
 /// `text` as one line: its lines trimmed and joined by `; ` (an HDF5 error stack is several),
