@@ -285,8 +285,10 @@ fn run(args: Args) -> anyhow::Result<()> {
 /// The `--db` values of a command line (the flag, or `JAMRHEO_DB`), at every level of
 /// subcommands.
 fn database_values(m: &clap::ArgMatches, out: &mut Vec<String>) {
-    if let Ok(Some(db)) = m.try_get_one::<String>("db") {
-        out.push(db.clone());
+    // as given (on the command line or in JAMRHEO_DB), before `--db`'s value parser made it a
+    // location
+    if let Ok(Some(raw)) = m.try_get_raw("db") {
+        out.extend(raw.map(|v| v.to_string_lossy().into_owned()));
     }
     if let Some((_, sub)) = m.subcommand() {
         database_values(sub, out);

@@ -887,9 +887,11 @@ impl Location {
         }
     }
 
-    /// For messages: the path, or the URL without its password.
+    /// For messages: the path, or the URL without its password; a value that is neither (a
+    /// libpq `key=value` string, a mistyped scheme, [`Store::open`] refuses it) is not shown.
     pub fn display(&self) -> String {
         match self {
+            Location::Sqlite(_) if refuse_misread(self).is_err() => "the --db value (not shown)".to_string(),
             Location::Sqlite(p) => p.display().to_string(),
             Location::Postgres(u) => postgres::redact(u),
         }
