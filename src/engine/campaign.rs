@@ -27,7 +27,7 @@
 //! [modes]       # dphi, gamma grids (each needs the step job at (δφ, γ), added implicitly)
 //! ```
 
-use super::graph::{memory_estimate, points, JobKind, JobTemplate, Plan, PARTICLE_BYTES};
+use super::graph::{memory_estimate, points, JobKind, JobTemplate, Plan, Sweep, PARTICLE_BYTES};
 use crate::protocol::parameters::{Count, ParameterError, Parameters, Range};
 use crate::protocol::prepare::{PrepareParameters, ALPHA, PARTICLES};
 use crate::protocol::table::saturating_u64;
@@ -513,6 +513,15 @@ pub fn log_points(r: &LogRange) -> Vec<f64> {
 
 const LARGEST_SEED: i64 = 1 << 53;
 
+impl Sweep for Campaign {
+    fn seeds(&self) -> &[u64] {
+        &self.seeds
+    }
+    fn plans(&self) -> &[Plan] {
+        &self.plans
+    }
+}
+
 impl Campaign {
     /// Validates the raw campaign; every error names the file, field, value and range.
     pub fn from_raw(raw: RawCampaign, path: &Path, text: &str) -> Result<Self, CampaignError> {
@@ -755,5 +764,65 @@ mod tests {
         assert_eq!(prepare.phi_start, 0.8395);
         let e = parse(&text.replace("n = 64", "n = 64\nbogus = 1"), Path::new("t.toml")).unwrap_err();
         assert!(e.to_string().contains("bogus"), "{e}");
+    }
+}
+
+/// The job graph of campaigns (`graph::expand`), tested here: the graph knows no campaign.
+#[cfg(test)]
+mod expansion_tests {
+    use super::*;
+    use crate::engine::graph::{expand, JobSpec};
+    use std::collections::HashMap;
+
+    fn campaign(extra: &str) -> Campaign {
+        let text = format!(
+            "version = 1\nname = \"g\"\nn = 32\nseeds = {{ count = 2, base = 1 }}\n[aqs]\ndphi = [1e-3, 1e-2]\n[step]\ndphi = [1e-2]\ngamma = [1e-6, 1e-4]\n{extra}"
+        );
+        parse(&text, Path::new("g.toml")).unwrap()
+    }
+
+    #[test]
+    fn keys_are_stable_unique_and_inputs_come_first() {
+        let c = campaign("[modes]\ndphi = [1e-2]\ngamma = [1e-4, 1e-1]\n");
+        let jobs = expand(&c);
+        // per seed: prepare, 2 packings, 2 aqs, 2 step, 1 extra step (γ = 0.1) for modes, 2 modes
+        assert_eq!(jobs.len(), 2 * 10);
+        let mut seen = std::collections::HashSet::new();
+        for j in &jobs {
+            for i in &j.inputs {
+                assert!(seen.contains(i), "input before dependant");
+            }
+            assert!(seen.insert(j.key.clone()), "unique keys");
+        }
+        assert_eq!(expand(&c), jobs, "deterministic");
+        // the step jobs of a campaign without modes have the same keys
+        let plain: std::collections::HashSet<_> = expand(&campaign("")).into_iter().map(|j| j.key).collect();
+        assert!(plain.is_subset(&seen));
+    }
+
+    #[test]
+    fn inputs_no_table_asks_for_come_from_their_defaults_and_the_estimate_bounds_the_jobs() {
+        let c = campaign("[modes]\ndphi = [1e-2]\ngamma = [1e-4, 1e-1]\n");
+        // per seed: prepare 1; aqs 2 + their packings 2; step 2 + packing 1; modes 2 + steps 2 + packing 1
+        assert_eq!(c.job_count_estimate(), 2 * 13);
+        assert!(expand(&c).len() as u64 <= c.job_count_estimate());
+        // [modes] alone: its step jobs are those of a [step] table of defaults at its points
+        let head = "version = 1\nname = \"g\"\nn = 32\nseeds = [3]\n";
+        let parse = |t: &str| parse(&format!("{head}{t}"), Path::new("g.toml")).unwrap();
+        let alone = expand(&parse("[modes]\ndphi = [1e-2]\ngamma = [1e-3]\n"));
+        let kinds: Vec<JobKind> = alone.iter().map(|j| j.kind).collect();
+        assert_eq!(kinds, [JobKind::Prepare, JobKind::Packing, JobKind::Step, JobKind::Modes]);
+        let with_step =
+            expand(&parse("[step]\ndphi = [1e-2]\ngamma = [1e-3]\n[modes]\ndphi = [1e-2]\ngamma = [1e-3]\n"));
+        assert_eq!(alone, with_step, "the same jobs, the same keys");
+        // the input of each job is the input kind's job at the point's projection
+        let by_key: HashMap<&str, &JobSpec> = alone.iter().map(|j| (j.key.as_str(), j)).collect();
+        for j in &alone {
+            for i in &j.inputs {
+                let input = by_key[i.as_str()];
+                assert_eq!(Some(input.kind), j.kind.input());
+                assert_eq!(input.point(), j.point().project(input.kind.axes()));
+            }
+        }
     }
 }

@@ -1,4 +1,5 @@
-//! The job graph: a [`Campaign`] expanded into jobs with content keys.
+//! The job graph: a [`Sweep`] (a campaign: its seeds and its protocols' plans) expanded into
+//! jobs with content keys.
 //!
 //! prepare(seed) → packing(seed, δφ) → aqs(seed, δφ), oscillatory(seed, δφ, ω, γ),
 //! step(seed, δφ, γ) → modes(seed, δφ, γ). A job's key is the SHA-256 of its kind, the kernel
@@ -10,10 +11,12 @@
 //! dependency order (every input before its dependants), each key once.
 //!
 //! Sizes: [`memory_estimate`] bounds the memory one job of each kind needs from `N` alone, so
-//! a campaign whose largest job cannot fit is refused at submit
-//! ([`crate::engine::campaign::Campaign::check_memory`]) instead of killing its workers.
+//! a campaign whose largest job cannot fit is refused at submit (the campaign's memory check)
+//! instead of killing its workers.
+//!
+//! The graph knows campaigns only as a [`Sweep`], so it imports nothing from the campaign
+//! module that builds them (whose checks use the graph's estimates).
 
-use super::campaign::Campaign;
 use crate::protocol::table::Axis;
 use crate::protocol::{Axes, Descriptor, GridPoint, Protocol, REGISTRY};
 use serde::{Deserialize, Serialize};
@@ -345,16 +348,25 @@ pub fn points(plans: &[Plan]) -> Vec<Vec<GridPoint>> {
     points
 }
 
+/// What the graph expands: a campaign as its seeds and its protocols' plans
+/// (`engine::campaign::Campaign` is one).
+pub trait Sweep {
+    /// Seeds, in the order given.
+    fn seeds(&self) -> &[u64];
+    /// Each protocol's template and grid, in the registry's order.
+    fn plans(&self) -> &[Plan];
+}
+
 /// Expands a campaign into its jobs: per seed, every kind in dependency order at each of its
 /// [`points`], its parameters [`JobTemplate::at`] the point and its input the input kind's
 /// job at the point's projection; inputs first, each key once.
-pub fn expand(c: &Campaign) -> Vec<JobSpec> {
-    let points = points(&c.plans);
+pub fn expand<C: Sweep + ?Sized>(c: &C) -> Vec<JobSpec> {
+    let points = points(c.plans());
     let mut out: Vec<JobSpec> = Vec::new();
     let mut made: HashSet<String> = HashSet::new();
-    for &seed in &c.seeds {
+    for &seed in c.seeds() {
         let mut keys: HashMap<(JobKind, [Option<u64>; 3]), String> = HashMap::new();
-        for plan in &c.plans {
+        for plan in c.plans() {
             let kind = plan.kind();
             for &point in &points[kind as usize] {
                 let inputs: Vec<String> =
@@ -375,59 +387,6 @@ pub fn expand(c: &Campaign) -> Vec<JobSpec> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::path::Path;
-
-    fn campaign(extra: &str) -> Campaign {
-        let text = format!(
-            "version = 1\nname = \"g\"\nn = 32\nseeds = {{ count = 2, base = 1 }}\n[aqs]\ndphi = [1e-3, 1e-2]\n[step]\ndphi = [1e-2]\ngamma = [1e-6, 1e-4]\n{extra}"
-        );
-        crate::engine::campaign::parse(&text, Path::new("g.toml")).unwrap()
-    }
-
-    #[test]
-    fn keys_are_stable_unique_and_inputs_come_first() {
-        let c = campaign("[modes]\ndphi = [1e-2]\ngamma = [1e-4, 1e-1]\n");
-        let jobs = expand(&c);
-        // per seed: prepare, 2 packings, 2 aqs, 2 step, 1 extra step (γ = 0.1) for modes, 2 modes
-        assert_eq!(jobs.len(), 2 * 10);
-        let mut seen = std::collections::HashSet::new();
-        for j in &jobs {
-            for i in &j.inputs {
-                assert!(seen.contains(i), "input before dependant");
-            }
-            assert!(seen.insert(j.key.clone()), "unique keys");
-        }
-        assert_eq!(expand(&c), jobs, "deterministic");
-        // the step jobs of a campaign without modes have the same keys
-        let plain: std::collections::HashSet<_> = expand(&campaign("")).into_iter().map(|j| j.key).collect();
-        assert!(plain.is_subset(&seen));
-    }
-
-    #[test]
-    fn inputs_no_table_asks_for_come_from_their_defaults_and_the_estimate_bounds_the_jobs() {
-        let c = campaign("[modes]\ndphi = [1e-2]\ngamma = [1e-4, 1e-1]\n");
-        // per seed: prepare 1; aqs 2 + their packings 2; step 2 + packing 1; modes 2 + steps 2 + packing 1
-        assert_eq!(c.job_count_estimate(), 2 * 13);
-        assert!(expand(&c).len() as u64 <= c.job_count_estimate());
-        // [modes] alone: its step jobs are those of a [step] table of defaults at its points
-        let head = "version = 1\nname = \"g\"\nn = 32\nseeds = [3]\n";
-        let parse = |t: &str| crate::engine::campaign::parse(&format!("{head}{t}"), Path::new("g.toml")).unwrap();
-        let alone = expand(&parse("[modes]\ndphi = [1e-2]\ngamma = [1e-3]\n"));
-        let kinds: Vec<JobKind> = alone.iter().map(|j| j.kind).collect();
-        assert_eq!(kinds, [JobKind::Prepare, JobKind::Packing, JobKind::Step, JobKind::Modes]);
-        let with_step =
-            expand(&parse("[step]\ndphi = [1e-2]\ngamma = [1e-3]\n[modes]\ndphi = [1e-2]\ngamma = [1e-3]\n"));
-        assert_eq!(alone, with_step, "the same jobs, the same keys");
-        // the input of each job is the input kind's job at the point's projection
-        let by_key: HashMap<&str, &JobSpec> = alone.iter().map(|j| (j.key.as_str(), j)).collect();
-        for j in &alone {
-            for i in &j.inputs {
-                let input = by_key[i.as_str()];
-                assert_eq!(Some(input.kind), j.kind.input());
-                assert_eq!(input.point(), j.point().project(input.kind.axes()));
-            }
-        }
-    }
 
     #[test]
     fn job_kinds_are_the_registry_in_order() {

@@ -5,12 +5,14 @@
 //! ([`crate::io::checkpoint`]: atomic, checksummed) beside the database. [`slurm`] renders
 //! job arrays of workers for many nodes (PostgreSQL store); [`shard`] splits pending work into
 //! self-contained SQLite shards and merges their results back; [`secrets`] hides the passwords
-//! of database URLs; [`verify`] checks the recorded result files.
+//! of database URLs; [`verify`] checks the recorded result files; [`host`] probes this host's
+//! identity and reads the environmental faults of a job's errors.
 //! See docs/engine.md and docs/CLUSTER.md.
 
 pub mod campaign;
 pub mod cost;
 pub mod graph;
+pub mod host;
 pub mod retry;
 pub mod revision;
 pub mod secrets;

@@ -1,17 +1,17 @@
 //! The one retry policy of a worker's store calls: bounded exponential back-off with jitter
-//! over errors classified as transient — SQLite BUSY/LOCKED, a lost PostgreSQL connection,
-//! serialization failures (40001) and deadlocks (40P01), pool time-outs. Constraint, schema
-//! and decoding errors are not retried: they would fail again.
+//! over errors that say they are [`Transient`]. The store classifies its own errors
+//! (`engine::store`: SQLite BUSY/LOCKED, a lost PostgreSQL connection, serialization failures
+//! (40001) and deadlocks (40P01), pool time-outs are transient; constraint, schema and decoding
+//! errors are not: they would fail again), so this module knows no store.
 //!
 //! Test hook: `JAMRHEO_TEST_STORE_FAULT_RATE` (0 … 1) and `JAMRHEO_TEST_STORE_FAULT_SEED`
 //! (u64) make each attempt fail, before it reaches the store, as a transient error with that
-//! probability, drawn from a seeded counter-based generator (the same seed gives the same
-//! sequence of draws). The chaos tests drive the store's failures through it.
+//! probability, drawn from a seeded counter-based generator (each call draws its own stream,
+//! keyed by the seed and a nonce of the call). The chaos tests drive the store's failures
+//! through it.
 
-use super::store::StoreError;
 use std::future::Future;
-use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::OnceLock;
+use std::hash::{BuildHasher, Hasher};
 use std::time::{Duration, Instant};
 
 /// Test-only: probability (0 … 1) that a store call attempt fails transiently.
@@ -37,52 +37,52 @@ impl RetryPolicy {
     }
 }
 
+/// An error that says whether a retry may clear it, and how the retry loop makes the two
+/// errors of its own: an attempt that got no answer within the budget, and an injected fault
+/// of the test hook.
+pub trait Transient: Sized {
+    /// Whether this error may go away on a retry.
+    fn is_transient(&self) -> bool;
+    /// An attempt that got no answer within a budget of `seconds` (itself transient).
+    fn stalled(seconds: f64) -> Self;
+    /// A transient fault injected by the test hook, described by `message`.
+    fn injected(message: String) -> Self;
+}
+
 /// Whether `e` may go away on a retry.
-pub fn transient(e: &StoreError) -> bool {
-    match e {
-        StoreError::Sqlx(e) => match e {
-            sqlx::Error::Database(db) => {
-                let code = db.code().map(|c| c.into_owned()).unwrap_or_default();
-                transient_code(&code) || db.message().contains("database is locked")
-            }
-            sqlx::Error::Io(_)
-            | sqlx::Error::PoolTimedOut
-            | sqlx::Error::Protocol(_)
-            | sqlx::Error::Tls(_)
-            | sqlx::Error::WorkerCrashed => true,
-            _ => false,
-        },
-        StoreError::Connect { .. } | StoreError::Stalled { .. } => true,
-        _ => false,
-    }
+pub fn transient<E: Transient>(e: &E) -> bool {
+    e.is_transient()
 }
 
-/// PostgreSQL SQLSTATEs (serialization failure, deadlock, connection exceptions, server
-/// shutting down, too many connections) and SQLite result codes (BUSY, LOCKED and their
-/// extended codes) that a retry may clear.
-pub fn transient_code(code: &str) -> bool {
-    match code {
-        "40001" | "40P01" | "53300" | "57P01" | "57P02" | "57P03" => true,
-        c if c.len() == 5 && c.starts_with("08") => true,
-        c => c.parse::<i64>().map(|n| matches!(n & 0xff, 5 | 6)).unwrap_or(false),
-    }
+/// A fresh 64-bit nonce (std's per-thread random hash keys, advanced at every call).
+fn nonce() -> u64 {
+    let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+    h.write_u64(0x6a61_6d72);
+    h.finish()
 }
 
+/// The fault stream of one retried call: the test hook's rate, and a stream keyed by its seed
+/// and a nonce of the call.
 struct Faults {
     rate: f64,
-    seed: u64,
-    draws: AtomicU64,
+    stream: u64,
+    draws: u64,
 }
 
-fn faults() -> Option<&'static Faults> {
-    static FAULTS: OnceLock<Option<Faults>> = OnceLock::new();
-    FAULTS
-        .get_or_init(|| {
-            let rate: f64 = std::env::var(FAULT_RATE_ENV).ok()?.trim().parse().ok()?;
-            let seed = std::env::var(FAULT_SEED_ENV).ok().and_then(|s| s.trim().parse().ok()).unwrap_or(0);
-            (rate > 0.0).then(|| Faults { rate: rate.min(1.0), seed, draws: AtomicU64::new(0) })
-        })
-        .as_ref()
+impl Faults {
+    /// The test hook's settings, if it is set (read at each call: a handful of bytes).
+    fn from_env() -> Option<Faults> {
+        let rate: f64 = std::env::var(FAULT_RATE_ENV).ok()?.trim().parse().ok()?;
+        let seed: u64 = std::env::var(FAULT_SEED_ENV).ok().and_then(|s| s.trim().parse().ok()).unwrap_or(0);
+        (rate > 0.0).then(|| Faults { rate: rate.min(1.0), stream: seed ^ nonce(), draws: 0 })
+    }
+
+    /// An injected fault for this attempt, if the stream draws one.
+    fn draw<E: Transient>(&mut self) -> Option<E> {
+        let n = self.draws;
+        self.draws += 1;
+        (uniform(self.stream, n) < self.rate).then(|| E::injected(format!("store fault injected by {FAULT_RATE_ENV}")))
+    }
 }
 
 /// SplitMix64: the `n`-th draw of stream `seed`, uniform in [0, 1).
@@ -94,26 +94,15 @@ fn uniform(seed: u64, n: u64) -> f64 {
     (z >> 11) as f64 / (1u64 << 53) as f64
 }
 
-/// An injected fault for this attempt, if the test hook draws one.
-fn injected() -> Option<StoreError> {
-    let f = faults()?;
-    let n = f.draws.fetch_add(1, Ordering::Relaxed);
-    (uniform(f.seed, n) < f.rate).then(|| {
-        StoreError::Sqlx(sqlx::Error::Io(std::io::Error::new(
-            std::io::ErrorKind::ConnectionReset,
-            format!("store fault injected by {FAULT_RATE_ENV}"),
-        )))
-    })
-}
-
 /// Runs `op` until it succeeds, fails with a non-transient error, or the budget is spent (then
 /// the last error is returned). Each attempt is bounded by what is left of the budget (at
 /// least one first delay), so no call outlasts its budget by more than that, whatever the
 /// store does (a stalled server, a lock held elsewhere).
-pub async fn retry<T, F, Fut>(policy: &RetryPolicy, op: F) -> Result<T, StoreError>
+pub async fn retry<T, E, F, Fut>(policy: &RetryPolicy, op: F) -> Result<T, E>
 where
+    E: Transient,
     F: FnMut() -> Fut,
-    Fut: Future<Output = Result<T, StoreError>>,
+    Fut: Future<Output = Result<T, E>>,
 {
     retry_noting(policy, Duration::MAX, |_| {}, op).await
 }
@@ -121,39 +110,37 @@ where
 /// [`retry`], calling `note` with the error of the first transient failure that comes `quiet`
 /// or later after the first attempt began (to say once what the caller is waiting for, and
 /// not for a blip that the next attempt clears).
-pub async fn retry_noting<T, F, Fut, N>(
-    policy: &RetryPolicy,
-    quiet: Duration,
-    note: N,
-    mut op: F,
-) -> Result<T, StoreError>
+pub async fn retry_noting<T, E, F, Fut, N>(policy: &RetryPolicy, quiet: Duration, note: N, mut op: F) -> Result<T, E>
 where
+    E: Transient,
     F: FnMut() -> Fut,
-    Fut: Future<Output = Result<T, StoreError>>,
-    N: FnOnce(&StoreError),
+    Fut: Future<Output = Result<T, E>>,
+    N: FnOnce(&E),
 {
-    static JITTER: AtomicU64 = AtomicU64::new(0);
+    let mut faults = Faults::from_env();
+    let (jitter_stream, mut jitters) = (nonce(), 0u64);
     let t0 = Instant::now();
     let mut delay = policy.first;
     let mut note = Some(note);
     loop {
         let left = policy.budget.saturating_sub(t0.elapsed()).max(policy.first);
-        let result = match injected() {
+        let result = match faults.as_mut().and_then(Faults::draw) {
             Some(e) => Err(e),
             None => match tokio::time::timeout(left, op()).await {
                 Ok(r) => r,
-                Err(_) => Err(StoreError::Stalled { seconds: policy.budget.as_secs_f64() }),
+                Err(_) => Err(E::stalled(policy.budget.as_secs_f64())),
             },
         };
         match result {
             Ok(v) => return Ok(v),
-            Err(e) if transient(&e) && t0.elapsed() + delay < policy.budget => {
+            Err(e) if e.is_transient() && t0.elapsed() + delay < policy.budget => {
                 if t0.elapsed() >= quiet {
                     if let Some(n) = note.take() {
                         n(&e);
                     }
                 }
-                let jitter = 0.5 + 0.5 * uniform(0x6a61_6d72, JITTER.fetch_add(1, Ordering::Relaxed));
+                let jitter = 0.5 + 0.5 * uniform(jitter_stream, jitters);
+                jitters += 1;
                 tokio::time::sleep(delay.mul_f64(jitter)).await;
                 delay = (delay * 2).min(policy.max_delay);
             }
@@ -166,17 +153,23 @@ where
 mod tests {
     use super::*;
 
-    #[test]
-    fn busy_locked_and_lost_connections_are_transient_constraints_are_not() {
-        for c in ["5", "6", "517", "262", "40001", "40P01", "08006", "57P01"] {
-            assert!(transient_code(c), "{c}");
+    /// A store's errors as far as the retry loop cares: busy (transient) or refused.
+    #[derive(Debug)]
+    enum TestError {
+        Busy,
+        Refused,
+    }
+
+    impl Transient for TestError {
+        fn is_transient(&self) -> bool {
+            matches!(self, TestError::Busy)
         }
-        for c in ["19", "2067", "1555", "23505", "42P01", "1", ""] {
-            assert!(!transient_code(c), "{c}");
+        fn stalled(_: f64) -> Self {
+            TestError::Busy
         }
-        assert!(transient(&StoreError::Sqlx(sqlx::Error::PoolTimedOut)));
-        assert!(!transient(&StoreError::Sqlx(sqlx::Error::RowNotFound)));
-        assert!(!transient(&StoreError::Invalid("x".into())));
+        fn injected(_: String) -> Self {
+            TestError::Busy
+        }
     }
 
     #[test]
@@ -202,7 +195,7 @@ mod tests {
             let c = calls;
             async move {
                 if c < 4 {
-                    Err(StoreError::Sqlx(sqlx::Error::PoolTimedOut))
+                    Err(TestError::Busy)
                 } else {
                     Ok(c)
                 }
@@ -212,7 +205,7 @@ mod tests {
         let mut calls = 0;
         let r: Result<i32, _> = rt.block_on(retry(&policy, || {
             calls += 1;
-            async { Err(StoreError::Invalid("constraint".into())) }
+            async { Err(TestError::Refused) }
         }));
         assert!(r.is_err());
         assert_eq!(calls, 1, "not retried");
@@ -220,7 +213,7 @@ mod tests {
         let mut calls = 0;
         let r: Result<i32, _> = rt.block_on(retry(&short, || {
             calls += 1;
-            async { Err(StoreError::Sqlx(sqlx::Error::PoolTimedOut)) }
+            async { Err(TestError::Busy) }
         }));
         assert!(r.is_err());
         assert_eq!(calls, 1, "bounded: no retry past the budget");

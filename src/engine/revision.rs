@@ -55,7 +55,7 @@ pub fn hash(canonical: &str) -> String {
 /// Who submits: the user (`$USER`, else `$LOGNAME`, else "unknown") and the host.
 pub fn submitter() -> (String, String) {
     let user = std::env::var("USER").or_else(|_| std::env::var("LOGNAME")).unwrap_or_else(|_| "unknown".into());
-    (user, super::worker::hostname())
+    (user, super::host::hostname())
 }
 
 /// What a resubmission changes.

@@ -41,9 +41,11 @@ mod shared;
 mod sql;
 pub mod sqlite;
 mod state;
+mod transient;
 
 pub use shared::SqlStore;
 pub use state::JobState;
+pub use transient::transient_code;
 
 use super::campaign::Campaign;
 use super::graph::{JobKind, JobSpec};

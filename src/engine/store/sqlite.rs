@@ -48,7 +48,7 @@ const READ_BOOT_BASE: &str = include_str!("sql/sqlite/read_boot_base.sql");
 /// This boot's id (read once).
 fn this_boot() -> &'static str {
     static BOOT: std::sync::OnceLock<String> = std::sync::OnceLock::new();
-    BOOT.get_or_init(crate::engine::worker::boot_id)
+    BOOT.get_or_init(crate::engine::host::boot_id)
 }
 
 /// The names of the database's tables.
