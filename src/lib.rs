@@ -9,9 +9,10 @@
 //!    interaction → FIRE / overdamped integrator;
 //! 2. [`numerics`]: numbers in, numbers out — power-law fits and fit windows, Levenberg–Marquardt,
 //!    the Fourier transform of a relaxation modulus, the harmonics of one period;
-//! 3. [`protocol`]: one module per measurement protocol, each a resumable state machine;
+//! 3. [`protocol`]: one module per measurement protocol, each a resumable state machine, and the
+//!    one drive loop ([`protocol::drive`]: progress, checkpoint saves, stop and abort);
 //! 4. [`io`]: packing, result and checkpoint files (HDF5), records of protocol results, and the
-//!    checkpointed driving of a protocol ([`io::checkpoint::drive`]);
+//!    checkpoint file a drive resumes and saves ([`io::checkpoint::run_resumable`]);
 //! 5. [`engine`]: campaign files, the job graph, the stores, the workers, Slurm and shards;
 //! 6. [`analysis`]: aggregation over seeds, derived results, the bootstrap, figures, validation;
 //! 7. the command line (`src/cli`, `src/main.rs`, in the binary).

@@ -3,7 +3,7 @@
 use super::progress::Bar;
 use super::style::{self, Format};
 use anyhow::Result;
-use jamrheo::io::checkpoint::drive;
+use jamrheo::io::checkpoint::run_resumable;
 use jamrheo::io::records::aqs_record;
 use jamrheo::io::{read_packing, write_results};
 use jamrheo::protocol::aqs::{names, AqsParameters, AqsState};
@@ -19,7 +19,7 @@ pub fn run(packing: &Path, gamma_max: f64, out: &Path, format: Format) -> Result
         .map_err(|e| anyhow::anyhow!("--{}", e.to_string().replace("gamma_max", "strain-max").replace('_', "-")))?;
     let policy = super::checkpoint_beside(out, identity(AqsState::NAME, &(&parameters, &input.configuration)));
     let mut bar = Bar::new(&format!("aqs γ ≤ {gamma_max:e}"));
-    let result = drive(|| AqsState::new(parameters, input.configuration), &policy, &mut bar)?;
+    let result = run_resumable(|| AqsState::new(parameters, input.configuration), &policy, &mut bar)?;
     bar.finish();
     let record = aqs_record(&result);
     write_results(out, &record)?;

@@ -8,7 +8,7 @@
 
 use super::progress::Bar;
 use anyhow::{bail, Result};
-use jamrheo::io::checkpoint::{drive, CheckpointPolicy};
+use jamrheo::io::checkpoint::{run_resumable, CheckpointPolicy};
 use jamrheo::io::records::oscillatory_record;
 use jamrheo::io::{read_packing, write_results};
 use jamrheo::kernel::Configuration;
@@ -100,7 +100,7 @@ pub fn run(o: &Options) -> Result<()> {
     };
     let mut bar = Bar::new(&format!("oscillatory γ0={:e} ω={:e}", o.amplitude, o.omega));
     let configuration = packing.configuration.clone();
-    let result = drive(|| OscillatoryState::new(p, configuration), &policy, &mut bar)?;
+    let result = run_resumable(|| OscillatoryState::new(p, configuration), &policy, &mut bar)?;
     bar.finish();
     let mut record = oscillatory_record(&result);
     record.text("packing", &o.file.display().to_string());

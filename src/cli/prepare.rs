@@ -10,7 +10,7 @@
 use super::progress::Bar;
 use anyhow::{bail, Context, Result};
 use jamrheo::io::atomic::replace_atomically;
-use jamrheo::io::checkpoint::{drive, CheckpointPolicy};
+use jamrheo::io::checkpoint::{run_resumable, CheckpointPolicy};
 use jamrheo::io::{write_packing, PackingFile, ParameterValue};
 use jamrheo::kernel::Interaction;
 use jamrheo::protocol::prepare::{PrepareParameters, PrepareState, PreparedSample};
@@ -59,7 +59,7 @@ pub fn run(o: &Options) -> Result<()> {
         interval: Duration::from_secs_f64(o.checkpoint_interval),
     };
     let mut bar = Bar::new(&format!("prepare seed {}", o.seed));
-    let sample = drive(|| PrepareState::new(parameters), &policy, &mut bar)?;
+    let sample = run_resumable(|| PrepareState::new(parameters), &policy, &mut bar)?;
     bar.finish();
     let paths = write_sample(&sample, &o.out)?;
     let packings: Vec<_> = sample

@@ -30,6 +30,14 @@ impl ProgressSink for Bar {
         self.0.set_position(done);
         self.0.set_message(message.to_string());
     }
+
+    /// Above the bar (it is hidden while the line is written).
+    fn log(&mut self, line: &str) {
+        use std::io::Write;
+        self.0.suspend(|| {
+            let _ = writeln!(std::io::stderr().lock(), "{line}");
+        });
+    }
 }
 
 /// Where bars draw: stderr, or nowhere with `--quiet`.

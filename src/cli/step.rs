@@ -4,7 +4,7 @@
 use super::progress::Bar;
 use super::style::{self, Format};
 use anyhow::Result;
-use jamrheo::io::checkpoint::drive;
+use jamrheo::io::checkpoint::run_resumable;
 use jamrheo::io::records::step_record;
 use jamrheo::io::{read_packing, write_results, ParameterValue, ResultFile};
 use jamrheo::protocol::parameters::Integrator;
@@ -85,7 +85,7 @@ pub fn run(
     parameters.validate().map_err(|e| super::flag_error(e, &[]))?;
     let policy = super::checkpoint_beside(out, identity(StepState::NAME, &(&parameters, &input.configuration)));
     let mut bar = Bar::new(&format!("step γ={gamma:e}"));
-    let result = drive(|| StepState::new(parameters, input.configuration), &policy, &mut bar)?;
+    let result = run_resumable(|| StepState::new(parameters, input.configuration), &policy, &mut bar)?;
     bar.finish();
     let record = step_record(&result);
     write_results(out, &record)?;

@@ -1,8 +1,18 @@
 //! This host as the engine sees it: its identity (host name, boot, PID namespace, a process's
 //! start time, whether it is alive) and the environmental faults a job's own error names (the
-//! file system, not the job, at fault). Probes of `/proc` and the C library only: no state.
+//! file system, not the job, at fault), and fresh nonces. Probes of `/proc`, the C library
+//! and std only: no state.
 
+use std::hash::{BuildHasher, Hasher};
 use std::path::Path;
+
+/// A fresh 64-bit nonce: std's per-thread random hash keys, advanced at every call (what tells
+/// apart two workers of one process, or the retry streams of two calls).
+pub fn nonce() -> u64 {
+    let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+    h.write_u64(0x6a61_6d72);
+    h.finish()
+}
 
 /// This host's name.
 pub fn hostname() -> String {

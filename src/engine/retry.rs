@@ -10,8 +10,8 @@
 //! keyed by the seed and a nonce of the call). The chaos tests drive the store's failures
 //! through it.
 
+use super::host::nonce;
 use std::future::Future;
-use std::hash::{BuildHasher, Hasher};
 use std::time::{Duration, Instant};
 
 /// Test-only: probability (0 … 1) that a store call attempt fails transiently.
@@ -52,13 +52,6 @@ pub trait Transient: Sized {
 /// Whether `e` may go away on a retry.
 pub fn transient<E: Transient>(e: &E) -> bool {
     e.is_transient()
-}
-
-/// A fresh 64-bit nonce (std's per-thread random hash keys, advanced at every call).
-fn nonce() -> u64 {
-    let mut h = std::collections::hash_map::RandomState::new().build_hasher();
-    h.write_u64(0x6a61_6d72);
-    h.finish()
 }
 
 /// The fault stream of one retried call: the test hook's rate, and a stream keyed by its seed

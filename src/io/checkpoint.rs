@@ -7,18 +7,31 @@
 //! checkpoint is never resumed into a different job), attribute `format_version` = 2.
 //! Since version 2 also: dataset `checksum` (u8, hex SHA-256 of the `state` bytes) and, for
 //! engine jobs, dataset `job_key` (u8, the job's key). A checkpoint whose checksum or key does
-//! not match is [`CheckpointError::Corrupt`] / [`CheckpointError::Mismatch`]; the engine logs
-//! it, deletes it and restarts the job from its start. Version-1 files (no checksum) still load.
+//! not match is [`CheckpointError::Corrupt`] / [`CheckpointError::Mismatch`]. Version-1 files
+//! (no checksum) still load.
 //!
-//! [`drive`] runs a protocol's state machine with checkpoints (the standalone commands use it;
-//! the engine's worker has its own loop, which also obeys stop and abort flags).
+//! **The one policy for a checkpoint that cannot be resumed** ([`Checkpoint::resume`], for
+//! the standalone commands and the engine's jobs alike):
+//! - damaged — a checksum that does not match, bytes the operating system reads but HDF5
+//!   cannot ([`CheckpointError::Corrupt`]), a state that does not deserialise
+//!   ([`CheckpointError::State`]) — it is logged ("discarding corrupt checkpoint …"), deleted,
+//!   and the run starts from its start: its results are those of a run never interrupted;
+//! - of another identity ([`CheckpointError::Mismatch`]): an engine job's checkpoint is named
+//!   by the job's key, so one of another identity there is stale (another kernel version) and
+//!   is discarded the same way; a standalone command's checkpoint sits beside an output the
+//!   user named, which may be another run's, so it is refused (the error says to remove it);
+//! - unreadable by the operating system ([`CheckpointError::Io`]: EIO, EACCES, …): kept, and
+//!   the run fails (the engine retries the job as an I/O failure): the file may be sound.
+//!
+//! The drive loop itself is [`crate::protocol::drive`]; [`Checkpoint`] is where it saves, and
+//! [`run_resumable`] resumes, drives and removes a standalone command's checkpoint.
 
 use crate::io::atomic::replace_atomically;
-use crate::protocol::{Advance, ProgressSink, ProtocolError, StateMachine};
+use crate::protocol::{self, Checkpoints, Control, Driven, ProgressSink, ProtocolError, StateMachine};
 use serde::de::DeserializeOwned;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 use thiserror::Error;
 
 /// Version of the checkpoint layout.
@@ -184,31 +197,85 @@ pub enum DriveError {
     Checkpoint(#[from] CheckpointError),
 }
 
-/// Runs a state machine to completion, resuming from `policy`'s checkpoint when one exists and
-/// saving at most every `policy.interval`; the checkpoint is removed when the run finishes.
-pub fn drive<S: StateMachine>(
+/// One run's checkpoint as the drive loop uses it: its file, identity and interval, and for
+/// an engine job its key (saved with the state and checked on resume).
+#[derive(Clone, Copy, Debug)]
+pub struct Checkpoint<'a> {
+    /// Where and how often.
+    pub policy: &'a CheckpointPolicy,
+    /// The engine job's key (`None`: a standalone run).
+    pub key: Option<&'a str>,
+}
+
+impl Checkpoint<'_> {
+    /// The saved state, under the one policy for a checkpoint that cannot be resumed (module
+    /// documentation): `Ok(None)` when there is none or it was discarded (then `on_discard`
+    /// is told why, before the file is deleted); an error for a checkpoint kept (unreadable
+    /// by the system, or a standalone run's of another identity) or one that could not be deleted.
+    pub fn resume<S: DeserializeOwned>(
+        &self,
+        on_discard: impl FnOnce(&CheckpointError),
+    ) -> Result<Option<S>, CheckpointError> {
+        let path = &self.policy.path;
+        match load_for_job(path, &self.policy.identity, self.key) {
+            Ok(state) => Ok(state),
+            Err(e) if self.discards(&e) => {
+                on_discard(&e);
+                remove(path)?;
+                Ok(None)
+            }
+            Err(e) => Err(e),
+        }
+    }
+
+    /// Whether the policy discards a checkpoint that failed to load with `e`.
+    fn discards(&self, e: &CheckpointError) -> bool {
+        match e {
+            CheckpointError::Corrupt { .. } | CheckpointError::State { .. } => true,
+            CheckpointError::Mismatch { .. } => self.key.is_some(),
+            CheckpointError::Io { .. } => false,
+        }
+    }
+}
+
+impl<S: Serialize> Checkpoints<S> for Checkpoint<'_> {
+    type Error = DriveError;
+    fn interval(&self) -> Duration {
+        self.policy.interval
+    }
+    fn save(&mut self, state: &S) -> Result<(), DriveError> {
+        Ok(save_for_job(&self.policy.path, &self.policy.identity, self.key, state)?)
+    }
+}
+
+/// Runs a state machine to completion with checkpoints (the standalone commands): resumes from
+/// `policy`'s checkpoint when one exists (under the one policy; a discarded one is told to
+/// `progress`), drives it ([`protocol::drive`]) saving at most every `policy.interval`, and
+/// removes the checkpoint when the run finishes.
+pub fn run_resumable<S: StateMachine>(
     initial: impl FnOnce() -> S,
     policy: &CheckpointPolicy,
     progress: &mut dyn ProgressSink,
 ) -> Result<S::Output, DriveError> {
-    let mut state = load::<S>(&policy.path, &policy.identity)?.unwrap_or_else(initial);
-    let mut last_save = Instant::now();
-    loop {
-        let step = state.advance()?;
-        let (done, total) = state.progress();
-        progress.report(done, total, &state.describe());
-        match step {
-            Advance::Done(output) => {
-                remove(&policy.path)?;
-                return Ok(output);
-            }
-            Advance::Continue if last_save.elapsed() >= policy.interval => {
-                save(&policy.path, &policy.identity, &state)?;
-                last_save = Instant::now();
-            }
-            Advance::Continue => {}
-        }
+    let mut checkpoint = Checkpoint { policy, key: None };
+    let mut discarded = None;
+    let resumed = checkpoint.resume::<S>(|e| discarded = Some(discard_line(e, "the run")))?;
+    if let Some(line) = discarded {
+        progress.log(&line);
     }
+    let state = resumed.unwrap_or_else(initial);
+    match protocol::drive(state, Control::NONE, &mut checkpoint, progress)? {
+        Driven::Done(output) => {
+            remove(&policy.path)?;
+            Ok(output)
+        }
+        Driven::Stopped | Driven::Aborted => unreachable!("a drive without control runs to its end"),
+    }
+}
+
+/// The line that says a checkpoint was discarded under the policy (`run`: what starts over).
+fn discard_line(e: &CheckpointError, run: &str) -> String {
+    format!("warning: discarding corrupt checkpoint: {e}; restarting {run} from its start")
 }
 
 #[cfg(test)]

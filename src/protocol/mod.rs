@@ -1,8 +1,12 @@
 //! Measurement protocols. Each protocol is one module with one entry function from typed
 //! parameters and an input state to a typed result; internally it is a [`StateMachine`] whose
 //! state is complete (configuration, counters, recorded curves), so a driver can checkpoint it
-//! between bounded units of work and a resumed run continues bitwise identically: [`run`]
-//! drives one to its end in memory, [`crate::io::checkpoint::drive`] with checkpoints.
+//! between bounded units of work and a resumed run continues bitwise identically. [`drive`] is
+//! **the one drive loop** of the program: it advances a machine unit by unit, reports progress,
+//! saves it through a [`Checkpoints`] callback every interval, and obeys a [`Control`] (stop:
+//! save and end; abort: end without saving). [`run`] drives one to its end in memory;
+//! `io::checkpoint::run_resumable` resumes and saves it in a checkpoint file (the standalone
+//! commands); the engine's runners drive jobs with the worker's stop flag and lease loss.
 //!
 //! Determinism rule: every unit of work starts from the state alone — a fresh neighbour list
 //! and a FIRE started from rest — so it cannot depend on whether the run was interrupted.
@@ -19,6 +23,8 @@ use crate::error::KernelError;
 pub use parameters::{ParameterError, Parameters, Range};
 use serde::de::DeserializeOwned;
 use serde::Serialize;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
 use thiserror::Error;
 
 /// Failures of a protocol run.
@@ -260,6 +266,11 @@ with_protocols!(descriptors);
 pub trait ProgressSink {
     /// Called after every unit of work.
     fn report(&mut self, done: u64, total: u64, message: &str);
+    /// A line for the user (a discarded checkpoint); to stderr unless the sink shows it itself.
+    fn log(&mut self, line: &str) {
+        use std::io::Write;
+        let _ = writeln!(std::io::stderr().lock(), "{line}");
+    }
 }
 
 /// A sink that ignores progress.
@@ -269,16 +280,116 @@ impl ProgressSink for NoProgress {
     fn report(&mut self, _done: u64, _total: u64, _message: &str) {}
 }
 
-/// Runs a state machine to its end in memory (no checkpoints), reporting progress after every
-/// unit of work.
-pub fn run<S: StateMachine>(mut state: S, progress: &mut dyn ProgressSink) -> Result<S::Output, ProtocolError> {
+/// What may end a drive before its machine finishes, looked at before every unit of work
+/// (so a unit is never cut short: the state is always one a unit ended in).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Control<'a> {
+    /// Once set: save the state and end ([`Driven::Stopped`]): a signal to the worker.
+    pub stop: Option<&'a AtomicBool>,
+    /// Once set: end without saving ([`Driven::Aborted`]): a job's lost lease, whose state
+    /// another holder may be saving. Looked at before `stop`.
+    pub abort: Option<&'a AtomicBool>,
+}
+
+impl<'a> Control<'a> {
+    /// Nothing ends the drive early.
+    pub const NONE: Control<'static> = Control { stop: None, abort: None };
+
+    /// Stopped by `stop`, aborted by `abort`.
+    pub fn new(stop: &'a AtomicBool, abort: &'a AtomicBool) -> Self {
+        Control { stop: Some(stop), abort: Some(abort) }
+    }
+
+    /// Whether the stop flag is set.
+    pub fn stopped(&self) -> bool {
+        self.stop.is_some_and(|f| f.load(Ordering::SeqCst))
+    }
+
+    /// Whether the abort flag is set.
+    pub fn aborted(&self) -> bool {
+        self.abort.is_some_and(|f| f.load(Ordering::SeqCst))
+    }
+}
+
+/// How a drive ended.
+#[derive(Debug)]
+pub enum Driven<R> {
+    /// The machine finished with this output.
+    Done(R),
+    /// The stop flag was set: the state was saved, the run can resume from it.
+    Stopped,
+    /// The abort flag was set: ended without saving.
+    Aborted,
+}
+
+/// Where a drive saves its machine's state between units of work (a checkpoint file; nothing
+/// for a run in memory). Its error type carries the protocol's failures too.
+pub trait Checkpoints<S> {
+    /// The error of a failed save, or of a failed unit of work.
+    type Error: From<ProtocolError>;
+    /// Minimum wall time between two saves of a running machine ([`Duration::MAX`]: never
+    /// but at a stop).
+    fn interval(&self) -> Duration;
+    /// Saves `state` (after a unit of work, or at a stop).
+    fn save(&mut self, state: &S) -> Result<(), Self::Error>;
+}
+
+/// No checkpoints: a run in memory.
+pub struct InMemory;
+
+impl<S> Checkpoints<S> for InMemory {
+    type Error = ProtocolError;
+    fn interval(&self) -> Duration {
+        Duration::MAX
+    }
+    fn save(&mut self, _state: &S) -> Result<(), ProtocolError> {
+        Ok(())
+    }
+}
+
+/// **The drive loop**: advances `state` one unit of work at a time until it finishes,
+/// reporting progress after every unit and saving it through `checkpoints` after a unit
+/// when `checkpoints.interval()` has passed since the last save (or the start). Before every
+/// unit `control` is looked at: abort ends the drive without saving, stop saves the state and
+/// ends it. Where the state comes from (a checkpoint resumed, a fresh start) and what happens
+/// to a checkpoint once the drive is done are the caller's (`io::checkpoint::run_resumable`,
+/// the engine's runners); the results do not depend on how often the drive is stopped and
+/// resumed (each unit starts from the state alone).
+pub fn drive<S: StateMachine, C: Checkpoints<S>>(
+    mut state: S,
+    control: Control<'_>,
+    checkpoints: &mut C,
+    progress: &mut dyn ProgressSink,
+) -> Result<Driven<S::Output>, C::Error> {
+    let mut last_save = Instant::now();
     loop {
+        if control.aborted() {
+            return Ok(Driven::Aborted);
+        }
+        if control.stopped() {
+            checkpoints.save(&state)?;
+            return Ok(Driven::Stopped);
+        }
         let step = state.advance()?;
         let (done, total) = state.progress();
         progress.report(done, total, &state.describe());
-        if let Advance::Done(output) = step {
-            return Ok(output);
+        match step {
+            Advance::Done(output) => return Ok(Driven::Done(output)),
+            Advance::Continue if last_save.elapsed() >= checkpoints.interval() => {
+                checkpoints.save(&state)?;
+                last_save = Instant::now();
+            }
+            Advance::Continue => {}
         }
+    }
+}
+
+/// Runs a state machine to its end in memory (no checkpoints, nothing to stop it), reporting
+/// progress after every unit of work: [`drive`] with [`InMemory`] and [`Control::NONE`].
+pub fn run<S: StateMachine>(state: S, progress: &mut dyn ProgressSink) -> Result<S::Output, ProtocolError> {
+    match drive(state, Control::NONE, &mut InMemory, progress)? {
+        Driven::Done(output) => Ok(output),
+        Driven::Stopped | Driven::Aborted => unreachable!("a drive without control runs to its end"),
     }
 }
 

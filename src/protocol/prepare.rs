@@ -479,7 +479,7 @@ impl StateMachine for PrepareState {
 }
 
 /// Trains one sample: the protocol's entry function (no checkpoints; see
-/// [`crate::io::checkpoint::drive`] for the resumable form).
+/// [`crate::io::checkpoint::run_resumable`] for the resumable form).
 pub fn prepare(parameters: PrepareParameters) -> Result<PreparedSample, ProtocolError> {
     parameters.validate()?;
     super::run(PrepareState::new(parameters), &mut super::NoProgress)
