@@ -138,9 +138,10 @@ fn sane_tables() -> impl Strategy<Value = String> {
         .prop_map(|(a, s, o, m, p)| [a, s, o, m, p].into_iter().flatten().collect())
 }
 
-/// A whole campaign file, mostly well formed, then perhaps damaged.
-fn campaign_text() -> impl Strategy<Value = String> {
-    let head = (
+/// The head of a campaign file as anyone may write it: version, name, `n`, perhaps `alpha`,
+/// seeds.
+fn head() -> impl Strategy<Value = (String, String, String, Option<String>, String)> {
+    (
         prop_oneof![6 => Just("1".to_string()), 1 => number()],
         prop_oneof![6 => Just("\"fuzz\"".to_string()), 1 => value()],
         prop_oneof![3 => Just("32".to_string()), 1 => number()],
@@ -151,8 +152,15 @@ fn campaign_text() -> impl Strategy<Value = String> {
             1 => prop::collection::vec(number(), 0..4).prop_map(|v| format!("[{}]", v.join(", "))),
             1 => value(),
         ],
-    );
-    let tables = (
+    )
+}
+
+/// Every table of a campaign file (each may be absent), with its keys and its grids.
+type Tables = (Option<String>, Option<String>, Option<String>, Option<String>, Option<String>, Option<String>);
+
+/// The tables as anyone may write them: known keys with any values, unknown keys.
+fn tables() -> impl Strategy<Value = Tables> {
+    (
         prop::option::of(table(
             "prepare",
             &[
@@ -193,56 +201,83 @@ fn campaign_text() -> impl Strategy<Value = String> {
             &["dphi", "omega", "gamma"],
         )),
         prop::option::of(table("modes", &["dphi", "gamma"], &["dphi", "gamma"])),
-    );
-    let damage = prop_oneof![
+    )
+}
+
+/// Damage to a file's text: none, a truncation at a byte (`0`), or a character inserted (`1`).
+type Damage = Option<(u8, usize, char)>;
+
+fn damage() -> impl Strategy<Value = Damage> {
+    prop_oneof![
         12 => Just(None),
         1 => (0usize..400).prop_map(|i| Some((0u8, i, '\0'))),
         1 => (0usize..400, any::<char>()).prop_map(|(i, c)| Some((1u8, i, c))),
         1 => (0usize..400, prop::sample::select(vec!['=', '[', ']', '{', '"', '\n', '#', ','])).prop_map(|(i, c)| Some((1u8, i, c))),
-    ];
-    let junk = prop::collection::vec(any::<char>(), 0..120).prop_map(|v| v.into_iter().collect::<String>());
-    let sane_head = (
+    ]
+}
+
+/// `t` with `damage` done to it (at the character boundary at or before its byte).
+fn damaged(mut t: String, damage: Damage) -> String {
+    let boundary = |t: &str, i: usize| {
+        let mut at = i.min(t.len());
+        while !t.is_char_boundary(at) {
+            at -= 1;
+        }
+        at
+    };
+    match damage {
+        Some((0, i, _)) => {
+            let cut = boundary(&t, i);
+            t.truncate(cut);
+        }
+        Some((_, i, c)) => {
+            let at = boundary(&t, i);
+            t.insert(at, c);
+        }
+        None => {}
+    }
+    t
+}
+
+/// A file of `head()` and `tables()`, then `damaged`.
+fn written(
+    (version, name, n, alpha, seeds): (String, String, String, Option<String>, String),
+    tables: Tables,
+) -> String {
+    let mut t = format!("version = {version}\nname = {name}\nn = {n}\n");
+    if let Some(alpha) = alpha {
+        t.push_str(&format!("alpha = {alpha}\n"));
+    }
+    t.push_str(&format!("seeds = {seeds}\n"));
+    let (p, k, a, s, o, m) = tables;
+    for section in [p, k, a, s, o, m].into_iter().flatten() {
+        t.push_str(&section);
+    }
+    t
+}
+
+/// The head of a campaign file as a careful user writes it: `n` and seeds.
+fn sane_head() -> impl Strategy<Value = (&'static str, String)> {
+    (
         prop::sample::select(vec!["16", "32", "64", "1156", "4194304"]),
         prop_oneof![
             Just("{ count = 2, base = 1 }".to_string()),
             Just("[3, 1, 2]".to_string()),
             (1i64..5).prop_map(|c| format!("{{ count = {c} }}"))
         ],
-    );
+    )
+}
+
+/// A whole campaign file, mostly well formed, then perhaps damaged.
+fn campaign_text() -> impl Strategy<Value = String> {
+    let junk = prop::collection::vec(any::<char>(), 0..120).prop_map(|v| v.into_iter().collect::<String>());
     prop_oneof![
-        12 => (sane_head, sane_tables(), prop::option::of(line(&["alpha"], &["alpha"])))
+        12 => (sane_head(), sane_tables(), prop::option::of(line(&["alpha"], &["alpha"])))
             .prop_map(|((n, seeds), tables, extra)| {
                 let extra = extra.map(|l| format!("{l}\n")).unwrap_or_default();
                 format!("version = 1\nname = \"fuzz\"\nn = {n}\n{extra}seeds = {seeds}\n{tables}")
             }),
-        20 => (head, tables, damage).prop_map(|((version, name, n, alpha, seeds), (p, k, a, s, o, m), damage)| {
-            let mut t = format!("version = {version}\nname = {name}\nn = {n}\n");
-            if let Some(alpha) = alpha {
-                t.push_str(&format!("alpha = {alpha}\n"));
-            }
-            t.push_str(&format!("seeds = {seeds}\n"));
-            for section in [p, k, a, s, o, m].into_iter().flatten() {
-                t.push_str(&section);
-            }
-            match damage {
-                Some((0, i, _)) => {
-                    let mut cut = i.min(t.len());
-                    while !t.is_char_boundary(cut) {
-                        cut -= 1;
-                    }
-                    t.truncate(cut);
-                }
-                Some((_, i, c)) => {
-                    let mut at = i.min(t.len());
-                    while !t.is_char_boundary(at) {
-                        at -= 1;
-                    }
-                    t.insert(at, c);
-                }
-                None => {}
-            }
-            t
-        }),
+        20 => (head(), tables(), damage()).prop_map(|(head, tables, damage)| damaged(written(head, tables), damage)),
         1 => junk,
     ]
 }

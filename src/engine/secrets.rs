@@ -200,7 +200,7 @@ mod tests {
     }
 
     #[test]
-    fn driver_messages_are_scrubbed() {
+    fn messages_of_the_database_driver_are_scrubbed() {
         let url = "postgres://alice:p%40ss@host/db";
         let m = scrub("password authentication failed for p@ss at postgres://alice:p%40ss@host/db", url);
         assert_eq!(m, "password authentication failed for *** at postgres://alice:***@host/db");

@@ -274,6 +274,41 @@ async fn write_shard(
     Ok(ShardInfo { path: path.to_path_buf(), jobs: pending.len(), inputs: inputs.len(), files })
 }
 
+/// Where the result file of succeeded shard job `r` is copied from (in the shard's `data`)
+/// and to (in `main_data`), once every check passed: the job's own result file name, below
+/// both data directories, a regular file of its own (no FIFO to block on, no device, no hard
+/// link to a file outside the shard) whose job key is the job's. Any other refuses the whole
+/// shard (`shard`: its path, for the message).
+fn checked_copy(shard: &Path, data: &Path, main_data: &Path, r: &JobRow) -> Result<(PathBuf, PathBuf), ShardError> {
+    let refuse = |rel: &str, why: String| {
+        ShardError::Invalid(format!(
+            "{}: job {}: result path {rel:?} is refused: {why} (allowed: the job's own result file \
+             `<key[0..2]>/<key>.e<epoch>.h5` below the data directory, a regular file holding the job's key, \
+             without `..` or links); nothing merged from this shard",
+            shard.display(),
+            &r.key[..12.min(r.key.len())]
+        ))
+    };
+    let Some(rel) = &r.result_path else {
+        return Err(refuse("", "a succeeded job without a result file".into()));
+    };
+    // the job's own name: never another job's file (the destination is overwritten)
+    if !is_result_file_of(&r.key, rel) {
+        return Err(refuse(rel, "not the name of this job's result file".into()));
+    }
+    let from = contained(data, rel).map_err(|why| refuse(rel, why))?;
+    let to = contained(main_data, rel).map_err(|why| refuse(rel, why))?;
+    let meta = std::fs::symlink_metadata(&from).map_err(|e| refuse(rel, e.to_string()))?;
+    if !meta.file_type().is_file() {
+        return Err(refuse(rel, "not a regular file (a FIFO, device, directory or link)".into()));
+    }
+    if std::os::unix::fs::MetadataExt::nlink(&meta) != 1 {
+        return Err(refuse(rel, "a hard link (a file with other names)".into()));
+    }
+    check_result_file(&from, &r.kind, &r.key).map_err(|why| refuse(rel, why))?;
+    Ok((from, to))
+}
+
 /// Merges the succeeded jobs of each shard into `main` (data in `main_data`).
 pub async fn merge(main: &Store, main_data: &Path, shards: &[PathBuf]) -> Result<Vec<MergeInfo>, ShardError> {
     let mut out = Vec::new();
@@ -300,35 +335,7 @@ pub async fn merge(main: &Store, main_data: &Path, shards: &[PathBuf]) -> Result
                 None | Some(JobState::Succeeded | JobState::Running) => continue,
                 Some(_) => {}
             }
-            let refuse = |rel: &str, why: String| {
-                ShardError::Invalid(format!(
-                    "{}: job {}: result path {rel:?} is refused: {why} (allowed: the job's own result file \
-                     `<key[0..2]>/<key>.e<epoch>.h5` below the data directory, a regular file holding the job's key, \
-                     without `..` or links); nothing merged from this shard",
-                    path.display(),
-                    &r.key[..12.min(r.key.len())]
-                ))
-            };
-            let Some(rel) = &r.result_path else {
-                return Err(refuse("", "a succeeded job without a result file".into()));
-            };
-            // the job's own name: never another job's file (the destination is overwritten)
-            if !is_result_file_of(&r.key, rel) {
-                return Err(refuse(rel, "not the name of this job's result file".into()));
-            }
-            let from = contained(&data, rel).map_err(|why| refuse(rel, why))?;
-            let to = contained(main_data, rel).map_err(|why| refuse(rel, why))?;
-            // a regular file of its own (no FIFO to block on, no device, no hard link to a file
-            // outside the shard), whose job key is this job's
-            let meta = std::fs::symlink_metadata(&from).map_err(|e| refuse(rel, e.to_string()))?;
-            if !meta.file_type().is_file() {
-                return Err(refuse(rel, "not a regular file (a FIFO, device, directory or link)".into()));
-            }
-            if std::os::unix::fs::MetadataExt::nlink(&meta) != 1 {
-                return Err(refuse(rel, "a hard link (a file with other names)".into()));
-            }
-            check_result_file(&from, &r.kind, &r.key).map_err(|why| refuse(rel, why))?;
-            copies.push((from, to));
+            copies.push(checked_copy(path, &data, main_data, &r)?);
             wanted.push(r);
         }
         let mut files = 0;

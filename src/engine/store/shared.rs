@@ -102,6 +102,34 @@ pub(crate) struct RevisionPlan {
     pub write_jobs: bool,
 }
 
+/// The kind of change a submission is against the current revision `current` (new,
+/// unchanged, extension, replacement), or its refusal: a change beyond an extension of a
+/// finished revision without `--replace`.
+fn change_label(
+    campaign: &Campaign,
+    current: Option<&CurrentRevision>,
+    canonical: &str,
+    wanted: &BTreeMap<String, JobKind>,
+    revise: Revise,
+) -> Result<&'static str, StoreError> {
+    use crate::engine::revision::{classify, Change};
+    let change = classify(current.map(|c| (c.canonical.as_str(), &c.jobs)), canonical, wanted);
+    Ok(match (&change, revise, current) {
+        (Change::Incompatible(d), Revise::Extend, Some(c)) if !c.incomplete => {
+            return Err(StoreError::Revision {
+                campaign: campaign.name.clone(),
+                revision: c.revision,
+                summary: d.summary(),
+            })
+        }
+        (_, _, Some(c)) if c.incomplete => "replacement",
+        (Change::New, ..) => "new",
+        (Change::Unchanged, ..) => "unchanged",
+        (Change::Extension { .. }, ..) => "extension",
+        (Change::Incompatible(_), ..) => "replacement",
+    })
+}
+
 /// The rows of `jobs` with the scalars of `results` that are theirs (by job id), each set by
 /// `set`.
 fn with_scalars<T>(
@@ -237,6 +265,52 @@ where
             }
         }
         Ok(requeued)
+    }
+
+    /// Splits expired leases into those of holders known dead — not registered, or `silent`
+    /// past the horizon: charged a crash — and the ids of the jobs of the others (a lease
+    /// expired: its holder may be frozen by SIGSTOP, a suspend, a partition, not dead).
+    async fn judge_expired(
+        tx: &mut Transaction<'static, DB>,
+        leases: Vec<rows::ExpiredLease>,
+        silent: &HashSet<String>,
+    ) -> Result<(Vec<rows::ExpiredLease>, Vec<i64>), StoreError> {
+        let (mut dead, mut frozen) = (Vec::new(), Vec::new());
+        for lease in leases {
+            let known_dead = match &lease.lease_owner {
+                None => true,
+                Some(o) => {
+                    silent.contains(o)
+                        || query_scalar::<_, i64>(sql::WORKER_SEEN).bind(o).fetch_optional(&mut **tx).await?.is_none()
+                }
+            };
+            if known_dead {
+                dead.push(lease);
+            } else {
+                frozen.push(lease.id);
+            }
+        }
+        Ok((dead, frozen))
+    }
+
+    /// Requeues the running jobs `ids` whose expired holders are not known dead, uncharged;
+    /// returns how many.
+    async fn requeue_uncharged(tx: &mut Transaction<'static, DB>, ids: &[i64], now: i64) -> Result<usize, StoreError> {
+        let mut n = 0;
+        for &id in ids {
+            if sqlx::query(sql::REQUEUE_UNCHARGED).bind(id).fetch_optional(&mut **tx).await?.is_some() {
+                n += 1;
+                sqlx::query(sql::INSERT_EVENT)
+                    .bind(id)
+                    .bind("expired")
+                    .bind(Option::<String>::None)
+                    .bind(now)
+                    .bind("pending (holder alive or not known dead: uncharged)")
+                    .execute(&mut **tx)
+                    .await?;
+            }
+        }
+        Ok(n)
     }
 
     /// Charges a crash to the unfinished jobs that `worker`'s expired leases requeued uncharged,
@@ -488,30 +562,9 @@ where
         revise: Revise,
         now: i64,
     ) -> Result<RevisionPlan, StoreError> {
-        use crate::engine::revision::{self, Change};
         let mut tx = self.backend.write().await?;
         B::lock_graph(&mut tx).await?;
-        let row: Option<rows::RevisionRow> =
-            query_as(sql::REVISION_ROW).bind(&campaign.name).fetch_optional(&mut *tx).await?;
-        let mut current: Option<CurrentRevision> = None;
-        let mut any_cancelled = false;
-        if let Some(r) = row {
-            let mut jobs = BTreeMap::new();
-            let members: Vec<Member> = query_as(sql::REVISION_MEMBERS).bind(r.id).fetch_all(&mut *tx).await?;
-            for m in members {
-                any_cancelled |= m.state == JobState::Cancelled;
-                jobs.insert(m.key, m.kind);
-            }
-            current = Some(CurrentRevision {
-                id: r.id,
-                revision: r.revision,
-                canonical: revision::canonical(&r.definition).unwrap_or_default(),
-                cancelled: r.cancelled != 0,
-                incomplete: r.incomplete != 0,
-                change: r.change,
-                jobs,
-            });
-        }
+        let (current, any_cancelled) = Self::current_revision(&mut tx, &campaign.name).await?;
         let leaving: Vec<String> = current
             .as_ref()
             .map(|c| c.jobs.keys().filter(|k| !wanted.contains_key(*k)).cloned().collect())
@@ -521,21 +574,7 @@ where
         // part of the expansion, plus, after an interrupted replacement, the old jobs to leave)
         if let Some(c) = current.as_ref().filter(|c| c.incomplete) {
             if c.canonical == canonical {
-                let change = match c.change.as_str() {
-                    "extension" => "extension",
-                    "replacement" => "replacement",
-                    "unchanged" => "unchanged",
-                    _ => "new",
-                };
-                // uncancels it, as any submission does
-                sqlx::query(sql::UPSERT_CAMPAIGN)
-                    .bind(&campaign.name)
-                    .bind(campaign.file.display().to_string())
-                    .bind(&campaign.text)
-                    .bind(now)
-                    .fetch_one(&mut *tx)
-                    .await?;
-                tx.commit().await?;
+                let change = Self::resume_revision(tx, campaign, c, now).await?;
                 return Ok(RevisionPlan { id: c.id, revision: c.revision, change, leaving, joined, write_jobs: true });
             }
             if revise == Revise::Extend {
@@ -546,58 +585,116 @@ where
                 });
             }
         }
-        let change = revision::classify(current.as_ref().map(|c| (c.canonical.as_str(), &c.jobs)), canonical, wanted);
-        let label = match (&change, revise, &current) {
-            (Change::Incompatible(d), Revise::Extend, Some(c)) if !c.incomplete => {
-                return Err(StoreError::Revision {
-                    campaign: campaign.name.clone(),
-                    revision: c.revision,
-                    summary: d.summary(),
-                })
-            }
-            (_, _, Some(c)) if c.incomplete => "replacement",
-            (Change::New, ..) => "new",
-            (Change::Unchanged, ..) => "unchanged",
-            (Change::Extension { .. }, ..) => "extension",
-            (Change::Incompatible(_), ..) => "replacement",
+        let label = change_label(campaign, current.as_ref(), canonical, wanted, revise)?;
+        let incomplete = current.as_ref().is_some_and(|c| c.incomplete);
+        let (id, revision) =
+            Self::record_revision(&mut tx, campaign, canonical, wanted.len(), label, incomplete, now).await?;
+        tx.commit().await?;
+        // nothing to write for the same content when every job is there and none was cancelled
+        let write_jobs = !(label == "unchanged" && current.as_ref().is_some_and(|c| !c.cancelled) && !any_cancelled);
+        Ok(RevisionPlan { id, revision, change: label, leaving, joined, write_jobs })
+    }
+
+    /// Campaign `name`'s current revision with its jobs, if it has one, and whether any of
+    /// them is cancelled.
+    async fn current_revision(
+        tx: &mut Transaction<'static, DB>,
+        name: &str,
+    ) -> Result<(Option<CurrentRevision>, bool), StoreError> {
+        let row: Option<rows::RevisionRow> = query_as(sql::REVISION_ROW).bind(name).fetch_optional(&mut **tx).await?;
+        let Some(r) = row else { return Ok((None, false)) };
+        let mut any_cancelled = false;
+        let mut jobs = BTreeMap::new();
+        let members: Vec<Member> = query_as(sql::REVISION_MEMBERS).bind(r.id).fetch_all(&mut **tx).await?;
+        for m in members {
+            any_cancelled |= m.state == JobState::Cancelled;
+            jobs.insert(m.key, m.kind);
+        }
+        let current = CurrentRevision {
+            id: r.id,
+            revision: r.revision,
+            canonical: crate::engine::revision::canonical(&r.definition).unwrap_or_default(),
+            cancelled: r.cancelled != 0,
+            incomplete: r.incomplete != 0,
+            change: r.change,
+            jobs,
         };
-        let row: rows::UpsertedCampaign = query_as(sql::UPSERT_CAMPAIGN)
+        Ok((Some(current), any_cancelled))
+    }
+
+    /// A submission of the same content as the unfinished current revision `c` goes on with
+    /// it: the campaign is uncancelled, as by any submission, and `c`'s kind of change kept.
+    async fn resume_revision(
+        mut tx: Transaction<'static, DB>,
+        campaign: &Campaign,
+        c: &CurrentRevision,
+        now: i64,
+    ) -> Result<&'static str, StoreError> {
+        let change = match c.change.as_str() {
+            "extension" => "extension",
+            "replacement" => "replacement",
+            "unchanged" => "unchanged",
+            _ => "new",
+        };
+        // uncancels it, as any submission does
+        sqlx::query(sql::UPSERT_CAMPAIGN)
             .bind(&campaign.name)
             .bind(campaign.file.display().to_string())
             .bind(&campaign.text)
             .bind(now)
             .fetch_one(&mut *tx)
             .await?;
-        let (id, mut revision) = (row.id, row.revision);
-        let stored = revision::canonical(&row.definition).unwrap_or_default();
-        if stored != canonical || current.as_ref().is_some_and(|c| c.incomplete) {
-            revision = query_scalar(sql::NEXT_REVISION)
+        tx.commit().await?;
+        Ok(change)
+    }
+
+    /// Records the submission's revision, labelled `label`: the campaign's row upserted, a new
+    /// revision number where the content changed (or the current one is `incomplete`), and the
+    /// revision's row with its submitter. Returns the campaign's id and the revision.
+    async fn record_revision(
+        tx: &mut Transaction<'static, DB>,
+        campaign: &Campaign,
+        canonical: &str,
+        jobs: usize,
+        label: &str,
+        incomplete: bool,
+        now: i64,
+    ) -> Result<(i64, i64), StoreError> {
+        use crate::engine::revision;
+        let file = campaign.file.display().to_string();
+        let row: rows::UpsertedCampaign = query_as(sql::UPSERT_CAMPAIGN)
+            .bind(&campaign.name)
+            .bind(&file)
+            .bind(&campaign.text)
+            .bind(now)
+            .fetch_one(&mut **tx)
+            .await?;
+        let (id, mut number) = (row.id, row.revision);
+        if revision::canonical(&row.definition).unwrap_or_default() != canonical || incomplete {
+            number = query_scalar(sql::NEXT_REVISION)
                 .bind(id)
-                .bind(campaign.file.display().to_string())
+                .bind(&file)
                 .bind(&campaign.text)
                 .bind(now)
-                .fetch_one(&mut *tx)
+                .fetch_one(&mut **tx)
                 .await?;
         }
         let (user, host) = revision::submitter();
         sqlx::query(sql::INSERT_REVISION)
             .bind(id)
-            .bind(revision)
+            .bind(number)
             .bind(&campaign.text)
             .bind(canonical)
             .bind(revision::hash(canonical))
-            .bind(campaign.file.display().to_string())
-            .bind(wanted.len() as i64)
+            .bind(&file)
+            .bind(jobs as i64)
             .bind(label)
             .bind(now)
             .bind(user)
             .bind(host)
-            .execute(&mut *tx)
+            .execute(&mut **tx)
             .await?;
-        tx.commit().await?;
-        // nothing to write for the same content when every job is there and none was cancelled
-        let write_jobs = !(label == "unchanged" && current.as_ref().is_some_and(|c| !c.cancelled) && !any_cancelled);
-        Ok(RevisionPlan { id, revision, change: label, leaving, joined, write_jobs })
+        Ok((id, number))
     }
 
     /// The pause between two batches of a submission: the backend's [`Backend::WRITE_GAP`]
@@ -724,6 +821,29 @@ where
         let mut tx = self.backend.write().await?;
         B::lock_graph(&mut tx).await?;
         Self::check_revision(&mut tx, campaign_id, name, revision).await?;
+        let existing = Self::batch_states(&mut tx, chunk).await?;
+        if let Some(pause) = submit_pause(name) {
+            tokio::time::sleep(pause).await;
+        }
+        let fresh = plan_submission(chunk, &existing)?;
+        Self::insert_jobs(&mut tx, &fresh, now).await?;
+        for part in chunk.chunks(BATCH) {
+            let mut qb = with_rows::<DB, _, _>(sql::INSERT_MEMBERSHIPS, part, |mut b, j| {
+                b.push_bind(campaign_id).push_bind(j.key.clone());
+            });
+            qb.build().execute(&mut *tx).await?;
+        }
+        let revived = Self::revive_cancelled(&mut tx, chunk, &existing).await?;
+        tx.commit().await?;
+        Ok(Written { new_jobs: fresh.len(), revived })
+    }
+
+    /// The states of a batch's jobs and of their inputs that the database has (read with the
+    /// backend's [`Backend::SHARE_LOCK`]), by key.
+    async fn batch_states(
+        tx: &mut Transaction<'static, DB>,
+        chunk: &[JobSpec],
+    ) -> Result<HashMap<String, Member>, StoreError> {
         let mut wanted: Vec<&str> = Vec::new();
         let mut seen: HashSet<&str> = HashSet::new();
         for j in chunk {
@@ -737,14 +857,16 @@ where
         let mut existing: HashMap<String, Member> = HashMap::new();
         for part in wanted.chunks(LOOKUP_BINDS) {
             let mut qb = with_list::<DB, _>(&lookup, part.iter().map(|k| k.to_string()));
-            for m in qb.build_query_as::<Member>().fetch_all(&mut *tx).await? {
+            for m in qb.build_query_as::<Member>().fetch_all(&mut **tx).await? {
                 existing.insert(m.key.clone(), m);
             }
         }
-        if let Some(pause) = submit_pause(name) {
-            tokio::time::sleep(pause).await;
-        }
-        let fresh = plan_submission(chunk, &existing)?;
+        Ok(existing)
+    }
+
+    /// Inserts the new jobs of a batch with their counts of unfinished inputs, and their
+    /// input edges.
+    async fn insert_jobs(tx: &mut Transaction<'static, DB>, fresh: &[NewJob<'_>], now: i64) -> Result<(), StoreError> {
         for part in fresh.chunks(BATCH) {
             let mut qb = with_rows::<DB, _, _>(sql::INSERT_JOBS, part, |mut b, n| {
                 let j = n.job;
@@ -761,7 +883,7 @@ where
                     .push_bind(n.blocked.as_ref().map(|_| JobState::Blocked.as_str()))
                     .push_bind(n.blocked.clone());
             });
-            qb.build().execute(&mut *tx).await?;
+            qb.build().execute(&mut **tx).await?;
         }
         let deps: Vec<(&str, &str)> =
             fresh.iter().flat_map(|n| n.job.inputs.iter().map(move |i| (n.job.key.as_str(), i.as_str()))).collect();
@@ -769,28 +891,29 @@ where
             let mut qb = with_rows::<DB, _, _>(sql::INSERT_INPUTS, part, |mut b, (j, d)| {
                 b.push_bind(j.to_string()).push_bind(d.to_string());
             });
-            qb.build().execute(&mut *tx).await?;
+            qb.build().execute(&mut **tx).await?;
         }
-        let mut revived = 0;
-        for part in chunk.chunks(BATCH) {
-            let mut qb = with_rows::<DB, _, _>(sql::INSERT_MEMBERSHIPS, part, |mut b, j| {
-                b.push_bind(campaign_id).push_bind(j.key.clone());
-            });
-            qb.build().execute(&mut *tx).await?;
-        }
-        // resubmitting a cancelled campaign revives its cancelled jobs (only jobs that were
-        // there can be: the lookup above has their states)
+        Ok(())
+    }
+
+    /// Resubmitting a cancelled campaign revives its cancelled jobs (only jobs that were there
+    /// can be: `existing` has their states); returns how many.
+    async fn revive_cancelled(
+        tx: &mut Transaction<'static, DB>,
+        chunk: &[JobSpec],
+        existing: &HashMap<String, Member>,
+    ) -> Result<u64, StoreError> {
         let cancelled: Vec<String> = chunk
             .iter()
             .filter(|j| existing.get(&j.key).is_some_and(|m| m.state == JobState::Cancelled))
             .map(|j| j.key.clone())
             .collect();
+        let mut revived = 0;
         for part in cancelled.chunks(BATCH) {
             let mut qb = with_list::<DB, _>(sql::REVIVE, part.iter().cloned());
-            revived += qb.build().execute(&mut *tx).await?.rows_affected();
+            revived += qb.build().execute(&mut **tx).await?.rows_affected();
         }
-        tx.commit().await?;
-        Ok(Written { new_jobs: fresh.len(), revived })
+        Ok(revived)
     }
 
     /// Inserts a campaign's graph in batches of [`SUBMIT_BATCH`] jobs, one transaction each
@@ -1402,42 +1525,9 @@ where
             let silent: Vec<String> = query_scalar(sql::SILENT_WORKERS).bind(horizon).fetch_all(&mut *tx).await?;
             let silent: HashSet<String> = silent.into_iter().collect();
             let rows: Vec<rows::ExpiredLease> = query_as(sql::EXPIRED_LEASES).bind(now).fetch_all(&mut *tx).await?;
-            // a lease expired: its holder may be frozen (SIGSTOP, a suspend, a partition), not
-            // dead; only a holder known dead — not registered, or silent past the horizon — is
-            // charged a crash
-            let (mut dead, mut frozen) = (Vec::new(), Vec::new());
-            for lease in rows {
-                let known_dead = match &lease.lease_owner {
-                    None => true,
-                    Some(o) => {
-                        silent.contains(o)
-                            || query_scalar::<_, i64>(sql::WORKER_SEEN)
-                                .bind(o)
-                                .fetch_optional(&mut *tx)
-                                .await?
-                                .is_none()
-                    }
-                };
-                if known_dead {
-                    dead.push(lease);
-                } else {
-                    frozen.push(lease.id);
-                }
-            }
+            let (dead, frozen) = Self::judge_expired(&mut tx, rows, &silent).await?;
             let mut n = Self::requeue(&mut tx, &dead, max_crashes, "expired", now).await?;
-            for id in frozen {
-                if sqlx::query(sql::REQUEUE_UNCHARGED).bind(id).fetch_optional(&mut *tx).await?.is_some() {
-                    n += 1;
-                    sqlx::query(sql::INSERT_EVENT)
-                        .bind(id)
-                        .bind("expired")
-                        .bind(Option::<String>::None)
-                        .bind(now)
-                        .bind("pending (holder alive or not known dead: uncharged)")
-                        .execute(&mut *tx)
-                        .await?;
-                }
-            }
+            n += Self::requeue_uncharged(&mut tx, &frozen, now).await?;
             for w in &silent {
                 Self::charge_expired_from(&mut tx, w, max_crashes, now).await?;
                 sqlx::query(sql::UNREGISTER_WORKER).bind(w).execute(&mut *tx).await?;

@@ -74,7 +74,7 @@ pub trait JobProtocol: Sync {
 
 /// The one runner of every protocol `P`: parse and validate the job's stored parameters,
 /// start `P`'s state machine from its input's result file (or resume it from the job's
-/// checkpoint), drive it with checkpoints ([`drive_job`]; a stop or a lost lease ends it
+/// checkpoint), drive it with checkpoints ([`run_machine`]; a stop or a lost lease ends it
 /// early), write its record tagged with the job's provenance, and return its scalar results.
 pub struct Runner<P>(PhantomData<fn() -> P>);
 
@@ -121,7 +121,7 @@ impl<P: Record> JobProtocol for Runner<P> {
 macro_rules! runners {
     ($($name:ident $variant:ident: $p:ty),*) => {
         /// The runner of every protocol, in the registry's order (that of [`JobKind::ALL`]).
-        static RUNNERS: &[&dyn JobProtocol] = &[$(&Runner::<$p>(PhantomData)),*];
+        const RUNNERS: &[&dyn JobProtocol] = &[$(&Runner::<$p>(PhantomData)),*];
     };
 }
 crate::with_protocols!(runners);
