@@ -6,12 +6,14 @@
 //! job arrays of workers for many nodes (PostgreSQL store); [`shard`] splits pending work into
 //! self-contained SQLite shards and merges their results back; [`plan`] prices a campaign before
 //! it is submitted; [`secrets`] hides the passwords of database URLs; [`verify`] checks the
-//! recorded result files.
+//! recorded result files; [`host`] probes this host's identity and reads the environmental
+//! faults of a job's errors.
 //! See docs/engine.md and docs/CLUSTER.md.
 
 pub mod campaign;
 pub mod cost;
 pub mod graph;
+pub mod host;
 pub mod plan;
 pub mod retry;
 pub mod revision;
