@@ -353,6 +353,20 @@ fn validated_configuration(
     Ok(configuration)
 }
 
+/// Checks a configuration and potential made in memory (the Python interface's packings) as
+/// [`read_packing`] checks a file's: the shapes, ranges and box size of
+/// docs/packing-format.md. Returns the configuration with its positions wrapped into `[0, L)²`.
+pub fn validate_configuration(
+    positions: Vec<[f64; 2]>,
+    diameters: Vec<f64>,
+    box_length: f64,
+    shear_strain: f64,
+    potential: &SoftSpherePotential,
+) -> Result<Configuration, PackingErrorKind> {
+    let ctx = Ctx { path: Path::new("") };
+    validated_configuration(ctx, positions, diameters, box_length, shear_strain, potential).map_err(|e| e.kind)
+}
+
 /// Validates the parts of a packing that only the writer sees.
 fn validate_for_writing(ctx: Ctx, packing: &PackingFile) -> Result<Configuration, PackingError> {
     let cfg = &packing.configuration;

@@ -23,6 +23,12 @@ use thiserror::Error;
 /// new name.
 const RENAMED: &[(&str, &str, &str)] = &[("step", "g0", "g_0")];
 
+/// `long_name` of a configuration's `positions` (units `D_S`, as its `diameters`).
+pub const POSITIONS_LONG_NAME: &str = "positions (x, y) of the discs, wrapped into the Lees–Edwards box";
+
+/// `long_name` of a configuration's `diameters`.
+pub const DIAMETERS_LONG_NAME: &str = "diameters of the discs";
+
 /// Version of the result-file layout.
 pub const RESULT_FORMAT_VERSION: i64 = 1;
 
@@ -436,9 +442,9 @@ fn write_contents(tmp: &Path, r: &ResultFile) -> hdf5::Result<()> {
         let flat: Vec<f64> = c.positions.iter().flat_map(|p| [p[0], p[1]]).collect();
         let positions = g.new_dataset::<f64>().shape([c.len(), 2]).create("positions")?;
         positions.write_raw(&flat)?;
-        describe(&positions, "D_S", "positions (x, y) of the discs, wrapped into the Lees–Edwards box")?;
+        describe(&positions, "D_S", POSITIONS_LONG_NAME)?;
         let diameters = g.new_dataset_builder().with_data(c.diameters.as_slice()).create("diameters")?;
-        describe(&diameters, "D_S", "diameters of the discs")?;
+        describe(&diameters, "D_S", DIAMETERS_LONG_NAME)?;
         attr(&g, "box_length", &c.cell.length())?;
         attr(&g, "shear_strain", &c.cell.strain())?;
     }
