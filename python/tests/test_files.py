@@ -48,8 +48,12 @@ def test_read_result_is_what_h5py_reads(db, protocol):
                 assert same_bits(v.values, h[()]), name
                 assert v.attrs["units"] == text(h.attrs["units"]), name
                 assert v.attrs["long_name"] == text(h.attrs["long_name"]), name
+                # an abscissa is a dimension scale (its own dimension); a series names its
+                # abscissa as its scale; a list has neither
                 scales = [s.name.rsplit("/", 1)[-1] for s in h.dims[0].values()]
-                assert v.dims == ((scales[0],) if scales else (f"{name}_index",)), name
+                dim = name if h.is_scale else scales[0] if scales else f"{name}_index"
+                assert v.dims == (dim,), name
+                assert (name in ds.coords) == h.is_scale, name
             for name, g in f["configurations"].items():
                 assert same_bits(ds[f"{name}_positions"].values, g["positions"][()])
                 assert same_bits(ds[f"{name}_diameters"].values, g["diameters"][()])
@@ -76,7 +80,12 @@ def test_read_packing_is_what_h5py_and_inspect_read(db, cli):
                 assert same_bits(getattr(p, k), f.attrs[k]), k
             assert p.seed == int(f.attrs["seed"])
             assert p.parameters["job_key"] == text(f.attrs["job_key"])
-        assert p.observables == cli.json("inspect", path)
+            # the observables as written (the reader takes n, box_length and shear_strain
+            # from the configuration)
+            for k, v in p.observables.items():
+                if k not in ("n", "box_length", "shear_strain"):
+                    assert same_bits(v, f.attrs[k]), k
+        # recomputed, as `jamrheo inspect` recomputes them
         assert jamrheo.observables(p) == cli.json("inspect", path)
 
 
@@ -91,7 +100,9 @@ def test_write_packing_round_trips(db, cli, tmp_path):
         assert same_bits(getattr(back, k), getattr(p, k)), k
     assert (back.seed, back.observables, back.parameters) == (p.seed, p.observables, p.parameters)
     # a packing made from numpy arrays alone
-    fresh = jamrheo.Packing(positions=p.positions, diameters=p.diameters, box_length=p.box_length)
+    fresh = jamrheo.Packing(
+        positions=p.positions, diameters=p.diameters, box_length=p.box_length, shear_strain=p.shear_strain
+    )
     jamrheo.write_packing(tmp_path / "fresh.h5", fresh)
     assert cli.json("inspect", tmp_path / "fresh.h5") == cli.json("inspect", path)
     # refused as the reader would refuse it, with the file named

@@ -12,7 +12,8 @@ import jamrheo
 
 def assert_same(frame: pd.DataFrame, rows: list):
     assert len(rows) > 0
-    assert list(frame.columns) == list(rows[0].keys())
+    # JSON objects list their keys sorted; the columns' order is the CSV header's (below)
+    assert sorted(frame.columns) == sorted(rows[0].keys())
     assert len(frame) == len(rows)
     for i, row in enumerate(rows):
         for column, expected in row.items():
@@ -65,6 +66,8 @@ def test_query_tables_are_the_command_lines(db, cli, campaign, what, keywords, p
 
     rows = json.loads(out.stdout)
     frame = getattr(db, what)("outputs", **keywords)
+    header = cli.run("query", what, "--db", path, *selection_args(protocol, where), "--format", "csv").stdout
+    assert ",".join(frame.columns) == header.splitlines()[0]
     if not rows:
         assert len(frame) == 0
         return
