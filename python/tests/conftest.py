@@ -1,4 +1,4 @@
-"""The fixture of every test: a small campaign run once per session with the command line
+"""The fixture of every test: a small campaign run once per test run with the command line
 (`jamrheo run`), and the command line itself, to compare each Python call with the command's
 output on the same database and files.
 
