@@ -122,6 +122,19 @@ pub fn plan(
         p.cpu_seconds += seconds;
         todo.insert(j.key.clone(), seconds);
     }
+    let total = totals(&mut protocols);
+    Plan {
+        campaign: c.name.clone(),
+        database,
+        threads,
+        wall_seconds: cost::wall_seconds(&jobs, &todo, threads),
+        protocols,
+        total,
+    }
+}
+
+/// The sum of the protocols' lines (their core-hours set on the way).
+fn totals(protocols: &mut BTreeMap<String, ProtocolPlan>) -> ProtocolPlan {
     let mut total = ProtocolPlan::default();
     for p in protocols.values_mut() {
         p.core_hours = p.cpu_seconds / 3600.0;
@@ -135,14 +148,7 @@ pub fn plan(
     }
     total.core_hours = total.cpu_seconds / 3600.0;
     total.seconds_per_work = f64::NAN;
-    Plan {
-        campaign: c.name.clone(),
-        database,
-        threads,
-        wall_seconds: cost::wall_seconds(&jobs, &todo, threads),
-        protocols,
-        total,
-    }
+    total
 }
 
 /// `1 h 23 min`, `4 min 5 s`, `12 s`.

@@ -407,6 +407,16 @@ fn check_name(flag: &str, v: &str) -> Result<(), SlurmError> {
 impl ArrayJob {
     /// Checks every value (ranges named in the error).
     pub fn validate(&self) -> Result<(), SlurmError> {
+        self.check_counts()?;
+        self.check_texts()?;
+        match &self.mode {
+            Mode::Shard(s) => self.check_shards(s),
+            Mode::Postgres => Ok(()),
+        }
+    }
+
+    /// The counts and times: tasks, CPUs, array sizes, the margin and the wall time.
+    fn check_counts(&self) -> Result<(), SlurmError> {
         let range = |flag: &str, v: u64, lo: u64, hi: u64| {
             if (lo..=hi).contains(&v) {
                 Ok(())
@@ -428,6 +438,12 @@ impl ArrayJob {
                 format_walltime(self.margin + 60)
             )));
         }
+        Ok(())
+    }
+
+    /// The names, texts and paths the script holds, the database URL (no password in it) and the
+    /// memory.
+    fn check_texts(&self) -> Result<(), SlurmError> {
         if let Some(p) = &self.partition {
             check_name("partition", p)?;
         }
@@ -485,44 +501,48 @@ impl ArrayJob {
                 )));
             }
         }
-        if let Mode::Shard(s) = &self.mode {
-            let no_control = |flag: &str, v: &str| {
-                if v.chars().any(char::is_control) {
-                    Err(SlurmError::Invalid(format!(
-                        "--{flag} = {v:?} is malformed (allowed: a path without line breaks or other control characters)"
-                    )))
-                } else {
-                    Ok(())
-                }
-            };
-            no_control("shards", &s.dir.display().to_string())?;
-            no_control("db", &self.db)?;
-            if let Some(dir) = &s.scratch {
-                no_control("scratch", &dir.display().to_string())?;
-                if !dir.is_absolute() {
-                    return Err(SlurmError::Invalid(format!(
-                        "--scratch = {}: not an absolute path (allowed: an absolute node-local directory, e.g. /local/scratch)",
-                        dir.display()
-                    )));
-                }
+        Ok(())
+    }
+
+    /// The shards of `--store shard`: absolute node-local scratch, one task per shard, indices
+    /// below the largest array size.
+    fn check_shards(&self, s: &ShardArray) -> Result<(), SlurmError> {
+        let no_control = |flag: &str, v: &str| {
+            if v.chars().any(char::is_control) {
+                Err(SlurmError::Invalid(format!(
+                    "--{flag} = {v:?} is malformed (allowed: a path without line breaks or other control characters)"
+                )))
+            } else {
+                Ok(())
             }
-            let Some(&last) = s.indices.last() else {
-                return Err(SlurmError::Invalid(format!("--shards = {}: no shards", s.dir.display())));
-            };
-            if self.tasks != s.indices.len() {
+        };
+        no_control("shards", &s.dir.display().to_string())?;
+        no_control("db", &self.db)?;
+        if let Some(dir) = &s.scratch {
+            no_control("scratch", &dir.display().to_string())?;
+            if !dir.is_absolute() {
                 return Err(SlurmError::Invalid(format!(
-                    "--tasks = {} is out of range (allowed: with --store shard one task per shard: {})",
-                    self.tasks,
-                    s.indices.len()
+                    "--scratch = {}: not an absolute path (allowed: an absolute node-local directory, e.g. /local/scratch)",
+                    dir.display()
                 )));
             }
-            if last >= self.max_array_size {
-                return Err(SlurmError::Invalid(format!(
-                    "--max-array-size = {} is out of range (allowed: above the largest shard index {last}; split into \
-                     at most {} shards)",
-                    self.max_array_size, self.max_array_size
-                )));
-            }
+        }
+        let Some(&last) = s.indices.last() else {
+            return Err(SlurmError::Invalid(format!("--shards = {}: no shards", s.dir.display())));
+        };
+        if self.tasks != s.indices.len() {
+            return Err(SlurmError::Invalid(format!(
+                "--tasks = {} is out of range (allowed: with --store shard one task per shard: {})",
+                self.tasks,
+                s.indices.len()
+            )));
+        }
+        if last >= self.max_array_size {
+            return Err(SlurmError::Invalid(format!(
+                "--max-array-size = {} is out of range (allowed: above the largest shard index {last}; split into \
+                 at most {} shards)",
+                self.max_array_size, self.max_array_size
+            )));
         }
         Ok(())
     }
@@ -536,10 +556,29 @@ impl ArrayJob {
         }
     }
 
-    /// The `#SBATCH` header (and the comment lines above it).
+    /// The script's first lines: the comment lines above the `#SBATCH` header, the header,
+    /// strict mode and the preamble.
     fn header(&self, s: &mut String) {
         let chunks = self.chunks();
-        let q = sbatch_quote;
+        self.comments(s, &chunks);
+        self.sbatch_lines(s, &chunks);
+        s.push_str("set -euo pipefail\n");
+        if let Some(p) = &self.preamble {
+            s.push_str(&format!(
+                "# preamble, verbatim from {} (with `set -u` off: module systems read unset variables)\n",
+                p.path.display()
+            ));
+            s.push_str("set +u\n");
+            s.push_str(&p.text);
+            if !p.text.ends_with('\n') {
+                s.push('\n');
+            }
+            s.push_str("set -u\n# end of the preamble\n");
+        }
+    }
+
+    /// What the script is and how it is submitted (and, for shards, merged).
+    fn comments(&self, s: &mut String, chunks: &[String]) {
         s.push_str("#!/bin/bash\n");
         match &self.mode {
             Mode::Postgres => {
@@ -576,11 +615,16 @@ impl ArrayJob {
                 ));
             }
         }
+    }
+
+    /// The `#SBATCH` lines.
+    fn sbatch_lines(&self, s: &mut String, chunks: &[String]) {
+        let q = sbatch_quote;
         s.push_str(match self.mode {
             Mode::Postgres => "# Submit with `jamrheo slurm submit` (records the job ids), or by hand:\n",
             Mode::Shard(_) => "# Submit with `jamrheo slurm submit --store shard`, or by hand:\n",
         });
-        for c in &chunks {
+        for c in chunks {
             s.push_str(&format!("#   sbatch --array={c} THIS_SCRIPT\n"));
         }
         s.push_str(&format!("# --mem: {}\n", self.mem.rule));
@@ -606,19 +650,6 @@ impl ArrayJob {
         let log_dir = self.log_dir.display().to_string().replace('%', "%%");
         s.push_str(&format!("#SBATCH --output={}\n", q(&format!("{log_dir}/%x-%A_%a.out"))));
         s.push_str(&format!("#SBATCH --open-mode={}\n", q("append")));
-        s.push_str("set -euo pipefail\n");
-        if let Some(p) = &self.preamble {
-            s.push_str(&format!(
-                "# preamble, verbatim from {} (with `set -u` off: module systems read unset variables)\n",
-                p.path.display()
-            ));
-            s.push_str("set +u\n");
-            s.push_str(&p.text);
-            if !p.text.ends_with('\n') {
-                s.push('\n');
-            }
-            s.push_str("set -u\n# end of the preamble\n");
-        }
     }
 
     /// The trap, the worker `command` in the background and the wait for it: afterwards `rc`
