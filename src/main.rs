@@ -295,24 +295,6 @@ fn database_values(m: &clap::ArgMatches, out: &mut Vec<String>) {
     }
 }
 
-/// One line from an error and its causes: each cause once (a cause whose text its parent
-/// already holds is left out), line breaks folded (an HDF5 error stack is several lines),
-/// PostgreSQL's "at line N" of its own source file dropped.
-fn one_line(e: &anyhow::Error) -> String {
-    let mut out = String::new();
-    for cause in e.chain() {
-        let text = jamrheo::io::one_line(&cause.to_string());
-        if text.is_empty() || out.contains(&text) {
-            continue;
-        }
-        if !out.is_empty() {
-            out.push_str(": ");
-        }
-        out.push_str(&text);
-    }
-    out
-}
-
 fn main() -> ExitCode {
     let parsed = Args::command().try_get_matches().and_then(|m| {
         let mut dbs = Vec::new();
@@ -348,7 +330,7 @@ fn main() -> ExitCode {
                 ExitCode::from(x.code)
             }
             None => {
-                eprintln!("error: {}", one_line(&e));
+                eprintln!("error: {}", jamrheo::io::error_line(e.as_ref()));
                 ExitCode::FAILURE
             }
         },

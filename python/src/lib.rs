@@ -41,29 +41,12 @@ pyo3::create_exception!(
 
 type Result<T> = anyhow::Result<T>;
 
-/// One line from an error and its causes, as the command line prints it (`src/main.rs`): each
-/// cause once (one whose text its parent already holds is left out), line breaks folded.
-fn one_line(e: &anyhow::Error) -> String {
-    let mut out = String::new();
-    for cause in e.chain() {
-        let text = jamrheo::io::one_line(&cause.to_string());
-        if text.is_empty() || out.contains(&text) {
-            continue;
-        }
-        if !out.is_empty() {
-            out.push_str(": ");
-        }
-        out.push_str(&text);
-    }
-    out
-}
-
 /// Runs `f` without the GIL; its error (or panic) becomes a `jamrheo.Error`.
 fn detached<T: Send>(py: Python<'_>, f: impl FnOnce() -> Result<T> + Send) -> PyResult<T> {
     let outcome = py.detach(|| std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)));
     match outcome {
         Ok(Ok(v)) => Ok(v),
-        Ok(Err(e)) => Err(Error::new_err(one_line(&e))),
+        Ok(Err(e)) => Err(Error::new_err(jamrheo::io::error_line(e.as_ref()))),
         Err(panic) => {
             let text = panic
                 .downcast_ref::<String>()

@@ -56,6 +56,25 @@ pub fn aligned(header: Vec<String>, rows: impl IntoIterator<Item = Vec<String>>,
     t.trim_fmt() + "\n"
 }
 
+/// An error and its causes as one line, as the command line and the Python package print it:
+/// each cause once (one whose text its parent already holds is left out), each folded by
+/// [`one_line`], joined by `: `.
+pub fn error_line(e: &(dyn std::error::Error + 'static)) -> String {
+    let mut out = String::new();
+    let mut cause = Some(e);
+    while let Some(c) = cause {
+        let text = one_line(&c.to_string());
+        if !text.is_empty() && !out.contains(&text) {
+            if !out.is_empty() {
+                out.push_str(": ");
+            }
+            out.push_str(&text);
+        }
+        cause = c.source();
+    }
+    out
+}
+
 /// `text` as one line: its lines trimmed and joined by `; ` (an HDF5 error stack is several),
 /// each `: `-separated part once (a driver that repeats its cause says it once), a trailing
 /// ` at line N` of a server's own source file dropped.
