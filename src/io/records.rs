@@ -320,16 +320,16 @@ pub fn oscillatory_record(r: &OscillatoryResult) -> ResultFile {
     f.curve(oscillatory::names::CYCLE, col(|c| c.cycle as f64))
         .curve(oscillatory::names::CYCLE_STORAGE_MODULUS, col(|c| c.storage_modulus))
         .curve(oscillatory::names::CYCLE_LOSS_MODULUS, col(|c| c.loss_modulus))
-        .curve("cycle_third_harmonic", col(|c| c.harmonics[1].amplitude()))
-        .curve("cycle_fifth_harmonic", col(|c| c.harmonics[2].amplitude()))
-        .curve("cycle_mean_stress", col(|c| c.mean_stress))
-        .curve("cycle_stroboscopic_displacement", col(|c| c.stroboscopic_displacement))
-        .curve("cycle_stroboscopic_msd", col(|c| c.stroboscopic_msd))
-        .curve("cycle_stroboscopic_contact_changes", col(|c| c.stroboscopic_contact_changes as f64))
-        .curve("cycle_modulus_change", col(|c| c.modulus_change.unwrap_or(f64::NAN)))
-        .curve("cycle_nonaffine_excursion", col(|c| c.nonaffine_excursion))
-        .curve("cycle_contact_changes", col(|c| c.contact_changes as f64))
-        .curve("cycle_stationary", col(|c| if c.stationary { 1.0 } else { 0.0 }));
+        .curve(oscillatory::names::CYCLE_THIRD_HARMONIC, col(|c| c.harmonics[1].amplitude()))
+        .curve(oscillatory::names::CYCLE_FIFTH_HARMONIC, col(|c| c.harmonics[2].amplitude()))
+        .curve(oscillatory::names::CYCLE_MEAN_STRESS, col(|c| c.mean_stress))
+        .curve(oscillatory::names::CYCLE_STROBOSCOPIC_DISPLACEMENT, col(|c| c.stroboscopic_displacement))
+        .curve(oscillatory::names::CYCLE_STROBOSCOPIC_MSD, col(|c| c.stroboscopic_msd))
+        .curve(oscillatory::names::CYCLE_STROBOSCOPIC_CONTACT_CHANGES, col(|c| c.stroboscopic_contact_changes as f64))
+        .curve(oscillatory::names::CYCLE_MODULUS_CHANGE, col(|c| c.modulus_change.unwrap_or(f64::NAN)))
+        .curve(oscillatory::names::CYCLE_NONAFFINE_EXCURSION, col(|c| c.nonaffine_excursion))
+        .curve(oscillatory::names::CYCLE_CONTACT_CHANGES, col(|c| c.contact_changes as f64))
+        .curve(oscillatory::names::CYCLE_STATIONARY, col(|c| if c.stationary { 1.0 } else { 0.0 }));
     f.configuration("final", &r.final_configuration);
     f
 }

@@ -817,6 +817,26 @@ pub mod names {
     pub const CYCLE_STORAGE_MODULUS: &str = "cycle_storage_modulus";
     /// Series: `G''` of each cycle.
     pub const CYCLE_LOSS_MODULUS: &str = "cycle_loss_modulus";
+    /// Series: amplitude of the 3rd harmonic of σ(t) in each cycle.
+    pub const CYCLE_THIRD_HARMONIC: &str = "cycle_third_harmonic";
+    /// Series: amplitude of the 5th harmonic of σ(t) in each cycle.
+    pub const CYCLE_FIFTH_HARMONIC: &str = "cycle_fifth_harmonic";
+    /// Series: mean shear stress σ_0 over each cycle.
+    pub const CYCLE_MEAN_STRESS: &str = "cycle_mean_stress";
+    /// Series: stroboscopic mean displacement d_c over each cycle, relative to γ0.
+    pub const CYCLE_STROBOSCOPIC_DISPLACEMENT: &str = "cycle_stroboscopic_displacement";
+    /// Series: stroboscopic mean-square displacement since the start.
+    pub const CYCLE_STROBOSCOPIC_MSD: &str = "cycle_stroboscopic_msd";
+    /// Series: contacts made or broken between the two ends of each cycle.
+    pub const CYCLE_STROBOSCOPIC_CONTACT_CHANGES: &str = "cycle_stroboscopic_contact_changes";
+    /// Series: max(|ΔG′|, |ΔG″|)/|G*| against the previous cycle (NaN for the first).
+    pub const CYCLE_MODULUS_CHANGE: &str = "cycle_modulus_change";
+    /// Series: largest mean non-affine displacement within each cycle, relative to γ0.
+    pub const CYCLE_NONAFFINE_EXCURSION: &str = "cycle_nonaffine_excursion";
+    /// Series: most contacts changed relative to the cycle's start within each cycle.
+    pub const CYCLE_CONTACT_CHANGES: &str = "cycle_contact_changes";
+    /// Series: 1 where the cycle met both stationarity tolerances, else 0.
+    pub const CYCLE_STATIONARY: &str = "cycle_stationary";
     /// Scalar and attribute: `G'(ω, γ)` in the stationary state (eqn 5).
     pub const STORAGE_MODULUS: &str = "storage_modulus";
     /// Scalar and attribute: `G''(ω, γ)` (eqn 5).
@@ -909,6 +929,61 @@ impl Protocol for Oscillatory {
         Series::axis(names::CYCLE, "cycle number", "1"),
         Series::on(names::CYCLE, names::CYCLE_STORAGE_MODULUS, "storage modulus G′ of each cycle (eqn 6)", "ε/D_S²"),
         Series::on(names::CYCLE, names::CYCLE_LOSS_MODULUS, "loss modulus G″ of each cycle (eqn 6)", "ε/D_S²"),
+        Series::on(
+            names::CYCLE,
+            names::CYCLE_THIRD_HARMONIC,
+            "amplitude of the 3rd harmonic of σ(t) in each cycle",
+            "ε/D_S²",
+        ),
+        Series::on(
+            names::CYCLE,
+            names::CYCLE_FIFTH_HARMONIC,
+            "amplitude of the 5th harmonic of σ(t) in each cycle",
+            "ε/D_S²",
+        ),
+        Series::on(names::CYCLE, names::CYCLE_MEAN_STRESS, "mean shear stress σ_0 over each cycle", "ε/D_S²"),
+        Series::on(
+            names::CYCLE,
+            names::CYCLE_STROBOSCOPIC_DISPLACEMENT,
+            "stroboscopic mean displacement d_c over each cycle, relative to γ0",
+            "D_S",
+        ),
+        Series::on(
+            names::CYCLE,
+            names::CYCLE_STROBOSCOPIC_MSD,
+            "stroboscopic mean-square displacement since the start",
+            "D_S²",
+        ),
+        Series::on(
+            names::CYCLE,
+            names::CYCLE_STROBOSCOPIC_CONTACT_CHANGES,
+            "contacts made or broken between the two ends of each cycle",
+            "1",
+        ),
+        Series::on(
+            names::CYCLE,
+            names::CYCLE_MODULUS_CHANGE,
+            "max(|ΔG′|, |ΔG″|)/|G*| against the previous cycle (NaN for the first)",
+            "1",
+        ),
+        Series::on(
+            names::CYCLE,
+            names::CYCLE_NONAFFINE_EXCURSION,
+            "largest mean non-affine displacement within each cycle, relative to γ0",
+            "D_S",
+        ),
+        Series::on(
+            names::CYCLE,
+            names::CYCLE_CONTACT_CHANGES,
+            "most contacts changed relative to the cycle's start within each cycle",
+            "1",
+        ),
+        Series::on(
+            names::CYCLE,
+            names::CYCLE_STATIONARY,
+            "1 where the cycle met both stationarity tolerances, else 0",
+            "1",
+        ),
     ];
     const SCALARS: &'static [&'static str] = &[
         names::STORAGE_MODULUS,
