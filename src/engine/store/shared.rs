@@ -22,6 +22,13 @@ pub(crate) const BATCH: usize = 1000;
 /// acknowledgement instead of the whole submission.
 pub(crate) const SUBMIT_BATCH: usize = 2000;
 
+/// Jobs per transaction of a submission into a database no worker uses: nothing waits for
+/// the write lock, and every transaction writes the pages it touched of the key-ordered
+/// indexes (random keys: nearly all of them) to the WAL again, so few large transactions
+/// (about 3 s each for 10⁵ jobs) write a 10⁵-job graph with a fraction of the WAL traffic of
+/// 2 000-job ones.
+pub(crate) const LONE_SUBMIT_BATCH: usize = 100_000;
+
 /// Job ids per transaction of the whole-graph updates (retry, cancel, resume, shard merge and
 /// the repair of unfinished-input counts): they walk the ids in ranges, inputs first.
 pub(crate) const ID_RANGE: i64 = 5000;
@@ -51,7 +58,8 @@ where
 /// Test hook: `JAMRHEO_TEST_SUBMIT_PAUSE=NAME:MS` holds every submit batch of campaign NAME
 /// open for MS milliseconds after it has read the states of its inputs (to widen the window
 /// in which an acknowledgement of an input races the submission, or to interrupt a
-/// submission between batches).
+/// submission between batches); the submission is then split into batches of
+/// [`SUBMIT_BATCH`] jobs as if a worker were registered.
 pub(crate) fn submit_pause(campaign: &str) -> Option<std::time::Duration> {
     let v = std::env::var("JAMRHEO_TEST_SUBMIT_PAUSE").ok()?;
     let (name, ms) = v.rsplit_once(':')?;
@@ -916,8 +924,10 @@ where
         Ok(revived)
     }
 
-    /// Inserts a campaign's graph in batches of [`SUBMIT_BATCH`] jobs, one transaction each
-    /// ([`Self::submit_batch`]).
+    /// Inserts a campaign's graph in batches, one transaction each ([`Self::submit_batch`]):
+    /// of [`SUBMIT_BATCH`] jobs with a pause between them while a worker is registered (its
+    /// claims, heartbeats and acknowledgements get in between), of [`LONE_SUBMIT_BATCH`]
+    /// otherwise.
     async fn submit_jobs(
         &self,
         campaign_id: i64,
@@ -928,7 +938,8 @@ where
     ) -> Result<Written, StoreError> {
         let mut written = Written::default();
         let gap = self.write_gap().await?;
-        for (i, chunk) in jobs.chunks(SUBMIT_BATCH).enumerate() {
+        let size = if gap.is_zero() && submit_pause(name).is_none() { LONE_SUBMIT_BATCH } else { SUBMIT_BATCH };
+        for (i, chunk) in jobs.chunks(size).enumerate() {
             if i > 0 && !gap.is_zero() {
                 tokio::time::sleep(gap).await;
             }
