@@ -117,6 +117,11 @@ pub struct Series {
     pub marker: Marker,
     pub shape: Shape,
     pub colour: Colour,
+    /// Whether the last point is the state FIRE reached at fixed strain, not the dynamics: a
+    /// step-strain run cut at `t_max` (or stalled on the floating-point floor) completes
+    /// `O(∞)` by minimisation (`terminal_by_minimization`; [`crate::protocol::step`]). Drawn
+    /// as a larger open diamond, named in the panel's key.
+    pub last_by_fire: bool,
 }
 
 /// Line style of a guide.
@@ -209,6 +214,13 @@ impl Panel {
     }
     fn key(mut self, key: Vec<(Shape, Marker, String)>) -> Self {
         self.key = key;
+        self
+    }
+    /// The key's entry for the FIRE-completed last points, when a series has one.
+    fn fire_key(mut self) -> Self {
+        if self.series.iter().any(|s| s.last_by_fire) {
+            self.key.push((Shape::Diamond, Marker::Open, FIRE_KEY.into()));
+        }
         self
     }
     fn inset(mut self, inset: Panel) -> Self {
@@ -371,11 +383,17 @@ pub struct Selection {
     pub gamma: Option<f64>,
 }
 
-/// Failures of [`figure`].
+/// Failures of [`figure`] and [`checked`].
 #[derive(Debug, thiserror::Error)]
 pub enum FigureError {
     #[error("unknown figure {0:?}; the figures are: {list}", list = FIGURES.join(", "))]
     Unknown(String),
+    /// A slice chosen by the user that the campaign's grid does not hold.
+    #[error("figure {figure}: {flag} = {value} is not on the grid of the campaign's {kind} jobs (allowed: {grid})")]
+    OffGrid { figure: &'static str, flag: &'static str, value: f64, kind: &'static str, grid: String },
+    /// A figure that would be drawn without a single data point.
+    #[error("figure {figure} has no data points: {missing}")]
+    NoData { figure: &'static str, missing: String },
 }
 
 /// What every figure function reads: the campaign, its averaged curves, the user's slices.
@@ -472,6 +490,7 @@ fn curve_series(
                 marker,
                 shape: Shape::Circle,
                 colour: colour(&c.point),
+                last_by_fire: false,
             }
         })
         .collect()
@@ -507,7 +526,7 @@ fn grouped(
             Some(s) => s.1.points.push(p),
             None => {
                 let (colour, shape) = style(&key);
-                out.push((key.clone(), Series { label: label(&key), points: vec![p], marker, shape, colour }))
+                out.push((key.clone(), Series { label: label(&key), points: vec![p], marker, shape, colour, last_by_fire: false }))
             }
         }
     }
@@ -593,6 +612,7 @@ fn fig_2(c: &Context) -> Figure {
             marker,
             shape,
             colour,
+            last_by_fire: false,
         }
     };
     let sim: Vec<Point> = aggregate::aggregate(&derived::delta_storage_samples(ds))
@@ -702,6 +722,7 @@ fn fig_3(c: &Context) -> Figure {
         marker: Marker::Open,
         shape: Shape::Circle,
         colour: Colour::Index(1),
+        last_by_fire: false,
     });
     p.legend = true;
     Figure::new("3", "Fig 3: the φ–γ map of ΔG′".into(), 1, 1, vec![p])
@@ -721,7 +742,15 @@ fn relaxation(
     labels: [&str; 3],
 ) -> Figure {
     let series = |name: &str, scale: fn(&GridPoint) -> f64| {
+        let aggregates = c.curves.iter().filter(|a| a.y_name == name && keep(&a.point));
         curve_series(c.curves, name, keep, one, scale, colour, Marker::Filled)
+            .into_iter()
+            .zip(aggregates)
+            .map(|(s, a)| {
+                let last = a.curve.x.last().copied();
+                Series { last_by_fire: last.is_some_and(|t| ends_by_fire(c.ds, &a.point, t)), ..s }
+            })
+            .collect::<Vec<_>>()
     };
     let t = "t / t_{0}";
     let inset = |name: &str, y: &str| {
@@ -735,24 +764,34 @@ fn relaxation(
         vec![
             Panel::new("(a)", t, &format!("G(t) {STRESS}"))
                 .with(series(step::MODULUS, one))
+                .fire_key()
                 .note(note)
                 .inset(inset(step::F_MODULUS, "f_{G}(t)")),
             Panel::new("(b)", t, labels[0])
                 .with(series(step::ENERGY, scale_e))
+                .fire_key()
                 .inset(inset(step::F_ENERGY, "f_{E}(t)")),
-            Panel::new("(c)", t, labels[1]).with(series(step::MEAN_FORCE, scale_f)).reference(
-                "t^{−3/4}",
-                -0.75,
-                Style::Dashed,
-            ),
-            Panel::new("(d)", t, labels[2]).with(series(step::DISPLACEMENT, scale_f)).reference_within(
-                "t^{1/4}",
-                0.25,
-                1.0,
-                f64::INFINITY,
-            ),
+            Panel::new("(c)", t, labels[1])
+                .with(series(step::MEAN_FORCE, scale_f))
+                .fire_key()
+                .reference("t^{−3/4}", -0.75, Style::Dashed),
+            Panel::new("(d)", t, labels[2])
+                .with(series(step::DISPLACEMENT, scale_f))
+                .fire_key()
+                .reference_within("t^{1/4}", 0.25, 1.0, f64::INFINITY),
         ],
     )
+}
+
+/// The key's label of a last point completed by FIRE ([`Series::last_by_fire`]).
+pub const FIRE_KEY: &str = "last point: FIRE minimum";
+
+/// Whether the averaged step curve at `point`, whose last time is `last`, ends on a FIRE
+/// minimum: a usable run there was completed by minimisation and its record ends at `last`.
+fn ends_by_fire(ds: &Dataset, point: &GridPoint, last: f64) -> bool {
+    ds.usable(JobKind::Step).filter(|s| aggregate::grid_point(s.job()) == *point).any(|s| {
+        s.number(step::TERMINAL_BY_MINIMIZATION) == Some(1.0) && s.series(step::TIME).last() == Some(&last)
+    })
 }
 
 fn fig_4(c: &Context) -> Figure {
@@ -811,6 +850,7 @@ fn fig_6(c: &Context) -> Figure {
         marker,
         shape,
         colour,
+        last_by_fire: false,
     };
     let mut p =
         Panel::new("", "γ", "β").linear_y().note(format!("δφ = {}", dphi.map(fmt).unwrap_or_default())).legend();
@@ -968,6 +1008,7 @@ fn fig_a3(c: &Context) -> Figure {
                 marker,
                 shape: SHAPES[i % SHAPES.len()],
                 colour: Colour::Index(i),
+                last_by_fire: false,
             });
         }
         let sub =
@@ -1026,6 +1067,66 @@ fn fig_b2(c: &Context) -> Figure {
     .coloured_by("γ")
 }
 
+/// A slice flag of `jamrheo plot`: its name, the selection's value, the job coordinate.
+type Flag = (&'static str, fn(&Selection) -> Option<f64>, fn(&crate::engine::store::JobRecord) -> Option<f64>);
+
+const DPHI: Flag = ("--dphi", |s| s.dphi, |j| j.dphi);
+const OMEGA: Flag = ("--omega", |s| s.omega, |j| j.omega);
+const AMPLITUDE: Flag = ("--amplitude", |s| s.gamma, |j| j.gamma);
+
+/// The protocols figure `id` draws (the first holds its slices) and the flags that pick them.
+fn needs(id: &str) -> (&'static [JobKind], &'static [Flag]) {
+    use JobKind::{Aqs as A, Modes as M, Oscillatory as O, Step as S};
+    match id {
+        "2" => (&[O, S, A], &[DPHI, OMEGA]),
+        "3" => (&[O], &[OMEGA]),
+        "a3" => (&[O], &[OMEGA, AMPLITUDE]),
+        "1" | "a1a" | "a2" => (&[O], &[]),
+        "4" => (&[S], &[]),
+        "5" | "6" => (&[S], &[DPHI]),
+        "7" | "b1" | "b2" => (&[M], &[DPHI]),
+        _ => (&[A], &[]),
+    }
+}
+
+/// The values of a grid for a person: `1e-2, 3e-2`.
+fn grid_text(grid: &[f64]) -> String {
+    if grid.is_empty() {
+        return "none: the campaign has no such jobs".into();
+    }
+    grid.iter().map(|v| short(*v)).collect::<Vec<_>>().join(", ")
+}
+
+/// [`figure`], refused when a chosen slice is off the campaign's grid (the error lists the
+/// grid) or when the figure would hold no data point (the error names the missing jobs):
+/// what `jamrheo plot` draws.
+pub fn checked(id: &str, ds: &Dataset, curves: &[CurveAggregate], sel: Selection) -> Result<Figure, FigureError> {
+    let figure = figure(id, ds, curves, sel)?;
+    let (kinds, flags) = needs(figure.id);
+    // Fig 2 takes its δφ from the oscillatory grid, else from the step grid
+    let slice_kind = kinds.iter().copied().find(|k| ds.of(*k).next().is_some()).unwrap_or(kinds[0]);
+    for (flag, chosen, coordinate) in flags {
+        let Some(value) = chosen(&sel) else { continue };
+        let kind = if *flag == "--dphi" { slice_kind } else { JobKind::Oscillatory };
+        let grid = ds.grid(kind, *coordinate);
+        if !grid.iter().any(|g| (g - value).abs() <= 1e-9 * g.abs().max(value.abs())) {
+            let kind = kind.as_str();
+            return Err(FigureError::OffGrid { figure: figure.id, flag, value, kind, grid: grid_text(&grid) });
+        }
+    }
+    if figure.markers() == 0 {
+        let names = kinds.iter().map(|k| k.as_str()).collect::<Vec<_>>().join(" or ");
+        let usable: usize = kinds.iter().map(|k| ds.usable(*k).count()).sum();
+        let missing = if usable == 0 {
+            format!("the campaign has no usable {names} jobs (succeeded and stationary)")
+        } else {
+            format!("its {usable} usable {names} jobs give no plottable value at this slice")
+        };
+        return Err(FigureError::NoData { figure: figure.id, missing });
+    }
+    Ok(figure)
+}
+
 /// `figure` of the campaign in `ds`, whose averaged curves are `curves` ([`derived::curves`],
 /// computed once by a caller that draws several figures).
 pub fn figure(id: &str, ds: &Dataset, curves: &[CurveAggregate], sel: Selection) -> Result<Figure, FigureError> {
@@ -1060,6 +1161,7 @@ mod tests {
             marker: Marker::Filled,
             shape: Shape::Circle,
             colour: Colour::Black,
+            last_by_fire: false,
         };
         let inset = Panel::new("", "x", "y").with(vec![s("f", vec![Point { x: 2.0, y: 0.5, se: 0.0, n: 1 }])]);
         let p = Panel::new("(a)", "x", "y")
@@ -1082,6 +1184,7 @@ mod tests {
             marker: Marker::Filled,
             shape: Shape::Circle,
             colour: Colour::Black,
+            last_by_fire: false,
         };
         let r = anchored(&[s], 1.0, |_| true).unwrap();
         // through (3, 9) with slope 1: y = 3x from x = 1 to 5

@@ -10,7 +10,7 @@
 //! legend symbols are paths. Connecting lines are decimated (Ramer–Douglas–Peucker, 0.25 pt):
 //! the file stays small (< 500 kB) while every data point stays.
 
-use crate::analysis::figures::{self, Colour, Figure, Guide, Marker, Panel, Shape, Style, SHAPES};
+use crate::analysis::figures::{self, Colour, Figure, Guide, Marker, Panel, Series, Shape, Style, SHAPES};
 use std::fmt::Write as _;
 use std::path::Path;
 use thiserror::Error;
@@ -21,6 +21,9 @@ pub enum RenderError {
     /// A PNG resolution outside [`DPI_RANGE`].
     #[error("--dpi = {0} is out of range (allowed: 36 … 2400)")]
     Dpi(f64),
+    /// A `--width` that is not a length in [`WIDTH_RANGE`].
+    #[error("--width = {0:?} is not a length from 144pt to 1440pt (e.g. 246pt, 510pt, 8.6cm, 3.4in)")]
+    Width(String),
     /// The SVG could not be parsed or converted.
     #[error("{0}")]
     Convert(String),
@@ -343,18 +346,20 @@ fn marker_path(shape: Shape, r: f64) -> String {
 const R_MARKER: f64 = 2.7;
 const R_SMALL: f64 = 1.5;
 
-fn defs() -> String {
+/// The marker symbols, their ids prefixed `prefix`; `F`: the FIRE-completed last point.
+fn defs(prefix: &str) -> String {
     let mut d = String::from("<defs>");
     for shape in SHAPES {
         for small in [false, true] {
             let _ = write!(
                 d,
-                "<path id=\"{}\" d=\"{}\"/>",
+                "<path id=\"{prefix}{}\" d=\"{}\"/>",
                 marker_id(shape, small),
                 marker_path(shape, if small { R_SMALL } else { R_MARKER })
             );
         }
     }
+    let _ = write!(d, "<path id=\"{prefix}F\" d=\"{}\"/>", marker_path(Shape::Diamond, 1.5 * R_MARKER));
     d.push_str("</defs>\n");
     d
 }
@@ -411,16 +416,56 @@ fn dash(style: Style) -> &'static str {
 
 // ---- panels ----
 
-/// The corner (0 lower left, 1 lower right, 2 upper left, 3 upper right) of a `w × h` box
-/// inside `f` covering the fewest data points, skipping `taken`.
-fn emptiest_corner(f: &Frame, points: &[(f64, f64)], w: f64, h: f64, taken: &[usize]) -> usize {
-    let count = |c: usize| {
-        let (x0, y0) = (if c % 2 == 1 { f.x0 + f.w - w } else { f.x0 }, if c >= 2 { f.y0 } else { f.y0 + f.h - h });
+/// What a figure's drawing shares: the colour scale of its series, the prefix that keeps its
+/// ids (marker symbols, clip paths) unique in a page holding several figures, and a counter
+/// of its clip paths.
+struct Ctx<'a> {
+    scale: Option<LogScale>,
+    prefix: &'a str,
+    clip: usize,
+}
+
+impl Ctx<'_> {
+    /// A document-unique id: `fig4-k3`.
+    fn id(&self, name: &str) -> String {
+        format!("{}{name}", self.prefix)
+    }
+}
+
+/// A box on the page (pt): upper left corner and size.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Rect {
+    x: f64,
+    y: f64,
+    w: f64,
+    h: f64,
+}
+
+impl Rect {
+    /// The box of size `w × h` in corner `c` of `f` (0 lower left, 1 lower right, 2 upper
+    /// left, 3 upper right), `inset` pt from its edges.
+    fn corner(f: &Frame, c: usize, w: f64, h: f64, inset: f64) -> Self {
+        let x = if c % 2 == 1 { f.x0 + f.w - w - inset } else { f.x0 + inset };
+        let y = if c >= 2 { f.y0 + inset } else { f.y0 + f.h - h - inset };
+        Self { x, y, w, h }
+    }
+    /// How many of `points` lie within `margin` of the box.
+    fn covers(&self, points: &[(f64, f64)], margin: f64) -> usize {
         points
             .iter()
-            .filter(|p| p.0 >= x0 - 3.0 && p.0 <= x0 + w + 3.0 && p.1 >= y0 - 3.0 && p.1 <= y0 + h + 3.0)
+            .filter(|p| {
+                p.0 >= self.x - margin
+                    && p.0 <= self.x + self.w + margin
+                    && p.1 >= self.y - margin
+                    && p.1 <= self.y + self.h + margin
+            })
             .count()
-    };
+    }
+}
+
+/// The corner of a `w × h` box inside `f` covering the fewest data points, skipping `taken`.
+fn emptiest_corner(f: &Frame, points: &[(f64, f64)], w: f64, h: f64, taken: &[usize]) -> usize {
+    let count = |c: usize| Rect::corner(f, c, w, h, 0.0).covers(points, 3.0);
     [3usize, 2, 1, 0].into_iter().filter(|c| !taken.contains(c)).min_by_key(|c| count(*c)).unwrap_or(3)
 }
 
@@ -430,7 +475,7 @@ struct Drawn {
 }
 
 /// A plot area: its top-left corner `(x, y)` and size `w × h` (pt).
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, Debug)]
 struct Area {
     x: f64,
     y: f64,
@@ -438,239 +483,354 @@ struct Area {
     h: f64,
 }
 
-/// Draws panel `p` in the plot area `area`; `inset`: smaller text and markers, a white backdrop.
-fn panel(p: &Panel, area: Area, scale: Option<LogScale>, clip: &mut usize, inset: bool) -> Drawn {
-    let Area { x: x0, y: y0, w, h } = area;
-    let mut s = String::new();
-    let (tick_font, label_font) = if inset { (INSET_FONT, INSET_FONT) } else { (TICK_FONT, LABEL_FONT) };
-    if !inset {
-        let mut head = p.tag.clone();
-        if !p.note.is_empty() {
-            head = if head.is_empty() { p.note.clone() } else { format!("{head}  {}", p.note) };
-        }
-        if !head.is_empty() {
-            s.push_str(&text(x0, y0 - 9.0, &head, TEXT_FONT, "start", ""));
-            s.push('\n');
+/// The page positions of the markers `p` draws on the axes of `f` (map cells included).
+fn marker_points(p: &Panel, f: &Frame) -> Vec<(f64, f64)> {
+    let mut v: Vec<(f64, f64)> =
+        p.map.iter().filter(|q| p.drawable(q.0, q.1) && q.2 > 0.0).map(|q| f.at(q.0, q.1)).collect();
+    for s in p.series.iter().filter(|s| s.marker != Marker::None) {
+        v.extend(s.points.iter().filter(|q| p.drawable(q.x, q.y)).map(|q| f.at(q.x, q.y)));
+    }
+    v
+}
+
+/// How far (pt) an inset's box stays from every marker of its panel: a marker's radius and a
+/// little air.
+const INSET_CLEARANCE: f64 = 4.0;
+
+/// Where an inset goes: its box (with room for its tick labels) and plot area.
+#[derive(Clone, Copy, Debug)]
+struct InsetPlace {
+    frame: Rect,
+    area: Area,
+}
+
+/// The inset's box at `size` (1: 42 % × 40 % of the panel's plot area) in corner `c` of `f`.
+fn inset_box(f: &Frame, c: usize, size: f64) -> InsetPlace {
+    let (iw, ih) = (size * 0.42 * f.w, size * 0.40 * f.h);
+    let (pad_l, pad_b, pad_t, pad_r) = (50.0, 2.0 * INSET_FONT + 10.0, 6.0, 6.0);
+    let frame = Rect::corner(f, c, pad_l + iw + pad_r, pad_t + ih + pad_b, 0.0);
+    InsetPlace { frame, area: Area { x: frame.x + pad_l, y: frame.y + pad_t, w: iw, h: ih } }
+}
+
+/// Places an inset where it covers none of `p`'s markers: the first corner (upper right,
+/// upper left, lower right, lower left) free at full size, else at 85 % or 70 %; when no
+/// corner is free, the panel's y axis is widened (upwards or downwards, whichever side holds
+/// fewer markers) until the band the inset needs is empty. Returns the inset's place and the
+/// panel's frame, its y axis possibly widened.
+fn place_inset(p: &Panel, f: Frame) -> (InsetPlace, Frame) {
+    let points = marker_points(p, &f);
+    for size in [1.0, 0.85, 0.7] {
+        for c in [3, 2, 1, 0] {
+            let b = inset_box(&f, c, size);
+            if b.frame.covers(&points, INSET_CLEARANCE) == 0 {
+                return (b, f);
+            }
         }
     }
+    let size = 0.85;
+    let top = inset_box(&f, 3, size).frame.covers(&points, INSET_CLEARANCE).min(inset_box(&f, 2, size).frame.covers(&points, INSET_CLEARANCE));
+    let bottom = inset_box(&f, 1, size).frame.covers(&points, INSET_CLEARANCE).min(inset_box(&f, 0, size).frame.covers(&points, INSET_CLEARANCE));
+    let free_top = top <= bottom;
+    let band = (inset_box(&f, 3, size).frame.h + INSET_CLEARANCE + 1.0) / f.h;
+    let fractions: Vec<f64> = points.iter().map(|q| 1.0 - (q.1 - f.y0) / f.h).collect();
+    let widened = Frame { y: f.y.widened(&fractions, band, free_top), ..f };
+    let corners = if free_top { [3, 2] } else { [1, 0] };
+    let points = marker_points(p, &widened);
+    let c = corners.into_iter().min_by_key(|c| inset_box(&widened, *c, size).frame.covers(&points, INSET_CLEARANCE));
+    (inset_box(&widened, c.unwrap_or(corners[0]), size), widened)
+}
+
+impl Axis {
+    /// This axis widened so that values at the `fractions` of it keep clear of a band of
+    /// `band` (a fraction of the axis) at its top (`top`) or bottom.
+    fn widened(self, fractions: &[f64], band: f64, top: bool) -> Self {
+        let u = |v: f64| if self.log { v.log10() } else { v };
+        let v = |u: f64| if self.log { 10f64.powf(u) } else { u };
+        let (lo, hi) = (u(self.lo), u(self.hi));
+        let keep = 1.0 - band.clamp(0.0, 0.9);
+        if top {
+            let f_max = fractions.iter().copied().fold(0.0, f64::max);
+            let hi2 = lo + (hi - lo) * f_max / keep;
+            Self { hi: v(hi2.max(hi)), ..self }
+        } else {
+            let f_min = fractions.iter().copied().fold(1.0, f64::min);
+            let lo2 = hi - (hi - lo) * (1.0 - f_min) / keep;
+            Self { lo: v(lo2.min(lo)), ..self }
+        }
+    }
+}
+
+/// Draws panel `p` in the plot area `area`; `inset`: smaller text and markers.
+fn panel(p: &Panel, area: Area, ctx: &mut Ctx, inset: bool) -> Drawn {
+    let mut s = if inset { String::new() } else { head(p, area) };
     let Some((xa, ya)) = axes(p) else {
-        s.push_str(&format!(
-            "<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"none\" stroke=\"#000\"/>\n",
-            n(x0),
-            n(y0),
-            n(w),
-            n(h)
-        ));
-        s.push_str(&text(x0 + w / 2.0, y0 + h / 2.0, "no data", TEXT_FONT, "middle", ""));
+        s.push_str(&no_data(area));
         return Drawn { svg: s, markers: 0 };
     };
-    let f = Frame { x0, y0, w, h, x: xa, y: ya };
-    // axes: frame, ticks (inward), labels
-    let _ = writeln!(
-        s,
-        "<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"none\" stroke=\"#000\" stroke-width=\"0.8\"/>",
+    let mut f = Frame { x0: area.x, y0: area.y, w: area.w, h: area.h, x: xa, y: ya };
+    let place = p.inset.as_ref().map(|_| {
+        let (place, widened) = place_inset(p, f);
+        f = widened;
+        place
+    });
+    s.push_str(&frame_and_ticks(p, &f, inset));
+    let (data, screen) = data(p, &f, ctx, inset);
+    s.push_str(&data.svg);
+    let mut markers = data.markers;
+    let mut taken = Vec::new();
+    if let (Some(i), Some(place)) = (&p.inset, place) {
+        taken.push(if place.frame.x > f.x0 + 1.0 { 1 } else { 0 } + if place.frame.y < f.y0 + 1.0 { 2 } else { 0 });
+        let r = place.frame;
+        let _ = writeln!(
+            s,
+            "<rect class=\"inset\" x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"#fff\"/>",
+            n(r.x + 1.0),
+            n(r.y + 1.0),
+            n(r.w - 2.0),
+            n(r.h - 2.0)
+        );
+        let d = panel(i, place.area, ctx, true);
+        s.push_str(&d.svg);
+        markers += d.markers;
+    }
+    s.push_str(&legend(p, &f, &screen, &taken, ctx.scale, inset));
+    s.push_str(&map_bar(p, &f));
+    Drawn { svg: s, markers }
+}
+
+/// The panel's letter and slice, above its plot area.
+fn head(p: &Panel, a: Area) -> String {
+    let head = match (p.tag.is_empty(), p.note.is_empty()) {
+        (_, true) => p.tag.clone(),
+        (true, false) => p.note.clone(),
+        (false, false) => format!("{}  {}", p.tag, p.note),
+    };
+    if head.is_empty() {
+        return String::new();
+    }
+    text(a.x, a.y - 9.0, &head, TEXT_FONT, "start", "") + "\n"
+}
+
+/// An empty frame saying "no data" (the report draws every figure, with data or not).
+fn no_data(a: Area) -> String {
+    format!(
+        "<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"none\" stroke=\"#000\"/>\n{}",
+        n(a.x),
+        n(a.y),
+        n(a.w),
+        n(a.h),
+        text(a.x + a.w / 2.0, a.y + a.h / 2.0, "no data", TEXT_FONT, "middle", "")
+    )
+}
+
+/// The frame, its inward ticks, the tick labels and the axis labels.
+fn frame_and_ticks(p: &Panel, f: &Frame, inset: bool) -> String {
+    let (x0, y0, w, h) = (f.x0, f.y0, f.w, f.h);
+    let (tick_font, label_font) = if inset { (INSET_FONT, INSET_FONT) } else { (TICK_FONT, LABEL_FONT) };
+    let mut s = format!(
+        "<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"none\" stroke=\"#000\" stroke-width=\"0.8\"/>\n",
         n(x0),
         n(y0),
         n(w),
         n(h)
     );
-    let mut ticks = String::new();
+    let (mut ticks, mut labels) = (String::new(), String::new());
     let max_labels = if inset { 3 } else { 6 };
-    let (xmaj, xmin) = xa.ticks(max_labels);
-    let (ymaj, ymin) = ya.ticks(max_labels);
-    let mut labels = String::new();
-    for (v, l) in &xmaj {
-        let x = x0 + xa.frac(*v) * w;
-        let _ = write!(ticks, "M{} {}v-5M{} {}v5", n(x), n(y0 + h), n(x), n(y0));
-        if !l.is_empty() {
-            labels.push_str(&text(x, y0 + h + tick_font + 4.0, l, tick_font, "middle", ""));
-        }
+    let (xmaj, xmin) = f.x.ticks(max_labels);
+    let (ymaj, ymin) = f.y.ticks(max_labels);
+    for (v, major) in xmaj.iter().map(|m| (m.0, true)).chain(xmin.iter().map(|v| (*v, false))) {
+        let (x, len) = (x0 + f.x.frac(v) * w, if major { 5.0 } else { 2.5 });
+        let _ = write!(ticks, "M{} {}v-{}M{} {}v{}", n(x), n(y0 + h), n(len), n(x), n(y0), n(len));
     }
-    for v in &xmin {
-        let x = x0 + xa.frac(*v) * w;
-        let _ = write!(ticks, "M{} {}v-2.5M{} {}v2.5", n(x), n(y0 + h), n(x), n(y0));
+    for (v, l) in xmaj.iter().filter(|m| !m.1.is_empty()) {
+        labels.push_str(&text(x0 + f.x.frac(*v) * w, y0 + h + tick_font + 4.0, l, tick_font, "middle", ""));
+    }
+    for (v, major) in ymaj.iter().map(|m| (m.0, true)).chain(ymin.iter().map(|v| (*v, false))) {
+        let (y, len) = (y0 + (1.0 - f.y.frac(v)) * h, if major { 5.0 } else { 2.5 });
+        let _ = write!(ticks, "M{} {}h{}M{} {}h-{}", n(x0), n(y), n(len), n(x0 + w), n(y), n(len));
     }
     let mut widest: f64 = 0.0;
-    for (v, l) in &ymaj {
-        let y = y0 + (1.0 - ya.frac(*v)) * h;
-        let _ = write!(ticks, "M{} {}h5M{} {}h-5", n(x0), n(y), n(x0 + w), n(y));
-        if !l.is_empty() {
-            labels.push_str(&text(x0 - 4.0, y + 0.35 * tick_font, l, tick_font, "end", ""));
-            widest = widest.max(width(l, tick_font));
-        }
-    }
-    for v in &ymin {
-        let y = y0 + (1.0 - ya.frac(*v)) * h;
-        let _ = write!(ticks, "M{} {}h2.5M{} {}h-2.5", n(x0), n(y), n(x0 + w), n(y));
+    for (v, l) in ymaj.iter().filter(|m| !m.1.is_empty()) {
+        let y = y0 + (1.0 - f.y.frac(*v)) * h;
+        labels.push_str(&text(x0 - 4.0, y + 0.35 * tick_font, l, tick_font, "end", ""));
+        widest = widest.max(width(l, tick_font));
     }
     let _ = writeln!(s, "<path d=\"{ticks}\" stroke=\"#000\" stroke-width=\"0.6\"/>");
     s.push_str(&labels);
     s.push('\n');
     s.push_str(&text(x0 + w / 2.0, y0 + h + tick_font + label_font + 8.0, &p.x_label, label_font, "middle", ""));
     let yl = x0 - widest - 8.0 - 0.3 * label_font;
-    s.push_str(&text(
-        0.0,
-        0.0,
-        &p.y_label,
-        label_font,
-        "middle",
-        &format!(" transform=\"translate({},{}) rotate(-90)\"", n(yl), n(y0 + h / 2.0)),
-    ));
+    let rotate = format!(" transform=\"translate({},{}) rotate(-90)\"", n(yl), n(y0 + h / 2.0));
+    s.push_str(&text(0.0, 0.0, &p.y_label, label_font, "middle", &rotate));
     s.push('\n');
+    s
+}
 
-    // data, clipped to the plot area
-    *clip += 1;
-    let id = format!("k{clip}");
-    let _ = writeln!(
-        s,
-        "<clipPath id=\"{id}\"><rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\"/></clipPath>",
-        n(x0),
-        n(y0),
-        n(w),
-        n(h)
+/// The panel's data clipped to its plot area (map cells, series, guides), its number of
+/// markers, and their page positions. The group's class is `data` (`inset-data` in an inset).
+fn data(p: &Panel, f: &Frame, ctx: &mut Ctx, inset: bool) -> (Drawn, Vec<(f64, f64)>) {
+    ctx.clip += 1;
+    let id = ctx.id(&format!("k{}", ctx.clip));
+    let mut s = format!(
+        "<clipPath id=\"{id}\"><rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\"/></clipPath>\n",
+        n(f.x0),
+        n(f.y0),
+        n(f.w),
+        n(f.h)
     );
-    let _ = writeln!(s, "<g clip-path=\"url(#{id})\">");
-    let mut markers = 0;
-    let mut screen: Vec<(f64, f64)> = Vec::new();
-    if !p.map.is_empty() {
-        let cells: Vec<(f64, f64, f64)> = p.map.iter().copied().filter(|q| p.drawable(q.0, q.1) && q.2 > 0.0).collect();
-        let values: Vec<f64> = cells.iter().map(|q| q.2).collect();
-        let map_scale = LogScale::of(&values);
-        let distinct = |v: Vec<f64>| {
-            let mut v = v;
-            v.sort_by(f64::total_cmp);
-            v.dedup();
-            v.len().max(1) as f64
-        };
-        let (cw, ch) = (
-            0.85 * w / distinct(cells.iter().map(|q| q.0).collect()),
-            0.85 * h / distinct(cells.iter().map(|q| q.1).collect()),
-        );
-        for q in &cells {
-            let (x, y) = f.at(q.0, q.1);
-            let c = map_scale.map(|m| colour_map(m.t(q.2))).unwrap_or_else(|| PALETTE[0].into());
-            let _ = writeln!(s, "<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"{c}\" fill-opacity=\"0.75\"/><use xlink:href=\"#cS\" x=\"{}\" y=\"{}\" fill=\"#000\"/>", n(x - cw / 2.0), n(y - ch / 2.0), n(cw), n(ch), n(x), n(y));
-            markers += 1;
-            screen.push((x, y));
-        }
-    }
+    let class = if inset { "inset-data" } else { "data" };
+    let _ = writeln!(s, "<g class=\"{class}\" clip-path=\"url(#{id})\">");
+    let mut screen = Vec::new();
+    s.push_str(&map_cells(p, f, ctx, &mut screen));
     for sr in &p.series {
-        let c = colour_of(sr.colour, scale);
-        let pts: Vec<_> = sr.points.iter().filter(|q| p.drawable(q.x, q.y)).collect();
-        if pts.is_empty() {
-            continue;
-        }
-        let xy: Vec<(f64, f64)> = pts.iter().map(|q| f.at(q.x, q.y)).collect();
-        let line_w = if sr.marker == Marker::None { 1.6 } else { 0.7 };
-        s.push_str(&polyline(&xy, &format!("stroke=\"{c}\" stroke-width=\"{line_w}\"")));
-        if sr.marker == Marker::None {
-            continue;
-        }
-        let mut bars = String::new();
-        for (q, (x, y)) in pts.iter().zip(&xy) {
-            if q.se > 0.0 && q.se.is_finite() {
-                let lo = if p.y_log { (q.y - q.se).max(ya.lo) } else { q.y - q.se };
-                let (_, y1) = f.at(q.x, lo);
-                let (_, y2) = f.at(q.x, q.y + q.se);
-                if (y1 - y2).abs() > 0.8 {
-                    let _ = write!(bars, "M{} {}V{}", n(*x), n(y1), n(y2));
-                }
-                let _ = y;
+        s.push_str(&series(p, sr, f, ctx, inset, &mut screen));
+    }
+    s.push_str(&guides(p, f, inset));
+    s.push_str("</g>\n");
+    (Drawn { svg: s, markers: screen.len() }, screen)
+}
+
+/// The cells of a map panel (Fig 3), each with a small marker at its centre.
+fn map_cells(p: &Panel, f: &Frame, ctx: &Ctx, screen: &mut Vec<(f64, f64)>) -> String {
+    let cells: Vec<(f64, f64, f64)> = p.map.iter().copied().filter(|q| p.drawable(q.0, q.1) && q.2 > 0.0).collect();
+    if cells.is_empty() {
+        return String::new();
+    }
+    let map_scale = LogScale::of(&cells.iter().map(|q| q.2).collect::<Vec<_>>());
+    let distinct = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v.dedup();
+        v.len().max(1) as f64
+    };
+    let cw = 0.85 * f.w / distinct(cells.iter().map(|q| q.0).collect());
+    let ch = 0.85 * f.h / distinct(cells.iter().map(|q| q.1).collect());
+    let mut s = String::new();
+    for q in &cells {
+        let (x, y) = f.at(q.0, q.1);
+        let c = map_scale.map(|m| colour_map(m.t(q.2))).unwrap_or_else(|| PALETTE[0].into());
+        let _ = writeln!(
+            s,
+            "<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"{c}\" fill-opacity=\"0.75\"/><use xlink:href=\"#{}\" x=\"{}\" y=\"{}\" fill=\"#000\"/>",
+            n(x - cw / 2.0),
+            n(y - ch / 2.0),
+            n(cw),
+            n(ch),
+            ctx.id("cS"),
+            n(x),
+            n(y)
+        );
+        screen.push((x, y));
+    }
+    s
+}
+
+/// One series: its line, error bars (± one standard error) and one `<use>` per marker; the
+/// last one a larger open diamond when FIRE finished it ([`figures::Series::last_by_fire`]).
+fn series(p: &Panel, sr: &Series, f: &Frame, ctx: &Ctx, inset: bool, screen: &mut Vec<(f64, f64)>) -> String {
+    let c = colour_of(sr.colour, ctx.scale);
+    let pts: Vec<_> = sr.points.iter().filter(|q| p.drawable(q.x, q.y)).collect();
+    if pts.is_empty() {
+        return String::new();
+    }
+    let xy: Vec<(f64, f64)> = pts.iter().map(|q| f.at(q.x, q.y)).collect();
+    let line_w = if sr.marker == Marker::None { 1.6 } else { 0.7 };
+    let mut s = polyline(&xy, &format!("stroke=\"{c}\" stroke-width=\"{line_w}\""));
+    if sr.marker == Marker::None {
+        return s;
+    }
+    let mut bars = String::new();
+    for (q, (x, _)) in pts.iter().zip(&xy) {
+        if q.se > 0.0 && q.se.is_finite() {
+            let lo = if p.y_log { (q.y - q.se).max(f.y.lo) } else { q.y - q.se };
+            let (y1, y2) = (f.at(q.x, lo).1, f.at(q.x, q.y + q.se).1);
+            if (y1 - y2).abs() > 0.8 {
+                let _ = write!(bars, "M{} {}V{}", n(*x), n(y1), n(y2));
             }
         }
-        if !bars.is_empty() {
-            let _ = writeln!(s, "<path d=\"{bars}\" stroke=\"{c}\" stroke-width=\"0.7\"/>");
-        }
-        let small = pts.len() > 40 || inset;
-        let fill = if sr.marker == Marker::Filled { c.clone() } else { "#fff".into() };
-        let _ = write!(s, "<g fill=\"{fill}\" stroke=\"{c}\" stroke-width=\"0.8\">");
-        let mid = marker_id(sr.shape, small);
-        for (x, y) in &xy {
+    }
+    if !bars.is_empty() {
+        let _ = writeln!(s, "<path d=\"{bars}\" stroke=\"{c}\" stroke-width=\"0.7\"/>");
+    }
+    let small = pts.len() > 40 || inset;
+    let fill = if sr.marker == Marker::Filled { c.clone() } else { "#fff".into() };
+    let _ = write!(s, "<g fill=\"{fill}\" stroke=\"{c}\" stroke-width=\"0.8\">");
+    let mid = ctx.id(&marker_id(sr.shape, small));
+    // the series' own last point, drawable: FIRE's minimum when the run was completed by it
+    let fire = sr.last_by_fire && sr.points.last().is_some_and(|q| p.drawable(q.x, q.y));
+    for (i, (x, y)) in xy.iter().enumerate() {
+        if fire && i + 1 == xy.len() {
+            let _ = write!(s, "<use xlink:href=\"#{}\" x=\"{}\" y=\"{}\" fill=\"#fff\"/>", ctx.id("F"), n(*x), n(*y));
+        } else {
             let _ = write!(s, "<use xlink:href=\"#{mid}\" x=\"{}\" y=\"{}\"/>", n(*x), n(*y));
         }
-        s.push_str("</g>\n");
-        markers += xy.len();
-        screen.extend(xy);
     }
-    // guides
-    let mut guide_labels = String::new();
+    s.push_str("</g>\n");
+    screen.extend(xy);
+    s
+}
+
+/// The guides of a panel (power laws, horizontal and vertical lines) with their labels.
+fn guides(p: &Panel, f: &Frame, inset: bool) -> String {
+    let (x0, y0, w, h) = (f.x0, f.y0, f.w, f.h);
+    let (mut s, mut labels) = (String::new(), String::new());
+    let font = if inset { INSET_FONT } else { TEXT_FONT };
     let mut curves_labelled = 0usize;
     for g in &p.guides {
         let (label, pts, style, colour) = match g {
-            Guide::Curve { label, points, style } => (
-                label,
-                points.iter().filter(|q| p.drawable(q.0, q.1)).map(|q| f.at(q.0, q.1)).collect::<Vec<_>>(),
-                *style,
-                "#000",
-            ),
+            Guide::Curve { label, points, style } => {
+                (label, points.iter().filter(|q| p.drawable(q.0, q.1)).map(|q| f.at(q.0, q.1)).collect(), *style, "#000")
+            }
             Guide::Horizontal { label, y, style } => {
-                let (_, ys) = f.at(xa.lo, *y);
+                let ys = f.at(f.x.lo, *y).1;
                 (label, vec![(x0, ys), (x0 + w, ys)], *style, "#000")
             }
             Guide::Vertical { label, x, style } => {
-                if !p.drawable(*x, if ya.log { ya.lo } else { 0.0 }) && xa.log && *x <= 0.0 {
+                if !p.drawable(*x, if f.y.log { f.y.lo } else { 0.0 }) && f.x.log && *x <= 0.0 {
                     continue;
                 }
-                let (xs, _) = f.at(*x, ya.lo);
+                let xs = f.at(*x, f.y.lo).0;
                 (label, vec![(xs, y0), (xs, y0 + h)], *style, PALETTE[1])
             }
         };
+        let pts: Vec<(f64, f64)> = pts;
         if pts.len() < 2 {
             continue;
         }
         s.push_str(&polyline(&pts, &format!("stroke=\"{colour}\" stroke-width=\"1\"{}", dash(style))));
-        let font = if inset { INSET_FONT } else { TEXT_FONT };
-        let end = pts[pts.len() - 1];
-        let (lx, ly, anchor) = match g {
-            Guide::Horizontal { .. } => (x0 + 4.0, end.1 - 3.0, "start"),
-            Guide::Vertical { .. } => (end.0 + 3.0, y0 + font + 2.0, "start"),
-            Guide::Curve { .. } => {
-                // at the end inside the frame, above the line where it rises, below where it falls
-                let start = pts[0];
-                let rising = end.1 < start.1;
-                // successive power laws ending together get their labels one line apart
-                curves_labelled += 1;
-                let shift = (curves_labelled - 1) as f64 * font;
-                (end.0.min(x0 + w - 2.0), if rising { end.1 - 4.0 - shift } else { end.1 + font + shift }, "end")
-            }
-        };
-        guide_labels.push_str(&text(
-            lx,
-            ly.clamp(y0 + font, y0 + h - 3.0),
-            label,
-            font,
-            anchor,
-            &format!(" fill=\"{colour}\""),
-        ));
-        guide_labels.push('\n');
+        if matches!(g, Guide::Curve { .. }) {
+            curves_labelled += 1;
+        }
+        let (lx, ly, anchor) = guide_label_at(g, &pts, f, font, curves_labelled);
+        let fill = format!(" fill=\"{colour}\"");
+        labels.push_str(&text(lx, ly.clamp(y0 + font, y0 + h - 3.0), label, font, anchor, &fill));
+        labels.push('\n');
     }
-    s.push_str(&guide_labels);
-    s.push_str("</g>\n");
+    s + &labels
+}
 
-    let mut taken = Vec::new();
-    if let Some(i) = &p.inset {
-        let (iw, ih) = (0.42 * w, 0.40 * h);
-        let (pad_l, pad_b, pad_t, pad_r) = (50.0, 2.0 * INSET_FONT + 10.0, 6.0, 6.0);
-        let (bw, bh) = (pad_l + iw + pad_r, pad_t + ih + pad_b);
-        let corner = emptiest_corner(&f, &screen, bw, bh, &[]);
-        taken.push(corner);
-        let bx = if corner % 2 == 1 { x0 + w - bw } else { x0 };
-        let by = if corner >= 2 { y0 } else { y0 + h - bh };
-        let _ = writeln!(
-            s,
-            "<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"#fff\"/>",
-            n(bx + 1.0),
-            n(by + 1.0),
-            n(bw - 2.0),
-            n(bh - 2.0)
-        );
-        let d = panel(i, Area { x: bx + pad_l, y: by + pad_t, w: iw, h: ih }, scale, clip, true);
-        s.push_str(&d.svg);
-        markers += d.markers;
+/// Where a guide's label goes: a horizontal line's above its left end, a vertical line's
+/// beside its top, a power law's at its end inside the frame — above the line where it rises,
+/// below where it falls, successive power laws (`k`-th) one line apart.
+fn guide_label_at(g: &Guide, pts: &[(f64, f64)], f: &Frame, font: f64, k: usize) -> (f64, f64, &'static str) {
+    let end = pts[pts.len() - 1];
+    match g {
+        Guide::Horizontal { .. } => (f.x0 + 4.0, end.1 - 3.0, "start"),
+        Guide::Vertical { .. } => (end.0 + 3.0, f.y0 + font + 2.0, "start"),
+        Guide::Curve { .. } => {
+            let rising = end.1 < pts[0].1;
+            let shift = k.saturating_sub(1) as f64 * font;
+            (end.0.min(f.x0 + f.w - 2.0), if rising { end.1 - 4.0 - shift } else { end.1 + font + shift }, "end")
+        }
     }
-    // legend (series labels) and key (symbols alone)
+}
+
+/// A legend entry: label, colour, symbol, whether a line.
+type Entry = (String, String, Option<(Shape, Marker)>, bool);
+
+/// The legend (series labels) and key (symbols alone) of a panel, in the corner covering the
+/// fewest markers (`screen`) that the inset has not `taken`.
+fn legend(p: &Panel, f: &Frame, screen: &[(f64, f64)], taken: &[usize], scale: Option<LogScale>, inset: bool) -> String {
     let font = if inset { INSET_FONT } else { TEXT_FONT };
-    type Entry = (String, String, Option<(Shape, Marker)>, bool); // label, colour, symbol, line
     let mut entries: Vec<Entry> = Vec::new();
     if p.legend {
         for sr in &p.series {
@@ -683,38 +843,59 @@ fn panel(p: &Panel, area: Area, scale: Option<LogScale>, clip: &mut usize, inset
     for (shape, marker, label) in &p.key {
         entries.push((label.clone(), "#333".into(), Some((*shape, *marker)), false));
     }
-    if !entries.is_empty() {
-        let line = 1.3 * font;
-        let lw = 26.0 + entries.iter().map(|e| width(&e.0, font)).fold(0.0, f64::max) + 6.0;
-        let lh = entries.len() as f64 * line + 6.0;
-        let corner = emptiest_corner(&f, &screen, lw, lh, &taken);
-        let bx = if corner % 2 == 1 { x0 + w - lw - 3.0 } else { x0 + 3.0 };
-        let by = if corner >= 2 { y0 + 3.0 } else { y0 + h - lh - 3.0 };
-        let _ = writeln!(s, "<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"#fff\" fill-opacity=\"0.85\" stroke=\"#999\" stroke-width=\"0.5\"/>", n(bx), n(by), n(lw), n(lh));
-        for (k, (label, colour, sym, is_line)) in entries.iter().enumerate() {
-            let cy = by + 3.0 + (k as f64 + 0.5) * line;
-            if *is_line {
-                let _ =
-                    writeln!(s, "<path d=\"M{} {}h16\" stroke=\"{colour}\" stroke-width=\"1.6\"/>", n(bx + 5.0), n(cy));
-            }
-            if let Some((shape, marker)) = sym {
-                let fill = if *marker == Marker::Filled { colour.as_str() } else { "#fff" };
-                let _ = writeln!(s, "<path transform=\"translate({},{})\" d=\"{}\" fill=\"{fill}\" stroke=\"{colour}\" stroke-width=\"0.8\"/>", n(bx + 13.0), n(cy), marker_path(*shape, R_MARKER));
-            }
-            s.push_str(&text(bx + 26.0, cy + 0.35 * font, label, font, "start", ""));
-            s.push('\n');
-        }
+    if entries.is_empty() {
+        return String::new();
     }
-    if !p.map.is_empty() {
-        let values: Vec<f64> = p.map.iter().map(|q| q.2).filter(|v| *v > 0.0).collect();
-        if let Some(m) = LogScale::of(&values) {
-            // labelled at the smallest and largest value when less than two decades are spanned
-            let ends =
-                [values.iter().copied().fold(f64::INFINITY, f64::min), values.iter().copied().fold(0.0, f64::max)];
-            s.push_str(&colour_bar(x0 + w + 14.0, y0, h, m, &p.map_label, &ends));
-        }
+    let line = 1.3 * font;
+    let lw = 26.0 + entries.iter().map(|e| width(&e.0, font)).fold(0.0, f64::max) + 6.0;
+    let lh = entries.len() as f64 * line + 6.0;
+    let corner = emptiest_corner(f, screen, lw, lh, taken);
+    let b = Rect::corner(f, corner, lw, lh, 3.0);
+    let mut s = format!(
+        "<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"#fff\" fill-opacity=\"0.85\" stroke=\"#999\" stroke-width=\"0.5\"/>\n",
+        n(b.x),
+        n(b.y),
+        n(lw),
+        n(lh)
+    );
+    for (k, e) in entries.iter().enumerate() {
+        s.push_str(&legend_entry(e, b.x, b.y + 3.0 + (k as f64 + 0.5) * line, font));
     }
-    Drawn { svg: s, markers }
+    s
+}
+
+/// One legend line centred at height `cy`: a line or symbol at `x + 5 … 21`, the label after.
+fn legend_entry((label, colour, sym, is_line): &Entry, x: f64, cy: f64, font: f64) -> String {
+    let mut s = String::new();
+    if *is_line {
+        let _ = writeln!(s, "<path d=\"M{} {}h16\" stroke=\"{colour}\" stroke-width=\"1.6\"/>", n(x + 5.0), n(cy));
+    }
+    if let Some((shape, marker)) = sym {
+        s.push_str(&symbol(x + 13.0, cy, *shape, *marker, colour));
+    }
+    s.push_str(&text(x + 26.0, cy + 0.35 * font, label, font, "start", ""));
+    s.push('\n');
+    s
+}
+
+/// A legend's symbol: a marker outline as a path (not a `<use>`: those are data points).
+fn symbol(x: f64, y: f64, shape: Shape, marker: Marker, colour: &str) -> String {
+    let fill = if marker == Marker::Filled { colour } else { "#fff" };
+    format!(
+        "<path transform=\"translate({},{})\" d=\"{}\" fill=\"{fill}\" stroke=\"{colour}\" stroke-width=\"0.8\"/>\n",
+        n(x),
+        n(y),
+        marker_path(shape, R_MARKER)
+    )
+}
+
+/// The colour bar of a map panel, right of it.
+fn map_bar(p: &Panel, f: &Frame) -> String {
+    let values: Vec<f64> = p.map.iter().map(|q| q.2).filter(|v| *v > 0.0).collect();
+    let Some(m) = LogScale::of(&values) else { return String::new() };
+    // labelled at the smallest and largest value when less than two decades are spanned
+    let ends = [values.iter().copied().fold(f64::INFINITY, f64::min), values.iter().copied().fold(0.0, f64::max)];
+    colour_bar(f.x0 + f.w + 14.0, f.y0, f.h, m, &p.map_label, &ends)
 }
 
 /// A vertical colour bar at `(x, y)`, `h` tall, over the log range of `m`: labelled decades
@@ -766,34 +947,122 @@ fn colour_bar(x: f64, y: f64, h: f64, m: LogScale, name: &str, values: &[f64]) -
     s
 }
 
-/// `figure` as an SVG document at print size (1 user unit = 1 pt); also the number of data
-/// points drawn.
-pub fn svg(figure: &Figure) -> (String, usize) {
-    let scale = figure.colour_by.as_ref().and_then(|c| LogScale::of(&c.values));
+/// The most values of a colour parameter shown as a discrete legend (one symbol per value)
+/// instead of a colour bar.
+pub const DISCRETE_LEGEND_MAX: usize = 4;
+
+/// A discrete legend at `(x, y)`: the parameter's name, then one filled circle in each
+/// value's colour with the value beside it.
+fn discrete_legend(x: f64, y: f64, m: LogScale, name: &str, values: &[f64]) -> String {
+    let mut s = text(x + 6.0, y - 8.0, name, LABEL_FONT, "middle", "");
+    s.push('\n');
+    for (k, v) in values.iter().enumerate() {
+        let cy = y + 8.0 + k as f64 * 1.5 * TICK_FONT;
+        s.push_str(&symbol(x + 6.0, cy, Shape::Circle, Marker::Filled, &colour_map(m.t(*v))));
+        s.push_str(&text(x + 16.0, cy + 0.35 * TICK_FONT, &figures::fmt(*v), TICK_FONT, "start", ""));
+        s.push('\n');
+    }
+    s
+}
+
+// ---- the figure ----
+
+/// A figure's column and page widths (pt): Physical Review's (one column of two, a page).
+pub const COLUMN_WIDTH_PT: f64 = 246.0;
+pub const PAGE_WIDTH_PT: f64 = 510.0;
+/// The widths a figure may be given (pt): 2 … 20 inches.
+pub const WIDTH_RANGE: std::ops::RangeInclusive<f64> = 144.0..=1440.0;
+/// The narrowest plot area (user units) before the whole drawing is scaled down instead.
+const PLOT_W_MIN: f64 = 150.0;
+
+/// How a figure fills its width: the plot area's size (user units; text keeps its size), the
+/// drawing's size (user units) and how many pt a user unit is.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Layout {
+    plot_w: f64,
+    plot_h: f64,
+    strip: f64,
+    width: f64,
+    height: f64,
+    pt: f64,
+}
+
+/// The layout of `figure` at `width` pt (default: its natural width — plot areas 230 × 180 —
+/// capped at [`PAGE_WIDTH_PT`]): the plot areas grow or shrink to fill the width, down to
+/// [`PLOT_W_MIN`] wide; narrower still, the whole drawing is scaled (text included).
+fn layout(figure: &Figure, scale: Option<LogScale>, width: Option<f64>) -> Layout {
     let has_map = figure.panels.iter().any(|p| !p.map.is_empty());
     let strip = if scale.is_some() || has_map { BAR_STRIP } else { 0.0 };
-    let cell_w = LEFT + PLOT_W + RIGHT;
-    let cell_h = TOP + PLOT_H + BOTTOM;
-    let (w, h) = (figure.columns as f64 * cell_w + strip + 4.0, figure.rows as f64 * cell_h + 4.0);
+    let cols = figure.columns.max(1) as f64;
+    let fixed = cols * (LEFT + RIGHT) + strip + 4.0;
+    let target = width.unwrap_or((fixed + cols * PLOT_W).min(PAGE_WIDTH_PT));
+    let narrowest = fixed + cols * PLOT_W_MIN;
+    let (pt, plot_w) = if target >= narrowest { (1.0, (target - fixed) / cols) } else { (target / narrowest, PLOT_W_MIN) };
+    let plot_h = plot_w * PLOT_H / PLOT_W;
+    let height = figure.rows as f64 * (TOP + plot_h + BOTTOM) + 4.0;
+    Layout { plot_w, plot_h, strip, width: fixed + cols * plot_w, height, pt }
+}
+
+/// A length for `--width`: a number with a unit (`pt`, `bp`, `in`, `cm`, `mm`, `px` at 96 per
+/// inch) or a bare number of pt; returned in pt, within [`WIDTH_RANGE`].
+pub fn parse_width(s: &str) -> Result<f64, RenderError> {
+    let t = s.trim();
+    let split = t.find(|c: char| c.is_ascii_alphabetic()).unwrap_or(t.len());
+    let (number, unit) = t.split_at(split);
+    let per = match unit.trim().to_ascii_lowercase().as_str() {
+        "" | "pt" | "bp" => 1.0,
+        "in" => 72.0,
+        "cm" => 72.0 / 2.54,
+        "mm" => 72.0 / 25.4,
+        "px" => 0.75,
+        _ => return Err(RenderError::Width(s.to_string())),
+    };
+    let pt = number.trim().parse::<f64>().map_err(|_| RenderError::Width(s.to_string()))? * per;
+    if !WIDTH_RANGE.contains(&pt) {
+        return Err(RenderError::Width(s.to_string()));
+    }
+    Ok(pt)
+}
+
+/// `figure` as an SVG document at its default width ([`svg_at`]).
+pub fn svg(figure: &Figure) -> (String, usize) {
+    svg_at(figure, None)
+}
+
+/// `figure` as an SVG document `width` pt wide (default: [`layout`]'s), its ids prefixed
+/// `fig<id>-` so that several figures can share a page; also the number of data points drawn.
+pub fn svg_at(figure: &Figure, width: Option<f64>) -> (String, usize) {
+    let scale = figure.colour_by.as_ref().and_then(|c| LogScale::of(&c.values));
+    let l = layout(figure, scale, width);
+    let (w, h) = (l.width, l.height);
+    let prefix = format!("fig{}-", figure.id);
     let mut s = format!(
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" xmlns:xlink=\"http://www.w3.org/1999/xlink\" width=\"{w}pt\" height=\"{h}pt\" viewBox=\"0 0 {w} {h}\" font-family=\"{FONTS}\">\n<title>{}</title>\n",
-        esc(&figure.title),
-        w = n(w),
-        h = n(h)
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" xmlns:xlink=\"http://www.w3.org/1999/xlink\" width=\"{}pt\" height=\"{}pt\" viewBox=\"0 0 {} {}\" font-family=\"{FONTS}\">\n<title>{}</title>\n",
+        n(w * l.pt),
+        n(h * l.pt),
+        n(w),
+        n(h),
+        esc(&figure.title)
     );
-    s.push_str(&defs());
+    s.push_str(&defs(&prefix));
     let _ = writeln!(s, "<rect width=\"{}\" height=\"{}\" fill=\"#fff\"/>", n(w), n(h));
+    let mut ctx = Ctx { scale, prefix: &prefix, clip: 0 };
     let mut markers = 0;
-    let mut clip = 0;
+    let (cell_w, cell_h) = (LEFT + l.plot_w + RIGHT, TOP + l.plot_h + BOTTOM);
     for (i, p) in figure.panels.iter().enumerate() {
         let (r, c) = (i / figure.columns, i % figure.columns);
-        let (x0, y0) = (c as f64 * cell_w + LEFT, r as f64 * cell_h + TOP);
-        let d = panel(p, Area { x: x0, y: y0, w: PLOT_W, h: PLOT_H }, scale, &mut clip, false);
+        let area = Area { x: c as f64 * cell_w + LEFT, y: r as f64 * cell_h + TOP, w: l.plot_w, h: l.plot_h };
+        let d = panel(p, area, &mut ctx, false);
         s.push_str(&d.svg);
         markers += d.markers;
     }
     if let (Some(m), Some(cb)) = (scale, &figure.colour_by) {
-        s.push_str(&colour_bar(figure.columns as f64 * cell_w + 8.0, TOP, PLOT_H, m, &cb.name, &cb.values));
+        let x = figure.columns as f64 * cell_w + 8.0;
+        if cb.values.len() <= DISCRETE_LEGEND_MAX {
+            s.push_str(&discrete_legend(x, TOP, m, &cb.name, &cb.values));
+        } else {
+            s.push_str(&colour_bar(x, TOP, l.plot_h, m, &cb.name, &cb.values));
+        }
     }
     s.push_str("</svg>\n");
     (s, markers)
@@ -858,9 +1127,9 @@ impl Format {
     }
 }
 
-/// `figure` in `format`; also the number of data points drawn.
-pub fn render(figure: &Figure, format: Format, dpi: f64) -> Result<(Vec<u8>, usize), RenderError> {
-    let (svg, n) = svg(figure);
+/// `figure` in `format`, `width` pt wide ([`svg_at`]); also the number of data points drawn.
+pub fn render(figure: &Figure, format: Format, dpi: f64, width: Option<f64>) -> Result<(Vec<u8>, usize), RenderError> {
+    let (svg, n) = svg_at(figure, width);
     let bytes = match format {
         Format::Svg => svg.into_bytes(),
         Format::Pdf => pdf(&svg)?,

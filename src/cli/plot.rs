@@ -1,6 +1,9 @@
-//! `jamrheo plot FIGURE --campaign C --out FILE.svg|.pdf|.png [--dpi N] [--csv FILE.csv]`:
-//! draws a figure of `analysis::figures` with `analysis::render` (SVG at print size; PDF and
-//! PNG converted from it, PNG at `--dpi`). `--csv` writes the plotted numbers.
+//! `jamrheo plot FIGURE --campaign C --out FILE.svg|.pdf|.png [--width LEN] [--dpi N]
+//! [--csv FILE.csv]`: draws a figure of `analysis::figures` with `analysis::render` (SVG at
+//! print size, `--width` wide: 246pt for a column, 510pt for a page; PDF and PNG converted
+//! from it, PNG at `--dpi`). `--csv` writes the plotted numbers. A slice off the campaign's
+//! grid, or a figure without a data point, is an error naming what is missing; nothing is
+//! written then.
 
 use super::db::DbArgs;
 use super::query;
@@ -24,6 +27,10 @@ pub struct PlotArgs {
     /// Output file: .svg, .pdf or .png.
     #[arg(short, long)]
     pub out: PathBuf,
+    /// Width of the figure: a length (246pt: one column of Physical Review; 510pt: a page;
+    /// also in, cm, mm, px), 144pt … 1440pt. Default: its natural width, at most 510pt.
+    #[arg(long, value_name = "LENGTH")]
+    pub width: Option<String>,
     /// Resolution of a PNG, dots per inch (36 … 2400).
     #[arg(long, default_value_t = 300.0)]
     pub dpi: f64,
@@ -54,15 +61,19 @@ pub fn run(a: &PlotArgs) -> Result<()> {
             bail!("--csv {}: the file name must end in .csv", d.display());
         }
     }
+    let width = a.width.as_deref().map(render::parse_width).transpose()?;
+    if !render::DPI_RANGE.contains(&a.dpi) {
+        return Err(render::RenderError::Dpi(a.dpi).into());
+    }
     let jobs = query::jobs(&a.db, &a.campaign, &JobFilter::default())?;
     let ds = query::dataset(&a.db, jobs)?;
-    let figure = figures::figure(
+    let figure = figures::checked(
         id,
         &ds,
         &derived::curves(&ds),
         Selection { dphi: a.dphi, omega: a.omega, gamma: a.amplitude },
     )?;
-    let (bytes, n) = render::render(&figure, format, a.dpi)?;
+    let (bytes, n) = render::render(&figure, format, a.dpi, width)?;
     super::write(&a.out, &bytes)?;
     if let Some(d) = &a.csv {
         super::write(d, figure.csv().as_bytes())?;

@@ -259,7 +259,7 @@ pub fn step_record(r: &StepResult) -> ResultFile {
         .number("tolerance", r.parameters.tolerance().unwrap_or(f64::NAN))
         .integer(step::names::FORCE_EVALUATIONS, saturating_i64(r.force_evaluations))
         .number(step::names::CONVERGED, if r.converged { 1.0 } else { 0.0 })
-        .number("terminal_by_minimization", if r.terminal_by_minimization { 1.0 } else { 0.0 })
+        .number(step::names::TERMINAL_BY_MINIMIZATION, if r.terminal_by_minimization { 1.0 } else { 0.0 })
         .configuration("post_step", &r.post_step)
         .configuration("relaxed", &r.relaxed);
     for (name, beta) in r.exponents().betas() {

@@ -705,6 +705,9 @@ pub mod names {
     pub const CONVERGED: &str = "converged";
     /// Scalar: steps run (Euler steps, or accepted RKC steps).
     pub const STEPS: &str = "steps";
+    /// Scalar: 1 when `O(∞)`, the last recorded sample, is the minimum FIRE reached at fixed
+    /// strain (a run cut at `t_max` or stalled on the floating-point floor), else 0.
+    pub const TERMINAL_BY_MINIMIZATION: &str = "terminal_by_minimization";
     /// Scalar and integer attribute: force evaluations of the integrator.
     pub const FORCE_EVALUATIONS: &str = "force_evaluations";
     /// Scalar: `β_G` of `ΔG ∝ t^−β_G` (eqn 9).
