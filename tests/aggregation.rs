@@ -3,7 +3,10 @@
 //! same numbers, the moduli equal the hand-computed mean and standard error of the stored
 //! scalars, an unknown `--where` field lists the valid ones, every fit carries its window and
 //! error, every figure's SVG holds one marker per data point of the campaign (and PNG and PDF
-//! render, the plotted numbers come as CSV), and the report page holds every figure and table.
+//! render, the plotted numbers come as CSV), insets cover no data point, `--width` sets the
+//! width, a slice off the grid or a figure without data is a one-line error, the report page
+//! holds every figure and table, and — in headless Chromium — its ids are unique, its links
+//! resolve, nothing overflows and Fig 4(a)'s inset has the standalone PNG's ink.
 
 mod common;
 
@@ -415,4 +418,238 @@ fn validate_regenerates_the_validation_page() {
     );
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("--resamples = 10 is out of range"));
     assert!(!dir.path().join("x").exists());
+}
+
+/// The `x`, `y` of every marker (`<use …/>`) in `svg`.
+fn markers_in(svg: &str) -> Vec<(f64, f64)> {
+    svg.split("<use ").skip(1).map(|u| (attr(u, "x"), attr(u, "y"))).collect()
+}
+
+/// The number in attribute `name="…"` of the element starting `element`.
+fn attr(element: &str, name: &str) -> f64 {
+    let tag = &element[..element.find('>').unwrap_or(element.len())];
+    let key = format!(" {name}=\"");
+    let start = tag.find(&key).map(|i| i + key.len()).or_else(|| tag.starts_with(&key[1..]).then_some(key.len() - 1));
+    let start = start.unwrap_or_else(|| panic!("no {name} in {tag}"));
+    tag[start..].split('"').next().unwrap().parse().unwrap()
+}
+
+/// A panel's markers and its inset's box (x, y, w, h), pt.
+type Inset = (Vec<(f64, f64)>, [f64; 4]);
+
+/// Each panel with an inset: the main panel's markers and the inset's box.
+fn insets_of(svg: &str) -> Vec<Inset> {
+    let mut out = Vec::new();
+    for panel in svg.split("<g class=\"data\"").skip(1) {
+        let Some(i) = panel.find("<rect class=\"inset\"") else { continue };
+        let r = &panel[i + 5..];
+        out.push((markers_in(&panel[..i]), [attr(r, "x"), attr(r, "y"), attr(r, "width"), attr(r, "height")]));
+    }
+    out
+}
+
+#[test]
+fn insets_cover_no_data_point_and_widths_fit_the_page() {
+    let dir = tempfile::tempdir().unwrap();
+    for figure in ["4", "5", "a1a", "a1b", "b1"] {
+        let out = dir.path().join(format!("fig{figure}.svg"));
+        plot(figure, &out);
+        let svg = std::fs::read_to_string(&out).unwrap();
+        let insets = insets_of(&svg);
+        assert!(!insets.is_empty(), "figure {figure} has an inset");
+        for (markers, [x, y, w, h]) in insets {
+            assert!(markers.len() > 3, "figure {figure}: the panel's markers");
+            // a marker's radius (2.7 pt) clear of the inset's box
+            let covered: Vec<_> = markers
+                .iter()
+                .filter(|m| m.0 > x - 2.7 && m.0 < x + w + 2.7 && m.1 > y - 2.7 && m.1 < y + h + 2.7)
+                .collect();
+            assert!(covered.is_empty(), "figure {figure}: the inset {:?} covers {covered:?}", [x, y, w, h]);
+        }
+    }
+    // at most four values of the colour parameter: a discrete legend; more: a colour bar
+    let fig4 = std::fs::read_to_string(dir.path().join("fig4.svg")).unwrap();
+    let legend = fig4.split("<g class=\"legend-discrete\">").nth(1).expect("a discrete legend").split("</g>").next();
+    assert_eq!(legend.unwrap().matches("<path ").count(), 2, "one symbol per δφ (1e-2, 3e-2)");
+    assert!(!fig4.contains("colour-bar"));
+    let fig1 = dir.path().join("fig1.svg");
+    plot("1", &fig1);
+    let fig1 = std::fs::read_to_string(&fig1).unwrap();
+    assert!(fig1.contains("<g class=\"colour-bar\">") && !fig1.contains("legend-discrete"), "six δφ: a colour bar");
+    // widths: a page by default (two columns were 716 pt), any length on request
+    let width_of = |args: &[&str]| {
+        let out = dir.path().join("w.svg");
+        let mut a = vec!["plot", "4", "--campaign", "aggregation", "--out", out.to_str().unwrap()];
+        a.extend_from_slice(args);
+        let o = jamrheo_on(&a, &campaign().db);
+        assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+        let svg = std::fs::read_to_string(&out).unwrap();
+        svg.split("width=\"").nth(1).unwrap().split("pt\"").next().unwrap().parse::<f64>().unwrap()
+    };
+    assert_eq!(fig4.split("width=\"").nth(1).unwrap().split("pt\"").next(), Some("510"));
+    assert_eq!(width_of(&["--width", "246pt"]), 246.0);
+    assert_eq!(width_of(&["--width", "510pt"]), 510.0);
+    assert_eq!(width_of(&["--width", "8.6cm"]), 243.8);
+    assert_eq!(width_of(&["--width", "7in"]), 504.0);
+    let bad = dir.path().join("bad.pdf");
+    let o = jamrheo_on(
+        &["plot", "4", "--campaign", "aggregation", "--out", bad.to_str().unwrap(), "--width", "10pt"],
+        &campaign().db,
+    );
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("--width = \"10pt\" is not a length from 144pt to 1440pt") && err.lines().count() == 1,
+        "{err}"
+    );
+    assert!(!bad.exists());
+}
+
+#[test]
+fn a_figure_off_the_grid_or_without_data_is_an_error_naming_what_is_missing() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("f.pdf");
+    let run = |args: &[&str]| {
+        let mut a = vec!["plot"];
+        a.extend_from_slice(args);
+        a.extend_from_slice(&["--campaign", "aggregation", "--out", out.to_str().unwrap()]);
+        jamrheo_on(&a, &campaign().db)
+    };
+    let o = run(&["5", "--dphi", "0.5"]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("figure 5: --dphi = 0.5 is not on the grid of the campaign's step jobs (allowed: 1e-2, 3e-2)"),
+        "{err}"
+    );
+    let o = run(&["7", "--dphi", "3e-2"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("modes jobs (allowed: 1e-2)"));
+    // on the grid, but no β fit there (N = 32: only at δφ = 1e-2)
+    let o = run(&["6", "--dphi", "3e-2"]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("figure 6 has no data points: its 8 usable step jobs give no plottable value"), "{err}");
+    assert!(!out.exists(), "nothing written");
+    // a slice on the grid draws
+    let o = run(&["5", "--dphi", "3e-2"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+/// Chromium for the browser test: `JAMRHEO_CHROMIUM`, else the first of the usual names on
+/// the PATH.
+fn chromium() -> Option<String> {
+    if let Ok(c) = std::env::var("JAMRHEO_CHROMIUM") {
+        return Some(c);
+    }
+    ["chromium", "chromium-browser", "google-chrome"]
+        .into_iter()
+        .map(String::from)
+        .find(|c| std::process::Command::new(c).arg("--version").output().is_ok_and(|o| o.status.success()))
+}
+
+/// Runs headless Chromium on `page` with `args`, within 60 s; returns its stdout.
+fn browse(chromium: &str, profile: &Path, args: &[&str], page: &Path) -> String {
+    let o = std::process::Command::new("timeout")
+        .args(["60", chromium, "--headless=new", "--no-sandbox", "--disable-gpu", "--hide-scrollbars"])
+        .arg(format!("--user-data-dir={}", profile.display()))
+        .args(args)
+        .arg(format!("file://{}", page.display()))
+        .output()
+        .expect("chromium runs");
+    assert!(o.status.success(), "chromium {args:?}: {}", String::from_utf8_lossy(&o.stderr));
+    String::from_utf8(o.stdout).unwrap()
+}
+
+/// The pixels of `png` in the box `[x, y, w, h]` (px) that are not white paper: any channel
+/// below 230 of 255.
+fn ink(png: &Path, [x, y, w, h]: [f64; 4]) -> usize {
+    let p = resvg::tiny_skia::Pixmap::decode_png(&std::fs::read(png).unwrap()).unwrap();
+    // two pixels inside the box's edges, off the backdrop's own antialiasing
+    let (x0, y0) = (x.ceil() as u32 + 2, y.ceil() as u32 + 2);
+    let (x1, y1) = ((x + w).floor() as u32 - 2, (y + h).floor() as u32 - 2);
+    assert!(x1 <= p.width() && y1 <= p.height(), "the box {:?} inside {}×{}", [x, y, w, h], p.width(), p.height());
+    let mut n = 0;
+    for j in y0..y1 {
+        for i in x0..x1 {
+            let c = p.pixel(i, j).unwrap().demultiply();
+            if c.red().min(c.green()).min(c.blue()) < 230 {
+                n += 1;
+            }
+        }
+    }
+    n
+}
+
+#[test]
+fn the_report_as_a_person_sees_it_in_chromium() {
+    let Some(chromium) = chromium() else {
+        assert!(
+            std::env::var_os("JAMRHEO_REQUIRE_CHROMIUM").is_none(),
+            "JAMRHEO_REQUIRE_CHROMIUM is set but no chromium was found (.ci/deps installs it)"
+        );
+        eprintln!("skipped the browser test: no chromium on the PATH (.ci/deps installs it)");
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let (report, profile) = (dir.path().join("report"), dir.path().join("profile"));
+    let o = jamrheo_on(&["report", "--campaign", "aggregation", "--out", report.to_str().unwrap()], &campaign().db);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let page = report.join("report.html");
+    let html = std::fs::read_to_string(&page).unwrap();
+    let probe = include_str!("data/report-probe.js");
+    let probed = report.join("probe.html");
+    std::fs::write(&probed, html.replace("</body>", &format!("<script>{probe}</script></body>"))).unwrap();
+    let dom = browse(&chromium, &profile, &["--window-size=1200,900", "--dump-dom"], &probed);
+    // the last: the page's end, after the probe's own source
+    let json = dom.rsplit("<pre id=\"probe\">").next().and_then(|s| s.split("</pre>").next()).expect("the probe ran");
+    let json = json.replace("&lt;", "<").replace("&gt;", ">").replace("&amp;", "&");
+    let p: serde_json::Value = serde_json::from_str(&json).unwrap();
+    let list = |k: &str| p[k].as_array().unwrap().iter().map(|v| v.as_str().unwrap().to_string()).collect::<Vec<_>>();
+    // every id unique (13 inline SVGs, each with its marker symbols and clip paths)
+    let ids = list("ids");
+    assert!(ids.len() > 13 * 12, "{} ids", ids.len());
+    assert_eq!(list("duplicate_ids"), Vec::<String>::new(), "repeated ids");
+    // every <use> and clip path resolves inside its own figure, every link to a file beside the page
+    assert_eq!(list("broken_fragments"), Vec::<String>::new(), "references that resolve elsewhere or nowhere");
+    let links = list("links");
+    assert_eq!(links.len(), 13, "{links:?}");
+    for l in &links {
+        match l.strip_prefix('#') {
+            Some(id) => assert!(ids.iter().any(|i| i == id), "link {l}"),
+            None => assert!(report.join(l.split('#').next().unwrap()).is_file(), "link {l} resolves"),
+        }
+    }
+    // nothing wider than the page, its parent or its own box
+    assert_eq!(list("overflow"), Vec::<String>::new(), "overflowing elements at 1200 px");
+    // Fig 4(a)'s inset in the browser has the ink of the standalone PNG (96 dpi: 1 pt = 4/3 px,
+    // as in the browser)
+    let boxed = |k: &str| -> [f64; 4] {
+        let v: Vec<f64> = p[k].as_array().expect(k).iter().map(|x| x.as_f64().unwrap()).collect();
+        [v[0], v[1], v[2], v[3]]
+    };
+    let (inset, figure) = (boxed("inset"), boxed("figure"));
+    let shot = dir.path().join("shot.png");
+    let size = format!("--window-size=1200,{}", (figure[1] + figure[3]).ceil() as u32 + 20);
+    browse(&chromium, &profile, &[&size, &format!("--screenshot={}", shot.display())], &page);
+    let (png, svg) = (dir.path().join("fig4.png"), dir.path().join("fig4.svg"));
+    for out in [&png, &svg] {
+        let o = jamrheo_on(
+            &["plot", "4", "--campaign", "aggregation", "--out", out.to_str().unwrap(), "--dpi", "96"],
+            &campaign().db,
+        );
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let svg = std::fs::read_to_string(&svg).unwrap();
+    let width_pt: f64 = svg.split("width=\"").nth(1).unwrap().split("pt\"").next().unwrap().parse().unwrap();
+    let view_w: f64 = svg.split("viewBox=\"0 0 ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
+    let k = width_pt / view_w * 96.0 / 72.0;
+    let r = &svg[svg.find("<rect class=\"inset\"").expect("Fig 4(a) has an inset") + 5..];
+    let standalone = [attr(r, "x") * k, attr(r, "y") * k, attr(r, "width") * k, attr(r, "height") * k];
+    assert!((standalone[2] - inset[2]).abs() < 1.0, "same size: {standalone:?} and {inset:?}");
+    let (seen, drawn) = (ink(&shot, inset), ink(&png, standalone));
+    let ratio = seen as f64 / drawn as f64;
+    eprintln!("Fig 4(a) inset: {seen} px of ink in Chromium, {drawn} in the PNG, ratio {ratio:.4}");
+    assert!(drawn > 1000, "the inset is drawn ({drawn} px of ink)");
+    assert!((ratio - 1.0).abs() <= 0.05, "Chromium {seen} px vs PNG {drawn} px");
 }

@@ -526,7 +526,10 @@ fn grouped(
             Some(s) => s.1.points.push(p),
             None => {
                 let (colour, shape) = style(&key);
-                out.push((key.clone(), Series { label: label(&key), points: vec![p], marker, shape, colour, last_by_fire: false }))
+                out.push((
+                    key.clone(),
+                    Series { label: label(&key), points: vec![p], marker, shape, colour, last_by_fire: false },
+                ))
             }
         }
     }
@@ -603,18 +606,6 @@ fn fig_2(c: &Context) -> Figure {
         .or_else(|| c.pick(JobKind::Step, |j| j.dphi, c.sel.dphi, 1e-4));
     let omega = c.pick(JobKind::Oscillatory, |j| j.omega, c.sel.omega, 1e-2).unwrap_or(1e-2);
     let at = |p: &GridPoint| p.dphi == dphi;
-    let normalised = |label: &str, mut pts: Vec<Point>, marker: Marker, shape: Shape, colour: Colour| {
-        pts.sort_by(|a, b| a.x.total_cmp(&b.x));
-        let first = pts.iter().find(|p| p.y > 0.0).map(|p| p.y).unwrap_or(f64::NAN);
-        Series {
-            label: label.into(),
-            points: pts.into_iter().map(|p| Point { y: p.y / first, se: p.se / first, ..p }).collect(),
-            marker,
-            shape,
-            colour,
-            last_by_fire: false,
-        }
-    };
     let sim: Vec<Point> = aggregate::aggregate(&derived::delta_storage_samples(ds))
         .into_iter()
         .filter(|a| at(&a.point) && a.point.omega == Some(omega) && a.stats.n > 0)
@@ -633,22 +624,8 @@ fn fig_2(c: &Context) -> Figure {
                 .collect::<Vec<_>>()
         })
         .collect();
-    let step_points = |value: &dyn Fn(&super::dataset::Sample) -> Option<f64>| -> Vec<Point> {
-        ds.grid(JobKind::Step, |j| j.gamma)
-            .into_iter()
-            .filter_map(|g| {
-                let v: Vec<f64> = ds
-                    .usable(JobKind::Step)
-                    .filter(|s| s.job().gamma == Some(g) && s.job().dphi == dphi)
-                    .filter_map(value)
-                    .collect();
-                let st = Stats::of(&v);
-                (st.n > 0).then_some(Point { x: g, y: st.mean, se: st.se, n: st.n })
-            })
-            .collect()
-    };
-    let ft = step_points(&|s| derived::fourier_delta_modulus(s, omega).map(|v| v.0));
-    let g0 = step_points(&|s| s.number(step::G_0).or_else(|| s.series(step::MODULUS).first().copied()));
+    let ft = step_points(ds, dphi, &|s| derived::fourier_delta_modulus(s, omega).map(|v| v.0));
+    let g0 = step_points(ds, dphi, &|s| s.number(step::G_0).or_else(|| s.series(step::MODULUS).first().copied()));
     let onset =
         derived::onset_strains(ds, c.curves).into_iter().find(|f| f.quantity == aqs::G_QS && f.point.dphi == dphi);
     let mut p = Panel::new("", "γ", "modulus / its γ → 0 value")
@@ -668,6 +645,36 @@ fn fig_2(c: &Context) -> Figure {
         });
     }
     Figure::new("2", "Fig 2: softening of the moduli".into(), 1, 1, vec![p])
+}
+
+/// A series of Fig 2, each point divided by the first positive one (its γ → 0 value).
+fn normalised(label: &str, mut pts: Vec<Point>, marker: Marker, shape: Shape, colour: Colour) -> Series {
+    pts.sort_by(|a, b| a.x.total_cmp(&b.x));
+    let first = pts.iter().find(|p| p.y > 0.0).map(|p| p.y).unwrap_or(f64::NAN);
+    Series {
+        label: label.into(),
+        points: pts.into_iter().map(|p| Point { y: p.y / first, se: p.se / first, ..p }).collect(),
+        marker,
+        shape,
+        colour,
+        last_by_fire: false,
+    }
+}
+
+/// Per γ of the step grid at `dphi`: the mean ± SE over the usable step runs of `value`.
+fn step_points(ds: &Dataset, dphi: Option<f64>, value: &dyn Fn(&super::dataset::Sample) -> Option<f64>) -> Vec<Point> {
+    ds.grid(JobKind::Step, |j| j.gamma)
+        .into_iter()
+        .filter_map(|g| {
+            let v: Vec<f64> = ds
+                .usable(JobKind::Step)
+                .filter(|s| s.job().gamma == Some(g) && s.job().dphi == dphi)
+                .filter_map(value)
+                .collect();
+            let st = Stats::of(&v);
+            (st.n > 0).then_some(Point { x: g, y: st.mean, se: st.se, n: st.n })
+        })
+        .collect()
 }
 
 /// Two significant digits in label markup.
@@ -771,14 +778,17 @@ fn relaxation(
                 .with(series(step::ENERGY, scale_e))
                 .fire_key()
                 .inset(inset(step::F_ENERGY, "f_{E}(t)")),
-            Panel::new("(c)", t, labels[1])
-                .with(series(step::MEAN_FORCE, scale_f))
-                .fire_key()
-                .reference("t^{−3/4}", -0.75, Style::Dashed),
-            Panel::new("(d)", t, labels[2])
-                .with(series(step::DISPLACEMENT, scale_f))
-                .fire_key()
-                .reference_within("t^{1/4}", 0.25, 1.0, f64::INFINITY),
+            Panel::new("(c)", t, labels[1]).with(series(step::MEAN_FORCE, scale_f)).fire_key().reference(
+                "t^{−3/4}",
+                -0.75,
+                Style::Dashed,
+            ),
+            Panel::new("(d)", t, labels[2]).with(series(step::DISPLACEMENT, scale_f)).fire_key().reference_within(
+                "t^{1/4}",
+                0.25,
+                1.0,
+                f64::INFINITY,
+            ),
         ],
     )
 }
@@ -789,9 +799,9 @@ pub const FIRE_KEY: &str = "last point: FIRE minimum";
 /// Whether the averaged step curve at `point`, whose last time is `last`, ends on a FIRE
 /// minimum: a usable run there was completed by minimisation and its record ends at `last`.
 fn ends_by_fire(ds: &Dataset, point: &GridPoint, last: f64) -> bool {
-    ds.usable(JobKind::Step).filter(|s| aggregate::grid_point(s.job()) == *point).any(|s| {
-        s.number(step::TERMINAL_BY_MINIMIZATION) == Some(1.0) && s.series(step::TIME).last() == Some(&last)
-    })
+    ds.usable(JobKind::Step)
+        .filter(|s| aggregate::grid_point(s.job()) == *point)
+        .any(|s| s.number(step::TERMINAL_BY_MINIMIZATION) == Some(1.0) && s.series(step::TIME).last() == Some(&last))
 }
 
 fn fig_4(c: &Context) -> Figure {
@@ -1173,6 +1183,66 @@ mod tests {
             "panel,series,x,y,se,n\n(a),\"G_qs, δφ = 10^−3\",1e0,2.5e-1,1.25e-1,3\n(a) inset,f,2e0,5e-1,0e0,1\n"
         );
         assert_eq!(f.markers(), 2);
+    }
+
+    #[test]
+    fn a_figure_without_its_jobs_or_off_the_grid_is_refused_naming_what_is_missing() {
+        let empty = Dataset::default();
+        let e = checked("7", &empty, &[], Selection::default()).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "figure 7 has no data points: the campaign has no usable modes jobs (succeeded and stationary)"
+        );
+        let ds = fire_finished_step_runs();
+        let curves = derived::curves(&ds);
+        let e = checked("5", &ds, &curves, Selection { dphi: Some(0.5), ..Default::default() }).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "figure 5: --dphi = 0.5 is not on the grid of the campaign's step jobs (allowed: 1e-2)"
+        );
+        assert!(checked("5", &ds, &curves, Selection { dphi: Some(1e-2), ..Default::default() }).is_ok());
+        // the report draws every figure, with data or not
+        assert_eq!(figure("7", &empty, &[], Selection::default()).unwrap().markers(), 0);
+    }
+
+    /// Two step runs at δφ = 1e-2, γ = 1e-4, the second completed by FIRE at t = 100.
+    fn fire_finished_step_runs() -> Dataset {
+        let t: &[f64] = &[0.1, 1.0, 10.0, 100.0];
+        let run = |seed, fire: bool| {
+            let mut s = super::super::dataset::Sample::synthetic(
+                JobKind::Step,
+                seed,
+                1e-2,
+                1e-4,
+                &[
+                    (step::TIME, t),
+                    (step::MODULUS, &[0.3, 0.2, 0.15, 0.1]),
+                    (step::ENERGY, &[4e-9, 3e-9, 2e-9, 1e-9]),
+                    (step::MEAN_FORCE, &[1e-6, 1e-7, 1e-8, 1e-9]),
+                    (step::DISPLACEMENT, &[1e-5, 2e-5, 3e-5, 4e-5]),
+                ],
+            );
+            s.numbers.insert(step::TERMINAL_BY_MINIMIZATION.into(), if fire { 1.0 } else { 0.0 });
+            s
+        };
+        Dataset { samples: vec![run(1, false), run(2, true)] }
+    }
+
+    #[test]
+    fn the_last_point_of_a_step_curve_finished_by_fire_is_marked_and_keyed() {
+        let ds = fire_finished_step_runs();
+        let curves = derived::curves(&ds);
+        let f = figure("4", &ds, &curves, Selection::default()).unwrap();
+        for p in &f.panels {
+            assert_eq!(p.series.len(), 1, "{}", p.tag);
+            assert!(p.series[0].last_by_fire, "{}: its last point is FIRE's", p.tag);
+            assert_eq!(p.key, vec![(Shape::Diamond, Marker::Open, FIRE_KEY.to_string())]);
+        }
+        // neither run finished by FIRE: nothing marked, no key
+        let mut ds = ds;
+        ds.samples[1].numbers.insert(step::TERMINAL_BY_MINIMIZATION.into(), 0.0);
+        let f = figure("4", &ds, &derived::curves(&ds), Selection::default()).unwrap();
+        assert!(f.panels.iter().all(|p| !p.series[0].last_by_fire && p.key.is_empty()));
     }
 
     #[test]

@@ -9,6 +9,19 @@
 //! Every data point is one `<use>` of a marker symbol, so a figure's points can be counted;
 //! legend symbols are paths. Connecting lines are decimated (Ramer–Douglas–Peucker, 0.25 pt):
 //! the file stays small (< 500 kB) while every data point stays.
+//!
+//! What a reader sees, and the SVG lets a test check:
+//! - a figure is [`PAGE_WIDTH_PT`] wide at most by default, any width in [`WIDTH_RANGE`] on
+//!   request ([`svg_at`], [`parse_width`]: 246pt is a Physical Review column); the plot areas
+//!   follow the width, text keeps its size down to [`PLOT_W_MIN`]-wide plot areas;
+//! - every id (marker symbols, clip paths) is prefixed `fig<id>-`: the report inlines all 13
+//!   figures in one page, where a repeated id would resolve to another figure's element;
+//! - an inset covers none of its panel's markers ([`place_inset`]; `<rect class="inset">`,
+//!   the panel's markers inside `<g class="data">`);
+//! - a colour parameter with at most [`DISCRETE_LEGEND_MAX`] values gets a discrete legend
+//!   (`<g class="legend-discrete">`), more a colour bar (`<g class="colour-bar">`);
+//! - the last point of a step curve that FIRE finished (the run's `O(∞)`, paper section IV) is
+//!   a larger open diamond ([`figures::Series::last_by_fire`]).
 
 use crate::analysis::figures::{self, Colour, Figure, Guide, Marker, Panel, Series, Shape, Style, SHAPES};
 use std::fmt::Write as _;
@@ -528,8 +541,14 @@ fn place_inset(p: &Panel, f: Frame) -> (InsetPlace, Frame) {
         }
     }
     let size = 0.85;
-    let top = inset_box(&f, 3, size).frame.covers(&points, INSET_CLEARANCE).min(inset_box(&f, 2, size).frame.covers(&points, INSET_CLEARANCE));
-    let bottom = inset_box(&f, 1, size).frame.covers(&points, INSET_CLEARANCE).min(inset_box(&f, 0, size).frame.covers(&points, INSET_CLEARANCE));
+    let top = inset_box(&f, 3, size)
+        .frame
+        .covers(&points, INSET_CLEARANCE)
+        .min(inset_box(&f, 2, size).frame.covers(&points, INSET_CLEARANCE));
+    let bottom = inset_box(&f, 1, size)
+        .frame
+        .covers(&points, INSET_CLEARANCE)
+        .min(inset_box(&f, 0, size).frame.covers(&points, INSET_CLEARANCE));
     let free_top = top <= bottom;
     let band = (inset_box(&f, 3, size).frame.h + INSET_CLEARANCE + 1.0) / f.h;
     let fractions: Vec<f64> = points.iter().map(|q| 1.0 - (q.1 - f.y0) / f.h).collect();
@@ -777,9 +796,12 @@ fn guides(p: &Panel, f: &Frame, inset: bool) -> String {
     let mut curves_labelled = 0usize;
     for g in &p.guides {
         let (label, pts, style, colour) = match g {
-            Guide::Curve { label, points, style } => {
-                (label, points.iter().filter(|q| p.drawable(q.0, q.1)).map(|q| f.at(q.0, q.1)).collect(), *style, "#000")
-            }
+            Guide::Curve { label, points, style } => (
+                label,
+                points.iter().filter(|q| p.drawable(q.0, q.1)).map(|q| f.at(q.0, q.1)).collect(),
+                *style,
+                "#000",
+            ),
             Guide::Horizontal { label, y, style } => {
                 let ys = f.at(f.x.lo, *y).1;
                 (label, vec![(x0, ys), (x0 + w, ys)], *style, "#000")
@@ -829,7 +851,14 @@ type Entry = (String, String, Option<(Shape, Marker)>, bool);
 
 /// The legend (series labels) and key (symbols alone) of a panel, in the corner covering the
 /// fewest markers (`screen`) that the inset has not `taken`.
-fn legend(p: &Panel, f: &Frame, screen: &[(f64, f64)], taken: &[usize], scale: Option<LogScale>, inset: bool) -> String {
+fn legend(
+    p: &Panel,
+    f: &Frame,
+    screen: &[(f64, f64)],
+    taken: &[usize],
+    scale: Option<LogScale>,
+    inset: bool,
+) -> String {
     let font = if inset { INSET_FONT } else { TEXT_FONT };
     let mut entries: Vec<Entry> = Vec::new();
     if p.legend {
@@ -902,7 +931,7 @@ fn map_bar(p: &Panel, f: &Frame) -> String {
 /// (or, when fewer than two decades fall inside, the `values` themselves) and a tick at every
 /// value a series has.
 fn colour_bar(x: f64, y: f64, h: f64, m: LogScale, name: &str, values: &[f64]) -> String {
-    let mut s = String::new();
+    let mut s = String::from("<g class=\"colour-bar\">");
     let bw = 11.0;
     let steps = 48;
     for i in 0..steps {
@@ -943,7 +972,7 @@ fn colour_bar(x: f64, y: f64, h: f64, m: LogScale, name: &str, values: &[f64]) -
     }
     let _ = writeln!(s, "<path d=\"{ticks}\" stroke=\"#000\" stroke-width=\"0.8\"/>");
     s.push_str(&text(x + bw / 2.0, y - 8.0, name, LABEL_FONT, "middle", ""));
-    s.push('\n');
+    s.push_str("</g>\n");
     s
 }
 
@@ -954,7 +983,8 @@ pub const DISCRETE_LEGEND_MAX: usize = 4;
 /// A discrete legend at `(x, y)`: the parameter's name, then one filled circle in each
 /// value's colour with the value beside it.
 fn discrete_legend(x: f64, y: f64, m: LogScale, name: &str, values: &[f64]) -> String {
-    let mut s = text(x + 6.0, y - 8.0, name, LABEL_FONT, "middle", "");
+    let mut s = String::from("<g class=\"legend-discrete\">\n");
+    s.push_str(&text(x + 6.0, y - 8.0, name, LABEL_FONT, "middle", ""));
     s.push('\n');
     for (k, v) in values.iter().enumerate() {
         let cy = y + 8.0 + k as f64 * 1.5 * TICK_FONT;
@@ -962,6 +992,7 @@ fn discrete_legend(x: f64, y: f64, m: LogScale, name: &str, values: &[f64]) -> S
         s.push_str(&text(x + 16.0, cy + 0.35 * TICK_FONT, &figures::fmt(*v), TICK_FONT, "start", ""));
         s.push('\n');
     }
+    s.push_str("</g>\n");
     s
 }
 
@@ -997,7 +1028,8 @@ fn layout(figure: &Figure, scale: Option<LogScale>, width: Option<f64>) -> Layou
     let fixed = cols * (LEFT + RIGHT) + strip + 4.0;
     let target = width.unwrap_or((fixed + cols * PLOT_W).min(PAGE_WIDTH_PT));
     let narrowest = fixed + cols * PLOT_W_MIN;
-    let (pt, plot_w) = if target >= narrowest { (1.0, (target - fixed) / cols) } else { (target / narrowest, PLOT_W_MIN) };
+    let (pt, plot_w) =
+        if target >= narrowest { (1.0, (target - fixed) / cols) } else { (target / narrowest, PLOT_W_MIN) };
     let plot_h = plot_w * PLOT_H / PLOT_W;
     let height = figure.rows as f64 * (TOP + plot_h + BOTTOM) + 4.0;
     Layout { plot_w, plot_h, strip, width: fixed + cols * plot_w, height, pt }
@@ -1173,6 +1205,98 @@ mod tests {
         assert_eq!(decimate(&line, 0.25), vec![(0.0, 0.0), (99.0, 198.0)]);
         let corner = vec![(0.0, 0.0), (1.0, 0.0), (2.0, 0.0), (2.0, 5.0)];
         assert_eq!(decimate(&corner, 0.25), vec![(0.0, 0.0), (2.0, 0.0), (2.0, 5.0)]);
+    }
+
+    fn series(points: Vec<(f64, f64)>, colour: Colour, last_by_fire: bool) -> Series {
+        Series {
+            label: "s".into(),
+            points: points.into_iter().map(|(x, y)| figures::Point { x, y, se: 0.0, n: 1 }).collect(),
+            marker: Marker::Filled,
+            shape: Shape::Circle,
+            colour,
+            last_by_fire,
+        }
+    }
+
+    fn panel_of(series: Vec<Series>, inset: Option<Panel>) -> Panel {
+        Panel {
+            tag: "(a)".into(),
+            note: String::new(),
+            x_label: "t".into(),
+            y_label: "G".into(),
+            x_log: true,
+            y_log: true,
+            series,
+            guides: Vec::new(),
+            map: Vec::new(),
+            map_label: String::new(),
+            legend: false,
+            inset: inset.map(Box::new),
+            key: Vec::new(),
+        }
+    }
+
+    fn figure_of(id: &'static str, panels: Vec<Panel>, columns: usize) -> Figure {
+        Figure { id, title: "t".into(), rows: 1, columns, panels, colour_by: None }
+    }
+
+    #[test]
+    fn ids_carry_the_figure_and_a_fire_finished_last_point_is_a_diamond() {
+        let line: Vec<(f64, f64)> = (1..=5).map(|i| (10f64.powi(i), 1.0 / i as f64)).collect();
+        let f = figure_of("4", vec![panel_of(vec![series(line, Colour::Index(0), true)], None)], 1);
+        let (svg, n) = svg(&f);
+        assert_eq!(n, 5);
+        assert_eq!(svg.matches("<use ").count(), 5, "one <use> per point");
+        assert_eq!(svg.matches("xlink:href=\"#fig4-F\"").count(), 1, "the last point only");
+        assert!(svg.contains("<path id=\"fig4-c\"") && svg.contains("<clipPath id=\"fig4-k1\">"));
+        let ids: Vec<&str> = svg.split(" id=\"").skip(1).map(|s| s.split('"').next().unwrap()).collect();
+        assert!(ids.iter().all(|i| i.starts_with("fig4-")), "{ids:?}");
+    }
+
+    #[test]
+    fn an_inset_with_no_free_corner_widens_the_axis_until_it_covers_no_marker() {
+        // a 7 × 7 grid of markers over the whole plot area: every corner is taken
+        let grid: Vec<(f64, f64)> =
+            (0..49).map(|k| (10f64.powf((k % 7) as f64 / 2.0), 10f64.powf((k / 7) as f64 / 2.0))).collect();
+        let inset = panel_of(vec![series(vec![(1.0, 1.0), (10.0, 0.1)], Colour::Black, false)], None);
+        let p = panel_of(vec![series(grid, Colour::Black, false)], Some(inset));
+        let (x, y) = axes(&p).unwrap();
+        let f = Frame { x0: 64.0, y0: 28.0, w: 230.0, h: 180.0, x, y };
+        let (place, widened) = place_inset(&p, f);
+        assert!(widened.y.hi > f.y.hi || widened.y.lo < f.y.lo, "the y axis is widened");
+        assert_eq!(place.frame.covers(&marker_points(&p, &widened), INSET_CLEARANCE - 0.01), 0);
+        // a free corner is taken as it is
+        let few = panel_of(vec![series(vec![(1.0, 1.0), (10.0, 0.5), (100.0, 0.2)], Colour::Black, false)], None);
+        let few = Panel { inset: p.inset.clone(), ..few };
+        let (x, y) = axes(&few).unwrap();
+        let f = Frame { x0: 64.0, y0: 28.0, w: 230.0, h: 180.0, x, y };
+        let (place, same) = place_inset(&few, f);
+        assert_eq!((same.y.lo, same.y.hi), (f.y.lo, f.y.hi));
+        assert_eq!(place.frame.covers(&marker_points(&few, &f), INSET_CLEARANCE), 0);
+    }
+
+    #[test]
+    fn widths_are_lengths_and_a_two_column_figure_fits_the_page_by_default() {
+        assert_eq!(parse_width("246pt").unwrap(), 246.0);
+        assert_eq!(parse_width("510").unwrap(), 510.0);
+        assert_eq!(parse_width("2in").unwrap(), 144.0);
+        assert!((parse_width("8.6cm").unwrap() - 243.78).abs() < 0.01);
+        assert_eq!(parse_width("680px").unwrap(), 510.0);
+        for bad in ["10pt", "2000pt", "wide", "3furlong", ""] {
+            assert!(matches!(parse_width(bad), Err(RenderError::Width(_))), "{bad}");
+        }
+        let p = || panel_of(vec![series(vec![(1.0, 1.0), (10.0, 0.5)], Colour::Black, false)], None);
+        let two = figure_of("1", vec![p(), p()], 2);
+        let width = |svg: &str| svg.split("width=\"").nth(1).unwrap().split('"').next().unwrap().to_string();
+        assert_eq!(width(&svg(&two).0), "510pt", "716 pt before");
+        assert_eq!(width(&svg_at(&two, Some(COLUMN_WIDTH_PT)).0), "246pt");
+        assert_eq!(width(&svg(&figure_of("6", vec![p()], 1)).0), "314pt", "one column: its natural width");
+        // text keeps its size down to a 150 pt plot area, then everything scales
+        let l = layout(&two, None, Some(COLUMN_WIDTH_PT));
+        assert_eq!((l.plot_w, l.width), (PLOT_W_MIN, 464.0));
+        assert!((l.pt - 246.0 / 464.0).abs() < 1e-12);
+        let l = layout(&two, None, Some(PAGE_WIDTH_PT));
+        assert_eq!((l.pt, l.plot_w), (1.0, 173.0));
     }
 
     #[test]

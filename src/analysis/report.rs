@@ -1,7 +1,10 @@
 //! The report of a campaign: one self-contained HTML page, `DIR/report.html`, that opens
 //! offline: the campaign's status, every figure of [`super::figures`] as inline SVG
-//! ([`super::render`]), the moduli and fits tables, convergence warnings (jobs excluded as
-//! failed or not stationary), and provenance (the campaign file, its TOML, the build). Beside
+//! ([`super::render`], ids unique per figure), the moduli and fits tables (the fits in ten
+//! columns that fit the page), convergence warnings (one line per grid point where jobs were
+//! excluded as failed or not stationary), and provenance (the campaign file, its TOML, the
+//! build). Nothing on the page is wider than a 1200 px window (tests/aggregation.rs renders it
+//! in Chromium). Beside
 //! the page, each figure's plotted numbers: `DIR/fig-ID.csv` (panel, series, x, y, standard
 //! error, samples), linked from its caption. The page is the minijinja template
 //! `src/analysis/report.html`, which HTML-escapes every value but the figures' SVG.
@@ -85,23 +88,93 @@ fn status_table(status: &StatusReport) -> Table {
     t
 }
 
-/// The grid points where seeds were left out (failed, not stationary, or missing).
+/// The grid points where seeds were left out (failed, not stationary, or missing): one line
+/// per grid point, with the fewest samples any of its quantities kept.
 fn warnings(jobs: &[JobRecord]) -> Vec<String> {
-    aggregate_scalars(jobs)
+    let mut lines: Vec<(String, usize, usize, usize, usize)> = Vec::new();
+    for (_, g) in aggregate_scalars(jobs) {
+        if g.n_failed + g.n_not_stationary == 0 && g.stats.n >= g.n_expected {
+            continue;
+        }
+        let at = format!("{} {}", g.point.protocol, g.point.describe());
+        match lines.iter_mut().find(|l| l.0 == at) {
+            Some(l) => l.1 = l.1.min(g.stats.n),
+            None => lines.push((at, g.stats.n, g.n_expected, g.n_failed, g.n_not_stationary)),
+        }
+    }
+    lines
         .into_iter()
-        .filter(|(_, g)| g.n_failed + g.n_not_stationary > 0 || g.stats.n < g.n_expected)
-        .map(|(name, g)| {
-            format!(
-                "{} {name} {}: {} of {} used ({} failed, {} not stationary)",
-                g.point.protocol,
-                g.point.describe(),
-                g.stats.n,
-                g.n_expected,
-                g.n_failed,
-                g.n_not_stationary
-            )
+        .map(|(at, n, expected, failed, not_stationary)| {
+            format!("{at}: {n} of {expected} used ({failed} failed, {not_stationary} not stationary)")
         })
         .collect()
+}
+
+/// A number of the fits table for a person: four significant digits.
+fn num(c: &Cell) -> String {
+    match c {
+        Cell::Num(x) if x.is_finite() && (x.abs() >= 1e-3 && x.abs() < 1e4 || *x == 0.0) => format!("{x:.4}"),
+        Cell::Num(x) if x.is_finite() => format!("{x:.3e}"),
+        Cell::Int(i) => i.to_string(),
+        Cell::Text(t) => t.clone(),
+        Cell::Num(_) | Cell::Null => "–".into(),
+    }
+}
+
+/// The fits table as the page shows it, in ten columns that fit a screen: the grid point in
+/// one cell, value ± standard error, the window as an interval, the per-sample and bootstrap
+/// statistics each in one cell (`jamrheo query fits` has every column apart).
+fn fits_page_table(t: &Table) -> Table {
+    let columns = vec![
+        "protocol",
+        "grid point",
+        "seed",
+        "quantity",
+        "value ± s.e.",
+        "model",
+        "window",
+        "per sample",
+        "bootstrap over seeds",
+        "window rule",
+    ];
+    let rows = t.rows.iter().map(|r| fits_page_row(&t.columns, r).map(Cell::Text).to_vec()).collect();
+    Table { columns, rows }
+}
+
+/// One row of [`fits_page_table`] from a row of [`tables::fits`] with its `columns`.
+fn fits_page_row(columns: &[&str], r: &[Cell]) -> [String; 10] {
+    let col = |name: &str| columns.iter().position(|c| *c == name).map_or(Cell::Null, |i| r[i].clone());
+    let v = |name: &str| num(&col(name));
+    let point: Vec<String> = [("δφ", "dphi"), ("ω", "omega"), ("γ", "gamma")]
+        .iter()
+        .filter(|(_, c)| !matches!(col(c), Cell::Null))
+        .map(|(name, c)| format!("{name} = {}", v(c)))
+        .collect();
+    let per_sample = match col("per_sample_n") {
+        Cell::Int(n) if n > 0 => format!("{} ± {} (n = {n})", v("per_sample_mean"), v("per_sample_se")),
+        _ => "–".into(),
+    };
+    let bootstrap = match col("bootstrap_resamples") {
+        Cell::Int(k) => format!(
+            "s.e. {}, 68 % [{}, {}], {k} resamples",
+            v("bootstrap_se"),
+            v("bootstrap_lo68"),
+            v("bootstrap_hi68")
+        ),
+        _ => "–".into(),
+    };
+    [
+        v("protocol"),
+        point.join(", "),
+        v("seed"),
+        v("quantity"),
+        format!("{} = {} ± {}", v("parameter"), v("value"), v("se")),
+        format!("{}, prefactor {}", v("model"), v("prefactor")),
+        format!("{} ∈ [{}, {}], {} points", v("variable"), v("window_min"), v("window_max"), v("points")),
+        per_sample,
+        bootstrap,
+        v("window_rule"),
+    ]
 }
 
 /// Writes the report of `c` into `out` (created if missing): the figures' CSVs, then the page,
@@ -132,7 +205,7 @@ pub fn write(out: &Path, c: &Campaign) -> Result<PathBuf, ReportError> {
         warnings => warnings(c.jobs),
         figures => shown,
         moduli => html_table(&tables::moduli(c.jobs)),
-        fits => html_table(&fits),
+        fits => html_table(&fits_page_table(&fits)),
         version => env!("CARGO_PKG_VERSION"),
         kernel => crate::KERNEL_VERSION,
         database => c.database,
