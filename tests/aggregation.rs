@@ -600,11 +600,18 @@ fn the_report_as_a_person_sees_it_in_chromium() {
     let probe = include_str!("data/report-probe.js");
     let probed = report.join("probe.html");
     std::fs::write(&probed, html.replace("</body>", &format!("<script>{probe}</script></body>"))).unwrap();
-    let dom = browse(&chromium, &profile, &["--window-size=1200,900", "--dump-dom"], &probed);
-    // the last: the page's end, after the probe's own source
-    let json = dom.rsplit("<pre id=\"probe\">").next().and_then(|s| s.split("</pre>").next()).expect("the probe ran");
-    let json = json.replace("&lt;", "<").replace("&gt;", ">").replace("&amp;", "&");
-    let p: serde_json::Value = serde_json::from_str(&json).unwrap();
+    let probe_at = |width: u32| -> serde_json::Value {
+        let size = format!("--window-size={width},900");
+        let dom = browse(&chromium, &profile, &[&size, "--dump-dom"], &probed);
+        // the last: the page's end, after the probe's own source
+        let json =
+            dom.rsplit("<pre id=\"probe\">").next().and_then(|s| s.split("</pre>").next()).expect("the probe ran");
+        serde_json::from_str(&json.replace("&lt;", "<").replace("&gt;", ">").replace("&amp;", "&")).unwrap()
+    };
+    // a laptop's window, and a narrow one: the figures shrink, the tables wrap
+    let narrow = probe_at(700);
+    assert_eq!(narrow["overflow"], serde_json::json!([]), "overflowing elements at 700 px");
+    let p = probe_at(1200);
     let list = |k: &str| p[k].as_array().unwrap().iter().map(|v| v.as_str().unwrap().to_string()).collect::<Vec<_>>();
     // every id unique (13 inline SVGs, each with its marker symbols and clip paths)
     let ids = list("ids");
