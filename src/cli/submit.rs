@@ -72,7 +72,16 @@ pub fn submit_within(
     let c = campaign::load(file)?;
     c.check_memory(&campaign::MemoryLimit::resolve(memory.memory_limit.as_deref())?)?;
     let jobs = graph::expand(&c);
+    // a campaign on packing files: the data directory is known before the store is created
+    let data = c.packings.as_ref().map(|_| db_args.data_dir()).transpose()?;
     let store = db_args.open(rt, super::db::Access::Create)?;
+    if let Some(data) = data {
+        // staged before any job names them; a failure leaves the store without the campaign
+        if let Err(e) = campaign::packings::stage(&c, &data) {
+            rt.block_on(store.close());
+            return Err(e.into());
+        }
+    }
     let report = rt.block_on(store.submit_as(&c, &jobs, revise));
     rt.block_on(store.close());
     Ok((c, report?))

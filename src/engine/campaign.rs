@@ -282,8 +282,11 @@ pub struct Campaign {
     pub n: usize,
     /// Each protocol's template and grid, in the registry's order: always training and the
     /// packings (whose points are those their dependants need), the tables the file has, and
-    /// the step template of a `[modes]` table without `[step]`.
+    /// the step template of a `[modes]` table without `[step]`. A campaign on packing files:
+    /// the measurements' plans at the first file's `α`.
     pub plans: Vec<Plan>,
+    /// The packing files it starts from (`[packings]`) in place of training, if any.
+    pub packings: Option<packings::Packings>,
 }
 
 /// Reads and validates a campaign file.
@@ -300,13 +303,35 @@ fn line_of(text: &str, offset: usize) -> usize {
 
 /// Parses and validates campaign `text` (as if read from `path`).
 pub fn parse(text: &str, path: &Path) -> Result<Campaign, CampaignError> {
+    if packings::declares_packings(text) {
+        return packings::parse(text, path);
+    }
+    let raw: RawCampaign = deserialize(text, path)?;
+    Campaign::from_raw(raw, path, text)
+}
+
+/// The serde layer of a campaign file: TOML `text` (as if read from `path`) onto `T`, a
+/// syntax error, an unknown key or a wrong type one line naming the key.
+fn deserialize<T: serde::de::DeserializeOwned>(text: &str, path: &Path) -> Result<T, CampaignError> {
     let file = path.display().to_string();
     let structure = |field: String, message: String| CampaignError::Structure { file: file.clone(), field, message };
     let deserializer = toml::Deserializer::parse(text).map_err(|e| {
         let line = e.span().map(|s| line_of(text, s.start)).unwrap_or(0);
         structure("(syntax)".into(), format!("line {line}: {}", e.message().trim()))
     })?;
-    let raw: RawCampaign = serde_path_to_error::deserialize(deserializer).map_err(|e| {
+    from_deserializer(deserializer, text, path)
+}
+
+/// `T` from TOML deserializer `d` of `text` (as if read from `path`): an unknown key or a
+/// wrong type one line naming the key (and its line, where `d` knows it).
+fn from_deserializer<'de, D, T>(d: D, text: &str, path: &Path) -> Result<T, CampaignError>
+where
+    D: Deserializer<'de, Error = toml::de::Error>,
+    T: Deserialize<'de>,
+{
+    let file = path.display().to_string();
+    let structure = |field: String, message: String| CampaignError::Structure { file: file.clone(), field, message };
+    serde_path_to_error::deserialize(d).map_err(|e| {
         let mut field = e.path().to_string();
         let inner = e.inner();
         let message = inner.message().trim().to_string();
@@ -322,8 +347,7 @@ pub fn parse(text: &str, path: &Path) -> Result<Campaign, CampaignError> {
             }
         }
         structure(field, format!("{message}{line}"))
-    })?;
-    Campaign::from_raw(raw, path, text)
+    })
 }
 
 /// Range checks with uniform messages.
@@ -513,12 +537,32 @@ pub fn log_points(r: &LogRange) -> Vec<f64> {
 
 const LARGEST_SEED: i64 = 1 << 53;
 
+/// The campaign's `version` (this build's) and `name`, checked.
+fn checked_header(c: &Check, version: i64, name: &str) -> Result<String, CampaignError> {
+    if version != CAMPAIGN_VERSION {
+        return c.fail("version", version, "1");
+    }
+    // the first character a letter or digit: a name is a command-line value (`--campaign
+    // NAME`, a Slurm script's) and a file name (`NAME.sbatch`), never a flag (`-rf`, `--db`),
+    // `.`, `..` or a hidden file
+    let name_ok = name.len() <= 100
+        && name.chars().next().is_some_and(|ch| ch.is_ascii_alphanumeric())
+        && name.chars().all(|ch| ch.is_ascii_alphanumeric() || "_.-".contains(ch));
+    if !name_ok {
+        return c.fail("name", format!("{name:?}"), "1–100 characters from A-Z a-z 0-9 _ . -, the first a letter or digit");
+    }
+    Ok(name.to_string())
+}
+
 impl Sweep for Campaign {
     fn seeds(&self) -> &[u64] {
         &self.seeds
     }
     fn plans(&self) -> &[Plan] {
         &self.plans
+    }
+    fn roots(&self) -> &[super::graph::Root] {
+        self.packings.as_ref().map_or(&[], |p| &p.roots)
     }
 }
 
@@ -527,22 +571,7 @@ impl Campaign {
     pub fn from_raw(raw: RawCampaign, path: &Path, text: &str) -> Result<Self, CampaignError> {
         let file = path.display().to_string();
         let c = Check { file: &file };
-        if raw.version != CAMPAIGN_VERSION {
-            return c.fail("version", raw.version, "1");
-        }
-        // the first character a letter or digit: a name is a command-line value (`--campaign
-        // NAME`, a Slurm script's) and a file name (`NAME.sbatch`), never a flag (`-rf`, `--db`),
-        // `.`, `..` or a hidden file
-        let name_ok = raw.name.len() <= 100
-            && raw.name.chars().next().is_some_and(|ch| ch.is_ascii_alphanumeric())
-            && raw.name.chars().all(|ch| ch.is_ascii_alphanumeric() || "_.-".contains(ch));
-        if !name_ok {
-            return c.fail(
-                "name",
-                format!("{:?}", raw.name),
-                "1–100 characters from A-Z a-z 0-9 _ . -, the first a letter or digit",
-            );
-        }
+        let name = checked_header(&c, raw.version, &raw.name)?;
         let n = c.count("n", raw.n, PARTICLES)? as usize;
         let alpha = c.real("alpha", raw.alpha, 2.0, ALPHA)?;
         let seeds: Vec<u64> = match &raw.seeds {
@@ -574,7 +603,8 @@ impl Campaign {
         if !plans.iter().any(|p| p.kind().axes() != Axes::NONE && p.count_on(p.kind().axes()) > 0) {
             return c.fail("(protocols)", "none", &format!("at least one of {}", measuring_tables().join(", ")));
         }
-        let campaign = Campaign { name: raw.name, file: path.to_path_buf(), text: text.to_string(), seeds, n, plans };
+        let campaign =
+            Campaign { name, file: path.to_path_buf(), text: text.to_string(), seeds, n, plans, packings: None };
         let jobs = campaign.job_count_estimate();
         if jobs > MAX_JOBS {
             return c.fail("(grid size)", format!("{jobs} jobs"), &format!("at most {MAX_JOBS} jobs"));
@@ -584,6 +614,9 @@ impl Campaign {
 
     /// The kinds of job this campaign makes (those with points, [`points`]).
     pub fn kinds(&self) -> Vec<JobKind> {
+        if let Some(p) = &self.packings {
+            return p.kinds();
+        }
         let points = points(&self.plans);
         JobKind::ALL.into_iter().filter(|&k| !points[k as usize].is_empty()).collect()
     }
@@ -638,6 +671,9 @@ impl Campaign {
         (self.seeds.len() as u64).saturating_mul(per_seed)
     }
 }
+
+#[path = "packings.rs"]
+pub mod packings;
 
 #[cfg(test)]
 #[path = "campaign_fuzz.rs"]

@@ -295,7 +295,7 @@ impl CostModel {
     }
 }
 
-/// `N` of every job of a graph (from the prepare/packing parameters up its inputs), by key.
+/// `N` of every job of a graph (from the prepare/packing/import parameters up its inputs), by key.
 /// Jobs are listed inputs first (as [`super::graph::expand`] and the store list them).
 pub fn particle_counts<'a>(
     jobs: impl IntoIterator<Item = (&'a str, &'a JobParameters, &'a [String])>,
@@ -304,6 +304,7 @@ pub fn particle_counts<'a>(
     for (key, p, inputs) in jobs {
         let own = match p {
             JobParameters::Prepare(p) | JobParameters::Packing(p) => Some(p.n),
+            JobParameters::Import(p) => Some(p.n),
             _ => inputs.iter().find_map(|i| n.get(i).copied()),
         };
         if let Some(v) = own {

@@ -355,12 +355,79 @@ pub trait Sweep {
     fn seeds(&self) -> &[u64];
     /// Each protocol's template and grid, in the registry's order.
     fn plans(&self) -> &[Plan];
+    /// The packings it starts from instead of training (a campaign's `[packings]`): when
+    /// there are any, its jobs are theirs ([`expand`]).
+    fn roots(&self) -> &[Root] {
+        &[]
+    }
+}
+
+/// A packing a campaign starts from (`[packings]`): the `import` job that stages it and the
+/// plans of the measurements on it (their `δφ` grids unused: `δφ` is the packing's).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Root {
+    /// The seed its jobs carry (the file's index in `[packings]`).
+    pub seed: u64,
+    /// `δφ` its jobs carry (the file's, where it records one).
+    pub dphi: Option<f64>,
+    /// The import job's parameters.
+    pub parameters: JobParameters,
+    /// The measurements' plans, in the registry's order (templates at the packing's `α`).
+    pub plans: Vec<Plan>,
+}
+
+/// The jobs of `roots`: per root its import job, then every measurement of its plans at each
+/// of their points (an offset grid of one placeholder point standing for the packing's `δφ`),
+/// a job whose input is a packing starting from the import job; inputs first, each key once.
+fn expand_roots(roots: &[Root]) -> Vec<JobSpec> {
+    let mut out: Vec<JobSpec> = Vec::new();
+    let mut made: HashSet<String> = HashSet::new();
+    let mut push = |out: &mut Vec<JobSpec>, j: JobSpec| {
+        if made.insert(j.key.clone()) {
+            out.push(j);
+        }
+    };
+    for root in roots {
+        let parameters = root.parameters.canonical_json();
+        let kind = root.parameters.kind();
+        let import = job_key(kind, &parameters, &[]);
+        let (seed, dphi) = (root.seed, root.dphi);
+        let spec = JobSpec { key: import.clone(), kind, seed, dphi, gamma: None, omega: None, parameters, inputs: vec![] };
+        push(&mut out, spec);
+        let plans: Vec<Plan> = root
+            .plans
+            .iter()
+            .map(|p| Plan { dphi: if p.kind().axes().offset { vec![0.0] } else { Vec::new() }, ..p.clone() })
+            .collect();
+        let points = points(&plans);
+        let mut keys: HashMap<(JobKind, [Option<u64>; 3]), String> = HashMap::new();
+        for plan in &plans {
+            let kind = plan.kind();
+            for &point in &points[kind as usize] {
+                let input = kind.input().map(|i| match i {
+                    JobKind::Packing => import.clone(),
+                    i => keys[&(i, point.project(i.axes()).bits())].clone(),
+                });
+                let inputs: Vec<String> = input.into_iter().collect();
+                let parameters = plan.template.at(point, seed).canonical_json();
+                let key = job_key(kind, &parameters, &inputs);
+                keys.insert((kind, point.bits()), key.clone());
+                let GridPoint { gamma, omega, .. } = point;
+                let dphi = dphi.filter(|_| kind.axes().offset);
+                push(&mut out, JobSpec { key, kind, seed, dphi, gamma, omega, parameters, inputs });
+            }
+        }
+    }
+    out
 }
 
 /// Expands a campaign into its jobs: per seed, every kind in dependency order at each of its
 /// [`points`], its parameters [`JobTemplate::at`] the point and its input the input kind's
 /// job at the point's projection; inputs first, each key once.
 pub fn expand<C: Sweep + ?Sized>(c: &C) -> Vec<JobSpec> {
+    if !c.roots().is_empty() {
+        return expand_roots(c.roots());
+    }
     let points = points(c.plans());
     let mut out: Vec<JobSpec> = Vec::new();
     let mut made: HashSet<String> = HashSet::new();
@@ -402,7 +469,7 @@ mod tests {
         }
         // the revisions in today's job keys
         let revisions: Vec<u32> = JobKind::ALL.iter().map(|k| k.protocol_revision()).collect();
-        assert_eq!(revisions, [1, 1, 1, 1, 3, 2]);
+        assert_eq!(revisions, [1, 1, 1, 1, 3, 2, 1]);
     }
 
     #[test]

@@ -10,6 +10,7 @@
 pub mod atomic;
 pub mod checkpoint;
 pub mod convert;
+pub mod imported;
 pub mod lammps;
 pub mod packing;
 pub mod records;

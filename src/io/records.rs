@@ -68,6 +68,11 @@ impl Recorded {
 pub trait Record: Protocol {
     /// The input from its result file (`None` for a protocol without an input).
     fn read_input(input: Option<&Path>) -> Result<Self::Input, RecordError>;
+    /// The file a job without an input job starts from, in data directory `data` (an
+    /// import's staged packing, `crate::io::imported`); `None` for the others.
+    fn staged(_data: &Path, _parameters: &Self::Parameters) -> Option<std::path::PathBuf> {
+        None
+    }
     /// The output as a file, with `provenance`.
     fn record(output: &Output<Self>, provenance: Provenance) -> Result<Recorded, RecordError>;
 }

@@ -12,6 +12,7 @@
 //! and a FIRE started from rest — so it cannot depend on whether the run was interrupted.
 
 pub mod aqs;
+pub mod import;
 pub mod modes;
 pub mod oscillatory;
 pub mod parameters;
@@ -288,8 +289,9 @@ pub const fn describe<P: Protocol>() -> Descriptor {
 
 /// Every protocol, in dependency order (each after its input): **the one list of them**.
 /// `with_protocols!(m)` calls the macro `m!` with `name Variant: Type` for each protocol:
-/// `name` is [`Protocol::NAME`] (the campaign table's key), `Variant` names its job kind in
-/// the engine's enums (whose serde name, its snake case, is `name` again). [`REGISTRY`], the
+/// `name` is the campaign table's key, [`Protocol::NAME`] but for `import`, whose table is
+/// `[packings]`; `Variant` names its job kind in the engine's enums (whose serde name, its
+/// snake case, is [`Protocol::NAME`]). [`REGISTRY`], the
 /// engine's job kinds, job parameters, campaign templates, campaign tables and runners are
 /// made from it, so a new protocol is a new module implementing [`Protocol`] (and its record
 /// in `crate::io::records`) plus one line here.
@@ -302,7 +304,8 @@ macro_rules! with_protocols {
             aqs Aqs: $crate::protocol::aqs::Aqs,
             oscillatory Oscillatory: $crate::protocol::oscillatory::Oscillatory,
             step Step: $crate::protocol::step::Step,
-            modes Modes: $crate::protocol::modes::Modes
+            modes Modes: $crate::protocol::modes::Modes,
+            packings Import: $crate::protocol::import::Import
         }
     };
 }

@@ -85,7 +85,7 @@ impl<P: Record> JobProtocol for Runner<P> {
         parameters.validate()?;
         let input = match P::INPUT {
             Some(_) => Some(ctx.input_path(0)?),
-            None => None,
+            None => P::staged(ctx.data_dir, &parameters),
         };
         // an input that cannot be read: the failure names its file and the command that
         // recomputes a damaged one (with this job)

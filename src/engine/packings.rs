@@ -1,0 +1,309 @@
+//! Campaigns on the user's packing files: a `[packings]` table in place of `n`, `seeds`,
+//! `alpha`, `[prepare]` and `[packing]`.
+//!
+//! ```toml
+//! version = 1
+//! name = "mine"
+//! [packings]
+//! files = ["a.h5", "lammps/b.data"]   # relative to the campaign file; any format `convert` reads
+//! [aqs]                               # no dphi grid: δφ is each file's
+//! [step]
+//! gamma = [1e-4]
+//! ```
+//!
+//! Each file is read when the campaign is (so `plan` and `submit` refuse a missing or
+//! unreadable one, naming it) and becomes one `import` job (`crate::protocol::import`) whose
+//! key is that of its content hash (`crate::io::convert::content_hash`): an edited file is a
+//! new job, and so are the measurements on it, while unchanged files keep their jobs. `submit`
+//! stages every file's packing in the data directory ([`stage`]) before it adds a job. The
+//! measurement tables take their grids without `dphi`; each job carries the file's `δφ` where
+//! the file records one (else none) and, as its seed, the file's index in `files` (0-based),
+//! so the analysis groups a campaign's files by their `δφ` (files without one form one group).
+//! Templates are made at each file's `α` (its `N` sets the cost and memory estimates); a file
+//! with `ε ≠ 1` is refused (the protocols measure in units of `ε`).
+
+use super::{from_deserializer, Check, Campaign, CampaignError, MAX_JOBS};
+use crate::engine::graph::{JobKind, JobParameters, JobTemplate, Plan, Root};
+use crate::io::convert::{content_hash, read_packing_any};
+use crate::io::imported::stage as stage_packing;
+use crate::io::text::Metadata;
+use crate::io::PackingFile;
+use crate::protocol::import::{ImportParameters, PackingsTable};
+use crate::protocol::prepare::{PrepareParameters, PARTICLES};
+use crate::protocol::table::{Axis, TableGrid};
+use crate::protocol::{Axes, Protocol};
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// Largest number of files in `[packings]`.
+pub const MAX_FILES: usize = 100_000;
+
+/// Top-level keys a campaign on packing files may not have (they set up training).
+const TRAINING_KEYS: [&str; 5] = ["n", "seeds", "alpha", "prepare", "packing"];
+
+/// One packing file of a campaign.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PackingSource {
+    /// As `files` names it.
+    pub written: String,
+    /// Where it was read (relative to the campaign file's folder).
+    pub path: PathBuf,
+    /// Its content hash.
+    pub content_hash: String,
+    /// What it holds.
+    pub packing: PackingFile,
+}
+
+/// The packing files of a campaign and the roots of its job graph, one per file.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Packings {
+    /// The files, in order.
+    pub files: Vec<PackingSource>,
+    /// Their import jobs and the measurements on them.
+    pub roots: Vec<Root>,
+}
+
+impl Packings {
+    /// The kinds of job it makes: import, and the measurements (with their implicit inputs).
+    pub fn kinds(&self) -> Vec<JobKind> {
+        let own: Vec<JobKind> = self.roots.iter().flat_map(|r| r.plans.iter().map(Plan::kind)).collect();
+        JobKind::ALL.into_iter().filter(|k| *k == JobKind::Import || own.contains(k)).collect()
+    }
+}
+
+/// Whether campaign `text` has a `[packings]` table (a file TOML cannot read: no).
+pub(super) fn declares_packings(text: &str) -> bool {
+    text.parse::<toml::Table>().is_ok_and(|t| t.contains_key("packings"))
+}
+
+macro_rules! packings_campaign {
+    ($($name:ident $variant:ident: $p:ty),*) => {
+        /// A campaign file with `[packings]` as written (serde layer): the top level but
+        /// `n`, `seeds` and `alpha`, and every protocol's table.
+        #[derive(Debug, Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct RawPackingsCampaign {
+            version: i64,
+            name: String,
+            $(
+                $name: Option<<$p as Protocol>::Table>,
+            )*
+        }
+
+        impl RawPackingsCampaign {
+            /// The measurement kinds whose tables it has.
+            fn tables(&self) -> Vec<JobKind> {
+                let mut kinds = Vec::new();
+                $(
+                    if self.$name.is_some() {
+                        kinds.push(JobKind::$variant);
+                    }
+                )*
+                kinds.retain(|k| !matches!(k, JobKind::Prepare | JobKind::Packing | JobKind::Import));
+                kinds
+            }
+        }
+
+        /// The measurements' plans at `training`'s `N` and `α`, in the registry's order:
+        /// those of its tables and of their inputs up to the packing (a `[modes]` table's
+        /// steps), their grids without `δφ`.
+        fn plans(c: &Check, raw: &RawPackingsCampaign, training: &PrepareParameters) -> Result<Vec<Plan>, CampaignError> {
+            let mut needed = raw.tables();
+            for kind in JobKind::ALL.into_iter().rev() {
+                if let Some(input) = kind.input().filter(|_| needed.contains(&kind)) {
+                    if input != JobKind::Packing {
+                        needed.push(input);
+                    }
+                }
+            }
+            let mut plans = Vec::new();
+            $(
+                if needed.contains(&JobKind::$variant) {
+                    plans.push(protocol::<$p>(c, raw.$name.as_ref(), training, JobTemplate::$variant)?);
+                }
+            )*
+            Ok(plans)
+        }
+    };
+}
+crate::with_protocols!(packings_campaign);
+
+/// Protocol `P`'s plan on packing files, as `Check::protocol` makes it but for the offset
+/// grid: a table that gives one is refused (`δφ` is each file's).
+fn protocol<P: Protocol>(
+    c: &Check,
+    table: Option<&P::Table>,
+    training: &PrepareParameters,
+    wrap: fn(P::Template) -> JobTemplate,
+) -> Result<Plan, CampaignError> {
+    let defaults = P::Table::default();
+    let t = table.unwrap_or(&defaults);
+    let template = P::template(t, training).map_err(|e| c.parameter(e.within(P::NAME)))?;
+    let mut plan = Plan::inputs_only(wrap(template.clone()));
+    if table.is_some() {
+        for TableGrid { axis, grid, range } in P::grids(t) {
+            let field = format!("{}.{}", P::NAME, axis.field());
+            if axis == Axis::Offset {
+                if !grid.0.is_empty() {
+                    return c.fail(&field, "a grid", "none with [packings] (δφ is each file's)");
+                }
+                continue;
+            }
+            *plan.grid_mut(axis) = c.grid(&field, grid, range)?;
+        }
+    }
+    let written = P::written_integers(t);
+    for point in plan.checked_points() {
+        c.validated(P::NAME, P::at(&template, point, 0), &written)?;
+    }
+    Ok(plan)
+}
+
+/// Parses and validates a campaign on packing files: `text` as if read from `path`, its files
+/// read relative to `path`'s folder.
+pub(super) fn parse(text: &str, path: &Path) -> Result<Campaign, CampaignError> {
+    let file = path.display().to_string();
+    let c = Check { file: &file };
+    let mut top = match text.parse::<toml::Table>() {
+        Ok(top) => top,
+        // (`declares_packings` parsed it)
+        Err(e) => {
+            let message = e.message().trim().to_string();
+            return Err(CampaignError::Structure { file, field: "(syntax)".into(), message });
+        }
+    };
+    // a key of training: one line naming it, before serde names it an unknown field
+    if let Some(key) = TRAINING_KEYS.iter().find(|k| top.contains_key(**k)) {
+        return Err(CampaignError::Structure {
+            file: file.clone(),
+            field: key.to_string(),
+            message: "not with [packings]: the files give N, α and the samples (without [prepare], [packing])".into(),
+        });
+    }
+    // the measurement tables have no δφ grid here: an empty one stands for it
+    for (key, table) in top.iter_mut() {
+        let offset = JobKind::ALL.iter().any(|k| k.as_str() == key && k.axes().offset && *k != JobKind::Packing);
+        if let (true, Some(table)) = (offset, table.as_table_mut()) {
+            if table.contains_key("dphi") {
+                return c.fail(&format!("{key}.dphi"), "a grid", "none with [packings] (δφ is each file's)");
+            }
+            table.insert("dphi".into(), toml::Value::Array(Vec::new()));
+        }
+    }
+    let raw: RawPackingsCampaign = from_deserializer(top, text, path)?;
+    let name = super::checked_header(&c, raw.version, &raw.name)?;
+    let table = raw.packings.as_ref().expect("a [packings] table");
+    let files = read_files(&c, table, path.parent().unwrap_or(Path::new("")))?;
+    let mut roots: Vec<Root> = Vec::new();
+    for (index, f) in files.iter().enumerate() {
+        let n = f.packing.configuration.len();
+        let mut training = PrepareParameters::paper(n, 0, Vec::new());
+        training.potential.alpha = f.packing.potential.alpha;
+        let reuse = roots.iter().find(|r| same_training(r, n, f.packing.potential.alpha)).map(|r| r.plans.clone());
+        let plans = match reuse {
+            Some(p) => p,
+            None => plans(&c, &raw, &training)?,
+        };
+        let parameters = JobParameters::Import(ImportParameters { content_hash: f.content_hash.clone(), n });
+        roots.push(Root { seed: index as u64, dphi: f.packing.dphi, parameters, plans });
+    }
+    let first = roots.first().expect("at least one file");
+    if !first.plans.iter().any(|p| p.count_on(without_offset(p.kind().axes())) > 0) {
+        return c.fail("(protocols)", "none", "at least one of [aqs], [oscillatory], [step], [modes]");
+    }
+    let jobs: u64 = roots.iter().map(root_job_count).fold(0, u64::saturating_add);
+    if jobs > MAX_JOBS {
+        return c.fail("(grid size)", format!("{jobs} jobs"), &format!("at most {MAX_JOBS} jobs"));
+    }
+    let n = files.iter().map(|f| f.packing.configuration.len()).max().unwrap_or(0);
+    Ok(Campaign {
+        name,
+        file: path.to_path_buf(),
+        text: text.to_string(),
+        seeds: (0..files.len() as u64).collect(),
+        n,
+        plans: first.plans.clone(),
+        packings: Some(Packings { files, roots }),
+    })
+}
+
+/// Whether root `r` was planned at `n` particles and exponent `alpha` (its plans serve them).
+fn same_training(r: &Root, n: usize, alpha: f64) -> bool {
+    matches!(&r.parameters, JobParameters::Import(p) if p.n == n)
+        && r.plans.iter().all(|p| plan_alpha(p).is_none_or(|a| a.to_bits() == alpha.to_bits()))
+}
+
+/// The `α` of a plan's template.
+fn plan_alpha(p: &Plan) -> Option<f64> {
+    let alpha = match &p.template.at(Default::default(), 0) {
+        JobParameters::Aqs(q) => q.potential.alpha,
+        JobParameters::Step(q) => q.potential.alpha,
+        JobParameters::Oscillatory(q) => q.potential.alpha,
+        JobParameters::Modes(q) => q.potential.alpha,
+        _ => return None,
+    };
+    Some(alpha)
+}
+
+fn without_offset(a: Axes) -> Axes {
+    Axes { offset: false, ..a }
+}
+
+/// An upper bound on the jobs of one root: its import job, and per plan its points and, for
+/// each, one job of each kind up its chain of inputs below the packing.
+fn root_job_count(r: &Root) -> u64 {
+    r.plans.iter().fold(1u64, |total, plan| {
+        let mut jobs = plan.count_on(without_offset(plan.kind().axes()));
+        let mut input = plan.kind().input();
+        while let Some(i) = input.filter(|i| *i != JobKind::Packing) {
+            jobs = jobs.saturating_add(plan.count_on(without_offset(i.axes())));
+            input = i.input();
+        }
+        total.saturating_add(jobs)
+    })
+}
+
+/// The files of `[packings]`, read relative to `dir`: each one a packing of `N` within range
+/// and `ε = 1`, each content once.
+fn read_files(c: &Check, table: &PackingsTable, dir: &Path) -> Result<Vec<PackingSource>, CampaignError> {
+    if table.files.is_empty() || table.files.len() > MAX_FILES {
+        return c.fail("packings.files", format!("{} files", table.files.len()), &format!("1 … {MAX_FILES} files"));
+    }
+    let mut out: Vec<PackingSource> = Vec::new();
+    for (i, written) in table.files.iter().enumerate() {
+        let field = format!("packings.files[{i}]");
+        let path = dir.join(written);
+        let packing = read_packing_any(&path, None, &Metadata::default()).map_err(|e| CampaignError::Structure {
+            file: c.file.to_string(),
+            field: field.clone(),
+            message: format!("{written:?}: {}", one_line(&e.to_string())),
+        })?;
+        let n = packing.configuration.len();
+        PARTICLES.check(&format!("{field} ({written}): N"), n as u64).map_err(|e| c.parameter(e))?;
+        if packing.potential.epsilon != 1.0 {
+            return c.fail(
+                &format!("{field} ({written}): epsilon"),
+                packing.potential.epsilon,
+                "1 (the protocols measure in units of ε)",
+            );
+        }
+        let hash = content_hash(&packing);
+        if let Some(twin) = out.iter().find(|f| f.content_hash == hash) {
+            return c.fail(&field, format!("{written:?}"), &format!("each packing once ({:?} holds the same)", twin.written));
+        }
+        out.push(PackingSource { written: written.clone(), path, content_hash: hash, packing });
+    }
+    Ok(out)
+}
+
+fn one_line(s: &str) -> String {
+    s.lines().map(str::trim).collect::<Vec<_>>().join(" ")
+}
+
+/// Stages the packing of every file of campaign `c` (if it has `[packings]`) in data
+/// directory `data` (`packings/<content hash>.h5`, `crate::io::imported`), so its import jobs
+/// read them there whatever becomes of the user's files. A file already staged is kept.
+pub fn stage(c: &Campaign, data: &Path) -> Result<Vec<PathBuf>, crate::io::PackingError> {
+    let Some(p) = &c.packings else { return Ok(Vec::new()) };
+    p.files.iter().map(|f| stage_packing(data, &f.packing)).collect()
+}
