@@ -9,6 +9,7 @@ use jamrheo::io::records::{Output, Record, Recorded};
 use jamrheo::io::results::{AttemptClock, Provenance};
 use jamrheo::kernel::Configuration;
 use jamrheo::protocol::aqs::{Aqs, AqsParameters};
+use jamrheo::protocol::import::{Import, ImportParameters, ImportedPacking};
 use jamrheo::protocol::modes::{Modes, ModesJobParameters, StepData};
 use jamrheo::protocol::oscillatory::{Oscillatory, OscillatoryParameters, OscillatoryTemplate, DEFAULT_DT};
 use jamrheo::protocol::prepare::{Packing, Prepare, PrepareParameters, PreparedSample};
@@ -136,6 +137,38 @@ impl Fixture for Modes {
     fn campaign_job() -> (ModesJobParameters, GridPoint, u64) {
         let (p, _) = Self::example();
         (ModesJobParameters { gamma: 1.0, ..p }, at(Some(1e-2), Some(p.gamma), None), 7)
+    }
+}
+
+impl Fixture for Import {
+    fn example() -> (ImportParameters, ImportedPacking) {
+        let potential = jamrheo::kernel::SoftSpherePotential::default();
+        let file = jamrheo::io::PackingFile {
+            configuration: packing().clone(),
+            potential,
+            phi_j: Some(prepared().phi_j),
+            dphi: Some(1e-2),
+            seed: Some(7),
+            observables: None,
+            parameters: Default::default(),
+        };
+        let content_hash = jamrheo::io::convert::content_hash(&file);
+        let parameters = ImportParameters { content_hash: content_hash.clone(), n: file.configuration.len() };
+        let input = ImportedPacking {
+            configuration: file.configuration,
+            potential,
+            phi_j: file.phi_j,
+            dphi: file.dphi,
+            seed: file.seed,
+            content_hash,
+        };
+        (parameters, input)
+    }
+    fn out_of_range() -> (ImportParameters, &'static str) {
+        (ImportParameters { n: 8, ..Self::example().0 }, "n")
+    }
+    fn campaign_job() -> (ImportParameters, GridPoint, u64) {
+        (Self::example().0, GridPoint::default(), 7)
     }
 }
 
@@ -298,7 +331,7 @@ macro_rules! walk_all {
             let mut walked = Vec::new();
             $(
                 walk::<$p>();
-                assert_eq!(stringify!($name), <$p as Protocol>::NAME, "the registry's table name");
+                assert_eq!(stringify!($name), <$p as Protocol>::TABLE, "the registry's table name");
                 walked.push(<$p as Protocol>::NAME);
             )*
             let registered: Vec<&str> = REGISTRY.iter().map(|d| d.name).collect();

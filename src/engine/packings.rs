@@ -145,7 +145,7 @@ fn protocol<P: Protocol>(
             let field = format!("{}.{}", P::NAME, axis.field());
             if axis == Axis::Offset {
                 if !grid.0.is_empty() {
-                    return c.fail(&field, "a grid", "none with [packings] (δφ is each file's)");
+                    return Err(no_offset_grid(c, field));
                 }
                 continue;
             }
@@ -185,7 +185,7 @@ pub(super) fn parse(text: &str, path: &Path) -> Result<Campaign, CampaignError> 
         let offset = JobKind::ALL.iter().any(|k| k.as_str() == key && k.axes().offset && *k != JobKind::Packing);
         if let (true, Some(table)) = (offset, table.as_table_mut()) {
             if table.contains_key("dphi") {
-                return c.fail(&format!("{key}.dphi"), "a grid", "none with [packings] (δφ is each file's)");
+                return Err(no_offset_grid(&c, format!("{key}.dphi")));
             }
             table.insert("dphi".into(), toml::Value::Array(Vec::new()));
         }
@@ -243,6 +243,12 @@ fn plan_alpha(p: &Plan) -> Option<f64> {
         _ => return None,
     };
     Some(alpha)
+}
+
+/// The refusal of a `dphi` grid in a campaign on packing files.
+fn no_offset_grid(c: &Check, field: String) -> CampaignError {
+    let message = "not with [packings]: δφ is each file's (a packing file's `dphi`, e.g. from `jamrheo convert --dphi`)";
+    CampaignError::Structure { file: c.file.to_string(), field, message: message.into() }
 }
 
 fn without_offset(a: Axes) -> Axes {

@@ -11,7 +11,7 @@
 
 use super::store::{JobListing, JobState, Store, StoreError};
 use crate::io::{read_packing, read_results, ParameterValue};
-use crate::protocol::{prepare::Packing, Protocol};
+use crate::protocol::{import::Import, prepare::Packing, Protocol};
 use std::collections::HashSet;
 use std::path::Path;
 
@@ -22,7 +22,8 @@ pub fn check_result_file(path: &Path, kind: &str, key: &str) -> Result<(), Strin
     if !meta.file_type().is_file() {
         return Err("not a regular file (a symbolic link, FIFO, device or directory)".into());
     }
-    let found = if kind == Packing::NAME {
+    // the packings' and the imports' results are packing files
+    let found = if kind == Packing::NAME || kind == Import::NAME {
         let p = read_packing(path).map_err(|e| format!("unreadable: {}", crate::io::one_line(&e.to_string())))?;
         match p.parameters.get("job_key") {
             Some(ParameterValue::Text(k)) => k.clone(),

@@ -108,6 +108,7 @@ pub struct Import;
 
 impl Protocol for Import {
     const NAME: &'static str = "import";
+    const TABLE: &'static str = "packings";
     const REVISION: u32 = 1;
     const INPUT: Option<&'static str> = None;
     const SUMMARY: &'static str = "a packing file of the user's, checked and staged as a measurement's input";

@@ -84,6 +84,8 @@ pub trait StateMachine: Serialize + DeserializeOwned {
 pub trait Protocol: 'static {
     /// The job kind's name: job keys, the database, checkpoints, file names, campaign tables.
     const NAME: &'static str;
+    /// Its table's key in a campaign file: [`Protocol::NAME`], but `[packings]` for `import`.
+    const TABLE: &'static str = Self::NAME;
     /// Revision of the protocol's semantics beyond the kernel's: raised when its results
     /// change for the same parameters, so results of the old semantics are not reused. Part of
     /// the job key only when above 1 (keys of unrevised protocols stay as they were).
@@ -289,8 +291,8 @@ pub const fn describe<P: Protocol>() -> Descriptor {
 
 /// Every protocol, in dependency order (each after its input): **the one list of them**.
 /// `with_protocols!(m)` calls the macro `m!` with `name Variant: Type` for each protocol:
-/// `name` is the campaign table's key, [`Protocol::NAME`] but for `import`, whose table is
-/// `[packings]`; `Variant` names its job kind in the engine's enums (whose serde name, its
+/// `name` is the campaign table's key ([`Protocol::TABLE`]: [`Protocol::NAME`] but for
+/// `import`, whose table is `[packings]`); `Variant` names its job kind in the engine's enums (whose serde name, its
 /// snake case, is [`Protocol::NAME`]). [`REGISTRY`], the
 /// engine's job kinds, job parameters, campaign templates, campaign tables and runners are
 /// made from it, so a new protocol is a new module implementing [`Protocol`] (and its record

@@ -85,14 +85,15 @@ pub fn outcome(db: &Db) -> Outcome {
             let Some(path) = j.result_path else { continue };
             let path = data.join(path);
             let mut content = Vec::new();
-            if j.kind.as_str() == "packing" {
+            // the packings' and the imports' results are packing files
+            if matches!(j.kind.as_str(), "packing" | "import") {
                 let p = read_packing(&path).unwrap();
                 let flat: Vec<f64> = p.configuration.positions.iter().flat_map(|q| [q[0], q[1]]).collect();
                 content.push(("positions".into(), bits(&flat)));
                 content.push(("diameters".into(), bits(&p.configuration.diameters)));
                 content.push((
                     "box".into(),
-                    bits(&[p.configuration.cell.length(), p.configuration.cell.strain(), p.phi_j.unwrap()]),
+                    bits(&[p.configuration.cell.length(), p.configuration.cell.strain(), p.phi_j.unwrap_or(f64::NAN)]),
                 ));
             } else {
                 let r = read_results(&path).unwrap();
