@@ -36,8 +36,8 @@ name = "mine"
 [packings]
 files = ["a.h5", "lammps/b.data"]
 [aqs]
-gamma_max = 1e-4
-points_per_decade = 2
+gamma_max = 1e-2
+points_per_decade = 4
 [step]
 gamma = [1e-4, 1e-3]
 t_max = 5.0
@@ -55,6 +55,16 @@ fn files(dir: &Path) -> PathBuf {
     let campaign = dir.join("mine.toml");
     std::fs::write(&campaign, CAMPAIGN).unwrap();
     campaign
+}
+
+/// Whether a job of the data directory `data` has a checkpoint.
+fn has_checkpoint(data: &Path) -> bool {
+    let Ok(shards) = std::fs::read_dir(data) else { return false };
+    shards.flatten().any(|d| {
+        std::fs::read_dir(d.path())
+            .map(|files| files.flatten().any(|f| f.file_name().to_string_lossy().ends_with(".checkpoint.h5")))
+            .unwrap_or(false)
+    })
 }
 
 fn run_ok(db: &Db, args: &[&str]) -> String {
@@ -90,22 +100,26 @@ fn a_campaign_on_two_user_packings_runs_resumes_after_kill_9_and_matches_a_clean
     let staged: Vec<_> = std::fs::read_dir(clean.data.join("packings")).unwrap().collect();
     assert_eq!(staged.len(), 2, "both packings staged in the data directory");
 
-    // the same campaign, its worker killed mid-run until it has been at least once
+    // the same campaign, its worker killed (SIGKILL) as soon as a job has checkpointed, twice
     let killed = Db::new(Backend::Sqlite, dir.path(), "killed");
     run_ok(&killed, &["submit", file]);
-    let (mut kills, t0) = (0, Instant::now());
-    while kills < 3 && t0.elapsed() < Duration::from_secs(120) {
-        let log = std::fs::File::create(dir.path().join(format!("work{kills}.log"))).unwrap();
+    let mut kills = 0;
+    for attempt in 0..2 {
+        let log = std::fs::File::create(dir.path().join(format!("work{attempt}.log"))).unwrap();
         let mut child = cmd(&killed, &["work", "--threads", "2"]).stdout(Stdio::null()).stderr(log).spawn().unwrap();
-        std::thread::sleep(Duration::from_millis(700 + 400 * kills));
+        let t0 = Instant::now();
+        while !has_checkpoint(&killed.data) && child.try_wait().unwrap().is_none() {
+            assert!(t0.elapsed() < Duration::from_secs(120), "no checkpoint appeared");
+            std::thread::sleep(Duration::from_millis(5));
+        }
         if child.try_wait().unwrap().is_some() {
             break;
         }
-        child.kill().unwrap(); // SIGKILL
+        child.kill().unwrap();
         child.wait().unwrap();
         kills += 1;
     }
-    assert!(kills >= 1, "the worker was killed mid-run");
+    assert!(kills >= 1, "the worker was killed mid-run, a job checkpointed");
     // the user's files may go: the staged copies are what the jobs read
     std::fs::rename(dir.path().join("a.h5"), dir.path().join("a.h5.moved")).unwrap();
     work_to_end(&killed, "2");
@@ -155,6 +169,12 @@ fn editing_one_file_makes_exactly_its_jobs_new_and_a_missing_file_is_one_line_wi
     assert_eq!([new_jobs(&plan, "import"), new_jobs(&plan, "aqs"), new_jobs(&plan, "step")], [1, 1, 2], "{plan}");
     assert_eq!(plan["total"]["done"].as_i64(), Some(0));
     assert_eq!(plan["total"]["jobs"].as_i64(), Some(8));
+    // the campaign's jobs would change: a new revision only on request
+    let o = cmd(&db, &["submit", file]).output().unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
+    let r: serde_json::Value =
+        serde_json::from_str(&run_ok(&db, &["submit", file, "--replace", "--format", "json"])).unwrap();
+    assert_eq!((r["revision"].as_i64(), r["new_jobs"].as_i64()), (Some(2), Some(4)), "{r}");
 
     // a missing file: one line naming the field and the file, exit 1, no database, nothing staged
     let fresh = Db::new(Backend::Sqlite, dir.path(), "fresh");

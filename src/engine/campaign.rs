@@ -26,6 +26,9 @@
 //! [oscillatory] # dphi, omega, gamma grids + dt, max_cycles, displacement_tolerance, modulus_tolerance
 //! [modes]       # dphi, gamma grids (each needs the step job at (δφ, γ), added implicitly)
 //! ```
+//!
+//! A campaign on the user's packing files has a `[packings]` table in place of `n`, `alpha`,
+//! `seeds`, `[prepare]` and `[packing]`, and no `dphi` grids ([`packings`]).
 
 use super::graph::{memory_estimate, points, JobKind, JobTemplate, Plan, Sweep, PARTICLE_BYTES};
 use crate::protocol::parameters::{Count, ParameterError, Parameters, Range};
@@ -549,7 +552,11 @@ fn checked_header(c: &Check, version: i64, name: &str) -> Result<String, Campaig
         && name.chars().next().is_some_and(|ch| ch.is_ascii_alphanumeric())
         && name.chars().all(|ch| ch.is_ascii_alphanumeric() || "_.-".contains(ch));
     if !name_ok {
-        return c.fail("name", format!("{name:?}"), "1–100 characters from A-Z a-z 0-9 _ . -, the first a letter or digit");
+        return c.fail(
+            "name",
+            format!("{name:?}"),
+            "1–100 characters from A-Z a-z 0-9 _ . -, the first a letter or digit",
+        );
     }
     Ok(name.to_string())
 }

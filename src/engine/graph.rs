@@ -392,7 +392,8 @@ fn expand_roots(roots: &[Root]) -> Vec<JobSpec> {
         let kind = root.parameters.kind();
         let import = job_key(kind, &parameters, &[]);
         let (seed, dphi) = (root.seed, root.dphi);
-        let spec = JobSpec { key: import.clone(), kind, seed, dphi, gamma: None, omega: None, parameters, inputs: vec![] };
+        let spec =
+            JobSpec { key: import.clone(), kind, seed, dphi, gamma: None, omega: None, parameters, inputs: vec![] };
         push(&mut out, spec);
         let plans: Vec<Plan> = root
             .plans

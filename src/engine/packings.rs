@@ -22,7 +22,7 @@
 //! Templates are made at each file's `α` (its `N` sets the cost and memory estimates); a file
 //! with `ε ≠ 1` is refused (the protocols measure in units of `ε`).
 
-use super::{from_deserializer, Check, Campaign, CampaignError, MAX_JOBS};
+use super::{from_deserializer, Campaign, CampaignError, Check, MAX_JOBS};
 use crate::engine::graph::{JobKind, JobParameters, JobTemplate, Plan, Root};
 use crate::io::convert::{content_hash, read_packing_any};
 use crate::io::imported::stage as stage_packing;
@@ -247,7 +247,8 @@ fn plan_alpha(p: &Plan) -> Option<f64> {
 
 /// The refusal of a `dphi` grid in a campaign on packing files.
 fn no_offset_grid(c: &Check, field: String) -> CampaignError {
-    let message = "not with [packings]: δφ is each file's (a packing file's `dphi`, e.g. from `jamrheo convert --dphi`)";
+    let message =
+        "not with [packings]: δφ is each file's (a packing file's `dphi`, e.g. from `jamrheo convert --dphi`)";
     CampaignError::Structure { file: c.file.to_string(), field, message: message.into() }
 }
 
@@ -295,7 +296,11 @@ fn read_files(c: &Check, table: &PackingsTable, dir: &Path) -> Result<Vec<Packin
         }
         let hash = content_hash(&packing);
         if let Some(twin) = out.iter().find(|f| f.content_hash == hash) {
-            return c.fail(&field, format!("{written:?}"), &format!("each packing once ({:?} holds the same)", twin.written));
+            return c.fail(
+                &field,
+                format!("{written:?}"),
+                &format!("each packing once ({:?} holds the same)", twin.written),
+            );
         }
         out.push(PackingSource { written: written.clone(), path, content_hash: hash, packing });
     }
@@ -312,4 +317,120 @@ fn one_line(s: &str) -> String {
 pub fn stage(c: &Campaign, data: &Path) -> Result<Vec<PathBuf>, crate::io::PackingError> {
     let Some(p) = &c.packings else { return Ok(Vec::new()) };
     p.files.iter().map(|f| stage_packing(data, &f.packing)).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::graph::{expand, job_key, JobSpec};
+    use crate::io::text::Frame;
+    use crate::io::{lammps, write_packing};
+    use crate::kernel::{Mixture, SoftSpherePotential};
+
+    fn packing(n: usize, seed: u64, alpha: f64, dphi: Option<f64>) -> PackingFile {
+        PackingFile {
+            configuration: crate::random::random_configuration(n, &Mixture::default(), 0.85, seed),
+            potential: SoftSpherePotential { alpha, epsilon: 1.0 },
+            phi_j: None,
+            dphi,
+            seed: None,
+            observables: None,
+            parameters: Default::default(),
+        }
+    }
+
+    const HEAD: &str = "version = 1\nname = \"mine\"\n[packings]\nfiles = [\"a.h5\", \"b.data\"]\n";
+    const TABLES: &str = "[aqs]\ngamma_max = 1e-3\n[modes]\ngamma = [1e-3]\n";
+
+    fn setup(dir: &Path, a: &PackingFile) -> PathBuf {
+        write_packing(&dir.join("a.h5"), a).unwrap();
+        lammps::write_lammps(&dir.join("b.data"), &Frame::from_packing(&packing(20, 2, 2.5, None))).unwrap();
+        dir.join("mine.toml")
+    }
+
+    fn jobs(dir: &Path, text: &str) -> Vec<JobSpec> {
+        expand(&super::super::parse(text, &dir.join("mine.toml")).unwrap())
+    }
+
+    #[test]
+    fn each_file_is_an_import_job_keyed_by_its_content_and_the_root_of_its_measurements() {
+        let dir = tempfile::tempdir().unwrap();
+        let a = packing(16, 1, 2.0, Some(1e-3));
+        setup(dir.path(), &a);
+        let text = format!("{HEAD}{TABLES}");
+        let c = super::super::parse(&text, &dir.path().join("mine.toml")).unwrap();
+        assert_eq!(c.seeds, vec![0, 1]);
+        assert_eq!(c.n, 20, "the largest file's N");
+        assert_eq!(c.kinds(), [JobKind::Aqs, JobKind::Step, JobKind::Modes, JobKind::Import]);
+        let j = expand(&c);
+        let kinds: Vec<JobKind> = j.iter().map(|j| j.kind).collect();
+        use JobKind::*;
+        assert_eq!(kinds, [Import, Aqs, Step, Modes, Import, Aqs, Step, Modes], "per file: its import first");
+        let import = job_key(Import, &format!("{{\"content_hash\":\"{}\",\"n\":16}}", content_hash(&a)), &[]);
+        assert_eq!(j[0].key, import);
+        assert_eq!((j[0].seed, j[4].seed), (0, 1), "the file's index");
+        assert_eq!(j[1].inputs, [import.clone()], "aqs starts from the import");
+        assert_eq!(j[2].inputs, [import], "so does step");
+        assert_eq!(j[3].inputs, [j[2].key.clone()], "modes from its step");
+        assert_eq!([j[1].dphi, j[2].dphi, j[3].dphi], [Some(1e-3); 3], "a's δφ");
+        assert_eq!([j[5].dphi, j[6].dphi, j[7].dphi], [None; 3], "b records none");
+        assert_eq!((j[2].gamma, j[3].gamma), (Some(1e-3), Some(1e-3)));
+        assert!(
+            j[1].parameters.contains("\"alpha\":2.0") && j[5].parameters.contains("\"alpha\":2.5"),
+            "each file's α"
+        );
+        assert_eq!(jobs(dir.path(), &text), j, "deterministic");
+
+        // the same packing in another format, relabelled: the same jobs (seed and δφ aside)
+        let relabelled = PackingFile { dphi: Some(5e-2), ..a.clone() };
+        std::fs::remove_file(dir.path().join("a.h5")).unwrap();
+        lammps::write_lammps(&dir.path().join("a.data"), &Frame::from_packing(&relabelled)).unwrap();
+        let same = jobs(dir.path(), &text.replace("a.h5", "a.data"));
+        let keys = |j: &[JobSpec]| j.iter().map(|j| j.key.clone()).collect::<Vec<_>>();
+        assert_eq!(keys(&same), keys(&j));
+        // one coordinate one ulp away: a's four jobs are new, b's are not
+        let mut moved = a;
+        let x = &mut moved.configuration.positions[0][1];
+        *x = f64::from_bits(x.to_bits() + 1);
+        write_packing(&dir.path().join("a.h5"), &moved).unwrap();
+        let edited = keys(&jobs(dir.path(), &text));
+        assert!(edited[..4].iter().all(|k| !keys(&j).contains(k)), "a's jobs are new");
+        assert_eq!(edited[4..], keys(&j)[4..], "b's are the same");
+    }
+
+    #[test]
+    fn a_missing_file_a_training_key_a_dphi_grid_another_epsilon_or_a_twin_is_one_line_naming_it() {
+        let dir = tempfile::tempdir().unwrap();
+        setup(dir.path(), &packing(16, 1, 2.0, None));
+        let refused = |text: String| {
+            let e = super::super::parse(&text, &dir.path().join("mine.toml")).unwrap_err().to_string();
+            assert_eq!(e.lines().count(), 1, "{e}");
+            assert!(e.contains("mine.toml: field `"), "{e}");
+            e
+        };
+        let e = refused(format!("{HEAD}{TABLES}").replace("b.data", "gone.data"));
+        assert!(e.contains("`packings.files[1]`") && e.contains("gone.data") && e.contains("no such file"), "{e}");
+        for key in ["n = 16", "alpha = 2.0", "seeds = [1]"] {
+            let e = refused(format!("{}{HEAD}{TABLES}", "").replacen("[packings]", &format!("{key}\n[packings]"), 1));
+            let name = key.split(' ').next().unwrap();
+            assert!(e.contains(&format!("field `{name}`: not with [packings]")), "{e}");
+        }
+        let e = refused(format!("{HEAD}{TABLES}[prepare]\nphi_start = 0.8\n"));
+        assert!(e.contains("field `prepare`: not with [packings]"), "{e}");
+        let e = refused(format!("{HEAD}[aqs]\ndphi = [1e-3]\n"));
+        assert!(e.contains("field `aqs.dphi`: not with [packings]"), "{e}");
+        let e = refused(format!("{HEAD}[step]\ngamma = [1e-3]\ndt = 9.0\n"));
+        assert!(e.contains("`step.dt`"), "the protocols' own ranges: {e}");
+        let e = refused(format!("{HEAD}").replace("b.data", "a.h5") + TABLES);
+        assert!(e.contains("each packing once"), "{e}");
+        write_packing(
+            &dir.path().join("a.h5"),
+            &PackingFile { potential: SoftSpherePotential { alpha: 2.0, epsilon: 2.0 }, ..packing(16, 1, 2.0, None) },
+        )
+        .unwrap();
+        let e = refused(format!("{HEAD}{TABLES}"));
+        assert!(e.contains("packings.files[0] (a.h5): epsilon") && e.contains("= 2"), "{e}");
+        let e = refused(format!("{HEAD}").replace("\"a.h5\", ", ""));
+        assert!(e.contains("(protocols)"), "a campaign measures something: {e}");
+    }
 }

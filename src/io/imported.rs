@@ -32,7 +32,10 @@ pub fn stage(data: &Path, packing: &PackingFile) -> Result<PathBuf, PackingError
     if let Some(dir) = path.parent() {
         std::fs::create_dir_all(dir).map_err(|e| PackingError {
             path: dir.to_path_buf(),
-            kind: super::packing::PackingErrorKind::Io { context: "creating the folder".into(), message: e.to_string() },
+            kind: super::packing::PackingErrorKind::Io {
+                context: "creating the folder".into(),
+                message: e.to_string(),
+            },
         })?;
     }
     write_packing(&path, packing)?;
@@ -43,9 +46,8 @@ impl Record for Import {
     /// The staged packing, with the hash of what it holds (the job checks it is its own).
     fn read_input(input: Option<&Path>) -> Result<ImportedPacking, RecordError> {
         let path = input.ok_or_else(|| RecordError::Input("no staged packing".into()))?;
-        let p = read_packing(path).map_err(|e| {
-            RecordError::Input(format!("staged {e} (submitting the campaign again stages it)"))
-        })?;
+        let p = read_packing(path)
+            .map_err(|e| RecordError::Input(format!("staged {e} (submitting the campaign again stages it)")))?;
         Ok(ImportedPacking {
             content_hash: content_hash(&p),
             configuration: p.configuration,

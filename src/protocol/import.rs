@@ -31,7 +31,8 @@ const PARTICLE_COUNT: Count = PARTICLES;
 
 impl Parameters for ImportParameters {
     fn validate(&self) -> Result<(), ParameterError> {
-        let hex = self.content_hash.len() == 64 && self.content_hash.bytes().all(|b| matches!(b, b'0'..=b'9' | b'a'..=b'f'));
+        let hex =
+            self.content_hash.len() == 64 && self.content_hash.bytes().all(|b| matches!(b, b'0'..=b'9' | b'a'..=b'f'));
         if !hex {
             return Err(ParameterError::rule(
                 "content_hash",
@@ -77,11 +78,16 @@ impl StateMachine for ImportState {
     fn advance(&mut self) -> Result<Advance<ImportedPacking>, ProtocolError> {
         let (p, q) = (&self.parameters, &self.packing);
         if q.content_hash != p.content_hash {
-            let e = ParameterError::rule("content_hash", q.content_hash.clone(), format!("{} (the job's packing)", p.content_hash));
+            let e = ParameterError::rule(
+                "content_hash",
+                q.content_hash.clone(),
+                format!("{} (the job's packing)", p.content_hash),
+            );
             return Err(e.into());
         }
         if q.configuration.len() != p.n {
-            let e = ParameterError::rule("n", q.configuration.len().to_string(), format!("{} (the job's packing)", p.n));
+            let e =
+                ParameterError::rule("n", q.configuration.len().to_string(), format!("{} (the job's packing)", p.n));
             return Err(e.into());
         }
         ALPHA.check("alpha", q.potential.alpha)?;
