@@ -174,7 +174,11 @@ fn editing_one_file_makes_exactly_its_jobs_new_and_a_missing_file_is_one_line_wi
     assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
     let r: serde_json::Value =
         serde_json::from_str(&run_ok(&db, &["submit", file, "--replace", "--format", "json"])).unwrap();
-    assert_eq!((r["revision"].as_i64(), r["new_jobs"].as_i64()), (Some(2), Some(4)), "{r}");
+    assert_eq!(
+        (r["change"].as_str(), r["new_jobs"].as_i64(), r["cancelled"].as_i64()),
+        (Some("replacement"), Some(4), Some(4)),
+        "{r}"
+    );
 
     // a missing file: one line naming the field and the file, exit 1, no database, nothing staged
     let fresh = Db::new(Backend::Sqlite, dir.path(), "fresh");

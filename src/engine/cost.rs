@@ -403,7 +403,7 @@ mod tests {
         assert!(s.walk_steps(1e-2) > s.walk_steps(1e-3));
         // the built-in calibration, per protocol (docs/engine.md)
         let built: Vec<f64> = JobKind::ALL.into_iter().map(built_in).collect();
-        assert_eq!(built, [1.8e-2, 8.0e-6, 8.0e-6, 3.0e-8, 2.5e-8, 2.0e-10]);
+        assert_eq!(built, [1.8e-2, 8.0e-6, 8.0e-6, 3.0e-8, 2.5e-8, 2.0e-10, 2.0e-6]);
     }
 
     #[test]

@@ -411,7 +411,7 @@ mod tests {
         let e = refused(format!("{HEAD}{TABLES}").replace("b.data", "gone.data"));
         assert!(e.contains("`packings.files[1]`") && e.contains("gone.data") && e.contains("no such file"), "{e}");
         for key in ["n = 16", "alpha = 2.0", "seeds = [1]"] {
-            let e = refused(format!("{}{HEAD}{TABLES}", "").replacen("[packings]", &format!("{key}\n[packings]"), 1));
+            let e = refused(format!("{HEAD}{TABLES}").replacen("[packings]", &format!("{key}\n[packings]"), 1));
             let name = key.split(' ').next().unwrap();
             assert!(e.contains(&format!("field `{name}`: not with [packings]")), "{e}");
         }
@@ -421,7 +421,7 @@ mod tests {
         assert!(e.contains("field `aqs.dphi`: not with [packings]"), "{e}");
         let e = refused(format!("{HEAD}[step]\ngamma = [1e-3]\ndt = 9.0\n"));
         assert!(e.contains("`step.dt`"), "the protocols' own ranges: {e}");
-        let e = refused(format!("{HEAD}").replace("b.data", "a.h5") + TABLES);
+        let e = refused(HEAD.replace("b.data", "a.h5") + TABLES);
         assert!(e.contains("each packing once"), "{e}");
         write_packing(
             &dir.path().join("a.h5"),
@@ -430,7 +430,7 @@ mod tests {
         .unwrap();
         let e = refused(format!("{HEAD}{TABLES}"));
         assert!(e.contains("packings.files[0] (a.h5): epsilon") && e.contains("= 2"), "{e}");
-        let e = refused(format!("{HEAD}").replace("\"a.h5\", ", ""));
+        let e = refused(HEAD.replace("\"a.h5\", ", ""));
         assert!(e.contains("(protocols)"), "a campaign measures something: {e}");
     }
 }
