@@ -369,7 +369,7 @@ mod tests {
         let import = job_key(Import, &format!("{{\"content_hash\":\"{}\",\"n\":16}}", content_hash(&a)), &[]);
         assert_eq!(j[0].key, import);
         assert_eq!((j[0].seed, j[4].seed), (0, 1), "the file's index");
-        assert_eq!(j[1].inputs, [import.clone()], "aqs starts from the import");
+        assert_eq!(j[1].inputs, std::slice::from_ref(&import), "aqs starts from the import");
         assert_eq!(j[2].inputs, [import], "so does step");
         assert_eq!(j[3].inputs, [j[2].key.clone()], "modes from its step");
         assert_eq!([j[1].dphi, j[2].dphi, j[3].dphi], [Some(1e-3); 3], "a's δφ");
