@@ -16,6 +16,8 @@ struct Listed {
     summary: &'static str,
     input: Option<&'static str>,
     revision: u32,
+    /// Its campaign table's key (`[packings]` for import, else its name).
+    table: &'static str,
     /// The grid axes of its campaign table (`dphi`, `omega`, `gamma`).
     grid: Vec<&'static str>,
     /// Every key its campaign table takes.
@@ -30,6 +32,7 @@ fn listed<P: Protocol>() -> Listed {
         summary: P::SUMMARY,
         input: P::INPUT,
         revision: P::REVISION,
+        table: P::TABLE,
         grid: P::grids(&Default::default()).iter().map(|g| g.axis.field()).collect(),
         table_keys: serde_introspect::<P::Table>(),
         series: P::SERIES.iter().map(|s| s.name).collect(),
@@ -54,7 +57,7 @@ pub fn run(format: Format) -> Result<()> {
             let from = p.input.map_or(String::new(), |i| format!(" (from {i})"));
             println!("{}{from}: {}", p.name, p.summary);
             let grid = if p.grid.is_empty() { "no grid".to_string() } else { format!("grid {}", p.grid.join(" × ")) };
-            println!("  [{}] {grid}; keys: {}", p.name, p.table_keys.join(", "));
+            println!("  [{}] {grid}; keys: {}", p.table, p.table_keys.join(", "));
             if !p.series.is_empty() {
                 println!("  series: {}", p.series.join(", "));
             }
