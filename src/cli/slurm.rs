@@ -246,6 +246,8 @@ pub fn submit(a: &RenderArgs) -> Result<()> {
         }
         return Ok(());
     }
+    // a campaign on packing files: its packings staged where the array's workers read them
+    jamrheo::engine::campaign::packings::stage(&c, &job.data)?;
     let rt = db::runtime()?;
     let store = a.db.open(&rt, super::db::Access::Existing)?;
     let report = rt.block_on(store.submit_as(&c, &jobs, a.revise.revise()))?;
