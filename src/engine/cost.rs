@@ -295,7 +295,7 @@ impl CostModel {
     }
 }
 
-/// `N` of every job of a graph (from the prepare/packing parameters up its inputs), by key.
+/// `N` of every job of a graph (from the prepare/packing/import parameters up its inputs), by key.
 /// Jobs are listed inputs first (as [`super::graph::expand`] and the store list them).
 pub fn particle_counts<'a>(
     jobs: impl IntoIterator<Item = (&'a str, &'a JobParameters, &'a [String])>,
@@ -304,6 +304,7 @@ pub fn particle_counts<'a>(
     for (key, p, inputs) in jobs {
         let own = match p {
             JobParameters::Prepare(p) | JobParameters::Packing(p) => Some(p.n),
+            JobParameters::Import(p) => Some(p.n),
             _ => inputs.iter().find_map(|i| n.get(i).copied()),
         };
         if let Some(v) = own {
@@ -402,7 +403,7 @@ mod tests {
         assert!(s.walk_steps(1e-2) > s.walk_steps(1e-3));
         // the built-in calibration, per protocol (docs/engine.md)
         let built: Vec<f64> = JobKind::ALL.into_iter().map(built_in).collect();
-        assert_eq!(built, [1.8e-2, 8.0e-6, 8.0e-6, 3.0e-8, 2.5e-8, 2.0e-10]);
+        assert_eq!(built, [1.8e-2, 8.0e-6, 8.0e-6, 3.0e-8, 2.5e-8, 2.0e-10, 2.0e-6]);
     }
 
     #[test]
