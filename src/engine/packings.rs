@@ -172,24 +172,7 @@ pub(super) fn parse(text: &str, path: &Path) -> Result<Campaign, CampaignError> 
             return Err(CampaignError::Structure { file, field: "(syntax)".into(), message });
         }
     };
-    // a key of training: one line naming it, before serde names it an unknown field
-    if let Some(key) = TRAINING_KEYS.iter().find(|k| top.contains_key(**k)) {
-        return Err(CampaignError::Structure {
-            file: file.clone(),
-            field: key.to_string(),
-            message: "not with [packings]: the files give N, α and the samples (without [prepare], [packing])".into(),
-        });
-    }
-    // the measurement tables have no δφ grid here: an empty one stands for it
-    for (key, table) in top.iter_mut() {
-        let offset = JobKind::ALL.iter().any(|k| k.as_str() == key && k.axes().offset && *k != JobKind::Packing);
-        if let (true, Some(table)) = (offset, table.as_table_mut()) {
-            if table.contains_key("dphi") {
-                return Err(no_offset_grid(&c, format!("{key}.dphi")));
-            }
-            table.insert("dphi".into(), toml::Value::Array(Vec::new()));
-        }
-    }
+    measurement_tables(&c, &mut top)?;
     let raw: RawPackingsCampaign = from_deserializer(top, text, path)?;
     let name = super::checked_header(&c, raw.version, &raw.name)?;
     let table = raw.packings.as_ref().expect("a [packings] table");
@@ -225,6 +208,31 @@ pub(super) fn parse(text: &str, path: &Path) -> Result<Campaign, CampaignError> 
         plans: first.plans.clone(),
         packings: Some(Packings { files, roots }),
     })
+}
+
+/// Refuses a key of training beside `[packings]` (one line naming it, before serde names it
+/// an unknown field) and a δφ grid in a measurement table; gives each measurement table the
+/// empty δφ grid that stands for "the file's own".
+fn measurement_tables(c: &Check, top: &mut toml::Table) -> Result<(), CampaignError> {
+    // a key of training: one line naming it, before serde names it an unknown field
+    if let Some(key) = TRAINING_KEYS.iter().find(|k| top.contains_key(**k)) {
+        return Err(CampaignError::Structure {
+            file: c.file.to_string(),
+            field: key.to_string(),
+            message: "not with [packings]: the files give N, α and the samples (without [prepare], [packing])".into(),
+        });
+    }
+    // the measurement tables have no δφ grid here: an empty one stands for it
+    for (key, table) in top.iter_mut() {
+        let offset = JobKind::ALL.iter().any(|k| k.as_str() == key && k.axes().offset && *k != JobKind::Packing);
+        if let (true, Some(table)) = (offset, table.as_table_mut()) {
+            if table.contains_key("dphi") {
+                return Err(no_offset_grid(c, format!("{key}.dphi")));
+            }
+            table.insert("dphi".into(), toml::Value::Array(Vec::new()));
+        }
+    }
+    Ok(())
 }
 
 /// Whether root `r` was planned at `n` particles and exponent `alpha` (its plans serve them).
