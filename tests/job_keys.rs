@@ -1,0 +1,53 @@
+//! The job keys of the shipped campaigns, and where each job sits in its grid, are those of
+//! the builds that submitted them: a digest per campaign file of its expanded jobs (key, kind,
+//! seed and grid coordinates), taken with the build before the grid point became one type.
+//! A change here means `jamrheo plan` would report new jobs against a database submitted by
+//! an earlier build.
+
+use jamrheo::engine::{campaign, graph};
+use sha2::{Digest, Sha256};
+use std::path::Path;
+
+/// (campaign file, jobs, SHA-256 of its sorted job lines).
+const CAMPAIGNS: [(&str, usize, &str); 9] = [
+    ("quickstart.toml", 116, "77b4e1ba3a999635c11e23555e0a983c44d8451a59c56f472e2443dd8030681d"),
+    ("validation.toml", 1320, "dad154dae49f17e8ddebfec9cb19857b3496794e39c5dca244206646b9a385e7"),
+    ("validation-large.toml", 512, "16df43c012d25e622c650fa45830066685cb7049437183afdbf32f534cede0b9"),
+    ("validation-large-1156.toml", 128, "86a616d137fe25dc236ef821032661334a39d16d5be6f337e2bebbac3c6ffb31"),
+    ("confirmation.toml", 3008, "0e8bfde501ad83fc11b9a68a6878c236166ea3974159115319efce0a92996835"),
+    ("confirmation-1156.toml", 3008, "44ada39f5efbf2fbe0d1c151025c0030657916afd7bd3871a875297b07bc2bc6"),
+    ("paper-relaxation.toml", 2200, "a75737065f397fdb1ca93c0f935d5c63b2354693f755d71db1abf1987a5eeb23"),
+    ("paper-oscillatory.toml", 41550, "35ce0fc669628bb8c788f459c131229bdb943ce5e73409588ca8e47c7e4ec1da"),
+    ("paper-modes.toml", 400, "9bf2bfd5622923b96e077babfe33554b996c02feb2726c673109d881688d2666"),
+];
+
+fn digest(file: &str) -> (usize, String) {
+    let c = campaign::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("campaigns").join(file)).unwrap();
+    let mut lines: Vec<String> = graph::expand(&c)
+        .into_iter()
+        .map(|j| format!("{} {} {} {:?} {:?} {:?}", j.key, j.kind.as_str(), j.seed, j.dphi, j.gamma, j.omega))
+        .collect();
+    lines.sort_unstable();
+    let h = Sha256::digest(lines.join("\n").as_bytes());
+    (lines.len(), h.iter().map(|b| format!("{b:02x}")).collect())
+}
+
+#[test]
+fn shipped_campaigns_expand_to_the_jobs_earlier_builds_submitted() {
+    for (file, jobs, expected) in CAMPAIGNS {
+        assert_eq!(digest(file), (jobs, expected.to_string()), "{file}: its jobs' keys or grid points changed");
+    }
+}
+
+#[test]
+fn every_shipped_campaign_is_checked() {
+    let mut files: Vec<String> = std::fs::read_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join("campaigns"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .filter(|f| f.ends_with(".toml"))
+        .collect();
+    files.sort();
+    let mut listed: Vec<String> = CAMPAIGNS.iter().map(|c| c.0.to_string()).collect();
+    listed.sort();
+    assert_eq!(files, listed);
+}
