@@ -100,7 +100,7 @@ fn moduli_equal_the_hand_computed_mean_and_standard_error() {
         s.close().await;
         r
     });
-    let at = |r: &jamrheo::engine::store::ResultRow| r.dphi == Some(1e-2) && r.gamma == Some(1e-4);
+    let at = |r: &jamrheo::engine::store::ResultRow| r.point.dphi == Some(1e-2) && r.point.gamma == Some(1e-4);
     let v: Vec<f64> =
         rows.iter().filter(|r| r.kind.as_str() == "step" && r.name == "g_0" && at(r)).map(|r| r.value).collect();
     assert_eq!(v.len(), 2, "two seeds");

@@ -25,7 +25,17 @@ fn digest(file: &str) -> (usize, String) {
     let c = campaign::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("campaigns").join(file)).unwrap();
     let mut lines: Vec<String> = graph::expand(&c)
         .into_iter()
-        .map(|j| format!("{} {} {} {:?} {:?} {:?}", j.key, j.kind.as_str(), j.seed, j.dphi, j.gamma, j.omega))
+        .map(|j| {
+            format!(
+                "{} {} {} {:?} {:?} {:?}",
+                j.key,
+                j.kind.as_str(),
+                j.seed,
+                j.point.dphi,
+                j.point.gamma,
+                j.point.omega
+            )
+        })
         .collect();
     lines.sort_unstable();
     let h = Sha256::digest(lines.join("\n").as_bytes());

@@ -169,8 +169,8 @@ fn walk<P: Fixture>() {
     let job = P::at(&template, point, seed);
     assert_eq!(serde_json::to_string(&job).unwrap(), json, "{name}: the job at the example's point");
     for (on, other) in [
-        (P::AXES.strain, GridPoint { gamma: point.gamma.map(|g| 2.0 * g), ..point }),
-        (P::AXES.frequency, GridPoint { omega: point.omega.map(|w| 2.0 * w), ..point }),
+        (P::AXES.has(Axis::Strain), GridPoint { gamma: point.gamma.map(|g| 2.0 * g), ..point }),
+        (P::AXES.has(Axis::Frequency), GridPoint { omega: point.omega.map(|w| 2.0 * w), ..point }),
     ] {
         if on {
             let other = serde_json::to_string(&P::at(&template, other, seed)).unwrap();
@@ -187,10 +187,8 @@ fn walk<P: Fixture>() {
     for axis in &axes {
         assert!(keys.contains(&axis.field()), "{name}: its grid of {axis:?} is the table's key {}", axis.field());
     }
-    let declared =
-        [(Axis::Offset, P::AXES.offset), (Axis::Frequency, P::AXES.frequency), (Axis::Strain, P::AXES.strain)];
     assert!(
-        axes.is_empty() || declared.iter().all(|(axis, on)| axes.contains(axis) == *on),
+        axes.is_empty() || Axis::ALL.iter().all(|axis| axes.contains(axis) == P::AXES.has(*axis)),
         "{name}: its table's grids {axes:?} are its axes"
     );
     let work = P::work(&job, 64, point);

@@ -13,6 +13,7 @@
 
 use crate::engine::graph::JobKind;
 use crate::engine::store::{JobRecord, JobState};
+use crate::protocol::{Axis, GridPoint};
 use serde::Serialize;
 use std::cmp::Ordering;
 use std::collections::BTreeMap;
@@ -47,29 +48,37 @@ impl Stats {
     }
 }
 
-/// A point of a campaign's grid.
+/// What the analysis groups a campaign's samples by: a protocol and a point of its grid (the
+/// seeds of one slice are averaged; coordinates an analysis runs over are `None`). Serialized
+/// flat: `protocol` and the point's coordinates by their names (`dphi`, `omega`, `gamma`).
 #[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct GridPoint {
+pub struct SliceKey {
     /// Protocol (job kind) name.
     pub protocol: String,
-    pub dphi: Option<f64>,
-    pub omega: Option<f64>,
-    pub gamma: Option<f64>,
+    /// The grid point.
+    #[serde(flatten)]
+    pub point: GridPoint,
 }
 
-impl GridPoint {
-    /// The point's coordinates for a person, those it has only: `δφ=0.01 γ=1e-6`.
-    pub fn describe(&self) -> String {
-        [("δφ", self.dphi), ("ω", self.omega), ("γ", self.gamma)]
-            .iter()
-            .filter_map(|(name, v)| v.map(|v| format!("{name}={v}")))
-            .collect::<Vec<_>>()
-            .join(" ")
+impl SliceKey {
+    /// The key of `protocol` at `point`.
+    pub fn new(protocol: &str, point: GridPoint) -> Self {
+        SliceKey { protocol: protocol.to_string(), point }
     }
 
-    fn key(&self) -> (String, [u64; 3]) {
+    /// The same protocol at the point with `value` on `axis`.
+    pub fn with(&self, axis: Axis, value: Option<f64>) -> Self {
+        SliceKey { protocol: self.protocol.clone(), point: self.point.with(axis, value) }
+    }
+
+    /// The point's coordinates for a person, those it has only: `δφ=0.01 γ=1e-6`.
+    pub fn describe(&self) -> String {
+        self.point.describe()
+    }
+
+    fn key(&self) -> (String, [u64; Axis::ALL.len()]) {
         let b = |x: Option<f64>| x.map(|v| v.to_bits() ^ (1 << 63)).unwrap_or(0);
-        (self.protocol.clone(), [b(self.dphi), b(self.omega), b(self.gamma)])
+        (self.protocol.clone(), Axis::ALL.map(|a| b(self.point.get(a))))
     }
 }
 
@@ -89,7 +98,7 @@ pub enum Outcome {
 /// One sample of one quantity at one grid point.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Sample {
-    pub point: GridPoint,
+    pub slice: SliceKey,
     pub seed: u64,
     pub outcome: Outcome,
 }
@@ -97,7 +106,8 @@ pub struct Sample {
 /// The aggregate of one quantity at one grid point.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Aggregate {
-    pub point: GridPoint,
+    #[serde(rename = "point")]
+    pub slice: SliceKey,
     /// Statistics of the usable values.
     pub stats: Stats,
     /// Jobs of this grid point in the campaign.
@@ -110,10 +120,10 @@ pub struct Aggregate {
 
 /// Aggregates samples per grid point, in the order (protocol, δφ, ω, γ).
 pub fn aggregate(samples: &[Sample]) -> Vec<Aggregate> {
-    type Members<'a> = (GridPoint, Vec<&'a Sample>);
-    let mut groups: BTreeMap<(String, [u64; 3]), Members> = BTreeMap::new();
+    type Members<'a> = (SliceKey, Vec<&'a Sample>);
+    let mut groups: BTreeMap<(String, [u64; Axis::ALL.len()]), Members> = BTreeMap::new();
     for s in samples {
-        groups.entry(s.point.key()).or_insert_with(|| (s.point.clone(), Vec::new())).1.push(s);
+        groups.entry(s.slice.key()).or_insert_with(|| (s.slice.clone(), Vec::new())).1.push(s);
     }
     groups
         .into_values()
@@ -129,7 +139,7 @@ pub fn aggregate(samples: &[Sample]) -> Vec<Aggregate> {
                 v.iter().filter(|s| std::mem::discriminant(&s.outcome) == std::mem::discriminant(o)).count()
             };
             Aggregate {
-                point,
+                slice: point,
                 stats: Stats::of(&values),
                 n_expected: v.len(),
                 n_failed: count(&Outcome::Failed),
@@ -230,14 +240,14 @@ pub fn outcome(job: &JobRecord, name: &str) -> Option<Outcome> {
 }
 
 /// The grid point of a job.
-pub fn grid_point(job: &JobRecord) -> GridPoint {
-    GridPoint { protocol: job.kind.as_str().to_string(), dphi: job.dphi, omega: job.omega, gamma: job.gamma }
+pub fn grid_point(job: &JobRecord) -> SliceKey {
+    SliceKey::new(job.kind.as_str(), job.point)
 }
 
 /// Samples of scalar `name` over `jobs` (all kinds given; filter first).
 pub fn scalar_samples(jobs: &[JobRecord], name: &str) -> Vec<Sample> {
     jobs.iter()
-        .filter_map(|j| outcome(j, name).map(|o| Sample { point: grid_point(j), seed: j.seed, outcome: o }))
+        .filter_map(|j| outcome(j, name).map(|o| Sample { slice: grid_point(j), seed: j.seed, outcome: o }))
         .collect()
 }
 
@@ -268,8 +278,8 @@ pub fn aggregate_scalars(jobs: &[JobRecord]) -> Vec<(String, Aggregate)> {
 mod tests {
     use super::*;
 
-    fn pt(p: &str, dphi: f64) -> GridPoint {
-        GridPoint { protocol: p.into(), dphi: Some(dphi), omega: None, gamma: Some(1e-4) }
+    fn pt(p: &str, dphi: f64) -> SliceKey {
+        SliceKey::new(p, GridPoint { dphi: Some(dphi), omega: None, gamma: Some(1e-4) })
     }
 
     #[test]
@@ -296,12 +306,12 @@ mod tests {
             (5, Outcome::Failed),
             (6, Outcome::Pending),
         ] {
-            v.push(Sample { point: pt("oscillatory", 1e-2), seed, outcome: o });
+            v.push(Sample { slice: pt("oscillatory", 1e-2), seed, outcome: o });
         }
-        v.push(Sample { point: pt("oscillatory", 1e-3), seed: 1, outcome: Outcome::Value(1.0) });
+        v.push(Sample { slice: pt("oscillatory", 1e-3), seed: 1, outcome: Outcome::Value(1.0) });
         let a = aggregate(&v);
         assert_eq!(a.len(), 2);
-        assert_eq!(a[0].point.dphi, Some(1e-3), "ordered by δφ");
+        assert_eq!(a[0].slice.point.dphi, Some(1e-3), "ordered by δφ");
         let b = &a[1];
         assert_eq!((b.stats.n, b.n_expected, b.n_failed, b.n_not_stationary), (3, 6, 1, 1));
         assert_eq!(b.stats.mean, 5.0);
@@ -344,9 +354,7 @@ mod tests {
         let job = |seed: u64, state: JobState, g: Option<f64>, stationary: f64| JobRecord {
             kind: JobKind::Oscillatory,
             seed,
-            dphi: Some(1e-2),
-            gamma: Some(1e-4),
-            omega: Some(1e-2),
+            point: GridPoint { dphi: Some(1e-2), omega: Some(1e-2), gamma: Some(1e-4) },
             state,
             result_path: None,
             scalars: g

@@ -204,6 +204,7 @@ mod tests {
     use crate::engine::graph::JobKind;
     use crate::engine::store::JobRecord;
     use crate::numerics::fits::fit_power_law;
+    use crate::protocol::GridPoint;
 
     #[test]
     fn draws_are_seeded_and_thread_independent() {
@@ -274,9 +275,7 @@ mod tests {
         let job = |kind, seed| JobRecord {
             kind,
             seed,
-            dphi: Some(1e-3),
-            gamma: None,
-            omega: None,
+            point: GridPoint { dphi: Some(1e-3), omega: None, gamma: None },
             state: crate::engine::store::JobState::Succeeded,
             result_path: None,
             scalars: [("phi_j".to_string(), seed as f64)].into_iter().collect(),

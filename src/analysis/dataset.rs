@@ -10,6 +10,7 @@ use crate::engine::store::{JobRecord, JobState};
 use crate::io::packing::ParameterValue;
 use crate::io::results::{read_results, ResultFileError};
 use crate::protocol::prepare::names as prepare;
+use crate::protocol::GridPoint;
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -55,9 +56,7 @@ impl Sample {
             job: Some(JobRecord {
                 kind,
                 seed,
-                dphi: Some(dphi),
-                gamma: Some(gamma),
-                omega: None,
+                point: GridPoint { dphi: Some(dphi), omega: None, gamma: Some(gamma) },
                 state: JobState::Succeeded,
                 result_path: None,
                 scalars: Default::default(),
@@ -120,18 +119,12 @@ impl Dataset {
         self.of(kind).filter(|s| s.usable)
     }
 
-    /// The usable sample of `kind` for (seed, δφ, γ, ω) (`None` fields must be `None`).
-    pub fn find(
-        &self,
-        kind: JobKind,
-        seed: u64,
-        dphi: Option<f64>,
-        gamma: Option<f64>,
-        omega: Option<f64>,
-    ) -> Option<&Sample> {
+    /// The usable sample of `kind` for `seed` at `point` (a coordinate `point` lacks must be
+    /// absent).
+    pub fn find(&self, kind: JobKind, seed: u64, point: GridPoint) -> Option<&Sample> {
         self.usable(kind).find(|s| {
             let j = s.job();
-            j.seed == seed && same(j.dphi, dphi) && same(j.gamma, gamma) && same(j.omega, omega)
+            j.seed == seed && j.point.coordinates().all(|(axis, x)| same(x, point.get(axis)))
         })
     }
 
@@ -143,7 +136,7 @@ impl Dataset {
     /// The packing fraction `φ = φJ + δφ` of `seed`'s packing at `dphi`: the packing job's
     /// measured `phi`, else `φJ + δφ`.
     pub fn phi(&self, seed: u64, dphi: f64) -> Option<f64> {
-        self.find(JobKind::Packing, seed, Some(dphi), None, None)
+        self.find(JobKind::Packing, seed, GridPoint { dphi: Some(dphi), ..GridPoint::default() })
             .and_then(|s| s.number(prepare::PHI))
             .or_else(|| self.phi_j(seed).map(|p| p + dphi))
     }
@@ -197,9 +190,7 @@ mod tests {
         let job = |gamma: f64, state: JobState| JobRecord {
             kind: JobKind::Step,
             seed: 1,
-            dphi: Some(1e-4),
-            gamma: Some(gamma),
-            omega: None,
+            point: GridPoint { dphi: Some(1e-4), omega: None, gamma: Some(gamma) },
             state,
             result_path: None,
             scalars: BTreeMap::new(),
@@ -207,8 +198,8 @@ mod tests {
         let sample =
             |j: JobRecord| Sample { usable: j.state == JobState::Succeeded, job: Some(j), ..Sample::default() };
         let ds = Dataset { samples: vec![sample(job(1.0, JobState::Pending)), sample(job(1e-6, JobState::Succeeded))] };
-        assert_eq!(ds.grid(JobKind::Step, |j| j.gamma), [1e-6]);
-        assert_eq!(ds.declared_grid(JobKind::Step, |j| j.gamma), [1e-6, 1.0]);
+        assert_eq!(ds.grid(JobKind::Step, |j| j.point.gamma), [1e-6]);
+        assert_eq!(ds.declared_grid(JobKind::Step, |j| j.point.gamma), [1e-6, 1.0]);
     }
 
     #[test]

@@ -18,7 +18,7 @@
 //! estimate (its standard error and 68 % interval). Nonlinear fits (the crossover `𝒢`, the
 //! offset `(φ − φ0)^β`) are Levenberg–Marquardt fits with their covariance errors.
 
-use super::aggregate::{self, GridPoint, Outcome, Stats};
+use super::aggregate::{self, Outcome, SliceKey, Stats};
 use super::bootstrap::{bootstrap_dataset, Bootstrap, BootstrapEstimate};
 use super::dataset::{Dataset, Sample};
 use crate::engine::graph::JobKind;
@@ -29,7 +29,7 @@ use crate::protocol::modes::names as modes;
 use crate::protocol::oscillatory::{names as oscillatory, Oscillatory};
 use crate::protocol::prepare::{names as prepare, Packing};
 use crate::protocol::step::{names as step, Step};
-use crate::protocol::Protocol;
+use crate::protocol::{Axis, GridPoint, Protocol};
 use serde::Serialize;
 
 /// Curves of each protocol: (protocol, x series, y series).
@@ -59,7 +59,7 @@ pub const CURVES: &[(JobKind, &str, &[&str])] = &[
 /// One averaged curve of one grid point.
 #[derive(Clone, Debug)]
 pub struct CurveAggregate {
-    pub point: GridPoint,
+    pub slice: SliceKey,
     pub x_name: &'static str,
     pub y_name: &'static str,
     pub curve: aggregate::AveragedCurve,
@@ -69,8 +69,8 @@ pub struct CurveAggregate {
 }
 
 /// The samples of `ds` grouped by grid point, in order of first appearance.
-fn groups(ds: &Dataset) -> Vec<(GridPoint, Vec<&Sample>)> {
-    let mut out: Vec<(GridPoint, Vec<&Sample>)> = Vec::new();
+fn groups(ds: &Dataset) -> Vec<(SliceKey, Vec<&Sample>)> {
+    let mut out: Vec<(SliceKey, Vec<&Sample>)> = Vec::new();
     for s in &ds.samples {
         let p = aggregate::grid_point(s.job());
         match out.iter_mut().find(|g| g.0 == p) {
@@ -113,7 +113,7 @@ pub fn curves(ds: &Dataset) -> Vec<CurveAggregate> {
                 }
                 let grid = aggregate::common_grid(&cs);
                 out.push(CurveAggregate {
-                    point: point.clone(),
+                    slice: point.clone(),
                     x_name,
                     y_name,
                     curve: aggregate::average_curves(&cs, &grid),
@@ -131,7 +131,8 @@ pub fn curves(ds: &Dataset) -> Vec<CurveAggregate> {
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Fit {
     /// The grid point (coordinates the fit runs over are `None`).
-    pub point: GridPoint,
+    #[serde(rename = "point")]
+    pub slice: SliceKey,
     /// The sample, for per-sample fits.
     pub seed: Option<u64>,
     /// The fitted quantity (`delta_energy_t`, `g_qs`, `storage_modulus`, …).
@@ -190,7 +191,7 @@ fn fitted_step_curve(s: &Sample, name: &str) -> Option<aggregate::Curve> {
 
 /// The mean over the samples at `point` of the step curve `y_name` that [`FITTED`] fits, on
 /// the grid of the samples' curves with the terminal sample left out; `None` without samples.
-pub fn step_mean_curve(ds: &Dataset, point: &GridPoint, y_name: &str) -> Option<aggregate::AveragedCurve> {
+pub fn step_mean_curve(ds: &Dataset, point: &SliceKey, y_name: &str) -> Option<aggregate::AveragedCurve> {
     let k: Vec<aggregate::Curve> = ds
         .usable(JobKind::Step)
         .filter(|s| aggregate::grid_point(s.job()) == *point)
@@ -212,7 +213,7 @@ pub fn step_exponents(ds: &Dataset, curves: &[CurveAggregate]) -> Vec<Fit> {
 pub type Windows = std::collections::BTreeMap<String, (f64, f64)>;
 
 /// The key of a mean-curve fit's window in [`Windows`].
-pub fn window_key(point: &GridPoint, quantity: &str) -> String {
+pub fn window_key(point: &SliceKey, quantity: &str) -> String {
     format!("{point:?} | {quantity}")
 }
 
@@ -220,7 +221,7 @@ pub fn window_key(point: &GridPoint, quantity: &str) -> String {
 pub fn windows_of(fits: &[Fit]) -> Windows {
     fits.iter()
         .filter(|f| f.seed.is_none())
-        .map(|f| (window_key(&f.point, &f.quantity), (f.window_min, f.window_max)))
+        .map(|f| (window_key(&f.slice, &f.quantity), (f.window_min, f.window_max)))
         .collect()
 }
 
@@ -229,19 +230,19 @@ pub fn windows_of(fits: &[Fit]) -> Windows {
 /// rule would choose on the resampled curve.
 pub fn step_exponents_within(ds: &Dataset, curves: &[CurveAggregate], fixed: Option<&Windows>) -> Vec<Fit> {
     let mut out = Vec::new();
-    for c in curves.iter().filter(|c| c.point.protocol == Step::NAME) {
+    for c in curves.iter().filter(|c| c.slice.protocol == Step::NAME) {
         let Some((_, beta, sign)) = FITTED.iter().find(|f| f.0 == c.y_name) else { continue };
         let members: Vec<&Sample> =
-            ds.usable(JobKind::Step).filter(|s| aggregate::grid_point(s.job()) == c.point).collect();
+            ds.usable(JobKind::Step).filter(|s| aggregate::grid_point(s.job()) == c.slice).collect();
         let per: Vec<f64> = members
             .iter()
             .filter_map(|s| fitted_step_curve(s, c.y_name))
             .filter_map(|k| fit_relaxation(&k.x, &k.y).ok())
             .map(|f| sign * f.fit.slope)
             .collect();
-        let Some(mean) = step_mean_curve(ds, &c.point, c.y_name) else { continue };
+        let Some(mean) = step_mean_curve(ds, &c.slice, c.y_name) else { continue };
         let y = mean.mean();
-        let w = match fixed.and_then(|m| m.get(&window_key(&c.point, c.y_name))) {
+        let w = match fixed.and_then(|m| m.get(&window_key(&c.slice, c.y_name))) {
             Some(&(lo, hi)) => {
                 let Some(fit) = fit_power_law(&mean.x, &y, lo * (1.0 - 1e-12), hi * (1.0 + 1e-12)) else { continue };
                 crate::numerics::fits::WindowedFit {
@@ -258,7 +259,7 @@ pub fn step_exponents_within(ds: &Dataset, curves: &[CurveAggregate], fixed: Opt
         let f = w.fit;
         let (a, b) = (sign * w.local_slopes.0, sign * w.local_slopes.1);
         out.push(Fit {
-            point: c.point.clone(),
+            slice: c.slice.clone(),
             seed: None,
             quantity: c.y_name.to_string(),
             model: "O = A t^(∓β)",
@@ -281,7 +282,7 @@ pub fn step_exponents_within(ds: &Dataset, curves: &[CurveAggregate], fixed: Opt
 
 /// Why [`fit_relaxation`] refuses the mean step curve `y_name` at `point` (`None`: it does
 /// not, or there are no samples).
-pub fn step_refusal(ds: &Dataset, point: &GridPoint, y_name: &str) -> Option<String> {
+pub fn step_refusal(ds: &Dataset, point: &SliceKey, y_name: &str) -> Option<String> {
     let mean = step_mean_curve(ds, point, y_name)?;
     fit_relaxation(&mean.x, &mean.mean()).err().map(|e| e.to_string())
 }
@@ -300,7 +301,7 @@ pub fn quasi_static_modulus_at(aqs: &Sample, gamma: f64) -> Option<f64> {
 pub fn mean_quasi_static_modulus(ds: &Dataset, dphi: f64, gamma: f64) -> f64 {
     let v: Vec<f64> = ds
         .usable(JobKind::Aqs)
-        .filter(|a| a.job().dphi == Some(dphi))
+        .filter(|a| a.job().point.dphi == Some(dphi))
         .filter_map(|a| quasi_static_modulus_at(a, gamma))
         .collect();
     Stats::of(&v).mean
@@ -317,12 +318,12 @@ pub fn delta_storage_samples(ds: &Dataset) -> Vec<aggregate::Sample> {
             let point = aggregate::grid_point(j);
             let outcome = match aggregate::outcome(j, oscillatory::STORAGE_MODULUS)? {
                 Outcome::Value(g) => {
-                    let dphi = j.dphi.unwrap_or(0.0);
+                    let dphi = j.point.dphi.unwrap_or(0.0);
                     let g_qs = if dphi < 0.0 {
                         Some(0.0)
                     } else {
-                        ds.find(JobKind::Aqs, j.seed, j.dphi, None, None)
-                            .and_then(|a| quasi_static_modulus_at(a, j.gamma?))
+                        ds.find(JobKind::Aqs, j.seed, j.point.project(JobKind::Aqs.axes()))
+                            .and_then(|a| quasi_static_modulus_at(a, j.point.gamma?))
                     };
                     match (g_qs, j.scalars.get(oscillatory::DELTA_STORAGE_MODULUS)) {
                         (Some(q), _) => Outcome::Value(g - q),
@@ -332,7 +333,7 @@ pub fn delta_storage_samples(ds: &Dataset) -> Vec<aggregate::Sample> {
                 }
                 o => o,
             };
-            Some(aggregate::Sample { point, seed: j.seed, outcome })
+            Some(aggregate::Sample { slice: point, seed: j.seed, outcome })
         })
         .collect()
 }
@@ -421,9 +422,9 @@ pub fn crossover_fit(x: &[f64], y: &[f64]) -> Option<CrossoverFit> {
     })
 }
 
-fn crossover_row(point: GridPoint, seed: Option<u64>, quantity: &str, f: &CrossoverFit, per_sample: Stats) -> Fit {
+fn crossover_row(point: SliceKey, seed: Option<u64>, quantity: &str, f: &CrossoverFit, per_sample: Stats) -> Fit {
     Fit {
-        point,
+        slice: point,
         seed,
         quantity: quantity.to_string(),
         model: "y = G0 (1 + γ/γ_s)^(-1/2)",
@@ -446,27 +447,27 @@ fn crossover_row(point: GridPoint, seed: Option<u64>, quantity: &str, f: &Crosso
 /// (δφ, ω) over the oscillatory γ grid, each fitted to the mean and to every sample.
 pub fn onset_strains(ds: &Dataset, curves: &[CurveAggregate]) -> Vec<Fit> {
     let mut out = Vec::new();
-    for c in curves.iter().filter(|c| c.point.protocol == Aqs::NAME && c.y_name == aqs::G_QS) {
+    for c in curves.iter().filter(|c| c.slice.protocol == Aqs::NAME && c.y_name == aqs::G_QS) {
         let per: Vec<f64> = ds
             .usable(JobKind::Aqs)
-            .filter(|s| aggregate::grid_point(s.job()) == c.point)
+            .filter(|s| aggregate::grid_point(s.job()) == c.slice)
             .filter_map(|s| sample_curve(s, aqs::STRAIN, aqs::G_QS))
             .filter_map(|k| crossover_fit(&k.x, &k.y))
             .map(|f| f.onset)
             .collect();
         if let Some(f) = crossover_fit(&c.curve.x, &c.curve.mean()) {
-            out.push(crossover_row(c.point.clone(), None, aqs::G_QS, &f, Stats::of(&per)));
+            out.push(crossover_row(c.slice.clone(), None, aqs::G_QS, &f, Stats::of(&per)));
         }
     }
     let samples = delta_storage_samples(ds);
     let means = aggregate::aggregate(&samples);
-    let mut slices: Vec<GridPoint> = means.iter().map(|a| GridPoint { gamma: None, ..a.point.clone() }).collect();
+    let mut slices: Vec<SliceKey> = means.iter().map(|a| a.slice.with(Axis::Strain, None)).collect();
     slices.dedup();
-    for slice in slices.into_iter().filter(|p| p.dphi.is_some_and(|d| d > 0.0)) {
-        let of = |p: &GridPoint| GridPoint { gamma: None, ..p.clone() } == slice;
+    for slice in slices.into_iter().filter(|p| p.point.dphi.is_some_and(|d| d > 0.0)) {
+        let of = |p: &SliceKey| p.with(Axis::Strain, None) == slice;
         let (x, y): (Vec<f64>, Vec<f64>) =
-            means.iter().filter(|a| of(&a.point)).filter_map(|a| Some((a.point.gamma?, a.stats.mean))).unzip();
-        let mut seeds: Vec<u64> = samples.iter().filter(|s| of(&s.point)).map(|s| s.seed).collect();
+            means.iter().filter(|a| of(&a.slice)).filter_map(|a| Some((a.slice.point.gamma?, a.stats.mean))).unzip();
+        let mut seeds: Vec<u64> = samples.iter().filter(|s| of(&s.slice)).map(|s| s.seed).collect();
         seeds.sort_unstable();
         seeds.dedup();
         let per: Vec<f64> = seeds
@@ -474,9 +475,9 @@ pub fn onset_strains(ds: &Dataset, curves: &[CurveAggregate]) -> Vec<Fit> {
             .filter_map(|seed| {
                 let (x, y): (Vec<f64>, Vec<f64>) = samples
                     .iter()
-                    .filter(|s| s.seed == *seed && of(&s.point))
+                    .filter(|s| s.seed == *seed && of(&s.slice))
                     .filter_map(|s| match s.outcome {
-                        Outcome::Value(v) => Some((s.point.gamma?, v)),
+                        Outcome::Value(v) => Some((s.slice.point.gamma?, v)),
                         _ => None,
                     })
                     .unzip();
@@ -573,9 +574,9 @@ pub fn offset_data(ds: &Dataset, seed: u64, omega: f64, gamma: f64, quantity: &s
     ds.usable(JobKind::Oscillatory)
         .filter(|s| {
             let j = s.job();
-            j.seed == seed && j.omega == Some(omega) && j.gamma == Some(gamma)
+            j.seed == seed && j.point.omega == Some(omega) && j.point.gamma == Some(gamma)
         })
-        .filter_map(|s| Some((ds.phi(seed, s.job().dphi?)?, s.number(quantity)?)))
+        .filter_map(|s| Some((ds.phi(seed, s.job().point.dphi?)?, s.number(quantity)?)))
         .unzip()
 }
 
@@ -583,18 +584,14 @@ pub fn offset_data(ds: &Dataset, seed: u64, omega: f64, gamma: f64, quantity: &s
 /// over its δφ grid at each (ω, γ) (φ = the sample's φJ + δφ), and their mean ± SE over samples.
 pub fn jamming_offsets(ds: &Dataset) -> Vec<Fit> {
     let mut out = Vec::new();
-    let omegas = ds.grid(JobKind::Oscillatory, |j| j.omega);
-    let gammas = ds.grid(JobKind::Oscillatory, |j| j.gamma);
+    let omegas = ds.grid(JobKind::Oscillatory, |j| j.point.omega);
+    let gammas = ds.grid(JobKind::Oscillatory, |j| j.point.gamma);
     let seeds = offset_seeds(ds);
     for &omega in &omegas {
         for &gamma in &gammas {
             for quantity in [oscillatory::STORAGE_MODULUS, oscillatory::LOSS_MODULUS] {
-                let point = GridPoint {
-                    protocol: Oscillatory::NAME.into(),
-                    dphi: None,
-                    omega: Some(omega),
-                    gamma: Some(gamma),
-                };
+                let point =
+                    SliceKey::new(Oscillatory::NAME, GridPoint { dphi: None, omega: Some(omega), gamma: Some(gamma) });
                 let mut rows = Vec::new();
                 for &seed in &seeds {
                     let (phi, y) = offset_data(ds, seed, omega, gamma, quantity);
@@ -621,7 +618,7 @@ pub fn jamming_offsets(ds: &Dataset) -> Vec<Fit> {
 
 #[allow(clippy::too_many_arguments)]
 fn offset_row(
-    point: GridPoint,
+    point: SliceKey,
     seed: Option<u64>,
     quantity: &str,
     parameter: &'static str,
@@ -631,7 +628,7 @@ fn offset_row(
     per_sample: Stats,
 ) -> Fit {
     Fit {
-        point,
+        slice: point,
         seed,
         quantity: quantity.to_string(),
         model: "y = A (φ − φ0)^β",
@@ -651,11 +648,11 @@ fn offset_row(
 }
 
 /// A power law `y ∝ x^s` fitted to aggregated points `(x, mean)` in log-log, as a [`Fit`].
-pub fn power_law_row(point: GridPoint, quantity: &str, variable: &'static str, pts: &[(f64, f64)]) -> Option<Fit> {
+pub fn power_law_row(point: SliceKey, quantity: &str, variable: &'static str, pts: &[(f64, f64)]) -> Option<Fit> {
     let (x, y): (Vec<f64>, Vec<f64>) = pts.iter().copied().filter(|p| p.0 > 0.0 && p.1 > 0.0).unzip();
     let f = fit_power_law(&x, &y, 0.0, f64::INFINITY)?;
     Some(Fit {
-        point,
+        slice: point,
         seed: None,
         quantity: quantity.to_string(),
         model: "y = A x^s",
@@ -676,11 +673,11 @@ pub fn power_law_row(point: GridPoint, quantity: &str, variable: &'static str, p
 
 /// Means of a per-sample quantity over the seeds at each δφ > 0 of the jobs of `kind`.
 fn by_dphi(ds: &Dataset, kind: JobKind, value: impl Fn(&Sample) -> Option<f64>) -> Vec<(f64, f64)> {
-    ds.grid(kind, |j| j.dphi)
+    ds.grid(kind, |j| j.point.dphi)
         .into_iter()
         .filter(|d| *d > 0.0)
         .filter_map(|d| {
-            let v: Vec<f64> = ds.usable(kind).filter(|s| s.job().dphi == Some(d)).filter_map(&value).collect();
+            let v: Vec<f64> = ds.usable(kind).filter(|s| s.job().point.dphi == Some(d)).filter_map(&value).collect();
             let st = Stats::of(&v);
             (st.n > 0).then_some((d, st.mean))
         })
@@ -692,7 +689,7 @@ fn by_dphi(ds: &Dataset, kind: JobKind, value: impl Fn(&Sample) -> Option<f64>) 
 /// `ΔG'(ω) ∝ ω^{1/2}` at the smallest γ of each δφ, fitted over the frequencies where
 /// `ΔG' > G_qs` (above the onset `ω_s`, where `A ω^{1/2}` overtakes the plateau `A ω_s^{1/2}`).
 pub fn scaling_laws(ds: &Dataset, onsets: &[Fit]) -> Vec<Fit> {
-    let point = |protocol: &str| GridPoint { protocol: protocol.into(), dphi: None, omega: None, gamma: None };
+    let point = |protocol: &str| SliceKey::new(protocol, GridPoint::default());
     let mut out = Vec::new();
     let p = by_dphi(ds, JobKind::Packing, |s| s.number(prepare::PRESSURE));
     out.extend(power_law_row(point(Packing::NAME), "pressure", "dphi", &p));
@@ -704,20 +701,21 @@ pub fn scaling_laws(ds: &Dataset, onsets: &[Fit]) -> Vec<Fit> {
         let mut pts: Vec<(f64, f64)> = onsets
             .iter()
             .filter(|f| f.quantity == q && f.seed.is_none())
-            .filter_map(|f| Some((f.point.dphi?, f.value)))
+            .filter_map(|f| Some((f.slice.point.dphi?, f.value)))
             .collect();
         if q == oscillatory::DELTA_STORAGE_MODULUS {
             // one ω: the one with the most δφ values
-            let omegas: Vec<f64> = onsets.iter().filter(|f| f.quantity == q).filter_map(|f| f.point.omega).collect();
+            let omegas: Vec<f64> =
+                onsets.iter().filter(|f| f.quantity == q).filter_map(|f| f.slice.point.omega).collect();
             let best = omegas.iter().copied().max_by_key(|w| omegas.iter().filter(|x| *x == w).count());
             pts = onsets
                 .iter()
-                .filter(|f| f.quantity == q && f.point.omega == best)
-                .filter_map(|f| Some((f.point.dphi?, f.value)))
+                .filter(|f| f.quantity == q && f.slice.point.omega == best)
+                .filter_map(|f| Some((f.slice.point.dphi?, f.value)))
                 .collect();
             let Some(w) = best else { continue };
             out.extend(power_law_row(
-                GridPoint { omega: Some(w), ..point(Oscillatory::NAME) },
+                point(Oscillatory::NAME).with(Axis::Frequency, Some(w)),
                 "gamma_s_delta_storage_modulus",
                 "dphi",
                 &pts,
@@ -727,18 +725,18 @@ pub fn scaling_laws(ds: &Dataset, onsets: &[Fit]) -> Vec<Fit> {
         }
     }
     let delta = aggregate::aggregate(&delta_storage_samples(ds));
-    let gamma0 = ds.grid(JobKind::Oscillatory, |j| j.gamma).first().copied();
-    for dphi in ds.grid(JobKind::Oscillatory, |j| j.dphi).into_iter().filter(|d| *d > 0.0) {
+    let gamma0 = ds.grid(JobKind::Oscillatory, |j| j.point.gamma).first().copied();
+    for dphi in ds.grid(JobKind::Oscillatory, |j| j.point.dphi).into_iter().filter(|d| *d > 0.0) {
         let pts: Vec<(f64, f64)> = delta
             .iter()
-            .filter(|a| a.point.dphi == Some(dphi) && a.point.gamma == gamma0)
-            .filter_map(|a| Some((a.point.omega?, a.stats.mean)))
+            .filter(|a| a.slice.point.dphi == Some(dphi) && a.slice.point.gamma == gamma0)
+            .filter_map(|a| Some((a.slice.point.omega?, a.stats.mean)))
             .collect();
         let g_qs = gamma0.map(|g| mean_quasi_static_modulus(ds, dphi, g)).unwrap_or(f64::NAN);
         let above: Vec<(f64, f64)> =
             pts.iter().copied().filter(|p| g_qs.is_nan() || g_qs <= 0.0 || p.1 > g_qs).collect();
         out.extend(power_law_row(
-            GridPoint { dphi: Some(dphi), gamma: gamma0, ..point(Oscillatory::NAME) },
+            SliceKey::new(Oscillatory::NAME, GridPoint { dphi: Some(dphi), omega: None, gamma: gamma0 }),
             oscillatory::DELTA_STORAGE_MODULUS,
             "omega",
             &above,
@@ -770,7 +768,7 @@ pub fn active_modes(s: &Sample) -> (Vec<f64>, Option<Vec<f64>>, Option<Vec<f64>>
 
 /// `ρ(λ)`, `D(Ω)`, `A(λ)`, `B(λ)` of the usable modes samples at `point`, pooled on common
 /// zero-filled log bins ([`crate::protocol::modes::ensemble_spectra`]).
-pub fn ensemble_spectra(ds: &Dataset, point: &GridPoint) -> Option<crate::protocol::modes::EnsembleSpectra> {
+pub fn ensemble_spectra(ds: &Dataset, point: &SliceKey) -> Option<crate::protocol::modes::EnsembleSpectra> {
     let members: Vec<&Sample> =
         ds.usable(JobKind::Modes).filter(|s| aggregate::grid_point(s.job()) == *point).collect();
     // per sample: λ of the active modes, A(λ), B(λ) when recorded, and N
@@ -864,7 +862,7 @@ pub fn storage_onset(omega: &[f64], storage: &[f64], g_qs: f64) -> Option<f64> {
 pub fn fit_key(f: &Fit) -> String {
     format!(
         "{}|{}|{}|{:?}|{:?}|{:?}",
-        f.point.protocol, f.quantity, f.parameter, f.point.dphi, f.point.omega, f.point.gamma
+        f.slice.protocol, f.quantity, f.parameter, f.slice.point.dphi, f.slice.point.omega, f.slice.point.gamma
     )
 }
 
@@ -911,10 +909,10 @@ impl Fit {
             (Some(x), Some(y)) => (x - y).abs() <= 1e-9 * x.abs().max(y.abs()),
             _ => true,
         };
-        f.kind.is_none_or(|k| k.as_str() == self.point.protocol)
-            && same(self.point.dphi, f.dphi)
-            && same(self.point.gamma, f.gamma)
-            && same(self.point.omega, f.omega)
+        f.kind.is_none_or(|k| k.as_str() == self.slice.protocol)
+            && same(self.slice.point.dphi, f.point.dphi)
+            && same(self.slice.point.gamma, f.point.gamma)
+            && same(self.slice.point.omega, f.point.omega)
             && f.seed.is_none_or(|s| self.seed.is_none_or(|x| x == s))
     }
 }
@@ -1052,9 +1050,7 @@ mod tests {
         s.job = Some(crate::engine::store::JobRecord {
             kind: JobKind::Step,
             seed: 1,
-            dphi: None,
-            gamma: None,
-            omega: None,
+            point: GridPoint::default(),
             state: crate::engine::store::JobState::Succeeded,
             result_path: None,
             scalars: Default::default(),

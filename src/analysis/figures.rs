@@ -28,7 +28,7 @@
 //! `^{…}` (superscript) and `_{…}` (subscript), e.g. `ω^{1/2}`, `G_{qs}`, `t^{−3/4}`. Units are
 //! the paper's (section II): length D_S, energy ε, stress ε/D_S², time t_0 = ζD_S²/ε.
 
-use super::aggregate::{self, GridPoint, Stats};
+use super::aggregate::{self, SliceKey, Stats};
 use super::dataset::{closest, Dataset};
 use super::derived::{self, CurveAggregate};
 use crate::engine::graph::JobKind;
@@ -37,7 +37,7 @@ use crate::protocol::modes::{names as modes, Modes};
 use crate::protocol::oscillatory::names as oscillatory;
 use crate::protocol::prepare::names as prepare;
 use crate::protocol::step::{names as step, Step};
-use crate::protocol::Protocol;
+use crate::protocol::{Axis, GridPoint, Protocol};
 
 /// The function that builds one figure from its context.
 pub type Build = fn(&Context) -> Figure;
@@ -363,13 +363,9 @@ pub fn plain(s: &str) -> String {
     s.replace("^{", "^").replace("_{", "_").replace('}', "")
 }
 
-/// Slices chosen by the user (`jamrheo plot --dphi --omega --amplitude`); `None`: the paper's.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct Selection {
-    pub dphi: Option<f64>,
-    pub omega: Option<f64>,
-    pub gamma: Option<f64>,
-}
+/// Slices chosen by the user (`jamrheo plot --dphi --omega --amplitude`), a coordinate per
+/// axis; `None`: the paper's.
+pub type Selection = GridPoint;
 
 /// Failures of [`figure`].
 #[derive(Debug, thiserror::Error)]
@@ -433,9 +429,9 @@ fn short(v: f64) -> String {
     }
 }
 
-fn label(p: &GridPoint) -> String {
+fn label(p: &SliceKey) -> String {
     let mut v = Vec::new();
-    for (name, x) in [("δφ", p.dphi), ("ω", p.omega), ("γ", p.gamma)] {
+    for (name, x) in [("δφ", p.point.dphi), ("ω", p.point.omega), ("γ", p.point.gamma)] {
         if let Some(x) = x {
             v.push(format!("{name} = {}", fmt(x)));
         }
@@ -449,19 +445,19 @@ fn label(p: &GridPoint) -> String {
 fn curve_series(
     curves: &[CurveAggregate],
     y_name: &str,
-    keep: impl Fn(&GridPoint) -> bool,
-    x_scale: impl Fn(&GridPoint) -> f64,
-    scale: impl Fn(&GridPoint) -> f64,
-    colour: impl Fn(&GridPoint) -> Colour,
+    keep: impl Fn(&SliceKey) -> bool,
+    x_scale: impl Fn(&SliceKey) -> f64,
+    scale: impl Fn(&SliceKey) -> f64,
+    colour: impl Fn(&SliceKey) -> Colour,
     marker: Marker,
 ) -> Vec<Series> {
     curves
         .iter()
-        .filter(|c| c.y_name == y_name && keep(&c.point))
+        .filter(|c| c.y_name == y_name && keep(&c.slice))
         .map(|c| {
-            let (fx, f) = (x_scale(&c.point), scale(&c.point));
+            let (fx, f) = (x_scale(&c.slice), scale(&c.slice));
             Series {
-                label: label(&c.point),
+                label: label(&c.slice),
                 points: c
                     .curve
                     .x
@@ -471,37 +467,37 @@ fn curve_series(
                     .collect(),
                 marker,
                 shape: Shape::Circle,
-                colour: colour(&c.point),
+                colour: colour(&c.slice),
             }
         })
         .collect()
 }
 
-fn one(_: &GridPoint) -> f64 {
+fn one(_: &SliceKey) -> f64 {
     1.0
 }
-fn by_dphi(p: &GridPoint) -> Colour {
-    Colour::Value(p.dphi.unwrap_or(f64::NAN))
+fn by_dphi(p: &SliceKey) -> Colour {
+    Colour::Value(p.point.dphi.unwrap_or(f64::NAN))
 }
-fn by_gamma(p: &GridPoint) -> Colour {
-    Colour::Value(p.gamma.unwrap_or(f64::NAN))
+fn by_gamma(p: &SliceKey) -> Colour {
+    Colour::Value(p.point.gamma.unwrap_or(f64::NAN))
 }
 
 /// Aggregates grouped into series by `series_key` (the point without the coordinate on x),
 /// x from `x_of`, values scaled by `scale`; colour and shape from the key.
 fn grouped(
     aggs: &[aggregate::Aggregate],
-    series_key: impl Fn(&GridPoint) -> GridPoint,
-    x_of: impl Fn(&GridPoint) -> Option<f64>,
-    scale: impl Fn(&GridPoint) -> f64,
-    style: impl Fn(&GridPoint) -> (Colour, Shape),
+    series_key: impl Fn(&SliceKey) -> SliceKey,
+    x_of: impl Fn(&SliceKey) -> Option<f64>,
+    scale: impl Fn(&SliceKey) -> f64,
+    style: impl Fn(&SliceKey) -> (Colour, Shape),
     marker: Marker,
 ) -> Vec<Series> {
-    let mut out: Vec<(GridPoint, Series)> = Vec::new();
+    let mut out: Vec<(SliceKey, Series)> = Vec::new();
     for a in aggs.iter().filter(|a| a.stats.n > 0) {
-        let Some(x) = x_of(&a.point) else { continue };
-        let key = series_key(&a.point);
-        let f = scale(&a.point);
+        let Some(x) = x_of(&a.slice) else { continue };
+        let key = series_key(&a.slice);
+        let f = scale(&a.slice);
         let p = Point { x, y: a.stats.mean * f, se: a.stats.se * f.abs(), n: a.stats.n };
         match out.iter_mut().find(|s| s.0 == key) {
             Some(s) => s.1.points.push(p),
@@ -519,14 +515,14 @@ fn grouped(
         .collect()
 }
 
-fn without_gamma(p: &GridPoint) -> GridPoint {
-    GridPoint { gamma: None, ..p.clone() }
+fn without_gamma(p: &SliceKey) -> SliceKey {
+    p.with(Axis::Strain, None)
 }
-fn without_omega(p: &GridPoint) -> GridPoint {
-    GridPoint { omega: None, ..p.clone() }
+fn without_omega(p: &SliceKey) -> SliceKey {
+    p.with(Axis::Frequency, None)
 }
-fn positive_dphi(p: &GridPoint) -> bool {
-    p.dphi.is_some_and(|d| d > 0.0)
+fn positive_dphi(p: &SliceKey) -> bool {
+    p.point.dphi.is_some_and(|d| d > 0.0)
 }
 
 /// Shape by the rank of `v` in `grid` (ω of Figs 1, A2).
@@ -538,12 +534,13 @@ fn shape_of(grid: &[f64], v: Option<f64>) -> Shape {
 /// Figs 1 and A2: a modulus vs γ per (δφ, ω), and the collapse `/ω^½` vs γ/δφ.
 fn strain_softening(c: &Context, id: &'static str, samples: Vec<aggregate::Sample>, name: &str, paper: &str) -> Figure {
     let aggs = aggregate::aggregate(&samples);
-    let above: Vec<aggregate::Aggregate> = aggs.into_iter().filter(|a| positive_dphi(&a.point)).collect();
-    let omegas = c.ds.grid(JobKind::Oscillatory, |j| j.omega);
-    let style = |p: &GridPoint| (by_dphi(p), shape_of(&omegas, p.omega));
-    let sqrt_w = |p: &GridPoint| p.omega.map(|w| 1.0 / w.sqrt()).unwrap_or(f64::NAN);
-    let raw = grouped(&above, without_gamma, |p| p.gamma, one, style, Marker::Filled);
-    let scaled = grouped(&above, without_gamma, |p| Some(p.gamma? / p.dphi?), sqrt_w, style, Marker::Filled);
+    let above: Vec<aggregate::Aggregate> = aggs.into_iter().filter(|a| positive_dphi(&a.slice)).collect();
+    let omegas = c.ds.grid(JobKind::Oscillatory, |j| j.point.omega);
+    let style = |p: &SliceKey| (by_dphi(p), shape_of(&omegas, p.point.omega));
+    let sqrt_w = |p: &SliceKey| p.point.omega.map(|w| 1.0 / w.sqrt()).unwrap_or(f64::NAN);
+    let raw = grouped(&above, without_gamma, |p| p.point.gamma, one, style, Marker::Filled);
+    let scaled =
+        grouped(&above, without_gamma, |p| Some(p.point.gamma? / p.point.dphi?), sqrt_w, style, Marker::Filled);
     Figure::new(
         id,
         format!("{paper}: {}(ω, γ) above jamming", plain(name)),
@@ -580,10 +577,10 @@ fn fig_a2(c: &Context) -> Figure {
 fn fig_2(c: &Context) -> Figure {
     let ds = c.ds;
     let dphi = c
-        .pick(JobKind::Oscillatory, |j| j.dphi, c.sel.dphi, 1e-4)
-        .or_else(|| c.pick(JobKind::Step, |j| j.dphi, c.sel.dphi, 1e-4));
-    let omega = c.pick(JobKind::Oscillatory, |j| j.omega, c.sel.omega, 1e-2).unwrap_or(1e-2);
-    let at = |p: &GridPoint| p.dphi == dphi;
+        .pick(JobKind::Oscillatory, |j| j.point.dphi, c.sel.dphi, 1e-4)
+        .or_else(|| c.pick(JobKind::Step, |j| j.point.dphi, c.sel.dphi, 1e-4));
+    let omega = c.pick(JobKind::Oscillatory, |j| j.point.omega, c.sel.omega, 1e-2).unwrap_or(1e-2);
+    let at = |p: &SliceKey| p.point.dphi == dphi;
     let normalised = |label: &str, mut pts: Vec<Point>, marker: Marker, shape: Shape, colour: Colour| {
         pts.sort_by(|a, b| a.x.total_cmp(&b.x));
         let first = pts.iter().find(|p| p.y > 0.0).map(|p| p.y).unwrap_or(f64::NAN);
@@ -597,13 +594,13 @@ fn fig_2(c: &Context) -> Figure {
     };
     let sim: Vec<Point> = aggregate::aggregate(&derived::delta_storage_samples(ds))
         .into_iter()
-        .filter(|a| at(&a.point) && a.point.omega == Some(omega) && a.stats.n > 0)
-        .filter_map(|a| Some(Point { x: a.point.gamma?, y: a.stats.mean, se: a.stats.se, n: a.stats.n }))
+        .filter(|a| at(&a.slice) && a.slice.point.omega == Some(omega) && a.stats.n > 0)
+        .filter_map(|a| Some(Point { x: a.slice.point.gamma?, y: a.stats.mean, se: a.stats.se, n: a.stats.n }))
         .collect();
     let qs: Vec<Point> = c
         .curves
         .iter()
-        .filter(|c| c.point.protocol == Aqs::NAME && c.y_name == aqs::G_QS && at(&c.point))
+        .filter(|c| c.slice.protocol == Aqs::NAME && c.y_name == aqs::G_QS && at(&c.slice))
         .flat_map(|c| {
             c.curve
                 .x
@@ -614,12 +611,12 @@ fn fig_2(c: &Context) -> Figure {
         })
         .collect();
     let step_points = |value: &dyn Fn(&super::dataset::Sample) -> Option<f64>| -> Vec<Point> {
-        ds.grid(JobKind::Step, |j| j.gamma)
+        ds.grid(JobKind::Step, |j| j.point.gamma)
             .into_iter()
             .filter_map(|g| {
                 let v: Vec<f64> = ds
                     .usable(JobKind::Step)
-                    .filter(|s| s.job().gamma == Some(g) && s.job().dphi == dphi)
+                    .filter(|s| s.job().point.gamma == Some(g) && s.job().point.dphi == dphi)
                     .filter_map(value)
                     .collect();
                 let st = Stats::of(&v);
@@ -629,8 +626,9 @@ fn fig_2(c: &Context) -> Figure {
     };
     let ft = step_points(&|s| derived::fourier_delta_modulus(s, omega).map(|v| v.0));
     let g0 = step_points(&|s| s.number(step::G_0).or_else(|| s.series(step::MODULUS).first().copied()));
-    let onset =
-        derived::onset_strains(ds, c.curves).into_iter().find(|f| f.quantity == aqs::G_QS && f.point.dphi == dphi);
+    let onset = derived::onset_strains(ds, c.curves)
+        .into_iter()
+        .find(|f| f.quantity == aqs::G_QS && f.slice.point.dphi == dphi);
     let mut p = Panel::new("", "γ", "modulus / its γ → 0 value")
         .note(format!("δφ = {}, ω t_{{0}} = {}", dphi.map(fmt).unwrap_or_default(), fmt(omega)))
         .with(vec![
@@ -667,12 +665,12 @@ fn fmt_sig(v: f64) -> String {
 
 fn fig_3(c: &Context) -> Figure {
     let ds = c.ds;
-    let omega = c.pick(JobKind::Oscillatory, |j| j.omega, c.sel.omega, 1e-2);
+    let omega = c.pick(JobKind::Oscillatory, |j| j.point.omega, c.sel.omega, 1e-2);
     let aggs = aggregate::aggregate(&derived::delta_storage_samples(ds));
     let phi_of = |dphi: f64| {
         let v: Vec<f64> = ds
             .of(JobKind::Packing)
-            .filter(|s| s.job().dphi == Some(dphi))
+            .filter(|s| s.job().point.dphi == Some(dphi))
             .filter_map(|s| ds.phi(s.job().seed, dphi))
             .collect();
         Stats::of(&v).mean
@@ -682,8 +680,8 @@ fn fig_3(c: &Context) -> Figure {
     p.map_label = format!("ΔG′ {STRESS}");
     p.map = aggs
         .iter()
-        .filter(|a| a.point.omega == omega && a.stats.n > 0)
-        .filter_map(|a| Some((phi_of(a.point.dphi?), a.point.gamma?, a.stats.mean)))
+        .filter(|a| a.slice.point.omega == omega && a.stats.n > 0)
+        .filter_map(|a| Some((phi_of(a.slice.point.dphi?), a.slice.point.gamma?, a.stats.mean)))
         .collect();
     let phi_j =
         Stats::of(&ds.usable(JobKind::Prepare).filter_map(|s| s.number(prepare::PHI_J)).collect::<Vec<_>>()).mean;
@@ -693,7 +691,7 @@ fn fig_3(c: &Context) -> Figure {
     let onsets: Vec<Point> = derived::onset_strains(ds, c.curves)
         .into_iter()
         .filter(|f| f.quantity == aqs::G_QS)
-        .filter_map(|f| Some(Point { x: phi_of(f.point.dphi?), y: f.value, se: f.se, n: f.per_sample.n.max(1) }))
+        .filter_map(|f| Some(Point { x: phi_of(f.slice.point.dphi?), y: f.value, se: f.se, n: f.per_sample.n.max(1) }))
         .filter(|p| p.x.is_finite())
         .collect();
     p.series.push(Series {
@@ -714,13 +712,13 @@ fn relaxation(
     id: &'static str,
     title: String,
     note: String,
-    keep: &dyn Fn(&GridPoint) -> bool,
-    scale_e: fn(&GridPoint) -> f64,
-    scale_f: fn(&GridPoint) -> f64,
-    colour: fn(&GridPoint) -> Colour,
+    keep: &dyn Fn(&SliceKey) -> bool,
+    scale_e: fn(&SliceKey) -> f64,
+    scale_f: fn(&SliceKey) -> f64,
+    colour: fn(&SliceKey) -> Colour,
     labels: [&str; 3],
 ) -> Figure {
-    let series = |name: &str, scale: fn(&GridPoint) -> f64| {
+    let series = |name: &str, scale: fn(&SliceKey) -> f64| {
         curve_series(c.curves, name, keep, one, scale, colour, Marker::Filled)
     };
     let t = "t / t_{0}";
@@ -756,13 +754,13 @@ fn relaxation(
 }
 
 fn fig_4(c: &Context) -> Figure {
-    let gamma = c.ds.grid(JobKind::Step, |j| j.gamma).first().copied();
+    let gamma = c.ds.grid(JobKind::Step, |j| j.point.gamma).first().copied();
     relaxation(
         c,
         "4",
         format!("Fig 4: linear relaxation at γ={}", gamma.map(short).unwrap_or_default()),
         format!("γ = {}", gamma.map(fmt).unwrap_or_default()),
-        &move |p: &GridPoint| p.protocol == Step::NAME && p.gamma == gamma,
+        &move |p: &SliceKey| p.protocol == Step::NAME && p.point.gamma == gamma,
         one,
         one,
         by_dphi,
@@ -772,15 +770,15 @@ fn fig_4(c: &Context) -> Figure {
 }
 
 fn fig_5(c: &Context) -> Figure {
-    let dphi = c.pick(JobKind::Step, |j| j.dphi, c.sel.dphi, 1e-4);
+    let dphi = c.pick(JobKind::Step, |j| j.point.dphi, c.sel.dphi, 1e-4);
     relaxation(
         c,
         "5",
         format!("Fig 5: relaxation at δφ={} for several γ", dphi.map(short).unwrap_or_default()),
         format!("δφ = {}", dphi.map(fmt).unwrap_or_default()),
-        &move |p: &GridPoint| p.protocol == Step::NAME && p.dphi == dphi,
-        |p| p.gamma.map(|g| 1.0 / (g * g)).unwrap_or(1.0),
-        |p| p.gamma.map(|g| 1.0 / g).unwrap_or(1.0),
+        &move |p: &SliceKey| p.protocol == Step::NAME && p.point.dphi == dphi,
+        |p| p.point.gamma.map(|g| 1.0 / (g * g)).unwrap_or(1.0),
+        |p| p.point.gamma.map(|g| 1.0 / g).unwrap_or(1.0),
         by_gamma,
         ["E(t)/γ^{2} [ε]", "F(t)/γ [ε D_{S}^{−1}]", "δr(t)/γ [D_{S}]"],
     )
@@ -788,21 +786,21 @@ fn fig_5(c: &Context) -> Figure {
 }
 
 fn fig_6(c: &Context) -> Figure {
-    let dphi = c.pick(JobKind::Step, |j| j.dphi, c.sel.dphi, 1e-4);
+    let dphi = c.pick(JobKind::Step, |j| j.point.dphi, c.sel.dphi, 1e-4);
     let fits = derived::step_exponents(c.ds, c.curves);
     let series = |name: &str, lab: &str, marker, shape, colour| Series {
         label: lab.into(),
         points: {
             let mut v: Vec<Point> = fits
                 .iter()
-                .filter(|f| f.parameter == name && f.point.dphi == dphi)
+                .filter(|f| f.parameter == name && f.slice.point.dphi == dphi)
                 .filter_map(|f| {
                     let (m, e, n) = if f.per_sample.n >= 2 {
                         (f.per_sample.mean, f.per_sample.se, f.per_sample.n)
                     } else {
                         (f.value, f.se, 1)
                     };
-                    Some(Point { x: f.point.gamma?, y: m, se: e, n })
+                    Some(Point { x: f.slice.point.gamma?, y: m, se: e, n })
                 })
                 .collect();
             v.sort_by(|a, b| a.x.total_cmp(&b.x));
@@ -828,10 +826,10 @@ fn fig_6(c: &Context) -> Figure {
 }
 
 fn fig_7(c: &Context) -> Figure {
-    let dphi = c.pick(JobKind::Modes, |j| j.dphi, c.sel.dphi, 1e-4);
-    let keep = |p: &GridPoint| p.protocol == Modes::NAME && p.dphi == dphi;
-    let inv_g2 = |p: &GridPoint| p.gamma.map(|g| 1.0 / (g * g)).unwrap_or(1.0);
-    let pair = |sim: &str, harm: &str, scale: &dyn Fn(&GridPoint) -> f64| {
+    let dphi = c.pick(JobKind::Modes, |j| j.point.dphi, c.sel.dphi, 1e-4);
+    let keep = |p: &SliceKey| p.protocol == Modes::NAME && p.point.dphi == dphi;
+    let inv_g2 = |p: &SliceKey| p.point.gamma.map(|g| 1.0 / (g * g)).unwrap_or(1.0);
+    let pair = |sim: &str, harm: &str, scale: &dyn Fn(&SliceKey) -> f64| {
         let mut v = curve_series(c.curves, sim, keep, one, scale, by_gamma, Marker::Filled);
         for s in curve_series(c.curves, harm, keep, one, scale, by_gamma, Marker::None) {
             v.push(Series { label: format!("{}, harmonic", s.label), ..s });
@@ -856,17 +854,18 @@ fn fig_7(c: &Context) -> Figure {
 }
 
 fn fig_a1a(c: &Context) -> Figure {
-    let gamma = c.ds.grid(JobKind::Oscillatory, |j| j.gamma).first().copied();
-    let osc: Vec<_> = c.ds.of(JobKind::Oscillatory).map(|s| s.job().clone()).filter(|j| j.gamma == gamma).collect();
+    let gamma = c.ds.grid(JobKind::Oscillatory, |j| j.point.gamma).first().copied();
+    let osc: Vec<_> =
+        c.ds.of(JobKind::Oscillatory).map(|s| s.job().clone()).filter(|j| j.point.gamma == gamma).collect();
     let above = |q: &str| {
         aggregate::aggregate(&aggregate::scalar_samples(&osc, q))
             .into_iter()
-            .filter(|a| positive_dphi(&a.point))
+            .filter(|a| positive_dphi(&a.slice))
             .collect::<Vec<_>>()
     };
     let (g1, g2) = (above(oscillatory::STORAGE_MODULUS), above(oscillatory::LOSS_MODULUS));
-    let style = |p: &GridPoint| (by_dphi(p), Shape::Circle);
-    let both = |x_of: &dyn Fn(&GridPoint) -> Option<f64>, scale: &dyn Fn(&GridPoint) -> f64| {
+    let style = |p: &SliceKey| (by_dphi(p), Shape::Circle);
+    let both = |x_of: &dyn Fn(&SliceKey) -> Option<f64>, scale: &dyn Fn(&SliceKey) -> f64| {
         let mut v: Vec<Series> = grouped(&g1, without_omega, x_of, scale, style, Marker::Filled)
             .into_iter()
             .map(|s| Series { label: format!("G′, {}", s.label), ..s })
@@ -878,8 +877,9 @@ fn fig_a1a(c: &Context) -> Figure {
         );
         v
     };
-    let raw = both(&|p| p.omega, &one);
-    let scaled = both(&|p| Some(p.omega? / p.dphi?), &|p| p.dphi.map(|d| 1.0 / d.sqrt()).unwrap_or(f64::NAN));
+    let raw = both(&|p| p.point.omega, &one);
+    let scaled =
+        both(&|p| Some(p.point.omega? / p.point.dphi?), &|p| p.point.dphi.map(|d| 1.0 / d.sqrt()).unwrap_or(f64::NAN));
     let inset = Panel::new("", "ω t_{0}/δφ", "G*/δφ^{1/2}")
         .with(scaled)
         .reference("(ω/δφ)^{1/2}", 0.5, Style::Dashed)
@@ -900,13 +900,13 @@ fn fig_a1a(c: &Context) -> Figure {
 }
 
 fn fig_a1b(c: &Context) -> Figure {
-    let qs = |p: &GridPoint| p.protocol == Aqs::NAME && positive_dphi(p);
+    let qs = |p: &SliceKey| p.protocol == Aqs::NAME && positive_dphi(p);
     let collapse = curve_series(
         c.curves,
         aqs::G_QS,
         qs,
-        |p| 1.0 / p.dphi.unwrap_or(1.0),
-        |p| 1.0 / p.dphi.unwrap_or(1.0).sqrt(),
+        |p| 1.0 / p.point.dphi.unwrap_or(1.0),
+        |p| 1.0 / p.point.dphi.unwrap_or(1.0).sqrt(),
         by_dphi,
         Marker::Filled,
     );
@@ -929,10 +929,14 @@ fn fig_a3(c: &Context) -> Figure {
     // the (ω, γ) closest to the paper's 1e-2, 1e-2 among those with fitted samples
     let fits = derived::jamming_offsets(ds);
     let fitted = |f: &&derived::Fit| f.seed.is_some() && f.parameter == "phi0";
-    let omegas: Vec<f64> = fits.iter().filter(fitted).filter_map(|f| f.point.omega).collect();
+    let omegas: Vec<f64> = fits.iter().filter(fitted).filter_map(|f| f.slice.point.omega).collect();
     let omega = c.sel.omega.or_else(|| closest(&omegas, 1e-2));
-    let gammas: Vec<f64> =
-        fits.iter().filter(fitted).filter(|f| f.point.omega == omega).filter_map(|f| f.point.gamma).collect();
+    let gammas: Vec<f64> = fits
+        .iter()
+        .filter(fitted)
+        .filter(|f| f.slice.point.omega == omega)
+        .filter_map(|f| f.slice.point.gamma)
+        .collect();
     let gamma = c.sel.gamma.or_else(|| closest(&gammas, 1e-2));
     let mut panel = Panel::new("", "φ − φ_{0}", &format!("G′, G″ {STRESS}"))
         .note(format!(
@@ -949,16 +953,24 @@ fn fig_a3(c: &Context) -> Figure {
         for (i, f) in fits
             .iter()
             .filter(|f| {
-                f.quantity == quantity && f.parameter == "phi0" && f.point.omega == omega && f.point.gamma == gamma
+                f.quantity == quantity
+                    && f.parameter == "phi0"
+                    && f.slice.point.omega == omega
+                    && f.slice.point.gamma == gamma
             })
             .enumerate()
         {
             let Some(seed) = f.seed else { continue };
             let mut points: Vec<Point> = ds
                 .usable(JobKind::Oscillatory)
-                .filter(|s| s.job().seed == seed && s.job().omega == omega && s.job().gamma == gamma)
+                .filter(|s| s.job().seed == seed && s.job().point.omega == omega && s.job().point.gamma == gamma)
                 .filter_map(|s| {
-                    Some(Point { x: ds.phi(seed, s.job().dphi?)? - f.value, y: s.number(quantity)?, se: 0.0, n: 1 })
+                    Some(Point {
+                        x: ds.phi(seed, s.job().point.dphi?)? - f.value,
+                        y: s.number(quantity)?,
+                        se: 0.0,
+                        n: 1,
+                    })
                 })
                 .collect();
             points.sort_by(|a, b| a.x.total_cmp(&b.x));
@@ -979,8 +991,8 @@ fn fig_a3(c: &Context) -> Figure {
 }
 
 fn fig_b1(c: &Context) -> Figure {
-    let dphi = c.pick(JobKind::Modes, |j| j.dphi, c.sel.dphi, 1e-4);
-    let keep = |p: &GridPoint| p.protocol == Modes::NAME && p.dphi == dphi;
+    let dphi = c.pick(JobKind::Modes, |j| j.point.dphi, c.sel.dphi, 1e-4);
+    let keep = |p: &SliceKey| p.protocol == Modes::NAME && p.point.dphi == dphi;
     Figure::new(
         "b1",
         format!("Fig B1: eigenvalue density at δφ={}", dphi.map(short).unwrap_or_default()),
@@ -1004,10 +1016,10 @@ fn fig_b1(c: &Context) -> Figure {
 }
 
 fn fig_b2(c: &Context) -> Figure {
-    let dphi = c.pick(JobKind::Modes, |j| j.dphi, c.sel.dphi, 1e-4);
-    let keep = |p: &GridPoint| p.protocol == Modes::NAME && p.dphi == dphi;
-    let inv = |p: &GridPoint| p.gamma.map(|g| 1.0 / g).unwrap_or(1.0);
-    let inv2 = |p: &GridPoint| p.gamma.map(|g| 1.0 / (g * g)).unwrap_or(1.0);
+    let dphi = c.pick(JobKind::Modes, |j| j.point.dphi, c.sel.dphi, 1e-4);
+    let keep = |p: &SliceKey| p.protocol == Modes::NAME && p.point.dphi == dphi;
+    let inv = |p: &SliceKey| p.point.gamma.map(|g| 1.0 / g).unwrap_or(1.0);
+    let inv2 = |p: &SliceKey| p.point.gamma.map(|g| 1.0 / (g * g)).unwrap_or(1.0);
     let lambda = "λ [ε D_{S}^{−2}]";
     Figure::new(
         "b2",

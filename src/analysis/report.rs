@@ -93,8 +93,8 @@ fn warnings(jobs: &[JobRecord]) -> Vec<String> {
         .map(|(name, g)| {
             format!(
                 "{} {name} {}: {} of {} used ({} failed, {} not stationary)",
-                g.point.protocol,
-                g.point.describe(),
+                g.slice.protocol,
+                g.slice.describe(),
                 g.stats.n,
                 g.n_expected,
                 g.n_failed,

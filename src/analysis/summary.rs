@@ -5,7 +5,7 @@
 //! `G_aff` and `G_qs`. Samples not stationary (or not converged) are left out and counted as
 //! `excl.`.
 
-use super::aggregate::{self, Aggregate, GridPoint};
+use super::aggregate::{self, Aggregate, SliceKey};
 use super::tables::aligned;
 use crate::engine::graph::JobKind;
 use crate::engine::store::{JobRecord, JobState, StatusReport};
@@ -25,9 +25,9 @@ fn aggregates(jobs: &[JobRecord], kind: JobKind, name: &str) -> Vec<Aggregate> {
     aggregate::aggregate(&aggregate::scalar_samples(&of_kind, name))
 }
 
-/// The aggregate in `list` at `point` (same δφ, ω, γ).
-fn at<'a>(list: &'a [Aggregate], point: &GridPoint) -> Option<&'a Aggregate> {
-    list.iter().find(|a| a.point.dphi == point.dphi && a.point.omega == point.omega && a.point.gamma == point.gamma)
+/// The aggregate in `list` at `slice`'s point (the same coordinates).
+fn at<'a>(list: &'a [Aggregate], slice: &SliceKey) -> Option<&'a Aggregate> {
+    list.iter().find(|a| a.slice.point == slice.point)
 }
 
 fn pm(a: Option<&Aggregate>) -> String {
@@ -47,17 +47,10 @@ fn count(a: &Aggregate, excluded: &mut bool) -> String {
     }
 }
 
-/// A coordinate column: its header and the grid point's value.
-type Coordinate = (&'static str, fn(&GridPoint) -> Option<f64>);
-const DPHI: Coordinate = ("δφ", |p| p.dphi);
-const OMEGA: Coordinate = ("ω", |p| p.omega);
-const GAMMA: Coordinate = ("γ", |p| p.gamma);
-
 /// One table of the summary: a protocol's quantity (and a second one beside it) per grid point.
 struct Section {
     kind: JobKind,
     title: &'static str,
-    coordinates: &'static [Coordinate],
     /// The quantities' scalar names and column headers.
     first: (&'static str, &'static str),
     second: (&'static str, &'static str),
@@ -67,21 +60,18 @@ const SECTIONS: [Section; 3] = [
     Section {
         kind: JobKind::Step,
         title: "step strain: G(0) = σ(0⁺)/γ and G(∞) = σ(∞)/γ",
-        coordinates: &[DPHI, GAMMA],
         first: (step::G_0, "G(0) (mean ± s.e.)"),
         second: (step::G_INF, "G(∞) (mean ± s.e.)"),
     },
     Section {
         kind: JobKind::Oscillatory,
         title: "oscillatory shear: G'(ω, γ) and G''(ω, γ) in the stationary state (eqn 6)",
-        coordinates: &[DPHI, OMEGA, GAMMA],
         first: (oscillatory::STORAGE_MODULUS, "G' (mean ± s.e.)"),
         second: (oscillatory::LOSS_MODULUS, "G'' (mean ± s.e.)"),
     },
     Section {
         kind: JobKind::Modes,
         title: "modes (relaxed step configuration): G_aff and G_qs = L⁻²(∂²U/∂γ² − Ξᵀ H⁺ Ξ)",
-        coordinates: &[DPHI, GAMMA],
         first: (modes::G_AFF, "G_aff (mean ± s.e.)"),
         second: (modes::G_QS_MODES, "G_qs (mean ± s.e.)"),
     },
@@ -97,11 +87,11 @@ impl Section {
         let second = aggregates(jobs, self.kind, self.second.0);
         let x = |v: Option<f64>| format!("{:.4e}", v.unwrap_or(f64::NAN));
         let rows = first.iter().map(|a| {
-            let mut r: Vec<String> = self.coordinates.iter().map(|(_, c)| x(c(&a.point))).collect();
-            r.extend([pm(Some(a)), pm(at(&second, &a.point)), count(a, excluded)]);
+            let mut r: Vec<String> = self.kind.axes().iter().map(|c| x(a.slice.point.get(c))).collect();
+            r.extend([pm(Some(a)), pm(at(&second, &a.slice)), count(a, excluded)]);
             r
         });
-        let header = self.coordinates.iter().map(|(h, _)| *h).chain([self.first.1, self.second.1, "n"]);
+        let header = self.kind.axes().iter().map(|c| c.symbol()).chain([self.first.1, self.second.1, "n"]);
         format!("\n{}\n{}", self.title, aligned(header.map(String::from).collect(), rows.collect::<Vec<_>>(), &[]))
     }
 }
@@ -144,7 +134,7 @@ pub fn campaign(campaign: &str, jobs: &[JobRecord], status: &StatusReport) -> St
         );
         let x = |v: Option<f64>| format!("{:.4e}", v.unwrap_or(f64::NAN));
         let rows: Vec<Vec<String>> =
-            gqs.iter().map(|a| vec![x(a.point.dphi), pm(Some(a)), count(a, &mut excluded)]).collect();
+            gqs.iter().map(|a| vec![x(a.slice.point.dphi), pm(Some(a)), count(a, &mut excluded)]).collect();
         out.push_str(&aligned(vec!["δφ".into(), "G_qs (mean ± s.e.)".into(), "n".into()], rows, &[]));
     }
     for s in &SECTIONS {

@@ -4,11 +4,12 @@
 //! curves ([`curves`]), every fit ([`fits`]), and the export's tidy long tables ([`per_seed`],
 //! [`aggregated`]) with their provenance ([`export_metadata`]).
 
-use crate::analysis::aggregate::{self, GridPoint, Stats};
+use crate::analysis::aggregate::{self, SliceKey, Stats};
 use crate::analysis::derived::{CurveAggregate, Fit};
 use crate::engine::graph::hex;
 use crate::engine::store::{JobRecord, JobState, KeyedJob};
 pub use crate::io::aligned;
+use crate::protocol::{Axis, GridPoint};
 use serde_json::Value;
 use sha2::{Digest, Sha256};
 use std::collections::HashMap;
@@ -140,31 +141,31 @@ fn flatten(v: &Value, field: &str, index: &str, rows: &mut Vec<Vec<Cell>>) {
     rows.push(vec![Cell::Text(field.to_string()), index, cell]);
 }
 
-fn point_cells(p: &GridPoint) -> Vec<Cell> {
-    vec![Cell::Text(p.protocol.clone()), p.dphi.into(), p.omega.into(), p.gamma.into()]
+/// The columns `before`, one per axis of the grid (its name, [`Axis::field`]), then `after`.
+fn with_grid(before: &[&'static str], after: &[&'static str]) -> Vec<&'static str> {
+    before.iter().copied().chain(Axis::ALL.map(Axis::field)).chain(after.iter().copied()).collect()
+}
+
+/// A point's cells, one per axis.
+fn grid_cells(p: GridPoint) -> impl Iterator<Item = Cell> {
+    p.coordinates().map(|(_, x)| Cell::from(x))
+}
+
+fn point_cells(p: &SliceKey) -> Vec<Cell> {
+    std::iter::once(Cell::Text(p.protocol.clone())).chain(grid_cells(p.point)).collect()
 }
 
 /// `moduli`: every scalar aggregated.
 pub fn moduli(jobs: &[JobRecord]) -> Table {
     let mut t = Table {
-        columns: vec![
-            "protocol",
-            "dphi",
-            "omega",
-            "gamma",
-            "quantity",
-            "n",
-            "mean",
-            "sd",
-            "se",
-            "n_expected",
-            "n_failed",
-            "n_not_stationary",
-        ],
+        columns: with_grid(
+            &["protocol"],
+            &["quantity", "n", "mean", "sd", "se", "n_expected", "n_failed", "n_not_stationary"],
+        ),
         rows: Vec::new(),
     };
     for (name, a) in aggregate::aggregate_scalars(jobs) {
-        let mut r = point_cells(&a.point);
+        let mut r = point_cells(&a.slice);
         r.extend([
             Cell::Text(name),
             Cell::Int(a.stats.n as i64),
@@ -183,27 +184,15 @@ pub fn moduli(jobs: &[JobRecord]) -> Table {
 /// `curves`: one row per curve point.
 pub fn curves(curves: &[CurveAggregate]) -> Table {
     let mut t = Table {
-        columns: vec![
-            "protocol",
-            "dphi",
-            "omega",
-            "gamma",
-            "quantity",
-            "x_name",
-            "x",
-            "n",
-            "mean",
-            "sd",
-            "se",
-            "n_expected",
-            "n_failed",
-            "n_not_stationary",
-        ],
+        columns: with_grid(
+            &["protocol"],
+            &["quantity", "x_name", "x", "n", "mean", "sd", "se", "n_expected", "n_failed", "n_not_stationary"],
+        ),
         rows: Vec::new(),
     };
     for c in curves {
         for (x, s) in c.curve.x.iter().zip(&c.curve.stats) {
-            let mut r = point_cells(&c.point);
+            let mut r = point_cells(&c.slice);
             r.extend([
                 Cell::Text(c.y_name.into()),
                 Cell::Text(c.x_name.into()),
@@ -253,7 +242,7 @@ pub fn fits(fits: &[Fit]) -> Table {
         rows: Vec::new(),
     };
     for f in fits {
-        let mut r = point_cells(&f.point);
+        let mut r = point_cells(&f.slice);
         r.extend([
             f.seed.map(|s| Cell::Int(s as i64)).unwrap_or(Cell::Null),
             Cell::Text(f.quantity.clone()),
@@ -280,44 +269,31 @@ pub fn fits(fits: &[Fit]) -> Table {
     t
 }
 
-fn coords(j: &JobRecord) -> [Cell; 3] {
-    [Cell::from(j.dphi), Cell::from(j.omega), Cell::from(j.gamma)]
-}
-
 /// The per-seed table of `jobs` (key, record) of `campaign`.
 pub fn per_seed(campaign: &str, revision: i64, jobs: &[KeyedJob]) -> Table {
     let mut t = Table {
-        columns: vec![
-            "campaign",
-            "revision",
-            "protocol",
-            "seed",
-            "dphi",
-            "omega",
-            "gamma",
-            "quantity",
-            "value",
-            "job_key",
-            "result_file",
-        ],
+        columns: with_grid(
+            &["campaign", "revision", "protocol", "seed"],
+            &["quantity", "value", "job_key", "result_file"],
+        ),
         rows: Vec::new(),
     };
     for KeyedJob { key, job: j } in jobs.iter().filter(|k| k.job.state == JobState::Succeeded) {
         for (name, value) in &j.scalars {
-            let [d, w, g] = coords(j);
-            t.rows.push(vec![
+            let mut r = vec![
                 Cell::Text(campaign.into()),
                 Cell::Int(revision),
                 Cell::Text(j.kind.as_str().into()),
                 Cell::Int(j.seed as i64),
-                d,
-                w,
-                g,
+            ];
+            r.extend(grid_cells(j.point));
+            r.extend([
                 Cell::Text(name.clone()),
                 Cell::Num(*value),
                 Cell::Text(key.clone()),
                 j.result_path.clone().map(Cell::Text).unwrap_or(Cell::Null),
             ]);
+            t.rows.push(r);
         }
     }
     t
@@ -325,40 +301,30 @@ pub fn per_seed(campaign: &str, revision: i64, jobs: &[KeyedJob]) -> Table {
 
 /// The aggregated table: per (protocol, δφ, ω, γ, quantity), in job order, mean, s.e., n.
 pub fn aggregated(campaign: &str, revision: i64, jobs: &[KeyedJob]) -> Table {
-    type Key = (String, [Option<u64>; 3], String);
+    type Key = (String, [Option<u64>; Axis::ALL.len()], String);
     let mut order: Vec<Key> = Vec::new();
-    type Values = (Option<f64>, Option<f64>, Option<f64>, Vec<f64>); // δφ, ω, γ, the values
-    let mut groups: HashMap<Key, Values> = HashMap::new();
+    let mut groups: HashMap<Key, (GridPoint, Vec<f64>)> = HashMap::new();
     for j in jobs.iter().map(|k| &k.job).filter(|j| j.state == JobState::Succeeded) {
         for (name, value) in &j.scalars {
-            let bits = [j.dphi.map(f64::to_bits), j.omega.map(f64::to_bits), j.gamma.map(f64::to_bits)];
-            let key: Key = (j.kind.as_str().to_string(), bits, name.clone());
+            let key: Key = (j.kind.as_str().to_string(), j.point.bits(), name.clone());
             let e = groups.entry(key.clone()).or_insert_with(|| {
                 order.push(key);
-                (j.dphi, j.omega, j.gamma, Vec::new())
+                (j.point, Vec::new())
             });
-            e.3.push(*value);
+            e.1.push(*value);
         }
     }
     let mut t = Table {
-        columns: vec!["campaign", "revision", "protocol", "dphi", "omega", "gamma", "quantity", "mean", "se", "n"],
+        columns: with_grid(&["campaign", "revision", "protocol"], &["quantity", "mean", "se", "n"]),
         rows: Vec::new(),
     };
     for key in order {
-        let (d, w, g, values) = &groups[&key];
+        let (point, values) = &groups[&key];
         let s = Stats::of(values);
-        t.rows.push(vec![
-            Cell::Text(campaign.into()),
-            Cell::Int(revision),
-            Cell::Text(key.0.clone()),
-            Cell::from(*d),
-            Cell::from(*w),
-            Cell::from(*g),
-            Cell::Text(key.2.clone()),
-            Cell::Num(s.mean),
-            Cell::Num(s.se),
-            Cell::Int(s.n as i64),
-        ]);
+        let mut r = vec![Cell::Text(campaign.into()), Cell::Int(revision), Cell::Text(key.0.clone())];
+        r.extend(grid_cells(*point));
+        r.extend([Cell::Text(key.2.clone()), Cell::Num(s.mean), Cell::Num(s.se), Cell::Int(s.n as i64)]);
+        t.rows.push(r);
     }
     t
 }

@@ -26,7 +26,7 @@
 //! measured", with the reason where a fit was refused) instead of passing. Pure functions of a
 //! [`Dataset`].
 
-use super::aggregate::{self, GridPoint, Outcome, Stats};
+use super::aggregate::{self, Outcome, SliceKey, Stats};
 use super::bootstrap::{bootstrap_dataset, Bootstrap, BootstrapEstimate};
 use super::dataset::{closest, Dataset};
 use super::derived::{self, sample_curve, Fit};
@@ -37,7 +37,7 @@ use crate::protocol::aqs::names as aqs;
 use crate::protocol::modes::{names as modes, Modes};
 use crate::protocol::oscillatory::names as oscillatory;
 use crate::protocol::prepare::names as prepare;
-use crate::protocol::Protocol;
+use crate::protocol::{GridPoint, Protocol};
 
 /// Whether a row holds.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -461,14 +461,14 @@ fn build(ds: &Dataset, curves: &[derived::CurveAggregate], check: bool, fixed: O
     rows.push(
         compare("III", "G_qs ∝ γ^a beyond γ_s: a", -0.5, "paper eqn 4, Fig A1b", softening).checked(softening_check),
     );
-    let slice = closest(&ds.declared_grid(JobKind::Oscillatory, |j| j.dphi), 1e-4);
-    let dg_omega = laws
-        .iter()
-        .find(|f| f.quantity == oscillatory::DELTA_STORAGE_MODULUS && f.variable == "omega" && f.point.dphi == slice);
+    let slice = closest(&ds.declared_grid(JobKind::Oscillatory, |j| j.point.dphi), 1e-4);
+    let dg_omega = laws.iter().find(|f| {
+        f.quantity == oscillatory::DELTA_STORAGE_MODULUS && f.variable == "omega" && f.slice.point.dphi == slice
+    });
     // a row only where the campaign's grid has a slice (no oscillatory grid: no row), and one
     // row across sizes: the slice's δφ goes in the detail, not in the quantity
     if let Some(slice) = slice {
-        let omegas = ds.declared_grid(JobKind::Oscillatory, |j| j.omega).len();
+        let omegas = ds.declared_grid(JobKind::Oscillatory, |j| j.point.omega).len();
         let value = match dg_omega {
             Some(f) => {
                 let (v, se, detail) = exponent_of(f);
@@ -515,17 +515,14 @@ fn build(ds: &Dataset, curves: &[derived::CurveAggregate], check: bool, fixed: O
     );
 
     // Section IV: step strain
-    let step_slice = closest(&ds.declared_grid(JobKind::Step, |j| j.dphi), 1e-4);
-    let g_min = ds.declared_grid(JobKind::Step, |j| j.gamma).first().copied();
-    let g_max = ds.declared_grid(JobKind::Step, |j| j.gamma).last().copied();
-    let step_point = |gamma: Option<f64>| GridPoint {
-        protocol: crate::protocol::step::Step::NAME.into(),
-        dphi: step_slice,
-        omega: None,
-        gamma,
+    let step_slice = closest(&ds.declared_grid(JobKind::Step, |j| j.point.dphi), 1e-4);
+    let g_min = ds.declared_grid(JobKind::Step, |j| j.point.gamma).first().copied();
+    let g_max = ds.declared_grid(JobKind::Step, |j| j.point.gamma).last().copied();
+    let step_point = |gamma: Option<f64>| {
+        SliceKey::new(crate::protocol::step::Step::NAME, GridPoint { dphi: step_slice, omega: None, gamma })
     };
     let step_fit = |name: &str, gamma: Option<f64>| {
-        steps.iter().find(|f| f.parameter == name && f.point.dphi == step_slice && f.point.gamma == gamma)
+        steps.iter().find(|f| f.parameter == name && f.slice.point.dphi == step_slice && f.slice.point.gamma == gamma)
     };
     let curve_of = |name: &str| derived::FITTED.iter().find(|f| f.1 == name).map(|f| f.0).unwrap_or_default();
     // a fit, or why there is none: no runs, or no window on the mean curve
@@ -533,7 +530,10 @@ fn build(ds: &Dataset, curves: &[derived::CurveAggregate], check: bool, fixed: O
         if let Some(f) = step_fit(name, gamma) {
             return Some(per_sample(f));
         }
-        let runs = ds.usable(JobKind::Step).filter(|s| s.job().dphi == step_slice && s.job().gamma == gamma).count();
+        let runs = ds
+            .usable(JobKind::Step)
+            .filter(|s| s.job().point.dphi == step_slice && s.job().point.gamma == gamma)
+            .count();
         (runs > 0).then(|| {
             let why = derived::step_refusal(ds, &step_point(gamma), curve_of(name)).unwrap_or_else(|| "no fit".into());
             (f64::NAN, f64::NAN, format!("{runs} samples, mean curve refused: {why}"))
@@ -551,7 +551,7 @@ fn build(ds: &Dataset, curves: &[derived::CurveAggregate], check: bool, fixed: O
         let grid = time_grid(names[0], g_min);
         // the synthetic spectrum ends at the campaign's own λ_min (its modes at the slice), else
         // at 1e-5 and 1e-4
-        let modes_point = GridPoint { protocol: Modes::NAME.into(), dphi: step_slice, omega: None, gamma: g_min };
+        let modes_point = SliceKey::new(Modes::NAME, GridPoint { dphi: step_slice, omega: None, gamma: g_min });
         let measured = if check { derived::ensemble_spectra(ds, &modes_point).map(|e| e.lambda_min) } else { None };
         let lambda_mins = match measured {
             Some(l) if l.is_finite() && l > 0.0 => vec![l],
@@ -625,7 +625,7 @@ fn softening_exponent(
     };
     let mut best: Option<(f64, f64, String, usize, Vec<f64>, f64)> = None;
     for f in onsets.iter().filter(|f| f.quantity == aqs::G_QS && f.seed.is_none()) {
-        let Some(c) = curves.iter().find(|c| c.point == f.point && c.y_name == aqs::G_QS) else { continue };
+        let Some(c) = curves.iter().find(|c| c.slice == f.slice && c.y_name == aqs::G_QS) else { continue };
         let mean = c.curve.mean();
         let Some(fit) = fit_power_law(&c.curve.x, &mean, 3.0 * f.value, f.window_max) else { continue };
         if best.as_ref().is_none_or(|b| fit.points > b.3) {
@@ -634,7 +634,7 @@ fn softening_exponent(
                 fit.slope_standard_error,
                 format!(
                     "δφ = {}, γ ∈ [{}, {}], {} points",
-                    g(f.point.dphi.unwrap_or(f64::NAN)),
+                    g(f.slice.point.dphi.unwrap_or(f64::NAN)),
                     g(fit.t_min),
                     g(fit.t_max),
                     fit.points
@@ -694,8 +694,10 @@ pub fn free_crossover_fit(x: &[f64], y: &[f64]) -> Option<(f64, f64, f64)> {
 fn collapse_curves(ds: &Dataset) -> Vec<(f64, f64, Vec<f64>, Vec<f64>)> {
     let delta = aggregate::aggregate(&derived::delta_storage_samples(ds));
     let mut out: Vec<(f64, f64, Vec<f64>, Vec<f64>)> = Vec::new();
-    for a in delta.iter().filter(|a| a.point.dphi.is_some_and(|d| d > 0.0) && a.stats.mean > 0.0) {
-        let (Some(d), Some(w), Some(gm)) = (a.point.dphi, a.point.omega, a.point.gamma) else { continue };
+    for a in delta.iter().filter(|a| a.slice.point.dphi.is_some_and(|d| d > 0.0) && a.stats.mean > 0.0) {
+        let (Some(d), Some(w), Some(gm)) = (a.slice.point.dphi, a.slice.point.omega, a.slice.point.gamma) else {
+            continue;
+        };
         let y = a.stats.mean / w.sqrt();
         match out.iter_mut().find(|c| c.0 == d && c.1 == w) {
             Some(c) => {
@@ -760,10 +762,10 @@ fn collapse_row(ds: &Dataset, check: bool) -> (Option<(f64, f64, String)>, Check
 /// The slope of `ln A` against `ln δφ`, `A` the mean over the ω above the onset (ΔG' > G_qs)
 /// of `ΔG'/ω^½` at the smallest γ of each δφ > 0: `(value, se, detail)` and the δφ it rests on.
 fn prefactor_trend(ds: &Dataset) -> (Option<(f64, f64, String)>, Option<usize>) {
-    let gamma = ds.declared_grid(JobKind::Oscillatory, |j| j.gamma).first().copied();
+    let gamma = ds.declared_grid(JobKind::Oscillatory, |j| j.point.gamma).first().copied();
     let curves = collapse_curves(ds);
     let mut pts: Vec<(f64, f64)> = Vec::new();
-    for d in ds.declared_grid(JobKind::Oscillatory, |j| j.dphi).into_iter().filter(|d| *d > 0.0) {
+    for d in ds.declared_grid(JobKind::Oscillatory, |j| j.point.dphi).into_iter().filter(|d| *d > 0.0) {
         let g_qs = derived::mean_quasi_static_modulus(ds, d, gamma.unwrap_or(0.0));
         let a: Vec<f64> = curves
             .iter()
@@ -791,15 +793,15 @@ fn prefactor_trend(ds: &Dataset) -> (Option<(f64, f64, String)>, Option<usize>) 
 
 /// `G_qs(γ → 0) ∝ δφ^a` from the modes' `G_qs` (the same packings as the quasi-static row).
 fn modes_g_qs_law(ds: &Dataset) -> Option<(f64, f64)> {
-    let gamma0 = ds.declared_grid(JobKind::Modes, |j| j.gamma).first().copied();
+    let gamma0 = ds.declared_grid(JobKind::Modes, |j| j.point.gamma).first().copied();
     let pts: Vec<(f64, f64)> = ds
-        .declared_grid(JobKind::Modes, |j| j.dphi)
+        .declared_grid(JobKind::Modes, |j| j.point.dphi)
         .into_iter()
         .filter(|d| *d > 0.0)
         .filter_map(|d| {
             let v: Vec<f64> = ds
                 .usable(JobKind::Modes)
-                .filter(|s| s.job().dphi == Some(d) && s.job().gamma == gamma0)
+                .filter(|s| s.job().point.dphi == Some(d) && s.job().point.gamma == gamma0)
                 .filter_map(|s| s.number(modes::G_QS))
                 .collect();
             let st = Stats::of(&v);
@@ -824,10 +826,10 @@ pub const OFFSET_STATIONARY_SHARE: f64 = 0.75;
 fn offset_slice(ds: &Dataset, omega: f64, gamma: f64) -> (Vec<f64>, String) {
     let mut used = Vec::new();
     let mut censored = Vec::new();
-    for d in ds.declared_grid(JobKind::Oscillatory, |j| j.dphi) {
+    for d in ds.declared_grid(JobKind::Oscillatory, |j| j.point.dphi) {
         let at = |s: &&super::dataset::Sample| {
             let j = s.job();
-            j.dphi == Some(d) && j.omega == Some(omega) && j.gamma == Some(gamma)
+            j.point.dphi == Some(d) && j.point.omega == Some(omega) && j.point.gamma == Some(gamma)
         };
         let runs = ds.of(JobKind::Oscillatory).filter(at).count();
         let ok = ds.usable(JobKind::Oscillatory).filter(at).count();
@@ -856,11 +858,11 @@ fn offset_points(
         .filter(|s| {
             let j = s.job();
             j.seed == seed
-                && j.omega == Some(omega)
-                && j.gamma == Some(gamma)
-                && j.dphi.is_some_and(|d| used.contains(&d))
+                && j.point.omega == Some(omega)
+                && j.point.gamma == Some(gamma)
+                && j.point.dphi.is_some_and(|d| used.contains(&d))
         })
-        .filter_map(|s| Some((ds.phi(seed, s.job().dphi?)?, s.number(quantity)?)))
+        .filter_map(|s| Some((ds.phi(seed, s.job().point.dphi?)?, s.number(quantity)?)))
         .unzip()
 }
 
@@ -889,18 +891,20 @@ fn offset_recovery(used: &[f64]) -> Check {
 /// β of (φ − φ0)^β over δφ ≤ 3e-3 where ≥ 75 % of the runs are stationary.
 fn below_jamming(ds: &Dataset, check: bool) -> Vec<Row> {
     let mut rows = Vec::new();
-    let omega = closest(&ds.declared_grid(JobKind::Oscillatory, |j| j.omega), 1e-2);
-    let gammas = ds.declared_grid(JobKind::Oscillatory, |j| j.gamma);
+    let omega = closest(&ds.declared_grid(JobKind::Oscillatory, |j| j.point.omega), 1e-2);
+    let gammas = ds.declared_grid(JobKind::Oscillatory, |j| j.point.gamma);
     let gamma = closest(&gammas, 1e-2);
-    let below = ds.declared_grid(JobKind::Oscillatory, |j| j.dphi).into_iter().rfind(|d| *d < 0.0);
+    let below = ds.declared_grid(JobKind::Oscillatory, |j| j.point.dphi).into_iter().rfind(|d| *d < 0.0);
     let (Some(w), Some(gm), Some(_)) = (omega, gamma, below) else {
         return rows; // the campaign's grid has no oscillatory runs below jamming
     };
     let osc: Vec<_> = ds.of(JobKind::Oscillatory).map(|s| s.job().clone()).collect();
     let storage = aggregate::aggregate(&aggregate::scalar_samples(&osc, oscillatory::STORAGE_MODULUS));
-    let at = |p: &GridPoint, d: Option<f64>, gm: Option<f64>| p.dphi == d && p.omega == omega && p.gamma == gm;
+    let at = |p: &SliceKey, d: Option<f64>, gm: Option<f64>| {
+        p.point.dphi == d && p.point.omega == omega && p.point.gamma == gm
+    };
     let quantity = format!("G'(ω = {}, γ = {}) at δφ = {} < 0", g(w), g(gm), below.map(g).unwrap_or_default());
-    match storage.iter().find(|a| at(&a.point, below, gamma) && a.stats.n > 0) {
+    match storage.iter().find(|a| at(&a.slice, below, gamma) && a.stats.n > 0) {
         Some(a) => rows.push(row(
             "A",
             &quantity,
@@ -912,7 +916,7 @@ fn below_jamming(ds: &Dataset, check: bool) -> Vec<Row> {
     }
     let seeds = derived::offset_seeds(ds);
     let positive: Vec<f64> =
-        ds.declared_grid(JobKind::Oscillatory, |j| j.dphi).into_iter().filter(|d| *d > 0.0).collect();
+        ds.declared_grid(JobKind::Oscillatory, |j| j.point.dphi).into_iter().filter(|d| *d > 0.0).collect();
     let extrapolate = |gm: f64| -> Vec<(u64, f64)> {
         seeds
             .iter()
@@ -1000,8 +1004,8 @@ pub const SPECTRUM_WINDOW: (f64, f64) = (4e-4, 4e-2);
 /// the step's β_G against the same samples' harmonic ΔG(t) (`steps`: the step exponents).
 fn modes_rows(ds: &Dataset, steps: &[Fit]) -> Vec<Row> {
     let mut rows = Vec::new();
-    let dphi = closest(&ds.declared_grid(JobKind::Modes, |j| j.dphi), 1e-4);
-    let gammas = ds.declared_grid(JobKind::Modes, |j| j.gamma);
+    let dphi = closest(&ds.declared_grid(JobKind::Modes, |j| j.point.dphi), 1e-4);
+    let gammas = ds.declared_grid(JobKind::Modes, |j| j.point.gamma);
     let (g_lo, g_hi) = (gammas.first().copied(), gammas.last().copied());
     if dphi.is_none() || g_lo.is_none() {
         return rows; // the campaign's grid has no modes
@@ -1009,7 +1013,7 @@ fn modes_rows(ds: &Dataset, steps: &[Fit]) -> Vec<Row> {
     // ρ(λ), A(λ), B(λ) of the ensemble on common zero-filled bins, fitted over a λ window
     // fixed across N and seeds ([`SPECTRUM_WINDOW`]); B(λ) = A(λ)/λ mode by mode, so its
     // slope is A's minus 1 and it is shown in A's row, not as a row of its own
-    let point = GridPoint { protocol: Modes::NAME.into(), dphi, omega: None, gamma: g_lo };
+    let point = SliceKey::new(Modes::NAME, GridPoint { dphi, omega: None, gamma: g_lo });
     let spectra = derived::ensemble_spectra(ds, &point);
     let slope = |pick: fn(&crate::protocol::modes::EnsembleSpectra) -> &crate::protocol::modes::Binned| -> Option<(f64, f64, String, usize)> {
         let e = spectra.as_ref()?;
@@ -1045,7 +1049,7 @@ fn modes_rows(ds: &Dataset, steps: &[Fit]) -> Vec<Row> {
     let deviation = |gamma: Option<f64>| -> Option<(f64, f64)> {
         let per: Vec<f64> = ds
             .usable(JobKind::Modes)
-            .filter(|s| s.job().dphi == dphi && s.job().gamma == gamma)
+            .filter(|s| s.job().point.dphi == dphi && s.job().point.gamma == gamma)
             .filter_map(|s| {
                 let sim = sample_curve(s, modes::TIME, modes::DG_SIMULATED)?;
                 let harm = sample_curve(s, modes::TIME, modes::DG_HARMONIC)?;
@@ -1080,13 +1084,13 @@ fn modes_rows(ds: &Dataset, steps: &[Fit]) -> Vec<Row> {
     }
     // β_G of the step runs against the harmonic ΔG(t) = Σ_k A_k e^{−λ_k t} of the same
     // samples' modes (eqn B6), over the step fit's window: the exponent the spectrum gives
-    let step_beta = steps
-        .iter()
-        .find(|f| f.parameter == crate::protocol::step::names::BETA_G && f.point.dphi == dphi && f.point.gamma == g_lo);
+    let step_beta = steps.iter().find(|f| {
+        f.parameter == crate::protocol::step::names::BETA_G && f.slice.point.dphi == dphi && f.slice.point.gamma == g_lo
+    });
     if let Some(f) = step_beta {
         let harmonic: Vec<aggregate::Curve> = ds
             .usable(JobKind::Modes)
-            .filter(|s| s.job().dphi == dphi && s.job().gamma == g_lo)
+            .filter(|s| s.job().point.dphi == dphi && s.job().point.gamma == g_lo)
             .filter_map(|s| sample_curve(s, modes::TIME, modes::DG_HARMONIC))
             .map(|mut c| {
                 c.y.iter_mut().for_each(|v| *v = v.abs());
@@ -1126,10 +1130,11 @@ fn modes_rows(ds: &Dataset, steps: &[Fit]) -> Vec<Row> {
 /// `ω_s` there against the modes' `G''` of the same seed.
 fn modes_response_rows(ds: &Dataset) -> Vec<Row> {
     let mut rows = Vec::new();
-    let gamma0 = ds.declared_grid(JobKind::Modes, |j| j.gamma).first().copied();
-    let dphis: Vec<f64> = ds.declared_grid(JobKind::Modes, |j| j.dphi).into_iter().filter(|d| *d > 0.0).collect();
-    let members =
-        |d: f64| ds.usable(JobKind::Modes).filter(move |s| s.job().dphi == Some(d) && s.job().gamma == gamma0);
+    let gamma0 = ds.declared_grid(JobKind::Modes, |j| j.point.gamma).first().copied();
+    let dphis: Vec<f64> = ds.declared_grid(JobKind::Modes, |j| j.point.dphi).into_iter().filter(|d| *d > 0.0).collect();
+    let members = |d: f64| {
+        ds.usable(JobKind::Modes).filter(move |s| s.job().point.dphi == Some(d) && s.job().point.gamma == gamma0)
+    };
     let law = |pts: &[(f64, f64)], what: &str| -> Option<(f64, f64, String)> {
         let (x, y): (Vec<f64>, Vec<f64>) = pts.iter().copied().filter(|p| p.0 > 0.0 && p.1 > 0.0).unzip();
         if x.len() < 3 {
@@ -1221,15 +1226,17 @@ fn modes_response_rows(ds: &Dataset) -> Vec<Row> {
     };
     rows.push(compare("A", "G''(ω) ∝ ω^a below ω_s (modes' G*(ω)): a", 1.0, "paper, Fig A1a", below).checked(check));
     // oscillatory runs below ω_s at that δφ (smallest γ), against the same seed's modes
-    let osc_gamma = ds.declared_grid(JobKind::Oscillatory, |j| j.gamma).first().copied();
+    let osc_gamma = ds.declared_grid(JobKind::Oscillatory, |j| j.point.gamma).first().copied();
     let ratios: Vec<f64> = top
         .map(|(d, ws)| {
             ds.usable(JobKind::Oscillatory)
                 .filter(|s| {
-                    s.job().dphi == Some(d) && s.job().gamma == osc_gamma && s.job().omega.is_some_and(|w| w < ws)
+                    s.job().point.dphi == Some(d)
+                        && s.job().point.gamma == osc_gamma
+                        && s.job().point.omega.is_some_and(|w| w < ws)
                 })
                 .filter_map(|s| {
-                    let w = s.job().omega?;
+                    let w = s.job().point.omega?;
                     let m = members(d).find(|m| m.job().seed == s.job().seed)?;
                     let (_, gpp) = derived::modes_complex_modulus(m, &[w])?[0];
                     Some(s.number(oscillatory::LOSS_MODULUS)? / gpp - 1.0)
@@ -1252,14 +1259,20 @@ fn modes_response_rows(ds: &Dataset) -> Vec<Row> {
 /// smallest and the largest common γ, the common δφ closest to the paper's 1e-4 and the ω
 /// closest to 1e-2.
 fn equivalence_rows(ds: &Dataset) -> Vec<Row> {
-    let step_dphis = ds.declared_grid(JobKind::Step, |j| j.dphi);
-    let common_dphis: Vec<f64> =
-        ds.declared_grid(JobKind::Oscillatory, |j| j.dphi).into_iter().filter(|x| step_dphis.contains(x)).collect();
+    let step_dphis = ds.declared_grid(JobKind::Step, |j| j.point.dphi);
+    let common_dphis: Vec<f64> = ds
+        .declared_grid(JobKind::Oscillatory, |j| j.point.dphi)
+        .into_iter()
+        .filter(|x| step_dphis.contains(x))
+        .collect();
     let dphi = closest(&common_dphis, 1e-4);
-    let omega = closest(&ds.declared_grid(JobKind::Oscillatory, |j| j.omega), 1e-2);
-    let step_gammas = ds.declared_grid(JobKind::Step, |j| j.gamma);
-    let common: Vec<f64> =
-        ds.declared_grid(JobKind::Oscillatory, |j| j.gamma).into_iter().filter(|x| step_gammas.contains(x)).collect();
+    let omega = closest(&ds.declared_grid(JobKind::Oscillatory, |j| j.point.omega), 1e-2);
+    let step_gammas = ds.declared_grid(JobKind::Step, |j| j.point.gamma);
+    let common: Vec<f64> = ds
+        .declared_grid(JobKind::Oscillatory, |j| j.point.gamma)
+        .into_iter()
+        .filter(|x| step_gammas.contains(x))
+        .collect();
     let delta = derived::delta_storage_samples(ds);
     let mut rows = Vec::new();
     for (gamma, linear) in [(common.first().copied(), true), (common.last().copied(), false)] {
@@ -1275,10 +1288,10 @@ fn equivalence_rows(ds: &Dataset) -> Vec<Row> {
         let reference = if linear { "0 in linear response (paper eqn 7)" } else { "≠ 0 beyond γ_s (paper Fig 2)" };
         let per: Vec<f64> = delta
             .iter()
-            .filter(|s| s.point.dphi == dphi && s.point.omega == omega && s.point.gamma == gamma)
+            .filter(|s| s.slice.point.dphi == dphi && s.slice.point.omega == omega && s.slice.point.gamma == gamma)
             .filter_map(|s| {
                 let Outcome::Value(sim) = s.outcome else { return None };
-                let step = ds.find(JobKind::Step, s.seed, dphi, gamma, None)?;
+                let step = ds.find(JobKind::Step, s.seed, GridPoint { dphi, omega: None, gamma })?;
                 let (ft, _) = derived::fourier_delta_modulus(step, omega?)?;
                 Some(ft / sim - 1.0)
             })
@@ -1537,9 +1550,7 @@ mod tests {
         let job = |gamma: f64| JobRecord {
             kind: JobKind::Step,
             seed: 1,
-            dphi: Some(1e-4),
-            gamma: Some(gamma),
-            omega: None,
+            point: GridPoint { dphi: Some(1e-4), omega: None, gamma: Some(gamma) },
             state: crate::engine::store::JobState::Pending,
             result_path: None,
             scalars: Default::default(),

@@ -4,7 +4,7 @@
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use jamrheo::engine::graph::JobKind;
 use jamrheo::engine::store::ClaimedJob;
-use jamrheo::protocol::ProgressSink;
+use jamrheo::protocol::{Axis, ProgressSink};
 
 /// A [`ProgressSink`] drawing one indicatif bar.
 pub struct Bar(ProgressBar);
@@ -54,12 +54,15 @@ pub fn style(template: &str) -> ProgressStyle {
     ProgressStyle::with_template(template).expect("static template").progress_chars("=> ")
 }
 
-/// A job named by its protocol and parameters, e.g. `step δφ=1e-3 γ=1e-2 seed 3` (γ0 and ω
+/// A job named by its protocol and grid point, e.g. `step δφ=1e-3 γ=1e-2 seed 3` (ω and γ0
 /// of an oscillatory job; numbers in their shortest exact form).
 pub fn job_label(job: &ClaimedJob) -> String {
-    let gamma = if job.kind == JobKind::Oscillatory { "γ0" } else { "γ" };
     let mut label = job.kind.to_string();
-    for (name, value) in [("δφ", job.dphi), (gamma, job.gamma), ("ω", job.omega)] {
+    for (axis, value) in job.point.coordinates() {
+        let name = match axis {
+            Axis::Strain if job.kind == JobKind::Oscillatory => "γ0",
+            _ => axis.symbol(),
+        };
         if let Some(v) = value {
             label.push_str(&format!(" {name}={v:e}"));
         }
@@ -77,9 +80,7 @@ mod tests {
             key: "3f2a1b9c".repeat(8),
             kind,
             seed: 3,
-            dphi,
-            gamma,
-            omega,
+            point: jamrheo::protocol::GridPoint { dphi, omega, gamma },
             parameters: "{}".into(),
             attempts: 1,
             epoch: 1,
@@ -93,7 +94,7 @@ mod tests {
         assert_eq!(job_label(&job(JobKind::Step, Some(1e-3), Some(1e-2), None)), "step δφ=1e-3 γ=1e-2 seed 3");
         assert_eq!(
             job_label(&job(JobKind::Oscillatory, Some(-2.5e-3), Some(1e-4), Some(0.1))),
-            "oscillatory δφ=-2.5e-3 γ0=1e-4 ω=1e-1 seed 3"
+            "oscillatory δφ=-2.5e-3 ω=1e-1 γ0=1e-4 seed 3"
         );
         assert_eq!(job_label(&job(JobKind::Prepare, None, None, None)), "prepare seed 3");
     }

@@ -646,6 +646,7 @@ mod fuzz;
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::protocol::Axis;
 
     /// The parser `--memory-limit` had before `bytesize`: every input must still give the same
     /// bytes (or be refused the same way).
@@ -759,7 +760,7 @@ mod tests {
         let c = parse(text, Path::new("t.toml")).unwrap();
         assert_eq!(c.seeds, vec![5, 6]);
         let aqs = c.plans.iter().find(|p| p.kind() == JobKind::Aqs).unwrap();
-        assert_eq!(aqs.dphi, vec![1e-3, 1e-2, 1e-1]);
+        assert_eq!(aqs.grid(Axis::Offset), [1e-3, 1e-2, 1e-1]);
         let JobTemplate::Prepare(prepare) = &c.plans[0].template else { panic!("training first") };
         assert_eq!(prepare.phi_start, 0.8395);
         let e = parse(&text.replace("n = 64", "n = 64\nbogus = 1"), Path::new("t.toml")).unwrap_err();
@@ -821,7 +822,7 @@ mod expansion_tests {
             for i in &j.inputs {
                 let input = by_key[i.as_str()];
                 assert_eq!(Some(input.kind), j.kind.input());
-                assert_eq!(input.point(), j.point().project(input.kind.axes()));
+                assert_eq!(input.point, j.point.project(input.kind.axes()));
             }
         }
     }

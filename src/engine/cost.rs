@@ -324,9 +324,9 @@ pub fn estimate(jobs: &[JobSpec], model: &CostModel) -> HashMap<String, (f64, f6
         .iter()
         .map(|(j, p)| {
             let nj = n.get(&j.key).copied().unwrap_or(0);
-            let w = p.as_ref().map(|p| p.work(nj, j.point())).unwrap_or(0.0);
+            let w = p.as_ref().map(|p| p.work(nj, j.point)).unwrap_or(0.0);
             let on = p.as_ref().map(integrator).unwrap_or_default();
-            let scale = p.as_ref().map(|p| Scale::of(p, nj, j.point())).unwrap_or_default();
+            let scale = p.as_ref().map(|p| Scale::of(p, nj, j.point)).unwrap_or_default();
             (j.key.clone(), (model.seconds_on(j.kind, on, w, scale), memory_bytes(j.kind, nj)))
         })
         .collect()
@@ -501,9 +501,7 @@ mod tests {
             key: k.into(),
             kind: JobKind::Step,
             seed: 1,
-            dphi: None,
-            gamma: None,
-            omega: None,
+            point: GridPoint::default(),
             parameters: String::new(),
             inputs: inputs.iter().map(|s| s.to_string()).collect(),
         };

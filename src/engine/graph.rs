@@ -17,8 +17,7 @@
 //! The graph knows campaigns only as a [`Sweep`], so it imports nothing from the campaign
 //! module that builds them (whose checks use the graph's estimates).
 
-use crate::protocol::table::Axis;
-use crate::protocol::{Axes, Descriptor, GridPoint, Protocol, REGISTRY};
+use crate::protocol::{Axes, Axis, Descriptor, GridPoint, Protocol, REGISTRY};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 use std::collections::{HashMap, HashSet};
@@ -186,12 +185,8 @@ pub struct JobSpec {
     pub kind: JobKind,
     /// Sample seed.
     pub seed: u64,
-    /// Offset `δφ` (all kinds but prepare).
-    pub dphi: Option<f64>,
-    /// Strain or strain amplitude `γ` (step, oscillatory, modes).
-    pub gamma: Option<f64>,
-    /// Frequency `ω` (oscillatory).
-    pub omega: Option<f64>,
+    /// Where it sits in its campaign's grid (the coordinates on its protocol's axes).
+    pub point: GridPoint,
     /// Canonical JSON of the parameters.
     pub parameters: String,
     /// Keys of the inputs, in a fixed order (at most one for now).
@@ -227,31 +222,20 @@ pub fn hex(bytes: &[u8]) -> String {
     s
 }
 
-impl JobSpec {
-    /// Where the job sits in its campaign's grid.
-    pub fn point(&self) -> GridPoint {
-        GridPoint { dphi: self.dphi, gamma: self.gamma, omega: self.omega }
-    }
-}
-
 /// A campaign's jobs of one protocol: its template and its grid, one list per axis (an axis
 /// the protocol lacks is ignored; a protocol with no axis has one point).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Plan {
     /// What every job of it shares.
     pub template: JobTemplate,
-    /// The offsets `δφ`.
-    pub dphi: Vec<f64>,
-    /// The angular frequencies `ω`.
-    pub omega: Vec<f64>,
-    /// The strains (or strain amplitudes) `γ`.
-    pub gamma: Vec<f64>,
+    /// Its grid on each axis, indexed by `Axis as usize` ([`Plan::grid`]).
+    pub grids: [Vec<f64>; Axis::ALL.len()],
 }
 
 impl Plan {
     /// A template with no grid of its own: its jobs are those its dependants need.
     pub fn inputs_only(template: JobTemplate) -> Self {
-        Self { template, dphi: Vec::new(), omega: Vec::new(), gamma: Vec::new() }
+        Self { template, grids: Default::default() }
     }
 
     /// The kind of its jobs.
@@ -260,62 +244,42 @@ impl Plan {
     }
 
     /// The grid of `axis`.
+    pub fn grid(&self, axis: Axis) -> &[f64] {
+        &self.grids[axis as usize]
+    }
+
+    /// The grid of `axis`, to change.
     pub fn grid_mut(&mut self, axis: Axis) -> &mut Vec<f64> {
-        match axis {
-            Axis::Offset => &mut self.dphi,
-            Axis::Frequency => &mut self.omega,
-            Axis::Strain => &mut self.gamma,
-        }
+        &mut self.grids[axis as usize]
     }
 
     /// The points a campaign checks every grid value in (`O(Σ lengths)`, not the product):
     /// each value of one axis with the other axes at their first value (no grid: the point of
     /// no axis).
     pub fn checked_points(&self) -> Vec<GridPoint> {
-        let first = GridPoint {
-            dphi: self.dphi.first().copied(),
-            gamma: self.gamma.first().copied(),
-            omega: self.omega.first().copied(),
-        };
+        let mut first = GridPoint::default();
+        for a in Axis::ALL {
+            *first.get_mut(a) = self.grid(a).first().copied();
+        }
         let mut out = vec![first];
-        out.extend(self.dphi.iter().skip(1).map(|&d| GridPoint { dphi: Some(d), ..first }));
-        out.extend(self.omega.iter().skip(1).map(|&w| GridPoint { omega: Some(w), ..first }));
-        out.extend(self.gamma.iter().skip(1).map(|&g| GridPoint { gamma: Some(g), ..first }));
+        for a in Axis::ALL {
+            out.extend(self.grid(a).iter().skip(1).map(|&x| first.with(a, Some(x))));
+        }
         out
     }
 
     /// The number of its own points on `axes` (saturating): the product of the grids' lengths
     /// over the axes both its protocol and `axes` have (1 where there are none).
     pub fn count_on(&self, axes: Axes) -> u64 {
-        let own = self.kind().axes();
-        [
-            (own.offset && axes.offset, &self.dphi),
-            (own.frequency && axes.frequency, &self.omega),
-            (own.strain && axes.strain, &self.gamma),
-        ]
-        .into_iter()
-        .filter(|(on, _)| *on)
-        .fold(1u64, |n, (_, grid)| n.saturating_mul(grid.len() as u64))
+        self.kind().axes().and(axes).iter().fold(1u64, |n, a| n.saturating_mul(self.grid(a).len() as u64))
     }
 
-    /// Its own points: the product of its grids over its protocol's axes, `δφ` outermost,
-    /// then `ω`, then `γ`.
+    /// Its own points: the product of its grids over its protocol's axes, the first axis of
+    /// [`Axis::ALL`] outermost (`δφ`, then `ω`, then `γ`).
     pub fn points(&self) -> Vec<GridPoint> {
-        let axes = self.kind().axes();
-        let axis = |on: bool, grid: &[f64]| -> Vec<Option<f64>> {
-            if on {
-                grid.iter().map(|&x| Some(x)).collect()
-            } else {
-                vec![None]
-            }
-        };
-        let mut out = Vec::new();
-        for &dphi in &axis(axes.offset, &self.dphi) {
-            for &omega in &axis(axes.frequency, &self.omega) {
-                for &gamma in &axis(axes.strain, &self.gamma) {
-                    out.push(GridPoint { dphi, gamma, omega });
-                }
-            }
+        let mut out = vec![GridPoint::default()];
+        for a in self.kind().axes().iter() {
+            out = out.into_iter().flat_map(|p| self.grid(a).iter().map(move |&x| p.with(a, Some(x)))).collect();
         }
         out
     }
@@ -326,7 +290,7 @@ impl Plan {
 /// once. Seed-independent.
 pub fn points(plans: &[Plan]) -> Vec<Vec<GridPoint>> {
     let mut points: Vec<Vec<GridPoint>> = vec![Vec::new(); JobKind::ALL.len()];
-    let mut seen: Vec<HashSet<[Option<u64>; 3]>> = vec![HashSet::new(); JobKind::ALL.len()];
+    let mut seen: Vec<HashSet<[Option<u64>; Axis::ALL.len()]>> = vec![HashSet::new(); JobKind::ALL.len()];
     for plan in plans {
         let k = plan.kind() as usize;
         for p in plan.points() {
@@ -365,7 +329,7 @@ pub fn expand<C: Sweep + ?Sized>(c: &C) -> Vec<JobSpec> {
     let mut out: Vec<JobSpec> = Vec::new();
     let mut made: HashSet<String> = HashSet::new();
     for &seed in c.seeds() {
-        let mut keys: HashMap<(JobKind, [Option<u64>; 3]), String> = HashMap::new();
+        let mut keys: HashMap<(JobKind, [Option<u64>; Axis::ALL.len()]), String> = HashMap::new();
         for plan in c.plans() {
             let kind = plan.kind();
             for &point in &points[kind as usize] {
@@ -375,8 +339,7 @@ pub fn expand<C: Sweep + ?Sized>(c: &C) -> Vec<JobSpec> {
                 let key = job_key(kind, &parameters, &inputs);
                 keys.insert((kind, point.bits()), key.clone());
                 if made.insert(key.clone()) {
-                    let GridPoint { dphi, gamma, omega } = point;
-                    out.push(JobSpec { key, kind, seed, dphi, gamma, omega, parameters, inputs });
+                    out.push(JobSpec { key, kind, seed, point, parameters, inputs });
                 }
             }
         }

@@ -8,7 +8,6 @@ use super::campaign::Campaign;
 use super::cost::{self, CostModel, Measured, Source};
 use super::graph::{self, JobKind, JobParameters};
 use super::store::{JobState, JobSummary};
-use crate::protocol::GridPoint;
 use serde::Serialize;
 use std::collections::{BTreeMap, HashMap};
 
@@ -65,16 +64,15 @@ pub fn measurements(jobs: &[JobSummary], evaluations: &HashMap<String, f64>) -> 
         .filter_map(|(j, p)| {
             let p = p.as_ref()?;
             let nj = *n.get(&j.key)?;
-            let point = GridPoint { dphi: j.dphi, ..GridPoint::default() };
-            let w = p.work(nj, point);
+            let w = p.work(nj, j.point);
             let recorded = evaluations.get(&j.key).copied();
             Some(Measured {
                 kind: j.kind,
                 work: w,
                 seconds: j.cpu_seconds.unwrap_or(j.wall_seconds),
                 integrator: cost::integrator(p),
-                evaluations: recorded.zip(cost::predicted_evaluations(p, point)),
-                scale: cost::Scale::of(p, nj, point),
+                evaluations: recorded.zip(cost::predicted_evaluations(p, j.point)),
+                scale: cost::Scale::of(p, nj, j.point),
             })
         })
         .collect()

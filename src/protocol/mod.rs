@@ -12,6 +12,7 @@
 //! and a FIRE started from rest — so it cannot depend on whether the run was interrupted.
 
 pub mod aqs;
+pub mod grid;
 pub mod modes;
 pub mod oscillatory;
 pub mod parameters;
@@ -20,6 +21,7 @@ pub mod step;
 pub mod table;
 
 use crate::error::KernelError;
+pub use grid::{Axes, Axis, GridPoint};
 pub use parameters::{ParameterError, Parameters, Range};
 use serde::de::DeserializeOwned;
 use serde::Serialize;
@@ -142,56 +144,6 @@ pub trait Protocol: 'static {
     /// its field is stored saturated, so out of its range, and the error shows what the file said.
     fn written_integers(_table: &Self::Table) -> Vec<(&'static str, Option<i64>)> {
         Vec::new()
-    }
-}
-
-/// The axes a protocol's campaign grid spans.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Axes {
-    /// The offset `δφ = φ − φJ`.
-    pub offset: bool,
-    /// The strain `γ` (a step's strain, an oscillation's amplitude `γ0`).
-    pub strain: bool,
-    /// The angular frequency `ω`.
-    pub frequency: bool,
-}
-
-impl Axes {
-    /// No axis: one job per seed.
-    pub const NONE: Axes = Axes { offset: false, strain: false, frequency: false };
-    /// `δφ`.
-    pub const OFFSET: Axes = Axes { offset: true, ..Axes::NONE };
-    /// `δφ × γ`.
-    pub const OFFSET_STRAIN: Axes = Axes { strain: true, ..Axes::OFFSET };
-    /// `δφ × ω × γ`.
-    pub const OFFSET_FREQUENCY_STRAIN: Axes = Axes { frequency: true, ..Axes::OFFSET_STRAIN };
-}
-
-/// Where a job sits in its campaign's grid: `δφ`, `γ` and `ω`, each present only on the axes
-/// of its protocol ([`Protocol::AXES`]).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct GridPoint {
-    /// The offset `δφ`.
-    pub dphi: Option<f64>,
-    /// The strain or strain amplitude `γ`.
-    pub gamma: Option<f64>,
-    /// The angular frequency `ω`.
-    pub omega: Option<f64>,
-}
-
-impl GridPoint {
-    /// The point with only the coordinates on `axes` (the input's point of a job).
-    pub fn project(self, axes: Axes) -> GridPoint {
-        GridPoint {
-            dphi: self.dphi.filter(|_| axes.offset),
-            gamma: self.gamma.filter(|_| axes.strain),
-            omega: self.omega.filter(|_| axes.frequency),
-        }
-    }
-
-    /// The coordinates' bits: equal points, equal keys (`-0.0` and `0.0` differ, as in job keys).
-    pub fn bits(self) -> [Option<u64>; 3] {
-        [self.dphi.map(f64::to_bits), self.gamma.map(f64::to_bits), self.omega.map(f64::to_bits)]
     }
 }
 

@@ -3,6 +3,7 @@
 //! Each protocol's [`crate::protocol::Protocol::Table`] is a serde struct of these and of
 //! optional overrides of its parameters' defaults.
 
+pub use super::grid::Axis;
 use super::parameters::Range;
 use serde::de::{self, MapAccess, SeqAccess, Visitor};
 use serde::{Deserialize, Deserializer};
@@ -93,28 +94,6 @@ impl<'de> Deserialize<'de> for ItemWrapper {
             }
         }
         d.deserialize_any(V)
-    }
-}
-
-/// An axis of a campaign grid, and the table key that holds its grid.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Axis {
-    /// `dphi`: the offsets `δφ`.
-    Offset,
-    /// `omega`: the angular frequencies `ω`.
-    Frequency,
-    /// `gamma`: the strains or strain amplitudes `γ`.
-    Strain,
-}
-
-impl Axis {
-    /// The table key of its grid.
-    pub fn field(self) -> &'static str {
-        match self {
-            Axis::Offset => "dphi",
-            Axis::Frequency => "omega",
-            Axis::Strain => "gamma",
-        }
     }
 }
 

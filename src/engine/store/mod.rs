@@ -50,6 +50,7 @@ pub use transient::transient_code;
 use super::campaign::Campaign;
 use super::graph::{JobKind, JobSpec};
 pub use super::revision::Revise;
+use crate::protocol::{Axis, GridPoint};
 use serde::Serialize;
 use std::collections::{BTreeMap, HashMap};
 use std::future::Future;
@@ -130,9 +131,9 @@ pub struct ClaimedJob {
     pub kind: JobKind,
     #[sqlx(try_from = "rows::Seed")]
     pub seed: u64,
-    pub dphi: Option<f64>,
-    pub gamma: Option<f64>,
-    pub omega: Option<f64>,
+    /// Where it sits in its campaign's grid.
+    #[sqlx(flatten)]
+    pub point: GridPoint,
     /// Canonical JSON of the parameters.
     pub parameters: String,
     /// Times claimed, this claim included.
@@ -317,9 +318,9 @@ pub struct ResultRow {
     pub kind: JobKind,
     #[sqlx(try_from = "rows::Seed")]
     pub seed: u64,
-    pub dphi: Option<f64>,
-    pub gamma: Option<f64>,
-    pub omega: Option<f64>,
+    /// Where it sits in its campaign's grid.
+    #[sqlx(flatten)]
+    pub point: GridPoint,
     pub name: String,
     #[sqlx(try_from = "rows::Scalar")]
     pub value: f64,
@@ -614,9 +615,9 @@ pub struct JobRecord {
     pub kind: JobKind,
     #[sqlx(try_from = "rows::Seed")]
     pub seed: u64,
-    pub dphi: Option<f64>,
-    pub gamma: Option<f64>,
-    pub omega: Option<f64>,
+    /// Where it sits in its campaign's grid.
+    #[sqlx(flatten)]
+    pub point: GridPoint,
     pub state: JobState,
     /// Result file, relative to the data directory (succeeded jobs).
     pub result_path: Option<String>,
@@ -633,17 +634,19 @@ pub struct KeyedJob {
     pub job: JobRecord,
 }
 
-/// Fields a query may filter on (`--where dphi=1e-4,omega=1e-2`).
-pub const FILTER_FIELDS: [&str; 4] = ["dphi", "gamma", "omega", "seed"];
+/// Fields a query may filter on (`--where dphi=1e-4,omega=1e-2`): the grid's axes
+/// ([`Axis::field`]) and the seed.
+pub fn filter_fields() -> Vec<&'static str> {
+    Axis::ALL.iter().map(|a| a.field()).chain(["seed"]).collect()
+}
 
 /// Filters of a campaign query: every value is bound as a parameter, never spliced into SQL.
 /// Grid values match within a relative 1e-9 (a campaign's `1e-4` and the user's `0.0001`).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct JobFilter {
     pub kind: Option<JobKind>,
-    pub dphi: Option<f64>,
-    pub gamma: Option<f64>,
-    pub omega: Option<f64>,
+    /// The coordinates to match (within a relative 1e-9); one it lacks matches any.
+    pub point: GridPoint,
     pub seed: Option<u64>,
 }
 
@@ -662,10 +665,11 @@ impl JobFilter {
                     .filter(|x| x.is_finite())
                     .ok_or_else(|| StoreError::Invalid(format!("--where: {k} = {v:?} is not a finite number")))
             };
+            if let Some(axis) = Axis::from_field(k) {
+                *f.point.get_mut(axis) = Some(num()?);
+                continue;
+            }
             match k {
-                "dphi" => f.dphi = Some(num()?),
-                "gamma" => f.gamma = Some(num()?),
-                "omega" => f.omega = Some(num()?),
                 "seed" => {
                     f.seed = Some(
                         v.parse()
@@ -675,7 +679,7 @@ impl JobFilter {
                 _ => {
                     return Err(StoreError::Invalid(format!(
                         "--where: unknown field {k:?}; valid fields: {}",
-                        FILTER_FIELDS.join(", ")
+                        filter_fields().join(", ")
                     )))
                 }
             }
@@ -814,9 +818,9 @@ pub struct JobRow {
     pub key: String,
     pub kind: String,
     pub seed: i64,
-    pub dphi: Option<f64>,
-    pub gamma: Option<f64>,
-    pub omega: Option<f64>,
+    /// Where it sits in its campaign's grid.
+    #[sqlx(flatten)]
+    pub point: GridPoint,
     pub parameters: String,
     /// Pending (to run) or succeeded (an input, with its result).
     pub state: JobState,
@@ -1024,8 +1028,9 @@ pub struct JobSummary {
     /// CPU time of the finishing attempt (s), where the provenance records it.
     #[sqlx(skip)]
     pub cpu_seconds: Option<f64>,
-    /// Offset `δφ` (all kinds but prepare).
-    pub dphi: Option<f64>,
+    /// Where it sits in its campaign's grid.
+    #[sqlx(flatten)]
+    pub point: GridPoint,
     /// Names of the campaigns listing it.
     #[sqlx(skip)]
     pub campaigns: Vec<String>,

@@ -180,7 +180,7 @@ impl Backend for PgBackend {
     }
 
     fn claim(kinds: &str, scope: &str) -> String {
-        super::sql::fill(CLAIM, &[("kinds", kinds), ("scope", scope)])
+        super::sql::grid(&super::sql::fill(CLAIM, &[("kinds", kinds), ("scope", scope)]))
     }
 
     /// The server's clock, so the clients' clocks never decide a lease, however skewed.

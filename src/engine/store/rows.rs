@@ -4,8 +4,31 @@
 
 use super::super::graph::JobKind;
 use super::{JobState, JobSummary};
+use crate::protocol::{Axis, GridPoint};
 use sqlx::error::BoxDynError;
-use sqlx::{Database, Decode, Type, ValueRef};
+use sqlx::{ColumnIndex, Database, Decode, FromRow, Row, Type, ValueRef};
+
+/// A job's grid point as stored: one nullable column per axis, named [`Axis::field`]
+/// (`#[sqlx(flatten)]` in the rows that hold one).
+impl<'r, R: Row> FromRow<'r, R> for GridPoint
+where
+    &'static str: ColumnIndex<R>,
+    Option<f64>: Decode<'r, R::Database> + Type<R::Database>,
+{
+    fn from_row(row: &'r R) -> Result<Self, sqlx::Error> {
+        let mut p = GridPoint::default();
+        for a in Axis::ALL {
+            *p.get_mut(a) = row.try_get(a.field())?;
+        }
+        Ok(p)
+    }
+}
+
+/// The grid's columns of table alias `table` (`j.dphi, j.omega, j.gamma`), in [`Axis::ALL`]'s
+/// order: what a statement's `{grid}` marker becomes.
+pub(crate) fn grid_columns(table: &str) -> String {
+    Axis::ALL.map(|a| format!("{table}{}", a.field())).join(", ")
+}
 
 /// A seed as stored: the bits of the `u64` in a signed 64-bit column.
 pub struct Seed(i64);

@@ -440,7 +440,7 @@ where
     /// The jobs whose keys the subquery `wanted` selects, with their inputs, campaigns and
     /// scalars, and those campaigns.
     async fn export_rows(&self, wanted: &str) -> Result<Export, StoreError> {
-        let q = |template: &str| AssertSqlSafe(fill(template, &[("wanted", wanted)]));
+        let q = |template: &str| AssertSqlSafe(sql::grid(&fill(template, &[("wanted", wanted)])));
         let reader = self.backend.reader();
         let mut rows: Vec<JobRow> = query_as(q(sql::EXPORT_JOBS)).fetch_all(reader).await?;
         for r in &mut rows {
@@ -483,15 +483,13 @@ where
         let succeeded: HashSet<&str> =
             jobs.iter().filter(|j| j.state == JobState::Succeeded).map(|j| j.key.as_str()).collect();
         let mut added = 0;
+        let import = sql::grid(sql::IMPORT_JOB);
         for j in jobs {
             let deps_left = j.inputs.iter().filter(|i| !succeeded.contains(i.as_str())).count() as i64;
-            let id: Option<i64> = query_scalar(sql::IMPORT_JOB)
+            let mut q = query_scalar(AssertSqlSafe(import.clone()))
                 .bind(&j.key)
                 .bind(&j.kind)
                 .bind(j.seed)
-                .bind(j.dphi)
-                .bind(j.gamma)
-                .bind(j.omega)
                 .bind(&j.parameters)
                 .bind(j.state.as_str())
                 .bind(j.attempts)
@@ -500,9 +498,11 @@ where
                 .bind(&j.provenance)
                 .bind(now)
                 .bind((j.state == JobState::Succeeded).then_some(now))
-                .bind(deps_left)
-                .fetch_optional(&mut *tx)
-                .await?;
+                .bind(deps_left);
+            for (_, x) in j.point.coordinates() {
+                q = q.bind(x);
+            }
+            let id: Option<i64> = q.fetch_optional(&mut *tx).await?;
             let Some(id) = id else { continue };
             added += 1;
             Self::insert_scalars(&mut tx, id, &j.scalars).await?;
@@ -868,20 +868,20 @@ where
     /// input edges.
     async fn insert_jobs(tx: &mut Transaction<'static, DB>, fresh: &[NewJob<'_>], now: i64) -> Result<(), StoreError> {
         for part in fresh.chunks(BATCH) {
-            let mut qb = with_rows::<DB, _, _>(sql::INSERT_JOBS, part, |mut b, n| {
+            let mut qb = with_rows::<DB, _, _>(&sql::grid(sql::INSERT_JOBS), part, |mut b, n| {
                 let j = n.job;
                 b.push_bind(j.key.clone())
                     .push_bind(j.kind.as_str())
                     .push_bind(j.seed as i64)
-                    .push_bind(j.dphi)
-                    .push_bind(j.gamma)
-                    .push_bind(j.omega)
                     .push_bind(j.parameters.clone())
                     .push_bind(now)
                     .push_bind(n.deps_left)
                     .push_bind(if n.blocked.is_some() { JobState::Blocked } else { JobState::Pending }.as_str())
                     .push_bind(n.blocked.as_ref().map(|_| JobState::Blocked.as_str()))
                     .push_bind(n.blocked.clone());
+                for (_, x) in j.point.coordinates() {
+                    b.push_bind(x);
+                }
             });
             qb.build().execute(&mut **tx).await?;
         }
@@ -1104,16 +1104,16 @@ where
             self.require_complete(campaign).await?;
             // the same parameters for both statements
             macro_rules! filtered {
-                ($template:expr) => {
-                    query_as($template)
+                ($template:expr) => {{
+                    let mut q = query_as(AssertSqlSafe(sql::grid($template)))
                         .bind(campaign)
                         .bind(filter.kind.map(|k| k.as_str()))
-                        .bind(filter.dphi)
-                        .bind(filter.gamma)
-                        .bind(filter.omega)
-                        .bind(filter.seed.map(|s| s as i64))
-                        .fetch_all(self.backend.reader())
-                };
+                        .bind(filter.seed.map(|s| s as i64));
+                    for (_, x) in filter.point.coordinates() {
+                        q = q.bind(x);
+                    }
+                    q.fetch_all(self.backend.reader())
+                }};
             }
             let jobs: Vec<rows::WithId<JobRecord>> = filtered!(sql::CAMPAIGN_JOBS).await?;
             let results: Vec<rows::JobScalar> = filtered!(sql::CAMPAIGN_JOB_RESULTS).await?;
@@ -1204,7 +1204,8 @@ where
     fn job_summaries(&self) -> Call<'_, Vec<JobSummary>> {
         Box::pin(async move {
             let reader = self.backend.reader();
-            let jobs: Vec<rows::SummaryRow> = query_as(sql::JOB_SUMMARIES).fetch_all(reader).await?;
+            let jobs: Vec<rows::SummaryRow> =
+                query_as(AssertSqlSafe(sql::grid(sql::JOB_SUMMARIES))).fetch_all(reader).await?;
             let links: Vec<rows::Membership> = query_as(sql::ALL_MEMBERSHIPS).fetch_all(reader).await?;
             let mut campaigns: HashMap<String, Vec<String>> = HashMap::new();
             for m in links {
@@ -1237,7 +1238,7 @@ where
             self.campaign_exists(campaign).await?;
             let reader = self.backend.reader();
             let jobs: Vec<rows::WithId<KeyedJob>> =
-                query_as(sql::CAMPAIGN_EXPORT).bind(campaign).fetch_all(reader).await?;
+                query_as(AssertSqlSafe(sql::grid(sql::CAMPAIGN_EXPORT))).bind(campaign).fetch_all(reader).await?;
             let results: Vec<rows::JobScalar> =
                 query_as(sql::CAMPAIGN_EXPORT_RESULTS).bind(campaign).fetch_all(reader).await?;
             Ok(with_scalars(jobs, results, |keyed, scalars| keyed.job.scalars = scalars))
@@ -1651,7 +1652,10 @@ where
     fn campaign_results<'a>(&'a self, campaign: &'a str) -> Call<'a, Vec<ResultRow>> {
         Box::pin(async move {
             self.require_complete(campaign).await?;
-            Ok(query_as(sql::CAMPAIGN_RESULTS).bind(campaign).fetch_all(self.backend.reader()).await?)
+            Ok(query_as(AssertSqlSafe(sql::grid(sql::CAMPAIGN_RESULTS)))
+                .bind(campaign)
+                .fetch_all(self.backend.reader())
+                .await?)
         })
     }
 

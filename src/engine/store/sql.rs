@@ -7,7 +7,10 @@
 //! integer ids, `{filter}`: [`FILTER_CAMPAIGN`] or [`FILTER_ALL`], `{wanted}`: a key
 //! subquery, `{campaign}`: an integer id, `{lock}`: the backend's share lock), and a
 //! `{keys}` or `{values}` marker is where a query builder binds a list of values (an `IN`
-//! list, the rows of a multi-row `INSERT`; see [`around`]).
+//! list, the rows of a multi-row `INSERT`; see [`around`]). The grid's columns are never
+//! written out: [`grid`] replaces `{grid}` (and `{j_grid}`, of table alias `j`) by one column
+//! per axis of the grid (`crate::protocol::Axis::ALL`), `{grid_values}` by their parameters and
+//! `{grid_filter}` by one tolerant match per axis, numbered after the statement's own.
 //!
 //! [`Scope::sql`]: super::Scope
 
@@ -104,8 +107,8 @@ pub(crate) const UNSUCCESSFUL_COUNTS: &str = include_str!("sql/unsuccessful_coun
 /// (`{scope}`).
 pub(crate) const FIRST_ERROR: &str = include_str!("sql/first_error.sql");
 
-/// The jobs of campaign $1 matching the filter (kind $2, δφ $3, γ $4, ω $5, seed $6; NULL:
-/// any), grid values within a relative 1e-9.
+/// The jobs of campaign $1 matching the filter (kind $2, seed $3, the grid's coordinates from
+/// $4 in `Axis::ALL`'s order, [`grid`]; NULL: any), grid values within a relative 1e-9.
 pub(crate) const CAMPAIGN_JOBS: &str = include_str!("sql/campaign_jobs.sql");
 
 /// The scalar results of the jobs [`CAMPAIGN_JOBS`] selects (same parameters).
@@ -305,6 +308,35 @@ pub(crate) const CAMPAIGN_EXPORT_RESULTS: &str = include_str!("sql/campaign_expo
 /// Names of every campaign.
 pub(crate) const CAMPAIGN_NAMES: &str = include_str!("sql/campaign_names.sql");
 
+/// `template` with its grid markers filled: `{grid}` and `{j_grid}` the grid's columns (one
+/// per axis, in `Axis::ALL`'s order; `j.`-prefixed), `{grid_values}` their parameters and
+/// `{grid_filter}` an `AND` per axis matching its parameter within a relative 1e-9 (a NULL
+/// parameter matches any row), both numbered after the last `$N` of the template itself.
+pub(crate) fn grid(template: &str) -> String {
+    use crate::protocol::Axis;
+    let mut last = 0;
+    for (i, _) in template.match_indices('$') {
+        let digits: String = template[i + 1..].chars().take_while(char::is_ascii_digit).collect();
+        last = last.max(digits.parse::<usize>().unwrap_or(0));
+    }
+    let params: Vec<usize> = (last + 1..=last + Axis::ALL.len()).collect();
+    let values = params.iter().map(|n| format!("${n}")).collect::<Vec<_>>().join(", ");
+    let filter: String = Axis::ALL
+        .iter()
+        .zip(&params)
+        .map(|(a, n)| format!("\n  AND (${n} IS NULL OR abs(j.{f} - ${n}) <= 1e-9 * abs(${n}))", f = a.field()))
+        .collect();
+    fill(
+        template,
+        &[
+            ("grid", &super::rows::grid_columns("")),
+            ("j_grid", &super::rows::grid_columns("j.")),
+            ("grid_values", &values),
+            ("grid_filter", &filter),
+        ],
+    )
+}
+
 /// `template` with each `{name}` marker replaced by its text.
 pub(crate) fn fill(template: &str, parts: &[(&str, &str)]) -> String {
     parts.iter().fold(template.to_string(), |sql, (name, text)| sql.replace(&format!("{{{name}}}"), text))
@@ -330,10 +362,10 @@ mod tests {
     use super::*;
 
     /// Every statement with markers, and the markers it has.
-    const TEMPLATES: [(&str, &[&str]); 23] = [
+    const TEMPLATES: [(&str, &[&str]); 30] = [
         (UNSUCCESSFUL_COUNTS, &["scope"]),
         (FIRST_ERROR, &["scope"]),
-        (EXPORT_JOBS, &["wanted"]),
+        (EXPORT_JOBS, &["grid", "wanted"]),
         (EXPORT_INPUTS, &["wanted"]),
         (EXPORT_MEMBERSHIPS, &["wanted"]),
         (EXPORT_RESULTS, &["wanted"]),
@@ -343,7 +375,7 @@ mod tests {
         (INSERT_SUPERSEDED, &["values"]),
         (CANCEL_SUPERSEDED, &["keys"]),
         (JOB_STATES, &["keys", "lock"]),
-        (INSERT_JOBS, &["values"]),
+        (INSERT_JOBS, &["grid", "values"]),
         (INSERT_INPUTS, &["values"]),
         (INSERT_MEMBERSHIPS, &["values"]),
         (REVIVE, &["keys"]),
@@ -353,7 +385,14 @@ mod tests {
         (FAILURE_GROUPS, &["filter"]),
         (REQUEUE_RETRYABLE, &["filter"]),
         (RETRY_FAILED, &["filter"]),
-        (super::super::sqlite::CLAIM, &["kinds", "scope"]),
+        (super::super::sqlite::CLAIM, &["kinds", "scope", "grid"]),
+        (CAMPAIGN_JOBS, &["j_grid", "grid_filter"]),
+        (CAMPAIGN_JOB_RESULTS, &["grid_filter"]),
+        (CAMPAIGN_EXPORT, &["j_grid"]),
+        (CAMPAIGN_RESULTS, &["j_grid"]),
+        (JOB_SUMMARIES, &["grid"]),
+        (IMPORT_JOB, &["grid", "grid_values"]),
+        (super::super::postgres::CLAIM, &["kinds", "scope", "grid"]),
     ];
 
     #[test]
@@ -367,7 +406,15 @@ mod tests {
             }
             assert!(!rest.contains('{') && !rest.contains('}'), "no other marker in {sql}");
         }
-        assert_eq!(super::super::postgres::CLAIM.matches('{').count(), 2);
+        let filled = grid(CAMPAIGN_JOBS);
+        assert!(filled.contains("j.seed, j.dphi, j.omega, j.gamma, j.state"), "{filled}");
+        assert!(filled.contains("AND ($6 IS NULL OR abs(j.gamma - $6) <= 1e-9 * abs($6))"), "{filled}");
+        assert!(!filled.contains("$7"), "{filled}");
+        let filled = grid(IMPORT_JOB);
+        assert!(
+            filled.contains("deps_left, dphi, omega, gamma)") && filled.contains("$12, $13, $14, $15)"),
+            "{filled}"
+        );
         assert_eq!(fill(REMAINING, &[("kinds", "'a'"), ("scope", "")]).matches("'a')").count(), 1);
         let parts = around(REVIVE, "keys");
         assert!(parts.before.trim_end().ends_with("IN (") && parts.after.trim() == ")");
@@ -389,7 +436,7 @@ mod tests {
         walk(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("src/engine/store/sql"), &mut files);
         assert!(files.len() > 80, "{} statement files", files.len());
         for text in files.iter().filter(|t| t.contains('{')) {
-            let listed = TEMPLATES.iter().any(|(sql, _)| sql == text) || text == super::super::postgres::CLAIM;
+            let listed = TEMPLATES.iter().any(|(sql, _)| sql == text);
             assert!(listed, "a statement with markers the code does not fill: {text}");
         }
     }

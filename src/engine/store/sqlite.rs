@@ -302,7 +302,7 @@ impl Backend for SqliteBackend {
     }
 
     fn claim(kinds: &str, scope: &str) -> String {
-        super::sql::fill(CLAIM, &[("kinds", kinds), ("scope", scope)])
+        super::sql::grid(&super::sql::fill(CLAIM, &[("kinds", kinds), ("scope", scope)]))
     }
 
     /// The host's boot clock (one host shares an SQLite file) on the wall-clock scale: the

@@ -28,16 +28,13 @@ fn job_name(job: &ClaimedJob) -> String {
 /// The provenance of a job's result as the store records it (JSON).
 fn provenance(job: &ClaimedJob, worker: &str, host: &str, wall: f64, cpu: f64) -> String {
     let params: serde_json::Value = serde_json::from_str(&job.parameters).unwrap_or(serde_json::Value::Null);
-    serde_json::json!({
+    let mut provenance = serde_json::json!({
         "crate_version": env!("CARGO_PKG_VERSION"),
         "git_commit": crate::io::results::build_git_commit(),
         "kernel_version": crate::KERNEL_VERSION,
         "kind": job.kind.as_str(),
         "key": job.key,
         "seed": job.seed,
-        "dphi": job.dphi,
-        "gamma": job.gamma,
-        "omega": job.omega,
         "parameters": params,
         "inputs": job.inputs.iter().map(|i| i.key.clone()).collect::<Vec<_>>(),
         "host": host,
@@ -47,8 +44,11 @@ fn provenance(job: &ClaimedJob, worker: &str, host: &str, wall: f64, cpu: f64) -
         "cpu_seconds": cpu,
         "attempts": job.attempts,
         "finished_at_ms": crate::engine::store::now_ms(),
-    })
-    .to_string()
+    });
+    for (axis, x) in job.point.coordinates() {
+        provenance[axis.field()] = serde_json::json!(x);
+    }
+    provenance.to_string()
 }
 
 /// A job a live kernel thread runs: what the heartbeat renews.

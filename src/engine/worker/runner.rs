@@ -249,6 +249,7 @@ mod tests {
     use crate::engine::worker::events::StderrEvents;
     use crate::engine::worker::files::{checkpoint_file, result_file};
     use crate::protocol::prepare::PrepareState;
+    use crate::protocol::GridPoint;
 
     fn job(kind: JobKind) -> ClaimedJob {
         ClaimedJob {
@@ -256,9 +257,7 @@ mod tests {
             key: "0123456789abcdef0123456789abcdef".into(),
             kind,
             seed: 1,
-            dphi: None,
-            gamma: None,
-            omega: None,
+            point: GridPoint::default(),
             parameters: "{}".into(),
             attempts: 1,
             epoch: 1,

@@ -1,4 +1,4 @@
-SELECT j.kind, j.seed, j.dphi, j.gamma, j.omega, r.name, r.value
+SELECT j.kind, j.seed, {j_grid}, r.name, r.value
 FROM campaign_jobs cj
 JOIN campaigns c ON c.id = cj.campaign_id
 JOIN jobs j ON j.key = cj.job_key

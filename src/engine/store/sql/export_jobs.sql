@@ -1,4 +1,4 @@
-SELECT key, kind, seed, dphi, gamma, omega, parameters, state, attempts, wall_seconds, result_path,
+SELECT key, kind, seed, {grid}, parameters, state, attempts, wall_seconds, result_path,
   provenance
 FROM jobs
 WHERE key IN ({wanted})

@@ -1,3 +1,3 @@
-INSERT INTO jobs (key, kind, seed, dphi, gamma, omega, parameters, created_at, deps_left, state,
-  error_kind, error_message)
+INSERT INTO jobs (key, kind, seed, parameters, created_at, deps_left, state, error_kind, error_message,
+  {grid})
 {values}

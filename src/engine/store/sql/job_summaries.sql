@@ -1,1 +1,1 @@
-SELECT key, kind, state, parameters, wall_seconds, provenance, dphi FROM jobs ORDER BY id
+SELECT key, kind, state, parameters, wall_seconds, provenance, {grid} FROM jobs ORDER BY id

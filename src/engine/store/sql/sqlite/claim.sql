@@ -4,4 +4,4 @@ WHERE id IN (SELECT id FROM jobs INDEXED BY jobs_ready
              WHERE state = 'pending' AND deps_left = 0 AND kind IN ({kinds})
                AND (retry_after IS NULL OR retry_after <= $3) AND (NOT isolate OR $5){scope}
              ORDER BY id LIMIT $4)
-RETURNING id, key, kind, seed, dphi, gamma, omega, parameters, attempts, lease_epoch AS epoch, isolate
+RETURNING id, key, kind, seed, {grid}, parameters, attempts, lease_epoch AS epoch, isolate
