@@ -89,8 +89,8 @@ enum Command {
         /// Input packing file.
         packing: PathBuf,
         /// Step strain γ, 0 < |γ| ≤ 10.
-        #[arg(long, alias = "gamma")]
-        strain: f64,
+        #[arg(long = "strain", alias = "gamma")]
+        gamma: f64,
         /// Longest time simulated (units t0), ≥ dt.
         #[arg(long)]
         t_max: Option<f64>,
@@ -247,8 +247,8 @@ fn run(args: Args) -> anyhow::Result<()> {
         Command::Minimize(o) => cli::minimize::run(&o),
         Command::Protocols { output } => cli::protocols::run(output.get()),
         Command::Aqs { packing, strain_max, out, output } => cli::aqs::run(&packing, strain_max, &out, output.get()),
-        Command::Step { packing, strain, t_max, dt, integrator, out, output } => {
-            cli::step::run(&packing, strain, t_max, dt, &integrator, &out, output.get())
+        Command::Step { packing, gamma, t_max, dt, integrator, out, output } => {
+            cli::step::run(&packing, gamma, t_max, dt, &integrator, &out, output.get())
         }
         Command::Prepare(o) => cli::prepare::run(&o),
         Command::Oscillatory(o) => cli::oscillatory::run(&o),

@@ -120,14 +120,14 @@ impl Fixture for Step {
         (StepParameters { dt: 0.9, ..step_parameters() }, "dt")
     }
     fn campaign_job() -> (StepParameters, GridPoint, u64) {
-        (StepParameters { strain: 1.0, ..step_parameters() }, at(Some(1e-2), Some(1e-4), None), 7)
+        (StepParameters { gamma: 1.0, ..step_parameters() }, at(Some(1e-2), Some(1e-4), None), 7)
     }
 }
 
 impl Fixture for Modes {
     fn example() -> (ModesJobParameters, StepData) {
         let r = stepped();
-        (ModesJobParameters { gamma: r.parameters.strain, potential: r.parameters.potential }, StepData::from(r))
+        (ModesJobParameters { gamma: r.parameters.gamma, potential: r.parameters.potential }, StepData::from(r))
     }
     fn out_of_range() -> (ModesJobParameters, &'static str) {
         let (p, _) = Self::example();

@@ -319,7 +319,11 @@ fn job_table<'py>(
         let data = db.data_dir()?;
         let jobs = db.jobs(&campaign, &f)?;
         let mut t = Table {
-            columns: vec!["protocol", "seed", "dphi", "omega", "gamma", "state", "result_file"],
+            columns: ["protocol", "seed"]
+                .into_iter()
+                .chain(jamrheo::protocol::Axis::ALL.map(|a| a.field()))
+                .chain(["state", "result_file"])
+                .collect(),
             rows: Vec::new(),
         };
         for j in jobs {
@@ -327,15 +331,10 @@ fn job_table<'py>(
                 (true, Some(p)) => Cell::Text(data.join(p).display().to_string()),
                 _ => Cell::Null,
             };
-            t.rows.push(vec![
-                Cell::Text(j.kind.as_str().into()),
-                Cell::Int(j.seed as i64),
-                j.dphi.into(),
-                j.omega.into(),
-                j.gamma.into(),
-                Cell::Text(j.state.as_str().into()),
-                file,
-            ]);
+            let mut row = vec![Cell::Text(j.kind.as_str().into()), Cell::Int(j.seed as i64)];
+            row.extend(j.point.coordinates().map(|(_, x)| Cell::from(x)));
+            row.extend([Cell::Text(j.state.as_str().into()), file]);
+            t.rows.push(row);
         }
         Ok(t)
     })?;

@@ -27,8 +27,8 @@ pub struct Options {
     #[arg(long)]
     pub omega: f64,
     /// Strain amplitude γ0, in (0, 10].
-    #[arg(long, alias = "gamma")]
-    pub amplitude: f64,
+    #[arg(long = "amplitude", alias = "gamma")]
+    pub gamma: f64,
     /// Largest Euler step, in (0, 0.2]; the cycle gets ⌈2π/(ω dt)⌉ ≥ 512 steps (default 0.1).
     #[arg(long)]
     pub dt: Option<f64>,
@@ -65,7 +65,7 @@ fn parameters(o: &Options) -> Result<OscillatoryParameters> {
     if !(o.checkpoint_interval.is_finite() && o.checkpoint_interval > 0.0) {
         bail!("--checkpoint-interval = {} is out of range (allowed: > 0 seconds)", o.checkpoint_interval);
     }
-    let mut p = OscillatoryParameters::new(o.amplitude, o.omega);
+    let mut p = OscillatoryParameters::new(o.gamma, o.omega);
     if let Some(dt) = o.dt {
         p = p.with_time_step(dt).map_err(|e| super::flag_error(e, FLAGS))?;
     }
@@ -98,7 +98,7 @@ pub fn run(o: &Options) -> Result<()> {
         identity: identity(OscillatoryState::NAME, &(&p, fingerprint(&packing.configuration))),
         interval: Duration::from_secs_f64(o.checkpoint_interval),
     };
-    let mut bar = Bar::new(&format!("oscillatory γ0={:e} ω={:e}", o.amplitude, o.omega));
+    let mut bar = Bar::new(&format!("oscillatory γ0={:e} ω={:e}", o.gamma, o.omega));
     let configuration = packing.configuration.clone();
     let result = run_resumable(|| OscillatoryState::new(p, configuration), &policy, &mut bar)?;
     bar.finish();
@@ -170,8 +170,8 @@ pub fn summary(r: &OscillatoryResult) -> serde_json::Value {
         "nonaffine_excursion": r.reversibility.nonaffine_excursion,
         "contact_changes": r.reversibility.contact_changes,
         "msd_growth_per_cycle": r.reversibility.msd_growth_per_cycle,
-        "omega": r.parameters.angular_frequency,
-        "gamma": r.parameters.amplitude,
+        "omega": r.parameters.omega,
+        "gamma": r.parameters.gamma,
         "dt": r.dt,
         "steps_per_cycle": r.parameters.steps_per_cycle,
         "integrator": r.parameters.integrator.as_str(),

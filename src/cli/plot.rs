@@ -37,8 +37,8 @@ pub struct PlotArgs {
     #[arg(long)]
     pub omega: Option<f64>,
     /// Oscillatory strain amplitude γ0 of Fig A3; default: the grid value closest to 1e-2.
-    #[arg(long, alias = "gamma")]
-    pub amplitude: Option<f64>,
+    #[arg(long = "amplitude", alias = "gamma")]
+    pub gamma: Option<f64>,
 }
 
 /// `jamrheo plot`.
@@ -56,12 +56,8 @@ pub fn run(a: &PlotArgs) -> Result<()> {
     }
     let jobs = query::jobs(&a.db, &a.campaign, &JobFilter::default())?;
     let ds = query::dataset(&a.db, jobs)?;
-    let figure = figures::figure(
-        id,
-        &ds,
-        &derived::curves(&ds),
-        Selection { dphi: a.dphi, omega: a.omega, gamma: a.amplitude },
-    )?;
+    let figure =
+        figures::figure(id, &ds, &derived::curves(&ds), Selection { dphi: a.dphi, omega: a.omega, gamma: a.gamma })?;
     let (bytes, n) = render::render(&figure, format, a.dpi)?;
     super::write(&a.out, &bytes)?;
     if let Some(d) = &a.csv {

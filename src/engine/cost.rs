@@ -62,8 +62,8 @@ impl Scale {
     /// The scale of a job with parameters `p` at `N = n` on grid point `point`.
     pub fn of(p: &JobParameters, n: usize, point: GridPoint) -> Self {
         let strain = match p {
-            JobParameters::Step(p) => p.strain,
-            JobParameters::Oscillatory(p) => p.amplitude,
+            JobParameters::Step(p) => p.gamma,
+            JobParameters::Oscillatory(p) => p.gamma,
             _ => 1.0,
         };
         let positive = |x: f64| if x.is_finite() && x != 0.0 { x.abs() } else { 1.0 };

@@ -246,7 +246,7 @@ pub fn step_record(r: &StepResult) -> ResultFile {
         .curve(step::names::DELTA_ENERGY, r.delta_series(Observable::Energy))
         .curve(step::names::F_MODULUS, r.normalized_series(Observable::Modulus))
         .curve(step::names::F_ENERGY, r.normalized_series(Observable::Energy))
-        .number("gamma", r.parameters.strain)
+        .number("gamma", r.parameters.gamma)
         .number("dt", r.parameters.dt)
         .number("t_max", r.parameters.t_max)
         .number("mean_force_tolerance", r.parameters.mean_force_tolerance)
@@ -278,8 +278,8 @@ pub fn step_record(r: &StepResult) -> ResultFile {
 pub fn oscillatory_record(r: &OscillatoryResult) -> ResultFile {
     let p = &r.parameters;
     let mut f = ResultFile::new(Oscillatory::NAME);
-    f.number("omega", p.angular_frequency)
-        .number("gamma", p.amplitude)
+    f.number("omega", p.omega)
+        .number("gamma", p.gamma)
         .number("dt", r.dt)
         .integer("steps_per_cycle", p.steps_per_cycle as i64)
         .integer("max_cycles", p.max_cycles as i64)

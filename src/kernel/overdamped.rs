@@ -43,14 +43,14 @@ impl StrainHistory for LinearShear {
 #[derive(Clone, Copy, Debug)]
 pub struct OscillatoryShear {
     /// Amplitude `γ0`.
-    pub amplitude: f64,
+    pub gamma: f64,
     /// Angular frequency `ω` (units `1/t0`).
-    pub angular_frequency: f64,
+    pub omega: f64,
 }
 
 impl StrainHistory for OscillatoryShear {
     fn strain(&self, t: f64) -> f64 {
-        self.amplitude * (self.angular_frequency * t).sin()
+        self.gamma * (self.omega * t).sin()
     }
 }
 

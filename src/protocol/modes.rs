@@ -301,7 +301,7 @@ pub struct StepData {
 impl From<&StepResult> for StepData {
     fn from(r: &StepResult) -> Self {
         Self {
-            gamma: r.parameters.strain,
+            gamma: r.parameters.gamma,
             post_step: r.post_step.clone(),
             relaxed: r.relaxed.clone(),
             time: r.samples.iter().map(|s| s.time).collect(),

@@ -66,10 +66,14 @@ pub const MAX_DT: f64 = 0.2;
 /// Parameters of oscillatory shear.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct OscillatoryParameters {
-    /// Strain amplitude `γ0`, `0 < γ0 ≤ 10`.
-    pub amplitude: f64,
-    /// Angular frequency `ω` (units `1/t0`), `1e-7 ≤ ω ≤ 100`.
-    pub angular_frequency: f64,
+    /// Strain amplitude `γ0` (the grid's `gamma`), `0 < γ0 ≤ 10`. Serialized `amplitude`, the
+    /// name in job keys and result files.
+    #[serde(rename = "amplitude", alias = "gamma")]
+    pub gamma: f64,
+    /// Angular frequency `ω` (the grid's `omega`; units `1/t0`), `1e-7 ≤ ω ≤ 100`. Serialized
+    /// `angular_frequency`, the name in job keys and result files.
+    #[serde(rename = "angular_frequency", alias = "omega")]
+    pub omega: f64,
     /// Euler steps per cycle `M` (`Δt = 2π/(ωM)`), 32 … 1e9; default
     /// [`steps_per_cycle_for`]`(ω, DEFAULT_DT)`.
     pub steps_per_cycle: u64,
@@ -131,7 +135,7 @@ impl OscillatoryParameters {
     /// ([`steps_per_cycle_for`]).
     pub fn with_time_step(mut self, dt: f64) -> Result<Self, ParameterError> {
         TIME_STEP.check("dt", dt)?;
-        self.steps_per_cycle = steps_per_cycle_for(self.angular_frequency, dt);
+        self.steps_per_cycle = steps_per_cycle_for(self.omega, dt);
         Ok(self)
     }
 }
@@ -140,8 +144,8 @@ impl OscillatoryParameters {
     /// The defaults at amplitude `γ0` and frequency `ω`.
     pub fn new(amplitude: f64, angular_frequency: f64) -> Self {
         Self {
-            amplitude,
-            angular_frequency,
+            gamma: amplitude,
+            omega: angular_frequency,
             steps_per_cycle: steps_per_cycle_for(angular_frequency, DEFAULT_DT),
             max_cycles: 100,
             averaging_cycles: 3,
@@ -179,12 +183,12 @@ impl OscillatoryParameters {
 
     /// The Euler step `Δt = 2π/(ωM)`.
     pub fn dt(&self) -> f64 {
-        2.0 * PI / (self.angular_frequency * self.steps_per_cycle as f64)
+        2.0 * PI / (self.omega * self.steps_per_cycle as f64)
     }
 
     /// The period `T = 2π/ω`.
     pub fn period(&self) -> f64 {
-        2.0 * PI / self.angular_frequency
+        2.0 * PI / self.omega
     }
 
     /// Every how many steps the Lissajous loop is recorded, `⌈M/max_loop_points⌉`.
@@ -193,7 +197,7 @@ impl OscillatoryParameters {
     }
 
     fn history(&self) -> OscillatoryShear {
-        OscillatoryShear { amplitude: self.amplitude, angular_frequency: self.angular_frequency }
+        OscillatoryShear { gamma: self.gamma, omega: self.omega }
     }
 }
 
@@ -209,8 +213,8 @@ pub const TOLERANCE: Range = Range::open_closed(0.0, 1.0);
 impl Parameters for OscillatoryParameters {
     /// Checks the fields (the error names the field and the allowed range).
     fn validate(&self) -> Result<(), ParameterError> {
-        AMPLITUDE.check("amplitude", self.amplitude)?;
-        ANGULAR_FREQUENCY.check("angular_frequency", self.angular_frequency)?;
+        AMPLITUDE.check("amplitude", self.gamma)?;
+        ANGULAR_FREQUENCY.check("angular_frequency", self.omega)?;
         Count::between(32, 1_000_000_000).check("steps_per_cycle", self.steps_per_cycle)?;
         if self.integrator == Integrator::Euler && !TIME_STEP.contains(self.dt()) {
             return Err(ParameterError::rule(
@@ -444,8 +448,8 @@ impl OscillatoryState {
     pub fn new(parameters: OscillatoryParameters, packing: Configuration) -> Self {
         let reference = if parameters.quasi_static_reference {
             let aqs = AqsParameters {
-                gamma_max: parameters.amplitude,
-                gamma_first: AqsParameters::default().gamma_first.min(0.1 * parameters.amplitude),
+                gamma_max: parameters.gamma,
+                gamma_first: AqsParameters::default().gamma_first.min(0.1 * parameters.gamma),
                 potential: parameters.potential,
                 ..AqsParameters::default()
             };
@@ -473,7 +477,7 @@ impl OscillatoryState {
             force_evaluations: 0,
             rkc: parameters
                 .tolerance()
-                .map(|tol| Box::new(RkcState::new(packing.clone(), 0.0, 0.0, tol * parameters.amplitude))),
+                .map(|tol| Box::new(RkcState::new(packing.clone(), 0.0, 0.0, tol * parameters.gamma))),
             configuration: packing,
             parameters,
             workspace: None,
@@ -483,7 +487,7 @@ impl OscillatoryState {
 
     /// Phase `ω t_k` at the end of step `k` (`t_k = kΔt`, the integrator's time).
     fn phase(&self, k: u64) -> f64 {
-        self.parameters.angular_frequency * (k as f64 * self.parameters.dt())
+        self.parameters.omega * (k as f64 * self.parameters.dt())
     }
 
     /// Analyses the cycle that just ended (the configuration is at its end).
@@ -494,8 +498,8 @@ impl OscillatoryState {
         debug_assert_eq!(sums.samples(), p.steps_per_cycle);
         let h = sums.harmonics();
         let harmonics = [h[0], h[1], h[2]];
-        let storage = harmonics[0].in_phase / p.amplitude;
-        let loss = harmonics[0].out_of_phase / p.amplitude;
+        let storage = harmonics[0].in_phase / p.gamma;
+        let loss = harmonics[0].out_of_phase / p.gamma;
         let mean_stress = sums.mean();
         // stroboscopic displacement: minimum image between the two cycle ends
         let cell = self.configuration.cell;
@@ -509,7 +513,7 @@ impl OscillatoryState {
             big_r[1] += d[1];
         }
         let n = self.configuration.len().max(1) as f64;
-        let displacement = sum / n / p.amplitude;
+        let displacement = sum / n / p.gamma;
         let msd = self.stroboscopic.iter().map(|r| r[0] * r[0] + r[1] * r[1]).sum::<f64>() / n;
         let contacts = sorted_contacts(interaction, &self.configuration);
         let strobe_changes = contact_changes(&contacts, &self.start_contacts);
@@ -533,7 +537,7 @@ impl OscillatoryState {
             stroboscopic_msd: msd,
             stroboscopic_contact_changes: strobe_changes,
             modulus_change,
-            nonaffine_excursion: self.cycle_excursion / p.amplitude,
+            nonaffine_excursion: self.cycle_excursion / p.gamma,
             contact_changes: self.cycle_contact_changes,
             stationary,
         };
@@ -606,7 +610,7 @@ impl OscillatoryState {
         let c = cycles - 1;
         let steps: Vec<u64> = (1..=m / stride).map(|i| c * m + i * stride).collect();
         let time = steps.iter().map(|&k| k as f64 * dt - c as f64 * p.period()).collect();
-        let strain = steps.iter().map(|&k| p.amplitude * self.phase(k).sin()).collect();
+        let strain = steps.iter().map(|&k| p.gamma * self.phase(k).sin()).collect();
         OscillatoryResult {
             parameters: p.clone(),
             dt,
@@ -1006,10 +1010,10 @@ impl Protocol for Oscillatory {
     type Template = OscillatoryTemplate;
 
     fn at(t: &OscillatoryTemplate, point: GridPoint, _: u64) -> OscillatoryParameters {
-        let angular_frequency = point.omega.unwrap_or(t.parameters.angular_frequency);
+        let angular_frequency = point.omega.unwrap_or(t.parameters.omega);
         OscillatoryParameters {
-            amplitude: point.gamma.unwrap_or(t.parameters.amplitude),
-            angular_frequency,
+            gamma: point.gamma.unwrap_or(t.parameters.gamma),
+            omega: angular_frequency,
             steps_per_cycle: match t.parameters.integrator {
                 Integrator::Euler => steps_per_cycle_for(angular_frequency, t.dt),
                 Integrator::Rkc => t.parameters.steps_per_cycle,
@@ -1024,7 +1028,7 @@ impl Protocol for Oscillatory {
     fn work(p: &OscillatoryParameters, n: usize, point: GridPoint) -> f64 {
         let mut w = n.max(1) as f64 * predicted_evaluations(p);
         if p.quasi_static_reference {
-            let aqs = AqsParameters { gamma_max: p.amplitude, ..Default::default() };
+            let aqs = AqsParameters { gamma_max: p.gamma, ..Default::default() };
             w += Aqs::work(&aqs, n, point) * Aqs::SECONDS_PER_WORK / Self::SECONDS_PER_WORK;
         }
         w

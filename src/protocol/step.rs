@@ -56,8 +56,10 @@ use serde::{Deserialize, Serialize};
 /// Parameters of step-strain relaxation.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct StepParameters {
-    /// Step strain `γ` (any sign, `|γ| ≤ 10`).
-    pub strain: f64,
+    /// Step strain `γ` (the grid's `gamma`; any sign, `|γ| ≤ 10`). Serialized `strain`, the
+    /// name in job keys and result files.
+    #[serde(rename = "strain", alias = "gamma")]
+    pub gamma: f64,
     /// Euler time step `Δt` (units `t0`).
     pub dt: f64,
     /// Longest time simulated (units `t0`).
@@ -93,7 +95,7 @@ impl StepParameters {
     /// The defaults for a step of size `strain`.
     pub fn new(strain: f64) -> Self {
         Self {
-            strain,
+            gamma: strain,
             dt: 0.05,
             t_max: 1e7,
             mean_force_tolerance: 1e-14,
@@ -126,7 +128,7 @@ pub const STRAIN: Range = Range::nonzero_magnitude(10.0);
 impl Parameters for StepParameters {
     /// Checks the fields (the error names the field and the allowed range).
     fn validate(&self) -> Result<(), ParameterError> {
-        STRAIN.check("strain", self.strain)?;
+        STRAIN.check("strain", self.gamma)?;
         Range::open_closed(0.0, 0.5).check("dt", self.dt)?;
         Range::closed(self.dt, 1e12).check("t_max", self.t_max)?;
         MEAN_FORCE_TOLERANCE.check("mean_force_tolerance", self.mean_force_tolerance)?;
@@ -405,10 +407,10 @@ impl StepState {
         let mut interaction = Interaction::new(parameters.potential);
         let before = interaction.observables(&packing);
         let mut post_step = packing;
-        post_step.shear_affinely(parameters.strain);
+        post_step.shear_affinely(parameters.gamma);
         let rkc = parameters
             .tolerance()
-            .map(|tol| Box::new(RkcState::new(post_step.clone(), 0.0, 0.0, tol * parameters.strain.abs())));
+            .map(|tol| Box::new(RkcState::new(post_step.clone(), 0.0, 0.0, tol * parameters.gamma.abs())));
         let mut s = Self {
             displacement: vec![[0.0; 2]; post_step.len()],
             configuration: post_step.clone(),
@@ -437,7 +439,7 @@ impl StepState {
         RelaxationSample {
             time,
             shear_stress: stress,
-            modulus: stress / self.parameters.strain,
+            modulus: stress / self.parameters.gamma,
             energy: energy / n - self.energy_before,
             mean_force,
             displacement,
@@ -808,7 +810,7 @@ impl Protocol for Step {
     type Template = StepParameters;
 
     fn at(template: &StepParameters, point: GridPoint, _: u64) -> StepParameters {
-        StepParameters { strain: point.gamma.unwrap_or(template.strain), ..template.clone() }
+        StepParameters { gamma: point.gamma.unwrap_or(template.gamma), ..template.clone() }
     }
 
     /// `N ·` [`predicted_evaluations`]: particle-force evaluations, bounded by the relaxation
