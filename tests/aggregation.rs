@@ -126,7 +126,7 @@ fn unknown_fields_are_errors_listing_the_valid_ones() {
     let o = jamrheo_on(&["query", "moduli", "--campaign", "aggregation", "--where", "dphi=1e-2,phi=3"], &c.db);
     assert_eq!(o.status.code(), Some(1));
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("unknown field \"phi\"") && err.contains("dphi, gamma, omega, seed"), "{err}");
+    assert!(err.contains("unknown field \"phi\"") && err.contains("dphi, omega, gamma, seed"), "{err}");
     // text meant as SQL is a value, never SQL
     let o = jamrheo_on(&["query", "moduli", "--campaign", "aggregation' OR 1=1 --"], &c.db);
     assert_eq!(o.status.code(), Some(1));

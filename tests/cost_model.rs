@@ -12,7 +12,7 @@
 use jamrheo::engine::cost::{self, CostModel, Measured, Scale};
 use jamrheo::engine::graph::{JobKind, JobParameters};
 use jamrheo::protocol::parameters::Integrator;
-use jamrheo::protocol::GridPoint;
+use jamrheo::protocol::{Axis, GridPoint};
 use serde_json::Value;
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
@@ -47,7 +47,10 @@ fn recorded() -> Vec<Job> {
     parsed
         .iter()
         .map(|(key, kind, p, _, r)| {
-            let point = GridPoint { dphi: r["dphi"].as_f64(), gamma: r["gamma"].as_f64(), omega: r["omega"].as_f64() };
+            let mut point = GridPoint::default();
+            for axis in Axis::ALL {
+                *point.get_mut(axis) = r[axis.field()].as_f64();
+            }
             let nj = n[key];
             Job {
                 kind: *kind,

@@ -141,7 +141,7 @@ impl Fixture for Modes {
 
 /// A grid point.
 fn at(dphi: Option<f64>, gamma: Option<f64>, omega: Option<f64>) -> GridPoint {
-    GridPoint { dphi, gamma, omega }
+    GridPoint::default().with(Axis::Offset, dphi).with(Axis::Strain, gamma).with(Axis::Frequency, omega)
 }
 
 fn provenance() -> Provenance {

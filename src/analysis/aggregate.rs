@@ -279,7 +279,7 @@ mod tests {
     use super::*;
 
     fn pt(p: &str, dphi: f64) -> SliceKey {
-        SliceKey::new(p, GridPoint { dphi: Some(dphi), omega: None, gamma: Some(1e-4) })
+        SliceKey::new(p, GridPoint { dphi: Some(dphi), gamma: Some(1e-4), ..GridPoint::default() })
     }
 
     #[test]
@@ -354,7 +354,10 @@ mod tests {
         let job = |seed: u64, state: JobState, g: Option<f64>, stationary: f64| JobRecord {
             kind: JobKind::Oscillatory,
             seed,
-            point: GridPoint { dphi: Some(1e-2), omega: Some(1e-2), gamma: Some(1e-4) },
+            point: GridPoint::default()
+                .with(Axis::Offset, Some(1e-2))
+                .with(Axis::Frequency, Some(1e-2))
+                .with(Axis::Strain, Some(1e-4)),
             state,
             result_path: None,
             scalars: g

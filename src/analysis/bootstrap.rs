@@ -275,7 +275,7 @@ mod tests {
         let job = |kind, seed| JobRecord {
             kind,
             seed,
-            point: GridPoint { dphi: Some(1e-3), omega: None, gamma: None },
+            point: GridPoint { dphi: Some(1e-3), ..GridPoint::default() },
             state: crate::engine::store::JobState::Succeeded,
             result_path: None,
             scalars: [("phi_j".to_string(), seed as f64)].into_iter().collect(),

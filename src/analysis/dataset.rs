@@ -56,7 +56,7 @@ impl Sample {
             job: Some(JobRecord {
                 kind,
                 seed,
-                point: GridPoint { dphi: Some(dphi), omega: None, gamma: Some(gamma) },
+                point: GridPoint { dphi: Some(dphi), gamma: Some(gamma), ..GridPoint::default() },
                 state: JobState::Succeeded,
                 result_path: None,
                 scalars: Default::default(),
@@ -190,7 +190,7 @@ mod tests {
         let job = |gamma: f64, state: JobState| JobRecord {
             kind: JobKind::Step,
             seed: 1,
-            point: GridPoint { dphi: Some(1e-4), omega: None, gamma: Some(gamma) },
+            point: GridPoint { dphi: Some(1e-4), gamma: Some(gamma), ..GridPoint::default() },
             state,
             result_path: None,
             scalars: BTreeMap::new(),

@@ -590,8 +590,10 @@ pub fn jamming_offsets(ds: &Dataset) -> Vec<Fit> {
     for &omega in &omegas {
         for &gamma in &gammas {
             for quantity in [oscillatory::STORAGE_MODULUS, oscillatory::LOSS_MODULUS] {
-                let point =
-                    SliceKey::new(Oscillatory::NAME, GridPoint { dphi: None, omega: Some(omega), gamma: Some(gamma) });
+                let point = SliceKey::new(
+                    Oscillatory::NAME,
+                    GridPoint { omega: Some(omega), gamma: Some(gamma), ..GridPoint::default() },
+                );
                 let mut rows = Vec::new();
                 for &seed in &seeds {
                     let (phi, y) = offset_data(ds, seed, omega, gamma, quantity);
@@ -736,7 +738,7 @@ pub fn scaling_laws(ds: &Dataset, onsets: &[Fit]) -> Vec<Fit> {
         let above: Vec<(f64, f64)> =
             pts.iter().copied().filter(|p| g_qs.is_nan() || g_qs <= 0.0 || p.1 > g_qs).collect();
         out.extend(power_law_row(
-            SliceKey::new(Oscillatory::NAME, GridPoint { dphi: Some(dphi), omega: None, gamma: gamma0 }),
+            SliceKey::new(Oscillatory::NAME, GridPoint { dphi: Some(dphi), gamma: gamma0, ..GridPoint::default() }),
             oscillatory::DELTA_STORAGE_MODULUS,
             "omega",
             &above,

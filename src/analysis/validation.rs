@@ -519,7 +519,7 @@ fn build(ds: &Dataset, curves: &[derived::CurveAggregate], check: bool, fixed: O
     let g_min = ds.declared_grid(JobKind::Step, |j| j.point.gamma).first().copied();
     let g_max = ds.declared_grid(JobKind::Step, |j| j.point.gamma).last().copied();
     let step_point = |gamma: Option<f64>| {
-        SliceKey::new(crate::protocol::step::Step::NAME, GridPoint { dphi: step_slice, omega: None, gamma })
+        SliceKey::new(crate::protocol::step::Step::NAME, GridPoint { dphi: step_slice, gamma, ..GridPoint::default() })
     };
     let step_fit = |name: &str, gamma: Option<f64>| {
         steps.iter().find(|f| f.parameter == name && f.slice.point.dphi == step_slice && f.slice.point.gamma == gamma)
@@ -551,7 +551,8 @@ fn build(ds: &Dataset, curves: &[derived::CurveAggregate], check: bool, fixed: O
         let grid = time_grid(names[0], g_min);
         // the synthetic spectrum ends at the campaign's own λ_min (its modes at the slice), else
         // at 1e-5 and 1e-4
-        let modes_point = SliceKey::new(Modes::NAME, GridPoint { dphi: step_slice, omega: None, gamma: g_min });
+        let modes_point =
+            SliceKey::new(Modes::NAME, GridPoint { dphi: step_slice, gamma: g_min, ..GridPoint::default() });
         let measured = if check { derived::ensemble_spectra(ds, &modes_point).map(|e| e.lambda_min) } else { None };
         let lambda_mins = match measured {
             Some(l) if l.is_finite() && l > 0.0 => vec![l],
@@ -1013,7 +1014,7 @@ fn modes_rows(ds: &Dataset, steps: &[Fit]) -> Vec<Row> {
     // ρ(λ), A(λ), B(λ) of the ensemble on common zero-filled bins, fitted over a λ window
     // fixed across N and seeds ([`SPECTRUM_WINDOW`]); B(λ) = A(λ)/λ mode by mode, so its
     // slope is A's minus 1 and it is shown in A's row, not as a row of its own
-    let point = SliceKey::new(Modes::NAME, GridPoint { dphi, omega: None, gamma: g_lo });
+    let point = SliceKey::new(Modes::NAME, GridPoint { dphi, gamma: g_lo, ..GridPoint::default() });
     let spectra = derived::ensemble_spectra(ds, &point);
     let slope = |pick: fn(&crate::protocol::modes::EnsembleSpectra) -> &crate::protocol::modes::Binned| -> Option<(f64, f64, String, usize)> {
         let e = spectra.as_ref()?;
@@ -1291,7 +1292,7 @@ fn equivalence_rows(ds: &Dataset) -> Vec<Row> {
             .filter(|s| s.slice.point.dphi == dphi && s.slice.point.omega == omega && s.slice.point.gamma == gamma)
             .filter_map(|s| {
                 let Outcome::Value(sim) = s.outcome else { return None };
-                let step = ds.find(JobKind::Step, s.seed, GridPoint { dphi, omega: None, gamma })?;
+                let step = ds.find(JobKind::Step, s.seed, GridPoint { dphi, gamma, ..GridPoint::default() })?;
                 let (ft, _) = derived::fourier_delta_modulus(step, omega?)?;
                 Some(ft / sim - 1.0)
             })
@@ -1550,7 +1551,7 @@ mod tests {
         let job = |gamma: f64| JobRecord {
             kind: JobKind::Step,
             seed: 1,
-            point: GridPoint { dphi: Some(1e-4), omega: None, gamma: Some(gamma) },
+            point: GridPoint { dphi: Some(1e-4), gamma: Some(gamma), ..GridPoint::default() },
             state: crate::engine::store::JobState::Pending,
             result_path: None,
             scalars: Default::default(),

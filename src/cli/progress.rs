@@ -80,7 +80,10 @@ mod tests {
             key: "3f2a1b9c".repeat(8),
             kind,
             seed: 3,
-            point: jamrheo::protocol::GridPoint { dphi, omega, gamma },
+            point: jamrheo::protocol::GridPoint::default()
+                .with(Axis::Offset, dphi)
+                .with(Axis::Frequency, omega)
+                .with(Axis::Strain, gamma),
             parameters: "{}".into(),
             attempts: 1,
             epoch: 1,

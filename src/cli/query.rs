@@ -33,7 +33,7 @@ pub struct Selection {
     /// Only this protocol (prepare, packing, aqs, oscillatory, step, modes).
     #[arg(long)]
     pub protocol: Option<String>,
-    /// Filters, e.g. dphi=1e-4,omega=1e-2 (fields: dphi, gamma, omega, seed).
+    /// Filters, e.g. dphi=1e-4,omega=1e-2 (fields: dphi, omega, gamma, seed).
     #[arg(long = "where")]
     pub filter: Option<String>,
 }

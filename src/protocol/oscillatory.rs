@@ -1010,12 +1010,12 @@ impl Protocol for Oscillatory {
     type Template = OscillatoryTemplate;
 
     fn at(t: &OscillatoryTemplate, point: GridPoint, _: u64) -> OscillatoryParameters {
-        let angular_frequency = point.omega.unwrap_or(t.parameters.omega);
+        let omega = point.omega.unwrap_or(t.parameters.omega);
         OscillatoryParameters {
             gamma: point.gamma.unwrap_or(t.parameters.gamma),
-            omega: angular_frequency,
+            omega,
             steps_per_cycle: match t.parameters.integrator {
-                Integrator::Euler => steps_per_cycle_for(angular_frequency, t.dt),
+                Integrator::Euler => steps_per_cycle_for(omega, t.dt),
                 Integrator::Rkc => t.parameters.steps_per_cycle,
             },
             ..t.parameters.clone()
