@@ -9,6 +9,7 @@ use jamrheo::analysis::derived;
 use jamrheo::analysis::figures::{self, Selection, FIGURES};
 use jamrheo::analysis::render::{self, Format};
 use jamrheo::engine::store::JobFilter;
+use jamrheo::protocol::Axis;
 use std::path::PathBuf;
 
 /// `jamrheo plot` flags.
@@ -56,8 +57,9 @@ pub fn run(a: &PlotArgs) -> Result<()> {
     }
     let jobs = query::jobs(&a.db, &a.campaign, &JobFilter::default())?;
     let ds = query::dataset(&a.db, jobs)?;
-    let figure =
-        figures::figure(id, &ds, &derived::curves(&ds), Selection { dphi: a.dphi, omega: a.omega, gamma: a.gamma })?;
+    let selection =
+        Selection::default().with(Axis::Offset, a.dphi).with(Axis::Frequency, a.omega).with(Axis::Strain, a.gamma);
+    let figure = figures::figure(id, &ds, &derived::curves(&ds), selection)?;
     let (bytes, n) = render::render(&figure, format, a.dpi)?;
     super::write(&a.out, &bytes)?;
     if let Some(d) = &a.csv {

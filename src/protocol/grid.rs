@@ -193,7 +193,7 @@ mod tests {
 
     #[test]
     fn filters_match_within_a_relative_tolerance() {
-        let p = GridPoint { dphi: Some(1e-4), omega: None, gamma: Some(1e-2) };
+        let p = GridPoint { dphi: Some(1e-4), gamma: Some(1e-2), ..GridPoint::default() };
         assert!(p.matches(GridPoint::default()));
         assert!(p.matches(GridPoint { dphi: Some(0.0001 * (1.0 + 1e-12)), ..GridPoint::default() }));
         assert!(!p.matches(GridPoint { dphi: Some(1.1e-4), ..GridPoint::default() }));
