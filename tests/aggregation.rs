@@ -103,7 +103,7 @@ fn moduli_equal_the_hand_computed_mean_and_standard_error() {
         s.close().await;
         r
     });
-    let at = |r: &jamrheo::engine::store::ResultRow| r.dphi == Some(1e-2) && r.gamma == Some(1e-4);
+    let at = |r: &jamrheo::engine::store::ResultRow| r.point.dphi == Some(1e-2) && r.point.gamma == Some(1e-4);
     let v: Vec<f64> =
         rows.iter().filter(|r| r.kind.as_str() == "step" && r.name == "g_0" && at(r)).map(|r| r.value).collect();
     assert_eq!(v.len(), 2, "two seeds");
@@ -129,7 +129,7 @@ fn unknown_fields_are_errors_listing_the_valid_ones() {
     let o = jamrheo_on(&["query", "moduli", "--campaign", "aggregation", "--where", "dphi=1e-2,phi=3"], &c.db);
     assert_eq!(o.status.code(), Some(1));
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("unknown field \"phi\"") && err.contains("dphi, gamma, omega, seed"), "{err}");
+    assert!(err.contains("unknown field \"phi\"") && err.contains("dphi, omega, gamma, seed"), "{err}");
     // text meant as SQL is a value, never SQL
     let o = jamrheo_on(&["query", "moduli", "--campaign", "aggregation' OR 1=1 --"], &c.db);
     assert_eq!(o.status.code(), Some(1));

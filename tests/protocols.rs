@@ -121,14 +121,14 @@ impl Fixture for Step {
         (StepParameters { dt: 0.9, ..step_parameters() }, "dt")
     }
     fn campaign_job() -> (StepParameters, GridPoint, u64) {
-        (StepParameters { strain: 1.0, ..step_parameters() }, at(Some(1e-2), Some(1e-4), None), 7)
+        (StepParameters { gamma: 1.0, ..step_parameters() }, at(Some(1e-2), Some(1e-4), None), 7)
     }
 }
 
 impl Fixture for Modes {
     fn example() -> (ModesJobParameters, StepData) {
         let r = stepped();
-        (ModesJobParameters { gamma: r.parameters.strain, potential: r.parameters.potential }, StepData::from(r))
+        (ModesJobParameters { gamma: r.parameters.gamma, potential: r.parameters.potential }, StepData::from(r))
     }
     fn out_of_range() -> (ModesJobParameters, &'static str) {
         let (p, _) = Self::example();
@@ -174,7 +174,7 @@ impl Fixture for Import {
 
 /// A grid point.
 fn at(dphi: Option<f64>, gamma: Option<f64>, omega: Option<f64>) -> GridPoint {
-    GridPoint { dphi, gamma, omega }
+    GridPoint::default().with(Axis::Offset, dphi).with(Axis::Strain, gamma).with(Axis::Frequency, omega)
 }
 
 fn provenance() -> Provenance {
@@ -202,8 +202,8 @@ fn walk<P: Fixture>() {
     let job = P::at(&template, point, seed);
     assert_eq!(serde_json::to_string(&job).unwrap(), json, "{name}: the job at the example's point");
     for (on, other) in [
-        (P::AXES.strain, GridPoint { gamma: point.gamma.map(|g| 2.0 * g), ..point }),
-        (P::AXES.frequency, GridPoint { omega: point.omega.map(|w| 2.0 * w), ..point }),
+        (P::AXES.has(Axis::Strain), GridPoint { gamma: point.gamma.map(|g| 2.0 * g), ..point }),
+        (P::AXES.has(Axis::Frequency), GridPoint { omega: point.omega.map(|w| 2.0 * w), ..point }),
     ] {
         if on {
             let other = serde_json::to_string(&P::at(&template, other, seed)).unwrap();
@@ -220,10 +220,8 @@ fn walk<P: Fixture>() {
     for axis in &axes {
         assert!(keys.contains(&axis.field()), "{name}: its grid of {axis:?} is the table's key {}", axis.field());
     }
-    let declared =
-        [(Axis::Offset, P::AXES.offset), (Axis::Frequency, P::AXES.frequency), (Axis::Strain, P::AXES.strain)];
     assert!(
-        axes.is_empty() || declared.iter().all(|(axis, on)| axes.contains(axis) == *on),
+        axes.is_empty() || Axis::ALL.iter().all(|axis| axes.contains(axis) == P::AXES.has(*axis)),
         "{name}: its table's grids {axes:?} are its axes"
     );
     let work = P::work(&job, 64, point);

@@ -96,7 +96,7 @@ fn warnings(jobs: &[JobRecord]) -> Vec<String> {
         if g.n_failed + g.n_not_stationary == 0 && g.stats.n >= g.n_expected {
             continue;
         }
-        let at = format!("{} {}", g.point.protocol, g.point.describe());
+        let at = format!("{} {}", g.slice.protocol, g.slice.describe());
         match lines.iter_mut().find(|l| l.0 == at) {
             Some(l) => l.1 = l.1.min(g.stats.n),
             None => lines.push((at, g.stats.n, g.n_expected, g.n_failed, g.n_not_stationary)),

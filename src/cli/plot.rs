@@ -12,6 +12,7 @@ use jamrheo::analysis::derived;
 use jamrheo::analysis::figures::{self, Selection, FIGURES};
 use jamrheo::analysis::render::{self, Format};
 use jamrheo::engine::store::JobFilter;
+use jamrheo::protocol::Axis;
 use std::path::PathBuf;
 
 /// `jamrheo plot` flags.
@@ -44,8 +45,8 @@ pub struct PlotArgs {
     #[arg(long)]
     pub omega: Option<f64>,
     /// Oscillatory strain amplitude γ0 of Fig A3; default: the grid value closest to 1e-2.
-    #[arg(long, alias = "gamma")]
-    pub amplitude: Option<f64>,
+    #[arg(long = "amplitude", alias = "gamma")]
+    pub gamma: Option<f64>,
 }
 
 /// `jamrheo plot`.
@@ -67,12 +68,9 @@ pub fn run(a: &PlotArgs) -> Result<()> {
     }
     let jobs = query::jobs(&a.db, &a.campaign, &JobFilter::default())?;
     let ds = query::dataset(&a.db, jobs)?;
-    let figure = figures::checked(
-        id,
-        &ds,
-        &derived::curves(&ds),
-        Selection { dphi: a.dphi, omega: a.omega, gamma: a.amplitude },
-    )?;
+    let selection =
+        Selection::default().with(Axis::Offset, a.dphi).with(Axis::Frequency, a.omega).with(Axis::Strain, a.gamma);
+    let figure = figures::checked(id, &ds, &derived::curves(&ds), selection)?;
     let (bytes, n) = render::render(&figure, format, a.dpi, width)?;
     super::write(&a.out, &bytes)?;
     if let Some(d) = &a.csv {

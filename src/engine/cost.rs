@@ -62,8 +62,8 @@ impl Scale {
     /// The scale of a job with parameters `p` at `N = n` on grid point `point`.
     pub fn of(p: &JobParameters, n: usize, point: GridPoint) -> Self {
         let strain = match p {
-            JobParameters::Step(p) => p.strain,
-            JobParameters::Oscillatory(p) => p.amplitude,
+            JobParameters::Step(p) => p.gamma,
+            JobParameters::Oscillatory(p) => p.gamma,
             _ => 1.0,
         };
         let positive = |x: f64| if x.is_finite() && x != 0.0 { x.abs() } else { 1.0 };
@@ -325,9 +325,9 @@ pub fn estimate(jobs: &[JobSpec], model: &CostModel) -> HashMap<String, (f64, f6
         .iter()
         .map(|(j, p)| {
             let nj = n.get(&j.key).copied().unwrap_or(0);
-            let w = p.as_ref().map(|p| p.work(nj, j.point())).unwrap_or(0.0);
+            let w = p.as_ref().map(|p| p.work(nj, j.point)).unwrap_or(0.0);
             let on = p.as_ref().map(integrator).unwrap_or_default();
-            let scale = p.as_ref().map(|p| Scale::of(p, nj, j.point())).unwrap_or_default();
+            let scale = p.as_ref().map(|p| Scale::of(p, nj, j.point)).unwrap_or_default();
             (j.key.clone(), (model.seconds_on(j.kind, on, w, scale), memory_bytes(j.kind, nj)))
         })
         .collect()
@@ -502,9 +502,7 @@ mod tests {
             key: k.into(),
             kind: JobKind::Step,
             seed: 1,
-            dphi: None,
-            gamma: None,
-            omega: None,
+            point: GridPoint::default(),
             parameters: String::new(),
             inputs: inputs.iter().map(|s| s.to_string()).collect(),
         };

@@ -224,7 +224,8 @@ fn measurement_tables(c: &Check, top: &mut toml::Table) -> Result<(), CampaignEr
     }
     // the measurement tables have no δφ grid here: an empty one stands for it
     for (key, table) in top.iter_mut() {
-        let offset = JobKind::ALL.iter().any(|k| k.as_str() == key && k.axes().offset && *k != JobKind::Packing);
+        let offset =
+            JobKind::ALL.iter().any(|k| k.as_str() == key && k.axes().has(Axis::Offset) && *k != JobKind::Packing);
         if let (true, Some(table)) = (offset, table.as_table_mut()) {
             if table.contains_key("dphi") {
                 return Err(no_offset_grid(c, format!("{key}.dphi")));
@@ -261,7 +262,7 @@ fn no_offset_grid(c: &Check, field: String) -> CampaignError {
 }
 
 fn without_offset(a: Axes) -> Axes {
-    Axes { offset: false, ..a }
+    a.without(Axis::Offset)
 }
 
 /// An upper bound on the jobs of one root: its import job, and per plan its points and, for
@@ -380,9 +381,9 @@ mod tests {
         assert_eq!(j[1].inputs, std::slice::from_ref(&import), "aqs starts from the import");
         assert_eq!(j[2].inputs, [import], "so does step");
         assert_eq!(j[3].inputs, [j[2].key.clone()], "modes from its step");
-        assert_eq!([j[1].dphi, j[2].dphi, j[3].dphi], [Some(1e-3); 3], "a's δφ");
-        assert_eq!([j[5].dphi, j[6].dphi, j[7].dphi], [None; 3], "b records none");
-        assert_eq!((j[2].gamma, j[3].gamma), (Some(1e-3), Some(1e-3)));
+        assert_eq!([j[1].point.dphi, j[2].point.dphi, j[3].point.dphi], [Some(1e-3); 3], "a's δφ");
+        assert_eq!([j[5].point.dphi, j[6].point.dphi, j[7].point.dphi], [None; 3], "b records none");
+        assert_eq!((j[2].point.gamma, j[3].point.gamma), (Some(1e-3), Some(1e-3)));
         assert!(
             j[1].parameters.contains("\"alpha\":2.0") && j[5].parameters.contains("\"alpha\":2.5"),
             "each file's α"
