@@ -7,7 +7,7 @@
 use std::path::{Path, PathBuf};
 
 /// The fields named by a grid axis outside `src/protocol`, and why each is not a `GridPoint`.
-const ALLOWED: [(&str, &str, &str); 14] = [
+const ALLOWED: [(&str, &str, &str); 15] = [
     // where a job sits: the figures' selection, three flags that build a GridPoint
     ("src/cli/plot.rs", "dphi", "the flag --dphi of the figures' selection"),
     ("src/cli/plot.rs", "omega", "the flag --omega of the figures' selection"),
@@ -24,6 +24,7 @@ const ALLOWED: [(&str, &str, &str); 14] = [
     ("src/kernel/overdamped.rs", "gamma", "the oscillation's amplitude in the kernel's drive"),
     ("src/kernel/overdamped.rs", "omega", "the oscillation's frequency in the kernel's drive"),
     ("src/engine/cost.rs", "dphi", "the cost model's scale of a job"),
+    ("src/engine/graph.rs", "dphi", "the δφ a user's packing file records (a [packings] root)"),
 ];
 
 fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
