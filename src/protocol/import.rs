@@ -12,7 +12,7 @@
 //! `δφ`, `φJ` and the seed are carried over where the file records them (not part of the key).
 
 use super::parameters::{Count, ParameterError, Parameters};
-use super::prepare::{names, PrepareParameters, ALPHA, PARTICLES};
+use super::prepare::{packing_scalars, PrepareParameters, ALPHA, PACKING_SCALARS, PARTICLES};
 use super::{Advance, Axes, GridPoint, Protocol, ProtocolError, StateMachine};
 use crate::kernel::{Configuration, Interaction, SoftSpherePotential};
 use serde::{Deserialize, Serialize};
@@ -119,8 +119,7 @@ impl Protocol for Import {
     const INPUT: Option<&'static str> = None;
     const SUMMARY: &'static str = "a packing file of the user's, checked and staged as a measurement's input";
     const SERIES: &'static [super::Series] = &[];
-    const SCALARS: &'static [&'static str] =
-        &[names::PHI, names::PRESSURE, names::ENERGY_PER_PARTICLE, names::Z, names::Z_ISO, names::N_RATTLERS];
+    const SCALARS: &'static [&'static str] = PACKING_SCALARS;
     type Parameters = ImportParameters;
     type Input = ImportedPacking;
     type Machine = ImportState;
@@ -130,15 +129,7 @@ impl Protocol for Import {
     }
 
     fn scalars(p: &ImportedPacking) -> Vec<(&'static str, f64)> {
-        let o = Interaction::new(p.potential).observables(&p.configuration);
-        vec![
-            (names::PHI, o.phi),
-            (names::PRESSURE, o.pressure),
-            (names::ENERGY_PER_PARTICLE, o.energy_per_particle),
-            (names::Z, o.z),
-            (names::Z_ISO, crate::kernel::interaction::isostatic_z(o.n - o.n_rattlers)),
-            (names::N_RATTLERS, o.n_rattlers as f64),
-        ]
+        packing_scalars(p.potential, &p.configuration)
     }
 
     const AXES: Axes = Axes::NONE;

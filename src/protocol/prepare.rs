@@ -488,6 +488,27 @@ pub fn prepare(parameters: PrepareParameters) -> Result<PreparedSample, Protocol
 /// The configuration of the `prepare` result file holding the jamming configuration.
 pub const JAMMING_CONFIGURATION: &str = "jamming";
 
+/// The scalars of a packing's result: φ, the pressure, the energy per particle, z, the
+/// isostatic z of its non-rattlers and the number of rattlers ([`packing_scalars`]).
+pub(crate) const PACKING_SCALARS: &[&str] =
+    &[names::PHI, names::PRESSURE, names::ENERGY_PER_PARTICLE, names::Z, names::Z_ISO, names::N_RATTLERS];
+
+/// [`PACKING_SCALARS`] of `configuration` under `potential`.
+pub(crate) fn packing_scalars(
+    potential: SoftSpherePotential,
+    configuration: &Configuration,
+) -> Vec<(&'static str, f64)> {
+    let o = Interaction::new(potential).observables(configuration);
+    vec![
+        (names::PHI, o.phi),
+        (names::PRESSURE, o.pressure),
+        (names::ENERGY_PER_PARTICLE, o.energy_per_particle),
+        (names::Z, o.z),
+        (names::Z_ISO, crate::kernel::interaction::isostatic_z(o.n - o.n_rattlers)),
+        (names::N_RATTLERS, o.n_rattlers as f64),
+    ]
+}
+
 /// Names in the `prepare` result file and the packing files (`crate::io`) and of their scalar
 /// results.
 pub mod names {
@@ -634,8 +655,7 @@ impl Protocol for Packing {
     const INPUT: Option<&'static str> = Some(Prepare::NAME);
     const SUMMARY: &'static str = "the packing at φJ + δφ, walked from the jamming configuration";
     const SERIES: &'static [Series] = &[];
-    const SCALARS: &'static [&'static str] =
-        &[names::PHI, names::PRESSURE, names::ENERGY_PER_PARTICLE, names::Z, names::Z_ISO, names::N_RATTLERS];
+    const SCALARS: &'static [&'static str] = PACKING_SCALARS;
     type Parameters = PrepareParameters;
     /// `φJ` and the jamming configuration.
     type Input = (f64, Configuration);
@@ -678,14 +698,6 @@ impl Protocol for Packing {
 
     fn scalars(s: &PreparedSample) -> Vec<(&'static str, f64)> {
         let Some(packing) = s.packings.first() else { return Vec::new() };
-        let o = Interaction::new(s.parameters.potential).observables(&packing.configuration);
-        vec![
-            (names::PHI, o.phi),
-            (names::PRESSURE, o.pressure),
-            (names::ENERGY_PER_PARTICLE, o.energy_per_particle),
-            (names::Z, o.z),
-            (names::Z_ISO, crate::kernel::interaction::isostatic_z(o.n - o.n_rattlers)),
-            (names::N_RATTLERS, o.n_rattlers as f64),
-        ]
+        packing_scalars(s.parameters.potential, &packing.configuration)
     }
 }
