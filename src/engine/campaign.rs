@@ -246,7 +246,7 @@ macro_rules! campaign_tables {
             let mut plans = Vec::new();
             $(
                 if needed.contains(&JobKind::$variant) {
-                    let plan = c.protocol::<$p>(raw.$name.as_ref(), &training, JobTemplate::$variant)?;
+                    let plan = c.protocol::<$p>(raw.$name.as_ref(), &training, JobTemplate::$variant, Axes::NONE)?;
                     if let JobTemplate::Prepare(p) = &plan.template {
                         training = p.clone();
                     }
@@ -405,19 +405,21 @@ impl Check<'_> {
     /// Protocol `P`'s plan, from its table (`None`: the defaults, no grid): its template
     /// ([`Protocol::template`], `wrap`ped as the engine's [`JobTemplate`]), its grids (each
     /// point within its range) and every grid value checked in a job against `P`'s own ranges
-    /// ([`Plan::checked_points`]); each error under the table's name.
-    fn protocol<P: Protocol>(
+    /// ([`Plan::checked_points`]); each error under the table's name. The axes in `given` take
+    /// no grid from the table (a campaign on packing files: `δφ` is each file's).
+    pub(super) fn protocol<P: Protocol>(
         &self,
         table: Option<&P::Table>,
         training: &PrepareParameters,
         wrap: fn(P::Template) -> JobTemplate,
+        given: Axes,
     ) -> Result<Plan, CampaignError> {
         let defaults = P::Table::default();
         let t = table.unwrap_or(&defaults);
         let template = P::template(t, training).map_err(|e| self.parameter(e.within(P::NAME)))?;
         let mut plan = Plan::inputs_only(wrap(template.clone()));
         if table.is_some() {
-            for TableGrid { axis, grid, range } in P::grids(t) {
+            for TableGrid { axis, grid, range } in P::grids(t).into_iter().filter(|g| !given.has(g.axis)) {
                 *plan.grid_mut(axis) = self.grid(&format!("{}.{}", P::NAME, axis.field()), grid, range)?;
             }
         }

@@ -30,7 +30,7 @@ use crate::io::text::Metadata;
 use crate::io::PackingFile;
 use crate::protocol::import::{ImportParameters, PackingsTable};
 use crate::protocol::prepare::{PrepareParameters, PARTICLES};
-use crate::protocol::table::{Axis, TableGrid};
+use crate::protocol::table::Axis;
 use crate::protocol::{Axes, Protocol};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -119,7 +119,7 @@ macro_rules! packings_campaign {
             let mut plans = Vec::new();
             $(
                 if needed.contains(&JobKind::$variant) {
-                    plans.push(protocol::<$p>(c, raw.$name.as_ref(), training, JobTemplate::$variant)?);
+                    plans.push(c.protocol::<$p>(raw.$name.as_ref(), training, JobTemplate::$variant, Axes::OFFSET)?);
                 }
             )*
             Ok(plans)
@@ -127,37 +127,6 @@ macro_rules! packings_campaign {
     };
 }
 crate::with_protocols!(packings_campaign);
-
-/// Protocol `P`'s plan on packing files, as `Check::protocol` makes it but for the offset
-/// grid: a table that gives one is refused (`δφ` is each file's).
-fn protocol<P: Protocol>(
-    c: &Check,
-    table: Option<&P::Table>,
-    training: &PrepareParameters,
-    wrap: fn(P::Template) -> JobTemplate,
-) -> Result<Plan, CampaignError> {
-    let defaults = P::Table::default();
-    let t = table.unwrap_or(&defaults);
-    let template = P::template(t, training).map_err(|e| c.parameter(e.within(P::NAME)))?;
-    let mut plan = Plan::inputs_only(wrap(template.clone()));
-    if table.is_some() {
-        for TableGrid { axis, grid, range } in P::grids(t) {
-            let field = format!("{}.{}", P::NAME, axis.field());
-            if axis == Axis::Offset {
-                if !grid.0.is_empty() {
-                    return Err(no_offset_grid(c, field));
-                }
-                continue;
-            }
-            *plan.grid_mut(axis) = c.grid(&field, grid, range)?;
-        }
-    }
-    let written = P::written_integers(t);
-    for point in plan.checked_points() {
-        c.validated(P::NAME, P::at(&template, point, 0), &written)?;
-    }
-    Ok(plan)
-}
 
 /// Parses and validates a campaign on packing files: `text` as if read from `path`, its files
 /// read relative to `path`'s folder.

@@ -14,7 +14,7 @@
 use super::parameters::{Count, ParameterError, Parameters};
 use super::prepare::{packing_scalars, PrepareParameters, ALPHA, PACKING_SCALARS, PARTICLES};
 use super::{Advance, Axes, GridPoint, Protocol, ProtocolError, StateMachine};
-use crate::kernel::{Configuration, Interaction, SoftSpherePotential};
+use crate::kernel::{Configuration, SoftSpherePotential};
 use serde::{Deserialize, Serialize};
 
 /// The parameters of an import job: which packing, by content.
