@@ -6,7 +6,7 @@
 
 use super::convert::content_hash;
 use super::packing::{read_packing, write_packing, PackingError, PackingFile, ParameterValue};
-use super::records::{Output, Record, RecordError, Recorded};
+use super::records::{packing_parameters, Output, Record, RecordError, Recorded};
 use super::results::Provenance;
 use crate::kernel::Interaction;
 use crate::protocol::import::{Import, ImportParameters, ImportedPacking};
@@ -63,12 +63,8 @@ impl Record for Import {
     }
 
     fn record(p: &Output<Import>, provenance: Provenance) -> Result<Recorded, RecordError> {
-        let mut parameters = std::collections::BTreeMap::new();
-        parameters.insert("protocol".to_string(), ParameterValue::Text(Import::NAME.into()));
+        let mut parameters = packing_parameters(Import::NAME, provenance);
         parameters.insert("content_hash".to_string(), ParameterValue::Text(p.content_hash.clone()));
-        parameters.extend(provenance.attributes());
-        let counts = provenance.integers().into_iter().filter(|(k, _)| k != "seed");
-        parameters.extend(counts.map(|(k, v)| (k, ParameterValue::Number(v as f64))));
         Ok(Recorded::Packing(PackingFile {
             configuration: p.configuration.clone(),
             potential: p.potential,

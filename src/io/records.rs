@@ -119,12 +119,7 @@ impl Record for Packing {
         let packing =
             sample.packings.first().ok_or_else(|| RecordError::Input("offset walk produced no packing".into()))?;
         let potential = sample.parameters.potential;
-        let mut parameters = BTreeMap::new();
-        parameters.insert("protocol".to_string(), ParameterValue::Text(Packing::NAME.into()));
-        // provenance; the seed is the format's own attribute
-        parameters.extend(provenance.attributes());
-        let counts = provenance.integers().into_iter().filter(|(k, _)| k != "seed");
-        parameters.extend(counts.map(|(k, v)| (k, ParameterValue::Number(v as f64))));
+        let parameters = packing_parameters(Packing::NAME, provenance);
         Ok(Recorded::Packing(PackingFile {
             configuration: packing.configuration.clone(),
             potential,
@@ -135,6 +130,17 @@ impl Record for Packing {
             parameters,
         }))
     }
+}
+
+/// The parameters of a packing file written by `protocol` (a packing or an import job):
+/// its name and the provenance, the seed left to the format's own attribute.
+pub(super) fn packing_parameters(protocol: &str, provenance: Provenance) -> BTreeMap<String, ParameterValue> {
+    let mut parameters = BTreeMap::new();
+    parameters.insert("protocol".to_string(), ParameterValue::Text(protocol.into()));
+    parameters.extend(provenance.attributes());
+    let counts = provenance.integers().into_iter().filter(|(k, _)| k != "seed");
+    parameters.extend(counts.map(|(k, v)| (k, ParameterValue::Number(v as f64))));
+    parameters
 }
 
 /// A measurement on a packing whose output is one result file: aqs, step, oscillatory.
