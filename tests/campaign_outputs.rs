@@ -137,7 +137,12 @@ fn plan_run_provenance_find_and_export_of_a_small_campaign() {
         assert_eq!(prov.job_key, j.key);
         assert_eq!(prov.campaign, "outputs");
         assert_eq!(prov.campaign_revision, 1);
-        assert_eq!(prov.parameters, j.parameters);
+        // the job's parameters, named as the campaign names them: `gamma`, not the key's `strain`
+        assert_eq!(prov.parameters, jamrheo::protocol::parameters::in_campaign_names(&j.parameters));
+        if j.kind.as_str() == "step" {
+            assert!(j.parameters.contains("\"strain\":") && !prov.parameters.contains("strain"), "{}", prov.parameters);
+            assert!(prov.parameters.contains("\"gamma\":0.001"), "{}", prov.parameters);
+        }
         assert_eq!(prov.git_commit, build_git_commit());
         assert_eq!(prov.kernel_version, jamrheo::KERNEL_VERSION);
         assert_eq!(prov.attempt, 1);

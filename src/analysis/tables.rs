@@ -6,7 +6,6 @@
 
 use crate::analysis::aggregate::{self, SliceKey, Stats};
 use crate::analysis::derived::{CurveAggregate, Fit};
-use crate::engine::graph::hex;
 use crate::engine::store::{JobRecord, JobState, KeyedJob};
 pub use crate::io::aligned;
 use crate::protocol::{Axis, GridPoint};
@@ -344,7 +343,7 @@ pub fn export_metadata(
         "campaign": campaign,
         "campaign_revision": revision,
         "campaign_file": file,
-        "definition_sha256": hex(&Sha256::digest(definition.as_bytes())),
+        "definition_sha256": hex::encode(Sha256::digest(definition.as_bytes())),
         "jamrheo_version": env!("CARGO_PKG_VERSION"),
         "git_commit": crate::io::results::build_git_commit(),
         "kernel_version": crate::KERNEL_VERSION,

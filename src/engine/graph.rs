@@ -210,16 +210,7 @@ pub fn job_key(kind: JobKind, parameters: &str, inputs: &[String]) -> String {
         h.update(b"\0input=");
         h.update(i.as_bytes());
     }
-    hex(&h.finalize())
-}
-
-/// Lower-case hex of bytes.
-pub fn hex(bytes: &[u8]) -> String {
-    let mut s = String::with_capacity(2 * bytes.len());
-    for b in bytes {
-        s.push_str(&format!("{b:02x}"));
-    }
-    s
+    hex::encode(h.finalize())
 }
 
 /// A campaign's jobs of one protocol: its template and its grid, one list per axis (an axis

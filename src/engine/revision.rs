@@ -49,7 +49,7 @@ fn sorted(v: Value) -> Value {
 
 /// Hex SHA-256 of a canonical content.
 pub fn hash(canonical: &str) -> String {
-    Sha256::digest(canonical.as_bytes()).iter().map(|b| format!("{b:02x}")).collect()
+    hex::encode(Sha256::digest(canonical.as_bytes()))
 }
 
 /// Who submits: the user (`$USER`, else `$LOGNAME`, else "unknown") and the host.

@@ -78,7 +78,7 @@ fn hdf5_err(path: &Path, e: hdf5::Error) -> CheckpointError {
 /// Hex SHA-256 of `bytes`.
 pub fn sha256_hex(bytes: &[u8]) -> String {
     use sha2::Digest;
-    sha2::Sha256::digest(bytes).iter().map(|b| format!("{b:02x}")).collect()
+    hex::encode(sha2::Sha256::digest(bytes))
 }
 
 /// Writes `state` for `identity` to `path` atomically.

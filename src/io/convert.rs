@@ -292,7 +292,7 @@ pub fn content_hash(p: &PackingFile) -> String {
         h.update(q[1].to_bits().to_le_bytes());
         h.update(d.to_bits().to_le_bytes());
     }
-    h.finalize().iter().map(|b| format!("{b:02x}")).collect()
+    hex::encode(h.finalize())
 }
 
 #[cfg(test)]

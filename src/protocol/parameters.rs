@@ -165,6 +165,30 @@ pub trait Parameters {
     fn validate(&self) -> Result<(), ParameterError>;
 }
 
+/// Serialized names of parameters in the canonical JSON a job key hashes, each beside the name
+/// the campaign file, the store, the result attributes, `export` and the grid flags give the
+/// same quantity (its grid axis, `crate::protocol::grid::Axis`): the step strain, the strain
+/// amplitude `γ0` and the angular frequency `ω`. The keys were computed with the first names,
+/// so the key's JSON keeps them; what a person reads says the second.
+pub const KEY_NAMES: [(&str, &str); 3] = [("strain", "gamma"), ("amplitude", "gamma"), ("angular_frequency", "omega")];
+
+/// A job's canonical parameters JSON with its fields named as the campaign names them
+/// ([`KEY_NAMES`]; the fields sorted by name): what a result file records as `parameters`. The
+/// typed parameters read either name (serde aliases), so files written before read back the
+/// same. Text that is not a JSON object is returned unchanged.
+pub fn in_campaign_names(canonical: &str) -> String {
+    let Ok(serde_json::Value::Object(fields)) = serde_json::from_str::<serde_json::Value>(canonical) else {
+        return canonical.to_string();
+    };
+    let renamed = |k: String| match KEY_NAMES.iter().find(|(key, _)| *key == k) {
+        Some((_, name)) if !fields.contains_key(*name) => name.to_string(),
+        _ => k,
+    };
+    let named: serde_json::Map<String, serde_json::Value> =
+        fields.clone().into_iter().map(|(k, v)| (renamed(k), v)).collect();
+    serde_json::Value::Object(named).to_string()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -192,6 +216,32 @@ mod tests {
             "step.points_per_decade = 5 is out of range (allowed: 20 ≤ step.points_per_decade ≤ 1000)"
         );
         assert_eq!(Count::between(1, 3).check("k", 3), Ok(3));
+    }
+
+    #[test]
+    fn result_files_name_parameters_as_the_campaign_does_and_both_names_read_back() {
+        use crate::protocol::oscillatory::OscillatoryParameters;
+        use crate::protocol::step::StepParameters;
+        let oscillatory = OscillatoryParameters::new(3e-4, 1e-3);
+        let key = serde_json::to_string(&oscillatory).unwrap();
+        assert!(key.contains("\"amplitude\":0.0003") && key.contains("\"angular_frequency\":0.001"), "{key}");
+        let file = in_campaign_names(&key);
+        assert!(file.contains("\"gamma\":0.0003") && file.contains("\"omega\":0.001"), "{file}");
+        assert!(!file.contains("amplitude") && !file.contains("angular_frequency"), "{file}");
+        assert_eq!(serde_json::from_str::<OscillatoryParameters>(&file).unwrap(), oscillatory);
+        assert_eq!(serde_json::from_str::<OscillatoryParameters>(&key).unwrap(), oscillatory);
+        // the step strain, of any sign; every other field and value as the key has them
+        let step = StepParameters { gamma: -1e-6, ..StepParameters::new(1e-3) };
+        let key = serde_json::to_string(&step).unwrap();
+        let file = in_campaign_names(&key);
+        assert!(file.contains("\"gamma\":-1e-6") && !file.contains("strain"), "{file}");
+        assert_eq!(serde_json::from_str::<StepParameters>(&file).unwrap(), step);
+        let fields = |j: &str| serde_json::from_str::<serde_json::Map<String, serde_json::Value>>(j).unwrap().len();
+        assert_eq!(fields(&file), fields(&key));
+        // a field already named as the campaign names it is left as it is; text stays text
+        assert_eq!(in_campaign_names(r#"{"gamma":1.0,"strain":2.0}"#), r#"{"gamma":1.0,"strain":2.0}"#);
+        assert_eq!(in_campaign_names("{}"), "{}");
+        assert_eq!(in_campaign_names("not json"), "not json");
     }
 }
 

@@ -36,6 +36,16 @@ pub(crate) const ID_RANGE: i64 = 5000;
 /// Keys per look-up statement (both backends allow more than 32 000 bound values).
 pub(crate) const LOOKUP_BINDS: usize = 30_000;
 
+/// Rows in the order of their key-ordered index: random keys inserted in that order touch each
+/// index page once per batch instead of once per row (a 101 200-job submission writes its
+/// memberships and input edges 3× faster on PostgreSQL; the jobs themselves keep graph order,
+/// their ids being the claim order).
+fn by_key<T: Ord>(rows: impl Iterator<Item = T>) -> Vec<T> {
+    let mut rows: Vec<T> = rows.collect();
+    rows.sort_unstable();
+    rows
+}
+
 /// The kinds as quoted SQL literals (what a claim's `{kinds}` is; `''` for none).
 pub(crate) fn kind_list(kinds: &[JobKind]) -> String {
     if kinds.is_empty() {
@@ -835,9 +845,9 @@ where
         }
         let fresh = plan_submission(chunk, &existing)?;
         Self::insert_jobs(&mut tx, &fresh, now).await?;
-        for part in chunk.chunks(BATCH) {
-            let mut qb = with_rows::<DB, _, _>(sql::INSERT_MEMBERSHIPS, part, |mut b, j| {
-                b.push_bind(campaign_id).push_bind(j.key.clone());
+        for part in by_key(chunk.iter().map(|j| j.key.as_str())).chunks(BATCH) {
+            let mut qb = with_rows::<DB, _, _>(sql::INSERT_MEMBERSHIPS, part, |mut b, key| {
+                b.push_bind(campaign_id).push_bind(key.to_string());
             });
             qb.build().execute(&mut *tx).await?;
         }
@@ -893,8 +903,8 @@ where
             });
             qb.build().execute(&mut **tx).await?;
         }
-        let deps: Vec<(&str, &str)> =
-            fresh.iter().flat_map(|n| n.job.inputs.iter().map(move |i| (n.job.key.as_str(), i.as_str()))).collect();
+        let deps =
+            by_key(fresh.iter().flat_map(|n| n.job.inputs.iter().map(move |i| (n.job.key.as_str(), i.as_str()))));
         for part in deps.chunks(BATCH) {
             let mut qb = with_rows::<DB, _, _>(sql::INSERT_INPUTS, part, |mut b, (j, d)| {
                 b.push_bind(j.to_string()).push_bind(d.to_string());

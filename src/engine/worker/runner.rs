@@ -199,13 +199,14 @@ impl ProgressSink for SlotProgress<'_> {
     }
 }
 
-/// The provenance attributes of the file a job attempt writes (io::results::Provenance).
+/// The provenance attributes of the file a job attempt writes (io::results::Provenance): its
+/// parameters named as the campaign names them (`protocol::parameters::in_campaign_names`).
 fn job_provenance(ctx: &JobContext) -> Provenance {
     let j = ctx.job;
     let mut p = Provenance::for_job(
         &j.key,
         &ctx.campaigns,
-        &j.parameters,
+        &crate::protocol::parameters::in_campaign_names(&j.parameters),
         j.seed,
         &crate::engine::host::hostname(),
         j.attempts,
