@@ -12,7 +12,6 @@ use anyhow::{anyhow, bail, Context};
 use jamrheo::analysis::dataset::Dataset;
 use jamrheo::analysis::derived;
 use jamrheo::analysis::tables::{self, Cell, Table};
-use jamrheo::engine::graph::JobKind;
 use jamrheo::engine::store::{Access, JobFilter, JobRecord, JobState, Location, Store};
 use jamrheo::io::packing::validate_configuration;
 use jamrheo::io::records::{aqs_record, step_record};
@@ -30,7 +29,6 @@ use pyo3::types::{PyByteArray, PyBytes, PyDict, PyList};
 use serde_json::Value;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::str::FromStr;
 
 pyo3::create_exception!(
     jamrheo,
@@ -127,15 +125,6 @@ fn runtime() -> Result<tokio::runtime::Runtime> {
         .enable_all()
         .build()
         .context("starting the tokio runtime")
-}
-
-/// `--protocol` and `--where` (the Python keywords are joined into the `--where` text).
-fn job_filter(protocol: Option<&str>, filter: Option<&str>) -> Result<JobFilter> {
-    let mut f = JobFilter::parse_where(filter.unwrap_or(""))?;
-    if let Some(p) = protocol {
-        f.kind = Some(JobKind::from_str(p).map_err(|e| anyhow!("--protocol: {e}"))?);
-    }
-    Ok(f)
 }
 
 /// A table as `[(column, values, kind)]`: numbers as a float64 array (NaN for none), integers
@@ -258,7 +247,7 @@ fn query_table<'py>(
 ) -> PyResult<Bound<'py, PyList>> {
     let table = detached(py, || {
         let db = Db::new(&db, data)?;
-        let f = job_filter(protocol.as_deref(), filter.as_deref())?;
+        let f = JobFilter::select(protocol.as_deref(), filter.as_deref().unwrap_or(""))?;
         query(&db, &what, &campaign, &f)
     })?;
     table_py(py, &table)
@@ -315,7 +304,7 @@ fn job_table<'py>(
 ) -> PyResult<Bound<'py, PyList>> {
     let table = detached(py, || {
         let db = Db::new(&db, data)?;
-        let f = job_filter(protocol.as_deref(), filter.as_deref())?;
+        let f = JobFilter::select(protocol.as_deref(), filter.as_deref().unwrap_or(""))?;
         let data = db.data_dir()?;
         let jobs = db.jobs(&campaign, &f)?;
         let mut t = Table {

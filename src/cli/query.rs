@@ -8,9 +8,7 @@ use anyhow::{bail, Result};
 use jamrheo::analysis::dataset::Dataset;
 use jamrheo::analysis::derived;
 use jamrheo::analysis::tables;
-use jamrheo::engine::graph::JobKind;
 use jamrheo::engine::store::{JobFilter, JobRecord};
-use std::str::FromStr;
 
 /// What to query.
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -41,7 +39,7 @@ pub struct Selection {
 impl Selection {
     /// The store's filter of the protocol and `--where` fields.
     pub fn job_filter(&self) -> Result<JobFilter> {
-        filter(self.protocol.as_deref(), self.filter.as_deref())
+        Ok(JobFilter::select(self.protocol.as_deref(), self.filter.as_deref().unwrap_or(""))?)
     }
 }
 
@@ -57,15 +55,6 @@ pub struct QueryArgs {
     pub select: Selection,
     #[command(flatten)]
     pub output: super::style::FormatArgs,
-}
-
-/// The parsed filter: `--protocol` and `--where`.
-pub fn filter(protocol: Option<&str>, filter: Option<&str>) -> Result<JobFilter> {
-    let mut f = JobFilter::parse_where(filter.unwrap_or(""))?;
-    if let Some(p) = protocol {
-        f.kind = Some(JobKind::from_str(p).map_err(|e| anyhow::anyhow!("--protocol: {e}"))?);
-    }
-    Ok(f)
 }
 
 /// The jobs of a campaign matching `f`.

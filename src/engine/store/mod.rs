@@ -651,6 +651,16 @@ pub struct JobFilter {
 }
 
 impl JobFilter {
+    /// The selection of `--protocol` (a job kind's name, or none) and `--where` (as
+    /// [`Self::parse_where`]), as the command line and the Python package take it.
+    pub fn select(protocol: Option<&str>, filter: &str) -> Result<Self, StoreError> {
+        let mut f = Self::parse_where(filter)?;
+        if let Some(p) = protocol {
+            f.kind = Some(p.parse().map_err(|e| StoreError::Invalid(format!("--protocol: {e}")))?);
+        }
+        Ok(f)
+    }
+
     /// Parses `field=value,field=value`; an unknown field is an error listing the valid ones.
     pub fn parse_where(text: &str) -> Result<Self, StoreError> {
         let mut f = Self::default();
