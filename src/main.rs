@@ -119,6 +119,9 @@ enum Command {
     Protocols {
         #[command(flatten)]
         output: cli::style::FormatArgs,
+        /// Print the rows of docs/engine.md's table of campaign keys instead.
+        #[arg(long)]
+        markdown: bool,
     },
     /// Validate a campaign file and add its new jobs to the database (JSON: {"campaign", "jobs",
     /// "new_jobs"}).
@@ -245,7 +248,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         Command::Inspect { file, output } => cli::inspect::run(&file, output.get()),
         Command::Convert(o) => cli::convert::run(&o),
         Command::Minimize(o) => cli::minimize::run(&o),
-        Command::Protocols { output } => cli::protocols::run(output.get()),
+        Command::Protocols { output, markdown } => cli::protocols::run(output.get(), markdown),
         Command::Aqs { packing, strain_max, out, output } => cli::aqs::run(&packing, strain_max, &out, output.get()),
         Command::Step { packing, gamma, t_max, dt, integrator, out, output } => {
             cli::step::run(&packing, gamma, t_max, dt, &integrator, &out, output.get())

@@ -15,12 +15,12 @@ use jamrheo::protocol::oscillatory::{Oscillatory, OscillatoryParameters, Oscilla
 use jamrheo::protocol::prepare::{Packing, Prepare, PrepareParameters, PreparedSample};
 use jamrheo::protocol::step::{Step, StepParameters, StepResult};
 use jamrheo::protocol::table::Axis;
-use jamrheo::protocol::{run, GridPoint, NoProgress, Parameters, Protocol, REGISTRY};
+use jamrheo::protocol::{run, CampaignRole, Cost, GridPoint, NoProgress, Parameters, Protocol, REGISTRY};
 use std::sync::OnceLock;
 
 /// What the walk needs of each protocol: small, fast parameters and the input they start
 /// from, and one field set out of its range.
-trait Fixture: Record {
+trait Fixture: Record + CampaignRole + Cost {
     fn example() -> (Self::Parameters, Self::Input);
     /// The example with one field out of range, and that field's name.
     fn out_of_range() -> (Self::Parameters, &'static str);
@@ -311,17 +311,6 @@ fn read_with_h5py<P: Protocol>(path: &std::path::Path) {
     }
 }
 
-/// The keys in backticks of docs/engine.md's row of table `[name]`.
-fn documented_keys(name: &str) -> Vec<String> {
-    let doc = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/engine.md")).unwrap();
-    let row = doc
-        .lines()
-        .find(|l| l.starts_with(&format!("| `[{name}]` |")))
-        .unwrap_or_else(|| panic!("docs/engine.md has no row of [{name}]"));
-    let keys = row.split('|').nth(2).unwrap();
-    keys.split('`').skip(1).step_by(2).map(str::to_string).collect()
-}
-
 macro_rules! walk_all {
     ($($name:ident $variant:ident: $p:ty),*) => {
         #[test]
@@ -329,20 +318,30 @@ macro_rules! walk_all {
             let mut walked = Vec::new();
             $(
                 walk::<$p>();
-                assert_eq!(stringify!($name), <$p as Protocol>::TABLE, "the registry's table name");
+                assert_eq!(stringify!($name), <$p as CampaignRole>::TABLE, "the registry's table name");
                 walked.push(<$p as Protocol>::NAME);
             )*
             let registered: Vec<&str> = REGISTRY.iter().map(|d| d.name).collect();
             assert_eq!(walked, registered);
-            // the campaign-file documentation lists exactly each table's keys
-            $(
-                let keys = serde_aux::serde_introspection::serde_introspect::<<$p as Protocol>::Table>();
-                assert_eq!(documented_keys(stringify!($name)), keys, "docs/engine.md's [{}]", stringify!($name));
-            )*
         }
     };
 }
 jamrheo::with_protocols!(walk_all);
+
+/// docs/engine.md's table of campaign keys is the registry's (`jamrheo protocols --markdown`):
+/// every protocol's table, with exactly its keys and its defaults.
+#[test]
+fn the_documented_campaign_tables_are_the_registry_s() {
+    let doc = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/engine.md")).unwrap();
+    let generated = jamrheo::protocol::registry::campaign_tables_markdown();
+    let documented: Vec<&str> = doc.lines().filter(|l| l.starts_with("| `[")).collect();
+    let rows: Vec<&str> = generated.lines().collect();
+    assert_eq!(
+        documented, rows,
+        "docs/engine.md's campaign tables: regenerate them with `jamrheo protocols --markdown`"
+    );
+    assert!(doc.contains(&generated), "docs/engine.md's campaign tables are one block");
+}
 
 #[test]
 fn the_registry_declares_inputs_before_dependants_and_names_each_once() {

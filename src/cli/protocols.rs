@@ -1,13 +1,14 @@
-//! `jamrheo protocols [--format table|csv|json]`: the protocols of this build, from the
-//! registry (`jamrheo::with_protocols!`): each one's campaign table and its keys, its grid
-//! axes, its input, its revision, and the series and scalars its results hold (the names
-//! `query` and `export` read).
+//! `jamrheo protocols [--format table|csv|json] [--markdown]`: the protocols of this build,
+//! from the registry (`jamrheo::protocol::REGISTRY`): each one's campaign table and its keys,
+//! its grid axes, its input, its revision, and the series and scalars its results hold (the
+//! names `query` and `export` read); `--markdown`, the rows of docs/engine.md's table of
+//! campaign keys.
 
 use super::style::{self, Format};
 use anyhow::Result;
-use jamrheo::protocol::Protocol;
+use jamrheo::protocol::registry::campaign_tables_markdown;
+use jamrheo::protocol::{Descriptor, REGISTRY};
 use serde::Serialize;
-use serde_aux::serde_introspection::serde_introspect;
 
 /// One protocol as the listing shows it.
 #[derive(Serialize)]
@@ -26,32 +27,27 @@ struct Listed {
     scalars: &'static [&'static str],
 }
 
-fn listed<P: Protocol>() -> Listed {
+fn listed(d: &Descriptor) -> Listed {
     Listed {
-        name: P::NAME,
-        summary: P::SUMMARY,
-        input: P::INPUT,
-        revision: P::REVISION,
-        table: P::TABLE,
-        grid: P::grids(&Default::default()).iter().map(|g| g.axis.field()).collect(),
-        table_keys: serde_introspect::<P::Table>(),
-        series: P::SERIES.iter().map(|s| s.name).collect(),
-        scalars: P::SCALARS,
+        name: d.name,
+        summary: d.summary,
+        input: d.input,
+        revision: d.revision,
+        table: d.table,
+        grid: (d.table_axes)().iter().map(|a| a.field()).collect(),
+        table_keys: (d.table_keys)(),
+        series: d.series.iter().map(|s| s.name).collect(),
+        scalars: d.scalars,
     }
 }
 
-macro_rules! every_protocol {
-    ($($name:ident $variant:ident: $p:ty),*) => {
-        fn every_protocol() -> Vec<Listed> {
-            vec![$(listed::<$p>()),*]
-        }
-    };
-}
-jamrheo::with_protocols!(every_protocol);
-
-/// Prints the protocols.
-pub fn run(format: Format) -> Result<()> {
-    let protocols = every_protocol();
+/// Prints the protocols; with `markdown`, the rows of docs/engine.md's table of campaign keys.
+pub fn run(format: Format, markdown: bool) -> Result<()> {
+    if markdown {
+        print!("{}", campaign_tables_markdown());
+        return Ok(());
+    }
+    let protocols: Vec<Listed> = REGISTRY.iter().map(listed).collect();
     style::print(format, &protocols, || {
         for p in &protocols {
             let from = p.input.map_or(String::new(), |i| format!(" (from {i})"));

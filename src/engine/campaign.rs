@@ -2,7 +2,7 @@
 //! validated into a [`Campaign`] before anything touches the database.
 //!
 //! Parsing is two-staged. Serde (with `deny_unknown_fields` on every table) maps the text onto
-//! [`RawCampaign`], whose tables are the protocols' own (`Protocol::Table`, one per protocol of
+//! [`RawCampaign`], whose tables are the protocols' own (`CampaignRole::Table`, one per protocol of
 //! the registry), so a misspelt or unknown key is an error naming its dotted path and the keys
 //! that are allowed; then [`Campaign::from_raw`] checks every value against its allowed range:
 //! each protocol's template and the job at every grid value through the protocol's own
@@ -36,9 +36,10 @@ use crate::protocol::prepare::{PrepareParameters, ALPHA, PARTICLES};
 use crate::protocol::table::saturating_u64;
 use crate::protocol::table::TableGrid;
 pub use crate::protocol::table::{Grid, GridItem, LogRange};
-use crate::protocol::{Axes, Protocol};
+use crate::protocol::{Axes, CampaignRole, REGISTRY};
 use serde::de::{self, MapAccess, SeqAccess, Visitor};
 use serde::{Deserialize, Deserializer};
+use std::any::Any;
 use std::fmt;
 use std::path::{Path, PathBuf};
 use thiserror::Error;
@@ -198,9 +199,9 @@ impl<'de> Deserialize<'de> for RawSeeds {
     }
 }
 
-/// The campaign file as written (serde layer), and every protocol's part of a campaign: both
-/// made from the protocol registry (`crate::with_protocols!`), one optional table per
-/// protocol named by it ([`Protocol::Table`]).
+/// The campaign file as written (serde layer), made from the protocol registry
+/// (`crate::with_protocols!`): one optional table per protocol, named by it
+/// ([`CampaignRole::Table`]).
 macro_rules! campaign_tables {
     ($($name:ident $variant:ident: $p:ty),*) => {
         /// The campaign file as written (serde layer).
@@ -214,61 +215,61 @@ macro_rules! campaign_tables {
             pub seeds: RawSeeds,
             $(
                 #[doc = concat!("`[", stringify!($name), "]`.")]
-                pub $name: Option<<$p as Protocol>::Table>,
+                pub $name: Option<<$p as CampaignRole>::Table>,
             )*
         }
 
         impl RawCampaign {
-            /// The kinds whose tables the file has.
-            fn tables(&self) -> Vec<JobKind> {
-                let mut kinds = Vec::new();
-                $(
-                    if self.$name.is_some() {
-                        kinds.push(JobKind::$variant);
-                    }
-                )*
-                kinds
-            }
-        }
-
-        /// Every protocol's plan, in the registry's order: from its table, or from its table's
-        /// defaults when it is (up its chain of inputs) the input of a protocol whose table
-        /// the file has. `training` starts as the paper's parameters at the campaign's `N`
-        /// and `α` and is the `[prepare]` table's from then on.
-        #[allow(unused_assignments)] // (the last protocol's update of `training` is not read)
-        fn plans(c: &Check, raw: &RawCampaign, mut training: PrepareParameters) -> Result<Vec<Plan>, CampaignError> {
-            let mut needed = raw.tables();
-            for kind in JobKind::ALL.into_iter().rev() {
-                if let Some(input) = kind.input().filter(|_| needed.contains(&kind)) {
-                    needed.push(input);
+            /// The table of `kind`'s protocol, if the file has it.
+            fn table(&self, kind: JobKind) -> Option<&dyn Any> {
+                match kind {
+                    $(JobKind::$variant => self.$name.as_ref().map(|t| t as &dyn Any)),*
                 }
             }
-            let mut plans = Vec::new();
-            $(
-                if needed.contains(&JobKind::$variant) {
-                    let plan = c.protocol::<$p>(raw.$name.as_ref(), &training, JobTemplate::$variant, Axes::NONE)?;
-                    if let JobTemplate::Prepare(p) = &plan.template {
-                        training = p.clone();
-                    }
-                    plans.push(plan);
-                }
-            )*
-            Ok(plans)
-        }
-
-        /// The tables that declare a grid (`[aqs]`, …): a campaign needs one of them.
-        fn measuring_tables() -> Vec<String> {
-            let mut names = Vec::new();
-            $(
-                if !<$p as Protocol>::grids(&Default::default()).is_empty() {
-                    names.push(format!("[{}]", <$p as Protocol>::NAME));
-                }
-            )*
-            names
         }
     };
 }
 crate::with_protocols!(campaign_tables);
+
+impl RawCampaign {
+    /// The kinds whose tables the file has.
+    fn tables(&self) -> Vec<JobKind> {
+        JobKind::ALL.into_iter().filter(|k| self.table(*k).is_some()).collect()
+    }
+}
+
+/// `kinds` and, up their chains, their inputs, but for inputs in `roots` (whose jobs a campaign
+/// has from elsewhere: its packing files).
+pub(super) fn with_inputs(mut kinds: Vec<JobKind>, roots: &[JobKind]) -> Vec<JobKind> {
+    for kind in JobKind::ALL.into_iter().rev() {
+        if let Some(input) = kind.input().filter(|i| kinds.contains(&kind) && !roots.contains(i)) {
+            kinds.push(input);
+        }
+    }
+    kinds
+}
+
+/// Every protocol's plan, in the registry's order: from its table, or from its table's
+/// defaults when it is (up its chain of inputs) the input of a protocol whose table the file
+/// has. `training` starts as the paper's parameters at the campaign's `N` and `α` and is the
+/// `[prepare]` table's from then on.
+fn plans(c: &Check, raw: &RawCampaign, mut training: PrepareParameters) -> Result<Vec<Plan>, CampaignError> {
+    let needed = with_inputs(raw.tables(), &[]);
+    let mut plans = Vec::new();
+    for kind in JobKind::ALL.into_iter().filter(|k| needed.contains(k)) {
+        let plan = c.protocol(kind, raw.table(kind), &training, Axes::NONE)?;
+        if let JobTemplate::Prepare(p) = &plan.template {
+            training = p.clone();
+        }
+        plans.push(plan);
+    }
+    Ok(plans)
+}
+
+/// The tables that declare a grid (`[aqs]`, …): a campaign needs one of them.
+fn measuring_tables() -> Vec<String> {
+    REGISTRY.iter().filter(|d| !(d.table_axes)().is_empty()).map(|d| format!("[{}]", d.table)).collect()
+}
 
 /// A validated campaign.
 #[derive(Clone, Debug, PartialEq)]
@@ -402,30 +403,31 @@ impl Check<'_> {
         Ok(p)
     }
 
-    /// Protocol `P`'s plan, from its table (`None`: the defaults, no grid): its template
-    /// ([`Protocol::template`], `wrap`ped as the engine's [`JobTemplate`]), its grids (each
-    /// point within its range) and every grid value checked in a job against `P`'s own ranges
+    /// The plan of `kind`'s protocol, from its table (`None`: the defaults, no grid): its
+    /// template ([`CampaignRole::template`]), its grids (each point within its range) and
+    /// every grid value checked in a job against the protocol's own ranges
     /// ([`Plan::checked_points`]); each error under the table's name. The axes in `given` take
     /// no grid from the table (a campaign on packing files: `δφ` is each file's).
-    pub(super) fn protocol<P: Protocol>(
+    pub(super) fn protocol(
         &self,
-        table: Option<&P::Table>,
+        kind: JobKind,
+        table: Option<&dyn Any>,
         training: &PrepareParameters,
-        wrap: fn(P::Template) -> JobTemplate,
         given: Axes,
     ) -> Result<Plan, CampaignError> {
-        let defaults = P::Table::default();
-        let t = table.unwrap_or(&defaults);
-        let template = P::template(t, training).map_err(|e| self.parameter(e.within(P::NAME)))?;
-        let mut plan = Plan::inputs_only(wrap(template.clone()));
+        let d = kind.descriptor();
+        let defaults = (d.default_table)();
+        let t = table.unwrap_or(&*defaults);
+        let template = (d.template)(t, training).map_err(|e| self.parameter(e.within(d.name)))?;
+        let mut plan = Plan::inputs_only(JobTemplate::of(kind, template));
         if table.is_some() {
-            for TableGrid { axis, grid, range } in P::grids(t).into_iter().filter(|g| !given.has(g.axis)) {
-                *plan.grid_mut(axis) = self.grid(&format!("{}.{}", P::NAME, axis.field()), grid, range)?;
+            for TableGrid { axis, grid, range } in (d.grids)(t).into_iter().filter(|g| !given.has(g.axis)) {
+                *plan.grid_mut(axis) = self.grid(&format!("{}.{}", d.name, axis.field()), grid, range)?;
             }
         }
-        let written = P::written_integers(t);
+        let written = (d.written_integers)(t);
         for point in plan.checked_points() {
-            self.validated(P::NAME, P::at(&template, point, 0), &written)?;
+            self.validated(d.name, plan.template.at(point, 0), &written)?;
         }
         Ok(plan)
     }

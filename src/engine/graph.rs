@@ -17,16 +17,17 @@
 //! The graph knows campaigns only as a [`Sweep`], so it imports nothing from the campaign
 //! module that builds them (whose checks use the graph's estimates).
 
-use crate::protocol::{Axes, Axis, Descriptor, GridPoint, Protocol, REGISTRY};
+use crate::protocol::{
+    Axes, Axis, CampaignRole, Descriptor, GridPoint, ParameterError, Parameters, Protocol, REGISTRY,
+};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
+use std::any::Any;
 use std::collections::{HashMap, HashSet};
 use std::fmt;
 use std::str::FromStr;
 
-/// The kinds of job, their typed parameters and a campaign's templates of them: one variant
-/// per protocol of the registry (`crate::with_protocols!`, in its order), so a protocol's
-/// kind, parameters and template are its [`Protocol`] impl's.
+/// The kinds of job, one per protocol of the registry (`crate::with_protocols!`, in its order).
 macro_rules! job_kinds {
     ($($name:ident $variant:ident: $p:ty),*) => {
         /// The kinds of job, one per protocol (what each measures: [`Descriptor::summary`]).
@@ -43,7 +44,14 @@ macro_rules! job_kinds {
             /// Every kind, in dependency order (the registry's).
             pub const ALL: [JobKind; REGISTRY.len()] = [$(JobKind::$variant),*];
         }
+    };
+}
+crate::with_protocols!(job_kinds);
 
+/// A job's typed parameters, one variant per protocol ([`Protocol::Parameters`]), and the
+/// conversions between them and the registry's `dyn Any`.
+macro_rules! job_parameters {
+    ($($name:ident $variant:ident: $p:ty),*) => {
         /// Typed parameters of a job, one variant per kind (serialised canonically into the key).
         #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
         #[serde(tag = "kind", content = "parameters", rename_all = "snake_case")]
@@ -55,64 +63,101 @@ macro_rules! job_kinds {
         }
 
         impl JobParameters {
-            /// The kind of job these parameters belong to.
-            pub fn kind(&self) -> JobKind {
+            /// The kind of job these parameters belong to, and the parameters themselves.
+            fn erased(&self) -> (JobKind, &dyn Any) {
                 match self {
-                    $(JobParameters::$variant(_) => JobKind::$variant),*
+                    $(JobParameters::$variant(p) => (JobKind::$variant, p as &dyn Any)),*
                 }
             }
 
-            /// Canonical JSON of the parameters alone.
-            pub fn canonical_json(&self) -> String {
-                match self {
-                    $(JobParameters::$variant(p) => serde_json::to_string(p)),*
-                }
-                .expect("parameter structs serialise")
-            }
-
-            /// Parses the canonical JSON stored for a job of `kind`.
-            pub fn from_json(kind: JobKind, json: &str) -> Result<Self, serde_json::Error> {
-                Ok(match kind {
-                    $(JobKind::$variant => JobParameters::$variant(serde_json::from_str(json)?)),*
-                })
-            }
-
-            /// The cost model's work measure of the job at `point` with `n` particles
-            /// ([`Protocol::work`]).
-            pub fn work(&self, n: usize, point: GridPoint) -> f64 {
-                match self {
-                    $(JobParameters::$variant(p) => <$p as Protocol>::work(p, n, point)),*
-                }
-            }
-        }
-
-        /// A campaign's template of one protocol's jobs ([`Protocol::Template`]).
-        #[derive(Clone, Debug, PartialEq)]
-        pub enum JobTemplate {
-            $(
-                #[doc = concat!("[`Protocol::Template`] of `", stringify!($p), "`.")]
-                $variant(<$p as Protocol>::Template)
-            ),*
-        }
-
-        impl JobTemplate {
-            /// The kind of the jobs it makes.
-            pub fn kind(&self) -> JobKind {
-                match self {
-                    $(JobTemplate::$variant(_) => JobKind::$variant),*
-                }
-            }
-
-            /// The parameters of the job at `point` for `seed` ([`Protocol::at`]).
-            pub fn at(&self, point: GridPoint, seed: u64) -> JobParameters {
-                match self {
-                    $(JobTemplate::$variant(t) => JobParameters::$variant(<$p as Protocol>::at(t, point, seed))),*
+            /// Parameters of `kind` from the registry's functions (which made them of its type).
+            fn of(kind: JobKind, p: Box<dyn Any>) -> Self {
+                match kind {
+                    $(JobKind::$variant => JobParameters::$variant(*p.downcast().expect("parameters of the kind"))),*
                 }
             }
         }
     };
 }
-crate::with_protocols!(job_kinds);
+crate::with_protocols!(job_parameters);
+
+/// A campaign's template of one protocol's jobs, one variant per protocol
+/// ([`CampaignRole::Template`]), and the conversions between them and `dyn Any`.
+macro_rules! job_templates {
+    ($($name:ident $variant:ident: $p:ty),*) => {
+        /// A campaign's template of one protocol's jobs ([`CampaignRole::Template`]).
+        #[derive(Clone, Debug, PartialEq)]
+        pub enum JobTemplate {
+            $(
+                #[doc = concat!("[`CampaignRole::Template`] of `", stringify!($p), "`.")]
+                $variant(<$p as CampaignRole>::Template)
+            ),*
+        }
+
+        impl JobTemplate {
+            /// The kind of the jobs it makes, and the template itself.
+            fn erased(&self) -> (JobKind, &dyn Any) {
+                match self {
+                    $(JobTemplate::$variant(t) => (JobKind::$variant, t as &dyn Any)),*
+                }
+            }
+
+            /// The template of `kind` from the registry's functions (which made it of its type).
+            pub fn of(kind: JobKind, t: Box<dyn Any>) -> Self {
+                match kind {
+                    $(JobKind::$variant => JobTemplate::$variant(*t.downcast().expect("a template of the kind"))),*
+                }
+            }
+        }
+    };
+}
+crate::with_protocols!(job_templates);
+
+impl JobParameters {
+    /// The kind of job these parameters belong to.
+    pub fn kind(&self) -> JobKind {
+        self.erased().0
+    }
+
+    /// Canonical JSON of the parameters alone (`serde_json` of the typed struct).
+    pub fn canonical_json(&self) -> String {
+        let (kind, p) = self.erased();
+        (kind.descriptor().canonical_json)(p)
+    }
+
+    /// Parses the canonical JSON stored for a job of `kind`.
+    pub fn from_json(kind: JobKind, json: &str) -> Result<Self, serde_json::Error> {
+        Ok(JobParameters::of(kind, (kind.descriptor().from_json)(json)?))
+    }
+
+    /// The cost model's work measure of the job at `point` with `n` particles
+    /// ([`crate::protocol::Cost::work`]).
+    pub fn work(&self, n: usize, point: GridPoint) -> f64 {
+        let (kind, p) = self.erased();
+        (kind.descriptor().work)(p, n, point)
+    }
+}
+
+impl Parameters for JobParameters {
+    /// Checks them against their protocol's ranges.
+    fn validate(&self) -> Result<(), ParameterError> {
+        let (kind, p) = self.erased();
+        (kind.descriptor().validate)(p)
+    }
+}
+
+impl JobTemplate {
+    /// The kind of the jobs it makes.
+    pub fn kind(&self) -> JobKind {
+        self.erased().0
+    }
+
+    /// The parameters of the job at `point` for `seed` ([`CampaignRole::at`]).
+    pub fn at(&self, point: GridPoint, seed: u64) -> JobParameters {
+        let (kind, t) = self.erased();
+        JobParameters::of(kind, (kind.descriptor().at)(t, point, seed))
+    }
+}
 
 impl JobKind {
     /// The protocol's entry in the registry (`crate::protocol::REGISTRY`, whose order is that of
@@ -138,7 +183,7 @@ impl JobKind {
         JobKind::ALL.into_iter().find(|k| k.as_str() == input)
     }
 
-    /// The axes of its campaign grid ([`Protocol::AXES`]).
+    /// The axes of its campaign grid ([`CampaignRole::AXES`]).
     pub fn axes(self) -> Axes {
         self.descriptor().axes
     }
@@ -166,7 +211,7 @@ pub const PARTICLE_BYTES: u64 = 2048;
 
 /// An upper bound on the memory (bytes) one job of `kind` needs at `n` particles:
 /// `PARTICLE_BYTES · N` for its state, plus `D · 8 · (2N)²` for the `D` dense `2N × 2N` f64
-/// matrices its protocol holds at its peak ([`Protocol::DENSE_MATRICES`]: the Hessian, its
+/// matrices its protocol holds at its peak ([`crate::protocol::Cost::DENSE_MATRICES`]: the Hessian, its
 /// eigenvectors and the eigensolver's scratch of a mode analysis; rattlers removed only make
 /// `H` smaller). Saturating.
 pub fn memory_estimate(kind: JobKind, n: usize) -> u64 {

@@ -22,8 +22,8 @@
 //! Templates are made at each file's `α` (its `N` sets the cost and memory estimates); a file
 //! with `ε ≠ 1` is refused (the protocols measure in units of `ε`).
 
-use super::{from_deserializer, Campaign, CampaignError, Check, MAX_JOBS};
-use crate::engine::graph::{JobKind, JobParameters, JobTemplate, Plan, Root};
+use super::{from_deserializer, with_inputs, Campaign, CampaignError, Check, MAX_JOBS};
+use crate::engine::graph::{JobKind, JobParameters, Plan, Root};
 use crate::io::convert::{content_hash, read_packing_any};
 use crate::io::imported::stage as stage_packing;
 use crate::io::text::Metadata;
@@ -31,8 +31,9 @@ use crate::io::PackingFile;
 use crate::protocol::import::{ImportParameters, PackingsTable};
 use crate::protocol::prepare::{PrepareParameters, PARTICLES};
 use crate::protocol::table::Axis;
-use crate::protocol::{Axes, Protocol};
+use crate::protocol::{Axes, CampaignRole};
 use serde::Deserialize;
+use std::any::Any;
 use std::path::{Path, PathBuf};
 
 /// Largest number of files in `[packings]`.
@@ -86,47 +87,37 @@ macro_rules! packings_campaign {
             version: i64,
             name: String,
             $(
-                $name: Option<<$p as Protocol>::Table>,
+                $name: Option<<$p as CampaignRole>::Table>,
             )*
         }
 
         impl RawPackingsCampaign {
-            /// The measurement kinds whose tables it has.
-            fn tables(&self) -> Vec<JobKind> {
-                let mut kinds = Vec::new();
-                $(
-                    if self.$name.is_some() {
-                        kinds.push(JobKind::$variant);
-                    }
-                )*
-                kinds.retain(|k| !matches!(k, JobKind::Prepare | JobKind::Packing | JobKind::Import));
-                kinds
-            }
-        }
-
-        /// The measurements' plans at `training`'s `N` and `α`, in the registry's order:
-        /// those of its tables and of their inputs up to the packing (a `[modes]` table's
-        /// steps), their grids without `δφ`.
-        fn plans(c: &Check, raw: &RawPackingsCampaign, training: &PrepareParameters) -> Result<Vec<Plan>, CampaignError> {
-            let mut needed = raw.tables();
-            for kind in JobKind::ALL.into_iter().rev() {
-                if let Some(input) = kind.input().filter(|_| needed.contains(&kind)) {
-                    if input != JobKind::Packing {
-                        needed.push(input);
-                    }
+            /// The table of `kind`'s protocol, if the file has it.
+            fn table(&self, kind: JobKind) -> Option<&dyn Any> {
+                match kind {
+                    $(JobKind::$variant => self.$name.as_ref().map(|t| t as &dyn Any)),*
                 }
             }
-            let mut plans = Vec::new();
-            $(
-                if needed.contains(&JobKind::$variant) {
-                    plans.push(c.protocol::<$p>(raw.$name.as_ref(), training, JobTemplate::$variant, Axes::OFFSET)?);
-                }
-            )*
-            Ok(plans)
         }
     };
 }
 crate::with_protocols!(packings_campaign);
+
+/// The kinds whose jobs a campaign on packing files has from its files, not from a table.
+const FROM_FILES: [JobKind; 3] = [JobKind::Prepare, JobKind::Packing, JobKind::Import];
+
+/// The measurements' plans at `training`'s `N` and `α`, in the registry's order: those of
+/// the file's tables and of their inputs up to the packing (a `[modes]` table's steps), their
+/// grids without `δφ`.
+fn plans(c: &Check, raw: &RawPackingsCampaign, training: &PrepareParameters) -> Result<Vec<Plan>, CampaignError> {
+    let own = JobKind::ALL.into_iter().filter(|k| !FROM_FILES.contains(k) && raw.table(*k).is_some()).collect();
+    let needed = with_inputs(own, &FROM_FILES);
+    let mut plans = Vec::new();
+    for kind in JobKind::ALL.into_iter().filter(|k| needed.contains(k)) {
+        plans.push(c.protocol(kind, raw.table(kind), training, Axes::OFFSET)?);
+    }
+    Ok(plans)
+}
 
 /// Parses and validates a campaign on packing files: `text` as if read from `path`, its files
 /// read relative to `path`'s folder.

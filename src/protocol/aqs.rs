@@ -13,7 +13,7 @@ use super::parameters::{Count, ParameterError, Parameters, Range};
 use super::prepare::MEAN_FORCE_TOLERANCE;
 use super::prepare::{PrepareParameters, OFFSET};
 use super::table::{saturating_u32, Axis, Grid, TableGrid};
-use super::{Advance, Axes, GridPoint, Protocol, ProtocolError, Series, StateMachine};
+use super::{Advance, Axes, CampaignRole, Cost, GridPoint, Protocol, ProtocolError, Series, StateMachine};
 use crate::kernel::{Configuration, Fire, FireParameters, Interaction, SoftSpherePotential};
 use serde::{Deserialize, Serialize};
 
@@ -309,19 +309,25 @@ impl Protocol for Aqs {
         AqsState::new(parameters, packing)
     }
 
+    fn scalars(r: &AqsResult) -> Vec<(&'static str, f64)> {
+        let first = r.points.first();
+        vec![
+            (names::G_QS_FIRST, first.map(|q| q.modulus).unwrap_or(f64::NAN)),
+            (names::GAMMA_FIRST, first.map(|q| q.strain).unwrap_or(f64::NAN)),
+            (names::G_QS_LAST, r.points.last().map(|q| q.modulus).unwrap_or(f64::NAN)),
+            (names::STRESS_DROPS, r.drops.len() as f64),
+        ]
+    }
+}
+
+impl CampaignRole for Aqs {
+    const DEFAULTS: &'static str = "`AqsParameters::default()` (paper §II)";
     const AXES: Axes = Axes::OFFSET;
     type Template = AqsParameters;
 
     fn at(template: &AqsParameters, _: GridPoint, _: u64) -> AqsParameters {
         template.clone()
     }
-
-    /// `N^a · p`, `p` the strain points (one FIRE minimisation each).
-    fn work(p: &AqsParameters, n: usize, _: GridPoint) -> f64 {
-        super::prepare::fire_work(n) * p.strains().len().max(1) as f64
-    }
-
-    const SECONDS_PER_WORK: f64 = 8.0e-6;
 
     type Table = AqsTable;
 
@@ -348,14 +354,13 @@ impl Protocol for Aqs {
     fn written_integers(t: &AqsTable) -> Vec<(&'static str, Option<i64>)> {
         vec![("points_per_decade", t.points_per_decade)]
     }
+}
 
-    fn scalars(r: &AqsResult) -> Vec<(&'static str, f64)> {
-        let first = r.points.first();
-        vec![
-            (names::G_QS_FIRST, first.map(|q| q.modulus).unwrap_or(f64::NAN)),
-            (names::GAMMA_FIRST, first.map(|q| q.strain).unwrap_or(f64::NAN)),
-            (names::G_QS_LAST, r.points.last().map(|q| q.modulus).unwrap_or(f64::NAN)),
-            (names::STRESS_DROPS, r.drops.len() as f64),
-        ]
+impl Cost for Aqs {
+    /// `N^a · p`, `p` the strain points (one FIRE minimisation each).
+    fn work(p: &AqsParameters, n: usize, _: GridPoint) -> f64 {
+        super::prepare::fire_work(n) * p.strains().len().max(1) as f64
     }
+
+    const SECONDS_PER_WORK: f64 = 8.0e-6;
 }

@@ -13,7 +13,7 @@
 
 use super::parameters::{Count, ParameterError, Parameters};
 use super::prepare::{packing_scalars, PrepareParameters, ALPHA, PACKING_SCALARS, PARTICLES};
-use super::{Advance, Axes, GridPoint, Protocol, ProtocolError, StateMachine};
+use super::{Advance, Axes, CampaignRole, Cost, GridPoint, Protocol, ProtocolError, StateMachine};
 use crate::kernel::{Configuration, SoftSpherePotential};
 use serde::{Deserialize, Serialize};
 
@@ -114,7 +114,6 @@ pub struct Import;
 
 impl Protocol for Import {
     const NAME: &'static str = "import";
-    const TABLE: &'static str = "packings";
     const REVISION: u32 = 1;
     const INPUT: Option<&'static str> = None;
     const SUMMARY: &'static str = "a packing file of the user's, checked and staged as a measurement's input";
@@ -131,21 +130,19 @@ impl Protocol for Import {
     fn scalars(p: &ImportedPacking) -> Vec<(&'static str, f64)> {
         packing_scalars(p.potential, &p.configuration)
     }
+}
 
+impl CampaignRole for Import {
+    const TABLE: &'static str = "packings";
+    const DEFAULTS: &'static str = "the user's packing files the campaign starts from (1 … 100000), in place of n, alpha, seeds, [prepare] and [packing] (see \"Campaigns on packing files\")";
     const AXES: Axes = Axes::NONE;
+
     /// The parameters of one file (a campaign makes one per file, not from the table).
     type Template = ImportParameters;
 
     fn at(template: &ImportParameters, _: GridPoint, _: u64) -> ImportParameters {
         template.clone()
     }
-
-    /// `N`: one read, one hash and one write of the packing.
-    fn work(_: &ImportParameters, n: usize, _: GridPoint) -> f64 {
-        n.max(1) as f64
-    }
-
-    const SECONDS_PER_WORK: f64 = 2.0e-6;
 
     type Table = PackingsTable;
 
@@ -154,6 +151,15 @@ impl Protocol for Import {
     fn template(_: &PackingsTable, training: &PrepareParameters) -> Result<ImportParameters, ParameterError> {
         Ok(ImportParameters { content_hash: "0".repeat(64), n: training.n })
     }
+}
+
+impl Cost for Import {
+    /// `N`: one read, one hash and one write of the packing.
+    fn work(_: &ImportParameters, n: usize, _: GridPoint) -> f64 {
+        n.max(1) as f64
+    }
+
+    const SECONDS_PER_WORK: f64 = 2.0e-6;
 }
 
 #[cfg(test)]

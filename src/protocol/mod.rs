@@ -18,12 +18,14 @@ pub mod modes;
 pub mod oscillatory;
 pub mod parameters;
 pub mod prepare;
+pub mod registry;
 pub mod step;
 pub mod table;
 
 use crate::error::KernelError;
 pub use grid::{Axes, Axis, GridPoint};
 pub use parameters::{ParameterError, Parameters, Range};
+pub use registry::{series, Descriptor};
 use serde::de::DeserializeOwned;
 use serde::Serialize;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -75,19 +77,19 @@ pub trait StateMachine: Serialize + DeserializeOwned {
     }
 }
 
-/// A measurement protocol as the rest of the program sees it: the roles it plays, not the
-/// plumbing around it. The job graph keys a job by [`Protocol::NAME`], [`Protocol::REVISION`]
-/// and the canonical JSON of [`Protocol::Parameters`] (whose `validate()` is the one place its
-/// ranges are written); a job starts [`Protocol::start`] from what its [`Protocol::INPUT`]
-/// produced, drives the [`StateMachine`] with checkpoints, and stores the result file (series
-/// [`Protocol::SERIES`], `crate::io::records`) and the scalar results [`Protocol::scalars`]
-/// (named by [`Protocol::SCALARS`]). [`REGISTRY`] lists every protocol, in dependency order;
-/// the engine's job kinds, its worker and the analysis loop over it (docs/architecture.md).
+/// A measurement protocol's physics and naming: what it is called, what it starts from, the
+/// state machine it drives and the results it gives. The job graph keys a job by
+/// [`Protocol::NAME`], [`Protocol::REVISION`] and the canonical JSON of
+/// [`Protocol::Parameters`] (whose `validate()` is the one place its ranges are written); a job
+/// starts [`Protocol::start`] from what its [`Protocol::INPUT`] produced, drives the
+/// [`StateMachine`] with checkpoints, and stores the result file (series [`Protocol::SERIES`],
+/// `crate::io::records`) and the scalar results [`Protocol::scalars`] (named by
+/// [`Protocol::SCALARS`]). Its other roles are [`CampaignRole`] (its part of a campaign file
+/// and of the job graph) and [`Cost`] (its cost model); [`REGISTRY`] lists every protocol with
+/// all three, in dependency order (docs/architecture.md).
 pub trait Protocol: 'static {
-    /// The job kind's name: job keys, the database, checkpoints, file names, campaign tables.
+    /// The job kind's name: job keys, the database, checkpoints, file names.
     const NAME: &'static str;
-    /// Its table's key in a campaign file: [`Protocol::NAME`], but `[packings]` for `import`.
-    const TABLE: &'static str = Self::NAME;
     /// Revision of the protocol's semantics beyond the kernel's: raised when its results
     /// change for the same parameters, so results of the old semantics are not reused. Part of
     /// the job key only when above 1 (keys of unrevised protocols stay as they were).
@@ -112,34 +114,31 @@ pub trait Protocol: 'static {
     /// The scalar results of an output, named by [`Protocol::SCALARS`] (a fit that does not
     /// exist leaves its scalar out).
     fn scalars(output: &<Self::Machine as StateMachine>::Output) -> Vec<(&'static str, f64)>;
+}
+
+/// A protocol's campaign role: its table in a campaign file and its jobs on a campaign's grid.
+pub trait CampaignRole: Protocol {
+    /// Its table's key in a campaign file: [`Protocol::NAME`], but `[packings]` for `import`.
+    const TABLE: &'static str = Self::NAME;
+    /// Where its table's defaults come from (a line of docs/engine.md's campaign keys, as
+    /// `jamrheo protocols --markdown` writes them).
+    const DEFAULTS: &'static str;
     /// The axes of its campaign grid: a job's [`GridPoint`] has exactly these coordinates, and
     /// its input is the job of [`Protocol::INPUT`] at the point's projection onto the input's
     /// axes (the job graph, `crate::engine::graph`).
     const AXES: Axes;
     /// What a campaign sets once for every job of this protocol (its table's parameters).
     type Template: Clone + std::fmt::Debug + PartialEq;
-    /// The parameters of the job at `point` of a campaign's grid, for sample `seed`.
-    fn at(template: &Self::Template, point: GridPoint, seed: u64) -> Self::Parameters;
-    /// The cost model's work measure of a job of `n` particles at `point`
-    /// (`crate::engine::cost`: CPU seconds ≈ coefficient · work).
-    fn work(parameters: &Self::Parameters, n: usize, point: GridPoint) -> f64;
-    /// Built-in CPU seconds per unit of [`Protocol::work`], measured on this kernel
-    /// (docs/engine.md, "Cost model"); a store with enough finished jobs refits it.
-    const SECONDS_PER_WORK: f64;
-    /// Dense `2N × 2N` f64 matrices a job holds at its peak beside its `O(N)` state (the
-    /// memory bound of a job, `crate::engine::graph::memory_estimate`); none but for a mode
-    /// analysis.
-    const DENSE_MATRICES: u64 = 0;
-    /// Its table in a campaign file (`[aqs]`, named [`Protocol::NAME`]), as written: its grids
-    /// ([`Protocol::grids`]) and overrides of its parameters' defaults, unknown keys refused.
-    /// The default is the table of a protocol a campaign runs only as another's input.
-    type Table: serde::de::DeserializeOwned + Default + std::fmt::Debug;
+    /// Its table in a campaign file (`[aqs]`, named [`CampaignRole::TABLE`]), as written: its
+    /// grids ([`CampaignRole::grids`]) and overrides of its parameters' defaults, unknown keys
+    /// refused. The default is the table of a protocol a campaign runs only as another's input.
+    type Table: DeserializeOwned + Default + std::fmt::Debug;
     /// The template a table sets, on the campaign's training parameters `training` (its `N`,
     /// `α` and `[prepare]` table; while the `[prepare]` table itself is read, the paper's
     /// parameters at the campaign's `N` and `α`). Refuses what no job's parameters hold (the
     /// error names the table's field).
     fn template(table: &Self::Table, training: &prepare::PrepareParameters) -> Result<Self::Template, ParameterError>;
-    /// The table's grids, one per axis of [`Protocol::AXES`], with the range of their points.
+    /// The table's grids, one per axis of [`CampaignRole::AXES`], with the range of their points.
     fn grids(_table: &Self::Table) -> Vec<table::TableGrid<'_>> {
         Vec::new()
     }
@@ -148,6 +147,22 @@ pub trait Protocol: 'static {
     fn written_integers(_table: &Self::Table) -> Vec<(&'static str, Option<i64>)> {
         Vec::new()
     }
+    /// The parameters of the job at `point` of a campaign's grid, for sample `seed`.
+    fn at(template: &Self::Template, point: GridPoint, seed: u64) -> Self::Parameters;
+}
+
+/// A protocol's cost role: the model `jamrheo plan` and the memory check price its jobs by
+/// (`crate::engine::cost`: CPU seconds ≈ coefficient · work).
+pub trait Cost: Protocol {
+    /// The work measure of a job of `n` particles at `point`.
+    fn work(parameters: &Self::Parameters, n: usize, point: GridPoint) -> f64;
+    /// Built-in CPU seconds per unit of [`Cost::work`], measured on this kernel
+    /// (docs/engine.md, "Cost model"); a store with enough finished jobs refits it.
+    const SECONDS_PER_WORK: f64;
+    /// Dense `2N × 2N` f64 matrices a job holds at its peak beside its `O(N)` state (the
+    /// memory bound of a job, `crate::engine::graph::memory_estimate`); none but for a mode
+    /// analysis.
+    const DENSE_MATRICES: u64 = 0;
 }
 
 /// A series of a protocol's result file: its name, what it is and its units (the dataset's
@@ -196,59 +211,14 @@ impl Series {
     }
 }
 
-/// A protocol's roles as data: what the job graph, the store and the analysis need to know of
-/// it without its types.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Descriptor {
-    /// [`Protocol::NAME`].
-    pub name: &'static str,
-    /// [`Protocol::REVISION`].
-    pub revision: u32,
-    /// [`Protocol::INPUT`].
-    pub input: Option<&'static str>,
-    /// [`Protocol::SUMMARY`].
-    pub summary: &'static str,
-    /// [`Protocol::SERIES`].
-    pub series: &'static [Series],
-    /// [`Protocol::SCALARS`].
-    pub scalars: &'static [&'static str],
-    /// [`Protocol::AXES`].
-    pub axes: Axes,
-    /// [`Protocol::SECONDS_PER_WORK`].
-    pub seconds_per_work: f64,
-    /// [`Protocol::DENSE_MATRICES`].
-    pub dense_matrices: u64,
-}
-
-/// The description of series `name` of a result file of protocol `kind` (`None` for a name no
-/// protocol describes).
-pub fn series(kind: &str, name: &str) -> Option<&'static Series> {
-    REGISTRY.iter().find(|d| d.name == kind)?.series.iter().find(|s| s.name == name)
-}
-
-/// The descriptor of protocol `P`.
-pub const fn describe<P: Protocol>() -> Descriptor {
-    Descriptor {
-        name: P::NAME,
-        revision: P::REVISION,
-        input: P::INPUT,
-        summary: P::SUMMARY,
-        series: P::SERIES,
-        scalars: P::SCALARS,
-        axes: P::AXES,
-        seconds_per_work: P::SECONDS_PER_WORK,
-        dense_matrices: P::DENSE_MATRICES,
-    }
-}
-
 /// Every protocol, in dependency order (each after its input): **the one list of them**.
 /// `with_protocols!(m)` calls the macro `m!` with `name Variant: Type` for each protocol:
-/// `name` is the campaign table's key ([`Protocol::TABLE`]: [`Protocol::NAME`] but for
-/// `import`, whose table is `[packings]`); `Variant` names its job kind in the engine's enums (whose serde name, its
-/// snake case, is [`Protocol::NAME`]). [`REGISTRY`], the
-/// engine's job kinds, job parameters, campaign templates, campaign tables and runners are
-/// made from it, so a new protocol is a new module implementing [`Protocol`] (and its record
-/// in `crate::io::records`) plus one line here.
+/// `name` is its campaign table's key ([`CampaignRole::TABLE`]), `Variant` names its job kind
+/// in the engine's enums (whose serde name, its snake case, is [`Protocol::NAME`]). It makes
+/// [`REGISTRY`] and the engine's enums and list of runners, nothing else: what loops over the
+/// protocols loops over [`REGISTRY`]. A new protocol is a new module implementing
+/// [`Protocol`], [`CampaignRole`] and [`Cost`] (and its record in `crate::io::records`) plus
+/// one line here.
 #[macro_export]
 macro_rules! with_protocols {
     ($m:ident) => {
@@ -266,8 +236,8 @@ macro_rules! with_protocols {
 
 macro_rules! descriptors {
     ($($name:ident $variant:ident: $p:ty),*) => {
-        /// The descriptors of every protocol, in the order of [`with_protocols!`].
-        pub const REGISTRY: &[Descriptor] = &[$(describe::<$p>()),*];
+        /// Every protocol's [`Descriptor`], in the order of [`with_protocols!`].
+        pub const REGISTRY: &[Descriptor] = &[$(Descriptor::of::<$p>()),*];
     };
 }
 with_protocols!(descriptors);

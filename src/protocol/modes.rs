@@ -34,7 +34,7 @@ use super::parameters::{Count, ParameterError, Parameters, Range};
 use super::prepare::{PrepareParameters, OFFSET};
 use super::step::STRAIN;
 use super::table::{Axis, Grid, TableGrid};
-use super::{Advance, Axes, GridPoint, Protocol, ProtocolError, Series, StateMachine};
+use super::{Advance, Axes, CampaignRole, Cost, GridPoint, Protocol, ProtocolError, Series, StateMachine};
 use crate::kernel::hessian::{HarmonicExpansion, Rattlers};
 use crate::kernel::{Configuration, SoftSpherePotential};
 use crate::protocol::step::StepResult;
@@ -731,9 +731,11 @@ pub struct Modes;
 
 impl Protocol for Modes {
     const NAME: &'static str = "modes";
+
     /// 2: `ρ(λ)` and `D(Ω)` normalised by `dN − d` with `N` every particle (was `dN' − d`
     /// over the backbone).
     const REVISION: u32 = 2;
+
     const INPUT: Option<&'static str> = Some(super::step::Step::NAME);
     const SUMMARY: &'static str = "Hessian modes ρ(λ), A(λ), B(λ) and the harmonic approximation";
     const SERIES: &'static [Series] = &[
@@ -799,25 +801,28 @@ impl Protocol for Modes {
         ModesState { parameters, step, done: false }
     }
 
+    fn scalars(o: &ModesOutput) -> Vec<(&'static str, f64)> {
+        let a = &o.analysis;
+        vec![
+            (names::G_AFF, a.affine_modulus()),
+            (names::G_QS_MODES, a.quasi_static_modulus()),
+            (names::LOWEST_NONZERO, a.lowest_nonzero()),
+            (names::N_ZERO_MODES, a.n_zero_modes() as f64),
+        ]
+    }
+}
+
+impl CampaignRole for Modes {
+    const DEFAULTS: &'static str =
+        "the step job at each (δφ, γ) is added implicitly, with the step table's parameters or its defaults";
     const AXES: Axes = Axes::OFFSET_STRAIN;
+
     /// The campaign's pair potential (each job sets its strain `γ`).
     type Template = ModesJobParameters;
 
     fn at(template: &ModesJobParameters, point: GridPoint, _: u64) -> ModesJobParameters {
         ModesJobParameters { gamma: point.gamma.unwrap_or(template.gamma), ..template.clone() }
     }
-
-    /// `(2N)³`: the dense eigendecomposition of the Hessian dominates.
-    fn work(_: &ModesJobParameters, n: usize, _: GridPoint) -> f64 {
-        (2.0 * n.max(1) as f64).powi(3)
-    }
-
-    const SECONDS_PER_WORK: f64 = 2.0e-10;
-
-    /// The Hessian `H` (Appendix B), the eigenvectors, and the self-adjoint eigensolver's
-    /// scratch (faer's tridiagonalisation and divide-and-conquer workspace: 3.0–3.2 such
-    /// matrices for `2N ≥ 256`, measured by a unit test of the job graph that pins the bound).
-    const DENSE_MATRICES: u64 = 6;
 
     type Table = ModesTable;
 
@@ -832,16 +837,20 @@ impl Protocol for Modes {
             TableGrid { axis: Axis::Strain, grid: &t.gamma, range: STRAIN },
         ]
     }
+}
 
-    fn scalars(o: &ModesOutput) -> Vec<(&'static str, f64)> {
-        let a = &o.analysis;
-        vec![
-            (names::G_AFF, a.affine_modulus()),
-            (names::G_QS_MODES, a.quasi_static_modulus()),
-            (names::LOWEST_NONZERO, a.lowest_nonzero()),
-            (names::N_ZERO_MODES, a.n_zero_modes() as f64),
-        ]
+impl Cost for Modes {
+    /// `(2N)³`: the dense eigendecomposition of the Hessian dominates.
+    fn work(_: &ModesJobParameters, n: usize, _: GridPoint) -> f64 {
+        (2.0 * n.max(1) as f64).powi(3)
     }
+
+    const SECONDS_PER_WORK: f64 = 2.0e-10;
+
+    /// The Hessian `H` (Appendix B), the eigenvectors, and the self-adjoint eigensolver's
+    /// scratch (faer's tridiagonalisation and divide-and-conquer workspace: 3.0–3.2 such
+    /// matrices for `2N ≥ 256`, measured by a unit test of the job graph that pins the bound).
+    const DENSE_MATRICES: u64 = 6;
 }
 
 #[cfg(test)]

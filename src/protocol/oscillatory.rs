@@ -38,7 +38,7 @@ use super::aqs::{Aqs, AqsParameters, AqsState};
 use super::parameters::{number, Count, Integrator, ParameterError, Parameters, Range};
 use super::prepare::{PrepareParameters, OFFSET};
 use super::table::{saturating_u64, Axis, Grid, TableGrid};
-use super::{Advance, Axes, GridPoint, Protocol, ProtocolError, Series, StateMachine};
+use super::{Advance, Axes, CampaignRole, Cost, GridPoint, Protocol, ProtocolError, Series, StateMachine};
 use crate::kernel::overdamped::{OscillatoryShear, Overdamped, StrainHistory};
 use crate::kernel::rkc::{Rkc, RkcState};
 use crate::kernel::{Configuration, Interaction, SoftSpherePotential};
@@ -1006,6 +1006,22 @@ impl Protocol for Oscillatory {
         OscillatoryState::new(parameters, packing)
     }
 
+    fn scalars(r: &OscillatoryResult) -> Vec<(&'static str, f64)> {
+        let mut scalars = vec![
+            (names::STORAGE_MODULUS, r.storage_modulus),
+            (names::LOSS_MODULUS, r.loss_modulus),
+            (names::STATIONARY, if r.stationary { 1.0 } else { 0.0 }),
+            (names::CYCLES, r.cycles as f64),
+            (names::I3_OVER_I1, r.third_harmonic_ratio),
+        ];
+        scalars.extend(r.delta_storage_modulus.map(|d| (names::DELTA_STORAGE_MODULUS, d)));
+        scalars.push((names::FORCE_EVALUATIONS, r.force_evaluations as f64));
+        scalars
+    }
+}
+
+impl CampaignRole for Oscillatory {
+    const DEFAULTS: &'static str = "0.1, 100, 1e-4, 1e-4 (`OscillatoryParameters::new`); `\"euler\"` (or `\"rkc\"`: 256 nodes per cycle, `dt` unused), `tolerance` 1e-5 (RKC only, relative to `γ0`)";
     const AXES: Axes = Axes::OFFSET_FREQUENCY_STRAIN;
     type Template = OscillatoryTemplate;
 
@@ -1021,20 +1037,6 @@ impl Protocol for Oscillatory {
             ..t.parameters.clone()
         }
     }
-
-    /// `N ·` [`predicted_evaluations`] (`M` steps or nodes per cycle, `C` =
-    /// [`TYPICAL_CYCLES`] cycles to the stationary state), plus the quasi-static reference's
-    /// FIRE work in force-evaluation units when it is on.
-    fn work(p: &OscillatoryParameters, n: usize, point: GridPoint) -> f64 {
-        let mut w = n.max(1) as f64 * predicted_evaluations(p);
-        if p.quasi_static_reference {
-            let aqs = AqsParameters { gamma_max: p.gamma, ..Default::default() };
-            w += Aqs::work(&aqs, n, point) * Aqs::SECONDS_PER_WORK / Self::SECONDS_PER_WORK;
-        }
-        w
-    }
-
-    const SECONDS_PER_WORK: f64 = 3.0e-8;
 
     type Table = OscillatoryTable;
 
@@ -1073,19 +1075,22 @@ impl Protocol for Oscillatory {
     fn written_integers(t: &OscillatoryTable) -> Vec<(&'static str, Option<i64>)> {
         vec![("max_cycles", t.max_cycles)]
     }
+}
 
-    fn scalars(r: &OscillatoryResult) -> Vec<(&'static str, f64)> {
-        let mut scalars = vec![
-            (names::STORAGE_MODULUS, r.storage_modulus),
-            (names::LOSS_MODULUS, r.loss_modulus),
-            (names::STATIONARY, if r.stationary { 1.0 } else { 0.0 }),
-            (names::CYCLES, r.cycles as f64),
-            (names::I3_OVER_I1, r.third_harmonic_ratio),
-        ];
-        scalars.extend(r.delta_storage_modulus.map(|d| (names::DELTA_STORAGE_MODULUS, d)));
-        scalars.push((names::FORCE_EVALUATIONS, r.force_evaluations as f64));
-        scalars
+impl Cost for Oscillatory {
+    /// `N ·` [`predicted_evaluations`] (`M` steps or nodes per cycle, `C` =
+    /// [`TYPICAL_CYCLES`] cycles to the stationary state), plus the quasi-static reference's
+    /// FIRE work in force-evaluation units when it is on.
+    fn work(p: &OscillatoryParameters, n: usize, point: GridPoint) -> f64 {
+        let mut w = n.max(1) as f64 * predicted_evaluations(p);
+        if p.quasi_static_reference {
+            let aqs = AqsParameters { gamma_max: p.gamma, ..Default::default() };
+            w += Aqs::work(&aqs, n, point) * Aqs::SECONDS_PER_WORK / Self::SECONDS_PER_WORK;
+        }
+        w
     }
+
+    const SECONDS_PER_WORK: f64 = 3.0e-8;
 }
 
 #[cfg(test)]

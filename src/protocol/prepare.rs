@@ -19,7 +19,7 @@
 
 use super::parameters::{number, Count, ParameterError, Parameters, Range};
 use super::table::saturating_u64;
-use super::{Advance, Axes, GridPoint, Protocol, ProtocolError, Series, StateMachine};
+use super::{Advance, Axes, CampaignRole, Cost, GridPoint, Protocol, ProtocolError, Series, StateMachine};
 use crate::kernel::{Configuration, Fire, FireParameters, Interaction, Minimum, Mixture, SoftSpherePotential};
 use crate::random::random_configuration;
 use serde::{Deserialize, Serialize};
@@ -605,21 +605,18 @@ impl Protocol for Prepare {
     fn scalars(s: &PreparedSample) -> Vec<(&'static str, f64)> {
         vec![(names::PHI_J, s.phi_j), (names::MINIMISATIONS, s.path.len() as f64)]
     }
+}
 
+impl CampaignRole for Prepare {
+    const DEFAULTS: &'static str = "paper §II (`PrepareParameters::paper`)";
     const AXES: Axes = Axes::NONE;
+
     /// The campaign's training parameters (its seed and offsets are set per job).
     type Template = PrepareParameters;
 
     fn at(template: &PrepareParameters, _: GridPoint, seed: u64) -> PrepareParameters {
         PrepareParameters { seed, dphi: Vec::new(), ..template.clone() }
     }
-
-    /// `N^a`: the training's minimisations and their FIRE iterations both grow with `N`.
-    fn work(_: &PrepareParameters, n: usize, _: GridPoint) -> f64 {
-        fire_work(n)
-    }
-
-    const SECONDS_PER_WORK: f64 = 1.8e-2;
 
     type Table = PrepareTable;
 
@@ -645,6 +642,15 @@ impl Protocol for Prepare {
     }
 }
 
+impl Cost for Prepare {
+    /// `N^a`: the training's minimisations and their FIRE iterations both grow with `N`.
+    fn work(_: &PrepareParameters, n: usize, _: GridPoint) -> f64 {
+        fire_work(n)
+    }
+
+    const SECONDS_PER_WORK: f64 = 1.8e-2;
+}
+
 /// The walk from a sample's jamming point to `φJ + δφ` as a [`Protocol`]: the training's
 /// parameters with `dphi = [δφ]`, from the `prepare` result to a packing file.
 pub struct Packing;
@@ -657,29 +663,32 @@ impl Protocol for Packing {
     const SERIES: &'static [Series] = &[];
     const SCALARS: &'static [&'static str] = PACKING_SCALARS;
     type Parameters = PrepareParameters;
+
     /// `φJ` and the jamming configuration.
     type Input = (f64, Configuration);
+
     type Machine = PrepareState;
 
     fn start(parameters: PrepareParameters, (phi_j, jammed): (f64, Configuration)) -> PrepareState {
         PrepareState::from_jamming_point(parameters, phi_j, jammed)
     }
 
+    fn scalars(s: &PreparedSample) -> Vec<(&'static str, f64)> {
+        let Some(packing) = s.packings.first() else { return Vec::new() };
+        packing_scalars(s.parameters.potential, &packing.configuration)
+    }
+}
+
+impl CampaignRole for Packing {
+    const DEFAULTS: &'static str = "0.1, 1e-6, 1e-3: the steps of the walk φJ → φJ + δφ";
     const AXES: Axes = Axes::OFFSET;
+
     /// The campaign's training parameters with its offset schedule.
     type Template = PrepareParameters;
 
     fn at(template: &PrepareParameters, point: GridPoint, seed: u64) -> PrepareParameters {
         PrepareParameters { seed, dphi: point.dphi.into_iter().collect(), ..template.clone() }
     }
-
-    /// `N^a · s`, `s` the steps of the walk from `φJ` to `φJ + δφ` ([`OffsetSchedule::walk_steps`]).
-    fn work(p: &PrepareParameters, n: usize, point: GridPoint) -> f64 {
-        let dphi = point.dphi.or_else(|| p.dphi.first().copied()).unwrap_or(0.0);
-        fire_work(n) * p.schedule.walk_steps(dphi)
-    }
-
-    const SECONDS_PER_WORK: f64 = 8.0e-6;
 
     type Table = PackingTable;
 
@@ -695,9 +704,14 @@ impl Protocol for Packing {
         schedule.validate()?;
         Ok(PrepareParameters { schedule, ..training.clone() })
     }
+}
 
-    fn scalars(s: &PreparedSample) -> Vec<(&'static str, f64)> {
-        let Some(packing) = s.packings.first() else { return Vec::new() };
-        packing_scalars(s.parameters.potential, &packing.configuration)
+impl Cost for Packing {
+    /// `N^a · s`, `s` the steps of the walk from `φJ` to `φJ + δφ` ([`OffsetSchedule::walk_steps`]).
+    fn work(p: &PrepareParameters, n: usize, point: GridPoint) -> f64 {
+        let dphi = point.dphi.or_else(|| p.dphi.first().copied()).unwrap_or(0.0);
+        fire_work(n) * p.schedule.walk_steps(dphi)
     }
+
+    const SECONDS_PER_WORK: f64 = 8.0e-6;
 }

@@ -43,7 +43,7 @@ use super::parameters::{number, Count, Integrator, ParameterError, Parameters, R
 use super::prepare::MEAN_FORCE_TOLERANCE;
 use super::prepare::{PrepareParameters, OFFSET};
 use super::table::{saturating_u32, saturating_u64, Axis, Grid, TableGrid};
-use super::{Advance, Axes, GridPoint, Protocol, ProtocolError, Series, StateMachine};
+use super::{Advance, Axes, CampaignRole, Cost, GridPoint, Protocol, ProtocolError, Series, StateMachine};
 use crate::kernel::interaction::force_norms;
 use crate::kernel::overdamped::{FixedStrain, Overdamped};
 use crate::kernel::rkc::{Rkc, RkcState};
@@ -771,10 +771,12 @@ pub struct Step;
 
 impl Protocol for Step {
     const NAME: &'static str = "step";
+
     /// 2: a run that reaches `t_max` unconverged completes `O(∞)` by FIRE. 3: the stall rule
     /// looks at the floating-point floor (realised against commanded Euler moves), and the
     /// exponents' windows are chosen per observable by the settled-slope rule.
     const REVISION: u32 = 3;
+
     const INPUT: Option<&'static str> = Some(super::prepare::Packing::NAME);
     const SUMMARY: &'static str = "step-strain relaxation G(t), E(t), F(t), δr(t)";
     const SERIES: &'static [Series] = &[
@@ -808,22 +810,30 @@ impl Protocol for Step {
         StepState::new(parameters, packing)
     }
 
+    fn scalars(r: &StepResult) -> Vec<(&'static str, f64)> {
+        let mut scalars = vec![
+            (names::G_0, r.samples[0].modulus),
+            (names::G_INF, r.terminal().modulus),
+            (names::CONVERGED, if r.converged { 1.0 } else { 0.0 }),
+            (names::STEPS, r.steps as f64),
+            (names::FORCE_EVALUATIONS, r.force_evaluations as f64),
+        ];
+        scalars.extend(r.exponents().betas().into_iter().filter_map(|(name, beta)| Some((name, beta?.value))));
+        scalars
+    }
+}
+
+impl CampaignRole for Step {
+    const DEFAULTS: &'static str =
+        "`StepParameters::new`; `integrator = \"euler\"` (or `\"rkc\"`), `tolerance` 1e-5 (RKC only, relative to `γ`)";
     const AXES: Axes = Axes::OFFSET_STRAIN;
+
     /// The campaign's step parameters (each job sets its strain `γ`).
     type Template = StepParameters;
 
     fn at(template: &StepParameters, point: GridPoint, _: u64) -> StepParameters {
         StepParameters { gamma: point.gamma.unwrap_or(template.gamma), ..template.clone() }
     }
-
-    /// `N ·` [`predicted_evaluations`]: particle-force evaluations, bounded by the relaxation
-    /// time `τ_δφ = `[`RELAXATION_TIME`]`/|δφ|` (a run stops once the mean force is below its
-    /// tolerance).
-    fn work(p: &StepParameters, n: usize, point: GridPoint) -> f64 {
-        n.max(1) as f64 * predicted_evaluations(p, point)
-    }
-
-    const SECONDS_PER_WORK: f64 = 2.5e-8;
 
     type Table = StepTable;
 
@@ -858,16 +868,15 @@ impl Protocol for Step {
     fn written_integers(t: &StepTable) -> Vec<(&'static str, Option<i64>)> {
         vec![("points_per_decade", t.points_per_decade), ("steps_per_advance", t.steps_per_advance)]
     }
+}
 
-    fn scalars(r: &StepResult) -> Vec<(&'static str, f64)> {
-        let mut scalars = vec![
-            (names::G_0, r.samples[0].modulus),
-            (names::G_INF, r.terminal().modulus),
-            (names::CONVERGED, if r.converged { 1.0 } else { 0.0 }),
-            (names::STEPS, r.steps as f64),
-            (names::FORCE_EVALUATIONS, r.force_evaluations as f64),
-        ];
-        scalars.extend(r.exponents().betas().into_iter().filter_map(|(name, beta)| Some((name, beta?.value))));
-        scalars
+impl Cost for Step {
+    /// `N ·` [`predicted_evaluations`]: particle-force evaluations, bounded by the relaxation
+    /// time `τ_δφ = `[`RELAXATION_TIME`]`/|δφ|` (a run stops once the mean force is below its
+    /// tolerance).
+    fn work(p: &StepParameters, n: usize, point: GridPoint) -> f64 {
+        n.max(1) as f64 * predicted_evaluations(p, point)
     }
+
+    const SECONDS_PER_WORK: f64 = 2.5e-8;
 }
