@@ -2,190 +2,32 @@
 //! pass, one field out of range is refused with the field, value and range named), its
 //! parameters round-trip through their canonical JSON, it runs from its input to an output
 //! whose scalars are the ones it declares, and its record round-trips through a real file
-//! holding every series it names. A protocol added to the registry without a fixture here
-//! does not compile.
+//! holding every series it names. Each protocol's example job is its own
+//! (`protocol::Example`), started from the result file of its input's example, so a protocol
+//! added to the registry is walked with nothing written here.
 
 use jamrheo::io::records::{Output, Record, Recorded};
 use jamrheo::io::results::{AttemptClock, Provenance};
-use jamrheo::kernel::Configuration;
-use jamrheo::protocol::aqs::{Aqs, AqsParameters};
-use jamrheo::protocol::import::{Import, ImportParameters, ImportedPacking};
-use jamrheo::protocol::modes::{Modes, ModesJobParameters, StepData};
-use jamrheo::protocol::oscillatory::{Oscillatory, OscillatoryParameters, OscillatoryTemplate, DEFAULT_DT};
-use jamrheo::protocol::prepare::{Packing, Prepare, PrepareParameters, PreparedSample};
-use jamrheo::protocol::step::{Step, StepParameters, StepResult};
+use jamrheo::protocol::prepare::PrepareParameters;
 use jamrheo::protocol::table::Axis;
-use jamrheo::protocol::{run, CampaignRole, Cost, GridPoint, NoProgress, Parameters, Protocol, REGISTRY};
-use std::sync::OnceLock;
-
-/// What the walk needs of each protocol: small, fast parameters and the input they start
-/// from, and one field set out of its range.
-trait Fixture: Record + CampaignRole + Cost {
-    fn example() -> (Self::Parameters, Self::Input);
-    /// The example with one field out of range, and that field's name.
-    fn out_of_range() -> (Self::Parameters, &'static str);
-    /// A campaign's template of the example, and the example's point and seed: the job
-    /// [`Protocol::at`] that point is the example.
-    fn campaign_job() -> (Self::Template, GridPoint, u64);
-}
-
-/// Training of a small sample with coarse steps (fast, still a jammed packing).
-fn training(dphi: Vec<f64>) -> PrepareParameters {
-    let mut p = PrepareParameters::paper(32, 7, dphi);
-    p.compression_step = 1e-3;
-    p.coarse_decompression_step = 1e-3;
-    p.fine_decompression_step = 1e-5;
-    p
-}
-
-fn prepared() -> &'static PreparedSample {
-    static S: OnceLock<PreparedSample> = OnceLock::new();
-    S.get_or_init(|| run(Prepare::start(training(vec![]), ()), &mut NoProgress).unwrap())
-}
-
-fn packing() -> &'static Configuration {
-    static C: OnceLock<Configuration> = OnceLock::new();
-    C.get_or_init(|| {
-        let s = prepared();
-        let p = Packing::start(training(vec![1e-2]), (s.phi_j, s.jamming_configuration.clone()));
-        run(p, &mut NoProgress).unwrap().packings[0].configuration.clone()
-    })
-}
-
-fn step_parameters() -> StepParameters {
-    StepParameters { t_max: 50.0, ..StepParameters::new(1e-4) }
-}
-
-fn stepped() -> &'static StepResult {
-    static R: OnceLock<StepResult> = OnceLock::new();
-    R.get_or_init(|| run(Step::start(step_parameters(), packing().clone()), &mut NoProgress).unwrap())
-}
-
-impl Fixture for Prepare {
-    fn example() -> (PrepareParameters, ()) {
-        (training(vec![]), ())
-    }
-    fn out_of_range() -> (PrepareParameters, &'static str) {
-        (PrepareParameters { compression_step: 0.5, ..training(vec![]) }, "compression_step")
-    }
-    fn campaign_job() -> (PrepareParameters, GridPoint, u64) {
-        (PrepareParameters { seed: 0, ..training(vec![]) }, GridPoint::default(), 7)
-    }
-}
-
-impl Fixture for Packing {
-    fn example() -> (PrepareParameters, (f64, Configuration)) {
-        let s = prepared();
-        (training(vec![1e-2]), (s.phi_j, s.jamming_configuration.clone()))
-    }
-    fn out_of_range() -> (PrepareParameters, &'static str) {
-        (training(vec![0.3]), "dphi")
-    }
-    fn campaign_job() -> (PrepareParameters, GridPoint, u64) {
-        (PrepareParameters { seed: 0, ..training(vec![]) }, at(Some(1e-2), None, None), 7)
-    }
-}
-
-impl Fixture for Aqs {
-    fn example() -> (AqsParameters, Configuration) {
-        let p = AqsParameters { gamma_max: 2e-3, points_per_decade: 1, gamma_first: 1e-6, ..AqsParameters::default() };
-        (p, packing().clone())
-    }
-    fn out_of_range() -> (AqsParameters, &'static str) {
-        (AqsParameters { gamma_max: 20.0, ..AqsParameters::default() }, "gamma_max")
-    }
-    fn campaign_job() -> (AqsParameters, GridPoint, u64) {
-        (Self::example().0, at(Some(1e-2), None, None), 7)
-    }
-}
-
-impl Fixture for Oscillatory {
-    fn example() -> (OscillatoryParameters, Configuration) {
-        let p = OscillatoryParameters { max_cycles: 4, ..OscillatoryParameters::new(1e-4, 0.5) };
-        (p, packing().clone())
-    }
-    fn out_of_range() -> (OscillatoryParameters, &'static str) {
-        (OscillatoryParameters::new(1e-4, 500.0), "angular_frequency")
-    }
-    fn campaign_job() -> (OscillatoryTemplate, GridPoint, u64) {
-        let parameters = OscillatoryParameters { max_cycles: 4, ..OscillatoryParameters::new(1.0, 1.0) };
-        (OscillatoryTemplate { parameters, dt: DEFAULT_DT }, at(Some(1e-2), Some(1e-4), Some(0.5)), 7)
-    }
-}
-
-impl Fixture for Step {
-    fn example() -> (StepParameters, Configuration) {
-        (step_parameters(), packing().clone())
-    }
-    fn out_of_range() -> (StepParameters, &'static str) {
-        (StepParameters { dt: 0.9, ..step_parameters() }, "dt")
-    }
-    fn campaign_job() -> (StepParameters, GridPoint, u64) {
-        (StepParameters { gamma: 1.0, ..step_parameters() }, at(Some(1e-2), Some(1e-4), None), 7)
-    }
-}
-
-impl Fixture for Modes {
-    fn example() -> (ModesJobParameters, StepData) {
-        let r = stepped();
-        (ModesJobParameters { gamma: r.parameters.gamma, potential: r.parameters.potential }, StepData::from(r))
-    }
-    fn out_of_range() -> (ModesJobParameters, &'static str) {
-        let (p, _) = Self::example();
-        (ModesJobParameters { gamma: 0.0, ..p }, "gamma")
-    }
-    fn campaign_job() -> (ModesJobParameters, GridPoint, u64) {
-        let (p, _) = Self::example();
-        (ModesJobParameters { gamma: 1.0, ..p }, at(Some(1e-2), Some(p.gamma), None), 7)
-    }
-}
-
-impl Fixture for Import {
-    fn example() -> (ImportParameters, ImportedPacking) {
-        let potential = jamrheo::kernel::SoftSpherePotential::default();
-        let file = jamrheo::io::PackingFile {
-            configuration: packing().clone(),
-            potential,
-            phi_j: Some(prepared().phi_j),
-            dphi: Some(1e-2),
-            seed: Some(7),
-            observables: None,
-            parameters: Default::default(),
-        };
-        let content_hash = jamrheo::io::convert::content_hash(&file);
-        let parameters = ImportParameters { content_hash: content_hash.clone(), n: file.configuration.len() };
-        let input = ImportedPacking {
-            configuration: file.configuration,
-            potential,
-            phi_j: file.phi_j,
-            dphi: file.dphi,
-            seed: file.seed,
-            content_hash,
-        };
-        (parameters, input)
-    }
-    fn out_of_range() -> (ImportParameters, &'static str) {
-        (ImportParameters { n: 8, ..Self::example().0 }, "n")
-    }
-    fn campaign_job() -> (ImportParameters, GridPoint, u64) {
-        (Self::example().0, GridPoint::default(), 7)
-    }
-}
-
-/// A grid point.
-fn at(dphi: Option<f64>, gamma: Option<f64>, omega: Option<f64>) -> GridPoint {
-    GridPoint::default().with(Axis::Offset, dphi).with(Axis::Strain, gamma).with(Axis::Frequency, omega)
-}
+use jamrheo::protocol::{run, CampaignRole, Example, GridPoint, NoProgress, Parameters, Protocol, REGISTRY};
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
 
 fn provenance() -> Provenance {
     Provenance::for_job("0123abcd", "walk", "{}", 7, "host", 1, &AttemptClock::start())
 }
 
-fn walk<P: Fixture>() {
+/// Walks protocol `P`'s example ([`Example`]), started from the result file of its input's
+/// example in `files` (by protocol name), and adds its own result file, written in `dir`.
+fn walk<P: Example + Record>(dir: &Path, files: &mut HashMap<&'static str, PathBuf>) {
     let name = P::NAME;
-    let (parameters, input) = P::example();
+    let input_file =
+        P::EXAMPLE_INPUT.map(|i| files.get(i).unwrap_or_else(|| panic!("{name}: {i} walked first")).clone());
+    let input = P::read_input(input_file.as_deref()).unwrap_or_else(|e| panic!("{name}: its input: {e}"));
+    let parameters = P::example(&input);
     parameters.validate().unwrap_or_else(|e| panic!("{name}: the example is refused: {e}"));
-    let (bad, field) = P::out_of_range();
+    let (bad, field) = P::out_of_range(parameters.clone());
     let e = bad.validate().expect_err(&format!("{name}: {field} out of range is accepted"));
     assert_eq!(e.field, field, "{name}");
     let message = e.to_string();
@@ -197,7 +39,7 @@ fn walk<P: Fixture>() {
     // its campaign role: the job at the example's point of its grid is the example, the
     // point has exactly the protocol's axes, another strain or frequency is another job, and
     // the job has a finite, positive cost
-    let (template, point, seed) = P::campaign_job();
+    let (template, point, seed) = P::campaign_job(&parameters);
     assert_eq!(point.project(P::AXES), point, "{name}: the fixture's point is on the protocol's axes");
     let job = P::at(&template, point, seed);
     assert_eq!(serde_json::to_string(&job).unwrap(), json, "{name}: the job at the example's point");
@@ -236,8 +78,7 @@ fn walk<P: Fixture>() {
     }
 
     let recorded = P::record(&output, provenance()).unwrap();
-    let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join(format!("{name}.h5"));
+    let path = dir.join(format!("{name}.h5"));
     recorded.write(&path).unwrap();
     let back = recorded.read_like(&path).unwrap();
     // compared as printed: Debug writes every f64 exactly and NaN (a fit that does not exist) as NaN
@@ -258,6 +99,7 @@ fn walk<P: Fixture>() {
             assert!(p.observables.is_some() && p.phi_j.is_some());
         }
     }
+    files.insert(name, path);
 }
 
 /// Every dataset of a result file as h5py sees it: its path, length, `units`, `long_name`,
@@ -315,9 +157,11 @@ macro_rules! walk_all {
     ($($name:ident $variant:ident: $p:ty),*) => {
         #[test]
         fn every_protocol_of_the_registry_validates_runs_and_round_trips_its_record() {
+            let dir = tempfile::tempdir().unwrap();
+            let mut files = HashMap::new();
             let mut walked = Vec::new();
             $(
-                walk::<$p>();
+                walk::<$p>(dir.path(), &mut files);
                 assert_eq!(stringify!($name), <$p as CampaignRole>::TABLE, "the registry's table name");
                 walked.push(<$p as Protocol>::NAME);
             )*

@@ -13,7 +13,7 @@ use super::parameters::{Count, ParameterError, Parameters, Range};
 use super::prepare::MEAN_FORCE_TOLERANCE;
 use super::prepare::{PrepareParameters, OFFSET};
 use super::table::{saturating_u32, Axis, Grid, TableGrid};
-use super::{Advance, Axes, CampaignRole, Cost, GridPoint, Protocol, ProtocolError, Series, StateMachine};
+use super::{Advance, Axes, CampaignRole, Cost, Example, GridPoint, Protocol, ProtocolError, Series, StateMachine};
 use crate::kernel::{Configuration, Fire, FireParameters, Interaction, SoftSpherePotential};
 use serde::{Deserialize, Serialize};
 
@@ -363,4 +363,18 @@ impl Cost for Aqs {
     }
 
     const SECONDS_PER_WORK: f64 = 8.0e-6;
+}
+
+impl Example for Aqs {
+    fn example(_: &Configuration) -> AqsParameters {
+        AqsParameters { gamma_max: 2e-3, points_per_decade: 1, gamma_first: 1e-6, ..AqsParameters::default() }
+    }
+
+    fn out_of_range(example: AqsParameters) -> (AqsParameters, &'static str) {
+        (AqsParameters { gamma_max: 20.0, ..example }, "gamma_max")
+    }
+
+    fn campaign_job(example: &AqsParameters) -> (AqsParameters, GridPoint, u64) {
+        (example.clone(), GridPoint::default().with(Axis::Offset, Some(1e-2)), 7)
+    }
 }

@@ -13,7 +13,7 @@
 
 use super::parameters::{Count, ParameterError, Parameters};
 use super::prepare::{packing_scalars, PrepareParameters, ALPHA, PACKING_SCALARS, PARTICLES};
-use super::{Advance, Axes, CampaignRole, Cost, GridPoint, Protocol, ProtocolError, StateMachine};
+use super::{Advance, Axes, CampaignRole, Cost, Example, GridPoint, Protocol, ProtocolError, StateMachine};
 use crate::kernel::{Configuration, SoftSpherePotential};
 use serde::{Deserialize, Serialize};
 
@@ -199,5 +199,21 @@ mod tests {
         let bad = ImportParameters { content_hash: "AB".repeat(32), n: 16 };
         assert_eq!(bad.validate().unwrap_err().field, "content_hash");
         assert_eq!(ImportParameters { content_hash: h, n: 8 }.validate().unwrap_err().field, "n");
+    }
+}
+
+impl Example for Import {
+    const EXAMPLE_INPUT: Option<&'static str> = Some(super::prepare::Packing::NAME);
+
+    fn example(packing: &ImportedPacking) -> ImportParameters {
+        ImportParameters { content_hash: packing.content_hash.clone(), n: packing.configuration.len() }
+    }
+
+    fn out_of_range(example: ImportParameters) -> (ImportParameters, &'static str) {
+        (ImportParameters { n: 8, ..example }, "n")
+    }
+
+    fn campaign_job(example: &ImportParameters) -> (ImportParameters, GridPoint, u64) {
+        (example.clone(), GridPoint::default(), 7)
     }
 }

@@ -165,6 +165,22 @@ pub trait Cost: Protocol {
     const DENSE_MATRICES: u64 = 0;
 }
 
+/// A protocol's example job: small, fast parameters the registry test (`tests/protocols.rs`)
+/// runs, in the registry's order, each from the result file of its input's example, so a
+/// protocol added to the registry is walked with nothing written in the test.
+pub trait Example: CampaignRole + Cost {
+    /// The protocol whose example's result file the example starts from: [`Protocol::INPUT`]
+    /// (an import, which has none, starts from the packing's).
+    const EXAMPLE_INPUT: Option<&'static str> = Self::INPUT;
+    /// Small, fast parameters of a job on `input`.
+    fn example(input: &Self::Input) -> Self::Parameters;
+    /// `example` with one field out of its range, and that field's name.
+    fn out_of_range(example: Self::Parameters) -> (Self::Parameters, &'static str);
+    /// A campaign's template of `example`, and the grid point and seed of the job
+    /// ([`CampaignRole::at`]) that is `example`.
+    fn campaign_job(example: &Self::Parameters) -> (Self::Template, GridPoint, u64);
+}
+
 /// A series of a protocol's result file: its name, what it is and its units (the dataset's
 /// `long_name` and `units` attributes), and the series it is a function of, its abscissa
 /// (attached as the dataset's HDF5 dimension scale, which h5py and xarray read).

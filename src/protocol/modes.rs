@@ -34,7 +34,7 @@ use super::parameters::{Count, ParameterError, Parameters, Range};
 use super::prepare::{PrepareParameters, OFFSET};
 use super::step::STRAIN;
 use super::table::{Axis, Grid, TableGrid};
-use super::{Advance, Axes, CampaignRole, Cost, GridPoint, Protocol, ProtocolError, Series, StateMachine};
+use super::{Advance, Axes, CampaignRole, Cost, Example, GridPoint, Protocol, ProtocolError, Series, StateMachine};
 use crate::kernel::hessian::{HarmonicExpansion, Rattlers};
 use crate::kernel::{Configuration, SoftSpherePotential};
 use crate::protocol::step::StepResult;
@@ -921,5 +921,20 @@ mod tests {
         let p = Propagator::Euler { dt: 0.1 };
         assert!((p.factor(5.0, 0.3) - 0.125).abs() < 1e-15);
         assert!((Propagator::Continuous.factor(2.0, 0.5) - (-1f64).exp()).abs() < 1e-15);
+    }
+}
+
+impl Example for Modes {
+    fn example(step: &StepData) -> ModesJobParameters {
+        ModesJobParameters { gamma: step.gamma, potential: SoftSpherePotential::default() }
+    }
+
+    fn out_of_range(example: ModesJobParameters) -> (ModesJobParameters, &'static str) {
+        (ModesJobParameters { gamma: 0.0, ..example }, "gamma")
+    }
+
+    fn campaign_job(example: &ModesJobParameters) -> (ModesJobParameters, GridPoint, u64) {
+        let point = GridPoint::default().with(Axis::Offset, Some(1e-2)).with(Axis::Strain, Some(example.gamma));
+        (ModesJobParameters { gamma: 1.0, ..*example }, point, 7)
     }
 }

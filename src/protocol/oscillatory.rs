@@ -38,7 +38,7 @@ use super::aqs::{Aqs, AqsParameters, AqsState};
 use super::parameters::{number, Count, Integrator, ParameterError, Parameters, Range};
 use super::prepare::{PrepareParameters, OFFSET};
 use super::table::{saturating_u64, Axis, Grid, TableGrid};
-use super::{Advance, Axes, CampaignRole, Cost, GridPoint, Protocol, ProtocolError, Series, StateMachine};
+use super::{Advance, Axes, CampaignRole, Cost, Example, GridPoint, Protocol, ProtocolError, Series, StateMachine};
 use crate::kernel::overdamped::{OscillatoryShear, Overdamped, StrainHistory};
 use crate::kernel::rkc::{Rkc, RkcState};
 use crate::kernel::{Configuration, Interaction, SoftSpherePotential};
@@ -1118,5 +1118,25 @@ mod tests {
         p.steps_per_cycle = 100; // dt = 0.63 (validate is also called on hand-set parameters)
         let e = p.validate().unwrap_err().to_string();
         assert!(e.starts_with("dt = ") && e.contains("0.2"), "{e}");
+    }
+}
+
+impl Example for Oscillatory {
+    fn example(_: &Configuration) -> OscillatoryParameters {
+        OscillatoryParameters { max_cycles: 4, ..OscillatoryParameters::new(1e-4, 0.5) }
+    }
+
+    fn out_of_range(example: OscillatoryParameters) -> (OscillatoryParameters, &'static str) {
+        (OscillatoryParameters::new(example.gamma, 500.0), "angular_frequency")
+    }
+
+    fn campaign_job(example: &OscillatoryParameters) -> (OscillatoryTemplate, GridPoint, u64) {
+        let parameters =
+            OscillatoryParameters { max_cycles: example.max_cycles, ..OscillatoryParameters::new(1.0, 1.0) };
+        let point = GridPoint::default()
+            .with(Axis::Offset, Some(1e-2))
+            .with(Axis::Strain, Some(example.gamma))
+            .with(Axis::Frequency, Some(example.omega));
+        (OscillatoryTemplate { parameters, dt: DEFAULT_DT }, point, 7)
     }
 }

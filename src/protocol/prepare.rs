@@ -19,7 +19,9 @@
 
 use super::parameters::{number, Count, ParameterError, Parameters, Range};
 use super::table::saturating_u64;
-use super::{Advance, Axes, CampaignRole, Cost, GridPoint, Protocol, ProtocolError, Series, StateMachine};
+use super::{
+    Advance, Axes, Axis, CampaignRole, Cost, Example, GridPoint, Protocol, ProtocolError, Series, StateMachine,
+};
 use crate::kernel::{Configuration, Fire, FireParameters, Interaction, Minimum, Mixture, SoftSpherePotential};
 use crate::random::random_configuration;
 use serde::{Deserialize, Serialize};
@@ -714,4 +716,42 @@ impl Cost for Packing {
     }
 
     const SECONDS_PER_WORK: f64 = 8.0e-6;
+}
+
+/// Training of a small sample with coarse steps: fast, still a jammed packing.
+fn example_training(dphi: Vec<f64>) -> PrepareParameters {
+    let mut p = PrepareParameters::paper(32, 7, dphi);
+    p.compression_step = 1e-3;
+    p.coarse_decompression_step = 1e-3;
+    p.fine_decompression_step = 1e-5;
+    p
+}
+
+impl Example for Prepare {
+    fn example(_: &()) -> PrepareParameters {
+        example_training(vec![])
+    }
+
+    fn out_of_range(example: PrepareParameters) -> (PrepareParameters, &'static str) {
+        (PrepareParameters { compression_step: 0.5, ..example }, "compression_step")
+    }
+
+    fn campaign_job(example: &PrepareParameters) -> (PrepareParameters, GridPoint, u64) {
+        (PrepareParameters { seed: 0, ..example.clone() }, GridPoint::default(), example.seed)
+    }
+}
+
+impl Example for Packing {
+    fn example(_: &(f64, Configuration)) -> PrepareParameters {
+        example_training(vec![1e-2])
+    }
+
+    fn out_of_range(example: PrepareParameters) -> (PrepareParameters, &'static str) {
+        (PrepareParameters { dphi: vec![0.3], ..example }, "dphi")
+    }
+
+    fn campaign_job(example: &PrepareParameters) -> (PrepareParameters, GridPoint, u64) {
+        let template = PrepareParameters { seed: 0, dphi: vec![], ..example.clone() };
+        (template, GridPoint::default().with(Axis::Offset, Some(example.dphi[0])), example.seed)
+    }
 }

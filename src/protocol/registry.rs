@@ -15,6 +15,12 @@ use crate::protocol::prepare::PrepareParameters;
 use serde_aux::serde_introspection::serde_introspect;
 use std::any::Any;
 
+/// A protocol's value (its parameters, template or table) behind the registry's erasure.
+pub type Erased = Box<dyn Any>;
+
+/// A table's integers as the file wrote them, by field ([`CampaignRole::written_integers`]).
+pub type WrittenIntegers = Vec<(&'static str, Option<i64>)>;
+
 /// One protocol of the registry: its roles as data, and its typed functions behind `dyn Any`.
 #[derive(Clone, Copy, Debug)]
 pub struct Descriptor {
@@ -48,11 +54,11 @@ pub struct Descriptor {
     /// The default table ([`CampaignRole::Table`]'s `Default`).
     pub default_table: fn() -> Box<dyn Any>,
     /// [`CampaignRole::template`].
-    pub template: fn(&dyn Any, &PrepareParameters) -> Result<Box<dyn Any>, ParameterError>,
+    pub template: fn(&dyn Any, &PrepareParameters) -> Result<Erased, ParameterError>,
     /// [`CampaignRole::grids`].
     pub grids: for<'a> fn(&'a dyn Any) -> Vec<TableGrid<'a>>,
     /// [`CampaignRole::written_integers`].
-    pub written_integers: fn(&dyn Any) -> Vec<(&'static str, Option<i64>)>,
+    pub written_integers: fn(&dyn Any) -> WrittenIntegers,
     /// [`CampaignRole::at`]: the parameters of the job at a point, from a template.
     pub at: fn(&dyn Any, GridPoint, u64) -> Box<dyn Any>,
     /// [`Parameters::validate`].

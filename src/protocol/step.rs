@@ -43,7 +43,7 @@ use super::parameters::{number, Count, Integrator, ParameterError, Parameters, R
 use super::prepare::MEAN_FORCE_TOLERANCE;
 use super::prepare::{PrepareParameters, OFFSET};
 use super::table::{saturating_u32, saturating_u64, Axis, Grid, TableGrid};
-use super::{Advance, Axes, CampaignRole, Cost, GridPoint, Protocol, ProtocolError, Series, StateMachine};
+use super::{Advance, Axes, CampaignRole, Cost, Example, GridPoint, Protocol, ProtocolError, Series, StateMachine};
 use crate::kernel::interaction::force_norms;
 use crate::kernel::overdamped::{FixedStrain, Overdamped};
 use crate::kernel::rkc::{Rkc, RkcState};
@@ -879,4 +879,19 @@ impl Cost for Step {
     }
 
     const SECONDS_PER_WORK: f64 = 2.5e-8;
+}
+
+impl Example for Step {
+    fn example(_: &Configuration) -> StepParameters {
+        StepParameters { t_max: 50.0, ..StepParameters::new(1e-4) }
+    }
+
+    fn out_of_range(example: StepParameters) -> (StepParameters, &'static str) {
+        (StepParameters { dt: 0.9, ..example }, "dt")
+    }
+
+    fn campaign_job(example: &StepParameters) -> (StepParameters, GridPoint, u64) {
+        let point = GridPoint::default().with(Axis::Offset, Some(1e-2)).with(Axis::Strain, Some(example.gamma));
+        (StepParameters { gamma: 1.0, ..example.clone() }, point, 7)
+    }
 }
