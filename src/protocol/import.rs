@@ -162,6 +162,22 @@ impl Cost for Import {
     const SECONDS_PER_WORK: f64 = 2.0e-6;
 }
 
+impl Example for Import {
+    const EXAMPLE_INPUT: Option<&'static str> = Some(super::prepare::Packing::NAME);
+
+    fn example(packing: &ImportedPacking) -> ImportParameters {
+        ImportParameters { content_hash: packing.content_hash.clone(), n: packing.configuration.len() }
+    }
+
+    fn out_of_range(example: ImportParameters) -> (ImportParameters, &'static str) {
+        (ImportParameters { n: 8, ..example }, "n")
+    }
+
+    fn campaign_job(example: &ImportParameters) -> (ImportParameters, GridPoint, u64) {
+        (example.clone(), GridPoint::default(), 7)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -199,21 +215,5 @@ mod tests {
         let bad = ImportParameters { content_hash: "AB".repeat(32), n: 16 };
         assert_eq!(bad.validate().unwrap_err().field, "content_hash");
         assert_eq!(ImportParameters { content_hash: h, n: 8 }.validate().unwrap_err().field, "n");
-    }
-}
-
-impl Example for Import {
-    const EXAMPLE_INPUT: Option<&'static str> = Some(super::prepare::Packing::NAME);
-
-    fn example(packing: &ImportedPacking) -> ImportParameters {
-        ImportParameters { content_hash: packing.content_hash.clone(), n: packing.configuration.len() }
-    }
-
-    fn out_of_range(example: ImportParameters) -> (ImportParameters, &'static str) {
-        (ImportParameters { n: 8, ..example }, "n")
-    }
-
-    fn campaign_job(example: &ImportParameters) -> (ImportParameters, GridPoint, u64) {
-        (example.clone(), GridPoint::default(), 7)
     }
 }

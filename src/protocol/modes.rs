@@ -853,6 +853,21 @@ impl Cost for Modes {
     const DENSE_MATRICES: u64 = 6;
 }
 
+impl Example for Modes {
+    fn example(step: &StepData) -> ModesJobParameters {
+        ModesJobParameters { gamma: step.gamma, potential: SoftSpherePotential::default() }
+    }
+
+    fn out_of_range(example: ModesJobParameters) -> (ModesJobParameters, &'static str) {
+        (ModesJobParameters { gamma: 0.0, ..example }, "gamma")
+    }
+
+    fn campaign_job(example: &ModesJobParameters) -> (ModesJobParameters, GridPoint, u64) {
+        let point = GridPoint::default().with(Axis::Offset, Some(1e-2)).with(Axis::Strain, Some(example.gamma));
+        (ModesJobParameters { gamma: 1.0, ..*example }, point, 7)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -921,20 +936,5 @@ mod tests {
         let p = Propagator::Euler { dt: 0.1 };
         assert!((p.factor(5.0, 0.3) - 0.125).abs() < 1e-15);
         assert!((Propagator::Continuous.factor(2.0, 0.5) - (-1f64).exp()).abs() < 1e-15);
-    }
-}
-
-impl Example for Modes {
-    fn example(step: &StepData) -> ModesJobParameters {
-        ModesJobParameters { gamma: step.gamma, potential: SoftSpherePotential::default() }
-    }
-
-    fn out_of_range(example: ModesJobParameters) -> (ModesJobParameters, &'static str) {
-        (ModesJobParameters { gamma: 0.0, ..example }, "gamma")
-    }
-
-    fn campaign_job(example: &ModesJobParameters) -> (ModesJobParameters, GridPoint, u64) {
-        let point = GridPoint::default().with(Axis::Offset, Some(1e-2)).with(Axis::Strain, Some(example.gamma));
-        (ModesJobParameters { gamma: 1.0, ..*example }, point, 7)
     }
 }

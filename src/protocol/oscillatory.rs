@@ -1093,6 +1093,26 @@ impl Cost for Oscillatory {
     const SECONDS_PER_WORK: f64 = 3.0e-8;
 }
 
+impl Example for Oscillatory {
+    fn example(_: &Configuration) -> OscillatoryParameters {
+        OscillatoryParameters { max_cycles: 4, ..OscillatoryParameters::new(1e-4, 0.5) }
+    }
+
+    fn out_of_range(example: OscillatoryParameters) -> (OscillatoryParameters, &'static str) {
+        (OscillatoryParameters::new(example.gamma, 500.0), "angular_frequency")
+    }
+
+    fn campaign_job(example: &OscillatoryParameters) -> (OscillatoryTemplate, GridPoint, u64) {
+        let parameters =
+            OscillatoryParameters { max_cycles: example.max_cycles, ..OscillatoryParameters::new(1.0, 1.0) };
+        let point = GridPoint::default()
+            .with(Axis::Offset, Some(1e-2))
+            .with(Axis::Strain, Some(example.gamma))
+            .with(Axis::Frequency, Some(example.omega));
+        (OscillatoryTemplate { parameters, dt: DEFAULT_DT }, point, 7)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1118,25 +1138,5 @@ mod tests {
         p.steps_per_cycle = 100; // dt = 0.63 (validate is also called on hand-set parameters)
         let e = p.validate().unwrap_err().to_string();
         assert!(e.starts_with("dt = ") && e.contains("0.2"), "{e}");
-    }
-}
-
-impl Example for Oscillatory {
-    fn example(_: &Configuration) -> OscillatoryParameters {
-        OscillatoryParameters { max_cycles: 4, ..OscillatoryParameters::new(1e-4, 0.5) }
-    }
-
-    fn out_of_range(example: OscillatoryParameters) -> (OscillatoryParameters, &'static str) {
-        (OscillatoryParameters::new(example.gamma, 500.0), "angular_frequency")
-    }
-
-    fn campaign_job(example: &OscillatoryParameters) -> (OscillatoryTemplate, GridPoint, u64) {
-        let parameters =
-            OscillatoryParameters { max_cycles: example.max_cycles, ..OscillatoryParameters::new(1.0, 1.0) };
-        let point = GridPoint::default()
-            .with(Axis::Offset, Some(1e-2))
-            .with(Axis::Strain, Some(example.gamma))
-            .with(Axis::Frequency, Some(example.omega));
-        (OscillatoryTemplate { parameters, dt: DEFAULT_DT }, point, 7)
     }
 }
