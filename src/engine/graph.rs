@@ -480,8 +480,10 @@ mod tests {
             }
         }
         // the revisions in today's job keys
-        let revisions: Vec<u32> = JobKind::ALL.iter().map(|k| k.protocol_revision()).collect();
-        assert_eq!(revisions, [1, 1, 1, 1, 3, 2, 1]);
+        let revisions = [("prepare", 1), ("packing", 1), ("aqs", 1), ("oscillatory", 1), ("step", 3), ("modes", 2)];
+        for (name, revision) in revisions.into_iter().chain([("import", 1)]) {
+            assert_eq!(name.parse::<JobKind>().map(JobKind::protocol_revision), Ok(revision), "{name}");
+        }
     }
 
     #[test]
