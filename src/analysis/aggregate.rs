@@ -362,7 +362,12 @@ mod tests {
             result_path: None,
             scalars: g
                 .map(|g| {
-                    [("storage_modulus".to_string(), g), ("stationary".to_string(), stationary)].into_iter().collect()
+                    [
+                        (crate::protocol::oscillatory::names::STORAGE_MODULUS.to_string(), g),
+                        ("stationary".to_string(), stationary),
+                    ]
+                    .into_iter()
+                    .collect()
                 })
                 .unwrap_or_default(),
         };
@@ -373,7 +378,7 @@ mod tests {
             job(4, JobState::Failed, None, 0.0),
         ];
         let all = aggregate_scalars(&jobs);
-        let (_, g) = all.iter().find(|(n, _)| n == "storage_modulus").unwrap();
+        let (_, g) = all.iter().find(|(n, _)| n == crate::protocol::oscillatory::names::STORAGE_MODULUS).unwrap();
         assert_eq!((g.stats.n, g.n_expected, g.n_failed, g.n_not_stationary), (2, 4, 1, 1));
         assert!((g.stats.mean - 0.12).abs() < 1e-15);
         // two values: SE = |a − b|/2 = 0.02

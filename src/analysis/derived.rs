@@ -694,11 +694,11 @@ pub fn scaling_laws(ds: &Dataset, onsets: &[Fit]) -> Vec<Fit> {
     let point = |protocol: &str| SliceKey::new(protocol, GridPoint::default());
     let mut out = Vec::new();
     let p = by_dphi(ds, JobKind::Packing, |s| s.number(prepare::PRESSURE));
-    out.extend(power_law_row(point(Packing::NAME), "pressure", "dphi", &p));
+    out.extend(power_law_row(point(Packing::NAME), prepare::PRESSURE, "dphi", &p));
     let z = by_dphi(ds, JobKind::Packing, |s| Some(s.number(prepare::Z)? - s.number(prepare::Z_ISO)?));
-    out.extend(power_law_row(point(Packing::NAME), "z_minus_z_iso", "dphi", &z));
+    out.extend(power_law_row(point(Packing::NAME), prepare::Z_MINUS_Z_ISO, "dphi", &z));
     let g = by_dphi(ds, JobKind::Aqs, |s| sample_curve(s, aqs::STRAIN, aqs::G_QS).and_then(|c| c.y.first().copied()));
-    out.extend(power_law_row(point(Aqs::NAME), "g_qs_linear", "dphi", &g));
+    out.extend(power_law_row(point(Aqs::NAME), aqs::G_QS_LINEAR, "dphi", &g));
     for q in [aqs::G_QS, oscillatory::DELTA_STORAGE_MODULUS] {
         let mut pts: Vec<(f64, f64)> = onsets
             .iter()

@@ -37,6 +37,7 @@ use crate::protocol::aqs::names as aqs;
 use crate::protocol::modes::{names as modes, Modes};
 use crate::protocol::oscillatory::names as oscillatory;
 use crate::protocol::prepare::names as prepare;
+use crate::protocol::step::names as step;
 use crate::protocol::{GridPoint, Protocol};
 
 /// Whether a row holds.
@@ -427,7 +428,8 @@ fn build(ds: &Dataset, curves: &[derived::CurveAggregate], check: bool, fixed: O
         }),
         Criterion::Information,
     ));
-    for (name, quantity, reference) in [("pressure", "p ∝ δφ^a: a", 1.0), ("z_minus_z_iso", "z − z_iso ∝ δφ^a: a", 0.5)]
+    for (name, quantity, reference) in
+        [(prepare::PRESSURE, "p ∝ δφ^a: a", 1.0), (prepare::Z_MINUS_Z_ISO, "z − z_iso ∝ δφ^a: a", 0.5)]
     {
         let (points, c) = grid_law(law(name));
         rows.push(compare("II", quantity, reference, o_hern, law(name).map(exponent_of)).checked(c).across(points));
@@ -436,14 +438,14 @@ fn build(ds: &Dataset, curves: &[derived::CurveAggregate], check: bool, fixed: O
     // Section III / Appendix A: quasi-static and oscillatory moduli; the modes' G_qs(γ → 0) of
     // the same packings is the same number, shown beside it, not a second row
     let modes_g_qs = modes_g_qs_law(ds);
-    let (points, c) = grid_law(law("g_qs_linear"));
+    let (points, c) = grid_law(law(aqs::G_QS_LINEAR));
     rows.push(
         compare(
             "A",
             "G_qs(γ → 0) ∝ δφ^a: a",
             0.5,
             "paper eqn 2; O'Hern et al. 2003",
-            law("g_qs_linear").map(exponent_of).map(|(v, se, d)| {
+            law(aqs::G_QS_LINEAR).map(exponent_of).map(|(v, se, d)| {
                 let modes =
                     modes_g_qs.as_ref().map(|m| format!("; from the modes' G_qs {}", g(m.0))).unwrap_or_default();
                 (v, se, format!("{d}{modes}"))
@@ -547,7 +549,7 @@ fn build(ds: &Dataset, curves: &[derived::CurveAggregate], check: bool, fixed: O
         format!("δφ = {}, γ = {}", step_slice.map(g).unwrap_or_default(), gamma.map(g).unwrap_or_default())
     };
     if step_slice.is_some() {
-        let names = ["beta_g", "beta_e", "beta_f", "beta_dr"];
+        let names = [step::BETA_G, step::BETA_E, step::BETA_F, step::BETA_DR];
         let grid = time_grid(names[0], g_min);
         // the synthetic spectrum ends at the campaign's own λ_min (its modes at the slice), else
         // at 1e-5 and 1e-4
@@ -564,10 +566,10 @@ fn build(ds: &Dataset, curves: &[derived::CurveAggregate], check: bool, fixed: O
             std::array::from_fn(|_| Check::Unchecked)
         };
         for ((name, label, reference), c) in [
-            ("beta_g", "G(t) − G(∞) ∝ t^−β: β", 0.5),
-            ("beta_e", "ΔE(t) ∝ t^−β: β", 0.5),
-            ("beta_f", "F(t) ∝ t^−β: β", 0.75),
-            ("beta_dr", "δr(t) ∝ t^β: β", 0.25),
+            (step::BETA_G, "G(t) − G(∞) ∝ t^−β: β", 0.5),
+            (step::BETA_E, "ΔE(t) ∝ t^−β: β", 0.5),
+            (step::BETA_F, "F(t) ∝ t^−β: β", 0.75),
+            (step::BETA_DR, "δr(t) ∝ t^β: β", 0.25),
         ]
         .into_iter()
         .zip(checks)
@@ -583,7 +585,7 @@ fn build(ds: &Dataset, curves: &[derived::CurveAggregate], check: bool, fixed: O
                 .checked(c),
             );
         }
-        for (name, label, reference) in [("beta_e", "β_E", 0.84), ("beta_f", "β_F", 0.92)] {
+        for (name, label, reference) in [(step::BETA_E, "β_E", 0.84), (step::BETA_F, "β_F", 0.92)] {
             let grid = time_grid(name, g_max);
             let c = if check && !grid.is_empty() { recovery::large_strain_recovery(&grid) } else { Check::Unchecked };
             rows.push(

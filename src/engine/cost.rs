@@ -61,11 +61,7 @@ pub struct Scale {
 impl Scale {
     /// The scale of a job with parameters `p` at `N = n` on grid point `point`.
     pub fn of(p: &JobParameters, n: usize, point: GridPoint) -> Self {
-        let strain = match p {
-            JobParameters::Step(p) => p.gamma,
-            JobParameters::Oscillatory(p) => p.gamma,
-            _ => 1.0,
-        };
+        let strain = p.strain().unwrap_or(1.0);
         let positive = |x: f64| if x.is_finite() && x != 0.0 { x.abs() } else { 1.0 };
         Self { n: positive(n as f64), dphi: positive(point.dphi.unwrap_or(1.0)), strain: positive(strain) }
     }
@@ -128,23 +124,16 @@ impl Measured {
     }
 }
 
-/// The integrator of a job's parameters (Euler for the protocols without one).
+/// The integrator of a job's parameters (Euler for the protocols without one:
+/// [`crate::protocol::Cost::integrator`]).
 pub fn integrator(p: &JobParameters) -> Integrator {
-    match p {
-        JobParameters::Step(p) => p.integrator,
-        JobParameters::Oscillatory(p) => p.integrator,
-        _ => Integrator::Euler,
-    }
+    p.integrator()
 }
 
 /// The force evaluations the work measure of an overdamped job predicts (`None` for the other
-/// protocols).
+/// protocols: [`crate::protocol::Cost::predicted_evaluations`]).
 pub fn predicted_evaluations(p: &JobParameters, point: GridPoint) -> Option<f64> {
-    match p {
-        JobParameters::Step(p) => Some(crate::protocol::step::predicted_evaluations(p, point)),
-        JobParameters::Oscillatory(p) => Some(crate::protocol::oscillatory::predicted_evaluations(p)),
-        _ => None,
-    }
+    p.predicted_evaluations(point)
 }
 
 /// The name of a protocol on an integrator, `"step rkc"`, as [`CostModel::evaluations`] keys it.
@@ -302,11 +291,7 @@ pub fn particle_counts<'a>(
 ) -> HashMap<String, usize> {
     let mut n: HashMap<String, usize> = HashMap::new();
     for (key, p, inputs) in jobs {
-        let own = match p {
-            JobParameters::Prepare(p) | JobParameters::Packing(p) => Some(p.n),
-            JobParameters::Import(p) => Some(p.n),
-            _ => inputs.iter().find_map(|i| n.get(i).copied()),
-        };
+        let own = p.particles().or_else(|| inputs.iter().find_map(|i| n.get(i).copied()));
         if let Some(v) = own {
             n.insert(key.to_string(), v);
         }

@@ -136,6 +136,32 @@ impl JobParameters {
         let (kind, p) = self.erased();
         (kind.descriptor().work)(p, n, point)
     }
+
+    /// The strain that scales its cost ([`crate::protocol::Cost::strain`]).
+    pub fn strain(&self) -> Option<f64> {
+        let (kind, p) = self.erased();
+        (kind.descriptor().strain)(p)
+    }
+
+    /// The integrator it runs ([`crate::protocol::Cost::integrator`]).
+    pub fn integrator(&self) -> crate::protocol::parameters::Integrator {
+        let (kind, p) = self.erased();
+        (kind.descriptor().integrator)(p)
+    }
+
+    /// The force evaluations its work measure predicts at `point`
+    /// ([`crate::protocol::Cost::predicted_evaluations`]).
+    pub fn predicted_evaluations(&self, point: GridPoint) -> Option<f64> {
+        let (kind, p) = self.erased();
+        (kind.descriptor().predicted_evaluations)(p, point)
+    }
+
+    /// The number of particles it sets ([`crate::protocol::Cost::particles`]; `None`: its
+    /// input's).
+    pub fn particles(&self) -> Option<usize> {
+        let (kind, p) = self.erased();
+        (kind.descriptor().particles)(p)
+    }
 }
 
 impl Parameters for JobParameters {

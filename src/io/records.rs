@@ -221,7 +221,7 @@ pub fn aqs_record(r: &AqsResult) -> ResultFile {
         .curve(aqs::names::DROP_STRAIN, r.drops.iter().map(|d| d.strain).collect())
         .curve(aqs::names::DROP_SIZE, r.drops.iter().map(|d| d.size).collect())
         .curve(aqs::names::DROP_ENERGY, r.drops.iter().map(|d| d.energy_drop).collect())
-        .number("g_qs_linear", r.points.first().map(|p| p.modulus).unwrap_or(f64::NAN))
+        .number(aqs::names::G_QS_LINEAR, r.points.first().map(|p| p.modulus).unwrap_or(f64::NAN))
         .number("initial_shear_stress", r.initial.shear_stress)
         .number("initial_energy_per_particle", r.initial.energy_per_particle)
         .number("gamma_max", r.parameters.gamma_max)
@@ -230,7 +230,7 @@ pub fn aqs_record(r: &AqsResult) -> ResultFile {
         .integer("points_per_decade", r.parameters.points_per_decade as i64)
         .number("linear_increment", r.parameters.linear_increment)
         .number("mean_force_tolerance", r.parameters.fire.mean_force_tolerance)
-        .configuration("final", &r.final_configuration);
+        .configuration(aqs::names::FINAL, &r.final_configuration);
     f
 }
 
@@ -271,8 +271,8 @@ pub fn step_record(r: &StepResult) -> ResultFile {
         .integer(step::names::FORCE_EVALUATIONS, saturating_i64(r.force_evaluations))
         .number(step::names::CONVERGED, if r.converged { 1.0 } else { 0.0 })
         .number(step::names::TERMINAL_BY_MINIMIZATION, if r.terminal_by_minimization { 1.0 } else { 0.0 })
-        .configuration("post_step", &r.post_step)
-        .configuration("relaxed", &r.relaxed);
+        .configuration(step::names::POST_STEP, &r.post_step)
+        .configuration(step::names::RELAXED, &r.relaxed);
     for (name, beta) in r.exponents().betas() {
         let nan = step::Beta { value: f64::NAN, se: f64::NAN, t_min: f64::NAN, t_max: f64::NAN };
         let b = beta.unwrap_or(nan);
@@ -364,7 +364,7 @@ pub fn modes_record(
         .number("rattlers_removed", if analysis.parameters.rattlers == Rattlers::Keep { 0.0 } else { 1.0 })
         .number(modes::names::ZERO_TOLERANCE, analysis.parameters.zero_tolerance)
         .integer(modes::names::BINS_PER_DECADE, analysis.parameters.bins_per_decade as i64)
-        .integer("n_modes", analysis.n_modes() as i64)
+        .integer(modes::names::N_MODES, analysis.n_modes() as i64)
         .integer(modes::names::N_ZERO_MODES, analysis.n_zero_modes() as i64)
         .integer("n_negative_modes", analysis.n_negative_modes() as i64)
         .integer(modes::names::TRANSLATION_MODES[0], analysis.translation_modes[0] as i64)
@@ -428,7 +428,7 @@ pub fn modes_record(
                 .curve(modes::names::DG_HARMONIC_EULER, g.clone())
                 .curve(modes::names::DE_HARMONIC_EULER, e.clone());
         }
-        r.configuration("post_step", &step.post_step);
+        r.configuration(step::names::POST_STEP, &step.post_step);
     }
     Ok(r)
 }
@@ -451,8 +451,8 @@ impl StepData {
         let series = |k: &str| r.series.get(k).cloned().ok_or_else(|| err(format!("missing series {k}")));
         let d = Self {
             gamma,
-            post_step: config("post_step")?,
-            relaxed: config("relaxed")?,
+            post_step: config(step::names::POST_STEP)?,
+            relaxed: config(step::names::RELAXED)?,
             time: series(step::names::TIME)?,
             modulus: series(step::names::MODULUS)?,
             energy: series(step::names::ENERGY)?,

@@ -256,6 +256,11 @@ pub mod names {
     pub const DROP_SIZE: &str = "drop_size";
     /// Series: energy released by each stress drop.
     pub const DROP_ENERGY: &str = "drop_energy";
+    /// Attribute, and its scaling law over `δφ`: `G_qs` at the smallest strain, the linear
+    /// modulus `G_qs(γ → 0) ∝ δφ^{1/2}` (eqn 2).
+    pub const G_QS_LINEAR: &str = "g_qs_linear";
+    /// Configuration: the packing at `gamma_max`.
+    pub const FINAL: &str = "final";
     /// Scalar: `G_qs` at the smallest strain.
     pub const G_QS_FIRST: &str = "g_qs_first";
     /// Scalar: the smallest strain.

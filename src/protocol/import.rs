@@ -160,6 +160,10 @@ impl Cost for Import {
     }
 
     const SECONDS_PER_WORK: f64 = 2.0e-6;
+
+    fn particles(p: &ImportParameters) -> Option<usize> {
+        Some(p.n)
+    }
 }
 
 impl Example for Import {

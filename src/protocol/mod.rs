@@ -163,6 +163,25 @@ pub trait Cost: Protocol {
     /// memory bound of a job, `crate::engine::graph::memory_estimate`); none but for a mode
     /// analysis.
     const DENSE_MATRICES: u64 = 0;
+    /// The strain that scales a job's cost beside `N` and `δφ` (a step's `γ`, an oscillation's
+    /// `γ0`; `None`: none does).
+    fn strain(_parameters: &Self::Parameters) -> Option<f64> {
+        None
+    }
+    /// The integrator a job runs (Euler for the protocols without one).
+    fn integrator(_parameters: &Self::Parameters) -> parameters::Integrator {
+        parameters::Integrator::Euler
+    }
+    /// The force evaluations its work measure predicts for the job at `point` (an overdamped
+    /// protocol's; `None` for the others).
+    fn predicted_evaluations(_parameters: &Self::Parameters, _point: GridPoint) -> Option<f64> {
+        None
+    }
+    /// The number of particles its parameters set (training's and an import's `N`; `None`:
+    /// its input's).
+    fn particles(_parameters: &Self::Parameters) -> Option<usize> {
+        None
+    }
 }
 
 /// A protocol's example job: small, fast parameters the registry test (`tests/protocols.rs`)

@@ -660,6 +660,8 @@ pub mod names {
     pub const G_AFF: &str = "g_aff";
     /// Scalar: `G_qs` of the modes (`G_aff − Σ ξ_k²/λ_k / L²`).
     pub const G_QS_MODES: &str = "g_qs_modes";
+    /// Attribute: the number of modes, `2N` less the rattlers' degrees of freedom.
+    pub const N_MODES: &str = "n_modes";
     /// Scalar and attribute: the lowest non-zero eigenvalue.
     pub const LOWEST_NONZERO: &str = "lowest_nonzero";
     /// Scalar and attribute: the number of zero modes.

@@ -1091,6 +1091,18 @@ impl Cost for Oscillatory {
     }
 
     const SECONDS_PER_WORK: f64 = 3.0e-8;
+
+    fn strain(p: &OscillatoryParameters) -> Option<f64> {
+        Some(p.gamma)
+    }
+
+    fn integrator(p: &OscillatoryParameters) -> Integrator {
+        p.integrator
+    }
+
+    fn predicted_evaluations(p: &OscillatoryParameters, _: GridPoint) -> Option<f64> {
+        Some(predicted_evaluations(p))
+    }
 }
 
 impl Example for Oscillatory {

@@ -534,6 +534,8 @@ pub mod names {
     pub const PHI: &str = "phi";
     /// Scalar: the packing's pressure `p`.
     pub const PRESSURE: &str = "pressure";
+    /// Scaling law over `δφ`: the excess contact number `z − z_iso ∝ δφ^{1/2}`.
+    pub const Z_MINUS_Z_ISO: &str = "z_minus_z_iso";
     /// Scalar: the packing's energy per particle.
     pub const ENERGY_PER_PARTICLE: &str = "energy_per_particle";
     /// Scalar: the mean contact number `z` of the non-rattlers.
@@ -651,6 +653,10 @@ impl Cost for Prepare {
     }
 
     const SECONDS_PER_WORK: f64 = 1.8e-2;
+
+    fn particles(p: &PrepareParameters) -> Option<usize> {
+        Some(p.n)
+    }
 }
 
 /// The walk from a sample's jamming point to `φJ + δφ` as a [`Protocol`]: the training's
@@ -716,6 +722,10 @@ impl Cost for Packing {
     }
 
     const SECONDS_PER_WORK: f64 = 8.0e-6;
+
+    fn particles(p: &PrepareParameters) -> Option<usize> {
+        Some(p.n)
+    }
 }
 
 /// Training of a small sample with coarse steps: fast, still a jammed packing.

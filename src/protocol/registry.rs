@@ -9,6 +9,7 @@
 //! into the job key, is the typed struct's (`serde_json::to_string` of
 //! [`Protocol::Parameters`]), so the erasure changes no key.
 
+use super::parameters::Integrator;
 use super::table::{Axis, TableGrid};
 use super::{Axes, CampaignRole, Cost, GridPoint, ParameterError, Parameters, Protocol, Series, REGISTRY};
 use crate::protocol::prepare::PrepareParameters;
@@ -69,6 +70,14 @@ pub struct Descriptor {
     pub from_json: fn(&str) -> Result<Box<dyn Any>, serde_json::Error>,
     /// [`Cost::work`].
     pub work: fn(&dyn Any, usize, GridPoint) -> f64,
+    /// [`Cost::strain`].
+    pub strain: fn(&dyn Any) -> Option<f64>,
+    /// [`Cost::integrator`].
+    pub integrator: fn(&dyn Any) -> Integrator,
+    /// [`Cost::predicted_evaluations`].
+    pub predicted_evaluations: fn(&dyn Any, GridPoint) -> Option<f64>,
+    /// [`Cost::particles`].
+    pub particles: fn(&dyn Any) -> Option<usize>,
 }
 
 impl Descriptor {
@@ -97,6 +106,10 @@ impl Descriptor {
             canonical_json: canonical_json::<P>,
             from_json: from_json::<P>,
             work: work::<P>,
+            strain: |p| P::strain(parameters::<P>(p)),
+            integrator: |p| P::integrator(parameters::<P>(p)),
+            predicted_evaluations: |p, point| P::predicted_evaluations(parameters::<P>(p), point),
+            particles: |p| P::particles(parameters::<P>(p)),
         }
     }
 }

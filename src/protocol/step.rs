@@ -703,6 +703,10 @@ pub mod names {
     pub const G_0: &str = "g_0";
     /// Scalar and attribute: `G(∞)`.
     pub const G_INF: &str = "g_inf";
+    /// Configuration: `r(0⁺)`, right after the affine step.
+    pub const POST_STEP: &str = "post_step";
+    /// Configuration: `r(∞)`, the relaxed configuration.
+    pub const RELAXED: &str = "relaxed";
     /// Scalar: 1 when the run converged (mean `|F|` below the tolerance), else 0.
     pub const CONVERGED: &str = "converged";
     /// Scalar: steps run (Euler steps, or accepted RKC steps).
@@ -879,6 +883,18 @@ impl Cost for Step {
     }
 
     const SECONDS_PER_WORK: f64 = 2.5e-8;
+
+    fn strain(p: &StepParameters) -> Option<f64> {
+        Some(p.gamma)
+    }
+
+    fn integrator(p: &StepParameters) -> Integrator {
+        p.integrator
+    }
+
+    fn predicted_evaluations(p: &StepParameters, point: GridPoint) -> Option<f64> {
+        Some(predicted_evaluations(p, point))
+    }
 }
 
 impl Example for Step {
