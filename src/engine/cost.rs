@@ -3,7 +3,7 @@
 //! alone, and the CPU time of a job is modelled as `t = c · w` with one coefficient `c` per
 //! protocol (seconds per unit of work):
 //!
-//! | protocol | work measure `w` ([`crate::protocol::Protocol::work`]) |
+//! | protocol | work measure `w` ([`crate::protocol::Cost::work`]) |
 //! | --- | --- |
 //! | prepare | `N^a` (`a` = [`FIRE_WORK_EXPONENT`]; the training's minimisations and their FIRE iterations both grow with `N`) |
 //! | packing | `N^a · s`, `s` the steps of the offset walk from `φJ` to `φJ + δφ` (its schedule) |
@@ -31,7 +31,7 @@
 //! than the built-in rule, is priced at what such jobs did. The seconds per unit of work are
 //! then fitted to the work measure with the recorded evaluations in place of the predicted
 //! ones, `c = Σ t / Σ w·(E_recorded/E_predicted)`, and a job is priced `c · φ · w`. Else
-//! the built-in calibration ([`crate::protocol::Protocol::SECONDS_PER_WORK`]), measured on this kernel (docs/engine.md says
+//! the built-in calibration ([`crate::protocol::Cost::SECONDS_PER_WORK`]), measured on this kernel (docs/engine.md says
 //! where and when). Memory per job is the process plus the bound `submit` checks ([`memory_bytes`]).
 
 use super::graph::{JobKind, JobParameters, JobSpec};
@@ -77,7 +77,7 @@ impl Default for Scale {
     }
 }
 
-/// The built-in coefficient of `kind` ([`crate::protocol::Protocol::SECONDS_PER_WORK`]).
+/// The built-in coefficient of `kind` ([`crate::protocol::Cost::SECONDS_PER_WORK`]).
 pub fn built_in(kind: JobKind) -> f64 {
     kind.descriptor().seconds_per_work
 }

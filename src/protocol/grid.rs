@@ -56,7 +56,7 @@ macro_rules! define_axes {
         }
 
         /// Where a job sits in its campaign's grid: one coordinate per [`Axis`], each present
-        /// only on the axes of its protocol ([`crate::protocol::Protocol::AXES`]).
+        /// only on the axes of its protocol ([`crate::protocol::CampaignRole::AXES`]).
         #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
         pub struct GridPoint {
             $(#[doc = $meaning] pub $field: Option<f64>,)*

@@ -859,7 +859,7 @@ pub mod names {
 
 /// Cycles an oscillatory run typically takes to its stationary state (bounded by the cap):
 /// 26–45 measured at N = 64, 128, ω = 0.1, 1, γ0 = 1e-4 (docs/engine.md); the cost model's
-/// bound on a job's run ([`Protocol::work`]).
+/// bound on a job's run ([`super::Cost::work`]).
 pub const TYPICAL_CYCLES: f64 = 35.0;
 
 /// RKC force evaluations per node of a cycle in units of the stages the published rule gives a

@@ -69,7 +69,7 @@ impl OffsetSchedule {
 }
 
 /// Exponent `a` of `N` in the work measure of FIRE-based jobs (training, the offset walk,
-/// quasi-static shear: [`Protocol::work`]): the CPU time of a minimisation grows like `N` per
+/// quasi-static shear: [`super::Cost::work`]): the CPU time of a minimisation grows like `N` per
 /// iteration times iterations growing like `N^{a−1}`.
 pub const FIRE_WORK_EXPONENT: f64 = 1.5;
 

@@ -1,6 +1,6 @@
 //! A protocol's table in a campaign file, as written: its grids (explicit lists or log ranges,
 //! `crate::engine::campaign` expands and checks them) and integers as the file wrote them.
-//! Each protocol's [`crate::protocol::Protocol::Table`] is a serde struct of these and of
+//! Each protocol's [`crate::protocol::CampaignRole::Table`] is a serde struct of these and of
 //! optional overrides of its parameters' defaults.
 
 pub use super::grid::Axis;
@@ -110,7 +110,7 @@ pub struct TableGrid<'a> {
 
 /// An integer of the file as an unsigned field: negative values become 0 (below every
 /// integer range of the protocols, so refused; the error shows the value the file wrote, from
-/// [`crate::protocol::Protocol::written_integers`]).
+/// [`crate::protocol::CampaignRole::written_integers`]).
 pub fn saturating_u64(v: i64) -> u64 {
     u64::try_from(v).unwrap_or(0)
 }
