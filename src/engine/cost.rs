@@ -3,7 +3,7 @@
 //! alone, and the CPU time of a job is modelled as `t = c · w` with one coefficient `c` per
 //! protocol (seconds per unit of work):
 //!
-//! | protocol | work measure `w` ([`crate::protocol::Protocol::work`]) |
+//! | protocol | work measure `w` ([`crate::protocol::Cost::work`]) |
 //! | --- | --- |
 //! | prepare | `N^a` (`a` = [`FIRE_WORK_EXPONENT`]; the training's minimisations and their FIRE iterations both grow with `N`) |
 //! | packing | `N^a · s`, `s` the steps of the offset walk from `φJ` to `φJ + δφ` (its schedule) |
@@ -31,7 +31,7 @@
 //! than the built-in rule, is priced at what such jobs did. The seconds per unit of work are
 //! then fitted to the work measure with the recorded evaluations in place of the predicted
 //! ones, `c = Σ t / Σ w·(E_recorded/E_predicted)`, and a job is priced `c · φ · w`. Else
-//! the built-in calibration ([`crate::protocol::Protocol::SECONDS_PER_WORK`]), measured on this kernel (docs/engine.md says
+//! the built-in calibration ([`crate::protocol::Cost::SECONDS_PER_WORK`]), measured on this kernel (docs/engine.md says
 //! where and when). Memory per job is the process plus the bound `submit` checks ([`memory_bytes`]).
 
 use super::graph::{JobKind, JobParameters, JobSpec};
@@ -61,11 +61,7 @@ pub struct Scale {
 impl Scale {
     /// The scale of a job with parameters `p` at `N = n` on grid point `point`.
     pub fn of(p: &JobParameters, n: usize, point: GridPoint) -> Self {
-        let strain = match p {
-            JobParameters::Step(p) => p.gamma,
-            JobParameters::Oscillatory(p) => p.gamma,
-            _ => 1.0,
-        };
+        let strain = p.strain().unwrap_or(1.0);
         let positive = |x: f64| if x.is_finite() && x != 0.0 { x.abs() } else { 1.0 };
         Self { n: positive(n as f64), dphi: positive(point.dphi.unwrap_or(1.0)), strain: positive(strain) }
     }
@@ -81,7 +77,7 @@ impl Default for Scale {
     }
 }
 
-/// The built-in coefficient of `kind` ([`crate::protocol::Protocol::SECONDS_PER_WORK`]).
+/// The built-in coefficient of `kind` ([`crate::protocol::Cost::SECONDS_PER_WORK`]).
 pub fn built_in(kind: JobKind) -> f64 {
     kind.descriptor().seconds_per_work
 }
@@ -128,23 +124,16 @@ impl Measured {
     }
 }
 
-/// The integrator of a job's parameters (Euler for the protocols without one).
+/// The integrator of a job's parameters (Euler for the protocols without one:
+/// [`crate::protocol::Cost::integrator`]).
 pub fn integrator(p: &JobParameters) -> Integrator {
-    match p {
-        JobParameters::Step(p) => p.integrator,
-        JobParameters::Oscillatory(p) => p.integrator,
-        _ => Integrator::Euler,
-    }
+    p.integrator()
 }
 
 /// The force evaluations the work measure of an overdamped job predicts (`None` for the other
-/// protocols).
+/// protocols: [`crate::protocol::Cost::predicted_evaluations`]).
 pub fn predicted_evaluations(p: &JobParameters, point: GridPoint) -> Option<f64> {
-    match p {
-        JobParameters::Step(p) => Some(crate::protocol::step::predicted_evaluations(p, point)),
-        JobParameters::Oscillatory(p) => Some(crate::protocol::oscillatory::predicted_evaluations(p)),
-        _ => None,
-    }
+    p.predicted_evaluations(point)
 }
 
 /// The name of a protocol on an integrator, `"step rkc"`, as [`CostModel::evaluations`] keys it.
@@ -302,11 +291,7 @@ pub fn particle_counts<'a>(
 ) -> HashMap<String, usize> {
     let mut n: HashMap<String, usize> = HashMap::new();
     for (key, p, inputs) in jobs {
-        let own = match p {
-            JobParameters::Prepare(p) | JobParameters::Packing(p) => Some(p.n),
-            JobParameters::Import(p) => Some(p.n),
-            _ => inputs.iter().find_map(|i| n.get(i).copied()),
-        };
+        let own = p.particles().or_else(|| inputs.iter().find_map(|i| n.get(i).copied()));
         if let Some(v) = own {
             n.insert(key.to_string(), v);
         }

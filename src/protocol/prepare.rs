@@ -19,7 +19,9 @@
 
 use super::parameters::{number, Count, ParameterError, Parameters, Range};
 use super::table::saturating_u64;
-use super::{Advance, Axes, GridPoint, Protocol, ProtocolError, Series, StateMachine};
+use super::{
+    Advance, Axes, Axis, CampaignRole, Cost, Example, GridPoint, Protocol, ProtocolError, Series, StateMachine,
+};
 use crate::kernel::{Configuration, Fire, FireParameters, Interaction, Minimum, Mixture, SoftSpherePotential};
 use crate::random::random_configuration;
 use serde::{Deserialize, Serialize};
@@ -67,7 +69,7 @@ impl OffsetSchedule {
 }
 
 /// Exponent `a` of `N` in the work measure of FIRE-based jobs (training, the offset walk,
-/// quasi-static shear: [`Protocol::work`]): the CPU time of a minimisation grows like `N` per
+/// quasi-static shear: [`super::Cost::work`]): the CPU time of a minimisation grows like `N` per
 /// iteration times iterations growing like `N^{a−1}`.
 pub const FIRE_WORK_EXPONENT: f64 = 1.5;
 
@@ -532,6 +534,8 @@ pub mod names {
     pub const PHI: &str = "phi";
     /// Scalar: the packing's pressure `p`.
     pub const PRESSURE: &str = "pressure";
+    /// Scaling law over `δφ`: the excess contact number `z − z_iso ∝ δφ^{1/2}`.
+    pub const Z_MINUS_Z_ISO: &str = "z_minus_z_iso";
     /// Scalar: the packing's energy per particle.
     pub const ENERGY_PER_PARTICLE: &str = "energy_per_particle";
     /// Scalar: the mean contact number `z` of the non-rattlers.
@@ -605,21 +609,18 @@ impl Protocol for Prepare {
     fn scalars(s: &PreparedSample) -> Vec<(&'static str, f64)> {
         vec![(names::PHI_J, s.phi_j), (names::MINIMISATIONS, s.path.len() as f64)]
     }
+}
 
+impl CampaignRole for Prepare {
+    const DEFAULTS: &'static str = "paper §II (`PrepareParameters::paper`)";
     const AXES: Axes = Axes::NONE;
+
     /// The campaign's training parameters (its seed and offsets are set per job).
     type Template = PrepareParameters;
 
     fn at(template: &PrepareParameters, _: GridPoint, seed: u64) -> PrepareParameters {
         PrepareParameters { seed, dphi: Vec::new(), ..template.clone() }
     }
-
-    /// `N^a`: the training's minimisations and their FIRE iterations both grow with `N`.
-    fn work(_: &PrepareParameters, n: usize, _: GridPoint) -> f64 {
-        fire_work(n)
-    }
-
-    const SECONDS_PER_WORK: f64 = 1.8e-2;
 
     type Table = PrepareTable;
 
@@ -645,6 +646,19 @@ impl Protocol for Prepare {
     }
 }
 
+impl Cost for Prepare {
+    /// `N^a`: the training's minimisations and their FIRE iterations both grow with `N`.
+    fn work(_: &PrepareParameters, n: usize, _: GridPoint) -> f64 {
+        fire_work(n)
+    }
+
+    const SECONDS_PER_WORK: f64 = 1.8e-2;
+
+    fn particles(p: &PrepareParameters) -> Option<usize> {
+        Some(p.n)
+    }
+}
+
 /// The walk from a sample's jamming point to `φJ + δφ` as a [`Protocol`]: the training's
 /// parameters with `dphi = [δφ]`, from the `prepare` result to a packing file.
 pub struct Packing;
@@ -657,29 +671,32 @@ impl Protocol for Packing {
     const SERIES: &'static [Series] = &[];
     const SCALARS: &'static [&'static str] = PACKING_SCALARS;
     type Parameters = PrepareParameters;
+
     /// `φJ` and the jamming configuration.
     type Input = (f64, Configuration);
+
     type Machine = PrepareState;
 
     fn start(parameters: PrepareParameters, (phi_j, jammed): (f64, Configuration)) -> PrepareState {
         PrepareState::from_jamming_point(parameters, phi_j, jammed)
     }
 
+    fn scalars(s: &PreparedSample) -> Vec<(&'static str, f64)> {
+        let Some(packing) = s.packings.first() else { return Vec::new() };
+        packing_scalars(s.parameters.potential, &packing.configuration)
+    }
+}
+
+impl CampaignRole for Packing {
+    const DEFAULTS: &'static str = "0.1, 1e-6, 1e-3: the steps of the walk φJ → φJ + δφ";
     const AXES: Axes = Axes::OFFSET;
+
     /// The campaign's training parameters with its offset schedule.
     type Template = PrepareParameters;
 
     fn at(template: &PrepareParameters, point: GridPoint, seed: u64) -> PrepareParameters {
         PrepareParameters { seed, dphi: point.dphi.into_iter().collect(), ..template.clone() }
     }
-
-    /// `N^a · s`, `s` the steps of the walk from `φJ` to `φJ + δφ` ([`OffsetSchedule::walk_steps`]).
-    fn work(p: &PrepareParameters, n: usize, point: GridPoint) -> f64 {
-        let dphi = point.dphi.or_else(|| p.dphi.first().copied()).unwrap_or(0.0);
-        fire_work(n) * p.schedule.walk_steps(dphi)
-    }
-
-    const SECONDS_PER_WORK: f64 = 8.0e-6;
 
     type Table = PackingTable;
 
@@ -695,9 +712,56 @@ impl Protocol for Packing {
         schedule.validate()?;
         Ok(PrepareParameters { schedule, ..training.clone() })
     }
+}
 
-    fn scalars(s: &PreparedSample) -> Vec<(&'static str, f64)> {
-        let Some(packing) = s.packings.first() else { return Vec::new() };
-        packing_scalars(s.parameters.potential, &packing.configuration)
+impl Cost for Packing {
+    /// `N^a · s`, `s` the steps of the walk from `φJ` to `φJ + δφ` ([`OffsetSchedule::walk_steps`]).
+    fn work(p: &PrepareParameters, n: usize, point: GridPoint) -> f64 {
+        let dphi = point.dphi.or_else(|| p.dphi.first().copied()).unwrap_or(0.0);
+        fire_work(n) * p.schedule.walk_steps(dphi)
+    }
+
+    const SECONDS_PER_WORK: f64 = 8.0e-6;
+
+    fn particles(p: &PrepareParameters) -> Option<usize> {
+        Some(p.n)
+    }
+}
+
+/// Training of a small sample with coarse steps: fast, still a jammed packing.
+fn example_training(dphi: Vec<f64>) -> PrepareParameters {
+    let mut p = PrepareParameters::paper(32, 7, dphi);
+    p.compression_step = 1e-3;
+    p.coarse_decompression_step = 1e-3;
+    p.fine_decompression_step = 1e-5;
+    p
+}
+
+impl Example for Prepare {
+    fn example(_: &()) -> PrepareParameters {
+        example_training(vec![])
+    }
+
+    fn out_of_range(example: PrepareParameters) -> (PrepareParameters, &'static str) {
+        (PrepareParameters { compression_step: 0.5, ..example }, "compression_step")
+    }
+
+    fn campaign_job(example: &PrepareParameters) -> (PrepareParameters, GridPoint, u64) {
+        (PrepareParameters { seed: 0, ..example.clone() }, GridPoint::default(), example.seed)
+    }
+}
+
+impl Example for Packing {
+    fn example(_: &(f64, Configuration)) -> PrepareParameters {
+        example_training(vec![1e-2])
+    }
+
+    fn out_of_range(example: PrepareParameters) -> (PrepareParameters, &'static str) {
+        (PrepareParameters { dphi: vec![0.3], ..example }, "dphi")
+    }
+
+    fn campaign_job(example: &PrepareParameters) -> (PrepareParameters, GridPoint, u64) {
+        let template = PrepareParameters { seed: 0, dphi: vec![], ..example.clone() };
+        (template, GridPoint::default().with(Axis::Offset, Some(example.dphi[0])), example.seed)
     }
 }

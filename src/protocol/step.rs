@@ -43,7 +43,7 @@ use super::parameters::{number, Count, Integrator, ParameterError, Parameters, R
 use super::prepare::MEAN_FORCE_TOLERANCE;
 use super::prepare::{PrepareParameters, OFFSET};
 use super::table::{saturating_u32, saturating_u64, Axis, Grid, TableGrid};
-use super::{Advance, Axes, GridPoint, Protocol, ProtocolError, Series, StateMachine};
+use super::{Advance, Axes, CampaignRole, Cost, Example, GridPoint, Protocol, ProtocolError, Series, StateMachine};
 use crate::kernel::interaction::force_norms;
 use crate::kernel::overdamped::{FixedStrain, Overdamped};
 use crate::kernel::rkc::{Rkc, RkcState};
@@ -703,6 +703,10 @@ pub mod names {
     pub const G_0: &str = "g_0";
     /// Scalar and attribute: `G(∞)`.
     pub const G_INF: &str = "g_inf";
+    /// Configuration: `r(0⁺)`, right after the affine step.
+    pub const POST_STEP: &str = "post_step";
+    /// Configuration: `r(∞)`, the relaxed configuration.
+    pub const RELAXED: &str = "relaxed";
     /// Scalar: 1 when the run converged (mean `|F|` below the tolerance), else 0.
     pub const CONVERGED: &str = "converged";
     /// Scalar: steps run (Euler steps, or accepted RKC steps).
@@ -771,10 +775,12 @@ pub struct Step;
 
 impl Protocol for Step {
     const NAME: &'static str = "step";
+
     /// 2: a run that reaches `t_max` unconverged completes `O(∞)` by FIRE. 3: the stall rule
     /// looks at the floating-point floor (realised against commanded Euler moves), and the
     /// exponents' windows are chosen per observable by the settled-slope rule.
     const REVISION: u32 = 3;
+
     const INPUT: Option<&'static str> = Some(super::prepare::Packing::NAME);
     const SUMMARY: &'static str = "step-strain relaxation G(t), E(t), F(t), δr(t)";
     const SERIES: &'static [Series] = &[
@@ -808,22 +814,30 @@ impl Protocol for Step {
         StepState::new(parameters, packing)
     }
 
+    fn scalars(r: &StepResult) -> Vec<(&'static str, f64)> {
+        let mut scalars = vec![
+            (names::G_0, r.samples[0].modulus),
+            (names::G_INF, r.terminal().modulus),
+            (names::CONVERGED, if r.converged { 1.0 } else { 0.0 }),
+            (names::STEPS, r.steps as f64),
+            (names::FORCE_EVALUATIONS, r.force_evaluations as f64),
+        ];
+        scalars.extend(r.exponents().betas().into_iter().filter_map(|(name, beta)| Some((name, beta?.value))));
+        scalars
+    }
+}
+
+impl CampaignRole for Step {
+    const DEFAULTS: &'static str =
+        "`StepParameters::new`; `integrator = \"euler\"` (or `\"rkc\"`), `tolerance` 1e-5 (RKC only, relative to `γ`)";
     const AXES: Axes = Axes::OFFSET_STRAIN;
+
     /// The campaign's step parameters (each job sets its strain `γ`).
     type Template = StepParameters;
 
     fn at(template: &StepParameters, point: GridPoint, _: u64) -> StepParameters {
         StepParameters { gamma: point.gamma.unwrap_or(template.gamma), ..template.clone() }
     }
-
-    /// `N ·` [`predicted_evaluations`]: particle-force evaluations, bounded by the relaxation
-    /// time `τ_δφ = `[`RELAXATION_TIME`]`/|δφ|` (a run stops once the mean force is below its
-    /// tolerance).
-    fn work(p: &StepParameters, n: usize, point: GridPoint) -> f64 {
-        n.max(1) as f64 * predicted_evaluations(p, point)
-    }
-
-    const SECONDS_PER_WORK: f64 = 2.5e-8;
 
     type Table = StepTable;
 
@@ -858,16 +872,42 @@ impl Protocol for Step {
     fn written_integers(t: &StepTable) -> Vec<(&'static str, Option<i64>)> {
         vec![("points_per_decade", t.points_per_decade), ("steps_per_advance", t.steps_per_advance)]
     }
+}
 
-    fn scalars(r: &StepResult) -> Vec<(&'static str, f64)> {
-        let mut scalars = vec![
-            (names::G_0, r.samples[0].modulus),
-            (names::G_INF, r.terminal().modulus),
-            (names::CONVERGED, if r.converged { 1.0 } else { 0.0 }),
-            (names::STEPS, r.steps as f64),
-            (names::FORCE_EVALUATIONS, r.force_evaluations as f64),
-        ];
-        scalars.extend(r.exponents().betas().into_iter().filter_map(|(name, beta)| Some((name, beta?.value))));
-        scalars
+impl Cost for Step {
+    /// `N ·` [`predicted_evaluations`]: particle-force evaluations, bounded by the relaxation
+    /// time `τ_δφ = `[`RELAXATION_TIME`]`/|δφ|` (a run stops once the mean force is below its
+    /// tolerance).
+    fn work(p: &StepParameters, n: usize, point: GridPoint) -> f64 {
+        n.max(1) as f64 * predicted_evaluations(p, point)
+    }
+
+    const SECONDS_PER_WORK: f64 = 2.5e-8;
+
+    fn strain(p: &StepParameters) -> Option<f64> {
+        Some(p.gamma)
+    }
+
+    fn integrator(p: &StepParameters) -> Integrator {
+        p.integrator
+    }
+
+    fn predicted_evaluations(p: &StepParameters, point: GridPoint) -> Option<f64> {
+        Some(predicted_evaluations(p, point))
+    }
+}
+
+impl Example for Step {
+    fn example(_: &Configuration) -> StepParameters {
+        StepParameters { t_max: 50.0, ..StepParameters::new(1e-4) }
+    }
+
+    fn out_of_range(example: StepParameters) -> (StepParameters, &'static str) {
+        (StepParameters { dt: 0.9, ..example }, "dt")
+    }
+
+    fn campaign_job(example: &StepParameters) -> (StepParameters, GridPoint, u64) {
+        let point = GridPoint::default().with(Axis::Offset, Some(1e-2)).with(Axis::Strain, Some(example.gamma));
+        (StepParameters { gamma: 1.0, ..example.clone() }, point, 7)
     }
 }
