@@ -413,7 +413,10 @@ fn protocols_lists_the_registry_with_each_table_its_grid_and_its_names() {
     assert_eq!(aqs["grid"], serde_json::json!(["dphi"]));
     let keys: Vec<&str> = aqs["table_keys"].as_array().unwrap().iter().map(|k| k.as_str().unwrap()).collect();
     assert!(keys.contains(&"dphi") && keys.contains(&"gamma_max") && !keys.contains(&"potential"), "{keys:?}");
-    assert_eq!(listed[3]["grid"], serde_json::json!(["dphi", "omega", "gamma"]));
+    // oscillatory shear spans every axis of the grid, in their order
+    let every_axis: Vec<&str> = jamrheo::protocol::Axis::ALL.iter().map(|a| a.field()).collect();
+    assert_eq!(listed[3]["name"], "oscillatory");
+    assert_eq!(listed[3]["grid"], serde_json::json!(every_axis));
     assert!(listed[4]["scalars"].as_array().unwrap().iter().any(|s| s == "beta_g"));
     // the keys it lists are the keys a campaign table takes: one it does not list is refused
     let dir = tempfile::tempdir().unwrap();
@@ -425,6 +428,6 @@ fn protocols_lists_the_registry_with_each_table_its_grid_and_its_names() {
     let o = jamrheo(&["plan", file.to_str().unwrap()]);
     assert!(stderr_line(&o).contains("field `aqs.potential`: unknown field `potential`"));
     let text = jamrheo(&["protocols"]);
-    assert!(String::from_utf8_lossy(&text.stdout)
-        .contains("[oscillatory] grid dphi × omega × gamma; keys: dphi, omega, gamma, dt"));
+    let line = format!("[oscillatory] grid {}; keys: {}, dt", every_axis.join(" × "), every_axis.join(", "));
+    assert!(String::from_utf8_lossy(&text.stdout).contains(&line), "{line}");
 }
