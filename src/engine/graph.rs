@@ -431,7 +431,7 @@ fn expand_roots(roots: &[Root]) -> Vec<JobSpec> {
             })
             .collect();
         let points = points(&plans);
-        let mut keys: HashMap<(JobKind, [Option<u64>; 3]), String> = HashMap::new();
+        let mut keys: HashMap<(JobKind, [Option<u64>; Axis::ALL.len()]), String> = HashMap::new();
         for plan in &plans {
             let kind = plan.kind();
             for &point in &points[kind as usize] {
