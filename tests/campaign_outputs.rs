@@ -203,7 +203,10 @@ fn plan_run_provenance_find_and_export_of_a_small_campaign() {
     // the grid's columns, one per axis in their order (dphi, omega, gamma)
     let grid: Vec<&str> = jamrheo::protocol::Axis::ALL.iter().map(|a| a.field()).collect();
     assert_eq!(grid[..3], ["dphi", "omega", "gamma"]);
-    assert_eq!(rows[0], format!("campaign,revision,protocol,seed,{},quantity,value,job_key,result_file", grid.join(",")));
+    assert_eq!(
+        rows[0],
+        format!("campaign,revision,protocol,seed,{},quantity,value,job_key,result_file", grid.join(","))
+    );
     let scalars = common_block(async {
         let s = open_store(&url).await.unwrap();
         let v = s.all_results().await.unwrap();

@@ -106,3 +106,25 @@ fn no_loose_grid_coordinates_outside_the_protocol_layer() {
     let grid_points = ALLOWED.iter().filter(|a| a.2.contains("selection")).count();
     assert!(grid_points <= 3, "at most 3 loose grid coordinates (the plot's flags)");
 }
+
+/// The two diffs docs/architecture.md shows (a fourth axis, a copied protocol) still apply to
+/// this tree, with the file counts it states: 6 files for an axis, 4 for a protocol (skipped,
+/// saying so, outside a git checkout).
+#[test]
+fn the_documented_diffs_of_a_new_axis_and_a_new_protocol_apply_with_their_file_counts() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    if !root.join(".git").exists() {
+        return eprintln!("skipped: not a git checkout");
+    }
+    for (diff, files) in [("docs/adding-an-axis.diff", 6), ("docs/adding-a-protocol.diff", 4)] {
+        let text = std::fs::read_to_string(root.join(diff)).unwrap();
+        assert_eq!(
+            text.matches("\ndiff --git ").count() + usize::from(text.starts_with("diff --git ")),
+            files,
+            "{diff}"
+        );
+        let o =
+            std::process::Command::new("git").arg("-C").arg(root).args(["apply", "--check", diff]).output().unwrap();
+        assert!(o.status.success(), "{diff} no longer applies: {}", String::from_utf8_lossy(&o.stderr));
+    }
+}
