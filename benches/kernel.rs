@@ -29,9 +29,8 @@ use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, SamplingMode, Throughput};
-use jamrheo::kernel::interaction::{force_norms, DEFAULT_SKIN};
+use jamrheo::kernel::interaction::{force_norms, PairKernel, DEFAULT_SKIN};
 use jamrheo::kernel::overdamped::{LinearShear, Overdamped};
-use jamrheo::kernel::simd::Isa;
 use jamrheo::kernel::{
     Configuration, DtGrowth, Fire, FireParameters, ForceField, Interaction, NeighbourList, SoftSpherePotential,
 };
@@ -138,14 +137,15 @@ fn force_evaluation(c: &mut Criterion) {
     let mut field = Interaction::new(w.potential);
     let mut forces = vec![[0.0; 2]; w.minimum.len()];
     field.evaluate(&w.minimum, &mut forces);
-    for isa in [Isa::Portable, Isa::Avx2, Isa::Avx512] {
-        if isa.available() != isa {
+    for kernel in PairKernel::ALL {
+        if kernel.available() != kernel {
             continue;
         }
-        group.bench_function(format!("n1156_minimized_pair_kernel_{isa:?}").to_lowercase(), |b| {
-            b.iter(|| black_box(field.accumulate_harmonic_on(isa, black_box(&w.minimum), &mut forces)))
+        group.bench_function(format!("n1156_minimized_pair_kernel_{kernel:?}").to_lowercase(), |b| {
+            b.iter(|| black_box(field.accumulate_harmonic_on(kernel, black_box(&w.minimum), &mut forces)))
         });
     }
+    println!("force_evaluation: the build the kernel runs here is {:?}", PairKernel::fastest());
     group.finish();
 }
 

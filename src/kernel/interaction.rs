@@ -15,7 +15,7 @@ use super::configuration::Configuration;
 use super::geometry::minimum_image;
 use super::model::SoftSpherePotential;
 use super::neighbour::NeighbourList;
-use super::simd::{total, Isa, Lanes, Portable, LANES};
+use super::simd::{total, Isa, Lanes, Loads, Portable, LANES};
 #[cfg(target_arch = "x86_64")]
 use super::simd::{Avx2, Avx512};
 use serde::{Deserialize, Serialize};
@@ -106,17 +106,23 @@ impl Interaction {
         Evaluation { energy, shear_stress: stress / area, pressure: -0.5 * virial / area }
     }
 
-    /// The harmonic pair loop, on the fastest instruction set this CPU has. Every variant
-    /// computes bitwise the same result (see [`harmonic_pairs`]), so a job resumed on another
-    /// node type continues exactly.
+    /// The harmonic pair loop, on the build of it that is fastest on this CPU
+    /// ([`PairKernel::fastest`], timed once per process). Every build computes bitwise the
+    /// same result (see [`harmonic_pairs`]), so which one runs never changes a number, and a
+    /// job resumed on another node type continues exactly.
     fn accumulate_harmonic(&self, cfg: &Configuration, forces: &mut [[f64; 2]]) -> Evaluation {
-        self.accumulate_harmonic_on(Isa::detect(), cfg, forces)
+        self.accumulate_harmonic_on(PairKernel::fastest(), cfg, forces)
     }
 
-    /// [`Self::accumulate_harmonic`] on a given instruction set (for the tests and benches that
-    /// compare the variants); an `isa` the CPU lacks falls back to [`Isa::Portable`].
+    /// [`Self::accumulate_harmonic`] on a given build (for the tests and benches that compare
+    /// them); a build this CPU cannot run falls back to [`PairKernel::Portable`].
     #[doc(hidden)]
-    pub fn accumulate_harmonic_on(&self, isa: Isa, cfg: &Configuration, forces: &mut [[f64; 2]]) -> Evaluation {
+    pub fn accumulate_harmonic_on(
+        &self,
+        kernel: PairKernel,
+        cfg: &Configuration,
+        forces: &mut [[f64; 2]],
+    ) -> Evaluation {
         let l = cfg.cell.length();
         let n = cfg.len();
         let nl = &self.neighbours;
@@ -139,11 +145,15 @@ impl Interaction {
         forces.fill([0.0; 2]);
         // SAFETY: indices checked above; the target-feature variants run only where detected.
         let sums = unsafe {
-            match isa.available() {
+            match kernel.available() {
                 #[cfg(target_arch = "x86_64")]
-                Isa::Avx512 => harmonic_pairs_avx512(&args, forces),
+                PairKernel::Avx512 => harmonic_pairs_avx512(&args, forces),
                 #[cfg(target_arch = "x86_64")]
-                Isa::Avx2 => harmonic_pairs_avx2(&args, forces),
+                PairKernel::Avx512Loads => harmonic_pairs_avx512_loads(&args, forces),
+                #[cfg(target_arch = "x86_64")]
+                PairKernel::Avx2 => harmonic_pairs_avx2(&args, forces),
+                #[cfg(target_arch = "x86_64")]
+                PairKernel::Avx2Loads => harmonic_pairs_avx2_loads(&args, forces),
                 _ => harmonic_pairs_portable(&args, forces),
             }
         };
@@ -324,6 +334,99 @@ unsafe fn harmonic_pairs_avx512(a: &PairArgs, forces: &mut [[f64; 2]]) -> PairSu
     unsafe { harmonic_pairs(Avx512::new_unchecked(), a, forces) }
 }
 
+/// [`harmonic_pairs`] compiled for AVX2 with one scalar load per lane in place of gathers.
+///
+/// # Safety
+/// As [`harmonic_pairs`]; the CPU runs AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn harmonic_pairs_avx2_loads(a: &PairArgs, forces: &mut [[f64; 2]]) -> PairSums {
+    // SAFETY: caller's contract
+    unsafe { harmonic_pairs(Loads(Avx2::new_unchecked()), a, forces) }
+}
+
+/// [`harmonic_pairs`] compiled for AVX-512F with one scalar load per lane in place of gathers.
+///
+/// # Safety
+/// As [`harmonic_pairs`]; the CPU runs AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn harmonic_pairs_avx512_loads(a: &PairArgs, forces: &mut [[f64; 2]]) -> PairSums {
+    // SAFETY: caller's contract
+    unsafe { harmonic_pairs(Loads(Avx512::new_unchecked()), a, forces) }
+}
+
+/// The builds of the pair kernel ([`harmonic_pairs`]): an instruction set, and whether the
+/// positions and diameters of a chunk's pairs are read by gather instructions or by one
+/// scalar load per lane. All give bitwise the same forces, energy and stress.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PairKernel {
+    /// Plain Rust, every CPU.
+    Portable,
+    /// AVX2 arithmetic, gathers.
+    Avx2,
+    /// AVX2 arithmetic, scalar loads.
+    Avx2Loads,
+    /// AVX-512F arithmetic, gathers.
+    Avx512,
+    /// AVX-512F arithmetic, scalar loads.
+    Avx512Loads,
+}
+
+impl PairKernel {
+    /// Every build.
+    pub const ALL: [Self; 5] = [Self::Portable, Self::Avx2, Self::Avx2Loads, Self::Avx512, Self::Avx512Loads];
+
+    /// `self` if this CPU runs it, else [`Self::Portable`].
+    pub fn available(self) -> Self {
+        let isa = match self {
+            Self::Portable => Isa::Portable,
+            Self::Avx2 | Self::Avx2Loads => Isa::Avx2,
+            Self::Avx512 | Self::Avx512Loads => Isa::Avx512,
+        };
+        if isa.available() == isa {
+            self
+        } else {
+            Self::Portable
+        }
+    }
+
+    /// The fastest build on this CPU, chosen once per process by timing each build this CPU
+    /// runs on the same synthetic packing (interleaved rounds, the least time of each). Gathers
+    /// are fast on some CPUs and several times slower than scalar loads on others (microcode
+    /// mitigating Gather Data Sampling), so the widest instruction set alone does not decide.
+    /// Only the speed depends on the choice: the numbers do not.
+    pub fn fastest() -> Self {
+        static FASTEST: std::sync::OnceLock<PairKernel> = std::sync::OnceLock::new();
+        *FASTEST.get_or_init(Self::time_builds)
+    }
+
+    fn time_builds() -> Self {
+        use crate::kernel::Mixture;
+        let candidates: Vec<Self> = Self::ALL.into_iter().filter(|k| k.available() == *k).collect();
+        if candidates.len() == 1 {
+            return candidates[0];
+        }
+        let n = 1024;
+        let cfg = crate::random::random_configuration(n, &Mixture::default(), 0.86, 1);
+        let mut field = Interaction::new(SoftSpherePotential::default());
+        field.neighbours.build(&cfg);
+        let mut forces = vec![[0.0; 2]; n];
+        let mut best = vec![std::time::Duration::MAX; candidates.len()];
+        for _ in 0..5 {
+            for (k, b) in candidates.iter().zip(best.iter_mut()) {
+                let t = std::time::Instant::now();
+                for _ in 0..4 {
+                    std::hint::black_box(field.accumulate_harmonic_on(*k, &cfg, &mut forces));
+                }
+                *b = (*b).min(t.elapsed());
+            }
+        }
+        let fastest = (0..candidates.len()).min_by_key(|&i| best[i]).unwrap_or(0);
+        candidates[fastest]
+    }
+}
+
 /// Adds `F` to `j` and subtracts it from `k` for the pairs of chunk `c`, in pair order.
 ///
 /// # Safety
@@ -469,7 +572,7 @@ mod tests {
     use super::*;
     use crate::kernel::{Mixture, SoftSpherePotential};
 
-    /// The portable, AVX2 and AVX-512 builds of the pair kernel agree bitwise (forces, energy,
+    /// Every build of the pair kernel (portable; AVX2 and AVX-512 with gathers or scalar loads) agrees bitwise (forces, energy,
     /// stress, pressure) on a dense random start at several strains, and agree to rounding with a
     /// brute-force O(N²) sum over minimum images that shares no code with the kernel.
     #[test]
@@ -481,7 +584,10 @@ mod tests {
             cfg.shear_affinely(gamma);
             let mut field = Interaction::new(pot);
             field.neighbours.build(&cfg);
-            let isas = [Isa::Portable, Isa::Avx2, Isa::Avx512];
+            let isas = PairKernel::ALL;
+            assert!(
+                isas.contains(&PairKernel::fastest()) && PairKernel::fastest().available() == PairKernel::fastest()
+            );
             let runs: Vec<(Evaluation, Vec<[f64; 2]>)> = isas
                 .iter()
                 .map(|&isa| {

@@ -134,6 +134,8 @@ pub(crate) trait Lanes: Copy {
     fn select_or_zero(self, m: Self::Mask, a: Self::F) -> Self::F;
     /// The lanes in order.
     fn to_array(self, a: Self::F) -> [f64; LANES];
+    /// `a` in the lanes, in order.
+    fn from_array(self, a: [f64; LANES]) -> Self::F;
     /// [`LANES`] indices from `p`.
     ///
     /// # Safety
@@ -236,6 +238,10 @@ impl Lanes for Portable {
         a
     }
     #[inline(always)]
+    fn from_array(self, a: [f64; LANES]) -> Self::F {
+        a
+    }
+    #[inline(always)]
     unsafe fn load_indices(self, p: *const u32) -> Self::Index {
         // SAFETY: caller's contract
         unsafe { p.cast::<[u32; LANES]>().read_unaligned() }
@@ -268,6 +274,81 @@ impl Lanes for Portable {
             (x[l], y[l]) = (p[0], p[1]);
         }
         (x, y)
+    }
+}
+
+/// [`Lanes`] `S` with its gathers done as one scalar load per lane, the arithmetic on `S`'s
+/// registers: bitwise the same results, and faster than gather instructions on CPUs whose
+/// microcode makes those slow (the mitigation of Gather Data Sampling slows `vgatherdpd`
+/// several-fold on Intel Skylake to Ice Lake).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Loads<S>(pub(crate) S);
+
+impl<S: Lanes> Lanes for Loads<S> {
+    type F = S::F;
+    type Mask = S::Mask;
+    type Index = [u32; LANES];
+
+    #[inline(always)]
+    fn splat(self, x: f64) -> Self::F {
+        self.0.splat(x)
+    }
+    #[inline(always)]
+    fn add(self, a: Self::F, b: Self::F) -> Self::F {
+        self.0.add(a, b)
+    }
+    #[inline(always)]
+    fn sub(self, a: Self::F, b: Self::F) -> Self::F {
+        self.0.sub(a, b)
+    }
+    #[inline(always)]
+    fn mul(self, a: Self::F, b: Self::F) -> Self::F {
+        self.0.mul(a, b)
+    }
+    #[inline(always)]
+    fn div(self, a: Self::F, b: Self::F) -> Self::F {
+        self.0.div(a, b)
+    }
+    #[inline(always)]
+    fn sqrt(self, a: Self::F) -> Self::F {
+        self.0.sqrt(a)
+    }
+    #[inline(always)]
+    fn lt(self, a: Self::F, b: Self::F) -> Self::Mask {
+        self.0.lt(a, b)
+    }
+    #[inline(always)]
+    fn select_or_zero(self, m: Self::Mask, a: Self::F) -> Self::F {
+        self.0.select_or_zero(m, a)
+    }
+    #[inline(always)]
+    fn to_array(self, a: Self::F) -> [f64; LANES] {
+        self.0.to_array(a)
+    }
+    #[inline(always)]
+    fn from_array(self, a: [f64; LANES]) -> Self::F {
+        self.0.from_array(a)
+    }
+    #[inline(always)]
+    unsafe fn load_indices(self, p: *const u32) -> Self::Index {
+        // SAFETY: caller's contract
+        unsafe { Portable.load_indices(p) }
+    }
+    #[inline(always)]
+    unsafe fn load_nibbles(self, p: *const u8) -> Self::Index {
+        // SAFETY: caller's contract
+        unsafe { Portable.load_nibbles(p) }
+    }
+    #[inline(always)]
+    unsafe fn gather(self, base: *const f64, i: Self::Index) -> Self::F {
+        // SAFETY: caller's contract
+        self.0.from_array(unsafe { Portable.gather(base, i) })
+    }
+    #[inline(always)]
+    unsafe fn gather_pairs(self, base: *const [f64; 2], i: Self::Index) -> (Self::F, Self::F) {
+        // SAFETY: caller's contract
+        let (x, y) = unsafe { Portable.gather_pairs(base, i) };
+        (self.0.from_array(x), self.0.from_array(y))
     }
 }
 
@@ -355,6 +436,11 @@ mod avx2 {
                 _mm256_storeu_pd(out.as_mut_ptr().add(4), a[1]);
             }
             out
+        }
+        #[inline(always)]
+        fn from_array(self, a: [f64; LANES]) -> Self::F {
+            // SAFETY: two 4-lane loads of 8 doubles; the CPU runs AVX2
+            unsafe { [_mm256_loadu_pd(a.as_ptr()), _mm256_loadu_pd(a.as_ptr().add(4))] }
         }
         #[inline(always)]
         unsafe fn load_indices(self, p: *const u32) -> Self::Index {
@@ -472,6 +558,11 @@ mod avx512 {
             // SAFETY: one 8-lane store into 8 doubles; AVX-512F
             unsafe { _mm512_storeu_pd(out.as_mut_ptr(), a) };
             out
+        }
+        #[inline(always)]
+        fn from_array(self, a: [f64; LANES]) -> Self::F {
+            // SAFETY: one 8-lane load of 8 doubles; AVX-512F
+            unsafe { _mm512_loadu_pd(a.as_ptr()) }
         }
         #[inline(always)]
         unsafe fn load_indices(self, p: *const u32) -> Self::Index {
