@@ -4,8 +4,8 @@
 //!
 //! `cargo run --release --example integrator_accuracy -- [step|oscillatory|all] [N] [T_MAX]`
 //! (default `all 256 1e5`) prepares seed 1 at `N` (or reads the packings of a directory given
-//! in its place, as below) and prints the comparison with `uptime`;
-//! `… -- reference DIR` reads the packings `DIR/dphi_1e-4.h5` and `DIR/dphi_1e-3.h5` instead
+//! in its place, as below; a directory with only one of the two runs that one's cases) and
+//! prints the comparison with `uptime`; `… -- reference DIR` reads the packings `DIR/dphi_1e-4.h5` and `DIR/dphi_1e-3.h5` instead
 //! (`jamrheo prepare --n 256 --seed 1 --dphi 1e-4,1e-3`) and writes the reference, Euler's
 //! curves and moduli as `DIR/reference.json`: the fixture `tests/integrator_accuracy.rs` checks
 //! RKC against (tests/data/n256/, about 15 minutes on one core).
@@ -271,8 +271,12 @@ fn main() {
     let source = args.get(1).map(String::as_str).unwrap_or("256");
     let t_max: f64 = args.get(2).map(|a| a.parse().unwrap()).unwrap_or(1e5);
     let packings: Vec<(f64, Configuration)> = if Path::new(source).is_dir() {
-        let read = |name: &str| read_packing(&Path::new(source).join(name)).unwrap().configuration;
-        vec![(1e-4, read("dphi_1e-4.h5")), (1e-3, read("dphi_1e-3.h5"))]
+        // the packings of the directory, `dphi_1e-4.h5` and `dphi_1e-3.h5`, as far as they exist
+        [(1e-4, "dphi_1e-4.h5"), (1e-3, "dphi_1e-3.h5")]
+            .into_iter()
+            .filter(|(_, name)| Path::new(source).join(name).exists())
+            .map(|(dphi, name)| (dphi, read_packing(&Path::new(source).join(name)).unwrap().configuration))
+            .collect()
     } else {
         let n: usize = source.parse().expect("N or a directory of packings");
         let (sample, t_prepare) = timed(|| prepare(PrepareParameters::paper(n, 1, vec![1e-4, 1e-3])).unwrap());
@@ -286,18 +290,19 @@ fn main() {
             .output()
             .map_or(String::new(), |o| String::from_utf8_lossy(&o.stdout).trim().to_string())
     );
-    let packing = |dphi: f64| packings.iter().find(|p| p.0 == dphi).unwrap().1.clone();
     if what == "step" || what == "all" {
-        for dphi in [1e-4, 1e-3] {
+        for (dphi, packing) in &packings {
             for gamma in [1e-6, 1e-2] {
-                step_case(&packing(dphi), dphi, gamma, t_max);
+                step_case(packing, *dphi, gamma, t_max);
             }
         }
     }
     if what == "oscillatory" || what == "all" {
-        for omega in [1e-2, 1e-3] {
-            for gamma0 in [1e-4, 1e-2] {
-                oscillatory_case(&packing(1e-3), omega, gamma0);
+        if let Some((_, packing)) = packings.iter().find(|p| p.0 == 1e-3) {
+            for omega in [1e-2, 1e-3] {
+                for gamma0 in [1e-4, 1e-2] {
+                    oscillatory_case(packing, omega, gamma0);
+                }
             }
         }
     }

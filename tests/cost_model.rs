@@ -1,20 +1,18 @@
-//! The cost model (`engine::cost`, what `jamrheo plan` prints) against the work really done:
-//! the README's example campaign run to completion with the default `t_max` at N = 128 (4 seeds)
-//! and N = 256 (2 seeds), on Euler and on RKC, recorded by `benches/cost_model.sh` in
-//! `tests/data/cost/readme.json` (every succeeded job: parameters, grid point, recorded force
-//! evaluations, CPU seconds on the 2-vCPU VM this project is developed on).
+//! The cost model (`engine::cost`, what `jamrheo plan` prints) against the work really done.
+//! Its built-in calibration is fitted to the records of `src/engine/calibration/`: the
+//! README's example campaign run to completion with the default `t_max` at N = 128 (4 seeds)
+//! and N = 256 (2 seeds), on Euler and on RKC (`benches/cost_model.sh`), and a sample of the
+//! paper campaigns' own jobs at N = 1156 (`benches/paper_sample.sh`), every succeeded job with
+//! its parameters, grid point, recorded force evaluations and CPU seconds.
 //!
-//! Per protocol and per integrator, the model fitted to the N = 128 jobs (what `plan` prints once
-//! a smaller campaign has run) plans the N = 256 jobs within 2× of their recorded CPU time. The
-//! built-in calibration does not yet: on these records it plans 1.5–21× too little
-//! (docs/engine.md, "Plan and cost model").
+//! Per protocol and per integrator: the built-in calibration plans each of those campaigns
+//! within 2× of its recorded CPU time at every N; the model fitted to the N = 128 jobs alone
+//! (what `plan` prints once a smaller campaign has run) plans the N = 256 jobs within 2×.
 
-use jamrheo::engine::cost::{self, CostModel, Measured, Scale};
-use jamrheo::engine::graph::{JobKind, JobParameters};
+use jamrheo::engine::cost::{self, CostModel, Measured, Recorded, Scale};
+use jamrheo::engine::graph::JobKind;
 use jamrheo::protocol::parameters::Integrator;
-use jamrheo::protocol::{Axis, GridPoint};
-use serde_json::Value;
-use std::collections::{BTreeMap, HashMap};
+use std::collections::BTreeMap;
 use std::path::Path;
 
 /// One recorded job, its work measure and scale worked out as `plan` does.
@@ -24,57 +22,30 @@ struct Job {
     integrator: Integrator,
     work: f64,
     scale: Scale,
-    predicted: Option<f64>,
-    recorded: Option<f64>,
     cpu_seconds: f64,
+    measured: Measured,
 }
 
-fn recorded() -> Vec<Job> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/cost/readme.json");
-    let data: Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
-    let rows = data["jobs"].as_array().unwrap();
-    let parsed: Vec<(String, JobKind, JobParameters, Vec<String>, &Value)> = rows
-        .iter()
-        .map(|r| {
-            let kind: JobKind = r["kind"].as_str().unwrap().parse().unwrap();
-            let p = JobParameters::from_json(kind, &r["parameters"].to_string()).unwrap();
-            let inputs = r["inputs"].as_array().unwrap().iter().map(|i| i.as_str().unwrap().to_string()).collect();
-            (r["key"].as_str().unwrap().to_string(), kind, p, inputs, r)
-        })
-        .collect();
-    let n: HashMap<String, usize> =
-        cost::particle_counts(parsed.iter().map(|(k, _, p, i, _)| (k.as_str(), p, i.as_slice())));
-    parsed
-        .iter()
-        .map(|(key, kind, p, _, r)| {
-            let mut point = GridPoint::default();
-            for axis in Axis::ALL {
-                *point.get_mut(axis) = r[axis.field()].as_f64();
-            }
-            let nj = n[key];
-            Job {
-                kind: *kind,
-                n: nj,
-                integrator: cost::integrator(p),
-                work: p.work(nj, point),
-                scale: Scale::of(p, nj, point),
-                predicted: cost::predicted_evaluations(p, point),
-                recorded: r["force_evaluations"].as_f64(),
-                cpu_seconds: r["cpu_seconds"].as_f64().unwrap(),
-            }
+fn recorded(file: &str) -> Vec<Job> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("src/engine/calibration").join(file);
+    let text = std::fs::read_to_string(path).unwrap();
+    cost::recorded_jobs(&text)
+        .unwrap()
+        .into_iter()
+        .map(|Recorded { measured: m, n }| Job {
+            kind: m.kind,
+            n,
+            integrator: m.integrator,
+            work: m.work,
+            scale: m.scale,
+            cpu_seconds: m.seconds,
+            measured: m,
         })
         .collect()
 }
 
 fn measured(j: &Job) -> Measured {
-    Measured {
-        kind: j.kind,
-        work: j.work,
-        seconds: j.cpu_seconds,
-        integrator: j.integrator,
-        evaluations: j.recorded.zip(j.predicted),
-        scale: j.scale,
-    }
+    j.measured
 }
 
 /// `(planned, recorded)` CPU seconds per (protocol, integrator, N) of `jobs` under `model`.
@@ -103,7 +74,7 @@ fn within_twice(label: &str, t: &BTreeMap<(String, &'static str, usize), (f64, f
 
 #[test]
 fn the_recorded_campaign_covers_every_protocol_size_and_integrator() {
-    let jobs = recorded();
+    let jobs = recorded("readme.json");
     for n in [128, 256] {
         for (kind, integrator) in [
             (JobKind::Prepare, Integrator::Euler),
@@ -118,14 +89,16 @@ fn the_recorded_campaign_covers_every_protocol_size_and_integrator() {
         }
     }
     assert!(
-        jobs.iter().filter(|j| j.predicted.is_some()).all(|j| j.recorded.is_some()),
+        jobs.iter()
+            .filter(|j| matches!(j.kind, JobKind::Step | JobKind::Oscillatory))
+            .all(|j| j.measured.evaluations.is_some()),
         "every overdamped job recorded its force evaluations"
     );
 }
 
 #[test]
 fn the_model_fitted_at_n128_plans_n256_within_twice_its_cpu_time() {
-    let jobs = recorded();
+    let jobs = recorded("readme.json");
     let small: Vec<Measured> = jobs.iter().filter(|j| j.n == 128).map(measured).collect();
     let model = CostModel::fit(&small);
     for (k, f) in &model.evaluations {
@@ -133,4 +106,19 @@ fn the_model_fitted_at_n128_plans_n256_within_twice_its_cpu_time() {
     }
     let large: Vec<&Job> = jobs.iter().filter(|j| j.n == 256).collect();
     within_twice("fitted at N = 128", &totals(&large, &model));
+}
+
+#[test]
+fn the_built_in_calibration_plans_every_recorded_campaign_within_twice_its_cpu_time() {
+    let model = CostModel::built_in();
+    for (k, f) in &model.evaluations {
+        eprintln!("built in, {k}: factor {:.3} exponents {:?}", f.factor, f.exponents);
+    }
+    let readme = recorded("readme.json");
+    within_twice("built in, README campaign", &totals(&readme.iter().collect::<Vec<_>>(), &model));
+    let sample = recorded("paper-sample.json");
+    let kinds: std::collections::BTreeSet<&str> = sample.iter().map(|j| j.kind.as_str()).collect();
+    assert_eq!(kinds.len(), 6, "the paper sample holds every protocol of the paper campaigns: {kinds:?}");
+    assert!(sample.iter().all(|j| j.n == 1156), "the paper sample is at N = 1156");
+    within_twice("built in, paper sample", &totals(&sample.iter().collect::<Vec<_>>(), &model));
 }

@@ -30,12 +30,85 @@ async fn fresh(b: Backend, dir: &Path) -> (String, Store) {
 }
 
 both_backends!(
+    submitted_jobs_read_back_bit_for_bit_inputs_first,
     a_submission_extending_a_running_campaign_serialises_with_acknowledgements_of_its_inputs,
     the_repair_restores_wrong_counts_of_unfinished_inputs_and_blocks,
     failed_inputs_block_dependants_with_the_cause_and_retry_unblocks_them,
     leases_expire_and_a_stale_owner_cannot_acknowledge,
     concurrent_claimers_on_separate_connections_never_share_a_job,
 );
+
+/// A campaign whose grid values are not round decimals (3 per decade) on three axes.
+fn awkward(dir: &Path, dphi: &str) -> campaign::Campaign {
+    let path = dir.join(format!("awkward-{}.toml", dphi.len()));
+    let text = format!(
+        "version = 1\nname = \"awkward\"\nn = 32\nseeds = {{ count = 2, base = 3 }}\n\n[oscillatory]\n\
+         dphi = [{dphi}]\nomega = {{ from = 1e-4, to = 1, per_decade = 3 }}\n\
+         gamma = {{ from = 1e-7, to = 1e-1, per_decade = 3 }}\nmax_cycles = 20\n"
+    );
+    std::fs::write(&path, text).unwrap();
+    campaign::load(&path).unwrap()
+}
+
+/// What a submission writes reads back exactly, on either backend's insert path (statements
+/// on SQLite, bulk loads on PostgreSQL): every job's key, kind, seed, parameters, grid
+/// coordinates to the bit, inputs and campaign, in claim order (inputs first); an extension
+/// adds only its new jobs beside the old ones, new dependants of a failed input are inserted
+/// blocked, and the failure's text reads back intact (tabs, backslashes and quotes included).
+fn submitted_jobs_read_back_bit_for_bit_inputs_first(b: Backend) {
+    let dir = tempfile::tempdir().unwrap();
+    block(async {
+        let (_, store) = fresh(b, dir.path()).await;
+        let first = awkward(dir.path(), "-6e-3, 1e-5");
+        let jobs = graph::expand(&first);
+        assert_eq!(store.submit(&first, &jobs).await.unwrap().new_jobs, jobs.len());
+        let check = |rows: &[jamrheo::engine::store::JobRow], jobs: &[graph::JobSpec]| {
+            assert_eq!(rows.len(), jobs.len());
+            let position: std::collections::HashMap<&str, usize> =
+                rows.iter().enumerate().map(|(i, r)| (r.key.as_str(), i)).collect();
+            for j in jobs {
+                let r = &rows[position[j.key.as_str()]];
+                assert_eq!((r.kind.as_str(), r.seed, &r.parameters), (j.kind.as_str(), j.seed as i64, &j.parameters));
+                for (axis, x) in j.point.coordinates() {
+                    assert_eq!(r.point.get(axis).map(f64::to_bits), x.map(f64::to_bits), "{axis:?} of {}", j.key);
+                }
+                assert_eq!(r.inputs, j.inputs);
+                assert_eq!(r.campaigns, vec!["awkward".to_string()]);
+                for i in &j.inputs {
+                    assert!(position[i.as_str()] < position[j.key.as_str()], "an input before its dependant");
+                }
+            }
+        };
+        check(&store.export_unfinished().await.unwrap().jobs, &jobs);
+        // a failed prepare: its new dependants are inserted blocked, with its message
+        let prepare = store.claim("w", &[JobKind::Prepare], 1, TTL).await.unwrap().remove(0);
+        let message = "no minimum\tat \\phi \"J\"";
+        let f = Failure { kind: "kernel".into(), message: message.into(), retryable: false, wall_seconds: 0.0 };
+        assert_eq!(store.fail("w", prepare.lease(), &f, 3).await.unwrap(), Ack::Applied);
+        let second = awkward(dir.path(), "-6e-3, 1e-5, 1e-3");
+        let more = graph::expand(&second);
+        let added = more.len() - jobs.len();
+        assert_eq!(store.submit(&second, &more).await.unwrap().new_jobs, added);
+        assert_eq!(store.submit(&second, &more).await.unwrap().new_jobs, 0);
+        // the unfinished jobs are the other seed's, old and new
+        let unfinished: Vec<graph::JobSpec> = more.iter().filter(|j| j.seed != prepare.seed).cloned().collect();
+        check(&store.export_unfinished().await.unwrap().jobs, &unfinished);
+        let s = store.status(None).await.unwrap();
+        assert!(s.failures.iter().any(|g| g.state == JobState::Failed && g.message == message), "{:?}", s.failures);
+        let blocked: i64 = s.failures.iter().filter(|g| g.state == JobState::Blocked).map(|g| g.count).sum();
+        assert_eq!(blocked as usize, (more.len() - 2) / 2, "every dependant of the failed seed");
+        // the new packing of the failed seed and its new dependants were inserted blocked
+        let inserted = |text: &str| -> i64 {
+            s.failures
+                .iter()
+                .filter(|g| g.state == JobState::Blocked && g.message.ends_with(text))
+                .map(|g| g.count)
+                .sum()
+        };
+        assert_eq!((inserted(" is failed"), inserted(" is blocked")), (1, (added / 2 - 1) as i64), "{:?}", s.failures);
+        store.close().await;
+    });
+}
 
 fn done(path: &str) -> Completion {
     Completion {

@@ -31,8 +31,11 @@ WORK = os.path.join(common.WORK, "lammps")
 
 
 def lmp_binary():
-    import importlib.util
-    return os.path.join(os.path.dirname(importlib.util.find_spec("lammps").origin), "lmp")
+    # from the installed distribution's file list: this script's own name shadows the package
+    for f in metadata.files("lammps") or []:
+        if f.name == "lmp" and f.parent.name == "lammps":
+            return str(f.locate())
+    raise SystemExit('the lammps wheel has no lmp executable: pip install "lammps[mpi]"')
 
 
 def lmp_env():

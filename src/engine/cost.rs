@@ -77,9 +77,89 @@ impl Default for Scale {
     }
 }
 
-/// The built-in coefficient of `kind` ([`crate::protocol::Cost::SECONDS_PER_WORK`]).
+/// The protocol's own constant for `kind` ([`crate::protocol::Cost::SECONDS_PER_WORK`]): the
+/// built-in calibration's coefficient where [`CALIBRATION`] holds no job of that protocol.
 pub fn built_in(kind: JobKind) -> f64 {
     kind.descriptor().seconds_per_work
+}
+
+/// The jobs the built-in calibration is fitted to, as `benches/support/cost_records.py` writes
+/// them: the README's example campaign run to completion at N = 128 and 256 on both integrators
+/// (`benches/cost_model.sh`), and a sample of the paper campaigns' own jobs at N = 1156
+/// (`benches/paper_sample.sh`), each with its recorded CPU seconds on the machine
+/// docs/engine.md names.
+pub const CALIBRATION: [&str; 2] =
+    [include_str!("calibration/readme.json"), include_str!("calibration/paper-sample.json")];
+
+/// A job of a calibration file: its measurement for the fit and its `N`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Recorded {
+    pub measured: Measured,
+    pub n: usize,
+}
+
+/// A calibration file that cannot be read.
+#[derive(Debug, thiserror::Error)]
+pub enum CalibrationError {
+    #[error("calibration file: {0}")]
+    Json(#[from] serde_json::Error),
+    #[error("calibration file, job {index}: {message}")]
+    Job { index: usize, message: String },
+}
+
+/// The succeeded jobs of a calibration file (`{"jobs": [{key, kind, parameters, inputs, <grid
+/// axes>, force_evaluations, cpu_seconds}, …]}`, inputs before dependants), with their work
+/// measures and scales worked out as `plan` works out a campaign's.
+pub fn recorded_jobs(text: &str) -> Result<Vec<Recorded>, CalibrationError> {
+    use crate::protocol::Axis;
+    #[derive(serde::Deserialize)]
+    struct Row {
+        key: String,
+        kind: String,
+        parameters: serde_json::Value,
+        inputs: Vec<String>,
+        force_evaluations: Option<f64>,
+        cpu_seconds: f64,
+        #[serde(flatten)]
+        rest: serde_json::Map<String, serde_json::Value>,
+    }
+    #[derive(serde::Deserialize)]
+    struct File {
+        jobs: Vec<Row>,
+    }
+    let file: File = serde_json::from_str(text)?;
+    let bad = |index: usize, message: String| CalibrationError::Job { index, message };
+    let mut parsed = Vec::with_capacity(file.jobs.len());
+    for (i, row) in file.jobs.iter().enumerate() {
+        let kind: JobKind = row.kind.parse().map_err(|_| bad(i, format!("unknown kind {:?}", row.kind)))?;
+        let p = JobParameters::from_json(kind, &row.parameters.to_string()).map_err(|e| bad(i, e.to_string()))?;
+        let mut point = GridPoint::default();
+        for axis in Axis::ALL {
+            *point.get_mut(axis) = row.rest.get(axis.field()).and_then(serde_json::Value::as_f64);
+        }
+        parsed.push((kind, p, point));
+    }
+    let n =
+        particle_counts(file.jobs.iter().zip(&parsed).map(|(r, (_, p, _))| (r.key.as_str(), p, r.inputs.as_slice())));
+    file.jobs
+        .iter()
+        .zip(parsed)
+        .enumerate()
+        .map(|(i, (row, (kind, p, point)))| {
+            let nj = *n.get(&row.key).ok_or_else(|| bad(i, "no N: its inputs are not listed before it".into()))?;
+            Ok(Recorded {
+                measured: Measured {
+                    kind,
+                    work: p.work(nj, point),
+                    seconds: row.cpu_seconds,
+                    integrator: integrator(&p),
+                    evaluations: row.force_evaluations.zip(predicted_evaluations(&p, point)),
+                    scale: Scale::of(&p, nj, point),
+                },
+                n: nj,
+            })
+        })
+        .collect()
 }
 
 /// The resident memory of a worker process before its jobs (its code, the HDF5 library, the
@@ -224,18 +304,51 @@ pub struct CostModel {
 }
 
 impl CostModel {
-    /// The built-in calibration alone.
+    /// The built-in calibration: the model fitted to the jobs of [`CALIBRATION`] (over the
+    /// protocols' own constants, [`crate::protocol::Cost::SECONDS_PER_WORK`], for a protocol
+    /// those files do not hold), every coefficient and factor marked [`Source::BuiltIn`].
     pub fn built_in() -> Self {
-        Self::fit(&[])
+        static BUILT_IN: std::sync::OnceLock<CostModel> = std::sync::OnceLock::new();
+        BUILT_IN
+            .get_or_init(|| {
+                let records: Vec<Measured> = CALIBRATION
+                    .iter()
+                    .flat_map(|text| recorded_jobs(text).expect("the embedded calibration parses (tested)"))
+                    .map(|r| r.measured)
+                    .collect();
+                let mut model = Self::fit_over(&Self::constants(), &records);
+                for c in model.coefficients.values_mut() {
+                    c.source = Source::BuiltIn;
+                }
+                for f in model.evaluations.values_mut() {
+                    f.source = Source::BuiltIn;
+                }
+                model
+            })
+            .clone()
+    }
+
+    /// The protocols' own constants, no evaluation factor.
+    fn constants() -> Self {
+        let coefficients = JobKind::ALL
+            .into_iter()
+            .map(|k| (k, Coefficient { seconds_per_work: built_in(k), source: Source::BuiltIn }))
+            .collect();
+        Self { coefficients, evaluations: BTreeMap::new() }
     }
 
     /// Fits `c = Σ t / Σ w` per protocol with at least [`MIN_FIT_JOBS`] measurements (finite,
     /// positive work and time; the work corrected by the recorded force evaluations), and the
-    /// evaluation factor per protocol and integrator (module docs); the built-in values for the
-    /// others.
+    /// evaluation factor per protocol and integrator (module docs); the built-in calibration
+    /// ([`Self::built_in`]) for the others.
     pub fn fit(measured: &[Measured]) -> Self {
+        Self::fit_over(&Self::built_in(), measured)
+    }
+
+    /// [`Self::fit`] with `base` for what `measured` does not decide.
+    fn fit_over(base: &Self, measured: &[Measured]) -> Self {
         let mut sums: HashMap<JobKind, (usize, f64, f64)> = HashMap::new();
-        let mut evaluations: HashMap<String, Vec<(Scale, f64, f64)>> = HashMap::new();
+        let mut evaluations: HashMap<String, (JobKind, Vec<(Scale, f64, f64)>, Vec<&Measured>)> = HashMap::new();
         for m in
             measured.iter().filter(|m| m.work.is_finite() && m.work > 0.0 && m.seconds.is_finite() && m.seconds > 0.0)
         {
@@ -245,27 +358,38 @@ impl CostModel {
             e.2 += m.work * m.correction();
             if let Some((r, p)) = m.evaluations.filter(|(r, p)| r.is_finite() && p.is_finite() && *r > 0.0 && *p > 0.0)
             {
-                evaluations.entry(integrator_key(m.kind, m.integrator)).or_default().push((m.scale, r, p));
+                let e = evaluations.entry(integrator_key(m.kind, m.integrator)).or_insert((m.kind, vec![], vec![]));
+                e.1.push((m.scale, r, p));
+                e.2.push(m);
             }
         }
-        let evaluations = evaluations
-            .into_iter()
-            .filter(|(_, jobs)| jobs.len() >= MIN_FIT_JOBS)
-            .map(|(k, jobs)| (k, EvaluationFactor::fit(&jobs)))
-            .collect();
-        let coefficients = JobKind::ALL
+        let coefficients: BTreeMap<JobKind, Coefficient> = JobKind::ALL
             .into_iter()
             .map(|k| {
                 let c = match sums.get(&k) {
                     Some(&(jobs, t, w)) if jobs >= MIN_FIT_JOBS => {
                         Coefficient { seconds_per_work: t / w, source: Source::Fitted { jobs } }
                     }
-                    _ => Coefficient { seconds_per_work: built_in(k), source: Source::BuiltIn },
+                    _ => base.coefficients[&k].clone(),
                 };
                 (k, c)
             })
             .collect();
-        Self { coefficients, evaluations }
+        // the factor's shape from the evaluations; its scale so that the planned CPU time of
+        // the fitted jobs of this protocol on this integrator is their recorded CPU time (the
+        // seconds per evaluation differ a little between the integrators)
+        let mut fitted = base.evaluations.clone();
+        for (key, (kind, records, jobs)) in evaluations.into_iter().filter(|(_, e)| e.1.len() >= MIN_FIT_JOBS) {
+            let mut f = EvaluationFactor::fit(&records);
+            let c = coefficients[&kind].seconds_per_work;
+            let planned: f64 = jobs.iter().map(|m| c * f.at(m.scale) * m.work).sum();
+            let recorded: f64 = jobs.iter().map(|m| m.seconds).sum();
+            if planned.is_finite() && planned > 0.0 {
+                f.factor *= recorded / planned;
+            }
+            fitted.insert(key, f);
+        }
+        Self { coefficients, evaluations: fitted }
     }
 
     /// The evaluation factor of `kind` on `integrator` (1, built in, without records).
@@ -355,7 +479,7 @@ mod tests {
         // two jobs are not enough; bad measurements are ignored
         let few = CostModel::fit(&[m[0], m[1], Measured::new(JobKind::Step, 1.0, f64::NAN)]);
         assert_eq!(few.coefficients[&JobKind::Step].source, Source::BuiltIn);
-        assert_eq!(few.coefficients[&JobKind::Step].seconds_per_work, built_in(JobKind::Step));
+        assert_eq!(few.coefficients[&JobKind::Step], CostModel::built_in().coefficients[&JobKind::Step]);
     }
 
     #[test]
@@ -386,7 +510,7 @@ mod tests {
         let s = OffsetSchedule { relative_step: 0.1, min_step: 1e-6, max_step: 1e-3 };
         assert_eq!(s.walk_steps(5e-6), 5.0);
         assert!(s.walk_steps(1e-2) > s.walk_steps(1e-3));
-        // the built-in calibration, per protocol (docs/engine.md)
+        // the protocols' own constants, per protocol (docs/engine.md)
         let built: Vec<f64> = JobKind::ALL.into_iter().map(built_in).collect();
         assert_eq!(built, [1.8e-2, 8.0e-6, 8.0e-6, 3.0e-8, 2.5e-8, 2.0e-10, 2.0e-6]);
     }
@@ -426,7 +550,9 @@ mod tests {
             assert!((predicted_seconds / real - 1.0).abs() < 1e-9, "{predicted_seconds} vs {real}");
         }
         // oscillatory has no records: built in
-        assert_eq!(fit.evaluation_factor(JobKind::Oscillatory, Integrator::Rkc).source, Source::BuiltIn);
+        let built_in = CostModel::built_in().evaluation_factor(JobKind::Oscillatory, Integrator::Rkc);
+        assert_eq!(fit.evaluation_factor(JobKind::Oscillatory, Integrator::Rkc), built_in);
+        assert_eq!(built_in.source, Source::BuiltIn);
     }
 
     #[test]

@@ -41,6 +41,10 @@ pub trait Backend: Clone + Send + Sync + 'static {
     /// The pause between two transactions of a batched whole-graph update.
     const WRITE_GAP: Duration;
 
+    /// Whether [`Backend::bulk_load`] loads rows; where it does not, new rows are inserted by
+    /// statements of a few thousand rows each.
+    const BULK_LOAD: bool = false;
+
     /// The pool that writes.
     fn writer(&self) -> &Pool<Self::Db>;
 
@@ -74,6 +78,19 @@ pub trait Backend: Clone + Send + Sync + 'static {
     /// file and its WAL; nothing to check on a server). Called before every heartbeat.
     fn check_files(&self) -> Result<(), StoreError> {
         Ok(())
+    }
+
+    /// Loads `rows` into `target` (`table (column, …)`) in one bulk transfer (PostgreSQL's
+    /// `COPY … FROM STDIN`), where [`Backend::BULK_LOAD`] says the backend has one. Only rows
+    /// known to be new: a bulk load has no `ON CONFLICT`, and a duplicate fails the transaction.
+    fn bulk_load(
+        tx: &mut Transaction<'static, Self::Db>,
+        target: &str,
+        rows: CopyRows,
+    ) -> impl Future<Output = Result<(), StoreError>> + Send {
+        let _ = (tx, rows);
+        let message = format!("this store has no bulk load (into {target})");
+        async move { Err(StoreError::Invalid(message)) }
     }
 
     /// Closes the pools.
@@ -118,5 +135,116 @@ impl RowsAffected for sqlx::sqlite::SqliteQueryResult {
 impl RowsAffected for sqlx::postgres::PgQueryResult {
     fn rows_affected(&self) -> u64 {
         sqlx::postgres::PgQueryResult::rows_affected(self)
+    }
+}
+
+/// Rows in PostgreSQL's `COPY` text format: cells separated by tabs, rows ended by newlines,
+/// `\N` for NULL, and a backslash, tab, newline or carriage return inside a text escaped as
+/// `\\`, `\t`, `\n`, `\r`. Numbers are written exactly: an `f64` in the shortest form that
+/// reads back to the same bits.
+#[derive(Debug, Default)]
+pub struct CopyRows {
+    text: String,
+    /// Whether the current row has a cell yet.
+    open: bool,
+    rows: usize,
+}
+
+impl CopyRows {
+    fn cell(&mut self) -> &mut String {
+        if self.open {
+            self.text.push('\t');
+        }
+        self.open = true;
+        &mut self.text
+    }
+
+    /// A text cell.
+    pub fn text(&mut self, value: &str) -> &mut Self {
+        let out = self.cell();
+        for c in value.chars() {
+            match c {
+                '\\' => out.push_str("\\\\"),
+                '\t' => out.push_str("\\t"),
+                '\n' => out.push_str("\\n"),
+                '\r' => out.push_str("\\r"),
+                c => out.push(c),
+            }
+        }
+        self
+    }
+
+    /// An integer cell.
+    pub fn int(&mut self, value: i64) -> &mut Self {
+        use std::fmt::Write;
+        let _ = write!(self.cell(), "{value}");
+        self
+    }
+
+    /// A text cell, or NULL.
+    pub fn text_or_null(&mut self, value: Option<&str>) -> &mut Self {
+        match value {
+            Some(v) => self.text(v),
+            None => self.null(),
+        }
+    }
+
+    /// A floating-point cell (`NaN`, `Infinity` and `-Infinity` as PostgreSQL reads them), or NULL.
+    pub fn real_or_null(&mut self, value: Option<f64>) -> &mut Self {
+        use std::fmt::Write;
+        match value {
+            Some(v) if v.is_nan() => self.text("NaN"),
+            Some(v) if v.is_infinite() => self.text(if v > 0.0 { "Infinity" } else { "-Infinity" }),
+            Some(v) => {
+                let _ = write!(self.cell(), "{v:e}");
+                self
+            }
+            None => self.null(),
+        }
+    }
+
+    /// A NULL cell.
+    pub fn null(&mut self) -> &mut Self {
+        self.cell().push_str("\\N");
+        self
+    }
+
+    /// Ends the current row.
+    pub fn end_row(&mut self) {
+        self.text.push('\n');
+        self.open = false;
+        self.rows += 1;
+    }
+
+    /// The rows written so far.
+    pub fn len(&self) -> usize {
+        self.rows
+    }
+
+    /// Whether no row was written.
+    pub fn is_empty(&self) -> bool {
+        self.rows == 0
+    }
+
+    /// The text to send.
+    pub fn into_bytes(self) -> Vec<u8> {
+        self.text.into_bytes()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::CopyRows;
+
+    #[test]
+    fn copy_rows_escape_text_mark_nulls_and_write_floats_exactly() {
+        let mut rows = CopyRows::default();
+        rows.text("a\\b\tc\nd\re").int(-7).null().real_or_null(Some(0.1 + 0.2)).end_row();
+        rows.real_or_null(Some(f64::NAN)).real_or_null(Some(f64::NEG_INFINITY)).real_or_null(None).end_row();
+        assert_eq!(rows.len(), 2);
+        let text = String::from_utf8(rows.into_bytes()).unwrap();
+        assert_eq!(text, "a\\\\b\\tc\\nd\\re\t-7\t\\N\t3.0000000000000004e-1\nNaN\t-Infinity\t\\N\n");
+        let back: f64 = "3.0000000000000004e-1".parse().unwrap();
+        assert_eq!(back.to_bits(), (0.1f64 + 0.2).to_bits());
     }
 }

@@ -14,7 +14,7 @@
 //! may open a fresh database at once). Each process keeps at most `JAMRHEO_PG_CONNECTIONS`
 //! (default 4) connections.
 
-use super::backend::Backend;
+use super::backend::{Backend, CopyRows};
 use super::shared::SqlStore;
 use super::*;
 use sqlx::postgres::{PgConnectOptions, PgPoolOptions};
@@ -160,6 +160,10 @@ impl Backend for PgBackend {
     /// No pause between batches: PostgreSQL's row locks queue waiters fairly.
     const WRITE_GAP: Duration = Duration::ZERO;
 
+    /// New jobs, their memberships and input edges are loaded by `COPY … FROM STDIN`: a
+    /// submission of 10⁵ jobs is mostly index maintenance then, not statements to parse.
+    const BULK_LOAD: bool = true;
+
     fn writer(&self) -> &Pool<Postgres> {
         &self.pool
     }
@@ -176,6 +180,20 @@ impl Backend for PgBackend {
     /// The transaction-scoped advisory lock [`GRAPH_LOCK`].
     async fn lock_graph(tx: &mut Transaction<'static, Postgres>) -> Result<(), StoreError> {
         sqlx::query(LOCK_GRAPH).bind(GRAPH_LOCK).execute(&mut **tx).await?;
+        Ok(())
+    }
+
+    async fn bulk_load(
+        tx: &mut Transaction<'static, Postgres>,
+        target: &str,
+        rows: CopyRows,
+    ) -> Result<(), StoreError> {
+        if rows.is_empty() {
+            return Ok(());
+        }
+        let mut copy = tx.copy_in_raw(&format!("COPY {target} FROM STDIN")).await?;
+        copy.send(rows.into_bytes()).await?;
+        copy.finish().await?;
         Ok(())
     }
 

@@ -3,7 +3,7 @@
 //! only for what its dialect does differently (the write transaction, the graph lock, the
 //! claim, the clock, the WAL).
 
-use super::backend::{Backend, Field, RowsAffected};
+use super::backend::{Backend, CopyRows, Field, RowsAffected};
 use super::rows::{self, Member};
 use super::sql::{self, fill};
 use super::*;
@@ -845,7 +845,16 @@ where
         }
         let fresh = plan_submission(chunk, &existing)?;
         Self::insert_jobs(&mut tx, &fresh, now).await?;
-        for part in by_key(chunk.iter().map(|j| j.key.as_str())).chunks(BATCH) {
+        // a new job is in no campaign yet: its membership is bulk-loaded where the backend can
+        let bulk = |key: &str| B::BULK_LOAD && !existing.contains_key(key);
+        if B::BULK_LOAD {
+            let mut rows = CopyRows::default();
+            for key in by_key(chunk.iter().map(|j| j.key.as_str()).filter(|k| bulk(k))) {
+                rows.int(campaign_id).text(key).end_row();
+            }
+            B::bulk_load(&mut tx, &sql::insert_target(sql::INSERT_MEMBERSHIPS), rows).await?;
+        }
+        for part in by_key(chunk.iter().map(|j| j.key.as_str()).filter(|k| !bulk(k))).chunks(BATCH) {
             let mut qb = with_rows::<DB, _, _>(sql::INSERT_MEMBERSHIPS, part, |mut b, key| {
                 b.push_bind(campaign_id).push_bind(key.to_string());
             });
@@ -885,6 +894,11 @@ where
     /// Inserts the new jobs of a batch with their counts of unfinished inputs, and their
     /// input edges.
     async fn insert_jobs(tx: &mut Transaction<'static, DB>, fresh: &[NewJob<'_>], now: i64) -> Result<(), StoreError> {
+        let deps =
+            by_key(fresh.iter().flat_map(|n| n.job.inputs.iter().map(move |i| (n.job.key.as_str(), i.as_str()))));
+        if B::BULK_LOAD {
+            return Self::bulk_load_jobs(tx, fresh, deps, now).await;
+        }
         for part in fresh.chunks(BATCH) {
             let mut qb = with_rows::<DB, _, _>(&sql::grid(sql::INSERT_JOBS), part, |mut b, n| {
                 let j = n.job;
@@ -903,8 +917,6 @@ where
             });
             qb.build().execute(&mut **tx).await?;
         }
-        let deps =
-            by_key(fresh.iter().flat_map(|n| n.job.inputs.iter().map(move |i| (n.job.key.as_str(), i.as_str()))));
         for part in deps.chunks(BATCH) {
             let mut qb = with_rows::<DB, _, _>(sql::INSERT_INPUTS, part, |mut b, (j, d)| {
                 b.push_bind(j.to_string()).push_bind(d.to_string());
@@ -912,6 +924,42 @@ where
             qb.build().execute(&mut **tx).await?;
         }
         Ok(())
+    }
+
+    /// [`Self::insert_jobs`] as bulk loads (the backend's [`Backend::bulk_load`]): the jobs in
+    /// the order given (their ids are the claim order), then their input edges `deps`, sorted
+    /// and without repeats.
+    async fn bulk_load_jobs(
+        tx: &mut Transaction<'static, DB>,
+        fresh: &[NewJob<'_>],
+        mut deps: Vec<(&str, &str)>,
+        now: i64,
+    ) -> Result<(), StoreError> {
+        let mut rows = CopyRows::default();
+        for n in fresh {
+            let j = n.job;
+            let state = if n.blocked.is_some() { JobState::Blocked } else { JobState::Pending };
+            rows.text(&j.key)
+                .text(j.kind.as_str())
+                .int(j.seed as i64)
+                .text(&j.parameters)
+                .int(now)
+                .int(n.deps_left)
+                .text(state.as_str())
+                .text_or_null(n.blocked.as_ref().map(|_| JobState::Blocked.as_str()))
+                .text_or_null(n.blocked.as_deref());
+            for (_, x) in j.point.coordinates() {
+                rows.real_or_null(x);
+            }
+            rows.end_row();
+        }
+        B::bulk_load(tx, &sql::insert_target(&sql::grid(sql::INSERT_JOBS)), rows).await?;
+        deps.dedup();
+        let mut rows = CopyRows::default();
+        for (job, input) in deps {
+            rows.text(job).text(input).end_row();
+        }
+        B::bulk_load(tx, &sql::insert_target(sql::INSERT_INPUTS), rows).await
     }
 
     /// Resubmitting a cancelled campaign revives its cancelled jobs (only jobs that were there

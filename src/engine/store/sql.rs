@@ -337,6 +337,12 @@ pub(crate) fn grid(template: &str) -> String {
     )
 }
 
+/// The `table (column, …)` an `INSERT INTO table (column, …) {values} …` statement writes.
+pub(crate) fn insert_target(template: &str) -> String {
+    let head = around(template, "values").before.trim();
+    head.strip_prefix("INSERT INTO").unwrap_or(head).split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
 /// `template` with each `{name}` marker replaced by its text.
 pub(crate) fn fill(template: &str, parts: &[(&str, &str)]) -> String {
     parts.iter().fold(template.to_string(), |sql, (name, text)| sql.replace(&format!("{{{name}}}"), text))
