@@ -348,7 +348,8 @@ impl CostModel {
     /// [`Self::fit`] with `base` for what `measured` does not decide.
     fn fit_over(base: &Self, measured: &[Measured]) -> Self {
         let mut sums: HashMap<JobKind, (usize, f64, f64)> = HashMap::new();
-        let mut evaluations: HashMap<String, (JobKind, Vec<(Scale, f64, f64)>, Vec<&Measured>)> = HashMap::new();
+        // per protocol and integrator: the jobs with recorded and predicted evaluations
+        let mut evaluations: HashMap<String, Vec<(&Measured, f64, f64)>> = HashMap::new();
         for m in
             measured.iter().filter(|m| m.work.is_finite() && m.work > 0.0 && m.seconds.is_finite() && m.seconds > 0.0)
         {
@@ -358,9 +359,7 @@ impl CostModel {
             e.2 += m.work * m.correction();
             if let Some((r, p)) = m.evaluations.filter(|(r, p)| r.is_finite() && p.is_finite() && *r > 0.0 && *p > 0.0)
             {
-                let e = evaluations.entry(integrator_key(m.kind, m.integrator)).or_insert((m.kind, vec![], vec![]));
-                e.1.push((m.scale, r, p));
-                e.2.push(m);
+                evaluations.entry(integrator_key(m.kind, m.integrator)).or_default().push((m, r, p));
             }
         }
         let coefficients: BTreeMap<JobKind, Coefficient> = JobKind::ALL
@@ -379,11 +378,12 @@ impl CostModel {
         // the fitted jobs of this protocol on this integrator is their recorded CPU time (the
         // seconds per evaluation differ a little between the integrators)
         let mut fitted = base.evaluations.clone();
-        for (key, (kind, records, jobs)) in evaluations.into_iter().filter(|(_, e)| e.1.len() >= MIN_FIT_JOBS) {
+        for (key, jobs) in evaluations.into_iter().filter(|(_, jobs)| jobs.len() >= MIN_FIT_JOBS) {
+            let records: Vec<(Scale, f64, f64)> = jobs.iter().map(|(m, r, p)| (m.scale, *r, *p)).collect();
             let mut f = EvaluationFactor::fit(&records);
-            let c = coefficients[&kind].seconds_per_work;
-            let planned: f64 = jobs.iter().map(|m| c * f.at(m.scale) * m.work).sum();
-            let recorded: f64 = jobs.iter().map(|m| m.seconds).sum();
+            let c = coefficients[&jobs[0].0.kind].seconds_per_work;
+            let planned: f64 = jobs.iter().map(|(m, _, _)| c * f.at(m.scale) * m.work).sum();
+            let recorded: f64 = jobs.iter().map(|(m, _, _)| m.seconds).sum();
             if planned.is_finite() && planned > 0.0 {
                 f.factor *= recorded / planned;
             }

@@ -135,7 +135,7 @@ pub(crate) trait Lanes: Copy {
     /// The lanes in order.
     fn to_array(self, a: Self::F) -> [f64; LANES];
     /// `a` in the lanes, in order.
-    fn from_array(self, a: [f64; LANES]) -> Self::F;
+    fn load_array(self, a: [f64; LANES]) -> Self::F;
     /// [`LANES`] indices from `p`.
     ///
     /// # Safety
@@ -238,7 +238,7 @@ impl Lanes for Portable {
         a
     }
     #[inline(always)]
-    fn from_array(self, a: [f64; LANES]) -> Self::F {
+    fn load_array(self, a: [f64; LANES]) -> Self::F {
         a
     }
     #[inline(always)]
@@ -326,8 +326,8 @@ impl<S: Lanes> Lanes for Loads<S> {
         self.0.to_array(a)
     }
     #[inline(always)]
-    fn from_array(self, a: [f64; LANES]) -> Self::F {
-        self.0.from_array(a)
+    fn load_array(self, a: [f64; LANES]) -> Self::F {
+        self.0.load_array(a)
     }
     #[inline(always)]
     unsafe fn load_indices(self, p: *const u32) -> Self::Index {
@@ -342,13 +342,13 @@ impl<S: Lanes> Lanes for Loads<S> {
     #[inline(always)]
     unsafe fn gather(self, base: *const f64, i: Self::Index) -> Self::F {
         // SAFETY: caller's contract
-        self.0.from_array(unsafe { Portable.gather(base, i) })
+        self.0.load_array(unsafe { Portable.gather(base, i) })
     }
     #[inline(always)]
     unsafe fn gather_pairs(self, base: *const [f64; 2], i: Self::Index) -> (Self::F, Self::F) {
         // SAFETY: caller's contract
         let (x, y) = unsafe { Portable.gather_pairs(base, i) };
-        (self.0.from_array(x), self.0.from_array(y))
+        (self.0.load_array(x), self.0.load_array(y))
     }
 }
 
@@ -438,7 +438,7 @@ mod avx2 {
             out
         }
         #[inline(always)]
-        fn from_array(self, a: [f64; LANES]) -> Self::F {
+        fn load_array(self, a: [f64; LANES]) -> Self::F {
             // SAFETY: two 4-lane loads of 8 doubles; the CPU runs AVX2
             unsafe { [_mm256_loadu_pd(a.as_ptr()), _mm256_loadu_pd(a.as_ptr().add(4))] }
         }
@@ -560,7 +560,7 @@ mod avx512 {
             out
         }
         #[inline(always)]
-        fn from_array(self, a: [f64; LANES]) -> Self::F {
+        fn load_array(self, a: [f64; LANES]) -> Self::F {
             // SAFETY: one 8-lane load of 8 doubles; AVX-512F
             unsafe { _mm512_loadu_pd(a.as_ptr()) }
         }
