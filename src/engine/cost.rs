@@ -30,9 +30,12 @@
 //! did: a relaxation that converges long before `τ_δφ`, or an RKC run that needs fewer stages
 //! than the built-in rule, is priced at what such jobs did. The seconds per unit of work are
 //! then fitted to the work measure with the recorded evaluations in place of the predicted
-//! ones, `c = Σ t / Σ w·(E_recorded/E_predicted)`, and a job is priced `c · φ · w`. Else
-//! the built-in calibration ([`crate::protocol::Cost::SECONDS_PER_WORK`]), measured on this kernel (docs/engine.md says
-//! where and when). Memory per job is the process plus the bound `submit` checks ([`memory_bytes`]).
+//! ones, `c = Σ t / Σ w·(E_recorded/E_predicted)`, and a job is priced `c · φ · w`; per
+//! protocol and integrator, the scale `φ0` is then set so that the fitted jobs' planned CPU
+//! time is their recorded CPU time. Else the built-in calibration ([`CostModel::built_in`]):
+//! the same fit applied to the recorded campaigns of [`CALIBRATION`] (docs/engine.md says
+//! where and when they were recorded). Memory per job is the process plus the bound `submit`
+//! checks ([`memory_bytes`]).
 
 use super::graph::{JobKind, JobParameters, JobSpec};
 pub use crate::protocol::oscillatory::TYPICAL_CYCLES;

@@ -6,8 +6,10 @@
 //! builds therefore give bitwise identical results, so a job checkpointed on one node type
 //! resumes exactly on another. Loops the compiler vectorises by itself are built three times
 //! from one body by `multiversion!`; the pair kernel, which needs gathers and masks, is written
-//! once over the lane operations of [`Lanes`] ([`Portable`], `Avx2`, `Avx512`). Both pick the
-//! widest instruction set the CPU runs.
+//! once over the lane operations of [`Lanes`] ([`Portable`], `Avx2`, `Avx512`, and `Loads`
+//! of either, which reads by scalar loads instead of gathers). The per-particle loops run on
+//! the widest instruction set the CPU runs; the pair kernel on whichever of its builds is
+//! fastest here, timed once per process (`kernel::interaction::PairKernel::fastest`).
 
 /// Lanes of the kernel's partial sums and of the pair kernel's chunks (one AVX-512 register
 /// of `f64`).
