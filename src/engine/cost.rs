@@ -150,17 +150,7 @@ pub fn recorded_jobs(text: &str) -> Result<Vec<Recorded>, CalibrationError> {
         .enumerate()
         .map(|(i, (row, (kind, p, point)))| {
             let nj = *n.get(&row.key).ok_or_else(|| bad(i, "no N: its inputs are not listed before it".into()))?;
-            Ok(Recorded {
-                measured: Measured {
-                    kind,
-                    work: p.work(nj, point),
-                    seconds: row.cpu_seconds,
-                    integrator: integrator(&p),
-                    evaluations: row.force_evaluations.zip(predicted_evaluations(&p, point)),
-                    scale: Scale::of(&p, nj, point),
-                },
-                n: nj,
-            })
+            Ok(Recorded { measured: Measured::of(kind, &p, nj, point, row.cpu_seconds, row.force_evaluations), n: nj })
         })
         .collect()
 }
@@ -193,6 +183,28 @@ pub struct Measured {
 }
 
 impl Measured {
+    /// A succeeded job of `kind` with parameters `p`, `n` particles, at `point`, that took
+    /// `seconds` of CPU and recorded `evaluations` force evaluations (the overdamped
+    /// protocols): its work measure, integrator, predicted evaluations and scale worked out
+    /// as `plan` works out a campaign's.
+    pub fn of(
+        kind: JobKind,
+        p: &JobParameters,
+        n: usize,
+        point: GridPoint,
+        seconds: f64,
+        evaluations: Option<f64>,
+    ) -> Self {
+        Self {
+            kind,
+            work: p.work(n, point),
+            seconds,
+            integrator: integrator(p),
+            evaluations: evaluations.zip(predicted_evaluations(p, point)),
+            scale: Scale::of(p, n, point),
+        }
+    }
+
     /// A job without recorded force evaluations.
     pub fn new(kind: JobKind, work: f64, seconds: f64) -> Self {
         Self { kind, work, seconds, integrator: Integrator::Euler, evaluations: None, scale: Scale::default() }

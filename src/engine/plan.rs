@@ -64,16 +64,8 @@ pub fn measurements(jobs: &[JobSummary], evaluations: &HashMap<String, f64>) -> 
         .filter_map(|(j, p)| {
             let p = p.as_ref()?;
             let nj = *n.get(&j.key)?;
-            let w = p.work(nj, j.point);
-            let recorded = evaluations.get(&j.key).copied();
-            Some(Measured {
-                kind: j.kind,
-                work: w,
-                seconds: j.cpu_seconds.unwrap_or(j.wall_seconds),
-                integrator: cost::integrator(p),
-                evaluations: recorded.zip(cost::predicted_evaluations(p, j.point)),
-                scale: cost::Scale::of(p, nj, j.point),
-            })
+            let seconds = j.cpu_seconds.unwrap_or(j.wall_seconds);
+            Some(Measured::of(j.kind, p, nj, j.point, seconds, evaluations.get(&j.key).copied()))
         })
         .collect()
 }

@@ -422,8 +422,7 @@ impl PairKernel {
                 *b = (*b).min(t.elapsed());
             }
         }
-        let fastest = (0..candidates.len()).min_by_key(|&i| best[i]).unwrap_or(0);
-        candidates[fastest]
+        candidates.iter().zip(&best).min_by_key(|(_, b)| **b).map_or(Self::Portable, |(k, _)| *k)
     }
 }
 
@@ -572,9 +571,10 @@ mod tests {
     use super::*;
     use crate::kernel::{Mixture, SoftSpherePotential};
 
-    /// Every build of the pair kernel (portable; AVX2 and AVX-512 with gathers or scalar loads) agrees bitwise (forces, energy,
-    /// stress, pressure) on a dense random start at several strains, and agree to rounding with a
-    /// brute-force O(N²) sum over minimum images that shares no code with the kernel.
+    /// Every build of the pair kernel (portable; AVX2 and AVX-512 with gathers or scalar loads)
+    /// agrees bitwise (forces, energy, stress, pressure) on a dense random start at several
+    /// strains, and to rounding with a brute-force O(N²) sum over minimum images that shares no
+    /// code with the kernel.
     #[test]
     fn pair_kernel_variants_agree_bitwise_and_with_brute_force() {
         use crate::kernel::neighbour::brute_force_pairs;
