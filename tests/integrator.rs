@@ -123,6 +123,68 @@ fn the_scheme_is_second_order_on_a_linear_problem() {
     }
 }
 
+/// The exact displacement of spring `j` at time `t`.
+fn spring_displacement(field: &Springs, j: usize, t: f64) -> [f64; 2] {
+    let decay = 1.0 - (-field.stiffness[j] * t).exp();
+    [-0.3 * decay, 0.2 * decay]
+}
+
+#[test]
+fn dense_output_is_the_step_at_its_ends_and_second_order_inside() {
+    let mut errors = Vec::new();
+    for steps in [20usize, 40, 80, 160] {
+        let (mut field, cfg) = springs();
+        let mut state = RkcState::new(cfg, 0.0, 0.0, 1e-6);
+        let mut rkc = Rkc::new();
+        rkc.begin(&mut field, &mut state, &FixedStrain);
+        assert!(rkc.evaluate_within_step(&mut field, &mut state, &FixedStrain, 0.0).is_none(), "no step yet");
+        let h = 4.0 / steps as f64;
+        let (mut worst, mut worst_end): (f64, f64) = (0.0, 0.0);
+        for _ in 0..steps {
+            let t_n = state.time;
+            let u_n = state.displacement.clone();
+            rkc.fixed_step(&mut field, &mut state, &FixedStrain, h, 5);
+            worst_end = worst_end.max(spring_error(&field, &state));
+            let before = state.force_evaluations;
+            // the interpolant is the step at both ends (to the rounding of θ = (t − t_n)/h) and
+            // costs one evaluation
+            let close = |a: &[[f64; 2]], b: &[[f64; 2]]| {
+                a.iter().zip(b).all(|(x, y)| (x[0] - y[0]).abs() <= 1e-15 && (x[1] - y[1]).abs() <= 1e-15)
+            };
+            rkc.evaluate_within_step(&mut field, &mut state, &FixedStrain, t_n).unwrap();
+            assert_eq!(rkc.dense_displacement(), &u_n[..]);
+            let t_end = state.time;
+            rkc.evaluate_within_step(&mut field, &mut state, &FixedStrain, t_end).unwrap();
+            assert!(close(rkc.dense_displacement(), &state.displacement));
+            assert_eq!(state.force_evaluations, before + 2);
+            assert!(rkc.evaluate_within_step(&mut field, &mut state, &FixedStrain, t_end + h).is_none());
+            for theta in [0.25, 0.5, 0.75] {
+                let t = t_n + theta * h;
+                let ev = rkc.evaluate_within_step(&mut field, &mut state, &FixedStrain, t).unwrap();
+                let mut energy = 0.0;
+                for (j, u) in rkc.dense_displacement().iter().enumerate() {
+                    let exact = spring_displacement(&field, j, t);
+                    worst = worst.max((u[0] - exact[0]).abs()).max((u[1] - exact[1]).abs());
+                    // the evaluation is of the interpolated configuration
+                    let d = [0.3 + u[0], -0.2 + u[1]];
+                    energy += 0.5 * field.stiffness[j] * (d[0] * d[0] + d[1] * d[1]);
+                }
+                assert!((ev.energy - energy).abs() <= 1e-12 * energy, "{} vs {energy}", ev.energy);
+                let cfg = rkc.dense_configuration();
+                assert!((cfg.positions[0][0] - (40.0 + 0.3 + rkc.dense_displacement()[0][0])).abs() < 1e-12);
+            }
+        }
+        // inside the steps the interpolant is as accurate as the steps' ends
+        assert!(worst <= 1.2 * worst_end, "h {h}: inside {worst:e}, at the ends {worst_end:e}");
+        errors.push(worst);
+    }
+    // and second order
+    for w in errors.windows(2) {
+        let ratio = w[0] / w[1];
+        assert!((3.5..4.6).contains(&ratio), "dense error ratio {ratio} when h halves ({errors:?})");
+    }
+}
+
 #[test]
 fn error_control_lands_on_the_targets_and_follows_the_tolerance() {
     let mut last = f64::INFINITY;
@@ -289,21 +351,30 @@ fn rkc_oscillatory_moduli_match_richardson_extrapolated_euler() {
     let m = 6284; // Δt = 0.1
     let e1 = oscillatory(Integrator::Euler, gamma0, omega, Some(m));
     let e2 = oscillatory(Integrator::Euler, gamma0, omega, Some(2 * m));
-    let r = oscillatory(Integrator::Rkc, gamma0, omega, None);
     let richardson = |f: fn(&OscillatoryResult) -> f64| 2.0 * f(&e2) - f(&e1);
     let g1 = richardson(|r| r.storage_modulus);
     let g2 = richardson(|r| r.loss_modulus);
-    assert!((r.storage_modulus - g1).abs() < 1e-4, "G' {} vs {g1}", r.storage_modulus);
-    assert!((r.loss_modulus - g2).abs() < 1e-4, "G'' {} vs {g2}", r.loss_modulus);
-    assert_eq!(r.stationary, e1.stationary);
-    assert_eq!(r.transient_cycles, e1.transient_cycles, "stationary in the same cycle");
-    assert_eq!(r.reversibility.class, e1.reversibility.class);
-    assert!(
-        r.force_evaluations * 3 < e1.force_evaluations,
-        "RKC {} vs Euler {} force evaluations",
-        r.force_evaluations,
-        e1.force_evaluations
-    );
+    // dense output (the default), and every node landed on as RKC jobs ran before it (their
+    // parameters carry neither `dense_output` nor the new default tolerance)
+    let dense = oscillatory(Integrator::Rkc, gamma0, omega, None);
+    let mut landing = dense.parameters.clone();
+    (landing.dense_output, landing.tolerance) = (false, Some(1e-5));
+    let landing = oscillatory_shear(landing, packing(1e-3)).unwrap();
+    for (r, speedup) in [(&dense, 4), (&landing, 3)] {
+        let mode = if r.parameters.dense_output { "dense output" } else { "landing" };
+        assert!((r.storage_modulus - g1).abs() < 1e-4, "{mode}: G' {} vs {g1}", r.storage_modulus);
+        assert!((r.loss_modulus - g2).abs() < 1e-4, "{mode}: G'' {} vs {g2}", r.loss_modulus);
+        assert_eq!(r.stationary, e1.stationary, "{mode}");
+        assert_eq!(r.transient_cycles, e1.transient_cycles, "{mode}: stationary in the same cycle");
+        assert_eq!(r.reversibility.class, e1.reversibility.class, "{mode}");
+        assert!(
+            r.force_evaluations * speedup < e1.force_evaluations,
+            "{mode}: RKC {} vs Euler {} force evaluations",
+            r.force_evaluations,
+            e1.force_evaluations
+        );
+    }
+    assert!(dense.force_evaluations < landing.force_evaluations);
 }
 
 #[test]
@@ -336,7 +407,18 @@ fn parameters_without_an_integrator_serialise_as_before() {
         r#"{"strain":0.001,"dt":0.05,"t_max":10000000.0,"mean_force_tolerance":1e-14,"points_per_decade":20,"steps_per_advance":50000,"stall_force":1e-11,"potential":{"alpha":2.0,"epsilon":1.0}}"#
     );
     let osc = serde_json::to_string(&OscillatoryParameters::new(1e-3, 1e-2)).unwrap();
-    assert!(!osc.contains("integrator") && !osc.contains("\"tolerance\""), "{osc}");
+    assert!(!osc.contains("integrator") && !osc.contains("\"tolerance\"") && !osc.contains("dense"), "{osc}");
+    // RKC oscillatory jobs from before dense output: their JSON parses back as landing on every
+    // node; new ones say so
+    let dense = serde_json::to_string(&OscillatoryParameters::new(1e-3, 1e-2).with_rkc(None)).unwrap();
+    assert!(dense.ends_with(r#","integrator":"rkc","tolerance":0.001,"dense_output":true}"#), "{dense}");
+    let before = dense.replace(r#","tolerance":0.001,"dense_output":true"#, r#","tolerance":1e-5"#);
+    let before: OscillatoryParameters = serde_json::from_str(&before).unwrap();
+    assert!(!before.dense_output && before.integrator == Integrator::Rkc);
+    before.validate().unwrap();
+    let e =
+        OscillatoryParameters { dense_output: true, ..OscillatoryParameters::new(1e-3, 1e-2) }.validate().unwrap_err();
+    assert!(e.to_string().starts_with("dense_output = true is out of range (allowed: only with integrator"), "{e}");
     // and an old job's parameters parse as Euler
     let back: StepParameters = serde_json::from_str(&step).unwrap();
     assert_eq!(back.integrator, Integrator::Euler);

@@ -35,7 +35,12 @@
 //! `γ` for a step, `γ0` for a cycle); rejected when above 1, `h ← 0.8 h / err^{1/3}`; accepted
 //! steps grow by the published controller `h ← h · max(0.1, min(10, 0.8 (h/h_prev)
 //! err_prev^{1/3}/err^{2/3}))`. Steps land exactly on the target times given
-//! ([`Rkc::advance_to`]: the step-strain log grid, the nodes of a cycle).
+//! ([`Rkc::advance_to`], [`Rkc::step_toward`]: the step-strain log grid, a cycle's end).
+//!
+//! **Dense output.** Between two steps the solution at any time inside the step just taken is
+//! the cubic Hermite interpolant through `u_n`, `u_{n+1}` and their rates (the published code's
+//! dense output), evaluated by [`Rkc::evaluate_within_step`] for one force evaluation: the
+//! nodes of an oscillatory cycle are read off that way instead of being landed on.
 //!
 //! **Neighbour list.** Every stage is a full configuration evaluated through the force field,
 //! whose list checks its own validity (`NeighbourList::update`) at every evaluation.
@@ -314,6 +319,13 @@ pub struct Rkc {
     y_jm2: Vec<[f64; 2]>,
     y_j: Vec<[f64; 2]>,
     coefficients: Option<Coefficients>,
+    /// `(t_n, h)` of the step just accepted (`None` after [`Rkc::begin`]): its start `u_n`,
+    /// `f_n` are in `y_j`, `trial_rate` until the next attempt.
+    step_start: Option<(f64, f64)>,
+    /// Dense output: the interpolated displacement, its configuration and forces.
+    dense_displacement: Vec<[f64; 2]>,
+    dense_configuration: Configuration,
+    dense_forces: Vec<[f64; 2]>,
 }
 
 /// What one attempted step gives.
@@ -367,6 +379,7 @@ impl Rkc {
         state.force_evaluations += 1;
         convected(&self.forces, dgamma, &mut self.rate);
         self.rho = field.spectral_radius_bound(&self.current);
+        self.step_start = None;
         self.evaluation
     }
 
@@ -376,6 +389,7 @@ impl Rkc {
         state.reference_strain = history.strain(state.time);
         state.displacement.iter_mut().for_each(|u| *u = [0.0; 2]);
         self.rate.clone_from(&self.forces);
+        self.step_start = None;
     }
 
     /// Integrates from `state.time` to exactly `target` (≥ the time reached) with error control;
@@ -388,65 +402,149 @@ impl Rkc {
         target: f64,
     ) -> Result<Evaluation, KernelError> {
         while state.time < target {
-            let remaining = target - state.time;
-            let mut h = match state.proposed_step {
-                Some(h) => h,
-                None => self.initial_step(field, state, history, remaining),
-            };
-            loop {
-                let mut last = false;
-                if 1.1 * h >= remaining {
-                    h = remaining;
-                    last = true;
-                }
-                let mut s = Coefficients::stages_for(h, self.rho);
-                if s > MAX_STAGES {
-                    s = MAX_STAGES;
-                    h = ((s * s - 1) as f64) / (1.54 * self.rho);
-                    last = false;
-                }
-                let h_min = 10.0 * f64::EPSILON * state.time.abs().max((state.time + h).abs());
-                if h < h_min || !h.is_finite() {
-                    return Err(KernelError::StepSizeUnderflow { time: state.time, step: h });
-                }
-                let attempt = self.attempt(field, state, history, h, s);
-                if attempt.error.is_nan() || attempt.error > 1.0 {
-                    // rejected (a non-finite error counts as a large one)
-                    state.rejected += 1;
-                    let err = if attempt.error.is_finite() { attempt.error } else { 1e3 };
-                    h *= 0.8 / err.cbrt();
-                    continue;
-                }
-                // accepted: the trial becomes the state
-                state.accepted += 1;
-                state.time = if last { target } else { state.time + h };
-                std::mem::swap(&mut state.displacement, &mut self.y_j);
-                std::mem::swap(&mut self.current, &mut self.trial);
-                std::mem::swap(&mut self.forces, &mut self.trial_forces);
-                std::mem::swap(&mut self.rate, &mut self.trial_rate);
-                self.evaluation = attempt.evaluation;
-                self.rho = field.spectral_radius_bound(&self.current);
-                let err = attempt.error;
-                let mut fac: f64 = 10.0;
-                if state.accepted == 1 || state.previous_step == 0.0 {
-                    let t = err.cbrt();
-                    if 0.8 < fac * t {
-                        fac = 0.8 / t;
-                    }
-                } else {
-                    let t1 = 0.8 * h * state.previous_error.cbrt();
-                    let t2 = state.previous_step * err.powf(2.0 / 3.0);
-                    if t1 < fac * t2 {
-                        fac = t1 / t2;
-                    }
-                }
-                state.proposed_step = Some(fac.max(0.1) * h);
-                state.previous_error = err;
-                state.previous_step = h;
-                break;
-            }
+            self.step_toward(field, state, history, target)?;
         }
         Ok(self.evaluation)
+    }
+
+    /// One accepted step from `state.time` toward `target` (rejected attempts retried smaller),
+    /// landing exactly on `target` when it is within reach; returns the evaluation at the step's
+    /// end (nothing is done when `target` is reached already). Between two calls the step just
+    /// taken is available for dense output ([`Self::evaluate_within_step`]).
+    pub fn step_toward<F: ForceField + SpectralBound, S: StrainHistory>(
+        &mut self,
+        field: &mut F,
+        state: &mut RkcState,
+        history: &S,
+        target: f64,
+    ) -> Result<Evaluation, KernelError> {
+        if state.time >= target {
+            return Ok(self.evaluation);
+        }
+        let remaining = target - state.time;
+        let mut h = match state.proposed_step {
+            Some(h) => h,
+            None => self.initial_step(field, state, history, remaining),
+        };
+        loop {
+            let mut last = false;
+            if 1.1 * h >= remaining {
+                h = remaining;
+                last = true;
+            }
+            let mut s = Coefficients::stages_for(h, self.rho);
+            if s > MAX_STAGES {
+                s = MAX_STAGES;
+                h = ((s * s - 1) as f64) / (1.54 * self.rho);
+                last = false;
+            }
+            let h_min = 10.0 * f64::EPSILON * state.time.abs().max((state.time + h).abs());
+            if h < h_min || !h.is_finite() {
+                return Err(KernelError::StepSizeUnderflow { time: state.time, step: h });
+            }
+            let attempt = self.attempt(field, state, history, h, s);
+            if attempt.error.is_nan() || attempt.error > 1.0 {
+                // rejected (a non-finite error counts as a large one)
+                state.rejected += 1;
+                let err = if attempt.error.is_finite() { attempt.error } else { 1e3 };
+                h *= 0.8 / err.cbrt();
+                continue;
+            }
+            // accepted: the trial becomes the state; the step's start (u_n in `y_j`, f_n in
+            // `trial_rate`) stays for dense output until the next attempt
+            state.accepted += 1;
+            self.step_start = Some((state.time, h));
+            state.time = if last { target } else { state.time + h };
+            std::mem::swap(&mut state.displacement, &mut self.y_j);
+            std::mem::swap(&mut self.current, &mut self.trial);
+            std::mem::swap(&mut self.forces, &mut self.trial_forces);
+            std::mem::swap(&mut self.rate, &mut self.trial_rate);
+            self.evaluation = attempt.evaluation;
+            self.rho = field.spectral_radius_bound(&self.current);
+            let err = attempt.error;
+            let mut fac: f64 = 10.0;
+            if state.accepted == 1 || state.previous_step == 0.0 {
+                let t = err.cbrt();
+                if 0.8 < fac * t {
+                    fac = 0.8 / t;
+                }
+            } else {
+                let t1 = 0.8 * h * state.previous_error.cbrt();
+                let t2 = state.previous_step * err.powf(2.0 / 3.0);
+                if t1 < fac * t2 {
+                    fac = t1 / t2;
+                }
+            }
+            state.proposed_step = Some(fac.max(0.1) * h);
+            state.previous_error = err;
+            state.previous_step = h;
+            return Ok(self.evaluation);
+        }
+    }
+
+    /// [`Self::step_toward`] trying the whole way to `target` first, whatever step the controller
+    /// proposes (a step sequence followed from elsewhere, such as the cycle before); a failed try
+    /// is split as every rejected step is.
+    pub fn step_to<F: ForceField + SpectralBound, S: StrainHistory>(
+        &mut self,
+        field: &mut F,
+        state: &mut RkcState,
+        history: &S,
+        target: f64,
+    ) -> Result<Evaluation, KernelError> {
+        if state.time < target {
+            state.proposed_step = Some(target - state.time);
+        }
+        self.step_toward(field, state, history, target)
+    }
+
+    /// Dense output: evaluates the configuration at time `t` inside the step just taken by
+    /// [`Self::step_toward`], `t_n ≤ t ≤ t_{n+1}`, placed from the cubic Hermite interpolant of the
+    /// displacement through `u_n`, `u_{n+1}` and their rates `f_n`, `f_{n+1}` (the dense output of
+    /// the published code; third order, so it keeps the scheme's second order). With
+    /// `θ = (t − t_n)/h`:
+    /// `u(t) = (1−θ)²(1+2θ) u_n + θ²(3−2θ) u_{n+1} + h θ(1−θ)² f_n − h θ²(1−θ) f_{n+1}`.
+    /// One force evaluation, counted in `force_evaluations`; the configuration and the
+    /// displacement are then [`Self::dense_configuration`] and [`Self::dense_displacement`].
+    /// `None` when no step was taken since [`Self::begin`] or `t` is outside it.
+    pub fn evaluate_within_step<F: ForceField, S: StrainHistory>(
+        &mut self,
+        field: &mut F,
+        state: &mut RkcState,
+        history: &S,
+        t: f64,
+    ) -> Option<Evaluation> {
+        let (t_n, h) = self.step_start?;
+        if !(t_n..=state.time).contains(&t) || h <= 0.0 {
+            return None;
+        }
+        let theta = (t - t_n) / h;
+        let (a, b) = ((1.0 - theta) * (1.0 - theta), theta * theta);
+        let (w_start, w_end) = (a * (1.0 + 2.0 * theta), b * (3.0 - 2.0 * theta));
+        let (v_start, v_end) = (h * theta * (1.0 - theta) * (1.0 - theta), -h * b * (1.0 - theta));
+        self.dense_displacement.clear();
+        let start = self.y_j.iter().zip(&self.trial_rate);
+        let end = state.displacement.iter().zip(&self.rate);
+        self.dense_displacement.extend(start.zip(end).map(|((u0, f0), (u1, f1))| {
+            let x = |d: usize| w_start * u0[d] + w_end * u1[d] + v_start * f0[d] + v_end * f1[d];
+            [x(0), x(1)]
+        }));
+        let dgamma = history.strain(t) - state.reference_strain;
+        place(&state.reference, &self.dense_displacement, dgamma, &mut self.dense_configuration);
+        self.dense_forces.resize(self.dense_configuration.len(), [0.0; 2]);
+        state.force_evaluations += 1;
+        Some(field.evaluate(&self.dense_configuration, &mut self.dense_forces))
+    }
+
+    /// The configuration of the last [`Self::evaluate_within_step`].
+    pub fn dense_configuration(&self) -> &Configuration {
+        &self.dense_configuration
+    }
+
+    /// The displacement from the reference (convected coordinates) of the last
+    /// [`Self::evaluate_within_step`].
+    pub fn dense_displacement(&self) -> &[[f64; 2]] {
+        &self.dense_displacement
     }
 
     /// The published initial step: `h = min(remaining, 1/ρ)`, refined by an estimate of the
@@ -557,6 +655,7 @@ impl Rkc {
         s: usize,
     ) -> Evaluation {
         let attempt = self.attempt(field, state, history, h, s);
+        self.step_start = Some((state.time, h));
         state.time += h;
         std::mem::swap(&mut state.displacement, &mut self.y_j);
         std::mem::swap(&mut self.current, &mut self.trial);

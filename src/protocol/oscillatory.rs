@@ -104,21 +104,33 @@ pub struct OscillatoryParameters {
     pub potential: SoftSpherePotential,
     /// The integrator ([`Integrator`]); Euler, the default, is left out of the canonical
     /// parameters (job keys without it are unchanged). With RKC, `steps_per_cycle` is the
-    /// number of nodes per cycle its steps land on ([`RKC_NODES_PER_CYCLE`] by default).
+    /// number of nodes per cycle, `t_k = kT/M` ([`RKC_NODES_PER_CYCLE`] by default).
     #[serde(default, skip_serializing_if = "Integrator::is_euler")]
     pub integrator: Integrator,
     /// RKC: the RMS local error per step relative to `γ0` ([`DEFAULT_TOLERANCE`] when unset).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tolerance: Option<f64>,
+    /// RKC: the stress at the nodes by dense output on a periodic step sequence (`true`, what
+    /// [`Self::with_rkc`] sets). The first cycle's steps are the error controller's, run toward
+    /// the cycle's end; every later cycle takes the steps of the cycle before, each still
+    /// checked by the error estimate and split where it fails (the sequence only ever gets
+    /// finer). The nodes `t_k = kT/M` inside a step are read off by dense output
+    /// ([`Rkc::evaluate_within_step`]). Taking the same steps every cycle keeps the cycle map the
+    /// same from cycle to cycle, as Euler's fixed step does, so the stroboscopic displacement
+    /// falls to zero in the stationary state; with steps chosen afresh every cycle it would stay
+    /// at about the tolerance, far above `displacement_tolerance`. `false`: every node is a
+    /// landing point of the steps (`h ≤ T/M`), how RKC jobs ran before dense output; left out of
+    /// the canonical parameters, so those jobs keep their keys and their results.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub dense_output: bool,
 }
 
-/// Nodes per cycle of an RKC run: its steps land on `t_k = kT/M` and the moduli are the same
-/// sums over the nodes as over Euler's steps. 256: with 64 nodes the kinks contact changes put
-/// into `σ(t)` bias `G''`.
+/// Nodes per cycle of an RKC run, `t_k = kT/M`: the moduli are the same sums over the nodes as
+/// over Euler's steps. 256: with 64 nodes the kinks contact changes put into `σ(t)` bias `G''`.
 pub const RKC_NODES_PER_CYCLE: u64 = 256;
 
 /// The RKC tolerance of oscillatory shear when none is given (relative to `γ0`).
-pub const DEFAULT_TOLERANCE: f64 = 1e-5;
+pub const DEFAULT_TOLERANCE: f64 = 1e-3;
 
 /// `M = max(MIN_STEPS_PER_CYCLE, ⌈2π/(ω Δt)⌉)`: the fewest steps per cycle with `Δt` at most `dt`.
 pub fn steps_per_cycle_for(angular_frequency: f64, dt: f64) -> u64 {
@@ -159,16 +171,18 @@ impl OscillatoryParameters {
             potential: SoftSpherePotential::default(),
             integrator: Integrator::Euler,
             tolerance: None,
+            dense_output: false,
         }
     }
 
     /// The same parameters on the RKC integrator at `tolerance` (the default when `None`),
-    /// with [`RKC_NODES_PER_CYCLE`] nodes per cycle.
+    /// with [`RKC_NODES_PER_CYCLE`] nodes per cycle read off by dense output.
     pub fn with_rkc(self, tolerance: Option<f64>) -> Self {
         Self {
             integrator: Integrator::Rkc,
             tolerance: Some(tolerance.unwrap_or(DEFAULT_TOLERANCE)),
             steps_per_cycle: RKC_NODES_PER_CYCLE,
+            dense_output: true,
             ..self
         }
     }
@@ -231,6 +245,9 @@ impl Parameters for OscillatoryParameters {
         Count::between(1, self.steps_per_cycle).check("samples_per_cycle", self.samples_per_cycle)?;
         Count::between(1, u64::MAX).check("steps_per_advance", self.steps_per_advance)?;
         Count::between(1, u64::MAX).check("max_loop_points", self.max_loop_points)?;
+        if self.dense_output && self.integrator == Integrator::Euler {
+            return Err(ParameterError::rule("dense_output", "true", "only with integrator = \"rkc\""));
+        }
         super::step::check_integrator(self.integrator, self.tolerance, &self.potential)
     }
 }
@@ -404,6 +421,15 @@ pub struct OscillatoryState {
     /// The RKC integrator's state, on the current cycle's start (`None` with Euler).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     rkc: Option<Box<RkcState>>,
+    /// RKC with dense output: the ends of the accepted steps of the current cycle, as times
+    /// since its start, and those of the cycle before, which this one follows
+    /// ([`OscillatoryParameters::dense_output`]), with the index of the next to land on.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    step_ends: Vec<f64>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    followed_step_ends: Vec<f64>,
+    #[serde(default)]
+    followed_index: usize,
     #[serde(skip)]
     workspace: Option<Box<(Interaction, Overdamped)>>,
     #[serde(skip)]
@@ -478,6 +504,9 @@ impl OscillatoryState {
             rkc: parameters
                 .tolerance()
                 .map(|tol| Box::new(RkcState::new(packing.clone(), 0.0, 0.0, tol * parameters.gamma))),
+            step_ends: Vec::new(),
+            followed_step_ends: Vec::new(),
+            followed_index: 0,
             configuration: packing,
             parameters,
             workspace: None,
@@ -574,6 +603,9 @@ impl OscillatoryState {
             stationary_run,
             force_evaluations,
             rkc: _,
+            step_ends: _,
+            followed_step_ends: _,
+            followed_index: _,
             workspace: _,
             rkc_workspace: _,
         } = self;
@@ -648,13 +680,14 @@ impl OscillatoryState {
 }
 
 impl OscillatoryState {
-    /// One unit of work on the RKC integrator: steps landing on the `M` nodes `t_k = kT/M` of
-    /// the cycle (several steps between two nodes when the error asks for it), at most
-    /// `steps_per_advance` force evaluations (checked at the nodes), never past the cycle's
-    /// end. The moduli, the loop and the samples of the excursion and the contacts are taken
-    /// at the nodes as the Euler run takes them at its steps; the non-affine displacement is
-    /// `A(Δγ) u`, the integrated displacement since the cycle start carried by the shear. At
-    /// the cycle's end the configuration becomes the next cycle's reference.
+    /// One unit of work on the RKC integrator, each step followed by the nodes `t_k = kT/M` it
+    /// passed. Dense output ([`OscillatoryParameters::dense_output`]): in the first cycle the
+    /// controller's steps toward the cycle's end, later the step ends of the cycle before
+    /// (landed on, a failed step split by the controller); the nodes inside a step are read off
+    /// by [`Rkc::evaluate_within_step`], a node a step ended on exactly is its end. Without:
+    /// steps toward the next node, several between two nodes when the error asks for it. The
+    /// unit ends after the first step that passed a node once the force evaluations reach
+    /// `steps_per_advance`, and at the cycle's end (always landed on). The moduli, the loop and
     fn advance_rkc(&mut self) -> Result<Advance<OscillatoryResult>, ProtocolError> {
         let p = self.parameters.clone();
         let (m, dt, q, stride) = (p.steps_per_cycle, p.dt(), p.samples_per_cycle, p.loop_stride());
@@ -671,33 +704,62 @@ impl OscillatoryState {
         let cycle = self.records.len() as u64;
         let cycle_end = (cycle + 1) * m;
         let budget = state.force_evaluations.saturating_add(p.steps_per_advance);
+        let (cycle_start, cycle_end_time) = ((cycle * m) as f64 * dt, cycle_end as f64 * dt);
         let mut result = Ok(());
         while self.steps < cycle_end {
-            let target = (self.steps + 1) as f64 * dt;
-            let ev = match rkc.advance_to(interaction, &mut state, &history, target) {
-                Ok(ev) => ev,
-                Err(source) => {
-                    result = Err(ProtocolError::Kernel { stage: "oscillatory: RKC integration".into(), source });
-                    break;
+            let step = if !p.dense_output {
+                rkc.step_toward(interaction, &mut state, &history, (self.steps + 1) as f64 * dt)
+            } else if let Some(&end) = self.followed_step_ends.get(self.followed_index) {
+                let last = self.followed_index + 1 >= self.followed_step_ends.len();
+                let target = if last { cycle_end_time } else { (cycle_start + end).min(cycle_end_time) };
+                let step = rkc.step_to(interaction, &mut state, &history, target);
+                if state.time >= target {
+                    self.followed_index += 1;
                 }
+                step
+            } else {
+                rkc.step_toward(interaction, &mut state, &history, cycle_end_time)
             };
-            self.steps += 1;
-            let theta = self.phase(self.steps);
-            self.sums.add(ev.shear_stress, theta);
-            let local = self.steps - cycle * m;
-            if local.is_multiple_of(stride) {
-                self.loop_stress.push(ev.shear_stress);
+            if let Err(source) = step {
+                result = Err(ProtocolError::Kernel { stage: "oscillatory: RKC integration".into(), source });
+                break;
             }
-            if (local * q) / m > ((local - 1) * q) / m {
-                let dgamma = history.strain(state.time) - state.reference_strain;
-                let excursion = state.displacement.iter().map(|u| (u[0] + dgamma * u[1]).hypot(u[1])).sum::<f64>()
-                    / state.displacement.len().max(1) as f64;
-                self.cycle_excursion = self.cycle_excursion.max(excursion);
-                let contacts = sorted_contacts(interaction, rkc.configuration());
-                self.cycle_contact_changes =
-                    self.cycle_contact_changes.max(contact_changes(&contacts, &self.start_contacts));
+            if p.dense_output {
+                self.step_ends.push(state.time - cycle_start);
             }
-            if state.force_evaluations >= budget {
+            let mut passed = false;
+            while self.steps < cycle_end && (self.steps + 1) as f64 * dt <= state.time {
+                let node = (self.steps + 1) as f64 * dt;
+                let landed = node == state.time;
+                let ev = if landed {
+                    rkc.evaluation()
+                } else {
+                    rkc.evaluate_within_step(interaction, &mut state, &history, node).expect("a node inside the step")
+                };
+                passed = true;
+                self.steps += 1;
+                let theta = self.phase(self.steps);
+                self.sums.add(ev.shear_stress, theta);
+                let local = self.steps - cycle * m;
+                if local.is_multiple_of(stride) {
+                    self.loop_stress.push(ev.shear_stress);
+                }
+                if (local * q) / m > ((local - 1) * q) / m {
+                    let (u, cfg) = if landed {
+                        (&state.displacement[..], rkc.configuration())
+                    } else {
+                        (rkc.dense_displacement(), rkc.dense_configuration())
+                    };
+                    let dgamma = history.strain(node) - state.reference_strain;
+                    let excursion =
+                        u.iter().map(|u| (u[0] + dgamma * u[1]).hypot(u[1])).sum::<f64>() / u.len().max(1) as f64;
+                    self.cycle_excursion = self.cycle_excursion.max(excursion);
+                    let contacts = sorted_contacts(interaction, cfg);
+                    self.cycle_contact_changes =
+                        self.cycle_contact_changes.max(contact_changes(&contacts, &self.start_contacts));
+                }
+            }
+            if passed && state.force_evaluations >= budget {
                 break;
             }
         }
@@ -707,6 +769,8 @@ impl OscillatoryState {
         if result.is_ok() && self.steps == cycle_end {
             self.close_cycle(interaction);
             rkc.rebase(&mut state, &history);
+            self.followed_step_ends = std::mem::take(&mut self.step_ends);
+            self.followed_index = 0;
             done = self.stationary_run >= p.averaging_cycles || self.cycles() >= p.max_cycles;
         }
         self.rkc = Some(state);
@@ -863,22 +927,38 @@ pub mod names {
 pub const TYPICAL_CYCLES: f64 = 35.0;
 
 /// RKC force evaluations per node of a cycle in units of the stages the published rule gives a
-/// node spacing `h = T/M`, `s = 1 + ⌊√(1 + 1.54 h ρ)⌋`: 1 when no step is rejected and none is
-/// split (not yet fitted; the store's records correct it).
+/// node spacing `h = T/M`, `s = 1 + ⌊√(1 + 1.54 h ρ)⌋`, when every node is a landing point
+/// (`dense_output = false`): 1 when no step is rejected and none is split.
 pub const RKC_EVALUATIONS_PER_NODE: f64 = 1.0;
 
+/// Steps per cycle of an RKC run with dense output at the default tolerance: 141 and 169
+/// measured at N = 256, δφ = 1e-3, γ0 = 1e-4, ω = 1e-2 and 1e-3 (docs/benchmarks.md). An
+/// error-controlled second-order step on a response `∝ γ0 sin ωt` at a tolerance `tol · γ0` is
+/// `h ∝ tol^{1/3}/ω`, so the steps per cycle do not depend on `ω` or `γ0`; they scale as
+/// `tol^{−1/3}` (more where contact changes inside a cycle make the controller split steps).
+pub const RKC_STEPS_PER_CYCLE: f64 = 150.0;
+
 /// The force evaluations an oscillatory job is expected to need: `M · min(cycles_max, C)` Euler
-/// steps (`C` = [`TYPICAL_CYCLES`]); with RKC `M` nodes per cycle of `1 + ⌊√(1 + 1.54 h ρ)⌋`
-/// stages each (`h = T/M`, `ρ ≈ 8` the contact Gershgorin bound), times
+/// steps (`C` = [`TYPICAL_CYCLES`]). With RKC and dense output, per cycle the `M` node
+/// evaluations and `K` steps of `√(1.54 (T/K) ρ)` stages (`ρ ≈ 8` the contact Gershgorin
+/// bound), `K` = [`RKC_STEPS_PER_CYCLE`] scaled by `(tol/10⁻³)^{−1/3}`; with every node landed
+/// on, `M` nodes of `1 + ⌊√(1 + 1.54 h ρ)⌋` stages each (`h = T/M`), times
 /// [`RKC_EVALUATIONS_PER_NODE`].
 pub fn predicted_evaluations(p: &OscillatoryParameters) -> f64 {
     let cycles = (p.max_cycles as f64).min(TYPICAL_CYCLES.max(p.averaging_cycles as f64 + 1.0));
+    let rho = 8.0;
+    let nodes = p.steps_per_cycle as f64;
     let per_cycle = match p.integrator {
-        Integrator::Euler => p.steps_per_cycle as f64,
+        Integrator::Euler => nodes,
+        Integrator::Rkc if p.dense_output => {
+            let tolerance = p.tolerance().unwrap_or(DEFAULT_TOLERANCE);
+            let steps = RKC_STEPS_PER_CYCLE * (tolerance / 1e-3).powf(-1.0 / 3.0);
+            nodes + (1.54 * p.period() / steps * rho).sqrt().max(2.0) * steps
+        }
         Integrator::Rkc => {
-            let h = p.period() / p.steps_per_cycle as f64;
-            let stages = 1.0 + (1.0 + 1.54 * h * 8.0).sqrt().floor();
-            RKC_EVALUATIONS_PER_NODE * stages * p.steps_per_cycle as f64
+            let h = p.period() / nodes;
+            let stages = 1.0 + (1.0 + 1.54 * h * rho).sqrt().floor();
+            RKC_EVALUATIONS_PER_NODE * stages * nodes
         }
     };
     per_cycle * cycles
@@ -1021,7 +1101,7 @@ impl Protocol for Oscillatory {
 }
 
 impl CampaignRole for Oscillatory {
-    const DEFAULTS: &'static str = "0.1, 100, 1e-4, 1e-4 (`OscillatoryParameters::new`); `\"euler\"` (or `\"rkc\"`: 256 nodes per cycle, `dt` unused), `tolerance` 1e-5 (RKC only, relative to `γ0`)";
+    const DEFAULTS: &'static str = "0.1, 100, 1e-4, 1e-4 (`OscillatoryParameters::new`); `\"euler\"` (or `\"rkc\"`: 256 nodes per cycle read off by dense output, `dt` unused), `tolerance` 1e-3 (RKC only, relative to `γ0`)";
     const AXES: Axes = Axes::OFFSET_FREQUENCY_STRAIN;
     type Template = OscillatoryTemplate;
 
