@@ -19,7 +19,7 @@
 //!
 //! Oscillatory shear, per `ω ∈ {1e-2, 1e-3}` × `γ0 ∈ {1e-4, 1e-2}` at `δφ = 1e-3`: Euler at
 //! `M` (`Δt ≤ 0.1`) and `2M` steps per cycle and their Richardson value `2 G(2M) − G(M)`, and
-//! RKC on 256 nodes per cycle.
+//! RKC at its defaults (256 nodes per cycle read off by dense output).
 
 use jamrheo::io::packing::read_packing;
 use jamrheo::kernel::Configuration;

@@ -74,7 +74,7 @@ fn parameters(o: &Options) -> Result<OscillatoryParameters> {
     match o.integrator.integrator()? {
         Integrator::Rkc => {
             if o.dt.is_some() {
-                bail!("--dt is Euler's step (with --integrator rkc the steps land on {RKC_NODES_PER_CYCLE} nodes per cycle)");
+                bail!("--dt is Euler's step (with --integrator rkc the error controller sets the steps and the stress is read at {RKC_NODES_PER_CYCLE} nodes per cycle)");
             }
             p = p.with_rkc(o.integrator.tolerance);
         }
