@@ -21,8 +21,8 @@
 //! did (`force_evaluations`): per protocol *and integrator* the predicted evaluations are
 //! corrected by a factor fitted to the succeeded jobs that recorded them (at least
 //! [`MIN_FIT_JOBS`]; else 1), `φ(N, δφ, γ) = φ0 · (N/N̄)^a (|δφ|/δφ̄)^b (|γ|/γ̄)^c`: the exponents
-//! by least squares on `ln(E_recorded/E_predicted)` over the variables that take at least two
-//! values among those jobs (the others get exponent 0; each exponent is kept within
+//! by least squares on `ln(E_recorded/E_predicted)` weighted by `E_recorded`, over the variables
+//! that take at least two values among those jobs (the others get exponent 0; each exponent is kept within
 //! ±[`MAX_EXPONENT`], so a fit on two sizes does not run away when it is carried to a third),
 //! `N̄, δφ̄, γ̄` the geometric means of the fitted jobs, and the scale by the ratio estimator
 //! `φ0 = Σ E_recorded / Σ E_predicted·(…)^a(…)^b(…)^c`. This is the fit of the relaxation time
@@ -280,7 +280,10 @@ impl EvaluationFactor {
         self.factor * (0..3).map(|i| self.exponents[i] * (x[i] - c[i])).sum::<f64>().exp()
     }
 
-    /// Fits `φ` to `(scale, recorded, predicted)` of at least [`MIN_FIT_JOBS`] jobs.
+    /// Fits `φ` to `(scale, recorded, predicted)` of at least [`MIN_FIT_JOBS`] jobs: the
+    /// exponents by least squares on `ln(recorded/predicted)` weighted by the recorded
+    /// evaluations, so that the jobs whose cost matters set the shape (a run below jamming that
+    /// ends after a thousand evaluations does not pull it as hard as one of half a million).
     fn fit(jobs: &[(Scale, f64, f64)]) -> Self {
         let count = jobs.len() as f64;
         let logs: Vec<[f64; 3]> = jobs.iter().map(|(s, _, _)| s.logs()).collect();
@@ -293,11 +296,18 @@ impl EvaluationFactor {
             .collect();
         let mut exponents = [0.0; 3];
         if !varying.is_empty() {
-            let x =
-                nalgebra::DMatrix::from_fn(jobs.len(), varying.len(), |r, c| logs[r][varying[c]] - mean[varying[c]]);
-            let y_mean = jobs.iter().map(|(_, r, p)| (r / p).ln()).sum::<f64>() / count;
-            let y = nalgebra::DVector::from_iterator(jobs.len(), jobs.iter().map(|(_, r, p)| (r / p).ln() - y_mean));
-            if let Ok(b) = x.clone().svd(true, true).solve(&y, 1e-9) {
+            let total: f64 = jobs.iter().map(|(_, r, _)| r).sum();
+            let weighted = |f: &dyn Fn(usize) -> f64| (0..jobs.len()).map(|j| jobs[j].1 * f(j)).sum::<f64>() / total;
+            let x_mean: Vec<f64> = varying.iter().map(|&i| weighted(&|j| logs[j][i])).collect();
+            let ratio = |j: usize| (jobs[j].1 / jobs[j].2).ln();
+            let y_mean = weighted(&ratio);
+            let root = |j: usize| (jobs[j].1 / total).sqrt();
+            let x = nalgebra::DMatrix::from_fn(jobs.len(), varying.len(), |r, c| {
+                root(r) * (logs[r][varying[c]] - x_mean[c])
+            });
+            let y =
+                nalgebra::DVector::from_iterator(jobs.len(), (0..jobs.len()).map(|j| root(j) * (ratio(j) - y_mean)));
+            if let Ok(b) = x.svd(true, true).solve(&y, 1e-12) {
                 for (k, &i) in varying.iter().enumerate() {
                     exponents[i] = if b[k].is_finite() { b[k].clamp(-MAX_EXPONENT, MAX_EXPONENT) } else { 0.0 };
                 }
@@ -568,6 +578,35 @@ mod tests {
         let built_in = CostModel::built_in().evaluation_factor(JobKind::Oscillatory, Integrator::Rkc);
         assert_eq!(fit.evaluation_factor(JobKind::Oscillatory, Integrator::Rkc), built_in);
         assert_eq!(built_in.source, Source::BuiltIn);
+    }
+
+    #[test]
+    fn jobs_that_end_at_once_do_not_set_the_evaluation_factor() {
+        // 24 jobs of half a million evaluations on recorded = predicted (|δφ|/1e-3)^−0.5, and
+        // 6 below jamming at |δφ| = 1e-2 that stop after a thousand (the unstressed runs of an
+        // oscillatory sample): an unweighted fit of the logarithms would bend the δφ exponent
+        // to fit those; weighted by the recorded evaluations it stays the law's
+        let mut jobs = Vec::new();
+        let job = |scale: Scale, recorded: f64, predicted: f64| Measured {
+            kind: JobKind::Oscillatory,
+            work: scale.n * predicted,
+            seconds: 2e-8 * scale.n * recorded,
+            integrator: Integrator::Rkc,
+            evaluations: Some((recorded, predicted)),
+            scale,
+        };
+        for dphi in [1e-4, 1e-3, 1e-2] {
+            for seed in 0..8 {
+                let scale = Scale { n: 256.0, dphi, strain: 1e-4 };
+                let predicted = 5e5 * (1.0 + 0.1 * seed as f64);
+                jobs.push(job(scale, predicted * (dphi / 1e-3).powf(-0.5), predicted));
+            }
+        }
+        for _ in 0..6 {
+            jobs.push(job(Scale { n: 256.0, dphi: 1e-2, strain: 1e-4 }, 1e3, 5e5));
+        }
+        let fit = CostModel::fit(&jobs).evaluation_factor(JobKind::Oscillatory, Integrator::Rkc);
+        assert!((fit.exponents[1] + 0.5).abs() < 0.02, "exponents {:?}", fit.exponents);
     }
 
     #[test]
