@@ -688,6 +688,10 @@ impl OscillatoryState {
     /// steps toward the next node, several between two nodes when the error asks for it. The
     /// unit ends after the first step that passed a node once the force evaluations reach
     /// `steps_per_advance`, and at the cycle's end (always landed on). The moduli, the loop and
+    /// the samples of the excursion and the contacts are taken at the nodes as the Euler run
+    /// takes them at its steps; the non-affine displacement is `A(Δγ) u`, the integrated
+    /// displacement since the cycle start carried by the shear. At the cycle's end the
+    /// configuration becomes the next cycle's reference.
     fn advance_rkc(&mut self) -> Result<Advance<OscillatoryResult>, ProtocolError> {
         let p = self.parameters.clone();
         let (m, dt, q, stride) = (p.steps_per_cycle, p.dt(), p.samples_per_cycle, p.loop_stride());
